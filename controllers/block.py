@@ -1,0 +1,149 @@
+"""Block: a sampled unit declared once (parameters, ports) and run as pure numerics.
+
+At a communication instant t_k, with inputs u_k and state x_k:
+
+    y_k     = output(t_k, u_k, x_k)        (direct feedthrough where `feedthrough` says so)
+    x_{k+1} = update(t_k, u_k, x_k, h)     (h: the step to the next instant)
+
+Laws, the plant and trajectory generators are Blocks; `fmus/` turns any Block into an FMU with
+one variable per element of each declared parameter and port, so nothing is named twice.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+Size = int | str | tuple  # 1 (scalar), "n" (one per joint), k, or (k, "n") for a k x n matrix
+
+
+@dataclass(frozen=True)
+class Port:
+    """An input or output signal. size: 1, "n", k or (k, "n")."""
+    name: str
+    size: Size = "n"
+    unit: str = ""
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Param:
+    """A parameter with its default (scalar defaults broadcast to the whole shape)."""
+    name: str
+    default: float | list = 0.0
+    size: Size = "n"
+    unit: str = ""
+    description: str = ""
+    integer: bool = False  # an FMI Integer (switches, counts, seeds)
+
+
+# The model a unit believes (laws) or is (plant): the robot spec plus these perturbations.
+MODEL_PARAMS = (
+    Param("payload_mass", 0.0, 1, "kg", "point mass at the tool"),
+    Param("payload_com", 0.0, 3, "m", "its position in the end-effector frame"),
+    Param("param_error", 0.0, 1, "1", "relative error on every body's inertial parameters"),
+    Param("param_error_seed", -1, 1, "1", "-1: all bodies scaled by 1+param_error; else uniform draws",
+          integer=True),
+)
+
+
+def perturbed_model(model, p: dict[str, np.ndarray]):
+    """`model` with the payload and parameter error of MODEL_PARAMS values in p."""
+    if float(p["payload_mass"]):
+        model = model.with_payload(float(p["payload_mass"]), p["payload_com"])
+    if float(p["param_error"]):
+        seed = int(p["param_error_seed"])
+        model = model.with_param_error(float(p["param_error"]), None if seed < 0 else seed)
+    return model
+
+
+def resolve_shape(size: Size, n: int, n_chi: int = 0) -> tuple[int, ...]:
+    """Shape of a declared size for a robot with n joints (and n_chi dynamic parameters)."""
+    def one(s):
+        return n if s == "n" else n_chi if s == "chi" else int(s)
+    if isinstance(size, tuple):
+        return tuple(one(s) for s in size)
+    k = one(size)
+    return () if k == 1 and size == 1 else (k,)
+
+
+def coerce_value(param: Param, value, shape: tuple[int, ...]) -> np.ndarray:
+    """A parameter value as an array of the declared shape (a scalar broadcasts).
+
+    Raises:
+        ValueError: with the expected shape, when the value does not fit.
+    """
+    a = np.asarray(value, dtype=float)
+    if a.size == 1:
+        return np.full(shape, float(a.reshape(-1)[0]))
+    if a.size == int(np.prod(shape)) and shape != ():
+        return a.reshape(shape).copy()
+    want = "a number" if shape == () else f"a number or a list of {int(np.prod(shape))} numbers"
+    raise ValueError(f"expected {want} (shape {shape}), got shape {a.shape}")
+
+
+class Block:
+    """Base of every sampled unit. Subclasses declare params, inputs, outputs, and implement
+    `initial_state`, `output`, `update`."""
+
+    name: ClassVar[str] = ""
+    title: ClassVar[str] = ""
+    equations: ClassVar[str] = ""
+    kind: ClassVar[str] = "law"  # law | plant | trajectory | filter
+    params: ClassVar[tuple[Param, ...]] = ()
+    inputs: ClassVar[tuple[Port, ...]] = ()
+    outputs: ClassVar[tuple[Port, ...]] = ()
+    # output name -> input names it depends on at the same instant; None: all outputs on all inputs
+    feedthrough: ClassVar[dict[str, tuple[str, ...]] | None] = None
+    needs_model: ClassVar[bool] = True
+
+    def __init__(self, model, p: dict[str, np.ndarray], n: int | None = None):
+        self.model = model
+        self.n = model.n if model is not None else int(n)
+        self.p = p
+
+    @classmethod
+    def create(cls, spec: dict, given: dict | None = None) -> "Block":
+        """An instance for the robot `spec` with parameters `given` (defaults elsewhere)."""
+        from .model import RobotModel
+
+        base = RobotModel(spec)
+        p = cls.resolve_params(base.n, given)
+        return cls(perturbed_model(base, p) if cls.needs_model else None, p, base.n)
+
+    # -- declaration helpers --------------------------------------------------------
+    @classmethod
+    def n_chi(cls, n: int) -> int:
+        return 0
+
+    @classmethod
+    def shapes(cls, ports_or_params, n: int) -> dict[str, tuple[int, ...]]:
+        return {x.name: resolve_shape(x.size, n, cls.n_chi(n)) for x in ports_or_params}
+
+    @classmethod
+    def resolve_params(cls, n: int, given: dict | None = None) -> dict[str, np.ndarray]:
+        """Defaults overridden by `given`; every value shaped as declared."""
+        given = dict(given or {})
+        unknown = set(given) - {p.name for p in cls.params}
+        if unknown:
+            raise KeyError(f"unknown parameter(s) {sorted(unknown)} for {cls.name}")
+        shapes = cls.shapes(cls.params, n)
+        return {p.name: coerce_value(p, given.get(p.name, p.default), shapes[p.name]) for p in cls.params}
+
+    @classmethod
+    def depends(cls, output: str) -> tuple[str, ...]:
+        """Inputs that `output` depends on at the same instant."""
+        if cls.feedthrough is None:
+            return tuple(i.name for i in cls.inputs)
+        return tuple(cls.feedthrough.get(output, ()))
+
+    # -- behaviour ------------------------------------------------------------------
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(0)
+
+    def output(self, t: float, u: dict[str, np.ndarray], x: np.ndarray) -> dict[str, np.ndarray]:
+        raise NotImplementedError
+
+    def update(self, t: float, u: dict[str, np.ndarray], x: np.ndarray, h: float) -> np.ndarray:
+        return x

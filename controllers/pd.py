@@ -1,0 +1,35 @@
+"""PD control with gravity compensation, joint space ([14.11]-[14.16], [14.54], [14.56])."""
+from __future__ import annotations
+
+import numpy as np
+
+from .block import Param, Port
+from .law import LAW_OUTPUTS, Law
+
+
+class PDGravity(Law):
+    """Gamma = Kp e - Kd dq + Q(q)  [14.12]/[14.54], or + Q(q_d) with gravity_at_desired [14.56].
+
+    V = 1/2 dq^T A(q) dq + 1/2 e^T Kp e  [14.11];  V_dot = -dq^T Kd dq <= 0  [14.16]
+    (for a constant q_d, no friction, exact gravity).
+    """
+
+    name = "pd_gravity"
+    title = "PD + gravity compensation"
+    equations = "[14.12] [14.54] [14.56]"
+    params = Law.params + (
+        Param("Kp", 100.0, "n", "N m/rad", "proportional gain"),
+        Param("Kd", 20.0, "n", "N m s/rad", "derivative gain"),
+        Param("gravity_at_desired", 0, 1, "1", "1: compensate Q(q_d) [14.56] instead of Q(q)", integer=True),
+    )
+    outputs = LAW_OUTPUTS
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded")
+
+    def output(self, t, u, x):
+        e, de = self.errors(u)
+        q, dq = u["q"], u["dq"]
+        Kp, Kd = self.p["Kp"], self.p["Kd"]
+        Qg = self.model.Q(u["q_d"] if self.p["gravity_at_desired"] else q)
+        tau = Kp * e - Kd * dq + Qg
+        V = 0.5 * dq @ self.model.A(q) @ dq + 0.5 * e @ (Kp * e)
+        return {"tau": tau, "e": e, "de": de, "V": np.array([V])}

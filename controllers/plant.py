@@ -1,0 +1,90 @@
+"""The robot plant of [14.1] with the actuator of [14.4], as a Block integrated by RK4.
+
+    A(q) q_ddot + C(q, dq) dq + Q(q) + Fv dq + Fc s(dq) + Foff |s(dq)| = Gamma        [14.1]
+    Gamma = sat(N Ka KT u)  (input_mode 1, amplifier command)  or  sat(tau)  (mode 0)  [14.4]
+
+s(dq) = tanh(dq / v_eps), a smooth sign, so that a fixed-step integrator stays accurate near
+dq = 0 (v_eps = 0 gives the discontinuous sign). Each step h is split into ceil(h / h_int) equal
+RK4 substeps; Gamma is held over the step (zero-order hold).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .block import MODEL_PARAMS, Block, Param, Port
+
+
+class RigidPlant(Block):
+    name = "rigid"
+    title = "Rigid manipulator plant (RK4)"
+    equations = "[14.1] [14.4]"
+    kind = "plant"
+    params = (
+        Param("q0", 0.0, "n", "rad", "initial joint position"),
+        Param("dq0", 0.0, "n", "rad/s", "initial joint velocity"),
+        Param("friction", 1, 1, "1", "1: viscous and Coulomb friction of the robot's spec; 0: none",
+              integer=True),
+        Param("v_eps", 0.01, 1, "rad/s", "velocity scale of the smooth sign tanh(dq/v_eps)"),
+        Param("h_int", 2.5e-4, 1, "s", "largest RK4 substep"),
+        Param("input_mode", 0, 1, "1", "0: torque input tau; 1: amplifier command u [14.4]", integer=True),
+        Param("N", 1.0, "n", "1", "gear ratio [14.4]"),
+        Param("Ka", 1.0, "n", "A/V", "amplifier gain [14.4]"),
+        Param("KT", 1.0, "n", "N m/A", "torque constant [14.4]"),
+        Param("tau_max", 0.0, "n", "N m", "torque saturation per joint (0: none)"),
+    ) + MODEL_PARAMS
+    inputs = (
+        Port("tau", "n", "N m", "joint torque command (input_mode 0)"),
+        Port("u", "n", "V", "amplifier command (input_mode 1)"),
+    )
+    outputs = (
+        Port("q", "n", "rad", "joint position"),
+        Port("dq", "n", "rad/s", "joint velocity"),
+        Port("tau_applied", "n", "N m", "torque acting over the step after the actuator and saturation"),
+        Port("E", 1, "J", "kinetic energy 1/2 dq^T A dq"),
+        Port("U", 1, "J", "potential energy"),
+    )
+    feedthrough = {"tau_applied": ("tau", "u")}
+
+    def __init__(self, model, p, n=None):
+        super().__init__(model, p, n)
+        if not int(p["friction"]):
+            self.model.Fv[:], self.model.Fc[:], self.model.Foff[:] = 0.0, 0.0, 0.0
+        tau_max = p["tau_max"]
+        self.tau_max = np.where(tau_max > 0, tau_max, np.inf)
+        self.v_eps = float(p["v_eps"])
+        self.h_int = float(p["h_int"])
+
+    def initial_state(self):
+        return np.concatenate([self.p["q0"], self.p["dq0"]])
+
+    def applied_torque(self, u) -> np.ndarray:
+        """Gamma = sat(tau) or sat(N Ka KT u) [14.4]."""
+        raw = self.p["N"] * self.p["Ka"] * self.p["KT"] * u["u"] if int(self.p["input_mode"]) else u["tau"]
+        return np.clip(raw, -self.tau_max, self.tau_max)
+
+    def output(self, t, u, x):
+        n = self.n
+        q, dq = x[:n], x[n:]
+        E = self.model.kinetic_energy(q, dq)
+        U = self.model.potential_energy(q)
+        return {"q": q.copy(), "dq": dq.copy(), "tau_applied": self.applied_torque(u),
+                "E": np.array([E]), "U": np.array([U])}
+
+    def _f(self, x, tau):
+        n = self.n
+        return np.concatenate([x[n:], self.model.forward_dynamics(x[:n], x[n:], tau, self.v_eps)])
+
+    def update(self, t, u, x, h):
+        tau = self.applied_torque(u)
+        m = max(1, math.ceil(h / self.h_int - 1e-9))
+        dt = h / m
+        f = self._f
+        for _ in range(m):
+            k1 = f(x, tau)
+            k2 = f(x + 0.5 * dt * k1, tau)
+            k3 = f(x + 0.5 * dt * k2, tau)
+            k4 = f(x + dt * k3, tau)
+            x = x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        return x

@@ -1,0 +1,245 @@
+"""One generic FMI 2.0 co-simulation wrapper for every Block, and the builder of its FMUs.
+
+This is the only module that imports pythonfmu. A generated script (one per FMU, with a unique
+file and class name, see `build_block_fmu`) subclasses `BlockSlave` and names the Block; the
+robot spec travels in the FMU as `resources/robot.json`, so the FMU is self-contained (it needs
+a Python host with mocosim installed, as every pythonfmu FMU needs its Python packages).
+
+FMI variables are derived from the Block's declaration, one per element, named `x` for a
+scalar, `x[i]` for a vector and `x[i,j]` for a matrix (1-based, FMI structured naming):
+parameters (causality parameter, variability fixed), inputs, outputs (initial exact). Each
+output declares its dependencies on the inputs (`Block.depends`), so masters see no spurious
+algebraic loops. Outputs are computed on demand from the inputs last set (direct feedthrough);
+`doStep` advances the Block's state.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import __version__ as PYTHONFMU_VERSION
+
+from controllers.block import resolve_shape
+from controllers.model import RobotModel
+from controllers.registry import block_class
+
+FORMAT_VERSION = "1"  # bump when the generated script or the wrapper's FMI interface changes
+
+
+def element_names(name: str, shape: tuple[int, ...]) -> list[str]:
+    """FMI names of the elements of a variable: x, x[1..n], x[1..k,1..n] (row-major)."""
+    if shape == ():
+        return [name]
+    if len(shape) == 1:
+        return [f"{name}[{i + 1}]" for i in range(shape[0])]
+    return [f"{name}[{i + 1},{j + 1}]" for i in range(shape[0]) for j in range(shape[1])]
+
+
+class BlockSlave(Fmi2Slave):
+    """FMU facade of a Block; subclasses set `block_kind` and `block_name`."""
+
+    block_kind = ""
+    block_name = ""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        cls = block_class(self.block_kind, self.block_name)
+        self._cls = cls
+        spec_path = Path(self.resources or ".") / "robot.json"
+        self._spec = json.loads(spec_path.read_text())
+        self._n = RobotModel(self._spec).n
+        n, nchi = self._n, cls.n_chi(self._n)
+        self.description = f"{cls.title} {cls.equations}".strip()
+        self._p = cls.resolve_params(n)
+        self._u = {x.name: np.zeros(resolve_shape(x.size, n, nchi)) for x in cls.inputs}
+        self._y = {x.name: np.zeros(resolve_shape(x.size, n, nchi)) for x in cls.outputs}
+        self._table = {}  # value reference -> (array, flat index, is_output)
+        self._deps = {}   # output element name -> names of input elements it depends on
+        input_elems = {x.name: element_names(x.name, self._u[x.name].shape) for x in cls.inputs}
+        for prm in cls.params:
+            arr = self._p[prm.name]
+            for k, ename in enumerate(element_names(prm.name, arr.shape)):
+                self._register(ename, arr, k, Fmi2Causality.parameter, prm, integer=prm.integer)
+        for port in cls.inputs:
+            for k, ename in enumerate(input_elems[port.name]):
+                self._register(ename, self._u[port.name], k, Fmi2Causality.input, port)
+        for port in cls.outputs:
+            deps = [e for i in cls.depends(port.name) for e in input_elems[i]]
+            for k, ename in enumerate(element_names(port.name, self._y[port.name].shape)):
+                self._register(ename, self._y[port.name], k, Fmi2Causality.output, port)
+                self._deps[ename] = deps
+        self._block = None
+        self._x = None
+        self._t = 0.0
+        self._fresh = False  # outputs are up to date with (t, u, x)
+
+    # ---- variables -----------------------------------------------------------------
+    def _register(self, ename, arr, k, causality, decl, integer=False):
+        flat = arr.reshape(-1)
+        is_out = causality == Fmi2Causality.output
+
+        def getter():
+            if is_out:
+                self._refresh()
+            return flat[k]
+
+        def setter(v):
+            flat[k] = v
+            self._fresh = False
+
+        kw = dict(causality=causality, getter=getter, setter=None if is_out else setter,
+                  description=(decl.description + (f" [{decl.unit}]" if decl.unit else "")) or None)
+        if causality == Fmi2Causality.parameter:
+            kw["variability"] = Fmi2Variability.fixed
+        elif is_out:
+            kw["initial"] = Fmi2Initial.exact
+            kw["variability"] = Fmi2Variability.continuous
+        else:
+            kw["variability"] = Fmi2Variability.continuous
+        var = Integer(ename, **kw) if integer else Real(ename, **kw)
+        self.register_variable(var, nested=False)
+        self._table[var.value_reference] = (flat, k, is_out)
+
+    def to_xml(self, model_options=dict()):
+        """pythonfmu's description plus each output's `dependencies` (FMI 2.0 §2.2.8)."""
+        root = super().to_xml(model_options)
+        index = {v.name: i + 1 for i, v in enumerate(self.vars.values())}
+        for unknown in root.find("ModelStructure").find("Outputs"):
+            name = list(self.vars.values())[int(unknown.get("index")) - 1].name
+            deps = self._deps.get(name, [])
+            unknown.set("dependencies", " ".join(str(index[d]) for d in deps))
+            if deps:
+                unknown.set("dependenciesKind", " ".join("dependent" for _ in deps))
+        return root
+
+    # fast paths: one table look-up per element, no per-variable type dispatch
+    def get_real(self, vrs):
+        tab = self._table
+        if any(tab[vr][2] for vr in vrs):
+            self._refresh()
+        return [float(tab[vr][0][tab[vr][1]]) for vr in vrs]
+
+    def set_real(self, vrs, values):
+        tab = self._table
+        for vr, v in zip(vrs, values):
+            arr, k, _ = tab[vr]
+            arr[k] = v
+        self._fresh = False
+
+    # ---- behaviour -----------------------------------------------------------------
+    def _make_block(self):
+        from controllers.block import perturbed_model
+
+        cls = self._cls
+        model = perturbed_model(RobotModel(self._spec), self._p) if cls.needs_model else None
+        self._block = cls(model, self._p, self._n)
+        self._x = self._block.initial_state()
+        self._fresh = False
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._t = float(start_time)
+
+    def exit_initialization_mode(self):
+        self._make_block()
+
+    def _refresh(self):
+        if self._fresh:
+            return
+        if self._block is None:
+            self._make_block()
+        y = self._block.output(self._t, self._u, self._x)
+        for name, arr in self._y.items():
+            arr[...] = np.reshape(y[name], arr.shape)
+        self._fresh = True
+
+    def do_step(self, current_time, step_size):
+        if self._block is None:
+            self._make_block()
+        self._x = self._block.update(current_time, self._u, self._x, step_size)
+        self._t = current_time + step_size
+        self._fresh = False
+        return True
+
+    # ---- FMU state (get/set/serialize) ---------------------------------------------
+    def _get_fmu_state(self):
+        return {"t": self._t, "x": np.asarray(self._x).tolist(),
+                "u": {k: v.tolist() for k, v in self._u.items()},
+                "p": {k: v.tolist() for k, v in self._p.items()}}
+
+    def _set_fmu_state(self, state):
+        self._t = float(state["t"])
+        for k, v in state["p"].items():
+            self._p[k][...] = np.asarray(v)
+        for k, v in state["u"].items():
+            self._u[k][...] = np.asarray(v)
+        if self._block is None:
+            self._make_block()
+        self._x = np.asarray(state["x"], dtype=float)
+        self._fresh = False
+
+
+# ---- building ------------------------------------------------------------------------
+_SCRIPT = '''"""Generated by mocosim (format {fmt}): the {kind} block {name!r} for robot {robot!r}."""
+from fmus.slave import BlockSlave
+
+
+class {ident}(BlockSlave):
+    block_kind = {kind!r}
+    block_name = {name!r}
+'''
+
+
+def _source_digest() -> str:
+    """Hash of the code an FMU runs (controllers/ and fmus/), so a change rebuilds."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent.parent
+    for pkg in ("controllers", "fmus"):
+        for f in sorted((root / pkg).rglob("*")):
+            if f.suffix in (".py", ".yaml") and "__pycache__" not in f.parts:
+                h.update(f.relative_to(root).as_posix().encode())
+                h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def block_fmu_id(kind: str, name: str, spec: dict) -> str:
+    """Content hash of an FMU: format, wrapper and law code, block, robot spec, pythonfmu version."""
+    h = hashlib.sha256()
+    for part in (FORMAT_VERSION, PYTHONFMU_VERSION, _source_digest(), kind, name,
+                 json.dumps(spec, sort_keys=True)):
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def build_block_fmu(kind: str, name: str, spec: dict, cache_dir: Path) -> Path:
+    """Build (or reuse from the cache) the FMU of Block `kind/name` for robot `spec`."""
+    block_class(kind, name)  # raises KeyError for an unknown block
+    digest = block_fmu_id(kind, name, spec)
+    robot = re.sub(r"[^A-Za-z0-9]", "_", spec.get("name", "robot"))
+    ident = f"mocosim_{kind}_{name}_{robot}_{digest[:12]}"
+    cache_dir = Path(cache_dir)
+    target = cache_dir / f"{ident}.fmu"
+    if target.is_file():
+        return target
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    from pythonfmu.builder import FmuBuilder
+
+    with tempfile.TemporaryDirectory(prefix="mocosim_build_") as tmp:
+        tmp = Path(tmp)
+        script = tmp / f"{ident}.py"
+        script.write_text(_SCRIPT.format(fmt=FORMAT_VERSION, kind=kind, name=name,
+                                         robot=spec.get("name"), ident=ident))
+        (tmp / "robot.json").write_text(json.dumps(spec))
+        out = FmuBuilder.build_FMU(script, dest=tmp / "out", project_files=[tmp / "robot.json"],
+                                   needsExecutionTool="true", canGetAndSetFMUstate="true",
+                                   canSerializeFMUstate="true")
+        partial = cache_dir / f".{ident}.fmu.part"
+        shutil.copyfile(out, partial)
+        partial.replace(target)  # atomic: a concurrent builder never sees half an FMU
+    return target

@@ -1,0 +1,46 @@
+"""The small typed hierarchy every error of mocosim passes through.
+
+UserError (exit 2): the user's input is wrong; the message names the file, the key and what was
+expected. RunError (exit 1): a run ended early; the message names the unit, variable and time.
+"""
+from __future__ import annotations
+
+import difflib
+
+
+class MocosimError(Exception):
+    """Base of mocosim's errors."""
+
+
+class UserError(MocosimError):
+    """Bad input: a scenario, a log, an FMU or a command-line value. Exit code 2."""
+
+    def __init__(self, message: str, *, file: str | None = None, key: str | None = None):
+        self.file, self.key, self.detail = file, key, message
+        where = ": ".join(x for x in (file, key) if x)
+        super().__init__(f"{where}: {message}" if where else message)
+
+
+class RunError(MocosimError):
+    """A fault inside a run (FMU error status, exception, non-finite output, divergence)."""
+
+    def __init__(self, message: str, *, unit: str | None = None, variable: str | None = None,
+                 t_ns: int | None = None):
+        self.unit, self.variable, self.t_ns = unit, variable, t_ns
+        parts = []
+        if unit:
+            parts.append(f"unit {unit!r}")
+        if variable:
+            parts.append(f"variable {variable!r}")
+        if t_ns is not None:
+            parts.append(f"t = {t_ns / 1e9:.9g} s")
+        super().__init__(f"{', '.join(parts)}: {message}" if parts else message)
+
+
+def did_you_mean(word: str, choices) -> str:
+    """' (did you mean 'x'?)' or a list of the valid choices."""
+    choices = sorted(map(str, choices))
+    close = difflib.get_close_matches(str(word), choices, n=3, cutoff=0.5)
+    if close:
+        return f" (did you mean {' or '.join(repr(c) for c in close)}?)"
+    return f" (valid: {', '.join(choices)})" if choices else ""

@@ -1,0 +1,422 @@
+"""The co-simulation master: fixed base period, per-unit periods, latencies, feedthrough order.
+
+Time is an integer count of nanoseconds, t_k = t_0 + k h (never accumulated).
+
+At each communication instant t_k:
+ 1. Output evaluation in dependency order. Every needed output y of unit U depends (per its
+    modelDescription) on some inputs of U; an input fed by a zero-latency connection makes y
+    depend on the source output. Outputs are evaluated in a topological order of that graph,
+    so latency 0 is zero-order-hold digital control: the torque computed from q(t_k) acts over
+    [t_k, t_k + h]. A cycle is an algebraic loop: an error that names it.
+ 2. Before a unit's outputs are read, the inputs they depend on are set to the latest value
+    that has *arrived* by t_k. A value sampled at t_s on a connection of latency L arrives at
+    t_s + L (whole periods act as a delay line; nothing is rounded).
+ 3. Each unit whose period divides t_k - t_0 steps over [t_k, t_k + h_U]. Values sent at or
+    before t_k that arrive strictly inside the step split it at their arrival instants (the
+    unit must accept variable step sizes); values sent later are taken at the unit's next
+    communication instant. Before the first arrival a receiver holds its start value, the
+    first value sent ("first") or a given number (Connection.initial).
+Observers receive every evaluated output after step 1 and the end status; they never change
+the simulation. A fault (FMU error status, exception in a unit, non-finite output) ends the run
+early with a RunError naming unit, variable and time; what was observed until then is kept.
+"""
+from __future__ import annotations
+
+import collections
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import RunError, UserError, did_you_mean
+from .fmi import FmuDescription, FmuInstance, extract_cached, read_description
+from .system import System
+
+REAL_TYPES = ("Real", "Float64")
+
+
+@dataclass
+class RunResult:
+    status: str              # completed | ended_early | interrupted
+    t_end_ns: int
+    steps: int
+    reason: str = ""
+    unit: str | None = None
+    variable: str | None = None
+    wall_s: float = 0.0
+
+    @property
+    def completed(self) -> bool:
+        return self.status == "completed"
+
+
+class Observer:
+    """Receives what the master evaluated; must not change anything."""
+
+    def on_start(self, master: "Master") -> None: ...
+    def on_outputs(self, t_ns: int, unit: str, names: list[str], values: np.ndarray) -> None: ...
+    def on_instant(self, t_ns: int) -> None: ...
+    def on_end(self, result: RunResult) -> None: ...
+
+
+def _expand(desc: FmuDescription, unit: str, name: str, what: str) -> list[str]:
+    """A variable name, or a vector name expanded to its elements name[1], name[2], ..."""
+    if name in desc.variables:
+        return [name]
+    elems = [v for v in desc.variables if v.startswith(name + "[")]
+    if elems:
+        return sorted(elems, key=lambda s: [int(x) for x in s[len(name) + 1:-1].split(",")])
+    prefixes = {v.split("[")[0] for v in desc.variables}
+    raise UserError(f"unit {unit!r} has no variable {name!r}{did_you_mean(name, prefixes)}", key=what)
+
+
+@dataclass
+class _Line:
+    """A connection group: elements from one source segment to one receiver, one latency."""
+    src_seg: int
+    src_idx: np.ndarray
+    dst_unit: int
+    dst_slots: np.ndarray     # indices in the receiver's input array
+    latency_ns: int
+    initial: object
+    queue: collections.deque = field(default_factory=collections.deque)
+    current: np.ndarray | None = None
+
+    def push(self, t_ns: int, values: np.ndarray):
+        v = values[self.src_idx].copy()
+        if self.current is None and self.initial == "first":
+            self.current = v
+        self.queue.append((t_ns + self.latency_ns, t_ns, v))
+
+    def advance(self, t_ns: int) -> bool:
+        """Take what arrived by t_ns; True when the held value changed."""
+        changed = False
+        q = self.queue
+        while q and q[0][0] <= t_ns:
+            self.current = q.popleft()[2]
+            changed = True
+        return changed
+
+
+class Master:
+    """Runs one System. `cache_dir` holds unzipped FMUs (reused across runs)."""
+
+    def __init__(self, system: System, cache_dir: Path, wall_limit_s: float | None = None,
+                 guards: dict[str, float] | None = None):
+        self.system = system
+        self.cache_dir = Path(cache_dir)
+        self.wall_limit_s = wall_limit_s
+        self.guards = guards or {}   # "unit.variable" (vector names allowed) -> bound on |value|
+        if system.period_ns <= 0:
+            raise UserError("must be > 0", key="period")
+        if system.duration_ns < 0:
+            raise UserError("must be >= 0", key="duration")
+        if system.coupling != "gauss-seidel":
+            raise UserError("only 'gauss-seidel' coupling is implemented", key="coupling")
+        self.units = list(system.units)
+        self.index = {u.name: i for i, u in enumerate(self.units)}
+        if len(self.index) != len(self.units):
+            raise UserError("unit names must be unique", key="units")
+        self.descs = [read_description(u.fmu) for u in self.units]
+        self.periods = []
+        for u in self.units:
+            p = u.period_ns or system.period_ns
+            if p % system.period_ns:
+                raise UserError(f"period {p} ns of unit {u.name!r} is not a multiple of the base "
+                                f"period {system.period_ns} ns", key=f"units.{u.name}.period")
+            self.periods.append(p)
+        self._plan()
+
+    # ---- planning ------------------------------------------------------------------
+    def _split(self, ref: str, what: str) -> tuple[int, list[str]]:
+        if "." not in ref:
+            raise UserError(f"expected 'unit.variable', got {ref!r}", key=what)
+        unit, var = ref.split(".", 1)
+        if unit not in self.index:
+            raise UserError(f"unknown unit {unit!r}{did_you_mean(unit, self.index)}", key=what)
+        i = self.index[unit]
+        return i, _expand(self.descs[i], unit, var, what)
+
+    def _plan(self):
+        sysm = self.system
+        nU = len(self.units)
+        # element-level connections
+        conns = []  # (src unit, src name, dst unit, dst name, latency, initial)
+        fed = {}
+        for k, c in enumerate(sysm.connections):
+            what = f"connections[{k}]"
+            if c.latency_ns < 0:
+                raise UserError(f"latency must be >= 0, got {c.latency_ns} ns", key=what)
+            si, snames = self._split(c.src, what + ".src")
+            di, dnames = self._split(c.dst, what + ".dst")
+            if len(snames) != len(dnames):
+                raise UserError(f"{c.src} has {len(snames)} elements but {c.dst} has {len(dnames)}", key=what)
+            for s, d in zip(snames, dnames):
+                sv, dv = self.descs[si].variables[s], self.descs[di].variables[d]
+                if sv.causality != "output":
+                    raise UserError(f"{self.units[si].name}.{s} is not an output ({sv.causality})", key=what)
+                if dv.causality != "input":
+                    raise UserError(f"{self.units[di].name}.{d} is not an input ({dv.causality})", key=what)
+                if sv.type not in REAL_TYPES or dv.type not in REAL_TYPES:
+                    raise UserError(f"only Real/Float64 signals can be connected ({s}: {sv.type})", key=what)
+                if (di, d) in fed:
+                    raise UserError(f"input {self.units[di].name}.{d} is fed twice", key=what)
+                fed[(di, d)] = len(conns)
+                conns.append((si, s, di, d, c.latency_ns, c.initial))
+        # needed outputs per unit: connected + recorded + guarded
+        needed = [dict() for _ in range(nU)]
+        for si, s, *_ in conns:
+            needed[si][s] = True
+        self.record_refs = []
+        for k, ref in enumerate(sysm.record):
+            i, names = self._split(ref, f"record[{k}]")
+            for nme in names:
+                if self.descs[i].variables[nme].type not in REAL_TYPES:
+                    raise UserError(f"only Real outputs can be recorded ({nme})", key=f"record[{k}]")
+                needed[i][nme] = True
+        for ref in self.guards:
+            i, names = self._split(ref, "guards")
+            for nme in names:
+                needed[i][nme] = True
+        # dependency graph of output elements
+        inputs_of = [{v.name for v in d.of("input")} for d in self.descs]
+        nodes = [(i, y) for i in range(nU) for y in needed[i]]
+        deps = {}
+        for i, y in nodes:
+            declared = self.descs[i].variables[y].dependencies
+            ins = sorted(inputs_of[i]) if declared is None else [d for d in declared if d in inputs_of[i]]
+            deps[(i, y)] = ins
+        preds = {n: [] for n in nodes}
+        for i, y in nodes:
+            for u in deps[(i, y)]:
+                k = fed.get((i, u))
+                if k is not None and conns[k][4] == 0:
+                    preds[(i, y)].append((conns[k][0], conns[k][1]))
+        order = self._toposort(nodes, preds)
+        # segments: runs of consecutive outputs of one unit, read with one call
+        segs = []  # (unit, [names], [input names to set first])
+        for i, y in order:
+            if segs and segs[-1][0] == i and not any(
+                    p in {(i, z) for z in segs[-1][1]} for p in preds[(i, y)]):
+                segs[-1][1].append(y)
+                for u in deps[(i, y)]:
+                    if (i, u) in fed and u not in segs[-1][2]:
+                        segs[-1][2].append(u)
+            else:
+                segs.append((i, [y], [u for u in deps[(i, y)] if (i, u) in fed]))
+        self.segments = segs
+        seg_of = {}
+        for k, (i, names, _) in enumerate(segs):
+            for j, nme in enumerate(names):
+                seg_of[(i, nme)] = (k, j)
+        # inputs per unit: one array per unit with all connected inputs
+        self.in_names = [[] for _ in range(nU)]
+        for (di, d) in sorted(fed, key=lambda x: (x[0], fed[x])):
+            self.in_names[di].append(d)
+        in_slot = [{nme: j for j, nme in enumerate(names)} for names in self.in_names]
+        groups = collections.OrderedDict()
+        for si, s, di, d, lat, init in conns:
+            k, j = seg_of[(si, s)]
+            key = (k, di, lat, str(init))
+            g = groups.setdefault(key, ([], [], init))
+            g[0].append(j)
+            g[1].append(in_slot[di][d])
+        self.lines = [_Line(k, np.array(src), di, np.array(dst), lat, init)
+                      for (k, di, lat, _), (src, dst, init) in groups.items()]
+        self.lines_into = [[ln for ln in self.lines if ln.dst_unit == i] for i in range(nU)]
+        self.lines_from_seg = [[ln for ln in self.lines if ln.src_seg == k] for k in range(len(segs))]
+        # which input slots a segment must refresh before reading
+        self.seg_set = []
+        for k, (i, names, ins) in enumerate(segs):
+            self.seg_set.append(bool(ins))
+        for i in range(nU):
+            if self.lines_into[i] and any(ln.latency_ns % self.periods[i] for ln in self.lines_into[i]):
+                if not self.descs[i].can_handle_variable_step:
+                    raise UserError(f"unit {self.units[i].name!r} cannot vary its step size, so a latency "
+                                    "that is not a multiple of its period cannot reach it", key="latency")
+
+    def _toposort(self, nodes, preds):
+        indeg = {n: len(p) for n, p in preds.items()}
+        succ = {n: [] for n in nodes}
+        for n, ps in preds.items():
+            for p in ps:
+                if p not in succ:
+                    raise UserError(f"output {self.units[p[0]].name}.{p[1]} is connected but not read")
+                succ[p].append(n)
+        ready = [n for n in nodes if indeg[n] == 0]
+        out = []
+        while ready:
+            # prefer staying on the same unit: fewer get calls
+            if out:
+                same = [n for n in ready if n[0] == out[-1][0]]
+                n = same[0] if same else ready[0]
+            else:
+                n = ready[0]
+            ready.remove(n)
+            out.append(n)
+            for m in succ[n]:
+                indeg[m] -= 1
+                if indeg[m] == 0:
+                    ready.append(m)
+        if len(out) != len(nodes):
+            left = {n for n in nodes if n not in set(out)}
+            cycle = self._find_cycle(left, preds)
+            names = " -> ".join(f"{self.units[i].name}.{y}" for i, y in cycle)
+            raise UserError(f"zero-latency feedthrough loop: {names}; add latency to one of its "
+                            "connections", key="connections")
+        return out
+
+    @staticmethod
+    def _find_cycle(left, preds):
+        start = sorted(left)[0]
+        path, seen = [start], {start: 0}
+        node = start
+        while True:
+            nxt = next(p for p in preds[node] if p in left)
+            if nxt in seen:
+                cyc = path[seen[nxt]:] + [nxt]
+                return list(reversed(cyc))
+            seen[nxt] = len(path)
+            path.append(nxt)
+            node = nxt
+
+    # ---- running -------------------------------------------------------------------
+    def run(self, observers: list[Observer] = ()) -> RunResult:
+        sysm = self.system
+        h = sysm.period_ns
+        K = sysm.duration_ns // h
+        if K * h != sysm.duration_ns:
+            raise UserError(f"duration {sysm.duration_ns} ns is not a multiple of the period {h} ns",
+                            key="duration")
+        t0 = sysm.start_ns
+        insts: list[FmuInstance] = []
+        result = RunResult("completed", t0, 0)
+        wall0 = time.perf_counter()
+        self.t_ns = t0
+        started = []
+        try:
+            for obs in observers:
+                obs.on_start(self)
+                started.append(obs)
+            for u, desc in zip(self.units, self.descs):
+                inst = FmuInstance(desc, u.name, extract_cached(desc, self.cache_dir))
+                insts.append(inst)
+                values = {}
+                for name, value in u.values.items():
+                    names = _expand(desc, u.name, name, f"units.{u.name}.values")
+                    arr = value if isinstance(value, str) else np.asarray(value).reshape(-1)
+                    if isinstance(arr, str) or len(names) == 1:
+                        values[names[0]] = value
+                    else:
+                        if arr.size == 1:
+                            arr = np.repeat(arr, len(names))
+                        if arr.size != len(names):
+                            raise UserError(f"{name} has {len(names)} elements, got {arr.size} values",
+                                            key=f"units.{u.name}.values.{name}")
+                        values.update(zip(names, arr.tolist()))
+                inst.instantiate(t0 * 1e-9, (t0 + sysm.duration_ns) * 1e-9, values)
+            self.instances = insts
+            get_bufs = [insts[i].prepare(names) for i, names, _ in self.segments]
+            set_bufs = [insts[i].prepare(self.in_names[i]) for i in range(len(insts))]
+            for i, buf in enumerate(set_bufs):  # receivers start from their declared start values
+                for j, nme in enumerate(self.in_names[i]):
+                    start = self.descs[i].variables[nme].start
+                    buf[2][j] = float(start) if start not in (None, "") else 0.0
+            for ln in self.lines:
+                if ln.initial not in ("start", "first"):
+                    ln.current = np.full(len(ln.dst_slots), float(ln.initial))
+            guards = self._guard_plan()
+            periods = self.periods
+            for k in range(K + 1):
+                t = t0 + k * h
+                self.t_ns = t
+                active = [(t - t0) % p == 0 for p in periods]
+                self._evaluate(t, active, insts, get_bufs, set_bufs, observers, guards)
+                for obs in observers:
+                    obs.on_instant(t)
+                if k == K:
+                    break
+                for i, inst in enumerate(insts):
+                    if active[i]:
+                        self._step_unit(i, inst, t, periods[i], set_bufs[i])
+                result.steps = k + 1
+                result.t_end_ns = t + h
+                if self.wall_limit_s is not None and time.perf_counter() - wall0 > self.wall_limit_s:
+                    raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t + h)
+        except RunError as exc:
+            result.status, result.reason = "ended_early", str(exc)
+            result.unit, result.variable = exc.unit, exc.variable
+            result.t_end_ns = exc.t_ns if exc.t_ns is not None else self.t_ns
+        except KeyboardInterrupt:
+            result.status, result.reason, result.t_end_ns = "interrupted", "interrupted by the user", self.t_ns
+        except UserError:
+            raise
+        except Exception as exc:  # a fault inside a unit's Python code or the host: end this run only
+            result.status, result.reason = "ended_early", f"{type(exc).__name__}: {exc}"
+            result.t_end_ns = self.t_ns
+        finally:
+            for inst in insts:
+                inst.terminate()
+            result.wall_s = time.perf_counter() - wall0
+            for obs in started:
+                obs.on_end(result)
+        return result
+
+    def _guard_plan(self):
+        out = []
+        for ref, bound in self.guards.items():
+            i, names = self._split(ref, "guards")
+            for nme in names:
+                for k, (si, snames, _) in enumerate(self.segments):
+                    if si == i and nme in snames:
+                        out.append((k, snames.index(nme), float(bound), f"{self.units[i].name}", nme))
+        return out
+
+    def _evaluate(self, t, active, insts, get_bufs, set_bufs, observers, guards):
+        for k, (i, names, _) in enumerate(self.segments):
+            if not active[i]:
+                continue
+            inst = insts[i]
+            if self.seg_set[k]:
+                self._apply_arrivals(i, t, set_bufs[i])
+                inst.set_real(set_bufs[i], t)
+            values = inst.get_real(get_bufs[k], t)
+            if not np.isfinite(values).all():
+                bad = names[int(np.flatnonzero(~np.isfinite(values))[0])]
+                raise RunError("non-finite output", unit=self.units[i].name, variable=bad, t_ns=t)
+            for ln in self.lines_from_seg[k]:
+                ln.push(t, values)
+            for obs in observers:
+                obs.on_outputs(t, self.units[i].name, names, values)
+        for gk, j, bound, unit, nme in guards:
+            i = self.segments[gk][0]
+            if active[i]:
+                v = get_bufs[gk][2][j]
+                if abs(v) > bound:
+                    raise RunError(f"diverged: |{nme}| = {abs(v):.6g} > {bound:g}", unit=unit, variable=nme, t_ns=t)
+
+    def _apply_arrivals(self, i, t, buf) -> bool:
+        changed = False
+        arr = buf[2]
+        for ln in self.lines_into[i]:
+            ln.advance(t)
+            if ln.current is not None:
+                arr[ln.dst_slots] = ln.current
+                changed = True
+        return changed
+
+    def _step_unit(self, i, inst, t, H, set_buf):
+        lines = self.lines_into[i]
+        self._apply_arrivals(i, t, set_buf)
+        inst.set_real(set_buf, t)
+        # arrival instants inside (t, t + H) of values sent by t
+        cuts = sorted({a for ln in lines for (a, sent, _) in ln.queue if t < a < t + H and sent <= t})
+        s = t
+        for c in cuts:
+            inst.do_step(s, c - s)
+            self._apply_arrivals(i, c, set_buf)
+            inst.set_real(set_buf, c)
+            s = c
+        inst.do_step(s, t + H - s)

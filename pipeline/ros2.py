@@ -1,0 +1,148 @@
+"""ROS 2 message schemas (ros2msg) and a fixed-layout CDR encoder for the ones we write.
+
+A message type's layout is fixed once its names and sizes are: `Template` encodes one message
+with zeros through the generic `CdrWriter`, remembers where the stamp and each float64 array
+live, and then encodes a message by copying the template and writing numbers in place.
+Checked against an independent decoder (mcap-ros2-support) in tests/test_ros2.py.
+"""
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+SEP = "=" * 80 + "\n"
+_TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+_HEADER = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+
+SCHEMAS = {
+    "sensor_msgs/msg/JointState": (
+        "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n"
+        + SEP + _HEADER + SEP + _TIME),
+    "std_msgs/msg/Float64MultiArray": (
+        "std_msgs/MultiArrayLayout layout\nfloat64[] data\n" + SEP
+        + "MSG: std_msgs/MultiArrayLayout\nstd_msgs/MultiArrayDimension[] dim\nuint32 data_offset\n" + SEP
+        + "MSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride\n"),
+    "std_msgs/msg/String": "string data\n",
+    "tf2_msgs/msg/TFMessage": (
+        "geometry_msgs/TransformStamped[] transforms\n" + SEP
+        + "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\n"
+          "geometry_msgs/Transform transform\n" + SEP
+        + "MSG: geometry_msgs/Transform\ngeometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n"
+        + SEP + "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n" + SEP
+        + "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"
+        + SEP + _HEADER + SEP + _TIME),
+}
+
+
+class CdrWriter:
+    """Little-endian CDR (XCDR1) with the 4-byte encapsulation header; alignment is relative
+    to the end of that header."""
+
+    def __init__(self):
+        self.buf = bytearray(b"\x00\x01\x00\x00")
+
+    def align(self, k: int):
+        pad = (-(len(self.buf) - 4)) % k
+        self.buf += b"\x00" * pad
+
+    def u32(self, v):
+        self.align(4)
+        self.buf += struct.pack("<I", v)
+
+    def i32(self, v):
+        self.align(4)
+        self.buf += struct.pack("<i", v)
+
+    def f64(self, v):
+        self.align(8)
+        self.buf += struct.pack("<d", v)
+
+    def string(self, s: str):
+        b = s.encode("utf-8") + b"\x00"
+        self.u32(len(b))
+        self.buf += b
+
+    def f64_seq(self, values) -> int:
+        """Write a float64 sequence; return the byte offset of its first element."""
+        values = list(values)
+        self.u32(len(values))
+        if values:
+            self.align(8)
+        at = len(self.buf)
+        for v in values:
+            self.buf += struct.pack("<d", v)
+        return at
+
+    def stamp(self, t_ns: int, frame_id: str) -> int:
+        at = len(self.buf)
+        self.i32(t_ns // 1_000_000_000)
+        self.u32(t_ns % 1_000_000_000)
+        self.string(frame_id)
+        return at
+
+
+class Template:
+    """A message of fixed layout: bytes with zeros, the stamp offset, float64 slots."""
+
+    def __init__(self, buf: bytearray, stamp_at: int | None, slots: list[tuple[int, int]]):
+        self.buf = bytes(buf)
+        self.stamp_at = stamp_at
+        self.slots = slots  # (byte offset, count) of each float64 array, in order
+
+    def encode(self, t_ns: int, *arrays) -> bytes:
+        out = bytearray(self.buf)
+        if self.stamp_at is not None:
+            struct.pack_into("<iI", out, self.stamp_at, t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+        for (at, n), a in zip(self.slots, arrays):
+            if n:
+                out[at:at + 8 * n] = np.asarray(a, dtype="<f8").tobytes()
+        return bytes(out)
+
+
+def joint_state_template(names: list[str], fields: tuple[bool, bool, bool], frame_id: str = "") -> Template:
+    """JointState with `names`; fields says which of position, velocity, effort are filled."""
+    w = CdrWriter()
+    at = w.stamp(0, frame_id)
+    w.u32(len(names))
+    for nm in names:
+        w.string(nm)
+    slots = []
+    for used in fields:
+        k = len(names) if used else 0
+        slots.append((w.f64_seq([0.0] * k), k))
+    return Template(w.buf, at, slots)
+
+
+def float64_array_template(labels: list[str] | None, n: int) -> Template:
+    """Float64MultiArray of n values; one dimension labelled by `labels` joined (or none)."""
+    w = CdrWriter()
+    if labels:
+        w.u32(1)
+        w.string(",".join(labels))
+        w.u32(n)
+        w.u32(n)
+    else:
+        w.u32(0)
+    w.u32(0)  # data_offset
+    return Template(w.buf, None, [(w.f64_seq([0.0] * n), n)])
+
+
+def string_message(text: str) -> bytes:
+    w = CdrWriter()
+    w.string(text)
+    return bytes(w.buf)
+
+
+def tf_message(t_ns: int, transforms: list[tuple[str, str, np.ndarray, np.ndarray]]) -> bytes:
+    """TFMessage of (parent, child, translation xyz, quaternion xyzw)."""
+    w = CdrWriter()
+    w.u32(len(transforms))
+    for parent, child, p, quat in transforms:
+        w.stamp(t_ns, parent)
+        w.string(child)
+        for v in p:
+            w.f64(float(v))
+        for v in quat:
+            w.f64(float(v))
+    return bytes(w.buf)

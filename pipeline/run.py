@@ -1,0 +1,102 @@
+"""One run: scenario -> System -> Master with the MCAP recorder -> log file."""
+from __future__ import annotations
+
+import datetime
+import hashlib
+import importlib.metadata
+import json
+import platform
+import re
+from pathlib import Path
+
+import yaml
+
+from .master import Master, RunResult
+from .recorder import ChannelSpec, McapRecorder
+from .scenario import Scenario, default_cache_dir
+
+PACKAGES = ("mocosim", "numpy", "pin", "fmpy", "pythonfmu", "mcap", "rerun-sdk", "pydantic", "pyyaml")
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for p in PACKAGES:
+        try:
+            out[p] = importlib.metadata.version(p)
+        except importlib.metadata.PackageNotFoundError:
+            out[p] = "not installed"
+    return out
+
+
+def safe_name(text: str) -> str:
+    """A file-system safe name: letters, digits, '-', '_', '.', '=' (no path separators)."""
+    out = re.sub(r"[^A-Za-z0-9_.=-]+", "_", str(text)).strip("._")
+    return out[:120] or "run"
+
+
+def channel_plan(sc: Scenario) -> tuple[list[ChannelSpec], tuple[str, str] | None]:
+    """The JointState topics of the high-level form; generic scenarios get arrays (+ a plant
+    /joint_states when a unit named 'plant' has q and dq)."""
+    if sc.generic:
+        roles = {u.name for u in sc.typed.units}
+        if "plant" in roles:
+            return [ChannelSpec("/joint_states", "joint_state",
+                                [("plant", "q"), ("plant", "dq"), ("plant", "tau_applied")])], ("plant", "q")
+        return [], None
+    return [
+        ChannelSpec("/joint_states", "joint_state", [("plant", "q"), ("plant", "dq"), ("plant", "tau_applied")]),
+        ChannelSpec("/reference", "joint_state", [("trajectory", "q_d"), ("trajectory", "dq_d"), None]),
+        ChannelSpec("/controller/tau", "joint_state", [None, None, ("controller", "tau")]),
+        ChannelSpec("/controller/error", "joint_state", [("controller", "e"), ("controller", "de"), None]),
+    ], ("plant", "q")
+
+
+def belief_spec(sc: Scenario, role: str) -> dict:
+    """The robot spec a unit runs with, perturbations included (for the log)."""
+    spec = dict(sc.spec)
+    p = sc.resolved.get(role, {})
+    spec["perturbation"] = {k: p[k].tolist() for k in ("payload_mass", "payload_com", "param_error",
+                                                        "param_error_seed") if k in p}
+    return spec
+
+
+def default_log_path(sc: Scenario, out_dir: Path) -> Path:
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+    return Path(out_dir) / f"{safe_name(sc.name)}-{stamp}.mcap"
+
+
+def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | None = None,
+                 cache_dir: Path | None = None) -> tuple[Path, RunResult]:
+    """Run a checked scenario and record it. Returns the log path and the run's result."""
+    cache_dir = Path(cache_dir or default_cache_dir())
+    system = sc.to_system(cache_dir)
+    s = sc.typed
+    master = Master(system, cache_dir, wall_limit_s=(s.wall_limit / 1e9 if s.wall_limit else None),
+                    guards=dict(s.guards))
+    log_path = Path(log_path) if log_path else default_log_path(sc, Path(out_dir))
+    doc_text = yaml.safe_dump(sc.resolved_document(), sort_keys=False)
+    fmus = {u.name: d.sha256 for u, d in zip(system.units, master.descs)}
+    metadata = {
+        "mocosim": {"format": "1", "scenario_name": sc.name, "law": sc.law or "", "robot": sc.robot or "",
+                    "seed": str(s.seed), "period_ns": str(system.period_ns),
+                    "duration_ns": str(system.duration_ns), "form": "generic" if sc.generic else "high-level",
+                    "scenario_sha256": hashlib.sha256(doc_text.encode()).hexdigest()},
+        "versions": versions(),
+        "fmus": fmus,
+    }
+    attachments = [("scenario.yaml", "application/yaml", doc_text.encode())]
+    if sc.spec is not None:
+        attachments.append(("robot.urdf", "application/xml", sc.spec["urdf"].encode()))
+        for role in ("plant", "controller"):
+            if role in sc.resolved:
+                attachments.append((f"{role}_model.json", "application/json",
+                                    json.dumps(belief_spec(sc, role)).encode()))
+    channels, tf_source = channel_plan(sc)
+    from controllers.model import RobotModel
+    joint_names = RobotModel(sc.spec).joint_names if sc.spec is not None else None
+    tf_every = max(1, round(10_000_000 / system.period_ns))  # /tf up to 100 Hz
+    rec = McapRecorder(log_path, channels=channels, joint_names=joint_names,
+                       urdf=sc.spec["urdf"] if sc.spec else None, tf_source=tf_source if joint_names else None,
+                       tf_every=tf_every, metadata=metadata, attachments=attachments)
+    result = master.run([rec])
+    return log_path, result

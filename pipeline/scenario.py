@@ -1,0 +1,435 @@
+"""Scenario documents: load (safe YAML), check once at the edge into typed objects, expand.
+
+Two forms, one per document:
+- high level: `robot`, `period`, `duration`, `plant`, `trajectory`, `controller`, `latency`
+  (`sensor`, `actuator`), expanded into plant, trajectory and controller FMUs and their
+  connections;
+- generic: `units` (each an FMU path, or a built-in block, with values) and `connections`,
+  for bringing one's own FMUs.
+Durations are "1ms", "0.5 s", "250us", "10 ns" or a number of seconds; they become integer ns.
+Every mistake is a UserError naming the file, the key path and what was expected.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import os
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
+
+from controllers.block import coerce_value, resolve_shape
+from controllers.registry import KINDS, LAWS, PLANTS, TRAJECTORIES
+from controllers.robots import BUILTIN_ROBOTS, robot_spec
+
+from .errors import UserError, did_you_mean
+from .system import Connection, System, Unit
+
+_UNITS_NS = {"s": 1_000_000_000, "ms": 1_000_000, "us": 1_000, "µs": 1_000, "ns": 1}
+_DURATION = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(s|ms|us|µs|ns)?\s*$")
+
+
+def parse_duration(value: Any) -> int:
+    """'1ms', '0.5 s', 2e-3 (seconds) -> integer nanoseconds."""
+    if isinstance(value, bool):
+        raise ValueError("expected a duration such as '1ms', '0.5 s' or a number of seconds")
+    if isinstance(value, (int, float)):
+        if not math.isfinite(value):
+            raise ValueError("expected a finite duration")
+        return int(round(value * 1e9))
+    if isinstance(value, str):
+        m = _DURATION.match(value)
+        if m:
+            return int(round(float(m.group(1)) * _UNITS_NS[m.group(2) or "s"]))
+    raise ValueError(f"expected a duration such as '1ms', '0.5 s' or a number of seconds, got {value!r}")
+
+
+def _nonneg(v: int) -> int:
+    if v < 0:
+        raise ValueError(f"expected a duration >= 0, got {v / 1e9:g} s")
+    return v
+
+
+def _positive(v: int) -> int:
+    if v <= 0:
+        raise ValueError(f"expected a duration > 0, got {v / 1e9:g} s")
+    return v
+
+
+Duration = Annotated[int, BeforeValidator(parse_duration)]
+NonNegDuration = Annotated[int, BeforeValidator(lambda v: _nonneg(parse_duration(v)))]
+PosDuration = Annotated[int, BeforeValidator(lambda v: _positive(parse_duration(v)))]
+Initial = Literal["start", "first"] | float
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Payload(_Strict):
+    mass: float = Field(0.0, ge=0)            # [kg]
+    com: list[float] = [0.0, 0.0, 0.0]        # [m] in the end-effector frame
+
+
+class ModelBelief(_Strict):
+    """The robot as a unit believes it (controller) or is (plant)."""
+    payload: Payload = Payload()
+    param_error: float = Field(0.0, gt=-1)    # relative error on inertial parameters
+    param_error_seed: int = -1                # -1: all bodies scaled alike
+
+
+class Latency(_Strict):
+    sensor: NonNegDuration = 0     # plant -> controller (q, dq)
+    actuator: NonNegDuration = 0   # controller -> plant (tau)
+    initial: Initial = "start"     # what a receiver holds before the first value arrives
+
+
+class Section(BaseModel):
+    """A block section: its own keys plus the block's declared parameters (checked later)."""
+    model_config = ConfigDict(extra="allow", frozen=True)
+
+
+class PlantSection(Section):
+    backend: Literal["python"] = "python"
+    model: ModelBelief = ModelBelief()
+    period: PosDuration | None = None
+
+
+class TrajectorySection(Section):
+    kind: str = "constant"
+    period: PosDuration | None = None
+
+
+class ControllerSection(Section):
+    law: str
+    model: ModelBelief = ModelBelief()
+    period: PosDuration | None = None
+
+
+class HighLevel(_Strict):
+    name: str | None = None
+    description: str = ""
+    robot: str
+    period: PosDuration
+    duration: NonNegDuration
+    seed: int = 0
+    plant: PlantSection = PlantSection()
+    trajectory: TrajectorySection = TrajectorySection()
+    controller: ControllerSection
+    latency: Latency = Latency()
+    record: list[str] = []
+    checks: dict[str, Any] = {}
+    guards: dict[str, float] = {}
+    wall_limit: PosDuration | None = None
+
+
+class BuiltinFmu(_Strict):
+    kind: Literal["plant", "trajectory", "law"]
+    name: str
+    robot: str
+
+
+class GenericUnit(_Strict):
+    name: str
+    fmu: str | BuiltinFmu
+    period: PosDuration | None = None
+    values: dict[str, Any] = {}
+
+
+class GenericConnection(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    src: str = Field(alias="from")
+    dst: str = Field(alias="to")
+    latency: NonNegDuration = 0
+    initial: Initial = "start"
+
+
+class Generic(_Strict):
+    name: str | None = None
+    description: str = ""
+    robot: str | None = None   # for the 3D view and the validation checks
+    period: PosDuration
+    duration: NonNegDuration
+    seed: int = 0
+    units: list[GenericUnit]
+    connections: list[GenericConnection] = []
+    record: list[str] = []
+    checks: dict[str, Any] = {}
+    guards: dict[str, float] = {}
+    wall_limit: PosDuration | None = None
+
+
+# ---- loading ---------------------------------------------------------------------------
+def _loc(loc) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _model_fields(model_cls, loc):
+    """Field names of the pydantic model at `loc` (for 'did you mean')."""
+    cls = model_cls
+    for part in loc:
+        if isinstance(part, int) or cls is None:
+            continue
+        f = cls.model_fields.get(part)
+        if f is None:
+            return []
+        ann = f.annotation
+        cls = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+        for arg in getattr(ann, "__args__", ()) or ():
+            if isinstance(arg, type) and issubclass(arg, BaseModel):
+                cls = arg
+    return list(cls.model_fields) if cls else []
+
+
+def _pydantic_error(exc: ValidationError, file: str, model_cls) -> UserError:
+    err = exc.errors()[0]
+    loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or p in ("function-after",))))
+    key = _loc(loc)
+    if err["type"] == "extra_forbidden":
+        fields = _model_fields(model_cls, loc[:-1])
+        return UserError(f"unknown key {loc[-1]!r}{did_you_mean(loc[-1], fields)}", file=file, key=key)
+    if err["type"] == "missing":
+        return UserError("required key is missing", file=file, key=key)
+    msg = err["msg"].removeprefix("Value error, ")
+    return UserError(f"{msg} (got {err.get('input')!r})" if "got" not in msg else msg, file=file, key=key)
+
+
+def set_dotted(doc: dict, dotted: str, value: Any) -> None:
+    """doc['a']['b'] = value for 'a.b' (creates sections; list indices allowed: 'a.0.b')."""
+    parts = dotted.split(".")
+    node = doc
+    for p in parts[:-1]:
+        if isinstance(node, list):
+            node = node[int(p)]
+        else:
+            node = node.setdefault(p, {})
+            if not isinstance(node, (dict, list)):
+                raise UserError(f"cannot set {dotted!r}: {p!r} is not a section", key=dotted)
+    if isinstance(node, list):
+        node[int(parts[-1])] = value
+    else:
+        node[parts[-1]] = value
+
+
+def load_document(path: str | Path, overrides: list[str] | dict | None = None) -> dict:
+    """Safe-load a YAML scenario and apply `key.path=value` overrides (values parsed as YAML)."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError("scenario file not found", file=str(path))
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise UserError(f"malformed YAML{where}: {getattr(exc, 'problem', exc)}", file=str(path)) from None
+    except UnicodeDecodeError:
+        raise UserError("not a text file", file=str(path)) from None
+    if not isinstance(doc, dict):
+        raise UserError("expected a mapping of keys at the top level", file=str(path))
+    items = overrides.items() if isinstance(overrides, dict) else [
+        _split_override(o) for o in (overrides or [])]
+    for key, value in items:
+        set_dotted(doc, key, value)
+    return doc
+
+
+def _split_override(text: str):
+    if "=" not in text:
+        raise UserError(f"expected dotted.key=value, got {text!r}", key="--set")
+    key, raw = text.split("=", 1)
+    try:
+        return key.strip(), yaml.safe_load(raw)
+    except yaml.YAMLError:
+        raise UserError(f"cannot parse the value of {key!r}", key="--set") from None
+
+
+class Scenario:
+    """A checked scenario: the document (resolved values included) and its typed form."""
+
+    def __init__(self, doc: dict, file: str = "<scenario>"):
+        self.file = file
+        self.doc = copy.deepcopy(doc)
+        model_cls = Generic if "units" in doc else HighLevel
+        try:
+            self.typed = model_cls.model_validate(doc)
+        except ValidationError as exc:
+            raise _pydantic_error(exc, file, model_cls) from None
+        self.generic = model_cls is Generic
+        self.name = self.typed.name or Path(file).stem
+        self.spec = None
+        self.robot = self.typed.robot
+        if self.robot is not None:
+            self.spec = _robot(self.robot, file)
+        self.resolved: dict[str, dict[str, np.ndarray]] = {}
+        if not self.generic:
+            self._check_high_level()
+
+    @classmethod
+    def load(cls, path, overrides=None) -> "Scenario":
+        return cls(load_document(path, overrides), str(path))
+
+    # ---- the high-level form ---------------------------------------------------------
+    def _check_high_level(self):
+        s, n = self.typed, len(self._q_home())
+        plant = PLANTS["rigid"]
+        pvals = _block_values(plant, s.plant, {"backend", "model", "period"}, n, self, "plant")
+        pvals.update(_belief(s.plant.model))
+        pvals.setdefault("q0", np.asarray(self._q_home(), dtype=float))
+        self.resolved["plant"] = plant.resolve_params(n, pvals)
+        kind = s.trajectory.kind
+        if kind not in TRAJECTORIES:
+            raise UserError(f"unknown trajectory {kind!r}{did_you_mean(kind, TRAJECTORIES)}",
+                            file=self.file, key="trajectory.kind")
+        traj = TRAJECTORIES[kind]
+        tvals = _block_values(traj, s.trajectory, {"kind", "period"}, n, self, "trajectory")
+        q0 = self.resolved["plant"]["q0"]
+        for key in ("q_start", "q_goal", "q_offset"):
+            if key in {p.name for p in traj.params} and key not in tvals:
+                tvals[key] = q0
+        self.resolved["trajectory"] = traj.resolve_params(n, tvals)
+        law = s.controller.law
+        if law not in LAWS:
+            raise UserError(f"unknown law {law!r}{did_you_mean(law, LAWS)}", file=self.file, key="controller.law")
+        lcls = LAWS[law]
+        cvals = _block_values(lcls, s.controller, {"law", "model", "period"}, n, self, "controller")
+        cvals.update(_belief(s.controller.model))
+        self.resolved["controller"] = lcls.resolve_params(n, cvals)
+        for role in ("plant", "trajectory", "controller"):
+            per = getattr(s, role).period
+            if per is not None and per % s.period:
+                raise UserError(f"{per / 1e6:g} ms is not a multiple of the base period {s.period / 1e6:g} ms",
+                                file=self.file, key=f"{role}.period")
+        if s.duration % s.period:
+            raise UserError(f"{s.duration / 1e9:g} s is not a multiple of the period {s.period / 1e9:g} s",
+                            file=self.file, key="duration")
+
+    def _q_home(self):
+        return self.spec.get("q_home") or [0.0] * _n_of(self.spec)
+
+    def named_configuration(self, name: str, key: str):
+        confs = dict(self.spec.get("configurations") or {})
+        if self.spec.get("q_home") is not None:
+            confs.setdefault("home", self.spec["q_home"])
+        if name not in confs:
+            raise UserError(f"unknown configuration {name!r}{did_you_mean(name, confs)}", file=self.file, key=key)
+        return confs[name]
+
+    @property
+    def law(self) -> str | None:
+        return None if self.generic else self.typed.controller.law
+
+    def to_system(self, cache_dir: Path) -> System:
+        """The generic System, FMUs built (or taken from the cache) by content hash."""
+        from fmus.slave import build_block_fmu
+
+        s = self.typed
+        if self.generic:
+            units = []
+            for k, u in enumerate(s.units):
+                if isinstance(u.fmu, BuiltinFmu):
+                    b = u.fmu
+                    if b.name not in KINDS[b.kind]:
+                        raise UserError(f"unknown {b.kind} {b.name!r}{did_you_mean(b.name, KINDS[b.kind])}",
+                                        file=self.file, key=f"units[{k}].fmu.name")
+                    path = build_block_fmu(b.kind, b.name, _robot(b.robot, self.file), cache_dir)
+                else:
+                    path = Path(u.fmu)
+                    if not path.is_absolute():
+                        path = (Path(self.file).parent / path) if not path.is_file() else path
+                    if not path.is_file():
+                        raise UserError(f"FMU file not found: {u.fmu}", file=self.file, key=f"units[{k}].fmu")
+                units.append(Unit(u.name, path, dict(u.values), u.period, ""))
+            conns = tuple(Connection(c.src, c.dst, c.latency, c.initial) for c in s.connections)
+            return System(s.period, s.duration, tuple(units), conns, tuple(s.record))
+        spec = self.spec
+        law = s.controller.law
+        units = (
+            Unit("plant", build_block_fmu("plant", "rigid", spec, cache_dir),
+                 _fmu_values(self.resolved["plant"]), s.plant.period, "plant"),
+            Unit("trajectory", build_block_fmu("trajectory", s.trajectory.kind, spec, cache_dir),
+                 _fmu_values(self.resolved["trajectory"]), s.trajectory.period, "trajectory"),
+            Unit("controller", build_block_fmu("law", law, spec, cache_dir),
+                 _fmu_values(self.resolved["controller"]), s.controller.period, "controller"),
+        )
+        lat, init = s.latency, s.latency.initial
+        lcls = LAWS[law]
+        ins = {p.name for p in lcls.inputs}
+        conns = [Connection(f"plant.{v}", f"controller.{v}", lat.sensor, init) for v in ("q", "dq") if v in ins]
+        conns += [Connection(f"trajectory.{v}", f"controller.{v}", 0, "start")
+                  for v in ("q_d", "dq_d", "ddq_d") if v in ins]
+        conns.append(Connection("controller.tau", "plant.tau", lat.actuator, init))
+        record = ["plant.tau_applied", "plant.E", "plant.U"]
+        record += [f"controller.{p.name}" for p in lcls.outputs if p.name != "tau"]
+        record += [r for r in s.record if r not in record]
+        return System(s.period, s.duration, units, tuple(conns), tuple(record))
+
+    def resolved_document(self) -> dict:
+        """The document with every block parameter resolved (what the log stores)."""
+        doc = copy.deepcopy(self.doc)
+        doc["resolved"] = {role: {k: v.tolist() for k, v in p.items()} for role, p in self.resolved.items()}
+        return doc
+
+
+def _n_of(spec):
+    from controllers.model import RobotModel
+    return RobotModel(spec).n
+
+
+def _robot(name: str, file: str) -> dict:
+    try:
+        return robot_spec(name)
+    except KeyError:
+        raise UserError(f"unknown robot {name!r}{did_you_mean(name, BUILTIN_ROBOTS)} "
+                        "(or give the path of a .urdf file)", file=file, key="robot") from None
+    except (OSError, ValueError) as exc:
+        raise UserError(f"cannot read the robot: {exc}", file=file, key="robot") from None
+
+
+def _belief(m: ModelBelief) -> dict:
+    return {"payload_mass": m.payload.mass, "payload_com": m.payload.com,
+            "param_error": m.param_error, "param_error_seed": m.param_error_seed}
+
+
+def _block_values(cls, section: Section, own: set[str], n: int, sc: Scenario, where: str) -> dict:
+    """The section's extra keys checked against the block's declared parameters."""
+    declared = {p.name: p for p in cls.params}
+    hidden = {"payload_mass", "payload_com", "param_error", "param_error_seed"}
+    out = {}
+    for key, value in (section.model_extra or {}).items():
+        if key not in declared or key in hidden:
+            valid = (set(declared) - hidden) | own
+            raise UserError(f"unknown key {key!r} for {cls.name!r}{did_you_mean(key, valid)}",
+                            file=sc.file, key=f"{where}.{key}")
+        p = declared[key]
+        shape = resolve_shape(p.size, n, cls.n_chi(n))
+        if isinstance(value, str) and shape == (n,):
+            value = sc.named_configuration(value, f"{where}.{key}")
+        if isinstance(value, bool) and not p.integer:
+            raise UserError("expected a number or a list of numbers, got a boolean", file=sc.file,
+                            key=f"{where}.{key}")
+        try:
+            arr = np.asarray(value, dtype=float)
+            if not np.isfinite(arr).all():
+                raise ValueError("expected finite numbers")
+            out[key] = coerce_value(p, arr, shape)
+        except (ValueError, TypeError) as exc:
+            msg = str(exc) if "expected" in str(exc) else f"expected numbers, got {value!r}"
+            if shape == (n,):
+                msg += f"; {cls.name} on this {n}-joint robot takes one value per joint"
+            raise UserError(msg, file=sc.file, key=f"{where}.{key}") from None
+    return out
+
+
+def _fmu_values(p: dict[str, np.ndarray]) -> dict:
+    return {k: (v.reshape(-1).tolist() if v.ndim else float(v)) for k, v in p.items()}
+
+
+def default_cache_dir() -> Path:
+    return Path(os.environ.get("MOCOSIM_CACHE", Path.home() / ".cache" / "mocosim"))

@@ -1,0 +1,106 @@
+"""The URDF's joint tree as parent -> child transforms, for /tf and /tf_static.
+
+For joint j with origin T_o (xyz, rpy) and axis a: T = T_o Rot(a, q_j) (revolute, continuous)
+or T_o Trans(a q_j) (prismatic); fixed joints (and joints not in the model, e.g. locked
+fingers, at 0) are static. Pure numpy, independent of pinocchio (tests compare the two).
+"""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def axis_angle(a: np.ndarray, th: float) -> np.ndarray:
+    a = a / np.linalg.norm(a)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + math.sin(th) * K + (1 - math.cos(th)) * K @ K
+
+
+def quaternion_xyzw(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method)."""
+    tr = np.trace(R)
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        return np.array([(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s])
+    i = int(np.argmax(np.diag(R)))
+    j, k = (i + 1) % 3, (i + 2) % 3
+    s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+    q = np.zeros(4)
+    q[i] = 0.25 * s
+    q[j] = (R[j, i] + R[i, j]) / s
+    q[k] = (R[k, i] + R[i, k]) / s
+    q[3] = (R[k, j] - R[j, k]) / s
+    return q
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    name: str
+    type: str
+    parent: str
+    child: str
+    origin: np.ndarray  # 4x4
+    axis: np.ndarray
+
+
+def parse_joints(urdf: str) -> list[UrdfJoint]:
+    root = ET.fromstring(urdf)
+    out = []
+    for j in root.findall("joint"):
+        o = j.find("origin")
+        xyz = [float(v) for v in (o.get("xyz", "0 0 0").split() if o is not None else [0, 0, 0])]
+        rpy = [float(v) for v in (o.get("rpy", "0 0 0").split() if o is not None else [0, 0, 0])]
+        T = np.eye(4)
+        T[:3, :3] = rpy_matrix(*rpy)
+        T[:3, 3] = xyz
+        ax = j.find("axis")
+        axis = np.array([float(v) for v in ax.get("xyz").split()]) if ax is not None else np.array([1.0, 0, 0])
+        out.append(UrdfJoint(j.get("name"), j.get("type"), j.find("parent").get("link"),
+                             j.find("child").get("link"), T, axis))
+    return out
+
+
+class TfTree:
+    """Transforms of the URDF tree for joint values given in the model's joint order."""
+
+    def __init__(self, urdf: str, joint_names: list[str]):
+        self.joints = parse_joints(urdf)
+        index = {n: i for i, n in enumerate(joint_names)}
+        self.moving = [(j, index[j.name]) for j in self.joints if j.type != "fixed" and j.name in index]
+        self.static = [j for j in self.joints if j.type == "fixed" or j.name not in index]
+
+    @staticmethod
+    def transform(j: UrdfJoint, q: float) -> np.ndarray:
+        M = np.eye(4)
+        if j.type in ("revolute", "continuous"):
+            M[:3, :3] = axis_angle(j.axis, q)
+        elif j.type == "prismatic":
+            M[:3, 3] = j.axis * q
+        return j.origin @ M
+
+    def static_transforms(self):
+        return [(j.parent, j.child, j.origin) for j in self.static]
+
+    def moving_transforms(self, q):
+        return [(j.parent, j.child, self.transform(j, float(q[k]))) for j, k in self.moving]
+
+    def world_pose(self, link: str, q) -> np.ndarray:
+        """Pose of `link` in the root link frame (composes the chain)."""
+        by_child = {j.child: j for j in self.joints}
+        values = {j.name: float(q[k]) for j, k in self.moving}
+        T = np.eye(4)
+        while link in by_child:
+            j = by_child[link]
+            T = self.transform(j, values.get(j.name, 0.0)) @ T
+            link = j.parent
+        return T
