@@ -160,7 +160,8 @@ class FmuInstance:
             try:
                 self.fmu.instantiate(callbacks=cb, loggingOn=True)
             except Exception as exc:
-                raise RunError(f"instantiate failed: {exc}", unit=self.name) from None
+                last = f" ({self.messages[-1]})" if self.messages else ""
+                raise RunError(f"instantiate failed: {exc}{last}", unit=self.name) from None
             self._call("setupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)
             self._set_values(values)
             self._call("enterInitializationMode", self.fmu.enterInitializationMode)

@@ -296,6 +296,7 @@ class Master:
         wall0 = time.perf_counter()
         self.t_ns = t0
         started = []
+        starts = []
         try:
             for obs in observers:
                 obs.on_start(self)
@@ -317,12 +318,13 @@ class Master:
                                             key=f"units.{u.name}.values.{name}")
                         values.update(zip(names, arr.tolist()))
                 inst.instantiate(t0 * 1e-9, (t0 + sysm.duration_ns) * 1e-9, values)
+                starts.append(values)
             self.instances = insts
             get_bufs = [insts[i].prepare(names) for i, names, _ in self.segments]
             set_bufs = [insts[i].prepare(self.in_names[i]) for i in range(len(insts))]
-            for i, buf in enumerate(set_bufs):  # receivers start from their declared start values
+            for i, buf in enumerate(set_bufs):  # receivers start from their start values
                 for j, nme in enumerate(self.in_names[i]):
-                    start = self.descs[i].variables[nme].start
+                    start = starts[i].get(nme, self.descs[i].variables[nme].start)
                     buf[2][j] = float(start) if start not in (None, "") else 0.0
             for ln in self.lines:
                 if ln.initial not in ("start", "first"):

@@ -338,7 +338,7 @@ class Scenario:
                     if b.name not in KINDS[b.kind]:
                         raise UserError(f"unknown {b.kind} {b.name!r}{did_you_mean(b.name, KINDS[b.kind])}",
                                         file=self.file, key=f"units[{k}].fmu.name")
-                    path = build_block_fmu(b.kind, b.name, _robot(b.robot, self.file), cache_dir)
+                    path = build_block_fmu(KINDS[b.kind][b.name], _robot(b.robot, self.file), cache_dir)
                 else:
                     path = Path(u.fmu)
                     if not path.is_absolute():
@@ -351,11 +351,11 @@ class Scenario:
         spec = self.spec
         law = s.controller.law
         units = (
-            Unit("plant", build_block_fmu("plant", "rigid", spec, cache_dir),
+            Unit("plant", build_block_fmu(PLANTS["rigid"], spec, cache_dir),
                  _fmu_values(self.resolved["plant"]), s.plant.period, "plant"),
-            Unit("trajectory", build_block_fmu("trajectory", s.trajectory.kind, spec, cache_dir),
+            Unit("trajectory", build_block_fmu(TRAJECTORIES[s.trajectory.kind], spec, cache_dir),
                  _fmu_values(self.resolved["trajectory"]), s.trajectory.period, "trajectory"),
-            Unit("controller", build_block_fmu("law", law, spec, cache_dir),
+            Unit("controller", build_block_fmu(LAWS[law], spec, cache_dir),
                  _fmu_values(self.resolved["controller"]), s.controller.period, "controller"),
         )
         lat, init = s.latency, s.latency.initial

@@ -1,0 +1,147 @@
+"""The master's sampling, latency and ordering semantics, exactly, on units with known answers."""
+import numpy as np
+import pytest
+
+import units
+from fmus.slave import build_block_fmu
+from pipeline.errors import UserError
+from pipeline.master import Master, Observer
+from pipeline.system import Connection, System, Unit
+
+MS = 1_000_000
+
+
+class Trace(Observer):
+    """Collects every evaluated output: trace[(unit, name)] = list of (t_ns, value)."""
+
+    def __init__(self):
+        self.data = {}
+
+    def on_outputs(self, t_ns, unit, names, values):
+        for n, v in zip(names, values):
+            self.data.setdefault((unit, n), []).append((t_ns, float(v)))
+
+    def series(self, unit, name):
+        a = np.array(self.data[(unit, name)])
+        return a[:, 0].astype(np.int64), a[:, 1]
+
+
+def fmu(cache, cls):
+    return build_block_fmu(cls, None, cache)
+
+
+def run(cache, units_, conns, period=MS, duration=10 * MS, record=()):
+    trace = Trace()
+    m = Master(System(period, duration, tuple(units_), tuple(conns), tuple(record)), cache)
+    res = m.run([trace])
+    return res, trace
+
+
+def test_pass_through_chain_has_no_delay_at_latency_zero(cache):
+    us = [Unit("clock", fmu(cache, units.Clock)), Unit("a", fmu(cache, units.Pass)),
+          Unit("b", fmu(cache, units.Pass)), Unit("c", fmu(cache, units.Pass))]
+    # declared out of order on purpose: the master orders by dependencies
+    conns = [Connection("b.y", "c.u"), Connection("a.y", "b.u"), Connection("clock.y", "a.u")]
+    res, tr = run(cache, us, conns, record=("c.y",))
+    assert res.completed
+    t, y = tr.series("c", "y")
+    assert np.allclose(y, t * 1e-9, atol=1e-15, rtol=0)  # c sees the clock at the same instant
+
+
+@pytest.mark.parametrize("k", [1, 3])
+def test_whole_period_latency_is_a_delay_line(cache, k):
+    us = [Unit("clock", fmu(cache, units.Clock)), Unit("a", fmu(cache, units.Pass), {"u": -1.0})]
+    res, tr = run(cache, us, [Connection("clock.y", "a.u", latency_ns=k * MS)], record=("a.y",))
+    t, y = tr.series("a", "y")
+    expected = np.where(t >= k * MS, (t - k * MS) * 1e-9, -1.0)  # start value before the first arrival
+    assert np.allclose(y, expected, atol=1e-15, rtol=0)
+
+
+def test_initial_first_and_number(cache):
+    us = [Unit("clock", fmu(cache, units.Clock)), Unit("a", fmu(cache, units.Pass)),
+          Unit("b", fmu(cache, units.Pass))]
+    conns = [Connection("clock.y", "a.u", 2 * MS, "first"), Connection("clock.y", "b.u", 2 * MS, 7.5)]
+    _, tr = run(cache, us, conns, record=("a.y", "b.y"))
+    t, ya = tr.series("a", "y")
+    _, yb = tr.series("b", "y")
+    assert np.array_equal(ya[:2], [0.0, 0.0]) and ya[2] == 0.0 and ya[3] == pytest.approx(1e-3, abs=0)
+    assert np.array_equal(yb[:2], [7.5, 7.5]) and yb[2] == 0.0
+
+
+def test_fractional_latency_splits_the_receivers_step(cache):
+    """A unit step at 2 ms through 0.5 ms latency into an integrator: x(t) = max(0, t - 2.5 ms)."""
+    us = [Unit("step", fmu(cache, units.Step), {"t_step": 0.002}), Unit("int", fmu(cache, units.Integrator))]
+    _, tr = run(cache, us, [Connection("step.y", "int.u", latency_ns=MS // 2)], record=("int.y",))
+    t, x = tr.series("int", "y")
+    assert np.allclose(x, np.maximum(0.0, t * 1e-9 - 0.0025), atol=1e-15, rtol=0)
+    _, tr = run(cache, us, [Connection("step.y", "int.u", latency_ns=1_700_000)], record=("int.y",))
+    t, x = tr.series("int", "y")
+    assert np.allclose(x, np.maximum(0.0, t * 1e-9 - 0.0037), atol=1e-15, rtol=0)
+
+
+def _discrete_pd(kp, kd, h, K, delay):
+    """Exact sampled-data double integrator under PD with ZOH and `delay` samples of delay."""
+    x, v = 1.0, 0.0
+    us = [0.0] * delay  # start value of the plant's input
+    xs = []
+    for _ in range(K + 1):
+        xs.append(x)
+        us.append(-kp * x - kd * v)
+        u = us.pop(0)
+        x, v = x + v * h + 0.5 * u * h * h, v + u * h
+    return np.array(xs)
+
+
+@pytest.mark.parametrize("delay", [0, 1, 4])
+def test_double_integrator_under_pd_matches_sampled_data_solution(cache, delay):
+    us = [Unit("plant", fmu(cache, units.DoubleIntegrator)), Unit("ctrl", fmu(cache, units.PD))]
+    conns = [Connection("plant.x", "ctrl.x"), Connection("plant.v", "ctrl.v"),
+             Connection("ctrl.u", "plant.u", latency_ns=delay * MS)]
+    res, tr = run(cache, us, conns, duration=200 * MS)
+    _, x = tr.series("plant", "x")
+    assert np.allclose(x, _discrete_pd(100.0, 20.0, 1e-3, 200, delay), atol=1e-12, rtol=0)
+    # and the continuous-time limit is approached at latency 0: x(t) = (1 + 10 t) e^{-10 t}
+    if delay == 0:
+        tt = np.arange(201) * 1e-3
+        assert np.abs(x - (1 + 10 * tt) * np.exp(-10 * tt)).max() < 0.01
+
+
+def test_multirate_controller_holds_between_its_samples(cache):
+    us = [Unit("plant", fmu(cache, units.DoubleIntegrator)), Unit("ctrl", fmu(cache, units.PD), period_ns=2 * MS)]
+    conns = [Connection("plant.x", "ctrl.x"), Connection("plant.v", "ctrl.v"), Connection("ctrl.u", "plant.u")]
+    _, tr = run(cache, us, conns, duration=20 * MS)
+    t, u = tr.series("ctrl", "u")
+    assert np.array_equal(t, np.arange(0, 21, 2) * MS)  # evaluated at its own instants only
+    _, x = tr.series("plant", "x")
+    ref = _discrete_pd(100.0, 20.0, 2e-3, 10, 0)
+    assert np.allclose(x[::2], ref, atol=1e-12)
+
+
+def test_zero_latency_feedthrough_loop_is_named(cache):
+    us = [Unit("a", fmu(cache, units.Pass)), Unit("b", fmu(cache, units.Pass))]
+    with pytest.raises(UserError, match=r"loop: (a\.y -> b\.y -> a\.y|b\.y -> a\.y -> b\.y)"):
+        Master(System(MS, 10 * MS, tuple(us), (Connection("a.y", "b.u"), Connection("b.y", "a.u"))), cache)
+    # latency on one connection breaks the loop
+    m = Master(System(MS, 10 * MS, tuple(us), (Connection("a.y", "b.u"), Connection("b.y", "a.u", MS))), cache)
+    assert m.run().completed
+
+
+def test_unknown_variable_names_close_ones(cache):
+    us = [Unit("clock", fmu(cache, units.Clock)), Unit("a", fmu(cache, units.Pass))]
+    with pytest.raises(UserError, match=r"no variable 'uu'.*did you mean 'u'"):
+        Master(System(MS, 10 * MS, tuple(us), (Connection("clock.y", "a.uu"),)), cache)
+
+
+@pytest.mark.parametrize("mode, what", [(1, "injected fault"), (2, "non-finite output"), (3, "diverged")])
+def test_a_fault_ends_the_run_early_and_keeps_the_outputs(cache, mode, what):
+    us = [Unit("clock", fmu(cache, units.Clock)),
+          Unit("f", fmu(cache, units.Faulty), {"t_fault": 0.005, "mode": mode})]
+    trace = Trace()
+    m = Master(System(MS, 20 * MS, tuple(us), (Connection("clock.y", "f.u"),), ("f.y",)), cache,
+               guards={"f.y": 1e3})
+    res = m.run([trace])
+    assert res.status == "ended_early" and what in res.reason
+    assert res.unit == "f"
+    assert res.t_end_ns >= 5 * MS
+    t, _ = trace.series("f", "y")
+    assert t[0] == 0 and t[-1] >= 4 * MS  # the outputs up to the fault were observed
