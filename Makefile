@@ -1,0 +1,30 @@
+# Two commands do all set-up on a fresh clone: `make demo` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test install gate bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+## demo: install, build the FMUs, run the computed-torque scenario, print the log path
+demo: $(STAMP)
+	$(BIN)/mocosim run scenarios/panda_computed_torque.yaml
+
+## test: install (with dev extras) and run the test suite
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+## bench: the closed-loop benchmark (FMU loop vs the bare in-process loop)
+bench: $(STAMP)
+	$(BIN)/python benchmarks/closed_loop.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache

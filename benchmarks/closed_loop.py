@@ -1,0 +1,82 @@
+"""Closed-loop speed: panda, computed-torque tracking, 1 kHz, plant + trajectory + controller.
+
+Runs, back to back in one process: the FMU loop with MCAP recording, the FMU loop without
+recording, and the bare in-process loop of the same maths (pipeline/reference_loop.py).
+Prints steps/s and the ratios measured in this run (absolute times drift on a shared machine)
+and writes them to a JSON file.
+
+    python benchmarks/closed_loop.py [--duration 10] [--short] [--json benchmarks/closed_loop.json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import os
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
+    ap.add_argument("--short", action="store_true", help="1 s simulated: a sanity check of the ratios' direction")
+    ap.add_argument("--json", default=str(ROOT / "benchmarks" / "closed_loop.json"))
+    args = ap.parse_args(argv)
+    duration = 1.0 if args.short else args.duration
+
+    from pipeline.master import Master
+    from pipeline.reference_loop import run_in_process
+    from pipeline.run import run_scenario
+    from pipeline.scenario import Scenario, default_cache_dir
+
+    scen = ROOT / "scenarios" / "panda_computed_torque.yaml"
+    sc = Scenario.load(scen, [f"duration={duration}"])
+    steps = sc.typed.duration // sc.typed.period
+    cache = default_cache_dir()
+    sc.to_system(cache)  # build the FMUs before timing
+
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        t = time.perf_counter()
+        _, res = run_scenario(sc, log_path=Path(tmp) / "bench.mcap", cache_dir=cache)
+        results["fmu_recorded"] = steps / (time.perf_counter() - t)
+        assert res.completed, res.reason
+    t = time.perf_counter()
+    res = Master(sc.to_system(cache), cache).run([])
+    results["fmu_unrecorded"] = steps / (time.perf_counter() - t)
+    assert res.completed, res.reason
+    t = time.perf_counter()
+    run_in_process(sc)
+    results["in_process"] = steps / (time.perf_counter() - t)
+
+    report = {
+        "loop": "panda computed torque, 1 kHz, plant+trajectory+controller",
+        "simulated_s": duration,
+        "steps": steps,
+        "steps_per_s": {k: round(v, 1) for k, v in results.items()},
+        "ratios": {
+            "fmu_recorded / in_process": round(results["fmu_recorded"] / results["in_process"], 3),
+            "fmu_unrecorded / in_process": round(results["fmu_unrecorded"] / results["in_process"], 3),
+            "recording overhead": round(results["fmu_unrecorded"] / results["fmu_recorded"] - 1.0, 3),
+        },
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+    }
+    for k, v in report["steps_per_s"].items():
+        print(f"{k:<16} {v:>10.0f} steps/s")
+    for k, v in report["ratios"].items():
+        print(f"{k:<28} {v:>7.3f}")
+    # a sanity check of the direction, not a timed test: the FMU loop cannot beat its own maths
+    if results["fmu_unrecorded"] > 1.5 * results["in_process"]:
+        raise SystemExit("implausible: the FMU loop is faster than the bare loop of the same maths")
+    if not args.short:
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()

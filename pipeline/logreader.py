@@ -1,0 +1,185 @@
+"""Read a run's MCAP log back in one streaming pass: signals as arrays, metadata, attachments.
+
+Works on a truncated log (a writer killed mid-run): everything up to the last complete chunk is
+returned and `truncated` is True. Messages of our fixed-layout types are decoded with numpy
+at offsets found from the first message of each channel.
+"""
+from __future__ import annotations
+
+import json
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+from mcap.exceptions import McapError
+from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
+from .errors import UserError
+
+
+class _Cdr:
+    def __init__(self, data: bytes):
+        self.b, self.o = data, 4
+
+    def align(self, k):
+        self.o += (-(self.o - 4)) % k
+
+    def u32(self):
+        self.align(4)
+        v = struct.unpack_from("<I", self.b, self.o)[0]
+        self.o += 4
+        return v
+
+    def i32(self):
+        self.align(4)
+        v = struct.unpack_from("<i", self.b, self.o)[0]
+        self.o += 4
+        return v
+
+    def string(self):
+        n = self.u32()
+        s = self.b[self.o:self.o + n - 1].decode()
+        self.o += n
+        return s
+
+    def f64_seq(self):
+        n = self.u32()
+        if n:
+            self.align(8)
+        at = self.o
+        self.o += 8 * n
+        return at, n
+
+
+def _layout(schema: str, data: bytes):
+    """(field names, [(offset, count)], labels) of a JointState or Float64MultiArray message."""
+    r = _Cdr(data)
+    if schema == "sensor_msgs/msg/JointState":
+        r.i32(), r.u32(), r.string()
+        names = [r.string() for _ in range(r.u32())]
+        return ("position", "velocity", "effort"), [r.f64_seq() for _ in range(3)], names
+    if schema == "std_msgs/msg/Float64MultiArray":
+        labels = []
+        for _ in range(r.u32()):
+            labels = r.string().split(",")
+            r.u32(), r.u32()
+        r.u32()
+        return ("data",), [r.f64_seq()], labels
+    return None
+
+
+@dataclass
+class Signal:
+    """A channel's messages: t_ns (k,), and per field an array (k, n)."""
+    topic: str
+    schema: str
+    t_ns: np.ndarray
+    fields: dict[str, np.ndarray]
+    labels: list[str] = field(default_factory=list)
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.t_ns * 1e-9
+
+
+@dataclass
+class RunLog:
+    path: Path
+    metadata: dict[str, dict[str, str]]
+    attachments: dict[str, bytes]
+    counts: dict[str, int]
+    schemas: dict[str, str]
+    signals: dict[str, Signal]
+    strings: dict[str, list[tuple[int, bytes]]]
+    truncated: bool
+    complete: bool
+
+    @property
+    def scenario(self) -> dict:
+        raw = self.attachments.get("scenario.yaml")
+        return yaml.safe_load(raw) if raw else {}
+
+    def model_spec(self, role: str) -> dict | None:
+        raw = self.attachments.get(f"{role}_model.json")
+        return json.loads(raw) if raw else None
+
+    @property
+    def run(self) -> dict[str, str]:
+        return self.metadata.get("run", {})
+
+    @property
+    def status(self) -> str:
+        if self.truncated or not self.run:
+            return "truncated"
+        return self.run.get("status", "unknown")
+
+    def signal(self, topic: str) -> Signal:
+        if topic not in self.signals:
+            raise KeyError(topic)
+        return self.signals[topic]
+
+
+def read_log(path: str | Path, topics: set[str] | None = None) -> RunLog:
+    """One pass over an MCAP log; `topics` limits which channels are decoded."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError("log file not found", file=str(path))
+    schemas, channels = {}, {}
+    metadata, attachments, counts = {}, {}, {}
+    raw: dict[int, list] = {}
+    strings: dict[str, list] = {}
+    truncated, complete = False, False
+    try:
+        with open(path, "rb") as f:
+            for rec in StreamReader(f, skip_magic=False).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec.name
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""))
+                elif isinstance(rec, Message):
+                    topic, schema = channels[rec.channel_id]
+                    counts[topic] = counts.get(topic, 0) + 1
+                    if topics is not None and topic not in topics:
+                        continue
+                    if schema == "std_msgs/msg/String" or schema == "tf2_msgs/msg/TFMessage":
+                        strings.setdefault(topic, []).append((rec.log_time, rec.data))
+                    else:
+                        raw.setdefault(rec.channel_id, []).append((rec.log_time, rec.data))
+                elif isinstance(rec, Attachment):
+                    attachments[rec.name] = bytes(rec.data)
+                elif isinstance(rec, Metadata):
+                    metadata[rec.name] = dict(rec.metadata)
+                elif isinstance(rec, (DataEnd, Footer)):
+                    complete = True
+    except (McapError, struct.error, EOFError, ValueError, KeyError) as exc:
+        if not schemas and not channels:
+            raise UserError(f"not a readable MCAP log ({type(exc).__name__}: {exc})", file=str(path)) from None
+        truncated = True
+    if not complete:
+        truncated = True
+    signals = {}
+    for cid, msgs in raw.items():
+        topic, schema = channels[cid]
+        lay = _layout(schema, msgs[0][1])
+        if lay is None:
+            continue
+        names, slots, labels = lay
+        t = np.fromiter((m[0] for m in msgs), dtype=np.int64, count=len(msgs))
+        fields = {}
+        size = len(msgs[0][1])
+        same = all(len(m[1]) == size for m in msgs)
+        blob = np.frombuffer(b"".join(m[1] for m in msgs), dtype=np.uint8).reshape(len(msgs), -1) if same else None
+        for name, (at, n) in zip(names, slots):
+            if not n:
+                continue
+            if blob is not None:
+                fields[name] = blob[:, at:at + 8 * n].copy().view("<f8").reshape(len(msgs), n)
+            else:
+                fields[name] = np.array([np.frombuffer(m[1], "<f8", n, _layout(schema, m[1])[1][names.index(name)][0])
+                                         for m in msgs])
+        signals[topic] = Signal(topic, schema, t, fields, labels)
+    return RunLog(path, metadata, attachments, counts, {channels[c][0]: channels[c][1] for c in channels},
+                  signals, strings, truncated, complete and not truncated)

@@ -1,0 +1,127 @@
+"""Plant, trajectories and the two foundation laws against closed forms."""
+import numpy as np
+import pytest
+
+from controllers.computed_torque import ComputedTorque
+from controllers.pd import PDGravity
+from controllers.plant import RigidPlant
+from controllers.robots import robot_spec
+from controllers.trajectories import Constant, Quintic, Sines
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return robot_spec("panda")
+
+
+def test_plant_energy_drift_without_friction_and_torque(panda):
+    """RK4 substeps of 0.25 ms: |H(10 s) - H(0)| / |H(0)| < 1e-6 for a panda falling freely."""
+    plant = RigidPlant.create(panda, {"friction": 0, "q0": panda["q_home"], "dq0": 0.5})
+    u = {"tau": np.zeros(7), "u": np.zeros(7)}
+    x = plant.initial_state()
+    y = plant.output(0, u, x)
+    H0 = y["E"][0] + y["U"][0]
+    Hmax_dev = 0.0
+    for k in range(10_000):
+        x = plant.update(k * 1e-3, u, x, 1e-3)
+        if k % 100 == 0:
+            y = plant.output(0, u, x)
+            Hmax_dev = max(Hmax_dev, abs(y["E"][0] + y["U"][0] - H0))
+    assert np.abs(x[7:]).max() > 1.0  # it really moved
+    assert Hmax_dev / abs(H0) < 1e-6
+
+
+def test_plant_rk4_converges_at_fourth_order():
+    spec = robot_spec("planar2")
+    def final(h_int):
+        p = RigidPlant.create(spec, {"q0": [0.3, 0.2], "dq0": [1.0, -2.0], "h_int": h_int})
+        x = p.initial_state()
+        u = {"tau": np.array([0.5, -0.2]), "u": np.zeros(2)}
+        for k in range(100):
+            x = p.update(k * 1e-2, u, x, 1e-2)
+        return x
+    ref = final(1e-4)
+    e1, e2 = np.abs(final(1e-2) - ref).max(), np.abs(final(5e-3) - ref).max()
+    assert 12 < e1 / e2 < 20  # 2^4 = 16
+
+
+def test_plant_actuator_and_saturation(panda):
+    p = RigidPlant.create(panda, {"input_mode": 1, "N": 10.0, "Ka": 2.0, "KT": 0.5, "tau_max": 3.0})
+    tau = p.applied_torque({"u": np.array([0.1, -0.1, 0.2, 0.5, -1.0, 0.0, 0.05]), "tau": np.zeros(7)})
+    assert np.allclose(tau, np.clip(10 * 2 * 0.5 * np.array([0.1, -0.1, 0.2, 0.5, -1.0, 0.0, 0.05]), -3, 3))
+
+
+def test_plant_friction_dissipates(panda):
+    spec = robot_spec("puma560")
+    p = RigidPlant.create(spec, {"q0": spec["q_home"], "dq0": 1.0})
+    x = p.initial_state()
+    u = {"tau": p.model.Q(x[:6]), "u": np.zeros(6)}  # hold gravity: friction alone acts
+    y0 = p.output(0, u, x)
+    for k in range(200):
+        u["tau"] = p.model.Q(x[:6])
+        x = p.update(k * 1e-3, u, x, 1e-3)
+    assert np.abs(x[6:]).max() < 1.0
+
+
+@pytest.mark.parametrize("cls, params", [
+    (Quintic, {"q_start": [0.1, -0.2], "q_goal": [1.0, 0.5], "t_start": 0.3, "T": 1.5}),
+    (Sines, {"q_offset": [0.2, 0.1], "amplitude": [[0.3, 0.1], [0.05, 0.2], [0.0, 0.1]],
+             "omega": [[1.0, 2.0], [3.0, 5.0], [7.0, 0.5]], "phase": 0.4}),
+])
+def test_trajectory_derivatives_are_consistent(cls, params):
+    tr = cls.create(robot_spec("planar2"), params)
+    eps = 1e-6
+    for t in np.linspace(0.0, 2.0, 23):
+        q0, dq, ddq = tr.sample(t)
+        qp, dqp, _ = tr.sample(t + eps)
+        qm, dqm, _ = tr.sample(t - eps)
+        assert np.allclose((qp - qm) / (2 * eps), dq, atol=1e-7)
+        assert np.allclose((dqp - dqm) / (2 * eps), ddq, atol=1e-6)
+
+
+def test_quintic_is_rest_to_rest():
+    tr = Quintic.create(robot_spec("planar2"), {"q_start": [0.0, 1.0], "q_goal": [1.0, -1.0], "T": 2.0})
+    q, dq, ddq = tr.sample(0.0)
+    assert np.allclose(q, [0, 1]) and np.allclose(dq, 0) and np.allclose(ddq, 0)
+    q, dq, ddq = tr.sample(2.0)
+    assert np.allclose(q, [1, -1]) and np.allclose(dq, 0) and np.allclose(ddq, 0)
+    assert np.allclose(tr.sample(1.0)[0], [0.5, 0.0])  # symmetric
+
+
+def test_constant_trajectory():
+    tr = Constant.create(robot_spec("planar2"), {"q_goal": [0.3, -0.4]})
+    q, dq, ddq = tr.sample(5.0)
+    assert np.allclose(q, [0.3, -0.4]) and not dq.any() and not ddq.any()
+
+
+def test_pd_gravity_torque_and_lyapunov(panda):
+    law = PDGravity.create(panda, {"Kp": 50.0, "Kd": 5.0})
+    rng = np.random.default_rng(0)
+    q, dq, qd = rng.uniform(-1, 1, (3, 7))
+    u = {"q": q, "dq": dq, "q_d": qd, "dq_d": np.zeros(7), "ddq_d": np.zeros(7)}
+    y = law.output(0.0, u, None)
+    m = law.model
+    assert np.allclose(y["tau"], 50 * (qd - q) - 5 * dq + m.Q(q))
+    assert np.isclose(y["V"][0], 0.5 * dq @ m.A(q) @ dq + 25 * (qd - q) @ (qd - q))
+    y2 = PDGravity.create(panda, {"Kp": 50.0, "Kd": 5.0, "gravity_at_desired": 1}).output(0.0, u, None)
+    assert np.allclose(y2["tau"] - y["tau"], m.Q(qd) - m.Q(q))
+
+
+def test_computed_torque_linearises_exactly(panda):
+    """With the plant's own model, A^-1 (tau - H) = w: q_ddot = w of [14.23]."""
+    law = ComputedTorque.create(panda, {"omega": [10, 12, 14, 16, 18, 20, 22], "xi": 0.8})
+    rng = np.random.default_rng(1)
+    q, dq, qd, dqd, ddqd = rng.uniform(-1, 1, (5, 7))
+    y = law.output(0.0, {"q": q, "dq": dq, "q_d": qd, "dq_d": dqd, "ddq_d": ddqd}, None)
+    omega = np.array([10, 12, 14, 16, 18, 20, 22.0])
+    w = ddqd + 2 * 0.8 * omega * (dqd - dq) + omega ** 2 * (qd - q)
+    assert np.allclose(law.model.forward_dynamics(q, dq, y["tau"]), w, atol=1e-9)
+
+
+def test_belief_payload_changes_the_law(panda):
+    exact = ComputedTorque.create(panda, {})
+    heavy = ComputedTorque.create(panda, {"payload_mass": 2.0})
+    q = np.array(panda["q_home"])
+    u = {"q": q, "dq": np.zeros(7), "q_d": q, "dq_d": np.zeros(7), "ddq_d": np.zeros(7)}
+    d = heavy.output(0, u, None)["tau"] - exact.output(0, u, None)["tau"]
+    assert np.abs(d).max() > 1.0  # 2 kg at the tool: newtons-metres at the shoulder

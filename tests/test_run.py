@@ -1,0 +1,135 @@
+"""End to end: scenarios through FMUs, against the in-process loop and the chapter's claims."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from controllers.registry import LAWS, PLANTS, TRAJECTORIES
+from controllers.robots import robot_spec
+from fmus.slave import build_block_fmu
+from pipeline.cli import main
+from pipeline.fmi import validate
+from pipeline.logreader import read_log
+from pipeline.reference_loop import run_in_process
+from pipeline.run import run_scenario
+from pipeline.scenario import Scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+SCEN = ROOT / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def ct_run(tmp_path_factory, cache):
+    sc = Scenario.load(SCEN / "panda_computed_torque.yaml")
+    path, res = run_scenario(sc, tmp_path_factory.mktemp("logs"), cache_dir=cache)
+    return sc, path, res
+
+
+def test_computed_torque_tracks_and_equals_the_in_process_loop(ct_run):
+    sc, path, res = ct_run
+    assert res.completed
+    log = read_log(path)
+    js = log.signal("/joint_states")
+    ref = run_in_process(sc)
+    assert np.array_equal(js.fields["position"], ref["q"])  # same maths, bit for bit through FMI
+    err = log.signal("/controller/error")
+    after = err.t >= 0.5
+    assert np.abs(err.fields["position"][after]).max() < 1e-3
+    # it really moved: the quintic spans ~0.5 rad per joint
+    assert np.abs(js.fields["position"][-1] - js.fields["position"][0]).max() > 0.4
+
+
+def test_pd_gravity_converges_to_the_set_point(tmp_path, cache):
+    sc = Scenario.load(SCEN / "panda_pd_gravity.yaml")
+    path, res = run_scenario(sc, tmp_path, cache_dir=cache)
+    assert res.completed
+    log = read_log(path)
+    e = log.signal("/controller/error").fields["position"]
+    assert np.abs(e[0]).max() > 0.3
+    assert np.abs(e[-1]).max() < 1e-4
+    q_goal = np.array(sc.resolved["trajectory"]["q_goal"])
+    assert np.allclose(log.signal("/joint_states").fields["position"][-1], q_goal, atol=1e-4)
+
+
+@pytest.mark.parametrize("kind, cls", [("plant", PLANTS["rigid"]), ("law", LAWS["pd_gravity"]),
+                                       ("law", LAWS["computed_torque"]), ("trajectory", TRAJECTORIES["quintic"]),
+                                       ("trajectory", TRAJECTORIES["sines"])])
+def test_our_fmus_pass_fmpy_validate(cache, kind, cls):
+    assert validate(build_block_fmu(cls, robot_spec("panda"), cache)) == []
+
+
+def test_plant_fmu_runs_under_fmpy_simulate(cache):
+    import fmpy
+
+    path = build_block_fmu(PLANTS["rigid"], robot_spec("planar2"), cache)
+    res = fmpy.simulate_fmu(str(path), stop_time=0.5, output_interval=0.01,
+                            start_values={"tau[1]": 1.0, "friction": 0}, output=["q[1]", "dq[1]"])
+    # planar2 from rest under a constant torque: dq1 grows monotonically
+    assert res["dq[1]"][-1] > 0.05 and np.all(np.diff(res["dq[1]"]) >= -1e-12)
+
+
+def _cli(args):
+    return CliRunner().invoke(main, args, catch_exceptions=False)
+
+
+def test_cli_run_prints_the_log_path_last(tmp_path):
+    r = _cli(["run", str(SCEN / "panda_pd_gravity.yaml"), "-o", str(tmp_path), "--set", "duration=0.05"])
+    assert r.exit_code == 0, r.output
+    last = r.output.strip().splitlines()[-1]
+    assert last.endswith(".mcap") and Path(last).is_file()
+
+
+def _write(tmp_path, doc):
+    p = tmp_path / "s.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+BASE = yaml.safe_load((SCEN / "panda_pd_gravity.yaml").read_text())
+
+
+@pytest.mark.parametrize("patch, words", [
+    ({"robto": "panda"}, ["unknown key 'robto'", "did you mean 'robot'"]),
+    ({"robot": "pandas"}, ["robot", "unknown robot 'pandas'", "did you mean 'panda'"]),
+    ({"controller": {"law": "pd_gravit"}}, ["controller.law", "did you mean 'pd_gravity'"]),
+    ({"controller": {"law": "pd_gravity", "Kp": [1, 2, 3, 4, 5, 6]}}, ["controller.Kp", "7 numbers"]),
+    ({"latency": {"actuator": "-2ms"}}, ["latency.actuator", ">= 0"]),
+    ({"period": "fast"}, ["period", "duration such as"]),
+    ({"duration": "1.0005 s"}, ["duration", "not a multiple"]),
+    ({"trajectory": {"kind": "cubic"}}, ["trajectory.kind", "unknown trajectory"]),
+    ({"controller": {"law": "pd_gravity", "Kpp": 3}}, ["controller.Kpp", "did you mean 'Kp'"]),
+])
+def test_cli_bad_input_exit_2_with_a_message(tmp_path, patch, words):
+    doc = dict(BASE)
+    doc.update(patch)
+    r = _cli(["run", str(_write(tmp_path, doc)), "-o", str(tmp_path)])
+    assert r.exit_code == 2, r.output
+    assert "Traceback" not in r.output
+    for w in words:
+        assert w in r.output, r.output
+
+
+def test_cli_missing_file_and_malformed_yaml(tmp_path):
+    r = _cli(["run", str(tmp_path / "nope.yaml")])
+    assert r.exit_code == 2 and "not found" in r.output
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("robot: [panda\nperiod: 1ms\n")
+    r = _cli(["run", str(bad)])
+    assert r.exit_code == 2 and "malformed YAML" in r.output
+
+
+def test_cli_run_that_diverges_exits_1_and_keeps_its_log(tmp_path):
+    doc = dict(BASE)
+    doc["guards"] = {"plant.dq": 0.05}
+    r = _cli(["run", str(_write(tmp_path, doc)), "-o", str(tmp_path)])
+    assert r.exit_code == 1, r.output
+    log = read_log(r.output.strip().splitlines()[-1])
+    assert log.complete and log.run["status"] == "ended_early" and "diverged" in log.run["reason"]
+
+
+def test_cli_list_shows_robots_and_laws():
+    r = _cli(["list"])
+    for name in ["panda", "ur5", "planar2", "puma560", "pd_gravity", "computed_torque", "quintic", "sines"]:
+        assert name in r.output
