@@ -192,7 +192,12 @@ class FmuInstance:
         except Exception:
             pass
         try:
-            self.fmu.freeInstance()
+            # free the instance but keep the shared library loaded: unloading a pythonfmu
+            # library leaves objects behind that crash the garbage collector later
+            if self.v3:
+                self.fmu.fmi3FreeInstance(self.fmu.component)
+            else:
+                self.fmu.fmi2FreeInstance(self.fmu.component)
         except Exception:
             pass
 
