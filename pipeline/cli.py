@@ -51,6 +51,55 @@ def run(scenario, out_dir, overrides):
     sys.exit(0 if result.completed else 1)
 
 
+@main.command()
+@click.argument("log", type=click.Path(dir_okay=False))
+def info(log):
+    """Duration, channels and message counts, the scenario, complete or truncated."""
+    from .inspect_log import describe
+    from .logreader import read_log
+
+    click.echo(describe(read_log(log)))
+
+
+@main.command()
+@click.argument("log", type=click.Path(dir_okay=False))
+@click.option("--save", type=click.Path(dir_okay=False), help="Write an .rrd file instead of opening a viewer.")
+@click.option("--no-spawn", is_flag=True, help="Send to an already running viewer instead of spawning one.")
+def view(log, save, no_spawn):
+    """Open LOG.mcap in rerun: the 3D robot, every signal, the validation's derived signals."""
+    from .logreader import read_log
+    from .view import view as show
+
+    run_log = read_log(log)
+    derived = {}
+    try:
+        from .validate import derived_signals
+        derived = derived_signals(run_log)
+    except ImportError:
+        pass
+    show(run_log, derived, save=Path(save) if save else None, spawn=not no_spawn)
+    if save:
+        click.echo(save)
+
+
+@main.command()
+@click.argument("log", type=click.Path(dir_okay=False))
+@click.option("-o", "--out", "out_dir", default=None, help="Directory for the new log (default: a temporary one).")
+def replay(log, out_dir):
+    """Re-run the scenario stored in LOG.mcap and say whether the signals are bit-identical."""
+    from .inspect_log import replay as do_replay
+
+    new_path, diffs = do_replay(Path(log), Path(out_dir) if out_dir else None)
+    if diffs:
+        click.echo(f"DIFFERENT from {log}:")
+        for d in diffs:
+            click.echo(f"  {d}")
+    else:
+        click.echo(f"bit-identical: every signal of {log} was reproduced")
+    click.echo(str(new_path))
+    sys.exit(1 if diffs else 0)
+
+
 @main.command(name="list")
 def list_cmd():
     """The built-in robots, laws and trajectories."""

@@ -115,7 +115,8 @@ class McapRecorder(Observer):
         for (unit, var), elems in extra.items():
             k = where[unit][elems[0]][0]
             idx = np.array([where[unit][e][1] for e in elems if where[unit][e][0] == k])
-            ch = ChannelSpec(f"/{unit}/{var}", "array", [(unit, var)], [e for e in elems])
+            labels = [e[len(var):].strip("[]") or var for e in elems]
+            ch = ChannelSpec(f"/{unit}/{var}", "array", [(unit, var)], labels)
             ch.parts = [(k, idx)]
             self.channels.append(ch)
         for ch in self.channels:

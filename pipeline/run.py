@@ -74,17 +74,20 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
     master = Master(system, cache_dir, wall_limit_s=(s.wall_limit / 1e9 if s.wall_limit else None),
                     guards=dict(s.guards))
     log_path = Path(log_path) if log_path else default_log_path(sc, Path(out_dir))
-    doc_text = yaml.safe_dump(sc.resolved_document(), sort_keys=False)
+    doc_text = yaml.safe_dump(sc.doc, sort_keys=False)
     fmus = {u.name: d.sha256 for u, d in zip(system.units, master.descs)}
     metadata = {
         "mocosim": {"format": "1", "scenario_name": sc.name, "law": sc.law or "", "robot": sc.robot or "",
                     "seed": str(s.seed), "period_ns": str(system.period_ns),
                     "duration_ns": str(system.duration_ns), "form": "generic" if sc.generic else "high-level",
-                    "scenario_sha256": hashlib.sha256(doc_text.encode()).hexdigest()},
+                    "scenario_sha256": hashlib.sha256(doc_text.encode()).hexdigest(),
+                    "scenario_file": str(Path(sc.file).resolve())},
         "versions": versions(),
         "fmus": fmus,
     }
-    attachments = [("scenario.yaml", "application/yaml", doc_text.encode())]
+    attachments = [("scenario.yaml", "application/yaml", doc_text.encode()),
+                   ("resolved_parameters.json", "application/json",
+                    json.dumps(sc.resolved_parameters()).encode())]
     if sc.spec is not None:
         attachments.append(("robot.urdf", "application/xml", sc.spec["urdf"].encode()))
         for role in ("plant", "controller"):

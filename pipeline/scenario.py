@@ -370,11 +370,9 @@ class Scenario:
         record += [r for r in s.record if r not in record]
         return System(s.period, s.duration, units, tuple(conns), tuple(record))
 
-    def resolved_document(self) -> dict:
-        """The document with every block parameter resolved (what the log stores)."""
-        doc = copy.deepcopy(self.doc)
-        doc["resolved"] = {role: {k: v.tolist() for k, v in p.items()} for role, p in self.resolved.items()}
-        return doc
+    def resolved_parameters(self) -> dict:
+        """Every block parameter with its value, defaults included (what the log stores)."""
+        return {role: {k: v.tolist() for k, v in p.items()} for role, p in self.resolved.items()}
 
 
 def _n_of(spec):

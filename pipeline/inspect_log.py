@@ -1,0 +1,83 @@
+"""`mocosim info` and `mocosim replay`: what a log holds, and whether a re-run reproduces it."""
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+from .logreader import RunLog, read_log
+
+
+def describe(log: RunLog) -> str:
+    """A human summary: file state, run status, duration, scenario, channels and counts."""
+    meta = log.metadata.get("mocosim", {})
+    lines = [f"log:       {log.path}"]
+    state = "complete" if log.complete else "TRUNCATED (the writer stopped before finishing; data up to the last complete chunk)"
+    lines.append(f"file:      {state}")
+    run = log.run
+    if run:
+        extra = f": {run.get('reason')}" if run.get("reason") else ""
+        lines.append(f"run:       {run.get('status')} after {int(run.get('steps', 0))} steps, "
+                     f"t_end = {int(run.get('t_end_ns', 0)) / 1e9:g} s, wall {float(run.get('wall_s', 0)):.2f} s{extra}")
+    else:
+        lines.append("run:       no end record (the run did not finish writing)")
+    times = [s.t_ns for s in log.signals.values() if len(s.t_ns)]
+    if times:
+        t0, t1 = min(t[0] for t in times), max(t[-1] for t in times)
+        lines.append(f"duration:  {(t1 - t0) / 1e9:g} s of simulated time ({t0 / 1e9:g} .. {t1 / 1e9:g} s)")
+    lines.append(f"scenario:  {meta.get('scenario_name', '?')}  law={meta.get('law') or '-'}  "
+                 f"robot={meta.get('robot') or '-'}  period={int(meta.get('period_ns', 0)) / 1e6:g} ms  "
+                 f"seed={meta.get('seed', '?')}")
+    lines.append("channels:")
+    width = max([len(t) for t in log.counts] + [10])
+    for topic in sorted(log.counts):
+        lines.append(f"  {topic:<{width}}  {log.counts[topic]:>8}  {log.schemas.get(topic, '')}")
+    lines.append("attachments: " + ", ".join(sorted(log.attachments)))
+    versions = log.metadata.get("versions", {})
+    if versions:
+        lines.append("versions:  " + ", ".join(f"{k} {v}" for k, v in versions.items()))
+    fmus = log.metadata.get("fmus", {})
+    for unit, sha in fmus.items():
+        lines.append(f"fmu:       {unit:<12} sha256 {sha[:16]}...")
+    return "\n".join(lines)
+
+
+def compare_logs(a: RunLog, b: RunLog) -> list[str]:
+    """Differences between the signals of two logs (empty: bit-identical)."""
+    diffs = []
+    for topic in sorted(set(a.signals) | set(b.signals)):
+        if topic not in a.signals or topic not in b.signals:
+            diffs.append(f"{topic}: only in one log")
+            continue
+        sa, sb = a.signals[topic], b.signals[topic]
+        if not np.array_equal(sa.t_ns, sb.t_ns):
+            diffs.append(f"{topic}: different time stamps ({len(sa.t_ns)} vs {len(sb.t_ns)} messages)")
+            continue
+        for f in sorted(set(sa.fields) | set(sb.fields)):
+            x, y = sa.fields.get(f), sb.fields.get(f)
+            if x is None or y is None or x.shape != y.shape:
+                diffs.append(f"{topic}.{f}: different shape")
+            elif not np.array_equal(x.view(np.uint64), y.view(np.uint64)):
+                diffs.append(f"{topic}.{f}: max |diff| = {np.nanmax(np.abs(x - y)):.3g}")
+    for topic in ("/tf", "/tf_static", "/robot_description"):
+        if [d for _, d in a.strings.get(topic, [])] != [d for _, d in b.strings.get(topic, [])]:
+            diffs.append(f"{topic}: different messages")
+    return diffs
+
+
+def replay(log_path: Path, out_dir: Path | None = None, cache_dir: Path | None = None):
+    """Re-run the scenario stored in a log; return (new log path, list of differences)."""
+    from .run import run_scenario
+    from .scenario import Scenario
+
+    log = read_log(log_path)
+    doc = log.scenario
+    if not doc:
+        raise UserError("the log holds no scenario (not written by mocosim?)", file=str(log_path))
+    meta = log.metadata.get("mocosim", {})
+    sc = Scenario(doc, meta.get("scenario_file", str(log_path)))
+    out = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="mocosim-replay-"))
+    new_path, _ = run_scenario(sc, out, log_path=out / (Path(log_path).stem + "-replay.mcap"), cache_dir=cache_dir)
+    return new_path, compare_logs(log, read_log(new_path))

@@ -1,0 +1,145 @@
+"""`mocosim view`: a run (and its derived validation signals) as one rerun recording.
+
+The only module that imports rerun. It logs, on a `sim_time` timeline (duration from 0):
+- the robot in 3D: the URDF through rerun's URDF loader (meshes resolved from package://
+  paths with ROS_PACKAGE_PATH) and one transform column per moving joint;
+- every signal of the log as scalar series under its topic (JointState fields per joint name);
+- derived signals given by the validation pipeline under /derived;
+and a blueprint grouping joint positions with the reference, errors, torques and V.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+from rerun.urdf import UrdfTree
+
+from .logreader import RunLog
+
+TIMELINE = "sim_time"
+
+
+def _package_path() -> str:
+    from controllers.robots import example_robot_data_dir
+
+    try:
+        return str(example_robot_data_dir().parent)
+    except FileNotFoundError:
+        return ""
+
+
+def _blueprint(log: RunLog, derived: dict) -> rrb.Blueprint:
+    series = []
+    if "/joint_states" in log.signals:
+        series.append(rrb.TimeSeriesView(name="q vs q_d", origin="/",
+                                         contents=["/joint_states/position/**", "/reference/position/**"]))
+    if "/controller/error" in log.signals:
+        series.append(rrb.TimeSeriesView(name="errors", origin="/controller/error"))
+    torques = [c for c in ("/controller/tau/**", "/joint_states/effort/**")]
+    series.append(rrb.TimeSeriesView(name="torques", origin="/", contents=torques))
+    series.append(rrb.TimeSeriesView(name="V", origin="/", contents=["/controller/V/**", "/derived/V/**",
+                                                                      "/derived/V_dot/**"]))
+    if derived:
+        series.append(rrb.TimeSeriesView(name="derived", origin="/derived"))
+    return rrb.Blueprint(rrb.Horizontal(rrb.Spatial3DView(name="robot", origin="/"),
+                                        rrb.Grid(*series)), collapse_panels=True)
+
+
+def recording_id(log: RunLog) -> str:
+    return log.metadata.get("mocosim", {}).get("scenario_sha256", "")[:32] or log.path.stem
+
+
+def build_recording(log: RunLog, application_id: str = "mocosim") -> rr.RecordingStream:
+    """A rerun RecordingStream for this run (its recording id is stable across tools)."""
+    return rr.RecordingStream(application_id, recording_id=recording_id(log))
+
+
+def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict):
+    urdf = log.attachments.get("robot.urdf")
+    if urdf:
+        os.environ.setdefault("ROS_PACKAGE_PATH", _package_path())
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "robot.urdf"
+            path.write_bytes(urdf)
+            rec.log_file_from_path(path, static=True)
+            tree = UrdfTree.from_file_path(path)
+        js = log.signals.get("/joint_states")
+        if js is not None and "position" in js.fields:
+            names = _joint_names(log)
+            index = [rr.TimeColumn(TIMELINE, duration=js.t)]
+            for joint in tree.joints():
+                if joint.joint_type == "fixed" or joint.name not in names:
+                    continue
+                values = js.fields["position"][:, names.index(joint.name)]
+                rec.send_columns(f"/transforms/{joint.name}", indexes=index,
+                                 columns=joint.compute_transform_columns(values.tolist(), clamp=False))
+    names = _joint_names(log)
+    for topic, sig in log.signals.items():
+        index = [rr.TimeColumn(TIMELINE, duration=sig.t)]
+        for field, values in sig.fields.items():
+            per_joint = sig.schema.endswith("JointState") or (names and values.shape[1] == len(names))
+            labels = names if per_joint else (sig.labels or [])
+            base = f"{topic}/{field}" if sig.schema.endswith("JointState") else topic
+            for j in range(values.shape[1]):
+                label = labels[j] if j < len(labels) else str(j)
+                rec.send_columns(f"{base}/{label}", indexes=index, columns=rr.Scalars.columns(scalars=values[:, j]))
+    for name, (t, values) in derived.items():
+        values = np.asarray(values, dtype=float)
+        values = values.reshape(len(t), -1)
+        for j in range(values.shape[1]):
+            path = f"/derived/{name}" if values.shape[1] == 1 else f"/derived/{name}/{j}"
+            rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=float))],
+                             columns=rr.Scalars.columns(scalars=values[:, j]))
+    rec.send_blueprint(_blueprint(log, derived))
+
+
+def _joint_names(log: RunLog) -> list[str]:
+    import json
+
+    spec = log.attachments.get("plant_model.json")
+    if spec:
+        from controllers.model import RobotModel
+
+        return RobotModel(json.loads(spec)).joint_names
+    return []
+
+
+def view(log: RunLog, derived: dict | None = None, save: Path | None = None, spawn: bool = True) -> None:
+    """Write an .rrd (`save`), or show the run in a spawned (or already running) viewer."""
+    rec = build_recording(log)
+    if save is not None:
+        Path(save).parent.mkdir(parents=True, exist_ok=True)
+        rec.save(str(save))
+    elif spawn:
+        rec.spawn()
+    else:
+        rec.connect_grpc()
+    _log_everything(rec, log, derived or {})
+    rec.flush()
+    rec.disconnect()
+
+
+def rrd_entities(path: Path) -> set[str]:
+    """Entity paths in an .rrd file (rerun's own reader)."""
+    from rerun.chunk import RrdReader
+
+    out = set()
+    reader = RrdReader(path)
+    for store in reader.recordings():
+        for chunk in reader.stream(store=store):
+            out.add(chunk.entity_path)
+    return out
+
+
+def mcap_to_rrd(mcap: Path, rrd: Path) -> None:
+    """`rerun mcap convert` of a log (the rerun CLI that ships with rerun-sdk)."""
+    import subprocess
+    import sys
+
+    exe = Path(sys.executable).with_name("rerun")
+    cmd = [str(exe) if exe.exists() else "rerun", "mcap", "convert", str(mcap), "-o", str(rrd)]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=300)

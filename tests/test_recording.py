@@ -1,0 +1,135 @@
+"""The MCAP log: every channel, metadata and attachments read back; truncation; rerun readers."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from controllers.model import RobotModel
+from pipeline.inspect_log import compare_logs, describe, replay
+from pipeline.logreader import read_log
+from pipeline.run import run_scenario
+from pipeline.scenario import Scenario
+from pipeline.urdf_tf import TfTree
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def pd_log(tmp_path_factory, cache):
+    sc = Scenario.load(ROOT / "scenarios/panda_pd_gravity.yaml", ["duration=0.3"])
+    path, res = run_scenario(sc, tmp_path_factory.mktemp("rec"), cache_dir=cache)
+    assert res.completed
+    return sc, path
+
+
+def test_every_channel_decodes_with_an_independent_decoder(pd_log):
+    sc, path = pd_log
+    ours = read_log(path)
+    decoded = {}
+    with open(path, "rb") as f:
+        for schema, channel, msg, ros in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            decoded.setdefault(channel.topic, []).append((msg.log_time, ros))
+    expected = {"/joint_states", "/reference", "/controller/tau", "/controller/error", "/controller/V",
+                "/plant/E", "/plant/U", "/trajectory/ddq_d", "/robot_description", "/tf_static", "/tf"}
+    assert expected <= set(decoded)
+    names = RobotModel(sc.spec).joint_names
+    steps = 301
+    for topic in ("/joint_states", "/reference", "/controller/tau", "/controller/error", "/controller/V"):
+        assert len(decoded[topic]) == steps
+        assert [t for t, _ in decoded[topic]] == list(range(0, 300_000_001, 1_000_000))  # log_time = sim time
+    js = decoded["/joint_states"]
+    assert list(js[0][1].name) == names
+    assert np.array_equal(np.array([m.position for _, m in js]), ours.signal("/joint_states").fields["position"])
+    assert np.array_equal(np.array([m.effort for _, m in js]), ours.signal("/joint_states").fields["effort"])
+    assert js[5][1].header.stamp.nanosec == 5_000_000
+    assert decoded["/controller/tau"][0][1].position == [] and len(decoded["/controller/tau"][0][1].effort) == 7
+    V = np.array([m.data[0] for _, m in decoded["/controller/V"]])
+    assert np.allclose(V, ours.signal("/controller/V").fields["data"][:, 0])
+    assert decoded["/robot_description"][0][1].data == sc.spec["urdf"]
+    assert len(decoded["/tf"]) == 31  # every 10th step at 1 kHz: 100 Hz
+
+
+def test_tf_composes_to_the_pinocchio_end_effector_pose(pd_log):
+    sc, path = pd_log
+    model = RobotModel(sc.spec)
+    q = read_log(path).signal("/joint_states").fields["position"][100]
+    tree = TfTree(sc.spec["urdf"], model.joint_names)
+    assert np.allclose(tree.world_pose(model.ee_frame, q), model.ee_pose(q), atol=1e-12)
+
+
+def test_metadata_and_attachments_make_the_log_self_contained(pd_log):
+    sc, path = pd_log
+    log = read_log(path)
+    assert log.complete and not log.truncated
+    assert {"mocosim", "versions", "fmus", "run"} <= set(log.metadata)
+    assert log.metadata["mocosim"]["law"] == "pd_gravity" and log.metadata["mocosim"]["seed"] == "0"
+    assert log.metadata["versions"]["pin"] and log.metadata["versions"]["fmpy"]
+    assert set(log.metadata["fmus"]) == {"plant", "trajectory", "controller"}
+    assert all(len(h) == 64 for h in log.metadata["fmus"].values())
+    assert log.run["status"] == "completed" and log.run["steps"] == "300"
+    assert yaml.safe_load(log.attachments["scenario.yaml"]) == sc.doc
+    params = json.loads(log.attachments["resolved_parameters.json"])
+    assert params["controller"]["Kp"] == sc.resolved["controller"]["Kp"].tolist()
+    plant = RobotModel(log.model_spec("plant"))
+    assert np.array_equal(plant.chi(), RobotModel(sc.spec).chi())
+    assert "robot.urdf" in log.attachments
+
+
+def test_replay_is_bit_identical(pd_log, tmp_path, cache):
+    _, path = pd_log
+    new, diffs = replay(path, tmp_path, cache_dir=cache)
+    assert diffs == []
+    # and the comparison is able to see a difference
+    sc = Scenario.load(ROOT / "scenarios/panda_pd_gravity.yaml", ["duration=0.3", "controller.Kp=601"])
+    other, _ = run_scenario(sc, tmp_path, cache_dir=cache)
+    assert compare_logs(read_log(path), read_log(other))
+
+
+def test_a_killed_writer_leaves_a_readable_truncated_log(tmp_path):
+    env = dict(os.environ)
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "run", str(ROOT / "scenarios/panda_pd_gravity.yaml"),
+                             "-o", str(tmp_path), "--set", "duration=60"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 60
+    logs = []
+    while time.time() < deadline:
+        logs = list(tmp_path.glob("*.mcap"))
+        if logs and logs[0].stat().st_size > 300_000:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert logs, proc.stderr.read().decode()
+    log = read_log(logs[0])
+    assert log.truncated and not log.complete and log.status == "truncated"
+    js = log.signal("/joint_states")
+    assert len(js.t_ns) > 100 and np.array_equal(js.t_ns, np.arange(len(js.t_ns)) * 1_000_000)
+    assert "scenario.yaml" in log.attachments  # written at the start, so it survives
+    assert "TRUNCATED" in describe(log)
+
+
+def test_rerun_reads_our_logs_and_our_recordings(pd_log, tmp_path):
+    from pipeline.view import mcap_to_rrd, rrd_entities, view
+
+    _, path = pd_log
+    log = read_log(path)
+    rrd = tmp_path / "run.rrd"
+    view(log, {"V": (np.array([0.0, 0.1]), np.array([1.0, 0.5]))}, save=rrd)
+    ents = rrd_entities(rrd)
+    assert "/joint_states/position/panda_joint1" in ents
+    assert "/transforms/panda_joint7" in ents
+    assert "/derived/V" in ents
+    assert any(e.startswith("/panda/visual_geometries/") for e in ents)  # meshes resolved
+    converted = tmp_path / "converted.rrd"
+    mcap_to_rrd(path, converted)
+    ents = rrd_entities(converted)
+    assert {"/joint_states", "/tf", "/tf_static", "/robot_description"} <= ents
