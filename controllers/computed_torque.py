@@ -1,19 +1,21 @@
-"""Computed torque (inverse dynamics) control in joint space ([14.22]-[14.31])."""
+"""Computed torque (inverse dynamics) control, joint space [14.22]-[14.31] and task space
+(resolved acceleration) [14.33]-[14.35]."""
 from __future__ import annotations
 
 import numpy as np
 
-from .block import Param
-from .law import Law
+from .block import Param, Port
+from .law import LAW_OUTPUTS, MEASURED_INPUTS, Law
 
 GAINS = (
     Param("omega", 20.0, "n", "rad/s", "closed-loop bandwidth per joint: Kp = omega^2 [14.26]"),
     Param("xi", 1.0, "n", "1", "damping ratio per joint: Kd = 2 xi omega [14.26]"),
+    Param("Ki", 0.0, "n", "1/s^3", "optional integral action on w (footnote of [14.24])"),
 )
 
 
 class ComputedTorque(Law):
-    """Gamma = A_hat(q) w + H_hat(q, dq)  [14.22],  w = ddq_d + Kd de + Kp e  [14.24]
+    """Gamma = A_hat(q) w + H_hat(q, dq)  [14.22],  w = ddq_d + Kd de + Kp e (+ Ki int e)  [14.24]
 
     With an exact model: e_ddot + Kd e_dot + Kp e = 0  [14.25], Kp = omega^2, Kd = 2 xi omega [14.26].
     V = 1/2 de^T de + 1/2 e^T Kp e, V_dot = -de^T Kd de for that error equation.
@@ -23,16 +25,154 @@ class ComputedTorque(Law):
     title = "Computed torque, joint-space tracking"
     equations = "[14.22] [14.24] [14.26]"
     params = Law.params + GAINS
+    outputs = LAW_OUTPUTS + (Port("w", "n", "rad/s^2", "new input: the commanded acceleration"),)
     claims = ("error_dynamics", "exponential_rate", "converges", "bounded")
 
     def gains(self):
         omega, xi = self.p["omega"], self.p["xi"]
         return omega ** 2, 2 * xi * omega
 
-    def output(self, t, u, x):
+    def initial_state(self):
+        return np.zeros(self.n)  # integral of e
+
+    def w(self, u, x):
         e, de = self.errors(u)
         Kp, Kd = self.gains()
-        w = u["ddq_d"] + Kd * de + Kp * e
-        tau = self.model.inverse_dynamics(u["q"], u["dq"], w)  # Newton-Euler with ddq = w (§14.4.2.5)
+        return e, de, u["ddq_d"] + Kd * de + Kp * e + self.p["Ki"] * x
+
+    def torque(self, u, w):
+        return self.model.inverse_dynamics(u["q"], u["dq"], w)  # Newton-Euler, ddq = w (§14.4.2.5)
+
+    def output(self, t, u, x):
+        e, de, w = self.w(u, x)
+        Kp, _ = self.gains()
         V = 0.5 * de @ de + 0.5 * e @ (Kp * e)
-        return {"tau": tau, "e": e, "de": de, "V": np.array([V])}
+        return {"tau": self.torque(u, w), "e": e, "de": de, "V": np.array([V]), "w": w}
+
+    def update(self, t, u, x, h):
+        return x + h * (u["q_d"] - u["q"]) if (self.p["Ki"] != 0).any() else x
+
+
+class ComputedTorquePosition(ComputedTorque):
+    """Regulation: w = Kp (q_d - q) - Kd dq  [14.29]  ->  q_ddot + Kd q_dot + Kp q = Kp q_d [14.30]."""
+
+    name = "computed_torque_position"
+    title = "Computed torque, position (regulation) scheme"
+    equations = "[14.22] [14.29] [14.30]"
+    claims = ("converges", "bounded")
+
+    def w(self, u, x):
+        e, de = self.errors(u)
+        Kp, Kd = self.gains()
+        return e, de, Kp * e - Kd * u["dq"] + self.p["Ki"] * x
+
+
+class ComputedTorquePredictive(ComputedTorque):
+    """Predictive dynamic control: Gamma = A_hat(q_d) w + H_hat(q_d, dq_d)  [14.31] (the model
+    evaluated on the desired state, not on noisy measurements)."""
+
+    name = "computed_torque_predictive"
+    title = "Computed torque, predictive (model at the desired state)"
+    equations = "[14.24] [14.31]"
+
+    def torque(self, u, w):
+        return self.model.inverse_dynamics(u["q_d"], u["dq_d"], w)
+
+
+TASK_INPUTS = MEASURED_INPUTS + (
+    Port("X_d", 6, "m, rad", "desired pose"),
+    Port("dX_d", 6, "m/s, rad/s", "desired velocity"),
+    Port("ddX_d", 6, "m/s^2, rad/s^2", "desired acceleration"),
+)
+TASK_OUTPUTS = (
+    Port("tau", "n", "N m", "commanded joint torque"),
+    Port("e_x", 6, "m, rad", "task error [p_d - p, log(R_d R^T)]"),
+    Port("de_x", 6, "m/s, rad/s", "task velocity error"),
+    Port("V", 1, "1", "1/2 de_x^T de_x + 1/2 e_x^T Kp e_x"),
+)
+
+
+class TaskComputedTorque(Law):
+    """Resolved acceleration: Gamma = A_hat J^+ (w - J_dot dq) + H_hat  [14.33],
+    w = ddX_d + Kd (dX_d - dX) + Kp e_x  [14.35]  ->  e_x'' + Kd e_x' + Kp e_x = 0  [14.36].
+
+    J^+ is a damped generalized inverse; for a redundant arm the null-space acceleration
+    (I - J^+ J)(Kn (q_rest - q) - Dn dq) keeps the self motion from drifting (NOTE under [14.36]).
+    """
+
+    name = "task_computed_torque"
+    title = "Computed torque in task space (resolved acceleration)"
+    equations = "[14.33] [14.34] [14.35] [14.36]"
+    inputs = TASK_INPUTS
+    outputs = TASK_OUTPUTS
+    params = Law.params + (
+        Param("omega", 20.0, 6, "rad/s", "task bandwidth: Kp = omega^2"),
+        Param("xi", 1.0, 6, "1", "task damping: Kd = 2 xi omega"),
+        Param("damping", 1e-4, 1, "1", "damping of the generalized inverse"),
+        Param("q_rest", 0.0, "n", "rad", "posture the null-space term pulls toward"),
+        Param("Kn", 25.0, 1, "1/s^2", "null-space stiffness"),
+        Param("Dn", 10.0, 1, "1/s", "null-space damping"),
+    )
+    claims = ("converges", "bounded")
+
+    def output(self, t, u, x):
+        from .task import generalized_inverse, task_error
+
+        m, q, dq = self.model, u["q"], u["dq"]
+        T = m.ee_pose(q)
+        J = m.jacobian(q)
+        e_x = task_error(u["X_d"], T)
+        de_x = u["dX_d"] - J @ dq
+        Kp, Kd = self.p["omega"] ** 2, 2 * self.p["xi"] * self.p["omega"]
+        w = u["ddX_d"] + Kd * de_x + Kp * e_x
+        Jp = generalized_inverse(J, float(self.p["damping"]))
+        ddq = Jp @ (w - m.jdot_qdot(q, dq))
+        N = np.eye(self.n) - Jp @ J
+        ddq = ddq + N @ (float(self.p["Kn"]) * (self.p["q_rest"] - q) - float(self.p["Dn"]) * dq)
+        tau = m.inverse_dynamics(q, dq, ddq)
+        V = 0.5 * de_x @ de_x + 0.5 * e_x @ (Kp * e_x)
+        return {"tau": tau, "e_x": e_x, "de_x": de_x, "V": np.array([V])}
+
+
+class TaskPID(Law):
+    """PID in task space mapped to the joints by J^T (Fig. 14.2), with gravity compensation:
+    Gamma = J^T (Kp e_x + Kd (dX_d - dX) + Ki int e_x) + Q(q) - Dq dq (joint damping for the
+    null space of a redundant arm)."""
+
+    name = "task_pid"
+    title = "Task-space PID through J^T"
+    equations = "[14.5] Fig. 14.2"
+    inputs = TASK_INPUTS
+    outputs = TASK_OUTPUTS
+    params = Law.params + (
+        Param("Kp", 500.0, 6, "N/m, N m/rad", "task stiffness"),
+        Param("Kd", 50.0, 6, "N s/m, N m s/rad", "task damping"),
+        Param("Ki", 0.0, 6, "N/(m s)", "task integral gain"),
+        Param("Dq", 1.0, "n", "N m s/rad", "joint damping"),
+        Param("gravity", 1, 1, "1", "1: add Q(q)", integer=True),
+    )
+    claims = ("converges", "bounded")
+
+    def initial_state(self):
+        return np.zeros(6)
+
+    def _terms(self, u, x):
+        from .task import task_error
+
+        m, q, dq = self.model, u["q"], u["dq"]
+        J = m.jacobian(q)
+        e_x = task_error(u["X_d"], m.ee_pose(q))
+        de_x = u["dX_d"] - J @ dq
+        return J, e_x, de_x
+
+    def output(self, t, u, x):
+        J, e_x, de_x = self._terms(u, x)
+        F = self.p["Kp"] * e_x + self.p["Kd"] * de_x + self.p["Ki"] * x
+        tau = J.T @ F - self.p["Dq"] * u["dq"]
+        if int(self.p["gravity"]):
+            tau = tau + self.model.Q(u["q"])
+        V = 0.5 * de_x @ de_x + 0.5 * e_x @ (self.p["Kp"] * e_x)
+        return {"tau": tau, "e_x": e_x, "de_x": de_x, "V": np.array([V])}
+
+    def update(self, t, u, x, h):
+        return x + h * self._terms(u, x)[1] if (self.p["Ki"] != 0).any() else x

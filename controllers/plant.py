@@ -33,6 +33,9 @@ class RigidPlant(Block):
         Param("Ka", 1.0, "n", "A/V", "amplifier gain [14.4]"),
         Param("KT", 1.0, "n", "N m/A", "torque constant [14.4]"),
         Param("tau_max", 0.0, "n", "N m", "torque saturation per joint (0: none)"),
+        Param("encoder_resolution", 0.0, "n", "rad", "quantization step of the measured position q_m (0: exact)"),
+        Param("velocity_noise", 0.0, "n", "rad/s", "standard deviation of the noise on the measured dq_m"),
+        Param("noise_seed", 0, 1, "1", "seed of the velocity noise", integer=True),
     ) + MODEL_PARAMS
     inputs = (
         Port("tau", "n", "N m", "joint torque command (input_mode 0)"),
@@ -44,6 +47,8 @@ class RigidPlant(Block):
         Port("tau_applied", "n", "N m", "torque acting over the step after the actuator and saturation"),
         Port("E", 1, "J", "kinetic energy 1/2 dq^T A dq"),
         Port("U", 1, "J", "potential energy"),
+        Port("q_m", "n", "rad", "measured position (encoder quantization)"),
+        Port("dq_m", "n", "rad/s", "measured velocity (with noise)"),
     )
     feedthrough = {"tau_applied": ("tau", "u")}
 
@@ -70,7 +75,21 @@ class RigidPlant(Block):
         E = self.model.kinetic_energy(q, dq)
         U = self.model.potential_energy(q)
         return {"q": q.copy(), "dq": dq.copy(), "tau_applied": self.applied_torque(u),
-                "E": np.array([E]), "U": np.array([U])}
+                "E": np.array([E]), "U": np.array([U]), "q_m": self.measured_q(q), "dq_m": self.measured_dq(t, dq)}
+
+    def measured_q(self, q):
+        """q rounded to the encoder resolution."""
+        res = self.p["encoder_resolution"]
+        return np.where(res > 0, np.round(q / np.where(res > 0, res, 1.0)) * res, q)
+
+    def measured_dq(self, t, dq):
+        """dq plus Gaussian noise drawn from (noise_seed, t in ns): the same at every evaluation
+        of an instant, in every process."""
+        sigma = self.p["velocity_noise"]
+        if not (sigma > 0).any():
+            return dq.copy()
+        rng = np.random.default_rng([int(self.p["noise_seed"]), int(round(t * 1e9))])
+        return dq + sigma * rng.standard_normal(self.n)
 
     def _f(self, x, tau):
         n = self.n

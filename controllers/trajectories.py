@@ -75,3 +75,65 @@ class Sines(Trajectory):
         arg = w * t + ph
         return (self.p["q_offset"] + (a * np.sin(arg)).sum(0), (a * w * np.cos(arg)).sum(0),
                 (-a * w ** 2 * np.sin(arg)).sum(0))
+
+
+TASK_OUTPUTS = (
+    Port("X_d", 6, "m, rad", "desired pose: position, rotation vector"),
+    Port("dX_d", 6, "m/s, rad/s", "desired linear and angular velocity"),
+    Port("ddX_d", 6, "m/s^2, rad/s^2", "desired linear and angular acceleration"),
+)
+
+
+class TaskQuintic(Trajectory):
+    """A straight-line quintic of the tool from its pose at q_start by `dp` (orientation held),
+    and its joint-space image: q_d = g(X_d) [14.18], dq_d = J^+ dX_d [14.19],
+    ddq_d = J^+ (ddX_d - J_dot dq_d) [14.20], with J^+ a generalized inverse (damped least
+    squares; the null space pulls a redundant arm toward q_start)."""
+    name = "task_quintic"
+    title = "Task-space straight line (quintic), with inverse kinematics to joint space"
+    equations = "[14.18] [14.19] [14.20] [14.21]"
+    needs_model = True
+    params = (
+        Param("q_start", 0.0, "n", "rad", "configuration whose tool pose starts the line"),
+        Param("dp", 0.0, 3, "m", "displacement of the tool, base frame"),
+        Param("t_start", 0.0, 1, "s", "start of the move"),
+        Param("T", 1.0, 1, "s", "duration of the move"),
+        Param("damping", 1e-6, 1, "1", "damping of the generalized inverse"),
+    )
+    outputs = TASK_OUTPUTS + REFERENCE_OUTPUTS
+
+    def __init__(self, model, p, n=None):
+        super().__init__(model, p, n)
+        from .task import pose_vector
+
+        self.X0 = pose_vector(model.ee_pose(p["q_start"]))
+
+    def initial_state(self):
+        return self.p["q_start"].copy()
+
+    def task(self, t):
+        T = float(self.p["T"])
+        s = min(max((t - float(self.p["t_start"])) / T, 0.0), 1.0)
+        D = np.concatenate([self.p["dp"], np.zeros(3)])
+        pos = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+        vel = (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / T
+        acc = (60 * s - 180 * s ** 2 + 120 * s ** 3) / T ** 2
+        return self.X0 + D * pos, D * vel, D * acc
+
+    def _joint(self, t, x):
+        from .task import generalized_inverse, inverse_geometry
+
+        X, dX, ddX = self.task(t)
+        m = self.model
+        q = inverse_geometry(m, X, x, self.p["q_start"], damping=float(self.p["damping"]))
+        Jp = generalized_inverse(m.jacobian(q), float(self.p["damping"]))
+        dq = Jp @ dX
+        ddq = Jp @ (ddX - m.jdot_qdot(q, dq))
+        return X, dX, ddX, q, dq, ddq
+
+    def output(self, t, u, x):
+        X, dX, ddX, q, dq, ddq = self._joint(t, x)
+        return {"X_d": X, "dX_d": dX, "ddX_d": ddX, "q_d": q, "dq_d": dq, "ddq_d": ddq}
+
+    def update(self, t, u, x, h):
+        return self._joint(t, x)[3]  # warm start of the next inverse-geometry solve

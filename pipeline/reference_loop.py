@@ -23,7 +23,7 @@ def run_in_process(sc: Scenario) -> dict[str, np.ndarray]:
     law = LAWS[s.controller.law].create(spec, sc.resolved["controller"])
     h = s.period * 1e-9
     K = s.duration // s.period
-    x, z = plant.initial_state(), law.initial_state()
+    x, z, xr = plant.initial_state(), law.initial_state(), traj.initial_state()
     u = {"tau": np.zeros(n), "u": np.zeros(n)}
     out = {"q": np.empty((K + 1, n)), "dq": np.empty((K + 1, n)), "tau": np.empty((K + 1, n))}
     t = 0.0
@@ -31,12 +31,14 @@ def run_in_process(sc: Scenario) -> dict[str, np.ndarray]:
         if k:  # an FMU knows time as the last communication point plus the step, in floating point
             t = (k - 1) * s.period * 1e-9 + h
         y = plant.output(t, u, x)
-        r = traj.output(t, {}, None)
-        c = law.output(t, {"q": y["q"], "dq": y["dq"], **r}, z)
+        r = traj.output(t, {}, xr)
+        measured = {"q": y["q_m"], "dq": y["dq_m"], **r}
+        c = law.output(t, measured, z)
         u["tau"] = c["tau"]
         out["q"][k], out["dq"][k], out["tau"][k] = y["q"], y["dq"], c["tau"]
         if k == K:
             break
-        z = law.update(t, {"q": y["q"], "dq": y["dq"], **r}, z, h)
+        z = law.update(t, measured, z, h)
         x = plant.update(t, u, x, h)
+        xr = traj.update(t, {}, xr, h)
     return out

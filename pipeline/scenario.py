@@ -23,7 +23,7 @@ import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
 from controllers.block import coerce_value, resolve_shape
-from controllers.registry import KINDS, LAWS, PLANTS, TRAJECTORIES
+from controllers.registry import FILTERS, KINDS, LAWS, PLANTS, TRAJECTORIES
 from controllers.robots import BUILTIN_ROBOTS, robot_spec
 
 from .errors import UserError, did_you_mean
@@ -108,6 +108,8 @@ class ControllerSection(Section):
     law: str
     model: ModelBelief = ModelBelief()
     period: PosDuration | None = None
+    velocity: Literal["measured", "differentiated"] = "measured"  # dq from the plant, or from q
+    velocity_filter: NonNegDuration = 0                           # T_f of the differentiator
 
 
 class HighLevel(_Strict):
@@ -298,7 +300,8 @@ class Scenario:
         if law not in LAWS:
             raise UserError(f"unknown law {law!r}{did_you_mean(law, LAWS)}", file=self.file, key="controller.law")
         lcls = LAWS[law]
-        cvals = _block_values(lcls, s.controller, {"law", "model", "period"}, n, self, "controller")
+        cvals = _block_values(lcls, s.controller, {"law", "model", "period", "velocity", "velocity_filter"},
+                              n, self, "controller")
         cvals.update(_belief(s.controller.model))
         self.resolved["controller"] = lcls.resolve_params(n, cvals)
         for role in ("plant", "trajectory", "controller"):
@@ -361,11 +364,24 @@ class Scenario:
         lat, init = s.latency, s.latency.initial
         lcls = LAWS[law]
         ins = {p.name for p in lcls.inputs}
-        conns = [Connection(f"plant.{v}", f"controller.{v}", lat.sensor, init) for v in ("q", "dq") if v in ins]
-        conns += [Connection(f"trajectory.{v}", f"controller.{v}", 0, "start")
-                  for v in ("q_d", "dq_d", "ddq_d") if v in ins]
+        conns = [Connection("plant.q_m", "controller.q", lat.sensor, init)]
+        if s.controller.velocity == "differentiated":
+            units = units + (Unit("differentiator", build_block_fmu(FILTERS["differentiator"], spec, cache_dir),
+                                  {"T_f": s.controller.velocity_filter * 1e-9}, s.controller.period, "filter"),)
+            conns += [Connection("plant.q_m", "differentiator.q", lat.sensor, init),
+                      Connection("differentiator.dq", "controller.dq", 0, "start")]
+        else:
+            conns.append(Connection("plant.dq_m", "controller.dq", lat.sensor, init))
+        traj_outs = {p.name for p in TRAJECTORIES[s.trajectory.kind].outputs}
+        missing = (ins - {"q", "dq"}) - traj_outs
+        if missing:
+            raise UserError(f"law {law!r} needs {sorted(missing)} but trajectory {s.trajectory.kind!r} gives "
+                            f"{sorted(traj_outs)}", file=self.file, key="trajectory.kind")
+        conns += [Connection(f"trajectory.{v}", f"controller.{v}", 0, "start") for v in sorted(ins & traj_outs)]
         conns.append(Connection("controller.tau", "plant.tau", lat.actuator, init))
-        record = ["plant.tau_applied", "plant.E", "plant.U"]
+        record = ["plant.q", "plant.dq", "plant.tau_applied", "plant.E", "plant.U"]
+        if "X_d" in traj_outs:
+            record += ["trajectory.X_d"]
         record += [f"controller.{p.name}" for p in lcls.outputs if p.name != "tau"]
         record += [r for r in s.record if r not in record]
         return System(s.period, s.duration, units, tuple(conns), tuple(record))

@@ -112,7 +112,7 @@ def test_computed_torque_linearises_exactly(panda):
     law = ComputedTorque.create(panda, {"omega": [10, 12, 14, 16, 18, 20, 22], "xi": 0.8})
     rng = np.random.default_rng(1)
     q, dq, qd, dqd, ddqd = rng.uniform(-1, 1, (5, 7))
-    y = law.output(0.0, {"q": q, "dq": dq, "q_d": qd, "dq_d": dqd, "ddq_d": ddqd}, None)
+    y = law.output(0.0, {"q": q, "dq": dq, "q_d": qd, "dq_d": dqd, "ddq_d": ddqd}, law.initial_state())
     omega = np.array([10, 12, 14, 16, 18, 20, 22.0])
     w = ddqd + 2 * 0.8 * omega * (dqd - dq) + omega ** 2 * (qd - q)
     assert np.allclose(law.model.forward_dynamics(q, dq, y["tau"]), w, atol=1e-9)
@@ -123,5 +123,5 @@ def test_belief_payload_changes_the_law(panda):
     heavy = ComputedTorque.create(panda, {"payload_mass": 2.0})
     q = np.array(panda["q_home"])
     u = {"q": q, "dq": np.zeros(7), "q_d": q, "dq_d": np.zeros(7), "ddq_d": np.zeros(7)}
-    d = heavy.output(0, u, None)["tau"] - exact.output(0, u, None)["tau"]
+    d = heavy.output(0, u, heavy.initial_state())["tau"] - exact.output(0, u, exact.initial_state())["tau"]
     assert np.abs(d).max() > 1.0  # 2 kg at the tool: newtons-metres at the shoulder

@@ -1,0 +1,209 @@
+"""Adaptive control: adaptive computed torque [14.74]-[14.84], passivity-based adaptive
+[14.87]+[14.96], the variant with Kp [14.98], and desired compensation [14.105]-[14.106].
+
+The estimate chi_hat has the layout of RobotModel.chi() (10 inertial parameters per body,
+rotor inertia, Fv, Fc, Foff per joint: 14 n). `adapt` chooses which entries adapt (all, the
+payload-carrying last body only, or the inertial ones); the others stay at the belief model's
+values. chi_hat(0) is the belief model's chi (estimate0 = 0) or zero (estimate0 = 1). The
+adaptation is integrated with explicit Euler at the controller's period.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .block import Param, Port
+from .law import Law
+
+ADAPT_PARAMS = (
+    Param("gamma", 0.1, "chi", "1", "adaptation gain F^-1 (diagonal) per parameter"),
+    Param("estimate0", 0, 1, "1", "chi_hat(0): 0 the belief model's chi, 1 zero", integer=True),
+    Param("adapt", 0, 1, "1", "0: all parameters, 1: last body only (payload), 2: inertial only",
+          integer=True),
+)
+
+
+class AdaptiveLaw(Law):
+    """Common state and outputs of the adaptive laws."""
+
+    outputs = (
+        Port("tau", "n", "N m", "commanded joint torque"),
+        Port("e", "n", "rad", "position error"),
+        Port("de", "n", "rad/s", "velocity error"),
+        Port("e_r", "n", "rad/s", "reference velocity error de + Lambda e"),
+        Port("V", 1, "J", "the law's Lyapunov candidate without the (unknown) parameter-error term"),
+        Port("chi_hat", "chi", "SI", "parameter estimate (RobotModel.chi layout)"),
+    )
+
+    @classmethod
+    def n_chi(cls, n):
+        return 14 * n
+
+    def __init__(self, model, p, n=None):
+        super().__init__(model, p, n)
+        k = 10 * self.n
+        mask = np.ones(14 * self.n, dtype=bool)
+        mode = int(p["adapt"])
+        if mode == 1:
+            mask[:] = False
+            mask[k - 10:k] = True
+        elif mode == 2:
+            mask[k:] = False
+        self.mask = mask
+        self.chi_belief = model.chi()
+
+    def initial_state(self):
+        chi0 = self.chi_belief.copy()
+        if int(self.p["estimate0"]):
+            chi0[self.mask] = 0.0
+        return chi0
+
+    def A_hat_times(self, q, v, chi):
+        """A(q, chi_hat) v by the regressor: Phi(q, 0, v) chi - Phi(q, 0, 0) chi."""
+        z = np.zeros(self.n)
+        m = self.model
+        return (m.regressor(q, z, v) - m.regressor(q, z, z)) @ chi
+
+    def adapt_step(self, chi, Phi, y, h):
+        """chi_hat += h F^-1 Phi^T y on the adapted entries."""
+        return chi + h * np.where(self.mask, self.p["gamma"] * (Phi.T @ y), 0.0)
+
+
+class SlotineLiAdaptive(AdaptiveLaw):
+    """Gamma = Phi(q, dq, dq_r, ddq_r) chi_hat + Kd e_r  [14.87] (+ Kp e: [14.98]),
+    d chi_hat/dt = F^-1 Phi^T e_r  [14.96] (i.e. d chi~/dt = -F^-1 Phi^T e_r).
+    V = 1/2 [e_r^T A e_r + chi~^T F chi~]  [14.88] (+ 1/2 e^T Kp e: [14.103]);
+    V_dot = -e_r^T Kd e_r  [14.97]  (- e^T Lambda Kp e: [14.104])."""
+
+    name = "adaptive_slotine_li"
+    title = "Passivity-based adaptive (Slotine-Li)"
+    equations = "[14.87] [14.88] [14.96] [14.97]"
+    params = Law.params + ADAPT_PARAMS + (
+        Param("Lambda", 20.0, "n", "1/s", "sliding-surface slope"),
+        Param("Kd", 100.0, "n", "N m s/rad", "gain on e_r"),
+    )
+    claims = ("lyapunov_nonincreasing", "converges", "bounded")
+    use_kp = False
+
+    def _terms(self, u, chi):
+        e, de = self.errors(u)
+        L = self.p["Lambda"]
+        dq_r, ddq_r = u["dq_d"] + L * e, u["ddq_d"] + L * de
+        e_r = de + L * e
+        Phi = self.model.regressor_sl(u["q"], u["dq"], dq_r, ddq_r)
+        return e, de, e_r, Phi
+
+    def output(self, t, u, x):
+        e, de, e_r, Phi = self._terms(u, x)
+        tau = Phi @ x + self.p["Kd"] * e_r
+        V = 0.5 * e_r @ self.A_hat_times(u["q"], e_r, x)
+        if self.use_kp:
+            tau = tau + self.p["Kp"] * e
+            V += 0.5 * e @ (self.p["Kp"] * e)
+        return {"tau": tau, "e": e, "de": de, "e_r": e_r, "V": np.array([V]), "chi_hat": x.copy()}
+
+    def update(self, t, u, x, h):
+        _, _, e_r, Phi = self._terms(u, x)
+        return self.adapt_step(x, Phi, e_r, h)
+
+
+class SlotineLiAdaptiveKp(SlotineLiAdaptive):
+    """[14.98]: the law of [14.87] plus Kp e; Lyapunov function [14.103], V_dot [14.104]."""
+
+    name = "adaptive_slotine_li_kp"
+    title = "Passivity-based adaptive with Kp (Landau / Sadegh-Horowitz)"
+    equations = "[14.98] [14.96] [14.103] [14.104]"
+    params = SlotineLiAdaptive.params + (Param("Kp", 100.0, "n", "N m/rad", "proportional gain"),)
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded")
+    use_kp = True
+
+
+class DesiredCompensationAdaptive(SlotineLiAdaptive):
+    """Gamma = Phi(q_d, dq_d, ddq_d) chi_hat + Kd e_r + Kp e + Kn ||e|| e_r  [14.105],
+    d chi_hat/dt = F^-1 Phi^T(q_d, dq_d, ddq_d) e_r  [14.106]  (Sadegh-Horowitz)."""
+
+    name = "adaptive_desired_compensation"
+    title = "Adaptive with desired compensation (Sadegh-Horowitz)"
+    equations = "[14.105] [14.106]"
+    params = SlotineLiAdaptive.params + (
+        Param("Kp", 100.0, "n", "N m/rad", "proportional gain"),
+        Param("Kn", 10.0, 1, "N m s/rad^2", "nonlinear gain on ||e|| e_r"),
+    )
+    claims = ("converges", "bounded")
+
+    def _terms(self, u, chi):
+        e, de = self.errors(u)
+        e_r = de + self.p["Lambda"] * e
+        Phi = self.model.regressor(u["q_d"], u["dq_d"], u["ddq_d"])
+        return e, de, e_r, Phi
+
+    def output(self, t, u, x):
+        e, de, e_r, Phi = self._terms(u, x)
+        tau = Phi @ x + self.p["Kd"] * e_r + self.p["Kp"] * e + float(self.p["Kn"]) * np.linalg.norm(e) * e_r
+        V = 0.5 * e_r @ self.A_hat_times(u["q"], e_r, x) + 0.5 * e @ (self.p["Kp"] * e)
+        return {"tau": tau, "e": e, "de": de, "e_r": e_r, "V": np.array([V]), "chi_hat": x.copy()}
+
+
+def lyapunov_P(Kp: np.ndarray, Kd: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Per joint j, the 2x2 P_j > 0 with a_j^T P_j + P_j a_j = -F_j I, a_j = [[0, 1], [-Kp_j, -Kd_j]]
+    [14.82]; returned as (n, 2, 2)."""
+    out = []
+    for kp, kd, f in zip(Kp, Kd, F):
+        a = np.array([[0.0, 1.0], [-kp, -kd]])
+        M = np.kron(np.eye(2), a.T) + np.kron(a.T, np.eye(2))  # vec(a^T P + P a) = M vec(P)
+        out.append(np.linalg.solve(M, -f * np.eye(2).reshape(-1)).reshape(2, 2))
+    return np.array(out)
+
+
+class AdaptiveComputedTorque(AdaptiveLaw):
+    """Gamma = A(q, chi_hat) w + H(q, dq, chi_hat) = Phi(q, dq, w) chi_hat  [14.74]-[14.76],
+    w = ddq_d + Kd de + Kp e  [14.75],
+    d chi_hat/dt = F^-1 Phi^T(q, dq, ddq) A_hat^-1 b^T P x  [14.84], x = [e; de], a^T P + P a = -I.
+
+    The joint accelerations ddq are not measured: they are the backward difference of the
+    measured dq over the controller period, low-pass filtered with time constant T_acc.
+    V = x^T P x (the law's part of [14.81]); V_dot = -x^T x [14.85] for exact accelerations."""
+
+    name = "adaptive_computed_torque"
+    title = "Adaptive computed torque (Craig)"
+    equations = "[14.74] [14.75] [14.81] [14.84]"
+    params = Law.params + ADAPT_PARAMS + (
+        Param("omega", 10.0, "n", "rad/s", "Kp = omega^2"),
+        Param("xi", 1.0, "n", "1", "Kd = 2 xi omega"),
+        Param("T_acc", 0.005, 1, "s", "time constant of the acceleration estimate's filter"),
+    )
+    claims = ("converges", "bounded")
+
+    def __init__(self, model, p, n=None):
+        super().__init__(model, p, n)
+        self.Kp, self.Kd = p["omega"] ** 2, 2 * p["xi"] * p["omega"]
+        self.P = lyapunov_P(self.Kp, self.Kd, np.ones(self.n))
+
+    def initial_state(self):
+        # [chi_hat, dq of the previous instant, filtered ddq, has-previous flag]
+        return np.concatenate([super().initial_state(), np.zeros(2 * self.n), [0.0]])
+
+    def _split(self, x):
+        k = 14 * self.n
+        return x[:k], x[k:k + self.n], x[k + self.n:k + 2 * self.n], x[-1]
+
+    def output(self, t, u, x):
+        chi, _, _, _ = self._split(x)
+        e, de = self.errors(u)
+        w = u["ddq_d"] + self.Kd * de + self.Kp * e
+        tau = self.model.regressor(u["q"], u["dq"], w) @ chi
+        V = float(np.sum(self.P[:, 0, 0] * e * e + 2 * self.P[:, 0, 1] * e * de + self.P[:, 1, 1] * de * de))
+        return {"tau": tau, "e": e, "de": de, "e_r": de + e, "V": np.array([V]), "chi_hat": chi.copy()}
+
+    def update(self, t, u, x, h):
+        chi, dq_prev, ddq_f, has_prev = self._split(x)
+        raw = (u["dq"] - dq_prev) / h if has_prev else np.zeros(self.n)
+        alpha = h / (float(self.p["T_acc"]) + h)
+        ddq = ddq_f + alpha * (raw - ddq_f)
+        e, de = self.errors(u)
+        y = self.P[:, 1, 0] * e + self.P[:, 1, 1] * de  # b^T P x, per joint
+        q = u["q"]
+        A_hat = np.column_stack([self.A_hat_times(q, c, chi) for c in np.eye(self.n)])
+        z = np.linalg.solve(A_hat, y)
+        Phi = self.model.regressor(q, u["dq"], ddq)
+        chi = self.adapt_step(chi, Phi, z, h)
+        return np.concatenate([chi, u["dq"], ddq, [1.0]])

@@ -1,0 +1,91 @@
+"""Passivity-based tracking control ([14.57], [14.67], [14.69]).
+
+All three use the robot's own structure: A(q) a + C(q, dq) w + Q(q) is computed with three
+Newton-Euler calls (RobotModel.rnea_cw), since C is bilinear-symmetric; the belief model's
+friction is compensated (the chapter neglects or compensates it)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .block import Param, Port
+from .law import LAW_OUTPUTS, Law
+
+KPKD = (
+    Param("Kp", 100.0, "n", "N m/rad", "proportional gain"),
+    Param("Kd", 20.0, "n", "N m s/rad", "derivative gain"),
+    Param("friction_comp", 1, 1, "1", "1: add the believed friction torque of dq", integer=True),
+)
+
+
+class PadenPanja(Law):
+    """Gamma = A(q) ddq_d + C(q, dq) dq_d + Q(q) + Kp e + Kd de  [14.57].
+    V = 1/2 de^T A de + 1/2 e^T Kp e, V_dot = -de^T Kd de (no friction) [Paden 88]."""
+
+    name = "paden_panja"
+    title = "Passivity-based tracking (Paden-Panja)"
+    equations = "[14.57] [14.58]"
+    params = Law.params + KPKD
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "bounded")
+
+    def feedforward(self, u):
+        m = self.model
+        tau = m.rnea_cw(u["q"], u["dq"], u["dq_d"], u["ddq_d"])
+        return tau + m.friction(u["dq"]) if int(self.p["friction_comp"]) else tau
+
+    def output(self, t, u, x):
+        e, de = self.errors(u)
+        tau = self.feedforward(u) + self.p["Kp"] * e + self.p["Kd"] * de
+        V = 0.5 * de @ self.model.A(u["q"]) @ de + 0.5 * e @ (self.p["Kp"] * e)
+        return {"tau": tau, "e": e, "de": de, "V": np.array([V])}
+
+
+class PadenPanjaFiltered(PadenPanja):
+    """Gamma = A ddq_d + C(q, dq) dq_d + Q + Kp e~ + Kd de, with de~/dt = -Lambda e~ + de  [14.67]:
+    H(s) = Kd + Kp (sI + Lambda)^-1 is strictly positive real [14.66].
+    V = 1/2 de^T A de + 1/2 e~^T Kp e~, V_dot = -de^T Kd de - e~^T Lambda Kp e~."""
+
+    name = "paden_panja_filtered"
+    title = "Passivity-based tracking, filtered error"
+    equations = "[14.66] [14.67] [14.68]"
+    params = PadenPanja.params + (Param("Lambda", 5.0, "n", "1/s", "filter pole"),)
+    outputs = LAW_OUTPUTS + (Port("e_tilde", "n", "rad", "filtered error"),)
+    claims = ("lyapunov_nonincreasing", "converges", "bounded")
+
+    def initial_state(self):
+        return np.zeros(self.n)
+
+    def output(self, t, u, x):
+        e, de = self.errors(u)
+        tau = self.feedforward(u) + self.p["Kp"] * x + self.p["Kd"] * de
+        V = 0.5 * de @ self.model.A(u["q"]) @ de + 0.5 * x @ (self.p["Kp"] * x)
+        return {"tau": tau, "e": e, "de": de, "V": np.array([V]), "e_tilde": x.copy()}
+
+    def update(self, t, u, x, h):
+        _, de = self.errors(u)
+        return x + h * (-self.p["Lambda"] * x + de)
+
+
+class SlotineLi(PadenPanja):
+    """Reference velocity law: Gamma = A(q) ddq_r + C(q, dq) dq_r + Q(q) + Kp e + Kd e_r  [14.69],
+    dq_r = dq_d + Lambda e, e_r = de + Lambda e = dq_r - dq.
+    V = 1/2 e_r^T A e_r + 1/2 e^T Kp e  ([14.103] without the parameter term),
+    V_dot = -e_r^T Kd e_r - e^T Lambda Kp e  [14.104]."""
+
+    name = "passivity_reference_velocity"
+    title = "Passivity-based tracking, reference velocity (Slotine-Li)"
+    equations = "[14.69] [14.70] [14.103] [14.104]"
+    params = PadenPanja.params + (Param("Lambda", 5.0, "n", "1/s", "sliding-surface slope"),)
+    outputs = LAW_OUTPUTS + (Port("e_r", "n", "rad/s", "reference velocity error dq_r - dq"),)
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "skew_symmetry", "bounded")
+
+    def output(self, t, u, x):
+        e, de = self.errors(u)
+        L = self.p["Lambda"]
+        dq_r, ddq_r = u["dq_d"] + L * e, u["ddq_d"] + L * de
+        e_r = de + L * e
+        m = self.model
+        tau = m.rnea_cw(u["q"], u["dq"], dq_r, ddq_r) + self.p["Kp"] * e + self.p["Kd"] * e_r
+        if int(self.p["friction_comp"]):
+            tau = tau + m.friction(u["dq"])
+        V = 0.5 * e_r @ m.A(u["q"]) @ e_r + 0.5 * e @ (self.p["Kp"] * e)
+        return {"tau": tau, "e": e, "de": de, "V": np.array([V]), "e_r": e_r}
