@@ -50,9 +50,9 @@ MODEL_PARAMS = (
 
 def perturbed_model(model, p: dict[str, np.ndarray]):
     """`model` with the payload and parameter error of MODEL_PARAMS values in p."""
-    if float(p["payload_mass"]):
+    if float(p.get("payload_mass", 0.0)):
         model = model.with_payload(float(p["payload_mass"]), p["payload_com"])
-    if float(p["param_error"]):
+    if float(p.get("param_error", 0.0)):
         seed = int(p["param_error_seed"])
         model = model.with_param_error(float(p["param_error"]), None if seed < 0 else seed)
     return model

@@ -26,7 +26,7 @@ class RigidPlant(Block):
         Param("dq0", 0.0, "n", "rad/s", "initial joint velocity"),
         Param("friction", 1, 1, "1", "1: viscous and Coulomb friction of the robot's spec; 0: none",
               integer=True),
-        Param("v_eps", 0.01, 1, "rad/s", "velocity scale of the smooth sign tanh(dq/v_eps)"),
+        Param("v_eps", 0.001, 1, "rad/s", "velocity scale of the smooth sign tanh(dq/v_eps)"),
         Param("h_int", 2.5e-4, 1, "s", "largest RK4 substep"),
         Param("input_mode", 0, 1, "1", "0: torque input tau; 1: amplifier command u [14.4]", integer=True),
         Param("N", 1.0, "n", "1", "gear ratio [14.4]"),
