@@ -49,7 +49,8 @@ class PadenPanjaFiltered(PadenPanja):
     equations = "[14.66] [14.67] [14.68]"
     params = PadenPanja.params + (Param("Lambda", 5.0, "n", "1/s", "filter pole"),)
     outputs = LAW_OUTPUTS + (Port("e_tilde", "n", "rad", "filtered error"),)
-    claims = ("lyapunov_nonincreasing", "converges", "bounded")
+    # e~ -> 0 and e_dot -> 0, "but unfortunately we cannot conclude that e -> 0" (§14.5.4)
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "bounded")
 
     def initial_state(self):
         return np.zeros(self.n)

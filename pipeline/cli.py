@@ -100,6 +100,26 @@ def replay(log, out_dir):
     sys.exit(1 if diffs else 0)
 
 
+@main.command()
+@click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--json", "json_file", type=click.Path(dir_okay=False), help="Write the report as JSON.")
+@click.option("--junit", "junit_file", type=click.Path(dir_okay=False), help="Write JUnit XML (a testcase per run and check).")
+@click.option("--markdown", "md_file", type=click.Path(dir_okay=False), help="Write a Markdown table.")
+def validate(logs, json_file, junit_file, md_file):
+    """Check the chapter's claims on LOG.mcap files; exit 1 when any check fails or a run ended early."""
+    from . import validate as V
+
+    reports = [V.validate_log(p) for p in logs]
+    click.echo(V.table(reports))
+    for path, text in ((json_file, V.to_json), (junit_file, V.to_junit), (md_file, V.to_markdown)):
+        if path:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            Path(path).write_text(text(reports))
+    failed = [r for r in reports if not r.passed]
+    click.echo(f"{len(reports) - len(failed)} of {len(reports)} runs hold every check")
+    sys.exit(1 if failed else 0)
+
+
 @main.command(name="list")
 def list_cmd():
     """The built-in robots, laws and trajectories."""

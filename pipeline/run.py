@@ -15,6 +15,9 @@ from .master import Master, RunResult
 from .recorder import ChannelSpec, McapRecorder
 from .scenario import Scenario, default_cache_dir
 
+# a run whose joints spin faster than this has diverged: end it with a reason (scenario `guards:`)
+DEFAULT_GUARDS = {"plant.q": 100.0, "plant.dq": 1000.0}  # [rad], [rad/s]
+
 PACKAGES = ("mocosim", "numpy", "pin", "fmpy", "pythonfmu", "mcap", "rerun-sdk", "pydantic", "pyyaml")
 
 
@@ -71,8 +74,11 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
     cache_dir = Path(cache_dir or default_cache_dir())
     system = sc.to_system(cache_dir)
     s = sc.typed
+    guards = dict(s.guards)
+    if not sc.generic and not guards:
+        guards = dict(DEFAULT_GUARDS)
     master = Master(system, cache_dir, wall_limit_s=(s.wall_limit / 1e9 if s.wall_limit else None),
-                    guards=dict(s.guards))
+                    guards=guards)
     log_path = Path(log_path) if log_path else default_log_path(sc, Path(out_dir))
     doc_text = yaml.safe_dump(sc.doc, sort_keys=False)
     fmus = {u.name: d.sha256 for u, d in zip(system.units, master.descs)}

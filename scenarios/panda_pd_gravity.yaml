@@ -9,11 +9,13 @@ plant:
   friction: 0          # the chapter's proof assumes no friction
 controller:
   law: pd_gravity
-  Kp: [600, 600, 600, 600, 250, 150, 50]
-  Kd: [50, 50, 50, 50, 20, 12, 4]
+  Kp: [300, 250, 300, 250, 40, 40, 20]
+  Kd: [30, 25, 30, 25, 4, 4, 2]
 trajectory:
   kind: constant
-  q_goal: [0.4, -0.4, 0.3, -2.0, 0.2, 1.9, 0.6]
+  q_goal: [0.2, -0.585, 0.2, -2.156, 0.2, 1.771, 0.985]   # home + 0.2 rad
 latency:
   sensor: 0 ms
   actuator: 0 ms
+checks:
+  converges: {eps: 1.0e-3, t_settle: 2.0}

@@ -1,0 +1,411 @@
+"""Validation from a log alone: rebuild the models and gains from the log, recompute the
+Lyapunov function, errors and energies from the logged state, run the law's claims.
+
+The tolerances follow from the sampling (see the README, "Checks"): with a zero-order hold,
+the torque acting over [t_k, t_k + h] is the one computed at t_k. Where the chapter's
+continuous-time proof gives V_dot = -(...) + y^T (Gamma_applied - Gamma_ideal(t)) with y the
+law's passive output (q_dot for PD, e_r for the reference-velocity laws, e_dot otherwise), the
+held torque makes V grow by at most h |y| |Gamma_{k+1} - Gamma_k| over a step. That bound is
+the per-step tolerance (times `factor`, default 1); latency is not in it, so a delayed loop
+that breaks the claim shows up as a violation.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from controllers.block import perturbed_model
+from controllers.model import RobotModel
+from controllers.registry import LAWS
+
+from . import checks as C
+from .errors import UserError, did_you_mean
+from .logreader import RunLog, read_log
+
+CHECKS = ("lyapunov_nonincreasing", "vdot_bound", "converges", "exponential_rate", "error_dynamics",
+          "energy_balance", "passivity", "skew_symmetry", "bounded", "no_overshoot")
+
+
+@dataclass
+class Report:
+    run: str
+    path: str
+    status: str
+    results: list[C.CheckResult] = field(default_factory=list)
+    derived: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return self.status == "completed" and all(r.passed is not False for r in self.results)
+
+
+def _model_from_log(log: RunLog, role: str) -> RobotModel | None:
+    spec = log.model_spec(role)
+    if spec is None:
+        return None
+    pert = {k: np.asarray(v) for k, v in (spec.pop("perturbation", None) or {}).items()}
+    return perturbed_model(RobotModel(spec), pert) if pert else RobotModel(spec)
+
+
+class RunData:
+    """The signals of a high-level run, recomputed where the claims need them."""
+
+    def __init__(self, log: RunLog):
+        self.log = log
+        self.params = json.loads(log.attachments.get("resolved_parameters.json", b"{}"))
+        self.law = log.metadata.get("mocosim", {}).get("law", "")
+        self.plant = _model_from_log(log, "plant")
+        if self.plant is None or not self.law:
+            raise UserError("the log has no plant model or law (a generic scenario?): nothing to validate",
+                            file=str(log.path))
+        pp = self.params.get("plant", {})
+        if not int(pp.get("friction", 1)):
+            self.plant.Fv[:], self.plant.Fc[:], self.plant.Foff[:] = 0.0, 0.0, 0.0
+        self.v_eps = float(pp.get("v_eps", 0.0))
+        self.gains = {k: np.asarray(v) for k, v in self.params.get("controller", {}).items()}
+        js = log.signal("/joint_states")
+        self.t = js.t
+        self.h = float(np.median(np.diff(self.t))) if len(self.t) > 1 else 0.0
+        self.q, self.dq, self.tau = js.fields["position"], js.fields["velocity"], js.fields["effort"]
+        n = self.q.shape[0]
+        self.joint_ref = "/reference" in log.signals
+        if self.joint_ref:
+            ref = log.signal("/reference")
+            self.q_d, self.dq_d = ref.fields["position"][:n], ref.fields["velocity"][:n]
+            acc = log.signals.get("/trajectory/ddq_d")
+            self.ddq_d = acc.fields["data"][:n] if acc is not None else np.zeros_like(self.q)
+            self.e, self.de = self.q_d - self.q, self.dq_d - self.dq
+        self.tau_cmd = (log.signal("/controller/tau").fields["effort"][:n] if "/controller/tau" in log.signals
+                        else self.tau)
+        self.k = min(n, len(self.tau_cmd))
+
+    def field(self, topic: str, name: str = "data"):
+        sig = self.log.signals.get(topic)
+        return None if sig is None else sig.fields.get(name)
+
+    # ---- the law's Lyapunov function, its closed-form derivative, its passive output ------
+    def lyapunov(self):
+        """(V, V_dot closed form, passive output y, extra per-step tolerance) for the law, or None."""
+        law, g, m = self.law, self.gains, self.plant
+        q, dq = self.q, self.dq
+        A = np.array([m.A(x) for x in q])
+        quad = lambda x, M: np.einsum("ki,kij,kj->k", x, M, x)
+        if law == "pd_gravity":
+            e = self.e
+            V = 0.5 * quad(dq, A) + 0.5 * np.einsum("ki,i,ki->k", e, g["Kp"], e)
+            eq = "[14.11], V_dot = -q_dot^T Kd q_dot [14.16]"
+            if int(g.get("gravity_at_desired", 0)):  # U* of [14.55]: + U(q) - U(q_d) + e^T Q(q_d)
+                V = V + np.array([m.potential_energy(a) - m.potential_energy(b) + x @ m.Q(b)
+                                  for a, b, x in zip(q, self.q_d, e)])
+                eq = "E + U* of [14.55], V_dot = -q_dot^T Kd q_dot [14.52]"
+            return V, -np.einsum("ki,i,ki->k", dq, g["Kd"], dq), dq, 0.0, eq
+        if law == "paden_panja_filtered":
+            e, de = self.e, self.de
+            et = np.zeros_like(e)  # e~ integrated from the logged e_dot as the law does (Euler)
+            for k in range(1, len(et)):
+                et[k] = et[k - 1] + (self.t[k] - self.t[k - 1]) * (-g["Lambda"] * et[k - 1] + de[k - 1])
+            V = 0.5 * quad(de, A) + 0.5 * np.einsum("ki,i,ki->k", et, g["Kp"], et)
+            Vdot = -np.einsum("ki,i,ki->k", de, g["Kd"], de) - np.einsum("ki,i,i,ki->k", et, g["Lambda"], g["Kp"], et)
+            return V, Vdot, de, 0.0, "1/2 e_dot^T A e_dot + 1/2 e~^T Kp e~"
+        if law == "paden_panja":
+            e, de = self.e, self.de
+            V = 0.5 * quad(de, A) + 0.5 * np.einsum("ki,i,ki->k", e, g["Kp"], e)
+            return V, -np.einsum("ki,i,ki->k", de, g["Kd"], de), de, 0.0, "1/2 e_dot^T A e_dot + 1/2 e^T Kp e"
+        if law in ("passivity_reference_velocity", "adaptive_slotine_li", "adaptive_slotine_li_kp"):
+            e, de = self.e, self.de
+            L = g["Lambda"]
+            e_r = de + L * e
+            V = 0.5 * quad(e_r, A)
+            Vdot = -np.einsum("ki,i,ki->k", e_r, g["Kd"], e_r)
+            eq = "[14.88], V_dot = -e_r^T Kd e_r [14.97]"
+            if "Kp" in g:
+                V = V + 0.5 * np.einsum("ki,i,ki->k", e, g["Kp"], e)
+                Vdot = Vdot - np.einsum("ki,i,i,ki->k", e, L, g["Kp"], e)
+                eq = "[14.103], V_dot = -e_r^T Kd e_r - e^T Lambda Kp e [14.104]"
+            extra = 0.0
+            chi_hat = self.field("/controller/chi_hat")
+            if law.startswith("adaptive") and chi_hat is not None:
+                chi_true = m.chi()
+                mask = self._adapt_mask(len(chi_true))
+                Finv = np.broadcast_to(g["gamma"], chi_true.shape)
+                F = np.where(mask & (Finv > 0), 1.0 / np.where(Finv > 0, Finv, 1.0), 0.0)
+                tilde = chi_true - chi_hat[:len(V)]
+                V = V + 0.5 * np.einsum("ki,i,ki->k", tilde, F, tilde)
+                d = np.diff(chi_hat[:len(V)], axis=0)
+                # the Euler step adds 1/2 dchi^T F dchi, and holds e_r^T Phi chi~ over the step
+                # while the plant sees it vary: h |p_{k+1} - p_k| with p = e_r^T Phi chi~
+                p = np.array([er @ (m.regressor_sl(a, b, b + er, acc) @ x) for a, b, er, acc, x in
+                              zip(q, dq, e_r, self.ddq_d + L * de, tilde)])
+                extra = 0.5 * np.einsum("ki,i,ki->k", d, F, d) + np.diff(self.t) * np.abs(np.diff(p))
+            return V, Vdot, e_r, extra, eq
+        if law in ("computed_torque", "computed_torque_predictive"):
+            e, de = self.e, self.de
+            Kp, Kd = g["omega"] ** 2, 2 * g["xi"] * g["omega"]
+            V = 0.5 * np.einsum("ki,ki->k", de, de) + 0.5 * np.einsum("ki,i,ki->k", e, Kp, e)
+            return V, -np.einsum("ki,i,ki->k", de, Kd, de), de, 0.0, "1/2 e_dot^T e_dot + 1/2 e^T Kp e"
+        return None
+
+    def _adapt_mask(self, k):
+        mode = int(self.gains.get("adapt", 0))
+        mask = np.ones(k, dtype=bool)
+        nb10 = 10 * self.plant.n
+        if mode == 1:
+            mask[:] = False
+            mask[nb10 - 10:nb10] = True
+        elif mode == 2:
+            mask[nb10:] = False
+        return mask
+
+    def zoh_tolerance(self, y):
+        """h max(|y_k|, |y_{k+1}|) |u_{k+1} - u_k| per step (u the commanded torque, or w)."""
+        u = self.field("/controller/w") if self.law.startswith("computed_torque") else None
+        u = self.tau_cmd if u is None else u[:len(self.t)]
+        yn = np.linalg.norm(y, axis=1)
+        ymax = np.maximum(yn[1:], yn[:-1])
+        return np.diff(self.t) * ymax * np.linalg.norm(np.diff(u, axis=0), axis=1)
+
+    def energies(self):
+        m = self.plant
+        E = np.array([m.kinetic_energy(a, b) for a, b in zip(self.q, self.dq)])
+        U = np.array([m.potential_energy(a) for a in self.q])
+        return E, U
+
+    def task_error(self):
+        from controllers.task import task_error
+
+        X_d = self.field("/trajectory/X_d")
+        if X_d is None:
+            return None
+        return np.array([task_error(x, self.plant.ee_pose(q)) for x, q in zip(X_d, self.q)])
+
+
+def _settings(log: RunLog, law: str) -> dict[str, dict]:
+    """The law's default checks, then the scenario's `checks:` (false removes, a dict tunes)."""
+    cls = LAWS.get(law)
+    chosen = {name: {} for name in (cls.claims if cls else ())}
+    chosen.setdefault("bounded", {})
+    for name, value in (log.scenario.get("checks") or {}).items():
+        if name not in CHECKS:
+            raise UserError(f"unknown check {name!r}{did_you_mean(name, CHECKS)}", file=str(log.path),
+                            key=f"checks.{name}")
+        if value is False or value is None:
+            chosen.pop(name, None)
+        elif value is True:
+            chosen.setdefault(name, {})
+        elif isinstance(value, dict):
+            chosen[name] = dict(value)
+        else:
+            raise UserError("expected true, false or a mapping of the check's settings", file=str(log.path),
+                            key=f"checks.{name}")
+    return chosen
+
+
+def _arg(opts: dict, key: str, default, file: str, check: str):
+    v = opts.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise UserError(f"expected a number, got {v!r}", file=file, key=f"checks.{check}.{key}")
+    return float(v)
+
+
+def validate_log(path: str | Path) -> Report:
+    """Every check the law claims (or the scenario asks for) on one log."""
+    log = read_log(path)
+    meta = log.metadata.get("mocosim", {})
+    name = meta.get("scenario_name", Path(path).stem)
+    report = Report(name, str(path), log.status if log.status != "completed" else "completed")
+    if log.status != "completed":
+        reason = log.run.get("reason", "the log is truncated")
+        report.results.append(C.CheckResult("run_completed", False, detail=f"{log.status}: {reason}"))
+    if "/joint_states" not in log.signals:
+        report.results.append(C.CheckResult("run_completed", False, detail="no /joint_states in the log"))
+        return report
+    rd = RunData(log)
+    settings = _settings(log, rd.law)
+    file = str(path)
+    t = rd.t
+    lyap = rd.lyapunov() if rd.joint_ref else None
+    e = rd.e if rd.joint_ref else rd.task_error()
+    if e is not None:
+        report.derived["|e|"] = (t, np.abs(e).max(axis=1))
+    if lyap is not None:
+        V, Vdot, y, extra, eq = lyap
+        report.derived["V"] = (t, V)
+        report.derived["V_dot_closed_form"] = (t, Vdot)
+        report.derived["V_dot_numeric"] = (t[1:], np.diff(V) / np.diff(t))
+        report.metrics["worst_V_increase"] = float(np.diff(V).max()) if len(V) > 1 else 0.0
+    for check, opts in settings.items():
+        try:
+            res = _run_check(check, opts, rd, lyap, e, file)
+        except UserError:
+            raise
+        except (KeyError, ValueError, IndexError) as exc:  # a signal the check needs is missing
+            res = C.skipped(check, f"cannot run on this log: {exc}")
+        report.results.append(res)
+    if e is not None:
+        n_set = t >= t[-1] * 0.5
+        report.metrics["max_error_after_half"] = float(np.abs(e[n_set]).max())
+    report.metrics["rms_torque"] = float(np.sqrt(np.mean(rd.tau ** 2)))
+    report.metrics["wall_s"] = float(log.run.get("wall_s", "nan") or "nan")
+    return report
+
+
+def _run_check(check, opts, rd: RunData, lyap, e, file):
+    t, g, m = rd.t, rd.gains, rd.plant
+    if check == "lyapunov_nonincreasing":
+        if lyap is None:
+            return C.skipped(check, f"no Lyapunov function for law {rd.law!r}")
+        V, _, y, extra, eq = lyap
+        factor = _arg(opts, "factor", 1.0, file, check)
+        floor = _arg(opts, "abs_tol", 1e-9 * float(np.abs(V).max()), file, check)
+        res = C.lyapunov_nonincreasing(t, V, factor * rd.zoh_tolerance(y) + extra + floor)
+        res.detail = f"V of {eq}: " + res.detail
+        return res
+    if check == "vdot_bound":
+        if lyap is None:
+            return C.skipped(check, f"no closed-form V_dot for law {rd.law!r}")
+        V, Vdot, y, extra, eq = lyap
+        factor = _arg(opts, "factor", 1.0, file, check)
+        floor = _arg(opts, "abs_tol", 1e-6 * float(np.abs(V).max()), file, check)
+        tol = factor * rd.zoh_tolerance(y) + extra + floor
+        return C.vdot_bound(t, V, Vdot, tol)
+    if check == "converges":
+        if e is None:
+            return C.skipped(check, "no error signal")
+        duration = int(rd.log.metadata.get("mocosim", {}).get("duration_ns", 0)) * 1e-9 or t[-1]
+        return C.converges(t, e, _arg(opts, "eps", 1e-2, file, check),
+                           _arg(opts, "t_settle", 0.5 * duration, file, check))
+    if check == "exponential_rate":
+        rate = opts.get("rate")
+        if rate is None:
+            omega = g.get("omega")
+            if omega is None:
+                return C.skipped(check, "give checks.exponential_rate.rate")
+            rate = 0.5 * float(np.min(omega))
+        return C.exponential_rate(t, e, _arg({"rate": rate}, "rate", 0, file, check),
+                                  _arg(opts, "t_from", 0.0, file, check))
+    if check == "error_dynamics":
+        if "omega" not in g or not rd.joint_ref:
+            return C.skipped(check, "needs a joint-space computed-torque law")
+        Kp, Kd = g["omega"] ** 2, 2 * g["xi"] * g["omega"]
+        scale = float(np.abs(rd.e[0]).max()) + float(np.abs(rd.de[0]).max()) / float(np.min(g["omega"]))
+        tol = _arg(opts, "tol", 0.03 * scale + 1e-6, file, check)
+        res = C.error_dynamics(t, rd.e, rd.de, Kp, Kd, tol)
+        res.values.pop("solution")
+        return res
+    if check in ("energy_balance", "passivity"):
+        E, U = rd.energies()
+        H = E + U
+        work = np.einsum("ki,ki->k", rd.tau[:-1], np.diff(rd.q, axis=0))  # tau held over the step: exact
+        f = np.array([m.friction(b, rd.v_eps) for b in rd.dq])
+        fp = np.einsum("ki,ki->k", f, rd.dq)
+        loss = 0.5 * (fp[1:] + fp[:-1]) * np.diff(t)
+        if check == "energy_balance":
+            tol = _arg(opts, "tol", 1e-6 * float(np.abs(H).max()) + 1e-3 * float(np.sum(np.abs(loss))), file, check)
+            res = C.energy_balance(t, H, work, loss, tol)
+            res.values.pop("residual")
+            return res
+        rng = np.random.default_rng(0)
+        lo = np.where(np.isfinite(m.model.lowerPositionLimit), m.model.lowerPositionLimit, -np.pi)
+        hi = np.where(np.isfinite(m.model.upperPositionLimit), m.model.upperPositionLimit, np.pi)
+        H_min = min(float(U.min()), min(m.potential_energy(rng.uniform(lo, hi)) for _ in range(500)))
+        cum = np.concatenate([[0.0], np.cumsum(work)])
+        return C.passivity(t, cum, float(H[0]), H_min, _arg(opts, "tol", 1e-6 * float(np.abs(H).max()), file, check))
+    if check == "skew_symmetry":
+        if len(t) < 3:
+            return C.skipped(check, "too short")
+        step = max(1, int(opts.get("every", 10)))
+        quad, scale, tt = [], [], []
+        rng = np.random.default_rng(0)
+        for k in range(0, len(t), step):
+            q, dq = rd.q[k], rd.dq[k]
+            if float(np.abs(dq).max()) < 1e-6:
+                continue  # at rest: A_dot ~ 0, nothing to compare
+            eps = 1e-5 / float(np.abs(dq).max())
+            Adot = (m.A(q + eps * dq) - m.A(q - eps * dq)) / (2 * eps)  # dA/dt along q_dot, differentiated
+            N = Adot - 2 * m.C(q, dq)
+            for x in (dq, rng.standard_normal(m.n)):
+                quad.append(x @ N @ x)
+                scale.append(max(x @ x * np.abs(Adot).max(), 1e-300))
+                tt.append(t[k])
+        if not tt:
+            return C.skipped(check, "the robot never moves")
+        return C.skew_symmetry(np.array(tt), np.array(quad), np.array(scale), _arg(opts, "tol", 1e-6, file, check))
+    if check == "bounded":
+        lim = m.tau_max
+        if "tau" in opts or not np.isfinite(lim).all():  # one bound for every joint [N m]
+            named = {"|tau|": (rd.tau, _arg(opts, "tau", 1e4, file, check))}
+        else:                                            # the robot's own limits, per joint
+            named = {"|tau| / limit": (rd.tau / lim, 1.0)}
+        if e is not None:
+            named["|e|"] = (e, _arg(opts, "e", np.pi, file, check))
+        chi_hat = rd.field("/controller/chi_hat")
+        if chi_hat is not None:
+            named["|chi_hat|"] = (chi_hat, _arg(opts, "chi", 1e3 * (1 + float(np.abs(m.chi()).max())), file, check))
+        return C.bounded(t, named)
+    if check == "no_overshoot":
+        tp = rd.params.get("trajectory", {})
+        if "q_goal" not in tp or "q_start" not in tp or not rd.joint_ref:
+            return C.skipped(check, "needs a rest-to-rest (quintic) trajectory")
+        return C.no_overshoot(t, rd.q, np.asarray(tp["q_start"]), np.asarray(tp["q_goal"]),
+                              _arg(opts, "tol", 0.01, file, check))
+    raise UserError(f"unknown check {check!r}{did_you_mean(check, CHECKS)}", file=file, key=f"checks.{check}")
+
+
+def derived_signals(log: RunLog) -> dict:
+    """What `mocosim view` shows next to the log's own signals."""
+    try:
+        return validate_log(log.path).derived
+    except UserError:
+        return {}
+
+
+# ---- reports -------------------------------------------------------------------------------
+def table(reports: list[Report]) -> str:
+    rows = [("run", "check", "verdict", "margin", "where", "detail")]
+    for r in reports:
+        for c in r.results:
+            rows.append((r.run, c.check, c.verdict.upper() if c.passed is False else c.verdict,
+                         "" if np.isnan(c.margin) else f"{c.margin:.3g}",
+                         "" if c.t_worst is None else f"t={c.t_worst:.4g}s", c.detail))
+    widths = [max(len(row[i]) for row in rows) for i in range(5)]
+    return "\n".join("  ".join(row[i].ljust(widths[i]) for i in range(5)) + "  " + row[5] for row in rows)
+
+
+def to_json(reports: list[Report]) -> str:
+    return json.dumps([{"run": r.run, "log": r.path, "status": r.status, "passed": r.passed, "metrics": r.metrics,
+                        "checks": [{"check": c.check, "verdict": c.verdict, "margin": None if np.isnan(c.margin)
+                                    else c.margin, "t_worst": c.t_worst, "detail": c.detail,
+                                    **{k: v for k, v in c.values.items() if np.isscalar(v)}}
+                                   for c in r.results]} for r in reports], indent=2, default=float)
+
+
+def to_junit(reports: list[Report], suite: str = "mocosim.validate") -> str:
+    from xml.sax.saxutils import escape, quoteattr
+
+    cases, fails = [], 0
+    for r in reports:
+        for c in r.results:
+            body = ""
+            if c.passed is False:
+                fails += 1
+                body = f"<failure message={quoteattr(c.detail[:200])}>{escape(c.detail)}</failure>"
+            elif c.passed is None:
+                body = f"<skipped message={quoteattr(c.detail[:200])}/>"
+            cases.append(f'  <testcase classname={quoteattr(r.run)} name={quoteattr(c.check)} '
+                         f'file={quoteattr(r.path)}>{body}</testcase>')
+    return (f'<?xml version="1.0" encoding="UTF-8"?>\n<testsuite name={quoteattr(suite)} tests="{len(cases)}" '
+            f'failures="{fails}">\n' + "\n".join(cases) + "\n</testsuite>\n")
+
+
+def to_markdown(reports: list[Report]) -> str:
+    lines = ["| run | check | verdict | margin | where | detail |", "|---|---|---|---|---|---|"]
+    for r in reports:
+        for c in r.results:
+            lines.append(f"| {r.run} | {c.check} | {'**FAIL**' if c.passed is False else c.verdict} | "
+                         f"{'' if np.isnan(c.margin) else f'{c.margin:.3g}'} | "
+                         f"{'' if c.t_worst is None else f'{c.t_worst:.4g} s'} | {c.detail} |")
+    return "\n".join(lines) + "\n"
