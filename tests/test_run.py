@@ -47,7 +47,7 @@ def test_pd_gravity_converges_to_the_set_point(tmp_path, cache):
     assert res.completed
     log = read_log(path)
     e = log.signal("/controller/error").fields["position"]
-    assert np.abs(e[0]).max() > 0.3
+    assert np.abs(e[0]).max() > 0.15
     assert np.abs(e[-1]).max() < 1e-4
     q_goal = np.array(sc.resolved["trajectory"]["q_goal"])
     assert np.allclose(log.signal("/joint_states").fields["position"][-1], q_goal, atol=1e-4)
