@@ -118,16 +118,19 @@ class FmuInstance:
         self.v3 = desc.fmi_version.startswith("3")
         self.fmu = fmi3.FMU3Slave(**kw) if self.v3 else fmi2.FMU2Slave(**kw)
         self._logger_refs = None
+        self.failed = False  # an FMI call returned error/fatal: the instance may only be dropped
 
     # ---- error funnel --------------------------------------------------------------
     def _call(self, what: str, fn, *args, t_ns=None, variable=None):
         try:
             return fn(*args)
         except FMICallException as exc:
+            self.failed = True
             last = f" ({self.messages[-1]})" if self.messages else ""
             raise RunError(f"{what} returned {_status_name(exc.status)}{last}", unit=self.name,
                            variable=variable, t_ns=t_ns) from None
         except OSError as exc:
+            self.failed = True
             raise RunError(f"{what} crashed: {exc}", unit=self.name, variable=variable, t_ns=t_ns) from None
 
     def _log(self, *args):
@@ -160,6 +163,7 @@ class FmuInstance:
             try:
                 self.fmu.instantiate(callbacks=cb, loggingOn=True)
             except Exception as exc:
+                self.failed = True
                 last = f" ({self.messages[-1]})" if self.messages else ""
                 raise RunError(f"instantiate failed: {exc}{last}", unit=self.name) from None
             self._call("setupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)
@@ -187,6 +191,12 @@ class FmuInstance:
             self._call(f"set {name}", fn, [var.vr], vals, variable=name)
 
     def terminate(self):
+        """Terminate and free. After an error status the instance is dropped without any
+        further call: pythonfmu 0.7.0 releases its Python objects when a call raises and
+        releases them again when freed, which corrupts the host interpreter; FMI allows
+        nothing but freeing an instance in the error state anyway, and leaking it is safe."""
+        if self.failed or getattr(self.fmu, "component", None) is None:
+            return
         try:
             self.fmu.terminate()
         except Exception:
