@@ -58,8 +58,9 @@ class Quintic(Trajectory):
 
 
 class Sines(Trajectory):
-    """Sum of K = 3 sines per joint (persistently exciting):
-    q_d = q_offset + sum_i a_i sin(w_i t + phi_i); rows i of amplitude, omega, phase are harmonics."""
+    """Sum of K = 3 sines per joint (persistently exciting), anchored at q_d(0) = q_offset:
+    q_d = q_offset + sum_i a_i (sin(w_i t + phi_i) - sin(phi_i)); rows i of amplitude, omega and
+    phase are the harmonics. The default phase -pi/2 starts at rest: a_i (1 - cos w_i t)."""
     name = "sines"
     title = "Sum of sines (persistently exciting)"
     K = 3
@@ -67,13 +68,13 @@ class Sines(Trajectory):
         Param("q_offset", 0.0, "n", "rad", "mean position"),
         Param("amplitude", 0.0, (3, "n"), "rad", "amplitude of each harmonic, per joint"),
         Param("omega", 1.0, (3, "n"), "rad/s", "angular frequency of each harmonic"),
-        Param("phase", 0.0, (3, "n"), "rad", "phase of each harmonic"),
+        Param("phase", -np.pi / 2, (3, "n"), "rad", "phase of each harmonic"),
     )
 
     def sample(self, t):
         a, w, ph = self.p["amplitude"], self.p["omega"], self.p["phase"]
         arg = w * t + ph
-        return (self.p["q_offset"] + (a * np.sin(arg)).sum(0), (a * w * np.cos(arg)).sum(0),
+        return (self.p["q_offset"] + (a * (np.sin(arg) - np.sin(ph))).sum(0), (a * w * np.cos(arg)).sum(0),
                 (-a * w ** 2 * np.sin(arg)).sum(0))
 
 

@@ -120,6 +120,37 @@ def validate(logs, json_file, junit_file, md_file):
     sys.exit(1 if failed else 0)
 
 
+@main.command()
+@click.argument("suite", type=click.Path(dir_okay=False))
+@click.option("-o", "--out", "out_dir", default="logs/gate", show_default=True, help="Directory for the logs.")
+@click.option("--junit", "junit_file", type=click.Path(dir_okay=False), help="Write JUnit XML of every check.")
+@click.option("--rrd", "rrd_dir", type=click.Path(file_okay=False), help="Also write an .rrd per run here.")
+def gate(suite, out_dir, junit_file, rrd_dir):
+    """Run SUITE.yaml, validate every run, exit 1 when a verdict differs from its expectation."""
+    from . import validate as V
+    from .gate import run_suite
+
+    def show(o):
+        click.echo(f"{'ok  ' if o.ok else 'DIFF'} {o.name}")
+        for m in o.mismatches:
+            click.echo(f"     {m}")
+
+    outcomes = run_suite(Path(suite), Path(out_dir), progress=show)
+    reports = [o.report for o in outcomes]
+    if junit_file:
+        Path(junit_file).parent.mkdir(parents=True, exist_ok=True)
+        Path(junit_file).write_text(V.to_junit(reports, suite="mocosim.gate"))
+    if rrd_dir:
+        from .logreader import read_log
+        from .view import view as show_rrd
+
+        for o in outcomes:
+            show_rrd(read_log(o.log), o.report.derived, save=Path(rrd_dir) / f"{o.name}.rrd")
+    bad = [o for o in outcomes if not o.ok]
+    click.echo(f"{len(outcomes) - len(bad)} of {len(outcomes)} runs as expected")
+    sys.exit(1 if bad else 0)
+
+
 @main.command(name="list")
 def list_cmd():
     """The built-in robots, laws and trajectories."""

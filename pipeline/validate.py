@@ -291,8 +291,11 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         if "omega" not in g or not rd.joint_ref:
             return C.skipped(check, "needs a joint-space computed-torque law")
         Kp, Kd = g["omega"] ** 2, 2 * g["xi"] * g["omega"]
-        scale = float(np.abs(rd.e[0]).max()) + float(np.abs(rd.de[0]).max()) / float(np.min(g["omega"]))
-        tol = _arg(opts, "tol", 0.03 * scale + 1e-6, file, check)
+        # the held w deviates from the continuous one by at most |w_{k+1} - w_k| over a step, and
+        # 1/(s^2 + Kd s + Kp) (xi >= 1/sqrt 2) amplifies a bounded input by at most 1/Kp
+        w = rd.field("/controller/w")
+        dw = float(np.abs(np.diff(w, axis=0)).max()) if w is not None and len(w) > 1 else 0.0
+        tol = _arg(opts, "tol", dw / float(np.min(Kp)) + 1e-6, file, check)
         res = C.error_dynamics(t, rd.e, rd.de, Kp, Kd, tol)
         res.values.pop("solution")
         return res

@@ -18,3 +18,5 @@ trajectory:
   q_goal: [0.5, -0.3, 0.4, -1.8, 0.3, 1.9, 0.2]
   t_start: 0.2
   T: 1.2
+checks:
+  converges: {eps: 0.05, t_settle: 1.5}

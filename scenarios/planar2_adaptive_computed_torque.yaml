@@ -16,7 +16,7 @@ controller:
   T_acc: 0        # plain backward difference of dq (the plant is noise-free)
 trajectory:
   kind: sines
-  q_offset: [0.5235987755982988, 0.7853981633974483]
   amplitude: [[0.5235987755982988, 0.7853981633974483], [0, 0], [0, 0]]
   omega: 6.283185307179586
-  phase: -1.5707963267948966
+checks:
+  converges: {eps: 0.05, t_settle: 4.0}

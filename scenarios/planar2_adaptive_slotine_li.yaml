@@ -15,8 +15,6 @@ controller:
   estimate0: 1      # a_hat(0) = 0
   adapt: 2          # the inertial parameters (the plant has no friction, no rotor)
 trajectory:
-  kind: sines
-  q_offset: [0.5235987755982988, 0.7853981633974483]
+  kind: sines       # a (1 - cos w t) from q(0) = 0 with the default phase -pi/2
   amplitude: [[0.5235987755982988, 0.7853981633974483], [0, 0], [0, 0]]
   omega: 6.283185307179586
-  phase: -1.5707963267948966

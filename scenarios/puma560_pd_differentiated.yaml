@@ -16,3 +16,5 @@ controller:
 trajectory:
   kind: constant
   q_goal: [0.2, 0.6, 2.9, 0.3, 0.5, 0.2]
+checks:
+  converges: {eps: 0.05, t_settle: 1.5}   # Coulomb friction leaves a static error PD cannot remove

@@ -1,0 +1,44 @@
+# The CI validation gate: every law of the chapter, with the verdicts its claims should get,
+# including runs built to break them (latency, an unknown payload, a claim the chapter does
+# not make). Unlisted checks must pass (or be skipped). `mocosim gate scenarios/suite.yaml`.
+runs:
+  # PID and PD
+  - scenario: puma560_pid.yaml
+  - scenario: panda_pd_gravity.yaml
+  - scenario: panda_pd_gravity_desired.yaml
+  - scenario: panda_pd_gravity.yaml            # 4.5 ms on the torque path: V_dot <= 0 breaks
+    name: panda_pd_gravity_actuator_latency_4.5ms
+    set: {latency.actuator: 4.5ms, latency.initial: first}
+    expect: {lyapunov_nonincreasing: fail, vdot_bound: fail, converges: fail, bounded: fail}
+  - scenario: puma560_pd_differentiated.yaml   # friction and a differentiated encoder: no V_dot identity
+    expect: {vdot_bound: fail}
+  # task space
+  - scenario: panda_task_pid.yaml
+  - scenario: ur5_task_joint_pid.yaml
+  - scenario: panda_task_computed_torque.yaml
+  # computed torque
+  - scenario: panda_computed_torque.yaml
+  - scenario: panda_ct_position.yaml
+  - scenario: panda_ct_predictive.yaml
+  - scenario: panda_ct_unknown_payload.yaml    # a 3 kg payload the model lacks: [14.28], not [14.25]
+    expect: {error_dynamics: fail, exponential_rate: skip}   # e(0) = 0: no decay to fit
+  # passivity-based and Lyapunov-based
+  - scenario: ur5_paden_panja.yaml
+  - scenario: ur5_paden_panja_filtered.yaml
+  - scenario: ur5_paden_panja_filtered.yaml    # "we cannot conclude that e -> 0" (§14.5.4): from an
+                                               # initial offset, e = const, e~ = 0 is an equilibrium
+    name: ur5_paden_panja_filtered_e_to_zero
+    set: {plant.q0: [0.1, -1.4708, 1.6708, -1.4708, -1.4708, 0.1], trajectory.q_offset: home, checks: {converges: {eps: 0.01, t_settle: 1.5}}}
+    expect: {converges: fail}
+  - scenario: panda_passivity.yaml
+  - scenario: panda_passivity.yaml             # one period of delay already breaks V_dot <= 0
+    name: panda_passivity_actuator_latency_1ms
+    set: {latency.actuator: 1ms, latency.initial: first}
+    expect: {lyapunov_nonincreasing: fail, vdot_bound: fail}
+  - scenario: puma560_lyapunov_wen.yaml
+  # adaptive
+  - scenario: planar2_adaptive_slotine_li.yaml
+  - scenario: planar2_adaptive_kp.yaml
+  - scenario: planar2_adaptive_desired.yaml
+  - scenario: planar2_adaptive_computed_torque.yaml
+  - scenario: ur5_adaptive_payload.yaml
