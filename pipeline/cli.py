@@ -159,16 +159,16 @@ def list_cmd():
 
     click.echo("robots:")
     for name, (_, text) in BUILTIN_ROBOTS.items():
-        click.echo(f"  {name:<22} {text}")
+        click.echo(f"  {name:<30} {text}")
     click.echo("laws:")
     for name, cls in LAWS.items():
-        click.echo(f"  {name:<22} {cls.title} {cls.equations}")
+        click.echo(f"  {name:<30} {cls.title} {cls.equations}")
     click.echo("trajectories:")
     for name, cls in TRAJECTORIES.items():
-        click.echo(f"  {name:<22} {cls.title}")
+        click.echo(f"  {name:<30} {cls.title}")
     click.echo("plants:")
     for name, cls in PLANTS.items():
-        click.echo(f"  {name:<22} {cls.title} {cls.equations}")
+        click.echo(f"  {name:<30} {cls.title} {cls.equations}")
 
 
 if __name__ == "__main__":

@@ -364,14 +364,17 @@ class Scenario:
         lat, init = s.latency, s.latency.initial
         lcls = LAWS[law]
         ins = {p.name for p in lcls.inputs}
-        conns = [Connection("plant.q_m", "controller.q", lat.sensor, init)]
+        pp = self.resolved["plant"]  # ideal sensors: the measured outputs equal q, dq (not recorded twice)
+        q_out = "q_m" if (pp["encoder_resolution"] > 0).any() else "q"
+        dq_out = "dq_m" if (pp["velocity_noise"] > 0).any() else "dq"
+        conns = [Connection(f"plant.{q_out}", "controller.q", lat.sensor, init)]
         if s.controller.velocity == "differentiated":
             units = units + (Unit("differentiator", build_block_fmu(FILTERS["differentiator"], spec, cache_dir),
                                   {"T_f": s.controller.velocity_filter * 1e-9}, s.controller.period, "filter"),)
-            conns += [Connection("plant.q_m", "differentiator.q", lat.sensor, init),
+            conns += [Connection(f"plant.{q_out}", "differentiator.q", lat.sensor, init),
                       Connection("differentiator.dq", "controller.dq", 0, "start")]
         else:
-            conns.append(Connection("plant.dq_m", "controller.dq", lat.sensor, init))
+            conns.append(Connection(f"plant.{dq_out}", "controller.dq", lat.sensor, init))
         traj_outs = {p.name for p in TRAJECTORIES[s.trajectory.kind].outputs}
         missing = (ins - {"q", "dq"}) - traj_outs
         if missing:

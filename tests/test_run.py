@@ -133,3 +133,12 @@ def test_cli_list_shows_robots_and_laws():
     r = _cli(["list"])
     for name in ["panda", "ur5", "planar2", "puma560", "pd_gravity", "computed_torque", "quintic", "sines"]:
         assert name in r.output
+
+
+def test_the_gate_suite_covers_every_scenario_and_every_law():
+    suite = yaml.safe_load((SCEN / "suite.yaml").read_text())
+    used = {r["scenario"] for r in suite["runs"]}
+    shipped = {p.name for p in SCEN.glob("*.yaml") if p.name not in ("suite.yaml",) and not p.name.startswith("batch_")}
+    assert shipped <= used, shipped - used
+    laws = {yaml.safe_load((SCEN / s).read_text())["controller"]["law"] for s in used}
+    assert laws == set(LAWS), set(LAWS) - laws
