@@ -21,14 +21,27 @@ class PDGravity(Law):
         Param("Kp", 100.0, "n", "N m/rad", "proportional gain"),
         Param("Kd", 20.0, "n", "N m s/rad", "derivative gain"),
         Param("gravity_at_desired", 0, 1, "1", "1: compensate Q(q_d) [14.56] instead of Q(q)", integer=True),
+        Param("omega", 0.0, "n", "rad/s", "> 0: Kp = a omega^2, Kd = 2 a omega with a_j = max A_jj (as [14.10])"),
     )
     outputs = LAW_OUTPUTS
     claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded")
 
+    def __init__(self, model, p, n=None):
+        super().__init__(model, p, n)
+        self.Kp, self.Kd = p["Kp"].copy(), p["Kd"].copy()
+        tuned = p["omega"] > 0
+        if tuned.any():
+            from .pid import triple_pole_gains
+
+            a = triple_pole_gains(model, np.ones(self.n))[3]
+            w = p["omega"]
+            self.Kp, self.Kd = np.where(tuned, a * w ** 2, self.Kp), np.where(tuned, 2 * a * w, self.Kd)
+        p["Kp"][...], p["Kd"][...] = self.Kp, self.Kd  # the gains in use, for the log and the validator
+
     def output(self, t, u, x):
         e, de = self.errors(u)
         q, dq = u["q"], u["dq"]
-        Kp, Kd = self.p["Kp"], self.p["Kd"]
+        Kp, Kd = self.Kp, self.Kd
         Qg = self.model.Q(u["q_d"] if self.p["gravity_at_desired"] else q)
         tau = Kp * e - Kd * dq + Qg
         V = 0.5 * dq @ self.model.A(q) @ dq + 0.5 * e @ (Kp * e)

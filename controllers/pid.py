@@ -59,6 +59,7 @@ class JointPID(Law):
             kp, kd, ki, _ = triple_pole_gains(model, np.where(tuned, p["omega"], 1.0))
             Kp, Kd, Ki = np.where(tuned, kp, Kp), np.where(tuned, kd, Kd), np.where(tuned, ki, Ki)
         self.Kp, self.Kd, self.Ki = Kp, Kd, Ki
+        p["Kp"][...], p["Kd"][...], p["Ki"][...] = Kp, Kd, Ki  # the gains in use, for the log
         self.tau_max = np.where(p["tau_max"] > 0, p["tau_max"], np.inf)
 
     def initial_state(self):

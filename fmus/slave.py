@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
 import shutil
 import tempfile
@@ -280,7 +281,8 @@ def build_block_fmu(cls, spec: dict | None, cache_dir: Path) -> Path:
         out = FmuBuilder.build_FMU(script, dest=tmp / "out", project_files=files,
                                    needsExecutionTool="true", canGetAndSetFMUstate="true",
                                    canSerializeFMUstate="true")
-        partial = cache_dir / f".{ident}.fmu.part"
+        fd, partial = tempfile.mkstemp(prefix=f".{ident}.", suffix=".part", dir=cache_dir)
+        os.close(fd)
         shutil.copyfile(out, partial)
-        partial.replace(target)  # atomic: a concurrent builder never sees half an FMU
+        os.replace(partial, target)  # atomic: a concurrent builder never sees half an FMU
     return target

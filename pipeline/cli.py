@@ -48,7 +48,7 @@ def run(scenario, out_dir, overrides):
     else:
         click.echo(f"{result.status} at t = {result.t_end_ns / 1e9:.6g} s: {result.reason}", err=True)
     click.echo(str(path))
-    sys.exit(0 if result.completed else 1)
+    sys.exit(0 if result.completed else 130 if result.status == "interrupted" else 1)
 
 
 @main.command()
@@ -149,6 +149,36 @@ def gate(suite, out_dir, junit_file, rrd_dir):
     bad = [o for o in outcomes if not o.ok]
     click.echo(f"{len(outcomes) - len(bad)} of {len(outcomes)} runs as expected")
     sys.exit(1 if bad else 0)
+
+
+@main.command()
+@click.argument("batch_file", type=click.Path(dir_okay=False))
+@click.option("-j", "--jobs", "n_jobs", default=1, show_default=True, type=click.IntRange(1, 256),
+              help="Runs in parallel (worker processes, or LocalCluster workers).")
+@click.option("-o", "--out", "out_dir", default=None, help="Directory for logs and summary (default logs/<batch name>).")
+@click.option("--scheduler", default=None, metavar="ADDRESS", help="Run on an existing Dask cluster.")
+@click.option("--local-cluster", is_flag=True, help="Start a Dask LocalCluster with -j workers.")
+@click.option("--force", is_flag=True, help="Run again even the runs whose logs are complete.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
+def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
+    """Run every run of BATCH.yaml in parallel, validate each, write summary.csv and report.md."""
+    from .batch import run_batch
+    from .sweep import load_batch
+
+    if scheduler and local_cluster:
+        raise UserError("give --scheduler or --local-cluster, not both", key="--scheduler")
+    b = load_batch(Path(batch_file))
+    out = Path(out_dir) if out_dir else Path("logs") / (b.name or Path(batch_file).stem)
+    try:
+        _, jobs, summaries = run_batch(Path(batch_file), out, n_jobs, force, scheduler, local_cluster, quiet=quiet)
+    except KeyboardInterrupt:
+        click.echo(f"interrupted: finished runs and the summary are in {out}", err=True)
+        sys.exit(130)
+    bad = [s for s in summaries if not s.get("passed")]
+    click.echo(f"{len(summaries)} of {len(jobs)} runs finished, {len(summaries) - len(bad)} hold every check; "
+               f"summary: {out / 'summary.csv'}, report: {out / 'report.md'}")
+    click.echo(str(out))
+    sys.exit(1 if bad or len(summaries) < len(jobs) else 0)
 
 
 @main.command(name="list")

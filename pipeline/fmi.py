@@ -57,20 +57,25 @@ def file_sha256(path: Path) -> str:
 
 
 def safe_extract(path: Path, target: Path) -> Path:
-    """Unzip an FMU, refusing entries that would land outside `target`."""
+    """Unzip an FMU into `target`, refusing entries that would land outside it. Concurrent
+    extractions (parallel workers) each unzip into their own folder; the first rename wins."""
+    import tempfile
+
     target = Path(target)
-    root = target.resolve()
     with zipfile.ZipFile(path) as z:
         for name in z.namelist():
+            root = target.resolve()
             dest = (root / name).resolve()
             if root != dest and root not in dest.parents:
                 raise UserError(f"archive entry {name!r} escapes its extraction folder", file=str(path))
-        tmp = target.with_name(target.name + ".part")
-        shutil.rmtree(tmp, ignore_errors=True)
-        z.extractall(tmp)
-        if not target.exists():
-            tmp.rename(target)
-        else:
+        tmp = Path(tempfile.mkdtemp(prefix=target.name + ".", dir=target.parent))
+        try:
+            z.extractall(tmp)
+            try:
+                tmp.rename(target)
+            except OSError:  # another process got there first: use theirs
+                pass
+        finally:
             shutil.rmtree(tmp, ignore_errors=True)
     return target
 

@@ -23,7 +23,9 @@ early with a RunError naming unit, variable and time; what was observed until th
 from __future__ import annotations
 
 import collections
-import math
+import contextlib
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,6 +52,26 @@ class RunResult:
     @property
     def completed(self) -> bool:
         return self.status == "completed"
+
+
+@contextlib.contextmanager
+def _graceful_interrupt(stop: list):
+    """Ctrl-C asks the run to stop at the next step boundary (so that no FMU call is cut in
+    half and the log ends cleanly); a second Ctrl-C interrupts at once."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        if stop[0]:
+            raise KeyboardInterrupt
+        stop[0] = True
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 class Observer:
@@ -297,6 +319,12 @@ class Master:
         self.t_ns = t0
         started = []
         starts = []
+        stop = [False]
+        with _graceful_interrupt(stop):
+            return self._run(observers, K, h, t0, insts, result, wall0, started, starts, stop)
+
+    def _run(self, observers, K, h, t0, insts, result, wall0, started, starts, stop):
+        sysm = self.system
         try:
             for obs in observers:
                 obs.on_start(self)
@@ -345,6 +373,8 @@ class Master:
                         self._step_unit(i, inst, t, periods[i], set_bufs[i])
                 result.steps = k + 1
                 result.t_end_ns = t + h
+                if stop[0]:
+                    raise KeyboardInterrupt
                 if self.wall_limit_s is not None and time.perf_counter() - wall0 > self.wall_limit_s:
                     raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t + h)
         except RunError as exc:

@@ -303,7 +303,8 @@ class Scenario:
         cvals = _block_values(lcls, s.controller, {"law", "model", "period", "velocity", "velocity_filter"},
                               n, self, "controller")
         cvals.update(_belief(s.controller.model))
-        self.resolved["controller"] = lcls.resolve_params(n, cvals)
+        # instantiated once here so that gains a law derives (e.g. from omega) are what the log stores
+        self.resolved["controller"] = lcls.create(self.spec, cvals).p
         for role in ("plant", "trajectory", "controller"):
             per = getattr(s, role).period
             if per is not None and per % s.period:

@@ -145,3 +145,15 @@ def test_a_fault_ends_the_run_early_and_keeps_the_outputs(cache, mode, what):
     assert res.t_end_ns >= 5 * MS
     t, _ = trace.series("f", "y")
     assert t[0] == 0 and t[-1] >= 4 * MS  # the outputs up to the fault were observed
+
+
+def test_delay_margin_formula_against_the_exact_sampled_loop():
+    from pipeline.margins import delay_margin_omega, sampled_stable
+
+    h = 1e-3
+    for omega in (20.0, 50.0, 100.0):
+        predicted = delay_margin_omega(omega, 1.0, h)  # seconds of delay beyond the ZOH
+        Kp, Kd = omega ** 2, 2 * omega
+        first_unstable = next(d for d in range(1, 200) if not sampled_stable(Kp, Kd, h, d))
+        assert abs(first_unstable * h - predicted) <= 1.5 * h, (omega, first_unstable, predicted)
+    assert abs(delay_margin_omega(1.0) - 0.6475) < 1e-3  # PM / w_c for xi = 1

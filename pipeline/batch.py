@@ -1,0 +1,228 @@
+"""Batch execution: every run of a sweep in its own worker process (or on Dask), validated as
+it finishes, with a progress bar, resumable, and a summary.
+
+Local workers are forked processes, one per run, at most `jobs` at a time. A run writes its log
+as `DIR/<id>.mcap.part` and renames it when done, then its summary `DIR/<id>.json`; a worker
+that dies (even by SIGKILL) leaves a truncated log that stays readable, and the run is recorded
+as `crashed`. Re-running a batch skips runs whose summary says completed or ended_early (a
+deterministic fault); crashed, interrupted and missing runs are run again (`--force`: all).
+On Dask the worker returns the log bytes and the summary; the client writes them.
+"""
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import multiprocessing.connection
+import os
+import tempfile
+import traceback
+from collections import deque
+from pathlib import Path
+
+from .errors import MocosimError
+from .sweep import Job, expand
+
+DONE = ("completed", "ended_early")
+
+
+def summarize(job: Job, report, result=None) -> dict:
+    row = {"id": job.id, "base": job.base.name, "swept": {k: _plain(v) for k, v in job.swept.items()},
+           "status": report.status, "passed": report.passed,
+           "checks": {r.check: r.verdict for r in report.results},
+           "margins": {r.check: (None if r.margin != r.margin else float(r.margin)) for r in report.results},
+           "metrics": dict(report.metrics)}
+    if result is not None:
+        row["reason"] = result.reason
+        row["wall_s"] = result.wall_s
+    return row
+
+
+def _plain(v):
+    return v if isinstance(v, (int, float, str, bool)) or v is None else json.loads(json.dumps(v, default=str))
+
+
+def run_job(job: Job, out_dir: Path, cache_dir: Path | None = None) -> dict:
+    """Run, record, validate one job into out_dir; return its summary (also written as JSON)."""
+    from .run import run_scenario
+    from .scenario import Scenario
+    from .validate import validate_log
+
+    out_dir = Path(out_dir)
+    part = out_dir / f"{job.id}.mcap.part"
+    final = out_dir / f"{job.id}.mcap"
+    try:
+        sc = Scenario.load(job.base, dict(job.overrides))
+        _, result = run_scenario(sc, out_dir, log_path=part, cache_dir=cache_dir)
+        report = validate_log(part)
+        report.path = str(final)
+        summary = summarize(job, report, result)
+        if result.status == "interrupted":
+            summary["status"] = "interrupted"
+    except MocosimError as exc:
+        summary = {"id": job.id, "base": job.base.name, "swept": {k: _plain(v) for k, v in job.swept.items()},
+                   "status": "error", "passed": False, "checks": {}, "margins": {}, "metrics": {},
+                   "reason": str(exc)}
+    if part.exists():
+        part.replace(final)
+    _write_json(out_dir / f"{job.id}.json", summary)
+    return summary
+
+
+def _write_json(path: Path, data: dict):
+    tmp = path.with_suffix(".json.part")
+    tmp.write_text(json.dumps(data, indent=1, default=float))
+    tmp.replace(path)
+
+
+def _child(job: Job, out_dir: str, cache_dir: str | None):
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    try:
+        run_job(job, Path(out_dir), Path(cache_dir) if cache_dir else None)
+    except KeyboardInterrupt:
+        os._exit(130)
+    except BaseException:  # a crash inside the worker: the parent records it
+        traceback.print_exc()
+        os._exit(3)
+    os._exit(0)
+
+
+def load_summary(out_dir: Path, job_id: str) -> dict | None:
+    p = Path(out_dir) / f"{job_id}.json"
+    try:
+        return json.loads(p.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def is_done(out_dir: Path, job: Job) -> bool:
+    s = load_summary(out_dir, job.id)
+    return bool(s) and s.get("status") in DONE and (Path(out_dir) / f"{job.id}.mcap").is_file()
+
+
+def _crashed(out_dir: Path, job: Job, exitcode: int) -> dict:
+    part, final = out_dir / f"{job.id}.mcap.part", out_dir / f"{job.id}.mcap"
+    if part.exists():
+        part.replace(final)  # truncated, and readable up to its last complete chunk
+    reason = f"worker died (exit code {exitcode}" + (f", signal {-exitcode})" if exitcode < 0 else ")")
+    summary = {"id": job.id, "base": job.base.name, "swept": {k: _plain(v) for k, v in job.swept.items()},
+               "status": "crashed", "passed": False, "checks": {}, "margins": {}, "metrics": {}, "reason": reason}
+    _write_json(out_dir / f"{job.id}.json", summary)
+    return summary
+
+
+class Progress:
+    """tqdm bar with done / failed / running counts (or nothing when quiet)."""
+
+    def __init__(self, total: int, initial: int, quiet: bool):
+        self.bar = None
+        if not quiet:
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, initial=initial, unit="run", dynamic_ncols=True, disable=None, mininterval=0.5)
+        self.done, self.failed, self.running = initial, 0, 0
+
+    def update(self, summary: dict | None = None, running: int | None = None):
+        if summary is not None:
+            self.done += 1
+            self.failed += not summary.get("passed", False)
+            if self.bar:
+                self.bar.update(1)
+        if running is not None:
+            self.running = running
+        if self.bar:
+            self.bar.set_postfix(done=self.done, failed=self.failed, running=self.running, refresh=True)
+
+    def close(self):
+        if self.bar:
+            self.bar.close()
+
+
+def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | None, progress: Progress,
+              on_start=None) -> list[dict]:
+    """One forked process per run, at most n_jobs at a time."""
+    ctx = mp.get_context("fork")
+    pending, running, results = deque(jobs), {}, []
+    try:
+        while pending or running:
+            while pending and len(running) < n_jobs:
+                job = pending.popleft()
+                p = ctx.Process(target=_child, args=(job, str(out_dir), str(cache_dir) if cache_dir else None),
+                                daemon=False)
+                p.start()
+                running[p.sentinel] = (p, job)
+                if on_start:
+                    on_start(job, p)
+            progress.update(running=len(running))
+            ready = mp.connection.wait(list(running), timeout=0.5)
+            for s in ready:
+                p, job = running.pop(s)
+                p.join()
+                summary = load_summary(out_dir, job.id)
+                if summary is None or p.exitcode not in (0, None):
+                    if summary is None or summary.get("status") not in DONE + ("error", "interrupted"):
+                        summary = _crashed(out_dir, job, p.exitcode)
+                results.append(summary)
+                progress.update(summary, running=len(running))
+    except KeyboardInterrupt:
+        for p, job in running.values():  # they got SIGINT too: let them finish their logs
+            p.join(timeout=10)
+            if p.is_alive():
+                p.terminate()
+                p.join()
+            s = load_summary(out_dir, job.id)
+            if s is not None:
+                results.append(s)
+        raise
+    return results
+
+
+def run_dask(jobs: list[Job], out_dir: Path, client, progress: Progress) -> list[dict]:
+    """Submit every run to a Dask cluster; write the returned log bytes and summaries here."""
+    from .batch_dask import as_completed_results
+
+    results = []
+    for job, payload, error in as_completed_results(client, jobs):
+        if error is not None:
+            summary = {"id": job.id, "base": job.base.name, "swept": {k: _plain(v) for k, v in job.swept.items()},
+                       "status": "crashed", "passed": False, "checks": {}, "margins": {}, "metrics": {},
+                       "reason": error}
+        else:
+            log_bytes, summary = payload
+            if log_bytes is not None:
+                (out_dir / f"{job.id}.mcap").write_bytes(log_bytes)
+        _write_json(out_dir / f"{job.id}.json", summary)
+        results.append(summary)
+        progress.update(summary)
+    return results
+
+
+def dask_job(job: Job):
+    """What a Dask worker runs: the job in a private temporary folder; log bytes come back."""
+    with tempfile.TemporaryDirectory(prefix="mocosim-dask-") as tmp:
+        summary = run_job(job, Path(tmp))
+        log = Path(tmp) / f"{job.id}.mcap"
+        return (log.read_bytes() if log.exists() else None), summary
+
+
+def run_batch(batch_file: Path, out_dir: Path, n_jobs: int = 1, force: bool = False, scheduler: str | None = None,
+              local_cluster: bool = False, cache_dir: Path | None = None, quiet: bool = False):
+    """Expand, run what is missing, validate, summarise. Returns (batch, jobs, summaries)."""
+    from .report import write_summary
+
+    batch, jobs = expand(batch_file)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    todo = [j for j in jobs if force or not is_done(out_dir, j)]
+    progress = Progress(len(jobs), len(jobs) - len(todo), quiet)
+    try:
+        if scheduler or local_cluster:
+            from .batch_dask import open_client
+
+            with open_client(scheduler, n_jobs if local_cluster else None) as client:
+                run_dask(todo, out_dir, client, progress)
+        else:
+            run_local(todo, out_dir, max(1, n_jobs), cache_dir, progress)
+    finally:
+        progress.close()
+        summaries = [s for s in (load_summary(out_dir, j.id) for j in jobs) if s is not None]
+        write_summary(batch, jobs, summaries, out_dir)
+    return batch, jobs, summaries

@@ -1,0 +1,172 @@
+"""Batch files and their expansion into runs.
+
+    name: latency_sweep
+    base: panda_pd_gravity.yaml          # or `bases: [a.yaml, b.yaml]` (relative to this file)
+    set: {duration: 2}                   # overrides for every run
+    sweep:
+      grid: {latency.actuator: [0ms, 5ms], controller.omega: [10, 20]}   # every combination
+      zip: {plant.q0: [...], trajectory.q_goal: [...]}                    # lists walked together
+      random:                                                             # seeded draws
+        count: 8
+        seed: 1
+        params: {plant.model.payload.mass: {uniform: [0, 3]}, controller.model.param_error: {normal: [0, 0.05]}}
+    report: {map: [latency.actuator, controller.omega], check: lyapunov_nonincreasing}
+
+Runs = bases x grid x zip rows x random draws. Each run's id is made of its base and its
+values, readable, stable (the same values give the same id) and file-system safe (no path
+separators, never `..`), with a short hash when it would be too long.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .errors import UserError
+from .scenario import _pydantic_error
+
+
+class Distribution(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    uniform: tuple[float, float] | None = None
+    normal: tuple[float, float] | None = None
+    choice: list[Any] | None = None
+
+    @model_validator(mode="after")
+    def _one(self):
+        if sum(x is not None for x in (self.uniform, self.normal, self.choice)) != 1:
+            raise ValueError("give exactly one of uniform: [low, high], normal: [mean, std], choice: [...]")
+        return self
+
+
+class RandomSweep(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    count: int = Field(gt=0)
+    seed: int = 0
+    params: dict[str, Distribution]
+
+
+class Sweep(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    grid: dict[str, list[Any]] = {}
+    zip: dict[str, list[Any]] = {}
+    random: RandomSweep | None = None
+
+
+class ReportSpec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    map: tuple[str, str] | None = None          # two swept keys for the stability map
+    check: str | None = None                    # colour the map by this check (default: all checks)
+    metric: str = "max_error_after_half"        # plotted against the swept values
+
+
+class BatchFile(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    name: str | None = None
+    base: str | None = None
+    bases: list[str] = []
+    overrides: dict[str, Any] = Field(default_factory=dict, alias="set")
+    sweep: Sweep = Sweep()
+    report: ReportSpec = ReportSpec()
+
+
+@dataclass(frozen=True)
+class Job:
+    """One expanded run: a base scenario and its overrides (swept values first)."""
+    id: str
+    base: Path
+    swept: dict[str, Any]
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, (list, tuple)):
+        return "-".join(_fmt(x) for x in v)
+    return str(v)
+
+
+def run_id(base: str, swept: dict[str, Any]) -> str:
+    """Readable, stable, safe: base__key=value__... (keys shortened to their last part)."""
+    parts = [Path(base).stem] + [f"{k.split('.')[-1]}={_fmt(v)}" for k, v in swept.items()]
+    text = "__".join(parts)
+    text = re.sub(r"[^A-Za-z0-9_.=+-]+", "_", text).strip("._-") or "run"
+    text = text.replace("..", "_")
+    if len(text) > 120:
+        digest = hashlib.sha256(repr(sorted(swept.items())).encode()).hexdigest()[:10]
+        text = text[:100].rstrip("._-") + "__" + digest
+    return text
+
+
+def load_batch(path: Path) -> BatchFile:
+    path = Path(path)
+    if not path.is_file():
+        raise UserError("batch file not found", file=str(path))
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise UserError(f"malformed YAML: {exc}", file=str(path)) from None
+    if not isinstance(doc, dict):
+        raise UserError("expected a mapping", file=str(path))
+    try:
+        return BatchFile.model_validate(doc)
+    except ValidationError as exc:
+        raise _pydantic_error(exc, str(path), BatchFile) from None
+
+
+def _draw(d: Distribution, rng: np.random.Generator):
+    if d.uniform is not None:
+        return float(rng.uniform(*d.uniform))
+    if d.normal is not None:
+        return float(rng.normal(*d.normal))
+    return d.choice[int(rng.integers(len(d.choice)))]
+
+
+def expand(path: Path) -> tuple[BatchFile, list[Job]]:
+    """All runs of a batch file, in a stable order, with unique ids."""
+    path = Path(path)
+    b = load_batch(path)
+    bases = ([b.base] if b.base else []) + list(b.bases)
+    if not bases:
+        raise UserError("give `base` or `bases`", file=str(path), key="base")
+    for k, v in {**b.sweep.grid, **b.sweep.zip}.items():
+        if not v:
+            raise UserError("an empty list sweeps nothing", file=str(path), key=f"sweep.{k}")
+    grid = [dict(zip(b.sweep.grid, combo)) for combo in itertools.product(*b.sweep.grid.values())] \
+        if b.sweep.grid else [{}]
+    lengths = {len(v) for v in b.sweep.zip.values()}
+    if len(lengths) > 1:
+        raise UserError(f"zipped lists must have one length, got {sorted(lengths)}", file=str(path), key="sweep.zip")
+    zipped = [dict(zip(b.sweep.zip, row)) for row in zip(*b.sweep.zip.values())] if b.sweep.zip else [{}]
+    draws = [{}]
+    if b.sweep.random:
+        rng = np.random.default_rng(b.sweep.random.seed)
+        draws = [{k: _draw(d, rng) for k, d in b.sweep.random.params.items()}
+                 for _ in range(b.sweep.random.count)]
+    jobs, seen = [], set()
+    for base in bases:
+        scen = Path(base) if Path(base).is_absolute() else path.parent / base
+        if not scen.is_file():
+            raise UserError(f"base scenario not found: {base}", file=str(path), key="base")
+        for g, z, r in itertools.product(grid, zipped, draws):
+            swept = {**g, **z}
+            if r:
+                swept.update(r)
+            jid = run_id(str(scen), swept)
+            if r:
+                jid = run_id(str(scen), {**g, **z}) + f"__draw={draws.index(r)}"
+            if jid in seen:
+                raise UserError(f"two runs would get the id {jid!r}", file=str(path), key="sweep")
+            seen.add(jid)
+            jobs.append(Job(jid, scen, swept, {**b.overrides, **swept, "name": jid}))
+    if not jobs:
+        raise UserError("the sweep expands to no runs", file=str(path), key="sweep")
+    return b, jobs

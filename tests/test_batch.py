@@ -1,0 +1,155 @@
+"""Sweeps, the local and Dask executors, resume, crashes, the summary files."""
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from pipeline.batch import run_batch
+from pipeline.errors import UserError
+from pipeline.logreader import read_log
+from pipeline.sweep import expand, run_id
+
+ROOT = Path(__file__).resolve().parent.parent
+PD = str(ROOT / "scenarios" / "panda_pd_gravity.yaml")
+
+
+def _batch(tmp_path, doc, name="b.yaml"):
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+def test_grid_zip_random_expansion(tmp_path):
+    p = _batch(tmp_path, {"base": PD, "sweep": {
+        "grid": {"latency.actuator": ["0ms", "2ms"], "controller.omega": [10, 20, 40]},
+        "zip": {"plant.q0": [[0.0] * 7, [0.1] * 7], "trajectory.q_goal": [[0.2] * 7, [0.3] * 7]},
+        "random": {"count": 3, "seed": 7, "params": {"plant.model.payload.mass": {"uniform": [0, 2]}}}}})
+    _, jobs = expand(p)
+    assert len(jobs) == 2 * 3 * 2 * 3
+    assert len({j.id for j in jobs}) == len(jobs)
+    masses = sorted({j.swept["plant.model.payload.mass"] for j in jobs})
+    rng = np.random.default_rng(7)
+    assert np.allclose(masses, sorted(rng.uniform(0, 2, 3)))  # seeded: the same draws every time
+    _, again = expand(p)
+    assert [j.id for j in again] == [j.id for j in jobs] and [j.overrides for j in again] == [j.overrides for j in jobs]
+    z = [j for j in jobs if j.swept["plant.q0"] == [0.1] * 7]
+    assert all(j.swept["trajectory.q_goal"] == [0.3] * 7 for j in z)  # zipped, not crossed
+
+
+def test_run_ids_are_readable_stable_and_safe():
+    a = run_id("dir/panda_pd_gravity.yaml", {"latency.actuator": "2ms", "controller.omega": 20.0})
+    assert a == "panda_pd_gravity__actuator=2ms__omega=20"
+    evil = run_id("x.yaml", {"name": "../../etc/passwd", "k": "a/b\\c"})
+    assert "/" not in evil and "\\" not in evil and ".." not in evil
+    long = run_id("x.yaml", {f"k{i}": "v" * 20 for i in range(10)})
+    assert len(long) <= 120 and long == run_id("x.yaml", {f"k{i}": "v" * 20 for i in range(10)})
+
+
+@pytest.mark.parametrize("doc, words", [
+    ({"base": PD, "sweep": {"grid": {"controller.omega": []}}}, "empty list"),
+    ({"sweep": {"grid": {"controller.omega": [1]}}}, "base"),
+    ({"base": PD, "sweep": {"zip": {"a": [1, 2], "b": [1]}}}, "one length"),
+    ({"base": PD, "sweep": {"grdi": {}}}, "did you mean 'grid'"),
+    ({"base": "nope.yaml"}, "not found"),
+])
+def test_bad_batch_files(tmp_path, doc, words):
+    with pytest.raises(UserError, match=words):
+        expand(_batch(tmp_path, doc))
+
+
+SMALL = {"base": PD, "set": {"duration": 0.1, "checks": {"converges": False}},
+         "sweep": {"grid": {"latency.actuator": ["0ms", "4.5ms"], "controller.omega": [10, 20]}}}
+
+
+def _signals(out):
+    return {p.name: read_log(p).signal("/joint_states").fields["position"] for p in sorted(out.glob("*.mcap"))}
+
+
+def test_local_batch_summary_resume_and_force(tmp_path, cache):
+    p = _batch(tmp_path, SMALL)
+    out = tmp_path / "out"
+    _, jobs, summaries = run_batch(p, out, n_jobs=2, cache_dir=cache, quiet=True)
+    assert [(s["status"], s.get("reason")) for s in summaries] == [("completed", "")] * 4
+    rows = list(csv.DictReader(open(out / "summary.csv")))
+    assert len(rows) == 4 and {"latency.actuator", "controller.omega", "check:lyapunov_nonincreasing",
+                               "max_error_after_half", "worst_V_increase", "rms_torque", "wall_s"} <= set(rows[0])
+    md = (out / "report.md").read_text()
+    assert "stability_map.png" in md and (out / "stability_map.png").stat().st_size > 1000
+    assert (out / "checks.png").is_file() and (out / "metric.png").is_file()
+    before = {f: f.stat().st_mtime_ns for f in out.glob("*.mcap")}
+    run_batch(p, out, n_jobs=2, cache_dir=cache, quiet=True)  # complete logs: nothing re-run
+    assert {f: f.stat().st_mtime_ns for f in out.glob("*.mcap")} == before
+    (out / f"{jobs[0].id}.mcap").unlink()
+    run_batch(p, out, n_jobs=2, cache_dir=cache, quiet=True)  # only the missing one
+    after = {f: f.stat().st_mtime_ns for f in out.glob("*.mcap")}
+    assert sum(after[f] != before.get(f) for f in after) == 1
+    run_batch(p, out, n_jobs=1, force=True, cache_dir=cache, quiet=True)
+    assert all(f.stat().st_mtime_ns != before[f] for f in out.glob("*.mcap"))
+
+
+def test_dask_local_cluster_gives_the_same_results_as_local(tmp_path, cache):
+    p = _batch(tmp_path, SMALL)
+    run_batch(p, tmp_path / "local", n_jobs=2, cache_dir=cache, quiet=True)
+    _, _, summaries = run_batch(p, tmp_path / "dask", n_jobs=2, local_cluster=True, quiet=True)
+    assert len(summaries) == 4
+    a, b = _signals(tmp_path / "local"), _signals(tmp_path / "dask")
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_a_killed_worker_is_recorded_as_crashed_and_rerun(tmp_path, cache):
+    doc = {"base": PD, "set": {"duration": 30, "checks": {"converges": False}},
+           "sweep": {"grid": {"controller.omega": [10]}}}
+    slow = _batch(tmp_path, doc, "slow.yaml")
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "batch", str(slow), "-o", str(out), "-q"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    part = None
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        parts = list(out.glob("*.mcap.part"))
+        if parts and parts[0].stat().st_size > 200_000:
+            part = parts[0]
+            break
+        time.sleep(0.2)
+    assert part is not None, proc.stderr.read().decode()
+    # kill the worker (the batch process's child), not the batch
+    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    for c in children:
+        os.kill(int(c), signal.SIGKILL)
+    proc.wait(timeout=60)
+    s = json.loads((out / part.name.replace(".mcap.part", ".json")).read_text())
+    assert s["status"] == "crashed" and "signal 9" in s["reason"]
+    log = read_log(out / part.name.replace(".part", ""))
+    assert log.truncated and len(log.signal("/joint_states").t_ns) > 100
+    assert proc.returncode == 1
+
+
+def test_ctrl_c_keeps_finished_logs_and_the_summary_and_resume_finishes(tmp_path, cache):
+    doc = {"base": PD, "set": {"duration": 4, "checks": {"converges": False}},
+           "sweep": {"grid": {"controller.omega": [10, 11, 12]}}}
+    p = _batch(tmp_path, doc)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "batch", str(p), "-o", str(out), "-q"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.time() + 90
+    while time.time() < deadline and not list(out.glob("*.json")):
+        time.sleep(0.1)
+    time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the batch and its worker
+    proc.wait(timeout=60)
+    assert proc.returncode == 130
+    rows = list(csv.DictReader(open(out / "summary.csv")))
+    status = {r["controller.omega"]: r["status"] for r in rows}
+    assert status["10"] == "completed" and "interrupted" in status.values() or "not run" in status.values()
+    for f in out.glob("*.mcap"):
+        assert read_log(f).complete  # the interrupted run finished its log too
+    _, jobs, summaries = run_batch(p, out, n_jobs=2, cache_dir=cache, quiet=True)
+    assert [s["status"] for s in summaries] == ["completed"] * 3, summaries
