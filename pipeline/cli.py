@@ -4,6 +4,7 @@ Exit codes: 0 done, 1 a run ended early (or a check failed), 2 bad input (never 
 """
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -23,6 +24,7 @@ class _Group(click.Group):
             return super().invoke(ctx)
         except UserError as exc:
             _fail_user(exc)
+
 
 
 @click.group(cls=_Group)
@@ -201,5 +203,27 @@ def list_cmd():
         click.echo(f"  {name:<30} {cls.title} {cls.equations}")
 
 
+def entry():
+    """The `mocosim` program. It leaves without the interpreter's teardown once everything is
+    written: pythonfmu's native libraries occasionally corrupt the heap while the interpreter
+    shuts down (seen with four pythonfmu units in one process), after every file was closed."""
+    try:
+        main.main(standalone_mode=False)
+        code = 0
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    except click.exceptions.Abort:
+        click.echo("Aborted!", err=True)
+        code = 1
+    except click.ClickException as exc:
+        exc.show()
+        code = 2
+    except KeyboardInterrupt:
+        code = 130
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    main()
+    entry()

@@ -41,6 +41,7 @@ def did_you_mean(word: str, choices) -> str:
     """' (did you mean 'x'?)' or a list of the valid choices."""
     choices = sorted(map(str, choices))
     close = difflib.get_close_matches(str(word), choices, n=3, cutoff=0.5)
+    valid = f"valid: {', '.join(choices)}" if choices and len(choices) <= 20 else ""
     if close:
-        return f" (did you mean {' or '.join(repr(c) for c in close)}?)"
-    return f" (valid: {', '.join(choices)})" if choices else ""
+        return f" (did you mean {' or '.join(repr(c) for c in close)}?{' ' + valid if valid else ''})"
+    return f" ({valid})" if valid else ""

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import yaml
 
+from .errors import UserError
 from .master import Master, RunResult
 from .recorder import ChannelSpec, McapRecorder
 from .scenario import Scenario, default_cache_dir
@@ -77,8 +78,13 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
     guards = dict(s.guards)
     if not sc.generic and not guards:
         guards = dict(DEFAULT_GUARDS)
-    master = Master(system, cache_dir, wall_limit_s=(s.wall_limit / 1e9 if s.wall_limit else None),
-                    guards=guards)
+    try:
+        master = Master(system, cache_dir, wall_limit_s=(s.wall_limit / 1e9 if s.wall_limit else None),
+                        guards=guards)
+    except UserError as exc:  # name the scenario file in the master's messages
+        if exc.file:
+            raise
+        raise UserError(exc.detail, file=sc.file, key=exc.key) from None
     log_path = Path(log_path) if log_path else default_log_path(sc, Path(out_dir))
     doc_text = yaml.safe_dump(sc.doc, sort_keys=False)
     fmus = {u.name: d.sha256 for u, d in zip(system.units, master.descs)}

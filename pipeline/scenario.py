@@ -191,7 +191,8 @@ def _model_fields(model_cls, loc):
 
 
 def _pydantic_error(exc: ValidationError, file: str, model_cls) -> UserError:
-    err = exc.errors()[0]
+    errors = exc.errors()
+    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])  # a typo first
     loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or p in ("function-after",))))
     key = _loc(loc)
     if err["type"] == "extra_forbidden":
@@ -269,6 +270,19 @@ class Scenario:
         self.robot = self.typed.robot
         if self.robot is not None:
             self.spec = _robot(self.robot, file)
+            try:
+                from controllers.model import RobotModel
+                RobotModel(self.spec)
+            except Exception as exc:  # pinocchio's parser errors come in many types
+                raise UserError(f"cannot build a robot model from {self.robot!r}: {exc}", file=file,
+                                key="robot") from None
+        from .validate import CHECKS
+        for name, value in (self.typed.checks or {}).items():
+            if name not in CHECKS:
+                raise UserError(f"unknown check {name!r}{did_you_mean(name, CHECKS)}", file=file, key=f"checks.{name}")
+            if not (isinstance(value, (dict, bool)) or value is None):
+                raise UserError("expected true, false or a mapping of the check's settings", file=file,
+                                key=f"checks.{name}")
         self.resolved: dict[str, dict[str, np.ndarray]] = {}
         if not self.generic:
             self._check_high_level()

@@ -215,6 +215,9 @@ def validate_log(path: str | Path) -> Report:
     """Every check the law claims (or the scenario asks for) on one log."""
     log = read_log(path)
     meta = log.metadata.get("mocosim", {})
+    if not meta.get("law") or "plant_model.json" not in log.attachments:
+        raise UserError("the log has no plant model or law (a generic scenario?): nothing to validate",
+                        file=str(path))
     name = meta.get("scenario_name", Path(path).stem)
     report = Report(name, str(path), log.status if log.status != "completed" else "completed")
     if log.status != "completed":

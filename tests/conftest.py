@@ -13,3 +13,21 @@ def cache(tmp_path_factory):
     """A session-wide FMU cache (builds are content-addressed, so sharing is safe)."""
     path = Path(os.environ.get("MOCOSIM_TEST_CACHE", tmp_path_factory.mktemp("fmu-cache")))
     return path
+
+
+_EXIT = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT["code"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """Leave without the interpreter's teardown (see pipeline/cli.py: pythonfmu's native
+    libraries can corrupt the heap at shutdown, after every result is reported)."""
+    if "code" in _EXIT and os.environ.get("MOCOSIM_CLEAN_EXIT", "1") == "1":
+        import sys
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_EXIT["code"])
