@@ -91,8 +91,8 @@ def test_validate_an_early_ended_run_fails(tmp_path, cache):
 
 
 def test_unknown_check_in_scenario_is_a_user_error(tmp_path, cache):
-    log = _run(tmp_path, cache, "panda_pd_gravity.yaml", "duration=0.1", "checks={lyapunov_decreasing: {}}")
-    r = CliRunner().invoke(main, ["validate", str(log)])
+    r = CliRunner().invoke(main, ["run", str(SCEN / "panda_pd_gravity.yaml"), "-o", str(tmp_path),
+                                  "--set", "checks={lyapunov_decreasing: {}}"])
     assert r.exit_code == 2 and "did you mean 'lyapunov_nonincreasing'" in r.output
 
 
