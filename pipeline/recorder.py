@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
 
 from . import ros2
+from .mcap_writer import McapWriter
 from .master import Master, Observer, RunResult
 from .urdf_tf import TfTree, quaternion_xyzw
 
@@ -68,9 +68,8 @@ class McapRecorder(Observer):
     def on_start(self, master: Master):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._f = open(self.path, "wb")
-        w = Writer(self._f, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        w = McapWriter(self._f, chunk_size=CHUNK_SIZE, profile="ros2", library="mocosim")
         self.writer = w
-        w.start(profile="ros2", library="mocosim")
         schema = {name: w.register_schema(name, "ros2msg", text.encode()) for name, text in ros2.SCHEMAS.items()}
         t0 = master.system.start_ns
         now = time.time_ns()

@@ -1,0 +1,182 @@
+"""A small MCAP writer with a fast path for messages (the recorder's hot path).
+
+The `mcap` package's Writer builds a record object per message (about 20 us each); here a
+message is one struct.pack into the open chunk. The file layout follows the MCAP
+specification: magic, Header, data section (Schema and Channel records, Chunks each followed by
+their MessageIndex records, Attachments, Metadata), DataEnd, a summary section (Schemas,
+Channels, Statistics, ChunkIndex, AttachmentIndex, MetadataIndex records, SummaryOffsets),
+Footer, magic. Chunks are zstd-compressed and written as soon as they are full, so a writer
+killed mid-run leaves every complete chunk readable. Checked against the `mcap` package's
+readers and rerun's in tests/test_recording.py.
+"""
+from __future__ import annotations
+
+import struct
+import zlib
+
+import zstandard
+
+MAGIC = b"\x89MCAP0\r\n"
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 0x07, 0x08, 0x09, 0x0A
+OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0B, 0x0C, 0x0D, 0x0E, 0x0F
+_MSG = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log time, publish time
+
+
+def _str(s: str) -> bytes:
+    b = s.encode("utf-8")
+    return struct.pack("<I", len(b)) + b
+
+
+def _map(d: dict[str, str]) -> bytes:
+    body = b"".join(_str(k) + _str(v) for k, v in sorted(d.items()))
+    return struct.pack("<I", len(body)) + body
+
+
+def _record(op: int, body: bytes) -> bytes:
+    return struct.pack("<BQ", op, len(body)) + body
+
+
+class McapWriter:
+    """Writes an MCAP file to an open binary stream; call finish() (always)."""
+
+    def __init__(self, stream, chunk_size: int = 32 * 1024, profile: str = "ros2", library: str = "mocosim"):
+        self.f = stream
+        self.chunk_size = chunk_size
+        self.pos = 0
+        self.schemas: dict[int, bytes] = {}
+        self.channels: dict[int, bytes] = {}
+        self.chunk_indexes: list[bytes] = []
+        self.attachment_indexes: list[bytes] = []
+        self.metadata_indexes: list[bytes] = []
+        self.counts: dict[int, int] = {}
+        self.message_count = 0
+        self.t_min, self.t_max = None, 0
+        self.compressor = zstandard.ZstdCompressor(level=1)
+        self._reset_chunk()
+        self._write(MAGIC + _record(OP_HEADER, _str(profile) + _str(library)))
+
+    def _write(self, data: bytes):
+        self.f.write(data)
+        self.pos += len(data)
+
+    def _reset_chunk(self):
+        self.buf = bytearray()
+        self.index: dict[int, list[tuple[int, int]]] = {}
+        self.c_min, self.c_max = None, 0
+
+    # ---- registration (records go into the current chunk, as the spec allows) ---------
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        sid = len(self.schemas) + 1
+        body = struct.pack("<H", sid) + _str(name) + _str(encoding) + struct.pack("<I", len(data)) + data
+        self.schemas[sid] = _record(OP_SCHEMA, body)
+        self.buf += self.schemas[sid]
+        return sid
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int,
+                         metadata: dict[str, str] | None = None) -> int:
+        cid = len(self.channels)
+        body = struct.pack("<HH", cid, schema_id) + _str(topic) + _str(message_encoding) + _map(metadata or {})
+        self.channels[cid] = _record(OP_CHANNEL, body)
+        self.buf += self.channels[cid]
+        self.counts[cid] = 0
+        return cid
+
+    # ---- the hot path ------------------------------------------------------------------
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int | None = None,
+                    sequence: int = 0):
+        buf = self.buf
+        idx = self.index.get(channel_id)
+        if idx is None:
+            idx = self.index[channel_id] = []
+        idx.append((log_time, len(buf)))
+        buf += _MSG.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time,
+                         log_time if publish_time is None else publish_time)
+        buf += data
+        self.counts[channel_id] += 1
+        self.message_count += 1
+        if self.c_min is None or log_time < self.c_min:
+            self.c_min = log_time
+        if log_time > self.c_max:
+            self.c_max = log_time
+        if len(buf) >= self.chunk_size:
+            self._flush_chunk()
+
+    def _flush_chunk(self):
+        if not self.index and not self.buf:
+            return
+        raw = bytes(self.buf)
+        comp = self.compressor.compress(raw)
+        start = self.c_min or 0
+        end = self.c_max
+        body = (struct.pack("<QQQI", start, end, len(raw), zlib.crc32(raw) & 0xFFFFFFFF) + _str("zstd")
+                + struct.pack("<Q", len(comp)) + comp)
+        chunk_start = self.pos
+        chunk = _record(OP_CHUNK, body)
+        self._write(chunk)
+        index_start = self.pos
+        offsets = []
+        for cid, entries in sorted(self.index.items()):
+            offsets.append((cid, self.pos))
+            payload = b"".join(struct.pack("<QQ", t, o) for t, o in entries)
+            self._write(_record(OP_MESSAGE_INDEX, struct.pack("<HI", cid, len(payload)) + payload))
+        index_len = self.pos - index_start
+        offs = b"".join(struct.pack("<HQ", cid, o) for cid, o in offsets)
+        self.chunk_indexes.append(_record(OP_CHUNK_INDEX, struct.pack("<QQQQ", start, end, chunk_start, len(chunk))
+                                          + struct.pack("<I", len(offs)) + offs
+                                          + struct.pack("<Q", index_len) + _str("zstd")
+                                          + struct.pack("<QQ", len(comp), len(raw))))
+        if self.index:
+            self.t_min = start if self.t_min is None else min(self.t_min, start)
+            self.t_max = max(self.t_max, end)
+        self._reset_chunk()
+        self.f.flush()
+
+    # ---- attachments, metadata, the end ---------------------------------------------
+    def add_attachment(self, log_time: int, create_time: int, name: str, media_type: str, data: bytes):
+        self._flush_chunk()
+        head = struct.pack("<QQ", log_time, create_time) + _str(name) + _str(media_type)
+        body = head + struct.pack("<Q", len(data)) + data
+        crc = zlib.crc32(body) & 0xFFFFFFFF
+        offset = self.pos
+        rec = _record(OP_ATTACHMENT, body + struct.pack("<I", crc))
+        self._write(rec)
+        self.attachment_indexes.append(_record(OP_ATTACHMENT_INDEX, struct.pack("<QQQQQ", offset, len(rec), log_time,
+                                                                                 create_time, len(data))
+                                               + _str(name) + _str(media_type)))
+
+    def add_metadata(self, name: str, data: dict[str, str]):
+        self._flush_chunk()
+        offset = self.pos
+        rec = _record(OP_METADATA, _str(name) + _map({k: str(v) for k, v in data.items()}))
+        self._write(rec)
+        self.metadata_indexes.append(_record(OP_METADATA_INDEX, struct.pack("<QQ", offset, len(rec)) + _str(name)))
+
+    def finish(self):
+        self._flush_chunk()
+        self._write(_record(OP_DATA_END, struct.pack("<I", 0)))
+        summary_start = self.pos
+        groups = []
+
+        def group(op, records):
+            if records:
+                start = self.pos
+                for r in records:
+                    self._write(r)
+                groups.append((op, start, self.pos - start))
+
+        group(OP_SCHEMA, list(self.schemas.values()))
+        group(OP_CHANNEL, list(self.channels.values()))
+        counts = b"".join(struct.pack("<HQ", cid, n) for cid, n in sorted(self.counts.items()))
+        stats = struct.pack("<QHIIIIQQ", self.message_count, len(self.schemas), len(self.channels),
+                            len(self.attachment_indexes), len(self.metadata_indexes), len(self.chunk_indexes),
+                            self.t_min or 0, self.t_max) + struct.pack("<I", len(counts)) + counts
+        group(OP_STATISTICS, [_record(OP_STATISTICS, stats)])
+        group(OP_CHUNK_INDEX, self.chunk_indexes)
+        group(OP_ATTACHMENT_INDEX, self.attachment_indexes)
+        group(OP_METADATA_INDEX, self.metadata_indexes)
+        offsets_start = self.pos
+        for op, start, length in groups:
+            self._write(_record(OP_SUMMARY_OFFSET, struct.pack("<BQQ", op, start, length)))
+        self._write(_record(OP_FOOTER, struct.pack("<QQI", summary_start, offsets_start, 0)) + MAGIC)
+        self.f.flush()
