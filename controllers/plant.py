@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 
 from .block import MODEL_PARAMS, Block, Param, Port
 
@@ -60,6 +61,9 @@ class RigidPlant(Block):
         self.tau_max = np.where(tau_max > 0, tau_max, np.inf)
         self.v_eps = float(p["v_eps"])
         self.h_int = float(p["h_int"])
+        m = self.model
+        self.has_friction = bool(np.any(m.Fv) or np.any(m.Fc) or np.any(m.Foff))
+        self.ideal_sensors = not (np.any(p["encoder_resolution"] > 0) or np.any(p["velocity_noise"] > 0))
 
     def initial_state(self):
         return np.concatenate([self.p["q0"], self.p["dq0"]])
@@ -74,8 +78,9 @@ class RigidPlant(Block):
         q, dq = x[:n], x[n:]
         E = self.model.kinetic_energy(q, dq)
         U = self.model.potential_energy(q)
-        return {"q": q.copy(), "dq": dq.copy(), "tau_applied": self.applied_torque(u),
-                "E": np.array([E]), "U": np.array([U]), "q_m": self.measured_q(q), "dq_m": self.measured_dq(t, dq)}
+        q_m, dq_m = (q, dq) if self.ideal_sensors else (self.measured_q(q), self.measured_dq(t, dq))
+        return {"q": q, "dq": dq, "tau_applied": self.applied_torque(u),
+                "E": np.array([E]), "U": np.array([U]), "q_m": q_m, "dq_m": dq_m}
 
     def measured_q(self, q):
         """q rounded to the encoder resolution."""
@@ -93,7 +98,10 @@ class RigidPlant(Block):
 
     def _f(self, x, tau):
         n = self.n
-        return np.concatenate([x[n:], self.model.forward_dynamics(x[:n], x[n:], tau, self.v_eps)])
+        q, dq = x[:n], x[n:]
+        if self.has_friction:
+            tau = tau - self.model.friction(dq, self.v_eps)
+        return np.concatenate([dq, pin.aba(self.model.model, self.model.data, q, dq, tau)])
 
     def update(self, t, u, x, h):
         tau = self.applied_torque(u)

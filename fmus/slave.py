@@ -184,7 +184,7 @@ class BlockSlave(Fmi2Slave):
             self._make_block()
         y = self._block.output(self._t, self._u, self._x)
         for name, arr in self._y.items():
-            arr[...] = np.reshape(y[name], arr.shape)
+            arr.flat[:] = y[name]
         self._fresh = True
 
     def do_step(self, current_time, step_size):

@@ -172,6 +172,8 @@ class FmuInstance:
                 last = f" ({self.messages[-1]})" if self.messages else ""
                 raise RunError(f"instantiate failed: {exc}{last}", unit=self.name) from None
             self._call("setupExperiment", self.fmu.setupExperiment, None, start_time, stop_time)
+            self._get_raw, self._set_raw = self._raw("fmi2GetReal"), self._raw("fmi2SetReal")
+            self._step_raw = self._raw("fmi2DoStep")
             self._set_values(values)
             self._call("enterInitializationMode", self.fmu.enterInitializationMode)
         self._call("exitInitializationMode", self.fmu.exitInitializationMode)
@@ -228,13 +230,26 @@ class FmuInstance:
             val = (fmi2.fmi2Real * max(n, 1))()
         return vr, val, np.ctypeslib.as_array(val)[:n], n
 
+    def _raw(self, name):
+        """The bare ctypes function (no per-call wrapper); its status is checked by `_check`."""
+        raw = self.fmu._functions.get(name) if hasattr(self.fmu, "_functions") else None
+        return raw if raw is not None else getattr(self.fmu, name)
+
+    def _check(self, status, what, t_ns):
+        if status > 1:  # error, fatal (discard and pending are not used by co-simulation here)
+            self.failed = True
+            last = f" ({self.messages[-1]})" if self.messages else ""
+            raise RunError(f"{what} returned {_status_name(status)}{last}", unit=self.name, t_ns=t_ns)
+
     def get_real(self, buf, t_ns):
         vr, val, arr, n = buf
         if n:
             if self.v3:
                 self._call("fmi3GetFloat64", self.fmu.fmi3GetFloat64, self.fmu.component, vr, n, val, n, t_ns=t_ns)
             else:
-                self._call("fmi2GetReal", self.fmu.fmi2GetReal, self.fmu.component, vr, n, val, t_ns=t_ns)
+                st = self._get_raw(self.fmu.component, vr, n, val)
+                if st:
+                    self._check(st, "fmi2GetReal", t_ns)
         return arr
 
     def set_real(self, buf, t_ns):
@@ -243,14 +258,18 @@ class FmuInstance:
             if self.v3:
                 self._call("fmi3SetFloat64", self.fmu.fmi3SetFloat64, self.fmu.component, vr, n, val, n, t_ns=t_ns)
             else:
-                self._call("fmi2SetReal", self.fmu.fmi2SetReal, self.fmu.component, vr, n, val, t_ns=t_ns)
+                st = self._set_raw(self.fmu.component, vr, n, val)
+                if st:
+                    self._check(st, "fmi2SetReal", t_ns)
 
     def do_step(self, t_ns: int, h_ns: int):
         t, h = t_ns * 1e-9, h_ns * 1e-9
         if self.v3:
             self._call("doStep", self.fmu.doStep, t, h, t_ns=t_ns)
         else:
-            self._call("doStep", self.fmu.fmi2DoStep, self.fmu.component, t, h, fmi2.fmi2True, t_ns=t_ns)
+            st = self._step_raw(self.fmu.component, t, h, fmi2.fmi2True)
+            if st:
+                self._check(st, "doStep", t_ns)
 
 
 def validate(path: str | Path) -> list[str]:

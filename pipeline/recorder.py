@@ -25,7 +25,7 @@ import numpy as np
 from . import ros2
 from .mcap_writer import McapWriter
 from .master import Master, Observer, RunResult
-from .urdf_tf import TfTree, quaternion_xyzw
+from .urdf_tf import MovingFrames, TfTree, quaternion_xyzw
 
 CHUNK_SIZE = 32 * 1024
 
@@ -140,11 +140,14 @@ class McapRecorder(Observer):
                               data=ros2.tf_message(t0, [(p, c, T[:3, 3], quaternion_xyzw(T[:3, :3]))
                                                         for p, c, T in self._tf.static_transforms()]))
                 self._tf_channel = w.register_channel("/tf", "cdr", schema["tf2_msgs/msg/TFMessage"])
+                self._moving = MovingFrames(self._tf)
+                self._tf_template = ros2.TfTemplate(self._moving.frames)
                 unit, var = self.tf_source
                 k, j = where[unit][f"{var}[1]"] if f"{var}[1]" in where.get(unit, {}) else (None, None)
                 self._tf_part = (k, np.array([where[unit][f"{var}[{i + 1}]"][1]
                                               for i in range(len(self.joint_names))])) if k is not None else None
         self._t0 = t0
+        self._plans = None
         self._instant = 0
         self._period = master.system.period_ns
 
@@ -153,23 +156,30 @@ class McapRecorder(Observer):
         self._latest[k] = values.copy()
         self._stamp[k] = t_ns
 
+    def _plan(self):
+        """Per channel, once: (channel id, template, its segments, [(segment, index) per slot])."""
+        self._plans = [(ch.channel_id, ch.template, sorted({p[0] for p in ch.parts if p is not None}),
+                        [p for p in ch.parts]) for ch in self.channels]
+
     def on_instant(self, t_ns: int):
         w = self.writer
-        for ch in self.channels:
-            if not any(p is not None and self._stamp[p[0]] == t_ns for p in ch.parts):
+        stamp, latest = self._stamp, self._latest
+        if self._plans is None:
+            self._plan()
+        for cid, template, segs, parts in self._plans:
+            for k in segs:
+                if stamp[k] == t_ns:
+                    break
+            else:
                 continue
-            arrays = [self._latest[p[0]][p[1]] if p is not None and self._latest[p[0]] is not None else ()
-                      for p in ch.parts]
-            w.add_message(ch.channel_id, log_time=t_ns, publish_time=t_ns, sequence=0,
-                          data=ch.template.encode(t_ns, *arrays))
+            arrays = [latest[p[0]][p[1]] if p is not None and latest[p[0]] is not None else () for p in parts]
+            w.add_message(cid, t_ns, template.encode(t_ns, *arrays))
             self.messages += 1
         if self._tf is not None and self._tf_part is not None:
             k, idx = self._tf_part
             if self._stamp[k] == t_ns and ((t_ns - self._t0) // self._period) % self.tf_every == 0:
-                q = self._latest[k][idx]
-                data = ros2.tf_message(t_ns, [(p, c, T[:3, 3], quaternion_xyzw(T[:3, :3]))
-                                              for p, c, T in self._tf.moving_transforms(q)])
-                w.add_message(self._tf_channel, log_time=t_ns, publish_time=t_ns, sequence=0, data=data)
+                p, quat = self._moving(self._latest[k][idx])
+                w.add_message(self._tf_channel, t_ns, self._tf_template.encode(t_ns, p, quat))
 
     def on_end(self, result: RunResult):
         if self.writer is None:

@@ -12,6 +12,8 @@ import struct
 import numpy as np
 
 SEP = "=" * 80 + "\n"
+_STAMP = struct.Struct("<iI")
+_F8 = np.dtype("<f8")
 _TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
 _HEADER = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
 
@@ -90,14 +92,16 @@ class Template:
         self.stamp_at = stamp_at
         self.slots = slots  # (byte offset, count) of each float64 array, in order
 
-    def encode(self, t_ns: int, *arrays) -> bytes:
+    def encode(self, t_ns: int, *arrays) -> bytearray:
         out = bytearray(self.buf)
         if self.stamp_at is not None:
-            struct.pack_into("<iI", out, self.stamp_at, t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+            _STAMP.pack_into(out, self.stamp_at, t_ns // 1_000_000_000, t_ns % 1_000_000_000)
         for (at, n), a in zip(self.slots, arrays):
             if n:
-                out[at:at + 8 * n] = np.asarray(a, dtype="<f8").tobytes()
-        return bytes(out)
+                if not (isinstance(a, np.ndarray) and a.dtype == _F8):
+                    a = np.asarray(a, dtype=_F8)
+                out[at:at + 8 * n] = a.tobytes()
+        return out
 
 
 def joint_state_template(names: list[str], fields: tuple[bool, bool, bool], frame_id: str = "") -> Template:
@@ -146,3 +150,29 @@ def tf_message(t_ns: int, transforms: list[tuple[str, str, np.ndarray, np.ndarra
         for v in quat:
             w.f64(float(v))
     return bytes(w.buf)
+
+
+class TfTemplate:
+    """TFMessage of fixed frames: stamps and the 7 doubles of each transform written in place."""
+
+    def __init__(self, frames: list[tuple[str, str]]):
+        w = CdrWriter()
+        w.u32(len(frames))
+        self.stamps, self.values = [], []
+        for parent, child in frames:
+            self.stamps.append(w.stamp(0, parent))
+            w.string(child)
+            w.align(8)
+            self.values.append(len(w.buf))
+            for _ in range(7):
+                w.f64(0.0)
+        self.buf = bytes(w.buf)
+
+    def encode(self, t_ns: int, translations: np.ndarray, quaternions: np.ndarray) -> bytearray:
+        out = bytearray(self.buf)
+        sec, nsec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
+        block = np.ascontiguousarray(np.hstack([translations, quaternions]), dtype=_F8)
+        for k, (sa, va) in enumerate(zip(self.stamps, self.values)):
+            _STAMP.pack_into(out, sa, sec, nsec)
+            out[va:va + 56] = block[k].tobytes()
+        return out

@@ -397,7 +397,7 @@ class Scenario:
                             f"{sorted(traj_outs)}", file=self.file, key="trajectory.kind")
         conns += [Connection(f"trajectory.{v}", f"controller.{v}", 0, "start") for v in sorted(ins & traj_outs)]
         conns.append(Connection("controller.tau", "plant.tau", lat.actuator, init))
-        record = ["plant.q", "plant.dq", "plant.tau_applied", "plant.E", "plant.U"]
+        record = ["plant.q", "plant.dq", "plant.tau_applied"]  # E and U: `record: [plant.E, plant.U]`
         if "X_d" in traj_outs:
             record += ["trajectory.X_d"]
         record += [f"controller.{p.name}" for p in lcls.outputs if p.name != "tau"]

@@ -104,3 +104,32 @@ class TfTree:
             T = self.transform(j, values.get(j.name, 0.0)) @ T
             link = j.parent
         return T
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products of (k, 4) arrays of quaternions (x, y, z, w)."""
+    ax, ay, az, aw = a.T
+    bx, by, bz, bw = b.T
+    return np.stack([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz], axis=1)
+
+
+class MovingFrames:
+    """All moving joints at once: translation and quaternion of parent -> child (vectorised)."""
+
+    def __init__(self, tree: TfTree):
+        self.frames = [(j.parent, j.child) for j, _ in tree.moving]
+        self.index = np.array([k for _, k in tree.moving], dtype=int)
+        self.kind = np.array([j.type == "prismatic" for j, _ in tree.moving])
+        self.axis = np.array([j.axis / np.linalg.norm(j.axis) for j, _ in tree.moving]).reshape(-1, 3)
+        self.p0 = np.array([j.origin[:3, 3] for j, _ in tree.moving]).reshape(-1, 3)
+        self.R0 = np.array([j.origin[:3, :3] for j, _ in tree.moving]).reshape(-1, 3, 3)
+        self.q0 = np.array([quaternion_xyzw(R) for R in self.R0]).reshape(-1, 4)
+
+    def __call__(self, q: np.ndarray):
+        th = np.asarray(q, dtype=float)[self.index]
+        rev = ~self.kind
+        half = np.where(rev, th, 0.0) / 2
+        qj = np.hstack([self.axis * np.sin(half)[:, None], np.cos(half)[:, None]])
+        p = self.p0 + np.einsum("kij,kj->ki", self.R0, self.axis * np.where(self.kind, th, 0.0)[:, None])
+        return p, quat_mul(self.q0, qj)

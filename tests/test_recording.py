@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 @pytest.fixture(scope="module")
 def pd_log(tmp_path_factory, cache):
-    sc = Scenario.load(ROOT / "scenarios/panda_pd_gravity.yaml", ["duration=0.3"])
+    sc = Scenario.load(ROOT / "scenarios/panda_pd_gravity.yaml", ["duration=0.3", "record=[plant.E, plant.U]"])
     path, res = run_scenario(sc, tmp_path_factory.mktemp("rec"), cache_dir=cache)
     assert res.completed
     return sc, path
@@ -39,7 +39,7 @@ def test_every_channel_decodes_with_an_independent_decoder(pd_log):
         for schema, channel, msg, ros in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
             decoded.setdefault(channel.topic, []).append((msg.log_time, ros))
     expected = {"/joint_states", "/reference", "/controller/tau", "/controller/error", "/controller/V",
-                "/plant/E", "/plant/U", "/trajectory/ddq_d", "/robot_description", "/tf_static", "/tf"}
+                "/trajectory/ddq_d", "/robot_description", "/tf_static", "/tf"}
     assert expected <= set(decoded)
     names = RobotModel(sc.spec).joint_names
     steps = 301
@@ -54,6 +54,10 @@ def test_every_channel_decodes_with_an_independent_decoder(pd_log):
     assert decoded["/controller/tau"][0][1].position == [] and len(decoded["/controller/tau"][0][1].effort) == 7
     V = np.array([m.data[0] for _, m in decoded["/controller/V"]])
     assert np.allclose(V, ours.signal("/controller/V").fields["data"][:, 0])
+    assert len(decoded["/plant/E"]) == steps  # asked for by `record:`
+    tf = decoded["/tf"][3][1]
+    assert [x.child_frame_id for x in tf.transforms][:2] == ["panda_link1", "panda_link2"]
+    assert tf.transforms[0].header.stamp.nanosec == 30_000_000
     assert decoded["/robot_description"][0][1].data == sc.spec["urdf"]
     assert len(decoded["/tf"]) == 31  # every 10th step at 1 kHz: 100 Hz
 
@@ -64,6 +68,13 @@ def test_tf_composes_to_the_pinocchio_end_effector_pose(pd_log):
     q = read_log(path).signal("/joint_states").fields["position"][100]
     tree = TfTree(sc.spec["urdf"], model.joint_names)
     assert np.allclose(tree.world_pose(model.ee_frame, q), model.ee_pose(q), atol=1e-12)
+    # the recorder's vectorised transforms equal the tree's, joint by joint
+    from pipeline.urdf_tf import MovingFrames, quaternion_xyzw
+    p, quat = MovingFrames(tree)(q)
+    for k, (parent, child, T) in enumerate(tree.moving_transforms(q)):
+        assert np.allclose(p[k], T[:3, 3], atol=1e-12)
+        qq = quaternion_xyzw(T[:3, :3])
+        assert np.allclose(quat[k], qq, atol=1e-12) or np.allclose(quat[k], -qq, atol=1e-12)
 
 
 def test_metadata_and_attachments_make_the_log_self_contained(pd_log):
