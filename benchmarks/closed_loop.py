@@ -26,6 +26,7 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
     ap.add_argument("--short", action="store_true", help="1 s simulated: a sanity check of the ratios' direction")
     ap.add_argument("--json", default=str(ROOT / "benchmarks" / "closed_loop.json"))
+    ap.add_argument("--no-scaling", action="store_true", help="skip the 60 s run (cost and memory vs duration)")
     args = ap.parse_args(argv)
     duration = 1.0 if args.short else args.duration
 
@@ -54,6 +55,27 @@ def main(argv=None):
     run_in_process(sc)
     results["in_process"] = steps / (time.perf_counter() - t)
 
+    import resource
+
+    from pipeline.validate import validate_log
+
+    extra = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        log, _ = run_scenario(sc, log_path=Path(tmp) / "v.mcap", cache_dir=cache)
+        t = time.perf_counter()
+        validate_log(log)
+        extra["validate_s"] = round(time.perf_counter() - t, 3)
+        extra["validated_log_s"] = duration
+        if not (args.short or args.no_scaling):
+            rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+            long = Scenario.load(scen, ["duration=60"])
+            t = time.perf_counter()
+            run_scenario(long, log_path=Path(tmp) / "long.mcap", cache_dir=cache)
+            per_step_60 = (time.perf_counter() - t) / (long.typed.duration // long.typed.period)
+            rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+            extra["cost_per_step_60s_over_10s"] = round(per_step_60 * results["fmu_recorded"], 3)
+            extra["peak_rss_growth_MiB_for_60s_run"] = round((rss1 - rss0) / 1024, 1)
+
     report = {
         "loop": "panda computed torque, 1 kHz, plant+trajectory+controller",
         "simulated_s": duration,
@@ -65,11 +87,14 @@ def main(argv=None):
             "recording overhead": round(results["fmu_unrecorded"] / results["fmu_recorded"] - 1.0, 3),
         },
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+        **extra,
     }
     for k, v in report["steps_per_s"].items():
         print(f"{k:<16} {v:>10.0f} steps/s")
     for k, v in report["ratios"].items():
         print(f"{k:<28} {v:>7.3f}")
+    for k, v in extra.items():
+        print(f"{k:<36} {v}")
     # a sanity check of the direction, not a timed test: the FMU loop cannot beat its own maths
     if results["fmu_unrecorded"] > 1.5 * results["in_process"]:
         raise SystemExit("implausible: the FMU loop is faster than the bare loop of the same maths")
