@@ -37,13 +37,34 @@ def main():
 @click.option("-o", "--out", "out_dir", default="logs", show_default=True, help="Directory for the log.")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Override a scenario key, e.g. --set latency.actuator=2ms (repeatable).")
-def run(scenario, out_dir, overrides):
+@click.option("--checkpoint-every", default=None, metavar="DURATION",
+              help="Save every unit's state next to the log at this interval (e.g. 10s).")
+@click.option("--resume", "resume_file", default=None, type=click.Path(dir_okay=False),
+              help="Continue from a checkpoint (<log>.ckpt.json) into a new log.")
+def run(scenario, out_dir, overrides, checkpoint_every, resume_file):
     """Run one SCENARIO.yaml; the last line printed is the log's path."""
+    import json
+
     from .run import run_scenario
-    from .scenario import Scenario
+    from .scenario import Scenario, parse_duration
 
     sc = Scenario.load(scenario, list(overrides))
-    path, result = run_scenario(sc, out_dir)
+    every = None
+    if checkpoint_every is not None:
+        try:
+            every = parse_duration(checkpoint_every)
+        except ValueError as exc:
+            raise UserError(str(exc), key="--checkpoint-every") from None
+        if every <= 0 or every % sc.typed.period:
+            raise UserError("expected a positive multiple of the scenario's period", key="--checkpoint-every")
+    resume = None
+    if resume_file:
+        try:
+            resume = json.loads(Path(resume_file).read_text())
+            int(resume["k"])
+        except (OSError, ValueError, KeyError, TypeError):
+            raise UserError("not a readable checkpoint", file=resume_file) from None
+    path, result = run_scenario(sc, out_dir, checkpoint_every_ns=every, resume=resume)
     if result.completed:
         click.echo(f"completed {result.steps} steps in {result.wall_s:.2f} s "
                    f"({result.steps / max(result.wall_s, 1e-9):.0f} steps/s)")

@@ -272,6 +272,31 @@ class FmuInstance:
                 self._check(st, "doStep", t_ns)
 
 
+def _state_calls(inst):
+    f = inst.fmu
+    return f.getFMUState, f.serializeFMUState, f.deserializeFMUState, f.setFMUState, f.freeFMUState
+
+
+def get_state(inst: "FmuInstance") -> bytes:
+    """The instance's full state, serialized (fmi2/3 Get + Serialize FMU state)."""
+    get, ser, _, _, free = _state_calls(inst)
+    state = inst._call("getFMUstate", get)
+    try:
+        return bytes(inst._call("serializeFMUstate", ser, state))
+    finally:
+        inst._call("freeFMUstate", free, state)
+
+
+def set_state(inst: "FmuInstance", data: bytes) -> None:
+    """Restore a state from get_state (DeSerialize + Set FMU state)."""
+    _, _, de, put, free = _state_calls(inst)
+    state = inst._call("deSerializeFMUstate", de, data)
+    try:
+        inst._call("setFMUstate", put, state)
+    finally:
+        inst._call("freeFMUstate", free, state)
+
+
 def validate(path: str | Path) -> list[str]:
     """fmpy's validation problems of an FMU (empty when valid)."""
     from fmpy.validation import validate_fmu

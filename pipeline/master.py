@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import RunError, UserError, did_you_mean
-from .fmi import FmuDescription, FmuInstance, extract_cached, read_description
+from .fmi import FmuDescription, FmuInstance, extract_cached, get_state, read_description, set_state
 from .system import System
 
 REAL_TYPES = ("Real", "Float64")
@@ -126,17 +126,22 @@ class Master:
     """Runs one System. `cache_dir` holds unzipped FMUs (reused across runs)."""
 
     def __init__(self, system: System, cache_dir: Path, wall_limit_s: float | None = None,
-                 guards: dict[str, float] | None = None):
+                 guards: dict[str, float] | None = None, checkpoint_every_ns: int | None = None,
+                 checkpoint_path: Path | None = None, resume: dict | None = None):
         self.system = system
         self.cache_dir = Path(cache_dir)
         self.wall_limit_s = wall_limit_s
         self.guards = guards or {}   # "unit.variable" (vector names allowed) -> bound on |value|
+        self.checkpoint_every_ns = checkpoint_every_ns
+        self.checkpoint_path = Path(checkpoint_path) if checkpoint_path else None
+        self.resume = resume         # a checkpoint (see `checkpoint`) to continue from
         if system.period_ns <= 0:
             raise UserError("must be > 0", key="period")
         if system.duration_ns < 0:
             raise UserError("must be >= 0", key="duration")
-        if system.coupling != "gauss-seidel":
-            raise UserError("only 'gauss-seidel' coupling is implemented", key="coupling")
+        if system.coupling not in ("gauss-seidel", "jacobi"):
+            raise UserError(f"expected 'gauss-seidel' or 'jacobi', got {system.coupling!r}", key="coupling")
+        self.jacobi = system.coupling == "jacobi"
         self.units = list(system.units)
         self.index = {u.name: i for i, u in enumerate(self.units)}
         if len(self.index) != len(self.units):
@@ -212,6 +217,9 @@ class Master:
             deps[(i, y)] = ins
         preds = {n: [] for n in nodes}
         for i, y in nodes:
+            if self.jacobi:  # every output is read before any input of the instant is set
+                deps[(i, y)] = []
+                continue
             for u in deps[(i, y)]:
                 k = fed.get((i, u))
                 if k is not None and conns[k][4] == 0:
@@ -314,7 +322,8 @@ class Master:
                             key="duration")
         t0 = sysm.start_ns
         insts: list[FmuInstance] = []
-        result = RunResult("completed", t0, 0)
+        k0 = int(self.resume["k"]) if self.resume else 0
+        result = RunResult("completed", t0 + k0 * h, k0)
         wall0 = time.perf_counter()
         self.t_ns = t0
         started = []
@@ -359,9 +368,15 @@ class Master:
                     ln.current = np.full(len(ln.dst_slots), float(ln.initial))
             guards = self._guard_plan()
             periods = self.periods
-            for k in range(K + 1):
+            k0 = int(self.resume["k"]) if self.resume else 0
+            if self.resume:
+                self._restore(insts, set_bufs)
+            every = self.checkpoint_every_ns // h if self.checkpoint_every_ns else 0
+            for k in range(k0, K + 1):
                 t = t0 + k * h
                 self.t_ns = t
+                if every and k > k0 and k % every == 0 and k < K:
+                    self.checkpoint(k, t, insts, set_bufs)
                 active = [(t - t0) % p == 0 for p in periods]
                 self._evaluate(t, active, insts, get_bufs, set_bufs, observers, guards)
                 for obs in observers:
@@ -395,6 +410,40 @@ class Master:
             for obs in started:
                 obs.on_end(result)
         return result
+
+    # ---- checkpoints ---------------------------------------------------------------
+    def checkpoint(self, k: int, t: int, insts, set_bufs) -> dict:
+        """Everything needed to continue from the top of instant k: each unit's serialized FMU
+        state, the connections' queued values and what receivers hold, written atomically."""
+        import base64
+        import json
+
+        data = {"format": 1, "k": k, "t_ns": t, "period_ns": self.system.period_ns,
+                "units": {u.name: base64.b64encode(get_state(inst)).decode() for u, inst in zip(self.units, insts)},
+                "inputs": [buf[2].tolist() for buf in set_bufs],
+                "lines": [{"queue": [[a, s, v.tolist()] for a, s, v in ln.queue],
+                           "current": None if ln.current is None else ln.current.tolist()} for ln in self.lines]}
+        if self.checkpoint_path:
+            tmp = self.checkpoint_path.with_suffix(".part")
+            tmp.write_text(json.dumps(data))
+            tmp.replace(self.checkpoint_path)
+        self.last_checkpoint = data
+        return data
+
+    def _restore(self, insts, set_bufs):
+        import base64
+
+        ck = self.resume
+        if ck.get("period_ns") != self.system.period_ns or set(ck["units"]) != {u.name for u in self.units} \
+                or len(ck["lines"]) != len(self.lines):
+            raise UserError("the checkpoint does not belong to this scenario", key="--resume")
+        for u, inst in zip(self.units, insts):
+            set_state(inst, base64.b64decode(ck["units"][u.name]))
+        for buf, values in zip(set_bufs, ck["inputs"]):
+            buf[2][:] = values
+        for ln, saved in zip(self.lines, ck["lines"]):
+            ln.queue = collections.deque((a, s, np.array(v)) for a, s, v in saved["queue"])
+            ln.current = None if saved["current"] is None else np.array(saved["current"])
 
     def _guard_plan(self):
         out = []

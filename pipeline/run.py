@@ -70,22 +70,28 @@ def default_log_path(sc: Scenario, out_dir: Path) -> Path:
 
 
 def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | None = None,
-                 cache_dir: Path | None = None) -> tuple[Path, RunResult]:
-    """Run a checked scenario and record it. Returns the log path and the run's result."""
+                 cache_dir: Path | None = None, checkpoint_every_ns: int | None = None,
+                 resume: dict | None = None) -> tuple[Path, RunResult]:
+    """Run a checked scenario and record it. Returns the log path and the run's result.
+    With `checkpoint_every_ns`, the state of every unit is saved next to the log
+    (`<log>.ckpt.json`) at that interval; `resume` (a loaded checkpoint) continues a run from
+    its checkpoint into a new log that starts there."""
     cache_dir = Path(cache_dir or default_cache_dir())
     system = sc.to_system(cache_dir)
     s = sc.typed
     guards = dict(s.guards)
     if not sc.generic and not guards:
         guards = dict(DEFAULT_GUARDS)
+    log_path = Path(log_path) if log_path else default_log_path(sc, Path(out_dir))
     try:
         master = Master(system, cache_dir, wall_limit_s=(s.wall_limit / 1e9 if s.wall_limit else None),
-                        guards=guards)
+                        guards=guards, checkpoint_every_ns=checkpoint_every_ns,
+                        checkpoint_path=log_path.with_suffix(".ckpt.json") if checkpoint_every_ns else None,
+                        resume=resume)
     except UserError as exc:  # name the scenario file in the master's messages
         if exc.file:
             raise
         raise UserError(exc.detail, file=sc.file, key=exc.key) from None
-    log_path = Path(log_path) if log_path else default_log_path(sc, Path(out_dir))
     doc_text = yaml.safe_dump(sc.doc, sort_keys=False)
     fmus = {u.name: d.sha256 for u, d in zip(system.units, master.descs)}
     metadata = {
@@ -93,7 +99,8 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
                     "seed": str(s.seed), "period_ns": str(system.period_ns),
                     "duration_ns": str(system.duration_ns), "form": "generic" if sc.generic else "high-level",
                     "scenario_sha256": hashlib.sha256(doc_text.encode()).hexdigest(),
-                    "scenario_file": str(Path(sc.file).resolve())},
+                    "scenario_file": str(Path(sc.file).resolve()),
+                    "resumed_from_ns": str(resume["t_ns"]) if resume else ""},
         "versions": versions(),
         "fmus": fmus,
     }

@@ -127,6 +127,7 @@ class HighLevel(_Strict):
     checks: dict[str, Any] = {}
     guards: dict[str, float] = {}
     wall_limit: PosDuration | None = None
+    coupling: Literal["gauss-seidel", "jacobi"] = "gauss-seidel"
 
 
 class BuiltinFmu(_Strict):
@@ -163,6 +164,7 @@ class Generic(_Strict):
     checks: dict[str, Any] = {}
     guards: dict[str, float] = {}
     wall_limit: PosDuration | None = None
+    coupling: Literal["gauss-seidel", "jacobi"] = "gauss-seidel"
 
 
 # ---- loading ---------------------------------------------------------------------------
@@ -365,7 +367,7 @@ class Scenario:
                         raise UserError(f"FMU file not found: {u.fmu}", file=self.file, key=f"units[{k}].fmu")
                 units.append(Unit(u.name, path, dict(u.values), u.period, ""))
             conns = tuple(Connection(c.src, c.dst, c.latency, c.initial) for c in s.connections)
-            return System(s.period, s.duration, tuple(units), conns, tuple(s.record))
+            return System(s.period, s.duration, tuple(units), conns, tuple(s.record), coupling=s.coupling)
         spec = self.spec
         law = s.controller.law
         units = (
@@ -402,7 +404,7 @@ class Scenario:
             record += ["trajectory.X_d"]
         record += [f"controller.{p.name}" for p in lcls.outputs if p.name != "tau"]
         record += [r for r in s.record if r not in record]
-        return System(s.period, s.duration, units, tuple(conns), tuple(record))
+        return System(s.period, s.duration, units, tuple(conns), tuple(record), coupling=s.coupling)
 
     def resolved_parameters(self) -> dict:
         """Every block parameter with its value, defaults included (what the log stores)."""

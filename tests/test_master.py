@@ -157,3 +157,45 @@ def test_delay_margin_formula_against_the_exact_sampled_loop():
         first_unstable = next(d for d in range(1, 200) if not sampled_stable(Kp, Kd, h, d))
         assert abs(first_unstable * h - predicted) <= 1.5 * h, (omega, first_unstable, predicted)
     assert abs(delay_margin_omega(1.0) - 0.6475) < 1e-3  # PM / w_c for xi = 1
+
+
+def test_jacobi_coupling_adds_one_sample_on_feedthrough_paths(cache):
+    """Jacobi: every output is read before any input of the instant is set, so the PD's torque
+    acts one sample late: the exact sampled loop with one sample of delay."""
+    us = [Unit("plant", fmu(cache, units.DoubleIntegrator)), Unit("ctrl", fmu(cache, units.PD))]
+    conns = [Connection("plant.x", "ctrl.x"), Connection("plant.v", "ctrl.v"), Connection("ctrl.u", "plant.u")]
+    trace = Trace()
+    m = Master(System(MS, 200 * MS, tuple(us), tuple(conns), coupling="jacobi"), cache)
+    assert m.run([trace]).completed
+    _, x = trace.series("plant", "x")
+    assert np.allclose(x, _discrete_pd(100.0, 20.0, 1e-3, 200, 1), atol=1e-12)
+    # and a feedthrough loop is no loop under Jacobi
+    a, b = Unit("a", fmu(cache, units.Pass)), Unit("b", fmu(cache, units.Pass))
+    assert Master(System(MS, 5 * MS, (a, b), (Connection("a.y", "b.u"), Connection("b.y", "a.u")),
+                         coupling="jacobi"), cache).run().completed
+
+
+@pytest.mark.parametrize("scenario", ["planar2_adaptive_slotine_li.yaml", "puma560_pd_differentiated.yaml",
+                                      "ur5_task_joint_pid.yaml"])
+def test_checkpoint_and_resume_continue_bit_identically(tmp_path, cache, scenario):
+    """FMU state get/set/serialize of every unit (plant, trajectory with its IK warm start,
+    integrators, parameter estimates, the differentiator) plus the connections' queues."""
+    from pathlib import Path as P
+
+    from pipeline.scenario import Scenario
+
+    sc = Scenario.load(P(__file__).resolve().parent.parent / "scenarios" / scenario,
+                       ["duration=0.6", "latency.actuator=1.5ms"])
+    system = sc.to_system(cache)
+    full = Trace()
+    ck = tmp_path / "ck.json"
+    m = Master(system, cache, checkpoint_every_ns=400 * MS, checkpoint_path=ck)
+    assert m.run([full]).completed
+    import json
+    saved = json.loads(ck.read_text())
+    assert saved["k"] == 400
+    rest = Trace()
+    assert Master(system, cache, resume=saved).run([rest]).completed
+    for key, series in rest.data.items():
+        tail = [(t, v) for t, v in full.data[key] if t >= 400 * MS]
+        assert series == tail, key  # bit-identical continuation
