@@ -1,0 +1,122 @@
+/* A third-party-style FMI 2.0 co-simulation FMU for the tests: x' = -k x + u, y = x, integrated
+   exactly over any step (so split steps give the same answer). Variables (value references):
+   0 k (Real, tunable parameter), 1 u (Real input), 2 y (Real output, no feedthrough),
+   3 x0 (Real parameter), 4 n (Integer output: steps taken), 5 hold (Boolean parameter: u ignored),
+   6 label (String parameter). */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include "fmi2Functions.h"
+
+typedef struct { double k, u, x, x0, t; int n, hold; char label[64]; } Model;
+
+const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char* fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) { return fmi2OK; }
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
+                              const fmi2CallbackFunctions* cb, fmi2Boolean visible, fmi2Boolean logging) {
+    Model* m = calloc(1, sizeof(Model));
+    if (!m || type != fmi2CoSimulation) return NULL;
+    m->k = 1.0; m->u = 1.0; m->x0 = 0.0;
+    strcpy(m->label, "none");
+    return m;
+}
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real start, fmi2Boolean sd,
+                               fmi2Real stop) { ((Model*)c)->t = start; return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { Model* m = c; m->x = m->x0; return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { return fmi2OK; }
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    Model* m = c;
+    for (size_t i = 0; i < n; i++) {
+        switch (vr[i]) {
+            case 0: v[i] = m->k; break;
+            case 1: v[i] = m->u; break;
+            case 2: v[i] = m->x; break;
+            case 3: v[i] = m->x0; break;
+            default: return fmi2Error;
+        }
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    Model* m = c;
+    for (size_t i = 0; i < n; i++) {
+        switch (vr[i]) {
+            case 0: m->k = v[i]; break;
+            case 1: m->u = v[i]; break;
+            case 3: m->x0 = v[i]; break;
+            default: return fmi2Error;
+        }
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 4) return fmi2Error; v[i] = ((Model*)c)->n; }
+    return fmi2OK;
+}
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
+    return n ? fmi2Error : fmi2OK;
+}
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 5) return fmi2Error; v[i] = ((Model*)c)->hold; }
+    return fmi2OK;
+}
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 5) return fmi2Error; ((Model*)c)->hold = v[i]; }
+    return fmi2OK;
+}
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 6) return fmi2Error; v[i] = ((Model*)c)->label; }
+    return fmi2OK;
+}
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) {
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != 6) return fmi2Error;
+        strncpy(((Model*)c)->label, v[i], 63);
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet) {
+    Model* m = c;
+    double u = m->hold ? 0.0 : m->u;
+    if (m->k != 0.0) m->x = u / m->k + (m->x - u / m->k) * exp(-m->k * h);
+    else m->x += u * h;
+    m->t = t + h;
+    m->n += 1;
+    return fmi2OK;
+}
+
+#define UNSUPPORTED(name, ...) fmi2Status name(__VA_ARGS__) { return fmi2Error; }
+UNSUPPORTED(fmi2GetFMUstate, fmi2Component c, fmi2FMUstate* s)
+UNSUPPORTED(fmi2SetFMUstate, fmi2Component c, fmi2FMUstate s)
+UNSUPPORTED(fmi2FreeFMUstate, fmi2Component c, fmi2FMUstate* s)
+UNSUPPORTED(fmi2SerializedFMUstateSize, fmi2Component c, fmi2FMUstate s, size_t* n)
+UNSUPPORTED(fmi2SerializeFMUstate, fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
+UNSUPPORTED(fmi2DeSerializeFMUstate, fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s)
+UNSUPPORTED(fmi2GetDirectionalDerivative, fmi2Component c, const fmi2ValueReference a[], size_t na,
+            const fmi2ValueReference b[], size_t nb, const fmi2Real dv[], fmi2Real r[])
+UNSUPPORTED(fmi2EnterEventMode, fmi2Component c)
+UNSUPPORTED(fmi2NewDiscreteStates, fmi2Component c, fmi2EventInfo* e)
+UNSUPPORTED(fmi2EnterContinuousTimeMode, fmi2Component c)
+UNSUPPORTED(fmi2CompletedIntegratorStep, fmi2Component c, fmi2Boolean b, fmi2Boolean* e, fmi2Boolean* t)
+UNSUPPORTED(fmi2SetTime, fmi2Component c, fmi2Real t)
+UNSUPPORTED(fmi2SetContinuousStates, fmi2Component c, const fmi2Real x[], size_t n)
+UNSUPPORTED(fmi2GetDerivatives, fmi2Component c, fmi2Real d[], size_t n)
+UNSUPPORTED(fmi2GetEventIndicators, fmi2Component c, fmi2Real e[], size_t n)
+UNSUPPORTED(fmi2GetContinuousStates, fmi2Component c, fmi2Real x[], size_t n)
+UNSUPPORTED(fmi2GetNominalsOfContinuousStates, fmi2Component c, fmi2Real x[], size_t n)
+UNSUPPORTED(fmi2SetRealInputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n,
+            const fmi2Integer o[], const fmi2Real v[])
+UNSUPPORTED(fmi2GetRealOutputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n,
+            const fmi2Integer o[], fmi2Real v[])
+UNSUPPORTED(fmi2CancelStep, fmi2Component c)
+UNSUPPORTED(fmi2GetStatus, fmi2Component c, const fmi2StatusKind s, fmi2Status* v)
+UNSUPPORTED(fmi2GetRealStatus, fmi2Component c, const fmi2StatusKind s, fmi2Real* v)
+UNSUPPORTED(fmi2GetIntegerStatus, fmi2Component c, const fmi2StatusKind s, fmi2Integer* v)
+UNSUPPORTED(fmi2GetBooleanStatus, fmi2Component c, const fmi2StatusKind s, fmi2Boolean* v)
+UNSUPPORTED(fmi2GetStringStatus, fmi2Component c, const fmi2StatusKind s, fmi2String* v)

@@ -1,0 +1,21 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="decay" guid="{6b1e3c2a-0d2e-4a8e-9f51-1c1d2a3b4c5d}"
+  generationTool="mocosim tests" variableNamingConvention="flat" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="decay" canHandleVariableCommunicationStepSize="true"
+    canNotUseMemoryManagementFunctions="true"/>
+  <ModelVariables>
+    <ScalarVariable name="k" valueReference="0" causality="parameter" variability="tunable" initial="exact"><Real start="1.0"/></ScalarVariable>
+    <ScalarVariable name="u" valueReference="1" causality="input" variability="continuous"><Real start="1.0"/></ScalarVariable>
+    <ScalarVariable name="y" valueReference="2" causality="output" variability="continuous" initial="exact"><Real start="0.0"/></ScalarVariable>
+    <ScalarVariable name="x0" valueReference="3" causality="parameter" variability="fixed" initial="exact"><Real start="0.0"/></ScalarVariable>
+    <ScalarVariable name="n" valueReference="4" causality="output" variability="discrete" initial="exact"><Integer start="0"/></ScalarVariable>
+    <ScalarVariable name="hold" valueReference="5" causality="parameter" variability="fixed" initial="exact"><Boolean start="false"/></ScalarVariable>
+    <ScalarVariable name="label" valueReference="6" causality="parameter" variability="fixed" initial="exact"><String start="none"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+      <Unknown index="3" dependencies=""/>
+      <Unknown index="5" dependencies=""/>
+    </Outputs>
+  </ModelStructure>
+</fmiModelDescription>

@@ -1,0 +1,92 @@
+"""Other tools' FMUs in our master: a C FMU compiled here (FMI 2.0), against fmpy.simulate_fmu."""
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+import units
+from fmus.slave import build_block_fmu
+from pipeline.cli import main
+from pipeline.fmi import validate
+from pipeline.logreader import read_log
+from pipeline.master import Master
+from pipeline.system import Connection, System, Unit
+from test_master import MS, Trace
+
+HERE = Path(__file__).resolve().parent / "cfmu"
+
+
+@pytest.fixture(scope="module")
+def c_fmu(tmp_path_factory):
+    import fmpy
+
+    if shutil.which("gcc") is None:
+        pytest.skip("no C compiler")
+    build = tmp_path_factory.mktemp("cfmu")
+    (build / "binaries" / "linux64").mkdir(parents=True)
+    headers = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", f"-I{headers}", str(HERE / "decay.c"), "-o",
+                    str(build / "binaries" / "linux64" / "decay.so"), "-lm"], check=True)
+    shutil.copy(HERE / "modelDescription.xml", build / "modelDescription.xml")
+    fmu = build.parent / "decay.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        for f in build.rglob("*"):
+            if f.is_file():
+                z.write(f, f.relative_to(build).as_posix())
+    return fmu
+
+
+def test_the_c_fmu_is_valid(c_fmu):
+    assert validate(c_fmu) == []
+
+
+def test_single_fmu_equals_fmpy_simulate(c_fmu, cache):
+    import fmpy
+
+    ref = fmpy.simulate_fmu(str(c_fmu), stop_time=1.0, step_size=1e-3, output_interval=1e-3,
+                            start_values={"k": 3.0, "x0": 0.5, "u": 2.0, "label": "ours"}, output=["y"])
+    trace = Trace()
+    m = Master(System(MS, 1000 * MS, (Unit("d", c_fmu, {"k": 3.0, "x0": 0.5, "u": 2.0, "label": "ours"}),), (),
+                      ("d.y",)), cache)
+    assert m.run([trace]).completed
+    t, y = trace.series("d", "y")
+    assert np.allclose(t * 1e-9, ref["time"], atol=1e-15)
+    assert np.abs(y - ref["y"]).max() <= 1e-12
+    assert np.allclose(y, 2 / 3 + (0.5 - 2 / 3) * np.exp(-3 * t * 1e-9), atol=1e-12)  # closed form
+
+
+def test_types_and_parameters_by_name(c_fmu, cache):
+    trace = Trace()
+    m = Master(System(MS, 10 * MS, (Unit("d", c_fmu, {"hold": True, "x0": 1.0, "k": 2.0}),), (), ("d.y",)), cache)
+    assert m.run([trace]).completed
+    _, y = trace.series("d", "y")
+    assert np.allclose(y[-1], np.exp(-2 * 0.01), atol=1e-12)  # hold: u ignored (Boolean parameter set)
+
+
+def test_c_fmu_with_our_units_and_a_split_step(c_fmu, cache):
+    """A step arriving 0.3 ms after a sample splits the C FMU's step: x exact to 1e-12."""
+    us = (Unit("step", build_block_fmu(units.Step, None, cache), {"t_step": 0.002}),
+          Unit("d", c_fmu, {"k": 5.0, "u": 0.0}))
+    trace = Trace()
+    m = Master(System(MS, 20 * MS, us, (Connection("step.y", "d.u", latency_ns=300_000),), ("d.y",)), cache)
+    assert m.run([trace]).completed
+    t, y = trace.series("d", "y")
+    s = np.maximum(t * 1e-9 - 0.0023, 0.0)
+    assert np.allclose(y, (1 - np.exp(-5 * s)) / 5, atol=1e-12)
+
+
+def test_c_fmu_in_a_generic_scenario_file(c_fmu, tmp_path):
+    doc = {"period": "1ms", "duration": "50ms", "units": [{"name": "d", "fmu": str(c_fmu), "values": {"k": 2.0}}],
+           "record": ["d.y"]}
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    r = CliRunner().invoke(main, ["run", str(f), "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    log = read_log(r.output.strip().splitlines()[-1])
+    y = log.signal("/d/y").fields["data"][:, 0]
+    assert np.isclose(y[-1], 0.5 * (1 - np.exp(-2 * 0.05)), atol=1e-12)
