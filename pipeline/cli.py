@@ -204,6 +204,22 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
     sys.exit(1 if bad or len(summaries) < len(jobs) else 0)
 
 
+@main.command()
+@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.option("--format", "fmt", type=click.Choice(["ssp", "osp"]), required=True)
+@click.option("-o", "--out", "out_dir", required=True, help="Directory for the package or the config and FMUs.")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario key.")
+def export(scenario, fmt, out_dir, overrides):
+    """Write SCENARIO's system (FMUs, parameters, connections, step) as SSP or an OSP config."""
+    from .export import export_osp, export_ssp
+    from .scenario import Scenario, default_cache_dir
+
+    sc = Scenario.load(scenario, list(overrides))
+    system = sc.to_system(default_cache_dir())
+    path = export_osp(system, Path(out_dir)) if fmt == "osp" else export_ssp(system, Path(out_dir), sc.name)
+    click.echo(str(path))
+
+
 @main.command(name="list")
 def list_cmd():
     """The built-in robots, laws and trajectories."""

@@ -90,3 +90,42 @@ def test_c_fmu_in_a_generic_scenario_file(c_fmu, tmp_path):
     log = read_log(r.output.strip().splitlines()[-1])
     y = log.signal("/d/y").fields["data"][:, 0]
     assert np.isclose(y[-1], 0.5 * (1 - np.exp(-2 * 0.05)), atol=1e-12)
+
+
+@pytest.mark.parametrize("fmt", ["osp", "ssp"])
+def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt):
+    """Our FMUs in another master: the scenario exported as OSP / SSP, run by libcosim (fixed
+    step, Jacobi), against our master with `coupling: jacobi`."""
+    import json
+    import subprocess
+    import sys
+
+    pytest.importorskip("libcosimpy")
+    scen = Path(__file__).resolve().parent.parent / "scenarios" / "planar2_adaptive_slotine_li.yaml"
+    r = CliRunner().invoke(main, ["export", str(scen), "--format", fmt, "-o", str(tmp_path / fmt),
+                                  "--set", "duration=0.2", "--set", "coupling=jacobi"])
+    assert r.exit_code == 0, r.output
+    cfg = r.output.strip().splitlines()[-1]
+    refs = ["plant.q[1]", "plant.q[2]", "controller.tau[1]"]
+    out = tmp_path / "theirs.json"
+    subprocess.run([sys.executable, str(Path(__file__).parent / "libcosim_runner.py"), str(out), cfg, str(MS), "200",
+                    *refs], check=True, capture_output=True, timeout=300)
+    theirs = np.array(json.loads(out.read_text())["values"])
+    from pipeline.scenario import Scenario
+
+    sc = Scenario.load(scen, ["duration=0.2", "coupling=jacobi"])
+    trace = Trace()
+    assert Master(sc.to_system(cache), cache).run([trace]).completed
+    ours = np.column_stack([trace.series(u, v)[1] for u, v in (("plant", "q[1]"), ("plant", "q[2]"),
+                                                                ("controller", "tau[1]"))])
+    assert ours.shape == theirs.shape
+    # equal to 1e-12 relative (libcosim computes time in its own way: the last bits differ)
+    assert np.allclose(ours, theirs, rtol=1e-12, atol=1e-12)
+    assert np.abs(ours[:, 0]).max() > 0.1  # the arm moved
+
+
+def test_export_refuses_latency(tmp_path):
+    scen = Path(__file__).resolve().parent.parent / "scenarios" / "panda_pd_gravity.yaml"
+    r = CliRunner().invoke(main, ["export", str(scen), "--format", "osp", "-o", str(tmp_path),
+                                  "--set", "latency.actuator=2ms"])
+    assert r.exit_code == 2 and "latency" in r.output

@@ -1,0 +1,140 @@
+"""`mocosim export`: a scenario's system for other co-simulation masters.
+
+- `osp`: an Open Simulation Platform configuration (OspSystemStructure.xml) next to copies of
+  the FMUs, for libcosim / libcosimpy (`CosimExecution.from_osp_config_file`);
+- `ssp`: an SSP 1.0 package (`<name>.ssp`: SystemStructure.ssd + resources/*.fmu), with the
+  OSP fixed-step annotation for the step size.
+
+Both carry units, parameter values (element by element), element-wise connections and the
+step size. Neither format has a connection latency, so a system with latency is refused; other
+masters couple with fixed-step Jacobi, which `coupling: jacobi` reproduces in ours.
+"""
+from __future__ import annotations
+
+import shutil
+import zipfile
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from .errors import UserError
+from .fmi import read_description
+from .master import _expand
+from .system import System
+
+
+def _elements(system: System):
+    """(unit descriptions, initial values per unit [(name, type, value)], element connections)."""
+    descs = {u.name: read_description(u.fmu) for u in system.units}
+    values = {}
+    for u in system.units:
+        d = descs[u.name]
+        out = []
+        for name, value in u.values.items():
+            names = _expand(d, u.name, name, f"units.{u.name}.values")
+            arr = [value] if isinstance(value, str) else list(np.asarray(value).reshape(-1))
+            if len(arr) == 1 and len(names) > 1:
+                arr = arr * len(names)
+            for n, v in zip(names, arr):
+                out.append((n, d.variables[n].type, v))
+        values[u.name] = out
+    conns = []
+    for k, c in enumerate(system.connections):
+        if c.latency_ns:
+            raise UserError("OSP and SSP have no connection latency: export a system without latency",
+                            key=f"connections[{k}].latency")
+        su, sv = c.src.split(".", 1)
+        du, dv = c.dst.split(".", 1)
+        for a, b in zip(_expand(descs[su], su, sv, "src"), _expand(descs[du], du, dv, "dst")):
+            conns.append((su, a, du, b))
+    return descs, values, conns
+
+
+def _typed(t, v) -> tuple[str, str]:
+    if t in ("Integer", "Int32", "Int64"):
+        return "Integer", str(int(float(v)))
+    if t == "Boolean":
+        return "Boolean", "true" if bool(v) else "false"
+    if t == "String":
+        return "String", str(v)
+    return "Real", repr(float(v))
+
+
+def export_osp(system: System, out_dir: Path) -> Path:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _, values, conns = _elements(system)
+    h = system.period_ns * 1e-9
+    lines = ['<?xml version="1.0" encoding="utf-8"?>',
+             '<OspSystemStructure xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">',
+             f"  <StartTime>{system.start_ns * 1e-9!r}</StartTime>", f"  <BaseStepSize>{h!r}</BaseStepSize>",
+             "  <Algorithm>fixedStep</Algorithm>", "  <Simulators>"]
+    for u in system.units:
+        src = f"{u.name}.fmu"
+        shutil.copyfile(u.fmu, out_dir / src)
+        step = (u.period_ns or system.period_ns) * 1e-9
+        lines.append(f'    <Simulator name={quoteattr(u.name)} source={quoteattr(src)} stepSize="{step!r}">')
+        lines.append("      <InitialValues>")
+        for name, t, v in values[u.name]:
+            tag, val = _typed(t, v)
+            lines.append(f"        <InitialValue variable={quoteattr(name)}><{tag} value={quoteattr(val)}/></InitialValue>")
+        lines += ["      </InitialValues>", "    </Simulator>"]
+    lines += ["  </Simulators>", "  <Connections>"]
+    for su, a, du, b in conns:
+        lines.append(f"    <VariableConnection><Variable simulator={quoteattr(su)} name={quoteattr(a)}/>"
+                     f"<Variable simulator={quoteattr(du)} name={quoteattr(b)}/></VariableConnection>")
+    lines += ["  </Connections>", "</OspSystemStructure>"]
+    path = out_dir / "OspSystemStructure.xml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def export_ssp(system: System, out_dir: Path, name: str = "system") -> Path:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    descs, values, conns = _elements(system)
+    h = system.period_ns * 1e-9
+    x = ['<?xml version="1.0" encoding="UTF-8"?>',
+         '<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+         'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+         'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+         'xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" '
+         f'version="1.0" name={quoteattr(name)}>',
+         f"  <ssd:System name={quoteattr(name)}>", "    <ssd:Elements>"]
+    for u in system.units:
+        d = descs[u.name]
+        x.append(f'      <ssd:Component name={quoteattr(u.name)} source="resources/{u.name}.fmu" '
+                 'type="application/x-fmu-sharedlibrary">')
+        x.append("        <ssd:Connectors>")
+        for v in d.variables.values():
+            if v.causality in ("input", "output", "parameter"):
+                tag = _typed(v.type, 0)[0]
+                x.append(f"          <ssd:Connector name={quoteattr(v.name)} kind={quoteattr(v.causality)}>"
+                         f"<ssc:{tag}/></ssd:Connector>")
+        x.append("        </ssd:Connectors>")
+        x += ["        <ssd:ParameterBindings>", "          <ssd:ParameterBinding>", "            <ssd:ParameterValues>",
+              '              <ssv:ParameterSet version="1.0" name="values">', "                <ssv:Parameters>"]
+        for pname, t, v in values[u.name]:
+            tag, val = _typed(t, v)
+            x.append(f"                  <ssv:Parameter name={quoteattr(pname)}><ssv:{tag} value={quoteattr(val)}/>"
+                     "</ssv:Parameter>")
+        x += ["                </ssv:Parameters>", "              </ssv:ParameterSet>", "            </ssd:ParameterValues>",
+              "          </ssd:ParameterBinding>", "        </ssd:ParameterBindings>", "      </ssd:Component>"]
+    x += ["    </ssd:Elements>", "    <ssd:Connections>"]
+    for su, a, du, b in conns:
+        x.append(f"      <ssd:Connection startElement={quoteattr(su)} startConnector={quoteattr(a)} "
+                 f"endElement={quoteattr(du)} endConnector={quoteattr(b)}/>")
+    x += ["    </ssd:Connections>", "  </ssd:System>",
+          f'  <ssd:DefaultExperiment startTime="{system.start_ns * 1e-9!r}" '
+          f'stopTime="{(system.start_ns + system.duration_ns) * 1e-9!r}">',
+          '    <ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">'
+          f'<osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="{h!r}"/></osp:Algorithm>'
+          "</ssc:Annotation></ssd:Annotations>",
+          "  </ssd:DefaultExperiment>", "</ssd:SystemStructureDescription>"]
+    path = out_dir / f"{name}.ssp"
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("SystemStructure.ssd", "\n".join(x) + "\n")
+        for u in system.units:
+            z.write(u.fmu, f"resources/{u.name}.fmu")
+    return path
