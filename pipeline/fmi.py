@@ -10,6 +10,7 @@ import ctypes
 import hashlib
 import shutil
 import zipfile
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,7 +31,8 @@ class Variable:
     variability: str
     start: object
     dependencies: tuple[str, ...] | None  # outputs: inputs they depend on (None: all)
-    dims: tuple[int, ...] = ()            # FMI 3 arrays
+    index: int = 0                        # FMI 3 array element: its place in the array
+    size: int = 1                         # FMI 3 array element: the array's number of elements
 
 
 @dataclass
@@ -96,10 +98,32 @@ def read_description(path: str | Path) -> FmuDescription:
         deps[out.variable.name] = (None if out.dependencies is None
                                    else tuple(d.name for d in out.dependencies))
     variables = {}
+    arrays = {}  # FMI 3 array name -> its element names (row-major, 1-based: y[1], m[1,2])
     for v in md.modelVariables:
-        dims = tuple(int(d.start) if d.start is not None else 0 for d in getattr(v, "dimensions", []) or [])
-        variables[v.name] = Variable(v.name, int(v.valueReference), v.type, v.causality, v.variability,
-                                     v.start, deps.get(v.name) if v.causality == "output" else None, dims)
+        dims = [d.start for d in (getattr(v, "dimensions", None) or [])]
+        if dims:
+            if any(d is None for d in dims):
+                raise UserError(f"array {v.name!r} has a size given by a structural parameter (not supported)",
+                                file=str(path))
+            shape = tuple(int(d) for d in dims)
+            size = int(np.prod(shape))
+            starts = str(v.start).split() if v.start not in (None, "") else [None] * size
+            names = ([f"{v.name}[{i + 1}]" for i in range(size)] if len(shape) == 1 else
+                     [f"{v.name}[{','.join(str(i + 1) for i in idx)}]" for idx in np.ndindex(*shape)])
+            arrays[v.name] = names
+            for k, ename in enumerate(names):
+                variables[ename] = Variable(ename, int(v.valueReference), v.type, v.causality, v.variability,
+                                            starts[k] if k < len(starts) else None, None, k, size)
+        else:
+            variables[v.name] = Variable(v.name, int(v.valueReference), v.type, v.causality, v.variability,
+                                         v.start, None)
+    def elements(name):
+        return arrays.get(name, [name])
+    for out_name, dep in deps.items():
+        expanded = None if dep is None else tuple(e for d in dep for e in elements(d))
+        for ename in elements(out_name):
+            if ename in variables:
+                variables[ename] = dataclasses.replace(variables[ename], dependencies=expanded)
     cs = md.coSimulation
     return FmuDescription(path=path, fmi_version=md.fmiVersion, model_identifier=cs.modelIdentifier,
                           guid=md.guid, model_name=md.modelName, variables=variables,
@@ -179,7 +203,22 @@ class FmuInstance:
         self._call("exitInitializationMode", self.fmu.exitInitializationMode)
 
     def _set_values(self, values: dict[str, object]):
-        for name, value in values.items():
+        grouped = {}
+        for name, value in values.items():  # FMI 3 array elements are set together, per array
+            var = self.desc.variables[name]
+            key = (var.vr, var.type) if var.size > 1 else name
+            grouped.setdefault(key, []).append((var.index, name, value))
+        for key, items in grouped.items():
+            if isinstance(key, tuple):
+                var = self.desc.variables[items[0][1]]
+                if len(items) != var.size:
+                    raise UserError(f"give every element of the array {items[0][1].split('[')[0]!r} "
+                                    f"({var.size} values)", key=items[0][1])
+                items.sort()
+                fn = getattr(self.fmu, f"set{var.type}")
+                self._call(f"set {items[0][1]}", fn, [var.vr], [v for _, _, v in items], variable=items[0][1])
+                continue
+            name, value = items[0][1], items[0][2]
             var = self.desc.variables[name]
             t = var.type
             f = self.fmu
@@ -220,15 +259,35 @@ class FmuInstance:
 
     # ---- hot path ------------------------------------------------------------------
     def prepare(self, names: list[str]):
-        """A (vr buffer, value buffer, numpy view) triple for repeated get/set of `names`."""
+        """(vr buffer, value buffer, numpy view, number of vrs, number of values[, FMI 3 map])
+        for repeated get/set of `names`. FMI 3 arrays are transferred whole: their elements
+        are gathered from / scattered into a full buffer (elements not named keep their value)."""
         n = len(names)
-        if self.v3:
-            vr = (fmi3.fmi3ValueReference * n)(*[self.desc.variables[x].vr for x in names])
-            val = (fmi3.fmi3Float64 * max(n, 1))()
-        else:
+        if not self.v3:
             vr = (fmi2.fmi2ValueReference * n)(*[self.desc.variables[x].vr for x in names])
             val = (fmi2.fmi2Real * max(n, 1))()
-        return vr, val, np.ctypeslib.as_array(val)[:n], n
+            return vr, val, np.ctypeslib.as_array(val)[:n], n, n
+        vrs, offset, total = [], {}, 0
+        for x in names:
+            var = self.desc.variables[x]
+            if var.vr not in offset:
+                offset[var.vr] = total
+                vrs.append(var.vr)
+                total += var.size
+        perm = np.array([offset[self.desc.variables[x].vr] + self.desc.variables[x].index for x in names], dtype=int)
+        vr = (fmi3.fmi3ValueReference * len(vrs))(*vrs)
+        val = (fmi3.fmi3Float64 * max(total, 1))()
+        full = np.ctypeslib.as_array(val)[:total]
+        by_vr = {}
+        for v in self.desc.variables.values():  # start values of the elements not named
+            if v.vr in offset:
+                by_vr[(v.vr, v.index)] = v.start
+        for (r, i), st in by_vr.items():
+            try:
+                full[offset[r] + i] = float(st)
+            except (TypeError, ValueError):
+                pass
+        return vr, val, np.zeros(n), len(vrs), total, perm, full
 
     def _raw(self, name):
         """The bare ctypes function (no per-call wrapper); its status is checked by `_check`."""
@@ -242,10 +301,11 @@ class FmuInstance:
             raise RunError(f"{what} returned {_status_name(status)}{last}", unit=self.name, t_ns=t_ns)
 
     def get_real(self, buf, t_ns):
-        vr, val, arr, n = buf
+        vr, val, arr, nvr, n = buf[:5]
         if n:
             if self.v3:
-                self._call("fmi3GetFloat64", self.fmu.fmi3GetFloat64, self.fmu.component, vr, n, val, n, t_ns=t_ns)
+                self._call("fmi3GetFloat64", self.fmu.fmi3GetFloat64, self.fmu.component, vr, nvr, val, n, t_ns=t_ns)
+                arr[:] = buf[6][buf[5]]
             else:
                 st = self._get_raw(self.fmu.component, vr, n, val)
                 if st:
@@ -253,10 +313,11 @@ class FmuInstance:
         return arr
 
     def set_real(self, buf, t_ns):
-        vr, val, arr, n = buf
+        vr, val, arr, nvr, n = buf[:5]
         if n:
             if self.v3:
-                self._call("fmi3SetFloat64", self.fmu.fmi3SetFloat64, self.fmu.component, vr, n, val, n, t_ns=t_ns)
+                buf[6][buf[5]] = arr
+                self._call("fmi3SetFloat64", self.fmu.fmi3SetFloat64, self.fmu.component, vr, nvr, val, n, t_ns=t_ns)
             else:
                 st = self._set_raw(self.fmu.component, vr, n, val)
                 if st:

@@ -129,3 +129,49 @@ def test_export_refuses_latency(tmp_path):
     r = CliRunner().invoke(main, ["export", str(scen), "--format", "osp", "-o", str(tmp_path),
                                   "--set", "latency.actuator=2ms"])
     assert r.exit_code == 2 and "latency" in r.output
+
+
+@pytest.fixture(scope="module")
+def c_fmu3(tmp_path_factory):
+    if shutil.which("gcc") is None:
+        pytest.skip("no C compiler")
+    build = tmp_path_factory.mktemp("cfmu3")
+    (build / "binaries" / "x86_64-linux").mkdir(parents=True)
+    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", str(HERE / "decay3.c"), "-o",
+                    str(build / "binaries" / "x86_64-linux" / "decay3.so"), "-lm"], check=True)
+    shutil.copy(HERE / "modelDescription3.xml", build / "modelDescription.xml")
+    fmu = build.parent / "decay3.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        for f in build.rglob("*"):
+            if f.is_file():
+                z.write(f, f.relative_to(build).as_posix())
+    return fmu
+
+
+def test_fmi3_array_fmu_equals_fmpy_simulate(c_fmu3, cache):
+    import fmpy
+
+    assert validate(c_fmu3) == []
+    start = {"k": 3.0, "x0": [0.5, -1.0], "u": [2.0, 1.0], "label": "ours"}
+    ref = fmpy.simulate_fmu(str(c_fmu3), stop_time=0.5, step_size=1e-3, output_interval=1e-3,
+                            start_values=start, output=["y"])
+    trace = Trace()
+    m = Master(System(MS, 500 * MS, (Unit("d", c_fmu3, start),), (), ("d.y",)), cache)
+    assert m.run([trace]).completed
+    t, y1 = trace.series("d", "y[1]")
+    _, y2 = trace.series("d", "y[2]")
+    ry = np.array([list(r) for r in ref["y"]])
+    assert np.abs(np.column_stack([y1, y2]) - ry).max() <= 1e-12
+    tt = t * 1e-9
+    assert np.allclose(y2, 1 / 3 + (-1 - 1 / 3) * np.exp(-3 * tt), atol=1e-12)
+
+
+def test_fmi3_arrays_connected_to_fmi2_units(c_fmu3, c_fmu, cache):
+    """An FMI 3 array output element-wise into an FMI 2 input, and back into the array input."""
+    us = (Unit("a", c_fmu3, {"k": 2.0, "x0": [1.0, 2.0], "u": [0.0, 0.0]}), Unit("b", c_fmu, {"k": 1.0}))
+    conns = (Connection("a.y[2]", "b.u"),)
+    trace = Trace()
+    m = Master(System(MS, 10 * MS, us, conns, ("b.y", "a.y")), cache)
+    assert m.run([trace]).completed
+    _, yb = trace.series("b", "y")
+    assert yb[-1] > 0.0  # b integrates a's second output

@@ -1,0 +1,161 @@
+/* A third-party-style FMI 3.0 co-simulation FMU for the tests, with array variables:
+   x' = -k x + u (x, u in R^2), y = x, integrated exactly over any step. Value references:
+   0 k (Float64 tunable parameter), 1 u[2] (input), 2 y[2] (output, no feedthrough),
+   3 x0[2] (parameter), 4 n (Int32 output: steps), 5 hold (Boolean parameter), 6 label (String),
+   7 time (independent). Declared here without fmi3Functions.h: the unused entry points are
+   stubs that return fmi3Error (the loader needs every symbol). */
+#include <math.h>
+#include <stdbool.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef void* fmi3Instance;
+typedef uint32_t fmi3ValueReference;
+typedef double fmi3Float64;
+typedef int32_t fmi3Int32;
+typedef bool fmi3Boolean;
+typedef const char* fmi3String;
+enum { fmi3OK = 0, fmi3Warning, fmi3Discard, fmi3Error, fmi3Fatal };
+typedef int fmi3Status;
+
+typedef struct { double k, u[2], x[2], x0[2], t; int32_t n; bool hold; char label[64]; } Model;
+
+const char* fmi3GetVersion(void) { return "3.0"; }
+fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean on, size_t n, const fmi3String cat[]) { return fmi3OK; }
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
+        fmi3Boolean logging, fmi3Boolean eventMode, fmi3Boolean early, const fmi3ValueReference req[], size_t nreq,
+        void* env, void* logger, void* intermediate) {
+    Model* m = calloc(1, sizeof(Model));
+    m->k = 1.0; m->u[0] = m->u[1] = 1.0;
+    strcpy(m->label, "none");
+    return m;
+}
+void fmi3FreeInstance(fmi3Instance c) { free(c); }
+fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean td, fmi3Float64 tol, fmi3Float64 start,
+                                       fmi3Boolean sd, fmi3Float64 stop) { ((Model*)c)->t = start; return fmi3OK; }
+fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
+    Model* m = c; m->x[0] = m->x0[0]; m->x[1] = m->x0[1]; return fmi3OK;
+}
+fmi3Status fmi3Terminate(fmi3Instance c) { return fmi3OK; }
+fmi3Status fmi3Reset(fmi3Instance c) { return fmi3OK; }
+
+static double* slot(Model* m, fmi3ValueReference vr, size_t* n) {
+    switch (vr) {
+        case 0: *n = 1; return &m->k;
+        case 1: *n = 2; return m->u;
+        case 2: *n = 2; return m->x;
+        case 3: *n = 2; return m->x0;
+        case 7: *n = 1; return &m->t;
+        default: return NULL;
+    }
+}
+fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 v[], size_t nv) {
+    size_t k = 0;
+    for (size_t i = 0; i < nvr; i++) {
+        size_t n; double* p = slot(c, vr[i], &n);
+        if (!p || k + n > nv) return fmi3Error;
+        for (size_t j = 0; j < n; j++) v[k++] = p[j];
+    }
+    return k == nv ? fmi3OK : fmi3Error;
+}
+fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 v[], size_t nv) {
+    size_t k = 0;
+    for (size_t i = 0; i < nvr; i++) {
+        size_t n; double* p = slot(c, vr[i], &n);
+        if (!p || vr[i] == 2 || vr[i] == 7 || k + n > nv) return fmi3Error;
+        for (size_t j = 0; j < n; j++) p[j] = v[k++];
+    }
+    return k == nv ? fmi3OK : fmi3Error;
+}
+fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 v[], size_t nv) {
+    for (size_t i = 0; i < nvr; i++) { if (vr[i] != 4) return fmi3Error; v[i] = ((Model*)c)->n; }
+    return fmi3OK;
+}
+fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean v[], size_t nv) {
+    for (size_t i = 0; i < nvr; i++) { if (vr[i] != 5) return fmi3Error; v[i] = ((Model*)c)->hold; }
+    return fmi3OK;
+}
+fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Boolean v[], size_t nv) {
+    for (size_t i = 0; i < nvr; i++) { if (vr[i] != 5) return fmi3Error; ((Model*)c)->hold = v[i]; }
+    return fmi3OK;
+}
+fmi3Status fmi3GetString(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3String v[], size_t nv) {
+    for (size_t i = 0; i < nvr; i++) { if (vr[i] != 6) return fmi3Error; v[i] = ((Model*)c)->label; }
+    return fmi3OK;
+}
+fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3String v[], size_t nv) {
+    for (size_t i = 0; i < nvr; i++) { if (vr[i] != 6) return fmi3Error; strncpy(((Model*)c)->label, v[i], 63); }
+    return fmi3OK;
+}
+fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSet, fmi3Boolean* event,
+                      fmi3Boolean* terminate, fmi3Boolean* early, fmi3Float64* last) {
+    Model* m = c;
+    for (int j = 0; j < 2; j++) {
+        double u = m->hold ? 0.0 : m->u[j];
+        m->x[j] = u / m->k + (m->x[j] - u / m->k) * exp(-m->k * h);
+    }
+    m->t = t + h; m->n += 1;
+    *event = false; *terminate = false; *early = false; *last = t + h;
+    return fmi3OK;
+}
+
+int fmi3ActivateModelPartition(void) { return fmi3Error; }
+int fmi3CompletedIntegratorStep(void) { return fmi3Error; }
+int fmi3DeserializeFMUState(void) { return fmi3Error; }
+int fmi3EnterConfigurationMode(void) { return fmi3Error; }
+int fmi3EnterContinuousTimeMode(void) { return fmi3Error; }
+int fmi3EnterEventMode(void) { return fmi3Error; }
+int fmi3EnterStepMode(void) { return fmi3Error; }
+int fmi3EvaluateDiscreteStates(void) { return fmi3Error; }
+int fmi3ExitConfigurationMode(void) { return fmi3Error; }
+int fmi3FreeFMUState(void) { return fmi3Error; }
+int fmi3GetAdjointDerivative(void) { return fmi3Error; }
+int fmi3GetBinary(void) { return fmi3Error; }
+int fmi3GetClock(void) { return fmi3Error; }
+int fmi3GetContinuousStateDerivatives(void) { return fmi3Error; }
+int fmi3GetContinuousStates(void) { return fmi3Error; }
+int fmi3GetDirectionalDerivative(void) { return fmi3Error; }
+int fmi3GetEventIndicators(void) { return fmi3Error; }
+int fmi3GetFMUState(void) { return fmi3Error; }
+int fmi3GetFloat32(void) { return fmi3Error; }
+int fmi3GetInt16(void) { return fmi3Error; }
+int fmi3GetInt64(void) { return fmi3Error; }
+int fmi3GetInt8(void) { return fmi3Error; }
+int fmi3GetIntervalDecimal(void) { return fmi3Error; }
+int fmi3GetIntervalFraction(void) { return fmi3Error; }
+int fmi3GetNominalsOfContinuousStates(void) { return fmi3Error; }
+int fmi3GetNumberOfContinuousStates(void) { return fmi3Error; }
+int fmi3GetNumberOfEventIndicators(void) { return fmi3Error; }
+int fmi3GetNumberOfVariableDependencies(void) { return fmi3Error; }
+int fmi3GetOutputDerivatives(void) { return fmi3Error; }
+int fmi3GetShiftDecimal(void) { return fmi3Error; }
+int fmi3GetShiftFraction(void) { return fmi3Error; }
+int fmi3GetUInt16(void) { return fmi3Error; }
+int fmi3GetUInt32(void) { return fmi3Error; }
+int fmi3GetUInt64(void) { return fmi3Error; }
+int fmi3GetUInt8(void) { return fmi3Error; }
+int fmi3GetVariableDependencies(void) { return fmi3Error; }
+int fmi3InstantiateModelExchange(void) { return fmi3Error; }
+int fmi3InstantiateScheduledExecution(void) { return fmi3Error; }
+int fmi3SerializeFMUState(void) { return fmi3Error; }
+int fmi3SerializedFMUStateSize(void) { return fmi3Error; }
+int fmi3SetBinary(void) { return fmi3Error; }
+int fmi3SetClock(void) { return fmi3Error; }
+int fmi3SetContinuousStates(void) { return fmi3Error; }
+int fmi3SetFMUState(void) { return fmi3Error; }
+int fmi3SetFloat32(void) { return fmi3Error; }
+int fmi3SetInt16(void) { return fmi3Error; }
+int fmi3SetInt32(void) { return fmi3Error; }
+int fmi3SetInt64(void) { return fmi3Error; }
+int fmi3SetInt8(void) { return fmi3Error; }
+int fmi3SetIntervalDecimal(void) { return fmi3Error; }
+int fmi3SetIntervalFraction(void) { return fmi3Error; }
+int fmi3SetShiftDecimal(void) { return fmi3Error; }
+int fmi3SetShiftFraction(void) { return fmi3Error; }
+int fmi3SetTime(void) { return fmi3Error; }
+int fmi3SetUInt16(void) { return fmi3Error; }
+int fmi3SetUInt32(void) { return fmi3Error; }
+int fmi3SetUInt64(void) { return fmi3Error; }
+int fmi3SetUInt8(void) { return fmi3Error; }
+int fmi3UpdateDiscreteStates(void) { return fmi3Error; }
