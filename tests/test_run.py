@@ -53,11 +53,23 @@ def test_pd_gravity_converges_to_the_set_point(tmp_path, cache):
     assert np.allclose(log.signal("/joint_states").fields["position"][-1], q_goal, atol=1e-4)
 
 
-@pytest.mark.parametrize("kind, cls", [("plant", PLANTS["rigid"]), ("law", LAWS["pd_gravity"]),
-                                       ("law", LAWS["computed_torque"]), ("trajectory", TRAJECTORIES["quintic"]),
-                                       ("trajectory", TRAJECTORIES["sines"])])
-def test_our_fmus_pass_fmpy_validate(cache, kind, cls):
-    assert validate(build_block_fmu(cls, robot_spec("panda"), cache)) == []
+from controllers.registry import KINDS
+
+ALL_BLOCKS = [(kind, name) for kind, blocks in KINDS.items() for name in blocks]
+
+
+@pytest.mark.parametrize("kind, name", ALL_BLOCKS, ids=[f"{k}:{n}" for k, n in ALL_BLOCKS])
+def test_every_fmu_we_build_passes_fmpy_validate_and_declares_dependencies(cache, kind, name):
+    import fmpy
+
+    path = build_block_fmu(KINDS[kind][name], robot_spec("ur5"), cache)
+    assert validate(path) == []
+    md = fmpy.read_model_description(str(path))
+    cls = KINDS[kind][name]
+    for out in md.outputs:
+        assert out.dependencies is not None  # declared, so other masters see no spurious loops
+        port = out.variable.name.split("[")[0]
+        assert {d.name.split("[")[0] for d in out.dependencies} == set(cls.depends(port))
 
 
 def test_plant_fmu_runs_under_fmpy_simulate(cache):
