@@ -55,6 +55,21 @@ def main(argv=None):
     run_in_process(sc)
     results["in_process"] = steps / (time.perf_counter() - t)
 
+    try:  # the Drake loop, when drake is installed (`pip install drake`; not a dependency)
+        import logging
+        import sys
+
+        logging.getLogger("drake").setLevel(logging.ERROR)
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        from drake_loop import drake_steps_per_s
+
+        tr = sc.resolved["trajectory"]
+        results["drake"] = drake_steps_per_s(duration, sc.resolved["plant"]["q0"], tr["q_goal"],
+                                             float(tr["t_start"]), float(tr["T"]),
+                                             float(sc.resolved["controller"]["omega"][0]))
+    except ImportError:
+        pass
+
     import resource
 
     from pipeline.validate import validate_log
@@ -85,6 +100,8 @@ def main(argv=None):
             "fmu_recorded / in_process": round(results["fmu_recorded"] / results["in_process"], 3),
             "fmu_unrecorded / in_process": round(results["fmu_unrecorded"] / results["in_process"], 3),
             "recording overhead": round(results["fmu_unrecorded"] / results["fmu_recorded"] - 1.0, 3),
+            **({"fmu_recorded / drake": round(results["fmu_recorded"] / results["drake"], 3)}
+               if "drake" in results else {}),
         },
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         **extra,
