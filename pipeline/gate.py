@@ -13,11 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from .errors import UserError, did_you_mean
-from .scenario import _pydantic_error
+from .scenario import read_yaml_mapping, validated
 
 
 class GateRun(BaseModel):
@@ -47,19 +46,7 @@ class GateOutcome:
 
 
 def load_suite(path: Path) -> Suite:
-    path = Path(path)
-    if not path.is_file():
-        raise UserError("suite file not found", file=str(path))
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise UserError(f"malformed YAML: {exc}", file=str(path)) from None
-    if not isinstance(doc, dict):
-        raise UserError("expected a mapping with 'runs'", file=str(path))
-    try:
-        suite = Suite.model_validate(doc)
-    except ValidationError as exc:
-        raise _pydantic_error(exc, str(path), Suite) from None
+    suite = validated(Suite, read_yaml_mapping(path, "suite file"), path)
     if not suite.runs:
         raise UserError("the suite has no runs", file=str(path), key="runs")
     return suite

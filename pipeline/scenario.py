@@ -223,11 +223,11 @@ def set_dotted(doc: dict, dotted: str, value: Any) -> None:
         node[parts[-1]] = value
 
 
-def load_document(path: str | Path, overrides: list[str] | dict | None = None) -> dict:
-    """Safe-load a YAML scenario and apply `key.path=value` overrides (values parsed as YAML)."""
+def read_yaml_mapping(path: str | Path, what: str = "scenario file") -> dict:
+    """Safe-load a YAML file whose top level is a mapping (scenarios, batches, suites)."""
     path = Path(path)
     if not path.is_file():
-        raise UserError("scenario file not found", file=str(path))
+        raise UserError(f"{what} not found", file=str(path))
     try:
         doc = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
@@ -238,6 +238,20 @@ def load_document(path: str | Path, overrides: list[str] | dict | None = None) -
         raise UserError("not a text file", file=str(path)) from None
     if not isinstance(doc, dict):
         raise UserError("expected a mapping of keys at the top level", file=str(path))
+    return doc
+
+
+def validated(model_cls, doc: dict, path: str | Path):
+    """doc as a `model_cls` (pydantic), or a UserError naming the file and the key."""
+    try:
+        return model_cls.model_validate(doc)
+    except ValidationError as exc:
+        raise _pydantic_error(exc, str(path), model_cls) from None
+
+
+def load_document(path: str | Path, overrides: list[str] | dict | None = None) -> dict:
+    """Safe-load a YAML scenario and apply `key.path=value` overrides (values parsed as YAML)."""
+    doc = read_yaml_mapping(path)
     items = overrides.items() if isinstance(overrides, dict) else [
         _split_override(o) for o in (overrides or [])]
     for key, value in items:

@@ -26,11 +26,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .errors import UserError
-from .scenario import _pydantic_error
+from .scenario import read_yaml_mapping, validated
 
 
 class Distribution(BaseModel):
@@ -107,19 +106,7 @@ def run_id(base: str, swept: dict[str, Any]) -> str:
 
 
 def load_batch(path: Path) -> BatchFile:
-    path = Path(path)
-    if not path.is_file():
-        raise UserError("batch file not found", file=str(path))
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise UserError(f"malformed YAML: {exc}", file=str(path)) from None
-    if not isinstance(doc, dict):
-        raise UserError("expected a mapping", file=str(path))
-    try:
-        return BatchFile.model_validate(doc)
-    except ValidationError as exc:
-        raise _pydantic_error(exc, str(path), BatchFile) from None
+    return validated(BatchFile, read_yaml_mapping(path, "batch file"), path)
 
 
 def _draw(d: Distribution, rng: np.random.Generator):
