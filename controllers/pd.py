@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .block import Param, Port
+from .block import Param
 from .law import LAW_OUTPUTS, Law
 
 

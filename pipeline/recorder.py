@@ -15,7 +15,6 @@ readable up to its last complete chunk.
 """
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path

@@ -56,7 +56,6 @@ def test_plant_friction_dissipates(panda):
     p = RigidPlant.create(spec, {"q0": spec["q_home"], "dq0": 1.0})
     x = p.initial_state()
     u = {"tau": p.model.Q(x[:6]), "u": np.zeros(6)}  # hold gravity: friction alone acts
-    y0 = p.output(0, u, x)
     for k in range(200):
         u["tau"] = p.model.Q(x[:6])
         x = p.update(k * 1e-3, u, x, 1e-3)

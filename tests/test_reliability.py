@@ -1,12 +1,10 @@
 """Bad input gets exit 2 and a message naming file, key and what was expected; faults end one
 run and lose nothing; runs are deterministic; archives and ids cannot escape their folders."""
-import os
 import subprocess
 import sys
 import zipfile
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner

@@ -6,7 +6,7 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from controllers.registry import LAWS, PLANTS, TRAJECTORIES
+from controllers.registry import LAWS, PLANTS
 from controllers.robots import robot_spec
 from fmus.slave import build_block_fmu
 from pipeline.cli import main
