@@ -100,7 +100,13 @@ def view(log, save, no_spawn):
         derived = derived_signals(run_log)
     except ImportError:
         pass
-    show(run_log, derived, save=Path(save) if save else None, spawn=not no_spawn)
+    from .view import ViewerError
+
+    try:
+        show(run_log, derived, save=Path(save) if save else None, spawn=not no_spawn)
+    except ViewerError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(1)
     if save:
         click.echo(save)
 

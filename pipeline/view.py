@@ -108,19 +108,57 @@ def _joint_names(log: RunLog) -> list[str]:
     return []
 
 
+VIEWER_PORT = 9876
+
+
+def _viewer_listening(port: int = VIEWER_PORT) -> bool:
+    import socket
+
+    with socket.socket() as s:
+        s.settimeout(0.5)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
 def view(log: RunLog, derived: dict | None = None, save: Path | None = None, spawn: bool = True) -> None:
-    """Write an .rrd (`save`), or show the run in a spawned (or already running) viewer."""
+    """Write an .rrd (`save`), or show the run in a spawned (or already running) viewer.
+
+    Raises:
+        ViewerError: no viewer could be started or reached (use `save` on a headless machine).
+    """
+    import sys
+
     rec = build_recording(log)
     if save is not None:
         Path(save).parent.mkdir(parents=True, exist_ok=True)
         rec.save(str(save))
     elif spawn:
-        rec.spawn()
+        if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise ViewerError("no display (DISPLAY and WAYLAND_DISPLAY are unset): write a recording with "
+                              "--save OUT.rrd and open it where there is one (`rerun OUT.rrd`)")
+        # the viewer ships with rerun-sdk, next to this interpreter
+        os.environ["PATH"] = str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", "")
+        try:
+            rec.spawn(port=VIEWER_PORT)
+        except RuntimeError as exc:
+            raise ViewerError(f"could not start the rerun viewer ({str(exc).splitlines()[0]}); "
+                              "use --save OUT.rrd instead") from None
+        if not _viewer_listening():
+            raise ViewerError("the rerun viewer did not start; use --save OUT.rrd instead")
     else:
+        if not _viewer_listening():
+            raise ViewerError(f"no rerun viewer is listening on port {VIEWER_PORT}: start `rerun` first, "
+                              "or leave out --no-spawn, or use --save OUT.rrd")
         rec.connect_grpc()
     _log_everything(rec, log, derived or {})
-    rec.flush()
+    try:
+        rec.flush(timeout_sec=30.0)
+    except RuntimeError as exc:
+        raise ViewerError(f"the recording did not reach the viewer ({exc})") from None
     rec.disconnect()
+
+
+class ViewerError(Exception):
+    """The viewer could not be started or reached."""
 
 
 def rrd_entities(path: Path) -> set[str]:

@@ -144,3 +144,17 @@ def test_rerun_reads_our_logs_and_our_recordings(pd_log, tmp_path):
     mcap_to_rrd(path, converted)
     ents = rrd_entities(converted)
     assert {"/joint_states", "/tf", "/tf_static", "/robot_description"} <= ents
+
+
+def test_view_without_a_display_or_a_viewer_says_what_to_do(pd_log, monkeypatch):
+    from click.testing import CliRunner
+
+    from pipeline.cli import main
+
+    _, path = pd_log
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    r = CliRunner().invoke(main, ["view", str(path)])
+    assert r.exit_code == 1 and "--save" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(main, ["view", str(path), "--no-spawn"])  # nothing listens on 9876 here
+    assert r.exit_code == 1 and "no rerun viewer is listening" in r.output
