@@ -7,7 +7,7 @@ Channels (ROS 2 `ros2msg` schemas, `cdr` encoding, log_time = simulation time in
   /controller/error      sensor_msgs/msg/JointState   e (position), de (velocity)
   /<unit>/<output>       std_msgs/msg/Float64MultiArray every other recorded output
   /robot_description     std_msgs/msg/String          the URDF (once, at t0)
-  /tf_static, /tf        tf2_msgs/msg/TFMessage       fixed joints once; moving ones at `tf_every`
+  /tf_static, /tf        tf2_msgs/msg/TFMessage       fixed joints once; moving ones at most at tf_rate
 Metadata and attachments carry the resolved scenario, the robot specs (plant and controller
 belief), versions, FMU hashes, the seed, and the run's end status, so a log alone is enough
 to validate, view or re-run. Small chunks and finish() on every exit path keep a killed run

@@ -116,7 +116,7 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
     channels, tf_source = channel_plan(sc)
     from controllers.model import RobotModel
     joint_names = RobotModel(sc.spec).joint_names if sc.spec is not None else None
-    tf_every = max(1, round(10_000_000 / system.period_ns))  # /tf up to 100 Hz
+    tf_every = max(1, round(1e9 / s.tf_rate / system.period_ns))  # /tf at most tf_rate [Hz]
     rec = McapRecorder(log_path, channels=channels, joint_names=joint_names,
                        urdf=sc.spec["urdf"] if sc.spec else None, tf_source=tf_source if joint_names else None,
                        tf_every=tf_every, metadata=metadata, attachments=attachments)

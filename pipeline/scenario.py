@@ -128,6 +128,7 @@ class HighLevel(_Strict):
     guards: dict[str, float] = {}
     wall_limit: PosDuration | None = None
     coupling: Literal["gauss-seidel", "jacobi"] = "gauss-seidel"
+    tf_rate: float = Field(100.0, gt=0)   # [Hz] /tf at most this often (every step if the period allows)
 
 
 class BuiltinFmu(_Strict):
@@ -165,6 +166,7 @@ class Generic(_Strict):
     guards: dict[str, float] = {}
     wall_limit: PosDuration | None = None
     coupling: Literal["gauss-seidel", "jacobi"] = "gauss-seidel"
+    tf_rate: float = Field(100.0, gt=0)   # [Hz]
 
 
 # ---- loading ---------------------------------------------------------------------------

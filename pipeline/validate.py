@@ -82,6 +82,7 @@ class RunData:
         self.tau_cmd = (log.signal("/controller/tau").fields["effort"][:n] if "/controller/tau" in log.signals
                         else self.tau)
         self.k = min(n, len(self.tau_cmd))
+        self.derived = {}  # signals a check computed that `mocosim view` shows
 
     def field(self, topic: str, name: str = "data"):
         sig = self.log.signals.get(topic)
@@ -248,6 +249,7 @@ def validate_log(path: str | Path) -> Report:
         except (KeyError, ValueError, IndexError) as exc:  # a signal the check needs is missing
             res = C.skipped(check, f"cannot run on this log: {exc}")
         report.results.append(res)
+    report.derived.update(rd.derived)
     if e is not None:
         n_set = t >= t[-1] * 0.5
         report.metrics["max_error_after_half"] = float(np.abs(e[n_set]).max())
@@ -312,7 +314,7 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         if check == "energy_balance":
             tol = _arg(opts, "tol", 1e-6 * float(np.abs(H).max()) + 1e-3 * float(np.sum(np.abs(loss))), file, check)
             res = C.energy_balance(t, H, work, loss, tol)
-            res.values.pop("residual")
+            rd.derived["energy_residual"] = (t, res.values.pop("residual"))
             return res
         rng = np.random.default_rng(0)
         lo = np.where(np.isfinite(m.model.lowerPositionLimit), m.model.lowerPositionLimit, -np.pi)
