@@ -112,14 +112,11 @@ class _Line:
             self.current = v
         self.queue.append((t_ns + self.latency_ns, t_ns, v))
 
-    def advance(self, t_ns: int) -> bool:
-        """Take what arrived by t_ns; True when the held value changed."""
-        changed = False
+    def advance(self, t_ns: int) -> None:
+        """Take what arrived by t_ns."""
         q = self.queue
         while q and q[0][0] <= t_ns:
             self.current = q.popleft()[2]
-            changed = True
-        return changed
 
 
 class Master:
@@ -257,10 +254,8 @@ class Master:
                       for (k, di, lat, _), (src, dst, init) in groups.items()]
         self.lines_into = [[ln for ln in self.lines if ln.dst_unit == i] for i in range(nU)]
         self.lines_from_seg = [[ln for ln in self.lines if ln.src_seg == k] for k in range(len(segs))]
-        # which input slots a segment must refresh before reading
-        self.seg_set = []
-        for k, (i, names, ins) in enumerate(segs):
-            self.seg_set.append(bool(ins))
+        # whether a segment must set its unit's inputs before reading (it depends on some)
+        self.seg_set = [bool(ins) for _, _, ins in segs]
         for i in range(nU):
             if self.lines_into[i] and any(ln.latency_ns % self.periods[i] for ln in self.lines_into[i]):
                 if not self.descs[i].can_handle_variable_step:
@@ -478,15 +473,13 @@ class Master:
                 if abs(v) > bound:
                     raise RunError(f"diverged: |{nme}| = {abs(v):.6g} > {bound:g}", unit=unit, variable=nme, t_ns=t)
 
-    def _apply_arrivals(self, i, t, buf) -> bool:
-        changed = False
+    def _apply_arrivals(self, i, t, buf) -> None:
+        """Write into unit i's input buffer what has arrived on its connections by t."""
         arr = buf[2]
         for ln in self.lines_into[i]:
             ln.advance(t)
             if ln.current is not None:
                 arr[ln.dst_slots] = ln.current
-                changed = True
-        return changed
 
     def _step_unit(self, i, inst, t, H, set_buf):
         lines = self.lines_into[i]
