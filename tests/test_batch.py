@@ -105,8 +105,8 @@ def test_dask_local_cluster_gives_the_same_results_as_local(tmp_path, cache):
 
 
 def test_a_killed_worker_is_recorded_as_crashed_and_rerun(tmp_path, cache):
-    doc = {"base": PD, "set": {"duration": 30, "checks": {"converges": False}},
-           "sweep": {"grid": {"controller.omega": [10]}}}
+    doc = {"base": PD, "set": {"checks": {"converges": False}},
+           "sweep": {"grid": {"duration": [8, 0.2]}}}  # the long run gets killed, the short one goes on
     slow = _batch(tmp_path, doc, "slow.yaml")
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "batch", str(slow), "-o", str(out), "-q"],
@@ -125,11 +125,18 @@ def test_a_killed_worker_is_recorded_as_crashed_and_rerun(tmp_path, cache):
     for c in children:
         os.kill(int(c), signal.SIGKILL)
     proc.wait(timeout=60)
-    s = json.loads((out / part.name.replace(".mcap.part", ".json")).read_text())
-    assert s["status"] == "crashed" and "signal 9" in s["reason"]
+    crashed = json.loads((out / part.name.replace(".mcap.part", ".json")).read_text())
+    assert crashed["status"] == "crashed" and "signal 9" in crashed["reason"]
     log = read_log(out / part.name.replace(".part", ""))
     assert log.truncated and len(log.signal("/joint_states").t_ns) > 100
+    others = [json.loads(f.read_text()) for f in out.glob("*.json") if f.name != part.name.replace(".mcap.part", ".json")]
+    assert [o["status"] for o in others] == ["completed"]  # the other run finished
     assert proc.returncode == 1
+    done = {f.name: f.stat().st_mtime_ns for f in out.glob("*.mcap")}
+    _, _, summaries = run_batch(slow, out, cache_dir=cache, quiet=True)  # redo only the crashed run
+    assert sorted(s["status"] for s in summaries) == ["completed", "completed"]
+    again = {f.name: f.stat().st_mtime_ns for f in out.glob("*.mcap")}
+    assert [n for n in again if again[n] != done.get(n)] == [part.name.replace(".part", "")]
 
 
 def test_ctrl_c_keeps_finished_logs_and_the_summary_and_resume_finishes(tmp_path, cache):

@@ -183,3 +183,17 @@ def test_friction_smooth_and_sign():
     assert np.allclose(f[:5], r.Fv[:5] * dq[:5] + r.Fc[:5] * np.sign(dq[:5]) + r.Foff[:5])
     assert f[5] == 0.0
     assert np.allclose(r.friction(dq, v_eps=1e-6)[:5], f[:5], atol=1e-9)
+
+
+def test_any_urdf_path(tmp_path):
+    """A robot from a URDF file: the same dynamics as the built-in model written from it."""
+    from controllers.robots import planar2_spec
+
+    f = tmp_path / "arm.urdf"
+    f.write_text(planar2_spec()["urdf"])
+    r = RobotModel.load(str(f))
+    ref = RobotModel.load("planar2")
+    q, dq = np.array([0.3, -0.7]), np.array([1.0, 0.5])
+    assert r.n == 2 and r.ee_frame == "tool"
+    assert np.allclose(r.A(q), ref.A(q)) and np.allclose(r.C(q, dq), ref.C(q, dq))
+    assert np.allclose(r.ee_pose(q), ref.ee_pose(q))
