@@ -150,7 +150,18 @@ def test_cli_list_shows_robots_and_laws():
 def test_the_gate_suite_covers_every_scenario_and_every_law():
     suite = yaml.safe_load((SCEN / "suite.yaml").read_text())
     used = {r["scenario"] for r in suite["runs"]}
-    shipped = {p.name for p in SCEN.glob("*.yaml") if p.name not in ("suite.yaml",) and not p.name.startswith("batch_")}
+    shipped = {p.name for p in SCEN.glob("*.yaml") if p.name not in ("suite.yaml",)
+               and not p.name.startswith(("batch_", "generic_"))}
     assert shipped <= used, shipped - used
     laws = {yaml.safe_load((SCEN / s).read_text())["controller"]["law"] for s in used}
     assert laws == set(LAWS), set(LAWS) - laws
+
+
+def test_the_generic_example_runs_and_has_the_3d_robot(tmp_path):
+    r = _cli(["run", str(SCEN / "generic_panda_pd.yaml"), "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    log = read_log(r.output.strip().splitlines()[-1])
+    assert {"/joint_states", "/tf", "/robot_description", "/ctrl/V"} <= set(log.counts)
+    assert log.counts["/ctrl/V"] == 501  # the controller runs at 2 ms
+    q = log.signal("/joint_states").fields["position"]
+    assert np.abs(q[-1] - np.array([0, -0.785, 0, -2.356, 0, 1.571, 0.785])).max() < 0.05
