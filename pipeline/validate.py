@@ -260,23 +260,20 @@ def validate_log(path: str | Path) -> Report:
 
 def _run_check(check, opts, rd: RunData, lyap, e, file):
     t, g, m = rd.t, rd.gains, rd.plant
-    if check == "lyapunov_nonincreasing":
+    if check in ("lyapunov_nonincreasing", "vdot_bound"):
         if lyap is None:
-            return C.skipped(check, f"no Lyapunov function for law {rd.law!r}")
-        V, _, y, extra, eq = lyap
+            return C.skipped(check, f"no Lyapunov function and V_dot for law {rd.law!r}")
+        V, Vdot, y, extra, eq = lyap
+        # the zero-order-hold bound (module docstring) and a relative floor for round-off
+        # (for vdot_bound also the trapezoid rule's error)
         factor = _arg(opts, "factor", 1.0, file, check)
-        floor = _arg(opts, "abs_tol", 1e-9 * float(np.abs(V).max()), file, check)
-        res = C.lyapunov_nonincreasing(t, V, factor * rd.zoh_tolerance(y) + extra + floor)
+        rel = 1e-9 if check == "lyapunov_nonincreasing" else 1e-6
+        tol = factor * rd.zoh_tolerance(y) + extra + _arg(opts, "abs_tol", rel * float(np.abs(V).max()), file, check)
+        if check == "vdot_bound":
+            return C.vdot_bound(t, V, Vdot, tol)
+        res = C.lyapunov_nonincreasing(t, V, tol)
         res.detail = f"V of {eq}: " + res.detail
         return res
-    if check == "vdot_bound":
-        if lyap is None:
-            return C.skipped(check, f"no closed-form V_dot for law {rd.law!r}")
-        V, Vdot, y, extra, eq = lyap
-        factor = _arg(opts, "factor", 1.0, file, check)
-        floor = _arg(opts, "abs_tol", 1e-6 * float(np.abs(V).max()), file, check)
-        tol = factor * rd.zoh_tolerance(y) + extra + floor
-        return C.vdot_bound(t, V, Vdot, tol)
     if check == "converges":
         if e is None:
             return C.skipped(check, "no error signal")

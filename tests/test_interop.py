@@ -21,24 +21,29 @@ from test_master import MS, Trace
 HERE = Path(__file__).resolve().parent / "cfmu"
 
 
-@pytest.fixture(scope="module")
-def c_fmu(tmp_path_factory):
-    import fmpy
-
+def build_c_fmu(tmp_path_factory, source: str, description: str, identifier: str, platform: str, *headers):
+    """Compile a C FMU from tests/cfmu/ and zip it (no download, no prebuilt binary)."""
     if shutil.which("gcc") is None:
         pytest.skip("no C compiler")
-    build = tmp_path_factory.mktemp("cfmu")
-    (build / "binaries" / "linux64").mkdir(parents=True)
-    headers = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", f"-I{headers}", str(HERE / "decay.c"), "-o",
-                    str(build / "binaries" / "linux64" / "decay.so"), "-lm"], check=True)
-    shutil.copy(HERE / "modelDescription.xml", build / "modelDescription.xml")
-    fmu = build.parent / "decay.fmu"
+    build = tmp_path_factory.mktemp(identifier)
+    (build / "binaries" / platform).mkdir(parents=True)
+    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", *[f"-I{h}" for h in headers], str(HERE / source), "-o",
+                    str(build / "binaries" / platform / f"{identifier}.so"), "-lm"], check=True)
+    shutil.copy(HERE / description, build / "modelDescription.xml")
+    fmu = build.parent / f"{identifier}.fmu"
     with zipfile.ZipFile(fmu, "w") as z:
         for f in build.rglob("*"):
             if f.is_file():
                 z.write(f, f.relative_to(build).as_posix())
     return fmu
+
+
+@pytest.fixture(scope="module")
+def c_fmu(tmp_path_factory):
+    import fmpy
+
+    return build_c_fmu(tmp_path_factory, "decay.c", "modelDescription.xml", "decay", "linux64",
+                       Path(fmpy.__file__).parent / "c-code")
 
 
 def test_the_c_fmu_is_valid(c_fmu):
@@ -133,19 +138,7 @@ def test_export_refuses_latency(tmp_path):
 
 @pytest.fixture(scope="module")
 def c_fmu3(tmp_path_factory):
-    if shutil.which("gcc") is None:
-        pytest.skip("no C compiler")
-    build = tmp_path_factory.mktemp("cfmu3")
-    (build / "binaries" / "x86_64-linux").mkdir(parents=True)
-    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", str(HERE / "decay3.c"), "-o",
-                    str(build / "binaries" / "x86_64-linux" / "decay3.so"), "-lm"], check=True)
-    shutil.copy(HERE / "modelDescription3.xml", build / "modelDescription.xml")
-    fmu = build.parent / "decay3.fmu"
-    with zipfile.ZipFile(fmu, "w") as z:
-        for f in build.rglob("*"):
-            if f.is_file():
-                z.write(f, f.relative_to(build).as_posix())
-    return fmu
+    return build_c_fmu(tmp_path_factory, "decay3.c", "modelDescription3.xml", "decay3", "x86_64-linux")
 
 
 def test_fmi3_array_fmu_equals_fmpy_simulate(c_fmu3, cache):
