@@ -94,7 +94,7 @@ class Section(BaseModel):
 
 
 class PlantSection(Section):
-    backend: Literal["python"] = "python"
+    backend: Literal["python", "native"] = "python"   # native: C++ over pinocchio (fmus/native.py)
     model: ModelBelief = ModelBelief()
     period: PosDuration | None = None
 
@@ -387,8 +387,7 @@ class Scenario:
         spec = self.spec
         law = s.controller.law
         units = (
-            Unit("plant", build_block_fmu(PLANTS["rigid"], spec, cache_dir),
-                 _fmu_values(self.resolved["plant"]), s.plant.period, "plant"),
+            self._plant_unit(cache_dir),
             Unit("trajectory", build_block_fmu(TRAJECTORIES[s.trajectory.kind], spec, cache_dir),
                  _fmu_values(self.resolved["trajectory"]), s.trajectory.period, "trajectory"),
             Unit("controller", build_block_fmu(LAWS[law], spec, cache_dir),
@@ -421,6 +420,24 @@ class Scenario:
         record += [f"controller.{p.name}" for p in lcls.outputs if p.name != "tau"]
         record += [r for r in s.record if r not in record]
         return System(s.period, s.duration, units, tuple(conns), tuple(record), coupling=s.coupling)
+
+    def _plant_unit(self, cache_dir: Path) -> Unit:
+        """The plant: the Python block's FMU, or the native one when asked for and buildable
+        (else a one-line notice, and the Python plant)."""
+        from fmus.slave import build_block_fmu
+
+        s, p = self.typed, self.resolved["plant"]
+        if s.plant.backend == "native":
+            from fmus.native import NativeUnavailable, build_native_plant_fmu, native_values
+
+            try:
+                return Unit("plant", build_native_plant_fmu(self.spec, p, cache_dir),
+                            _fmu_values(native_values(p)), s.plant.period, "plant")
+            except NativeUnavailable as exc:
+                import sys
+                print(f"notice: native plant unavailable ({exc}); using the Python plant", file=sys.stderr)
+        return Unit("plant", build_block_fmu(PLANTS["rigid"], self.spec, cache_dir), _fmu_values(p),
+                    s.plant.period, "plant")
 
     def resolved_parameters(self) -> dict:
         """Every block parameter with its value, defaults included (what the log stores)."""

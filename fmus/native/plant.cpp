@@ -1,0 +1,252 @@
+// The rigid plant of [14.1] + [14.4] as a native FMI 2.0 co-simulation unit over pinocchio.
+// The same equations, integrator and variables as controllers/plant.py (RigidPlant): RK4 with
+// ceil(h / h_int) equal substeps, friction Fv dq + Fc s + Foff |s|, s = tanh(dq / v_eps) (or
+// sign), torque = sat(tau) or sat(N Ka KT u). The robot (joints, placements, inertias with the
+// payload and parameter error applied, rotor inertia, friction, gravity) is read from
+// resources/model.txt, written by fmus/native.py; value references follow the order there.
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/energy.hpp>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "fmi2Functions.h"
+
+namespace {
+
+struct Plant {
+    pinocchio::Model model;
+    pinocchio::Data* data = nullptr;
+    int n = 0;
+    Eigen::VectorXd Fv, Fc, Foff;
+    // parameters, inputs (value references: see fmus/native.py)
+    std::vector<double> values;  // every Real variable, by value reference
+    std::vector<int> ints;       // Integer parameters: friction, input_mode
+    Eigen::VectorXd x;           // [q, dq]
+    double t = 0.0;
+    bool fresh = false;
+    int off_q0, off_dq0, off_veps, off_hint, off_N, off_Ka, off_KT, off_taumax, off_tau, off_u;
+    int off_q, off_dq, off_tauapp, off_E, off_U, off_qm, off_dqm, n_real;
+};
+
+bool load(Plant& p, const std::string& dir) {
+    std::ifstream f(dir + "/model.txt");
+    if (!f) return false;
+    std::string tag;
+    int n;
+    f >> tag >> n;
+    p.n = n;
+    double gx, gy, gz;
+    f >> tag >> gx >> gy >> gz;
+    p.model.gravity.linear() << gx, gy, gz;
+    for (int j = 0; j < n; j++) {
+        int parent;
+        double ax, ay, az, px, py, pz, R[9], m, cx, cy, cz, I[6];
+        f >> tag >> parent >> ax >> ay >> az >> px >> py >> pz;
+        for (double& r : R) f >> r;
+        f >> m >> cx >> cy >> cz;
+        for (double& v : I) f >> v;
+        Eigen::Matrix3d Rm;
+        Rm << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
+        pinocchio::SE3 placement(Rm, Eigen::Vector3d(px, py, pz));
+        auto id = p.model.addJoint(parent, pinocchio::JointModelRevoluteUnaligned(Eigen::Vector3d(ax, ay, az)),
+                                   placement, "j" + std::to_string(j + 1));
+        Eigen::Matrix3d Ic;
+        Ic << I[0], I[1], I[2], I[1], I[3], I[4], I[2], I[4], I[5];
+        p.model.appendBodyToJoint(id, pinocchio::Inertia(m, Eigen::Vector3d(cx, cy, cz), Ic), pinocchio::SE3::Identity());
+    }
+    auto vec = [&](Eigen::VectorXd& v) { v.resize(n); f >> tag; for (int i = 0; i < n; i++) f >> v[i]; };
+    Eigen::VectorXd arm;
+    vec(arm);
+    p.model.armature = arm;
+    vec(p.Fv); vec(p.Fc); vec(p.Foff);
+    if (!f) return false;
+    p.data = new pinocchio::Data(p.model);
+    // Real value references, in the order fmus/native.py declares them
+    int k = 0;
+    p.off_q0 = k; k += n; p.off_dq0 = k; k += n; p.off_veps = k++; p.off_hint = k++;
+    p.off_N = k; k += n; p.off_Ka = k; k += n; p.off_KT = k; k += n; p.off_taumax = k; k += n;
+    p.off_tau = k; k += n; p.off_u = k; k += n;
+    p.off_q = k; k += n; p.off_dq = k; k += n; p.off_tauapp = k; k += n; p.off_E = k++; p.off_U = k++;
+    p.off_qm = k; k += n; p.off_dqm = k; k += n;
+    p.n_real = k;
+    p.values.assign(k, 0.0);
+    for (int i = 0; i < n; i++) { p.values[p.off_N + i] = p.values[p.off_Ka + i] = p.values[p.off_KT + i] = 1.0; }
+    p.values[p.off_veps] = 0.001;
+    p.values[p.off_hint] = 2.5e-4;
+    p.ints = {1, 0};
+    p.x = Eigen::VectorXd::Zero(2 * n);
+    return true;
+}
+
+Eigen::VectorXd applied(const Plant& p) {
+    Eigen::VectorXd tau(p.n);
+    for (int i = 0; i < p.n; i++) {
+        double raw = p.ints[1] ? p.values[p.off_N + i] * p.values[p.off_Ka + i] * p.values[p.off_KT + i] * p.values[p.off_u + i]
+                               : p.values[p.off_tau + i];
+        double lim = p.values[p.off_taumax + i] > 0 ? p.values[p.off_taumax + i] : INFINITY;
+        tau[i] = std::min(std::max(raw, -lim), lim);
+    }
+    return tau;
+}
+
+Eigen::VectorXd f(Plant& p, const Eigen::VectorXd& x, const Eigen::VectorXd& tau) {
+    int n = p.n;
+    Eigen::VectorXd q = x.head(n), dq = x.tail(n), t2 = tau;
+    if (p.ints[0]) {
+        double veps = p.values[p.off_veps];
+        for (int i = 0; i < n; i++) {
+            double s = veps > 0 ? std::tanh(dq[i] / veps) : (dq[i] > 0) - (dq[i] < 0);
+            t2[i] -= p.Fv[i] * dq[i] + p.Fc[i] * s + p.Foff[i] * std::fabs(s);
+        }
+    }
+    pinocchio::aba(p.model, *p.data, q, dq, t2);
+    Eigen::VectorXd out(2 * n);
+    out << dq, p.data->ddq;
+    return out;
+}
+
+void refresh(Plant& p) {
+    if (p.fresh) return;
+    int n = p.n;
+    Eigen::VectorXd q = p.x.head(n), dq = p.x.tail(n);
+    pinocchio::crba(p.model, *p.data, q);
+    Eigen::MatrixXd A = p.data->M.selfadjointView<Eigen::Upper>();
+    double E = 0.5 * dq.dot(A * dq);
+    double U = pinocchio::computePotentialEnergy(p.model, *p.data, q);
+    Eigen::VectorXd tau = applied(p);
+    for (int i = 0; i < n; i++) {
+        p.values[p.off_q + i] = p.values[p.off_qm + i] = q[i];
+        p.values[p.off_dq + i] = p.values[p.off_dqm + i] = dq[i];
+        p.values[p.off_tauapp + i] = tau[i];
+    }
+    p.values[p.off_E] = E;
+    p.values[p.off_U] = U;
+    p.fresh = true;
+}
+
+}  // namespace
+
+extern "C" {
+const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char* fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component, fmi2Boolean, size_t, const fmi2String[]) { return fmi2OK; }
+
+fmi2Component fmi2Instantiate(fmi2String, fmi2Type type, fmi2String, fmi2String res, const fmi2CallbackFunctions*,
+                              fmi2Boolean, fmi2Boolean) {
+    if (type != fmi2CoSimulation || !res) return nullptr;
+    std::string dir(res);
+    if (dir.rfind("file://", 0) == 0) dir = dir.substr(7);
+    auto* p = new Plant();
+    if (!load(*p, dir)) { delete p; return nullptr; }
+    return p;
+}
+void fmi2FreeInstance(fmi2Component c) { auto* p = static_cast<Plant*>(c); delete p->data; delete p; }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real start, fmi2Boolean, fmi2Real) {
+    static_cast<Plant*>(c)->t = start; return fmi2OK;
+}
+fmi2Status fmi2EnterInitializationMode(fmi2Component) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    auto* p = static_cast<Plant*>(c);
+    for (int i = 0; i < p->n; i++) { p->x[i] = p->values[p->off_q0 + i]; p->x[p->n + i] = p->values[p->off_dq0 + i]; }
+    p->fresh = false;
+    return fmi2OK;
+}
+fmi2Status fmi2Terminate(fmi2Component) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component) { return fmi2Error; }
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real v[]) {
+    auto* p = static_cast<Plant*>(c);
+    refresh(*p);
+    for (size_t i = 0; i < nvr; i++) {
+        if (vr[i] >= (fmi2ValueReference)p->n_real) return fmi2Error;
+        v[i] = p->values[vr[i]];
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real v[]) {
+    auto* p = static_cast<Plant*>(c);
+    for (size_t i = 0; i < nvr; i++) {
+        if (vr[i] >= (fmi2ValueReference)p->off_q) return fmi2Error;  // outputs cannot be set
+        p->values[vr[i]] = v[i];
+    }
+    p->fresh = false;
+    return fmi2OK;
+}
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer v[]) {
+    auto* p = static_cast<Plant*>(c);
+    for (size_t i = 0; i < nvr; i++) {
+        int k = (int)vr[i] - p->n_real;
+        if (k < 0 || k > 1) return fmi2Error;
+        v[i] = p->ints[k];
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer v[]) {
+    auto* p = static_cast<Plant*>(c);
+    for (size_t i = 0; i < nvr; i++) {
+        int k = (int)vr[i] - p->n_real;
+        if (k < 0 || k > 1) return fmi2Error;
+        p->ints[k] = v[i];
+    }
+    p->fresh = false;
+    return fmi2OK;
+}
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
+    auto* p = static_cast<Plant*>(c);
+    Eigen::VectorXd tau = applied(*p);
+    int m = std::max(1, (int)std::ceil(h / p->values[p->off_hint] - 1e-9));
+    double dt = h / m;
+    Eigen::VectorXd x = p->x;
+    for (int i = 0; i < m; i++) {
+        Eigen::VectorXd k1 = f(*p, x, tau);
+        Eigen::VectorXd k2 = f(*p, x + 0.5 * dt * k1, tau);
+        Eigen::VectorXd k3 = f(*p, x + 0.5 * dt * k2, tau);
+        Eigen::VectorXd k4 = f(*p, x + dt * k3, tau);
+        x = x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4);
+    }
+    p->x = x;
+    p->t = t + h;
+    p->fresh = false;
+    return fmi2OK;
+}
+
+#define UNSUPPORTED(name, ...) fmi2Status name(__VA_ARGS__) { return fmi2Error; }
+UNSUPPORTED(fmi2GetBoolean, fmi2Component, const fmi2ValueReference[], size_t, fmi2Boolean[])
+UNSUPPORTED(fmi2SetBoolean, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Boolean[])
+UNSUPPORTED(fmi2GetString, fmi2Component, const fmi2ValueReference[], size_t, fmi2String[])
+UNSUPPORTED(fmi2SetString, fmi2Component, const fmi2ValueReference[], size_t, const fmi2String[])
+UNSUPPORTED(fmi2GetFMUstate, fmi2Component, fmi2FMUstate*)
+UNSUPPORTED(fmi2SetFMUstate, fmi2Component, fmi2FMUstate)
+UNSUPPORTED(fmi2FreeFMUstate, fmi2Component, fmi2FMUstate*)
+UNSUPPORTED(fmi2SerializedFMUstateSize, fmi2Component, fmi2FMUstate, size_t*)
+UNSUPPORTED(fmi2SerializeFMUstate, fmi2Component, fmi2FMUstate, fmi2Byte[], size_t)
+UNSUPPORTED(fmi2DeSerializeFMUstate, fmi2Component, const fmi2Byte[], size_t, fmi2FMUstate*)
+UNSUPPORTED(fmi2GetDirectionalDerivative, fmi2Component, const fmi2ValueReference[], size_t, const fmi2ValueReference[],
+            size_t, const fmi2Real[], fmi2Real[])
+UNSUPPORTED(fmi2EnterEventMode, fmi2Component)
+UNSUPPORTED(fmi2NewDiscreteStates, fmi2Component, fmi2EventInfo*)
+UNSUPPORTED(fmi2EnterContinuousTimeMode, fmi2Component)
+UNSUPPORTED(fmi2CompletedIntegratorStep, fmi2Component, fmi2Boolean, fmi2Boolean*, fmi2Boolean*)
+UNSUPPORTED(fmi2SetTime, fmi2Component, fmi2Real)
+UNSUPPORTED(fmi2SetContinuousStates, fmi2Component, const fmi2Real[], size_t)
+UNSUPPORTED(fmi2GetDerivatives, fmi2Component, fmi2Real[], size_t)
+UNSUPPORTED(fmi2GetEventIndicators, fmi2Component, fmi2Real[], size_t)
+UNSUPPORTED(fmi2GetContinuousStates, fmi2Component, fmi2Real[], size_t)
+UNSUPPORTED(fmi2GetNominalsOfContinuousStates, fmi2Component, fmi2Real[], size_t)
+UNSUPPORTED(fmi2SetRealInputDerivatives, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[],
+            const fmi2Real[])
+UNSUPPORTED(fmi2GetRealOutputDerivatives, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[],
+            fmi2Real[])
+UNSUPPORTED(fmi2CancelStep, fmi2Component)
+UNSUPPORTED(fmi2GetStatus, fmi2Component, const fmi2StatusKind, fmi2Status*)
+UNSUPPORTED(fmi2GetRealStatus, fmi2Component, const fmi2StatusKind, fmi2Real*)
+UNSUPPORTED(fmi2GetIntegerStatus, fmi2Component, const fmi2StatusKind, fmi2Integer*)
+UNSUPPORTED(fmi2GetBooleanStatus, fmi2Component, const fmi2StatusKind, fmi2Boolean*)
+UNSUPPORTED(fmi2GetStringStatus, fmi2Component, const fmi2StatusKind, fmi2String*)
+}
