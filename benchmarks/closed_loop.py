@@ -55,6 +55,14 @@ def main(argv=None):
     run_in_process(sc)
     results["in_process"] = steps / (time.perf_counter() - t)
 
+    native = Scenario.load(scen, [f"duration={duration}", "plant.backend=native"])
+    system = native.to_system(cache)  # compiles the native plant once (cached)
+    if "native" in str(system.units[0].fmu):
+        with tempfile.TemporaryDirectory() as tmp:
+            t = time.perf_counter()
+            run_scenario(native, log_path=Path(tmp) / "n.mcap", cache_dir=cache)
+            results["fmu_native_plant_recorded"] = steps / (time.perf_counter() - t)
+
     try:  # the Drake loop, when drake is installed (`pip install drake`; not a dependency)
         import logging
         import sys
@@ -102,6 +110,12 @@ def main(argv=None):
             "recording overhead": round(results["fmu_unrecorded"] / results["fmu_recorded"] - 1.0, 3),
             **({"fmu_recorded / drake": round(results["fmu_recorded"] / results["drake"], 3)}
                if "drake" in results else {}),
+            **({"fmu_native_plant_recorded / fmu_recorded":
+                round(results["fmu_native_plant_recorded"] / results["fmu_recorded"], 3)}
+               if "fmu_native_plant_recorded" in results else {}),
+            **({"fmu_native_plant_recorded / drake":
+                round(results["fmu_native_plant_recorded"] / results["drake"], 3)}
+               if "fmu_native_plant_recorded" in results and "drake" in results else {}),
         },
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
         **extra,
