@@ -90,13 +90,17 @@ def main(argv=None):
         extra["validate_s"] = round(time.perf_counter() - t, 3)
         extra["validated_log_s"] = duration
         if not (args.short or args.no_scaling):
+            def per_step(seconds):
+                s2 = Scenario.load(scen, [f"duration={seconds}"])
+                t = time.perf_counter()
+                run_scenario(s2, log_path=Path(tmp) / f"d{seconds}.mcap", cache_dir=cache)
+                return (time.perf_counter() - t) / (s2.typed.duration // s2.typed.period)
+
+            per_step_10 = per_step(10)  # back to back, the same way
             rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-            long = Scenario.load(scen, ["duration=60"])
-            t = time.perf_counter()
-            run_scenario(long, log_path=Path(tmp) / "long.mcap", cache_dir=cache)
-            per_step_60 = (time.perf_counter() - t) / (long.typed.duration // long.typed.period)
+            per_step_60 = per_step(60)
             rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-            extra["cost_per_step_60s_over_10s"] = round(per_step_60 * results["fmu_recorded"], 3)
+            extra["cost_per_step_60s_over_10s"] = round(per_step_60 / per_step_10, 3)
             extra["peak_rss_growth_MiB_for_60s_run"] = round((rss1 - rss0) / 1024, 1)
 
     report = {
