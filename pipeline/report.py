@@ -136,7 +136,8 @@ def _figures(batch, jobs, table, out_dir: Path) -> list[str]:
         ax.set_xlabel(k0)
         ax.set_ylabel(spec.metric)
         ax.set_yscale("symlog", linthresh=1e-6)
-        ax.legend(fontsize=6)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6)
         fig.tight_layout()
         fig.savefig(out_dir / "metric.png", dpi=90)
         plt.close(fig)
