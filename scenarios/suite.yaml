@@ -18,6 +18,9 @@ runs:
   - scenario: panda_task_computed_torque.yaml
   # computed torque
   - scenario: panda_computed_torque.yaml
+  - scenario: panda_computed_torque.yaml      # the same claims with the native (C++) plant
+    name: panda_computed_torque_native_plant
+    set: {plant.backend: native}
   - scenario: panda_ct_position.yaml
   - scenario: panda_ct_predictive.yaml
   - scenario: panda_ct_unknown_payload.yaml    # a 3 kg payload the model lacks: [14.28], not [14.25]
