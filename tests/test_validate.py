@@ -30,6 +30,7 @@ def _verdicts(report):
 def test_lyapunov_holds_at_latency_zero_and_breaks_with_latency(tmp_path, cache, scenario):
     ok = _verdicts(validate_log(_run(tmp_path, cache, scenario, "duration=1.5")))
     assert ok["lyapunov_nonincreasing"].passed and ok["vdot_bound"].passed
+    assert ok["lyapunov_nonincreasing"].values["worst_increase"] < 1e-12  # far inside the ZOH bound
     latency = "4.5ms" if "pd" in scenario else "1ms"
     bad = _verdicts(validate_log(_run(tmp_path, cache, scenario, "duration=1.5", f"latency.actuator={latency}",
                                       "latency.initial=first")))
