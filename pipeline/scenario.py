@@ -316,6 +316,7 @@ class Scenario:
         pvals = _block_values(plant, s.plant, {"backend", "model", "period"}, n, self, "plant")
         pvals.update(_belief(s.plant.model))
         pvals.setdefault("q0", np.asarray(self._q_home(), dtype=float))
+        pvals.setdefault("noise_seed", s.seed)  # the scenario's seed drives the sensor noise
         self.resolved["plant"] = plant.resolve_params(n, pvals)
         kind = s.trajectory.kind
         if kind not in TRAJECTORIES:

@@ -296,3 +296,10 @@ def test_same_scenario_same_signals_across_processes(tmp_path):
         logs.append(read_log(out.stdout.strip().splitlines()[-1]))
     from pipeline.inspect_log import compare_logs
     assert compare_logs(*logs) == []
+
+
+def test_the_scenario_seed_drives_the_sensor_noise():
+    base = ROOT / "scenarios" / "puma560_pd_differentiated.yaml"
+    a = Scenario.load(base, ["seed=3", "plant.velocity_noise=0.01"])
+    b = Scenario.load(base, ["seed=3", "plant.velocity_noise=0.01", "plant.noise_seed=5"])
+    assert int(a.resolved["plant"]["noise_seed"]) == 3 and int(b.resolved["plant"]["noise_seed"]) == 5
