@@ -57,15 +57,21 @@ def compile_library(cache_dir: Path) -> Path:
         if not inc.is_dir():
             raise NativeUnavailable(f"headers missing: {inc} (install cmeel-eigen)")
     lib.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)
-    os.close(fd)
-    cmd = [compiler, *FLAGS, *[f"-I{i}" for i in includes], str(src), "-o", tmp, f"-L{prefix / 'lib'}",
-           "-lpinocchio_default", f"-Wl,-rpath,{(prefix / 'lib').resolve()}"]
-    run = subprocess.run(cmd, capture_output=True, text=True)
-    if run.returncode != 0:
-        os.unlink(tmp)
-        raise NativeUnavailable("compilation failed: " + (run.stderr.strip().splitlines() or ["?"])[-1][:200])
-    os.replace(tmp, lib)
+    import fcntl
+
+    with open(lib.with_suffix(".lock"), "w") as lock:  # parallel workers compile once, not each
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if lib.is_file():
+            return lib
+        fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)
+        os.close(fd)
+        cmd = [compiler, *FLAGS, *[f"-I{i}" for i in includes], str(src), "-o", tmp, f"-L{prefix / 'lib'}",
+               "-lpinocchio_default", f"-Wl,-rpath,{(prefix / 'lib').resolve()}"]
+        run = subprocess.run(cmd, capture_output=True, text=True)
+        if run.returncode != 0:
+            os.unlink(tmp)
+            raise NativeUnavailable("compilation failed: " + (run.stderr.strip().splitlines() or ["?"])[-1][:200])
+        os.replace(tmp, lib)
     return lib
 
 
