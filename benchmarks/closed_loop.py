@@ -27,6 +27,7 @@ def main(argv=None):
     ap.add_argument("--short", action="store_true", help="1 s simulated: a sanity check of the ratios' direction")
     ap.add_argument("--json", default=str(ROOT / "benchmarks" / "closed_loop.json"))
     ap.add_argument("--no-scaling", action="store_true", help="skip the 60 s run (cost and memory vs duration)")
+    ap.add_argument("--repeat", type=int, default=3, help="interleaved repeats of each loop (best kept)")
     args = ap.parse_args(argv)
     duration = 1.0 if args.short else args.duration
 
@@ -41,28 +42,9 @@ def main(argv=None):
     cache = default_cache_dir()
     sc.to_system(cache)  # build the FMUs before timing
 
-    results = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        t = time.perf_counter()
-        _, res = run_scenario(sc, log_path=Path(tmp) / "bench.mcap", cache_dir=cache)
-        results["fmu_recorded"] = steps / (time.perf_counter() - t)
-        assert res.completed, res.reason
-    t = time.perf_counter()
-    res = Master(sc.to_system(cache), cache).run([])
-    results["fmu_unrecorded"] = steps / (time.perf_counter() - t)
-    assert res.completed, res.reason
-    t = time.perf_counter()
-    run_in_process(sc)
-    results["in_process"] = steps / (time.perf_counter() - t)
-
     native = Scenario.load(scen, [f"duration={duration}", "plant.backend=native"])
-    system = native.to_system(cache)  # compiles the native plant once (cached)
-    if "native" in str(system.units[0].fmu):
-        with tempfile.TemporaryDirectory() as tmp:
-            t = time.perf_counter()
-            run_scenario(native, log_path=Path(tmp) / "n.mcap", cache_dir=cache)
-            results["fmu_native_plant_recorded"] = steps / (time.perf_counter() - t)
-
+    has_native = "native" in str(native.to_system(cache).units[0].fmu)  # compiles it once (cached)
+    drake = None
     try:  # the Drake loop, when drake is installed (`pip install drake`; not a dependency)
         import logging
         import sys
@@ -72,11 +54,38 @@ def main(argv=None):
         from drake_loop import drake_steps_per_s
 
         tr = sc.resolved["trajectory"]
-        results["drake"] = drake_steps_per_s(duration, sc.resolved["plant"]["q0"], tr["q_goal"],
-                                             float(tr["t_start"]), float(tr["T"]),
-                                             float(sc.resolved["controller"]["omega"][0]))
+        drake = lambda: drake_steps_per_s(duration, sc.resolved["plant"]["q0"], tr["q_goal"],  # noqa: E731
+                                          float(tr["t_start"]), float(tr["T"]),
+                                          float(sc.resolved["controller"]["omega"][0]))
     except ImportError:
         pass
+
+    def timed(fn):
+        t = time.perf_counter()
+        fn()
+        return steps / (time.perf_counter() - t)
+
+    def recorded(scenario):
+        with tempfile.TemporaryDirectory() as tmp:
+            _, res = run_scenario(scenario, log_path=Path(tmp) / "b.mcap", cache_dir=cache)
+            assert res.completed, res.reason
+
+    def unrecorded():
+        assert Master(sc.to_system(cache), cache).run([]).completed
+
+    loops = {"fmu_recorded": lambda: recorded(sc), "fmu_unrecorded": unrecorded,
+             "in_process": lambda: run_in_process(sc)}
+    if has_native:
+        loops["fmu_native_plant_recorded"] = lambda: recorded(native)
+    results = {k: 0.0 for k in loops}
+    if drake:
+        results["drake"] = 0.0
+    # interleaved repeats, best of each: the ratios of one run then compare like with like
+    for _ in range(1 if args.short else args.repeat):
+        for name, fn in loops.items():
+            results[name] = max(results[name], timed(fn))
+        if drake:
+            results["drake"] = max(results["drake"], drake())
 
     import resource
 

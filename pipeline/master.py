@@ -112,11 +112,14 @@ class _Line:
             self.current = v
         self.queue.append((t_ns + self.latency_ns, t_ns, v))
 
-    def advance(self, t_ns: int) -> None:
-        """Take what arrived by t_ns."""
+    def advance(self, t_ns: int) -> bool:
+        """Take what arrived by t_ns; True when something did."""
         q = self.queue
+        arrived = False
         while q and q[0][0] <= t_ns:
             self.current = q.popleft()[2]
+            arrived = True
+        return arrived
 
 
 class Master:
@@ -361,6 +364,7 @@ class Master:
             for ln in self.lines:
                 if ln.initial not in ("start", "first"):
                     ln.current = np.full(len(ln.dst_slots), float(ln.initial))
+            self._unsent = [True] * len(insts)  # every unit's inputs are set at the first instant
             guards = self._guard_plan()
             periods = self.periods
             k0 = int(self.resume["k"]) if self.resume else 0
@@ -436,6 +440,7 @@ class Master:
             set_state(inst, base64.b64decode(ck["units"][u.name]))
         for buf, values in zip(set_bufs, ck["inputs"]):
             buf[2][:] = values
+        self._unsent = [True] * len(insts)
         for ln, saved in zip(self.lines, ck["lines"]):
             ln.queue = collections.deque((a, s, np.array(v)) for a, s, v in saved["queue"])
             ln.current = None if saved["current"] is None else np.array(saved["current"])
@@ -455,8 +460,7 @@ class Master:
             if not active[i]:
                 continue
             inst = insts[i]
-            if self.seg_set[k]:
-                self._apply_arrivals(i, t, set_bufs[i])
+            if self.seg_set[k] and self._apply_arrivals(i, t, set_bufs[i]):
                 inst.set_real(set_bufs[i], t)
             values = inst.get_real(get_bufs[k], t)
             if not np.isfinite(values).all():
@@ -473,24 +477,28 @@ class Master:
                 if abs(v) > bound:
                     raise RunError(f"diverged: |{nme}| = {abs(v):.6g} > {bound:g}", unit=unit, variable=nme, t_ns=t)
 
-    def _apply_arrivals(self, i, t, buf) -> None:
-        """Write into unit i's input buffer what has arrived on its connections by t."""
+    def _apply_arrivals(self, i, t, buf) -> bool:
+        """Write into unit i's input buffer what has arrived on its connections by t. True when
+        the buffer differs from what the unit was last given (so that it must be set)."""
         arr = buf[2]
+        changed = self._unsent[i]
         for ln in self.lines_into[i]:
-            ln.advance(t)
-            if ln.current is not None:
+            if ln.advance(t) or (changed and ln.current is not None):
                 arr[ln.dst_slots] = ln.current
+                changed = True
+        self._unsent[i] = False
+        return changed
 
     def _step_unit(self, i, inst, t, H, set_buf):
         lines = self.lines_into[i]
-        self._apply_arrivals(i, t, set_buf)
-        inst.set_real(set_buf, t)
+        if self._apply_arrivals(i, t, set_buf):
+            inst.set_real(set_buf, t)
         # arrival instants inside (t, t + H) of values sent by t
         cuts = sorted({a for ln in lines for (a, sent, _) in ln.queue if t < a < t + H and sent <= t})
         s = t
         for c in cuts:
             inst.do_step(s, c - s)
-            self._apply_arrivals(i, c, set_buf)
-            inst.set_real(set_buf, c)
+            if self._apply_arrivals(i, c, set_buf):
+                inst.set_real(set_buf, c)
             s = c
         inst.do_step(s, t + H - s)
