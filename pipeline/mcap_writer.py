@@ -102,6 +102,28 @@ class McapWriter:
         if len(buf) >= self.chunk_size:
             self._flush_chunk()
 
+    def message_prefix(self, channel_id: int, data_len: int) -> bytes:
+        """The first 31 bytes of a Message record of this channel and payload length (its log and
+        publish times, at bytes 15 and 23, to be filled in): see add_record."""
+        return _MSG.pack(OP_MESSAGE, 22 + data_len, channel_id, 0, 0, 0)
+
+    def add_record(self, channel_id: int, log_time: int, record) -> None:
+        """Append a complete Message record (message_prefix + payload, times filled in)."""
+        buf = self.buf
+        idx = self.index.get(channel_id)
+        if idx is None:
+            idx = self.index[channel_id] = []
+        idx.append((log_time, len(buf)))
+        buf += record
+        self.counts[channel_id] += 1
+        self.message_count += 1
+        if self.c_min is None or log_time < self.c_min:
+            self.c_min = log_time
+        if log_time > self.c_max:
+            self.c_max = log_time
+        if len(buf) >= self.chunk_size:
+            self._flush_chunk()
+
     def _flush_chunk(self):
         if not self.index and not self.buf:
             return

@@ -147,32 +147,40 @@ class McapRecorder(Observer):
                                               for i in range(len(self.joint_names))])) if k is not None else None
         self._t0 = t0
         self._plans = None
+        self._single_rate = len(set(master.periods)) == 1  # every segment is read at every instant
         self._instant = 0
         self._period = master.system.period_ns
 
     def on_outputs(self, t_ns, unit, names, values):
+        # `values` is the master's buffer for this segment: it holds this instant's values until
+        # the segment is read again at a later instant, after on_instant has written them
         k = self._seg_of_names[id(names)]
-        self._latest[k] = values.copy()
+        self._latest[k] = values
         self._stamp[k] = t_ns
 
     def _plan(self):
         """Per channel, once: (channel id, template, its segments, [(segment, index) per slot])."""
-        self._plans = [(ch.channel_id, ch.template, sorted({p[0] for p in ch.parts if p is not None}),
-                        [p for p in ch.parts]) for ch in self.channels]
+        w = self.writer
+        self._plans = [(ch.channel_id,
+                        ros2.RecordTemplate(w.message_prefix(ch.channel_id, len(ch.template.buf)), ch.template),
+                        sorted({p[0] for p in ch.parts if p is not None}), [p for p in ch.parts])
+                       for ch in self.channels]
 
     def on_instant(self, t_ns: int):
         w = self.writer
         stamp, latest = self._stamp, self._latest
         if self._plans is None:
             self._plan()
+        single_rate = self._single_rate
         for cid, template, segs, parts in self._plans:
-            for k in segs:
-                if stamp[k] == t_ns:
-                    break
-            else:
-                continue
+            if not single_rate:
+                for k in segs:
+                    if stamp[k] == t_ns:
+                        break
+                else:
+                    continue
             arrays = [latest[p[0]][p[1]] if p is not None and latest[p[0]] is not None else () for p in parts]
-            w.add_message(cid, t_ns, template.encode(t_ns, *arrays))
+            w.add_record(cid, t_ns, template.encode(t_ns, *arrays))
             self.messages += 1
         if self._tf is not None and self._tf_part is not None:
             k, idx = self._tf_part

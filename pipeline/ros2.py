@@ -104,6 +104,31 @@ class Template:
         return out
 
 
+class RecordTemplate:
+    """A whole MCAP Message record of fixed layout: prefix (opcode, length, channel, sequence,
+    two times) + the CDR payload of a Template; `encode` fills times, stamp and numbers."""
+
+    _TIMES = struct.Struct("<QQ")
+
+    def __init__(self, prefix: bytes, template: "Template"):
+        self.buf = bytes(prefix) + template.buf
+        k = len(prefix)
+        self.stamp_at = None if template.stamp_at is None else k + template.stamp_at
+        self.slots = [(k + at, n) for at, n in template.slots]
+
+    def encode(self, t_ns: int, *arrays) -> bytearray:
+        out = bytearray(self.buf)
+        self._TIMES.pack_into(out, 15, t_ns, t_ns)
+        if self.stamp_at is not None:
+            _STAMP.pack_into(out, self.stamp_at, t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+        for (at, n), a in zip(self.slots, arrays):
+            if n:
+                if not (isinstance(a, np.ndarray) and a.dtype == _F8):
+                    a = np.asarray(a, dtype=_F8)
+                out[at:at + 8 * n] = a.tobytes()
+        return out
+
+
 def joint_state_template(names: list[str], fields: tuple[bool, bool, bool], frame_id: str = "") -> Template:
     """JointState with `names`; fields says which of position, velocity, effort are filled."""
     w = CdrWriter()

@@ -33,18 +33,22 @@ _UNITS_NS = {"s": 1_000_000_000, "ms": 1_000_000, "us": 1_000, "µs": 1_000, "ns
 _DURATION = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(s|ms|us|µs|ns)?\s*$")
 
 
+def _ns(x: float) -> int:
+    if not math.isfinite(x) or abs(x) > 2 ** 62:
+        raise ValueError("expected a duration below 146 years")
+    return int(round(x))
+
+
 def parse_duration(value: Any) -> int:
     """'1ms', '0.5 s', 2e-3 (seconds) -> integer nanoseconds."""
     if isinstance(value, bool):
         raise ValueError("expected a duration such as '1ms', '0.5 s' or a number of seconds")
     if isinstance(value, (int, float)):
-        if not math.isfinite(value):
-            raise ValueError("expected a finite duration")
-        return int(round(value * 1e9))
+        return _ns(float(value) * 1e9)
     if isinstance(value, str):
         m = _DURATION.match(value)
         if m:
-            return int(round(float(m.group(1)) * _UNITS_NS[m.group(2) or "s"]))
+            return _ns(float(m.group(1)) * _UNITS_NS[m.group(2) or "s"])
     raise ValueError(f"expected a duration such as '1ms', '0.5 s' or a number of seconds, got {value!r}")
 
 

@@ -53,6 +53,7 @@ RUN_CASES = [
     ("unknown_law_param", {"controller": {"Kpp": 1}}, ["controller.Kpp", "did you mean 'Kp'"]),
     ("period_not_a_duration", {"period": "abc"}, ["period", "duration such as"]),
     ("negative_duration", {"duration": "-1 s"}, ["duration", ">= 0"]),
+    ("absurd_period", {"period": 1.797693134862316e+299}, ["period", "146 years"]),  # found by hypothesis
     ("negative_sensor_latency", {"latency": {"sensor": "-1ms"}}, ["latency.sensor", ">= 0"]),
     ("non_numeric_latency", {"latency": {"actuator": "soon"}}, ["latency.actuator", "duration such as"]),
     ("duration_not_multiple", {"duration": "1.0005 s"}, ["duration", "multiple of the period"]),
