@@ -45,7 +45,9 @@ def main(argv=None):
     native = Scenario.load(scen, [f"duration={duration}", "plant.backend=native"])
     has_native = "native" in str(native.to_system(cache).units[0].fmu)  # compiles it once (cached)
     drake = None
-    try:  # the Drake loop, when drake is installed (`pip install drake`; not a dependency)
+    import importlib.util
+
+    if importlib.util.find_spec("pydrake") is not None:  # the Drake loop, when drake is installed
         import logging
         import sys
 
@@ -57,8 +59,6 @@ def main(argv=None):
         drake = lambda: drake_steps_per_s(duration, sc.resolved["plant"]["q0"], tr["q_goal"],  # noqa: E731
                                           float(tr["t_start"]), float(tr["T"]),
                                           float(sc.resolved["controller"]["omega"][0]))
-    except ImportError:
-        pass
 
     def timed(fn):
         t = time.perf_counter()
