@@ -1,7 +1,8 @@
 """A small MCAP writer with a fast path for messages (the recorder's hot path).
 
-The `mcap` package's Writer builds a record object per message (about 20 us each); here a
-message is one struct.pack into the open chunk. The file layout follows the MCAP
+The `mcap` package's Writer builds a record object per message (about twice our cost per
+message: benchmarks/mcap_writers.py); here a message is a ready record appended to the open
+chunk (`add_record`, with ros2.record_template) or one struct.pack (`add_message`). The file layout follows the MCAP
 specification: magic, Header, data section (Schema and Channel records, Chunks each followed by
 their MessageIndex records, Attachments, Metadata), DataEnd, a summary section (Schemas,
 Channels, Statistics, ChunkIndex, AttachmentIndex, MetadataIndex records, SummaryOffsets),
@@ -85,22 +86,9 @@ class McapWriter:
     # ---- the hot path ------------------------------------------------------------------
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int | None = None,
                     sequence: int = 0):
-        buf = self.buf
-        idx = self.index.get(channel_id)
-        if idx is None:
-            idx = self.index[channel_id] = []
-        idx.append((log_time, len(buf)))
-        buf += _MSG.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time,
-                         log_time if publish_time is None else publish_time)
-        buf += data
-        self.counts[channel_id] += 1
-        self.message_count += 1
-        if self.c_min is None or log_time < self.c_min:
-            self.c_min = log_time
-        if log_time > self.c_max:
-            self.c_max = log_time
-        if len(buf) >= self.chunk_size:
-            self._flush_chunk()
+        header = _MSG.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time,
+                           log_time if publish_time is None else publish_time)
+        self.add_record(channel_id, log_time, header + data)
 
     def message_prefix(self, channel_id: int, data_len: int) -> bytes:
         """The first 31 bytes of a Message record of this channel and payload length (its log and

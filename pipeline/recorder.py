@@ -162,7 +162,7 @@ class McapRecorder(Observer):
         """Per channel, once: (channel id, template, its segments, [(segment, index) per slot])."""
         w = self.writer
         self._plans = [(ch.channel_id,
-                        ros2.RecordTemplate(w.message_prefix(ch.channel_id, len(ch.template.buf)), ch.template),
+                        ros2.record_template(w.message_prefix(ch.channel_id, len(ch.template.buf)), ch.template),
                         sorted({p[0] for p in ch.parts if p is not None}), [p for p in ch.parts])
                        for ch in self.channels]
 

@@ -14,6 +14,7 @@ import numpy as np
 SEP = "=" * 80 + "\n"
 _STAMP = struct.Struct("<iI")
 _F8 = np.dtype("<f8")
+_TIMES = struct.Struct("<QQ")
 _TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
 _HEADER = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
 
@@ -87,13 +88,17 @@ class CdrWriter:
 class Template:
     """A message of fixed layout: bytes with zeros, the stamp offset, float64 slots."""
 
-    def __init__(self, buf: bytearray, stamp_at: int | None, slots: list[tuple[int, int]]):
+    def __init__(self, buf: bytearray, stamp_at: int | None, slots: list[tuple[int, int]],
+                 times_at: int | None = None):
         self.buf = bytes(buf)
         self.stamp_at = stamp_at
         self.slots = slots  # (byte offset, count) of each float64 array, in order
+        self.times_at = times_at  # an MCAP record's log and publish times (see record_template)
 
     def encode(self, t_ns: int, *arrays) -> bytearray:
         out = bytearray(self.buf)
+        if self.times_at is not None:
+            _TIMES.pack_into(out, self.times_at, t_ns, t_ns)
         if self.stamp_at is not None:
             _STAMP.pack_into(out, self.stamp_at, t_ns // 1_000_000_000, t_ns % 1_000_000_000)
         for (at, n), a in zip(self.slots, arrays):
@@ -104,29 +109,12 @@ class Template:
         return out
 
 
-class RecordTemplate:
-    """A whole MCAP Message record of fixed layout: prefix (opcode, length, channel, sequence,
-    two times) + the CDR payload of a Template; `encode` fills times, stamp and numbers."""
-
-    _TIMES = struct.Struct("<QQ")
-
-    def __init__(self, prefix: bytes, template: "Template"):
-        self.buf = bytes(prefix) + template.buf
-        k = len(prefix)
-        self.stamp_at = None if template.stamp_at is None else k + template.stamp_at
-        self.slots = [(k + at, n) for at, n in template.slots]
-
-    def encode(self, t_ns: int, *arrays) -> bytearray:
-        out = bytearray(self.buf)
-        self._TIMES.pack_into(out, 15, t_ns, t_ns)
-        if self.stamp_at is not None:
-            _STAMP.pack_into(out, self.stamp_at, t_ns // 1_000_000_000, t_ns % 1_000_000_000)
-        for (at, n), a in zip(self.slots, arrays):
-            if n:
-                if not (isinstance(a, np.ndarray) and a.dtype == _F8):
-                    a = np.asarray(a, dtype=_F8)
-                out[at:at + 8 * n] = a.tobytes()
-        return out
+def record_template(prefix: bytes, template: Template) -> Template:
+    """A whole MCAP Message record of fixed layout: `prefix` (opcode, length, channel,
+    sequence, two times at byte 15; McapWriter.message_prefix) + the template's CDR payload."""
+    k = len(prefix)
+    return Template(bytes(prefix) + template.buf, None if template.stamp_at is None else k + template.stamp_at,
+                    [(k + at, n) for at, n in template.slots], times_at=15)
 
 
 def joint_state_template(names: list[str], fields: tuple[bool, bool, bool], frame_id: str = "") -> Template:
