@@ -1,12 +1,17 @@
-"""The native plant FMU: fmus/native/plant.cpp over the pinocchio library shipped in the `pin`
-wheel (headers from cmeel-eigen and the wheel's own), built on demand and cached.
+"""Native FMUs: C++ over the pinocchio library shipped in the `pin` wheel (headers from
+cmeel-eigen and the wheel's own), built on demand and cached.
 
-The shared library is compiled once per source and compiler flags (about a minute); an FMU is
-then only a zip of it, a modelDescription.xml and `resources/model.txt`: the robot as the plant
-is (joint axes and placements, inertias with the payload and the parameter error already
-applied, rotor inertia, friction, gravity). Variables have the names of the Python plant's
-(controllers/plant.py), so a scenario switches with `plant.backend: native`; encoder
-quantisation and velocity noise are not implemented natively.
+- the plant, fmus/native/plant.cpp: the equations of controllers/plant.py (encoder quantisation
+  and velocity noise are not implemented natively);
+- laws and trajectories, fmus/native/blocks.cpp: the Blocks named in NATIVE_BLOCKS, with the
+  variables of their Python FMUs (one per element of each declared parameter and port, in the
+  declaration's order), so a scenario switches with `<section>.backend: native`.
+
+Each shared library is compiled once per source and compiler flags (about a minute); an FMU is
+then only a zip of it, a modelDescription.xml and resources: `model.txt`, the robot as the unit
+is or believes it (joint axes and placements, inertias with the payload and the parameter error
+already applied, rotor inertia, friction, gravity), and for blocks `unit.txt`, the Block's name
+and its variables' value references.
 """
 from __future__ import annotations
 
@@ -27,7 +32,7 @@ from controllers.block import perturbed_model
 from controllers.model import RobotModel
 
 HERE = Path(__file__).resolve().parent / "native"
-FLAGS = ["-O2", "-std=c++17", "-shared", "-fPIC", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+FLAGS = ["-O3", "-DNDEBUG", "-std=c++17", "-shared", "-fPIC", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
          "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION"]
 UNSUPPORTED = ("encoder_resolution", "velocity_noise")
 
@@ -40,14 +45,19 @@ def _prefix() -> Path:
     return Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"
 
 
-def compile_library(cache_dir: Path) -> Path:
-    """The plant's shared library, compiled once per source and flags."""
-    src = HERE / "plant.cpp"
+# Blocks with a C++ implementation in blocks.cpp, by kind
+NATIVE_BLOCKS = {"law": ("computed_torque", "computed_torque_position", "computed_torque_predictive", "pd_gravity"),
+                 "trajectory": ("constant", "quintic", "sines")}
+
+
+def compile_library(cache_dir: Path, source: str = "plant.cpp") -> Path:
+    """The shared library of fmus/native/<source>, compiled once per source and flags."""
+    src = HERE / source
     prefix = _prefix()
     fmpy_dir = importlib.util.find_spec("fmpy").submodule_search_locations[0]
     includes = [prefix / "include", prefix / "include" / "eigen3", Path(fmpy_dir) / "c-code"]
     digest = hashlib.sha256(src.read_bytes() + " ".join(FLAGS).encode() + pin.__version__.encode()).hexdigest()[:16]
-    lib = Path(cache_dir) / "native" / f"mocosim_plant_{digest}.so"
+    lib = Path(cache_dir) / "native" / f"mocosim_{src.stem}_{digest}.so"
     if lib.is_file():
         return lib
     compiler = shutil.which("g++") or shutil.which("c++")
@@ -119,28 +129,34 @@ def _variables(n: int):
     return out
 
 
-def _model_description(ident: str, n: int) -> str:
-    variables = _variables(n)
+def _model_description(ident: str, variables, depends, states: bool = False) -> str:
+    """modelDescription.xml of (name, type, causality, variability, start) in value-reference
+    order; depends(output name) -> the input names it depends on at the same instant."""
     index = {v[0]: k + 1 for k, v in enumerate(variables)}
     rows = []
     for vr, (name, typ, causality, variability, start) in enumerate(variables):
         initial = ' initial="exact"' if causality in ("output", "parameter") else ""
         rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="{causality}" '
                     f'variability="{variability}"{initial}><{typ} start="{start}"/></ScalarVariable>')
-    deps = " ".join(str(index[f"{p}[{i + 1}]"]) for p in ("tau", "u") for i in range(n))
     outs = []
     for name, typ, causality, _, _ in variables:
         if causality == "output":
-            d = deps if name.startswith("tau_applied") else ""
-            kind = f' dependenciesKind="{" ".join("dependent" for _ in deps.split())}"' if d else ""
-            outs.append(f'      <Unknown index="{index[name]}" dependencies="{d}"{kind}/>')
+            deps = [str(index[d]) for d in depends(name)]
+            kind = f' dependenciesKind="{" ".join("dependent" for _ in deps)}"' if deps else ""
+            outs.append(f'      <Unknown index="{index[name]}" dependencies="{" ".join(deps)}"{kind}/>')
+    state = ' canGetAndSetFMUstate="true" canSerializeFMUstate="true"' if states else ""
     return ('<?xml version="1.0" encoding="UTF-8"?>\n'
             f'<fmiModelDescription fmiVersion="2.0" modelName="{ident}" guid="{{{ident}}}" '
-            'generationTool="mocosim native plant" variableNamingConvention="structured">\n'
+            'generationTool="mocosim native" variableNamingConvention="structured">\n'
             f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
-            'canNotUseMemoryManagementFunctions="true"/>\n  <ModelVariables>\n' + "\n".join(rows)
+            f'canNotUseMemoryManagementFunctions="true"{state}/>\n  <ModelVariables>\n' + "\n".join(rows)
             + "\n  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n" + "\n".join(outs)
             + "\n    </Outputs>\n  </ModelStructure>\n</fmiModelDescription>\n")
+
+
+def _plant_depends(n: int):
+    ins = [f"{p}[{i + 1}]" for p in ("tau", "u") for i in range(n)]
+    return lambda name: ins if name.startswith("tau_applied") else []
 
 
 def build_native_plant_fmu(spec: dict, p: dict, cache_dir: Path) -> Path:
@@ -160,7 +176,7 @@ def build_native_plant_fmu(spec: dict, p: dict, cache_dir: Path) -> Path:
     fd, tmp = tempfile.mkstemp(suffix=".fmu", dir=cache_dir)
     os.close(fd)
     with zipfile.ZipFile(tmp, "w") as z:
-        z.writestr("modelDescription.xml", _model_description(ident, model.n))
+        z.writestr("modelDescription.xml", _model_description(ident, _variables(model.n), _plant_depends(model.n)))
         z.write(lib, f"binaries/linux64/{ident}.so")
         z.writestr("resources/model.txt", text)
     os.replace(tmp, target)
@@ -171,3 +187,73 @@ def native_values(p: dict) -> dict:
     """The resolved plant parameters the native FMU has (the rest are baked in or refused)."""
     keep = {"q0", "dq0", "v_eps", "h_int", "N", "Ka", "KT", "tau_max", "friction", "input_mode"}
     return {k: v for k, v in p.items() if k in keep}
+
+
+# ---- laws and trajectories ----------------------------------------------------------------
+def has_native(cls) -> bool:
+    """Whether Block class `cls` has a C++ implementation in blocks.cpp."""
+    return cls.name in NATIVE_BLOCKS.get(cls.kind, ())
+
+
+def _block_variables(cls, n: int):
+    """(name, type, causality, variability, start) of every element of `cls`'s parameters,
+    inputs and outputs, in declaration order (value reference = position), and the layout:
+    declared name -> (first value reference, number of elements)."""
+    from controllers.block import resolve_shape
+    from fmus.slave import element_names
+
+    defaults = cls.resolve_params(n)
+    out, layout = [], {}
+    for group, causality, variability in ((cls.params, "parameter", "fixed"), (cls.inputs, "input", "continuous"),
+                                          (cls.outputs, "output", "continuous")):
+        for decl in group:
+            shape = resolve_shape(decl.size, n, cls.n_chi(n))
+            names = element_names(decl.name, shape)
+            layout[decl.name] = (len(out), len(names))
+            starts = defaults[decl.name].reshape(-1) if causality == "parameter" else np.zeros(len(names))
+            typ = "Integer" if getattr(decl, "integer", False) else "Real"
+            for ename, st in zip(names, starts):
+                out.append((ename, typ, causality, variability, int(st) if typ == "Integer" else repr(float(st))))
+    return out, layout
+
+
+def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
+    """The native FMU of a law or trajectory Block for a robot spec; a law's model (its belief:
+    payload and parameter error of `p`) is baked into resources/model.txt."""
+    if not has_native(cls):
+        raise NativeUnavailable(f"{cls.kind} {cls.name!r} has no native implementation "
+                                f"(native: {', '.join(NATIVE_BLOCKS.get(cls.kind, ()))})")
+    from fmus.slave import element_names
+    from controllers.block import resolve_shape
+
+    lib = compile_library(cache_dir, "blocks.cpp")
+    base = RobotModel(spec)
+    n = base.n
+    variables, layout = _block_variables(cls, n)
+    first = cls.outputs[0].name
+    assert first == ("tau" if cls.kind == "law" else "q_d"), "blocks.cpp finds the outputs from the first one"
+    unit = f"kind {cls.name}\nn {n}\n" + "".join(f"var {k} {o} {m}\n" for k, (o, m) in layout.items())
+    model = model_text(perturbed_model(base, p)) if cls.kind == "law" else ""
+    ins = {i.name: element_names(i.name, resolve_shape(i.size, n)) for i in cls.inputs}
+    by_element = {}
+    for port in cls.outputs:
+        deps = [e for i in cls.depends(port.name) for e in ins[i]]
+        for ename in element_names(port.name, resolve_shape(port.size, n)):
+            by_element[ename] = deps
+    ident = "@IDENT@"
+    xml = _model_description(ident, variables, lambda e: by_element.get(e, []), states=True)
+    digest = hashlib.sha256(lib.name.encode() + unit.encode() + model.encode() + xml.encode()).hexdigest()[:12]
+    ident = f"mocosim_native_{cls.kind}_{cls.name}_{digest}"
+    target = Path(cache_dir) / f"{ident}.fmu"
+    if target.is_file():
+        return target
+    fd, tmp = tempfile.mkstemp(suffix=".fmu", dir=cache_dir)
+    os.close(fd)
+    with zipfile.ZipFile(tmp, "w") as z:
+        z.writestr("modelDescription.xml", xml.replace("@IDENT@", ident))
+        z.write(lib, f"binaries/linux64/{ident}.so")
+        z.writestr("resources/unit.txt", unit)
+        if model:
+            z.writestr("resources/model.txt", model)
+    os.replace(tmp, target)
+    return target

@@ -258,13 +258,18 @@ class FmuInstance:
             pass
 
     # ---- hot path ------------------------------------------------------------------
-    def prepare(self, names: list[str]):
+    def prepare(self, names: list[str], out: np.ndarray | None = None):
         """(vr buffer, value buffer, numpy view, number of vrs, number of values[, FMI 3 map])
-        for repeated get/set of `names`. FMI 3 arrays are transferred whole: their elements
-        are gathered from / scattered into a full buffer (elements not named keep their value)."""
+        for repeated get/set of `names`; the numpy view is `out` when given (contiguous float64
+        of len(names): the values are read into it). FMI 3 arrays are transferred whole: their
+        elements are gathered from / scattered into a full buffer (elements not named keep their
+        value)."""
         n = len(names)
         if not self.v3:
             vr = (fmi2.fmi2ValueReference * n)(*[self.desc.variables[x].vr for x in names])
+            if out is not None and n:
+                assert out.flags.c_contiguous and out.dtype == np.float64 and len(out) == n
+                return vr, np.ctypeslib.as_ctypes(out), out, n, n
             val = (fmi2.fmi2Real * max(n, 1))()
             return vr, val, np.ctypeslib.as_array(val)[:n], n, n
         vrs, offset, total = [], {}, 0
@@ -287,7 +292,7 @@ class FmuInstance:
                 full[offset[r] + i] = float(st)
             except (TypeError, ValueError):
                 pass
-        return vr, val, np.zeros(n), len(vrs), total, perm, full
+        return vr, val, np.zeros(n) if out is None else out, len(vrs), total, perm, full
 
     def _raw(self, name):
         """The bare ctypes function (no per-call wrapper); its status is checked by `_check`."""

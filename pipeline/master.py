@@ -105,15 +105,23 @@ class _Line:
     initial: object
     queue: collections.deque = field(default_factory=collections.deque)
     current: np.ndarray | None = None
+    arrived: bool = False     # latency 0: a value was pushed and not yet taken
 
     def push(self, t_ns: int, values: np.ndarray):
-        v = values[self.src_idx].copy()
+        v = values[self.src_idx]  # a copy (index array)
+        if not self.latency_ns:   # arrives at once: no queue
+            self.current = v
+            self.arrived = True
+            return
         if self.current is None and self.initial == "first":
             self.current = v
         self.queue.append((t_ns + self.latency_ns, t_ns, v))
 
     def advance(self, t_ns: int) -> bool:
         """Take what arrived by t_ns; True when something did."""
+        if not self.latency_ns:
+            arrived, self.arrived = self.arrived, False
+            return arrived
         q = self.queue
         arrived = False
         while q and q[0][0] <= t_ns:
@@ -259,6 +267,13 @@ class Master:
         self.lines_from_seg = [[ln for ln in self.lines if ln.src_seg == k] for k in range(len(segs))]
         # whether a segment must set its unit's inputs before reading (it depends on some)
         self.seg_set = [bool(ins) for _, _, ins in segs]
+        # every output read lives in one array, a slice per segment (what observers read)
+        bounds = np.cumsum([0] + [len(names) for _, names, _ in segs])
+        self.output_slices = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        self.outputs = np.zeros(int(bounds[-1]))
+        self.seg_stamp = [-1] * len(segs)  # when each segment was last read [ns]
+        # units a value can reach strictly inside a step (a latency not a multiple of the period)
+        self.may_cut = [any(ln.latency_ns % self.periods[i] for ln in self.lines_into[i]) for i in range(nU)]
         for i in range(nU):
             if self.lines_into[i] and any(ln.latency_ns % self.periods[i] for ln in self.lines_into[i]):
                 if not self.descs[i].can_handle_variable_step:
@@ -355,7 +370,9 @@ class Master:
                 inst.instantiate(t0 * 1e-9, (t0 + sysm.duration_ns) * 1e-9, values)
                 starts.append(values)
             self.instances = insts
-            get_bufs = [insts[i].prepare(names) for i, names, _ in self.segments]
+            self.seg_stamp[:] = [-1] * len(self.segments)
+            get_bufs = [insts[i].prepare(names, self.outputs[a:b])
+                        for (i, names, _), (a, b) in zip(self.segments, self.output_slices)]
             set_bufs = [insts[i].prepare(self.in_names[i]) for i in range(len(insts))]
             for i, buf in enumerate(set_bufs):  # receivers start from their start values
                 for j, nme in enumerate(self.in_names[i]):
@@ -371,20 +388,29 @@ class Master:
             if self.resume:
                 self._restore(insts, set_bufs)
             every = self.checkpoint_every_ns // h if self.checkpoint_every_ns else 0
+            single_rate = all(p == h for p in periods)
+            active = [True] * len(insts)
+            # observers that want each segment's values as it is read (others read self.outputs)
+            self._out_observers = [o for o in observers if type(o).on_outputs is not Observer.on_outputs]
+            self._seg_plan = [(k, i, insts[i], get_bufs[k], names, self.lines_from_seg[k], self.seg_set[k],
+                               np.zeros(len(names)), self.units[i].name)
+                              for k, (i, names, _) in enumerate(self.segments)]
+            steppers = [(i, inst, periods[i], set_bufs[i]) for i, inst in enumerate(insts)]
             for k in range(k0, K + 1):
                 t = t0 + k * h
                 self.t_ns = t
                 if every and k > k0 and k % every == 0 and k < K:
                     self.checkpoint(k, t, insts, set_bufs)
-                active = [(t - t0) % p == 0 for p in periods]
-                self._evaluate(t, active, insts, get_bufs, set_bufs, observers, guards)
+                if not single_rate:
+                    active = [(t - t0) % p == 0 for p in periods]
+                self._evaluate(t, active, set_bufs, guards)
                 for obs in observers:
                     obs.on_instant(t)
                 if k == K:
                     break
-                for i, inst in enumerate(insts):
+                for i, inst, H, set_buf in steppers:
                     if active[i]:
-                        self._step_unit(i, inst, t, periods[i], set_bufs[i])
+                        self._step_unit(i, inst, t, H, set_buf)
                 result.steps = k + 1
                 result.t_end_ns = t + h
                 if stop[0]:
@@ -446,36 +472,39 @@ class Master:
             ln.current = None if saved["current"] is None else np.array(saved["current"])
 
     def _guard_plan(self):
-        out = []
+        """(positions in self.outputs, bounds, (unit, variable) per position) of the guards."""
+        where, bounds, names = [], [], []
         for ref, bound in self.guards.items():
-            i, names = self._split(ref, "guards")
-            for nme in names:
+            i, elems = self._split(ref, "guards")
+            for nme in elems:
                 for k, (si, snames, _) in enumerate(self.segments):
                     if si == i and nme in snames:
-                        out.append((k, snames.index(nme), float(bound), f"{self.units[i].name}", nme))
-        return out
+                        where.append(self.output_slices[k][0] + snames.index(nme))
+                        bounds.append(float(bound))
+                        names.append((self.units[i].name, nme))
+        return np.array(where, dtype=int), np.array(bounds), names
 
-    def _evaluate(self, t, active, insts, get_bufs, set_bufs, observers, guards):
-        for k, (i, names, _) in enumerate(self.segments):
+    def _evaluate(self, t, active, set_bufs, guards):
+        stamp, out_obs = self.seg_stamp, self._out_observers
+        for k, i, inst, gbuf, names, lines, must_set, zeros, unit in self._seg_plan:
             if not active[i]:
                 continue
-            inst = insts[i]
-            if self.seg_set[k] and self._apply_arrivals(i, t, set_bufs[i]):
+            if must_set and self._apply_arrivals(i, t, set_bufs[i]):
                 inst.set_real(set_bufs[i], t)
-            values = inst.get_real(get_bufs[k], t)
-            if not np.isfinite(values).all():
+            values = inst.get_real(gbuf, t)
+            if values.dot(zeros) != 0.0:  # x * 0 is 0 for every finite x, nan for nan and inf
                 bad = names[int(np.flatnonzero(~np.isfinite(values))[0])]
-                raise RunError("non-finite output", unit=self.units[i].name, variable=bad, t_ns=t)
-            for ln in self.lines_from_seg[k]:
+                raise RunError("non-finite output", unit=unit, variable=bad, t_ns=t)
+            for ln in lines:
                 ln.push(t, values)
-            for obs in observers:
-                obs.on_outputs(t, self.units[i].name, names, values)
-        for gk, j, bound, unit, nme in guards:
-            i = self.segments[gk][0]
-            if active[i]:
-                v = get_bufs[gk][2][j]
-                if abs(v) > bound:
-                    raise RunError(f"diverged: |{nme}| = {abs(v):.6g} > {bound:g}", unit=unit, variable=nme, t_ns=t)
+            stamp[k] = t
+            for obs in out_obs:
+                obs.on_outputs(t, unit, names, values)
+        where, bounds, names = guards  # a value held since its last read passed then: check all
+        if len(where) and (np.abs(self.outputs[where]) > bounds).any():
+            j = int(np.flatnonzero(np.abs(self.outputs[where]) > bounds)[0])
+            (unit, nme), v = names[j], abs(float(self.outputs[where[j]]))
+            raise RunError(f"diverged: |{nme}| = {v:.6g} > {bounds[j]:g}", unit=unit, variable=nme, t_ns=t)
 
     def _apply_arrivals(self, i, t, buf) -> bool:
         """Write into unit i's input buffer what has arrived on its connections by t. True when
@@ -490,10 +519,13 @@ class Master:
         return changed
 
     def _step_unit(self, i, inst, t, H, set_buf):
-        lines = self.lines_into[i]
         if self._apply_arrivals(i, t, set_buf):
             inst.set_real(set_buf, t)
+        if not self.may_cut[i]:
+            inst.do_step(t, H)
+            return
         # arrival instants inside (t, t + H) of values sent by t
+        lines = self.lines_into[i]
         cuts = sorted({a for ln in lines for (a, sent, _) in ln.queue if t < a < t + H and sent <= t})
         s = t
         for c in cuts:

@@ -2,8 +2,9 @@
 
 The `mcap` package's Writer builds a record object per message (about twice our cost per
 message: benchmarks/mcap_writers.py); here a message is a ready record appended to the open
-chunk (`add_record`, with ros2.record_template) or one struct.pack (`add_message`). The file layout follows the MCAP
-specification: magic, Header, data section (Schema and Channel records, Chunks each followed by
+chunk (`add_record`, with ros2.record_template) or one struct.pack (`add_message`), and many
+records of fixed layout are one block of bytes with their index (`add_block`, the recorder's
+vectorised path). The file layout follows the MCAP specification: magic, Header, data section (Schema and Channel records, Chunks each followed by
 their MessageIndex records, Attachments, Metadata), DataEnd, a summary section (Schemas,
 Channels, Statistics, ChunkIndex, AttachmentIndex, MetadataIndex records, SummaryOffsets),
 Footer, magic. Chunks are zstd-compressed and written as soon as they are full, so a writer
@@ -15,6 +16,7 @@ from __future__ import annotations
 import struct
 import zlib
 
+import numpy as np
 import zstandard
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -22,6 +24,7 @@ OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 
 OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 0x07, 0x08, 0x09, 0x0A
 OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0B, 0x0C, 0x0D, 0x0E, 0x0F
 _MSG = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log time, publish time
+_INDEX_ENTRY = struct.Struct("<QQ")  # a MessageIndex entry: log time, offset in the chunk
 
 
 def _str(s: str) -> bytes:
@@ -62,8 +65,10 @@ class McapWriter:
         self.pos += len(data)
 
     def _reset_chunk(self):
-        self.buf = bytearray()
-        self.index: dict[int, list[tuple[int, int]]] = {}
+        self.buf = bytearray()    # small records, appended one by one
+        self.parts: list = []     # what came before them: earlier small records and blocks
+        self.parts_len = 0
+        self.index: dict[int, list[bytes]] = {}  # channel -> packed MessageIndex entries
         self.c_min, self.c_max = None, 0
 
     # ---- registration (records go into the current chunk, as the spec allows) ---------
@@ -95,13 +100,17 @@ class McapWriter:
         publish times, at bytes 15 and 23, to be filled in): see add_record."""
         return _MSG.pack(OP_MESSAGE, 22 + data_len, channel_id, 0, 0, 0)
 
+    def record(self, channel_id: int, log_time: int, data: bytes) -> bytes:
+        """A whole Message record (publish time = log time, sequence 0)."""
+        return _MSG.pack(OP_MESSAGE, 22 + len(data), channel_id, 0, log_time, log_time) + data
+
     def add_record(self, channel_id: int, log_time: int, record) -> None:
         """Append a complete Message record (message_prefix + payload, times filled in)."""
         buf = self.buf
         idx = self.index.get(channel_id)
         if idx is None:
             idx = self.index[channel_id] = []
-        idx.append((log_time, len(buf)))
+        idx.append(_INDEX_ENTRY.pack(log_time, self.parts_len + len(buf)))
         buf += record
         self.counts[channel_id] += 1
         self.message_count += 1
@@ -109,37 +118,74 @@ class McapWriter:
             self.c_min = log_time
         if log_time > self.c_max:
             self.c_max = log_time
-        if len(buf) >= self.chunk_size:
+        if self.parts_len + len(buf) >= self.chunk_size:
+            self._flush_chunk()
+
+    def add_block(self, data: bytes, index: list[tuple[int, np.ndarray, np.ndarray]]) -> None:
+        """Append many Message records at once: `data` is their bytes, back to back; `index`
+        gives, per channel, the records' log times and their offsets in `data` (both uint64,
+        in time order). The chunk is written when full."""
+        if self.buf:
+            self.parts.append(self.buf)
+            self.parts_len += len(self.buf)
+            self.buf = bytearray()
+        base = self.parts_len
+        self.parts.append(data)  # not copied: joined with the chunk's other parts when written
+        self.parts_len += len(data)
+        t_lo, t_hi = None, 0
+        for cid, times, offsets in index:
+            if not len(times):
+                continue
+            entries = np.empty((len(times), 2), dtype="<u8")
+            entries[:, 0] = times
+            entries[:, 1] = offsets + base
+            self.index.setdefault(cid, []).append(entries.tobytes())
+            self.counts[cid] += len(times)
+            self.message_count += len(times)
+            lo, hi = int(times[0]), int(times[-1])
+            t_lo = lo if t_lo is None else min(t_lo, lo)
+            t_hi = max(t_hi, hi)
+        if t_lo is not None:
+            if self.c_min is None or t_lo < self.c_min:
+                self.c_min = t_lo
+            self.c_max = max(self.c_max, t_hi)
+        if self.parts_len >= self.chunk_size:
             self._flush_chunk()
 
     def _flush_chunk(self):
-        if not self.index and not self.buf:
+        if not self.index and not self.buf and not self.parts:
             return
-        raw = bytes(self.buf)
+        job = (self.parts + [self.buf], self.index, self.c_min or 0, self.c_max)
+        self._reset_chunk()
+        self._write_chunk(*job)
+
+    def _write_chunk(self, parts, index, start, end):
+        """Compress and write a chunk and its MessageIndex records, in one write. (A background
+        thread for this was measured slower here: the GIL contention costs more than it hides.)"""
+        raw = b"".join(parts)
         comp = self.compressor.compress(raw)
-        start = self.c_min or 0
-        end = self.c_max
         body = (struct.pack("<QQQI", start, end, len(raw), zlib.crc32(raw) & 0xFFFFFFFF) + _str("zstd")
                 + struct.pack("<Q", len(comp)) + comp)
         chunk_start = self.pos
         chunk = _record(OP_CHUNK, body)
-        self._write(chunk)
-        index_start = self.pos
+        records = [chunk]
+        at = chunk_start + len(chunk)
         offsets = []
-        for cid, entries in sorted(self.index.items()):
-            offsets.append((cid, self.pos))
-            payload = b"".join(struct.pack("<QQ", t, o) for t, o in entries)
-            self._write(_record(OP_MESSAGE_INDEX, struct.pack("<HI", cid, len(payload)) + payload))
-        index_len = self.pos - index_start
+        for cid, entries in sorted(index.items()):
+            offsets.append((cid, at))
+            payload = b"".join(entries)
+            records.append(_record(OP_MESSAGE_INDEX, struct.pack("<HI", cid, len(payload)) + payload))
+            at += len(records[-1])
+        index_len = at - chunk_start - len(chunk)
+        self._write(b"".join(records))  # one write per chunk
         offs = b"".join(struct.pack("<HQ", cid, o) for cid, o in offsets)
         self.chunk_indexes.append(_record(OP_CHUNK_INDEX, struct.pack("<QQQQ", start, end, chunk_start, len(chunk))
                                           + struct.pack("<I", len(offs)) + offs
                                           + struct.pack("<Q", index_len) + _str("zstd")
                                           + struct.pack("<QQ", len(comp), len(raw))))
-        if self.index:
+        if index:
             self.t_min = start if self.t_min is None else min(self.t_min, start)
             self.t_max = max(self.t_max, end)
-        self._reset_chunk()
         self.f.flush()
 
     # ---- attachments, metadata, the end ---------------------------------------------

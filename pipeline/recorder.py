@@ -26,7 +26,114 @@ from .mcap_writer import McapWriter
 from .master import Master, Observer, RunResult
 from .urdf_tf import MovingFrames, TfTree, quaternion_xyzw
 
-CHUNK_SIZE = 32 * 1024
+CHUNK_SIZE = 256 * 1024  # bytes before compression: about 0.15 s of a 7-joint robot at 1 kHz
+
+
+class _Rows:
+    """Instants of fixed-layout records encoded together (a chunk's worth at a time): each
+    instant's outputs are copied into a row; `flush` writes every channel's Message records of
+    the buffered instants in time order, with /tf interleaved where due, as one block."""
+
+    def __init__(self, writer, plans, tf, t0: int, period: int, tf_every: int, width: int):
+        self.w, self.tf, self.t0, self.period, self.tf_every = writer, tf, t0, period, tf_every
+        names, formats, offsets, parts, self.fields = [], [], [], [], []
+        base = 0
+        for c, (cid, rt, _, slots) in enumerate(plans):
+            names.append(f"t{c}")  # log and publish times
+            formats.append(("<u8", (2,)))
+            offsets.append(base + rt.times_at)
+            if rt.stamp_at is not None:  # header stamp: int32 sec, uint32 nanosec, as one uint64
+                names.append(f"s{c}")
+                formats.append("<u8")
+                offsets.append(base + rt.stamp_at)
+            data = []
+            for j, ((at, n), g) in enumerate(zip(rt.slots, slots)):
+                if n and g is not None:
+                    names.append(f"d{c}_{j}")
+                    formats.append(("<f8", (n,)))
+                    offsets.append(base + at)
+                    contiguous = len(g) and np.array_equal(g, np.arange(g[0], g[0] + len(g)))
+                    data.append((f"d{c}_{j}", slice(int(g[0]), int(g[0]) + len(g)) if contiguous else g))
+            self.fields.append((cid, c, rt.stamp_at is not None, data, base))
+            parts.append(rt.buf)
+            base += len(rt.buf)
+        self.L = base  # bytes of one instant's records
+        self.template = np.frombuffer(b"".join(parts), dtype=np.uint8)
+        self.dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": base})
+        self.cap = max(8, CHUNK_SIZE // max(base, 1))
+        if tf is not None:  # a /tf record: its times, and per frame a stamp and 7 doubles
+            cid, tmpl, _, _, _ = tf
+            rec = writer.record(cid, 0, bytes(tmpl.buf))
+            self.tf_template = np.frombuffer(rec, dtype=np.uint8)
+            k0 = len(rec) - len(tmpl.buf)
+            fr = range(len(tmpl.stamps))
+            self.tf_dtype = np.dtype({"names": ["t"] + [f"s{k}" for k in fr] + [f"v{k}" for k in fr],
+                                      "formats": [("<u8", (2,))] + ["<u8"] * len(fr) + [("<f8", (7,))] * len(fr),
+                                      "offsets": [15] + [k0 + a for a in tmpl.stamps] + [k0 + a for a in tmpl.values],
+                                      "itemsize": len(rec)})
+        self.rows = np.empty((self.cap, width))
+        self.times = np.empty(self.cap, dtype=np.int64)
+        self.n = 0
+
+    def add(self, t_ns: int, outputs: np.ndarray):
+        n = self.n
+        self.rows[n] = outputs
+        self.times[n] = t_ns
+        self.n = n + 1
+        if n + 1 == self.cap:
+            self.flush()
+
+    def flush(self) -> int:
+        """Write the buffered instants; the number of messages written."""
+        m, self.n = self.n, 0
+        if not m:
+            return 0
+        rows, ts = self.rows[:m], self.times[:m]
+        raw = np.empty((m, self.L), dtype=np.uint8)
+        raw[:] = self.template
+        rec = raw.view(self.dtype).reshape(m)
+        times = np.repeat(ts.astype(np.uint64)[:, None], 2, axis=1)
+        stamp = (ts // 1_000_000_000).astype(np.uint32).astype(np.uint64) \
+            | ((ts % 1_000_000_000).astype(np.uint64) << np.uint64(32))
+        for cid, c, stamped, slots, _ in self.fields:
+            rec[f"t{c}"] = times
+            if stamped:
+                rec[f"s{c}"] = stamp
+            for name, g in slots:
+                rec[name] = rows[:, g]
+        r = np.arange(m)
+        due = np.zeros(0, dtype=np.int64)
+        if self.tf is not None:
+            due = np.flatnonzero(((ts - self.t0) // self.period) % self.tf_every == 0)
+        if not len(due):
+            data, shift, tf_index = raw.tobytes(), 0, []
+        else:  # a /tf record after the records of each instant where it is due
+            cid, _, moving, g, _ = self.tf
+            P, QUAT = moving.many(rows[due][:, g])
+            d, TL = len(due), len(self.tf_template)
+            tf_raw = np.empty((d, TL), dtype=np.uint8)
+            tf_raw[:] = self.tf_template
+            tf_rec = tf_raw.view(self.tf_dtype).reshape(d)
+            tf_rec["t"] = times[due]
+            values = np.concatenate([P, QUAT], axis=2)  # (d, frames, 7): x y z, qx qy qz qw
+            for k in range(values.shape[1]):
+                tf_rec[f"s{k}"] = stamp[due]
+                tf_rec[f"v{k}"] = values[:, k]
+            pieces, prev = [], 0
+            for j, k in enumerate(due):
+                pieces.append(raw[prev:k + 1])
+                pieces.append(tf_raw[j])
+                prev = k + 1
+            pieces.append(raw[prev:])
+            data = b"".join(pieces)
+            shift = TL * np.searchsorted(due, r, side="left")
+            tf_index = [(cid, ts[due].astype(np.uint64),
+                         ((due + 1) * self.L + TL * np.arange(d)).astype(np.uint64))]
+        index = [(cid, ts.astype(np.uint64), (r * self.L + base + shift).astype(np.uint64))
+                 for cid, _, _, _, base in self.fields]
+        self.w.add_block(data, index + tf_index)
+        return m * len(self.fields) + len(due)
+
 
 
 @dataclass
@@ -83,9 +190,6 @@ class McapRecorder(Observer):
             self._seg_names.append((master.units[i].name, names))
             for j, nme in enumerate(names):
                 where.setdefault(master.units[i].name, {})[nme] = (k, j)
-        self._seg_of_names = {id(names): k for k, (_, names) in enumerate(self._seg_names)}
-        self._latest = [None] * len(master.segments)
-        self._stamp = [-1] * len(master.segments)
         covered = set()
         for ch in self.channels:
             ch.parts = []
@@ -146,52 +250,48 @@ class McapRecorder(Observer):
                 self._tf_part = (k, np.array([where[unit][f"{var}[{i + 1}]"][1]
                                               for i in range(len(self.joint_names))])) if k is not None else None
         self._t0 = t0
-        self._plans = None
-        self._single_rate = len(set(master.periods)) == 1  # every segment is read at every instant
-        self._instant = 0
         self._period = master.system.period_ns
-
-    def on_outputs(self, t_ns, unit, names, values):
-        # `values` is the master's buffer for this segment: it holds this instant's values until
-        # the segment is read again at a later instant, after on_instant has written them
-        k = self._seg_of_names[id(names)]
-        self._latest[k] = values
-        self._stamp[k] = t_ns
-
-    def _plan(self):
-        """Per channel, once: (channel id, template, its segments, [(segment, index) per slot])."""
-        w = self.writer
-        self._plans = [(ch.channel_id,
-                        ros2.record_template(w.message_prefix(ch.channel_id, len(ch.template.buf)), ch.template),
-                        sorted({p[0] for p in ch.parts if p is not None}), [p for p in ch.parts])
-                       for ch in self.channels]
-
-    def on_instant(self, t_ns: int):
-        w = self.writer
-        stamp, latest = self._stamp, self._latest
-        if self._plans is None:
-            self._plan()
-        single_rate = self._single_rate
-        for cid, template, segs, parts in self._plans:
-            if not single_rate:
-                for k in segs:
-                    if stamp[k] == t_ns:
-                        break
-                else:
-                    continue
-            arrays = [latest[p[0]][p[1]] if p is not None and latest[p[0]] is not None else () for p in parts]
-            w.add_record(cid, t_ns, template.encode(t_ns, *arrays))
-            self.messages += 1
+        self._outputs = master.outputs
+        self._stamps = master.seg_stamp
+        starts = [a for a, _ in master.output_slices]
+        # per channel: (channel id, its record template, its segments, global index per slot)
+        self._plans = []
+        for ch in self.channels:
+            rt = ros2.record_template(w.message_prefix(ch.channel_id, len(ch.template.buf)), ch.template)
+            slots = [None if p is None else starts[p[0]] + p[1] for p in ch.parts]
+            self._plans.append((ch.channel_id, rt, sorted({p[0] for p in ch.parts if p is not None}), slots))
+        tf = None
         if self._tf is not None and self._tf_part is not None:
             k, idx = self._tf_part
-            if self._stamp[k] == t_ns and ((t_ns - self._t0) // self._period) % self.tf_every == 0:
-                p, quat = self._moving(self._latest[k][idx])
-                w.add_message(self._tf_channel, t_ns, self._tf_template.encode(t_ns, p, quat))
+            tf = (self._tf_channel, self._tf_template, self._moving, starts[k] + idx, k)
+        self._tf_plan = tf
+        # every segment read at every instant: instants are buffered and encoded together
+        self._rows = _Rows(w, self._plans, tf, t0, self._period, self.tf_every, len(self._outputs)) \
+            if len(set(master.periods)) == 1 else None
+
+    def on_instant(self, t_ns: int):
+        if self._rows is not None:
+            self._rows.add(t_ns, self._outputs)
+            return
+        # several rates: a message per channel whose segments were read at this instant
+        w, out, stamp = self.writer, self._outputs, self._stamps
+        for cid, template, segs, slots in self._plans:
+            if not any(stamp[k] == t_ns for k in segs):
+                continue
+            w.add_record(cid, t_ns, template.encode(t_ns, *[() if g is None else out[g] for g in slots]))
+            self.messages += 1
+        if self._tf_plan is not None:
+            cid, tmpl, moving, g, k = self._tf_plan
+            if stamp[k] == t_ns and ((t_ns - self._t0) // self._period) % self.tf_every == 0:
+                p, quat = moving(out[g])
+                w.add_message(cid, t_ns, tmpl.encode(t_ns, p, quat))
 
     def on_end(self, result: RunResult):
         if self.writer is None:
             return
         try:
+            if self._rows is not None:
+                self.messages += self._rows.flush()
             self.writer.add_metadata("run", {
                 "status": result.status, "reason": result.reason, "t_end_ns": str(result.t_end_ns),
                 "steps": str(result.steps), "unit": result.unit or "", "variable": result.variable or "",

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import datetime
+import functools
 import hashlib
 import importlib.metadata
 import json
@@ -22,14 +23,20 @@ DEFAULT_GUARDS = {"plant.q": 100.0, "plant.dq": 1000.0}  # [rad], [rad/s]
 PACKAGES = ("mocosim", "numpy", "pin", "fmpy", "pythonfmu", "mcap", "rerun-sdk", "pydantic", "pyyaml")
 
 
-def versions() -> dict[str, str]:
+@functools.lru_cache(maxsize=1)
+def _versions() -> tuple:
     out = {"python": platform.python_version()}
     for p in PACKAGES:
         try:
             out[p] = importlib.metadata.version(p)
         except importlib.metadata.PackageNotFoundError:
             out[p] = "not installed"
-    return out
+    return tuple(out.items())
+
+
+def versions() -> dict[str, str]:
+    """The versions of Python and of the packages a run depends on (read once per process)."""
+    return dict(_versions())
 
 
 def safe_name(text: str) -> str:

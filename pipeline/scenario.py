@@ -105,11 +105,13 @@ class PlantSection(Section):
 
 class TrajectorySection(Section):
     kind: str = "constant"
+    backend: Literal["python", "native"] = "python"   # native: C++ (fmus/native.py NATIVE_BLOCKS)
     period: PosDuration | None = None
 
 
 class ControllerSection(Section):
     law: str
+    backend: Literal["python", "native"] = "python"   # native: C++ over pinocchio (NATIVE_BLOCKS)
     model: ModelBelief = ModelBelief()
     period: PosDuration | None = None
     velocity: Literal["measured", "differentiated"] = "measured"  # dq from the plant, or from q
@@ -327,7 +329,7 @@ class Scenario:
             raise UserError(f"unknown trajectory {kind!r}{did_you_mean(kind, TRAJECTORIES)}",
                             file=self.file, key="trajectory.kind")
         traj = TRAJECTORIES[kind]
-        tvals = _block_values(traj, s.trajectory, {"kind", "period"}, n, self, "trajectory")
+        tvals = _block_values(traj, s.trajectory, {"kind", "backend", "period"}, n, self, "trajectory")
         q0 = self.resolved["plant"]["q0"]
         for key in ("q_start", "q_goal", "q_offset"):
             if key in {p.name for p in traj.params} and key not in tvals:
@@ -337,7 +339,7 @@ class Scenario:
         if law not in LAWS:
             raise UserError(f"unknown law {law!r}{did_you_mean(law, LAWS)}", file=self.file, key="controller.law")
         lcls = LAWS[law]
-        cvals = _block_values(lcls, s.controller, {"law", "model", "period", "velocity", "velocity_filter"},
+        cvals = _block_values(lcls, s.controller, {"law", "backend", "model", "period", "velocity", "velocity_filter"},
                               n, self, "controller")
         cvals.update(_belief(s.controller.model))
         # instantiated once here so that gains a law derives (e.g. from omega) are what the log stores
@@ -393,10 +395,8 @@ class Scenario:
         law = s.controller.law
         units = (
             self._plant_unit(cache_dir),
-            Unit("trajectory", build_block_fmu(TRAJECTORIES[s.trajectory.kind], spec, cache_dir),
-                 _fmu_values(self.resolved["trajectory"]), s.trajectory.period, "trajectory"),
-            Unit("controller", build_block_fmu(LAWS[law], spec, cache_dir),
-                 _fmu_values(self.resolved["controller"]), s.controller.period, "controller"),
+            self._block_unit("trajectory", TRAJECTORIES[s.trajectory.kind], s.trajectory, cache_dir),
+            self._block_unit("controller", LAWS[law], s.controller, cache_dir),
         )
         lat, init = s.latency, s.latency.initial
         lcls = LAWS[law]
@@ -443,6 +443,23 @@ class Scenario:
                 print(f"notice: native plant unavailable ({exc}); using the Python plant", file=sys.stderr)
         return Unit("plant", build_block_fmu(PLANTS["rigid"], self.spec, cache_dir), _fmu_values(p),
                     s.plant.period, "plant")
+
+    def _block_unit(self, role: str, cls, section, cache_dir: Path) -> Unit:
+        """A trajectory or law: its Python Block's FMU, or the native one when asked for and
+        available (else a one-line notice, and the Python FMU)."""
+        from fmus.slave import build_block_fmu
+
+        p = self.resolved[role]
+        if section.backend == "native":
+            from fmus.native import NativeUnavailable, build_native_block_fmu
+
+            try:
+                return Unit(role, build_native_block_fmu(cls, self.spec, p, cache_dir), _fmu_values(p),
+                            section.period, role)
+            except NativeUnavailable as exc:
+                import sys
+                print(f"notice: native {role} unavailable ({exc}); using the Python one", file=sys.stderr)
+        return Unit(role, build_block_fmu(cls, self.spec, cache_dir), _fmu_values(p), section.period, role)
 
     def resolved_parameters(self) -> dict:
         """Every block parameter with its value, defaults included (what the log stores)."""

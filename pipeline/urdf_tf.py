@@ -127,9 +127,16 @@ class MovingFrames:
         self.q0 = np.array([quaternion_xyzw(R) for R in self.R0]).reshape(-1, 4)
 
     def __call__(self, q: np.ndarray):
-        th = np.asarray(q, dtype=float)[self.index]
-        rev = ~self.kind
-        half = np.where(rev, th, 0.0) / 2
-        qj = np.hstack([self.axis * np.sin(half)[:, None], np.cos(half)[:, None]])
-        p = self.p0 + np.einsum("kij,kj->ki", self.R0, self.axis * np.where(self.kind, th, 0.0)[:, None])
-        return p, quat_mul(self.q0, qj)
+        p, quat = self.many(np.asarray(q, dtype=float)[None, :])
+        return p[0], quat[0]
+
+    def many(self, Q: np.ndarray):
+        """Translations (m, k, 3) and quaternions xyzw (m, k, 4) of the k moving frames for m
+        configurations (rows of Q)."""
+        th = np.asarray(Q, dtype=float)[:, self.index]                      # (m, k)
+        half = np.where(self.kind, 0.0, th) / 2
+        qj = np.concatenate([self.axis * np.sin(half)[..., None], np.cos(half)[..., None]], axis=-1)
+        p = self.p0 + np.einsum("kij,mkj->mki", self.R0, self.axis * np.where(self.kind, th, 0.0)[..., None])
+        m, k = th.shape
+        quat = quat_mul(np.broadcast_to(self.q0, (m, k, 4)).reshape(-1, 4), qj.reshape(-1, 4)).reshape(m, k, 4)
+        return p, quat

@@ -29,7 +29,9 @@ struct Plant {
     std::vector<int> ints;       // Integer parameters: friction, input_mode
     Eigen::VectorXd x;           // [q, dq]
     double t = 0.0;
-    bool fresh = false;
+    bool fresh = false;          // q, dq, tau_applied are up to date
+    bool energy_fresh = false;   // E, U are up to date (computed only when read)
+    Eigen::VectorXd tau, t2, k1, k2, k3, k4, xs;  // work vectors, allocated once
     int off_q0, off_dq0, off_veps, off_hint, off_N, off_Ka, off_KT, off_taumax, off_tau, off_u;
     int off_q, off_dq, off_tauapp, off_E, off_U, off_qm, off_dqm, n_real;
 };
@@ -54,8 +56,13 @@ bool load(Plant& p, const std::string& dir) {
         Eigen::Matrix3d Rm;
         Rm << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
         pinocchio::SE3 placement(Rm, Eigen::Vector3d(px, py, pz));
-        auto id = p.model.addJoint(parent, pinocchio::JointModelRevoluteUnaligned(Eigen::Vector3d(ax, ay, az)),
-                                   placement, "j" + std::to_string(j + 1));
+        std::string name = "j" + std::to_string(j + 1);
+        pinocchio::JointIndex id;  // the aligned joint types where they apply (what the URDF parser builds)
+        if (ax == 1 && ay == 0 && az == 0) id = p.model.addJoint(parent, pinocchio::JointModelRX(), placement, name);
+        else if (ax == 0 && ay == 1 && az == 0) id = p.model.addJoint(parent, pinocchio::JointModelRY(), placement, name);
+        else if (ax == 0 && ay == 0 && az == 1) id = p.model.addJoint(parent, pinocchio::JointModelRZ(), placement, name);
+        else id = p.model.addJoint(parent, pinocchio::JointModelRevoluteUnaligned(Eigen::Vector3d(ax, ay, az)),
+                                   placement, name);
         Eigen::Matrix3d Ic;
         Ic << I[0], I[1], I[2], I[1], I[3], I[4], I[2], I[4], I[5];
         p.model.appendBodyToJoint(id, pinocchio::Inertia(m, Eigen::Vector3d(cx, cy, cz), Ic), pinocchio::SE3::Identity());
@@ -81,53 +88,57 @@ bool load(Plant& p, const std::string& dir) {
     p.values[p.off_hint] = 2.5e-4;
     p.ints = {1, 0};
     p.x = Eigen::VectorXd::Zero(2 * n);
+    p.tau = p.t2 = Eigen::VectorXd::Zero(n);
+    p.k1 = p.k2 = p.k3 = p.k4 = p.xs = Eigen::VectorXd::Zero(2 * n);
     return true;
 }
 
-Eigen::VectorXd applied(const Plant& p) {
-    Eigen::VectorXd tau(p.n);
+void applied(const Plant& p, Eigen::VectorXd& tau) {
     for (int i = 0; i < p.n; i++) {
         double raw = p.ints[1] ? p.values[p.off_N + i] * p.values[p.off_Ka + i] * p.values[p.off_KT + i] * p.values[p.off_u + i]
                                : p.values[p.off_tau + i];
         double lim = p.values[p.off_taumax + i] > 0 ? p.values[p.off_taumax + i] : INFINITY;
         tau[i] = std::min(std::max(raw, -lim), lim);
     }
-    return tau;
 }
 
-Eigen::VectorXd f(Plant& p, const Eigen::VectorXd& x, const Eigen::VectorXd& tau) {
+// dx = f(x, tau) = [dq, aba(q, dq, tau - friction)] into `out`
+void f(Plant& p, const Eigen::VectorXd& x, const Eigen::VectorXd& tau, Eigen::VectorXd& out) {
     int n = p.n;
-    Eigen::VectorXd q = x.head(n), dq = x.tail(n), t2 = tau;
+    p.t2 = tau;
     if (p.ints[0]) {
         double veps = p.values[p.off_veps];
         for (int i = 0; i < n; i++) {
-            double s = veps > 0 ? std::tanh(dq[i] / veps) : (dq[i] > 0) - (dq[i] < 0);
-            t2[i] -= p.Fv[i] * dq[i] + p.Fc[i] * s + p.Foff[i] * std::fabs(s);
+            double dq = x[n + i];
+            double s = veps > 0 ? std::tanh(dq / veps) : (dq > 0) - (dq < 0);
+            p.t2[i] -= p.Fv[i] * dq + p.Fc[i] * s + p.Foff[i] * std::fabs(s);
         }
     }
-    pinocchio::aba(p.model, *p.data, q, dq, t2);
-    Eigen::VectorXd out(2 * n);
-    out << dq, p.data->ddq;
-    return out;
+    pinocchio::aba(p.model, *p.data, x.head(n), x.tail(n), p.t2);
+    out.head(n) = x.tail(n);
+    out.tail(n) = p.data->ddq;
 }
 
 void refresh(Plant& p) {
     if (p.fresh) return;
     int n = p.n;
-    Eigen::VectorXd q = p.x.head(n), dq = p.x.tail(n);
-    pinocchio::crba(p.model, *p.data, q);
-    Eigen::MatrixXd A = p.data->M.selfadjointView<Eigen::Upper>();
-    double E = 0.5 * dq.dot(A * dq);
-    double U = pinocchio::computePotentialEnergy(p.model, *p.data, q);
-    Eigen::VectorXd tau = applied(p);
+    applied(p, p.tau);
     for (int i = 0; i < n; i++) {
-        p.values[p.off_q + i] = p.values[p.off_qm + i] = q[i];
-        p.values[p.off_dq + i] = p.values[p.off_dqm + i] = dq[i];
-        p.values[p.off_tauapp + i] = tau[i];
+        p.values[p.off_q + i] = p.values[p.off_qm + i] = p.x[i];
+        p.values[p.off_dq + i] = p.values[p.off_dqm + i] = p.x[n + i];
+        p.values[p.off_tauapp + i] = p.tau[i];
     }
-    p.values[p.off_E] = E;
-    p.values[p.off_U] = U;
     p.fresh = true;
+}
+
+void refresh_energy(Plant& p) {
+    if (p.energy_fresh) return;
+    int n = p.n;
+    pinocchio::crba(p.model, *p.data, p.x.head(n));
+    p.data->M.triangularView<Eigen::StrictlyLower>() = p.data->M.transpose().triangularView<Eigen::StrictlyLower>();
+    p.values[p.off_E] = 0.5 * p.x.tail(n).dot(p.data->M * p.x.tail(n));
+    p.values[p.off_U] = pinocchio::computePotentialEnergy(p.model, *p.data, p.x.head(n));
+    p.energy_fresh = true;
 }
 
 }  // namespace
@@ -154,7 +165,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component) { return fmi2OK; }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     auto* p = static_cast<Plant*>(c);
     for (int i = 0; i < p->n; i++) { p->x[i] = p->values[p->off_q0 + i]; p->x[p->n + i] = p->values[p->off_dq0 + i]; }
-    p->fresh = false;
+    p->fresh = p->energy_fresh = false;
     return fmi2OK;
 }
 fmi2Status fmi2Terminate(fmi2Component) { return fmi2OK; }
@@ -165,6 +176,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     refresh(*p);
     for (size_t i = 0; i < nvr; i++) {
         if (vr[i] >= (fmi2ValueReference)p->n_real) return fmi2Error;
+        if ((int)vr[i] == p->off_E || (int)vr[i] == p->off_U) refresh_energy(*p);
         v[i] = p->values[vr[i]];
     }
     return fmi2OK;
@@ -199,20 +211,22 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 }
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
     auto* p = static_cast<Plant*>(c);
-    Eigen::VectorXd tau = applied(*p);
+    applied(*p, p->tau);
     int m = std::max(1, (int)std::ceil(h / p->values[p->off_hint] - 1e-9));
     double dt = h / m;
-    Eigen::VectorXd x = p->x;
-    for (int i = 0; i < m; i++) {
-        Eigen::VectorXd k1 = f(*p, x, tau);
-        Eigen::VectorXd k2 = f(*p, x + 0.5 * dt * k1, tau);
-        Eigen::VectorXd k3 = f(*p, x + 0.5 * dt * k2, tau);
-        Eigen::VectorXd k4 = f(*p, x + dt * k3, tau);
-        x = x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4);
+    Eigen::VectorXd& x = p->x;
+    for (int i = 0; i < m; i++) {  // RK4, torque held over the step
+        f(*p, x, p->tau, p->k1);
+        p->xs = x + 0.5 * dt * p->k1;
+        f(*p, p->xs, p->tau, p->k2);
+        p->xs = x + 0.5 * dt * p->k2;
+        f(*p, p->xs, p->tau, p->k3);
+        p->xs = x + dt * p->k3;
+        f(*p, p->xs, p->tau, p->k4);
+        x += (dt / 6.0) * (p->k1 + 2 * p->k2 + 2 * p->k3 + p->k4);
     }
-    p->x = x;
     p->t = t + h;
-    p->fresh = false;
+    p->fresh = p->energy_fresh = false;
     return fmi2OK;
 }
 

@@ -1,0 +1,377 @@
+// Native laws and trajectories as FMI 2.0 co-simulation units over pinocchio: the same
+// equations and variables as their Python Blocks (controllers/), selected by resources/unit.txt
+// (written by fmus/native.py):
+//   kind <block name>        which Block this unit is
+//   n <joints>
+//   var <name> <offset> <size>   every declared parameter and port: its value references
+// and, for laws, resources/model.txt: the robot as the controller believes it (the format of
+// plant.cpp's). Every variable (Real or Integer) lives in one array indexed by value reference.
+// Outputs are computed on demand from the inputs last set (direct feedthrough); doStep advances
+// the state x. FMU state get/set/serialize copies (t, x, values).
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "fmi2Functions.h"
+
+namespace {
+
+using Vec = Eigen::VectorXd;
+using Map = Eigen::Map<Eigen::VectorXd>;
+
+enum Kind { CT, CT_POSITION, CT_PREDICTIVE, PD_GRAVITY, CONSTANT, QUINTIC, SINES };
+
+struct Unit {
+    Kind kind;
+    int n = 0;
+    std::vector<double> v;                       // every variable, by value reference
+    std::map<std::string, std::pair<int, int>> layout;
+    bool has_model = false;
+    pinocchio::Model model;
+    pinocchio::Data* data = nullptr;
+    Vec Fv, Fc, Foff;
+    Vec x;                                       // state (the integral of e for the laws)
+    double t = 0.0;
+    bool fresh = false;
+    Vec w, tau;                                  // work vectors
+    int first_output = 0;                        // value references >= this cannot be set
+
+    double* at(const char* name) { return &v[layout.at(name).first]; }
+    Map vec(const char* name) { return Map(at(name), n); }
+};
+
+bool load_model(Unit& u, const std::string& dir) {
+    std::ifstream f(dir + "/model.txt");
+    if (!f) return false;
+    std::string tag;
+    int n;
+    f >> tag >> n;
+    if (n != u.n) return false;
+    double gx, gy, gz;
+    f >> tag >> gx >> gy >> gz;
+    u.model.gravity.linear() << gx, gy, gz;
+    for (int j = 0; j < n; j++) {
+        int parent;
+        double ax, ay, az, px, py, pz, R[9], m, cx, cy, cz, I[6];
+        f >> tag >> parent >> ax >> ay >> az >> px >> py >> pz;
+        for (double& r : R) f >> r;
+        f >> m >> cx >> cy >> cz;
+        for (double& c : I) f >> c;
+        Eigen::Matrix3d Rm;
+        Rm << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
+        auto id = u.model.addJoint(parent, pinocchio::JointModelRevoluteUnaligned(Eigen::Vector3d(ax, ay, az)),
+                                   pinocchio::SE3(Rm, Eigen::Vector3d(px, py, pz)), "j" + std::to_string(j + 1));
+        Eigen::Matrix3d Ic;
+        Ic << I[0], I[1], I[2], I[1], I[3], I[4], I[2], I[4], I[5];
+        u.model.appendBodyToJoint(id, pinocchio::Inertia(m, Eigen::Vector3d(cx, cy, cz), Ic),
+                                  pinocchio::SE3::Identity());
+    }
+    auto read = [&](Vec& out) { out.resize(n); f >> tag; for (int i = 0; i < n; i++) f >> out[i]; };
+    Vec arm;
+    read(arm);
+    u.model.armature = arm;
+    read(u.Fv); read(u.Fc); read(u.Foff);
+    if (!f) return false;
+    u.data = new pinocchio::Data(u.model);
+    u.has_model = true;
+    return true;
+}
+
+bool load(Unit& u, const std::string& dir) {
+    std::ifstream f(dir + "/unit.txt");
+    if (!f) return false;
+    std::string tag, kind;
+    f >> tag >> kind >> tag >> u.n;
+    static const std::map<std::string, Kind> kinds = {
+        {"computed_torque", CT}, {"computed_torque_position", CT_POSITION},
+        {"computed_torque_predictive", CT_PREDICTIVE}, {"pd_gravity", PD_GRAVITY},
+        {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}};
+    auto k = kinds.find(kind);
+    if (k == kinds.end()) return false;
+    u.kind = k->second;
+    int total = 0;
+    std::string name;
+    int offset, size;
+    while (f >> tag >> name >> offset >> size) {
+        u.layout[name] = {offset, size};
+        total = std::max(total, offset + size);
+    }
+    u.v.assign(total, 0.0);
+    u.first_output = total;
+    u.x = Vec::Zero(u.n);
+    u.w = Vec::Zero(u.n);
+    u.tau = Vec::Zero(u.n);
+    bool law = u.kind <= PD_GRAVITY;
+    const char* outs[] = {"tau", "q_d"};  // the first output of a law / a trajectory
+    u.first_output = u.layout.at(outs[law ? 0 : 1]).first;
+    return !law || load_model(u, dir);
+}
+
+// friction of the controller's model: Fv dq + Fc s + Foff |s|, s = sign(dq) (model.py `friction`)
+void add_friction(const Unit& u, const Vec& dq, Vec& tau) {
+    for (int i = 0; i < u.n; i++) {
+        double s = (dq[i] > 0) - (dq[i] < 0);
+        tau[i] += u.Fv[i] * dq[i] + u.Fc[i] * s + u.Foff[i] * std::fabs(s);
+    }
+}
+
+void law_output(Unit& u) {
+    int n = u.n;
+    Map q = u.vec("q"), dq = u.vec("dq"), qd = u.vec("q_d"), dqd = u.vec("dq_d"), ddqd = u.vec("ddq_d");
+    Map e = u.vec("e"), de = u.vec("de"), tau = u.vec("tau");
+    e = qd - q;
+    de = dqd - dq;
+    double* V = u.at("V");
+    if (u.kind == PD_GRAVITY) {  // [14.12] / [14.56]
+        Map Kp = u.vec("Kp"), Kd = u.vec("Kd");
+        bool at_desired = *u.at("gravity_at_desired") != 0;
+        Vec qg = at_desired ? Vec(qd) : Vec(q);
+        const Vec& g = pinocchio::computeGeneralizedGravity(u.model, *u.data, qg);
+        tau = Kp.cwiseProduct(e) - Kd.cwiseProduct(dq) + g;
+        pinocchio::crba(u.model, *u.data, Vec(q));
+        Eigen::MatrixXd A = u.data->M.selfadjointView<Eigen::Upper>();
+        *V = 0.5 * dq.dot(A * dq) + 0.5 * e.dot(Kp.cwiseProduct(e));
+        return;
+    }
+    // computed torque [14.22] with w of [14.24] / [14.29]; Kp = omega^2, Kd = 2 xi omega [14.26]
+    Map omega = u.vec("omega"), xi = u.vec("xi"), Ki = u.vec("Ki"), w = u.vec("w");
+    Vec Kp = omega.cwiseProduct(omega), Kd = 2.0 * xi.cwiseProduct(omega);
+    if (u.kind == CT_POSITION)
+        w = Kp.cwiseProduct(e) - Kd.cwiseProduct(dq) + Ki.cwiseProduct(u.x);
+    else
+        w = ddqd + Kd.cwiseProduct(de) + Kp.cwiseProduct(e) + Ki.cwiseProduct(u.x);
+    bool predictive = u.kind == CT_PREDICTIVE;  // [14.31]: the model at the desired state
+    Vec qm = predictive ? Vec(qd) : Vec(q), dqm = predictive ? Vec(dqd) : Vec(dq);
+    u.tau = pinocchio::rnea(u.model, *u.data, qm, dqm, Vec(w));
+    add_friction(u, dqm, u.tau);
+    tau = u.tau;
+    *V = 0.5 * de.dot(de) + 0.5 * e.dot(Kp.cwiseProduct(e));
+    (void)n;
+}
+
+void trajectory_output(Unit& u) {
+    int n = u.n;
+    Map q = u.vec("q_d"), dq = u.vec("dq_d"), ddq = u.vec("ddq_d");
+    if (u.kind == CONSTANT) {
+        q = u.vec("q_goal");
+        dq.setZero();
+        ddq.setZero();
+    } else if (u.kind == QUINTIC) {  // rest-to-rest: 10 s^3 - 15 s^4 + 6 s^5
+        double T = *u.at("T");
+        double s = std::min(std::max((u.t - *u.at("t_start")) / T, 0.0), 1.0);
+        Map q0 = u.vec("q_start"), q1 = u.vec("q_goal");
+        double pos = 10 * std::pow(s, 3) - 15 * std::pow(s, 4) + 6 * std::pow(s, 5);
+        double vel = (30 * std::pow(s, 2) - 60 * std::pow(s, 3) + 30 * std::pow(s, 4)) / T;
+        double acc = (60 * s - 180 * std::pow(s, 2) + 120 * std::pow(s, 3)) / (T * T);
+        for (int i = 0; i < n; i++) {
+            double D = q1[i] - q0[i];
+            q[i] = q0[i] + D * pos;
+            dq[i] = D * vel;
+            ddq[i] = D * acc;
+        }
+    } else {  // SINES: sum over 3 harmonics, anchored at q_offset; rows of (3, n) are harmonics
+        const double *a = u.at("amplitude"), *w = u.at("omega"), *ph = u.at("phase");
+        Map q0 = u.vec("q_offset");
+        for (int j = 0; j < n; j++) {
+            double p = 0, v = 0, c = 0;
+            for (int i = 0; i < 3; i++) {
+                int k = i * n + j;
+                double arg = w[k] * u.t + ph[k];
+                p += a[k] * (std::sin(arg) - std::sin(ph[k]));
+                v += a[k] * w[k] * std::cos(arg);
+                c += -a[k] * w[k] * w[k] * std::sin(arg);
+            }
+            q[j] = q0[j] + p;
+            dq[j] = v;
+            ddq[j] = c;
+        }
+    }
+}
+
+void refresh(Unit& u) {
+    if (u.fresh) return;
+    if (u.kind <= PD_GRAVITY) law_output(u); else trajectory_output(u);
+    u.fresh = true;
+}
+
+struct State {
+    double t;
+    std::vector<double> x, v;
+};
+
+}  // namespace
+
+extern "C" {
+const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char* fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component, fmi2Boolean, size_t, const fmi2String[]) { return fmi2OK; }
+
+fmi2Component fmi2Instantiate(fmi2String, fmi2Type type, fmi2String, fmi2String res, const fmi2CallbackFunctions*,
+                              fmi2Boolean, fmi2Boolean) {
+    if (type != fmi2CoSimulation || !res) return nullptr;
+    std::string dir(res);
+    if (dir.rfind("file://", 0) == 0) dir = dir.substr(7);
+    auto* u = new Unit();
+    try {
+        if (!load(*u, dir)) { delete u->data; delete u; return nullptr; }
+    } catch (...) {  // a layout without a declared name
+        delete u->data;
+        delete u;
+        return nullptr;
+    }
+    return u;
+}
+void fmi2FreeInstance(fmi2Component c) { auto* u = static_cast<Unit*>(c); delete u->data; delete u; }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real start, fmi2Boolean, fmi2Real) {
+    static_cast<Unit*>(c)->t = start;
+    return fmi2OK;
+}
+fmi2Status fmi2EnterInitializationMode(fmi2Component) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    auto* u = static_cast<Unit*>(c);
+    u->x.setZero();
+    u->fresh = false;
+    return fmi2OK;
+}
+fmi2Status fmi2Terminate(fmi2Component) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component) { return fmi2Error; }
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real out[]) {
+    auto* u = static_cast<Unit*>(c);
+    for (size_t i = 0; i < nvr; i++) {
+        if (vr[i] >= u->v.size()) return fmi2Error;
+        if ((int)vr[i] >= u->first_output) refresh(*u);
+        out[i] = u->v[vr[i]];
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real in[]) {
+    auto* u = static_cast<Unit*>(c);
+    for (size_t i = 0; i < nvr; i++) {
+        if ((int)vr[i] >= u->first_output) return fmi2Error;  // outputs cannot be set
+        u->v[vr[i]] = in[i];
+    }
+    u->fresh = false;
+    return fmi2OK;
+}
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer out[]) {
+    auto* u = static_cast<Unit*>(c);
+    for (size_t i = 0; i < nvr; i++) {
+        if ((int)vr[i] >= u->first_output) return fmi2Error;
+        out[i] = (fmi2Integer)u->v[vr[i]];
+    }
+    return fmi2OK;
+}
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer in[]) {
+    auto* u = static_cast<Unit*>(c);
+    for (size_t i = 0; i < nvr; i++) {
+        if ((int)vr[i] >= u->first_output) return fmi2Error;
+        u->v[vr[i]] = in[i];
+    }
+    u->fresh = false;
+    return fmi2OK;
+}
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
+    auto* u = static_cast<Unit*>(c);
+    if (u->kind == CT || u->kind == CT_POSITION || u->kind == CT_PREDICTIVE) {
+        Map Ki = u->vec("Ki");
+        if ((Ki.array() != 0).any()) u->x += h * (u->vec("q_d") - u->vec("q"));
+    }
+    u->t = t + h;
+    u->fresh = false;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {
+    auto* u = static_cast<Unit*>(c);
+    auto* st = *s ? static_cast<State*>(*s) : new State();
+    st->t = u->t;
+    st->x.assign(u->x.data(), u->x.data() + u->n);
+    st->v = u->v;
+    *s = st;
+    return fmi2OK;
+}
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
+    auto* u = static_cast<Unit*>(c);
+    auto* st = static_cast<State*>(s);
+    if (!st || st->v.size() != u->v.size() || (int)st->x.size() != u->n) return fmi2Error;
+    u->t = st->t;
+    u->x = Map(st->x.data(), u->n);
+    u->v = st->v;
+    u->fresh = false;
+    return fmi2OK;
+}
+fmi2Status fmi2FreeFMUstate(fmi2Component, fmi2FMUstate* s) {
+    delete static_cast<State*>(*s);
+    *s = nullptr;
+    return fmi2OK;
+}
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component, fmi2FMUstate s, size_t* size) {
+    auto* st = static_cast<State*>(s);
+    *size = sizeof(double) * (1 + st->x.size() + st->v.size()) + 2 * sizeof(size_t);
+    return fmi2OK;
+}
+fmi2Status fmi2SerializeFMUstate(fmi2Component, fmi2FMUstate s, fmi2Byte out[], size_t size) {
+    auto* st = static_cast<State*>(s);
+    size_t nx = st->x.size(), nv = st->v.size();
+    if (size < sizeof(double) * (1 + nx + nv) + 2 * sizeof(size_t)) return fmi2Error;
+    char* p = out;
+    std::memcpy(p, &nx, sizeof nx); p += sizeof nx;
+    std::memcpy(p, &nv, sizeof nv); p += sizeof nv;
+    std::memcpy(p, &st->t, sizeof(double)); p += sizeof(double);
+    std::memcpy(p, st->x.data(), nx * sizeof(double)); p += nx * sizeof(double);
+    std::memcpy(p, st->v.data(), nv * sizeof(double));
+    return fmi2OK;
+}
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component, const fmi2Byte in[], size_t size, fmi2FMUstate* s) {
+    size_t nx, nv;
+    if (size < 2 * sizeof(size_t)) return fmi2Error;
+    std::memcpy(&nx, in, sizeof nx);
+    std::memcpy(&nv, in + sizeof nx, sizeof nv);
+    if (size < sizeof(double) * (1 + nx + nv) + 2 * sizeof(size_t)) return fmi2Error;
+    const char* p = in + 2 * sizeof(size_t);
+    auto* st = new State();
+    std::memcpy(&st->t, p, sizeof(double)); p += sizeof(double);
+    st->x.resize(nx);
+    st->v.resize(nv);
+    std::memcpy(st->x.data(), p, nx * sizeof(double)); p += nx * sizeof(double);
+    std::memcpy(st->v.data(), p, nv * sizeof(double));
+    *s = st;
+    return fmi2OK;
+}
+
+#define UNSUPPORTED(name, ...) fmi2Status name(__VA_ARGS__) { return fmi2Error; }
+UNSUPPORTED(fmi2GetBoolean, fmi2Component, const fmi2ValueReference[], size_t, fmi2Boolean[])
+UNSUPPORTED(fmi2SetBoolean, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Boolean[])
+UNSUPPORTED(fmi2GetString, fmi2Component, const fmi2ValueReference[], size_t, fmi2String[])
+UNSUPPORTED(fmi2SetString, fmi2Component, const fmi2ValueReference[], size_t, const fmi2String[])
+UNSUPPORTED(fmi2GetDirectionalDerivative, fmi2Component, const fmi2ValueReference[], size_t, const fmi2ValueReference[],
+            size_t, const fmi2Real[], fmi2Real[])
+UNSUPPORTED(fmi2EnterEventMode, fmi2Component)
+UNSUPPORTED(fmi2NewDiscreteStates, fmi2Component, fmi2EventInfo*)
+UNSUPPORTED(fmi2EnterContinuousTimeMode, fmi2Component)
+UNSUPPORTED(fmi2CompletedIntegratorStep, fmi2Component, fmi2Boolean, fmi2Boolean*, fmi2Boolean*)
+UNSUPPORTED(fmi2SetTime, fmi2Component, fmi2Real)
+UNSUPPORTED(fmi2SetContinuousStates, fmi2Component, const fmi2Real[], size_t)
+UNSUPPORTED(fmi2GetDerivatives, fmi2Component, fmi2Real[], size_t)
+UNSUPPORTED(fmi2GetEventIndicators, fmi2Component, fmi2Real[], size_t)
+UNSUPPORTED(fmi2GetContinuousStates, fmi2Component, fmi2Real[], size_t)
+UNSUPPORTED(fmi2GetNominalsOfContinuousStates, fmi2Component, fmi2Real[], size_t)
+UNSUPPORTED(fmi2SetRealInputDerivatives, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[],
+            const fmi2Real[])
+UNSUPPORTED(fmi2GetRealOutputDerivatives, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[],
+            fmi2Real[])
+UNSUPPORTED(fmi2CancelStep, fmi2Component)
+UNSUPPORTED(fmi2GetStatus, fmi2Component, const fmi2StatusKind, fmi2Status*)
+UNSUPPORTED(fmi2GetRealStatus, fmi2Component, const fmi2StatusKind, fmi2Real*)
+UNSUPPORTED(fmi2GetIntegerStatus, fmi2Component, const fmi2StatusKind, fmi2Integer*)
+UNSUPPORTED(fmi2GetBooleanStatus, fmi2Component, const fmi2StatusKind, fmi2Boolean*)
+UNSUPPORTED(fmi2GetStringStatus, fmi2Component, const fmi2StatusKind, fmi2String*)
+}
