@@ -168,7 +168,8 @@ def build_native_plant_fmu(spec: dict, p: dict, cache_dir: Path) -> Path:
     lib = compile_library(cache_dir)
     model = perturbed_model(RobotModel(spec), p)
     text = model_text(model)
-    digest = hashlib.sha256(lib.read_bytes()[:4096] + lib.name.encode() + text.encode()).hexdigest()[:12]
+    xml = _model_description("@IDENT@", _variables(model.n), _plant_depends(model.n), states=True)
+    digest = hashlib.sha256(lib.name.encode() + text.encode() + xml.encode()).hexdigest()[:12]
     ident = f"mocosim_native_plant_{digest}"
     target = Path(cache_dir) / f"{ident}.fmu"
     if target.is_file():
@@ -176,7 +177,7 @@ def build_native_plant_fmu(spec: dict, p: dict, cache_dir: Path) -> Path:
     fd, tmp = tempfile.mkstemp(suffix=".fmu", dir=cache_dir)
     os.close(fd)
     with zipfile.ZipFile(tmp, "w") as z:
-        z.writestr("modelDescription.xml", _model_description(ident, _variables(model.n), _plant_depends(model.n)))
+        z.writestr("modelDescription.xml", xml.replace("@IDENT@", ident))
         z.write(lib, f"binaries/linux64/{ident}.so")
         z.writestr("resources/model.txt", text)
     os.replace(tmp, target)

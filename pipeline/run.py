@@ -78,11 +78,11 @@ def default_log_path(sc: Scenario, out_dir: Path) -> Path:
 
 def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | None = None,
                  cache_dir: Path | None = None, checkpoint_every_ns: int | None = None,
-                 resume: dict | None = None) -> tuple[Path, RunResult]:
+                 resume: dict | None = None, observers: tuple = ()) -> tuple[Path, RunResult]:
     """Run a checked scenario and record it. Returns the log path and the run's result.
     With `checkpoint_every_ns`, the state of every unit is saved next to the log
     (`<log>.ckpt.json`) at that interval; `resume` (a loaded checkpoint) continues a run from
-    its checkpoint into a new log that starts there."""
+    its checkpoint into a new log that starts there. `observers` see the run too (Master.run)."""
     cache_dir = Path(cache_dir or default_cache_dir())
     system = sc.to_system(cache_dir)
     s = sc.typed
@@ -127,5 +127,5 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
     rec = McapRecorder(log_path, channels=channels, joint_names=joint_names,
                        urdf=sc.spec["urdf"] if sc.spec else None, tf_source=tf_source if joint_names else None,
                        tf_every=tf_every, metadata=metadata, attachments=attachments)
-    result = master.run([rec])
+    result = master.run([rec, *observers])
     return log_path, result

@@ -175,9 +175,14 @@ def test_jacobi_coupling_adds_one_sample_on_feedthrough_paths(cache):
                          coupling="jacobi"), cache).run().completed
 
 
-@pytest.mark.parametrize("scenario", ["planar2_adaptive_slotine_li.yaml", "puma560_pd_differentiated.yaml",
-                                      "ur5_task_joint_pid.yaml"])
-def test_checkpoint_and_resume_continue_bit_identically(tmp_path, cache, scenario):
+NATIVE = ["plant.backend=native", "controller.backend=native", "trajectory.backend=native"]
+
+
+@pytest.mark.parametrize("scenario, sets", [
+    ("planar2_adaptive_slotine_li.yaml", []), ("puma560_pd_differentiated.yaml", []), ("ur5_task_joint_pid.yaml", []),
+    ("panda_computed_torque.yaml", NATIVE + ["controller.Ki=50"]),  # native units' states (the integral of e)
+])
+def test_checkpoint_and_resume_continue_bit_identically(tmp_path, cache, scenario, sets):
     """FMU state get/set/serialize of every unit (plant, trajectory with its IK warm start,
     integrators, parameter estimates, the differentiator) plus the connections' queues."""
     from pathlib import Path as P
@@ -185,7 +190,7 @@ def test_checkpoint_and_resume_continue_bit_identically(tmp_path, cache, scenari
     from pipeline.scenario import Scenario
 
     sc = Scenario.load(P(__file__).resolve().parent.parent / "scenarios" / scenario,
-                       ["duration=0.6", "latency.actuator=1.5ms"])
+                       ["duration=0.6", "latency.actuator=1.5ms"] + sets)
     system = sc.to_system(cache)
     full = Trace()
     ck = tmp_path / "ck.json"

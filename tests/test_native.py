@@ -1,4 +1,4 @@
-"""The native (C++) plant: the same numbers as the Python plant, and a fallback when unbuildable."""
+"""The native (C++) units: the same numbers as the Python ones, and a fallback when unbuildable."""
 from pathlib import Path
 
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 
 from pipeline.fmi import validate
 from pipeline.master import Master
-from pipeline.scenario import Scenario
+from pipeline.scenario import Scenario, load_document
 from test_master import Trace
 
 SCEN = Path(__file__).resolve().parent.parent / "scenarios"
@@ -16,10 +16,13 @@ SCEN = Path(__file__).resolve().parent.parent / "scenarios"
 def native_ok(cache):
     from fmus.native import NativeUnavailable, compile_library
 
-    try:
-        compile_library(cache)  # about a minute, once per cache
+    from concurrent.futures import ThreadPoolExecutor
+
+    try:  # about a minute each, once per cache, side by side
+        with ThreadPoolExecutor(2) as pool:
+            list(pool.map(lambda src: compile_library(cache, src), ("plant.cpp", "blocks.cpp")))
     except NativeUnavailable as exc:
-        pytest.skip(f"native plant unavailable here: {exc}")
+        pytest.skip(f"native units unavailable here: {exc}")
 
 
 def _q(sc, cache):
@@ -65,3 +68,70 @@ def test_native_refuses_what_it_does_not_model(native_ok, cache, capsys):
     sc = Scenario.load(SCEN / "puma560_pd_differentiated.yaml", ["plant.backend=native"])  # quantised encoder
     assert "native" not in str(sc.to_system(cache).units[0].fmu)
     assert "encoder_resolution" in capsys.readouterr().err
+
+
+NATIVE_ALL = ["plant.backend=native", "controller.backend=native", "trajectory.backend=native"]
+
+
+def _trace(sc, cache):
+    trace = Trace()
+    res = Master(sc.to_system(cache), cache).run([trace])
+    assert res.completed, res.reason
+    return trace
+
+
+@pytest.mark.parametrize("scenario, sets", [
+    ("panda_computed_torque.yaml", ["duration=0.6"]),                                  # [14.22] + quintic
+    ("panda_computed_torque.yaml", ["duration=0.4", "controller.Ki=50", "controller.model.payload.mass=2",
+                                    "latency.actuator=1.5ms"]),                       # integral state, belief, split
+    ("panda_ct_position.yaml", ["duration=0.4"]),                                      # [14.29]
+    ("panda_ct_predictive.yaml", ["duration=0.4"]),                                    # [14.31]
+    ("panda_pd_gravity.yaml", ["duration=0.4"]),                                       # [14.12], constant
+    ("panda_pd_gravity_desired.yaml", ["duration=0.4"]),                               # [14.56]
+    ("puma560_pid.yaml", ["duration=0.3", "plant.friction=1"]),                         # rotor inertia, friction
+    ("ur5_paden_panja.yaml", ["duration=0.3", "controller.law=pd_gravity"]),            # sines
+])
+def test_native_laws_and_trajectories_equal_the_python_ones(native_ok, cache, scenario, sets):
+    """Every output of every unit, at every instant, within 1e-12 of the Python units'."""
+    def load(more):
+        doc = load_document(SCEN / scenario, sets + more)
+        if doc["controller"]["law"] == "pid":  # as computed torque (the PID has no native twin)
+            doc["controller"] = {k: v for k, v in doc["controller"].items() if k in ("omega", "backend")}
+            doc["controller"]["law"] = "computed_torque"
+        return Scenario(doc, str(SCEN / scenario))
+
+    py = _trace(load([]), cache)
+    sc = load(NATIVE_ALL)
+    assert all("native" in str(u.fmu) for u in sc.to_system(cache).units)
+    nat = _trace(sc, cache)
+    assert set(nat.data) == set(py.data)
+    for key in py.data:
+        t_py, v_py = py.series(*key)
+        t_nat, v_nat = nat.series(*key)
+        assert np.array_equal(t_py, t_nat)
+        assert np.abs(v_py - v_nat).max() <= 1e-12, key
+    moved = [np.ptp(py.series("controller", f"tau[{i + 1}]")[1]) for i in range(3)]
+    assert max(moved) > 1e-2  # the comparison saw a working loop
+
+
+def test_a_law_without_a_native_implementation_falls_back_with_a_notice(native_ok, cache, capsys):
+    sc = Scenario.load(SCEN / "ur5_paden_panja.yaml", ["duration=0.05", "controller.backend=native",
+                                                       "trajectory.backend=native"])
+    system = sc.to_system(cache)
+    assert "native" not in str(system.units[2].fmu) and "native" in str(system.units[1].fmu)
+    err = capsys.readouterr().err
+    assert err.count("notice: native controller unavailable (law 'paden_panja' has no native implementation") == 1
+    assert Master(system, cache).run().completed
+
+
+def test_native_block_fmus_are_valid_and_declare_their_dependencies(native_ok, cache):
+    from pipeline.fmi import read_description
+
+    sc = Scenario.load(SCEN / "panda_computed_torque.yaml", NATIVE_ALL)
+    units = sc.to_system(cache).units
+    for u in units:
+        assert validate(u.fmu) == [], u.name
+    law = read_description(units[2].fmu)
+    assert set(law.variables["tau[1]"].dependencies) == {f"{v}[{i}]" for v in ("q", "dq", "q_d", "dq_d", "ddq_d")
+                                                          for i in range(1, 8)}
+    assert read_description(units[1].fmu).variables["q_d[3]"].dependencies == ()

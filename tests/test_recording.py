@@ -158,3 +158,110 @@ def test_view_without_a_display_or_a_viewer_says_what_to_do(pd_log, monkeypatch)
     assert r.exit_code == 1 and "--save" in r.output and "Traceback" not in r.output
     r = CliRunner().invoke(main, ["view", str(path), "--no-spawn"])  # nothing listens on 9876 here
     assert r.exit_code == 1 and "no rerun viewer is listening" in r.output
+
+
+@pytest.mark.parametrize("sets", [
+    [],                                   # one rate: instants encoded a chunk at a time
+    ["controller.period=2ms"],            # two rates: a message per channel read at the instant
+])
+def test_every_recorded_value_is_what_the_master_computed(tmp_path, cache, sets):
+    """Decoded independently (mcap + mcap-ros2), in file order and in index order: every
+    message of every channel carries the outputs the master read at its instant, bit for bit,
+    and /tf the transforms of the recorded q, across many chunks."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_master import Trace
+    from pipeline.urdf_tf import MovingFrames, quaternion_xyzw
+
+    sc = Scenario.load(ROOT / "scenarios/panda_computed_torque.yaml", ["duration=0.7"] + sets)
+    trace = Trace()
+    path, res = run_scenario(sc, tmp_path, cache_dir=cache, observers=(trace,))
+    assert res.completed
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        in_file = [(c.topic, m.log_time, m.data) for _, c, m in reader.iter_messages(log_time_order=False)]
+        f.seek(0)
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        by_index = [(c.topic, m.log_time, m.data) for _, c, m in reader.iter_messages(log_time_order=True)]
+        f.seek(0)
+        summary = make_reader(f).get_summary()
+        f.seek(0)
+        decoded = {}
+        for _, c, m, ros in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            decoded.setdefault(c.topic, []).append((m.log_time, ros))
+    assert len(summary.chunk_indexes) >= 4
+    _check_message_indexes(path)
+    assert sorted(in_file, key=lambda x: x[1]) == sorted(by_index, key=lambda x: x[1])
+    assert [t for _, t, _ in in_file] == sorted(t for _, t, _ in in_file)  # written in time order
+
+    def values(unit, var, n=7):
+        cols = [trace.series(unit, f"{var}[{i + 1}]") for i in range(n)]
+        return cols[0][0], np.column_stack([c[1] for c in cols])
+
+    fields = {"/joint_states": [("plant", "q", "position"), ("plant", "dq", "velocity"),
+                                ("plant", "tau_applied", "effort")],
+              "/reference": [("trajectory", "q_d", "position"), ("trajectory", "dq_d", "velocity")],
+              "/controller/tau": [("controller", "tau", "effort")],
+              "/controller/error": [("controller", "e", "position"), ("controller", "de", "velocity")]}
+    for topic, parts in fields.items():
+        msgs = decoded[topic]
+        for unit, var, field_name in parts:
+            t, v = values(unit, var)
+            assert [m[0] for m in msgs] == t.tolist(), topic
+            assert np.array_equal(np.array([getattr(m, field_name) for _, m in msgs]), v), (topic, var)
+        assert all(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == t for t, m in msgs)
+    t_w, w = values("controller", "w")
+    assert np.array_equal(np.array([m.data for _, m in decoded["/controller/w"]]), w)
+    t_q, q = values("plant", "q")
+    tree = TfTree(sc.spec["urdf"], RobotModel(sc.spec).joint_names)
+    moving = MovingFrames(tree)
+    tf = decoded["/tf"]
+    assert [t for t, _ in tf] == list(range(0, 700_000_001, 10_000_000))
+    for t, m in tf:
+        qk = q[t_q.tolist().index(t)]
+        for x, (parent, child, T) in zip(m.transforms, tree.moving_transforms(qk)):
+            assert (x.header.frame_id, x.child_frame_id) == (parent, child)
+            assert x.header.stamp.nanosec == t % 10**9
+            p = x.transform.translation
+            assert np.allclose([p.x, p.y, p.z], T[:3, 3], atol=1e-12)
+            r = x.transform.rotation
+            qq = quaternion_xyzw(T[:3, :3])
+            assert np.allclose([r.x, r.y, r.z, r.w], qq, atol=1e-12) or np.allclose([r.x, r.y, r.z, r.w], -qq, atol=1e-12)
+
+
+def _check_message_indexes(path):
+    """Every MessageIndex entry points at a Message record of its channel and log time, every
+    message is indexed once, and the chunk's time range and CRC are right (readers that seek
+    by the index depend on this; the mcap package's readers above do not use the offsets)."""
+    import struct
+    import zlib
+
+    import zstandard
+    from mcap.records import Chunk, MessageIndex
+    from mcap.stream_reader import StreamReader
+
+    chunk, seen, total = None, 0, 0
+    with open(path, "rb") as f:
+        for record in StreamReader(f, emit_chunks=True).records:
+            if isinstance(record, Chunk):
+                if chunk is not None:
+                    assert seen == len(messages)
+                chunk = zstandard.ZstdDecompressor().decompress(record.data, max_output_size=record.uncompressed_size)
+                assert zlib.crc32(chunk) == record.uncompressed_crc
+                messages, at = {}, 0
+                while at < len(chunk):  # walk the chunk's records
+                    op, length = struct.unpack_from("<BQ", chunk, at)
+                    if op == 0x05:
+                        cid, _, log_time = struct.unpack_from("<HIQ", chunk, at + 9)
+                        messages[at] = (cid, log_time)
+                        assert record.message_start_time <= log_time <= record.message_end_time
+                    at += 9 + length
+                assert at == len(chunk)
+                seen = 0
+                total += len(messages)
+            elif isinstance(record, MessageIndex):
+                for log_time, offset in record.records:
+                    assert messages[offset] == (record.channel_id, log_time)
+                    seen += 1
+    assert chunk is not None and seen == len(messages) and total > 0

@@ -10,6 +10,7 @@
 #include <pinocchio/algorithm/energy.hpp>
 
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -141,6 +142,28 @@ void refresh_energy(Plant& p) {
     p.energy_fresh = true;
 }
 
+// FMU state: the time, the state x and every variable (doubles: t, x, values, ints)
+struct State { std::vector<double> d; };
+
+std::vector<double> pack(const Plant& p) {
+    std::vector<double> d{p.t};
+    d.insert(d.end(), p.x.data(), p.x.data() + p.x.size());
+    d.insert(d.end(), p.values.begin(), p.values.end());
+    for (int i : p.ints) d.push_back(i);
+    return d;
+}
+
+bool unpack(Plant& p, const std::vector<double>& d) {
+    size_t nx = p.x.size(), nv = p.values.size(), ni = p.ints.size();
+    if (d.size() != 1 + nx + nv + ni) return false;
+    p.t = d[0];
+    for (size_t i = 0; i < nx; i++) p.x[i] = d[1 + i];
+    for (size_t i = 0; i < nv; i++) p.values[i] = d[1 + nx + i];
+    for (size_t i = 0; i < ni; i++) p.ints[i] = (int)d[1 + nx + nv + i];
+    p.fresh = p.energy_fresh = false;
+    return true;
+}
+
 }  // namespace
 
 extern "C" {
@@ -230,17 +253,49 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
     return fmi2OK;
 }
 
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {
+    auto* st = *s ? static_cast<State*>(*s) : new State();
+    st->d = pack(*static_cast<Plant*>(c));
+    *s = st;
+    return fmi2OK;
+}
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
+    return s && unpack(*static_cast<Plant*>(c), static_cast<State*>(s)->d) ? fmi2OK : fmi2Error;
+}
+fmi2Status fmi2FreeFMUstate(fmi2Component, fmi2FMUstate* s) {
+    delete static_cast<State*>(*s);
+    *s = nullptr;
+    return fmi2OK;
+}
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component, fmi2FMUstate s, size_t* size) {
+    *size = sizeof(size_t) + sizeof(double) * static_cast<State*>(s)->d.size();
+    return fmi2OK;
+}
+fmi2Status fmi2SerializeFMUstate(fmi2Component, fmi2FMUstate s, fmi2Byte out[], size_t size) {
+    const auto& d = static_cast<State*>(s)->d;
+    size_t n = d.size();
+    if (size < sizeof n + sizeof(double) * n) return fmi2Error;
+    std::memcpy(out, &n, sizeof n);
+    std::memcpy(out + sizeof n, d.data(), sizeof(double) * n);
+    return fmi2OK;
+}
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component, const fmi2Byte in[], size_t size, fmi2FMUstate* s) {
+    size_t n;
+    if (size < sizeof n) return fmi2Error;
+    std::memcpy(&n, in, sizeof n);
+    if (size < sizeof n + sizeof(double) * n) return fmi2Error;
+    auto* st = new State();
+    st->d.resize(n);
+    std::memcpy(st->d.data(), in + sizeof n, sizeof(double) * n);
+    *s = st;
+    return fmi2OK;
+}
+
 #define UNSUPPORTED(name, ...) fmi2Status name(__VA_ARGS__) { return fmi2Error; }
 UNSUPPORTED(fmi2GetBoolean, fmi2Component, const fmi2ValueReference[], size_t, fmi2Boolean[])
 UNSUPPORTED(fmi2SetBoolean, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Boolean[])
 UNSUPPORTED(fmi2GetString, fmi2Component, const fmi2ValueReference[], size_t, fmi2String[])
 UNSUPPORTED(fmi2SetString, fmi2Component, const fmi2ValueReference[], size_t, const fmi2String[])
-UNSUPPORTED(fmi2GetFMUstate, fmi2Component, fmi2FMUstate*)
-UNSUPPORTED(fmi2SetFMUstate, fmi2Component, fmi2FMUstate)
-UNSUPPORTED(fmi2FreeFMUstate, fmi2Component, fmi2FMUstate*)
-UNSUPPORTED(fmi2SerializedFMUstateSize, fmi2Component, fmi2FMUstate, size_t*)
-UNSUPPORTED(fmi2SerializeFMUstate, fmi2Component, fmi2FMUstate, fmi2Byte[], size_t)
-UNSUPPORTED(fmi2DeSerializeFMUstate, fmi2Component, const fmi2Byte[], size_t, fmi2FMUstate*)
 UNSUPPORTED(fmi2GetDirectionalDerivative, fmi2Component, const fmi2ValueReference[], size_t, const fmi2ValueReference[],
             size_t, const fmi2Real[], fmi2Real[])
 UNSUPPORTED(fmi2EnterEventMode, fmi2Component)
