@@ -1,9 +1,21 @@
 """Closed-loop speed: panda, computed-torque tracking, 1 kHz, plant + trajectory + controller.
 
-Runs, back to back in one process: the FMU loop with MCAP recording, the FMU loop without
-recording, and the bare in-process loop of the same maths (pipeline/reference_loop.py).
-Prints steps/s and the ratios measured in this run (absolute times drift on a shared machine)
-and writes them to a JSON file.
+Runs, back to back in one process, interleaved (best of --repeat kept, so that the ratios of one
+run compare like with like on a shared machine):
+
+  reference_recorded     native FMUs, the plant one RK4 step per 1 ms period (the same plant
+                         step as Drake's discrete plant), recorded to MCAP: the reference loop
+  reference_unrecorded   the same without the recorder (same divergence guards)
+  native_recorded        native FMUs, the plant's default 4 RK4 substeps per period, recorded
+  python_recorded        the Python FMUs (pythonfmu), default plant, recorded
+  python_unrecorded      the same without the recorder
+  in_process             the bare in-process loop of the same maths (pipeline/reference_loop.py,
+                         pinocchio from Python), the reference loop's plant step
+  drake                  Drake's InverseDynamicsController, ZOH at 1 kHz, discrete plant at 1 ms
+                         (benchmarks/drake_loop.py), when pydrake is installed
+
+It prints steps/s and the ratios, the validation time of the reference 10 s log, the cost per
+step of a 60 s run against a 10 s run and the memory a 60 s run adds, and writes a JSON file.
 
     python benchmarks/closed_loop.py [--duration 10] [--short] [--json benchmarks/closed_loop.json]
 """
@@ -11,40 +23,64 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
+import resource
 import tempfile
 import time
 from pathlib import Path
 
-import os
-
 ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = ROOT / "scenarios" / "panda_computed_torque.yaml"
+NATIVE = ["plant.backend=native", "controller.backend=native", "trajectory.backend=native"]
+ONE_STEP = ["plant.h_int=0.001"]  # one RK4 step per 1 ms period
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
-    ap.add_argument("--short", action="store_true", help="1 s simulated: a sanity check of the ratios' direction")
+    ap.add_argument("--short", action="store_true", help="1 s simulated, one repeat: a sanity check of the ratios' direction")
     ap.add_argument("--json", default=str(ROOT / "benchmarks" / "closed_loop.json"))
-    ap.add_argument("--no-scaling", action="store_true", help="skip the 60 s run (cost and memory vs duration)")
-    ap.add_argument("--repeat", type=int, default=3, help="interleaved repeats of each loop (best kept)")
+    ap.add_argument("--no-scaling", action="store_true", help="skip the 60 s runs (cost and memory vs duration)")
+    ap.add_argument("--repeat", type=int, default=5, help="interleaved repeats of each loop (best kept)")
     args = ap.parse_args(argv)
     duration = 1.0 if args.short else args.duration
 
+    from pipeline.logreader import read_log
     from pipeline.master import Master
     from pipeline.reference_loop import run_in_process
-    from pipeline.run import run_scenario
+    from pipeline.run import DEFAULT_GUARDS, run_scenario
     from pipeline.scenario import Scenario, default_cache_dir
+    from pipeline.validate import validate_log
 
-    scen = ROOT / "scenarios" / "panda_computed_torque.yaml"
-    sc = Scenario.load(scen, [f"duration={duration}"])
-    steps = sc.typed.duration // sc.typed.period
     cache = default_cache_dir()
-    sc.to_system(cache)  # build the FMUs before timing
+    tmp = Path(tempfile.mkdtemp(prefix="mocosim-bench-"))
 
-    native = Scenario.load(scen, [f"duration={duration}", "plant.backend=native"])
-    has_native = "native" in str(native.to_system(cache).units[0].fmu)  # compiles it once (cached)
-    drake = None
+    def scenario(sets, seconds=duration):
+        sc = Scenario.load(SCENARIO, [f"duration={seconds}"] + sets)
+        sc.to_system(cache)  # build (or compile, about a minute the first time) before timing
+        return sc
+
+    ref, native, python = scenario(NATIVE + ONE_STEP), scenario(NATIVE), scenario([])
+    has_native = all("native" in str(u.fmu) for u in ref.to_system(cache).units)
+    steps = ref.typed.duration // ref.typed.period
+
+    def recorded(sc, name):
+        def run():
+            _, res = run_scenario(sc, log_path=tmp / f"{name}.mcap", cache_dir=cache)
+            assert res.completed, res.reason
+        return run
+
+    def unrecorded(sc):
+        system = sc.to_system(cache)
+        return lambda: Master(system, cache, guards=DEFAULT_GUARDS).run([]).completed or 1 / 0
+
+    loops = {"reference_recorded": recorded(ref, "reference"), "reference_unrecorded": unrecorded(ref),
+             "native_recorded": recorded(native, "native"), "python_recorded": recorded(python, "python"),
+             "python_unrecorded": unrecorded(python), "in_process": lambda: run_in_process(ref)}
+    if not has_native:
+        for k in ("reference_recorded", "reference_unrecorded", "native_recorded"):
+            loops.pop(k)
     import importlib.util
 
     if importlib.util.find_spec("pydrake") is not None:  # the Drake loop, when drake is installed
@@ -55,96 +91,88 @@ def main(argv=None):
         sys.path.insert(0, str(ROOT / "benchmarks"))
         from drake_loop import drake_steps_per_s
 
-        tr = sc.resolved["trajectory"]
-        drake = lambda: drake_steps_per_s(duration, sc.resolved["plant"]["q0"], tr["q_goal"],  # noqa: E731
-                                          float(tr["t_start"]), float(tr["T"]),
-                                          float(sc.resolved["controller"]["omega"][0]))
+        tr = ref.resolved["trajectory"]
+        loops["drake"] = lambda: drake_steps_per_s(duration, ref.resolved["plant"]["q0"], tr["q_goal"],
+                                                   float(tr["t_start"]), float(tr["T"]),
+                                                   float(ref.resolved["controller"]["omega"][0]))
 
-    def timed(fn):
+    def timed(name, fn):
+        if name == "drake":
+            return fn()  # it times its own simulation (the diagram is built outside)
         t = time.perf_counter()
         fn()
         return steps / (time.perf_counter() - t)
 
-    def recorded(scenario):
-        with tempfile.TemporaryDirectory() as tmp:
-            _, res = run_scenario(scenario, log_path=Path(tmp) / "b.mcap", cache_dir=cache)
-            assert res.completed, res.reason
-
-    def unrecorded():
-        assert Master(sc.to_system(cache), cache).run([]).completed
-
-    loops = {"fmu_recorded": lambda: recorded(sc), "fmu_unrecorded": unrecorded,
-             "in_process": lambda: run_in_process(sc)}
-    if has_native:
-        loops["fmu_native_plant_recorded"] = lambda: recorded(native)
-    results = {k: 0.0 for k in loops}
-    if drake:
-        results["drake"] = 0.0
-    # interleaved repeats, best of each: the ratios of one run then compare like with like
+    best = {k: 0.0 for k in loops}
     for _ in range(1 if args.short else args.repeat):
         for name, fn in loops.items():
-            results[name] = max(results[name], timed(fn))
-        if drake:
-            results["drake"] = max(results["drake"], drake())
+            best[name] = max(best[name], timed(name, fn))
 
-    import resource
+    ratios = {}
 
-    from pipeline.validate import validate_log
+    def ratio(key, a, b, minus_one=False):
+        if a in best and b in best:
+            ratios[key] = round(best[a] / best[b] - (1.0 if minus_one else 0.0), 3)
+
+    ratio("reference_recorded / drake", "reference_recorded", "drake")
+    ratio("recording overhead (reference)", "reference_unrecorded", "reference_recorded", True)
+    ratio("native_recorded / drake", "native_recorded", "drake")
+    ratio("python_recorded / drake", "python_recorded", "drake")
+    ratio("recording overhead (python)", "python_unrecorded", "python_recorded", True)
+    ratio("reference_unrecorded / in_process", "reference_unrecorded", "in_process")
+    ratio("native_recorded / python_recorded", "native_recorded", "python_recorded")
 
     extra = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        log, _ = run_scenario(sc, log_path=Path(tmp) / "v.mcap", cache_dir=cache)
-        t = time.perf_counter()
-        validate_log(log)
-        extra["validate_s"] = round(time.perf_counter() - t, 3)
-        extra["validated_log_s"] = duration
-        if not (args.short or args.no_scaling):
-            def per_step(seconds):
-                s2 = Scenario.load(scen, [f"duration={seconds}"])
-                t = time.perf_counter()
-                run_scenario(s2, log_path=Path(tmp) / f"d{seconds}.mcap", cache_dir=cache)
-                return (time.perf_counter() - t) / (s2.typed.duration // s2.typed.period)
+    main_log = tmp / ("reference.mcap" if has_native else "python.mcap")
+    if has_native:  # what one RK4 step per period costs in accuracy here
+        q1 = read_log(tmp / "reference.mcap").signal("/joint_states").fields["position"]
+        q4 = read_log(tmp / "native.mcap").signal("/joint_states").fields["position"]
+        extra["max |q(1 RK4 step/ms) - q(4 substeps/ms)| [rad]"] = float(f"{abs(q1 - q4).max():.3g}")
+    t = time.perf_counter()
+    validate_log(main_log)
+    extra["validate_s"] = round(time.perf_counter() - t, 3)
+    extra["validated_log_s"] = duration
+    if not (args.short or args.no_scaling):
+        sets = NATIVE + ONE_STEP if has_native else []
+        long, short_ = scenario(sets, 60), scenario(sets, 10)
 
-            per_step_10 = per_step(10)  # back to back, the same way
-            rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-            per_step_60 = per_step(60)
-            rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-            extra["cost_per_step_60s_over_10s"] = round(per_step_60 / per_step_10, 3)
-            extra["peak_rss_growth_MiB_for_60s_run"] = round((rss1 - rss0) / 1024, 1)
+        def per_step(sc, name):
+            t = time.perf_counter()
+            run_scenario(sc, log_path=tmp / f"{name}.mcap", cache_dir=cache)
+            return (time.perf_counter() - t) / (sc.typed.duration // sc.typed.period)
 
-    report = {
-        "loop": "panda computed torque, 1 kHz, plant+trajectory+controller",
-        "simulated_s": duration,
-        "steps": steps,
-        "steps_per_s": {k: round(v, 1) for k, v in results.items()},
-        "ratios": {
-            "fmu_recorded / in_process": round(results["fmu_recorded"] / results["in_process"], 3),
-            "fmu_unrecorded / in_process": round(results["fmu_unrecorded"] / results["in_process"], 3),
-            "recording overhead": round(results["fmu_unrecorded"] / results["fmu_recorded"] - 1.0, 3),
-            **({"fmu_recorded / drake": round(results["fmu_recorded"] / results["drake"], 3)}
-               if "drake" in results else {}),
-            **({"fmu_native_plant_recorded / fmu_recorded":
-                round(results["fmu_native_plant_recorded"] / results["fmu_recorded"], 3)}
-               if "fmu_native_plant_recorded" in results else {}),
-            **({"fmu_native_plant_recorded / drake":
-                round(results["fmu_native_plant_recorded"] / results["drake"], 3)}
-               if "fmu_native_plant_recorded" in results and "drake" in results else {}),
-        },
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
-        **extra,
-    }
+        rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        p60 = per_step(long, "d60")
+        rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        p10 = per_step(short_, "d10")
+        for _ in range(2):  # interleaved, best of three each
+            p60 = min(p60, per_step(long, "d60"))
+            p10 = min(p10, per_step(short_, "d10"))
+        extra["cost_per_step_60s_over_10s"] = round(p60 / p10, 3)
+        extra["peak_rss_growth_MiB_for_60s_run"] = round((rss1 - rss0) / 1024, 1)
+
+    report = {"loop": "panda computed torque, 1 kHz, plant+trajectory+controller", "simulated_s": duration,
+              "steps": steps, "steps_per_s": {k: round(v, 1) for k, v in best.items()}, "ratios": ratios,
+              "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+              **extra}
     for k, v in report["steps_per_s"].items():
-        print(f"{k:<16} {v:>10.0f} steps/s")
-    for k, v in report["ratios"].items():
-        print(f"{k:<28} {v:>7.3f}")
+        print(f"{k:<24} {v:>10.0f} steps/s")
+    for k, v in ratios.items():
+        print(f"{k:<36} {v:>7.3f}")
     for k, v in extra.items():
-        print(f"{k:<36} {v}")
-    # a sanity check of the direction, not a timed test: the FMU loop cannot beat its own maths
-    if results["fmu_unrecorded"] > 1.5 * results["in_process"]:
-        raise SystemExit("implausible: the FMU loop is faster than the bare loop of the same maths")
+        print(f"{k:<48} {v}")
+    # a sanity check of the direction, not a timed test
+    if best["python_unrecorded"] > 1.5 * best["in_process"]:
+        raise SystemExit("implausible: the Python FMU loop is faster than the bare loop of the same maths")
+    for a, b in (("reference_unrecorded", "reference_recorded"), ("python_unrecorded", "python_recorded")):
+        if a in best and best[b] > 1.5 * best[a]:
+            raise SystemExit(f"implausible: {b} is faster than {a}")
     if not args.short:
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
         print(f"wrote {args.json}")
+    import shutil
+
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,11 @@ def drake_steps_per_s(duration: float, q0, q_goal, t_start: float, T: float, ome
     from pydrake.all import (DiagramBuilder, InverseDynamicsController, MultibodyPlant, Parser,
                              PiecewisePolynomial, Simulator, TrajectorySource, ZeroOrderHold)
 
+    import logging
+
     from controllers.robots import example_robot_data_dir
+
+    logging.getLogger("drake").setLevel(logging.ERROR)  # the URDF's unsupported tags, at every parse
 
     urdf = (example_robot_data_dir() / "robots" / "panda_description" / "urdf" / "panda.urdf").read_text()
     for j in ("panda_finger_joint1", "panda_finger_joint2"):  # 7 DOF, as our model
@@ -48,5 +52,5 @@ def drake_steps_per_s(duration: float, q0, q_goal, t_start: float, T: float, ome
     sim.AdvanceTo(duration)
     wall = time.perf_counter() - t
     q_end = plant.GetPositions(ctx)
-    assert np.abs(q_end - np.asarray(q_goal)).max() < 0.05, "the Drake loop did not track"
+    assert np.abs(q_end - traj.value(duration).ravel()).max() < 0.05, "the Drake loop did not track"
     return duration / h / wall

@@ -7,6 +7,7 @@ unit and step on the hot path). Every fmpy error passes through `_call` into a R
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import shutil
 import zipfile
@@ -82,11 +83,23 @@ def safe_extract(path: Path, target: Path) -> Path:
     return target
 
 
+_DESCRIPTIONS: dict[tuple, FmuDescription] = {}  # (path, size, mtime) -> description, per process
+
+
 def read_description(path: str | Path) -> FmuDescription:
-    """The variables, structure and capabilities of an FMU (FMI 2.0 or 3.0, co-simulation)."""
+    """The variables, structure and capabilities of an FMU (FMI 2.0 or 3.0, co-simulation).
+    Read once per process and file version (a batch or a benchmark runs the same FMUs often)."""
     path = Path(path)
     if not path.is_file():
         raise UserError("FMU file not found", file=str(path))
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _DESCRIPTIONS:
+        _DESCRIPTIONS[key] = _read_description(path)
+    return _DESCRIPTIONS[key]
+
+
+def _read_description(path: Path) -> FmuDescription:
     try:
         md = fmpy.read_model_description(str(path))
     except Exception as exc:  # fmpy raises many kinds for a corrupt archive or XML
@@ -298,6 +311,35 @@ class FmuInstance:
         """The bare ctypes function (no per-call wrapper); its status is checked by `_check`."""
         raw = self.fmu._functions.get(name) if hasattr(self.fmu, "_functions") else None
         return raw if raw is not None else getattr(self.fmu, name)
+
+    def bind(self, buf, what: str):
+        """A call without arguments that gets (what="get") or sets ("set") the values of a
+        prepared buffer and returns the FMI status: for FMI 2 the C function itself with its
+        arguments bound (no Python in between); for FMI 3 it raises on error and returns 0."""
+        if not buf[4]:
+            return lambda: 0
+        if self.v3:
+            method = self.get_real if what == "get" else self.set_real
+
+            def call():
+                method(buf, None)
+                return 0
+            return call
+        raw = self._get_raw if what == "get" else self._set_raw
+        return functools.partial(raw, self.fmu.component, buf[0], buf[3], buf[1])
+
+    def bind_step(self):
+        """step(t [s], h [s], 1) -> FMI status: the doStep call with the instance bound."""
+        if self.v3:
+            def step(t, h, _):
+                self._call("doStep", self.fmu.doStep, t, h)
+                return 0
+            return step
+        return functools.partial(self._step_raw, self.fmu.component)
+
+    def check(self, status, what, t_ns):
+        """A RunError for an error or fatal status (warnings pass)."""
+        self._check(status, what, t_ns)
 
     def _check(self, status, what, t_ns):
         if status > 1:  # error, fatal (discard and pending are not used by co-simulation here)

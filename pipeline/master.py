@@ -94,9 +94,18 @@ def _expand(desc: FmuDescription, unit: str, name: str, what: str) -> list[str]:
     raise UserError(f"unit {unit!r} has no variable {name!r}{did_you_mean(name, prefixes)}", key=what)
 
 
+def _as_slice(idx: np.ndarray):
+    """A slice for consecutive indices (a view, no copy), else the index array."""
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
+
+
 @dataclass
 class _Line:
-    """A connection group: elements from one source segment to one receiver, one latency."""
+    """A connection group: elements from one source segment to one receiver, one latency.
+    With latency 0 the line is direct: a value sent is written into the receiver's input
+    buffer at once (no queue); otherwise it waits in `queue` until its arrival instant."""
     src_seg: int
     src_idx: np.ndarray
     dst_unit: int
@@ -104,24 +113,21 @@ class _Line:
     latency_ns: int
     initial: object
     queue: collections.deque = field(default_factory=collections.deque)
-    current: np.ndarray | None = None
-    arrived: bool = False     # latency 0: a value was pushed and not yet taken
+    current: np.ndarray | None = None  # delayed lines: the value arrived last
+
+    @property
+    def direct(self) -> bool:
+        return not self.latency_ns
 
     def push(self, t_ns: int, values: np.ndarray):
+        """A delayed line's value sent at t_ns."""
         v = values[self.src_idx]  # a copy (index array)
-        if not self.latency_ns:   # arrives at once: no queue
-            self.current = v
-            self.arrived = True
-            return
         if self.current is None and self.initial == "first":
             self.current = v
         self.queue.append((t_ns + self.latency_ns, t_ns, v))
 
     def advance(self, t_ns: int) -> bool:
         """Take what arrived by t_ns; True when something did."""
-        if not self.latency_ns:
-            arrived, self.arrived = self.arrived, False
-            return arrived
         q = self.queue
         arrived = False
         while q and q[0][0] <= t_ns:
@@ -264,6 +270,7 @@ class Master:
         self.lines = [_Line(k, np.array(src), di, np.array(dst), lat, init)
                       for (k, di, lat, _), (src, dst, init) in groups.items()]
         self.lines_into = [[ln for ln in self.lines if ln.dst_unit == i] for i in range(nU)]
+        self.delayed_into = [[ln for ln in lines if not ln.direct] for lines in self.lines_into]
         self.lines_from_seg = [[ln for ln in self.lines if ln.src_seg == k] for k in range(len(segs))]
         # whether a segment must set its unit's inputs before reading (it depends on some)
         self.seg_set = [bool(ins) for _, _, ins in segs]
@@ -380,8 +387,12 @@ class Master:
                     buf[2][j] = float(start) if start not in (None, "") else 0.0
             for ln in self.lines:
                 if ln.initial not in ("start", "first"):
-                    ln.current = np.full(len(ln.dst_slots), float(ln.initial))
+                    if ln.direct:
+                        set_bufs[ln.dst_unit][2][ln.dst_slots] = float(ln.initial)
+                    else:
+                        ln.current = np.full(len(ln.dst_slots), float(ln.initial))
             self._unsent = [True] * len(insts)  # every unit's inputs are set at the first instant
+            self._dirty = [False] * len(insts)  # a direct line wrote into the unit's input buffer
             guards = self._guard_plan()
             periods = self.periods
             k0 = int(self.resume["k"]) if self.resume else 0
@@ -392,10 +403,19 @@ class Master:
             active = [True] * len(insts)
             # observers that want each segment's values as it is read (others read self.outputs)
             self._out_observers = [o for o in observers if type(o).on_outputs is not Observer.on_outputs]
-            self._seg_plan = [(k, i, insts[i], get_bufs[k], names, self.lines_from_seg[k], self.seg_set[k],
-                               np.zeros(len(names)), self.units[i].name)
-                              for k, (i, names, _) in enumerate(self.segments)]
-            steppers = [(i, inst, periods[i], set_bufs[i]) for i, inst in enumerate(insts)]
+            setters = [inst.bind(buf, "set") for inst, buf in zip(insts, set_bufs)]
+            self._seg_plan = []
+            for k, (i, names, _) in enumerate(self.segments):
+                lines = self.lines_from_seg[k]
+                copies = [(set_bufs[ln.dst_unit][2], _as_slice(ln.dst_slots), _as_slice(ln.src_idx))
+                          for ln in lines if ln.direct]
+                self._seg_plan.append((k, i, insts[i], insts[i].bind(get_bufs[k], "get"), get_bufs[k][2], names,
+                                       copies, sorted({ln.dst_unit for ln in lines if ln.direct}),
+                                       [ln for ln in lines if not ln.direct], self.seg_set[k], setters[i],
+                                       np.zeros(len(names)), self.units[i].name))
+            self._setters = setters
+            steppers = [(i, inst, periods[i], set_bufs[i], setters[i], inst.bind_step(), periods[i] * 1e-9,
+                         self.may_cut[i], bool(self.delayed_into[i])) for i, inst in enumerate(insts)]
             for k in range(k0, K + 1):
                 t = t0 + k * h
                 self.t_ns = t
@@ -408,9 +428,20 @@ class Master:
                     obs.on_instant(t)
                 if k == K:
                     break
-                for i, inst, H, set_buf in steppers:
-                    if active[i]:
-                        self._step_unit(i, inst, t, H, set_buf)
+                unsent, dirty = self._unsent, self._dirty
+                for i, inst, H, set_buf, set_call, step, Hs, may_cut, delayed in steppers:
+                    if not active[i]:
+                        continue
+                    if (delayed or unsent[i] or dirty[i]) and self._apply_arrivals(i, t, set_buf):
+                        st = set_call()
+                        if st > 1:
+                            inst.check(st, "fmi2SetReal", t)
+                    if may_cut:
+                        self._split_step(i, inst, t, H, set_buf)
+                    else:
+                        st = step(t * 1e-9, Hs, 1)
+                        if st > 1:
+                            inst.check(st, "doStep", t)
                 result.steps = k + 1
                 result.t_end_ns = t + h
                 if stop[0]:
@@ -472,61 +503,72 @@ class Master:
             ln.current = None if saved["current"] is None else np.array(saved["current"])
 
     def _guard_plan(self):
-        """(positions in self.outputs, bounds, (unit, variable) per position) of the guards."""
-        where, bounds, names = [], [], []
+        """Per guarded run of consecutive outputs with one bound: (slice of self.outputs,
+        bound, [(unit, variable) per element])."""
+        plan = []
         for ref, bound in self.guards.items():
             i, elems = self._split(ref, "guards")
             for nme in elems:
                 for k, (si, snames, _) in enumerate(self.segments):
                     if si == i and nme in snames:
-                        where.append(self.output_slices[k][0] + snames.index(nme))
-                        bounds.append(float(bound))
-                        names.append((self.units[i].name, nme))
-        return np.array(where, dtype=int), np.array(bounds), names
+                        at = self.output_slices[k][0] + snames.index(nme)
+                        last = plan[-1] if plan else None
+                        if last and last[1] == float(bound) and last[0].stop == at:
+                            plan[-1] = (slice(last[0].start, at + 1), last[1], last[2] + [(self.units[i].name, nme)])
+                        else:
+                            plan.append((slice(at, at + 1), float(bound), [(self.units[i].name, nme)]))
+        return plan
 
     def _evaluate(self, t, active, set_bufs, guards):
-        stamp, out_obs = self.seg_stamp, self._out_observers
-        for k, i, inst, gbuf, names, lines, must_set, zeros, unit in self._seg_plan:
+        stamp, out_obs, dirty = self.seg_stamp, self._out_observers, self._dirty
+        for (k, i, inst, get, values, names, copies, receivers, delayed, must_set, set_call, zeros,
+             unit) in self._seg_plan:
             if not active[i]:
                 continue
             if must_set and self._apply_arrivals(i, t, set_bufs[i]):
-                inst.set_real(set_bufs[i], t)
-            values = inst.get_real(gbuf, t)
+                st = set_call()
+                if st > 1:
+                    inst.check(st, "fmi2SetReal", t)
+            st = get()
+            if st > 1:
+                inst.check(st, "fmi2GetReal", t)
             if values.dot(zeros) != 0.0:  # x * 0 is 0 for every finite x, nan for nan and inf
                 bad = names[int(np.flatnonzero(~np.isfinite(values))[0])]
                 raise RunError("non-finite output", unit=unit, variable=bad, t_ns=t)
-            for ln in lines:
+            for dst, dst_slots, src_slots in copies:  # latency 0: into the receiver's buffer now
+                dst[dst_slots] = values[src_slots]
+            for j in receivers:
+                dirty[j] = True
+            for ln in delayed:
                 ln.push(t, values)
             stamp[k] = t
             for obs in out_obs:
                 obs.on_outputs(t, unit, names, values)
-        where, bounds, names = guards  # a value held since its last read passed then: check all
-        if len(where) and (np.abs(self.outputs[where]) > bounds).any():
-            j = int(np.flatnonzero(np.abs(self.outputs[where]) > bounds)[0])
-            (unit, nme), v = names[j], abs(float(self.outputs[where[j]]))
-            raise RunError(f"diverged: |{nme}| = {v:.6g} > {bounds[j]:g}", unit=unit, variable=nme, t_ns=t)
+        out = self.outputs
+        for where, bound, names in guards:  # a value held since its last read passed then: check all
+            v = out[where].tolist()          # (a list's max and min cost less than numpy's here)
+            if max(v) > bound or min(v) < -bound:
+                j = next(j for j, x in enumerate(v) if abs(x) > bound)
+                unit, nme = names[j]
+                raise RunError(f"diverged: |{nme}| = {abs(v[j]):.6g} > {bound:g}", unit=unit, variable=nme, t_ns=t)
 
     def _apply_arrivals(self, i, t, buf) -> bool:
-        """Write into unit i's input buffer what has arrived on its connections by t. True when
-        the buffer differs from what the unit was last given (so that it must be set)."""
+        """Write into unit i's input buffer what has arrived on its delayed connections by t
+        (direct ones wrote there when sent). True when the buffer differs from what the unit
+        was last given (so that it must be set)."""
         arr = buf[2]
-        changed = self._unsent[i]
-        for ln in self.lines_into[i]:
-            if ln.advance(t) or (changed and ln.current is not None):
+        unsent = self._unsent[i]
+        changed = unsent or self._dirty[i]
+        for ln in self.delayed_into[i]:
+            if ln.advance(t) or (unsent and ln.current is not None):
                 arr[ln.dst_slots] = ln.current
                 changed = True
-        self._unsent[i] = False
+        self._unsent[i] = self._dirty[i] = False
         return changed
 
-    def _step_unit(self, i, inst, t, H, set_buf):
-        if self._apply_arrivals(i, t, set_buf):
-            inst.set_real(set_buf, t)
-        if not self.may_cut[i]:
-            inst.do_step(t, H)
-            return
-        # arrival instants inside (t, t + H) of values sent by t
-        lines = self.lines_into[i]
-        cuts = sorted({a for ln in lines for (a, sent, _) in ln.queue if t < a < t + H and sent <= t})
+    def _split_step(self, i, inst, t, H, set_buf):
+        """Step over [t, t + H], split at the arrival instants inside it of values sent by t."""
+        cuts = sorted({a for ln in self.delayed_into[i] for (a, sent, _) in ln.queue if t < a < t + H and sent <= t})
         s = t
         for c in cuts:
             inst.do_step(s, c - s)

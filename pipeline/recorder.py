@@ -34,8 +34,10 @@ class _Rows:
     instant's outputs are copied into a row; `flush` writes every channel's Message records of
     the buffered instants in time order, with /tf interleaved where due, as one block."""
 
-    def __init__(self, writer, plans, tf, t0: int, period: int, tf_every: int, width: int):
+    def __init__(self, writer, plans, tf, t0: int, period: int, tf_every: int, outputs: np.ndarray):
         self.w, self.tf, self.t0, self.period, self.tf_every = writer, tf, t0, period, tf_every
+        self.outputs = outputs
+        width = len(outputs)
         names, formats, offsets, parts, self.fields = [], [], [], [], []
         base = 0
         for c, (cid, rt, _, slots) in enumerate(plans):
@@ -74,10 +76,23 @@ class _Rows:
         self.rows = np.empty((self.cap, width))
         self.times = np.empty(self.cap, dtype=np.int64)
         self.n = 0
+        # the records of `cap` instants, written in place (names and layout stay from the template)
+        self.raw = np.empty((self.cap, base), dtype=np.uint8)
+        self.raw[:] = self.template
+        rec = self.raw.view(self.dtype).reshape(self.cap)
+        self.time_views = [rec[f"t{c}"] for _, c, _, _, _ in self.fields]
+        self.stamp_views = [rec[f"s{c}"] for _, c, stamped, _, _ in self.fields if stamped]
+        self.data_views = [(rec[name], g) for _, _, _, slots, _ in self.fields for name, g in slots]
+        if tf is not None:
+            self.tf_raw = np.empty((self.cap, len(self.tf_template)), dtype=np.uint8)
+            self.tf_raw[:] = self.tf_template
+            trec = self.tf_raw.view(self.tf_dtype).reshape(self.cap)
+            self.tf_views = (trec["t"], [trec[f"s{k}"] for k in fr], [trec[f"v{k}"] for k in fr])
 
-    def add(self, t_ns: int, outputs: np.ndarray):
+    def add(self, t_ns: int):
+        """Buffer this instant's outputs (the master's array)."""
         n = self.n
-        self.rows[n] = outputs
+        self.rows[n] = self.outputs
         self.times[n] = t_ns
         self.n = n + 1
         if n + 1 == self.cap:
@@ -89,18 +104,16 @@ class _Rows:
         if not m:
             return 0
         rows, ts = self.rows[:m], self.times[:m]
-        raw = np.empty((m, self.L), dtype=np.uint8)
-        raw[:] = self.template
-        rec = raw.view(self.dtype).reshape(m)
-        times = np.repeat(ts.astype(np.uint64)[:, None], 2, axis=1)
+        times = ts.astype(np.uint64)[:, None]
         stamp = (ts // 1_000_000_000).astype(np.uint32).astype(np.uint64) \
             | ((ts % 1_000_000_000).astype(np.uint64) << np.uint64(32))
-        for cid, c, stamped, slots, _ in self.fields:
-            rec[f"t{c}"] = times
-            if stamped:
-                rec[f"s{c}"] = stamp
-            for name, g in slots:
-                rec[name] = rows[:, g]
+        for v in self.time_views:
+            v[:m] = times
+        for v in self.stamp_views:
+            v[:m] = stamp
+        for v, g in self.data_views:
+            v[:m] = rows[:, g]
+        raw = self.raw[:m]
         r = np.arange(m)
         due = np.zeros(0, dtype=np.int64)
         if self.tf is not None:
@@ -110,19 +123,17 @@ class _Rows:
         else:  # a /tf record after the records of each instant where it is due
             cid, _, moving, g, _ = self.tf
             P, QUAT = moving.many(rows[due][:, g])
-            d, TL = len(due), len(self.tf_template)
-            tf_raw = np.empty((d, TL), dtype=np.uint8)
-            tf_raw[:] = self.tf_template
-            tf_rec = tf_raw.view(self.tf_dtype).reshape(d)
-            tf_rec["t"] = times[due]
+            d, TL = len(due), self.tf_raw.shape[1]
+            t_view, s_views, v_views = self.tf_views
+            t_view[:d] = times[due]
             values = np.concatenate([P, QUAT], axis=2)  # (d, frames, 7): x y z, qx qy qz qw
-            for k in range(values.shape[1]):
-                tf_rec[f"s{k}"] = stamp[due]
-                tf_rec[f"v{k}"] = values[:, k]
+            for k, (sv, vv) in enumerate(zip(s_views, v_views)):
+                sv[:d] = stamp[due]
+                vv[:d] = values[:, k]
             pieces, prev = [], 0
             for j, k in enumerate(due):
                 pieces.append(raw[prev:k + 1])
-                pieces.append(tf_raw[j])
+                pieces.append(self.tf_raw[j])
                 prev = k + 1
             pieces.append(raw[prev:])
             data = b"".join(pieces)
@@ -266,13 +277,13 @@ class McapRecorder(Observer):
             tf = (self._tf_channel, self._tf_template, self._moving, starts[k] + idx, k)
         self._tf_plan = tf
         # every segment read at every instant: instants are buffered and encoded together
-        self._rows = _Rows(w, self._plans, tf, t0, self._period, self.tf_every, len(self._outputs)) \
-            if len(set(master.periods)) == 1 else None
+        self._rows = None
+        vars(self).pop("on_instant", None)  # from an earlier run
+        if len(set(master.periods)) == 1:
+            self._rows = _Rows(w, self._plans, tf, t0, self._period, self.tf_every, self._outputs)
+            self.on_instant = self._rows.add  # the master calls it directly
 
     def on_instant(self, t_ns: int):
-        if self._rows is not None:
-            self._rows.add(t_ns, self._outputs)
-            return
         # several rates: a message per channel whose segments were read at this instant
         w, out, stamp = self.writer, self._outputs, self._stamps
         for cid, template, segs, slots in self._plans:
