@@ -26,7 +26,7 @@ def main():
         theirs.add_message(cid, log_time=k, publish_time=k, data=bytes(template.encode(k, q, q, q)))
     a = (time.perf_counter() - t) / N
     theirs.finish()
-    ours = McapWriter(io.BytesIO())
+    ours = McapWriter(io.BytesIO(), compression="zstd")  # the same compression as theirs
     oid = ours.register_channel("/j", "cdr", ours.register_schema(
         "sensor_msgs/msg/JointState", "ros2msg", ros2.SCHEMAS["sensor_msgs/msg/JointState"].encode()))
     rec = ros2.record_template(ours.message_prefix(oid, len(template.buf)), template)

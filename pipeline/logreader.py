@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import zstandard
 import yaml
 from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
@@ -154,7 +155,7 @@ def read_log(path: str | Path, topics: set[str] | None = None) -> RunLog:
                     metadata[rec.name] = dict(rec.metadata)
                 elif isinstance(rec, (DataEnd, Footer)):
                     complete = True
-    except (McapError, struct.error, EOFError, ValueError, KeyError) as exc:
+    except (McapError, struct.error, EOFError, ValueError, KeyError, zstandard.ZstdError) as exc:  # cut or corrupt
         if not schemas and not channels:
             raise UserError(f"not a readable MCAP log ({type(exc).__name__}: {exc})", file=str(path)) from None
         truncated = True

@@ -7,7 +7,8 @@ records of fixed layout are one block of bytes with their index (`add_block`, th
 vectorised path). The file layout follows the MCAP specification: magic, Header, data section (Schema and Channel records, Chunks each followed by
 their MessageIndex records, Attachments, Metadata), DataEnd, a summary section (Schemas,
 Channels, Statistics, ChunkIndex, AttachmentIndex, MetadataIndex records, SummaryOffsets),
-Footer, magic. Chunks are zstd-compressed and written as soon as they are full, so a writer
+Footer, magic. Chunks are zstd-compressed (or not, on request) and written as soon as they are
+full, so a writer
 killed mid-run leaves every complete chunk readable. Checked against the `mcap` package's
 readers and rerun's in tests/test_recording.py.
 """
@@ -24,7 +25,8 @@ OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 
 OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 0x07, 0x08, 0x09, 0x0A
 OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0B, 0x0C, 0x0D, 0x0E, 0x0F
 _MSG = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log time, publish time
-_INDEX_ENTRY = struct.Struct("<QQ")  # a MessageIndex entry: log time, offset in the chunk
+_INDEX_ENTRY = struct.Struct("<QQ")
+COMPRESSIONS = ("zstd", "")  # "": none  # a MessageIndex entry: log time, offset in the chunk
 
 
 def _str(s: str) -> bytes:
@@ -44,7 +46,8 @@ def _record(op: int, body: bytes) -> bytes:
 class McapWriter:
     """Writes an MCAP file to an open binary stream; call finish() (always)."""
 
-    def __init__(self, stream, chunk_size: int = 32 * 1024, profile: str = "ros2", library: str = "mocosim"):
+    def __init__(self, stream, chunk_size: int = 32 * 1024, profile: str = "ros2", library: str = "mocosim",
+                 compression: str = "zstd"):
         self.f = stream
         self.chunk_size = chunk_size
         self.pos = 0
@@ -56,7 +59,14 @@ class McapWriter:
         self.counts: dict[int, int] = {}
         self.message_count = 0
         self.t_min, self.t_max = None, 0
-        self.compressor = zstandard.ZstdCompressor(level=1)
+        if compression not in COMPRESSIONS:
+            raise ValueError(f"compression must be one of {COMPRESSIONS}, got {compression!r}")
+        self.compression = compression
+        # a compressed chunk carries zstd's own content checksum (xxh64), verified by every
+        # decompressor; its CRC-32 is then 0 ("not computed", as the specification allows),
+        # which saves a pass over the data
+        self._compress = {"zstd": zstandard.ZstdCompressor(level=1, write_checksum=True).compress,
+                          "": bytes}[compression]
         self._reset_chunk()
         self._write(MAGIC + _record(OP_HEADER, _str(profile) + _str(library)))
 
@@ -162,9 +172,11 @@ class McapWriter:
     def _write_chunk(self, parts, index, start, end):
         """Compress and write a chunk and its MessageIndex records, in one write. (A background
         thread for this was measured slower here: the GIL contention costs more than it hides.)"""
-        raw = b"".join(parts)
-        comp = self.compressor.compress(raw)
-        body = (struct.pack("<QQQI", start, end, len(raw), zlib.crc32(raw) & 0xFFFFFFFF) + _str("zstd")
+        parts = [p for p in parts if len(p)]
+        raw = parts[0] if len(parts) == 1 else b"".join(parts)  # most chunks are one block: no copy
+        comp = self._compress(raw)
+        crc = 0 if self.compression else zlib.crc32(raw) & 0xFFFFFFFF
+        body = (struct.pack("<QQQI", start, end, len(raw), crc) + _str(self.compression)
                 + struct.pack("<Q", len(comp)) + comp)
         chunk_start = self.pos
         chunk = _record(OP_CHUNK, body)
@@ -181,7 +193,7 @@ class McapWriter:
         offs = b"".join(struct.pack("<HQ", cid, o) for cid, o in offsets)
         self.chunk_indexes.append(_record(OP_CHUNK_INDEX, struct.pack("<QQQQ", start, end, chunk_start, len(chunk))
                                           + struct.pack("<I", len(offs)) + offs
-                                          + struct.pack("<Q", index_len) + _str("zstd")
+                                          + struct.pack("<Q", index_len) + _str(self.compression)
                                           + struct.pack("<QQ", len(comp), len(raw))))
         if index:
             self.t_min = start if self.t_min is None else min(self.t_min, start)

@@ -168,7 +168,7 @@ class McapRecorder(Observer):
     def __init__(self, path: Path, *, channels: list[ChannelSpec], joint_names: list[str] | None,
                  urdf: str | None, tf_source: tuple[str, str] | None, tf_every: int = 1,
                  metadata: dict[str, dict[str, str]] | None = None,
-                 attachments: list[tuple[str, str, bytes]] = ()):
+                 attachments: list[tuple[str, str, bytes]] = (), compression: str = "zstd"):
         self.path = Path(path)
         self.channels = channels
         self.joint_names = joint_names
@@ -177,6 +177,7 @@ class McapRecorder(Observer):
         self.tf_every = max(1, int(tf_every))
         self.metadata = metadata or {}
         self.attachments = list(attachments)
+        self.compression = "" if compression == "none" else compression
         self.writer = None
         self._f = None
         self.messages = 0
@@ -185,7 +186,8 @@ class McapRecorder(Observer):
     def on_start(self, master: Master):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._f = open(self.path, "wb")
-        w = McapWriter(self._f, chunk_size=CHUNK_SIZE, profile="ros2", library="mocosim")
+        w = McapWriter(self._f, chunk_size=CHUNK_SIZE, profile="ros2", library="mocosim",
+                       compression=self.compression)
         self.writer = w
         schema = {name: w.register_schema(name, "ros2msg", text.encode()) for name, text in ros2.SCHEMAS.items()}
         t0 = master.system.start_ns

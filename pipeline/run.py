@@ -126,6 +126,7 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
     tf_every = max(1, round(1e9 / s.tf_rate / system.period_ns))  # /tf at most tf_rate [Hz]
     rec = McapRecorder(log_path, channels=channels, joint_names=joint_names,
                        urdf=sc.spec["urdf"] if sc.spec else None, tf_source=tf_source if joint_names else None,
-                       tf_every=tf_every, metadata=metadata, attachments=attachments)
+                       tf_every=tf_every, metadata=metadata, attachments=attachments,
+                       compression=s.log_compression)
     result = master.run([rec, *observers])
     return log_path, result

@@ -135,6 +135,7 @@ class HighLevel(_Strict):
     wall_limit: PosDuration | None = None
     coupling: Literal["gauss-seidel", "jacobi"] = "gauss-seidel"
     tf_rate: float = Field(100.0, gt=0)   # [Hz] /tf at most this often (every step if the period allows)
+    log_compression: Literal["zstd", "none"] = "zstd"  # MCAP chunks (none: 5 times larger, not faster)
 
 
 class BuiltinFmu(_Strict):
@@ -173,6 +174,7 @@ class Generic(_Strict):
     wall_limit: PosDuration | None = None
     coupling: Literal["gauss-seidel", "jacobi"] = "gauss-seidel"
     tf_rate: float = Field(100.0, gt=0)   # [Hz]
+    log_compression: Literal["zstd", "none"] = "zstd"
 
 
 # ---- loading ---------------------------------------------------------------------------

@@ -85,7 +85,7 @@ class TfTree:
         if j.type in ("revolute", "continuous"):
             M[:3, :3] = axis_angle(j.axis, q)
         elif j.type == "prismatic":
-            M[:3, 3] = j.axis * q
+            M[:3, 3] = j.axis / np.linalg.norm(j.axis) * q  # a unit axis, as URDF parsers make it
         return j.origin @ M
 
     def static_transforms(self):
@@ -115,7 +115,11 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 class MovingFrames:
-    """All moving joints at once: translation and quaternion of parent -> child (vectorised)."""
+    """All moving joints at once: translation and quaternion of parent -> child (vectorised).
+
+    A revolute joint's quaternion is q0 (x) [a sin(th/2), cos(th/2)] = sin(th/2) u + cos(th/2) q0
+    with u = q0 (x) [a, 0] fixed; its translation is the origin's. A prismatic joint's is
+    p0 + R0 a th, its quaternion q0."""
 
     def __init__(self, tree: TfTree):
         self.frames = [(j.parent, j.child) for j, _ in tree.moving]
@@ -125,6 +129,11 @@ class MovingFrames:
         self.p0 = np.array([j.origin[:3, 3] for j, _ in tree.moving]).reshape(-1, 3)
         self.R0 = np.array([j.origin[:3, :3] for j, _ in tree.moving]).reshape(-1, 3, 3)
         self.q0 = np.array([quaternion_xyzw(R) for R in self.R0]).reshape(-1, 4)
+        rev = ~self.kind
+        self.u = np.where(rev[:, None], quat_mul(self.q0, np.hstack([self.axis, np.zeros((len(rev), 1))])), 0.0)
+        self.d = np.where(self.kind[:, None], np.einsum("kij,kj->ki", self.R0, self.axis), 0.0)
+        self.half = np.where(rev, 0.5, 0.0)  # th/2 for revolute joints, 0 for prismatic ones
+        self.lin = np.where(self.kind, 1.0, 0.0)
 
     def __call__(self, q: np.ndarray):
         p, quat = self.many(np.asarray(q, dtype=float)[None, :])
@@ -134,9 +143,7 @@ class MovingFrames:
         """Translations (m, k, 3) and quaternions xyzw (m, k, 4) of the k moving frames for m
         configurations (rows of Q)."""
         th = np.asarray(Q, dtype=float)[:, self.index]                      # (m, k)
-        half = np.where(self.kind, 0.0, th) / 2
-        qj = np.concatenate([self.axis * np.sin(half)[..., None], np.cos(half)[..., None]], axis=-1)
-        p = self.p0 + np.einsum("kij,mkj->mki", self.R0, self.axis * np.where(self.kind, th, 0.0)[..., None])
-        m, k = th.shape
-        quat = quat_mul(np.broadcast_to(self.q0, (m, k, 4)).reshape(-1, 4), qj.reshape(-1, 4)).reshape(m, k, 4)
+        half = th * self.half
+        quat = np.sin(half)[..., None] * self.u + np.cos(half)[..., None] * self.q0
+        p = self.p0 + (th * self.lin)[..., None] * self.d
         return p, quat

@@ -163,6 +163,7 @@ def test_view_without_a_display_or_a_viewer_says_what_to_do(pd_log, monkeypatch)
 @pytest.mark.parametrize("sets", [
     [],                                   # one rate: instants encoded a chunk at a time
     ["controller.period=2ms"],            # two rates: a message per channel read at the instant
+    ["log_compression=none"],
 ])
 def test_every_recorded_value_is_what_the_master_computed(tmp_path, cache, sets):
     """Decoded independently (mcap + mcap-ros2), in file order and in index order: every
@@ -191,6 +192,7 @@ def test_every_recorded_value_is_what_the_master_computed(tmp_path, cache, sets)
         for _, c, m, ros in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
             decoded.setdefault(c.topic, []).append((m.log_time, ros))
     assert len(summary.chunk_indexes) >= 4
+    assert {c.compression for c in summary.chunk_indexes} == {sc.typed.log_compression.replace("none", "")}
     _check_message_indexes(path)
     assert sorted(in_file, key=lambda x: x[1]) == sorted(by_index, key=lambda x: x[1])
     assert [t for _, t, _ in in_file] == sorted(t for _, t, _ in in_file)  # written in time order
@@ -247,8 +249,12 @@ def _check_message_indexes(path):
             if isinstance(record, Chunk):
                 if chunk is not None:
                     assert seen == len(messages)
-                chunk = zstandard.ZstdDecompressor().decompress(record.data, max_output_size=record.uncompressed_size)
-                assert zlib.crc32(chunk) == record.uncompressed_crc
+                if record.compression == "zstd":  # zstd verifies the frame's content checksum
+                    chunk = zstandard.ZstdDecompressor().decompress(record.data, max_output_size=record.uncompressed_size)
+                else:
+                    chunk = record.data
+                assert len(chunk) == record.uncompressed_size
+                assert record.uncompressed_crc == (0 if record.compression else zlib.crc32(chunk))
                 messages, at = {}, 0
                 while at < len(chunk):  # walk the chunk's records
                     op, length = struct.unpack_from("<BQ", chunk, at)
@@ -265,3 +271,49 @@ def _check_message_indexes(path):
                     assert messages[offset] == (record.channel_id, log_time)
                     seen += 1
     assert chunk is not None and seen == len(messages) and total > 0
+
+
+def test_a_corrupt_chunk_is_detected_and_what_precedes_it_kept(tmp_path, cache):
+    """Chunks carry zstd's content checksum (their CRC-32 is 0): a flipped byte is caught."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    sc = Scenario.load(ROOT / "scenarios/panda_pd_gravity.yaml", ["duration=0.6"])
+    path, _ = run_scenario(sc, tmp_path, cache_dir=cache)
+    whole = read_log(path)
+    data = bytearray(path.read_bytes())
+    with open(path, "rb") as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    assert len(chunks) >= 3 and all(c.uncompressed_crc == 0 and c.compression == "zstd" for c in chunks)
+    at = data.find(bytes(chunks[2].data[100:140]))  # inside the third chunk's compressed bytes
+    data[at + 20] ^= 0x40
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    log = read_log(bad)
+    assert log.truncated and not log.complete
+    n = len(log.signal("/joint_states").t_ns)
+    assert 0 < n < len(whole.signal("/joint_states").t_ns)
+    assert np.array_equal(log.signal("/joint_states").fields["position"], whole.signal("/joint_states").fields["position"][:n])
+
+
+def test_moving_frames_equal_the_tree_for_revolute_and_prismatic_joints():
+    from pipeline.urdf_tf import MovingFrames, quaternion_xyzw
+
+    urdf = """<robot name="rp">
+      <link name="base"/><link name="a"/><link name="b"/>
+      <joint name="j1" type="revolute"><parent link="base"/><child link="a"/>
+        <origin xyz="0.1 -0.2 0.3" rpy="0.3 -0.5 1.1"/><axis xyz="0 0.6 0.8"/>
+        <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+      <joint name="j2" type="prismatic"><parent link="a"/><child link="b"/>
+        <origin xyz="0.4 0 -0.1" rpy="-0.7 0.2 0.4"/><axis xyz="1 1 0"/>
+        <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+    </robot>"""
+    tree = TfTree(urdf, ["j1", "j2"])
+    Q = np.random.default_rng(3).uniform(-2, 2, (5, 2))
+    P, QUAT = MovingFrames(tree).many(Q)
+    for m, q in enumerate(Q):
+        for k, (_, _, T) in enumerate(tree.moving_transforms(q)):
+            assert np.allclose(P[m, k], T[:3, 3], atol=1e-12)
+            qq = quaternion_xyzw(T[:3, :3])
+            assert np.allclose(QUAT[m, k], qq, atol=1e-12) or np.allclose(QUAT[m, k], -qq, atol=1e-12)
+    assert abs(P[0, 1] - P[1, 1]).max() > 1e-3  # the prismatic joint moves its child
