@@ -71,9 +71,10 @@ def main(argv=None):
             assert res.completed, res.reason
         return run
 
-    def unrecorded(sc):
-        system = sc.to_system(cache)
-        return lambda: Master(system, cache, guards=DEFAULT_GUARDS).run([]).completed or 1 / 0
+    def unrecorded(sc):  # what run_scenario does, but the recorder (the same guards)
+        def run():
+            assert Master(sc.to_system(cache), cache, guards=DEFAULT_GUARDS).run([]).completed
+        return run
 
     loops = {"reference_recorded": recorded(ref, "reference"), "reference_unrecorded": unrecorded(ref),
              "native_recorded": recorded(native, "native"), "python_recorded": recorded(python, "python"),
