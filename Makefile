@@ -22,7 +22,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
-## bench: the closed-loop benchmark (FMU loop vs the bare in-process loop)
+## bench: the closed-loop benchmark (the reference FMU loop vs Drake and the bare loop); then benchmarks/update_readme.py
 bench: $(STAMP)
 	$(BIN)/python benchmarks/closed_loop.py
 

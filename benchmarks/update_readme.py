@@ -9,38 +9,46 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
+LOOPS = [
+    ("reference_recorded", "**reference loop**: native FMUs, one RK4 step per 1 ms period, recorded to MCAP"),
+    ("reference_unrecorded", "the same, not recorded"),
+    ("native_recorded", "native FMUs, the plant's default 4 RK4 substeps per period, recorded"),
+    ("python_recorded", "Python FMUs (pythonfmu), recorded"),
+    ("python_unrecorded", "Python FMUs, not recorded"),
+    ("in_process", "bare in-process loop of the same maths (pinocchio from Python, 1 RK4 step per period)"),
+    ("drake", "Drake: InverseDynamicsController, ZOH 1 kHz, discrete plant 1 ms (`benchmarks/drake_loop.py`)"),
+]
+
 
 def figures() -> str:
     r = json.loads((ROOT / "benchmarks" / "closed_loop.json").read_text())
     sp, ra = r["steps_per_s"], r["ratios"]
-    rows = [("FMUs, recorded to MCAP", sp["fmu_recorded"]), ("FMUs, not recorded", sp["fmu_unrecorded"])]
-    if "fmu_native_plant_recorded" in sp:
-        rows.append(("FMUs with the native plant (`plant.backend: native`), recorded", sp["fmu_native_plant_recorded"]))
-    rows.append(("bare in-process loop (same maths)", sp["in_process"]))
-    if "drake" in sp:
-        rows.append(("Drake (InverseDynamicsController, ZOH 1 kHz, discrete plant 1 ms; `benchmarks/drake_loop.py`)",
-                     sp["drake"]))
-    out = ["| loop | steps/s | ratio to the bare loop |", "|---|---|---|"]
-    out += [f"| {name} | {v:.0f} | {v / sp['in_process']:.2f} |" for name, v in rows]
+    base = sp.get("drake")
+    out = ["| loop | steps/s | " + ("ratio to Drake |" if base else "|"), "|---|---|" + ("---|" if base else "")]
+    for key, name in LOOPS:
+        if key in sp:
+            out.append(f"| {name} | {sp[key]:.0f} | " + (f"{sp[key] / base:.2f} |" if base else ""))
     out.append("")
-    text = [f"Recording costs {100 * ra['recording overhead']:.0f}% on top of the unrecorded FMU loop in this run."]
-    if "fmu_native_plant_recorded / fmu_recorded" in ra:
-        text.append(f"The native plant makes the recorded loop {ra['fmu_native_plant_recorded / fmu_recorded']:.2f} times faster.")
-    if "fmu_recorded / drake" in ra:
-        text.append(f"Against Drake: {ra['fmu_recorded / drake']:.2f} with the Python plant"
-                    + (f", {ra['fmu_native_plant_recorded / drake']:.2f} with the native plant."
-                       if "fmu_native_plant_recorded / drake" in ra else "."))
+    text = []
+    if "reference_recorded / drake" in ra:
+        text.append(f"The recorded reference loop runs at {ra['reference_recorded / drake']:.2f} times Drake's speed.")
+    if "recording overhead (reference)" in ra:
+        text.append(f"Recording costs {100 * ra['recording overhead (reference)']:.0f}% on top of the unrecorded "
+                    f"loop ({100 * ra['recording overhead (python)']:.0f}% for the slower Python FMUs).")
+    key = "max |q(1 RK4 step/ms) - q(4 substeps/ms)| [rad]"
+    if key in r:
+        text.append(f"One RK4 step per period changes q by at most {r[key]:.1e} rad against 4 substeps here.")
     text.append(f"Validating the {r['validated_log_s']:g} s log takes {r['validate_s']:.2f} s.")
     if "cost_per_step_60s_over_10s" in r:
         text.append(f"A 60 s run costs {r['cost_per_step_60s_over_10s']:.2f} times the per-step time of a 10 s run "
-                    f"(back to back) and grows the peak memory by {r['peak_rss_growth_MiB_for_60s_run']:.0f} MiB.")
+                    f"and grows the peak memory by {r['peak_rss_growth_MiB_for_60s_run']:.0f} MiB.")
     b = ROOT / "benchmarks" / "batch_speedup.json"
     if b.is_file():
         bs = json.loads(b.read_text())
         text.append(f"Batch of {bs['runs']} runs: -j 1 {bs['j1_s']:.1f} s, -j 2 {bs['j2_s']:.1f} s, "
                     f"a {bs['speedup']:.2f}x speed-up on {bs['cores']} cores.")
     out.append(" ".join(text))
-    out.append(f"Machine: {r['machine']}.")
+    out.append(f"Machine: {r['machine']}. Command: `make bench` (`python benchmarks/closed_loop.py`).")
     return "\n".join(out)
 
 

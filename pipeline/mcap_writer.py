@@ -65,7 +65,9 @@ class McapWriter:
         # a compressed chunk carries zstd's own content checksum (xxh64), verified by every
         # decompressor; its CRC-32 is then 0 ("not computed", as the specification allows),
         # which saves a pass over the data
-        self._compress = {"zstd": zstandard.ZstdCompressor(level=1, write_checksum=True).compress,
+        # level -3 (fast mode): 1 us less per 1 kHz step of a 7-joint robot than level 1 for 12%
+        # more bytes (measured, benchmarks/closed_loop.py's loop)
+        self._compress = {"zstd": zstandard.ZstdCompressor(level=-3, write_checksum=True).compress,
                           "": bytes}[compression]
         self._reset_chunk()
         self._write(MAGIC + _record(OP_HEADER, _str(profile) + _str(library)))
@@ -148,7 +150,7 @@ class McapWriter:
                 continue
             entries = np.empty((len(times), 2), dtype="<u8")
             entries[:, 0] = times
-            entries[:, 1] = offsets + base
+            np.add(offsets, base, out=entries[:, 1], casting="unsafe")
             self.index.setdefault(cid, []).append(entries.tobytes())
             self.counts[cid] += len(times)
             self.message_count += len(times)

@@ -140,8 +140,9 @@ class _Rows:
             shift = TL * np.searchsorted(due, r, side="left")
             tf_index = [(cid, ts[due].astype(np.uint64),
                          ((due + 1) * self.L + TL * np.arange(d)).astype(np.uint64))]
-        index = [(cid, ts.astype(np.uint64), (r * self.L + base + shift).astype(np.uint64))
-                 for cid, _, _, _, base in self.fields]
+        ts_u = ts.astype(np.uint64)
+        at = (r * self.L + shift).astype(np.uint64)  # where each instant's records start
+        index = [(cid, ts_u, at + np.uint64(base)) for cid, _, _, _, base in self.fields]
         self.w.add_block(data, index + tf_index)
         return m * len(self.fields) + len(due)
 

@@ -21,6 +21,12 @@ runs:
   - scenario: panda_computed_torque.yaml      # the same claims with the native (C++) plant
     name: panda_computed_torque_native_plant
     set: {plant.backend: native}
+  - scenario: panda_computed_torque.yaml      # ... and native plant, trajectory and law, one RK4 step per period
+    name: panda_computed_torque_native
+    set: {plant.backend: native, trajectory.backend: native, controller.backend: native, plant.h_int: 0.001}
+  - scenario: panda_pd_gravity.yaml           # PD + gravity [14.12], natively
+    name: panda_pd_gravity_native
+    set: {plant.backend: native, trajectory.backend: native, controller.backend: native}
   - scenario: panda_ct_position.yaml
   - scenario: panda_ct_predictive.yaml
   - scenario: panda_ct_unknown_payload.yaml    # a 3 kg payload the model lacks: [14.28], not [14.25]
