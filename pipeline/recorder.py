@@ -10,8 +10,11 @@ Channels (ROS 2 `ros2msg` schemas, `cdr` encoding, log_time = simulation time in
   /tf_static, /tf        tf2_msgs/msg/TFMessage       fixed joints once; moving ones at most at tf_rate
 Metadata and attachments carry the resolved scenario, the robot specs (plant and controller
 belief), versions, FMU hashes, the seed, and the run's end status, so a log alone is enough
-to validate, view or re-run. Small chunks and finish() on every exit path keep a killed run
-readable up to its last complete chunk.
+to validate, view or re-run. Chunks of about 0.15 s and finish() on every exit path keep a
+killed run readable up to its last complete chunk.
+
+At one rate (the usual case) instants are buffered and a chunk's worth of them encoded at once
+(`_Rows`); with several rates, a message is written per channel read at the instant.
 """
 from __future__ import annotations
 
@@ -74,7 +77,7 @@ class _Rows:
                                       "offsets": [15] + [k0 + a for a in tmpl.stamps] + [k0 + a for a in tmpl.values],
                                       "itemsize": len(rec)})
         self.rows = np.empty((self.cap, width))
-        self.times = np.empty(self.cap, dtype=np.int64)
+        self.first = 0  # the time of the first buffered instant; the others follow every period
         self.n = 0
         # the records of `cap` instants, written in place (names and layout stay from the template)
         self.raw = np.empty((self.cap, base), dtype=np.uint8)
@@ -92,8 +95,9 @@ class _Rows:
     def add(self, t_ns: int):
         """Buffer this instant's outputs (the master's array)."""
         n = self.n
+        if not n:
+            self.first = t_ns
         self.rows[n] = self.outputs
-        self.times[n] = t_ns
         self.n = n + 1
         if n + 1 == self.cap:
             self.flush()
@@ -103,7 +107,7 @@ class _Rows:
         m, self.n = self.n, 0
         if not m:
             return 0
-        rows, ts = self.rows[:m], self.times[:m]
+        rows, ts = self.rows[:m], self.first + self.period * np.arange(m, dtype=np.int64)
         times = ts.astype(np.uint64)[:, None]
         stamp = (ts // 1_000_000_000).astype(np.uint32).astype(np.uint64) \
             | ((ts % 1_000_000_000).astype(np.uint64) << np.uint64(32))
