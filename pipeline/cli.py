@@ -235,15 +235,21 @@ def list_cmd():
     click.echo("robots:")
     for name, (_, text) in BUILTIN_ROBOTS.items():
         click.echo(f"  {name:<30} {text}")
+    from fmus.native import NATIVE_BLOCKS
+
+    def native(kind, name):  # `backend: native` available
+        return " [native]" if name in NATIVE_BLOCKS.get(kind, ()) or kind == "plant" else ""
+
     click.echo("laws:")
     for name, cls in LAWS.items():
-        click.echo(f"  {name:<30} {cls.title} {cls.equations}")
+        click.echo(f"  {name:<30} {cls.title} {cls.equations}{native('law', name)}")
     click.echo("trajectories:")
     for name, cls in TRAJECTORIES.items():
-        click.echo(f"  {name:<30} {cls.title}")
+        click.echo(f"  {name:<30} {cls.title}{native('trajectory', name)}")
     click.echo("plants:")
     for name, cls in PLANTS.items():
-        click.echo(f"  {name:<30} {cls.title} {cls.equations}")
+        click.echo(f"  {name:<30} {cls.title} {cls.equations}{native('plant', name)}")
+    click.echo("[native]: also as C++ units (`backend: native` in the scenario's section)")
 
 
 def entry():

@@ -145,6 +145,9 @@ def test_cli_list_shows_robots_and_laws():
     r = _cli(["list"])
     for name in ["panda", "ur5", "planar2", "puma560", "pd_gravity", "computed_torque", "quintic", "sines"]:
         assert name in r.output
+    marked = {line.split()[0] for line in r.output.splitlines() if line.endswith("[native]")}
+    from fmus.native import NATIVE_BLOCKS
+    assert marked == set(NATIVE_BLOCKS["law"]) | set(NATIVE_BLOCKS["trajectory"]) | {"rigid"}
 
 
 def test_the_gate_suite_covers_every_scenario_and_every_law():
