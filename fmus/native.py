@@ -46,7 +46,8 @@ def _prefix() -> Path:
 
 
 # Blocks with a C++ implementation in blocks.cpp, by kind
-NATIVE_BLOCKS = {"law": ("computed_torque", "computed_torque_position", "computed_torque_predictive", "pd_gravity"),
+NATIVE_BLOCKS = {"law": ("computed_torque", "computed_torque_position", "computed_torque_predictive", "pd_gravity",
+                         "pid", "paden_panja", "paden_panja_filtered", "passivity_reference_velocity"),
                  "trajectory": ("constant", "quintic", "sines")}
 
 

@@ -27,6 +27,9 @@ runs:
   - scenario: panda_pd_gravity.yaml           # PD + gravity [14.12], natively
     name: panda_pd_gravity_native
     set: {plant.backend: native, trajectory.backend: native, controller.backend: native}
+  - scenario: panda_passivity.yaml            # Slotine-Li [14.69], natively
+    name: panda_passivity_native
+    set: {plant.backend: native, trajectory.backend: native, controller.backend: native}
   - scenario: panda_ct_position.yaml
   - scenario: panda_ct_predictive.yaml
   - scenario: panda_ct_unknown_payload.yaml    # a 3 kg payload the model lacks: [14.28], not [14.25]

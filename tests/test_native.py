@@ -90,12 +90,20 @@ def _trace(sc, cache):
     ("panda_pd_gravity_desired.yaml", ["duration=0.4"]),                               # [14.56]
     ("puma560_pid.yaml", ["duration=0.3", "plant.friction=1"]),                         # rotor inertia, friction
     ("ur5_paden_panja.yaml", ["duration=0.3", "controller.law=pd_gravity"]),            # sines
+    ("puma560_pid.yaml", ["duration=0.4", "--pid"]),                                    # [14.5], anti-windup
+    ("puma560_pid.yaml", ["duration=0.4", "--pid", "controller.tau_max=20", "controller.feedforward=0"]),
+    ("ur5_paden_panja.yaml", ["duration=0.3"]),                                         # [14.57]
+    ("ur5_paden_panja_filtered.yaml", ["duration=0.3"]),                                # [14.67]
+    ("panda_passivity.yaml", ["duration=0.3", "controller.friction_comp=0"]),           # [14.69]
+    ("panda_passivity.yaml", ["duration=0.3", "latency.sensor=0.5ms"]),               # split steps
 ])
 def test_native_laws_and_trajectories_equal_the_python_ones(native_ok, cache, scenario, sets):
     """Every output of every unit, at every instant, within 1e-12 of the Python units'."""
+    pid = "--pid" in sets
+
     def load(more):
-        doc = load_document(SCEN / scenario, sets + more)
-        if doc["controller"]["law"] == "pid":  # as computed torque (the PID has no native twin)
+        doc = load_document(SCEN / scenario, [x for x in sets if x != "--pid"] + more)
+        if doc["controller"]["law"] == "pid" and not pid:  # as computed torque
             doc["controller"] = {k: v for k, v in doc["controller"].items() if k in ("omega", "backend")}
             doc["controller"]["law"] = "computed_torque"
         return Scenario(doc, str(SCEN / scenario))
@@ -115,12 +123,13 @@ def test_native_laws_and_trajectories_equal_the_python_ones(native_ok, cache, sc
 
 
 def test_a_law_without_a_native_implementation_falls_back_with_a_notice(native_ok, cache, capsys):
-    sc = Scenario.load(SCEN / "ur5_paden_panja.yaml", ["duration=0.05", "controller.backend=native",
-                                                       "trajectory.backend=native"])
+    sc = Scenario.load(SCEN / "planar2_adaptive_slotine_li.yaml", ["duration=0.05", "controller.backend=native",
+                                                                   "trajectory.backend=native"])
     system = sc.to_system(cache)
     assert "native" not in str(system.units[2].fmu) and "native" in str(system.units[1].fmu)
     err = capsys.readouterr().err
-    assert err.count("notice: native controller unavailable (law 'paden_panja' has no native implementation") == 1
+    assert err.count("notice: native controller unavailable (law 'adaptive_slotine_li' has no native "
+                     "implementation") == 1
     assert Master(system, cache).run().completed
 
 

@@ -26,7 +26,9 @@ namespace {
 using Vec = Eigen::VectorXd;
 using Map = Eigen::Map<Eigen::VectorXd>;
 
-enum Kind { CT, CT_POSITION, CT_PREDICTIVE, PD_GRAVITY, CONSTANT, QUINTIC, SINES };
+enum Kind { CT, CT_POSITION, CT_PREDICTIVE, PD_GRAVITY, PID, PADEN_PANJA, PADEN_PANJA_FILTERED, SLOTINE_LI,
+            CONSTANT, QUINTIC, SINES };
+bool is_law(Kind k) { return k < CONSTANT; }
 
 struct Unit {
     Kind kind;
@@ -91,7 +93,9 @@ bool load(Unit& u, const std::string& dir) {
     f >> tag >> kind >> tag >> u.n;
     static const std::map<std::string, Kind> kinds = {
         {"computed_torque", CT}, {"computed_torque_position", CT_POSITION},
-        {"computed_torque_predictive", CT_PREDICTIVE}, {"pd_gravity", PD_GRAVITY},
+        {"computed_torque_predictive", CT_PREDICTIVE}, {"pd_gravity", PD_GRAVITY}, {"pid", PID},
+        {"paden_panja", PADEN_PANJA}, {"paden_panja_filtered", PADEN_PANJA_FILTERED},
+        {"passivity_reference_velocity", SLOTINE_LI},
         {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}};
     auto k = kinds.find(kind);
     if (k == kinds.end()) return false;
@@ -108,7 +112,7 @@ bool load(Unit& u, const std::string& dir) {
     u.x = Vec::Zero(u.n);
     u.w = Vec::Zero(u.n);
     u.tau = Vec::Zero(u.n);
-    bool law = u.kind <= PD_GRAVITY;
+    bool law = is_law(u.kind);
     const char* outs[] = {"tau", "q_d"};  // the first output of a law / a trajectory
     u.first_output = u.layout.at(outs[law ? 0 : 1]).first;
     return !law || load_model(u, dir);
@@ -122,13 +126,67 @@ void add_friction(const Unit& u, const Vec& dq, Vec& tau) {
     }
 }
 
+// A(q) a + C(q, v) w + Q(q) from three Newton-Euler calls (C is bilinear-symmetric), as
+// RobotModel.rnea_cw: rnea(q, 0, a) + (rnea(q, v + w, 0) - rnea(q, v - w, 0)) / 4
+Vec rnea_cw(Unit& u, const Vec& q, const Vec& v, const Vec& w, const Vec& a) {
+    Vec z = Vec::Zero(u.n);
+    Vec t0 = pinocchio::rnea(u.model, *u.data, q, z, a);
+    Vec t1 = pinocchio::rnea(u.model, *u.data, q, Vec(v + w), z);
+    Vec t2 = pinocchio::rnea(u.model, *u.data, q, Vec(v - w), z);
+    return t0 + 0.25 * (t1 - t2);
+}
+
+// x^T A(q) x with A from the CRBA (upper triangle mirrored)
+double quadratic_A(Unit& u, const Vec& q, const Vec& x) {
+    pinocchio::crba(u.model, *u.data, q);
+    Eigen::MatrixXd A = u.data->M.selfadjointView<Eigen::Upper>();
+    return x.dot(A * x);
+}
+
+void pid_output(Unit& u, const Map& e, const Map& de, const Map& dq) {  // [14.5]
+    Map Kp = u.vec("Kp"), Kd = u.vec("Kd"), Ki = u.vec("Ki"), tau_max = u.vec("tau_max");
+    bool ff = *u.at("feedforward") != 0;
+    Map tau = u.vec("tau");
+    for (int i = 0; i < u.n; i++) {
+        double raw = Kp[i] * e[i] + Kd[i] * (ff ? de[i] : -dq[i]) + Ki[i] * u.x[i];
+        double lim = tau_max[i] > 0 ? tau_max[i] : INFINITY;
+        tau[i] = std::min(std::max(raw, -lim), lim);
+    }
+    u.vec("integral") = u.x;
+    u.vec("Kp_used") = Kp;
+}
+
 void law_output(Unit& u) {
     int n = u.n;
     Map q = u.vec("q"), dq = u.vec("dq"), qd = u.vec("q_d"), dqd = u.vec("dq_d"), ddqd = u.vec("ddq_d");
     Map e = u.vec("e"), de = u.vec("de"), tau = u.vec("tau");
     e = qd - q;
     de = dqd - dq;
+    if (u.kind == PID) { pid_output(u, e, de, dq); return; }
     double* V = u.at("V");
+    if (u.kind == PADEN_PANJA || u.kind == PADEN_PANJA_FILTERED || u.kind == SLOTINE_LI) {  // [14.57] [14.67] [14.69]
+        Map Kp = u.vec("Kp"), Kd = u.vec("Kd");
+        bool fc = *u.at("friction_comp") != 0;
+        Vec qv(q), dqv(dq);
+        if (u.kind == SLOTINE_LI) {
+            Map L = u.vec("Lambda");
+            Vec dq_r = dqd + L.cwiseProduct(e), ddq_r = ddqd + L.cwiseProduct(de);
+            Vec e_r = de + L.cwiseProduct(e);
+            u.tau = rnea_cw(u, qv, dqv, dq_r, ddq_r) + Kp.cwiseProduct(e) + Kd.cwiseProduct(e_r);
+            if (fc) add_friction(u, dqv, u.tau);
+            u.vec("e_r") = e_r;
+            *V = 0.5 * quadratic_A(u, qv, e_r) + 0.5 * e.dot(Kp.cwiseProduct(e));
+        } else {
+            Vec ff = rnea_cw(u, qv, dqv, Vec(dqd), Vec(ddqd));
+            if (fc) add_friction(u, dqv, ff);
+            const Vec& pe = u.kind == PADEN_PANJA ? Vec(e) : u.x;  // the filtered error e~ [14.67]
+            u.tau = ff + Kp.cwiseProduct(pe) + Kd.cwiseProduct(de);
+            *V = 0.5 * quadratic_A(u, qv, Vec(de)) + 0.5 * pe.dot(Kp.cwiseProduct(pe));
+            if (u.kind == PADEN_PANJA_FILTERED) u.vec("e_tilde") = u.x;
+        }
+        tau = u.tau;
+        return;
+    }
     if (u.kind == PD_GRAVITY) {  // [14.12] / [14.56]
         Map Kp = u.vec("Kp"), Kd = u.vec("Kd");
         bool at_desired = *u.at("gravity_at_desired") != 0;
@@ -197,7 +255,7 @@ void trajectory_output(Unit& u) {
 
 void refresh(Unit& u) {
     if (u.fresh) return;
-    if (u.kind <= PD_GRAVITY) law_output(u); else trajectory_output(u);
+    if (is_law(u.kind)) law_output(u); else trajectory_output(u);
     u.fresh = true;
 }
 
@@ -283,6 +341,24 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
     if (u->kind == CT || u->kind == CT_POSITION || u->kind == CT_PREDICTIVE) {
         Map Ki = u->vec("Ki");
         if ((Ki.array() != 0).any()) u->x += h * (u->vec("q_d") - u->vec("q"));
+    } else if (u->kind == PID) {  // the integral, frozen outside [e_int_min, e_int_max] and when saturating
+        Map e_max = u->vec("e_int_max"), e_min = u->vec("e_int_min"), tau_max = u->vec("tau_max");
+        Map Kp = u->vec("Kp"), Kd = u->vec("Kd"), Ki = u->vec("Ki"), q = u->vec("q"), dq = u->vec("dq");
+        Map qd = u->vec("q_d"), dqd = u->vec("dq_d");
+        bool ff = *u->at("feedforward") != 0;
+        for (int i = 0; i < u->n; i++) {
+            double e = qd[i] - q[i], de = dqd[i] - dq[i];
+            double raw = Kp[i] * e + Kd[i] * (ff ? de : -dq[i]) + Ki[i] * u->x[i];
+            double lim = tau_max[i] > 0 ? tau_max[i] : INFINITY;
+            bool active = !(e_max[i] > 0 && std::fabs(e) > e_max[i]) && std::fabs(e) >= e_min[i];
+            auto sign = [](double v) { return (v > 0) - (v < 0); };
+            if (std::fabs(raw) > lim && sign(raw) == sign(e)) active = false;
+            u->x[i] += h * (active ? e : 0.0);
+        }
+    } else if (u->kind == PADEN_PANJA_FILTERED) {  // de~/dt = -Lambda e~ + de
+        Map L = u->vec("Lambda");
+        Vec de = u->vec("dq_d") - u->vec("dq");
+        u->x += h * (-L.cwiseProduct(u->x) + de);
     }
     u->t = t + h;
     u->fresh = false;
