@@ -33,6 +33,7 @@ struct Plant {
     bool fresh = false;          // q, dq, tau_applied are up to date
     bool energy_fresh = false;   // E, U are up to date (computed only when read)
     Eigen::VectorXd tau, t2, k1, k2, k3, k4, xs;  // work vectors, allocated once
+    bool has_friction = false;                    // any of Fv, Fc, Foff nonzero
     int off_q0, off_dq0, off_veps, off_hint, off_N, off_Ka, off_KT, off_taumax, off_tau, off_u;
     int off_q, off_dq, off_tauapp, off_E, off_U, off_qm, off_dqm, n_real;
 };
@@ -73,6 +74,7 @@ bool load(Plant& p, const std::string& dir) {
     vec(arm);
     p.model.armature = arm;
     vec(p.Fv); vec(p.Fc); vec(p.Foff);
+    p.has_friction = (p.Fv.array() != 0).any() || (p.Fc.array() != 0).any() || (p.Foff.array() != 0).any();
     if (!f) return false;
     p.data = new pinocchio::Data(p.model);
     // Real value references, in the order fmus/native.py declares them
@@ -107,7 +109,7 @@ void applied(const Plant& p, Eigen::VectorXd& tau) {
 void f(Plant& p, const Eigen::VectorXd& x, const Eigen::VectorXd& tau, Eigen::VectorXd& out) {
     int n = p.n;
     p.t2 = tau;
-    if (p.ints[0]) {
+    if (p.ints[0] && p.has_friction) {  // (tanh costs: skipped for a robot without friction)
         double veps = p.values[p.off_veps];
         for (int i = 0; i < n; i++) {
             double dq = x[n + i];
