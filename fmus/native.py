@@ -56,8 +56,9 @@ def compile_library(cache_dir: Path, source: str = "plant.cpp") -> Path:
     src = HERE / source
     prefix = _prefix()
     fmpy_dir = importlib.util.find_spec("fmpy").submodule_search_locations[0]
-    includes = [prefix / "include", prefix / "include" / "eigen3", Path(fmpy_dir) / "c-code"]
-    digest = hashlib.sha256(src.read_bytes() + " ".join(FLAGS).encode() + pin.__version__.encode()).hexdigest()[:16]
+    includes = [prefix / "include", prefix / "include" / "eigen3", Path(fmpy_dir) / "c-code", HERE]
+    code = src.read_bytes() + b"".join(h.read_bytes() for h in sorted(HERE.glob("*.hpp")))
+    digest = hashlib.sha256(code + " ".join(FLAGS).encode() + pin.__version__.encode()).hexdigest()[:16]
     lib = Path(cache_dir) / "native" / f"mocosim_{src.stem}_{digest}.so"
     if lib.is_file():
         return lib
@@ -87,7 +88,7 @@ def compile_library(cache_dir: Path, source: str = "plant.cpp") -> Path:
 
 
 def model_text(model: RobotModel) -> str:
-    """resources/model.txt: the robot as the C++ plant reads it (see plant.cpp's `load`)."""
+    """resources/model.txt: the robot as the native units read it (robot.hpp `load_robot`)."""
     m = model.model
     lines = [f"n {model.n}", "gravity " + " ".join(repr(float(g)) for g in m.gravity.linear)]
     for j in range(1, m.njoints):
@@ -169,19 +170,30 @@ def build_native_plant_fmu(spec: dict, p: dict, cache_dir: Path) -> Path:
     lib = compile_library(cache_dir)
     model = perturbed_model(RobotModel(spec), p)
     text = model_text(model)
-    xml = _model_description("@IDENT@", _variables(model.n), _plant_depends(model.n), states=True)
-    digest = hashlib.sha256(lib.name.encode() + text.encode() + xml.encode()).hexdigest()[:12]
-    ident = f"mocosim_native_plant_{digest}"
+    xml = _model_description(IDENT, _variables(model.n), _plant_depends(model.n), states=True)
+    return _fmu(cache_dir, "mocosim_native_plant", lib, xml, {"model.txt": text})
+
+
+IDENT = "@IDENT@"  # the model identifier's place in a modelDescription, before it is known
+
+
+def _fmu(cache_dir: Path, prefix: str, lib: Path, xml: str, resources: dict[str, str]) -> Path:
+    """The FMU (cached by content): modelDescription, the shared library, the resources."""
+    h = hashlib.sha256(lib.name.encode() + xml.encode())
+    for name, text in sorted(resources.items()):
+        h.update(name.encode() + b"\0" + text.encode())
+    ident = f"{prefix}_{h.hexdigest()[:12]}"
     target = Path(cache_dir) / f"{ident}.fmu"
     if target.is_file():
         return target
     fd, tmp = tempfile.mkstemp(suffix=".fmu", dir=cache_dir)
     os.close(fd)
     with zipfile.ZipFile(tmp, "w") as z:
-        z.writestr("modelDescription.xml", xml.replace("@IDENT@", ident))
+        z.writestr("modelDescription.xml", xml.replace(IDENT, ident))
         z.write(lib, f"binaries/linux64/{ident}.so")
-        z.writestr("resources/model.txt", text)
-    os.replace(tmp, target)
+        for name, text in resources.items():
+            z.writestr(f"resources/{name}", text)
+    os.replace(tmp, target)  # atomic: a concurrent builder never sees half an FMU
     return target
 
 
@@ -242,20 +254,6 @@ def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
         deps = [e for i in cls.depends(port.name) for e in ins[i]]
         for ename in element_names(port.name, resolve_shape(port.size, n)):
             by_element[ename] = deps
-    ident = "@IDENT@"
-    xml = _model_description(ident, variables, lambda e: by_element.get(e, []), states=True)
-    digest = hashlib.sha256(lib.name.encode() + unit.encode() + model.encode() + xml.encode()).hexdigest()[:12]
-    ident = f"mocosim_native_{cls.kind}_{cls.name}_{digest}"
-    target = Path(cache_dir) / f"{ident}.fmu"
-    if target.is_file():
-        return target
-    fd, tmp = tempfile.mkstemp(suffix=".fmu", dir=cache_dir)
-    os.close(fd)
-    with zipfile.ZipFile(tmp, "w") as z:
-        z.writestr("modelDescription.xml", xml.replace("@IDENT@", ident))
-        z.write(lib, f"binaries/linux64/{ident}.so")
-        z.writestr("resources/unit.txt", unit)
-        if model:
-            z.writestr("resources/model.txt", model)
-    os.replace(tmp, target)
-    return target
+    xml = _model_description(IDENT, variables, lambda e: by_element.get(e, []), states=True)
+    resources = {"unit.txt": unit, **({"model.txt": model} if model else {})}
+    return _fmu(cache_dir, f"mocosim_native_{cls.kind}_{cls.name}", lib, xml, resources)

@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "fmi2Functions.h"
+#include "robot.hpp"
 
 namespace {
 
@@ -50,37 +50,10 @@ struct Unit {
 };
 
 bool load_model(Unit& u, const std::string& dir) {
-    std::ifstream f(dir + "/model.txt");
-    if (!f) return false;
-    std::string tag;
-    int n;
-    f >> tag >> n;
-    if (n != u.n) return false;
-    double gx, gy, gz;
-    f >> tag >> gx >> gy >> gz;
-    u.model.gravity.linear() << gx, gy, gz;
-    for (int j = 0; j < n; j++) {
-        int parent;
-        double ax, ay, az, px, py, pz, R[9], m, cx, cy, cz, I[6];
-        f >> tag >> parent >> ax >> ay >> az >> px >> py >> pz;
-        for (double& r : R) f >> r;
-        f >> m >> cx >> cy >> cz;
-        for (double& c : I) f >> c;
-        Eigen::Matrix3d Rm;
-        Rm << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
-        auto id = u.model.addJoint(parent, pinocchio::JointModelRevoluteUnaligned(Eigen::Vector3d(ax, ay, az)),
-                                   pinocchio::SE3(Rm, Eigen::Vector3d(px, py, pz)), "j" + std::to_string(j + 1));
-        Eigen::Matrix3d Ic;
-        Ic << I[0], I[1], I[2], I[1], I[3], I[4], I[2], I[4], I[5];
-        u.model.appendBodyToJoint(id, pinocchio::Inertia(m, Eigen::Vector3d(cx, cy, cz), Ic),
-                                  pinocchio::SE3::Identity());
-    }
-    auto read = [&](Vec& out) { out.resize(n); f >> tag; for (int i = 0; i < n; i++) f >> out[i]; };
-    Vec arm;
-    read(arm);
-    u.model.armature = arm;
-    read(u.Fv); read(u.Fc); read(u.Foff);
-    if (!f) return false;
+    mocosim::Robot r;
+    if (!mocosim::load_robot(dir, r) || r.n != u.n) return false;
+    u.model = r.model;
+    u.Fv = r.Fv; u.Fc = r.Fc; u.Foff = r.Foff;
     u.data = new pinocchio::Data(u.model);
     u.has_model = true;
     return true;
@@ -267,15 +240,11 @@ struct State {
 }  // namespace
 
 extern "C" {
-const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char* fmi2GetVersion(void) { return fmi2Version; }
-fmi2Status fmi2SetDebugLogging(fmi2Component, fmi2Boolean, size_t, const fmi2String[]) { return fmi2OK; }
 
 fmi2Component fmi2Instantiate(fmi2String, fmi2Type type, fmi2String, fmi2String res, const fmi2CallbackFunctions*,
                               fmi2Boolean, fmi2Boolean) {
     if (type != fmi2CoSimulation || !res) return nullptr;
-    std::string dir(res);
-    if (dir.rfind("file://", 0) == 0) dir = dir.substr(7);
+    std::string dir = mocosim::resource_dir(res);
     auto* u = new Unit();
     try {
         if (!load(*u, dir)) { delete u->data; delete u; return nullptr; }
@@ -291,15 +260,12 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real 
     static_cast<Unit*>(c)->t = start;
     return fmi2OK;
 }
-fmi2Status fmi2EnterInitializationMode(fmi2Component) { return fmi2OK; }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     auto* u = static_cast<Unit*>(c);
     u->x.setZero();
     u->fresh = false;
     return fmi2OK;
 }
-fmi2Status fmi2Terminate(fmi2Component) { return fmi2OK; }
-fmi2Status fmi2Reset(fmi2Component) { return fmi2Error; }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real out[]) {
     auto* u = static_cast<Unit*>(c);
@@ -423,31 +389,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component, const fmi2Byte in[], size_t si
     return fmi2OK;
 }
 
-#define UNSUPPORTED(name, ...) fmi2Status name(__VA_ARGS__) { return fmi2Error; }
-UNSUPPORTED(fmi2GetBoolean, fmi2Component, const fmi2ValueReference[], size_t, fmi2Boolean[])
-UNSUPPORTED(fmi2SetBoolean, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Boolean[])
-UNSUPPORTED(fmi2GetString, fmi2Component, const fmi2ValueReference[], size_t, fmi2String[])
-UNSUPPORTED(fmi2SetString, fmi2Component, const fmi2ValueReference[], size_t, const fmi2String[])
-UNSUPPORTED(fmi2GetDirectionalDerivative, fmi2Component, const fmi2ValueReference[], size_t, const fmi2ValueReference[],
-            size_t, const fmi2Real[], fmi2Real[])
-UNSUPPORTED(fmi2EnterEventMode, fmi2Component)
-UNSUPPORTED(fmi2NewDiscreteStates, fmi2Component, fmi2EventInfo*)
-UNSUPPORTED(fmi2EnterContinuousTimeMode, fmi2Component)
-UNSUPPORTED(fmi2CompletedIntegratorStep, fmi2Component, fmi2Boolean, fmi2Boolean*, fmi2Boolean*)
-UNSUPPORTED(fmi2SetTime, fmi2Component, fmi2Real)
-UNSUPPORTED(fmi2SetContinuousStates, fmi2Component, const fmi2Real[], size_t)
-UNSUPPORTED(fmi2GetDerivatives, fmi2Component, fmi2Real[], size_t)
-UNSUPPORTED(fmi2GetEventIndicators, fmi2Component, fmi2Real[], size_t)
-UNSUPPORTED(fmi2GetContinuousStates, fmi2Component, fmi2Real[], size_t)
-UNSUPPORTED(fmi2GetNominalsOfContinuousStates, fmi2Component, fmi2Real[], size_t)
-UNSUPPORTED(fmi2SetRealInputDerivatives, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[],
-            const fmi2Real[])
-UNSUPPORTED(fmi2GetRealOutputDerivatives, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[],
-            fmi2Real[])
-UNSUPPORTED(fmi2CancelStep, fmi2Component)
-UNSUPPORTED(fmi2GetStatus, fmi2Component, const fmi2StatusKind, fmi2Status*)
-UNSUPPORTED(fmi2GetRealStatus, fmi2Component, const fmi2StatusKind, fmi2Real*)
-UNSUPPORTED(fmi2GetIntegerStatus, fmi2Component, const fmi2StatusKind, fmi2Integer*)
-UNSUPPORTED(fmi2GetBooleanStatus, fmi2Component, const fmi2StatusKind, fmi2Boolean*)
-UNSUPPORTED(fmi2GetStringStatus, fmi2Component, const fmi2StatusKind, fmi2String*)
 }
+
+MOCOSIM_FMI2_COMMON
+MOCOSIM_UNSUPPORTED_FMI2

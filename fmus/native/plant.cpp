@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "fmi2Functions.h"
+#include "robot.hpp"
 
 namespace {
 
@@ -39,43 +39,12 @@ struct Plant {
 };
 
 bool load(Plant& p, const std::string& dir) {
-    std::ifstream f(dir + "/model.txt");
-    if (!f) return false;
-    std::string tag;
-    int n;
-    f >> tag >> n;
-    p.n = n;
-    double gx, gy, gz;
-    f >> tag >> gx >> gy >> gz;
-    p.model.gravity.linear() << gx, gy, gz;
-    for (int j = 0; j < n; j++) {
-        int parent;
-        double ax, ay, az, px, py, pz, R[9], m, cx, cy, cz, I[6];
-        f >> tag >> parent >> ax >> ay >> az >> px >> py >> pz;
-        for (double& r : R) f >> r;
-        f >> m >> cx >> cy >> cz;
-        for (double& v : I) f >> v;
-        Eigen::Matrix3d Rm;
-        Rm << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
-        pinocchio::SE3 placement(Rm, Eigen::Vector3d(px, py, pz));
-        std::string name = "j" + std::to_string(j + 1);
-        pinocchio::JointIndex id;  // the aligned joint types where they apply (what the URDF parser builds)
-        if (ax == 1 && ay == 0 && az == 0) id = p.model.addJoint(parent, pinocchio::JointModelRX(), placement, name);
-        else if (ax == 0 && ay == 1 && az == 0) id = p.model.addJoint(parent, pinocchio::JointModelRY(), placement, name);
-        else if (ax == 0 && ay == 0 && az == 1) id = p.model.addJoint(parent, pinocchio::JointModelRZ(), placement, name);
-        else id = p.model.addJoint(parent, pinocchio::JointModelRevoluteUnaligned(Eigen::Vector3d(ax, ay, az)),
-                                   placement, name);
-        Eigen::Matrix3d Ic;
-        Ic << I[0], I[1], I[2], I[1], I[3], I[4], I[2], I[4], I[5];
-        p.model.appendBodyToJoint(id, pinocchio::Inertia(m, Eigen::Vector3d(cx, cy, cz), Ic), pinocchio::SE3::Identity());
-    }
-    auto vec = [&](Eigen::VectorXd& v) { v.resize(n); f >> tag; for (int i = 0; i < n; i++) f >> v[i]; };
-    Eigen::VectorXd arm;
-    vec(arm);
-    p.model.armature = arm;
-    vec(p.Fv); vec(p.Fc); vec(p.Foff);
+    mocosim::Robot r;
+    if (!mocosim::load_robot(dir, r)) return false;
+    int n = p.n = r.n;
+    p.model = r.model;
+    p.Fv = r.Fv; p.Fc = r.Fc; p.Foff = r.Foff;
     p.has_friction = (p.Fv.array() != 0).any() || (p.Fc.array() != 0).any() || (p.Foff.array() != 0).any();
-    if (!f) return false;
     p.data = new pinocchio::Data(p.model);
     // Real value references, in the order fmus/native.py declares them
     int k = 0;
@@ -169,15 +138,11 @@ bool unpack(Plant& p, const std::vector<double>& d) {
 }  // namespace
 
 extern "C" {
-const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char* fmi2GetVersion(void) { return fmi2Version; }
-fmi2Status fmi2SetDebugLogging(fmi2Component, fmi2Boolean, size_t, const fmi2String[]) { return fmi2OK; }
 
 fmi2Component fmi2Instantiate(fmi2String, fmi2Type type, fmi2String, fmi2String res, const fmi2CallbackFunctions*,
                               fmi2Boolean, fmi2Boolean) {
     if (type != fmi2CoSimulation || !res) return nullptr;
-    std::string dir(res);
-    if (dir.rfind("file://", 0) == 0) dir = dir.substr(7);
+    std::string dir = mocosim::resource_dir(res);
     auto* p = new Plant();
     if (!load(*p, dir)) { delete p; return nullptr; }
     return p;
@@ -186,15 +151,12 @@ void fmi2FreeInstance(fmi2Component c) { auto* p = static_cast<Plant*>(c); delet
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real start, fmi2Boolean, fmi2Real) {
     static_cast<Plant*>(c)->t = start; return fmi2OK;
 }
-fmi2Status fmi2EnterInitializationMode(fmi2Component) { return fmi2OK; }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     auto* p = static_cast<Plant*>(c);
     for (int i = 0; i < p->n; i++) { p->x[i] = p->values[p->off_q0 + i]; p->x[p->n + i] = p->values[p->off_dq0 + i]; }
     p->fresh = p->energy_fresh = false;
     return fmi2OK;
 }
-fmi2Status fmi2Terminate(fmi2Component) { return fmi2OK; }
-fmi2Status fmi2Reset(fmi2Component) { return fmi2Error; }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real v[]) {
     auto* p = static_cast<Plant*>(c);
@@ -293,31 +255,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component, const fmi2Byte in[], size_t si
     return fmi2OK;
 }
 
-#define UNSUPPORTED(name, ...) fmi2Status name(__VA_ARGS__) { return fmi2Error; }
-UNSUPPORTED(fmi2GetBoolean, fmi2Component, const fmi2ValueReference[], size_t, fmi2Boolean[])
-UNSUPPORTED(fmi2SetBoolean, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Boolean[])
-UNSUPPORTED(fmi2GetString, fmi2Component, const fmi2ValueReference[], size_t, fmi2String[])
-UNSUPPORTED(fmi2SetString, fmi2Component, const fmi2ValueReference[], size_t, const fmi2String[])
-UNSUPPORTED(fmi2GetDirectionalDerivative, fmi2Component, const fmi2ValueReference[], size_t, const fmi2ValueReference[],
-            size_t, const fmi2Real[], fmi2Real[])
-UNSUPPORTED(fmi2EnterEventMode, fmi2Component)
-UNSUPPORTED(fmi2NewDiscreteStates, fmi2Component, fmi2EventInfo*)
-UNSUPPORTED(fmi2EnterContinuousTimeMode, fmi2Component)
-UNSUPPORTED(fmi2CompletedIntegratorStep, fmi2Component, fmi2Boolean, fmi2Boolean*, fmi2Boolean*)
-UNSUPPORTED(fmi2SetTime, fmi2Component, fmi2Real)
-UNSUPPORTED(fmi2SetContinuousStates, fmi2Component, const fmi2Real[], size_t)
-UNSUPPORTED(fmi2GetDerivatives, fmi2Component, fmi2Real[], size_t)
-UNSUPPORTED(fmi2GetEventIndicators, fmi2Component, fmi2Real[], size_t)
-UNSUPPORTED(fmi2GetContinuousStates, fmi2Component, fmi2Real[], size_t)
-UNSUPPORTED(fmi2GetNominalsOfContinuousStates, fmi2Component, fmi2Real[], size_t)
-UNSUPPORTED(fmi2SetRealInputDerivatives, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[],
-            const fmi2Real[])
-UNSUPPORTED(fmi2GetRealOutputDerivatives, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[],
-            fmi2Real[])
-UNSUPPORTED(fmi2CancelStep, fmi2Component)
-UNSUPPORTED(fmi2GetStatus, fmi2Component, const fmi2StatusKind, fmi2Status*)
-UNSUPPORTED(fmi2GetRealStatus, fmi2Component, const fmi2StatusKind, fmi2Real*)
-UNSUPPORTED(fmi2GetIntegerStatus, fmi2Component, const fmi2StatusKind, fmi2Integer*)
-UNSUPPORTED(fmi2GetBooleanStatus, fmi2Component, const fmi2StatusKind, fmi2Boolean*)
-UNSUPPORTED(fmi2GetStringStatus, fmi2Component, const fmi2StatusKind, fmi2String*)
 }
+
+MOCOSIM_FMI2_COMMON
+MOCOSIM_UNSUPPORTED_FMI2

@@ -1,0 +1,108 @@
+// Shared by the native units (plant.cpp, blocks.cpp): the robot of resources/model.txt (written
+// by fmus/native.py `model_text`) as a pinocchio model, and the FMI 2.0 functions they refuse.
+#pragma once
+
+#include <pinocchio/multibody.hpp>
+
+#include <fstream>
+#include <string>
+
+#include "fmi2Functions.h"
+
+namespace mocosim {
+
+// The robot as a unit is or believes it: joints (aligned revolute types where they apply, as
+// the URDF parser builds them), inertias, rotor inertia (armature), friction Fv, Fc, Foff.
+struct Robot {
+    pinocchio::Model model;
+    Eigen::VectorXd Fv, Fc, Foff;
+    int n = 0;
+};
+
+inline bool load_robot(const std::string& dir, Robot& r) {
+    std::ifstream f(dir + "/model.txt");
+    if (!f) return false;
+    std::string tag;
+    int n;
+    f >> tag >> n;
+    r.n = n;
+    double gx, gy, gz;
+    f >> tag >> gx >> gy >> gz;
+    r.model.gravity.linear() << gx, gy, gz;
+    for (int j = 0; j < n; j++) {
+        int parent;
+        double ax, ay, az, px, py, pz, R[9], m, cx, cy, cz, I[6];
+        f >> tag >> parent >> ax >> ay >> az >> px >> py >> pz;
+        for (double& v : R) f >> v;
+        f >> m >> cx >> cy >> cz;
+        for (double& v : I) f >> v;
+        Eigen::Matrix3d Rm;
+        Rm << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
+        pinocchio::SE3 placement(Rm, Eigen::Vector3d(px, py, pz));
+        std::string name = "j" + std::to_string(j + 1);
+        pinocchio::JointIndex id;
+        if (ax == 1 && ay == 0 && az == 0) id = r.model.addJoint(parent, pinocchio::JointModelRX(), placement, name);
+        else if (ax == 0 && ay == 1 && az == 0) id = r.model.addJoint(parent, pinocchio::JointModelRY(), placement, name);
+        else if (ax == 0 && ay == 0 && az == 1) id = r.model.addJoint(parent, pinocchio::JointModelRZ(), placement, name);
+        else id = r.model.addJoint(parent, pinocchio::JointModelRevoluteUnaligned(Eigen::Vector3d(ax, ay, az)),
+                                   placement, name);
+        Eigen::Matrix3d Ic;
+        Ic << I[0], I[1], I[2], I[1], I[3], I[4], I[2], I[4], I[5];
+        r.model.appendBodyToJoint(id, pinocchio::Inertia(m, Eigen::Vector3d(cx, cy, cz), Ic), pinocchio::SE3::Identity());
+    }
+    auto read = [&](Eigen::VectorXd& v) { v.resize(n); f >> tag; for (int i = 0; i < n; i++) f >> v[i]; };
+    Eigen::VectorXd arm;
+    read(arm);
+    r.model.armature = arm;
+    read(r.Fv); read(r.Fc); read(r.Foff);
+    return bool(f);
+}
+
+// The folder of an FMU's resources from fmi2Instantiate's URI (file:///...) or path
+inline std::string resource_dir(const char* res) {
+    std::string dir(res);
+    return dir.rfind("file://", 0) == 0 ? dir.substr(7) : dir;
+}
+
+}  // namespace mocosim
+
+// The FMI 2.0 functions every unit of ours answers alike
+#define MOCOSIM_FMI2_COMMON                                                                            \
+    extern "C" const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }                    \
+    extern "C" const char* fmi2GetVersion(void) { return fmi2Version; }                                \
+    extern "C" fmi2Status fmi2SetDebugLogging(fmi2Component, fmi2Boolean, size_t, const fmi2String[]) { \
+        return fmi2OK;                                                                                  \
+    }                                                                                                   \
+    extern "C" fmi2Status fmi2EnterInitializationMode(fmi2Component) { return fmi2OK; }                \
+    extern "C" fmi2Status fmi2Terminate(fmi2Component) { return fmi2OK; }                              \
+    extern "C" fmi2Status fmi2Reset(fmi2Component) { return fmi2Error; }
+
+// The FMI 2.0 functions a co-simulation unit of ours does not support: they return fmi2Error.
+#define MOCOSIM_UNSUPPORTED(name, ...) extern "C" fmi2Status name(__VA_ARGS__) { return fmi2Error; }
+#define MOCOSIM_UNSUPPORTED_FMI2                                                                          \
+    MOCOSIM_UNSUPPORTED(fmi2GetBoolean, fmi2Component, const fmi2ValueReference[], size_t, fmi2Boolean[])    \
+    MOCOSIM_UNSUPPORTED(fmi2SetBoolean, fmi2Component, const fmi2ValueReference[], size_t, const fmi2Boolean[]) \
+    MOCOSIM_UNSUPPORTED(fmi2GetString, fmi2Component, const fmi2ValueReference[], size_t, fmi2String[])      \
+    MOCOSIM_UNSUPPORTED(fmi2SetString, fmi2Component, const fmi2ValueReference[], size_t, const fmi2String[]) \
+    MOCOSIM_UNSUPPORTED(fmi2GetDirectionalDerivative, fmi2Component, const fmi2ValueReference[], size_t,     \
+                        const fmi2ValueReference[], size_t, const fmi2Real[], fmi2Real[])                   \
+    MOCOSIM_UNSUPPORTED(fmi2EnterEventMode, fmi2Component)                                                 \
+    MOCOSIM_UNSUPPORTED(fmi2NewDiscreteStates, fmi2Component, fmi2EventInfo*)                              \
+    MOCOSIM_UNSUPPORTED(fmi2EnterContinuousTimeMode, fmi2Component)                                        \
+    MOCOSIM_UNSUPPORTED(fmi2CompletedIntegratorStep, fmi2Component, fmi2Boolean, fmi2Boolean*, fmi2Boolean*) \
+    MOCOSIM_UNSUPPORTED(fmi2SetTime, fmi2Component, fmi2Real)                                              \
+    MOCOSIM_UNSUPPORTED(fmi2SetContinuousStates, fmi2Component, const fmi2Real[], size_t)                  \
+    MOCOSIM_UNSUPPORTED(fmi2GetDerivatives, fmi2Component, fmi2Real[], size_t)                             \
+    MOCOSIM_UNSUPPORTED(fmi2GetEventIndicators, fmi2Component, fmi2Real[], size_t)                         \
+    MOCOSIM_UNSUPPORTED(fmi2GetContinuousStates, fmi2Component, fmi2Real[], size_t)                        \
+    MOCOSIM_UNSUPPORTED(fmi2GetNominalsOfContinuousStates, fmi2Component, fmi2Real[], size_t)              \
+    MOCOSIM_UNSUPPORTED(fmi2SetRealInputDerivatives, fmi2Component, const fmi2ValueReference[], size_t,      \
+                        const fmi2Integer[], const fmi2Real[])                                             \
+    MOCOSIM_UNSUPPORTED(fmi2GetRealOutputDerivatives, fmi2Component, const fmi2ValueReference[], size_t,     \
+                        const fmi2Integer[], fmi2Real[])                                                   \
+    MOCOSIM_UNSUPPORTED(fmi2CancelStep, fmi2Component)                                                     \
+    MOCOSIM_UNSUPPORTED(fmi2GetStatus, fmi2Component, const fmi2StatusKind, fmi2Status*)                   \
+    MOCOSIM_UNSUPPORTED(fmi2GetRealStatus, fmi2Component, const fmi2StatusKind, fmi2Real*)                 \
+    MOCOSIM_UNSUPPORTED(fmi2GetIntegerStatus, fmi2Component, const fmi2StatusKind, fmi2Integer*)           \
+    MOCOSIM_UNSUPPORTED(fmi2GetBooleanStatus, fmi2Component, const fmi2StatusKind, fmi2Boolean*)           \
+    MOCOSIM_UNSUPPORTED(fmi2GetStringStatus, fmi2Component, const fmi2StatusKind, fmi2String*)
