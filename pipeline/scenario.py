@@ -125,6 +125,7 @@ class HighLevel(_Strict):
     period: PosDuration
     duration: NonNegDuration
     seed: int = 0
+    backend: Literal["python", "native"] = "python"  # every unit's, unless its section says otherwise
     plant: PlantSection = PlantSection()
     trajectory: TrajectorySection = TrajectorySection()
     controller: ControllerSection
@@ -434,7 +435,7 @@ class Scenario:
         from fmus.slave import build_block_fmu
 
         s, p = self.typed, self.resolved["plant"]
-        if s.plant.backend == "native":
+        if self.backend(s.plant) == "native":
             from fmus.native import NativeUnavailable, build_native_plant_fmu, native_values
 
             try:
@@ -446,13 +447,17 @@ class Scenario:
         return Unit("plant", build_block_fmu(PLANTS["rigid"], self.spec, cache_dir), _fmu_values(p),
                     s.plant.period, "plant")
 
+    def backend(self, section) -> str:
+        """A section's backend: its own `backend`, else the scenario's."""
+        return section.backend if "backend" in section.model_fields_set else self.typed.backend
+
     def _block_unit(self, role: str, cls, section, cache_dir: Path) -> Unit:
         """A trajectory or law: its Python Block's FMU, or the native one when asked for and
         available (else a one-line notice, and the Python FMU)."""
         from fmus.slave import build_block_fmu
 
         p = self.resolved[role]
-        if section.backend == "native":
+        if self.backend(section) == "native":
             from fmus.native import NativeUnavailable, build_native_block_fmu
 
             try:

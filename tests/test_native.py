@@ -144,3 +144,10 @@ def test_native_block_fmus_are_valid_and_declare_their_dependencies(native_ok, c
     assert set(law.variables["tau[1]"].dependencies) == {f"{v}[{i}]" for v in ("q", "dq", "q_d", "dq_d", "ddq_d")
                                                           for i in range(1, 8)}
     assert read_description(units[1].fmu).variables["q_d[3]"].dependencies == ()
+
+
+def test_one_backend_key_for_every_unit_and_a_section_overrides_it(cache):
+    sc = Scenario.load(SCEN / "panda_computed_torque.yaml", ["backend=native", "trajectory.backend=python"])
+    assert [sc.backend(getattr(sc.typed, r)) for r in ("plant", "trajectory", "controller")] == \
+        ["native", "python", "native"]
+    assert Scenario.load(SCEN / "panda_computed_torque.yaml").backend(sc.typed.plant) == "python"
