@@ -7,7 +7,7 @@ run compare like with like on a shared machine):
                          step as Drake's discrete plant), recorded to MCAP: the reference loop
   reference_unrecorded   the same without the recorder (same divergence guards)
   native_recorded        native FMUs, the plant's default 4 RK4 substeps per period, recorded
-  python_recorded        the Python FMUs (pythonfmu), default plant, recorded
+  python_recorded        the Python FMUs (pythonfmu), the reference loop's plant step, recorded
   python_unrecorded      the same without the recorder
   in_process             the bare in-process loop of the same maths (pipeline/reference_loop.py,
                          pinocchio from Python), the reference loop's plant step
@@ -61,7 +61,7 @@ def main(argv=None):
         sc.to_system(cache)  # build (or compile, about a minute the first time) before timing
         return sc
 
-    ref, native, python = scenario(NATIVE + ONE_STEP), scenario(NATIVE), scenario([])
+    ref, native, python = scenario(NATIVE + ONE_STEP), scenario(NATIVE), scenario(ONE_STEP)
     has_native = all("native" in str(u.fmu) for u in ref.to_system(cache).units)
     steps = ref.typed.duration // ref.typed.period
 
@@ -121,7 +121,7 @@ def main(argv=None):
     ratio("python_recorded / drake", "python_recorded", "drake")
     ratio("recording overhead (python)", "python_unrecorded", "python_recorded", True)
     ratio("reference_unrecorded / in_process", "reference_unrecorded", "in_process")
-    ratio("native_recorded / python_recorded", "native_recorded", "python_recorded")
+    ratio("reference_recorded / python_recorded", "reference_recorded", "python_recorded")  # native vs Python units
 
     extra = {}
     main_log = tmp / ("reference.mcap" if has_native else "python.mcap")
@@ -162,7 +162,7 @@ def main(argv=None):
         print(f"{k:<36} {v:>7.3f}")
     for k, v in extra.items():
         print(f"{k:<48} {v}")
-    # a sanity check of the direction, not a timed test
+    # a sanity check of the direction, not a timed test (the Python FMUs run the in-process maths)
     if best["python_unrecorded"] > 1.5 * best["in_process"]:
         raise SystemExit("implausible: the Python FMU loop is faster than the bare loop of the same maths")
     for a, b in (("reference_unrecorded", "reference_recorded"), ("python_unrecorded", "python_recorded")):

@@ -13,7 +13,7 @@ LOOPS = [
     ("reference_recorded", "**reference loop**: native FMUs, one RK4 step per 1 ms period, recorded to MCAP"),
     ("reference_unrecorded", "the same, not recorded"),
     ("native_recorded", "native FMUs, the plant's default 4 RK4 substeps per period, recorded"),
-    ("python_recorded", "Python FMUs (pythonfmu), recorded"),
+    ("python_recorded", "Python FMUs (pythonfmu), one RK4 step per period, recorded"),
     ("python_unrecorded", "Python FMUs, not recorded"),
     ("in_process", "bare in-process loop of the same maths (pinocchio from Python, 1 RK4 step per period)"),
     ("drake", "Drake: InverseDynamicsController, ZOH 1 kHz, discrete plant 1 ms (`benchmarks/drake_loop.py`)"),
