@@ -47,7 +47,8 @@ def _prefix() -> Path:
 
 # Blocks with a C++ implementation in blocks.cpp, by kind
 NATIVE_BLOCKS = {"law": ("computed_torque", "computed_torque_position", "computed_torque_predictive", "pd_gravity",
-                         "pid", "paden_panja", "paden_panja_filtered", "passivity_reference_velocity"),
+                         "pid", "paden_panja", "paden_panja_filtered", "passivity_reference_velocity",
+                         "lyapunov_wen"),
                  "trajectory": ("constant", "quintic", "sines")}
 
 

@@ -96,6 +96,9 @@ def _trace(sc, cache):
     ("ur5_paden_panja_filtered.yaml", ["duration=0.3"]),                                # [14.67]
     ("panda_passivity.yaml", ["duration=0.3", "controller.friction_comp=0"]),           # [14.69]
     ("panda_passivity.yaml", ["duration=0.3", "latency.sensor=0.5ms"]),               # split steps
+    ("puma560_lyapunov_wen.yaml", ["duration=0.3", "controller.variant=71"]),          # [14.71]
+    ("puma560_lyapunov_wen.yaml", ["duration=0.3", "controller.variant=72"]),          # [14.72]
+    ("puma560_lyapunov_wen.yaml", ["duration=0.3", "controller.variant=73", "controller.friction_comp=0"]),
 ])
 def test_native_laws_and_trajectories_equal_the_python_ones(native_ok, cache, scenario, sets):
     """Every output of every unit, at every instant, within 1e-12 of the Python units'."""

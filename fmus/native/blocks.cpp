@@ -26,7 +26,7 @@ namespace {
 using Vec = Eigen::VectorXd;
 using Map = Eigen::Map<Eigen::VectorXd>;
 
-enum Kind { CT, CT_POSITION, CT_PREDICTIVE, PD_GRAVITY, PID, PADEN_PANJA, PADEN_PANJA_FILTERED, SLOTINE_LI,
+enum Kind { CT, CT_POSITION, CT_PREDICTIVE, PD_GRAVITY, PID, PADEN_PANJA, PADEN_PANJA_FILTERED, SLOTINE_LI, WEN,
             CONSTANT, QUINTIC, SINES };
 bool is_law(Kind k) { return k < CONSTANT; }
 
@@ -68,7 +68,7 @@ bool load(Unit& u, const std::string& dir) {
         {"computed_torque", CT}, {"computed_torque_position", CT_POSITION},
         {"computed_torque_predictive", CT_PREDICTIVE}, {"pd_gravity", PD_GRAVITY}, {"pid", PID},
         {"paden_panja", PADEN_PANJA}, {"paden_panja_filtered", PADEN_PANJA_FILTERED},
-        {"passivity_reference_velocity", SLOTINE_LI},
+        {"passivity_reference_velocity", SLOTINE_LI}, {"lyapunov_wen", WEN},
         {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}};
     auto k = kinds.find(kind);
     if (k == kinds.end()) return false;
@@ -158,6 +158,28 @@ void law_output(Unit& u) {
             if (u.kind == PADEN_PANJA_FILTERED) u.vec("e_tilde") = u.x;
         }
         tau = u.tau;
+        return;
+    }
+    if (u.kind == WEN) {  // [14.71] / [14.72] / [14.73]
+        Map Kp = u.vec("Kp"), Kd = u.vec("Kd");
+        int variant = (int)*u.at("variant");
+        Vec qv(q), dqv(dq), ff;
+        auto A = [&](const Vec& at) -> Eigen::MatrixXd {
+            pinocchio::crba(u.model, *u.data, at);
+            return u.data->M.selfadjointView<Eigen::Upper>();
+        };
+        auto C = [&](const Vec& at, const Vec& v) -> Eigen::MatrixXd {
+            return pinocchio::computeCoriolisMatrix(u.model, *u.data, at, v);
+        };
+        auto Q = [&](const Vec& at) -> Vec { return pinocchio::computeGeneralizedGravity(u.model, *u.data, at); };
+        if (variant == 71) ff = A(qv) * ddqd + C(qv, Vec(dqd)) * dqd + Q(qv);
+        else if (variant == 72) ff = A(qv) * ddqd + C(qv, dqv) * dqv + Q(qv);
+        else if (variant == 73) ff = pinocchio::rnea(u.model, *u.data, Vec(qd), Vec(dqd), Vec(ddqd));
+        else ff = Vec::Constant(n, NAN);  // no such variant: a non-finite output ends the run
+        u.tau = ff + Kp.cwiseProduct(e) + Kd.cwiseProduct(de);
+        if (*u.at("friction_comp") != 0) add_friction(u, dqv, u.tau);
+        tau = u.tau;
+        *V = 0.5 * quadratic_A(u, qv, Vec(de)) + 0.5 * e.dot(Kp.cwiseProduct(e));
         return;
     }
     if (u.kind == PD_GRAVITY) {  // [14.12] / [14.56]
