@@ -413,7 +413,6 @@ class Master:
                                        copies, sorted({ln.dst_unit for ln in lines if ln.direct}),
                                        [ln for ln in lines if not ln.direct], self.seg_set[k], setters[i],
                                        np.zeros(len(names)), self.units[i].name))
-            self._setters = setters
             steppers = [(i, inst, periods[i], set_bufs[i], setters[i], inst.bind_step(), periods[i] * 1e-9,
                          self.may_cut[i], bool(self.delayed_into[i])) for i, inst in enumerate(insts)]
             for k in range(k0, K + 1):
