@@ -50,17 +50,20 @@ def test_native_fmu_is_valid(native_ok, cache):
     assert validate(sc.to_system(cache).units[0].fmu) == []
 
 
-def test_fallback_to_the_python_plant_with_a_notice(cache, capsys, monkeypatch):
+def test_fallback_to_the_python_units_with_a_notice(cache, capsys, monkeypatch):
     import fmus.native as native
 
     def unavailable(*a, **k):
         raise native.NativeUnavailable("no C++ compiler")
 
     monkeypatch.setattr(native, "compile_library", unavailable)
-    sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["plant.backend=native", "duration=0.05"])
+    sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["backend=native", "duration=0.05"])
     system = sc.to_system(cache)
-    assert "native" not in str(system.units[0].fmu)
-    assert capsys.readouterr().err.count("notice: native plant unavailable (no C++ compiler)") == 1
+    assert not any("native" in str(u.fmu) for u in system.units)
+    err = capsys.readouterr().err
+    assert err.count("notice: native plant unavailable (no C++ compiler)") == 1
+    assert err.count("notice: native trajectory unavailable (no C++ compiler)") == 1
+    assert err.count("notice: native controller unavailable (no C++ compiler)") == 1
     assert Master(system, cache).run().completed
 
 
