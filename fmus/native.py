@@ -132,7 +132,7 @@ def _variables(n: int):
     return out
 
 
-def _model_description(ident: str, variables, depends, states: bool = False) -> str:
+def _model_description(ident: str, variables, depends) -> str:
     """modelDescription.xml of (name, type, causality, variability, start) in value-reference
     order; depends(output name) -> the input names it depends on at the same instant."""
     index = {v[0]: k + 1 for k, v in enumerate(variables)}
@@ -147,12 +147,12 @@ def _model_description(ident: str, variables, depends, states: bool = False) -> 
             deps = [str(index[d]) for d in depends(name)]
             kind = f' dependenciesKind="{" ".join("dependent" for _ in deps)}"' if deps else ""
             outs.append(f'      <Unknown index="{index[name]}" dependencies="{" ".join(deps)}"{kind}/>')
-    state = ' canGetAndSetFMUstate="true" canSerializeFMUstate="true"' if states else ""
     return ('<?xml version="1.0" encoding="UTF-8"?>\n'
             f'<fmiModelDescription fmiVersion="2.0" modelName="{ident}" guid="{{{ident}}}" '
             'generationTool="mocosim native" variableNamingConvention="structured">\n'
             f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
-            f'canNotUseMemoryManagementFunctions="true"{state}/>\n  <ModelVariables>\n' + "\n".join(rows)
+            'canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" '
+            'canSerializeFMUstate="true"/>\n  <ModelVariables>\n' + "\n".join(rows)
             + "\n  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n" + "\n".join(outs)
             + "\n    </Outputs>\n  </ModelStructure>\n</fmiModelDescription>\n")
 
@@ -171,7 +171,7 @@ def build_native_plant_fmu(spec: dict, p: dict, cache_dir: Path) -> Path:
     lib = compile_library(cache_dir)
     model = perturbed_model(RobotModel(spec), p)
     text = model_text(model)
-    xml = _model_description(IDENT, _variables(model.n), _plant_depends(model.n), states=True)
+    xml = _model_description(IDENT, _variables(model.n), _plant_depends(model.n))
     return _fmu(cache_dir, "mocosim_native_plant", lib, xml, {"model.txt": text})
 
 
@@ -255,6 +255,14 @@ def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
         deps = [e for i in cls.depends(port.name) for e in ins[i]]
         for ename in element_names(port.name, resolve_shape(port.size, n)):
             by_element[ename] = deps
-    xml = _model_description(IDENT, variables, lambda e: by_element.get(e, []), states=True)
+    xml = _model_description(IDENT, variables, lambda e: by_element.get(e, []))
     resources = {"unit.txt": unit, **({"model.txt": model} if model else {})}
     return _fmu(cache_dir, f"mocosim_native_{cls.kind}_{cls.name}", lib, xml, resources)
+
+
+def build_native_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> tuple[Path, dict]:
+    """The native FMU of Block class `cls` (the plant, a law or a trajectory) and the values of
+    `p` it takes (a plant's model perturbations are baked in)."""
+    if cls.kind == "plant":
+        return build_native_plant_fmu(spec, p, cache_dir), native_values(p)
+    return build_native_block_fmu(cls, spec, p, cache_dir), p

@@ -308,7 +308,7 @@ class FmuInstance:
         return vr, val, np.zeros(n) if out is None else out, len(vrs), total, perm, full
 
     def _raw(self, name):
-        """The bare ctypes function (no per-call wrapper); its status is checked by `_check`."""
+        """The bare ctypes function (no per-call wrapper); its status is checked by `check`."""
         raw = self.fmu._functions.get(name) if hasattr(self.fmu, "_functions") else None
         return raw if raw is not None else getattr(self.fmu, name)
 
@@ -339,9 +339,6 @@ class FmuInstance:
 
     def check(self, status, what, t_ns):
         """A RunError for an error or fatal status (warnings pass)."""
-        self._check(status, what, t_ns)
-
-    def _check(self, status, what, t_ns):
         if status > 1:  # error, fatal (discard and pending are not used by co-simulation here)
             self.failed = True
             last = f" ({self.messages[-1]})" if self.messages else ""
@@ -356,7 +353,7 @@ class FmuInstance:
             else:
                 st = self._get_raw(self.fmu.component, vr, n, val)
                 if st:
-                    self._check(st, "fmi2GetReal", t_ns)
+                    self.check(st, "fmi2GetReal", t_ns)
         return arr
 
     def set_real(self, buf, t_ns):
@@ -368,7 +365,7 @@ class FmuInstance:
             else:
                 st = self._set_raw(self.fmu.component, vr, n, val)
                 if st:
-                    self._check(st, "fmi2SetReal", t_ns)
+                    self.check(st, "fmi2SetReal", t_ns)
 
     def do_step(self, t_ns: int, h_ns: int):
         t, h = t_ns * 1e-9, h_ns * 1e-9
@@ -377,7 +374,7 @@ class FmuInstance:
         else:
             st = self._step_raw(self.fmu.component, t, h, fmi2.fmi2True)
             if st:
-                self._check(st, "doStep", t_ns)
+                self.check(st, "doStep", t_ns)
 
 
 def _state_calls(inst):

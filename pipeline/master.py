@@ -282,7 +282,7 @@ class Master:
         # units a value can reach strictly inside a step (a latency not a multiple of the period)
         self.may_cut = [any(ln.latency_ns % self.periods[i] for ln in self.lines_into[i]) for i in range(nU)]
         for i in range(nU):
-            if self.lines_into[i] and any(ln.latency_ns % self.periods[i] for ln in self.lines_into[i]):
+            if self.may_cut[i]:
                 if not self.descs[i].can_handle_variable_step:
                     raise UserError(f"unit {self.units[i].name!r} cannot vary its step size, so a latency "
                                     "that is not a multiple of its period cannot reach it", key="latency")

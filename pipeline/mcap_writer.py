@@ -26,7 +26,10 @@ OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_ATTACHMENT, OP_ATTACHMENT_INDEX = 0x07, 0x0
 OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0B, 0x0C, 0x0D, 0x0E, 0x0F
 _MSG = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log time, publish time
 _INDEX_ENTRY = struct.Struct("<QQ")
-COMPRESSIONS = ("zstd", "")  # "": none  # a MessageIndex entry: log time, offset in the chunk
+COMPRESSIONS = ("zstd", "")  # "": none
+# zstd's fast mode: less time per 1 kHz step than level 1 for about 12% more bytes
+# (benchmarks/step_costs.py measures both)
+ZSTD_LEVEL = -3  # a MessageIndex entry: log time, offset in the chunk
 
 
 def _str(s: str) -> bytes:
@@ -65,9 +68,7 @@ class McapWriter:
         # a compressed chunk carries zstd's own content checksum (xxh64), verified by every
         # decompressor; its CRC-32 is then 0 ("not computed", as the specification allows),
         # which saves a pass over the data
-        # level -3 (fast mode): 1 us less per 1 kHz step of a 7-joint robot than level 1 for 12%
-        # more bytes (measured, benchmarks/closed_loop.py's loop)
-        self._compress = {"zstd": zstandard.ZstdCompressor(level=-3, write_checksum=True).compress,
+        self._compress = {"zstd": zstandard.ZstdCompressor(level=ZSTD_LEVEL, write_checksum=True).compress,
                           "": bytes}[compression]
         self._reset_chunk()
         self._write(MAGIC + _record(OP_HEADER, _str(profile) + _str(library)))
@@ -172,8 +173,7 @@ class McapWriter:
         self._write_chunk(*job)
 
     def _write_chunk(self, parts, index, start, end):
-        """Compress and write a chunk and its MessageIndex records, in one write. (A background
-        thread for this was measured slower here: the GIL contention costs more than it hides.)"""
+        """Compress and write a chunk and its MessageIndex records, in one write."""
         parts = [p for p in parts if len(p)]
         raw = parts[0] if len(parts) == 1 else b"".join(parts)  # most chunks are one block: no copy
         comp = self._compress(raw)

@@ -102,11 +102,11 @@ class _Rows:
         if n + 1 == self.cap:
             self.flush()
 
-    def flush(self) -> int:
-        """Write the buffered instants; the number of messages written."""
+    def flush(self):
+        """Write the buffered instants."""
         m, self.n = self.n, 0
         if not m:
-            return 0
+            return
         rows, ts = self.rows[:m], self.first + self.period * np.arange(m, dtype=np.int64)
         times = ts.astype(np.uint64)[:, None]
         stamp = (ts // 1_000_000_000).astype(np.uint32).astype(np.uint64) \
@@ -148,7 +148,6 @@ class _Rows:
         at = (r * self.L + shift).astype(np.uint64)  # where each instant's records start
         index = [(cid, ts_u, at + np.uint64(base)) for cid, _, _, _, base in self.fields]
         self.w.add_block(data, index + tf_index)
-        return m * len(self.fields) + len(due)
 
 
 
@@ -185,7 +184,6 @@ class McapRecorder(Observer):
         self.compression = "" if compression == "none" else compression
         self.writer = None
         self._f = None
-        self.messages = 0
 
     # ---- observer ------------------------------------------------------------------
     def on_start(self, master: Master):
@@ -203,9 +201,7 @@ class McapRecorder(Observer):
             w.add_metadata(name, data)
         # segment lookup: (unit, output name) -> (segment index, position)
         where = {}
-        self._seg_names = []
         for k, (i, names, _) in enumerate(master.segments):
-            self._seg_names.append((master.units[i].name, names))
             for j, nme in enumerate(names):
                 where.setdefault(master.units[i].name, {})[nme] = (k, j)
         covered = set()
@@ -297,7 +293,6 @@ class McapRecorder(Observer):
             if not any(stamp[k] == t_ns for k in segs):
                 continue
             w.add_record(cid, t_ns, template.encode(t_ns, *[() if g is None else out[g] for g in slots]))
-            self.messages += 1
         if self._tf_plan is not None:
             cid, tmpl, moving, g, k = self._tf_plan
             if stamp[k] == t_ns and ((t_ns - self._t0) // self._period) % self.tf_every == 0:
@@ -309,7 +304,7 @@ class McapRecorder(Observer):
             return
         try:
             if self._rows is not None:
-                self.messages += self._rows.flush()
+                self._rows.flush()
             self.writer.add_metadata("run", {
                 "status": result.status, "reason": result.reason, "t_end_ns": str(result.t_end_ns),
                 "steps": str(result.steps), "unit": result.unit or "", "variable": result.variable or "",

@@ -397,7 +397,7 @@ class Scenario:
         spec = self.spec
         law = s.controller.law
         units = (
-            self._plant_unit(cache_dir),
+            self._block_unit("plant", PLANTS["rigid"], s.plant, cache_dir),
             self._block_unit("trajectory", TRAJECTORIES[s.trajectory.kind], s.trajectory, cache_dir),
             self._block_unit("controller", LAWS[law], s.controller, cache_dir),
         )
@@ -429,40 +429,22 @@ class Scenario:
         record += [r for r in s.record if r not in record]
         return System(s.period, s.duration, units, tuple(conns), tuple(record), coupling=s.coupling)
 
-    def _plant_unit(self, cache_dir: Path) -> Unit:
-        """The plant: the Python block's FMU, or the native one when asked for and buildable
-        (else a one-line notice, and the Python plant)."""
-        from fmus.slave import build_block_fmu
-
-        s, p = self.typed, self.resolved["plant"]
-        if self.backend(s.plant) == "native":
-            from fmus.native import NativeUnavailable, build_native_plant_fmu, native_values
-
-            try:
-                return Unit("plant", build_native_plant_fmu(self.spec, p, cache_dir),
-                            _fmu_values(native_values(p)), s.plant.period, "plant")
-            except NativeUnavailable as exc:
-                import sys
-                print(f"notice: native plant unavailable ({exc}); using the Python plant", file=sys.stderr)
-        return Unit("plant", build_block_fmu(PLANTS["rigid"], self.spec, cache_dir), _fmu_values(p),
-                    s.plant.period, "plant")
-
     def backend(self, section) -> str:
         """A section's backend: its own `backend`, else the scenario's."""
         return section.backend if "backend" in section.model_fields_set else self.typed.backend
 
     def _block_unit(self, role: str, cls, section, cache_dir: Path) -> Unit:
-        """A trajectory or law: its Python Block's FMU, or the native one when asked for and
-        available (else a one-line notice, and the Python FMU)."""
+        """The plant, trajectory or law: its Python Block's FMU, or the native one when asked for
+        and available (else a one-line notice, and the Python FMU)."""
         from fmus.slave import build_block_fmu
 
         p = self.resolved[role]
         if self.backend(section) == "native":
-            from fmus.native import NativeUnavailable, build_native_block_fmu
+            from fmus.native import NativeUnavailable, build_native_fmu
 
             try:
-                return Unit(role, build_native_block_fmu(cls, self.spec, p, cache_dir), _fmu_values(p),
-                            section.period, role)
+                fmu, values = build_native_fmu(cls, self.spec, p, cache_dir)
+                return Unit(role, fmu, _fmu_values(values), section.period, role)
             except NativeUnavailable as exc:
                 import sys
                 print(f"notice: native {role} unavailable ({exc}); using the Python one", file=sys.stderr)
