@@ -15,11 +15,13 @@ import numpy as np
 @dataclass
 class CheckResult:
     check: str
-    passed: bool | None          # None: skipped
+    passed: bool | None          # None: skipped (not judged)
     margin: float = float("nan")
     t_worst: float | None = None
     detail: str = ""
     values: dict = field(default_factory=dict)
+    unit: str = ""               # of the margin
+    t_first: float | None = None  # the first violation [s]
 
     @property
     def verdict(self) -> str:
@@ -35,70 +37,132 @@ def _norm_rows(x):
     return np.abs(x) if x.ndim == 1 else np.abs(x).max(axis=1)
 
 
-def lyapunov_nonincreasing(t, V, tol) -> CheckResult:
-    """V(t_{k+1}) <= V(t_k) + tol_k for every step (tol: scalar or per step, shape (k-1,))."""
+def _first(t, bad) -> float | None:
+    idx = np.flatnonzero(bad)
+    return float(t[idx[0]]) if len(idx) else None
+
+
+def _when(t_first) -> str:
+    return "" if t_first is None else f"; first violation at t = {t_first:.4g} s"
+
+
+def lyapunov_nonincreasing(t, V, tol, budget: float = np.inf, zoh=None, unit: str = "") -> CheckResult:
+    """V(t_{k+1}) <= V(t_k) + tol_k for every step, and the increases add up to at most
+    `budget` over the run: sum_k max(dV_k, 0) <= budget (no slow creep). `budget` must come
+    from a priori quantities (V(0), the gains, the period); tol_k (scalar or per step, shape
+    (k-1,)) is capped by it. `zoh` (per step) is the part of an increase the zero-order hold
+    explains, reported in the detail only."""
     t, V = np.asarray(t, float), np.asarray(V, float)
     dV = np.diff(V)
-    tol = np.broadcast_to(np.asarray(tol, float), dV.shape)
+    if not len(dV):
+        return skipped("lyapunov_nonincreasing", "fewer than two samples")
+    tol = np.minimum(np.broadcast_to(np.asarray(tol, float), dV.shape), budget)
     excess = dV - tol
-    k = int(np.argmax(excess)) if len(excess) else 0
-    frac = float(np.mean(excess > 0)) if len(excess) else 0.0
-    worst = float(dV[k]) if len(dV) else 0.0
-    ok = bool((excess <= 0).all())
-    scale = max(float(np.abs(V).max()), 1e-300)
-    detail = (f"worst increase {worst:.3g} ({worst / scale:.2e} of max V) at t = {t[k + 1]:.4g} s; "
-              f"{100 * frac:.2f}% of steps above tolerance")
-    return CheckResult("lyapunov_nonincreasing", ok, float(-excess[k]) if len(excess) else 0.0,
-                       float(t[k + 1]) if len(t) > 1 else None, detail,
-                       {"worst_increase": worst, "fraction_violating": frac, "worst_relative": worst / scale})
+    creep = np.cumsum(np.maximum(dV, 0.0))
+    step_ok = excess <= 0
+    creep_ok = creep <= budget
+    ok = bool(step_ok.all() and creep_ok.all() and np.isfinite(V).all())
+    k = int(np.argmax(excess))
+    kmax = int(np.argmax(dV))
+    frac = float(np.mean(~step_ok))
+    t_first = _first(t[1:], ~step_ok | ~creep_ok)
+    margin = float(min(-excess[k], budget - creep[-1]))
+    worst = float(dV[kmax])
+    detail = (f"{'holds' if ok else 'FAIL'}: worst increase {worst:.3g}{' ' + unit if unit else ''} at "
+              f"t = {t[kmax + 1]:.4g} s (V(0) = {V[0]:.3g}); increases add up to {creep[-1]:.3g} "
+              f"(allowed {budget:.3g}); {100 * frac:.2f}% of steps above their tolerance{_when(t_first)}")
+    if zoh is not None and worst > 0:
+        z = float(np.broadcast_to(np.asarray(zoh, float), dV.shape)[kmax])
+        detail += f"; the zero-order hold explains up to {min(z, worst):.3g} of the worst increase"
+    return CheckResult("lyapunov_nonincreasing", ok, margin, float(t[kmax + 1]), detail,
+                       {"worst_increase": worst, "fraction_violating": frac, "total_increase": float(creep[-1]),
+                        "budget": float(budget), "V0": float(V[0])}, unit, t_first)
 
 
-def vdot_bound(t, V, Vdot, tol) -> CheckResult:
+def vdot_bound(t, V, Vdot, tol, budget: float = np.inf, unit: str = "") -> CheckResult:
     """V_{k+1} - V_k against the closed-form V_dot integrated by the trapezoid rule over the step:
-    |dV_k - h (Vdot_k + Vdot_{k+1}) / 2| <= tol_k."""
+    |dV_k - h (Vdot_k + Vdot_{k+1}) / 2| <= tol_k (capped by `budget`), and the residuals add up
+    to at most `budget` over the run."""
     t, V, Vdot = np.asarray(t, float), np.asarray(V, float), np.asarray(Vdot, float)
     h = np.diff(t)
-    resid = np.diff(V) - h * 0.5 * (Vdot[1:] + Vdot[:-1])
-    tol = np.broadcast_to(np.asarray(tol, float), resid.shape)
-    excess = np.abs(resid) - tol
-    k = int(np.argmax(excess))
-    ok = bool((excess <= 0).all())
-    return CheckResult("vdot_bound", ok, float(-excess[k]), float(t[k + 1]),
-                       f"worst |dV - integral of V_dot| = {abs(resid[k]):.3g} (tolerance {tol[k]:.3g}) at "
-                       f"t = {t[k + 1]:.4g} s; {100 * np.mean(excess > 0):.2f}% of steps above",
-                       {"worst_residual": float(abs(resid[k])), "fraction_violating": float(np.mean(excess > 0))})
+    if not len(h):
+        return skipped("vdot_bound", "fewer than two samples")
+    resid = np.abs(np.diff(V) - h * 0.5 * (Vdot[1:] + Vdot[:-1]))
+    resid = np.where(np.isfinite(resid), resid, np.inf)
+    tol = np.minimum(np.broadcast_to(np.asarray(tol, float), resid.shape), budget)
+    excess = resid - tol
+    total = np.cumsum(resid)
+    bad = (excess > 0) | (total > budget)
+    ok = not bad.any()
+    k = int(np.argmax(resid))
+    t_first = _first(t[1:], bad)
+    return CheckResult("vdot_bound", ok, float(min(-excess.max(), budget - total[-1])), float(t[k + 1]),
+                       f"{'holds' if ok else 'FAIL'}: worst |dV - integral of V_dot| = {resid[k]:.3g}"
+                       f"{' ' + unit if unit else ''} (tolerance {tol[k]:.3g}) at t = {t[k + 1]:.4g} s; "
+                       f"residuals add up to {total[-1]:.3g} (allowed {budget:.3g}); "
+                       f"{100 * np.mean(excess > 0):.2f}% of steps above{_when(t_first)}",
+                       {"worst_residual": float(resid[k]), "fraction_violating": float(np.mean(excess > 0)),
+                        "total_residual": float(total[-1]), "budget": float(budget)}, unit, t_first)
 
 
-def converges(t, e, eps: float, t_settle: float) -> CheckResult:
-    """|e(t)|_inf <= eps for all t >= t_settle."""
+def converges(t, e, eps: float, t_settle: float, names=None) -> CheckResult:
+    """|e(t)|_inf <= eps for all t >= t_settle (skipped when the log ends before t_settle: the
+    validator fails a run that ended early before asking)."""
     t = np.asarray(t, float)
+    ea = np.abs(np.asarray(e, float))
     m = _norm_rows(e)
     sel = t >= t_settle - 1e-12
     if not sel.any():
-        return skipped("converges", f"the run ends before t_settle = {t_settle:g} s")
+        return skipped("converges", f"the log ends at {t[-1]:.4g} s, before t_settle = {t_settle:g} s")
+    m = np.where(np.isfinite(m), m, np.inf)
     k = int(np.flatnonzero(sel)[np.argmax(m[sel])])
-    return CheckResult("converges", bool(m[k] <= eps), float(eps - m[k]), float(t[k]),
-                       f"max |e| after {t_settle:g} s = {m[k]:.3g} (eps {eps:.3g}) at t = {t[k]:.4g} s",
-                       {"max_error_after_settle": float(m[k])})
+    j = int(np.argmax(ea[k])) if ea.ndim == 2 else 0
+    joint = f" (joint {names[j]})" if names is not None and j < len(names) else ""
+    ok = bool(m[k] <= eps)
+    t_first = _first(t, sel & (m > eps))
+    return CheckResult("converges", ok, float(eps - m[k]), float(t[k]),
+                       f"{'holds' if ok else 'FAIL'}: max |e| after {t_settle:g} s = {m[k]:.3g} rad{joint} "
+                       f"(eps {eps:.3g} rad) at t = {t[k]:.4g} s{_when(t_first)}",
+                       {"max_error_after_settle": float(m[k])}, "rad", t_first)
 
 
-def exponential_rate(t, e, rate: float, t_from: float = 0.0, down_to: float = 0.01) -> CheckResult:
-    """The decay rate of |e| fitted by least squares on log |e| from t_from until |e| first falls
-    below `down_to` times its value at t_from (beyond, a residual floor would bias the fit)
-    is at least `rate` [1/s]."""
+def exponential_rate(t, e, rate: float, t_from: float = 0.0, down_to: float = 0.01,
+                     floor: float = 0.0) -> CheckResult:
+    """The decay rate of |e| is at least `rate` [1/s]: least squares on log of the envelope
+    env(t) = max_{s >= t} |e(s)| (non-increasing; a growing or non-decaying error has rate <= 0)
+    from t_from until env first falls below `down_to` times env(t_from) or to `floor`. From
+    |e(t_from)| <= floor the claim is that |e| stays below the floor."""
     t = np.asarray(t, float)
     m = _norm_rows(e)
+    m = np.where(np.isfinite(m), m, np.inf)
     start = int(np.searchsorted(t, t_from - 1e-12))
-    below = np.flatnonzero(m[start:] < down_to * max(m[start], 1e-300))
-    stop = start + (int(below[0]) if len(below) else len(m) - start)
-    sel = np.zeros(len(t), dtype=bool)
-    sel[start:stop] = m[start:stop] > 0
-    if sel.sum() < 10:
-        return skipped("exponential_rate", "too few samples above the noise floor to fit a rate")
-    slope = float(np.polyfit(t[sel], np.log(m[sel]), 1)[0])
-    fitted = -slope
-    return CheckResult("exponential_rate", bool(fitted >= rate), fitted - rate, None,
-                       f"fitted decay rate {fitted:.3g} 1/s (required >= {rate:.3g})", {"rate": fitted})
+    if start >= len(t) - 1:
+        return skipped("exponential_rate", f"the log ends before t_from = {t_from:g} s")
+    env = np.maximum.accumulate(m[start:][::-1])[::-1]
+    m0 = float(m[start])
+    if m0 <= floor:
+        peak = float(env[0])
+        ok = peak <= floor
+        return CheckResult("exponential_rate", ok, floor - peak, float(t[start + int(np.argmax(m[start:]))]),
+                           f"{'holds' if ok else 'FAIL'}: |e({t_from:g} s)| = {m0:.3g} rad is at the floor "
+                           f"{floor:.3g} rad (nothing to fit); |e| then reaches {peak:.3g} rad",
+                           {"rate": float("nan"), "peak": peak}, "rad",
+                           _first(t[start:], m[start:] > floor))
+    stop_at = max(down_to * float(env[0]), floor)
+    below = np.flatnonzero(env <= stop_at)
+    stop = int(below[0]) + 1 if len(below) else len(env)
+    tt, ee = t[start:start + stop], env[:stop]
+    if len(tt) < 3 or not np.isfinite(ee).all():
+        fitted = -np.inf if not np.isfinite(ee).all() else float(np.log(ee[0] / ee[-1]) / max(tt[-1] - tt[0], 1e-300))
+    else:
+        fitted = -float(np.polyfit(tt, np.log(np.maximum(ee, 1e-300)), 1)[0])
+    grows = float(m[-1]) > m0
+    ok = bool(fitted >= rate and not grows)
+    detail = (f"{'holds' if ok else 'FAIL'}: fitted decay rate of the envelope of |e| {fitted:.3g} 1/s "
+              f"(required >= {rate:.3g}) over [{tt[0]:.4g}, {tt[-1]:.4g}] s")
+    if grows:
+        detail += f"; |e| grows from {m0:.3g} to {m[-1]:.3g} rad"
+    return CheckResult("exponential_rate", ok, fitted - rate, None, detail, {"rate": fitted}, "1/s")
 
 
 def _expm_2x2(kp: float, kd: float, t: np.ndarray) -> np.ndarray:
@@ -128,18 +192,37 @@ def error_dynamics_solution(t, e0, de0, Kp, Kd) -> np.ndarray:
     return out
 
 
-def error_dynamics(t, e, de, Kp, Kd, tol: float) -> CheckResult:
-    """The logged e(t) follows e'' + Kd e' + Kp e = 0 from the logged e(0), e'(0) within tol
-    (absolute, rad)."""
-    ref = error_dynamics_solution(t, np.asarray(e)[0], np.asarray(de)[0], Kp, Kd)
-    dev = np.abs(np.asarray(e) - ref).max(axis=1)
+def impulse_l1(kp: float, kd: float) -> float:
+    """integral_0^inf |g(t)| dt of the impulse response g of 1/(s^2 + kd s + kp): the largest
+    |e| a unit-bounded input can cause (1/kp when xi >= 1, more when the loop rings)."""
+    tau = 1.0 / max(kd / 2, 1e-9)  # the envelope's time constant
+    tt = np.linspace(0.0, 40 * tau, 200_001)
+    g = np.abs(_expm_2x2(kp, kd, tt)[:, 0, 1])
+    return float(np.sum(0.5 * (g[1:] + g[:-1]) * np.diff(tt)))
+
+
+def error_dynamics(t, e, de, Kp, Kd, tol: float, e0=None, de0=None, t0=None, names=None,
+                   eq: str = "[14.25]") -> CheckResult:
+    """The logged e(t) follows e'' + Kd e' + Kp e = 0 from e(t0), e'(t0) (default: the first
+    logged sample) within tol (absolute, rad)."""
+    t, e = np.asarray(t, float), np.asarray(e, float)
+    e0 = e[0] if e0 is None else np.asarray(e0, float)
+    de0 = np.asarray(de, float)[0] if de0 is None else np.asarray(de0, float)
+    t0 = float(t[0]) if t0 is None else float(t0)
+    ref = error_dynamics_solution(np.concatenate([[t0], t]), e0, de0, Kp, Kd)[1:]
+    dev_j = np.abs(e - ref)
+    dev = np.where(np.isfinite(dev_j).all(axis=1), dev_j.max(axis=1), np.inf)
     k = int(np.argmax(dev))
-    scale = float(np.abs(np.asarray(e)[0]).max())
-    rel = f"{dev[k] / scale:.2%} of |e(0)|; " if scale > 0 else ""
-    return CheckResult("error_dynamics", bool(dev[k] <= tol), float(tol - dev[k]), float(t[k]),
-                       f"max deviation from the solution of [14.25] {dev[k]:.3g} rad "
-                       f"({rel}tolerance {tol:.3g}) at t = {t[k]:.4g} s",
-                       {"max_deviation": float(dev[k]), "solution": ref})
+    j = int(np.argmax(np.where(np.isfinite(dev_j[k]), dev_j[k], np.inf)))
+    joint = f" (joint {names[j]})" if names is not None and j < len(names) else ""
+    scale = float(np.abs(e0).max())
+    rel = f"{dev[k] / scale:.2%} of |e(0)|; " if scale > 0 and np.isfinite(dev[k]) else ""
+    ok = bool(dev[k] <= tol)
+    t_first = _first(t, dev > tol)
+    return CheckResult("error_dynamics", ok, float(tol - dev[k]), float(t[k]),
+                       f"{'holds' if ok else 'FAIL'}: max deviation from the solution of {eq} {dev[k]:.3g} rad"
+                       f"{joint} ({rel}tolerance {tol:.3g} rad) at t = {t[k]:.4g} s{_when(t_first)}",
+                       {"max_deviation": float(dev[k]), "solution": ref}, "rad", t_first)
 
 
 def energy_balance(t, H, power_in_step, loss_step, tol: float) -> CheckResult:
@@ -149,9 +232,11 @@ def energy_balance(t, H, power_in_step, loss_step, tol: float) -> CheckResult:
     work = np.concatenate([[0.0], np.cumsum(np.asarray(power_in_step) - np.asarray(loss_step))])
     resid = (H - H[0]) - work
     k = int(np.argmax(np.abs(resid)))
-    return CheckResult("energy_balance", bool(abs(resid[k]) <= tol), float(tol - abs(resid[k])), float(t[k]),
-                       f"max |H(t) - H(0) - (work in - friction losses)| = {abs(resid[k]):.3g} J "
-                       f"(tolerance {tol:.3g} J) at t = {t[k]:.4g} s", {"residual": resid})
+    ok = bool(abs(resid[k]) <= tol)
+    return CheckResult("energy_balance", ok, float(tol - abs(resid[k])), float(t[k]),
+                       f"{'holds' if ok else 'FAIL'}: max |H(t) - H(0) - (work in - friction losses)| = "
+                       f"{abs(resid[k]):.3g} J (tolerance {tol:.3g} J) at t = {t[k]:.4g} s{_when(_first(t, np.abs(resid) > tol))}",
+                       {"residual": resid}, "J", _first(t, np.abs(resid) > tol))
 
 
 def passivity(t, work_in, H0: float, H_min: float, tol: float) -> CheckResult:
@@ -162,36 +247,48 @@ def passivity(t, work_in, H0: float, H_min: float, tol: float) -> CheckResult:
     beta = H0 - H_min
     k = int(np.argmin(w))
     margin = float(w[k] + beta + tol)
-    return CheckResult("passivity", bool(margin >= 0), margin, float(t[k]),
-                       f"min integral of q_dot^T Gamma = {w[k]:.4g} J >= -beta = {-beta:.4g} J", {"beta": beta})
+    ok = bool(margin >= 0)
+    return CheckResult("passivity", ok, margin, float(t[k]),
+                       f"{'holds' if ok else 'FAIL'}: min integral of q_dot^T Gamma = {w[k]:.4g} J "
+                       f"{'>=' if ok else '<'} -beta = {-beta:.4g} J", {"beta": beta}, "J")
 
 
 def skew_symmetry(t, quad, scale, tol: float) -> CheckResult:
     """max |x^T (A_dot - 2C) x| / scale <= tol along the run."""
     r = np.abs(np.asarray(quad, float)) / np.maximum(np.asarray(scale, float), 1e-300)
     k = int(np.argmax(r))
-    return CheckResult("skew_symmetry", bool(r[k] <= tol), float(tol - r[k]), float(np.asarray(t)[k]),
-                       f"max |x^T (A_dot - 2C) x| / (|x|^2 |A_dot|) = {r[k]:.3g} (tolerance {tol:.3g})")
+    ok = bool(r[k] <= tol)
+    return CheckResult("skew_symmetry", ok, float(tol - r[k]), float(np.asarray(t)[k]),
+                       f"{'holds' if ok else 'FAIL'}: max |x^T (A_dot - 2C) x| / (|x|^2 |A_dot|) = {r[k]:.3g} "
+                       f"(tolerance {tol:.3g})", {}, "1 (relative)")
 
 
 def bounded(t, named: dict[str, tuple[np.ndarray, float]]) -> CheckResult:
-    """Every named signal stays finite and within its bound: {name: (values, bound)}."""
+    """Every named signal stays finite and within its bound: {name: (values, bound)}; the
+    margin is 1 - (largest value / its bound)."""
     t = np.asarray(t, float)
-    worst_name, worst_ratio, worst_t = "", -np.inf, None
+    worst_name, worst_ratio, worst_t, t_first = "", -np.inf, None, None
     for name, (values, bound) in named.items():
         m = _norm_rows(values) if np.ndim(values) else np.abs(values)
         if not np.isfinite(m).all():
             k = int(np.flatnonzero(~np.isfinite(m))[0])
-            return CheckResult("bounded", False, -np.inf, float(t[k]), f"{name} is not finite at t = {t[k]:.4g} s")
+            return CheckResult("bounded", False, -np.inf, float(t[k]), f"FAIL: {name} is not finite at t = {t[k]:.4g} s",
+                               {}, "1 - value/bound", float(t[k]))
         k = int(np.argmax(m))
         ratio = m[k] / bound if bound > 0 else 0.0
+        over = _first(t, m > bound)
+        if over is not None and (t_first is None or over < t_first):
+            t_first = over
         if ratio > worst_ratio:
             worst_name, worst_ratio, worst_t = name, ratio, float(t[k])
-    return CheckResult("bounded", bool(worst_ratio <= 1.0), float(1.0 - worst_ratio), worst_t,
-                       f"closest to its bound: {worst_name} at {100 * worst_ratio:.1f}% of it (t = {worst_t:.4g} s)")
+    ok = bool(worst_ratio <= 1.0)
+    verdict = "holds: largest" if ok else "FAIL: exceeds its bound:"
+    return CheckResult("bounded", ok, float(1.0 - worst_ratio), worst_t,
+                       f"{verdict} {worst_name} at {100 * worst_ratio:.1f}% of its bound (t = {worst_t:.4g} s)"
+                       f"{_when(t_first)}", {"worst_ratio": float(worst_ratio)}, "1 - value/bound", t_first)
 
 
-def no_overshoot(t, q, q_start, q_goal, tol: float) -> CheckResult:
+def no_overshoot(t, q, q_start, q_goal, tol: float, names=None) -> CheckResult:
     """Rest-to-rest: no joint passes its goal by more than tol (relative to its move)."""
     q = np.asarray(q, float)
     D = np.asarray(q_goal, float) - np.asarray(q_start, float)
@@ -200,7 +297,12 @@ def no_overshoot(t, q, q_start, q_goal, tol: float) -> CheckResult:
         return skipped("no_overshoot", "no joint moves")
     over = (q - q_goal) * np.sign(D)  # > 0: beyond the goal
     rel = np.where(moving, over / np.where(moving, np.abs(D), 1.0), -np.inf)
+    rel = np.where(np.isfinite(rel) | (rel == -np.inf), rel, np.inf)
     k, j = np.unravel_index(int(np.argmax(rel)), rel.shape)
     worst = float(max(rel[k, j], 0.0))
-    return CheckResult("no_overshoot", bool(worst <= tol), float(tol - worst), float(t[k]),
-                       f"largest overshoot {100 * worst:.3g}% of the move (joint {j + 1}; tolerance {100 * tol:.3g}%)")
+    ok = bool(worst <= tol)
+    joint = names[j] if names is not None and j < len(names) else str(j + 1)
+    return CheckResult("no_overshoot", ok, float(tol - worst), float(t[k]),
+                       f"{'holds' if ok else 'FAIL'}: largest overshoot {100 * worst:.3g}% of the move "
+                       f"(joint {joint}; tolerance {100 * tol:.3g}%){_when(_first(t, rel.max(axis=1) > tol))}",
+                       {"worst_overshoot": worst}, "fraction of the move", _first(t, rel.max(axis=1) > tol))

@@ -114,6 +114,7 @@ class _Line:
     initial: object
     queue: collections.deque = field(default_factory=collections.deque)
     current: np.ndarray | None = None  # delayed lines: the value arrived last
+    fresh: bool = False                # `first`: the first value was sent and not yet given to the receiver
 
     @property
     def direct(self) -> bool:
@@ -123,13 +124,13 @@ class _Line:
         """A delayed line's value sent at t_ns."""
         v = values[self.src_idx]  # a copy (index array)
         if self.current is None and self.initial == "first":
-            self.current = v
+            self.current, self.fresh = v, True  # held from now until the first arrival
         self.queue.append((t_ns + self.latency_ns, t_ns, v))
 
     def advance(self, t_ns: int) -> bool:
-        """Take what arrived by t_ns; True when something did."""
+        """Take what arrived by t_ns; True when something did (or the `first` value is new)."""
         q = self.queue
-        arrived = False
+        arrived, self.fresh = self.fresh, False
         while q and q[0][0] <= t_ns:
             self.current = q.popleft()[2]
             arrived = True
@@ -230,7 +231,8 @@ class Master:
             ins = sorted(inputs_of[i]) if declared is None else [d for d in declared if d in inputs_of[i]]
             deps[(i, y)] = ins
         preds = {n: [] for n in nodes}
-        for i, y in nodes:
+        firsts = {n: [] for n in nodes}  # delayed `first` lines: the receiver holds the first value
+        for i, y in nodes:               # sent, so at t_0 it is read after its source if it can be
             if self.jacobi:  # every output is read before any input of the instant is set
                 deps[(i, y)] = []
                 continue
@@ -238,7 +240,15 @@ class Master:
                 k = fed.get((i, u))
                 if k is not None and conns[k][4] == 0:
                     preds[(i, y)].append((conns[k][0], conns[k][1]))
-        order = self._toposort(nodes, preds)
+                elif k is not None and conns[k][5] == "first" and (conns[k][0], conns[k][1]) in preds:
+                    firsts[(i, y)].append((conns[k][0], conns[k][1]))
+        order = None
+        if any(firsts.values()):
+            try:
+                order = self._toposort(nodes, {n: preds[n] + firsts[n] for n in nodes})
+            except UserError:  # a loop through a delayed line: its receiver reads the start value at t_0
+                order = None
+        order = order or self._toposort(nodes, preds)
         # segments: runs of consecutive outputs of one unit, read with one call
         segs = []  # (unit, [names], [input names to set first])
         for i, y in order:

@@ -1,13 +1,15 @@
 """Validation from a log alone: rebuild the models and gains from the log, recompute the
 Lyapunov function, errors and energies from the logged state, run the law's claims.
 
-The tolerances follow from the sampling (see the README, "Checks"): with a zero-order hold,
-the torque acting over [t_k, t_k + h] is the one computed at t_k. Where the chapter's
-continuous-time proof gives V_dot = -(...) + y^T (Gamma_applied - Gamma_ideal(t)) with y the
-law's passive output (q_dot for PD, e_r for the reference-velocity laws, e_dot otherwise), the
-held torque makes V grow by at most h |y| |Gamma_{k+1} - Gamma_k| over a step. That bound is
-the per-step tolerance (times `factor`, default 1); latency is not in it, so a delayed loop
-that breaks the claim shows up as a violation.
+Soundness rule (README, "Checks"): a check passes only if the claim holds for the sampled run
+as recorded. Tolerances come from a priori quantities (the period, the gains, V(0), e(0) and the
+reference) and bounded numerical floors, never from quantities that grow with a divergence;
+a per-step allowance is capped and bounded in total over the run. A run that ended early
+fails every stability, convergence, rate and error-dynamics claim. With a zero-order hold the
+torque acting over [t_k, t_k + h] is the one computed at t_k: where the chapter's proof gives
+V_dot = -(...) + y^T (Gamma_held - Gamma(t)), the hold makes V grow by at most
+h |y| |Gamma_{k+1} - Gamma_k| over a step; that bound is reported as the part of an increase
+the hold explains, and used per step only below the run's a priori budget.
 """
 from __future__ import annotations
 
@@ -25,6 +27,15 @@ from . import checks as C
 from .errors import UserError, did_you_mean
 from .logreader import RunLog, read_log
 
+# claims about the whole run: a run that ended early (diverged, faulted) fails them
+WHOLE_RUN = ("lyapunov_nonincreasing", "vdot_bound", "converges", "exponential_rate", "error_dynamics", "bounded",
+             "no_overshoot")
+# claims that need the run from its start (V(0), e(0)): not judged on a resumed log alone
+FROM_START = ("lyapunov_nonincreasing", "vdot_bound", "exponential_rate", "error_dynamics", "bounded",
+              "no_overshoot", "passivity")
+# an a priori budget for the Lyapunov checks: the increases of V (and the residuals of V_dot)
+# may add up to this fraction of V(0) over the whole run, plus a round-off floor
+BUDGET = 1e-3
 CHECKS = ("lyapunov_nonincreasing", "vdot_bound", "converges", "exponential_rate", "error_dynamics",
           "energy_balance", "passivity", "skew_symmetry", "bounded", "no_overshoot")
 
@@ -37,10 +48,14 @@ class Report:
     results: list[C.CheckResult] = field(default_factory=list)
     derived: dict = field(default_factory=dict)
     metrics: dict = field(default_factory=dict)
+    scenario: str = ""          # the scenario file the run came from
+    overrides: dict = field(default_factory=dict)  # --set / batch / gate overrides of the run
+    error: str = ""             # a check that could not run: a validator error (exit 1), never a skip
 
     @property
     def passed(self) -> bool:
-        return self.status == "completed" and all(r.passed is not False for r in self.results)
+        return (self.status == "completed" and not self.error
+                and all(r.passed is not False for r in self.results))
 
 
 def _model_from_log(log: RunLog, role: str) -> RobotModel | None:
@@ -83,6 +98,9 @@ class RunData:
                         else self.tau)
         self.k = min(n, len(self.tau_cmd))
         self.derived = {}  # signals a check computed that `mocosim view` shows
+        self.joint_names = js.labels or None
+        r = log.metadata.get("mocosim", {}).get("resumed_from_ns", "")
+        self.resumed_from = int(r) * 1e-9 if str(r).strip() not in ("", "0") else None
 
     def field(self, topic: str, name: str = "data"):
         sig = self.log.signals.get(topic)
@@ -169,6 +187,26 @@ class RunData:
         ymax = np.maximum(yn[1:], yn[:-1])
         return np.diff(self.t) * ymax * np.linalg.norm(np.diff(u, axis=0), axis=1)
 
+    def zoh_error_floor(self, safety: float = 2.0) -> float:
+        """The a priori bound on |e - e_ideal| of a computed-torque run [rad]: along the ideal
+        solution of [14.25] from the logged e(0), e'(0) and the reference's q_d'', the
+        commanded w = q_d'' + Kd e' + Kp e changes by at most dw_j over a period; held, it
+        deviates from the continuous w by at most that, and 1/(s^2 + Kd s + Kp) turns a
+        bounded input into at most its L1 norm times it (C.impulse_l1). Times `safety`
+        for the second-order effects, plus 1e-6 rad for the integrator."""
+        g = self.gains
+        Kp, Kd = np.broadcast_to(g["omega"] ** 2, (self.q.shape[1],)), np.broadcast_to(2 * g["xi"] * g["omega"],
+                                                                                        (self.q.shape[1],))
+        t = self.t
+        ref = C.error_dynamics_solution(t, self.e[0], self.de[0], Kp, Kd)
+        dref = np.gradient(ref, t, axis=0) if len(t) > 2 else np.zeros_like(ref)
+        # e' of the ideal solution in closed form would be exact; the central difference over
+        # the sampling grid is within O(h^2) of it, far below the bound itself
+        w = self.ddq_d + Kd * dref + Kp * ref
+        dw = np.abs(np.diff(w, axis=0)).max(axis=0) if len(t) > 1 else np.zeros(len(Kp))
+        l1 = np.array([C.impulse_l1(float(a), float(b)) for a, b in zip(Kp, Kd)])
+        return float(safety * np.max(dw * l1)) + 1e-6
+
     def energies(self):
         m = self.plant
         E = np.array([m.kinetic_energy(a, b) for a, b in zip(self.q, self.dq)])
@@ -220,12 +258,20 @@ def validate_log(path: str | Path) -> Report:
         raise UserError("the log has no plant model or law (a generic scenario?): nothing to validate",
                         file=str(path))
     name = meta.get("scenario_name", Path(path).stem)
-    report = Report(name, str(path), log.status if log.status != "completed" else "completed")
+    try:
+        overrides = json.loads(meta.get("overrides") or "{}")
+    except ValueError:
+        overrides = {}
+    report = Report(name, str(path), log.status if log.status != "completed" else "completed",
+                    scenario=meta.get("scenario_file", ""), overrides=overrides if isinstance(overrides, dict) else {})
+    ended = None
     if log.status != "completed":
         reason = log.run.get("reason", "the log is truncated")
-        report.results.append(C.CheckResult("run_completed", False, detail=f"{log.status}: {reason}"))
+        t_end = log.run.get("t_end_ns")
+        ended = f"the run ended early{f' at t = {int(t_end) * 1e-9:.4g} s' if t_end else ''} ({reason})"
+        report.results.append(C.CheckResult("run_completed", False, detail=f"FAIL: {log.status}: {reason}"))
     if "/joint_states" not in log.signals:
-        report.results.append(C.CheckResult("run_completed", False, detail="no /joint_states in the log"))
+        report.results.append(C.CheckResult("run_completed", False, detail="FAIL: no /joint_states in the log"))
         return report
     rd = RunData(log)
     settings = _settings(log, rd.law)
@@ -240,46 +286,99 @@ def validate_log(path: str | Path) -> Report:
         report.derived["V"] = (t, V)
         report.derived["V_dot_closed_form"] = (t, Vdot)
         report.derived["V_dot_numeric"] = (t[1:], np.diff(V) / np.diff(t))
-        report.metrics["worst_V_increase"] = float(np.diff(V).max()) if len(V) > 1 else 0.0
+    resumed = rd.resumed_from is not None
     for check, opts in settings.items():
-        try:
-            res = _run_check(check, opts, rd, lyap, e, file)
-        except UserError:
-            raise
-        except (KeyError, ValueError, IndexError) as exc:  # a signal the check needs is missing
-            res = C.skipped(check, f"cannot run on this log: {exc}")
+        if resumed and check in FROM_START:
+            res = C.skipped(check, f"not judged: the log resumes a run at t = {rd.resumed_from:.4g} s and this "
+                                   "claim needs the run from its start (validate the log of the whole run)")
+        else:
+            try:
+                res = _run_check(check, opts, rd, lyap, e, file)
+            except UserError:
+                raise
+            except Exception as exc:  # a bug or a log the check cannot read: the validator's error
+                report.error = f"check {check} could not run: {type(exc).__name__}: {exc}"
+                res = C.CheckResult(check, False, detail=f"ERROR: {report.error}")
+        if ended and check in WHOLE_RUN:
+            res.passed = False
+            res.detail = f"FAIL: {ended}; the claim is about the whole run. " + res.detail.removeprefix("holds: ")
         report.results.append(res)
     report.derived.update(rd.derived)
+    by = {r.check: r for r in report.results}
+    if lyap is not None:  # one figure per quantity: the check's own value where it ran
+        ly = by.get("lyapunov_nonincreasing")
+        report.metrics["worst_V_increase"] = (ly.values["worst_increase"] if ly is not None and "worst_increase" in
+                                              ly.values else float(np.diff(V).max()) if len(V) > 1 else 0.0)
     if e is not None:
-        n_set = t >= t[-1] * 0.5
-        report.metrics["max_error_after_half"] = float(np.abs(e[n_set]).max())
+        second_half = t >= t[0] + 0.5 * (t[-1] - t[0])
+        report.metrics["max_error_after_half"] = float(np.abs(e[second_half]).max())
     report.metrics["rms_torque"] = float(np.sqrt(np.mean(rd.tau ** 2)))
     report.metrics["wall_s"] = float(log.run.get("wall_s", "nan") or "nan")
     return report
 
 
+def _lyapunov_budget(opts, rd: RunData, V, file, check) -> tuple[float, str]:
+    """The a priori allowance of a whole run for the increases of V (and for the residuals of
+    V_dot), in V's units, with how it was made:
+      V(0) (BUDGET + 2 h w_max)   the hold's work over the run: its power is at most
+                                  h |y| |Gamma_dot| and what the loop dissipates is at most V(0),
+                                  so it adds up to about h w_max V(0), w_max = max(Kp/Kd, Lambda);
+      + T d_ref^2 / min Kd        tracking: the ideal torque along the reference (A(q_d) q_d'' +
+                                  C q_d' + Q(q_d); w = q_d'' for computed torque) changes by at
+                                  most d_ref over a period, the hold's error torque, whose power
+                                  through the damped passive output is at most d_ref^2 / Kd;
+      + 1e-12 + 1e-9 V(0)         round-off.
+    Every term is known before the run (period, gains, V(0), the reference, the model): none
+    grows with a divergence."""
+    g, h = rd.gains, rd.h
+    n = rd.q.shape[1]
+    V0 = abs(float(V[0])) if np.isfinite(V[0]) else 0.0
+    ct = "omega" in g and "Kd" not in g
+    Kp = np.broadcast_to(g["omega"] ** 2 if ct else g.get("Kp", 0.0), (n,)).astype(float)
+    Kd = np.broadcast_to(2 * g["xi"] * g["omega"] if ct else g.get("Kd", 1.0), (n,)).astype(float)
+    rates = [np.max(Kp / np.maximum(Kd, 1e-300))]
+    if "Lambda" in g:
+        rates.append(float(np.max(g["Lambda"])))
+    w_max = float(max(rates))
+    if ct:
+        gam = rd.ddq_d
+    else:
+        m = rd.plant
+        gam = np.array([m.A(a) @ c + m.C(a, b) @ b + m.Q(a) for a, b, c in zip(rd.q_d, rd.dq_d, rd.ddq_d)])
+    d_ref = float(np.abs(np.diff(gam, axis=0)).max()) if len(gam) > 1 else 0.0
+    T = float(rd.t[-1] - rd.t[0]) if len(rd.t) else 0.0
+    rel = _arg(opts, "budget", BUDGET, file, check)
+    zoh_total = V0 * (rel + 2 * h * w_max)
+    tracking = T * d_ref ** 2 / float(np.min(Kd))
+    floor = _arg(opts, "abs_tol", 1e-12 + 1e-9 * V0, file, check)
+    return zoh_total + tracking + floor, (f"V(0) ({rel:g} + 2 h w_max = {2 * h * w_max:.3g}) + T d_ref^2/Kd "
+                                          f"{tracking:.3g} + {floor:.3g}")
+
+
 def _run_check(check, opts, rd: RunData, lyap, e, file):
     t, g, m = rd.t, rd.gains, rd.plant
+    names = rd.joint_names
     if check in ("lyapunov_nonincreasing", "vdot_bound"):
         if lyap is None:
             return C.skipped(check, f"no Lyapunov function and V_dot for law {rd.law!r}")
         V, Vdot, y, extra, eq = lyap
-        # the zero-order-hold bound (module docstring) and a relative floor for round-off
-        # (for vdot_bound also the trapezoid rule's error)
         factor = _arg(opts, "factor", 1.0, file, check)
-        rel = 1e-9 if check == "lyapunov_nonincreasing" else 1e-6
-        tol = factor * rd.zoh_tolerance(y) + extra + _arg(opts, "abs_tol", rel * float(np.abs(V).max()), file, check)
+        budget, how = _lyapunov_budget(opts, rd, V, file, check)
+        zoh = factor * rd.zoh_tolerance(y) + extra
+        floor = 1e-12 + 1e-9 * abs(float(V[0]))
+        unit = "J" if rd.law not in ("computed_torque", "computed_torque_predictive") else "rad^2/s^2"
         if check == "vdot_bound":
-            return C.vdot_bound(t, V, Vdot, tol)
-        res = C.lyapunov_nonincreasing(t, V, tol)
-        res.detail = f"V of {eq}: " + res.detail
+            res = C.vdot_bound(t, V, Vdot, zoh + floor, budget, unit=unit)
+        else:
+            res = C.lyapunov_nonincreasing(t, V, zoh + floor, budget, zoh=zoh, unit=unit)
+        res.detail = f"V of {eq}: " + res.detail + f"; allowance {how}"
         return res
     if check == "converges":
         if e is None:
             return C.skipped(check, "no error signal")
         duration = int(rd.log.metadata.get("mocosim", {}).get("duration_ns", 0)) * 1e-9 or t[-1]
         return C.converges(t, e, _arg(opts, "eps", 1e-2, file, check),
-                           _arg(opts, "t_settle", 0.5 * duration, file, check))
+                           _arg(opts, "t_settle", 0.5 * duration, file, check), names)
     if check == "exponential_rate":
         rate = opts.get("rate")
         if rate is None:
@@ -287,18 +386,15 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
             if omega is None:
                 return C.skipped(check, "give checks.exponential_rate.rate")
             rate = 0.5 * float(np.min(omega))
+        floor = _arg(opts, "floor", rd.zoh_error_floor() if "omega" in g and rd.joint_ref else 1e-6, file, check)
         return C.exponential_rate(t, e, _arg({"rate": rate}, "rate", 0, file, check),
-                                  _arg(opts, "t_from", 0.0, file, check))
+                                  _arg(opts, "t_from", 0.0, file, check), floor=floor)
     if check == "error_dynamics":
         if "omega" not in g or not rd.joint_ref:
             return C.skipped(check, "needs a joint-space computed-torque law")
         Kp, Kd = g["omega"] ** 2, 2 * g["xi"] * g["omega"]
-        # the held w deviates from the continuous one by at most |w_{k+1} - w_k| over a step, and
-        # 1/(s^2 + Kd s + Kp) (xi >= 1/sqrt 2) amplifies a bounded input by at most 1/Kp
-        w = rd.field("/controller/w")
-        dw = float(np.abs(np.diff(w, axis=0)).max()) if w is not None and len(w) > 1 else 0.0
-        tol = _arg(opts, "tol", dw / float(np.min(Kp)) + 1e-6, file, check)
-        res = C.error_dynamics(t, rd.e, rd.de, Kp, Kd, tol)
+        tol = _arg(opts, "tol", rd.zoh_error_floor(), file, check)
+        res = C.error_dynamics(t, rd.e, rd.de, Kp, Kd, tol, names=names)
         res.values.pop("solution")
         return res
     if check in ("energy_balance", "passivity"):
@@ -356,7 +452,7 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         if "q_goal" not in tp or "q_start" not in tp or not rd.joint_ref:
             return C.skipped(check, "needs a rest-to-rest (quintic) trajectory")
         return C.no_overshoot(t, rd.q, np.asarray(tp["q_start"]), np.asarray(tp["q_goal"]),
-                              _arg(opts, "tol", 0.01, file, check))
+                              _arg(opts, "tol", 0.01, file, check), names)
     raise UserError(f"unknown check {check!r}{did_you_mean(check, CHECKS)}", file=file, key=f"checks.{check}")
 
 

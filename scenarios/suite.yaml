@@ -33,7 +33,7 @@ runs:
   - scenario: panda_ct_position.yaml
   - scenario: panda_ct_predictive.yaml
   - scenario: panda_ct_unknown_payload.yaml    # a 3 kg payload the model lacks: [14.28], not [14.25]
-    expect: {error_dynamics: fail, exponential_rate: skip}   # e(0) = 0: no decay to fit
+    expect: {error_dynamics: fail, exponential_rate: fail}   # e(0) = 0, and e grows: not exponentially stable
   # passivity-based and Lyapunov-based
   - scenario: ur5_paden_panja.yaml
   - scenario: ur5_paden_panja_filtered.yaml

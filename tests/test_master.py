@@ -79,17 +79,22 @@ def test_fractional_latency_splits_the_receivers_step(cache):
     assert np.allclose(x, np.maximum(0.0, t * 1e-9 - 0.0037), atol=1e-15, rtol=0)
 
 
-def _discrete_pd(kp, kd, h, K, delay):
-    """Exact sampled-data double integrator under PD with ZOH and `delay` samples of delay."""
+def _discrete_pd(kp, kd, h, K, delay, initial="start"):
+    """Exact sampled-data double integrator under PD with ZOH and `delay` samples of delay,
+    from rest at x = 1. Before the first command arrives the plant holds its start value 0
+    ("start"), the first command u_0 = -kp ("first"), or the given number."""
     x, v = 1.0, 0.0
-    us = [0.0] * delay  # start value of the plant's input
-    xs = []
+    u0 = -kp * x - kd * v
+    hold = {"start": 0.0, "first": u0}.get(initial, initial)
+    us = [hold] * delay
+    xs, applied = [], []
     for _ in range(K + 1):
         xs.append(x)
         us.append(-kp * x - kd * v)
         u = us.pop(0)
+        applied.append(u)
         x, v = x + v * h + 0.5 * u * h * h, v + u * h
-    return np.array(xs)
+    return np.array(xs), np.array(applied)
 
 
 @pytest.mark.parametrize("delay", [0, 1, 4])
@@ -99,11 +104,31 @@ def test_double_integrator_under_pd_matches_sampled_data_solution(cache, delay):
              Connection("ctrl.u", "plant.u", latency_ns=delay * MS)]
     res, tr = run(cache, us, conns, duration=200 * MS)
     _, x = tr.series("plant", "x")
-    assert np.allclose(x, _discrete_pd(100.0, 20.0, 1e-3, 200, delay), atol=1e-12, rtol=0)
+    assert np.allclose(x, _discrete_pd(100.0, 20.0, 1e-3, 200, delay)[0], atol=1e-12, rtol=0)
     # and the continuous-time limit is approached at latency 0: x(t) = (1 + 10 t) e^{-10 t}
     if delay == 0:
         tt = np.arange(201) * 1e-3
         assert np.abs(x - (1 + 10 * tt) * np.exp(-10 * tt)).max() < 0.01
+
+
+@pytest.mark.parametrize("initial", ["first", "start", 2.5])
+@pytest.mark.parametrize("delay", [1, 2])
+def test_initial_hold_of_a_delayed_command_from_rest(cache, delay, initial):
+    """From rest, with 1 or 2 periods on the command: over [0, delay h] the plant holds what
+    `initial` says, from the first instant on (the first step included), and the applied input
+    it reports at t_0 is that value too."""
+    us = [Unit("plant", fmu(cache, units.AppliedPlant)), Unit("ctrl", fmu(cache, units.PD))]
+    conns = [Connection("plant.x", "ctrl.x"), Connection("plant.v", "ctrl.v"),
+             Connection("ctrl.u", "plant.u", latency_ns=delay * MS, initial=initial)]
+    res, tr = run(cache, us, conns, duration=50 * MS, record=("plant.u_applied",))
+    assert res.completed
+    x_ref, u_ref = _discrete_pd(100.0, 20.0, 1e-3, 50, delay, initial)
+    _, x = tr.series("plant", "x")
+    _, ua = tr.series("plant", "u_applied")
+    assert np.allclose(x, x_ref, atol=1e-12, rtol=0)
+    assert np.allclose(ua, u_ref, atol=1e-12, rtol=0)
+    if initial == "first":  # the start-up bump is gone: the first step moves the plant at once
+        assert x[1] == pytest.approx(1.0 - 0.5 * 100.0 * 1e-6, abs=1e-15)
 
 
 def test_multirate_controller_holds_between_its_samples(cache):
@@ -113,7 +138,7 @@ def test_multirate_controller_holds_between_its_samples(cache):
     t, u = tr.series("ctrl", "u")
     assert np.array_equal(t, np.arange(0, 21, 2) * MS)  # evaluated at its own instants only
     _, x = tr.series("plant", "x")
-    ref = _discrete_pd(100.0, 20.0, 2e-3, 10, 0)
+    ref = _discrete_pd(100.0, 20.0, 2e-3, 10, 0)[0]
     assert np.allclose(x[::2], ref, atol=1e-12)
 
 
@@ -168,7 +193,7 @@ def test_jacobi_coupling_adds_one_sample_on_feedthrough_paths(cache):
     m = Master(System(MS, 200 * MS, tuple(us), tuple(conns), coupling="jacobi"), cache)
     assert m.run([trace]).completed
     _, x = trace.series("plant", "x")
-    assert np.allclose(x, _discrete_pd(100.0, 20.0, 1e-3, 200, 1), atol=1e-12)
+    assert np.allclose(x, _discrete_pd(100.0, 20.0, 1e-3, 200, 1)[0], atol=1e-12)
     # and a feedthrough loop is no loop under Jacobi
     a, b = Unit("a", fmu(cache, units.Pass)), Unit("b", fmu(cache, units.Pass))
     assert Master(System(MS, 5 * MS, (a, b), (Connection("a.y", "b.u"), Connection("b.y", "a.u")),

@@ -30,7 +30,9 @@ def _verdicts(report):
 def test_lyapunov_holds_at_latency_zero_and_breaks_with_latency(tmp_path, cache, scenario):
     ok = _verdicts(validate_log(_run(tmp_path, cache, scenario, "duration=1.5")))
     assert ok["lyapunov_nonincreasing"].passed and ok["vdot_bound"].passed
-    assert ok["lyapunov_nonincreasing"].values["worst_increase"] < 1e-12  # far inside the ZOH bound
+    ly = ok["lyapunov_nonincreasing"].values
+    # the hold's increases: a few uJ at most per step, and far inside the a priori budget in total
+    assert 0 < ly["worst_increase"] < 1e-5 and ly["total_increase"] < 0.01 * ly["budget"]
     latency = "4.5ms" if "pd" in scenario else "1ms"
     bad = _verdicts(validate_log(_run(tmp_path, cache, scenario, "duration=1.5", f"latency.actuator={latency}",
                                       "latency.initial=first")))

@@ -71,6 +71,17 @@ class DoubleIntegrator(Block):
         return np.array([x[0] + x[1] * h + 0.5 * a * h * h, x[1] + a * h])
 
 
+class AppliedPlant(DoubleIntegrator):
+    """The double integrator that also outputs the input it holds (as the rigid plant's
+    tau_applied): y_u depends on u, x and v do not."""
+    name = "double_integrator_applied"
+    outputs = DoubleIntegrator.outputs + (Port("u_applied", 1),)
+    feedthrough = {"u_applied": ("u",)}
+
+    def output(self, t, u, x):
+        return {**super().output(t, u, x), "u_applied": u["u"].copy()}
+
+
 class PD(Block):
     """u = -kp x - kd v (direct feedthrough)."""
     name, kind, needs_model = "pd", "test", False
