@@ -132,7 +132,9 @@ def replay(log, out_dir):
 @main.command()
 @click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--json", "json_file", type=click.Path(dir_okay=False), help="Write the report as JSON.")
-@click.option("--junit", "junit_file", type=click.Path(dir_okay=False), help="Write JUnit XML (a testcase per run and check).")
+@click.option("--junit", "junit_file", type=click.Path(dir_okay=False),
+              help="Write JUnit XML: a testcase per log and check; <failure> = the claim failed, <skipped> = not "
+                   "judged.")
 @click.option("--markdown", "md_file", type=click.Path(dir_okay=False), help="Write a Markdown table.")
 def validate(logs, json_file, junit_file, md_file):
     """Check the chapter's claims on LOG.mcap files; exit 1 when any check fails or a run ended early."""
@@ -152,32 +154,68 @@ def validate(logs, json_file, junit_file, md_file):
 @main.command()
 @click.argument("suite", type=click.Path(dir_okay=False))
 @click.option("-o", "--out", "out_dir", default="logs/gate", show_default=True, help="Directory for the logs.")
-@click.option("--junit", "junit_file", type=click.Path(dir_okay=False), help="Write JUnit XML of every check.")
+@click.option("-j", "--jobs", "n_jobs", default=1, show_default=True, type=click.IntRange(1, 256),
+              help="Runs in parallel (worker processes).")
+@click.option("--junit", "junit_file", type=click.Path(dir_okay=False),
+              help="Write JUnit XML: a testcase per run and check, failing when the verdict differs from its "
+                   "expectation (an expected failure that fails passes).")
+@click.option("--markdown", "md_file", type=click.Path(dir_okay=False),
+              help="Write a Markdown summary (e.g. $GITHUB_STEP_SUMMARY).")
 @click.option("--rrd", "rrd_dir", type=click.Path(file_okay=False), help="Also write an .rrd per run here.")
-def gate(suite, out_dir, junit_file, rrd_dir):
+def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir):
     """Run SUITE.yaml, validate every run, exit 1 when a verdict differs from its expectation."""
-    from . import validate as V
-    from .gate import run_suite
+    from . import gate as G
 
     def show(o):
         click.echo(f"{'ok  ' if o.ok else 'DIFF'} {o.name}")
         for m in o.mismatches:
             click.echo(f"     {m}")
 
-    outcomes = run_suite(Path(suite), Path(out_dir), progress=show)
-    reports = [o.report for o in outcomes]
-    if junit_file:
-        Path(junit_file).parent.mkdir(parents=True, exist_ok=True)
-        Path(junit_file).write_text(V.to_junit(reports, suite="mocosim.gate"))
+    outcomes = G.run_suite(Path(suite), Path(out_dir), progress=show, jobs=n_jobs)
+    for path, text in ((junit_file, G.to_junit), (md_file, G.to_markdown)):
+        if path:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            Path(path).write_text(text(outcomes))
     if rrd_dir:
         from .logreader import read_log
         from .view import view as show_rrd
 
         for o in outcomes:
-            show_rrd(read_log(o.log), o.report.derived, save=Path(rrd_dir) / f"{o.name}.rrd")
+            if o.log is not None and o.report is not None:
+                show_rrd(read_log(o.log), o.report.derived, save=Path(rrd_dir) / f"{o.name}.rrd")
     bad = [o for o in outcomes if not o.ok]
     click.echo(f"{len(outcomes) - len(bad)} of {len(outcomes)} runs as expected")
     sys.exit(1 if bad else 0)
+
+
+@main.command()
+@click.argument("scenario", type=click.Path(dir_okay=False))
+@click.option("--vary", "key", required=True, metavar="KEY",
+              help="The scalar scenario key to vary, e.g. latency.actuator, controller.omega, period.")
+@click.option("--claim", required=True, metavar="CHECK", help="The check whose verdict flips, e.g. converges.")
+@click.option("--lo", default=None, help="Lower end (durations: 0ms by default).")
+@click.option("--hi", default=None, help="Upper end (durations: 100ms by default).")
+@click.option("--resolution", default=None, help="Stop when the interval is this narrow (durations: 0.5ms).")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario key.")
+@click.option("-o", "--out", "out_dir", default="logs/margin", show_default=True, help="Directory for the runs.")
+def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir):
+    """Bisect KEY for the value where CLAIM flips; print it beside the analytic prediction."""
+    from .margin import find_margin
+
+    def show(p, label):
+        click.echo(f"  {key} = {label:>10}: {p.claim if hasattr(p, 'claim') else claim} {p.verdict}", err=True)
+
+    r = find_margin(Path(scenario), key, claim, lo, hi, resolution, list(overrides), Path(out_dir), progress=show)
+    if not r.flipped:
+        click.echo(f"{claim} is {r.verdict_lo} at both ends ({r.fmt(r.lo)} and {r.fmt(r.hi)}): no boundary inside")
+        sys.exit(1)
+    click.echo(f"{claim}: {r.verdict_lo} at {key} = {r.fmt(r.lo)}, {r.verdict_hi} at {r.fmt(r.hi)}: "
+               f"boundary {r.fmt(r.boundary)} +- {r.fmt((r.hi - r.lo) / 2)} ({len(r.probes)} runs in {out_dir})")
+    if r.predicted is not None:
+        click.echo(f"predicted: {r.fmt(r.predicted)} ({r.predicted_how}); "
+                   f"empirical - predicted = {r.fmt(r.boundary - r.predicted)}")
+    else:
+        click.echo("predicted: no analytic prediction for this law and key")
 
 
 @main.command()

@@ -6,12 +6,20 @@
         set: {latency.actuator: 4.5ms}         # optional overrides
         expect: {lyapunov_nonincreasing: fail, run: completed}
         strict: true                           # unlisted checks must pass or skip (default)
+
+The gate's JUnit follows the convention CI systems read: a testcase per (run, check) passes
+when the verdict matches its expectation (an expected failure that fails is a pass); a
+mismatch is a <failure> naming expected, got and the check's detail. A testsuite per run
+carries the log, the scenario and the overrides as properties.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
+from xml.sax.saxutils import escape, quoteattr
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -34,11 +42,28 @@ class Suite(BaseModel):
 
 
 @dataclass
+class Case:
+    """One testcase of the gate: a check (or the run's status) of one run."""
+    name: str
+    expected: str
+    got: str
+    detail: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.expected == self.got
+
+
+@dataclass
 class GateOutcome:
     name: str
     log: Path | None
     mismatches: list[str]
     report: object = None
+    cases: list[Case] = field(default_factory=list)
+    time_s: float = 0.0
+    scenario: str = ""
+    overrides: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -49,53 +74,147 @@ def load_suite(path: Path) -> Suite:
     suite = validated(Suite, read_yaml_mapping(path, "suite file"), path)
     if not suite.runs:
         raise UserError("the suite has no runs", file=str(path), key="runs")
+    from .validate import CHECKS
+
+    for k, entry in enumerate(suite.runs):
+        for key in entry.expect:
+            if key != "run" and key not in CHECKS:
+                raise UserError(f"unknown check {key!r}{did_you_mean(key, list(CHECKS) + ['run'])}", file=str(path),
+                                key=f"runs[{k}].expect.{key}")
     return suite
 
 
-def compare(report, expect: dict, strict: bool) -> list[str]:
-    from .validate import CHECKS
-
+def cases(report, expect: dict, strict: bool) -> list[Case]:
+    """Every testcase of one run: the run's status, each expected check, and (strict) every
+    other check that ran, expected to pass (a skip is accepted there: not judged)."""
     out = []
-    verdicts = {r.check: r.verdict for r in report.results}
+    want_run = expect.get("run", "completed" if strict else None)
+    if want_run is not None:
+        reason = next((r.detail for r in report.results if r.check == "run_completed"), "")
+        out.append(Case("run", want_run, report.status, reason))
+    verdicts = {r.check: r for r in report.results if r.check != "run_completed"}
     for key, want in expect.items():
         if key == "run":
-            got = report.status
-            if got != want:
-                out.append(f"run: expected {want}, got {got}")
             continue
-        if key not in CHECKS:
-            raise UserError(f"unknown check {key!r}{did_you_mean(key, list(CHECKS) + ['run'])}", key=f"expect.{key}")
-        got = verdicts.get(key, "not run")
-        if got != want:
-            detail = next((r.detail for r in report.results if r.check == key), "")
-            out.append(f"{key}: expected {want}, got {got} ({detail})")
+        r = verdicts.get(key)
+        out.append(Case(key, want, r.verdict if r else "not run", r.detail if r else "the check did not run"))
     if strict:
-        if "run" not in expect and report.status != "completed":
-            out.append(f"run: expected completed, got {report.status}")
-        for r in report.results:
-            if r.check not in expect and r.check != "run_completed" and r.verdict == "fail":
-                out.append(f"{r.check}: expected pass, got fail ({r.detail})")
+        for name, r in verdicts.items():
+            if name not in expect:
+                out.append(Case(name, "skip" if r.verdict == "skip" else "pass", r.verdict, r.detail))
+    if getattr(report, "error", ""):
+        out.append(Case("validator", "no error", "error", report.error))
     return out
 
 
-def run_suite(path: Path, out_dir: Path, cache_dir: Path | None = None, progress=None) -> list[GateOutcome]:
-    from .run import run_scenario
-    from .scenario import Scenario
-    from .validate import validate_log
+def compare(report, expect: dict, strict: bool) -> list[str]:
+    return [f"{c.name}: expected {c.expected}, got {c.got}" + (f" ({c.detail})" if c.detail else "")
+            for c in cases(report, expect, strict) if not c.ok]
 
-    path = Path(path)
-    suite = load_suite(path)
-    outcomes = []
+
+def _entries(path: Path, suite: Suite):
+    """(entry, scenario path, overrides, unique file-safe name) per run of the suite."""
+    from .run import safe_name
+    from .scenario import Scenario
+
+    seen = {}
+    out = []
     for k, entry in enumerate(suite.runs):
         scen = (path.parent / entry.scenario) if not Path(entry.scenario).is_absolute() else Path(entry.scenario)
         overrides = dict(entry.overrides)
         if entry.name:
             overrides["name"] = entry.name
-        sc = Scenario.load(scen, overrides)
-        log, _ = run_scenario(sc, out_dir, log_path=Path(out_dir) / f"{sc.name}.mcap", cache_dir=cache_dir)
-        report = validate_log(log)
-        outcome = GateOutcome(sc.name, log, compare(report, entry.expect, entry.strict), report)
+        sc = Scenario.load(scen, overrides)  # checked here: a bad entry stops the gate before any run
+        name = safe_name(sc.name)
+        if name in seen:
+            raise UserError(f"two runs are named {name!r} (runs[{seen[name]}] and runs[{k}]): give each a name",
+                            file=str(path), key=f"runs[{k}].name")
+        seen[name] = k
+        out.append((entry, scen, overrides, name))
+    return out
+
+
+def run_suite(path: Path, out_dir: Path, cache_dir: Path | None = None, progress=None, jobs: int = 1) -> list[GateOutcome]:
+    """Run every entry (in `jobs` worker processes), validate each log, compare."""
+    from .batch import Progress, load_summary, run_local
+    from .sweep import Job
+    from .validate import validate_log
+
+    path = Path(path)
+    suite = load_suite(path)
+    entries = _entries(path, suite)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    todo = [Job(name, scen, {}, overrides) for _, scen, overrides, name in entries]
+    for j in todo:  # a gate always runs afresh
+        for suffix in (".json", ".mcap"):
+            (out_dir / f"{j.id}{suffix}").unlink(missing_ok=True)
+    bar = Progress(len(todo), 0, quiet=True)
+    run_local(todo, out_dir, max(1, jobs), cache_dir, bar)
+    outcomes = []
+    for (entry, scen, overrides, name), job in zip(entries, todo):
+        log = out_dir / f"{name}.mcap"
+        summary = load_summary(out_dir, name) or {}
+        t0 = time.perf_counter()
+        if log.is_file() and summary.get("status") not in ("error", "crashed"):
+            report = validate_log(log)
+            cs = cases(report, entry.expect, entry.strict)
+        else:
+            report = None
+            cs = [Case("run", entry.expect.get("run", "completed"), summary.get("status", "crashed"),
+                       summary.get("reason", "no log"))]
+        wall = float(summary.get("wall_s") or 0.0) + time.perf_counter() - t0
+        mism = [f"{c.name}: expected {c.expected}, got {c.got}" + (f" ({c.detail})" if c.detail else "")
+                for c in cs if not c.ok]
+        outcome = GateOutcome(name, log if log.is_file() else None, mism, report, cs, wall, str(scen), overrides)
         outcomes.append(outcome)
         if progress:
             progress(outcome)
     return outcomes
+
+
+def to_junit(outcomes: list[GateOutcome], suite: str = "mocosim.gate") -> str:
+    """JUnit XML: testsuites > a testsuite per run (properties: log, scenario, overrides) > a
+    testcase per check; a testcase fails when the verdict differs from its expectation."""
+    parts, total_t, total_f, total = [], 0, 0, 0
+    for o in outcomes:
+        fails = sum(not c.ok for c in o.cases)
+        n = max(len(o.cases), 1)
+        each = o.time_s / n
+        props = [("log", str(o.log or "")), ("scenario", o.scenario),
+                 ("overrides", json.dumps(o.overrides, default=str, sort_keys=True))]
+        lines = [f'  <testsuite name={quoteattr(f"{suite}.{o.name}")} tests="{len(o.cases)}" failures="{fails}" '
+                 f'errors="0" skipped="0" time="{o.time_s:.3f}">', "    <properties>"]
+        lines += [f"      <property name={quoteattr(k)} value={quoteattr(v)}/>" for k, v in props]
+        lines.append("    </properties>")
+        for c in o.cases:
+            head = (f'    <testcase classname={quoteattr(f"{suite}.{o.name}")} '
+                    f'name={quoteattr(f"{c.name} (expect {c.expected})")} time="{each:.3f}"')
+            if c.ok:
+                lines.append(head + "/>")
+            else:
+                msg = f"expected {c.expected}, got {c.got}"
+                lines.append(head + f"><failure message={quoteattr(msg)} type=\"verdict mismatch\">"
+                             f"{escape(msg + chr(10) + c.detail + chr(10) + 'log: ' + str(o.log or ''))}</failure></testcase>")
+        lines.append("  </testsuite>")
+        parts += lines
+        total_t += o.time_s
+        total_f += fails
+        total += len(o.cases)
+    return (f'<?xml version="1.0" encoding="UTF-8"?>\n<testsuites name={quoteattr(suite)} tests="{total}" '
+            f'failures="{total_f}" errors="0" time="{total_t:.3f}">\n' + "\n".join(parts) + "\n</testsuites>\n")
+
+
+def to_markdown(outcomes: list[GateOutcome]) -> str:
+    """A GitHub step summary: one row per run, the mismatches spelled out."""
+    from .validate import md_cell
+
+    ok = sum(o.ok for o in outcomes)
+    lines = [f"**mocosim gate: {ok} of {len(outcomes)} runs as expected**", "",
+             "| run | as expected | testcases | mismatches | log | overrides |", "|---|---|---|---|---|---|"]
+    for o in outcomes:
+        lines.append("| " + " | ".join(md_cell(x) for x in (
+            o.name, "yes" if o.ok else "**NO**", f"{sum(c.ok for c in o.cases)}/{len(o.cases)}",
+            "; ".join(o.mismatches) or "-", str(o.log or "-"),
+            json.dumps(o.overrides, default=str, sort_keys=True) if o.overrides else "-")) + " |")
+    return "\n".join(lines) + "\n"

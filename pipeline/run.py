@@ -107,7 +107,8 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
                     "duration_ns": str(system.duration_ns), "form": "generic" if sc.generic else "high-level",
                     "scenario_sha256": hashlib.sha256(doc_text.encode()).hexdigest(),
                     "scenario_file": str(Path(sc.file).resolve()),
-                    "resumed_from_ns": str(resume["t_ns"]) if resume else ""},
+                    "resumed_from_ns": str(resume["t_ns"]) if resume else "",
+                    "overrides": json.dumps(getattr(sc, "overrides", {}) or {}, default=str)},
         "versions": versions(),
         "fmus": fmus,
     }

@@ -311,12 +311,22 @@ class Scenario:
                 raise UserError("expected true, false or a mapping of the check's settings", file=file,
                                 key=f"checks.{name}")
         self.resolved: dict[str, dict[str, np.ndarray]] = {}
+        self.overrides: dict = {}   # what `load` applied on top of the file (for the log's metadata)
         if not self.generic:
             self._check_high_level()
+        else:
+            _check_duration(self.typed, file)
+            for k, c in enumerate(self.typed.connections):
+                if c.latency >= self.typed.duration:
+                    raise UserError(f"a latency of {c.latency / 1e9:g} s is not shorter than the run "
+                                    f"({self.typed.duration / 1e9:g} s)", file=file, key=f"connections[{k}].latency")
 
     @classmethod
     def load(cls, path, overrides=None) -> "Scenario":
-        return cls(load_document(path, overrides), str(path))
+        sc = cls(load_document(path, overrides), str(path))
+        items = overrides.items() if isinstance(overrides, dict) else [_split_override(o) for o in (overrides or [])]
+        sc.overrides = {str(k): v for k, v in items}
+        return sc
 
     # ---- the high-level form ---------------------------------------------------------
     def _check_high_level(self):
@@ -344,6 +354,12 @@ class Scenario:
         lcls = LAWS[law]
         cvals = _block_values(lcls, s.controller, {"law", "backend", "model", "period", "velocity", "velocity_filter"},
                               n, self, "controller")
+        declared = {p.name for p in lcls.params}
+        if "omega" in cvals and {"omega", "Kp"} <= declared:  # omega sets the PD(I) gains
+            given = sorted({"Kp", "Kd", "Ki"} & declared & set(cvals))
+            if given and np.any(np.asarray(cvals["omega"]) > 0):
+                raise UserError(f"omega sets {', '.join(sorted({'Kp', 'Kd', 'Ki'} & declared))} for law {law!r}: "
+                                f"give omega or {'/'.join(given)}, not both", file=self.file, key="controller.omega")
         cvals.update(_belief(s.controller.model))
         # instantiated once here so that gains a law derives (e.g. from omega) are what the log stores
         self.resolved["controller"] = lcls.create(self.spec, cvals).p
@@ -352,9 +368,13 @@ class Scenario:
             if per is not None and per % s.period:
                 raise UserError(f"{per / 1e6:g} ms is not a multiple of the base period {s.period / 1e6:g} ms",
                                 file=self.file, key=f"{role}.period")
-        if s.duration % s.period:
-            raise UserError(f"{s.duration / 1e9:g} s is not a multiple of the period {s.period / 1e9:g} s",
-                            file=self.file, key="duration")
+        _check_duration(s, self.file)
+        for key in ("sensor", "actuator"):
+            lat = getattr(s.latency, key)
+            if lat >= s.duration:
+                raise UserError(f"a latency of {lat / 1e9:g} s is not shorter than the run ({s.duration / 1e9:g} s): "
+                                "nothing would arrive (a bare number is in seconds; write e.g. '5ms')",
+                                file=self.file, key=f"latency.{key}")
 
     def _q_home(self):
         return self.spec.get("q_home") or [0.0] * _n_of(self.spec)
@@ -453,6 +473,17 @@ class Scenario:
     def resolved_parameters(self) -> dict:
         """Every block parameter with its value, defaults included (what the log stores)."""
         return {role: {k: v.tolist() for k, v in p.items()} for role, p in self.resolved.items()}
+
+
+def _check_duration(s, file: str) -> None:
+    if s.duration <= 0:
+        raise UserError("expected a duration > 0 (at least one period)", file=file, key="duration")
+    if s.duration < s.period:
+        raise UserError(f"{s.duration / 1e9:g} s is shorter than the period {s.period / 1e9:g} s", file=file,
+                        key="duration")
+    if s.duration % s.period:
+        raise UserError(f"{s.duration / 1e9:g} s is not a multiple of the period {s.period / 1e9:g} s",
+                        file=file, key="duration")
 
 
 def _n_of(spec):

@@ -464,49 +464,93 @@ def derived_signals(log: RunLog) -> dict:
         return {}
 
 
-# ---- reports -------------------------------------------------------------------------------
+# ---- reports ----------------------------------------------------------------------------
+def _margin(c) -> str:
+    if c.margin != c.margin:
+        return ""
+    return f"{c.margin:.3g}" + (f" {c.unit}" if c.unit else "")
+
+
+def _verdict(c) -> str:
+    return "FAIL" if c.passed is False else c.verdict
+
+
+def _header(r: Report) -> str:
+    ov = ", ".join(f"{k}={v}" for k, v in r.overrides.items()) or "none"
+    return f"{r.run}: log {r.path}; scenario {r.scenario or '?'}; overrides {ov}; run {r.status}"
+
+
 def table(reports: list[Report]) -> str:
-    rows = [("run", "check", "verdict", "margin", "where", "detail")]
+    """Plain text for the terminal: a header per log, a row per check."""
+    out = []
     for r in reports:
+        rows = [("check", "verdict", "margin", "first violation", "worst at", "detail")]
         for c in r.results:
-            rows.append((r.run, c.check, c.verdict.upper() if c.passed is False else c.verdict,
-                         "" if np.isnan(c.margin) else f"{c.margin:.3g}",
+            rows.append((c.check, _verdict(c), _margin(c), "" if c.t_first is None else f"t={c.t_first:.4g}s",
                          "" if c.t_worst is None else f"t={c.t_worst:.4g}s", c.detail))
-    widths = [max(len(row[i]) for row in rows) for i in range(5)]
-    return "\n".join("  ".join(row[i].ljust(widths[i]) for i in range(5)) + "  " + row[5] for row in rows)
+        widths = [max(len(row[i]) for row in rows) for i in range(5)]
+        out.append(_header(r))
+        out += ["  " + "  ".join(row[i].ljust(widths[i]) for i in range(5)) + "  " + row[5] for row in rows]
+    return "\n".join(out)
 
 
 def to_json(reports: list[Report]) -> str:
-    return json.dumps([{"run": r.run, "log": r.path, "status": r.status, "passed": r.passed, "metrics": r.metrics,
+    return json.dumps([{"run": r.run, "log": r.path, "scenario": r.scenario, "overrides": r.overrides,
+                        "status": r.status, "passed": r.passed, "error": r.error, "metrics": r.metrics,
                         "checks": [{"check": c.check, "verdict": c.verdict, "margin": None if np.isnan(c.margin)
-                                    else c.margin, "t_worst": c.t_worst, "detail": c.detail,
-                                    **{k: v for k, v in c.values.items() if np.isscalar(v)}}
+                                    else c.margin, "margin_unit": c.unit, "t_worst": c.t_worst, "t_first": c.t_first,
+                                    "detail": c.detail, **{k: v for k, v in c.values.items() if np.isscalar(v)}}
                                    for c in r.results]} for r in reports], indent=2, default=float)
 
 
 def to_junit(reports: list[Report], suite: str = "mocosim.validate") -> str:
+    """JUnit XML for `validate`: a testsuite per log (properties: log, scenario, overrides), a
+    testcase per check; a <failure> is a claim that failed, <skipped> one not judged."""
     from xml.sax.saxutils import escape, quoteattr
 
-    cases, fails = [], 0
+    parts, total, fails_all = [], 0, 0
     for r in reports:
+        fails = sum(c.passed is False for c in r.results)
+        skips = sum(c.passed is None for c in r.results)
+        name = f"{suite}.{r.run}"
+        parts += [f"  <testsuite name={quoteattr(name)} tests=\"{len(r.results)}\" failures=\"{fails}\" errors=\"0\" "
+                  f"skipped=\"{skips}\">", "    <properties>"]
+        for k, v in (("log", r.path), ("scenario", r.scenario), ("overrides", json.dumps(r.overrides, default=str))):
+            parts.append(f"      <property name={quoteattr(k)} value={quoteattr(str(v))}/>")
+        parts.append("    </properties>")
         for c in r.results:
-            body = ""
+            head = f"    <testcase classname={quoteattr(name)} name={quoteattr(c.check)}"
             if c.passed is False:
-                fails += 1
-                body = f"<failure message={quoteattr(c.detail[:200])}>{escape(c.detail)}</failure>"
+                parts.append(head + f"><failure message={quoteattr(c.detail[:300])} type=\"claim failed\">"
+                             f"{escape(c.detail)}</failure></testcase>")
             elif c.passed is None:
-                body = f"<skipped message={quoteattr(c.detail[:200])}/>"
-            cases.append(f'  <testcase classname={quoteattr(r.run)} name={quoteattr(c.check)} '
-                         f'file={quoteattr(r.path)}>{body}</testcase>')
-    return (f'<?xml version="1.0" encoding="UTF-8"?>\n<testsuite name={quoteattr(suite)} tests="{len(cases)}" '
-            f'failures="{fails}">\n' + "\n".join(cases) + "\n</testsuite>\n")
+                parts.append(head + f"><skipped message={quoteattr(c.detail[:300])}/></testcase>")
+            else:
+                parts.append(head + "/>")
+        parts.append("  </testsuite>")
+        total += len(r.results)
+        fails_all += fails
+    return (f'<?xml version="1.0" encoding="UTF-8"?>\n<testsuites name={quoteattr(suite)} tests="{total}" '
+            f'failures="{fails_all}" errors="0">\n' + "\n".join(parts) + "\n</testsuites>\n")
+
+
+def md_cell(text) -> str:
+    """A GFM table cell: pipes escaped, no line breaks."""
+    return str(text).replace("\\", "\\\\").replace("|", "\\|").replace("\r", " ").replace("\n", " ")
 
 
 def to_markdown(reports: list[Report]) -> str:
-    lines = ["| run | check | verdict | margin | where | detail |", "|---|---|---|---|---|---|"]
+    lines = []
     for r in reports:
+        ov = ", ".join(f"`{k}={v}`" for k, v in r.overrides.items()) or "none"
+        lines += [f"### {md_cell(r.run)}: {'holds every check' if r.passed else '**FAIL**'}", "",
+                  f"log `{md_cell(r.path)}`, scenario `{md_cell(r.scenario or '?')}`, overrides {md_cell(ov)}, "
+                  f"run {r.status}", "",
+                  "| check | verdict | margin | first violation | worst at | detail |", "|---|---|---|---|---|---|"]
         for c in r.results:
-            lines.append(f"| {r.run} | {c.check} | {'**FAIL**' if c.passed is False else c.verdict} | "
-                         f"{'' if np.isnan(c.margin) else f'{c.margin:.3g}'} | "
-                         f"{'' if c.t_worst is None else f'{c.t_worst:.4g} s'} | {c.detail} |")
-    return "\n".join(lines) + "\n"
+            lines.append("| " + " | ".join(md_cell(x) for x in (
+                c.check, "**FAIL**" if c.passed is False else c.verdict, _margin(c),
+                "" if c.t_first is None else f"{c.t_first:.4g} s", "" if c.t_worst is None else f"{c.t_worst:.4g} s",
+                c.detail)) + " |")
+        lines.append("")
+    return "\n".join(lines)

@@ -4,7 +4,7 @@
 # with a delay and a zero-order hold, pipeline/margins.py) next to what the runs did.
 #   .venv/bin/mocosim batch scenarios/batch_latency_sweep.yaml -j 2
 name: batch_latency_sweep
-bases: [panda_computed_torque.yaml, panda_pd_gravity.yaml]
+bases: [panda_computed_torque.yaml, panda_pd_gravity_tuned.yaml]
 set:
   duration: 1.5
   latency.initial: first

@@ -18,7 +18,7 @@ from pipeline.logreader import read_log
 from pipeline.sweep import expand, run_id
 
 ROOT = Path(__file__).resolve().parent.parent
-PD = str(ROOT / "scenarios" / "panda_pd_gravity.yaml")
+PD = str(ROOT / "scenarios" / "panda_pd_gravity_tuned.yaml")
 
 
 def _batch(tmp_path, doc, name="b.yaml"):

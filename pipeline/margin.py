@@ -1,0 +1,136 @@
+"""`mocosim margin`: where a claim stops holding, found by bisection over one scalar scenario key
+(a latency, a gain, the period, a payload mass), with the analytic prediction beside it where
+one exists (computed torque against its delay: pipeline/margins.py)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+from .run import run_scenario, safe_name
+from .scenario import Scenario, parse_duration
+from .validate import CHECKS, validate_log
+
+CT_LAWS = ("computed_torque", "computed_torque_predictive")
+
+
+def is_duration_key(key: str) -> bool:
+    return key.split(".")[0] in ("latency", "period", "duration") or key.endswith(".period") \
+        or key.endswith(".latency") or key.endswith("velocity_filter")
+
+
+@dataclass
+class Probe:
+    value: float          # ns for durations, else as given
+    verdict: str
+    log: Path
+    detail: str
+
+
+@dataclass
+class MarginResult:
+    key: str
+    claim: str
+    duration_key: bool
+    lo: float             # the last value with the verdict at `lo`
+    hi: float             # the first value with the other verdict
+    verdict_lo: str
+    verdict_hi: str
+    probes: list[Probe] = field(default_factory=list)
+    predicted: float | None = None   # the analytic boundary, same units as lo/hi
+    predicted_how: str = ""
+    flipped: bool = True
+
+    def fmt(self, v: float) -> str:
+        return f"{v / 1e6:.4g} ms" if self.duration_key else f"{v:.6g}"
+
+    @property
+    def boundary(self) -> float:
+        return 0.5 * (self.lo + self.hi)
+
+
+def _as_value(v, duration: bool, what: str) -> float:
+    try:
+        return float(parse_duration(v)) if duration else float(v)
+    except (TypeError, ValueError):
+        raise UserError(f"expected {'a duration such as 5ms' if duration else 'a number'}, got {v!r}",
+                        key=what) from None
+
+
+def _setting(value: float, duration: bool):
+    return f"{int(round(value))}ns" if duration else value
+
+
+def predicted_margin(sc: Scenario, key: str) -> tuple[float | None, str]:
+    """computed torque with an exact model and a delay on its loop: the sampled loop's margin
+    (margins.sampled_delay_margin) for the slowest-margin joint, minus the other latency."""
+    from .margins import sampled_delay_margin
+
+    if sc.generic or sc.law not in CT_LAWS or key not in ("latency.actuator", "latency.sensor"):
+        return None, ""
+    p = sc.resolved["controller"]
+    pm, cm = sc.resolved["plant"], sc.resolved["controller"]
+    exact = all(float(np.max(np.abs(pm[k] - cm[k]))) == 0 for k in ("payload_mass", "param_error") if k in pm)
+    if not exact:
+        return None, ""
+    omega = np.atleast_1d(p["omega"]).astype(float)
+    xi = np.broadcast_to(np.atleast_1d(p["xi"]).astype(float), omega.shape)
+    h = sc.typed.period * 1e-9
+    margin = min(sampled_delay_margin(w * w, 2 * z * w, h) for w, z in zip(omega, xi))
+    other = sc.typed.latency.sensor if key == "latency.actuator" else sc.typed.latency.actuator
+    return margin * 1e9 - other, (f"sampled double integrator under PD (Kp = omega^2, Kd = 2 xi omega, "
+                                  f"h = {h * 1e3:g} ms, zero-order hold)")
+
+
+def find_margin(scenario: Path, key: str, claim: str, lo, hi, resolution, overrides: list[str] | None = None,
+                out_dir: Path = Path("logs/margin"), cache_dir: Path | None = None, progress=None) -> MarginResult:
+    if claim not in CHECKS:
+        from .errors import did_you_mean
+        raise UserError(f"unknown check {claim!r}{did_you_mean(claim, CHECKS)}", key="--claim")
+    dur = is_duration_key(key)
+    base = Scenario.load(scenario, list(overrides or []))  # the scenario must be valid as given
+    lo_v = _as_value(lo if lo is not None else ("0ms" if dur else None), dur, "--lo")
+    hi_v = _as_value(hi if hi is not None else ("100ms" if dur else None), dur, "--hi")
+    res_v = _as_value(resolution if resolution is not None else ("0.5ms" if dur else (hi_v - lo_v) / 64), dur,
+                      "--resolution")
+    if not hi_v > lo_v:
+        raise UserError("expected --hi greater than --lo", key="--hi")
+    if not res_v > 0:
+        raise UserError("expected a resolution > 0", key="--resolution")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    probes = []
+
+    def probe(v: float) -> str:
+        sets = list(overrides or []) + [f"{key}={_setting(v, dur)}"]
+        sc = Scenario.load(scenario, sets)
+        label = f"{v / 1e6:g}ms" if dur else f"{v:g}"
+        log, _ = run_scenario(sc, out_dir, log_path=out_dir / f"{safe_name(sc.name)}__{safe_name(key)}={label}.mcap",
+                              cache_dir=cache_dir)
+        rep = validate_log(log)
+        r = next((c for c in rep.results if c.check == claim), None)
+        if r is None:
+            raise UserError(f"the scenario does not check {claim!r} (add it under checks:)", file=str(scenario),
+                            key=f"checks.{claim}")
+        verdict = "pass" if r.passed else "fail"
+        probes.append(Probe(v, verdict, log, r.detail))
+        if progress:
+            progress(probes[-1], label)
+        return verdict
+
+    v_lo, v_hi = probe(lo_v), probe(hi_v)
+    pred, how = predicted_margin(base, key)
+    result = MarginResult(key, claim, dur, lo_v, hi_v, v_lo, v_hi, probes, pred, how, v_lo != v_hi)
+    if v_lo == v_hi:
+        return result
+    a, b = lo_v, hi_v
+    while b - a > res_v:
+        mid = 0.5 * (a + b)
+        if probe(mid) == v_lo:
+            a = mid
+        else:
+            b = mid
+    result.lo, result.hi = a, b
+    return result
