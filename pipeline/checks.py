@@ -157,11 +157,18 @@ def exponential_rate(t, e, rate: float, t_from: float = 0.0, down_to: float = 0.
     else:
         fitted = -float(np.polyfit(tt, np.log(np.maximum(ee, 1e-300)), 1)[0])
     grows = float(m[-1]) > m0
-    ok = bool(fitted >= rate and not grows)
+    win = m[start:start + stop]
+    third = len(win) // 3
+    # still growing at the end of the window: its last third peaks above its middle third
+    tail_grows = third >= 3 and float(win[2 * third:].max()) > float(win[third:2 * third].max())
+    ok = bool(fitted >= rate and not grows and not tail_grows)
     detail = (f"{'holds' if ok else 'FAIL'}: fitted decay rate of the envelope of |e| {fitted:.3g} 1/s "
               f"(required >= {rate:.3g}) over [{tt[0]:.4g}, {tt[-1]:.4g}] s")
     if grows:
         detail += f"; |e| grows from {m0:.3g} to {m[-1]:.3g} rad"
+    elif tail_grows:
+        detail += (f"; |e| grows again at the end: peak {win[2 * third:].max():.3g} rad in the last third "
+                   f"against {win[third:2 * third].max():.3g} rad before")
     return CheckResult("exponential_rate", ok, fitted - rate, None, detail, {"rate": fitted}, "1/s")
 
 
@@ -263,13 +270,17 @@ def skew_symmetry(t, quad, scale, tol: float) -> CheckResult:
                        f"(tolerance {tol:.3g})", {}, "1 (relative)")
 
 
-def bounded(t, named: dict[str, tuple[np.ndarray, float]]) -> CheckResult:
+def bounded(t, named: dict[str, tuple[np.ndarray, float]], names=None) -> CheckResult:
     """Every named signal stays finite and within its bound: {name: (values, bound)}; the
-    margin is 1 - (largest value / its bound)."""
+    margin is 1 - (largest value / its bound). `names`: the joints, for per-joint signals."""
     t = np.asarray(t, float)
     worst_name, worst_ratio, worst_t, t_first = "", -np.inf, None, None
     for name, (values, bound) in named.items():
         m = _norm_rows(values) if np.ndim(values) else np.abs(values)
+        va = np.abs(np.asarray(values, float))
+        if names is not None and va.ndim == 2 and va.shape[1] == len(names) and np.isfinite(va).all():
+            k = int(np.argmax(m))
+            name = f"{name} (joint {names[int(np.argmax(va[k]))]})"
         if not np.isfinite(m).all():
             k = int(np.flatnonzero(~np.isfinite(m))[0])
             return CheckResult("bounded", False, -np.inf, float(t[k]), f"FAIL: {name} is not finite at t = {t[k]:.4g} s",

@@ -79,13 +79,31 @@ def write_summary(batch, jobs, summaries, out_dir: Path) -> tuple[Path, Path]:
     return csv_path, md_path
 
 
+def _ct_loop(jobs, base_name: str):
+    """(xi, period [s]) when the base runs a computed-torque law with one xi, else None: the
+    only loop whose delay margin margins.py predicts."""
+    from .scenario import Scenario
+
+    job = next((j for j in jobs if j.base.name == base_name), None)
+    if job is None:
+        return None
+    try:
+        sc = Scenario.load(job.base, dict(job.overrides))
+    except Exception:
+        return None
+    if sc.law not in ("computed_torque", "computed_torque_predictive"):
+        return None
+    xi = np.unique(np.atleast_1d(sc.resolved["controller"]["xi"]))
+    return (float(xi[0]), sc.typed.period * 1e-9) if len(xi) == 1 else None
+
+
 def _figures(batch, jobs, table, out_dir: Path) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .margins import delay_margin_omega
+    from .margins import sampled_delay_margin
 
     md = []
     keys = list(dict.fromkeys(k for j in jobs for k in j.swept))
@@ -106,11 +124,15 @@ def _figures(batch, jobs, table, out_dir: Path) -> list[str]:
                 color = "tab:green" if ok else ("tab:red" if status == "completed" else "black")
                 marker = "o" if status == "completed" else "x"
                 ax.scatter(xv, yv, c=color, marker=marker, s=80)
-            if "latency" in pair[0] and "omega" in pair[1]:
-                om = np.linspace(max(1e-3, min(_num(r[pair[1]]) or 1 for r in table)),
-                                 max(_num(r[pair[1]]) or 1 for r in table), 100)
-                ax.plot([1e3 * delay_margin_omega(w, 1.0, 1e-3) for w in om], om, "b--",
-                        label="delay margin, linearised loop")
+            ct = _ct_loop(jobs, base)  # (xi, h) of a computed-torque base, else None
+            if ct is not None and "latency" in pair[0] and pair[1] == "controller.omega":
+                xi, h = ct
+                xs = [_num(r[pair[0]]) for r in table if r["base"] == base and _num(r[pair[0]]) is not None]
+                oms = [_num(r[pair[1]]) for r in table if r["base"] == base and _num(r[pair[1]]) is not None]
+                om = np.linspace(max(1e-3, min(oms)), max(oms), 60)
+                ax.plot([1e3 * sampled_delay_margin(w * w, 2 * xi * w, h) for w in om], om, "b--",
+                        label=f"delay margin of the sampled loop (xi = {xi:g}, h = {1e3 * h:g} ms)")
+                ax.set_xlim(min(xs) - 0.05 * (max(xs) - min(xs) + 1), max(xs) + 0.05 * (max(xs) - min(xs) + 1))
                 ax.legend(fontsize=8)
             ax.set_xlabel(pair[0] + (" [ms]" if "latency" in pair[0] or "period" in pair[0] else ""))
             ax.set_ylabel(pair[1])

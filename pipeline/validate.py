@@ -446,7 +446,7 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         chi_hat = rd.field("/controller/chi_hat")
         if chi_hat is not None:
             named["|chi_hat|"] = (chi_hat, _arg(opts, "chi", 1e3 * (1 + float(np.abs(m.chi()).max())), file, check))
-        return C.bounded(t, named)
+        return C.bounded(t, named, names)
     if check == "no_overshoot":
         tp = rd.params.get("trajectory", {})
         if "q_goal" not in tp or "q_start" not in tp or not rd.joint_ref:

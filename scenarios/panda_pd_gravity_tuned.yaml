@@ -10,7 +10,7 @@ plant:
   friction: 0          # the chapter's proof assumes no friction
 controller:
   law: pd_gravity
-  omega: 20            # rad/s
+  omega: 10            # rad/s (at 20 the first torque exceeds the panda's limits)
 trajectory:
   kind: constant
   q_goal: [0.2, -0.585, 0.2, -2.156, 0.2, 1.771, 0.985]   # home + 0.2 rad

@@ -10,6 +10,11 @@ runs:
     name: panda_pd_gravity_actuator_latency_4.5ms
     set: {latency.actuator: 4.5ms, latency.initial: first}
     expect: {lyapunov_nonincreasing: fail, vdot_bound: fail, converges: fail, bounded: fail}
+  - scenario: panda_pd_gravity_tuned.yaml       # gains from one bandwidth omega = 10 rad/s
+  - scenario: panda_pd_gravity_tuned.yaml       # omega = 80: gains too high for the 1 ms period, diverges at 0 ms
+    name: panda_pd_gravity_tuned_omega_80
+    set: {controller.omega: 80, duration: 0.5}
+    expect: {run: ended_early, lyapunov_nonincreasing: fail, vdot_bound: fail, converges: fail, bounded: fail}
   - scenario: puma560_pd_differentiated.yaml   # friction and a differentiated encoder: no V_dot identity
     expect: {vdot_bound: fail}
   # task space
@@ -30,6 +35,15 @@ runs:
   - scenario: panda_passivity.yaml            # Slotine-Li [14.69], natively
     name: panda_passivity_native
     set: {plant.backend: native, trajectory.backend: native, controller.backend: native}
+  - scenario: planar2_computed_torque.yaml      # inside its exact delay margin (31.87 ms): half of it
+    name: planar2_computed_torque_latency_16ms
+    set: {latency.actuator: 16ms, duration: 6, checks: {converges: {eps: 2.0e-3, t_settle: 5.0}}}
+    expect: {converges: pass, error_dynamics: fail}   # converges, but not as [14.25] says
+  - scenario: planar2_computed_torque.yaml      # beyond it: 1.25 times the margin
+    name: planar2_computed_torque_latency_40ms
+    set: {latency.actuator: 40ms}
+    expect: {run: ended_early, converges: fail, error_dynamics: fail, exponential_rate: fail, bounded: fail}
+  - scenario: planar2_computed_torque.yaml
   - scenario: panda_ct_position.yaml
   - scenario: panda_ct_predictive.yaml
   - scenario: panda_ct_unknown_payload.yaml    # a 3 kg payload the model lacks: [14.28], not [14.25]
@@ -47,6 +61,10 @@ runs:
     name: panda_passivity_actuator_latency_1ms
     set: {latency.actuator: 1ms, latency.initial: first}
     expect: {lyapunov_nonincreasing: fail, vdot_bound: fail}
+  - scenario: panda_passivity.yaml             # far beyond: 60 ms, the robot diverges and the run ends early
+    name: panda_passivity_actuator_latency_60ms
+    set: {latency.actuator: 60ms}
+    expect: {run: ended_early, lyapunov_nonincreasing: fail, vdot_bound: fail, converges: fail, bounded: fail}
   - scenario: puma560_lyapunov_wen.yaml
   # adaptive
   - scenario: planar2_adaptive_slotine_li.yaml

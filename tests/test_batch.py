@@ -160,3 +160,37 @@ def test_ctrl_c_keeps_finished_logs_and_the_summary_and_resume_finishes(tmp_path
         assert read_log(f).complete  # the interrupted run finished its log too
     _, jobs, summaries = run_batch(p, out, n_jobs=2, cache_dir=cache, quiet=True)
     assert [s["status"] for s in summaries] == ["completed"] * 3, summaries
+
+
+def test_one_figure_per_quantity_in_the_csv_the_json_the_report_and_the_check(tmp_path, cache):
+    """summary.csv, the run's JSON summary, `validate --json` and the check itself give the same
+    worst V increase and the same max error after half the run, for the same log."""
+    from pipeline.validate import to_json, validate_log
+
+    p = _batch(tmp_path, {"base": PD, "set": {"duration": 0.3, "checks": {"converges": False}},
+                          "sweep": {"grid": {"latency.actuator": ["0ms", "4.5ms"]}}})
+    out = tmp_path / "out"
+    run_batch(p, out, n_jobs=2, cache_dir=cache, quiet=True)
+    for row in csv.DictReader(open(out / "summary.csv")):
+        log = out / f"{row['id']}.mcap"
+        rep = validate_log(log)
+        check = next(r for r in rep.results if r.check == "lyapunov_nonincreasing")
+        js = json.loads(to_json([rep]))[0]
+        summary = json.loads((out / f"{row['id']}.json").read_text())
+        worst = check.values["worst_increase"]
+        assert float(row["worst_V_increase"]) == worst == summary["metrics"]["worst_V_increase"]
+        assert js["metrics"]["worst_V_increase"] == worst
+        assert next(c for c in js["checks"] if c["check"] == "lyapunov_nonincreasing")["worst_increase"] == worst
+        # max error after half: over the second half of the run, recomputed here from the log
+        rd_e = rep.derived["|e|"]
+        t, e = rd_e
+        assert float(row["max_error_after_half"]) == pytest.approx(float(e[t >= 0.15 - 1e-9].max()), rel=0, abs=0)
+
+
+def test_stability_map_margin_uses_the_bases_own_xi_and_period(tmp_path):
+    from pipeline.report import _ct_loop
+    from pipeline.sweep import Job
+
+    ct = Path(ROOT / "scenarios" / "panda_computed_torque.yaml")
+    assert _ct_loop([Job("a", ct, {}, {"controller.xi": 0.7, "period": "2ms", "duration": 2})], ct.name) == (0.7, 2e-3)
+    assert _ct_loop([Job("b", Path(PD), {}, {})], Path(PD).name) is None  # PD + gravity: no curve drawn

@@ -76,14 +76,87 @@ def test_validate_cli_reports(tmp_path, cache):
     r = CliRunner().invoke(main, ["validate", str(good), str(bad), "--junit", str(tmp_path / "j.xml"),
                                   "--markdown", str(tmp_path / "r.md"), "--json", str(tmp_path / "r.json")])
     assert r.exit_code == 1 and "FAIL" in r.output
-    suite = ET.parse(tmp_path / "j.xml").getroot()
-    cases = suite.findall("testcase")
-    assert int(suite.get("tests")) == len(cases) and int(suite.get("failures")) >= 1
-    assert {c.get("classname") for c in cases} == {"panda_pd_gravity", "pd_late"}
-    assert any(c.find("failure") is not None and c.get("name") == "lyapunov_nonincreasing" for c in cases)
+    check_junit(tmp_path / "j.xml")
+    root = ET.parse(tmp_path / "j.xml").getroot()
+    suites = root.findall("testsuite")
+    assert [x.get("name") for x in suites] == ["mocosim.validate.panda_pd_gravity", "mocosim.validate.pd_late"]
+    props = {p.get("name"): p.get("value") for p in suites[1].find("properties")}
+    assert props["log"] == str(bad) and props["scenario"].endswith("panda_pd_gravity.yaml")
+    assert json.loads(props["overrides"])["latency.actuator"] == "4.5ms"
+    good_cases = suites[0].findall("testcase")
+    assert good_cases and all(c.find("failure") is None for c in good_cases)   # claims held: no failure
+    bad_fail = {c.get("name") for c in suites[1].findall("testcase") if c.find("failure") is not None}
+    assert "lyapunov_nonincreasing" in bad_fail                                  # the claim failed: a failure
     data = json.loads((tmp_path / "r.json").read_text())
     assert [d["passed"] for d in data] == [True, False]
-    assert "| pd_late | lyapunov_nonincreasing | **FAIL**" in (tmp_path / "r.md").read_text()
+    md = (tmp_path / "r.md").read_text()
+    assert "| lyapunov_nonincreasing | **FAIL** |" in md and str(bad) in md and "`latency.actuator=4.5ms`" in md
+    check_gfm_tables(md, columns=6)
+
+
+def check_junit(path, failures=None):
+    """Valid against the JUnit schema, and read back by a JUnit consumer library; returns the
+    (suite, case) names that failed, checked against `failures` when given."""
+    import junitparser
+    import xmlschema
+
+    xmlschema.XMLSchema(str(Path(__file__).parent / "data" / "junit.xsd")).validate(str(path))
+    xml = junitparser.JUnitXml.fromfile(str(path))
+    failed = set()
+    for suite in xml:
+        for case in suite:
+            if any(isinstance(r, (junitparser.Failure, junitparser.Error)) for r in case.result):
+                failed.add((suite.name, case.name))
+    if failures is not None:
+        assert failed == set(failures), failed
+    return failed
+
+
+def check_gfm_tables(md: str, columns: int):
+    """Rendered by GitHub's cmark-gfm: every table row has exactly `columns` cells, and no
+    literal '|' is left outside the cells (a broken row)."""
+    import html.parser
+
+    import cmarkgfm
+    from cmarkgfm.cmark import Options
+
+    page = cmarkgfm.github_flavored_markdown_to_html(md, options=Options.CMARK_OPT_UNSAFE)
+
+    class Rows(html.parser.HTMLParser):
+        def __init__(self):
+            super().__init__()
+            self.rows, self.cur, self.tables = [], None, 0
+
+        def handle_starttag(self, tag, attrs):
+            if tag == "table":
+                self.tables += 1
+            if tag == "tr":
+                self.cur = 0
+            if tag in ("td", "th") and self.cur is not None:
+                self.cur += 1
+
+        def handle_endtag(self, tag):
+            if tag == "tr":
+                self.rows.append(self.cur)
+                self.cur = None
+
+    p = Rows()
+    p.feed(page)
+    body_lines = [ln for ln in md.splitlines() if ln.startswith("| ") and not ln.startswith("|---")]
+    assert p.tables >= 1 and len(p.rows) == len(body_lines)
+    assert all(n == columns for n in p.rows), p.rows
+
+
+def test_markdown_cells_with_pipes_render_as_one_cell_each():
+    from pipeline.checks import CheckResult
+    from pipeline.validate import Report, to_markdown
+
+    rep = Report("r|un", "logs/a|b.mcap", "completed", [CheckResult("vdot_bound", False, 1.5, 0.2,
+                 "FAIL: worst |dV - integral of V_dot| = 3 | again\nnew line", unit="J", t_first=0.1)],
+                 scenario="s.yaml", overrides={"latency.actuator": "4.5ms"})
+    md = to_markdown([rep])
+    check_gfm_tables(md, columns=6)
+    assert "0.1 s" in md and "1.5 J" in md
 
 
 def test_validate_an_early_ended_run_fails(tmp_path, cache):
@@ -99,13 +172,46 @@ def test_unknown_check_in_scenario_is_a_user_error(tmp_path, cache):
 
 
 def test_gate_detects_a_wrong_expectation(tmp_path, cache):
+    """Conventional JUnit: an expected failure that fails is a passing testcase; the one wrong
+    expectation is the only <failure>, with expected, got and the detail."""
     suite = tmp_path / "suite.yaml"
+    pd = str(SCEN / "panda_pd_gravity.yaml")
     suite.write_text(yaml.safe_dump({"runs": [
-        {"scenario": str(SCEN / "panda_pd_gravity.yaml"), "set": {"duration": 0.3, "checks": {"converges": False}}},
-        {"scenario": str(SCEN / "panda_pd_gravity.yaml"), "name": "wrong",
+        {"scenario": pd, "set": {"duration": 0.3, "checks": {"converges": False}}},
+        {"scenario": pd, "name": "late", "set": {"duration": 0.3, "latency.actuator": "4.5ms",
+                                                  "latency.initial": "first", "checks": {"converges": False}},
+         "expect": {"lyapunov_nonincreasing": "fail", "vdot_bound": "fail", "bounded": "fail"}},
+        {"scenario": pd, "name": "wrong",
          "set": {"duration": 0.3, "checks": {"converges": False}}, "expect": {"lyapunov_nonincreasing": "fail"}},
     ]}))
     out = run_suite(suite, tmp_path / "logs", cache_dir=cache)
-    assert out[0].ok and not out[1].ok and "expected fail, got pass" in out[1].mismatches[0]
-    r = CliRunner().invoke(main, ["gate", str(suite), "-o", str(tmp_path / "g"), "--junit", str(tmp_path / "g.xml")])
-    assert r.exit_code == 1 and "1 of 2 runs as expected" in r.output
+    assert [o.ok for o in out] == [True, True, False]
+    assert out[2].mismatches[0].startswith("lyapunov_nonincreasing: expected fail, got pass")
+    r = CliRunner().invoke(main, ["gate", str(suite), "-o", str(tmp_path / "g"), "-j", "2", "--junit",
+                                  str(tmp_path / "g.xml"), "--markdown", str(tmp_path / "g.md")],
+                           env={"MOCOSIM_CACHE": str(cache)})
+    assert r.exit_code == 1 and "2 of 3 runs as expected" in r.output
+    check_junit(tmp_path / "g.xml", failures={("mocosim.gate.wrong", "lyapunov_nonincreasing (expect fail)")})
+    root = ET.parse(tmp_path / "g.xml").getroot()
+    fail = root.find(".//failure")
+    assert fail.get("message") == "expected fail, got pass" and "holds" in fail.text and "wrong.mcap" in fail.text
+    assert all(float(c.get("time")) > 0 for c in root.iter("testcase"))
+    md = (tmp_path / "g.md").read_text()
+    check_gfm_tables(md, columns=6)
+    assert "2 of 3 runs as expected" in md and "**NO**" in md
+    # the same suite with the wrong expectation removed: exit 0, no failing testcase
+    doc = yaml.safe_load(suite.read_text())
+    doc["runs"] = doc["runs"][:2]
+    suite.write_text(yaml.safe_dump(doc))
+    r = CliRunner().invoke(main, ["gate", str(suite), "-o", str(tmp_path / "g2"), "--junit", str(tmp_path / "g2.xml")],
+                           env={"MOCOSIM_CACHE": str(cache)})
+    assert r.exit_code == 0, r.output
+    assert check_junit(tmp_path / "g2.xml", failures=set()) == set()
+
+
+def test_gate_refuses_duplicate_names(tmp_path):
+    suite = tmp_path / "suite.yaml"
+    pd = str(SCEN / "panda_pd_gravity.yaml")
+    suite.write_text(yaml.safe_dump({"runs": [{"scenario": pd}, {"scenario": pd}]}))
+    r = CliRunner().invoke(main, ["gate", str(suite), "-o", str(tmp_path / "g")])
+    assert r.exit_code == 2 and "two runs are named 'panda_pd_gravity'" in r.output

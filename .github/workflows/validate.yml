@@ -10,7 +10,7 @@ jobs:
       - uses: actions/setup-python@v5
         with: {python-version: "3.11"}
       - run: make test
-      - run: .venv/bin/mocosim gate scenarios/suite.yaml -o logs/gate --junit logs/gate/junit.xml --rrd logs/gate/rrd
+      - run: .venv/bin/mocosim gate scenarios/suite.yaml -o logs/gate -j 2 --junit logs/gate/junit.xml --markdown "$GITHUB_STEP_SUMMARY" --rrd logs/gate/rrd
       - uses: actions/upload-artifact@v4
         if: always()
         with:

@@ -1,0 +1,293 @@
+"""Verdicts you can trust: runs built to break fail their claims, runs built to hold pass them,
+a run that ended early passes no whole-run claim, and the tolerances do not grow with a
+divergence. Small robot (planar2), short runs."""
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from corpus import LAW_CASES, scenario_doc
+from pipeline import checks as C
+from pipeline.cli import main
+from pipeline.errors import UserError
+from pipeline.margin import find_margin
+from pipeline.margins import sampled_delay_margin, sampled_loop_matrix, sampled_stable
+from pipeline.run import run_scenario
+from pipeline.scenario import Scenario
+from pipeline.validate import WHOLE_RUN, validate_log
+
+
+def _run(tmp, cache, doc):
+    return run_scenario(Scenario(doc, "<test>"), tmp, cache_dir=cache)
+
+
+def _verdicts(log):
+    return {r.check: r for r in validate_log(log).results}
+
+
+def ct_doc(omega=20.0, xi=1.0, latency="0ms", period="1ms", duration=3.0, e0=0.05, law="computed_torque",
+           checks=None, **extra):
+    doc = {"name": f"ct_{omega}_{xi}_{latency}_{period}", "robot": "planar2", "period": period, "duration": duration,
+           "plant": {"q0": [0.3 + e0, 0.5 + e0]}, "controller": {"law": law, "omega": omega, "xi": xi},
+           "trajectory": {"kind": "constant", "q_goal": [0.3, 0.5]},
+           "latency": {"actuator": latency, "initial": "first"},
+           "checks": checks or {"error_dynamics": {}, "exponential_rate": {},
+                                "converges": {"eps": 1e-3, "t_settle": duration * 2 / 3}}}
+    doc.update(extra)
+    return doc
+
+
+# ---- the corpus: every law with a stability claim, built to hold and built to break ----------
+@pytest.mark.parametrize("law", sorted(LAW_CASES))
+def test_corpus_holds_inside_the_chapters_conditions(tmp_path, cache, law):
+    log, res = _run(tmp_path, cache, scenario_doc(law, "holds"))
+    assert res.completed
+    v = _verdicts(log)
+    for claim in LAW_CASES[law][3]:
+        assert v[claim].passed is True, (law, claim, v[claim].detail)
+
+
+@pytest.mark.parametrize("kind", ["breaks", "breaks_early"])
+@pytest.mark.parametrize("law", sorted(LAW_CASES))
+def test_corpus_breaks_every_claim_beyond_its_limits(tmp_path, cache, law, kind):
+    log, res = _run(tmp_path, cache, scenario_doc(law, kind))
+    v = _verdicts(log)
+    for claim in LAW_CASES[law][3]:
+        assert v[claim].passed is False, (law, kind, claim, v[claim].detail)
+    if res.completed:  # nothing ended early: each check saw the violation in the signals
+        for claim in LAW_CASES[law][3]:
+            assert "ended early" not in v[claim].detail
+
+
+def test_computed_torque_with_a_model_error_fails_its_exact_model_claim(tmp_path, cache):
+    doc = ct_doc(duration=1.0)
+    doc["trajectory"] = {"kind": "sines", "amplitude": [[0.3, 0.4], [0, 0], [0, 0]], "omega": 3.0}
+    doc["controller"]["model"] = {"param_error": 0.3}
+    v = _verdicts(_run(tmp_path, cache, doc)[0])
+    assert v["error_dynamics"].passed is False
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=list(HealthCheck))
+@given(law=st.sampled_from(sorted(LAW_CASES)), bound=st.floats(0.005, 0.2), kind=st.sampled_from(["holds", "breaks"]))
+def test_property_a_run_that_ended_on_a_guard_passes_no_stability_claim(tmp_path_factory, cache, law, bound, kind):
+    doc = scenario_doc(law, kind, duration=1.0)
+    doc["guards"] = {"plant.dq": bound}  # rad/s: the first motion trips it, at a drawn instant
+    log, res = _run(tmp_path_factory.mktemp("guard"), cache, doc)
+    assert res.status == "ended_early" and "diverged" in res.reason
+    rep = validate_log(log)
+    assert not rep.passed
+    for r in rep.results:
+        if r.check in WHOLE_RUN:
+            assert r.passed is False, (law, r.check, r.detail)
+
+
+# ---- the issue's examples ------------------------------------------------------------------
+def test_pd_gravity_with_gains_too_high_for_the_period_fails_and_reports_one_figure(tmp_path, cache):
+    """panda, omega = 80 at 0 ms (the latency sweep's corner): the sampled loop diverges at once;
+    the Lyapunov checks fail, and the summary's worst V increase is the check's own figure."""
+    sc = Scenario.load("scenarios/panda_pd_gravity_tuned.yaml",
+                       ["duration=0.3", "controller.omega=80", "latency.initial=first"])
+    log, res = run_scenario(sc, tmp_path, cache_dir=cache)
+    rep = validate_log(log)
+    v = {r.check: r for r in rep.results}
+    assert v["lyapunov_nonincreasing"].passed is False and v["vdot_bound"].passed is False
+    assert v["converges"].passed is False
+    worst = v["lyapunov_nonincreasing"].values["worst_increase"]
+    assert rep.metrics["worst_V_increase"] == worst
+    # the allowance is a priori: the same whatever the run did after t = 0
+    assert v["lyapunov_nonincreasing"].values["budget"] < 1e-2 * worst
+
+
+def test_computed_torque_beyond_its_delay_margin_fails_error_dynamics(tmp_path, cache):
+    """planar2, omega = 50, 13 ms on the torque path (margin 12.46 ms)."""
+    assert sampled_delay_margin(2500.0, 100.0, 1e-3) < 0.013
+    v = _verdicts(_run(tmp_path, cache, ct_doc(omega=50, latency="13ms", duration=2.0))[0])
+    for claim in ("error_dynamics", "exponential_rate", "converges"):
+        assert v[claim].passed is False, v[claim].detail
+
+
+def test_exponential_rate_fails_on_a_growing_oscillation(tmp_path, cache):
+    """omega = 10 at 65 ms (margin 64.2 ms): |e| crosses zero early (the old fit stopped there and
+    found 10.4 1/s); the envelope does not decay at the claimed rate, and grows at the end."""
+    log, res = _run(tmp_path, cache, ct_doc(omega=10, latency="65ms", duration=3.0, checks={"exponential_rate": {}}))
+    assert res.completed
+    r = _verdicts(log)["exponential_rate"]
+    assert r.passed is False and r.values["rate"] < 1.0, r.detail
+    strict = _verdicts(_run(tmp_path, cache, ct_doc(omega=10, latency="65ms", duration=3.0,
+                                                    checks={"exponential_rate": {"rate": 0.0}}))[0])
+    assert strict["exponential_rate"].passed is False and "grows" in strict["exponential_rate"].detail
+
+
+def test_a_run_that_diverged_and_ended_before_t_settle_has_not_converged(tmp_path, cache):
+    doc = ct_doc(omega=50, latency="30ms", duration=3.0,
+                 checks={"converges": {"eps": 1e-3, "t_settle": 2.5}})
+    log, res = _run(tmp_path, cache, doc)
+    assert res.status == "ended_early" and res.t_end_ns < 2.5e9
+    r = _verdicts(log)["converges"]
+    assert r.passed is False and "ended early" in r.detail
+
+
+def test_tolerances_do_not_grow_with_the_divergence():
+    """A check's allowance must not come from the run's own growth: the same early samples
+    followed by a divergence get the same tolerance and a failure."""
+    t = np.linspace(0, 1, 1001)
+    V = np.exp(-5 * t)
+    diverged = V.copy()
+    diverged[500:] = V[500] * np.exp(20 * (t[500:] - t[500]))
+    budget = 1e-3 * V[0]
+    assert C.lyapunov_nonincreasing(t, V, 0.0, budget).passed
+    r = C.lyapunov_nonincreasing(t, diverged, np.full(1000, 1e9), budget)  # a huge per-step allowance
+    assert r.passed is False and r.values["budget"] == budget
+    # a slow creep: every step within its per-step allowance, the total beyond the budget
+    creep = V[0] + 2e-6 * np.arange(1001)
+    r = C.lyapunov_nonincreasing(t, creep, 3e-6, budget)
+    assert r.passed is False and r.values["fraction_violating"] == 0.0 and r.values["total_increase"] > budget
+
+
+# ---- the computed-torque margin, swept and bisected ------------------------------------------
+TRIPLES = [(20.0, 1.0, "1ms"), (40.0, 0.7, "1ms"), (15.0, 1.5, "2ms")]
+
+
+@pytest.mark.parametrize("omega, xi, period", TRIPLES)
+def test_computed_torque_sweep_around_its_analytic_margin(tmp_path, cache, omega, xi, period):
+    h = float(period[:-2]) * 1e-3
+    L = sampled_delay_margin(omega ** 2, 2 * xi * omega, h)
+    below = _verdicts(_run(tmp_path, cache, ct_doc(omega, xi, f"{0.5 * L * 1e3:.3f}ms", period, duration=6.0,
+                                                   checks={"converges": {"eps": 2e-3, "t_settle": 5.0}}))[0])
+    assert below["converges"].passed, below["converges"].detail
+    above = _verdicts(_run(tmp_path, cache, ct_doc(omega, xi, f"{1.25 * L * 1e3:.3f}ms", period, duration=3.0))[0])
+    for claim in ("converges", "exponential_rate", "error_dynamics"):
+        assert above[claim].passed is False, (claim, above[claim].detail)
+
+
+@pytest.mark.parametrize("omega, xi, period", TRIPLES)
+def test_margin_finds_the_computed_torque_delay_margin(tmp_path, cache, omega, xi, period):
+    """Bisection on latency.actuator for the flip of a decay claim, within one resolution step
+    of the sampled loop's exact margin."""
+    h = float(period[:-2]) * 1e-3
+    L = sampled_delay_margin(omega ** 2, 2 * xi * omega, h)
+    scen = tmp_path / "ct.yaml"
+    import yaml
+    scen.write_text(yaml.safe_dump(ct_doc(omega, xi, "0ms", period, duration=5.0,
+                                          checks={"exponential_rate": {"rate": 0.02}})))
+    r = find_margin(scen, "latency.actuator", "exponential_rate", "0ms", f"{2 * L * 1e3:.3f}ms", "0.5ms",
+                    out_dir=tmp_path / "m", cache_dir=cache)
+    assert r.flipped and r.verdict_lo == "pass" and r.verdict_hi == "fail"
+    assert r.hi - r.lo <= 0.5e6
+    assert r.predicted == pytest.approx(L * 1e9)
+    assert abs(r.boundary - L * 1e9) <= 0.5e6, (r.boundary, L)
+    assert len(list((tmp_path / "m").glob("*.mcap"))) == len(r.probes)
+
+
+def test_margin_cli(tmp_path, cache, monkeypatch):
+    import yaml
+    monkeypatch.setenv("MOCOSIM_CACHE", str(cache))
+    scen = tmp_path / "ct.yaml"
+    scen.write_text(yaml.safe_dump(ct_doc(20, 1, "0ms", "1ms", duration=4.0, checks={"exponential_rate": {"rate": 0.02}})))
+    r = CliRunner().invoke(main, ["margin", str(scen), "--vary", "latency.actuator", "--claim", "exponential_rate",
+                                  "--lo", "20ms", "--hi", "40ms", "--resolution", "1ms", "-o", str(tmp_path / "m")])
+    assert r.exit_code == 0, r.output
+    import re
+    found = float(re.search(r"boundary ([0-9.]+) ms", r.output).group(1))
+    assert "predicted: 31.87 ms" in r.output and abs(found - 31.87) <= 1.0
+    r = CliRunner().invoke(main, ["margin", str(scen), "--vary", "latency.actuator", "--claim", "converged"])
+    assert r.exit_code == 2 and "did you mean 'converges'" in r.output
+
+
+def test_sampled_loop_matrix_is_the_masters_loop():
+    """Integer delays: the same spectrum as margins.sampled_stable; the continuous-time
+    estimate agrees with the exact sampled margin within a tenth of a period."""
+    for d in range(4):
+        for kp, kd in ((400.0, 40.0), (2500.0, 100.0)):
+            M = sampled_loop_matrix(kp, kd, 1e-3, d * 1e-3)
+            assert (np.max(np.abs(np.linalg.eigvals(M))) < 1.0) == sampled_stable(kp, kd, 1e-3, d)
+    from pipeline.margins import delay_margin_omega
+    for w in (10.0, 20.0, 40.0, 80.0):
+        assert abs(sampled_delay_margin(w * w, 2 * w, 1e-3) - delay_margin_omega(w, 1.0, 1e-3)) < 1e-4
+
+
+def test_fractional_latency_double_integrator_matches_the_lifted_matrix(cache):
+    """The master with 2.5 ms on the command of a double integrator under PD, against powers of
+    sampled_loop_matrix (a second implementation of the same sampled loop)."""
+    import units
+    from fmus.slave import build_block_fmu
+    from pipeline.master import Master
+    from pipeline.system import Connection, System, Unit
+
+    from test_master import MS, Trace
+
+    us = [Unit("plant", build_block_fmu(units.DoubleIntegrator, None, cache)),
+          Unit("ctrl", build_block_fmu(units.PD, None, cache))]
+    conns = [Connection("plant.x", "ctrl.x"), Connection("plant.v", "ctrl.v"),
+             Connection("ctrl.u", "plant.u", latency_ns=2_500_000)]
+    tr = Trace()
+    assert Master(System(MS, 100 * MS, tuple(us), tuple(conns)), cache).run([tr]).completed
+    _, x = tr.series("plant", "x")
+    M = sampled_loop_matrix(100.0, 20.0, 1e-3, 2.5e-3)
+    z = np.zeros(M.shape[0])
+    z[0] = 1.0  # from rest at x = 1, nothing in flight (start value 0)
+    ref = []
+    for _ in range(101):
+        ref.append(z[0])
+        z = M @ z
+    assert np.allclose(x, ref, atol=1e-12, rtol=0)
+
+
+# ---- bad scenarios, resumed logs ----------------------------------------------------------------
+@pytest.mark.parametrize("sets, key, words", [
+    (["duration=0"], "duration", "> 0"),
+    (["duration=0.0005"], "duration", "shorter than the period"),
+    (["latency.actuator=5"], "latency.actuator", "not shorter than the run"),
+    (["controller.omega=40"], "controller.omega", "not both"),
+])
+def test_bad_scenarios_are_refused_naming_the_key(tmp_path, sets, key, words):
+    with pytest.raises(UserError) as exc:
+        Scenario.load("scenarios/panda_pd_gravity.yaml", sets)
+    assert exc.value.key == key and words in str(exc.value)
+    r = CliRunner().invoke(main, ["run", "scenarios/panda_pd_gravity.yaml", "-o", str(tmp_path)]
+                           + [a for s in sets for a in ("--set", s)])
+    assert r.exit_code == 2 and key in r.output and "Traceback" not in r.output
+
+
+def test_shipped_scenarios_and_batches_load():
+    from pathlib import Path
+
+    from pipeline.sweep import expand
+    for p in sorted(Path("scenarios").glob("*.yaml")):
+        if p.name == "suite.yaml":
+            continue
+        if p.name.startswith("batch_"):
+            for job in expand(p)[1]:
+                Scenario.load(job.base, dict(job.overrides))
+        else:
+            Scenario.load(p)
+
+
+def test_a_resumed_log_says_which_claims_it_cannot_judge(tmp_path, cache):
+    doc = ct_doc(omega=20, duration=2.0)
+    sc = Scenario(doc, str(tmp_path / "ct.yaml"))
+    whole, _ = run_scenario(sc, tmp_path / "a", cache_dir=cache, checkpoint_every_ns=1_000_000_000)
+    ck = json.loads(whole.with_suffix(".ckpt.json").read_text())
+    part, res = run_scenario(sc, tmp_path / "b", cache_dir=cache, resume=ck)
+    assert res.completed
+    full, rest = _verdicts(whole), _verdicts(part)
+    assert full["error_dynamics"].passed and full["exponential_rate"].passed
+    for claim in ("error_dynamics", "exponential_rate", "bounded"):
+        assert rest[claim].passed is None and "resumes a run at t = 1 s" in rest[claim].detail
+    # converges only looks after t_settle (1.33 s, inside the resumed part): the same verdict
+    assert rest["converges"].passed == full["converges"].passed is True
+    assert rest["converges"].values == full["converges"].values
+
+
+def test_ended_early_runs_with_nan_fail_cleanly():
+    t = np.linspace(0, 1, 11)
+    e = np.full((11, 2), 0.1)
+    e[7:] = np.nan
+    assert C.converges(t, e, 1e-2, 0.5).passed is False
+    assert C.exponential_rate(t, e, 1.0).passed is False
+    assert C.error_dynamics(t, e, np.zeros_like(e), np.array([4.0, 4.0]), np.array([4.0, 4.0]), 1.0).passed is False
+    assert C.lyapunov_nonincreasing(t, np.r_[np.ones(7), [np.nan] * 4], 0.0, 1.0).passed is False
+    assert C.vdot_bound(t, np.r_[np.ones(7), [np.nan] * 4], np.zeros(11), 0.0, 1.0).passed is False
