@@ -57,10 +57,15 @@ runs:
     set: {plant.q0: [0.1, -1.4708, 1.6708, -1.4708, -1.4708, 0.1], trajectory.q_offset: home, checks: {converges: {eps: 0.01, t_settle: 1.5}}}
     expect: {converges: fail}
   - scenario: panda_passivity.yaml
-  - scenario: panda_passivity.yaml             # one period of delay already breaks V_dot <= 0
-    name: panda_passivity_actuator_latency_1ms
-    set: {latency.actuator: 1ms, latency.initial: first}
-    expect: {lyapunov_nonincreasing: fail, vdot_bound: fail}
+  - scenario: panda_passivity.yaml             # one period of delay already breaks the V_dot identity
+    name: panda_passivity_actuator_latency_1ms  # [14.104] on 46% of the steps (the torque path holds the first
+    set: {latency.actuator: 1ms, latency.initial: first,   # command: no start-up bump). V itself exceeds the
+          checks: {lyapunov_nonincreasing: false}}         # hold's bound on one step by 3e-12 J: too close to call
+    expect: {vdot_bound: fail}
+  - scenario: panda_passivity.yaml             # two periods: the light wrist joint diverges within 0.5 s
+    name: panda_passivity_actuator_latency_2ms
+    set: {latency.actuator: 2ms, latency.initial: first}
+    expect: {run: ended_early, lyapunov_nonincreasing: fail, vdot_bound: fail, converges: fail, bounded: fail}
   - scenario: panda_passivity.yaml             # far beyond: 60 ms, the robot diverges and the run ends early
     name: panda_passivity_actuator_latency_60ms
     set: {latency.actuator: 60ms}
