@@ -81,7 +81,7 @@ class SlotineLiAdaptive(AdaptiveLaw):
         Param("Lambda", 20.0, "n", "1/s", "sliding-surface slope"),
         Param("Kd", 100.0, "n", "N m s/rad", "gain on e_r"),
     )
-    claims = ("lyapunov_nonincreasing", "converges", "bounded")
+    claims = ("lyapunov_nonincreasing", "converges", "passivity", "bounded")
     use_kp = False
 
     def _terms(self, u, chi):
@@ -113,7 +113,7 @@ class SlotineLiAdaptiveKp(SlotineLiAdaptive):
     title = "Passivity-based adaptive with Kp (Landau / Sadegh-Horowitz)"
     equations = "[14.98] [14.96] [14.103] [14.104]"
     params = SlotineLiAdaptive.params + (Param("Kp", 100.0, "n", "N m/rad", "proportional gain"),)
-    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded")
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "bounded")
     use_kp = True
 
 
@@ -128,7 +128,7 @@ class DesiredCompensationAdaptive(SlotineLiAdaptive):
         Param("Kp", 100.0, "n", "N m/rad", "proportional gain"),
         Param("Kn", 10.0, 1, "N m s/rad^2", "nonlinear gain on ||e|| e_r"),
     )
-    claims = ("converges", "bounded")
+    claims = ("bounded",)  # the chapter gives no gain conditions: converges is opt-in
 
     def _terms(self, u, chi):
         e, de = self.errors(u)

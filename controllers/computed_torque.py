@@ -151,7 +151,7 @@ class TaskPID(Law):
         Param("Dq", 1.0, "n", "N m s/rad", "joint damping"),
         Param("gravity", 1, 1, "1", "1: add Q(q)", integer=True),
     )
-    claims = ("converges", "bounded")
+    claims = ("bounded",)  # no claim in the chapter: converges is opt-in
 
     def initial_state(self):
         return np.zeros(6)

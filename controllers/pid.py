@@ -49,7 +49,7 @@ class JointPID(Law):
         Port("integral", "n", "rad s", "integral of e"),
         Port("Kp_used", "n", "N m/rad", "proportional gain in use"),
     )
-    claims = ("converges", "no_overshoot", "bounded")
+    claims = ("bounded",)  # the chapter gives a tuning, not a proof: converges, no_overshoot are opt-in
 
     def __init__(self, model, p, n=None):
         super().__init__(model, p, n)

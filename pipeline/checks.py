@@ -22,6 +22,7 @@ class CheckResult:
     values: dict = field(default_factory=dict)
     unit: str = ""               # of the margin
     t_first: float | None = None  # the first violation [s]
+    source: str = ""             # provenance: 'chapter [14.104]', 'project expectation', ... (pipeline/claims.py)
 
     @property
     def verdict(self) -> str:
@@ -246,18 +247,24 @@ def energy_balance(t, H, power_in_step, loss_step, tol: float) -> CheckResult:
                        {"residual": resid}, "J", _first(t, np.abs(resid) > tol))
 
 
-def passivity(t, work_in, H0: float, H_min: float, tol: float) -> CheckResult:
-    """integral_0^t q_dot^T Gamma >= -(H(0) - H_min) for all t (beta = H(0) with the energy
-    measured from its lower bound H_min) [14.45]."""
+def passivity(t, y, out, beta: float, tol: float, eq: str = "[14.64]") -> CheckResult:
+    """A feedback block's passivity inequality: integral_0^t y^T out dt >= -beta for every t
+    (the integral by the trapezoid rule), with the block's input y, its output `out` and beta
+    from the initial state: [14.64] (y = -e_dot, out = tau = Kp e + Kd e_dot), its e_r analogue
+    for [14.70], [14.102] (adaptive block B3: y = -e_r, out = Phi chi~)."""
     t = np.asarray(t, float)
-    w = np.asarray(work_in, float)
-    beta = H0 - H_min
+    p = np.einsum("ki,ki->k", np.asarray(y, float), np.asarray(out, float))
+    w = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(t))])
+    w = np.where(np.isfinite(w), w, -np.inf)
     k = int(np.argmin(w))
     margin = float(w[k] + beta + tol)
     ok = bool(margin >= 0)
+    t_first = _first(t, w + beta + tol < 0)
     return CheckResult("passivity", ok, margin, float(t[k]),
-                       f"{'holds' if ok else 'FAIL'}: min integral of q_dot^T Gamma = {w[k]:.4g} J "
-                       f"{'>=' if ok else '<'} -beta = {-beta:.4g} J", {"beta": beta}, "J")
+                       f"{'holds' if ok else 'FAIL'}: {eq}: min over t of the integral of the block's input . output "
+                       f"= {w[k]:.4g} J {'>=' if ok else '<'} -beta = {-beta:.4g} J (tolerance {tol:.3g} J) at "
+                       f"t = {t[k]:.4g} s{_when(t_first)}", {"beta": float(beta), "min_integral": float(w[k])},
+                       "J", t_first)
 
 
 def skew_symmetry(t, quad, scale, tol: float) -> CheckResult:

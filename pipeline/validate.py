@@ -24,6 +24,7 @@ from controllers.model import RobotModel
 from controllers.registry import LAWS
 
 from . import checks as C
+from .claims import provenance
 from .errors import UserError, did_you_mean
 from .logreader import RunLog, read_log
 
@@ -299,6 +300,7 @@ def validate_log(path: str | Path) -> Report:
             except Exception as exc:  # a bug or a log the check cannot read: the validator's error
                 report.error = f"check {check} could not run: {type(exc).__name__}: {exc}"
                 res = C.CheckResult(check, False, detail=f"ERROR: {report.error}")
+        res.source = provenance(rd.law, check)
         if ended and check in WHOLE_RUN:
             res.passed = False
             res.detail = f"FAIL: {ended}; the claim is about the whole run. " + res.detail.removeprefix("holds: ")
@@ -355,6 +357,52 @@ def _lyapunov_budget(opts, rd: RunData, V, file, check) -> tuple[float, str]:
                                           f"{tracking:.3g} + {floor:.3g}")
 
 
+def _block_passivity(opts, rd: RunData, lyap, file):
+    """The chapter's passivity statement for the law's feedback blocks, from the logged state:
+      paden_panja [14.64]: block B2 with input tau = Kp e + Kd e_dot (B1's output) and output
+        -e_dot: integral of -e_dot^T tau >= -1/2 e_dot(0)^T A(q(0)) e_dot(0);
+      paden_panja_filtered [14.68]: the same with tau = Kp e~ + Kd e_dot;
+      passivity_reference_velocity [14.70]: the e_r analogue, tau = Kp e + Kd e_r, output -e_r,
+        beta = 1/2 e_r(0)^T A(q(0)) e_r(0);
+      adaptive_slotine_li(_kp) [14.102]: block B3, integral of -e_r^T Phi chi~ >= -1/2 chi~(0)^T F chi~(0)
+        (chi~ = chi - chi_hat, chi from the plant's true model).
+    Tolerance: the run's a priori budget of the Lyapunov checks (the hold and the integration)."""
+    g, m, law = rd.gains, rd.plant, rd.law
+    if not rd.joint_ref or lyap is None:
+        return C.skipped("passivity", f"no block passivity statement for law {law!r}")
+    e, de = rd.e, rd.de
+    A0 = m.A(rd.q[0])
+    V = lyap[0]
+    tol, how = _lyapunov_budget(opts, rd, V, file, "passivity")
+    tol = _arg(opts, "tol", tol, file, "passivity")
+    if law in ("paden_panja", "paden_panja_filtered"):
+        if law == "paden_panja":
+            x, eq = e, "[14.64], block B2 of [14.58]"
+        else:
+            x = np.zeros_like(e)  # e~ as the law integrates it (Euler)
+            for k in range(1, len(x)):
+                x[k] = x[k - 1] + (rd.t[k] - rd.t[k - 1]) * (-g["Lambda"] * x[k - 1] + de[k - 1])
+            eq = "[14.64] for [14.68], block B2"
+        tau = g["Kp"] * x + g["Kd"] * de
+        return C.passivity(rd.t, -de, tau, 0.5 * de[0] @ A0 @ de[0], tol, eq)
+    e_r = de + g["Lambda"] * e
+    if law == "passivity_reference_velocity":
+        tau = g["Kp"] * e + g["Kd"] * e_r
+        return C.passivity(rd.t, -e_r, tau, 0.5 * e_r[0] @ A0 @ e_r[0], tol, "the e_r analogue of [14.64] for [14.70]")
+    chi_hat = rd.field("/controller/chi_hat")
+    if law in ("adaptive_slotine_li", "adaptive_slotine_li_kp") and chi_hat is not None:
+        chi = m.chi()
+        mask = rd._adapt_mask(len(chi))
+        Finv = np.broadcast_to(g["gamma"], chi.shape)
+        F = np.where(mask & (Finv > 0), 1.0 / np.where(Finv > 0, Finv, 1.0), 0.0)
+        tilde = (chi - chi_hat[:len(rd.t)]) * mask
+        L = g["Lambda"]
+        out = np.array([m.regressor_sl(a, b, b + er, acc) @ x for a, b, er, acc, x in
+                        zip(rd.q, rd.dq, e_r, rd.ddq_d + L * de, tilde)])
+        return C.passivity(rd.t, -e_r, out, 0.5 * tilde[0] @ (F * tilde[0]), tol, "[14.102], block B3")
+    return C.skipped("passivity", f"no block passivity statement for law {law!r}")
+
+
 def _run_check(check, opts, rd: RunData, lyap, e, file):
     t, g, m = rd.t, rd.gains, rd.plant
     names = rd.joint_names
@@ -397,24 +445,19 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         res = C.error_dynamics(t, rd.e, rd.de, Kp, Kd, tol, names=names)
         res.values.pop("solution")
         return res
-    if check in ("energy_balance", "passivity"):
+    if check == "passivity":
+        return _block_passivity(opts, rd, lyap, file)
+    if check == "energy_balance":
         E, U = rd.energies()
         H = E + U
         work = np.einsum("ki,ki->k", rd.tau[:-1], np.diff(rd.q, axis=0))  # tau held over the step: exact
         f = np.array([m.friction(b, rd.v_eps) for b in rd.dq])
         fp = np.einsum("ki,ki->k", f, rd.dq)
         loss = 0.5 * (fp[1:] + fp[:-1]) * np.diff(t)
-        if check == "energy_balance":
-            tol = _arg(opts, "tol", 1e-6 * float(np.abs(H).max()) + 1e-3 * float(np.sum(np.abs(loss))), file, check)
-            res = C.energy_balance(t, H, work, loss, tol)
-            rd.derived["energy_residual"] = (t, res.values.pop("residual"))
-            return res
-        rng = np.random.default_rng(0)
-        lo = np.where(np.isfinite(m.model.lowerPositionLimit), m.model.lowerPositionLimit, -np.pi)
-        hi = np.where(np.isfinite(m.model.upperPositionLimit), m.model.upperPositionLimit, np.pi)
-        H_min = min(float(U.min()), min(m.potential_energy(rng.uniform(lo, hi)) for _ in range(500)))
-        cum = np.concatenate([[0.0], np.cumsum(work)])
-        return C.passivity(t, cum, float(H[0]), H_min, _arg(opts, "tol", 1e-6 * float(np.abs(H).max()), file, check))
+        tol = _arg(opts, "tol", 1e-6 * float(np.abs(H).max()) + 1e-3 * float(np.sum(np.abs(loss))), file, check)
+        res = C.energy_balance(t, H, work, loss, tol)
+        rd.derived["energy_residual"] = (t, res.values.pop("residual"))
+        return res
     if check == "skew_symmetry":
         if len(t) < 3:
             return C.skipped(check, "too short")
@@ -484,13 +527,13 @@ def table(reports: list[Report]) -> str:
     """Plain text for the terminal: a header per log, a row per check."""
     out = []
     for r in reports:
-        rows = [("check", "verdict", "margin", "first violation", "worst at", "detail")]
+        rows = [("check", "claim", "verdict", "margin", "first violation", "worst at", "detail")]
         for c in r.results:
-            rows.append((c.check, _verdict(c), _margin(c), "" if c.t_first is None else f"t={c.t_first:.4g}s",
+            rows.append((c.check, c.source, _verdict(c), _margin(c), "" if c.t_first is None else f"t={c.t_first:.4g}s",
                          "" if c.t_worst is None else f"t={c.t_worst:.4g}s", c.detail))
-        widths = [max(len(row[i]) for row in rows) for i in range(5)]
+        widths = [max(len(row[i]) for row in rows) for i in range(6)]
         out.append(_header(r))
-        out += ["  " + "  ".join(row[i].ljust(widths[i]) for i in range(5)) + "  " + row[5] for row in rows]
+        out += ["  " + "  ".join(row[i].ljust(widths[i]) for i in range(6)) + "  " + row[6] for row in rows]
     return "\n".join(out)
 
 
@@ -498,7 +541,8 @@ def to_json(reports: list[Report]) -> str:
     return json.dumps([{"run": r.run, "log": r.path, "scenario": r.scenario, "overrides": r.overrides,
                         "status": r.status, "passed": r.passed, "error": r.error, "metrics": r.metrics,
                         "checks": [{"check": c.check, "verdict": c.verdict, "margin": None if np.isnan(c.margin)
-                                    else c.margin, "margin_unit": c.unit, "t_worst": c.t_worst, "t_first": c.t_first,
+                                    else c.margin, "margin_unit": c.unit, "provenance": c.source,
+                                    "t_worst": c.t_worst, "t_first": c.t_first,
                                     "detail": c.detail, **{k: v for k, v in c.values.items() if np.isscalar(v)}}
                                    for c in r.results]} for r in reports], indent=2, default=float)
 
@@ -546,10 +590,11 @@ def to_markdown(reports: list[Report]) -> str:
         lines += [f"### {md_cell(r.run)}: {'holds every check' if r.passed else '**FAIL**'}", "",
                   f"log `{md_cell(r.path)}`, scenario `{md_cell(r.scenario or '?')}`, overrides {md_cell(ov)}, "
                   f"run {r.status}", "",
-                  "| check | verdict | margin | first violation | worst at | detail |", "|---|---|---|---|---|---|"]
+                  "| check | claim | verdict | margin | first violation | worst at | detail |",
+                  "|---|---|---|---|---|---|---|"]
         for c in r.results:
             lines.append("| " + " | ".join(md_cell(x) for x in (
-                c.check, "**FAIL**" if c.passed is False else c.verdict, _margin(c),
+                c.check, c.source, "**FAIL**" if c.passed is False else c.verdict, _margin(c),
                 "" if c.t_first is None else f"{c.t_first:.4g} s", "" if c.t_worst is None else f"{c.t_worst:.4g} s",
                 c.detail)) + " |")
         lines.append("")

@@ -18,3 +18,5 @@ trajectory:
   dp: [0.1, 0.1, -0.05]
   t_start: 0.2
   T: 1.5
+checks:               # a project expectation (the chapter makes no claim for this law)
+  converges: {}

@@ -18,3 +18,5 @@ trajectory:
   kind: sines
   amplitude: [[0.5235987755982988, 0.7853981633974483], [0, 0], [0, 0]]
   omega: 6.283185307179586
+checks:               # a project expectation (the chapter makes no claim for this law)
+  converges: {}

@@ -17,3 +17,6 @@ trajectory:
   q_goal: [0.3, 0.5, 2.9, 0.2, 0.6, -0.3]
   t_start: 0.2
   T: 2.0
+checks:               # project expectations: the chapter gives a tuning [14.10], not a proof
+  converges: {}
+  no_overshoot: {}

@@ -65,11 +65,13 @@ runs:
   - scenario: panda_passivity.yaml             # two periods: the light wrist joint diverges within 0.5 s
     name: panda_passivity_actuator_latency_2ms
     set: {latency.actuator: 2ms, latency.initial: first}
-    expect: {run: ended_early, lyapunov_nonincreasing: fail, vdot_bound: fail, converges: fail, bounded: fail}
+    expect: {run: ended_early, lyapunov_nonincreasing: fail, vdot_bound: fail, converges: fail, bounded: fail,
+             passivity: fail}   # the delayed block B2 is no longer passive ([14.70], e_r analogue of [14.64])
   - scenario: panda_passivity.yaml             # far beyond: 60 ms, the robot diverges and the run ends early
     name: panda_passivity_actuator_latency_60ms
     set: {latency.actuator: 60ms}
-    expect: {run: ended_early, lyapunov_nonincreasing: fail, vdot_bound: fail, converges: fail, bounded: fail}
+    expect: {run: ended_early, lyapunov_nonincreasing: fail, vdot_bound: fail, converges: fail, bounded: fail,
+             passivity: fail}
   - scenario: puma560_lyapunov_wen.yaml
   # adaptive
   - scenario: planar2_adaptive_slotine_li.yaml

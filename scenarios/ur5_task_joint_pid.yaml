@@ -16,3 +16,5 @@ trajectory:
   dp: [0.15, -0.1, 0.1]
   t_start: 0.3
   T: 2.0
+checks:               # a project expectation (the chapter makes no claim for this law)
+  converges: {}

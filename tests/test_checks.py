@@ -69,9 +69,21 @@ def test_energy_balance_and_passivity():
     H = 10 + np.cumsum(np.r_[0.0, np.full(2000, 0.001)])  # 1 mJ in per step, no losses
     assert C.energy_balance(t, H, np.full(2000, 0.001), np.zeros(2000), 1e-9).passed
     assert not C.energy_balance(t, H, np.full(2000, 0.0011), np.zeros(2000), 1e-3).passed
-    work = -np.linspace(0, 9, 2001)
-    assert C.passivity(t, work, 10.0, 0.0, 0.0).passed
-    assert not C.passivity(t, work - 2.0, 10.0, 0.0, 0.0).passed
+
+
+
+def test_block_passivity_inequality_at_its_edge():
+    """[14.64] on a block whose input . output has a closed-form integral: y = -sin t, out =
+    cos t gives integral -sin^2(t)/2, min -1/2 at t = pi/2: passive for beta >= 1/2 only."""
+    tt = np.linspace(0.0, 2.0, 20001)
+    y, out = -np.sin(tt)[:, None], np.cos(tt)[:, None]
+    assert C.passivity(tt, y, out, 0.5 + 1e-6, 0.0).passed
+    r = C.passivity(tt, y, out, 0.5 - 1e-3, 0.0)
+    assert r.passed is False and r.t_worst == pytest.approx(np.pi / 2, abs=1e-3)
+    assert r.values["min_integral"] == pytest.approx(-0.5, abs=1e-8)
+    assert r.t_first == pytest.approx(np.arcsin(np.sqrt(1 - 2e-3)), abs=1e-3)  # where -sin^2/2 < -(0.5 - 1e-3)
+    assert C.passivity(tt, y, out, 0.5 - 1e-3, 2e-3).passed       # the tolerance counts, with its sign
+    assert C.passivity(tt, y, -out, 0.0, 0.0).passed              # the reverse block only stores energy
 
 
 def test_skew_symmetry_bounded_overshoot():

@@ -62,6 +62,25 @@ def test_corpus_breaks_every_claim_beyond_its_limits(tmp_path, cache, law, kind)
             assert "ended early" not in v[claim].detail
 
 
+@pytest.mark.parametrize("law", ["adaptive_slotine_li", "adaptive_slotine_li_kp"])
+def test_adaptive_block_b3_is_passive_and_a_sign_flipped_update_is_not(tmp_path, cache, law):
+    """[14.102]: with the chapter's update chi_hat' = F^-1 Phi^T e_r the block B3 is passive; the
+    same law with the update's sign flipped (gamma < 0, judged with the chapter's F) is not."""
+    from pipeline import validate as V
+
+    doc = scenario_doc(law, "holds", duration=2.0)
+    doc["controller"]["estimate0"] = 1  # chi_hat(0) = 0: a parameter error to adapt away
+    v = _verdicts(_run(tmp_path, cache, doc)[0])
+    assert v["passivity"].passed and v["passivity"].values["beta"] > 0, v["passivity"].detail
+    doc["name"] += "_flipped"
+    doc["controller"]["gamma"] = -0.5
+    log, _ = _run(tmp_path, cache, doc)
+    rd = V.RunData(V.read_log(log))
+    rd.gains["gamma"] = -rd.gains["gamma"]  # the block judged as the chapter writes it
+    r = V._block_passivity({}, rd, rd.lyapunov(), str(log))
+    assert r.passed is False, r.detail
+
+
 def test_computed_torque_with_a_model_error_fails_its_exact_model_claim(tmp_path, cache):
     doc = ct_doc(duration=1.0)
     doc["trajectory"] = {"kind": "sines", "amplitude": [[0.3, 0.4], [0, 0], [0, 0]], "omega": 3.0}
@@ -291,3 +310,31 @@ def test_ended_early_runs_with_nan_fail_cleanly():
     assert C.error_dynamics(t, e, np.zeros_like(e), np.array([4.0, 4.0]), np.array([4.0, 4.0]), 1.0).passed is False
     assert C.lyapunov_nonincreasing(t, np.r_[np.ones(7), [np.nan] * 4], 0.0, 1.0).passed is False
     assert C.vdot_bound(t, np.r_[np.ones(7), [np.nan] * 4], np.zeros(11), 0.0, 1.0).passed is False
+
+
+def test_claims_reference_matches_the_code_and_defaults_are_the_chapters_claims():
+    from pathlib import Path
+
+    from controllers.registry import LAWS
+    from pipeline.claims import CHAPTER, provenance, reference
+
+    assert Path("docs/claims.md").read_text() == reference(), "regenerate: python -m pipeline.claims > docs/claims.md"
+    for name, cls in LAWS.items():
+        # a law's default checks: exactly its chapter claims, plus the model's condition `bounded`
+        assert set(cls.claims) - {"bounded"} == set(CHAPTER[name]), name
+        for check in cls.claims:
+            assert provenance(name, check).startswith(("chapter", "condition")), (name, check)
+    assert provenance("pid", "converges") == "project expectation"
+    assert provenance("passivity_reference_velocity", "vdot_bound") == "chapter [14.69]-[14.70]"
+
+
+def test_reports_label_each_check_with_its_provenance(tmp_path, cache):
+    doc = scenario_doc("pd_gravity", "holds", duration=1.0)
+    doc["checks"]["energy_balance"] = {}
+    doc["checks"]["no_overshoot"] = {}
+    rep = validate_log(_run(tmp_path, cache, doc)[0])
+    src = {r.check: r.source for r in rep.results}
+    assert src["lyapunov_nonincreasing"] == "chapter [14.11]-[14.17]" and src["bounded"] == "condition [14.1]"
+    assert src["energy_balance"] == "robot [14.44]-[14.45]" and src["no_overshoot"] == "project expectation"
+    from pipeline.validate import to_json
+    assert json.loads(to_json([rep]))[0]["checks"][0]["provenance"].startswith("chapter")

@@ -90,8 +90,8 @@ def test_validate_cli_reports(tmp_path, cache):
     data = json.loads((tmp_path / "r.json").read_text())
     assert [d["passed"] for d in data] == [True, False]
     md = (tmp_path / "r.md").read_text()
-    assert "| lyapunov_nonincreasing | **FAIL** |" in md and str(bad) in md and "`latency.actuator=4.5ms`" in md
-    check_gfm_tables(md, columns=6)
+    assert "| lyapunov_nonincreasing | chapter [14.11]-[14.17] | **FAIL** |" in md and str(bad) in md and "`latency.actuator=4.5ms`" in md
+    check_gfm_tables(md, columns=7)
 
 
 def check_junit(path, failures=None):
@@ -155,7 +155,7 @@ def test_markdown_cells_with_pipes_render_as_one_cell_each():
                  "FAIL: worst |dV - integral of V_dot| = 3 | again\nnew line", unit="J", t_first=0.1)],
                  scenario="s.yaml", overrides={"latency.actuator": "4.5ms"})
     md = to_markdown([rep])
-    check_gfm_tables(md, columns=6)
+    check_gfm_tables(md, columns=7)
     assert "0.1 s" in md and "1.5 J" in md
 
 

@@ -1,0 +1,143 @@
+"""Where each check of each law comes from: the chapter's claim (its equation, its words, its
+conditions) or an expectation of this project. A law's default checks (`Law.claims`) are
+exactly its chapter claims plus `bounded`, the condition that the chapter's model holds (no
+torque saturation, finite signals); anything else a scenario asks for under `checks:` is
+labelled a project expectation. `docs/claims.md` is generated from this table
+(`python -m pipeline.claims > docs/claims.md`; a test keeps the two equal).
+
+Book: W. Khalil and E. Dombre, Modeling, Identification and Control of Robots, ch. 14.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Claim:
+    where: str        # equation numbers
+    says: str         # the chapter's statement, in its words where possible
+    conditions: str   # what the statement needs
+
+
+BOUNDED = Claim("[14.1]", "the model the proofs use: joint torques as commanded (no saturation), finite signals",
+                "torque within the robot's limits; |e| <= pi")
+_PD = Claim("[14.11]-[14.17]", "V = E + 1/2 e^T Kp e, V_dot = -q_dot^T Kd q_dot <= 0; by La Salle the equilibrium "
+            "(e = 0, q_dot = 0) is asymptotically stable", "regulation (q_d constant), Kp, Kd > 0 diagonal, no friction "
+            "needed (it only adds dissipation), exact gravity compensation Q(q)")
+_PD_D = Claim("[14.55]-[14.56]", "with Q(q_d) instead of Q(q) the system is still asymptotically stable if "
+              "Kp_j > ||dQ(q)/dq|| (V = E + U* of [14.55])", "Kp_j > ||dQ/dq|| (2-norm) over the workspace")
+_CT = Claim("[14.22]-[14.26]", "with perfect modelling the error obeys e'' + Kd e' + Kp e = 0 [14.25], decoupled, "
+            "with Kp = omega^2, Kd = 2 xi omega [14.26]: e -> 0 exponentially", "exact model (A_hat = A, H_hat = H), "
+            "no disturbance")
+_CT_POS = Claim("[14.29]-[14.30]", "the position-error scheme gives the closed-loop error equation [14.30]",
+                "exact model")
+_CT_PRED = Claim("[14.31]", "with exact modelling [14.31] linearises and decouples the equations as [14.22] does "
+                 "(the error equation [14.25])", "exact model, A_hat(q) = A_hat(q_d), H_hat(q, q_dot) = H_hat(q_d, q_dot_d)")
+_TASK_CT = Claim("[14.33]-[14.36]", "the task error obeys the decoupled linear equation [14.36] (for a redundant "
+                 "robot with a generalized inverse, in non-singular configurations)", "exact model, J non-singular")
+_PP = Claim("[14.57]-[14.65]", "block B2 is passive: integral of -e_dot^T tau >= -1/2 e_dot(0)^T A e_dot(0) [14.64]; "
+            "H(s) = Kd + Kp/s is positive real [14.65]: e is bounded; [Paden 88] proves asymptotic stability "
+            "(footnote 2)", "no friction, exact A, C, Q; Kp, Kd > 0")
+_PPF = Claim("[14.66]-[14.68]", "H(s) = Kd + Kp (sI + Lambda)^-1 strictly positive real: e~ -> 0 and e_dot -> 0, "
+             "\"but unfortunately we cannot conclude that e -> 0\"", "no friction, exact model, Lambda > 0")
+_SL = Claim("[14.69]-[14.70]", "e is a state of the feedforward chain: e -> 0; B2 passive in e_r (the analogue of "
+            "[14.64]); with [14.103] (no parameter error) V_dot = -e_r^T Kd e_r - e^T Lambda Kp e [14.104]",
+            "friction compensated or neglected, exact model; A_dot - 2C skew-symmetric")
+_WEN = Claim("[14.71]-[14.73]", "[Wen 88] gives exponential stability demonstrations of these laws (U* = 1/2 e^T Kp e)",
+             "exact model, Kp, Kd > 0")
+_CRAIG = Claim("[14.74]-[14.85]", "V = x^T P x + chi~^T Lambda chi~, V_dot = -x^T F x <= 0 [14.85]: e -> 0, e_dot -> 0, "
+               "globally asymptotically stable", "the joint accelerations measured; the inverse of A_hat bounded")
+_SLA = Claim("[14.86]-[14.97]", "V of [14.88], V_dot = -e_r^T Kd e_r <= 0 [14.97]: stable; e -> 0 by Barbalat's lemma",
+             "no friction (or in the regressor); F > 0")
+_B3 = Claim("[14.100]-[14.102]", "block B3 is passive: integral of -e_r^T Phi chi~ >= -1/2 chi~(0)^T F chi~(0)",
+            "the adaptation law [14.96], F symmetric positive definite")
+_SLKP = Claim("[14.98]-[14.104]", "V of [14.103], V_dot = -e_r^T Kd e_r - e^T Lambda Kp e <= 0 [14.104]: globally "
+              "asymptotically stable", "no friction (or in the regressor); F > 0, Kp, Kd, Lambda > 0")
+
+# law -> check -> the chapter's claim it checks
+CHAPTER: dict[str, dict[str, Claim]] = {
+    "pid": {},
+    "pd_gravity": {"lyapunov_nonincreasing": _PD, "vdot_bound": _PD, "converges": _PD},
+    "task_pid": {},
+    "computed_torque": {"error_dynamics": _CT, "exponential_rate": _CT, "converges": _CT},
+    "computed_torque_position": {"converges": _CT_POS},
+    "computed_torque_predictive": {"error_dynamics": _CT_PRED, "exponential_rate": _CT_PRED, "converges": _CT_PRED},
+    "task_computed_torque": {"converges": _TASK_CT},
+    "paden_panja": {"lyapunov_nonincreasing": _PP, "vdot_bound": _PP, "converges": _PP, "passivity": _PP},
+    "paden_panja_filtered": {"lyapunov_nonincreasing": _PPF, "vdot_bound": _PPF, "passivity": _PPF},
+    "passivity_reference_velocity": {"lyapunov_nonincreasing": _SL, "vdot_bound": _SL, "converges": _SL,
+                                     "passivity": _SL, "skew_symmetry": _SL},
+    "lyapunov_wen": {"converges": _WEN},
+    "adaptive_computed_torque": {"converges": _CRAIG},
+    "adaptive_slotine_li": {"lyapunov_nonincreasing": _SLA, "converges": _SLA, "passivity": _B3},
+    "adaptive_slotine_li_kp": {"lyapunov_nonincreasing": _SLKP, "vdot_bound": _SLKP, "converges": _SLKP,
+                               "passivity": _B3},
+    "adaptive_desired_compensation": {},
+}
+# the same checks under a variant of the law, with their own conditions
+VARIANTS = {"pd_gravity": {"gravity_at_desired: 1": _PD_D}}
+# claims that hold for the robot itself, whatever the law ([14.44]-[14.45], the skew symmetry)
+ROBOT = {"energy_balance": Claim("[14.44]-[14.45]", "H(t) - H(0) = integral of q_dot^T Gamma (minus friction losses)",
+                                 "the plant's own energy identity"),
+         "skew_symmetry": Claim("[14.62]", "A_dot - 2C is skew-symmetric", "C from the Christoffel symbols")}
+# expectations of this project for laws the chapter gives no proof for (opt-in, labelled)
+PROJECT = {
+    "pid": {"converges": "the chapter gives a tuning ([14.10]), not a proof", "no_overshoot":
+            "the triple pole [14.10] alone does not overshoot; with the zeros of [14.7] a step does (20.6%)"},
+    "task_pid": {"converges": "no claim in the chapter (Figure 14.2)"},
+    "adaptive_desired_compensation": {"converges": "the cited paper's gain conditions are not given in the chapter"},
+}
+
+
+def provenance(law: str, check: str) -> str:
+    """A short label for the reports: 'chapter [14.104]', 'robot [14.45]', 'condition [14.1]'
+    or 'project expectation'."""
+    c = CHAPTER.get(law, {}).get(check)
+    if c is not None:
+        return f"chapter {c.where}"
+    if check == "bounded":
+        return f"condition {BOUNDED.where}"
+    if check in ROBOT:
+        return f"robot {ROBOT[check].where}"
+    return "project expectation"
+
+
+def reference() -> str:
+    """docs/claims.md: law -> the chapter's statement with its conditions -> the checks, their
+    tolerances, and the scenarios that pass and the ones built to fail."""
+    from controllers.registry import LAWS
+
+    lines = ["# Claims reference", "",
+             "Generated by `python -m pipeline.claims` from `pipeline/claims.py`; a test keeps it equal to the code.",
+             "Book: W. Khalil and E. Dombre, *Modeling, Identification and Control of Robots*, chapter 14.",
+             "Every law's default checks are its chapter claims plus `bounded` (the model's condition: no torque",
+             "saturation). Other checks a scenario asks for are labelled *project expectation* in the reports.",
+             "Tolerances: README, \"Checks\" (all a priori). Built to pass and to fail: `tests/corpus.py`,",
+             "`tests/test_soundness.py`, `scenarios/suite.yaml`.", ""]
+    for name, cls in LAWS.items():
+        lines += [f"## `{name}` {cls.equations}", ""]
+        claims = CHAPTER.get(name, {})
+        if not claims:
+            lines += ["The chapter makes no stability claim for this law.", ""]
+        seen = []
+        for check, c in claims.items():
+            if c not in seen:
+                seen.append(c)
+        for c in seen:
+            checks = ", ".join(f"`{k}`" for k, v in claims.items() if v is c)
+            lines += [f"- {c.where}: {c.says}.", f"  Conditions: {c.conditions}.", f"  Checks: {checks}."]
+        for variant, c in VARIANTS.get(name, {}).items():
+            lines += [f"- With `{variant}`, {c.where}: {c.says}.", f"  Conditions: {c.conditions}."]
+        lines.append(f"- Default checks: {', '.join(f'`{k}`' for k in dict.fromkeys(cls.claims + ('bounded',)))}.")
+        for check, why in PROJECT.get(name, {}).items():
+            lines.append(f"- Project expectation (opt-in): `{check}`: {why}.")
+        lines.append("")
+    lines += ["## Whatever the law", ""]
+    for check, c in ROBOT.items():
+        lines.append(f"- `{check}` {c.where}: {c.says} ({c.conditions}).")
+    lines.append(f"- `bounded` {BOUNDED.where}: {BOUNDED.says} ({BOUNDED.conditions}).")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(reference(), end="")
