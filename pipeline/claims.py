@@ -89,10 +89,18 @@ PROJECT = {
 }
 
 
-def provenance(law: str, check: str) -> str:
+def chapter_claim(law: str, check: str, gains: dict | None = None) -> Claim | None:
+    """The chapter's claim a check of a law stands for (the variant's, when the gains select one)."""
+    if law == "pd_gravity" and gains is not None and int(gains.get("gravity_at_desired", 0)) and \
+            check in CHAPTER["pd_gravity"]:
+        return _PD_D
+    return CHAPTER.get(law, {}).get(check)
+
+
+def provenance(law: str, check: str, gains: dict | None = None) -> str:
     """A short label for the reports: 'chapter [14.104]', 'robot [14.45]', 'condition [14.1]'
     or 'project expectation'."""
-    c = CHAPTER.get(law, {}).get(check)
+    c = chapter_claim(law, check, gains)
     if c is not None:
         return f"chapter {c.where}"
     if check == "bounded":

@@ -160,6 +160,7 @@ class FmuInstance:
         self.v3 = desc.fmi_version.startswith("3")
         self.fmu = fmi3.FMU3Slave(**kw) if self.v3 else fmi2.FMU2Slave(**kw)
         self._logger_refs = None
+        self.given: dict[tuple[int, int], float] = {}  # (vr, element) -> the value set at instantiation
         self.failed = False  # an FMI call returned error/fatal: the instance may only be dropped
 
     # ---- error funnel --------------------------------------------------------------
@@ -187,8 +188,14 @@ class FmuInstance:
     def instantiate(self, start_time: float, stop_time: float | None, values: dict[str, object]):
         """Instantiate, set parameters and start values, initialise."""
         if self.v3:
-            self._logger_refs = fmi3.fmi3LogMessageCallback(lambda env, st, cat, msg: self._log(msg))
-            self._call("instantiate", self.fmu.instantiate, False, True, self._logger_refs)
+            self._logger_refs = lambda env, st, cat, msg: self._log(msg)  # fmpy wraps and keeps it
+            try:  # a co-simulation master without Event Mode or early return (FMI 3.0, 4.3.1)
+                self.fmu.instantiate(visible=False, loggingOn=True, eventModeUsed=False, earlyReturnAllowed=False,
+                                     logMessage=self._logger_refs)
+            except Exception as exc:
+                self.failed = True
+                last = f" ({self.messages[-1]})" if self.messages else ""
+                raise RunError(f"instantiate failed: {exc}{last}", unit=self.name) from None
             self._set_values(values)
             self._call("enterInitializationMode", self.fmu.enterInitializationMode, None, start_time, stop_time)
         else:
@@ -216,6 +223,13 @@ class FmuInstance:
         self._call("exitInitializationMode", self.fmu.exitInitializationMode)
 
     def _set_values(self, values: dict[str, object]):
+        for name, value in values.items():  # what each element holds now (prepare's FMI 3 buffers start from it)
+            var = self.desc.variables[name]
+            if var.type in ("Real", "Float64") and not isinstance(value, str):
+                try:
+                    self.given[(var.vr, var.index)] = float(np.asarray(value, dtype=float).reshape(-1)[0])
+                except (TypeError, ValueError, IndexError):
+                    pass
         grouped = {}
         for name, value in values.items():  # FMI 3 array elements are set together, per array
             var = self.desc.variables[name]
@@ -300,6 +314,7 @@ class FmuInstance:
         for v in self.desc.variables.values():  # start values of the elements not named
             if v.vr in offset:
                 by_vr[(v.vr, v.index)] = v.start
+        by_vr.update({k: v for k, v in self.given.items() if k[0] in offset})  # the values given win
         for (r, i), st in by_vr.items():
             try:
                 full[offset[r] + i] = float(st)

@@ -208,6 +208,19 @@ class RunData:
         l1 = np.array([C.impulse_l1(float(a), float(b)) for a, b in zip(Kp, Kd)])
         return float(safety * np.max(dw * l1)) + 1e-6
 
+    def gravity_jacobian_norm(self, poses: int = 300) -> float:
+        """max ||dQ/dq||_2 over seeded poses within the joint limits, q_d and the logged q
+        (central differences of pinocchio's Q)."""
+        m = self.plant
+        rng = np.random.default_rng(0)
+        lo = np.where(np.isfinite(m.model.lowerPositionLimit), m.model.lowerPositionLimit, -np.pi)
+        hi = np.where(np.isfinite(m.model.upperPositionLimit), m.model.upperPositionLimit, np.pi)
+        qs = [rng.uniform(lo, hi) for _ in range(poses)] + [self.q_d[0], self.q[0], self.q[-1]]
+        eps = 1e-6
+        eye = np.eye(m.n)
+        return max(float(np.linalg.norm(np.array([(m.Q(q + eps * d) - m.Q(q - eps * d)) / (2 * eps) for d in eye]).T, 2))
+                   for q in qs)
+
     def energies(self):
         m = self.plant
         E = np.array([m.kinetic_energy(a, b) for a, b in zip(self.q, self.dq)])
@@ -288,6 +301,7 @@ def validate_log(path: str | Path) -> Report:
         report.derived["V_dot_closed_form"] = (t, Vdot)
         report.derived["V_dot_numeric"] = (t[1:], np.diff(V) / np.diff(t))
     resumed = rd.resumed_from is not None
+    violated = [f"condition {name} violated: {value}" for name, ok, value in conditions(rd) if not ok]
     for check, opts in settings.items():
         if resumed and check in FROM_START:
             res = C.skipped(check, f"not judged: the log resumes a run at t = {rd.resumed_from:.4g} s and this "
@@ -300,8 +314,12 @@ def validate_log(path: str | Path) -> Report:
             except Exception as exc:  # a bug or a log the check cannot read: the validator's error
                 report.error = f"check {check} could not run: {type(exc).__name__}: {exc}"
                 res = C.CheckResult(check, False, detail=f"ERROR: {report.error}")
-        res.source = provenance(rd.law, check)
-        if ended and check in WHOLE_RUN:
+        res.source = provenance(rd.law, check, rd.gains)
+        if res.source.startswith("chapter") and violated:
+            verdict = res.verdict
+            res.passed = None
+            res.detail = f"not applicable ({'; '.join(violated)}); as run: {verdict}: {res.detail}"
+        if ended and check in WHOLE_RUN:  # a run that diverged has not converged, applicable or not
             res.passed = False
             res.detail = f"FAIL: {ended}; the claim is about the whole run. " + res.detail.removeprefix("holds: ")
         report.results.append(res)
@@ -317,6 +335,37 @@ def validate_log(path: str | Path) -> Report:
     report.metrics["rms_torque"] = float(np.sqrt(np.mean(rd.tau ** 2)))
     report.metrics["wall_s"] = float(log.run.get("wall_s", "nan") or "nan")
     return report
+
+
+def conditions(rd: RunData) -> list[tuple[str, bool, str]]:
+    """The conditions the law's chapter claims need that a scenario can break by its setting
+    (not the delay, the sampling or a model error: those are what mocosim measures, and a claim
+    they break fails). [(name, holds, the value seen)]."""
+    g, law, m = rd.gains, rd.law, rd.plant
+    out = []
+    for k in ("Kp", "Kd", "Lambda", "omega", "xi", "gamma"):
+        if k in g and k in _POSITIVE.get(law, ()):
+            v = np.asarray(g[k], float)
+            if k == "gamma":
+                v = v[rd._adapt_mask(len(np.broadcast_to(v, m.chi().shape)))] if v.size > 1 else v
+            out.append((f"{k} > 0", bool(np.all(v > 0)), f"min {k} = {float(np.min(v)):.4g}"))
+    if law == "pd_gravity" and int(g.get("gravity_at_desired", 0)):  # [14.56]
+        norm = rd.gravity_jacobian_norm()
+        kp = float(np.min(g["Kp"]))
+        out.append(("Kp_j > ||dQ/dq|| (the 2-norm, over the workspace) of [14.56]", kp > norm,
+                    f"min Kp = {kp:.4g} N m/rad, max ||dQ/dq|| = {norm:.4g} N m/rad"))
+    if law == "adaptive_computed_torque":  # [14.84] needs the joint accelerations
+        out.append(("measured joint accelerations of [14.84]", False,
+                    "the law estimates them (filtered backward difference of q_dot)"))
+    return out
+
+
+_POSITIVE = {"pd_gravity": ("Kp", "Kd"), "computed_torque": ("omega", "xi"), "computed_torque_position": ("omega", "xi"),
+             "computed_torque_predictive": ("omega", "xi"), "task_computed_torque": ("omega", "xi"),
+             "paden_panja": ("Kp", "Kd"), "paden_panja_filtered": ("Kp", "Kd", "Lambda"),
+             "passivity_reference_velocity": ("Kp", "Kd", "Lambda"), "lyapunov_wen": ("Kp", "Kd"),
+             "adaptive_computed_torque": ("omega", "xi", "gamma"),
+             "adaptive_slotine_li": ("Kd", "Lambda", "gamma"), "adaptive_slotine_li_kp": ("Kp", "Kd", "Lambda", "gamma")}
 
 
 def _lyapunov_budget(opts, rd: RunData, V, file, check) -> tuple[float, str]:

@@ -160,11 +160,44 @@ def test_fmi3_array_fmu_equals_fmpy_simulate(c_fmu3, cache):
 
 
 def test_fmi3_arrays_connected_to_fmi2_units(c_fmu3, c_fmu, cache):
-    """An FMI 3 array output element-wise into an FMI 2 input, and back into the array input."""
-    us = (Unit("a", c_fmu3, {"k": 2.0, "x0": [1.0, 2.0], "u": [0.0, 0.0]}), Unit("b", c_fmu, {"k": 1.0}))
-    conns = (Connection("a.y[2]", "b.u"),)
+    """An FMI 3 array output element-wise into an FMI 2 input, and that unit's output back into
+    one element of the array input: the other element keeps the value it was given (u[1] = 5),
+    not its start value. Exact: x1' = -x1 + 5 from 0, so y1 = 5 (1 - e^-t)."""
+    us = (Unit("a", c_fmu3, {"k": 1.0, "x0": [0.0, 2.0], "u": [5.0, 0.0]}), Unit("b", c_fmu, {"k": 1.0}))
+    conns = (Connection("a.y[2]", "b.u"), Connection("b.y", "a.u[2]"))
     trace = Trace()
-    m = Master(System(MS, 10 * MS, us, conns, ("b.y", "a.y")), cache)
+    m = Master(System(MS, 100 * MS, us, conns, ("b.y", "a.y")), cache)
     assert m.run([trace]).completed
+    t, y1 = trace.series("a", "y[1]")
+    assert np.allclose(y1, 5.0 * (1.0 - np.exp(-t * 1e-9)), atol=1e-12, rtol=0)
+    assert y1[-1] == pytest.approx(0.4758, abs=1e-4)  # 0.0952 when u[1] was reset to its start value
     _, yb = trace.series("b", "y")
-    assert yb[-1] > 0.0  # b integrates a's second output
+    _, y2 = trace.series("a", "y[2]")
+    assert yb[0] == 0.0 and yb[-1] > 0.1        # b integrates a's second output
+    assert y2[-1] != pytest.approx(2.0 * np.exp(-0.1), abs=1e-6)  # and feeds it back: a.u[2] = b.y
+
+
+def test_the_fmi3_double_is_as_strict_as_the_standard(c_fmu3, cache, tmp_path):
+    """The test FMU refuses what reference FMUs refuse (so a master bug cannot hide behind it),
+    and our master gets its messages into the error it raises."""
+    import fmpy
+    from fmpy.fmi3 import FMU3Slave
+
+    from pipeline.errors import RunError
+    from pipeline.fmi import FmuInstance, extract_cached, read_description
+
+    d = tmp_path / "x"
+    desc = fmpy.read_model_description(str(c_fmu3))
+    fmpy.extract(str(c_fmu3), str(d))
+    fmu = FMU3Slave(guid=desc.guid, unzipDirectory=str(d), modelIdentifier="decay3", instanceName="i")
+    with pytest.raises(Exception):
+        fmu.instantiate(eventModeUsed=True)       # no Event Mode
+    fmu.instantiate()
+    with pytest.raises(Exception):
+        fmu.doStep(0.0, 1e-3)                     # not in Step Mode yet
+    ours = read_description(c_fmu3)
+    inst = FmuInstance(ours, "strict", extract_cached(ours, cache))
+    inst.instantiate(0.0, 1.0, {"k": 1.0})
+    inst.do_step(0, MS)
+    with pytest.raises(RunError, match=r"doStep returned error \(fmi3DoStep: currentCommunicationPoint is not the FMU's time\)"):
+        inst.do_step(5 * MS, MS)                  # time must be consistent with the FMU's clock

@@ -41,13 +41,22 @@ def ct_doc(omega=20.0, xi=1.0, latency="0ms", period="1ms", duration=3.0, e0=0.0
 
 
 # ---- the corpus: every law with a stability claim, built to hold and built to break ----------
+# Craig's adaptive law [14.84] needs measured joint accelerations; ours estimates them, so its
+# chapter claim is never applicable as run (the validator says so), and fails when the run diverges
+NOT_APPLICABLE = {"adaptive_computed_torque": "measured joint accelerations"}
+
+
 @pytest.mark.parametrize("law", sorted(LAW_CASES))
 def test_corpus_holds_inside_the_chapters_conditions(tmp_path, cache, law):
     log, res = _run(tmp_path, cache, scenario_doc(law, "holds"))
     assert res.completed
     v = _verdicts(log)
     for claim in LAW_CASES[law][3]:
-        assert v[claim].passed is True, (law, claim, v[claim].detail)
+        if law in NOT_APPLICABLE:
+            assert v[claim].passed is None and NOT_APPLICABLE[law] in v[claim].detail
+            assert "as run: pass" in v[claim].detail
+        else:
+            assert v[claim].passed is True, (law, claim, v[claim].detail)
 
 
 @pytest.mark.parametrize("kind", ["breaks", "breaks_early"])
@@ -56,6 +65,9 @@ def test_corpus_breaks_every_claim_beyond_its_limits(tmp_path, cache, law, kind)
     log, res = _run(tmp_path, cache, scenario_doc(law, kind))
     v = _verdicts(log)
     for claim in LAW_CASES[law][3]:
+        if law in NOT_APPLICABLE and res.completed:
+            assert v[claim].passed is None and "as run: fail" in v[claim].detail
+            continue
         assert v[claim].passed is False, (law, kind, claim, v[claim].detail)
     if res.completed:  # nothing ended early: each check saw the violation in the signals
         for claim in LAW_CASES[law][3]:
@@ -338,3 +350,26 @@ def test_reports_label_each_check_with_its_provenance(tmp_path, cache):
     assert src["energy_balance"] == "robot [14.44]-[14.45]" and src["no_overshoot"] == "project expectation"
     from pipeline.validate import to_json
     assert json.loads(to_json([rep]))[0]["checks"][0]["provenance"].startswith("chapter")
+
+
+def test_a_claim_whose_condition_the_run_violates_is_not_applicable_never_a_pass(tmp_path, cache):
+    """[14.56] needs Kp_j > ||dQ/dq|| (67.4 N m/rad on the panda's workspace): with the wrist at
+    Kp = 20 the claims are 'not applicable', whatever the run did; the shipped scenario meets it."""
+    bad = Scenario.load("scenarios/panda_pd_gravity_desired.yaml",
+                        ["duration=1.0", "controller.Kp=[300, 250, 300, 250, 40, 40, 20]", "name=desired_low_kp"])
+    rep = validate_log(run_scenario(bad, tmp_path, cache_dir=cache)[0])
+    v = {r.check: r for r in rep.results}
+    for claim in ("lyapunov_nonincreasing", "vdot_bound", "converges"):
+        assert v[claim].passed is None and v[claim].source == "chapter [14.55]-[14.56]"
+        assert "not applicable (condition Kp_j > ||dQ/dq||" in v[claim].detail and "min Kp = 20" in v[claim].detail
+    assert v["bounded"].passed is not None  # the model's condition itself is still judged
+    good = Scenario.load("scenarios/panda_pd_gravity_desired.yaml", ["duration=1.0"])
+    v = {r.check: r for r in validate_log(run_scenario(good, tmp_path, cache_dir=cache)[0]).results}
+    assert v["lyapunov_nonincreasing"].passed is True and v["vdot_bound"].passed is True
+
+
+def test_gains_that_are_not_positive_make_the_claims_not_applicable(tmp_path, cache):
+    doc = scenario_doc("passivity_reference_velocity", "holds", duration=0.5)
+    doc["controller"]["Lambda"] = -1.0
+    v = _verdicts(_run(tmp_path, cache, doc)[0])
+    assert v["lyapunov_nonincreasing"].passed is None and "condition Lambda > 0 violated" in v["lyapunov_nonincreasing"].detail

@@ -3,7 +3,11 @@
    0 k (Float64 tunable parameter), 1 u[2] (input), 2 y[2] (output, no feedthrough),
    3 x0[2] (parameter), 4 n (Int32 output: steps), 5 hold (Boolean parameter), 6 label (String),
    7 time (independent). Declared here without fmi3Functions.h: the unused entry points are
-   stubs that return fmi3Error (the loader needs every symbol). */
+   stubs that return fmi3Error (the loader needs every symbol).
+   As strict as the standard's reference FMUs: no Event Mode (instantiation with eventModeUsed
+   fails), the call sequence is enforced (Instantiated -> InitializationMode -> StepMode ->
+   Terminated), fixed parameters only before initialisation ends, doStep only at the FMU's own
+   time, and every refusal is logged through the logger callback. */
 #include <math.h>
 #include <stdbool.h>
 #include <stdint.h>
@@ -19,25 +23,57 @@ typedef const char* fmi3String;
 enum { fmi3OK = 0, fmi3Warning, fmi3Discard, fmi3Error, fmi3Fatal };
 typedef int fmi3Status;
 
-typedef struct { double k, u[2], x[2], x0[2], t; int32_t n; bool hold; char label[64]; } Model;
+typedef void (*fmi3LogMessageCallback)(void* env, fmi3Status status, fmi3String category, fmi3String message);
+enum { Instantiated, InitializationMode, StepMode, Terminated };
+
+typedef struct {
+    double k, u[2], x[2], x0[2], t; int32_t n; bool hold; char label[64];
+    int state; void* env; fmi3LogMessageCallback logger;
+} Model;
+
+static fmi3Status refuse(Model* m, const char* why) {
+    if (m->logger) m->logger(m->env, fmi3Error, "logStatusError", why);
+    return fmi3Error;
+}
+#define REQUIRE(m, cond, why) do { if (!(cond)) return refuse((m), (why)); } while (0)
 
 const char* fmi3GetVersion(void) { return "3.0"; }
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean on, size_t n, const fmi3String cat[]) { return fmi3OK; }
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
         fmi3Boolean logging, fmi3Boolean eventMode, fmi3Boolean early, const fmi3ValueReference req[], size_t nreq,
         void* env, void* logger, void* intermediate) {
+    fmi3LogMessageCallback log = (fmi3LogMessageCallback)logger;
+    if (eventMode) {  /* as the reference FMUs: this FMU has no Event Mode */
+        if (log) log(env, fmi3Error, "logStatusError", "Event Mode is not supported");
+        return NULL;
+    }
+    if (!token || strcmp(token, "{2f8a6c1e-7b3d-4e59-a0c2-9d8e7f6a5b4c}") != 0) {
+        if (log) log(env, fmi3Error, "logStatusError", "wrong instantiation token");
+        return NULL;
+    }
     Model* m = calloc(1, sizeof(Model));
     m->k = 1.0; m->u[0] = m->u[1] = 1.0;
     strcpy(m->label, "none");
+    m->state = Instantiated; m->env = env; m->logger = log;
     return m;
 }
 void fmi3FreeInstance(fmi3Instance c) { free(c); }
 fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean td, fmi3Float64 tol, fmi3Float64 start,
-                                       fmi3Boolean sd, fmi3Float64 stop) { ((Model*)c)->t = start; return fmi3OK; }
-fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
-    Model* m = c; m->x[0] = m->x0[0]; m->x[1] = m->x0[1]; return fmi3OK;
+                                       fmi3Boolean sd, fmi3Float64 stop) {
+    Model* m = c;
+    REQUIRE(m, m->state == Instantiated, "Illegal call sequence: fmi3EnterInitializationMode");
+    m->t = start; m->state = InitializationMode; return fmi3OK;
 }
-fmi3Status fmi3Terminate(fmi3Instance c) { return fmi3OK; }
+fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
+    Model* m = c;
+    REQUIRE(m, m->state == InitializationMode, "Illegal call sequence: fmi3ExitInitializationMode");
+    m->x[0] = m->x0[0]; m->x[1] = m->x0[1]; m->state = StepMode; return fmi3OK;
+}
+fmi3Status fmi3Terminate(fmi3Instance c) {
+    Model* m = c;
+    REQUIRE(m, m->state == StepMode, "Illegal call sequence: fmi3Terminate");
+    m->state = Terminated; return fmi3OK;
+}
 fmi3Status fmi3Reset(fmi3Instance c) { return fmi3OK; }
 
 static double* slot(Model* m, fmi3ValueReference vr, size_t* n) {
@@ -60,10 +96,13 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     return k == nv ? fmi3OK : fmi3Error;
 }
 fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 v[], size_t nv) {
+    Model* m = c;
     size_t k = 0;
+    REQUIRE(m, m->state != Terminated, "Illegal call sequence: fmi3SetFloat64 after fmi3Terminate");
     for (size_t i = 0; i < nvr; i++) {
         size_t n; double* p = slot(c, vr[i], &n);
-        if (!p || vr[i] == 2 || vr[i] == 7 || k + n > nv) return fmi3Error;
+        if (!p || vr[i] == 2 || vr[i] == 7 || k + n > nv) return refuse(m, "fmi3SetFloat64: not settable");
+        REQUIRE(m, vr[i] != 3 || m->state != StepMode, "fmi3SetFloat64: x0 is fixed after initialisation");
         for (size_t j = 0; j < n; j++) p[j] = v[k++];
     }
     return k == nv ? fmi3OK : fmi3Error;
@@ -91,6 +130,9 @@ fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], size_t n
 fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSet, fmi3Boolean* event,
                       fmi3Boolean* terminate, fmi3Boolean* early, fmi3Float64* last) {
     Model* m = c;
+    REQUIRE(m, m->state == StepMode, "Illegal call sequence: fmi3DoStep outside Step Mode");
+    REQUIRE(m, fabs(t - m->t) <= 1e-9 * fmax(1.0, fabs(t)), "fmi3DoStep: currentCommunicationPoint is not the FMU's time");
+    REQUIRE(m, h > 0, "fmi3DoStep: communicationStepSize must be > 0");
     for (int j = 0; j < 2; j++) {
         double u = m->hold ? 0.0 : m->u[j];
         m->x[j] = u / m->k + (m->x[j] - u / m->k) * exp(-m->k * h);
