@@ -81,7 +81,7 @@ class SlotineLiAdaptive(AdaptiveLaw):
         Param("Lambda", 20.0, "n", "1/s", "sliding-surface slope"),
         Param("Kd", 100.0, "n", "N m s/rad", "gain on e_r"),
     )
-    claims = ("lyapunov_nonincreasing", "converges", "passivity", "bounded")
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "bounded")
     use_kp = False
 
     def _terms(self, u, chi):

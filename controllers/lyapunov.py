@@ -22,7 +22,7 @@ class WenLyapunov(Law):
         Param("variant", 71, 1, "1", "equation number: 71, 72 or 73", integer=True),
         Param("friction_comp", 1, 1, "1", "1: add the believed friction torque of dq", integer=True),
     )
-    claims = ("converges", "bounded")
+    claims = ("converges", "exponential_rate", "bounded")
 
     def output(self, t, u, x):
         m = self.model

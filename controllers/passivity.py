@@ -50,7 +50,7 @@ class PadenPanjaFiltered(PadenPanja):
     params = PadenPanja.params + (Param("Lambda", 5.0, "n", "1/s", "filter pole"),)
     outputs = LAW_OUTPUTS + (Port("e_tilde", "n", "rad", "filtered error"),)
     # e~ -> 0 and e_dot -> 0, "but unfortunately we cannot conclude that e -> 0" (§14.5.4)
-    claims = ("lyapunov_nonincreasing", "vdot_bound", "passivity", "bounded")
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "bounded")  # converges: e~, e_dot
 
     def initial_state(self):
         return np.zeros(self.n)

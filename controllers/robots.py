@@ -82,7 +82,7 @@ def _dh_matrix(theta, d, a, alpha) -> np.ndarray:
 
 
 def planar2_spec() -> dict:
-    """Slotine-Li two-link arm in a horizontal plane (no gravity), ../shared/data/planar2_slotine_li.yaml."""
+    """Slotine-Li two-link arm in a horizontal plane (no gravity), controllers/data/planar2_slotine_li.yaml."""
     p = _read_yaml("planar2_slotine_li.yaml")
     d = math.radians(p["delta_e_deg"])
     # centre of mass of link 2 at -delta_e off its axis, so that H12 = a2 + a3 c2 + a4 s2 as in the book

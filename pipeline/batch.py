@@ -226,3 +226,10 @@ def run_batch(batch_file: Path, out_dir: Path, n_jobs: int = 1, force: bool = Fa
         summaries = [s for s in (load_summary(out_dir, j.id) for j in jobs) if s is not None]
         write_summary(batch, jobs, summaries, out_dir)
     return batch, jobs, summaries
+
+
+def batch_claims(batch, jobs, summaries):
+    """The batch's sweep claims over what ran: [(claim, holds, detail)]."""
+    from .report import rows, sweep_claims
+
+    return sweep_claims(batch, rows(jobs, summaries)[1])

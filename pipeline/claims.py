@@ -19,7 +19,8 @@ class Claim:
     conditions: str   # what the statement needs
 
 
-BOUNDED = Claim("[14.1]", "the model the proofs use: joint torques as commanded (no saturation), finite signals",
+BOUNDED = Claim("[14.1]", "the model the proofs use: joint torques as commanded (no saturation), finite signals; "
+                "for the adaptive laws V non-increasing bounds the parameter error, 1/2 chi~^T F chi~ <= V(0)",
                 "torque within the robot's limits; |e| <= pi")
 _PD = Claim("[14.11]-[14.17]", "V = E + 1/2 e^T Kp e, V_dot = -q_dot^T Kd q_dot <= 0; by La Salle the equilibrium "
             "(e = 0, q_dot = 0) is asymptotically stable", "regulation (q_d constant), Kp, Kd > 0 diagonal, no friction "
@@ -64,12 +65,14 @@ CHAPTER: dict[str, dict[str, Claim]] = {
     "computed_torque_predictive": {"error_dynamics": _CT_PRED, "exponential_rate": _CT_PRED, "converges": _CT_PRED},
     "task_computed_torque": {"converges": _TASK_CT},
     "paden_panja": {"lyapunov_nonincreasing": _PP, "vdot_bound": _PP, "converges": _PP, "passivity": _PP},
-    "paden_panja_filtered": {"lyapunov_nonincreasing": _PPF, "vdot_bound": _PPF, "passivity": _PPF},
+    "paden_panja_filtered": {"lyapunov_nonincreasing": _PPF, "vdot_bound": _PPF, "converges": _PPF,
+                             "passivity": _PPF},
     "passivity_reference_velocity": {"lyapunov_nonincreasing": _SL, "vdot_bound": _SL, "converges": _SL,
                                      "passivity": _SL, "skew_symmetry": _SL},
-    "lyapunov_wen": {"converges": _WEN},
+    "lyapunov_wen": {"converges": _WEN, "exponential_rate": _WEN},
     "adaptive_computed_torque": {"converges": _CRAIG},
-    "adaptive_slotine_li": {"lyapunov_nonincreasing": _SLA, "converges": _SLA, "passivity": _B3},
+    "adaptive_slotine_li": {"lyapunov_nonincreasing": _SLA, "vdot_bound": _SLA, "converges": _SLA,
+                            "passivity": _B3},
     "adaptive_slotine_li_kp": {"lyapunov_nonincreasing": _SLKP, "vdot_bound": _SLKP, "converges": _SLKP,
                                "passivity": _B3},
     "adaptive_desired_compensation": {},

@@ -241,11 +241,16 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
     except KeyboardInterrupt:
         click.echo(f"interrupted: finished runs and the summary are in {out}", err=True)
         sys.exit(130)
+    from .batch import batch_claims
+
     bad = [s for s in summaries if not s.get("passed")]
+    claims = batch_claims(b, jobs, summaries)
+    for text, ok, detail in claims:
+        click.echo(f"{'holds' if ok else 'FAIL '} sweep claim: {text}: {detail}")
     click.echo(f"{len(summaries)} of {len(jobs)} runs finished, {len(summaries) - len(bad)} hold every check; "
                f"summary: {out / 'summary.csv'}, report: {out / 'report.md'}")
     click.echo(str(out))
-    sys.exit(1 if bad or len(summaries) < len(jobs) else 0)
+    sys.exit(1 if bad or len(summaries) < len(jobs) or not all(ok for _, ok, _ in claims) else 0)
 
 
 @main.command()

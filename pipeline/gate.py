@@ -6,6 +6,7 @@
         set: {latency.actuator: 4.5ms}         # optional overrides
         expect: {lyapunov_nonincreasing: fail, run: completed}
         strict: true                           # unlisted checks must pass or skip (default)
+        initial_states: {count: 5, seed: 1, spread: 0.5}   # a global claim: from seeded q0 too
 
 The gate's JUnit follows the convention CI systems read: a testcase per (run, check) passes
 when the verdict matches its expectation (an expected failure that fails is a pass); a
@@ -27,10 +28,20 @@ from .errors import UserError, did_you_mean
 from .scenario import read_yaml_mapping, validated
 
 
+class InitialStates(BaseModel):
+    """A seeded set of initial joint positions for a global claim: q0 = the scenario's q0 plus a
+    uniform draw in [-spread, spread] per joint, clipped to the joint limits."""
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    count: int = Field(gt=0, le=100)
+    seed: int = 0
+    spread: float = Field(gt=0)   # [rad]
+
+
 class GateRun(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
     scenario: str
     name: str | None = None
+    initial_states: InitialStates | None = None
     overrides: dict[str, object] = Field(default_factory=dict, alias="set")
     expect: dict[str, Literal["pass", "fail", "skip", "completed", "ended_early"]] = Field(default_factory=dict)
     strict: bool = True
@@ -125,13 +136,33 @@ def _entries(path: Path, suite: Suite):
         if entry.name:
             overrides["name"] = entry.name
         sc = Scenario.load(scen, overrides)  # checked here: a bad entry stops the gate before any run
-        name = safe_name(sc.name)
-        if name in seen:
-            raise UserError(f"two runs are named {name!r} (runs[{seen[name]}] and runs[{k}]): give each a name",
-                            file=str(path), key=f"runs[{k}].name")
-        seen[name] = k
-        out.append((entry, scen, overrides, name))
+        variants = [(safe_name(sc.name), overrides)]
+        if entry.initial_states is not None:
+            variants = [(f"{safe_name(sc.name)}__q0_{j}", {**overrides, "plant.q0": q0, "name": f"{sc.name}__q0_{j}"})
+                        for j, q0 in enumerate(_initial_states(sc, entry.initial_states, path, k))]
+        for name, ov in variants:
+            if name in seen:
+                raise UserError(f"two runs are named {name!r} (runs[{seen[name]}] and runs[{k}]): give each a name",
+                                file=str(path), key=f"runs[{k}].name")
+            seen[name] = k
+            out.append((entry, scen, ov, name))
     return out
+
+
+def _initial_states(sc, spec: InitialStates, path: Path, k: int) -> list[list[float]]:
+    import numpy as np
+
+    from controllers.model import RobotModel
+
+    if sc.generic:
+        raise UserError("initial_states needs a high-level scenario", file=str(path), key=f"runs[{k}].initial_states")
+    model = RobotModel(sc.spec).model
+    lo = np.where(np.isfinite(model.lowerPositionLimit), model.lowerPositionLimit, -np.inf)
+    hi = np.where(np.isfinite(model.upperPositionLimit), model.upperPositionLimit, np.inf)
+    q0 = np.asarray(sc.resolved["plant"]["q0"], float)
+    rng = np.random.default_rng(spec.seed)
+    return [np.clip(q0 + rng.uniform(-spec.spread, spec.spread, q0.shape), lo, hi).round(6).tolist()
+            for _ in range(spec.count)]
 
 
 def run_suite(path: Path, out_dir: Path, cache_dir: Path | None = None, progress=None, jobs: int = 1) -> list[GateOutcome]:

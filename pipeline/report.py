@@ -74,9 +74,59 @@ def write_summary(batch, jobs, summaries, out_dir: Path) -> tuple[Path, Path]:
     for r in table:
         failing = [k.split(":", 1)[1] for k, v in r.items() if k.startswith("check:") and v == "fail"]
         md.append(f"| {r['id']} | {r['status']} | {r.get('passed', '')} | {', '.join(failing)} |")
+    results = sweep_claims(batch, table)
+    if results:
+        md += ["## Sweep claims", "", "| claim | verdict | detail |", "|---|---|---|"]
+        md += [f"| {md_cell(text)} | {'pass' if ok else '**FAIL**'} | {md_cell(detail)} |" for text, ok, detail in results]
+        md.append("")
     md_path = out_dir / "report.md"
     md_path.write_text("\n".join(md) + "\n")
     return csv_path, md_path
+
+
+def sweep_claims(batch, table) -> list[tuple[str, bool, str]]:
+    """Each of the batch's `claims:` over its runs: within every group of runs that differ only
+    in the claim's key, the metric strictly decreases as the key grows (runs that did not
+    complete break the claim)."""
+    out = []
+    keys = [k for k in table[0] if k not in ("id", "base", "status", "passed", "reason") and not k.startswith("check:")
+            and k not in METRICS] if table else []
+    for c in batch.claims:
+        text = f"{c.metric} decreases with {c.decreases_with}" + (f" ({c.why})" if c.why else "")
+        if c.metric not in METRICS:
+            out.append((text, False, f"unknown metric {c.metric!r} (one of {', '.join(METRICS)})"))
+            continue
+        if c.decreases_with not in keys:
+            out.append((text, False, f"{c.decreases_with!r} is not swept"))
+            continue
+        groups = {}
+        for r in table:
+            other = tuple((k, str(r[k])) for k in keys if k != c.decreases_with) + (("base", r["base"]),)
+            groups.setdefault(other, []).append(r)
+        ok, details = True, []
+        for other, rs in groups.items():
+            pts = sorted((_num(r[c.decreases_with]), r) for r in rs)
+            vals = []
+            for x, r in pts:
+                v = r.get(c.metric)
+                if r["status"] != "completed" or v in ("", None):
+                    ok = False
+                    details.append(f"{r['id']}: {r['status']}, no {c.metric}")
+                    continue
+                vals.append((x, float(v)))
+            for (x0, v0), (x1, v1) in zip(vals, vals[1:]):
+                if not v1 < v0:
+                    ok = False
+                    details.append(f"{c.metric} = {v1:.3g} at {c.decreases_with} = {x1:g}, not below {v0:.3g} at {x0:g}")
+            if vals:
+                details.append(" -> ".join(f"{v:.3g}" for _, v in vals) + f" ({', '.join(f'{x:g}' for x, _ in vals)})")
+        out.append((text, ok, "; ".join(details)))
+    return out
+
+
+def md_cell(text) -> str:
+    from .validate import md_cell as cell
+    return cell(text)
 
 
 def _ct_loop(jobs, base_name: str):

@@ -66,8 +66,19 @@ class ReportSpec(BaseModel):
     metric: str = "max_error_after_half"        # plotted against the swept values
 
 
+class SweepClaim(BaseModel):
+    """A claim about how a metric varies over the sweep, e.g. [14.28]: with a model error the
+    tracking error falls as the gains grow (metric max_error_after_half decreases with
+    controller.omega), checked within each group of runs that differ only in that key."""
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    metric: str
+    decreases_with: str
+    why: str = ""
+
+
 class BatchFile(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    claims: list[SweepClaim] = []
     name: str | None = None
     base: str | None = None
     bases: list[str] = []

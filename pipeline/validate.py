@@ -208,6 +208,34 @@ class RunData:
         l1 = np.array([C.impulse_l1(float(a), float(b)) for a, b in zip(Kp, Kd)])
         return float(safety * np.max(dw * l1)) + 1e-6
 
+    def reference_step(self, error_space: bool = False) -> float:
+        """d_ref: the largest change over a period of the ideal torque along the reference,
+        A(q_d) q_d'' + C(q_d, q_d') q_d' + Q(q_d) (error_space: of w = q_d''). A priori."""
+        if error_space:
+            gam = self.ddq_d
+        else:
+            m = self.plant
+            gam = np.array([m.A(a) @ c + m.C(a, b) @ b + m.Q(a) for a, b, c in zip(self.q_d, self.dq_d, self.ddq_d)])
+        return float(np.abs(np.diff(gam, axis=0)).max()) if len(gam) > 1 else 0.0
+
+    def e_tilde(self) -> np.ndarray:
+        """e~ of [14.67] integrated from the logged e_dot as the law does (Euler, e~(0) = 0)."""
+        L = self.gains["Lambda"]
+        et = np.zeros_like(self.e)
+        for k in range(1, len(et)):
+            et[k] = et[k - 1] + (self.t[k] - self.t[k - 1]) * (-L * et[k - 1] + self.de[k - 1])
+        return et
+
+    def parameter_energy(self) -> np.ndarray:
+        """1/2 chi~^T F chi~ along the run (chi~ = chi - chi_hat, chi the plant's true one)."""
+        chi_true = self.plant.chi()
+        chi_hat = self.field("/controller/chi_hat")[:len(self.t)]
+        mask = self._adapt_mask(len(chi_true))
+        Finv = np.broadcast_to(self.gains["gamma"], chi_true.shape)
+        F = np.where(mask & (Finv > 0), 1.0 / np.where(Finv > 0, Finv, 1.0), 0.0)
+        tilde = chi_true - chi_hat
+        return 0.5 * np.einsum("ki,i,ki->k", tilde, F, tilde)
+
     def gravity_jacobian_norm(self, poses: int = 300) -> float:
         """max ||dQ/dq||_2 over seeded poses within the joint limits, q_d and the logged q
         (central differences of pinocchio's Q)."""
@@ -391,12 +419,7 @@ def _lyapunov_budget(opts, rd: RunData, V, file, check) -> tuple[float, str]:
     if "Lambda" in g:
         rates.append(float(np.max(g["Lambda"])))
     w_max = float(max(rates))
-    if ct:
-        gam = rd.ddq_d
-    else:
-        m = rd.plant
-        gam = np.array([m.A(a) @ c + m.C(a, b) @ b + m.Q(a) for a, b, c in zip(rd.q_d, rd.dq_d, rd.ddq_d)])
-    d_ref = float(np.abs(np.diff(gam, axis=0)).max()) if len(gam) > 1 else 0.0
+    d_ref = rd.reference_step(ct)
     T = float(rd.t[-1] - rd.t[0]) if len(rd.t) else 0.0
     rel = _arg(opts, "budget", BUDGET, file, check)
     zoh_total = V0 * (rel + 2 * h * w_max)
@@ -474,16 +497,39 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         if e is None:
             return C.skipped(check, "no error signal")
         duration = int(rd.log.metadata.get("mocosim", {}).get("duration_ns", 0)) * 1e-9 or t[-1]
-        return C.converges(t, e, _arg(opts, "eps", 1e-2, file, check),
-                           _arg(opts, "t_settle", 0.5 * duration, file, check), names)
+        # paden_panja_filtered claims e~ -> 0 and e_dot -> 0 [14.68], not e -> 0
+        signal = opts.get("signal", "e_tilde_and_de" if rd.law == "paden_panja_filtered" else "e")
+        if signal not in ("e", "e_tilde_and_de"):
+            raise UserError(f"expected 'e' or 'e_tilde_and_de', got {signal!r}", file=file, key="checks.converges.signal")
+        x, nm = e, names
+        if signal == "e_tilde_and_de":
+            if rd.law != "paden_panja_filtered":
+                raise UserError("e_tilde_and_de needs law paden_panja_filtered", file=file,
+                                key="checks.converges.signal")
+            x = np.hstack([rd.e_tilde(), rd.de])
+            nm = [f"e~ {j}" for j in (names or range(rd.q.shape[1]))] + [f"e_dot {j}" for j in (names or range(rd.q.shape[1]))]
+        res = C.converges(t, x, _arg(opts, "eps", 1e-2, file, check),
+                          _arg(opts, "t_settle", 0.5 * duration, file, check), nm)
+        if signal != "e":
+            res.detail = res.detail.replace("max |e|", "max |(e~, e_dot)|").replace(" rad", " rad (rad/s)")
+        return res
     if check == "exponential_rate":
         rate = opts.get("rate")
         if rate is None:
             omega = g.get("omega")
             if omega is None:
-                return C.skipped(check, "give checks.exponential_rate.rate")
-            rate = 0.5 * float(np.min(omega))
-        floor = _arg(opts, "floor", rd.zoh_error_floor() if "omega" in g and rd.joint_ref else 1e-6, file, check)
+                if rd.law != "lyapunov_wen":
+                    return C.skipped(check, "give checks.exponential_rate.rate")
+                rate = 1e-9  # [Wen 88]: exponentially stable at some rate > 0 (the chapter gives none)
+            else:
+                rate = 0.5 * float(np.min(omega))
+        if "omega" in g and rd.joint_ref:
+            floor0 = rd.zoh_error_floor()
+        elif "Kp" in g and rd.joint_ref:  # the hold's error torque d_ref against the stiffness
+            floor0 = 2 * rd.reference_step() / float(np.min(g["Kp"])) + 1e-6
+        else:
+            floor0 = 1e-6
+        floor = _arg(opts, "floor", floor0, file, check)
         return C.exponential_rate(t, e, _arg({"rate": rate}, "rate", 0, file, check),
                                   _arg(opts, "t_from", 0.0, file, check), floor=floor)
     if check == "error_dynamics":
@@ -536,7 +582,12 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         if e is not None:
             named["|e|"] = (e, _arg(opts, "e", np.pi, file, check))
         chi_hat = rd.field("/controller/chi_hat")
-        if chi_hat is not None:
+        if chi_hat is not None and lyap is not None and rd.law in ("adaptive_slotine_li", "adaptive_slotine_li_kp"):
+            # V non-increasing bounds the parameter error: 1/2 chi~^T F chi~ <= V <= V(0) (+ the budget)
+            V = lyap[0]
+            budget, _ = _lyapunov_budget({}, rd, V, file, check)
+            named["1/2 chi~^T F chi~ against V(0)"] = (rd.parameter_energy(), abs(float(V[0])) + budget)
+        elif chi_hat is not None:
             named["|chi_hat|"] = (chi_hat, _arg(opts, "chi", 1e3 * (1 + float(np.abs(m.chi()).max())), file, check))
         return C.bounded(t, named, names)
     if check == "no_overshoot":

@@ -1,5 +1,5 @@
 # Slotine & Li, Applied Nonlinear Control, example 9.2: the passivity-based adaptive law
-# [14.87] + [14.96] on the two-link arm of ../shared/data/planar2_slotine_li.yaml.
+# [14.87] + [14.96] on the two-link arm (Slotine and Li, Applied Nonlinear Control, example 9.2).
 # q_d = [30 deg, 45 deg] (1 - cos 2 pi t), Lambda = 20, K_D = 100, chi_hat(0) = 0, 3 s.
 name: planar2_adaptive_slotine_li
 robot: planar2

@@ -54,7 +54,8 @@ runs:
   - scenario: ur5_paden_panja_filtered.yaml    # "we cannot conclude that e -> 0" (§14.5.4): from an
                                                # initial offset, e = const, e~ = 0 is an equilibrium
     name: ur5_paden_panja_filtered_e_to_zero
-    set: {plant.q0: [0.1, -1.4708, 1.6708, -1.4708, -1.4708, 0.1], trajectory.q_offset: home, checks: {converges: {eps: 0.01, t_settle: 1.5}}}
+    set: {plant.q0: [0.1, -1.4708, 1.6708, -1.4708, -1.4708, 0.1], trajectory.q_offset: home,
+          checks: {converges: {eps: 0.01, t_settle: 1.5, signal: e}}}   # e itself, not (e~, e_dot)
     expect: {converges: fail}
   - scenario: panda_passivity.yaml
   - scenario: panda_passivity.yaml             # one period of delay already breaks the V_dot identity
@@ -72,10 +73,33 @@ runs:
     set: {latency.actuator: 60ms}
     expect: {run: ended_early, lyapunov_nonincreasing: fail, vdot_bound: fail, converges: fail, bounded: fail,
              passivity: fail}
-  - scenario: puma560_lyapunov_wen.yaml
+  - scenario: puma560_lyapunov_wen.yaml        # [14.71]; [Wen 88]: exponentially stable
+  - scenario: puma560_lyapunov_wen.yaml        # [14.72]
+    name: puma560_lyapunov_wen_72
+    set: {controller.variant: 72}
+  - scenario: puma560_lyapunov_wen.yaml        # [14.73]
+    name: puma560_lyapunov_wen_73
+    set: {controller.variant: 73}
+  - scenario: puma560_lyapunov_wen.yaml        # from 0.05 rad off the reference: the decay itself
+    name: puma560_lyapunov_wen_offset
+    set: {plant.q0: [0.05, 0.8354, 3.1916, 0.05, 0.8354, 0.05], trajectory.q_offset: qn}
   # adaptive
   - scenario: planar2_adaptive_slotine_li.yaml
   - scenario: planar2_adaptive_kp.yaml
   - scenario: planar2_adaptive_desired.yaml
   - scenario: planar2_adaptive_computed_torque.yaml
   - scenario: ur5_adaptive_payload.yaml
+  # global claims tried globally: seeded initial states (the scenario's q0 + a uniform draw of
+  # +-spread rad per joint, within the joint limits), every one of which must hold
+  - scenario: planar2_adaptive_kp.yaml         # [14.104]: globally asymptotically stable
+    name: planar2_adaptive_kp_global
+    initial_states: {count: 4, seed: 1, spread: 1.0}
+  - scenario: planar2_computed_torque.yaml     # [14.25]: exact linearisation, from anywhere
+    name: planar2_computed_torque_global
+    initial_states: {count: 4, seed: 2, spread: 1.0}
+  - scenario: panda_passivity.yaml             # [14.70]: e -> 0 (spread kept within the torque limits)
+    name: panda_passivity_global
+    initial_states: {count: 3, seed: 3, spread: 0.2}
+  - scenario: panda_pd_gravity.yaml            # [14.17]: the only equilibrium is e = 0
+    name: panda_pd_gravity_global
+    initial_states: {count: 3, seed: 4, spread: 0.1}

@@ -194,3 +194,42 @@ def test_stability_map_margin_uses_the_bases_own_xi_and_period(tmp_path):
     ct = Path(ROOT / "scenarios" / "panda_computed_torque.yaml")
     assert _ct_loop([Job("a", ct, {}, {"controller.xi": 0.7, "period": "2ms", "duration": 2})], ct.name) == (0.7, 2e-3)
     assert _ct_loop([Job("b", Path(PD), {}, {})], Path(PD).name) is None  # PD + gravity: no curve drawn
+
+
+def test_sweep_claims_hold_fail_and_name_what_broke_them():
+    from pipeline.report import sweep_claims
+    from pipeline.sweep import BatchFile
+
+    b = BatchFile.model_validate({"claims": [{"metric": "max_error_after_half", "decreases_with": "controller.omega"}]})
+    row = lambda om, v, lat="0ms", status="completed": {"id": f"r{om}{lat}", "base": "x.yaml", "controller.omega": om,
+                                                         "latency.actuator": lat, "status": status, "passed": True,
+                                                         "max_error_after_half": v}
+    ok = [row(5, 0.04), row(10, 0.014), row(20, 0.004), row(5, 0.05, "2ms"), row(10, 0.02, "2ms")]
+    assert sweep_claims(b, ok)[0][1] is True
+    bad = ok[:2] + [row(20, 0.02)] + ok[3:]
+    (text, holds, detail), = sweep_claims(b, bad)
+    assert holds is False and "0.02 at controller.omega = 20, not below 0.014 at 10" in detail
+    ended = ok[:2] + [row(20, "", status="ended_early")]
+    assert sweep_claims(b, ended)[0][1] is False
+    b2 = BatchFile.model_validate({"claims": [{"metric": "max_error_after_half", "decreases_with": "period"}]})
+    assert "not swept" in sweep_claims(b2, ok)[0][2]
+
+
+def test_the_model_error_batch_shows_the_error_fall_with_omega(tmp_path, cache):
+    """[14.28] on the shipped batch, shortened: the CLI exits 0 only when the sweep claim holds."""
+    from click.testing import CliRunner
+
+    from pipeline.cli import main
+
+    doc = yaml.safe_load((ROOT / "scenarios" / "batch_ct_model_error.yaml").read_text())
+    doc["base"] = str(ROOT / "scenarios" / doc["base"])
+    doc["set"]["duration"] = 1
+    doc["set"]["checks"]["converges"]["t_settle"] = 0.5
+    doc["sweep"]["grid"]["controller.omega"] = [10, 20, 40]
+    p = tmp_path / "b.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    r = CliRunner().invoke(main, ["batch", str(p), "-j", "2", "-q", "-o", str(tmp_path / "out")],
+                           env={"MOCOSIM_CACHE": str(cache)})
+    assert r.exit_code == 0, r.output
+    assert "holds sweep claim: max_error_after_half decreases with controller.omega" in r.output
+    assert "## Sweep claims" in (tmp_path / "out" / "report.md").read_text()

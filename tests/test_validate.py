@@ -215,3 +215,22 @@ def test_gate_refuses_duplicate_names(tmp_path):
     suite.write_text(yaml.safe_dump({"runs": [{"scenario": pd}, {"scenario": pd}]}))
     r = CliRunner().invoke(main, ["gate", str(suite), "-o", str(tmp_path / "g")])
     assert r.exit_code == 2 and "two runs are named 'panda_pd_gravity'" in r.output
+
+
+def test_gate_initial_states_are_seeded_within_the_joint_limits(tmp_path):
+    from controllers.model import RobotModel
+    from pipeline.gate import _entries, load_suite
+
+    suite = tmp_path / "suite.yaml"
+    suite.write_text(yaml.safe_dump({"runs": [{"scenario": str(SCEN / "panda_pd_gravity.yaml"), "name": "g",
+                                               "initial_states": {"count": 3, "seed": 7, "spread": 5.0}}]}))
+    a = _entries(suite, load_suite(suite))
+    b = _entries(suite, load_suite(suite))
+    assert [x[3] for x in a] == ["g__q0_0", "g__q0_1", "g__q0_2"]
+    assert [x[2]["plant.q0"] for x in a] == [x[2]["plant.q0"] for x in b]  # seeded: the same draws
+    sc = Scenario.load(SCEN / "panda_pd_gravity.yaml")
+    model = RobotModel(sc.spec).model
+    for _, _, ov, _ in a:
+        q0 = ov["plant.q0"]
+        assert all(lo <= q <= hi for q, lo, hi in zip(q0, model.lowerPositionLimit, model.upperPositionLimit))
+    assert len({tuple(x[2]["plant.q0"]) for x in a}) == 3
