@@ -102,4 +102,4 @@ runs:
     initial_states: {count: 3, seed: 3, spread: 0.2}
   - scenario: panda_pd_gravity.yaml            # [14.17]: the only equilibrium is e = 0
     name: panda_pd_gravity_global
-    initial_states: {count: 3, seed: 4, spread: 0.1}
+    initial_states: {count: 3, seed: 4, spread: 0.05}   # the first torque within the panda's limits
