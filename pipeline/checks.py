@@ -190,14 +190,17 @@ def _expm_2x2(kp: float, kd: float, t: np.ndarray) -> np.ndarray:
     return out
 
 
-def error_dynamics_solution(t, e0, de0, Kp, Kd) -> np.ndarray:
-    """e(t) of e'' + Kd e' + Kp e = 0 [14.25] from e(t0), e'(t0), per joint (k, n)."""
+def error_dynamics_solution(t, e0, de0, Kp, Kd, derivative: bool = False):
+    """e(t) of e'' + Kd e' + Kp e = 0 [14.25] from e(t0), e'(t0), per joint (k, n); with
+    `derivative`, (e, e') both in closed form."""
     t = np.asarray(t, float) - float(t[0])
     out = np.empty((len(t), len(e0)))
+    dout = np.empty((len(t), len(e0)))
     for j in range(len(e0)):
         E = _expm_2x2(float(Kp[j]), float(Kd[j]), t)
         out[:, j] = E[:, 0, 0] * e0[j] + E[:, 0, 1] * de0[j]
-    return out
+        dout[:, j] = E[:, 1, 0] * e0[j] + E[:, 1, 1] * de0[j]
+    return (out, dout) if derivative else out
 
 
 def impulse_l1(kp: float, kd: float) -> float:

@@ -199,10 +199,7 @@ class RunData:
         Kp, Kd = np.broadcast_to(g["omega"] ** 2, (self.q.shape[1],)), np.broadcast_to(2 * g["xi"] * g["omega"],
                                                                                         (self.q.shape[1],))
         t = self.t
-        ref = C.error_dynamics_solution(t, self.e[0], self.de[0], Kp, Kd)
-        dref = np.gradient(ref, t, axis=0) if len(t) > 2 else np.zeros_like(ref)
-        # e' of the ideal solution in closed form would be exact; the central difference over
-        # the sampling grid is within O(h^2) of it, far below the bound itself
+        ref, dref = C.error_dynamics_solution(t, self.e[0], self.de[0], Kp, Kd, derivative=True)
         w = self.ddq_d + Kd * dref + Kp * ref
         dw = np.abs(np.diff(w, axis=0)).max(axis=0) if len(t) > 1 else np.zeros(len(Kp))
         l1 = np.array([C.impulse_l1(float(a), float(b)) for a, b in zip(Kp, Kd)])

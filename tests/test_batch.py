@@ -155,7 +155,7 @@ def test_ctrl_c_keeps_finished_logs_and_the_summary_and_resume_finishes(tmp_path
     assert proc.returncode == 130
     rows = list(csv.DictReader(open(out / "summary.csv")))
     status = {r["controller.omega"]: r["status"] for r in rows}
-    assert status["10"] == "completed" and "interrupted" in status.values() or "not run" in status.values()
+    assert status["10"] == "completed" and ("interrupted" in status.values() or "not run" in status.values())
     for f in out.glob("*.mcap"):
         assert read_log(f).complete  # the interrupted run finished its log too
     _, jobs, summaries = run_batch(p, out, n_jobs=2, cache_dir=cache, quiet=True)

@@ -157,8 +157,13 @@ def test_unknown_variable_names_close_ones(cache):
         Master(System(MS, 10 * MS, tuple(us), (Connection("clock.y", "a.uu"),)), cache)
 
 
-@pytest.mark.parametrize("mode, what", [(1, "injected fault"), (2, "non-finite output"), (3, "diverged")])
-def test_a_fault_ends_the_run_early_and_keeps_the_outputs(cache, mode, what):
+@pytest.mark.parametrize("mode, what, t_end, last_seen", [
+    (1, "injected fault", 5, 5),       # the step from 5 ms raises: outputs at 5 ms were read
+    (2, "non-finite output", 5, 4),    # the output at 5 ms is NaN: never handed to observers
+    (3, "diverged: |y| = 1161", 9, 9),  # x <- 10 x + 1 from 5 ms: 1161 > 1e3 at 9 ms
+    (4, "diverged: |y| = 1061", 9, 9),  # x <- 10 x - 1: -1061, below -1e3 at 9 ms (both bounds)
+])
+def test_a_fault_ends_the_run_early_and_keeps_the_outputs(cache, mode, what, t_end, last_seen):
     us = [Unit("clock", fmu(cache, units.Clock)),
           Unit("f", fmu(cache, units.Faulty), {"t_fault": 0.005, "mode": mode})]
     trace = Trace()
@@ -167,9 +172,9 @@ def test_a_fault_ends_the_run_early_and_keeps_the_outputs(cache, mode, what):
     res = m.run([trace])
     assert res.status == "ended_early" and what in res.reason
     assert res.unit == "f"
-    assert res.t_end_ns >= 5 * MS
+    assert res.t_end_ns == t_end * MS
     t, _ = trace.series("f", "y")
-    assert t[0] == 0 and t[-1] >= 4 * MS  # the outputs up to the fault were observed
+    assert t[0] == 0 and t[-1] == last_seen * MS  # the outputs up to the fault were observed
 
 
 def test_delay_margin_formula_against_the_exact_sampled_loop():

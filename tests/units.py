@@ -94,7 +94,8 @@ class PD(Block):
 
 
 class Faulty(Block):
-    """Misbehaves from t_fault on: mode 1 raises in doStep, 2 outputs NaN, 3 runs away."""
+    """Misbehaves from t_fault on: mode 1 raises in doStep, 2 outputs NaN, 3 runs away upwards,
+    4 runs away downwards."""
     name, kind, needs_model = "faulty", "test", False
     params = (Param("t_fault", 0.01, 1), Param("mode", 1, 1, integer=True))
     inputs = (Port("u", 1),)
@@ -115,4 +116,6 @@ class Faulty(Block):
                 raise RuntimeError("injected fault")
             if int(self.p["mode"]) == 3:
                 return x * 10 + 1
+            if int(self.p["mode"]) == 4:
+                return x * 10 - 1
         return x + h

@@ -1,0 +1,149 @@
+"""The validator's tolerances recomputed by hand (closed forms, an independent formula) and
+tried at their edge: a log just inside passes, just outside fails. The models it uses are the
+plant's true ones, whatever the controller believed."""
+import numpy as np
+import pinocchio as pin
+import pytest
+from click.testing import CliRunner
+
+from controllers.adaptive import AdaptiveComputedTorque, lyapunov_P
+from controllers.model import RobotModel
+from controllers.robots import robot_spec
+from corpus import scenario_doc
+from pipeline import validate as V
+from pipeline.run import run_scenario
+from pipeline.scenario import Scenario
+
+
+def _rd(tmp_path, cache, doc):
+    log, res = run_scenario(Scenario(doc, "<tol>"), tmp_path, cache_dir=cache)
+    assert res.completed
+    return V.RunData(V.read_log(log)), log
+
+
+def test_zoh_tolerance_is_the_per_step_bound_of_each_step(tmp_path, cache):
+    """h max(|y_k|, |y_k+1|) |u_k+1 - u_k| step by step (not the run's largest |y|)."""
+    rd, _ = _rd(tmp_path, cache, scenario_doc("pd_gravity", "holds", duration=0.2))
+    y, u, h = rd.dq, rd.tau_cmd, np.diff(rd.t)
+    by_hand = np.array([h[k] * max(np.linalg.norm(y[k]), np.linalg.norm(y[k + 1])) * np.linalg.norm(u[k + 1] - u[k])
+                        for k in range(len(h))])
+    assert np.allclose(rd.zoh_tolerance(y), by_hand, rtol=1e-12, atol=0)
+    assert by_hand.max() > 2 * by_hand.min() > 0  # it varies along the run: a global max would differ
+
+
+def test_lyapunov_budget_by_hand_and_at_its_edge(tmp_path, cache):
+    """Regulation (d_ref = 0) from rest: V(0) = 1/2 e0^T Kp e0 exactly, B = V(0) (1e-3 + 2 h max Kp/Kd)
+    + 1e-12 + 1e-9 V(0); a creep of B (1 - 1e-3) passes, of B (1 + 1e-3) fails."""
+    rd, log = _rd(tmp_path, cache, scenario_doc("pd_gravity", "holds", duration=0.5))
+    Kp, Kd = np.array([400.0, 200.0]), np.array([80.0, 30.0])
+    e0 = np.array([-0.05, -0.05])
+    V0 = 0.5 * e0 @ (Kp * e0)
+    B = V0 * (1e-3 + 2e-3 * np.max(Kp / Kd)) + 1e-12 + 1e-9 * V0
+    lyap = rd.lyapunov()
+    assert lyap[0][0] == pytest.approx(V0, rel=1e-12)
+    budget, _ = V._lyapunov_budget({}, rd, lyap[0], str(log), "lyapunov_nonincreasing")
+    assert budget == pytest.approx(B, rel=1e-12)
+    from pipeline import checks as C
+    t = rd.t
+    for scale, ok in ((1 - 1e-3, True), (1 + 1e-3, False)):
+        Vs = V0 - 1e-3 * t + np.where(t >= 0.25, scale * B, 0.0)  # decreasing, but one jump up by scale * B
+        r = C.lyapunov_nonincreasing(t, Vs, np.inf, budget)
+        assert r.passed is ok, (scale, r.detail)
+
+
+def test_error_dynamics_tolerance_by_hand_and_at_its_edge(tmp_path, cache):
+    """Critically damped, regulation from rest: the ideal e(t) = e0 (1 + w t) e^{-w t}, its
+    derivative -e0 w^2 t e^{-w t}; w_cmd = Kd e' + Kp e; the impulse response t e^{-w t} >= 0 has
+    L1 norm 1/w^2. tol = 2 max_k |w_cmd,k+1 - w_cmd,k| / w^2 + 1e-6 (the validator evaluates the
+    ideal solution and its derivative in closed form too, through the 2x2 matrix exponential)."""
+    w = 20.0
+    doc = scenario_doc("computed_torque", "holds", duration=1.0)
+    rd, log = _rd(tmp_path, cache, doc)
+    t = rd.t
+    e0 = -0.05
+    e = e0 * (1 + w * t) * np.exp(-w * t)
+    de = -e0 * w * w * t * np.exp(-w * t)
+    wc = 2 * w * de + w * w * e
+    tol = 2 * np.abs(np.diff(wc)).max() / w ** 2 + 1e-6
+    assert rd.e[0] == pytest.approx([e0, e0], abs=1e-15) and np.all(rd.de[0] == 0)
+    assert V.C.impulse_l1(w * w, 2 * w) == pytest.approx(1 / w ** 2, rel=1e-6)
+    assert rd.zoh_error_floor() == pytest.approx(tol, rel=1e-7)  # e0 = 0.3 - 0.35 in floating point
+    tol = rd.zoh_error_floor()
+    for scale, ok in ((0.999, True), (1.001, False)):
+        rd2 = V.RunData(V.read_log(log))
+        rd2.e = rd2.e.copy()
+        rd2.e[-1] += scale * tol  # at the end the run and the ideal solution are both ~1e-9
+        r = V._run_check("error_dynamics", {}, rd2, None, None, str(log))
+        assert r.passed is ok, (scale, r.detail)
+
+
+def test_the_validator_uses_the_plants_true_model_not_the_controllers_belief(tmp_path, cache):
+    doc = scenario_doc("pd_gravity", "holds", duration=0.5)
+    doc["controller"]["model"] = {"param_error": 0.4}
+    doc["checks"]["energy_balance"] = {}
+    rd, log = _rd(tmp_path, cache, doc)
+    plant = RobotModel(robot_spec("planar2"))
+    assert np.array_equal(rd.plant.chi(), plant.chi())
+    believed = V._model_from_log(V.read_log(log), "controller")
+    assert not np.allclose(believed.chi(), plant.chi())
+    v = {r.check: r for r in V.validate_log(log).results}
+    assert v["energy_balance"].passed is True  # the plant's energy balances with the plant's model
+    rd.plant = believed                         # with the belief it would not
+    assert V._run_check("energy_balance", {}, rd, None, None, str(log)).passed is False
+
+
+def test_the_adaptive_lyapunov_function_carries_the_parameter_error(tmp_path, cache):
+    """[14.88]: V(0) = 1/2 e_r(0)^T A e_r(0) + 1/2 chi~(0)^T F chi~(0), chi~ = chi - chi_hat(0)."""
+    doc = scenario_doc("adaptive_slotine_li", "holds", duration=0.2)
+    doc["controller"]["estimate0"] = 1  # chi_hat(0) = 0 on the adapted (inertial) entries
+    rd, log = _rd(tmp_path, cache, doc)
+    m = RobotModel(robot_spec("planar2"))
+    chi = m.chi()
+    adapted = np.zeros(len(chi), dtype=bool)
+    adapted[:20] = True  # adapt: 2, the 10 inertial parameters of each of the 2 bodies
+    e_r = rd.de[0] + 10.0 * rd.e[0]
+    V0 = 0.5 * e_r @ m.A(rd.q[0]) @ e_r + 0.5 * np.sum(chi[adapted] ** 2 / 0.5)
+    assert rd.lyapunov()[0][0] == pytest.approx(V0, rel=1e-12)
+    assert 0.5 * np.sum(chi[adapted] ** 2 / 0.5) > 10 * 0.5 * e_r @ m.A(rd.q[0]) @ e_r  # the term matters
+
+
+def test_craigs_update_is_the_gradient_of_14_84():
+    """One update: chi_hat+ - chi_hat = h F^-1 Phi(q, dq, ddq)^T A^-1 b^T P x [14.84], with Phi
+    from pinocchio's regressor and P from the Lyapunov equation, computed here."""
+    m = RobotModel(robot_spec("planar2"))
+    law = AdaptiveComputedTorque.create(m.spec if hasattr(m, "spec") else robot_spec("planar2"),
+                                        {"omega": 5.0, "gamma": 0.3})
+    rng = np.random.default_rng(3)
+    u = {"q": rng.uniform(-1, 1, 2), "dq": rng.uniform(-1, 1, 2), "q_d": rng.uniform(-1, 1, 2),
+         "dq_d": rng.uniform(-1, 1, 2), "ddq_d": rng.uniform(-1, 1, 2)}
+    x0 = law.initial_state()
+    h = 1e-3
+    x1 = law.update(0.0, u, x0, h)
+    e, de = u["q_d"] - u["q"], u["dq_d"] - u["dq"]
+    P = lyapunov_P(np.full(2, 25.0), np.full(2, 10.0), np.ones(2))
+    for j in range(2):  # the Lyapunov equation itself
+        a = np.array([[0.0, 1.0], [-25.0, -10.0]])
+        assert np.allclose(a.T @ P[j] + P[j] @ a, -np.eye(2), atol=1e-12)
+    bPx = P[:, 1, 0] * e + P[:, 1, 1] * de
+    A = pin.crba(m.model, m.data, u["q"])
+    A = np.triu(A) + np.triu(A, 1).T
+    Y = pin.computeJointTorqueRegressor(m.model, m.data, u["q"], u["dq"], np.zeros(2))  # ddq estimate: 0 at first
+    grad = Y.T @ np.linalg.solve(A, bPx)
+    d = (x1 - x0)[:20]
+    assert np.allclose(d, h * 0.3 * grad, rtol=1e-9, atol=1e-15)
+    assert np.abs(d).max() > 0
+
+
+def test_a_check_that_raises_is_a_validator_error_never_a_skip(tmp_path, cache, monkeypatch):
+    log, _ = run_scenario(Scenario(scenario_doc("pd_gravity", "holds", duration=0.2), "<tol>"), tmp_path, cache_dir=cache)
+
+    def broken(*a, **k):
+        raise IndexError("index 7 is out of bounds")
+
+    monkeypatch.setattr(V.C, "converges", broken)
+    rep = V.validate_log(log)
+    r = next(c for c in rep.results if c.check == "converges")
+    assert r.passed is False and "ERROR" in r.detail and rep.error and not rep.passed
+    from pipeline.cli import main
+    out = CliRunner().invoke(main, ["validate", str(log)])
+    assert out.exit_code == 1 and "could not run: IndexError: index 7 is out of bounds" in out.output
