@@ -1,0 +1,179 @@
+"""Every field of every check's result on inputs small enough to work out by hand: the verdict,
+the margin and its unit, the worst and the first time, the values, and the sentence a user
+reads (the numbers in it are the hand-computed ones)."""
+import math
+
+import numpy as np
+import pytest
+
+from pipeline import checks as C
+
+
+def same(r, passed, margin, t_worst, t_first, unit, detail, values=None):
+    assert r.passed is passed
+    if margin is None:
+        assert math.isnan(r.margin)
+    else:
+        assert r.margin == pytest.approx(margin, abs=1e-12)
+    assert r.t_worst == (None if t_worst is None else pytest.approx(t_worst, abs=1e-12))
+    assert r.t_first == (None if t_first is None else pytest.approx(t_first, abs=1e-12))
+    assert r.unit == unit
+    assert r.detail == detail
+    for k, v in (values or {}).items():
+        assert r.values[k] == pytest.approx(v, abs=1e-12), k
+
+
+T4 = np.array([0.0, 1.0, 2.0, 3.0])
+
+
+def test_lyapunov_nonincreasing_by_hand():
+    # dV = [-1, 0.5, -1.5]: the second step rises 0.5 against a tolerance of 0.1
+    r = C.lyapunov_nonincreasing(T4, [3, 2, 2.5, 1], 0.1, 1.0, zoh=[0.0, 0.2, 0.0], unit="J")
+    same(r, False, -0.4, 2.0, 2.0, "J",
+         "FAIL: worst increase 0.5 J at t = 2 s (V(0) = 3); increases add up to 0.5 (allowed 1); 33.33% of steps "
+         "above their tolerance; first violation at t = 2 s; the zero-order hold explains up to 0.2 of the worst "
+         "increase", {"worst_increase": 0.5, "fraction_violating": 1 / 3, "total_increase": 0.5, "budget": 1.0,
+                      "V0": 3.0})
+    r = C.lyapunov_nonincreasing(T4, [3, 2, 2.05, 1], 0.1, 1.0, zoh=[0.0, 0.2, 0.0], unit="J")
+    same(r, True, 0.05, 2.0, None, "J",
+         "holds: worst increase 0.05 J at t = 2 s (V(0) = 3); increases add up to 0.05 (allowed 1); 0.00% of steps "
+         "above their tolerance; the zero-order hold explains up to 0.05 of the worst increase")
+    # a creep: each step +0.5, at its tolerance 0.5 (allowed), the total 1.5 beyond the budget 1.2 from t = 3 s
+    r = C.lyapunov_nonincreasing(T4, [1, 1.5, 2, 2.5], 0.5, 1.2)
+    same(r, False, -0.3, 1.0, 3.0, "",
+         "FAIL: worst increase 0.5 at t = 1 s (V(0) = 1); increases add up to 1.5 (allowed 1.2); 0.00% of steps "
+         "above their tolerance; first violation at t = 3 s", {"total_increase": 1.5})
+    assert C.lyapunov_nonincreasing(T4, [1, 1.5, 2, 2.5], 0.5, 1.5).passed is True  # at the budget: allowed
+    # the per-step tolerance is capped by the budget
+    assert C.lyapunov_nonincreasing(T4, [1, 1.6, 1.6, 1.6], 10.0, 0.5).passed is False
+    assert C.lyapunov_nonincreasing([0.0], [1.0], 0.0).passed is None
+
+
+def test_vdot_bound_by_hand():
+    # residuals |dV - h (Vdot_k + Vdot_k+1) / 2| = |-1 + 1|, |-0.5 + 0.75| = 0, 0.25
+    r = C.vdot_bound([0, 1, 2], [2, 1, 0.5], [-1, -1, -0.5], 0.1, 1.0, unit="J")
+    same(r, False, -0.15, 2.0, 2.0, "J",
+         "FAIL: worst |dV - integral of V_dot| = 0.25 J (tolerance 0.1) at t = 2 s; residuals add up to 0.25 "
+         "(allowed 1); 50.00% of steps above; first violation at t = 2 s",
+         {"worst_residual": 0.25, "fraction_violating": 0.5, "total_residual": 0.25, "budget": 1.0})
+    r = C.vdot_bound([0, 1, 2], [2, 1, 0.5], [-1, -1, -0.5], 0.3, 1.0)
+    same(r, True, 0.05, 2.0, None, "",
+         "holds: worst |dV - integral of V_dot| = 0.25 (tolerance 0.3) at t = 2 s; residuals add up to 0.25 "
+         "(allowed 1); 0.00% of steps above")
+    assert C.vdot_bound([0, 1, 2], [2, 1, 0.5], [-1, -1, -0.5], 0.3, 0.2).passed is False  # the total counts
+    assert C.vdot_bound([0.0], [1.0], [0.0], 0.0).passed is None
+
+
+E4 = np.array([[1.0, 0.0], [0.5, -0.2], [0.01, -0.03], [0.001, 0.002]])
+
+
+def test_converges_by_hand():
+    r = C.converges(T4, E4, 0.02, 2.0, ["a", "b"])
+    same(r, False, -0.01, 2.0, 2.0, "rad",
+         "FAIL: max |e| after 2 s = 0.03 rad (joint b) (eps 0.02 rad) at t = 2 s; first violation at t = 2 s",
+         {"max_error_after_settle": 0.03})
+    r = C.converges(T4, E4, 0.05, 2.0, ["a", "b"])
+    same(r, True, 0.02, 2.0, None, "rad", "holds: max |e| after 2 s = 0.03 rad (joint b) (eps 0.05 rad) at t = 2 s")
+    r = C.converges(T4, E4, 0.05, 5.0)
+    assert r.passed is None and r.detail == "the log ends at 3 s, before t_settle = 5 s"
+    assert C.converges(T4, E4, 0.02, 3.0).passed is True  # t_settle itself is included
+
+
+def test_exponential_rate_by_hand():
+    t = np.linspace(0.0, 3.0, 301)
+    r = C.exponential_rate(t, np.exp(-2 * t), 1.5)  # fitted until |e| <= 1%: t = 2.31 s
+    same(r, True, 0.5, None, None, "1/s",
+         "holds: fitted decay rate of the envelope of |e| 2 1/s (required >= 1.5) over [0, 2.31] s", {"rate": 2.0})
+    assert C.exponential_rate(t, np.exp(-2 * t), 2.5).passed is False
+    grow = C.exponential_rate(t, 0.1 * np.exp(t), 0.0)
+    assert grow.passed is False and abs(grow.values["rate"]) < 1e-9
+    assert grow.detail.endswith("1/s (required >= 0) over [0, 3] s; |e| grows from 0.1 to 2.01 rad")
+    late = C.exponential_rate(t, np.exp(-2 * t) + 1e-3 * np.exp(2 * t), 0.0)
+    assert late.passed is False and late.detail.endswith(
+        "; |e| grows again at the end: peak 0.406 rad in the last third against 0.143 rad before")
+    r = C.exponential_rate(t, np.zeros_like(t), 1.0, floor=1e-3)
+    same(r, True, 1e-3, 0.0, None, "rad", "holds: |e(0 s)| = 0 rad is at the floor 0.001 rad (nothing to fit); "
+         "|e| then reaches 0 rad", {"peak": 0.0})
+    r = C.exponential_rate(t, np.where(t > 1, 0.01, 0.0), 1.0, floor=1e-3)
+    same(r, False, 1e-3 - 0.01, 1.01, 1.01, "rad", "FAIL: |e(0 s)| = 0 rad is at the floor 0.001 rad (nothing to "
+         "fit); |e| then reaches 0.01 rad", {"peak": 0.01})
+    assert C.exponential_rate(t, np.exp(-2 * t), 1.5, t_from=5.0).passed is None
+    r = C.exponential_rate(t, np.exp(-2 * (t - 1).clip(0)), 1.5, t_from=1.0)  # fitted from t_from on
+    assert r.passed and r.values["rate"] == pytest.approx(2.0, rel=1e-9)
+
+
+def test_error_dynamics_by_hand():
+    """e'' + 4 e' + 4 e = 0 from e = 1, e' = 0: e = (1 + 2 t) e^{-2 t}."""
+    t = np.array([0.0, 0.5, 1.0])
+    ref = (1 + 2 * t) * np.exp(-2 * t)
+    e = (ref + np.array([0.0, 0.1, 0.0]))[:, None]
+    r = C.error_dynamics(t, e, np.zeros_like(e), np.array([4.0]), np.array([4.0]), 0.05, names=["j1"])
+    same(r, False, -0.05, 0.5, 0.5, "rad",
+         "FAIL: max deviation from the solution of [14.25] 0.1 rad (joint j1) (10.00% of |e(0)|; tolerance 0.05 rad) "
+         "at t = 0.5 s; first violation at t = 0.5 s", {"max_deviation": 0.1})
+    r = C.error_dynamics(t, e, np.zeros_like(e), np.array([4.0]), np.array([4.0]), 0.2, names=["j1"], eq="[14.30]")
+    same(r, True, 0.1, 0.5, None, "rad", "holds: max deviation from the solution of [14.30] 0.1 rad (joint j1) "
+         "(10.00% of |e(0)|; tolerance 0.2 rad) at t = 0.5 s")
+    # from a given origin: e(t0 = -0.5) = 1, e' = 0, evaluated at t = 0, 0.5, 1
+    r = C.error_dynamics(t, ((1 + 2 * (t + 0.5)) * np.exp(-2 * (t + 0.5)))[:, None], np.zeros((3, 1)),
+                         np.array([4.0]), np.array([4.0]), 1e-12, e0=[1.0], de0=[0.0], t0=-0.5)
+    assert r.passed is True
+
+
+def test_energy_balance_passivity_skew_by_hand():
+    r = C.energy_balance([0, 1, 2], [10, 11, 11.5], [1, 0.6], [0, 0], 0.05)
+    same(r, False, -0.05, 2.0, 2.0, "J", "FAIL: max |H(t) - H(0) - (work in - friction losses)| = 0.1 J "
+         "(tolerance 0.05 J) at t = 2 s; first violation at t = 2 s")
+    r = C.energy_balance([0, 1, 2], [10, 11, 11.5], [1, 0.6], [0, 0.1], 0.05)
+    same(r, True, 0.05, 0.0, None, "J", "holds: max |H(t) - H(0) - (work in - friction losses)| = 0 J (tolerance "
+         "0.05 J) at t = 0 s")
+    r = C.passivity([0, 1, 2], [[-1.0], [-1.0], [0.0]], [[1.0], [1.0], [0.0]], 0.5, 0.0, eq="[14.64]")
+    # integral of y . out: 0, -1, -1.5 (trapezoid): min -1.5 at t = 2 < -0.5
+    same(r, False, -1.0, 2.0, 1.0, "J", "FAIL: [14.64]: min over t of the integral of the block's input . output = "
+         "-1.5 J < -beta = -0.5 J (tolerance 0 J) at t = 2 s; first violation at t = 1 s",
+         {"beta": 0.5, "min_integral": -1.5})
+    r = C.skew_symmetry([0, 1], [1e-7, 2e-7], [1.0, 1.0], 1e-6)
+    same(r, True, 8e-7, 1.0, None, "1 (relative)",
+         "holds: max |x^T (A_dot - 2C) x| / (|x|^2 |A_dot|) = 2e-07 (tolerance 1e-06)")
+    assert C.skew_symmetry([0, 1], [1e-7, -2e-7], [1.0, 0.5], 3e-7).passed is False  # |.| / scale
+
+
+def test_bounded_and_no_overshoot_by_hand():
+    t = [0.0, 1.0, 2.0]
+    tau = np.array([[1.0, 2.0], [3.0, -4.0], [0.0, 1.0]])
+    e = np.array([[0.1, 0.0], [0.2, 0.0], [0.05, 0.0]])
+    r = C.bounded(t, {"|tau|": (tau, 5.0), "|e|": (e, 0.5)}, ["j1", "j2"])
+    same(r, True, 0.2, 1.0, None, "1 - value/bound", "holds: largest |tau| (joint j2) at 80.0% of its bound "
+         "(t = 1 s)", {"worst_ratio": 0.8})
+    r = C.bounded(t, {"|tau|": (tau, 3.0), "|e|": (e, 0.5)}, ["j1", "j2"])
+    same(r, False, 1 - 4 / 3, 1.0, 1.0, "1 - value/bound", "FAIL: exceeds its bound: |tau| (joint j2) at 133.3% "
+         "of its bound (t = 1 s); first violation at t = 1 s")
+    r = C.bounded(t, {"|tau|": (tau, 5.0), "|e|": (e, 0.1)}, ["j1", "j2"])  # e is the worst: 200% at t = 1
+    assert r.passed is False and r.detail.startswith("FAIL: exceeds its bound: |e| (joint j1) at 200.0%")
+    assert r.t_first == 1.0
+    bad = tau.copy()
+    bad[2, 0] = np.nan
+    r = C.bounded(t, {"|tau|": (bad, 5.0)})
+    same(r, False, -np.inf, 2.0, 2.0, "1 - value/bound", "FAIL: |tau| is not finite at t = 2 s")
+    q = np.array([[0.0, 0.0], [0.5, 1.02], [1.0, 1.0]])
+    r = C.no_overshoot(t, q, [0.0, 0.0], [1.0, 1.0], 0.01, ["j1", "j2"])
+    same(r, False, -0.01, 1.0, 1.0, "fraction of the move",
+         "FAIL: largest overshoot 2% of the move (joint j2; tolerance 1%); first violation at t = 1 s",
+         {"worst_overshoot": 0.02})
+    r = C.no_overshoot(t, -q, [0.0, 0.0], [-1.0, -1.0], 0.05)  # moving down: the same overshoot
+    same(r, True, 0.03, 1.0, None, "fraction of the move", "holds: largest overshoot 2% of the move (joint 2; "
+         "tolerance 5%)")
+    assert C.no_overshoot(t, q, [1.0, 1.0], [1.0, 1.0], 0.01).passed is None
+
+
+def test_impulse_l1_and_the_matrix_exponential_by_hand():
+    # critically damped: t e^{-w t}, L1 = 1/w^2; underdamped rings: L1 > 1/kp
+    assert C.impulse_l1(100.0, 20.0) == pytest.approx(0.01, rel=1e-6)
+    assert C.impulse_l1(100.0, 5.0) > 0.011
+    t = np.array([0.0, 0.3])
+    E = C._expm_2x2(9.0, 10.0, t)  # eigenvalues -1, -9: e^{a t} in closed form
+    a = np.array([[0.0, 1.0], [-9.0, -10.0]])
+    V = np.array([[1.0, 1.0], [-1.0, -9.0]])
+    ref = V @ np.diag(np.exp(np.array([-1.0, -9.0]) * 0.3)) @ np.linalg.inv(V)
+    assert np.allclose(E[0], np.eye(2), atol=1e-15) and np.allclose(E[1], ref, atol=1e-14)
+    assert np.allclose(a @ ref, ref @ a, atol=1e-13)
