@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test install gate bench clean
+.PHONY: demo test install gate bench mutate clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,14 @@ test: $(STAMP)
 ## bench: the closed-loop benchmark (the reference FMU loop vs Drake and the bare loop); then benchmarks/update_readme.py
 bench: $(STAMP)
 	$(BIN)/python benchmarks/closed_loop.py
+
+## mutate: mutation testing of the validator's core (not part of CI's time); report in docs/mutation.md
+mutate: $(STAMP)
+	$(BIN)/python -m pip install --quiet "mutmut>=3.3,<4"
+	rm -rf mutants
+	MOCOSIM_CLEAN_EXIT=0 $(BIN)/mutmut run
+	$(BIN)/python scripts/mutation_report.py > docs/mutation.md
+	@head -12 docs/mutation.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -286,7 +286,7 @@ def bounded(t, named: dict[str, tuple[np.ndarray, float]], names=None) -> CheckR
     t = np.asarray(t, float)
     worst_name, worst_ratio, worst_t, t_first = "", -np.inf, None, None
     for name, (values, bound) in named.items():
-        m = _norm_rows(values) if np.ndim(values) else np.abs(values)
+        m = _norm_rows(values)
         va = np.abs(np.asarray(values, float))
         if names is not None and va.ndim == 2 and va.shape[1] == len(names) and np.isfinite(va).all():
             k = int(np.argmax(m))

@@ -14,7 +14,5 @@ trajectory:
   q_goal: [0.5, -0.3, 0.4, -1.8, 0.3, 1.9, 0.2]
   t_start: 0.2
   T: 1.2
-checks:
-  error_dynamics: {tol: 2.0e-4}  # [14.31] linearises only as far as A(q_d) = A(q): a looser bound
-  exponential_rate: false   # e(0) = 0: nothing to decay from
-  converges: {eps: 1.0e-3, t_settle: 0.5}
+checks:                     # the a priori tolerances; from e(0) = 0 the rate claim is that |e| stays
+  converges: {eps: 1.0e-3, t_settle: 0.5}   # at the hold's floor

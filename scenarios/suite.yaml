@@ -15,8 +15,12 @@ runs:
     name: panda_pd_gravity_tuned_omega_80
     set: {controller.omega: 80, duration: 0.5}
     expect: {run: ended_early, lyapunov_nonincreasing: fail, vdot_bound: fail, converges: fail, bounded: fail}
-  - scenario: puma560_pd_differentiated.yaml   # friction and a differentiated encoder: no V_dot identity
-    expect: {vdot_bound: fail}
+  - scenario: puma560_pd_differentiated.yaml   # friction and a differentiated encoder: no V_dot identity; V
+    expect: {vdot_bound: fail}                 # still decreases, thanks to the friction's dissipation
+  - scenario: puma560_pd_differentiated.yaml   # without friction the differentiated velocity breaks V_dot <= 0:
+    name: puma560_pd_differentiated_no_friction   # the proof needs the measured q_dot
+    set: {plant.friction: 0, checks: {converges: false}}
+    expect: {lyapunov_nonincreasing: fail, vdot_bound: fail}
   # task space
   - scenario: panda_task_pid.yaml
   - scenario: ur5_task_joint_pid.yaml
@@ -46,6 +50,10 @@ runs:
   - scenario: planar2_computed_torque.yaml
   - scenario: panda_ct_position.yaml
   - scenario: panda_ct_predictive.yaml
+  - scenario: panda_ct_predictive.yaml         # [14.31] puts A(q_d), H(q_d, q_d') for A(q), H(q, q'): exact on the
+    name: panda_ct_predictive_offset           # trajectory only; from 0.05 rad off it, e no longer obeys [14.25]
+    set: {plant.q0: [0.05, -0.735, 0.05, -2.306, 0.05, 1.621, 0.835]}
+    expect: {error_dynamics: fail}
   - scenario: panda_ct_unknown_payload.yaml    # a 3 kg payload the model lacks: [14.28], not [14.25]
     expect: {error_dynamics: fail, exponential_rate: fail}   # e(0) = 0, and e grows: not exponentially stable
   # passivity-based and Lyapunov-based

@@ -9,7 +9,14 @@ import pytest
 from pipeline import checks as C
 
 
+NAMES = {"exponential_rate": "at the floor", "bounded  ": "is not finite", "lyapunov_nonincreasing": "worst increase", "vdot_bound": "integral of V_dot", "converges": "max |e| after",
+         "exponential_rate ": "decay rate", "error_dynamics": "deviation", "energy_balance": "H(t) - H(0)",
+         "passivity": "block's input", "skew_symmetry": "A_dot - 2C", "bounded": "bound", "no_overshoot": "overshoot"}
+
+
 def same(r, passed, margin, t_worst, t_first, unit, detail, values=None):
+    name = next(k for k, words in NAMES.items() if words in detail)
+    assert r.check == name.strip()
     assert r.passed is passed
     if margin is None:
         assert math.isnan(r.margin)
@@ -177,3 +184,98 @@ def test_impulse_l1_and_the_matrix_exponential_by_hand():
     ref = V @ np.diag(np.exp(np.array([-1.0, -9.0]) * 0.3)) @ np.linalg.inv(V)
     assert np.allclose(E[0], np.eye(2), atol=1e-15) and np.allclose(E[1], ref, atol=1e-14)
     assert np.allclose(a @ ref, ref @ a, atol=1e-13)
+
+
+def test_skips_name_their_check_and_say_why():
+    for r, name, why in [
+        (C.lyapunov_nonincreasing([0.0], [1.0], 0.0), "lyapunov_nonincreasing", "fewer than two samples"),
+        (C.vdot_bound([0.0], [1.0], [0.0], 0.0), "vdot_bound", "fewer than two samples"),
+        (C.converges(T4, E4, 0.05, 5.0), "converges", "the log ends at 3 s, before t_settle = 5 s"),
+        (C.exponential_rate(T4, E4, 1.0, t_from=3.0), "exponential_rate", "the log ends before t_from = 3 s"),
+        (C.no_overshoot(T4, np.zeros((4, 2)), [1.0, 1.0], [1.0, 1.0], 0.01), "no_overshoot", "no joint moves"),
+        (C.skipped("bounded", "because"), "bounded", "because"),
+    ]:
+        assert (r.check, r.passed, r.detail, r.verdict) == (name, None, why, "skip")
+
+
+def test_every_tolerance_is_inclusive_at_its_edge():
+    """A value exactly at its tolerance holds (the claims say <=), a hair above fails."""
+    assert C.converges(T4, E4, 0.03, 2.0).passed is True
+    assert C.converges(T4, E4, 0.03, 2.0).t_first is None
+    assert C.converges(T4, E4, 0.03 - 1e-15, 2.0).passed is False
+    assert C.converges(T4, E4, 0.03, 2.0 + 1e-13).passed is True  # t_settle a rounding above a sample: included
+    t = np.array([0.0, 0.5, 1.0])
+    ref = ((1 + 2 * t) * np.exp(-2 * t))[:, None]
+    e = ref + np.array([[0.0], [0.125], [0.0]])
+    dev = float(np.abs(e - C.error_dynamics_solution(t, e[0], [0.0], [4.0], [4.0])).max())
+    r = C.error_dynamics(t, e, np.zeros_like(e), np.array([4.0]), np.array([4.0]), dev)
+    assert r.passed is True and r.t_first is None
+    assert C.error_dynamics(t, e, np.zeros_like(e), np.array([4.0]), np.array([4.0]), dev * (1 - 1e-12)).passed is False
+    r = C.energy_balance([0, 1, 2], [10, 11, 11.5], [1, 0.625], [0, 0], 0.125)  # |resid| = 0.125 exactly
+    assert r.passed is True and r.t_first is None
+    assert C.skew_symmetry([0, 1], [0.25, 0.5], [1.0, 1.0], 0.5).passed is True
+    r = C.bounded([0, 1], {"|tau|": (np.array([[1.0], [4.0]]), 4.0)})
+    assert r.passed is True and r.t_first is None and r.margin == 0.0
+    r = C.vdot_bound([0, 1, 2], [2, 1, 0.5], [-1, -1, -0.5], 0.25, 0.25)  # residual = tolerance = total = budget
+    assert r.passed is True and r.t_first is None and r.values["fraction_violating"] == 0.0
+    assert r.detail.endswith("residuals add up to 0.25 (allowed 0.25); 0.00% of steps above")
+    r = C.passivity([0, 1, 2], [[-1.0], [-1.0], [0.0]], [[1.0], [1.0], [0.0]], 1.0, 0.5)  # -1.5 + 1 + 0.5 = 0
+    assert r.passed is True and r.t_first is None and r.margin == 0.0
+
+
+def test_the_sentences_of_failures():
+    r = C.skew_symmetry([0, 1], [1e-7, 2e-7], [1.0, 1.0], 1e-7)
+    same(r, False, -1e-7, 1.0, None, "1 (relative)",
+         "FAIL: max |x^T (A_dot - 2C) x| / (|x|^2 |A_dot|) = 2e-07 (tolerance 1e-07)")
+    r = C.passivity([0, 1, 2], [[-1.0], [-1.0], [0.0]], [[1.0], [1.0], [0.0]], 2.0, 0.0)
+    same(r, True, 0.5, 2.0, None, "J", "holds: [14.64]: min over t of the integral of the block's input . output = "
+         "-1.5 J >= -beta = -2 J (tolerance 0 J) at t = 2 s")
+    r = C.passivity([0, 1, 2], [[1.0], [np.nan], [0.0]], [[1.0], [1.0], [0.0]], 2.0, 0.0)
+    assert r.passed is False and r.values["min_integral"] == -np.inf  # a non-finite integral is no pass
+    r = C.passivity([0, 1, 2], [[-1.0], [-1.0], [0.0]], [[1.0], [1.0], [0.0]], 0.5, 0.75)  # t_first with the tol
+    assert r.passed is False and r.t_first == 2.0
+    r = C.energy_balance([0, 1, 2], [10, 11, 11.5], [1, 0.5], [0, 0], 0.0)
+    assert r.t_first is None and r.passed is True and r.margin == 0.0  # 1.5 = 1 + 0.5: no residual at all
+    t = np.arange(9.0)
+    e = np.array([1, .9, .8, .45, .4, .3, .35, .45, .5])
+    env = np.array([1, .9, .8, .5, .5, .5, .5, .5, .5])
+    fitted = -np.polyfit(t, np.log(env), 1)[0]
+    r = C.exponential_rate(t, e, 0.0)
+    same(r, False, fitted, None, None, "1/s", f"FAIL: fitted decay rate of the envelope of |e| {fitted:.3g} 1/s "
+         "(required >= 0) over [0, 8] s; |e| grows again at the end: peak 0.5 rad in the last third against 0.45 rad "
+         "before", {"rate": fitted})
+    r = C.exponential_rate(t, np.array([0.5, 0.4, 0.3, 0.2, 0.1, 0.1, 0.1, 0.2, 0.6]), 0.0)
+    assert r.passed is False and r.detail.endswith("; |e| grows from 0.5 to 0.6 rad")
+    r = C.exponential_rate(t, np.full(9, 0.3), 0.0)  # flat: a rate of 0 >= 0, no growth anywhere
+    assert r.passed is True and r.values["rate"] == pytest.approx(0.0, abs=1e-12)
+    r = C.exponential_rate(T4, np.array([1.0, 0.001, 0.0001, 0.0]), 1.0)  # below 1% after one step: two samples
+    same(r, True, np.log(1000.0) - 1.0, None, None, "1/s",
+         "holds: fitted decay rate of the envelope of |e| 6.91 1/s (required >= 1) over [0, 1] s",
+         {"rate": np.log(1000.0)})
+    r = C.exponential_rate(T4, np.array([1.0, np.nan, 0.5, 0.2]), 1.0)
+    assert r.passed is False and r.values["rate"] == -np.inf
+    r = C.exponential_rate(T4, np.array([1e-3, 5e-4, 0.0, 0.0]), 1.0, floor=1e-3)  # at the floor exactly
+    same(r, True, 0.0, 0.0, None, "rad", "holds: |e(0 s)| = 0.001 rad is at the floor 0.001 rad (nothing to fit); "
+         "|e| then reaches 0.001 rad", {"peak": 1e-3})
+    assert math.isnan(r.values["rate"])
+    r = C.exponential_rate(T4, np.array([1e-3, 2e-3, 0.0, 0.0]), 1.0, floor=1e-3)
+    assert r.passed is False and r.t_first == 1.0 and r.values["peak"] == 2e-3
+
+
+def test_overshoot_relative_to_each_move_and_bounds_by_joint():
+    t = [0.0, 1.0, 2.0]
+    q = np.array([[0.0, 0.0], [1.0, 2.04], [2.0, 2.0]])
+    r = C.no_overshoot(t, q, [0.0, 0.0], [2.0, 2.0], 0.01, ["j1", "j2"])  # 0.04 past a move of 2: 2%
+    same(r, False, -0.01, 1.0, 1.0, "fraction of the move", "FAIL: largest overshoot 2% of the move (joint j2; "
+         "tolerance 1%); first violation at t = 1 s", {"worst_overshoot": 0.02})
+    r = C.no_overshoot(t, np.array([[0.0, 5.0], [1.0, 5.5], [2.0, 6.0]]), [0.0, 5.0], [2.0, 5.0], 0.01)
+    assert r.passed is True and r.values["worst_overshoot"] == 0.0  # the joint that does not move is not judged
+    assert C.no_overshoot(t, np.array([[0.0], [1.0], [np.nan]]), [0.0], [2.0], 0.01).passed is False
+    r = C.bounded(t, {"|tau|": (np.array([[1.0, 2.0], [3.0, 0.0], [1.0, 3.9]]), 4.0)}, ["j1", "j2"])
+    assert r.detail == "holds: largest |tau| (joint j2) at 97.5% of its bound (t = 2 s)"
+    r = C.bounded(t, {"|a|": (np.array([5.0, 1.0, 1.0]), 4.0), "|b|": (np.array([1.0, 6.0, 1.0]), 4.0)})
+    assert r.detail.startswith("FAIL: exceeds its bound: |b| at 150.0%") and r.t_first == 0.0  # the earliest of both
+    r = C.bounded(t, {"|a|": (np.array([5.0, 1.0, 1.0]), 4.0), "|b|": (np.array([1.0, 5.0, 1.0]), 4.0)})
+    assert r.detail.startswith("FAIL: exceeds its bound: |a| at 125.0%")  # a tie: the first named
+    r = C.bounded(t, {"|a|": (np.array([5.0, 1.0, 1.0]), 0.0)})
+    assert r.passed is True and r.values["worst_ratio"] == 0.0  # a bound of 0: not judged (ratio 0)
