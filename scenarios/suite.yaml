@@ -52,7 +52,7 @@ runs:
   - scenario: panda_ct_predictive.yaml
   - scenario: panda_ct_predictive.yaml         # [14.31] puts A(q_d), H(q_d, q_d') for A(q), H(q, q'): exact on the
     name: panda_ct_predictive_offset           # trajectory only; from 0.05 rad off it, e no longer obeys [14.25]
-    set: {plant.q0: [0.05, -0.735, 0.05, -2.306, 0.05, 1.621, 0.835]}
+    set: {plant.q0: [0.05, -0.735, 0.05, -2.306, 0.05, 1.621, 0.835], trajectory.q_start: home}
     expect: {error_dynamics: fail}
   - scenario: panda_ct_unknown_payload.yaml    # a 3 kg payload the model lacks: [14.28], not [14.25]
     expect: {error_dynamics: fail, exponential_rate: fail}   # e(0) = 0, and e grows: not exponentially stable

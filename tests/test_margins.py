@@ -1,0 +1,59 @@
+"""The delay margins against independent evidence: the closed-form phase-margin estimate, the
+exact spectral radius of the sampled loop, and the two sampled-loop implementations."""
+import math
+
+import numpy as np
+import pytest
+
+from pipeline import margins as M
+
+
+def radius(kp, kd, h, delay):
+    return float(np.max(np.abs(np.linalg.eigvals(M.sampled_loop_matrix(kp, kd, h, delay)))))
+
+
+def test_the_continuous_estimate_in_closed_form():
+    kp, kd = 400.0, 40.0
+    wc = math.sqrt((kd ** 2 + math.sqrt(kd ** 4 + 4 * kp ** 2)) / 2)
+    assert abs(wc ** 4 - (kp ** 2 + kd ** 2 * wc ** 2)) < 1e-6 * wc ** 4   # |Kp + j Kd w_c| = w_c^2
+    assert M.delay_margin(kp, kd) == pytest.approx(math.atan2(kd * wc, kp) / wc, rel=1e-15)  # no hold: h = 0
+    assert M.delay_margin(kp, kd, 2e-3) == pytest.approx(M.delay_margin(kp, kd) - 1e-3, rel=1e-15)
+    assert M.delay_margin_omega(20.0, 0.5, 1e-3) == M.delay_margin(400.0, 20.0, 1e-3)  # Kd = 2 xi omega
+
+
+@pytest.mark.parametrize("kp, kd, h", [(400.0, 40.0, 1e-3), (2500.0, 70.0, 1e-3), (225.0, 45.0, 2e-3)])
+def test_the_sampled_margin_is_where_the_spectral_radius_crosses_one(kp, kd, h):
+    L = M.sampled_delay_margin(kp, kd, h)
+    assert radius(kp, kd, h, L - 2e-6) < 1.0 < radius(kp, kd, h, L + 2e-6)
+    assert all(radius(kp, kd, h, x) < 1.0 for x in np.linspace(0.0, L - 1e-5, 40))  # stable all the way below
+    fine = M.sampled_delay_margin(kp, kd, h, resolution=1e-9)
+    assert abs(fine - L) <= 1e-6  # the default resolution: 1 us
+
+
+def test_unstable_without_delay_and_the_two_sampled_loops_agree_on_integer_delays():
+    assert M.sampled_delay_margin(1e8, 10.0, 1e-3) == 0.0  # gains far too high for the period
+    for d in (0, 1, 3):
+        for kd in (20.0, 60.0):
+            # the critical Kp of each implementation, by bisection: the same to 1e-6 relative
+            def crit(stable):
+                lo, hi = 1.0, 1e7
+                while hi / lo > 1 + 1e-9:
+                    mid = math.sqrt(lo * hi)
+                    lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+                return lo
+            a = crit(lambda kp: M.sampled_stable(kp, kd, 1e-3, d))
+            b = crit(lambda kp: radius(kp, kd, 1e-3, d * 1e-3) < 1.0)
+            assert a == pytest.approx(b, rel=1e-6), (d, kd)
+
+
+def test_a_fractional_delay_splits_the_step():
+    """Half a period of delay: over [t_k, t_k + h/2] the previous command acts, then the new
+    one: x_{k+1} = x + h v + (h^2/8 + h^2/4) u_{k-1} + h^2/8 u_k (the first command's velocity
+    gain still moves x over the second half), v_{k+1} = v + h/2 u_{k-1} + h/2 u_k."""
+    h = 1e-3
+    Mx = M.sampled_loop_matrix(100.0, 20.0, h, h / 2)
+    assert Mx.shape == (3, 3)
+    u_k = np.array([-100.0, -20.0, 0.0])
+    assert np.allclose(Mx[0], [1, h, 0] + h * h / 8 * u_k + np.array([0, 0, 3 * h * h / 8]), atol=1e-15)
+    assert np.allclose(Mx[1], [0, 1, 0] + h / 2 * u_k + np.array([0, 0, h / 2]), atol=1e-15)
+    assert np.allclose(Mx[2], u_k, atol=0)
