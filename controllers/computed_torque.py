@@ -59,7 +59,7 @@ class ComputedTorquePosition(ComputedTorque):
     name = "computed_torque_position"
     title = "Computed torque, position (regulation) scheme"
     equations = "[14.22] [14.29] [14.30]"
-    claims = ("converges", "bounded")
+    claims = ("error_dynamics", "exponential_rate", "converges", "bounded")  # [14.30]: globally exponentially stable
 
     def w(self, u, x):
         e, de = self.errors(u)

@@ -30,8 +30,9 @@ _PD_D = Claim("[14.55]-[14.56]", "with Q(q_d) instead of Q(q) the system is stil
 _CT = Claim("[14.22]-[14.26]", "with perfect modelling the error obeys e'' + Kd e' + Kp e = 0 [14.25], decoupled, "
             "with Kp = omega^2, Kd = 2 xi omega [14.26]: e -> 0 exponentially", "exact model (A_hat = A, H_hat = H), "
             "no disturbance")
-_CT_POS = Claim("[14.29]-[14.30]", "the position-error scheme gives the closed-loop error equation [14.30]",
-                "exact model")
+_CT_POS = Claim("[14.29]-[14.30]", "q'' + Kd q' + Kp q = Kp q_d [14.30], decoupled: \"the solution q(t) is "
+                "globally exponentially stable\" (for a constant q_d, e = q_d - q obeys [14.25])", "exact model; "
+                "regulation (q_d constant) for the error dynamics")
 _CT_PRED = Claim("[14.31]", "with exact modelling [14.31] linearises and decouples the equations as [14.22] does "
                  "(the error equation [14.25])", "exact model, A_hat(q) = A_hat(q_d), H_hat(q, q_dot) = H_hat(q_d, q_dot_d)")
 _TASK_CT = Claim("[14.33]-[14.36]", "the task error obeys the decoupled linear equation [14.36] (for a redundant "
@@ -61,7 +62,7 @@ CHAPTER: dict[str, dict[str, Claim]] = {
     "pd_gravity": {"lyapunov_nonincreasing": _PD, "vdot_bound": _PD, "converges": _PD},
     "task_pid": {},
     "computed_torque": {"error_dynamics": _CT, "exponential_rate": _CT, "converges": _CT},
-    "computed_torque_position": {"converges": _CT_POS},
+    "computed_torque_position": {"error_dynamics": _CT_POS, "exponential_rate": _CT_POS, "converges": _CT_POS},
     "computed_torque_predictive": {"error_dynamics": _CT_PRED, "exponential_rate": _CT_PRED, "converges": _CT_PRED},
     "task_computed_torque": {"converges": _TASK_CT},
     "paden_panja": {"lyapunov_nonincreasing": _PP, "vdot_bound": _PP, "converges": _PP, "passivity": _PP},

@@ -533,8 +533,13 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         if "omega" not in g or not rd.joint_ref:
             return C.skipped(check, "needs a joint-space computed-torque law")
         Kp, Kd = g["omega"] ** 2, 2 * g["xi"] * g["omega"]
+        eq = "[14.25]"
+        if rd.law == "computed_torque_position":  # q'' + Kd q' + Kp q = Kp q_d [14.30]: for a constant q_d
+            if np.abs(np.diff(rd.q_d, axis=0)).max(initial=0.0) > 0:  # e = q_d - q obeys [14.25]
+                return C.skipped(check, "[14.30] is checked for a constant q_d (regulation) only")
+            eq = "[14.30]"
         tol = _arg(opts, "tol", rd.zoh_error_floor(), file, check)
-        res = C.error_dynamics(t, rd.e, rd.de, Kp, Kd, tol, names=names)
+        res = C.error_dynamics(t, rd.e, rd.de, Kp, Kd, tol, names=names, eq=eq)
         res.values.pop("solution")
         return res
     if check == "passivity":

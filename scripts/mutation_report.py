@@ -12,9 +12,29 @@ MUTMUT = [sys.executable, "-m", "mutmut"]
 # a surviving mutant is equivalent (no input can tell it apart) when its change matches one of
 # these, for the reason given
 EQUIVALENT = [
-    (re.compile(r"np\.asarray\((\w+), (None|)\)"), "the dtype of an array the callers pass as float64 anyway"),
-    (re.compile(r"np\.broadcast_to\(np\.asarray\(tol, (None|)\)"), "the dtype of an array the callers pass as float64"),
+    (r"np\.asarray\((\w+), (None|)\)|dtype=None", "the dtype of arrays the callers pass as float64 anyway"),
+    (r"j <= len\(names\)", "j indexes a row with one entry per name: j < len(names) always"),
+    (r'float\("NAN"\)', "float('NAN') is nan too"),
+    (r'einsum\("KI,KI->K"', "einsum labels: the same contraction in capitals"),
+    (r'worst_name, worst_ratio, worst_t, t_first = "XXXX"', "overwritten by the first signal (its ratio > -inf)"),
+    (r"over <= t_first", "equal first times: the same value kept either way"),
+    (r"\(q - q_goal\) / np\.sign\(D\)", "sign(D) is +-1 where the joint moves; the others are masked"),
+    (r"np\.abs\(D\), 2\.0\)", "the fill value for joints that do not move, masked to -inf next"),
+    (r"np\.abs\(D\) >= 1e-9|t > t_settle - 1e-12|abs\(l1 - l2\) <= 1e-7|f <= 1e-12 \* h|\)\) <= 1\.0|"
+     r"hi - lo >= resolution", "a tie of floating-point values exactly at a threshold"),
+    (r"1e-7 / max\(1\.0|max\(2\.0, abs\(l1\)\)", "moves the switch between the two closed forms of exp(a t) "
+     "inside the region where both are accurate"),
+    (r"len\(tt\) < 3 and not", "with two samples the least-squares line is the line through them"),
+    (r"ee\[\+1\]", "the short branch has at most two samples: ee[1] is ee[-1]"),
+    (r"fitted > rate", "a fitted rate equal to the required one to the last bit"),
+    (r"n = 2 \+ d \+ 2|n = 3 \+ d", "an extra zero state adds the eigenvalue 0: the spectral radius is unchanged"),
+    (r"for i in range\(d \+ 1\)", "rewrites the row of the fresh command with the same value"),
+    (r"step = h / 9|step = h \* 8", "the scan only brackets the first crossing of a single stable interval; the "
+     "bisection finds the same point"),
+    (r"L >= 1e3|L > 1001\.0", "the guard against an unbounded scan, never reached by a loop with a margin"),
+    (r"41 \* tau|200002", "the integration horizon or grid of the L1 norm: it changes below 1e-9 relative"),
 ]
+EQUIVALENT = [(re.compile(rx), why) for rx, why in EQUIVALENT]
 
 
 def run(*args) -> str:

@@ -279,3 +279,72 @@ def test_overshoot_relative_to_each_move_and_bounds_by_joint():
     assert r.detail.startswith("FAIL: exceeds its bound: |a| at 125.0%")  # a tie: the first named
     r = C.bounded(t, {"|a|": (np.array([5.0, 1.0, 1.0]), 0.0)})
     assert r.passed is True and r.values["worst_ratio"] == 0.0  # a bound of 0: not judged (ratio 0)
+
+
+def test_more_edges_each_a_mutation_that_once_survived():
+    t4 = np.array([0.0, 1.0, 2.0, 3.0])
+    # vdot: three steps, the totals differ from the last residual
+    r = C.vdot_bound(t4, [3, 2, 1.5, 1.5], [-1, -1, -0.5, 0], 0.3, 0.52)
+    assert r.passed is True and r.margin == pytest.approx(0.02) and r.values["total_residual"] == pytest.approx(0.5)
+    assert "residuals add up to 0.5 (allowed 0.52)" in r.detail
+    # converges: the worst after t_settle is not its first sample; a single joint; no names
+    r = C.converges(t4, np.array([[1.0, 0], [0.5, 0], [0.01, 0], [0.0, 0.03]]), 0.02, 2.0, ["a", "b"])
+    assert r.t_worst == 3.0 and "(joint b)" in r.detail and r.t_first == 3.0
+    r = C.converges(t4, np.array([1.0, 0.5, 0.01, 0.03]), 0.02, 2.0, ["only"])
+    assert "(joint only)" in r.detail and r.t_worst == 3.0
+    r = C.converges(t4, np.array([1.0, 0.5, 0.01, 0.03]), 0.02, 2.0)
+    assert r.detail == "FAIL: max |e| after 2 s = 0.03 rad (eps 0.02 rad) at t = 3 s; first violation at t = 3 s"
+    # the rate: a window of two samples from t_from, a stop exactly at 1%, amplitude other than 1
+    r = C.exponential_rate(t4, np.array([1.0, 1.0, 1.0, 0.5]), 0.5, t_from=2.0)
+    assert r.passed is True and r.values["rate"] == pytest.approx(np.log(2.0))
+    r = C.exponential_rate(t4, np.array([1.0, 0.01, 0.001, 0.0]), 1.0)
+    assert r.values["rate"] == pytest.approx(np.log(100.0)) and r.detail.endswith("over [0, 1] s")
+    r = C.exponential_rate(np.array([0.0, 1.0, 3.0, 4.0]), np.array([1.0, 0.5, 0.001, 0.0]), 1.0)
+    assert r.values["rate"] == pytest.approx(-np.polyfit([0.0, 1.0, 3.0], np.log([1.0, 0.5, 0.001]), 1)[0])
+    th = np.array([1.0, 1.5, 2.0, 2.5])
+    r = C.exponential_rate(th, np.array([1.0, 0.001, 0.0001, 0.0]), 1.0, t_from=1.0)
+    assert r.values["rate"] == pytest.approx(np.log(1000.0) / 0.5) and r.detail.endswith("over [1, 1.5] s")
+    tt = np.linspace(0.0, 3.0, 301)
+    r = C.exponential_rate(tt, 2 * np.exp(-2 * tt), 1.5)
+    assert r.detail.endswith("over [0, 2.31] s")  # 1% of its own start, whatever the amplitude
+    # the matrix exponential near (not at) a double root, and the closed-form derivative
+    E = C._expm_2x2(5.0, 4.5, np.array([0.7]))  # roots -2, -2.5
+    V = np.array([[1.0, 1.0], [-2.0, -2.5]])
+    ref = V @ np.diag(np.exp(np.array([-2.0, -2.5]) * 0.7)) @ np.linalg.inv(V)
+    assert np.allclose(E[0], ref, atol=1e-14)
+    ts = np.linspace(0.0, 1.0, 2001)
+    e, de = C.error_dynamics_solution(ts, [0.3], [-2.0], [25.0], [4.0], derivative=True)
+    assert de[0, 0] == pytest.approx(-2.0, abs=1e-15)
+    assert np.allclose(de[1:-1, 0], (e[2:, 0] - e[:-2, 0]) / (ts[2] - ts[0]), atol=1e-5)
+    # error dynamics: a given e'(0), a NaN at one instant, the worst joint, e(0) = 0, |e(0)| = 2
+    t3 = np.array([0.0, 0.5, 1.0])
+    ok = C.error_dynamics(t3, np.zeros((3, 1)), np.zeros((3, 1)), [4.0], [4.0], 1e-9, e0=[0.0], de0=[0.0])
+    assert ok.passed is True
+    kick = C.error_dynamics(t3, np.zeros((3, 1)), np.zeros((3, 1)), [4.0], [4.0], 1e-9, e0=[0.0], de0=[1.0])
+    assert kick.passed is False  # from e'(0) = 1 the solution leaves 0: the given de0 is used
+    e = np.zeros((3, 2))
+    e[0, 1], e[2, 0] = 0.0, np.nan
+    r = C.error_dynamics(t3, e, np.zeros_like(e), [4.0, 4.0], [4.0, 4.0], 0.5)
+    assert r.passed is False and r.t_first == 1.0  # only the instant with the NaN fails
+    e2 = np.array([[0.0, 0.0], [0.0, 0.3], [0.0, 0.0]])
+    r = C.error_dynamics(t3, e2, np.zeros_like(e2), [4.0, 4.0], [4.0, 4.0], 0.1, names=["a", "b"])
+    assert "0.3 rad (joint b) (tolerance 0.1 rad)" in r.detail  # e(0) = 0: no share of |e(0)|
+    r = C.error_dynamics(t3, np.array([[2.0], [0.0], [0.0]]), np.zeros((3, 1)), [4.0], [4.0], 10.0)
+    dev = float(np.abs(np.array([2.0, 0.0, 0.0]) - 2 * (1 + 2 * t3) * np.exp(-2 * t3)).max())
+    assert f"({dev / 2:.2%} of |e(0)|;" in r.detail and "(joint" not in r.detail
+    # energy balance, passivity, skew, bounded, overshoot: the remaining edges
+    r = C.energy_balance([0, 1, 2], [10, 11, 11.5], [1, 0.625], [0, 0], 0.125)
+    assert "first violation" not in r.detail
+    r = C.passivity([0, 1, 2], [[1.0], [1.0], [0.0]], [[1.0], [1.0], [0.0]], 0.0, 0.0)
+    assert r.passed is True and r.values["min_integral"] == 0.0 and r.t_worst == 0.0
+    assert C.skew_symmetry([0, 1], [1e-7, 2e-7], [1.0, 1.0], 1e-6).values == {}
+    assert C.bounded([0, 1], {"|x|": (np.array([[1.0], [np.nan]]), 4.0)}).values == {}
+    r = C.bounded([0, 1], {"|tau|": (np.array([[3.0, 1.0], [1.0, 4.0]]), 5.0)}, ["j1", "j2"])
+    assert "(joint j2)" in r.detail
+    q = np.array([[0.0], [1.01], [1.0]])
+    r = C.no_overshoot([0, 1, 2], q, [0.0], [1.0], 0.01)
+    assert r.values["worst_overshoot"] == pytest.approx(0.01)
+    r = C.no_overshoot([0, 1, 2], np.array([[0.0], [1.25], [1.0]]), [0.0], [1.0], 0.25)  # exactly at 25%
+    assert r.passed is True and r.t_first is None and "first violation" not in r.detail
+    r = C.lyapunov_nonincreasing([0, 1, 2], [1.0, 1.0, 1.0], 0.0, 1.0, zoh=[0.5, 0.5])
+    assert r.passed is True and "explains" not in r.detail  # nothing rose: nothing to explain
