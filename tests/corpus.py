@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import copy
 
+from pipeline.scenario import set_dotted
+
 REGULATE = {"kind": "constant", "q_goal": [0.3, 0.5]}
 TRACK = {"kind": "sines", "amplitude": [[0.3, 0.4], [0, 0], [0, 0]], "omega": 3.0}
 
@@ -51,9 +53,5 @@ def scenario_doc(law: str, kind: str = "holds", duration: float = 3.0) -> dict:
            "checks": {"converges": {"eps": 1e-2, "t_settle": duration / 2}}}
     if kind == "breaks":
         for key, value in breaks.items():
-            node = doc
-            parts = key.split(".")
-            for p in parts[:-1]:
-                node = node.setdefault(p, {})
-            node[parts[-1]] = value
+            set_dotted(doc, key, value)
     return doc

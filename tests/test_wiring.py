@@ -9,7 +9,7 @@ import pytest
 
 from pipeline.logreader import read_log
 from pipeline.run import run_scenario
-from pipeline.scenario import Scenario
+from pipeline.scenario import Scenario, set_dotted
 
 MS = 1_000_000
 TRACK = {"kind": "sines", "amplitude": [[0.3, 0.4], [0, 0], [0, 0]], "omega": 3.0, "q_offset": [0.3, 0.5]}
@@ -20,11 +20,7 @@ def _log(tmp_path, cache, **over):
            "controller": {"law": "passivity_reference_velocity", "Kp": [400, 200], "Kd": [80, 30], "Lambda": 10},
            "trajectory": TRACK, "checks": {"converges": False}}
     for key, value in over.items():
-        node = doc
-        parts = key.split("__")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = value
+        set_dotted(doc, key.replace("__", "."), value)
     log, res = run_scenario(Scenario(doc, "<wiring>"), tmp_path, cache_dir=cache)
     assert res.completed, res.reason
     return read_log(log)
