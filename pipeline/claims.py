@@ -114,6 +114,29 @@ def provenance(law: str, check: str, gains: dict | None = None) -> str:
     return "project expectation"
 
 
+def suite_runs() -> dict[str, list[tuple[str, str]]]:
+    """law -> [(gate run, what it expects)] from scenarios/suite.yaml (next to this package)."""
+    from pathlib import Path
+
+    import yaml
+
+    path = Path(__file__).resolve().parent.parent / "scenarios" / "suite.yaml"
+    if not path.is_file():
+        return {}
+    out: dict[str, list[tuple[str, str]]] = {}
+    for entry in yaml.safe_load(path.read_text())["runs"]:
+        doc = yaml.safe_load((path.parent / entry["scenario"]).read_text())
+        law = (entry.get("set") or {}).get("controller.law") or doc.get("controller", {}).get("law")
+        name = entry.get("name") or doc.get("name") or Path(entry["scenario"]).stem
+        expect = entry.get("expect") or {}
+        fails = [k for k, v in expect.items() if v == "fail"]
+        what = ("built to fail: " + ", ".join(fails) if fails else "every claim holds")
+        if entry.get("initial_states"):
+            what += f" (from {entry['initial_states']['count']} seeded initial states)"
+        out.setdefault(law, []).append((name, what))
+    return out
+
+
 def reference() -> str:
     """docs/claims.md: law -> the chapter's statement with its conditions -> the checks, their
     tolerances, and the scenarios that pass and the ones built to fail."""
@@ -143,6 +166,10 @@ def reference() -> str:
         lines.append(f"- Default checks: {', '.join(f'`{k}`' for k in dict.fromkeys(cls.claims + ('bounded',)))}.")
         for check, why in PROJECT.get(name, {}).items():
             lines.append(f"- Project expectation (opt-in): `{check}`: {why}.")
+        runs = suite_runs().get(name, [])
+        if runs:
+            lines.append("- In the gate (`scenarios/suite.yaml`):")
+            lines += [f"  - `{run}`: {expect}" for run, expect in runs]
         lines.append("")
     lines += ["## Whatever the law", ""]
     for check, c in ROBOT.items():

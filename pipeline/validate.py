@@ -233,6 +233,23 @@ class RunData:
         tilde = chi_true - chi_hat
         return 0.5 * np.einsum("ki,i,ki->k", tilde, F, tilde)
 
+    def estimated_inertia_eigenvalues(self, every: int = 10):
+        """The eigenvalues of A(q, chi_hat) = the estimated inertia matrix along the run (every
+        `every`-th sample), from the logged chi_hat and the regressor: A_hat v = Phi(q, 0, v) chi_hat
+        - Phi(q, 0, 0) chi_hat. None without a logged chi_hat."""
+        chi_hat = self.field("/controller/chi_hat")
+        if chi_hat is None:
+            return None
+        m, n = self.plant, self.q.shape[1]
+        z = np.zeros(n)
+        out = []
+        for k in range(0, min(len(self.q), len(chi_hat)), every):
+            q, c = self.q[k], chi_hat[k]
+            base = m.regressor(q, z, z) @ c
+            A = np.column_stack([m.regressor(q, z, v) @ c - base for v in np.eye(n)])
+            out.append(np.linalg.eigvalsh(0.5 * (A + A.T)))
+        return np.array(out)
+
     def gravity_jacobian_norm(self, poses: int = 300) -> float:
         """max ||dQ/dq||_2 over seeded poses within the joint limits, q_d and the logged q
         (central differences of pinocchio's Q)."""
@@ -379,9 +396,15 @@ def conditions(rd: RunData) -> list[tuple[str, bool, str]]:
         kp = float(np.min(g["Kp"]))
         out.append(("Kp_j > ||dQ/dq|| (the 2-norm, over the workspace) of [14.56]", kp > norm,
                     f"min Kp = {kp:.4g} N m/rad, max ||dQ/dq|| = {norm:.4g} N m/rad"))
-    if law == "adaptive_computed_torque":  # [14.84] needs the joint accelerations
+    if law == "adaptive_computed_torque":  # [14.84] needs the joint accelerations and A_hat^-1
         out.append(("measured joint accelerations of [14.84]", False,
                     "the law estimates them (filtered backward difference of q_dot)"))
+        lam = rd.estimated_inertia_eigenvalues()
+        if lam is not None:
+            out.append(("A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])",
+                        bool(np.min(lam) > 0 and np.min(lam) > 1e-6 * np.max(lam)),
+                        f"smallest eigenvalue of A_hat along the run {float(np.min(lam)):.3g} (largest "
+                        f"{float(np.max(lam)):.3g})"))
     return out
 
 

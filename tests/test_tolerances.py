@@ -147,3 +147,22 @@ def test_a_check_that_raises_is_a_validator_error_never_a_skip(tmp_path, cache, 
     from pipeline.cli import main
     out = CliRunner().invoke(main, ["validate", str(log)])
     assert out.exit_code == 1 and "could not run: IndexError: index 7 is out of bounds" in out.output
+
+
+def test_the_estimated_inertia_of_craigs_law_is_monitored(tmp_path, cache):
+    """[14.84] needs A_hat(q, chi_hat) invertible: the validator computes its eigenvalues along
+    the run from the logged estimates; at chi_hat = chi (no adaptation yet) they are A(q)'s."""
+    doc = scenario_doc("adaptive_computed_torque", "holds", duration=0.2)
+    rd, log = _rd(tmp_path, cache, doc)
+    lam = rd.estimated_inertia_eigenvalues(every=1)
+    m = RobotModel(robot_spec("planar2"))
+    assert np.allclose(lam[0], np.linalg.eigvalsh(m.A(rd.q[0])), rtol=1e-9)
+    conds = {name: (ok, value) for name, ok, value in V.conditions(rd)}
+    ok, value = conds["A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])"]
+    assert ok and "smallest eigenvalue of A_hat along the run" in value
+    rd.gains = dict(rd.gains)
+    chi_hat = rd.log.signals["/controller/chi_hat"]
+    chi_hat.fields["data"] = -chi_hat.fields["data"]  # a negated estimate: A_hat negative definite
+    ok, value = {n: (o, v) for n, o, v in V.conditions(rd)}["A_hat(q, chi_hat) positive definite, its inverse "
+                                                           "bounded ([14.84])"]
+    assert not ok
