@@ -177,6 +177,32 @@ def test_fmi3_arrays_connected_to_fmi2_units(c_fmu3, c_fmu, cache):
     assert y2[-1] != pytest.approx(2.0 * np.exp(-0.1), abs=1e-6)  # and feeds it back: a.u[2] = b.y
 
 
+def test_the_fmi2_double_is_as_strict_as_the_standard(c_fmu, cache):
+    """Through our own instance (whose logger formats the FMU's variadic messages): a wrong GUID
+    is refused at instantiation, a doStep off the FMU's clock or after fmi2Terminate is refused,
+    and each error carries the FMU's message."""
+    import dataclasses
+
+    from pipeline.errors import RunError
+    from pipeline.fmi import FmuInstance, extract_cached, read_description
+
+    ours = read_description(c_fmu)
+    where = extract_cached(ours, cache)
+    wrong = FmuInstance(dataclasses.replace(ours, guid="{00000000-0000-0000-0000-000000000000}"), "wrong", where)
+    with pytest.raises(RunError, match=r"instantiate failed.*\(wrong GUID or FMU type\)"):
+        wrong.instantiate(0.0, 1.0, {})
+    inst = FmuInstance(ours, "strict2", where)
+    inst.instantiate(0.0, 1.0, {"k": 1.0})
+    inst.do_step(0, MS)
+    with pytest.raises(RunError, match=r"doStep returned error \(fmi2DoStep: currentCommunicationPoint is not the FMU's time\)"):
+        inst.do_step(5 * MS, MS)
+    late = FmuInstance(ours, "late", where)
+    late.instantiate(0.0, 1.0, {"k": 1.0})
+    late.fmu.terminate()
+    with pytest.raises(RunError, match=r"\(Illegal call sequence: fmi2DoStep outside Step Mode\)"):
+        late.do_step(0, MS)
+
+
 def test_the_fmi3_double_is_as_strict_as_the_standard(c_fmu3, cache, tmp_path):
     """The test FMU refuses what reference FMUs refuse (so a master bug cannot hide behind it),
     and our master gets its messages into the error it raises."""

@@ -2,13 +2,27 @@
    exactly over any step (so split steps give the same answer). Variables (value references):
    0 k (Real, tunable parameter), 1 u (Real input), 2 y (Real output, no feedthrough),
    3 x0 (Real parameter), 4 n (Integer output: steps taken), 5 hold (Boolean parameter: u ignored),
-   6 label (String parameter). */
+   6 label (String parameter).
+   As strict as the standard asks of an FMU: the instantiation token (GUID) and the callbacks are
+   checked, the call sequence is enforced (Instantiated -> InitializationMode -> StepMode ->
+   Terminated), x0 is fixed once initialised, doStep only at the FMU's own time, and every
+   refusal is reported through the logger callback. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
 
-typedef struct { double k, u, x, x0, t; int n, hold; char label[64]; } Model;
+enum { Instantiated, InitializationMode, StepMode, Terminated };
+typedef struct {
+    double k, u, x, x0, t; int n, hold; char label[64];
+    int state; const fmi2CallbackFunctions* cb; char name[64];
+} Model;
+
+static fmi2Status refuse(Model* m, const char* why) {
+    if (m->cb && m->cb->logger) m->cb->logger(m->cb->componentEnvironment, m->name, fmi2Error, "logStatusError", why);
+    return fmi2Error;
+}
+#define REQUIRE(m, cond, why) do { if (!(cond)) return refuse((m), (why)); } while (0)
 
 const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char* fmi2GetVersion(void) { return fmi2Version; }
@@ -16,18 +30,41 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const 
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
                               const fmi2CallbackFunctions* cb, fmi2Boolean visible, fmi2Boolean logging) {
+    if (!cb || !cb->logger || !cb->allocateMemory || !cb->freeMemory) return NULL;
+    if (type != fmi2CoSimulation || !guid || strcmp(guid, "{6b1e3c2a-0d2e-4a8e-9f51-1c1d2a3b4c5d}") != 0) {
+        cb->logger(cb->componentEnvironment, name, fmi2Error, "logStatusError", "wrong GUID or FMU type");
+        return NULL;
+    }
     Model* m = calloc(1, sizeof(Model));
-    if (!m || type != fmi2CoSimulation) return NULL;
+    if (!m) return NULL;
     m->k = 1.0; m->u = 1.0; m->x0 = 0.0;
     strcpy(m->label, "none");
+    m->cb = cb; m->state = Instantiated;
+    strncpy(m->name, name ? name : "", 63);
     return m;
 }
 void fmi2FreeInstance(fmi2Component c) { free(c); }
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real start, fmi2Boolean sd,
-                               fmi2Real stop) { ((Model*)c)->t = start; return fmi2OK; }
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) { Model* m = c; m->x = m->x0; return fmi2OK; }
-fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+                               fmi2Real stop) {
+    Model* m = c;
+    REQUIRE(m, m->state == Instantiated, "Illegal call sequence: fmi2SetupExperiment");
+    m->t = start; return fmi2OK;
+}
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    Model* m = c;
+    REQUIRE(m, m->state == Instantiated, "Illegal call sequence: fmi2EnterInitializationMode");
+    m->state = InitializationMode; return fmi2OK;
+}
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    Model* m = c;
+    REQUIRE(m, m->state == InitializationMode, "Illegal call sequence: fmi2ExitInitializationMode");
+    m->x = m->x0; m->state = StepMode; return fmi2OK;
+}
+fmi2Status fmi2Terminate(fmi2Component c) {
+    Model* m = c;
+    REQUIRE(m, m->state == StepMode, "Illegal call sequence: fmi2Terminate");
+    m->state = Terminated; return fmi2OK;
+}
 fmi2Status fmi2Reset(fmi2Component c) { return fmi2OK; }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
@@ -45,11 +82,13 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
     Model* m = c;
+    REQUIRE(m, m->state != Terminated, "Illegal call sequence: fmi2SetReal after fmi2Terminate");
     for (size_t i = 0; i < n; i++) {
         switch (vr[i]) {
             case 0: m->k = v[i]; break;
             case 1: m->u = v[i]; break;
-            case 3: m->x0 = v[i]; break;
+            case 3: REQUIRE(m, m->state != StepMode, "fmi2SetReal: x0 is fixed after initialisation");
+                    m->x0 = v[i]; break;
             default: return fmi2Error;
         }
     }
@@ -83,6 +122,9 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 }
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet) {
     Model* m = c;
+    REQUIRE(m, m->state == StepMode, "Illegal call sequence: fmi2DoStep outside Step Mode");
+    REQUIRE(m, fabs(t - m->t) <= 1e-9 * fmax(1.0, fabs(t)), "fmi2DoStep: currentCommunicationPoint is not the FMU's time");
+    REQUIRE(m, h > 0, "fmi2DoStep: communicationStepSize must be > 0");
     double u = m->hold ? 0.0 : m->u;
     if (m->k != 0.0) m->x = u / m->k + (m->x - u / m->k) * exp(-m->k * h);
     else m->x += u * h;
