@@ -118,9 +118,13 @@ def cases(report, expect: dict, strict: bool) -> list[Case]:
     return out
 
 
-def compare(report, expect: dict, strict: bool) -> list[str]:
+def mismatches(cs: list[Case]) -> list[str]:
     return [f"{c.name}: expected {c.expected}, got {c.got}" + (f" ({c.detail})" if c.detail else "")
-            for c in cases(report, expect, strict) if not c.ok]
+            for c in cs if not c.ok]
+
+
+def compare(report, expect: dict, strict: bool) -> list[str]:
+    return mismatches(cases(report, expect, strict))
 
 
 def _entries(path: Path, suite: Suite):
@@ -195,9 +199,8 @@ def run_suite(path: Path, out_dir: Path, cache_dir: Path | None = None, progress
             cs = [Case("run", entry.expect.get("run", "completed"), summary.get("status", "crashed"),
                        summary.get("reason", "no log"))]
         wall = float(summary.get("wall_s") or 0.0) + time.perf_counter() - t0
-        mism = [f"{c.name}: expected {c.expected}, got {c.got}" + (f" ({c.detail})" if c.detail else "")
-                for c in cs if not c.ok]
-        outcome = GateOutcome(name, log if log.is_file() else None, mism, report, cs, wall, str(scen), overrides)
+        outcome = GateOutcome(name, log if log.is_file() else None, mismatches(cs), report, cs, wall, str(scen),
+                              overrides)
         outcomes.append(outcome)
         if progress:
             progress(outcome)

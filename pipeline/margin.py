@@ -70,9 +70,8 @@ def predicted_margin(sc: Scenario, key: str) -> tuple[float | None, str]:
 
     if sc.generic or sc.law not in CT_LAWS or key not in ("latency.actuator", "latency.sensor"):
         return None, ""
-    p = sc.resolved["controller"]
-    pm, cm = sc.resolved["plant"], sc.resolved["controller"]
-    exact = all(float(np.max(np.abs(pm[k] - cm[k]))) == 0 for k in ("payload_mass", "param_error") if k in pm)
+    pm, p = sc.resolved["plant"], sc.resolved["controller"]
+    exact = all(float(np.max(np.abs(pm[k] - p[k]))) == 0 for k in ("payload_mass", "param_error") if k in pm)
     if not exact:
         return None, ""
     omega = np.atleast_1d(p["omega"]).astype(float)

@@ -74,6 +74,8 @@ def write_summary(batch, jobs, summaries, out_dir: Path) -> tuple[Path, Path]:
     for r in table:
         failing = [k.split(":", 1)[1] for k, v in r.items() if k.startswith("check:") and v == "fail"]
         md.append(f"| {r['id']} | {r['status']} | {r.get('passed', '')} | {', '.join(failing)} |")
+    from .validate import md_cell
+
     results = sweep_claims(batch, table)
     if results:
         md += ["## Sweep claims", "", "| claim | verdict | detail |", "|---|---|---|"]
@@ -122,11 +124,6 @@ def sweep_claims(batch, table) -> list[tuple[str, bool, str]]:
                 details.append(" -> ".join(f"{v:.3g}" for _, v in vals) + f" ({', '.join(f'{x:g}' for x, _ in vals)})")
         out.append((text, ok, "; ".join(details)))
     return out
-
-
-def md_cell(text) -> str:
-    from .validate import md_cell as cell
-    return cell(text)
 
 
 def _ct_loop(jobs, base_name: str):

@@ -13,6 +13,7 @@ the hold explains, and used per step only below the run's a priori budget.
 """
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,6 +58,20 @@ class Report:
     def passed(self) -> bool:
         return (self.status == "completed" and not self.error
                 and all(r.passed is not False for r in self.results))
+
+
+def _per_run(method):
+    """Memoise a RunData method per instance and arguments: the a priori quantities several
+    checks share (the reference's torque steps, the error floor, e~, chi~) are computed once
+    per log, and go with it."""
+    @functools.wraps(method)
+    def cached(self, *args):
+        memo = self.__dict__.setdefault("_memo", {})
+        key = (method.__name__, args)
+        if key not in memo:
+            memo[key] = method(self, *args)
+        return memo[key]
+    return cached
 
 
 def _model_from_log(log: RunLog, role: str) -> RobotModel | None:
@@ -124,10 +139,7 @@ class RunData:
                 eq = "E + U* of [14.55], V_dot = -q_dot^T Kd q_dot [14.52]"
             return V, -np.einsum("ki,i,ki->k", dq, g["Kd"], dq), dq, 0.0, eq
         if law == "paden_panja_filtered":
-            e, de = self.e, self.de
-            et = np.zeros_like(e)  # e~ integrated from the logged e_dot as the law does (Euler)
-            for k in range(1, len(et)):
-                et[k] = et[k - 1] + (self.t[k] - self.t[k - 1]) * (-g["Lambda"] * et[k - 1] + de[k - 1])
+            de, et = self.de, self.e_tilde()
             V = 0.5 * quad(de, A) + 0.5 * np.einsum("ki,i,ki->k", et, g["Kp"], et)
             Vdot = -np.einsum("ki,i,ki->k", de, g["Kd"], de) - np.einsum("ki,i,i,ki->k", et, g["Lambda"], g["Kp"], et)
             return V, Vdot, de, 0.0, "1/2 e_dot^T A e_dot + 1/2 e~^T Kp e~"
@@ -149,12 +161,8 @@ class RunData:
             extra = 0.0
             chi_hat = self.field("/controller/chi_hat")
             if law.startswith("adaptive") and chi_hat is not None:
-                chi_true = m.chi()
-                mask = self._adapt_mask(len(chi_true))
-                Finv = np.broadcast_to(g["gamma"], chi_true.shape)
-                F = np.where(mask & (Finv > 0), 1.0 / np.where(Finv > 0, Finv, 1.0), 0.0)
-                tilde = chi_true - chi_hat[:len(V)]
-                V = V + 0.5 * np.einsum("ki,i,ki->k", tilde, F, tilde)
+                tilde, F, _ = self.parameter_error()
+                V = V + self.parameter_energy()
                 d = np.diff(chi_hat[:len(V)], axis=0)
                 # the Euler step adds 1/2 dchi^T F dchi, and holds e_r^T Phi chi~ over the step
                 # while the plant sees it vary: h |p_{k+1} - p_k| with p = e_r^T Phi chi~
@@ -188,6 +196,7 @@ class RunData:
         ymax = np.maximum(yn[1:], yn[:-1])
         return np.diff(self.t) * ymax * np.linalg.norm(np.diff(u, axis=0), axis=1)
 
+    @_per_run
     def zoh_error_floor(self, safety: float = 2.0) -> float:
         """The a priori bound on |e - e_ideal| of a computed-torque run [rad]: along the ideal
         solution of [14.25] from the logged e(0), e'(0) and the reference's q_d'', the
@@ -205,6 +214,7 @@ class RunData:
         l1 = np.array([C.impulse_l1(float(a), float(b)) for a, b in zip(Kp, Kd)])
         return float(safety * np.max(dw * l1)) + 1e-6
 
+    @_per_run
     def reference_step(self, error_space: bool = False) -> float:
         """d_ref: the largest change over a period of the ideal torque along the reference,
         A(q_d) q_d'' + C(q_d, q_d') q_d' + Q(q_d) (error_space: of w = q_d''). A priori."""
@@ -215,6 +225,7 @@ class RunData:
             gam = np.array([m.A(a) @ c + m.C(a, b) @ b + m.Q(a) for a, b, c in zip(self.q_d, self.dq_d, self.ddq_d)])
         return float(np.abs(np.diff(gam, axis=0)).max()) if len(gam) > 1 else 0.0
 
+    @_per_run
     def e_tilde(self) -> np.ndarray:
         """e~ of [14.67] integrated from the logged e_dot as the law does (Euler, e~(0) = 0)."""
         L = self.gains["Lambda"]
@@ -223,14 +234,20 @@ class RunData:
             et[k] = et[k - 1] + (self.t[k] - self.t[k - 1]) * (-L * et[k - 1] + self.de[k - 1])
         return et
 
-    def parameter_energy(self) -> np.ndarray:
-        """1/2 chi~^T F chi~ along the run (chi~ = chi - chi_hat, chi the plant's true one)."""
+    @_per_run
+    def parameter_error(self):
+        """(chi~ = chi - chi_hat along the run (k, p), the weights F = 1/gamma of the adapted
+        parameters (0 elsewhere), the adapted mask), chi the plant's true parameters."""
         chi_true = self.plant.chi()
         chi_hat = self.field("/controller/chi_hat")[:len(self.t)]
         mask = self._adapt_mask(len(chi_true))
         Finv = np.broadcast_to(self.gains["gamma"], chi_true.shape)
         F = np.where(mask & (Finv > 0), 1.0 / np.where(Finv > 0, Finv, 1.0), 0.0)
-        tilde = chi_true - chi_hat
+        return chi_true - chi_hat, F, mask
+
+    def parameter_energy(self) -> np.ndarray:
+        """1/2 chi~^T F chi~ along the run."""
+        tilde, F, _ = self.parameter_error()
         return 0.5 * np.einsum("ki,i,ki->k", tilde, F, tilde)
 
     def estimated_inertia_eigenvalues(self, every: int = 10):
@@ -385,8 +402,12 @@ def conditions(rd: RunData) -> list[tuple[str, bool, str]]:
     they break fails). [(name, holds, the value seen)]."""
     g, law, m = rd.gains, rd.law, rd.plant
     out = []
+    declared = {p.name for p in LAWS[law].params} if law in LAWS else set()
+    positive = {"Kp", "Kd", "Lambda", "omega", "xi", "gamma"} & declared
+    if "Kp" in declared:  # omega there is an optional tuning (0: the Kp, Kd given)
+        positive.discard("omega")
     for k in ("Kp", "Kd", "Lambda", "omega", "xi", "gamma"):
-        if k in g and k in _POSITIVE.get(law, ()):
+        if k in g and k in positive:
             v = np.asarray(g[k], float)
             if k == "gamma":
                 v = v[rd._adapt_mask(len(np.broadcast_to(v, m.chi().shape)))] if v.size > 1 else v
@@ -406,14 +427,6 @@ def conditions(rd: RunData) -> list[tuple[str, bool, str]]:
                         f"smallest eigenvalue of A_hat along the run {float(np.min(lam)):.3g} (largest "
                         f"{float(np.max(lam)):.3g})"))
     return out
-
-
-_POSITIVE = {"pd_gravity": ("Kp", "Kd"), "computed_torque": ("omega", "xi"), "computed_torque_position": ("omega", "xi"),
-             "computed_torque_predictive": ("omega", "xi"), "task_computed_torque": ("omega", "xi"),
-             "paden_panja": ("Kp", "Kd"), "paden_panja_filtered": ("Kp", "Kd", "Lambda"),
-             "passivity_reference_velocity": ("Kp", "Kd", "Lambda"), "lyapunov_wen": ("Kp", "Kd"),
-             "adaptive_computed_torque": ("omega", "xi", "gamma"),
-             "adaptive_slotine_li": ("Kd", "Lambda", "gamma"), "adaptive_slotine_li_kp": ("Kp", "Kd", "Lambda", "gamma")}
 
 
 def _lyapunov_budget(opts, rd: RunData, V, file, check) -> tuple[float, str]:
@@ -471,10 +484,7 @@ def _block_passivity(opts, rd: RunData, lyap, file):
         if law == "paden_panja":
             x, eq = e, "[14.64], block B2 of [14.58]"
         else:
-            x = np.zeros_like(e)  # e~ as the law integrates it (Euler)
-            for k in range(1, len(x)):
-                x[k] = x[k - 1] + (rd.t[k] - rd.t[k - 1]) * (-g["Lambda"] * x[k - 1] + de[k - 1])
-            eq = "[14.64] for [14.68], block B2"
+            x, eq = rd.e_tilde(), "[14.64] for [14.68], block B2"
         tau = g["Kp"] * x + g["Kd"] * de
         return C.passivity(rd.t, -de, tau, 0.5 * de[0] @ A0 @ de[0], tol, eq)
     e_r = de + g["Lambda"] * e
@@ -483,11 +493,8 @@ def _block_passivity(opts, rd: RunData, lyap, file):
         return C.passivity(rd.t, -e_r, tau, 0.5 * e_r[0] @ A0 @ e_r[0], tol, "the e_r analogue of [14.64] for [14.70]")
     chi_hat = rd.field("/controller/chi_hat")
     if law in ("adaptive_slotine_li", "adaptive_slotine_li_kp") and chi_hat is not None:
-        chi = m.chi()
-        mask = rd._adapt_mask(len(chi))
-        Finv = np.broadcast_to(g["gamma"], chi.shape)
-        F = np.where(mask & (Finv > 0), 1.0 / np.where(Finv > 0, Finv, 1.0), 0.0)
-        tilde = (chi - chi_hat[:len(rd.t)]) * mask
+        tilde, F, mask = rd.parameter_error()
+        tilde = tilde * mask
         L = g["Lambda"]
         out = np.array([m.regressor_sl(a, b, b + er, acc) @ x for a, b, er, acc, x in
                         zip(rd.q, rd.dq, e_r, rd.ddq_d + L * de, tilde)])

@@ -10,7 +10,7 @@ plant:
 controller:
   law: pd_gravity
   gravity_at_desired: 1
-  Kp: [300, 250, 300, 250, 80, 80, 80]   # every Kp_j > max ||dQ/dq|| = 67.4 over the workspace ([14.56])
+  Kp: [300, 250, 300, 250, 80, 80, 80]   # every Kp_j > max ||dQ/dq|| = 66.8 over the workspace ([14.56]; `validate` prints it)
   Kd: [30, 25, 30, 25, 4, 4, 2]
 trajectory:
   kind: constant

@@ -353,7 +353,7 @@ def test_reports_label_each_check_with_its_provenance(tmp_path, cache):
 
 
 def test_a_claim_whose_condition_the_run_violates_is_not_applicable_never_a_pass(tmp_path, cache):
-    """[14.56] needs Kp_j > ||dQ/dq|| (67.4 N m/rad on the panda's workspace): with the wrist at
+    """[14.56] needs Kp_j > ||dQ/dq|| (66.8 N m/rad on the panda's workspace): with the wrist at
     Kp = 20 the claims are 'not applicable', whatever the run did; the shipped scenario meets it."""
     bad = Scenario.load("scenarios/panda_pd_gravity_desired.yaml",
                         ["duration=1.0", "controller.Kp=[300, 250, 300, 250, 40, 40, 20]", "name=desired_low_kp"])
@@ -362,6 +362,7 @@ def test_a_claim_whose_condition_the_run_violates_is_not_applicable_never_a_pass
     for claim in ("lyapunov_nonincreasing", "vdot_bound", "converges"):
         assert v[claim].passed is None and v[claim].source == "chapter [14.55]-[14.56]"
         assert "not applicable (condition Kp_j > ||dQ/dq||" in v[claim].detail and "min Kp = 20" in v[claim].detail
+        assert "max ||dQ/dq|| = 66.78 N m/rad" in v[claim].detail  # the figure the scenario's comment quotes
     assert v["bounded"].passed is not None  # the model's condition itself is still judged
     good = Scenario.load("scenarios/panda_pd_gravity_desired.yaml", ["duration=1.0"])
     v = {r.check: r for r in validate_log(run_scenario(good, tmp_path, cache_dir=cache)[0]).results}
