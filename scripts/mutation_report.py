@@ -51,7 +51,7 @@ def main():
     by_module = collections.defaultdict(collections.Counter)
     survivors = []
     for name, status in rows:
-        module = name.split(".x_")[0]
+        module = re.split(r"\.x[_ǁ]", name, maxsplit=1)[0]
         by_module[module][status] += 1
         if status in ("survived", "no tests"):
             survivors.append(name)
@@ -72,7 +72,7 @@ def main():
             equivalent.setdefault(name, None)
     for module, c in sorted(by_module.items()):
         total = sum(c.values())
-        eq = sum(1 for n, v in equivalent.items() if v and n.startswith(module + ".x_"))
+        eq = sum(1 for n, v in equivalent.items() if v and re.split(r"\.x[_ǁ]", n, maxsplit=1)[0] == module)
         killed = c["killed"] + c["timeout"]  # a mutant that makes the tests hang is caught too
         score = killed / max(total - eq, 1)
         out.append(f"| `{module}` | {total} | {c['killed']} | {c['survived']} | {eq} | {c['timeout']} | {100 * score:.1f}% |")

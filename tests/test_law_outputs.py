@@ -1,0 +1,185 @@
+"""Every output of every law (not only the torque), and every state update, against formulas
+written here from the chapter with pinocchio's A, C, Q, friction and regressors taken directly:
+the errors, the Lyapunov values the log records, the reference velocity error, the estimates,
+the integrals. The output names are exactly the declared ports."""
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from controllers.adaptive import lyapunov_P
+from controllers.model import RobotModel
+from controllers.registry import LAWS
+from controllers.robots import robot_spec
+from controllers.task import task_error
+
+JOINT_LAWS = [n for n, c in LAWS.items() if "X_d" not in {p.name for p in c.inputs}]
+TASK_LAWS = [n for n, c in LAWS.items() if "X_d" in {p.name for p in c.inputs}]
+
+
+def A_of(model, q):
+    A = pin.crba(model.model, model.data, q)
+    return np.triu(A) + np.triu(A, 1).T
+
+
+def joint_inputs(n, seed):
+    r = np.random.default_rng(seed)
+    return {k: r.uniform(-1, 1, n) for k in ("q", "dq", "q_d", "dq_d", "ddq_d")}
+
+
+# law -> (parameters, V(law, u, x, A) written from its docstring equation)
+def _v_energy(law, u, x, A):
+    e, de = u["q_d"] - u["q"], u["dq_d"] - u["dq"]
+    return 0.5 * de @ A @ de + 0.5 * e @ (law.p["Kp"] * e)
+
+
+def _v_reference(law, u, x, A, kp=True):
+    e, de = u["q_d"] - u["q"], u["dq_d"] - u["dq"]
+    e_r = de + law.p["Lambda"] * e
+    return 0.5 * e_r @ A @ e_r + (0.5 * e @ (law.p["Kp"] * e) if kp else 0.0)
+
+
+PARAMS = {
+    "pid": ({"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "Ki": [5.0, 4.0]}, None),
+    "pd_gravity": ({"Kp": [30.0, 20.0], "Kd": [3.0, 2.0]},
+                   lambda law, u, x, A: 0.5 * u["dq"] @ A @ u["dq"] + 0.5 * (u["q_d"] - u["q"]) @ (law.p["Kp"] * (u["q_d"] - u["q"]))),
+    "computed_torque": ({"omega": [4.0, 6.0], "xi": [1.0, 0.7], "Ki": [2.0, 3.0]},
+                        lambda law, u, x, A: 0.5 * (u["dq_d"] - u["dq"]) @ (u["dq_d"] - u["dq"])
+                        + 0.5 * (u["q_d"] - u["q"]) @ (np.array([16.0, 36.0]) * (u["q_d"] - u["q"]))),
+    "computed_torque_position": ({"omega": [4.0, 6.0], "xi": [1.0, 0.7]},
+                                 lambda law, u, x, A: 0.5 * (u["dq_d"] - u["dq"]) @ (u["dq_d"] - u["dq"])
+                                 + 0.5 * (u["q_d"] - u["q"]) @ (np.array([16.0, 36.0]) * (u["q_d"] - u["q"]))),
+    "computed_torque_predictive": ({"omega": [4.0, 6.0], "xi": [1.0, 0.7]},
+                                   lambda law, u, x, A: 0.5 * (u["dq_d"] - u["dq"]) @ (u["dq_d"] - u["dq"])
+                                   + 0.5 * (u["q_d"] - u["q"]) @ (np.array([16.0, 36.0]) * (u["q_d"] - u["q"]))),
+    "paden_panja": ({"Kp": [30.0, 20.0], "Kd": [3.0, 2.0]}, _v_energy),
+    "paden_panja_filtered": ({"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "Lambda": [5.0, 7.0]},
+                             lambda law, u, x, A: 0.5 * (u["dq_d"] - u["dq"]) @ A @ (u["dq_d"] - u["dq"])
+                             + 0.5 * x @ (law.p["Kp"] * x)),
+    "passivity_reference_velocity": ({"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "Lambda": [5.0, 7.0]}, _v_reference),
+    "lyapunov_wen": ({"Kp": [30.0, 20.0], "Kd": [3.0, 2.0]}, _v_energy),
+    "adaptive_computed_torque": ({"omega": [4.0, 6.0], "xi": [1.0, 0.7], "gamma": 0.3}, None),
+    "adaptive_slotine_li": ({"Kd": [3.0, 2.0], "Lambda": [5.0, 7.0], "gamma": 0.3},
+                            lambda law, u, x, A: _v_reference(law, u, x, A, kp=False)),
+    "adaptive_slotine_li_kp": ({"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "Lambda": [5.0, 7.0], "gamma": 0.3},
+                               _v_reference),
+    "adaptive_desired_compensation": ({"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "Lambda": [5.0, 7.0], "gamma": 0.3,
+                                       "Kn": 2.0}, _v_reference),
+}
+
+
+@pytest.fixture(scope="module")
+def planar2():
+    return robot_spec("planar2")
+
+
+@pytest.mark.parametrize("name", JOINT_LAWS)
+def test_every_joint_law_outputs_its_ports_errors_and_lyapunov_value(planar2, name):
+    assert name in PARAMS, f"{name}: add its outputs to this test"
+    params, V = PARAMS[name]
+    law = LAWS[name].create(planar2, params)
+    m = RobotModel(planar2)
+    for seed in range(3):
+        u = joint_inputs(2, seed)
+        x = law.initial_state()
+        if not name.startswith("adaptive"):  # the estimates stay at the belief: A_hat = A(q)
+            x = law.update(0.0, u, x, 1e-3)   # a state that is not the initial one
+        out = law.output(0.0, u, x)
+        assert set(out) == {p.name for p in LAWS[name].outputs}
+        e, de = u["q_d"] - u["q"], u["dq_d"] - u["dq"]
+        assert np.array_equal(out["e"], e) and np.array_equal(out["de"], de)
+        if V is not None:
+            assert float(out["V"][0]) == pytest.approx(V(law, u, x, A_of(m, u["q"])), rel=1e-12, abs=1e-15)
+        if "e_r" in out and name != "adaptive_computed_torque":
+            assert np.allclose(out["e_r"], de + law.p["Lambda"] * e, rtol=0, atol=1e-15)
+
+
+def test_craigs_outputs_and_the_pid_outputs(planar2):
+    law = LAWS["adaptive_computed_torque"].create(planar2, PARAMS["adaptive_computed_torque"][0])
+    u = joint_inputs(2, 5)
+    x = law.update(0.0, u, law.initial_state(), 1e-3)
+    out = law.output(0.0, u, x)
+    e, de = u["q_d"] - u["q"], u["dq_d"] - u["dq"]
+    P = lyapunov_P(np.array([16.0, 36.0]), np.array([8.0, 8.4]), np.ones(2))
+    assert float(out["V"][0]) == pytest.approx(sum(np.array([e[j], de[j]]) @ P[j] @ np.array([e[j], de[j]])
+                                                   for j in range(2)), rel=1e-12)
+    assert np.array_equal(out["e_r"], de + e) and np.array_equal(out["chi_hat"], x[:28])
+    pid = LAWS["pid"].create(planar2, PARAMS["pid"][0])
+    xi = np.array([0.01, -0.02])
+    out = pid.output(0.0, u, xi)
+    assert np.array_equal(out["integral"], xi) and np.array_equal(out["Kp_used"], [30.0, 20.0])
+    assert np.allclose(out["tau"], np.array([30.0, 20.0]) * e + np.array([3.0, 2.0]) * de + np.array([5.0, 4.0]) * xi)
+    nofeed = LAWS["pid"].create(planar2, {**PARAMS["pid"][0], "feedforward": 0})
+    assert np.allclose(nofeed.output(0.0, u, xi)["tau"], np.array([30.0, 20.0]) * e - np.array([3.0, 2.0]) * u["dq"]
+                       + np.array([5.0, 4.0]) * xi)
+
+
+@pytest.mark.parametrize("name", TASK_LAWS)
+def test_the_task_laws_output_their_task_errors(name):
+    spec = robot_spec("ur5")
+    m = RobotModel(spec)
+    r = np.random.default_rng(2)
+    q, dq = r.uniform(-1, 1, 6), r.uniform(-1, 1, 6)
+    X_d = np.concatenate([m.ee_pose(q)[:3, 3] + 0.01, [0.1, -0.2, 0.3]])
+    u = {"q": q, "dq": dq, "X_d": X_d, "dX_d": r.uniform(-1, 1, 6), "ddX_d": r.uniform(-1, 1, 6)}
+    law = LAWS[name].create(spec, {"Ki": 2.0} if name == "task_pid" else {})
+    x = law.update(0.0, u, law.initial_state(), 1e-3)
+    out = law.output(0.0, u, x)
+    assert set(out) == {p.name for p in LAWS[name].outputs}
+    e_x = task_error(X_d, m.ee_pose(q))
+    de_x = u["dX_d"] - m.jacobian(q) @ dq
+    assert np.allclose(out["e_x"], e_x, atol=1e-14) and np.allclose(out["de_x"], de_x, atol=1e-14)
+    Kp = law.p["Kp"] if name == "task_pid" else law.p["omega"] ** 2
+    assert float(out["V"][0]) == pytest.approx(0.5 * de_x @ de_x + 0.5 * e_x @ (Kp * e_x), rel=1e-12)
+    if name == "task_pid":  # Gamma = J^T (Kp e_x + Kd de_x + Ki int e_x) + Q - Dq dq, int e_x += h e_x
+        assert np.allclose(x, 1e-3 * e_x, atol=1e-16)
+        J = m.jacobian(q)
+        ref = J.T @ (law.p["Kp"] * e_x + law.p["Kd"] * de_x + law.p["Ki"] * x) + m.Q(q) - law.p["Dq"] * dq
+        assert np.allclose(out["tau"], ref, atol=1e-10)
+        nog = LAWS[name].create(spec, {"Ki": 2.0, "gravity": 0})
+        assert np.allclose(nog.output(0.0, u, x)["tau"], ref - m.Q(q), atol=1e-10)
+        assert np.array_equal(LAWS[name].create(spec, {}).update(0.0, u, np.zeros(6), 1e-3), np.zeros(6))  # Ki = 0
+
+
+def test_the_integrators_of_the_laws(planar2):
+    u = joint_inputs(2, 7)
+    e, de = u["q_d"] - u["q"], u["dq_d"] - u["dq"]
+    ct = LAWS["computed_torque"].create(planar2, {"Ki": [1.0, 0.0]})
+    x0 = np.array([0.1, 0.2])
+    assert np.allclose(ct.update(0.0, u, x0, 2e-3), x0 + 2e-3 * e, atol=1e-16)
+    assert np.array_equal(LAWS["computed_torque"].create(planar2, {}).update(0.0, u, x0, 2e-3), x0)  # Ki = 0
+    w = ct.output(0.0, u, x0)["w"]
+    assert np.allclose(w, u["ddq_d"] + 2 * 20.0 * de + 400.0 * e + np.array([1.0, 0.0]) * x0)
+    pos = LAWS["computed_torque_position"].create(planar2, {"omega": 4.0, "Ki": [1.0, 2.0]})
+    assert np.allclose(pos.output(0.0, u, x0)["w"], 16.0 * e - 8.0 * u["dq"] + np.array([1.0, 2.0]) * x0)
+    ppf = LAWS["paden_panja_filtered"].create(planar2, {"Lambda": [5.0, 7.0]})
+    et = np.array([0.01, -0.03])
+    assert np.allclose(ppf.update(0.0, u, et, 1e-3), et + 1e-3 * (-np.array([5.0, 7.0]) * et + de), atol=1e-16)
+    assert np.array_equal(ppf.initial_state(), np.zeros(2))
+    assert np.array_equal(LAWS["pid"].create(planar2, {}).initial_state(), np.zeros(2))
+    assert np.array_equal(LAWS["computed_torque"].create(planar2, {}).initial_state(), np.zeros(2))
+
+
+def test_friction_compensation_and_the_wen_variants():
+    """PUMA (it has friction): friction_comp adds Fv dq + Fc sign(dq) + Foff |sign(dq)| of the
+    belief; variant 73 evaluates the feedforward at the desired state without friction."""
+    spec = robot_spec("puma560")
+    m = RobotModel(spec)
+    u = joint_inputs(6, 3)
+    e, de = u["q_d"] - u["q"], u["dq_d"] - u["dq"]
+    Kp, Kd = np.full(6, 40.0), np.full(6, 4.0)
+    f = m.Fv * u["dq"] + m.Fc * np.sign(u["dq"]) + m.Foff * np.abs(np.sign(u["dq"]))
+    assert np.abs(f).max() > 0.1
+    for variant, ff in ((71, A_of(m, u["q"]) @ u["ddq_d"] + m.C(u["q"], u["dq_d"]) @ u["dq_d"] + m.Q(u["q"])),
+                        (72, A_of(m, u["q"]) @ u["ddq_d"] + m.C(u["q"], u["dq"]) @ u["dq"] + m.Q(u["q"])),
+                        (73, A_of(m, u["q_d"]) @ u["ddq_d"] + m.C(u["q_d"], u["dq_d"]) @ u["dq_d"] + m.Q(u["q_d"]))):
+        for comp in (0, 1):
+            law = LAWS["lyapunov_wen"].create(spec, {"Kp": Kp, "Kd": Kd, "variant": variant, "friction_comp": comp})
+            tau = law.output(0.0, u, law.initial_state())["tau"]
+            assert np.allclose(tau, ff + Kp * e + Kd * de + comp * f, atol=1e-9), (variant, comp)
+    with pytest.raises(ValueError, match="variant must be 71, 72 or 73, got 70"):
+        bad = LAWS["lyapunov_wen"].create(spec, {"variant": 70})
+        bad.output(0.0, u, bad.initial_state())
+    for comp in (0, 1):  # Paden-Panja [14.57]: A ddq_d + C(q, dq) dq_d + Q (+ friction of dq)
+        pp = LAWS["paden_panja"].create(spec, {"Kp": Kp, "Kd": Kd, "friction_comp": comp})
+        ref = A_of(m, u["q"]) @ u["ddq_d"] + m.C(u["q"], u["dq"]) @ u["dq_d"] + m.Q(u["q"]) + Kp * e + Kd * de
+        assert np.allclose(pp.output(0.0, u, pp.initial_state())["tau"], ref + comp * f, atol=1e-9)
