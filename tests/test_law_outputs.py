@@ -183,3 +183,48 @@ def test_friction_compensation_and_the_wen_variants():
         pp = LAWS["paden_panja"].create(spec, {"Kp": Kp, "Kd": Kd, "friction_comp": comp})
         ref = A_of(m, u["q"]) @ u["ddq_d"] + m.C(u["q"], u["dq"]) @ u["dq_d"] + m.Q(u["q"]) + Kp * e + Kd * de
         assert np.allclose(pp.output(0.0, u, pp.initial_state())["tau"], ref + comp * f, atol=1e-9)
+
+
+def test_adaptation_masks_and_the_estimated_inertia_on_a_robot_with_gravity():
+    spec = robot_spec("ur5")
+    m = RobotModel(spec)
+    u = joint_inputs(6, 6)
+    chi = LAWS["adaptive_slotine_li"].create(spec, {}).initial_state()
+    inertial = LAWS["adaptive_slotine_li"].create(spec, {"adapt": 2})
+    moved = inertial.update(0, u, chi, 1e-3) != chi
+    assert moved[:60].any() and not moved[60:].any()  # the 10 inertial parameters per body only
+    everything = LAWS["adaptive_slotine_li"].create(spec, {"adapt": 0})
+    assert (everything.update(0, u, chi, 1e-3) != chi)[60:].any()
+    law = LAWS["adaptive_slotine_li"].create(spec, {"Lambda": 2.0})
+    e, de = u["q_d"] - u["q"], u["dq_d"] - u["dq"]
+    e_r = de + 2.0 * e
+    out = law.output(0, u, chi)  # with gravity, A_hat v = Phi(q, 0, v) chi - Phi(q, 0, 0) chi removes Q
+    assert float(out["V"][0]) == pytest.approx(0.5 * e_r @ A_of(m, u["q"]) @ e_r, rel=1e-10)
+
+
+def test_pid_gains_per_joint_limits_and_anti_windup():
+    spec = robot_spec("puma560")
+    m = RobotModel(spec)
+    from controllers.pid import triple_pole_gains
+
+    kp, kd, ki, a = triple_pole_gains(m, np.full(6, 10.0))
+    assert np.allclose(kd, np.maximum(30.0 * a - m.Fv, 0.0)) and m.Fv.max() > 0  # the friction is damping already
+    mixed = LAWS["pid"].create(spec, {"omega": [0.5, 0, 0, 0, 0, 20.0], "Kp": 7.0, "Kd": 1.0, "Ki": 0.5,
+                                      "tau_max": [0, 3.0, 0.5, 0, 0, 0]})
+    kp2, kd2, ki2, a2 = triple_pole_gains(m, np.array([0.5, 1, 1, 1, 1, 20.0]))
+    assert mixed.Kp[0] == pytest.approx(kp2[0]) and mixed.Kp[5] == pytest.approx(kp2[5])  # omega 0.5 is tuned
+    assert np.array_equal(mixed.Kp[1:5], [7.0] * 4) and np.array_equal(mixed.Kd[1:5], [1.0] * 4)
+    assert np.array_equal(mixed.Ki[1:5], [0.5] * 4) and mixed.Ki[5] == pytest.approx(ki2[5])
+    assert np.array_equal(mixed.tau_max, [np.inf, 3.0, 0.5, np.inf, np.inf, np.inf])  # 0: no limit
+    law = LAWS["pid"].create(spec, {"Kp": 10.0, "Kd": 0.0, "Ki": 1.0, "e_int_max": [0.5, 0, 0, 0, 0, 0],
+                                    "e_int_min": [0, 0.01, 0, 0, 0, 0], "tau_max": [0, 0, 2.0, 0, 0, 0]})
+    q_d = np.zeros(6)
+    q = -np.array([0.6, 0.005, 0.3, 0.02, 0.5, 0.5])  # e = -q
+    u = {"q": q, "dq": np.zeros(6), "q_d": q_d, "dq_d": np.zeros(6), "ddq_d": np.zeros(6)}
+    x = law.update(0, u, np.zeros(6), 1e-3)
+    # joint 1: |e| > e_int_max frozen; joint 2: |e| < e_int_min frozen; joint 3: 10 * 0.3 = 3 > 2 N m
+    # in the direction of e: saturated, frozen; joints 4-6 integrate (joint 1's limit applies to it only)
+    assert np.allclose(x, 1e-3 * np.array([0, 0, 0, 0.02, 0.5, 0.5]), atol=1e-18)
+    u2 = {**u, "q": -np.array([0.5, 0.01, 0.2, 0.02, 0.5, 0.5])}  # at each edge: integrating
+    assert np.allclose(law.update(0, u2, np.zeros(6), 1e-3), 1e-3 * np.array([0.5, 0.01, 0.2, 0.02, 0.5, 0.5]),
+                       atol=1e-18)
