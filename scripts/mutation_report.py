@@ -33,8 +33,26 @@ EQUIVALENT = [
      "bisection finds the same point"),
     (r"L >= 1e3|L > 1001\.0", "the guard against an unbounded scan, never reached by a loop with a margin"),
     (r"41 \* tau|200002", "the integration horizon or grid of the L1 norm: it changes below 1e-9 relative"),
+    # the laws (controllers/)
+    (r"super\(\)\.__init__\(model, p, (None|)\)", "n is the model's number of joints when a model is given "
+     "(Block.__init__ reads n only without a model)"),
+    (r"mask\[(:|k:)\] = None", "None assigned into a boolean array is False"),
+    (r"_terms\(u, None\)", "_terms does not read the estimate"),
+    (r"reshape\(-2\)", "numpy reads a negative size as 'the rest'"),
+    (r"ddq, \[2\.0\]\]\)", "the has-previous flag is only read for its truth"),
+    (r"samples: int = 201|seed: int = 1\)", "another sampling of the workspace for the bound a_j of A_jj: as valid an "
+     "estimate (a test checks a_j against further poses)"),
+    (r"np\.where\(tuned, p\[\"omega\"\], 2\.0\)", "the placeholder omega of joints that are not tuned is discarded "
+     "by np.where"),
+    (r"np\.where\(tuned, p\[\"omega\"\], None\)", "triple_pole_gains reads omega as float: None becomes nan, and the "
+     "untuned joints' values are discarded by np.where"),
+    (r"friction=None\)", "None is false: the feed-forward without friction either way"),
+    (r"\(self\.p\[\"e_int_max\"\] >= 0\)\.any\(\)", "a guard only: the test inside keeps (e_int_max > 0)"),
+    (r"^\+\s+active = ~\(\(self\.p\[\"e_int_max\"\]", "active is all True just before: = and &= agree"),
+    (r"np\.where\(None, model\.model\.(lower|upper)PositionLimit|\+np\.pi\)|rng\.uniform\(lo, \)\)",
+     "another sampling of the workspace for the bound a_j of A_jj: as valid an estimate"),
 ]
-EQUIVALENT = [(re.compile(rx), why) for rx, why in EQUIVALENT]
+EQUIVALENT = [(re.compile(rx, re.M), why) for rx, why in EQUIVALENT]
 
 
 def run(*args) -> str:

@@ -179,6 +179,11 @@ def test_friction_compensation_and_the_wen_variants():
     with pytest.raises(ValueError, match="variant must be 71, 72 or 73, got 70"):
         bad = LAWS["lyapunov_wen"].create(spec, {"variant": 70})
         bad.output(0.0, u, bad.initial_state())
+    for comp in (0, 1):  # [14.69]: A ddq_r + C(q, dq) dq_r + Q + Kp e + Kd e_r (+ friction of dq)
+        sl = LAWS["passivity_reference_velocity"].create(spec, {"Kp": Kp, "Kd": Kd, "Lambda": 3.0, "friction_comp": comp})
+        dq_r, ddq_r = u["dq_d"] + 3.0 * e, u["ddq_d"] + 3.0 * de
+        ref = A_of(m, u["q"]) @ ddq_r + m.C(u["q"], u["dq"]) @ dq_r + m.Q(u["q"]) + Kp * e + Kd * (de + 3.0 * e)
+        assert np.allclose(sl.output(0.0, u, sl.initial_state())["tau"], ref + comp * f, atol=1e-9)
     for comp in (0, 1):  # Paden-Panja [14.57]: A ddq_d + C(q, dq) dq_d + Q (+ friction of dq)
         pp = LAWS["paden_panja"].create(spec, {"Kp": Kp, "Kd": Kd, "friction_comp": comp})
         ref = A_of(m, u["q"]) @ u["ddq_d"] + m.C(u["q"], u["dq"]) @ u["dq_d"] + m.Q(u["q"]) + Kp * e + Kd * de
@@ -215,6 +220,11 @@ def test_pid_gains_per_joint_limits_and_anti_windup():
     assert mixed.Kp[0] == pytest.approx(kp2[0]) and mixed.Kp[5] == pytest.approx(kp2[5])  # omega 0.5 is tuned
     assert np.array_equal(mixed.Kp[1:5], [7.0] * 4) and np.array_equal(mixed.Kd[1:5], [1.0] * 4)
     assert np.array_equal(mixed.Ki[1:5], [0.5] * 4) and mixed.Ki[5] == pytest.approx(ki2[5])
+    assert mixed.Kd[0] == pytest.approx(kd2[0]) and mixed.Kd[5] == pytest.approx(kd2[5])
+    big = {"q": np.zeros(6), "dq": np.zeros(6), "q_d": np.array([0, 1.0, -1.0, 0, 0, 0]), "dq_d": np.zeros(6),
+           "ddq_d": np.zeros(6)}
+    tau = mixed.output(0, big, np.zeros(6))["tau"]
+    assert tau[1] == 3.0 and tau[2] == -0.5  # clipped at +-tau_max, both ways
     assert np.array_equal(mixed.tau_max, [np.inf, 3.0, 0.5, np.inf, np.inf, np.inf])  # 0: no limit
     law = LAWS["pid"].create(spec, {"Kp": 10.0, "Kd": 0.0, "Ki": 1.0, "e_int_max": [0.5, 0, 0, 0, 0, 0],
                                     "e_int_min": [0, 0.01, 0, 0, 0, 0], "tau_max": [0, 0, 2.0, 0, 0, 0]})
@@ -228,3 +238,25 @@ def test_pid_gains_per_joint_limits_and_anti_windup():
     u2 = {**u, "q": -np.array([0.5, 0.01, 0.2, 0.02, 0.5, 0.5])}  # at each edge: integrating
     assert np.allclose(law.update(0, u2, np.zeros(6), 1e-3), 1e-3 * np.array([0.5, 0.01, 0.2, 0.02, 0.5, 0.5]),
                        atol=1e-18)
+
+
+def test_task_computed_torque_on_a_redundant_arm():
+    """[14.33]-[14.35] with a damped generalized inverse, and the null-space term of the redundant
+    panda: ddq = J+ (w - J_dot q_dot) + (I - J+ J)(Kn (q_rest - q) - Dn q_dot), Gamma = A ddq + H
+    (RobotModel.inverse_dynamics, itself checked against pinocchio in tests/test_model.py)."""
+    spec = robot_spec("panda")
+    m = RobotModel(spec)
+    r = np.random.default_rng(4)
+    q, dq = np.array(spec["q_home"]) + r.uniform(-0.2, 0.2, 7), r.uniform(-0.5, 0.5, 7)
+    X_d = np.concatenate([m.ee_pose(q)[:3, 3] + 0.02, pin.log3(m.ee_pose(q)[:3, :3]) + 0.05])
+    u = {"q": q, "dq": dq, "X_d": X_d, "dX_d": r.uniform(-0.1, 0.1, 6), "ddX_d": r.uniform(-0.1, 0.1, 6)}
+    q_rest = r.uniform(-0.5, 0.5, 7)
+    law = LAWS["task_computed_torque"].create(spec, {"omega": 10.0, "xi": 0.7, "damping": 0.05, "Kn": 9.0, "Dn": 4.0,
+                                                     "q_rest": q_rest})
+    J = m.jacobian(q)
+    e_x, de_x = task_error(X_d, m.ee_pose(q)), u["dX_d"] - J @ dq
+    w = u["ddX_d"] + 14.0 * de_x + 100.0 * e_x
+    Jp = J.T @ np.linalg.inv(J @ J.T + 0.05 ** 2 * np.eye(6))
+    ddq = Jp @ (w - m.jdot_qdot(q, dq)) + (np.eye(7) - Jp @ J) @ (9.0 * (q_rest - q) - 4.0 * dq)
+    assert np.allclose(law.output(0.0, u, law.initial_state())["tau"], m.inverse_dynamics(q, dq, ddq), atol=1e-9)
+    assert np.abs((np.eye(7) - Jp @ J) @ (9.0 * (q_rest - q))).max() > 1e-3  # the null-space term matters here
