@@ -159,9 +159,11 @@ class AdaptiveComputedTorque(AdaptiveLaw):
     w = ddq_d + Kd de + Kp e  [14.75],
     d chi_hat/dt = F^-1 Phi^T(q, dq, ddq) A_hat^-1 b^T P x  [14.84], x = [e; de], a^T P + P a = -I.
 
-    The joint accelerations ddq are not measured: they are the backward difference of the
-    measured dq over the controller period, low-pass filtered with time constant T_acc.
-    V = x^T P x (the law's part of [14.81]); V_dot = -x^T x [14.85] for exact accelerations."""
+    The joint accelerations ddq the adaptation needs are measured (the ddq input, e.g. the
+    plant's ideal accelerometer: `acceleration: 1`, the chapter's condition) or estimated (0: the
+    backward difference of the measured dq over the controller period, low-pass filtered with
+    time constant T_acc). V = x^T P x (the law's part of [14.81]: the validator adds
+    chi~^T F chi~ with the true chi); V_dot = -x^T x [14.85] for exact accelerations."""
 
     name = "adaptive_computed_torque"
     title = "Adaptive computed torque (Craig)"
@@ -170,8 +172,13 @@ class AdaptiveComputedTorque(AdaptiveLaw):
         Param("omega", 10.0, "n", "rad/s", "Kp = omega^2"),
         Param("xi", 1.0, "n", "1", "Kd = 2 xi omega"),
         Param("T_acc", 0.005, 1, "s", "time constant of the acceleration estimate's filter"),
+        Param("acceleration", 1, 1, "1", "1: the measured ddq input ([14.84]'s condition); 0: the filtered "
+              "backward difference of dq", integer=True),
     )
-    claims = ("converges", "bounded")
+    inputs = Law.inputs + (Port("ddq", "n", "rad/s^2", "measured joint acceleration (acceleration = 1)"),)
+    # the torque and the errors do not read ddq: only the adaptation (update) does
+    feedthrough = {name: ("q", "dq", "q_d", "dq_d", "ddq_d") for name in ("tau", "e", "de", "e_r", "V", "chi_hat")}
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded")
 
     def __init__(self, model, p, n=None):
         super().__init__(model, p, n)
@@ -196,9 +203,12 @@ class AdaptiveComputedTorque(AdaptiveLaw):
 
     def update(self, t, u, x, h):
         chi, dq_prev, ddq_f, has_prev = self._split(x)
-        raw = (u["dq"] - dq_prev) / h if has_prev else np.zeros(self.n)
-        alpha = h / (float(self.p["T_acc"]) + h)
-        ddq = ddq_f + alpha * (raw - ddq_f)
+        if int(self.p["acceleration"]):
+            ddq = u["ddq"].copy()
+        else:
+            raw = (u["dq"] - dq_prev) / h if has_prev else np.zeros(self.n)
+            alpha = h / (float(self.p["T_acc"]) + h)
+            ddq = ddq_f + alpha * (raw - ddq_f)
         e, de = self.errors(u)
         y = self.P[:, 1, 0] * e + self.P[:, 1, 1] * de  # b^T P x, per joint
         q = u["q"]

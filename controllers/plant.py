@@ -50,8 +50,9 @@ class RigidPlant(Block):
         Port("U", 1, "J", "potential energy"),
         Port("q_m", "n", "rad", "measured position (encoder quantization)"),
         Port("dq_m", "n", "rad/s", "measured velocity (with noise)"),
+        Port("ddq", "n", "rad/s^2", "joint acceleration under the torque just applied (an ideal accelerometer)"),
     )
-    feedthrough = {"tau_applied": ("tau", "u")}
+    feedthrough = {"tau_applied": ("tau", "u"), "ddq": ("tau", "u")}
 
     def __init__(self, model, p, n=None):
         super().__init__(model, p, n)
@@ -79,8 +80,9 @@ class RigidPlant(Block):
         E = self.model.kinetic_energy(q, dq)
         U = self.model.potential_energy(q)
         q_m, dq_m = (q, dq) if self.ideal_sensors else (self.measured_q(q), self.measured_dq(t, dq))
-        return {"q": q, "dq": dq, "tau_applied": self.applied_torque(u),
-                "E": np.array([E]), "U": np.array([U]), "q_m": q_m, "dq_m": dq_m}
+        tau = self.applied_torque(u)
+        return {"q": q, "dq": dq, "tau_applied": tau, "E": np.array([E]), "U": np.array([U]),
+                "q_m": q_m, "dq_m": dq_m, "ddq": self._f(x, tau)[n:]}
 
     def measured_q(self, q):
         """q rounded to the encoder resolution."""

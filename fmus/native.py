@@ -128,6 +128,7 @@ def _variables(n: int):
         out += vec(name, 0.0, "output", "continuous")
     out += [("E", "Real", "output", "continuous", 0.0), ("U", "Real", "output", "continuous", 0.0)]
     out += vec("q_m", 0.0, "output", "continuous") + vec("dq_m", 0.0, "output", "continuous")
+    out += vec("ddq", 0.0, "output", "continuous")
     out += [("friction", "Integer", "parameter", "fixed", 1), ("input_mode", "Integer", "parameter", "fixed", 0)]
     return out
 
@@ -159,7 +160,7 @@ def _model_description(ident: str, variables, depends) -> str:
 
 def _plant_depends(n: int):
     ins = [f"{p}[{i + 1}]" for p in ("tau", "u") for i in range(n)]
-    return lambda name: ins if name.startswith("tau_applied") else []
+    return lambda name: ins if name.startswith(("tau_applied", "ddq")) else []
 
 
 def build_native_plant_fmu(spec: dict, p: dict, cache_dir: Path) -> Path:

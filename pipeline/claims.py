@@ -71,7 +71,7 @@ CHAPTER: dict[str, dict[str, Claim]] = {
     "passivity_reference_velocity": {"lyapunov_nonincreasing": _SL, "vdot_bound": _SL, "converges": _SL,
                                      "passivity": _SL, "skew_symmetry": _SL},
     "lyapunov_wen": {"converges": _WEN, "exponential_rate": _WEN},
-    "adaptive_computed_torque": {"converges": _CRAIG},
+    "adaptive_computed_torque": {"lyapunov_nonincreasing": _CRAIG, "vdot_bound": _CRAIG, "converges": _CRAIG},
     "adaptive_slotine_li": {"lyapunov_nonincreasing": _SLA, "vdot_bound": _SLA, "converges": _SLA,
                             "passivity": _B3},
     "adaptive_slotine_li_kp": {"lyapunov_nonincreasing": _SLKP, "vdot_bound": _SLKP, "converges": _SLKP,

@@ -435,8 +435,10 @@ class Scenario:
                       Connection("differentiator.dq", "controller.dq", 0, "start")]
         else:
             conns.append(Connection(f"plant.{dq_out}", "controller.dq", lat.sensor, init))
+        if "ddq" in ins:  # measured accelerations (Craig's law): the plant's, with the sensor latency
+            conns.append(Connection("plant.ddq", "controller.ddq", lat.sensor, init))
         traj_outs = {p.name for p in TRAJECTORIES[s.trajectory.kind].outputs}
-        missing = (ins - {"q", "dq"}) - traj_outs
+        missing = (ins - {"q", "dq", "ddq"}) - traj_outs
         if missing:
             raise UserError(f"law {law!r} needs {sorted(missing)} but trajectory {s.trajectory.kind!r} gives "
                             f"{sorted(traj_outs)}", file=self.file, key="trajectory.kind")

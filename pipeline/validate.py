@@ -17,6 +17,7 @@ import functools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -170,12 +171,46 @@ class RunData:
                               zip(q, dq, e_r, self.ddq_d + L * de, tilde)])
                 extra = 0.5 * np.einsum("ki,i,ki->k", d, F, d) + np.diff(self.t) * np.abs(np.diff(p))
             return V, Vdot, e_r, extra, eq
+        if law == "adaptive_computed_torque" and self.field("/controller/chi_hat") is not None:
+            return self.craig_lyapunov(A)
         if law in ("computed_torque", "computed_torque_predictive"):
             e, de = self.e, self.de
             Kp, Kd = g["omega"] ** 2, 2 * g["xi"] * g["omega"]
             V = 0.5 * np.einsum("ki,ki->k", de, de) + 0.5 * np.einsum("ki,i,ki->k", e, Kp, e)
             return V, -np.einsum("ki,i,ki->k", de, Kd, de), de, 0.0, "1/2 e_dot^T e_dot + 1/2 e^T Kp e"
         return None
+
+    def craig_lyapunov(self, A):
+        """[14.81] V = x^T P x + chi~^T F chi~ (F = 1/gamma: the law's Lambda), a^T P + P a = -I,
+        V_dot = -x^T x [14.85]; P in closed form per joint (not the law's code): p12 = 1/(2 Kp),
+        p22 = (1 + Kp)/(2 Kp Kd), p11 = (1 + Kp)/(2 Kd) + Kd/(2 Kp). The hold's passive
+        output y = 2 A^-1 b^T P x (V_dot's sensitivity to the torque), and the Euler step's
+        extra: dchi^T F dchi plus the cross term 2 (b^T P x)^T A_hat^-1 Phi(q, q', q'') chi~
+        held over the step, q'' the plant's true acceleration under the applied torque."""
+        g, m = self.gains, self.plant
+        n = self.q.shape[1]
+        omega = np.broadcast_to(np.asarray(g["omega"], float), (n,))
+        Kp, Kd = omega ** 2, 2 * np.broadcast_to(np.asarray(g["xi"], float), (n,)) * omega
+        p12, p22 = 1 / (2 * Kp), (1 + Kp) / (2 * Kp * Kd)
+        p11 = (1 + Kp) / (2 * Kd) + Kd / (2 * Kp)
+        e, de = self.e, self.de
+        V = np.einsum("ki,i,ki->k", e, p11, e) + 2 * np.einsum("ki,i,ki->k", e, p12, de) \
+            + np.einsum("ki,i,ki->k", de, p22, de)
+        Vdot = -np.einsum("ki,ki->k", e, e) - np.einsum("ki,ki->k", de, de)
+        bPx = p12 * e + p22 * de
+        y = 2 * np.linalg.solve(A, bPx[..., None])[..., 0]
+        tilde, F, _ = self.parameter_error()
+        chi_hat = self.field("/controller/chi_hat")[:len(V)]
+        V = V + 2 * self.parameter_energy()
+        d = np.diff(chi_hat, axis=0)
+        z = np.zeros(n)
+        p = []
+        for q, dq, tau, x, c, b in zip(self.q, self.dq, self.tau, tilde, chi_hat, bPx):
+            ddq = m.forward_dynamics(q, dq, tau, self.v_eps)
+            A_hat = np.column_stack([(m.regressor(q, z, v) - m.regressor(q, z, z)) @ c for v in np.eye(n)])
+            p.append(2 * np.linalg.solve(A_hat, b) @ (m.regressor(q, dq, ddq) @ x))
+        extra = np.einsum("ki,i,ki->k", d, F, d) + np.diff(self.t) * np.abs(np.diff(np.array(p)))
+        return V, Vdot, y, extra, "[14.81], V_dot = -x^T x [14.85]"
 
     def _adapt_mask(self, k):
         mode = int(self.gains.get("adapt", 0))
@@ -360,7 +395,13 @@ def validate_log(path: str | Path) -> Report:
         report.derived["V_dot_closed_form"] = (t, Vdot)
         report.derived["V_dot_numeric"] = (t[1:], np.diff(V) / np.diff(t))
     resumed = rd.resumed_from is not None
-    violated = [f"condition {name} violated: {value}" for name, ok, value in conditions(rd) if not ok]
+    broken = [c for c in conditions(rd) if not c.holds]
+    violated = [f"condition {c.name} violated: {c.value}" for c in broken]
+    # a condition that broke along the run excuses only what failed after it broke (from the step
+    # into the sample where it is first seen broken): a claim that failed first (the delay's
+    # doing) stays a failure
+    broke_at = min((c.t_broken for c in broken), default=None) if all(c.t_broken is not None for c in broken) \
+        else None
     for check, opts in settings.items():
         if resumed and check in FROM_START:
             res = C.skipped(check, f"not judged: the log resumes a run at t = {rd.resumed_from:.4g} s and this "
@@ -374,7 +415,11 @@ def validate_log(path: str | Path) -> Report:
                 report.error = f"check {check} could not run: {type(exc).__name__}: {exc}"
                 res = C.CheckResult(check, False, detail=f"ERROR: {report.error}")
         res.source = provenance(rd.law, check, rd.gains)
-        if res.source.startswith("chapter") and violated:
+        failed_first = (broke_at is not None and res.passed is False and res.t_first is not None
+                        and res.t_first < broke_at - 1.5 * rd.h)
+        if res.source.startswith("chapter") and violated and failed_first:
+            res.detail += f" (it failed before the conditions broke, at t = {broke_at:.4g} s: {'; '.join(violated)})"
+        elif res.source.startswith("chapter") and violated:
             verdict = res.verdict
             res.passed = None
             res.detail = f"not applicable ({'; '.join(violated)}); as run: {verdict}: {res.detail}"
@@ -396,10 +441,18 @@ def validate_log(path: str | Path) -> Report:
     return report
 
 
+class Condition(NamedTuple):
+    name: str
+    holds: bool
+    value: str
+    t_broken: float | None = None  # a condition along the run: when it first broke [s]
+
+
 def conditions(rd: RunData) -> list[tuple[str, bool, str]]:
     """The conditions the law's chapter claims need that a scenario can break by its setting
     (not the delay, the sampling or a model error: those are what mocosim measures, and a claim
-    they break fails). [(name, holds, the value seen)]."""
+    they break fails). [Condition(name, holds, the value seen, when it first broke along the
+    run: None for a condition of the setting)]."""
     g, law, m = rd.gains, rd.law, rd.plant
     out = []
     declared = {p.name for p in LAWS[law].params} if law in LAWS else set()
@@ -411,21 +464,26 @@ def conditions(rd: RunData) -> list[tuple[str, bool, str]]:
             v = np.asarray(g[k], float)
             if k == "gamma":
                 v = v[rd._adapt_mask(len(np.broadcast_to(v, m.chi().shape)))] if v.size > 1 else v
-            out.append((f"{k} > 0", bool(np.all(v > 0)), f"min {k} = {float(np.min(v)):.4g}"))
+            out.append(Condition(f"{k} > 0", bool(np.all(v > 0)), f"min {k} = {float(np.min(v)):.4g}"))
     if law == "pd_gravity" and int(g.get("gravity_at_desired", 0)):  # [14.56]
         norm = rd.gravity_jacobian_norm()
         kp = float(np.min(g["Kp"]))
-        out.append(("Kp_j > ||dQ/dq|| (the 2-norm, over the workspace) of [14.56]", kp > norm,
+        out.append(Condition("Kp_j > ||dQ/dq|| (the 2-norm, over the workspace) of [14.56]", kp > norm,
                     f"min Kp = {kp:.4g} N m/rad, max ||dQ/dq|| = {norm:.4g} N m/rad"))
     if law == "adaptive_computed_torque":  # [14.84] needs the joint accelerations and A_hat^-1
-        out.append(("measured joint accelerations of [14.84]", False,
-                    "the law estimates them (filtered backward difference of q_dot)"))
-        lam = rd.estimated_inertia_eigenvalues()
+        measured = int(g.get("acceleration", 0)) == 1
+        out.append(Condition("measured joint accelerations of [14.84]", measured,
+                    "the plant's ddq" if measured else "the law estimates them (filtered backward difference "
+                    "of q_dot)"))
+        every = 1  # every sample: when it broke matters (see validate_log)
+        lam = rd.estimated_inertia_eigenvalues(every)
         if lam is not None:
-            out.append(("A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])",
-                        bool(np.min(lam) > 0 and np.min(lam) > 1e-6 * np.max(lam)),
-                        f"smallest eigenvalue of A_hat along the run {float(np.min(lam)):.3g} (largest "
-                        f"{float(np.max(lam)):.3g})"))
+            bad = (lam.min(axis=1) <= 0) | (lam.min(axis=1) <= 1e-6 * np.abs(lam).max())
+            out.append(Condition("A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])",
+                                 not bool(bad.any()),
+                                 f"smallest eigenvalue of A_hat along the run {float(np.min(lam)):.3g} (largest "
+                                 f"{float(np.max(lam)):.3g})",
+                                 float(rd.t[every * int(np.argmax(bad))]) if bad.any() else None))
     return out
 
 
@@ -619,6 +677,10 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
             V = lyap[0]
             budget, _ = _lyapunov_budget({}, rd, V, file, check)
             named["1/2 chi~^T F chi~ against V(0)"] = (rd.parameter_energy(), abs(float(V[0])) + budget)
+        elif chi_hat is not None and lyap is not None and rd.law == "adaptive_computed_torque":
+            V = lyap[0]  # [14.81]: chi~^T F chi~ <= V <= V(0) (+ the budget)
+            budget, _ = _lyapunov_budget({}, rd, V, file, check)
+            named["chi~^T F chi~ against V(0)"] = (2 * rd.parameter_energy(), abs(float(V[0])) + budget)
         elif chi_hat is not None:
             named["|chi_hat|"] = (chi_hat, _arg(opts, "chi", 1e3 * (1 + float(np.abs(m.chi()).max())), file, check))
         return C.bounded(t, named, names)

@@ -95,7 +95,19 @@ runs:
   - scenario: planar2_adaptive_slotine_li.yaml
   - scenario: planar2_adaptive_kp.yaml
   - scenario: planar2_adaptive_desired.yaml
-  - scenario: planar2_adaptive_computed_torque.yaml
+  - scenario: planar2_adaptive_computed_torque.yaml   # [14.85] with measured accelerations
+  - scenario: planar2_adaptive_computed_torque.yaml   # the backward difference instead: not applicable
+    name: planar2_adaptive_computed_torque_estimated_acceleration
+    set: {controller.acceleration: 0}
+    expect: {lyapunov_nonincreasing: skip, vdot_bound: skip, converges: skip}
+  - scenario: planar2_adaptive_computed_torque.yaml   # gamma 5: A_hat turns singular, not applicable
+    name: planar2_adaptive_computed_torque_singular_estimate
+    set: {controller.gamma: 5.0}
+    expect: {lyapunov_nonincreasing: skip, vdot_bound: skip, converges: skip}
+  - scenario: planar2_adaptive_computed_torque.yaml   # 3 ms on the torque path: V grows (after the start)
+    name: planar2_adaptive_computed_torque_actuator_latency_3ms
+    set: {latency.actuator: 3ms, latency.initial: first}
+    expect: {lyapunov_nonincreasing: fail, vdot_bound: fail}
   - scenario: ur5_adaptive_payload.yaml
   # global claims tried globally: seeded initial states (the scenario's q0 + a uniform draw of
   # +-spread rad per joint, within the joint limits), every one of which must hold

@@ -124,3 +124,24 @@ def test_belief_payload_changes_the_law(panda):
     u = {"q": q, "dq": np.zeros(7), "q_d": q, "dq_d": np.zeros(7), "ddq_d": np.zeros(7)}
     d = heavy.output(0, u, heavy.initial_state())["tau"] - exact.output(0, u, exact.initial_state())["tau"]
     assert np.abs(d).max() > 1.0  # 2 kg at the tool: newtons-metres at the shoulder
+
+
+def test_plant_acceleration_is_the_forward_dynamics_under_the_applied_torque():
+    """ddq = A(q)^-1 (sat(tau) - C dq - Q - Fv dq - Fc tanh(dq/v_eps)) [14.1], from pinocchio's
+    crba and nonLinearEffects and the friction written out here; it follows the torque input."""
+    import pinocchio as pin
+
+    spec = robot_spec("puma560")
+    p = RigidPlant.create(spec, {"q0": spec["q_home"], "dq0": [0.3, -0.2, 0.1, 0.5, -0.4, 0.2], "tau_max": 5.0})
+    x = p.initial_state()
+    q, dq = x[:6], x[6:]
+    m = p.model
+    A = pin.crba(m.model, m.data, q)
+    A = np.triu(A) + np.triu(A, 1).T
+    nle = pin.nonLinearEffects(m.model, m.data, q, dq)
+    fr = m.Fv * dq + m.Fc * np.tanh(dq / 1e-3) + m.Foff * np.abs(np.tanh(dq / 1e-3))
+    for tau in (np.zeros(6), np.array([3.0, -9.0, 2.0, 0.5, 7.0, -1.0])):
+        y = p.output(0.0, {"tau": tau, "u": np.zeros(6)}, x)
+        expect = np.linalg.solve(A, np.clip(tau, -5, 5) - nle - fr)
+        assert np.allclose(y["ddq"], expect, rtol=1e-10, atol=1e-10)
+    assert RigidPlant.depends("ddq") == ("tau", "u")

@@ -23,7 +23,7 @@ def A_of(model, q):
 
 def joint_inputs(n, seed):
     r = np.random.default_rng(seed)
-    return {k: r.uniform(-1, 1, n) for k in ("q", "dq", "q_d", "dq_d", "ddq_d")}
+    return {k: r.uniform(-1, 1, n) for k in ("q", "dq", "q_d", "dq_d", "ddq_d", "ddq")}  # ddq: Craig's
 
 
 # law -> (parameters, V(law, u, x, A) written from its docstring equation)

@@ -142,7 +142,7 @@ def test_lyapunov_equation_solution():
 
 
 def test_adaptive_computed_torque_with_exact_estimate_is_computed_torque(ur5):
-    law = AdaptiveComputedTorque.create(ur5, {"omega": 4.0, "T_acc": 0.0})
+    law = AdaptiveComputedTorque.create(ur5, {"omega": 4.0, "T_acc": 0.0, "acceleration": 0})
     u = _inputs(6, 7)
     x = law.initial_state()
     e, de = u["q_d"] - u["q"], u["dq_d"] - u["dq"]
@@ -151,6 +151,11 @@ def test_adaptive_computed_torque_with_exact_estimate_is_computed_torque(ur5):
     x1 = law.update(0, u, x, 1e-3)
     x2 = law.update(1e-3, {**u, "dq": u["dq"] + 1e-3}, x1, 1e-3)
     assert np.allclose(x2[84 + 6:84 + 12], 1.0)  # the acceleration estimate: (dq_k - dq_{k-1}) / h
+    measured = AdaptiveComputedTorque.create(ur5, {"omega": 4.0, "acceleration": 1})
+    ddq = np.linspace(-1.0, 2.0, 6)
+    x3 = measured.update(0, {**u, "ddq": ddq}, measured.initial_state(), 1e-3)
+    assert np.array_equal(x3[84 + 6:84 + 12], ddq)  # measured: the ddq input as given
+    assert "ddq" not in AdaptiveComputedTorque.depends("tau")  # only the update reads it: no loop
 
 
 def test_triple_pole_tuning(ur5):

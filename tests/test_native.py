@@ -157,3 +157,17 @@ def test_one_backend_key_for_every_unit_and_a_section_overrides_it(cache):
     assert [sc.backend(getattr(sc.typed, r)) for r in ("plant", "trajectory", "controller")] == \
         ["native", "python", "native"]
     assert Scenario.load(SCEN / "panda_computed_torque.yaml").backend(sc.typed.plant) == "python"
+
+
+def test_native_plant_acceleration_equals_the_python_one(native_ok, cache):
+    """ddq, read after the torque of the instant is set (Craig's law adapts with it), with
+    Coulomb friction, a saturation and a latency that splits the steps."""
+    sets = ["duration=0.3", "plant.friction=1", "plant.tau_max=[20, 8]", "latency.actuator=1.5ms"]
+    series = {}
+    for backend in ("python", "native"):
+        sc = Scenario.load(SCEN / "planar2_adaptive_computed_torque.yaml", sets + [f"plant.backend={backend}"])
+        trace = Trace()
+        assert Master(sc.to_system(cache), cache).run([trace]).completed
+        series[backend] = np.column_stack([trace.series("plant", f"ddq[{i + 1}]")[1] for i in range(2)])
+    assert np.abs(series["python"] - series["native"]).max() <= 1e-9 * np.abs(series["python"]).max()
+    assert np.abs(series["python"]).max() > 0.1

@@ -2,9 +2,11 @@
 a run that ended early passes no whole-run claim, and the tolerances do not grow with a
 divergence. Small robot (planar2), short runs."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -16,8 +18,10 @@ from pipeline.errors import UserError
 from pipeline.margin import find_margin
 from pipeline.margins import sampled_delay_margin, sampled_loop_matrix, sampled_stable
 from pipeline.run import run_scenario
-from pipeline.scenario import Scenario
+from pipeline.scenario import Scenario, set_dotted
 from pipeline.validate import WHOLE_RUN, validate_log
+
+SCEN = Path(__file__).resolve().parent.parent / "scenarios"
 
 
 def _run(tmp, cache, doc):
@@ -41,9 +45,9 @@ def ct_doc(omega=20.0, xi=1.0, latency="0ms", period="1ms", duration=3.0, e0=0.0
 
 
 # ---- the corpus: every law with a stability claim, built to hold and built to break ----------
-# Craig's adaptive law [14.84] needs measured joint accelerations; ours estimates them, so its
-# chapter claim is never applicable as run (the validator says so), and fails when the run diverges
-NOT_APPLICABLE = {"adaptive_computed_torque": "measured joint accelerations"}
+# laws whose chapter claims the corpus's runs cannot meet the conditions of: none (Craig's law
+# [14.84] reads the plant's measured accelerations; with its estimate see the test below)
+NOT_APPLICABLE: dict[str, str] = {}
 
 
 @pytest.mark.parametrize("law", sorted(LAW_CASES))
@@ -374,3 +378,47 @@ def test_gains_that_are_not_positive_make_the_claims_not_applicable(tmp_path, ca
     doc["controller"]["Lambda"] = -1.0
     v = _verdicts(_run(tmp_path, cache, doc)[0])
     assert v["lyapunov_nonincreasing"].passed is None and "condition Lambda > 0 violated" in v["lyapunov_nonincreasing"].detail
+
+
+@pytest.mark.parametrize("setting, condition", [
+    ({"controller.acceleration": 0}, "measured joint accelerations of [14.84] violated"),
+    ({"controller.gamma": 5.0, "duration": 4.0}, "A_hat(q, chi_hat) positive definite"),
+])
+def test_craigs_claims_are_not_applicable_off_their_conditions(tmp_path, cache, setting, condition):
+    """[14.85] needs the measured accelerations and a bounded A_hat^-1: with the law's estimate
+    (the backward difference), or a gain that drives A_hat(q, chi_hat) singular, the claims are
+    'not applicable', never a pass, whatever the run did."""
+    doc = yaml.safe_load((SCEN / "planar2_adaptive_computed_torque.yaml").read_text())
+    for key, value in setting.items():
+        set_dotted(doc, key, value)
+    log, res = _run(tmp_path, cache, doc)
+    v = _verdicts(log)
+    for claim in ("lyapunov_nonincreasing", "vdot_bound", "converges"):
+        assert v[claim].passed is None and "not applicable" in v[claim].detail and condition in v[claim].detail
+        assert "as run:" in v[claim].detail
+
+
+def test_craigs_lyapunov_function_holds_with_measured_accelerations_and_breaks_under_latency(tmp_path, cache):
+    """[14.81] V = x^T P x + chi~^T F chi~ with V_dot = -x^T x [14.85], the shipped scenario (measured
+    accelerations, A_hat positive definite along the run) within the a priori budget; 3 ms on the
+    torque path (from the first command on) breaks both, after the start."""
+    doc = yaml.safe_load((SCEN / "planar2_adaptive_computed_torque.yaml").read_text())
+    log, _ = _run(tmp_path, cache, doc)
+    v = _verdicts(log)
+    assert all(v[c].passed for c in ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded"))
+    set_dotted(doc, "latency", {"actuator": "3ms", "initial": "first"})
+    log, _ = _run(tmp_path / "late", cache, doc)
+    v = _verdicts(log)
+    assert v["lyapunov_nonincreasing"].passed is False and v["vdot_bound"].passed is False
+    assert v["lyapunov_nonincreasing"].t_first > 0.5
+
+
+def test_a_condition_that_breaks_along_the_run_does_not_excuse_what_failed_before(tmp_path, cache):
+    """60 ms on Craig's torque path: V grows first (the delay), A_hat(q, chi_hat) turns indefinite
+    later as the estimates run away; the claims stay failures, with both times in the detail."""
+    log, res = _run(tmp_path, cache, scenario_doc("adaptive_computed_torque", "breaks_early"))
+    assert res.completed
+    v = _verdicts(log)
+    r = v["lyapunov_nonincreasing"]
+    assert r.passed is False and "it failed before the conditions broke, at t = " in r.detail
+    assert "A_hat(q, chi_hat) positive definite" in r.detail

@@ -111,8 +111,7 @@ def test_craigs_update_is_the_gradient_of_14_84():
     """One update: chi_hat+ - chi_hat = h F^-1 Phi(q, dq, ddq)^T A^-1 b^T P x [14.84], with Phi
     from pinocchio's regressor and P from the Lyapunov equation, computed here."""
     m = RobotModel(robot_spec("planar2"))
-    law = AdaptiveComputedTorque.create(m.spec if hasattr(m, "spec") else robot_spec("planar2"),
-                                        {"omega": 5.0, "gamma": 0.3})
+    law = AdaptiveComputedTorque.create(robot_spec("planar2"), {"omega": 5.0, "gamma": 0.3, "acceleration": 0})
     rng = np.random.default_rng(3)
     u = {"q": rng.uniform(-1, 1, 2), "dq": rng.uniform(-1, 1, 2), "q_d": rng.uniform(-1, 1, 2),
          "dq_d": rng.uniform(-1, 1, 2), "ddq_d": rng.uniform(-1, 1, 2)}
@@ -157,12 +156,42 @@ def test_the_estimated_inertia_of_craigs_law_is_monitored(tmp_path, cache):
     lam = rd.estimated_inertia_eigenvalues(every=1)
     m = RobotModel(robot_spec("planar2"))
     assert np.allclose(lam[0], np.linalg.eigvalsh(m.A(rd.q[0])), rtol=1e-9)
-    conds = {name: (ok, value) for name, ok, value in V.conditions(rd)}
+    conds = {c.name: (c.holds, c.value) for c in V.conditions(rd)}
     ok, value = conds["A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])"]
     assert ok and "smallest eigenvalue of A_hat along the run" in value
     rd.gains = dict(rd.gains)
     chi_hat = rd.log.signals["/controller/chi_hat"]
     chi_hat.fields["data"] = -chi_hat.fields["data"]  # a negated estimate: A_hat negative definite
-    ok, value = {n: (o, v) for n, o, v in V.conditions(rd)}["A_hat(q, chi_hat) positive definite, its inverse "
+    ok, value = {c.name: (c.holds, c.value) for c in V.conditions(rd)}["A_hat(q, chi_hat) positive definite, its inverse "
                                                            "bounded ([14.84])"]
     assert not ok
+
+
+@pytest.mark.parametrize("law, name, factor", [("adaptive_slotine_li", "1/2 chi~^T F chi~ against V(0)", 0.5),
+                                               ("adaptive_computed_torque", "chi~^T F chi~ against V(0)", 1.0)])
+def test_the_parameter_error_is_bounded_by_v0(tmp_path, cache, law, name, factor):
+    """V non-increasing bounds the parameter term of V by V(0) ([14.88], [14.81]): the run holds it;
+    an estimate pushed off by hand so that the term is 2 V(0) (computed here from chi and gamma)
+    fails it, naming the term."""
+    doc = scenario_doc(law, "holds", duration=0.3)
+    doc["controller"]["model"] = {"param_error": -0.3}  # a parameter error to adapt: V(0) > 0
+    rd, _ = _rd(tmp_path, cache, doc)
+    r = V._run_check("bounded", {}, rd, rd.lyapunov(), rd.e, "<tol>")
+    assert r.passed is True
+    V0 = float(rd.lyapunov()[0][0])
+    chi_true = V.RobotModel(robot_spec("planar2")).chi()
+    chi_hat = rd.log.signals["/controller/chi_hat"].fields["data"]
+    adapted = rd._adapt_mask(len(chi_true))
+    Fw = np.where(adapted, 1.0 / np.broadcast_to(rd.gains["gamma"], chi_true.shape), 0.0)
+    tilde = chi_true - chi_hat[-1]
+    k = int(np.flatnonzero(adapted)[0])
+    others = factor * (float(np.sum(Fw * tilde ** 2)) - Fw[k] * tilde[k] ** 2)
+    for target, holds in ((0.999 * V0, True), (1.5 * V0, False)):  # just inside V(0), well outside
+        assert others < target
+        chi_hat[-1, k] = chi_true[k] - np.sqrt((target - others) / (factor * Fw[k]))
+        rd2 = V.RunData(rd.log)
+        assert factor * float(np.sum(Fw * (chi_true - chi_hat[-1]) ** 2)) == pytest.approx(target, rel=1e-9)
+        r = V._run_check("bounded", {}, rd2, rd2.lyapunov(), rd2.e, "<tol>")
+        assert r.passed is holds, r.detail
+        if not holds:
+            assert name in r.detail

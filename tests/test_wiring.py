@@ -98,3 +98,46 @@ def test_a_controller_period_holds_its_torque_between_its_samples(tmp_path, cach
     applied = log.signal("/joint_states")
     held = _delayed(applied.t_ns, cmd.t_ns, cmd.fields["effort"], 0, None)
     assert np.allclose(applied.fields["effort"], np.array(list(held)), atol=0, rtol=0)
+
+
+@pytest.mark.parametrize("sensor_ns", [0, 2 * MS])
+def test_craigs_law_adapts_with_the_plants_acceleration_delayed_by_the_sensor_latency(tmp_path, cache, sensor_ns):
+    """[14.84] with measured accelerations: each update of chi_hat is h F^-1 Phi(q, dq, ddq)^T
+    A_hat^-1 b^T P x with ddq the plant's true acceleration under the applied torque, L earlier
+    (recomputed here by pinocchio's ABA from the logged q, dq, applied torque: no friction), and
+    P solved here."""
+    import pinocchio as pin
+
+    from controllers.model import RobotModel
+    from controllers.robots import robot_spec
+
+    doc = {"name": "craig", "robot": "planar2", "period": "1ms", "duration": 0.02, "plant": {"q0": [0.3, 0.5],
+           "friction": 0}, "controller": {"law": "adaptive_computed_torque", "omega": 10, "gamma": 0.5,
+           "model": {"param_error": -0.2}}, "trajectory": TRACK,
+           "latency": {"sensor": f"{sensor_ns}ns", "initial": "first"}, "checks": {"converges": False}}
+    sc = Scenario(doc, "<wiring>")
+    conns = {c.dst: c for c in sc.to_system(cache).connections}
+    assert conns["controller.ddq"].src == "plant.ddq" and conns["controller.ddq"].latency_ns == sensor_ns
+    log, res = run_scenario(sc, tmp_path, cache_dir=cache)
+    assert res.completed
+    log = read_log(log)
+    m = RobotModel(robot_spec("planar2"))
+    js = log.signal("/joint_states")
+    q, dq, tau = js.fields["position"], js.fields["velocity"], js.fields["effort"]
+    ddq = np.array([pin.aba(m.model, m.data, a, b, c) for a, b, c in zip(q, dq, tau)])
+    t, q_seen, dq_seen = _seen(log)
+    ddq_seen = _delayed(t, js.t_ns, ddq, sensor_ns, ddq[0])  # `first`: the first value sent, from t = 0
+    e, de = log.signal("/controller/error").fields["position"], log.signal("/controller/error").fields["velocity"]
+    chi = log.signal("/controller/chi_hat").fields["data"]
+    kp, kd = 100.0, 20.0
+    a = np.array([[0.0, 1.0], [-kp, -kd]])
+    P = np.linalg.solve(np.kron(np.eye(2), a.T) + np.kron(a.T, np.eye(2)), -np.eye(2).reshape(-1)).reshape(2, 2)
+    z = np.zeros(2)
+    for k in range(len(t) - 1):
+        bPx = P[1, 0] * e[k] + P[1, 1] * de[k]
+        A_hat = np.column_stack([(m.regressor(q_seen[k], z, v) - m.regressor(q_seen[k], z, z)) @ chi[k]
+                                 for v in np.eye(2)])
+        Y = m.regressor(q_seen[k], dq_seen[k], ddq_seen[k])  # the 14 n layout (tested against pinocchio)
+        expect = 1e-3 * 0.5 * Y.T @ np.linalg.solve(A_hat, bPx)
+        assert np.allclose(chi[k + 1] - chi[k], expect, rtol=1e-7, atol=1e-14), k
+    assert np.abs(np.diff(chi, axis=0)).max() > 0

@@ -32,10 +32,11 @@ struct Plant {
     double t = 0.0;
     bool fresh = false;          // q, dq, tau_applied are up to date
     bool energy_fresh = false;   // E, U are up to date (computed only when read)
+    bool accel_fresh = false;    // ddq is up to date with x and the inputs (computed only when read)
     Eigen::VectorXd tau, t2, k1, k2, k3, k4, xs;  // work vectors, allocated once
     bool has_friction = false;                    // any of Fv, Fc, Foff nonzero
     int off_q0, off_dq0, off_veps, off_hint, off_N, off_Ka, off_KT, off_taumax, off_tau, off_u;
-    int off_q, off_dq, off_tauapp, off_E, off_U, off_qm, off_dqm, n_real;
+    int off_q, off_dq, off_tauapp, off_E, off_U, off_qm, off_dqm, off_ddq, n_real;
 };
 
 bool load(Plant& p, const std::string& dir) {
@@ -52,7 +53,7 @@ bool load(Plant& p, const std::string& dir) {
     p.off_N = k; k += n; p.off_Ka = k; k += n; p.off_KT = k; k += n; p.off_taumax = k; k += n;
     p.off_tau = k; k += n; p.off_u = k; k += n;
     p.off_q = k; k += n; p.off_dq = k; k += n; p.off_tauapp = k; k += n; p.off_E = k++; p.off_U = k++;
-    p.off_qm = k; k += n; p.off_dqm = k; k += n;
+    p.off_qm = k; k += n; p.off_dqm = k; k += n; p.off_ddq = k; k += n;
     p.n_real = k;
     p.values.assign(k, 0.0);
     for (int i = 0; i < n; i++) { p.values[p.off_N + i] = p.values[p.off_Ka + i] = p.values[p.off_KT + i] = 1.0; }
@@ -113,6 +114,15 @@ void refresh_energy(Plant& p) {
     p.energy_fresh = true;
 }
 
+// ddq = aba(q, dq, Gamma - friction) under the torque the inputs command now
+void refresh_accel(Plant& p) {
+    if (p.accel_fresh) return;
+    refresh(p);
+    f(p, p.x, p.tau, p.k1);
+    for (int i = 0; i < p.n; i++) p.values[p.off_ddq + i] = p.k1[p.n + i];
+    p.accel_fresh = true;
+}
+
 // FMU state: the time, the state x and every variable (doubles: t, x, values, ints)
 struct State { std::vector<double> d; };
 
@@ -131,7 +141,7 @@ bool unpack(Plant& p, const std::vector<double>& d) {
     for (size_t i = 0; i < nx; i++) p.x[i] = d[1 + i];
     for (size_t i = 0; i < nv; i++) p.values[i] = d[1 + nx + i];
     for (size_t i = 0; i < ni; i++) p.ints[i] = (int)d[1 + nx + nv + i];
-    p.fresh = p.energy_fresh = false;
+    p.fresh = p.energy_fresh = p.accel_fresh = false;
     return true;
 }
 
@@ -164,6 +174,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     for (size_t i = 0; i < nvr; i++) {
         if (vr[i] >= (fmi2ValueReference)p->n_real) return fmi2Error;
         if ((int)vr[i] == p->off_E || (int)vr[i] == p->off_U) refresh_energy(*p);
+        if ((int)vr[i] >= p->off_ddq && (int)vr[i] < p->off_ddq + p->n) refresh_accel(*p);
         v[i] = p->values[vr[i]];
     }
     return fmi2OK;
@@ -174,7 +185,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         if (vr[i] >= (fmi2ValueReference)p->off_q) return fmi2Error;  // outputs cannot be set
         p->values[vr[i]] = v[i];
     }
-    p->fresh = false;
+    p->fresh = p->accel_fresh = false;
     return fmi2OK;
 }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer v[]) {
@@ -193,7 +204,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
         if (k < 0 || k > 1) return fmi2Error;
         p->ints[k] = v[i];
     }
-    p->fresh = false;
+    p->fresh = p->accel_fresh = false;
     return fmi2OK;
 }
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
