@@ -11,7 +11,10 @@ class WenLyapunov(Law):
     """variant 71: Gamma = A(q) ddq_d + C(q, dq_d) dq_d + Q(q) + Kp e + Kd de    [14.71]
     variant 72: Gamma = A(q) ddq_d + C(q, dq) dq + Q(q) + Kp e + Kd de        [14.72]
     variant 73: Gamma = A(q_d) ddq_d + C(q_d, dq_d) dq_d + Q(q_d) + Kp e + Kd de  [14.73]
-    V = 1/2 de^T A(q) de + 1/2 e^T Kp e (the energy part of Wen's candidates)."""
+    V = 1/2 de^T A(q) de + 1/2 e^T Kp e (the energy part of Wen's candidates): it decreases under
+    71 while Kd + sym C(q, dq_d) > 0 and under 72 while Kd - sym C(q, dq) > 0 (the validator
+    checks both, and that condition); under 73 it is not a Lyapunov function (Wen's adds a cross
+    term e^T A de, with gain conditions the chapter does not give)."""
 
     name = "lyapunov_wen"
     title = "Lyapunov-based tracking (Wen)"
@@ -22,7 +25,7 @@ class WenLyapunov(Law):
         Param("variant", 71, 1, "1", "equation number: 71, 72 or 73", integer=True),
         Param("friction_comp", 1, 1, "1", "1: add the believed friction torque of dq", integer=True),
     )
-    claims = ("converges", "exponential_rate", "bounded")
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "exponential_rate", "bounded")
 
     def output(self, t, u, x):
         m = self.model

@@ -47,6 +47,12 @@ _SL = Claim("[14.69]-[14.70]", "e is a state of the feedforward chain: e -> 0; B
             "friction compensated or neglected, exact model; A_dot - 2C skew-symmetric")
 _WEN = Claim("[14.71]-[14.73]", "[Wen 88] gives exponential stability demonstrations of these laws (U* = 1/2 e^T Kp e)",
              "exact model, Kp, Kd > 0")
+_WEN_V = Claim("[14.71]-[14.72]", "the stability of these laws is shown \"with the definition of a suitable Lyapunov "
+               "function\" [Wen 88]: V = 1/2 e_dot^T A e_dot + U* decreases, V_dot = -e_dot^T Kd e_dot - e_dot^T "
+               "C(q, q_dot_d) e_dot under [14.71], -e_dot^T Kd e_dot + e_dot^T C(q, q_dot) e_dot under [14.72] (derived "
+               "here; [14.73] needs Wen's cross term and gain conditions the chapter does not give: not checked)",
+               "exact model, no friction; Kd + sym C(q, q_dot_d) > 0 ([14.71]) or Kd - sym C(q, q_dot) > 0 ([14.72]) "
+               "along the run")
 _CRAIG = Claim("[14.74]-[14.85]", "V = x^T P x + chi~^T Lambda chi~, V_dot = -x^T F x <= 0 [14.85]: e -> 0, e_dot -> 0, "
                "globally asymptotically stable", "the joint accelerations measured; the inverse of A_hat bounded")
 _SLA = Claim("[14.86]-[14.97]", "V of [14.88], V_dot = -e_r^T Kd e_r <= 0 [14.97]: stable; e -> 0 by Barbalat's lemma",
@@ -70,7 +76,8 @@ CHAPTER: dict[str, dict[str, Claim]] = {
                              "passivity": _PPF},
     "passivity_reference_velocity": {"lyapunov_nonincreasing": _SL, "vdot_bound": _SL, "converges": _SL,
                                      "passivity": _SL, "skew_symmetry": _SL},
-    "lyapunov_wen": {"converges": _WEN, "exponential_rate": _WEN},
+    "lyapunov_wen": {"lyapunov_nonincreasing": _WEN_V, "vdot_bound": _WEN_V, "converges": _WEN,
+                     "exponential_rate": _WEN},
     "adaptive_computed_torque": {"lyapunov_nonincreasing": _CRAIG, "vdot_bound": _CRAIG, "converges": _CRAIG},
     "adaptive_slotine_li": {"lyapunov_nonincreasing": _SLA, "vdot_bound": _SLA, "converges": _SLA,
                             "passivity": _B3},

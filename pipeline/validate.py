@@ -171,6 +171,17 @@ class RunData:
                               zip(q, dq, e_r, self.ddq_d + L * de, tilde)])
                 extra = 0.5 * np.einsum("ki,i,ki->k", d, F, d) + np.diff(self.t) * np.abs(np.diff(p))
             return V, Vdot, e_r, extra, eq
+        if law == "lyapunov_wen" and int(g.get("variant", 71)) in (71, 72):
+            e, de = self.e, self.de
+            V = 0.5 * quad(de, A) + 0.5 * np.einsum("ki,i,ki->k", e, g["Kp"], e)
+            Vdot = -np.einsum("ki,i,ki->k", de, g["Kd"], de)
+            if int(g.get("variant", 71)) == 71:  # A e'' + Kd e' + Kp e = -(C(q, q') + C(q, q_d')) e'
+                Vdot = Vdot - np.array([x @ m.C(a, b) @ x for a, b, x in zip(q, self.dq_d, de)])
+                eq = "1/2 e'^T A e' + U* ([14.71]), V_dot = -e'^T Kd e' - e'^T C(q, q_d') e'"
+            else:                                # A e'' + Kd e' + Kp e = 0: 1/2 e'^T A_dot e' = e'^T C e'
+                Vdot = Vdot + np.array([x @ m.C(a, b) @ x for a, b, x in zip(q, dq, de)])
+                eq = "1/2 e'^T A e' + U* ([14.72]), V_dot = -e'^T Kd e' + e'^T C(q, q') e'"
+            return V, Vdot, de, 0.0, eq
         if law == "adaptive_computed_torque" and self.field("/controller/chi_hat") is not None:
             return self.craig_lyapunov(A)
         if law in ("computed_torque", "computed_torque_predictive"):
@@ -441,6 +452,26 @@ def validate_log(path: str | Path) -> Report:
     return report
 
 
+def wen_damping_condition(rd: RunData) -> "Condition":
+    """V = 1/2 e'^T A e' + 1/2 e^T Kp e decreases under [14.71] while Kd + sym C(q, q_d') > 0, under
+    [14.72] while Kd - sym C(q, q') > 0 (the V_dot of RunData.lyapunov): the smallest eigenvalue
+    along the run, and when it first was <= 0."""
+    g, m = rd.gains, rd.plant
+    v71 = int(g.get("variant", 71)) == 71
+    Kd = np.diag(np.broadcast_to(np.asarray(g["Kd"], float), (rd.q.shape[1],)))
+    lam = []
+    for q, v in zip(rd.q, rd.dq_d if v71 else rd.dq):
+        Cv = m.C(q, v)
+        S = 0.5 * (Cv + Cv.T)
+        lam.append(float(np.linalg.eigvalsh(Kd + S if v71 else Kd - S)[0]))
+    lam = np.array(lam)
+    bad = lam <= 0
+    what = "Kd + sym C(q, q_d')" if v71 else "Kd - sym C(q, q')"
+    return Condition(f"{what} positive definite along the run (V_dot <= 0 of [14.{71 if v71 else 72}])",
+                     not bool(bad.any()), f"its smallest eigenvalue {float(lam.min()):.4g} N m s/rad",
+                     float(rd.t[int(np.argmax(bad))]) if bad.any() else None)
+
+
 class Condition(NamedTuple):
     name: str
     holds: bool
@@ -470,6 +501,8 @@ def conditions(rd: RunData) -> list[tuple[str, bool, str]]:
         kp = float(np.min(g["Kp"]))
         out.append(Condition("Kp_j > ||dQ/dq|| (the 2-norm, over the workspace) of [14.56]", kp > norm,
                     f"min Kp = {kp:.4g} N m/rad, max ||dQ/dq|| = {norm:.4g} N m/rad"))
+    if law == "lyapunov_wen" and int(g.get("variant", 71)) in (71, 72) and rd.joint_ref:
+        out.append(wen_damping_condition(rd))
     if law == "adaptive_computed_torque":  # [14.84] needs the joint accelerations and A_hat^-1
         measured = int(g.get("acceleration", 0)) == 1
         out.append(Condition("measured joint accelerations of [14.84]", measured,
@@ -564,6 +597,9 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
     t, g, m = rd.t, rd.gains, rd.plant
     names = rd.joint_names
     if check in ("lyapunov_nonincreasing", "vdot_bound"):
+        if lyap is None and rd.law == "lyapunov_wen":
+            return C.skipped(check, "[14.73]: the chapter gives no Lyapunov function for it (Wen's has a cross term "
+                                    "e^T A e_dot and gain conditions the chapter does not state)")
         if lyap is None:
             return C.skipped(check, f"no Lyapunov function and V_dot for law {rd.law!r}")
         V, Vdot, y, extra, eq = lyap

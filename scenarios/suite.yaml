@@ -91,6 +91,14 @@ runs:
   - scenario: puma560_lyapunov_wen.yaml        # from 0.05 rad off the reference: the decay itself
     name: puma560_lyapunov_wen_offset
     set: {plant.q0: [0.05, 0.8354, 3.1916, 0.05, 0.8354, 0.05], trajectory.q_offset: qn}
+  - scenario: puma560_lyapunov_wen.yaml        # [14.72] from the offset
+    name: puma560_lyapunov_wen_72_offset
+    set: {controller.variant: 72, plant.q0: [0.05, 0.8354, 3.1916, 0.05, 0.8354, 0.05], trajectory.q_offset: qn}
+  - scenario: puma560_lyapunov_wen.yaml        # 3 ms on the torque path: V grows (at 0.87 s, not the start)
+    name: puma560_lyapunov_wen_actuator_latency_3ms
+    set: {latency.actuator: 3ms, latency.initial: first, plant.q0: [0.05, 0.8354, 3.1916, 0.05, 0.8354, 0.05],
+          trajectory.q_offset: qn}
+    expect: {lyapunov_nonincreasing: fail, vdot_bound: fail}
   # adaptive
   - scenario: planar2_adaptive_slotine_li.yaml
   - scenario: planar2_adaptive_kp.yaml

@@ -27,7 +27,10 @@ LAW_CASES = {
                              ("lyapunov_nonincreasing", "vdot_bound", "passivity")),
     "passivity_reference_velocity": ({"Kd": [80, 30], "Lambda": 10}, TRACK, {"latency.actuator": "60ms"},
                                      ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity")),
-    "lyapunov_wen": ({"Kp": [400, 200], "Kd": [80, 30]}, TRACK, {"latency.actuator": "60ms"}, ("converges",)),
+    "lyapunov_wen": ({"Kp": [400, 200], "Kd": [80, 30]}, TRACK, {"latency.actuator": "60ms"},
+                     ("lyapunov_nonincreasing", "vdot_bound", "converges")),
+    "lyapunov_wen_72": ({"Kp": [400, 200], "Kd": [80, 30], "variant": 72}, TRACK, {"latency.actuator": "60ms"},
+                        ("lyapunov_nonincreasing", "vdot_bound", "converges")),
     "adaptive_computed_torque": ({"omega": 20, "xi": 1}, TRACK, {"latency.actuator": "60ms"},
                                  ("lyapunov_nonincreasing", "vdot_bound", "converges")),
     "adaptive_slotine_li": ({"Kd": [80, 30], "Lambda": 10, "gamma": 0.5, "adapt": 2}, TRACK,
@@ -37,6 +40,8 @@ LAW_CASES = {
     "adaptive_desired_compensation": ({"Kd": [80, 30], "Kp": [400, 200], "Lambda": 10, "gamma": 0.5, "adapt": 2},
                                       TRACK, {"latency.actuator": "60ms"}, ("converges",)),
 }
+
+LAW_OF = {"lyapunov_wen_72": "lyapunov_wen"}  # corpus cases that are a variant of a law
 
 
 def scenario_doc(law: str, kind: str = "holds", duration: float = 3.0) -> dict:
@@ -49,7 +54,7 @@ def scenario_doc(law: str, kind: str = "holds", duration: float = 3.0) -> dict:
         doc["guards"] = {"plant.q": 1e4, "plant.dq": 1e6}
         return doc
     doc = {"name": f"corpus_{law}_{kind}", "robot": "planar2", "period": "1ms", "duration": duration,
-           "plant": {"q0": [0.35, 0.55]}, "controller": {"law": law, **copy.deepcopy(ctrl)},
+           "plant": {"q0": [0.35, 0.55]}, "controller": {"law": LAW_OF.get(law, law), **copy.deepcopy(ctrl)},
            "trajectory": copy.deepcopy(traj), "latency": {"initial": "first"},
            "checks": {"converges": {"eps": 1e-2, "t_settle": duration / 2}}}
     if kind == "breaks":

@@ -422,3 +422,34 @@ def test_a_condition_that_breaks_along_the_run_does_not_excuse_what_failed_befor
     r = v["lyapunov_nonincreasing"]
     assert r.passed is False and "it failed before the conditions broke, at t = " in r.detail
     assert "A_hat(q, chi_hat) positive definite" in r.detail
+
+
+@pytest.mark.parametrize("variant", [71, 72])
+def test_wens_lyapunov_function_needs_its_coriolis_term_and_its_damping_condition(tmp_path, cache, variant):
+    """V = 1/2 e'^T A e' + 1/2 e^T Kp e under [14.71] / [14.72]: from an offset on a fast reference,
+    V_dot as derived (with -e'^T C(q, q_d') e' or +e'^T C(q, q') e', C by pinocchio) matches the
+    run within the a priori tolerance, and V_dot without the Coriolis term does not. With a
+    damping too small for the reference (Kd + sym C(q, q_d') or Kd - sym C(q, q') indefinite) the
+    claims are not applicable."""
+    from pipeline import validate as V
+
+    doc = scenario_doc("lyapunov_wen", "holds", duration=1.0)
+    doc["controller"]["variant"] = variant
+    doc["trajectory"] = {"kind": "sines", "amplitude": [[1.0, 1.5], [0, 0], [0, 0]], "omega": 4.0,
+                         "q_offset": [0.3, 0.5]}
+    log, _ = _run(tmp_path, cache, doc)
+    rd = V.RunData(V.read_log(log))
+    assert all(c.holds for c in V.conditions(rd))
+    lyap = rd.lyapunov()
+    ok = V._run_check("vdot_bound", {}, rd, lyap, rd.e, "<t>")
+    assert ok.passed is True and V._run_check("lyapunov_nonincreasing", {}, rd, lyap, rd.e, "<t>").passed is True
+    Vv, Vdot, y, extra, eq = lyap
+    bare = -np.einsum("ki,i,ki->k", rd.de, rd.gains["Kd"], rd.de)
+    assert np.abs(Vdot - bare).max() > 0.02 * np.abs(bare).max()  # the Coriolis term is not negligible here
+    wrong = V._run_check("vdot_bound", {}, rd, (Vv, bare, y, extra, eq), rd.e, "<t>")
+    assert wrong.passed is False
+    doc["controller"]["Kd"] = [0.5, 0.2]
+    log, _ = _run(tmp_path / "weak", cache, doc)
+    v = _verdicts(log)
+    assert v["lyapunov_nonincreasing"].passed is None and "positive definite along the run" in \
+        v["lyapunov_nonincreasing"].detail
