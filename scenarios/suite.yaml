@@ -108,10 +108,10 @@ runs:
     name: planar2_adaptive_computed_torque_estimated_acceleration
     set: {controller.acceleration: 0}
     expect: {lyapunov_nonincreasing: skip, vdot_bound: skip, converges: skip}
-  - scenario: planar2_adaptive_computed_torque.yaml   # gamma 5: A_hat turns singular, not applicable
-    name: planar2_adaptive_computed_torque_singular_estimate
-    set: {controller.gamma: 5.0}
-    expect: {lyapunov_nonincreasing: skip, vdot_bound: skip, converges: skip}
+  - scenario: planar2_adaptive_computed_torque.yaml   # gamma 5: A_hat turns singular at 1.78 s: the claims
+    name: planar2_adaptive_computed_torque_singular_estimate   # are not applicable, and the estimate leaves
+    set: {controller.gamma: 5.0}                               # the bound V(0) puts on chi~
+    expect: {lyapunov_nonincreasing: skip, vdot_bound: skip, converges: skip, bounded: fail}
   - scenario: planar2_adaptive_computed_torque.yaml   # 3 ms on the torque path: V grows (after the start)
     name: planar2_adaptive_computed_torque_actuator_latency_3ms
     set: {latency.actuator: 3ms, latency.initial: first}

@@ -260,3 +260,25 @@ def test_task_computed_torque_on_a_redundant_arm():
     ddq = Jp @ (w - m.jdot_qdot(q, dq)) + (np.eye(7) - Jp @ J) @ (9.0 * (q_rest - q) - 4.0 * dq)
     assert np.allclose(law.output(0.0, u, law.initial_state())["tau"], m.inverse_dynamics(q, dq, ddq), atol=1e-9)
     assert np.abs((np.eye(7) - Jp @ J) @ (9.0 * (q_rest - q))).max() > 1e-3  # the null-space term matters here
+
+
+def test_pd_gravity_tuned_by_one_bandwidth_per_joint(planar2):
+    """omega_j > 0: Kp_j = a_j omega_j^2, Kd_j = 2 a_j omega_j with a_j = max A_jj over the sampled
+    workspace (as [14.10]); omega_j = 0 keeps the given gains; the gains in use are written back
+    into the parameters (what the log stores) and drive the torque."""
+    from controllers.pid import triple_pole_gains
+
+    law = LAWS["pd_gravity"].create(planar2, {"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "omega": [0.5, 0.0]})
+    m = law.model
+    a = triple_pole_gains(m, np.ones(2))[3]
+    rng = np.random.default_rng(0)  # a_j bounds A_jj: checked on poses of our own
+    assert all(np.all(np.diag(m.A(rng.uniform(-np.pi, np.pi, 2))) <= a * (1 + 1e-2)) for _ in range(50))
+    assert np.allclose(law.Kp, [a[0] * 0.25, 20.0], rtol=1e-12) and np.allclose(law.Kd, [a[0] * 1.0, 2.0], rtol=1e-12)
+    assert np.array_equal(law.p["Kp"], law.Kp) and np.array_equal(law.p["Kd"], law.Kd)
+    u = joint_inputs(2, 8)
+    e = u["q_d"] - u["q"]
+    out = law.output(0.0, u, law.initial_state())
+    assert np.allclose(out["tau"], law.Kp * e - law.Kd * u["dq"] + m.Q(u["q"]), rtol=1e-12)
+    both = LAWS["pd_gravity"].create(planar2, {"omega": [3.0, 2.0]})
+    assert np.allclose(both.Kp, a * np.array([9.0, 4.0]), rtol=1e-12)
+    assert np.allclose(both.Kd, 2 * a * np.array([3.0, 2.0]), rtol=1e-12)
