@@ -211,6 +211,8 @@ NATIVE = ["plant.backend=native", "controller.backend=native", "trajectory.backe
 @pytest.mark.parametrize("scenario, sets", [
     ("planar2_adaptive_slotine_li.yaml", []), ("puma560_pd_differentiated.yaml", []), ("ur5_task_joint_pid.yaml", []),
     ("panda_computed_torque.yaml", NATIVE + ["controller.Ki=50"]),  # native units' states (the integral of e)
+    # checkpointed before the first arrival: the lines' held first values (`first`) and what is in flight
+    ("planar2_adaptive_slotine_li.yaml", ["latency.sensor=450ms", "latency.initial=first", "duration=0.5"]),
 ])
 def test_checkpoint_and_resume_continue_bit_identically(tmp_path, cache, scenario, sets):
     """FMU state get/set/serialize of every unit (plant, trajectory with its IK warm start,
@@ -234,3 +236,24 @@ def test_checkpoint_and_resume_continue_bit_identically(tmp_path, cache, scenari
     for key, series in rest.data.items():
         tail = [(t, v) for t, v in full.data[key] if t >= 400 * MS]
         assert series == tail, key  # bit-identical continuation
+
+
+def test_a_checkpoint_of_another_scenario_is_refused_by_key(tmp_path, cache):
+    """--resume with a checkpoint whose period, units or lines differ: exit-2 material (UserError
+    naming --resume), whichever of the three differs."""
+    import json
+    from pathlib import Path as P
+
+    from pipeline.scenario import Scenario
+
+    path = P(__file__).resolve().parent.parent / "scenarios" / "planar2_adaptive_slotine_li.yaml"
+    system = Scenario.load(path, ["duration=0.05", "latency.actuator=2ms"]).to_system(cache)
+    ck = tmp_path / "ck.json"
+    assert Master(system, cache, checkpoint_every_ns=20 * MS, checkpoint_path=ck).run().completed
+    saved = json.loads(ck.read_text())
+    assert Master(system, cache, resume=saved).run().completed
+    one_unit = dict(list(saved["units"].items())[:1])
+    for change in ({"period_ns": 2 * MS}, {"units": one_unit}, {"lines": saved["lines"][:1]}):
+        with pytest.raises(UserError) as err:
+            Master(system, cache, resume={**saved, **change}).run()
+        assert err.value.detail == "the checkpoint does not belong to this scenario" and err.value.key == "--resume"
