@@ -186,30 +186,42 @@ def _loc(loc) -> str:
     return out
 
 
-def _model_fields(model_cls, loc):
-    """Field names of the pydantic model at `loc` (for 'did you mean')."""
-    cls = model_cls
+def _walk(model_cls, loc):
+    """(the location as the user wrote it, the field names of the model it ends in): pydantic's
+    location without its union-member tags ('BuiltinFmu', 'str') and validator tags."""
+    cls, members, out = model_cls, {}, []
     for part in loc:
+        if isinstance(part, str) and ("[" in part or part == "function-after"):
+            continue
+        if isinstance(part, str) and part in members:  # the union member pydantic tried
+            cls, members = members[part], {}
+            continue
+        out.append(part)
         if isinstance(part, int) or cls is None:
             continue
         f = cls.model_fields.get(part)
         if f is None:
-            return []
+            cls, members = None, {}
+            continue
         ann = f.annotation
         cls = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
-        for arg in getattr(ann, "__args__", ()) or ():
-            if isinstance(arg, type) and issubclass(arg, BaseModel):
+        args = [a for a in getattr(ann, "__args__", ()) or () if isinstance(a, type)]
+        members = {a.__name__: (a if issubclass(a, BaseModel) else None) for a in args} if len(args) > 1 else {}
+        for arg in args:
+            if issubclass(arg, BaseModel):
                 cls = arg
-    return list(cls.model_fields) if cls else []
+    return tuple(out), (list(cls.model_fields) if cls else [])
 
 
 def _pydantic_error(exc: ValidationError, file: str, model_cls) -> UserError:
     errors = exc.errors()
-    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])  # a typo first
-    loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or p in ("function-after",))))
+    # a typo first, then a missing key (a union's model member says more than its str member)
+    err = next((e for e in errors if e["type"] == "extra_forbidden"),
+               next((e for e in errors if e["type"] == "missing"), errors[0]))
+    loc, _ = _walk(model_cls, err["loc"])
     key = _loc(loc)
     if err["type"] == "extra_forbidden":
-        fields = _model_fields(model_cls, loc[:-1])
+        _, fields = _walk(model_cls, err["loc"][:-1])
         return UserError(f"unknown key {loc[-1]!r}{did_you_mean(loc[-1], fields)}", file=file, key=key)
     if err["type"] == "missing":
         return UserError("required key is missing", file=file, key=key)

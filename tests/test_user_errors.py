@@ -1,0 +1,77 @@
+"""A user's mistake in a scenario or an override: the exact message, the file and the key as
+the user wrote it (no pydantic internals), for each kind of mistake."""
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pipeline.errors import UserError
+from pipeline.scenario import Scenario, _split_override, default_cache_dir, set_dotted
+
+BASE = yaml.safe_load((Path(__file__).resolve().parent.parent / "scenarios" / "planar2_computed_torque.yaml").read_text())
+GENERIC = {"name": "g", "period": "1ms", "duration": 0.01, "connections": []}
+TOP = ("backend, checks, controller, coupling, description, duration, guards, latency, log_compression, name, "
+       "period, plant, record, robot, seed, tf_rate, trajectory, wall_limit")
+
+
+def _error(doc):
+    with pytest.raises(UserError) as err:
+        Scenario(doc, "f.yaml")
+    return err.value.file, err.value.key, err.value.detail
+
+
+def _with(**changes):
+    doc = copy.deepcopy(BASE)
+    for key, value in changes.items():
+        set_dotted(doc, key.replace("__", "."), value)
+    return doc
+
+
+@pytest.mark.parametrize("doc, key, detail", [
+    (_with(contrller={}), "contrller", f"unknown key 'contrller' (did you mean 'controller'? valid: {TOP})"),
+    (_with(controller__model={"param_eror": 0.1}), "controller.model.param_eror",
+     "unknown key 'param_eror' (did you mean 'param_error' or 'param_error_seed'? valid: param_error, "
+     "param_error_seed, payload)"),
+    (_with(latency={"sensr": "1ms"}), "latency.sensr",
+     "unknown key 'sensr' (did you mean 'sensor'? valid: actuator, initial, sensor)"),
+    ({k: v for k, v in BASE.items() if k != "robot"}, "robot", "required key is missing"),
+    (_with(latency={"initial": "bogus"}), "latency.initial", "Input should be 'start' or 'first' (got 'bogus')"),
+    (_with(latency={"actuator": -1}), "latency.actuator", "expected a duration >= 0, got -1 s"),
+    (_with(record=[1]), "record[0]", "Input should be a valid string (got 1)"),
+    ({**GENERIC, "units": [{"name": "a", "fmu": "x.fmu", "valuez": {}}]}, "units[0].valuez",
+     "unknown key 'valuez' (did you mean 'values'? valid: fmu, name, period, values)"),
+    # a union (a built-in FMU or a path): the member's keys, without pydantic's member tag
+    ({**GENERIC, "units": [{"name": "a", "fmu": {"kind": "plant", "nam": "rigid"}}]}, "units[0].fmu.nam",
+     "unknown key 'nam' (did you mean 'name'? valid: kind, name, robot)"),
+    ({**GENERIC, "units": [{"name": "a", "fmu": {"kind": "plant"}}]}, "units[0].fmu.name", "required key is missing"),
+])
+def test_scenario_mistakes_name_the_file_the_key_and_what_was_expected(doc, key, detail):
+    assert _error(doc) == ("f.yaml", key, detail)
+
+
+def test_override_mistakes():
+    with pytest.raises(UserError) as err:
+        _split_override("abc")
+    assert (err.value.key, err.value.detail) == ("--set", "expected dotted.key=value, got 'abc'")
+    with pytest.raises(UserError) as err:
+        _split_override("x=[1,")
+    assert (err.value.key, err.value.detail) == ("--set", "cannot parse the value of 'x'")
+    assert _split_override(" a.b =b=c") == ("a.b", "b=c")  # the value may hold '='
+    doc = {"a": 3}
+    with pytest.raises(UserError) as err:
+        set_dotted(doc, "a.b", 1)
+    assert (err.value.key, err.value.detail) == ("a.b", "cannot set 'a.b': 'a' is not a section")
+    doc = {"a": [1, {"b": 2}, 3]}
+    set_dotted(doc, "a.1.b", 5)
+    set_dotted(doc, "a.2", 7)
+    set_dotted(doc, "c.d", 8)
+    assert doc == {"a": [1, {"b": 5}, 7], "c": {"d": 8}}
+
+
+def test_the_fmu_cache_defaults_under_the_home_and_follows_mocosim_cache(monkeypatch, tmp_path):
+    monkeypatch.delenv("MOCOSIM_CACHE", raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert default_cache_dir() == tmp_path / ".cache" / "mocosim"
+    monkeypatch.setenv("MOCOSIM_CACHE", str(tmp_path / "c"))
+    assert default_cache_dir() == tmp_path / "c"
