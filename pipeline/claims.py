@@ -37,6 +37,10 @@ _CT_PRED = Claim("[14.31]", "with exact modelling [14.31] linearises and decoupl
                  "(the error equation [14.25])", "exact model, A_hat(q) = A_hat(q_d), H_hat(q, q_dot) = H_hat(q_d, q_dot_d)")
 _TASK_CT = Claim("[14.33]-[14.36]", "the task error obeys the decoupled linear equation [14.36] (for a redundant "
                  "robot with a generalized inverse, in non-singular configurations)", "exact model, J non-singular")
+_NULL = Claim("[14.36] NOTE", "for a redundant robot \"the homogeneous term of the generalized inverse must be chosen "
+              "appropriately in order to avoid self joint motions in the null space of J\": the self motion "
+              "(I - J^+ J) q_dot dies out", "a redundant arm (more joints than task coordinates); the law's "
+              "null-space term (Kn, Dn > 0) is the homogeneous term the NOTE asks for: without it the check fails")
 _PP = Claim("[14.57]-[14.65]", "block B2 is passive: integral of -e_dot^T tau >= -1/2 e_dot(0)^T A e_dot(0) [14.64]; "
             "H(s) = Kd + Kp/s is positive real [14.65]: e is bounded; [Paden 88] proves asymptotic stability "
             "(footnote 2)", "no friction, exact A, C, Q; Kp, Kd > 0")
@@ -70,7 +74,7 @@ CHAPTER: dict[str, dict[str, Claim]] = {
     "computed_torque": {"error_dynamics": _CT, "exponential_rate": _CT, "converges": _CT},
     "computed_torque_position": {"error_dynamics": _CT_POS, "exponential_rate": _CT_POS, "converges": _CT_POS},
     "computed_torque_predictive": {"error_dynamics": _CT_PRED, "exponential_rate": _CT_PRED, "converges": _CT_PRED},
-    "task_computed_torque": {"converges": _TASK_CT},
+    "task_computed_torque": {"error_dynamics": _TASK_CT, "converges": _TASK_CT, "null_space_motion": _NULL},
     "paden_panja": {"lyapunov_nonincreasing": _PP, "vdot_bound": _PP, "converges": _PP, "passivity": _PP},
     "paden_panja_filtered": {"lyapunov_nonincreasing": _PPF, "vdot_bound": _PPF, "converges": _PPF,
                              "passivity": _PPF},

@@ -32,7 +32,7 @@ from .logreader import RunLog, read_log
 
 # claims about the whole run: a run that ended early (diverged, faulted) fails them
 WHOLE_RUN = ("lyapunov_nonincreasing", "vdot_bound", "converges", "exponential_rate", "error_dynamics", "bounded",
-             "no_overshoot")
+             "no_overshoot", "null_space_motion")
 # claims that need the run from its start (V(0), e(0)): not judged on a resumed log alone
 FROM_START = ("lyapunov_nonincreasing", "vdot_bound", "exponential_rate", "error_dynamics", "bounded",
               "no_overshoot", "passivity")
@@ -40,7 +40,7 @@ FROM_START = ("lyapunov_nonincreasing", "vdot_bound", "exponential_rate", "error
 # may add up to this fraction of V(0) over the whole run, plus a round-off floor
 BUDGET = 1e-3
 CHECKS = ("lyapunov_nonincreasing", "vdot_bound", "converges", "exponential_rate", "error_dynamics",
-          "energy_balance", "passivity", "skew_symmetry", "bounded", "no_overshoot")
+          "energy_balance", "passivity", "skew_symmetry", "bounded", "no_overshoot", "null_space_motion")
 
 
 @dataclass
@@ -593,6 +593,38 @@ def _block_passivity(opts, rd: RunData, lyap, file):
     return C.skipped("passivity", f"no block passivity statement for law {law!r}")
 
 
+TASK_AXES = ["x", "y", "z", "theta_x", "theta_y", "theta_z"]  # the task error [p_d - p, theta u]
+
+
+def _task_error_dynamics(opts, rd: RunData, file):
+    """[14.36] for the position part of the task error, e_p = p_d - p and e_p' = p_d' - J_v q'
+    (the plant's kinematics, not the law's outputs): e_p'' + Kd e_p' + Kp e_p = 0 within the
+    a priori tolerance of the hold, 2 max dw L1(1/(s^2 + Kd s + Kp)) + 1e-6 m, dw the change
+    over a period of w = p_d'' + Kd e' + Kp e along the ideal solution (as for [14.25]). The
+    orientation part is not checked: e_o = log(R_d R^T) is not the integral of the angular
+    velocity error the law feeds back, so [14.36] holds for it only to first order in e_o."""
+    X_d = rd.field("/trajectory/X_d")
+    dX_d, ddX_d = rd.field("/trajectory/dX_d"), rd.field("/trajectory/ddX_d")
+    if X_d is None or dX_d is None or ddX_d is None:
+        return C.skipped("error_dynamics", "needs /trajectory/X_d, dX_d and ddX_d")
+    m, g, t = rd.plant, rd.gains, rd.t
+    k = len(t)
+    omega = np.broadcast_to(np.asarray(g["omega"], float), (6,))[:3]
+    Kp, Kd = omega ** 2, 2 * np.broadcast_to(np.asarray(g["xi"], float), (6,))[:3] * omega
+    e = np.array([x[:3] - m.ee_pose(q)[:3, 3] for x, q in zip(X_d[:k], rd.q)])
+    de = np.array([v[:3] - m.jacobian(q)[:3] @ dq for v, q, dq in zip(dX_d[:k], rd.q, rd.dq)])
+    ref, dref = C.error_dynamics_solution(t, e[0], de[0], Kp, Kd, derivative=True)
+    w = ddX_d[:k, :3] + Kd * dref + Kp * ref
+    dw = np.abs(np.diff(w, axis=0)).max(axis=0) if k > 1 else np.zeros(3)
+    l1 = np.array([C.impulse_l1(float(a), float(b)) for a, b in zip(Kp, Kd)])
+    tol = _arg(opts, "tol", float(2 * np.max(dw * l1)) + 1e-6, file, "error_dynamics")
+    res = C.error_dynamics(t, e, de, Kp, Kd, tol, names=["x", "y", "z"], eq="[14.36] (position)")
+    res.values.pop("solution")
+    res.detail = res.detail.replace(" rad", " m").replace("(joint ", "(axis ")
+    res.unit = "m"
+    return res
+
+
 def _run_check(check, opts, rd: RunData, lyap, e, file):
     t, g, m = rd.t, rd.gains, rd.plant
     names = rd.joint_names
@@ -622,7 +654,7 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         signal = opts.get("signal", "e_tilde_and_de" if rd.law == "paden_panja_filtered" else "e")
         if signal not in ("e", "e_tilde_and_de"):
             raise UserError(f"expected 'e' or 'e_tilde_and_de', got {signal!r}", file=file, key="checks.converges.signal")
-        x, nm = e, names
+        x, nm = e, (names if rd.joint_ref else TASK_AXES)
         if signal == "e_tilde_and_de":
             if rd.law != "paden_panja_filtered":
                 raise UserError("e_tilde_and_de needs law paden_panja_filtered", file=file,
@@ -653,6 +685,8 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         floor = _arg(opts, "floor", floor0, file, check)
         return C.exponential_rate(t, e, _arg({"rate": rate}, "rate", 0, file, check),
                                   _arg(opts, "t_from", 0.0, file, check), floor=floor)
+    if check == "error_dynamics" and rd.law == "task_computed_torque":
+        return _task_error_dynamics(opts, rd, file)
     if check == "error_dynamics":
         if "omega" not in g or not rd.joint_ref:
             return C.skipped(check, "needs a joint-space computed-torque law")
@@ -720,6 +754,19 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         elif chi_hat is not None:
             named["|chi_hat|"] = (chi_hat, _arg(opts, "chi", 1e3 * (1 + float(np.abs(m.chi()).max())), file, check))
         return C.bounded(t, named, names)
+    if check == "null_space_motion":  # the NOTE under [14.36]: no self motion of a redundant arm
+        if m.n <= 6:
+            return C.skipped(check, f"the robot has {m.n} joints: no null space of a 6-row task Jacobian")
+        duration = int(rd.log.metadata.get("mocosim", {}).get("duration_ns", 0)) * 1e-9 or t[-1]
+        vN = np.array([(np.eye(m.n) - np.linalg.pinv(J) @ J) @ dq for J, dq in
+                       ((m.jacobian(q), dq) for q, dq in zip(rd.q, rd.dq))])  # Moore-Penrose: the validator's own
+        res = C.converges(t, vN, _arg(opts, "eps", 1e-2, file, check),
+                          _arg(opts, "t_settle", 0.75 * duration, file, check), names)
+        res.check = "null_space_motion"
+        res.detail = res.detail.replace("max |e|", "max |(I - J^+ J) q_dot|").replace(" rad", " rad/s")
+        res.unit = "rad/s"
+        rd.derived["|(I - J^+ J) q_dot|"] = (t, np.abs(vN).max(axis=1))
+        return res
     if check == "no_overshoot":
         tp = rd.params.get("trajectory", {})
         if "q_goal" not in tp or "q_start" not in tp or not rd.joint_ref:

@@ -24,7 +24,14 @@ runs:
   # task space
   - scenario: panda_task_pid.yaml
   - scenario: ur5_task_joint_pid.yaml
-  - scenario: panda_task_computed_torque.yaml
+  - scenario: panda_task_computed_torque.yaml   # [14.36] and the self motion dying out (NOTE under [14.36])
+  - scenario: panda_task_computed_torque.yaml   # [14.36] from 9 mm off the line: the decay itself
+    name: panda_task_computed_torque_offset
+    set: {trajectory.q_start: home, plant.q0: [0.03, -0.755398, 0.0, -2.326194, 0.0, 1.570796, 0.785398]}
+  - scenario: panda_task_computed_torque.yaml   # no null-space term: the self motion persists
+    name: panda_task_computed_torque_no_null_space
+    set: {controller.Kn: 0, controller.Dn: 0}
+    expect: {null_space_motion: fail}
   # computed torque
   - scenario: panda_computed_torque.yaml
   - scenario: panda_computed_torque.yaml      # the same claims with the native (C++) plant

@@ -453,3 +453,63 @@ def test_wens_lyapunov_function_needs_its_coriolis_term_and_its_damping_conditio
     v = _verdicts(log)
     assert v["lyapunov_nonincreasing"].passed is None and "positive definite along the run" in \
         v["lyapunov_nonincreasing"].detail
+
+
+TASK_OFFSET = {"trajectory.q_start": "home", "plant.q0": [0.03, -0.755398, 0.0, -2.326194, 0.0, 1.570796, 0.785398]}
+
+
+@pytest.mark.parametrize("setting, holds", [
+    (TASK_OFFSET, True),                                               # from 9 mm off: the decay itself
+    ({**TASK_OFFSET, "controller.model.param_error": 0.1}, False),     # [14.36] needs the exact model
+    ({}, True),                                                        # on the line: the hold's bound is small
+    ({"latency.actuator": "5ms", "latency.initial": "first"}, False),  # ... and 5 ms exceed it
+])
+def test_task_space_error_dynamics_of_the_position(tmp_path, cache, setting, holds):
+    """[14.36] e_x'' + Kd e_x' + Kp e_x = 0 for the position part of the panda's task error,
+    computed by the validator from the plant's kinematics (not the law's outputs), within the
+    hold's a priori bound (2 max dw L1 = 8% of |e(0)| at omega = 20 rad/s, h = 1 ms)."""
+    doc = yaml.safe_load((SCEN / "panda_task_computed_torque.yaml").read_text())
+    for key, value in {"duration": 1.0, **setting}.items():
+        set_dotted(doc, key, value)
+    log, res = _run(tmp_path, cache, doc)
+    assert res.completed
+    r = _verdicts(log)["error_dynamics"]
+    assert r.passed is holds, r.detail
+    assert r.unit == "m" and "[14.36] (position)" in r.detail
+    dev = r.values["max_deviation"]
+    assert (dev < 0.5 * (r.margin + dev)) if holds else dev > r.margin + dev  # inside / outside
+
+
+@pytest.mark.parametrize("null_space, holds", [({}, True), ({"controller.Kn": 0, "controller.Dn": 0}, False)])
+def test_the_redundant_arms_self_motion_dies_out_only_with_the_null_space_term(tmp_path, cache, null_space, holds):
+    """The NOTE under [14.36]: the panda's self motion (I - J^+ J) q_dot, from the validator's
+    Moore-Penrose inverse and checked here against the SVD's null-space basis N N^T q_dot, dies
+    out after the move with the law's null-space term, and persists without it."""
+    from pipeline import validate as V
+
+    doc = yaml.safe_load((SCEN / "panda_task_computed_torque.yaml").read_text())
+    for key, value in null_space.items():
+        set_dotted(doc, key, value)
+    log, _ = _run(tmp_path, cache, doc)
+    rep = V.validate_log(log)
+    r = next(c for c in rep.results if c.check == "null_space_motion")
+    assert r.passed is holds and r.unit == "rad/s", r.detail
+    rd = V.RunData(V.read_log(log))
+    t, vmax = rep.derived["|(I - J^+ J) q_dot|"]
+    for k in range(0, len(t), 400):
+        J = rd.plant.jacobian(rd.q[k])
+        _, sv, Vt = np.linalg.svd(J)
+        N = Vt[int(np.sum(sv > 1e-10)):].T
+        assert np.abs(N @ N.T @ rd.dq[k]).max() == pytest.approx(vmax[k], abs=1e-9)
+    late = t >= 3.0
+    assert bool(vmax[late].max() < 1e-2) is holds and vmax[(t > 0.5) & (t < 1.5)].max() > 1e-3  # it moved
+
+
+def test_null_space_motion_is_not_judged_on_a_non_redundant_arm(tmp_path, cache):
+    from pipeline import validate as V
+
+    doc = scenario_doc("pd_gravity", "holds", duration=0.1)
+    doc["checks"] = {"null_space_motion": {}}
+    log, _ = _run(tmp_path, cache, doc)
+    r = next(c for c in V.validate_log(log).results if c.check == "null_space_motion")
+    assert r.passed is None and "no null space" in r.detail
