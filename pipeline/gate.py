@@ -97,7 +97,9 @@ def load_suite(path: Path) -> Suite:
 
 def cases(report, expect: dict, strict: bool) -> list[Case]:
     """Every testcase of one run: the run's status, each expected check, and (strict) every
-    other check that ran, expected to pass (a skip is accepted there: not judged)."""
+    other check that ran, expected to pass (a skip is accepted there when the check could not
+    judge the run; a chapter claim "not applicable" because the run violates its conditions is
+    not: an unlisted claim must meet them, or the suite says `skip`)."""
     out = []
     want_run = expect.get("run", "completed" if strict else None)
     if want_run is not None:
@@ -112,7 +114,8 @@ def cases(report, expect: dict, strict: bool) -> list[Case]:
     if strict:
         for name, r in verdicts.items():
             if name not in expect:
-                out.append(Case(name, "skip" if r.verdict == "skip" else "pass", r.verdict, r.detail))
+                not_judged = r.verdict == "skip" and not r.detail.startswith("not applicable")
+                out.append(Case(name, "skip" if not_judged else "pass", r.verdict, r.detail))
     if getattr(report, "error", ""):
         out.append(Case("validator", "no error", "error", report.error))
     return out

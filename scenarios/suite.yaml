@@ -1,6 +1,7 @@
 # The CI validation gate: every law of the chapter, with the verdicts its claims should get,
 # including runs built to break them (latency, an unknown payload, a claim the chapter does
-# not make). Unlisted checks must pass (or be skipped). `mocosim gate scenarios/suite.yaml`.
+# not make). Unlisted checks must pass (or be skipped as not judged: a claim "not applicable"
+# because the run violates its conditions must be listed as `skip`). `mocosim gate scenarios/suite.yaml`.
 runs:
   # PID and PD
   - scenario: puma560_pid.yaml

@@ -234,3 +234,25 @@ def test_gate_initial_states_are_seeded_within_the_joint_limits(tmp_path):
         q0 = ov["plant.q0"]
         assert all(lo <= q <= hi for q, lo, hi in zip(q0, model.lowerPositionLimit, model.upperPositionLimit))
     assert len({tuple(x[2]["plant.q0"]) for x in a}) == 3
+
+
+def test_gate_does_not_accept_an_unlisted_claim_that_is_not_applicable(tmp_path, cache):
+    """An unlisted chapter claim the run cannot meet the conditions of ('not applicable': Craig's
+    law with estimated accelerations) is a mismatch (expected pass, got skip); listed as `skip`
+    it is as expected. A check that could not judge the run ([14.73]: no Lyapunov function) is
+    accepted unlisted."""
+    suite = tmp_path / "suite.yaml"
+    craig = str(SCEN / "planar2_adaptive_computed_torque.yaml")
+    wen = str(SCEN / "puma560_lyapunov_wen.yaml")
+    na = {"duration": 0.3, "controller.acceleration": 0, "checks": {"converges": False}}
+    suite.write_text(yaml.safe_dump({"runs": [
+        {"scenario": craig, "name": "unlisted", "set": na},
+        {"scenario": craig, "name": "listed", "set": na,
+         "expect": {"lyapunov_nonincreasing": "skip", "vdot_bound": "skip"}},
+        {"scenario": wen, "name": "wen73", "set": {"duration": 0.2, "controller.variant": 73,
+                                                   "checks": {"converges": False}}},
+    ]}))
+    out = run_suite(suite, tmp_path / "logs", cache_dir=cache)
+    assert [o.ok for o in out] == [False, True, True]
+    assert sorted(m.split(" (")[0] for m in out[0].mismatches) == [
+        "lyapunov_nonincreasing: expected pass, got skip", "vdot_bound: expected pass, got skip"]
