@@ -113,7 +113,7 @@ class TaskComputedTorque(Law):
         Param("Kn", 25.0, 1, "1/s^2", "null-space stiffness"),
         Param("Dn", 10.0, 1, "1/s", "null-space damping"),
     )
-    claims = ("error_dynamics", "converges", "null_space_motion", "bounded")
+    claims = ("error_dynamics", "exponential_rate", "converges", "null_space_motion", "bounded")
 
     def output(self, t, u, x):
         from .task import generalized_inverse, task_error

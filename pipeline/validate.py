@@ -260,6 +260,22 @@ class RunData:
         l1 = np.array([C.impulse_l1(float(a), float(b)) for a, b in zip(Kp, Kd)])
         return float(safety * np.max(dw * l1)) + 1e-6
 
+    def task_gains(self):
+        """Kp = omega^2, Kd = 2 xi omega of the task law, per task coordinate (6)."""
+        omega = np.broadcast_to(np.asarray(self.gains["omega"], float), (6,))
+        return omega ** 2, 2 * np.broadcast_to(np.asarray(self.gains["xi"], float), (6,)) * omega
+
+    def task_zoh_floor(self, e0, de0, ddX_d, Kp, Kd, safety: float = 2.0) -> float:
+        """zoh_error_floor in task coordinates: along the ideal solution of [14.36] from e(0),
+        e'(0), the command w = X_d'' + Kd e' + Kp e changes by at most dw over a period; times
+        the L1 norm of 1/(s^2 + Kd s + Kp) and `safety`, plus 1e-6 (m or rad). A priori."""
+        t = self.t[:len(ddX_d)]
+        ref, dref = C.error_dynamics_solution(t, e0, de0, Kp, Kd, derivative=True)
+        w = ddX_d + Kd * dref + Kp * ref
+        dw = np.abs(np.diff(w, axis=0)).max(axis=0) if len(t) > 1 else np.zeros(len(Kp))
+        l1 = np.array([C.impulse_l1(float(a), float(b)) for a, b in zip(Kp, Kd)])
+        return float(safety * np.max(dw * l1)) + 1e-6
+
     @_per_run
     def reference_step(self, error_space: bool = False) -> float:
         """d_ref: the largest change over a period of the ideal torque along the reference,
@@ -607,18 +623,13 @@ def _task_error_dynamics(opts, rd: RunData, file):
     dX_d, ddX_d = rd.field("/trajectory/dX_d"), rd.field("/trajectory/ddX_d")
     if X_d is None or dX_d is None or ddX_d is None:
         return C.skipped("error_dynamics", "needs /trajectory/X_d, dX_d and ddX_d")
-    m, g, t = rd.plant, rd.gains, rd.t
+    m, t = rd.plant, rd.t
     k = len(t)
-    omega = np.broadcast_to(np.asarray(g["omega"], float), (6,))[:3]
-    Kp, Kd = omega ** 2, 2 * np.broadcast_to(np.asarray(g["xi"], float), (6,))[:3] * omega
+    Kp, Kd = rd.task_gains()
     e = np.array([x[:3] - m.ee_pose(q)[:3, 3] for x, q in zip(X_d[:k], rd.q)])
     de = np.array([v[:3] - m.jacobian(q)[:3] @ dq for v, q, dq in zip(dX_d[:k], rd.q, rd.dq)])
-    ref, dref = C.error_dynamics_solution(t, e[0], de[0], Kp, Kd, derivative=True)
-    w = ddX_d[:k, :3] + Kd * dref + Kp * ref
-    dw = np.abs(np.diff(w, axis=0)).max(axis=0) if k > 1 else np.zeros(3)
-    l1 = np.array([C.impulse_l1(float(a), float(b)) for a, b in zip(Kp, Kd)])
-    tol = _arg(opts, "tol", float(2 * np.max(dw * l1)) + 1e-6, file, "error_dynamics")
-    res = C.error_dynamics(t, e, de, Kp, Kd, tol, names=["x", "y", "z"], eq="[14.36] (position)")
+    tol = _arg(opts, "tol", rd.task_zoh_floor(e[0], de[0], ddX_d[:k, :3], Kp[:3], Kd[:3]), file, "error_dynamics")
+    res = C.error_dynamics(t, e, de, Kp[:3], Kd[:3], tol, names=["x", "y", "z"], eq="[14.36] (position)")
     res.values.pop("solution")
     res.detail = res.detail.replace(" rad", " m").replace("(joint ", "(axis ")
     res.unit = "m"
@@ -676,15 +687,24 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
                 rate = 1e-9  # [Wen 88]: exponentially stable at some rate > 0 (the chapter gives none)
             else:
                 rate = 0.5 * float(np.min(omega))
-        if "omega" in g and rd.joint_ref:
+        if rd.law == "task_computed_torque" and rd.field("/trajectory/ddX_d") is not None:
+            # the position part, as for [14.36] (the orientation error obeys it to first order only)
+            Kp, Kd = rd.task_gains()
+            e = e[:, :3]
+            de0 = rd.field("/trajectory/dX_d")[0][:3] - rd.plant.jacobian(rd.q[0])[:3] @ rd.dq[0]
+            floor0 = rd.task_zoh_floor(e[0], de0, rd.field("/trajectory/ddX_d")[:len(t), :3], Kp[:3], Kd[:3])
+        elif "omega" in g and rd.joint_ref:
             floor0 = rd.zoh_error_floor()
         elif "Kp" in g and rd.joint_ref:  # the hold's error torque d_ref against the stiffness
             floor0 = 2 * rd.reference_step() / float(np.min(g["Kp"])) + 1e-6
         else:
             floor0 = 1e-6
         floor = _arg(opts, "floor", floor0, file, check)
-        return C.exponential_rate(t, e, _arg({"rate": rate}, "rate", 0, file, check),
-                                  _arg(opts, "t_from", 0.0, file, check), floor=floor)
+        res = C.exponential_rate(t, e, _arg({"rate": rate}, "rate", 0, file, check),
+                                 _arg(opts, "t_from", 0.0, file, check), floor=floor)
+        if rd.law == "task_computed_torque" and res.unit == "rad":
+            res.unit, res.detail = "m", res.detail.replace(" rad", " m") + " (the position error p_d - p)"
+        return res
     if check == "error_dynamics" and rd.law == "task_computed_torque":
         return _task_error_dynamics(opts, rd, file)
     if check == "error_dynamics":

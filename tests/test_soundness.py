@@ -473,9 +473,11 @@ def test_task_space_error_dynamics_of_the_position(tmp_path, cache, setting, hol
         set_dotted(doc, key, value)
     log, res = _run(tmp_path, cache, doc)
     assert res.completed
-    r = _verdicts(log)["error_dynamics"]
+    v = _verdicts(log)
+    r = v["error_dynamics"]
     assert r.passed is holds, r.detail
     assert r.unit == "m" and "[14.36] (position)" in r.detail
+    assert v["exponential_rate"].passed is holds and v["exponential_rate"].unit in ("m", "1/s")
     dev = r.values["max_deviation"]
     assert (dev < 0.5 * (r.margin + dev)) if holds else dev > r.margin + dev  # inside / outside
 
