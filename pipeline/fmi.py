@@ -9,6 +9,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import hashlib
+import re
 import shutil
 import zipfile
 import dataclasses
@@ -138,6 +139,11 @@ def _read_description(path: Path) -> FmuDescription:
             if ename in variables:
                 variables[ename] = dataclasses.replace(variables[ename], dependencies=expanded)
     cs = md.coSimulation
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", cs.modelIdentifier or ""):
+        # it names the binary: binaries/<platform>/<modelIdentifier>.so; a path would load a library
+        # from outside the FMU (the standard asks for a C identifier)
+        raise UserError(f"modelIdentifier {cs.modelIdentifier[:80]!r} is not a C identifier (it names the "
+                        "FMU's binary, so it may not be a path)", file=str(path))
     return FmuDescription(path=path, fmi_version=md.fmiVersion, model_identifier=cs.modelIdentifier,
                           guid=md.guid, model_name=md.modelName, variables=variables,
                           can_handle_variable_step=bool(getattr(cs, "canHandleVariableCommunicationStepSize", True)),

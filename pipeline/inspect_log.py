@@ -67,6 +67,28 @@ def compare_logs(a: RunLog, b: RunLog) -> list[str]:
     return diffs
 
 
+def trusted_units(sc, log: RunLog, file: str) -> None:
+    """A log is data, and its scenario names what replay would run: only the built-in units, or
+    an FMU file whose sha256 is the one the log recorded for that unit; a robot given as a URDF
+    file only if it is the log's own robot.urdf (else UserError, naming the unit)."""
+    from controllers.robots import BUILTIN_ROBOTS
+
+    from .fmi import file_sha256
+
+    recorded = log.metadata.get("fmus", {})
+    for unit, (k, path) in sc.fmu_files().items():
+        sha = file_sha256(path)
+        if recorded.get(unit) != sha:
+            raise UserError(f"unit {unit!r}: {path} is not the FMU this log recorded (sha256 {sha[:16]}..., the "
+                            f"log has {str(recorded.get(unit, 'none'))[:16]}...): replay runs only the FMUs the "
+                            "log names by content", file=file, key=f"units[{k}].fmu")
+    robot = sc.doc.get("robot")
+    if sc.spec is not None and robot not in BUILTIN_ROBOTS and \
+            sc.spec["urdf"].encode() != log.attachments.get("robot.urdf"):
+        raise UserError(f"the robot {str(robot)[:80]!r} is not the log's robot.urdf: replay reads no robot file "
+                        "the log does not hold", file=file, key="robot")
+
+
 def replay(log_path: Path, out_dir: Path | None = None, cache_dir: Path | None = None):
     """Re-run the scenario stored in a log; return (new log path, list of differences)."""
     from .run import run_scenario
@@ -78,6 +100,7 @@ def replay(log_path: Path, out_dir: Path | None = None, cache_dir: Path | None =
         raise UserError("the log holds no scenario (not written by mocosim?)", file=str(log_path))
     meta = log.metadata.get("mocosim", {})
     sc = Scenario(doc, meta.get("scenario_file", str(log_path)))
+    trusted_units(sc, log, str(log_path))
     out = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="mocosim-replay-"))
     new_path, _ = run_scenario(sc, out, log_path=out / (Path(log_path).stem + "-replay.mcap"), cache_dir=cache_dir)
     return new_path, compare_logs(log, read_log(new_path))

@@ -418,11 +418,7 @@ class Scenario:
                                         file=self.file, key=f"units[{k}].fmu.name")
                     path = build_block_fmu(KINDS[b.kind][b.name], _robot(b.robot, self.file), cache_dir)
                 else:
-                    path = Path(u.fmu)
-                    if not path.is_absolute():
-                        path = (Path(self.file).parent / path) if not path.is_file() else path
-                    if not path.is_file():
-                        raise UserError(f"FMU file not found: {u.fmu}", file=self.file, key=f"units[{k}].fmu")
+                    path = self.fmu_files()[u.name][1]
                 units.append(Unit(u.name, path, dict(u.values), u.period, ""))
             conns = tuple(Connection(c.src, c.dst, c.latency, c.initial) for c in s.connections)
             return System(s.period, s.duration, tuple(units), conns, tuple(s.record), coupling=s.coupling)
@@ -462,6 +458,21 @@ class Scenario:
         record += [f"controller.{p.name}" for p in lcls.outputs if p.name != "tau"]
         record += [r for r in s.record if r not in record]
         return System(s.period, s.duration, units, tuple(conns), tuple(record), coupling=s.coupling)
+
+    def fmu_files(self) -> dict[str, tuple[int, Path]]:
+        """The FMU files a generic scenario names (not the built-in units): unit -> (index, path),
+        a relative path taken from the working folder if it is there, else next to the scenario."""
+        out = {}
+        for k, u in enumerate(self.typed.units if self.generic else ()):
+            if isinstance(u.fmu, BuiltinFmu):
+                continue
+            path = Path(u.fmu)
+            if not path.is_absolute():
+                path = (Path(self.file).parent / path) if not path.is_file() else path
+            if not path.is_file():
+                raise UserError(f"FMU file not found: {u.fmu}", file=self.file, key=f"units[{k}].fmu")
+            out[u.name] = (k, path)
+        return out
 
     def backend(self, section) -> str:
         """A section's backend: its own `backend`, else the scenario's."""

@@ -1,8 +1,8 @@
 """`mocosim view`: a run (and its derived validation signals) as one rerun recording.
 
 The only module that imports rerun. It logs, on a `sim_time` timeline (duration from 0):
-- the robot in 3D: the URDF through rerun's URDF loader (meshes resolved from package://
-  paths with ROS_PACKAGE_PATH) and one transform column per moving joint;
+- the robot in 3D: the URDF through rerun's URDF loader (meshes only from package:// paths
+  inside the installed robot packages: see urdf_files) and one transform column per moving joint;
 - every signal of the log as scalar series under its topic (JointState fields per joint name);
 - derived signals given by the validation pipeline under /derived;
 and a blueprint grouping joint positions with the reference, errors, torques and V.
@@ -19,17 +19,9 @@ import rerun.blueprint as rrb
 from rerun.urdf import UrdfTree
 
 from .logreader import RunLog
+from .urdf_files import confined_urdf, known_roots, package_path
 
 TIMELINE = "sim_time"
-
-
-def _package_path() -> str:
-    from controllers.robots import example_robot_data_dir
-
-    try:
-        return str(example_robot_data_dir().parent)
-    except FileNotFoundError:
-        return ""
 
 
 def _blueprint(log: RunLog, derived: dict) -> rrb.Blueprint:
@@ -61,12 +53,26 @@ def build_recording(log: RunLog, application_id: str = "mocosim") -> rr.Recordin
 def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict):
     urdf = log.attachments.get("robot.urdf")
     if urdf:
-        os.environ.setdefault("ROS_PACKAGE_PATH", _package_path())
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "robot.urdf"
-            path.write_bytes(urdf)
-            rec.log_file_from_path(path, static=True)
-            tree = UrdfTree.from_file_path(path)
+        # the log's URDF is data: it may name only meshes inside the installed robot packages
+        roots = known_roots()
+        urdf, dropped = confined_urdf(urdf, roots)
+        if dropped:
+            import sys
+            print(f"notice: {log.path}: robot.urdf names {len(dropped)} file(s) outside the robot packages; "
+                  f"not read: {', '.join(dropped[:3])}", file=sys.stderr)
+        saved = os.environ.get("ROS_PACKAGE_PATH")
+        os.environ["ROS_PACKAGE_PATH"] = package_path(roots)
+        try:
+            with tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / "robot.urdf"
+                path.write_bytes(urdf)
+                rec.log_file_from_path(path, static=True)
+                tree = UrdfTree.from_file_path(path)
+        finally:
+            if saved is None:
+                os.environ.pop("ROS_PACKAGE_PATH", None)
+            else:
+                os.environ["ROS_PACKAGE_PATH"] = saved
         js = log.signals.get("/joint_states")
         if js is not None and "position" in js.fields:
             names = _joint_names(log)
