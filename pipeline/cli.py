@@ -27,6 +27,37 @@ class _Group(click.Group):
 
 
 
+def _out_dir(ctx, param, value):
+    """An output folder: created if missing; refused (exit 2, before anything runs) when it is a
+    file, a dangling link or not writable."""
+    if value is None:
+        return value
+    p = Path(value)
+    if p.exists() and not p.is_dir():
+        raise click.BadParameter(f"{value} exists and is not a folder", ctx, param)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise click.BadParameter(f"cannot create the folder {value} ({exc.strerror or exc})", ctx, param) from None
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise click.BadParameter(f"the folder {value} is not writable", ctx, param)
+    return value
+
+
+def _out_file(ctx, param, value):
+    """An output file: its folder created if missing; refused (exit 2, before anything runs)
+    when it is a folder or cannot be written."""
+    if value is None:
+        return value
+    p = Path(value)
+    if p.is_dir():
+        raise click.BadParameter(f"{value} is a folder, not a file", ctx, param)
+    _out_dir(ctx, param, str(p.parent))
+    if p.exists() and not os.access(p, os.W_OK):
+        raise click.BadParameter(f"{value} is not writable", ctx, param)
+    return value
+
+
 @click.group(cls=_Group)
 def main():
     """Robot motion-control laws as FMI co-simulation units: run, record, validate, view."""
@@ -34,7 +65,8 @@ def main():
 
 @main.command()
 @click.argument("scenario", type=click.Path(dir_okay=False))
-@click.option("-o", "--out", "out_dir", default="logs", show_default=True, help="Directory for the log.")
+@click.option("-o", "--out", "out_dir", default="logs", show_default=True, callback=_out_dir,
+              help="Directory for the log.")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Override a scenario key, e.g. --set latency.actuator=2ms (repeatable).")
 @click.option("--checkpoint-every", default=None, metavar="DURATION",
@@ -86,7 +118,8 @@ def info(log):
 
 @main.command()
 @click.argument("log", type=click.Path(dir_okay=False))
-@click.option("--save", type=click.Path(dir_okay=False), help="Write an .rrd file instead of opening a viewer.")
+@click.option("--save", type=click.Path(dir_okay=False), callback=_out_file,
+              help="Write an .rrd file instead of opening a viewer.")
 @click.option("--no-spawn", is_flag=True, help="Send to an already running viewer instead of spawning one.")
 def view(log, save, no_spawn):
     """Open LOG.mcap in rerun: the 3D robot, every signal, the validation's derived signals."""
@@ -113,7 +146,8 @@ def view(log, save, no_spawn):
 
 @main.command()
 @click.argument("log", type=click.Path(dir_okay=False))
-@click.option("-o", "--out", "out_dir", default=None, help="Directory for the new log (default: a temporary one).")
+@click.option("-o", "--out", "out_dir", default=None, callback=_out_dir,
+              help="Directory for the new log (default: a temporary one).")
 def replay(log, out_dir):
     """Re-run the scenario stored in LOG.mcap and say whether the signals are bit-identical."""
     from .inspect_log import replay as do_replay
@@ -131,11 +165,13 @@ def replay(log, out_dir):
 
 @main.command()
 @click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False))
-@click.option("--json", "json_file", type=click.Path(dir_okay=False), help="Write the report as JSON.")
-@click.option("--junit", "junit_file", type=click.Path(dir_okay=False),
+@click.option("--json", "json_file", type=click.Path(dir_okay=False), callback=_out_file,
+              help="Write the report as JSON.")
+@click.option("--junit", "junit_file", type=click.Path(dir_okay=False), callback=_out_file,
               help="Write JUnit XML: a testcase per log and check; <failure> = the claim failed, <skipped> = not "
                    "judged.")
-@click.option("--markdown", "md_file", type=click.Path(dir_okay=False), help="Write a Markdown table.")
+@click.option("--markdown", "md_file", type=click.Path(dir_okay=False), callback=_out_file,
+              help="Write a Markdown table.")
 def validate(logs, json_file, junit_file, md_file):
     """Check the chapter's claims on LOG.mcap files; exit 1 when any check fails or a run ended early."""
     from . import validate as V
@@ -153,15 +189,17 @@ def validate(logs, json_file, junit_file, md_file):
 
 @main.command()
 @click.argument("suite", type=click.Path(dir_okay=False))
-@click.option("-o", "--out", "out_dir", default="logs/gate", show_default=True, help="Directory for the logs.")
+@click.option("-o", "--out", "out_dir", default="logs/gate", show_default=True, callback=_out_dir,
+              help="Directory for the logs.")
 @click.option("-j", "--jobs", "n_jobs", default=1, show_default=True, type=click.IntRange(1, 256),
               help="Runs in parallel (worker processes).")
-@click.option("--junit", "junit_file", type=click.Path(dir_okay=False),
+@click.option("--junit", "junit_file", type=click.Path(dir_okay=False), callback=_out_file,
               help="Write JUnit XML: a testcase per run and check, failing when the verdict differs from its "
                    "expectation (an expected failure that fails passes).")
-@click.option("--markdown", "md_file", type=click.Path(dir_okay=False),
+@click.option("--markdown", "md_file", type=click.Path(dir_okay=False), callback=_out_file,
               help="Write a Markdown summary (e.g. $GITHUB_STEP_SUMMARY).")
-@click.option("--rrd", "rrd_dir", type=click.Path(file_okay=False), help="Also write an .rrd per run here.")
+@click.option("--rrd", "rrd_dir", type=click.Path(file_okay=False), callback=_out_dir,
+              help="Also write an .rrd per run here.")
 def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir):
     """Run SUITE.yaml, validate every run, exit 1 when a verdict differs from its expectation."""
     from . import gate as G
@@ -197,7 +235,8 @@ def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir):
 @click.option("--hi", default=None, help="Upper end (durations: 100ms by default).")
 @click.option("--resolution", default=None, help="Stop when the interval is this narrow (durations: 0.5ms).")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario key.")
-@click.option("-o", "--out", "out_dir", default="logs/margin", show_default=True, help="Directory for the runs.")
+@click.option("-o", "--out", "out_dir", default="logs/margin", show_default=True, callback=_out_dir,
+              help="Directory for the runs.")
 def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir):
     """Bisect KEY for the value where CLAIM flips; print it beside the analytic prediction."""
     from .margin import find_margin
@@ -222,7 +261,8 @@ def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir):
 @click.argument("batch_file", type=click.Path(dir_okay=False))
 @click.option("-j", "--jobs", "n_jobs", default=1, show_default=True, type=click.IntRange(1, 256),
               help="Runs in parallel (worker processes, or LocalCluster workers).")
-@click.option("-o", "--out", "out_dir", default=None, help="Directory for logs and summary (default logs/<batch name>).")
+@click.option("-o", "--out", "out_dir", default=None, callback=_out_dir,
+              help="Directory for logs and summary (default logs/<batch name>).")
 @click.option("--scheduler", default=None, metavar="ADDRESS", help="Run on an existing Dask cluster.")
 @click.option("--local-cluster", is_flag=True, help="Start a Dask LocalCluster with -j workers.")
 @click.option("--force", is_flag=True, help="Run again even the runs whose logs are complete.")
@@ -235,7 +275,9 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
     if scheduler and local_cluster:
         raise UserError("give --scheduler or --local-cluster, not both", key="--scheduler")
     b = load_batch(Path(batch_file))
-    out = Path(out_dir) if out_dir else Path("logs") / (b.name or Path(batch_file).stem)
+    from .run import safe_name
+
+    out = Path(out_dir) if out_dir else Path("logs") / safe_name(b.name or Path(batch_file).stem)
     try:
         _, jobs, summaries = run_batch(Path(batch_file), out, n_jobs, force, scheduler, local_cluster, quiet=quiet)
     except KeyboardInterrupt:
@@ -256,7 +298,8 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
 @main.command()
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("--format", "fmt", type=click.Choice(["ssp", "osp"]), required=True)
-@click.option("-o", "--out", "out_dir", required=True, help="Directory for the package or the config and FMUs.")
+@click.option("-o", "--out", "out_dir", required=True, callback=_out_dir,
+              help="Directory for the package or the config and FMUs.")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario key.")
 def export(scenario, fmt, out_dir, overrides):
     """Write SCENARIO's system (FMUs, parameters, connections, step) as SSP or an OSP config."""

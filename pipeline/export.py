@@ -132,7 +132,9 @@ def export_ssp(system: System, out_dir: Path, name: str = "system") -> Path:
           f'<osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="{h!r}"/></osp:Algorithm>'
           "</ssc:Annotation></ssd:Annotations>",
           "  </ssd:DefaultExperiment>", "</ssd:SystemStructureDescription>"]
-    path = out_dir / f"{name}.ssp"
+    from .run import safe_name
+
+    path = out_dir / f"{safe_name(name)}.ssp"  # the scenario's name: no path of its own
     with zipfile.ZipFile(path, "w") as z:
         z.writestr("SystemStructure.ssd", "\n".join(x) + "\n")
         for u in system.units:

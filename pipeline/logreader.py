@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 import zstandard
-import yaml
 from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
@@ -101,7 +100,17 @@ class RunLog:
     @property
     def scenario(self) -> dict:
         raw = self.attachments.get("scenario.yaml")
-        return yaml.safe_load(raw) if raw else {}
+        if not raw:
+            return {}
+        from . import safe_yaml
+
+        try:
+            doc = safe_yaml.load(raw.decode("utf-8", errors="strict"), file=f"{self.path} (scenario.yaml)")
+        except UnicodeDecodeError:
+            raise UserError("the scenario.yaml attachment is not UTF-8 text", file=str(self.path)) from None
+        if not isinstance(doc, dict):
+            raise UserError("the scenario.yaml attachment is not a mapping", file=str(self.path))
+        return doc
 
     def model_spec(self, role: str) -> dict | None:
         raw = self.attachments.get(f"{role}_model.json")

@@ -10,8 +10,7 @@ import platform
 import re
 from pathlib import Path
 
-import yaml
-
+from . import safe_yaml
 from .errors import UserError
 from .master import Master, RunResult
 from .recorder import ChannelSpec, McapRecorder
@@ -99,7 +98,7 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
         if exc.file:
             raise
         raise UserError(exc.detail, file=sc.file, key=exc.key) from None
-    doc_text = yaml.safe_dump(sc.doc, sort_keys=False)
+    doc_text = safe_yaml.dump(sc.doc)
     fmus = {u.name: d.sha256 for u, d in zip(system.units, master.descs)}
     metadata = {
         "mocosim": {"format": "1", "scenario_name": sc.name, "law": sc.law or "", "robot": sc.robot or "",

@@ -19,18 +19,24 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
 from controllers.block import coerce_value, resolve_shape
 from controllers.registry import FILTERS, KINDS, LAWS, PLANTS, TRAJECTORIES
 from controllers.robots import BUILTIN_ROBOTS, robot_spec
 
+from . import safe_yaml
 from .errors import UserError, did_you_mean
 from .system import Connection, System, Unit
 
 _UNITS_NS = {"s": 1_000_000_000, "ms": 1_000_000, "us": 1_000, "µs": 1_000, "ns": 1}
 _DURATION = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(s|ms|us|µs|ns)?\s*$")
+
+
+def excerpt(value, limit: int = 80) -> str:
+    """repr(value), cut to `limit` characters: a message quotes the input, it does not echo it."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _ns(x: float) -> int:
@@ -49,7 +55,7 @@ def parse_duration(value: Any) -> int:
         m = _DURATION.match(value)
         if m:
             return _ns(float(m.group(1)) * _UNITS_NS[m.group(2) or "s"])
-    raise ValueError(f"expected a duration such as '1ms', '0.5 s' or a number of seconds, got {value!r}")
+    raise ValueError(f"expected a duration such as '1ms', '0.5 s' or a number of seconds, got {excerpt(value)}")
 
 
 def _nonneg(v: int) -> int:
@@ -146,7 +152,8 @@ class BuiltinFmu(_Strict):
 
 
 class GenericUnit(_Strict):
-    name: str
+    # an identifier: it names the unit in connections (unit.variable) and its files on export
+    name: str = Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
     fmu: str | BuiltinFmu
     period: PosDuration | None = None
     values: dict[str, Any] = {}
@@ -226,22 +233,38 @@ def _pydantic_error(exc: ValidationError, file: str, model_cls) -> UserError:
     if err["type"] == "missing":
         return UserError("required key is missing", file=file, key=key)
     msg = err["msg"].removeprefix("Value error, ")
-    return UserError(f"{msg} (got {err.get('input')!r})" if "got" not in msg else msg, file=file, key=key)
+    return UserError(f"{msg[:300]} (got {excerpt(err.get('input'))})" if "got" not in msg else msg[:300], file=file,
+                     key=key)
+
+
+MAX_KEY_PARTS = 16
+
+
+def _index(node: list, part: str, dotted: str) -> int:
+    if not part.isdigit() or int(part) >= len(node):
+        raise UserError(f"cannot set {excerpt(dotted)}: {excerpt(part)} is not an index of a list of {len(node)}",
+                        key=dotted[:200])
+    return int(part)
 
 
 def set_dotted(doc: dict, dotted: str, value: Any) -> None:
-    """doc['a']['b'] = value for 'a.b' (creates sections; list indices allowed: 'a.0.b')."""
+    """doc['a']['b'] = value for 'a.b' (creates sections; list indices allowed: 'a.0.b').
+    A guard's key is itself dotted: 'guards.plant.dq' sets doc['guards']['plant.dq']."""
     parts = dotted.split(".")
+    if len(parts) > MAX_KEY_PARTS or len(dotted) > 1000:
+        raise UserError(f"a key of at most {MAX_KEY_PARTS} parts is expected, got {len(parts)}", key=dotted[:200])
+    if parts[0] == "guards" and len(parts) > 2:
+        parts = ["guards", ".".join(parts[1:])]
     node = doc
     for p in parts[:-1]:
         if isinstance(node, list):
-            node = node[int(p)]
+            node = node[_index(node, p, dotted)]
         else:
             node = node.setdefault(p, {})
-            if not isinstance(node, (dict, list)):
-                raise UserError(f"cannot set {dotted!r}: {p!r} is not a section", key=dotted)
+        if not isinstance(node, (dict, list)):
+            raise UserError(f"cannot set {dotted!r}: {p!r} is not a section", key=dotted)
     if isinstance(node, list):
-        node[int(parts[-1])] = value
+        node[_index(node, parts[-1], dotted)] = value
     else:
         node[parts[-1]] = value
 
@@ -252,11 +275,7 @@ def read_yaml_mapping(path: str | Path, what: str = "scenario file") -> dict:
     if not path.is_file():
         raise UserError(f"{what} not found", file=str(path))
     try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise UserError(f"malformed YAML{where}: {getattr(exc, 'problem', exc)}", file=str(path)) from None
+        doc = safe_yaml.load(path.read_text(), file=str(path))
     except UnicodeDecodeError:
         raise UserError("not a text file", file=str(path)) from None
     if not isinstance(doc, dict):
@@ -278,18 +297,21 @@ def load_document(path: str | Path, overrides: list[str] | dict | None = None) -
     items = overrides.items() if isinstance(overrides, dict) else [
         _split_override(o) for o in (overrides or [])]
     for key, value in items:
-        set_dotted(doc, key, value)
+        try:
+            set_dotted(doc, key, value)
+        except UserError as exc:
+            raise UserError(exc.detail, file=str(path), key=exc.key) from None
     return doc
 
 
 def _split_override(text: str):
     if "=" not in text:
-        raise UserError(f"expected dotted.key=value, got {text!r}", key="--set")
+        raise UserError(f"expected dotted.key=value, got {excerpt(text)}", key="--set")
     key, raw = text.split("=", 1)
     try:
-        return key.strip(), yaml.safe_load(raw)
-    except yaml.YAMLError:
-        raise UserError(f"cannot parse the value of {key!r}", key="--set") from None
+        return key.strip(), safe_yaml.load(raw)
+    except UserError:
+        raise UserError(f"cannot parse the value of {key[:80]!r}", key="--set") from None
 
 
 class Scenario:
@@ -554,7 +576,7 @@ def _block_values(cls, section: Section, own: set[str], n: int, sc: Scenario, wh
                 raise ValueError("expected finite numbers")
             out[key] = coerce_value(p, arr, shape)
         except (ValueError, TypeError) as exc:
-            msg = str(exc) if "expected" in str(exc) else f"expected numbers, got {value!r}"
+            msg = str(exc)[:300] if "expected" in str(exc) else f"expected numbers, got {excerpt(value)}"
             if shape == (n,):
                 msg += f"; {cls.name} on this {n}-joint robot takes one value per joint"
             raise UserError(msg, file=sc.file, key=f"{where}.{key}") from None

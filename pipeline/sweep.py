@@ -154,13 +154,13 @@ def expand(path: Path) -> tuple[BatchFile, list[Job]]:
         scen = Path(base) if Path(base).is_absolute() else path.parent / base
         if not scen.is_file():
             raise UserError(f"base scenario not found: {base}", file=str(path), key="base")
-        for g, z, r in itertools.product(grid, zipped, draws):
+        for g, z, (i, r) in itertools.product(grid, zipped, list(enumerate(draws))):
             swept = {**g, **z}
             if r:
                 swept.update(r)
             jid = run_id(str(scen), swept)
-            if r:
-                jid = run_id(str(scen), {**g, **z}) + f"__draw={draws.index(r)}"
+            if r:  # draw i, whatever it drew (two draws may repeat a value)
+                jid = run_id(str(scen), {**g, **z}) + f"__draw={i}"
             if jid in seen:
                 raise UserError(f"two runs would get the id {jid!r}", file=str(path), key="sweep")
             seen.add(jid)
