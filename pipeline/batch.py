@@ -10,6 +10,7 @@ On Dask the worker returns the log bytes and the summary; the client writes them
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing as mp
 import multiprocessing.connection
@@ -19,7 +20,7 @@ import traceback
 from collections import deque
 from pathlib import Path
 
-from .errors import MocosimError
+from .errors import MocosimError, UserError
 from .sweep import Job, expand
 
 DONE = ("completed", "ended_early")
@@ -74,7 +75,24 @@ def _write_json(path: Path, data: dict):
     tmp.replace(path)
 
 
-def _child(job: Job, out_dir: str, cache_dir: str | None):
+def _die_with_parent(parent: int) -> None:
+    """Linux: SIGTERM this worker when the batch process dies (however it dies); the worker
+    then ends its run like Ctrl-C, its log finished."""
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent died before the call
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _child(job: Job, out_dir: str, cache_dir: str | None, parent: int | None = None):
+    if parent is not None:
+        _die_with_parent(parent)
     os.environ.setdefault("MPLBACKEND", "Agg")
     try:
         run_job(job, Path(out_dir), Path(cache_dir) if cache_dir else None)
@@ -139,14 +157,23 @@ class Progress:
 def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | None, progress: Progress,
               on_start=None) -> list[dict]:
     """One forked process per run, at most n_jobs at a time."""
+    import signal
+
     ctx = mp.get_context("fork")
     pending, running, results = deque(jobs), {}, []
+    caught = []
+
+    def stop(signum, frame):  # SIGTERM, SIGHUP: like Ctrl-C, but only this process got it
+        caught.append(signum)
+        raise KeyboardInterrupt
+
+    previous = {sg: signal.signal(sg, stop) for sg in (signal.SIGTERM, signal.SIGHUP)}
     try:
         while pending or running:
             while pending and len(running) < n_jobs:
                 job = pending.popleft()
-                p = ctx.Process(target=_child, args=(job, str(out_dir), str(cache_dir) if cache_dir else None),
-                                daemon=False)
+                p = ctx.Process(target=_child, args=(job, str(out_dir), str(cache_dir) if cache_dir else None,
+                                                     os.getpid()), daemon=False)
                 p.start()
                 running[p.sentinel] = (p, job)
                 if on_start:
@@ -163,7 +190,11 @@ def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | Non
                 results.append(summary)
                 progress.update(summary, running=len(running))
     except KeyboardInterrupt:
-        for p, job in running.values():  # they got SIGINT too: let them finish their logs
+        INTERRUPTED[0] = caught[0] if caught else int(signal.SIGINT)
+        for p, job in running.values():  # Ctrl-C reached them too; a SIGTERM or SIGHUP is passed on
+            if caught:
+                p.terminate()
+        for p, job in running.values():  # let them finish their logs
             p.join(timeout=10)
             if p.is_alive():
                 p.terminate()
@@ -172,7 +203,13 @@ def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | Non
             if s is not None:
                 results.append(s)
         raise
+    finally:
+        for sg, h in previous.items():
+            signal.signal(sg, h)
     return results
+
+
+INTERRUPTED = [0]  # the signal that interrupted the last local batch
 
 
 def run_dask(jobs: list[Job], out_dir: Path, client, progress: Progress) -> list[dict]:
@@ -206,11 +243,36 @@ def dask_job(job: Job):
 def run_batch(batch_file: Path, out_dir: Path, n_jobs: int = 1, force: bool = False, scheduler: str | None = None,
               local_cluster: bool = False, cache_dir: Path | None = None, quiet: bool = False):
     """Expand, run what is missing, validate, summarise. Returns (batch, jobs, summaries)."""
-    from .report import write_summary
-
     batch, jobs = expand(batch_file)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out_dir):
+        return _run_batch(batch, jobs, out_dir, n_jobs, force, scheduler, local_cluster, cache_dir, quiet)
+
+
+@contextlib.contextmanager
+def folder_lock(out_dir: Path):
+    """One batch writes a folder at a time: a second is refused (exit 2) while the first, or a
+    worker it left behind, holds `.mocosim-batch.lock` (flock: released when they exit)."""
+    import fcntl
+
+    f = open(out_dir / ".mocosim-batch.lock", "a+")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise UserError("another batch (or a worker it left running) is writing to this folder; wait for it "
+                        "to end", file=str(out_dir)) from None
+    try:
+        yield
+    finally:
+        fcntl.flock(f, fcntl.LOCK_UN)
+        f.close()
+
+
+def _run_batch(batch, jobs, out_dir, n_jobs, force, scheduler, local_cluster, cache_dir, quiet):
+    from .report import write_summary
+
     todo = [j for j in jobs if force or not is_done(out_dir, j)]
     progress = Progress(len(jobs), len(jobs) - len(todo), quiet)
     try:

@@ -103,7 +103,9 @@ def run(scenario, out_dir, overrides, checkpoint_every, resume_file):
     else:
         click.echo(f"{result.status} at t = {result.t_end_ns / 1e9:.6g} s: {result.reason}", err=True)
     click.echo(str(path))
-    sys.exit(0 if result.completed else 130 if result.status == "interrupted" else 1)
+    from .master import exit_code
+
+    sys.exit(exit_code(result))
 
 
 @main.command()
@@ -281,8 +283,10 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
     try:
         _, jobs, summaries = run_batch(Path(batch_file), out, n_jobs, force, scheduler, local_cluster, quiet=quiet)
     except KeyboardInterrupt:
+        from .batch import INTERRUPTED
+
         click.echo(f"interrupted: finished runs and the summary are in {out}", err=True)
-        sys.exit(130)
+        sys.exit(128 + (INTERRUPTED[0] or 2))
     from .batch import batch_claims
 
     bad = [s for s in summaries if not s.get("passed")]

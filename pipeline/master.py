@@ -48,6 +48,7 @@ class RunResult:
     unit: str | None = None
     variable: str | None = None
     wall_s: float = 0.0
+    signal: int | None = None  # the signal that interrupted the run
 
     @property
     def completed(self) -> bool:
@@ -56,8 +57,9 @@ class RunResult:
 
 @contextlib.contextmanager
 def _graceful_interrupt(stop: list):
-    """Ctrl-C asks the run to stop at the next step boundary (so that no FMU call is cut in
-    half and the log ends cleanly); a second Ctrl-C interrupts at once."""
+    """Ctrl-C, SIGTERM or SIGHUP ask the run to stop at the next step boundary (so that no FMU
+    call is cut in half and the log ends cleanly); a second one interrupts at once. stop[0]
+    holds the signal's number."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -65,13 +67,26 @@ def _graceful_interrupt(stop: list):
     def handler(signum, frame):
         if stop[0]:
             raise KeyboardInterrupt
-        stop[0] = True
+        stop[0] = signum
 
-    previous = signal.signal(signal.SIGINT, handler)
+    previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def exit_code(result: "RunResult") -> int:
+    """0 completed, 1 ended early, 128 + the signal's number when a signal interrupted it."""
+    if result.completed:
+        return 0
+    if result.status == "interrupted":
+        return 128 + (result.signal or signal.SIGINT)
+    return 1
 
 
 class Observer:
@@ -462,7 +477,10 @@ class Master:
             result.unit, result.variable = exc.unit, exc.variable
             result.t_end_ns = exc.t_ns if exc.t_ns is not None else self.t_ns
         except KeyboardInterrupt:
-            result.status, result.reason, result.t_end_ns = "interrupted", "interrupted by the user", self.t_ns
+            signum = int(stop[0]) if stop[0] else int(signal.SIGINT)
+            result.status, result.t_end_ns, result.signal = "interrupted", self.t_ns, signum
+            result.reason = ("interrupted by the user" if signum == signal.SIGINT
+                             else f"interrupted by {signal.Signals(signum).name}")
         except UserError:
             raise
         except Exception as exc:  # a fault inside a unit's Python code or the host: end this run only

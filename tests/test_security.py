@@ -171,3 +171,88 @@ def test_replay_reads_no_robot_file_the_log_does_not_hold(tmp_path, cache, plana
                           attachments={"scenario.yaml": yaml.safe_dump(doc).encode()})
     code, out = _cli(["replay", str(crafted), "-o", str(tmp_path / "r")], env={"MOCOSIM_CACHE": str(cache)})
     assert code == 2 and "is not the log's robot.urdf" in out and "Traceback" not in out, out
+
+
+# ---- signals end a run cleanly; a batch's workers die with it ------------------------------------------
+import signal  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+
+def _wait_for(cond, timeout=90.0):
+    deadline = time.time() + timeout
+    while time.time() < deadline and not cond():
+        time.sleep(0.1)
+    return cond()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
+def test_sigterm_and_sighup_end_a_run_like_ctrl_c(tmp_path, cache, sig):
+    """The log is finished (status interrupted, an end record), the exit code is 128 + the
+    signal's number, the message names the signal."""
+    env = {**os.environ, "MOCOSIM_CACHE": str(cache)}
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "run", str(SCEN / "panda_pd_gravity.yaml"),
+                             "-o", str(tmp_path), "--set", "duration=60"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert _wait_for(lambda: any(f.stat().st_size > 50_000 for f in tmp_path.glob("*.mcap")))
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + sig, err.decode()
+    log = read_log(next(tmp_path.glob("*.mcap")))
+    assert log.complete and log.status == "interrupted"
+    name = "the user" if sig == signal.SIGINT else signal.Signals(sig).name
+    assert f"interrupted by {name}" in err.decode() and "Traceback" not in err.decode()
+
+
+def _batch_file(tmp_path, runs=3, duration=6):
+    doc = {"base": str(SCEN / "panda_pd_gravity_tuned.yaml"), "set": {"duration": duration, "checks": {"converges": False}},
+           "sweep": {"grid": {"controller.omega": [10 + k for k in range(runs)]}}}
+    p = tmp_path / "b.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+def _worker_pids(parent: int) -> list[int]:
+    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(parent)], capture_output=True, text=True).stdout
+    return [int(x) for x in out.split()]
+
+
+def test_a_killed_batch_takes_its_workers_and_a_rerun_redoes_exactly_the_incomplete_runs(tmp_path, cache):
+    from pipeline.batch import run_batch
+
+    p = _batch_file(tmp_path)
+    out = tmp_path / "out"
+    env = {**os.environ, "MOCOSIM_CACHE": str(cache)}
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "batch", str(p), "-o", str(out), "-q", "-j", "2"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert _wait_for(lambda: len(list(out.glob("*.mcap.part"))) == 2)
+    workers = _worker_pids(proc.pid)
+    assert len(workers) >= 2
+    proc.kill()  # SIGKILL: no handler runs in the batch process
+    proc.wait()
+    assert _wait_for(lambda: not any(Path(f"/proc/{w}").exists() and
+                                     "zombie" not in Path(f"/proc/{w}/status").read_text().lower()
+                                     for w in workers), timeout=60)
+    done_before = {f.name for f in out.glob("*.mcap")}
+    _, jobs, summaries = run_batch(p, out, n_jobs=2, cache_dir=cache, quiet=True)
+    assert [s["status"] for s in summaries] == ["completed"] * 3
+    assert len(done_before) < 3  # something was left to redo
+
+
+def test_a_second_batch_on_the_same_folder_is_refused_while_the_first_runs(tmp_path, cache):
+    p = _batch_file(tmp_path, runs=1, duration=20)
+    out = tmp_path / "out"
+    env = {**os.environ, "MOCOSIM_CACHE": str(cache)}
+    first = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "batch", str(p), "-o", str(out), "-q"],
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        assert _wait_for(lambda: list(out.glob("*.mcap.part")))
+        code, text = _cli(["batch", str(p), "-o", str(out), "-q"], env={"MOCOSIM_CACHE": str(cache)})
+        assert code == 2 and "another batch" in text, text
+    finally:
+        first.send_signal(signal.SIGTERM)
+        first.communicate(timeout=60)
+    assert first.returncode == 128 + signal.SIGTERM
+    logs = [f for f in out.iterdir() if f.name.endswith((".mcap", ".mcap.part"))]
+    assert logs and all(read_log(f).complete and read_log(f).status == "interrupted" for f in logs)
