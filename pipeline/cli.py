@@ -115,7 +115,7 @@ def info(log):
     from .inspect_log import describe
     from .logreader import read_log
 
-    click.echo(describe(read_log(log)))
+    click.echo(describe(read_log(log, allow_corrupt=True)))
 
 
 @main.command()

@@ -15,6 +15,8 @@ def describe(log: RunLog) -> str:
     meta = log.metadata.get("mocosim", {})
     lines = [f"log:       {log.path}"]
     state = "complete" if log.complete else "TRUNCATED (the writer stopped before finishing; data up to the last complete chunk)"
+    if log.corrupted:
+        state = "CORRUPTED: " + "; ".join(log.corrupted) + " (validate, view and replay refuse it)"
     lines.append(f"file:      {state}")
     run = log.run
     if run:
@@ -95,6 +97,9 @@ def replay(log_path: Path, out_dir: Path | None = None, cache_dir: Path | None =
     from .scenario import Scenario
 
     log = read_log(log_path)
+    if not log.metadata.get("mocosim"):
+        raise UserError("not a mocosim log (missing its mocosim metadata record): nothing to replay",
+                        file=str(log_path))
     doc = log.scenario
     if not doc:
         raise UserError("the log holds no scenario (not written by mocosim?)", file=str(log_path))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import struct
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -15,7 +16,7 @@ import numpy as np
 import zstandard
 from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.stream_reader import CRCValidationError, StreamReader
 
 from .errors import UserError
 
@@ -96,6 +97,7 @@ class RunLog:
     strings: dict[str, list[tuple[int, bytes]]]
     truncated: bool
     complete: bool
+    corrupted: list[str] = field(default_factory=list)  # records whose CRC failed
 
     @property
     def scenario(self) -> dict:
@@ -132,8 +134,65 @@ class RunLog:
         return self.signals[topic]
 
 
-def read_log(path: str | Path, topics: set[str] | None = None) -> RunLog:
-    """One pass over an MCAP log; `topics` limits which channels are decoded."""
+# the numbers of our metadata records: record -> key -> type (int or float)
+NUMERIC = {"mocosim": {"period_ns": int, "duration_ns": int, "resumed_from_ns": int},
+           "run": {"steps": int, "t_end_ns": int, "wall_s": float}}
+
+
+def _bad_metadata(metadata: dict) -> list[str]:
+    """The numeric fields of our metadata that do not parse (dropped from `metadata`)."""
+    bad = []
+    for record, keys in NUMERIC.items():
+        rec = metadata.get(record, {})
+        for key, typ in keys.items():
+            v = rec.get(key)
+            if v is None or (v == "" and key == "resumed_from_ns"):
+                continue
+            try:
+                x = typ(v)
+                if typ is int and not 0 <= x < 2 ** 63:
+                    raise ValueError
+            except (ValueError, OverflowError):
+                bad.append(f"metadata {record}.{key} = {v[:40]!r} is not a {'non-negative integer' if typ is int else 'number'}")
+                rec.pop(key)
+    return bad
+
+
+def _bad_attachments(f) -> list[str]:
+    """Names of the attachments whose CRC32 (over the record's preceding fields) fails, found
+    by walking the file's top-level records (the `mcap` reader drops attachment CRCs)."""
+    bad = []
+    f.seek(0, 2)
+    size = f.tell()
+    pos = 8  # after the magic
+    while pos + 9 <= size:
+        f.seek(pos)
+        head = f.read(9)
+        op, length = head[0], struct.unpack("<Q", head[1:9])[0]
+        if pos + 9 + length > size:
+            break
+        if op == 0x09 and length >= 4:  # Attachment
+            body = f.read(length)
+            crc = struct.unpack("<I", body[-4:])[0]
+            if crc and zlib.crc32(body[:-4]) & 0xFFFFFFFF != crc:
+                try:
+                    n = struct.unpack_from("<I", body, 16)[0]
+                    name = body[20:20 + min(n, 80)].decode("utf-8", "replace")
+                except struct.error:
+                    name = "?"
+                bad.append(name)
+        elif op == 0x02:  # Footer: the end
+            break
+        pos += 9 + length
+    return bad
+
+
+def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bool = False) -> RunLog:
+    """One pass over an MCAP log; `topics` limits which channels are decoded. Chunk CRCs (or
+    zstd's checksums) and attachment CRCs are verified: a chunk that fails ends the data there
+    (a truncated log); an attachment that fails, or a metadata number that does not parse,
+    refuses the log (UserError naming the record) unless `allow_corrupt` (`info` describes
+    it; `corrupted` says what failed)."""
     path = Path(path)
     if not path.is_file():
         raise UserError("log file not found", file=str(path))
@@ -142,9 +201,11 @@ def read_log(path: str | Path, topics: set[str] | None = None) -> RunLog:
     raw: dict[int, list] = {}
     strings: dict[str, list] = {}
     truncated, complete = False, False
+    corrupted: list[str] = []
     try:
         with open(path, "rb") as f:
-            for rec in StreamReader(f, skip_magic=False).records:
+            size = path.stat().st_size
+            for rec in StreamReader(f, skip_magic=False, validate_crcs=True, record_size_limit=size).records:
                 if isinstance(rec, Schema):
                     schemas[rec.id] = rec.name
                 elif isinstance(rec, Channel):
@@ -164,12 +225,25 @@ def read_log(path: str | Path, topics: set[str] | None = None) -> RunLog:
                     metadata[rec.name] = dict(rec.metadata)
                 elif isinstance(rec, (DataEnd, Footer)):
                     complete = True
-    except (McapError, struct.error, EOFError, ValueError, KeyError, zstandard.ZstdError) as exc:  # cut or corrupt
+    except (CRCValidationError, zstandard.ZstdError) as exc:  # a chunk's CRC or zstd checksum: data up to it kept
+        corrupted.append(f"a chunk fails its {'CRC' if isinstance(exc, CRCValidationError) else 'zstd checksum'} "
+                         "(the data after it is lost)")
+        truncated = True
+    except (McapError, struct.error, EOFError, ValueError, KeyError, MemoryError,
+            UnicodeDecodeError, OverflowError) as exc:  # cut or corrupt
         if not schemas and not channels:
             raise UserError(f"not a readable MCAP log ({type(exc).__name__}: {exc})", file=str(path)) from None
         truncated = True
     if not complete:
         truncated = True
+    with open(path, "rb") as f:
+        for name in _bad_attachments(f):
+            corrupted.append(f"attachment {name!r} fails its CRC")
+            attachments.pop(name, None)
+    corrupted += _bad_metadata(metadata)
+    fatal = [c for c in corrupted if not c.startswith("a chunk")]  # a lost chunk reads as a truncated log
+    if fatal and not allow_corrupt:
+        raise UserError(f"the log is corrupted: {'; '.join(fatal[:3])} (see `mocosim info`)", file=str(path))
     signals = {}
     for cid, msgs in raw.items():
         topic, schema = channels[cid]
@@ -192,4 +266,4 @@ def read_log(path: str | Path, topics: set[str] | None = None) -> RunLog:
                                          for m in msgs])
         signals[topic] = Signal(topic, schema, t, fields, labels)
     return RunLog(path, metadata, attachments, counts, {channels[c][0]: channels[c][1] for c in channels},
-                  signals, strings, truncated, complete and not truncated)
+                  signals, strings, truncated, complete and not truncated, corrupted)

@@ -76,11 +76,46 @@ def _per_run(method):
 
 
 def _model_from_log(log: RunLog, role: str) -> RobotModel | None:
-    spec = log.model_spec(role)
-    if spec is None:
+    """The robot model a log holds for `role` (UserError when the attachment is not one)."""
+    name = f"{role}_model.json"
+    if name not in log.attachments:
         return None
-    pert = {k: np.asarray(v) for k, v in (spec.pop("perturbation", None) or {}).items()}
-    return perturbed_model(RobotModel(spec), pert) if pert else RobotModel(spec)
+    spec = _json_object(log, name)
+    try:
+        pert = {k: np.asarray(v, dtype=float) for k, v in (spec.pop("perturbation", None) or {}).items()}
+        return perturbed_model(RobotModel(spec), pert) if pert else RobotModel(spec)
+    except Exception as exc:  # a log is data: whatever is wrong in it is the log's fault
+        raise UserError(f"the log's {name} is not a robot model ({type(exc).__name__}: {str(exc)[:120]})",
+                        file=str(log.path)) from None
+
+
+def _json_object(log: RunLog, name: str) -> dict:
+    try:
+        doc = json.loads(log.attachments[name])
+    except (ValueError, UnicodeDecodeError):
+        raise UserError(f"the log's {name} is not JSON", file=str(log.path)) from None
+    if not isinstance(doc, dict):
+        raise UserError(f"the log's {name} is not a JSON object", file=str(log.path))
+    return doc
+
+
+def _checked_parameters(log: RunLog, law: str, n: int) -> dict:
+    """resolved_parameters.json, each block's values shaped as the block declares them."""
+    from controllers.registry import PLANTS
+
+    params = _json_object(log, "resolved_parameters.json") if "resolved_parameters.json" in log.attachments else {}
+    for role, cls in (("plant", PLANTS["rigid"]), ("controller", LAWS.get(law))):
+        given = params.get(role, {})
+        if not isinstance(given, dict):
+            raise UserError(f"the log's resolved_parameters.json: {role} is not a mapping", file=str(log.path))
+        if cls is None:
+            continue
+        try:
+            resolved = cls.resolve_params(n, given)
+        except (KeyError, ValueError, TypeError) as exc:
+            raise UserError(f"the log's resolved_parameters.json: {role}: {str(exc)[:160]}", file=str(log.path)) from None
+        params[role] = {k: resolved[k].tolist() for k in given}
+    return params
 
 
 class RunData:
@@ -88,12 +123,14 @@ class RunData:
 
     def __init__(self, log: RunLog):
         self.log = log
-        self.params = json.loads(log.attachments.get("resolved_parameters.json", b"{}"))
         self.law = log.metadata.get("mocosim", {}).get("law", "")
+        if self.law and self.law not in LAWS:
+            raise UserError(f"the log names an unknown law {self.law[:40]!r}", file=str(log.path))
         self.plant = _model_from_log(log, "plant")
         if self.plant is None or not self.law:
             raise UserError("the log has no plant model or law (a generic scenario?): nothing to validate",
                             file=str(log.path))
+        self.params = _checked_parameters(log, self.law, self.plant.n)
         pp = self.params.get("plant", {})
         if not int(pp.get("friction", 1)):
             self.plant.Fv[:], self.plant.Fc[:], self.plant.Foff[:] = 0.0, 0.0, 0.0
@@ -389,6 +426,9 @@ def validate_log(path: str | Path) -> Report:
     """Every check the law claims (or the scenario asks for) on one log."""
     log = read_log(path)
     meta = log.metadata.get("mocosim", {})
+    if not meta:
+        raise UserError("not a mocosim log (missing its mocosim metadata record): nothing to validate",
+                        file=str(path))
     if not meta.get("law") or "plant_model.json" not in log.attachments:
         raise UserError("the log has no plant model or law (a generic scenario?): nothing to validate",
                         file=str(path))

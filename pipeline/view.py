@@ -76,7 +76,7 @@ def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict):
         js = log.signals.get("/joint_states")
         if js is not None and "position" in js.fields:
             names = _joint_names(log)
-            index = [rr.TimeColumn(TIMELINE, duration=js.t)]
+            index = [rr.TimeColumn(TIMELINE, duration=js.t_ns.astype("timedelta64[ns]"))]
             for joint in tree.joints():
                 if joint.joint_type == "fixed" or joint.name not in names:
                     continue
@@ -85,7 +85,7 @@ def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict):
                                  columns=joint.compute_transform_columns(values.tolist(), clamp=False))
     names = _joint_names(log)
     for topic, sig in log.signals.items():
-        index = [rr.TimeColumn(TIMELINE, duration=sig.t)]
+        index = [rr.TimeColumn(TIMELINE, duration=sig.t_ns.astype("timedelta64[ns]"))]
         for field, values in sig.fields.items():
             per_joint = sig.schema.endswith("JointState") or (names and values.shape[1] == len(names))
             labels = names if per_joint else (sig.labels or [])
@@ -104,14 +104,10 @@ def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict):
 
 
 def _joint_names(log: RunLog) -> list[str]:
-    import json
+    from .validate import _model_from_log
 
-    spec = log.attachments.get("plant_model.json")
-    if spec:
-        from controllers.model import RobotModel
-
-        return RobotModel(json.loads(spec)).joint_names
-    return []
+    model = _model_from_log(log, "plant")  # a UserError when the attachment is not a model
+    return model.joint_names if model is not None else []
 
 
 VIEWER_PORT = 9876
