@@ -36,15 +36,17 @@ class Param:
     unit: str = ""
     description: str = ""
     integer: bool = False  # an FMI Integer (switches, counts, seeds)
+    low: float | None = None    # every value >= low
+    above: float | None = None  # every value > above
 
 
 # The model a unit believes (laws) or is (plant): the robot spec plus these perturbations.
 MODEL_PARAMS = (
-    Param("payload_mass", 0.0, 1, "kg", "point mass at the tool"),
+    Param("payload_mass", 0.0, 1, "kg", "point mass at the tool", low=0.0),
     Param("payload_com", 0.0, 3, "m", "its position in the end-effector frame"),
-    Param("param_error", 0.0, 1, "1", "relative error on every body's inertial parameters"),
+    Param("param_error", 0.0, 1, "1", "relative error on every body's inertial parameters", above=-1.0),
     Param("param_error_seed", -1, 1, "1", "-1: all bodies scaled by 1+param_error; else uniform draws",
-          integer=True),
+          integer=True, low=-1),
 )
 
 
@@ -76,11 +78,21 @@ def coerce_value(param: Param, value, shape: tuple[int, ...]) -> np.ndarray:
     """
     a = np.asarray(value, dtype=float)
     if a.size == 1:
-        return np.full(shape, float(a.reshape(-1)[0]))
-    if a.size == int(np.prod(shape)) and shape != ():
-        return a.reshape(shape).copy()
-    want = "a number" if shape == () else f"a number or a list of {int(np.prod(shape))} numbers"
-    raise ValueError(f"expected {want} (shape {shape}), got shape {a.shape}")
+        out = np.full(shape, float(a.reshape(-1)[0]))
+    elif a.size == int(np.prod(shape)) and shape != ():
+        out = a.reshape(shape).copy()
+    else:
+        want = "a number" if shape == () else f"a number or a list of {int(np.prod(shape))} numbers"
+        raise ValueError(f"expected {want} (shape {shape}), got shape {a.shape}")
+    if not np.isfinite(out).all():
+        raise ValueError("expected finite numbers")
+    if param.integer and (np.any(out != np.round(out)) or np.any(np.abs(out) >= 2 ** 53)):
+        raise ValueError("expected integers (of magnitude below 2^53: they travel as FMI values)")
+    if param.low is not None and np.any(out < param.low):
+        raise ValueError(f"expected values >= {param.low:g}, got {float(np.min(out)):g}")
+    if param.above is not None and np.any(out <= param.above):
+        raise ValueError(f"expected values > {param.above:g}, got {float(np.min(out)):g}")
+    return out
 
 
 class Block:

@@ -45,3 +45,9 @@ def did_you_mean(word: str, choices) -> str:
     if close:
         return f" (did you mean {' or '.join(repr(c) for c in close)}?{' ' + valid if valid else ''})"
     return f" ({valid})" if valid else ""
+
+
+def excerpt(value, limit: int = 80) -> str:
+    """repr(value), cut to `limit` characters: a message quotes the input, it does not echo it."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."

@@ -23,6 +23,7 @@ early with a RunError naming unit, variable and time; what was observed until th
 from __future__ import annotations
 
 import collections
+import math
 import contextlib
 import signal
 import threading
@@ -32,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RunError, UserError, did_you_mean
+from .errors import RunError, UserError, did_you_mean, excerpt
 from .fmi import FmuDescription, FmuInstance, extract_cached, get_state, read_description, set_state
 from .system import System
 
@@ -107,6 +108,24 @@ def _expand(desc: FmuDescription, unit: str, name: str, what: str) -> list[str]:
         return sorted(elems, key=lambda s: [int(x) for x in s[len(name) + 1:-1].split(",")])
     prefixes = {v.split("[")[0] for v in desc.variables}
     raise UserError(f"unit {unit!r} has no variable {name!r}{did_you_mean(name, prefixes)}", key=what)
+
+
+def _typed(vtype: str, x, key: str):
+    """x as a value of an FMI variable type (UserError naming `key` when it is not one)."""
+    ok = True
+    if vtype in REAL_TYPES or vtype in ("Float32",):
+        ok = isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+        x = float(x) if ok else x
+    elif vtype.startswith(("Int", "UInt")) or vtype == "Enumeration":
+        ok = isinstance(x, int) and not isinstance(x, bool) or (isinstance(x, float) and x.is_integer())
+        x = int(x) if ok else x
+    elif vtype == "Boolean":
+        ok = isinstance(x, bool)
+    elif vtype == "String":
+        ok = isinstance(x, str) and len(x) <= 10_000
+    if not ok:
+        raise UserError(f"expected a {vtype} value, got {excerpt(x)}", key=key)
+    return x
 
 
 def _as_slice(idx: np.ndarray):
@@ -185,6 +204,30 @@ class Master:
                                 f"period {system.period_ns} ns", key=f"units.{u.name}.period")
             self.periods.append(p)
         self._plan()
+        self.start_values = [self._start_values(u, d) for u, d in zip(self.units, self.descs)]
+
+    def _start_values(self, u: Unit, desc: FmuDescription) -> dict:
+        """A unit's `values:` typed against its modelDescription: each names a parameter or an
+        input (a vector name sets all its elements, a scalar broadcasts), with a value of the
+        variable's type (UserError naming the key otherwise)."""
+        out = {}
+        for name, value in u.values.items():
+            key = f"units.{u.name}.values.{name}"
+            names = _expand(desc, u.name, name, key)
+            var = desc.variables[names[0]]
+            if var.causality not in ("parameter", "input") or var.variability == "constant":
+                raise UserError(f"{name} is a {var.variability} {var.causality}: only parameters and inputs can "
+                                "be given a value", key=key)
+            flat = value if isinstance(value, (list, tuple)) else [value]
+            if any(isinstance(x, (list, tuple, dict)) for x in flat):
+                raise UserError(f"expected a value or a flat list of values, got {excerpt(value)}", key=key)
+            if len(flat) == 1 and len(names) > 1:
+                flat = flat * len(names)
+            if len(flat) != len(names):
+                raise UserError(f"{name} has {len(names)} elements, got {len(flat)} values", key=key)
+            for nm, x in zip(names, flat):
+                out[nm] = _typed(desc.variables[nm].type, x, key)
+        return out
 
     # ---- planning ------------------------------------------------------------------
     def _split(self, ref: str, what: str) -> tuple[int, list[str]]:
@@ -367,7 +410,7 @@ class Master:
                             key="duration")
         t0 = sysm.start_ns
         insts: list[FmuInstance] = []
-        k0 = int(self.resume["k"]) if self.resume else 0
+        k0 = self._checked_resume(K, h, t0) if self.resume else 0
         result = RunResult("completed", t0 + k0 * h, k0)
         wall0 = time.perf_counter()
         self.t_ns = t0
@@ -386,19 +429,7 @@ class Master:
             for u, desc in zip(self.units, self.descs):
                 inst = FmuInstance(desc, u.name, extract_cached(desc, self.cache_dir))
                 insts.append(inst)
-                values = {}
-                for name, value in u.values.items():
-                    names = _expand(desc, u.name, name, f"units.{u.name}.values")
-                    arr = value if isinstance(value, str) else np.asarray(value).reshape(-1)
-                    if isinstance(arr, str) or len(names) == 1:
-                        values[names[0]] = value
-                    else:
-                        if arr.size == 1:
-                            arr = np.repeat(arr, len(names))
-                        if arr.size != len(names):
-                            raise UserError(f"{name} has {len(names)} elements, got {arr.size} values",
-                                            key=f"units.{u.name}.values.{name}")
-                        values.update(zip(names, arr.tolist()))
+                values = self.start_values[len(insts) - 1]
                 inst.instantiate(t0 * 1e-9, (t0 + sysm.duration_ns) * 1e-9, values)
                 starts.append(values)
             self.instances = insts
@@ -420,7 +451,7 @@ class Master:
             self._dirty = [False] * len(insts)  # a direct line wrote into the unit's input buffer
             guards = self._guard_plan()
             periods = self.periods
-            k0 = int(self.resume["k"]) if self.resume else 0
+            k0 = self._checked_resume(K, h, t0) if self.resume else 0
             if self.resume:
                 self._restore(insts, set_bufs)
             every = self.checkpoint_every_ns // h if self.checkpoint_every_ns else 0
@@ -513,21 +544,50 @@ class Master:
         self.last_checkpoint = data
         return data
 
+    def _checked_resume(self, K: int, h: int, t0: int) -> int:
+        """The step a checkpoint resumes at, if the checkpoint is one of this run (a file from
+        someone else may say anything: UserError naming --resume)."""
+        ck = self.resume
+        try:
+            k, t = int(ck["k"]), int(ck["t_ns"])
+            units, lines, inputs = ck["units"], ck["lines"], ck["inputs"]
+            ok = (0 <= k < K and t == t0 + k * h and isinstance(units, dict) and isinstance(lines, list)
+                  and isinstance(inputs, list) and len(inputs) == len(self.units))
+        except (KeyError, TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise UserError(f"not a checkpoint of this run (its step must be in [0, {K}) at t = t0 + k h, with "
+                            "every unit's state)", key="--resume")
+        return k
+
     def _restore(self, insts, set_bufs):
         import base64
+        import binascii
 
         ck = self.resume
         if ck.get("period_ns") != self.system.period_ns or set(ck["units"]) != {u.name for u in self.units} \
                 or len(ck["lines"]) != len(self.lines):
             raise UserError("the checkpoint does not belong to this scenario", key="--resume")
-        for u, inst in zip(self.units, insts):
-            set_state(inst, base64.b64decode(ck["units"][u.name]))
-        for buf, values in zip(set_bufs, ck["inputs"]):
+        try:
+            states = [base64.b64decode(ck["units"][u.name], validate=True) for u in self.units]
+            inputs = [np.asarray(v, dtype=float).reshape(buf[2].shape) for buf, v in zip(set_bufs, ck["inputs"])]
+            lines = []
+            for ln, saved in zip(self.lines, ck["lines"]):
+                width = len(ln.dst_slots)
+                queue = collections.deque((int(a), int(s), np.asarray(v, dtype=float).reshape(width))
+                                          for a, s, v in saved["queue"])
+                cur = None if saved["current"] is None else np.asarray(saved["current"], dtype=float).reshape(width)
+                lines.append((queue, cur))
+        except (KeyError, TypeError, ValueError, binascii.Error):
+            raise UserError("the checkpoint's states, inputs or connections do not fit this scenario",
+                            key="--resume") from None
+        for inst, state in zip(insts, states):
+            set_state(inst, state)
+        for buf, values in zip(set_bufs, inputs):
             buf[2][:] = values
         self._unsent = [True] * len(insts)
-        for ln, saved in zip(self.lines, ck["lines"]):
-            ln.queue = collections.deque((a, s, np.array(v)) for a, s, v in saved["queue"])
-            ln.current = None if saved["current"] is None else np.array(saved["current"])
+        for ln, (queue, cur) in zip(self.lines, lines):
+            ln.queue, ln.current = queue, cur
 
     def _guard_plan(self):
         """Per guarded run of consecutive outputs with one bound: (slice of self.outputs,

@@ -282,7 +282,7 @@ class McapRecorder(Observer):
         # every segment read at every instant: instants are buffered and encoded together
         self._rows = None
         vars(self).pop("on_instant", None)  # from an earlier run
-        if len(set(master.periods)) == 1:
+        if len(set(master.periods)) == 1 and (self._plans or tf is not None):  # (nothing to record: no rows)
             self._rows = _Rows(w, self._plans, tf, t0, self._period, self.tf_every, self._outputs)
             self.on_instant = self._rows.add  # the master calls it directly
 

@@ -26,17 +26,11 @@ from controllers.registry import FILTERS, KINDS, LAWS, PLANTS, TRAJECTORIES
 from controllers.robots import BUILTIN_ROBOTS, robot_spec
 
 from . import safe_yaml
-from .errors import UserError, did_you_mean
+from .errors import UserError, did_you_mean, excerpt
 from .system import Connection, System, Unit
 
 _UNITS_NS = {"s": 1_000_000_000, "ms": 1_000_000, "us": 1_000, "µs": 1_000, "ns": 1}
 _DURATION = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(s|ms|us|µs|ns)?\s*$")
-
-
-def excerpt(value, limit: int = 80) -> str:
-    """repr(value), cut to `limit` characters: a message quotes the input, it does not echo it."""
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _ns(x: float) -> int:
@@ -77,19 +71,19 @@ Initial = Literal["start", "first"] | float
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Payload(_Strict):
     mass: float = Field(0.0, ge=0)            # [kg]
-    com: list[float] = [0.0, 0.0, 0.0]        # [m] in the end-effector frame
+    com: list[float] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3)  # [m] in the end-effector frame
 
 
 class ModelBelief(_Strict):
     """The robot as a unit believes it (controller) or is (plant)."""
     payload: Payload = Payload()
     param_error: float = Field(0.0, gt=-1)    # relative error on inertial parameters
-    param_error_seed: int = -1                # -1: all bodies scaled alike
+    param_error_seed: int = Field(-1, ge=-1, lt=2 ** 53)  # -1: all bodies scaled alike
 
 
 class Latency(_Strict):
@@ -100,7 +94,7 @@ class Latency(_Strict):
 
 class Section(BaseModel):
     """A block section: its own keys plus the block's declared parameters (checked later)."""
-    model_config = ConfigDict(extra="allow", frozen=True)
+    model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
 
 
 class PlantSection(Section):
@@ -130,7 +124,7 @@ class HighLevel(_Strict):
     robot: str
     period: PosDuration
     duration: NonNegDuration
-    seed: int = 0
+    seed: int = Field(0, ge=0, lt=2 ** 53)  # integers: they travel as FMI values
     backend: Literal["python", "native"] = "python"  # every unit's, unless its section says otherwise
     plant: PlantSection = PlantSection()
     trajectory: TrajectorySection = TrajectorySection()
@@ -141,7 +135,7 @@ class HighLevel(_Strict):
     guards: dict[str, float] = {}
     wall_limit: PosDuration | None = None
     coupling: Literal["gauss-seidel", "jacobi"] = "gauss-seidel"
-    tf_rate: float = Field(100.0, gt=0)   # [Hz] /tf at most this often (every step if the period allows)
+    tf_rate: float = Field(100.0, ge=1e-3, le=1e9)  # [Hz] /tf at most this often (every step if the period allows)
     log_compression: Literal["zstd", "none"] = "zstd"  # MCAP chunks (none: 5 times larger, not faster)
 
 
@@ -160,7 +154,7 @@ class GenericUnit(_Strict):
 
 
 class GenericConnection(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False)
     src: str = Field(alias="from")
     dst: str = Field(alias="to")
     latency: NonNegDuration = 0
@@ -173,7 +167,7 @@ class Generic(_Strict):
     robot: str | None = None   # for the 3D view and the validation checks
     period: PosDuration
     duration: NonNegDuration
-    seed: int = 0
+    seed: int = Field(0, ge=0, lt=2 ** 53)  # integers: they travel as FMI values
     units: list[GenericUnit]
     connections: list[GenericConnection] = []
     record: list[str] = []
@@ -181,7 +175,7 @@ class Generic(_Strict):
     guards: dict[str, float] = {}
     wall_limit: PosDuration | None = None
     coupling: Literal["gauss-seidel", "jacobi"] = "gauss-seidel"
-    tf_rate: float = Field(100.0, gt=0)   # [Hz]
+    tf_rate: float = Field(100.0, ge=1e-3, le=1e9)  # [Hz]
     log_compression: Literal["zstd", "none"] = "zstd"
 
 

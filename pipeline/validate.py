@@ -825,7 +825,7 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         res.check = "null_space_motion"
         res.detail = res.detail.replace("max |e|", "max |(I - J^+ J) q_dot|").replace(" rad", " rad/s")
         res.unit = "rad/s"
-        rd.derived["|(I - J^+ J) q_dot|"] = (t, np.abs(vN).max(axis=1))
+        rd.derived["self_motion"] = (t, np.abs(vN).max(axis=1))
         return res
     if check == "no_overshoot":
         tp = rd.params.get("trajectory", {})

@@ -256,3 +256,137 @@ def test_a_second_batch_on_the_same_folder_is_refused_while_the_first_runs(tmp_p
     assert first.returncode == 128 + signal.SIGTERM
     logs = [f for f in out.iterdir() if f.name.endswith((".mcap", ".mcap.part"))]
     assert logs and all(read_log(f).complete and read_log(f).status == "interrupted" for f in logs)
+
+
+# ---- values checked at load: exit 2 naming the key, before anything runs -----------------------------------
+@pytest.mark.parametrize("override, key, words", [
+    ("latency.initial=.nan", "latency.initial", "'start' or 'first'"),
+    ("controller.model.payload.mass=.inf", "controller.model.payload.mass", "finite number"),
+    ("controller.model.param_error=.inf", "controller.model.param_error", "finite number"),
+    ("controller.model.param_error=-1", "controller.model.param_error", "greater than -1"),
+    ("plant.noise_seed=-3", "plant.noise_seed", "expected values >= 0"),
+    ("plant.noise_seed=1.5", "plant.noise_seed", "expected integers"),
+    ("plant.h_int=0", "plant.h_int", "expected values > 0"),
+    ("plant.velocity_noise=-0.1", "plant.velocity_noise", "expected values >= 0"),
+    ("seed=-1", "seed", "greater than or equal to 0"),
+    ("seed=9007199254740993", "seed", "less than 9007199254740992"),
+    ("tf_rate=1e-300", "tf_rate", "greater than or equal to 0.001"),
+    ("controller.omega=.inf", "controller.omega", "expected finite numbers"),
+    ("period=1e-300", "period", "expected a duration > 0"),
+    ("duration=1e3", None, None),  # YAML 1.2: 1e3 is a number (1000 s), accepted
+])
+def test_values_are_checked_at_load(tmp_path, override, key, words):
+    sets = ["--set", override] + (["--set", "duration=0.01"] if not override.startswith("duration") else [])
+    if key is None:
+        sc = Scenario.load(SCEN / "planar2_computed_torque.yaml", [override])
+        assert sc.typed.duration == 1000 * 10 ** 9
+        return
+    code, out = _cli(["run", str(SCEN / "planar2_computed_torque.yaml"), *sets, "-o", str(tmp_path)])
+    assert code == 2 and f"{key}: " in out and words in out and "Traceback" not in out, out
+    assert not list(tmp_path.glob("*.mcap"))  # refused before anything ran
+
+
+@pytest.mark.parametrize("values, words", [
+    ({"u": "abc"}, "expected a Real value, got 'abc'"),
+    ({"u": [[1, 2], [3]]}, "a flat list of values"),
+    ({"u": None}, "expected a Real value, got None"),
+    ({"u": True}, "expected a Real value, got True"),
+    ({"u": [1, 2]}, "u has 1 elements, got 2 values"),
+    ({"nope": 1}, "has no variable 'nope'"),
+    ({"y": 1}, "only parameters and inputs can be given a value"),
+])
+def test_generic_values_are_typed_against_the_model_description(tmp_path, cache, values, words):
+    doc = {"period": "1ms", "duration": "5ms",
+           "units": [{"name": "a", "fmu": str(build_block_fmu(units.Pass, None, cache)), "values": values}],
+           "connections": []}
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    code, out = _cli(["run", str(f), "-o", str(tmp_path / "logs")], env={"MOCOSIM_CACHE": str(cache)})
+    assert code == 2 and words in out and "units.a.values." in out and "Traceback" not in out, out
+    assert not list((tmp_path / "logs").glob("*.mcap"))
+
+
+def _checkpoint(tmp_path, cache):
+    import json
+
+    code, out = _cli(["run", str(SCEN / "planar2_computed_torque.yaml"), "--set", "duration=0.04",
+                      "--checkpoint-every", "20ms", "-o", str(tmp_path / "a")], env={"MOCOSIM_CACHE": str(cache)})
+    assert code == 0, out
+    ck = next((tmp_path / "a").glob("*.ckpt.json"))
+    return ck, json.loads(ck.read_text())
+
+
+@pytest.mark.parametrize("edit", [{"k": -1}, {"k": 40}, {"k": 10**30}, {"t_ns": 1}, {"inputs": [[1.0]]},
+                                  {"units": {"plant": "!!not base64!!", "trajectory": "", "controller": ""}},
+                                  {"lines": "x"}, {"k": "abc"}])
+def test_a_checkpoint_is_checked_before_it_is_resumed(tmp_path, cache, edit):
+    import json
+
+    ck, data = _checkpoint(tmp_path, cache)
+    bad = tmp_path / "bad.ckpt.json"
+    bad.write_text(json.dumps({**data, **edit}))
+    code, out = _cli(["run", str(SCEN / "planar2_computed_torque.yaml"), "--set", "duration=0.04", "--resume",
+                      str(bad), "-o", str(tmp_path / "b")], env={"MOCOSIM_CACHE": str(cache)})
+    assert code == 2 and ("--resume" in out or "not a readable checkpoint" in out) and "Traceback" not in out, out
+    code, out = _cli(["run", str(SCEN / "planar2_computed_torque.yaml"), "--set", "duration=0.04", "--resume",
+                      str(ck), "-o", str(tmp_path / "c")], env={"MOCOSIM_CACHE": str(cache)})
+    assert code == 0, out  # the checkpoint as written resumes
+
+
+# ---- names and outputs stay where they are told ---------------------------------------------------------------
+def test_a_batch_name_cannot_leave_logs(tmp_path, cache, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    doc = {"name": "../../escaped", "base": str(SCEN / "planar2_computed_torque.yaml"),
+           "set": {"duration": 0.01, "checks": {"converges": False}}, "sweep": {"grid": {"controller.omega": [10]}}}
+    (tmp_path / "b.yaml").write_text(yaml.safe_dump(doc))
+    code, out = _cli(["batch", "b.yaml", "-q"], env={"MOCOSIM_CACHE": str(cache)})
+    assert code in (0, 1) and "Traceback" not in out, out  # (the 10 ms run does not converge: exit 1)
+    assert (tmp_path / "logs" / "escaped").is_dir() and not (tmp_path.parent.parent / "escaped").exists()
+
+
+def test_repeated_random_draws_get_distinct_ids(tmp_path):
+    from pipeline.sweep import expand
+
+    doc = {"base": str(SCEN / "planar2_computed_torque.yaml"),
+           "sweep": {"random": {"count": 6, "seed": 1, "params": {"controller.xi": {"choice": [0.7, 1.0]}}}}}
+    (tmp_path / "b.yaml").write_text(yaml.safe_dump(doc))
+    _, jobs = expand(tmp_path / "b.yaml")
+    assert len({j.id for j in jobs}) == 6 and len({j.swept["controller.xi"] for j in jobs}) <= 2
+
+
+def test_exported_names_are_file_safe_and_unit_names_identifiers(tmp_path, cache):
+    doc = {"name": "../../evil", "period": "1ms", "duration": "5ms",
+           "units": [{"name": "../osp_escape", "fmu": str(build_block_fmu(units.Pass, None, cache))}], "connections": []}
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    code, out = _cli(["export", str(f), "--format", "ssp", "-o", str(tmp_path / "a" / "b")],
+                     env={"MOCOSIM_CACHE": str(cache)})
+    assert code == 2 and "units[0].name" in out, out
+    doc["units"][0]["name"] = "pass1"
+    f.write_text(yaml.safe_dump(doc))
+    code, out = _cli(["export", str(f), "--format", "ssp", "-o", str(tmp_path / "a" / "b")],
+                     env={"MOCOSIM_CACHE": str(cache)})
+    assert code == 0, out
+    ssp = Path(out.strip().splitlines()[-1])
+    assert ssp.parent == tmp_path / "a" / "b" and ssp.name == "evil.ssp"
+    with zipfile.ZipFile(ssp) as z:
+        assert all(not n.startswith("/") and ".." not in n.split("/") for n in z.namelist())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "s.yaml"]
+
+
+@pytest.mark.parametrize("option", ["-o", "--json", "--save", "--junit"])
+@pytest.mark.parametrize("target", ["a_file", "dangling", "under_a_file", "devnull"])
+def test_outputs_that_cannot_be_written_are_refused_before_anything_runs(tmp_path, cache, planar_log, option, target):
+    (tmp_path / "a_file").write_text("x")
+    (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
+    path = {"a_file": tmp_path / "a_file", "dangling": tmp_path / "dangling", "devnull": Path("/dev/null"),
+            "under_a_file": tmp_path / "a_file" / "x"}[target]
+    if option in ("--json", "--save", "--junit") and target in ("a_file", "devnull", "dangling"):
+        path = path / "out" if target != "dangling" else path  # a file inside a file / a dangling link's folder
+        if target == "dangling":
+            path = tmp_path / "dangling" / "out.json"
+    cmd = {"-o": ["run", str(SCEN / "planar2_computed_torque.yaml"), "--set", "duration=0.01"],
+           "--json": ["validate", str(planar_log)], "--junit": ["validate", str(planar_log)],
+           "--save": ["view", str(planar_log)]}[option]
+    code, out = _cli(cmd + [option, str(path)], env={"MOCOSIM_CACHE": str(cache)})
+    assert code == 2 and "Invalid value" in out and "Traceback" not in out, (option, target, out)

@@ -497,7 +497,7 @@ def test_the_redundant_arms_self_motion_dies_out_only_with_the_null_space_term(t
     r = next(c for c in rep.results if c.check == "null_space_motion")
     assert r.passed is holds and r.unit == "rad/s", r.detail
     rd = V.RunData(V.read_log(log))
-    t, vmax = rep.derived["|(I - J^+ J) q_dot|"]
+    t, vmax = rep.derived["self_motion"]
     for k in range(0, len(t), 400):
         J = rd.plant.jacobian(rd.q[k])
         _, sv, Vt = np.linalg.svd(J)
