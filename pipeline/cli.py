@@ -58,6 +58,14 @@ def _out_file(ctx, param, value):
     return value
 
 
+def write_atomic(path: Path, text: str) -> None:
+    """Write a report whole or not at all (a reader never sees half of it)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.part")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
 @click.group(cls=_Group)
 def main():
     """Robot motion-control laws as FMI co-simulation units: run, record, validate, view."""
@@ -182,8 +190,7 @@ def validate(logs, json_file, junit_file, md_file):
     click.echo(V.table(reports))
     for path, text in ((json_file, V.to_json), (junit_file, V.to_junit), (md_file, V.to_markdown)):
         if path:
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
-            Path(path).write_text(text(reports))
+            write_atomic(Path(path), text(reports))
     failed = [r for r in reports if not r.passed]
     click.echo(f"{len(reports) - len(failed)} of {len(reports)} runs hold every check")
     sys.exit(1 if failed else 0)
@@ -214,8 +221,7 @@ def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir):
     outcomes = G.run_suite(Path(suite), Path(out_dir), progress=show, jobs=n_jobs)
     for path, text in ((junit_file, G.to_junit), (md_file, G.to_markdown)):
         if path:
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
-            Path(path).write_text(text(outcomes))
+            write_atomic(Path(path), text(outcomes))
     if rrd_dir:
         from .logreader import read_log
         from .view import view as show_rrd

@@ -144,6 +144,14 @@ def _read_description(path: Path) -> FmuDescription:
         # from outside the FMU (the standard asks for a C identifier)
         raise UserError(f"modelIdentifier {cs.modelIdentifier[:80]!r} is not a C identifier (it names the "
                         "FMU's binary, so it may not be a path)", file=str(path))
+    platform = fmpy.platform_tuple if str(md.fmiVersion).startswith("3") else fmpy.platform
+    binary = f"binaries/{platform}/{cs.modelIdentifier}{fmpy.sharedLibraryExtension}"
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+    if binary not in names:
+        have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+        raise UserError(f"the FMU has no binary for this platform ({binary}); it has: "
+                        f"{', '.join(have) or 'none'}", file=str(path))
     return FmuDescription(path=path, fmi_version=md.fmiVersion, model_identifier=cs.modelIdentifier,
                           guid=md.guid, model_name=md.modelName, variables=variables,
                           can_handle_variable_step=bool(getattr(cs, "canHandleVariableCommunicationStepSize", True)),

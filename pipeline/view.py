@@ -130,9 +130,11 @@ def view(log: RunLog, derived: dict | None = None, save: Path | None = None, spa
     import sys
 
     rec = build_recording(log)
-    if save is not None:
+    part = None
+    if save is not None:  # written as <name>.part, renamed when complete
         Path(save).parent.mkdir(parents=True, exist_ok=True)
-        rec.save(str(save))
+        part = Path(save).with_name(f".{Path(save).name}.part")
+        rec.save(str(part))
     elif spawn:
         if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             raise ViewerError("no display (DISPLAY and WAYLAND_DISPLAY are unset): write a recording with "
@@ -151,12 +153,20 @@ def view(log: RunLog, derived: dict | None = None, save: Path | None = None, spa
             raise ViewerError(f"no rerun viewer is listening on port {VIEWER_PORT}: start `rerun` first, "
                               "or leave out --no-spawn, or use --save OUT.rrd")
         rec.connect_grpc()
-    _log_everything(rec, log, derived or {})
     try:
-        rec.flush(timeout_sec=30.0)
-    except RuntimeError as exc:
-        raise ViewerError(f"the recording did not reach the viewer ({exc})") from None
+        _log_everything(rec, log, derived or {})
+        try:
+            rec.flush(timeout_sec=30.0)
+        except RuntimeError as exc:
+            raise ViewerError(f"the recording did not reach the viewer ({exc})") from None
+    except BaseException:
+        rec.disconnect()
+        if part is not None:  # nothing half-written is left behind
+            part.unlink(missing_ok=True)
+        raise
     rec.disconnect()
+    if part is not None:
+        os.replace(part, save)
 
 
 class ViewerError(Exception):

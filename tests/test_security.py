@@ -390,3 +390,17 @@ def test_outputs_that_cannot_be_written_are_refused_before_anything_runs(tmp_pat
            "--save": ["view", str(planar_log)]}[option]
     code, out = _cli(cmd + [option, str(path)], env={"MOCOSIM_CACHE": str(cache)})
     assert code == 2 and "Invalid value" in out and "Traceback" not in out, (option, target, out)
+
+
+def test_an_fmu_without_a_binary_for_this_platform_is_refused_with_the_ones_it_has(tmp_path, cache):
+    good = build_block_fmu(units.Pass, None, cache)
+    other = tmp_path / "other.fmu"
+    with zipfile.ZipFile(good) as src, zipfile.ZipFile(other, "w") as dst:
+        for item in src.infolist():
+            name = item.filename.replace("binaries/linux64/", "binaries/darwin64/")
+            dst.writestr(name, src.read(item))
+    doc = {"period": "1ms", "duration": "5ms", "units": [{"name": "a", "fmu": str(other)}], "connections": []}
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    code, out = _cli(["run", str(f), "-o", str(tmp_path / "logs")], env={"MOCOSIM_CACHE": str(cache)})
+    assert code == 2 and "no binary for this platform" in out and "darwin64, win64" in out, out
