@@ -582,4 +582,13 @@ def _fmu_values(p: dict[str, np.ndarray]) -> dict:
 
 
 def default_cache_dir() -> Path:
-    return Path(os.environ.get("MOCOSIM_CACHE", Path.home() / ".cache" / "mocosim"))
+    """The FMU cache: $MOCOSIM_CACHE, else ~/.cache/mocosim; a folder mocosim can write (else a
+    UserError naming MOCOSIM_CACHE)."""
+    path = Path(os.environ.get("MOCOSIM_CACHE", Path.home() / ".cache" / "mocosim"))
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot use {path} as the FMU cache ({exc.strerror or exc})", key="MOCOSIM_CACHE") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise UserError(f"the FMU cache {path} is not writable", key="MOCOSIM_CACHE")
+    return path

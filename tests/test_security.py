@@ -404,3 +404,72 @@ def test_an_fmu_without_a_binary_for_this_platform_is_refused_with_the_ones_it_h
     f.write_text(yaml.safe_dump(doc))
     code, out = _cli(["run", str(f), "-o", str(tmp_path / "logs")], env={"MOCOSIM_CACHE": str(cache)})
     assert code == 2 and "no binary for this platform" in out and "darwin64, win64" in out, out
+
+
+# ---- YAML limits, overrides, names that become files ---------------------------------------------------------
+def _bomb(levels: int, width: int = 10, key: str = "Kp") -> str:
+    lines = [f"l0: &l0 [{', '.join(['1'] * width)}]"]
+    for k in range(1, levels):
+        lines.append(f"l{k}: &l{k} [{', '.join([f'*l{k - 1}'] * width)}]")
+    return "\n".join(lines) + f"\n"
+
+
+@pytest.mark.parametrize("text, words", [
+    (_bomb(9) + "controller: {law: pd_gravity, Kp: *l8}\n", "expands to more than"),  # 10^9 leaves in Kp
+    (_bomb(6) + "description: *l5\n", "expands to more than"),                       # 10^6 in a string field
+    (_bomb(9) + "checks: {converges: {eps: *l8}}\n", "expands to more than"),        # inside checks:
+    ("description: " + "[" * 20000 + "]" * 20000 + "\n", "nests deeper than"),
+    ("robot: planar2\nrobot: panda\n", "duplicate key 'robot'"),
+])
+def test_yaml_limits(tmp_path, text, words):
+    import time
+
+    f = tmp_path / "s.yaml"
+    f.write_text("name: y\n" + text)
+    t0 = time.perf_counter()
+    code, out = _cli(["run", str(f), "-o", str(tmp_path)])
+    assert code == 2 and words in out and "Traceback" not in out, out
+    assert len(out) < 600 and time.perf_counter() - t0 < 20  # a short message, at once
+
+
+def test_yaml_1_2_numbers(tmp_path):
+    f = tmp_path / "s.yaml"
+    doc = (SCEN / "planar2_computed_torque.yaml").read_text() + "\ntf_rate: 1e2\n"
+    f.write_text(doc)
+    assert Scenario.load(f).typed.tf_rate == 100.0
+
+
+@pytest.mark.parametrize("override, words", [
+    ("record.5=x", "record: Input should be a valid list"),
+    ("record.foo=x", "record: Input should be a valid list"),
+    (".".join(["a"] * 5000) + "=1", "a key of at most 16 parts"),
+    ("plant.q0.7=1", "is not an index of a list of 2"),
+    ("plant.q0.x=1", "is not an index of a list of 2"),
+])
+def test_set_paths_are_checked(tmp_path, override, words):
+    code, out = _cli(["run", str(SCEN / "planar2_computed_torque.yaml"), "--set", override, "-o", str(tmp_path)])
+    assert code == 2 and words in out and "Traceback" not in out and len(out) < 800, out
+
+
+def test_a_dotted_guard_key_can_be_overridden():
+    sc = Scenario.load(SCEN / "planar2_computed_torque.yaml", ["guards.plant.dq=5"])
+    assert dict(sc.typed.guards) == {"plant.dq": 5.0}
+
+
+def test_a_gate_entry_name_cannot_leave_the_output_folder(tmp_path, cache):
+    suite = tmp_path / "suite.yaml"
+    suite.write_text(yaml.safe_dump({"runs": [{"scenario": str(SCEN / "planar2_computed_torque.yaml"),
+                                               "name": "../../escaped", "set": {"duration": 0.01},
+                                               "expect": {"converges": "skip"}}]}))
+    out = tmp_path / "o"
+    code, text = _cli(["gate", str(suite), "-o", str(out), "--rrd", str(out / "rrd")], env={"MOCOSIM_CACHE": str(cache)})
+    assert code in (0, 1) and "Traceback" not in text, text
+    assert (out / "escaped.mcap").is_file() and (out / "rrd" / "escaped.rrd").is_file()
+    assert not (tmp_path.parent / "escaped.mcap").exists() and not (tmp_path / "escaped.mcap").exists()
+
+
+def test_an_unusable_fmu_cache_is_exit_2(tmp_path):
+    (tmp_path / "file").write_text("x")
+    code, out = _cli(["run", str(SCEN / "planar2_computed_torque.yaml"), "--set", "duration=0.01", "-o",
+                      str(tmp_path / "logs")], env={"MOCOSIM_CACHE": str(tmp_path / "file")})
+    assert code == 2 and "MOCOSIM_CACHE" in out and "Traceback" not in out, out
