@@ -20,6 +20,7 @@ demo: $(STAMP)
 
 ## test: install (with dev extras) and run the test suite
 test: $(STAMP)
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q
 
 ## bench: the closed-loop benchmark (the reference FMU loop vs Drake and the bare loop); then benchmarks/update_readme.py
