@@ -6,13 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
+from . import log_contract as LC
 from .errors import UserError
 from .logreader import RunLog, read_log
 
 
 def describe(log: RunLog) -> str:
     """A human summary: file state, run status, duration, scenario, channels and counts."""
-    meta = log.metadata.get("mocosim", {})
+    meta = log.metadata.get(LC.RUN_INFO, {})
     lines = [f"log:       {log.path}"]
     state = "complete" if log.complete else "TRUNCATED (the writer stopped before finishing; data up to the last complete chunk)"
     if log.corrupted:
@@ -37,10 +38,10 @@ def describe(log: RunLog) -> str:
     for topic in sorted(log.counts):
         lines.append(f"  {topic:<{width}}  {log.counts[topic]:>8}  {log.schemas.get(topic, '')}")
     lines.append("attachments: " + ", ".join(sorted(log.attachments)))
-    versions = log.metadata.get("versions", {})
+    versions = log.metadata.get(LC.VERSIONS, {})
     if versions:
         lines.append("versions:  " + ", ".join(f"{k} {v}" for k, v in versions.items()))
-    fmus = log.metadata.get("fmus", {})
+    fmus = log.metadata.get(LC.FMUS, {})
     for unit, sha in fmus.items():
         lines.append(f"fmu:       {unit:<12} sha256 {sha[:16]}...")
     return "\n".join(lines)
@@ -63,7 +64,7 @@ def compare_logs(a: RunLog, b: RunLog) -> list[str]:
                 diffs.append(f"{topic}.{f}: different shape")
             elif not np.array_equal(x.view(np.uint64), y.view(np.uint64)):
                 diffs.append(f"{topic}.{f}: max |diff| = {np.nanmax(np.abs(x - y)):.3g}")
-    for topic in ("/tf", "/tf_static", "/robot_description"):
+    for topic in LC.STRING_TOPICS:
         if [d for _, d in a.strings.get(topic, [])] != [d for _, d in b.strings.get(topic, [])]:
             diffs.append(f"{topic}: different messages")
     return diffs
@@ -77,7 +78,7 @@ def trusted_units(sc, log: RunLog, file: str) -> None:
 
     from .fmi import file_sha256
 
-    recorded = log.metadata.get("fmus", {})
+    recorded = log.metadata.get(LC.FMUS, {})
     for unit, (k, path) in sc.fmu_files().items():
         sha = file_sha256(path)
         if recorded.get(unit) != sha:
@@ -86,7 +87,7 @@ def trusted_units(sc, log: RunLog, file: str) -> None:
                             "log names by content", file=file, key=f"units[{k}].fmu")
     robot = sc.doc.get("robot")
     if sc.spec is not None and robot not in BUILTIN_ROBOTS and \
-            sc.spec["urdf"].encode() != log.attachments.get("robot.urdf"):
+            sc.spec["urdf"].encode() != log.attachments.get(LC.URDF):
         raise UserError(f"the robot {str(robot)[:80]!r} is not the log's robot.urdf: replay reads no robot file "
                         "the log does not hold", file=file, key="robot")
 
@@ -97,13 +98,13 @@ def replay(log_path: Path, out_dir: Path | None = None, cache_dir: Path | None =
     from .scenario import Scenario
 
     log = read_log(log_path)
-    if not log.metadata.get("mocosim"):
+    if not log.metadata.get(LC.RUN_INFO):
         raise UserError("not a mocosim log (missing its mocosim metadata record): nothing to replay",
                         file=str(log_path))
     doc = log.scenario
     if not doc:
         raise UserError("the log holds no scenario (not written by mocosim?)", file=str(log_path))
-    meta = log.metadata.get("mocosim", {})
+    meta = log.metadata.get(LC.RUN_INFO, {})
     sc = Scenario(doc, meta.get("scenario_file", str(log_path)))
     trusted_units(sc, log, str(log_path))
     out = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="mocosim-replay-"))

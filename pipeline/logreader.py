@@ -18,6 +18,7 @@ from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader
 
+from . import log_contract as LC
 from .errors import UserError
 
 
@@ -101,7 +102,7 @@ class RunLog:
 
     @property
     def scenario(self) -> dict:
-        raw = self.attachments.get("scenario.yaml")
+        raw = self.attachments.get(LC.SCENARIO)
         if not raw:
             return {}
         from . import safe_yaml
@@ -115,12 +116,12 @@ class RunLog:
         return doc
 
     def model_spec(self, role: str) -> dict | None:
-        raw = self.attachments.get(f"{role}_model.json")
+        raw = self.attachments.get(LC.model_attachment(role))
         return json.loads(raw) if raw else None
 
     @property
     def run(self) -> dict[str, str]:
-        return self.metadata.get("run", {})
+        return self.metadata.get(LC.RUN_END, {})
 
     @property
     def status(self) -> str:
@@ -134,15 +135,10 @@ class RunLog:
         return self.signals[topic]
 
 
-# the numbers of our metadata records: record -> key -> type (int or float)
-NUMERIC = {"mocosim": {"period_ns": int, "duration_ns": int, "resumed_from_ns": int},
-           "run": {"steps": int, "t_end_ns": int, "wall_s": float}}
-
-
 def _bad_metadata(metadata: dict) -> list[str]:
     """The numeric fields of our metadata that do not parse (dropped from `metadata`)."""
     bad = []
-    for record, keys in NUMERIC.items():
+    for record, keys in LC.NUMERIC.items():
         rec = metadata.get(record, {})
         for key, typ in keys.items():
             v = rec.get(key)

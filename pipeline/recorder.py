@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from . import ros2
+from . import log_contract as LC
 from .mcap_writer import McapWriter
 from .master import Master, Observer, RunResult
 from .urdf_tf import MovingFrames, TfTree, quaternion_xyzw
@@ -232,7 +233,7 @@ class McapRecorder(Observer):
             k = where[unit][elems[0]][0]
             idx = np.array([where[unit][e][1] for e in elems if where[unit][e][0] == k])
             labels = [e[len(var):].strip("[]") or var for e in elems]
-            ch = ChannelSpec(f"/{unit}/{var}", "array", [(unit, var)], labels)
+            ch = ChannelSpec(LC.unit_topic(unit, var), "array", [(unit, var)], labels)
             ch.parts = [(k, idx)]
             self.channels.append(ch)
         for ch in self.channels:
@@ -248,15 +249,15 @@ class McapRecorder(Observer):
                 ch.channel_id = w.register_channel(ch.topic, "cdr", schema["std_msgs/msg/Float64MultiArray"])
         self._tf = None
         if self.urdf:
-            rd = w.register_channel("/robot_description", "cdr", schema["std_msgs/msg/String"])
+            rd = w.register_channel(LC.ROBOT_DESCRIPTION, "cdr", schema["std_msgs/msg/String"])
             w.add_message(rd, log_time=t0, publish_time=t0, data=ros2.string_message(self.urdf), sequence=0)
             if self.joint_names and self.tf_source:
                 self._tf = TfTree(self.urdf, self.joint_names)
-                st = w.register_channel("/tf_static", "cdr", schema["tf2_msgs/msg/TFMessage"])
+                st = w.register_channel(LC.TF_STATIC, "cdr", schema["tf2_msgs/msg/TFMessage"])
                 w.add_message(st, log_time=t0, publish_time=t0, sequence=0,
                               data=ros2.tf_message(t0, [(p, c, T[:3, 3], quaternion_xyzw(T[:3, :3]))
                                                         for p, c, T in self._tf.static_transforms()]))
-                self._tf_channel = w.register_channel("/tf", "cdr", schema["tf2_msgs/msg/TFMessage"])
+                self._tf_channel = w.register_channel(LC.TF, "cdr", schema["tf2_msgs/msg/TFMessage"])
                 self._moving = MovingFrames(self._tf)
                 self._tf_template = ros2.TfTemplate(self._moving.frames)
                 unit, var = self.tf_source
@@ -305,7 +306,7 @@ class McapRecorder(Observer):
         try:
             if self._rows is not None:
                 self._rows.flush()
-            self.writer.add_metadata("run", {
+            self.writer.add_metadata(LC.RUN_END, {
                 "status": result.status, "reason": result.reason, "t_end_ns": str(result.t_end_ns),
                 "steps": str(result.steps), "unit": result.unit or "", "variable": result.variable or "",
                 "wall_s": f"{result.wall_s:.6f}"})

@@ -11,6 +11,7 @@ import re
 from pathlib import Path
 
 from . import safe_yaml
+from . import log_contract as LC
 from .errors import UserError
 from .master import Master, RunResult
 from .recorder import ChannelSpec, McapRecorder
@@ -50,14 +51,14 @@ def channel_plan(sc: Scenario) -> tuple[list[ChannelSpec], tuple[str, str] | Non
     if sc.generic:
         roles = {u.name for u in sc.typed.units}
         if "plant" in roles:
-            return [ChannelSpec("/joint_states", "joint_state",
+            return [ChannelSpec(LC.JOINT_STATES, "joint_state",
                                 [("plant", "q"), ("plant", "dq"), ("plant", "tau_applied")])], ("plant", "q")
         return [], None
     return [
-        ChannelSpec("/joint_states", "joint_state", [("plant", "q"), ("plant", "dq"), ("plant", "tau_applied")]),
-        ChannelSpec("/reference", "joint_state", [("trajectory", "q_d"), ("trajectory", "dq_d"), None]),
-        ChannelSpec("/controller/tau", "joint_state", [None, None, ("controller", "tau")]),
-        ChannelSpec("/controller/error", "joint_state", [("controller", "e"), ("controller", "de"), None]),
+        ChannelSpec(LC.JOINT_STATES, "joint_state", [("plant", "q"), ("plant", "dq"), ("plant", "tau_applied")]),
+        ChannelSpec(LC.REFERENCE, "joint_state", [("trajectory", "q_d"), ("trajectory", "dq_d"), None]),
+        ChannelSpec(LC.CONTROLLER_TAU, "joint_state", [None, None, ("controller", "tau")]),
+        ChannelSpec(LC.CONTROLLER_ERROR, "joint_state", [("controller", "e"), ("controller", "de"), None]),
     ], ("plant", "q")
 
 
@@ -101,24 +102,24 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
     doc_text = safe_yaml.dump(sc.doc)
     fmus = {u.name: d.sha256 for u, d in zip(system.units, master.descs)}
     metadata = {
-        "mocosim": {"format": "1", "scenario_name": sc.name, "law": sc.law or "", "robot": sc.robot or "",
+        LC.RUN_INFO: {"format": LC.FORMAT, "scenario_name": sc.name, "law": sc.law or "", "robot": sc.robot or "",
                     "seed": str(s.seed), "period_ns": str(system.period_ns),
                     "duration_ns": str(system.duration_ns), "form": "generic" if sc.generic else "high-level",
                     "scenario_sha256": hashlib.sha256(doc_text.encode()).hexdigest(),
                     "scenario_file": str(Path(sc.file).resolve()),
                     "resumed_from_ns": str(resume["t_ns"]) if resume else "",
                     "overrides": json.dumps(getattr(sc, "overrides", {}) or {}, default=str)},
-        "versions": versions(),
-        "fmus": fmus,
+        LC.VERSIONS: versions(),
+        LC.FMUS: fmus,
     }
-    attachments = [("scenario.yaml", "application/yaml", doc_text.encode()),
-                   ("resolved_parameters.json", "application/json",
+    attachments = [(LC.SCENARIO, "application/yaml", doc_text.encode()),
+                   (LC.PARAMETERS, "application/json",
                     json.dumps(sc.resolved_parameters()).encode())]
     if sc.spec is not None:
-        attachments.append(("robot.urdf", "application/xml", sc.spec["urdf"].encode()))
+        attachments.append((LC.URDF, "application/xml", sc.spec["urdf"].encode()))
         for role in ("plant", "controller"):
             if role in sc.resolved:
-                attachments.append((f"{role}_model.json", "application/json",
+                attachments.append((LC.model_attachment(role), "application/json",
                                     json.dumps(belief_spec(sc, role)).encode()))
     channels, tf_source = channel_plan(sc)
     from controllers.model import RobotModel

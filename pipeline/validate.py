@@ -26,6 +26,8 @@ from controllers.model import RobotModel
 from controllers.registry import LAWS
 
 from . import checks as C
+from . import log_contract as LC
+from .log_contract import unit_topic
 from .claims import provenance
 from .errors import UserError, did_you_mean
 from .logreader import RunLog, read_log
@@ -77,7 +79,7 @@ def _per_run(method):
 
 def _model_from_log(log: RunLog, role: str) -> RobotModel | None:
     """The robot model a log holds for `role` (UserError when the attachment is not one)."""
-    name = f"{role}_model.json"
+    name = LC.model_attachment(role)
     if name not in log.attachments:
         return None
     spec = _json_object(log, name)
@@ -103,7 +105,7 @@ def _checked_parameters(log: RunLog, law: str, n: int) -> dict:
     """resolved_parameters.json, each block's values shaped as the block declares them."""
     from controllers.registry import PLANTS
 
-    params = _json_object(log, "resolved_parameters.json") if "resolved_parameters.json" in log.attachments else {}
+    params = _json_object(log, LC.PARAMETERS) if LC.PARAMETERS in log.attachments else {}
     for role, cls in (("plant", PLANTS["rigid"]), ("controller", LAWS.get(law))):
         given = params.get(role, {})
         if not isinstance(given, dict):
@@ -123,7 +125,7 @@ class RunData:
 
     def __init__(self, log: RunLog):
         self.log = log
-        self.law = log.metadata.get("mocosim", {}).get("law", "")
+        self.law = log.metadata.get(LC.RUN_INFO, {}).get("law", "")
         if self.law and self.law not in LAWS:
             raise UserError(f"the log names an unknown law {self.law[:40]!r}", file=str(log.path))
         self.plant = _model_from_log(log, "plant")
@@ -136,24 +138,24 @@ class RunData:
             self.plant.Fv[:], self.plant.Fc[:], self.plant.Foff[:] = 0.0, 0.0, 0.0
         self.v_eps = float(pp.get("v_eps", 0.0))
         self.gains = {k: np.asarray(v) for k, v in self.params.get("controller", {}).items()}
-        js = log.signal("/joint_states")
+        js = log.signal(LC.JOINT_STATES)
         self.t = js.t
         self.h = float(np.median(np.diff(self.t))) if len(self.t) > 1 else 0.0
         self.q, self.dq, self.tau = js.fields["position"], js.fields["velocity"], js.fields["effort"]
         n = self.q.shape[0]
-        self.joint_ref = "/reference" in log.signals
+        self.joint_ref = LC.REFERENCE in log.signals
         if self.joint_ref:
-            ref = log.signal("/reference")
+            ref = log.signal(LC.REFERENCE)
             self.q_d, self.dq_d = ref.fields["position"][:n], ref.fields["velocity"][:n]
-            acc = log.signals.get("/trajectory/ddq_d")
+            acc = log.signals.get(unit_topic("trajectory", "ddq_d"))
             self.ddq_d = acc.fields["data"][:n] if acc is not None else np.zeros_like(self.q)
             self.e, self.de = self.q_d - self.q, self.dq_d - self.dq
-        self.tau_cmd = (log.signal("/controller/tau").fields["effort"][:n] if "/controller/tau" in log.signals
+        self.tau_cmd = (log.signal(LC.CONTROLLER_TAU).fields["effort"][:n] if LC.CONTROLLER_TAU in log.signals
                         else self.tau)
         self.k = min(n, len(self.tau_cmd))
         self.derived = {}  # signals a check computed that `mocosim view` shows
         self.joint_names = js.labels or None
-        r = log.metadata.get("mocosim", {}).get("resumed_from_ns", "")
+        r = log.metadata.get(LC.RUN_INFO, {}).get("resumed_from_ns", "")
         self.resumed_from = int(r) * 1e-9 if str(r).strip() not in ("", "0") else None
 
     def field(self, topic: str, name: str = "data"):
@@ -197,7 +199,7 @@ class RunData:
                 Vdot = Vdot - np.einsum("ki,i,i,ki->k", e, L, g["Kp"], e)
                 eq = "[14.103], V_dot = -e_r^T Kd e_r - e^T Lambda Kp e [14.104]"
             extra = 0.0
-            chi_hat = self.field("/controller/chi_hat")
+            chi_hat = self.field(unit_topic("controller", "chi_hat"))
             if law.startswith("adaptive") and chi_hat is not None:
                 tilde, F, _ = self.parameter_error()
                 V = V + self.parameter_energy()
@@ -219,7 +221,7 @@ class RunData:
                 Vdot = Vdot + np.array([x @ m.C(a, b) @ x for a, b, x in zip(q, dq, de)])
                 eq = "1/2 e'^T A e' + U* ([14.72]), V_dot = -e'^T Kd e' + e'^T C(q, q') e'"
             return V, Vdot, de, 0.0, eq
-        if law == "adaptive_computed_torque" and self.field("/controller/chi_hat") is not None:
+        if law == "adaptive_computed_torque" and self.field(unit_topic("controller", "chi_hat")) is not None:
             return self.craig_lyapunov(A)
         if law in ("computed_torque", "computed_torque_predictive"):
             e, de = self.e, self.de
@@ -248,7 +250,7 @@ class RunData:
         bPx = p12 * e + p22 * de
         y = 2 * np.linalg.solve(A, bPx[..., None])[..., 0]
         tilde, F, _ = self.parameter_error()
-        chi_hat = self.field("/controller/chi_hat")[:len(V)]
+        chi_hat = self.field(unit_topic("controller", "chi_hat"))[:len(V)]
         V = V + 2 * self.parameter_energy()
         d = np.diff(chi_hat, axis=0)
         z = np.zeros(n)
@@ -273,7 +275,7 @@ class RunData:
 
     def zoh_tolerance(self, y):
         """h max(|y_k|, |y_{k+1}|) |u_{k+1} - u_k| per step (u the commanded torque, or w)."""
-        u = self.field("/controller/w") if self.law.startswith("computed_torque") else None
+        u = self.field(unit_topic("controller", "w")) if self.law.startswith("computed_torque") else None
         u = self.tau_cmd if u is None else u[:len(self.t)]
         yn = np.linalg.norm(y, axis=1)
         ymax = np.maximum(yn[1:], yn[:-1])
@@ -338,7 +340,7 @@ class RunData:
         """(chi~ = chi - chi_hat along the run (k, p), the weights F = 1/gamma of the adapted
         parameters (0 elsewhere), the adapted mask), chi the plant's true parameters."""
         chi_true = self.plant.chi()
-        chi_hat = self.field("/controller/chi_hat")[:len(self.t)]
+        chi_hat = self.field(unit_topic("controller", "chi_hat"))[:len(self.t)]
         mask = self._adapt_mask(len(chi_true))
         Finv = np.broadcast_to(self.gains["gamma"], chi_true.shape)
         F = np.where(mask & (Finv > 0), 1.0 / np.where(Finv > 0, Finv, 1.0), 0.0)
@@ -353,7 +355,7 @@ class RunData:
         """The eigenvalues of A(q, chi_hat) = the estimated inertia matrix along the run (every
         `every`-th sample), from the logged chi_hat and the regressor: A_hat v = Phi(q, 0, v) chi_hat
         - Phi(q, 0, 0) chi_hat. None without a logged chi_hat."""
-        chi_hat = self.field("/controller/chi_hat")
+        chi_hat = self.field(unit_topic("controller", "chi_hat"))
         if chi_hat is None:
             return None
         m, n = self.plant, self.q.shape[1]
@@ -388,7 +390,7 @@ class RunData:
     def task_error(self):
         from controllers.task import task_error
 
-        X_d = self.field("/trajectory/X_d")
+        X_d = self.field(unit_topic("trajectory", "X_d"))
         if X_d is None:
             return None
         return np.array([task_error(x, self.plant.ee_pose(q)) for x, q in zip(X_d, self.q)])
@@ -425,11 +427,11 @@ def _arg(opts: dict, key: str, default, file: str, check: str):
 def validate_log(path: str | Path) -> Report:
     """Every check the law claims (or the scenario asks for) on one log."""
     log = read_log(path)
-    meta = log.metadata.get("mocosim", {})
+    meta = log.metadata.get(LC.RUN_INFO, {})
     if not meta:
         raise UserError("not a mocosim log (missing its mocosim metadata record): nothing to validate",
                         file=str(path))
-    if not meta.get("law") or "plant_model.json" not in log.attachments:
+    if not meta.get("law") or LC.model_attachment("plant") not in log.attachments:
         raise UserError("the log has no plant model or law (a generic scenario?): nothing to validate",
                         file=str(path))
     name = meta.get("scenario_name", Path(path).stem)
@@ -445,7 +447,7 @@ def validate_log(path: str | Path) -> Report:
         t_end = log.run.get("t_end_ns")
         ended = f"the run ended early{f' at t = {int(t_end) * 1e-9:.4g} s' if t_end else ''} ({reason})"
         report.results.append(C.CheckResult("run_completed", False, detail=f"FAIL: {log.status}: {reason}"))
-    if "/joint_states" not in log.signals:
+    if LC.JOINT_STATES not in log.signals:
         report.results.append(C.CheckResult("run_completed", False, detail="FAIL: no /joint_states in the log"))
         return report
     rd = RunData(log)
@@ -638,7 +640,7 @@ def _block_passivity(opts, rd: RunData, lyap, file):
     if law == "passivity_reference_velocity":
         tau = g["Kp"] * e + g["Kd"] * e_r
         return C.passivity(rd.t, -e_r, tau, 0.5 * e_r[0] @ A0 @ e_r[0], tol, "the e_r analogue of [14.64] for [14.70]")
-    chi_hat = rd.field("/controller/chi_hat")
+    chi_hat = rd.field(unit_topic("controller", "chi_hat"))
     if law in ("adaptive_slotine_li", "adaptive_slotine_li_kp") and chi_hat is not None:
         tilde, F, mask = rd.parameter_error()
         tilde = tilde * mask
@@ -659,8 +661,8 @@ def _task_error_dynamics(opts, rd: RunData, file):
     over a period of w = p_d'' + Kd e' + Kp e along the ideal solution (as for [14.25]). The
     orientation part is not checked: e_o = log(R_d R^T) is not the integral of the angular
     velocity error the law feeds back, so [14.36] holds for it only to first order in e_o."""
-    X_d = rd.field("/trajectory/X_d")
-    dX_d, ddX_d = rd.field("/trajectory/dX_d"), rd.field("/trajectory/ddX_d")
+    X_d = rd.field(unit_topic("trajectory", "X_d"))
+    dX_d, ddX_d = rd.field(unit_topic("trajectory", "dX_d")), rd.field(unit_topic("trajectory", "ddX_d"))
     if X_d is None or dX_d is None or ddX_d is None:
         return C.skipped("error_dynamics", "needs /trajectory/X_d, dX_d and ddX_d")
     m, t = rd.plant, rd.t
@@ -700,7 +702,7 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
     if check == "converges":
         if e is None:
             return C.skipped(check, "no error signal")
-        duration = int(rd.log.metadata.get("mocosim", {}).get("duration_ns", 0)) * 1e-9 or t[-1]
+        duration = int(rd.log.metadata.get(LC.RUN_INFO, {}).get("duration_ns", 0)) * 1e-9 or t[-1]
         # paden_panja_filtered claims e~ -> 0 and e_dot -> 0 [14.68], not e -> 0
         signal = opts.get("signal", "e_tilde_and_de" if rd.law == "paden_panja_filtered" else "e")
         if signal not in ("e", "e_tilde_and_de"):
@@ -727,12 +729,12 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
                 rate = 1e-9  # [Wen 88]: exponentially stable at some rate > 0 (the chapter gives none)
             else:
                 rate = 0.5 * float(np.min(omega))
-        if rd.law == "task_computed_torque" and rd.field("/trajectory/ddX_d") is not None:
+        if rd.law == "task_computed_torque" and rd.field(unit_topic("trajectory", "ddX_d")) is not None:
             # the position part, as for [14.36] (the orientation error obeys it to first order only)
             Kp, Kd = rd.task_gains()
             e = e[:, :3]
-            de0 = rd.field("/trajectory/dX_d")[0][:3] - rd.plant.jacobian(rd.q[0])[:3] @ rd.dq[0]
-            floor0 = rd.task_zoh_floor(e[0], de0, rd.field("/trajectory/ddX_d")[:len(t), :3], Kp[:3], Kd[:3])
+            de0 = rd.field(unit_topic("trajectory", "dX_d"))[0][:3] - rd.plant.jacobian(rd.q[0])[:3] @ rd.dq[0]
+            floor0 = rd.task_zoh_floor(e[0], de0, rd.field(unit_topic("trajectory", "ddX_d"))[:len(t), :3], Kp[:3], Kd[:3])
         elif "omega" in g and rd.joint_ref:
             floor0 = rd.zoh_error_floor()
         elif "Kp" in g and rd.joint_ref:  # the hold's error torque d_ref against the stiffness
@@ -801,7 +803,7 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
             named = {"|tau| / limit": (rd.tau / lim, 1.0)}
         if e is not None:
             named["|e|"] = (e, _arg(opts, "e", np.pi, file, check))
-        chi_hat = rd.field("/controller/chi_hat")
+        chi_hat = rd.field(unit_topic("controller", "chi_hat"))
         if chi_hat is not None and lyap is not None and rd.law in ("adaptive_slotine_li", "adaptive_slotine_li_kp"):
             # V non-increasing bounds the parameter error: 1/2 chi~^T F chi~ <= V <= V(0) (+ the budget)
             V = lyap[0]
@@ -817,7 +819,7 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
     if check == "null_space_motion":  # the NOTE under [14.36]: no self motion of a redundant arm
         if m.n <= 6:
             return C.skipped(check, f"the robot has {m.n} joints: no null space of a 6-row task Jacobian")
-        duration = int(rd.log.metadata.get("mocosim", {}).get("duration_ns", 0)) * 1e-9 or t[-1]
+        duration = int(rd.log.metadata.get(LC.RUN_INFO, {}).get("duration_ns", 0)) * 1e-9 or t[-1]
         vN = np.array([(np.eye(m.n) - np.linalg.pinv(J) @ J) @ dq for J, dq in
                        ((m.jacobian(q), dq) for q, dq in zip(rd.q, rd.dq))])  # Moore-Penrose: the validator's own
         res = C.converges(t, vN, _arg(opts, "eps", 1e-2, file, check),

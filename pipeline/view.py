@@ -18,6 +18,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.urdf import UrdfTree
 
+from . import log_contract as LC
 from .logreader import RunLog
 from .urdf_files import confined_urdf, known_roots, package_path
 
@@ -26,14 +27,14 @@ TIMELINE = "sim_time"
 
 def _blueprint(log: RunLog, derived: dict) -> rrb.Blueprint:
     series = []
-    if "/joint_states" in log.signals:
+    if LC.JOINT_STATES in log.signals:
         series.append(rrb.TimeSeriesView(name="q vs q_d", origin="/",
-                                         contents=["/joint_states/position/**", "/reference/position/**"]))
-    if "/controller/error" in log.signals:
-        series.append(rrb.TimeSeriesView(name="errors", origin="/controller/error"))
-    torques = [c for c in ("/controller/tau/**", "/joint_states/effort/**")]
+                                         contents=[f"{LC.JOINT_STATES}/position/**", f"{LC.REFERENCE}/position/**"]))
+    if LC.CONTROLLER_ERROR in log.signals:
+        series.append(rrb.TimeSeriesView(name="errors", origin=LC.CONTROLLER_ERROR))
+    torques = [f"{LC.CONTROLLER_TAU}/**", f"{LC.JOINT_STATES}/effort/**"]
     series.append(rrb.TimeSeriesView(name="torques", origin="/", contents=torques))
-    series.append(rrb.TimeSeriesView(name="V", origin="/", contents=["/controller/V/**", "/derived/V/**",
+    series.append(rrb.TimeSeriesView(name="V", origin="/", contents=[f"{LC.unit_topic('controller', 'V')}/**", "/derived/V/**",
                                                                       "/derived/V_dot/**"]))
     if derived:
         series.append(rrb.TimeSeriesView(name="derived", origin="/derived"))
@@ -42,7 +43,7 @@ def _blueprint(log: RunLog, derived: dict) -> rrb.Blueprint:
 
 
 def recording_id(log: RunLog) -> str:
-    return log.metadata.get("mocosim", {}).get("scenario_sha256", "")[:32] or log.path.stem
+    return log.metadata.get(LC.RUN_INFO, {}).get("scenario_sha256", "")[:32] or log.path.stem
 
 
 def build_recording(log: RunLog, application_id: str = "mocosim") -> rr.RecordingStream:
@@ -51,7 +52,7 @@ def build_recording(log: RunLog, application_id: str = "mocosim") -> rr.Recordin
 
 
 def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict):
-    urdf = log.attachments.get("robot.urdf")
+    urdf = log.attachments.get(LC.URDF)
     if urdf:
         # the log's URDF is data: it may name only meshes inside the installed robot packages
         roots = known_roots()
@@ -73,7 +74,7 @@ def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict):
                 os.environ.pop("ROS_PACKAGE_PATH", None)
             else:
                 os.environ["ROS_PACKAGE_PATH"] = saved
-        js = log.signals.get("/joint_states")
+        js = log.signals.get(LC.JOINT_STATES)
         if js is not None and "position" in js.fields:
             names = _joint_names(log)
             index = [rr.TimeColumn(TIMELINE, duration=js.t_ns.astype("timedelta64[ns]"))]

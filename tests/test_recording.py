@@ -317,3 +317,27 @@ def test_moving_frames_equal_the_tree_for_revolute_and_prismatic_joints():
             qq = quaternion_xyzw(T[:3, :3])
             assert np.allclose(QUAT[m, k], qq, atol=1e-12) or np.allclose(QUAT[m, k], -qq, atol=1e-12)
     assert abs(P[0, 1] - P[1, 1]).max() > 1e-3  # the prismatic joint moves its child
+
+
+def test_a_log_holds_exactly_what_the_log_contract_names(tmp_path, cache):
+    """Every channel, metadata record and attachment of a log is one the contract
+    (pipeline/log_contract.py) names: the readers find what the recorder wrote."""
+    import re
+
+    from pipeline import log_contract as LC
+
+    sc = Scenario.load(ROOT / "scenarios/planar2_adaptive_computed_torque.yaml", ["duration=0.02"])
+    path, _ = run_scenario(sc, tmp_path, cache_dir=cache)
+    log = read_log(path)
+    fixed = {LC.JOINT_STATES, LC.REFERENCE, LC.CONTROLLER_TAU, LC.CONTROLLER_ERROR, *LC.STRING_TOPICS}
+    units = {u.name for u in sc.to_system(cache).units}
+    for topic in log.counts:
+        m = re.fullmatch(r"/(\w+)/(\w+)", topic)
+        assert topic in fixed or (m and m.group(1) in units and topic == LC.unit_topic(*m.groups())), topic
+    assert {LC.JOINT_STATES, LC.REFERENCE, LC.unit_topic("controller", "chi_hat"), LC.TF}.issubset(log.counts)
+    assert set(log.metadata) == {LC.RUN_INFO, LC.VERSIONS, LC.FMUS, LC.RUN_END}
+    assert log.metadata[LC.RUN_INFO]["format"] == LC.FORMAT
+    assert set(log.attachments) == {LC.SCENARIO, LC.PARAMETERS, LC.URDF, LC.model_attachment("plant"),
+                                    LC.model_attachment("controller")}
+    for record, keys in LC.NUMERIC.items():
+        assert set(keys) <= set(log.metadata[record]) | {"resumed_from_ns"}

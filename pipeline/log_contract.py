@@ -1,0 +1,54 @@
+"""The log's contract: what a mocosim MCAP log holds, by name. The recorder writes it, the reader,
+the validator, the viewer and `info` read it; nothing else spells these names.
+
+Channels (ROS 2 message types, CDR):
+    /joint_states        sensor_msgs/JointState: the plant's q, dq and applied torque
+    /reference           sensor_msgs/JointState: q_d, dq_d (joint-space laws)
+    /controller/tau      sensor_msgs/JointState: the commanded torque (effort)
+    /controller/error    sensor_msgs/JointState: e, de (position, velocity)
+    /<unit>/<output>     std_msgs/Float64MultiArray: every other recorded output
+    /robot_description   std_msgs/String: the URDF (once)
+    /tf_static, /tf      tf2_msgs/TFMessage: the robot's frames
+Metadata records: `mocosim` (written at the start), `versions`, `fmus` (unit -> sha256 of its
+FMU), `run` (written at the end: status, steps, t_end_ns, wall_s, reason).
+Attachments: the scenario as run, the resolved parameters, the URDF, each role's robot model.
+"""
+from __future__ import annotations
+
+FORMAT = "1"
+
+JOINT_STATES = "/joint_states"
+REFERENCE = "/reference"
+CONTROLLER_TAU = "/controller/tau"
+CONTROLLER_ERROR = "/controller/error"
+ROBOT_DESCRIPTION = "/robot_description"
+TF = "/tf"
+TF_STATIC = "/tf_static"
+STRING_TOPICS = (TF, TF_STATIC, ROBOT_DESCRIPTION)
+
+
+def unit_topic(unit: str, output: str) -> str:
+    """The channel of a recorded unit output (e.g. /controller/chi_hat, /trajectory/X_d)."""
+    return f"/{unit}/{output}"
+
+
+# metadata records
+RUN_INFO = "mocosim"   # scenario_name, law, robot, seed, period_ns, duration_ns, form, scenario_sha256,
+                       # scenario_file, resumed_from_ns, overrides, format
+VERSIONS = "versions"
+FMUS = "fmus"
+RUN_END = "run"        # status, steps, t_end_ns, wall_s, reason, unit, variable
+
+# the numbers among them: record -> key -> type (the reader refuses a log where one does not parse)
+NUMERIC = {RUN_INFO: {"period_ns": int, "duration_ns": int, "resumed_from_ns": int},
+           RUN_END: {"steps": int, "t_end_ns": int, "wall_s": float}}
+
+# attachments
+SCENARIO = "scenario.yaml"
+PARAMETERS = "resolved_parameters.json"
+URDF = "robot.urdf"
+
+
+def model_attachment(role: str) -> str:
+    """The robot model a role ran with (plant: the truth; controller: its belief)."""
+    return f"{role}_model.json"
