@@ -1,4 +1,4 @@
-"""Rewrite the README's benchmark figures from benchmarks/closed_loop.json and batch_speedup.json
+"""Rewrite the benchmark figures of docs/benchmarks.md from benchmarks/closed_loop.json and batch_speedup.json
 (run closed_loop.py and batch_speedup.py first). The figures live between the markers
 <!-- bench:start --> and <!-- bench:end -->."""
 from __future__ import annotations
@@ -53,7 +53,7 @@ def figures() -> str:
 
 
 def main():
-    readme = ROOT / "README.md"
+    readme = ROOT / "docs" / "benchmarks.md"
     s = readme.read_text()
     new = re.sub(r"<!-- bench:start -->.*<!-- bench:end -->",
                  lambda m: "<!-- bench:start -->\n" + figures() + "\n<!-- bench:end -->", s, flags=re.S)

@@ -168,3 +168,21 @@ def test_the_generic_example_runs_and_has_the_3d_robot(tmp_path):
     assert log.counts["/ctrl/V"] == 501  # the controller runs at 2 ms
     q = log.signal("/joint_states").fields["position"]
     assert np.abs(q[-1] - np.array([0, -0.785, 0, -2.356, 0, 1.571, 0.785])).max() < 0.05
+
+
+def test_the_readmes_python_example_runs(tmp_path, cache, monkeypatch, capsys):
+    """The README's "From Python" block, as written (run from a copy of the repository's
+    scenarios in a scratch folder)."""
+    import re
+    import shutil
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    code = re.search(r"## From Python.*?```python\n(.*?)```", (root / "README.md").read_text(), re.S).group(1)
+    shutil.copytree(root / "scenarios", tmp_path / "scenarios")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MOCOSIM_CACHE", str(cache))
+    scope = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    assert scope["result"].completed and scope["q"].shape == (1001, 7)
+    assert "lyapunov_nonincreasing" in capsys.readouterr().out
