@@ -15,6 +15,17 @@ def cache(tmp_path_factory):
     return path
 
 
+def recorded_log(tmp_path_factory, cache, scenario: str, sets: list[str]) -> Path:
+    """The log of a shipped scenario with overrides, run to completion in a fresh folder."""
+    from pipeline.run import run_scenario
+    from pipeline.scenario import Scenario
+
+    out = tmp_path_factory.mktemp(Path(scenario).stem)
+    log, res = run_scenario(Scenario.load(HERE.parent / "scenarios" / scenario, sets), out, cache_dir=cache)
+    assert res.completed, res.reason
+    return log
+
+
 _EXIT = {}
 
 

@@ -12,6 +12,7 @@ import yaml
 from click.testing import CliRunner
 
 import units
+from conftest import recorded_log
 from fmus.slave import build_block_fmu
 from pipeline.cli import main
 from pipeline.logreader import read_log
@@ -66,11 +67,7 @@ def _stl(path: Path, header: bytes) -> Path:
 
 @pytest.fixture(scope="module")
 def planar_log(tmp_path_factory, cache):
-    out = tmp_path_factory.mktemp("log")
-    log, res = run_scenario(Scenario.load(SCEN / "planar2_computed_torque.yaml", ["duration=0.03"]), out,
-                            cache_dir=cache)
-    assert res.completed
-    return log
+    return recorded_log(tmp_path_factory, cache, "planar2_computed_torque.yaml", ["duration=0.03"])
 
 
 # ---- logs are data: view reads no file the log names outside the robot packages -----------------

@@ -2,18 +2,15 @@
 1 or 2, never a traceback, and write nothing outside the test's folders. Edits keep valid CRCs
 (rewritten by the `mcap` package's reader and our writer), so each reaches the field it edits;
 the fuzz test flips bytes and truncates, which the CRCs and the record limits catch."""
-import json
 import random
 import struct
 from pathlib import Path
 
 import pytest
-import yaml
 from click.testing import CliRunner
 
+from conftest import recorded_log
 from pipeline.cli import main
-from pipeline.run import run_scenario
-from pipeline.scenario import Scenario
 from test_security import rewrite_log
 
 SCEN = Path(__file__).resolve().parent.parent / "scenarios"
@@ -22,11 +19,7 @@ COMMANDS = ("info", "validate", "view", "replay")
 
 @pytest.fixture(scope="module")
 def good_log(tmp_path_factory, cache):
-    out = tmp_path_factory.mktemp("good")
-    log, res = run_scenario(Scenario.load(SCEN / "planar2_adaptive_slotine_li.yaml", ["duration=0.05"]), out,
-                            cache_dir=cache)
-    assert res.completed
-    return log
+    return recorded_log(tmp_path_factory, cache, "planar2_adaptive_slotine_li.yaml", ["duration=0.05"])
 
 
 def _outcomes(log: Path, tmp: Path, cache) -> dict:
