@@ -1,0 +1,139 @@
+"""The validator's Lyapunov functions (RunData.lyapunov) for every law, against formulas
+written here from the chapter with pinocchio's A and C taken directly (the plant's true model,
+with the law's gains read from the log), and their closed-form V_dot against the numerical
+derivative of V along a smooth run (the hold's effect is far below the tolerance at 1 ms)."""
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from controllers.model import RobotModel
+from controllers.robots import robot_spec
+from corpus import LAW_CASES, LAW_OF, scenario_doc
+from pipeline import validate as V
+from pipeline.run import run_scenario
+from pipeline.scenario import Scenario
+
+MODEL = RobotModel(robot_spec("planar2"))
+
+
+def A(q):
+    M = pin.crba(MODEL.model, MODEL.data, q)
+    return np.triu(M) + np.triu(M, 1).T
+
+
+def C(q, v):
+    return pin.computeCoriolisMatrix(MODEL.model, MODEL.data, q, v).copy()
+
+
+def _rd(tmp_path, cache, law, **extra):
+    doc = scenario_doc(law, "holds", duration=0.3)
+    doc["plant"]["friction"] = 0
+    doc["controller"].update(extra)
+    if law != "pd_gravity":  # tracking; [14.16] is a regulation claim (the corpus's constant goal)
+        doc["trajectory"] = {"kind": "sines", "amplitude": [[0.3, 0.4], [0, 0], [0, 0]], "omega": 3.0,
+                             "q_offset": [0.3, 0.5]}
+    log, res = run_scenario(Scenario(doc, "<lyap>"), tmp_path, cache_dir=cache)
+    assert res.completed
+    return V.RunData(V.read_log(log))
+
+
+def _formula(law, rd):
+    """(V, V_dot) per sample, from the chapter: written here, not taken from the validator."""
+    g = {k: np.asarray(v, float) for k, v in rd.params["controller"].items()}
+    q, dq, e, de = rd.q, rd.dq, rd.q_d - rd.q, rd.dq_d - rd.dq
+    quad = lambda x, M: float(x @ M @ x)
+    Vs, Vd = [], []
+    for k in range(len(q)):
+        Ak = A(q[k])
+        if law == "pd_gravity":      # [14.11], [14.16]
+            Vs.append(0.5 * quad(dq[k], Ak) + 0.5 * e[k] @ (g["Kp"] * e[k]))
+            Vd.append(-dq[k] @ (g["Kd"] * dq[k]))
+        elif law == "paden_panja":   # 1/2 e'^T A e' + 1/2 e^T Kp e, V_dot = -e'^T Kd e'
+            Vs.append(0.5 * quad(de[k], Ak) + 0.5 * e[k] @ (g["Kp"] * e[k]))
+            Vd.append(-de[k] @ (g["Kd"] * de[k]))
+        elif law in ("passivity_reference_velocity", "adaptive_slotine_li", "adaptive_slotine_li_kp"):
+            L = g["Lambda"]
+            er = de[k] + L * e[k]    # [14.88] / [14.103]
+            v, vd = 0.5 * quad(er, Ak), -er @ (g["Kd"] * er)
+            if "Kp" in g and law != "adaptive_slotine_li":
+                v += 0.5 * e[k] @ (g["Kp"] * e[k])
+                vd -= e[k] @ (L * g["Kp"] * e[k])
+            Vs.append(v)
+            Vd.append(vd)
+        elif law == "lyapunov_wen":  # V_dot with the variant's Coriolis term (derived in the validator's docs)
+            Vs.append(0.5 * quad(de[k], Ak) + 0.5 * e[k] @ (g["Kp"] * e[k]))
+            extra = -quad(de[k], C(q[k], rd.dq_d[k])) if int(g["variant"]) == 71 else quad(de[k], C(q[k], dq[k]))
+            Vd.append(-de[k] @ (g["Kd"] * de[k]) + extra)
+        elif law in ("computed_torque", "computed_torque_predictive"):
+            Kp, Kd = g["omega"] ** 2, 2 * g["xi"] * g["omega"]
+            Vs.append(0.5 * de[k] @ de[k] + 0.5 * e[k] @ (Kp * e[k]))
+            Vd.append(-de[k] @ (Kd * de[k]))
+        else:
+            return None
+    return np.array(Vs), np.array(Vd)
+
+
+LAWS = ["pd_gravity", "paden_panja", "passivity_reference_velocity", "lyapunov_wen", "lyapunov_wen_72",
+        "computed_torque", "computed_torque_predictive", "adaptive_slotine_li", "adaptive_slotine_li_kp"]
+
+
+@pytest.mark.parametrize("case", LAWS)
+def test_the_validators_v_and_v_dot_are_the_chapters(tmp_path, cache, case):
+    law = LAW_OF.get(case, case)
+    rd = _rd(tmp_path, cache, case)
+    V_, Vdot, y, extra, eq = rd.lyapunov()
+    Vf, Vdf = _formula(law, rd)
+    if law.startswith("adaptive"):  # + 1/2 chi~^T F chi~ (F = 1/gamma on the adapted entries)
+        chi = MODEL.chi()
+        chi_hat = rd.field("/controller/chi_hat")[:len(Vf)]
+        mask = rd._adapt_mask(len(chi))
+        F = np.where(mask, 1.0 / np.broadcast_to(rd.gains["gamma"], chi.shape), 0.0)
+        Vf = Vf + 0.5 * np.einsum("ki,i,ki->k", chi - chi_hat, F, chi - chi_hat)
+        # the Euler step's allowance: 1/2 dchi^T F dchi + h |p_k+1 - p_k|, p = e_r^T Phi(q, q', q_r', q_r'') chi~
+        L = np.asarray(rd.params["controller"]["Lambda"], float)
+        e, de = rd.q_d - rd.q, rd.dq_d - rd.dq
+        er = de + L * e
+        p = np.array([er[k] @ (MODEL.regressor_sl(rd.q[k], rd.dq[k], rd.dq_d[k] + L * e[k], rd.ddq_d[k] + L * de[k])
+                               @ (chi - chi_hat[k])) for k in range(len(e))])
+        d = np.diff(chi_hat, axis=0)
+        expect = 0.5 * np.einsum("ki,i,ki->k", d, F, d) + np.diff(rd.t) * np.abs(np.diff(p))
+        assert np.allclose(extra, expect, rtol=1e-9, atol=1e-15) and expect.max() > 0
+    assert np.allclose(V_, Vf, rtol=1e-9, atol=1e-12)
+    assert np.allclose(Vdot, Vdf, rtol=1e-9, atol=1e-12)
+    # the closed form is the derivative of V along the run (the hold adds O(h) only)
+    t = rd.t
+    num = np.gradient(V_, t)
+    scale = np.abs(Vdot).max()
+    assert scale > 1e-3 and np.abs(num[5:-5] - Vdot[5:-5]).max() < 0.05 * scale
+    # the passive output the hold's allowance uses: e_dot, q_dot or e_r (V_dot's sensitivity to the torque)
+    expect_y = {"pd_gravity": rd.dq}.get(law)
+    if law in ("passivity_reference_velocity", "adaptive_slotine_li", "adaptive_slotine_li_kp"):
+        expect_y = rd.de + np.asarray(rd.params["controller"]["Lambda"]) * rd.e
+    elif expect_y is None:
+        expect_y = rd.de
+    assert np.allclose(y, expect_y, rtol=1e-12, atol=1e-15)
+
+
+def test_craigs_v_and_v_dot_are_the_chapters(tmp_path, cache):
+    """[14.81] V = x^T P x + chi~^T F chi~ with P solving a^T P + P a = -I (solved here by
+    Kronecker products), V_dot = -x^T x; the passive output 2 A^-1 b^T P x."""
+    rd = _rd(tmp_path, cache, "adaptive_computed_torque", gamma=0.5, model={"param_error": -0.2})
+    V_, Vdot, y, extra, eq = rd.lyapunov()
+    g = rd.params["controller"]
+    kp, kd = np.asarray(g["omega"], float) ** 2, 2 * np.asarray(g["xi"], float) * np.asarray(g["omega"], float)
+    kp, kd = np.broadcast_to(kp, (2,)), np.broadcast_to(kd, (2,))
+    P = []
+    for j in range(2):
+        a = np.array([[0.0, 1.0], [-kp[j], -kd[j]]])
+        P.append(np.linalg.solve(np.kron(np.eye(2), a.T) + np.kron(a.T, np.eye(2)), -np.eye(2).reshape(-1)).reshape(2, 2))
+    e, de = rd.q_d - rd.q, rd.dq_d - rd.dq
+    chi = MODEL.chi()
+    chi_hat = rd.field("/controller/chi_hat")[:len(e)]
+    F = np.where(rd._adapt_mask(len(chi)), 1.0 / np.broadcast_to(rd.gains["gamma"], chi.shape), 0.0)
+    Vf = np.array([sum(np.array([e[k, j], de[k, j]]) @ P[j] @ np.array([e[k, j], de[k, j]]) for j in range(2))
+                   + (chi - chi_hat[k]) @ (F * (chi - chi_hat[k])) for k in range(len(e))])
+    assert np.allclose(V_, Vf, rtol=1e-9, atol=1e-12)
+    assert np.allclose(Vdot, -(e * e).sum(axis=1) - (de * de).sum(axis=1), rtol=1e-12, atol=1e-15)
+    bPx = np.array([[P[j][1, 0] * e[k, j] + P[j][1, 1] * de[k, j] for j in range(2)] for k in range(len(e))])
+    assert np.allclose(y, [2 * np.linalg.solve(A(q), b) for q, b in zip(rd.q, bPx)], rtol=1e-9, atol=1e-12)
+    assert extra.shape == (len(e) - 1,) and np.all(extra >= 0) and extra.max() > 0
