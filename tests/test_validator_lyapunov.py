@@ -137,3 +137,42 @@ def test_craigs_v_and_v_dot_are_the_chapters(tmp_path, cache):
     bPx = np.array([[P[j][1, 0] * e[k, j] + P[j][1, 1] * de[k, j] for j in range(2)] for k in range(len(e))])
     assert np.allclose(y, [2 * np.linalg.solve(A(q), b) for q, b in zip(rd.q, bPx)], rtol=1e-9, atol=1e-12)
     assert extra.shape == (len(e) - 1,) and np.all(extra >= 0) and extra.max() > 0
+
+
+PASSIVE = ["paden_panja", "paden_panja_filtered", "passivity_reference_velocity", "adaptive_slotine_li",
+           "adaptive_slotine_li_kp"]
+
+
+@pytest.mark.parametrize("law", PASSIVE)
+def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law):
+    """[14.64] (and with e~ for [14.68]), its e_r analogue for [14.70], [14.102] for B3: the
+    minimum over t of the trapezoid integral of the block's input . output and beta, written here."""
+    rd = _rd(tmp_path, cache, law, **({"model": {"param_error": -0.2}} if law.startswith("adaptive") else {}))
+    res = V._block_passivity({}, rd, rd.lyapunov(), "<p>")
+    g = {k: np.asarray(v, float) for k, v in rd.params["controller"].items()}
+    t, q, e, de = rd.t, rd.q, rd.q_d - rd.q, rd.dq_d - rd.dq
+    A0 = A(q[0])
+    if law in ("paden_panja", "paden_panja_filtered"):
+        x = e
+        if law == "paden_panja_filtered":  # e~' = -Lambda e~ + e', e~(0) = 0 (Euler, as the law)
+            x = np.zeros_like(e)
+            for k in range(1, len(e)):
+                x[k] = x[k - 1] + (t[k] - t[k - 1]) * (-g["Lambda"] * x[k - 1] + de[k - 1])
+        y, out, beta = -de, g["Kp"] * x + g["Kd"] * de, 0.5 * de[0] @ A0 @ de[0]
+    else:
+        er = de + g["Lambda"] * e
+        if law == "passivity_reference_velocity":
+            y, out, beta = -er, g["Kp"] * e + g["Kd"] * er, 0.5 * er[0] @ A0 @ er[0]
+        else:
+            chi = MODEL.chi()
+            mask = rd._adapt_mask(len(chi))
+            F = np.where(mask, 1.0 / np.broadcast_to(g["gamma"], chi.shape), 0.0)
+            tilde = (chi - rd.field("/controller/chi_hat")[:len(e)]) * mask
+            out = np.array([MODEL.regressor_sl(q[k], rd.dq[k], rd.dq_d[k] + g["Lambda"] * e[k],
+                                               rd.ddq_d[k] + g["Lambda"] * de[k]) @ tilde[k] for k in range(len(e))])
+            y, beta = -er, 0.5 * tilde[0] @ (F * tilde[0])
+    p = (y * out).sum(axis=1)
+    w = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(t))])
+    assert res.values["beta"] == pytest.approx(beta, rel=1e-9, abs=1e-15)
+    assert res.values["min_integral"] == pytest.approx(w.min(), rel=1e-9, abs=1e-15)
+    assert res.passed is True and w.max() - w.min() > 1e-6  # the block did exchange energy
