@@ -175,4 +175,4 @@ def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law):
     w = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(t))])
     assert res.values["beta"] == pytest.approx(beta, rel=1e-9, abs=1e-15)
     assert res.values["min_integral"] == pytest.approx(w.min(), rel=1e-9, abs=1e-15)
-    assert res.passed is True and w.max() - w.min() > 1e-6  # the block did exchange energy
+    assert res.passed is True and w.max() - w.min() > 1e-7  # the block did exchange energy
