@@ -47,8 +47,8 @@ def _out_dir(ctx, param, value):
 def _out_file(ctx, param, value):
     """An output file: its folder created if missing; refused (exit 2, before anything runs)
     when it is a folder or cannot be written."""
-    if value is None:
-        return value
+    if value is None or (value == "-" and param.name in ("json_file", "junit_file", "md_file")):
+        return value  # '-': standard output
     p = Path(value)
     if p.is_dir():
         raise click.BadParameter(f"{value} is a folder, not a file", ctx, param)
@@ -66,7 +66,17 @@ def write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-@click.group(cls=_Group)
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("mocosim")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(_version(), "-V", "--version", prog_name="mocosim")
 def main():
     """Robot motion-control laws as FMI co-simulation units: run, record, validate, view."""
 
@@ -105,12 +115,13 @@ def run(scenario, out_dir, overrides, checkpoint_every, resume_file):
         except (OSError, ValueError, KeyError, TypeError):
             raise UserError("not a readable checkpoint", file=resume_file) from None
     path, result = run_scenario(sc, out_dir, checkpoint_every_ns=every, resume=resume)
+    steps = result.steps - (int(resume["k"]) if resume else 0)  # the steps this run made
     if result.completed:
-        click.echo(f"completed {result.steps} steps in {result.wall_s:.2f} s "
-                   f"({result.steps / max(result.wall_s, 1e-9):.0f} steps/s)")
+        click.echo(f"completed {steps} steps in {result.wall_s:.2f} s "
+                   f"({steps / max(result.wall_s, 1e-9):.0f} steps/s)", err=True)
     else:
         click.echo(f"{result.status} at t = {result.t_end_ns / 1e9:.6g} s: {result.reason}", err=True)
-    click.echo(str(path))
+    click.echo(str(path))  # the only line on stdout: LOG=$(mocosim run ...)
     from .master import exit_code
 
     sys.exit(exit_code(result))
@@ -147,9 +158,8 @@ def view(log, save, no_spawn):
 
     try:
         show(run_log, derived, save=Path(save) if save else None, spawn=not no_spawn)
-    except ViewerError as exc:
-        click.echo(f"error: {exc}", err=True)
-        sys.exit(1)
+    except ViewerError as exc:  # no display, no viewer: the user's setting (exit 2, one error style)
+        raise UserError(str(exc), key="view") from None
     if save:
         click.echo(save)
 
@@ -169,12 +179,32 @@ def replay(log, out_dir):
             click.echo(f"  {d}")
     else:
         click.echo(f"bit-identical: every signal of {log} was reproduced")
-    click.echo(str(new_path))
+    if out_dir:
+        click.echo(str(new_path))
+    else:  # the re-run was only for the comparison: nothing is left behind
+        import shutil
+
+        shutil.rmtree(new_path.parent, ignore_errors=True)
+        click.echo("(the re-run's log is not kept: give -o DIR to keep it)", err=True)
     sys.exit(1 if diffs else 0)
 
 
+def _logs_of(paths) -> list[Path]:
+    """The logs named, a folder standing for every .mcap in it (sorted)."""
+    out = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found = sorted(p.glob("*.mcap"))
+            if not found:
+                raise UserError("no .mcap log in this folder", file=str(p))
+            out += found
+        else:
+            out.append(p)
+    return out
+
+
 @main.command()
-@click.argument("logs", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.argument("logs", nargs=-1, required=True, type=click.Path())
 @click.option("--json", "json_file", type=click.Path(dir_okay=False), callback=_out_file,
               help="Write the report as JSON.")
 @click.option("--junit", "junit_file", type=click.Path(dir_okay=False), callback=_out_file,
@@ -186,13 +216,17 @@ def validate(logs, json_file, junit_file, md_file):
     """Check the chapter's claims on LOG.mcap files; exit 1 when any check fails or a run ended early."""
     from . import validate as V
 
-    reports = [V.validate_log(p) for p in logs]
-    click.echo(V.table(reports))
+    reports = [V.validate_log(p) for p in _logs_of(logs)]
+    to_stdout = "-" in (json_file, junit_file, md_file)
+    if not to_stdout:
+        click.echo(V.table(reports))
     for path, text in ((json_file, V.to_json), (junit_file, V.to_junit), (md_file, V.to_markdown)):
-        if path:
+        if path == "-":
+            click.echo(text(reports))
+        elif path:
             write_atomic(Path(path), text(reports))
     failed = [r for r in reports if not r.passed]
-    click.echo(f"{len(reports) - len(failed)} of {len(reports)} runs hold every check")
+    click.echo(f"{len(reports) - len(failed)} of {len(reports)} runs hold every check", err=to_stdout)
     sys.exit(1 if failed else 0)
 
 

@@ -288,12 +288,14 @@ def validated(model_cls, doc: dict, path: str | Path):
 def load_document(path: str | Path, overrides: list[str] | dict | None = None) -> dict:
     """Safe-load a YAML scenario and apply `key.path=value` overrides (values parsed as YAML)."""
     doc = read_yaml_mapping(path)
-    items = overrides.items() if isinstance(overrides, dict) else [
-        _split_override(o) for o in (overrides or [])]
+    from_cli = not isinstance(overrides, dict)  # --set on the command line, else a batch's or a suite's
+    items = overrides.items() if not from_cli else [_split_override(o) for o in (overrides or [])]
     for key, value in items:
         try:
             set_dotted(doc, key, value)
-        except UserError as exc:
+        except UserError as exc:  # the override's mistake, not the file's
+            if from_cli:
+                raise UserError(exc.detail, key=f"--set {str(exc.key)[:200]}") from None
             raise UserError(exc.detail, file=str(path), key=exc.key) from None
     return doc
 

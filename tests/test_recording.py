@@ -154,10 +154,11 @@ def test_view_without_a_display_or_a_viewer_says_what_to_do(pd_log, monkeypatch)
     _, path = pd_log
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    r = CliRunner().invoke(main, ["view", str(path)])
-    assert r.exit_code == 1 and "--save" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(main, ["view", str(path)])  # the user's setting: exit 2, "error: ..."
+    assert r.exit_code == 2 and r.output.startswith("error: view: no display") and "--save" in r.output
+    assert "Traceback" not in r.output
     r = CliRunner().invoke(main, ["view", str(path), "--no-spawn"])  # nothing listens on 9876 here
-    assert r.exit_code == 1 and "no rerun viewer is listening" in r.output
+    assert r.exit_code == 2 and "error: view: no rerun viewer is listening" in r.output
 
 
 @pytest.mark.parametrize("sets", [

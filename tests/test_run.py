@@ -186,3 +186,44 @@ def test_the_readmes_python_example_runs(tmp_path, cache, monkeypatch, capsys):
     exec(compile(code, "README.md", "exec"), scope)
     assert scope["result"].completed and scope["q"].shape == (1001, 7)
     assert "lyapunov_nonincreasing" in capsys.readouterr().out
+
+
+def test_cli_conventions(tmp_path, cache, monkeypatch):
+    """--version and -h; `run` prints only the log's path on stdout (its status on stderr), and
+    the steps it made after --resume; `validate DIR` takes every log in it and `--json -` writes
+    to stdout; `replay` without -o keeps nothing; a bad --set is blamed on --set."""
+    import json
+    import subprocess
+    import sys
+
+    from click.testing import CliRunner
+
+    from pipeline.cli import main
+
+    r = CliRunner().invoke(main, ["--version"])
+    assert r.exit_code == 0 and r.output.startswith("mocosim, version ")
+    r = CliRunner().invoke(main, ["run", "-h"])
+    assert r.exit_code == 0 and "Usage:" in r.output and "--checkpoint-every" in r.output
+    env = {**__import__("os").environ, "MOCOSIM_CACHE": str(cache)}
+    out = subprocess.run([sys.executable, "-m", "pipeline.cli", "run", str(SCEN / "planar2_computed_torque.yaml"),
+                          "--set", "duration=0.02", "--checkpoint-every", "10ms", "-o", str(tmp_path / "a")],
+                         capture_output=True, text=True, env=env)
+    assert out.returncode == 0 and out.stdout.count("\n") == 1 and out.stdout.strip().endswith(".mcap")
+    assert "completed 20 steps" in out.stderr
+    log = out.stdout.strip()
+    ck = Path(log).with_suffix(".ckpt.json")
+    out = subprocess.run([sys.executable, "-m", "pipeline.cli", "run", str(SCEN / "planar2_computed_torque.yaml"),
+                          "--set", "duration=0.02", "--resume", str(ck), "-o", str(tmp_path / "b")],
+                         capture_output=True, text=True, env=env)
+    assert out.returncode == 0 and "completed 10 steps" in out.stderr, out.stderr
+    r = CliRunner().invoke(main, ["validate", str(tmp_path / "a"), "--json", "-"])
+    rows = json.loads(r.output[r.output.index("["):r.output.rindex("]") + 1])
+    assert [row["log"] for row in rows] == [log] and not (tmp_path / "-").exists()
+    monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    import tempfile
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    r = CliRunner().invoke(main, ["replay", log], env={"MOCOSIM_CACHE": str(cache)})
+    assert r.exit_code == 0 and "bit-identical" in r.output and list((tmp_path / "tmp").iterdir()) == []
+    r = CliRunner().invoke(main, ["run", str(SCEN / "planar2_computed_torque.yaml"), "--set", "plant.q0.9=1"])
+    assert r.exit_code == 2 and r.output.startswith("error: --set plant.q0.9: ")
