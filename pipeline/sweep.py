@@ -167,4 +167,17 @@ def expand(path: Path) -> tuple[BatchFile, list[Job]]:
             jobs.append(Job(jid, scen, swept, {**b.overrides, **swept, "name": jid}))
     if not jobs:
         raise UserError("the sweep expands to no runs", file=str(path), key="sweep")
+    check_jobs(path, jobs)
     return b, jobs
+
+
+def check_jobs(path: Path, jobs: list[Job]) -> None:
+    """Every run's scenario loads (keys, values) before the first one starts: a typo in a swept
+    key is one exit-2 message naming the batch file, the run and the key, not a batch of errors."""
+    from .scenario import Scenario
+
+    for job in jobs:
+        try:
+            Scenario.load(job.base, job.overrides)
+        except UserError as exc:
+            raise UserError(f"run {job.id}: {exc.detail}", file=str(path), key=exc.key) from None

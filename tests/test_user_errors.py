@@ -75,3 +75,17 @@ def test_the_fmu_cache_defaults_under_the_home_and_follows_mocosim_cache(monkeyp
     assert default_cache_dir() == tmp_path / ".cache" / "mocosim"
     monkeypatch.setenv("MOCOSIM_CACHE", str(tmp_path / "c"))
     assert default_cache_dir() == tmp_path / "c"
+
+
+def test_a_typo_in_a_swept_key_stops_the_batch_before_any_run(tmp_path):
+    from click.testing import CliRunner
+
+    from pipeline.cli import main
+
+    b = tmp_path / "b.yaml"
+    b.write_text(yaml.safe_dump({"base": str(Path(__file__).resolve().parent.parent / "scenarios" /
+                                             "planar2_computed_torque.yaml"),
+                                 "sweep": {"grid": {"latency.actuatr": ["0ms", "1ms"]}}}))
+    r = CliRunner().invoke(main, ["batch", str(b), "-o", str(tmp_path / "out"), "-q"])
+    assert r.exit_code == 2 and "did you mean 'actuator'" in r.output and str(b) in r.output
+    assert r.output.count("\n") == 1 and list((tmp_path / "out").iterdir()) == []
