@@ -457,7 +457,7 @@ def validate_log(path: str | Path) -> Report:
     lyap = rd.lyapunov() if rd.joint_ref else None
     e = rd.e if rd.joint_ref else rd.task_error()
     if e is not None:
-        report.derived["|e|"] = (t, np.abs(e).max(axis=1))
+        report.derived["e_max"] = (t, np.abs(e).max(axis=1))
     if lyap is not None:
         V, Vdot, y, extra, eq = lyap
         report.derived["V"] = (t, V)

@@ -25,19 +25,35 @@ from .urdf_files import confined_urdf, known_roots, package_path
 TIMELINE = "sim_time"
 
 
-def _blueprint(log: RunLog, derived: dict) -> rrb.Blueprint:
-    series = []
+def series_views(log: RunLog, derived: dict) -> list[tuple[str, list[str]]]:
+    """(title, entity path patterns) of each time-series view, only with what the run recorded."""
+    out = []
     if LC.JOINT_STATES in log.signals:
-        series.append(rrb.TimeSeriesView(name="q vs q_d", origin="/",
-                                         contents=[f"{LC.JOINT_STATES}/position/**", f"{LC.REFERENCE}/position/**"]))
+        out.append(("q vs q_d", [f"{LC.JOINT_STATES}/position/**"]
+                    + ([f"{LC.REFERENCE}/position/**"] if LC.REFERENCE in log.signals else [])))
     if LC.CONTROLLER_ERROR in log.signals:
-        series.append(rrb.TimeSeriesView(name="errors", origin=LC.CONTROLLER_ERROR))
-    torques = [f"{LC.CONTROLLER_TAU}/**", f"{LC.JOINT_STATES}/effort/**"]
-    series.append(rrb.TimeSeriesView(name="torques", origin="/", contents=torques))
-    series.append(rrb.TimeSeriesView(name="V", origin="/", contents=[f"{LC.unit_topic('controller', 'V')}/**", "/derived/V/**",
-                                                                      "/derived/V_dot/**"]))
-    if derived:
-        series.append(rrb.TimeSeriesView(name="derived", origin="/derived"))
+        out.append(("errors", [f"{LC.CONTROLLER_ERROR}/**"]))
+    torques = [f"{t}/**" for t in (LC.CONTROLLER_TAU,) if t in log.signals]
+    if LC.JOINT_STATES in log.signals:
+        torques.append(f"{LC.JOINT_STATES}/effort/**")
+    if torques:
+        out.append(("torques", torques))
+    lyap = [f"{LC.unit_topic('controller', 'V')}/**"] if LC.unit_topic("controller", "V") in log.signals else []
+    lyap += ["/derived/V/**"] if "V" in derived else []
+    if lyap:
+        out.append(("V", lyap))
+    vdot = [f"/derived/{k}/**" for k in ("V_dot_numeric", "V_dot_closed_form") if k in derived]
+    if vdot:
+        out.append(("V_dot", vdot))
+    rest = [f"/derived/{k}/**" for k in derived if not k.startswith("V")]
+    if rest:
+        out.append(("derived", rest))
+    return out
+
+
+def _blueprint(log: RunLog, derived: dict) -> rrb.Blueprint:
+    series = [rrb.TimeSeriesView(name=title, origin="/", contents=contents)
+              for title, contents in series_views(log, derived)]
     return rrb.Blueprint(rrb.Horizontal(rrb.Spatial3DView(name="robot", origin="/"),
                                         rrb.Grid(*series)), collapse_panels=True)
 

@@ -182,7 +182,7 @@ def test_one_figure_per_quantity_in_the_csv_the_json_the_report_and_the_check(tm
         assert js["metrics"]["worst_V_increase"] == worst
         assert next(c for c in js["checks"] if c["check"] == "lyapunov_nonincreasing")["worst_increase"] == worst
         # max error after half: over the second half of the run, recomputed here from the log
-        rd_e = rep.derived["|e|"]
+        rd_e = rep.derived["e_max"]
         t, e = rd_e
         assert float(row["max_error_after_half"]) == pytest.approx(float(e[t >= 0.15 - 1e-9].max()), rel=0, abs=0)
 

@@ -54,7 +54,7 @@ def test_a_completed_run_has_no_run_testcase_and_its_derived_signals_are_its_val
     assert np.array_equal(t1, rd.t[1:]) and np.allclose(vn, np.diff(Vv) / np.diff(rd.t), rtol=1e-12, atol=0)
     t2, vc = rep.derived["V_dot_closed_form"]
     assert np.array_equal(t2, rd.t) and np.array_equal(vc, Vdot)
-    t3, ea = rep.derived["|e|"]
+    t3, ea = rep.derived["e_max"]
     assert np.array_equal(ea, np.abs(rd.e).max(axis=1)) and ea.shape == rd.t.shape
     assert rep.overrides == {"controller.Kp": [400, 200]} and rep.scenario.endswith("<r>")
     second = rd.t >= rd.t[0] + 0.5 * (rd.t[-1] - rd.t[0])
