@@ -86,8 +86,8 @@ def coerce_value(param: Param, value, shape: tuple[int, ...]) -> np.ndarray:
         raise ValueError(f"expected {want} (shape {shape}), got shape {a.shape}")
     if not np.isfinite(out).all():
         raise ValueError("expected finite numbers")
-    if param.integer and (np.any(out != np.round(out)) or np.any(np.abs(out) >= 2 ** 53)):
-        raise ValueError("expected integers (of magnitude below 2^53: they travel as FMI values)")
+    if param.integer and (np.any(out != np.round(out)) or np.any(out < -2 ** 31) or np.any(out >= 2 ** 31)):
+        raise ValueError("expected integers in [-2^31, 2^31) (they travel as FMI Integer values)")
     if param.low is not None and np.any(out < param.low):
         raise ValueError(f"expected values >= {param.low:g}, got {float(np.min(out)):g}")
     if param.above is not None and np.any(out <= param.above):

@@ -83,7 +83,7 @@ class ModelBelief(_Strict):
     """The robot as a unit believes it (controller) or is (plant)."""
     payload: Payload = Payload()
     param_error: float = Field(0.0, gt=-1)    # relative error on inertial parameters
-    param_error_seed: int = Field(-1, ge=-1, lt=2 ** 53)  # -1: all bodies scaled alike
+    param_error_seed: int = Field(-1, ge=-1, lt=2 ** 31)  # -1: all bodies scaled alike (an FMI Integer)
 
 
 class Latency(_Strict):
@@ -124,7 +124,7 @@ class HighLevel(_Strict):
     robot: str
     period: PosDuration
     duration: NonNegDuration
-    seed: int = Field(0, ge=0, lt=2 ** 53)  # integers: they travel as FMI values
+    seed: int = Field(0, ge=0, lt=2 ** 31)  # it travels as an FMI Integer (32 bits)
     backend: Literal["python", "native"] = "python"  # every unit's, unless its section says otherwise
     plant: PlantSection = PlantSection()
     trajectory: TrajectorySection = TrajectorySection()
@@ -167,7 +167,7 @@ class Generic(_Strict):
     robot: str | None = None   # for the 3D view and the validation checks
     period: PosDuration
     duration: NonNegDuration
-    seed: int = Field(0, ge=0, lt=2 ** 53)  # integers: they travel as FMI values
+    seed: int = Field(0, ge=0, lt=2 ** 31)  # it travels as an FMI Integer (32 bits)
     units: list[GenericUnit]
     connections: list[GenericConnection] = []
     record: list[str] = []

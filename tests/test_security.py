@@ -263,10 +263,12 @@ def test_a_second_batch_on_the_same_folder_is_refused_while_the_first_runs(tmp_p
     ("controller.model.param_error=-1", "controller.model.param_error", "greater than -1"),
     ("plant.noise_seed=-3", "plant.noise_seed", "expected values >= 0"),
     ("plant.noise_seed=1.5", "plant.noise_seed", "expected integers"),
+    ("plant.noise_seed=2147483647", None, None),  # the largest FMI Integer is accepted
     ("plant.h_int=0", "plant.h_int", "expected values > 0"),
     ("plant.velocity_noise=-0.1", "plant.velocity_noise", "expected values >= 0"),
     ("seed=-1", "seed", "greater than or equal to 0"),
-    ("seed=9007199254740993", "seed", "less than 9007199254740992"),
+    ("seed=3000000000", "seed", "less than 2147483648"),
+    ("plant.noise_seed=3000000000", "plant.noise_seed", "expected integers in [-2^31, 2^31)"),
     ("tf_rate=1e-300", "tf_rate", "greater than or equal to 0.001"),
     ("controller.omega=.inf", "controller.omega", "expected finite numbers"),
     ("period=1e-300", "period", "expected a duration > 0"),
@@ -276,7 +278,10 @@ def test_values_are_checked_at_load(tmp_path, override, key, words):
     sets = ["--set", override] + (["--set", "duration=0.01"] if not override.startswith("duration") else [])
     if key is None:
         sc = Scenario.load(SCEN / "planar2_computed_torque.yaml", [override])
-        assert sc.typed.duration == 1000 * 10 ** 9
+        if override.startswith("duration"):
+            assert sc.typed.duration == 1000 * 10 ** 9
+        else:
+            assert int(sc.resolved["plant"]["noise_seed"]) == 2147483647
         return
     code, out = _cli(["run", str(SCEN / "planar2_computed_torque.yaml"), *sets, "-o", str(tmp_path)])
     assert code == 2 and f"{key}: " in out and words in out and "Traceback" not in out, out
