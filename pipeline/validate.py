@@ -869,7 +869,7 @@ def table(reports: list[Report]) -> str:
         rows = [("check", "claim", "verdict", "margin", "first violation", "worst at", "detail")]
         for c in r.results:
             rows.append((c.check, c.source, _verdict(c), _margin(c), "" if c.t_first is None else f"t={c.t_first:.4g}s",
-                         "" if c.t_worst is None else f"t={c.t_worst:.4g}s", c.detail))
+                         "" if c.t_worst is None else f"t={c.t_worst:.4g}s", " ".join(c.detail.splitlines())))
         widths = [max(len(row[i]) for row in rows) for i in range(6)]
         out.append(_header(r))
         out += ["  " + "  ".join(row[i].ljust(widths[i]) for i in range(6)) + "  " + row[6] for row in rows]

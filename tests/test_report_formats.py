@@ -1,0 +1,87 @@
+"""The validator's four report formats on a report built by hand (one pass, one failure, one
+skip, one check without a margin), compared with the exact text each must be; the JUnit read
+back with junitparser, the JSON with json."""
+import json
+import math
+
+import junitparser
+
+from pipeline import checks as C
+from pipeline.validate import Report, md_cell, table, to_json, to_junit, to_markdown
+
+
+def _report():
+    r = Report("run|1", "logs/a b.mcap", "completed", scenario="s.yaml", overrides={"latency.actuator": "2ms"})
+    r.results = [
+        C.CheckResult("converges", True, 0.0123, 1.5, "holds: fine", {"max_error_after_settle": 0.002}, "rad", None,
+                      "chapter [14.25]"),
+        C.CheckResult("lyapunov_nonincreasing", False, -0.5, 2.25, "FAIL: V grew\nat 2.25 s", {"worst_increase": 0.5},
+                      "J", 1.75, "chapter [14.16]"),
+        C.CheckResult("passivity", None, math.nan, None, "not applicable (condition x violated)", {}, "", None,
+                      "chapter [14.64]"),
+    ]
+    r.metrics = {"rms_torque": 1.5}
+    return r
+
+
+def test_the_terminal_table():
+    text = table([_report()])
+    assert text.splitlines() == [
+        "run|1: log logs/a b.mcap; scenario s.yaml; overrides latency.actuator=2ms; run completed",
+        "  check                   claim            verdict  margin      first violation  worst at  detail",
+        "  converges               chapter [14.25]  pass     0.0123 rad                   t=1.5s    holds: fine",
+        "  lyapunov_nonincreasing  chapter [14.16]  FAIL     -0.5 J      t=1.75s          t=2.25s   FAIL: V grew at 2.25 s",
+        "  passivity               chapter [14.64]  skip                                            not applicable "
+        "(condition x violated)",
+    ]  # one line per check: a detail's line breaks are flattened
+
+
+def test_the_json():
+    rows = json.loads(to_json([_report()]))
+    assert len(rows) == 1
+    row = rows[0]
+    assert {k: row[k] for k in ("run", "log", "scenario", "overrides", "status", "passed", "error", "metrics")} == {
+        "run": "run|1", "log": "logs/a b.mcap", "scenario": "s.yaml", "overrides": {"latency.actuator": "2ms"},
+        "status": "completed", "passed": False, "error": "", "metrics": {"rms_torque": 1.5}}
+    assert row["checks"] == [
+        {"check": "converges", "verdict": "pass", "margin": 0.0123, "margin_unit": "rad", "provenance": "chapter [14.25]",
+         "t_worst": 1.5, "t_first": None, "detail": "holds: fine", "max_error_after_settle": 0.002},
+        {"check": "lyapunov_nonincreasing", "verdict": "fail", "margin": -0.5, "margin_unit": "J",
+         "provenance": "chapter [14.16]", "t_worst": 2.25, "t_first": 1.75, "detail": "FAIL: V grew\nat 2.25 s",
+         "worst_increase": 0.5},
+        {"check": "passivity", "verdict": "skip", "margin": None, "margin_unit": "", "provenance": "chapter [14.64]",
+         "t_worst": None, "t_first": None, "detail": "not applicable (condition x violated)"},
+    ]
+
+
+def test_the_junit(tmp_path):
+    p = tmp_path / "r.xml"
+    p.write_text(to_junit([_report()]))
+    xml = junitparser.JUnitXml.fromfile(str(p))
+    suites = list(xml)
+    assert len(suites) == 1 and suites[0].name == "mocosim.validate.run|1"
+    s = suites[0]
+    assert (s.tests, s.failures, s.errors, s.skipped) == (3, 1, 0, 1)
+    assert {pr.name: pr.value for pr in s.properties()} == {"log": "logs/a b.mcap", "scenario": "s.yaml",
+                                                             "overrides": '{"latency.actuator": "2ms"}'}
+    cases = {c.name: c for c in s}
+    assert cases["converges"].is_passed and cases["converges"].classname == "mocosim.validate.run|1"
+    (fail,) = cases["lyapunov_nonincreasing"].result
+    assert isinstance(fail, junitparser.Failure) and fail.message == "FAIL: V grew\nat 2.25 s"
+    assert fail.type == "claim failed" and fail.text == "FAIL: V grew\nat 2.25 s"
+    (skip,) = cases["passivity"].result
+    assert isinstance(skip, junitparser.Skipped) and skip.message == "not applicable (condition x violated)"
+    root = p.read_text().splitlines()[1]
+    assert root == '<testsuites name="mocosim.validate" tests="3" failures="1" errors="0">'
+
+
+def test_the_markdown():
+    assert to_markdown([_report()]).splitlines() == [
+        "### run\\|1: **FAIL**", "",
+        "log `logs/a b.mcap`, scenario `s.yaml`, overrides `latency.actuator=2ms`, run completed", "",
+        "| check | claim | verdict | margin | first violation | worst at | detail |",
+        "|---|---|---|---|---|---|---|",
+        "| converges | chapter [14.25] | pass | 0.0123 rad |  | 1.5 s | holds: fine |",
+        "| lyapunov_nonincreasing | chapter [14.16] | **FAIL** | -0.5 J | 1.75 s | 2.25 s | FAIL: V grew at 2.25 s |",
+        "| passivity | chapter [14.64] | skip |  |  |  | not applicable (condition x violated) |"]
+    assert md_cell("a|b\\c\r\nd") == "a\\|b\\\\c  d"
