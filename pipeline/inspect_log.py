@@ -44,6 +44,13 @@ def describe(log: RunLog) -> str:
     fmus = log.metadata.get(LC.FMUS, {})
     for unit, sha in fmus.items():
         lines.append(f"fmu:       {unit:<12} sha256 {sha[:16]}...")
+    urdf = log.attachments.get(LC.URDF, b"")
+    if b"package://" in urdf:  # what `rerun LOG` and Foxglove need to find the meshes
+        from .urdf_files import known_roots, package_path
+
+        roots = known_roots()
+        if roots:
+            lines.append(f"meshes:    ROS_PACKAGE_PATH={package_path(roots)} rerun {log.path}")
     return "\n".join(lines)
 
 

@@ -363,3 +363,29 @@ def test_every_view_of_the_blueprint_shows_entities_the_recording_has(tmp_path, 
         for pat in patterns:
             prefix = pat.removesuffix("/**")
             assert any(e == prefix or e.startswith(prefix + "/") for e in entities), (title, pat)
+
+
+def test_info_prints_what_rerun_needs_to_find_the_meshes(tmp_path, cache):
+    """`rerun mcap convert LOG` alone cannot resolve the URDF's package:// meshes; with the
+    ROS_PACKAGE_PATH that `mocosim info` prints, it resolves every one of them."""
+    import os
+    import re
+    import subprocess
+
+    from pipeline.inspect_log import describe
+
+    sc = Scenario.load(ROOT / "scenarios/panda_pd_gravity.yaml", ["duration=0.02"])
+    path, _ = run_scenario(sc, tmp_path, cache_dir=cache)
+    line = next(x for x in describe(read_log(path)).splitlines() if x.startswith("meshes:"))
+    m = re.fullmatch(r"meshes:\s+ROS_PACKAGE_PATH=(\S+) rerun (\S+)", line)
+    assert m and m.group(2) == str(path)
+    exe = Path(sys.executable).with_name("rerun")
+    runs = {}
+    for name, extra in (("bare", {}), ("set", {"ROS_PACKAGE_PATH": m.group(1)})):
+        env = {k: v for k, v in os.environ.items() if k != "ROS_PACKAGE_PATH"} | extra
+        out = subprocess.run([str(exe), "mcap", "convert", str(path), "-o", str(tmp_path / f"{name}.rrd")],
+                             capture_output=True, text=True, env=env, timeout=300)
+        assert out.returncode == 0, out.stderr
+        runs[name] = out.stdout + out.stderr
+    assert "Could not resolve" in runs["bare"] and "Could not resolve" not in runs["set"]
+    assert (tmp_path / "set.rrd").stat().st_size > 5 * (tmp_path / "bare.rrd").stat().st_size  # the meshes
