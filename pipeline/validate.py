@@ -253,11 +253,9 @@ class RunData:
         chi_hat = self.field(unit_topic("controller", "chi_hat"))[:len(V)]
         V = V + 2 * self.parameter_energy()
         d = np.diff(chi_hat, axis=0)
-        z = np.zeros(n)
         p = []
-        for q, dq, tau, x, c, b in zip(self.q, self.dq, self.tau, tilde, chi_hat, bPx):
+        for q, dq, tau, x, A_hat, b in zip(self.q, self.dq, self.tau, tilde, self.estimated_inertia(), bPx):
             ddq = m.forward_dynamics(q, dq, tau, self.v_eps)
-            A_hat = np.column_stack([(m.regressor(q, z, v) - m.regressor(q, z, z)) @ c for v in np.eye(n)])
             p.append(2 * np.linalg.solve(A_hat, b) @ (m.regressor(q, dq, ddq) @ x))
         extra = np.einsum("ki,i,ki->k", d, F, d) + np.diff(self.t) * np.abs(np.diff(np.array(p)))
         return V, Vdot, y, extra, "[14.81], V_dot = -x^T x [14.85]"
@@ -351,22 +349,26 @@ class RunData:
         tilde, F, _ = self.parameter_error()
         return 0.5 * np.einsum("ki,i,ki->k", tilde, F, tilde)
 
-    def estimated_inertia_eigenvalues(self, every: int = 10):
-        """The eigenvalues of A(q, chi_hat) = the estimated inertia matrix along the run (every
-        `every`-th sample), from the logged chi_hat and the regressor: A_hat v = Phi(q, 0, v) chi_hat
-        - Phi(q, 0, 0) chi_hat. None without a logged chi_hat."""
+    @_per_run
+    def estimated_inertia(self) -> np.ndarray | None:
+        """A(q, chi_hat), the estimated inertia matrix, at every sample (k, n, n), from the logged
+        chi_hat and the regressor: A_hat v = Phi(q, 0, v) chi_hat - Phi(q, 0, 0) chi_hat. None
+        without a logged chi_hat. Computed once per log (the conditions and Craig's V share it)."""
         chi_hat = self.field(unit_topic("controller", "chi_hat"))
         if chi_hat is None:
             return None
         m, n = self.plant, self.q.shape[1]
         z = np.zeros(n)
         out = []
-        for k in range(0, min(len(self.q), len(chi_hat)), every):
-            q, c = self.q[k], chi_hat[k]
+        for q, c in zip(self.q, chi_hat):
             base = m.regressor(q, z, z) @ c
-            A = np.column_stack([m.regressor(q, z, v) @ c - base for v in np.eye(n)])
-            out.append(np.linalg.eigvalsh(0.5 * (A + A.T)))
+            out.append(np.column_stack([m.regressor(q, z, v) @ c - base for v in np.eye(n)]))
         return np.array(out)
+
+    def estimated_inertia_eigenvalues(self, every: int = 10):
+        """The eigenvalues of the symmetric part of A_hat along the run (every `every`-th sample)."""
+        A = self.estimated_inertia()
+        return None if A is None else np.linalg.eigvalsh(0.5 * (A[::every] + A[::every].transpose(0, 2, 1)))
 
     def gravity_jacobian_norm(self, poses: int = 300) -> float:
         """max ||dQ/dq||_2 over seeded poses within the joint limits, q_d and the logged q

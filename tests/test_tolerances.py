@@ -162,6 +162,7 @@ def test_the_estimated_inertia_of_craigs_law_is_monitored(tmp_path, cache):
     rd.gains = dict(rd.gains)
     chi_hat = rd.log.signals["/controller/chi_hat"]
     chi_hat.fields["data"] = -chi_hat.fields["data"]  # a negated estimate: A_hat negative definite
+    rd = V.RunData(rd.log)  # (a RunData computes A_hat once per log)
     ok, value = {c.name: (c.holds, c.value) for c in V.conditions(rd)}["A_hat(q, chi_hat) positive definite, its inverse "
                                                            "bounded ([14.84])"]
     assert not ok
