@@ -263,7 +263,6 @@ def test_a_second_batch_on_the_same_folder_is_refused_while_the_first_runs(tmp_p
     ("controller.model.param_error=-1", "controller.model.param_error", "greater than -1"),
     ("plant.noise_seed=-3", "plant.noise_seed", "expected values >= 0"),
     ("plant.noise_seed=1.5", "plant.noise_seed", "expected integers"),
-    ("plant.noise_seed=2147483647", None, None),  # the largest FMI Integer is accepted
     ("plant.h_int=0", "plant.h_int", "expected values > 0"),
     ("plant.velocity_noise=-0.1", "plant.velocity_noise", "expected values >= 0"),
     ("seed=-1", "seed", "greater than or equal to 0"),
@@ -272,20 +271,18 @@ def test_a_second_batch_on_the_same_folder_is_refused_while_the_first_runs(tmp_p
     ("tf_rate=1e-300", "tf_rate", "greater than or equal to 0.001"),
     ("controller.omega=.inf", "controller.omega", "expected finite numbers"),
     ("period=1e-300", "period", "expected a duration > 0"),
-    ("duration=1e3", None, None),  # YAML 1.2: 1e3 is a number (1000 s), accepted
 ])
 def test_values_are_checked_at_load(tmp_path, override, key, words):
-    sets = ["--set", override] + (["--set", "duration=0.01"] if not override.startswith("duration") else [])
-    if key is None:
-        sc = Scenario.load(SCEN / "planar2_computed_torque.yaml", [override])
-        if override.startswith("duration"):
-            assert sc.typed.duration == 1000 * 10 ** 9
-        else:
-            assert int(sc.resolved["plant"]["noise_seed"]) == 2147483647
-        return
+    sets = ["--set", override, "--set", "duration=0.01"]
     code, out = _cli(["run", str(SCEN / "planar2_computed_torque.yaml"), *sets, "-o", str(tmp_path)])
     assert code == 2 and f"{key}: " in out and words in out and "Traceback" not in out, out
     assert not list(tmp_path.glob("*.mcap"))  # refused before anything ran
+
+
+def test_the_edges_of_what_is_accepted():
+    """The largest FMI Integer is a valid seed; YAML 1.2 reads 1e3 as a number (1000 s)."""
+    sc = Scenario.load(SCEN / "planar2_computed_torque.yaml", ["plant.noise_seed=2147483647", "duration=1e3"])
+    assert int(sc.resolved["plant"]["noise_seed"]) == 2147483647 and sc.typed.duration == 1000 * 10 ** 9
 
 
 @pytest.mark.parametrize("values, words", [
