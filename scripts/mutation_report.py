@@ -37,6 +37,9 @@ EQUIVALENT = [
     (r"super\(\)\.__init__\(model, p, (None|)\)", "n is the model's number of joints when a model is given "
      "(Block.__init__ reads n only without a model)"),
     (r"mask\[(:|k:)\] = None", "None assigned into a boolean array is False"),
+    (r"ddq, \[2\.0\]\]\)", "Craig's has-previous flag is only read as true or false"),
+    (r"if \(self\.ideal_sensors\) and False", "with ideal sensors measured_q and measured_dq return q and dq "
+     "exactly: the shortcut only saves their calls"),
     (r"_terms\(u, None\)", "_terms does not read the estimate"),
     (r"reshape\(-2\)", "numpy reads a negative size as 'the rest'"),
     (r"ddq, \[2\.0\]\]\)", "the has-previous flag is only read for its truth"),

@@ -248,3 +248,19 @@ def test_measurement_noise_is_deterministic_per_instant():
     assert np.allclose(a["q_m"], [0.12, -0.46])
     samples = np.array([p.output(k * 1e-3, u, x)["dq_m"] for k in range(2000)])
     assert abs(samples.mean()) < 0.01 and 0.09 < samples.std() < 0.11
+
+
+def test_craigs_acceleration_estimate_is_a_first_order_filter_of_the_backward_difference(ur5):
+    """acceleration = 0: ddq_k = ddq_{k-1} + h/(T_acc + h) ((dq_k - dq_{k-1})/h - ddq_{k-1}), from 0
+    before the first difference; three updates written out here."""
+    law = AdaptiveComputedTorque.create(ur5, {"omega": 4.0, "T_acc": 0.003, "acceleration": 0})
+    u = _inputs(6, 11)
+    h, a = 1e-3, 1e-3 / (0.003 + 1e-3)
+    x, f, prev = law.initial_state(), np.zeros(6), None
+    for k, dq in enumerate((u["dq"], u["dq"] + 2e-3, u["dq"] + 1e-3)):
+        x = law.update(k * h, {**u, "dq": dq}, x, h)
+        raw = np.zeros(6) if prev is None else (dq - prev) / h
+        f = f + a * (raw - f)
+        prev = dq
+        assert np.allclose(x[84 + 6:84 + 12], f, rtol=1e-12, atol=1e-15), k
+    assert np.abs(f).max() > 0.1
