@@ -77,7 +77,7 @@ def lyapunov_nonincreasing(t, V, tol, budget: float = np.inf, zoh=None, unit: st
         detail += f"; the zero-order hold explains up to {min(z, worst):.3g} of the worst increase"
     return CheckResult("lyapunov_nonincreasing", ok, margin, float(t[kmax + 1]), detail,
                        {"worst_increase": worst, "fraction_violating": frac, "total_increase": float(creep[-1]),
-                        "budget": float(budget), "V0": float(V[0])}, unit, t_first)
+                        "budget": float(budget), "V0": float(V[0]), "allowed": V[:-1] + tol}, unit, t_first)
 
 
 def vdot_bound(t, V, Vdot, tol, budget: float = np.inf, unit: str = "") -> CheckResult:

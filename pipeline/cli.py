@@ -147,17 +147,17 @@ def view(log, save, no_spawn):
     from .logreader import read_log
     from .view import view as show
 
-    run_log = read_log(log)
-    derived = {}
-    try:
-        from .validate import derived_signals
-        derived = derived_signals(run_log)
-    except ImportError:
-        pass
+    from .validate import validate_log
     from .view import ViewerError
 
+    run_log = read_log(log)
     try:
-        show(run_log, derived, save=Path(save) if save else None, spawn=not no_spawn)
+        report = validate_log(log)
+    except UserError:  # a log the validator cannot judge is still shown
+        report = None
+    try:
+        show(run_log, report.derived if report else {}, save=Path(save) if save else None, spawn=not no_spawn,
+             results=report.results if report else None)
     except ViewerError as exc:  # no display, no viewer: the user's setting (exit 2, one error style)
         raise UserError(str(exc), key="view") from None
     if save:
@@ -242,7 +242,7 @@ def validate(logs, json_file, junit_file, md_file):
 @click.option("--markdown", "md_file", type=click.Path(dir_okay=False), callback=_out_file,
               help="Write a Markdown summary (e.g. $GITHUB_STEP_SUMMARY).")
 @click.option("--rrd", "rrd_dir", type=click.Path(file_okay=False), callback=_out_dir,
-              help="Also write an .rrd per run here.")
+              help="Write an .rrd here for each run not as expected (to look at what failed).")
 def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir):
     """Run SUITE.yaml, validate every run, exit 1 when a verdict differs from its expectation."""
     from . import gate as G
@@ -260,9 +260,10 @@ def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir):
         from .logreader import read_log
         from .view import view as show_rrd
 
-        for o in outcomes:
-            if o.log is not None and o.report is not None:
-                show_rrd(read_log(o.log), o.report.derived, save=Path(rrd_dir) / f"{o.name}.rrd")
+        for o in outcomes:  # the runs to look at: those not as expected
+            if not o.ok and o.log is not None and o.report is not None:
+                show_rrd(read_log(o.log), o.report.derived, save=Path(rrd_dir) / f"{o.name}.rrd",
+                         results=o.report.results)
     bad = [o for o in outcomes if not o.ok]
     click.echo(f"{len(outcomes) - len(bad)} of {len(outcomes)} runs as expected")
     sys.exit(1 if bad else 0)

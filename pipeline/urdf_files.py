@@ -57,6 +57,16 @@ def confined_urdf(text: bytes, roots: list[Path]) -> tuple[bytes, list[str]]:
     return ET.tostring(tree), dropped
 
 
+def visual_only(text: bytes) -> bytes:
+    """The URDF without its <collision> geometry: the viewer draws only what is seen, and each
+    recording then embeds one set of meshes instead of two."""
+    tree = ET.fromstring(text)
+    for link in tree.iter("link"):
+        for node in link.findall("collision"):
+            link.remove(node)
+    return ET.tostring(tree)
+
+
 def known_roots() -> list[Path]:
     """The package roots meshes may come from: the installed robot descriptions'."""
     from controllers.robots import example_robot_data_dir

@@ -2,10 +2,11 @@
 
 The only module that imports rerun. It logs, on a `sim_time` timeline (duration from 0):
 - the robot in 3D: the URDF through rerun's URDF loader (meshes only from package:// paths
-  inside the installed robot packages: see urdf_files) and one transform column per moving joint;
-- every signal of the log as scalar series under its topic (JointState fields per joint name);
-- derived signals given by the validation pipeline under /derived;
-and a blueprint grouping joint positions with the reference, errors, torques and V.
+  inside the installed robot packages: see urdf_files; visual geometry only) and one transform
+  column per moving joint;
+- every signal of the log and the validation's derived signals as named, coloured series, the
+  check events as a text log on the same timeline (what and where: view_content);
+and a blueprint of the views for the run's law family (time series in tabs, the events below).
 """
 from __future__ import annotations
 
@@ -13,49 +14,35 @@ import os
 import tempfile
 from pathlib import Path
 
-import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 from rerun.urdf import UrdfTree
 
 from . import log_contract as LC
 from .logreader import RunLog
-from .urdf_files import confined_urdf, known_roots, package_path
+from .urdf_files import confined_urdf, known_roots, package_path, visual_only
+from .view_content import content
 
 TIMELINE = "sim_time"
+EVENTS = "/checks"
 
 
-def series_views(log: RunLog, derived: dict) -> list[tuple[str, list[str]]]:
-    """(title, entity path patterns) of each time-series view, only with what the run recorded."""
-    out = []
-    if LC.JOINT_STATES in log.signals:
-        out.append(("q vs q_d", [f"{LC.JOINT_STATES}/position/**"]
-                    + ([f"{LC.REFERENCE}/position/**"] if LC.REFERENCE in log.signals else [])))
-    if LC.CONTROLLER_ERROR in log.signals:
-        out.append(("errors", [f"{LC.CONTROLLER_ERROR}/**"]))
-    torques = [f"{t}/**" for t in (LC.CONTROLLER_TAU,) if t in log.signals]
-    if LC.JOINT_STATES in log.signals:
-        torques.append(f"{LC.JOINT_STATES}/effort/**")
-    if torques:
-        out.append(("torques", torques))
-    lyap = [f"{LC.unit_topic('controller', 'V')}/**"] if LC.unit_topic("controller", "V") in log.signals else []
-    lyap += ["/derived/V/**"] if "V" in derived else []
-    if lyap:
-        out.append(("V", lyap))
-    vdot = [f"/derived/{k}/**" for k in ("V_dot_numeric", "V_dot_closed_form") if k in derived]
-    if vdot:
-        out.append(("V_dot", vdot))
-    rest = [f"/derived/{k}/**" for k in derived if not k.startswith("V")]
-    if rest:
-        out.append(("derived", rest))
-    return out
+def series_views(log: RunLog, derived: dict, results=None) -> list[tuple[str, list[str]]]:
+    """(title, entity paths) of each time-series view, only with what the run recorded."""
+    c = content(log, derived, results, plant_model(log))
+    return c.views + c.parameter_views
 
 
-def _blueprint(log: RunLog, derived: dict) -> rrb.Blueprint:
-    series = [rrb.TimeSeriesView(name=title, origin="/", contents=contents)
-              for title, contents in series_views(log, derived)]
-    return rrb.Blueprint(rrb.Horizontal(rrb.Spatial3DView(name="robot", origin="/"),
-                                        rrb.Grid(*series)), collapse_panels=True)
+def _blueprint(c) -> rrb.Blueprint:
+    def series(views):
+        return [rrb.TimeSeriesView(name=title, origin="/", contents=paths) for title, paths in views]
+
+    tabs = [rrb.Grid(*series(c.views), name="signals")]
+    if c.parameter_views:
+        tabs.append(rrb.Grid(*series(c.parameter_views), name="parameter estimates"))
+    right = rrb.Vertical(rrb.Tabs(*tabs), rrb.TextLogView(name="check events", origin=EVENTS), row_shares=[4, 1])
+    return rrb.Blueprint(rrb.Horizontal(rrb.Spatial3DView(name="robot", origin="/"), right, column_shares=[2, 3]),
+                         collapse_panels=True)
 
 
 def recording_id(log: RunLog) -> str:
@@ -67,12 +54,14 @@ def build_recording(log: RunLog, application_id: str = "mocosim") -> rr.Recordin
     return rr.RecordingStream(application_id, recording_id=recording_id(log))
 
 
-def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict):
+def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict, results):
+    plant = plant_model(log)
     urdf = log.attachments.get(LC.URDF)
     if urdf:
         # the log's URDF is data: it may name only meshes inside the installed robot packages
         roots = known_roots()
         urdf, dropped = confined_urdf(urdf, roots)
+        urdf = visual_only(urdf)
         if dropped:
             import sys
             print(f"notice: {log.path}: robot.urdf names {len(dropped)} file(s) outside the robot packages; "
@@ -92,7 +81,7 @@ def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict):
                 os.environ["ROS_PACKAGE_PATH"] = saved
         js = log.signals.get(LC.JOINT_STATES)
         if js is not None and "position" in js.fields:
-            names = _joint_names(log)
+            names = plant.joint_names if plant is not None else []
             index = [rr.TimeColumn(TIMELINE, duration=js.t_ns.astype("timedelta64[ns]"))]
             for joint in tree.joints():
                 if joint.joint_type == "fixed" or joint.name not in names:
@@ -100,31 +89,22 @@ def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict):
                 values = js.fields["position"][:, names.index(joint.name)]
                 rec.send_columns(f"/transforms/{joint.name}", indexes=index,
                                  columns=joint.compute_transform_columns(values.tolist(), clamp=False))
-    names = _joint_names(log)
-    for topic, sig in log.signals.items():
-        index = [rr.TimeColumn(TIMELINE, duration=sig.t_ns.astype("timedelta64[ns]"))]
-        for field, values in sig.fields.items():
-            per_joint = sig.schema.endswith("JointState") or (names and values.shape[1] == len(names))
-            labels = names if per_joint else (sig.labels or [])
-            base = f"{topic}/{field}" if sig.schema.endswith("JointState") else topic
-            for j in range(values.shape[1]):
-                label = labels[j] if j < len(labels) else str(j)
-                rec.send_columns(f"{base}/{label}", indexes=index, columns=rr.Scalars.columns(scalars=values[:, j]))
-    for name, (t, values) in derived.items():
-        values = np.asarray(values, dtype=float)
-        values = values.reshape(len(t), -1)
-        for j in range(values.shape[1]):
-            path = f"/derived/{name}" if values.shape[1] == 1 else f"/derived/{name}/{j}"
-            rec.send_columns(path, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=float))],
-                             columns=rr.Scalars.columns(scalars=values[:, j]))
-    rec.send_blueprint(_blueprint(log, derived))
+    c = content(log, derived, results, plant)
+    for sr in c.series:
+        rec.log(sr.path, rr.SeriesLines(names=sr.name, colors=[sr.color]), static=True)
+        rec.send_columns(sr.path, indexes=[rr.TimeColumn(TIMELINE, duration=sr.t)],
+                         columns=rr.Scalars.columns(scalars=sr.y))
+    if c.events:
+        rec.send_columns(EVENTS, indexes=[rr.TimeColumn(TIMELINE, duration=[e.t for e in c.events])],
+                         columns=rr.TextLog.columns(text=[e.text for e in c.events], level=[e.level for e in c.events]))
+    rec.send_blueprint(_blueprint(c))
 
 
-def _joint_names(log: RunLog) -> list[str]:
+def plant_model(log: RunLog):
+    """The plant's true model from the log (None without one; a UserError when it is not one)."""
     from .validate import _model_from_log
 
-    model = _model_from_log(log, "plant")  # a UserError when the attachment is not a model
-    return model.joint_names if model is not None else []
+    return _model_from_log(log, "plant")
 
 
 VIEWER_PORT = 9876
@@ -138,8 +118,10 @@ def _viewer_listening(port: int = VIEWER_PORT) -> bool:
         return s.connect_ex(("127.0.0.1", port)) == 0
 
 
-def view(log: RunLog, derived: dict | None = None, save: Path | None = None, spawn: bool = True) -> None:
-    """Write an .rrd (`save`), or show the run in a spawned (or already running) viewer.
+def view(log: RunLog, derived: dict | None = None, save: Path | None = None, spawn: bool = True,
+         results=None) -> None:
+    """Write an .rrd (`save`), or show the run in a spawned (or already running) viewer;
+    `derived` and `results` are the validation's signals and check results (pipeline.validate).
 
     Raises:
         ViewerError: no viewer could be started or reached (use `save` on a headless machine).
@@ -171,7 +153,7 @@ def view(log: RunLog, derived: dict | None = None, save: Path | None = None, spa
                               "or leave out --no-spawn, or use --save OUT.rrd")
         rec.connect_grpc()
     try:
-        _log_everything(rec, log, derived or {})
+        _log_everything(rec, log, derived or {}, results)
         try:
             rec.flush(timeout_sec=30.0)
         except RuntimeError as exc:

@@ -344,20 +344,21 @@ def test_a_log_holds_exactly_what_the_log_contract_names(tmp_path, cache):
         assert set(keys) <= set(log.metadata[record]) | {"resumed_from_ns"}
 
 
-@pytest.mark.parametrize("scenario", ["panda_pd_gravity.yaml", "panda_task_computed_torque.yaml"])
+@pytest.mark.parametrize("scenario", ["panda_pd_gravity.yaml", "panda_task_computed_torque.yaml",
+                                      "planar2_adaptive_slotine_li.yaml"])
 def test_every_view_of_the_blueprint_shows_entities_the_recording_has(tmp_path, cache, scenario):
     """Read back with rerun's own reader: each pattern of each time-series view matches at least
     one entity of the .rrd (no view asks for a path nobody logs)."""
-    from pipeline.validate import derived_signals
+    from pipeline.validate import validate_log
     from pipeline.view import rrd_entities, series_views, view
 
     sc = Scenario.load(ROOT / "scenarios" / scenario, ["duration=0.2"])
     path, _ = run_scenario(sc, tmp_path, cache_dir=cache)
     log = read_log(path)
-    derived = derived_signals(log)
-    view(log, derived, save=tmp_path / "r.rrd")
+    report = validate_log(path)
+    view(log, report.derived, save=tmp_path / "r.rrd", results=report.results)
     entities = rrd_entities(tmp_path / "r.rrd")
-    views = series_views(log, derived)
+    views = series_views(log, report.derived, report.results)
     assert views
     for title, patterns in views:
         for pat in patterns:

@@ -1,0 +1,226 @@
+"""What `mocosim view` shows, as plain data: named, coloured series, the check events on the
+timeline and the views that group them, per law family. view.py sends it to rerun; this module
+never imports rerun, so what a user sees is testable without a viewer.
+
+- joint laws: q with q_d, e and e_dot, the torque commanded and applied (one colour per joint,
+  the reference in the same colour, lighter);
+- task laws: the end-effector position p (from the plant's kinematics) with p_d, and e_x;
+- Lyapunov: the law's V, the validator's V with the largest value each step may reach (V_k plus
+  the check's zero-order-hold tolerance), V_dot closed form and numeric;
+- adaptive laws: each parameter estimate by its name in the book's notation (M_j, MX_j, XX_j, ...,
+  Ia_j, Fv_j, Fc_j, Foff_j), grouped by body, with the plant's true value as a reference line;
+- check events: first violation, worst point, and the run's end with its reason.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import log_contract as LC
+from .logreader import RunLog
+
+# matplotlib's tab10, one colour per joint (or axis)
+PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+           (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
+TASK_AXES = ["x", "y", "z", "rx", "ry", "rz"]
+TASK_OUTPUTS = {"X_d", "dX_d", "ddX_d", "e_x", "de_x"}
+# the inertial parameters of body j in RobotModel.chi()'s order, named as in the book's
+# dynamic models (Khalil and Dombre: M_j, MX_j, ..., ZZ_j), then the drive's
+INERTIAL = ["M", "MX", "MY", "MZ", "XX", "XY", "YY", "XZ", "YZ", "ZZ"]
+DRIVE = ["Ia", "Fv", "Fc", "Foff"]
+
+
+def color(k: int, reference: bool = False) -> tuple[int, int, int, int]:
+    """The k-th colour; a reference (q_d, p_d, a true value) in the same hue, translucent."""
+    r, g, b = PALETTE[k % len(PALETTE)]
+    return (r, g, b, 110 if reference else 255)
+
+
+@dataclass(frozen=True)
+class Series:
+    path: str        # entity path
+    t: np.ndarray    # s
+    y: np.ndarray    # one value per instant
+    name: str        # legend
+    color: tuple[int, int, int, int]
+
+
+@dataclass(frozen=True)
+class Event:
+    t: float         # s
+    level: str       # rerun TextLog level: ERROR, WARN, INFO, DEBUG
+    text: str
+
+
+@dataclass
+class Content:
+    series: list[Series] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
+    views: list[tuple[str, list[str]]] = field(default_factory=list)            # signals
+    parameter_views: list[tuple[str, list[str]]] = field(default_factory=list)  # adaptive estimates
+
+    def add(self, path, t, y, name, colour):
+        self.series.append(Series(path, np.asarray(t, float), np.asarray(y, float), name, colour))
+        return path
+
+
+def parameter_names(n: int) -> list[tuple[str, str]]:
+    """(group, name) of each entry of chi for n joints: the bodies' inertial parameters, then
+    the rotor inertias and the friction parameters (RobotModel.chi's layout)."""
+    out = [(f"body {j}", f"{p}{j}") for j in range(1, n + 1) for p in INERTIAL]
+    out += [("drives", f"{p}{j}") for p in DRIVE for j in range(1, n + 1)]
+    return out
+
+
+def _labels(log: RunLog, topic: str, width: int, joints: list[str]) -> list[str]:
+    output = topic.rsplit("/", 1)[-1]
+    if output in TASK_OUTPUTS and width == 6:
+        return TASK_AXES
+    if joints and width == len(joints):
+        return joints
+    sig = log.signals[topic]
+    return sig.labels if sig.labels and len(sig.labels) == width else [str(j + 1) for j in range(width)]
+
+
+SYMBOLS = {LC.unit_topic("controller", "V"): "V (law)", LC.unit_topic("controller", "e_x"): "e_x",
+           LC.unit_topic("controller", "de_x"): "de_x", LC.unit_topic("trajectory", "X_d"): "X_d",
+           LC.unit_topic("controller", "e_r"): "e_r"}
+
+
+def _symbol(topic: str, field_: str) -> str:
+    return {(LC.JOINT_STATES, "position"): "q", (LC.JOINT_STATES, "velocity"): "dq",
+            (LC.JOINT_STATES, "effort"): "tau applied", (LC.REFERENCE, "position"): "q_d",
+            (LC.REFERENCE, "velocity"): "dq_d", (LC.CONTROLLER_ERROR, "position"): "e",
+            (LC.CONTROLLER_ERROR, "velocity"): "e_dot",
+            (LC.CONTROLLER_TAU, "effort"): "tau commanded"}.get((topic, field_), topic.strip("/"))
+
+
+def _signals(c: Content, log: RunLog, joints: list[str], chi_true) -> dict[str, list[str]]:
+    """Every recorded signal (the estimates by parameter name); returns the paths per topic/field."""
+    paths: dict[str, list[str]] = {}
+    for topic, sig in log.signals.items():
+        t = sig.t_ns * 1e-9
+        joint_state = sig.schema.endswith("JointState")
+        for field_, values in sig.fields.items():
+            key = f"{topic}/{field_}" if joint_state else topic
+            if topic == LC.unit_topic("controller", "chi_hat") and chi_true is not None \
+                    and values.shape[1] == len(chi_true):
+                paths[key] = _parameters(c, t, values, chi_true, len(joints))
+                continue
+            width = values.shape[1]
+            labels = joints if joint_state and len(joints) == width else _labels(log, topic, width, joints)
+            # the reference, and the second signal of a pair shown together, translucent
+            reference = topic in (LC.REFERENCE, LC.unit_topic("trajectory", "X_d")) or \
+                (topic, field_) in ((LC.CONTROLLER_ERROR, "velocity"), (LC.JOINT_STATES, "effort"))
+            symbol = _symbol(topic, field_) if joint_state else SYMBOLS.get(topic, topic.strip("/"))
+            per_element = joint_state or width > 1
+            paths[key] = [c.add(f"{key}/{labels[j]}" if per_element else key, t, values[:, j],
+                                f"{symbol} {labels[j]}" if per_element else symbol, color(j, reference))
+                          for j in range(width)]
+    return paths
+
+
+def _parameters(c: Content, t, values, chi_true, n: int) -> list[str]:
+    names = parameter_names(n)
+    groups: dict[str, list[str]] = {}
+    ends = np.array([t[0], t[-1]])
+    for k, (group, name) in enumerate(names):
+        base = f"/parameters/{group.replace(' ', '_')}/{name}"
+        j = k % 10 if group != "drives" else (k - 10 * n) // n
+        groups.setdefault(group, []).append(c.add(f"{base}/estimate", t, values[:, k], f"{name} estimate", color(j)))
+        c.add(f"{base}/true", ends, np.full(2, chi_true[k]), f"{name} true", color(j, reference=True))
+    for group in groups:
+        c.parameter_views.append((f"estimates: {group}", [f"/parameters/{group.replace(' ', '_')}/**"]))
+    return [p for ps in groups.values() for p in ps]
+
+
+def _task_position(c: Content, log: RunLog, plant) -> list[str]:
+    js = log.signals.get(LC.JOINT_STATES)
+    if plant is None or js is None or "position" not in js.fields:
+        return []
+    p = np.array([plant.ee_pose(q)[:3, 3] for q in js.fields["position"]])
+    t = js.t_ns * 1e-9
+    return [c.add(f"/derived/p/{a}", t, p[:, k], f"p {a} (plant)", color(k)) for k, a in enumerate(TASK_AXES[:3])]
+
+
+DERIVED_NAMES = {"V": "V (validator)", "V_dot_closed_form": "V_dot closed form", "V_dot_numeric": "V_dot numeric (dV/dt)",
+                 "e_max": "max |e|", "self_motion": "max |(I - J+ J) dq|", "energy_residual": "energy balance residual"}
+
+
+def _derived(c: Content, derived: dict) -> dict[str, list[str]]:
+    out = {}
+    for k, (name, (t, values)) in enumerate(derived.items()):
+        values = np.asarray(values, dtype=float).reshape(len(t), -1)
+        label = DERIVED_NAMES.get(name, name)
+        if values.shape[1] == 1:
+            out[name] = [c.add(f"/derived/{name}", t, values[:, 0], label, color(k))]
+        else:
+            out[name] = [c.add(f"/derived/{name}/{j + 1}", t, values[:, j], f"{label} {j + 1}", color(j))
+                         for j in range(values.shape[1])]
+    return out
+
+
+def _events(c: Content, log: RunLog, results) -> None:
+    for r in results or ():
+        line = " ".join(r.detail.splitlines())
+        if r.passed is False:
+            if r.t_first is not None:
+                c.events.append(Event(r.t_first, "ERROR", f"{r.check} [{r.source}]: first violation: {line}"))
+            if r.t_worst is not None:
+                c.events.append(Event(r.t_worst, "WARN", f"{r.check}: worst point ({r.margin:.3g} {r.unit})".rstrip()))
+        elif r.passed is None:
+            c.events.append(Event(0.0, "DEBUG", f"{r.check}: not judged: {line}"))
+        elif r.t_worst is not None:
+            c.events.append(Event(r.t_worst, "INFO", f"{r.check}: holds, closest at this instant: {line}"))
+    end = log.metadata.get(LC.RUN_END, {})
+    if end:
+        t_end = float(end.get("t_end_ns", 0)) * 1e-9
+        status = end.get("status", "?")
+        reason = end.get("reason") or ""
+        c.events.append(Event(t_end, "INFO" if status == "completed" else "ERROR",
+                              f"run {status} at t = {t_end:.4g} s" + (f": {reason}" if reason else "")))
+    c.events.sort(key=lambda e: e.t)
+
+
+def _allowed_V(c: Content, derived: dict, results) -> list[str]:
+    ly = next((r for r in results or () if r.check == "lyapunov_nonincreasing" and "allowed" in r.values), None)
+    if ly is None or "V" not in derived:
+        return []
+    t = np.asarray(derived["V"][0], float)
+    allowed = np.asarray(ly.values["allowed"], float)
+    if len(allowed) != len(t) - 1:
+        return []
+    return [c.add("/derived/V_allowed", t[1:], allowed, "V allowed (V_k + tolerance)", (214, 39, 40, 140))]
+
+
+def content(log: RunLog, derived: dict | None = None, results=None, plant=None) -> Content:
+    """The series, events and views of a run; `plant` is its true model (for p and chi)."""
+    derived = derived or {}
+    joints = plant.joint_names if plant is not None else []
+    chi_true = plant.chi() if plant is not None else None
+    c = Content()
+    sig = _signals(c, log, joints, chi_true)
+    der = _derived(c, derived)
+    p = _task_position(c, log, plant) if LC.unit_topic("trajectory", "X_d") in log.signals else []
+    allowed = _allowed_V(c, derived, results)
+    _events(c, log, results)
+
+    def view(title, *paths):
+        flat = [x for ps in paths for x in ps]
+        if flat:
+            c.views.append((title, flat))
+
+    view("q vs q_d", sig.get(f"{LC.JOINT_STATES}/position", []), sig.get(f"{LC.REFERENCE}/position", []))
+    view("e and e_dot", sig.get(f"{LC.CONTROLLER_ERROR}/position", []), sig.get(f"{LC.CONTROLLER_ERROR}/velocity", []))
+    view("torque: commanded and applied", sig.get(f"{LC.CONTROLLER_TAU}/effort", []),
+         sig.get(f"{LC.JOINT_STATES}/effort", []))
+    x_d = sig.get(LC.unit_topic("trajectory", "X_d"), [])
+    view("p vs p_d (end effector)", p, x_d[:3])
+    view("e_x (task error)", sig.get(LC.unit_topic("controller", "e_x"), []))
+    view("V", sig.get(LC.unit_topic("controller", "V"), []), der.get("V", []), allowed)
+    view("V_dot", der.get("V_dot_closed_form", []), der.get("V_dot_numeric", []))
+    view("errors (validator)", der.get("e_max", []), der.get("self_motion", []))
+    shown = {"V", "V_dot_closed_form", "V_dot_numeric", "e_max", "self_motion"}
+    view("derived", *[v for k, v in der.items() if k not in shown])
+    return c

@@ -1,0 +1,91 @@
+"""What `mocosim view` shows, checked as data (pipeline.view_content) and read back from the .rrd
+with rerun's own reader: the estimates by parameter name against the plant's true values, the
+end-effector position from the kinematics, the events at the instants the validator reports."""
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pipeline.logreader import read_log
+from pipeline.run import run_scenario
+from pipeline.scenario import Scenario
+from pipeline.validate import validate_log
+from pipeline.view import plant_model, rrd_entities, view
+from pipeline.view_content import content, parameter_names
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _run(tmp_path, cache, scenario, *overrides):
+    sc = Scenario.load(ROOT / "scenarios" / scenario, list(overrides))
+    path, _ = run_scenario(sc, tmp_path, cache_dir=cache)
+    return read_log(path), validate_log(path)
+
+
+def test_parameter_names_follow_the_chi_layout():
+    names = parameter_names(2)
+    assert [n for _, n in names[:10]] == ["M1", "MX1", "MY1", "MZ1", "XX1", "XY1", "YY1", "XZ1", "YZ1", "ZZ1"]
+    assert [n for _, n in names[20:]] == ["Ia1", "Ia2", "Fv1", "Fv2", "Fc1", "Fc2", "Foff1", "Foff2"]
+    assert {g for g, _ in names} == {"body 1", "body 2", "drives"} and len(names) == 28
+
+
+def test_adaptive_estimates_by_name_with_the_true_values(tmp_path, cache):
+    log, report = _run(tmp_path, cache, "planar2_adaptive_slotine_li.yaml", "duration=0.2")
+    plant = plant_model(log)
+    c = content(log, report.derived, report.results, plant)
+    by_path = {s.path: s for s in c.series}
+    chi_hat = log.signals["/controller/chi_hat"].fields["data"]
+    # M2 and ZZ2 of the plant written out from pinocchio's body 2: its mass, and its inertia about
+    # the joint axis z through the joint origin (parallel axes from the centre of mass)
+    body = plant.model.inertias[2]
+    c_xy = body.lever[0] ** 2 + body.lever[1] ** 2
+    assert by_path["/parameters/body_2/M2/true"].y.tolist() == [body.mass, body.mass]
+    assert by_path["/parameters/body_2/ZZ2/true"].y[0] == pytest.approx(body.inertia[2, 2] + body.mass * c_xy, rel=1e-12)
+    assert np.array_equal(by_path["/parameters/body_2/ZZ2/estimate"].y, chi_hat[:, 19])
+    assert by_path["/parameters/body_2/ZZ2/estimate"].name == "ZZ2 estimate"
+    assert by_path["/parameters/drives/Fv1/estimate"].name == "Fv1 estimate"
+    assert np.array_equal(by_path["/parameters/drives/Fv1/estimate"].y, chi_hat[:, 22])
+    assert [t for t, _ in c.parameter_views] == ["estimates: body 1", "estimates: body 2", "estimates: drives"]
+    # the V view holds the validator's V and the largest V each step may reach
+    allowed = by_path["/derived/V_allowed"]
+    ly = next(r for r in report.results if r.check == "lyapunov_nonincreasing")
+    V = report.derived["V"][1]
+    assert np.all(allowed.y >= V[:-1]) and np.array_equal(allowed.t, report.derived["V"][0][1:])
+    assert ly.passed and np.all(V[1:] <= allowed.y)   # a passing run stays under it
+    view(log, report.derived, save=tmp_path / "a.rrd", results=report.results)
+    ents = rrd_entities(tmp_path / "a.rrd")
+    assert {"/parameters/body_2/ZZ2/true", "/parameters/body_2/ZZ2/estimate", "/derived/V_allowed", "/checks"} <= ents
+    assert not any("/chi_hat" in e for e in ents)  # shown by name, not by index
+
+
+def test_task_views_show_the_end_effector_from_the_kinematics(tmp_path, cache):
+    log, report = _run(tmp_path, cache, "panda_task_computed_torque.yaml", "duration=0.05")
+    plant = plant_model(log)
+    c = content(log, report.derived, report.results, plant)
+    views = dict(c.views)
+    assert views["p vs p_d (end effector)"] == ["/derived/p/x", "/derived/p/y", "/derived/p/z",
+                                                "/trajectory/X_d/x", "/trajectory/X_d/y", "/trajectory/X_d/z"]
+    assert views["e_x (task error)"] == [f"/controller/e_x/{a}" for a in ("x", "y", "z", "rx", "ry", "rz")]
+    q = log.signals["/joint_states"].fields["position"]
+    p = next(s for s in c.series if s.path == "/derived/p/y")
+    k = len(q) // 2
+    model, data = plant.model, plant.model.createData()
+    pin.framesForwardKinematics(model, data, q[k])
+    assert p.y[k] == pytest.approx(data.oMf[plant.ee_id].translation[1], abs=1e-12)
+
+
+def test_events_mark_the_first_violation_and_the_end_of_the_run(tmp_path, cache):
+    """20 ms of actuator latency breaks [14.22]'s error dynamics: the ERROR event sits at the
+    instant the validator reports, the WARN at the worst point, and the run's end is an event."""
+    log, report = _run(tmp_path, cache, "planar2_computed_torque.yaml", "duration=0.3", "latency.actuator=20ms")
+    c = content(log, report.derived, report.results, plant_model(log))
+    failed = next(r for r in report.results if r.check == "error_dynamics")
+    assert failed.passed is False and failed.t_first is not None
+    errors = [e for e in c.events if e.level == "ERROR"]
+    assert errors and errors[0].t == failed.t_first and errors[0].text.startswith("error_dynamics [chapter")
+    assert any(e.level == "WARN" and e.t == failed.t_worst for e in c.events)
+    assert c.events[-1].text == "run completed at t = 0.3 s" and c.events[-1].t == pytest.approx(0.3)
+    assert [e.t for e in c.events] == sorted(e.t for e in c.events)
+    skipped = [r for r in report.results if r.passed is None]
+    assert len([e for e in c.events if e.level == "DEBUG"]) == len(skipped)
