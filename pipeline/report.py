@@ -47,6 +47,7 @@ def rows(jobs, summaries) -> tuple[list[str], list[dict]]:
             v = s.get("metrics", {}).get(m, s.get(m))
             r[m] = "" if v is None else v
         r["reason"] = s.get("reason", "")
+        r["why"] = s.get("why", {})  # failing check -> its detail (report.md only)
         out.append(r)
     return header, out
 
@@ -70,11 +71,14 @@ def write_summary(batch, jobs, summaries, out_dir: Path) -> tuple[Path, Path]:
         md += _figures(batch, jobs, table, out_dir)
     except Exception as exc:  # a figure must never lose the summary
         md += [f"(figures skipped: {type(exc).__name__}: {exc})", ""]
-    md += ["| run | status | passed | failing checks |", "|---|---|---|---|"]
+    from .validate import md_cell
+
+    md += ["| run | status | passed | failing checks (why) | run end |", "|---|---|---|---|---|"]
     for r in table:
         failing = [k.split(":", 1)[1] for k, v in r.items() if k.startswith("check:") and v == "fail"]
-        md.append(f"| {r['id']} | {r['status']} | {r.get('passed', '')} | {', '.join(failing)} |")
-    from .validate import md_cell
+        why = "; ".join(f"**{c}**: {r.get('why', {}).get(c, '')}".rstrip(": ") for c in failing)
+        end = r.get("reason", "") if r["status"] != "completed" else ""
+        md.append(f"| {r['id']} | {r['status']} | {r.get('passed', '')} | {md_cell(why)} | {md_cell(end)} |")
 
     results = sweep_claims(batch, table)
     if results:
@@ -144,6 +148,35 @@ def _ct_loop(jobs, base_name: str):
     return (float(xi[0]), sc.typed.period * 1e-9) if len(xi) == 1 else None
 
 
+UNITS = {"omega": "rad/s", "mass": "kg", "Kp": "N m/rad", "Kd": "N m s/rad", "Ki": "N m/(rad s)",
+         "max_error_after_half": "rad", "worst_V_increase": "J", "rms_torque": "N m", "wall_s": "s"}
+DPI = 150
+
+
+def _is_duration(table, key) -> bool:
+    return any(isinstance(r.get(key), str) and _num(r[key]) is not None for r in table)
+
+
+def axis_label(table, key: str) -> str:
+    """A swept key or metric with its unit: durations are plotted in ms."""
+    unit = "ms" if _is_duration(table, key) else UNITS.get(key.split(".")[-1], "")
+    return f"{key} [{unit}]" if unit else key
+
+
+def _scale(ax, axis: str, values) -> None:
+    """log when the values are positive and span a decade or more, linear otherwise; symlog
+    with its linear range set by the smallest nonzero magnitude when signs mix."""
+    v = np.abs(np.asarray([x for x in values if x is not None and np.isfinite(x)], float))
+    if not len(v) or not v.max():
+        return
+    setter = ax.set_xscale if axis == "x" else ax.set_yscale
+    nonzero = v[v > 0]
+    if min(values) > 0 and v.max() / v.min() >= 10:
+        setter("log")
+    elif min(values) < 0 < max(values) or (min(values) == 0 and len(nonzero) and v.max() / nonzero.min() >= 100):
+        setter("symlog", linthresh=float(nonzero.min()))
+
+
 def _figures(batch, jobs, table, out_dir: Path) -> list[str]:
     import matplotlib
 
@@ -162,7 +195,10 @@ def _figures(batch, jobs, table, out_dir: Path) -> list[str]:
     if pair and all(k in keys for k in pair):
         fig, axes = plt.subplots(1, len(bases), figsize=(5 * len(bases), 4), squeeze=False)
         for ax, base in zip(axes[0], bases):
-            for r in (x for x in table if x["base"] == base):
+            mine = [r for r in table if r["base"] == base]
+            xs = [_num(r[pair[0]]) for r in mine if _num(r[pair[0]]) is not None]
+            ys = [_num(r[pair[1]]) for r in mine if _num(r[pair[1]]) is not None]
+            for r in mine:
                 xv, yv = _num(r[pair[0]]), _num(r[pair[1]])
                 if xv is None or yv is None:
                     continue
@@ -172,58 +208,79 @@ def _figures(batch, jobs, table, out_dir: Path) -> list[str]:
                 marker = "o" if status == "completed" else "x"
                 ax.scatter(xv, yv, c=color, marker=marker, s=80)
             ct = _ct_loop(jobs, base)  # (xi, h) of a computed-torque base, else None
-            if ct is not None and "latency" in pair[0] and pair[1] == "controller.omega":
+            if ct is not None and "latency" in pair[0] and pair[1] == "controller.omega" and ys:
                 xi, h = ct
-                xs = [_num(r[pair[0]]) for r in table if r["base"] == base and _num(r[pair[0]]) is not None]
-                oms = [_num(r[pair[1]]) for r in table if r["base"] == base and _num(r[pair[1]]) is not None]
-                om = np.linspace(max(1e-3, min(oms)), max(oms), 60)
+                om = np.geomspace(max(1e-3, min(ys)), max(ys), 60) if min(ys) > 0 else np.linspace(1e-3, max(ys), 60)
                 ax.plot([1e3 * sampled_delay_margin(w * w, 2 * xi * w, h) for w in om], om, "b--",
                         label=f"delay margin of the sampled loop (xi = {xi:g}, h = {1e3 * h:g} ms)")
-                ax.set_xlim(min(xs) - 0.05 * (max(xs) - min(xs) + 1), max(xs) + 0.05 * (max(xs) - min(xs) + 1))
                 ax.legend(fontsize=8)
-            ax.set_xlabel(pair[0] + (" [ms]" if "latency" in pair[0] or "period" in pair[0] else ""))
-            ax.set_ylabel(pair[1])
+            if xs:  # the data's range: the margin curve does not stretch the axis
+                pad = 0.05 * (max(xs) - min(xs) or 1.0)
+                ax.set_xlim(min(xs) - pad, max(xs) + pad)
+            _scale(ax, "y", ys)
+            ax.set_xlabel(axis_label(table, pair[0]))
+            ax.set_ylabel(axis_label(table, pair[1]))
             ax.set_title(f"{base}: {check or 'all checks'}\n(green pass, red fail, x ended early)", fontsize=9)
         fig.tight_layout()
-        fig.savefig(out_dir / "stability_map.png", dpi=90)
+        fig.savefig(out_dir / "stability_map.png", dpi=DPI)
         plt.close(fig)
         md += ["## Stability map", "", "![stability map](stability_map.png)", ""]
-    # 2. the metric against the first swept key
+    # 2. the metric against the first swept key: one colour map per base, ended-early runs marked
     if keys:
         k0 = keys[0]
-        fig, ax = plt.subplots(figsize=(6, 4))
+        fig, ax = plt.subplots(figsize=(6.5, 4.2))
+        maps = ["Blues", "Oranges", "Greens", "Purples", "Reds", "Greys"]
         groups = {}
         for r in table:
             other = tuple((k, r[k]) for k in keys[1:2])
             groups.setdefault((r["base"], other), []).append(r)
-        for (base, other), rs in groups.items():
-            pts = sorted((_num(r[k0]), r.get(spec.metric)) for r in rs
-                         if _num(r[k0]) is not None and r.get(spec.metric) not in ("", None))
-            if pts:
+        values, early = [], []
+        for base in bases:
+            mine = [(o, rs) for (b, o), rs in groups.items() if b == base]
+            cmap = plt.get_cmap(maps[bases.index(base) % len(maps)])
+            for i, (other, rs) in enumerate(mine):
+                pts = sorted((_num(r[k0]), float(r[spec.metric]), r["status"]) for r in rs
+                             if _num(r[k0]) is not None and r.get(spec.metric) not in ("", None))
+                if not pts:
+                    continue
                 label = base + "".join(f" {k.split('.')[-1]}={v}" for k, v in other)
-                ax.plot([p[0] for p in pts], [float(p[1]) for p in pts], "o-", label=label)
-        ax.set_xlabel(k0)
-        ax.set_ylabel(spec.metric)
-        ax.set_yscale("symlog", linthresh=1e-6)
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", color=cmap(0.45 + 0.5 * (i + 1) / len(mine)),
+                        label=label)
+                values += [p[1] for p in pts]
+                early += [(p[0], p[1]) for p in pts if p[2] != "completed"]
+        if early:
+            ax.scatter([p[0] for p in early], [p[1] for p in early], marker="x", c="black", s=90, zorder=3,
+                       label="ended early (metric up to the end)")
+        ax.set_xlabel(axis_label(table, k0))
+        ax.set_ylabel(axis_label(table, spec.metric))
+        if values:
+            _scale(ax, "y", values)
+        ax.set_title(f"{spec.metric} against {k0}", fontsize=10)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=6)
         fig.tight_layout()
-        fig.savefig(out_dir / "metric.png", dpi=90)
+        fig.savefig(out_dir / "metric.png", dpi=DPI)
         plt.close(fig)
         md += [f"## {spec.metric} against {k0}", "", "![metric](metric.png)", ""]
-    # 3. pass counts per check
+    # 3. verdicts per check, per base: pass, fail, not judged
     checks = sorted({k.split(":", 1)[1] for r in table for k in r if k.startswith("check:")})
     if checks:
-        fig, ax = plt.subplots(figsize=(max(5, len(checks)), 3.5))
-        passes = [sum(1 for r in table if r.get(f"check:{c}") == "pass") for c in checks]
-        fails = [sum(1 for r in table if r.get(f"check:{c}") == "fail") for c in checks]
+        fig, axes = plt.subplots(1, len(bases), figsize=(max(5, 0.9 * len(checks)) * len(bases), 3.8), squeeze=False)
         x = np.arange(len(checks))
-        ax.bar(x, passes, color="tab:green", label="pass")
-        ax.bar(x, fails, bottom=passes, color="tab:red", label="fail")
-        ax.set_xticks(x, checks, rotation=30, ha="right", fontsize=8)
-        ax.legend()
+        for ax, base in zip(axes[0], bases):
+            mine = [r for r in table if r["base"] == base]
+            bottom = np.zeros(len(checks))
+            for verdict, colour, label in (("pass", "tab:green", "pass"), ("fail", "tab:red", "fail"),
+                                           ("skip", "tab:gray", "not judged")):
+                n = np.array([sum(1 for r in mine if r.get(f"check:{c}") == verdict) for c in checks])
+                ax.bar(x, n, bottom=bottom, color=colour, label=label)
+                bottom += n
+            ax.set_xticks(x, checks, rotation=30, ha="right", fontsize=8)
+            ax.set_ylabel("runs")
+            ax.set_title(f"{base}: verdict of each check over {len(mine)} runs", fontsize=9)
+            ax.legend(fontsize=7)
         fig.tight_layout()
-        fig.savefig(out_dir / "checks.png", dpi=90)
+        fig.savefig(out_dir / "checks.png", dpi=DPI)
         plt.close(fig)
         md += ["## Checks", "", "![checks](checks.png)", ""]
     return md

@@ -233,3 +233,47 @@ def test_the_model_error_batch_shows_the_error_fall_with_omega(tmp_path, cache):
     assert r.exit_code == 0, r.output
     assert "holds sweep claim: max_error_after_half decreases with controller.omega" in r.output
     assert "## Sweep claims" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_figure_axes_carry_units_and_a_scale_that_shows_small_values():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pipeline.report import _scale, axis_label
+
+    table = [{"latency.actuator": "2ms", "controller.omega": 10, "period": "1ms"}]
+    assert axis_label(table, "latency.actuator") == "latency.actuator [ms]"
+    assert axis_label(table, "controller.omega") == "controller.omega [rad/s]"
+    assert axis_label(table, "max_error_after_half") == "max_error_after_half [rad]"
+    assert axis_label(table, "controller.xi") == "controller.xi"
+    fig, axes = plt.subplots(1, 4)
+    _scale(axes[0], "y", [5.8e-8, 1e-3])          # a decade or more, positive: log
+    _scale(axes[1], "y", [0.0, 5.8e-8, 1e-3])     # a zero among small values: symlog down to the smallest
+    _scale(axes[2], "y", [1.0, 2.0, 3.0])         # less than a decade: linear
+    _scale(axes[3], "x", [10, 20, 40, 80])        # omega from 10 to 80: stays linear (under a decade)
+    assert [ax.get_yscale() for ax in axes[:3]] == ["log", "symlog", "linear"] and axes[3].get_xscale() == "linear"
+    assert axes[1].yaxis.get_transform().linthresh == 5.8e-8  # 5.8e-8 is not drawn as "0"
+    plt.close(fig)
+
+
+def test_report_md_says_why_a_check_failed_and_why_a_run_ended(tmp_path):
+    """The report's table (rendered by GitHub's own renderer) carries the failing check's detail
+    and the reason a run ended early, not only their names."""
+    import cmarkgfm
+
+    from pipeline.report import write_summary
+    from pipeline.sweep import BatchFile, Job
+
+    jobs = [Job("a", Path(PD), {}, {"controller.omega": 10}), Job("b", Path(PD), {}, {"controller.omega": 20})]
+    summaries = [{"id": "a", "status": "completed", "passed": False, "checks": {"converges": "fail"},
+                  "why": {"converges": "FAIL: max |e| after 1 s = 0.02 rad | above eps"}, "metrics": {}, "reason": ""},
+                 {"id": "b", "status": "ended_early", "passed": False, "checks": {}, "metrics": {},
+                  "reason": "guard: |plant.q[2]| > 100 at t = 0.4 s"}]
+    _, md = write_summary(BatchFile.model_validate({}), jobs, summaries, tmp_path)
+    html = cmarkgfm.github_flavored_markdown_to_html(md.read_text())
+    row_a = next(r for r in html.split("<tr>") if "<td>a</td>" in r)
+    assert "<strong>converges</strong>: FAIL: max |e| after 1 s = 0.02 rad | above eps" in row_a
+    row_b = next(r for r in html.split("<tr>") if "<td>b</td>" in r)
+    assert row_b.count("<td>") == 5 and "guard: |plant.q[2]| &gt; 100 at t = 0.4 s" in row_b
