@@ -80,7 +80,15 @@ def compile_library(cache_dir: Path, source: str = "plant.cpp") -> Path:
         os.close(fd)
         cmd = [compiler, *FLAGS, *[f"-I{i}" for i in includes], str(src), "-o", tmp, f"-L{prefix / 'lib'}",
                "-lpinocchio_default", f"-Wl,-rpath,{(prefix / 'lib').resolve()}"]
+        import sys
+        import time
+
+        print(f"building the native library {src.stem} (once per version of the code; a minute or more on "
+              f"2 cores) ...", file=sys.stderr, flush=True)
+        start = time.monotonic()
         run = subprocess.run(cmd, capture_output=True, text=True)
+        print(f"{'built' if run.returncode == 0 else 'failed to build'} {src.stem} in "
+              f"{time.monotonic() - start:.0f} s", file=sys.stderr, flush=True)
         if run.returncode != 0:
             os.unlink(tmp)
             raise NativeUnavailable("compilation failed: " + (run.stderr.strip().splitlines() or ["?"])[-1][:200])

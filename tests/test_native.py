@@ -171,3 +171,25 @@ def test_native_plant_acceleration_equals_the_python_one(native_ok, cache):
         series[backend] = np.column_stack([trace.series("plant", f"ddq[{i + 1}]")[1] for i in range(2)])
     assert np.abs(series["python"] - series["native"]).max() <= 1e-9 * np.abs(series["python"]).max()
     assert np.abs(series["python"]).max() > 0.1
+
+
+def test_a_native_build_says_what_it_builds_and_how_long_it_took(tmp_path, capsys, monkeypatch):
+    """The first build takes minutes on a small machine: a line before and a line after (the
+    compiler stood in for by a stub that writes the library, so no compiler runs here)."""
+    import subprocess
+    import types
+
+    import fmus.native as native
+
+    def fake_compiler(cmd, **kw):
+        Path(cmd[cmd.index("-o") + 1]).write_bytes(b"\x7fELF")
+        return types.SimpleNamespace(returncode=0, stderr="")
+
+    monkeypatch.setattr(subprocess, "run", fake_compiler)
+    lib = native.compile_library(tmp_path, "plant.cpp")
+    assert lib.is_file() and lib.parent == tmp_path / "native"
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("building the native library plant (once per version of the code")
+    assert len(err) == 2 and err[1].startswith("built plant in ") and err[1].endswith(" s")
+    native.compile_library(tmp_path, "plant.cpp")  # cached: silent
+    assert capsys.readouterr().err == ""
