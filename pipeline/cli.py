@@ -142,7 +142,9 @@ def info(log):
 @click.option("--save", type=click.Path(dir_okay=False), callback=_out_file,
               help="Write an .rrd file instead of opening a viewer.")
 @click.option("--no-spawn", is_flag=True, help="Send to an already running viewer instead of spawning one.")
-def view(log, save, no_spawn):
+@click.option("--meshes", type=click.Choice(["visual", "collision", "none"]), default="visual", show_default=True,
+              help="The robot's geometry: what it looks like, the light collision shapes, or none.")
+def view(log, save, no_spawn, meshes):
     """Open LOG.mcap in rerun: the 3D robot, every signal, the validation's derived signals."""
     from .logreader import read_log
     from .view import view as show
@@ -157,7 +159,7 @@ def view(log, save, no_spawn):
         report = None
     try:
         show(run_log, report.derived if report else {}, save=Path(save) if save else None, spawn=not no_spawn,
-             results=report.results if report else None)
+             results=report.results if report else None, meshes=meshes)
     except ViewerError as exc:  # no display, no viewer: the user's setting (exit 2, one error style)
         raise UserError(str(exc), key="view") from None
     if save:
@@ -242,8 +244,9 @@ def validate(logs, json_file, junit_file, md_file):
 @click.option("--markdown", "md_file", type=click.Path(dir_okay=False), callback=_out_file,
               help="Write a Markdown summary (e.g. $GITHUB_STEP_SUMMARY).")
 @click.option("--rrd", "rrd_dir", type=click.Path(file_okay=False), callback=_out_dir,
-              help="Write an .rrd here for each run not as expected (to look at what failed).")
-def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir):
+              help="Write an .rrd here for each run not as expected (collision meshes: small CI artifacts).")
+@click.option("--rrd-all", is_flag=True, help="With --rrd: a recording of every run, not only the unexpected ones.")
+def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir, rrd_all):
     """Run SUITE.yaml, validate every run, exit 1 when a verdict differs from its expectation."""
     from . import gate as G
 
@@ -260,10 +263,10 @@ def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir):
         from .logreader import read_log
         from .view import view as show_rrd
 
-        for o in outcomes:  # the runs to look at: those not as expected
-            if not o.ok and o.log is not None and o.report is not None:
+        for o in outcomes:  # the runs to look at: those not as expected (or all)
+            if (rrd_all or not o.ok) and o.log is not None and o.report is not None:
                 show_rrd(read_log(o.log), o.report.derived, save=Path(rrd_dir) / f"{o.name}.rrd",
-                         results=o.report.results)
+                         results=o.report.results, meshes="collision")
     bad = [o for o in outcomes if not o.ok]
     click.echo(f"{len(outcomes) - len(bad)} of {len(outcomes)} runs as expected")
     sys.exit(1 if bad else 0)

@@ -57,13 +57,21 @@ def confined_urdf(text: bytes, roots: list[Path]) -> tuple[bytes, list[str]]:
     return ET.tostring(tree), dropped
 
 
-def visual_only(text: bytes) -> bytes:
-    """The URDF without its <collision> geometry: the viewer draws only what is seen, and each
-    recording then embeds one set of meshes instead of two."""
+MESHES = ("visual", "collision", "none")
+
+
+def geometry(text: bytes, keep: str) -> bytes:
+    """The URDF with one kind of geometry, so a recording embeds one set of meshes: `visual`
+    (what the robot looks like) or `collision` (coarse and light: the panda's visual meshes
+    are 11 MB, its collision meshes 0.14 MB), drawn as the visual."""
     tree = ET.fromstring(text)
     for link in tree.iter("link"):
-        for node in link.findall("collision"):
+        visual, collision = link.findall("visual"), link.findall("collision")
+        for node in visual + collision:
             link.remove(node)
+        for node in (visual if keep == "visual" else collision):
+            node.tag = "visual"
+            link.append(node)
     return ET.tostring(tree)
 
 

@@ -20,7 +20,7 @@ from rerun.urdf import UrdfTree
 
 from . import log_contract as LC
 from .logreader import RunLog
-from .urdf_files import confined_urdf, known_roots, package_path, visual_only
+from .urdf_files import MESHES, confined_urdf, geometry, known_roots, package_path
 from .view_content import content
 
 TIMELINE = "sim_time"
@@ -54,14 +54,14 @@ def build_recording(log: RunLog, application_id: str = "mocosim") -> rr.Recordin
     return rr.RecordingStream(application_id, recording_id=recording_id(log))
 
 
-def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict, results):
+def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict, results, meshes: str):
     plant = plant_model(log)
     urdf = log.attachments.get(LC.URDF)
-    if urdf:
+    if urdf and meshes != "none":
         # the log's URDF is data: it may name only meshes inside the installed robot packages
         roots = known_roots()
         urdf, dropped = confined_urdf(urdf, roots)
-        urdf = visual_only(urdf)
+        urdf = geometry(urdf, meshes)
         if dropped:
             import sys
             print(f"notice: {log.path}: robot.urdf names {len(dropped)} file(s) outside the robot packages; "
@@ -119,9 +119,10 @@ def _viewer_listening(port: int = VIEWER_PORT) -> bool:
 
 
 def view(log: RunLog, derived: dict | None = None, save: Path | None = None, spawn: bool = True,
-         results=None) -> None:
+         results=None, meshes: str = "visual") -> None:
     """Write an .rrd (`save`), or show the run in a spawned (or already running) viewer;
-    `derived` and `results` are the validation's signals and check results (pipeline.validate).
+    `derived` and `results` are the validation's signals and check results (pipeline.validate);
+    `meshes` is the robot's geometry: visual, collision (light) or none.
 
     Raises:
         ViewerError: no viewer could be started or reached (use `save` on a headless machine).
@@ -153,7 +154,9 @@ def view(log: RunLog, derived: dict | None = None, save: Path | None = None, spa
                               "or leave out --no-spawn, or use --save OUT.rrd")
         rec.connect_grpc()
     try:
-        _log_everything(rec, log, derived or {}, results)
+        if meshes not in MESHES:
+            raise ValueError(f"meshes must be one of {MESHES}")
+        _log_everything(rec, log, derived or {}, results, meshes)
         try:
             rec.flush(timeout_sec=30.0)
         except RuntimeError as exc:
@@ -181,6 +184,22 @@ def rrd_entities(path: Path) -> set[str]:
     for store in reader.recordings():
         for chunk in reader.stream(store=store):
             out.add(chunk.entity_path)
+    return out
+
+
+def rrd_series_names(path: Path) -> dict[str, str]:
+    """Entity path -> legend name of every named series in an .rrd (rerun's own reader)."""
+    from rerun.chunk import RrdReader
+
+    out = {}
+    reader = RrdReader(path)
+    for store in reader.recordings():
+        for chunk in reader.stream(store=store):
+            batch = chunk.to_record_batch()
+            if chunk.is_static and "SeriesLines:names" in batch.schema.names:
+                names = batch.column("SeriesLines:names").to_pylist()
+                if names and names[-1]:
+                    out[chunk.entity_path] = names[-1][0]
     return out
 
 

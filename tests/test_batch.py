@@ -266,7 +266,7 @@ def test_report_md_says_why_a_check_failed_and_why_a_run_ended(tmp_path):
     from pipeline.report import write_summary
     from pipeline.sweep import BatchFile, Job
 
-    jobs = [Job("a", Path(PD), {}, {"controller.omega": 10}), Job("b", Path(PD), {}, {"controller.omega": 20})]
+    jobs = [Job("a", Path(PD), {"controller.omega": 10}), Job("b", Path(PD), {"controller.omega": 20})]
     summaries = [{"id": "a", "status": "completed", "passed": False, "checks": {"converges": "fail"},
                   "why": {"converges": "FAIL: max |e| after 1 s = 0.02 rad | above eps"}, "metrics": {}, "reason": ""},
                  {"id": "b", "status": "ended_early", "passed": False, "checks": {}, "metrics": {},
@@ -277,3 +277,41 @@ def test_report_md_says_why_a_check_failed_and_why_a_run_ended(tmp_path):
     assert "<strong>converges</strong>: FAIL: max |e| after 1 s = 0.02 rad | above eps" in row_a
     row_b = next(r for r in html.split("<tr>") if "<td>b</td>" in r)
     assert row_b.count("<td>") == 5 and "guard: |plant.q[2]| &gt; 100 at t = 0.4 s" in row_b
+
+
+def test_every_figure_has_a_title_and_labelled_axes(tmp_path, monkeypatch):
+    """Each axes of the three figures, caught as it is saved: a title, both axis labels, units
+    where the quantity has one, and 150 dpi."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from pipeline.report import write_summary
+    from pipeline.sweep import BatchFile, Job
+
+    saved = {}
+
+    def record(fig, path, dpi=None, **kw):
+        saved[Path(path).name] = (dpi, [(ax.get_title(), ax.get_xlabel(), ax.get_ylabel()) for ax in fig.axes])
+
+    monkeypatch.setattr(Figure, "savefig", record)
+    ct = str(ROOT / "scenarios" / "panda_computed_torque.yaml")
+    jobs, summaries = [], []
+    for k, (lat, om) in enumerate([(lat, om) for lat in ("0ms", "5ms") for om in (10, 40)]):
+        jobs.append(Job(f"r{k}", Path(ct if k % 2 else PD), {"latency.actuator": lat, "controller.omega": om}))
+        summaries.append({"id": f"r{k}", "status": "ended_early" if k == 3 else "completed", "passed": k == 0,
+                          "checks": {"converges": "pass" if k == 0 else "fail", "vdot_bound": "skip"},
+                          "metrics": {"max_error_after_half": 10.0 ** -(k + 3)}, "reason": ""})
+    batch = BatchFile.model_validate({"report": {"map": ["latency.actuator", "controller.omega"],
+                                                 "check": "converges", "metric": "max_error_after_half"}})
+    write_summary(batch, jobs, summaries, tmp_path)
+    assert set(saved) == {"stability_map.png", "metric.png", "checks.png"}
+    for name, (dpi, axes) in saved.items():
+        assert dpi == 150 and axes, name
+        for title, xlabel, ylabel in axes:
+            assert title and xlabel or name == "checks.png", (name, title, xlabel)
+            assert title and ylabel, (name, title, ylabel)
+    assert saved["stability_map.png"][1][0][1:] == ("latency.actuator [ms]", "controller.omega [rad/s]")
+    assert saved["metric.png"][1][0][2] == "max_error_after_half [rad]"
+    assert len(saved["checks.png"][1]) == 2 and saved["checks.png"][1][0][2] == "runs"  # one panel per base

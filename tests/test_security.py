@@ -461,7 +461,7 @@ def test_a_gate_entry_name_cannot_leave_the_output_folder(tmp_path, cache):
                                                "name": "../../escaped", "set": {"duration": 0.01},
                                                "expect": {"converges": "skip"}}]}))
     out = tmp_path / "o"
-    code, text = _cli(["gate", str(suite), "-o", str(out), "--rrd", str(out / "rrd")], env={"MOCOSIM_CACHE": str(cache)})
+    code, text = _cli(["gate", str(suite), "-o", str(out), "--rrd", str(out / "rrd"), "--rrd-all"], env={"MOCOSIM_CACHE": str(cache)})
     assert code in (0, 1) and "Traceback" not in text, text
     assert (out / "escaped.mcap").is_file() and (out / "rrd" / "escaped.rrd").is_file()
     assert not (tmp_path.parent / "escaped.mcap").exists() and not (tmp_path / "escaped.mcap").exists()

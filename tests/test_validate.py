@@ -188,9 +188,10 @@ def test_gate_detects_a_wrong_expectation(tmp_path, cache):
     assert [o.ok for o in out] == [True, True, False]
     assert out[2].mismatches[0].startswith("lyapunov_nonincreasing: expected fail, got pass")
     r = CliRunner().invoke(main, ["gate", str(suite), "-o", str(tmp_path / "g"), "-j", "2", "--junit",
-                                  str(tmp_path / "g.xml"), "--markdown", str(tmp_path / "g.md")],
-                           env={"MOCOSIM_CACHE": str(cache)})
+                                  str(tmp_path / "g.xml"), "--markdown", str(tmp_path / "g.md"),
+                                  "--rrd", str(tmp_path / "rrd")], env={"MOCOSIM_CACHE": str(cache)})
     assert r.exit_code == 1 and "2 of 3 runs as expected" in r.output
+    assert sorted(p.name for p in (tmp_path / "rrd").iterdir()) == ["wrong.rrd"]  # only what to look at
     check_junit(tmp_path / "g.xml", failures={("mocosim.gate.wrong", "lyapunov_nonincreasing (expect fail)")})
     root = ET.parse(tmp_path / "g.xml").getroot()
     fail = root.find(".//failure")
@@ -203,9 +204,10 @@ def test_gate_detects_a_wrong_expectation(tmp_path, cache):
     doc = yaml.safe_load(suite.read_text())
     doc["runs"] = doc["runs"][:2]
     suite.write_text(yaml.safe_dump(doc))
-    r = CliRunner().invoke(main, ["gate", str(suite), "-o", str(tmp_path / "g2"), "--junit", str(tmp_path / "g2.xml")],
-                           env={"MOCOSIM_CACHE": str(cache)})
+    r = CliRunner().invoke(main, ["gate", str(suite), "-o", str(tmp_path / "g2"), "--junit", str(tmp_path / "g2.xml"),
+                                  "--rrd", str(tmp_path / "rrd2"), "--rrd-all"], env={"MOCOSIM_CACHE": str(cache)})
     assert r.exit_code == 0, r.output
+    assert len(list((tmp_path / "rrd2").glob("*.rrd"))) == 2
     assert check_junit(tmp_path / "g2.xml", failures=set()) == set()
 
 

@@ -89,3 +89,47 @@ def test_events_mark_the_first_violation_and_the_end_of_the_run(tmp_path, cache)
     assert [e.t for e in c.events] == sorted(e.t for e in c.events)
     skipped = [r for r in report.results if r.passed is None]
     assert len([e for e in c.events if e.level == "DEBUG"]) == len(skipped)
+
+
+def test_every_series_of_a_view_is_named_and_a_joint_keeps_its_colour(tmp_path, cache):
+    from pipeline.view import rrd_series_names
+
+    log, report = _run(tmp_path, cache, "planar2_adaptive_slotine_li.yaml", "duration=0.05")
+    view(log, report.derived, save=tmp_path / "r.rrd", results=report.results)
+    names = rrd_series_names(tmp_path / "r.rrd")
+    c = content(log, report.derived, report.results, plant_model(log))
+    for title, paths in c.views + c.parameter_views:
+        for path in paths:
+            if path.endswith("/**"):  # every series under it
+                under = [s.path for s in c.series if s.path.startswith(path[:-2])]
+                assert under and all(names.get(p) for p in under), (title, path)
+            else:
+                assert names.get(path), (title, path)
+    assert names["/joint_states/position/joint2"] == "q joint2" and names["/reference/position/joint2"] == "q_d joint2"
+    colour = {s.path: s.color for s in c.series}
+    for joint in ("joint1", "joint2"):  # one hue per joint across views; the reference translucent
+        rgb = {colour[f"{t}/{joint}"][:3] for t in ("/joint_states/position", "/reference/position",
+                                                    "/controller/error/position", "/controller/tau/effort")}
+        assert len(rgb) == 1
+        assert colour[f"/reference/position/{joint}"][3] < colour[f"/joint_states/position/{joint}"][3] == 255
+    assert colour["/joint_states/position/joint1"][:3] != colour["/joint_states/position/joint2"][:3]
+
+
+def test_one_kind_of_geometry_and_a_light_recording_with_the_collision_shapes(tmp_path, cache):
+    import xml.etree.ElementTree as ET
+
+    from pipeline.urdf_files import geometry
+
+    log, report = _run(tmp_path, cache, "panda_pd_gravity.yaml", "duration=0.5")
+    urdf = log.attachments["robot.urdf"]
+    for keep, suffix in (("visual", ".dae"), ("collision", ".stl")):
+        tree = ET.fromstring(geometry(urdf, keep))
+        assert not tree.findall(".//collision")
+        files = [m.get("filename") for m in tree.iter("mesh")]
+        assert files and all(f.endswith(suffix) for f in files)
+    sizes = {}
+    for meshes in ("visual", "collision", "none"):
+        view(log, report.derived, save=tmp_path / f"{meshes}.rrd", results=report.results, meshes=meshes)
+        sizes[meshes] = (tmp_path / f"{meshes}.rrd").stat().st_size
+    assert sizes["collision"] - sizes["none"] <= 2_000_000 < sizes["visual"] - sizes["none"]
+    assert any("/collision" not in e and "geometr" in e for e in rrd_entities(tmp_path / "collision.rrd"))
