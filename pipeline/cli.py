@@ -81,7 +81,7 @@ def main():
     """Robot motion-control laws as FMI co-simulation units: run, record, validate, view."""
 
 
-@main.command()
+@main.command(short_help="Run a scenario and record its log.")
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("-o", "--out", "out_dir", default="logs", show_default=True, callback=_out_dir,
               help="Directory for the log.")
@@ -127,7 +127,7 @@ def run(scenario, out_dir, overrides, checkpoint_every, resume_file):
     sys.exit(exit_code(result))
 
 
-@main.command()
+@main.command(short_help="Describe a log: run, channels, scenario, files.")
 @click.argument("log", type=click.Path(dir_okay=False))
 def info(log):
     """Duration, channels and message counts, the scenario, complete or truncated."""
@@ -137,7 +137,7 @@ def info(log):
     click.echo(describe(read_log(log, allow_corrupt=True)))
 
 
-@main.command()
+@main.command(short_help="Show a log in rerun (or write an .rrd).")
 @click.argument("log", type=click.Path(dir_okay=False))
 @click.option("--save", type=click.Path(dir_okay=False), callback=_out_file,
               help="Write an .rrd file instead of opening a viewer.")
@@ -166,7 +166,7 @@ def view(log, save, no_spawn, meshes):
         click.echo(save)
 
 
-@main.command()
+@main.command(short_help="Re-run a log's scenario; compare bit for bit.")
 @click.argument("log", type=click.Path(dir_okay=False))
 @click.option("-o", "--out", "out_dir", default=None, callback=_out_dir,
               help="Directory for the new log (default: a temporary one).")
@@ -205,7 +205,7 @@ def _logs_of(paths) -> list[Path]:
     return out
 
 
-@main.command()
+@main.command(short_help="Check the chapter's claims on logs.")
 @click.argument("logs", nargs=-1, required=True, type=click.Path())
 @click.option("--json", "json_file", type=click.Path(dir_okay=False), callback=_out_file,
               help="Write the report as JSON.")
@@ -232,7 +232,7 @@ def validate(logs, json_file, junit_file, md_file):
     sys.exit(1 if failed else 0)
 
 
-@main.command()
+@main.command(short_help="Run a suite; fail on unexpected verdicts.")
 @click.argument("suite", type=click.Path(dir_okay=False))
 @click.option("-o", "--out", "out_dir", default="logs/gate", show_default=True, callback=_out_dir,
               help="Directory for the logs.")
@@ -272,7 +272,7 @@ def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir, rrd_all):
     sys.exit(1 if bad else 0)
 
 
-@main.command()
+@main.command(short_help="Find where a claim flips along a key.")
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("--vary", "key", required=True, metavar="KEY",
               help="The scalar scenario key to vary, e.g. latency.actuator, controller.omega, period.")
@@ -303,7 +303,7 @@ def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir):
         click.echo("predicted: no analytic prediction for this law and key")
 
 
-@main.command()
+@main.command(short_help="Run a sweep in parallel; summary and figures.")
 @click.argument("batch_file", type=click.Path(dir_okay=False))
 @click.option("-j", "--jobs", "n_jobs", default=1, show_default=True, type=click.IntRange(1, 256),
               help="Runs in parallel (worker processes, or LocalCluster workers).")
@@ -343,9 +343,10 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
     sys.exit(1 if bad or len(summaries) < len(jobs) or not all(ok for _, ok, _ in claims) else 0)
 
 
-@main.command()
+@main.command(short_help="Export a scenario's system as SSP or OSP.")
 @click.argument("scenario", type=click.Path(dir_okay=False))
-@click.option("--format", "fmt", type=click.Choice(["ssp", "osp"]), required=True)
+@click.option("--format", "fmt", type=click.Choice(["ssp", "osp"]), required=True,
+              help="ssp: an SSP 1.0 package; osp: an OpenSimulationPlatform configuration (libcosim).")
 @click.option("-o", "--out", "out_dir", required=True, callback=_out_dir,
               help="Directory for the package or the config and FMUs.")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario key.")
@@ -360,7 +361,7 @@ def export(scenario, fmt, out_dir, overrides):
     click.echo(str(path))
 
 
-@main.command(name="list")
+@main.command(name="list", short_help="List robots, laws and trajectories.")
 def list_cmd():
     """The built-in robots, laws and trajectories."""
     from controllers.registry import LAWS, PLANTS, TRAJECTORIES

@@ -227,3 +227,23 @@ def test_cli_conventions(tmp_path, cache, monkeypatch):
     assert r.exit_code == 0 and "bit-identical" in r.output and list((tmp_path / "tmp").iterdir()) == []
     r = CliRunner().invoke(main, ["run", str(SCEN / "planar2_computed_torque.yaml"), "--set", "plant.q0.9=1"])
     assert r.exit_code == 2 and r.output.startswith("error: --set plant.q0.9: ")
+
+
+def test_help_texts_are_whole_and_every_option_is_explained():
+    """`mocosim -h` lists each command with its whole one-line help (click cuts a long one with
+    '...'); every option of every command has a help text; completion is in the README."""
+    import click
+    from click.testing import CliRunner
+
+    from pipeline.cli import main
+
+    out = CliRunner().invoke(main, ["-h"]).output
+    listed = out[out.index("Commands:"):].splitlines()[1:]
+    assert len(listed) == len(main.commands)
+    for line in listed:
+        assert line.strip() and not line.rstrip().endswith("..."), line
+    for name, cmd in main.commands.items():
+        for p in cmd.params:
+            if isinstance(p, click.Option) and p.name != "help":
+                assert p.help, (name, p.name)
+    assert '_MOCOSIM_COMPLETE=bash_source mocosim' in (ROOT / "README.md").read_text()
