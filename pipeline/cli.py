@@ -118,7 +118,8 @@ def run(scenario, out_dir, overrides, checkpoint_every, resume_file):
     steps = result.steps - (int(resume["k"]) if resume else 0)  # the steps this run made
     if result.completed:
         click.echo(f"completed {steps} steps in {result.wall_s:.2f} s "
-                   f"({steps / max(result.wall_s, 1e-9):.0f} steps/s)", err=True)
+                   f"({steps / max(result.wall_s, 1e-9):.0f} steps/s)" + (f": {result.reason}" if result.reason else ""),
+                   err=True)
     else:
         click.echo(f"{result.status} at t = {result.t_end_ns / 1e9:.6g} s: {result.reason}", err=True)
     click.echo(str(path))  # the only line on stdout: LOG=$(mocosim run ...)

@@ -21,6 +21,15 @@ class UserError(MocosimError):
         super().__init__(f"{where}: {message}" if where else message)
 
 
+class StopRequested(MocosimError):
+    """A unit asked to end the simulation (FMI 3 terminateSimulation, FMI 2 fmi2Discard with
+    fmi2Terminated): the run ends as completed at `t_ns`, the last instant every unit reached."""
+
+    def __init__(self, unit: str, t_ns: int, detail: str):
+        self.unit, self.t_ns = unit, t_ns
+        super().__init__(f"unit {unit!r} asked to end the simulation at t = {t_ns * 1e-9:.9g} s ({detail})")
+
+
 class RunError(MocosimError):
     """A fault inside a run (FMU error status, exception, non-finite output, divergence)."""
 

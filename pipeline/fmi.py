@@ -21,7 +21,7 @@ import fmpy
 from fmpy import fmi2, fmi3
 from fmpy.fmi1 import FMICallException
 
-from .errors import RunError, UserError
+from .errors import RunError, StopRequested, UserError
 
 
 @dataclass(frozen=True)
@@ -176,6 +176,7 @@ class FmuInstance:
         self._logger_refs = None
         self.given: dict[tuple[int, int], float] = {}  # (vr, element) -> the value set at instantiation
         self.failed = False  # an FMI call returned error/fatal: the instance may only be dropped
+        self.stop_request = ""  # why the unit asked to end the simulation (FMI 3 terminateSimulation)
 
     # ---- error funnel --------------------------------------------------------------
     def _call(self, what: str, fn, *args, t_ns=None, variable=None):
@@ -358,16 +359,31 @@ class FmuInstance:
         return functools.partial(raw, self.fmu.component, buf[0], buf[3], buf[1])
 
     def bind_step(self):
-        """step(t [s], h [s], 1) -> FMI status: the doStep call with the instance bound."""
+        """step(t [s], h [s], 1) -> FMI status: the doStep call with the instance bound. An FMI 3
+        unit that sets terminateSimulation completes the step and sets `stop_request`."""
         if self.v3:
             def step(t, h, _):
-                self._call("doStep", self.fmu.doStep, t, h)
+                self._step3(t, h)
                 return 0
             return step
         return functools.partial(self._step_raw, self.fmu.component)
 
+    def _step3(self, t, h):
+        _, terminate, early, last = self._call("doStep", self.fmu.doStep, t, h, t_ns=round(t * 1e9))
+        if early:  # instantiated with earlyReturnAllowed = false: the FMU broke the contract
+            self.failed = True
+            raise RunError(f"doStep returned early at t = {last:.9g} s, which it was not allowed to",
+                           unit=self.name, t_ns=round(t * 1e9))
+        if terminate:
+            self.stop_request = f"terminateSimulation after its step to t = {t + h:.9g} s"
+
     def check(self, status, what, t_ns):
-        """A RunError for an error or fatal status (warnings pass)."""
+        """A RunError for an error or fatal status (warnings pass); StopRequested when an FMI 2
+        doStep is discarded because the FMU has terminated (fmi2Terminated)."""
+        if status == 2 and what == "doStep" and not self.v3 and self._terminated():
+            reached = self._last_successful_time()
+            raise StopRequested(self.name, t_ns, "fmi2Discard and fmi2Terminated" +
+                                ("" if reached is None else f"; it computed up to t = {reached:.9g} s"))
         if status > 1:  # error, fatal (discard and pending are not used by co-simulation here)
             self.failed = True
             last = f" ({self.messages[-1]})" if self.messages else ""
@@ -396,10 +412,22 @@ class FmuInstance:
                 if st:
                     self.check(st, "fmi2SetReal", t_ns)
 
+    def _terminated(self) -> bool:
+        try:
+            return bool(self.fmu.getBooleanStatus(fmi2.fmi2Terminated))
+        except Exception:  # an FMU without status queries has not terminated
+            return False
+
+    def _last_successful_time(self) -> float | None:
+        try:
+            return float(self.fmu.getRealStatus(fmi2.fmi2LastSuccessfulTime))
+        except Exception:
+            return None
+
     def do_step(self, t_ns: int, h_ns: int):
         t, h = t_ns * 1e-9, h_ns * 1e-9
         if self.v3:
-            self._call("doStep", self.fmu.doStep, t, h, t_ns=t_ns)
+            self._step3(t, h)
         else:
             st = self._step_raw(self.fmu.component, t, h, fmi2.fmi2True)
             if st:

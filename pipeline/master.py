@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RunError, UserError, did_you_mean, excerpt
+from .errors import RunError, StopRequested, UserError, did_you_mean, excerpt
 from .fmi import FmuDescription, FmuInstance, extract_cached, get_state, read_description, set_state
 from .system import System
 
@@ -471,17 +471,18 @@ class Master:
                                        np.zeros(len(names)), self.units[i].name))
             steppers = [(i, inst, periods[i], set_bufs[i], setters[i], inst.bind_step(), periods[i] * 1e-9,
                          self.may_cut[i], bool(self.delayed_into[i])) for i, inst in enumerate(insts)]
+            ending = False  # a unit asked to end the simulation at the next instant
             for k in range(k0, K + 1):
                 t = t0 + k * h
                 self.t_ns = t
-                if every and k > k0 and k % every == 0 and k < K:
+                if every and k > k0 and k % every == 0 and k < K and not ending:
                     self.checkpoint(k, t, insts, set_bufs)
                 if not single_rate:
                     active = [(t - t0) % p == 0 for p in periods]
                 self._evaluate(t, active, set_bufs, guards)
                 for obs in observers:
                     obs.on_instant(t)
-                if k == K:
+                if k == K or ending:
                     break
                 unsent, dirty = self._unsent, self._dirty
                 for i, inst, H, set_buf, set_call, step, Hs, may_cut, delayed in steppers:
@@ -499,10 +500,17 @@ class Master:
                             inst.check(st, "doStep", t)
                 result.steps = k + 1
                 result.t_end_ns = t + h
+                asked = [(inst.name, inst.stop_request) for inst in insts if inst.stop_request]
+                if asked:  # every unit has made this step: its outputs are read and observed, then the end
+                    ending = True
+                    result.reason = f"unit {asked[0][0]!r} asked to end the simulation ({asked[0][1]})"
+                    result.unit = asked[0][0]
                 if stop[0]:
                     raise KeyboardInterrupt
                 if self.wall_limit_s is not None and time.perf_counter() - wall0 > self.wall_limit_s:
                     raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t + h)
+        except StopRequested as exc:  # completed, at the last instant every unit reached
+            result.reason, result.unit, result.t_end_ns = str(exc), exc.unit, self.t_ns
         except RunError as exc:
             result.status, result.reason = "ended_early", str(exc)
             result.unit, result.variable = exc.unit, exc.variable

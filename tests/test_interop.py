@@ -14,7 +14,7 @@ from fmus.slave import build_block_fmu
 from pipeline.cli import main
 from pipeline.fmi import validate
 from pipeline.logreader import read_log
-from pipeline.master import Master
+from pipeline.master import Master, exit_code
 from pipeline.system import Connection, System, Unit
 from test_master import MS, Trace
 
@@ -227,3 +227,49 @@ def test_the_fmi3_double_is_as_strict_as_the_standard(c_fmu3, cache, tmp_path):
     inst.do_step(0, MS)
     with pytest.raises(RunError, match=r"doStep returned error \(fmi3DoStep: currentCommunicationPoint is not the FMU's time\)"):
         inst.do_step(5 * MS, MS)                  # time must be consistent with the FMU's clock
+
+
+def test_an_fmi2_fmu_that_asks_to_stop_ends_the_run_as_completed(c_fmu, cache, tmp_path):
+    """fmi2Discard with fmi2Terminated (the FMU reached its t_stop): the run is completed at the
+    last instant every unit reached, with the reason; up to there it equals fmpy.simulate_fmu,
+    which stops at the same time. A t_stop between two instants: the FMU computed up to it,
+    the run ends at the instant before (said in the reason)."""
+    import fmpy
+
+    start = {"k": 3.0, "x0": 0.5, "u": 2.0, "t_stop": 0.05}
+    ref = fmpy.simulate_fmu(str(c_fmu), stop_time=0.1, step_size=1e-3, output_interval=1e-3,
+                            start_values=start, output=["y"])
+    trace = Trace()
+    r = Master(System(MS, 100 * MS, (Unit("d", c_fmu, start),), (), ("d.y",)), cache).run([trace])
+    assert r.status == "completed" and (r.t_end_ns, r.steps, r.unit) == (50 * MS, 50, "d")
+    assert r.reason.startswith("unit 'd' asked to end the simulation at t = 0.05 s (fmi2Discard and fmi2Terminated")
+    assert exit_code(r) == 0
+    t, y = trace.series("d", "y")
+    assert t[-1] == 50 * MS and len(t) == 51
+    rt, idx = np.unique(np.round(ref["time"], 12), return_index=True)  # fmpy samples its last time twice
+    assert rt[-1] == pytest.approx(0.05, abs=1e-12) and np.array_equal(np.round(t * 1e-9, 12), rt)
+    assert np.abs(y - ref["y"][idx]).max() <= 1e-12
+    r = Master(System(MS, 100 * MS, (Unit("d", c_fmu, {**start, "t_stop": 0.0505}),), (), ("d.y",)), cache).run()
+    assert (r.status, r.t_end_ns, r.steps) == ("completed", 50 * MS, 50)
+    assert "it computed up to t = 0.0505 s" in r.reason
+
+
+def test_an_fmi3_fmu_that_sets_terminate_simulation_ends_the_run_after_its_step(c_fmu3, c_fmu, cache):
+    """terminateSimulation after the step to t_stop: every unit finishes that step, the outputs at
+    t_stop are recorded, and the run is completed there, as fmpy.simulate_fmu does for one FMU."""
+    import fmpy
+
+    start = {"k": 3.0, "x0": [0.5, -1.0], "u": [2.0, 1.0], "t_stop": 0.03}
+    ref = fmpy.simulate_fmu(str(c_fmu3), stop_time=0.1, step_size=1e-3, output_interval=1e-3,
+                            start_values=start, output=["y"])
+    trace = Trace()
+    us = (Unit("a", c_fmu3, start), Unit("b", c_fmu, {"k": 1.0}))
+    r = Master(System(MS, 100 * MS, us, (Connection("a.y[1]", "b.u"),), ("a.y", "b.y")), cache).run([trace])
+    assert r.status == "completed" and (r.t_end_ns, r.steps, r.unit) == (30 * MS, 30, "a")
+    assert r.reason == "unit 'a' asked to end the simulation (terminateSimulation after its step to t = 0.03 s)"
+    t, y1 = trace.series("a", "y[1]")
+    assert t[-1] == 30 * MS and len(t) == 31
+    assert np.array_equal(np.round(t * 1e-9, 12), np.round(ref["time"], 12))
+    assert np.abs(y1 - np.array([row[0] for row in ref["y"]])).max() <= 1e-12
+    tb, yb = trace.series("b", "y")
+    assert tb[-1] == 30 * MS and yb[-1] > 0  # b made the last step too

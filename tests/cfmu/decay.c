@@ -2,7 +2,8 @@
    exactly over any step (so split steps give the same answer). Variables (value references):
    0 k (Real, tunable parameter), 1 u (Real input), 2 y (Real output, no feedthrough),
    3 x0 (Real parameter), 4 n (Integer output: steps taken), 5 hold (Boolean parameter: u ignored),
-   6 label (String parameter).
+   6 label (String parameter), 7 t_stop (Real parameter: the FMU asks to stop there: the step
+   that would pass it ends at t_stop with fmi2Discard, and fmi2Terminated reads true).
    As strict as the standard asks of an FMU: the instantiation token (GUID) and the callbacks are
    checked, the call sequence is enforced (Instantiated -> InitializationMode -> StepMode ->
    Terminated), x0 is fixed once initialised, doStep only at the FMU's own time, and every
@@ -14,7 +15,7 @@
 
 enum { Instantiated, InitializationMode, StepMode, Terminated };
 typedef struct {
-    double k, u, x, x0, t; int n, hold; char label[64];
+    double k, u, x, x0, t, t_stop; int n, hold, terminated; char label[64];
     int state; const fmi2CallbackFunctions* cb; char name[64];
 } Model;
 
@@ -37,7 +38,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     }
     Model* m = calloc(1, sizeof(Model));
     if (!m) return NULL;
-    m->k = 1.0; m->u = 1.0; m->x0 = 0.0;
+    m->k = 1.0; m->u = 1.0; m->x0 = 0.0; m->t_stop = 1e300;
     strcpy(m->label, "none");
     m->cb = cb; m->state = Instantiated;
     strncpy(m->name, name ? name : "", 63);
@@ -75,6 +76,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
             case 1: v[i] = m->u; break;
             case 2: v[i] = m->x; break;
             case 3: v[i] = m->x0; break;
+            case 7: v[i] = m->t_stop; break;
             default: return fmi2Error;
         }
     }
@@ -89,6 +91,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
             case 1: m->u = v[i]; break;
             case 3: REQUIRE(m, m->state != StepMode, "fmi2SetReal: x0 is fixed after initialisation");
                     m->x0 = v[i]; break;
+            case 7: REQUIRE(m, m->state != StepMode, "fmi2SetReal: t_stop is fixed after initialisation");
+                    m->t_stop = v[i]; break;
             default: return fmi2Error;
         }
     }
@@ -125,12 +129,31 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     REQUIRE(m, m->state == StepMode, "Illegal call sequence: fmi2DoStep outside Step Mode");
     REQUIRE(m, fabs(t - m->t) <= 1e-9 * fmax(1.0, fabs(t)), "fmi2DoStep: currentCommunicationPoint is not the FMU's time");
     REQUIRE(m, h > 0, "fmi2DoStep: communicationStepSize must be > 0");
+    REQUIRE(m, !m->terminated, "Illegal call sequence: fmi2DoStep after the FMU asked to terminate");
+    int stop = t + h > m->t_stop + 1e-12;
+    if (stop) h = fmax(m->t_stop - t, 0.0);  /* as far as the FMU goes */
     double u = m->hold ? 0.0 : m->u;
     if (m->k != 0.0) m->x = u / m->k + (m->x - u / m->k) * exp(-m->k * h);
     else m->x += u * h;
     m->t = t + h;
+    if (stop) {
+        m->terminated = 1;
+        if (m->cb && m->cb->logger)
+            m->cb->logger(m->cb->componentEnvironment, m->name, fmi2Discard, "logStatusDiscard", "reached t_stop");
+        return fmi2Discard;
+    }
     m->n += 1;
     return fmi2OK;
+}
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* v) {
+    Model* m = c;
+    REQUIRE(m, s == fmi2Terminated, "fmi2GetBooleanStatus: only fmi2Terminated");
+    *v = m->terminated; return fmi2OK;
+}
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* v) {
+    Model* m = c;
+    REQUIRE(m, s == fmi2LastSuccessfulTime, "fmi2GetRealStatus: only fmi2LastSuccessfulTime");
+    *v = m->t; return fmi2OK;
 }
 
 #define UNSUPPORTED(name, ...) fmi2Status name(__VA_ARGS__) { return fmi2Error; }
@@ -158,7 +181,5 @@ UNSUPPORTED(fmi2GetRealOutputDerivatives, fmi2Component c, const fmi2ValueRefere
             const fmi2Integer o[], fmi2Real v[])
 UNSUPPORTED(fmi2CancelStep, fmi2Component c)
 UNSUPPORTED(fmi2GetStatus, fmi2Component c, const fmi2StatusKind s, fmi2Status* v)
-UNSUPPORTED(fmi2GetRealStatus, fmi2Component c, const fmi2StatusKind s, fmi2Real* v)
 UNSUPPORTED(fmi2GetIntegerStatus, fmi2Component c, const fmi2StatusKind s, fmi2Integer* v)
-UNSUPPORTED(fmi2GetBooleanStatus, fmi2Component c, const fmi2StatusKind s, fmi2Boolean* v)
 UNSUPPORTED(fmi2GetStringStatus, fmi2Component c, const fmi2StatusKind s, fmi2String* v)

@@ -2,7 +2,8 @@
    x' = -k x + u (x, u in R^2), y = x, integrated exactly over any step. Value references:
    0 k (Float64 tunable parameter), 1 u[2] (input), 2 y[2] (output, no feedthrough),
    3 x0[2] (parameter), 4 n (Int32 output: steps), 5 hold (Boolean parameter), 6 label (String),
-   7 time (independent). Declared here without fmi3Functions.h: the unused entry points are
+   7 time (independent), 8 t_stop (Float64 parameter: the step that reaches it is done, and
+   doStep sets terminateSimulation; no doStep after that). Declared here without fmi3Functions.h: the unused entry points are
    stubs that return fmi3Error (the loader needs every symbol).
    As strict as the standard's reference FMUs: no Event Mode (instantiation with eventModeUsed
    fails), the call sequence is enforced (Instantiated -> InitializationMode -> StepMode ->
@@ -27,7 +28,7 @@ typedef void (*fmi3LogMessageCallback)(void* env, fmi3Status status, fmi3String 
 enum { Instantiated, InitializationMode, StepMode, Terminated };
 
 typedef struct {
-    double k, u[2], x[2], x0[2], t; int32_t n; bool hold; char label[64];
+    double k, u[2], x[2], x0[2], t, t_stop; int32_t n; bool hold, terminated; char label[64];
     int state; void* env; fmi3LogMessageCallback logger;
 } Model;
 
@@ -52,7 +53,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
         return NULL;
     }
     Model* m = calloc(1, sizeof(Model));
-    m->k = 1.0; m->u[0] = m->u[1] = 1.0;
+    m->k = 1.0; m->u[0] = m->u[1] = 1.0; m->t_stop = 1e300;
     strcpy(m->label, "none");
     m->state = Instantiated; m->env = env; m->logger = log;
     return m;
@@ -83,6 +84,7 @@ static double* slot(Model* m, fmi3ValueReference vr, size_t* n) {
         case 2: *n = 2; return m->x;
         case 3: *n = 2; return m->x0;
         case 7: *n = 1; return &m->t;
+        case 8: *n = 1; return &m->t_stop;
         default: return NULL;
     }
 }
@@ -102,7 +104,8 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     for (size_t i = 0; i < nvr; i++) {
         size_t n; double* p = slot(c, vr[i], &n);
         if (!p || vr[i] == 2 || vr[i] == 7 || k + n > nv) return refuse(m, "fmi3SetFloat64: not settable");
-        REQUIRE(m, vr[i] != 3 || m->state != StepMode, "fmi3SetFloat64: x0 is fixed after initialisation");
+        REQUIRE(m, (vr[i] != 3 && vr[i] != 8) || m->state != StepMode,
+                "fmi3SetFloat64: x0 and t_stop are fixed after initialisation");
         for (size_t j = 0; j < n; j++) p[j] = v[k++];
     }
     return k == nv ? fmi3OK : fmi3Error;
@@ -133,12 +136,14 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     REQUIRE(m, m->state == StepMode, "Illegal call sequence: fmi3DoStep outside Step Mode");
     REQUIRE(m, fabs(t - m->t) <= 1e-9 * fmax(1.0, fabs(t)), "fmi3DoStep: currentCommunicationPoint is not the FMU's time");
     REQUIRE(m, h > 0, "fmi3DoStep: communicationStepSize must be > 0");
+    REQUIRE(m, !m->terminated, "Illegal call sequence: fmi3DoStep after terminateSimulation");
     for (int j = 0; j < 2; j++) {
         double u = m->hold ? 0.0 : m->u[j];
         m->x[j] = u / m->k + (m->x[j] - u / m->k) * exp(-m->k * h);
     }
     m->t = t + h; m->n += 1;
-    *event = false; *terminate = false; *early = false; *last = t + h;
+    m->terminated = t + h >= m->t_stop - 1e-12;
+    *event = false; *terminate = m->terminated; *early = false; *last = t + h;
     return fmi3OK;
 }
 

@@ -11,6 +11,7 @@
     <ScalarVariable name="n" valueReference="4" causality="output" variability="discrete" initial="exact"><Integer start="0"/></ScalarVariable>
     <ScalarVariable name="hold" valueReference="5" causality="parameter" variability="fixed" initial="exact"><Boolean start="false"/></ScalarVariable>
     <ScalarVariable name="label" valueReference="6" causality="parameter" variability="fixed" initial="exact"><String start="none"/></ScalarVariable>
+    <ScalarVariable name="t_stop" valueReference="7" causality="parameter" variability="fixed" initial="exact"><Real start="1e300"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

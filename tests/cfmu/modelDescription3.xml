@@ -11,6 +11,7 @@
     <Int32 name="n" valueReference="4" causality="output" variability="discrete" initial="exact" start="0"/>
     <Boolean name="hold" valueReference="5" causality="parameter" variability="fixed" start="false"/>
     <String name="label" valueReference="6" causality="parameter" variability="fixed"><Start value="none"/></String>
+    <Float64 name="t_stop" valueReference="8" causality="parameter" variability="fixed" start="1e300"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="2" dependencies=""/>
