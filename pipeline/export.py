@@ -16,38 +16,25 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-import numpy as np
-
 from .errors import UserError
 from .fmi import read_description
-from .master import _expand
+from .plan import element_connections, start_values
 from .system import System
 
 
 def _elements(system: System):
-    """(unit descriptions, initial values per unit [(name, type, value)], element connections)."""
+    """(unit descriptions, initial values per unit [(name, type, value)], element connections),
+    from the same plan as the master's: every value typed and sized, every connection checked."""
     descs = {u.name: read_description(u.fmu) for u in system.units}
-    values = {}
-    for u in system.units:
-        d = descs[u.name]
-        out = []
-        for name, value in u.values.items():
-            names = _expand(d, u.name, name, f"units.{u.name}.values")
-            arr = [value] if isinstance(value, str) else list(np.asarray(value).reshape(-1))
-            if len(arr) == 1 and len(names) > 1:
-                arr = arr * len(names)
-            for n, v in zip(names, arr):
-                out.append((n, d.variables[n].type, v))
-        values[u.name] = out
-    conns = []
+    values = {u.name: [(n, descs[u.name].variables[n].type, v) for n, v in start_values(u, descs[u.name]).items()]
+              for u in system.units}
     for k, c in enumerate(system.connections):
         if c.latency_ns:
             raise UserError("OSP and SSP have no connection latency: export a system without latency",
                             key=f"connections[{k}].latency")
-        su, sv = c.src.split(".", 1)
-        du, dv = c.dst.split(".", 1)
-        for a, b in zip(_expand(descs[su], su, sv, "src"), _expand(descs[du], du, dv, "dst")):
-            conns.append((su, a, du, b))
+    listed = [descs[u.name] for u in system.units]
+    conns = [(system.units[si].name, s, system.units[di].name, d)
+             for si, s, di, d, _, _ in element_connections(system.units, listed, system.connections)]
     return descs, values, conns
 
 

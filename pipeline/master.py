@@ -23,7 +23,6 @@ early with a RunError naming unit, variable and time; what was observed until th
 from __future__ import annotations
 
 import collections
-import math
 import contextlib
 import signal
 import threading
@@ -33,11 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RunError, StopRequested, UserError, did_you_mean, excerpt
-from .fmi import FmuDescription, FmuInstance, extract_cached, get_state, read_description, set_state
+from .errors import RunError, StopRequested, UserError
+from .fmi import FmuInstance, extract_cached, get_state, read_description, set_state
+from .plan import REAL_TYPES, element_connections, split, start_values
 from .system import System
 
-REAL_TYPES = ("Real", "Float64")
 
 
 @dataclass
@@ -97,35 +96,6 @@ class Observer:
     def on_outputs(self, t_ns: int, unit: str, names: list[str], values: np.ndarray) -> None: ...
     def on_instant(self, t_ns: int) -> None: ...
     def on_end(self, result: RunResult) -> None: ...
-
-
-def _expand(desc: FmuDescription, unit: str, name: str, what: str) -> list[str]:
-    """A variable name, or a vector name expanded to its elements name[1], name[2], ..."""
-    if name in desc.variables:
-        return [name]
-    elems = [v for v in desc.variables if v.startswith(name + "[")]
-    if elems:
-        return sorted(elems, key=lambda s: [int(x) for x in s[len(name) + 1:-1].split(",")])
-    prefixes = {v.split("[")[0] for v in desc.variables}
-    raise UserError(f"unit {unit!r} has no variable {name!r}{did_you_mean(name, prefixes)}", key=what)
-
-
-def _typed(vtype: str, x, key: str):
-    """x as a value of an FMI variable type (UserError naming `key` when it is not one)."""
-    ok = True
-    if vtype in REAL_TYPES or vtype in ("Float32",):
-        ok = isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-        x = float(x) if ok else x
-    elif vtype.startswith(("Int", "UInt")) or vtype == "Enumeration":
-        ok = isinstance(x, int) and not isinstance(x, bool) or (isinstance(x, float) and x.is_integer())
-        x = int(x) if ok else x
-    elif vtype == "Boolean":
-        ok = isinstance(x, bool)
-    elif vtype == "String":
-        ok = isinstance(x, str) and len(x) <= 10_000
-    if not ok:
-        raise UserError(f"expected a {vtype} value, got {excerpt(x)}", key=key)
-    return x
 
 
 def _as_slice(idx: np.ndarray):
@@ -204,67 +174,18 @@ class Master:
                                 f"period {system.period_ns} ns", key=f"units.{u.name}.period")
             self.periods.append(p)
         self._plan()
-        self.start_values = [self._start_values(u, d) for u, d in zip(self.units, self.descs)]
+        self.start_values = [start_values(u, d) for u, d in zip(self.units, self.descs)]
 
-    def _start_values(self, u: Unit, desc: FmuDescription) -> dict:
-        """A unit's `values:` typed against its modelDescription: each names a parameter or an
-        input (a vector name sets all its elements, a scalar broadcasts), with a value of the
-        variable's type (UserError naming the key otherwise)."""
-        out = {}
-        for name, value in u.values.items():
-            key = f"units.{u.name}.values.{name}"
-            names = _expand(desc, u.name, name, key)
-            var = desc.variables[names[0]]
-            if var.causality not in ("parameter", "input") or var.variability == "constant":
-                raise UserError(f"{name} is a {var.variability} {var.causality}: only parameters and inputs can "
-                                "be given a value", key=key)
-            flat = value if isinstance(value, (list, tuple)) else [value]
-            if any(isinstance(x, (list, tuple, dict)) for x in flat):
-                raise UserError(f"expected a value or a flat list of values, got {excerpt(value)}", key=key)
-            if len(flat) == 1 and len(names) > 1:
-                flat = flat * len(names)
-            if len(flat) != len(names):
-                raise UserError(f"{name} has {len(names)} elements, got {len(flat)} values", key=key)
-            for nm, x in zip(names, flat):
-                out[nm] = _typed(desc.variables[nm].type, x, key)
-        return out
 
     # ---- planning ------------------------------------------------------------------
     def _split(self, ref: str, what: str) -> tuple[int, list[str]]:
-        if "." not in ref:
-            raise UserError(f"expected 'unit.variable', got {ref!r}", key=what)
-        unit, var = ref.split(".", 1)
-        if unit not in self.index:
-            raise UserError(f"unknown unit {unit!r}{did_you_mean(unit, self.index)}", key=what)
-        i = self.index[unit]
-        return i, _expand(self.descs[i], unit, var, what)
+        return split(ref, self.index, self.descs, what)
 
     def _plan(self):
         sysm = self.system
         nU = len(self.units)
-        # element-level connections
-        conns = []  # (src unit, src name, dst unit, dst name, latency, initial)
-        fed = {}
-        for k, c in enumerate(sysm.connections):
-            what = f"connections[{k}]"
-            if c.latency_ns < 0:
-                raise UserError(f"latency must be >= 0, got {c.latency_ns} ns", key=what)
-            si, snames = self._split(c.src, what + ".src")
-            di, dnames = self._split(c.dst, what + ".dst")
-            if len(snames) != len(dnames):
-                raise UserError(f"{c.src} has {len(snames)} elements but {c.dst} has {len(dnames)}", key=what)
-            for s, d in zip(snames, dnames):
-                sv, dv = self.descs[si].variables[s], self.descs[di].variables[d]
-                if sv.causality != "output":
-                    raise UserError(f"{self.units[si].name}.{s} is not an output ({sv.causality})", key=what)
-                if dv.causality != "input":
-                    raise UserError(f"{self.units[di].name}.{d} is not an input ({dv.causality})", key=what)
-                if sv.type not in REAL_TYPES or dv.type not in REAL_TYPES:
-                    raise UserError(f"only Real/Float64 signals can be connected ({s}: {sv.type})", key=what)
-                if (di, d) in fed:
-                    raise UserError(f"input {self.units[di].name}.{d} is fed twice", key=what)
-                fed[(di, d)] = len(conns)
-                conns.append((si, s, di, d, c.latency_ns, c.initial))
+        conns = element_connections(self.units, self.descs, sysm.connections)
+        fed = {(di, d): k for k, (_, _, di, d, _, _) in enumerate(conns)}
         # needed outputs per unit: connected + recorded + guarded
         needed = [dict() for _ in range(nU)]
         for si, s, *_ in conns:

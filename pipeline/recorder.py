@@ -165,10 +165,6 @@ class ChannelSpec:
     channel_id: int = -1
 
 
-def _elements(names: list[str], var: str) -> list[int]:
-    return [k for k, n in enumerate(names) if n == var or n.startswith(var + "[")]
-
-
 class McapRecorder(Observer):
     def __init__(self, path: Path, *, channels: list[ChannelSpec], joint_names: list[str] | None,
                  urdf: str | None, tf_source: tuple[str, str] | None, tf_every: int = 1,

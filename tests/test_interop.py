@@ -273,3 +273,18 @@ def test_an_fmi3_fmu_that_sets_terminate_simulation_ends_the_run_after_its_step(
     assert np.abs(y1 - np.array([row[0] for row in ref["y"]])).max() <= 1e-12
     tb, yb = trace.series("b", "y")
     assert tb[-1] == 30 * MS and yb[-1] > 0  # b made the last step too
+
+
+def test_export_plans_like_the_master(c_fmu3, tmp_path):
+    """Three values for the two elements of u: the master refuses them, and so does export (it
+    used to write the first two silently)."""
+    from pipeline.errors import UserError
+    from pipeline.export import export_ssp
+
+    sysm = System(MS, 10 * MS, (Unit("a", c_fmu3, {"u": [1.0, 2.0, 3.0]}),), (), ("a.y",))
+    with pytest.raises(UserError) as err:
+        export_ssp(sysm, tmp_path)
+    assert (err.value.key, err.value.detail) == ("units.a.values.u", "u has 2 elements, got 3 values")
+    ssp = export_ssp(System(MS, 10 * MS, (Unit("a", c_fmu3, {"u": 4.0}),), (), ("a.y",)), tmp_path)
+    text = zipfile.ZipFile(ssp).read("SystemStructure.ssd").decode()
+    assert text.count('value="4.0"') == 2  # a scalar broadcast to both elements

@@ -151,6 +151,20 @@ def test_zero_latency_feedthrough_loop_is_named(cache):
     assert m.run().completed
 
 
+def test_the_loop_named_is_the_cycle_alone(cache):
+    """A unit fed by the loop (and listed first) is not part of it; a unit fed by itself is a
+    loop of one."""
+    us = [Unit("d", fmu(cache, units.Pass)), Unit("a", fmu(cache, units.Pass)), Unit("b", fmu(cache, units.Pass))]
+    conns = (Connection("a.y", "b.u"), Connection("b.y", "a.u"), Connection("a.y", "d.u"))
+    with pytest.raises(UserError) as err:
+        Master(System(MS, 10 * MS, tuple(us), conns), cache)
+    assert err.value.detail == ("zero-latency feedthrough loop: a.y -> b.y -> a.y; add latency to one of its "
+                                "connections")
+    with pytest.raises(UserError) as err:
+        Master(System(MS, 10 * MS, (us[0],), (Connection("d.y", "d.u"),)), cache)
+    assert err.value.detail.startswith("zero-latency feedthrough loop: d.y -> d.y;")
+
+
 def test_unknown_variable_names_close_ones(cache):
     us = [Unit("clock", fmu(cache, units.Clock)), Unit("a", fmu(cache, units.Pass))]
     with pytest.raises(UserError, match=r"no variable 'uu'.*did you mean 'u'"):
