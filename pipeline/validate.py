@@ -365,10 +365,10 @@ class RunData:
             out.append(np.column_stack([m.regressor(q, z, v) @ c - base for v in np.eye(n)]))
         return np.array(out)
 
-    def estimated_inertia_eigenvalues(self, every: int = 10):
-        """The eigenvalues of the symmetric part of A_hat along the run (every `every`-th sample)."""
+    def estimated_inertia_eigenvalues(self):
+        """The eigenvalues of the symmetric part of A_hat at every sample (None without chi_hat)."""
         A = self.estimated_inertia()
-        return None if A is None else np.linalg.eigvalsh(0.5 * (A[::every] + A[::every].transpose(0, 2, 1)))
+        return None if A is None else np.linalg.eigvalsh(0.5 * (A + A.transpose(0, 2, 1)))
 
     def gravity_jacobian_norm(self, poses: int = 300) -> float:
         """max ||dQ/dq||_2 over seeded poses within the joint limits, q_d and the logged q
@@ -568,15 +568,14 @@ def conditions(rd: RunData) -> list[tuple[str, bool, str]]:
         out.append(Condition("measured joint accelerations of [14.84]", measured,
                     "the plant's ddq" if measured else "the law estimates them (filtered backward difference "
                     "of q_dot)"))
-        every = 1  # every sample: when it broke matters (see validate_log)
-        lam = rd.estimated_inertia_eigenvalues(every)
+        lam = rd.estimated_inertia_eigenvalues()  # every sample: when it broke matters (see validate_log)
         if lam is not None:
             bad = (lam.min(axis=1) <= 0) | (lam.min(axis=1) <= 1e-6 * np.abs(lam).max())
             out.append(Condition("A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])",
                                  not bool(bad.any()),
                                  f"smallest eigenvalue of A_hat along the run {float(np.min(lam)):.3g} (largest "
                                  f"{float(np.max(lam)):.3g})",
-                                 float(rd.t[every * int(np.argmax(bad))]) if bad.any() else None))
+                                 float(rd.t[int(np.argmax(bad))]) if bad.any() else None))
     return out
 
 

@@ -91,3 +91,74 @@ def test_gravity_at_the_desired_position_needs_kp_above_the_gravity_gradient(log
         rd.gains = {**rd.gains, "gravity_at_desired": np.array(1), "Kp": np.array([kp] + [2 * kp] * 6)}
         c = next(c for n, c in _named(rd).items() if n.startswith("Kp_j > ||dQ/dq||"))
         assert c.holds is holds and f"min Kp = {kp:.4g} N m/rad" in c.value and f"{norm:.4g}" in c.value
+
+
+def _A(model, q):
+    import pinocchio as pin
+
+    data = model.createData()
+    A = pin.crba(model, data, q)
+    return np.triu(A) + np.triu(A, 1).T
+
+
+@pytest.mark.parametrize("case", ["lyapunov_wen", "lyapunov_wen_72"])
+def test_wens_damping_condition_from_the_inertia_alone(tmp_path, cache, case):
+    """Kd + sym C(q, q_d') [14.71] or Kd - sym C(q, q') [14.72] positive definite along the run,
+    with sym C = 1/2 dA/dt along the velocity (A_dot = C + C^T for the Christoffel C): A from
+    pinocchio's CRBA differenced along v, not the validator's C. Then a damping that the run's
+    own motion breaks, at the first instant it does."""
+    from corpus import scenario_doc
+
+    log, _ = run_scenario(Scenario(scenario_doc(case, "holds", duration=0.3), "<wen>"), tmp_path, cache_dir=cache)
+    rd = V.RunData(V.read_log(log))
+    sign = 1.0 if case == "lyapunov_wen" else -1.0
+    vel = rd.dq_d if case == "lyapunov_wen" else rd.dq
+    model = rd.plant.model
+    eps = 1e-6
+    S = [0.5 * (_A(model, q + eps * v) - _A(model, q - eps * v)) / (2 * eps) for q, v in zip(rd.q, vel)]
+    Kd = np.diag(np.broadcast_to(rd.gains["Kd"], (rd.q.shape[1],)).astype(float))
+    lam = np.array([np.linalg.eigvalsh(Kd + sign * s)[0] for s in S])
+    c = V.wen_damping_condition(rd)
+    assert c.holds and c.t_broken is None and lam.min() > 0
+    shown = float(c.value.split()[3])
+    assert shown == pytest.approx(lam.min(), rel=1e-3)  # printed to 4 significant digits
+    assert c.name.startswith(("Kd + sym C(q, q_d')" if sign > 0 else "Kd - sym C(q, q')") + " positive definite")
+    assert c.name.endswith(f"[14.{71 if sign > 0 else 72}])")
+    need = np.array([-np.linalg.eigvalsh(sign * s)[0] for s in S])  # damping each instant needs
+    assert need.max() > 0
+    k = 0.5 * need.max()
+    rd.gains = {**rd.gains, "Kd": np.full(rd.q.shape[1], k)}
+    c = V.wen_damping_condition(rd)
+    first = int(np.argmax(need >= k))
+    assert not c.holds and c.t_broken == pytest.approx(rd.t[first], abs=1e-12)
+    assert float(c.value.split()[3]) == pytest.approx(k - need.max(), rel=1e-3)
+
+
+def test_the_gravity_gradient_bound_from_pinocchios_derivative(logs, tmp_path, cache):
+    """max ||dQ/dq||_2 over the seeded poses in the joint limits and the logged q_d(0), q(0),
+    q(end), against pinocchio's analytic gravity derivative; the logged poses are exactly those
+    three (a pose with a larger gradient elsewhere in the log is not one of them)."""
+    from pathlib import Path
+
+    import pinocchio as pin
+
+    scen = Path(__file__).resolve().parent.parent / "scenarios" / "panda_pd_gravity_desired.yaml"
+    log, _ = run_scenario(Scenario.load(scen, ["duration=0.01"]), tmp_path, cache_dir=cache)
+    rd = V.RunData(V.read_log(log))
+    model = rd.plant.model
+    data = model.createData()
+
+    def grad(q):
+        return float(np.linalg.norm(pin.computeGeneralizedGravityDerivatives(model, data, q), 2))
+
+    rng = np.random.default_rng(0)
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    assert np.isfinite(lo).all() and np.isfinite(hi).all()
+    poses = [rng.uniform(lo, hi) for _ in range(300)] + [rd.q_d[0], rd.q[0], rd.q[-1]]
+    assert rd.gravity_jacobian_norm() == pytest.approx(max(grad(q) for q in poses), rel=1e-6)
+    upright, low = np.zeros(7), np.array([0.0, 1.5, 0.0, -0.1, 0.0, 1.6, 0.0])  # the upright arm: the largest
+    assert grad(upright) > 3 * grad(low)
+    a, b, c = low, low + 0.1, low - 0.2
+    rd.q = np.array([a, upright, upright, b])
+    rd.q_d = np.array([c, upright])
+    assert rd.gravity_jacobian_norm(poses=0) == pytest.approx(max(grad(a), grad(b), grad(c)), rel=1e-6)

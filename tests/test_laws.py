@@ -264,3 +264,21 @@ def test_craigs_acceleration_estimate_is_a_first_order_filter_of_the_backward_di
         prev = dq
         assert np.allclose(x[84 + 6:84 + 12], f, rtol=1e-12, atol=1e-15), k
     assert np.abs(f).max() > 0.1
+
+
+def test_the_measurement_model_written_out():
+    """q_m rounds each joint to its own encoder step (0: exact); dq_m = dq + sigma N(0, 1) from the
+    stream seeded by (noise_seed, t in ns), one draw per joint; no noise: dq itself."""
+    spec = robot_spec("planar2")
+    p = RigidPlant.create(spec, {"velocity_noise": [0.1, 0.3], "encoder_resolution": [0.01, 0.0], "noise_seed": 7,
+                                 "q0": [0.123, -0.456], "dq0": [0.5, -0.25]})
+    x = p.initial_state()
+    u = {"tau": np.zeros(2), "u": np.zeros(2)}
+    t = 0.257
+    y = p.output(t, u, x)
+    assert y["q_m"][0] == pytest.approx(0.12, abs=1e-15) and y["q_m"][1] == -0.456  # the exact joint untouched
+    draw = np.random.default_rng([7, 257_000_000]).standard_normal(2)
+    assert np.allclose(y["dq_m"], np.array([0.5, -0.25]) + np.array([0.1, 0.3]) * draw, rtol=0, atol=1e-15)
+    quiet = RigidPlant.create(spec, {"q0": [0.123, -0.456], "dq0": [0.5, -0.25]})
+    yq = quiet.output(t, u, quiet.initial_state())
+    assert yq["dq_m"].tolist() == [0.5, -0.25] and yq["q_m"].tolist() == [0.123, -0.456]

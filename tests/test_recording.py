@@ -164,6 +164,7 @@ def test_view_without_a_display_or_a_viewer_says_what_to_do(pd_log, monkeypatch)
 @pytest.mark.parametrize("sets", [
     [],                                   # one rate: instants encoded a chunk at a time
     ["controller.period=2ms"],            # two rates: a message per channel read at the instant
+    ["trajectory.period=2ms"],            # a slow channel before fast ones
     ["log_compression=none"],
 ])
 def test_every_recorded_value_is_what_the_master_computed(tmp_path, cache, sets):

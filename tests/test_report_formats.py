@@ -85,3 +85,50 @@ def test_the_markdown():
         "| lyapunov_nonincreasing | chapter [14.16] | **FAIL** | -0.5 J | 1.75 s | 2.25 s | FAIL: V grew at 2.25 s |",
         "| passivity | chapter [14.64] | skip |  |  |  | not applicable (condition x violated) |"]
     assert md_cell("a|b\\c\r\nd") == "a\\|b\\\\c  d"
+
+
+def _passing():
+    from pathlib import Path
+
+    r = Report("ok", "logs/b.mcap", "completed", scenario="", overrides={"plant.urdf": Path("x.urdf")})
+    r.results = [C.CheckResult("converges", True, 0.5, 1.0, "holds: a", {}, "rad", None, "chapter [14.25]"),
+                 C.CheckResult("bounded", True, 0.9, 2.0, "holds: b", {}, "", None, "condition [14.1]")]
+    return r
+
+
+def _long():
+    r = Report("long", "logs/c.mcap", "completed", scenario="c.yaml")
+    r.results = [C.CheckResult("converges", False, -1.0, 1.0, "F" * 400, {}, "rad", 0.5, "chapter [14.25]"),
+                 C.CheckResult("bounded", None, math.nan, None, "S" * 350, {}, "", None, "condition [14.1]")]
+    return r
+
+
+def test_several_reports_in_one_junit(tmp_path):
+    """Counts per suite and in total over three logs (two passing checks, so a count of passes
+    cannot stand for the failures); messages cut at 300 characters, the text whole; an override
+    that JSON cannot write (a path) written as its text."""
+    p = tmp_path / "r.xml"
+    p.write_text(to_junit([_report(), _passing(), _long()]))
+    suites = {s.name: s for s in junitparser.JUnitXml.fromfile(str(p))}
+    assert [(n, s.tests, s.failures, s.skipped) for n, s in suites.items()] == [
+        ("mocosim.validate.run|1", 3, 1, 1), ("mocosim.validate.ok", 2, 0, 0), ("mocosim.validate.long", 2, 1, 1)]
+    assert {pr.name: pr.value for pr in suites["mocosim.validate.ok"].properties()} == {
+        "log": "logs/b.mcap", "scenario": "", "overrides": '{"plant.urdf": "x.urdf"}'}
+    cases = {c.name: c for c in suites["mocosim.validate.long"]}
+    (fail,) = cases["converges"].result
+    assert fail.message == "F" * 300 and fail.text == "F" * 400
+    (skip,) = cases["bounded"].result
+    assert skip.message == "S" * 300
+    root = p.read_text().splitlines()[1]
+    assert root == '<testsuites name="mocosim.validate" tests="7" failures="2" errors="0">'
+
+
+def test_several_reports_in_one_markdown():
+    ok = _passing()
+    ok.overrides = {}
+    lines = to_markdown([_report(), ok]).splitlines()
+    assert lines[0] == "### run\\|1: **FAIL**"
+    k = lines.index("### ok: holds every check")
+    assert lines[k + 2] == "log `logs/b.mcap`, scenario `?`, overrides none, run completed"
+    assert lines[k + 6:] == ["| converges | chapter [14.25] | pass | 0.5 rad |  | 1 s | holds: a |",
+                             "| bounded | condition [14.1] | pass | 0.9 |  | 2 s | holds: b |"]

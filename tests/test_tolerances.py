@@ -153,7 +153,8 @@ def test_the_estimated_inertia_of_craigs_law_is_monitored(tmp_path, cache):
     the run from the logged estimates; at chi_hat = chi (no adaptation yet) they are A(q)'s."""
     doc = scenario_doc("adaptive_computed_torque", "holds", duration=0.2)
     rd, log = _rd(tmp_path, cache, doc)
-    lam = rd.estimated_inertia_eigenvalues(every=1)
+    lam = rd.estimated_inertia_eigenvalues()
+    assert lam.shape == (len(rd.t), 2)  # every sample
     m = RobotModel(robot_spec("planar2"))
     assert np.allclose(lam[0], np.linalg.eigvalsh(m.A(rd.q[0])), rtol=1e-9)
     conds = {c.name: (c.holds, c.value) for c in V.conditions(rd)}
@@ -166,6 +167,8 @@ def test_the_estimated_inertia_of_craigs_law_is_monitored(tmp_path, cache):
     ok, value = {c.name: (c.holds, c.value) for c in V.conditions(rd)}["A_hat(q, chi_hat) positive definite, its inverse "
                                                            "bounded ([14.84])"]
     assert not ok
+    pd, _ = _rd(tmp_path / "pd", cache, scenario_doc("pd_gravity", "holds", duration=0.02))
+    assert pd.estimated_inertia_eigenvalues() is None  # no estimate logged: no A_hat
 
 
 @pytest.mark.parametrize("law, name, factor", [("adaptive_slotine_li", "1/2 chi~^T F chi~ against V(0)", 0.5),
