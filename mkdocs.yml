@@ -9,8 +9,10 @@ markdown_extensions: [tables, admonition, toc]
 nav:
   - Home: index.md
   - Scenarios: scenarios.md
+  - Scenario keys: scenario-keys.md
   - The log: log.md
   - Laws: laws.md
+  - Laws and blocks (reference): blocks.md
   - Checks and the gate: checks.md
   - Claims: claims.md
   - Batch runs: batch.md

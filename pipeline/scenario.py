@@ -75,21 +75,25 @@ class _Strict(BaseModel):
 
 
 class Payload(_Strict):
-    mass: float = Field(0.0, ge=0)            # [kg]
-    com: list[float] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3)  # [m] in the end-effector frame
+    mass: float = Field(0.0, ge=0, description="a point mass at the tool [kg]")
+    com: list[float] = Field([0.0, 0.0, 0.0], min_length=3, max_length=3,
+                             description="its position in the end-effector frame [m]")
 
 
 class ModelBelief(_Strict):
     """The robot as a unit believes it (controller) or is (plant)."""
-    payload: Payload = Payload()
-    param_error: float = Field(0.0, gt=-1)    # relative error on inertial parameters
-    param_error_seed: int = Field(-1, ge=-1, lt=2 ** 31)  # -1: all bodies scaled alike (an FMI Integer)
+    payload: Payload = Field(Payload(), description="a payload the unit's model carries")
+    param_error: float = Field(0.0, gt=-1, description="relative error on every body's inertial parameters")
+    param_error_seed: int = Field(-1, ge=-1, lt=2 ** 31, description="-1: all bodies scaled by 1 + param_error; "
+                                  "else the seed of one uniform draw per body (an FMI Integer)")
 
 
 class Latency(_Strict):
-    sensor: NonNegDuration = 0     # plant -> controller (q, dq)
-    actuator: NonNegDuration = 0   # controller -> plant (tau)
-    initial: Initial = "start"     # what a receiver holds before the first value arrives
+    sensor: NonNegDuration = Field(0, description="plant -> controller (q, dq, ddq): a value sampled at t "
+                                   "arrives at t + sensor")
+    actuator: NonNegDuration = Field(0, description="controller -> plant (tau)")
+    initial: Initial = Field("start", description="what a receiver holds before the first value arrives: its "
+                             "start value, the first value sent (first), or a number")
 
 
 class Section(BaseModel):
@@ -97,86 +101,113 @@ class Section(BaseModel):
     model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
 
 
+BACKEND = "python: the Block in Python (pythonfmu); native: its C++ twin over pinocchio, where there is one"
+PERIOD = "the unit's own step, a multiple of the base period (default: the base period)"
+
+
 class PlantSection(Section):
-    backend: Literal["python", "native"] = "python"   # native: C++ over pinocchio (fmus/native.py)
-    model: ModelBelief = ModelBelief()
-    period: PosDuration | None = None
+    """The plant's keys, then any parameter of the plant Block (Laws and blocks reference)."""
+    backend: Literal["python", "native"] = Field("python", description=BACKEND)
+    model: ModelBelief = Field(ModelBelief(), description="the true robot: the robot file plus a payload or an "
+                               "error")
+    period: PosDuration | None = Field(None, description=PERIOD)
 
 
 class TrajectorySection(Section):
-    kind: str = "constant"
-    backend: Literal["python", "native"] = "python"   # native: C++ (fmus/native.py NATIVE_BLOCKS)
-    period: PosDuration | None = None
+    """The trajectory's kind, then any parameter of that trajectory Block."""
+    kind: str = Field("constant", description="constant, quintic, sines or task_quintic (mocosim list)")
+    backend: Literal["python", "native"] = Field("python", description=BACKEND)
+    period: PosDuration | None = Field(None, description=PERIOD)
 
 
 class ControllerSection(Section):
-    law: str
-    backend: Literal["python", "native"] = "python"   # native: C++ over pinocchio (NATIVE_BLOCKS)
-    model: ModelBelief = ModelBelief()
-    period: PosDuration | None = None
-    velocity: Literal["measured", "differentiated"] = "measured"  # dq from the plant, or from q
-    velocity_filter: NonNegDuration = 0                           # T_f of the differentiator
+    """The law, then any parameter of that law's Block (gains, switches)."""
+    law: str = Field(description="the control law (mocosim list; Laws and blocks reference)")
+    backend: Literal["python", "native"] = Field("python", description=BACKEND)
+    model: ModelBelief = Field(ModelBelief(), description="the robot as the law believes it (the plant's robot "
+                               "file plus this payload or error)")
+    period: PosDuration | None = Field(None, description=PERIOD)
+    velocity: Literal["measured", "differentiated"] = Field("measured", description="dq from the plant, or "
+                                                            "differentiated from q by a filter unit")
+    velocity_filter: NonNegDuration = Field(0, description="T_f of the differentiator (0: a backward difference)")
+
+
+NAME = "the run's name (default: the file's stem): it names the log"
+ROBOT = "a built-in robot (mocosim list) or a robot YAML file next to the scenario"
+SEED = "seed of every random draw of the run (an FMI Integer: 32 bits)"
+RECORD = "more unit outputs to record, as unit.output (the joint states, reference, torque and errors always are)"
+CHECKS = "per check: false (off), true (on) or a mapping of its settings (Checks and the gate)"
+GUARDS = "unit.variable -> bound on |value|: the run ends early when one is passed"
+WALL = "end the run early after this much wall-clock time"
+COUPLING = "gauss-seidel: outputs in dependency order within an instant; jacobi: all outputs before any input"
+TF_RATE = "/tf at most this often [Hz] (every step if the period allows)"
+COMPRESSION = "MCAP chunk compression (none: 5 times larger, not faster)"
 
 
 class HighLevel(_Strict):
-    name: str | None = None
-    description: str = ""
-    robot: str
-    period: PosDuration
-    duration: NonNegDuration
-    seed: int = Field(0, ge=0, lt=2 ** 31)  # it travels as an FMI Integer (32 bits)
-    backend: Literal["python", "native"] = "python"  # every unit's, unless its section says otherwise
-    plant: PlantSection = PlantSection()
-    trajectory: TrajectorySection = TrajectorySection()
-    controller: ControllerSection
-    latency: Latency = Latency()
-    record: list[str] = []
-    checks: dict[str, Any] = {}
-    guards: dict[str, float] = {}
-    wall_limit: PosDuration | None = None
-    coupling: Literal["gauss-seidel", "jacobi"] = "gauss-seidel"
-    tf_rate: float = Field(100.0, ge=1e-3, le=1e9)  # [Hz] /tf at most this often (every step if the period allows)
-    log_compression: Literal["zstd", "none"] = "zstd"  # MCAP chunks (none: 5 times larger, not faster)
+    """A scenario of one robot: the plant, a trajectory and a law, with latency and checks."""
+    name: str | None = Field(None, description=NAME)
+    description: str = Field("", description="free text, kept in the log")
+    robot: str = Field(description=ROBOT)
+    period: PosDuration = Field(description="the base period h of the master (the control period)")
+    duration: NonNegDuration = Field(description="simulated time, a multiple of the period")
+    seed: int = Field(0, ge=0, lt=2 ** 31, description=SEED)
+    backend: Literal["python", "native"] = Field("python", description="every unit's, unless its section says "
+                                                 "otherwise. " + BACKEND)
+    plant: PlantSection = Field(PlantSection(), description="the robot as it is")
+    trajectory: TrajectorySection = Field(TrajectorySection(), description="the reference")
+    controller: ControllerSection = Field(description="the law")
+    latency: Latency = Field(Latency(), description="the delays of the loop's two connections")
+    record: list[str] = Field([], description=RECORD)
+    checks: dict[str, Any] = Field({}, description=CHECKS)
+    guards: dict[str, float] = Field({}, description=GUARDS)
+    wall_limit: PosDuration | None = Field(None, description=WALL)
+    coupling: Literal["gauss-seidel", "jacobi"] = Field("gauss-seidel", description=COUPLING)
+    tf_rate: float = Field(100.0, ge=1e-3, le=1e9, description=TF_RATE)
+    log_compression: Literal["zstd", "none"] = Field("zstd", description=COMPRESSION)
 
 
 class BuiltinFmu(_Strict):
-    kind: Literal["plant", "trajectory", "law"]
-    name: str
-    robot: str
+    kind: Literal["plant", "trajectory", "law"] = Field(description="which kind of block")
+    name: str = Field(description="the block's name (mocosim list)")
+    robot: str = Field(description="the robot it is built for")
 
 
 class GenericUnit(_Strict):
     # an identifier: it names the unit in connections (unit.variable) and its files on export
-    name: str = Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
-    fmu: str | BuiltinFmu
-    period: PosDuration | None = None
-    values: dict[str, Any] = {}
+    name: str = Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]{0,63}$", description="an identifier: it names the unit in "
+                      "connections (unit.variable) and its files on export")
+    fmu: str | BuiltinFmu = Field(description="an FMU file (next to the scenario), or a built-in block")
+    period: PosDuration | None = Field(None, description=PERIOD)
+    values: dict[str, Any] = Field({}, description="parameters and input start values by FMI name (a vector name "
+                                   "sets every element; a scalar broadcasts)")
 
 
 class GenericConnection(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False)
-    src: str = Field(alias="from")
-    dst: str = Field(alias="to")
-    latency: NonNegDuration = 0
-    initial: Initial = "start"
+    src: str = Field(alias="from", description="unit.output (a vector name connects element by element)")
+    dst: str = Field(alias="to", description="unit.input")
+    latency: NonNegDuration = Field(0, description="a value sampled at t arrives at t + latency")
+    initial: Initial = Field("start", description="what the receiver holds before the first value arrives")
 
 
 class Generic(_Strict):
-    name: str | None = None
-    description: str = ""
-    robot: str | None = None   # for the 3D view and the validation checks
-    period: PosDuration
-    duration: NonNegDuration
-    seed: int = Field(0, ge=0, lt=2 ** 31)  # it travels as an FMI Integer (32 bits)
-    units: list[GenericUnit]
-    connections: list[GenericConnection] = []
-    record: list[str] = []
-    checks: dict[str, Any] = {}
-    guards: dict[str, float] = {}
-    wall_limit: PosDuration | None = None
-    coupling: Literal["gauss-seidel", "jacobi"] = "gauss-seidel"
-    tf_rate: float = Field(100.0, ge=1e-3, le=1e9)  # [Hz]
-    log_compression: Literal["zstd", "none"] = "zstd"
+    """A system of any FMUs (ours or others') and their connections."""
+    name: str | None = Field(None, description=NAME)
+    description: str = Field("", description="free text, kept in the log")
+    robot: str | None = Field(None, description="the robot, for the 3D view and the validation checks")
+    period: PosDuration = Field(description="the base period of the master")
+    duration: NonNegDuration = Field(description="simulated time, a multiple of the period")
+    seed: int = Field(0, ge=0, lt=2 ** 31, description=SEED)
+    units: list[GenericUnit] = Field(description="the FMU instances")
+    connections: list[GenericConnection] = Field([], description="output -> input, with a latency")
+    record: list[str] = Field([], description="unit.output to record")
+    checks: dict[str, Any] = Field({}, description=CHECKS)
+    guards: dict[str, float] = Field({}, description=GUARDS)
+    wall_limit: PosDuration | None = Field(None, description=WALL)
+    coupling: Literal["gauss-seidel", "jacobi"] = Field("gauss-seidel", description=COUPLING)
+    tf_rate: float = Field(100.0, ge=1e-3, le=1e9, description=TF_RATE)
+    log_compression: Literal["zstd", "none"] = Field("zstd", description=COMPRESSION)
 
 
 # ---- loading ---------------------------------------------------------------------------
