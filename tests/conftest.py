@@ -26,6 +26,20 @@ def recorded_log(tmp_path_factory, cache, scenario: str, sets: list[str]) -> Pat
     return log
 
 
+@pytest.fixture(autouse=True)
+def _no_recording_in_a_forked_mutant_worker(monkeypatch):
+    """mutmut runs each mutant in a process forked from one that already started rerun: rerun's
+    threads do not survive a fork, and writing a recording there waits forever. Inside such a
+    worker a test that writes one is skipped (the view is not among the mutated modules)."""
+    if "__mutmut_" in os.environ.get("MUTANT_UNDER_TEST", ""):
+        import pipeline.view as view
+
+        def skip(*args, **kwargs):
+            pytest.skip("rerun cannot record in a forked mutmut worker")
+
+        monkeypatch.setattr(view, "view", skip)
+
+
 _EXIT = {}
 
 
