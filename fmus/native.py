@@ -31,6 +31,8 @@ import pinocchio as pin
 from controllers.block import perturbed_model
 from controllers.model import RobotModel
 
+from .files import readable_as_umask_allows
+
 HERE = Path(__file__).resolve().parent / "native"
 FLAGS = ["-O3", "-DNDEBUG", "-std=c++17", "-shared", "-fPIC", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
          "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION"]
@@ -92,6 +94,7 @@ def compile_library(cache_dir: Path, source: str = "plant.cpp") -> Path:
         if run.returncode != 0:
             os.unlink(tmp)
             raise NativeUnavailable("compilation failed: " + (run.stderr.strip().splitlines() or ["?"])[-1][:200])
+        readable_as_umask_allows(tmp)
         os.replace(tmp, lib)
     return lib
 
@@ -203,6 +206,7 @@ def _fmu(cache_dir: Path, prefix: str, lib: Path, xml: str, resources: dict[str,
         z.write(lib, f"binaries/linux64/{ident}.so")
         for name, text in resources.items():
             z.writestr(f"resources/{name}", text)
+    readable_as_umask_allows(tmp)
     os.replace(tmp, target)  # atomic: a concurrent builder never sees half an FMU
     return target
 

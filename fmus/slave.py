@@ -31,6 +31,8 @@ import importlib
 from controllers.block import resolve_shape
 from controllers.model import RobotModel
 
+from .files import readable_as_umask_allows
+
 FORMAT_VERSION = "3"  # bump when the generated script or the wrapper's FMI interface changes
 
 
@@ -284,5 +286,6 @@ def build_block_fmu(cls, spec: dict | None, cache_dir: Path) -> Path:
         fd, partial = tempfile.mkstemp(prefix=f".{ident}.", suffix=".part", dir=cache_dir)
         os.close(fd)
         shutil.copyfile(out, partial)
+        readable_as_umask_allows(partial)
         os.replace(partial, target)  # atomic: a concurrent builder never sees half an FMU
     return target

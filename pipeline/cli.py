@@ -351,14 +351,17 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
 @click.option("-o", "--out", "out_dir", required=True, callback=_out_dir,
               help="Directory for the package or the config and FMUs.")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario key.")
-def export(scenario, fmt, out_dir, overrides):
+@click.option("--allow-python-fmus", "allow_python", is_flag=True,
+              help="Export Python (pythonfmu) FMUs too: the receiving tool then needs Python with numpy, pin and mocosim.")
+def export(scenario, fmt, out_dir, overrides, allow_python):
     """Write SCENARIO's system (FMUs, parameters, connections, step) as SSP or an OSP config."""
     from .export import export_osp, export_ssp
     from .scenario import Scenario, default_cache_dir
 
     sc = Scenario.load(scenario, list(overrides))
     system = sc.to_system(default_cache_dir())
-    path = export_osp(system, Path(out_dir)) if fmt == "osp" else export_ssp(system, Path(out_dir), sc.name)
+    path = (export_osp(system, Path(out_dir), allow_python) if fmt == "osp"
+            else export_ssp(system, Path(out_dir), sc.name, allow_python))
     click.echo(str(path))
 
 

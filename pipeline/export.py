@@ -22,6 +22,32 @@ from .plan import element_connections, start_values
 from .system import System
 
 
+PYTHON_FMU_NEEDS = ("Python 3.11 with numpy, pin (pinocchio) and mocosim installed (a pythonfmu FMU runs the "
+                    "mocosim Block it names in the host's Python)")
+
+
+def python_units(system: System) -> list[str]:
+    """The units whose FMU is a pythonfmu FMU (it carries resources/slavemodule.txt)."""
+    out = []
+    for u in system.units:
+        try:
+            with zipfile.ZipFile(u.fmu) as z:
+                if "resources/slavemodule.txt" in z.namelist():
+                    out.append(u.name)
+        except (OSError, zipfile.BadZipFile):
+            pass
+    return out
+
+
+def check_portable(system: System, allow_python: bool) -> None:
+    """Refuse to hand Python FMUs to another tool unless asked to, saying what it needs."""
+    names = python_units(system)
+    if names and not allow_python:
+        raise UserError(f"unit(s) {', '.join(names)} are Python FMUs: a tool that runs them needs {PYTHON_FMU_NEEDS}. "
+                        "Use --set backend=native for the units with a native twin, or --allow-python-fmus to "
+                        "export them anyway", key="export")
+
+
 def _elements(system: System):
     """(unit descriptions, initial values per unit [(name, type, value)], element connections),
     from the same plan as the master's: every value typed and sized, every connection checked."""
@@ -48,7 +74,8 @@ def _typed(t, v) -> tuple[str, str]:
     return "Real", repr(float(v))
 
 
-def export_osp(system: System, out_dir: Path) -> Path:
+def export_osp(system: System, out_dir: Path, allow_python: bool = False) -> Path:
+    check_portable(system, allow_python)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     _, values, conns = _elements(system)
@@ -77,7 +104,8 @@ def export_osp(system: System, out_dir: Path) -> Path:
     return path
 
 
-def export_ssp(system: System, out_dir: Path, name: str = "system") -> Path:
+def export_ssp(system: System, out_dir: Path, name: str = "system", allow_python: bool = False) -> Path:
+    check_portable(system, allow_python)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     descs, values, conns = _elements(system)

@@ -107,8 +107,12 @@ def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt):
 
     pytest.importorskip("libcosimpy")
     scen = Path(__file__).resolve().parent.parent / "scenarios" / "planar2_adaptive_slotine_li.yaml"
-    r = CliRunner().invoke(main, ["export", str(scen), "--format", fmt, "-o", str(tmp_path / fmt),
-                                  "--set", "duration=0.2", "--set", "coupling=jacobi"])
+    args = ["export", str(scen), "--format", fmt, "-o", str(tmp_path / fmt), "--set", "duration=0.2",
+            "--set", "coupling=jacobi"]
+    r = CliRunner().invoke(main, args)  # our Python FMUs: refused unless asked, with what they need
+    assert r.exit_code == 2 and "are Python FMUs: a tool that runs them needs Python 3.11 with numpy, pin" in r.output
+    assert "plant, trajectory, controller" in r.output and not any((tmp_path / fmt).iterdir())  # nothing written
+    r = CliRunner().invoke(main, args + ["--allow-python-fmus"])
     assert r.exit_code == 0, r.output
     cfg = r.output.strip().splitlines()[-1]
     refs = ["plant.q[1]", "plant.q[2]", "controller.tau[1]"]
@@ -132,7 +136,7 @@ def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt):
 def test_export_refuses_latency(tmp_path):
     scen = Path(__file__).resolve().parent.parent / "scenarios" / "panda_pd_gravity.yaml"
     r = CliRunner().invoke(main, ["export", str(scen), "--format", "osp", "-o", str(tmp_path),
-                                  "--set", "latency.actuator=2ms"])
+                                  "--set", "latency.actuator=2ms", "--allow-python-fmus"])
     assert r.exit_code == 2 and "latency" in r.output
 
 
@@ -288,3 +292,19 @@ def test_export_plans_like_the_master(c_fmu3, tmp_path):
     ssp = export_ssp(System(MS, 10 * MS, (Unit("a", c_fmu3, {"u": 4.0}),), (), ("a.y",)), tmp_path)
     text = zipfile.ZipFile(ssp).read("SystemStructure.ssd").decode()
     assert text.count('value="4.0"') == 2  # a scalar broadcast to both elements
+
+
+def test_cached_fmus_have_the_mode_the_umask_gives(tmp_path):
+    """Other tools (and users) read the cache: an FMU gets 0666 minus the umask, as any new file,
+    not mkstemp's 0600."""
+    import os
+
+    old = os.umask(0o022)
+    try:
+        fmu = build_block_fmu(units.Pass, None, tmp_path / "a")
+        assert fmu.stat().st_mode & 0o777 == 0o644
+        os.umask(0o077)
+        fmu = build_block_fmu(units.Clock, None, tmp_path / "b")
+        assert fmu.stat().st_mode & 0o777 == 0o600
+    finally:
+        os.umask(old)

@@ -363,7 +363,7 @@ def test_exported_names_are_file_safe_and_unit_names_identifiers(tmp_path, cache
     assert code == 2 and "units[0].name" in out, out
     doc["units"][0]["name"] = "pass1"
     f.write_text(yaml.safe_dump(doc))
-    code, out = _cli(["export", str(f), "--format", "ssp", "-o", str(tmp_path / "a" / "b")],
+    code, out = _cli(["export", str(f), "--format", "ssp", "-o", str(tmp_path / "a" / "b"), "--allow-python-fmus"],
                      env={"MOCOSIM_CACHE": str(cache)})
     assert code == 0, out
     ssp = Path(out.strip().splitlines()[-1])
