@@ -54,6 +54,17 @@ NATIVE_BLOCKS = {"law": ("computed_torque", "computed_torque_position", "compute
                  "trajectory": ("constant", "quintic", "sines")}
 
 
+SOURCES = ("plant.cpp", "blocks.cpp")  # the plant; the laws and trajectories
+
+
+def build_all(cache_dir: Path) -> list[Path]:
+    """Every native library, compiled side by side (two translation units, two cores)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(len(SOURCES)) as pool:
+        return list(pool.map(lambda src: compile_library(cache_dir, src), SOURCES))
+
+
 def compile_library(cache_dir: Path, source: str = "plant.cpp") -> Path:
     """The shared library of fmus/native/<source>, compiled once per source and flags."""
     src = HERE / source

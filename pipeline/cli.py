@@ -365,6 +365,21 @@ def export(scenario, fmt, out_dir, overrides, allow_python):
     click.echo(str(path))
 
 
+@main.command(short_help="Build the native (C++) units once, ahead of time.")
+def build():
+    """Compile the native plant, laws and trajectories into the FMU cache (a minute or more the
+    first time; nothing when they are built); exit 2 with the reason when they cannot be."""
+    from fmus.native import NativeUnavailable, build_all
+
+    from .scenario import default_cache_dir
+
+    try:
+        for lib in build_all(default_cache_dir()):
+            click.echo(str(lib))
+    except NativeUnavailable as exc:
+        raise UserError(f"the native units cannot be built here: {exc}", key="build") from None
+
+
 @main.command(name="list", short_help="List robots, laws and trajectories.")
 def list_cmd():
     """The built-in robots, laws and trajectories."""

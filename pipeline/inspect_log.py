@@ -42,8 +42,9 @@ def describe(log: RunLog) -> str:
     if versions:
         lines.append("versions:  " + ", ".join(f"{k} {v}" for k, v in versions.items()))
     fmus = log.metadata.get(LC.FMUS, {})
+    backends = log.metadata.get(LC.BACKENDS, {})
     for unit, sha in fmus.items():
-        lines.append(f"fmu:       {unit:<12} sha256 {sha[:16]}...")
+        lines.append(f"fmu:       {unit:<12} {backends.get(unit, '?'):<7} sha256 {sha[:16]}...")
     urdf = log.attachments.get(LC.URDF, b"")
     if b"package://" in urdf:  # what `rerun LOG` and Foxglove need to find the meshes
         from .urdf_files import known_roots, package_path

@@ -10,7 +10,8 @@ Channels (ROS 2 message types, CDR):
     /robot_description   std_msgs/String: the URDF (once)
     /tf_static, /tf      tf2_msgs/TFMessage: the robot's frames
 Metadata records: `mocosim` (written at the start), `versions`, `fmus` (unit -> sha256 of its
-FMU), `run` (written at the end: status, steps, t_end_ns, wall_s, reason).
+FMU), `backends` (unit -> python, native or fmu), `run` (written at the end: status, steps,
+t_end_ns, wall_s, reason).
 Attachments: the scenario as run, the resolved parameters, the URDF, each role's robot model.
 """
 from __future__ import annotations
@@ -37,6 +38,7 @@ RUN_INFO = "mocosim"   # scenario_name, law, robot, seed, period_ns, duration_ns
                        # scenario_file, resumed_from_ns, overrides, format
 VERSIONS = "versions"
 FMUS = "fmus"
+BACKENDS = "backends"  # unit -> python (a pythonfmu FMU of a Block), native (its C++ twin) or fmu (any other)
 RUN_END = "run"        # status, steps, t_end_ns, wall_s, reason, unit, variable
 
 # the numbers among them: record -> key -> type (the reader refuses a log where one does not parse)
@@ -47,6 +49,13 @@ NUMERIC = {RUN_INFO: {"period_ns": int, "duration_ns": int, "resumed_from_ns": i
 SCENARIO = "scenario.yaml"
 PARAMETERS = "resolved_parameters.json"
 URDF = "robot.urdf"
+
+
+def backend_of(model_identifier: str) -> str:
+    """What a unit ran as, from its FMU's model identifier (mocosim names its own FMUs)."""
+    if model_identifier.startswith("mocosim_native_"):
+        return "native"
+    return "python" if model_identifier.startswith("mocosim_") else "fmu"
 
 
 def model_attachment(role: str) -> str:

@@ -14,13 +14,10 @@ SCEN = Path(__file__).resolve().parent.parent / "scenarios"
 
 @pytest.fixture(scope="module")
 def native_ok(cache):
-    from fmus.native import NativeUnavailable, compile_library
-
-    from concurrent.futures import ThreadPoolExecutor
+    from fmus.native import NativeUnavailable, build_all
 
     try:  # about a minute each, once per cache, side by side
-        with ThreadPoolExecutor(2) as pool:
-            list(pool.map(lambda src: compile_library(cache, src), ("plant.cpp", "blocks.cpp")))
+        build_all(cache)
     except NativeUnavailable as exc:
         pytest.skip(f"native units unavailable here: {exc}")
 
@@ -193,3 +190,28 @@ def test_a_native_build_says_what_it_builds_and_how_long_it_took(tmp_path, capsy
     assert len(err) == 2 and err[1].startswith("built plant in ") and err[1].endswith(" s")
     native.compile_library(tmp_path, "plant.cpp")  # cached: silent
     assert capsys.readouterr().err == ""
+    from click.testing import CliRunner
+
+    from pipeline.cli import main
+
+    r = CliRunner().invoke(main, ["build"], env={"MOCOSIM_CACHE": str(tmp_path)})  # `mocosim build`: both
+    assert r.exit_code == 0 and [Path(x).parent for x in r.stdout.split()] == [tmp_path / "native"] * 2
+
+    monkeypatch.setattr(native.shutil, "which", lambda name: None)
+    (tmp_path / "empty").mkdir()
+    r = CliRunner().invoke(main, ["build"], env={"MOCOSIM_CACHE": str(tmp_path / "empty")})
+    assert r.exit_code == 2 and r.output.startswith("error: build: the native units cannot be built here: no C++")
+
+
+def test_the_log_and_info_say_which_backend_each_unit_ran_with(native_ok, cache, tmp_path):
+    from pipeline import log_contract as LC
+    from pipeline.inspect_log import describe
+    from pipeline.logreader import read_log
+    from pipeline.run import run_scenario
+
+    sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["duration=0.01", "plant.backend=native"])
+    path, _ = run_scenario(sc, tmp_path, cache_dir=cache)
+    log = read_log(path)
+    assert log.metadata[LC.BACKENDS] == {"plant": "native", "trajectory": "python", "controller": "python"}
+    lines = [x for x in describe(log).splitlines() if x.startswith("fmu:")]
+    assert sorted(x.split()[1:3] for x in lines) == [["controller", "python"], ["plant", "native"], ["trajectory", "python"]]
