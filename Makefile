@@ -20,7 +20,8 @@ demo: $(STAMP)
 
 ## test: install (with dev extras) and run the test suite
 test: $(STAMP)
-	$(BIN)/lint-imports
+	$(BIN)/python scripts/layout.py build/layout
+	cd build/layout && PYTHONPATH=. $(CURDIR)/$(BIN)/lint-imports --config $(CURDIR)/pyproject.toml
 	$(BIN)/python -m pytest -q
 
 ## docs: the reference site (mkdocs, strict: a broken link or a missing page fails), into site/
@@ -34,11 +35,12 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/closed_loop.py
 
 ## mutate: mutation testing of the validator's core (not part of CI's time); report in docs/mutation.md
+# (in the installed layout, build/mutation; incremental: only functions that changed are re-run)
 mutate: $(STAMP)
 	$(BIN)/python -m pip install --quiet "mutmut>=3.3,<4"
-	rm -rf mutants
-	MOCOSIM_CLEAN_EXIT=0 $(BIN)/mutmut run
-	$(BIN)/python scripts/mutation_report.py > docs/mutation.md
+	$(BIN)/python scripts/layout.py build/mutation --mutation
+	cd build/mutation && MOCOSIM_CLEAN_EXIT=0 $(CURDIR)/$(BIN)/mutmut run
+	cd build/mutation && $(CURDIR)/$(BIN)/python $(CURDIR)/scripts/mutation_report.py > $(CURDIR)/docs/mutation.md
 	@head -12 docs/mutation.md
 
 clean:

@@ -46,12 +46,12 @@ def main(argv=None):
     args = ap.parse_args(argv)
     duration = 1.0 if args.short else args.duration
 
-    from pipeline.logreader import read_log
-    from pipeline.master import Master
-    from pipeline.reference_loop import run_in_process
-    from pipeline.run import DEFAULT_GUARDS, run_scenario
-    from pipeline.scenario import Scenario, default_cache_dir
-    from pipeline.validate import validate_log
+    from mocosim.pipeline.logreader import read_log
+    from mocosim.pipeline.master import Master
+    from mocosim.pipeline.reference_loop import run_in_process
+    from mocosim.pipeline.run import DEFAULT_GUARDS, run_scenario
+    from mocosim.pipeline.scenario import Scenario, default_cache_dir
+    from mocosim.pipeline.validate import validate_log
 
     cache = default_cache_dir()
     tmp = Path(tempfile.mkdtemp(prefix="mocosim-bench-"))

@@ -15,7 +15,7 @@ def drake_steps_per_s(duration: float, q0, q_goal, t_start: float, T: float, ome
 
     import logging
 
-    from controllers.robots import example_robot_data_dir
+    from mocosim.controllers.robots import example_robot_data_dir
 
     logging.getLogger("drake").setLevel(logging.ERROR)  # the URDF's unsupported tags, at every parse
 

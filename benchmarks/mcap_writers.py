@@ -8,8 +8,8 @@ import time
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
-from pipeline import ros2
-from pipeline.mcap_writer import McapWriter
+from mocosim.pipeline import ros2
+from mocosim.pipeline.mcap_writer import McapWriter
 
 N = 20_000
 

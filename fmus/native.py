@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from controllers.block import perturbed_model
-from controllers.model import RobotModel
+from mocosim.controllers.block import perturbed_model
+from mocosim.controllers.model import RobotModel
 
 from .files import readable_as_umask_allows
 
@@ -238,8 +238,8 @@ def _block_variables(cls, n: int):
     """(name, type, causality, variability, start) of every element of `cls`'s parameters,
     inputs and outputs, in declaration order (value reference = position), and the layout:
     declared name -> (first value reference, number of elements)."""
-    from controllers.block import resolve_shape
-    from fmus.slave import element_names
+    from mocosim.controllers.block import resolve_shape
+    from mocosim.fmus.slave import element_names
 
     defaults = cls.resolve_params(n)
     out, layout = [], {}
@@ -262,8 +262,8 @@ def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
     if not has_native(cls):
         raise NativeUnavailable(f"{cls.kind} {cls.name!r} has no native implementation "
                                 f"(native: {', '.join(NATIVE_BLOCKS.get(cls.kind, ()))})")
-    from fmus.slave import element_names
-    from controllers.block import resolve_shape
+    from mocosim.fmus.slave import element_names
+    from mocosim.controllers.block import resolve_shape
 
     lib = compile_library(cache_dir, "blocks.cpp")
     base = RobotModel(spec)

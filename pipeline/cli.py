@@ -369,7 +369,7 @@ def export(scenario, fmt, out_dir, overrides, allow_python):
 def build():
     """Compile the native plant, laws and trajectories into the FMU cache (a minute or more the
     first time; nothing when they are built); exit 2 with the reason when they cannot be."""
-    from fmus.native import NativeUnavailable, build_all
+    from mocosim.fmus.native import NativeUnavailable, build_all
 
     from .scenario import default_cache_dir
 
@@ -383,13 +383,13 @@ def build():
 @main.command(name="list", short_help="List robots, laws and trajectories.")
 def list_cmd():
     """The built-in robots, laws and trajectories."""
-    from controllers.registry import LAWS, PLANTS, TRAJECTORIES
-    from controllers.robots import BUILTIN_ROBOTS
+    from mocosim.controllers.registry import LAWS, PLANTS, TRAJECTORIES
+    from mocosim.controllers.robots import BUILTIN_ROBOTS
 
     click.echo("robots:")
     for name, (_, text) in BUILTIN_ROBOTS.items():
         click.echo(f"  {name:<30} {text}")
-    from fmus.native import NATIVE_BLOCKS
+    from mocosim.fmus.native import NATIVE_BLOCKS
 
     def native(kind, name):  # `backend: native` available
         return " [native]" if name in NATIVE_BLOCKS.get(kind, ()) or kind == "plant" else ""

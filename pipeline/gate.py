@@ -159,7 +159,7 @@ def _entries(path: Path, suite: Suite):
 def _initial_states(sc, spec: InitialStates, path: Path, k: int) -> list[list[float]]:
     import numpy as np
 
-    from controllers.model import RobotModel
+    from mocosim.controllers.model import RobotModel
 
     if sc.generic:
         raise UserError("initial_states needs a high-level scenario", file=str(path), key=f"runs[{k}].initial_states")

@@ -82,7 +82,7 @@ def trusted_units(sc, log: RunLog, file: str) -> None:
     """A log is data, and its scenario names what replay would run: only the built-in units, or
     an FMU file whose sha256 is the one the log recorded for that unit; a robot given as a URDF
     file only if it is the log's own robot.urdf (else UserError, naming the unit)."""
-    from controllers.robots import BUILTIN_ROBOTS
+    from mocosim.controllers.robots import BUILTIN_ROBOTS
 
     from .fmi import file_sha256
 

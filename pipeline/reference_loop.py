@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.registry import LAWS, PLANTS, TRAJECTORIES
-from controllers.model import RobotModel
+from mocosim.controllers.registry import LAWS, PLANTS, TRAJECTORIES
+from mocosim.controllers.model import RobotModel
 
 from .scenario import Scenario
 

@@ -123,7 +123,7 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
                 attachments.append((LC.model_attachment(role), "application/json",
                                     json.dumps(belief_spec(sc, role)).encode()))
     channels, tf_source = channel_plan(sc)
-    from controllers.model import RobotModel
+    from mocosim.controllers.model import RobotModel
     joint_names = RobotModel(sc.spec).joint_names if sc.spec is not None else None
     tf_every = max(1, round(1e9 / s.tf_rate / system.period_ns))  # /tf at most tf_rate [Hz]
     rec = McapRecorder(log_path, channels=channels, joint_names=joint_names,

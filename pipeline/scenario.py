@@ -21,9 +21,9 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
-from controllers.block import coerce_value, resolve_shape
-from controllers.registry import FILTERS, KINDS, LAWS, PLANTS, TRAJECTORIES
-from controllers.robots import BUILTIN_ROBOTS, robot_spec
+from mocosim.controllers.block import coerce_value, resolve_shape
+from mocosim.controllers.registry import FILTERS, KINDS, LAWS, PLANTS, TRAJECTORIES
+from mocosim.controllers.robots import BUILTIN_ROBOTS, robot_spec
 
 from . import safe_yaml
 from .errors import UserError, did_you_mean, excerpt
@@ -359,7 +359,7 @@ class Scenario:
         if self.robot is not None:
             self.spec = _robot(self.robot, file)
             try:
-                from controllers.model import RobotModel
+                from mocosim.controllers.model import RobotModel
                 RobotModel(self.spec)
             except Exception as exc:  # pinocchio's parser errors come in many types
                 raise UserError(f"cannot build a robot model from {self.robot!r}: {exc}", file=file,
@@ -454,7 +454,7 @@ class Scenario:
 
     def to_system(self, cache_dir: Path) -> System:
         """The generic System, FMUs built (or taken from the cache) by content hash."""
-        from fmus.slave import build_block_fmu
+        from mocosim.fmus.slave import build_block_fmu
 
         s = self.typed
         if self.generic:
@@ -530,11 +530,11 @@ class Scenario:
     def _block_unit(self, role: str, cls, section, cache_dir: Path) -> Unit:
         """The plant, trajectory or law: its Python Block's FMU, or the native one when asked for
         and available (else a one-line notice, and the Python FMU)."""
-        from fmus.slave import build_block_fmu
+        from mocosim.fmus.slave import build_block_fmu
 
         p = self.resolved[role]
         if self.backend(section) == "native":
-            from fmus.native import NativeUnavailable, build_native_fmu
+            from mocosim.fmus.native import NativeUnavailable, build_native_fmu
 
             try:
                 fmu, values = build_native_fmu(cls, self.spec, p, cache_dir)
@@ -561,7 +561,7 @@ def _check_duration(s, file: str) -> None:
 
 
 def _n_of(spec):
-    from controllers.model import RobotModel
+    from mocosim.controllers.model import RobotModel
     return RobotModel(spec).n
 
 

@@ -77,7 +77,7 @@ def geometry(text: bytes, keep: str) -> bytes:
 
 def known_roots() -> list[Path]:
     """The package roots meshes may come from: the installed robot descriptions'."""
-    from controllers.robots import example_robot_data_dir
+    from mocosim.controllers.robots import example_robot_data_dir
 
     try:
         return [example_robot_data_dir().parent]

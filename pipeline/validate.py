@@ -21,9 +21,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from controllers.block import perturbed_model
-from controllers.model import RobotModel
-from controllers.registry import LAWS
+from mocosim.controllers.block import perturbed_model
+from mocosim.controllers.model import RobotModel
+from mocosim.controllers.registry import LAWS
 
 from . import checks as C
 from . import log_contract as LC
@@ -103,7 +103,7 @@ def _json_object(log: RunLog, name: str) -> dict:
 
 def _checked_parameters(log: RunLog, law: str, n: int) -> dict:
     """resolved_parameters.json, each block's values shaped as the block declares them."""
-    from controllers.registry import PLANTS
+    from mocosim.controllers.registry import PLANTS
 
     params = _json_object(log, LC.PARAMETERS) if LC.PARAMETERS in log.attachments else {}
     for role, cls in (("plant", PLANTS["rigid"]), ("controller", LAWS.get(law))):
@@ -390,7 +390,7 @@ class RunData:
         return E, U
 
     def task_error(self):
-        from controllers.task import task_error
+        from mocosim.controllers.task import task_error
 
         X_d = self.field(unit_topic("trajectory", "X_d"))
         if X_d is None:

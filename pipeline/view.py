@@ -21,7 +21,7 @@ from rerun.urdf import UrdfTree
 from . import log_contract as LC
 from .logreader import RunLog
 from .urdf_files import MESHES, confined_urdf, geometry, known_roots, package_path
-from .view_content import content
+from .view_content import content, ns
 
 TIMELINE = "sim_time"
 EVENTS = "/checks"
@@ -92,10 +92,11 @@ def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict, results
     c = content(log, derived, results, plant)
     for sr in c.series:
         rec.log(sr.path, rr.SeriesLines(names=sr.name, colors=[sr.color]), static=True)
-        rec.send_columns(sr.path, indexes=[rr.TimeColumn(TIMELINE, duration=sr.t)],
+        rec.send_columns(sr.path, indexes=[rr.TimeColumn(TIMELINE, duration=sr.t_ns.astype("timedelta64[ns]"))],
                          columns=rr.Scalars.columns(scalars=sr.y))
     if c.events:
-        rec.send_columns(EVENTS, indexes=[rr.TimeColumn(TIMELINE, duration=[e.t for e in c.events])],
+        stamps = ns([e.t for e in c.events]).astype("timedelta64[ns]")
+        rec.send_columns(EVENTS, indexes=[rr.TimeColumn(TIMELINE, duration=stamps)],
                          columns=rr.TextLog.columns(text=[e.text for e in c.events], level=[e.level for e in c.events]))
     rec.send_blueprint(_blueprint(c))
 

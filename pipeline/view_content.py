@@ -37,11 +37,16 @@ def color(k: int, reference: bool = False) -> tuple[int, int, int, int]:
     return (r, g, b, 110 if reference else 255)
 
 
+def ns(t_s) -> np.ndarray:
+    """Seconds (the validator's time axis) as integer nanoseconds (the log's)."""
+    return np.round(np.asarray(t_s, dtype=float) * 1e9).astype(np.int64)
+
+
 @dataclass(frozen=True)
 class Series:
-    path: str        # entity path
-    t: np.ndarray    # s
-    y: np.ndarray    # one value per instant
+    path: str         # entity path
+    t_ns: np.ndarray  # int64 ns, as in the log (a float time axis loses nanoseconds far from 0)
+    y: np.ndarray     # one value per instant
     name: str        # legend
     color: tuple[int, int, int, int]
 
@@ -60,8 +65,8 @@ class Content:
     views: list[tuple[str, list[str]]] = field(default_factory=list)            # signals
     parameter_views: list[tuple[str, list[str]]] = field(default_factory=list)  # adaptive estimates
 
-    def add(self, path, t, y, name, colour):
-        self.series.append(Series(path, np.asarray(t, float), np.asarray(y, float), name, colour))
+    def add(self, path, t_ns, y, name, colour):
+        self.series.append(Series(path, np.asarray(t_ns, dtype=np.int64), np.asarray(y, float), name, colour))
         return path
 
 
@@ -100,7 +105,7 @@ def _signals(c: Content, log: RunLog, joints: list[str], chi_true) -> dict[str, 
     """Every recorded signal (the estimates by parameter name); returns the paths per topic/field."""
     paths: dict[str, list[str]] = {}
     for topic, sig in log.signals.items():
-        t = sig.t_ns * 1e-9
+        t = sig.t_ns
         joint_state = sig.schema.endswith("JointState")
         for field_, values in sig.fields.items():
             key = f"{topic}/{field_}" if joint_state else topic
@@ -140,7 +145,7 @@ def _task_position(c: Content, log: RunLog, plant) -> list[str]:
     if plant is None or js is None or "position" not in js.fields:
         return []
     p = np.array([plant.ee_pose(q)[:3, 3] for q in js.fields["position"]])
-    t = js.t_ns * 1e-9
+    t = js.t_ns
     return [c.add(f"/derived/p/{a}", t, p[:, k], f"p {a} (plant)", color(k)) for k, a in enumerate(TASK_AXES[:3])]
 
 
@@ -154,9 +159,9 @@ def _derived(c: Content, derived: dict) -> dict[str, list[str]]:
         values = np.asarray(values, dtype=float).reshape(len(t), -1)
         label = DERIVED_NAMES.get(name, name)
         if values.shape[1] == 1:
-            out[name] = [c.add(f"/derived/{name}", t, values[:, 0], label, color(k))]
+            out[name] = [c.add(f"/derived/{name}", ns(t), values[:, 0], label, color(k))]
         else:
-            out[name] = [c.add(f"/derived/{name}/{j + 1}", t, values[:, j], f"{label} {j + 1}", color(j))
+            out[name] = [c.add(f"/derived/{name}/{j + 1}", ns(t), values[:, j], f"{label} {j + 1}", color(j))
                          for j in range(values.shape[1])]
     return out
 
@@ -191,7 +196,7 @@ def _allowed_V(c: Content, derived: dict, results) -> list[str]:
     allowed = np.asarray(ly.values["allowed"], float)
     if len(allowed) != len(t) - 1:
         return []
-    return [c.add("/derived/V_allowed", t[1:], allowed, "V allowed (V_k + tolerance)", (214, 39, 40, 140))]
+    return [c.add("/derived/V_allowed", ns(t[1:]), allowed, "V allowed (V_k + tolerance)", (214, 39, 40, 140))]
 
 
 def content(log: RunLog, derived: dict | None = None, results=None, plant=None) -> Content:

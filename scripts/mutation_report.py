@@ -1,11 +1,21 @@
-"""docs/mutation.md from the last `mutmut run` (make mutate): the score per module, and every
-surviving mutant with its diff, marked equivalent where a rule below says why."""
+"""docs/mutation.md from `mutmut run` (make mutate): the score per module, and every surviving
+mutant with its diff, marked equivalent where a rule below says why.
+
+    python scripts/mutation_report.py [RUN_DIR ...]
+
+Each RUN_DIR is a folder where mutmut ran (its mutants/*.meta records the exit code of every
+mutant); several are merged, a later run's verdict on a mutant replacing an earlier one's (a
+re-run of the survivors after new tests). Mutants are named by module without the `mocosim.`
+prefix, so a run in the installed layout (build/mutation) and one in the repository's layout
+name the same mutant alike. Default: the current folder."""
 from __future__ import annotations
 
 import collections
+import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 MUTMUT = [sys.executable, "-m", "mutmut"]
 
@@ -58,32 +68,62 @@ EQUIVALENT = [
 EQUIVALENT = [(re.compile(rx, re.M), why) for rx, why in EQUIVALENT]
 
 
-def run(*args) -> str:
-    return subprocess.run(MUTMUT + list(args), capture_output=True, text=True, check=False).stdout
+def run(where: Path, *args) -> str:
+    return subprocess.run(MUTMUT + list(args), capture_output=True, text=True, check=False, cwd=where).stdout
 
 
-def diff_of(name: str) -> str:
-    lines = [ln for ln in run("show", name).splitlines() if ln.startswith(("+", "-")) and not ln.startswith(("+++", "---"))]
+def diff_of(where: Path, name: str) -> str:
+    lines = [ln for ln in run(where, "show", name).splitlines()
+             if ln.startswith(("+", "-")) and not ln.startswith(("+++", "---"))]
     return "\n".join(lines[:4])
 
 
+def short(name: str) -> str:
+    return name.removeprefix("mocosim.")
+
+
+def verdicts(dirs: list[Path]) -> dict[str, tuple[str, Path, str]]:
+    """short name -> (status, the run folder, the name in that run), later runs replacing earlier."""
+    from mutmut.stats import status_by_exit_code
+
+    out = {}
+    for where in dirs:
+        for meta in sorted((where / "mutants").rglob("*.meta")):
+            for name, code in json.loads(meta.read_text())["exit_code_by_key"].items():
+                status = status_by_exit_code[code]
+                if status != "not checked" or short(name) not in out:
+                    out[short(name)] = (status, where, name)
+    return out
+
+
+def _row(label: str, r) -> str:
+    judged = r["killed"] + r["timeout"] + r["survived"] - r["equivalent"]
+    score = (r["killed"] + r["timeout"]) / judged if judged > 0 else float("nan")
+    return (f"| {label} | {r['mutants']} | {r['killed']} | {r['timeout']} | {r['survived']} | {r['equivalent']} | "
+            f"{r['not checked']} | {100 * score:.1f}% |")
+
+
 def main():
-    rows = [ln.strip().split(": ") for ln in run("results", "--all", "true").splitlines() if ": " in ln]
+    dirs = [Path(d) for d in sys.argv[1:]] or [Path(".")]
+    results = verdicts(dirs)
     by_module = collections.defaultdict(collections.Counter)
     survivors = []
-    for name, status in rows:
+    for name, (status, _, _) in sorted(results.items()):
         module = re.split(r"\.x[_ǁ]", name, maxsplit=1)[0]
         by_module[module][status] += 1
         if status in ("survived", "no tests"):
             survivors.append(name)
     out = ["# Mutation testing", "",
            "Produced by `make mutate` (mutmut over the modules in `pyproject.toml` `[tool.mutmut]`, with the tests",
-           "listed there), then `python scripts/mutation_report.py > docs/mutation.md`.", "",
-           "| module | mutants | killed | survived | equivalent | timeout | score (killed / non-equivalent) |",
-           "|---|---|---|---|---|---|---|"]
+           "listed there, in the installed layout `build/mutation`), then `python scripts/mutation_report.py",
+           "build/mutation > docs/mutation.md`. The score is the share of the checked, non-equivalent mutants",
+           "that a test kills (a mutant that makes the tests hang past mutmut's timeout counts as killed).", "",
+           "| module | mutants | killed | timeout | survived | equivalent | not checked | score |",
+           "|---|---|---|---|---|---|---|---|"]
     equivalent = {}
+    diffs = {name: diff_of(results[name][1], results[name][2]) for name in survivors}
     for name in survivors:
-        d = diff_of(name)
+        d = diffs[name]
         for rx, why in EQUIVALENT:
             plus = "\n".join(ln for ln in d.splitlines() if ln.startswith("+"))
             if rx.search(plus):
@@ -91,17 +131,19 @@ def main():
                 break
         else:
             equivalent.setdefault(name, None)
+    totals = collections.Counter()
     for module, c in sorted(by_module.items()):
-        total = sum(c.values())
         eq = sum(1 for n, v in equivalent.items() if v and re.split(r"\.x[_ǁ]", n, maxsplit=1)[0] == module)
-        killed = c["killed"] + c["timeout"]  # a mutant that makes the tests hang is caught too
-        score = killed / max(total - eq, 1)
-        out.append(f"| `{module}` | {total} | {c['killed']} | {c['survived']} | {eq} | {c['timeout']} | {100 * score:.1f}% |")
+        row = {"mutants": sum(c.values()), "killed": c["killed"] + c["segfault"] + c["caught by type check"],
+               "timeout": c["timeout"], "survived": c["survived"] + c["no tests"], "equivalent": eq,
+               "not checked": c["not checked"]}
+        totals.update(row)
+        out.append(_row(f"`{module}`", row))
+    out.append(_row("**all**", totals))
     out += ["", "## Surviving mutants", ""]
     for name in survivors:
         v = equivalent.get(name)
-        out += [f"### `{name}`" + (f" (equivalent: {v[1]})" if v else ""), "", "```diff", v[0] if v else diff_of(name),
-                "```", ""]
+        out += [f"### `{name}`" + (f" (equivalent: {v[1]})" if v else ""), "", "```diff", diffs[name], "```", ""]
     print("\n".join(out))
 
 

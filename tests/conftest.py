@@ -17,8 +17,8 @@ def cache(tmp_path_factory):
 
 def recorded_log(tmp_path_factory, cache, scenario: str, sets: list[str]) -> Path:
     """The log of a shipped scenario with overrides, run to completion in a fresh folder."""
-    from pipeline.run import run_scenario
-    from pipeline.scenario import Scenario
+    from mocosim.pipeline.run import run_scenario
+    from mocosim.pipeline.scenario import Scenario
 
     out = tmp_path_factory.mktemp(Path(scenario).stem)
     log, res = run_scenario(Scenario.load(HERE.parent / "scenarios" / scenario, sets), out, cache_dir=cache)
@@ -32,7 +32,7 @@ def _no_recording_in_a_forked_mutant_worker(monkeypatch):
     threads do not survive a fork, and writing a recording there waits forever. Inside such a
     worker a test that writes one is skipped (the view is not among the mutated modules)."""
     if "__mutmut_" in os.environ.get("MUTANT_UNDER_TEST", ""):
-        import pipeline.view as view
+        import mocosim.pipeline.view as view
 
         def skip(*args, **kwargs):
             pytest.skip("rerun cannot record in a forked mutmut worker")

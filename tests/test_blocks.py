@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from controllers.computed_torque import ComputedTorque
-from controllers.pd import PDGravity
-from controllers.plant import RigidPlant
-from controllers.robots import robot_spec
-from controllers.trajectories import Constant, Quintic, Sines
+from mocosim.controllers.computed_torque import ComputedTorque
+from mocosim.controllers.pd import PDGravity
+from mocosim.controllers.plant import RigidPlant
+from mocosim.controllers.robots import robot_spec
+from mocosim.controllers.trajectories import Constant, Quintic, Sines
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from corpus import LAW_CASES, LAW_OF, scenario_doc
-from pipeline import validate as V
-from pipeline.run import run_scenario
-from pipeline.scenario import Scenario
+from mocosim.pipeline import validate as V
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario import Scenario
 
 # law -> the gains its chapter claims need positive (written here from the chapter)
 POSITIVE = {

@@ -10,12 +10,12 @@ import yaml
 from click.testing import CliRunner
 
 import units
-from fmus.slave import build_block_fmu
-from pipeline.cli import main
-from pipeline.fmi import validate
-from pipeline.logreader import read_log
-from pipeline.master import Master, exit_code
-from pipeline.system import Connection, System, Unit
+from mocosim.fmus.slave import build_block_fmu
+from mocosim.pipeline.cli import main
+from mocosim.pipeline.fmi import validate
+from mocosim.pipeline.logreader import read_log
+from mocosim.pipeline.master import Master, exit_code
+from mocosim.pipeline.system import Connection, System, Unit
 from test_master import MS, Trace
 
 HERE = Path(__file__).resolve().parent / "cfmu"
@@ -120,7 +120,7 @@ def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt):
     subprocess.run([sys.executable, str(Path(__file__).parent / "libcosim_runner.py"), str(out), cfg, str(MS), "200",
                     *refs], check=True, capture_output=True, timeout=300)
     theirs = np.array(json.loads(out.read_text())["values"])
-    from pipeline.scenario import Scenario
+    from mocosim.pipeline.scenario import Scenario
 
     sc = Scenario.load(scen, ["duration=0.2", "coupling=jacobi"])
     trace = Trace()
@@ -187,8 +187,8 @@ def test_the_fmi2_double_is_as_strict_as_the_standard(c_fmu, cache):
     and each error carries the FMU's message."""
     import dataclasses
 
-    from pipeline.errors import RunError
-    from pipeline.fmi import FmuInstance, extract_cached, read_description
+    from mocosim.pipeline.errors import RunError
+    from mocosim.pipeline.fmi import FmuInstance, extract_cached, read_description
 
     ours = read_description(c_fmu)
     where = extract_cached(ours, cache)
@@ -213,8 +213,8 @@ def test_the_fmi3_double_is_as_strict_as_the_standard(c_fmu3, cache, tmp_path):
     import fmpy
     from fmpy.fmi3 import FMU3Slave
 
-    from pipeline.errors import RunError
-    from pipeline.fmi import FmuInstance, extract_cached, read_description
+    from mocosim.pipeline.errors import RunError
+    from mocosim.pipeline.fmi import FmuInstance, extract_cached, read_description
 
     d = tmp_path / "x"
     desc = fmpy.read_model_description(str(c_fmu3))
@@ -282,8 +282,8 @@ def test_an_fmi3_fmu_that_sets_terminate_simulation_ends_the_run_after_its_step(
 def test_export_plans_like_the_master(c_fmu3, tmp_path):
     """Three values for the two elements of u: the master refuses them, and so does export (it
     used to write the first two silently)."""
-    from pipeline.errors import UserError
-    from pipeline.export import export_ssp
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.export import export_ssp
 
     sysm = System(MS, 10 * MS, (Unit("a", c_fmu3, {"u": [1.0, 2.0, 3.0]}),), (), ("a.y",))
     with pytest.raises(UserError) as err:

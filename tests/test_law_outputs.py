@@ -6,11 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controllers.adaptive import lyapunov_P
-from controllers.model import RobotModel
-from controllers.registry import LAWS
-from controllers.robots import robot_spec
-from controllers.task import task_error
+from mocosim.controllers.adaptive import lyapunov_P
+from mocosim.controllers.model import RobotModel
+from mocosim.controllers.registry import LAWS
+from mocosim.controllers.robots import robot_spec
+from mocosim.controllers.task import task_error
 
 JOINT_LAWS = [n for n, c in LAWS.items() if "X_d" not in {p.name for p in c.inputs}]
 TASK_LAWS = [n for n, c in LAWS.items() if "X_d" in {p.name for p in c.inputs}]
@@ -210,7 +210,7 @@ def test_adaptation_masks_and_the_estimated_inertia_on_a_robot_with_gravity():
 def test_pid_gains_per_joint_limits_and_anti_windup():
     spec = robot_spec("puma560")
     m = RobotModel(spec)
-    from controllers.pid import triple_pole_gains
+    from mocosim.controllers.pid import triple_pole_gains
 
     kp, kd, ki, a = triple_pole_gains(m, np.full(6, 10.0))
     assert np.allclose(kd, np.maximum(30.0 * a - m.Fv, 0.0)) and m.Fv.max() > 0  # the friction is damping already
@@ -266,7 +266,7 @@ def test_pd_gravity_tuned_by_one_bandwidth_per_joint(planar2):
     """omega_j > 0: Kp_j = a_j omega_j^2, Kd_j = 2 a_j omega_j with a_j = max A_jj over the sampled
     workspace (as [14.10]); omega_j = 0 keeps the given gains; the gains in use are written back
     into the parameters (what the log stores) and drive the torque."""
-    from controllers.pid import triple_pole_gains
+    from mocosim.controllers.pid import triple_pole_gains
 
     law = LAWS["pd_gravity"].create(planar2, {"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "omega": [0.5, 0.0]})
     m = law.model

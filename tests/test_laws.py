@@ -3,18 +3,18 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controllers.adaptive import (AdaptiveComputedTorque, DesiredCompensationAdaptive, SlotineLiAdaptive,
+from mocosim.controllers.adaptive import (AdaptiveComputedTorque, DesiredCompensationAdaptive, SlotineLiAdaptive,
                                   SlotineLiAdaptiveKp, lyapunov_P)
-from controllers.computed_torque import (ComputedTorquePosition, ComputedTorquePredictive, TaskComputedTorque,
+from mocosim.controllers.computed_torque import (ComputedTorquePosition, ComputedTorquePredictive, TaskComputedTorque,
                                          TaskPID)
-from controllers.lyapunov import WenLyapunov
-from controllers.passivity import PadenPanja, PadenPanjaFiltered, SlotineLi
-from controllers.pid import JointPID, triple_pole_gains
-from controllers.plant import RigidPlant
-from controllers.robots import robot_spec
-from controllers.sensing import Differentiator
-from controllers.task import task_error
-from controllers.trajectories import TaskQuintic
+from mocosim.controllers.lyapunov import WenLyapunov
+from mocosim.controllers.passivity import PadenPanja, PadenPanjaFiltered, SlotineLi
+from mocosim.controllers.pid import JointPID, triple_pole_gains
+from mocosim.controllers.plant import RigidPlant
+from mocosim.controllers.robots import robot_spec
+from mocosim.controllers.sensing import Differentiator
+from mocosim.controllers.task import task_error
+from mocosim.controllers.trajectories import TaskQuintic
 
 
 @pytest.fixture(scope="module")

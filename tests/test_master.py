@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 import units
-from fmus.slave import build_block_fmu
-from pipeline.errors import UserError
-from pipeline.master import Master, Observer
-from pipeline.system import Connection, System, Unit
+from mocosim.fmus.slave import build_block_fmu
+from mocosim.pipeline.errors import UserError
+from mocosim.pipeline.master import Master, Observer
+from mocosim.pipeline.system import Connection, System, Unit
 
 MS = 1_000_000
 
@@ -192,7 +192,7 @@ def test_a_fault_ends_the_run_early_and_keeps_the_outputs(cache, mode, what, t_e
 
 
 def test_delay_margin_formula_against_the_exact_sampled_loop():
-    from pipeline.margins import delay_margin_omega, sampled_stable
+    from mocosim.pipeline.margins import delay_margin_omega, sampled_stable
 
     h = 1e-3
     for omega in (20.0, 50.0, 100.0):
@@ -233,7 +233,7 @@ def test_checkpoint_and_resume_continue_bit_identically(tmp_path, cache, scenari
     integrators, parameter estimates, the differentiator) plus the connections' queues."""
     from pathlib import Path as P
 
-    from pipeline.scenario import Scenario
+    from mocosim.pipeline.scenario import Scenario
 
     sc = Scenario.load(P(__file__).resolve().parent.parent / "scenarios" / scenario,
                        ["duration=0.6", "latency.actuator=1.5ms"] + sets)
@@ -258,7 +258,7 @@ def test_a_checkpoint_of_another_scenario_is_refused_by_key(tmp_path, cache):
     import json
     from pathlib import Path as P
 
-    from pipeline.scenario import Scenario
+    from mocosim.pipeline.scenario import Scenario
 
     path = P(__file__).resolve().parent.parent / "scenarios" / "planar2_adaptive_slotine_li.yaml"
     system = Scenario.load(path, ["duration=0.05", "latency.actuator=2ms"]).to_system(cache)

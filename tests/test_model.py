@@ -6,8 +6,8 @@ import pinocchio as pin
 import pytest
 import yaml
 
-from controllers.model import RobotModel
-from controllers.robots import SHARED_DATA, _dh_matrix
+from mocosim.controllers.model import RobotModel
+from mocosim.controllers.robots import SHARED_DATA, _dh_matrix
 
 ROBOTS = ["panda", "ur5", "planar2", "puma560"]
 
@@ -187,7 +187,7 @@ def test_friction_smooth_and_sign():
 
 def test_any_urdf_path(tmp_path):
     """A robot from a URDF file: the same dynamics as the built-in model written from it."""
-    from controllers.robots import planar2_spec
+    from mocosim.controllers.robots import planar2_spec
 
     f = tmp_path / "arm.urdf"
     f.write_text(planar2_spec()["urdf"])

@@ -4,9 +4,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.fmi import validate
-from pipeline.master import Master
-from pipeline.scenario import Scenario, load_document
+from mocosim.pipeline.fmi import validate
+from mocosim.pipeline.master import Master
+from mocosim.pipeline.scenario import Scenario, load_document
 from test_master import Trace
 
 SCEN = Path(__file__).resolve().parent.parent / "scenarios"
@@ -14,7 +14,7 @@ SCEN = Path(__file__).resolve().parent.parent / "scenarios"
 
 @pytest.fixture(scope="module")
 def native_ok(cache):
-    from fmus.native import NativeUnavailable, build_all
+    from mocosim.fmus.native import NativeUnavailable, build_all
 
     try:  # about a minute each, once per cache, side by side
         build_all(cache)
@@ -48,7 +48,7 @@ def test_native_fmu_is_valid(native_ok, cache):
 
 
 def test_fallback_to_the_python_units_with_a_notice(cache, capsys, monkeypatch):
-    import fmus.native as native
+    import mocosim.fmus.native as native
 
     def unavailable(*a, **k):
         raise native.NativeUnavailable("no C++ compiler")
@@ -137,7 +137,7 @@ def test_a_law_without_a_native_implementation_falls_back_with_a_notice(native_o
 
 
 def test_native_block_fmus_are_valid_and_declare_their_dependencies(native_ok, cache):
-    from pipeline.fmi import read_description
+    from mocosim.pipeline.fmi import read_description
 
     sc = Scenario.load(SCEN / "panda_computed_torque.yaml", NATIVE_ALL)
     units = sc.to_system(cache).units
@@ -176,7 +176,7 @@ def test_a_native_build_says_what_it_builds_and_how_long_it_took(tmp_path, capsy
     import subprocess
     import types
 
-    import fmus.native as native
+    import mocosim.fmus.native as native
 
     def fake_compiler(cmd, **kw):
         Path(cmd[cmd.index("-o") + 1]).write_bytes(b"\x7fELF")
@@ -192,7 +192,7 @@ def test_a_native_build_says_what_it_builds_and_how_long_it_took(tmp_path, capsy
     assert capsys.readouterr().err == ""
     from click.testing import CliRunner
 
-    from pipeline.cli import main
+    from mocosim.pipeline.cli import main
 
     r = CliRunner().invoke(main, ["build"], env={"MOCOSIM_CACHE": str(tmp_path)})  # `mocosim build`: both
     assert r.exit_code == 0 and [Path(x).parent for x in r.stdout.split()] == [tmp_path / "native"] * 2
@@ -204,10 +204,10 @@ def test_a_native_build_says_what_it_builds_and_how_long_it_took(tmp_path, capsy
 
 
 def test_the_log_and_info_say_which_backend_each_unit_ran_with(native_ok, cache, tmp_path):
-    from pipeline import log_contract as LC
-    from pipeline.inspect_log import describe
-    from pipeline.logreader import read_log
-    from pipeline.run import run_scenario
+    from mocosim.pipeline import log_contract as LC
+    from mocosim.pipeline.inspect_log import describe
+    from mocosim.pipeline.logreader import read_log
+    from mocosim.pipeline.run import run_scenario
 
     sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["duration=0.01", "plant.backend=native"])
     path, _ = run_scenario(sc, tmp_path, cache_dir=cache)

@@ -5,10 +5,10 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.errors import UserError
-from pipeline.fmi import FmuDescription, Variable
-from pipeline.plan import element_connections, start_values
-from pipeline.system import Connection, Unit
+from mocosim.pipeline.errors import UserError
+from mocosim.pipeline.fmi import FmuDescription, Variable
+from mocosim.pipeline.plan import element_connections, start_values
+from mocosim.pipeline.system import Connection, Unit
 
 
 def _desc(*variables) -> FmuDescription:

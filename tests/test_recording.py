@@ -13,12 +13,12 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from controllers.model import RobotModel
-from pipeline.inspect_log import compare_logs, describe, replay
-from pipeline.logreader import read_log
-from pipeline.run import run_scenario
-from pipeline.scenario import Scenario
-from pipeline.urdf_tf import TfTree
+from mocosim.controllers.model import RobotModel
+from mocosim.pipeline.inspect_log import compare_logs, describe, replay
+from mocosim.pipeline.logreader import read_log
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario import Scenario
+from mocosim.pipeline.urdf_tf import TfTree
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -69,7 +69,7 @@ def test_tf_composes_to_the_pinocchio_end_effector_pose(pd_log):
     tree = TfTree(sc.spec["urdf"], model.joint_names)
     assert np.allclose(tree.world_pose(model.ee_frame, q), model.ee_pose(q), atol=1e-12)
     # the recorder's vectorised transforms equal the tree's, joint by joint
-    from pipeline.urdf_tf import MovingFrames, quaternion_xyzw
+    from mocosim.pipeline.urdf_tf import MovingFrames, quaternion_xyzw
     p, quat = MovingFrames(tree)(q)
     for k, (parent, child, T) in enumerate(tree.moving_transforms(q)):
         assert np.allclose(p[k], T[:3, 3], atol=1e-12)
@@ -107,7 +107,7 @@ def test_replay_is_bit_identical(pd_log, tmp_path, cache):
 
 def test_a_killed_writer_leaves_a_readable_truncated_log(tmp_path):
     env = dict(os.environ)
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "run", str(ROOT / "scenarios/panda_pd_gravity.yaml"),
+    proc = subprocess.Popen([sys.executable, "-m", "mocosim.pipeline.cli", "run", str(ROOT / "scenarios/panda_pd_gravity.yaml"),
                              "-o", str(tmp_path), "--set", "duration=60"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.time() + 60
@@ -129,7 +129,7 @@ def test_a_killed_writer_leaves_a_readable_truncated_log(tmp_path):
 
 
 def test_rerun_reads_our_logs_and_our_recordings(pd_log, tmp_path):
-    from pipeline.view import mcap_to_rrd, rrd_entities, view
+    from mocosim.pipeline.view import mcap_to_rrd, rrd_entities, view
 
     _, path = pd_log
     log = read_log(path)
@@ -149,7 +149,7 @@ def test_rerun_reads_our_logs_and_our_recordings(pd_log, tmp_path):
 def test_view_without_a_display_or_a_viewer_says_what_to_do(pd_log, monkeypatch):
     from click.testing import CliRunner
 
-    from pipeline.cli import main
+    from mocosim.pipeline.cli import main
 
     _, path = pd_log
     monkeypatch.delenv("DISPLAY", raising=False)
@@ -175,7 +175,7 @@ def test_every_recorded_value_is_what_the_master_computed(tmp_path, cache, sets)
 
     sys.path.insert(0, str(Path(__file__).parent))
     from test_master import Trace
-    from pipeline.urdf_tf import MovingFrames, quaternion_xyzw
+    from mocosim.pipeline.urdf_tf import MovingFrames, quaternion_xyzw
 
     sc = Scenario.load(ROOT / "scenarios/panda_computed_torque.yaml", ["duration=0.7"] + sets)
     trace = Trace()
@@ -299,7 +299,7 @@ def test_a_corrupt_chunk_is_detected_and_what_precedes_it_kept(tmp_path, cache):
 
 
 def test_moving_frames_equal_the_tree_for_revolute_and_prismatic_joints():
-    from pipeline.urdf_tf import MovingFrames, quaternion_xyzw
+    from mocosim.pipeline.urdf_tf import MovingFrames, quaternion_xyzw
 
     urdf = """<robot name="rp">
       <link name="base"/><link name="a"/><link name="b"/>
@@ -326,7 +326,7 @@ def test_a_log_holds_exactly_what_the_log_contract_names(tmp_path, cache):
     (pipeline/log_contract.py) names: the readers find what the recorder wrote."""
     import re
 
-    from pipeline import log_contract as LC
+    from mocosim.pipeline import log_contract as LC
 
     sc = Scenario.load(ROOT / "scenarios/planar2_adaptive_computed_torque.yaml", ["duration=0.02"])
     path, _ = run_scenario(sc, tmp_path, cache_dir=cache)
@@ -351,8 +351,8 @@ def test_a_log_holds_exactly_what_the_log_contract_names(tmp_path, cache):
 def test_every_view_of_the_blueprint_shows_entities_the_recording_has(tmp_path, cache, scenario):
     """Read back with rerun's own reader: each pattern of each time-series view matches at least
     one entity of the .rrd (no view asks for a path nobody logs)."""
-    from pipeline.validate import validate_log
-    from pipeline.view import rrd_entities, series_views, view
+    from mocosim.pipeline.validate import validate_log
+    from mocosim.pipeline.view import rrd_entities, series_views, view
 
     sc = Scenario.load(ROOT / "scenarios" / scenario, ["duration=0.2"])
     path, _ = run_scenario(sc, tmp_path, cache_dir=cache)
@@ -375,7 +375,7 @@ def test_info_prints_what_rerun_needs_to_find_the_meshes(tmp_path, cache):
     import re
     import subprocess
 
-    from pipeline.inspect_log import describe
+    from mocosim.pipeline.inspect_log import describe
 
     sc = Scenario.load(ROOT / "scenarios/panda_pd_gravity.yaml", ["duration=0.02"])
     path, _ = run_scenario(sc, tmp_path, cache_dir=cache)

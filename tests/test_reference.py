@@ -1,17 +1,17 @@
 """The generated reference pages are the code's: regenerate them when a declaration changes."""
 from pathlib import Path
 
-from pipeline.reference import blocks, main, scenario_keys
-from pipeline.scenario import Generic, HighLevel
+from mocosim.pipeline.reference import blocks, main, scenario_keys
+from mocosim.pipeline.scenario import Generic, HighLevel
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 
 
 def test_the_reference_pages_equal_the_declarations():
     assert (DOCS / "scenario-keys.md").read_text() == scenario_keys() + "\n", \
-        "regenerate: python -m pipeline.reference scenario > docs/scenario-keys.md"
+        "regenerate: python -m mocosim.pipeline.reference scenario > docs/scenario-keys.md"
     assert (DOCS / "blocks.md").read_text() == blocks() + "\n", \
-        "regenerate: python -m pipeline.reference blocks > docs/blocks.md"
+        "regenerate: python -m mocosim.pipeline.reference blocks > docs/blocks.md"
 
 
 def test_every_scenario_key_is_described_and_listed():
@@ -26,8 +26,8 @@ def test_every_scenario_key_is_described_and_listed():
 
 
 def test_every_law_parameter_is_in_the_blocks_page():
-    from controllers.block import MODEL_PARAMS
-    from controllers.registry import LAWS
+    from mocosim.controllers.block import MODEL_PARAMS
+    from mocosim.controllers.registry import LAWS
 
     text = blocks()
     for name, cls in LAWS.items():

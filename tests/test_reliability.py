@@ -12,11 +12,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import units
-from fmus.slave import build_block_fmu
-from pipeline.cli import main
-from pipeline.errors import UserError
-from pipeline.logreader import read_log
-from pipeline.scenario import Scenario
+from mocosim.fmus.slave import build_block_fmu
+from mocosim.pipeline.cli import main
+from mocosim.pipeline.errors import UserError
+from mocosim.pipeline.logreader import read_log
+from mocosim.pipeline.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 BASE = yaml.safe_load((ROOT / "scenarios" / "panda_pd_gravity.yaml").read_text())
@@ -275,7 +275,7 @@ def test_faults_end_the_run_keep_the_log_and_fail_validation(tmp_path, cache, mo
 
 
 def test_a_fault_in_one_batch_run_does_not_stop_the_others(tmp_path, cache):
-    from pipeline.batch import run_batch
+    from mocosim.pipeline.batch import run_batch
 
     f = tmp_path / "b.yaml"
     f.write_text(yaml.safe_dump({"base": str(ROOT / "scenarios" / "panda_pd_gravity.yaml"),
@@ -291,11 +291,11 @@ def test_same_scenario_same_signals_across_processes(tmp_path):
     scen = ROOT / "scenarios" / "puma560_pd_differentiated.yaml"  # noise and quantisation included
     logs = []
     for k in range(2):
-        out = subprocess.run([sys.executable, "-m", "pipeline.cli", "run", str(scen), "-o", str(tmp_path / str(k)),
+        out = subprocess.run([sys.executable, "-m", "mocosim.pipeline.cli", "run", str(scen), "-o", str(tmp_path / str(k)),
                               "--set", "duration=0.3", "--set", "plant.velocity_noise=0.01"],
                              capture_output=True, text=True, check=True)
         logs.append(read_log(out.stdout.strip().splitlines()[-1]))
-    from pipeline.inspect_log import compare_logs
+    from mocosim.pipeline.inspect_log import compare_logs
     assert compare_logs(*logs) == []
 
 

@@ -6,15 +6,15 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from controllers.registry import LAWS, PLANTS
-from controllers.robots import robot_spec
-from fmus.slave import build_block_fmu
-from pipeline.cli import main
-from pipeline.fmi import validate
-from pipeline.logreader import read_log
-from pipeline.reference_loop import run_in_process
-from pipeline.run import run_scenario
-from pipeline.scenario import Scenario
+from mocosim.controllers.registry import LAWS, PLANTS
+from mocosim.controllers.robots import robot_spec
+from mocosim.fmus.slave import build_block_fmu
+from mocosim.pipeline.cli import main
+from mocosim.pipeline.fmi import validate
+from mocosim.pipeline.logreader import read_log
+from mocosim.pipeline.reference_loop import run_in_process
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SCEN = ROOT / "scenarios"
@@ -53,7 +53,7 @@ def test_pd_gravity_converges_to_the_set_point(tmp_path, cache):
     assert np.allclose(log.signal("/joint_states").fields["position"][-1], q_goal, atol=1e-4)
 
 
-from controllers.registry import KINDS
+from mocosim.controllers.registry import KINDS
 
 ALL_BLOCKS = [(kind, name) for kind, blocks in KINDS.items() for name in blocks]
 
@@ -146,7 +146,7 @@ def test_cli_list_shows_robots_and_laws():
     for name in ["panda", "ur5", "planar2", "puma560", "pd_gravity", "computed_torque", "quintic", "sines"]:
         assert name in r.output
     marked = {line.split()[0] for line in r.output.splitlines() if line.endswith("[native]")}
-    from fmus.native import NATIVE_BLOCKS
+    from mocosim.fmus.native import NATIVE_BLOCKS
     assert marked == set(NATIVE_BLOCKS["law"]) | set(NATIVE_BLOCKS["trajectory"]) | {"rigid"}
 
 
@@ -198,21 +198,21 @@ def test_cli_conventions(tmp_path, cache, monkeypatch):
 
     from click.testing import CliRunner
 
-    from pipeline.cli import main
+    from mocosim.pipeline.cli import main
 
     r = CliRunner().invoke(main, ["--version"])
     assert r.exit_code == 0 and r.output.startswith("mocosim, version ")
     r = CliRunner().invoke(main, ["run", "-h"])
     assert r.exit_code == 0 and "Usage:" in r.output and "--checkpoint-every" in r.output
     env = {**__import__("os").environ, "MOCOSIM_CACHE": str(cache)}
-    out = subprocess.run([sys.executable, "-m", "pipeline.cli", "run", str(SCEN / "planar2_computed_torque.yaml"),
+    out = subprocess.run([sys.executable, "-m", "mocosim.pipeline.cli", "run", str(SCEN / "planar2_computed_torque.yaml"),
                           "--set", "duration=0.02", "--checkpoint-every", "10ms", "-o", str(tmp_path / "a")],
                          capture_output=True, text=True, env=env)
     assert out.returncode == 0 and out.stdout.count("\n") == 1 and out.stdout.strip().endswith(".mcap")
     assert "completed 20 steps" in out.stderr
     log = out.stdout.strip()
     ck = Path(log).with_suffix(".ckpt.json")
-    out = subprocess.run([sys.executable, "-m", "pipeline.cli", "run", str(SCEN / "planar2_computed_torque.yaml"),
+    out = subprocess.run([sys.executable, "-m", "mocosim.pipeline.cli", "run", str(SCEN / "planar2_computed_torque.yaml"),
                           "--set", "duration=0.02", "--resume", str(ck), "-o", str(tmp_path / "b")],
                          capture_output=True, text=True, env=env)
     assert out.returncode == 0 and "completed 10 steps" in out.stderr, out.stderr
@@ -235,7 +235,7 @@ def test_help_texts_are_whole_and_every_option_is_explained():
     import click
     from click.testing import CliRunner
 
-    from pipeline.cli import main
+    from mocosim.pipeline.cli import main
 
     out = CliRunner().invoke(main, ["-h"]).output
     listed = out[out.index("Commands:"):].splitlines()[1:]
@@ -247,3 +247,30 @@ def test_help_texts_are_whole_and_every_option_is_explained():
             if isinstance(p, click.Option) and p.name != "help":
                 assert p.help, (name, p.name)
     assert '_MOCOSIM_COMPLETE=bash_source mocosim' in (ROOT / "README.md").read_text()
+
+
+def test_installed_as_the_mocosim_package_only(tmp_path):
+    """The wheel holds mocosim/ (with controllers, fmus, pipeline, their data and C++ sources)
+    and its metadata: no top-level controllers, fmus or pipeline package; from another folder
+    `import mocosim` gives the version and the API, and `python -m mocosim.pipeline.cli` runs."""
+    import subprocess
+    import sys
+    import zipfile
+
+    out = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+                          str(tmp_path), str(ROOT)], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    (wheel,) = tmp_path.glob("mocosim-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    tops = {n.split("/")[0] for n in names}
+    assert tops == {"mocosim", "mocosim-0.1.0.dist-info"}, tops
+    for f in ("mocosim/__init__.py", "mocosim/pipeline/cli.py", "mocosim/controllers/data/puma560.yaml",
+              "mocosim/fmus/native/plant.cpp", "mocosim/fmus/slave.py"):
+        assert f in names, f
+    code = "import mocosim, importlib.util as u; print(mocosim.__version__, callable(mocosim.run), " \
+           "[u.find_spec(p) for p in ('pipeline', 'controllers', 'fmus')])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert out.returncode == 0 and out.stdout.split() == ["0.1.0", "True", "[None,", "None,", "None]"], out
+    out = subprocess.run([sys.executable, "-m", "mocosim.pipeline.cli", "--version"], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "mocosim, version 0.1.0"

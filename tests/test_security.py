@@ -13,13 +13,13 @@ from click.testing import CliRunner
 
 import units
 from conftest import recorded_log
-from fmus.slave import build_block_fmu
-from pipeline.cli import main
-from pipeline.logreader import read_log
-from pipeline.mcap_writer import McapWriter
-from pipeline.run import run_scenario
-from pipeline.scenario import Scenario
-from pipeline.urdf_files import confined_urdf, known_roots
+from mocosim.fmus.slave import build_block_fmu
+from mocosim.pipeline.cli import main
+from mocosim.pipeline.logreader import read_log
+from mocosim.pipeline.mcap_writer import McapWriter
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario import Scenario
+from mocosim.pipeline.urdf_files import confined_urdf, known_roots
 
 SCEN = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -86,7 +86,7 @@ def test_view_reads_no_mesh_the_log_names_outside_the_robot_packages(tmp_path, p
 
 
 def test_the_robot_packages_meshes_are_kept_and_a_symlink_out_of_them_is_not(tmp_path):
-    from controllers.robots import robot_spec
+    from mocosim.controllers.robots import robot_spec
 
     urdf = robot_spec("panda")["urdf"].encode()
     kept, dropped = confined_urdf(urdf, known_roots())
@@ -158,7 +158,7 @@ def test_replay_refuses_a_log_whose_scenario_names_another_fmu(tmp_path, cache, 
 
 
 def test_replay_reads_no_robot_file_the_log_does_not_hold(tmp_path, cache, planar_log):
-    from controllers.robots import robot_spec
+    from mocosim.controllers.robots import robot_spec
 
     urdf = tmp_path / "other.urdf"
     urdf.write_text(robot_spec("planar2")["urdf"].replace("</robot>", "<!-- not the log's -->\n</robot>"))
@@ -189,7 +189,7 @@ def test_sigterm_and_sighup_end_a_run_like_ctrl_c(tmp_path, cache, sig):
     """The log is finished (status interrupted, an end record), the exit code is 128 + the
     signal's number, the message names the signal."""
     env = {**os.environ, "MOCOSIM_CACHE": str(cache)}
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "run", str(SCEN / "panda_pd_gravity.yaml"),
+    proc = subprocess.Popen([sys.executable, "-m", "mocosim.pipeline.cli", "run", str(SCEN / "panda_pd_gravity.yaml"),
                              "-o", str(tmp_path), "--set", "duration=60"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     assert _wait_for(lambda: any(f.stat().st_size > 50_000 for f in tmp_path.glob("*.mcap")))
@@ -216,12 +216,12 @@ def _worker_pids(parent: int) -> list[int]:
 
 
 def test_a_killed_batch_takes_its_workers_and_a_rerun_redoes_exactly_the_incomplete_runs(tmp_path, cache):
-    from pipeline.batch import run_batch
+    from mocosim.pipeline.batch import run_batch
 
     p = _batch_file(tmp_path)
     out = tmp_path / "out"
     env = {**os.environ, "MOCOSIM_CACHE": str(cache)}
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "batch", str(p), "-o", str(out), "-q", "-j", "2"],
+    proc = subprocess.Popen([sys.executable, "-m", "mocosim.pipeline.cli", "batch", str(p), "-o", str(out), "-q", "-j", "2"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     assert _wait_for(lambda: len(list(out.glob("*.mcap.part"))) == 2)
     workers = _worker_pids(proc.pid)
@@ -241,7 +241,7 @@ def test_a_second_batch_on_the_same_folder_is_refused_while_the_first_runs(tmp_p
     p = _batch_file(tmp_path, runs=1, duration=20)
     out = tmp_path / "out"
     env = {**os.environ, "MOCOSIM_CACHE": str(cache)}
-    first = subprocess.Popen([sys.executable, "-m", "pipeline.cli", "batch", str(p), "-o", str(out), "-q"],
+    first = subprocess.Popen([sys.executable, "-m", "mocosim.pipeline.cli", "batch", str(p), "-o", str(out), "-q"],
                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         assert _wait_for(lambda: list(out.glob("*.mcap.part")))
@@ -344,7 +344,7 @@ def test_a_batch_name_cannot_leave_logs(tmp_path, cache, monkeypatch):
 
 
 def test_repeated_random_draws_get_distinct_ids(tmp_path):
-    from pipeline.sweep import expand
+    from mocosim.pipeline.sweep import expand
 
     doc = {"base": str(SCEN / "planar2_computed_torque.yaml"),
            "sweep": {"random": {"count": 6, "seed": 1, "params": {"controller.xi": {"choice": [0.7, 1.0]}}}}}

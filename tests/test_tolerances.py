@@ -6,13 +6,13 @@ import pinocchio as pin
 import pytest
 from click.testing import CliRunner
 
-from controllers.adaptive import AdaptiveComputedTorque, lyapunov_P
-from controllers.model import RobotModel
-from controllers.robots import robot_spec
+from mocosim.controllers.adaptive import AdaptiveComputedTorque, lyapunov_P
+from mocosim.controllers.model import RobotModel
+from mocosim.controllers.robots import robot_spec
 from corpus import scenario_doc
-from pipeline import validate as V
-from pipeline.run import run_scenario
-from pipeline.scenario import Scenario
+from mocosim.pipeline import validate as V
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario import Scenario
 
 
 def _rd(tmp_path, cache, doc):
@@ -43,7 +43,7 @@ def test_lyapunov_budget_by_hand_and_at_its_edge(tmp_path, cache):
     assert lyap[0][0] == pytest.approx(V0, rel=1e-12)
     budget, _ = V._lyapunov_budget({}, rd, lyap[0], str(log), "lyapunov_nonincreasing")
     assert budget == pytest.approx(B, rel=1e-12)
-    from pipeline import checks as C
+    from mocosim.pipeline import checks as C
     t = rd.t
     for scale, ok in ((1 - 1e-3, True), (1 + 1e-3, False)):
         Vs = V0 - 1e-3 * t + np.where(t >= 0.25, scale * B, 0.0)  # decreasing, but one jump up by scale * B
@@ -143,7 +143,7 @@ def test_a_check_that_raises_is_a_validator_error_never_a_skip(tmp_path, cache, 
     rep = V.validate_log(log)
     r = next(c for c in rep.results if c.check == "converges")
     assert r.passed is False and "ERROR" in r.detail and rep.error and not rep.passed
-    from pipeline.cli import main
+    from mocosim.pipeline.cli import main
     out = CliRunner().invoke(main, ["validate", str(log)])
     assert out.exit_code == 1 and "could not run: IndexError: index 7 is out of bounds" in out.output
 

@@ -10,7 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from conftest import recorded_log
-from pipeline.cli import main
+from mocosim.pipeline.cli import main
 from test_security import rewrite_log
 
 SCEN = Path(__file__).resolve().parent.parent / "scenarios"
@@ -96,7 +96,7 @@ def _foreign_mcap(path: Path, stamps) -> Path:
     no metadata of ours."""
     from mcap.writer import Writer
 
-    from pipeline.ros2 import float64_array_template, joint_state_template
+    from mocosim.pipeline.ros2 import float64_array_template, joint_state_template
 
     js = joint_state_template(["a", "b"], (True, True, True))
     fa = float64_array_template(None, 1)

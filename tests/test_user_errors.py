@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pipeline.errors import UserError
-from pipeline.scenario import Scenario, _split_override, default_cache_dir, set_dotted
+from mocosim.pipeline.errors import UserError
+from mocosim.pipeline.scenario import Scenario, _split_override, default_cache_dir, set_dotted
 
 BASE = yaml.safe_load((Path(__file__).resolve().parent.parent / "scenarios" / "planar2_computed_torque.yaml").read_text())
 GENERIC = {"name": "g", "period": "1ms", "duration": 0.01, "connections": []}
@@ -80,7 +80,7 @@ def test_the_fmu_cache_defaults_under_the_home_and_follows_mocosim_cache(monkeyp
 def test_a_typo_in_a_swept_key_stops_the_batch_before_any_run(tmp_path):
     from click.testing import CliRunner
 
-    from pipeline.cli import main
+    from mocosim.pipeline.cli import main
 
     b = tmp_path / "b.yaml"
     b.write_text(yaml.safe_dump({"base": str(Path(__file__).resolve().parent.parent / "scenarios" /

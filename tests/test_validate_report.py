@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from corpus import scenario_doc
-from pipeline import validate as V
-from pipeline.run import run_scenario
-from pipeline.scenario import Scenario
+from mocosim.pipeline import validate as V
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario import Scenario
 
 
 @pytest.fixture(scope="module")

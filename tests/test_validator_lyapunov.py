@@ -6,12 +6,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controllers.model import RobotModel
-from controllers.robots import robot_spec
+from mocosim.controllers.model import RobotModel
+from mocosim.controllers.robots import robot_spec
 from corpus import LAW_CASES, LAW_OF, scenario_doc
-from pipeline import validate as V
-from pipeline.run import run_scenario
-from pipeline.scenario import Scenario
+from mocosim.pipeline import validate as V
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario import Scenario
 
 MODEL = RobotModel(robot_spec("planar2"))
 

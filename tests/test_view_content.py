@@ -7,12 +7,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pipeline.logreader import read_log
-from pipeline.run import run_scenario
-from pipeline.scenario import Scenario
-from pipeline.validate import validate_log
-from pipeline.view import plant_model, rrd_entities, view
-from pipeline.view_content import content, parameter_names
+from mocosim.pipeline.logreader import read_log
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario import Scenario
+from mocosim.pipeline.validate import validate_log
+from mocosim.pipeline.view import plant_model, rrd_entities, view
+from mocosim.pipeline.view_content import content, parameter_names
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -51,7 +51,8 @@ def test_adaptive_estimates_by_name_with_the_true_values(tmp_path, cache):
     allowed = by_path["/derived/V_allowed"]
     ly = next(r for r in report.results if r.check == "lyapunov_nonincreasing")
     V = report.derived["V"][1]
-    assert np.all(allowed.y >= V[:-1]) and np.array_equal(allowed.t, report.derived["V"][0][1:])
+    assert np.all(allowed.y >= V[:-1])
+    assert np.array_equal(allowed.t_ns, np.round(report.derived["V"][0][1:] * 1e9).astype(np.int64))
     assert ly.passed and np.all(V[1:] <= allowed.y)   # a passing run stays under it
     view(log, report.derived, save=tmp_path / "a.rrd", results=report.results)
     ents = rrd_entities(tmp_path / "a.rrd")
@@ -92,7 +93,7 @@ def test_events_mark_the_first_violation_and_the_end_of_the_run(tmp_path, cache)
 
 
 def test_every_series_of_a_view_is_named_and_a_joint_keeps_its_colour(tmp_path, cache):
-    from pipeline.view import rrd_series_names
+    from mocosim.pipeline.view import rrd_series_names
 
     log, report = _run(tmp_path, cache, "planar2_adaptive_slotine_li.yaml", "duration=0.05")
     view(log, report.derived, save=tmp_path / "r.rrd", results=report.results)
@@ -118,7 +119,7 @@ def test_every_series_of_a_view_is_named_and_a_joint_keeps_its_colour(tmp_path, 
 def test_one_kind_of_geometry_and_a_light_recording_with_the_collision_shapes(tmp_path, cache):
     import xml.etree.ElementTree as ET
 
-    from pipeline.urdf_files import geometry
+    from mocosim.pipeline.urdf_files import geometry
 
     log, report = _run(tmp_path, cache, "panda_pd_gravity.yaml", "duration=0.5")
     urdf = log.attachments["robot.urdf"]

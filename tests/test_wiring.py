@@ -7,9 +7,9 @@ The controller's inputs are read back from its own outputs: q_seen = q_d - e, dq
 import numpy as np
 import pytest
 
-from pipeline.logreader import read_log
-from pipeline.run import run_scenario
-from pipeline.scenario import Scenario, set_dotted
+from mocosim.pipeline.logreader import read_log
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario import Scenario, set_dotted
 
 MS = 1_000_000
 TRACK = {"kind": "sines", "amplitude": [[0.3, 0.4], [0, 0], [0, 0]], "omega": 3.0, "q_offset": [0.3, 0.5]}
@@ -108,8 +108,8 @@ def test_craigs_law_adapts_with_the_plants_acceleration_delayed_by_the_sensor_la
     P solved here."""
     import pinocchio as pin
 
-    from controllers.model import RobotModel
-    from controllers.robots import robot_spec
+    from mocosim.controllers.model import RobotModel
+    from mocosim.controllers.robots import robot_spec
 
     doc = {"name": "craig", "robot": "planar2", "period": "1ms", "duration": 0.02, "plant": {"q0": [0.3, 0.5],
            "friction": 0}, "controller": {"law": "adaptive_computed_torque", "omega": 10, "gamma": 0.5,

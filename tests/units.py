@@ -1,7 +1,7 @@
 """Small Blocks whose co-simulated answer is known in closed form (test units for the master)."""
 import numpy as np
 
-from controllers.block import Block, Param, Port
+from mocosim.controllers.block import Block, Param, Port
 
 
 class Clock(Block):

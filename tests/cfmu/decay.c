@@ -16,7 +16,7 @@
 enum { Instantiated, InitializationMode, StepMode, Terminated };
 typedef struct {
     double k, u, x, x0, t, t_stop; int n, hold, terminated; char label[64];
-    int state; const fmi2CallbackFunctions* cb; char name[64];
+    int state; fmi2CallbackFunctions cbs; const fmi2CallbackFunctions* cb; char name[64];
 } Model;
 
 static fmi2Status refuse(Model* m, const char* why) {
@@ -40,7 +40,8 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     if (!m) return NULL;
     m->k = 1.0; m->u = 1.0; m->x0 = 0.0; m->t_stop = 1e300;
     strcpy(m->label, "none");
-    m->cb = cb; m->state = Instantiated;
+    m->cbs = *cb; m->cb = &m->cbs;  /* a copy: the importer's struct need not outlive this call */
+    m->state = Instantiated;
     strncpy(m->name, name ? name : "", 63);
     return m;
 }
@@ -136,10 +137,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     if (m->k != 0.0) m->x = u / m->k + (m->x - u / m->k) * exp(-m->k * h);
     else m->x += u * h;
     m->t = t + h;
-    if (stop) {
+    if (stop) {  /* no log message: one from doStep crashed fmpy.simulate_fmu now and then (seen here) */
         m->terminated = 1;
-        if (m->cb && m->cb->logger)
-            m->cb->logger(m->cb->componentEnvironment, m->name, fmi2Discard, "logStatusDiscard", "reached t_stop");
         return fmi2Discard;
     }
     m->n += 1;

@@ -1,0 +1,73 @@
+"""The installed layout of the package, built from the repository's folders: DEST/mocosim/ with
+__init__.py, controllers/, fmus/ and pipeline/ (copies, __pycache__ left out; a file is copied
+only when it changed, so its modification time stays and mutmut's incremental runs keep their
+results). Tools that find modules by walking folders need it: import-linter (`make test`) and
+mutmut (`make mutate`), whose mutant names come from file paths (mocosim/pipeline/master.py ->
+mocosim.pipeline.master, the name the modules are imported under).
+
+    python scripts/layout.py DEST            the package only
+    python scripts/layout.py DEST --mutation the package, the tests and what they read, and a
+                                             pyproject.toml whose [tool.mutmut] names the copies
+"""
+from __future__ import annotations
+
+import re
+import shutil
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = {"mocosim": "mocosim", "mocosim/controllers": "controllers", "mocosim/fmus": "fmus",
+           "mocosim/pipeline": "pipeline"}
+FOR_TESTS = ("tests", "scenarios", "docs", "README.md", "LICENSE")
+
+
+def _sync(src: Path, dst: Path) -> set[Path]:
+    """Copy src into dst (a file or a tree), skipping unchanged files; the paths written or kept."""
+    kept = set()
+    files = [src] if src.is_file() else [f for f in src.rglob("*") if f.is_file() and "__pycache__" not in f.parts]
+    for f in files:
+        target = dst if src.is_file() else dst / f.relative_to(src)
+        kept.add(target)
+        if target.is_file() and target.stat().st_size == f.stat().st_size and target.read_bytes() == f.read_bytes():
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(f, target)
+    return kept
+
+
+def build(dest: Path, mutation: bool = False) -> None:
+    dest = Path(dest)
+    kept = set()
+    for to, frm in PACKAGE.items():
+        if to == "mocosim":
+            kept |= _sync(ROOT / "mocosim" / "__init__.py", dest / "mocosim" / "__init__.py")
+        else:
+            kept |= _sync(ROOT / frm, dest / to)
+    if mutation:
+        for name in FOR_TESTS:
+            kept |= _sync(ROOT / name, dest / name)
+        kept.add(dest / "pyproject.toml")
+        (dest / "pyproject.toml").write_text(mutation_config((ROOT / "pyproject.toml").read_text()))
+    for f in list((dest / "mocosim").rglob("*")):  # a module removed from the repository goes here too
+        if f.is_file() and f not in kept and "__pycache__" not in f.parts:
+            f.unlink()
+
+
+def mutation_config(pyproject: str) -> str:
+    """The [tool.mutmut] table of pyproject.toml with its paths moved into the package."""
+    start = pyproject.index("[tool.mutmut]")
+    end = pyproject.find("\n[", start + 1)
+    table = pyproject[start:] if end < 0 else pyproject[start:end]
+    table = re.sub(r'source_paths = \[[^\]]*\]', 'source_paths = ["mocosim"]', table)
+    table = re.sub(r'"(pipeline|controllers|fmus)/', r'"mocosim/\1/', table)
+    table = re.sub(r'also_copy = \[[^\]]*\]', 'also_copy = ["scenarios", "docs", "README.md", "LICENSE"]', table)
+    start = pyproject.index("[tool.pytest.ini_options]")
+    end = pyproject.find("\n[", start + 1)
+    return table.rstrip() + "\n\n" + pyproject[start:end].rstrip() + "\n"
+
+
+if __name__ == "__main__":
+    if len(sys.argv) not in (2, 3) or (len(sys.argv) == 3 and sys.argv[2] != "--mutation"):
+        sys.exit("usage: python scripts/layout.py DEST [--mutation]")
+    build(Path(sys.argv[1]), mutation=len(sys.argv) == 3)
