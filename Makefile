@@ -21,7 +21,7 @@ demo: $(STAMP)
 ## test: install (with dev extras) and run the test suite
 test: $(STAMP)
 	$(BIN)/python scripts/layout.py build/layout
-	cd build/layout && PYTHONPATH=. $(CURDIR)/$(BIN)/lint-imports --config $(CURDIR)/pyproject.toml
+	cd build/layout && PYTHONPATH=. $(CURDIR)/$(BIN)/lint-imports $(CURDIR)/pyproject.toml
 	$(BIN)/python -m pytest -q
 
 ## docs: the reference site (mkdocs, strict: a broken link or a missing page fails), into site/

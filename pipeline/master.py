@@ -470,7 +470,6 @@ class Master:
             tmp = self.checkpoint_path.with_suffix(".part")
             tmp.write_text(json.dumps(data))
             tmp.replace(self.checkpoint_path)
-        self.last_checkpoint = data
         return data
 
     def _checked_resume(self, K: int, h: int, t0: int) -> int:
@@ -480,8 +479,8 @@ class Master:
         try:
             k, t = int(ck["k"]), int(ck["t_ns"])
             units, lines, inputs = ck["units"], ck["lines"], ck["inputs"]
-            ok = (0 <= k < K and t == t0 + k * h and isinstance(units, dict) and isinstance(lines, list)
-                  and isinstance(inputs, list) and len(inputs) == len(self.units))
+            ok = (ck.get("format") == 1 and 0 <= k < K and t == t0 + k * h and isinstance(units, dict)
+                  and isinstance(lines, list) and isinstance(inputs, list) and len(inputs) == len(self.units))
         except (KeyError, TypeError, ValueError):
             ok = False
         if not ok:

@@ -271,3 +271,90 @@ def test_a_checkpoint_of_another_scenario_is_refused_by_key(tmp_path, cache):
         with pytest.raises(UserError) as err:
             Master(system, cache, resume={**saved, **change}).run()
         assert err.value.detail == "the checkpoint does not belong to this scenario" and err.value.key == "--resume"
+
+
+def test_exit_codes_by_the_shell_convention():
+    """0 completed, 1 ended early, 128 + n for a run a signal n interrupted (Ctrl-C when none is named)."""
+    import signal
+
+    from mocosim.pipeline.master import RunResult, exit_code
+
+    assert exit_code(RunResult("completed", 0, 0)) == 0
+    assert exit_code(RunResult("ended_early", 0, 0, reason="diverged")) == 1
+    assert exit_code(RunResult("interrupted", 0, 0, signal=int(signal.SIGTERM))) == 143
+    assert exit_code(RunResult("interrupted", 0, 0, signal=int(signal.SIGHUP))) == 129
+    assert exit_code(RunResult("interrupted", 0, 0)) == 130
+
+
+def test_a_checkpoint_whose_contents_do_not_fit_is_refused_before_anything_is_restored(tmp_path, cache):
+    """A state that is not strict base64, an input vector one element long or short, a value that
+    is not a number, a value in flight or a held value of the wrong width: the same UserError
+    naming --resume (not a fault of a unit later, not a silent reshape)."""
+    import copy
+    import json
+    from pathlib import Path as P
+
+    from mocosim.pipeline.scenario import Scenario
+
+    path = P(__file__).resolve().parent.parent / "scenarios" / "planar2_adaptive_slotine_li.yaml"
+    system = Scenario.load(path, ["duration=0.05", "latency.actuator=2.5ms", "latency.initial=first"]).to_system(cache)
+    ck = tmp_path / "ck.json"
+    assert Master(system, cache, checkpoint_every_ns=20 * MS, checkpoint_path=ck).run().completed
+    saved = json.loads(ck.read_text())
+    k = next(i for i, ln in enumerate(saved["lines"]) if ln["queue"])  # the delayed torque line
+    assert saved["lines"][k]["current"] is not None
+
+    def edited(change):
+        doc = copy.deepcopy(saved)
+        change(doc)
+        return doc
+
+    unit = next(iter(saved["units"]))
+    cases = [
+        lambda d: d["units"].__setitem__(unit, d["units"][unit][:-4] + "*!?#"),   # not base64 (validate=True)
+        lambda d: d["inputs"][0].append(0.0),
+        lambda d: d["inputs"][0].pop(),
+        lambda d: d["inputs"][0].__setitem__(0, "x"),
+        lambda d: d["lines"][k]["queue"][0][2].append(1.0),
+        lambda d: d["lines"][k]["queue"][0][2].__setitem__(0, "x"),
+        lambda d: d["lines"][k]["current"].append(1.0),
+        lambda d: d["lines"][k]["current"].__setitem__(0, "x"),
+    ]
+    for n, change in enumerate(cases):
+        with pytest.raises(UserError) as err:
+            Master(system, cache, resume=edited(change)).run()
+        assert (err.value.key, err.value.detail) == (
+            "--resume", "the checkpoint's states, inputs or connections do not fit this scenario"), n
+    assert Master(system, cache, resume=saved).run().completed  # the checkpoint as written resumes
+
+
+def test_the_resume_step_is_checked_at_its_edges(tmp_path, cache):
+    """A checkpoint's step k must lie in [0, K) with t = t0 + k h, its units a mapping, its lines
+    and inputs lists (one input vector per unit): k = 0 and k = K - 1 are steps to resume at,
+    k = -1 and k = K are not; anything else is the same UserError naming --resume."""
+    import json
+    from pathlib import Path as P
+
+    from mocosim.pipeline.scenario import Scenario
+
+    path = P(__file__).resolve().parent.parent / "scenarios" / "planar2_adaptive_slotine_li.yaml"
+    system = Scenario.load(path, ["duration=0.05"]).to_system(cache)
+    ck = tmp_path / "ck.json"
+    assert Master(system, cache, checkpoint_every_ns=20 * MS, checkpoint_path=ck).run().completed
+    saved = json.loads(ck.read_text())
+    K = 50
+    for k in (0, 1, K - 1):
+        m = Master(system, cache, resume={**saved, "k": k, "t_ns": k * MS})
+        assert m._checked_resume(K, MS, 0) == k
+    message = f"not a checkpoint of this run (its step must be in [0, {K}) at t = t0 + k h, with every unit's state)"
+    assert saved["format"] == 1
+    bad = [{"format": 2}, {"k": -1, "t_ns": -MS}, {"k": K, "t_ns": K * MS}, {"t_ns": saved["t_ns"] + 1}, {"units": []},
+           {"lines": {}}, {"inputs": {}}, {"inputs": saved["inputs"][:-1]}, {"k": None}]
+    for change in bad:
+        m = Master(system, cache, resume={**saved, **change})
+        with pytest.raises(UserError) as err:
+            m._checked_resume(K, MS, 0)
+        assert (err.value.key, err.value.detail) == ("--resume", message), change
+    m = Master(system, cache, resume={kk: v for kk, v in saved.items() if kk != "inputs"})
+    with pytest.raises(UserError, match=r"not a checkpoint of this run"):
+        m._checked_resume(K, MS, 0)

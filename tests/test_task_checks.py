@@ -1,0 +1,91 @@
+"""The task-space claims as the validator judges them ([14.36] on the position error, its
+exponential rate, the self motion of the redundant arm), against quantities computed here from
+pinocchio directly and the closed-form solution of e'' + 2 omega e' + omega^2 e = 0 (xi = 1):
+e(t) = (e0 + (de0 + omega e0) t) exp(-omega t); the hold's tolerance with the L1 norm of
+t exp(-omega t), which is 1 / omega^2."""
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from mocosim.pipeline import validate as V
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario import Scenario
+
+SCEN = Path(__file__).resolve().parent.parent / "scenarios" / "panda_task_computed_torque.yaml"
+OFFSET = ["trajectory.q_start=home", "plant.q0=[0.03, -0.755398, 0.0, -2.326194, 0.0, 1.570796, 0.785398]"]
+
+
+@pytest.fixture(scope="module")
+def offset_run(tmp_path_factory, cache):
+    log, res = run_scenario(Scenario.load(SCEN, ["duration=0.4"] + OFFSET), tmp_path_factory.mktemp("task"),
+                            cache_dir=cache)
+    assert res.completed
+    return V.RunData(V.read_log(log)), log
+
+
+def _by_hand(rd):
+    """e = p_d - p and e' = p_d' - J_v q' from pinocchio, the closed-form solution from e(0), e'(0)."""
+    model = rd.plant.model
+    data = model.createData()
+    frame = rd.plant.ee_id
+    X_d = rd.field("/trajectory/X_d")
+    dX_d = rd.field("/trajectory/dX_d")
+    ddX_d = rd.field("/trajectory/ddX_d")
+    e, de = [], []
+    for x, v, q, dq in zip(X_d, dX_d, rd.q, rd.dq):
+        pin.framesForwardKinematics(model, data, q)
+        e.append(x[:3] - data.oMf[frame].translation)
+        J = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)
+        de.append(v[:3] - J[:3] @ dq)
+    e, de = np.array(e), np.array(de)
+    w = float(rd.gains["omega"][0]) if np.ndim(rd.gains["omega"]) else float(rd.gains["omega"])
+    t = rd.t[:, None]
+    ref = (e[0] + (de[0] + w * e[0]) * t) * np.exp(-w * t)
+    dref = (de[0] - w * (de[0] + w * e[0]) * t) * np.exp(-w * t)
+    cmd = ddX_d[:, :3] + 2 * w * dref + w * w * ref  # w = p_d'' + Kd e' + Kp e along the ideal solution
+    tol = 2.0 * np.max(np.abs(np.diff(cmd, axis=0)).max(axis=0) / (w * w)) + 1e-6
+    return e, de, ref, tol, w
+
+
+def test_the_task_error_dynamics_against_pinocchio_and_the_closed_form(offset_run):
+    rd, _ = offset_run
+    assert np.allclose(rd.gains["xi"], 1.0) and np.allclose(rd.gains["omega"], rd.gains["omega"][0])
+    e, de, ref, tol, w = _by_hand(rd)
+    assert 5e-3 < np.abs(e[0]).max() < 2e-2  # 9 mm off the line
+    Kp, Kd = rd.task_gains()
+    assert np.allclose(Kp, w * w, rtol=1e-15) and np.allclose(Kd, 2 * w, rtol=1e-15) and Kp.shape == (6,)
+    assert np.allclose(rd.task_error()[:, :3], e, atol=1e-15)
+    floor = rd.task_zoh_floor(e[0], de[0], rd.field("/trajectory/ddX_d")[:, :3], Kp[:3], Kd[:3])
+    assert floor == pytest.approx(tol, rel=1e-3)  # the L1 norm integrated numerically: 1/omega^2 to 1e-4
+    res = V._task_error_dynamics({}, rd, "x")
+    dev = np.abs(e - ref).max(axis=1)
+    assert res.passed and res.values["max_deviation"] == pytest.approx(dev.max(), rel=1e-9, abs=1e-15)
+    assert res.t_worst == pytest.approx(rd.t[int(np.argmax(dev))], abs=1e-12) and res.unit == "m"
+    assert res.margin == pytest.approx(floor - dev.max(), rel=1e-9)
+    assert "(axis " in res.detail and " m " in res.detail and "[14.36] (position)" in res.detail
+    tight = V._task_error_dynamics({"tol": 0.5 * dev.max()}, rd, "x")  # a tolerance below what it deviates
+    assert not tight.passed and tight.t_first == pytest.approx(rd.t[int(np.argmax(dev > 0.5 * dev.max()))], abs=1e-12)
+
+
+def test_the_task_rate_and_the_checks_of_the_run(offset_run):
+    """The validator's verdicts on the offset run, and the exponential rate on the position part
+    with the hold's floor in task coordinates."""
+    rd, log = offset_run
+    e, de, ref, tol, w = _by_hand(rd)
+    report = {r.check: r for r in V.validate_log(log).results}
+    assert report["error_dynamics"].passed and report["error_dynamics"].unit == "m"
+    rate = report["exponential_rate"]
+    assert rate.passed and rate.unit == "1/s" and rate.margin == pytest.approx(rate.values["rate"] - 0.5 * w, rel=1e-12)
+
+
+def test_the_task_checks_need_the_trajectory_they_judge(offset_run):
+    rd, log = offset_run
+    rd2 = V.RunData(V.read_log(log))
+    rd2.log.signals.pop("/trajectory/ddX_d")
+    res = V._task_error_dynamics({}, rd2, "x")
+    assert res.passed is None and res.detail == "needs /trajectory/X_d, dX_d and ddX_d"
+    rd3 = V.RunData(V.read_log(log))
+    rd3.log.signals.pop("/trajectory/X_d")
+    assert rd3.task_error() is None
