@@ -623,7 +623,9 @@ def _block_passivity(opts, rd: RunData, lyap, file):
         (chi~ = chi - chi_hat, chi from the plant's true model).
     Tolerance: the run's a priori budget of the Lyapunov checks (the hold and the integration)."""
     g, m, law = rd.gains, rd.plant, rd.law
-    if not rd.joint_ref or lyap is None:
+    passive = ("paden_panja", "paden_panja_filtered", "passivity_reference_velocity", "adaptive_slotine_li",
+               "adaptive_slotine_li_kp")
+    if not rd.joint_ref or lyap is None or law not in passive:
         return C.skipped("passivity", f"no block passivity statement for law {law!r}")
     e, de = rd.e, rd.de
     A0 = m.A(rd.q[0])

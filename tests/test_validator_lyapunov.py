@@ -25,9 +25,11 @@ def C(q, v):
     return pin.computeCoriolisMatrix(MODEL.model, MODEL.data, q, v).copy()
 
 
-def _rd(tmp_path, cache, law, **extra):
+def _rd(tmp_path, cache, law, q0=None, **extra):
     doc = scenario_doc(law, "holds", duration=0.3)
     doc["plant"]["friction"] = 0
+    if q0 is not None:
+        doc["plant"]["q0"] = q0
     doc["controller"].update(extra)
     if law != "pd_gravity":  # tracking; [14.16] is a regulation claim (the corpus's constant goal)
         doc["trajectory"] = {"kind": "sines", "amplitude": [[0.3, 0.4], [0, 0], [0, 0]], "omega": 3.0,
@@ -139,6 +141,17 @@ def test_craigs_v_and_v_dot_are_the_chapters(tmp_path, cache):
     assert extra.shape == (len(e) - 1,) and np.all(extra >= 0) and extra.max() > 0
 
 
+def test_no_block_passivity_without_a_statement(tmp_path, cache):
+    """A law the chapter gives no passivity statement for (computed torque), with or without a
+    Lyapunov function: not judged, and said so."""
+    rd = _rd(tmp_path, cache, "computed_torque")
+    assert rd.lyapunov() is not None
+    for lyap in (None, rd.lyapunov()):
+        res = V._block_passivity({}, rd, lyap, "<p>")
+        assert (res.check, res.passed, res.detail) == ("passivity", None,
+                                                       "no block passivity statement for law 'computed_torque'")
+
+
 PASSIVE = ["paden_panja", "paden_panja_filtered", "passivity_reference_velocity", "adaptive_slotine_li",
            "adaptive_slotine_li_kp"]
 
@@ -147,7 +160,8 @@ PASSIVE = ["paden_panja", "paden_panja_filtered", "passivity_reference_velocity"
 def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law):
     """[14.64] (and with e~ for [14.68]), its e_r analogue for [14.70], [14.102] for B3: the
     minimum over t of the trapezoid integral of the block's input . output and beta, written here."""
-    rd = _rd(tmp_path, cache, law, **({"model": {"param_error": -0.2}} if law.startswith("adaptive") else {}))
+    rd = _rd(tmp_path, cache, law, q0=[0.33, 0.47],  # off the reference: V(0) > 0
+             **({"model": {"param_error": -0.2}} if law.startswith("adaptive") else {}))
     res = V._block_passivity({}, rd, rd.lyapunov(), "<p>")
     g = {k: np.asarray(v, float) for k, v in rd.params["controller"].items()}
     t, q, e, de = rd.t, rd.q, rd.q_d - rd.q, rd.dq_d - rd.dq
@@ -176,3 +190,11 @@ def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law):
     assert res.values["beta"] == pytest.approx(beta, rel=1e-9, abs=1e-15)
     assert res.values["min_integral"] == pytest.approx(w.min(), rel=1e-9, abs=1e-15)
     assert res.passed is True and w.max() - w.min() > 1e-7  # the block did exchange energy
+    # the tolerance is the run's a priori budget, made from V(0) (not V_dot(0))
+    tol, _ = V._lyapunov_budget({}, rd, rd.lyapunov()[0], "<p>", "passivity")
+    assert res.margin == pytest.approx(w.min() + beta + tol, rel=1e-9, abs=1e-15)
+    if abs(rd.lyapunov()[0][0]) > 1e-6:  # ([14.68]'s V starts at 0: e~(0) = 0 and e_dot(0) = 0)
+        assert tol != V._lyapunov_budget({}, rd, rd.lyapunov()[1], "<p>", "passivity")[0]
+    with pytest.raises(V.UserError) as err:  # its settings are the check's, named so
+        V._block_passivity({"budget": "x"}, rd, rd.lyapunov(), "<p>")
+    assert (err.value.file, err.value.key) == ("<p>", "checks.passivity.budget")
