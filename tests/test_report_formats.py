@@ -132,3 +132,12 @@ def test_several_reports_in_one_markdown():
     assert lines[k + 2] == "log `logs/b.mcap`, scenario `?`, overrides none, run completed"
     assert lines[k + 6:] == ["| converges | chapter [14.25] | pass | 0.5 rad |  | 1 s | holds: a |",
                              "| bounded | condition [14.1] | pass | 0.9 |  | 2 s | holds: b |"]
+
+
+def test_the_terminal_header_of_a_run_without_scenario_or_with_two_overrides():
+    ok = _passing()
+    ok.overrides = {}
+    assert table([ok]).splitlines()[0] == "ok: log logs/b.mcap; scenario ?; overrides none; run completed"
+    ok.overrides = {"a": 1, "b": "2ms"}
+    ok.scenario = "s.yaml"
+    assert table([ok]).splitlines()[0] == "ok: log logs/b.mcap; scenario s.yaml; overrides a=1, b=2ms; run completed"
