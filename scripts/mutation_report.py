@@ -22,10 +22,10 @@ MUTMUT = [sys.executable, "-m", "mutmut"]
 # a surviving mutant is equivalent (no input can tell it apart) when its change matches one of
 # these, for the reason given
 EQUIVALENT = [
-    (r"np\.asarray\((\w+), (None|)\)|dtype=None", "the dtype of arrays the callers pass as float64 anyway"),
+    (r"np\.asarray\(([\w\[\]\"']+), (None|)\)|dtype=None", "the dtype of arrays the callers pass as float64 anyway"),
     (r"j <= len\(names\)", "j indexes a row with one entry per name: j < len(names) always"),
     (r'float\("NAN"\)', "float('NAN') is nan too"),
-    (r'einsum\("KI,KI->K"', "einsum labels: the same contraction in capitals"),
+    (r'einsum\("KI,KI->K"|einsum\("KI,I,KI->K"', "einsum labels: the same contraction in capitals"),
     (r'worst_name, worst_ratio, worst_t, t_first = "XXXX"', "overwritten by the first signal (its ratio > -inf)"),
     (r"over <= t_first", "equal first times: the same value kept either way"),
     (r"\(q - q_goal\) / np\.sign\(D\)", "sign(D) is +-1 where the joint moves; the others are masked"),

@@ -119,7 +119,7 @@ def test_the_validators_v_and_v_dot_are_the_chapters(tmp_path, cache, case):
 def test_craigs_v_and_v_dot_are_the_chapters(tmp_path, cache):
     """[14.81] V = x^T P x + chi~^T F chi~ with P solving a^T P + P a = -I (solved here by
     Kronecker products), V_dot = -x^T x; the passive output 2 A^-1 b^T P x."""
-    rd = _rd(tmp_path, cache, "adaptive_computed_torque", gamma=0.5, model={"param_error": -0.2})
+    rd = _rd(tmp_path, cache, "adaptive_computed_torque", gamma=0.5, xi=0.8, model={"param_error": -0.2})
     V_, Vdot, y, extra, eq = rd.lyapunov()
     g = rd.params["controller"]
     kp, kd = np.asarray(g["omega"], float) ** 2, 2 * np.asarray(g["xi"], float) * np.asarray(g["omega"], float)
@@ -139,6 +139,19 @@ def test_craigs_v_and_v_dot_are_the_chapters(tmp_path, cache):
     bPx = np.array([[P[j][1, 0] * e[k, j] + P[j][1, 1] * de[k, j] for j in range(2)] for k in range(len(e))])
     assert np.allclose(y, [2 * np.linalg.solve(A(q), b) for q, b in zip(rd.q, bPx)], rtol=1e-9, atol=1e-12)
     assert extra.shape == (len(e) - 1,) and np.all(extra >= 0) and extra.max() > 0
+    # the Euler step's allowance: dchi^T F dchi + h |change of 2 (A_hat^-1 b^T P x) . Phi(q, q', q'') chi~|,
+    # q'' the plant's acceleration under the applied torque (pinocchio's ABA, no friction here)
+    data = MODEL.model.createData()
+    z = np.zeros(2)
+    cross = []
+    for k in range(len(e)):
+        q, dq = rd.q[k], rd.dq[k]
+        ddq = pin.aba(MODEL.model, data, q, dq, rd.tau[k])
+        c = chi_hat[k]
+        A_hat = np.column_stack([MODEL.regressor(q, z, v) @ c - MODEL.regressor(q, z, z) @ c for v in np.eye(2)])
+        cross.append(2 * np.linalg.solve(A_hat, bPx[k]) @ (MODEL.regressor(q, dq, ddq) @ (chi - c)))
+    d = np.diff(chi_hat, axis=0)
+    assert np.allclose(extra, (d * F * d).sum(axis=1) + np.diff(rd.t) * np.abs(np.diff(cross)), rtol=1e-9, atol=1e-15)
 
 
 def test_no_block_passivity_without_a_statement(tmp_path, cache):
