@@ -124,6 +124,11 @@ def test_wens_damping_condition_from_the_inertia_alone(tmp_path, cache, case):
     assert shown == pytest.approx(lam.min(), rel=1e-3)  # printed to 4 significant digits
     assert c.name.startswith(("Kd + sym C(q, q_d')" if sign > 0 else "Kd - sym C(q, q')") + " positive definite")
     assert c.name.endswith(f"[14.{71 if sign > 0 else 72}])")
+    other = "dq" if case == "lyapunov_wen" else "dq_d"  # the velocity the variant's C does not take
+    kept = getattr(rd, other)
+    setattr(rd, other, 3.0 * kept + 1.0)
+    assert V.wen_damping_condition(rd) == c  # unchanged
+    setattr(rd, other, kept)
     need = np.array([-np.linalg.eigvalsh(sign * s)[0] for s in S])  # damping each instant needs
     assert need.max() > 0
     k = 0.5 * need.max()
