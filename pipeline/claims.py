@@ -127,13 +127,16 @@ def provenance(law: str, check: str, gains: dict | None = None) -> str:
 
 
 def suite_runs() -> dict[str, list[tuple[str, str]]]:
-    """law -> [(gate run, what it expects)] from scenarios/suite.yaml (next to this package)."""
+    """law -> [(gate run, what it expects)] from the repository's scenarios/suite.yaml (next to
+    pipeline/, or to mocosim/ in the installed layout; none in an installed wheel)."""
     from pathlib import Path
 
     import yaml
 
-    path = Path(__file__).resolve().parent.parent / "scenarios" / "suite.yaml"
-    if not path.is_file():
+    here = Path(__file__).resolve().parent
+    path = next((p / "scenarios" / "suite.yaml" for p in (here.parent, here.parent.parent)
+                 if (p / "scenarios" / "suite.yaml").is_file()), None)
+    if path is None:
         return {}
     out: dict[str, list[tuple[str, str]]] = {}
     for entry in yaml.safe_load(path.read_text())["runs"]:
