@@ -199,3 +199,55 @@ def test_the_parameter_error_is_bounded_by_v0(tmp_path, cache, law, name, factor
         assert r.passed is holds, r.detail
         if not holds:
             assert name in r.detail
+
+
+@pytest.mark.parametrize("law", ["computed_torque", "passivity_reference_velocity", "pd_gravity"])
+def test_lyapunov_budget_of_a_tracking_run_by_hand(tmp_path, cache, law):
+    """B = V(0) (budget + 2 h w_max) + T d_ref^2 / min Kd + abs_tol, with w_max = max(Kp/Kd,
+    Lambda) and d_ref the largest change over a period of the ideal torque along the reference,
+    A(q_d) q_d'' + C(q_d, q_d') q_d' + Q(q_d) (of w = q_d'' for computed torque, whose Kp, Kd are
+    omega^2 and 2 xi omega), from pinocchio here; the scenario's budget and abs_tol replace the
+    defaults; and the hold's tolerance uses the law's held command (w for computed torque)."""
+    import pinocchio as pin
+
+    doc = scenario_doc(law, "holds", duration=0.3)
+    doc["trajectory"] = {"kind": "sines", "amplitude": [[0.3, 0.4], [0, 0], [0, 0]], "omega": 3.0,
+                         "q_offset": [0.3, 0.5]}
+    doc["plant"]["q0"] = [0.33, 0.47]
+    doc["plant"]["friction"] = 0
+    if law == "computed_torque":
+        doc["controller"].update({"omega": 15.0, "xi": 0.8})
+    rd, log = _rd(tmp_path, cache, doc)
+    g = {k: np.asarray(v, float) for k, v in rd.params["controller"].items()}
+    ct = law == "computed_torque"
+    Kp = np.broadcast_to(g["omega"] ** 2 if ct else g["Kp"], (2,))
+    Kd = np.broadcast_to(2 * g["xi"] * g["omega"] if ct else g["Kd"], (2,))
+    w_max = max(np.max(Kp / Kd), np.max(g["Lambda"]) if "Lambda" in g else 0.0)
+    model = rd.plant.model
+    data = model.createData()
+    if ct:
+        gam = rd.ddq_d
+    else:
+        gam = np.array([pin.rnea(model, data, a, b, c) for a, b, c in zip(rd.q_d, rd.dq_d, rd.ddq_d)])
+    d_ref = np.abs(np.diff(gam, axis=0)).max()
+    assert d_ref > 0
+    V_ = rd.lyapunov()[0]
+    V0, T, h = abs(V_[0]), rd.t[-1] - rd.t[0], 1e-3
+    assert V0 > 0
+    B = V0 * (1e-3 + 2 * h * w_max) + T * d_ref ** 2 / Kd.min() + 1e-12 + 1e-9 * V0
+    budget, how = V._lyapunov_budget({}, rd, V_, str(log), "lyapunov_nonincreasing")
+    assert budget == pytest.approx(B, rel=1e-9)
+    assert how.startswith("V(0) (0.001 + 2 h w_max = ")
+    B2 = V0 * (0.02 + 2 * h * w_max) + T * d_ref ** 2 / Kd.min() + 1e-6
+    assert V._lyapunov_budget({"budget": 0.02, "abs_tol": 1e-6}, rd, V_, str(log), "vdot_bound")[0] == \
+        pytest.approx(B2, rel=1e-9)
+    with pytest.raises(V.UserError) as err:
+        V._lyapunov_budget({"abs_tol": "x"}, rd, V_, str(log), "vdot_bound")
+    assert (err.value.file, err.value.key) == (str(log), "checks.vdot_bound.abs_tol")
+    y = rd.lyapunov()[2]
+    u = rd.field("/controller/w") if ct else rd.tau_cmd
+    assert u is not None and len(u) >= len(rd.t)
+    u = u[:len(rd.t)]
+    yn = np.linalg.norm(y, axis=1)
+    by_hand = np.diff(rd.t) * np.maximum(yn[1:], yn[:-1]) * np.linalg.norm(np.diff(u, axis=0), axis=1)
+    assert np.allclose(rd.zoh_tolerance(y), by_hand, rtol=1e-12, atol=0)
