@@ -167,3 +167,18 @@ def test_the_gravity_gradient_bound_from_pinocchios_derivative(logs, tmp_path, c
     rd.q = np.array([a, upright, upright, b])
     rd.q_d = np.array([c, upright])
     assert rd.gravity_jacobian_norm(poses=0) == pytest.approx(max(grad(a), grad(b), grad(c)), rel=1e-6)
+
+
+def test_the_adapted_entries_of_chi_by_mode(logs):
+    """adapt 0: every entry of chi (10 inertial parameters per body, then the drives' 4 per joint),
+    1: the last body's 10 only (the payload), 2: the 10 n inertial ones; no `adapt`: all."""
+    rd = V.RunData(V.read_log(logs["adaptive_slotine_li"]))
+    n = rd.plant.n
+    k = 10 * n + 4 * n
+    expected = {0: np.ones(k, bool), 1: np.r_[np.zeros(10 * (n - 1), bool), np.ones(10, bool), np.zeros(4 * n, bool)],
+                2: np.r_[np.ones(10 * n, bool), np.zeros(4 * n, bool)]}
+    for mode, mask in expected.items():
+        rd.gains = {**rd.gains, "adapt": np.array(mode)}
+        assert np.array_equal(rd._adapt_mask(k), mask), mode
+    rd.gains = {key: v for key, v in rd.gains.items() if key != "adapt"}
+    assert rd._adapt_mask(k).all()
