@@ -89,3 +89,18 @@ def test_a_typo_in_a_swept_key_stops_the_batch_before_any_run(tmp_path):
     r = CliRunner().invoke(main, ["batch", str(b), "-o", str(tmp_path / "out"), "-q"])
     assert r.exit_code == 2 and "did you mean 'actuator'" in r.output and str(b) in r.output
     assert r.output.count("\n") == 1 and list((tmp_path / "out").iterdir()) == []
+
+
+def test_the_key_of_an_error_is_the_one_the_user_wrote():
+    """pydantic's location without its validator tags (wherever they are) and union-member tags,
+    and the fields of the model it ends in (for the did-you-mean)."""
+    from mocosim.pipeline.scenario import Generic, HighLevel, Payload, _walk
+
+    assert _walk(HighLevel, ("plant", "model", "function-after[f(), int]", "payload", "mass")) == \
+        (("plant", "model", "payload", "mass"), [])
+    assert _walk(HighLevel, ("plant", "model", "payload")) == (("plant", "model", "payload"), list(Payload.model_fields))
+    assert _walk(HighLevel, ("period", "function-after")) == (("period",), [])
+    assert _walk(Generic, ("units", 0, "fmu", "BuiltinFmu", "kind")) == (("units", 0, "fmu", "kind"), [])
+    assert _walk(Generic, ("units", 0, "fmu", "BuiltinFmu")) == (("units", 0, "fmu"), ["kind", "name", "robot"])
+    assert _walk(Generic, ("units", 0, "fmu", "str")) == (("units", 0, "fmu"), [])
+    assert _walk(Generic, ("units", 1, "nope", "x")) == (("units", 1, "nope", "x"), [])
