@@ -43,6 +43,10 @@ EQUIVALENT = [
      "bisection finds the same point"),
     (r"L >= 1e3|L > 1001\.0", "the guard against an unbounded scan, never reached by a loop with a margin"),
     (r"41 \* tau|200002", "the integration horizon or grid of the L1 norm: it changes below 1e-9 relative"),
+    (r'g\.get\("variant", (None|72|)\)', "a Wen log's parameters always hold `variant` (the law declares it, with "
+     "its default, and the log stores every declared parameter)"),
+    (r'"__args__", None\) or \(\)', "None or () is ()"),
+    (r"with_suffix\(\.PART\)|with_suffix\(\"\.PART\"\)", "the name of a temporary file, replaced at once"),
     # the laws (controllers/)
     (r"super\(\)\.__init__\(model, p, (None|)\)", "n is the model's number of joints when a model is given "
      "(Block.__init__ reads n only without a model)"),
