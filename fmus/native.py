@@ -36,6 +36,8 @@ from .files import readable_as_umask_allows
 HERE = Path(__file__).resolve().parent / "native"
 FLAGS = ["-O3", "-DNDEBUG", "-std=c++17", "-shared", "-fPIC", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
          "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION"]
+# the libraries are found next to the unit's own (the FMU's binaries folder holds pinocchio and boost)
+LINK = ["-lpinocchio_default", "-Wl,-rpath,$ORIGIN"]
 UNSUPPORTED = ("encoder_resolution", "velocity_noise")
 
 
@@ -72,7 +74,7 @@ def compile_library(cache_dir: Path, source: str = "plant.cpp") -> Path:
     fmpy_dir = importlib.util.find_spec("fmpy").submodule_search_locations[0]
     includes = [prefix / "include", prefix / "include" / "eigen3", Path(fmpy_dir) / "c-code", HERE]
     code = src.read_bytes() + b"".join(h.read_bytes() for h in sorted(HERE.glob("*.hpp")))
-    digest = hashlib.sha256(code + " ".join(FLAGS).encode() + pin.__version__.encode()).hexdigest()[:16]
+    digest = hashlib.sha256(code + " ".join(FLAGS + LINK).encode() + pin.__version__.encode()).hexdigest()[:16]
     lib = Path(cache_dir) / "native" / f"mocosim_{src.stem}_{digest}.so"
     if lib.is_file():
         return lib
@@ -91,8 +93,7 @@ def compile_library(cache_dir: Path, source: str = "plant.cpp") -> Path:
             return lib
         fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)
         os.close(fd)
-        cmd = [compiler, *FLAGS, *[f"-I{i}" for i in includes], str(src), "-o", tmp, f"-L{prefix / 'lib'}",
-               "-lpinocchio_default", f"-Wl,-rpath,{(prefix / 'lib').resolve()}"]
+        cmd = [compiler, *FLAGS, *[f"-I{i}" for i in includes], str(src), "-o", tmp, f"-L{prefix / 'lib'}", *LINK]
         import sys
         import time
 
@@ -212,14 +213,32 @@ def _fmu(cache_dir: Path, prefix: str, lib: Path, xml: str, resources: dict[str,
         return target
     fd, tmp = tempfile.mkstemp(suffix=".fmu", dir=cache_dir)
     os.close(fd)
-    with zipfile.ZipFile(tmp, "w") as z:
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", xml.replace(IDENT, ident))
         z.write(lib, f"binaries/linux64/{ident}.so")
+        for dep in bundled_libraries(lib):  # self-contained: another machine needs only glibc and libstdc++
+            z.write(dep, f"binaries/linux64/{dep.name}")
         for name, text in resources.items():
             z.writestr(f"resources/{name}", text)
     readable_as_umask_allows(tmp)
     os.replace(tmp, target)  # atomic: a concurrent builder never sees half an FMU
     return target
+
+
+def bundled_libraries(lib: Path) -> list[Path]:
+    """The shared libraries a unit's library needs beyond the system's: this installation's
+    pinocchio and what it links from the same prefix (boost), as the loader resolves them (ldd)."""
+    prefix = (_prefix() / "lib").resolve()
+    pinocchio = prefix / "libpinocchio_default.so"
+    out = subprocess.run(["ldd", str(pinocchio)], capture_output=True, text=True, check=False)
+    found = [pinocchio]
+    for line in out.stdout.splitlines():
+        parts = line.split("=>")
+        if len(parts) == 2 and parts[1].strip().startswith("/"):
+            path = Path(parts[1].split("(")[0].strip()).resolve()
+            if path.parent == prefix and path not in found:
+                found.append(path)
+    return found
 
 
 def native_values(p: dict) -> dict:

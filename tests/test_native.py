@@ -215,3 +215,36 @@ def test_the_log_and_info_say_which_backend_each_unit_ran_with(native_ok, cache,
     assert log.metadata[LC.BACKENDS] == {"plant": "native", "trajectory": "python", "controller": "python"}
     lines = [x for x in describe(log).splitlines() if x.startswith("fmu:")]
     assert sorted(x.split()[1:3] for x in lines) == [["controller", "python"], ["plant", "native"], ["trajectory", "python"]]
+
+
+def test_a_native_fmu_carries_the_libraries_it_needs(native_ok, cache, tmp_path):
+    """Self-contained: pinocchio and boost are in binaries/linux64 next to the unit, which finds
+    them through RUNPATH $ORIGIN; extracted elsewhere, the loader resolves every library either
+    inside the FMU or from the system (none from this installation), and fmpy runs it there, in a
+    process that starts in another folder."""
+    import subprocess
+    import sys
+    import zipfile
+
+    sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["plant.backend=native"])
+    fmu = sc.to_system(cache).units[0].fmu
+    where = tmp_path / "x"
+    zipfile.ZipFile(fmu).extractall(where)
+    binaries = where / "binaries" / "linux64"
+    names = sorted(p.name for p in binaries.iterdir())
+    assert "libpinocchio_default.so" in names and any(n.startswith("libboost_serialization") for n in names)
+    unit = next(p for p in binaries.iterdir() if p.name.startswith("mocosim_native_plant"))
+    dyn = subprocess.run(["readelf", "-d", str(unit)], capture_output=True, text=True).stdout
+    assert "[$ORIGIN]" in dyn and ".venv" not in dyn
+    ldd = subprocess.run(["ldd", str(unit)], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"}).stdout
+    assert "not found" not in ldd
+    for line in ldd.splitlines():
+        if "=>" in line and "/" in line.split("=>")[1]:
+            path = line.split("=>")[1].split("(")[0].strip()
+            assert path.startswith((str(binaries), "/lib", "/usr/lib")), line
+    copy = tmp_path / "elsewhere.fmu"
+    copy.write_bytes(Path(fmu).read_bytes())
+    code = ("import fmpy; r = fmpy.simulate_fmu(%r, stop_time=0.01, step_size=0.001, output_interval=0.001); "
+            "print(len(r))" % str(copy))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "11", out.stderr[-2000:]

@@ -257,6 +257,8 @@ def test_installed_as_the_mocosim_package_only(tmp_path):
     import sys
     import zipfile
 
+    if "[project]" not in (ROOT / "pyproject.toml").read_text():
+        pytest.skip("not the repository: the installed layout mutmut runs in has no project to build")
     out = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
                           str(tmp_path), str(ROOT)], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
