@@ -348,3 +348,13 @@ def test_more_edges_each_a_mutation_that_once_survived():
     assert r.passed is True and r.t_first is None and "first violation" not in r.detail
     r = C.lyapunov_nonincreasing([0, 1, 2], [1.0, 1.0, 1.0], 0.0, 1.0, zoh=[0.5, 0.5])
     assert r.passed is True and "explains" not in r.detail  # nothing rose: nothing to explain
+
+
+def test_the_largest_value_each_step_of_v_may_reach():
+    """values['allowed'] (what the view draws above V): V_k plus the step's tolerance, capped by the budget."""
+    t = np.arange(5) * 0.1
+    V = np.array([1.0, 0.9, 0.95, 0.7, 0.6])
+    tol = np.array([0.01, 0.2, 0.01, 0.5])
+    r = C.lyapunov_nonincreasing(t, V, tol, budget=0.3)
+    assert np.array_equal(r.values["allowed"], V[:-1] + np.minimum(tol, 0.3))
+    assert r.passed  # the increase 0.05 at t = 0.2 s is within that step's 0.2
