@@ -127,6 +127,8 @@ def _signals(c: Content, log: RunLog, joints: list[str], chi_true) -> dict[str, 
 
 
 def _parameters(c: Content, t, values, chi_true, n: int) -> list[str]:
+    if not len(t):
+        return []
     names = parameter_names(n)
     groups: dict[str, list[str]] = {}
     ends = np.array([t[0], t[-1]])
