@@ -144,14 +144,24 @@ TF_RATE = "/tf at most this often [Hz] (every step if the period allows)"
 COMPRESSION = "MCAP chunk compression (none: 5 times larger, not faster)"
 
 
-class HighLevel(_Strict):
-    """A scenario of one robot: the plant, a trajectory and a law, with latency and checks."""
+class _Run(_Strict):
+    """The keys both forms share: the run's name, time grid, seed, checks, guards and log."""
     name: str | None = Field(None, description=NAME)
     description: str = Field("", description="free text, kept in the log")
-    robot: str = Field(description=ROBOT)
     period: PosDuration = Field(description="the base period h of the master (the control period)")
     duration: NonNegDuration = Field(description="simulated time, a multiple of the period")
     seed: int = Field(0, ge=0, lt=2 ** 31, description=SEED)
+    checks: dict[str, Any] = Field({}, description=CHECKS)
+    guards: dict[str, float] = Field({}, description=GUARDS)
+    wall_limit: PosDuration | None = Field(None, description=WALL)
+    coupling: Literal["gauss-seidel", "jacobi"] = Field("gauss-seidel", description=COUPLING)
+    tf_rate: float = Field(100.0, ge=1e-3, le=1e9, description=TF_RATE)
+    log_compression: Literal["zstd", "none"] = Field("zstd", description=COMPRESSION)
+
+
+class HighLevel(_Run):
+    """A scenario of one robot: the plant, a trajectory and a law, with latency and checks."""
+    robot: str = Field(description=ROBOT)
     backend: Literal["python", "native"] = Field("python", description="every unit's, unless its section says "
                                                  "otherwise. " + BACKEND)
     plant: PlantSection = Field(PlantSection(), description="the robot as it is")
@@ -159,12 +169,6 @@ class HighLevel(_Strict):
     controller: ControllerSection = Field(description="the law")
     latency: Latency = Field(Latency(), description="the delays of the loop's two connections")
     record: list[str] = Field([], description=RECORD)
-    checks: dict[str, Any] = Field({}, description=CHECKS)
-    guards: dict[str, float] = Field({}, description=GUARDS)
-    wall_limit: PosDuration | None = Field(None, description=WALL)
-    coupling: Literal["gauss-seidel", "jacobi"] = Field("gauss-seidel", description=COUPLING)
-    tf_rate: float = Field(100.0, ge=1e-3, le=1e9, description=TF_RATE)
-    log_compression: Literal["zstd", "none"] = Field("zstd", description=COMPRESSION)
 
 
 class BuiltinFmu(_Strict):
@@ -191,23 +195,12 @@ class GenericConnection(BaseModel):
     initial: Initial = Field("start", description="what the receiver holds before the first value arrives")
 
 
-class Generic(_Strict):
+class Generic(_Run):
     """A system of any FMUs (ours or others') and their connections."""
-    name: str | None = Field(None, description=NAME)
-    description: str = Field("", description="free text, kept in the log")
     robot: str | None = Field(None, description="the robot, for the 3D view and the validation checks")
-    period: PosDuration = Field(description="the base period of the master")
-    duration: NonNegDuration = Field(description="simulated time, a multiple of the period")
-    seed: int = Field(0, ge=0, lt=2 ** 31, description=SEED)
     units: list[GenericUnit] = Field(description="the FMU instances")
     connections: list[GenericConnection] = Field([], description="output -> input, with a latency")
     record: list[str] = Field([], description="unit.output to record")
-    checks: dict[str, Any] = Field({}, description=CHECKS)
-    guards: dict[str, float] = Field({}, description=GUARDS)
-    wall_limit: PosDuration | None = Field(None, description=WALL)
-    coupling: Literal["gauss-seidel", "jacobi"] = Field("gauss-seidel", description=COUPLING)
-    tf_rate: float = Field(100.0, ge=1e-3, le=1e9, description=TF_RATE)
-    log_compression: Literal["zstd", "none"] = Field("zstd", description=COMPRESSION)
 
 
 # ---- loading ---------------------------------------------------------------------------
