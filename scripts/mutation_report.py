@@ -76,10 +76,42 @@ def run(where: Path, *args) -> str:
     return subprocess.run(MUTMUT + list(args), capture_output=True, text=True, check=False, cwd=where).stdout
 
 
+_SOURCES: dict[Path, dict[str, str]] = {}
+
+
+def _functions(path: Path) -> dict[str, str]:
+    """name -> source of every function (and method) of a mutants file, read once."""
+    if path not in _SOURCES:
+        import ast
+
+        text = path.read_text()
+        lines = text.splitlines()
+        found = {}
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                found[node.name] = "\n".join(ln.strip() for ln in lines[node.lineno - 1:node.end_lineno])
+        _SOURCES[path] = found
+    return _SOURCES[path]
+
+
 def diff_of(where: Path, name: str) -> str:
-    lines = [ln for ln in run(where, "show", name).splitlines()
-             if ln.startswith(("+", "-")) and not ln.startswith(("+++", "---"))]
-    return "\n".join(lines[:4])
+    """The changed lines of a mutant against the original (from the mutants file mutmut wrote;
+    `mutmut show` says the same, one process per mutant)."""
+    import difflib
+
+    module, _, func = name.partition(".x")
+    func = "x" + func
+    path = where / "mutants" / (module.replace(".", "/") + ".py")
+    try:
+        defs = _functions(path)
+        orig, mutant = defs[func.split("__mutmut_")[0].split(".")[-1] + "__mutmut_orig"], defs[func.split(".")[-1]]
+    except (OSError, KeyError, SyntaxError):
+        lines = [ln for ln in run(where, "show", name).splitlines()
+                 if ln.startswith(("+", "-")) and not ln.startswith(("+++", "---"))]
+        return "\n".join(lines[:4])
+    a, b = orig.splitlines()[1:], mutant.splitlines()[1:]  # without the def line (its name differs)
+    out = [ln for ln in difflib.unified_diff(a, b, lineterm="", n=0) if ln[:1] in "+-" and ln[:3] not in ("+++", "---")]
+    return "\n".join(("-    " + ln[1:]) if ln.startswith("-") else ("+    " + ln[1:]) for ln in out[:4])
 
 
 def short(name: str) -> str:
