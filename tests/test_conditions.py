@@ -137,6 +137,8 @@ def test_wens_damping_condition_from_the_inertia_alone(tmp_path, cache, case):
     first = int(np.argmax(need >= k))
     assert not c.holds and c.t_broken == pytest.approx(rd.t[first], abs=1e-12)
     assert float(c.value.split()[3]) == pytest.approx(k - need.max(), rel=1e-3)
+    setattr(rd, other, 3.0 * kept + 1.0)  # broken: its smallest eigenvalue is the motion's, still not the other's
+    assert V.wen_damping_condition(rd) == c
 
 
 def test_the_gravity_gradient_bound_from_pinocchios_derivative(logs, tmp_path, cache):
