@@ -25,11 +25,13 @@ def C(q, v):
     return pin.computeCoriolisMatrix(MODEL.model, MODEL.data, q, v).copy()
 
 
-def _rd(tmp_path, cache, law, q0=None, **extra):
+def _rd(tmp_path, cache, law, q0=None, dq0=None, **extra):
     doc = scenario_doc(law, "holds", duration=0.3)
     doc["plant"]["friction"] = 0
     if q0 is not None:
         doc["plant"]["q0"] = q0
+    if dq0 is not None:
+        doc["plant"]["dq0"] = dq0
     doc["controller"].update(extra)
     if law != "pd_gravity":  # tracking; [14.16] is a regulation claim (the corpus's constant goal)
         doc["trajectory"] = {"kind": "sines", "amplitude": [[0.3, 0.4], [0, 0], [0, 0]], "omega": 3.0,
@@ -173,9 +175,22 @@ PASSIVE = ["paden_panja", "paden_panja_filtered", "passivity_reference_velocity"
 def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law):
     """[14.64] (and with e~ for [14.68]), its e_r analogue for [14.70], [14.102] for B3: the
     minimum over t of the trapezoid integral of the block's input . output and beta, written here."""
-    rd = _rd(tmp_path, cache, law, q0=[0.33, 0.47],  # off the reference: V(0) > 0
+    rd = _rd(tmp_path, cache, law, q0=[0.33, 0.47], dq0=[0.4, -0.3],  # off the reference: V(0), beta > 0
              **({"model": {"param_error": -0.2}} if law.startswith("adaptive") else {}))
     res = V._block_passivity({}, rd, rd.lyapunov(), "<p>")
+    assert {"paden_panja": "block B2 of [14.58]", "paden_panja_filtered": "[14.64] for [14.68], block B2",
+            "passivity_reference_velocity": "the e_r analogue of [14.64] for [14.70]",
+            "adaptive_slotine_li": "[14.102], block B3", "adaptive_slotine_li_kp": "[14.102], block B3"}[law] in res.detail
+    assert V._block_passivity({}, rd, None, "<p>").passed is None  # no Lyapunov function: not judged
+    loose = V._block_passivity({"tol": 1e6}, rd, rd.lyapunov(), "<p>")  # the scenario's tol replaces the budget
+    assert loose.margin == pytest.approx(res.values["min_integral"] + res.values["beta"] + 1e6, rel=1e-12)
+    with pytest.raises(V.UserError) as err:
+        V._block_passivity({"tol": "x"}, rd, rd.lyapunov(), "<p>")
+    assert (err.value.file, err.value.key) == ("<p>", "checks.passivity.tol")
+    if law.startswith("adaptive"):  # B3 needs the estimates the log holds
+        lyap = rd.lyapunov()
+        rd.log.signals.pop("/controller/chi_hat")
+        assert V._block_passivity({}, rd, lyap, "<p>").passed is None
     g = {k: np.asarray(v, float) for k, v in rd.params["controller"].items()}
     t, q, e, de = rd.t, rd.q, rd.q_d - rd.q, rd.dq_d - rd.dq
     A0 = A(q[0])
