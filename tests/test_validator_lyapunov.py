@@ -187,10 +187,6 @@ def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law):
     with pytest.raises(V.UserError) as err:
         V._block_passivity({"tol": "x"}, rd, rd.lyapunov(), "<p>")
     assert (err.value.file, err.value.key) == ("<p>", "checks.passivity.tol")
-    if law.startswith("adaptive"):  # B3 needs the estimates the log holds
-        lyap = rd.lyapunov()
-        rd.log.signals.pop("/controller/chi_hat")
-        assert V._block_passivity({}, rd, lyap, "<p>").passed is None
     g = {k: np.asarray(v, float) for k, v in rd.params["controller"].items()}
     t, q, e, de = rd.t, rd.q, rd.q_d - rd.q, rd.dq_d - rd.dq
     A0 = A(q[0])
@@ -226,3 +222,7 @@ def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law):
     with pytest.raises(V.UserError) as err:  # its settings are the check's, named so
         V._block_passivity({"budget": "x"}, rd, rd.lyapunov(), "<p>")
     assert (err.value.file, err.value.key) == ("<p>", "checks.passivity.budget")
+    if law.startswith("adaptive"):  # B3 needs the estimates the log holds
+        lyap = rd.lyapunov()
+        rd.log.signals.pop("/controller/chi_hat")
+        assert V._block_passivity({}, rd, lyap, "<p>").passed is None
