@@ -3,6 +3,7 @@ exponential rate, the self motion of the redundant arm), against quantities comp
 pinocchio directly and the closed-form solution of e'' + 2 omega e' + omega^2 e = 0 (xi = 1):
 e(t) = (e0 + (de0 + omega e0) t) exp(-omega t); the hold's tolerance with the L1 norm of
 t exp(-omega t), which is 1 / omega^2."""
+import re
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,8 @@ from mocosim.pipeline.run import run_scenario
 from mocosim.pipeline.scenario import Scenario
 
 SCEN = Path(__file__).resolve().parent.parent / "scenarios" / "panda_task_computed_torque.yaml"
-OFFSET = ["trajectory.q_start=home", "plant.q0=[0.03, -0.755398, 0.0, -2.326194, 0.0, 1.570796, 0.785398]"]
+OFFSET = ["trajectory.q_start=home", "plant.q0=[0.03, -0.755398, 0.0, -2.326194, 0.0, 1.570796, 0.785398]",
+          "plant.dq0=[0.05, 0.0, -0.04, 0.0, 0.0, 0.03, 0.0]"]  # off the line and moving: e(0), e'(0) != 0
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +66,11 @@ def test_the_task_error_dynamics_against_pinocchio_and_the_closed_form(offset_ru
     assert res.passed and res.values["max_deviation"] == pytest.approx(dev.max(), rel=1e-9, abs=1e-15)
     assert res.t_worst == pytest.approx(rd.t[int(np.argmax(dev))], abs=1e-12) and res.unit == "m"
     assert res.margin == pytest.approx(floor - dev.max(), rel=1e-9)
-    assert "(axis " in res.detail and " m " in res.detail and "[14.36] (position)" in res.detail
+    assert re.search(r"\(axis [xyz]\)", res.detail) and " m " in res.detail and "[14.36] (position)" in res.detail
+    assert np.abs(de[0]).max() > 5e-3  # the arm moves at t = 0: e'(0) = p_d'(0) - J_v q'(0) matters
+    with pytest.raises(V.UserError) as err:
+        V._task_error_dynamics({"tol": "x"}, rd, "s.yaml")
+    assert (err.value.file, err.value.key) == ("s.yaml", "checks.error_dynamics.tol")
     tight = V._task_error_dynamics({"tol": 0.5 * dev.max()}, rd, "x")  # a tolerance below what it deviates
     assert not tight.passed and tight.t_first == pytest.approx(rd.t[int(np.argmax(dev > 0.5 * dev.max()))], abs=1e-12)
 
@@ -82,10 +88,11 @@ def test_the_task_rate_and_the_checks_of_the_run(offset_run):
 
 def test_the_task_checks_need_the_trajectory_they_judge(offset_run):
     rd, log = offset_run
-    rd2 = V.RunData(V.read_log(log))
-    rd2.log.signals.pop("/trajectory/ddX_d")
-    res = V._task_error_dynamics({}, rd2, "x")
-    assert res.passed is None and res.detail == "needs /trajectory/X_d, dX_d and ddX_d"
+    for topic in ("/trajectory/ddX_d", "/trajectory/dX_d", "/trajectory/X_d"):
+        rd2 = V.RunData(V.read_log(log))
+        rd2.log.signals.pop(topic)
+        res = V._task_error_dynamics({}, rd2, "x")
+        assert (res.check, res.passed, res.detail) == ("error_dynamics", None, "needs /trajectory/X_d, dX_d and ddX_d")
     rd3 = V.RunData(V.read_log(log))
     rd3.log.signals.pop("/trajectory/X_d")
     assert rd3.task_error() is None
