@@ -176,6 +176,10 @@ def main():
         totals.update(row)
         out.append(_row(f"`{module}`", row))
     out.append(_row("**all**", totals))
+    if totals["not checked"]:
+        out += ["", f"This run stopped before the end: {totals['not checked']} of {totals['mutants']} mutants are not "
+                "checked yet (mutmut runs the fastest first; the ones left are those whose tests run simulations). "
+                "`make mutate` continues where it stopped; the score is that of the checked ones."]
     out += ["", "## Surviving mutants", ""]
     for name in survivors:
         v = equivalent.get(name)
