@@ -10,6 +10,8 @@ from pathlib import Path
 
 import click
 
+from mocosim import __version__
+
 from .errors import UserError
 
 
@@ -66,17 +68,8 @@ def write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("mocosim")
-    except PackageNotFoundError:
-        return "unknown"
-
-
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
-@click.version_option(_version(), "-V", "--version", prog_name="mocosim")
+@click.version_option(__version__, "-V", "--version", prog_name="mocosim")
 def main():
     """Robot motion-control laws as FMI co-simulation units: run, record, validate, view."""
 
@@ -155,7 +148,7 @@ def view(log, save, no_spawn, meshes):
 
     run_log = read_log(log)
     try:
-        report = validate_log(log)
+        report = validate_log(log, run_log)
     except UserError:  # a log the validator cannot judge is still shown
         report = None
     try:

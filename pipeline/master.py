@@ -176,7 +176,6 @@ class Master:
         self._plan()
         self.start_values = [start_values(u, d) for u, d in zip(self.units, self.descs)]
 
-
     # ---- planning ------------------------------------------------------------------
     def _split(self, ref: str, what: str) -> tuple[int, list[str]]:
         return split(ref, self.index, self.descs, what)
@@ -393,6 +392,7 @@ class Master:
             steppers = [(i, inst, periods[i], set_bufs[i], setters[i], inst.bind_step(), periods[i] * 1e-9,
                          self.may_cut[i], bool(self.delayed_into[i])) for i, inst in enumerate(insts)]
             ending = False  # a unit asked to end the simulation at the next instant
+            stoppable = [inst for inst in insts if inst.v3]  # only FMI 3 units ask by a flag (FMI 2 raise)
             for k in range(k0, K + 1):
                 t = t0 + k * h
                 self.t_ns = t
@@ -421,11 +421,11 @@ class Master:
                             inst.check(st, "doStep", t)
                 result.steps = k + 1
                 result.t_end_ns = t + h
-                asked = [(inst.name, inst.stop_request) for inst in insts if inst.stop_request]
-                if asked:  # every unit has made this step: its outputs are read and observed, then the end
+                asked = next((inst for inst in stoppable if inst.stop_request), None) if stoppable else None
+                if asked is not None:  # every unit has made this step: its outputs are read and observed, then the end
                     ending = True
-                    result.reason = f"unit {asked[0][0]!r} asked to end the simulation ({asked[0][1]})"
-                    result.unit = asked[0][0]
+                    result.reason = f"unit {asked.name!r} asked to end the simulation ({asked.stop_request})"
+                    result.unit = asked.name
                 if stop[0]:
                     raise KeyboardInterrupt
                 if self.wall_limit_s is not None and time.perf_counter() - wall0 > self.wall_limit_s:

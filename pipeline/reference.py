@@ -60,7 +60,7 @@ def _default(field) -> str:
     d = field.default
     if isinstance(d, BaseModel):
         return "(below)"
-    return f"`{d!r}`" if d not in (None, "", [], {}) else ("`null`" if d is None else f"`{d!r}`")
+    return "`null`" if d is None else f"`{d!r}`"
 
 
 def _rows(model: type[BaseModel], prefix: str = "") -> list[str]:
@@ -117,7 +117,7 @@ def _block(cls: type[Block]) -> list[str]:
     if own:
         out += ["", "| parameter | default | size | unit | meaning |", "|---|---|---|---|---|"]
         for p in own:
-            limits = [f"integer" if p.integer else "", f">= {p.low:g}" if p.low is not None else "",
+            limits = ["integer" if p.integer else "", f">= {p.low:g}" if p.low is not None else "",
                       f"> {p.above:g}" if p.above is not None else ""]
             limit = ", ".join(x for x in limits if x)
             out.append(f"| `{p.name}` | `{p.default!r}` | {_size(p.size)} | {md_cell(p.unit)} | "

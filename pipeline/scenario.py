@@ -132,43 +132,42 @@ class ControllerSection(Section):
     velocity_filter: NonNegDuration = Field(0, description="T_f of the differentiator (0: a backward difference)")
 
 
-NAME = "the run's name (default: the file's stem): it names the log"
-ROBOT = "a built-in robot (mocosim list) or a robot YAML file next to the scenario"
-SEED = "seed of every random draw of the run (an FMI Integer: 32 bits)"
-RECORD = "more unit outputs to record, as unit.output (the joint states, reference, torque and errors always are)"
-CHECKS = "per check: false (off), true (on) or a mapping of its settings (Checks and the gate)"
-GUARDS = "unit.variable -> bound on |value|: the run ends early when one is passed"
-WALL = "end the run early after this much wall-clock time"
-COUPLING = "gauss-seidel: outputs in dependency order within an instant; jacobi: all outputs before any input"
-TF_RATE = "/tf at most this often [Hz] (every step if the period allows)"
-COMPRESSION = "MCAP chunk compression (none: 5 times larger, not faster)"
 
 
 class _Run(_Strict):
     """The keys both forms share: the run's name, time grid, seed, checks, guards and log."""
-    name: str | None = Field(None, description=NAME)
+    name: str | None = Field(None, description="the run's name (default: the file's stem): it names the log")
     description: str = Field("", description="free text, kept in the log")
     period: PosDuration = Field(description="the base period h of the master (the control period)")
     duration: NonNegDuration = Field(description="simulated time, a multiple of the period")
-    seed: int = Field(0, ge=0, lt=2 ** 31, description=SEED)
-    checks: dict[str, Any] = Field({}, description=CHECKS)
-    guards: dict[str, float] = Field({}, description=GUARDS)
-    wall_limit: PosDuration | None = Field(None, description=WALL)
-    coupling: Literal["gauss-seidel", "jacobi"] = Field("gauss-seidel", description=COUPLING)
-    tf_rate: float = Field(100.0, ge=1e-3, le=1e9, description=TF_RATE)
-    log_compression: Literal["zstd", "none"] = Field("zstd", description=COMPRESSION)
+    seed: int = Field(0, ge=0, lt=2 ** 31,
+                      description="seed of every random draw of the run (an FMI Integer: 32 bits)")
+    checks: dict[str, Any] = Field({}, description="per check: false (off), true (on) or a mapping of its settings "
+                                   "(Checks and the gate)")
+    guards: dict[str, float] = Field({}, description="unit.variable -> bound on |value|: the run ends early when "
+                                     "one is passed")
+    wall_limit: PosDuration | None = Field(None, description="end the run early after this much wall-clock time")
+    coupling: Literal["gauss-seidel", "jacobi"] = Field("gauss-seidel", description="gauss-seidel: outputs in "
+                                                        "dependency order within an instant; jacobi: all outputs "
+                                                        "before any input")
+    tf_rate: float = Field(100.0, ge=1e-3, le=1e9,
+                           description="/tf at most this often [Hz] (every step if the period allows)")
+    log_compression: Literal["zstd", "none"] = Field("zstd", description="MCAP chunk compression (none: 5 times "
+                                                     "larger, not faster)")
 
 
 class HighLevel(_Run):
     """A scenario of one robot: the plant, a trajectory and a law, with latency and checks."""
-    robot: str = Field(description=ROBOT)
+    robot: str = Field(description="a built-in robot (mocosim list) or a robot YAML file next to the "
+                                   "scenario")
     backend: Literal["python", "native"] = Field("python", description="every unit's, unless its section says "
                                                  "otherwise. " + BACKEND)
     plant: PlantSection = Field(PlantSection(), description="the robot as it is")
     trajectory: TrajectorySection = Field(TrajectorySection(), description="the reference")
     controller: ControllerSection = Field(description="the law")
     latency: Latency = Field(Latency(), description="the delays of the loop's two connections")
-    record: list[str] = Field([], description=RECORD)
+    record: list[str] = Field([], description="more unit outputs to record, as unit.output (the joint states, "
+                                              "reference, torque and errors always are)")
 
 
 class BuiltinFmu(_Strict):

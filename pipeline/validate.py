@@ -426,9 +426,10 @@ def _arg(opts: dict, key: str, default, file: str, check: str):
     return float(v)
 
 
-def validate_log(path: str | Path) -> Report:
-    """Every check the law claims (or the scenario asks for) on one log."""
-    log = read_log(path)
+def validate_log(path: str | Path, log: RunLog | None = None) -> Report:
+    """Every check the law claims (or the scenario asks for) on one log (`log`: the log at
+    `path` when the caller has read it already)."""
+    log = read_log(path) if log is None else log
     meta = log.metadata.get(LC.RUN_INFO, {})
     if not meta:
         raise UserError("not a mocosim log (missing its mocosim metadata record): nothing to validate",
@@ -839,14 +840,6 @@ def _run_check(check, opts, rd: RunData, lyap, e, file):
         return C.no_overshoot(t, rd.q, np.asarray(tp["q_start"]), np.asarray(tp["q_goal"]),
                               _arg(opts, "tol", 0.01, file, check), names)
     raise UserError(f"unknown check {check!r}{did_you_mean(check, CHECKS)}", file=file, key=f"checks.{check}")
-
-
-def derived_signals(log: RunLog) -> dict:
-    """What `mocosim view` shows next to the log's own signals."""
-    try:
-        return validate_log(log.path).derived
-    except UserError:
-        return {}
 
 
 # ---- reports ----------------------------------------------------------------------------
