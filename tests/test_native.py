@@ -222,6 +222,7 @@ def test_a_native_fmu_carries_the_libraries_it_needs(native_ok, cache, tmp_path)
     them through RUNPATH $ORIGIN; extracted elsewhere, the loader resolves every library either
     inside the FMU or from the system (none from this installation), and fmpy runs it there, in a
     process that starts in another folder."""
+    import re
     import subprocess
     import sys
     import zipfile
@@ -234,6 +235,9 @@ def test_a_native_fmu_carries_the_libraries_it_needs(native_ok, cache, tmp_path)
     names = sorted(p.name for p in binaries.iterdir())
     assert "libpinocchio_default.so" in names and any(n.startswith("libboost_serialization") for n in names)
     unit = next(p for p in binaries.iterdir() if p.name.startswith("mocosim_native_plant"))
+    symbols = subprocess.run(["objdump", "-T", str(unit)], capture_output=True, text=True).stdout
+    needs = {tuple(int(x) for x in v.split(".")) for v in re.findall(r"GLIBCXX_([0-9.]+)", symbols)}
+    assert needs and max(needs) <= (3, 4, 29)  # libstdc++ of GCC 11 or newer suffices (docs/interop.md)
     dyn = subprocess.run(["readelf", "-d", str(unit)], capture_output=True, text=True).stdout
     assert "[$ORIGIN]" in dyn and ".venv" not in dyn
     ldd = subprocess.run(["ldd", str(unit)], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"}).stdout
