@@ -47,6 +47,10 @@ EQUIVALENT = [
      "its default, and the log stores every declared parameter)"),
     (r'"__args__", None\) or \(\)', "None or () is ()"),
     (r"with_suffix\(\.PART\)|with_suffix\(\"\.PART\"\)", "the name of a temporary file, replaced at once"),
+    (r"^\+\s+buf\[2\]\[:\] = None|^\+\s+self\._unsent = \[False\] \* len\(insts\)",
+     "after a restore every connected input is rewritten by its line before it is sent (a direct line when its "
+     "source is read, a delayed one from its restored queue and held value); an unconnected input has no buffer: "
+     "the unit's own state carries it (tests/test_master.py)"),
     # the laws (controllers/)
     (r"super\(\)\.__init__\(model, p, (None|)\)", "n is the model's number of joints when a model is given "
      "(Block.__init__ reads n only without a model)"),

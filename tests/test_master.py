@@ -358,3 +358,21 @@ def test_the_resume_step_is_checked_at_its_edges(tmp_path, cache):
     m = Master(system, cache, resume={kk: v for kk, v in saved.items() if kk != "inputs"})
     with pytest.raises(UserError, match=r"not a checkpoint of this run"):
         m._checked_resume(K, MS, 0)
+
+
+def test_an_unconnected_input_keeps_its_value_across_a_resume(tmp_path, cache):
+    """An input no connection feeds holds the value it was given across a resume: the master
+    holds no buffer for it (the checkpoint's inputs are the connected ones), the unit's own
+    serialized state carries it."""
+    import json
+
+    us = (Unit("a", fmu(cache, units.Pass), {"u": 2.5}),)
+    system = System(MS, 10 * MS, us, (), ("a.y",))
+    ck = tmp_path / "ck.json"
+    full = Trace()
+    assert Master(system, cache, checkpoint_every_ns=5 * MS, checkpoint_path=ck).run([full]).completed
+    saved = json.loads(ck.read_text())
+    assert saved["inputs"] == [[]]
+    rest = Trace()
+    assert Master(system, cache, resume=saved).run([rest]).completed
+    assert rest.series("a", "y")[1].tolist() == [2.5] * 6

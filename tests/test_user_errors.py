@@ -104,3 +104,65 @@ def test_the_key_of_an_error_is_the_one_the_user_wrote():
     assert _walk(Generic, ("units", 0, "fmu", "BuiltinFmu")) == (("units", 0, "fmu"), ["kind", "name", "robot"])
     assert _walk(Generic, ("units", 0, "fmu", "str")) == (("units", 0, "fmu"), [])
     assert _walk(Generic, ("units", 1, "nope", "x")) == (("units", 1, "nope", "x"), [])
+
+
+def test_an_unusable_fmu_cache_is_named(tmp_path, monkeypatch):
+    """In-process (the CLI case is in test_security): a file where the cache folder should be,
+    and a folder mocosim cannot write into (os.access says so: root writes anywhere)."""
+    import os
+
+    (tmp_path / "file").write_text("x")
+    monkeypatch.setenv("MOCOSIM_CACHE", str(tmp_path / "file"))
+    with pytest.raises(UserError) as err:
+        default_cache_dir()
+    assert err.value.key == "MOCOSIM_CACHE"
+    assert err.value.detail.startswith(f"cannot use {tmp_path / 'file'} as the FMU cache (") and "None" not in err.value.detail
+    monkeypatch.setenv("MOCOSIM_CACHE", str(tmp_path / "c"))
+    assert default_cache_dir() == tmp_path / "c"
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode: False if mode == os.W_OK | os.X_OK else real(p, mode))
+    with pytest.raises(UserError) as err:
+        default_cache_dir()
+    assert (err.value.key, err.value.detail) == ("MOCOSIM_CACHE", f"the FMU cache {tmp_path / 'c'} is not writable")
+
+
+def test_a_generic_scenarios_fmu_files(tmp_path, monkeypatch):
+    """A relative FMU path from the working folder if it is there, else next to the scenario;
+    built-in units are no files; a missing file names the scenario and the unit's key."""
+    here, there = tmp_path / "cwd", tmp_path / "scen"
+    here.mkdir()
+    there.mkdir()
+    (there / "a.fmu").write_bytes(b"x")
+    (here / "b.fmu").write_bytes(b"y")
+    (there / "b.fmu").write_bytes(b"z")
+    monkeypatch.chdir(here)
+    doc = {"period": "1ms", "duration": "2ms", "units": [
+        {"name": "p", "fmu": {"kind": "plant", "name": "rigid", "robot": "planar2"}},
+        {"name": "a", "fmu": "a.fmu"}, {"name": "b", "fmu": "b.fmu"}, {"name": "c", "fmu": str(there / "a.fmu")}]}
+    sc = Scenario(doc, str(there / "s.yaml"))
+    assert sc.fmu_files() == {"a": (1, there / "a.fmu"), "b": (2, Path("b.fmu")), "c": (3, there / "a.fmu")}
+    doc["units"].append({"name": "d", "fmu": "missing.fmu"})
+    with pytest.raises(UserError) as err:
+        Scenario(doc, str(there / "s.yaml")).fmu_files()
+    assert (err.value.file, err.value.key, err.value.detail) == (str(there / "s.yaml"), "units[4].fmu",
+                                                                 "FMU file not found: missing.fmu")
+
+
+def test_a_list_index_in_a_set_key_is_checked_at_its_edge():
+    doc = {"plant": {"q0": [0.1, 0.2]}}
+    set_dotted(doc, "plant.q0.1", 0.5)
+    assert doc["plant"]["q0"] == [0.1, 0.5]
+    with pytest.raises(UserError) as err:
+        set_dotted(doc, "plant.q0.2", 0.5)
+    assert (err.value.key, err.value.detail) == ("plant.q0.2", "cannot set 'plant.q0.2': '2' is not an index of a list of 2")
+    with pytest.raises(UserError) as err:
+        set_dotted(doc, "plant.q0." + "9" * 300, 0.5)
+    assert err.value.key == ("plant.q0." + "9" * 300)[:200]
+
+
+def test_a_schema_error_names_the_file():
+    from mocosim.pipeline.scenario import HighLevel, validated
+
+    with pytest.raises(UserError) as err:
+        validated(HighLevel, {"robot": "planar2", "period": "1ms", "duration": 1}, "s.yaml")
+    assert err.value.file == "s.yaml" and err.value.key == "controller"
