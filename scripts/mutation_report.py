@@ -35,7 +35,8 @@ EQUIVALENT = [
     (r"1e-7 / max\(1\.0|max\(2\.0, abs\(l1\)\)", "moves the switch between the two closed forms of exp(a t) "
      "inside the region where both are accurate"),
     (r"len\(tt\) < 3 and not", "with two samples the least-squares line is the line through them"),
-    (r"ee\[\+1\]", "the short branch has at most two samples: ee[1] is ee[-1]"),
+    (r"ee\[\+1\]|tt\[\+1\] - tt\[0\]", "the short branch has at most two samples: [1] is [-1]"),
+    (r"if \(ea\.ndim == 2\) or True", "for one joint ea[k] is a number, whose argmax is 0"),
     (r"fitted > rate", "a fitted rate equal to the required one to the last bit"),
     (r"n = 2 \+ d \+ 2|n = 3 \+ d", "an extra zero state adds the eigenvalue 0: the spectral radius is unchanged"),
     (r"for i in range\(d \+ 1\)", "rewrites the row of the fresh command with the same value"),
@@ -51,6 +52,24 @@ EQUIVALENT = [
      "after a restore every connected input is rewritten by its line before it is sent (a direct line when its "
      "source is read, a delayed one from its restored queue and held value); an unconnected input has no buffer: "
      "the unit's own state carries it (tests/test_master.py)"),
+    (r"^\+\s+ok = None$", "None is false: the same refusal"),
+    (r"if t <= a < t \+ H and sent <= t", "a value arriving at t was applied before the step and has left the queue"),
+    (r"\(\(t_ns - self\._t0\) / self\._period\)", "t - t0 is a whole number of periods at every instant"),
+    (r"^\+\s+if n \+ 2 == self\.cap|^\+\s+if n \+ 1 != self\.cap", "when the row buffer is flushed: the same records in "
+     "other batches (the tests decode every record of the file)"),
+    (r"^\+\s+contiguous = None$|np\.array_equal\(None, ", "a slice or an index array: the same elements (the slice, "
+     "a view, is only faster)"),
+    (r"contiguous = len\(g\) (or|and) np\.array_equal\(g, (None|np\.arange\(g\[0\], (None|\)|g\[0\] - len)|"
+     r"np\.arange\(g\[0\] \+ len)|if \(contiguous\) (and False|or True) else g",
+     "every channel's slots are consecutive in the master's output array (each output variable is read as one "
+     "run of elements), so a slice and the index array select the same elements"),
+    (r'"(XXitemsizeXX|ITEMSIZE)"', "without itemsize numpy ends the record at its last field, which is where it ends"),
+    (r"writer\.record\(cid, 1, bytes|^\+\s+self\.first = (None|1)\s", "overwritten before it is read (each row's "
+     "times are written from its instant; `first` is set by the first add)"),
+    (r"self\.cap = max\((9, CHUNK_SIZE|8, CHUNK_SIZE // max\(base, 2\))", "how many instants a batch holds: the same "
+     "records in other batches"),
+    (r"inst\.set_real\(set_buf, None\)", "the time only names an error (set_real's t_ns goes into its message)"),
+    (r"^\+\s+if n or g is not None:", "a field of no elements adds nothing (a slot without elements has no output)"),
     # the laws (controllers/)
     (r"super\(\)\.__init__\(model, p, (None|)\)", "n is the model's number of joints when a model is given "
      "(Block.__init__ reads n only without a model)"),

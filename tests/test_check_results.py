@@ -358,3 +358,19 @@ def test_the_largest_value_each_step_of_v_may_reach():
     r = C.lyapunov_nonincreasing(t, V, tol, budget=0.3)
     assert np.array_equal(r.values["allowed"], V[:-1] + np.minimum(tol, 0.3))
     assert r.passed  # the increase 0.05 at t = 0.2 s is within that step's 0.2
+
+
+def test_the_l1_norm_of_the_impulse_response_to_its_accuracy():
+    """Critically damped (kd^2 = 4 kp): g(t) = t exp(-kd t / 2) >= 0, so its L1 norm is 1/kp
+    exactly; the numerical integral is within 5e-9 of it, relative (a horizon or grid made
+    coarser misses that), for a slow loop (kd < 2) and a fast one."""
+    for kp, kd in ((0.25, 1.0), (400.0, 40.0)):
+        assert abs(C.impulse_l1(kp, kd) * kp - 1.0) < 5e-9, (kp, kd)
+
+
+def test_error_dynamics_without_joint_names_names_no_joint():
+    t = np.arange(3) * 0.1
+    e = np.array([[1.0], [0.9], [0.9]])
+    r = C.error_dynamics(t, e, np.zeros((3, 1)), np.array([1.0]), np.array([2.0]), 1e-3)
+    assert not r.passed and "(joint" not in r.detail
+    assert r.detail.startswith(f"FAIL: max deviation from the solution of [14.25] {r.values['max_deviation']:.3g} rad (")

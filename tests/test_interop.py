@@ -308,3 +308,19 @@ def test_cached_fmus_have_the_mode_the_umask_gives(tmp_path):
         assert fmu.stat().st_mode & 0o777 == 0o600
     finally:
         os.umask(old)
+
+
+def test_a_value_arriving_at_the_end_of_a_step_does_not_split_it(c_fmu, cache):
+    """A 2 ms unit fed through a 3 ms latency: a value sent 1 ms before an instant of the unit
+    arrives exactly when its step ends. It is taken at the next instant, not by a zero-length
+    step (which the strict FMU refuses); the step step at 2 ms reaches d at 5 ms: y closed form."""
+    us = (Unit("step", build_block_fmu(units.Step, None, cache), {"t_step": 0.002}),
+          Unit("d", c_fmu, {"k": 5.0, "u": 0.0}, period_ns=2 * MS))
+    trace = Trace()
+    m = Master(System(MS, 20 * MS, us, (Connection("step.y", "d.u", latency_ns=3 * MS),), ("d.y",)), cache)
+    assert m.may_cut == [False, True]
+    res = m.run([trace])
+    assert res.completed, res.reason
+    t, y = trace.series("d", "y")
+    s = np.maximum(t * 1e-9 - 0.005, 0.0)
+    assert np.allclose(y, (1 - np.exp(-5 * s)) / 5, atol=1e-12)

@@ -156,8 +156,8 @@ def test_the_loop_named_is_the_cycle_alone(cache):
     loop of one."""
     us = [Unit("d", fmu(cache, units.Pass)), Unit("a", fmu(cache, units.Pass)), Unit("b", fmu(cache, units.Pass))]
     conns = (Connection("a.y", "b.u"), Connection("b.y", "a.u"), Connection("a.y", "d.u"))
-    with pytest.raises(UserError) as err:
-        Master(System(MS, 10 * MS, tuple(us), conns), cache)
+    with pytest.raises(UserError) as err:  # (d.y recorded: an output the master must order, after the loop)
+        Master(System(MS, 10 * MS, tuple(us), conns, ("d.y",)), cache)
     assert err.value.detail == ("zero-latency feedthrough loop: a.y -> b.y -> a.y; add latency to one of its "
                                 "connections")
     with pytest.raises(UserError) as err:

@@ -215,6 +215,8 @@ def test_every_recorded_value_is_what_the_master_computed(tmp_path, cache, sets)
             assert [m[0] for m in msgs] == t.tolist(), topic
             assert np.array_equal(np.array([getattr(m, field_name) for _, m in msgs]), v), (topic, var)
         assert all(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == t for t, m in msgs)
+    for topic in ("/reference", "/controller/error"):  # fields no output feeds are empty, not filled
+        assert all(len(m.effort) == 0 for _, m in decoded[topic])
     t_w, w = values("controller", "w")
     assert np.array_equal(np.array([m.data for _, m in decoded["/controller/w"]]), w)
     t_q, q = values("plant", "q")
