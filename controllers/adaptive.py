@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from .block import Param, Port
-from .law import Law
+from .law import Law, Lyapunov, inertias, quadratic
+from .passivity import reference_velocity_lyapunov
 
 ADAPT_PARAMS = (
     Param("gamma", 0.1, "chi", "1", "adaptation gain F^-1 (diagonal) per parameter"),
@@ -20,6 +21,27 @@ ADAPT_PARAMS = (
     Param("adapt", 0, 1, "1", "0: all parameters, 1: last body only (payload), 2: inertial only",
           integer=True),
 )
+
+
+def adapt_mask(n: int, mode: int) -> np.ndarray:
+    """Which entries of chi (14 n) adapt: 0 all, 1 the last body's 10 inertial ones (the
+    payload), 2 the 10 n inertial ones."""
+    k = 10 * n
+    mask = np.ones(14 * n, dtype=bool)
+    if mode == 1:
+        mask[:] = False
+        mask[k - 10:k] = True
+    elif mode == 2:
+        mask[k:] = False
+    return mask
+
+
+def parameter_weights(g: dict, n: int) -> np.ndarray:
+    """F of the chapter's parameter term (F^-1 = gamma, the adaptation gain) on the adapted
+    entries, 0 on the others (and where gamma = 0: they do not adapt either)."""
+    gamma = np.broadcast_to(np.asarray(g["gamma"], float), (14 * n,))
+    mask = adapt_mask(n, int(g.get("adapt", 0)))
+    return np.where(mask & (gamma > 0), 1.0 / np.where(gamma > 0, gamma, 1.0), 0.0)
 
 
 class AdaptiveLaw(Law):
@@ -30,7 +52,7 @@ class AdaptiveLaw(Law):
         Port("e", "n", "rad", "position error"),
         Port("de", "n", "rad/s", "velocity error"),
         Port("e_r", "n", "rad/s", "reference velocity error de + Lambda e"),
-        Port("V", 1, "J", "the law's Lyapunov candidate without the (unknown) parameter-error term"),
+        Port("V", 1, "J", "the law's Lyapunov function with its belief: the parameter error is chi_belief - chi_hat"),
         Port("chi_hat", "chi", "SI", "parameter estimate (RobotModel.chi layout)"),
     )
 
@@ -40,15 +62,7 @@ class AdaptiveLaw(Law):
 
     def __init__(self, model, p, n=None):
         super().__init__(model, p, n)
-        k = 10 * self.n
-        mask = np.ones(14 * self.n, dtype=bool)
-        mode = int(p["adapt"])
-        if mode == 1:
-            mask[:] = False
-            mask[k - 10:k] = True
-        elif mode == 2:
-            mask[k:] = False
-        self.mask = mask
+        self.mask = adapt_mask(self.n, int(p["adapt"]))
         self.chi_belief = model.chi()
 
     def initial_state(self):
@@ -95,11 +109,18 @@ class SlotineLiAdaptive(AdaptiveLaw):
     def output(self, t, u, x):
         e, de, e_r, Phi = self._terms(u, x)
         tau = Phi @ x + self.p["Kd"] * e_r
-        V = 0.5 * e_r @ self.A_hat_times(u["q"], e_r, x)
         if self.use_kp:
             tau = tau + self.p["Kp"] * e
-            V += 0.5 * e @ (self.p["Kp"] * e)
-        return {"tau": tau, "e": e, "de": de, "e_r": e_r, "V": np.array([V]), "chi_hat": x.copy()}
+        return {"tau": tau, "e": e, "de": de, "e_r": e_r, "V": self.lyapunov_now(u, chi_hat=x),
+                "chi_hat": x.copy()}
+
+    @classmethod
+    def lyapunov(cls, model, g, s):
+        """[14.88] (+ Kp: [14.103]) with the parameter term 1/2 chi~^T F chi~, V_dot [14.97]
+        ([14.104]); needs chi_hat."""
+        if s.chi_hat is None:
+            return None
+        return reference_velocity_lyapunov(model, g, s, parameter_weights(g, s.q.shape[1]))
 
     def update(self, t, u, x, h):
         _, _, e_r, Phi = self._terms(u, x)
@@ -139,8 +160,17 @@ class DesiredCompensationAdaptive(SlotineLiAdaptive):
     def output(self, t, u, x):
         e, de, e_r, Phi = self._terms(u, x)
         tau = Phi @ x + self.p["Kd"] * e_r + self.p["Kp"] * e + float(self.p["Kn"]) * np.linalg.norm(e) * e_r
-        V = 0.5 * e_r @ self.A_hat_times(u["q"], e_r, x) + 0.5 * e @ (self.p["Kp"] * e)
-        return {"tau": tau, "e": e, "de": de, "e_r": e_r, "V": np.array([V]), "chi_hat": x.copy()}
+        return {"tau": tau, "e": e, "de": de, "e_r": e_r, "V": self.lyapunov_now(u, chi_hat=x),
+                "chi_hat": x.copy()}
+
+    @classmethod
+    def lyapunov(cls, model, g, s):
+        """The candidate of [14.103] with the parameter term; the chapter states no V_dot for
+        [14.105] (Sadegh-Horowitz's conditions on Kn and the gains are not in it)."""
+        if s.chi_hat is None:
+            return None
+        out = reference_velocity_lyapunov(model, g, s, parameter_weights(g, s.q.shape[1]))
+        return Lyapunov(out.V, None, out.y, "[14.103] as a candidate for [14.105] (no V_dot in the chapter)")
 
 
 def lyapunov_P(Kp: np.ndarray, Kd: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -198,8 +228,28 @@ class AdaptiveComputedTorque(AdaptiveLaw):
         e, de = self.errors(u)
         w = u["ddq_d"] + self.Kd * de + self.Kp * e
         tau = self.model.regressor(u["q"], u["dq"], w) @ chi
-        V = float(np.sum(self.P[:, 0, 0] * e * e + 2 * self.P[:, 0, 1] * e * de + self.P[:, 1, 1] * de * de))
-        return {"tau": tau, "e": e, "de": de, "e_r": de + e, "V": np.array([V]), "chi_hat": chi.copy()}
+        return {"tau": tau, "e": e, "de": de, "e_r": de + e, "V": self.lyapunov_now(u, chi_hat=chi),
+                "chi_hat": chi.copy()}
+
+    @classmethod
+    def lyapunov(cls, model, g, s):
+        """[14.81] V = x^T P x + chi~^T F chi~ (x = [e; e_dot] per joint, a^T P + P a = -I),
+        V_dot = -x^T x [14.85] for exact accelerations. P in closed form per joint: p12 =
+        1/(2 Kp), p22 = (1 + Kp)/(2 Kp Kd), p11 = (1 + Kp)/(2 Kd) + Kd/(2 Kp). The passive
+        output y = 2 A^-1 b^T P x (V_dot's sensitivity to the torque). Needs chi_hat."""
+        if s.chi_hat is None:
+            return None
+        n = s.q.shape[1]
+        omega = np.broadcast_to(np.asarray(g["omega"], float), (n,))
+        Kp, Kd = omega ** 2, 2 * np.broadcast_to(np.asarray(g["xi"], float), (n,)) * omega
+        p12, p22 = 1 / (2 * Kp), (1 + Kp) / (2 * Kp * Kd)
+        p11 = (1 + Kp) / (2 * Kd) + Kd / (2 * Kp)
+        e, de = s.e, s.de
+        V = quadratic(e, p11) + 2 * np.einsum("ki,i,ki->k", e, p12, de) + quadratic(de, p22)
+        V = V + quadratic(model.chi() - s.chi_hat, parameter_weights(g, n))
+        bPx = p12 * e + p22 * de
+        y = 2 * np.linalg.solve(inertias(model, s.q), bPx[..., None])[..., 0]
+        return Lyapunov(V, -quadratic(e, np.ones(n)) - quadratic(de, np.ones(n)), y, "[14.81], V_dot = -x^T x [14.85]")
 
     def update(self, t, u, x, h):
         chi, dq_prev, ddq_f, has_prev = self._split(x)

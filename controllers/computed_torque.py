@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .block import Param, Port
-from .law import LAW_OUTPUTS, MEASURED_INPUTS, Law
+from .law import LAW_OUTPUTS, MEASURED_INPUTS, Law, Lyapunov, quadratic
 
 GAINS = (
     Param("omega", 20.0, "n", "rad/s", "closed-loop bandwidth per joint: Kp = omega^2 [14.26]"),
@@ -45,9 +45,18 @@ class ComputedTorque(Law):
 
     def output(self, t, u, x):
         e, de, w = self.w(u, x)
-        Kp, _ = self.gains()
-        V = 0.5 * de @ de + 0.5 * e @ (Kp * e)
-        return {"tau": self.torque(u, w), "e": e, "de": de, "V": np.array([V]), "w": w}
+        return {"tau": self.torque(u, w), "e": e, "de": de, "V": self.lyapunov_now(u), "w": w}
+
+    @classmethod
+    def lyapunov(cls, model, g, s):
+        """V = 1/2 e_dot^T e_dot + 1/2 e^T Kp e, V_dot = -e_dot^T Kd e_dot for the error
+        equation [14.25] (Kp = omega^2, Kd = 2 xi omega); model-free, in rad^2/s^2."""
+        de = s.de
+        n = de.shape[1]
+        omega = np.broadcast_to(np.asarray(g["omega"], float), (n,))
+        Kp, Kd = omega ** 2, 2 * np.broadcast_to(np.asarray(g["xi"], float), (n,)) * omega
+        V = 0.5 * np.einsum("ki,ki->k", de, de) + 0.5 * quadratic(s.e, Kp)
+        return Lyapunov(V, -quadratic(de, Kd), de, "1/2 e_dot^T e_dot + 1/2 e^T Kp e")
 
     def update(self, t, u, x, h):
         return x + h * (u["q_d"] - u["q"]) if (self.p["Ki"] != 0).any() else x
@@ -65,6 +74,13 @@ class ComputedTorquePosition(ComputedTorque):
         e, de = self.errors(u)
         Kp, Kd = self.gains()
         return e, de, Kp * e - Kd * u["dq"] + self.p["Ki"] * x
+
+    @classmethod
+    def lyapunov(cls, model, g, s):
+        """1/2 e_dot^T e_dot + 1/2 e^T Kp e as a value only: it decreases under [14.30] for a
+        constant q_d alone, and the chapter claims exponential stability, not this V_dot."""
+        out = ComputedTorque.lyapunov(model, g, s)
+        return Lyapunov(out.V, None, out.y, "1/2 e_dot^T e_dot + 1/2 e^T Kp e (no V_dot claimed for [14.30])")
 
 
 class ComputedTorquePredictive(ComputedTorque):

@@ -7,7 +7,10 @@ with its own payload and parameter error, so it may differ from the plant's.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import ClassVar
+
+import numpy as np
 
 from .block import MODEL_PARAMS, Block, Param, Port
 
@@ -29,6 +32,54 @@ LAW_OUTPUTS = (
 )
 
 
+@dataclass(slots=True)
+class Motion:
+    """k samples of what a law's Lyapunov function reads: the state, the reference and the law's
+    own state where V needs it (rows are instants; (k, n) arrays, (k, p) for chi_hat)."""
+    q: np.ndarray      # rad
+    dq: np.ndarray     # rad/s
+    q_d: np.ndarray    # rad
+    dq_d: np.ndarray   # rad/s
+    ddq_d: np.ndarray  # rad/s^2
+    e_tilde: np.ndarray | None = None  # the filtered error of [14.67] (paden_panja_filtered), rad
+    chi_hat: np.ndarray | None = None  # the parameter estimates (adaptive laws), RobotModel.chi layout
+
+    @property
+    def e(self) -> np.ndarray:
+        return self.q_d - self.q
+
+    @property
+    def de(self) -> np.ndarray:
+        return self.dq_d - self.dq
+
+    @classmethod
+    def at(cls, u: dict, **state) -> "Motion":
+        """One instant (k = 1) from a law's inputs."""
+        return cls(u["q"][None], u["dq"][None], u["q_d"][None], u["dq_d"][None], u["ddq_d"][None],
+                   **{k: v[None] for k, v in state.items()})
+
+
+@dataclass(slots=True)
+class Lyapunov:
+    """A law's Lyapunov function along k samples, as its chapter states it."""
+    V: np.ndarray              # (k,) in J (rad^2/s^2 for the computed-torque error equation)
+    V_dot: np.ndarray | None   # (k,) the chapter's closed form; None: V is not claimed to decrease
+    y: np.ndarray              # (k, n) the passive output: V_dot's sensitivity to the torque
+    eq: str                    # which equations, for reports
+
+
+def inertias(model, q: np.ndarray) -> np.ndarray:
+    """A(q_k) for every row of q: (k, n, n)."""
+    return np.array([model.A(x) for x in q])
+
+
+def quadratic(x: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """x_k^T M x_k per row; M (k, n, n) matrices or (n,) a diagonal."""
+    if M.ndim <= 1:
+        return (x * M * x).sum(axis=1)
+    return (x * (M @ x[:, :, None])[:, :, 0]).sum(axis=1)
+
+
 class Law(Block):
     kind = "law"
     params: ClassVar[tuple[Param, ...]] = MODEL_PARAMS
@@ -41,3 +92,14 @@ class Law(Block):
     def errors(u):
         """e = q_d - q, de = dq_d - dq."""
         return u["q_d"] - u["q"], u["dq_d"] - u["dq"]
+
+    @classmethod
+    def lyapunov(cls, model, g: dict, s: Motion) -> Lyapunov | None:
+        """The law's Lyapunov function V, its V_dot and passive output along `s`, evaluated with
+        `model` (the law: its belief; the validator: the plant's true model) and the gains `g`
+        (the law's resolved parameters). None where the chapter gives none."""
+        return None
+
+    def lyapunov_now(self, u: dict, **state) -> np.ndarray:
+        """V at this instant as the law believes it (its declaration with its own model), (1,)."""
+        return self.lyapunov(self.model, self.p, Motion.at(u, **state)).V

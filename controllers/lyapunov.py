@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .block import Param
-from .law import Law
+from .law import Law, Lyapunov, inertias, quadratic
 
 
 class WenLyapunov(Law):
@@ -43,5 +43,24 @@ class WenLyapunov(Law):
         tau = ff + self.p["Kp"] * e + self.p["Kd"] * de
         if int(self.p["friction_comp"]):
             tau = tau + m.friction(dq)
-        V = 0.5 * de @ m.A(q) @ de + 0.5 * e @ (self.p["Kp"] * e)
-        return {"tau": tau, "e": e, "de": de, "V": np.array([V])}
+        return {"tau": tau, "e": e, "de": de, "V": self.lyapunov_now(u)}
+
+    @classmethod
+    def lyapunov(cls, model, g, s):
+        """V = 1/2 e'^T A e' + U* (U* = 1/2 e^T Kp e) with each variant's exact V_dot (derived
+        from its error equation; 1/2 e'^T A_dot e' = e'^T C(q, q') e'):
+          [14.71] A e'' + Kd e' + Kp e = -(C(q, q') + C(q, q_d')) e':  V_dot = -e'^T Kd e' - e'^T C(q, q_d') e'
+          [14.72] A e'' + Kd e' + Kp e = 0:                           V_dot = -e'^T Kd e' + e'^T C(q, q') e'
+          [14.73] no V_dot: the chapter gives no Lyapunov function for it (Wen's has a cross term
+          e^T A e' and gain conditions the chapter does not state)."""
+        de = s.de
+        V = 0.5 * quadratic(de, inertias(model, s.q)) + 0.5 * quadratic(s.e, g["Kp"])
+        variant = int(g.get("variant", 71))
+        if variant not in (71, 72):
+            return Lyapunov(V, None, de, "1/2 e'^T A e' + U* (no Lyapunov function for [14.73] in the chapter)")
+        V_dot = -quadratic(de, g["Kd"])
+        if variant == 71:
+            V_dot = V_dot - np.array([x @ model.C(a, b) @ x for a, b, x in zip(s.q, s.dq_d, de)])
+            return Lyapunov(V, V_dot, de, "1/2 e'^T A e' + U* ([14.71]), V_dot = -e'^T Kd e' - e'^T C(q, q_d') e'")
+        V_dot = V_dot + np.array([x @ model.C(a, b) @ x for a, b, x in zip(s.q, s.dq, de)])
+        return Lyapunov(V, V_dot, de, "1/2 e'^T A e' + U* ([14.72]), V_dot = -e'^T Kd e' + e'^T C(q, q') e'")

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from .block import Param, Port
-from .law import LAW_OUTPUTS, Law
+from .law import LAW_OUTPUTS, Law, Lyapunov, inertias, quadratic
 
 KPKD = (
     Param("Kp", 100.0, "n", "N m/rad", "proportional gain"),
@@ -35,8 +35,14 @@ class PadenPanja(Law):
     def output(self, t, u, x):
         e, de = self.errors(u)
         tau = self.feedforward(u) + self.p["Kp"] * e + self.p["Kd"] * de
-        V = 0.5 * de @ self.model.A(u["q"]) @ de + 0.5 * e @ (self.p["Kp"] * e)
-        return {"tau": tau, "e": e, "de": de, "V": np.array([V])}
+        return {"tau": tau, "e": e, "de": de, "V": self.lyapunov_now(u)}
+
+    @classmethod
+    def lyapunov(cls, model, g, s):
+        """V = 1/2 e_dot^T A e_dot + 1/2 e^T Kp e, V_dot = -e_dot^T Kd e_dot [Paden 88]."""
+        de = s.de
+        V = 0.5 * quadratic(de, inertias(model, s.q)) + 0.5 * quadratic(s.e, g["Kp"])
+        return Lyapunov(V, -quadratic(de, g["Kd"]), de, "1/2 e_dot^T A e_dot + 1/2 e^T Kp e")
 
 
 class PadenPanjaFiltered(PadenPanja):
@@ -58,8 +64,15 @@ class PadenPanjaFiltered(PadenPanja):
     def output(self, t, u, x):
         e, de = self.errors(u)
         tau = self.feedforward(u) + self.p["Kp"] * x + self.p["Kd"] * de
-        V = 0.5 * de @ self.model.A(u["q"]) @ de + 0.5 * x @ (self.p["Kp"] * x)
-        return {"tau": tau, "e": e, "de": de, "V": np.array([V]), "e_tilde": x.copy()}
+        return {"tau": tau, "e": e, "de": de, "V": self.lyapunov_now(u, e_tilde=x), "e_tilde": x.copy()}
+
+    @classmethod
+    def lyapunov(cls, model, g, s):
+        """V = 1/2 e_dot^T A e_dot + 1/2 e~^T Kp e~, V_dot = -e_dot^T Kd e_dot - e~^T Lambda Kp e~."""
+        de, et = s.de, s.e_tilde
+        V = 0.5 * quadratic(de, inertias(model, s.q)) + 0.5 * quadratic(et, g["Kp"])
+        V_dot = -quadratic(de, g["Kd"]) - quadratic(et, g["Lambda"] * g["Kp"])
+        return Lyapunov(V, V_dot, de, "1/2 e_dot^T A e_dot + 1/2 e~^T Kp e~")
 
     def update(self, t, u, x, h):
         _, de = self.errors(u)
@@ -88,5 +101,30 @@ class SlotineLi(PadenPanja):
         tau = m.rnea_cw(u["q"], u["dq"], dq_r, ddq_r) + self.p["Kp"] * e + self.p["Kd"] * e_r
         if int(self.p["friction_comp"]):
             tau = tau + m.friction(u["dq"])
-        V = 0.5 * e_r @ m.A(u["q"]) @ e_r + 0.5 * e @ (self.p["Kp"] * e)
-        return {"tau": tau, "e": e, "de": de, "V": np.array([V]), "e_r": e_r}
+        return {"tau": tau, "e": e, "de": de, "V": self.lyapunov_now(u), "e_r": e_r}
+
+    @classmethod
+    def lyapunov(cls, model, g, s):
+        """V = 1/2 e_r^T A e_r + 1/2 e^T Kp e [14.103] without the parameter term, V_dot =
+        -e_r^T Kd e_r - e^T Lambda Kp e [14.104]; the passive output e_r."""
+        return reference_velocity_lyapunov(model, g, s)
+
+
+def reference_velocity_lyapunov(model, g, s, F=None) -> Lyapunov:
+    """V = 1/2 e_r^T A e_r [14.88] (+ 1/2 e^T Kp e with a Kp gain: [14.103]), e_r = e_dot +
+    Lambda e; V_dot = -e_r^T Kd e_r [14.97] (- e^T Lambda Kp e: [14.104]). With the weights F
+    (the adaptive laws, F = 1/gamma on the adapted parameters) + 1/2 chi~^T F chi~, chi~ =
+    model.chi() - chi_hat: the parameter error as `model` has it."""
+    e, de = s.e, s.de
+    L = g["Lambda"]
+    e_r = de + L * e
+    V = 0.5 * quadratic(e_r, inertias(model, s.q))
+    V_dot = -quadratic(e_r, g["Kd"])
+    eq = "[14.88], V_dot = -e_r^T Kd e_r [14.97]"
+    if "Kp" in g:
+        V = V + 0.5 * quadratic(e, g["Kp"])
+        V_dot = V_dot - quadratic(e, L * g["Kp"])
+        eq = "[14.103], V_dot = -e_r^T Kd e_r - e^T Lambda Kp e [14.104]"
+    if F is not None:
+        V = V + 0.5 * quadratic(model.chi() - s.chi_hat, F)
+    return Lyapunov(V, V_dot, e_r, eq)

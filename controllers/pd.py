@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .block import Param
-from .law import LAW_OUTPUTS, Law
+from .law import LAW_OUTPUTS, Law, Lyapunov, inertias, quadratic
 
 
 class PDGravity(Law):
@@ -44,5 +44,17 @@ class PDGravity(Law):
         Kp, Kd = self.Kp, self.Kd
         Qg = self.model.Q(u["q_d"] if self.p["gravity_at_desired"] else q)
         tau = Kp * e - Kd * dq + Qg
-        V = 0.5 * dq @ self.model.A(q) @ dq + 0.5 * e @ (Kp * e)
-        return {"tau": tau, "e": e, "de": de, "V": np.array([V])}
+        return {"tau": tau, "e": e, "de": de, "V": self.lyapunov_now(u)}
+
+    @classmethod
+    def lyapunov(cls, model, g, s):
+        """V = 1/2 dq^T A dq + 1/2 e^T Kp e [14.11], V_dot = -dq^T Kd dq [14.16]; with
+        gravity_at_desired the U* of [14.55]: + U(q) - U(q_d) + e^T Q(q_d), V_dot of [14.52]."""
+        e, dq = s.e, s.dq
+        V = 0.5 * quadratic(dq, inertias(model, s.q)) + 0.5 * quadratic(e, g["Kp"])
+        eq = "[14.11], V_dot = -q_dot^T Kd q_dot [14.16]"
+        if int(g.get("gravity_at_desired", 0)):
+            V = V + np.array([model.potential_energy(a) - model.potential_energy(b) + x @ model.Q(b)
+                              for a, b, x in zip(s.q, s.q_d, e)])
+            eq = "E + U* of [14.55], V_dot = -q_dot^T Kd q_dot [14.52]"
+        return Lyapunov(V, -quadratic(dq, g["Kd"]), dq, eq)

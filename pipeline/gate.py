@@ -24,7 +24,7 @@ from xml.sax.saxutils import escape, quoteattr
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from .errors import UserError, did_you_mean
+from .errors import UserError
 from .scenario import read_yaml_mapping, validated
 
 
@@ -85,13 +85,12 @@ def load_suite(path: Path) -> Suite:
     suite = validated(Suite, read_yaml_mapping(path, "suite file"), path)
     if not suite.runs:
         raise UserError("the suite has no runs", file=str(path), key="runs")
-    from .validate import CHECKS
+    from .validate import known_check
 
     for k, entry in enumerate(suite.runs):
         for key in entry.expect:
-            if key != "run" and key not in CHECKS:
-                raise UserError(f"unknown check {key!r}{did_you_mean(key, list(CHECKS) + ['run'])}", file=str(path),
-                                key=f"runs[{k}].expect.{key}")
+            if key != "run":
+                known_check(key, str(path), f"runs[{k}].expect.{key}")
     return suite
 
 

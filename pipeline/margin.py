@@ -11,7 +11,7 @@ import numpy as np
 from .errors import UserError
 from .run import run_scenario, safe_name
 from .scenario import Scenario, parse_duration
-from .validate import CHECKS, validate_log
+from .validate import known_check, validate_log
 
 CT_LAWS = ("computed_torque", "computed_torque_predictive")
 
@@ -85,9 +85,7 @@ def predicted_margin(sc: Scenario, key: str) -> tuple[float | None, str]:
 
 def find_margin(scenario: Path, key: str, claim: str, lo, hi, resolution, overrides: list[str] | None = None,
                 out_dir: Path = Path("logs/margin"), cache_dir: Path | None = None, progress=None) -> MarginResult:
-    if claim not in CHECKS:
-        from .errors import did_you_mean
-        raise UserError(f"unknown check {claim!r}{did_you_mean(claim, CHECKS)}", key="--claim")
+    known_check(claim, key="--claim")
     dur = is_duration_key(key)
     base = Scenario.load(scenario, list(overrides or []))  # the scenario must be valid as given
     lo_v = _as_value(lo if lo is not None else ("0ms" if dur else None), dur, "--lo")

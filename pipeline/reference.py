@@ -16,6 +16,7 @@ import typing
 from pydantic import BaseModel
 
 from mocosim.controllers.block import MODEL_PARAMS, Block
+from mocosim.controllers.law import Law
 from mocosim.controllers.registry import LAWS, PLANTS, TRAJECTORIES
 
 from .scenario import Generic, HighLevel
@@ -110,6 +111,10 @@ def _block(cls: type[Block]) -> list[str]:
     doc = (cls.__doc__ or "").strip()
     if doc:
         out += ["", " ".join(doc.split())]
+    lyapunov = getattr(cls, "lyapunov", None)
+    if lyapunov is not None and lyapunov.__func__ is not Law.lyapunov.__func__:
+        out += ["", "Lyapunov function (one declaration: the law outputs it with its belief, the validator "
+                    "evaluates it with the plant's true model): " + " ".join((lyapunov.__doc__ or "").split())]
     out += ["", "| port | size | unit | meaning |", "|---|---|---|---|"]
     out += [f"| in `{p.name}` | {_size(p.size)} | {md_cell(p.unit)} | {md_cell(p.description)} |" for p in cls.inputs]
     out += [f"| out `{p.name}` | {_size(p.size)} | {md_cell(p.unit)} | {md_cell(p.description)} |" for p in cls.outputs]

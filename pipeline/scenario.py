@@ -356,10 +356,9 @@ class Scenario:
             except Exception as exc:  # pinocchio's parser errors come in many types
                 raise UserError(f"cannot build a robot model from {self.robot!r}: {exc}", file=file,
                                 key="robot") from None
-        from .validate import CHECKS
+        from .validate import known_check
         for name, value in (self.typed.checks or {}).items():
-            if name not in CHECKS:
-                raise UserError(f"unknown check {name!r}{did_you_mean(name, CHECKS)}", file=file, key=f"checks.{name}")
+            known_check(name, file)
             if not (isinstance(value, (dict, bool)) or value is None):
                 raise UserError("expected true, false or a mapping of the check's settings", file=file,
                                 key=f"checks.{name}")

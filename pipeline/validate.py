@@ -21,7 +21,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from mocosim.controllers.adaptive import adapt_mask, parameter_weights
 from mocosim.controllers.block import perturbed_model
+from mocosim.controllers.law import Motion
 from mocosim.controllers.model import RobotModel
 from mocosim.controllers.registry import LAWS
 
@@ -32,17 +34,9 @@ from .claims import provenance
 from .errors import UserError, did_you_mean
 from .logreader import RunLog, read_log
 
-# claims about the whole run: a run that ended early (diverged, faulted) fails them
-WHOLE_RUN = ("lyapunov_nonincreasing", "vdot_bound", "converges", "exponential_rate", "error_dynamics", "bounded",
-             "no_overshoot", "null_space_motion")
-# claims that need the run from its start (V(0), e(0)): not judged on a resumed log alone
-FROM_START = ("lyapunov_nonincreasing", "vdot_bound", "exponential_rate", "error_dynamics", "bounded",
-              "no_overshoot", "passivity")
 # an a priori budget for the Lyapunov checks: the increases of V (and the residuals of V_dot)
 # may add up to this fraction of V(0) over the whole run, plus a round-off floor
 BUDGET = 1e-3
-CHECKS = ("lyapunov_nonincreasing", "vdot_bound", "converges", "exponential_rate", "error_dynamics",
-          "energy_balance", "passivity", "skew_symmetry", "bounded", "no_overshoot", "null_space_motion")
 
 
 @dataclass
@@ -163,113 +157,61 @@ class RunData:
         return None if sig is None else sig.fields.get(name)
 
     # ---- the law's Lyapunov function, its closed-form derivative, its passive output ------
-    def lyapunov(self):
-        """(V, V_dot closed form, passive output y, extra per-step tolerance) for the law, or None."""
-        law, g, m = self.law, self.gains, self.plant
-        q, dq = self.q, self.dq
-        A = np.array([m.A(x) for x in q])
-        quad = lambda x, M: np.einsum("ki,kij,kj->k", x, M, x)
-        if law == "pd_gravity":
-            e = self.e
-            V = 0.5 * quad(dq, A) + 0.5 * np.einsum("ki,i,ki->k", e, g["Kp"], e)
-            eq = "[14.11], V_dot = -q_dot^T Kd q_dot [14.16]"
-            if int(g.get("gravity_at_desired", 0)):  # U* of [14.55]: + U(q) - U(q_d) + e^T Q(q_d)
-                V = V + np.array([m.potential_energy(a) - m.potential_energy(b) + x @ m.Q(b)
-                                  for a, b, x in zip(q, self.q_d, e)])
-                eq = "E + U* of [14.55], V_dot = -q_dot^T Kd q_dot [14.52]"
-            return V, -np.einsum("ki,i,ki->k", dq, g["Kd"], dq), dq, 0.0, eq
-        if law == "paden_panja_filtered":
-            de, et = self.de, self.e_tilde()
-            V = 0.5 * quad(de, A) + 0.5 * np.einsum("ki,i,ki->k", et, g["Kp"], et)
-            Vdot = -np.einsum("ki,i,ki->k", de, g["Kd"], de) - np.einsum("ki,i,i,ki->k", et, g["Lambda"], g["Kp"], et)
-            return V, Vdot, de, 0.0, "1/2 e_dot^T A e_dot + 1/2 e~^T Kp e~"
-        if law == "paden_panja":
-            e, de = self.e, self.de
-            V = 0.5 * quad(de, A) + 0.5 * np.einsum("ki,i,ki->k", e, g["Kp"], e)
-            return V, -np.einsum("ki,i,ki->k", de, g["Kd"], de), de, 0.0, "1/2 e_dot^T A e_dot + 1/2 e^T Kp e"
-        if law in ("passivity_reference_velocity", "adaptive_slotine_li", "adaptive_slotine_li_kp"):
-            e, de = self.e, self.de
-            L = g["Lambda"]
-            e_r = de + L * e
-            V = 0.5 * quad(e_r, A)
-            Vdot = -np.einsum("ki,i,ki->k", e_r, g["Kd"], e_r)
-            eq = "[14.88], V_dot = -e_r^T Kd e_r [14.97]"
-            if "Kp" in g:
-                V = V + 0.5 * np.einsum("ki,i,ki->k", e, g["Kp"], e)
-                Vdot = Vdot - np.einsum("ki,i,i,ki->k", e, L, g["Kp"], e)
-                eq = "[14.103], V_dot = -e_r^T Kd e_r - e^T Lambda Kp e [14.104]"
-            extra = 0.0
-            chi_hat = self.field(unit_topic("controller", "chi_hat"))
-            if law.startswith("adaptive") and chi_hat is not None:
-                tilde, F, _ = self.parameter_error()
-                V = V + self.parameter_energy()
-                d = np.diff(chi_hat[:len(V)], axis=0)
-                # the Euler step adds 1/2 dchi^T F dchi, and holds e_r^T Phi chi~ over the step
-                # while the plant sees it vary: h |p_{k+1} - p_k| with p = e_r^T Phi chi~
-                p = np.array([er @ (m.regressor_sl(a, b, b + er, acc) @ x) for a, b, er, acc, x in
-                              zip(q, dq, e_r, self.ddq_d + L * de, tilde)])
-                extra = 0.5 * np.einsum("ki,i,ki->k", d, F, d) + np.diff(self.t) * np.abs(np.diff(p))
-            return V, Vdot, e_r, extra, eq
-        if law == "lyapunov_wen" and int(g.get("variant", 71)) in (71, 72):
-            e, de = self.e, self.de
-            V = 0.5 * quad(de, A) + 0.5 * np.einsum("ki,i,ki->k", e, g["Kp"], e)
-            Vdot = -np.einsum("ki,i,ki->k", de, g["Kd"], de)
-            if int(g.get("variant", 71)) == 71:  # A e'' + Kd e' + Kp e = -(C(q, q') + C(q, q_d')) e'
-                Vdot = Vdot - np.array([x @ m.C(a, b) @ x for a, b, x in zip(q, self.dq_d, de)])
-                eq = "1/2 e'^T A e' + U* ([14.71]), V_dot = -e'^T Kd e' - e'^T C(q, q_d') e'"
-            else:                                # A e'' + Kd e' + Kp e = 0: 1/2 e'^T A_dot e' = e'^T C e'
-                Vdot = Vdot + np.array([x @ m.C(a, b) @ x for a, b, x in zip(q, dq, de)])
-                eq = "1/2 e'^T A e' + U* ([14.72]), V_dot = -e'^T Kd e' + e'^T C(q, q') e'"
-            return V, Vdot, de, 0.0, eq
-        if law == "adaptive_computed_torque" and self.field(unit_topic("controller", "chi_hat")) is not None:
-            return self.craig_lyapunov(A)
-        if law in ("computed_torque", "computed_torque_predictive"):
-            e, de = self.e, self.de
-            Kp, Kd = g["omega"] ** 2, 2 * g["xi"] * g["omega"]
-            V = 0.5 * np.einsum("ki,ki->k", de, de) + 0.5 * np.einsum("ki,i,ki->k", e, Kp, e)
-            return V, -np.einsum("ki,i,ki->k", de, Kd, de), de, 0.0, "1/2 e_dot^T e_dot + 1/2 e^T Kp e"
-        return None
+    def motion(self) -> Motion:
+        """The logged run as the law's Lyapunov function reads it (e~ re-integrated from the
+        logged e_dot for the filtered law, chi_hat where the law outputs it)."""
+        cls = LAWS[self.law]
+        chi_hat = self.field(unit_topic("controller", "chi_hat"))
+        filtered = any(p.name == "e_tilde" for p in cls.outputs)
+        return Motion(self.q, self.dq, self.q_d, self.dq_d, self.ddq_d,
+                      e_tilde=self.e_tilde() if filtered else None,
+                      chi_hat=None if chi_hat is None else chi_hat[:len(self.t)])
 
-    def craig_lyapunov(self, A):
-        """[14.81] V = x^T P x + chi~^T F chi~ (F = 1/gamma: the law's Lambda), a^T P + P a = -I,
-        V_dot = -x^T x [14.85]; P in closed form per joint (not the law's code): p12 = 1/(2 Kp),
-        p22 = (1 + Kp)/(2 Kp Kd), p11 = (1 + Kp)/(2 Kd) + Kd/(2 Kp). The hold's passive
-        output y = 2 A^-1 b^T P x (V_dot's sensitivity to the torque), and the Euler step's
-        extra: dchi^T F dchi plus the cross term 2 (b^T P x)^T A_hat^-1 Phi(q, q', q'') chi~
-        held over the step, q'' the plant's true acceleration under the applied torque."""
+    # ---- the law's Lyapunov function (its declaration, with the plant's true model) -------
+    def lyapunov(self):
+        """(V, V_dot closed form, passive output y, extra per-step tolerance, equations) of the
+        law's declared Lyapunov function evaluated with the plant's true model, or None where the
+        law declares none or no V_dot (no claim that V decreases)."""
+        lyap = LAWS[self.law].lyapunov(self.plant, self.gains, self.motion())
+        if lyap is None or lyap.V_dot is None:
+            return None
+        allowance = _EULER_ALLOWANCE.get(self.law)
+        extra = allowance(self) if allowance is not None else 0.0
+        return lyap.V, lyap.V_dot, lyap.y, extra, lyap.eq
+
+    def slotine_li_allowance(self) -> np.ndarray:
+        """The adaptation's Euler step adds 1/2 dchi^T F dchi, and holds e_r^T Phi chi~ over the
+        step while the plant sees it vary: h |p_{k+1} - p_k| with p = e_r^T Phi chi~ (per step)."""
+        m, g = self.plant, self.gains
+        L = g["Lambda"]
+        e_r = self.de + L * self.e
+        tilde, F, _ = self.parameter_error()
+        chi_hat = self.field(unit_topic("controller", "chi_hat"))[:len(self.t)]
+        d = np.diff(chi_hat, axis=0)
+        p = np.array([er @ (m.regressor_sl(a, b, b + er, acc) @ x) for a, b, er, acc, x in
+                      zip(self.q, self.dq, e_r, self.ddq_d + L * self.de, tilde)])
+        return 0.5 * np.einsum("ki,i,ki->k", d, F, d) + np.diff(self.t) * np.abs(np.diff(p))
+
+    def craig_allowance(self) -> np.ndarray:
+        """Craig's [14.84] Euler step: dchi^T F dchi plus the cross term 2 (b^T P x)^T A_hat^-1
+        Phi(q, q', q'') chi~ held over the step, q'' the plant's true acceleration under the
+        applied torque (per step)."""
         g, m = self.gains, self.plant
         n = self.q.shape[1]
         omega = np.broadcast_to(np.asarray(g["omega"], float), (n,))
         Kp, Kd = omega ** 2, 2 * np.broadcast_to(np.asarray(g["xi"], float), (n,)) * omega
-        p12, p22 = 1 / (2 * Kp), (1 + Kp) / (2 * Kp * Kd)
-        p11 = (1 + Kp) / (2 * Kd) + Kd / (2 * Kp)
-        e, de = self.e, self.de
-        V = np.einsum("ki,i,ki->k", e, p11, e) + 2 * np.einsum("ki,i,ki->k", e, p12, de) \
-            + np.einsum("ki,i,ki->k", de, p22, de)
-        Vdot = -np.einsum("ki,ki->k", e, e) - np.einsum("ki,ki->k", de, de)
-        bPx = p12 * e + p22 * de
-        y = 2 * np.linalg.solve(A, bPx[..., None])[..., 0]
+        bPx = self.e / (2 * Kp) + (1 + Kp) / (2 * Kp * Kd) * self.de
         tilde, F, _ = self.parameter_error()
-        chi_hat = self.field(unit_topic("controller", "chi_hat"))[:len(V)]
-        V = V + 2 * self.parameter_energy()
+        chi_hat = self.field(unit_topic("controller", "chi_hat"))[:len(self.t)]
         d = np.diff(chi_hat, axis=0)
         p = []
         for q, dq, tau, x, A_hat, b in zip(self.q, self.dq, self.tau, tilde, self.estimated_inertia(), bPx):
             ddq = m.forward_dynamics(q, dq, tau, self.v_eps)
             p.append(2 * np.linalg.solve(A_hat, b) @ (m.regressor(q, dq, ddq) @ x))
-        extra = np.einsum("ki,i,ki->k", d, F, d) + np.diff(self.t) * np.abs(np.diff(np.array(p)))
-        return V, Vdot, y, extra, "[14.81], V_dot = -x^T x [14.85]"
+        return np.einsum("ki,i,ki->k", d, F, d) + np.diff(self.t) * np.abs(np.diff(np.array(p)))
 
     def _adapt_mask(self, k):
-        mode = int(self.gains.get("adapt", 0))
-        mask = np.ones(k, dtype=bool)
-        nb10 = 10 * self.plant.n
-        if mode == 1:
-            mask[:] = False
-            mask[nb10 - 10:nb10] = True
-        elif mode == 2:
-            mask[nb10:] = False
-        return mask
+        return adapt_mask(self.plant.n, int(self.gains.get("adapt", 0)))[:k]
 
     def zoh_tolerance(self, y):
         """h max(|y_k|, |y_{k+1}|) |u_{k+1} - u_k| per step (u the commanded torque, or w)."""
@@ -340,9 +282,7 @@ class RunData:
         chi_true = self.plant.chi()
         chi_hat = self.field(unit_topic("controller", "chi_hat"))[:len(self.t)]
         mask = self._adapt_mask(len(chi_true))
-        Finv = np.broadcast_to(self.gains["gamma"], chi_true.shape)
-        F = np.where(mask & (Finv > 0), 1.0 / np.where(Finv > 0, Finv, 1.0), 0.0)
-        return chi_true - chi_hat, F, mask
+        return chi_true - chi_hat, parameter_weights(self.gains, self.plant.n), mask
 
     def parameter_energy(self) -> np.ndarray:
         """1/2 chi~^T F chi~ along the run."""
@@ -398,15 +338,20 @@ class RunData:
         return np.array([task_error(x, self.plant.ee_pose(q)) for x, q in zip(X_d, self.q)])
 
 
+# the per-step allowance of the adaptation's explicit Euler step, by law (a tolerance of the
+# validator, not part of the law's claim)
+_EULER_ALLOWANCE = {"adaptive_slotine_li": RunData.slotine_li_allowance,
+                    "adaptive_slotine_li_kp": RunData.slotine_li_allowance,
+                    "adaptive_computed_torque": RunData.craig_allowance}
+
+
 def _settings(log: RunLog, law: str) -> dict[str, dict]:
     """The law's default checks, then the scenario's `checks:` (false removes, a dict tunes)."""
     cls = LAWS.get(law)
     chosen = {name: {} for name in (cls.claims if cls else ())}
     chosen.setdefault("bounded", {})
     for name, value in (log.scenario.get("checks") or {}).items():
-        if name not in CHECKS:
-            raise UserError(f"unknown check {name!r}{did_you_mean(name, CHECKS)}", file=str(log.path),
-                            key=f"checks.{name}")
+        known_check(name, str(log.path))
         if value is False or value is None:
             chosen.pop(name, None)
         elif value is True:
@@ -682,164 +627,249 @@ def _task_error_dynamics(opts, rd: RunData, file):
     return res
 
 
-def _run_check(check, opts, rd: RunData, lyap, e, file):
-    t, g, m = rd.t, rd.gains, rd.plant
+_REGISTRY: dict[str, "_Check"] = {}
+
+
+class _Check(NamedTuple):
+    run: object        # (check, opts, rd, lyap, e, file) -> CheckResult
+    whole_run: bool    # about the whole run: a run that ended early fails it
+    from_start: bool   # needs the run from its start (V(0), e(0)): not judged on a resumed log alone
+
+
+def _check(*names: str, whole_run: bool, from_start: bool):
+    """Register a check function under its name(s) (the registry is the list of checks)."""
+    def register(f):
+        for name in names:
+            _REGISTRY[name] = _Check(f, whole_run, from_start)
+        return f
+    return register
+
+
+@_check('lyapunov_nonincreasing', 'vdot_bound', whole_run=True, from_start=True)
+def _lyapunov_nonincreasing(check, opts, rd: RunData, lyap, e, file):
+    """V non-increasing / V_dot within its closed form, the law's V with the plant's true model."""
+    t = rd.t
+    if lyap is None and rd.law == "lyapunov_wen":
+        return C.skipped(check, "[14.73]: the chapter gives no Lyapunov function for it (Wen's has a cross term "
+                                "e^T A e_dot and gain conditions the chapter does not state)")
+    if lyap is None:
+        return C.skipped(check, f"no Lyapunov function and V_dot for law {rd.law!r}")
+    V, Vdot, y, extra, eq = lyap
+    factor = _arg(opts, "factor", 1.0, file, check)
+    budget, how = _lyapunov_budget(opts, rd, V, file, check)
+    zoh = factor * rd.zoh_tolerance(y) + extra
+    floor = 1e-12 + 1e-9 * abs(float(V[0]))
+    unit = "J" if rd.law not in ("computed_torque", "computed_torque_predictive") else "rad^2/s^2"
+    if check == "vdot_bound":
+        res = C.vdot_bound(t, V, Vdot, zoh + floor, budget, unit=unit)
+    else:
+        res = C.lyapunov_nonincreasing(t, V, zoh + floor, budget, zoh=zoh, unit=unit)
+    res.detail = f"V of {eq}: " + res.detail + f"; allowance {how}"
+    return res
+
+
+@_check('converges', whole_run=True, from_start=False)
+def _converges(check, opts, rd: RunData, lyap, e, file):
+    """max |e| below eps after t_settle."""
+    t = rd.t
     names = rd.joint_names
-    if check in ("lyapunov_nonincreasing", "vdot_bound"):
-        if lyap is None and rd.law == "lyapunov_wen":
-            return C.skipped(check, "[14.73]: the chapter gives no Lyapunov function for it (Wen's has a cross term "
-                                    "e^T A e_dot and gain conditions the chapter does not state)")
-        if lyap is None:
-            return C.skipped(check, f"no Lyapunov function and V_dot for law {rd.law!r}")
-        V, Vdot, y, extra, eq = lyap
-        factor = _arg(opts, "factor", 1.0, file, check)
-        budget, how = _lyapunov_budget(opts, rd, V, file, check)
-        zoh = factor * rd.zoh_tolerance(y) + extra
-        floor = 1e-12 + 1e-9 * abs(float(V[0]))
-        unit = "J" if rd.law not in ("computed_torque", "computed_torque_predictive") else "rad^2/s^2"
-        if check == "vdot_bound":
-            res = C.vdot_bound(t, V, Vdot, zoh + floor, budget, unit=unit)
+    if e is None:
+        return C.skipped(check, "no error signal")
+    duration = int(rd.log.metadata.get(LC.RUN_INFO, {}).get("duration_ns", 0)) * 1e-9 or t[-1]
+    # paden_panja_filtered claims e~ -> 0 and e_dot -> 0 [14.68], not e -> 0
+    signal = opts.get("signal", "e_tilde_and_de" if rd.law == "paden_panja_filtered" else "e")
+    if signal not in ("e", "e_tilde_and_de"):
+        raise UserError(f"expected 'e' or 'e_tilde_and_de', got {signal!r}", file=file, key="checks.converges.signal")
+    x, nm = e, (names if rd.joint_ref else TASK_AXES)
+    if signal == "e_tilde_and_de":
+        if rd.law != "paden_panja_filtered":
+            raise UserError("e_tilde_and_de needs law paden_panja_filtered", file=file,
+                            key="checks.converges.signal")
+        x = np.hstack([rd.e_tilde(), rd.de])
+        nm = [f"e~ {j}" for j in (names or range(rd.q.shape[1]))] + [f"e_dot {j}" for j in (names or range(rd.q.shape[1]))]
+    res = C.converges(t, x, _arg(opts, "eps", 1e-2, file, check),
+                      _arg(opts, "t_settle", 0.5 * duration, file, check), nm)
+    if signal != "e":
+        res.detail = res.detail.replace("max |e|", "max |(e~, e_dot)|").replace(" rad", " rad (rad/s)")
+    return res
+
+
+@_check('exponential_rate', whole_run=True, from_start=True)
+def _exponential_rate(check, opts, rd: RunData, lyap, e, file):
+    """|e(t)| <= |e(0)| exp(-rate t) + floor."""
+    t, g = rd.t, rd.gains
+    rate = opts.get("rate")
+    if rate is None:
+        omega = g.get("omega")
+        if omega is None:
+            if rd.law != "lyapunov_wen":
+                return C.skipped(check, "give checks.exponential_rate.rate")
+            rate = 1e-9  # [Wen 88]: exponentially stable at some rate > 0 (the chapter gives none)
         else:
-            res = C.lyapunov_nonincreasing(t, V, zoh + floor, budget, zoh=zoh, unit=unit)
-        res.detail = f"V of {eq}: " + res.detail + f"; allowance {how}"
-        return res
-    if check == "converges":
-        if e is None:
-            return C.skipped(check, "no error signal")
-        duration = int(rd.log.metadata.get(LC.RUN_INFO, {}).get("duration_ns", 0)) * 1e-9 or t[-1]
-        # paden_panja_filtered claims e~ -> 0 and e_dot -> 0 [14.68], not e -> 0
-        signal = opts.get("signal", "e_tilde_and_de" if rd.law == "paden_panja_filtered" else "e")
-        if signal not in ("e", "e_tilde_and_de"):
-            raise UserError(f"expected 'e' or 'e_tilde_and_de', got {signal!r}", file=file, key="checks.converges.signal")
-        x, nm = e, (names if rd.joint_ref else TASK_AXES)
-        if signal == "e_tilde_and_de":
-            if rd.law != "paden_panja_filtered":
-                raise UserError("e_tilde_and_de needs law paden_panja_filtered", file=file,
-                                key="checks.converges.signal")
-            x = np.hstack([rd.e_tilde(), rd.de])
-            nm = [f"e~ {j}" for j in (names or range(rd.q.shape[1]))] + [f"e_dot {j}" for j in (names or range(rd.q.shape[1]))]
-        res = C.converges(t, x, _arg(opts, "eps", 1e-2, file, check),
-                          _arg(opts, "t_settle", 0.5 * duration, file, check), nm)
-        if signal != "e":
-            res.detail = res.detail.replace("max |e|", "max |(e~, e_dot)|").replace(" rad", " rad (rad/s)")
-        return res
-    if check == "exponential_rate":
-        rate = opts.get("rate")
-        if rate is None:
-            omega = g.get("omega")
-            if omega is None:
-                if rd.law != "lyapunov_wen":
-                    return C.skipped(check, "give checks.exponential_rate.rate")
-                rate = 1e-9  # [Wen 88]: exponentially stable at some rate > 0 (the chapter gives none)
-            else:
-                rate = 0.5 * float(np.min(omega))
-        if rd.law == "task_computed_torque" and rd.field(unit_topic("trajectory", "ddX_d")) is not None:
-            # the position part, as for [14.36] (the orientation error obeys it to first order only)
-            Kp, Kd = rd.task_gains()
-            e = e[:, :3]
-            de0 = rd.field(unit_topic("trajectory", "dX_d"))[0][:3] - rd.plant.jacobian(rd.q[0])[:3] @ rd.dq[0]
-            floor0 = rd.task_zoh_floor(e[0], de0, rd.field(unit_topic("trajectory", "ddX_d"))[:len(t), :3], Kp[:3], Kd[:3])
-        elif "omega" in g and rd.joint_ref:
-            floor0 = rd.zoh_error_floor()
-        elif "Kp" in g and rd.joint_ref:  # the hold's error torque d_ref against the stiffness
-            floor0 = 2 * rd.reference_step() / float(np.min(g["Kp"])) + 1e-6
-        else:
-            floor0 = 1e-6
-        floor = _arg(opts, "floor", floor0, file, check)
-        res = C.exponential_rate(t, e, _arg({"rate": rate}, "rate", 0, file, check),
-                                 _arg(opts, "t_from", 0.0, file, check), floor=floor)
-        if rd.law == "task_computed_torque" and res.unit == "rad":
-            res.unit, res.detail = "m", res.detail.replace(" rad", " m") + " (the position error p_d - p)"
-        return res
-    if check == "error_dynamics" and rd.law == "task_computed_torque":
+            rate = 0.5 * float(np.min(omega))
+    if rd.law == "task_computed_torque" and rd.field(unit_topic("trajectory", "ddX_d")) is not None:
+        # the position part, as for [14.36] (the orientation error obeys it to first order only)
+        Kp, Kd = rd.task_gains()
+        e = e[:, :3]
+        de0 = rd.field(unit_topic("trajectory", "dX_d"))[0][:3] - rd.plant.jacobian(rd.q[0])[:3] @ rd.dq[0]
+        floor0 = rd.task_zoh_floor(e[0], de0, rd.field(unit_topic("trajectory", "ddX_d"))[:len(t), :3], Kp[:3], Kd[:3])
+    elif "omega" in g and rd.joint_ref:
+        floor0 = rd.zoh_error_floor()
+    elif "Kp" in g and rd.joint_ref:  # the hold's error torque d_ref against the stiffness
+        floor0 = 2 * rd.reference_step() / float(np.min(g["Kp"])) + 1e-6
+    else:
+        floor0 = 1e-6
+    floor = _arg(opts, "floor", floor0, file, check)
+    res = C.exponential_rate(t, e, _arg({"rate": rate}, "rate", 0, file, check),
+                             _arg(opts, "t_from", 0.0, file, check), floor=floor)
+    if rd.law == "task_computed_torque" and res.unit == "rad":
+        res.unit, res.detail = "m", res.detail.replace(" rad", " m") + " (the position error p_d - p)"
+    return res
+
+
+@_check('error_dynamics', whole_run=True, from_start=True)
+def _error_dynamics(check, opts, rd: RunData, lyap, e, file):
+    """e follows the closed-loop error equation ([14.25], [14.30], [14.36])."""
+    t, g = rd.t, rd.gains
+    names = rd.joint_names
+    if rd.law == "task_computed_torque":
         return _task_error_dynamics(opts, rd, file)
-    if check == "error_dynamics":
-        if "omega" not in g or not rd.joint_ref:
-            return C.skipped(check, "needs a joint-space computed-torque law")
-        Kp, Kd = g["omega"] ** 2, 2 * g["xi"] * g["omega"]
-        eq = "[14.25]"
-        if rd.law == "computed_torque_position":  # q'' + Kd q' + Kp q = Kp q_d [14.30]: for a constant q_d
-            if np.abs(np.diff(rd.q_d, axis=0)).max(initial=0.0) > 0:  # e = q_d - q obeys [14.25]
-                return C.skipped(check, "[14.30] is checked for a constant q_d (regulation) only")
-            eq = "[14.30]"
-        tol = _arg(opts, "tol", rd.zoh_error_floor(), file, check)
-        res = C.error_dynamics(t, rd.e, rd.de, Kp, Kd, tol, names=names, eq=eq)
-        res.values.pop("solution")
-        return res
-    if check == "passivity":
-        return _block_passivity(opts, rd, lyap, file)
-    if check == "energy_balance":
-        E, U = rd.energies()
-        H = E + U
-        work = np.einsum("ki,ki->k", rd.tau[:-1], np.diff(rd.q, axis=0))  # tau held over the step: exact
-        f = np.array([m.friction(b, rd.v_eps) for b in rd.dq])
-        fp = np.einsum("ki,ki->k", f, rd.dq)
-        loss = 0.5 * (fp[1:] + fp[:-1]) * np.diff(t)
-        tol = _arg(opts, "tol", 1e-6 * float(np.abs(H).max()) + 1e-3 * float(np.sum(np.abs(loss))), file, check)
-        res = C.energy_balance(t, H, work, loss, tol)
-        rd.derived["energy_residual"] = (t, res.values.pop("residual"))
-        return res
-    if check == "skew_symmetry":
-        if len(t) < 3:
-            return C.skipped(check, "too short")
-        step = max(1, int(opts.get("every", 10)))
-        quad, scale, tt = [], [], []
-        rng = np.random.default_rng(0)
-        for k in range(0, len(t), step):
-            q, dq = rd.q[k], rd.dq[k]
-            if float(np.abs(dq).max()) < 1e-6:
-                continue  # at rest: A_dot ~ 0, nothing to compare
-            eps = 1e-5 / float(np.abs(dq).max())
-            Adot = (m.A(q + eps * dq) - m.A(q - eps * dq)) / (2 * eps)  # dA/dt along q_dot, differentiated
-            N = Adot - 2 * m.C(q, dq)
-            for x in (dq, rng.standard_normal(m.n)):
-                quad.append(x @ N @ x)
-                scale.append(max(x @ x * np.abs(Adot).max(), 1e-300))
-                tt.append(t[k])
-        if not tt:
-            return C.skipped(check, "the robot never moves")
-        return C.skew_symmetry(np.array(tt), np.array(quad), np.array(scale), _arg(opts, "tol", 1e-6, file, check))
-    if check == "bounded":
-        lim = m.tau_max
-        if "tau" in opts or not np.isfinite(lim).all():  # one bound for every joint [N m]
-            named = {"|tau|": (rd.tau, _arg(opts, "tau", 1e4, file, check))}
-        else:                                            # the robot's own limits, per joint
-            named = {"|tau| / limit": (rd.tau / lim, 1.0)}
-        if e is not None:
-            named["|e|"] = (e, _arg(opts, "e", np.pi, file, check))
-        chi_hat = rd.field(unit_topic("controller", "chi_hat"))
-        if chi_hat is not None and lyap is not None and rd.law in ("adaptive_slotine_li", "adaptive_slotine_li_kp"):
-            # V non-increasing bounds the parameter error: 1/2 chi~^T F chi~ <= V <= V(0) (+ the budget)
-            V = lyap[0]
-            budget, _ = _lyapunov_budget({}, rd, V, file, check)
-            named["1/2 chi~^T F chi~ against V(0)"] = (rd.parameter_energy(), abs(float(V[0])) + budget)
-        elif chi_hat is not None and lyap is not None and rd.law == "adaptive_computed_torque":
-            V = lyap[0]  # [14.81]: chi~^T F chi~ <= V <= V(0) (+ the budget)
-            budget, _ = _lyapunov_budget({}, rd, V, file, check)
-            named["chi~^T F chi~ against V(0)"] = (2 * rd.parameter_energy(), abs(float(V[0])) + budget)
-        elif chi_hat is not None:
-            named["|chi_hat|"] = (chi_hat, _arg(opts, "chi", 1e3 * (1 + float(np.abs(m.chi()).max())), file, check))
-        return C.bounded(t, named, names)
-    if check == "null_space_motion":  # the NOTE under [14.36]: no self motion of a redundant arm
-        if m.n <= 6:
-            return C.skipped(check, f"the robot has {m.n} joints: no null space of a 6-row task Jacobian")
-        duration = int(rd.log.metadata.get(LC.RUN_INFO, {}).get("duration_ns", 0)) * 1e-9 or t[-1]
-        vN = np.array([(np.eye(m.n) - np.linalg.pinv(J) @ J) @ dq for J, dq in
-                       ((m.jacobian(q), dq) for q, dq in zip(rd.q, rd.dq))])  # Moore-Penrose: the validator's own
-        res = C.converges(t, vN, _arg(opts, "eps", 1e-2, file, check),
-                          _arg(opts, "t_settle", 0.75 * duration, file, check), names)
-        res.check = "null_space_motion"
-        res.detail = res.detail.replace("max |e|", "max |(I - J^+ J) q_dot|").replace(" rad", " rad/s")
-        res.unit = "rad/s"
-        rd.derived["self_motion"] = (t, np.abs(vN).max(axis=1))
-        return res
-    if check == "no_overshoot":
-        tp = rd.params.get("trajectory", {})
-        if "q_goal" not in tp or "q_start" not in tp or not rd.joint_ref:
-            return C.skipped(check, "needs a rest-to-rest (quintic) trajectory")
-        return C.no_overshoot(t, rd.q, np.asarray(tp["q_start"]), np.asarray(tp["q_goal"]),
-                              _arg(opts, "tol", 0.01, file, check), names)
-    raise UserError(f"unknown check {check!r}{did_you_mean(check, CHECKS)}", file=file, key=f"checks.{check}")
+    if "omega" not in g or not rd.joint_ref:
+        return C.skipped(check, "needs a joint-space computed-torque law")
+    Kp, Kd = g["omega"] ** 2, 2 * g["xi"] * g["omega"]
+    eq = "[14.25]"
+    if rd.law == "computed_torque_position":  # q'' + Kd q' + Kp q = Kp q_d [14.30]: for a constant q_d
+        if np.abs(np.diff(rd.q_d, axis=0)).max(initial=0.0) > 0:  # e = q_d - q obeys [14.25]
+            return C.skipped(check, "[14.30] is checked for a constant q_d (regulation) only")
+        eq = "[14.30]"
+    tol = _arg(opts, "tol", rd.zoh_error_floor(), file, check)
+    res = C.error_dynamics(t, rd.e, rd.de, Kp, Kd, tol, names=names, eq=eq)
+    res.values.pop("solution")
+    return res
+
+
+@_check('energy_balance', whole_run=False, from_start=False)
+def _energy_balance(check, opts, rd: RunData, lyap, e, file):
+    """H(t) - H(0) = work of the torque - friction losses [14.38]."""
+    t, m = rd.t, rd.plant
+    E, U = rd.energies()
+    H = E + U
+    work = np.einsum("ki,ki->k", rd.tau[:-1], np.diff(rd.q, axis=0))  # tau held over the step: exact
+    f = np.array([m.friction(b, rd.v_eps) for b in rd.dq])
+    fp = np.einsum("ki,ki->k", f, rd.dq)
+    loss = 0.5 * (fp[1:] + fp[:-1]) * np.diff(t)
+    tol = _arg(opts, "tol", 1e-6 * float(np.abs(H).max()) + 1e-3 * float(np.sum(np.abs(loss))), file, check)
+    res = C.energy_balance(t, H, work, loss, tol)
+    rd.derived["energy_residual"] = (t, res.values.pop("residual"))
+    return res
+
+
+@_check('passivity', whole_run=False, from_start=True)
+def _passivity(check, opts, rd: RunData, lyap, e, file):
+    """the chapter's block passivity statement."""
+    return _block_passivity(opts, rd, lyap, file)
+
+
+@_check('skew_symmetry', whole_run=False, from_start=False)
+def _skew_symmetry(check, opts, rd: RunData, lyap, e, file):
+    """x^T (A_dot - 2 C) x = 0 along the run."""
+    t, m = rd.t, rd.plant
+    if len(t) < 3:
+        return C.skipped(check, "too short")
+    step = max(1, int(opts.get("every", 10)))
+    quad, scale, tt = [], [], []
+    rng = np.random.default_rng(0)
+    for k in range(0, len(t), step):
+        q, dq = rd.q[k], rd.dq[k]
+        if float(np.abs(dq).max()) < 1e-6:
+            continue  # at rest: A_dot ~ 0, nothing to compare
+        eps = 1e-5 / float(np.abs(dq).max())
+        Adot = (m.A(q + eps * dq) - m.A(q - eps * dq)) / (2 * eps)  # dA/dt along q_dot, differentiated
+        N = Adot - 2 * m.C(q, dq)
+        for x in (dq, rng.standard_normal(m.n)):
+            quad.append(x @ N @ x)
+            scale.append(max(x @ x * np.abs(Adot).max(), 1e-300))
+            tt.append(t[k])
+    if not tt:
+        return C.skipped(check, "the robot never moves")
+    return C.skew_symmetry(np.array(tt), np.array(quad), np.array(scale), _arg(opts, "tol", 1e-6, file, check))
+
+
+@_check('bounded', whole_run=True, from_start=True)
+def _bounded(check, opts, rd: RunData, lyap, e, file):
+    """torque, error (and the parameter error) within bounds."""
+    t, m = rd.t, rd.plant
+    names = rd.joint_names
+    lim = m.tau_max
+    if "tau" in opts or not np.isfinite(lim).all():  # one bound for every joint [N m]
+        named = {"|tau|": (rd.tau, _arg(opts, "tau", 1e4, file, check))}
+    else:                                            # the robot's own limits, per joint
+        named = {"|tau| / limit": (rd.tau / lim, 1.0)}
+    if e is not None:
+        named["|e|"] = (e, _arg(opts, "e", np.pi, file, check))
+    chi_hat = rd.field(unit_topic("controller", "chi_hat"))
+    if chi_hat is not None and lyap is not None and rd.law in ("adaptive_slotine_li", "adaptive_slotine_li_kp"):
+        # V non-increasing bounds the parameter error: 1/2 chi~^T F chi~ <= V <= V(0) (+ the budget)
+        V = lyap[0]
+        budget, _ = _lyapunov_budget({}, rd, V, file, check)
+        named["1/2 chi~^T F chi~ against V(0)"] = (rd.parameter_energy(), abs(float(V[0])) + budget)
+    elif chi_hat is not None and lyap is not None and rd.law == "adaptive_computed_torque":
+        V = lyap[0]  # [14.81]: chi~^T F chi~ <= V <= V(0) (+ the budget)
+        budget, _ = _lyapunov_budget({}, rd, V, file, check)
+        named["chi~^T F chi~ against V(0)"] = (2 * rd.parameter_energy(), abs(float(V[0])) + budget)
+    elif chi_hat is not None:
+        named["|chi_hat|"] = (chi_hat, _arg(opts, "chi", 1e3 * (1 + float(np.abs(m.chi()).max())), file, check))
+    return C.bounded(t, named, names)
+
+
+@_check('no_overshoot', whole_run=True, from_start=True)
+def _no_overshoot(check, opts, rd: RunData, lyap, e, file):
+    """a rest-to-rest motion stays between its start and goal."""
+    t = rd.t
+    names = rd.joint_names
+    tp = rd.params.get("trajectory", {})
+    if "q_goal" not in tp or "q_start" not in tp or not rd.joint_ref:
+        return C.skipped(check, "needs a rest-to-rest (quintic) trajectory")
+    return C.no_overshoot(t, rd.q, np.asarray(tp["q_start"]), np.asarray(tp["q_goal"]),
+                          _arg(opts, "tol", 0.01, file, check), names)
+
+
+@_check('null_space_motion', whole_run=True, from_start=False)
+def _null_space_motion(check, opts, rd: RunData, lyap, e, file):
+    """the NOTE under [14.36]: no self motion of a redundant arm."""
+    t, m = rd.t, rd.plant
+    names = rd.joint_names
+    if m.n <= 6:
+        return C.skipped(check, f"the robot has {m.n} joints: no null space of a 6-row task Jacobian")
+    duration = int(rd.log.metadata.get(LC.RUN_INFO, {}).get("duration_ns", 0)) * 1e-9 or t[-1]
+    vN = np.array([(np.eye(m.n) - np.linalg.pinv(J) @ J) @ dq for J, dq in
+                   ((m.jacobian(q), dq) for q, dq in zip(rd.q, rd.dq))])  # Moore-Penrose: the validator's own
+    res = C.converges(t, vN, _arg(opts, "eps", 1e-2, file, check),
+                      _arg(opts, "t_settle", 0.75 * duration, file, check), names)
+    res.check = "null_space_motion"
+    res.detail = res.detail.replace("max |e|", "max |(I - J^+ J) q_dot|").replace(" rad", " rad/s")
+    res.unit = "rad/s"
+    rd.derived["self_motion"] = (t, np.abs(vN).max(axis=1))
+    return res
+
+
+CHECKS = tuple(_REGISTRY)
+# claims about the whole run: a run that ended early (diverged, faulted) fails them
+WHOLE_RUN = tuple(name for name, c in _REGISTRY.items() if c.whole_run)
+# claims that need the run from its start (V(0), e(0)): not judged on a resumed log alone
+FROM_START = tuple(name for name, c in _REGISTRY.items() if c.from_start)
+
+
+def known_check(name, file: str | None = None, key: str | None = None) -> str:
+    """`name` if it is a check; else the UserError every reader of check names gives."""
+    if name not in _REGISTRY:
+        raise UserError(f"unknown check {name!r}{did_you_mean(str(name), CHECKS)}", file=file,
+                        key=key if key is not None else f"checks.{name}")
+    return name
+
+
+def _run_check(check, opts, rd: RunData, lyap, e, file):
+    return _REGISTRY[known_check(check, file)].run(check, opts, rd, lyap, e, file)
 
 
 # ---- reports ----------------------------------------------------------------------------

@@ -100,8 +100,11 @@ def test_craigs_outputs_and_the_pid_outputs(planar2):
     out = law.output(0.0, u, x)
     e, de = u["q_d"] - u["q"], u["dq_d"] - u["dq"]
     P = lyapunov_P(np.array([16.0, 36.0]), np.array([8.0, 8.4]), np.ones(2))
+    # [14.81] with the law's belief: chi~ = chi_belief - chi_hat, F = 1/gamma on every parameter
+    chi_tilde = RobotModel(planar2).chi() - x[:28]
+    assert np.abs(chi_tilde).max() > 0  # the update moved the estimates
     assert float(out["V"][0]) == pytest.approx(sum(np.array([e[j], de[j]]) @ P[j] @ np.array([e[j], de[j]])
-                                                   for j in range(2)), rel=1e-12)
+                                                   for j in range(2)) + chi_tilde @ chi_tilde / 0.3, rel=1e-12)
     assert np.array_equal(out["e_r"], de + e) and np.array_equal(out["chi_hat"], x[:28])
     pid = LAWS["pid"].create(planar2, PARAMS["pid"][0])
     xi = np.array([0.01, -0.02])
@@ -282,3 +285,77 @@ def test_pd_gravity_tuned_by_one_bandwidth_per_joint(planar2):
     both = LAWS["pd_gravity"].create(planar2, {"omega": [3.0, 2.0]})
     assert np.allclose(both.Kp, a * np.array([9.0, 4.0]), rtol=1e-12)
     assert np.allclose(both.Kd, 2 * a * np.array([3.0, 2.0]), rtol=1e-12)
+
+
+def test_pd_gravity_at_desired_outputs_the_lyapunov_function_of_14_55():
+    spec = robot_spec("puma560")  # under gravity
+    Kp = np.array([300.0, 200.0, 100.0, 20.0, 20.0, 10.0])
+    law = LAWS["pd_gravity"].create(spec, {"Kp": Kp.tolist(), "Kd": 20.0, "gravity_at_desired": 1})
+    m = RobotModel(spec)
+    u = joint_inputs(6, 7)
+    out = law.output(0.0, u, law.initial_state())
+    e = u["q_d"] - u["q"]
+    U = lambda q: pin.computePotentialEnergy(m.model, m.data, q)  # noqa: E731
+    Q_d = pin.computeGeneralizedGravity(m.model, m.data, u["q_d"]).copy()
+    assert abs(U(u["q"]) - U(u["q_d"])) > 1.0  # gravity matters at these poses [J]
+    expected = 0.5 * u["dq"] @ A_of(m, u["q"]) @ u["dq"] + 0.5 * e @ (Kp * e) + U(u["q"]) - U(u["q_d"]) + e @ Q_d
+    assert float(out["V"][0]) == pytest.approx(expected, rel=1e-12)
+
+
+def test_each_declared_lyapunov_function_is_the_laws_own_value_at_every_instant(planar2):
+    """One declaration per law: evaluated over k samples at once (as the validator does) it gives,
+    row by row, what the law outputs at each instant with the same model."""
+    from mocosim.controllers.law import Motion
+
+    declared = []
+    for name in JOINT_LAWS:
+        if "V" not in {p.name for p in LAWS[name].outputs}:
+            continue
+        params = PARAMS[name][0]
+        law = LAWS[name].create(planar2, params)
+        rows = [joint_inputs(2, 20 + k) for k in range(4)]
+        xs, Vs = [], []
+        for u in rows:
+            x = law.update(0.0, u, law.initial_state(), 1e-3)
+            xs.append(x)
+            Vs.append(float(law.output(0.0, u, x)["V"][0]))
+        stack = {k: np.array([u[k] for u in rows]) for k in ("q", "dq", "q_d", "dq_d", "ddq_d")}
+        state = {}
+        if name == "paden_panja_filtered":
+            state["e_tilde"] = np.array(xs)
+        if name.startswith("adaptive"):
+            state["chi_hat"] = np.array([x[:28] for x in xs])
+        lyap = LAWS[name].lyapunov(law.model, law.p, Motion(**stack, **state))
+        if lyap is None:
+            continue
+        declared.append(name)
+        assert lyap.V.shape == (4,) and lyap.y.shape == (4, 2)
+        assert np.allclose(lyap.V, Vs, rtol=1e-12, atol=0), name
+    assert set(declared) >= {"pd_gravity", "computed_torque", "paden_panja", "paden_panja_filtered",
+                             "passivity_reference_velocity", "lyapunov_wen", "adaptive_computed_torque",
+                             "adaptive_slotine_li", "adaptive_slotine_li_kp"}
+
+
+def test_craigs_closed_form_P_solves_the_lyapunov_equation():
+    """The declaration's P (closed form) against a^T P + P a = -I solved by numpy, per joint."""
+    from mocosim.controllers.law import Motion
+
+    rng = np.random.default_rng(3)
+    Kp, Kd = rng.uniform(1, 50, 3), rng.uniform(1, 20, 3)
+    e, de = rng.standard_normal((1, 3)), rng.standard_normal((1, 3))
+    g = {"omega": np.sqrt(Kp), "xi": Kd / (2 * np.sqrt(Kp)), "gamma": np.zeros(42), "adapt": np.array(0)}
+    spec = robot_spec("planar2")
+    model = RobotModel(spec)
+    model3 = type("ThreeJoints", (), {"chi": lambda self: np.zeros(42), "A": lambda self, q: np.eye(3)})()
+    z = np.zeros((1, 3))
+    lyap = LAWS["adaptive_computed_torque"].lyapunov(model3, g, Motion(z - e, z - de, z, z, z, chi_hat=np.zeros((1, 42))))
+    expected = 0.0
+    for j in range(3):
+        a = np.array([[0.0, 1.0], [-Kp[j], -Kd[j]]])
+        P = np.linalg.solve(np.kron(np.eye(2), a.T) + np.kron(a.T, np.eye(2)), -np.eye(2).reshape(-1)).reshape(2, 2)
+        assert np.allclose(a.T @ P + P @ a, -np.eye(2), atol=1e-12)
+        x = np.array([e[0, j], de[0, j]])
+        expected += x @ P @ x
+    assert float(lyap.V[0]) == pytest.approx(expected, rel=1e-12)
+    assert float(lyap.V_dot[0]) == pytest.approx(-(e @ e.T + de @ de.T).item(), rel=1e-15)
+    assert model.n == 2  # the stand-in model above is what the declaration reads: chi() and A(q)

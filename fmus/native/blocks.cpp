@@ -10,6 +10,7 @@
 // the state x. FMU state get/set/serialize copies (t, x, values).
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/energy.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
 #include <cmath>
@@ -186,11 +187,16 @@ void law_output(Unit& u) {
         Map Kp = u.vec("Kp"), Kd = u.vec("Kd");
         bool at_desired = *u.at("gravity_at_desired") != 0;
         Vec qg = at_desired ? Vec(qd) : Vec(q);
-        const Vec& g = pinocchio::computeGeneralizedGravity(u.model, *u.data, qg);
+        const Vec g = pinocchio::computeGeneralizedGravity(u.model, *u.data, qg);
         tau = Kp.cwiseProduct(e) - Kd.cwiseProduct(dq) + g;
         pinocchio::crba(u.model, *u.data, Vec(q));
         Eigen::MatrixXd A = u.data->M.selfadjointView<Eigen::Upper>();
         *V = 0.5 * dq.dot(A * dq) + 0.5 * e.dot(Kp.cwiseProduct(e));
+        if (at_desired) {  // U* of [14.55]: + U(q) - U(q_d) + e^T Q(q_d)
+            double U = pinocchio::computePotentialEnergy(u.model, *u.data, Vec(q));
+            double Ud = pinocchio::computePotentialEnergy(u.model, *u.data, Vec(qd));
+            *V += U - Ud + e.dot(g);
+        }
         return;
     }
     // computed torque [14.22] with w of [14.24] / [14.29]; Kp = omega^2, Kd = 2 xi omega [14.26]
