@@ -35,11 +35,14 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/closed_loop.py
 
 ## mutate: mutation testing of the validator's core (not part of CI's time); report in docs/mutation.md
-# (in the installed layout, build/mutation; incremental: only functions that changed are re-run)
+# (in the installed layout, build/mutation; incremental: only functions that changed are re-run;
+# one FMU cache for every mutant: the FMUs load the mutated package, which reads the mutant to
+# run from the environment, so a content-addressed build is the same for all of them)
 mutate: $(STAMP)
 	$(BIN)/python -m pip install --quiet "mutmut>=3.3,<4"
 	$(BIN)/python scripts/layout.py build/mutation --mutation
-	cd build/mutation && MOCOSIM_CLEAN_EXIT=0 $(CURDIR)/$(BIN)/mutmut run
+	cd build/mutation && MOCOSIM_CLEAN_EXIT=0 MOCOSIM_TEST_CACHE=$(CURDIR)/build/mutation-fmus \
+	  $(CURDIR)/$(BIN)/mutmut run
 	cd build/mutation && $(CURDIR)/$(BIN)/python $(CURDIR)/scripts/mutation_report.py > $(CURDIR)/docs/mutation.md
 	@head -12 docs/mutation.md
 
