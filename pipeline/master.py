@@ -29,12 +29,13 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from .errors import RunError, StopRequested, UserError
 from .fmi import FmuInstance, extract_cached, get_state, read_description, set_state
-from .plan import REAL_TYPES, element_connections, split, start_values
+from .plan import Segment, guard_runs, make_plan, split, start_values
 from .system import System
 
 
@@ -89,10 +90,33 @@ def exit_code(result: "RunResult") -> int:
     return 1
 
 
+@dataclass(frozen=True, slots=True)
+class OutputLayout:
+    """What an observer may read of a run: the units, the segments of the instant's order and
+    where each sits in `values`, the array of every output read (the master's own: read it,
+    never write it), and `stamps`, when each segment was last read [ns] (-1: not yet)."""
+    units: tuple[str, ...]
+    segments: tuple[Segment, ...]
+    slices: tuple[tuple[int, int], ...]
+    values: np.ndarray
+    stamps: list[int]
+    start_ns: int
+    period_ns: int                 # the base period
+    periods: tuple[int, ...]       # each unit's period [ns]
+
+    def where(self) -> dict[str, dict[str, tuple[int, int]]]:
+        """unit -> output -> (segment, position in it)."""
+        out: dict[str, dict[str, tuple[int, int]]] = {}
+        for k, seg in enumerate(self.segments):
+            for j, nme in enumerate(seg.names):
+                out.setdefault(self.units[seg.unit], {})[nme] = (k, j)
+        return out
+
+
 class Observer:
     """Receives what the master evaluated; must not change anything."""
 
-    def on_start(self, master: "Master") -> None: ...
+    def on_start(self, layout: OutputLayout) -> None: ...
     def on_outputs(self, t_ns: int, unit: str, names: list[str], values: np.ndarray) -> None: ...
     def on_instant(self, t_ns: int) -> None: ...
     def on_end(self, result: RunResult) -> None: ...
@@ -141,6 +165,37 @@ class _Line:
         return arrived
 
 
+class _SegmentCall(NamedTuple):
+    """What reading one segment at an instant takes, bound once per run (a named tuple: the hot
+    loop unpacks it, which costs less than reading attributes)."""
+    seg: int
+    unit: int
+    inst: FmuInstance
+    get: object               # () -> status: reads the segment's outputs into `values`
+    values: np.ndarray        # the segment's slice of the outputs array
+    names: list[str]
+    copies: list              # direct lines: (receiver buffer, its slots, our slots)
+    receivers: list[int]      # units a direct line writes into
+    delayed: list             # delayed lines from this segment
+    must_set: bool            # its outputs depend on connected inputs: set them first
+    set_inputs: object        # () -> status: gives the unit its input buffer
+    zeros: np.ndarray         # for the finiteness test (values . 0 is nan for inf and nan)
+    unit_name: str
+
+
+class _Stepper(NamedTuple):
+    """What stepping one unit takes, bound once per run."""
+    unit: int
+    inst: FmuInstance
+    period_ns: int
+    set_buf: tuple
+    set_inputs: object
+    step: object              # (t [s], h [s], new step flag) -> status
+    period_s: float
+    may_cut: bool             # a value can arrive inside its step: split it there
+    delayed: bool             # it has delayed lines in
+
+
 class Master:
     """Runs one System. `cache_dir` holds unzipped FMUs (reused across runs)."""
 
@@ -181,144 +236,25 @@ class Master:
         return split(ref, self.index, self.descs, what)
 
     def _plan(self):
-        sysm = self.system
+        """The pure plan (pipeline/plan.py), and the run-time lines that carry its links."""
+        plan = make_plan(self.units, self.descs, self.system.connections, self.system.record, self.guards,
+                         self.periods, self.jacobi)
+        self.plan = plan
         nU = len(self.units)
-        conns = element_connections(self.units, self.descs, sysm.connections)
-        fed = {(di, d): k for k, (_, _, di, d, _, _) in enumerate(conns)}
-        # needed outputs per unit: connected + recorded + guarded
-        needed = [dict() for _ in range(nU)]
-        for si, s, *_ in conns:
-            needed[si][s] = True
-        self.record_refs = []
-        for k, ref in enumerate(sysm.record):
-            i, names = self._split(ref, f"record[{k}]")
-            for nme in names:
-                if self.descs[i].variables[nme].type not in REAL_TYPES:
-                    raise UserError(f"only Real outputs can be recorded ({nme})", key=f"record[{k}]")
-                needed[i][nme] = True
-        for ref in self.guards:
-            i, names = self._split(ref, "guards")
-            for nme in names:
-                needed[i][nme] = True
-        # dependency graph of output elements
-        inputs_of = [{v.name for v in d.of("input")} for d in self.descs]
-        nodes = [(i, y) for i in range(nU) for y in needed[i]]
-        deps = {}
-        for i, y in nodes:
-            declared = self.descs[i].variables[y].dependencies
-            ins = sorted(inputs_of[i]) if declared is None else [d for d in declared if d in inputs_of[i]]
-            deps[(i, y)] = ins
-        preds = {n: [] for n in nodes}
-        firsts = {n: [] for n in nodes}  # delayed `first` lines: the receiver holds the first value
-        for i, y in nodes:               # sent, so at t_0 it is read after its source if it can be
-            if self.jacobi:  # every output is read before any input of the instant is set
-                deps[(i, y)] = []
-                continue
-            for u in deps[(i, y)]:
-                k = fed.get((i, u))
-                if k is not None and conns[k][4] == 0:
-                    preds[(i, y)].append((conns[k][0], conns[k][1]))
-                elif k is not None and conns[k][5] == "first" and (conns[k][0], conns[k][1]) in preds:
-                    firsts[(i, y)].append((conns[k][0], conns[k][1]))
-        order = None
-        if any(firsts.values()):
-            try:
-                order = self._toposort(nodes, {n: preds[n] + firsts[n] for n in nodes})
-            except UserError:  # a loop through a delayed line: its receiver reads the start value at t_0
-                order = None
-        order = order or self._toposort(nodes, preds)
-        # segments: runs of consecutive outputs of one unit, read with one call
-        segs = []  # (unit, [names], [input names to set first])
-        for i, y in order:
-            if segs and segs[-1][0] == i and not any(
-                    p in {(i, z) for z in segs[-1][1]} for p in preds[(i, y)]):
-                segs[-1][1].append(y)
-                for u in deps[(i, y)]:
-                    if (i, u) in fed and u not in segs[-1][2]:
-                        segs[-1][2].append(u)
-            else:
-                segs.append((i, [y], [u for u in deps[(i, y)] if (i, u) in fed]))
-        self.segments = segs
-        seg_of = {}
-        for k, (i, names, _) in enumerate(segs):
-            for j, nme in enumerate(names):
-                seg_of[(i, nme)] = (k, j)
-        # inputs per unit: one array per unit with all connected inputs
-        self.in_names = [[] for _ in range(nU)]
-        for (di, d) in sorted(fed, key=lambda x: (x[0], fed[x])):
-            self.in_names[di].append(d)
-        in_slot = [{nme: j for j, nme in enumerate(names)} for names in self.in_names]
-        groups = collections.OrderedDict()
-        for si, s, di, d, lat, init in conns:
-            k, j = seg_of[(si, s)]
-            key = (k, di, lat, str(init))
-            g = groups.setdefault(key, ([], [], init))
-            g[0].append(j)
-            g[1].append(in_slot[di][d])
-        self.lines = [_Line(k, np.array(src), di, np.array(dst), lat, init)
-                      for (k, di, lat, _), (src, dst, init) in groups.items()]
+        self.segments = plan.segments
+        self.in_names = [list(x) for x in plan.in_names]
+        self.lines = [_Line(ln.src_seg, ln.src_idx, ln.dst_unit, ln.dst_slots, ln.latency_ns, ln.initial)
+                      for ln in plan.links]
         self.lines_into = [[ln for ln in self.lines if ln.dst_unit == i] for i in range(nU)]
         self.delayed_into = [[ln for ln in lines if not ln.direct] for lines in self.lines_into]
-        self.lines_from_seg = [[ln for ln in self.lines if ln.src_seg == k] for k in range(len(segs))]
-        # whether a segment must set its unit's inputs before reading (it depends on some)
-        self.seg_set = [bool(ins) for _, _, ins in segs]
-        # every output read lives in one array, a slice per segment (what observers read)
-        bounds = np.cumsum([0] + [len(names) for _, names, _ in segs])
-        self.output_slices = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
-        self.outputs = np.zeros(int(bounds[-1]))
-        self.seg_stamp = [-1] * len(segs)  # when each segment was last read [ns]
-        # units a value can reach strictly inside a step (a latency not a multiple of the period)
-        self.may_cut = [any(ln.latency_ns % self.periods[i] for ln in self.lines_into[i]) for i in range(nU)]
-        for i in range(nU):
-            if self.may_cut[i]:
-                if not self.descs[i].can_handle_variable_step:
-                    raise UserError(f"unit {self.units[i].name!r} cannot vary its step size, so a latency "
-                                    "that is not a multiple of its period cannot reach it", key="latency")
-
-    def _toposort(self, nodes, preds):
-        indeg = {n: len(p) for n, p in preds.items()}
-        succ = {n: [] for n in nodes}
-        for n, ps in preds.items():
-            for p in ps:
-                if p not in succ:
-                    raise UserError(f"output {self.units[p[0]].name}.{p[1]} is connected but not read")
-                succ[p].append(n)
-        ready = [n for n in nodes if indeg[n] == 0]
-        out = []
-        while ready:
-            # prefer staying on the same unit: fewer get calls
-            if out:
-                same = [n for n in ready if n[0] == out[-1][0]]
-                n = same[0] if same else ready[0]
-            else:
-                n = ready[0]
-            ready.remove(n)
-            out.append(n)
-            for m in succ[n]:
-                indeg[m] -= 1
-                if indeg[m] == 0:
-                    ready.append(m)
-        if len(out) != len(nodes):
-            left = {n for n in nodes if n not in set(out)}
-            cycle = self._find_cycle(left, preds)
-            names = " -> ".join(f"{self.units[i].name}.{y}" for i, y in cycle)
-            raise UserError(f"zero-latency feedthrough loop: {names}; add latency to one of its "
-                            "connections", key="connections")
-        return out
-
-    @staticmethod
-    def _find_cycle(left, preds):
-        start = sorted(left)[0]
-        path, seen = [start], {start: 0}
-        node = start
-        while True:
-            nxt = next(p for p in preds[node] if p in left)
-            if nxt in seen:
-                cyc = path[seen[nxt]:] + [nxt]
-                return list(reversed(cyc))
-            seen[nxt] = len(path)
-            path.append(nxt)
-            node = nxt
+        self.lines_from_seg = [[ln for ln in self.lines if ln.src_seg == k] for k in range(len(plan.segments))]
+        self.output_slices = list(plan.output_slices)
+        self.outputs = np.zeros(plan.n_outputs)  # every output read, a slice per segment
+        self.seg_stamp = [-1] * len(plan.segments)  # when each segment was last read [ns]
+        self.may_cut = list(plan.may_cut)
+        self.layout = OutputLayout(tuple(u.name for u in self.units), plan.segments, plan.output_slices,
+                                   self.outputs, self.seg_stamp, self.system.start_ns, self.system.period_ns,
+                                   tuple(self.periods))
 
     # ---- running -------------------------------------------------------------------
     def run(self, observers: list[Observer] = ()) -> RunResult:
@@ -329,22 +265,23 @@ class Master:
             raise UserError(f"duration {sysm.duration_ns} ns is not a multiple of the period {h} ns",
                             key="duration")
         t0 = sysm.start_ns
-        insts: list[FmuInstance] = []
         k0 = self._checked_resume(K, h, t0) if self.resume else 0
         result = RunResult("completed", t0 + k0 * h, k0)
-        wall0 = time.perf_counter()
         self.t_ns = t0
-        started = []
-        starts = []
         stop = [False]
         with _graceful_interrupt(stop):
-            return self._run(observers, K, h, t0, insts, result, wall0, started, starts, stop)
+            return self._run(observers, K, k0, result, stop)
 
-    def _run(self, observers, K, h, t0, insts, result, wall0, started, starts, stop):
+    def _run(self, observers, K: int, k0: int, result: RunResult, stop: list) -> RunResult:
+        """Steps k0..K of the run into `result`; stop[0] is set by a signal."""
         sysm = self.system
+        h, t0 = sysm.period_ns, sysm.start_ns
+        wall0 = time.perf_counter()
+        insts: list[FmuInstance] = []
+        started, starts = [], []
         try:
             for obs in observers:
-                obs.on_start(self)
+                obs.on_start(self.layout)
                 started.append(obs)
             for u, desc in zip(self.units, self.descs):
                 inst = FmuInstance(desc, u.name, extract_cached(desc, self.cache_dir))
@@ -354,8 +291,8 @@ class Master:
                 starts.append(values)
             self.instances = insts
             self.seg_stamp[:] = [-1] * len(self.segments)
-            get_bufs = [insts[i].prepare(names, self.outputs[a:b])
-                        for (i, names, _), (a, b) in zip(self.segments, self.output_slices)]
+            get_bufs = [insts[seg.unit].prepare(list(seg.names), self.outputs[a:b])
+                        for seg, (a, b) in zip(self.segments, self.output_slices)]
             set_bufs = [insts[i].prepare(self.in_names[i]) for i in range(len(insts))]
             for i, buf in enumerate(set_bufs):  # receivers start from their start values
                 for j, nme in enumerate(self.in_names[i]):
@@ -369,9 +306,8 @@ class Master:
                         ln.current = np.full(len(ln.dst_slots), float(ln.initial))
             self._unsent = [True] * len(insts)  # every unit's inputs are set at the first instant
             self._dirty = [False] * len(insts)  # a direct line wrote into the unit's input buffer
-            guards = self._guard_plan()
+            guards = [(g.slots, g.bound, g.names) for g in guard_runs(self.plan, self.units, self.descs, self.guards)]
             periods = self.periods
-            k0 = self._checked_resume(K, h, t0) if self.resume else 0
             if self.resume:
                 self._restore(insts, set_bufs)
             every = self.checkpoint_every_ns // h if self.checkpoint_every_ns else 0
@@ -381,16 +317,16 @@ class Master:
             self._out_observers = [o for o in observers if type(o).on_outputs is not Observer.on_outputs]
             setters = [inst.bind(buf, "set") for inst, buf in zip(insts, set_bufs)]
             self._seg_plan = []
-            for k, (i, names, _) in enumerate(self.segments):
-                lines = self.lines_from_seg[k]
+            for k, seg in enumerate(self.segments):
+                i, lines = seg.unit, self.lines_from_seg[k]
                 copies = [(set_bufs[ln.dst_unit][2], _as_slice(ln.dst_slots), _as_slice(ln.src_idx))
                           for ln in lines if ln.direct]
-                self._seg_plan.append((k, i, insts[i], insts[i].bind(get_bufs[k], "get"), get_bufs[k][2], names,
-                                       copies, sorted({ln.dst_unit for ln in lines if ln.direct}),
-                                       [ln for ln in lines if not ln.direct], self.seg_set[k], setters[i],
-                                       np.zeros(len(names)), self.units[i].name))
-            steppers = [(i, inst, periods[i], set_bufs[i], setters[i], inst.bind_step(), periods[i] * 1e-9,
-                         self.may_cut[i], bool(self.delayed_into[i])) for i, inst in enumerate(insts)]
+                self._seg_plan.append(_SegmentCall(
+                    k, i, insts[i], insts[i].bind(get_bufs[k], "get"), get_bufs[k][2], list(seg.names), copies,
+                    sorted({ln.dst_unit for ln in lines if ln.direct}), [ln for ln in lines if not ln.direct],
+                    bool(seg.inputs), setters[i], np.zeros(len(seg.names)), self.units[i].name))
+            steppers = [_Stepper(i, inst, periods[i], set_bufs[i], setters[i], inst.bind_step(), periods[i] * 1e-9,
+                                 self.may_cut[i], bool(self.delayed_into[i])) for i, inst in enumerate(insts)]
             ending = False  # a unit asked to end the simulation at the next instant
             stoppable = [inst for inst in insts if inst.v3]  # only FMI 3 units ask by a flag (FMI 2 raise)
             for k in range(k0, K + 1):
@@ -516,23 +452,6 @@ class Master:
         self._unsent = [True] * len(insts)
         for ln, (queue, cur) in zip(self.lines, lines):
             ln.queue, ln.current = queue, cur
-
-    def _guard_plan(self):
-        """Per guarded run of consecutive outputs with one bound: (slice of self.outputs,
-        bound, [(unit, variable) per element])."""
-        plan = []
-        for ref, bound in self.guards.items():
-            i, elems = self._split(ref, "guards")
-            for nme in elems:
-                for k, (si, snames, _) in enumerate(self.segments):
-                    if si == i and nme in snames:
-                        at = self.output_slices[k][0] + snames.index(nme)
-                        last = plan[-1] if plan else None
-                        if last and last[1] == float(bound) and last[0].stop == at:
-                            plan[-1] = (slice(last[0].start, at + 1), last[1], last[2] + [(self.units[i].name, nme)])
-                        else:
-                            plan.append((slice(at, at + 1), float(bound), [(self.units[i].name, nme)]))
-        return plan
 
     def _evaluate(self, t, active, set_bufs, guards):
         stamp, out_obs, dirty = self.seg_stamp, self._out_observers, self._dirty

@@ -1,11 +1,16 @@
 """The plan of a system, before any FMU runs: what `values:` set (typed against each
-modelDescription), and the element-level connections (vector names expanded, causalities,
-types and sizes checked). Pure: it reads model descriptions only. The master and `export`
-both start from it.
+modelDescription), the element-level connections (vector names expanded, causalities, types
+and sizes checked), and the order of an instant (`make_plan`): which outputs are read, in
+which dependency order and in which groups, and the links that carry them. Pure: it reads
+model descriptions only. The master and `export` both start from it.
 """
 from __future__ import annotations
 
+import collections
 import math
+from dataclasses import dataclass
+
+import numpy as np
 
 from .errors import UserError, did_you_mean, excerpt
 from .fmi import FmuDescription
@@ -104,3 +109,208 @@ def element_connections(units, descs: list[FmuDescription], connections) -> list
             fed.add((di, d))
             conns.append((si, s, di, d, c.latency_ns, c.initial))
     return conns
+
+
+@dataclass(frozen=True, slots=True)
+class Segment:
+    """A run of consecutive outputs of one unit in the instant's order, read with one call."""
+    unit: int                 # index of the unit in the system
+    names: tuple[str, ...]    # the outputs, in reading order
+    inputs: tuple[str, ...]   # the connected inputs they depend on: set before reading
+
+
+@dataclass(frozen=True, slots=True)
+class Link:
+    """A connection group: elements from one segment into one receiver, with one latency and
+    one initial value (the master gives each its queue)."""
+    src_seg: int
+    src_idx: np.ndarray       # positions in the segment's outputs
+    dst_unit: int
+    dst_slots: np.ndarray     # positions in the receiver's input buffer
+    latency_ns: int
+    initial: object           # "start", "first" or a number
+
+
+@dataclass(frozen=True, slots=True)
+class Plan:
+    """The order of an instant: segments in dependency order, links, the connected inputs of
+    every unit (its input buffer), where each segment's outputs sit in one array, and which
+    units a value can reach inside a step."""
+    segments: tuple[Segment, ...]
+    links: tuple[Link, ...]
+    in_names: tuple[tuple[str, ...], ...]
+    output_slices: tuple[tuple[int, int], ...]
+    may_cut: tuple[bool, ...]
+
+    @property
+    def n_outputs(self) -> int:
+        return self.output_slices[-1][1] if self.output_slices else 0
+
+    def slot(self, unit: int, name: str) -> int | None:
+        """Where output `name` of unit `unit` sits in the outputs array (None: not read)."""
+        for seg, (a, _) in zip(self.segments, self.output_slices):
+            if seg.unit == unit and name in seg.names:
+                return a + seg.names.index(name)
+        return None
+
+
+def make_plan(units, descs: list[FmuDescription], connections, record, guards, periods: list[int],
+              jacobi: bool = False) -> Plan:
+    """The plan of one instant. Needed outputs: connected, recorded or guarded. An output
+    depends on the inputs its modelDescription declares (all inputs when it declares none); an
+    input fed by a zero-latency line makes it depend on the source output (not under Jacobi
+    coupling, where every output is read before any input of the instant is set). A cycle is an
+    algebraic loop (UserError naming it)."""
+    nU = len(units)
+    index = {u.name: i for i, u in enumerate(units)}
+    conns = element_connections(units, descs, connections)
+    fed = {(di, d): k for k, (_, _, di, d, _, _) in enumerate(conns)}
+    needed = [dict() for _ in range(nU)]
+    for si, s, *_ in conns:
+        needed[si][s] = True
+    for k, ref in enumerate(record):
+        i, names = split(ref, index, descs, f"record[{k}]")
+        for nme in names:
+            if descs[i].variables[nme].type not in REAL_TYPES:
+                raise UserError(f"only Real outputs can be recorded ({nme})", key=f"record[{k}]")
+            needed[i][nme] = True
+    for ref in guards:
+        i, names = split(ref, index, descs, "guards")
+        for nme in names:
+            needed[i][nme] = True
+    # dependency graph of output elements
+    inputs_of = [{v.name for v in d.of("input")} for d in descs]
+    nodes = [(i, y) for i in range(nU) for y in needed[i]]
+    deps = {}
+    for i, y in nodes:
+        declared = descs[i].variables[y].dependencies
+        deps[(i, y)] = sorted(inputs_of[i]) if declared is None else [d for d in declared if d in inputs_of[i]]
+    preds = {n: [] for n in nodes}
+    firsts = {n: [] for n in nodes}  # delayed `first` lines: the receiver holds the first value
+    for i, y in nodes:               # sent, so at t_0 it is read after its source if it can be
+        if jacobi:
+            deps[(i, y)] = []
+            continue
+        for u in deps[(i, y)]:
+            k = fed.get((i, u))
+            if k is not None and conns[k][4] == 0:
+                preds[(i, y)].append((conns[k][0], conns[k][1]))
+            elif k is not None and conns[k][5] == "first" and (conns[k][0], conns[k][1]) in preds:
+                firsts[(i, y)].append((conns[k][0], conns[k][1]))
+    order = None
+    if any(firsts.values()):
+        try:
+            order = toposort(nodes, {n: preds[n] + firsts[n] for n in nodes}, units)
+        except UserError:  # a loop through a delayed line: its receiver reads the start value at t_0
+            order = None
+    order = order or toposort(nodes, preds, units)
+    # segments: runs of consecutive outputs of one unit, read with one call
+    segs = []  # [unit, [names], [input names to set first]]
+    for i, y in order:
+        if segs and segs[-1][0] == i and not any(p in {(i, z) for z in segs[-1][1]} for p in preds[(i, y)]):
+            segs[-1][1].append(y)
+            for u in deps[(i, y)]:
+                if (i, u) in fed and u not in segs[-1][2]:
+                    segs[-1][2].append(u)
+        else:
+            segs.append((i, [y], [u for u in deps[(i, y)] if (i, u) in fed]))
+    seg_of = {}
+    for k, (i, names, _) in enumerate(segs):
+        for j, nme in enumerate(names):
+            seg_of[(i, nme)] = (k, j)
+    # inputs per unit: one buffer per unit with all its connected inputs
+    in_names = [[] for _ in range(nU)]
+    for (di, d) in sorted(fed, key=lambda x: (x[0], fed[x])):
+        in_names[di].append(d)
+    in_slot = [{nme: j for j, nme in enumerate(names)} for names in in_names]
+    groups = collections.OrderedDict()
+    for si, s, di, d, lat, init in conns:
+        k, j = seg_of[(si, s)]
+        g = groups.setdefault((k, di, lat, str(init)), ([], [], init))
+        g[0].append(j)
+        g[1].append(in_slot[di][d])
+    links = tuple(Link(k, np.array(src), di, np.array(dst), lat, init)
+                  for (k, di, lat, _), (src, dst, init) in groups.items())
+    bounds = np.cumsum([0] + [len(names) for _, names, _ in segs])
+    # units a value can reach strictly inside a step (a latency not a multiple of the period)
+    may_cut = tuple(any(ln.latency_ns % periods[i] for ln in links if ln.dst_unit == i) for i in range(nU))
+    for i in range(nU):
+        if may_cut[i] and not descs[i].can_handle_variable_step:
+            raise UserError(f"unit {units[i].name!r} cannot vary its step size, so a latency "
+                            "that is not a multiple of its period cannot reach it", key="latency")
+    return Plan(tuple(Segment(i, tuple(names), tuple(ins)) for i, names, ins in segs), links,
+                tuple(tuple(x) for x in in_names),
+                tuple((int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])), may_cut)
+
+
+def toposort(nodes, preds, units) -> list:
+    """A dependency order of the (unit, output) nodes, staying on one unit where it can (fewer
+    get calls); UserError naming the cycle of an algebraic loop."""
+    indeg = {n: len(p) for n, p in preds.items()}
+    succ = {n: [] for n in nodes}
+    for n, ps in preds.items():
+        for p in ps:
+            if p not in succ:
+                raise UserError(f"output {units[p[0]].name}.{p[1]} is connected but not read")
+            succ[p].append(n)
+    ready = [n for n in nodes if indeg[n] == 0]
+    out = []
+    while ready:
+        if out:
+            same = [n for n in ready if n[0] == out[-1][0]]
+            n = same[0] if same else ready[0]
+        else:
+            n = ready[0]
+        ready.remove(n)
+        out.append(n)
+        for m in succ[n]:
+            indeg[m] -= 1
+            if indeg[m] == 0:
+                ready.append(m)
+    if len(out) != len(nodes):
+        left = {n for n in nodes if n not in set(out)}
+        cycle = find_cycle(left, preds)
+        names = " -> ".join(f"{units[i].name}.{y}" for i, y in cycle)
+        raise UserError(f"zero-latency feedthrough loop: {names}; add latency to one of its connections",
+                        key="connections")
+    return out
+
+
+def find_cycle(left, preds) -> list:
+    """A cycle among the nodes `left` (each has a predecessor in it), in dependency order."""
+    start = sorted(left)[0]
+    path, seen = [start], {start: 0}
+    node = start
+    while True:
+        nxt = next(p for p in preds[node] if p in left)
+        if nxt in seen:
+            return list(reversed(path[seen[nxt]:] + [nxt]))
+        seen[nxt] = len(path)
+        path.append(nxt)
+        node = nxt
+
+
+@dataclass(frozen=True, slots=True)
+class GuardRun:
+    """Consecutive slots of the outputs array with one divergence bound."""
+    slots: slice
+    bound: float
+    names: tuple[tuple[str, str], ...]  # (unit, variable) per slot
+
+
+def guard_runs(plan: Plan, units, descs: list[FmuDescription], guards: dict) -> list[GuardRun]:
+    """The guards ("unit.variable" -> bound on |value|) as runs of consecutive slots."""
+    index = {u.name: i for i, u in enumerate(units)}
+    runs: list[GuardRun] = []
+    for ref, bound in guards.items():
+        i, elems = split(ref, index, descs, "guards")
+        for nme in elems:
+            at = plan.slot(i, nme)
+            if at is None:
+                continue
+            last = runs[-1] if runs else None
+            if last and last.bound == float(bound) and last.slots.stop == at:
+                runs[-1] = GuardRun(slice(last.slots.start, at + 1), last.bound, last.names + ((units[i].name, nme),))
+            else:
+                runs.append(GuardRun(slice(at, at + 1), float(bound), ((units[i].name, nme),)))
+    return runs

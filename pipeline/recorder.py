@@ -27,7 +27,7 @@ import numpy as np
 from . import ros2
 from . import log_contract as LC
 from .mcap_writer import McapWriter
-from .master import Master, Observer, RunResult
+from .master import Observer, OutputLayout, RunResult
 from .urdf_tf import MovingFrames, TfTree, quaternion_xyzw
 
 CHUNK_SIZE = 256 * 1024  # bytes before compression: about 0.15 s of a 7-joint robot at 1 kHz
@@ -183,24 +183,20 @@ class McapRecorder(Observer):
         self._f = None
 
     # ---- observer ------------------------------------------------------------------
-    def on_start(self, master: Master):
+    def on_start(self, layout: OutputLayout):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._f = open(self.path, "wb")
         w = McapWriter(self._f, chunk_size=CHUNK_SIZE, profile="ros2", library="mocosim",
                        compression=self.compression)
         self.writer = w
         schema = {name: w.register_schema(name, "ros2msg", text.encode()) for name, text in ros2.SCHEMAS.items()}
-        t0 = master.system.start_ns
+        t0 = layout.start_ns
         now = time.time_ns()
         for name, media, data in self.attachments:
             w.add_attachment(create_time=now, log_time=t0, name=name, media_type=media, data=data)
         for name, data in self.metadata.items():
             w.add_metadata(name, data)
-        # segment lookup: (unit, output name) -> (segment index, position)
-        where = {}
-        for k, (i, names, _) in enumerate(master.segments):
-            for j, nme in enumerate(names):
-                where.setdefault(master.units[i].name, {})[nme] = (k, j)
+        where = layout.where()  # unit -> output name -> (segment index, position)
         covered = set()
         for ch in self.channels:
             ch.parts = []
@@ -261,10 +257,10 @@ class McapRecorder(Observer):
                 self._tf_part = (k, np.array([where[unit][f"{var}[{i + 1}]"][1]
                                               for i in range(len(self.joint_names))])) if k is not None else None
         self._t0 = t0
-        self._period = master.system.period_ns
-        self._outputs = master.outputs
-        self._stamps = master.seg_stamp
-        starts = [a for a, _ in master.output_slices]
+        self._period = layout.period_ns
+        self._outputs = layout.values
+        self._stamps = layout.stamps
+        starts = [a for a, _ in layout.slices]
         # per channel: (channel id, its record template, its segments, global index per slot)
         self._plans = []
         for ch in self.channels:
@@ -279,7 +275,7 @@ class McapRecorder(Observer):
         # every segment read at every instant: instants are buffered and encoded together
         self._rows = None
         vars(self).pop("on_instant", None)  # from an earlier run
-        if len(set(master.periods)) == 1 and (self._plans or tf is not None):  # (nothing to record: no rows)
+        if len(set(layout.periods)) == 1 and (self._plans or tf is not None):  # (nothing to record: no rows)
             self._rows = _Rows(w, self._plans, tf, t0, self._period, self.tf_every, self._outputs)
             self.on_instant = self._rows.add  # the master calls it directly
 

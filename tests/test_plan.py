@@ -53,3 +53,76 @@ def test_connections_element_by_element_with_every_check():
     with pytest.raises(UserError, match=r"input b.q\[1\] is fed twice") as err:
         element_connections(units, [ROBOT, ROBOT], [Connection("a.y", "b.q"), Connection("a.y[1]", "b.q[1]")])
     assert err.value.key == "connections[1]"
+
+
+def _unit_desc(outputs: dict[str, tuple | None], inputs=("u",), variable_step=True) -> FmuDescription:
+    """A description with inputs and outputs; each output declares the inputs it depends on
+    (None: undeclared, so every input)."""
+    d = FmuDescription(Path("x.fmu"), "2.0", "x", "{g}", "x")
+    d.can_handle_variable_step = variable_step
+    for k, name in enumerate(inputs):
+        d.variables[name] = Variable(name, k, "Real", "input", "continuous", 0.0, None)
+    for k, (name, deps) in enumerate(outputs.items()):
+        d.variables[name] = Variable(name, 100 + k, "Real", "output", "continuous", 0.0, deps)
+    return d
+
+
+def test_the_instants_order_from_descriptions_alone():
+    """plant (y: no feedthrough) -> law (tau depends on u: feedthrough) -> plant, with a recorded
+    law output that does not depend on u: one dependency order, segments of one unit's
+    consecutive outputs, a link per (segment, receiver, latency, initial)."""
+    from mocosim.pipeline.plan import make_plan
+
+    units = [Unit("plant", Path("x.fmu")), Unit("law", Path("x.fmu"))]
+    descs = [_unit_desc({"y": ()}), _unit_desc({"tau": ("u",), "V": ()})]
+    conns = [Connection("plant.y", "law.u"), Connection("law.tau", "plant.u", 1_000_000)]
+    plan = make_plan(units, descs, conns, record=["law.V"], guards={"plant.y": 10.0}, periods=[1_000_000] * 2)
+    # y first (law.tau needs it at once); then the law's V (ready from the start) and tau (ready
+    # after y) in one call, after y
+    assert [(s.unit, s.names, s.inputs) for s in plan.segments] == [(0, ("y",), ()), (1, ("V", "tau"), ("u",))]
+    assert plan.output_slices == ((0, 1), (1, 3)) and plan.n_outputs == 3
+    assert plan.in_names == (("u",), ("u",))
+    assert [(ln.src_seg, ln.src_idx.tolist(), ln.dst_unit, ln.dst_slots.tolist(), ln.latency_ns, ln.initial)
+            for ln in plan.links] == [(0, [0], 1, [0], 0, "start"), (1, [1], 0, [0], 1_000_000, "start")]
+    assert plan.may_cut == (False, False)
+    assert plan.slot(1, "tau") == 2 and plan.slot(0, "u") is None
+    # under Jacobi coupling no output waits for another and none sets inputs before it is read
+    # (every output of the instant is read first): the order is the units' own
+    jac = make_plan(units, descs, conns, record=["law.V"], guards={}, periods=[1_000_000] * 2, jacobi=True)
+    assert [(s.unit, s.inputs) for s in jac.segments] == [(0, ()), (1, ())]
+    # a latency that is not a multiple of the receiver's period cuts its step ...
+    cut = make_plan(units, descs, [conns[0], Connection("law.tau", "plant.u", 300_000)], [], {}, [1_000_000] * 2)
+    assert cut.may_cut == (True, False)
+    # ... which a unit that cannot vary its step refuses
+    rigid = [_unit_desc({"y": ()}, variable_step=False), descs[1]]
+    with pytest.raises(UserError, match="unit 'plant' cannot vary its step size") as err:
+        make_plan(units, rigid, [conns[0], Connection("law.tau", "plant.u", 300_000)], [], {}, [1_000_000] * 2)
+    assert err.value.key == "latency"
+
+
+def test_an_algebraic_loop_is_named_and_a_delay_breaks_it():
+    from mocosim.pipeline.plan import make_plan
+
+    units = [Unit("a", Path("x.fmu")), Unit("b", Path("x.fmu")), Unit("c", Path("x.fmu"))]
+    descs = [_unit_desc({"y": ("u",)}), _unit_desc({"y": None}), _unit_desc({"y": ("u",)})]
+    loop = [Connection("a.y", "b.u"), Connection("b.y", "c.u"), Connection("c.y", "a.u")]
+    with pytest.raises(UserError) as err:
+        make_plan(units, descs, loop, [], {}, [1] * 3)
+    assert err.value.key == "connections"
+    assert "zero-latency feedthrough loop: a.y -> b.y -> c.y -> a.y" in err.value.detail
+    plan = make_plan(units, descs, loop[:2] + [Connection("c.y", "a.u", 1)], [], {}, [1] * 3)
+    assert [s.unit for s in plan.segments] == [0, 1, 2]  # a reads its held input, then b, then c
+
+
+def test_guards_become_runs_of_consecutive_slots_with_one_bound():
+    from mocosim.pipeline.plan import guard_runs, make_plan
+
+    units = [Unit("p", Path("x.fmu"))]
+    descs = [_unit_desc({"q[1]": (), "q[2]": (), "q[3]": (), "dq[1]": ()})]
+    guards = {"p.q": 5.0, "p.dq": 5.0}
+    plan = make_plan(units, descs, [], [], guards, [1])
+    runs = guard_runs(plan, units, descs, guards)
+    assert [(r.slots, r.bound, r.names) for r in runs] == [
+        (slice(0, 4), 5.0, (("p", "q[1]"), ("p", "q[2]"), ("p", "q[3]"), ("p", "dq[1]")))]
+    split_runs = guard_runs(plan, units, descs, {"p.q": 5.0, "p.dq": 7.0})
+    assert [(r.slots, r.bound) for r in split_runs] == [(slice(0, 3), 5.0), (slice(3, 4), 7.0)]
