@@ -162,6 +162,18 @@ def _status_name(status) -> str:
     return {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}.get(int(status), str(status))
 
 
+@dataclass(frozen=True, slots=True)
+class Buffer:
+    """What repeated get/set of some Real/Float64 variables of one instance reuse."""
+    vr: object              # ctypes array of value references
+    c_values: object        # ctypes array the FMU reads or writes
+    values: np.ndarray      # the values, one per name (a view of c_values for FMI 2)
+    n_vr: int               # number of value references
+    n: int                  # number of values transferred (an FMI 3 array counts all its elements)
+    perm: np.ndarray | None = None   # FMI 3: position of each name's element in `full`
+    full: np.ndarray | None = None   # FMI 3: every element of the arrays transferred
+
+
 class FmuInstance:
     """One instance of an FMU. Real/Float64 signals on the hot path go through `get_real`
     and `set_real` with value-reference buffers prepared by `prepare`."""
@@ -300,20 +312,19 @@ class FmuInstance:
             pass
 
     # ---- hot path ------------------------------------------------------------------
-    def prepare(self, names: list[str], out: np.ndarray | None = None):
-        """(vr buffer, value buffer, numpy view, number of vrs, number of values[, FMI 3 map])
-        for repeated get/set of `names`; the numpy view is `out` when given (contiguous float64
-        of len(names): the values are read into it). FMI 3 arrays are transferred whole: their
-        elements are gathered from / scattered into a full buffer (elements not named keep their
-        value)."""
+    def prepare(self, names: list[str], out: np.ndarray | None = None) -> "Buffer":
+        """A Buffer for repeated get/set of `names`; its numpy view is `out` when given
+        (contiguous float64 of len(names): the values are read into it). FMI 3 arrays are
+        transferred whole: their elements are gathered from / scattered into a full buffer
+        (elements not named keep their value)."""
         n = len(names)
         if not self.v3:
             vr = (fmi2.fmi2ValueReference * n)(*[self.desc.variables[x].vr for x in names])
             if out is not None and n:
                 assert out.flags.c_contiguous and out.dtype == np.float64 and len(out) == n
-                return vr, np.ctypeslib.as_ctypes(out), out, n, n
+                return Buffer(vr, np.ctypeslib.as_ctypes(out), out, n, n)
             val = (fmi2.fmi2Real * max(n, 1))()
-            return vr, val, np.ctypeslib.as_array(val)[:n], n, n
+            return Buffer(vr, val, np.ctypeslib.as_array(val)[:n], n, n)
         vrs, offset, total = [], {}, 0
         for x in names:
             var = self.desc.variables[x]
@@ -335,7 +346,7 @@ class FmuInstance:
                 full[offset[r] + i] = float(st)
             except (TypeError, ValueError):
                 pass
-        return vr, val, np.zeros(n) if out is None else out, len(vrs), total, perm, full
+        return Buffer(vr, val, np.zeros(n) if out is None else out, len(vrs), total, perm, full)
 
     def _raw(self, name):
         """The bare ctypes function (no per-call wrapper); its status is checked by `check`."""
@@ -346,7 +357,7 @@ class FmuInstance:
         """A call without arguments that gets (what="get") or sets ("set") the values of a
         prepared buffer and returns the FMI status: for FMI 2 the C function itself with its
         arguments bound (no Python in between); for FMI 3 it raises on error and returns 0."""
-        if not buf[4]:
+        if not buf.n:
             return lambda: 0
         if self.v3:
             method = self.get_real if what == "get" else self.set_real
@@ -356,7 +367,7 @@ class FmuInstance:
                 return 0
             return call
         raw = self._get_raw if what == "get" else self._set_raw
-        return functools.partial(raw, self.fmu.component, buf[0], buf[3], buf[1])
+        return functools.partial(raw, self.fmu.component, buf.vr, buf.n_vr, buf.c_values)
 
     def bind_step(self):
         """step(t [s], h [s], 1) -> FMI status: the doStep call with the instance bound. An FMI 3
@@ -389,23 +400,23 @@ class FmuInstance:
             last = f" ({self.messages[-1]})" if self.messages else ""
             raise RunError(f"{what} returned {_status_name(status)}{last}", unit=self.name, t_ns=t_ns)
 
-    def get_real(self, buf, t_ns):
-        vr, val, arr, nvr, n = buf[:5]
+    def get_real(self, buf: "Buffer", t_ns):
+        vr, val, arr, nvr, n = buf.vr, buf.c_values, buf.values, buf.n_vr, buf.n
         if n:
             if self.v3:
                 self._call("fmi3GetFloat64", self.fmu.fmi3GetFloat64, self.fmu.component, vr, nvr, val, n, t_ns=t_ns)
-                arr[:] = buf[6][buf[5]]
+                arr[:] = buf.full[buf.perm]
             else:
                 st = self._get_raw(self.fmu.component, vr, n, val)
                 if st:
                     self.check(st, "fmi2GetReal", t_ns)
         return arr
 
-    def set_real(self, buf, t_ns):
-        vr, val, arr, nvr, n = buf[:5]
+    def set_real(self, buf: "Buffer", t_ns):
+        vr, val, arr, nvr, n = buf.vr, buf.c_values, buf.values, buf.n_vr, buf.n
         if n:
             if self.v3:
-                buf[6][buf[5]] = arr
+                buf.full[buf.perm] = arr
                 self._call("fmi3SetFloat64", self.fmu.fmi3SetFloat64, self.fmu.component, vr, nvr, val, n, t_ns=t_ns)
             else:
                 st = self._set_raw(self.fmu.component, vr, n, val)

@@ -33,8 +33,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import checkpoint
 from .errors import RunError, StopRequested, UserError
-from .fmi import FmuInstance, extract_cached, get_state, read_description, set_state
+from .fmi import FmuInstance, extract_cached, read_description
 from .plan import Segment, guard_runs, make_plan, split, start_values
 from .system import System
 
@@ -297,11 +298,11 @@ class Master:
             for i, buf in enumerate(set_bufs):  # receivers start from their start values
                 for j, nme in enumerate(self.in_names[i]):
                     start = starts[i].get(nme, self.descs[i].variables[nme].start)
-                    buf[2][j] = float(start) if start not in (None, "") else 0.0
+                    buf.values[j] = float(start) if start not in (None, "") else 0.0
             for ln in self.lines:
                 if ln.initial not in ("start", "first"):
                     if ln.direct:
-                        set_bufs[ln.dst_unit][2][ln.dst_slots] = float(ln.initial)
+                        set_bufs[ln.dst_unit].values[ln.dst_slots] = float(ln.initial)
                     else:
                         ln.current = np.full(len(ln.dst_slots), float(ln.initial))
             self._unsent = [True] * len(insts)  # every unit's inputs are set at the first instant
@@ -319,10 +320,10 @@ class Master:
             self._seg_plan = []
             for k, seg in enumerate(self.segments):
                 i, lines = seg.unit, self.lines_from_seg[k]
-                copies = [(set_bufs[ln.dst_unit][2], _as_slice(ln.dst_slots), _as_slice(ln.src_idx))
+                copies = [(set_bufs[ln.dst_unit].values, _as_slice(ln.dst_slots), _as_slice(ln.src_idx))
                           for ln in lines if ln.direct]
                 self._seg_plan.append(_SegmentCall(
-                    k, i, insts[i], insts[i].bind(get_bufs[k], "get"), get_bufs[k][2], list(seg.names), copies,
+                    k, i, insts[i], insts[i].bind(get_bufs[k], "get"), get_bufs[k].values, list(seg.names), copies,
                     sorted({ln.dst_unit for ln in lines if ln.direct}), [ln for ln in lines if not ln.direct],
                     bool(seg.inputs), setters[i], np.zeros(len(seg.names)), self.units[i].name))
             steppers = [_Stepper(i, inst, periods[i], set_bufs[i], setters[i], inst.bind_step(), periods[i] * 1e-9,
@@ -390,68 +391,18 @@ class Master:
                 obs.on_end(result)
         return result
 
-    # ---- checkpoints ---------------------------------------------------------------
+    # ---- checkpoints (pipeline/checkpoint.py) --------------------------------------
     def checkpoint(self, k: int, t: int, insts, set_bufs) -> dict:
-        """Everything needed to continue from the top of instant k: each unit's serialized FMU
-        state, the connections' queued values and what receivers hold, written atomically."""
-        import base64
-        import json
-
-        data = {"format": 1, "k": k, "t_ns": t, "period_ns": self.system.period_ns,
-                "units": {u.name: base64.b64encode(get_state(inst)).decode() for u, inst in zip(self.units, insts)},
-                "inputs": [buf[2].tolist() for buf in set_bufs],
-                "lines": [{"queue": [[a, s, v.tolist()] for a, s, v in ln.queue],
-                           "current": None if ln.current is None else ln.current.tolist()} for ln in self.lines]}
-        if self.checkpoint_path:
-            tmp = self.checkpoint_path.with_suffix(".part")
-            tmp.write_text(json.dumps(data))
-            tmp.replace(self.checkpoint_path)
-        return data
+        """Everything needed to continue from the top of instant k, written atomically."""
+        return checkpoint.save(self.checkpoint_path, k, t, self.system.period_ns, self.units, insts, set_bufs,
+                               self.lines)
 
     def _checked_resume(self, K: int, h: int, t0: int) -> int:
-        """The step a checkpoint resumes at, if the checkpoint is one of this run (a file from
-        someone else may say anything: UserError naming --resume)."""
-        ck = self.resume
-        try:
-            k, t = int(ck["k"]), int(ck["t_ns"])
-            units, lines, inputs = ck["units"], ck["lines"], ck["inputs"]
-            ok = (ck.get("format") == 1 and 0 <= k < K and t == t0 + k * h and isinstance(units, dict)
-                  and isinstance(lines, list) and isinstance(inputs, list) and len(inputs) == len(self.units))
-        except (KeyError, TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise UserError(f"not a checkpoint of this run (its step must be in [0, {K}) at t = t0 + k h, with "
-                            "every unit's state)", key="--resume")
-        return k
+        return checkpoint.resume_step(self.resume, K, h, t0, len(self.units))
 
     def _restore(self, insts, set_bufs):
-        import base64
-        import binascii
-
-        ck = self.resume
-        if ck.get("period_ns") != self.system.period_ns or set(ck["units"]) != {u.name for u in self.units} \
-                or len(ck["lines"]) != len(self.lines):
-            raise UserError("the checkpoint does not belong to this scenario", key="--resume")
-        try:
-            states = [base64.b64decode(ck["units"][u.name], validate=True) for u in self.units]
-            inputs = [np.asarray(v, dtype=float).reshape(buf[2].shape) for buf, v in zip(set_bufs, ck["inputs"])]
-            lines = []
-            for ln, saved in zip(self.lines, ck["lines"]):
-                width = len(ln.dst_slots)
-                queue = collections.deque((int(a), int(s), np.asarray(v, dtype=float).reshape(width))
-                                          for a, s, v in saved["queue"])
-                cur = None if saved["current"] is None else np.asarray(saved["current"], dtype=float).reshape(width)
-                lines.append((queue, cur))
-        except (KeyError, TypeError, ValueError, binascii.Error):
-            raise UserError("the checkpoint's states, inputs or connections do not fit this scenario",
-                            key="--resume") from None
-        for inst, state in zip(insts, states):
-            set_state(inst, state)
-        for buf, values in zip(set_bufs, inputs):
-            buf[2][:] = values
+        checkpoint.restore(self.resume, self.system.period_ns, self.units, insts, set_bufs, self.lines)
         self._unsent = [True] * len(insts)
-        for ln, (queue, cur) in zip(self.lines, lines):
-            ln.queue, ln.current = queue, cur
 
     def _evaluate(self, t, active, set_bufs, guards):
         stamp, out_obs, dirty = self.seg_stamp, self._out_observers, self._dirty
@@ -490,7 +441,7 @@ class Master:
         """Write into unit i's input buffer what has arrived on its delayed connections by t
         (direct ones wrote there when sent). True when the buffer differs from what the unit
         was last given (so that it must be set)."""
-        arr = buf[2]
+        arr = buf.values
         unsent = self._unsent[i]
         changed = unsent or self._dirty[i]
         for ln in self.delayed_into[i]:

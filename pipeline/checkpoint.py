@@ -1,0 +1,75 @@
+"""Checkpoints of a run: everything needed to continue from the top of an instant (each unit's
+serialized FMU state, what the connections hold and what every receiver was last given), and
+the checks that a checkpoint handed back (`--resume`, a file that may come from anyone) is one
+of this run before any of it is used.
+"""
+from __future__ import annotations
+
+import base64
+import binascii
+import collections
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+from .fmi import get_state, set_state
+
+FORMAT = 1
+
+
+def save(path: Path | None, k: int, t: int, period_ns: int, units, insts, set_bufs, lines) -> dict:
+    """The checkpoint of instant k (t = t0 + k h), written atomically to `path` when given."""
+    data = {"format": FORMAT, "k": k, "t_ns": t, "period_ns": period_ns,
+            "units": {u.name: base64.b64encode(get_state(inst)).decode() for u, inst in zip(units, insts)},
+            "inputs": [buf.values.tolist() for buf in set_bufs],
+            "lines": [{"queue": [[a, s, v.tolist()] for a, s, v in ln.queue],
+                       "current": None if ln.current is None else ln.current.tolist()} for ln in lines]}
+    if path:
+        tmp = Path(path).with_suffix(".part")
+        tmp.write_text(json.dumps(data))
+        tmp.replace(path)
+    return data
+
+
+def resume_step(ck: dict, K: int, h: int, t0: int, n_units: int) -> int:
+    """The step a checkpoint resumes at, if it is one of this run (UserError naming --resume)."""
+    try:
+        k, t = int(ck["k"]), int(ck["t_ns"])
+        units, lines, inputs = ck["units"], ck["lines"], ck["inputs"]
+        ok = (ck.get("format") == FORMAT and 0 <= k < K and t == t0 + k * h and isinstance(units, dict)
+              and isinstance(lines, list) and isinstance(inputs, list) and len(inputs) == n_units)
+    except (KeyError, TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise UserError(f"not a checkpoint of this run (its step must be in [0, {K}) at t = t0 + k h, with "
+                        "every unit's state)", key="--resume")
+    return k
+
+
+def restore(ck: dict, period_ns: int, units, insts, set_bufs, lines) -> None:
+    """Put the checkpoint's states, input buffers and connection contents back, after checking
+    that every part fits this scenario (nothing is changed when one does not)."""
+    if ck.get("period_ns") != period_ns or set(ck["units"]) != {u.name for u in units} \
+            or len(ck["lines"]) != len(lines):
+        raise UserError("the checkpoint does not belong to this scenario", key="--resume")
+    try:
+        states = [base64.b64decode(ck["units"][u.name], validate=True) for u in units]
+        inputs = [np.asarray(v, dtype=float).reshape(buf.values.shape) for buf, v in zip(set_bufs, ck["inputs"])]
+        held = []
+        for ln, saved in zip(lines, ck["lines"]):
+            width = len(ln.dst_slots)
+            queue = collections.deque((int(a), int(s), np.asarray(v, dtype=float).reshape(width))
+                                      for a, s, v in saved["queue"])
+            cur = None if saved["current"] is None else np.asarray(saved["current"], dtype=float).reshape(width)
+            held.append((queue, cur))
+    except (KeyError, TypeError, ValueError, binascii.Error):
+        raise UserError("the checkpoint's states, inputs or connections do not fit this scenario",
+                        key="--resume") from None
+    for inst, state in zip(insts, states):
+        set_state(inst, state)
+    for buf, values in zip(set_bufs, inputs):
+        buf.values[:] = values
+    for ln, (queue, cur) in zip(lines, held):
+        ln.queue, ln.current = queue, cur
