@@ -27,7 +27,7 @@ from mocosim.controllers.robots import BUILTIN_ROBOTS, robot_spec
 
 from . import safe_yaml
 from .errors import UserError, did_you_mean, excerpt
-from .system import Connection, System, Unit
+from .system import BlockSource, Connection, System, Unit, build_fmus, fmu_values
 
 _UNITS_NS = {"s": 1_000_000_000, "ms": 1_000_000, "us": 1_000, "µs": 1_000, "ns": 1}
 _DURATION = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(s|ms|us|µs|ns)?\s*$")
@@ -445,8 +445,11 @@ class Scenario:
 
     def to_system(self, cache_dir: Path) -> System:
         """The generic System, FMUs built (or taken from the cache) by content hash."""
-        from mocosim.fmus.slave import build_block_fmu
+        return build_fmus(self.expand(), cache_dir)
 
+    def expand(self) -> System:
+        """The generic System this scenario describes: built-in units as BlockSources (what to
+        build, not built yet), the wiring of the high-level form, what to record."""
         s = self.typed
         if self.generic:
             units = []
@@ -456,7 +459,7 @@ class Scenario:
                     if b.name not in KINDS[b.kind]:
                         raise UserError(f"unknown {b.kind} {b.name!r}{did_you_mean(b.name, KINDS[b.kind])}",
                                         file=self.file, key=f"units[{k}].fmu.name")
-                    path = build_block_fmu(KINDS[b.kind][b.name], _robot(b.robot, self.file), cache_dir)
+                    path = BlockSource(KINDS[b.kind][b.name], _robot(b.robot, self.file))
                 else:
                     path = self.fmu_files()[u.name][1]
                 units.append(Unit(u.name, path, dict(u.values), u.period, ""))
@@ -465,9 +468,9 @@ class Scenario:
         spec = self.spec
         law = s.controller.law
         units = (
-            self._block_unit("plant", PLANTS["rigid"], s.plant, cache_dir),
-            self._block_unit("trajectory", TRAJECTORIES[s.trajectory.kind], s.trajectory, cache_dir),
-            self._block_unit("controller", LAWS[law], s.controller, cache_dir),
+            self._block_unit("plant", PLANTS["rigid"], s.plant),
+            self._block_unit("trajectory", TRAJECTORIES[s.trajectory.kind], s.trajectory),
+            self._block_unit("controller", LAWS[law], s.controller),
         )
         lat, init = s.latency, s.latency.initial
         lcls = LAWS[law]
@@ -477,7 +480,7 @@ class Scenario:
         dq_out = "dq_m" if (pp["velocity_noise"] > 0).any() else "dq"
         conns = [Connection(f"plant.{q_out}", "controller.q", lat.sensor, init)]
         if s.controller.velocity == "differentiated":
-            units = units + (Unit("differentiator", build_block_fmu(FILTERS["differentiator"], spec, cache_dir),
+            units = units + (Unit("differentiator", BlockSource(FILTERS["differentiator"], spec),
                                   {"T_f": s.controller.velocity_filter * 1e-9}, s.controller.period, "filter"),)
             conns += [Connection(f"plant.{q_out}", "differentiator.q", lat.sensor, init),
                       Connection("differentiator.dq", "controller.dq", 0, "start")]
@@ -518,22 +521,11 @@ class Scenario:
         """A section's backend: its own `backend`, else the scenario's."""
         return section.backend if "backend" in section.model_fields_set else self.typed.backend
 
-    def _block_unit(self, role: str, cls, section, cache_dir: Path) -> Unit:
-        """The plant, trajectory or law: its Python Block's FMU, or the native one when asked for
-        and available (else a one-line notice, and the Python FMU)."""
-        from mocosim.fmus.slave import build_block_fmu
-
+    def _block_unit(self, role: str, cls, section) -> Unit:
+        """The plant, trajectory or law as a unit to build: its Block, its resolved parameters
+        and the backend asked for (fmus/build.py builds it, native falling back to Python)."""
         p = self.resolved[role]
-        if self.backend(section) == "native":
-            from mocosim.fmus.native import NativeUnavailable, build_native_fmu
-
-            try:
-                fmu, values = build_native_fmu(cls, self.spec, p, cache_dir)
-                return Unit(role, fmu, _fmu_values(values), section.period, role)
-            except NativeUnavailable as exc:
-                import sys
-                print(f"notice: native {role} unavailable ({exc}); using the Python one", file=sys.stderr)
-        return Unit(role, build_block_fmu(cls, self.spec, cache_dir), _fmu_values(p), section.period, role)
+        return Unit(role, BlockSource(cls, self.spec, p, self.backend(section)), fmu_values(p), section.period, role)
 
     def resolved_parameters(self) -> dict:
         """Every block parameter with its value, defaults included (what the log stores)."""
@@ -599,10 +591,6 @@ def _block_values(cls, section: Section, own: set[str], n: int, sc: Scenario, wh
                 msg += f"; {cls.name} on this {n}-joint robot takes one value per joint"
             raise UserError(msg, file=sc.file, key=f"{where}.{key}") from None
     return out
-
-
-def _fmu_values(p: dict[str, np.ndarray]) -> dict:
-    return {k: (v.reshape(-1).tolist() if v.ndim else float(v)) for k, v in p.items()}
 
 
 def default_cache_dir() -> Path:

@@ -5,16 +5,30 @@ their own FMUs (see pipeline/scenario.py).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import sys
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class BlockSource:
+    """A built-in Block to be built as an FMU (`build_fmus`): its class, the robot it is for,
+    its resolved parameters (name -> array; None: the unit's values as given) and the backend."""
+    cls: type
+    spec: dict | None
+    params: dict | None = None
+    backend: str = "python"
 
 
 @dataclass(frozen=True)
 class Unit:
     """One FMU instance. `values`: parameters and start values by FMI variable name (a vector
-    name such as `Kp` sets Kp[1..n]). `period_ns`: its own step, a multiple of the base period."""
+    name such as `Kp` sets Kp[1..n]). `period_ns`: its own step, a multiple of the base period.
+    `fmu`: the file, or a BlockSource until `build_fmus` builds it."""
     name: str
-    fmu: Path
+    fmu: Path | BlockSource
     values: dict = field(default_factory=dict)
     period_ns: int | None = None
     role: str = ""  # plant | trajectory | controller | filter | "" (user FMU)
@@ -43,3 +57,25 @@ class System:
     record: tuple[str, ...] = ()  # extra "unit.variable" outputs to record (connected ones always are)
     start_ns: int = 0
     coupling: str = "gauss-seidel"  # or "jacobi": every unit steps on the previous instant's outputs
+
+
+def fmu_values(p: dict) -> dict:
+    """Resolved parameters (arrays) as FMU values: a flat list per vector, a float per scalar."""
+    return {k: (np.asarray(v).reshape(-1).tolist() if np.ndim(v) else float(v)) for k, v in p.items()}
+
+
+def build_fmus(system: System, cache_dir: Path, notify=None) -> System:
+    """The System with every BlockSource built (or taken from the cache, by content hash);
+    `notify(text)` receives the notices (default: one line on stderr each)."""
+    from mocosim.fmus.build import block_fmu
+
+    units = []
+    for u in system.units:
+        if isinstance(u.fmu, BlockSource):
+            b = u.fmu
+            path, values, notice = block_fmu(b.cls, b.spec, b.params, b.backend, cache_dir, role=u.role)
+            if notice:
+                (notify or (lambda text: print(text, file=sys.stderr)))(f"notice: {notice}")
+            u = replace(u, fmu=path, values=fmu_values(values) if values is not None else u.values)
+        units.append(u)
+    return replace(system, units=tuple(units))

@@ -141,3 +141,25 @@ def test_craigs_law_adapts_with_the_plants_acceleration_delayed_by_the_sensor_la
         expect = 1e-3 * 0.5 * Y.T @ np.linalg.solve(A_hat, bPx)
         assert np.allclose(chi[k + 1] - chi[k], expect, rtol=1e-7, atol=1e-14), k
     assert np.abs(np.diff(chi, axis=0)).max() > 0
+
+
+def test_expansion_builds_nothing_and_the_builder_says_when_native_falls_back(tmp_path, cache):
+    """Scenario.expand is the wiring alone (BlockSources, no FMU built, no output); building is
+    fmus/build.py's, and a native unit asked for but missing falls back with one notice."""
+    from mocosim.pipeline.system import BlockSource, build_fmus
+
+    doc = {"name": "wiring", "robot": "planar2", "period": "1ms", "duration": 0.01,
+           "controller": {"law": "adaptive_slotine_li", "backend": "native"},
+           "trajectory": TRACK, "plant": {"q0": [0.3, 0.5]}}
+    system = Scenario(doc, "<wiring>").expand()
+    assert all(isinstance(u.fmu, BlockSource) for u in system.units)
+    assert {u.name: (u.fmu.cls.name, u.fmu.backend) for u in system.units} == {
+        "plant": ("rigid", "python"), "trajectory": ("sines", "python"), "controller": ("adaptive_slotine_li", "native")}
+    assert system.units[2].values["Lambda"] == [20.0, 20.0]  # the resolved parameters, as FMU values
+    notices = []
+    built = build_fmus(system, cache, notify=notices.append)
+    assert all(u.fmu.is_file() and u.fmu.suffix == ".fmu" for u in built.units)
+    assert len(notices) == 1 and notices[0].startswith(
+        "notice: native controller unavailable (law 'adaptive_slotine_li' has no native implementation (native: "
+        "computed_torque, ") and notices[0].endswith("); using the Python one")
+    assert [u.values for u in built.units] == [u.values for u in system.units]
