@@ -28,6 +28,7 @@ test: $(STAMP)
 docs: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[docs]'
 	$(BIN)/python scripts/docs_index.py
+	$(BIN)/python scripts/layout.py build/layout
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
 
 ## bench: the closed-loop benchmark (the reference FMU loop vs Drake and the bare loop); then benchmarks/update_readme.py

@@ -6,6 +6,19 @@ theme:
   name: material
   features: [navigation.sections, content.code.copy]
 markdown_extensions: [tables, admonition, toc]
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [build/layout]   # the installed layout (scripts/layout.py): package-dir is not followed
+          options:
+            docstring_style: google
+            show_source: false
+            show_signature_annotations: true
+            separate_signature: true
+            merge_init_into_class: true
+            show_if_no_docstring: false
 nav:
   - Home: index.md
   - Scenarios: scenarios.md
@@ -20,4 +33,5 @@ nav:
   - Interoperability: interop.md
   - Benchmarks: benchmarks.md
   - Mutation testing: mutation.md
+  - Python API: api.md
   - Layout and design notes: design.md

@@ -23,8 +23,9 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=3.0)
     ap.add_argument("--json", default=str(ROOT / "benchmarks" / "batch_speedup.json"))
     args = ap.parse_args(argv)
-    from mocosim.pipeline.batch import run_batch
-    from mocosim.pipeline.scenario import Scenario, default_cache_dir
+    from mocosim.pipeline.batch.batch import run_batch
+    from mocosim.pipeline.scenario.expand import Scenario
+    from mocosim.pipeline.cosim.system import default_cache_dir
 
     scen = ROOT / "scenarios" / "panda_computed_torque.yaml"
     Scenario.load(scen).to_system(default_cache_dir())  # FMUs built before timing

@@ -46,12 +46,13 @@ def main(argv=None):
     args = ap.parse_args(argv)
     duration = 1.0 if args.short else args.duration
 
-    from mocosim.pipeline.logreader import read_log
-    from mocosim.pipeline.master import Master
+    from mocosim.pipeline.log.logreader import read_log
+    from mocosim.pipeline.cosim.master import Master
     from mocosim.pipeline.reference_loop import run_in_process
     from mocosim.pipeline.run import DEFAULT_GUARDS, run_scenario
-    from mocosim.pipeline.scenario import Scenario, default_cache_dir
-    from mocosim.pipeline.validate import validate_log
+    from mocosim.pipeline.scenario.expand import Scenario
+    from mocosim.pipeline.cosim.system import default_cache_dir
+    from mocosim.pipeline.validation.validate import validate_log
 
     cache = default_cache_dir()
     tmp = Path(tempfile.mkdtemp(prefix="mocosim-bench-"))

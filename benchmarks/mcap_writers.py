@@ -1,4 +1,4 @@
-"""Per-message cost of the `mcap` package's Writer against ours (pipeline/mcap_writer.py), on the
+"""Per-message cost of the `mcap` package's Writer against ours (pipeline/log/mcap_writer.py), on the
 same 20,000 JointState messages of 7 joints, back to back:  python benchmarks/mcap_writers.py"""
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import time
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
-from mocosim.pipeline import ros2
-from mocosim.pipeline.mcap_writer import McapWriter
+from mocosim.pipeline.log import ros2
+from mocosim.pipeline.log.mcap_writer import McapWriter
 
 N = 20_000
 

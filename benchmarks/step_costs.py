@@ -35,11 +35,12 @@ def main(argv=None):
     ap.add_argument("--json", default=str(ROOT / "benchmarks" / "step_costs.json"))
     args = ap.parse_args(argv)
 
-    import mocosim.pipeline.mcap_writer as mcap_writer
-    from mocosim.pipeline.master import Master
+    import mocosim.pipeline.log.mcap_writer as mcap_writer
+    from mocosim.pipeline.cosim.master import Master
     from mocosim.pipeline.run import DEFAULT_GUARDS, run_scenario
-    from mocosim.pipeline.scenario import Scenario, default_cache_dir
-    from mocosim.pipeline.system import Connection
+    from mocosim.pipeline.scenario.expand import Scenario
+    from mocosim.pipeline.cosim.system import default_cache_dir
+    from mocosim.pipeline.cosim.system import Connection
 
     cache = default_cache_dir()
     scen = ROOT / "scenarios" / "panda_computed_torque.yaml"

@@ -131,6 +131,7 @@ class Block:
 
     @classmethod
     def shapes(cls, ports_or_params, n: int) -> dict[str, tuple[int, ...]]:
+        """The array shape of each port or parameter of the declaration for n joints."""
         return {x.name: resolve_shape(x.size, n, cls.n_chi(n)) for x in ports_or_params}
 
     @classmethod

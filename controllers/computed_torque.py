@@ -29,6 +29,7 @@ class ComputedTorque(Law):
     claims = ("error_dynamics", "exponential_rate", "converges", "bounded")
 
     def gains(self):
+        """Kp = omega^2, Kd = 2 xi omega [14.26]."""
         omega, xi = self.p["omega"], self.p["xi"]
         return omega ** 2, 2 * xi * omega
 
@@ -36,11 +37,13 @@ class ComputedTorque(Law):
         return np.zeros(self.n)  # integral of e
 
     def w(self, u, x):
+        """(e, e_dot, the new input w [14.24]); x is the integral of e."""
         e, de = self.errors(u)
         Kp, Kd = self.gains()
         return e, de, u["ddq_d"] + Kd * de + Kp * e + self.p["Ki"] * x
 
     def torque(self, u, w):
+        """Gamma = A_hat(q) w + H_hat(q, dq) [14.22], by Newton-Euler with ddq = w."""
         return self.model.inverse_dynamics(u["q"], u["dq"], w)  # Newton-Euler, ddq = w (§14.4.2.5)
 
     def output(self, t, u, x):
@@ -71,6 +74,7 @@ class ComputedTorquePosition(ComputedTorque):
     claims = ("error_dynamics", "exponential_rate", "converges", "bounded")  # [14.30]: globally exponentially stable
 
     def w(self, u, x):
+        """(e, e_dot, w = Kp e - Kd dq [14.29])."""
         e, de = self.errors(u)
         Kp, Kd = self.gains()
         return e, de, Kp * e - Kd * u["dq"] + self.p["Ki"] * x
@@ -92,6 +96,7 @@ class ComputedTorquePredictive(ComputedTorque):
     equations = "[14.24] [14.31]"
 
     def torque(self, u, w):
+        """Gamma = A_hat(q_d) w + H_hat(q_d, dq_d) [14.31]."""
         return self.model.inverse_dynamics(u["q_d"], u["dq_d"], w)
 
 

@@ -46,10 +46,12 @@ class Motion:
 
     @property
     def e(self) -> np.ndarray:
+        """The position error e = q_d - q [rad]."""
         return self.q_d - self.q
 
     @property
     def de(self) -> np.ndarray:
+        """The velocity error e_dot = dq_d - dq [rad/s]."""
         return self.dq_d - self.dq
 
     @classmethod
@@ -81,11 +83,13 @@ def quadratic(x: np.ndarray, M: np.ndarray) -> np.ndarray:
 
 
 class Law(Block):
+    """A controller Block: reads q, dq and the reference, outputs the torque, the errors and V where
+    the chapter gives it; declares its claims (default checks) and its Lyapunov function."""
     kind = "law"
     params: ClassVar[tuple[Param, ...]] = MODEL_PARAMS
     inputs: ClassVar[tuple[Port, ...]] = MEASURED_INPUTS + REFERENCE_INPUTS
     outputs: ClassVar[tuple[Port, ...]] = LAW_OUTPUTS
-    # names of the validation checks the law's claims map to (see pipeline/checks.py)
+    # names of the validation checks the law's claims map to (see pipeline/validation/checks.py)
     claims: ClassVar[tuple[str, ...]] = ()
 
     @staticmethod

@@ -82,6 +82,7 @@ class RobotModel:
         return cls(robot_spec(name_or_path))
 
     def copy(self) -> "RobotModel":
+        """An independent copy (its own pinocchio model and data)."""
         other = RobotModel(self.spec)
         other.model = self.model.copy()
         other.data = other.model.createData()
@@ -192,6 +193,7 @@ class RobotModel:
     # ---- regressors ---------------------------------------------------------------
     @cached_property
     def n_inertial(self) -> int:
+        """The number of inertial parameters in chi: 10 per body."""
         return 10 * (self.model.njoints - 1)
 
     def chi(self) -> np.ndarray:

@@ -28,6 +28,7 @@ class PadenPanja(Law):
     claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "bounded")
 
     def feedforward(self, u):
+        """A(q) ddq_d + C(q, dq) dq_d + Q(q) (+ the believed friction) [14.57]."""
         m = self.model
         tau = m.rnea_cw(u["q"], u["dq"], u["dq_d"], u["ddq_d"])
         return tau + m.friction(u["dq"]) if int(self.p["friction_comp"]) else tau

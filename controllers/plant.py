@@ -18,6 +18,9 @@ from .block import MODEL_PARAMS, Block, Param, Port
 
 
 class RigidPlant(Block):
+    """The robot as a plant: A(q) q'' + C(q, q') q' + Q(q) + friction = Gamma [14.1], integrated
+    with RK4 at h_int; the motor chain, encoder quantisation, velocity noise and the energies it
+    outputs."""
     name = "rigid"
     title = "Rigid manipulator plant (RK4)"
     equations = "[14.1] [14.4]"

@@ -13,6 +13,8 @@ REFERENCE_OUTPUTS = (
 
 
 class Trajectory(Block):
+    """A reference Block: no inputs, outputs q_d, dq_d, ddq_d (task trajectories: X_d, dX_d, ddX_d)
+    at every instant."""
     kind = "trajectory"
     needs_model = False
     inputs = ()

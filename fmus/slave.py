@@ -51,6 +51,7 @@ def block_ref(cls) -> str:
 
 
 def load_block(ref: str):
+    """The Block class named by 'module:Class' (the reference an FMU's script carries)."""
     module, _, name = ref.partition(":")
     obj = importlib.import_module(module)
     for part in name.split("."):

@@ -28,7 +28,7 @@ __all__ = ["__version__", "load_scenario", "run", "validate", "read_log"]
 
 def load_scenario(path, overrides=()):
     """A scenario file with `--set`-style overrides ("key=value"): a `Scenario`."""
-    from .pipeline.scenario import Scenario
+    from .pipeline.scenario.expand import Scenario
 
     return Scenario.load(path, list(overrides))
 
@@ -42,13 +42,13 @@ def run(scenario, out_dir="logs", **kwargs):
 
 def validate(log_path):
     """The chapter's claims judged from a log alone: a Report (pipeline.validate)."""
-    from .pipeline.validate import validate_log
+    from .pipeline.validation.validate import validate_log
 
     return validate_log(log_path)
 
 
 def read_log(log_path):
     """A log's signals, metadata and attachments (pipeline.logreader)."""
-    from .pipeline.logreader import read_log as _read
+    from .pipeline.log.logreader import read_log as _read
 
     return _read(log_path)

@@ -89,7 +89,8 @@ def run(scenario, out_dir, overrides, checkpoint_every, resume_file):
     import json
 
     from .run import run_scenario
-    from .scenario import Scenario, parse_duration
+    from .scenario.expand import Scenario
+    from .scenario.schema import parse_duration
 
     sc = Scenario.load(scenario, list(overrides))
     every = None
@@ -116,7 +117,7 @@ def run(scenario, out_dir, overrides, checkpoint_every, resume_file):
     else:
         click.echo(f"{result.status} at t = {result.t_end_ns / 1e9:.6g} s: {result.reason}", err=True)
     click.echo(str(path))  # the only line on stdout: LOG=$(mocosim run ...)
-    from .master import exit_code
+    from .cosim.master import exit_code
 
     sys.exit(exit_code(result))
 
@@ -126,7 +127,7 @@ def run(scenario, out_dir, overrides, checkpoint_every, resume_file):
 def info(log):
     """Duration, channels and message counts, the scenario, complete or truncated."""
     from .inspect_log import describe
-    from .logreader import read_log
+    from .log.logreader import read_log
 
     click.echo(describe(read_log(log, allow_corrupt=True)))
 
@@ -140,10 +141,10 @@ def info(log):
               help="The robot's geometry: what it looks like, the light collision shapes, or none.")
 def view(log, save, no_spawn, meshes):
     """Open LOG.mcap in rerun: the 3D robot, every signal, the validation's derived signals."""
-    from .logreader import read_log
+    from .log.logreader import read_log
     from .view import view as show
 
-    from .validate import validate_log
+    from .validation.validate import validate_log
     from .view import ViewerError
 
     run_log = read_log(log)
@@ -210,7 +211,7 @@ def _logs_of(paths) -> list[Path]:
               help="Write a Markdown table.")
 def validate(logs, json_file, junit_file, md_file):
     """Check the chapter's claims on LOG.mcap files; exit 1 when any check fails or a run ended early."""
-    from . import validate as V
+    from .validation import validate as V
 
     reports = [V.validate_log(p) for p in _logs_of(logs)]
     to_stdout = "-" in (json_file, junit_file, md_file)
@@ -242,7 +243,7 @@ def validate(logs, json_file, junit_file, md_file):
 @click.option("--rrd-all", is_flag=True, help="With --rrd: a recording of every run, not only the unexpected ones.")
 def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir, rrd_all):
     """Run SUITE.yaml, validate every run, exit 1 when a verdict differs from its expectation."""
-    from . import gate as G
+    from .batch import gate as G
 
     def show(o):
         click.echo(f"{'ok  ' if o.ok else 'DIFF'} {o.name}")
@@ -254,7 +255,7 @@ def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir, rrd_all):
         if path:
             write_atomic(Path(path), text(outcomes))
     if rrd_dir:
-        from .logreader import read_log
+        from .log.logreader import read_log
         from .view import view as show_rrd
 
         for o in outcomes:  # the runs to look at: those not as expected (or all)
@@ -279,7 +280,7 @@ def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir, rrd_all):
               help="Directory for the runs.")
 def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir):
     """Bisect KEY for the value where CLAIM flips; print it beside the analytic prediction."""
-    from .margin import find_margin
+    from .batch.margin import find_margin
 
     def show(p, label):
         click.echo(f"  {key} = {label:>10}: {p.claim if hasattr(p, 'claim') else claim} {p.verdict}", err=True)
@@ -309,8 +310,8 @@ def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir):
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
     """Run every run of BATCH.yaml in parallel, validate each, write summary.csv and report.md."""
-    from .batch import run_batch
-    from .sweep import load_batch
+    from .batch.batch import run_batch
+    from .batch.sweep import load_batch
 
     if scheduler and local_cluster:
         raise UserError("give --scheduler or --local-cluster, not both", key="--scheduler")
@@ -321,11 +322,11 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
     try:
         _, jobs, summaries = run_batch(Path(batch_file), out, n_jobs, force, scheduler, local_cluster, quiet=quiet)
     except KeyboardInterrupt:
-        from .batch import INTERRUPTED
+        from .batch.batch import INTERRUPTED
 
         click.echo(f"interrupted: finished runs and the summary are in {out}", err=True)
         sys.exit(128 + (INTERRUPTED[0] or 2))
-    from .batch import batch_claims
+    from .batch.batch import batch_claims
 
     bad = [s for s in summaries if not s.get("passed")]
     claims = batch_claims(b, jobs, summaries)
@@ -349,7 +350,8 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
 def export(scenario, fmt, out_dir, overrides, allow_python):
     """Write SCENARIO's system (FMUs, parameters, connections, step) as SSP or an OSP config."""
     from .export import export_osp, export_ssp
-    from .scenario import Scenario, default_cache_dir
+    from .scenario.expand import Scenario
+    from .cosim.system import default_cache_dir
 
     sc = Scenario.load(scenario, list(overrides))
     system = sc.to_system(default_cache_dir())
@@ -364,7 +366,7 @@ def build():
     first time; nothing when they are built); exit 2 with the reason when they cannot be."""
     from mocosim.fmus.native import NativeUnavailable, build_all
 
-    from .scenario import default_cache_dir
+    from .cosim.system import default_cache_dir
 
     try:
         for lib in build_all(default_cache_dir()):

@@ -17,9 +17,9 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from .errors import UserError
-from .fmi import read_description
-from .plan import element_connections, start_values
-from .system import System
+from .cosim.fmi import read_description
+from .cosim.plan import element_connections, start_values
+from .cosim.system import System
 
 
 PYTHON_FMU_NEEDS = ("Python 3.11 with numpy, pin (pinocchio) and mocosim installed (a pythonfmu FMU runs the "
@@ -75,6 +75,8 @@ def _typed(t, v) -> tuple[str, str]:
 
 
 def export_osp(system: System, out_dir: Path, allow_python: bool = False) -> Path:
+    """The system as an OSP configuration (OspSystemStructure.xml and the FMUs) in out_dir, for
+    libcosim."""
     check_portable(system, allow_python)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -105,6 +107,7 @@ def export_osp(system: System, out_dir: Path, allow_python: bool = False) -> Pat
 
 
 def export_ssp(system: System, out_dir: Path, name: str = "system", allow_python: bool = False) -> Path:
+    """The system as an SSP archive (SystemStructure.ssd and the FMUs) in out_dir."""
     check_portable(system, allow_python)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

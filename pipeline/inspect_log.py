@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import log_contract as LC
+from .log import log_contract as LC
 from .errors import UserError
-from .logreader import RunLog, read_log
+from .log.logreader import RunLog, read_log
 
 
 def describe(log: RunLog) -> str:
@@ -47,7 +47,7 @@ def describe(log: RunLog) -> str:
         lines.append(f"fmu:       {unit:<12} {backends.get(unit, '?'):<7} sha256 {sha[:16]}...")
     urdf = log.attachments.get(LC.URDF, b"")
     if b"package://" in urdf:  # what `rerun LOG` and Foxglove need to find the meshes
-        from .urdf_files import known_roots, package_path
+        from .log.urdf_files import known_roots, package_path
 
         roots = known_roots()
         if roots:
@@ -84,7 +84,7 @@ def trusted_units(sc, log: RunLog, file: str) -> None:
     file only if it is the log's own robot.urdf (else UserError, naming the unit)."""
     from mocosim.controllers.robots import BUILTIN_ROBOTS
 
-    from .fmi import file_sha256
+    from .cosim.fmi import file_sha256
 
     recorded = log.metadata.get(LC.FMUS, {})
     for unit, (k, path) in sc.fmu_files().items():
@@ -103,7 +103,7 @@ def trusted_units(sc, log: RunLog, file: str) -> None:
 def replay(log_path: Path, out_dir: Path | None = None, cache_dir: Path | None = None):
     """Re-run the scenario stored in a log; return (new log path, list of differences)."""
     from .run import run_scenario
-    from .scenario import Scenario
+    from .scenario.expand import Scenario
 
     log = read_log(log_path)
     if not log.metadata.get(LC.RUN_INFO):

@@ -8,7 +8,7 @@ import numpy as np
 from mocosim.controllers.registry import LAWS, PLANTS, TRAJECTORIES
 from mocosim.controllers.model import RobotModel
 
-from .scenario import Scenario
+from .scenario.expand import Scenario
 
 
 def run_in_process(sc: Scenario) -> dict[str, np.ndarray]:

@@ -11,11 +11,12 @@ import re
 from pathlib import Path
 
 from . import safe_yaml
-from . import log_contract as LC
+from .log import log_contract as LC
 from .errors import UserError
-from .master import Master, RunResult
-from .recorder import ChannelSpec, McapRecorder
-from .scenario import Scenario, default_cache_dir
+from .cosim.master import Master, RunResult
+from .log.recorder import ChannelSpec, McapRecorder
+from .scenario.expand import Scenario
+from .cosim.system import default_cache_dir
 
 # a run whose joints spin faster than this has diverged: end it with a reason (scenario `guards:`)
 DEFAULT_GUARDS = {"plant.q": 100.0, "plant.dq": 1000.0}  # [rad], [rad/s]
@@ -72,6 +73,7 @@ def belief_spec(sc: Scenario, role: str) -> dict:
 
 
 def default_log_path(sc: Scenario, out_dir: Path) -> Path:
+    """out_dir/<scenario name>-<local time to the microsecond>.mcap."""
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
     return Path(out_dir) / f"{safe_name(sc.name)}-{stamp}.mcap"
 

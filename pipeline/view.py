@@ -18,9 +18,9 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.urdf import UrdfTree
 
-from . import log_contract as LC
-from .logreader import RunLog
-from .urdf_files import MESHES, confined_urdf, geometry, known_roots, package_path
+from .log import log_contract as LC
+from .log.logreader import RunLog
+from .log.urdf_files import MESHES, confined_urdf, geometry, known_roots, package_path
 from .view_content import content, ns
 
 TIMELINE = "sim_time"
@@ -46,6 +46,8 @@ def _blueprint(c) -> rrb.Blueprint:
 
 
 def recording_id(log: RunLog) -> str:
+    """The rerun recording id of a log: its scenario's hash (so a re-run opens beside it), else the
+    file's name."""
     return log.metadata.get(LC.RUN_INFO, {}).get("scenario_sha256", "")[:32] or log.path.stem
 
 
@@ -103,7 +105,7 @@ def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict, results
 
 def plant_model(log: RunLog):
     """The plant's true model from the log (None without one; a UserError when it is not one)."""
-    from .validate import _model_from_log
+    from .validation.validate import _model_from_log
 
     return _model_from_log(log, "plant")
 

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import log_contract as LC
-from .logreader import RunLog
+from .log import log_contract as LC
+from .log.logreader import RunLog
 
 # matplotlib's tab10, one colour per joint (or axis)
 PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
@@ -44,6 +44,7 @@ def ns(t_s) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Series:
+    """One named, coloured time series of the view."""
     path: str         # entity path
     t_ns: np.ndarray  # int64 ns, as in the log (a float time axis loses nanoseconds far from 0)
     y: np.ndarray     # one value per instant
@@ -53,6 +54,7 @@ class Series:
 
 @dataclass(frozen=True)
 class Event:
+    """A check event on the timeline (first violation, worst point, the run's end)."""
     t: float         # s
     level: str       # rerun TextLog level: ERROR, WARN, INFO, DEBUG
     text: str
@@ -60,12 +62,15 @@ class Event:
 
 @dataclass
 class Content:
+    """Everything `mocosim view` shows, as data: series, events, the signal views and the parameter
+    views."""
     series: list[Series] = field(default_factory=list)
     events: list[Event] = field(default_factory=list)
     views: list[tuple[str, list[str]]] = field(default_factory=list)            # signals
     parameter_views: list[tuple[str, list[str]]] = field(default_factory=list)  # adaptive estimates
 
     def add(self, path, t_ns, y, name, colour):
+        """Add a series."""
         self.series.append(Series(path, np.asarray(t_ns, dtype=np.int64), np.asarray(y, float), name, colour))
         return path
 

@@ -1,7 +1,7 @@
 # Where the chapter's claims stop holding: computed torque and PD + gravity on the panda,
 # actuator latency 0 to 20 ms against the closed-loop bandwidth omega. The report's stability
 # map draws the delay margin predicted for the linearised loop (a double integrator under PD
-# with a delay and a zero-order hold, pipeline/margins.py) next to what the runs did.
+# with a delay and a zero-order hold, pipeline/validation/margins.py) next to what the runs did.
 #   .venv/bin/mocosim batch scenarios/batch_latency_sweep.yaml -j 2
 name: batch_latency_sweep
 bases: [panda_computed_torque.yaml, panda_pd_gravity_tuned.yaml]

@@ -2,8 +2,8 @@
 __init__.py, controllers/, fmus/ and pipeline/ (copies, __pycache__ left out; a file is copied
 only when it changed, so its modification time stays and mutmut's incremental runs keep their
 results). Tools that find modules by walking folders need it: import-linter (`make test`) and
-mutmut (`make mutate`), whose mutant names come from file paths (mocosim/pipeline/master.py ->
-mocosim.pipeline.master, the name the modules are imported under).
+mutmut (`make mutate`), whose mutant names come from file paths (mocosim/pipeline/cosim/master.py ->
+mocosim.pipeline.cosim.master, the name the modules are imported under).
 
     python scripts/layout.py DEST            the package only
     python scripts/layout.py DEST --mutation the package, the tests and what they read, and a
@@ -49,9 +49,20 @@ def build(dest: Path, mutation: bool = False) -> None:
             kept |= _sync(ROOT / name, dest / name)
         kept.add(dest / "pyproject.toml")
         (dest / "pyproject.toml").write_text(mutation_config((ROOT / "pyproject.toml").read_text()))
+        (dest / "COMMIT").write_text(_commit() + "\n")  # what the report measures
     for f in list((dest / "mocosim").rglob("*")):  # a module removed from the repository goes here too
         if f.is_file() and f not in kept and "__pycache__" not in f.parts:
             f.unlink()
+
+
+def _commit() -> str:
+    """The repository's commit, with "+changes" when the working tree differs from it."""
+    import subprocess
+
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    head = git("rev-parse", "--short", "HEAD") or "unknown"
+    return head + ("+changes" if git("status", "--porcelain", "--untracked-files=no") else "")
 
 
 def mutation_config(pyproject: str) -> str:

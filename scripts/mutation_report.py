@@ -176,8 +176,11 @@ def main():
            "Produced by `make mutate` (mutmut over the modules in `pyproject.toml` `[tool.mutmut]`, with the tests",
            "listed there, in the installed layout `build/mutation`), then `python scripts/mutation_report.py",
            "build/mutation > docs/mutation.md`. The score is the share of the checked, non-equivalent mutants",
-           "that a test kills (a mutant that makes the tests hang past mutmut's timeout counts as killed).", "",
-           "| module | mutants | killed | timeout | survived | equivalent | not checked | score |",
+           "that a test kills (a mutant that makes the tests hang past mutmut's timeout counts as killed).", ""]
+    commits = sorted({(d / "COMMIT").read_text().strip() for d in dirs if (d / "COMMIT").is_file()})
+    if commits:
+        out += [f"Measured on commit {', '.join(commits)} (the code mutated and the tests run against it).", ""]
+    out += ["| module | mutants | killed | timeout | survived | equivalent | not checked | score |",
            "|---|---|---|---|---|---|---|---|"]
     equivalent = {}
     diffs = {name: diff_of(results[name][1], results[name][2]) for name in survivors}

@@ -18,7 +18,7 @@ def cache(tmp_path_factory):
 def recorded_log(tmp_path_factory, cache, scenario: str, sets: list[str]) -> Path:
     """The log of a shipped scenario with overrides, run to completion in a fresh folder."""
     from mocosim.pipeline.run import run_scenario
-    from mocosim.pipeline.scenario import Scenario
+    from mocosim.pipeline.scenario.expand import Scenario
 
     out = tmp_path_factory.mktemp(Path(scenario).stem)
     log, res = run_scenario(Scenario.load(HERE.parent / "scenarios" / scenario, sets), out, cache_dir=cache)

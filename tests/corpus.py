@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import copy
 
-from mocosim.pipeline.scenario import set_dotted
+from mocosim.pipeline.scenario.load import set_dotted
 
 REGULATE = {"kind": "constant", "q_goal": [0.3, 0.5]}
 TRACK = {"kind": "sines", "amplitude": [[0.3, 0.4], [0, 0], [0, 0]], "omega": 3.0}

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 import yaml
 
-from mocosim.pipeline.batch import run_batch
+from mocosim.pipeline.batch.batch import run_batch
 from mocosim.pipeline.errors import UserError
-from mocosim.pipeline.logreader import read_log
-from mocosim.pipeline.sweep import expand, run_id
+from mocosim.pipeline.log.logreader import read_log
+from mocosim.pipeline.batch.sweep import expand, run_id
 
 ROOT = Path(__file__).resolve().parent.parent
 PD = str(ROOT / "scenarios" / "panda_pd_gravity_tuned.yaml")
@@ -165,7 +165,7 @@ def test_ctrl_c_keeps_finished_logs_and_the_summary_and_resume_finishes(tmp_path
 def test_one_figure_per_quantity_in_the_csv_the_json_the_report_and_the_check(tmp_path, cache):
     """summary.csv, the run's JSON summary, `validate --json` and the check itself give the same
     worst V increase and the same max error after half the run, for the same log."""
-    from mocosim.pipeline.validate import to_json, validate_log
+    from mocosim.pipeline.validation.validate import to_json, validate_log
 
     p = _batch(tmp_path, {"base": PD, "set": {"duration": 0.3, "checks": {"converges": False}},
                           "sweep": {"grid": {"latency.actuator": ["0ms", "4.5ms"]}}})
@@ -188,8 +188,8 @@ def test_one_figure_per_quantity_in_the_csv_the_json_the_report_and_the_check(tm
 
 
 def test_stability_map_margin_uses_the_bases_own_xi_and_period(tmp_path):
-    from mocosim.pipeline.report import _ct_loop
-    from mocosim.pipeline.sweep import Job
+    from mocosim.pipeline.batch.report import _ct_loop
+    from mocosim.pipeline.batch.sweep import Job
 
     ct = Path(ROOT / "scenarios" / "panda_computed_torque.yaml")
     assert _ct_loop([Job("a", ct, {}, {"controller.xi": 0.7, "period": "2ms", "duration": 2})], ct.name) == (0.7, 2e-3)
@@ -197,8 +197,8 @@ def test_stability_map_margin_uses_the_bases_own_xi_and_period(tmp_path):
 
 
 def test_sweep_claims_hold_fail_and_name_what_broke_them():
-    from mocosim.pipeline.report import sweep_claims
-    from mocosim.pipeline.sweep import BatchFile
+    from mocosim.pipeline.batch.report import sweep_claims
+    from mocosim.pipeline.batch.sweep import BatchFile
 
     b = BatchFile.model_validate({"claims": [{"metric": "max_error_after_half", "decreases_with": "controller.omega"}]})
     row = lambda om, v, lat="0ms", status="completed": {"id": f"r{om}{lat}", "base": "x.yaml", "controller.omega": om,
@@ -241,7 +241,7 @@ def test_figure_axes_carry_units_and_a_scale_that_shows_small_values():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mocosim.pipeline.report import _scale, axis_label
+    from mocosim.pipeline.batch.report import _scale, axis_label
 
     table = [{"latency.actuator": "2ms", "controller.omega": 10, "period": "1ms"}]
     assert axis_label(table, "latency.actuator") == "latency.actuator [ms]"
@@ -263,8 +263,8 @@ def test_report_md_says_why_a_check_failed_and_why_a_run_ended(tmp_path):
     and the reason a run ended early, not only their names."""
     import cmarkgfm
 
-    from mocosim.pipeline.report import write_summary
-    from mocosim.pipeline.sweep import BatchFile, Job
+    from mocosim.pipeline.batch.report import write_summary
+    from mocosim.pipeline.batch.sweep import BatchFile, Job
 
     jobs = [Job("a", Path(PD), {"controller.omega": 10}), Job("b", Path(PD), {"controller.omega": 20})]
     summaries = [{"id": "a", "status": "completed", "passed": False, "checks": {"converges": "fail"},
@@ -287,8 +287,8 @@ def test_every_figure_has_a_title_and_labelled_axes(tmp_path, monkeypatch):
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    from mocosim.pipeline.report import write_summary
-    from mocosim.pipeline.sweep import BatchFile, Job
+    from mocosim.pipeline.batch.report import write_summary
+    from mocosim.pipeline.batch.sweep import BatchFile, Job
 
     saved = {}
 

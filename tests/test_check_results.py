@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from mocosim.pipeline import checks as C
+from mocosim.pipeline.validation import checks as C
 
 
 NAMES = {"exponential_rate": "at the floor", "bounded  ": "is not finite", "lyapunov_nonincreasing": "worst increase", "vdot_bound": "integral of V_dot", "converges": "max |e| after",

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from mocosim.pipeline import checks as C
+from mocosim.pipeline.validation import checks as C
 
 t = np.linspace(0.0, 2.0, 2001)
 

@@ -1,4 +1,4 @@
-"""The conditions the validator checks before judging a chapter claim (pipeline/validate.py,
+"""The conditions the validator checks before judging a chapter claim (pipeline/validation/validate.py,
 `conditions`), law by law: exactly the gains each law's claims need positive, each one broken
 by hand in a log's parameters, the [14.56] gravity condition at its edge, the adapted entries of
 gamma only."""
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from corpus import LAW_CASES, LAW_OF, scenario_doc
-from mocosim.pipeline import validate as V
+from mocosim.pipeline.validation import validate as V
 from mocosim.pipeline.run import run_scenario
-from mocosim.pipeline.scenario import Scenario
+from mocosim.pipeline.scenario.expand import Scenario
 
 # law -> the gains its chapter claims need positive (written here from the chapter)
 POSITIVE = {

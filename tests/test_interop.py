@@ -12,10 +12,10 @@ from click.testing import CliRunner
 import units
 from mocosim.fmus.slave import build_block_fmu
 from mocosim.pipeline.cli import main
-from mocosim.pipeline.fmi import validate
-from mocosim.pipeline.logreader import read_log
-from mocosim.pipeline.master import Master, exit_code
-from mocosim.pipeline.system import Connection, System, Unit
+from mocosim.pipeline.cosim.fmi import validate
+from mocosim.pipeline.log.logreader import read_log
+from mocosim.pipeline.cosim.master import Master, exit_code
+from mocosim.pipeline.cosim.system import Connection, System, Unit
 from test_master import MS, Trace
 
 HERE = Path(__file__).resolve().parent / "cfmu"
@@ -120,7 +120,7 @@ def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt):
     subprocess.run([sys.executable, str(Path(__file__).parent / "libcosim_runner.py"), str(out), cfg, str(MS), "200",
                     *refs], check=True, capture_output=True, timeout=300)
     theirs = np.array(json.loads(out.read_text())["values"])
-    from mocosim.pipeline.scenario import Scenario
+    from mocosim.pipeline.scenario.expand import Scenario
 
     sc = Scenario.load(scen, ["duration=0.2", "coupling=jacobi"])
     trace = Trace()
@@ -188,7 +188,7 @@ def test_the_fmi2_double_is_as_strict_as_the_standard(c_fmu, cache):
     import dataclasses
 
     from mocosim.pipeline.errors import RunError
-    from mocosim.pipeline.fmi import FmuInstance, extract_cached, read_description
+    from mocosim.pipeline.cosim.fmi import FmuInstance, extract_cached, read_description
 
     ours = read_description(c_fmu)
     where = extract_cached(ours, cache)
@@ -214,7 +214,7 @@ def test_the_fmi3_double_is_as_strict_as_the_standard(c_fmu3, cache, tmp_path):
     from fmpy.fmi3 import FMU3Slave
 
     from mocosim.pipeline.errors import RunError
-    from mocosim.pipeline.fmi import FmuInstance, extract_cached, read_description
+    from mocosim.pipeline.cosim.fmi import FmuInstance, extract_cached, read_description
 
     d = tmp_path / "x"
     desc = fmpy.read_model_description(str(c_fmu3))

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from mocosim.pipeline import margins as M
+from mocosim.pipeline.validation import margins as M
 
 
 def radius(kp, kd, h, delay):

@@ -5,8 +5,8 @@ import pytest
 import units
 from mocosim.fmus.slave import build_block_fmu
 from mocosim.pipeline.errors import UserError
-from mocosim.pipeline.master import Master, Observer
-from mocosim.pipeline.system import Connection, System, Unit
+from mocosim.pipeline.cosim.master import Master, Observer
+from mocosim.pipeline.cosim.system import Connection, System, Unit
 
 MS = 1_000_000
 
@@ -192,7 +192,7 @@ def test_a_fault_ends_the_run_early_and_keeps_the_outputs(cache, mode, what, t_e
 
 
 def test_delay_margin_formula_against_the_exact_sampled_loop():
-    from mocosim.pipeline.margins import delay_margin_omega, sampled_stable
+    from mocosim.pipeline.validation.margins import delay_margin_omega, sampled_stable
 
     h = 1e-3
     for omega in (20.0, 50.0, 100.0):
@@ -233,7 +233,7 @@ def test_checkpoint_and_resume_continue_bit_identically(tmp_path, cache, scenari
     integrators, parameter estimates, the differentiator) plus the connections' queues."""
     from pathlib import Path as P
 
-    from mocosim.pipeline.scenario import Scenario
+    from mocosim.pipeline.scenario.expand import Scenario
 
     sc = Scenario.load(P(__file__).resolve().parent.parent / "scenarios" / scenario,
                        ["duration=0.6", "latency.actuator=1.5ms"] + sets)
@@ -258,7 +258,7 @@ def test_a_checkpoint_of_another_scenario_is_refused_by_key(tmp_path, cache):
     import json
     from pathlib import Path as P
 
-    from mocosim.pipeline.scenario import Scenario
+    from mocosim.pipeline.scenario.expand import Scenario
 
     path = P(__file__).resolve().parent.parent / "scenarios" / "planar2_adaptive_slotine_li.yaml"
     system = Scenario.load(path, ["duration=0.05", "latency.actuator=2ms"]).to_system(cache)
@@ -277,7 +277,7 @@ def test_exit_codes_by_the_shell_convention():
     """0 completed, 1 ended early, 128 + n for a run a signal n interrupted (Ctrl-C when none is named)."""
     import signal
 
-    from mocosim.pipeline.master import RunResult, exit_code
+    from mocosim.pipeline.cosim.master import RunResult, exit_code
 
     assert exit_code(RunResult("completed", 0, 0)) == 0
     assert exit_code(RunResult("ended_early", 0, 0, reason="diverged")) == 1
@@ -294,7 +294,7 @@ def test_a_checkpoint_whose_contents_do_not_fit_is_refused_before_anything_is_re
     import json
     from pathlib import Path as P
 
-    from mocosim.pipeline.scenario import Scenario
+    from mocosim.pipeline.scenario.expand import Scenario
 
     path = P(__file__).resolve().parent.parent / "scenarios" / "planar2_adaptive_slotine_li.yaml"
     system = Scenario.load(path, ["duration=0.05", "latency.actuator=2.5ms", "latency.initial=first"]).to_system(cache)
@@ -335,7 +335,7 @@ def test_the_resume_step_is_checked_at_its_edges(tmp_path, cache):
     import json
     from pathlib import Path as P
 
-    from mocosim.pipeline.scenario import Scenario
+    from mocosim.pipeline.scenario.expand import Scenario
 
     path = P(__file__).resolve().parent.parent / "scenarios" / "planar2_adaptive_slotine_li.yaml"
     system = Scenario.load(path, ["duration=0.05"]).to_system(cache)

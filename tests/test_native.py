@@ -4,9 +4,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocosim.pipeline.fmi import validate
-from mocosim.pipeline.master import Master
-from mocosim.pipeline.scenario import Scenario, load_document
+from mocosim.pipeline.cosim.fmi import validate
+from mocosim.pipeline.cosim.master import Master
+from mocosim.pipeline.scenario.expand import Scenario
+from mocosim.pipeline.scenario.load import load_document
 from test_master import Trace
 
 SCEN = Path(__file__).resolve().parent.parent / "scenarios"
@@ -137,7 +138,7 @@ def test_a_law_without_a_native_implementation_falls_back_with_a_notice(native_o
 
 
 def test_native_block_fmus_are_valid_and_declare_their_dependencies(native_ok, cache):
-    from mocosim.pipeline.fmi import read_description
+    from mocosim.pipeline.cosim.fmi import read_description
 
     sc = Scenario.load(SCEN / "panda_computed_torque.yaml", NATIVE_ALL)
     units = sc.to_system(cache).units
@@ -204,9 +205,9 @@ def test_a_native_build_says_what_it_builds_and_how_long_it_took(tmp_path, capsy
 
 
 def test_the_log_and_info_say_which_backend_each_unit_ran_with(native_ok, cache, tmp_path):
-    from mocosim.pipeline import log_contract as LC
+    from mocosim.pipeline.log import log_contract as LC
     from mocosim.pipeline.inspect_log import describe
-    from mocosim.pipeline.logreader import read_log
+    from mocosim.pipeline.log.logreader import read_log
     from mocosim.pipeline.run import run_scenario
 
     sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["duration=0.01", "plant.backend=native"])

@@ -6,9 +6,9 @@ from pathlib import Path
 import pytest
 
 from mocosim.pipeline.errors import UserError
-from mocosim.pipeline.fmi import FmuDescription, Variable
-from mocosim.pipeline.plan import element_connections, start_values
-from mocosim.pipeline.system import Connection, Unit
+from mocosim.pipeline.cosim.fmi import FmuDescription, Variable
+from mocosim.pipeline.cosim.plan import element_connections, start_values
+from mocosim.pipeline.cosim.system import Connection, Unit
 
 
 def _desc(*variables) -> FmuDescription:
@@ -71,7 +71,7 @@ def test_the_instants_order_from_descriptions_alone():
     """plant (y: no feedthrough) -> law (tau depends on u: feedthrough) -> plant, with a recorded
     law output that does not depend on u: one dependency order, segments of one unit's
     consecutive outputs, a link per (segment, receiver, latency, initial)."""
-    from mocosim.pipeline.plan import make_plan
+    from mocosim.pipeline.cosim.plan import make_plan
 
     units = [Unit("plant", Path("x.fmu")), Unit("law", Path("x.fmu"))]
     descs = [_unit_desc({"y": ()}), _unit_desc({"tau": ("u",), "V": ()})]
@@ -101,7 +101,7 @@ def test_the_instants_order_from_descriptions_alone():
 
 
 def test_an_algebraic_loop_is_named_and_a_delay_breaks_it():
-    from mocosim.pipeline.plan import make_plan
+    from mocosim.pipeline.cosim.plan import make_plan
 
     units = [Unit("a", Path("x.fmu")), Unit("b", Path("x.fmu")), Unit("c", Path("x.fmu"))]
     descs = [_unit_desc({"y": ("u",)}), _unit_desc({"y": None}), _unit_desc({"y": ("u",)})]
@@ -115,7 +115,7 @@ def test_an_algebraic_loop_is_named_and_a_delay_breaks_it():
 
 
 def test_guards_become_runs_of_consecutive_slots_with_one_bound():
-    from mocosim.pipeline.plan import guard_runs, make_plan
+    from mocosim.pipeline.cosim.plan import guard_runs, make_plan
 
     units = [Unit("p", Path("x.fmu"))]
     descs = [_unit_desc({"q[1]": (), "q[2]": (), "q[3]": (), "dq[1]": ()})]

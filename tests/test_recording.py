@@ -15,10 +15,10 @@ from mcap_ros2.decoder import DecoderFactory
 
 from mocosim.controllers.model import RobotModel
 from mocosim.pipeline.inspect_log import compare_logs, describe, replay
-from mocosim.pipeline.logreader import read_log
+from mocosim.pipeline.log.logreader import read_log
 from mocosim.pipeline.run import run_scenario
-from mocosim.pipeline.scenario import Scenario
-from mocosim.pipeline.urdf_tf import TfTree
+from mocosim.pipeline.scenario.expand import Scenario
+from mocosim.pipeline.log.urdf_tf import TfTree
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -69,7 +69,7 @@ def test_tf_composes_to_the_pinocchio_end_effector_pose(pd_log):
     tree = TfTree(sc.spec["urdf"], model.joint_names)
     assert np.allclose(tree.world_pose(model.ee_frame, q), model.ee_pose(q), atol=1e-12)
     # the recorder's vectorised transforms equal the tree's, joint by joint
-    from mocosim.pipeline.urdf_tf import MovingFrames, quaternion_xyzw
+    from mocosim.pipeline.log.urdf_tf import MovingFrames, quaternion_xyzw
     p, quat = MovingFrames(tree)(q)
     for k, (parent, child, T) in enumerate(tree.moving_transforms(q)):
         assert np.allclose(p[k], T[:3, 3], atol=1e-12)
@@ -175,7 +175,7 @@ def test_every_recorded_value_is_what_the_master_computed(tmp_path, cache, sets)
 
     sys.path.insert(0, str(Path(__file__).parent))
     from test_master import Trace
-    from mocosim.pipeline.urdf_tf import MovingFrames, quaternion_xyzw
+    from mocosim.pipeline.log.urdf_tf import MovingFrames, quaternion_xyzw
 
     sc = Scenario.load(ROOT / "scenarios/panda_computed_torque.yaml", ["duration=0.7"] + sets)
     trace = Trace()
@@ -301,7 +301,7 @@ def test_a_corrupt_chunk_is_detected_and_what_precedes_it_kept(tmp_path, cache):
 
 
 def test_moving_frames_equal_the_tree_for_revolute_and_prismatic_joints():
-    from mocosim.pipeline.urdf_tf import MovingFrames, quaternion_xyzw
+    from mocosim.pipeline.log.urdf_tf import MovingFrames, quaternion_xyzw
 
     urdf = """<robot name="rp">
       <link name="base"/><link name="a"/><link name="b"/>
@@ -325,10 +325,10 @@ def test_moving_frames_equal_the_tree_for_revolute_and_prismatic_joints():
 
 def test_a_log_holds_exactly_what_the_log_contract_names(tmp_path, cache):
     """Every channel, metadata record and attachment of a log is one the contract
-    (pipeline/log_contract.py) names: the readers find what the recorder wrote."""
+    (pipeline/log/log_contract.py) names: the readers find what the recorder wrote."""
     import re
 
-    from mocosim.pipeline import log_contract as LC
+    from mocosim.pipeline.log import log_contract as LC
 
     sc = Scenario.load(ROOT / "scenarios/planar2_adaptive_computed_torque.yaml", ["duration=0.02"])
     path, _ = run_scenario(sc, tmp_path, cache_dir=cache)
@@ -353,7 +353,7 @@ def test_a_log_holds_exactly_what_the_log_contract_names(tmp_path, cache):
 def test_every_view_of_the_blueprint_shows_entities_the_recording_has(tmp_path, cache, scenario):
     """Read back with rerun's own reader: each pattern of each time-series view matches at least
     one entity of the .rrd (no view asks for a path nobody logs)."""
-    from mocosim.pipeline.validate import validate_log
+    from mocosim.pipeline.validation.validate import validate_log
     from mocosim.pipeline.view import rrd_entities, series_views, view
 
     sc = Scenario.load(ROOT / "scenarios" / scenario, ["duration=0.2"])

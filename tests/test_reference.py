@@ -2,7 +2,7 @@
 from pathlib import Path
 
 from mocosim.pipeline.reference import blocks, main, scenario_keys
-from mocosim.pipeline.scenario import Generic, HighLevel
+from mocosim.pipeline.scenario.schema import Generic, HighLevel
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 

@@ -15,8 +15,8 @@ import units
 from mocosim.fmus.slave import build_block_fmu
 from mocosim.pipeline.cli import main
 from mocosim.pipeline.errors import UserError
-from mocosim.pipeline.logreader import read_log
-from mocosim.pipeline.scenario import Scenario
+from mocosim.pipeline.log.logreader import read_log
+from mocosim.pipeline.scenario.expand import Scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 BASE = yaml.safe_load((ROOT / "scenarios" / "panda_pd_gravity.yaml").read_text())
@@ -275,7 +275,7 @@ def test_faults_end_the_run_keep_the_log_and_fail_validation(tmp_path, cache, mo
 
 
 def test_a_fault_in_one_batch_run_does_not_stop_the_others(tmp_path, cache):
-    from mocosim.pipeline.batch import run_batch
+    from mocosim.pipeline.batch.batch import run_batch
 
     f = tmp_path / "b.yaml"
     f.write_text(yaml.safe_dump({"base": str(ROOT / "scenarios" / "panda_pd_gravity.yaml"),

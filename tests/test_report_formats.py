@@ -6,8 +6,8 @@ import math
 
 import junitparser
 
-from mocosim.pipeline import checks as C
-from mocosim.pipeline.validate import Report, md_cell, table, to_json, to_junit, to_markdown
+from mocosim.pipeline.validation import checks as C
+from mocosim.pipeline.validation.validate import Report, md_cell, table, to_json, to_junit, to_markdown
 
 
 def _report():

@@ -2,7 +2,7 @@
 import numpy as np
 from mcap_ros2._dynamic import generate_dynamic
 
-from mocosim.pipeline import ros2
+from mocosim.pipeline.log import ros2
 
 
 def _decode(schema_name, data):

@@ -10,11 +10,11 @@ from mocosim.controllers.registry import LAWS, PLANTS
 from mocosim.controllers.robots import robot_spec
 from mocosim.fmus.slave import build_block_fmu
 from mocosim.pipeline.cli import main
-from mocosim.pipeline.fmi import validate
-from mocosim.pipeline.logreader import read_log
+from mocosim.pipeline.cosim.fmi import validate
+from mocosim.pipeline.log.logreader import read_log
 from mocosim.pipeline.reference_loop import run_in_process
 from mocosim.pipeline.run import run_scenario
-from mocosim.pipeline.scenario import Scenario
+from mocosim.pipeline.scenario.expand import Scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SCEN = ROOT / "scenarios"

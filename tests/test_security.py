@@ -15,11 +15,11 @@ import units
 from conftest import recorded_log
 from mocosim.fmus.slave import build_block_fmu
 from mocosim.pipeline.cli import main
-from mocosim.pipeline.logreader import read_log
-from mocosim.pipeline.mcap_writer import McapWriter
+from mocosim.pipeline.log.logreader import read_log
+from mocosim.pipeline.log.mcap_writer import McapWriter
 from mocosim.pipeline.run import run_scenario
-from mocosim.pipeline.scenario import Scenario
-from mocosim.pipeline.urdf_files import confined_urdf, known_roots
+from mocosim.pipeline.scenario.expand import Scenario
+from mocosim.pipeline.log.urdf_files import confined_urdf, known_roots
 
 SCEN = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -216,7 +216,7 @@ def _worker_pids(parent: int) -> list[int]:
 
 
 def test_a_killed_batch_takes_its_workers_and_a_rerun_redoes_exactly_the_incomplete_runs(tmp_path, cache):
-    from mocosim.pipeline.batch import run_batch
+    from mocosim.pipeline.batch.batch import run_batch
 
     p = _batch_file(tmp_path)
     out = tmp_path / "out"
@@ -344,7 +344,7 @@ def test_a_batch_name_cannot_leave_logs(tmp_path, cache, monkeypatch):
 
 
 def test_repeated_random_draws_get_distinct_ids(tmp_path):
-    from mocosim.pipeline.sweep import expand
+    from mocosim.pipeline.batch.sweep import expand
 
     doc = {"base": str(SCEN / "planar2_computed_torque.yaml"),
            "sweep": {"random": {"count": 6, "seed": 1, "params": {"controller.xi": {"choice": [0.7, 1.0]}}}}}

@@ -12,14 +12,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from corpus import LAW_CASES, scenario_doc
-from mocosim.pipeline import checks as C
+from mocosim.pipeline.validation import checks as C
 from mocosim.pipeline.cli import main
 from mocosim.pipeline.errors import UserError
-from mocosim.pipeline.margin import find_margin
-from mocosim.pipeline.margins import sampled_delay_margin, sampled_loop_matrix, sampled_stable
+from mocosim.pipeline.batch.margin import find_margin
+from mocosim.pipeline.validation.margins import sampled_delay_margin, sampled_loop_matrix, sampled_stable
 from mocosim.pipeline.run import run_scenario
-from mocosim.pipeline.scenario import Scenario, set_dotted
-from mocosim.pipeline.validate import WHOLE_RUN, validate_log
+from mocosim.pipeline.scenario.expand import Scenario
+from mocosim.pipeline.scenario.load import set_dotted
+from mocosim.pipeline.validation.validate import WHOLE_RUN, validate_log
 
 SCEN = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -82,7 +83,7 @@ def test_corpus_breaks_every_claim_beyond_its_limits(tmp_path, cache, law, kind)
 def test_adaptive_block_b3_is_passive_and_a_sign_flipped_update_is_not(tmp_path, cache, law):
     """[14.102]: with the chapter's update chi_hat' = F^-1 Phi^T e_r the block B3 is passive; the
     same law with the update's sign flipped (gamma < 0, judged with the chapter's F) is not."""
-    from mocosim.pipeline import validate as V
+    from mocosim.pipeline.validation import validate as V
 
     doc = scenario_doc(law, "holds", duration=2.0)
     doc["controller"]["estimate0"] = 1  # chi_hat(0) = 0: a parameter error to adapt away
@@ -239,7 +240,7 @@ def test_sampled_loop_matrix_is_the_masters_loop():
         for kp, kd in ((400.0, 40.0), (2500.0, 100.0)):
             M = sampled_loop_matrix(kp, kd, 1e-3, d * 1e-3)
             assert (np.max(np.abs(np.linalg.eigvals(M))) < 1.0) == sampled_stable(kp, kd, 1e-3, d)
-    from mocosim.pipeline.margins import delay_margin_omega
+    from mocosim.pipeline.validation.margins import delay_margin_omega
     for w in (10.0, 20.0, 40.0, 80.0):
         assert abs(sampled_delay_margin(w * w, 2 * w, 1e-3) - delay_margin_omega(w, 1.0, 1e-3)) < 1e-4
 
@@ -249,8 +250,8 @@ def test_fractional_latency_double_integrator_matches_the_lifted_matrix(cache):
     sampled_loop_matrix (a second implementation of the same sampled loop)."""
     import units
     from mocosim.fmus.slave import build_block_fmu
-    from mocosim.pipeline.master import Master
-    from mocosim.pipeline.system import Connection, System, Unit
+    from mocosim.pipeline.cosim.master import Master
+    from mocosim.pipeline.cosim.system import Connection, System, Unit
 
     from test_master import MS, Trace
 
@@ -290,7 +291,7 @@ def test_bad_scenarios_are_refused_naming_the_key(tmp_path, sets, key, words):
 def test_shipped_scenarios_and_batches_load():
     from pathlib import Path
 
-    from mocosim.pipeline.sweep import expand
+    from mocosim.pipeline.batch.sweep import expand
     for p in sorted(Path("scenarios").glob("*.yaml")):
         if p.name == "suite.yaml":
             continue
@@ -332,9 +333,9 @@ def test_claims_reference_matches_the_code_and_defaults_are_the_chapters_claims(
     from pathlib import Path
 
     from mocosim.controllers.registry import LAWS
-    from mocosim.pipeline.claims import CHAPTER, provenance, reference
+    from mocosim.pipeline.validation.claims import CHAPTER, provenance, reference
 
-    assert Path("docs/claims.md").read_text() == reference(), "regenerate: python -m mocosim.pipeline.claims > docs/claims.md"
+    assert Path("docs/claims.md").read_text() == reference(), "regenerate: python -m mocosim.pipeline.validation.claims > docs/claims.md"
     for name, cls in LAWS.items():
         # a law's default checks: exactly its chapter claims, plus the model's condition `bounded`
         assert set(cls.claims) - {"bounded"} == set(CHAPTER[name]), name
@@ -352,7 +353,7 @@ def test_reports_label_each_check_with_its_provenance(tmp_path, cache):
     src = {r.check: r.source for r in rep.results}
     assert src["lyapunov_nonincreasing"] == "chapter [14.11]-[14.17]" and src["bounded"] == "condition [14.1]"
     assert src["energy_balance"] == "robot [14.44]-[14.45]" and src["no_overshoot"] == "project expectation"
-    from mocosim.pipeline.validate import to_json
+    from mocosim.pipeline.validation.validate import to_json
     assert json.loads(to_json([rep]))[0]["checks"][0]["provenance"].startswith("chapter")
 
 
@@ -431,7 +432,7 @@ def test_wens_lyapunov_function_needs_its_coriolis_term_and_its_damping_conditio
     run within the a priori tolerance, and V_dot without the Coriolis term does not. With a
     damping too small for the reference (Kd + sym C(q, q_d') or Kd - sym C(q, q') indefinite) the
     claims are not applicable."""
-    from mocosim.pipeline import validate as V
+    from mocosim.pipeline.validation import validate as V
 
     doc = scenario_doc("lyapunov_wen", "holds", duration=1.0)
     doc["controller"]["variant"] = variant
@@ -487,7 +488,7 @@ def test_the_redundant_arms_self_motion_dies_out_only_with_the_null_space_term(t
     """The NOTE under [14.36]: the panda's self motion (I - J^+ J) q_dot, from the validator's
     Moore-Penrose inverse and checked here against the SVD's null-space basis N N^T q_dot, dies
     out after the move with the law's null-space term, and persists without it."""
-    from mocosim.pipeline import validate as V
+    from mocosim.pipeline.validation import validate as V
 
     doc = yaml.safe_load((SCEN / "panda_task_computed_torque.yaml").read_text())
     for key, value in null_space.items():
@@ -508,7 +509,7 @@ def test_the_redundant_arms_self_motion_dies_out_only_with_the_null_space_term(t
 
 
 def test_null_space_motion_is_not_judged_on_a_non_redundant_arm(tmp_path, cache):
-    from mocosim.pipeline import validate as V
+    from mocosim.pipeline.validation import validate as V
 
     doc = scenario_doc("pd_gravity", "holds", duration=0.1)
     doc["checks"] = {"null_space_motion": {}}

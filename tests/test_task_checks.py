@@ -10,9 +10,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mocosim.pipeline import validate as V
+from mocosim.pipeline.validation import validate as V
 from mocosim.pipeline.run import run_scenario
-from mocosim.pipeline.scenario import Scenario
+from mocosim.pipeline.scenario.expand import Scenario
 
 SCEN = Path(__file__).resolve().parent.parent / "scenarios" / "panda_task_computed_torque.yaml"
 OFFSET = ["trajectory.q_start=home", "plant.q0=[0.03, -0.755398, 0.0, -2.326194, 0.0, 1.570796, 0.785398]",

@@ -10,9 +10,9 @@ from mocosim.controllers.adaptive import AdaptiveComputedTorque, lyapunov_P
 from mocosim.controllers.model import RobotModel
 from mocosim.controllers.robots import robot_spec
 from corpus import scenario_doc
-from mocosim.pipeline import validate as V
+from mocosim.pipeline.validation import validate as V
 from mocosim.pipeline.run import run_scenario
-from mocosim.pipeline.scenario import Scenario
+from mocosim.pipeline.scenario.expand import Scenario
 
 
 def _rd(tmp_path, cache, doc):
@@ -43,7 +43,7 @@ def test_lyapunov_budget_by_hand_and_at_its_edge(tmp_path, cache):
     assert lyap[0][0] == pytest.approx(V0, rel=1e-12)
     budget, _ = V._lyapunov_budget({}, rd, lyap[0], str(log), "lyapunov_nonincreasing")
     assert budget == pytest.approx(B, rel=1e-12)
-    from mocosim.pipeline import checks as C
+    from mocosim.pipeline.validation import checks as C
     t = rd.t
     for scale, ok in ((1 - 1e-3, True), (1 + 1e-3, False)):
         Vs = V0 - 1e-3 * t + np.where(t >= 0.25, scale * B, 0.0)  # decreasing, but one jump up by scale * B

@@ -96,7 +96,7 @@ def _foreign_mcap(path: Path, stamps) -> Path:
     no metadata of ours."""
     from mcap.writer import Writer
 
-    from mocosim.pipeline.ros2 import float64_array_template, joint_state_template
+    from mocosim.pipeline.log.ros2 import float64_array_template, joint_state_template
 
     js = joint_state_template(["a", "b"], (True, True, True))
     fa = float64_array_template(None, 1)

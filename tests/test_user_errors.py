@@ -7,7 +7,9 @@ import pytest
 import yaml
 
 from mocosim.pipeline.errors import UserError
-from mocosim.pipeline.scenario import Scenario, _split_override, default_cache_dir, set_dotted
+from mocosim.pipeline.scenario.expand import Scenario
+from mocosim.pipeline.scenario.load import _split_override, set_dotted
+from mocosim.pipeline.cosim.system import default_cache_dir
 
 BASE = yaml.safe_load((Path(__file__).resolve().parent.parent / "scenarios" / "planar2_computed_torque.yaml").read_text())
 GENERIC = {"name": "g", "period": "1ms", "duration": 0.01, "connections": []}
@@ -94,7 +96,8 @@ def test_a_typo_in_a_swept_key_stops_the_batch_before_any_run(tmp_path):
 def test_the_key_of_an_error_is_the_one_the_user_wrote():
     """pydantic's location without its validator tags (wherever they are) and union-member tags,
     and the fields of the model it ends in (for the did-you-mean)."""
-    from mocosim.pipeline.scenario import Generic, HighLevel, Payload, _walk
+    from mocosim.pipeline.scenario.schema import Generic, HighLevel, Payload
+    from mocosim.pipeline.scenario.load import _walk
 
     assert _walk(HighLevel, ("plant", "model", "function-after[f(), int]", "payload", "mass")) == \
         (("plant", "model", "payload", "mass"), [])
@@ -161,7 +164,8 @@ def test_a_list_index_in_a_set_key_is_checked_at_its_edge():
 
 
 def test_a_schema_error_names_the_file():
-    from mocosim.pipeline.scenario import HighLevel, validated
+    from mocosim.pipeline.scenario.schema import HighLevel
+    from mocosim.pipeline.scenario.load import validated
 
     with pytest.raises(UserError) as err:
         validated(HighLevel, {"robot": "planar2", "period": "1ms", "duration": 1}, "s.yaml")

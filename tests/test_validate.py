@@ -8,10 +8,10 @@ import yaml
 from click.testing import CliRunner
 
 from mocosim.pipeline.cli import main
-from mocosim.pipeline.gate import run_suite
+from mocosim.pipeline.batch.gate import run_suite
 from mocosim.pipeline.run import run_scenario
-from mocosim.pipeline.scenario import Scenario
-from mocosim.pipeline.validate import validate_log
+from mocosim.pipeline.scenario.expand import Scenario
+from mocosim.pipeline.validation.validate import validate_log
 
 ROOT = Path(__file__).resolve().parent.parent
 SCEN = ROOT / "scenarios"
@@ -50,7 +50,7 @@ def test_energy_balance_and_skew_symmetry_on_a_real_run(tmp_path, cache):
 
 def test_energy_balance_catches_a_torque_the_plant_did_not_apply(tmp_path, cache):
     """Data built to fail: the same run with its logged torque scaled by 1.02."""
-    from mocosim.pipeline import validate as V
+    from mocosim.pipeline.validation import validate as V
 
     log = _run(tmp_path, cache, "panda_pd_gravity.yaml", "duration=0.5", "checks={energy_balance: {}}")
     assert _verdicts(validate_log(log))["energy_balance"].passed
@@ -148,8 +148,8 @@ def check_gfm_tables(md: str, columns: int):
 
 
 def test_markdown_cells_with_pipes_render_as_one_cell_each():
-    from mocosim.pipeline.checks import CheckResult
-    from mocosim.pipeline.validate import Report, to_markdown
+    from mocosim.pipeline.validation.checks import CheckResult
+    from mocosim.pipeline.validation.validate import Report, to_markdown
 
     rep = Report("r|un", "logs/a|b.mcap", "completed", [CheckResult("vdot_bound", False, 1.5, 0.2,
                  "FAIL: worst |dV - integral of V_dot| = 3 | again\nnew line", unit="J", t_first=0.1)],
@@ -221,7 +221,7 @@ def test_gate_refuses_duplicate_names(tmp_path):
 
 def test_gate_initial_states_are_seeded_within_the_joint_limits(tmp_path):
     from mocosim.controllers.model import RobotModel
-    from mocosim.pipeline.gate import _entries, load_suite
+    from mocosim.pipeline.batch.gate import _entries, load_suite
 
     suite = tmp_path / "suite.yaml"
     suite.write_text(yaml.safe_dump({"runs": [{"scenario": str(SCEN / "panda_pd_gravity.yaml"), "name": "g",

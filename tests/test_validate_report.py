@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from corpus import scenario_doc
-from mocosim.pipeline import validate as V
+from mocosim.pipeline.validation import validate as V
 from mocosim.pipeline.run import run_scenario
-from mocosim.pipeline.scenario import Scenario
+from mocosim.pipeline.scenario.expand import Scenario
 
 
 @pytest.fixture(scope="module")

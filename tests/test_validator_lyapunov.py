@@ -9,9 +9,9 @@ import pytest
 from mocosim.controllers.model import RobotModel
 from mocosim.controllers.robots import robot_spec
 from corpus import LAW_CASES, LAW_OF, scenario_doc
-from mocosim.pipeline import validate as V
+from mocosim.pipeline.validation import validate as V
 from mocosim.pipeline.run import run_scenario
-from mocosim.pipeline.scenario import Scenario
+from mocosim.pipeline.scenario.expand import Scenario
 
 MODEL = RobotModel(robot_spec("planar2"))
 

@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from mocosim.pipeline.logreader import read_log
+from mocosim.pipeline.log.logreader import read_log
 from mocosim.pipeline.run import run_scenario
-from mocosim.pipeline.scenario import Scenario
-from mocosim.pipeline.validate import validate_log
+from mocosim.pipeline.scenario.expand import Scenario
+from mocosim.pipeline.validation.validate import validate_log
 from mocosim.pipeline.view import plant_model, rrd_entities, view
 from mocosim.pipeline.view_content import content, parameter_names
 
@@ -119,7 +119,7 @@ def test_every_series_of_a_view_is_named_and_a_joint_keeps_its_colour(tmp_path, 
 def test_one_kind_of_geometry_and_a_light_recording_with_the_collision_shapes(tmp_path, cache):
     import xml.etree.ElementTree as ET
 
-    from mocosim.pipeline.urdf_files import geometry
+    from mocosim.pipeline.log.urdf_files import geometry
 
     log, report = _run(tmp_path, cache, "panda_pd_gravity.yaml", "duration=0.5")
     urdf = log.attachments["robot.urdf"]

@@ -7,9 +7,10 @@ The controller's inputs are read back from its own outputs: q_seen = q_d - e, dq
 import numpy as np
 import pytest
 
-from mocosim.pipeline.logreader import read_log
+from mocosim.pipeline.log.logreader import read_log
 from mocosim.pipeline.run import run_scenario
-from mocosim.pipeline.scenario import Scenario, set_dotted
+from mocosim.pipeline.scenario.expand import Scenario
+from mocosim.pipeline.scenario.load import set_dotted
 
 MS = 1_000_000
 TRACK = {"kind": "sines", "amplitude": [[0.3, 0.4], [0, 0], [0, 0]], "omega": 3.0, "q_offset": [0.3, 0.5]}
@@ -146,7 +147,7 @@ def test_craigs_law_adapts_with_the_plants_acceleration_delayed_by_the_sensor_la
 def test_expansion_builds_nothing_and_the_builder_says_when_native_falls_back(tmp_path, cache):
     """Scenario.expand is the wiring alone (BlockSources, no FMU built, no output); building is
     fmus/build.py's, and a native unit asked for but missing falls back with one notice."""
-    from mocosim.pipeline.system import BlockSource, build_fmus
+    from mocosim.pipeline.cosim.system import BlockSource, build_fmus
 
     doc = {"name": "wiring", "robot": "planar2", "period": "1ms", "duration": 0.01,
            "controller": {"law": "adaptive_slotine_li", "backend": "native"},

@@ -14,7 +14,7 @@ import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from .errors import UserError
+from ..errors import UserError
 
 _PACKAGE = re.compile(r"package://([A-Za-z0-9_.-]+)/(.+)")
 
@@ -86,4 +86,5 @@ def known_roots() -> list[Path]:
 
 
 def package_path(roots: list[Path]) -> str:
+    """The roots as a search path (os.pathsep-separated), as ROS_PACKAGE_PATH takes it."""
     return os.pathsep.join(str(r) for r in roots)

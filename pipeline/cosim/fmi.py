@@ -21,11 +21,12 @@ import fmpy
 from fmpy import fmi2, fmi3
 from fmpy.fmi1 import FMICallException
 
-from .errors import RunError, StopRequested, UserError
+from ..errors import RunError, StopRequested, UserError
 
 
 @dataclass(frozen=True)
 class Variable:
+    """One variable of a modelDescription (an element of an FMI 3 array is one each)."""
     name: str
     vr: int
     type: str            # Real | Float64 | Integer | Int32 | Boolean | String ...
@@ -39,6 +40,8 @@ class Variable:
 
 @dataclass
 class FmuDescription:
+    """What the master needs of a modelDescription: version, identifiers, capabilities, variables by
+    name."""
     path: Path
     fmi_version: str
     model_identifier: str
@@ -49,10 +52,12 @@ class FmuDescription:
     sha256: str = ""
 
     def of(self, causality: str) -> list[Variable]:
+        """The variables of a causality, in value-reference order."""
         return [v for v in self.variables.values() if v.causality == causality]
 
 
 def file_sha256(path: Path) -> str:
+    """The file's SHA-256, hex."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):

@@ -146,6 +146,7 @@ def float64_array_template(labels: list[str] | None, n: int) -> Template:
 
 
 def string_message(text: str) -> bytes:
+    """A std_msgs/msg/String message, CDR-encoded."""
     w = CdrWriter()
     w.string(text)
     return bytes(w.buf)

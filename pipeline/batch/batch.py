@@ -20,13 +20,14 @@ import traceback
 from collections import deque
 from pathlib import Path
 
-from .errors import MocosimError, UserError
+from ..errors import MocosimError, UserError
 from .sweep import Job, expand
 
 DONE = ("completed", "ended_early")
 
 
 def summarize(job: Job, report, result=None) -> dict:
+    """A run's summary row (what summary.csv and report.md are made of)."""
     row = {"id": job.id, "base": job.base.name, "swept": {k: _plain(v) for k, v in job.swept.items()},
            "status": report.status, "passed": report.passed,
            "checks": {r.check: r.verdict for r in report.results},
@@ -45,9 +46,9 @@ def _plain(v):
 
 def run_job(job: Job, out_dir: Path, cache_dir: Path | None = None) -> dict:
     """Run, record, validate one job into out_dir; return its summary (also written as JSON)."""
-    from .run import run_scenario
-    from .scenario import Scenario
-    from .validate import validate_log
+    from ..run import run_scenario
+    from ..scenario.expand import Scenario
+    from ..validation.validate import validate_log
 
     out_dir = Path(out_dir)
     part = out_dir / f"{job.id}.mcap.part"
@@ -106,6 +107,7 @@ def _child(job: Job, out_dir: str, cache_dir: str | None, parent: int | None = N
 
 
 def load_summary(out_dir: Path, job_id: str) -> dict | None:
+    """The summary a finished run of the batch left in out_dir (None: not there or not readable)."""
     p = Path(out_dir) / f"{job_id}.json"
     try:
         return json.loads(p.read_text())
@@ -114,6 +116,7 @@ def load_summary(out_dir: Path, job_id: str) -> dict | None:
 
 
 def is_done(out_dir: Path, job: Job) -> bool:
+    """Whether the job finished (completed or ended) and its log is there: a re-run skips it."""
     s = load_summary(out_dir, job.id)
     return bool(s) and s.get("status") in DONE and (Path(out_dir) / f"{job.id}.mcap").is_file()
 

@@ -14,6 +14,7 @@ import numpy as np
 
 
 def rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
+    """The rotation of URDF roll-pitch-yaw angles, R = Rz(y) Ry(p) Rx(r)."""
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
     return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
                      [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
@@ -21,6 +22,7 @@ def rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
 
 
 def axis_angle(a: np.ndarray, th: float) -> np.ndarray:
+    """The rotation by th about axis a (Rodrigues)."""
     a = a / np.linalg.norm(a)
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
     return np.eye(3) + math.sin(th) * K + (1 - math.cos(th)) * K @ K
@@ -45,6 +47,7 @@ def quaternion_xyzw(R: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class UrdfJoint:
+    """One URDF joint: type, parent and child links, origin and axis."""
     name: str
     type: str
     parent: str
@@ -54,6 +57,7 @@ class UrdfJoint:
 
 
 def parse_joints(urdf: str) -> list[UrdfJoint]:
+    """The joints of a URDF document, in document order."""
     root = ET.fromstring(urdf)
     out = []
     for j in root.findall("joint"):
@@ -81,6 +85,7 @@ class TfTree:
 
     @staticmethod
     def transform(j: UrdfJoint, q: float) -> np.ndarray:
+        """The parent -> child transform of joint j at position q (4x4)."""
         M = np.eye(4)
         if j.type in ("revolute", "continuous"):
             M[:3, :3] = axis_angle(j.axis, q)
@@ -89,9 +94,11 @@ class TfTree:
         return j.origin @ M
 
     def static_transforms(self):
+        """(parent, child, transform) of every fixed joint."""
         return [(j.parent, j.child, j.origin) for j in self.static]
 
     def moving_transforms(self, q):
+        """(parent, child, transform) of every moving joint at the joint positions q."""
         return [(j.parent, j.child, self.transform(j, float(q[k]))) for j, k in self.moving]
 
     def world_pose(self, link: str, q) -> np.ndarray:

@@ -1,6 +1,6 @@
 """`mocosim margin`: where a claim stops holding, found by bisection over one scalar scenario key
 (a latency, a gain, the period, a payload mass), with the analytic prediction beside it where
-one exists (computed torque against its delay: pipeline/margins.py)."""
+one exists (computed torque against its delay: pipeline/validation/margins.py)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -8,21 +8,24 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UserError
-from .run import run_scenario, safe_name
-from .scenario import Scenario, parse_duration
-from .validate import known_check, validate_log
+from ..errors import UserError
+from ..run import run_scenario, safe_name
+from ..scenario.expand import Scenario
+from ..scenario.schema import parse_duration
+from ..validation.validate import known_check, validate_log
 
 CT_LAWS = ("computed_torque", "computed_torque_predictive")
 
 
 def is_duration_key(key: str) -> bool:
+    """Whether a scenario key is a duration (latency, period, duration, velocity_filter)."""
     return key.split(".")[0] in ("latency", "period", "duration") or key.endswith(".period") \
         or key.endswith(".latency") or key.endswith("velocity_filter")
 
 
 @dataclass
 class Probe:
+    """One run of the bisection: the value tried, the verdict, its log."""
     value: float          # ns for durations, else as given
     verdict: str
     log: Path
@@ -31,6 +34,8 @@ class Probe:
 
 @dataclass
 class MarginResult:
+    """Where a claim stops holding along one key: the last value it held at, the first it failed at,
+    every probe."""
     key: str
     claim: str
     duration_key: bool
@@ -44,10 +49,12 @@ class MarginResult:
     flipped: bool = True
 
     def fmt(self, v: float) -> str:
+        """A value of the key as text (durations in ms)."""
         return f"{v / 1e6:.4g} ms" if self.duration_key else f"{v:.6g}"
 
     @property
     def boundary(self) -> float:
+        """The middle of the last bracket [lo, hi]."""
         return 0.5 * (self.lo + self.hi)
 
 
@@ -66,7 +73,7 @@ def _setting(value: float, duration: bool):
 def predicted_margin(sc: Scenario, key: str) -> tuple[float | None, str]:
     """computed torque with an exact model and a delay on its loop: the sampled loop's margin
     (margins.sampled_delay_margin) for the slowest-margin joint, minus the other latency."""
-    from .margins import sampled_delay_margin
+    from ..validation.margins import sampled_delay_margin
 
     if sc.generic or sc.law not in CT_LAWS or key not in ("latency.actuator", "latency.sensor"):
         return None, ""
@@ -85,6 +92,8 @@ def predicted_margin(sc: Scenario, key: str) -> tuple[float | None, str]:
 
 def find_margin(scenario: Path, key: str, claim: str, lo, hi, resolution, overrides: list[str] | None = None,
                 out_dir: Path = Path("logs/margin"), cache_dir: Path | None = None, progress=None) -> MarginResult:
+    """Bisect one scalar scenario key over [lo, hi] to `resolution` for the value at which `claim`
+    stops holding."""
     known_check(claim, key="--claim")
     dur = is_duration_key(key)
     base = Scenario.load(scenario, list(overrides or []))  # the scenario must be valid as given

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import UserError, did_you_mean, excerpt
+from ..errors import UserError, did_you_mean, excerpt
 from .fmi import FmuDescription
 
 REAL_TYPES = ("Real", "Float64")
@@ -144,6 +144,7 @@ class Plan:
 
     @property
     def n_outputs(self) -> int:
+        """The size of the outputs array."""
         return self.output_slices[-1][1] if self.output_slices else 0
 
     def slot(self, unit: int, name: str) -> int | None:

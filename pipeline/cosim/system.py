@@ -1,15 +1,18 @@
 """The generic form of a co-simulation: units (FMU + values), connections, periods, in ns.
 
 A scenario's high-level form expands into this; users may also write it directly to bring
-their own FMUs (see pipeline/scenario.py).
+their own FMUs (see pipeline/scenario/).
 """
 from __future__ import annotations
 
+import os
 import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+
+from ..errors import UserError
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,8 @@ class Connection:
 
 @dataclass(frozen=True)
 class System:
+    """A co-simulation: base period and duration [ns], units, connections, extra outputs to record,
+    the coupling."""
     period_ns: int
     duration_ns: int
     units: tuple[Unit, ...]
@@ -79,3 +84,16 @@ def build_fmus(system: System, cache_dir: Path, notify=None) -> System:
             u = replace(u, fmu=path, values=fmu_values(values) if values is not None else u.values)
         units.append(u)
     return replace(system, units=tuple(units))
+
+
+def default_cache_dir() -> Path:
+    """The FMU cache: $MOCOSIM_CACHE, else ~/.cache/mocosim; a folder mocosim can write (else a
+    UserError naming MOCOSIM_CACHE)."""
+    path = Path(os.environ.get("MOCOSIM_CACHE", Path.home() / ".cache" / "mocosim"))
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot use {path} as the FMU cache ({exc.strerror or exc})", key="MOCOSIM_CACHE") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise UserError(f"the FMU cache {path} is not writable", key="MOCOSIM_CACHE")
+    return path

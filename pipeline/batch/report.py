@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scenario import parse_duration
+from ..scenario.schema import parse_duration
 
 METRICS = ("max_error_after_half", "worst_V_increase", "rms_torque", "wall_s")
 
@@ -28,6 +28,8 @@ def _num(v):
 
 
 def rows(jobs, summaries) -> tuple[list[str], list[dict]]:
+    """The summary table of a batch: its header and a row per run (swept values, status, verdicts,
+    metrics)."""
     by_id = {s["id"]: s for s in summaries}
     keys = list(dict.fromkeys(k for j in jobs for k in j.swept))
     checks = sorted({c for s in summaries for c in s.get("checks", {})})
@@ -53,6 +55,7 @@ def rows(jobs, summaries) -> tuple[list[str], list[dict]]:
 
 
 def write_summary(batch, jobs, summaries, out_dir: Path) -> tuple[Path, Path]:
+    """out_dir/summary.csv and out_dir/report.md (with figures), written atomically; their paths."""
     out_dir = Path(out_dir)
     header, table = rows(jobs, summaries)
     csv_path = out_dir / "summary.csv"
@@ -71,7 +74,7 @@ def write_summary(batch, jobs, summaries, out_dir: Path) -> tuple[Path, Path]:
         md += _figures(batch, jobs, table, out_dir)
     except Exception as exc:  # a figure must never lose the summary
         md += [f"(figures skipped: {type(exc).__name__}: {exc})", ""]
-    from .validate import md_cell
+    from ..validation.validate import md_cell
 
     md += ["| run | status | passed | failing checks (why) | run end |", "|---|---|---|---|---|"]
     for r in table:
@@ -133,7 +136,7 @@ def sweep_claims(batch, table) -> list[tuple[str, bool, str]]:
 def _ct_loop(jobs, base_name: str):
     """(xi, period [s]) when the base runs a computed-torque law with one xi, else None: the
     only loop whose delay margin margins.py predicts."""
-    from .scenario import Scenario
+    from ..scenario.expand import Scenario
 
     job = next((j for j in jobs if j.base.name == base_name), None)
     if job is None:
@@ -183,7 +186,7 @@ def _figures(batch, jobs, table, out_dir: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .margins import sampled_delay_margin
+    from ..validation.margins import sampled_delay_margin
 
     md = []
     keys = list(dict.fromkeys(k for j in jobs for k in j.swept))

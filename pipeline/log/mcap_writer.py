@@ -86,6 +86,7 @@ class McapWriter:
 
     # ---- registration (records go into the current chunk, as the spec allows) ---------
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        """A schema record; its id."""
         sid = len(self.schemas) + 1
         body = struct.pack("<H", sid) + _str(name) + _str(encoding) + struct.pack("<I", len(data)) + data
         self.schemas[sid] = _record(OP_SCHEMA, body)
@@ -94,6 +95,7 @@ class McapWriter:
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int,
                          metadata: dict[str, str] | None = None) -> int:
+        """A channel record of a topic with a message encoding and a schema; its id."""
         cid = len(self.channels)
         body = struct.pack("<HH", cid, schema_id) + _str(topic) + _str(message_encoding) + _map(metadata or {})
         self.channels[cid] = _record(OP_CHANNEL, body)
@@ -104,6 +106,7 @@ class McapWriter:
     # ---- the hot path ------------------------------------------------------------------
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int | None = None,
                     sequence: int = 0):
+        """One message into the current chunk (a new chunk when it is full)."""
         header = _MSG.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time,
                            log_time if publish_time is None else publish_time)
         self.add_record(channel_id, log_time, header + data)
@@ -204,6 +207,7 @@ class McapWriter:
 
     # ---- attachments, metadata, the end ---------------------------------------------
     def add_attachment(self, log_time: int, create_time: int, name: str, media_type: str, data: bytes):
+        """An attachment record (with its CRC)."""
         self._flush_chunk()
         head = struct.pack("<QQ", log_time, create_time) + _str(name) + _str(media_type)
         body = head + struct.pack("<Q", len(data)) + data
@@ -216,6 +220,7 @@ class McapWriter:
                                                + _str(name) + _str(media_type)))
 
     def add_metadata(self, name: str, data: dict[str, str]):
+        """A metadata record: a name and string pairs."""
         self._flush_chunk()
         offset = self.pos
         rec = _record(OP_METADATA, _str(name) + _map({k: str(v) for k, v in data.items()}))
@@ -223,6 +228,7 @@ class McapWriter:
         self.metadata_indexes.append(_record(OP_METADATA_INDEX, struct.pack("<QQ", offset, len(rec)) + _str(name)))
 
     def finish(self):
+        """The last chunk, the summary section and the footer: the file is complete."""
         self._flush_chunk()
         self._write(_record(OP_DATA_END, struct.pack("<I", 0)))
         summary_start = self.pos

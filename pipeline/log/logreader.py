@@ -19,7 +19,7 @@ from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata
 from mcap.stream_reader import CRCValidationError, StreamReader
 
 from . import log_contract as LC
-from .errors import UserError
+from ..errors import UserError
 
 
 class _Cdr:
@@ -84,11 +84,14 @@ class Signal:
 
     @property
     def t(self) -> np.ndarray:
+        """The sample times [s]."""
         return self.t_ns * 1e-9
 
 
 @dataclass
 class RunLog:
+    """A log read back: metadata, attachments, message counts, the signals as arrays, the run's
+    status."""
     path: Path
     metadata: dict[str, dict[str, str]]
     attachments: dict[str, bytes]
@@ -102,10 +105,12 @@ class RunLog:
 
     @property
     def scenario(self) -> dict:
+        """The scenario document the run came from (the scenario.yaml attachment, read as untrusted
+        YAML)."""
         raw = self.attachments.get(LC.SCENARIO)
         if not raw:
             return {}
-        from . import safe_yaml
+        from .. import safe_yaml
 
         try:
             doc = safe_yaml.load(raw.decode("utf-8", errors="strict"), file=f"{self.path} (scenario.yaml)")
@@ -116,20 +121,24 @@ class RunLog:
         return doc
 
     def model_spec(self, role: str) -> dict | None:
+        """The robot spec of `role` (plant, controller) from its attachment, or None."""
         raw = self.attachments.get(LC.model_attachment(role))
         return json.loads(raw) if raw else None
 
     @property
     def run(self) -> dict[str, str]:
+        """The run's end record: status, reason, t_end_ns, wall time."""
         return self.metadata.get(LC.RUN_END, {})
 
     @property
     def status(self) -> str:
+        """completed, ended_early, interrupted, or truncated (no end record: the writer was killed)."""
         if self.truncated or not self.run:
             return "truncated"
         return self.run.get("status", "unknown")
 
     def signal(self, topic: str) -> Signal:
+        """The signal of a topic (KeyError when the log has none)."""
         if topic not in self.signals:
             raise KeyError(topic)
         return self.signals[topic]

@@ -24,8 +24,8 @@ from xml.sax.saxutils import escape, quoteattr
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from .errors import UserError
-from .scenario import read_yaml_mapping, validated
+from ..errors import UserError
+from ..scenario.load import read_yaml_mapping, validated
 
 
 class InitialStates(BaseModel):
@@ -38,6 +38,7 @@ class InitialStates(BaseModel):
 
 
 class GateRun(BaseModel):
+    """One run of a suite: the scenario, overrides and the expected verdicts."""
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
     scenario: str
     name: str | None = None
@@ -48,6 +49,7 @@ class GateRun(BaseModel):
 
 
 class Suite(BaseModel):
+    """A gate suite file: its runs."""
     model_config = ConfigDict(extra="forbid", frozen=True)
     runs: list[GateRun]
 
@@ -62,11 +64,13 @@ class Case:
 
     @property
     def ok(self) -> bool:
+        """Whether the verdict is the expected one."""
         return self.expected == self.got
 
 
 @dataclass
 class GateOutcome:
+    """One run's outcome in the gate: its log and the mismatches with what was expected."""
     name: str
     log: Path | None
     mismatches: list[str]
@@ -78,14 +82,16 @@ class GateOutcome:
 
     @property
     def ok(self) -> bool:
+        """Whether the run is as expected."""
         return not self.mismatches
 
 
 def load_suite(path: Path) -> Suite:
+    """A suite file, checked (UserError naming the file and the key)."""
     suite = validated(Suite, read_yaml_mapping(path, "suite file"), path)
     if not suite.runs:
         raise UserError("the suite has no runs", file=str(path), key="runs")
-    from .validate import known_check
+    from ..validation.validate import known_check
 
     for k, entry in enumerate(suite.runs):
         for key in entry.expect:
@@ -121,18 +127,20 @@ def cases(report, expect: dict, strict: bool) -> list[Case]:
 
 
 def mismatches(cs: list[Case]) -> list[str]:
+    """The cases that are not as expected, one line each."""
     return [f"{c.name}: expected {c.expected}, got {c.got}" + (f" ({c.detail})" if c.detail else "")
             for c in cs if not c.ok]
 
 
 def compare(report, expect: dict, strict: bool) -> list[str]:
+    """What in a report differs from the expected verdicts (strict: every check must be listed)."""
     return mismatches(cases(report, expect, strict))
 
 
 def _entries(path: Path, suite: Suite):
     """(entry, scenario path, overrides, unique file-safe name) per run of the suite."""
-    from .run import safe_name
-    from .scenario import Scenario
+    from ..run import safe_name
+    from ..scenario.expand import Scenario
 
     seen = {}
     out = []
@@ -175,7 +183,7 @@ def run_suite(path: Path, out_dir: Path, cache_dir: Path | None = None, progress
     """Run every entry (in `jobs` worker processes), validate each log, compare."""
     from .batch import Progress, load_summary, run_local
     from .sweep import Job
-    from .validate import validate_log
+    from ..validation.validate import validate_log
 
     path = Path(path)
     suite = load_suite(path)
@@ -243,7 +251,7 @@ def to_junit(outcomes: list[GateOutcome], suite: str = "mocosim.gate") -> str:
 
 def to_markdown(outcomes: list[GateOutcome]) -> str:
     """A GitHub step summary: one row per run, the mismatches spelled out."""
-    from .validate import md_cell
+    from ..validation.validate import md_cell
 
     ok = sum(o.ok for o in outcomes)
     lines = [f"**mocosim gate: {ok} of {len(outcomes)} runs as expected**", "",

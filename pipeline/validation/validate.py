@@ -28,11 +28,11 @@ from mocosim.controllers.model import RobotModel
 from mocosim.controllers.registry import LAWS
 
 from . import checks as C
-from . import log_contract as LC
-from .log_contract import unit_topic
+from ..log import log_contract as LC
+from ..log.log_contract import unit_topic
 from .claims import provenance
-from .errors import UserError, did_you_mean
-from .logreader import RunLog, read_log
+from ..errors import UserError, did_you_mean
+from ..log.logreader import RunLog, read_log
 
 # an a priori budget for the Lyapunov checks: the increases of V (and the residuals of V_dot)
 # may add up to this fraction of V(0) over the whole run, plus a round-off floor
@@ -41,6 +41,8 @@ BUDGET = 1e-3
 
 @dataclass
 class Report:
+    """The validation of one log: the run's status, a result per check, derived signals and metrics,
+    and an error when a check could not run."""
     run: str
     path: str
     status: str
@@ -53,6 +55,7 @@ class Report:
 
     @property
     def passed(self) -> bool:
+        """Every check holds or is not judged, the run completed and no check failed to run."""
         return (self.status == "completed" and not self.error
                 and all(r.passed is not False for r in self.results))
 
@@ -153,6 +156,7 @@ class RunData:
         self.resumed_from = int(r) * 1e-9 if str(r).strip() not in ("", "0") else None
 
     def field(self, topic: str, name: str = "data"):
+        """A field of a topic's signal (None when the log has neither)."""
         sig = self.log.signals.get(topic)
         return None if sig is None else sig.fields.get(name)
 
@@ -324,12 +328,15 @@ class RunData:
                    for q in qs)
 
     def energies(self):
+        """(E, U) along the run, from the plant's true model [J]."""
         m = self.plant
         E = np.array([m.kinetic_energy(a, b) for a, b in zip(self.q, self.dq)])
         U = np.array([m.potential_energy(a) for a in self.q])
         return E, U
 
     def task_error(self):
+        """The task error [p_d - p, theta u] along the run from the plant's kinematics (None without
+        X_d)."""
         from mocosim.controllers.task import task_error
 
         X_d = self.field(unit_topic("trajectory", "X_d"))
@@ -479,6 +486,8 @@ def wen_damping_condition(rd: RunData) -> "Condition":
 
 
 class Condition(NamedTuple):
+    """A condition a law's claims need, whether the run meets it, the value seen and when it first
+    broke."""
     name: str
     holds: bool
     value: str
@@ -903,6 +912,7 @@ def table(reports: list[Report]) -> str:
 
 
 def to_json(reports: list[Report]) -> str:
+    """The reports as JSON (a list, one object per log)."""
     return json.dumps([{"run": r.run, "log": r.path, "scenario": r.scenario, "overrides": r.overrides,
                         "status": r.status, "passed": r.passed, "error": r.error, "metrics": r.metrics,
                         "checks": [{"check": c.check, "verdict": c.verdict, "margin": None if np.isnan(c.margin)
@@ -949,6 +959,7 @@ def md_cell(text) -> str:
 
 
 def to_markdown(reports: list[Report]) -> str:
+    """The reports as GitHub-flavoured Markdown: a heading and a table per log."""
     lines = []
     for r in reports:
         ov = ", ".join(f"`{k}={v}`" for k, v in r.overrides.items()) or "none"

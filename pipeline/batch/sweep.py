@@ -28,11 +28,12 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .errors import UserError
-from .scenario import read_yaml_mapping, validated
+from ..errors import UserError
+from ..scenario.load import read_yaml_mapping, validated
 
 
 class Distribution(BaseModel):
+    """A random sweep's distribution of one key: uniform or normal."""
     model_config = ConfigDict(extra="forbid", frozen=True)
     uniform: tuple[float, float] | None = None
     normal: tuple[float, float] | None = None
@@ -46,6 +47,7 @@ class Distribution(BaseModel):
 
 
 class RandomSweep(BaseModel):
+    """count random draws of keys from their distributions, seeded."""
     model_config = ConfigDict(extra="forbid", frozen=True)
     count: int = Field(gt=0)
     seed: int = 0
@@ -53,6 +55,7 @@ class RandomSweep(BaseModel):
 
 
 class Sweep(BaseModel):
+    """A sweep: a grid (every combination), zipped lists, or random draws."""
     model_config = ConfigDict(extra="forbid", frozen=True)
     grid: dict[str, list[Any]] = {}
     zip: dict[str, list[Any]] = {}
@@ -60,6 +63,7 @@ class Sweep(BaseModel):
 
 
 class ReportSpec(BaseModel):
+    """What the batch report shows: the stability map's two keys and its check."""
     model_config = ConfigDict(extra="forbid", frozen=True)
     map: tuple[str, str] | None = None          # two swept keys for the stability map
     check: str | None = None                    # colour the map by this check (default: all checks)
@@ -77,6 +81,7 @@ class SweepClaim(BaseModel):
 
 
 class BatchFile(BaseModel):
+    """A batch file: its scenarios, sweep, report and claims about the sweep."""
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
     claims: list[SweepClaim] = []
     name: str | None = None
@@ -117,6 +122,7 @@ def run_id(base: str, swept: dict[str, Any]) -> str:
 
 
 def load_batch(path: Path) -> BatchFile:
+    """A batch file, checked (UserError naming the file and the key)."""
     return validated(BatchFile, read_yaml_mapping(path, "batch file"), path)
 
 
@@ -174,7 +180,7 @@ def expand(path: Path) -> tuple[BatchFile, list[Job]]:
 def check_jobs(path: Path, jobs: list[Job]) -> None:
     """Every run's scenario loads (keys, values) before the first one starts: a typo in a swept
     key is one exit-2 message naming the batch file, the run and the key, not a batch of errors."""
-    from .scenario import Scenario
+    from ..scenario.expand import Scenario
 
     for job in jobs:
         try:

@@ -3,7 +3,7 @@
 Each check takes arrays (time t [s] of shape (k,), signals of shape (k,) or (k, n)) and a
 tolerance, and returns a CheckResult: the verdict, the margin (>= 0 when it holds: how far
 from failing; < 0: by how much it fails), where the worst point is, and a one-line detail.
-They know nothing of logs or laws (pipeline/validate.py feeds them).
+They know nothing of logs or laws (pipeline/validation/validate.py feeds them).
 """
 from __future__ import annotations
 
@@ -14,6 +14,8 @@ import numpy as np
 
 @dataclass
 class CheckResult:
+    """The verdict of one check (passed, failed, or None: not judged), its margin, where it failed
+    first and worst, and the detail."""
     check: str
     passed: bool | None          # None: skipped (not judged)
     margin: float = float("nan")
@@ -22,14 +24,16 @@ class CheckResult:
     values: dict = field(default_factory=dict)
     unit: str = ""               # of the margin
     t_first: float | None = None  # the first violation [s]
-    source: str = ""             # provenance: 'chapter [14.104]', 'project expectation', ... (pipeline/claims.py)
+    source: str = ""             # provenance: 'chapter [14.104]', 'project expectation', ... (pipeline/validation/claims.py)
 
     @property
     def verdict(self) -> str:
+        """holds, FAIL or not judged."""
         return "skip" if self.passed is None else ("pass" if self.passed else "fail")
 
 
 def skipped(name: str, why: str) -> CheckResult:
+    """A check not judged, with the reason."""
     return CheckResult(name, None, detail=why)
 
 

@@ -8,6 +8,7 @@ import contextlib
 
 @contextlib.contextmanager
 def open_client(scheduler: str | None, n_workers: int | None):
+    """A Dask client of the scheduler at `scheduler`, or of a local cluster of n_workers."""
     from distributed import Client, LocalCluster
 
     if scheduler:

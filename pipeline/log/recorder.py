@@ -27,7 +27,7 @@ import numpy as np
 from . import ros2
 from . import log_contract as LC
 from .mcap_writer import McapWriter
-from .master import Observer, OutputLayout, RunResult
+from ..cosim.master import Observer, OutputLayout, RunResult
 from .urdf_tf import MovingFrames, TfTree, quaternion_xyzw
 
 CHUNK_SIZE = 256 * 1024  # bytes before compression: about 0.15 s of a 7-joint robot at 1 kHz
@@ -166,6 +166,8 @@ class ChannelSpec:
 
 
 class McapRecorder(Observer):
+    """The observer that writes a run's MCAP log: channels of what the master evaluated, the robot's
+    /tf, metadata and attachments; finished on every exit path."""
     def __init__(self, path: Path, *, channels: list[ChannelSpec], joint_names: list[str] | None,
                  urdf: str | None, tf_source: tuple[str, str] | None, tf_every: int = 1,
                  metadata: dict[str, dict[str, str]] | None = None,

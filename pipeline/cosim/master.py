@@ -34,7 +34,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import checkpoint
-from .errors import RunError, StopRequested, UserError
+from ..errors import RunError, StopRequested, UserError
 from .fmi import FmuInstance, extract_cached, read_description
 from .plan import Segment, guard_runs, make_plan, split, start_values
 from .system import System
@@ -43,6 +43,8 @@ from .system import System
 
 @dataclass
 class RunResult:
+    """How a run ended: status, the last instant reached, steps, the reason and which unit and
+    variable."""
     status: str              # completed | ended_early | interrupted
     t_end_ns: int
     steps: int
@@ -54,6 +56,7 @@ class RunResult:
 
     @property
     def completed(self) -> bool:
+        """Whether the run reached its end (or a unit asked to end it there)."""
         return self.status == "completed"
 
 
@@ -147,6 +150,7 @@ class _Line:
 
     @property
     def direct(self) -> bool:
+        """A latency-0 line: values go straight into the receiver's input buffer."""
         return not self.latency_ns
 
     def push(self, t_ns: int, values: np.ndarray):
@@ -237,7 +241,7 @@ class Master:
         return split(ref, self.index, self.descs, what)
 
     def _plan(self):
-        """The pure plan (pipeline/plan.py), and the run-time lines that carry its links."""
+        """The pure plan (pipeline/cosim/plan.py), and the run-time lines that carry its links."""
         plan = make_plan(self.units, self.descs, self.system.connections, self.system.record, self.guards,
                          self.periods, self.jacobi)
         self.plan = plan
@@ -259,6 +263,8 @@ class Master:
 
     # ---- running -------------------------------------------------------------------
     def run(self, observers: list[Observer] = ()) -> RunResult:
+        """Run the system to its duration (or from a checkpoint) with the observers; a fault ends
+        the run, not the caller: the RunResult says how it ended."""
         sysm = self.system
         h = sysm.period_ns
         K = sysm.duration_ns // h
@@ -391,7 +397,7 @@ class Master:
                 obs.on_end(result)
         return result
 
-    # ---- checkpoints (pipeline/checkpoint.py) --------------------------------------
+    # ---- checkpoints (pipeline/cosim/checkpoint.py) --------------------------------------
     def checkpoint(self, k: int, t: int, insts, set_bufs) -> dict:
         """Everything needed to continue from the top of instant k, written atomically."""
         return checkpoint.save(self.checkpoint_path, k, t, self.system.period_ns, self.units, insts, set_bufs,

@@ -1,0 +1,282 @@
+"""A checked scenario (`Scenario`): the document, its typed form and every block's parameters
+resolved; `expand()` turns it into the generic System (the high-level form's wiring),
+`to_system()` also builds the FMUs (fmus/build.py). Every mistake is a UserError naming the
+file, the key path and what was expected."""
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import numpy as np
+from pydantic import ValidationError
+
+from mocosim.controllers.block import coerce_value, resolve_shape
+from mocosim.controllers.registry import FILTERS, KINDS, LAWS, PLANTS, TRAJECTORIES
+from mocosim.controllers.robots import BUILTIN_ROBOTS, robot_spec
+
+from ..cosim.system import BlockSource, Connection, System, Unit, build_fmus, fmu_values
+from ..errors import UserError, did_you_mean, excerpt
+from .load import _pydantic_error, _split_override, load_document
+from .schema import BuiltinFmu, Generic, HighLevel, ModelBelief, Section
+
+class Scenario:
+    """A checked scenario: the document (resolved values included) and its typed form."""
+
+    def __init__(self, doc: dict, file: str = "<scenario>"):
+        self.file = file
+        self.doc = copy.deepcopy(doc)
+        model_cls = Generic if "units" in doc else HighLevel
+        try:
+            self.typed = model_cls.model_validate(doc)
+        except ValidationError as exc:
+            raise _pydantic_error(exc, file, model_cls) from None
+        self.generic = model_cls is Generic
+        self.name = self.typed.name or Path(file).stem
+        self.spec = None
+        self.robot = self.typed.robot
+        if self.robot is not None:
+            self.spec = _robot(self.robot, file)
+            try:
+                from mocosim.controllers.model import RobotModel
+                RobotModel(self.spec)
+            except Exception as exc:  # pinocchio's parser errors come in many types
+                raise UserError(f"cannot build a robot model from {self.robot!r}: {exc}", file=file,
+                                key="robot") from None
+        from ..validation.validate import known_check
+        for name, value in (self.typed.checks or {}).items():
+            known_check(name, file)
+            if not (isinstance(value, (dict, bool)) or value is None):
+                raise UserError("expected true, false or a mapping of the check's settings", file=file,
+                                key=f"checks.{name}")
+        self.resolved: dict[str, dict[str, np.ndarray]] = {}
+        self.overrides: dict = {}   # what `load` applied on top of the file (for the log's metadata)
+        if not self.generic:
+            self._check_high_level()
+        else:
+            _check_duration(self.typed, file)
+            for k, c in enumerate(self.typed.connections):
+                if c.latency >= self.typed.duration:
+                    raise UserError(f"a latency of {c.latency / 1e9:g} s is not shorter than the run "
+                                    f"({self.typed.duration / 1e9:g} s)", file=file, key=f"connections[{k}].latency")
+
+    @classmethod
+    def load(cls, path, overrides=None) -> "Scenario":
+        """A scenario file with `--set` overrides, checked (UserError naming the file and the key)."""
+        sc = cls(load_document(path, overrides), str(path))
+        items = overrides.items() if isinstance(overrides, dict) else [_split_override(o) for o in (overrides or [])]
+        sc.overrides = {str(k): v for k, v in items}
+        return sc
+
+    # ---- the high-level form ---------------------------------------------------------
+    def _check_high_level(self):
+        s, n = self.typed, len(self._q_home())
+        plant = PLANTS["rigid"]
+        pvals = _block_values(plant, s.plant, {"backend", "model", "period"}, n, self, "plant")
+        pvals.update(_belief(s.plant.model))
+        pvals.setdefault("q0", np.asarray(self._q_home(), dtype=float))
+        pvals.setdefault("noise_seed", s.seed)  # the scenario's seed drives the sensor noise
+        self.resolved["plant"] = plant.resolve_params(n, pvals)
+        kind = s.trajectory.kind
+        if kind not in TRAJECTORIES:
+            raise UserError(f"unknown trajectory {kind!r}{did_you_mean(kind, TRAJECTORIES)}",
+                            file=self.file, key="trajectory.kind")
+        traj = TRAJECTORIES[kind]
+        tvals = _block_values(traj, s.trajectory, {"kind", "backend", "period"}, n, self, "trajectory")
+        q0 = self.resolved["plant"]["q0"]
+        for key in ("q_start", "q_goal", "q_offset"):
+            if key in {p.name for p in traj.params} and key not in tvals:
+                tvals[key] = q0
+        self.resolved["trajectory"] = traj.resolve_params(n, tvals)
+        law = s.controller.law
+        if law not in LAWS:
+            raise UserError(f"unknown law {law!r}{did_you_mean(law, LAWS)}", file=self.file, key="controller.law")
+        lcls = LAWS[law]
+        cvals = _block_values(lcls, s.controller, {"law", "backend", "model", "period", "velocity", "velocity_filter"},
+                              n, self, "controller")
+        declared = {p.name for p in lcls.params}
+        if "omega" in cvals and {"omega", "Kp"} <= declared:  # omega sets the PD(I) gains
+            given = sorted({"Kp", "Kd", "Ki"} & declared & set(cvals))
+            if given and np.any(np.asarray(cvals["omega"]) > 0):
+                raise UserError(f"omega sets {', '.join(sorted({'Kp', 'Kd', 'Ki'} & declared))} for law {law!r}: "
+                                f"give omega or {'/'.join(given)}, not both", file=self.file, key="controller.omega")
+        cvals.update(_belief(s.controller.model))
+        # instantiated once here so that gains a law derives (e.g. from omega) are what the log stores
+        self.resolved["controller"] = lcls.create(self.spec, cvals).p
+        for role in ("plant", "trajectory", "controller"):
+            per = getattr(s, role).period
+            if per is not None and per % s.period:
+                raise UserError(f"{per / 1e6:g} ms is not a multiple of the base period {s.period / 1e6:g} ms",
+                                file=self.file, key=f"{role}.period")
+        _check_duration(s, self.file)
+        for key in ("sensor", "actuator"):
+            lat = getattr(s.latency, key)
+            if lat >= s.duration:
+                raise UserError(f"a latency of {lat / 1e9:g} s is not shorter than the run ({s.duration / 1e9:g} s): "
+                                "nothing would arrive (a bare number is in seconds; write e.g. '5ms')",
+                                file=self.file, key=f"latency.{key}")
+
+    def _q_home(self):
+        return self.spec.get("q_home") or [0.0] * _n_of(self.spec)
+
+    def named_configuration(self, name: str, key: str):
+        """A joint configuration of the robot by name (UserError naming `key` when unknown)."""
+        confs = dict(self.spec.get("configurations") or {})
+        if self.spec.get("q_home") is not None:
+            confs.setdefault("home", self.spec["q_home"])
+        if name not in confs:
+            raise UserError(f"unknown configuration {name!r}{did_you_mean(name, confs)}", file=self.file, key=key)
+        return confs[name]
+
+    @property
+    def law(self) -> str | None:
+        """The controller's law (None for a generic scenario)."""
+        return None if self.generic else self.typed.controller.law
+
+    def to_system(self, cache_dir: Path) -> System:
+        """The generic System, FMUs built (or taken from the cache) by content hash."""
+        return build_fmus(self.expand(), cache_dir)
+
+    def expand(self) -> System:
+        """The generic System this scenario describes: built-in units as BlockSources (what to
+        build, not built yet), the wiring of the high-level form, what to record."""
+        s = self.typed
+        if self.generic:
+            units = []
+            for k, u in enumerate(s.units):
+                if isinstance(u.fmu, BuiltinFmu):
+                    b = u.fmu
+                    if b.name not in KINDS[b.kind]:
+                        raise UserError(f"unknown {b.kind} {b.name!r}{did_you_mean(b.name, KINDS[b.kind])}",
+                                        file=self.file, key=f"units[{k}].fmu.name")
+                    path = BlockSource(KINDS[b.kind][b.name], _robot(b.robot, self.file))
+                else:
+                    path = self.fmu_files()[u.name][1]
+                units.append(Unit(u.name, path, dict(u.values), u.period, ""))
+            conns = tuple(Connection(c.src, c.dst, c.latency, c.initial) for c in s.connections)
+            return System(s.period, s.duration, tuple(units), conns, tuple(s.record), coupling=s.coupling)
+        spec = self.spec
+        law = s.controller.law
+        units = (
+            self._block_unit("plant", PLANTS["rigid"], s.plant),
+            self._block_unit("trajectory", TRAJECTORIES[s.trajectory.kind], s.trajectory),
+            self._block_unit("controller", LAWS[law], s.controller),
+        )
+        lat, init = s.latency, s.latency.initial
+        lcls = LAWS[law]
+        ins = {p.name for p in lcls.inputs}
+        pp = self.resolved["plant"]  # ideal sensors: the measured outputs equal q, dq (not recorded twice)
+        q_out = "q_m" if (pp["encoder_resolution"] > 0).any() else "q"
+        dq_out = "dq_m" if (pp["velocity_noise"] > 0).any() else "dq"
+        conns = [Connection(f"plant.{q_out}", "controller.q", lat.sensor, init)]
+        if s.controller.velocity == "differentiated":
+            units = units + (Unit("differentiator", BlockSource(FILTERS["differentiator"], spec),
+                                  {"T_f": s.controller.velocity_filter * 1e-9}, s.controller.period, "filter"),)
+            conns += [Connection(f"plant.{q_out}", "differentiator.q", lat.sensor, init),
+                      Connection("differentiator.dq", "controller.dq", 0, "start")]
+        else:
+            conns.append(Connection(f"plant.{dq_out}", "controller.dq", lat.sensor, init))
+        if "ddq" in ins:  # measured accelerations (Craig's law): the plant's, with the sensor latency
+            conns.append(Connection("plant.ddq", "controller.ddq", lat.sensor, init))
+        traj_outs = {p.name for p in TRAJECTORIES[s.trajectory.kind].outputs}
+        missing = (ins - {"q", "dq", "ddq"}) - traj_outs
+        if missing:
+            raise UserError(f"law {law!r} needs {sorted(missing)} but trajectory {s.trajectory.kind!r} gives "
+                            f"{sorted(traj_outs)}", file=self.file, key="trajectory.kind")
+        conns += [Connection(f"trajectory.{v}", f"controller.{v}", 0, "start") for v in sorted(ins & traj_outs)]
+        conns.append(Connection("controller.tau", "plant.tau", lat.actuator, init))
+        record = ["plant.q", "plant.dq", "plant.tau_applied"]  # E and U: `record: [plant.E, plant.U]`
+        if "X_d" in traj_outs:
+            record += ["trajectory.X_d"]
+        record += [f"controller.{p.name}" for p in lcls.outputs if p.name != "tau"]
+        record += [r for r in s.record if r not in record]
+        return System(s.period, s.duration, units, tuple(conns), tuple(record), coupling=s.coupling)
+
+    def fmu_files(self) -> dict[str, tuple[int, Path]]:
+        """The FMU files a generic scenario names (not the built-in units): unit -> (index, path),
+        a relative path taken from the working folder if it is there, else next to the scenario."""
+        out = {}
+        for k, u in enumerate(self.typed.units if self.generic else ()):
+            if isinstance(u.fmu, BuiltinFmu):
+                continue
+            path = Path(u.fmu)
+            if not path.is_absolute():
+                path = (Path(self.file).parent / path) if not path.is_file() else path
+            if not path.is_file():
+                raise UserError(f"FMU file not found: {u.fmu}", file=self.file, key=f"units[{k}].fmu")
+            out[u.name] = (k, path)
+        return out
+
+    def backend(self, section) -> str:
+        """A section's backend: its own `backend`, else the scenario's."""
+        return section.backend if "backend" in section.model_fields_set else self.typed.backend
+
+    def _block_unit(self, role: str, cls, section) -> Unit:
+        """The plant, trajectory or law as a unit to build: its Block, its resolved parameters
+        and the backend asked for (fmus/build.py builds it, native falling back to Python)."""
+        p = self.resolved[role]
+        return Unit(role, BlockSource(cls, self.spec, p, self.backend(section)), fmu_values(p), section.period, role)
+
+    def resolved_parameters(self) -> dict:
+        """Every block parameter with its value, defaults included (what the log stores)."""
+        return {role: {k: v.tolist() for k, v in p.items()} for role, p in self.resolved.items()}
+
+
+def _check_duration(s, file: str) -> None:
+    if s.duration <= 0:
+        raise UserError("expected a duration > 0 (at least one period)", file=file, key="duration")
+    if s.duration < s.period:
+        raise UserError(f"{s.duration / 1e9:g} s is shorter than the period {s.period / 1e9:g} s", file=file,
+                        key="duration")
+    if s.duration % s.period:
+        raise UserError(f"{s.duration / 1e9:g} s is not a multiple of the period {s.period / 1e9:g} s",
+                        file=file, key="duration")
+
+
+def _n_of(spec):
+    from mocosim.controllers.model import RobotModel
+    return RobotModel(spec).n
+
+
+def _robot(name: str, file: str) -> dict:
+    try:
+        return robot_spec(name)
+    except KeyError:
+        raise UserError(f"unknown robot {name!r}{did_you_mean(name, BUILTIN_ROBOTS)} "
+                        "(or give the path of a .urdf file)", file=file, key="robot") from None
+    except (OSError, ValueError) as exc:
+        raise UserError(f"cannot read the robot: {exc}", file=file, key="robot") from None
+
+
+def _belief(m: ModelBelief) -> dict:
+    return {"payload_mass": m.payload.mass, "payload_com": m.payload.com,
+            "param_error": m.param_error, "param_error_seed": m.param_error_seed}
+
+
+def _block_values(cls, section: Section, own: set[str], n: int, sc: Scenario, where: str) -> dict:
+    """The section's extra keys checked against the block's declared parameters."""
+    declared = {p.name: p for p in cls.params}
+    hidden = {"payload_mass", "payload_com", "param_error", "param_error_seed"}
+    out = {}
+    for key, value in (section.model_extra or {}).items():
+        if key not in declared or key in hidden:
+            valid = (set(declared) - hidden) | own
+            raise UserError(f"unknown key {key!r} for {cls.name!r}{did_you_mean(key, valid)}",
+                            file=sc.file, key=f"{where}.{key}")
+        p = declared[key]
+        shape = resolve_shape(p.size, n, cls.n_chi(n))
+        if isinstance(value, str) and shape == (n,):
+            value = sc.named_configuration(value, f"{where}.{key}")
+        if isinstance(value, bool) and not p.integer:
+            raise UserError("expected a number or a list of numbers, got a boolean", file=sc.file,
+                            key=f"{where}.{key}")
+        try:
+            arr = np.asarray(value, dtype=float)
+            if not np.isfinite(arr).all():
+                raise ValueError("expected finite numbers")
+            out[key] = coerce_value(p, arr, shape)
+        except (ValueError, TypeError) as exc:
+            msg = str(exc)[:300] if "expected" in str(exc) else f"expected numbers, got {excerpt(value)}"
+            if shape == (n,):
+                msg += f"; {cls.name} on this {n}-joint robot takes one value per joint"
+            raise UserError(msg, file=sc.file, key=f"{where}.{key}") from None
+    return out
