@@ -1,4 +1,5 @@
 """End to end: scenarios through FMUs, against the in-process loop and the chapter's claims."""
+import os
 from pathlib import Path
 
 import numpy as np
@@ -267,8 +268,22 @@ def test_installed_as_the_mocosim_package_only(tmp_path):
     tops = {n.split("/")[0] for n in names}
     assert tops == {"mocosim", "mocosim-0.1.0.dist-info"}, tops
     for f in ("mocosim/__init__.py", "mocosim/pipeline/cli.py", "mocosim/controllers/data/puma560.yaml",
-              "mocosim/fmus/native/plant.cpp", "mocosim/fmus/slave.py"):
+              "mocosim/fmus/native/plant.cpp", "mocosim/fmus/slave.py", "mocosim/pipeline/cosim/master.py",
+              "mocosim/pipeline/scenario/expand.py", "mocosim/pipeline/validation/validate.py",
+              "mocosim/pipeline/log/recorder.py", "mocosim/pipeline/batch/gate.py"):
         assert f in names, f
+    # the wheel installed on its own (its dependencies from this environment): the package it
+    # holds is the one imported, subpackages included, and it loads and validates nothing but itself
+    target = tmp_path / "site"
+    out = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-index", "-q", "--target",
+                          str(target), str(wheel)], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    code = ("import mocosim, mocosim.pipeline.cosim.master, mocosim.pipeline.scenario.expand as e, "
+            "mocosim.pipeline.validation.validate; print(mocosim.__file__); print(e.__file__)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120,
+                         env={**os.environ, "PYTHONPATH": str(target)})
+    assert out.returncode == 0, out.stderr
+    assert all(Path(line).is_relative_to(target) for line in out.stdout.split()), out.stdout
     code = "import mocosim, importlib.util as u; print(mocosim.__version__, callable(mocosim.run), " \
            "[u.find_spec(p) for p in ('pipeline', 'controllers', 'fmus')])"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120)
