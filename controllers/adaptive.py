@@ -170,7 +170,7 @@ class DesiredCompensationAdaptive(SlotineLiAdaptive):
         if s.chi_hat is None:
             return None
         out = reference_velocity_lyapunov(model, g, s, parameter_weights(g, s.q.shape[1]))
-        return Lyapunov(out.V, None, out.y, "[14.103] as a candidate for [14.105] (no V_dot in the chapter)")
+        return Lyapunov(out.V, "[14.103] as a candidate for [14.105] (no V_dot in the chapter)", out.passive)
 
 
 def lyapunov_P(Kp: np.ndarray, Kd: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -248,8 +248,9 @@ class AdaptiveComputedTorque(AdaptiveLaw):
         V = quadratic(e, p11) + 2 * np.einsum("ki,i,ki->k", e, p12, de) + quadratic(de, p22)
         V = V + quadratic(model.chi() - s.chi_hat, parameter_weights(g, n))
         bPx = p12 * e + p22 * de
-        y = 2 * np.linalg.solve(inertias(model, s.q), bPx[..., None])[..., 0]
-        return Lyapunov(V, -quadratic(e, np.ones(n)) - quadratic(de, np.ones(n)), y, "[14.81], V_dot = -x^T x [14.85]")
+        return Lyapunov(V, "[14.81], V_dot = -x^T x [14.85]",
+                        lambda: 2 * np.linalg.solve(inertias(model, s.q), bPx[..., None])[..., 0],
+                        lambda: -quadratic(e, np.ones(n)) - quadratic(de, np.ones(n)))
 
     def update(self, t, u, x, h):
         chi, dq_prev, ddq_f, has_prev = self._split(x)

@@ -55,11 +55,10 @@ class ComputedTorque(Law):
         """V = 1/2 e_dot^T e_dot + 1/2 e^T Kp e, V_dot = -e_dot^T Kd e_dot for the error
         equation [14.25] (Kp = omega^2, Kd = 2 xi omega); model-free, in rad^2/s^2."""
         de = s.de
-        n = de.shape[1]
-        omega = np.broadcast_to(np.asarray(g["omega"], float), (n,))
-        Kp, Kd = omega ** 2, 2 * np.broadcast_to(np.asarray(g["xi"], float), (n,)) * omega
-        V = 0.5 * np.einsum("ki,ki->k", de, de) + 0.5 * quadratic(s.e, Kp)
-        return Lyapunov(V, -quadratic(de, Kd), de, "1/2 e_dot^T e_dot + 1/2 e^T Kp e")
+        omega = np.asarray(g["omega"], float)
+        Kp, Kd = omega ** 2, 2 * np.asarray(g["xi"], float) * omega  # per joint, or one for all
+        V = 0.5 * (de * de).sum(axis=1) + 0.5 * quadratic(s.e, Kp)
+        return Lyapunov(V, "1/2 e_dot^T e_dot + 1/2 e^T Kp e", lambda: de, lambda: -quadratic(de, Kd))
 
     def update(self, t, u, x, h):
         return x + h * (u["q_d"] - u["q"]) if (self.p["Ki"] != 0).any() else x
@@ -84,7 +83,7 @@ class ComputedTorquePosition(ComputedTorque):
         """1/2 e_dot^T e_dot + 1/2 e^T Kp e as a value only: it decreases under [14.30] for a
         constant q_d alone, and the chapter claims exponential stability, not this V_dot."""
         out = ComputedTorque.lyapunov(model, g, s)
-        return Lyapunov(out.V, None, out.y, "1/2 e_dot^T e_dot + 1/2 e^T Kp e (no V_dot claimed for [14.30])")
+        return Lyapunov(out.V, "1/2 e_dot^T e_dot + 1/2 e^T Kp e (no V_dot claimed for [14.30])", out.passive)
 
 
 class ComputedTorquePredictive(ComputedTorque):

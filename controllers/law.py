@@ -8,7 +8,8 @@ with its own payload and parameter error, so it may differ from the plant's.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from functools import cached_property
+from typing import Callable, ClassVar
 
 import numpy as np
 
@@ -61,13 +62,25 @@ class Motion:
                    **{k: v[None] for k, v in state.items()})
 
 
-@dataclass(slots=True)
+@dataclass
 class Lyapunov:
-    """A law's Lyapunov function along k samples, as its chapter states it."""
+    """A law's Lyapunov function along k samples, as its chapter states it. Its closed-form
+    derivative and its passive output are computed when asked for (`V_dot`, `y`): a law that
+    outputs V at every step does not pay for them."""
     V: np.ndarray              # (k,) in J (rad^2/s^2 for the computed-torque error equation)
-    V_dot: np.ndarray | None   # (k,) the chapter's closed form; None: V is not claimed to decrease
-    y: np.ndarray              # (k, n) the passive output: V_dot's sensitivity to the torque
     eq: str                    # which equations, for reports
+    passive: Callable[[], np.ndarray]             # -> y
+    rate: Callable[[], np.ndarray] | None = None  # -> V_dot; None: V is not claimed to decrease
+
+    @cached_property
+    def V_dot(self) -> np.ndarray | None:
+        """(k,) the chapter's closed form of dV/dt along the samples, or None."""
+        return None if self.rate is None else self.rate()
+
+    @cached_property
+    def y(self) -> np.ndarray:
+        """(k, n) the passive output: V_dot's sensitivity to the torque."""
+        return self.passive()
 
 
 def inertias(model, q: np.ndarray) -> np.ndarray:
@@ -78,8 +91,8 @@ def inertias(model, q: np.ndarray) -> np.ndarray:
 def quadratic(x: np.ndarray, M: np.ndarray) -> np.ndarray:
     """x_k^T M x_k per row; M (k, n, n) matrices or (n,) a diagonal."""
     if M.ndim <= 1:
-        return (x * M * x).sum(axis=1)
-    return (x * (M @ x[:, :, None])[:, :, 0]).sum(axis=1)
+        return (x * x) @ M if M.ndim else (x * x).sum(axis=1) * M
+    return (x[:, None, :] @ M @ x[:, :, None])[:, 0, 0]
 
 
 class Law(Block):

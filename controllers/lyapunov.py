@@ -57,10 +57,11 @@ class WenLyapunov(Law):
         V = 0.5 * quadratic(de, inertias(model, s.q)) + 0.5 * quadratic(s.e, g["Kp"])
         variant = int(g.get("variant", 71))
         if variant not in (71, 72):
-            return Lyapunov(V, None, de, "1/2 e'^T A e' + U* (no Lyapunov function for [14.73] in the chapter)")
-        V_dot = -quadratic(de, g["Kd"])
+            return Lyapunov(V, "1/2 e'^T A e' + U* (no Lyapunov function for [14.73] in the chapter)", lambda: de)
         if variant == 71:
-            V_dot = V_dot - np.array([x @ model.C(a, b) @ x for a, b, x in zip(s.q, s.dq_d, de)])
-            return Lyapunov(V, V_dot, de, "1/2 e'^T A e' + U* ([14.71]), V_dot = -e'^T Kd e' - e'^T C(q, q_d') e'")
-        V_dot = V_dot + np.array([x @ model.C(a, b) @ x for a, b, x in zip(s.q, s.dq, de)])
-        return Lyapunov(V, V_dot, de, "1/2 e'^T A e' + U* ([14.72]), V_dot = -e'^T Kd e' + e'^T C(q, q') e'")
+            return Lyapunov(V, "1/2 e'^T A e' + U* ([14.71]), V_dot = -e'^T Kd e' - e'^T C(q, q_d') e'", lambda: de,
+                            lambda: -quadratic(de, g["Kd"]) - np.array([x @ model.C(a, b) @ x for a, b, x in
+                                                                        zip(s.q, s.dq_d, de)]))
+        return Lyapunov(V, "1/2 e'^T A e' + U* ([14.72]), V_dot = -e'^T Kd e' + e'^T C(q, q') e'", lambda: de,
+                        lambda: -quadratic(de, g["Kd"]) + np.array([x @ model.C(a, b) @ x for a, b, x in
+                                                                    zip(s.q, s.dq, de)]))

@@ -43,7 +43,7 @@ class PadenPanja(Law):
         """V = 1/2 e_dot^T A e_dot + 1/2 e^T Kp e, V_dot = -e_dot^T Kd e_dot [Paden 88]."""
         de = s.de
         V = 0.5 * quadratic(de, inertias(model, s.q)) + 0.5 * quadratic(s.e, g["Kp"])
-        return Lyapunov(V, -quadratic(de, g["Kd"]), de, "1/2 e_dot^T A e_dot + 1/2 e^T Kp e")
+        return Lyapunov(V, "1/2 e_dot^T A e_dot + 1/2 e^T Kp e", lambda: de, lambda: -quadratic(de, g["Kd"]))
 
 
 class PadenPanjaFiltered(PadenPanja):
@@ -72,8 +72,8 @@ class PadenPanjaFiltered(PadenPanja):
         """V = 1/2 e_dot^T A e_dot + 1/2 e~^T Kp e~, V_dot = -e_dot^T Kd e_dot - e~^T Lambda Kp e~."""
         de, et = s.de, s.e_tilde
         V = 0.5 * quadratic(de, inertias(model, s.q)) + 0.5 * quadratic(et, g["Kp"])
-        V_dot = -quadratic(de, g["Kd"]) - quadratic(et, g["Lambda"] * g["Kp"])
-        return Lyapunov(V, V_dot, de, "1/2 e_dot^T A e_dot + 1/2 e~^T Kp e~")
+        return Lyapunov(V, "1/2 e_dot^T A e_dot + 1/2 e~^T Kp e~", lambda: de,
+                        lambda: -quadratic(de, g["Kd"]) - quadratic(et, g["Lambda"] * g["Kp"]))
 
     def update(self, t, u, x, h):
         _, de = self.errors(u)
@@ -120,12 +120,11 @@ def reference_velocity_lyapunov(model, g, s, F=None) -> Lyapunov:
     L = g["Lambda"]
     e_r = de + L * e
     V = 0.5 * quadratic(e_r, inertias(model, s.q))
-    V_dot = -quadratic(e_r, g["Kd"])
     eq = "[14.88], V_dot = -e_r^T Kd e_r [14.97]"
-    if "Kp" in g:
+    kp = "Kp" in g
+    if kp:
         V = V + 0.5 * quadratic(e, g["Kp"])
-        V_dot = V_dot - quadratic(e, L * g["Kp"])
         eq = "[14.103], V_dot = -e_r^T Kd e_r - e^T Lambda Kp e [14.104]"
     if F is not None:
         V = V + 0.5 * quadratic(model.chi() - s.chi_hat, F)
-    return Lyapunov(V, V_dot, e_r, eq)
+    return Lyapunov(V, eq, lambda: e_r, lambda: -quadratic(e_r, g["Kd"]) - (quadratic(e, L * g["Kp"]) if kp else 0.0))

@@ -57,4 +57,4 @@ class PDGravity(Law):
             V = V + np.array([model.potential_energy(a) - model.potential_energy(b) + x @ model.Q(b)
                               for a, b, x in zip(s.q, s.q_d, e)])
             eq = "E + U* of [14.55], V_dot = -q_dot^T Kd q_dot [14.52]"
-        return Lyapunov(V, -quadratic(dq, g["Kd"]), dq, eq)
+        return Lyapunov(V, eq, lambda: dq, lambda: -quadratic(dq, g["Kd"]))
