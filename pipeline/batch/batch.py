@@ -221,7 +221,7 @@ def run_dask(jobs: list[Job], out_dir: Path, client, progress: Progress) -> list
     from .batch_dask import as_completed_results
 
     results = []
-    for job, payload, error in as_completed_results(client, jobs):
+    for job, payload, error in as_completed_results(client, dask_job, jobs):
         if error is not None:
             summary = {"id": job.id, "base": job.base.name, "swept": {k: _plain(v) for k, v in job.swept.items()},
                        "status": "crashed", "passed": False, "checks": {}, "margins": {}, "metrics": {},

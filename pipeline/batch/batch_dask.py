@@ -28,13 +28,12 @@ def open_client(scheduler: str | None, n_workers: int | None):
         cluster.close()
 
 
-def as_completed_results(client, jobs):
-    """(job, (log bytes, summary) or None, error text or None) as runs finish."""
+def as_completed_results(client, task, jobs):
+    """(job, task(job) or None, error text or None) as the runs finish on the cluster (`task`:
+    what a worker runs for one job, an importable function)."""
     from distributed import as_completed
 
-    from .batch import dask_job
-
-    futures = {client.submit(dask_job, job, key=f"mocosim-{job.id}", pure=False, retries=0): job for job in jobs}
+    futures = {client.submit(task, job, key=f"mocosim-{job.id}", pure=False, retries=0): job for job in jobs}
     for fut in as_completed(futures):
         job = futures[fut]
         try:
