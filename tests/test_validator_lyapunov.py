@@ -172,7 +172,7 @@ PASSIVE = ["paden_panja", "paden_panja_filtered", "passivity_reference_velocity"
 
 
 @pytest.mark.parametrize("law", PASSIVE)
-def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law):
+def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law, monkeypatch):
     """[14.64] (and with e~ for [14.68]), its e_r analogue for [14.70], [14.102] for B3: the
     minimum over t of the trapezoid integral of the block's input . output and beta, written here."""
     rd = _rd(tmp_path, cache, law, q0=[0.33, 0.47], dq0=[0.4, -0.3],  # off the reference: V(0), beta > 0
@@ -213,6 +213,19 @@ def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law):
     w = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(t))])
     assert res.values["beta"] == pytest.approx(beta, rel=1e-9, abs=1e-15)
     assert res.values["min_integral"] == pytest.approx(w.min(), rel=1e-9, abs=1e-15)
+    # the block's input and output at every sample, not only the integral's minimum (which sits at
+    # t = 0 whenever the integral grows, whatever the output)
+    seen = {}
+    real = V.C.passivity
+
+    def capture(t_, y_, out_, beta_, tol_, eq_):
+        seen.update(y=np.asarray(y_), out=np.asarray(out_))
+        return real(t_, y_, out_, beta_, tol_, eq_)
+
+    monkeypatch.setattr(V.C, "passivity", capture)
+    V._block_passivity({}, rd, rd.lyapunov(), "<p>")
+    assert np.allclose(seen["y"], y, rtol=1e-12, atol=1e-15) and np.allclose(seen["out"], out, rtol=1e-9, atol=1e-12)
+    assert np.abs(out).max() > 1e-3  # the output is not trivially zero
     assert res.passed is True and w.max() - w.min() > 1e-7  # the block did exchange energy
     # the tolerance is the run's a priori budget, made from V(0) (not V_dot(0))
     tol, _ = V._lyapunov_budget({}, rd, rd.lyapunov()[0], "<p>", "passivity")
