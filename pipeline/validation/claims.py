@@ -135,8 +135,8 @@ def suite_runs() -> dict[str, list[tuple[str, str]]]:
     import yaml
 
     here = Path(__file__).resolve().parent
-    path = next((p / "scenarios" / "suite.yaml" for p in (here.parent, here.parent.parent)
-                 if (p / "scenarios" / "suite.yaml").is_file()), None)
+    path = next((p / "scenarios" / "suite.yaml" for p in here.parents[1:4]  # the repository, or the
+                 if (p / "scenarios" / "suite.yaml").is_file()), None)       # installed layout's root
     if path is None:
         return {}
     out: dict[str, list[tuple[str, str]]] = {}
