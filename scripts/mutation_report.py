@@ -176,7 +176,9 @@ def main():
            "Produced by `make mutate` (mutmut over the modules in `pyproject.toml` `[tool.mutmut]`, with the tests",
            "listed there, in the installed layout `build/mutation`), then `python scripts/mutation_report.py",
            "build/mutation > docs/mutation.md`. The score is the share of the checked, non-equivalent mutants",
-           "that a test kills (a mutant that makes the tests hang past mutmut's timeout counts as killed).", ""]
+           "that a test kills (a mutant that makes the tests hang past mutmut's timeout counts as killed).",
+           "`make mutate MUTANTS=\"mocosim.pipeline.cosim.plan.* ...\"` checks only the mutants those patterns",
+           "name (the others stay \"not checked\"); several run folders given to the script are reported together.", ""]
     commits = sorted({(d / "COMMIT").read_text().strip() for d in dirs if (d / "COMMIT").is_file()})
     if commits:
         out += [f"Measured on commit {', '.join(commits)} (the code mutated and the tests run against it).", ""]
