@@ -359,3 +359,63 @@ def test_craigs_closed_form_P_solves_the_lyapunov_equation():
     assert float(lyap.V[0]) == pytest.approx(expected, rel=1e-12)
     assert float(lyap.V_dot[0]) == pytest.approx(-(e @ e.T + de @ de.T).item(), rel=1e-15)
     assert model.n == 2  # the stand-in model above is what the declaration reads: chi() and A(q)
+
+
+# the equations each declaration names (what `validate` prints as "V of ..."), as the chapter numbers them
+DECLARED_EQ = {
+    "pd_gravity": "[14.11], V_dot = -q_dot^T Kd q_dot [14.16]",
+    "computed_torque": "1/2 e_dot^T e_dot + 1/2 e^T Kp e",
+    "computed_torque_predictive": "1/2 e_dot^T e_dot + 1/2 e^T Kp e",
+    "computed_torque_position": "1/2 e_dot^T e_dot + 1/2 e^T Kp e (no V_dot claimed for [14.30])",
+    "paden_panja": "1/2 e_dot^T A e_dot + 1/2 e^T Kp e",
+    "paden_panja_filtered": "1/2 e_dot^T A e_dot + 1/2 e~^T Kp e~",
+    "passivity_reference_velocity": "[14.103], V_dot = -e_r^T Kd e_r - e^T Lambda Kp e [14.104]",
+    "lyapunov_wen": "1/2 e'^T A e' + U* ([14.71]), V_dot = -e'^T Kd e' - e'^T C(q, q_d') e'",
+    "adaptive_computed_torque": "[14.81], V_dot = -x^T x [14.85]",
+    "adaptive_slotine_li": "[14.88], V_dot = -e_r^T Kd e_r [14.97]",
+    "adaptive_slotine_li_kp": "[14.103], V_dot = -e_r^T Kd e_r - e^T Lambda Kp e [14.104]",
+    "adaptive_desired_compensation": "[14.103] as a candidate for [14.105] (no V_dot in the chapter)",
+}
+WEN_EQ = {72: "1/2 e'^T A e' + U* ([14.72]), V_dot = -e'^T Kd e' + e'^T C(q, q') e'",
+          73: "1/2 e'^T A e' + U* (no Lyapunov function for [14.73] in the chapter)"}
+
+
+def _motion(law, name, u, x):
+    from mocosim.controllers.law import Motion
+
+    state = {"e_tilde": x[None]} if name == "paden_panja_filtered" else {}
+    if name.startswith("adaptive"):
+        state["chi_hat"] = x[None, :28]
+    return Motion(u["q"][None], u["dq"][None], u["q_d"][None], u["dq_d"][None], u["ddq_d"][None], **state)
+
+
+def test_each_declaration_names_its_equations_and_says_whether_it_claims_a_decrease(planar2):
+    for name, eq in DECLARED_EQ.items():
+        law = LAWS[name].create(planar2, PARAMS[name][0])
+        u = joint_inputs(2, 40)
+        lyap = LAWS[name].lyapunov(law.model, law.p, _motion(law, name, u, law.initial_state()))
+        assert lyap.eq == eq, name
+        claims = name not in ("computed_torque_position", "adaptive_desired_compensation")
+        assert (lyap.V_dot is not None) == claims, name
+    for variant, eq in WEN_EQ.items():
+        law = LAWS["lyapunov_wen"].create(planar2, {**PARAMS["lyapunov_wen"][0], "variant": variant})
+        lyap = LAWS["lyapunov_wen"].lyapunov(law.model, law.p, _motion(law, "lyapunov_wen", joint_inputs(2, 41), None))
+        assert lyap.eq == eq and (lyap.V_dot is None) == (variant == 73)
+
+
+@pytest.mark.parametrize("name", ["adaptive_slotine_li", "adaptive_slotine_li_kp", "adaptive_desired_compensation"])
+def test_the_adaptive_laws_v_carries_the_parameter_term_of_their_belief(planar2, name):
+    """[14.88]/[14.103] with 1/2 chi~^T F chi~, chi~ = chi_belief - chi_hat, F = 1/gamma: once
+    the estimates have moved, written here with pinocchio's A."""
+    law = LAWS[name].create(planar2, PARAMS[name][0])
+    m = RobotModel(planar2)
+    u = joint_inputs(2, 42)
+    x = law.update(0.0, u, law.initial_state(), 1e-2)
+    chi_tilde = m.chi() - x
+    assert np.abs(chi_tilde).max() > 1e-6
+    e, de = u["q_d"] - u["q"], u["dq_d"] - u["dq"]
+    e_r = de + law.p["Lambda"] * e
+    expected = 0.5 * e_r @ A_of(m, u["q"]) @ e_r + 0.5 * chi_tilde @ chi_tilde / 0.3
+    if "Kp" in law.p:
+        expected += 0.5 * e @ (law.p["Kp"] * e)
+    assert float(law.output(0.0, u, x)["V"][0]) == pytest.approx(expected, rel=1e-12)
