@@ -419,3 +419,63 @@ def test_the_adaptive_laws_v_carries_the_parameter_term_of_their_belief(planar2,
     if "Kp" in law.p:
         expected += 0.5 * e @ (law.p["Kp"] * e)
     assert float(law.output(0.0, u, x)["V"][0]) == pytest.approx(expected, rel=1e-12)
+
+
+CLOSED_LOOP = {  # law -> parameters (the belief is the plant; planar2: no gravity, no friction)
+    "pd_gravity": {"Kp": [30.0, 20.0], "Kd": [3.0, 2.0]},
+    "computed_torque": {"omega": [4.0, 6.0], "xi": [1.0, 0.7]},
+    # not computed_torque_predictive: with the model at the desired state [14.31], the error
+    # equation [14.25] (and so its V_dot) holds on the reference only (the test sees -8.6 against -13.3)
+    "paden_panja": {"Kp": [30.0, 20.0], "Kd": [3.0, 2.0]},
+    "paden_panja_filtered": {"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "Lambda": [5.0, 7.0]},
+    "passivity_reference_velocity": {"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "Lambda": [5.0, 7.0]},
+    "lyapunov_wen": {"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "variant": 71},
+    "lyapunov_wen_72": {"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "variant": 72},
+    "adaptive_slotine_li": {"Kd": [3.0, 2.0], "Lambda": [5.0, 7.0], "gamma": 0.3},
+    "adaptive_slotine_li_kp": {"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "Lambda": [5.0, 7.0], "gamma": 0.3},
+    "adaptive_computed_torque": {"omega": [4.0, 6.0], "xi": [1.0, 0.7], "gamma": 0.3},
+}
+
+
+@pytest.mark.parametrize("key", sorted(CLOSED_LOOP))
+def test_each_declared_v_dot_is_the_derivative_of_v_along_the_exact_closed_loop(planar2, key):
+    """The chapter's V_dot against a central difference of V along the continuous closed loop
+    (plant = belief, pinocchio's ABA for the plant's acceleration under the law's torque; the
+    law's own state advanced by its update). A regulation reference for pd_gravity ([14.16]
+    holds for a constant q_d), a moving one for the tracking laws."""
+    name = "lyapunov_wen" if key.startswith("lyapunov_wen") else key
+    law = LAWS[name].create(planar2, CLOSED_LOOP[key])
+    m = RobotModel(planar2)
+    assert not (m.Fv.any() or m.Fc.any() or m.Foff.any())
+    w = np.array([1.3, 0.7])
+    if name == "pd_gravity":
+        ref = lambda t: (np.array([0.4, -0.3]), np.zeros(2), np.zeros(2))  # noqa: E731
+    else:
+        ref = lambda t: (0.5 * np.sin(w * t), 0.5 * w * np.cos(w * t), -0.5 * w ** 2 * np.sin(w * t))  # noqa: E731
+    t0, q0, dq0 = 0.3, np.array([0.2, 0.5]), np.array([-0.4, 0.6])
+    x0 = law.update(t0, {**dict(zip(("q_d", "dq_d", "ddq_d"), ref(t0))), "q": q0, "dq": dq0, "ddq": np.zeros(2)},
+                    law.initial_state(), 1e-3)  # a law state off its start (estimates moved, e~ != 0)
+
+    def inputs(t, q, dq):
+        u = {"q": q, "dq": dq, **dict(zip(("q_d", "dq_d", "ddq_d"), ref(t)))}
+        u["ddq"] = np.zeros(2)
+        tau = law.output(t, u, x0)["tau"]
+        u["ddq"] = pin.aba(m.model, m.data, q, dq, tau).copy()  # Craig's measured acceleration
+        return u
+
+    def V(t, q, dq, x):
+        u = inputs(t, q, dq)
+        return float(LAWS[name].lyapunov(law.model, law.p, _motion(law, name, u, x)).V[0])
+
+    u0 = inputs(t0, q0, dq0)
+    ddq0 = u0["ddq"]
+    lyap = LAWS[name].lyapunov(law.model, law.p, _motion(law, name, u0, x0))
+    h = 1e-5
+    side = {}
+    for sgn in (1, -1):
+        s = sgn * h
+        q, dq = q0 + s * dq0 + 0.5 * s * s * ddq0, dq0 + s * ddq0
+        side[sgn] = V(t0 + s, q, dq, law.update(t0, u0, x0, s))
+    numeric = (side[1] - side[-1]) / (2 * h)
+    assert abs(float(lyap.V_dot[0])) > 1e-3  # a state where V changes
+    assert float(lyap.V_dot[0]) == pytest.approx(numeric, rel=1e-5, abs=1e-8), key
