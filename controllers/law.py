@@ -90,9 +90,9 @@ def inertias(model, q: np.ndarray) -> np.ndarray:
 
 def quadratic(x: np.ndarray, M: np.ndarray) -> np.ndarray:
     """x_k^T M x_k per row; M (k, n, n) matrices or (n,) a diagonal."""
-    if M.ndim <= 1:
-        return (x * x) @ M if M.ndim else (x * x).sum(axis=1) * M
-    return (x[:, None, :] @ M @ x[:, :, None])[:, 0, 0]
+    if M.ndim == 3:
+        return (x[:, None, :] @ M @ x[:, :, None])[:, 0, 0]
+    return (x * x) @ M
 
 
 class Law(Block):

@@ -91,6 +91,12 @@ EQUIVALENT = [
     (r"^\+\s+active = ~\(\(self\.p\[\"e_int_max\"\]", "active is all True just before: = and &= agree"),
     (r"np\.where\(None, model\.model\.(lower|upper)PositionLimit|\+np\.pi\)|rng\.uniform\(lo, \)\)",
      "another sampling of the workspace for the bound a_j of A_jj: as valid an estimate"),
+    # the Lyapunov declarations
+    (r"ComputedTorque\.lyapunov\(None, g, s\)", "the error equation's V is model-free: it never reads the model"),
+    (r"in the chapter\)\", (None|lambda: None)\)$", "Wen's [14.73] claims no V_dot: nothing reads its passive "
+     "output (the validator drops a declaration without V_dot)"),
+    (r"^\+\s+return Motion\(self\.q, self\.dq, self\.q_d, self\.dq_d, None,|u\[\"dq_d\"\]\[None\], None,",
+     "no declared Lyapunov function reads ddq_d"),
 ]
 EQUIVALENT = [(re.compile(rx, re.M), why) for rx, why in EQUIVALENT]
 
