@@ -35,18 +35,11 @@ docs: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/closed_loop.py
 
-## mutate: mutation testing of the validator's core (not part of CI's time); report in docs/mutation.md
-# MUTANTS="mocosim.pipeline.cosim.plan.* ..." restricts the run to those mutant names (fnmatch patterns)
-# (in the installed layout, build/mutation; incremental: only functions that changed are re-run;
-# one FMU cache for every mutant: the FMUs load the mutated package, which reads the mutant to
-# run from the environment, so a content-addressed build is the same for all of them)
+## mutate: mutation testing of the core, area by area (not part of CI's time); report in docs/mutation.md
+# AREAS="cosim laws" some areas only; MUTANTS="mocosim.pipeline.cosim.plan.* ..." some mutant names only
 mutate: $(STAMP)
 	$(BIN)/python -m pip install --quiet "mutmut>=3.3,<4"
-	$(BIN)/python scripts/layout.py build/mutation --mutation
-	cd build/mutation && MOCOSIM_CLEAN_EXIT=0 MOCOSIM_TEST_CACHE=$(CURDIR)/build/mutation-fmus \
-	  $(CURDIR)/$(BIN)/mutmut run $(MUTANTS)
-	cd build/mutation && $(CURDIR)/$(BIN)/python $(CURDIR)/scripts/mutation_report.py > $(CURDIR)/docs/mutation.md
-	@head -12 docs/mutation.md
+	$(BIN)/python scripts/mutate.py $(AREAS) $(if $(MUTANTS),-- $(MUTANTS))
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -5,9 +5,10 @@ results). Tools that find modules by walking folders need it: import-linter (`ma
 mutmut (`make mutate`), whose mutant names come from file paths (mocosim/pipeline/cosim/master.py ->
 mocosim.pipeline.cosim.master, the name the modules are imported under).
 
-    python scripts/layout.py DEST            the package only
-    python scripts/layout.py DEST --mutation the package, the tests and what they read, and a
-                                             pyproject.toml whose [tool.mutmut] names the copies
+    python scripts/layout.py DEST                 the package only
+    python scripts/layout.py DEST --mutation AREA the package, the tests and what they read, and a
+                                                  pyproject.toml whose [tool.mutmut] is that area's of
+                                                  [[tool.mocosim.mutation]], paths into the copies
 """
 from __future__ import annotations
 
@@ -36,7 +37,7 @@ def _sync(src: Path, dst: Path) -> set[Path]:
     return kept
 
 
-def build(dest: Path, mutation: bool = False) -> None:
+def build(dest: Path, area: str | None = None) -> None:
     dest = Path(dest)
     kept = set()
     for to, frm in PACKAGE.items():
@@ -44,11 +45,13 @@ def build(dest: Path, mutation: bool = False) -> None:
             kept |= _sync(ROOT / "mocosim" / "__init__.py", dest / "mocosim" / "__init__.py")
         else:
             kept |= _sync(ROOT / frm, dest / to)
-    if mutation:
+    if area is not None:
         for name in FOR_TESTS:
             kept |= _sync(ROOT / name, dest / name)
         kept.add(dest / "pyproject.toml")
-        (dest / "pyproject.toml").write_text(mutation_config((ROOT / "pyproject.toml").read_text()))
+        config = mutation_config((ROOT / "pyproject.toml").read_text(), area)
+        if not (dest / "pyproject.toml").is_file() or (dest / "pyproject.toml").read_text() != config:
+            (dest / "pyproject.toml").write_text(config)  # rewritten only when it changes: mutmut resets its verdicts then
         (dest / "COMMIT").write_text(_commit() + "\n")  # what the report measures
     for f in list((dest / "mocosim").rglob("*")):  # a module removed from the repository goes here too
         if f.is_file() and f not in kept and "__pycache__" not in f.parts:
@@ -65,20 +68,37 @@ def _commit() -> str:
     return head + ("+changes" if git("status", "--porcelain", "--untracked-files=no") else "")
 
 
-def mutation_config(pyproject: str) -> str:
-    """The [tool.mutmut] table of pyproject.toml with its paths moved into the package."""
-    start = pyproject.index("[tool.mutmut]")
-    end = pyproject.find("\n[", start + 1)
-    table = pyproject[start:] if end < 0 else pyproject[start:end]
-    table = re.sub(r'source_paths = \[[^\]]*\]', 'source_paths = ["mocosim"]', table)
-    table = re.sub(r'"(pipeline|controllers|fmus)/', r'"mocosim/\1/', table)
-    table = re.sub(r'also_copy = \[[^\]]*\]', 'also_copy = ["scenarios", "docs", "README.md", "LICENSE"]', table)
+def areas(pyproject: str) -> dict[str, dict]:
+    """The mutation areas of pyproject.toml: name -> {modules, tests}."""
+    import tomllib
+
+    return {a["area"]: a for a in tomllib.loads(pyproject)["tool"]["mocosim"]["mutation"]}
+
+
+def _toml_list(items) -> str:
+    return "[" + ", ".join(f'"{x}"' for x in items) + "]"
+
+
+def mutation_config(pyproject: str, area: str) -> str:
+    """A pyproject.toml for mutmut in the installed layout: the area's modules and tests as its
+    [tool.mutmut] (paths into the package), and the project's pytest options."""
+    known = areas(pyproject)
+    if area not in known:
+        raise SystemExit(f"unknown mutation area {area!r} (areas: {', '.join(known)})")
+    a = known[area]
+    table = "\n".join([
+        "[tool.mutmut]",
+        'source_paths = ["mocosim"]',
+        "only_mutate = " + _toml_list(re.sub(r"^(pipeline|controllers|fmus)/", r"mocosim/\1/", m) for m in a["modules"]),
+        'also_copy = ["scenarios", "docs", "README.md", "LICENSE"]',
+        "pytest_add_cli_args_test_selection = " + _toml_list(a["tests"]),
+    ])
     start = pyproject.index("[tool.pytest.ini_options]")
     end = pyproject.find("\n[", start + 1)
-    return table.rstrip() + "\n\n" + pyproject[start:end].rstrip() + "\n"
+    return table + "\n\n" + pyproject[start:end].rstrip() + "\n"
 
 
 if __name__ == "__main__":
-    if len(sys.argv) not in (2, 3) or (len(sys.argv) == 3 and sys.argv[2] != "--mutation"):
-        sys.exit("usage: python scripts/layout.py DEST [--mutation]")
-    build(Path(sys.argv[1]), mutation=len(sys.argv) == 3)
+    if len(sys.argv) not in (2, 4) or (len(sys.argv) == 4 and sys.argv[2] != "--mutation"):
+        sys.exit("usage: python scripts/layout.py DEST [--mutation AREA]")
+    build(Path(sys.argv[1]), area=sys.argv[3] if len(sys.argv) == 4 else None)

@@ -48,7 +48,7 @@ EQUIVALENT = [
      "its default, and the log stores every declared parameter)"),
     (r'"__args__", None\) or \(\)', "None or () is ()"),
     (r"with_suffix\(\.PART\)|with_suffix\(\"\.PART\"\)", "the name of a temporary file, replaced at once"),
-    (r"^\+\s+buf\[2\]\[:\] = None|^\+\s+self\._unsent = \[False\] \* len\(insts\)",
+    (r"^\+\s+buf(\[2\]|\.values)\[:\] = None|^\+\s+self\._unsent = \[False\] \* len\(insts\)",
      "after a restore every connected input is rewritten by its line before it is sent (a direct line when its "
      "source is read, a delayed one from its restored queue and held value); an unconnected input has no buffer: "
      "the unit's own state carries it (tests/test_master.py)"),
@@ -179,12 +179,12 @@ def main():
         if status in ("survived", "no tests"):
             survivors.append(name)
     out = ["# Mutation testing", "",
-           "Produced by `make mutate` (mutmut over the modules in `pyproject.toml` `[tool.mutmut]`, with the tests",
-           "listed there, in the installed layout `build/mutation`), then `python scripts/mutation_report.py",
-           "build/mutation > docs/mutation.md`. The score is the share of the checked, non-equivalent mutants",
-           "that a test kills (a mutant that makes the tests hang past mutmut's timeout counts as killed).",
-           "`make mutate MUTANTS=\"mocosim.pipeline.cosim.plan.* ...\"` checks only the mutants those patterns",
-           "name (the others stay \"not checked\"); several run folders given to the script are reported together.", ""]
+           "Produced by `make mutate` (scripts/mutate.py: mutmut over each area of `pyproject.toml`",
+           "`[[tool.mocosim.mutation]]`, the area's modules with the area's tests, each in its installed layout",
+           "`build/mutation/<area>`), which writes this page (scripts/mutation_report.py over the run folders).",
+           "The score is the share of the checked, non-equivalent mutants that a test kills (a mutant that makes",
+           "the tests hang past mutmut's timeout counts as killed). `make mutate AREAS=\"cosim\"` runs some areas,",
+           "`MUTANTS=\"mocosim.pipeline.cosim.plan.* ...\"` some mutants (the others stay \"not checked\").", ""]
     commits = sorted({(d / "COMMIT").read_text().strip() for d in dirs if (d / "COMMIT").is_file()})
     if commits:
         out += [f"Measured on commit {', '.join(commits)} (the code mutated and the tests run against it).", ""]

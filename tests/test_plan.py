@@ -126,3 +126,32 @@ def test_guards_become_runs_of_consecutive_slots_with_one_bound():
         (slice(0, 4), 5.0, (("p", "q[1]"), ("p", "q[2]"), ("p", "q[3]"), ("p", "dq[1]")))]
     split_runs = guard_runs(plan, units, descs, {"p.q": 5.0, "p.dq": 7.0})
     assert [(r.slots, r.bound) for r in split_runs] == [(slice(0, 3), 5.0), (slice(3, 4), 7.0)]
+
+
+def test_every_fmi_type_takes_its_own_values_only():
+    """typed_value: the value a `values:` entry gives, converted to the variable's type, or a
+    UserError naming the key: floats (Real, Float64, Float32), integers (Int*, UInt*, Enumeration:
+    a whole float is accepted), Boolean, String; a type it does not know passes the value on."""
+    from mocosim.pipeline.cosim.plan import typed_value
+
+    for vtype in ("Real", "Float64", "Float32"):
+        out = typed_value(vtype, 2, "k")
+        assert out == 2.0 and type(out) is float
+        for bad in ("2", True, float("inf"), None):
+            with pytest.raises(UserError, match=f"expected a {vtype} value") as err:
+                typed_value(vtype, bad, "k")
+            assert err.value.key == "k"
+    for vtype in ("Integer", "Int8", "Int64", "UInt8", "UInt64", "Enumeration"):
+        for good in (3, 3.0):
+            out = typed_value(vtype, good, "k")
+            assert out == 3 and type(out) is int
+        for bad in (2.5, True, "3"):
+            with pytest.raises(UserError, match=f"expected a {vtype} value"):
+                typed_value(vtype, bad, "k")
+    assert typed_value("Boolean", False, "k") is False
+    with pytest.raises(UserError, match="expected a Boolean value"):
+        typed_value("Boolean", 0, "k")
+    assert typed_value("String", "abc", "k") == "abc"
+    with pytest.raises(UserError, match="expected a String value"):
+        typed_value("String", "x" * 10_001, "k")
+    assert typed_value("Binary", b"\x00", "k") == b"\x00"

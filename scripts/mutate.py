@@ -1,0 +1,50 @@
+"""`make mutate`: mutmut over each mutation area of pyproject.toml ([[tool.mocosim.mutation]]), each
+in its own installed layout build/mutation/<area> with the area's tests, then the report of all
+areas in docs/mutation.md. Incremental: an area's second run re-checks only what changed.
+
+    python scripts/mutate.py [AREA ...] [-- PATTERN ...]
+
+AREA: some areas only (default: all); PATTERN: mutmut's mutant-name patterns (fnmatch), e.g.
+`mocosim.pipeline.cosim.plan.*`. One FMU cache serves every mutant (build/mutation-fmus): the
+FMUs load the mutated package, which picks the mutant to run from the environment, so a
+content-addressed build is the same for all of them.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "scripts"))
+
+import layout  # noqa: E402
+
+
+def main(argv: list[str]) -> int:
+    names, patterns = (argv[:argv.index("--")], argv[argv.index("--") + 1:]) if "--" in argv else (argv, [])
+    known = layout.areas((ROOT / "pyproject.toml").read_text())
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        print(f"unknown mutation area {unknown[0]!r} (areas: {', '.join(known)})", file=sys.stderr)
+        return 2
+    mutmut = Path(sys.executable).parent / "mutmut"
+    env = {**os.environ, "MOCOSIM_CLEAN_EXIT": "0", "MOCOSIM_TEST_CACHE": str(ROOT / "build" / "mutation-fmus")}
+    status = 0
+    for name in names or list(known):
+        dest = ROOT / "build" / "mutation" / name
+        layout.build(dest, area=name)
+        print(f"== mutation area {name}: {len(known[name]['modules'])} modules, {len(known[name]['tests'])} test "
+              "files", flush=True)
+        status |= subprocess.run([str(mutmut), "run", *patterns], cwd=dest, env=env).returncode
+    dirs = [ROOT / "build" / "mutation" / a for a in known if (ROOT / "build" / "mutation" / a / "COMMIT").is_file()]
+    report = subprocess.run([sys.executable, str(ROOT / "scripts" / "mutation_report.py"), *map(str, dirs)],
+                            capture_output=True, text=True, check=True).stdout
+    (ROOT / "docs" / "mutation.md").write_text(report)
+    print("\n".join(report.splitlines()[:14]))
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
