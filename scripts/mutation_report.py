@@ -92,6 +92,9 @@ EQUIVALENT = [
     (r"np\.where\(None, model\.model\.(lower|upper)PositionLimit|\+np\.pi\)|rng\.uniform\(lo, \)\)",
      "another sampling of the workspace for the bound a_j of A_jj: as valid an estimate"),
     # the Lyapunov declarations
+    (r'g\.get\("gravity_at_desired", (None|1|)\)',
+     "pd_gravity's gains always hold gravity_at_desired (the law's own parameters, and a log's resolved "
+     "parameters, which hold every declared one): the default is never read"),
     (r"ComputedTorque\.lyapunov\(None, g, s\)", "the error equation's V is model-free: it never reads the model"),
     (r"in the chapter\)\", (None|lambda: None)\)$", "Wen's [14.73] claims no V_dot: nothing reads its passive "
      "output (the validator drops a declaration without V_dot)"),

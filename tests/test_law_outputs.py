@@ -479,3 +479,45 @@ def test_each_declared_v_dot_is_the_derivative_of_v_along_the_exact_closed_loop(
     numeric = (side[1] - side[-1]) / (2 * h)
     assert abs(float(lyap.V_dot[0])) > 1e-3  # a state where V changes
     assert float(lyap.V_dot[0]) == pytest.approx(numeric, rel=1e-5, abs=1e-8), key
+
+
+def test_parameter_weights_follow_the_adapt_mask_and_gamma():
+    """F = 1/gamma on the adapted entries of chi (adapt 0: all 14 n, 1: the last body's 10, 2: the
+    10 n inertial ones), 0 elsewhere and where gamma = 0."""
+    from mocosim.controllers.adaptive import parameter_weights
+
+    n = 2
+    gamma = np.full(28, 0.5)
+    gamma[3] = 0.0
+    everything = parameter_weights({"gamma": gamma, "adapt": np.array(0)}, n)
+    assert everything[3] == 0.0 and np.all(np.delete(everything, 3) == 2.0)
+    last_body = parameter_weights({"gamma": gamma, "adapt": np.array(1)}, n)
+    assert np.all(last_body[10:20] == 2.0) and not last_body[:10].any() and not last_body[20:].any()
+    inertial = parameter_weights({"gamma": gamma, "adapt": np.array(2)}, n)
+    assert inertial[3] == 0.0 and np.all(np.delete(inertial[:20], 3) == 2.0) and not inertial[20:].any()
+    assert np.all(parameter_weights({"gamma": 0.25}, n) == 4.0)  # one gain for all; adapt defaults to all
+
+
+def test_the_estimated_inertia_under_gravity_is_the_belief_models():
+    """A_hat(q, chi) v = Phi(q, 0, v) chi - Phi(q, 0, 0) chi removes gravity: with chi the belief's
+    own parameters it is A(q) v (PUMA 560, under gravity)."""
+    spec = robot_spec("puma560")
+    law = LAWS["adaptive_computed_torque"].create(spec, {})
+    m = RobotModel(spec)
+    r = np.random.default_rng(5)
+    q, v = r.uniform(-1, 1, 6), r.uniform(-1, 1, 6)
+    assert np.abs(m.Q(q)).max() > 1.0  # gravity matters here
+    assert np.allclose(law.A_hat_times(q, v, m.chi()), A_of(m, q) @ v, rtol=1e-10, atol=1e-10)
+
+
+def test_pd_gravity_at_desired_and_wen_73_declarations():
+    spec = robot_spec("puma560")
+    law = LAWS["pd_gravity"].create(spec, {"gravity_at_desired": 1})
+    u = joint_inputs(6, 43)
+    lyap = LAWS["pd_gravity"].lyapunov(law.model, law.p, _motion(law, "pd_gravity", u, None))
+    assert lyap.eq == "E + U* of [14.55], V_dot = -q_dot^T Kd q_dot [14.52]"
+    wen = LAWS["lyapunov_wen"].create(robot_spec("planar2"), {"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "variant": 73})
+    u = joint_inputs(2, 44)
+    lyap = LAWS["lyapunov_wen"].lyapunov(wen.model, wen.p, _motion(wen, "lyapunov_wen", u, None))
+    assert float(lyap.V[0]) == pytest.approx(_v_energy(wen, u, None, A_of(wen.model, u["q"])), rel=1e-12)
+    assert lyap.V_dot is None
