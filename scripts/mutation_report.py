@@ -70,6 +70,12 @@ EQUIVALENT = [
      "records in other batches"),
     (r"inst\.set_real\(set_buf, None\)", "the time only names an error (set_real's t_ns goes into its message)"),
     (r"^\+\s+if n or g is not None:", "a field of no elements adds nothing (a slot without elements has no output)"),
+    (r"if len\(idx\) or np\.array_equal|np\.array_equal\(idx, (None|np\.arange\(idx\[0\], (None|idx\[0\] - len\(idx\)|\)))\)|"
+     r"np\.arange\(idx\[0\] \+ len\(idx\)\)",
+     "_as_slice returns a slice or the index array itself: the same elements either way (a slice is a view, only "
+     "faster)"),
+    (r"self\.seg_stamp\[:\] = \[(\+1|-2)\]", "a segment's stamp before its first read: no instant is at 1 ns or -2 ns "
+     "(instants are t0 + k h, h >= 1 us)"),
     # the laws (controllers/)
     (r"super\(\)\.__init__\(model, p, (None|)\)", "n is the model's number of joints when a model is given "
      "(Block.__init__ reads n only without a model)"),

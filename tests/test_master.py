@@ -376,3 +376,23 @@ def test_an_unconnected_input_keeps_its_value_across_a_resume(tmp_path, cache):
     rest = Trace()
     assert Master(system, cache, resume=saved).run([rest]).completed
     assert rest.series("a", "y")[1].tolist() == [2.5] * 6
+
+
+def test_the_systems_times_are_checked_before_any_fmu_runs(cache):
+    """A System from the API (not a scenario, which checks them itself): period > 0, duration >= 0
+    and a whole number of periods, each unit's period a multiple of the base one; each a UserError
+    naming its key."""
+    u = (Unit("a", fmu(cache, units.Pass)),)
+    for system, key, detail in (
+            (System(0, MS, u, ()), "period", "must be > 0"),
+            (System(MS, -MS, u, ()), "duration", "must be >= 0"),
+            (System(MS, 2 * MS, (Unit("a", fmu(cache, units.Pass), period_ns=1_500_000),), ()), "units.a.period",
+             "period 1500000 ns of unit 'a' is not a multiple of the base period 1000000 ns")):
+        with pytest.raises(UserError) as err:
+            Master(system, cache)
+        assert (err.value.key, err.value.detail) == (key, detail)
+    m = Master(System(MS, 2_500_000, u, ()), cache)
+    with pytest.raises(UserError) as err:
+        m.run()
+    assert (err.value.key, err.value.detail) == ("duration", "duration 2500000 ns is not a multiple of the period "
+                                                             "1000000 ns")

@@ -36,7 +36,7 @@ import numpy as np
 from . import checkpoint
 from ..errors import RunError, StopRequested, UserError
 from .fmi import FmuInstance, extract_cached, read_description
-from .plan import Segment, guard_runs, make_plan, split, start_values
+from .plan import Segment, guard_runs, make_plan, start_values
 from .system import System
 
 
@@ -237,9 +237,6 @@ class Master:
         self.start_values = [start_values(u, d) for u, d in zip(self.units, self.descs)]
 
     # ---- planning ------------------------------------------------------------------
-    def _split(self, ref: str, what: str) -> tuple[int, list[str]]:
-        return split(ref, self.index, self.descs, what)
-
     def _plan(self):
         """The pure plan (pipeline/cosim/plan.py), and the run-time lines that carry its links."""
         plan = make_plan(self.units, self.descs, self.system.connections, self.system.record, self.guards,
@@ -296,7 +293,6 @@ class Master:
                 values = self.start_values[len(insts) - 1]
                 inst.instantiate(t0 * 1e-9, (t0 + sysm.duration_ns) * 1e-9, values)
                 starts.append(values)
-            self.instances = insts
             self.seg_stamp[:] = [-1] * len(self.segments)
             get_bufs = [insts[seg.unit].prepare(list(seg.names), self.outputs[a:b])
                         for seg, (a, b) in zip(self.segments, self.output_slices)]
