@@ -76,6 +76,13 @@ EQUIVALENT = [
      "faster)"),
     (r"self\.seg_stamp\[:\] = \[(\+1|-2)\]", "a segment's stamp before its first read: no instant is at 1 ns or -2 ns "
      "(instants are t0 + k h, h >= 1 us)"),
+    (r'inst\.bind\(buf, (None|"XXsetXX"|"SET")\)', "FmuInstance.bind sets for anything but \"get\""),
+    (r"^\+\s+ending = None", "None and False are both false"),
+    (r"for k in range\(k0, K \+ 2\)", "the loop leaves at k == K (its break), before K + 1"),
+    (r"single_rate = (None|all\(p != h for p in periods\))", "the multi-rate path computes which units are active "
+     "from their periods: with one rate every unit is, as the single-rate path assumes"),
+    (r"self\._dirty = \[True\] \* len\(insts\)", "at the first instant every unit is unsent, so its inputs are set "
+     "whatever dirty says, and setting them clears it"),
     # the laws (controllers/)
     (r"super\(\)\.__init__\(model, p, (None|)\)", "n is the model's number of joints when a model is given "
      "(Block.__init__ reads n only without a model)"),
