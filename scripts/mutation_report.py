@@ -76,6 +76,10 @@ EQUIVALENT = [
      "faster)"),
     (r"self\.seg_stamp\[:\] = \[(\+1|-2)\]", "a segment's stamp before its first read: no instant is at 1 ns or -2 ns "
      "(instants are t0 + k h, h >= 1 us)"),
+    (r"^\+\s+needed\[(si|i)\]\[(s|nme)\] = (None|False)$", "`needed` is an ordered set of names (a dict): its values "
+     "are never read"),
+    (r"sorted\(fed, (key=None|)\)|sorted\(fed, key=lambda x: \(x\[1\], fed\[x\]\)\)", "the order of a unit's input "
+     "buffer: every slot is looked up by name (in_slot), so any order carries the same values"),
     (r'inst\.bind\(buf, (None|"XXsetXX"|"SET")\)', "FmuInstance.bind sets for anything but \"get\""),
     (r"^\+\s+ending = None", "None and False are both false"),
     (r"for k in range\(k0, K \+ 2\)", "the loop leaves at k == K (its break), before K + 1"),
