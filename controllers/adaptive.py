@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .block import Param, Port
+from .computed_torque import bandwidth_gains
 from .law import Law, Lyapunov, inertias, quadratic
 from .passivity import reference_velocity_lyapunov
 
@@ -40,8 +41,10 @@ def parameter_weights(g: dict, n: int) -> np.ndarray:
     """F of the chapter's parameter term (F^-1 = gamma, the adaptation gain) on the adapted
     entries, 0 on the others (and where gamma = 0: they do not adapt either)."""
     gamma = np.broadcast_to(np.asarray(g["gamma"], float), (14 * n,))
-    mask = adapt_mask(n, int(g.get("adapt", 0)))
-    return np.where(mask & (gamma > 0), 1.0 / np.where(gamma > 0, gamma, 1.0), 0.0)
+    on = adapt_mask(n, int(g.get("adapt", 0))) & (gamma > 0)
+    F = np.zeros(14 * n)
+    F[on] = 1.0 / gamma[on]
+    return F
 
 
 class AdaptiveLaw(Law):
@@ -173,6 +176,13 @@ class DesiredCompensationAdaptive(SlotineLiAdaptive):
         return Lyapunov(out.V, "[14.103] as a candidate for [14.105] (no V_dot in the chapter)", out.passive)
 
 
+def craig_P(Kp: np.ndarray, Kd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(p11, p12, p22) per joint of the P > 0 with a^T P + P a = -I, a = [[0, 1], [-Kp, -Kd]]
+    [14.82], in closed form: p12 = 1/(2 Kp), p22 = (1 + Kp)/(2 Kp Kd), p11 = (1 + Kp)/(2 Kd) +
+    Kd/(2 Kp)."""
+    return (1 + Kp) / (2 * Kd) + Kd / (2 * Kp), 1 / (2 * Kp), (1 + Kp) / (2 * Kp * Kd)
+
+
 def lyapunov_P(Kp: np.ndarray, Kd: np.ndarray, F: np.ndarray) -> np.ndarray:
     """Per joint j, the 2x2 P_j > 0 with a_j^T P_j + P_j a_j = -F_j I, a_j = [[0, 1], [-Kp_j, -Kd_j]]
     [14.82]; returned as (n, 2, 2)."""
@@ -212,7 +222,7 @@ class AdaptiveComputedTorque(AdaptiveLaw):
 
     def __init__(self, model, p, n=None):
         super().__init__(model, p, n)
-        self.Kp, self.Kd = p["omega"] ** 2, 2 * p["xi"] * p["omega"]
+        self.Kp, self.Kd = bandwidth_gains(p, self.n)
         self.P = lyapunov_P(self.Kp, self.Kd, np.ones(self.n))
 
     def initial_state(self):
@@ -233,17 +243,13 @@ class AdaptiveComputedTorque(AdaptiveLaw):
 
     @classmethod
     def lyapunov(cls, model, g, s):
-        """[14.81] V = x^T P x + chi~^T F chi~ (x = [e; e_dot] per joint, a^T P + P a = -I),
-        V_dot = -x^T x [14.85] for exact accelerations. P in closed form per joint: p12 =
-        1/(2 Kp), p22 = (1 + Kp)/(2 Kp Kd), p11 = (1 + Kp)/(2 Kd) + Kd/(2 Kp). The passive
+        """[14.81] V = x^T P x + chi~^T F chi~ (x = [e; e_dot] per joint, a^T P + P a = -I, P in
+        closed form: `craig_P`), V_dot = -x^T x [14.85] for exact accelerations. The passive
         output y = 2 A^-1 b^T P x (V_dot's sensitivity to the torque). Needs chi_hat."""
         if s.chi_hat is None:
             return None
         n = s.q.shape[1]
-        omega = np.broadcast_to(np.asarray(g["omega"], float), (n,))
-        Kp, Kd = omega ** 2, 2 * np.broadcast_to(np.asarray(g["xi"], float), (n,)) * omega
-        p12, p22 = 1 / (2 * Kp), (1 + Kp) / (2 * Kp * Kd)
-        p11 = (1 + Kp) / (2 * Kd) + Kd / (2 * Kp)
+        p11, p12, p22 = craig_P(*bandwidth_gains(g, n))
         e, de = s.e, s.de
         V = quadratic(e, p11) + 2 * np.einsum("ki,i,ki->k", e, p12, de) + quadratic(de, p22)
         V = V + quadratic(model.chi() - s.chi_hat, parameter_weights(g, n))

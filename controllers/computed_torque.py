@@ -14,6 +14,13 @@ GAINS = (
 )
 
 
+def bandwidth_gains(g: dict, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Kp = omega^2 [1/s^2], Kd = 2 xi omega [1/s] [14.26], per coordinate (n,), from the gains'
+    omega and xi (one per coordinate, or one for all)."""
+    omega = np.broadcast_to(np.asarray(g["omega"], float), (n,))
+    return omega ** 2, 2 * np.broadcast_to(np.asarray(g["xi"], float), (n,)) * omega
+
+
 class ComputedTorque(Law):
     """Gamma = A_hat(q) w + H_hat(q, dq)  [14.22],  w = ddq_d + Kd de + Kp e (+ Ki int e)  [14.24]
 
@@ -30,8 +37,7 @@ class ComputedTorque(Law):
 
     def gains(self):
         """Kp = omega^2, Kd = 2 xi omega [14.26]."""
-        omega, xi = self.p["omega"], self.p["xi"]
-        return omega ** 2, 2 * xi * omega
+        return bandwidth_gains(self.p, self.n)
 
     def initial_state(self):
         return np.zeros(self.n)  # integral of e
@@ -55,8 +61,7 @@ class ComputedTorque(Law):
         """V = 1/2 e_dot^T e_dot + 1/2 e^T Kp e, V_dot = -e_dot^T Kd e_dot for the error
         equation [14.25] (Kp = omega^2, Kd = 2 xi omega); model-free, in rad^2/s^2."""
         de = s.de
-        omega = np.asarray(g["omega"], float)
-        Kp, Kd = omega ** 2, 2 * np.asarray(g["xi"], float) * omega  # per joint, or one for all
+        Kp, Kd = bandwidth_gains(g, de.shape[1])
         V = 0.5 * (de * de).sum(axis=1) + 0.5 * quadratic(s.e, Kp)
         return Lyapunov(V, "1/2 e_dot^T e_dot + 1/2 e^T Kp e", lambda: de, lambda: -quadratic(de, Kd))
 
@@ -143,7 +148,7 @@ class TaskComputedTorque(Law):
         J = m.jacobian(q)
         e_x = task_error(u["X_d"], T)
         de_x = u["dX_d"] - J @ dq
-        Kp, Kd = self.p["omega"] ** 2, 2 * self.p["xi"] * self.p["omega"]
+        Kp, Kd = bandwidth_gains(self.p, 6)
         w = u["ddX_d"] + Kd * de_x + Kp * e_x
         Jp = generalized_inverse(J, float(self.p["damping"]))
         ddq = Jp @ (w - m.jdot_qdot(q, dq))

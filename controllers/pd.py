@@ -5,6 +5,7 @@ import numpy as np
 
 from .block import Param
 from .law import LAW_OUTPUTS, Law, Lyapunov, inertias, quadratic
+from .pid import inertia_bound
 
 
 class PDGravity(Law):
@@ -31,9 +32,7 @@ class PDGravity(Law):
         self.Kp, self.Kd = p["Kp"].copy(), p["Kd"].copy()
         tuned = p["omega"] > 0
         if tuned.any():
-            from .pid import triple_pole_gains
-
-            a = triple_pole_gains(model, np.ones(self.n))[3]
+            a = inertia_bound(model)
             w = p["omega"]
             self.Kp, self.Kd = np.where(tuned, a * w ** 2, self.Kp), np.where(tuned, 2 * a * w, self.Kd)
         p["Kp"][...], p["Kd"][...] = self.Kp, self.Kd  # the gains in use, for the log and the validator

@@ -7,16 +7,22 @@ from .block import Param, Port
 from .law import Law
 
 
-def triple_pole_gains(model, omega, samples: int = 200, seed: int = 0):
-    """Kp, Kd, Ki of [14.10] for Delta(s) = a_j (s + omega_j)^3, with a_j = max A_jj over
-    `samples` configurations drawn uniformly within the joint limits (seeded), and Fv_j of the
-    model: Kp = 3 a w^2, Kd = 3 a w - Fv, Ki = a w^3."""
+def inertia_bound(model, samples: int = 200, seed: int = 0) -> np.ndarray:
+    """a_j = max A_jj over `samples` configurations drawn uniformly within the joint limits
+    (seeded): the largest inertia joint j sees, which the tunings of [14.10] scale by."""
     rng = np.random.default_rng(seed)
     lo = np.where(np.isfinite(model.model.lowerPositionLimit), model.model.lowerPositionLimit, -np.pi)
     hi = np.where(np.isfinite(model.model.upperPositionLimit), model.model.upperPositionLimit, np.pi)
     a = np.zeros(model.n)
     for _ in range(samples):
         a = np.maximum(a, np.diag(model.A(rng.uniform(lo, hi))))
+    return a
+
+
+def triple_pole_gains(model, omega, samples: int = 200, seed: int = 0):
+    """Kp, Kd, Ki of [14.10] for Delta(s) = a_j (s + omega_j)^3, a_j the inertia bound
+    (`inertia_bound`), and Fv_j of the model: Kp = 3 a w^2, Kd = 3 a w - Fv, Ki = a w^3; and a."""
+    a = inertia_bound(model, samples, seed)
     omega = np.asarray(omega, dtype=float)
     return 3 * a * omega ** 2, np.maximum(3 * a * omega - model.Fv, 0.0), a * omega ** 3, a
 

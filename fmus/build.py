@@ -17,7 +17,8 @@ def block_fmu(cls, spec: dict | None, params: dict | None, backend: str, cache_d
         from .native import NativeUnavailable, build_native_fmu
 
         try:
-            return build_native_fmu(cls, spec, params or {}, cache_dir)[0:2] + (None,)
+            fmu, values = build_native_fmu(cls, spec, params or {}, cache_dir)
+            return fmu, values, None
         except NativeUnavailable as exc:
             notice = f"native {role or cls.kind} unavailable ({exc}); using the Python one"
     return build_block_fmu(cls, spec, cache_dir), params, notice

@@ -96,7 +96,10 @@ def test_every_joint_law_outputs_its_ports_errors_and_lyapunov_value(planar2, na
 def test_craigs_outputs_and_the_pid_outputs(planar2):
     law = LAWS["adaptive_computed_torque"].create(planar2, PARAMS["adaptive_computed_torque"][0])
     u = joint_inputs(2, 5)
-    x = law.update(0.0, u, law.initial_state(), 1e-3)
+    x0 = law.initial_state()  # [chi_hat (14 n), dq of the previous instant, filtered ddq, has-previous flag]
+    assert np.array_equal(x0, np.concatenate([RobotModel(planar2).chi(), np.zeros(2 + 2 + 1)]))
+    x = law.update(0.0, u, x0, 1e-3)
+    assert np.array_equal(x[28:30], u["dq"]) and np.array_equal(x[30:32], u["ddq"]) and x[32] == 1.0 and len(x) == 33
     out = law.output(0.0, u, x)
     e, de = u["q_d"] - u["q"], u["dq_d"] - u["dq"]
     P = lyapunov_P(np.array([16.0, 36.0]), np.array([8.0, 8.4]), np.ones(2))

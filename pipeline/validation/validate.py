@@ -21,7 +21,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mocosim.controllers.adaptive import adapt_mask, parameter_weights
+from mocosim.controllers.adaptive import adapt_mask, craig_P, parameter_weights
+from mocosim.controllers.computed_torque import bandwidth_gains
 from mocosim.controllers.block import perturbed_model
 from mocosim.controllers.law import Motion
 from mocosim.controllers.model import RobotModel
@@ -200,11 +201,9 @@ class RunData:
         """Craig's [14.84] Euler step: dchi^T F dchi plus the cross term 2 (b^T P x)^T A_hat^-1
         Phi(q, q', q'') chi~ held over the step, q'' the plant's true acceleration under the
         applied torque (per step)."""
-        g, m = self.gains, self.plant
-        n = self.q.shape[1]
-        omega = np.broadcast_to(np.asarray(g["omega"], float), (n,))
-        Kp, Kd = omega ** 2, 2 * np.broadcast_to(np.asarray(g["xi"], float), (n,)) * omega
-        bPx = self.e / (2 * Kp) + (1 + Kp) / (2 * Kp * Kd) * self.de
+        m = self.plant
+        _, p12, p22 = craig_P(*bandwidth_gains(self.gains, self.q.shape[1]))
+        bPx = p12 * self.e + p22 * self.de
         tilde, F, _ = self.parameter_error()
         chi_hat = self.field(unit_topic("controller", "chi_hat"))[:len(self.t)]
         d = np.diff(chi_hat, axis=0)
@@ -233,9 +232,7 @@ class RunData:
         deviates from the continuous w by at most that, and 1/(s^2 + Kd s + Kp) turns a
         bounded input into at most its L1 norm times it (C.impulse_l1). Times `safety`
         for the second-order effects, plus 1e-6 rad for the integrator."""
-        g = self.gains
-        Kp, Kd = np.broadcast_to(g["omega"] ** 2, (self.q.shape[1],)), np.broadcast_to(2 * g["xi"] * g["omega"],
-                                                                                        (self.q.shape[1],))
+        Kp, Kd = bandwidth_gains(self.gains, self.q.shape[1])
         t = self.t
         ref, dref = C.error_dynamics_solution(t, self.e[0], self.de[0], Kp, Kd, derivative=True)
         w = self.ddq_d + Kd * dref + Kp * ref
@@ -245,8 +242,7 @@ class RunData:
 
     def task_gains(self):
         """Kp = omega^2, Kd = 2 xi omega of the task law, per task coordinate (6)."""
-        omega = np.broadcast_to(np.asarray(self.gains["omega"], float), (6,))
-        return omega ** 2, 2 * np.broadcast_to(np.asarray(self.gains["xi"], float), (6,)) * omega
+        return bandwidth_gains(self.gains, 6)
 
     def task_zoh_floor(self, e0, de0, ddX_d, Kp, Kd, safety: float = 2.0) -> float:
         """zoh_error_floor in task coordinates: along the ideal solution of [14.36] from e(0),
@@ -551,8 +547,11 @@ def _lyapunov_budget(opts, rd: RunData, V, file, check) -> tuple[float, str]:
     n = rd.q.shape[1]
     V0 = abs(float(V[0])) if np.isfinite(V[0]) else 0.0
     ct = "omega" in g and "Kd" not in g
-    Kp = np.broadcast_to(g["omega"] ** 2 if ct else g.get("Kp", 0.0), (n,)).astype(float)
-    Kd = np.broadcast_to(2 * g["xi"] * g["omega"] if ct else g.get("Kd", 1.0), (n,)).astype(float)
+    if ct:
+        Kp, Kd = bandwidth_gains(g, n)
+    else:
+        Kp = np.broadcast_to(g.get("Kp", 0.0), (n,)).astype(float)
+        Kd = np.broadcast_to(g.get("Kd", 1.0), (n,)).astype(float)
     rates = [np.max(Kp / np.maximum(Kd, 1e-300))]
     if "Lambda" in g:
         rates.append(float(np.max(g["Lambda"])))
@@ -745,7 +744,7 @@ def _error_dynamics(check, opts, rd: RunData, lyap, e, file):
         return _task_error_dynamics(opts, rd, file)
     if "omega" not in g or not rd.joint_ref:
         return C.skipped(check, "needs a joint-space computed-torque law")
-    Kp, Kd = g["omega"] ** 2, 2 * g["xi"] * g["omega"]
+    Kp, Kd = bandwidth_gains(g, rd.q.shape[1])
     eq = "[14.25]"
     if rd.law == "computed_torque_position":  # q'' + Kd q' + Kp q = Kp q_d [14.30]: for a constant q_d
         if np.abs(np.diff(rd.q_d, axis=0)).max(initial=0.0) > 0:  # e = q_d - q obeys [14.25]
