@@ -35,7 +35,7 @@ import numpy as np
 
 from . import checkpoint
 from ..errors import RunError, StopRequested, UserError
-from .fmi import FmuInstance, extract_cached, read_description
+from .fmi import Buffer, FmuInstance, extract_cached, read_description
 from .plan import Segment, guard_runs, make_plan, start_values
 from .system import System
 
@@ -193,7 +193,7 @@ class _Stepper(NamedTuple):
     unit: int
     inst: FmuInstance
     period_ns: int
-    set_buf: tuple
+    set_buf: Buffer
     set_inputs: object
     step: object              # (t [s], h [s], new step flag) -> status
     period_s: float
