@@ -87,9 +87,10 @@ def build_fmus(system: System, cache_dir: Path, notify=None) -> System:
 
 
 def default_cache_dir() -> Path:
-    """The FMU cache: $MOCOSIM_CACHE, else ~/.cache/mocosim; a folder mocosim can write (else a
-    UserError naming MOCOSIM_CACHE)."""
-    path = Path(os.environ.get("MOCOSIM_CACHE", Path.home() / ".cache" / "mocosim"))
+    """The FMU cache: $MOCOSIM_CACHE (a relative path taken from the working folder; empty: unset),
+    else ~/.cache/mocosim; a folder mocosim can write (else a UserError naming MOCOSIM_CACHE).
+    Absolute: FMUs are opened by file URI."""
+    path = Path(os.environ.get("MOCOSIM_CACHE") or Path.home() / ".cache" / "mocosim").absolute()
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
