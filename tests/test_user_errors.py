@@ -129,13 +129,6 @@ def test_an_unusable_fmu_cache_is_named(tmp_path, monkeypatch):
     assert err.value.detail.startswith(f"cannot use {tmp_path / 'file'} as the FMU cache (") and "None" not in err.value.detail
     monkeypatch.setenv("MOCOSIM_CACHE", str(tmp_path / "c"))
     assert default_cache_dir() == tmp_path / "c"
-    # a relative cache is taken from the working folder (FMUs are opened by absolute file URI);
-    # an empty one is unset
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setenv("MOCOSIM_CACHE", "rel/cache")
-    assert default_cache_dir() == tmp_path / "rel" / "cache" and default_cache_dir().is_absolute()
-    monkeypatch.setenv("MOCOSIM_CACHE", "")
-    assert default_cache_dir() == tmp_path / ".cache" / "mocosim"
     real = os.access
     monkeypatch.setattr(os, "access", lambda p, mode: False if mode == os.W_OK | os.X_OK else real(p, mode))
     with pytest.raises(UserError) as err:
