@@ -97,7 +97,8 @@ EQUIVALENT = [
     (r"_terms\(u, None\)", "_terms does not read the estimate"),
     (r"reshape\(-2\)", "numpy reads a negative size as 'the rest'"),
     (r"ddq, \[2\.0\]\]\)", "the has-previous flag is only read for its truth"),
-    (r"samples: int = 201|seed: int = 1\)", "another sampling of the workspace for the bound a_j of A_jj: as valid an "
+    (r"samples: int = 201|seed: int = 1\)|inertia_bound\(model, samples, \)", "another sampling of the workspace "
+     "(or the default seed, 0, every caller passes) for the bound a_j of A_jj: as valid an "
      "estimate (a test checks a_j against further poses)"),
     (r"np\.where\(tuned, p\[\"omega\"\], 2\.0\)", "the placeholder omega of joints that are not tuned is discarded "
      "by np.where"),
