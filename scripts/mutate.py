@@ -1,6 +1,7 @@
 """`make mutate`: mutmut over each mutation area of pyproject.toml ([[tool.mocosim.mutation]]), each
-in its own installed layout build/mutation/<area> with the area's tests, then the report of all
-areas in docs/mutation.md. Incremental: an area's second run re-checks only what changed.
+in its own installed layout build/mutation/<area> with the area's tests, then each area's record
+(benchmarks/mutation/<area>.json) and the report of every recorded area in docs/mutation.md
+(an area not run keeps its last record). Incremental: an area's second run re-checks only what changed.
 
     python scripts/mutate.py [AREA ...] [-- PATTERN ...]
 
@@ -21,6 +22,9 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 import layout  # noqa: E402
 
+REPORT = ROOT / "scripts" / "mutation_report.py"
+RECORDS = ROOT / "benchmarks" / "mutation"  # each area's verdicts, committed: the report outlives build/
+
 
 def main(argv: list[str]) -> int:
     names, patterns = (argv[:argv.index("--")], argv[argv.index("--") + 1:]) if "--" in argv else (argv, [])
@@ -38,8 +42,9 @@ def main(argv: list[str]) -> int:
         print(f"== mutation area {name}: {len(known[name]['modules'])} modules, {len(known[name]['tests'])} test "
               "files", flush=True)
         status |= subprocess.run([str(mutmut), "run", *patterns], cwd=dest, env=env).returncode
-    dirs = [ROOT / "build" / "mutation" / a for a in known if (ROOT / "build" / "mutation" / a / "COMMIT").is_file()]
-    report = subprocess.run([sys.executable, str(ROOT / "scripts" / "mutation_report.py"), *map(str, dirs)],
+        subprocess.run([sys.executable, str(REPORT), "--record", str(dest), str(RECORDS / f"{name}.json")], check=True)
+    records = [RECORDS / f"{a}.json" for a in known if (RECORDS / f"{a}.json").is_file()]
+    report = subprocess.run([sys.executable, str(REPORT), *map(str, records)],
                             capture_output=True, text=True, check=True).stdout
     (ROOT / "docs" / "mutation.md").write_text(report)
     print("\n".join(report.splitlines()[:14]))

@@ -1,13 +1,16 @@
 """docs/mutation.md from `mutmut run` (make mutate): the score per module, and every surviving
 mutant with its diff, marked equivalent where a rule below says why.
 
-    python scripts/mutation_report.py [RUN_DIR ...]
+    python scripts/mutation_report.py SOURCE ...            the report, on stdout
+    python scripts/mutation_report.py --record RUN_DIR OUT  RUN_DIR's verdicts as a record OUT (JSON)
 
-Each RUN_DIR is a folder where mutmut ran (its mutants/*.meta records the exit code of every
-mutant); several are merged, a later run's verdict on a mutant replacing an earlier one's (a
-re-run of the survivors after new tests). Mutants are named by module without the `mocosim.`
-prefix, so a run in the installed layout (build/mutation) and one in the repository's layout
-name the same mutant alike. Default: the current folder."""
+A SOURCE is a folder where mutmut ran (its mutants/*.meta records the exit code of every mutant)
+or a record written by --record (benchmarks/mutation/<area>.json: the commit, every mutant's
+status and each survivor's diff, enough for the report without the run folder, so an area
+measured in an earlier checkout stays in the report). Several are merged, a later source's verdict
+on a mutant replacing an earlier one's. Mutants are named by module without the `mocosim.`
+prefix, so a run in the installed layout (build/mutation) and one in the repository's layout name
+the same mutant alike."""
 from __future__ import annotations
 
 import collections
@@ -168,17 +171,38 @@ def short(name: str) -> str:
     return name.removeprefix("mocosim.")
 
 
-def verdicts(dirs: list[Path]) -> dict[str, tuple[str, Path, str]]:
-    """short name -> (status, the run folder, the name in that run), later runs replacing earlier."""
+def run_verdicts(where: Path) -> dict[str, tuple[str, str]]:
+    """short name -> (status, diff if it survived) of one mutmut run folder."""
     from mutmut.stats import status_by_exit_code
 
     out = {}
-    for where in dirs:
-        for meta in sorted((where / "mutants").rglob("*.meta")):
-            for name, code in json.loads(meta.read_text())["exit_code_by_key"].items():
-                status = status_by_exit_code[code]
-                if status != "not checked" or short(name) not in out:
-                    out[short(name)] = (status, where, name)
+    for meta in sorted((where / "mutants").rglob("*.meta")):
+        for name, code in json.loads(meta.read_text())["exit_code_by_key"].items():
+            status = status_by_exit_code[code]
+            out[short(name)] = (status, diff_of(where, name) if status in ("survived", "no tests") else "")
+    return out
+
+
+def record(where: Path) -> dict:
+    """The record of one run folder: its commit, every mutant's status, each survivor's diff."""
+    found = run_verdicts(where)
+    commit = (where / "COMMIT").read_text().strip() if (where / "COMMIT").is_file() else "unknown"
+    return {"commit": commit, "status": {n: s for n, (s, _) in sorted(found.items())},
+            "diff": {n: d for n, (s, d) in sorted(found.items()) if d}}
+
+
+def load(source: Path) -> dict:
+    return json.loads(source.read_text()) if source.is_file() else record(source)
+
+
+def verdicts(records: list[dict]) -> dict[str, tuple[str, str]]:
+    """short name -> (status, diff), later sources replacing earlier (a later "not checked" does
+    not erase an earlier verdict)."""
+    out = {}
+    for rec in records:
+        for name, status in rec["status"].items():
+            if status != "not checked" or name not in out:
+                out[name] = (status, rec["diff"].get(name, ""))
     return out
 
 
@@ -190,11 +214,17 @@ def _row(label: str, r) -> str:
 
 
 def main():
-    dirs = [Path(d) for d in sys.argv[1:]] or [Path(".")]
-    results = verdicts(dirs)
+    if sys.argv[1:2] == ["--record"]:
+        if len(sys.argv) != 4:
+            sys.exit("usage: python scripts/mutation_report.py --record RUN_DIR OUT")
+        Path(sys.argv[3]).parent.mkdir(parents=True, exist_ok=True)
+        Path(sys.argv[3]).write_text(json.dumps(record(Path(sys.argv[2])), indent=0, ensure_ascii=False) + "\n")
+        return
+    records = [load(Path(d)) for d in sys.argv[1:] or ["."]]
+    results = verdicts(records)
     by_module = collections.defaultdict(collections.Counter)
     survivors = []
-    for name, (status, _, _) in sorted(results.items()):
+    for name, (status, _) in sorted(results.items()):
         module = re.split(r"\.x[_ǁ]", name, maxsplit=1)[0]
         by_module[module][status] += 1
         if status in ("survived", "no tests"):
@@ -202,17 +232,18 @@ def main():
     out = ["# Mutation testing", "",
            "Produced by `make mutate` (scripts/mutate.py: mutmut over each area of `pyproject.toml`",
            "`[[tool.mocosim.mutation]]`, the area's modules with the area's tests, each in its installed layout",
-           "`build/mutation/<area>`), which writes this page (scripts/mutation_report.py over the run folders).",
+           "`build/mutation/<area>`), records each area's verdicts in `benchmarks/mutation/<area>.json` and writes",
+           "this page from those records (scripts/mutation_report.py), so an area not re-run keeps its last verdicts.",
            "The score is the share of the checked, non-equivalent mutants that a test kills (a mutant that makes",
            "the tests hang past mutmut's timeout counts as killed). `make mutate AREAS=\"cosim\"` runs some areas,",
            "`MUTANTS=\"mocosim.pipeline.cosim.plan.* ...\"` some mutants (the others stay \"not checked\").", ""]
-    commits = sorted({(d / "COMMIT").read_text().strip() for d in dirs if (d / "COMMIT").is_file()})
+    commits = sorted({rec["commit"] for rec in records})
     if commits:
         out += [f"Measured on commit {', '.join(commits)} (the code mutated and the tests run against it).", ""]
     out += ["| module | mutants | killed | timeout | survived | equivalent | not checked | score |",
            "|---|---|---|---|---|---|---|---|"]
     equivalent = {}
-    diffs = {name: diff_of(results[name][1], results[name][2]) for name in survivors}
+    diffs = {name: results[name][1] for name in survivors}
     for name in survivors:
         d = diffs[name]
         for rx, why in EQUIVALENT:
