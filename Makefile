@@ -14,8 +14,9 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-## demo: install, build the FMUs, run the computed-torque scenario, print the log path
+## demo: install, build the native units (progress and time on stderr), run the computed-torque scenario
 demo: $(STAMP)
+	$(BIN)/mocosim build
 	$(BIN)/mocosim run scenarios/panda_computed_torque.yaml
 
 ## test: install (with dev extras) and run the test suite

@@ -18,9 +18,10 @@ from .passivity import reference_velocity_lyapunov
 
 ADAPT_PARAMS = (
     Param("gamma", 0.1, "chi", "1", "adaptation gain F^-1 (diagonal) per parameter"),
-    Param("estimate0", 0, 1, "1", "chi_hat(0): 0 the belief model's chi, 1 zero", integer=True),
+    Param("estimate0", 0, 1, "1", "chi_hat(0): 0 the belief model's chi, 1 zero", integer=True,
+          choices=(0, 1)),
     Param("adapt", 0, 1, "1", "0: all parameters, 1: last body only (payload), 2: inertial only",
-          integer=True),
+          integer=True, choices=(0, 1, 2)),
 )
 
 
@@ -213,7 +214,7 @@ class AdaptiveComputedTorque(AdaptiveLaw):
         Param("xi", 1.0, "n", "1", "Kd = 2 xi omega"),
         Param("T_acc", 0.005, 1, "s", "time constant of the acceleration estimate's filter"),
         Param("acceleration", 1, 1, "1", "1: the measured ddq input ([14.84]'s condition); 0: the filtered "
-              "backward difference of dq", integer=True),
+              "backward difference of dq", integer=True, choices=(0, 1)),
     )
     inputs = Law.inputs + (Port("ddq", "n", "rad/s^2", "measured joint acceleration (acceleration = 1)"),)
     # the torque and the errors do not read ddq: only the adaptation (update) does

@@ -38,6 +38,7 @@ class Param:
     integer: bool = False  # an FMI Integer (switches, counts, seeds)
     low: float | None = None    # every value >= low
     above: float | None = None  # every value > above
+    choices: tuple | None = None  # a switch: every value one of these
 
 
 # The model a unit believes (laws) or is (plant): the robot spec plus these perturbations.
@@ -88,6 +89,9 @@ def coerce_value(param: Param, value, shape: tuple[int, ...]) -> np.ndarray:
         raise ValueError("expected finite numbers")
     if param.integer and (np.any(out != np.round(out)) or np.any(out < -2 ** 31) or np.any(out >= 2 ** 31)):
         raise ValueError("expected integers in [-2^31, 2^31) (they travel as FMI Integer values)")
+    if param.choices is not None and not np.isin(out, param.choices).all():
+        raise ValueError(f"expected one of {', '.join(str(c) for c in param.choices)}, got "
+                         f"{float(out.reshape(-1)[~np.isin(out.reshape(-1), param.choices)][0]):g}")
     if param.low is not None and np.any(out < param.low):
         raise ValueError(f"expected values >= {param.low:g}, got {float(np.min(out)):g}")
     if param.above is not None and np.any(out <= param.above):

@@ -174,7 +174,7 @@ class TaskPID(Law):
         Param("Kd", 50.0, 6, "N s/m, N m s/rad", "task damping"),
         Param("Ki", 0.0, 6, "N/(m s)", "task integral gain"),
         Param("Dq", 1.0, "n", "N m s/rad", "joint damping"),
-        Param("gravity", 1, 1, "1", "1: add Q(q)", integer=True),
+        Param("gravity", 1, 1, "1", "1: add Q(q)", integer=True, choices=(0, 1)),
     )
     claims = ("bounded",)  # no claim in the chapter: converges is opt-in
 

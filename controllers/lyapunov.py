@@ -22,8 +22,10 @@ class WenLyapunov(Law):
     params = Law.params + (
         Param("Kp", 100.0, "n", "N m/rad", "proportional gain (U* = 1/2 e^T Kp e)"),
         Param("Kd", 20.0, "n", "N m s/rad", "derivative gain"),
-        Param("variant", 71, 1, "1", "equation number: 71, 72 or 73", integer=True),
-        Param("friction_comp", 1, 1, "1", "1: add the believed friction torque of dq", integer=True),
+        Param("variant", 71, 1, "1", "equation number: 71, 72 or 73", integer=True,
+              choices=(71, 72, 73)),
+        Param("friction_comp", 1, 1, "1", "1: add the believed friction torque of dq", integer=True,
+              choices=(0, 1)),
     )
     claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "exponential_rate", "bounded")
 

@@ -13,7 +13,8 @@ from .law import LAW_OUTPUTS, Law, Lyapunov, inertias, quadratic
 KPKD = (
     Param("Kp", 100.0, "n", "N m/rad", "proportional gain"),
     Param("Kd", 20.0, "n", "N m s/rad", "derivative gain"),
-    Param("friction_comp", 1, 1, "1", "1: add the believed friction torque of dq", integer=True),
+    Param("friction_comp", 1, 1, "1", "1: add the believed friction torque of dq", integer=True,
+          choices=(0, 1)),
 )
 
 

@@ -21,7 +21,8 @@ class PDGravity(Law):
     params = Law.params + (
         Param("Kp", 100.0, "n", "N m/rad", "proportional gain"),
         Param("Kd", 20.0, "n", "N m s/rad", "derivative gain"),
-        Param("gravity_at_desired", 0, 1, "1", "1: compensate Q(q_d) [14.56] instead of Q(q)", integer=True),
+        Param("gravity_at_desired", 0, 1, "1", "1: compensate Q(q_d) [14.56] instead of Q(q)", integer=True,
+              choices=(0, 1)),
         Param("omega", 0.0, "n", "rad/s", "> 0: Kp = a omega^2, Kd = 2 a omega with a_j = max A_jj (as [14.10])"),
     )
     outputs = LAW_OUTPUTS

@@ -1,5 +1,6 @@
-"""A built-in Block as an FMU: its Python unit (pythonfmu, fmus/slave.py) or, when asked for,
-its native twin (fmus/native.py), falling back to the Python unit with the reason why."""
+"""A built-in Block as an FMU: its native twin (fmus/native.py) or its Python unit (pythonfmu,
+fmus/slave.py), as the backend asks: auto (the twin where there is one and it builds, else the
+Python unit with the reason why), native (the twin, else NativeUnavailable), python."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -8,17 +9,20 @@ from pathlib import Path
 def block_fmu(cls, spec: dict | None, params: dict | None, backend: str, cache_dir: Path,
               role: str = "") -> tuple[Path, dict | None, str | None]:
     """(the FMU of Block class `cls` for robot `spec`, the parameter values it takes (None:
-    `params` is None, the unit's own values), a notice when the native unit was asked for and is
-    not available). `params`: the block's resolved parameters (name -> array)."""
+    `params` is None, the unit's own values), a notice when `auto` falls back to the Python unit).
+    `params`: the block's resolved parameters (name -> array). `native` raises NativeUnavailable
+    (with the reason) where `auto` falls back."""
     from .slave import build_block_fmu
 
     notice = None
-    if backend == "native":
+    if backend in ("auto", "native"):
         from .native import NativeUnavailable, build_native_fmu
 
         try:
             fmu, values = build_native_fmu(cls, spec, params or {}, cache_dir)
             return fmu, values, None
         except NativeUnavailable as exc:
+            if backend == "native":
+                raise
             notice = f"native {role or cls.kind} unavailable ({exc}); using the Python one"
     return build_block_fmu(cls, spec, cache_dir), params, notice

@@ -3,15 +3,17 @@ cmeel-eigen and the wheel's own), built on demand and cached.
 
 - the plant, fmus/native/plant.cpp: the equations of controllers/plant.py (encoder quantisation
   and velocity noise are not implemented natively);
-- laws and trajectories, fmus/native/blocks.cpp: the Blocks named in NATIVE_BLOCKS, with the
+- laws and trajectories, fmus/native/blocks.cpp: the Blocks named in NATIVE_BLOCKS (the adaptive
+  laws with pinocchio's joint-torque regressor), with the
   variables of their Python FMUs (one per element of each declared parameter and port, in the
   declaration's order), so a scenario switches with `<section>.backend: native`.
 
 Each shared library is compiled once per source and compiler flags (about a minute); an FMU is
 then only a zip of it, a modelDescription.xml and resources: `model.txt`, the robot as the unit
 is or believes it (joint axes and placements, inertias with the payload and the parameter error
-already applied, rotor inertia, friction, gravity), and for blocks `unit.txt`, the Block's name
-and its variables' value references.
+already applied, rotor inertia, friction, gravity), and for blocks `unit.txt`, the Block's name,
+its variables' value references and, for a law with an `omega` tuning, the inertia bound a_j of its
+belief (the tunings of [14.10] need it; it is computed here, as the Python law computes it).
 """
 from __future__ import annotations
 
@@ -35,7 +37,10 @@ from .files import readable_as_umask_allows
 
 HERE = Path(__file__).resolve().parent / "native"
 FLAGS = ["-O3", "-DNDEBUG", "-std=c++17", "-shared", "-fPIC", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
-         "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION"]
+         "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
+         # the regressor's joint visitor passes 7 arguments: boost fusion's invoke allows 6 by default
+         "-DBOOST_FUSION_INVOKE_MAX_ARITY=12", "-DBOOST_FUSION_INVOKE_PROCEDURE_MAX_ARITY=12",
+         "-DBOOST_FUSION_INVOKE_FUNCTION_OBJECT_MAX_ARITY=12"]
 # the libraries are found next to the unit's own (the FMU's binaries folder holds pinocchio and boost)
 LINK = ["-lpinocchio_default", "-Wl,-rpath,$ORIGIN"]
 UNSUPPORTED = ("encoder_resolution", "velocity_noise")
@@ -49,11 +54,20 @@ def _prefix() -> Path:
     return Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"
 
 
-# Blocks with a C++ implementation in blocks.cpp, by kind
-NATIVE_BLOCKS = {"law": ("computed_torque", "computed_torque_position", "computed_torque_predictive", "pd_gravity",
-                         "pid", "paden_panja", "paden_panja_filtered", "passivity_reference_velocity",
-                         "lyapunov_wen"),
-                 "trajectory": ("constant", "quintic", "sines")}
+def _implemented() -> dict[str, tuple[str, ...]]:
+    """The Blocks blocks.cpp implements, by kind: the names of its `kinds` table (the one list of
+    them; the compiled library reports the same names through `mocosim_native_units`)."""
+    import re
+
+    from mocosim.controllers.registry import KINDS
+
+    text = (HERE / "blocks.cpp").read_text()
+    start = text.index("kinds = {")
+    names = re.findall(r'\{"(\w+)", \w+\}', text[start:text.index("};", start)])
+    return {kind: tuple(n for n in names if n in KINDS[kind]) for kind in ("law", "trajectory")}
+
+
+NATIVE_BLOCKS = _implemented()
 
 
 SOURCES = ("plant.cpp", "blocks.cpp")  # the plant; the laws and trajectories
@@ -290,8 +304,14 @@ def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
     variables, layout = _block_variables(cls, n)
     first = cls.outputs[0].name
     assert first == ("tau" if cls.kind == "law" else "q_d"), "blocks.cpp finds the outputs from the first one"
-    unit = f"kind {cls.name}\nn {n}\n" + "".join(f"var {k} {o} {m}\n" for k, (o, m) in layout.items())
-    model = model_text(perturbed_model(base, p)) if cls.kind == "law" else ""
+    belief = perturbed_model(base, p) if cls.kind == "law" else None
+    bound = ""
+    if belief is not None and any(prm.name == "omega" for prm in cls.params):  # the tunings of [14.10]
+        from mocosim.controllers.pid import inertia_bound
+
+        bound = "bound " + " ".join(repr(float(a)) for a in inertia_bound(belief)) + "\n"
+    unit = f"kind {cls.name}\nn {n}\n{bound}" + "".join(f"var {k} {o} {m}\n" for k, (o, m) in layout.items())
+    model = model_text(belief) if belief is not None else ""
     ins = {i.name: element_names(i.name, resolve_shape(i.size, n)) for i in cls.inputs}
     by_element = {}
     for port in cls.outputs:

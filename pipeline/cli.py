@@ -386,7 +386,7 @@ def list_cmd():
         click.echo(f"  {name:<30} {text}")
     from mocosim.fmus.native import NATIVE_BLOCKS
 
-    def native(kind, name):  # `backend: native` available
+    def native(kind, name):  # a C++ twin: what `backend: auto` (the default) runs
         return " [native]" if name in NATIVE_BLOCKS.get(kind, ()) or kind == "plant" else ""
 
     click.echo("laws:")
@@ -398,7 +398,7 @@ def list_cmd():
     click.echo("plants:")
     for name, cls in PLANTS.items():
         click.echo(f"  {name:<30} {cls.title} {cls.equations}{native('plant', name)}")
-    click.echo("[native]: also as C++ units (`backend: native` in the scenario's section)")
+    click.echo("[native]: a C++ twin, run by default (backend: auto; `mocosim build` builds them ahead)")
 
 
 def entry():

@@ -44,7 +44,7 @@ def check_portable(system: System, allow_python: bool) -> None:
     names = python_units(system)
     if names and not allow_python:
         raise UserError(f"unit(s) {', '.join(names)} are Python FMUs: a tool that runs them needs {PYTHON_FMU_NEEDS}. "
-                        "Use --set backend=native for the units with a native twin, or --allow-python-fmus to "
+                        "Use units with a native twin (mocosim list marks them; backend: auto), or --allow-python-fmus to "
                         "export them anyway", key="export")
 
 

@@ -123,7 +123,9 @@ def _block(cls: type[Block]) -> list[str]:
     if own:
         out += ["", "| parameter | default | size | unit | meaning |", "|---|---|---|---|---|"]
         for p in own:
-            limits = ["integer" if p.integer else "", f">= {p.low:g}" if p.low is not None else "",
+            limits = ["integer" if p.integer and p.choices is None else "",
+                      "one of " + ", ".join(map(str, p.choices)) if p.choices is not None else "",
+                      f">= {p.low:g}" if p.low is not None else "",
                       f"> {p.above:g}" if p.above is not None else ""]
             limit = ", ".join(x for x in limits if x)
             out.append(f"| `{p.name}` | `{p.default!r}` | {_size(p.size)} | {md_cell(p.unit)} | "

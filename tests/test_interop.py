@@ -108,7 +108,7 @@ def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt):
     pytest.importorskip("libcosimpy")
     scen = Path(__file__).resolve().parent.parent / "scenarios" / "planar2_adaptive_slotine_li.yaml"
     args = ["export", str(scen), "--format", fmt, "-o", str(tmp_path / fmt), "--set", "duration=0.2",
-            "--set", "coupling=jacobi"]
+            "--set", "coupling=jacobi", "--set", "backend=python"]
     r = CliRunner().invoke(main, args)  # our Python FMUs: refused unless asked, with what they need
     assert r.exit_code == 2 and "are Python FMUs: a tool that runs them needs Python 3.11 with numpy, pin" in r.output
     assert "plant, trajectory, controller" in r.output and not any((tmp_path / fmt).iterdir())  # nothing written
@@ -122,7 +122,7 @@ def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt):
     theirs = np.array(json.loads(out.read_text())["values"])
     from mocosim.pipeline.scenario.expand import Scenario
 
-    sc = Scenario.load(scen, ["duration=0.2", "coupling=jacobi"])
+    sc = Scenario.load(scen, ["duration=0.2", "coupling=jacobi", "backend=python"])
     trace = Trace()
     assert Master(sc.to_system(cache), cache).run([trace]).completed
     ours = np.column_stack([trace.series(u, v)[1] for u, v in (("plant", "q[1]"), ("plant", "q[2]"),

@@ -55,7 +55,7 @@ def test_fallback_to_the_python_units_with_a_notice(cache, capsys, monkeypatch):
         raise native.NativeUnavailable("no C++ compiler")
 
     monkeypatch.setattr(native, "compile_library", unavailable)
-    sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["backend=native", "duration=0.05"])
+    sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["duration=0.05"])  # backend: auto, the default
     system = sc.to_system(cache)
     assert not any("native" in str(u.fmu) for u in system.units)
     err = capsys.readouterr().err
@@ -66,9 +66,27 @@ def test_fallback_to_the_python_units_with_a_notice(cache, capsys, monkeypatch):
 
 
 def test_native_refuses_what_it_does_not_model(native_ok, cache, capsys):
-    sc = Scenario.load(SCEN / "puma560_pd_differentiated.yaml", ["plant.backend=native"])  # quantised encoder
+    sc = Scenario.load(SCEN / "puma560_pd_differentiated.yaml")  # quantised encoder, backend: auto
     assert "native" not in str(sc.to_system(cache).units[0].fmu)
-    assert "encoder_resolution" in capsys.readouterr().err
+    assert capsys.readouterr().err.count("notice: native plant unavailable (encoder_resolution is not "
+                                         "implemented by the native plant); using the Python one") == 1
+
+
+def test_backend_native_is_a_promise_or_an_error(native_ok, cache, capsys):
+    """`native` asked for explicitly: the twin or exit 2 naming the section's key, never a silent
+    Python unit (`auto` is the one that falls back)."""
+    from mocosim.pipeline.errors import UserError
+
+    sc = Scenario.load(SCEN / "puma560_pd_differentiated.yaml", ["plant.backend=native"])
+    with pytest.raises(UserError) as info:
+        sc.to_system(cache)
+    assert info.value.key == "plant.backend" and "encoder_resolution is not implemented" in info.value.detail
+    sc = Scenario.load(SCEN / "planar2_adaptive_computed_torque.yaml", ["controller.backend=native"])
+    with pytest.raises(UserError) as info:
+        sc.to_system(cache)
+    assert info.value.key == "controller.backend" and "has no native implementation" in info.value.detail
+    units = Scenario.load(SCEN / "panda_computed_torque.yaml").to_system(cache).units  # auto: every twin
+    assert [u.name for u in units if "mocosim_native_" in Path(u.fmu).name] == ["plant", "trajectory", "controller"]
 
 
 NATIVE_ALL = ["plant.backend=native", "controller.backend=native", "trajectory.backend=native"]
@@ -100,9 +118,16 @@ def _trace(sc, cache):
     ("puma560_lyapunov_wen.yaml", ["duration=0.3", "controller.variant=71"]),          # [14.71]
     ("puma560_lyapunov_wen.yaml", ["duration=0.3", "controller.variant=72"]),          # [14.72]
     ("puma560_lyapunov_wen.yaml", ["duration=0.3", "controller.variant=73", "controller.friction_comp=0"]),
+    ("planar2_adaptive_slotine_li.yaml", ["duration=0.4"]),                             # [14.87] [14.96]
+    ("planar2_adaptive_slotine_li.yaml", ["duration=0.3", "controller.estimate0=1", "plant.friction=1"]),
+    ("planar2_adaptive_kp.yaml", ["duration=0.3", "controller.adapt=2", "latency.sensor=0.5ms"]),  # [14.98]
+    ("ur5_adaptive_payload.yaml", ["duration=0.3"]),                                     # adapt 1: the payload
+    ("planar2_adaptive_desired.yaml", ["duration=0.4"]),                                 # [14.105] [14.106]
+    ("planar2_adaptive_desired.yaml", ["duration=0.3", "controller.gamma=0", "controller.model.payload.mass=1"]),
 ])
 def test_native_laws_and_trajectories_equal_the_python_ones(native_ok, cache, scenario, sets):
-    """Every output of every unit, at every instant, within 1e-12 of the Python units'."""
+    """Every output of every unit, at every instant, within 1e-12 (relative to its size) of the
+    Python units'."""
     pid = "--pid" in sets
 
     def load(more):
@@ -112,7 +137,8 @@ def test_native_laws_and_trajectories_equal_the_python_ones(native_ok, cache, sc
             doc["controller"]["law"] = "computed_torque"
         return Scenario(doc, str(SCEN / scenario))
 
-    py = _trace(load([]), cache)
+    py = _trace(load([x.replace("native", "python") for x in NATIVE_ALL]), cache)
+    assert not any("native" in str(u.fmu) for u in load(["backend=python"]).to_system(cache).units)
     sc = load(NATIVE_ALL)
     assert all("native" in str(u.fmu) for u in sc.to_system(cache).units)
     nat = _trace(sc, cache)
@@ -121,18 +147,18 @@ def test_native_laws_and_trajectories_equal_the_python_ones(native_ok, cache, sc
         t_py, v_py = py.series(*key)
         t_nat, v_nat = nat.series(*key)
         assert np.array_equal(t_py, t_nat)
-        assert np.abs(v_py - v_nat).max() <= 1e-12, key
-    moved = [np.ptp(py.series("controller", f"tau[{i + 1}]")[1]) for i in range(3)]
+        # 1e-12 relative to the signal's size (at least 1): a torque of 200 N m differs in its 15th digit
+        assert np.abs(v_py - v_nat).max() <= 1e-12 * max(1.0, np.abs(v_py).max()), key
+    moved = [np.ptp(py.series(*key)[1]) for key in py.data if key[0] == "controller" and key[1].startswith("tau[")]
     assert max(moved) > 1e-2  # the comparison saw a working loop
 
 
 def test_a_law_without_a_native_implementation_falls_back_with_a_notice(native_ok, cache, capsys):
-    sc = Scenario.load(SCEN / "planar2_adaptive_slotine_li.yaml", ["duration=0.05", "controller.backend=native",
-                                                                   "trajectory.backend=native"])
+    sc = Scenario.load(SCEN / "planar2_adaptive_computed_torque.yaml", ["duration=0.05"])
     system = sc.to_system(cache)
     assert "native" not in str(system.units[2].fmu) and "native" in str(system.units[1].fmu)
     err = capsys.readouterr().err
-    assert err.count("notice: native controller unavailable (law 'adaptive_slotine_li' has no native "
+    assert err.count("notice: native controller unavailable (law 'adaptive_computed_torque' has no native "
                      "implementation") == 1
     assert Master(system, cache).run().completed
 
@@ -154,7 +180,7 @@ def test_one_backend_key_for_every_unit_and_a_section_overrides_it(cache):
     sc = Scenario.load(SCEN / "panda_computed_torque.yaml", ["backend=native", "trajectory.backend=python"])
     assert [sc.backend(getattr(sc.typed, r)) for r in ("plant", "trajectory", "controller")] == \
         ["native", "python", "native"]
-    assert Scenario.load(SCEN / "panda_computed_torque.yaml").backend(sc.typed.plant) == "python"
+    assert Scenario.load(SCEN / "panda_computed_torque.yaml").backend(sc.typed.plant) == "auto"
 
 
 def test_native_plant_acceleration_equals_the_python_one(native_ok, cache):
@@ -210,7 +236,7 @@ def test_the_log_and_info_say_which_backend_each_unit_ran_with(native_ok, cache,
     from mocosim.pipeline.log.logreader import read_log
     from mocosim.pipeline.run import run_scenario
 
-    sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["duration=0.01", "plant.backend=native"])
+    sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["duration=0.01", "backend=python", "plant.backend=native"])
     path, _ = run_scenario(sc, tmp_path, cache_dir=cache)
     log = read_log(path)
     assert log.metadata[LC.BACKENDS] == {"plant": "native", "trajectory": "python", "controller": "python"}

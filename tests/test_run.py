@@ -23,7 +23,9 @@ SCEN = ROOT / "scenarios"
 
 @pytest.fixture(scope="module")
 def ct_run(tmp_path_factory, cache):
-    sc = Scenario.load(SCEN / "panda_computed_torque.yaml")
+    """The Python units (the in-process loop runs the same Blocks; tests/test_native.py compares
+    the native ones with them)."""
+    sc = Scenario.load(SCEN / "panda_computed_torque.yaml", ["backend=python"])
     path, res = run_scenario(sc, tmp_path_factory.mktemp("logs"), cache_dir=cache)
     return sc, path, res
 

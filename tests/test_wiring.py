@@ -150,17 +150,17 @@ def test_expansion_builds_nothing_and_the_builder_says_when_native_falls_back(tm
     from mocosim.pipeline.cosim.system import BlockSource, build_fmus
 
     doc = {"name": "wiring", "robot": "planar2", "period": "1ms", "duration": 0.01,
-           "controller": {"law": "adaptive_slotine_li", "backend": "native"},
-           "trajectory": TRACK, "plant": {"q0": [0.3, 0.5]}}
+           "controller": {"law": "adaptive_computed_torque"},
+           "trajectory": TRACK, "plant": {"q0": [0.3, 0.5], "backend": "python"}}
     system = Scenario(doc, "<wiring>").expand()
     assert all(isinstance(u.fmu, BlockSource) for u in system.units)
     assert {u.name: (u.fmu.cls.name, u.fmu.backend) for u in system.units} == {
-        "plant": ("rigid", "python"), "trajectory": ("sines", "python"), "controller": ("adaptive_slotine_li", "native")}
-    assert system.units[2].values["Lambda"] == [20.0, 20.0]  # the resolved parameters, as FMU values
+        "plant": ("rigid", "python"), "trajectory": ("sines", "auto"), "controller": ("adaptive_computed_torque", "auto")}
+    assert system.units[2].values["omega"] == [10.0, 10.0]  # the resolved parameters, as FMU values
     notices = []
     built = build_fmus(system, cache, notify=notices.append)
     assert all(u.fmu.is_file() and u.fmu.suffix == ".fmu" for u in built.units)
     assert len(notices) == 1 and notices[0].startswith(
-        "notice: native controller unavailable (law 'adaptive_slotine_li' has no native implementation (native: "
+        "notice: native controller unavailable (law 'adaptive_computed_torque' has no native implementation (native: "
         "computed_torque, ") and notices[0].endswith("); using the Python one")
     assert [u.values for u in built.units] == [u.values for u in system.units]

@@ -3,6 +3,7 @@
 // (written by fmus/native.py):
 //   kind <block name>        which Block this unit is
 //   n <joints>
+//   bound <a_1 ... a_n>      laws with an omega tuning: the inertia bound of [14.10] (pid.py)
 //   var <name> <offset> <size>   every declared parameter and port: its value references
 // and, for laws, resources/model.txt: the robot as the controller believes it (the format of
 // plant.cpp's). Every variable (Real or Integer) lives in one array indexed by value reference.
@@ -11,6 +12,7 @@
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/energy.hpp>
+#include <pinocchio/algorithm/regressor.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
 #include <cmath>
@@ -28,8 +30,9 @@ using Vec = Eigen::VectorXd;
 using Map = Eigen::Map<Eigen::VectorXd>;
 
 enum Kind { CT, CT_POSITION, CT_PREDICTIVE, PD_GRAVITY, PID, PADEN_PANJA, PADEN_PANJA_FILTERED, SLOTINE_LI, WEN,
-            CONSTANT, QUINTIC, SINES };
+            ADAPTIVE_SL, ADAPTIVE_SL_KP, ADAPTIVE_DC, CONSTANT, QUINTIC, SINES };
 bool is_law(Kind k) { return k < CONSTANT; }
+bool is_adaptive(Kind k) { return k == ADAPTIVE_SL || k == ADAPTIVE_SL_KP || k == ADAPTIVE_DC; }
 
 struct Unit {
     Kind kind;
@@ -40,10 +43,11 @@ struct Unit {
     pinocchio::Model model;
     pinocchio::Data* data = nullptr;
     Vec Fv, Fc, Foff;
-    Vec x;                                       // state (the integral of e for the laws)
+    Vec x;                                       // state (the integral of e; chi_hat for the adaptive laws)
     double t = 0.0;
     bool fresh = false;
     Vec w, tau;                                  // work vectors
+    Vec a;                                       // the inertia bound a_j (unit.txt `bound`; NaN without)
     int first_output = 0;                        // value references >= this cannot be set
 
     double* at(const char* name) { return &v[layout.at(name).first]; }
@@ -60,30 +64,41 @@ bool load_model(Unit& u, const std::string& dir) {
     return true;
 }
 
+// every Block this library implements, by name (fmus/native.py reads this table: the one list)
+const std::map<std::string, Kind> kinds = {
+        {"computed_torque", CT}, {"computed_torque_position", CT_POSITION},
+        {"computed_torque_predictive", CT_PREDICTIVE}, {"pd_gravity", PD_GRAVITY}, {"pid", PID},
+        {"paden_panja", PADEN_PANJA}, {"paden_panja_filtered", PADEN_PANJA_FILTERED},
+        {"passivity_reference_velocity", SLOTINE_LI}, {"lyapunov_wen", WEN},
+        {"adaptive_slotine_li", ADAPTIVE_SL}, {"adaptive_slotine_li_kp", ADAPTIVE_SL_KP},
+        {"adaptive_desired_compensation", ADAPTIVE_DC},
+        {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}};
+
 bool load(Unit& u, const std::string& dir) {
     std::ifstream f(dir + "/unit.txt");
     if (!f) return false;
     std::string tag, kind;
     f >> tag >> kind >> tag >> u.n;
-    static const std::map<std::string, Kind> kinds = {
-        {"computed_torque", CT}, {"computed_torque_position", CT_POSITION},
-        {"computed_torque_predictive", CT_PREDICTIVE}, {"pd_gravity", PD_GRAVITY}, {"pid", PID},
-        {"paden_panja", PADEN_PANJA}, {"paden_panja_filtered", PADEN_PANJA_FILTERED},
-        {"passivity_reference_velocity", SLOTINE_LI}, {"lyapunov_wen", WEN},
-        {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}};
     auto k = kinds.find(kind);
     if (k == kinds.end()) return false;
     u.kind = k->second;
     int total = 0;
     std::string name;
     int offset, size;
-    while (f >> tag >> name >> offset >> size) {
-        u.layout[name] = {offset, size};
-        total = std::max(total, offset + size);
+    while (f >> tag) {
+        if (tag == "bound") {  // a_j = max A_jj of the belief (pid.py inertia_bound), for the tunings of [14.10]
+            u.a.resize(u.n);
+            for (int i = 0; i < u.n; i++) f >> u.a[i];
+        } else if (tag == "var" && f >> name >> offset >> size) {
+            u.layout[name] = {offset, size};
+            total = std::max(total, offset + size);
+        } else {
+            return false;
+        }
     }
     u.v.assign(total, 0.0);
     u.first_output = total;
-    u.x = Vec::Zero(u.n);
+    u.x = Vec::Zero(is_adaptive(u.kind) ? 14 * u.n : u.n);
     u.w = Vec::Zero(u.n);
     u.tau = Vec::Zero(u.n);
     bool law = is_law(u.kind);
@@ -117,8 +132,127 @@ double quadratic_A(Unit& u, const Vec& q, const Vec& x) {
     return x.dot(A * x);
 }
 
+// ---- the adaptive laws (controllers/adaptive.py): chi of RobotModel.chi(), 14 n entries: per body
+// [m, mc, I] (10), then rotor inertia, Fv, Fc, Foff per joint
+Vec belief_chi(const Unit& u) {
+    int n = u.n, k = 10 * n;
+    Vec chi(14 * n);
+    for (int i = 1; i <= n; i++) chi.segment<10>(10 * (i - 1)) = u.model.inertias[i].toDynamicParameters();
+    chi.segment(k, n) = u.model.armature;
+    chi.segment(k + n, n) = u.Fv;
+    chi.segment(k + 2 * n, n) = u.Fc;
+    chi.segment(k + 3 * n, n) = u.Foff;
+    return chi;
+}
+
+// adapt_mask: 0 every entry, 1 the last body's 10 inertial ones (the payload), 2 the 10 n inertial ones
+std::vector<bool> adapt_mask(int n, int mode) {
+    int k = 10 * n;
+    std::vector<bool> m(14 * n, mode != 1);
+    if (mode == 1) for (int i = k - 10; i < k; i++) m[i] = true;
+    if (mode == 2) for (int i = k; i < 14 * n; i++) m[i] = false;
+    return m;
+}
+
+Eigen::MatrixXd joint_regressor(Unit& u, const Vec& q, const Vec& v, const Vec& a) {
+    return pinocchio::computeJointTorqueRegressor(u.model, *u.data, q, v, a);
+}
+
+// [Y, diag(acc), diag(vel), diag(s), diag(|s|)], s = sign(sgn) (model.py regressor / regressor_sl)
+Eigen::MatrixXd with_rotor_and_friction(const Unit& u, const Eigen::MatrixXd& Y, const Vec& acc, const Vec& vel,
+                                        const Vec& sgn) {
+    int n = u.n, k = 10 * n;
+    Eigen::MatrixXd Phi = Eigen::MatrixXd::Zero(n, 14 * n);
+    Phi.leftCols(k) = Y;
+    for (int i = 0; i < n; i++) {
+        double s = (sgn[i] > 0) - (sgn[i] < 0);
+        Phi(i, k + i) = acc[i];
+        Phi(i, k + n + i) = vel[i];
+        Phi(i, k + 2 * n + i) = s;
+        Phi(i, k + 3 * n + i) = std::fabs(s);
+    }
+    return Phi;
+}
+
+// e_r and Phi of the adaptive law: [14.94] at (q, dq, dq_r, ddq_r), or [14.3] at the desired state (DC)
+Eigen::MatrixXd adaptive_terms(Unit& u, Vec& e_r) {
+    Vec q = u.vec("q"), dq = u.vec("dq"), qd = u.vec("q_d"), dqd = u.vec("dq_d"), ddqd = u.vec("ddq_d");
+    Map L = u.vec("Lambda");
+    Vec e = qd - q, de = dqd - dq;
+    e_r = de + L.cwiseProduct(e);
+    if (u.kind == ADAPTIVE_DC) return with_rotor_and_friction(u, joint_regressor(u, qd, dqd, ddqd), ddqd, dqd, dqd);
+    Vec dq_r = dqd + L.cwiseProduct(e), ddq_r = ddqd + L.cwiseProduct(de), z = Vec::Zero(u.n);
+    Eigen::MatrixXd Y = joint_regressor(u, q, z, ddq_r);
+    Y += 0.25 * (joint_regressor(u, q, Vec(dq + dq_r), z) - joint_regressor(u, q, Vec(dq - dq_r), z));
+    return with_rotor_and_friction(u, Y, ddq_r, dq_r, dq);
+}
+
+void adaptive_output(Unit& u, const Map& e) {  // [14.87] (+ Kp e [14.98]; + Kp e + Kn |e| e_r [14.105])
+    Vec e_r;
+    Eigen::MatrixXd Phi = adaptive_terms(u, e_r);
+    Map Kd = u.vec("Kd");
+    u.tau = Phi * u.x + Kd.cwiseProduct(e_r);
+    bool kp = u.kind != ADAPTIVE_SL;
+    if (kp) u.tau += u.vec("Kp").cwiseProduct(e);
+    if (u.kind == ADAPTIVE_DC) u.tau += *u.at("Kn") * e.norm() * e_r;
+    u.vec("tau") = u.tau;
+    u.vec("e_r") = e_r;
+    // V [14.88] (+ 1/2 e^T Kp e [14.103]) + 1/2 chi~^T F chi~, chi~ = chi_belief - chi_hat, F = 1/gamma
+    double V = 0.5 * quadratic_A(u, Vec(u.vec("q")), e_r);
+    if (kp) V += 0.5 * e.dot(u.vec("Kp").cwiseProduct(e));
+    const double* gamma = u.at("gamma");
+    std::vector<bool> mask = adapt_mask(u.n, (int)*u.at("adapt"));
+    Vec chi = belief_chi(u), par = Vec::Zero(14 * u.n);
+    for (int i = 0; i < 14 * u.n; i++) {
+        double d = chi[i] - u.x[i];
+        if (mask[i] && gamma[i] > 0) par[i] = d * d * (1.0 / gamma[i]);
+    }
+    *u.at("V") = V + 0.5 * par.sum();
+    Map(u.at("chi_hat"), 14 * u.n) = u.x;
+}
+
+void adaptive_initial_state(Unit& u) {  // chi_hat(0): the belief's chi, or 0 on the adapted entries
+    u.x = belief_chi(u);
+    if (*u.at("estimate0") != 0) {
+        std::vector<bool> mask = adapt_mask(u.n, (int)*u.at("adapt"));
+        for (int i = 0; i < 14 * u.n; i++) if (mask[i]) u.x[i] = 0.0;
+    }
+}
+
+void adaptive_step(Unit& u, double h) {  // chi_hat += h F^-1 Phi^T e_r on the adapted entries [14.96]
+    Vec e_r;
+    Eigen::MatrixXd Phi = adaptive_terms(u, e_r);
+    Vec g = Phi.transpose() * e_r;
+    const double* gamma = u.at("gamma");
+    std::vector<bool> mask = adapt_mask(u.n, (int)*u.at("adapt"));
+    for (int i = 0; i < 14 * u.n; i++) u.x[i] += h * (mask[i] ? gamma[i] * g[i] : 0.0);
+}
+
+// the gains in use: as given, or where omega_j > 0 by the tuning of [14.10] from the inertia bound a_j
+// (pd.py: Kp = a w^2, Kd = 2 a w; pid.py triple_pole_gains: Kp = 3 a w^2, Kd = max(3 a w - Fv, 0), Ki = a w^3)
+struct Gains { Vec Kp, Kd, Ki; };
+Gains gains(Unit& u) {
+    Gains g{u.vec("Kp"), u.vec("Kd"), u.kind == PID ? Vec(u.vec("Ki")) : Vec::Zero(u.n)};
+    Map w = u.vec("omega");
+    for (int j = 0; j < u.n; j++) {
+        if (!(w[j] > 0)) continue;
+        double a = u.a.size() == u.n ? u.a[j] : NAN;
+        if (u.kind == PID) {
+            g.Kp[j] = 3 * a * w[j] * w[j];
+            g.Kd[j] = std::max(3 * a * w[j] - u.Fv[j], 0.0);
+            g.Ki[j] = a * w[j] * w[j] * w[j];
+        } else {
+            g.Kp[j] = a * w[j] * w[j];
+            g.Kd[j] = 2 * a * w[j];
+        }
+    }
+    return g;
+}
+
 void pid_output(Unit& u, const Map& e, const Map& de, const Map& dq) {  // [14.5]
-    Map Kp = u.vec("Kp"), Kd = u.vec("Kd"), Ki = u.vec("Ki"), tau_max = u.vec("tau_max");
+    Gains g = gains(u);
+    const Vec &Kp = g.Kp, &Kd = g.Kd, &Ki = g.Ki;
+    Map tau_max = u.vec("tau_max");
     bool ff = *u.at("feedforward") != 0;
     Map tau = u.vec("tau");
     for (int i = 0; i < u.n; i++) {
@@ -137,6 +271,7 @@ void law_output(Unit& u) {
     e = qd - q;
     de = dqd - dq;
     if (u.kind == PID) { pid_output(u, e, de, dq); return; }
+    if (is_adaptive(u.kind)) { adaptive_output(u, e); return; }
     double* V = u.at("V");
     if (u.kind == PADEN_PANJA || u.kind == PADEN_PANJA_FILTERED || u.kind == SLOTINE_LI) {  // [14.57] [14.67] [14.69]
         Map Kp = u.vec("Kp"), Kd = u.vec("Kd");
@@ -184,7 +319,8 @@ void law_output(Unit& u) {
         return;
     }
     if (u.kind == PD_GRAVITY) {  // [14.12] / [14.56]
-        Map Kp = u.vec("Kp"), Kd = u.vec("Kd");
+        Gains gn = gains(u);
+        const Vec &Kp = gn.Kp, &Kd = gn.Kd;
         bool at_desired = *u.at("gravity_at_desired") != 0;
         Vec qg = at_desired ? Vec(qd) : Vec(q);
         const Vec g = pinocchio::computeGeneralizedGravity(u.model, *u.data, qg);
@@ -269,6 +405,14 @@ struct State {
 
 extern "C" {
 
+// the names of `kinds`, comma-separated: what this build implements
+const char* mocosim_native_units() {
+    static std::string names;
+    if (names.empty())
+        for (const auto& k : kinds) names += (names.empty() ? "" : ",") + k.first;
+    return names.c_str();
+}
+
 fmi2Component fmi2Instantiate(fmi2String, fmi2Type type, fmi2String, fmi2String res, const fmi2CallbackFunctions*,
                               fmi2Boolean, fmi2Boolean) {
     if (type != fmi2CoSimulation || !res) return nullptr;
@@ -290,7 +434,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real 
 }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     auto* u = static_cast<Unit*>(c);
-    u->x.setZero();
+    if (is_adaptive(u->kind)) adaptive_initial_state(*u); else u->x.setZero();
     u->fresh = false;
     return fmi2OK;
 }
@@ -337,7 +481,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
         if ((Ki.array() != 0).any()) u->x += h * (u->vec("q_d") - u->vec("q"));
     } else if (u->kind == PID) {  // the integral, frozen outside [e_int_min, e_int_max] and when saturating
         Map e_max = u->vec("e_int_max"), e_min = u->vec("e_int_min"), tau_max = u->vec("tau_max");
-        Map Kp = u->vec("Kp"), Kd = u->vec("Kd"), Ki = u->vec("Ki"), q = u->vec("q"), dq = u->vec("dq");
+        Gains g = gains(*u);
+        const Vec &Kp = g.Kp, &Kd = g.Kd, &Ki = g.Ki;
+        Map q = u->vec("q"), dq = u->vec("dq");
         Map qd = u->vec("q_d"), dqd = u->vec("dq_d");
         bool ff = *u->at("feedforward") != 0;
         for (int i = 0; i < u->n; i++) {
@@ -349,6 +495,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
             if (std::fabs(raw) > lim && sign(raw) == sign(e)) active = false;
             u->x[i] += h * (active ? e : 0.0);
         }
+    } else if (is_adaptive(u->kind)) {
+        adaptive_step(*u, h);
     } else if (u->kind == PADEN_PANJA_FILTERED) {  // de~/dt = -Lambda e~ + de
         Map L = u->vec("Lambda");
         Vec de = u->vec("dq_d") - u->vec("dq");
@@ -363,7 +511,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {
     auto* u = static_cast<Unit*>(c);
     auto* st = *s ? static_cast<State*>(*s) : new State();
     st->t = u->t;
-    st->x.assign(u->x.data(), u->x.data() + u->n);
+    st->x.assign(u->x.data(), u->x.data() + u->x.size());
     st->v = u->v;
     *s = st;
     return fmi2OK;
@@ -371,9 +519,9 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
     auto* u = static_cast<Unit*>(c);
     auto* st = static_cast<State*>(s);
-    if (!st || st->v.size() != u->v.size() || (int)st->x.size() != u->n) return fmi2Error;
+    if (!st || st->v.size() != u->v.size() || st->x.size() != (size_t)u->x.size()) return fmi2Error;
     u->t = st->t;
-    u->x = Map(st->x.data(), u->n);
+    u->x = Map(st->x.data(), (int)st->x.size());
     u->v = st->v;
     u->fresh = false;
     return fmi2OK;

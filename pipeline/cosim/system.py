@@ -73,12 +73,17 @@ def build_fmus(system: System, cache_dir: Path, notify=None) -> System:
     """The System with every BlockSource built (or taken from the cache, by content hash);
     `notify(text)` receives the notices (default: one line on stderr each)."""
     from mocosim.fmus.build import block_fmu
+    from mocosim.fmus.native import NativeUnavailable
 
     units = []
     for u in system.units:
         if isinstance(u.fmu, BlockSource):
             b = u.fmu
-            path, values, notice = block_fmu(b.cls, b.spec, b.params, b.backend, cache_dir, role=u.role)
+            try:
+                path, values, notice = block_fmu(b.cls, b.spec, b.params, b.backend, cache_dir, role=u.role)
+            except NativeUnavailable as exc:  # `backend: native` asked for what cannot be
+                raise UserError(f"no native {u.role or b.cls.kind} here: {exc} (backend: auto falls back to the "
+                                "Python unit)", key=f"{u.role}.backend" if u.role else "backend") from None
             if notice:
                 (notify or (lambda text: print(text, file=sys.stderr)))(f"notice: {notice}")
             u = replace(u, fmu=path, values=fmu_values(values) if values is not None else u.values)

@@ -134,7 +134,12 @@ class Scenario:
 
     def to_system(self, cache_dir: Path) -> System:
         """The generic System, FMUs built (or taken from the cache) by content hash."""
-        return build_fmus(self.expand(), cache_dir)
+        try:
+            return build_fmus(self.expand(), cache_dir)
+        except UserError as exc:  # name the scenario file (`backend: native` that cannot be)
+            if exc.file or exc.key == "MOCOSIM_CACHE":
+                raise
+            raise UserError(exc.detail, file=self.file, key=exc.key) from None
 
     def expand(self) -> System:
         """The generic System this scenario describes: built-in units as BlockSources (what to
@@ -212,7 +217,7 @@ class Scenario:
 
     def _block_unit(self, role: str, cls, section) -> Unit:
         """The plant, trajectory or law as a unit to build: its Block, its resolved parameters
-        and the backend asked for (fmus/build.py builds it, native falling back to Python)."""
+        and the backend asked for (fmus/build.py builds it)."""
         p = self.resolved[role]
         return Unit(role, BlockSource(cls, self.spec, p, self.backend(section)), fmu_values(p), section.period, role)
 

@@ -91,13 +91,16 @@ class Section(BaseModel):
     model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
 
 
-BACKEND = "python: the Block in Python (pythonfmu); native: its C++ twin over pinocchio, where there is one"
+BACKEND = ("auto (default): the C++ twin over pinocchio where there is one and it builds here, else the Python "
+           "unit with a notice that says why; native: the C++ twin or an error; python: the Block in Python "
+           "(pythonfmu)")
+Backend = Literal["auto", "native", "python"]
 PERIOD = "the unit's own step, a multiple of the base period (default: the base period)"
 
 
 class PlantSection(Section):
     """The plant's keys, then any parameter of the plant Block (Laws and blocks reference)."""
-    backend: Literal["python", "native"] = Field("python", description=BACKEND)
+    backend: Backend = Field("auto", description=BACKEND)
     model: ModelBelief = Field(ModelBelief(), description="the true robot: the robot file plus a payload or an "
                                "error")
     period: PosDuration | None = Field(None, description=PERIOD)
@@ -106,14 +109,14 @@ class PlantSection(Section):
 class TrajectorySection(Section):
     """The trajectory's kind, then any parameter of that trajectory Block."""
     kind: str = Field("constant", description="constant, quintic, sines or task_quintic (mocosim list)")
-    backend: Literal["python", "native"] = Field("python", description=BACKEND)
+    backend: Backend = Field("auto", description=BACKEND)
     period: PosDuration | None = Field(None, description=PERIOD)
 
 
 class ControllerSection(Section):
     """The law, then any parameter of that law's Block (gains, switches)."""
     law: str = Field(description="the control law (mocosim list; Laws and blocks reference)")
-    backend: Literal["python", "native"] = Field("python", description=BACKEND)
+    backend: Backend = Field("auto", description=BACKEND)
     model: ModelBelief = Field(ModelBelief(), description="the robot as the law believes it (the plant's robot "
                                "file plus this payload or error)")
     period: PosDuration | None = Field(None, description=PERIOD)
@@ -150,7 +153,7 @@ class HighLevel(_Run):
     """A scenario of one robot: the plant, a trajectory and a law, with latency and checks."""
     robot: str = Field(description="a built-in robot (mocosim list) or a robot YAML file next to the "
                                    "scenario")
-    backend: Literal["python", "native"] = Field("python", description="every unit's, unless its section says "
+    backend: Backend = Field("auto", description="every unit's, unless its section says "
                                                  "otherwise. " + BACKEND)
     plant: PlantSection = Field(PlantSection(), description="the robot as it is")
     trajectory: TrajectorySection = Field(TrajectorySection(), description="the reference")
