@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from .block import MODEL_PARAMS, Block, Param, Port
+from .sensing import standard_normals
 
 
 class RigidPlant(Block):
@@ -95,13 +96,13 @@ class RigidPlant(Block):
         return np.where(res > 0, np.round(q / np.where(res > 0, res, 1.0)) * res, q)
 
     def measured_dq(self, t, dq):
-        """dq plus Gaussian noise drawn from (noise_seed, t in ns): the same at every evaluation
-        of an instant, in every process."""
+        """dq plus sigma N(0, 1) from the counter-based stream of (noise_seed, t in ns)
+        (sensing.standard_normals): the same at every evaluation of an instant, in every process
+        and in the native plant."""
         sigma = self.p["velocity_noise"]
         if not (sigma > 0).any():
             return dq.copy()
-        rng = np.random.default_rng([int(self.p["noise_seed"]), int(round(t * 1e9))])
-        return dq + sigma * rng.standard_normal(self.n)
+        return dq + sigma * standard_normals(int(self.p["noise_seed"]), int(round(t * 1e9)), self.n)
 
     def _f(self, x, tau):
         n = self.n

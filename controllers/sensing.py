@@ -1,9 +1,37 @@
-"""Velocity from the measured position: numerical differentiation with an optional filter."""
+"""Sensing: the velocity noise's random stream, and the velocity from the measured position
+(numerical differentiation with an optional filter)."""
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from .block import Block, Param, Port
+
+
+_MASK = (1 << 64) - 1
+
+
+def _mix(z: int) -> int:
+    """splitmix64: z + the golden-ratio increment, then its finaliser (mod 2^64)."""
+    z = (z + 0x9E3779B97F4A7C15) & _MASK
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK
+    return z ^ (z >> 31)
+
+
+def standard_normals(seed: int, t_ns: int, n: int) -> np.ndarray:
+    """n independent N(0, 1) draws for (seed, t in ns): counter-based, so the same at every
+    evaluation of an instant, in every process, and in the C++ plant (fmus/native/plant.cpp):
+    key = mix(mix(seed) ^ t_ns); draw i from u1, u2 = the top 53 bits of mix(key + 2i + 1),
+    mix(key + 2i + 2), as (k + 1/2) 2^-53 in (0, 1); Box-Muller: sqrt(-2 ln u1) cos(2 pi u2)."""
+    key = _mix(_mix(seed & _MASK) ^ (t_ns & _MASK))
+    out = np.empty(n)
+    for i in range(n):
+        u1 = ((_mix((key + 2 * i + 1) & _MASK) >> 11) + 0.5) * 2.0 ** -53
+        u2 = ((_mix((key + 2 * i + 2) & _MASK) >> 11) + 0.5) * 2.0 ** -53
+        out[i] = math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    return out
 
 
 class Differentiator(Block):

@@ -1,8 +1,7 @@
 """Native FMUs: C++ over the pinocchio library shipped in the `pin` wheel (headers from
 cmeel-eigen and the wheel's own), built on demand and cached.
 
-- the plant, fmus/native/plant.cpp: the equations of controllers/plant.py (encoder quantisation
-  and velocity noise are not implemented natively);
+- the plant, fmus/native/plant.cpp: the equations and sensors of controllers/plant.py;
 - laws and trajectories, fmus/native/blocks.cpp: the Blocks named in NATIVE_BLOCKS (the adaptive
   laws with pinocchio's joint-torque regressor), with the
   variables of their Python FMUs (one per element of each declared parameter and port, in the
@@ -43,7 +42,6 @@ FLAGS = ["-O3", "-DNDEBUG", "-std=c++17", "-shared", "-fPIC", "-DBOOST_MPL_LIMIT
          "-DBOOST_FUSION_INVOKE_FUNCTION_OBJECT_MAX_ARITY=12"]
 # the libraries are found next to the unit's own (the FMU's binaries folder holds pinocchio and boost)
 LINK = ["-lpinocchio_default", "-Wl,-rpath,$ORIGIN"]
-UNSUPPORTED = ("encoder_resolution", "velocity_noise")
 
 
 class NativeUnavailable(Exception):
@@ -55,7 +53,7 @@ def _prefix() -> Path:
 
 
 def _implemented() -> dict[str, tuple[str, ...]]:
-    """The Blocks blocks.cpp implements, by kind: the names of its `kinds` table (the one list of
+    """The Blocks blocks.cpp implements (laws, trajectories, the differentiator), by kind: the names of its `kinds` table (the one list of
     them; the compiled library reports the same names through `mocosim_native_units`)."""
     import re
 
@@ -64,7 +62,7 @@ def _implemented() -> dict[str, tuple[str, ...]]:
     text = (HERE / "blocks.cpp").read_text()
     start = text.index("kinds = {")
     names = re.findall(r'\{"(\w+)", \w+\}', text[start:text.index("};", start)])
-    return {kind: tuple(n for n in names if n in KINDS[kind]) for kind in ("law", "trajectory")}
+    return {kind: tuple(n for n in names if n in KINDS[kind]) for kind in ("law", "trajectory", "filter")}
 
 
 NATIVE_BLOCKS = _implemented()
@@ -153,23 +151,6 @@ def _axis(jm) -> list[float]:
     raise NativeUnavailable(f"joint type {short} is not supported by the native plant")
 
 
-def _variables(n: int):
-    """(name, type, causality, variability, start) in the value-reference order of plant.cpp."""
-    def vec(name, start, causality="parameter", variability="fixed"):
-        return [(f"{name}[{i + 1}]", "Real", causality, variability, start) for i in range(n)]
-    out = vec("q0", 0.0) + vec("dq0", 0.0) + [("v_eps", "Real", "parameter", "fixed", 0.001),
-                                              ("h_int", "Real", "parameter", "fixed", 2.5e-4)]
-    out += vec("N", 1.0) + vec("Ka", 1.0) + vec("KT", 1.0) + vec("tau_max", 0.0)
-    out += vec("tau", 0.0, "input", "continuous") + vec("u", 0.0, "input", "continuous")
-    for name in ("q", "dq", "tau_applied"):
-        out += vec(name, 0.0, "output", "continuous")
-    out += [("E", "Real", "output", "continuous", 0.0), ("U", "Real", "output", "continuous", 0.0)]
-    out += vec("q_m", 0.0, "output", "continuous") + vec("dq_m", 0.0, "output", "continuous")
-    out += vec("ddq", 0.0, "output", "continuous")
-    out += [("friction", "Integer", "parameter", "fixed", 1), ("input_mode", "Integer", "parameter", "fixed", 0)]
-    return out
-
-
 def _model_description(ident: str, variables, depends) -> str:
     """modelDescription.xml of (name, type, causality, variability, start) in value-reference
     order; depends(output name) -> the input names it depends on at the same instant."""
@@ -195,22 +176,15 @@ def _model_description(ident: str, variables, depends) -> str:
             + "\n    </Outputs>\n  </ModelStructure>\n</fmiModelDescription>\n")
 
 
-def _plant_depends(n: int):
-    ins = [f"{p}[{i + 1}]" for p in ("tau", "u") for i in range(n)]
-    return lambda name: ins if name.startswith(("tau_applied", "ddq")) else []
-
-
-def build_native_plant_fmu(spec: dict, p: dict, cache_dir: Path) -> Path:
+def build_native_plant_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
     """The native plant FMU for a robot spec and the plant's resolved parameters (the model's
     perturbations are baked into resources/model.txt)."""
-    for key in UNSUPPORTED:
-        if np.any(np.asarray(p.get(key, 0.0)) > 0):
-            raise NativeUnavailable(f"{key} is not implemented by the native plant")
     lib = compile_library(cache_dir)
     model = perturbed_model(RobotModel(spec), p)
-    text = model_text(model)
-    xml = _model_description(IDENT, _variables(model.n), _plant_depends(model.n))
-    return _fmu(cache_dir, "mocosim_native_plant", lib, xml, {"model.txt": text})
+    variables, layout = _block_variables(cls, model.n)
+    xml = _model_description(IDENT, variables, _depends(cls, model.n))
+    return _fmu(cache_dir, "mocosim_native_plant", lib, xml,
+                {"model.txt": model_text(model), "unit.txt": unit_text(cls, model.n, variables, layout)})
 
 
 IDENT = "@IDENT@"  # the model identifier's place in a modelDescription, before it is known
@@ -255,12 +229,6 @@ def bundled_libraries(lib: Path) -> list[Path]:
     return found
 
 
-def native_values(p: dict) -> dict:
-    """The resolved plant parameters the native FMU has (the rest are baked in or refused)."""
-    keep = {"q0", "dq0", "v_eps", "h_int", "N", "Ka", "KT", "tau_max", "friction", "input_mode"}
-    return {k: v for k, v in p.items() if k in keep}
-
-
 # ---- laws and trajectories ----------------------------------------------------------------
 def has_native(cls) -> bool:
     """Whether Block class `cls` has a C++ implementation in blocks.cpp."""
@@ -295,37 +263,51 @@ def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
     if not has_native(cls):
         raise NativeUnavailable(f"{cls.kind} {cls.name!r} has no native implementation "
                                 f"(native: {', '.join(NATIVE_BLOCKS.get(cls.kind, ()))})")
-    from mocosim.fmus.slave import element_names
-    from mocosim.controllers.block import resolve_shape
-
     lib = compile_library(cache_dir, "blocks.cpp")
     base = RobotModel(spec)
     n = base.n
     variables, layout = _block_variables(cls, n)
-    first = cls.outputs[0].name
-    assert first == ("tau" if cls.kind == "law" else "q_d"), "blocks.cpp finds the outputs from the first one"
     belief = perturbed_model(base, p) if cls.kind == "law" else None
-    bound = ""
+    bound = None
     if belief is not None and any(prm.name == "omega" for prm in cls.params):  # the tunings of [14.10]
         from mocosim.controllers.pid import inertia_bound
 
-        bound = "bound " + " ".join(repr(float(a)) for a in inertia_bound(belief)) + "\n"
-    unit = f"kind {cls.name}\nn {n}\n{bound}" + "".join(f"var {k} {o} {m}\n" for k, (o, m) in layout.items())
-    model = model_text(belief) if belief is not None else ""
+        bound = inertia_bound(belief)
+    xml = _model_description(IDENT, variables, _depends(cls, n))
+    resources = {"unit.txt": unit_text(cls, n, variables, layout, bound),
+                 **({"model.txt": model_text(belief)} if belief is not None else {})}
+    return _fmu(cache_dir, f"mocosim_native_{cls.kind}_{cls.name}", lib, xml, resources)
+
+
+def unit_text(cls, n: int, variables: list, layout: dict, bound=None) -> str:
+    """resources/unit.txt (robot.hpp `Layout`): the Block's name, n, the first output's value
+    reference, the start values before it, the inertia bound where given, every declared
+    variable's value references."""
+    first = layout[cls.outputs[0].name][0]  # the outputs come last (_block_variables)
+    lines = [f"kind {cls.name}", f"n {n}", f"outputs {first}",
+             "start " + " ".join(str(v[4]) for v in variables[:first])]
+    if bound is not None:
+        lines.append("bound " + " ".join(repr(float(a)) for a in bound))
+    return "\n".join(lines + [f"var {k} {o} {m}" for k, (o, m) in layout.items()]) + "\n"
+
+
+def _depends(cls, n: int):
+    """output element name -> the input element names it depends on at the same instant."""
+    from mocosim.controllers.block import resolve_shape
+    from mocosim.fmus.slave import element_names
+
     ins = {i.name: element_names(i.name, resolve_shape(i.size, n)) for i in cls.inputs}
     by_element = {}
     for port in cls.outputs:
         deps = [e for i in cls.depends(port.name) for e in ins[i]]
-        for ename in element_names(port.name, resolve_shape(port.size, n)):
+        for ename in element_names(port.name, resolve_shape(port.size, n, cls.n_chi(n))):
             by_element[ename] = deps
-    xml = _model_description(IDENT, variables, lambda e: by_element.get(e, []))
-    resources = {"unit.txt": unit, **({"model.txt": model} if model else {})}
-    return _fmu(cache_dir, f"mocosim_native_{cls.kind}_{cls.name}", lib, xml, resources)
+    return lambda e: by_element.get(e, [])
 
 
 def build_native_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> tuple[Path, dict]:
     """The native FMU of Block class `cls` (the plant, a law or a trajectory) and the values of
     `p` it takes (a plant's model perturbations are baked in)."""
     if cls.kind == "plant":
-        return build_native_plant_fmu(spec, p, cache_dir), native_values(p)
+        return build_native_plant_fmu(cls, spec, p, cache_dir), p
     return build_native_block_fmu(cls, spec, p, cache_dir), p

@@ -266,9 +266,49 @@ def test_craigs_acceleration_estimate_is_a_first_order_filter_of_the_backward_di
     assert np.abs(f).max() > 0.1
 
 
+def _normals_written_out(seed, t_ns, n):
+    """The noise stream of sensing.standard_normals, a second time: splitmix64 with 64-bit
+    wrapping arithmetic (numpy uint64), the key from seed and t, Box-Muller."""
+    M = np.uint64
+
+    def mix(z):
+        with np.errstate(over="ignore"):
+            z = M(z) + M(0x9E3779B97F4A7C15)
+            z = (z ^ (z >> M(30))) * M(0xBF58476D1CE4E5B9)
+            z = (z ^ (z >> M(27))) * M(0x94D049BB133111EB)
+        return z ^ (z >> M(31))
+
+    key = mix(mix(seed) ^ M(t_ns))
+    out = []
+    for i in range(n):
+        with np.errstate(over="ignore"):
+            k1, k2 = mix(key + M(2 * i + 1)), mix(key + M(2 * i + 2))
+        u1, u2 = (float(k1 >> M(11)) + 0.5) / 2 ** 53, (float(k2 >> M(11)) + 0.5) / 2 ** 53
+        out.append(np.sqrt(-2 * np.log(u1)) * np.cos(2 * np.pi * u2))
+    return np.array(out)
+
+
+def test_the_noise_stream_is_standard_normal_and_independent():
+    """10^4 draws over instants and joints: the empirical CDF within 0.02 of the normal one
+    (Kolmogorov-Smirnov; 0.0163 is the 1 % critical value), no correlation between joints or from
+    one instant to the next (|r| < 0.05), other seeds other draws."""
+    from math import erf, sqrt
+
+    from mocosim.controllers.sensing import standard_normals
+
+    z = np.array([standard_normals(3, k * 1_000_000, 5) for k in range(2000)])
+    flat = np.sort(z.reshape(-1))
+    cdf = np.array([0.5 * (1 + erf(x / sqrt(2))) for x in flat])
+    k = np.arange(1, flat.size + 1) / flat.size
+    assert max(np.abs(k - cdf).max(), np.abs(k - 1 / flat.size - cdf).max()) < 0.02
+    assert abs(np.corrcoef(z[:, 0], z[:, 1])[0, 1]) < 0.05 and abs(np.corrcoef(z[:-1, 2], z[1:, 2])[0, 1]) < 0.05
+    assert not np.array_equal(standard_normals(4, 0, 5), standard_normals(3, 0, 5))
+    assert np.array_equal(standard_normals(3, 123, 5), standard_normals(3, 123, 5))
+
+
 def test_the_measurement_model_written_out():
     """q_m rounds each joint to its own encoder step (0: exact); dq_m = dq + sigma N(0, 1) from the
-    stream seeded by (noise_seed, t in ns), one draw per joint; no noise: dq itself."""
+    counter-based stream of (noise_seed, t in ns), one draw per joint; no noise: dq itself."""
     spec = robot_spec("planar2")
     p = RigidPlant.create(spec, {"velocity_noise": [0.1, 0.3], "encoder_resolution": [0.01, 0.0], "noise_seed": 7,
                                  "q0": [0.123, -0.456], "dq0": [0.5, -0.25]})
@@ -277,7 +317,7 @@ def test_the_measurement_model_written_out():
     t = 0.257
     y = p.output(t, u, x)
     assert y["q_m"][0] == pytest.approx(0.12, abs=1e-15) and y["q_m"][1] == -0.456  # the exact joint untouched
-    draw = np.random.default_rng([7, 257_000_000]).standard_normal(2)
+    draw = _normals_written_out(7, 257_000_000, 2)
     assert np.allclose(y["dq_m"], np.array([0.5, -0.25]) + np.array([0.1, 0.3]) * draw, rtol=0, atol=1e-15)
     quiet = RigidPlant.create(spec, {"q0": [0.123, -0.456], "dq0": [0.5, -0.25]})
     yq = quiet.output(t, u, quiet.initial_state())

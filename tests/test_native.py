@@ -65,22 +65,11 @@ def test_fallback_to_the_python_units_with_a_notice(cache, capsys, monkeypatch):
     assert Master(system, cache).run().completed
 
 
-def test_native_refuses_what_it_does_not_model(native_ok, cache, capsys):
-    sc = Scenario.load(SCEN / "puma560_pd_differentiated.yaml")  # quantised encoder, backend: auto
-    assert "native" not in str(sc.to_system(cache).units[0].fmu)
-    assert capsys.readouterr().err.count("notice: native plant unavailable (encoder_resolution is not "
-                                         "implemented by the native plant); using the Python one") == 1
-
-
 def test_backend_native_is_a_promise_or_an_error(native_ok, cache, capsys):
     """`native` asked for explicitly: the twin or exit 2 naming the section's key, never a silent
     Python unit (`auto` is the one that falls back)."""
     from mocosim.pipeline.errors import UserError
 
-    sc = Scenario.load(SCEN / "puma560_pd_differentiated.yaml", ["plant.backend=native"])
-    with pytest.raises(UserError) as info:
-        sc.to_system(cache)
-    assert info.value.key == "plant.backend" and "encoder_resolution is not implemented" in info.value.detail
     sc = Scenario.load(SCEN / "planar2_adaptive_computed_torque.yaml", ["controller.backend=native"])
     with pytest.raises(UserError) as info:
         sc.to_system(cache)
@@ -124,6 +113,9 @@ def _trace(sc, cache):
     ("ur5_adaptive_payload.yaml", ["duration=0.3"]),                                     # adapt 1: the payload
     ("planar2_adaptive_desired.yaml", ["duration=0.4"]),                                 # [14.105] [14.106]
     ("planar2_adaptive_desired.yaml", ["duration=0.3", "controller.gamma=0", "controller.model.payload.mass=1"]),
+    ("puma560_pd_differentiated.yaml", ["duration=0.3"]),                                # encoder, differentiator
+    ("panda_computed_torque.yaml", ["duration=0.3", "plant.velocity_noise=0.01", "plant.encoder_resolution=1e-4",
+                                    "seed=5"]),                                          # the noise's stream
 ])
 def test_native_laws_and_trajectories_equal_the_python_ones(native_ok, cache, scenario, sets):
     """Every output of every unit, at every instant, within 1e-12 (relative to its size) of the

@@ -1,6 +1,7 @@
-"""Every native unit against its Python Block, one call at a time: hypothesis draws the
-parameters (switches among their declared choices; saturations, integral gains and limits on
-and off), the inputs, the start time and the step sizes; every output after every step must
+"""Every native unit (the plant, laws, trajectories, the differentiator) against its Python
+Block, one call at a time: hypothesis draws the parameters (switches among their declared
+choices; saturations, integral gains, limits, encoder steps and noise on and off), the inputs,
+the start time and the step sizes; every output after every step must
 equal the Block's (outputs after the steps carry the state updates: integrals, filtered errors,
 parameter estimates) to 1e-12 relative to its size.
 
@@ -17,9 +18,9 @@ from hypothesis import strategies as st
 from mocosim.controllers.block import MODEL_PARAMS, resolve_shape
 from mocosim.controllers.registry import KINDS
 from mocosim.controllers.robots import robot_spec
-from mocosim.fmus.native import NATIVE_BLOCKS, _block_variables, build_native_block_fmu
+from mocosim.fmus.native import NATIVE_BLOCKS, _block_variables, build_native_block_fmu, build_native_plant_fmu
 
-UNITS = [(kind, name) for kind, names in NATIVE_BLOCKS.items() for name in names]
+UNITS = [("plant", "rigid")] + [(kind, name) for kind, names in NATIVE_BLOCKS.items() for name in names]
 # planar2 as it is; puma560 (rotor inertia, friction) believed with a payload and a parameter error
 BELIEFS = {"planar2": {}, "puma560": {"payload_mass": 1.5, "param_error": 0.1}}
 MODEL_KEYS = {p.name for p in MODEL_PARAMS}
@@ -46,7 +47,7 @@ def test_the_library_reports_the_units_fmus_native_reads(native_ok):
     lib.mocosim_native_units.restype = ctypes.c_char_p
     reported = set(lib.mocosim_native_units().decode().split(","))
     assert reported == {n for names in NATIVE_BLOCKS.values() for n in names}
-    assert all(any(name in KINDS[k] for k in ("law", "trajectory")) for name in reported)
+    assert all(any(name in KINDS[k] for k in ("law", "trajectory", "filter")) for name in reported)
     assert {"adaptive_slotine_li", "adaptive_desired_compensation", "pid", "sines"} <= reported
 
 
@@ -116,9 +117,10 @@ def _draw_params(data, cls, n: int, belief: dict) -> dict:
 def test_native_unit_equals_its_python_block(native_ok, cache, tmp_path, kind, name, robot):
     cls = KINDS[kind][name]
     spec = robot_spec(robot)
-    belief = BELIEFS[robot] if kind == "law" else {}
+    belief = BELIEFS[robot] if kind in ("law", "plant") else {}  # what a law believes, what a plant is
     n = cls.create(spec).n
-    fmu = build_native_block_fmu(cls, spec, cls.resolve_params(n, belief), cache)
+    build = build_native_plant_fmu if kind == "plant" else build_native_block_fmu
+    fmu = build(cls, spec, cls.resolve_params(n, belief), cache)
     from fmpy import extract, read_model_description
 
     md, unzipped = read_model_description(str(fmu)), extract(str(fmu), str(tmp_path / "x"))  # once: it stays loaded

@@ -1,10 +1,6 @@
-// Native laws and trajectories as FMI 2.0 co-simulation units over pinocchio: the same
-// equations and variables as their Python Blocks (controllers/), selected by resources/unit.txt
-// (written by fmus/native.py):
-//   kind <block name>        which Block this unit is
-//   n <joints>
-//   bound <a_1 ... a_n>      laws with an omega tuning: the inertia bound of [14.10] (pid.py)
-//   var <name> <offset> <size>   every declared parameter and port: its value references
+// Native laws, trajectories and the differentiator as FMI 2.0 co-simulation units over
+// pinocchio: the same equations and variables as their Python Blocks (controllers/), selected by
+// resources/unit.txt (written by fmus/native.py from the declaration; robot.hpp `Layout`)
 // and, for laws, resources/model.txt: the robot as the controller believes it (the format of
 // plant.cpp's). Every variable (Real or Integer) lives in one array indexed by value reference.
 // Outputs are computed on demand from the inputs last set (direct feedthrough); doStep advances
@@ -30,8 +26,9 @@ using Vec = Eigen::VectorXd;
 using Map = Eigen::Map<Eigen::VectorXd>;
 
 enum Kind { CT, CT_POSITION, CT_PREDICTIVE, PD_GRAVITY, PID, PADEN_PANJA, PADEN_PANJA_FILTERED, SLOTINE_LI, WEN,
-            ADAPTIVE_SL, ADAPTIVE_SL_KP, ADAPTIVE_DC, CONSTANT, QUINTIC, SINES };
+            ADAPTIVE_SL, ADAPTIVE_SL_KP, ADAPTIVE_DC, CONSTANT, QUINTIC, SINES, DIFFERENTIATOR };
 bool is_law(Kind k) { return k < CONSTANT; }
+bool is_trajectory(Kind k) { return k >= CONSTANT && k < DIFFERENTIATOR; }
 bool is_adaptive(Kind k) { return k == ADAPTIVE_SL || k == ADAPTIVE_SL_KP || k == ADAPTIVE_DC; }
 
 struct Unit {
@@ -72,39 +69,24 @@ const std::map<std::string, Kind> kinds = {
         {"passivity_reference_velocity", SLOTINE_LI}, {"lyapunov_wen", WEN},
         {"adaptive_slotine_li", ADAPTIVE_SL}, {"adaptive_slotine_li_kp", ADAPTIVE_SL_KP},
         {"adaptive_desired_compensation", ADAPTIVE_DC},
-        {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}};
+        {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}, {"differentiator", DIFFERENTIATOR}};
 
 bool load(Unit& u, const std::string& dir) {
-    std::ifstream f(dir + "/unit.txt");
-    if (!f) return false;
-    std::string tag, kind;
-    f >> tag >> kind >> tag >> u.n;
-    auto k = kinds.find(kind);
+    mocosim::Layout L;
+    if (!mocosim::load_layout(dir, L)) return false;
+    auto k = kinds.find(L.kind);
     if (k == kinds.end()) return false;
     u.kind = k->second;
-    int total = 0;
-    std::string name;
-    int offset, size;
-    while (f >> tag) {
-        if (tag == "bound") {  // a_j = max A_jj of the belief (pid.py inertia_bound), for the tunings of [14.10]
-            u.a.resize(u.n);
-            for (int i = 0; i < u.n; i++) f >> u.a[i];
-        } else if (tag == "var" && f >> name >> offset >> size) {
-            u.layout[name] = {offset, size};
-            total = std::max(total, offset + size);
-        } else {
-            return false;
-        }
-    }
-    u.v.assign(total, 0.0);
-    u.first_output = total;
-    u.x = Vec::Zero(is_adaptive(u.kind) ? 14 * u.n : u.n);
+    u.n = L.n;
+    u.layout = L.vars;
+    u.first_output = L.first_output;
+    if (!L.bound.empty()) u.a = Eigen::Map<Vec>(L.bound.data(), u.n);
+    u.v.assign(L.size, 0.0);
+    std::copy(L.start.begin(), L.start.end(), u.v.begin());
+    u.x = Vec::Zero(is_adaptive(u.kind) ? 14 * u.n : u.kind == DIFFERENTIATOR ? 2 * u.n + 2 : u.n);
     u.w = Vec::Zero(u.n);
     u.tau = Vec::Zero(u.n);
-    bool law = is_law(u.kind);
-    const char* outs[] = {"tau", "q_d"};  // the first output of a law / a trajectory
-    u.first_output = u.layout.at(outs[law ? 0 : 1]).first;
-    return !law || load_model(u, dir);
+    return !is_law(u.kind) || load_model(u, dir);
 }
 
 // friction of the controller's model: Fv dq + Fc s + Foff |s|, s = sign(dq) (model.py `friction`)
@@ -390,9 +372,22 @@ void trajectory_output(Unit& u) {
     }
 }
 
+// sensing.py Differentiator: y_k = y_{k-1} + alpha ((q_k - q_{k-1}) / h - y_{k-1}), alpha = h / (T_f + h);
+// 0 before two samples. State [q_prev (n), y_prev (n), h_prev, started]
+Vec differentiator_estimate(Unit& u) {
+    int n = u.n;
+    double h = u.x[2 * n], started = u.x[2 * n + 1];
+    if (!(started != 0) || h <= 0) return Vec::Zero(n);
+    Vec raw = (Vec(u.vec("q")) - u.x.head(n)) / h;
+    double alpha = h / (*u.at("T_f") + h);
+    return u.x.segment(n, n) + alpha * (raw - u.x.segment(n, n));
+}
+
 void refresh(Unit& u) {
     if (u.fresh) return;
-    if (is_law(u.kind)) law_output(u); else trajectory_output(u);
+    if (is_law(u.kind)) law_output(u);
+    else if (is_trajectory(u.kind)) trajectory_output(u);
+    else u.vec("dq") = differentiator_estimate(u);
     u.fresh = true;
 }
 
@@ -497,6 +492,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
         }
     } else if (is_adaptive(u->kind)) {
         adaptive_step(*u, h);
+    } else if (u->kind == DIFFERENTIATOR) {
+        Vec y = differentiator_estimate(*u);
+        int n = u->n;
+        u->x.head(n) = u->vec("q");
+        u->x.segment(n, n) = y;
+        u->x[2 * n] = h;
+        u->x[2 * n + 1] = 1.0;
     } else if (u->kind == PADEN_PANJA_FILTERED) {  // de~/dt = -Lambda e~ + de
         Map L = u->vec("Lambda");
         Vec de = u->vec("dq_d") - u->vec("dq");

@@ -1,9 +1,11 @@
 // The rigid plant of [14.1] + [14.4] as a native FMI 2.0 co-simulation unit over pinocchio.
-// The same equations, integrator and variables as controllers/plant.py (RigidPlant): RK4 with
-// ceil(h / h_int) equal substeps, friction Fv dq + Fc s + Foff |s|, s = tanh(dq / v_eps) (or
-// sign), torque = sat(tau) or sat(N Ka KT u). The robot (joints, placements, inertias with the
-// payload and parameter error applied, rotor inertia, friction, gravity) is read from
-// resources/model.txt, written by fmus/native.py; value references follow the order there.
+// The same equations, integrator, sensors and variables as controllers/plant.py (RigidPlant): RK4
+// with ceil(h / h_int) equal substeps, friction Fv dq + Fc s + Foff |s|, s = tanh(dq / v_eps) (or
+// sign), torque = sat(tau) or sat(N Ka KT u), the encoder's rounding and the velocity noise's
+// stream (robot.hpp `standard_normal`). The robot (joints, placements, inertias with the payload
+// and parameter error applied, rotor inertia, friction, gravity) is read from resources/model.txt,
+// the variables' value references from resources/unit.txt (both written by fmus/native.py from
+// the Block declaration).
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/crba.hpp>
@@ -25,41 +27,39 @@ struct Plant {
     pinocchio::Data* data = nullptr;
     int n = 0;
     Eigen::VectorXd Fv, Fc, Foff;
-    // parameters, inputs (value references: see fmus/native.py)
-    std::vector<double> values;  // every Real variable, by value reference
-    std::vector<int> ints;       // Integer parameters: friction, input_mode
+    std::vector<double> values;  // every variable (Real or Integer), by value reference (unit.txt)
     Eigen::VectorXd x;           // [q, dq]
     double t = 0.0;
-    bool fresh = false;          // q, dq, tau_applied are up to date
+    bool fresh = false;          // q, dq, tau_applied, q_m, dq_m are up to date
     bool energy_fresh = false;   // E, U are up to date (computed only when read)
     bool accel_fresh = false;    // ddq is up to date with x and the inputs (computed only when read)
     Eigen::VectorXd tau, t2, k1, k2, k3, k4, xs;  // work vectors, allocated once
     bool has_friction = false;                    // any of Fv, Fc, Foff nonzero
-    int off_q0, off_dq0, off_veps, off_hint, off_N, off_Ka, off_KT, off_taumax, off_tau, off_u;
-    int off_q, off_dq, off_tauapp, off_E, off_U, off_qm, off_dqm, off_ddq, n_real;
+    // value references of the declaration's variables (controllers/plant.py RigidPlant)
+    int off_q0, off_dq0, off_friction, off_veps, off_hint, off_mode, off_N, off_Ka, off_KT, off_taumax, off_res,
+        off_sigma, off_seed, off_tau, off_u;
+    int off_q, off_dq, off_tauapp, off_E, off_U, off_qm, off_dqm, off_ddq, first_output;
+    double v(int off, int i = 0) const { return values[off + i]; }
 };
 
 bool load(Plant& p, const std::string& dir) {
     mocosim::Robot r;
-    if (!mocosim::load_robot(dir, r)) return false;
+    mocosim::Layout L;
+    if (!mocosim::load_robot(dir, r) || !mocosim::load_layout(dir, L) || L.kind != "rigid" || L.n != r.n) return false;
     int n = p.n = r.n;
     p.model = r.model;
     p.Fv = r.Fv; p.Fc = r.Fc; p.Foff = r.Foff;
     p.has_friction = (p.Fv.array() != 0).any() || (p.Fc.array() != 0).any() || (p.Foff.array() != 0).any();
     p.data = new pinocchio::Data(p.model);
-    // Real value references, in the order fmus/native.py declares them
-    int k = 0;
-    p.off_q0 = k; k += n; p.off_dq0 = k; k += n; p.off_veps = k++; p.off_hint = k++;
-    p.off_N = k; k += n; p.off_Ka = k; k += n; p.off_KT = k; k += n; p.off_taumax = k; k += n;
-    p.off_tau = k; k += n; p.off_u = k; k += n;
-    p.off_q = k; k += n; p.off_dq = k; k += n; p.off_tauapp = k; k += n; p.off_E = k++; p.off_U = k++;
-    p.off_qm = k; k += n; p.off_dqm = k; k += n; p.off_ddq = k; k += n;
-    p.n_real = k;
-    p.values.assign(k, 0.0);
-    for (int i = 0; i < n; i++) { p.values[p.off_N + i] = p.values[p.off_Ka + i] = p.values[p.off_KT + i] = 1.0; }
-    p.values[p.off_veps] = 0.001;
-    p.values[p.off_hint] = 2.5e-4;
-    p.ints = {1, 0};
+    p.off_q0 = L.at("q0"); p.off_dq0 = L.at("dq0"); p.off_friction = L.at("friction"); p.off_veps = L.at("v_eps");
+    p.off_hint = L.at("h_int"); p.off_mode = L.at("input_mode"); p.off_N = L.at("N"); p.off_Ka = L.at("Ka");
+    p.off_KT = L.at("KT"); p.off_taumax = L.at("tau_max"); p.off_res = L.at("encoder_resolution");
+    p.off_sigma = L.at("velocity_noise"); p.off_seed = L.at("noise_seed"); p.off_tau = L.at("tau"); p.off_u = L.at("u");
+    p.off_q = L.at("q"); p.off_dq = L.at("dq"); p.off_tauapp = L.at("tau_applied"); p.off_E = L.at("E");
+    p.off_U = L.at("U"); p.off_qm = L.at("q_m"); p.off_dqm = L.at("dq_m"); p.off_ddq = L.at("ddq");
+    p.first_output = L.first_output;
+    p.values.assign(L.size, 0.0);
+    std::copy(L.start.begin(), L.start.end(), p.values.begin());
     p.x = Eigen::VectorXd::Zero(2 * n);
     p.tau = p.t2 = Eigen::VectorXd::Zero(n);
     p.k1 = p.k2 = p.k3 = p.k4 = p.xs = Eigen::VectorXd::Zero(2 * n);
@@ -67,10 +67,11 @@ bool load(Plant& p, const std::string& dir) {
 }
 
 void applied(const Plant& p, Eigen::VectorXd& tau) {
+    bool amplifier = p.v(p.off_mode) != 0;
     for (int i = 0; i < p.n; i++) {
-        double raw = p.ints[1] ? p.values[p.off_N + i] * p.values[p.off_Ka + i] * p.values[p.off_KT + i] * p.values[p.off_u + i]
-                               : p.values[p.off_tau + i];
-        double lim = p.values[p.off_taumax + i] > 0 ? p.values[p.off_taumax + i] : INFINITY;
+        double raw = amplifier ? p.v(p.off_N, i) * p.v(p.off_Ka, i) * p.v(p.off_KT, i) * p.v(p.off_u, i)
+                               : p.v(p.off_tau, i);
+        double lim = p.v(p.off_taumax, i) > 0 ? p.v(p.off_taumax, i) : INFINITY;
         tau[i] = std::min(std::max(raw, -lim), lim);
     }
 }
@@ -79,8 +80,8 @@ void applied(const Plant& p, Eigen::VectorXd& tau) {
 void f(Plant& p, const Eigen::VectorXd& x, const Eigen::VectorXd& tau, Eigen::VectorXd& out) {
     int n = p.n;
     p.t2 = tau;
-    if (p.ints[0] && p.has_friction) {  // (tanh costs: skipped for a robot without friction)
-        double veps = p.values[p.off_veps];
+    if (p.v(p.off_friction) != 0 && p.has_friction) {  // (tanh costs: skipped for a robot without friction)
+        double veps = p.v(p.off_veps);
         for (int i = 0; i < n; i++) {
             double dq = x[n + i];
             double s = veps > 0 ? std::tanh(dq / veps) : (dq > 0) - (dq < 0);
@@ -96,9 +97,16 @@ void refresh(Plant& p) {
     if (p.fresh) return;
     int n = p.n;
     applied(p, p.tau);
+    bool noisy = false;
+    for (int i = 0; i < n; i++) noisy = noisy || p.v(p.off_sigma, i) > 0;
+    int64_t t_ns = noisy ? std::llround(p.t * 1e9) : 0;
     for (int i = 0; i < n; i++) {
-        p.values[p.off_q + i] = p.values[p.off_qm + i] = p.x[i];
-        p.values[p.off_dq + i] = p.values[p.off_dqm + i] = p.x[n + i];
+        double q = p.x[i], dq = p.x[n + i], res = p.v(p.off_res, i);
+        p.values[p.off_q + i] = q;
+        p.values[p.off_qm + i] = res > 0 ? std::nearbyint(q / res) * res : q;  // the encoder (round half to even)
+        p.values[p.off_dq + i] = dq;
+        p.values[p.off_dqm + i] = noisy ? dq + p.v(p.off_sigma, i) *
+            mocosim::standard_normal((uint64_t)(int64_t)p.v(p.off_seed), t_ns, i) : dq;
         p.values[p.off_tauapp + i] = p.tau[i];
     }
     p.fresh = true;
@@ -123,24 +131,22 @@ void refresh_accel(Plant& p) {
     p.accel_fresh = true;
 }
 
-// FMU state: the time, the state x and every variable (doubles: t, x, values, ints)
+// FMU state: the time, the state x and every variable (doubles: t, x, values)
 struct State { std::vector<double> d; };
 
 std::vector<double> pack(const Plant& p) {
     std::vector<double> d{p.t};
     d.insert(d.end(), p.x.data(), p.x.data() + p.x.size());
     d.insert(d.end(), p.values.begin(), p.values.end());
-    for (int i : p.ints) d.push_back(i);
     return d;
 }
 
 bool unpack(Plant& p, const std::vector<double>& d) {
-    size_t nx = p.x.size(), nv = p.values.size(), ni = p.ints.size();
-    if (d.size() != 1 + nx + nv + ni) return false;
+    size_t nx = p.x.size(), nv = p.values.size();
+    if (d.size() != 1 + nx + nv) return false;
     p.t = d[0];
     for (size_t i = 0; i < nx; i++) p.x[i] = d[1 + i];
     for (size_t i = 0; i < nv; i++) p.values[i] = d[1 + nx + i];
-    for (size_t i = 0; i < ni; i++) p.ints[i] = (int)d[1 + nx + nv + i];
     p.fresh = p.energy_fresh = p.accel_fresh = false;
     return true;
 }
@@ -163,7 +169,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real 
 }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     auto* p = static_cast<Plant*>(c);
-    for (int i = 0; i < p->n; i++) { p->x[i] = p->values[p->off_q0 + i]; p->x[p->n + i] = p->values[p->off_dq0 + i]; }
+    for (int i = 0; i < p->n; i++) { p->x[i] = p->v(p->off_q0, i); p->x[p->n + i] = p->v(p->off_dq0, i); }
     p->fresh = p->energy_fresh = false;
     return fmi2OK;
 }
@@ -172,7 +178,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     auto* p = static_cast<Plant*>(c);
     refresh(*p);
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] >= (fmi2ValueReference)p->n_real) return fmi2Error;
+        if (vr[i] >= p->values.size()) return fmi2Error;
         if ((int)vr[i] == p->off_E || (int)vr[i] == p->off_U) refresh_energy(*p);
         if ((int)vr[i] >= p->off_ddq && (int)vr[i] < p->off_ddq + p->n) refresh_accel(*p);
         v[i] = p->values[vr[i]];
@@ -182,7 +188,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real v[]) {
     auto* p = static_cast<Plant*>(c);
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] >= (fmi2ValueReference)p->off_q) return fmi2Error;  // outputs cannot be set
+        if (vr[i] >= (fmi2ValueReference)p->first_output) return fmi2Error;  // outputs cannot be set
         p->values[vr[i]] = v[i];
     }
     p->fresh = p->accel_fresh = false;
@@ -191,18 +197,16 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer v[]) {
     auto* p = static_cast<Plant*>(c);
     for (size_t i = 0; i < nvr; i++) {
-        int k = (int)vr[i] - p->n_real;
-        if (k < 0 || k > 1) return fmi2Error;
-        v[i] = p->ints[k];
+        if (vr[i] >= (fmi2ValueReference)p->first_output) return fmi2Error;  // the Integer variables are parameters
+        v[i] = (fmi2Integer)p->values[vr[i]];
     }
     return fmi2OK;
 }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer v[]) {
     auto* p = static_cast<Plant*>(c);
     for (size_t i = 0; i < nvr; i++) {
-        int k = (int)vr[i] - p->n_real;
-        if (k < 0 || k > 1) return fmi2Error;
-        p->ints[k] = v[i];
+        if (vr[i] >= (fmi2ValueReference)p->first_output) return fmi2Error;
+        p->values[vr[i]] = v[i];
     }
     p->fresh = p->accel_fresh = false;
     return fmi2OK;
@@ -210,7 +214,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
     auto* p = static_cast<Plant*>(c);
     applied(*p, p->tau);
-    int m = std::max(1, (int)std::ceil(h / p->values[p->off_hint] - 1e-9));
+    int m = std::max(1, (int)std::ceil(h / p->v(p->off_hint) - 1e-9));
     double dt = h / m;
     Eigen::VectorXd& x = p->x;
     for (int i = 0; i < m; i++) {  // RK4, torque held over the step

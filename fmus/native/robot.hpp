@@ -4,8 +4,13 @@
 
 #include <pinocchio/multibody.hpp>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
 #include <fstream>
+#include <map>
 #include <string>
+#include <vector>
 
 #include "fmi2Functions.h"
 
@@ -56,6 +61,61 @@ inline bool load_robot(const std::string& dir, Robot& r) {
     r.model.armature = arm;
     read(r.Fv); read(r.Fc); read(r.Foff);
     return bool(f);
+}
+
+// A unit's interface, resources/unit.txt (fmus/native.py `unit_text`, from the Block declaration):
+//   kind <block name> / n <joints> / outputs <first output's value reference> /
+//   bound <a_1 ... a_n> (laws with an omega tuning: the inertia bound of [14.10]) /
+//   start <value of every parameter and input, by value reference> (the modelDescription's starts) /
+//   var <name> <offset> <size> for every declared parameter and port, in value-reference order
+struct Layout {
+    std::string kind;
+    int n = 0, size = 0, first_output = -1;
+    std::map<std::string, std::pair<int, int>> vars;
+    std::vector<double> bound, start;
+    int at(const char* name) const { return vars.at(name).first; }
+};
+
+inline bool load_layout(const std::string& dir, Layout& L) {
+    std::ifstream f(dir + "/unit.txt");
+    std::string tag;
+    if (!(f >> tag >> L.kind) || tag != "kind" || !(f >> tag >> L.n) || tag != "n" || L.n <= 0) return false;
+    while (f >> tag) {
+        if (tag == "bound") {
+            L.bound.resize(L.n);
+            for (double& a : L.bound) f >> a;
+        } else if (tag == "outputs") {
+            f >> L.first_output;
+        } else if (tag == "start") {
+            if (L.first_output < 0) return false;
+            L.start.resize(L.first_output);
+            for (double& v : L.start) f >> v;
+        } else if (tag == "var") {
+            std::string name;
+            int off, size;
+            if (!(f >> name >> off >> size) || off < 0 || size < 0) return false;
+            L.vars[name] = {off, size};
+            L.size = std::max(L.size, off + size);
+        } else {
+            return false;
+        }
+    }
+    return !f.bad() && L.first_output >= 0 && L.first_output <= L.size && (int)L.start.size() == L.first_output;
+}
+
+// n independent N(0, 1) draws for (seed, t in ns), counter-based: the stream of
+// controllers/sensing.py `standard_normals` (splitmix64, Box-Muller), draw for draw
+inline uint64_t mix(uint64_t z) {
+    z += 0x9E3779B97F4A7C15ULL;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+}
+inline double standard_normal(uint64_t seed, int64_t t_ns, int i) {
+    uint64_t key = mix(mix(seed) ^ (uint64_t)t_ns);
+    double u1 = ((double)(mix(key + 2 * (uint64_t)i + 1) >> 11) + 0.5) * 0x1.0p-53;
+    double u2 = ((double)(mix(key + 2 * (uint64_t)i + 2) >> 11) + 0.5) * 0x1.0p-53;
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2);
 }
 
 // The folder of an FMU's resources from fmi2Instantiate's URI (file:///...) or path

@@ -174,8 +174,10 @@ class Scenario:
         dq_out = "dq_m" if (pp["velocity_noise"] > 0).any() else "dq"
         conns = [Connection(f"plant.{q_out}", "controller.q", lat.sensor, init)]
         if s.controller.velocity == "differentiated":
-            units = units + (Unit("differentiator", BlockSource(FILTERS["differentiator"], spec),
-                                  {"T_f": s.controller.velocity_filter * 1e-9}, s.controller.period, "filter"),)
+            fp = {"T_f": np.array(s.controller.velocity_filter * 1e-9)}  # the controller's backend and period
+            units = units + (Unit("differentiator", BlockSource(FILTERS["differentiator"], spec, fp,
+                                                                self.backend(s.controller)),
+                                  fmu_values(fp), s.controller.period, "filter"),)
             conns += [Connection(f"plant.{q_out}", "differentiator.q", lat.sensor, init),
                       Connection("differentiator.dq", "controller.dq", 0, "start")]
         else:
