@@ -79,6 +79,10 @@ EQUIVALENT = [
      "faster)"),
     (r"self\.seg_stamp\[:\] = \[(\+1|-2)\]", "a segment's stamp before its first read: no instant is at 1 ns or -2 ns "
      "(instants are t0 + k h, h >= 1 us)"),
+    (r"self\.seg_stamp = \[(\+1|-2)\] \* len\(plan\.segments\)", "the stamps of a new plan: _run sets every one to -1 "
+     "before the first instant reads them"),
+    (r"^\+\s+self\._unsent\[i\] = self\._dirty\[i\] = (None|True)$", "None is false: the same; True sets the unit's inputs "
+     "again at its next step with the values it already has (a set of equal values changes no unit)"),
     (r"^\+\s+needed\[(si|i)\]\[(s|nme)\] = (None|False)$", "`needed` is an ordered set of names (a dict): its values "
      "are never read"),
     (r"sorted\(fed, (key=None|)\)|sorted\(fed, key=lambda x: \(x\[1\], fed\[x\]\)\)", "the order of a unit's input "

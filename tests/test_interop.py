@@ -97,6 +97,34 @@ def test_c_fmu_in_a_generic_scenario_file(c_fmu, tmp_path):
     assert np.isclose(y[-1], 0.5 * (1 - np.exp(-2 * 0.05)), atol=1e-12)
 
 
+def test_a_unit_that_refuses_an_input_ends_the_run_naming_it_the_call_and_its_message(c_fmu, cache):
+    """A source that runs away from 5 ms (x -> 10 x + 1 per step) into the C FMU, which refuses
+    |u| >= 1e6 in fmi2SetReal: the run ends early at the instant of the refused set, naming the
+    unit, the call and the FMU's own log message."""
+    system = System(MS, 20 * MS, (Unit("f", build_block_fmu(units.Faulty, None, cache), {"t_fault": 0.005, "mode": 3}),
+                                  Unit("d", c_fmu)), (Connection("f.y", "d.u"),), ("d.y",))
+    res = Master(system, cache).run()
+    # f.y: 0.005 at 5 ms, then 1.05, 11.5, 116, 1161, 11611, 116111, 1161111 (>= 1e6) at 12 ms
+    assert (res.status, res.unit, res.t_end_ns) == ("ended_early", "d", 12 * MS)
+    assert res.reason == "unit 'd', t = 0.012 s: fmi2SetReal returned error (fmi2SetReal: u out of range (|u| >= 1e6))"
+
+
+def test_a_unit_that_refuses_to_instantiate_ends_the_run_at_its_start(c_fmu, cache, tmp_path):
+    """The C FMU with another instantiation token than its library's: fmi2Instantiate refuses
+    it (and says why through the logger); the run ends early at its start time, no step made."""
+    bad = tmp_path / "bad_token.fmu"
+    with zipfile.ZipFile(c_fmu) as src, zipfile.ZipFile(bad, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b"6b1e3c2a", b"00000000")
+            dst.writestr(item, data)
+    system = System(MS, 10 * MS, (Unit("d", bad),), (), ("d.y",), start_ns=2_000_000_000)
+    res = Master(system, cache).run()
+    assert (res.status, res.unit, res.t_end_ns, res.steps) == ("ended_early", "d", 2_000_000_000, 0)
+    assert res.reason.startswith("unit 'd': instantiate failed") and "wrong GUID or FMU type" in res.reason
+
+
 @pytest.mark.parametrize("fmt", ["osp", "ssp"])
 def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt):
     """Our FMUs in another master: the scenario exported as OSP / SSP, run by libcosim (fixed

@@ -396,3 +396,135 @@ def test_the_systems_times_are_checked_before_any_fmu_runs(cache):
         m.run()
     assert (err.value.key, err.value.detail) == ("duration", "duration 2500000 ns is not a multiple of the period "
                                                              "1000000 ns")
+
+
+# ---- how a run ends: each way, with its status, reason, instant and signal ---------------------------------------
+class _At(Observer):
+    """Does `act()` when the instant t_ns is observed."""
+
+    def __init__(self, t_ns, act):
+        self.t_ns, self.act = t_ns, act
+
+    def on_instant(self, t_ns):
+        if t_ns == self.t_ns:
+            self.act()
+
+
+def _clock_run(cache, observers, **kw):
+    system = System(MS, 10 * MS, (Unit("clock", fmu(cache, units.Clock)),), (), ("clock.y",))
+    return Master(system, cache, **kw).run(observers)
+
+
+@pytest.mark.parametrize("signum, reason", [("SIGINT", "interrupted by the user"),
+                                            ("SIGTERM", "interrupted by SIGTERM"),
+                                            ("SIGHUP", "interrupted by SIGHUP")])
+def test_a_signal_ends_the_run_at_the_next_step_boundary(cache, signum, reason):
+    """The signal arrives while instant 4 ms is observed: the step from 4 ms is made (no FMU call
+    cut in half), then the run ends as interrupted at 4 ms, the signal named."""
+    import os
+    import signal
+
+    sig = getattr(signal, signum)
+    res = _clock_run(cache, [_At(4 * MS, lambda: os.kill(os.getpid(), sig))])
+    assert (res.status, res.reason, res.signal, res.t_end_ns, res.steps) == ("interrupted", reason, int(sig), 4 * MS, 5)
+    assert signal.getsignal(sig) is not None and 0 < res.wall_s < 60  # the handler restored; wall time measured
+
+
+def test_a_keyboard_interrupt_without_a_signal_is_the_users(cache):
+    def interrupt():
+        raise KeyboardInterrupt
+
+    res = _clock_run(cache, [_At(3 * MS, interrupt)])
+    assert (res.status, res.reason, res.signal, res.t_end_ns) == ("interrupted", "interrupted by the user",
+                                                                  2, 3 * MS)
+
+
+def test_a_fault_in_an_observer_ends_the_run_early_at_that_instant(cache):
+    def fault():
+        raise ValueError("boom")
+
+    ended = []
+
+    class End(Observer):
+        def on_end(self, result):
+            ended.append(result.status)
+
+    res = _clock_run(cache, [End(), _At(3 * MS, fault)])
+    assert (res.status, res.reason, res.t_end_ns, res.steps) == ("ended_early", "ValueError: boom", 3 * MS, 3)
+    assert ended == ["ended_early"] and 0 < res.wall_s < 60
+
+
+def test_the_wall_clock_limit_ends_the_run_after_the_first_step(cache):
+    res = _clock_run(cache, [], wall_limit_s=1e-12)
+    assert (res.status, res.reason, res.t_end_ns, res.steps) == (
+        "ended_early", "t = 0.001 s: wall-clock limit of 1e-12 s exceeded", MS, 1)
+
+
+def test_every_unit_is_instantiated_with_the_runs_start_and_stop_time(cache, monkeypatch):
+    """FMI: the experiment's start and stop time are the run's (t0 and t0 + duration, seconds),
+    so a unit that checks its clock or its stop time sees the run's own."""
+    from mocosim.pipeline.cosim import fmi
+
+    seen = []
+    real = fmi.FmuInstance.instantiate
+
+    def spy(self, start, stop, values):
+        seen.append((self.name, start, stop))
+        return real(self, start, stop, values)
+
+    monkeypatch.setattr(fmi.FmuInstance, "instantiate", spy)
+    system = System(MS, 10 * MS, (Unit("clock", fmu(cache, units.Clock)), Unit("a", fmu(cache, units.Pass))),
+                    (Connection("clock.y", "a.u"),), ("a.y",), start_ns=2_000_000_000)
+    trace = Trace()
+    assert Master(system, cache).run([trace]).completed
+    stop = 2_010_000_000 * 1e-9  # ns to s as everywhere: the product with 1e-9
+    assert seen == [("clock", 2.0, stop), ("a", 2.0, stop)]
+    t, y = trace.series("a", "y")
+    assert t[0] == 2_000_000_000 and t[-1] == 2_010_000_000 and np.allclose(y, t * 1e-9, rtol=0, atol=1e-12)
+
+
+def _faulty(cache, mode, t_fault=0.005, guards=None, start_ns=0):
+    system = System(MS, 20 * MS, (Unit("f", fmu(cache, units.Faulty), {"t_fault": t_fault, "mode": mode}),), (),
+                    ("f.y",), start_ns=start_ns)
+    return Master(system, cache, guards=guards).run()
+
+
+
+def test_a_failed_get_and_a_non_finite_output_name_the_unit_the_variable_and_the_instant(cache):
+    res = _faulty(cache, 5)
+    assert (res.status, res.unit, res.t_end_ns, res.steps) == ("ended_early", "f", 5 * MS, 5)
+    assert res.reason.startswith("unit 'f', t = 0.005 s: fmi2GetReal returned fatal (")  # pythonfmu: fatal
+    assert "injected fault in the output" in res.reason
+    res = _faulty(cache, 2)
+    assert (res.status, res.unit, res.variable, res.t_end_ns) == ("ended_early", "f", "y", 5 * MS)
+    assert res.reason == "unit 'f', variable 'y', t = 0.005 s: non-finite output"
+    res = _faulty(cache, 2, t_fault=0.0, start_ns=2_000_000_000)  # at the first instant: no step made
+    assert (res.status, res.t_end_ns, res.steps) == ("ended_early", 2_000_000_000, 0)
+
+
+@pytest.mark.parametrize("mode, sign", [(3, 1.0), (4, -1.0)])
+def test_a_guard_ends_the_run_when_its_bound_is_passed_not_reached(cache, mode, sign):
+    """|y| equal to the bound passes; the next value (11.5 or -10.5, beyond it) ends the run at
+    its instant, either way of running away. y: 0.005 at 5 ms, then 10 y +- 1 per step."""
+    bound = abs(0.005 * 10 + sign)  # the value at 6 ms, to the last bit
+    res = _faulty(cache, mode, guards={"f.y": bound})
+    assert (res.status, res.unit, res.variable, res.t_end_ns) == ("ended_early", "f", "y", 7 * MS)
+    value = abs((0.005 * 10 + sign) * 10 + sign)
+    assert res.reason == f"unit 'f', variable 'y', t = 0.007 s: diverged: |y| = {value:.6g} > {bound:g}"
+
+
+def test_the_masters_own_checks_of_a_system(cache):
+    clock = Unit("clock", fmu(cache, units.Clock))
+    res = Master(System(1, 10, (clock,), (), ("clock.y",)), cache).run()  # a 1 ns period is a period
+    assert res.completed and (res.t_end_ns, res.steps) == (10, 10)
+    res = Master(System(MS, 0, (clock,), (), ("clock.y",)), cache).run()  # a zero duration: the start instant only
+    assert res.completed and (res.t_end_ns, res.steps) == (0, 0)
+    for system, key, detail in [
+        (System(0, MS, (clock,), ()), "period", None),
+        (System(MS, -MS, (clock,), ()), "duration", None),
+        (System(MS, MS, (clock,), (), coupling="parallel"), "coupling", "expected 'gauss-seidel' or 'jacobi', got "
+                                                                         "'parallel'"),
+        (System(MS, MS, (clock, clock), ()), "units", "unit names must be unique")]:
+        with pytest.raises(UserError) as info:
+            Master(system, cache)
+        assert info.value.key == key and (detail is None or info.value.detail == detail)

@@ -155,3 +155,92 @@ def test_every_fmi_type_takes_its_own_values_only():
     with pytest.raises(UserError, match="expected a String value"):
         typed_value("String", "x" * 10_001, "k")
     assert typed_value("Binary", b"\x00", "k") == b"\x00"
+
+
+def _err(fn, *a, **k):
+    with pytest.raises(UserError) as info:
+        fn(*a, **k)
+    return info.value.key, info.value.detail
+
+
+def test_each_mistake_in_a_system_names_its_key_and_says_what_was_expected():
+    """The user-facing contract of the plan's refusals: the key as the user wrote it and the
+    exact message, for values, connections, records and guards."""
+    from mocosim.pipeline.cosim.plan import guard_runs, make_plan
+
+    CONST = _desc(("c", "parameter", "Real"), ("s", "parameter", "String"), ("y", "output", "Real"),
+                  ("i", "output", "Integer"))
+    CONST.variables["c"] = Variable("c", 0, "Real", "parameter", "constant", 1.0, None)
+    u = lambda values: Unit("a", Path("x.fmu"), values)  # noqa: E731
+    assert _err(start_values, u({"c": 1.0}), CONST) == (
+        "units.a.values.c", "c is a constant parameter: only parameters and inputs can be given a value")
+    assert _err(start_values, u({"q": [[1, 2]]}), ROBOT) == (
+        "units.a.values.q", "expected a value or a flat list of values, got [[1, 2]]")
+    assert _err(start_values, u({"q[1]": "x"}), ROBOT) == ("units.a.values.q[1]", "expected a Real value, got 'x'")
+    assert _err(start_values, u({"zz": 1}), ROBOT) == ("units.a.values.zz",
+                                                        "unit 'a' has no variable 'zz' (valid: k, n, on, q, s, y)")
+    assert start_values(u({"q[2]": [4.0]}), ROBOT) == {"q[2]": 4.0}  # one element, one value: no broadcast needed
+    assert start_values(u({"s": "x" * 10_000}), CONST) == {"s": "x" * 10_000}  # the longest string accepted
+    assert _err(start_values, u({"s": "x" * 10_001}), CONST)[1].startswith("expected a String value, got 'xxx")
+
+    units = [Unit("a", Path("x.fmu")), Unit("b", Path("x.fmu"))]
+    descs = [ROBOT, ROBOT]
+    assert _err(element_connections, units, descs, [Connection("a.y", "b.zz")]) == (
+        "connections[0].dst", "unit 'b' has no variable 'zz' (valid: k, n, on, q, s, y)")
+    assert _err(element_connections, units, descs, [Connection("a.y", "bq")]) == (
+        "connections[0].dst", "expected 'unit.variable', got 'bq'")
+    assert _err(element_connections, units, descs, [Connection("ay", "b.q")]) == (
+        "connections[0].src", "expected 'unit.variable', got 'ay'")
+    # a dotted variable name: only the first dot separates the unit
+    dotted = _desc(("arm.q", "input", "Real"), ("arm.y", "output", "Real"))
+    assert element_connections(units, [dotted, dotted], [Connection("a.arm.y", "b.arm.q")]) == [
+        (0, "arm.y", 1, "arm.q", 0, "start")]
+    plan = lambda **k: make_plan(units, [CONST, CONST], [], **{"record": [], "guards": {}, "periods": [1, 1], **k})  # noqa
+    assert _err(plan, record=["a.y", "a.i"]) == ("record[1]", "only Real outputs can be recorded (i)")
+    assert _err(plan, record=["a.zz"]) == ("record[0]", "unit 'a' has no variable 'zz' (valid: c, i, s, y)")
+    assert _err(plan, guards={"a.zz": 1.0}) == ("guards", "unit 'a' has no variable 'zz' (valid: c, i, s, y)")
+    p = plan(guards={"a.y": 1.0})
+    assert _err(guard_runs, p, units, [CONST, CONST], {"b.zz": 1.0}) == (
+        "guards", "unit 'b' has no variable 'zz' (valid: c, i, s, y)")
+    # a guard on an output no one reads is skipped, the next one still guarded
+    runs = guard_runs(p, units, [CONST, CONST], {"b.y": 2.0, "a.y": 1.0})
+    assert [(r.bound, r.names) for r in runs] == [(1.0, (("a", "y"),))]
+
+
+def test_a_latency_a_unit_cannot_reach_is_refused_with_the_reason():
+    from mocosim.pipeline.cosim.plan import make_plan
+
+    units = [Unit("plant", Path("x.fmu")), Unit("law", Path("x.fmu"))]
+    descs = [_unit_desc({"y": ()}), _unit_desc({"tau": ("u",)}, variable_step=False)]
+    conns = [Connection("plant.y", "law.u", 1_500_000), Connection("law.tau", "plant.u")]
+    assert _err(make_plan, units, descs, conns, [], {}, [1_000_000, 2_000_000]) == (
+        "latency", "unit 'law' cannot vary its step size, so a latency that is not a multiple of its period cannot "
+        "reach it")
+
+
+def test_the_order_stays_on_one_unit_where_it_can():
+    """Two units whose outputs are all ready at once: each unit's outputs in one run (one get
+    call each), the first unit's first; a chain a.y -> b.u -> b.z keeps b's outputs together."""
+    from mocosim.pipeline.cosim.plan import make_plan, toposort
+
+    nodes = [(0, "x"), (1, "p"), (0, "y"), (1, "q")]
+    assert toposort(nodes, {n: [] for n in nodes}, None) == [(0, "x"), (0, "y"), (1, "p"), (1, "q")]
+    units = [Unit("a", Path("x.fmu")), Unit("b", Path("x.fmu"))]
+    descs = [_unit_desc({"y": (), "w": ()}), _unit_desc({"v": (), "z": ("u",)})]
+    plan = make_plan(units, descs, [Connection("a.y", "b.u")], ["a.w", "b.v", "b.z"], {}, [1, 1])
+    assert [(s.unit, s.names) for s in plan.segments] == [(0, ("y", "w")), (1, ("v", "z"))]
+    with pytest.raises(UserError, match=r"^output a\.y is connected but not read$"):
+        toposort([(1, "z")], {(1, "z"): [(0, "y")]}, units)
+
+
+def test_links_differ_by_their_initial_value():
+    """Two delayed lines from one segment into one unit with one latency but other initial
+    values are two links (each receiver element holds its own value before the first arrival)."""
+    from mocosim.pipeline.cosim.plan import make_plan
+
+    units = [Unit("a", Path("x.fmu")), Unit("b", Path("x.fmu"))]
+    descs = [_unit_desc({"y1": (), "y2": ()}), _unit_desc({"z": ()}, inputs=("u1", "u2"))]
+    conns = [Connection("a.y1", "b.u1", 1_000, 7.5), Connection("a.y2", "b.u2", 1_000, "first")]
+    plan = make_plan(units, descs, conns, [], {}, [1_000, 1_000])
+    assert sorted((ln.src_idx.tolist(), ln.dst_slots.tolist(), str(ln.initial)) for ln in plan.links) == [
+        ([0], [0], "7.5"), ([1], [1], "first")]

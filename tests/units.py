@@ -95,7 +95,7 @@ class PD(Block):
 
 class Faulty(Block):
     """Misbehaves from t_fault on: mode 1 raises in doStep, 2 outputs NaN, 3 runs away upwards,
-    4 runs away downwards."""
+    4 runs away downwards, 5 raises when its output is read (fmi2GetReal fails)."""
     name, kind, needs_model = "faulty", "test", False
     params = (Param("t_fault", 0.01, 1), Param("mode", 1, 1, integer=True))
     inputs = (Port("u", 1),)
@@ -108,6 +108,8 @@ class Faulty(Block):
     def output(self, t, u, x):
         if int(self.p["mode"]) == 2 and t >= float(self.p["t_fault"]) - 1e-12:
             return {"y": np.array([np.nan])}
+        if int(self.p["mode"]) == 5 and t >= float(self.p["t_fault"]) - 1e-12:
+            raise RuntimeError("injected fault in the output")
         return {"y": x.copy()}
 
     def update(self, t, u, x, h):

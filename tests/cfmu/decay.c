@@ -6,8 +6,9 @@
    that would pass it ends at t_stop with fmi2Discard, and fmi2Terminated reads true).
    As strict as the standard asks of an FMU: the instantiation token (GUID) and the callbacks are
    checked, the call sequence is enforced (Instantiated -> InitializationMode -> StepMode ->
-   Terminated), x0 is fixed once initialised, doStep only at the FMU's own time, and every
-   refusal is reported through the logger callback. */
+   Terminated), x0 is fixed once initialised, doStep only at the FMU's own time, within the
+   experiment's stop time and with a true fmi2Boolean flag, |u| < 1e6 (a set outside is refused:
+   a unit that fails fmi2SetReal), and every refusal is reported through the logger callback. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -15,7 +16,7 @@
 
 enum { Instantiated, InitializationMode, StepMode, Terminated };
 typedef struct {
-    double k, u, x, x0, t, t_stop; int n, hold, terminated; char label[64];
+    double k, u, x, x0, t, t_stop, stop; int n, hold, terminated, stop_defined; char label[64];
     int state; fmi2CallbackFunctions cbs; const fmi2CallbackFunctions* cb; char name[64];
 } Model;
 
@@ -50,7 +51,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fm
                                fmi2Real stop) {
     Model* m = c;
     REQUIRE(m, m->state == Instantiated, "Illegal call sequence: fmi2SetupExperiment");
-    m->t = start; return fmi2OK;
+    REQUIRE(m, !sd || stop >= start, "fmi2SetupExperiment: stopTime before startTime");
+    m->t = start; m->stop_defined = sd; m->stop = stop; return fmi2OK;
 }
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     Model* m = c;
@@ -89,7 +91,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
     for (size_t i = 0; i < n; i++) {
         switch (vr[i]) {
             case 0: m->k = v[i]; break;
-            case 1: m->u = v[i]; break;
+            case 1: REQUIRE(m, fabs(v[i]) < 1e6, "fmi2SetReal: u out of range (|u| >= 1e6)");
+                    m->u = v[i]; break;
             case 3: REQUIRE(m, m->state != StepMode, "fmi2SetReal: x0 is fixed after initialisation");
                     m->x0 = v[i]; break;
             case 7: REQUIRE(m, m->state != StepMode, "fmi2SetReal: t_stop is fixed after initialisation");
@@ -130,6 +133,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     REQUIRE(m, m->state == StepMode, "Illegal call sequence: fmi2DoStep outside Step Mode");
     REQUIRE(m, fabs(t - m->t) <= 1e-9 * fmax(1.0, fabs(t)), "fmi2DoStep: currentCommunicationPoint is not the FMU's time");
     REQUIRE(m, h > 0, "fmi2DoStep: communicationStepSize must be > 0");
+    REQUIRE(m, noSet == fmi2True || noSet == fmi2False, "fmi2DoStep: noSetFMUStatePriorToCurrentPoint is not an fmi2Boolean");
+    REQUIRE(m, !m->stop_defined || t + h <= m->stop + 1e-9 * fmax(1.0, fabs(m->stop)),
+            "fmi2DoStep: beyond the experiment's stop time");
     REQUIRE(m, !m->terminated, "Illegal call sequence: fmi2DoStep after the FMU asked to terminate");
     int stop = t + h > m->t_stop + 1e-12;
     if (stop) h = fmax(m->t_stop - t, 0.0);  /* as far as the FMU goes */
