@@ -195,6 +195,21 @@ def record(where: Path) -> dict:
             "diff": {n: d for n, (s, d) in sorted(found.items()) if d}}
 
 
+def merged(old: dict, new: dict) -> dict:
+    """`new` over `old`: a mutant `new` did not check keeps its verdict (and diff) from `old`;
+    the commit names both when verdicts of both remain."""
+    status, diff = dict(old["status"]), dict(old["diff"])
+    for name, st in new["status"].items():
+        if st != "not checked" or name not in status:
+            status[name] = st
+            diff.pop(name, None)
+            if name in new["diff"]:
+                diff[name] = new["diff"][name]
+    kept_old = any(new["status"].get(n, "not checked") == "not checked" for n in old["status"])
+    commits = dict.fromkeys((old["commit"].split() if kept_old else []) + new["commit"].split())
+    return {"commit": " ".join(commits), "status": dict(sorted(status.items())), "diff": dict(sorted(diff.items()))}
+
+
 def load(source: Path) -> dict:
     return json.loads(source.read_text()) if source.is_file() else record(source)
 
@@ -221,8 +236,12 @@ def main():
     if sys.argv[1:2] == ["--record"]:
         if len(sys.argv) != 4:
             sys.exit("usage: python scripts/mutation_report.py --record RUN_DIR OUT")
-        Path(sys.argv[3]).parent.mkdir(parents=True, exist_ok=True)
-        Path(sys.argv[3]).write_text(json.dumps(record(Path(sys.argv[2])), indent=0, ensure_ascii=False) + "\n")
+        out = Path(sys.argv[3])
+        new = record(Path(sys.argv[2]))
+        if out.is_file():  # a partial run (some mutants only): the earlier verdicts of the others stay
+            new = merged(json.loads(out.read_text()), new)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(new, indent=0, ensure_ascii=False) + "\n")
         return
     records = [load(Path(d)) for d in sys.argv[1:] or ["."]]
     results = verdicts(records)
@@ -241,7 +260,7 @@ def main():
            "The score is the share of the checked, non-equivalent mutants that a test kills (a mutant that makes",
            "the tests hang past mutmut's timeout counts as killed). `make mutate AREAS=\"cosim\"` runs some areas,",
            "`MUTANTS=\"mocosim.pipeline.cosim.plan.* ...\"` some mutants (the others stay \"not checked\").", ""]
-    commits = sorted({rec["commit"] for rec in records})
+    commits = sorted({c for rec in records for c in rec["commit"].split()})
     if commits:
         out += [f"Measured on commit {', '.join(commits)} (the code mutated and the tests run against it).", ""]
     out += ["| module | mutants | killed | timeout | survived | equivalent | not checked | score |",
