@@ -15,6 +15,22 @@ def cache(tmp_path_factory):
     return path
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _native_units_built_once(cache):
+    """The native libraries, built before the first test (a few minutes the first time on 2
+    cores), and the session's cache for every mocosim process a test starts: `backend: auto`
+    then picks the same units in every test, whatever their order, and no test waits for a
+    build inside its own deadline. Without a compiler auto falls back to the Python units (and
+    the tests that need native ones skip)."""
+    from mocosim.fmus.native import NativeUnavailable, build_all
+
+    os.environ.setdefault("MOCOSIM_CACHE", str(cache))
+    try:
+        build_all(cache)
+    except NativeUnavailable:
+        pass
+
+
 def recorded_log(tmp_path_factory, cache, scenario: str, sets: list[str]) -> Path:
     """The log of a shipped scenario with overrides, run to completion in a fresh folder."""
     from mocosim.pipeline.run import run_scenario

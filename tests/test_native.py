@@ -70,7 +70,7 @@ def test_backend_native_is_a_promise_or_an_error(native_ok, cache, capsys):
     Python unit (`auto` is the one that falls back)."""
     from mocosim.pipeline.errors import UserError
 
-    sc = Scenario.load(SCEN / "planar2_adaptive_computed_torque.yaml", ["controller.backend=native"])
+    sc = Scenario.load(SCEN / "panda_task_pid.yaml", ["controller.backend=native"])
     with pytest.raises(UserError) as info:
         sc.to_system(cache)
     assert info.value.key == "controller.backend" and "has no native implementation" in info.value.detail
@@ -114,6 +114,8 @@ def _trace(sc, cache):
     ("planar2_adaptive_desired.yaml", ["duration=0.4"]),                                 # [14.105] [14.106]
     ("planar2_adaptive_desired.yaml", ["duration=0.3", "controller.gamma=0", "controller.model.payload.mass=1"]),
     ("puma560_pd_differentiated.yaml", ["duration=0.3"]),                                # encoder, differentiator
+    ("planar2_adaptive_computed_torque.yaml", ["duration=0.4"]),                         # [14.74] [14.84], measured ddq
+    ("planar2_adaptive_computed_torque.yaml", ["duration=0.3", "controller.acceleration=0", "plant.friction=1"]),
     ("panda_computed_torque.yaml", ["duration=0.3", "plant.velocity_noise=0.01", "plant.encoder_resolution=1e-4",
                                     "seed=5"]),                                          # the noise's stream
 ])
@@ -146,11 +148,12 @@ def test_native_laws_and_trajectories_equal_the_python_ones(native_ok, cache, sc
 
 
 def test_a_law_without_a_native_implementation_falls_back_with_a_notice(native_ok, cache, capsys):
-    sc = Scenario.load(SCEN / "planar2_adaptive_computed_torque.yaml", ["duration=0.05"])
+    sc = Scenario.load(SCEN / "panda_task_pid.yaml", ["duration=0.05"])
     system = sc.to_system(cache)
-    assert "native" not in str(system.units[2].fmu) and "native" in str(system.units[1].fmu)
+    assert "native" not in str(system.units[2].fmu) and "native" in str(system.units[0].fmu)
     err = capsys.readouterr().err
-    assert err.count("notice: native controller unavailable (law 'adaptive_computed_torque' has no native "
+    assert err.count("notice: native controller unavailable (law 'task_pid' has no native implementation") == 1
+    assert err.count("notice: native trajectory unavailable (trajectory 'task_quintic' has no native "
                      "implementation") == 1
     assert Master(system, cache).run().completed
 

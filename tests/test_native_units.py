@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mocosim.controllers.block import MODEL_PARAMS, resolve_shape
@@ -151,8 +151,11 @@ def test_native_unit_equals_its_python_block(native_ok, cache, tmp_path, kind, n
                 for k in outputs:
                     assert abs(got[k] - want[k]) <= 1e-12 * max(1.0, abs(want[k])), (k, got[k], want[k])
                 h = data.draw(st.sampled_from([1e-4, 1e-3, 4e-3]), label="h")
+                try:
+                    x = blk.update(t, u, x, h)
+                except np.linalg.LinAlgError:  # Craig's A(q, chi_hat) singular (chi_hat = 0): no law to compare
+                    assume(False)
                 unit.slave.doStep(t, h)  # fmpy raises on an error status
-                x = blk.update(t, u, x, h)
                 t += h
         finally:
             unit.close()

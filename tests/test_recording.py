@@ -340,8 +340,8 @@ def test_a_log_holds_exactly_what_the_log_contract_names(tmp_path, cache):
         assert topic in fixed or (m and m.group(1) in units and topic == LC.unit_topic(*m.groups())), topic
     assert {LC.JOINT_STATES, LC.REFERENCE, LC.unit_topic("controller", "chi_hat"), LC.TF}.issubset(log.counts)
     assert set(log.metadata) == {LC.RUN_INFO, LC.VERSIONS, LC.FMUS, LC.BACKENDS, LC.RUN_END}
-    # backend: auto: the native plant and trajectory, the law (no native twin) in Python
-    assert log.metadata[LC.BACKENDS] == {"plant": "native", "trajectory": "native", "controller": "python"}
+    # backend: auto: every unit has its native twin here
+    assert log.metadata[LC.BACKENDS] == {"plant": "native", "trajectory": "native", "controller": "native"}
     assert log.metadata[LC.RUN_INFO]["format"] == LC.FORMAT
     assert set(log.attachments) == {LC.SCENARIO, LC.PARAMETERS, LC.URDF, LC.model_attachment("plant"),
                                     LC.model_attachment("controller")}

@@ -144,23 +144,26 @@ def test_craigs_law_adapts_with_the_plants_acceleration_delayed_by_the_sensor_la
     assert np.abs(np.diff(chi, axis=0)).max() > 0
 
 
-def test_expansion_builds_nothing_and_the_builder_says_when_native_falls_back(tmp_path, cache):
+def test_expansion_builds_nothing_and_the_builder_says_when_native_falls_back(tmp_path, cache, monkeypatch):
     """Scenario.expand is the wiring alone (BlockSources, no FMU built, no output); building is
-    fmus/build.py's, and a native unit asked for but missing falls back with one notice."""
+    fmus/build.py's, and a native unit (backend: auto) that is missing falls back with one notice
+    (a build of blocks.cpp that implements computed torque alone stands in for a missing twin)."""
+    import mocosim.fmus.native as native
     from mocosim.pipeline.cosim.system import BlockSource, build_fmus
 
+    monkeypatch.setattr(native, "NATIVE_BLOCKS", {"law": ("computed_torque",), "trajectory": ("sines",)})
     doc = {"name": "wiring", "robot": "planar2", "period": "1ms", "duration": 0.01,
-           "controller": {"law": "adaptive_computed_torque"},
+           "controller": {"law": "adaptive_slotine_li"},
            "trajectory": TRACK, "plant": {"q0": [0.3, 0.5], "backend": "python"}}
     system = Scenario(doc, "<wiring>").expand()
     assert all(isinstance(u.fmu, BlockSource) for u in system.units)
     assert {u.name: (u.fmu.cls.name, u.fmu.backend) for u in system.units} == {
-        "plant": ("rigid", "python"), "trajectory": ("sines", "auto"), "controller": ("adaptive_computed_torque", "auto")}
-    assert system.units[2].values["omega"] == [10.0, 10.0]  # the resolved parameters, as FMU values
+        "plant": ("rigid", "python"), "trajectory": ("sines", "auto"), "controller": ("adaptive_slotine_li", "auto")}
+    assert system.units[2].values["Lambda"] == [20.0, 20.0]  # the resolved parameters, as FMU values
     notices = []
     built = build_fmus(system, cache, notify=notices.append)
     assert all(u.fmu.is_file() and u.fmu.suffix == ".fmu" for u in built.units)
     assert len(notices) == 1 and notices[0].startswith(
-        "notice: native controller unavailable (law 'adaptive_computed_torque' has no native implementation (native: "
-        "computed_torque, ") and notices[0].endswith("); using the Python one")
+        "notice: native controller unavailable (law 'adaptive_slotine_li' has no native implementation (native: "
+        "computed_torque)); using the Python one")
     assert [u.values for u in built.units] == [u.values for u in system.units]

@@ -26,10 +26,10 @@ using Vec = Eigen::VectorXd;
 using Map = Eigen::Map<Eigen::VectorXd>;
 
 enum Kind { CT, CT_POSITION, CT_PREDICTIVE, PD_GRAVITY, PID, PADEN_PANJA, PADEN_PANJA_FILTERED, SLOTINE_LI, WEN,
-            ADAPTIVE_SL, ADAPTIVE_SL_KP, ADAPTIVE_DC, CONSTANT, QUINTIC, SINES, DIFFERENTIATOR };
+            ADAPTIVE_SL, ADAPTIVE_SL_KP, ADAPTIVE_DC, ADAPTIVE_CT, CONSTANT, QUINTIC, SINES, DIFFERENTIATOR };
 bool is_law(Kind k) { return k < CONSTANT; }
 bool is_trajectory(Kind k) { return k >= CONSTANT && k < DIFFERENTIATOR; }
-bool is_adaptive(Kind k) { return k == ADAPTIVE_SL || k == ADAPTIVE_SL_KP || k == ADAPTIVE_DC; }
+bool is_adaptive(Kind k) { return k == ADAPTIVE_SL || k == ADAPTIVE_SL_KP || k == ADAPTIVE_DC || k == ADAPTIVE_CT; }
 
 struct Unit {
     Kind kind;
@@ -68,7 +68,7 @@ const std::map<std::string, Kind> kinds = {
         {"paden_panja", PADEN_PANJA}, {"paden_panja_filtered", PADEN_PANJA_FILTERED},
         {"passivity_reference_velocity", SLOTINE_LI}, {"lyapunov_wen", WEN},
         {"adaptive_slotine_li", ADAPTIVE_SL}, {"adaptive_slotine_li_kp", ADAPTIVE_SL_KP},
-        {"adaptive_desired_compensation", ADAPTIVE_DC},
+        {"adaptive_desired_compensation", ADAPTIVE_DC}, {"adaptive_computed_torque", ADAPTIVE_CT},
         {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}, {"differentiator", DIFFERENTIATOR}};
 
 bool load(Unit& u, const std::string& dir) {
@@ -83,7 +83,10 @@ bool load(Unit& u, const std::string& dir) {
     if (!L.bound.empty()) u.a = Eigen::Map<Vec>(L.bound.data(), u.n);
     u.v.assign(L.size, 0.0);
     std::copy(L.start.begin(), L.start.end(), u.v.begin());
-    u.x = Vec::Zero(is_adaptive(u.kind) ? 14 * u.n : u.kind == DIFFERENTIATOR ? 2 * u.n + 2 : u.n);
+    // the state: chi_hat (+ Craig's dq_prev, filtered ddq, has-previous flag), the differentiator's, an integral
+    int nx = u.kind == ADAPTIVE_CT ? 16 * u.n + 1 : is_adaptive(u.kind) ? 14 * u.n
+             : u.kind == DIFFERENTIATOR ? 2 * u.n + 2 : u.n;
+    u.x = Vec::Zero(nx);
     u.w = Vec::Zero(u.n);
     u.tau = Vec::Zero(u.n);
     return !is_law(u.kind) || load_model(u, dir);
@@ -194,7 +197,8 @@ void adaptive_output(Unit& u, const Map& e) {  // [14.87] (+ Kp e [14.98]; + Kp 
 }
 
 void adaptive_initial_state(Unit& u) {  // chi_hat(0): the belief's chi, or 0 on the adapted entries
-    u.x = belief_chi(u);
+    u.x.setZero();
+    u.x.head(14 * u.n) = belief_chi(u);
     if (*u.at("estimate0") != 0) {
         std::vector<bool> mask = adapt_mask(u.n, (int)*u.at("adapt"));
         for (int i = 0; i < 14 * u.n; i++) if (mask[i]) u.x[i] = 0.0;
@@ -231,6 +235,75 @@ Gains gains(Unit& u) {
     return g;
 }
 
+// ---- Craig's adaptive computed torque [14.74]-[14.84] (adaptive.py AdaptiveComputedTorque): state
+// [chi_hat (14 n), dq of the previous instant (n), filtered ddq (n), has-previous flag]
+void craig_gains(Unit& u, Vec& Kp, Vec& Kd) {  // [14.26]
+    Map w = u.vec("omega"), xi = u.vec("xi");
+    Kp = w.cwiseProduct(w);
+    Kd = 2.0 * xi.cwiseProduct(w);
+}
+
+void craig_output(Unit& u, const Map& e, const Map& de) {
+    int n = u.n;
+    Vec Kp, Kd;
+    craig_gains(u, Kp, Kd);
+    Vec q = u.vec("q"), dq = u.vec("dq"), w = Vec(u.vec("ddq_d")) + Kd.cwiseProduct(de) + Kp.cwiseProduct(e);
+    Vec chi = u.x.head(14 * n);
+    u.tau = with_rotor_and_friction(u, joint_regressor(u, q, dq, w), w, dq, dq) * chi;  // Phi(q, dq, w) chi_hat
+    u.vec("tau") = u.tau;
+    u.vec("e_r") = Vec(de) + Vec(e);
+    // [14.81] V = x^T P x + chi~^T F chi~, P of craig_P: p11 = (1 + Kp)/(2 Kd) + Kd/(2 Kp), p12 = 1/(2 Kp),
+    // p22 = (1 + Kp)/(2 Kp Kd)
+    double V = 0, par = 0;
+    for (int j = 0; j < n; j++) {
+        double p11 = (1 + Kp[j]) / (2 * Kd[j]) + Kd[j] / (2 * Kp[j]), p12 = 1 / (2 * Kp[j]);
+        double p22 = (1 + Kp[j]) / (2 * Kp[j] * Kd[j]);
+        V += e[j] * e[j] * p11 + 2 * e[j] * p12 * de[j] + de[j] * de[j] * p22;
+    }
+    const double* gamma = u.at("gamma");
+    std::vector<bool> mask = adapt_mask(n, (int)*u.at("adapt"));
+    Vec chib = belief_chi(u);
+    for (int i = 0; i < 14 * n; i++) {
+        double d = chib[i] - chi[i];
+        if (mask[i] && gamma[i] > 0) par += d * d * (1.0 / gamma[i]);
+    }
+    *u.at("V") = V + par;
+    Map(u.at("chi_hat"), 14 * n) = chi;
+}
+
+void craig_step(Unit& u, double h) {  // [14.84], the accelerations measured or estimated
+    int n = u.n;
+    Vec chi = u.x.head(14 * n), dq_prev = u.x.segment(14 * n, n), ddq_f = u.x.segment(15 * n, n);
+    bool has_prev = u.x[16 * n] != 0;
+    Vec q = u.vec("q"), dq = u.vec("dq"), ddq(n);
+    if (*u.at("acceleration") != 0) {
+        ddq = u.vec("ddq");
+    } else {
+        Vec raw = has_prev ? Vec((dq - dq_prev) / h) : Vec::Zero(n);
+        double alpha = h / (*u.at("T_acc") + h);
+        ddq = ddq_f + alpha * (raw - ddq_f);
+    }
+    Vec Kp, Kd;
+    craig_gains(u, Kp, Kd);
+    Vec e = Vec(u.vec("q_d")) - q, de = Vec(u.vec("dq_d")) - dq, y(n);
+    for (int j = 0; j < n; j++) y[j] = 1 / (2 * Kp[j]) * e[j] + (1 + Kp[j]) / (2 * Kp[j] * Kd[j]) * de[j];  // b^T P x
+    Vec z0 = Vec::Zero(n);
+    Vec base = with_rotor_and_friction(u, joint_regressor(u, q, z0, z0), z0, z0, z0) * chi;
+    Eigen::MatrixXd A_hat(n, n);  // A(q, chi_hat) column by column: Phi(q, 0, e_c) chi - Phi(q, 0, 0) chi
+    for (int c = 0; c < n; c++) {
+        Vec ec = Vec::Unit(n, c);
+        A_hat.col(c) = with_rotor_and_friction(u, joint_regressor(u, q, z0, ec), ec, z0, z0) * chi - base;
+    }
+    Vec zz = A_hat.partialPivLu().solve(y);
+    Vec g = with_rotor_and_friction(u, joint_regressor(u, q, dq, ddq), ddq, dq, dq).transpose() * zz;
+    const double* gamma = u.at("gamma");
+    std::vector<bool> mask = adapt_mask(n, (int)*u.at("adapt"));
+    for (int i = 0; i < 14 * n; i++) u.x[i] = chi[i] + h * (mask[i] ? gamma[i] * g[i] : 0.0);
+    u.x.segment(14 * n, n) = dq;
+    u.x.segment(15 * n, n) = ddq;
+    u.x[16 * n] = 1.0;
+}
+
 void pid_output(Unit& u, const Map& e, const Map& de, const Map& dq) {  // [14.5]
     Gains g = gains(u);
     const Vec &Kp = g.Kp, &Kd = g.Kd, &Ki = g.Ki;
@@ -253,6 +326,7 @@ void law_output(Unit& u) {
     e = qd - q;
     de = dqd - dq;
     if (u.kind == PID) { pid_output(u, e, de, dq); return; }
+    if (u.kind == ADAPTIVE_CT) { craig_output(u, e, de); return; }
     if (is_adaptive(u.kind)) { adaptive_output(u, e); return; }
     double* V = u.at("V");
     if (u.kind == PADEN_PANJA || u.kind == PADEN_PANJA_FILTERED || u.kind == SLOTINE_LI) {  // [14.57] [14.67] [14.69]
@@ -490,6 +564,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
             if (std::fabs(raw) > lim && sign(raw) == sign(e)) active = false;
             u->x[i] += h * (active ? e : 0.0);
         }
+    } else if (u->kind == ADAPTIVE_CT) {
+        craig_step(*u, h);
     } else if (is_adaptive(u->kind)) {
         adaptive_step(*u, h);
     } else if (u->kind == DIFFERENTIATOR) {
