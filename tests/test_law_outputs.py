@@ -182,7 +182,7 @@ def test_friction_compensation_and_the_wen_variants():
             law = LAWS["lyapunov_wen"].create(spec, {"Kp": Kp, "Kd": Kd, "variant": variant, "friction_comp": comp})
             tau = law.output(0.0, u, law.initial_state())["tau"]
             assert np.allclose(tau, ff + Kp * e + Kd * de + comp * f, atol=1e-9), (variant, comp)
-    with pytest.raises(ValueError, match="variant must be 71, 72 or 73, got 70"):
+    with pytest.raises(ValueError, match="expected one of 71, 72, 73, got 70"):  # its declared choices
         bad = LAWS["lyapunov_wen"].create(spec, {"variant": 70})
         bad.output(0.0, u, bad.initial_state())
     for comp in (0, 1):  # [14.69]: A ddq_r + C(q, dq) dq_r + Q + Kp e + Kd e_r (+ friction of dq)
