@@ -23,9 +23,14 @@ def task_error(X_d: np.ndarray, T: np.ndarray) -> np.ndarray:
 
 
 def generalized_inverse(J: np.ndarray, damping: float = 1e-4) -> np.ndarray:
-    """Damped least-squares inverse J^T (J J^T + lambda^2 I)^-1: J^+ away from singularities,
-    bounded near them (a generalized inverse as the chapter asks for singular or redundant arms)."""
-    m = J.shape[0]
+    """Damped least-squares inverse J^T (J J^T + lambda^2 I)^-1 = (J^T J + lambda^2 I)^-1 J^T:
+    J^+ away from singularities, bounded near them (a generalized inverse as the chapter asks for
+    singular or redundant arms). The smaller Gram matrix is solved: for an arm of fewer joints
+    than the task's 6 coordinates J J^T is rank-deficient and its solve loses digits that the
+    n x n form keeps."""
+    m, n = J.shape
+    if n < m:
+        return np.linalg.solve(J.T @ J + damping ** 2 * np.eye(n), J.T)
     return J.T @ np.linalg.solve(J @ J.T + damping ** 2 * np.eye(m), np.eye(m))
 
 

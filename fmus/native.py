@@ -138,6 +138,9 @@ def model_text(model: RobotModel) -> str:
                                          for v in vals))
     for name, v in (("armature", m.armature), ("Fv", model.Fv), ("Fc", model.Fc), ("Foff", model.Foff)):
         lines.append(name + " " + " ".join(repr(float(x)) for x in v))
+    ee = m.frames[model.ee_id]  # the end-effector frame: its joint and its placement there
+    lines.append(f"ee {int(ee.parentJoint)} " + " ".join(repr(float(x)) for x in
+                                                        (*ee.placement.translation, *ee.placement.rotation.reshape(-1))))
     return "\n".join(lines) + "\n"
 
 

@@ -116,6 +116,8 @@ def _trace(sc, cache):
     ("puma560_pd_differentiated.yaml", ["duration=0.3"]),                                # encoder, differentiator
     ("planar2_adaptive_computed_torque.yaml", ["duration=0.4"]),                         # [14.74] [14.84], measured ddq
     ("planar2_adaptive_computed_torque.yaml", ["duration=0.3", "controller.acceleration=0", "plant.friction=1"]),
+    ("panda_task_computed_torque.yaml", ["duration=0.3", "trajectory.backend=python"]),   # [14.33] [14.35], redundant
+    ("panda_task_pid.yaml", ["duration=0.3", "trajectory.backend=python", "controller.Ki=20"]),  # J^T, integral
     ("panda_computed_torque.yaml", ["duration=0.3", "plant.velocity_noise=0.01", "plant.encoder_resolution=1e-4",
                                     "seed=5"]),                                          # the noise's stream
 ])
@@ -133,8 +135,10 @@ def test_native_laws_and_trajectories_equal_the_python_ones(native_ok, cache, sc
 
     py = _trace(load([x.replace("native", "python") for x in NATIVE_ALL]), cache)
     assert not any("native" in str(u.fmu) for u in load(["backend=python"]).to_system(cache).units)
-    sc = load(NATIVE_ALL)
-    assert all("native" in str(u.fmu) for u in sc.to_system(cache).units)
+    python_trajectory = "trajectory.backend=python" in sets  # task_quintic: no native twin
+    sc = load(NATIVE_ALL[:2] if python_trajectory else NATIVE_ALL)
+    assert all(("native" in str(u.fmu)) != (python_trajectory and u.name == "trajectory")
+               for u in sc.to_system(cache).units)
     nat = _trace(sc, cache)
     assert set(nat.data) == set(py.data)
     for key in py.data:

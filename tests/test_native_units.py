@@ -21,8 +21,9 @@ from mocosim.controllers.robots import robot_spec
 from mocosim.fmus.native import NATIVE_BLOCKS, _block_variables, build_native_block_fmu, build_native_plant_fmu
 
 UNITS = [("plant", "rigid")] + [(kind, name) for kind, names in NATIVE_BLOCKS.items() for name in names]
-# planar2 as it is; puma560 (rotor inertia, friction) believed with a payload and a parameter error
-BELIEFS = {"planar2": {}, "puma560": {"payload_mass": 1.5, "param_error": 0.1}}
+# planar2 as it is; puma560 (rotor inertia, friction, 6 joints: a square Jacobian) believed with a
+# payload and a parameter error; panda (7 joints: redundant in task space)
+BELIEFS = {"planar2": {}, "puma560": {"payload_mass": 1.5, "param_error": 0.1}, "panda": {}}
 MODEL_KEYS = {p.name for p in MODEL_PARAMS}
 
 
@@ -112,6 +113,19 @@ def _draw_params(data, cls, n: int, belief: dict) -> dict:
     return p
 
 
+def _inverse_condition(blk, u) -> float:
+    """1 for a law that inverts nothing; for the resolved-acceleration law, cond(G) / 10 with G
+    the Gram matrix its generalized inverse solves (J^T J + lambda^2 I or J J^T + lambda^2 I,
+    the smaller): two correct LU solves (LAPACK's, Eigen's) of a system of condition kappa agree to
+    a small multiple of n eps kappa, so near a singular pose (kappa up to 1e9 with lambda = 1e-4)
+    the outputs agree to that, and to 1e-12 elsewhere."""
+    if blk.name != "task_computed_torque":
+        return 1.0
+    J = blk.model.jacobian(u["q"])
+    G = J.T @ J if J.shape[1] < 6 else J @ J.T
+    return float(np.linalg.cond(G + float(blk.p["damping"]) ** 2 * np.eye(len(G)))) / 10
+
+
 @pytest.mark.parametrize("robot", sorted(BELIEFS))
 @pytest.mark.parametrize("kind, name", UNITS)
 def test_native_unit_equals_its_python_block(native_ok, cache, tmp_path, kind, name, robot):
@@ -148,8 +162,9 @@ def test_native_unit_equals_its_python_block(native_ok, cache, tmp_path, kind, n
                 unit.set(_elements(cls.inputs, u, n, n_chi))
                 want = _elements(cls.outputs, blk.output(t, u, x), n, n_chi)
                 got = dict(zip(outputs, unit.get(outputs)))
+                rel = 1e-12 * max(1.0, _inverse_condition(blk, u))
                 for k in outputs:
-                    assert abs(got[k] - want[k]) <= 1e-12 * max(1.0, abs(want[k])), (k, got[k], want[k])
+                    assert abs(got[k] - want[k]) <= rel * max(1.0, abs(want[k])), (k, got[k], want[k], rel)
                 h = data.draw(st.sampled_from([1e-4, 1e-3, 4e-3]), label="h")
                 try:
                     x = blk.update(t, u, x, h)

@@ -8,6 +8,10 @@
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/energy.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/spatial.hpp>
 #include <pinocchio/algorithm/regressor.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
@@ -26,7 +30,7 @@ using Vec = Eigen::VectorXd;
 using Map = Eigen::Map<Eigen::VectorXd>;
 
 enum Kind { CT, CT_POSITION, CT_PREDICTIVE, PD_GRAVITY, PID, PADEN_PANJA, PADEN_PANJA_FILTERED, SLOTINE_LI, WEN,
-            ADAPTIVE_SL, ADAPTIVE_SL_KP, ADAPTIVE_DC, ADAPTIVE_CT, CONSTANT, QUINTIC, SINES, DIFFERENTIATOR };
+            ADAPTIVE_SL, ADAPTIVE_SL_KP, ADAPTIVE_DC, ADAPTIVE_CT, TASK_CT, TASK_PID, CONSTANT, QUINTIC, SINES, DIFFERENTIATOR };
 bool is_law(Kind k) { return k < CONSTANT; }
 bool is_trajectory(Kind k) { return k >= CONSTANT && k < DIFFERENTIATOR; }
 bool is_adaptive(Kind k) { return k == ADAPTIVE_SL || k == ADAPTIVE_SL_KP || k == ADAPTIVE_DC || k == ADAPTIVE_CT; }
@@ -49,6 +53,8 @@ struct Unit {
 
     double* at(const char* name) { return &v[layout.at(name).first]; }
     Map vec(const char* name) { return Map(at(name), n); }
+    Map full(const char* name) { auto& l = layout.at(name); return Map(&v[l.first], l.second); }  // any size
+    pinocchio::FrameIndex ee = 0;
 };
 
 bool load_model(Unit& u, const std::string& dir) {
@@ -56,6 +62,7 @@ bool load_model(Unit& u, const std::string& dir) {
     if (!mocosim::load_robot(dir, r) || r.n != u.n) return false;
     u.model = r.model;
     u.Fv = r.Fv; u.Fc = r.Fc; u.Foff = r.Foff;
+    u.ee = r.ee;
     u.data = new pinocchio::Data(u.model);
     u.has_model = true;
     return true;
@@ -69,6 +76,7 @@ const std::map<std::string, Kind> kinds = {
         {"passivity_reference_velocity", SLOTINE_LI}, {"lyapunov_wen", WEN},
         {"adaptive_slotine_li", ADAPTIVE_SL}, {"adaptive_slotine_li_kp", ADAPTIVE_SL_KP},
         {"adaptive_desired_compensation", ADAPTIVE_DC}, {"adaptive_computed_torque", ADAPTIVE_CT},
+        {"task_computed_torque", TASK_CT}, {"task_pid", TASK_PID},
         {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}, {"differentiator", DIFFERENTIATOR}};
 
 bool load(Unit& u, const std::string& dir) {
@@ -85,7 +93,7 @@ bool load(Unit& u, const std::string& dir) {
     std::copy(L.start.begin(), L.start.end(), u.v.begin());
     // the state: chi_hat (+ Craig's dq_prev, filtered ddq, has-previous flag), the differentiator's, an integral
     int nx = u.kind == ADAPTIVE_CT ? 16 * u.n + 1 : is_adaptive(u.kind) ? 14 * u.n
-             : u.kind == DIFFERENTIATOR ? 2 * u.n + 2 : u.n;
+             : u.kind == DIFFERENTIATOR ? 2 * u.n + 2 : u.kind == TASK_PID ? 6 : u.n;
     u.x = Vec::Zero(nx);
     u.w = Vec::Zero(u.n);
     u.tau = Vec::Zero(u.n);
@@ -235,6 +243,70 @@ Gains gains(Unit& u) {
     return g;
 }
 
+// ---- task space (computed_torque.py TaskComputedTorque, TaskPID; task.py): X = [p, theta u] of the
+// end-effector frame, J its LOCAL_WORLD_ALIGNED Jacobian, e_x = [p_d - p, log(R_d R^T)]
+struct Task { Eigen::MatrixXd J; Vec e_x, de_x; };
+
+Task task_terms(Unit& u, const Vec& q, const Vec& dq) {
+    Task k;
+    pinocchio::framesForwardKinematics(u.model, *u.data, q);
+    const pinocchio::SE3& T = u.data->oMf[u.ee];
+    k.J = Eigen::MatrixXd::Zero(6, u.n);
+    pinocchio::computeFrameJacobian(u.model, *u.data, q, u.ee, pinocchio::LOCAL_WORLD_ALIGNED, k.J);
+    Map X = u.full("X_d");
+    Eigen::Vector3d th = X.segment<3>(3);
+    Eigen::Matrix3d R_d = pinocchio::exp3(th);
+    k.e_x.resize(6);
+    k.e_x.head<3>() = X.head<3>() - T.translation();
+    k.e_x.tail<3>() = pinocchio::log3(Eigen::Matrix3d(R_d * T.rotation().transpose()));
+    k.de_x = Vec(u.full("dX_d")) - k.J * dq;
+    return k;
+}
+
+// J^T (J J^T + lambda^2 I)^-1 = (J^T J + lambda^2 I)^-1 J^T, the smaller Gram matrix solved: the
+// damped generalized inverse (task.py generalized_inverse)
+Eigen::MatrixXd generalized_inverse(const Eigen::MatrixXd& J, double damping) {
+    long m = J.rows(), n = J.cols();
+    if (n < m) {
+        Eigen::MatrixXd M = J.transpose() * J + damping * damping * Eigen::MatrixXd::Identity(n, n);
+        return M.partialPivLu().solve(Eigen::MatrixXd(J.transpose()));
+    }
+    Eigen::MatrixXd M = J * J.transpose() + damping * damping * Eigen::MatrixXd::Identity(m, m);
+    return J.transpose() * M.partialPivLu().solve(Eigen::MatrixXd::Identity(m, m));
+}
+
+void task_output(Unit& u) {  // [14.33]-[14.35] (resolved acceleration), or the PID through J^T (Fig. 14.2)
+    int n = u.n;
+    Vec q = u.vec("q"), dq = u.vec("dq");
+    Task k = task_terms(u, q, dq);
+    Vec Kp(6);
+    if (u.kind == TASK_CT) {
+        Map w6 = u.full("omega"), xi = u.full("xi");
+        Kp = w6.cwiseProduct(w6);
+        Vec Kd = 2.0 * xi.cwiseProduct(w6);
+        Vec w = Vec(u.full("ddX_d")) + Kd.cwiseProduct(k.de_x) + Kp.cwiseProduct(k.e_x);
+        Eigen::MatrixXd Jp = generalized_inverse(k.J, *u.at("damping"));
+        pinocchio::forwardKinematics(u.model, *u.data, q, dq, Vec::Zero(n));  // J_dot dq: the classical acceleration
+        pinocchio::Motion a = pinocchio::getFrameClassicalAcceleration(u.model, *u.data, u.ee, pinocchio::LOCAL_WORLD_ALIGNED);
+        Vec jdq(6);
+        jdq << a.linear(), a.angular();
+        Vec ddq = Jp * (w - jdq);
+        Eigen::MatrixXd N = Eigen::MatrixXd::Identity(n, n) - Jp * k.J;  // the null space's posture term
+        ddq += N * (*u.at("Kn") * (Vec(u.vec("q_rest")) - q) - *u.at("Dn") * dq);
+        u.tau = pinocchio::rnea(u.model, *u.data, q, dq, ddq);
+        add_friction(u, dq, u.tau);
+    } else {
+        Kp = u.full("Kp");
+        Vec F = Kp.cwiseProduct(k.e_x) + Vec(u.full("Kd")).cwiseProduct(k.de_x) + Vec(u.full("Ki")).cwiseProduct(u.x);
+        u.tau = k.J.transpose() * F - Vec(u.vec("Dq")).cwiseProduct(dq);
+        if (*u.at("gravity") != 0) u.tau += pinocchio::computeGeneralizedGravity(u.model, *u.data, q);
+    }
+    u.vec("tau") = u.tau;
+    u.full("e_x") = k.e_x;
+    u.full("de_x") = k.de_x;
+    *u.at("V") = 0.5 * k.de_x.dot(k.de_x) + 0.5 * k.e_x.dot(Kp.cwiseProduct(k.e_x));
+}
+
 // ---- Craig's adaptive computed torque [14.74]-[14.84] (adaptive.py AdaptiveComputedTorque): state
 // [chi_hat (14 n), dq of the previous instant (n), filtered ddq (n), has-previous flag]
 void craig_gains(Unit& u, Vec& Kp, Vec& Kd) {  // [14.26]
@@ -320,6 +392,7 @@ void pid_output(Unit& u, const Map& e, const Map& de, const Map& dq) {  // [14.5
 }
 
 void law_output(Unit& u) {
+    if (u.kind == TASK_CT || u.kind == TASK_PID) { task_output(u); return; }  // no joint reference
     int n = u.n;
     Map q = u.vec("q"), dq = u.vec("dq"), qd = u.vec("q_d"), dqd = u.vec("dq_d"), ddqd = u.vec("ddq_d");
     Map e = u.vec("e"), de = u.vec("de"), tau = u.vec("tau");
@@ -512,7 +585,9 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     auto* u = static_cast<Unit*>(c);
     for (size_t i = 0; i < nvr; i++) {
         if (vr[i] >= u->v.size()) return fmi2Error;
-        if ((int)vr[i] >= u->first_output) refresh(*u);
+        if ((int)vr[i] >= u->first_output) {
+            try { refresh(*u); } catch (...) { return fmi2Error; }  // no exception crosses the FMI boundary
+        }
         out[i] = u->v[vr[i]];
     }
     return fmi2OK;
@@ -543,8 +618,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     u->fresh = false;
     return fmi2OK;
 }
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
-    auto* u = static_cast<Unit*>(c);
+static fmi2Status do_step(Unit* u, double t, double h) {
     if (u->kind == CT || u->kind == CT_POSITION || u->kind == CT_PREDICTIVE) {
         Map Ki = u->vec("Ki");
         if ((Ki.array() != 0).any()) u->x += h * (u->vec("q_d") - u->vec("q"));
@@ -566,6 +640,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
         }
     } else if (u->kind == ADAPTIVE_CT) {
         craig_step(*u, h);
+    } else if (u->kind == TASK_PID) {  // the integral of e_x (when any Ki is nonzero)
+        if ((u->full("Ki").array() != 0).any()) u->x += h * task_terms(*u, Vec(u->vec("q")), Vec(u->vec("dq"))).e_x;
     } else if (is_adaptive(u->kind)) {
         adaptive_step(*u, h);
     } else if (u->kind == DIFFERENTIATOR) {
@@ -583,6 +659,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
     u->t = t + h;
     u->fresh = false;
     return fmi2OK;
+}
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
+    try { return do_step(static_cast<Unit*>(c), t, h); } catch (...) { return fmi2Error; }  // none crosses FMI
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {

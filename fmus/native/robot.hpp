@@ -22,6 +22,7 @@ struct Robot {
     pinocchio::Model model;
     Eigen::VectorXd Fv, Fc, Foff;
     int n = 0;
+    pinocchio::FrameIndex ee = 0;  // the end-effector frame (model.txt `ee`), 0 when not given
 };
 
 inline bool load_robot(const std::string& dir, Robot& r) {
@@ -60,7 +61,19 @@ inline bool load_robot(const std::string& dir, Robot& r) {
     read(arm);
     r.model.armature = arm;
     read(r.Fv); read(r.Fc); read(r.Foff);
-    return bool(f);
+    if (!f) return false;
+    if (f >> tag && tag == "ee") {  // parent joint, translation, rotation (row major) in the joint's frame
+        int parent;
+        double t[3], R[9];
+        f >> parent >> t[0] >> t[1] >> t[2];
+        for (double& v : R) f >> v;
+        if (!f || parent < 0 || parent > n) return false;
+        Eigen::Matrix3d Rm;
+        Rm << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
+        r.ee = r.model.addFrame(pinocchio::Frame("ee", parent, pinocchio::SE3(Rm, Eigen::Vector3d(t[0], t[1], t[2])),
+                                                 pinocchio::OP_FRAME));
+    }
+    return true;
 }
 
 // A unit's interface, resources/unit.txt (fmus/native.py `unit_text`, from the Block declaration):
