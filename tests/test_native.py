@@ -70,10 +70,10 @@ def test_backend_native_is_a_promise_or_an_error(native_ok, cache, capsys):
     Python unit (`auto` is the one that falls back)."""
     from mocosim.pipeline.errors import UserError
 
-    sc = Scenario.load(SCEN / "panda_task_pid.yaml", ["controller.backend=native"])
+    sc = Scenario.load(SCEN / "panda_task_pid.yaml", ["trajectory.backend=native"])
     with pytest.raises(UserError) as info:
         sc.to_system(cache)
-    assert info.value.key == "controller.backend" and "has no native implementation" in info.value.detail
+    assert info.value.key == "trajectory.backend" and "has no native implementation" in info.value.detail
     units = Scenario.load(SCEN / "panda_computed_torque.yaml").to_system(cache).units  # auto: every twin
     assert [u.name for u in units if "mocosim_native_" in Path(u.fmu).name] == ["plant", "trajectory", "controller"]
 
@@ -96,7 +96,9 @@ def _trace(sc, cache):
     ("panda_ct_predictive.yaml", ["duration=0.4"]),                                    # [14.31]
     ("panda_pd_gravity.yaml", ["duration=0.4"]),                                       # [14.12], constant
     ("panda_pd_gravity_desired.yaml", ["duration=0.4"]),                               # [14.56]
-    ("puma560_pid.yaml", ["duration=0.3", "plant.friction=1"]),                         # rotor inertia, friction
+    # rotor inertia, friction; moving from the start: at rest the law's sign(dq) of Coulomb friction
+    # turns a last-bit difference of the torque into dq = +-1e-20, hence +-Fc (seen: 1.7 N m)
+    ("puma560_pid.yaml", ["duration=0.3", "plant.friction=1", "plant.dq0=0.2"]),
     ("ur5_paden_panja.yaml", ["duration=0.3", "controller.law=pd_gravity"]),            # sines
     ("puma560_pid.yaml", ["duration=0.4", "--pid"]),                                    # [14.5], anti-windup
     ("puma560_pid.yaml", ["duration=0.4", "--pid", "controller.tau_max=20", "controller.feedforward=0"]),
@@ -154,9 +156,9 @@ def test_native_laws_and_trajectories_equal_the_python_ones(native_ok, cache, sc
 def test_a_law_without_a_native_implementation_falls_back_with_a_notice(native_ok, cache, capsys):
     sc = Scenario.load(SCEN / "panda_task_pid.yaml", ["duration=0.05"])
     system = sc.to_system(cache)
-    assert "native" not in str(system.units[2].fmu) and "native" in str(system.units[0].fmu)
+    assert "native" not in str(system.units[1].fmu) and "native" in str(system.units[2].fmu)
     err = capsys.readouterr().err
-    assert err.count("notice: native controller unavailable (law 'task_pid' has no native implementation") == 1
+    assert "notice: native controller" not in err and "notice: native plant" not in err
     assert err.count("notice: native trajectory unavailable (trajectory 'task_quintic' has no native "
                      "implementation") == 1
     assert Master(system, cache).run().completed
