@@ -30,9 +30,11 @@ def _cli(args, **kw):
     return r.exit_code, out
 
 
-def rewrite_log(src: Path, dst: Path, attachments: dict | None = None, metadata: dict | None = None):
-    """A copy of a log with some attachments or metadata records replaced (a crafted log),
-    re-encoded by the `mcap` package's own reader and our writer."""
+def rewrite_log(src: Path, dst: Path, attachments: dict | None = None, metadata: dict | None = None,
+                drop_topics: tuple = ()):
+    """A copy of a log with some attachments or metadata records replaced, or the messages of
+    some topics left out (a crafted log), re-encoded by the `mcap` package's own reader and our
+    writer."""
     from mcap.reader import make_reader
 
     with open(src, "rb") as f:
@@ -49,7 +51,8 @@ def rewrite_log(src: Path, dst: Path, attachments: dict | None = None, metadata:
         cid = {k: w.register_channel(c.topic, c.message_encoding, sid.get(c.schema_id, 0), dict(c.metadata))
                for k, c in channels.items()}
         for _, ch, m in msgs:
-            w.add_message(cid[ch.id], m.log_time, m.data, m.publish_time)
+            if ch.topic not in drop_topics:
+                w.add_message(cid[ch.id], m.log_time, m.data, m.publish_time)
         for name, a in atts.items():
             data = (attachments or {}).get(name, a.data)
             w.add_attachment(a.log_time, a.create_time, name, a.media_type, data)

@@ -3,6 +3,7 @@ import json
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
@@ -258,3 +259,41 @@ def test_gate_does_not_accept_an_unlisted_claim_that_is_not_applicable(tmp_path,
     assert [o.ok for o in out] == [False, True, True]
     assert sorted(m.split(" (")[0] for m in out[0].mismatches) == [
         "lyapunov_nonincreasing: expected pass, got skip", "vdot_bound: expected pass, got skip"]
+
+
+def test_a_log_without_joint_states_fails_run_completed_and_the_metrics_are_the_logs(tmp_path_factory, cache):
+    """run_completed fails, with its reason, on a log whose /joint_states were left out; on the
+    log itself the report's metrics are the log's: worst_V_increase from its own V samples (the
+    largest step up of /controller/V, by the mcap package's reader here) and wall_s from its run
+    record; a file that is not a mocosim log is refused naming the file."""
+    import json as _json
+
+    from conftest import recorded_log
+    from mcap.reader import make_reader
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.validation.validate import validate_log
+    from test_security import rewrite_log
+
+    log = recorded_log(tmp_path_factory, cache, "planar2_adaptive_slotine_li.yaml", ["duration=0.2"])
+    report = validate_log(log)
+    with open(log, "rb") as f:
+        reader = make_reader(f)
+        metas = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    assert report.metrics["wall_s"] == float(metas["run"]["wall_s"]) > 0
+    from mocosim.pipeline.log.logreader import read_log
+    V = read_log(log).signal("/controller/V").fields["data"][:, 0]
+    by = {r.check: r for r in report.results}
+    ly = by.get("lyapunov_nonincreasing")
+    want = ly.values["worst_increase"] if ly is not None and "worst_increase" in ly.values else float(np.diff(V).max())
+    assert report.metrics["worst_V_increase"] == want
+    assert "run_completed" not in by  # reported only when it fails
+    crafted = rewrite_log(log, tmp_path_factory.mktemp("crafted") / "no_js.mcap", drop_topics=("/joint_states",))
+    bad = {r.check: r for r in validate_log(crafted).results}
+    assert bad["run_completed"].passed is False and bad["run_completed"].detail == "FAIL: no /joint_states in the log"
+    other = tmp_path_factory.mktemp("foreign") / "x.mcap"
+    rewrite_log(log, other, metadata={"mocosim": {}})
+    with pytest.raises(UserError) as info:
+        validate_log(other)
+    assert (info.value.file, info.value.detail) == (
+        str(other), "not a mocosim log (missing its mocosim metadata record): nothing to validate")
+    _json.dumps(report.metrics)  # the metrics are plain numbers (they go into JSON reports)
