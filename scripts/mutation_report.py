@@ -259,7 +259,10 @@ def main():
            "this page from those records (scripts/mutation_report.py), so an area not re-run keeps its last verdicts.",
            "The score is the share of the checked, non-equivalent mutants that a test kills (a mutant that makes",
            "the tests hang past mutmut's timeout counts as killed). `make mutate AREAS=\"cosim\"` runs some areas,",
-           "`MUTANTS=\"mocosim.pipeline.cosim.plan.* ...\"` some mutants (the others stay \"not checked\").", ""]
+           "`MUTANTS=\"mocosim.pipeline.cosim.plan.* ...\"` some mutants (the others stay \"not checked\"; the area's",
+           "record keeps their earlier verdicts). mutmut keeps its own copy of files that are not Python (the C++ units,",
+           "the C test FMUs) from its first run in an area: after changing them, remove `build/mutation/<area>/mutants`.",
+           ""]
     commits = sorted({c for rec in records for c in rec["commit"].split()})
     if commits:
         out += [f"Measured on commit {', '.join(commits)} (the code mutated and the tests run against it).", ""]
