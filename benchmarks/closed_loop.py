@@ -32,7 +32,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "panda_computed_torque.yaml"
-NATIVE = ["plant.backend=native", "controller.backend=native", "trajectory.backend=native"]
+# native where it builds (auto: the Python units with a notice otherwise, which has_native reports); the
+# Python rows ask for the Python units, which are no longer the default
+NATIVE = ["backend=auto"]
+PYTHON = ["backend=python"]
 ONE_STEP = ["plant.h_int=0.001"]  # one RK4 step per 1 ms period
 
 
@@ -62,7 +65,7 @@ def main(argv=None):
         sc.to_system(cache)  # build (or compile, about a minute the first time) before timing
         return sc
 
-    ref, native, python = scenario(NATIVE + ONE_STEP), scenario(NATIVE), scenario(ONE_STEP)
+    ref, native, python = scenario(NATIVE + ONE_STEP), scenario(NATIVE), scenario(PYTHON + ONE_STEP)
     has_native = all("native" in str(u.fmu) for u in ref.to_system(cache).units)
     steps = ref.typed.duration // ref.typed.period
 
@@ -135,7 +138,7 @@ def main(argv=None):
     extra["validate_s"] = round(time.perf_counter() - t, 3)
     extra["validated_log_s"] = duration
     if not (args.short or args.no_scaling):
-        sets = NATIVE + ONE_STEP if has_native else []
+        sets = NATIVE + ONE_STEP if has_native else PYTHON
         long, short_ = scenario(sets, 60), scenario(sets, 10)
 
         def per_step(sc, name):
