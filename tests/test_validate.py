@@ -297,3 +297,38 @@ def test_a_log_without_joint_states_fails_run_completed_and_the_metrics_are_the_
     assert (info.value.file, info.value.detail) == (
         str(other), "not a mocosim log (missing its mocosim metadata record): nothing to validate")
     _json.dumps(report.metrics)  # the metrics are plain numbers (they go into JSON reports)
+
+
+def test_a_crafted_logs_settings_and_law_are_refused_naming_the_file_and_the_key(tmp_path_factory, cache):
+    """The log's own scenario decides the checks: `true` adds one with its defaults, `false`
+    removes one the law claims, a mapping tunes it; anything else, an unknown check or an
+    unknown law is exit 2 naming the log file and the key."""
+    from conftest import recorded_log
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.log import log_contract as LC
+    from mocosim.pipeline.log.logreader import read_log
+    from mocosim.pipeline.validation.validate import validate_log
+    from test_security import rewrite_log
+
+    log = recorded_log(tmp_path_factory, cache, "planar2_computed_torque.yaml", ["duration=0.1"])
+    doc = read_log(log).scenario
+    where = tmp_path_factory.mktemp("crafted")
+
+    def with_checks(checks, name):
+        return rewrite_log(log, where / name, attachments={LC.SCENARIO: yaml.safe_dump({**doc, "checks": checks}).encode()})
+
+    names = {r.check for r in validate_log(with_checks({"converges": False, "no_overshoot": True}, "a.mcap")).results}
+    assert "converges" not in names and "no_overshoot" in names and "bounded" in names
+    for checks, key, detail in [
+        ({"bounded": 5}, "checks.bounded", "expected true, false or a mapping of the check's settings"),
+        ({"converges": {"eps": "big"}}, "checks.converges.eps", "expected a number, got 'big'"),
+        ({"bounde": True}, "checks.bounde", "unknown check 'bounde' (did you mean 'bounded' or 'vdot_bound'?")]:
+        crafted = with_checks(checks, "b.mcap")
+        with pytest.raises(UserError) as info:
+            validate_log(crafted)
+        assert (info.value.file, info.value.key) == (str(crafted), key) and info.value.detail.startswith(detail)
+    meta = {**read_log(log).metadata[LC.RUN_INFO], "law": "x" * 60}
+    crafted = rewrite_log(log, where / "c.mcap", metadata={LC.RUN_INFO: meta})
+    with pytest.raises(UserError) as info:
+        validate_log(crafted)
+    assert (info.value.file, info.value.detail) == (str(crafted), f"the log names an unknown law {'x' * 40!r}")
