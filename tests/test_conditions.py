@@ -184,3 +184,24 @@ def test_the_adapted_entries_of_chi_by_mode(logs):
         assert np.array_equal(rd._adapt_mask(k), mask), mode
     rd.gains = {key: v for key, v in rd.gains.items() if key != "adapt"}
     assert rd._adapt_mask(k).all()
+
+
+def test_wens_damping_condition_is_that_of_71_and_72_and_craigs_accelerations_are_named(logs):
+    """[14.71]/[14.72] need Kd + sym C > 0; [14.73] (feed-forward at the desired state) does not
+    ask it. Craig's [14.84] needs measured accelerations: the condition says where they come from."""
+    rd = V.RunData(V.read_log(logs["lyapunov_wen"]))
+    for variant, name in ((71, "Kd + sym C(q, q_d') positive definite along the run (V_dot <= 0 of [14.71])"),
+                          (72, "Kd - sym C(q, q') positive definite along the run (V_dot <= 0 of [14.72])"),
+                          (73, None)):
+        rd.gains = {**rd.gains, "variant": variant}
+        assert [n for n in _named(rd) if "sym C" in n] == ([name] if name else []), variant
+    rd = V.RunData(V.read_log(logs["adaptive_computed_torque"]))
+    for acc, holds, value in ((1, True, "the plant's ddq"),
+                              (0, False, "the law estimates them (filtered backward difference of q_dot)")):
+        rd.gains = {**rd.gains, "acceleration": acc}
+        c = _named(rd)["measured joint accelerations of [14.84]"]
+        assert (c.holds, c.value) == (holds, value)
+    c = _named(rd)["A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])"]
+    lam = rd.estimated_inertia_eigenvalues()
+    assert c.holds and c.t_broken is None and lam.min() > 1e-6 * np.abs(lam).max()
+    assert c.value == f"smallest eigenvalue of A_hat along the run {lam.min():.3g} (largest {lam.max():.3g})"
