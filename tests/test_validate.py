@@ -332,3 +332,24 @@ def test_a_crafted_logs_settings_and_law_are_refused_naming_the_file_and_the_key
     with pytest.raises(UserError) as info:
         validate_log(crafted)
     assert (info.value.file, info.value.detail) == (str(crafted), f"the log names an unknown law {'x' * 40!r}")
+
+
+@pytest.mark.parametrize("data, detail", [
+    (b"{not json", "the log's resolved_parameters.json is not JSON"),
+    (b"[1]", "the log's resolved_parameters.json is not a JSON object"),
+    (b'{"controller": [1, 2]}', "the log's resolved_parameters.json: controller is not a mapping"),
+    (b'{"controller": {"Kd": "abc"}}', "the log's resolved_parameters.json: controller: "),
+])
+def test_a_crafted_parameters_attachment_is_refused_with_what_is_wrong(tmp_path_factory, cache, data, detail):
+    from conftest import recorded_log
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.log import log_contract as LC
+    from mocosim.pipeline.validation.validate import validate_log
+    from test_security import rewrite_log
+
+    log = recorded_log(tmp_path_factory, cache, "planar2_computed_torque.yaml", ["duration=0.05"])
+    crafted = rewrite_log(log, tmp_path_factory.mktemp("crafted") / "p.mcap", attachments={LC.PARAMETERS: data})
+    with pytest.raises(UserError) as info:
+        validate_log(crafted)
+    assert info.value.file == str(crafted) and info.value.detail.startswith(detail)
+    assert len(info.value.detail) <= len(detail) + 160  # the reason is cut, not the whole exception
