@@ -270,7 +270,7 @@ def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
     base = RobotModel(spec)
     n = base.n
     variables, layout = _block_variables(cls, n)
-    belief = perturbed_model(base, p) if cls.kind == "law" else None
+    belief = perturbed_model(base, p) if cls.kind == "law" or cls.needs_model else None  # a law's, the IK's
     bound = None
     if belief is not None and any(prm.name == "omega" for prm in cls.params):  # the tunings of [14.10]
         from mocosim.controllers.pid import inertia_bound

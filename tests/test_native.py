@@ -65,17 +65,22 @@ def test_fallback_to_the_python_units_with_a_notice(cache, capsys, monkeypatch):
     assert Master(system, cache).run().completed
 
 
-def test_backend_native_is_a_promise_or_an_error(native_ok, cache, capsys):
+def test_backend_native_is_a_promise_or_an_error(native_ok, cache, capsys, monkeypatch):
     """`native` asked for explicitly: the twin or exit 2 naming the section's key, never a silent
-    Python unit (`auto` is the one that falls back)."""
+    Python unit (`auto` is the one that falls back). Every built-in unit has a twin now: a
+    blocks.cpp without pd_gravity stands in for a missing one."""
+    import mocosim.fmus.native as native
     from mocosim.pipeline.errors import UserError
 
-    sc = Scenario.load(SCEN / "panda_task_pid.yaml", ["trajectory.backend=native"])
-    with pytest.raises(UserError) as info:
-        sc.to_system(cache)
-    assert info.value.key == "trajectory.backend" and "has no native implementation" in info.value.detail
     units = Scenario.load(SCEN / "panda_computed_torque.yaml").to_system(cache).units  # auto: every twin
     assert [u.name for u in units if "mocosim_native_" in Path(u.fmu).name] == ["plant", "trajectory", "controller"]
+    monkeypatch.setattr(native, "NATIVE_BLOCKS", {k: tuple(n for n in v if n != "pd_gravity")
+                                                  for k, v in native.NATIVE_BLOCKS.items()})
+    sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["controller.backend=native"])
+    with pytest.raises(UserError) as info:
+        sc.to_system(cache)
+    assert info.value.key == "controller.backend" and "has no native implementation" in info.value.detail
+    assert info.value.file == str(SCEN / "panda_pd_gravity.yaml")
 
 
 NATIVE_ALL = ["plant.backend=native", "controller.backend=native", "trajectory.backend=native"]
@@ -118,8 +123,8 @@ def _trace(sc, cache):
     ("puma560_pd_differentiated.yaml", ["duration=0.3"]),                                # encoder, differentiator
     ("planar2_adaptive_computed_torque.yaml", ["duration=0.4"]),                         # [14.74] [14.84], measured ddq
     ("planar2_adaptive_computed_torque.yaml", ["duration=0.3", "controller.acceleration=0", "plant.friction=1"]),
-    ("panda_task_computed_torque.yaml", ["duration=0.3", "trajectory.backend=python"]),   # [14.33] [14.35], redundant
-    ("panda_task_pid.yaml", ["duration=0.3", "trajectory.backend=python", "controller.Ki=20"]),  # J^T, integral
+    ("panda_task_computed_torque.yaml", ["duration=0.3"]),   # [14.33] [14.35], redundant; task_quintic's IK
+    ("panda_task_pid.yaml", ["duration=0.3", "controller.Ki=20"]),                         # J^T, integral
     ("panda_computed_torque.yaml", ["duration=0.3", "plant.velocity_noise=0.01", "plant.encoder_resolution=1e-4",
                                     "seed=5"]),                                          # the noise's stream
 ])
@@ -153,14 +158,19 @@ def test_native_laws_and_trajectories_equal_the_python_ones(native_ok, cache, sc
     assert max(moved) > 1e-2  # the comparison saw a working loop
 
 
-def test_a_law_without_a_native_implementation_falls_back_with_a_notice(native_ok, cache, capsys):
-    sc = Scenario.load(SCEN / "panda_task_pid.yaml", ["duration=0.05"])
+def test_a_law_without_a_native_implementation_falls_back_with_a_notice(native_ok, cache, capsys, monkeypatch):
+    """backend: auto and a law without a twin (a blocks.cpp without pd_gravity stands in): the
+    Python law, one notice saying why, the other units native, and the run works."""
+    import mocosim.fmus.native as native
+
+    monkeypatch.setattr(native, "NATIVE_BLOCKS", {k: tuple(n for n in v if n != "pd_gravity")
+                                                  for k, v in native.NATIVE_BLOCKS.items()})
+    sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["duration=0.05"])
     system = sc.to_system(cache)
-    assert "native" not in str(system.units[1].fmu) and "native" in str(system.units[2].fmu)
+    assert ["native" in str(u.fmu) for u in system.units] == [True, True, False]
     err = capsys.readouterr().err
-    assert "notice: native controller" not in err and "notice: native plant" not in err
-    assert err.count("notice: native trajectory unavailable (trajectory 'task_quintic' has no native "
-                     "implementation") == 1
+    assert err.count("notice: native controller unavailable (law 'pd_gravity' has no native implementation") == 1
+    assert err.count("notice:") == 1
     assert Master(system, cache).run().completed
 
 

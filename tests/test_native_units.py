@@ -97,10 +97,19 @@ def _elements(decls, values: dict, n: int, n_chi: int) -> dict:
     return out
 
 
-def _draw_params(data, cls, n: int, belief: dict) -> dict:
+def _draw_params(data, cls, n: int, belief: dict, spec: dict) -> dict:
     """Every parameter: switches among their choices, a zero default sometimes kept and sometimes
-    drawn (Ki, tau_max, e_int_max: features off and on), the others scaled by 1/4 .. 4."""
+    drawn (Ki, tau_max, e_int_max: features off and on), the others scaled by 1/4 .. 4. The task
+    line is drawn where its inverse kinematics converges (the property compared): from near the
+    robot's home pose, a move of at most 0.1 m per axis."""
     p = cls.resolve_params(n, belief)
+    if cls.name == "task_quintic":
+        home = np.asarray(spec.get("q_home") or np.zeros(n), float)
+        p["q_start"] = home + np.array([data.draw(st.floats(-0.2, 0.2)) for _ in range(n)])
+        p["dp"] = np.array([data.draw(st.floats(-0.1, 0.1)) for _ in range(3)])
+        p["T"] = np.array(data.draw(st.floats(0.5, 2.0)))
+        p["t_start"] = np.array(data.draw(st.sampled_from([0.0, 0.3])))
+        return p
     for prm in cls.params:
         if prm.name in MODEL_KEYS or (prm.integer and prm.choices is None):
             continue
@@ -114,14 +123,14 @@ def _draw_params(data, cls, n: int, belief: dict) -> dict:
 
 
 def _inverse_condition(blk, u) -> float:
-    """1 for a law that inverts nothing; for the resolved-acceleration law, cond(G) / 10 with G
-    the Gram matrix its generalized inverse solves (J^T J + lambda^2 I or J J^T + lambda^2 I,
+    """1 for a unit that inverts nothing; for the resolved-acceleration law and the task-space
+    trajectory's inverse kinematics, cond(G) / 10 with G the Gram matrix its generalized inverse solves (J^T J + lambda^2 I or J J^T + lambda^2 I,
     the smaller): two correct LU solves (LAPACK's, Eigen's) of a system of condition kappa agree to
     a small multiple of n eps kappa, so near a singular pose (kappa up to 1e9 with lambda = 1e-4)
     the outputs agree to that, and to 1e-12 elsewhere."""
-    if blk.name != "task_computed_torque":
+    if blk.name not in ("task_computed_torque", "task_quintic"):
         return 1.0
-    J = blk.model.jacobian(u["q"])
+    J = blk.model.jacobian(u["q"] if "q" in u else blk.p["q_start"])
     G = J.T @ J if J.shape[1] < 6 else J @ J.T
     return float(np.linalg.cond(G + float(blk.p["damping"]) ** 2 * np.eye(len(G)))) / 10
 
@@ -131,6 +140,8 @@ def _inverse_condition(blk, u) -> float:
 def test_native_unit_equals_its_python_block(native_ok, cache, tmp_path, kind, name, robot):
     cls = KINDS[kind][name]
     spec = robot_spec(robot)
+    if name == "task_quintic" and robot == "planar2":
+        pytest.skip("a planar arm cannot hold the tool's orientation along a line: no inverse kinematics to compare")
     belief = BELIEFS[robot] if kind in ("law", "plant") else {}  # what a law believes, what a plant is
     n = cls.create(spec).n
     build = build_native_plant_fmu if kind == "plant" else build_native_block_fmu
@@ -146,7 +157,7 @@ def test_native_unit_equals_its_python_block(native_ok, cache, tmp_path, kind, n
               suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
     @given(data=st.data())
     def check(data):
-        p = _draw_params(data, cls, n, belief)
+        p = _draw_params(data, cls, n, belief, spec)
         blk = cls.create(spec, p)
         t = data.draw(st.sampled_from([0.0, 0.37, 2.5]), label="t0")
         unit = Unit(md, unzipped, variables)

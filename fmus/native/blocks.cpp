@@ -30,7 +30,7 @@ using Vec = Eigen::VectorXd;
 using Map = Eigen::Map<Eigen::VectorXd>;
 
 enum Kind { CT, CT_POSITION, CT_PREDICTIVE, PD_GRAVITY, PID, PADEN_PANJA, PADEN_PANJA_FILTERED, SLOTINE_LI, WEN,
-            ADAPTIVE_SL, ADAPTIVE_SL_KP, ADAPTIVE_DC, ADAPTIVE_CT, TASK_CT, TASK_PID, CONSTANT, QUINTIC, SINES, DIFFERENTIATOR };
+            ADAPTIVE_SL, ADAPTIVE_SL_KP, ADAPTIVE_DC, ADAPTIVE_CT, TASK_CT, TASK_PID, CONSTANT, QUINTIC, SINES, TASK_QUINTIC, DIFFERENTIATOR };
 bool is_law(Kind k) { return k < CONSTANT; }
 bool is_trajectory(Kind k) { return k >= CONSTANT && k < DIFFERENTIATOR; }
 bool is_adaptive(Kind k) { return k == ADAPTIVE_SL || k == ADAPTIVE_SL_KP || k == ADAPTIVE_DC || k == ADAPTIVE_CT; }
@@ -55,6 +55,7 @@ struct Unit {
     Map vec(const char* name) { return Map(at(name), n); }
     Map full(const char* name) { auto& l = layout.at(name); return Map(&v[l.first], l.second); }  // any size
     pinocchio::FrameIndex ee = 0;
+    Vec X0;                                      // task_quintic: the tool's pose at q_start
 };
 
 bool load_model(Unit& u, const std::string& dir) {
@@ -77,7 +78,8 @@ const std::map<std::string, Kind> kinds = {
         {"adaptive_slotine_li", ADAPTIVE_SL}, {"adaptive_slotine_li_kp", ADAPTIVE_SL_KP},
         {"adaptive_desired_compensation", ADAPTIVE_DC}, {"adaptive_computed_torque", ADAPTIVE_CT},
         {"task_computed_torque", TASK_CT}, {"task_pid", TASK_PID},
-        {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}, {"differentiator", DIFFERENTIATOR}};
+        {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}, {"task_quintic", TASK_QUINTIC},
+        {"differentiator", DIFFERENTIATOR}};
 
 bool load(Unit& u, const std::string& dir) {
     mocosim::Layout L;
@@ -97,7 +99,7 @@ bool load(Unit& u, const std::string& dir) {
     u.x = Vec::Zero(nx);
     u.w = Vec::Zero(u.n);
     u.tau = Vec::Zero(u.n);
-    return !is_law(u.kind) || load_model(u, dir);
+    return (!is_law(u.kind) && u.kind != TASK_QUINTIC) || load_model(u, dir);  // the laws' and IK's robot
 }
 
 // friction of the controller's model: Fv dq + Fc s + Foff |s|, s = sign(dq) (model.py `friction`)
@@ -273,6 +275,78 @@ Eigen::MatrixXd generalized_inverse(const Eigen::MatrixXd& J, double damping) {
     }
     Eigen::MatrixXd M = J * J.transpose() + damping * damping * Eigen::MatrixXd::Identity(m, m);
     return J.transpose() * M.partialPivLu().solve(Eigen::MatrixXd::Identity(m, m));
+}
+
+// ---- task_quintic (trajectories.py TaskQuintic; task.py inverse_geometry, pose_vector, task_error)
+Vec pose_vector(Unit& u, const Vec& q) {  // X = [p, log(R)] of the tool
+    pinocchio::framesForwardKinematics(u.model, *u.data, q);
+    const pinocchio::SE3& T = u.data->oMf[u.ee];
+    Vec X(6);
+    X.head<3>() = T.translation();
+    X.tail<3>() = pinocchio::log3(Eigen::Matrix3d(T.rotation()));
+    return X;
+}
+
+Vec task_error_at(Unit& u, const Vec& X, const Vec& q) {  // [p_d - p, log(R_d R^T)]
+    pinocchio::framesForwardKinematics(u.model, *u.data, q);
+    const pinocchio::SE3& T = u.data->oMf[u.ee];
+    Eigen::Vector3d th = X.segment<3>(3);
+    Eigen::Matrix3d R_d = pinocchio::exp3(th);
+    Vec e(6);
+    e.head<3>() = X.head<3>() - T.translation();
+    e.tail<3>() = pinocchio::log3(Eigen::Matrix3d(R_d * T.rotation().transpose()));
+    return e;
+}
+
+Eigen::MatrixXd jacobian_at(Unit& u, const Vec& q) {
+    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(6, u.n);
+    pinocchio::computeFrameJacobian(u.model, *u.data, q, u.ee, pinocchio::LOCAL_WORLD_ALIGNED, J);
+    return J;
+}
+
+Vec jdot_qdot(Unit& u, const Vec& q, const Vec& dq) {  // J_dot dq: the classical acceleration at ddq = 0
+    pinocchio::forwardKinematics(u.model, *u.data, q, dq, Vec::Zero(u.n));
+    pinocchio::Motion a = pinocchio::getFrameClassicalAcceleration(u.model, *u.data, u.ee, pinocchio::LOCAL_WORLD_ALIGNED);
+    Vec out(6);
+    out << a.linear(), a.angular();
+    return out;
+}
+
+Eigen::MatrixXd generalized_inverse(const Eigen::MatrixXd& J, double damping);
+
+// q_d = g(X_d) [14.18]: damped Newton from q0, the null space toward q_rest; stops once e^T e < 1e-12
+Vec inverse_geometry(Unit& u, const Vec& X, const Vec& q0, const Vec& q_rest, double damping) {
+    Vec q = q0;
+    for (int it = 0; it < 50; it++) {
+        Vec e = task_error_at(u, X, q);
+        Eigen::MatrixXd J = jacobian_at(u, q);
+        Eigen::MatrixXd Jp = generalized_inverse(J, damping);
+        Vec step = Jp * e + (Eigen::MatrixXd::Identity(u.n, u.n) - Jp * J) * (0.1 * (q_rest - q));
+        q = q + step;
+        if (e.dot(e) < 1e-12) break;
+    }
+    return q;
+}
+
+struct Quintic { Vec X, dX, ddX, q, dq, ddq; };
+Quintic task_quintic(Unit& u, double t) {  // the line and its joint-space image [14.18]-[14.20]
+    double T = *u.at("T");
+    double s = std::min(std::max((t - *u.at("t_start")) / T, 0.0), 1.0);
+    Vec D = Vec::Zero(6);
+    D.head<3>() = u.full("dp");
+    double pos = 10 * std::pow(s, 3) - 15 * std::pow(s, 4) + 6 * std::pow(s, 5);
+    double vel = (30 * std::pow(s, 2) - 60 * std::pow(s, 3) + 30 * std::pow(s, 4)) / T;
+    double acc = (60 * s - 180 * std::pow(s, 2) + 120 * std::pow(s, 3)) / (T * T);
+    Quintic k;
+    k.X = u.X0 + D * pos;
+    k.dX = D * vel;
+    k.ddX = D * acc;
+    double damping = *u.at("damping");
+    k.q = inverse_geometry(u, k.X, u.x, Vec(u.vec("q_start")), damping);
+    Eigen::MatrixXd Jp = generalized_inverse(jacobian_at(u, k.q), damping);
+    k.dq = Jp * k.dX;
+    k.ddq = Jp * (k.ddX - jdot_qdot(u, k.q, k.dq));
+    return k;
 }
 
 void task_output(Unit& u) {  // [14.33]-[14.35] (resolved acceleration), or the PID through J^T (Fig. 14.2)
@@ -483,7 +557,15 @@ void law_output(Unit& u) {
 void trajectory_output(Unit& u) {
     int n = u.n;
     Map q = u.vec("q_d"), dq = u.vec("dq_d"), ddq = u.vec("ddq_d");
-    if (u.kind == CONSTANT) {
+    if (u.kind == TASK_QUINTIC) {
+        Quintic k = task_quintic(u, u.t);
+        u.full("X_d") = k.X;
+        u.full("dX_d") = k.dX;
+        u.full("ddX_d") = k.ddX;
+        q = k.q;
+        dq = k.dq;
+        ddq = k.ddq;
+    } else if (u.kind == CONSTANT) {
         q = u.vec("q_goal");
         dq.setZero();
         ddq.setZero();
@@ -576,7 +658,11 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real 
 }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     auto* u = static_cast<Unit*>(c);
-    if (is_adaptive(u->kind)) adaptive_initial_state(*u); else u->x.setZero();
+    if (is_adaptive(u->kind)) adaptive_initial_state(*u);
+    else if (u->kind == TASK_QUINTIC) {  // the warm start of the first solve, and the line's start
+        u->x = u->vec("q_start");
+        u->X0 = pose_vector(*u, u->x);
+    } else u->x.setZero();
     u->fresh = false;
     return fmi2OK;
 }
@@ -644,6 +730,8 @@ static fmi2Status do_step(Unit* u, double t, double h) {
         if ((u->full("Ki").array() != 0).any()) u->x += h * task_terms(*u, Vec(u->vec("q")), Vec(u->vec("dq"))).e_x;
     } else if (is_adaptive(u->kind)) {
         adaptive_step(*u, h);
+    } else if (u->kind == TASK_QUINTIC) {  // the warm start of the next solve: this instant's q_d
+        u->x = task_quintic(*u, t).q;
     } else if (u->kind == DIFFERENTIATOR) {
         Vec y = differentiator_estimate(*u);
         int n = u->n;
