@@ -56,6 +56,9 @@ struct Unit {
     Map full(const char* name) { auto& l = layout.at(name); return Map(&v[l.first], l.second); }  // any size
     pinocchio::FrameIndex ee = 0;
     Vec X0;                                      // task_quintic: the tool's pose at q_start
+    Vec chi_b;                                   // adaptive laws: the belief's chi (from the model, at load)
+    std::vector<bool> mask;                      // adaptive laws: the adapted entries (`adapt`, fixed at init)
+    bool initialised = false;                    // past fmi2ExitInitializationMode
 };
 
 bool load_model(Unit& u, const std::string& dir) {
@@ -81,6 +84,8 @@ const std::map<std::string, Kind> kinds = {
         {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}, {"task_quintic", TASK_QUINTIC},
         {"differentiator", DIFFERENTIATOR}};
 
+Vec belief_chi(const Unit& u);
+
 bool load(Unit& u, const std::string& dir) {
     mocosim::Layout L;
     if (!mocosim::load_layout(dir, L)) return false;
@@ -99,7 +104,10 @@ bool load(Unit& u, const std::string& dir) {
     u.x = Vec::Zero(nx);
     u.w = Vec::Zero(u.n);
     u.tau = Vec::Zero(u.n);
-    return (!is_law(u.kind) && u.kind != TASK_QUINTIC) || load_model(u, dir);  // the laws' and IK's robot
+    if (!is_law(u.kind) && u.kind != TASK_QUINTIC) return true;
+    if (!load_model(u, dir)) return false;  // the laws' and the IK's robot
+    if (is_adaptive(u.kind)) u.chi_b = belief_chi(u);
+    return true;
 }
 
 // friction of the controller's model: Fv dq + Fc s + Foff |s|, s = sign(dq) (model.py `friction`)
@@ -127,6 +135,12 @@ double quadratic_A(Unit& u, const Vec& q, const Vec& x) {
     return x.dot(A * x);
 }
 
+// Kp = omega^2, Kd = 2 xi omega per coordinate [14.26] (computed_torque.py bandwidth_gains)
+void bandwidth_gains(const Map& omega, const Map& xi, Vec& Kp, Vec& Kd) {
+    Kp = omega.cwiseProduct(omega);
+    Kd = 2.0 * xi.cwiseProduct(omega);
+}
+
 // ---- the adaptive laws (controllers/adaptive.py): chi of RobotModel.chi(), 14 n entries: per body
 // [m, mc, I] (10), then rotor inertia, Fv, Fc, Foff per joint
 Vec belief_chi(const Unit& u) {
@@ -147,6 +161,12 @@ std::vector<bool> adapt_mask(int n, int mode) {
     if (mode == 1) for (int i = k - 10; i < k; i++) m[i] = true;
     if (mode == 2) for (int i = k; i < 14 * n; i++) m[i] = false;
     return m;
+}
+
+// the adapted entries: fixed once initialised (the parameter `adapt` is), computed each time before
+const std::vector<bool>& mask_of(Unit& u) {
+    if (!u.initialised || u.mask.empty()) u.mask = adapt_mask(u.n, (int)*u.at("adapt"));
+    return u.mask;
 }
 
 Eigen::MatrixXd joint_regressor(Unit& u, const Vec& q, const Vec& v, const Vec& a) {
@@ -196,8 +216,9 @@ void adaptive_output(Unit& u, const Map& e) {  // [14.87] (+ Kp e [14.98]; + Kp 
     double V = 0.5 * quadratic_A(u, Vec(u.vec("q")), e_r);
     if (kp) V += 0.5 * e.dot(u.vec("Kp").cwiseProduct(e));
     const double* gamma = u.at("gamma");
-    std::vector<bool> mask = adapt_mask(u.n, (int)*u.at("adapt"));
-    Vec chi = belief_chi(u), par = Vec::Zero(14 * u.n);
+    const std::vector<bool>& mask = mask_of(u);
+    const Vec& chi = u.chi_b;
+    Vec par = Vec::Zero(14 * u.n);
     for (int i = 0; i < 14 * u.n; i++) {
         double d = chi[i] - u.x[i];
         if (mask[i] && gamma[i] > 0) par[i] = d * d * (1.0 / gamma[i]);
@@ -208,9 +229,9 @@ void adaptive_output(Unit& u, const Map& e) {  // [14.87] (+ Kp e [14.98]; + Kp 
 
 void adaptive_initial_state(Unit& u) {  // chi_hat(0): the belief's chi, or 0 on the adapted entries
     u.x.setZero();
-    u.x.head(14 * u.n) = belief_chi(u);
+    u.x.head(14 * u.n) = u.chi_b;
     if (*u.at("estimate0") != 0) {
-        std::vector<bool> mask = adapt_mask(u.n, (int)*u.at("adapt"));
+        const std::vector<bool>& mask = mask_of(u);
         for (int i = 0; i < 14 * u.n; i++) if (mask[i]) u.x[i] = 0.0;
     }
 }
@@ -220,7 +241,7 @@ void adaptive_step(Unit& u, double h) {  // chi_hat += h F^-1 Phi^T e_r on the a
     Eigen::MatrixXd Phi = adaptive_terms(u, e_r);
     Vec g = Phi.transpose() * e_r;
     const double* gamma = u.at("gamma");
-    std::vector<bool> mask = adapt_mask(u.n, (int)*u.at("adapt"));
+    const std::vector<bool>& mask = mask_of(u);
     for (int i = 0; i < 14 * u.n; i++) u.x[i] += h * (mask[i] ? gamma[i] * g[i] : 0.0);
 }
 
@@ -247,37 +268,7 @@ Gains gains(Unit& u) {
 
 // ---- task space (computed_torque.py TaskComputedTorque, TaskPID; task.py): X = [p, theta u] of the
 // end-effector frame, J its LOCAL_WORLD_ALIGNED Jacobian, e_x = [p_d - p, log(R_d R^T)]
-struct Task { Eigen::MatrixXd J; Vec e_x, de_x; };
-
-Task task_terms(Unit& u, const Vec& q, const Vec& dq) {
-    Task k;
-    pinocchio::framesForwardKinematics(u.model, *u.data, q);
-    const pinocchio::SE3& T = u.data->oMf[u.ee];
-    k.J = Eigen::MatrixXd::Zero(6, u.n);
-    pinocchio::computeFrameJacobian(u.model, *u.data, q, u.ee, pinocchio::LOCAL_WORLD_ALIGNED, k.J);
-    Map X = u.full("X_d");
-    Eigen::Vector3d th = X.segment<3>(3);
-    Eigen::Matrix3d R_d = pinocchio::exp3(th);
-    k.e_x.resize(6);
-    k.e_x.head<3>() = X.head<3>() - T.translation();
-    k.e_x.tail<3>() = pinocchio::log3(Eigen::Matrix3d(R_d * T.rotation().transpose()));
-    k.de_x = Vec(u.full("dX_d")) - k.J * dq;
-    return k;
-}
-
-// J^T (J J^T + lambda^2 I)^-1 = (J^T J + lambda^2 I)^-1 J^T, the smaller Gram matrix solved: the
-// damped generalized inverse (task.py generalized_inverse)
-Eigen::MatrixXd generalized_inverse(const Eigen::MatrixXd& J, double damping) {
-    long m = J.rows(), n = J.cols();
-    if (n < m) {
-        Eigen::MatrixXd M = J.transpose() * J + damping * damping * Eigen::MatrixXd::Identity(n, n);
-        return M.partialPivLu().solve(Eigen::MatrixXd(J.transpose()));
-    }
-    Eigen::MatrixXd M = J * J.transpose() + damping * damping * Eigen::MatrixXd::Identity(m, m);
-    return J.transpose() * M.partialPivLu().solve(Eigen::MatrixXd::Identity(m, m));
-}
-
-// ---- task_quintic (trajectories.py TaskQuintic; task.py inverse_geometry, pose_vector, task_error)
+// ---- task-space kinematics of the end-effector frame (task.py pose_vector, task_error; model.py)
 Vec pose_vector(Unit& u, const Vec& q) {  // X = [p, log(R)] of the tool
     pinocchio::framesForwardKinematics(u.model, *u.data, q);
     const pinocchio::SE3& T = u.data->oMf[u.ee];
@@ -312,8 +303,30 @@ Vec jdot_qdot(Unit& u, const Vec& q, const Vec& dq) {  // J_dot dq: the classica
     return out;
 }
 
-Eigen::MatrixXd generalized_inverse(const Eigen::MatrixXd& J, double damping);
+struct Task { Eigen::MatrixXd J; Vec e_x, de_x; };
 
+Task task_terms(Unit& u, const Vec& q, const Vec& dq) {
+    Task k;
+    k.J = jacobian_at(u, q);
+    k.e_x = task_error_at(u, Vec(u.full("X_d")), q);
+    k.de_x = Vec(u.full("dX_d")) - k.J * dq;
+    return k;
+}
+
+// J^T (J J^T + lambda^2 I)^-1 = (J^T J + lambda^2 I)^-1 J^T, the smaller Gram matrix solved: the
+// damped generalized inverse (task.py generalized_inverse)
+Eigen::MatrixXd generalized_inverse(const Eigen::MatrixXd& J, double damping) {
+    long m = J.rows(), n = J.cols();
+    if (n < m) {
+        Eigen::MatrixXd M = J.transpose() * J + damping * damping * Eigen::MatrixXd::Identity(n, n);
+        return M.partialPivLu().solve(Eigen::MatrixXd(J.transpose()));
+    }
+    Eigen::MatrixXd M = J * J.transpose() + damping * damping * Eigen::MatrixXd::Identity(m, m);
+    return J.transpose() * M.partialPivLu().solve(Eigen::MatrixXd::Identity(m, m));
+}
+
+
+// ---- task_quintic (trajectories.py TaskQuintic; task.py inverse_geometry)
 // q_d = g(X_d) [14.18]: damped Newton from q0, the null space toward q_rest; stops once e^T e < 1e-12
 Vec inverse_geometry(Unit& u, const Vec& X, const Vec& q0, const Vec& q_rest, double damping) {
     Vec q = q0;
@@ -355,16 +368,11 @@ void task_output(Unit& u) {  // [14.33]-[14.35] (resolved acceleration), or the 
     Task k = task_terms(u, q, dq);
     Vec Kp(6);
     if (u.kind == TASK_CT) {
-        Map w6 = u.full("omega"), xi = u.full("xi");
-        Kp = w6.cwiseProduct(w6);
-        Vec Kd = 2.0 * xi.cwiseProduct(w6);
+        Vec Kd;
+        bandwidth_gains(u.full("omega"), u.full("xi"), Kp, Kd);
         Vec w = Vec(u.full("ddX_d")) + Kd.cwiseProduct(k.de_x) + Kp.cwiseProduct(k.e_x);
         Eigen::MatrixXd Jp = generalized_inverse(k.J, *u.at("damping"));
-        pinocchio::forwardKinematics(u.model, *u.data, q, dq, Vec::Zero(n));  // J_dot dq: the classical acceleration
-        pinocchio::Motion a = pinocchio::getFrameClassicalAcceleration(u.model, *u.data, u.ee, pinocchio::LOCAL_WORLD_ALIGNED);
-        Vec jdq(6);
-        jdq << a.linear(), a.angular();
-        Vec ddq = Jp * (w - jdq);
+        Vec ddq = Jp * (w - jdot_qdot(u, q, dq));
         Eigen::MatrixXd N = Eigen::MatrixXd::Identity(n, n) - Jp * k.J;  // the null space's posture term
         ddq += N * (*u.at("Kn") * (Vec(u.vec("q_rest")) - q) - *u.at("Dn") * dq);
         u.tau = pinocchio::rnea(u.model, *u.data, q, dq, ddq);
@@ -383,16 +391,10 @@ void task_output(Unit& u) {  // [14.33]-[14.35] (resolved acceleration), or the 
 
 // ---- Craig's adaptive computed torque [14.74]-[14.84] (adaptive.py AdaptiveComputedTorque): state
 // [chi_hat (14 n), dq of the previous instant (n), filtered ddq (n), has-previous flag]
-void craig_gains(Unit& u, Vec& Kp, Vec& Kd) {  // [14.26]
-    Map w = u.vec("omega"), xi = u.vec("xi");
-    Kp = w.cwiseProduct(w);
-    Kd = 2.0 * xi.cwiseProduct(w);
-}
-
 void craig_output(Unit& u, const Map& e, const Map& de) {
     int n = u.n;
     Vec Kp, Kd;
-    craig_gains(u, Kp, Kd);
+    bandwidth_gains(u.vec("omega"), u.vec("xi"), Kp, Kd);
     Vec q = u.vec("q"), dq = u.vec("dq"), w = Vec(u.vec("ddq_d")) + Kd.cwiseProduct(de) + Kp.cwiseProduct(e);
     Vec chi = u.x.head(14 * n);
     u.tau = with_rotor_and_friction(u, joint_regressor(u, q, dq, w), w, dq, dq) * chi;  // Phi(q, dq, w) chi_hat
@@ -407,8 +409,8 @@ void craig_output(Unit& u, const Map& e, const Map& de) {
         V += e[j] * e[j] * p11 + 2 * e[j] * p12 * de[j] + de[j] * de[j] * p22;
     }
     const double* gamma = u.at("gamma");
-    std::vector<bool> mask = adapt_mask(n, (int)*u.at("adapt"));
-    Vec chib = belief_chi(u);
+    const std::vector<bool>& mask = mask_of(u);
+    const Vec& chib = u.chi_b;
     for (int i = 0; i < 14 * n; i++) {
         double d = chib[i] - chi[i];
         if (mask[i] && gamma[i] > 0) par += d * d * (1.0 / gamma[i]);
@@ -430,7 +432,7 @@ void craig_step(Unit& u, double h) {  // [14.84], the accelerations measured or 
         ddq = ddq_f + alpha * (raw - ddq_f);
     }
     Vec Kp, Kd;
-    craig_gains(u, Kp, Kd);
+    bandwidth_gains(u.vec("omega"), u.vec("xi"), Kp, Kd);
     Vec e = Vec(u.vec("q_d")) - q, de = Vec(u.vec("dq_d")) - dq, y(n);
     for (int j = 0; j < n; j++) y[j] = 1 / (2 * Kp[j]) * e[j] + (1 + Kp[j]) / (2 * Kp[j] * Kd[j]) * de[j];  // b^T P x
     Vec z0 = Vec::Zero(n);
@@ -443,7 +445,7 @@ void craig_step(Unit& u, double h) {  // [14.84], the accelerations measured or 
     Vec zz = A_hat.partialPivLu().solve(y);
     Vec g = with_rotor_and_friction(u, joint_regressor(u, q, dq, ddq), ddq, dq, dq).transpose() * zz;
     const double* gamma = u.at("gamma");
-    std::vector<bool> mask = adapt_mask(n, (int)*u.at("adapt"));
+    const std::vector<bool>& mask = mask_of(u);
     for (int i = 0; i < 14 * n; i++) u.x[i] = chi[i] + h * (mask[i] ? gamma[i] * g[i] : 0.0);
     u.x.segment(14 * n, n) = dq;
     u.x.segment(15 * n, n) = ddq;
@@ -539,8 +541,9 @@ void law_output(Unit& u) {
         return;
     }
     // computed torque [14.22] with w of [14.24] / [14.29]; Kp = omega^2, Kd = 2 xi omega [14.26]
-    Map omega = u.vec("omega"), xi = u.vec("xi"), Ki = u.vec("Ki"), w = u.vec("w");
-    Vec Kp = omega.cwiseProduct(omega), Kd = 2.0 * xi.cwiseProduct(omega);
+    Map Ki = u.vec("Ki"), w = u.vec("w");
+    Vec Kp, Kd;
+    bandwidth_gains(u.vec("omega"), u.vec("xi"), Kp, Kd);
     if (u.kind == CT_POSITION)
         w = Kp.cwiseProduct(e) - Kd.cwiseProduct(dq) + Ki.cwiseProduct(u.x);
     else
@@ -658,11 +661,13 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real 
 }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     auto* u = static_cast<Unit*>(c);
+    u->initialised = false;  // the adapt mask of the parameters now set
     if (is_adaptive(u->kind)) adaptive_initial_state(*u);
     else if (u->kind == TASK_QUINTIC) {  // the warm start of the first solve, and the line's start
         u->x = u->vec("q_start");
         u->X0 = pose_vector(*u, u->x);
     } else u->x.setZero();
+    u->initialised = true;
     u->fresh = false;
     return fmi2OK;
 }
