@@ -2,12 +2,12 @@
 cmeel-eigen and the wheel's own), built on demand and cached.
 
 - the plant, fmus/native/plant.cpp: the equations and sensors of controllers/plant.py;
-- laws and trajectories, fmus/native/blocks.cpp: the Blocks named in NATIVE_BLOCKS (the adaptive
-  laws with pinocchio's joint-torque regressor), with the
-  variables of their Python FMUs (one per element of each declared parameter and port, in the
-  declaration's order), so a scenario switches with `<section>.backend: native`.
+- laws, trajectories and the differentiator, fmus/native/blocks.cpp: the Blocks named in
+  NATIVE_BLOCKS (the adaptive laws with pinocchio's joint-torque regressor), with the variables of
+  their Python FMUs (one per element of each declared parameter and port, in the
+  declaration's order); `backend: auto` (the default) uses them.
 
-Each shared library is compiled once per source and compiler flags (about a minute); an FMU is
+Each shared library is compiled once per source and compiler flags (about 95 s on 2 cores); an FMU is
 then only a zip of it, a modelDescription.xml and resources: `model.txt`, the robot as the unit
 is or believes it (joint axes and placements, inertias with the payload and the parameter error
 already applied, rotor inertia, friction, gravity), and for blocks `unit.txt`, the Block's name,
@@ -53,8 +53,9 @@ def _prefix() -> Path:
 
 
 def _implemented() -> dict[str, tuple[str, ...]]:
-    """The Blocks blocks.cpp implements (laws, trajectories, the differentiator), by kind: the names of its `kinds` table (the one list of
-    them; the compiled library reports the same names through `mocosim_native_units`)."""
+    """The Blocks blocks.cpp implements (laws, trajectories, the differentiator), by kind: the
+    names of its `kinds` table (the one list of them; the compiled library reports the same names
+    through `mocosim_native_units`)."""
     import re
 
     from mocosim.controllers.registry import KINDS

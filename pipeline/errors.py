@@ -20,6 +20,10 @@ class UserError(MocosimError):
         where = ": ".join(x for x in (file, key) if x)
         super().__init__(f"{where}: {message}" if where else message)
 
+    def in_file(self, file: str) -> "UserError":
+        """This error naming `file` (the scenario a deeper layer did not know), unless it names one."""
+        return self if self.file else UserError(self.detail, file=file, key=self.key)
+
 
 class StopRequested(MocosimError):
     """A unit asked to end the simulation (FMI 3 terminateSimulation, FMI 2 fmi2Discard with

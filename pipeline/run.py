@@ -98,9 +98,7 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
                         checkpoint_path=log_path.with_suffix(".ckpt.json") if checkpoint_every_ns else None,
                         resume=resume)
     except UserError as exc:  # name the scenario file in the master's messages
-        if exc.file:
-            raise
-        raise UserError(exc.detail, file=sc.file, key=exc.key) from None
+        raise exc.in_file(sc.file) from None
     doc_text = safe_yaml.dump(sc.doc)
     fmus = {u.name: d.sha256 for u, d in zip(system.units, master.descs)}
     metadata = {

@@ -137,9 +137,7 @@ class Scenario:
         try:
             return build_fmus(self.expand(), cache_dir)
         except UserError as exc:  # name the scenario file (`backend: native` that cannot be)
-            if exc.file or exc.key == "MOCOSIM_CACHE":
-                raise
-            raise UserError(exc.detail, file=self.file, key=exc.key) from None
+            raise (exc if exc.key == "MOCOSIM_CACHE" else exc.in_file(self.file)) from None
 
     def expand(self) -> System:
         """The generic System this scenario describes: built-in units as BlockSources (what to
