@@ -185,6 +185,11 @@ def test_friction_compensation_and_the_wen_variants():
     with pytest.raises(ValueError, match="expected one of 71, 72, 73, got 70"):  # its declared choices
         bad = LAWS["lyapunov_wen"].create(spec, {"variant": 70})
         bad.output(0.0, u, bad.initial_state())
+    # a value set past the declaration (as an FMI caller sets a Python FMU's variables): the law refuses it
+    law = LAWS["lyapunov_wen"].create(spec, {})
+    law.p["variant"] = np.array(74)
+    with pytest.raises(ValueError, match=r"^variant must be 71, 72 or 73, got 74$"):
+        law.output(0.0, u, law.initial_state())
     for comp in (0, 1):  # [14.69]: A ddq_r + C(q, dq) dq_r + Q + Kp e + Kd e_r (+ friction of dq)
         sl = LAWS["passivity_reference_velocity"].create(spec, {"Kp": Kp, "Kd": Kd, "Lambda": 3.0, "friction_comp": comp})
         dq_r, ddq_r = u["dq_d"] + 3.0 * e, u["ddq_d"] + 3.0 * de
