@@ -123,6 +123,14 @@ EQUIVALENT = [
     (r"ComputedTorque\.lyapunov\(None, g, s\)", "the error equation's V is model-free: it never reads the model"),
     (r"in the chapter\)\", (None|lambda: None)\)$", "Wen's [14.73] claims no V_dot: nothing reads its passive "
      "output (the validator drops a declaration without V_dot)"),
+    # the validator
+    (r"for i in range\(7\)\]$", "the table computes a seventh width it never uses (the detail column is not padded)"),
+    (r"Kp\[:4\], Kd\[:3\]|Kp\[:3\], Kd\[:4\]", "error_dynamics reads one gain per column of e (three, the "
+     "position): a fourth is never read"),
+    (r"declared = \{p\.name for p in LAWS\[law\]\.params\} if \(law in LAWS\) or True", "RunData refuses a log "
+     "whose law is not one of LAWS before any condition is looked at"),
+    (r'positive = \{"Kp", "Kd", "Lambda", "omega", "xi", "gamma"\} \| declared', "a gain is looked at only when the "
+     "logged parameters hold it, and those are declared ones (resolve_params refuses any other)"),
     (r"^\+\s+return Motion\(self\.q, self\.dq, self\.q_d, self\.dq_d, None,|u\[\"dq_d\"\]\[None\], None,",
      "no declared Lyapunov function reads ddq_d"),
 ]

@@ -205,3 +205,59 @@ def test_wens_damping_condition_is_that_of_71_and_72_and_craigs_accelerations_ar
     lam = rd.estimated_inertia_eigenvalues()
     assert c.holds and c.t_broken is None and lam.min() > 1e-6 * np.abs(lam).max()
     assert c.value == f"smallest eigenvalue of A_hat along the run {lam.min():.3g} (largest {lam.max():.3g})"
+
+
+def test_a_key_left_out_of_the_logged_gains_takes_the_laws_default(logs):
+    """Wen without `variant` is [14.71]; Craig without `acceleration` estimates them (0, the law's
+    default); pd_gravity without `gravity_at_desired` compensates Q(q) (no [14.56] condition)."""
+    rd = V.RunData(V.read_log(logs["lyapunov_wen"]))
+    rd.gains = {k: v for k, v in rd.gains.items() if k != "variant"}
+    assert [n for n in _named(rd) if "sym C" in n] == [
+        "Kd + sym C(q, q_d') positive definite along the run (V_dot <= 0 of [14.71])"]
+    rd = V.RunData(V.read_log(logs["adaptive_computed_torque"]))
+    rd.gains = {k: v for k, v in rd.gains.items() if k != "acceleration"}
+    c = _named(rd)["measured joint accelerations of [14.84]"]
+    assert not c.holds and c.value == "the law estimates them (filtered backward difference of q_dot)"
+    rd = V.RunData(V.read_log(logs["pd_gravity"]))
+    rd.gains = {**rd.gains, "gravity_at_desired": np.array(1)}
+    assert any(n.startswith("Kp_j > ||dQ/dq||") for n in _named(rd))
+    rd.gains = {k: v for k, v in rd.gains.items() if k != "gravity_at_desired"}
+    assert not any(n.startswith("Kp_j > ||dQ/dq||") for n in _named(rd))
+
+
+def test_the_gravity_condition_is_strict(logs):
+    """[14.56] asks Kp_j > ||dQ/dq||: Kp equal to the norm does not meet it."""
+    rd = V.RunData(V.read_log(logs["pd_gravity"]))
+    norm = 12.5
+    rd.gravity_jacobian_norm = lambda poses=300: norm
+    for kp, holds in ((norm, False), (np.nextafter(norm, np.inf), True)):
+        rd.gains = {**rd.gains, "gravity_at_desired": np.array(1), "Kp": np.array([kp, 2 * kp])}
+        c = next(c for n, c in _named(rd).items() if n.startswith("Kp_j > ||dQ/dq||"))
+        assert c.holds is holds and c.t_broken is None
+
+
+def test_a_scalar_gamma_is_the_gain_of_every_adapted_parameter(logs):
+    rd = V.RunData(V.read_log(logs["adaptive_slotine_li"]))
+    for g, holds in ((np.array(5.0), True), (np.array(-5.0), False), (np.array([3.0]), True)):
+        rd.gains = {**rd.gains, "gamma": g}
+        c = _named(rd)["gamma > 0"]
+        assert c.holds is holds and c.value == f"min gamma = {float(np.min(g)):.4g}"
+
+
+@pytest.mark.parametrize("rows, first", [
+    ([[1.0, 10.0], [2.0, 10.0], [1.0, 10.0]], None),           # well conditioned throughout
+    ([[1.0, 10.0], [1e-5 - 1e-12, 10.0], [1.0, 10.0]], 1),      # below 1e-6 of the largest (10): singular
+    ([[1.0, 10.0], [1.0, 10.0], [-0.5, 10.0]], 2),             # indefinite
+    ([[2.0, 1e6], [1.0, 3.0], [2.0, 3.0]], 1),                 # 1.0 is exactly 1e-6 of the largest (1e6, a row before)
+])
+def test_craigs_inverse_bound_breaks_at_the_first_singular_estimate(logs, rows, first):
+    """A_hat(q, chi_hat) counts as singular where its smallest eigenvalue is <= 0 or <= 1e-6 of the
+    largest eigenvalue seen along the run; the condition breaks at the first such sample."""
+    rd = V.RunData(V.read_log(logs["adaptive_computed_torque"]))
+    lam = np.array(rows)
+    rd.estimated_inertia_eigenvalues = lambda: lam
+    rd.t = np.array([0.0, 0.001, 0.002])
+    c = _named(rd)["A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])"]
+    assert c.holds is (first is None)
+    assert c.t_broken == (None if first is None else rd.t[first])
+    assert c.value == f"smallest eigenvalue of A_hat along the run {lam.min():.3g} (largest {lam.max():.3g})"

@@ -141,3 +141,25 @@ def test_the_terminal_header_of_a_run_without_scenario_or_with_two_overrides():
     ok.overrides = {"a": 1, "b": "2ms"}
     ok.scenario = "s.yaml"
     assert table([ok]).splitlines()[0] == "ok: log logs/b.mcap; scenario s.yaml; overrides a=1, b=2ms; run completed"
+
+
+def test_the_json_is_indented_and_takes_numpy_numbers():
+    """Two-space indentation (the file is read by people too); numpy scalars (a metric or a check's
+    value of a float32 or integer type) are numbers, not a TypeError."""
+    import numpy as np
+
+    r = _report()
+    r.metrics = {"rms_torque": np.float32(1.5), "steps": np.int64(3)}
+    text = to_json([r])
+    assert text.startswith('[\n  {\n    "run": "run|1",\n    "log": "logs/a b.mcap",')
+    assert json.loads(text)[0]["metrics"] == {"rms_torque": 1.5, "steps": 3.0}
+
+
+def test_several_overrides_in_every_header():
+    r = _report()
+    r.overrides = {"latency.actuator": "2ms", "seed": 3}
+    assert table([r]).splitlines()[0] == ("run|1: log logs/a b.mcap; scenario s.yaml; overrides "
+                                          "latency.actuator=2ms, seed=3; run completed")
+    assert "overrides `latency.actuator=2ms`, `seed=3`, run completed" in to_markdown([r])
+    r.overrides = {}
+    assert "overrides none; run completed" in table([r]) and "overrides none, run completed" in to_markdown([r])

@@ -31,9 +31,9 @@ def _cli(args, **kw):
 
 
 def rewrite_log(src: Path, dst: Path, attachments: dict | None = None, metadata: dict | None = None,
-                drop_topics: tuple = ()):
+                drop_topics: tuple = (), drop_attachments: tuple = ()):
     """A copy of a log with some attachments or metadata records replaced, or the messages of
-    some topics left out (a crafted log), re-encoded by the `mcap` package's own reader and our
+    some topics or some attachments left out (a crafted log), re-encoded by the `mcap` package's own reader and our
     writer."""
     from mcap.reader import make_reader
 
@@ -54,6 +54,8 @@ def rewrite_log(src: Path, dst: Path, attachments: dict | None = None, metadata:
             if ch.topic not in drop_topics:
                 w.add_message(cid[ch.id], m.log_time, m.data, m.publish_time)
         for name, a in atts.items():
+            if name in drop_attachments:
+                continue
             data = (attachments or {}).get(name, a.data)
             w.add_attachment(a.log_time, a.create_time, name, a.media_type, data)
         for name, d in metas.items():

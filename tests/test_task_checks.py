@@ -3,7 +3,6 @@ exponential rate, the self motion of the redundant arm), against quantities comp
 pinocchio directly and the closed-form solution of e'' + 2 omega e' + omega^2 e = 0 (xi = 1):
 e(t) = (e0 + (de0 + omega e0) t) exp(-omega t); the hold's tolerance with the L1 norm of
 t exp(-omega t), which is 1 / omega^2."""
-import re
 from pathlib import Path
 
 import numpy as np
@@ -66,7 +65,8 @@ def test_the_task_error_dynamics_against_pinocchio_and_the_closed_form(offset_ru
     assert res.passed and res.values["max_deviation"] == pytest.approx(dev.max(), rel=1e-9, abs=1e-15)
     assert res.t_worst == pytest.approx(rd.t[int(np.argmax(dev))], abs=1e-12) and res.unit == "m"
     assert res.margin == pytest.approx(floor - dev.max(), rel=1e-9)
-    assert re.search(r"\(axis [xyz]\)", res.detail) and " m " in res.detail and "[14.36] (position)" in res.detail
+    worst_axis = "xyz"[int(np.argmax(np.abs(e - ref)[int(np.argmax(dev))]))]
+    assert f"(axis {worst_axis})" in res.detail and " m " in res.detail and "[14.36] (position)" in res.detail
     assert np.abs(de[0]).max() > 5e-3  # the arm moves at t = 0: e'(0) = p_d'(0) - J_v q'(0) matters
     with pytest.raises(V.UserError) as err:
         V._task_error_dynamics({"tol": "x"}, rd, "s.yaml")

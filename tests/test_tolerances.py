@@ -237,7 +237,9 @@ def test_lyapunov_budget_of_a_tracking_run_by_hand(tmp_path, cache, law):
     B = V0 * (1e-3 + 2 * h * w_max) + T * d_ref ** 2 / Kd.min() + 1e-12 + 1e-9 * V0
     budget, how = V._lyapunov_budget({}, rd, V_, str(log), "lyapunov_nonincreasing")
     assert budget == pytest.approx(B, rel=1e-9)
-    assert how.startswith("V(0) (0.001 + 2 h w_max = ")
+    tracking = T * d_ref ** 2 / Kd.min()
+    assert how == f"V(0) (0.001 + 2 h w_max = {2 * rd.h * w_max:.3g}) + T d_ref^2/Kd {tracking:.3g} + " \
+                  f"{1e-12 + 1e-9 * V0:.3g}"
     B2 = V0 * (0.02 + 2 * h * w_max) + T * d_ref ** 2 / Kd.min() + 1e-6
     assert V._lyapunov_budget({"budget": 0.02, "abs_tol": 1e-6}, rd, V_, str(log), "vdot_bound")[0] == \
         pytest.approx(B2, rel=1e-9)
@@ -251,3 +253,31 @@ def test_lyapunov_budget_of_a_tracking_run_by_hand(tmp_path, cache, law):
     yn = np.linalg.norm(y, axis=1)
     by_hand = np.diff(rd.t) * np.maximum(yn[1:], yn[:-1]) * np.linalg.norm(np.diff(u, axis=0), axis=1)
     assert np.allclose(rd.zoh_tolerance(y), by_hand, rtol=1e-12, atol=0)
+
+
+def test_lyapunov_budget_where_a_gain_is_left_out_or_v0_is_not_finite(tmp_path, cache):
+    """Without Kp the hold's rate is Lambda alone (Kp/Kd counts as 0); without Kd, Kd counts as 1
+    N m s/rad; a non-finite V(0) adds nothing: the budget is then tracking + 1e-12. Against the
+    formula of the docstring written here, on a log's reference and period."""
+    doc = scenario_doc("pd_gravity", "holds", duration=0.1)
+    doc["trajectory"] = {"kind": "sines", "amplitude": [[0.3, 0.4], [0, 0], [0, 0]], "omega": 3.0,
+                         "q_offset": [0.3, 0.5]}
+    rd, log = _rd(tmp_path, cache, doc)
+    d_ref, T, h = rd.reference_step(), rd.t[-1] - rd.t[0], rd.h
+    assert d_ref > 0 and h == pytest.approx(1e-3)
+    V_ = np.array([2.0, 1.0])
+
+    def budget(gains, V_=V_):
+        rd.gains = {k: np.asarray(v, float) for k, v in gains.items()}
+        return V._lyapunov_budget({}, rd, V_, str(log), "lyapunov_nonincreasing")[0]
+    assert budget({"Kd": 0.1, "Lambda": 2.0}) == pytest.approx(
+        2.0 * (1e-3 + 2 * h * 2.0) + T * d_ref ** 2 / 0.1 + 1e-12 + 2e-9, rel=1e-12)
+    assert budget({"Kp": 4.0, "Lambda": 1.0}) == pytest.approx(
+        2.0 * (1e-3 + 2 * h * 4.0) + T * d_ref ** 2 / 1.0 + 1e-12 + 2e-9, rel=1e-12)
+    assert budget({"Kp": [4.0, 6.0], "Kd": [2.0, 1.5]}) == pytest.approx(
+        2.0 * (1e-3 + 2 * h * 4.0) + T * d_ref ** 2 / 1.5 + 1e-12 + 2e-9, rel=1e-12)
+    nan_first = np.array([np.nan, 1.0])
+    assert budget({"Kp": 4.0, "Kd": 2.0}, nan_first) == pytest.approx(T * d_ref ** 2 / 2.0 + 1e-12, rel=1e-12)
+    inf_first = np.array([1.0, np.inf])  # only V(0) counts
+    assert budget({"Kp": 4.0, "Kd": 2.0}, inf_first) == pytest.approx(
+        1.0 * (1e-3 + 2 * h * 2.0) + T * d_ref ** 2 / 2.0 + 1e-12 + 1e-9, rel=1e-12)

@@ -100,16 +100,15 @@ def _json_object(log: RunLog, name: str) -> dict:
 
 
 def _checked_parameters(log: RunLog, law: str, n: int) -> dict:
-    """resolved_parameters.json, each block's values shaped as the block declares them."""
+    """resolved_parameters.json, each block's values shaped as the block declares them (`law`: one
+    of LAWS, as RunData checked)."""
     from mocosim.controllers.registry import PLANTS
 
     params = _json_object(log, LC.PARAMETERS) if LC.PARAMETERS in log.attachments else {}
-    for role, cls in (("plant", PLANTS["rigid"]), ("controller", LAWS.get(law))):
+    for role, cls in (("plant", PLANTS["rigid"]), ("controller", LAWS[law])):
         given = params.get(role, {})
         if not isinstance(given, dict):
             raise UserError(f"the log's resolved_parameters.json: {role} is not a mapping", file=str(log.path))
-        if cls is None:
-            continue
         try:
             resolved = cls.resolve_params(n, given)
         except (KeyError, ValueError, TypeError) as exc:
