@@ -39,7 +39,7 @@ class RunError(MocosimError):
 
     def __init__(self, message: str, *, unit: str | None = None, variable: str | None = None,
                  t_ns: int | None = None):
-        self.unit, self.variable, self.t_ns = unit, variable, t_ns
+        self.unit, self.variable, self.t_ns, self.message = unit, variable, t_ns, message
         parts = []
         if unit:
             parts.append(f"unit {unit!r}")

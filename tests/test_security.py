@@ -337,6 +337,37 @@ def test_a_checkpoint_is_checked_before_it_is_resumed(tmp_path, cache, edit):
     assert code == 0, out  # the checkpoint as written resumes
 
 
+def _huge_state(*counts: int) -> str:
+    """A serialized FMU state whose header claims `counts` doubles (size_t each) that the bytes do
+    not hold: sizes chosen so that 8 * count wraps around 2^64 to a small number."""
+    import base64
+    import struct
+
+    return base64.b64encode(struct.pack(f"<{len(counts)}Q", *counts) + bytes(16)).decode()
+
+
+@pytest.mark.parametrize("unit, counts", [("plant", (2 ** 61 + 1,)), ("controller", (2 ** 61 + 1, 0)),
+                                          ("controller", (0, 2 ** 61 + 1)), ("trajectory", (2 ** 62, 2 ** 62))])
+def test_a_checkpoint_state_whose_sizes_wrap_around_is_refused_not_a_crash(tmp_path, cache, unit, counts):
+    """The native units check a state's claimed sizes against its bytes without overflow (8 n can
+    wrap around 2^64), and no C++ exception crosses the FMI boundary: the crafted state is refused
+    by the unit, exit 2 naming --resume and the unit, never an abort."""
+    import json
+
+    ck, data = _checkpoint(tmp_path, cache)
+    bad = tmp_path / "bad.ckpt.json"
+    bad.write_text(json.dumps({**data, "units": {**data["units"], unit: _huge_state(*counts)}}))
+    import os
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "mocosim.pipeline.cli", "run", str(SCEN / "planar2_computed_torque.yaml"),
+                        "--set", "duration=0.04", "--resume", str(bad), "-o", str(tmp_path / "b")],
+                       capture_output=True, text=True, env={**os.environ, "MOCOSIM_CACHE": str(cache)}, timeout=300)
+    out = r.stdout + r.stderr  # a subprocess: an abort (C++ terminate) must not take the test run with it
+    assert r.returncode == 2 and "--resume" in out and f"unit {unit}" in out and "Traceback" not in out, out
+
+
 # ---- names and outputs stay where they are told ---------------------------------------------------------------
 def test_a_batch_name_cannot_leave_logs(tmp_path, cache, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -643,13 +643,13 @@ const char* mocosim_native_units() {
 fmi2Component fmi2Instantiate(fmi2String, fmi2Type type, fmi2String, fmi2String res, const fmi2CallbackFunctions*,
                               fmi2Boolean, fmi2Boolean) {
     if (type != fmi2CoSimulation || !res) return nullptr;
-    std::string dir = mocosim::resource_dir(res);
-    auto* u = new Unit();
+    Unit* u = nullptr;
     try {
+        std::string dir = mocosim::resource_dir(res);
+        u = new Unit();
         if (!load(*u, dir)) { delete u->data; delete u; return nullptr; }
-    } catch (...) {  // a layout without a declared name
-        delete u->data;
-        delete u;
+    } catch (...) {  // a layout without a declared name, a file that cannot be read: no exception crosses FMI
+        if (u) { delete u->data; delete u; }
         return nullptr;
     }
     return u;
@@ -759,11 +759,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {
     auto* u = static_cast<Unit*>(c);
-    auto* st = *s ? static_cast<State*>(*s) : new State();
-    st->t = u->t;
-    st->x.assign(u->x.data(), u->x.data() + u->x.size());
-    st->v = u->v;
-    *s = st;
+    try {
+        auto* st = *s ? static_cast<State*>(*s) : new State();
+        *s = st;
+        st->t = u->t;
+        st->x.assign(u->x.data(), u->x.data() + u->x.size());
+        st->v = u->v;
+    } catch (...) { return fmi2Error; }  // no exception crosses the FMI boundary
     return fmi2OK;
 }
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
@@ -803,12 +805,21 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component, const fmi2Byte in[], size_t si
     if (size < 2 * sizeof(size_t)) return fmi2Error;
     std::memcpy(&nx, in, sizeof nx);
     std::memcpy(&nv, in + sizeof nx, sizeof nv);
-    if (size < sizeof(double) * (1 + nx + nv) + 2 * sizeof(size_t)) return fmi2Error;
+    // t, then nx and nv doubles: each count checked against what is left (no sum that can wrap)
+    if (!mocosim::holds_doubles(size, 2 * sizeof(size_t), 1)) return fmi2Error;
+    size_t room = (size - 2 * sizeof(size_t)) / sizeof(double) - 1;
+    if (nx > room || nv > room - nx) return fmi2Error;
     const char* p = in + 2 * sizeof(size_t);
-    auto* st = new State();
-    std::memcpy(&st->t, p, sizeof(double)); p += sizeof(double);
-    st->x.resize(nx);
-    st->v.resize(nv);
+    State* st = nullptr;
+    try {
+        st = new State();
+        std::memcpy(&st->t, p, sizeof(double)); p += sizeof(double);
+        st->x.resize(nx);
+        st->v.resize(nv);
+    } catch (...) {  // no exception crosses the FMI boundary
+        delete st;
+        return fmi2Error;
+    }
     std::memcpy(st->x.data(), p, nx * sizeof(double)); p += nx * sizeof(double);
     std::memcpy(st->v.data(), p, nv * sizeof(double));
     *s = st;

@@ -158,9 +158,15 @@ extern "C" {
 fmi2Component fmi2Instantiate(fmi2String, fmi2Type type, fmi2String, fmi2String res, const fmi2CallbackFunctions*,
                               fmi2Boolean, fmi2Boolean) {
     if (type != fmi2CoSimulation || !res) return nullptr;
-    std::string dir = mocosim::resource_dir(res);
-    auto* p = new Plant();
-    if (!load(*p, dir)) { delete p; return nullptr; }
+    Plant* p = nullptr;
+    try {  // no exception crosses the FMI boundary (a model pinocchio cannot read, a file not there)
+        std::string dir = mocosim::resource_dir(res);
+        p = new Plant();
+        if (!load(*p, dir)) { delete p->data; delete p; return nullptr; }
+    } catch (...) {
+        if (p) { delete p->data; delete p; }
+        return nullptr;
+    }
     return p;
 }
 void fmi2FreeInstance(fmi2Component c) { auto* p = static_cast<Plant*>(c); delete p->data; delete p; }
@@ -176,13 +182,15 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real v[]) {
     auto* p = static_cast<Plant*>(c);
-    refresh(*p);
-    for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] >= p->values.size()) return fmi2Error;
-        if ((int)vr[i] == p->off_E || (int)vr[i] == p->off_U) refresh_energy(*p);
-        if ((int)vr[i] >= p->off_ddq && (int)vr[i] < p->off_ddq + p->n) refresh_accel(*p);
-        v[i] = p->values[vr[i]];
-    }
+    try {  // no exception crosses the FMI boundary
+        refresh(*p);
+        for (size_t i = 0; i < nvr; i++) {
+            if (vr[i] >= p->values.size()) return fmi2Error;
+            if ((int)vr[i] == p->off_E || (int)vr[i] == p->off_U) refresh_energy(*p);
+            if ((int)vr[i] >= p->off_ddq && (int)vr[i] < p->off_ddq + p->n) refresh_accel(*p);
+            v[i] = p->values[vr[i]];
+        }
+    } catch (...) { return fmi2Error; }
     return fmi2OK;
 }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real v[]) {
@@ -211,8 +219,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     p->fresh = p->accel_fresh = false;
     return fmi2OK;
 }
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
-    auto* p = static_cast<Plant*>(c);
+static fmi2Status do_step(Plant* p, fmi2Real t, fmi2Real h) {
     applied(*p, p->tau);
     int m = std::max(1, (int)std::ceil(h / p->v(p->off_hint) - 1e-9));
     double dt = h / m;
@@ -231,11 +238,16 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
     p->fresh = p->energy_fresh = false;
     return fmi2OK;
 }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
+    try { return do_step(static_cast<Plant*>(c), t, h); } catch (...) { return fmi2Error; }  // none crosses FMI
+}
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {
-    auto* st = *s ? static_cast<State*>(*s) : new State();
-    st->d = pack(*static_cast<Plant*>(c));
-    *s = st;
+    try {
+        auto* st = *s ? static_cast<State*>(*s) : new State();
+        *s = st;
+        st->d = pack(*static_cast<Plant*>(c));
+    } catch (...) { return fmi2Error; }  // no exception crosses the FMI boundary
     return fmi2OK;
 }
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
@@ -262,9 +274,15 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component, const fmi2Byte in[], size_t si
     size_t n;
     if (size < sizeof n) return fmi2Error;
     std::memcpy(&n, in, sizeof n);
-    if (size < sizeof n + sizeof(double) * n) return fmi2Error;
-    auto* st = new State();
-    st->d.resize(n);
+    if (!mocosim::holds_doubles(size, sizeof n, n)) return fmi2Error;  // (8 n may wrap around 2^64)
+    State* st = nullptr;
+    try {
+        st = new State();
+        st->d.resize(n);
+    } catch (...) {  // no exception crosses the FMI boundary
+        delete st;
+        return fmi2Error;
+    }
     std::memcpy(st->d.data(), in + sizeof n, sizeof(double) * n);
     *s = st;
     return fmi2OK;

@@ -132,6 +132,12 @@ inline double standard_normal(uint64_t seed, int64_t t_ns, int i) {
 }
 
 // The folder of an FMU's resources from fmi2Instantiate's URI (file:///...) or path
+// Whether `size` bytes hold a header of `header` bytes and then `count` doubles, without overflow
+// (a serialized state may come from a crafted checkpoint: 8 count can wrap around 2^64).
+inline bool holds_doubles(size_t size, size_t header, size_t count) {
+    return size >= header && count <= (size - header) / sizeof(double);
+}
+
 inline std::string resource_dir(const char* res) {
     std::string dir(res);
     return dir.rfind("file://", 0) == 0 ? dir.substr(7) : dir;

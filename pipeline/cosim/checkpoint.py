@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UserError
+from ..errors import RunError, UserError
 from .fmi import get_state, set_state
 
 FORMAT = 1
@@ -67,8 +67,12 @@ def restore(ck: dict, period_ns: int, units, insts, set_bufs, lines) -> None:
     except (KeyError, TypeError, ValueError, binascii.Error):
         raise UserError("the checkpoint's states, inputs or connections do not fit this scenario",
                         key="--resume") from None
-    for inst, state in zip(insts, states):
-        set_state(inst, state)
+    for u, inst, state in zip(units, insts, states):
+        try:
+            set_state(inst, state)
+        except RunError as exc:  # a state the unit refuses (crafted, or of another build of it)
+            raise UserError(f"the checkpoint's state of unit {u.name} is refused by the unit: {exc.message}",
+                            key="--resume") from None
     for buf, values in zip(set_bufs, inputs):
         buf.values[:] = values
     for ln, (queue, cur) in zip(lines, held):
