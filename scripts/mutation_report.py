@@ -116,6 +116,10 @@ EQUIVALENT = [
     (r"^\+\s+active = ~\(\(self\.p\[\"e_int_max\"\]", "active is all True just before: = and &= agree"),
     (r"np\.where\(None, model\.model\.(lower|upper)PositionLimit|\+np\.pi\)|rng\.uniform\(lo, \)\)",
      "another sampling of the workspace for the bound a_j of A_jj: as valid an estimate"),
+    (r"np\.where\(res >= 0, res, 1\.0\)|np\.where\(res > 0, res, 2\.0\)", "the inner where only keeps a zero "
+     "encoder resolution out of the division; the outer where discards those entries"),
+    (r"if not \(sigma >= 0\)\.any\(\)", "with every sigma 0 the noise adds 0 * N(0, 1) = 0 (the stream's normals "
+     "are finite: u1 in (0, 1))"),
     # the Lyapunov declarations
     (r'g\.get\("gravity_at_desired", (None|1|)\)',
      "pd_gravity's gains always hold gravity_at_desired (the law's own parameters, and a log's resolved "

@@ -130,7 +130,7 @@ Vec rnea_cw(Unit& u, const Vec& q, const Vec& v, const Vec& w, const Vec& a) {
 
 // x^T A(q) x with A from the CRBA (upper triangle mirrored)
 double quadratic_A(Unit& u, const Vec& q, const Vec& x) {
-    pinocchio::crba(u.model, *u.data, q);
+    pinocchio::crba(u.model, *u.data, mocosim::CRef(q));
     Eigen::MatrixXd A = u.data->M.selfadjointView<Eigen::Upper>();
     return x.dot(A * x);
 }
@@ -290,8 +290,8 @@ Vec task_error_at(Unit& u, const Vec& X, const Vec& q) {  // [p_d - p, log(R_d R
 }
 
 Eigen::MatrixXd jacobian_at(Unit& u, const Vec& q) {
-    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(6, u.n);
-    pinocchio::computeFrameJacobian(u.model, *u.data, q, u.ee, pinocchio::LOCAL_WORLD_ALIGNED, J);
+    Eigen::Matrix<double, 6, Eigen::Dynamic> J = Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, u.n);  // (the
+    pinocchio::computeFrameJacobian(u.model, *u.data, q, u.ee, pinocchio::LOCAL_WORLD_ALIGNED, J);  // library's type)
     return J;
 }
 
@@ -506,7 +506,7 @@ void law_output(Unit& u) {
         int variant = (int)*u.at("variant");
         Vec qv(q), dqv(dq), ff;
         auto A = [&](const Vec& at) -> Eigen::MatrixXd {
-            pinocchio::crba(u.model, *u.data, at);
+            pinocchio::crba(u.model, *u.data, mocosim::CRef(at));
             return u.data->M.selfadjointView<Eigen::Upper>();
         };
         auto C = [&](const Vec& at, const Vec& v) -> Eigen::MatrixXd {
@@ -530,7 +530,7 @@ void law_output(Unit& u) {
         Vec qg = at_desired ? Vec(qd) : Vec(q);
         const Vec g = pinocchio::computeGeneralizedGravity(u.model, *u.data, qg);
         tau = Kp.cwiseProduct(e) - Kd.cwiseProduct(dq) + g;
-        pinocchio::crba(u.model, *u.data, Vec(q));
+        pinocchio::crba(u.model, *u.data, mocosim::CRef(Vec(q)));
         Eigen::MatrixXd A = u.data->M.selfadjointView<Eigen::Upper>();
         *V = 0.5 * dq.dot(A * dq) + 0.5 * e.dot(Kp.cwiseProduct(e));
         if (at_desired) {  // U* of [14.55]: + U(q) - U(q_d) + e^T Q(q_d)

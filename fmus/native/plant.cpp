@@ -88,7 +88,7 @@ void f(Plant& p, const Eigen::VectorXd& x, const Eigen::VectorXd& tau, Eigen::Ve
             p.t2[i] -= p.Fv[i] * dq + p.Fc[i] * s + p.Foff[i] * std::fabs(s);
         }
     }
-    pinocchio::aba(p.model, *p.data, x.head(n), x.tail(n), p.t2);
+    pinocchio::aba(p.model, *p.data, mocosim::CRef(x.head(n)), mocosim::CRef(x.tail(n)), mocosim::CRef(p.t2));
     out.head(n) = x.tail(n);
     out.tail(n) = p.data->ddq;
 }
@@ -115,10 +115,10 @@ void refresh(Plant& p) {
 void refresh_energy(Plant& p) {
     if (p.energy_fresh) return;
     int n = p.n;
-    pinocchio::crba(p.model, *p.data, p.x.head(n));
+    pinocchio::crba(p.model, *p.data, mocosim::CRef(p.x.head(n)));
     p.data->M.triangularView<Eigen::StrictlyLower>() = p.data->M.transpose().triangularView<Eigen::StrictlyLower>();
     p.values[p.off_E] = 0.5 * p.x.tail(n).dot(p.data->M * p.x.tail(n));
-    p.values[p.off_U] = pinocchio::computePotentialEnergy(p.model, *p.data, p.x.head(n));
+    p.values[p.off_U] = pinocchio::computePotentialEnergy(p.model, *p.data, mocosim::CRef(p.x.head(n)));
     p.energy_fresh = true;
 }
 

@@ -132,6 +132,12 @@ inline double standard_normal(uint64_t seed, int64_t t_ns, int i) {
 }
 
 // The folder of an FMU's resources from fmi2Instantiate's URI (file:///...) or path
+// The argument type of pinocchio's explicit instantiations (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION,
+// libpinocchio_default): an algorithm called with it links to the library's compiled code, one
+// called with an Eigen expression (x.head(n), a VectorXd) is compiled again here, which was most
+// of the build's time.
+using CRef = Eigen::Ref<const Eigen::VectorXd>;
+
 // Whether `size` bytes hold a header of `header` bytes and then `count` doubles, without overflow
 // (a serialized state may come from a crafted checkpoint: 8 count can wrap around 2^64).
 inline bool holds_doubles(size_t size, size_t header, size_t count) {
