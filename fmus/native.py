@@ -7,7 +7,8 @@ cmeel-eigen and the wheel's own), built on demand and cached.
   their Python FMUs (one per element of each declared parameter and port, in the
   declaration's order); `backend: auto` (the default) uses them.
 
-Each shared library is compiled once per source and compiler flags (about 95 s on 2 cores); an FMU is
+Each shared library is compiled once per version of its sources and the compiler flags, its
+translation units side by side (LIBRARIES); an FMU is
 then only a zip of it, a modelDescription.xml and resources: `model.txt`, the robot as the unit
 is or believes it (joint axes and placements, inertias with the payload and the parameter error
 already applied, rotor inertia, friction, gravity), and for blocks `unit.txt`, the Block's name,
@@ -23,6 +24,7 @@ import shutil
 import subprocess
 import sysconfig
 import tempfile
+import threading
 import zipfile
 from pathlib import Path
 
@@ -69,26 +71,32 @@ def _implemented() -> dict[str, tuple[str, ...]]:
 NATIVE_BLOCKS = _implemented()
 
 
-SOURCES = ("plant.cpp", "blocks.cpp")  # the plant; the laws and trajectories
+# each shared library and its translation units, compiled side by side (the largest first): the
+# plant; the laws, trajectories and differentiator (blocks.cpp loads them and holds the FMI functions)
+LIBRARIES = {"plant": ("plant.cpp",), "blocks": ("laws.cpp", "adaptive.cpp", "task.cpp", "blocks.cpp")}
+_JOBS = threading.BoundedSemaphore(os.cpu_count() or 1)  # compilers at once, over every library
 
 
 def build_all(cache_dir: Path) -> list[Path]:
-    """Every native library, compiled side by side (two translation units, two cores)."""
+    """Every native library, their translation units compiled side by side (one per core)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    with ThreadPoolExecutor(len(SOURCES)) as pool:
-        return list(pool.map(lambda src: compile_library(cache_dir, src), SOURCES))
+    with ThreadPoolExecutor(len(LIBRARIES)) as pool:
+        return list(pool.map(lambda name: compile_library(cache_dir, name), ("blocks", "plant")))
 
 
-def compile_library(cache_dir: Path, source: str = "plant.cpp") -> Path:
-    """The shared library of fmus/native/<source>, compiled once per source and flags."""
-    src = HERE / source
+def compile_library(cache_dir: Path, name: str = "plant") -> Path:
+    """The shared library `name` of LIBRARIES, compiled once per version of its sources, the
+    headers and the flags."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    sources = [HERE / s for s in LIBRARIES[name]]
     prefix = _prefix()
     fmpy_dir = importlib.util.find_spec("fmpy").submodule_search_locations[0]
     includes = [prefix / "include", prefix / "include" / "eigen3", Path(fmpy_dir) / "c-code", HERE]
-    code = src.read_bytes() + b"".join(h.read_bytes() for h in sorted(HERE.glob("*.hpp")))
+    code = b"".join(s.read_bytes() for s in sources) + b"".join(h.read_bytes() for h in sorted(HERE.glob("*.hpp")))
     digest = hashlib.sha256(code + " ".join(FLAGS + LINK).encode() + pin.__version__.encode()).hexdigest()[:16]
-    lib = Path(cache_dir) / "native" / f"mocosim_{src.stem}_{digest}.so"
+    lib = Path(cache_dir) / "native" / f"mocosim_{name}_{digest}.so"
     if lib.is_file():
         return lib
     compiler = shutil.which("g++") or shutil.which("c++")
@@ -99,28 +107,38 @@ def compile_library(cache_dir: Path, source: str = "plant.cpp") -> Path:
             raise NativeUnavailable(f"headers missing: {inc} (install cmeel-eigen)")
     lib.parent.mkdir(parents=True, exist_ok=True)
     import fcntl
+    import sys
+    import time
+
+    def run(cmd):
+        with _JOBS:
+            return subprocess.run(cmd, capture_output=True, text=True)
 
     with open(lib.with_suffix(".lock"), "w") as lock:  # parallel workers compile once, not each
         fcntl.flock(lock, fcntl.LOCK_EX)
         if lib.is_file():
             return lib
-        fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)
-        os.close(fd)
-        cmd = [compiler, *FLAGS, *[f"-I{i}" for i in includes], str(src), "-o", tmp, f"-L{prefix / 'lib'}", *LINK]
-        import sys
-        import time
-
-        print(f"building the native library {src.stem} (once per version of the code; a minute or more on "
+        print(f"building the native library {name} (once per version of the code; about a minute on "
               f"2 cores) ...", file=sys.stderr, flush=True)
         start = time.monotonic()
-        run = subprocess.run(cmd, capture_output=True, text=True)
-        print(f"{'built' if run.returncode == 0 else 'failed to build'} {src.stem} in "
-              f"{time.monotonic() - start:.0f} s", file=sys.stderr, flush=True)
-        if run.returncode != 0:
-            os.unlink(tmp)
-            raise NativeUnavailable("compilation failed: " + (run.stderr.strip().splitlines() or ["?"])[-1][:200])
-        readable_as_umask_allows(tmp)
-        os.replace(tmp, lib)
+        with tempfile.TemporaryDirectory(dir=lib.parent) as work:
+            objects = [Path(work) / f"{s.stem}.o" for s in sources]
+            compile_flags = [f for f in FLAGS if f != "-shared"]
+            with ThreadPoolExecutor(len(sources)) as pool:
+                runs = list(pool.map(run, [[compiler, *compile_flags, "-c", *[f"-I{i}" for i in includes], str(s),
+                                            "-o", str(o)] for s, o in zip(sources, objects)]))
+            failed = next((r for r in runs if r.returncode != 0), None)
+            tmp = Path(work) / "lib.so"
+            if failed is None:
+                failed = run([compiler, "-shared", "-fPIC", *map(str, objects), "-o", str(tmp),
+                              f"-L{prefix / 'lib'}", *LINK])
+                failed = failed if failed.returncode != 0 else None
+            print(f"{'built' if failed is None else 'failed to build'} {name} in {time.monotonic() - start:.0f} s",
+                  file=sys.stderr, flush=True)
+            if failed is not None:
+                raise NativeUnavailable("compilation failed: " + (failed.stderr.strip().splitlines() or ["?"])[-1][:200])
+            readable_as_umask_allows(str(tmp))
+            os.replace(tmp, lib)
     return lib
 
 
@@ -267,7 +285,7 @@ def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
     if not has_native(cls):
         raise NativeUnavailable(f"{cls.kind} {cls.name!r} has no native implementation "
                                 f"(native: {', '.join(NATIVE_BLOCKS.get(cls.kind, ()))})")
-    lib = compile_library(cache_dir, "blocks.cpp")
+    lib = compile_library(cache_dir, "blocks")
     base = RobotModel(spec)
     n = base.n
     variables, layout = _block_variables(cls, n)

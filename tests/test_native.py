@@ -221,12 +221,12 @@ def test_a_native_build_says_what_it_builds_and_how_long_it_took(tmp_path, capsy
         return types.SimpleNamespace(returncode=0, stderr="")
 
     monkeypatch.setattr(subprocess, "run", fake_compiler)
-    lib = native.compile_library(tmp_path, "plant.cpp")
+    lib = native.compile_library(tmp_path, "plant")
     assert lib.is_file() and lib.parent == tmp_path / "native"
     err = capsys.readouterr().err.splitlines()
     assert err[0].startswith("building the native library plant (once per version of the code")
     assert len(err) == 2 and err[1].startswith("built plant in ") and err[1].endswith(" s")
-    native.compile_library(tmp_path, "plant.cpp")  # cached: silent
+    native.compile_library(tmp_path, "plant")  # cached: silent
     assert capsys.readouterr().err == ""
     from click.testing import CliRunner
 

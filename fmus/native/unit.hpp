@@ -1,0 +1,92 @@
+// The native laws, trajectories and differentiator (libmocosim_blocks): the unit every one of
+// them is, and what each source file defines for the others. blocks.cpp: loading and the FMI
+// functions; laws.cpp: the joint-space laws; adaptive.cpp: the adaptive laws; task.cpp: task
+// space, the trajectories and the differentiator. Separate translation units so that the build
+// compiles them side by side.
+#pragma once
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/energy.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/spatial.hpp>
+#include <pinocchio/algorithm/regressor.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "robot.hpp"
+
+
+namespace mocosim::native {
+
+using Vec = Eigen::VectorXd;
+using Map = Eigen::Map<Eigen::VectorXd>;
+
+enum Kind { CT, CT_POSITION, CT_PREDICTIVE, PD_GRAVITY, PID, PADEN_PANJA, PADEN_PANJA_FILTERED, SLOTINE_LI, WEN,
+            ADAPTIVE_SL, ADAPTIVE_SL_KP, ADAPTIVE_DC, ADAPTIVE_CT, TASK_CT, TASK_PID, CONSTANT, QUINTIC, SINES, TASK_QUINTIC, DIFFERENTIATOR };
+inline bool is_law(Kind k) { return k < CONSTANT; }
+inline bool is_trajectory(Kind k) { return k >= CONSTANT && k < DIFFERENTIATOR; }
+inline bool is_adaptive(Kind k) { return k == ADAPTIVE_SL || k == ADAPTIVE_SL_KP || k == ADAPTIVE_DC || k == ADAPTIVE_CT; }
+
+struct Unit {
+    Kind kind;
+    int n = 0;
+    std::vector<double> v;                       // every variable, by value reference
+    std::map<std::string, std::pair<int, int>> layout;
+    bool has_model = false;
+    pinocchio::Model model;
+    pinocchio::Data* data = nullptr;
+    Vec Fv, Fc, Foff;
+    Vec x;                                       // state (the integral of e; chi_hat for the adaptive laws)
+    double t = 0.0;
+    bool fresh = false;
+    Vec w, tau;                                  // work vectors
+    Vec a;                                       // the inertia bound a_j (unit.txt `bound`; NaN without)
+    int first_output = 0;                        // value references >= this cannot be set
+
+    double* at(const char* name) { return &v[layout.at(name).first]; }
+    Map vec(const char* name) { return Map(at(name), n); }
+    Map full(const char* name) { auto& l = layout.at(name); return Map(&v[l.first], l.second); }  // any size
+    pinocchio::FrameIndex ee = 0;
+    Vec X0;                                      // task_quintic: the tool's pose at q_start
+    Vec chi_b;                                   // adaptive laws: the belief's chi (from the model, at load)
+    std::vector<bool> mask;                      // adaptive laws: the adapted entries (`adapt`, fixed at init)
+    bool initialised = false;                    // past fmi2ExitInitializationMode
+};
+
+struct Gains { Vec Kp, Kd, Ki; };
+struct Task { Eigen::MatrixXd J; Vec e_x, de_x; };
+struct Quintic { Vec X, dX, ddX, q, dq, ddq; };
+
+// laws.cpp
+void add_friction(const Unit& u, const Vec& dq, Vec& tau);
+Vec rnea_cw(Unit& u, const Vec& q, const Vec& v, const Vec& w, const Vec& a);
+double quadratic_A(Unit& u, const Vec& q, const Vec& x);
+void bandwidth_gains(const Map& omega, const Map& xi, Vec& Kp, Vec& Kd);
+Gains gains(Unit& u);
+void law_output(Unit& u);
+// adaptive.cpp
+Vec belief_chi(const Unit& u);
+const std::vector<bool>& mask_of(Unit& u);
+void adaptive_output(Unit& u, const Map& e);
+void adaptive_initial_state(Unit& u);
+void adaptive_step(Unit& u, double h);
+void craig_output(Unit& u, const Map& e, const Map& de);
+void craig_step(Unit& u, double h);
+// task.cpp
+Vec pose_vector(Unit& u, const Vec& q);
+Task task_terms(Unit& u, const Vec& q, const Vec& dq);
+Quintic task_quintic(Unit& u, double t);
+void task_output(Unit& u);
+void trajectory_output(Unit& u);
+Vec differentiator_estimate(Unit& u);
+
+}  // namespace mocosim::native
