@@ -113,6 +113,9 @@ class Block:
     # output name -> input names it depends on at the same instant; None: all outputs on all inputs
     feedthrough: ClassVar[dict[str, tuple[str, ...]] | None] = None
     needs_model: ClassVar[bool] = True
+    # `omega` tunes the gains by [14.10] from the inertia bound a_j of the model (pid.inertia_bound),
+    # which a native twin is handed in its unit.txt; other laws' omega is a bandwidth
+    tunes_from_inertia_bound: ClassVar[bool] = False
 
     def __init__(self, model, p: dict[str, np.ndarray], n: int | None = None):
         self.model = model

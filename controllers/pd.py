@@ -15,6 +15,8 @@ class PDGravity(Law):
     (for a constant q_d, no friction, exact gravity).
     """
 
+    tunes_from_inertia_bound = True
+
     name = "pd_gravity"
     title = "PD + gravity compensation"
     equations = "[14.12] [14.54] [14.56]"

@@ -35,6 +35,8 @@ class JointPID(Law):
     oscillate), and while the torque saturates in the direction of the error (anti-windup).
     """
 
+    tunes_from_inertia_bound = True
+
     name = "pid"
     title = "Joint PID (triple-pole tuning, anti-windup)"
     equations = "[14.5] [14.10]"

@@ -12,7 +12,7 @@ translation units side by side (LIBRARIES); an FMU is
 then only a zip of it, a modelDescription.xml and resources: `model.txt`, the robot as the unit
 is or believes it (joint axes and placements, inertias with the payload and the parameter error
 already applied, rotor inertia, friction, gravity), and for blocks `unit.txt`, the Block's name,
-its variables' value references and, for a law with an `omega` tuning, the inertia bound a_j of its
+its variables' value references and, for a law tuned by [14.10] (pd_gravity, pid), the inertia bound a_j of its
 belief (the tunings of [14.10] need it; it is computed here, as the Python law computes it).
 """
 from __future__ import annotations
@@ -291,7 +291,7 @@ def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
     variables, layout = _block_variables(cls, n)
     belief = perturbed_model(base, p) if cls.kind == "law" or cls.needs_model else None  # a law's, the IK's
     bound = None
-    if belief is not None and any(prm.name == "omega" for prm in cls.params):  # the tunings of [14.10]
+    if belief is not None and cls.tunes_from_inertia_bound:  # the tunings of [14.10] (pd_gravity, pid)
         from mocosim.controllers.pid import inertia_bound
 
         bound = inertia_bound(belief)

@@ -290,3 +290,31 @@ def test_a_native_fmu_carries_the_libraries_it_needs(native_ok, cache, tmp_path)
             "print(len(r))" % str(copy))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert out.returncode == 0 and out.stdout.strip() == "11", out.stderr[-2000:]
+
+
+def test_only_the_laws_tuned_by_the_inertia_bound_are_handed_it(native_ok, cache):
+    """pd_gravity and pid tune Kp, Kd (, Ki) from omega by [14.10] with a_j = max A_jj: their unit.txt
+    carries a_j, equal to pid.inertia_bound of the law's model; computed torque's omega is a
+    bandwidth and no bound is computed for it."""
+    import zipfile
+
+    from mocosim.controllers.model import RobotModel
+    from mocosim.controllers.pid import inertia_bound
+    from mocosim.controllers.registry import LAWS
+    from mocosim.controllers.robots import robot_spec
+    from mocosim.fmus.native import NATIVE_BLOCKS, build_native_block_fmu
+
+    spec = robot_spec("planar2")
+    tuned = {name for name, cls in LAWS.items() if cls.tunes_from_inertia_bound}
+    assert tuned == {"pd_gravity", "pid"}
+    for name in NATIVE_BLOCKS["law"]:
+        cls = LAWS[name]
+        fmu = build_native_block_fmu(cls, spec, cls.resolve_params(2), cache)
+        with zipfile.ZipFile(fmu) as z:
+            lines = z.read("resources/unit.txt").decode().splitlines()
+        bound = [ln for ln in lines if ln.startswith("bound ")]
+        if name in tuned:
+            a = [float(x) for x in bound[0].split()[1:]]
+            np.testing.assert_array_equal(a, inertia_bound(RobotModel(spec)))
+        else:
+            assert bound == [], name
