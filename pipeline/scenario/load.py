@@ -126,7 +126,7 @@ def load_document(path: str | Path, overrides: list[str] | dict | None = None) -
         except UserError as exc:  # the override's mistake, not the file's
             if from_cli:
                 raise UserError(exc.detail, key=f"--set {str(exc.key)[:200]}") from None
-            raise UserError(exc.detail, file=str(path), key=exc.key) from None
+            raise exc.in_file(str(path)) from None
     return doc
 
 
