@@ -11,6 +11,8 @@ run compare like with like on a shared machine):
   python_unrecorded      the same without the recorder
   in_process             the bare in-process loop of the same maths (pipeline/reference_loop.py,
                          pinocchio from Python), the reference loop's plant step
+  bare_cpp               the same maths in one C++ loop, no FMI and no Python (benchmarks/bare_loop.cpp,
+                         the reference loop's plant step): the physical limit; it times its own loop
   drake                  Drake's InverseDynamicsController, ZOH at 1 kHz, discrete plant at 1 ms
                          (benchmarks/drake_loop.py), when pydrake is installed
 
@@ -87,6 +89,21 @@ def main(argv=None):
         for k in ("reference_recorded", "reference_unrecorded", "native_recorded"):
             loops.pop(k)
     import importlib.util
+    import shutil as _shutil
+    import sys as _sys
+
+    bare_q = None
+    if has_native and _shutil.which("g++"):  # the bare C++ loop: us/step measured by itself
+        _sys.path.insert(0, str(ROOT / "benchmarks"))
+        import bare_loop
+
+        bare_loop.binary()  # compiled before timing
+
+        def bare():
+            nonlocal bare_q
+            us, bare_q = bare_loop.run(ref, duration)
+            return 1e6 / us
+        loops["bare_cpp"] = bare
 
     if importlib.util.find_spec("pydrake") is not None:  # the Drake loop, when drake is installed
         import logging
@@ -102,8 +119,8 @@ def main(argv=None):
                                                    float(ref.resolved["controller"]["omega"][0]))
 
     def timed(name, fn):
-        if name == "drake":
-            return fn()  # it times its own simulation (the diagram is built outside)
+        if name in ("drake", "bare_cpp"):
+            return fn()  # each times its own simulation (the diagram, the process, are set up outside)
         t = time.perf_counter()
         fn()
         return steps / (time.perf_counter() - t)
@@ -126,6 +143,8 @@ def main(argv=None):
     ratio("recording overhead (python)", "python_unrecorded", "python_recorded", True)
     ratio("reference_unrecorded / in_process", "reference_unrecorded", "in_process")
     ratio("reference_recorded / python_recorded", "reference_recorded", "python_recorded")  # native vs Python units
+    ratio("FMU loop per-step cost / bare C++ loop (reference_recorded)", "bare_cpp", "reference_recorded")
+    ratio("FMU loop per-step cost / bare C++ loop (reference_unrecorded)", "bare_cpp", "reference_unrecorded")
 
     extra = {}
     main_log = tmp / ("reference.mcap" if has_native else "python.mcap")
@@ -133,6 +152,8 @@ def main(argv=None):
         q1 = read_log(tmp / "reference.mcap").signal("/joint_states").fields["position"]
         q4 = read_log(tmp / "native.mcap").signal("/joint_states").fields["position"]
         extra["max |q(1 RK4 step/ms) - q(4 substeps/ms)| [rad]"] = float(f"{abs(q1 - q4).max():.3g}")
+        if bare_q is not None:  # the bare loop is the same maths: q(T) to round-off
+            extra["|q_bare(T) - q_fmu(T)| [rad]"] = float(f"{abs(bare_q - q1[-1]).max():.3g}")
     t = time.perf_counter()
     validate_log(main_log)
     extra["validate_s"] = round(time.perf_counter() - t, 3)
