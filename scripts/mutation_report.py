@@ -129,8 +129,11 @@ EQUIVALENT = [
      "output (the validator drops a declaration without V_dot)"),
     # the validator
     (r"for i in range\(7\)\]$", "the table computes a seventh width it never uses (the detail column is not padded)"),
-    (r"Kp\[:4\], Kd\[:3\]|Kp\[:3\], Kd\[:4\]", "error_dynamics reads one gain per column of e (three, the "
-     "position): a fourth is never read"),
+    (r'unit_topic\("controller", "w"\)\) if \(self\.law\.startswith\("computed_torque"\)\) or True',
+     "only the joint computed-torque laws declare the output w (computed_torque.py): for any other law the "
+     "field is None and the commanded torque is taken either way"),
+    (r"^\+\s+k = None$", "the trajectory's topics hold one sample per instant, as /joint_states does: [:None] is "
+     "[:len(t)]"),
     (r"declared = \{p\.name for p in LAWS\[law\]\.params\} if \(law in LAWS\) or True", "RunData refuses a log "
      "whose law is not one of LAWS before any condition is looked at"),
     (r'positive = \{"Kp", "Kd", "Lambda", "omega", "xi", "gamma"\} \| declared', "a gain is looked at only when the "

@@ -261,3 +261,15 @@ def test_craigs_inverse_bound_breaks_at_the_first_singular_estimate(logs, rows, 
     assert c.holds is (first is None)
     assert c.t_broken == (None if first is None else rd.t[first])
     assert c.value == f"smallest eigenvalue of A_hat along the run {lam.min():.3g} (largest {lam.max():.3g})"
+
+
+def test_wens_damping_condition_fails_at_a_zero_eigenvalue(logs):
+    """[14.71] needs Kd + sym C(q, q_d') positive definite: at rest on the reference (q_d' = 0, so
+    C = 0) a zero damping leaves the eigenvalue 0 exactly, which does not meet it."""
+    rd = V.RunData(V.read_log(logs["lyapunov_wen"]))
+    rd.dq_d = np.zeros_like(rd.dq_d)
+    rd.gains = {**rd.gains, "variant": np.array(71), "Kd": np.zeros(rd.q.shape[1])}
+    c = V.wen_damping_condition(rd)
+    assert not c.holds and c.t_broken == rd.t[0] and c.value == "its smallest eigenvalue 0 N m s/rad"
+    rd.gains = {**rd.gains, "Kd": np.full(rd.q.shape[1], 1e-9)}
+    assert V.wen_damping_condition(rd).holds

@@ -338,7 +338,7 @@ def test_claims_reference_matches_the_code_and_defaults_are_the_chapters_claims(
     assert Path("docs/claims.md").read_text() == reference(), "regenerate: python -m mocosim.pipeline.validation.claims > docs/claims.md"
     for name, cls in LAWS.items():
         # a law's default checks: exactly its chapter claims, plus the model's condition `bounded`
-        assert set(cls.claims) - {"bounded"} == set(CHAPTER[name]), name
+        assert set(cls.claims) - {"bounded"} == set(CHAPTER[name]) and "bounded" in cls.claims, name
         for check in cls.claims:
             assert provenance(name, check).startswith(("chapter", "condition")), (name, check)
     assert provenance("pid", "converges") == "project expectation"

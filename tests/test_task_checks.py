@@ -96,3 +96,45 @@ def test_the_task_checks_need_the_trajectory_they_judge(offset_run):
     rd3 = V.RunData(V.read_log(log))
     rd3.log.signals.pop("/trajectory/X_d")
     assert rd3.task_error() is None
+
+
+def test_the_task_error_dynamics_names_its_axes_and_its_equation(offset_run, monkeypatch):
+    """The position part is judged per axis x, y, z with the gains of those three axes, and the
+    report names [14.36]: what the check hands C.error_dynamics, seen by a wrapper."""
+    rd, _ = offset_run
+    seen = {}
+    real = V.C.error_dynamics
+
+    def spy(t, e, de, Kp, Kd, tol, **kw):
+        seen.update(Kp=np.array(Kp), Kd=np.array(Kd), e=e, **kw)
+        return real(t, e, de, Kp, Kd, tol, **kw)
+    monkeypatch.setattr(V.C, "error_dynamics", spy)
+    res = V._task_error_dynamics({}, rd, "x")
+    Kp, Kd = rd.task_gains()
+    assert seen["names"] == ["x", "y", "z"] and seen["eq"] == "[14.36] (position)"
+    np.testing.assert_array_equal(seen["Kp"], Kp[:3])
+    np.testing.assert_array_equal(seen["Kd"], Kd[:3])
+    assert seen["e"].shape == (len(rd.t), 3) and res.unit == "m"
+
+
+def test_the_task_hold_floor_takes_each_axis_with_its_own_gains(offset_run):
+    """safety max_j(dw_j L1_j) + 1e-6, per axis: dw_j the largest change over a period of axis j's
+    w along its ideal solution, L1_j that of 1/(s^2 + Kd_j s + Kp_j) (gains differing per axis
+    here, so that the largest dw and the largest L1 are on different axes); one sample: 1e-6."""
+    rd, _ = offset_run
+    e, de, _, _, _ = _by_hand(rd)
+    ddX = rd.field("/trajectory/ddX_d")[:, :3]
+    Kp, Kd = np.array([400.0, 25.0, 100.0]), np.array([40.0, 10.0, 20.0])
+    t = rd.t[:len(ddX)]
+    floor = rd.task_zoh_floor(e[0], de[0], ddX, Kp, Kd, safety=3.0)
+    terms = []
+    for j in range(3):
+        ref, dref = V.C.error_dynamics_solution(t, e[0, j:j + 1], de[0, j:j + 1], Kp[j:j + 1], Kd[j:j + 1],
+                                                derivative=True)
+        w = ddX[:, j] + Kd[j] * dref[:, 0] + Kp[j] * ref[:, 0]
+        terms.append(np.abs(np.diff(w)).max() * V.C.impulse_l1(Kp[j], Kd[j]))
+    assert floor == pytest.approx(3.0 * max(terms) + 1e-6, rel=1e-12)
+    dws = [terms[j] / V.C.impulse_l1(Kp[j], Kd[j]) for j in range(3)]
+    l1s = [V.C.impulse_l1(Kp[j], Kd[j]) for j in range(3)]
+    assert int(np.argmax(dws)) != int(np.argmax(l1s))  # the per-axis pairing matters here
+    assert rd.task_zoh_floor(e[0], de[0], ddX[:1], Kp, Kd) == 1e-6

@@ -317,8 +317,13 @@ def test_a_crafted_logs_settings_and_law_are_refused_naming_the_file_and_the_key
     def with_checks(checks, name):
         return rewrite_log(log, where / name, attachments={LC.SCENARIO: yaml.safe_dump({**doc, "checks": checks}).encode()})
 
-    names = {r.check for r in validate_log(with_checks({"converges": False, "no_overshoot": True}, "a.mcap")).results}
-    assert "converges" not in names and "no_overshoot" in names and "bounded" in names
+    rep = validate_log(with_checks({"converges": False, "no_overshoot": True, "null_space_motion": False,
+                                    "exponential_rate": None, "error_dynamics": {"tol": 1e-12}}, "a.mcap"))
+    names = [r.check for r in rep.results]  # the law's claims in their order, then what the scenario adds
+    assert names == ["error_dynamics", "bounded", "no_overshoot"] and rep.error == ""
+    by = {r.check: r for r in rep.results}
+    assert not by["no_overshoot"].detail.startswith("ERROR") and by["bounded"].passed is True
+    assert by["error_dynamics"].passed is False  # the mapping's tolerance replaced the a priori one
     for checks, key, detail in [
         ({"bounded": 5}, "checks.bounded", "expected true, false or a mapping of the check's settings"),
         ({"converges": {"eps": "big"}}, "checks.converges.eps", "expected a number, got 'big'"),

@@ -178,10 +178,19 @@ def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law, mo
     rd = _rd(tmp_path, cache, law, q0=[0.33, 0.47], dq0=[0.4, -0.3],  # off the reference: V(0), beta > 0
              **({"model": {"param_error": -0.2}} if law.startswith("adaptive") else {}))
     res = V._block_passivity({}, rd, rd.lyapunov(), "<p>")
-    assert {"paden_panja": "block B2 of [14.58]", "paden_panja_filtered": "[14.64] for [14.68], block B2",
-            "passivity_reference_velocity": "the e_r analogue of [14.64] for [14.70]",
-            "adaptive_slotine_li": "[14.102], block B3", "adaptive_slotine_li_kp": "[14.102], block B3"}[law] in res.detail
-    assert V._block_passivity({}, rd, None, "<p>").passed is None  # no Lyapunov function: not judged
+    label = {"paden_panja": "[14.64], block B2 of [14.58]", "paden_panja_filtered": "[14.64] for [14.68], block B2",
+             "passivity_reference_velocity": "the e_r analogue of [14.64] for [14.70]",
+             "adaptive_slotine_li": "[14.102], block B3", "adaptive_slotine_li_kp": "[14.102], block B3"}[law]
+    assert res.detail.split(": ")[:2] == ["holds" if res.passed else "FAIL", label], res.detail
+    if law.startswith("adaptive"):  # B3's output and V(0) need the estimates
+        rd2 = V.RunData(V.read_log(rd.log.path))  # its own copy of the log's signals
+        rd2.log.signals.pop("/controller/chi_hat")
+        assert rd2.lyapunov() is None
+        no = V._block_passivity({}, rd2, rd2.lyapunov(), "<p>")
+        assert (no.check, no.passed, no.detail) == ("passivity", None, "not judged: the law's Lyapunov function, "
+                                                    "whose V(0) sets the tolerance, cannot be computed from this log")
+    none = V._block_passivity({}, rd, None, "<p>")  # no Lyapunov function: not judged, and why
+    assert none.passed is None and none.detail.startswith("not judged: the law's Lyapunov function")
     loose = V._block_passivity({"tol": 1e6}, rd, rd.lyapunov(), "<p>")  # the scenario's tol replaces the budget
     assert loose.margin == pytest.approx(res.values["min_integral"] + res.values["beta"] + 1e6, rel=1e-12)
     with pytest.raises(V.UserError) as err:
@@ -235,7 +244,3 @@ def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law, mo
     with pytest.raises(V.UserError) as err:  # its settings are the check's, named so
         V._block_passivity({"budget": "x"}, rd, rd.lyapunov(), "<p>")
     assert (err.value.file, err.value.key) == ("<p>", "checks.passivity.budget")
-    if law.startswith("adaptive"):  # B3 needs the estimates the log holds
-        lyap = rd.lyapunov()
-        rd.log.signals.pop("/controller/chi_hat")
-        assert V._block_passivity({}, rd, lyap, "<p>").passed is None

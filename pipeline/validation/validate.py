@@ -348,10 +348,9 @@ _EULER_ALLOWANCE = {"adaptive_slotine_li": RunData.slotine_li_allowance,
 
 
 def _settings(log: RunLog, law: str) -> dict[str, dict]:
-    """The law's default checks, then the scenario's `checks:` (false removes, a dict tunes)."""
-    cls = LAWS.get(law)
-    chosen = {name: {} for name in (cls.claims if cls else ())}
-    chosen.setdefault("bounded", {})
+    """The law's default checks (`law`: one of LAWS, as RunData checked; every law claims
+    `bounded`), then the scenario's `checks:` (false removes, a dict tunes)."""
+    chosen = {name: {} for name in LAWS[law].claims}
     for name, value in (log.scenario.get("checks") or {}).items():
         known_check(name, str(log.path))
         if value is False or value is None:
@@ -578,8 +577,11 @@ def _block_passivity(opts, rd: RunData, lyap, file):
     g, m, law = rd.gains, rd.plant, rd.law
     passive = ("paden_panja", "paden_panja_filtered", "passivity_reference_velocity", "adaptive_slotine_li",
                "adaptive_slotine_li_kp")
-    if not rd.joint_ref or lyap is None or law not in passive:
+    if not rd.joint_ref or law not in passive:
         return C.skipped("passivity", f"no block passivity statement for law {law!r}")
+    if lyap is None:  # (the adaptive laws' needs the logged estimates, /controller/chi_hat)
+        return C.skipped("passivity", "not judged: the law's Lyapunov function, whose V(0) sets the tolerance, "
+                                      "cannot be computed from this log")
     e, de = rd.e, rd.de
     A0 = m.A(rd.q[0])
     V = lyap[0]
@@ -596,15 +598,13 @@ def _block_passivity(opts, rd: RunData, lyap, file):
     if law == "passivity_reference_velocity":
         tau = g["Kp"] * e + g["Kd"] * e_r
         return C.passivity(rd.t, -e_r, tau, 0.5 * e_r[0] @ A0 @ e_r[0], tol, "the e_r analogue of [14.64] for [14.70]")
-    chi_hat = rd.field(unit_topic("controller", "chi_hat"))
-    if law in ("adaptive_slotine_li", "adaptive_slotine_li_kp") and chi_hat is not None:
-        tilde, F, mask = rd.parameter_error()
-        tilde = tilde * mask
-        L = g["Lambda"]
-        out = np.array([m.regressor_sl(a, b, b + er, acc) @ x for a, b, er, acc, x in
-                        zip(rd.q, rd.dq, e_r, rd.ddq_d + L * de, tilde)])
-        return C.passivity(rd.t, -e_r, out, 0.5 * tilde[0] @ (F * tilde[0]), tol, "[14.102], block B3")
-    return C.skipped("passivity", f"no block passivity statement for law {law!r}")
+    # adaptive_slotine_li(_kp): block B3 holds chi~ (a Lyapunov function means the log has chi_hat)
+    tilde, F, mask = rd.parameter_error()
+    tilde = tilde * mask
+    L = g["Lambda"]
+    out = np.array([m.regressor_sl(a, b, b + er, acc) @ x for a, b, er, acc, x in
+                    zip(rd.q, rd.dq, e_r, rd.ddq_d + L * de, tilde)])
+    return C.passivity(rd.t, -e_r, out, 0.5 * tilde[0] @ (F * tilde[0]), tol, "[14.102], block B3")
 
 
 TASK_AXES = ["x", "y", "z", "theta_x", "theta_y", "theta_z"]  # the task error [p_d - p, theta u]
