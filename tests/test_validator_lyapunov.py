@@ -8,7 +8,7 @@ import pytest
 
 from mocosim.controllers.model import RobotModel
 from mocosim.controllers.robots import robot_spec
-from corpus import LAW_CASES, LAW_OF, scenario_doc
+from corpus import LAW_OF, scenario_doc
 from mocosim.pipeline.validation import validate as V
 from mocosim.pipeline.run import run_scenario
 from mocosim.pipeline.scenario.expand import Scenario
