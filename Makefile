@@ -34,6 +34,7 @@ docs: $(STAMP)
 
 ## bench: the closed-loop benchmark (the reference FMU loop vs Drake and the bare loop); then benchmarks/update_readme.py
 bench: $(STAMP)
+	$(BIN)/python -m pip install --quiet "drake>=1.30"  # the [bench] extra of pyproject.toml
 	$(BIN)/python benchmarks/closed_loop.py
 
 ## mutate: mutation testing of the core, area by area (not part of CI's time); report in docs/mutation.md
