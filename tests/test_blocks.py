@@ -145,3 +145,63 @@ def test_plant_acceleration_is_the_forward_dynamics_under_the_applied_torque():
         expect = np.linalg.solve(A, np.clip(tau, -5, 5) - nle - fr)
         assert np.allclose(y["ddq"], expect, rtol=1e-10, atol=1e-10)
     assert RigidPlant.depends("ddq") == ("tau", "u")
+
+
+@pytest.mark.parametrize("only", ["Fv", "Fc", "Foff"])
+def test_each_friction_term_alone_acts_on_the_plant(only):
+    """A robot with one friction term alone (the others zero) still has friction: ddq = A^-1 (tau -
+    C dq - Q - that term), written out here with pinocchio's crba and nonLinearEffects."""
+    import pinocchio as pin
+
+    spec = dict(robot_spec("puma560"))
+    for k in ("Fv", "Fc", "Foff"):
+        if k != only:
+            spec[k] = [0.0] * 6
+    p = RigidPlant.create(spec, {"q0": spec["q_home"], "dq0": [0.3, -0.2, 0.1, 0.5, -0.4, 0.2]})
+    x = p.initial_state()
+    q, dq = x[:6], x[6:]
+    m = p.model
+    A = pin.crba(m.model, m.data, q)
+    A = np.triu(A) + np.triu(A, 1).T
+    s = np.tanh(dq / 1e-3)
+    fr = {"Fv": m.Fv * dq, "Fc": m.Fc * s, "Foff": m.Foff * np.abs(s)}[only]
+    assert np.abs(fr).max() > 0.1
+    tau = np.array([3.0, -9.0, 2.0, 0.5, 7.0, -1.0])
+    y = p.output(0.0, {"tau": tau, "u": np.zeros(6)}, x)
+    expect = np.linalg.solve(A, tau - pin.nonLinearEffects(m.model, m.data, q, dq) - fr)
+    assert np.allclose(y["ddq"], expect, rtol=1e-10, atol=1e-10)
+
+
+@pytest.mark.parametrize("resolution, sigma", [(1e-3, 0.0), (0.5, 0.0), (0.0, 0.01), (0.0, 0.0)])
+def test_the_plants_sensors_quantise_and_add_noise(resolution, sigma):
+    """q_m = round(q / r) r per joint (r > 0, also below one radian), dq_m = dq + sigma N(0, 1) of
+    the counter-based stream at t; with neither, q_m = q and dq_m = dq exactly."""
+    from mocosim.controllers.sensing import standard_normals
+
+    spec = robot_spec("planar2")
+    q0 = [0.1234567, -0.7654321]
+    p = RigidPlant.create(spec, {"q0": q0, "dq0": [0.3, -0.2], "encoder_resolution": resolution,
+                                 "velocity_noise": sigma, "noise_seed": 7})
+    x = p.initial_state()
+    y = p.output(0.25, {"tau": np.zeros(2), "u": np.zeros(2)}, x)
+    q_m = np.round(np.array(q0) / resolution) * resolution if resolution else np.array(q0)
+    np.testing.assert_array_equal(y["q_m"], q_m)
+    if resolution:
+        assert np.abs(y["q_m"] - y["q"]).max() > 0  # a step of the encoder shows
+    np.testing.assert_array_equal(y["dq_m"], np.array([0.3, -0.2]) + sigma * standard_normals(7, 250_000_000, 2))
+
+
+def test_wens_law_refuses_a_variant_it_does_not_have():
+    """The declaration's choices refuse it when parameters are resolved; a caller that sets it past
+    them (an FMI caller's fmi2SetInteger) gets the law's own refusal, naming the value."""
+    from mocosim.controllers.lyapunov import WenLyapunov
+
+    spec = robot_spec("planar2")
+    with pytest.raises(ValueError):
+        WenLyapunov.resolve_params(2, {"variant": 74})
+    law = WenLyapunov.create(spec, {})
+    law.p = {**law.p, "variant": np.array(74)}
+    u = {k: np.zeros(2) for k in ("q", "dq", "q_d", "dq_d", "ddq_d")}
+    with pytest.raises(ValueError) as err:
+        law.output(0.0, u, law.initial_state())
+    assert str(err.value) == "variant must be 71, 72 or 73, got 74"
