@@ -338,25 +338,33 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
     sys.exit(1 if bad or len(summaries) < len(jobs) or not all(ok for _, ok, _ in claims) else 0)
 
 
-@main.command(short_help="Export a scenario's system as SSP or OSP.")
+@main.command(short_help="Export a scenario's system as SSP or OSP, or one unit as an FMU.")
 @click.argument("scenario", type=click.Path(dir_okay=False))
-@click.option("--format", "fmt", type=click.Choice(["ssp", "osp"]), required=True,
-              help="ssp: an SSP 1.0 package; osp: an OpenSimulationPlatform configuration (libcosim).")
+@click.option("--format", "fmt", type=click.Choice(["ssp", "osp", "fmu"]), required=True,
+              help="ssp: an SSP 1.0 package; osp: an OpenSimulationPlatform configuration (libcosim); fmu: the "
+                   "unit --unit as a standalone FMU, the scenario's values as its start values.")
+@click.option("--unit", "unit", default=None, help="With --format fmu: the unit to export (plant, controller, ...).")
 @click.option("-o", "--out", "out_dir", required=True, callback=_out_dir,
               help="Directory for the package or the config and FMUs.")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario key.")
 @click.option("--allow-python-fmus", "allow_python", is_flag=True,
               help="Export Python (pythonfmu) FMUs too: the receiving tool then needs Python with numpy, pin and mocosim.")
-def export(scenario, fmt, out_dir, overrides, allow_python):
-    """Write SCENARIO's system (FMUs, parameters, connections, step) as SSP or an OSP config."""
-    from .export import export_osp, export_ssp
+def export(scenario, fmt, out_dir, overrides, allow_python, unit):
+    """Write SCENARIO's system (FMUs, parameters, connections, step) as SSP or an OSP config, or
+    one of its units as an FMU for other tools."""
+    from .export import export_fmu, export_osp, export_ssp
     from .scenario.expand import Scenario
     from .cosim.system import default_cache_dir
 
+    if (fmt == "fmu") != (unit is not None):
+        raise UserError("--unit names the unit to export with --format fmu (and only then)", key="--unit")
     sc = Scenario.load(scenario, list(overrides))
     system = sc.to_system(default_cache_dir())
-    path = (export_osp(system, Path(out_dir), allow_python) if fmt == "osp"
-            else export_ssp(system, Path(out_dir), sc.name, allow_python))
+    if fmt == "fmu":
+        path = export_fmu(system, unit, Path(out_dir), allow_python)
+    else:
+        path = (export_osp(system, Path(out_dir), allow_python) if fmt == "osp"
+                else export_ssp(system, Path(out_dir), sc.name, allow_python))
     click.echo(str(path))
 
 

@@ -11,6 +11,7 @@ masters couple with fixed-step Jacobi, which `coupling: jacobi` reproduces in ou
 """
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import zipfile
 from pathlib import Path
@@ -157,4 +158,61 @@ def export_ssp(system: System, out_dir: Path, name: str = "system", allow_python
         z.writestr("SystemStructure.ssd", "\n".join(x) + "\n")
         for u in system.units:
             z.write(u.fmu, f"resources/{u.name}.fmu")
+    return path
+
+
+def export_fmu(system: System, unit: str, out_dir: Path, allow_python: bool = False) -> Path:
+    """One unit of the system as a standalone FMU, out_dir/<unit>.fmu: the unit's FMU with the
+    scenario's values for it written as the start values of its modelDescription, so that any
+    tool that instantiates it runs the unit as the scenario configured it (a native unit needs
+    nothing beyond the system's C and C++ runtime: docs/interop.md)."""
+    import re
+    from xml.etree import ElementTree as ET
+
+    from .errors import did_you_mean
+
+    names = [u.name for u in system.units]
+    if unit not in names:
+        raise UserError(f"no unit {unit!r} in this system{did_you_mean(unit, names)} (units: {', '.join(names)})",
+                        key="--unit")
+    u = system.units[names.index(unit)]
+    check_portable(dataclasses.replace(system, units=(u,), connections=()), allow_python)
+    desc = read_description(u.fmu)
+    values = start_values(u, desc)
+    with zipfile.ZipFile(u.fmu) as z:
+        xml = z.read("modelDescription.xml").decode("utf-8")
+        members = [(i, z.read(i.filename)) for i in z.infolist() if i.filename != "modelDescription.xml"]
+    root = ET.fromstring(xml)
+    for sv in root.iter("ScalarVariable"):  # FMI 2: the type element carries the start attribute
+        name = sv.get("name")
+        if name in values:
+            typed = next(iter(sv))
+            typed.set("start", _typed(typed.tag, values[name])[1])
+    for var in root.find("ModelVariables") if root.get("fmiVersion", "").startswith("3") else ():
+        if var.get("name") in values:  # FMI 3: on the variable itself (a scalar; arrays are set element-wise)
+            var.set("start", _typed(var.tag, values[var.get("name")])[1])
+    for k, (info, data) in enumerate(members):  # a native unit starts from its unit.txt: the same values there
+        if info.filename == "resources/unit.txt":
+            lines = data.decode().splitlines()
+            at = next(i for i, ln in enumerate(lines) if ln.startswith("start"))
+            start = lines[at].split()[1:]
+            for name, v in values.items():
+                vr = desc.variables[name].vr
+                if vr < len(start):
+                    start[vr] = repr(float(v))
+            lines[at] = " ".join(["start", *start])
+            members[k] = (info, ("\n".join(lines) + "\n").encode())
+    head = re.match(r"\s*<\?xml[^>]*\?>\s*", xml)
+    text = (head.group(0) if head else '<?xml version="1.0" encoding="UTF-8"?>\n') + ET.tostring(root, encoding="unicode")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    from .run import safe_name
+
+    path = out_dir / f"{safe_name(unit)}.fmu"
+    tmp = path.with_suffix(".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("modelDescription.xml", text)
+        for info, data in members:
+            z.writestr(info, data)
+    tmp.replace(path)
     return path

@@ -352,3 +352,40 @@ def test_a_value_arriving_at_the_end_of_a_step_does_not_split_it(c_fmu, cache):
     t, y = trace.series("d", "y")
     s = np.maximum(t * 1e-9 - 0.005, 0.0)
     assert np.allclose(y, (1 - np.exp(-5 * s)) / 5, atol=1e-12)
+
+
+def test_export_one_unit_as_an_fmu_with_the_scenarios_values(tmp_path, cache):
+    """`mocosim export --format fmu --unit plant`: the scenario's plant (its q0, friction, period of
+    integration) as a standalone FMU whose start values are the scenario's, so that fmpy with no
+    start values runs it exactly as the cached FMU with the values the master sets; a valid FMU;
+    a name that is no unit, or --unit without --format fmu, is exit 2 naming --unit."""
+    import fmpy
+
+    from mocosim.pipeline.cosim.fmi import read_description
+    from mocosim.pipeline.cosim.plan import start_values
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    scen = Path(__file__).resolve().parent.parent / "scenarios" / "panda_pd_gravity.yaml"
+    sets = ["plant.q0=[0.1, -0.5, 0.2, -2.0, 0.1, 1.5, 0.7]", "plant.h_int=0.0005"]
+    r = CliRunner().invoke(main, ["export", str(scen), "--format", "fmu", "--unit", "plant", "-o", str(tmp_path),
+                                  *[a for s in sets for a in ("--set", s)]], env={"MOCOSIM_CACHE": str(cache)})
+    assert r.exit_code == 0, r.output
+    exported = Path(r.output.strip().splitlines()[-1])
+    assert exported == tmp_path / "plant.fmu" and validate(exported) == []
+    u = Scenario.load(scen, sets).to_system(cache).units[0]
+    values = start_values(u, read_description(u.fmu))
+    assert values["q0[1]"] == 0.1 and values["h_int"] == 0.0005
+    md = read_description(exported)
+    assert values and all(float(md.variables[k].start) == float(v) for k, v in values.items())
+    kw = dict(stop_time=0.05, step_size=1e-3, output_interval=1e-3, output=["q[1]", "q[4]", "dq[7]"])
+    mine = fmpy.simulate_fmu(str(exported), **kw)
+    theirs = fmpy.simulate_fmu(u.fmu, start_values=values, **kw)
+    for name in ("q[1]", "q[4]", "dq[7]"):
+        np.testing.assert_array_equal(mine[name], theirs[name])
+    assert mine["q[1]"][0] == 0.1
+    for args, words in ((["--unit", "plnt"], "no unit 'plnt' in this system (did you mean 'plant'?"),
+                        (["--format", "osp", "--unit", "plant"], "--unit names the unit to export")):
+        fmt = [] if "--format" in args else ["--format", "fmu"]
+        r = CliRunner().invoke(main, ["export", str(scen), *fmt, *args, "-o", str(tmp_path / "x")],
+                               env={"MOCOSIM_CACHE": str(cache)})
+        assert r.exit_code == 2 and words in r.output and "--unit" in r.output and "Traceback" not in r.output, r.output
