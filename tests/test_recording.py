@@ -166,6 +166,8 @@ def test_view_without_a_display_or_a_viewer_says_what_to_do(pd_log, monkeypatch)
     ["controller.period=2ms"],            # two rates: a message per channel read at the instant
     ["trajectory.period=2ms"],            # a slow channel before fast ones
     ["log_compression=none"],
+    ["duration=1.3", "tf_rate=300"],      # stamps past a whole second; /tf every third instant
+    ["tf_rate=1"],                        # /tf at t = 0 only: the later chunks hold none
 ])
 def test_every_recorded_value_is_what_the_master_computed(tmp_path, cache, sets):
     """Decoded independently (mcap + mcap-ros2), in file order and in index order: every
@@ -178,6 +180,7 @@ def test_every_recorded_value_is_what_the_master_computed(tmp_path, cache, sets)
     from mocosim.pipeline.log.urdf_tf import MovingFrames, quaternion_xyzw
 
     sc = Scenario.load(ROOT / "scenarios/panda_computed_torque.yaml", ["duration=0.7"] + sets)
+    duration_ns, tf_rate = sc.typed.duration, sc.typed.tf_rate
     trace = Trace()
     path, res = run_scenario(sc, tmp_path, cache_dir=cache, observers=(trace,))
     assert res.completed
@@ -223,7 +226,11 @@ def test_every_recorded_value_is_what_the_master_computed(tmp_path, cache, sets)
     tree = TfTree(sc.spec["urdf"], RobotModel(sc.spec).joint_names)
     moving = MovingFrames(tree)
     tf = decoded["/tf"]
-    assert [t for t, _ in tf] == list(range(0, 700_000_001, 10_000_000))
+    every = max(1, round(1e9 / tf_rate / 1e6))  # instants of 1 ms between two /tf (10 at 100 Hz, 3 at 300 Hz)
+    assert [t for t, _ in tf] == list(range(0, duration_ns + 1, every * 1_000_000))
+    for t, m in tf + decoded["/joint_states"]:  # the header stamp of every message is its instant
+        stamps = [x.header.stamp for x in m.transforms] if hasattr(m, "transforms") else [m.header.stamp]
+        assert all((st.sec, st.nanosec) == (t // 10**9, t % 10**9) for st in stamps)
     for t, m in tf:
         qk = q[t_q.tolist().index(t)]
         for x, (parent, child, T) in zip(m.transforms, tree.moving_transforms(qk)):
@@ -395,3 +402,37 @@ def test_info_prints_what_rerun_needs_to_find_the_meshes(tmp_path, cache):
         runs[name] = out.stdout + out.stderr
     assert "Could not resolve" in runs["bare"] and "Could not resolve" not in runs["set"]
     assert (tmp_path / "set.rrd").stat().st_size > 5 * (tmp_path / "bare.rrd").stat().st_size  # the meshes
+
+
+def test_a_log_without_a_robot_records_every_instant_and_no_tf(tmp_path, cache):
+    """A generic scenario without `robot:` has no /tf: every channel holds one message per instant
+    of its unit (the controller's every 2 ms), values as the master read them, stamps as instants,
+    decoded by the mcap package's reader."""
+    import sys
+
+    import yaml
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_master import Trace
+    from mocosim.pipeline.scenario.load import load_document
+
+    doc = load_document(ROOT / "scenarios/generic_panda_pd.yaml", {"duration": 0.25})
+    doc.pop("robot")
+    (tmp_path / "g.yaml").write_text(yaml.safe_dump(doc))
+    sc = Scenario.load(tmp_path / "g.yaml")
+    trace = Trace()
+    path, res = run_scenario(sc, tmp_path / "out", cache_dir=cache, observers=(trace,))
+    assert res.completed
+    times = {}
+    with open(path, "rb") as f:
+        for _, c, m, ros in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            times.setdefault(c.topic, []).append((m.log_time, ros))
+    assert "/tf" not in times and "/tf_static" not in times and times
+    ctrl = [t for t, _ in times["/ctrl/V"]]
+    assert ctrl == list(range(0, 250_000_001, 2_000_000))
+    t, v = trace.series("ctrl", "V")
+    assert [list(m.data) for _, m in times["/ctrl/V"]] == [[x] for x in v.tolist()] and t.tolist() == ctrl
+    assert set(times) == {"/joint_states", "/ctrl/tau", "/ctrl/V"}  # the plant's q, dq as joint states
+    plant = [t for t, _ in times["/joint_states"]]
+    assert plant == list(range(0, 250_000_001, 1_000_000))
+    assert all((m.header.stamp.sec, m.header.stamp.nanosec) == (0, t) for t, m in times["/joint_states"])
