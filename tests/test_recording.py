@@ -270,11 +270,13 @@ def _check_message_indexes(path):
                 while at < len(chunk):  # walk the chunk's records
                     op, length = struct.unpack_from("<BQ", chunk, at)
                     if op == 0x05:
-                        cid, _, log_time = struct.unpack_from("<HIQ", chunk, at + 9)
+                        cid, sequence, log_time, publish_time = struct.unpack_from("<HIQQ", chunk, at + 9)
                         messages[at] = (cid, log_time)
-                        assert record.message_start_time <= log_time <= record.message_end_time
+                        assert sequence == 0 and publish_time == log_time  # (no sequence numbers: 0)
                     at += 9 + length
                 assert at == len(chunk)
+                logged = [lt for _, lt in messages.values()] or [0]  # the chunk's time range is its messages'
+                assert (record.message_start_time, record.message_end_time) == (min(logged), max(logged))
                 seen = 0
                 total += len(messages)
             elif isinstance(record, MessageIndex):
@@ -282,6 +284,19 @@ def _check_message_indexes(path):
                     assert messages[offset] == (record.channel_id, log_time)
                     seen += 1
     assert chunk is not None and seen == len(messages) and total > 0
+    with open(path, "rb") as f:  # the summary's statistics count what the file holds
+        from mcap.reader import make_reader as _reader
+
+        summary = _reader(f).get_summary()
+        stats = summary.statistics
+        f.seek(0)
+        counts, times = {}, []
+        for _, c, m in _reader(f).iter_messages(log_time_order=False):
+            counts[c.id] = counts.get(c.id, 0) + 1
+            times.append(m.log_time)
+    assert stats.message_count == total == len(times)
+    assert dict(stats.channel_message_counts) == {cid: counts.get(cid, 0) for cid in summary.channels}
+    assert (stats.message_start_time, stats.message_end_time) == (min(times), max(times))
 
 
 def test_a_corrupt_chunk_is_detected_and_what_precedes_it_kept(tmp_path, cache):
@@ -436,3 +451,27 @@ def test_a_log_without_a_robot_records_every_instant_and_no_tf(tmp_path, cache):
     plant = [t for t, _ in times["/joint_states"]]
     assert plant == list(range(0, 250_000_001, 1_000_000))
     assert all((m.header.stamp.sec, m.header.stamp.nanosec) == (0, t) for t, m in times["/joint_states"])
+
+
+def test_a_block_whose_first_channel_has_no_message_indexes_the_others(tmp_path):
+    """McapWriter.add_block with a channel that has no record in the block, listed first: the
+    other channels' records are indexed all the same (every index entry points at its record, the
+    statistics count them), as read back by the mcap package."""
+    from mcap.reader import make_reader
+
+    from mocosim.pipeline.log.mcap_writer import McapWriter
+
+    path = tmp_path / "b.mcap"
+    with open(path, "wb") as f:
+        w = McapWriter(f)
+        sid = w.register_schema("s", "jsonschema", b"{}")
+        a, b = w.register_channel("/a", "json", sid), w.register_channel("/b", "json", sid)
+        recs = [w.record(b, t, b'{"t": %d}' % t) for t in (5, 6, 7)]
+        offsets = np.cumsum([0] + [len(r) for r in recs[:-1]]).astype(np.uint64)
+        w.add_block(b"".join(recs), [(a, np.zeros(0, np.uint64), np.zeros(0, np.uint64)),
+                                     (b, np.array([5, 6, 7], np.uint64), offsets)])
+        w.finish()
+    with open(path, "rb") as f:
+        got = [(c.topic, m.log_time, m.data) for _, c, m in make_reader(f).iter_messages(log_time_order=True)]
+    assert got == [("/b", t, b'{"t": %d}' % t) for t in (5, 6, 7)]
+    _check_message_indexes(path)
