@@ -140,8 +140,9 @@ def test_a_killed_worker_is_recorded_as_crashed_and_rerun(tmp_path, cache):
 
 
 def test_ctrl_c_keeps_finished_logs_and_the_summary_and_resume_finishes(tmp_path, cache):
-    doc = {"base": PD, "set": {"duration": 4, "checks": {"converges": False}},
-           "sweep": {"grid": {"controller.omega": [10, 11, 12]}}}
+    # a short run, then two long ones (30 s simulated: about a second even with native units), so that the
+    # Ctrl-C sent right after the first summary appears finds the others running on any machine
+    doc = {"base": PD, "set": {"checks": {"converges": False}}, "sweep": {"grid": {"duration": [0.3, 30, 31]}}}
     p = _batch(tmp_path, doc)
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "mocosim.pipeline.cli", "batch", str(p), "-o", str(out), "-q"],
@@ -149,13 +150,14 @@ def test_ctrl_c_keeps_finished_logs_and_the_summary_and_resume_finishes(tmp_path
     deadline = time.time() + 90
     while time.time() < deadline and not list(out.glob("*.json")):
         time.sleep(0.1)
-    time.sleep(0.5)
+    time.sleep(0.2)
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the batch and its worker
     proc.wait(timeout=60)
-    assert proc.returncode == 130
+    assert proc.returncode == 130, proc.stderr.read().decode()[-2000:]
     rows = list(csv.DictReader(open(out / "summary.csv")))
-    status = {r["controller.omega"]: r["status"] for r in rows}
-    assert status["10"] == "completed" and ("interrupted" in status.values() or "not run" in status.values())
+    status = {float(r["duration"]): r["status"] for r in rows}
+    assert status[0.3] == "completed" and status[30.0] in ("interrupted", "not run") and status[31.0] in (
+        "interrupted", "not run")
     for f in out.glob("*.mcap"):
         assert read_log(f).complete  # the interrupted run finished its log too
     _, jobs, summaries = run_batch(p, out, n_jobs=2, cache_dir=cache, quiet=True)
