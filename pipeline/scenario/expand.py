@@ -137,7 +137,7 @@ class Scenario:
         try:
             return build_fmus(self.expand(), cache_dir)
         except UserError as exc:  # name the scenario file (`backend: native` that cannot be)
-            raise (exc if exc.key == "MOCOSIM_CACHE" else exc.in_file(self.file)) from None
+            raise exc.in_file(self.file) from None
 
     def expand(self) -> System:
         """The generic System this scenario describes: built-in units as BlockSources (what to

@@ -1,0 +1,113 @@
+"""What Scenario.expand() makes of a scenario, key by key, without building anything: a generic
+scenario's built-in units as BlockSources of the named Block and robot, its connections with
+their latency and initial value, what it records, its coupling, the backend each section asks
+for (the top-level key unless the section sets its own), the robot's named configurations;
+and where to_system's errors point (the scenario file, or MOCOSIM_CACHE)."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from mocosim.controllers.registry import KINDS
+from mocosim.controllers.robots import robot_spec
+from mocosim.pipeline.cosim.system import BlockSource
+from mocosim.pipeline.errors import UserError
+from mocosim.pipeline.scenario.expand import Scenario
+from mocosim.pipeline.scenario.load import load_document
+
+SCEN = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def _generic(tmp_path, **changes):
+    doc = load_document(SCEN / "generic_panda_pd.yaml")
+    doc.update(changes)
+    f = tmp_path / "g.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    return Scenario.load(f), doc
+
+
+def test_a_generic_scenarios_units_connections_record_and_coupling(tmp_path):
+    doc = load_document(SCEN / "generic_panda_pd.yaml")
+    doc["connections"][0]["initial"] = "first"
+    doc["connections"][1]["initial"] = 0.25
+    sc, _ = _generic(tmp_path, connections=doc["connections"], coupling="jacobi")
+    system = sc.expand()
+    plant, ctrl = system.units
+    assert (plant.name, ctrl.name) == ("plant", "ctrl") and plant.role == ctrl.role == ""
+    for u, kind, name in ((plant, "plant", "rigid"), (ctrl, "law", "pd_gravity")):
+        assert isinstance(u.fmu, BlockSource) and u.fmu.cls is KINDS[kind][name]
+        assert u.fmu.spec["name"] == robot_spec("panda")["name"]
+        np.testing.assert_array_equal(u.fmu.spec["q_home"], robot_spec("panda")["q_home"])
+    assert plant.values == {"friction": 0, "q0": [0, -0.5, 0, -2.0, 0, 1.6, 0.8]} and ctrl.period_ns == 2_000_000
+    assert [(c.src, c.dst, c.latency_ns, c.initial) for c in system.connections] == [
+        ("plant.q", "ctrl.q", 500_000, "first"), ("plant.dq", "ctrl.dq", 500_000, 0.25),
+        ("ctrl.tau", "plant.tau", 0, "start")]
+    assert system.record == ("ctrl.V",) and system.coupling == "jacobi"
+    assert (system.period_ns, system.duration_ns) == (1_000_000, 1_000_000_000)
+    assert _generic(tmp_path)[0].expand().coupling == "gauss-seidel"  # the default
+
+
+def test_an_unknown_block_names_the_file_and_the_key(tmp_path):
+    doc = load_document(SCEN / "generic_panda_pd.yaml")
+    doc["units"][1]["fmu"]["name"] = "pd_gravty"
+    f = tmp_path / "g.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    with pytest.raises(UserError) as err:
+        Scenario.load(f).expand()
+    assert (err.value.file, err.value.key) == (str(f), "units[1].fmu.name") and "pd_gravity" in err.value.detail
+
+
+@pytest.mark.parametrize("top, section, expected", [
+    (None, None, "auto"), ("python", None, "python"), ("python", "native", "native"), (None, "python", "python"),
+    ("native", "auto", "auto")])
+def test_each_unit_takes_the_top_level_backend_unless_its_section_sets_one(top, section, expected):
+    doc = load_document(SCEN / "planar2_computed_torque.yaml")
+    if top:
+        doc["backend"] = top
+    if section:
+        doc["controller"]["backend"] = section
+    units = {u.name: u for u in Scenario(doc, "s.yaml").expand().units}
+    assert units["controller"].fmu.backend == expected
+    assert units["plant"].fmu.backend == (top or "auto") and units["trajectory"].fmu.backend == (top or "auto")
+
+
+def test_a_robots_named_configurations_include_home(tmp_path):
+    """`q_start: home` is the robot's q_home where its spec lists no `home` configuration (the
+    planar arm names only `zero`); an unknown name says which ones there are."""
+    doc = load_document(SCEN / "planar2_computed_torque.yaml")
+    sc = Scenario(doc, "s.yaml")
+    assert "home" not in robot_spec("planar2")["configurations"]
+    np.testing.assert_array_equal(sc.named_configuration("home", "k"), robot_spec("planar2")["q_home"])
+    np.testing.assert_array_equal(sc.named_configuration("zero", "k"), robot_spec("planar2")["configurations"]["zero"])
+    with pytest.raises(UserError) as err:
+        sc.named_configuration("hom", "trajectory.q_start")
+    assert err.value.key == "trajectory.q_start" and err.value.file == "s.yaml"
+    assert err.value.detail.startswith("unknown configuration 'hom' (did you mean 'home'?")
+
+
+def test_to_system_names_the_scenario_file(cache):
+    """A unit that cannot be built as asked names the scenario file and the key (the cache folder
+    is checked before, by default_cache_dir, naming MOCOSIM_CACHE: tests/test_user_errors.py)."""
+    doc = load_document(SCEN / "planar2_computed_torque.yaml")
+    doc["controller"]["backend"] = "native"
+    import mocosim.fmus.native as native
+
+    sc = Scenario(doc, "s.yaml")
+    saved = native.NATIVE_BLOCKS
+    try:
+        native.NATIVE_BLOCKS = {k: tuple(n for n in v if n != "computed_torque") for k, v in saved.items()}
+        with pytest.raises(UserError) as err:
+            sc.to_system(cache)
+    finally:
+        native.NATIVE_BLOCKS = saved
+    assert err.value.file == "s.yaml" and err.value.key == "controller.backend"
+
+
+def test_an_unparsable_override_names_its_key_cut_at_80_characters():
+    from mocosim.pipeline.scenario.load import _split_override
+
+    key = "k" * 100
+    with pytest.raises(UserError) as err:
+        _split_override(f"{key}=[1, 2")
+    assert err.value.detail == f"cannot parse the value of {'k' * 80!r}" and err.value.key == "--set"
