@@ -127,6 +127,33 @@ EQUIVALENT = [
     (r"ComputedTorque\.lyapunov\(None, g, s\)", "the error equation's V is model-free: it never reads the model"),
     (r"in the chapter\)\", (None|lambda: None)\)$", "Wen's [14.73] claims no V_dot: nothing reads its passive "
      "output (the validator drops a declaration without V_dot)"),
+    # the scenario
+    (r"for a in args\} if \(len\(args\) > 1\) or True else \{\}|for a in args\} if len\(args\) >= 1 else \{\}",
+     "pydantic names a member in an error's location only for a union (two members or more): a one-member "
+     "dict is never looked up"),
+    (r'q_out = "q_m" if \(\(pp\["encoder_resolution"\] > 0\)\.any\(\)\) or True|'
+     r'q_out = "q_m" if \(pp\["encoder_resolution"\] >= 0\)\.any\(\)|'
+     r'dq_out = "dq_m" if \(\(pp\["velocity_noise"\] > 0\)\.any\(\)\) or True|'
+     r'dq_out = "dq_m" if \(pp\["velocity_noise"\] >= 0\)\.any\(\)',
+     "without an encoder step (velocity noise) the plant's q_m is q (dq_m is dq) exactly, in both plants: "
+     "wiring either output feeds the same values (tests/test_blocks.py, tests/test_native_units.py)"),
+    # the recorder and the MCAP writer
+    (r"\(\(ts - self\.t0\) / self\.period\)", "t - t0 is a whole number of periods at every instant"),
+    (r"np\.arange\(m, (dtype=None|)\)", "numpy's default integer is int64, the dtype asked for"),
+    (r"(ts|ts\[due\]|\(ts // 1_000_000_000\)|\(\(due \+ 1\) \* self\.L \+ TL \* np\.arange\(d\)\)|"
+     r"\(r \* self\.L \+ shift\))\.astype\(None\)",
+     "times in ns (below 2^53: 104 days) and offsets in a chunk are exact as float64, and are cast back to the "
+     "uint64 of the records and index entries they are written into"),
+    (r"np\.searchsorted\(due, r, \)", "side='left' is searchsorted's default"),
+    (r"due = np\.zeros\(0, (dtype=None|)\)", "an empty array either way (only its length is read)"),
+    (r'np\.add\(offsets, base, out=entries\[:, 1\], \)', "offsets are uint64 and base a Python int: the sum "
+     "is uint64 without an unsafe cast"),
+    (r"^\+\s+if self\.parts_len > self\.chunk_size:", "when a chunk is "
+     "written: the same records in other chunks (the tests decode every record and check every chunk's index, "
+     "time range and the statistics)"),
+    (r"return _MSG\.pack\(OP_MESSAGE, 22 \+ data_len, channel_id, 0, (1, 0|0, 1)\)", "a template's log and "
+     "publish times are written into each record before it is stored"),
+    (r"if self\.c_min is None or t_lo <= self\.c_min:", "equal start times: the same value kept either way"),
     # the validator
     (r"for i in range\(7\)\]$", "the table computes a seventh width it never uses (the detail column is not padded)"),
     (r'unit_topic\("controller", "w"\)\) if \(self\.law\.startswith\("computed_torque"\)\) or True',
