@@ -466,12 +466,20 @@ def test_a_block_whose_first_channel_has_no_message_indexes_the_others(tmp_path)
         w = McapWriter(f)
         sid = w.register_schema("s", "jsonschema", b"{}")
         a, b = w.register_channel("/a", "json", sid), w.register_channel("/b", "json", sid)
-        recs = [w.record(b, t, b'{"t": %d}' % t) for t in (5, 6, 7)]
-        offsets = np.cumsum([0] + [len(r) for r in recs[:-1]]).astype(np.uint64)
-        w.add_block(b"".join(recs), [(a, np.zeros(0, np.uint64), np.zeros(0, np.uint64)),
-                                     (b, np.array([5, 6, 7], np.uint64), offsets)])
+
+        def block(times):
+            recs = [w.record(b, t, b'{"t": %d}' % t) for t in times]
+            offsets = np.cumsum([0] + [len(r) for r in recs[:-1]]).astype(np.uint64)
+            w.add_block(b"".join(recs), [(a, np.zeros(0, np.uint64), np.zeros(0, np.uint64)),
+                                         (b, np.array(times, np.uint64), offsets)])
+        block([5, 6, 7])  # then, in the same chunk: another block, a single record, two more blocks
+        block([8, 9])
+        w.add_record(a, 10, w.record(a, 10, b'{"a": 10}'))
+        block([11])
+        block([12, 13])
         w.finish()
     with open(path, "rb") as f:
         got = [(c.topic, m.log_time, m.data) for _, c, m in make_reader(f).iter_messages(log_time_order=True)]
-    assert got == [("/b", t, b'{"t": %d}' % t) for t in (5, 6, 7)]
+    assert got == [("/b", t, b'{"t": %d}' % t) for t in (5, 6, 7, 8, 9)] + [("/a", 10, b'{"a": 10}')] + [
+        ("/b", t, b'{"t": %d}' % t) for t in (11, 12, 13)]
     _check_message_indexes(path)
