@@ -291,7 +291,7 @@ def _check_message_indexes(path):
         stats = summary.statistics
         f.seek(0)
         counts, times = {}, []
-        for _, c, m in _reader(f).iter_messages(log_time_order=False):
+        for _, c, m in _reader(f, validate_crcs=True).iter_messages(log_time_order=False):  # CRCs verified
             counts[c.id] = counts.get(c.id, 0) + 1
             times.append(m.log_time)
     assert stats.message_count == total == len(times)
@@ -483,3 +483,82 @@ def test_a_block_whose_first_channel_has_no_message_indexes_the_others(tmp_path)
     assert got == [("/b", t, b'{"t": %d}' % t) for t in (5, 6, 7, 8, 9)] + [("/a", 10, b'{"a": 10}')] + [
         ("/b", t, b'{"t": %d}' % t) for t in (11, 12, 13)]
     _check_message_indexes(path)
+
+
+def _records(data: bytes, start: int, end: int):
+    """(offset, opcode, body) of the MCAP records in data[start:end] (opcode, uint64 length, body)."""
+    import struct
+
+    at, out = start, []
+    while at < end:
+        op, n = struct.unpack_from("<BQ", data, at)
+        out.append((at, op, data[at + 9:at + 9 + n]))
+        at += 9 + n
+    assert at == end
+    return out
+
+
+def test_the_files_indexes_and_checksums_are_what_the_spec_says(pd_log):
+    """Against the MCAP specification, on a real log: every CRC (data section, chunks, summary,
+    attachments) verified by the mcap reader; the header's profile and library; each chunk index
+    points at its Chunk record (length, sizes, compression, time range) and at the MessageIndex
+    records that follow it (one per channel, their total length); each attachment and metadata
+    index at its record; each summary offset at a group of records of its opcode, back to back."""
+    import struct
+    import zlib
+
+    from mcap.reader import make_reader
+
+    path = pd_log[1]
+    data = Path(path).read_bytes()
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        n_messages = sum(1 for _ in reader.iter_messages())
+        attachments = list(reader.iter_attachments())
+        metadata = list(reader.iter_metadata())
+    assert header.profile == "ros2" and header.library.startswith("mocosim")
+    assert n_messages == summary.statistics.message_count > 0
+    for ci in summary.chunk_indexes:
+        (at, op, body), = _records(data, ci.chunk_start_offset, ci.chunk_start_offset + ci.chunk_length)
+        assert op == 0x06
+        start, end, usize, crc = struct.unpack_from("<QQQI", body)
+        assert (start, end, usize) == (ci.message_start_time, ci.message_end_time, ci.uncompressed_size)
+        clen = struct.unpack_from("<I", body, 28)[0]
+        assert body[32:32 + clen].decode() == ci.compression
+        assert struct.unpack_from("<Q", body, 32 + clen)[0] == ci.compressed_size == len(body) - 40 - clen
+        after = ci.chunk_start_offset + ci.chunk_length
+        index = _records(data, after, after + ci.message_index_length)
+        assert [op for _, op, _ in index] == [0x07] * len(index)
+        assert {struct.unpack_from("<H", b)[0]: at for at, _, b in index} == ci.message_index_offsets
+    assert len(summary.attachment_indexes) == len(attachments) > 0
+    for ai, a in zip(summary.attachment_indexes, attachments):
+        (at, op, body), = _records(data, ai.offset, ai.offset + ai.length)
+        assert op == 0x09 and (ai.name, ai.media_type, ai.data_size) == (a.name, a.media_type, len(a.data))
+        assert struct.unpack_from("<I", body, len(body) - 4)[0] == zlib.crc32(body[:-4])  # computed, not 0
+    assert len(summary.metadata_indexes) == len(metadata) > 0
+    for mi, m in zip(summary.metadata_indexes, metadata):
+        (at, op, body), = _records(data, mi.offset, mi.offset + mi.length)
+        assert op == 0x0C and mi.name == m.name
+    footer_at = len(data) - 8 - 29
+    (_, op, body), = _records(data, footer_at, len(data) - 8)
+    assert op == 0x02
+    summary_start, offsets_start, _ = struct.unpack("<QQI", body)
+    groups = _records(data, offsets_start, footer_at)
+    assert groups and all(op == 0x0E for _, op, _ in groups)
+    covered = []
+    for _, _, b in groups:
+        group_op, start, length = struct.unpack("<BQQ", b)
+        recs = _records(data, start, start + length)
+        assert recs and all(op == group_op for _, op, _ in recs)
+        covered.append((start, start + length))
+    assert min(a for a, _ in covered) == summary_start and max(b for _, b in covered) == offsets_start
+
+
+def test_the_writer_refuses_a_compression_it_does_not_have(tmp_path):
+    from mocosim.pipeline.log.mcap_writer import COMPRESSIONS, McapWriter
+
+    with open(tmp_path / "x.mcap", "wb") as f, pytest.raises(ValueError) as err:
+        McapWriter(f, compression="lz4")
+    assert str(err.value) == f"compression must be one of {COMPRESSIONS}, got 'lz4'"
