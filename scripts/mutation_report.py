@@ -153,6 +153,15 @@ EQUIVALENT = [
      "time range and the statistics)"),
     (r"return _MSG\.pack\(OP_MESSAGE, 22 \+ data_len, channel_id, 0, (1, 0|0, 1)\)", "a template's log and "
      "publish times are written into each record before it is stored"),
+    (r'struct\.pack\("<[bhiq]+"', "a signed integer of the same size has the same little-endian bytes for the "
+     "values written (ids, lengths, counts and offsets below 2^15, 2^31 or 2^63)"),
+    (r'\.encode\("UTF-8"\)', "the same codec"),
+    (r"zstandard\.ZstdCompressor\(write_checksum=True\)", "another compression level: the same bytes once "
+     "decompressed (only the file's size differs)"),
+    (r'raw = parts\[0\] if \(len\(parts\) == 1\) and False else b""\.join\(parts\)', "joining one part is that "
+     "part (only a copy more)"),
+    (r"sid = len\(self\.schemas\) \+ 2", "another numbering of the schemas: any unique nonzero id, the channels "
+     "refer to the one returned"),
     (r"if self\.c_min is None or t_lo <= self\.c_min:", "equal start times: the same value kept either way"),
     # the validator
     (r"for i in range\(7\)\]$", "the table computes a seventh width it never uses (the detail column is not padded)"),

@@ -562,3 +562,27 @@ def test_the_writer_refuses_a_compression_it_does_not_have(tmp_path):
     with open(tmp_path / "x.mcap", "wb") as f, pytest.raises(ValueError) as err:
         McapWriter(f, compression="lz4")
     assert str(err.value) == f"compression must be one of {COMPRESSIONS}, got 'lz4'"
+
+
+def test_an_extra_vector_output_is_a_labelled_array_and_the_log_folder_is_made(tmp_path, cache):
+    """`record: [plant.ddq]` (7 elements): a Float64MultiArray whose one dimension is labelled
+    1,...,7 (size and stride 7) with the master's values; a scalar extra (plant.E) has no
+    dimension; the log's folder is created with its parents."""
+    from test_master import Trace
+
+    sc = Scenario.load(ROOT / "scenarios/panda_pd_gravity.yaml", ["duration=0.02", "record=[plant.ddq, plant.E]"])
+    trace = Trace()
+    where = tmp_path / "a" / "b" / "run.mcap"
+    path, res = run_scenario(sc, log_path=where, cache_dir=cache, observers=(trace,))
+    assert res.completed and path == where
+    decoded = {}
+    with open(path, "rb") as f:
+        for _, c, m, ros in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            decoded.setdefault(c.topic, []).append((m.log_time, ros))
+    ddq = decoded["/plant/ddq"]
+    dims = ddq[0][1].layout.dim
+    assert len(dims) == 1 and (dims[0].label, dims[0].size, dims[0].stride) == (",".join(map(str, range(1, 8))), 7, 7)
+    cols = [trace.series("plant", f"ddq[{i}]") for i in range(1, 8)]
+    assert [t for t, _ in ddq] == cols[0][0].tolist()
+    np.testing.assert_array_equal(np.array([list(m.data) for _, m in ddq]), np.column_stack([c[1] for c in cols]))
+    assert all(len(m.layout.dim) == 0 for _, m in decoded["/plant/E"])
