@@ -586,3 +586,24 @@ def test_an_extra_vector_output_is_a_labelled_array_and_the_log_folder_is_made(t
     assert [t for t, _ in ddq] == cols[0][0].tolist()
     np.testing.assert_array_equal(np.array([list(m.data) for _, m in ddq]), np.column_stack([c[1] for c in cols]))
     assert all(len(m.layout.dim) == 0 for _, m in decoded["/plant/E"])
+
+
+def test_the_run_record_is_what_the_master_reported(tmp_path, cache):
+    """The log's `run` metadata record (read by the mcap package) holds the master's RunResult of a
+    run that diverged: status, reason, the unit and variable, the instant and the steps; a run
+    that completed names no unit or variable."""
+    from mcap.reader import make_reader
+
+    for sets, ended in ((["duration=0.2", "guards={plant.dq: 0.05}"], True), (["duration=0.02"], False)):
+        sc = Scenario.load(ROOT / "scenarios/planar2_computed_torque.yaml", sets)
+        path, res = run_scenario(sc, tmp_path / str(ended), cache_dir=cache)
+        with open(path, "rb") as f:
+            run = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}["run"]
+        assert {k: run[k] for k in ("status", "reason", "t_end_ns", "steps", "unit", "variable")} == {
+            "status": res.status, "reason": res.reason, "t_end_ns": str(res.t_end_ns), "steps": str(res.steps),
+            "unit": res.unit or "", "variable": res.variable or ""}
+        if ended:
+            assert res.status == "ended_early" and res.unit == "plant" and res.variable.startswith("dq[")
+            assert 0 < res.t_end_ns < 200_000_000 and "diverged" in res.reason
+        else:
+            assert res.status == "completed" and run["unit"] == run["variable"] == "" and run["steps"] == "20"
