@@ -73,7 +73,7 @@ NATIVE_BLOCKS = _implemented()
 
 # each shared library and its translation units, compiled side by side (the largest first): the
 # plant; the laws, trajectories and differentiator (blocks.cpp loads them and holds the FMI functions)
-LIBRARIES = {"plant": ("plant.cpp",), "blocks": ("laws.cpp", "adaptive.cpp", "task.cpp", "blocks.cpp")}
+LIBRARIES = {"plant": ("plant.cpp",), "blocks": ("task.cpp", "adaptive.cpp", "blocks.cpp", "laws.cpp")}
 _JOBS = threading.BoundedSemaphore(os.cpu_count() or 1)  # compilers at once, over every library
 
 
