@@ -111,3 +111,73 @@ def test_an_unparsable_override_names_its_key_cut_at_80_characters():
     with pytest.raises(UserError) as err:
         _split_override(f"{key}=[1, 2")
     assert err.value.detail == f"cannot parse the value of {'k' * 80!r}" and err.value.key == "--set"
+
+
+@pytest.mark.parametrize("section, key", [
+    ("plant", "backend"), ("plant", "model"), ("plant", "period"),
+    ("trajectory", "kind"), ("trajectory", "backend"), ("trajectory", "period"),
+    ("controller", "law"), ("controller", "backend"), ("controller", "model"), ("controller", "period"),
+    ("controller", "velocity"), ("controller", "velocity_filter")])
+def test_a_misspelt_key_of_a_section_is_named_with_the_key_meant(section, key):
+    """A section's own keys (not the Block's parameters) are among the suggestions for a typo."""
+    doc = load_document(SCEN / "planar2_computed_torque.yaml")
+    typo = key[:-1] + "x" + key[-1]  # one letter more, before the last
+    doc[section][typo] = 1
+    with pytest.raises(UserError) as err:
+        Scenario(doc, "s.yaml")
+    assert (err.value.file, err.value.key) == ("s.yaml", f"{section}.{typo}")
+    assert f"did you mean '{key}'" in err.value.detail, err.value.detail
+
+
+def test_the_start_and_the_goal_default_to_the_plants_q0_and_q0_to_home():
+    """Without plant.q0 the arm starts at the robot's q_home; a trajectory's q_start, q_goal or
+    q_offset left out is the plant's q0 (a reference that holds the start)."""
+    doc = load_document(SCEN / "planar2_computed_torque.yaml")
+    doc["plant"].pop("q0")
+    doc["trajectory"] = {"kind": "quintic", "q_goal": [0.5, 0.2], "T": 1.0}
+    sc = Scenario(doc, "s.yaml")
+    home = np.asarray(robot_spec("planar2")["q_home"], float)
+    np.testing.assert_array_equal(sc.resolved["plant"]["q0"], home)
+    np.testing.assert_array_equal(sc.resolved["trajectory"]["q_start"], home)
+    np.testing.assert_array_equal(sc.resolved["trajectory"]["q_goal"], [0.5, 0.2])
+    doc = load_document(SCEN / "planar2_computed_torque.yaml")
+    doc["trajectory"] = {"kind": "sines", "amplitude": [[0.1, 0.1], [0, 0], [0, 0]]}
+    sc = Scenario(doc, "s.yaml")
+    np.testing.assert_array_equal(sc.resolved["trajectory"]["q_offset"], doc["plant"]["q0"])
+    doc = load_document(SCEN / "planar2_computed_torque.yaml")
+    doc["trajectory"] = {"kind": "constant"}
+    np.testing.assert_array_equal(Scenario(doc, "s.yaml").resolved["trajectory"]["q_goal"], doc["plant"]["q0"])
+
+
+@pytest.mark.parametrize("section, key, value, words", [
+    ("trajectory", "kind", "quintc", "unknown trajectory 'quintc' (did you mean 'quintic'"),
+    ("controller", "law", "computed_torqe", "unknown law 'computed_torqe' (did you mean 'computed_torque'")])
+def test_an_unknown_trajectory_or_law_is_named_with_what_was_meant(section, key, value, words):
+    doc = load_document(SCEN / "planar2_computed_torque.yaml")
+    doc[section][key] = value
+    with pytest.raises(UserError) as err:
+        Scenario(doc, "s.yaml")
+    assert (err.value.file, err.value.key) == ("s.yaml", f"{section}.{key}") and err.value.detail.startswith(words)
+
+
+def test_omega_or_the_gains_a_tuning_law_takes_not_both():
+    """pd_gravity and pid: omega > 0 sets Kp, Kd (, Ki) by [14.10], so a gain given with it is
+    refused naming controller.omega; omega 0 leaves the gains; computed torque's omega is its
+    bandwidth and takes no Kp."""
+    doc = load_document(SCEN / "panda_pd_gravity.yaml")
+    doc["controller"].update({"omega": 5.0, "Kd": 3.0})
+    with pytest.raises(UserError) as err:
+        Scenario(doc, "s.yaml")
+    assert err.value.key == "controller.omega"
+    given = "/".join(sorted({"Kp", "Kd"} & set(doc["controller"])))  # (the shipped scenario gives Kp too)
+    assert err.value.detail == f"omega sets Kd, Kp for law 'pd_gravity': give omega or {given}, not both"
+    doc["controller"]["omega"] = 0.0
+    assert Scenario(doc, "s.yaml").resolved["controller"]["Kd"].tolist() == [3.0] * 7
+    doc = load_document(SCEN / "puma560_pid.yaml")
+    doc["controller"].update({"omega": 5.0, "Ki": 1.0, "Kp": 2.0})
+    with pytest.raises(UserError) as err:
+        Scenario(doc, "s.yaml")
+    given = "/".join(sorted({"Kp", "Kd", "Ki"} & set(doc["controller"])))
+    assert "Ki" in given and err.value.detail == f"omega sets Kd, Ki, Kp for law 'pid': give omega or {given}, not both"
+    doc = load_document(SCEN / "planar2_computed_torque.yaml")
+    assert Scenario(doc, "s.yaml").resolved["controller"]["omega"].tolist() == [20.0, 20.0]
