@@ -181,3 +181,62 @@ def test_omega_or_the_gains_a_tuning_law_takes_not_both():
     assert "Ki" in given and err.value.detail == f"omega sets Kd, Ki, Kp for law 'pid': give omega or {given}, not both"
     doc = load_document(SCEN / "planar2_computed_torque.yaml")
     assert Scenario(doc, "s.yaml").resolved["controller"]["omega"].tolist() == [20.0, 20.0]
+
+
+def test_the_high_level_wiring_written_out():
+    """The whole system of a high-level scenario against the wiring written here: the measured q
+    to the law and to the differentiator with the sensor latency, the differentiator's dq to the
+    law at once (it runs with the controller's period and backend, T_f in seconds), the reference
+    to the law at once, the torque back with the actuator latency; what is recorded (the scenario's
+    extras once), the coupling."""
+    from mocosim.controllers.registry import FILTERS
+
+    doc = load_document(SCEN / "planar2_computed_torque.yaml")
+    doc["controller"].update({"velocity": "differentiated", "velocity_filter": "5ms", "period": "2ms",
+                              "backend": "python"})
+    doc.update({"latency": {"sensor": "1ms", "actuator": "2ms", "initial": "first"}, "coupling": "jacobi",
+                "record": ["plant.E", "controller.V"]})
+    system = Scenario(doc, "s.yaml").expand()
+    assert [u.name for u in system.units] == ["plant", "trajectory", "controller", "differentiator"]
+    d = system.units[3]
+    assert (d.role, d.period_ns, d.values) == ("filter", 2_000_000, {"T_f": 0.005})
+    assert d.fmu.cls is FILTERS["differentiator"] and d.fmu.backend == "python"
+    assert d.fmu.params["T_f"] == pytest.approx(0.005, abs=1e-18) and d.fmu.spec["name"] == "planar2"
+    assert [(c.src, c.dst, c.latency_ns, c.initial) for c in system.connections] == [
+        ("plant.q", "controller.q", 1_000_000, "first"), ("plant.q", "differentiator.q", 1_000_000, "first"),
+        ("differentiator.dq", "controller.dq", 0, "start"), ("trajectory.ddq_d", "controller.ddq_d", 0, "start"),
+        ("trajectory.dq_d", "controller.dq_d", 0, "start"), ("trajectory.q_d", "controller.q_d", 0, "start"),
+        ("controller.tau", "plant.tau", 2_000_000, "first")]
+    assert system.record == ("plant.q", "plant.dq", "plant.tau_applied", "controller.e", "controller.de",
+                             "controller.V", "controller.w", "plant.E")
+    assert system.coupling == "jacobi"
+
+
+def test_a_task_reference_is_recorded_and_a_missing_one_is_named():
+    doc = load_document(SCEN / "panda_task_computed_torque.yaml")
+    system = Scenario(doc, "s.yaml").expand()
+    assert system.record[:4] == ("plant.q", "plant.dq", "plant.tau_applied", "trajectory.X_d")
+    assert ("trajectory.X_d", "controller.X_d", 0, "start") in [(c.src, c.dst, c.latency_ns, c.initial)
+                                                               for c in system.connections]
+    doc["trajectory"] = {"kind": "constant"}
+    with pytest.raises(UserError) as err:
+        Scenario(doc, "s.yaml").expand()
+    assert (err.value.file, err.value.key) == ("s.yaml", "trajectory.kind")
+    assert err.value.detail == ("law 'task_computed_torque' needs ['X_d', 'dX_d', 'ddX_d'] but trajectory 'constant' "
+                                "gives ['ddq_d', 'dq_d', 'q_d']")
+
+
+def test_a_dotted_key_has_at_most_16_parts_and_1000_characters():
+    from mocosim.pipeline.scenario.load import MAX_KEY_PARTS, set_dotted
+
+    assert MAX_KEY_PARTS == 16
+    doc = {}
+    set_dotted(doc, ".".join(["a"] * 16), 1)  # the edge itself is fine
+    set_dotted(doc, "b" * 1000, 2)
+    assert doc["b" * 1000] == 2
+    for key, parts, chars in ((".".join(["a"] * 17), 17, 33), ("c" * 1001, 1, 1001)):
+        with pytest.raises(UserError) as err:
+            set_dotted({}, key, 1)
+        assert err.value.detail == (f"a key of at most 16 parts and 1000 characters is expected, got {parts} parts, "
+                                    f"{chars} characters")
+        assert err.value.key == key[:200]

@@ -76,7 +76,8 @@ def set_dotted(doc: dict, dotted: str, value: Any) -> None:
     A guard's key is itself dotted: 'guards.plant.dq' sets doc['guards']['plant.dq']."""
     parts = dotted.split(".")
     if len(parts) > MAX_KEY_PARTS or len(dotted) > 1000:
-        raise UserError(f"a key of at most {MAX_KEY_PARTS} parts is expected, got {len(parts)}", key=dotted[:200])
+        raise UserError(f"a key of at most {MAX_KEY_PARTS} parts and 1000 characters is expected, got "
+                        f"{len(parts)} parts, {len(dotted)} characters", key=dotted[:200])
     if parts[0] == "guards" and len(parts) > 2:
         parts = ["guards", ".".join(parts[1:])]
     node = doc
