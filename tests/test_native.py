@@ -318,3 +318,32 @@ def test_only_the_laws_tuned_by_the_inertia_bound_are_handed_it(native_ok, cache
             np.testing.assert_array_equal(a, inertia_bound(RobotModel(spec)))
         else:
             assert bound == [], name
+
+
+SHIPPED = sorted(p.name for p in SCEN.glob("*.yaml")
+                 if p.name != "suite.yaml" and not p.name.startswith(("batch_", "generic_")))
+
+
+@pytest.mark.parametrize("scenario", SHIPPED)
+def test_every_shipped_scenario_runs_natively_by_default_with_the_python_units_verdicts(native_ok, cache, tmp_path,
+                                                                                       scenario):
+    """Each shipped scenario as it is (backend: auto), 0.25 s of it: every unit is its native twin,
+    and the validator's verdict on every claim is the one it gives the same run with the Python
+    units, the margins equal to 1e-6 of their size."""
+    from mocosim.pipeline.run import run_scenario
+    from mocosim.pipeline.validation.validate import validate_log
+
+    reports = {}
+    for backend in ("auto", "python"):
+        sc = Scenario.load(SCEN / scenario, ["duration=0.25"] + ([] if backend == "auto" else ["backend=python"]))
+        natives = ["native" in Path(u.fmu).name for u in sc.to_system(cache).units]
+        assert all(natives) if backend == "auto" else not any(natives), (scenario, backend)
+        log, res = run_scenario(sc, tmp_path / backend, cache_dir=cache)
+        reports[backend] = validate_log(log)
+    nat, py = ({r.check: r for r in reports[b].results} for b in ("auto", "python"))
+    assert list(nat) == list(py) and nat
+    for check in nat:
+        assert nat[check].passed == py[check].passed, (scenario, check, nat[check].detail, py[check].detail)
+        a, b = nat[check].margin, py[check].margin
+        assert (np.isnan(a) and np.isnan(b)) or abs(a - b) <= 1e-6 * max(1.0, abs(b)), (scenario, check, a, b)
+    assert reports["auto"].status == reports["python"].status

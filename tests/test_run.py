@@ -151,6 +151,8 @@ def test_cli_list_shows_robots_and_laws():
     marked = {line.split()[0] for line in r.output.splitlines() if line.endswith("[native]")}
     from mocosim.fmus.native import NATIVE_BLOCKS
     assert marked == set(NATIVE_BLOCKS["law"]) | set(NATIVE_BLOCKS["trajectory"]) | {"rigid"}
+    from mocosim.controllers.registry import LAWS, TRAJECTORIES
+    assert marked == set(LAWS) | set(TRAJECTORIES) | {"rigid"}  # every law, trajectory and the plant
 
 
 def test_the_gate_suite_covers_every_scenario_and_every_law():
