@@ -279,8 +279,9 @@ def verdicts(records: list[dict]) -> dict[str, tuple[str, str]]:
 def _row(label: str, r) -> str:
     judged = r["killed"] + r["timeout"] + r["survived"] - r["equivalent"]
     score = (r["killed"] + r["timeout"]) / judged if judged > 0 else float("nan")
+    shown = f"{100 * score:.1f}%" if judged > 0 else "none checked"
     return (f"| {label} | {r['mutants']} | {r['killed']} | {r['timeout']} | {r['survived']} | {r['equivalent']} | "
-            f"{r['not checked']} | {100 * score:.1f}% |")
+            f"{r['not checked']} | {shown} |")
 
 
 def main():
