@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import importlib.util
 import subprocess
 import sys
 import tempfile
@@ -24,15 +23,14 @@ def binary() -> Path:
     from mocosim.fmus import native
 
     prefix = native._prefix()
-    fmpy_dir = Path(importlib.util.find_spec("fmpy").submodule_search_locations[0])
     flags = [f for f in native.FLAGS if f not in ("-shared", "-fPIC")]
     digest = hashlib.sha256(SOURCE.read_bytes() + (native.HERE / "robot.hpp").read_bytes()
                             + " ".join(flags).encode()).hexdigest()[:12]
     exe = ROOT / "build" / "bench" / f"bare_loop_{digest}"
     if not exe.is_file():
         exe.parent.mkdir(parents=True, exist_ok=True)
-        cmd = ["g++", *flags, f"-I{prefix / 'include'}", f"-I{prefix / 'include' / 'eigen3'}", f"-I{fmpy_dir / 'c-code'}",
-               f"-I{native.HERE}", str(SOURCE), "-o", str(exe), f"-L{prefix / 'lib'}", "-lpinocchio_default",
+        cmd = ["g++", *flags, *[f"-I{i}" for i in native.include_dirs()], str(SOURCE), "-o", str(exe),
+               f"-L{prefix / 'lib'}", "-lpinocchio_default",
                f"-Wl,-rpath,{prefix / 'lib'}"]
         subprocess.run(cmd, check=True)
     return exe

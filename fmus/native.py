@@ -54,6 +54,14 @@ def _prefix() -> Path:
     return Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"
 
 
+def include_dirs() -> list[Path]:
+    """The header folders the native sources compile against: pinocchio's and Eigen's (the pin
+    wheel's cmeel prefix), fmpy's FMI 2 headers, fmus/native."""
+    prefix = _prefix()
+    fmpy_dir = importlib.util.find_spec("fmpy").submodule_search_locations[0]
+    return [prefix / "include", prefix / "include" / "eigen3", Path(fmpy_dir) / "c-code", HERE]
+
+
 def _implemented() -> dict[str, tuple[str, ...]]:
     """The Blocks blocks.cpp implements (laws, trajectories, the differentiator), by kind: the
     names of its `kinds` table (the one list of them; the compiled library reports the same names
@@ -92,8 +100,7 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
 
     sources = [HERE / s for s in LIBRARIES[name]]
     prefix = _prefix()
-    fmpy_dir = importlib.util.find_spec("fmpy").submodule_search_locations[0]
-    includes = [prefix / "include", prefix / "include" / "eigen3", Path(fmpy_dir) / "c-code", HERE]
+    includes = include_dirs()
     code = b"".join(s.read_bytes() for s in sources) + b"".join(h.read_bytes() for h in sorted(HERE.glob("*.hpp")))
     digest = hashlib.sha256(code + " ".join(FLAGS + LINK).encode() + pin.__version__.encode()).hexdigest()[:16]
     lib = Path(cache_dir) / "native" / f"mocosim_{name}_{digest}.so"
@@ -311,6 +318,18 @@ def unit_text(cls, n: int, variables: list, layout: dict, bound=None) -> str:
     if bound is not None:
         lines.append("bound " + " ".join(repr(float(a)) for a in bound))
     return "\n".join(lines + [f"var {k} {o} {m}" for k, (o, m) in layout.items()]) + "\n"
+
+
+def with_start_values(unit_txt: str, starts: dict[int, float]) -> str:
+    """unit.txt (unit_text) with the start values of some value references replaced."""
+    lines = unit_txt.splitlines()
+    at = next(i for i, ln in enumerate(lines) if ln.startswith("start"))
+    start = lines[at].split()[1:]
+    for vr, v in starts.items():
+        if vr < len(start):
+            start[vr] = repr(float(v))
+    lines[at] = " ".join(["start", *start])
+    return "\n".join(lines) + "\n"
 
 
 def _depends(cls, n: int):

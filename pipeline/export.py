@@ -193,15 +193,10 @@ def export_fmu(system: System, unit: str, out_dir: Path, allow_python: bool = Fa
             var.set("start", _typed(var.tag, values[var.get("name")])[1])
     for k, (info, data) in enumerate(members):  # a native unit starts from its unit.txt: the same values there
         if info.filename == "resources/unit.txt":
-            lines = data.decode().splitlines()
-            at = next(i for i, ln in enumerate(lines) if ln.startswith("start"))
-            start = lines[at].split()[1:]
-            for name, v in values.items():
-                vr = desc.variables[name].vr
-                if vr < len(start):
-                    start[vr] = repr(float(v))
-            lines[at] = " ".join(["start", *start])
-            members[k] = (info, ("\n".join(lines) + "\n").encode())
+            from mocosim.fmus.native import with_start_values
+
+            starts = {desc.variables[name].vr: v for name, v in values.items()}
+            members[k] = (info, with_start_values(data.decode(), starts).encode())
     head = re.match(r"\s*<\?xml[^>]*\?>\s*", xml)
     text = (head.group(0) if head else '<?xml version="1.0" encoding="UTF-8"?>\n') + ET.tostring(root, encoding="unicode")
     out_dir = Path(out_dir)
