@@ -528,3 +528,33 @@ def test_the_masters_own_checks_of_a_system(cache):
         with pytest.raises(UserError) as info:
             Master(system, cache)
         assert info.value.key == key and (detail is None or info.value.detail == detail)
+
+
+def test_a_state_a_unit_refuses_is_the_checkpoints_fault_naming_the_unit(monkeypatch):
+    """restore: when a unit refuses the state it is handed (its deSerialize/setFMUstate fails), a
+    UserError naming --resume, the unit and the unit's reason (a crafted or foreign checkpoint,
+    not a fault of the run); the first unit's refusal stops the restore."""
+    import base64
+
+    from mocosim.pipeline.cosim import checkpoint
+    from mocosim.pipeline.errors import RunError
+
+    seen = []
+
+    def refuse(inst, state):
+        seen.append(inst)
+        raise RunError("deSerializeFMUstate returned error", unit=inst)
+    monkeypatch.setattr(checkpoint, "set_state", refuse)
+
+    class U:
+        def __init__(self, name):
+            self.name = name
+    units = [U("plant"), U("controller")]
+    ck = {"period_ns": 1_000_000, "units": {u.name: base64.b64encode(b"x").decode() for u in units},
+          "inputs": [], "lines": []}
+    with pytest.raises(UserError) as err:
+        checkpoint.restore(ck, 1_000_000, units, ["plant", "controller"], [], [])
+    assert err.value.key == "--resume" and err.value.file is None
+    assert err.value.detail == ("the checkpoint's state of unit plant is refused by the unit: "
+                                "deSerializeFMUstate returned error")
+    assert seen == ["plant"]
