@@ -376,9 +376,14 @@ def build():
 
     from .cosim.system import default_cache_dir
 
+    from .cosim import fastloop
+
     try:
         for lib in build_all(default_cache_dir()):
             click.echo(str(lib))
+        if fastloop.library(default_cache_dir()) is None:  # the master's hot path: optional (a C compiler)
+            click.echo("the master's compiled loop is not available here (no C compiler?): the Python loop runs",
+                       err=True)
     except NativeUnavailable as exc:
         raise UserError(f"the native units cannot be built here: {exc}", key="build") from None
 

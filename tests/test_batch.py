@@ -140,9 +140,9 @@ def test_a_killed_worker_is_recorded_as_crashed_and_rerun(tmp_path, cache):
 
 
 def test_ctrl_c_keeps_finished_logs_and_the_summary_and_resume_finishes(tmp_path, cache):
-    # a short run, then two long ones (30 s simulated: about a second even with native units), so that the
-    # Ctrl-C sent right after the first summary appears finds the others running on any machine
-    doc = {"base": PD, "set": {"checks": {"converges": False}}, "sweep": {"grid": {"duration": [0.3, 30, 31]}}}
+    # a short run, then two long ones (120 s simulated: about two seconds with the native units and the
+    # compiled loop), so that the Ctrl-C sent right after the first summary appears finds the others running
+    doc = {"base": PD, "set": {"checks": {"converges": False}}, "sweep": {"grid": {"duration": [0.3, 120, 121]}}}
     p = _batch(tmp_path, doc)
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "mocosim.pipeline.cli", "batch", str(p), "-o", str(out), "-q"],
@@ -153,10 +153,10 @@ def test_ctrl_c_keeps_finished_logs_and_the_summary_and_resume_finishes(tmp_path
     time.sleep(0.2)
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the batch and its worker
     proc.wait(timeout=60)
-    assert proc.returncode == 130, proc.stderr.read().decode()[-2000:]
+    assert proc.returncode == 130, (proc.stdout.read().decode()[-2000:], proc.stderr.read().decode()[-2000:])
     rows = list(csv.DictReader(open(out / "summary.csv")))
     status = {float(r["duration"]): r["status"] for r in rows}
-    assert status[0.3] == "completed" and status[30.0] in ("interrupted", "not run") and status[31.0] in (
+    assert status[0.3] == "completed" and status[120.0] in ("interrupted", "not run") and status[121.0] in (
         "interrupted", "not run")
     for f in out.glob("*.mcap"):
         assert read_log(f).complete  # the interrupted run finished its log too
@@ -317,3 +317,35 @@ def test_every_figure_has_a_title_and_labelled_axes(tmp_path, monkeypatch):
     assert saved["stability_map.png"][1][0][1:] == ("latency.actuator [ms]", "controller.omega [rad/s]")
     assert saved["metric.png"][1][0][2] == "max_error_after_half [rad]"
     assert len(saved["checks.png"][1]) == 2 and saved["checks.png"][1][0][2] == "runs"  # one panel per base
+
+
+def test_a_sweep_of_200_runs_on_a_dask_cluster_started_as_users_start_one(tmp_path, cache):
+    """`dask scheduler` and two `dask worker` processes (not a LocalCluster), `mocosim batch
+    --scheduler`: every run comes back, each log is the run its summary names (its payload mass
+    in the log's own resolved scenario), and two of them equal the same runs made here, sample
+    for sample."""
+    from dask_cluster import dask_cluster
+    from mocosim.pipeline.run import run_scenario
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    doc = {"base": PD, "set": {"duration": 0.02, "checks": {"converges": False}},
+           "sweep": {"random": {"count": 200, "seed": 3, "params": {"plant.model.payload.mass": {"uniform": [0, 2]}}}}}
+    p = _batch(tmp_path, doc)
+    out = tmp_path / "out"
+    with dask_cluster(2, env={"MOCOSIM_CACHE": str(cache)}) as address:
+        proc = subprocess.run([sys.executable, "-m", "mocosim.pipeline.cli", "batch", str(p), "-o", str(out), "-q",
+                               "--scheduler", address], capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = list(csv.DictReader(open(out / "summary.csv")))
+    assert len(rows) == 200 and {r["status"] for r in rows} == {"completed"}
+    _, jobs = expand(p)
+    logs = sorted(out.glob("*.mcap"))
+    assert sorted(f.stem for f in logs) == sorted(j.id for j in jobs)
+    for job in jobs[:3] + jobs[-3:]:
+        log = read_log(out / f"{job.id}.mcap")
+        assert log.scenario["plant"]["model"]["payload"]["mass"] == job.swept["plant.model.payload.mass"]
+    for job in (jobs[0], jobs[-1]):
+        here, _ = run_scenario(Scenario.load(PD, job.overrides), tmp_path / "here", cache_dir=cache)
+        a = read_log(here).signal("/joint_states").fields["position"]
+        b = read_log(out / f"{job.id}.mcap").signal("/joint_states").fields["position"]
+        assert a.shape == (21, 7) and np.array_equal(a, b)

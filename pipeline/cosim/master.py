@@ -170,6 +170,23 @@ class _Line:
         return arrived
 
 
+def _non_finite(names, values, unit: str, t: int):
+    """The RunError of a segment's first non-finite output."""
+    bad = names[int(np.flatnonzero(~np.isfinite(values))[0])]
+    raise RunError("non-finite output", unit=unit, variable=bad, t_ns=t)
+
+
+def _check_guards(out: np.ndarray, guards, t: int):
+    """A RunError for the first output beyond its guard's bound (a value held since its last
+    read passed then: every guarded slot is checked)."""
+    for where, bound, names in guards:
+        v = out[where].tolist()  # (a list's max and min cost less than numpy's here)
+        if max(v) > bound or min(v) < -bound:
+            j = next(j for j, x in enumerate(v) if abs(x) > bound)
+            unit, nme = names[j]
+            raise RunError(f"diverged: |{nme}| = {abs(v[j]):.6g} > {bound:g}", unit=unit, variable=nme, t_ns=t)
+
+
 class _SegmentCall(NamedTuple):
     """What reading one segment at an instant takes, bound once per run (a named tuple: the hot
     loop unpacks it, which costs less than reading attributes)."""
@@ -330,45 +347,49 @@ class Master:
                     bool(seg.inputs), setters[i], np.zeros(len(seg.names)), self.units[i].name))
             steppers = [_Stepper(i, inst, periods[i], set_bufs[i], setters[i], inst.bind_step(), periods[i] * 1e-9,
                                  self.may_cut[i], bool(self.delayed_into[i])) for i, inst in enumerate(insts)]
-            ending = False  # a unit asked to end the simulation at the next instant
-            stoppable = [inst for inst in insts if inst.v3]  # only FMI 3 units ask by a flag (FMI 2 raise)
-            for k in range(k0, K + 1):
-                t = t0 + k * h
-                self.t_ns = t
-                if every and k > k0 and k % every == 0 and k < K and not ending:
-                    self.checkpoint(k, t, insts, set_bufs)
-                if not single_rate:
-                    active = [(t - t0) % p == 0 for p in periods]
-                self._evaluate(t, active, set_bufs, guards)
-                for obs in observers:
-                    obs.on_instant(t)
-                if k == K or ending:
-                    break
-                unsent, dirty = self._unsent, self._dirty
-                for i, inst, H, set_buf, set_call, step, Hs, may_cut, delayed in steppers:
-                    if not active[i]:
-                        continue
-                    if (delayed or unsent[i] or dirty[i]) and self._apply_arrivals(i, t, set_buf):
-                        st = set_call()
-                        if st > 1:
-                            inst.check(st, "fmi2SetReal", t)
-                    if may_cut:
-                        self._split_step(i, inst, t, H, set_buf)
-                    else:
-                        st = step(t * 1e-9, Hs, 1)
-                        if st > 1:
-                            inst.check(st, "doStep", t)
-                result.steps = k + 1
-                result.t_end_ns = t + h
-                asked = next((inst for inst in stoppable if inst.stop_request), None) if stoppable else None
-                if asked is not None:  # every unit has made this step: its outputs are read and observed, then the end
-                    ending = True
-                    result.reason = f"unit {asked.name!r} asked to end the simulation ({asked.stop_request})"
-                    result.unit = asked.name
-                if stop[0]:
-                    raise KeyboardInterrupt
-                if self.wall_limit_s is not None and time.perf_counter() - wall0 > self.wall_limit_s:
-                    raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t + h)
+            fast = self._fast_loop(insts, get_bufs, set_bufs, guards, K, wall0, observers, single_rate)
+            if fast is not None:
+                self._run_chunks(fast, K, k0, result, stop, insts, set_bufs, guards, every)
+            else:
+                ending = False  # a unit asked to end the simulation at the next instant
+                stoppable = [inst for inst in insts if inst.v3]  # only FMI 3 units ask by a flag (FMI 2 raise)
+                for k in range(k0, K + 1):
+                    t = t0 + k * h
+                    self.t_ns = t
+                    if every and k > k0 and k % every == 0 and k < K and not ending:
+                        self.checkpoint(k, t, insts, set_bufs)
+                    if not single_rate:
+                        active = [(t - t0) % p == 0 for p in periods]
+                    self._evaluate(t, active, set_bufs, guards)
+                    for obs in observers:
+                        obs.on_instant(t)
+                    if k == K or ending:
+                        break
+                    unsent, dirty = self._unsent, self._dirty
+                    for i, inst, H, set_buf, set_call, step, Hs, may_cut, delayed in steppers:
+                        if not active[i]:
+                            continue
+                        if (delayed or unsent[i] or dirty[i]) and self._apply_arrivals(i, t, set_buf):
+                            st = set_call()
+                            if st > 1:
+                                inst.check(st, "fmi2SetReal", t)
+                        if may_cut:
+                            self._split_step(i, inst, t, H, set_buf)
+                        else:
+                            st = step(t * 1e-9, Hs, 1)
+                            if st > 1:
+                                inst.check(st, "doStep", t)
+                    result.steps = k + 1
+                    result.t_end_ns = t + h
+                    asked = next((inst for inst in stoppable if inst.stop_request), None) if stoppable else None
+                    if asked is not None:  # every unit has made this step: its outputs are read and observed, then the end
+                        ending = True
+                        result.reason = f"unit {asked.name!r} asked to end the simulation ({asked.stop_request})"
+                        result.unit = asked.name
+                    if stop[0]:
+                        raise KeyboardInterrupt
+                    if self.wall_limit_s is not None and time.perf_counter() - wall0 > self.wall_limit_s:
+                        raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t + h)
         except StopRequested as exc:  # completed, at the last instant every unit reached
             result.reason, result.unit, result.t_end_ns = str(exc), exc.unit, self.t_ns
         except RunError as exc:
@@ -392,6 +413,78 @@ class Master:
             for obs in started:
                 obs.on_end(result)
         return result
+
+    # ---- the compiled hot path (pipeline/cosim/fastloop.py) ----------------------------------
+    def _fast_loop(self, insts, get_bufs, set_bufs, guards, K, wall0, observers, single_rate):
+        """The compiled loop of this run when it can run it (one rate, FMI 2 units, latencies of
+        whole periods, observers that take rows), else None: the Python loop runs."""
+        if not single_rate or any(self.may_cut) or any(inst.v3 for inst in insts) or self._out_observers:
+            return None
+        sinks = []
+        for obs in observers:
+            take = getattr(obs, "on_instants", None)
+            if callable(take):
+                sinks.append(take)
+            elif type(obs).on_instant is not Observer.on_instant or "on_instant" in vars(obs):
+                return None  # it reads the outputs at each instant itself
+        from . import fastloop
+
+        dll = fastloop.library(self.cache_dir)
+        if dll is None:
+            return None
+        fast = fastloop.FastLoop(dll, self, insts, get_bufs, set_bufs, guards, K, wall0)
+        if not fast.load():
+            return None
+        fast.sinks = sinks
+        return fast
+
+    def _run_chunks(self, fast, K, k0, result, stop, insts, set_bufs, guards, every):
+        """Instants k0..K in the compiled loop, a chunk at a time; checkpoints, signals and faults
+        here, as the Python loop handles them."""
+        from .fastloop import CHUNK
+
+        h, t0 = self.system.period_ns, self.system.start_ns
+        n_out = len(self.outputs)
+        k = k0
+        while True:
+            self.t_ns = t0 + k * h
+            if every and k > k0 and k % every == 0 and k < K:
+                fast.store()
+                self.checkpoint(k, self.t_ns, insts, set_bufs)
+            k_to = min(K + 1, k + CHUNK)
+            if every:
+                k_to = min(k_to, (k // every + 1) * every)
+            o = fast.run(k, k_to, result.steps)
+            self.seg_stamp[:] = fast.stamps[:len(self.seg_stamp)].tolist()
+            self.t_ns = t = t0 + o.k * h
+            if o.rows:
+                rows = fast.rows[:o.rows, :n_out]
+                for sink in fast.sinks:
+                    sink(t0 + k * h, rows)
+            result.steps, result.t_end_ns = o.steps, t0 + o.steps * h
+            if o.kind:
+                self._fast_fault(o, insts, guards, t)
+            if o.k == K:
+                return
+            if stop[0]:
+                raise KeyboardInterrupt
+            k = k_to
+
+    def _fast_fault(self, o, insts, guards, t):
+        """Raise what the Python loop raises for the fault the compiled loop reported."""
+        kind, which = o.kind, o.which
+        if kind in (1, 2, 3):
+            call = self._seg_plan[which]
+            if kind == 3:
+                _non_finite(call.names, call.values, call.unit_name, t)
+            insts[call.unit].check(o.status, "fmi2SetReal" if kind == 1 else "fmi2GetReal", t)
+        elif kind == 4:
+            _check_guards(self.outputs, guards, t)
+        elif kind in (5, 6):
+            insts[which].check(o.status, "fmi2SetReal" if kind == 5 else "doStep", t)
+        elif kind == 7:
+            raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t + self.system.period_ns)
+        raise RunError(f"the compiled loop stopped (fault {kind}) where the Python loop would not", t_ns=t)
 
     # ---- checkpoints (pipeline/cosim/checkpoint.py) --------------------------------------
     def checkpoint(self, k: int, t: int, insts, set_bufs) -> dict:
@@ -420,8 +513,7 @@ class Master:
             if st > 1:
                 inst.check(st, "fmi2GetReal", t)
             if values.dot(zeros) != 0.0:  # x * 0 is 0 for every finite x, nan for nan and inf
-                bad = names[int(np.flatnonzero(~np.isfinite(values))[0])]
-                raise RunError("non-finite output", unit=unit, variable=bad, t_ns=t)
+                _non_finite(names, values, unit, t)
             for dst, dst_slots, src_slots in copies:  # latency 0: into the receiver's buffer now
                 dst[dst_slots] = values[src_slots]
             for j in receivers:
@@ -431,13 +523,8 @@ class Master:
             stamp[k] = t
             for obs in out_obs:
                 obs.on_outputs(t, unit, names, values)
-        out = self.outputs
-        for where, bound, names in guards:  # a value held since its last read passed then: check all
-            v = out[where].tolist()          # (a list's max and min cost less than numpy's here)
-            if max(v) > bound or min(v) < -bound:
-                j = next(j for j, x in enumerate(v) if abs(x) > bound)
-                unit, nme = names[j]
-                raise RunError(f"diverged: |{nme}| = {abs(v[j]):.6g} > {bound:g}", unit=unit, variable=nme, t_ns=t)
+        if guards:
+            _check_guards(self.outputs, guards, t)
 
     def _apply_arrivals(self, i, t, buf) -> bool:
         """Write into unit i's input buffer what has arrived on its delayed connections by t

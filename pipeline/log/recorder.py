@@ -103,6 +103,20 @@ class _Rows:
         if n + 1 == self.cap:
             self.flush()
 
+    def add_many(self, t_first: int, rows: np.ndarray):
+        """Buffer consecutive instants from t_first, one period apart (the master's compiled
+        loop hands them over a chunk at a time): as many `add`s."""
+        m, j = len(rows), 0
+        while j < m:
+            if not self.n:
+                self.first = t_first + j * self.period
+            take = min(self.cap - self.n, m - j)
+            self.rows[self.n:self.n + take] = rows[j:j + take]
+            self.n += take
+            j += take
+            if self.n == self.cap:
+                self.flush()
+
     def flush(self):
         """Write the buffered instants."""
         m, self.n = self.n, 0
@@ -277,9 +291,11 @@ class McapRecorder(Observer):
         # every segment read at every instant: instants are buffered and encoded together
         self._rows = None
         vars(self).pop("on_instant", None)  # from an earlier run
+        vars(self).pop("on_instants", None)
         if len(set(layout.periods)) == 1 and (self._plans or tf is not None):  # (nothing to record: no rows)
             self._rows = _Rows(w, self._plans, tf, t0, self._period, self.tf_every, self._outputs)
             self.on_instant = self._rows.add  # the master calls it directly
+            self.on_instants = self._rows.add_many  # ... or hands over a chunk of instants
 
     def on_instant(self, t_ns: int):
         # several rates: a message per channel whose segments were read at this instant

@@ -1,0 +1,236 @@
+"""The master's compiled hot path (fastloop.c): the instants of a run, a chunk at a time, for
+the common case: every unit an FMI 2 binary, one rate, every latency a whole number of periods,
+and observers that take the instants' outputs as rows (`on_instants`). Python plans, sets up,
+checkpoints, handles every fault (rebuilt from what the C loop reports, with the Python master's
+own messages) and every other case; the semantics are Master._run's (tests/test_fastloop.py
+runs the same systems both ways and compares every value and every end).
+
+The library is compiled once per version of fastloop.c into the FMU cache (a C compiler is
+needed; without one the Python loop runs). MOCOSIM_FASTLOOP=0 turns it off.
+"""
+from __future__ import annotations
+
+import ctypes as C
+import fcntl
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+SOURCE = Path(__file__).resolve().parent / "fastloop.c"
+FLAGS = ["-O2", "-shared", "-fPIC", "-std=c99", "-D_POSIX_C_SOURCE=199309L"]
+CHUNK = 128  # instants per call: what a signal may wait for (about 2 ms of the panda loop)
+
+P64 = C.POINTER(C.c_int64)
+PD = C.POINTER(C.c_double)
+PU = C.POINTER(C.c_uint)
+
+
+class _Unit(C.Structure):
+    _fields_ = [("comp", C.c_void_p), ("set", C.c_void_p), ("step", C.c_void_p), ("set_vr", PU),
+                ("set_n", C.c_int64), ("set_val", PD), ("n_delayed_in", C.c_int64), ("delayed_in", P64),
+                ("h_s", C.c_double)]
+
+
+class _Seg(C.Structure):
+    _fields_ = [("unit", C.c_int64), ("get", C.c_void_p), ("vr", PU), ("n", C.c_int64), ("val", PD),
+                ("must_set", C.c_int64), ("n_copies", C.c_int64), ("copies", P64), ("n_recv", C.c_int64),
+                ("recv", P64), ("n_lines", C.c_int64), ("lines", P64)]
+
+
+class _Copy(C.Structure):
+    _fields_ = [("dst", PD), ("src", PD), ("dst_slots", P64), ("src_slots", P64), ("m", C.c_int64)]
+
+
+class _Line(C.Structure):
+    _fields_ = [("src", PD), ("src_idx", P64), ("m", C.c_int64), ("dst_slots", P64), ("latency", C.c_int64),
+                ("first", C.c_int64), ("cap", C.c_int64), ("arrive", P64), ("sent", P64), ("ring", PD),
+                ("head", C.c_int64), ("count", C.c_int64), ("has_current", C.c_int64), ("current", PD),
+                ("fresh", C.c_int64)]
+
+
+class _Guard(C.Structure):
+    _fields_ = [("start", C.c_int64), ("stop", C.c_int64), ("bound", C.c_double)]
+
+
+class _Loop(C.Structure):
+    _fields_ = [("nU", C.c_int64), ("nS", C.c_int64), ("nL", C.c_int64), ("nG", C.c_int64), ("n_out", C.c_int64),
+                ("units", C.POINTER(_Unit)), ("segs", C.POINTER(_Seg)), ("copies", C.POINTER(_Copy)),
+                ("lines", C.POINTER(_Line)), ("guards", C.POINTER(_Guard)), ("unsent", C.POINTER(C.c_int8)),
+                ("dirty", C.POINTER(C.c_int8)), ("outputs", PD), ("stamps", P64), ("t0", C.c_int64),
+                ("h", C.c_int64), ("K", C.c_int64), ("wall0", C.c_double), ("wall_limit", C.c_double)]
+
+
+class Outcome(C.Structure):
+    """What one call did: rows observed, the run's steps, the instant it ended at and, for a
+    fault, its kind (FAULTS), the segment, guard or unit, and the FMI status."""
+    _fields_ = [("rows", C.c_int64), ("steps", C.c_int64), ("k", C.c_int64), ("kind", C.c_int64),
+                ("which", C.c_int64), ("status", C.c_int64)]
+
+
+FAULTS = {1: "set before get", 2: "get", 3: "non-finite", 4: "guard", 5: "set", 6: "step", 7: "wall", 8: "queue"}
+
+_LIB: dict[Path, object] = {}
+
+
+def library(cache_dir: Path):
+    """The compiled hot path (ctypes), or None without a C compiler (or when turned off)."""
+    if os.environ.get("MOCOSIM_FASTLOOP", "1") == "0":
+        return None
+    code = SOURCE.read_bytes()
+    digest = hashlib.sha256(code + " ".join(FLAGS).encode()).hexdigest()[:16]
+    lib = Path(cache_dir) / "native" / f"mocosim_fastloop_{digest}.so"
+    if lib not in _LIB:
+        if not lib.is_file():
+            cc = shutil.which("cc") or shutil.which("gcc")
+            if cc is None:
+                return None
+            lib.parent.mkdir(parents=True, exist_ok=True)
+            with open(lib.with_suffix(".lock"), "w") as lock:  # concurrent runs compile once
+                fcntl.flock(lock, fcntl.LOCK_EX)
+                if not lib.is_file():
+                    fd, tmp = tempfile.mkstemp(dir=lib.parent, suffix=".so")
+                    os.close(fd)
+                    r = subprocess.run([cc, *FLAGS, str(SOURCE), "-o", tmp, "-lm"], capture_output=True, text=True)
+                    if r.returncode != 0 or os.path.getsize(tmp) == 0:
+                        os.unlink(tmp)
+                        return None
+                    from mocosim.fmus.files import readable_as_umask_allows
+
+                    readable_as_umask_allows(tmp)
+                    os.replace(tmp, lib)
+        try:
+            dll = C.CDLL(str(lib))  # the GIL is released during a call: a Python unit takes it itself
+        except OSError:  # not a library (a broken build): the Python loop runs; the next call builds it again
+            lib.unlink(missing_ok=True)
+            return None
+        dll.mocosim_fastloop_run.argtypes = [C.POINTER(_Loop), C.c_int64, C.c_int64, PD, C.POINTER(Outcome)]
+        dll.mocosim_fastloop_run.restype = C.c_int
+        _LIB[lib] = dll
+    return _LIB[lib]
+
+
+def _ptr(a: np.ndarray, kind):
+    return a.ctypes.data_as(kind)
+
+
+def _address(fn) -> int:
+    """The address of a ctypes function or pointer."""
+    return C.cast(fn, C.c_void_p).value
+
+
+class FastLoop:
+    """The C loop's view of one run: every table it walks, with the arrays they point at kept
+    alive here. `load` takes the delayed lines' contents and the receivers' flags from the
+    Python master, `store` gives the lines back (for a checkpoint)."""
+
+    def __init__(self, dll, master, insts, get_bufs, set_bufs, guards, K: int, wall0: float):
+        self.dll, self.master = dll, master
+        keep = self._keep = []
+
+        def arr(values, dtype=np.int64):
+            a = np.ascontiguousarray(np.asarray(values, dtype=dtype))
+            a = a if a.size else np.zeros(1, dtype=dtype)
+            keep.append(a)
+            return a
+
+        seg_calls = master._seg_plan
+        lines = master.lines
+        delayed = [ln for ln in lines if not ln.direct]
+        self.delayed = delayed
+        d_index = {id(ln): j for j, ln in enumerate(delayed)}
+        outputs = master.outputs
+        units = (_Unit * len(insts))()
+        for i, (inst, buf) in enumerate(zip(insts, set_bufs)):
+            din = arr([d_index[id(ln)] for ln in master.delayed_into[i]])
+            units[i] = _Unit(_address(inst.fmu.component), _address(inst._set_raw), _address(inst._step_raw),
+                             C.cast(buf.vr, PU), buf.n, _ptr(buf.values, PD), len(master.delayed_into[i]),
+                             _ptr(din, P64), master.periods[i] * 1e-9)
+        copies, segs = [], (_Seg * len(seg_calls))()
+        line_tabs = (_Line * max(len(delayed), 1))()
+        a_of = [a for a, _ in master.output_slices]
+        for k, call in enumerate(seg_calls):
+            buf = get_bufs[k]
+            mine = [ln for ln in lines if ln.src_seg == k]
+            cidx = []
+            for ln in mine:
+                if ln.direct:
+                    dst = set_bufs[ln.dst_unit].values
+                    cidx.append(len(copies))
+                    copies.append(_Copy(_ptr(dst, PD), _ptr(outputs[a_of[k]:], PD),
+                                        _ptr(arr(ln.dst_slots), P64), _ptr(arr(ln.src_idx), P64), len(ln.src_idx)))
+            recv = sorted({ln.dst_unit for ln in mine if ln.direct})
+            lidx = [d_index[id(ln)] for ln in mine if not ln.direct]
+            segs[k] = _Seg(call.unit, _address(insts[call.unit]._get_raw), C.cast(buf.vr, PU), buf.n,
+                           _ptr(outputs[a_of[k]:], PD), int(call.must_set), len(cidx), _ptr(arr(cidx), P64),
+                           len(recv), _ptr(arr(recv), P64), len(lidx), _ptr(arr(lidx), P64))
+        copy_tab = (_Copy * max(len(copies), 1))(*copies)
+        guard_tab = (_Guard * max(len(guards), 1))(*[_Guard(sl.start, sl.stop, bound) for sl, bound, _ in guards])
+        self.unsent = arr(master._unsent, np.int8)
+        self.dirty = arr(master._dirty, np.int8)
+        self.stamps = arr(master.seg_stamp)
+        self.line_tabs = line_tabs
+        self.line_arrays = []
+        for j, ln in enumerate(delayed):
+            m = len(ln.src_idx)
+            line_tabs[j] = _Line(_ptr(outputs[a_of[ln.src_seg]:], PD), _ptr(arr(ln.src_idx), P64), m,
+                                 _ptr(arr(ln.dst_slots), P64), ln.latency_ns, int(ln.initial == "first"))
+        h = master.system.period_ns
+        limit = master.wall_limit_s
+        self.loop = _Loop(len(insts), len(seg_calls), len(delayed), len(guards), len(outputs), units, segs, copy_tab,
+                          line_tabs, guard_tab, _ptr(self.unsent, C.POINTER(C.c_int8)),
+                          _ptr(self.dirty, C.POINTER(C.c_int8)), _ptr(outputs, PD), _ptr(self.stamps, P64),
+                          master.system.start_ns, h, K, wall0, -1.0 if limit is None else float(limit))
+        keep += [units, segs, copy_tab, guard_tab, line_tabs]
+        self.rows = np.empty((CHUNK, max(len(outputs), 1)))
+        self.outcome = Outcome()
+
+    def load(self) -> bool:
+        """The delayed lines' queues, held values and flags from the Python master; False when a
+        queue is not what a run of this system makes (a crafted checkpoint: the Python loop
+        takes it as it is)."""
+        h = self.master.system.period_ns
+        self.line_arrays = []
+        for j, ln in enumerate(self.delayed):
+            m = len(ln.src_idx)
+            q = list(ln.queue)
+            if any(a != s + ln.latency_ns for a, s, _ in q) or any(b[1] <= a[1] for a, b in zip(q, q[1:])):
+                return False
+            cap = ln.latency_ns // h + 2 + len(q)
+            arrive, sent, ring = np.zeros(cap, np.int64), np.zeros(cap, np.int64), np.zeros((cap, max(m, 1)))
+            for e, (a, s, v) in enumerate(q):
+                arrive[e], sent[e], ring[e, :m] = a, s, v
+            current = np.zeros(max(m, 1)) if ln.current is None else np.array(ln.current, dtype=float)
+            self.line_arrays.append((arrive, sent, ring, current))
+            t = self.line_tabs[j]
+            t.cap, t.arrive, t.sent, t.ring = cap, _ptr(arrive, P64), _ptr(sent, P64), _ptr(ring, PD)
+            t.head, t.count, t.has_current, t.current = 0, len(q), int(ln.current is not None), _ptr(current, PD)
+            t.fresh = int(ln.fresh)
+        self.unsent[:len(self.master._unsent)] = self.master._unsent
+        self.dirty[:len(self.master._dirty)] = self.master._dirty
+        return True
+
+    def store(self) -> None:
+        """The delayed lines' contents back into the Python master's lines."""
+        import collections
+
+        for j, ln in enumerate(self.delayed):
+            t, (arrive, sent, ring, current) = self.line_tabs[j], self.line_arrays[j]
+            m = len(ln.src_idx)
+            at = [(t.head + e) % t.cap for e in range(t.count)]
+            ln.queue = collections.deque((int(arrive[e]), int(sent[e]), ring[e, :m].copy()) for e in at)
+            ln.current = current[:m].copy() if t.has_current else None
+            ln.fresh = bool(t.fresh)
+        self.master._unsent[:] = [bool(x) for x in self.unsent[:len(self.master._unsent)]]
+        self.master._dirty[:] = [bool(x) for x in self.dirty[:len(self.master._dirty)]]
+
+    def run(self, k_from: int, k_to: int, steps: int) -> Outcome:
+        """Instants k_from .. k_to - 1 (at most CHUNK): rows[:outcome.rows] are their outputs."""
+        o = self.outcome
+        o.steps = steps
+        self.dll.mocosim_fastloop_run(C.byref(self.loop), k_from, k_to, _ptr(self.rows, PD), C.byref(o))
+        return o

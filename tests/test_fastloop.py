@@ -1,0 +1,228 @@
+"""The master's compiled hot path (pipeline/cosim/fastloop.c) against the Python loop it replaces:
+the same systems run both ways give the same log, value for value, and the same end (status,
+reason, instant, steps, unit, variable); every fault the Python loop names is named the same;
+checkpoints are the same file and resume the same way; what it cannot run goes to the Python
+loop. A spy on the compiled loop makes sure each comparison did run it (a comparison of the
+Python loop with itself would pass whatever fastloop.c does)."""
+import dataclasses
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import units
+from mocosim.fmus.slave import build_block_fmu
+from mocosim.pipeline.cosim import fastloop
+from mocosim.pipeline.cosim.checkpoint import FORMAT
+from mocosim.pipeline.cosim.master import Master, Observer
+from mocosim.pipeline.cosim.system import Connection, System, Unit
+from mocosim.pipeline.log.logreader import read_log
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario.expand import Scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+MS = 1_000_000
+
+pytestmark = pytest.mark.skipif(fastloop.library(Path(os.environ.get("MOCOSIM_CACHE", "/tmp"))) is None,
+                                reason="no C compiler: the Python loop runs (tested everywhere else)")
+
+
+@pytest.fixture
+def chunks(monkeypatch):
+    """The number of runs that went through the compiled loop, per mode (MOCOSIM_FASTLOOP)."""
+    seen = []
+    real = Master._run_chunks
+
+    def spy(self, *args, **kw):
+        seen.append(self)
+        return real(self, *args, **kw)
+
+    monkeypatch.setattr(Master, "_run_chunks", spy)
+    return seen
+
+
+def both(monkeypatch, chunks, fn):
+    """fn() with the compiled loop, then with the Python loop; the first must have used the
+    compiled loop and the second not."""
+    out = []
+    for on in ("1", "0"):
+        monkeypatch.setenv("MOCOSIM_FASTLOOP", on)
+        before = len(chunks)
+        out.append(fn())
+        assert len(chunks) - before == (1 if on == "1" else 0), f"MOCOSIM_FASTLOOP={on}: compiled loop used?"
+    return out
+
+
+def end(res):
+    return dataclasses.replace(res, wall_s=0.0)
+
+
+def same_logs(a: Path, b: Path):
+    la, lb = read_log(a), read_log(b)
+    assert la.complete and lb.complete
+    assert la.signals.keys() == lb.signals.keys()
+    for topic, sa in la.signals.items():
+        sb = lb.signals[topic]
+        assert np.array_equal(sa.t, sb.t), topic
+        assert sa.fields.keys() == sb.fields.keys(), topic
+        for f in sa.fields:
+            assert np.array_equal(sa.fields[f], sb.fields[f], equal_nan=True), (topic, f)
+    ra, rb = dict(la.metadata["run"]), dict(lb.metadata["run"])  # the run record
+    assert la.strings == lb.strings
+    ra.pop("wall_s"), rb.pop("wall_s")
+    assert ra == rb
+    return la
+
+
+@pytest.mark.parametrize("scenario, sets", [
+    ("panda_computed_torque.yaml", ["duration=0.6"]),
+    # whole-period latencies on both connections, the first value held, a sensor with noise and encoders
+    ("panda_pd_gravity.yaml", ["duration=0.5", "latency.actuator=1ms", "latency.sensor=1ms", "latency.initial=first",
+                               "plant.encoder_resolution=0.001", "plant.velocity_noise=0.01", "plant.noise_seed=4"]),
+    ("panda_pd_gravity.yaml", ["duration=0.3", "latency.actuator=1ms", "latency.initial=0.5"]),
+    ("puma560_pd_differentiated.yaml", ["duration=0.4"]),  # the differentiator unit between them
+    ("planar2_adaptive_slotine_li.yaml", ["duration=0.5", "latency.actuator=2ms"]),
+    ("ur5_task_joint_pid.yaml", ["duration=0.3"]),
+])
+def test_a_shipped_scenario_gives_the_same_log_both_ways(tmp_path, cache, monkeypatch, chunks, scenario, sets):
+    sc = Scenario.load(ROOT / "scenarios" / scenario, sets)
+    (a, ra), (b, rb) = both(monkeypatch, chunks, lambda: run_scenario(sc, tmp_path / f"{len(chunks)}", cache_dir=cache))
+    assert ra.completed and end(ra) == end(rb)
+    log = same_logs(a, b)
+    assert len(log.signals["/joint_states"].t) == ra.steps + 1
+
+
+def _fmu(cache, cls):
+    return build_block_fmu(cls, None, cache)
+
+
+def _faulty(cache, mode, t_fault=0.005, guards=None, start_ns=0, wall=None):
+    us = (Unit("clock", _fmu(cache, units.Clock)),
+          Unit("f", _fmu(cache, units.Faulty), {"t_fault": t_fault, "mode": mode}))
+    system = System(MS, 300 * MS, us, (Connection("clock.y", "f.u", 2 * MS, "first"),), ("f.y",), start_ns=start_ns)
+    return Master(system, cache, guards=guards, wall_limit_s=wall).run()
+
+
+@pytest.mark.parametrize("mode, t_fault, guards, start_ns", [
+    (1, 0.005, None, 0),            # doStep raises: fmi2DoStep's error status
+    (2, 0.005, None, 0),            # NaN output
+    (2, 0.0, None, 2_000_000_000),  # NaN at the first instant: no step made
+    (3, 0.005, {"f.y": 1e3}, 0),    # runs away upwards past the guard
+    (4, 0.005, {"f.y": 1e3}, 0),    # downwards
+    (5, 0.005, None, 0),            # fmi2GetReal fails
+    (5, 0.2, None, 0),              # ... after a chunk or more of instants
+    (3, 0.25, {"clock.y": 1.0}, 0),  # a guard on another unit, never passed: f runs away unguarded
+])
+def test_every_fault_ends_the_run_the_same_way(cache, monkeypatch, chunks, mode, t_fault, guards, start_ns):
+    a, b = both(monkeypatch, chunks, lambda: _faulty(cache, mode, t_fault, guards, start_ns))
+    assert end(a) == end(b)
+    assert a.status == ("completed" if guards and "clock.y" in guards else "ended_early")
+
+
+def test_the_wall_clock_limit_ends_the_run_after_a_step(cache, monkeypatch, chunks):
+    a, b = both(monkeypatch, chunks, lambda: _faulty(cache, 0, wall=1e-12))
+    assert end(a) == end(b)
+    assert (a.status, a.reason, a.steps, a.t_end_ns) == ("ended_early", "t = 0.001 s: wall-clock limit of 1e-12 s "
+                                                         "exceeded", 1, MS)
+
+
+class _Rows(Observer):
+    """Takes the instants as rows, as the recorder does."""
+
+    def __init__(self):
+        self.t, self.rows = [], []
+
+    def on_instants(self, t_first, rows):
+        self.t += [t_first + j * MS for j in range(len(rows))]
+        self.rows.append(rows.copy())
+
+
+class _Each(Observer):
+    def __init__(self):
+        self.rows = []
+
+    def on_start(self, layout):
+        self.values = layout.values
+
+    def on_instant(self, t_ns):
+        self.rows.append(self.values.copy())
+
+
+def test_observers_see_every_instant_and_one_that_reads_each_instant_gets_the_python_loop(cache, monkeypatch, chunks):
+    us = (Unit("clock", _fmu(cache, units.Clock)), Unit("f", _fmu(cache, units.Faulty), {"mode": 0}))
+    system = System(MS, 300 * MS, us, (Connection("clock.y", "f.u", 3 * MS),), ("f.y", "clock.y"))
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "1")
+    rows = _Rows()
+    assert Master(system, cache).run([rows]).completed and len(chunks) == 1
+    each = _Each()
+    assert Master(system, cache).run([each]).completed and len(chunks) == 1  # not compiled: reads each instant
+    assert rows.t == [j * MS for j in range(301)]
+    assert np.array_equal(np.concatenate(rows.rows), np.array(each.rows))
+
+
+def test_a_multirate_or_fmi3_system_runs_in_python(cache, monkeypatch, chunks):
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "1")
+    us = (Unit("clock", _fmu(cache, units.Clock)), Unit("f", _fmu(cache, units.Faulty), {"mode": 0}, period_ns=2 * MS))
+    assert Master(System(MS, 20 * MS, us, (Connection("clock.y", "f.u"),), ("f.y",)), cache).run().completed
+    us = (Unit("clock", _fmu(cache, units.Clock)), Unit("f", _fmu(cache, units.Faulty), {"mode": 0}))
+    frac = System(MS, 20 * MS, us, (Connection("clock.y", "f.u", MS // 2),), ("f.y",))  # splits f's steps
+    assert Master(frac, cache).run().completed
+    assert chunks == []
+
+
+def test_checkpoints_are_the_same_file_and_resume_the_same_way(tmp_path, cache, monkeypatch, chunks):
+    sc = Scenario.load(ROOT / "scenarios" / "panda_pd_gravity.yaml",
+                       ["duration=0.4", "latency.actuator=3ms", "latency.initial=first", "latency.sensor=1ms"])
+    every = 130 * MS  # not a multiple of the chunk: a chunk ends at each checkpoint
+
+    def go():
+        d = tmp_path / f"run{len(chunks)}"
+        log, res = run_scenario(sc, d, cache_dir=cache, checkpoint_every_ns=every)
+        return log, res, json.loads(log.with_suffix(".ckpt.json").read_text())
+    (la, ra, ca), (lb, rb, cb) = both(monkeypatch, chunks, go)
+    assert ca == cb and ca["format"] == FORMAT and ca["k"] == 390 and any(ln["queue"] for ln in ca["lines"])
+    same_logs(la, lb)
+
+    def resume():
+        d = tmp_path / f"resumed{len(chunks)}"
+        return run_scenario(sc, d, cache_dir=cache, resume=ca)
+    (a, rra), (b, rrb) = both(monkeypatch, chunks, resume)
+    assert end(rra) == end(rrb) and rra.completed
+    same_logs(a, b)
+    q_whole = read_log(la).signal("/joint_states").fields["position"]
+    q_resumed = read_log(a).signal("/joint_states").fields["position"]
+    assert np.array_equal(q_resumed, q_whole[-len(q_resumed):])  # and equal to the run made in one go
+
+
+def test_a_checkpoint_queue_no_run_makes_is_left_to_the_python_loop(tmp_path, cache, monkeypatch, chunks):
+    sc = Scenario.load(ROOT / "scenarios" / "panda_pd_gravity.yaml", ["duration=0.2", "latency.actuator=3ms"])
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "0")
+    log, _ = run_scenario(sc, tmp_path / "a", cache_dir=cache, checkpoint_every_ns=100 * MS)
+    ck = json.loads(log.with_suffix(".ckpt.json").read_text())
+    line = next(ln for ln in ck["lines"] if ln["queue"])
+    line["queue"][0][0] += 10**15  # arrives in 11 days: the queue would only grow
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "1")
+    _, res = run_scenario(sc, tmp_path / "b", cache_dir=cache, resume=ck)
+    assert res.completed and chunks == []
+
+
+def test_a_signal_ends_a_compiled_run_at_a_step_boundary_with_its_log_readable(tmp_path, cache, monkeypatch, chunks):
+    sc = Scenario.load(ROOT / "scenarios" / "panda_computed_torque.yaml", ["duration=60"])
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "1")
+    timer = threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGTERM))
+    timer.start()
+    t = time.monotonic()
+    try:
+        log, res = run_scenario(sc, tmp_path, cache_dir=cache)
+    finally:
+        timer.cancel()
+    assert len(chunks) == 1 and time.monotonic() - t < 30
+    assert (res.status, res.reason, res.signal) == ("interrupted", "interrupted by SIGTERM", signal.SIGTERM)
+    assert 0 < res.steps < 60_000 and res.t_end_ns == (res.steps - 1) * MS  # the instant whose step was made
+    js = read_log(log).signal("/joint_states")
+    assert read_log(log).complete and round(js.t[-1] * 1e9) == res.t_end_ns and len(js.t) == res.steps
