@@ -14,8 +14,13 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# the package's bytecode, written even where PYTHONDONTWRITEBYTECODE is set: every mocosim process then starts
+# without compiling its modules (about 0.3 s; an edited module is compiled again in memory, never stale)
+BYTECODE := PYTHONDONTWRITEBYTECODE= $(BIN)/python -m compileall -q controllers fmus pipeline mocosim
+
 ## demo: install, build the native units (progress and time on stderr), run the computed-torque scenario
 demo: $(STAMP)
+	$(BYTECODE)
 	$(BIN)/mocosim build
 	$(BIN)/mocosim run scenarios/panda_computed_torque.yaml
 
@@ -34,6 +39,7 @@ docs: $(STAMP)
 
 ## bench: the closed-loop benchmark (the reference FMU loop vs Drake and the bare loop); then benchmarks/update_readme.py
 bench: $(STAMP)
+	$(BYTECODE)
 	$(BIN)/python -m pip install --quiet "drake>=1.30"  # the [bench] extra of pyproject.toml
 	$(BIN)/python benchmarks/closed_loop.py
 

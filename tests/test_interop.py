@@ -125,10 +125,11 @@ def test_a_unit_that_refuses_to_instantiate_ends_the_run_at_its_start(c_fmu, cac
     assert res.reason.startswith("unit 'd': instantiate failed") and "wrong GUID or FMU type" in res.reason
 
 
-@pytest.mark.parametrize("fmt", ["osp", "ssp"])
-def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt):
+@pytest.mark.parametrize("fmt, backend", [("osp", "python"), ("ssp", "python"), ("osp", "native"), ("ssp", "native")])
+def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt, backend):
     """Our FMUs in another master: the scenario exported as OSP / SSP, run by libcosim (fixed
-    step, Jacobi), against our master with `coupling: jacobi`."""
+    step, Jacobi), against our master with `coupling: jacobi`; the Python FMUs only when asked
+    for, the native ones (self-contained) as they are."""
     import json
     import subprocess
     import sys
@@ -136,11 +137,13 @@ def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt):
     pytest.importorskip("libcosimpy")
     scen = Path(__file__).resolve().parent.parent / "scenarios" / "planar2_adaptive_slotine_li.yaml"
     args = ["export", str(scen), "--format", fmt, "-o", str(tmp_path / fmt), "--set", "duration=0.2",
-            "--set", "coupling=jacobi", "--set", "backend=python"]
-    r = CliRunner().invoke(main, args)  # our Python FMUs: refused unless asked, with what they need
-    assert r.exit_code == 2 and "are Python FMUs: a tool that runs them needs Python 3.11 with numpy, pin" in r.output
-    assert "plant, trajectory, controller" in r.output and not any((tmp_path / fmt).iterdir())  # nothing written
-    r = CliRunner().invoke(main, args + ["--allow-python-fmus"])
+            "--set", "coupling=jacobi", "--set", f"backend={backend}"]
+    if backend == "python":
+        r = CliRunner().invoke(main, args)  # our Python FMUs: refused unless asked, with what they need
+        assert r.exit_code == 2 and "are Python FMUs: a tool that runs them needs Python 3.11 with numpy, pin" in r.output
+        assert "plant, trajectory, controller" in r.output and not any((tmp_path / fmt).iterdir())  # nothing written
+        args.append("--allow-python-fmus")
+    r = CliRunner().invoke(main, args, env={"MOCOSIM_CACHE": str(cache)})
     assert r.exit_code == 0, r.output
     cfg = r.output.strip().splitlines()[-1]
     refs = ["plant.q[1]", "plant.q[2]", "controller.tau[1]"]
@@ -150,7 +153,8 @@ def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt):
     theirs = np.array(json.loads(out.read_text())["values"])
     from mocosim.pipeline.scenario.expand import Scenario
 
-    sc = Scenario.load(scen, ["duration=0.2", "coupling=jacobi", "backend=python"])
+    sc = Scenario.load(scen, ["duration=0.2", "coupling=jacobi", f"backend={backend}"])
+    assert all(("native" in str(u.fmu)) == (backend == "native") for u in sc.to_system(cache).units)
     trace = Trace()
     assert Master(sc.to_system(cache), cache).run([trace]).completed
     ours = np.column_stack([trace.series(u, v)[1] for u, v in (("plant", "q[1]"), ("plant", "q[2]"),
@@ -389,3 +393,47 @@ def test_export_one_unit_as_an_fmu_with_the_scenarios_values(tmp_path, cache):
         r = CliRunner().invoke(main, ["export", str(scen), *fmt, *args, "-o", str(tmp_path / "x")],
                                env={"MOCOSIM_CACHE": str(cache)})
         assert r.exit_code == 2 and words in r.output and "--unit" in r.output and "Traceback" not in r.output, r.output
+
+
+def test_a_native_fmu_runs_where_only_fmpy_is_installed(tmp_path, cache):
+    """The native plant's FMU, copied elsewhere, run by fmpy.simulate_fmu in a bare interpreter
+    (`python -I -S`: no venv, no site-packages, no .pth files) whose only packages are fmpy and
+    what it imports (attrs, lxml, numpy), with no LD_LIBRARY_PATH: pinocchio and boost come from
+    the FMU itself. Its outputs equal those of the same FMU run here, to the last bit."""
+    import json
+    import sys
+
+    import fmpy
+    from mocosim.fmus.native import NativeUnavailable, build_all
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    try:
+        build_all(cache)
+    except NativeUnavailable as exc:
+        pytest.skip(f"native units unavailable here: {exc}")
+    scen = Path(__file__).resolve().parent.parent / "scenarios" / "panda_pd_gravity.yaml"
+    fmu = Scenario.load(scen, ["plant.backend=native"]).to_system(cache).units[0].fmu
+    assert "native" in str(fmu)
+    copy = tmp_path / "plant.fmu"
+    shutil.copyfile(fmu, copy)
+    site = tmp_path / "site"
+    site.mkdir()
+    packages = Path(fmpy.__file__).resolve().parent.parent
+    for name in ("fmpy", "attr", "attrs", "lxml", "numpy", "numpy.libs"):
+        if (packages / name).exists():
+            (site / name).symlink_to(packages / name)
+    kw = dict(stop_time=0.02, step_size=1e-3, output_interval=1e-3, start_values={"tau[2]": 3.0},
+              output=["q[1]", "q[2]", "dq[2]"])
+    code = ("import sys, json; sys.path.insert(0, %r); import fmpy; assert 'pinocchio' not in sys.modules; "
+            "assert not any('venv' in p or 'site-packages' in p for p in sys.path), sys.path; "
+            "r = fmpy.simulate_fmu(%r, **json.loads(%r)); print(json.dumps([r[n].tolist() for n in %r]))"
+            % (str(site), str(copy), json.dumps(kw), kw["output"]))
+    base = getattr(sys, "_base_executable", sys.executable)
+    out = subprocess.run([base, "-I", "-S", "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=300,
+                         env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)})
+    assert out.returncode == 0, out.stderr[-2000:]
+    theirs = json.loads(out.stdout)
+    here = fmpy.simulate_fmu(str(fmu), **kw)
+    for name, values in zip(kw["output"], theirs):
+        assert np.array_equal(np.array(values), here[name]), name
+    assert abs(here["dq[2]"][-1]) > 1e-3  # the torque moved the arm
