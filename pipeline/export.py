@@ -18,7 +18,7 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from .errors import UserError
-from .cosim.fmi import read_description
+from .cosim.fmi import INTEGERS, read_description
 from .cosim.plan import element_connections, start_values
 from .cosim.system import System
 
@@ -66,13 +66,20 @@ def _elements(system: System):
 
 
 def _typed(t, v) -> tuple[str, str]:
-    if t in ("Integer", "Int32", "Int64"):
+    """(the SSP 1.0 / OSP type element of an FMI type, the value written in it): the FMI 3 types
+    map to SSP 1.0's (Float32/Float64 -> Real; every integer -> Integer; an enumeration -> Integer
+    too: SSP's ssc:Enumeration needs the enumeration defined in the SSD, and its values are
+    integers), a Binary is hexadecimal."""
+    if t in INTEGERS:
         return "Integer", str(int(float(v)))
     if t == "Boolean":
-        return "Boolean", "true" if bool(v) else "false"
+        return "Boolean", "true" if v not in (False, 0, "false", "0") else "false"
     if t == "String":
         return "String", str(v)
+    if t == "Binary":
+        return "Binary", bytes(v or b"").hex()
     return "Real", repr(float(v))
+
 
 
 def export_osp(system: System, out_dir: Path, allow_python: bool = False) -> Path:
@@ -128,7 +135,7 @@ def export_ssp(system: System, out_dir: Path, name: str = "system", allow_python
         x.append("        <ssd:Connectors>")
         for v in d.variables.values():
             if v.causality in ("input", "output", "parameter"):
-                tag = _typed(v.type, 0)[0]
+                tag = _typed(v.type, b"" if v.type == "Binary" else 0)[0]
                 x.append(f"          <ssd:Connector name={quoteattr(v.name)} kind={quoteattr(v.causality)}>"
                          f"<ssc:{tag}/></ssd:Connector>")
         x.append("        </ssd:Connectors>")

@@ -145,8 +145,11 @@ def test_ctrl_c_keeps_finished_logs_and_the_summary_and_resume_finishes(tmp_path
     doc = {"base": PD, "set": {"checks": {"converges": False}}, "sweep": {"grid": {"duration": [0.3, 120, 121]}}}
     p = _batch(tmp_path, doc)
     out = tmp_path / "out"
+    # as from a terminal: SIGINT handled (a test session started in the background of a non-interactive shell
+    # ignores SIGINT, and its children inherit that)
     proc = subprocess.Popen([sys.executable, "-m", "mocosim.pipeline.cli", "batch", str(p), "-o", str(out), "-q"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 90
     while time.time() < deadline and not list(out.glob("*.json")):
         time.sleep(0.1)

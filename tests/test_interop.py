@@ -122,7 +122,7 @@ def test_a_unit_that_refuses_to_instantiate_ends_the_run_at_its_start(c_fmu, cac
     system = System(MS, 10 * MS, (Unit("d", bad),), (), ("d.y",), start_ns=2_000_000_000)
     res = Master(system, cache).run()
     assert (res.status, res.unit, res.t_end_ns, res.steps) == ("ended_early", "d", 2_000_000_000, 0)
-    assert res.reason.startswith("unit 'd': instantiate failed") and "wrong GUID or FMU type" in res.reason
+    assert res.reason.startswith("unit 'd', t = 2 s: instantiate failed") and "wrong GUID or FMU type" in res.reason
 
 
 @pytest.mark.parametrize("fmt, backend", [("osp", "python"), ("ssp", "python"), ("osp", "native"), ("ssp", "native")])
@@ -437,3 +437,177 @@ def test_a_native_fmu_runs_where_only_fmpy_is_installed(tmp_path, cache):
     for name, values in zip(kw["output"], theirs):
         assert np.array_equal(np.array(values), here[name]), name
     assert abs(here["dq[2]"][-1]) > 1e-3  # the torque moved the arm
+
+
+# ---- every variable type (tests/cfmu/typed3.c: an FMI 3 FMU with a variable of each) -------------
+
+@pytest.fixture(scope="module")
+def c_typed3(tmp_path_factory):
+    return build_c_fmu(tmp_path_factory, "typed3.c", "modelDescriptionTyped3.xml", "typed3", "x86_64-linux")
+
+
+TYPED_OUT = ("f32", "i8", "u16", "i64", "b", "e", "n")
+
+
+def typed3_outputs(n: int, u: dict) -> dict:
+    """typed3's outputs after n steps with inputs u, by its definition (not its code)."""
+    return {"f32": float(np.float32(u["f32_in"]) * np.float32(n + 1)), "i8": u["i8_in"] + n % 10,
+            "u16": 2 * u["u16_in"], "i64": u["gain"] * u["i64_in"] + n, "b": float(u["b_in"] != (n % 2 == 1)),
+            "e": 1 + (u["e_in"] + n) % 3, "n": n, "s": f"{u['s_in']}#{n}",
+            "bin": bytes([n % 256, len(u["bin_in"])]) + u["bin_in"]}
+
+
+def _recorded(cache, tmp_path, system):
+    from mocosim.pipeline.log.recorder import McapRecorder
+
+    log = tmp_path / "typed.mcap"
+    res = Master(system, cache).run([McapRecorder(log, channels=[], joint_names=None, urdf=None, tf_source=None)])
+    return res, read_log(log)
+
+
+def test_every_fmi3_type_is_set_recorded_in_its_own_type_and_equals_fmpy(c_typed3, cache, tmp_path):
+    """values: of every type set by name; each output recorded as a ROS 2 array of its own type
+    (Float32MultiArray, Int8MultiArray, ..., booleans as UInt8, enumerations as Int64), strings as
+    std_msgs/String and binaries as ByteMultiArray; the numbers equal fmpy.simulate_fmu's exactly,
+    the texts typed3's definition."""
+    import fmpy
+
+    assert validate(c_typed3) == []
+    values = {"f32_in": 0.25, "i8_in": 5, "u16_in": 9, "i64_in": 1000, "b_in": True, "e_in": 2, "s_in": "hi",
+              "bin_in": "0a0b", "gain": 3, "tag": "x"}
+    system = System(MS, 20 * MS, (Unit("t", c_typed3, values),), (), tuple(f"t.{v}" for v in TYPED_OUT + ("s", "bin")))
+    res, log = _recorded(cache, tmp_path, system)
+    assert res.completed and log.complete
+    kinds = {"f32": "Float32", "i8": "Int8", "u16": "UInt16", "i64": "Int64", "b": "UInt8", "e": "Int64", "n": "UInt32"}
+    assert {v: log.schemas[f"/t/{v}"] for v in TYPED_OUT} == {v: f"std_msgs/msg/{k}MultiArray" for v, k in kinds.items()}
+    fm = dict(values, bin_in=bytes.fromhex("0a0b"))
+    ref = fmpy.simulate_fmu(str(c_typed3), stop_time=0.02, step_size=1e-3, output_interval=1e-3, output=list(TYPED_OUT),
+                            start_values={k: v for k, v in values.items() if k not in ("bin_in",)})
+    ref_bin = [typed3_outputs(k, {**fm, "bin_in": bytes.fromhex("0a0b")})["bin"] for k in range(21)]
+    for v in TYPED_OUT:
+        assert np.array_equal(log.signal(f"/t/{v}").fields["data"][:, 0], ref[v].astype(float)), v
+        assert np.array_equal(ref[v].astype(float), [typed3_outputs(k, fm)[v] for k in range(21)]), v
+    assert [s for _, s in log.texts("/t/s")] == [f"hi#{k}" for k in range(21)]
+    assert [b for _, b in log.texts("/t/bin")] == ref_bin
+    assert [t for t, _ in log.texts("/t/s")] == [k * MS for k in range(21)]
+
+
+def test_typed_signals_connect_with_their_latency_and_initial_value(c_typed3, c_fmu, cache, tmp_path):
+    """a -> b, output to input of one kind each: Int8, UInt16, Float32, Boolean (one period late),
+    Enumeration, String (two periods late, holding the first value sent), Binary; and an FMI 2
+    Integer (decay's step count) into an FMI 3 Int64. Against typed3's definition with the
+    master's semantics: a value read at t_k is given before the receiver's step at t_k, one
+    delayed by L at t_k + L."""
+    pairs = [("i8", "i8_in", 0, "start"), ("u16", "u16_in", 0, "start"), ("f32", "f32_in", 0, "start"),
+             ("b", "b_in", MS, "start"), ("e", "e_in", 0, "start"), ("s", "s_in", 2 * MS, "first"),
+             ("bin", "bin_in", 0, "start")]
+    conns = [Connection(f"a.{y}", f"b.{u}", lat, init) for y, u, lat, init in pairs]
+    conns.append(Connection("d.n", "a.i64_in"))
+    units_ = (Unit("d", c_fmu), Unit("a", c_typed3, {"i8_in": 1, "u16_in": 3, "s_in": "x", "bin_in": "ff"}),
+              Unit("b", c_typed3))
+    K = 12
+    system = System(MS, K * MS, units_, tuple(conns), tuple(f"{u}.{v}" for u in "ab" for v in TYPED_OUT + ("s", "bin")))
+    res, log = _recorded(cache, tmp_path, system)
+    assert res.completed, res.reason
+    start = {"f32_in": 0.5, "i8_in": -3, "u16_in": 7, "i64_in": 1000, "b_in": False, "e_in": 1, "s_in": "a",
+             "bin_in": b"\x00", "gain": 1}
+    ua = dict(start, i8_in=1, u16_in=3, s_in="x", bin_in=b"\xff")  # the outputs at t0: of the start values
+    ub = dict(start)
+    ya, yb, sent = [], [], []
+    for k in range(K + 1):
+        ya.append(typed3_outputs(k, ua))
+        yb.append(typed3_outputs(k, ub))
+        sent.append(ya[-1])
+        ua["i64_in"] = k  # decay's step count at t_k, given before a's step from t_k
+        for y, u, lat, init in pairs:
+            j = k - lat // MS
+            if j >= 0:
+                ub[u] = bool(sent[j][y]) if u == "b_in" else sent[j][y]
+            elif init == "first":
+                ub[u] = sent[0][y]
+    for unit, ref in (("a", ya), ("b", yb)):
+        for v in TYPED_OUT:
+            assert np.array_equal(log.signal(f"/{unit}/{v}").fields["data"][:, 0], [r[v] for r in ref]), (unit, v)
+        assert [s for _, s in log.texts(f"/{unit}/s")] == [r["s"] for r in ref], unit
+        assert [b for _, b in log.texts(f"/{unit}/bin")] == [r["bin"] for r in ref], unit
+
+
+def test_a_typed_value_or_connection_that_does_not_fit_is_named(c_typed3, cache, tmp_path):
+    """Wrong kinds at load (exit 2 naming the connection or the value's key); an integer that does
+    not fit the input it is sent to ends the run naming the receiver, its variable and the
+    instant; a system that records only a string runs and leaves a complete log."""
+    from mocosim.pipeline.errors import UserError
+
+    two = (Unit("a", c_typed3), Unit("b", c_typed3))
+    with pytest.raises(UserError) as info:
+        Master(System(MS, MS, two, (Connection("a.s", "b.i8_in"),)), cache)
+    assert info.value.key == "connections[0]"
+    assert info.value.detail == ("a.s is a String and b.i8_in an Int8: only variables of one kind connect (floats, "
+                                 "integers, booleans, strings or binaries)")
+    with pytest.raises(UserError) as info:
+        Master(System(MS, MS, two, (Connection("a.s", "b.s_in", 0, 1.5),)), cache)
+    assert info.value.detail == "b.s_in is a String: its initial value is 'start' or 'first'"
+    for values, detail in (({"u16_in": 70000}, "expected a UInt16 value (an integer in [0, 65535]), got 70000"),
+                           ({"i8_in": 1.5}, "expected an Int8 value (an integer in [-128, 127]), got 1.5"),
+                           ({"bin_in": "xyz"}, "expected a Binary value (hexadecimal digits, two per byte, at most "
+                                               "10000 bytes), got 'xyz'")):
+        with pytest.raises(UserError) as info:
+            Master(System(MS, MS, (Unit("a", c_typed3, values),), ()), cache)
+        assert (info.value.key, info.value.detail) == (f"units.a.values.{next(iter(values))}", detail)
+    with pytest.raises(UserError) as info:
+        Master(System(MS, MS, (Unit("a", c_typed3),), (), ("a.s",)), cache, guards={"a.s": 1.0})
+    assert (info.value.key, info.value.detail) == ("guards", "s is a String: a guard bounds a number")
+    # i64 = 1000 + n into an Int8: refused by the master when it is set, before the FMU sees it
+    res = Master(System(MS, 5 * MS, two, (Connection("a.i64", "b.i8_in"),), ("b.i8",)), cache).run()
+    assert (res.status, res.unit, res.variable, res.t_end_ns) == ("ended_early", "b", "i8_in", 0)
+    assert res.reason == "unit 'b', variable 'i8_in', t = 0 s: 1000 is not an Int8 (an integer in [-128, 127])"
+    res, log = _recorded(cache, tmp_path, System(MS, 3 * MS, (Unit("a", c_typed3),), (), ("a.s",)))
+    assert res.completed and log.complete and [s for _, s in log.texts("/a/s")] == ["a#0", "a#1", "a#2", "a#3"]
+    assert not log.signals
+
+
+def test_export_writes_each_variables_own_type(c_typed3, tmp_path):
+    """SSP (and OSP) of a system of every type: each connector and each value in the type element
+    SSP 1.0 has for it (Float32 -> Real, the integers and enumerations -> Integer, Boolean,
+    String, Binary in hexadecimal), never a Real for a non-float."""
+    import xml.etree.ElementTree as ET
+
+    from mocosim.pipeline.export import export_osp, export_ssp
+
+    values = {"i8_in": -5, "u16_in": 9, "gain": 3, "b_in": True, "e_in": 2, "tag": "x", "bin_in": "0a0b",
+              "f32_in": 0.25}
+    two = (Unit("a", c_typed3, values), Unit("b", c_typed3))
+    system = System(MS, MS, two, (Connection("a.i8", "b.i8_in"), Connection("a.s", "b.s_in")))
+    ssp = export_ssp(system, tmp_path / "ssp")
+    root = ET.fromstring(zipfile.ZipFile(ssp).read("SystemStructure.ssd"))
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+          "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    a = next(c for c in root.iter(f"{{{ns['ssd']}}}Component") if c.get("name") == "a")
+    tags = {c.get("name"): next(iter(c)).tag.split("}")[1] for c in a.iter(f"{{{ns['ssd']}}}Connector")}
+    assert {k: tags[k] for k in ("f32_in", "i8_in", "u16_in", "i64_in", "b_in", "e_in", "s_in", "bin_in", "f32", "n",
+                                  "gain", "tag", "bin")} == {
+        "f32_in": "Real", "i8_in": "Integer", "u16_in": "Integer", "i64_in": "Integer", "b_in": "Boolean",
+        "e_in": "Integer", "s_in": "String", "bin_in": "Binary", "f32": "Real", "n": "Integer", "gain": "Integer",
+        "tag": "String", "bin": "Binary"}
+    params = {p.get("name"): (next(iter(p)).tag.split("}")[1], next(iter(p)).get("value"))
+              for p in a.iter(f"{{{ns['ssv']}}}Parameter")}
+    assert params == {"i8_in": ("Integer", "-5"), "u16_in": ("Integer", "9"), "gain": ("Integer", "3"),
+                      "b_in": ("Boolean", "true"), "e_in": ("Integer", "2"), "tag": ("String", "x"),
+                      "bin_in": ("Binary", "0a0b"), "f32_in": ("Real", "0.25")}
+    osp = ET.parse(export_osp(system, tmp_path / "osp")).getroot()
+    init = {v.get("variable"): (next(iter(v)).tag.split("}")[1], next(iter(v)).get("value"))
+            for v in osp.iter("{http://opensimulationplatform.com/MSMI/OSPSystemStructure}InitialValue")}
+    assert init["gain"] == ("Integer", "3") and init["b_in"] == ("Boolean", "true") and init["e_in"] == ("Integer", "2")
+
+
+def test_fmi2_integer_boolean_and_string_variables_are_recorded_in_their_types(c_fmu, cache, tmp_path):
+    """decay (FMI 2): its Integer step count as Int32MultiArray, its Boolean parameter as UInt8,
+    its String parameter as std_msgs/String, each instant."""
+    system = System(MS, 4 * MS, (Unit("d", c_fmu, {"hold": True, "label": "abc"}),), (), ("d.n", "d.hold", "d.label"))
+    res, log = _recorded(cache, tmp_path, system)
+    assert res.completed
+    assert (log.schemas["/d/n"], log.schemas["/d/hold"]) == ("std_msgs/msg/Int32MultiArray", "std_msgs/msg/UInt8MultiArray")
+    assert log.signal("/d/n").fields["data"][:, 0].tolist() == [0, 1, 2, 3, 4]
+    assert log.signal("/d/hold").fields["data"][:, 0].tolist() == [1] * 5
+    assert log.texts("/d/label") == [(k * MS, "abc") for k in range(5)]

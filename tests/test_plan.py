@@ -30,7 +30,7 @@ def test_values_broadcast_a_scalar_and_refuse_a_list_of_the_wrong_length():
     with pytest.raises(UserError) as err:
         start_values(Unit("a", Path("x.fmu"), {"q": [1, 2, 3]}), ROBOT)  # was cut to 3 elements by export
     assert (err.value.key, err.value.detail) == ("units.a.values.q", "q has 7 elements, got 3 values")
-    for values, words in (({"n": 2.5}, "expected a Integer value, got 2.5"), ({"on": 1}, "expected a Boolean value"),
+    for values, words in (({"n": 2.5}, "expected an Integer value (an integer in [-2147483648, 2147483647]), got 2.5"), ({"on": 1}, "expected a Boolean value"),
                           ({"y": 1.0}, "y is a continuous output: only parameters and inputs"),
                           ({"qq": 1.0}, "has no variable 'qq' (did you mean 'q'")):
         with pytest.raises(UserError, match=re.escape(words)):
@@ -44,7 +44,7 @@ def test_connections_element_by_element_with_every_check():
     for c, words in ((Connection("a.y[1]", "b.q"), "a.y[1] has 1 elements but b.q has 7"),
                      (Connection("b.q", "a.q"), "b.q[1] is not an output (input)"),
                      (Connection("a.y", "b.y"), "b.y[1] is not an input (output)"),
-                     (Connection("a.s", "b.q[1]"), "only Real/Float64 signals can be connected (s: String)"),
+                     (Connection("a.s", "b.q[1]"), "a.s is a String and b.q[1] a Real: only variables of one kind connect"),
                      (Connection("c.y", "b.q"), "unknown unit 'c'"),
                      (Connection("a.y", "b.q", -1), "latency must be >= 0")):
         with pytest.raises(UserError, match=re.escape(words)) as err:
@@ -130,8 +130,10 @@ def test_guards_become_runs_of_consecutive_slots_with_one_bound():
 
 def test_every_fmi_type_takes_its_own_values_only():
     """typed_value: the value a `values:` entry gives, converted to the variable's type, or a
-    UserError naming the key: floats (Real, Float64, Float32), integers (Int*, UInt*, Enumeration:
-    a whole float is accepted), Boolean, String; a type it does not know passes the value on."""
+    UserError naming the key: floats (Real, Float64, Float32 within its range), integers (Int*,
+    UInt*, FMI 2 Integer, Enumeration: a whole float is accepted, each within its type's range,
+    checked at both edges), Boolean, String, Binary (hexadecimal); a type that takes no value here
+    (Clock) is refused."""
     from mocosim.pipeline.cosim.plan import typed_value
 
     for vtype in ("Real", "Float64", "Float32"):
@@ -141,20 +143,34 @@ def test_every_fmi_type_takes_its_own_values_only():
             with pytest.raises(UserError, match=f"expected a {vtype} value") as err:
                 typed_value(vtype, bad, "k")
             assert err.value.key == "k"
-    for vtype in ("Integer", "Int8", "Int64", "UInt8", "UInt64", "Enumeration"):
-        for good in (3, 3.0):
+    assert typed_value("Float32", 3.4028234663852886e38, "k") == 3.4028234663852886e38
+    assert typed_value("Float64", 1e300, "k") == 1e300
+    with pytest.raises(UserError, match=re.escape("expected a Float32 value (|x| <= 3.402823e+38), got 1e+39")):
+        typed_value("Float32", 1e39, "k")
+    edges = {"Int8": (-128, 127), "Int16": (-32768, 32767), "Int32": (-2**31, 2**31 - 1), "Int64": (-2**63, 2**63 - 1),
+             "UInt8": (0, 255), "UInt16": (0, 65535), "UInt32": (0, 2**32 - 1), "UInt64": (0, 2**64 - 1),
+             "Integer": (-2**31, 2**31 - 1), "Enumeration": (-2**31, 2**31 - 1)}
+    for vtype, (lo, hi) in edges.items():
+        for good in (3, 3.0, lo, hi):
             out = typed_value(vtype, good, "k")
-            assert out == 3 and type(out) is int
-        for bad in (2.5, True, "3"):
-            with pytest.raises(UserError, match=f"expected a {vtype} value"):
+            assert out == good and type(out) is int
+        article = "an" if vtype[0] in "AEIO" else "a"
+        for bad in (2.5, True, "3", lo - 1, hi + 1):
+            with pytest.raises(UserError) as err:
                 typed_value(vtype, bad, "k")
+            assert err.value.detail.startswith(f"expected {article} {vtype} value (an integer in [{lo}, {hi}]), got ")
     assert typed_value("Boolean", False, "k") is False
     with pytest.raises(UserError, match="expected a Boolean value"):
         typed_value("Boolean", 0, "k")
     assert typed_value("String", "abc", "k") == "abc"
     with pytest.raises(UserError, match="expected a String value"):
         typed_value("String", "x" * 10_001, "k")
-    assert typed_value("Binary", b"\x00", "k") == b"\x00"
+    assert typed_value("Binary", "0x00ff10", "k") == b"\x00\xff\x10" and typed_value("Binary", "", "k") == b""
+    for bad in ("0x0", "zz", 5, "00" * 10_002):
+        with pytest.raises(UserError, match=re.escape("expected a Binary value (hexadecimal digits, two per byte")):
+            typed_value("Binary", bad, "k")
+    with pytest.raises(UserError, match="expected nothing: a Clock variable cannot be given a value here"):
+        typed_value("Clock", True, "k")
 
 
 def _err(fn, *a, **k):
@@ -196,7 +212,10 @@ def test_each_mistake_in_a_system_names_its_key_and_says_what_was_expected():
     assert element_connections(units, [dotted, dotted], [Connection("a.arm.y", "b.arm.q")]) == [
         (0, "arm.y", 1, "arm.q", 0, "start")]
     plan = lambda **k: make_plan(units, [CONST, CONST], [], **{"record": [], "guards": {}, "periods": [1, 1], **k})  # noqa
-    assert _err(plan, record=["a.y", "a.i"]) == ("record[1]", "only Real outputs can be recorded (i)")
+    typed = plan(record=["a.y", "a.i", "a.s"])  # numbers of every type ride with the Reals; texts apart
+    assert [(g.names, g.types) for g in typed.segments] == [(("y", "i"), ("Real", "Integer"))]
+    assert typed.texts == ((0, "s"),) and typed.text_links == () and typed.n_outputs == 2
+    assert _err(plan, guards={"a.s": 1.0}) == ("guards", "s is a String: a guard bounds a number")
     assert _err(plan, record=["a.zz"]) == ("record[0]", "unit 'a' has no variable 'zz' (valid: c, i, s, y)")
     assert _err(plan, guards={"a.zz": 1.0}) == ("guards", "unit 'a' has no variable 'zz' (valid: c, i, s, y)")
     p = plan(guards={"a.y": 1.0})

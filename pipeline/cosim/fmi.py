@@ -163,6 +163,21 @@ def _read_description(path: Path) -> FmuDescription:
                           sha256=file_sha256(path))
 
 
+INT_RANGE = {"Int8": (-2**7, 2**7 - 1), "Int16": (-2**15, 2**15 - 1), "Int32": (-2**31, 2**31 - 1),
+             "Int64": (-2**63, 2**63 - 1), "UInt8": (0, 2**8 - 1), "UInt16": (0, 2**16 - 1), "UInt32": (0, 2**32 - 1),
+             "UInt64": (0, 2**64 - 1), "Integer": (-2**31, 2**31 - 1)}  # FMI 2 Integer: 32 bits
+
+
+def _number(start) -> float:
+    """A start value (as fmpy reads it) as float64: booleans 0/1, missing 0."""
+    if isinstance(start, str):
+        start = {"true": 1.0, "false": 0.0}.get(start.strip().lower(), start)
+    try:
+        return float(start)
+    except (TypeError, ValueError):
+        return 0.0
+
+
 def _status_name(status) -> str:
     return {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}.get(int(status), str(status))
 
@@ -179,6 +194,32 @@ class Buffer:
     full: np.ndarray | None = None   # FMI 3: every element of the arrays transferred
 
 
+# FMI variable types by what the master carries them as: numbers ride in the float64 outputs array
+# (exact for every type but 64-bit integers beyond 2^53, which are refused when read), strings and
+# binaries apart
+FLOATS = ("Real", "Float64", "Float32")
+INTEGERS = ("Integer", "Int8", "Int16", "Int32", "Int64", "UInt8", "UInt16", "UInt32", "UInt64", "Enumeration")
+NUMBERS = FLOATS + INTEGERS + ("Boolean",)
+TEXTS = ("String", "Binary")
+EXACT = 2.0 ** 53  # every integer of at most this size is a float64
+
+
+def kind(vtype: str) -> str:
+    """What a variable of FMI type `vtype` connects to: float, integer, boolean, string or binary
+    (FMI 2 and FMI 3 types of one kind connect; an integer's range is checked when it is set)."""
+    return ("float" if vtype in FLOATS else "integer" if vtype in INTEGERS else vtype.lower())
+
+
+@dataclass(frozen=True, slots=True)
+class TypedBuffer:
+    """What repeated get/set of numeric variables of other types than Real/Float64 reuse: their
+    values as float64 (one per name), transferred per type with that type's FMI call."""
+    values: np.ndarray
+    groups: tuple      # (fmi type, vrs, number of values, positions in `values`, positions in the transfer)
+    names: tuple[str, ...]
+    n: int
+
+
 class FmuInstance:
     """One instance of an FMU. Real/Float64 signals on the hot path go through `get_real`
     and `set_real` with value-reference buffers prepared by `prepare`."""
@@ -191,7 +232,9 @@ class FmuInstance:
         self.v3 = desc.fmi_version.startswith("3")
         self.fmu = fmi3.FMU3Slave(**kw) if self.v3 else fmi2.FMU2Slave(**kw)
         self._logger_refs = None
-        self.given: dict[tuple[int, int], float] = {}  # (vr, element) -> the value set at instantiation
+        self.given: dict[tuple[int, int], float] = {}  # (vr, element) -> the Real/Float64 value set at instantiation
+        self.given_typed: dict[tuple[str, int, int], float] = {}  # (type, vr, element) -> any number set then
+        self.text_given: dict[tuple[int, str], list] = {}  # (vr, type) -> a String/Binary array's elements as set
         self.failed = False  # an FMI call returned error/fatal: the instance may only be dropped
         self.stop_request = ""  # why the unit asked to end the simulation (FMI 3 terminateSimulation)
 
@@ -257,11 +300,14 @@ class FmuInstance:
     def _set_values(self, values: dict[str, object]):
         for name, value in values.items():  # what each element holds now (prepare's FMI 3 buffers start from it)
             var = self.desc.variables[name]
-            if var.type in ("Real", "Float64") and not isinstance(value, str):
+            if var.type in NUMBERS and not isinstance(value, (str, bytes)):
                 try:
-                    self.given[(var.vr, var.index)] = float(np.asarray(value, dtype=float).reshape(-1)[0])
+                    x = float(np.asarray(value, dtype=float).reshape(-1)[0])
                 except (TypeError, ValueError, IndexError):
-                    pass
+                    continue
+                self.given_typed[(var.type, var.vr, var.index)] = x
+                if var.type in ("Real", "Float64"):
+                    self.given[(var.vr, var.index)] = x
         grouped = {}
         for name, value in values.items():  # FMI 3 array elements are set together, per array
             var = self.desc.variables[name]
@@ -274,7 +320,7 @@ class FmuInstance:
                     raise UserError(f"give every element of the array {items[0][1].split('[')[0]!r} "
                                     f"({var.size} values)", key=items[0][1])
                 items.sort()
-                fn = getattr(self.fmu, f"set{var.type}")
+                fn = self._typed_call(var.type, "set") if var.type in NUMBERS else getattr(self.fmu, f"set{var.type}")
                 self._call(f"set {items[0][1]}", fn, [var.vr], [v for _, _, v in items], variable=items[0][1])
                 continue
             name, value = items[0][1], items[0][2]
@@ -290,8 +336,11 @@ class FmuInstance:
             elif t == "String":
                 fn = f.setString
                 vals = [str(value)]
-            else:
-                fn = f.setInteger if not self.v3 else getattr(f, f"set{t}")
+            elif t == "Binary":
+                fn = f.setBinary
+                vals = [bytes(value)]
+            else:  # the integers (an FMI 3 Enumeration is set as Int64, an FMI 2 one as Integer)
+                fn = self._typed_call(t, "set")
                 vals = [int(x) for x in np.asarray(value).reshape(-1)]
             self._call(f"set {name}", fn, [var.vr], vals, variable=name)
 
@@ -323,6 +372,8 @@ class FmuInstance:
         transferred whole: their elements are gathered from / scattered into a full buffer
         (elements not named keep their value)."""
         n = len(names)
+        if any(self.desc.variables[x].type not in ("Real", "Float64") for x in names):
+            return self._typed_buffer(names, out)
         if not self.v3:
             vr = (fmi2.fmi2ValueReference * n)(*[self.desc.variables[x].vr for x in names])
             if out is not None and n:
@@ -353,6 +404,99 @@ class FmuInstance:
                 pass
         return Buffer(vr, val, np.zeros(n) if out is None else out, len(vrs), total, perm, full)
 
+    def _typed_buffer(self, names: list[str], out: np.ndarray | None) -> TypedBuffer:
+        """A TypedBuffer of numeric variables of any type (Real/Float64 among them)."""
+        by_type: dict[str, list[str]] = {}
+        for x in names:
+            t = self.desc.variables[x].type
+            if t not in NUMBERS:
+                raise UserError(f"{x} is a {t}: not a number", key=x)
+            by_type.setdefault(t, []).append(x)
+        groups = []
+        for t, group in by_type.items():
+            vrs, offset, total = [], {}, 0
+            for x in group:
+                var = self.desc.variables[x]
+                if var.vr not in offset:
+                    offset[var.vr] = total
+                    vrs.append(var.vr)
+                    total += var.size
+            at = np.array([names.index(x) for x in group], dtype=int)
+            where = np.array([offset[self.desc.variables[x].vr] + self.desc.variables[x].index for x in group], dtype=int)
+            full = np.zeros(total)  # FMI 3 arrays are set whole: the elements not named keep their value
+            for v in self.desc.variables.values():
+                if v.vr in offset and v.type == t:
+                    full[offset[v.vr] + v.index] = _number(v.start)
+            for (vt, r, i), given in self.given_typed.items():
+                if vt == t and r in offset:
+                    full[offset[r] + i] = given
+            groups.append((t, vrs, total, at, where, full))
+        values = np.zeros(len(names)) if out is None else out
+        return TypedBuffer(values, tuple(groups), tuple(names), len(names))
+
+    def _typed_call(self, t: str, what: str):
+        f = self.fmu
+        if not self.v3:
+            name = {"Real": "Real", "Boolean": "Boolean"}.get(t, "Integer")
+        else:
+            name = "Int64" if t == "Enumeration" else t
+        return getattr(f, f"{what}{name}")
+
+    def get_typed(self, buf: TypedBuffer, t_ns):
+        """Read a TypedBuffer's variables into its values (64-bit integers beyond 2^53 refused:
+        the master carries numbers as float64)."""
+        for t, vrs, total, at, where, _ in buf.groups:
+            got = self._call(f"get{t}", self._typed_call(t, "get"), vrs, *((total,) if self.v3 else ()), t_ns=t_ns)
+            vals = np.asarray([float(x) for x in got], dtype=float)[where]
+            if t in ("Int64", "UInt64", "Enumeration") and np.any(np.abs(vals) > EXACT):
+                j = int(np.flatnonzero(np.abs(vals) > EXACT)[0])
+                raise RunError(f"{t} value {got[where[j]]} is beyond 2^53: the master carries numbers as float64",
+                               unit=self.name, variable=buf.names[at[j]], t_ns=t_ns)
+            buf.values[at] = vals
+        return buf.values
+
+    def set_typed(self, buf: TypedBuffer, t_ns):
+        """Give the unit a TypedBuffer's values, each as its variable's type (an integer out of
+        its type's range is a RunError naming the variable)."""
+        for t, vrs, total, at, where, full in buf.groups:
+            full[where] = buf.values[at]
+            if t in FLOATS:
+                vals = [float(x) for x in full]
+            elif t == "Boolean":
+                vals = [bool(x) for x in full]
+            else:
+                lo, hi = INT_RANGE.get(t, INT_RANGE["Int64" if self.v3 else "Int32"])  # Enumeration: Int64 / Integer
+                for j, w in enumerate(where):
+                    x = full[w]
+                    if not (lo <= x <= hi and x == int(x)):
+                        raise RunError(f"{x:g} is not {'an' if t[0] in 'AEIO' else 'a'} {t} (an integer in "
+                                       f"[{lo}, {hi}])", unit=self.name,
+                                       variable=buf.names[at[j]], t_ns=t_ns)
+                vals = [int(x) for x in full]
+            self._call(f"set{t}", self._typed_call(t, "set"), vrs, vals, t_ns=t_ns)
+
+    def get_text(self, names: list[str], t_ns) -> list:
+        """The values of String (str) or Binary (bytes) variables, one per name."""
+        out = []
+        for x in names:
+            var = self.desc.variables[x]
+            args = (var.size,) if self.v3 else ()
+            got = self._call(f"get{var.type}", getattr(self.fmu, f"get{var.type}"), [var.vr], *args, t_ns=t_ns,
+                             variable=x)
+            v = got[var.index]
+            out.append(v.decode("utf-8", "replace") if isinstance(v, bytes) and var.type == "String" else v)
+        return out
+
+    def set_text(self, names: list[str], values: list, t_ns) -> None:
+        """Give String or Binary variables their values (an element of an FMI 3 array: the array
+        is set whole, its other elements kept as last given)."""
+        for x, value in zip(names, values):
+            var = self.desc.variables[x]
+            whole = self.text_given.setdefault((var.vr, var.type), [None] * var.size)
+            whole[var.index] = value
+            vals = [("" if v is None else v) if var.type == "String" else (b"" if v is None else v) for v in whole]
+            self._call(f"set{var.type}", getattr(self.fmu, f"set{var.type}"), [var.vr], vals, t_ns=t_ns, variable=x)
+
     def _raw(self, name):
         """The bare ctypes function (no per-call wrapper); its status is checked by `check`."""
         raw = self.fmu._functions.get(name) if hasattr(self.fmu, "_functions") else None
@@ -364,6 +508,13 @@ class FmuInstance:
         arguments bound (no Python in between); for FMI 3 it raises on error and returns 0."""
         if not buf.n:
             return lambda: 0
+        if isinstance(buf, TypedBuffer):
+            method = self.get_typed if what == "get" else self.set_typed
+
+            def typed():
+                method(buf, None)
+                return 0
+            return typed
         if self.v3:
             method = self.get_real if what == "get" else self.set_real
 
@@ -406,6 +557,8 @@ class FmuInstance:
             raise RunError(f"{what} returned {_status_name(status)}{last}", unit=self.name, t_ns=t_ns)
 
     def get_real(self, buf: "Buffer", t_ns):
+        if isinstance(buf, TypedBuffer):
+            return self.get_typed(buf, t_ns)
         vr, val, arr, nvr, n = buf.vr, buf.c_values, buf.values, buf.n_vr, buf.n
         if n:
             if self.v3:
@@ -418,6 +571,8 @@ class FmuInstance:
         return arr
 
     def set_real(self, buf: "Buffer", t_ns):
+        if isinstance(buf, TypedBuffer):
+            return self.set_typed(buf, t_ns)
         vr, val, arr, nvr, n = buf.vr, buf.c_values, buf.values, buf.n_vr, buf.n
         if n:
             if self.v3:

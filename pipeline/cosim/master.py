@@ -35,7 +35,7 @@ import numpy as np
 
 from . import checkpoint
 from ..errors import RunError, StopRequested, UserError
-from .fmi import Buffer, FmuInstance, extract_cached, read_description
+from .fmi import Buffer, FmuInstance, _number as number, extract_cached, read_description
 from .plan import Segment, guard_runs, make_plan, start_values
 from .system import System
 
@@ -107,6 +107,7 @@ class OutputLayout:
     start_ns: int
     period_ns: int                 # the base period
     periods: tuple[int, ...]       # each unit's period [ns]
+    texts: tuple[tuple[str, str, str], ...] = ()  # String/Binary outputs read: (unit, name, type), on_texts' order
 
     def where(self) -> dict[str, dict[str, tuple[int, int]]]:
         """unit -> output -> (segment, position in it)."""
@@ -123,6 +124,7 @@ class Observer:
     def on_start(self, layout: OutputLayout) -> None: ...
     def on_outputs(self, t_ns: int, unit: str, names: list[str], values: np.ndarray) -> None: ...
     def on_instant(self, t_ns: int) -> None: ...
+    def on_texts(self, t_ns: int, values: list) -> None: ...  # the layout's texts read at t (None: not read)
     def on_end(self, result: RunResult) -> None: ...
 
 
@@ -185,6 +187,35 @@ def _check_guards(out: np.ndarray, guards, t: int):
             j = next(j for j, x in enumerate(v) if abs(x) > bound)
             unit, nme = names[j]
             raise RunError(f"diverged: |{nme}| = {abs(v[j]):.6g} > {bound:g}", unit=unit, variable=nme, t_ns=t)
+
+
+@dataclass
+class _TextLine:
+    """A String/Binary connection: what was sent, when it arrives, what the receiver was given."""
+    src: int
+    src_name: str
+    dst: int
+    dst_name: str
+    latency_ns: int
+    initial: object
+    queue: collections.deque = field(default_factory=collections.deque)
+    current: object = None
+    given: bool = False
+
+    def push(self, t_ns: int, value):
+        if self.current is None and self.initial == "first":
+            self.current = value
+        self.queue.append((t_ns + self.latency_ns, value))
+
+    def advance(self, t_ns: int) -> bool:
+        """Take what arrived by t_ns; True when the receiver must be given `current`."""
+        changed = self.current is not None and not self.given
+        while self.queue and self.queue[0][0] <= t_ns:
+            value = self.queue.popleft()[1]
+            changed = changed or value != self.current
+            self.current = value
+        self.given = self.given or changed
+        return changed
 
 
 class _SegmentCall(NamedTuple):
@@ -251,6 +282,9 @@ class Master:
                                 f"period {system.period_ns} ns", key=f"units.{u.name}.period")
             self.periods.append(p)
         self._plan()
+        if self.text_lines and (checkpoint_every_ns or resume):
+            raise UserError("a system with String or Binary connections cannot be checkpointed (what they carry "
+                            "is not saved)", key="--checkpoint-every" if checkpoint_every_ns else "--resume")
         self.start_values = [start_values(u, d) for u, d in zip(self.units, self.descs)]
 
     # ---- planning ------------------------------------------------------------------
@@ -271,9 +305,12 @@ class Master:
         self.outputs = np.zeros(plan.n_outputs)  # every output read, a slice per segment
         self.seg_stamp = [-1] * len(plan.segments)  # when each segment was last read [ns]
         self.may_cut = list(plan.may_cut)
+        self.texts = list(plan.texts)
+        self.text_lines = [_TextLine(*ln) for ln in plan.text_links]
         self.layout = OutputLayout(tuple(u.name for u in self.units), plan.segments, plan.output_slices,
                                    self.outputs, self.seg_stamp, self.system.start_ns, self.system.period_ns,
-                                   tuple(self.periods))
+                                   tuple(self.periods),
+                                   tuple((self.units[i].name, x, self.descs[i].variables[x].type) for i, x in self.texts))
 
     # ---- running -------------------------------------------------------------------
     def run(self, observers: list[Observer] = ()) -> RunResult:
@@ -317,7 +354,7 @@ class Master:
             for i, buf in enumerate(set_bufs):  # receivers start from their start values
                 for j, nme in enumerate(self.in_names[i]):
                     start = starts[i].get(nme, self.descs[i].variables[nme].start)
-                    buf.values[j] = float(start) if start not in (None, "") else 0.0
+                    buf.values[j] = number(start)
             for ln in self.lines:
                 if ln.initial not in ("start", "first"):
                     if ln.direct:
@@ -361,10 +398,14 @@ class Master:
                     if not single_rate:
                         active = [(t - t0) % p == 0 for p in periods]
                     self._evaluate(t, active, set_bufs, guards)
+                    if self.texts:
+                        self._read_texts(t, active, insts, observers)
                     for obs in observers:
                         obs.on_instant(t)
                     if k == K or ending:
                         break
+                    if self.text_lines:
+                        self._give_texts(t, active, insts)
                     unsent, dirty = self._unsent, self._dirty
                     for i, inst, H, set_buf, set_call, step, Hs, may_cut, delayed in steppers:
                         if not active[i]:
@@ -393,6 +434,8 @@ class Master:
         except StopRequested as exc:  # completed, at the last instant every unit reached
             result.reason, result.unit, result.t_end_ns = str(exc), exc.unit, self.t_ns
         except RunError as exc:
+            if exc.t_ns is None:  # raised where the instant is not known (a bound call): it is this one
+                exc = RunError(exc.message, unit=exc.unit, variable=exc.variable, t_ns=self.t_ns)
             result.status, result.reason = "ended_early", str(exc)
             result.unit, result.variable = exc.unit, exc.variable
             result.t_end_ns = exc.t_ns if exc.t_ns is not None else self.t_ns
@@ -414,11 +457,34 @@ class Master:
                 obs.on_end(result)
         return result
 
+    # ---- String and Binary signals ---------------------------------------------------------
+    def _read_texts(self, t, active, insts, observers):
+        """The String/Binary outputs of the units active at t, to the observers and into their
+        connections (read after the numbers of the instant: a text never feeds through to a
+        number within one instant)."""
+        values = [None] * len(self.texts)
+        for j, (i, name) in enumerate(self.texts):
+            if active[i]:
+                values[j] = insts[i].get_text([name], t)[0]
+        for obs in observers:
+            obs.on_texts(t, values)
+        for ln in self.text_lines:
+            if active[ln.src]:
+                ln.push(t, values[self.texts.index((ln.src, ln.src_name))])
+
+    def _give_texts(self, t, active, insts):
+        """Before the units step at t: each text input that received a new value is set (a value
+        arriving inside a step waits for the unit's next step)."""
+        for ln in self.text_lines:
+            if active[ln.dst] and ln.advance(t):
+                insts[ln.dst].set_text([ln.dst_name], [ln.current], t)
+
     # ---- the compiled hot path (pipeline/cosim/fastloop.py) ----------------------------------
     def _fast_loop(self, insts, get_bufs, set_bufs, guards, K, wall0, observers, single_rate):
         """The compiled loop of this run when it can run it (one rate, FMI 2 units, latencies of
         whole periods, observers that take rows), else None: the Python loop runs."""
-        if not single_rate or any(self.may_cut) or any(inst.v3 for inst in insts) or self._out_observers:
+        if not single_rate or any(self.may_cut) or any(inst.v3 for inst in insts) or self._out_observers \
+                or self.texts or not all(type(b) is Buffer for b in list(get_bufs) + list(set_bufs)):
             return None
         sinks = []
         for obs in observers:

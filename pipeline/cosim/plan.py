@@ -13,9 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import UserError, did_you_mean, excerpt
-from .fmi import FmuDescription
+from .fmi import FLOATS, INT_RANGE, NUMBERS, TEXTS, FmuDescription, kind
 
 REAL_TYPES = ("Real", "Float64")
+FLOAT32_MAX = 3.4028234663852886e38
 
 
 def expand(desc: FmuDescription, unit: str, name: str, what: str) -> list[str]:
@@ -29,21 +30,39 @@ def expand(desc: FmuDescription, unit: str, name: str, what: str) -> list[str]:
     raise UserError(f"unit {unit!r} has no variable {name!r}{did_you_mean(name, prefixes)}", key=what)
 
 
+def _a(vtype: str) -> str:
+    return ("an " if vtype[0] in "AEIO" else "a ") + vtype  # a UInt8, an Int8
+
+
 def typed_value(vtype: str, x, key: str):
     """x as a value of an FMI variable type (UserError naming `key` when it is not one)."""
-    ok = True
-    if vtype in REAL_TYPES or vtype in ("Float32",):
+    ok, what = True, f"{_a(vtype)} value"
+    if vtype in FLOATS:
         ok = isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+        if ok and vtype == "Float32" and abs(x) > FLOAT32_MAX:
+            ok, what = False, f"a Float32 value (|x| <= {FLOAT32_MAX:.7g})"
         x = float(x) if ok else x
-    elif vtype.startswith(("Int", "UInt")) or vtype == "Enumeration":
+    elif vtype in INT_RANGE or vtype == "Enumeration":
+        lo, hi = INT_RANGE.get(vtype, INT_RANGE["Int32"])  # an enumeration's values: 32-bit (FMI 2 and 3 alike)
         ok = isinstance(x, int) and not isinstance(x, bool) or (isinstance(x, float) and x.is_integer())
+        ok = ok and lo <= x <= hi
+        what = f"{_a(vtype)} value (an integer in [{lo}, {hi}])"
         x = int(x) if ok else x
     elif vtype == "Boolean":
         ok = isinstance(x, bool)
     elif vtype == "String":
         ok = isinstance(x, str) and len(x) <= 10_000
+    elif vtype == "Binary":  # hexadecimal digits, two per byte
+        what = "a Binary value (hexadecimal digits, two per byte, at most 10000 bytes)"
+        try:
+            ok = isinstance(x, str) and len(x) <= 20_002
+            x = bytes.fromhex(x.removeprefix("0x")) if ok else x
+        except ValueError:
+            ok = False
+    else:
+        ok, what = False, f"nothing: {_a(vtype)} variable cannot be given a value here"
     if not ok:
-        raise UserError(f"expected a {vtype} value, got {excerpt(x)}", key=key)
+        raise UserError(f"expected {what}, got {excerpt(x)}", key=key)
     return x
 
 
@@ -85,7 +104,7 @@ def split(ref: str, index: dict[str, int], descs: list[FmuDescription], what: st
 def element_connections(units, descs: list[FmuDescription], connections) -> list[tuple]:
     """Every connection element by element: (source unit index, source element, receiver unit
     index, receiver element, latency [ns], initial), each an output into an input of equal
-    size, Real/Float64 on both sides, no input fed twice (UserError naming the connection)."""
+    size and of one kind (fmi.kind), no input fed twice (UserError naming the connection)."""
     index = {u.name: i for i, u in enumerate(units)}
     conns, fed = [], set()
     for k, c in enumerate(connections):
@@ -102,8 +121,13 @@ def element_connections(units, descs: list[FmuDescription], connections) -> list
                 raise UserError(f"{units[si].name}.{s} is not an output ({sv.causality})", key=what)
             if dv.causality != "input":
                 raise UserError(f"{units[di].name}.{d} is not an input ({dv.causality})", key=what)
-            if sv.type not in REAL_TYPES or dv.type not in REAL_TYPES:
-                raise UserError(f"only Real/Float64 signals can be connected ({s}: {sv.type})", key=what)
+            if kind(sv.type) != kind(dv.type) or sv.type not in NUMBERS + TEXTS:
+                raise UserError(f"{units[si].name}.{s} is {_a(sv.type)} and {units[di].name}.{d} {_a(dv.type)}: only "
+                                "variables of one kind connect (floats, integers, booleans, strings or binaries)",
+                                key=what)
+            if isinstance(c.initial, (int, float)) and not isinstance(c.initial, bool) and dv.type in TEXTS:
+                raise UserError(f"{units[di].name}.{d} is {_a(dv.type)}: its initial value is 'start' or 'first'",
+                                key=what)
             if (di, d) in fed:
                 raise UserError(f"input {units[di].name}.{d} is fed twice", key=what)
             fed.add((di, d))
@@ -117,6 +141,7 @@ class Segment:
     unit: int                 # index of the unit in the system
     names: tuple[str, ...]    # the outputs, in reading order
     inputs: tuple[str, ...]   # the connected inputs they depend on: set before reading
+    types: tuple[str, ...] = ()  # the outputs' FMI types (every number rides as float64)
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,6 +166,8 @@ class Plan:
     in_names: tuple[tuple[str, ...], ...]
     output_slices: tuple[tuple[int, int], ...]
     may_cut: tuple[bool, ...]
+    texts: tuple[tuple[int, str], ...] = ()  # String/Binary outputs read at every instant: (unit, name)
+    text_links: tuple[tuple, ...] = ()       # their connections: (src unit, src, dst unit, dst, latency, initial)
 
     @property
     def n_outputs(self) -> int:
@@ -164,7 +191,10 @@ def make_plan(units, descs: list[FmuDescription], connections, record, guards, p
     algebraic loop (UserError naming it)."""
     nU = len(units)
     index = {u.name: i for i, u in enumerate(units)}
-    conns = element_connections(units, descs, connections)
+    every = element_connections(units, descs, connections)
+    conns = [c for c in every if descs[c[0]].variables[c[1]].type not in TEXTS]  # numbers: the instant's order
+    text_links = tuple(c for c in every if descs[c[0]].variables[c[1]].type in TEXTS)
+    texts = {(si, s): True for si, s, *_ in text_links}
     fed = {(di, d): k for k, (_, _, di, d, _, _) in enumerate(conns)}
     needed = [dict() for _ in range(nU)]
     for si, s, *_ in conns:
@@ -172,12 +202,18 @@ def make_plan(units, descs: list[FmuDescription], connections, record, guards, p
     for k, ref in enumerate(record):
         i, names = split(ref, index, descs, f"record[{k}]")
         for nme in names:
-            if descs[i].variables[nme].type not in REAL_TYPES:
-                raise UserError(f"only Real outputs can be recorded ({nme})", key=f"record[{k}]")
-            needed[i][nme] = True
+            var = descs[i].variables[nme]
+            if var.type in TEXTS:
+                texts[(i, nme)] = True
+            elif var.type in NUMBERS:
+                needed[i][nme] = True
+            else:
+                raise UserError(f"{nme} is {_a(var.type)}: it cannot be recorded", key=f"record[{k}]")
     for ref in guards:
         i, names = split(ref, index, descs, "guards")
         for nme in names:
+            if descs[i].variables[nme].type not in NUMBERS:
+                raise UserError(f"{nme} is {_a(descs[i].variables[nme].type)}: a guard bounds a number", key="guards")
             needed[i][nme] = True
     # dependency graph of output elements
     inputs_of = [{v.name for v in d.of("input")} for d in descs]
@@ -239,9 +275,10 @@ def make_plan(units, descs: list[FmuDescription], connections, record, guards, p
         if may_cut[i] and not descs[i].can_handle_variable_step:
             raise UserError(f"unit {units[i].name!r} cannot vary its step size, so a latency "
                             "that is not a multiple of its period cannot reach it", key="latency")
-    return Plan(tuple(Segment(i, tuple(names), tuple(ins)) for i, names, ins in segs), links,
+    return Plan(tuple(Segment(i, tuple(names), tuple(ins), tuple(descs[i].variables[x].type for x in names))
+                      for i, names, ins in segs), links,
                 tuple(tuple(x) for x in in_names),
-                tuple((int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])), may_cut)
+                tuple((int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])), may_cut, tuple(texts), text_links)
 
 
 def toposort(nodes, preds, units) -> list:

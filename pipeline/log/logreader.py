@@ -48,11 +48,14 @@ class _Cdr:
         return s
 
     def f64_seq(self):
+        return self.seq(8)
+
+    def seq(self, size: int):
         n = self.u32()
         if n:
-            self.align(8)
+            self.align(size)
         at = self.o
-        self.o += 8 * n
+        self.o += size * n
         return at, n
 
 
@@ -63,14 +66,26 @@ def _layout(schema: str, data: bytes):
         r.i32(), r.u32(), r.string()
         names = [r.string() for _ in range(r.u32())]
         return ("position", "velocity", "effort"), [r.f64_seq() for _ in range(3)], names
-    if schema == "std_msgs/msg/Float64MultiArray":
+    array = _ARRAYS.get(schema)
+    if array is not None:
         labels = []
         for _ in range(r.u32()):
             labels = r.string().split(",")
             r.u32(), r.u32()
         r.u32()
-        return ("data",), [r.f64_seq()], labels
+        return ("data",), [r.seq(np.dtype(array).itemsize)], labels
     return None
+
+
+# the numeric arrays a log may hold (recorder: ros2.ARRAY_OF), read as float64; a ByteMultiArray
+# (a Binary output) is kept as raw messages, as strings are
+_ARRAYS = {f"std_msgs/msg/{name}MultiArray": dt for name, dt in (
+    ("Float64", "<f8"), ("Float32", "<f4"), ("Int8", "<i1"), ("Int16", "<i2"), ("Int32", "<i4"), ("Int64", "<i8"),
+    ("UInt8", "<u1"), ("UInt16", "<u2"), ("UInt32", "<u4"), ("UInt64", "<u8"))}
+
+
+def _dtype(schema: str) -> str:
+    return "<f8" if schema == "sensor_msgs/msg/JointState" else _ARRAYS[schema]
 
 
 @dataclass
@@ -142,6 +157,23 @@ class RunLog:
         if topic not in self.signals:
             raise KeyError(topic)
         return self.signals[topic]
+
+    def texts(self, topic: str) -> list[tuple[int, object]]:
+        """A String (str) or Binary (bytes: a ByteMultiArray) output's messages: (t_ns, value)."""
+        if self.schemas.get(topic) not in ("std_msgs/msg/String", "std_msgs/msg/ByteMultiArray"):
+            raise KeyError(topic)
+        out = []
+        for t, data in self.strings.get(topic, []):
+            r = _Cdr(data)
+            if self.schemas[topic] == "std_msgs/msg/String":
+                out.append((t, r.string()))
+            else:
+                for _ in range(r.u32()):
+                    r.string(), r.u32(), r.u32()
+                r.u32()
+                n = r.u32()
+                out.append((t, bytes(data[r.o:r.o + n])))
+        return out
 
 
 def _bad_metadata(metadata: dict) -> list[str]:
@@ -220,7 +252,7 @@ def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bo
                     counts[topic] = counts.get(topic, 0) + 1
                     if topics is not None and topic not in topics:
                         continue
-                    if schema == "std_msgs/msg/String" or schema == "tf2_msgs/msg/TFMessage":
+                    if schema in ("std_msgs/msg/String", "tf2_msgs/msg/TFMessage", "std_msgs/msg/ByteMultiArray"):
                         strings.setdefault(topic, []).append((rec.log_time, rec.data))
                     else:
                         raw.setdefault(rec.channel_id, []).append((rec.log_time, rec.data))
@@ -261,14 +293,15 @@ def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bo
         size = len(msgs[0][1])
         same = all(len(m[1]) == size for m in msgs)
         blob = np.frombuffer(b"".join(m[1] for m in msgs), dtype=np.uint8).reshape(len(msgs), -1) if same else None
+        dt = np.dtype(_dtype(schema))
         for name, (at, n) in zip(names, slots):
             if not n:
                 continue
             if blob is not None:
-                fields[name] = blob[:, at:at + 8 * n].copy().view("<f8").reshape(len(msgs), n)
+                fields[name] = blob[:, at:at + dt.itemsize * n].copy().view(dt).reshape(len(msgs), n).astype(float, copy=False)
             else:
-                fields[name] = np.array([np.frombuffer(m[1], "<f8", n, _layout(schema, m[1])[1][names.index(name)][0])
-                                         for m in msgs])
+                fields[name] = np.array([np.frombuffer(m[1], dt, n, _layout(schema, m[1])[1][names.index(name)][0])
+                                         for m in msgs]).astype(float, copy=False)
         signals[topic] = Signal(topic, schema, t, fields, labels)
     return RunLog(path, metadata, attachments, counts, {channels[c][0]: channels[c][1] for c in channels},
                   signals, strings, truncated, complete and not truncated, corrupted)

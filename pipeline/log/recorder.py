@@ -53,10 +53,10 @@ class _Rows:
                 formats.append("<u8")
                 offsets.append(base + rt.stamp_at)
             data = []
-            for j, ((at, n), g) in enumerate(zip(rt.slots, slots)):
+            for j, ((at, n), g, dt) in enumerate(zip(rt.slots, slots, rt.dtypes)):
                 if n and g is not None:
                     names.append(f"d{c}_{j}")
-                    formats.append(("<f8", (n,)))
+                    formats.append((dt, (n,)))
                     offsets.append(base + at)
                     contiguous = len(g) and np.array_equal(g, np.arange(g[0], g[0] + len(g)))
                     data.append((f"d{c}_{j}", slice(int(g[0]), int(g[0]) + len(g)) if contiguous else g))
@@ -173,6 +173,7 @@ class ChannelSpec:
     kind: str                       # joint_state | array
     fields: list[tuple[str, str] | None]  # (unit, vector output name) per slot
     labels: list[str] | None = None
+    fmi_type: str = "Float64"       # array channels: the outputs' FMI type (the array message follows it)
     # filled at start
     parts: list = field(default_factory=list)
     template: object = None
@@ -243,6 +244,7 @@ class McapRecorder(Observer):
             labels = [e[len(var):].strip("[]") or var for e in elems]
             ch = ChannelSpec(LC.unit_topic(unit, var), "array", [(unit, var)], labels)
             ch.parts = [(k, idx)]
+            ch.fmi_type = layout.segments[k].types[idx[0]] if layout.segments[k].types else "Float64"
             self.channels.append(ch)
         for ch in self.channels:
             if ch.kind == "joint_state":
@@ -253,8 +255,14 @@ class McapRecorder(Observer):
             else:
                 n = len(ch.parts[0][1])
                 labels = ch.labels if ch.labels and n > 1 else None
-                ch.template = ros2.float64_array_template(labels, n)
-                ch.channel_id = w.register_channel(ch.topic, "cdr", schema["std_msgs/msg/Float64MultiArray"])
+                array = ros2.ARRAY_OF[ch.fmi_type]
+                ch.template = ros2.array_template(labels, n, array)
+                ch.channel_id = w.register_channel(ch.topic, "cdr", schema[f"std_msgs/msg/{array}MultiArray"])
+        # String and Binary outputs: a message each time the master reads them
+        self._texts = []
+        for unit, var, vtype in layout.texts:
+            name = "std_msgs/msg/String" if vtype == "String" else "std_msgs/msg/ByteMultiArray"
+            self._texts.append((w.register_channel(LC.unit_topic(unit, var), "cdr", schema[name]), vtype))
         self._tf = None
         if self.urdf:
             rd = w.register_channel(LC.ROBOT_DESCRIPTION, "cdr", schema["std_msgs/msg/String"])
@@ -309,6 +317,13 @@ class McapRecorder(Observer):
             if stamp[k] == t_ns and ((t_ns - self._t0) // self._period) % self.tf_every == 0:
                 p, quat = moving(out[g])
                 w.add_message(cid, t_ns, tmpl.encode(t_ns, p, quat))
+
+    def on_texts(self, t_ns: int, values: list):
+        w = self.writer
+        for (cid, vtype), v in zip(self._texts, values):
+            if v is not None:
+                data = ros2.string_message(v) if vtype == "String" else ros2.byte_array_message(bytes(v))
+                w.add_message(cid, t_ns, data)
 
     def on_end(self, result: RunResult):
         if self.writer is None:

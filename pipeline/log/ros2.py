@@ -27,6 +27,14 @@ SCHEMAS = {
         + "MSG: std_msgs/MultiArrayLayout\nstd_msgs/MultiArrayDimension[] dim\nuint32 data_offset\n" + SEP
         + "MSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride\n"),
     "std_msgs/msg/String": "string data\n",
+    **{f"std_msgs/msg/{name}MultiArray": (
+        f"std_msgs/MultiArrayLayout layout\n{elem}[] data\n" + SEP
+        + "MSG: std_msgs/MultiArrayLayout\nstd_msgs/MultiArrayDimension[] dim\nuint32 data_offset\n" + SEP
+        + "MSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride\n")
+       for name, (elem, _) in {"Float32": ("float32", 0), "Int8": ("int8", 0), "Int16": ("int16", 0),
+                               "Int32": ("int32", 0), "Int64": ("int64", 0), "UInt8": ("uint8", 0),
+                               "UInt16": ("uint16", 0), "UInt32": ("uint32", 0), "UInt64": ("uint64", 0),
+                               "Byte": ("byte", 0)}.items()},
     "tf2_msgs/msg/TFMessage": (
         "geometry_msgs/TransformStamped[] transforms\n" + SEP
         + "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\n"
@@ -36,6 +44,20 @@ SCHEMAS = {
         + "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"
         + SEP + _HEADER + SEP + _TIME),
 }
+
+
+# the array message and element dtype each FMI number type is recorded as (std_msgs has no boolean
+# array: booleans are UInt8 0/1; an enumeration is an Int64, as FMI 3 sets it)
+ARRAY_OF = {"Real": "Float64", "Float64": "Float64", "Float32": "Float32", "Int8": "Int8", "Int16": "Int16",
+            "Int32": "Int32", "Int64": "Int64", "UInt8": "UInt8", "UInt16": "UInt16", "UInt32": "UInt32",
+            "UInt64": "UInt64", "Integer": "Int32", "Enumeration": "Int64", "Boolean": "UInt8"}
+DTYPE = {"Float64": "<f8", "Float32": "<f4", "Int8": "<i1", "Int16": "<i2", "Int32": "<i4", "Int64": "<i8",
+         "UInt8": "<u1", "UInt16": "<u2", "UInt32": "<u4", "UInt64": "<u8", "Byte": "<u1"}
+
+
+def array_schema(fmi_type: str) -> str:
+    """The std_msgs array message an output of this FMI type is recorded in."""
+    return f"std_msgs/msg/{ARRAY_OF[fmi_type]}MultiArray"
 
 
 class CdrWriter:
@@ -68,13 +90,17 @@ class CdrWriter:
 
     def f64_seq(self, values) -> int:
         """Write a float64 sequence; return the byte offset of its first element."""
-        values = list(values)
-        self.u32(len(values))
-        if values:
-            self.align(8)
+        return self.seq(values, "<f8")
+
+    def seq(self, values, dtype: str) -> int:
+        """Write a sequence of numbers of a numpy dtype (aligned to its size); return the byte
+        offset of its first element."""
+        a = np.asarray(list(values), dtype=dtype)
+        self.u32(len(a))
+        if len(a):
+            self.align(a.dtype.itemsize)
         at = len(self.buf)
-        for v in values:
-            self.buf += struct.pack("<d", v)
+        self.buf += a.tobytes()
         return at
 
     def stamp(self, t_ns: int, frame_id: str) -> int:
@@ -89,11 +115,12 @@ class Template:
     """A message of fixed layout: bytes with zeros, the stamp offset, float64 slots."""
 
     def __init__(self, buf: bytearray, stamp_at: int | None, slots: list[tuple[int, int]],
-                 times_at: int | None = None):
+                 times_at: int | None = None, dtypes: list[str] | None = None):
         self.buf = bytes(buf)
         self.stamp_at = stamp_at
-        self.slots = slots  # (byte offset, count) of each float64 array, in order
+        self.slots = slots  # (byte offset, count) of each array, in order
         self.times_at = times_at  # an MCAP record's log and publish times (see record_template)
+        self.dtypes = dtypes or ["<f8"] * len(slots)  # each array's element type
 
     def encode(self, t_ns: int, *arrays) -> bytearray:
         out = bytearray(self.buf)
@@ -101,11 +128,11 @@ class Template:
             _TIMES.pack_into(out, self.times_at, t_ns, t_ns)
         if self.stamp_at is not None:
             _STAMP.pack_into(out, self.stamp_at, t_ns // 1_000_000_000, t_ns % 1_000_000_000)
-        for (at, n), a in zip(self.slots, arrays):
+        for (at, n), a, dt in zip(self.slots, arrays, self.dtypes):
             if n:
-                if not (isinstance(a, np.ndarray) and a.dtype == _F8):
-                    a = np.asarray(a, dtype=_F8)
-                out[at:at + 8 * n] = a.tobytes()
+                if not (isinstance(a, np.ndarray) and a.dtype == dt):
+                    a = np.asarray(a).astype(dt)
+                out[at:at + a.dtype.itemsize * n] = a.tobytes()
         return out
 
 
@@ -114,7 +141,7 @@ def record_template(prefix: bytes, template: Template) -> Template:
     sequence, two times at byte 15; McapWriter.message_prefix) + the template's CDR payload."""
     k = len(prefix)
     return Template(bytes(prefix) + template.buf, None if template.stamp_at is None else k + template.stamp_at,
-                    [(k + at, n) for at, n in template.slots], times_at=15)
+                    [(k + at, n) for at, n in template.slots], times_at=15, dtypes=template.dtypes)
 
 
 def joint_state_template(names: list[str], fields: tuple[bool, bool, bool], frame_id: str = "") -> Template:
@@ -133,6 +160,12 @@ def joint_state_template(names: list[str], fields: tuple[bool, bool, bool], fram
 
 def float64_array_template(labels: list[str] | None, n: int) -> Template:
     """Float64MultiArray of n values; one dimension labelled by `labels` joined (or none)."""
+    return array_template(labels, n, "Float64")
+
+
+def array_template(labels: list[str] | None, n: int, array: str) -> Template:
+    """<array>MultiArray (Float64, Int32, UInt8, ...: ARRAY_OF's values) of n values; one dimension
+    labelled by `labels` joined (or none)."""
     w = CdrWriter()
     if labels:
         w.u32(1)
@@ -142,7 +175,17 @@ def float64_array_template(labels: list[str] | None, n: int) -> Template:
     else:
         w.u32(0)
     w.u32(0)  # data_offset
-    return Template(w.buf, None, [(w.f64_seq([0.0] * n), n)])
+    return Template(w.buf, None, [(w.seq([0] * n, DTYPE[array]), n)], dtypes=[DTYPE[array]])
+
+
+def byte_array_message(data: bytes) -> bytes:
+    """A std_msgs/msg/ByteMultiArray of `data` (a Binary output), CDR-encoded."""
+    w = CdrWriter()
+    w.u32(0)
+    w.u32(0)
+    w.u32(len(data))
+    w.buf += data
+    return bytes(w.buf)
 
 
 def string_message(text: str) -> bytes:
