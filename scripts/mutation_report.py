@@ -137,6 +137,14 @@ EQUIVALENT = [
      r'dq_out = "dq_m" if \(pp\["velocity_noise"\] >= 0\)\.any\(\)',
      "without an encoder step (velocity noise) the plant's q_m is q (dq_m is dq) exactly, in both plants: "
      "wiring either output feeds the same values (tests/test_blocks.py, tests/test_native_units.py)"),
+    (r'\{"omega", "Kp"\} < declared', "no law declares omega and Kp alone (each declares Kd too): a strict "
+     "subset and a subset agree"),
+    (r"np\.asarray\(self\._q_home\(\), \)", "q_home is a list of floats (a robot's named configuration or "
+     "[0.0] * n), and the plant's q0 is resolved to float64 anyway"),
+    (r'Connection\((f?"[^"]+", f?"[^"]+", 0), \)', "a Connection's initial value defaults to \"start\""),
+    (r'Unit\(u\.name, path, dict\(u\.values\), u\.period, \)', "a Unit's role defaults to \"\" (a user's unit)"),
+    (r'if parts\[0\] == "guards" and len\(parts\) >= 2', "a guard key of two parts joined is its second part"),
+    (r"\{v / 1000000001\.0:g\} s", "a value changed by one part in 10^9, printed to 6 significant digits"),
     # the recorder and the MCAP writer
     (r"\(\(ts - self\.t0\) / self\.period\)", "t - t0 is a whole number of periods at every instant"),
     (r"np\.arange\(m, (dtype=None|)\)", "numpy's default integer is int64, the dtype asked for"),

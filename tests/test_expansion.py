@@ -240,3 +240,191 @@ def test_a_dotted_key_has_at_most_16_parts_and_1000_characters():
         assert err.value.detail == (f"a key of at most 16 parts and 1000 characters is expected, got {parts} parts, "
                                     f"{chars} characters")
         assert err.value.key == key[:200]
+
+
+PD_G = SCEN / "panda_pd_gravity.yaml"
+
+
+def _refusal(sets, path=PD_G):
+    with pytest.raises(UserError) as info:
+        Scenario.load(path, sets).expand()
+    return info.value.file, info.value.key, info.value.detail
+
+
+@pytest.mark.parametrize("duration, detail", [
+    ("0", "expected a duration > 0 (at least one period)"),
+    ("1ns", "1e-09 s is shorter than the period 0.001 s"),
+    ("999999ns", "0.000999999 s is shorter than the period 0.001 s"),
+    ("1.0005", "1.0005 s is not a multiple of the period 0.001 s"),
+    ("2500us", "0.0025 s is not a multiple of the period 0.001 s"),
+])
+def test_a_duration_that_is_not_a_whole_number_of_periods_is_named_with_both(duration, detail):
+    assert _refusal([f"duration={duration}"]) == (str(PD_G), "duration", detail)
+
+
+@pytest.mark.parametrize("duration", ["1ms", "2ms", "3"])  # one period, two, 3000
+def test_one_period_or_more_whole_ones_is_a_duration(duration):
+    system = Scenario.load(PD_G, [f"duration={duration}"]).expand()
+    assert system.duration_ns % system.period_ns == 0 and system.duration_ns >= system.period_ns
+
+
+@pytest.mark.parametrize("key", ["payload_mass", "payload_com", "param_error", "param_error_seed"])
+def test_the_belief_is_set_under_model_not_as_a_laws_parameter(key):
+    """The law's belief (its payload and parameter error) is the `model:` section's: given as a
+    law's own key it is refused as unknown, and the keys suggested are the law's own."""
+    file, where, detail = _refusal([f"controller.{key}=1"])
+    assert (file, where) == (str(PD_G), f"controller.{key}")
+    assert detail.startswith(f"unknown key {key!r} for 'pd_gravity'")
+
+
+@pytest.mark.parametrize("value, detail", [
+    ("true", "expected a number or a list of numbers, got a boolean"),
+    (".nan", "expected finite numbers; pd_gravity on this 7-joint robot takes one value per joint"),
+    ("{a: 1}", "expected numbers, got {'a': 1}; pd_gravity on this 7-joint robot takes one value per joint"),
+])
+def test_a_laws_parameter_that_is_not_numbers_is_named(value, detail):
+    assert _refusal([f"controller.Kd={value}"]) == (str(PD_G), "controller.Kd", detail)
+
+
+def test_an_unknown_robot_and_an_unreadable_one_are_the_robot_keys(tmp_path):
+    file, key, detail = _refusal(["robot=pandaa"])
+    assert (file, key) == (str(PD_G), "robot")
+    assert detail == ("unknown robot 'pandaa' (did you mean 'panda' or 'planar2'? valid: panda, planar2, puma560, ur5) "
+                      "(or give the path of a .urdf file)")
+    missing = tmp_path / "arm.urdf"
+    file, key, detail = _refusal([f"robot={missing}"])
+    assert (file, key) == (str(PD_G), "robot")
+    assert detail == f"cannot read the robot: [Errno 2] No such file or directory: '{missing}'"
+
+
+def test_omega_even_below_one_rad_per_s_excludes_the_gains():
+    """Any omega > 0 sets the PD gains, so giving Kp with it is refused (the file named)."""
+    file, key, detail = _refusal(["controller.omega=0.5", "controller.Kp=100"])
+    assert (file, key) == (str(PD_G), "controller.omega")
+    assert detail == "omega sets Kd, Kp for law 'pd_gravity': give omega or Kd/Kp, not both"  # Kd from the file
+
+
+@pytest.mark.parametrize("section", ["plant", "trajectory", "controller"])
+def test_a_sections_period_must_be_a_whole_number_of_base_periods(section):
+    assert _refusal([f"{section}.period=2.5ms"]) == (
+        str(PD_G), f"{section}.period", "2.5 ms is not a multiple of the base period 1 ms")
+    assert Scenario.load(PD_G, [f"{section}.period=3ms"]).expand()  # a multiple is a period
+
+
+@pytest.mark.parametrize("key", ["sensor", "actuator"])
+def test_a_latency_as_long_as_the_run_is_refused_one_period_shorter_is_not(key):
+    assert _refusal(["duration=0.05", f"latency.{key}=50ms"]) == (
+        str(PD_G), f"latency.{key}", "a latency of 0.05 s is not shorter than the run (0.05 s): nothing would "
+        "arrive (a bare number is in seconds; write e.g. '5ms')")
+    Scenario.load(PD_G, ["duration=0.05", f"latency.{key}=49ms"]).expand()
+
+
+def test_the_trajectory_starts_from_the_plants_q0_unless_told():
+    q0 = [0.1, -0.7, 0.1, -2.2, 0.1, 1.5, 0.7]
+    sc = Scenario.load(PD_G, [f"plant.q0={q0}", "trajectory.kind=quintic", "trajectory.q_goal=home"])
+    np.testing.assert_array_equal(sc.resolved["trajectory"]["q_start"], q0)
+    sc = Scenario.load(PD_G, [f"plant.q0={q0}", "trajectory.kind=quintic", "trajectory.q_start=home"])
+    np.testing.assert_array_equal(sc.resolved["trajectory"]["q_start"], robot_spec("panda")["q_home"])
+
+
+@pytest.mark.parametrize("sets, q_src, dq_src", [
+    ([], "plant.q", "plant.dq"),                                          # ideal sensors: q and dq themselves
+    (["plant.encoder_resolution=0.001"], "plant.q_m", "plant.dq"),
+    (["plant.velocity_noise=0.01"], "plant.q", "plant.dq_m"),
+    (["plant.encoder_resolution=[0, 0, 0, 0, 0, 0, 0.001]"], "plant.q_m", "plant.dq"),  # one joint is enough
+])
+def test_the_controller_reads_the_measured_outputs_only_where_a_sensor_is_not_ideal(sets, q_src, dq_src):
+    conns = {c.dst: c.src for c in Scenario.load(PD_G, sets).expand().connections}
+    assert (conns["controller.q"], conns["controller.dq"]) == (q_src, dq_src)
+
+
+def test_the_differentiator_takes_the_backend_the_controller_runs_with():
+    sc = SCEN / "puma560_pd_differentiated.yaml"
+    for sets, backend in (([], "auto"), (["backend=python"], "python"), (["controller.backend=native"], "native")):
+        units = {u.name: u for u in Scenario.load(sc, sets).expand().units}
+        assert units["differentiator"].fmu.backend == units["controller"].fmu.backend == backend
+
+
+def test_a_generic_units_unknown_robot_names_the_scenario_file(tmp_path):
+    doc = load_document(SCEN / "generic_panda_pd.yaml")
+    doc["units"][1]["fmu"]["robot"] = "pandaa"
+    f = tmp_path / "g.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    with pytest.raises(UserError) as info:
+        Scenario.load(f).expand()
+    assert (info.value.file, info.value.key) == (str(f), "robot") and "unknown robot 'pandaa'" in info.value.detail
+
+
+def test_the_overrides_are_kept_as_given_for_the_log():
+    sc = Scenario.load(PD_G, ["duration=0.5", "latency.actuator=2ms"])
+    assert sc.overrides == {"duration": 0.5, "latency.actuator": "2ms"}
+    assert Scenario.load(PD_G, {"duration": 1}).overrides == {"duration": 1}
+    assert Scenario.load(PD_G).overrides == {}
+
+
+def test_an_unknown_named_configuration_suggests_the_one_meant():
+    file, key, detail = _refusal(["trajectory.kind=quintic", "trajectory.q_goal=hom"])
+    assert (file, key) == (str(PD_G), "trajectory.q_goal")
+    assert detail.startswith("unknown configuration 'hom' (did you mean 'home'")
+
+
+def test_an_override_through_a_list_index_that_is_not_there_names_the_override(tmp_path):
+    g = SCEN / "generic_panda_pd.yaml"
+    with pytest.raises(UserError) as info:
+        Scenario.load(g, ["units.5.name=x"])
+    assert (info.value.file, info.value.key) == (None, "--set units.5.name")
+    assert info.value.detail == "cannot set 'units.5.name': '5' is not an index of a list of 2"
+    with pytest.raises(UserError) as info:  # a batch's or a suite's override: the file's mistake
+        Scenario.load(g, {"units.5.name": "x"})
+    assert (info.value.file, info.value.key) == (str(g), "units.5.name")
+
+
+def test_a_scenario_file_that_is_missing_binary_or_not_a_mapping_is_named(tmp_path):
+    from mocosim.pipeline.scenario.load import read_yaml_mapping
+
+    cases = [(tmp_path / "none.yaml", None, "scenario file not found"),
+             (tmp_path / "bin.yaml", b"\xff\xfe\x00\x81", "not a text file"),
+             (tmp_path / "list.yaml", b"- a\n- b\n", "expected a mapping of keys at the top level")]
+    for path, data, detail in cases:
+        if data is not None:
+            path.write_bytes(data)
+        with pytest.raises(UserError) as info:
+            read_yaml_mapping(path)
+        assert (info.value.file, info.value.key, info.value.detail) == (str(path), None, detail)
+    with pytest.raises(UserError) as info:
+        read_yaml_mapping(tmp_path / "none.yaml", "batch file")
+    assert info.value.detail == "batch file not found"
+
+
+@pytest.mark.parametrize("text, ns", [("1ms", 1_000_000), ("0.5 s", 500_000_000), ("250us", 250_000), ("250µs", 250_000),
+                                      ("10 ns", 10), ("2", 2_000_000_000), (" 3e-3 ", 3_000_000), (2e-3, 2_000_000),
+                                      (1, 1_000_000_000), ("4611686018427387904ns", 2 ** 62)])
+def test_a_duration_is_read_in_its_unit_a_bare_number_in_seconds(text, ns):
+    from mocosim.pipeline.scenario.schema import parse_duration
+
+    assert parse_duration(text) == ns and type(parse_duration(text)) is int
+
+
+@pytest.mark.parametrize("value, detail", [
+    (True, "expected a duration such as '1ms', '0.5 s' or a number of seconds"),
+    ("5 minutes", "expected a duration such as '1ms', '0.5 s' or a number of seconds, got '5 minutes'"),
+    ([1], "expected a duration such as '1ms', '0.5 s' or a number of seconds, got [1]"),
+    (float("inf"), "expected a duration below 146 years"),
+    (float("nan"), "expected a duration below 146 years"),
+    ("6e18ns", "expected a duration below 146 years"),      # between 2^62 and 2^63 ns
+])
+def test_a_duration_that_is_not_one_is_refused_with_what_was_expected(value, detail):
+    from mocosim.pipeline.scenario.schema import parse_duration
+
+    with pytest.raises(ValueError) as info:
+        parse_duration(value)
+    assert str(info.value) == detail
+
+
+def test_a_period_is_positive_down_to_one_nanosecond_and_a_latency_not_negative():
+    sc = Scenario.load(PD_G, ["period=1ns", "duration=4ns"])
+    assert (sc.typed.period, sc.typed.duration) == (1, 4)
+    file, key, detail = _refusal(["period=-1ms"])
+    assert (file, key) == (str(PD_G), "period") and detail.startswith("expected a duration > 0, got -0.001 s")
+    file, key, detail = _refusal(["latency.sensor=-2ms"])
+    assert (file, key) == (str(PD_G), "latency.sensor") and detail.startswith("expected a duration >= 0, got -0.002 s")

@@ -165,6 +165,25 @@ def test_observers_see_every_instant_and_one_that_reads_each_instant_gets_the_py
     assert np.array_equal(np.concatenate(rows.rows), np.array(each.rows))
 
 
+def test_an_integer_output_read_with_its_own_call_runs_in_python(cache, monkeypatch, chunks, tmp_path_factory):
+    """An FMI 2 Integer output (decay's step count) is read with fmi2GetInteger, not through the
+    compiled loop's fmi2GetReal: the Python loop runs it, and it still records every step."""
+    import fmpy
+    from test_interop import build_c_fmu
+
+    decay = build_c_fmu(tmp_path_factory, "decay.c", "modelDescription.xml", "decay", "linux64",
+                        Path(fmpy.__file__).parent / "c-code")
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "1")
+    rows = _Rows()  # it takes rows only: the Python loop hands it each instant as a row
+    assert Master(System(MS, 5 * MS, (Unit("d", decay),), (), ("d.n", "d.y")), cache).run([rows]).completed
+    assert chunks == [] and rows.t == [k * MS for k in range(6)]
+    assert np.concatenate(rows.rows)[:, 0].tolist() == [0, 1, 2, 3, 4, 5]  # n, read with fmi2GetInteger
+    compiled = _Rows()
+    assert Master(System(MS, 5 * MS, (Unit("d", decay),), (), ("d.n", "d.y")), cache).run([compiled]).completed
+    assert Master(System(MS, 5 * MS, (Unit("d", decay),), (), ("d.y",)), cache).run([compiled]).completed
+    assert len(chunks) == 1 and sum(len(r) for r in compiled.rows) == 12 and compiled.t[6:] == rows.t
+
+
 def test_a_multirate_or_fmi3_system_runs_in_python(cache, monkeypatch, chunks):
     monkeypatch.setenv("MOCOSIM_FASTLOOP", "1")
     us = (Unit("clock", _fmu(cache, units.Clock)), Unit("f", _fmu(cache, units.Faulty), {"mode": 0}, period_ns=2 * MS))

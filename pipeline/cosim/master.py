@@ -172,6 +172,16 @@ class _Line:
         return arrived
 
 
+def _instant_call(obs: "Observer", outputs: np.ndarray):
+    """What the Python loop calls at each instant for an observer: its on_instant, or for one that
+    only takes rows (on_instants), the instant's outputs as a row."""
+    take = getattr(obs, "on_instants", None)
+    if callable(take) and type(obs).on_instant is Observer.on_instant and "on_instant" not in vars(obs):
+        row = outputs[None, :]
+        return lambda t: take(t, row)
+    return obs.on_instant
+
+
 def _non_finite(names, values, unit: str, t: int):
     """The RunError of a segment's first non-finite output."""
     bad = names[int(np.flatnonzero(~np.isfinite(values))[0])]
@@ -372,6 +382,7 @@ class Master:
             active = [True] * len(insts)
             # observers that want each segment's values as it is read (others read self.outputs)
             self._out_observers = [o for o in observers if type(o).on_outputs is not Observer.on_outputs]
+            instant_calls = [_instant_call(o, self.outputs) for o in observers]
             setters = [inst.bind(buf, "set") for inst, buf in zip(insts, set_bufs)]
             self._seg_plan = []
             for k, seg in enumerate(self.segments):
@@ -400,8 +411,8 @@ class Master:
                     self._evaluate(t, active, set_bufs, guards)
                     if self.texts:
                         self._read_texts(t, active, insts, observers)
-                    for obs in observers:
-                        obs.on_instant(t)
+                    for call in instant_calls:
+                        call(t)
                     if k == K or ending:
                         break
                     if self.text_lines:
