@@ -94,6 +94,23 @@ EQUIVALENT = [
      "from their periods: with one rate every unit is, as the single-rate path assumes"),
     (r"self\._dirty = \[True\] \* len\(insts\)", "at the first instant every unit is unsent, so its inputs are set "
      "whatever dirty says, and setting them clears it"),
+    # the compiled loop's tables (fastloop.py): sizes and placeholders the C loop never reads past its counts
+    (r"a = a if \(a\.size\) or True else|a = a if a\.size else np\.zeros\((1, \)|2, dtype=dtype\))",
+     "the placeholder of an empty table: its count is 0, so the C loop reads none of it"),
+    (r"\* max\(len\((copies|guards|delayed)\), 2\)\)|np\.zeros\(\(cap, max\(m, 2\)\)\)|"
+     r"np\.zeros\(max\(m, 2\)\) if ln\.current|cap = ln\.latency_ns // h \+ 3 \+ len\(q\)",
+     "a table, ring or row one entry larger: the C loop reads only as far as its counts"),
+    (r"^\+\s+self\.line_arrays = None$", "set by load() before the compiled loop runs"),
+    (r"K, wall0, -2\.0 if limit is None", "any negative limit is no limit (the C loop tests limit >= 0)"),
+    (r"^\+\s+keep = \[units, segs, copy_tab, guard_tab, line_tabs\]$", "the arrays stay referenced by "
+     "self._keep (bound before) and the tables by the ctypes structures that point at them"),
+    (r"else np\.array\(ln\.current, \)", "a line's held value is float64 already"),
+    (r"^\+\s+ln\.fresh = (None|bool\(None\))$|self\.master\._(unsent|dirty)\[:\] = \[bool\(None\)|"
+     r"^\+\s+m = None$",
+     "store() feeds a checkpoint, which saves neither `fresh` nor the receivers' flags (restore sets every "
+     "receiver unsent), and a line's ring rows are m wide: [:None] is [:m]"),
+    (r"^\+\s+n_out = None$|k_to = min\(K \+ 2, k \+ CHUNK\)", "the rows are n_out wide (n_out >= 1 whenever a sink "
+     "records), and the C loop returns at k == K whatever the chunk's end"),
     # the laws (controllers/)
     (r"super\(\)\.__init__\(model, p, (None|)\)", "n is the model's number of joints when a model is given "
      "(Block.__init__ reads n only without a model)"),

@@ -72,3 +72,11 @@ def pytest_unconfigure(config):
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(_EXIT["code"])
+
+
+@pytest.fixture(params=["compiled", "python"])
+def both_loops(request, monkeypatch):
+    """The test twice: with the master's compiled hot path where it applies (the default) and with
+    the Python loop alone (MOCOSIM_FASTLOOP=0), so that both stay under the same tests."""
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "1" if request.param == "compiled" else "0")
+    return request.param

@@ -7,6 +7,7 @@ Python loop with itself would pass whatever fastloop.c does)."""
 import dataclasses
 import json
 import os
+import shutil
 import signal
 import threading
 import time
@@ -28,7 +29,8 @@ from mocosim.pipeline.scenario.expand import Scenario
 ROOT = Path(__file__).resolve().parent.parent
 MS = 1_000_000
 
-pytestmark = pytest.mark.skipif(fastloop.library(Path(os.environ.get("MOCOSIM_CACHE", "/tmp"))) is None,
+# skipped without a C compiler only: with one, a compiled loop that does not build or load fails here
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
                                 reason="no C compiler: the Python loop runs (tested everywhere else)")
 
 
@@ -245,3 +247,101 @@ def test_a_signal_ends_a_compiled_run_at_a_step_boundary_with_its_log_readable(t
     assert 0 < res.steps < 60_000 and res.t_end_ns == (res.steps - 1) * MS  # the instant whose step was made
     js = read_log(log).signal("/joint_states")
     assert read_log(log).complete and round(js.t[-1] * 1e9) == res.t_end_ns and len(js.t) == res.steps
+
+
+def test_the_compiled_loops_faults_raise_the_python_loops_errors(cache):
+    """Master._fast_fault, fault by fault: the FMI call each kind names, the unit (the segment's
+    or the stepper's), the instant; the wall-clock limit at the end of the step; a fault the
+    Python loop has no counterpart for is named as the compiled loop's."""
+    from mocosim.pipeline.errors import RunError
+
+    us = (Unit("clock", _fmu(cache, units.Clock)), Unit("f", _fmu(cache, units.Faulty), {"mode": 0}))
+    m = Master(System(MS, 10 * MS, us, (Connection("clock.y", "f.u"),), ("f.y",)), cache, wall_limit_s=0.5)
+    m._seg_plan = [type("Call", (), {"unit": 1, "names": ["y"], "values": np.array([np.nan]), "unit_name": "f"})()]
+
+    class Inst:
+        def __init__(self, name):
+            self.name, self.calls = name, []
+
+        def check(self, status, what, t):
+            self.calls.append((status, what, t))
+            raise RunError(f"{what} returned {status}", unit=self.name, t_ns=t)
+
+    for kind, which, unit, what in ((1, 0, 1, "fmi2SetReal"), (2, 0, 1, "fmi2GetReal"), (5, 0, 0, "fmi2SetReal"),
+                                    (6, 1, 1, "doStep")):
+        insts = [Inst("clock"), Inst("f")]
+        with pytest.raises(RunError):
+            m._fast_fault(fastloop.Outcome(0, 0, 3, kind, which, 3), insts, [], 3 * MS)
+        assert insts[unit].calls == [(3, what, 3 * MS)] and insts[1 - unit].calls == [], kind
+    with pytest.raises(RunError) as info:
+        m._fast_fault(fastloop.Outcome(0, 0, 3, 3, 0, 0), [Inst("clock"), Inst("f")], [], 3 * MS)
+    assert str(info.value) == "unit 'f', variable 'y', t = 0.003 s: non-finite output"
+    with pytest.raises(RunError) as info:
+        m._fast_fault(fastloop.Outcome(0, 4, 3, 7, 0, 0), [], [], 3 * MS)
+    assert str(info.value) == "t = 0.004 s: wall-clock limit of 0.5 s exceeded"
+    with pytest.raises(RunError) as info:
+        m._fast_fault(fastloop.Outcome(0, 4, 3, 8, 0, 0), [], [], 3 * MS)
+    assert str(info.value) == "t = 0.003 s: the compiled loop stopped (fault 8) where the Python loop would not"
+    m.outputs[:] = 5.0
+    with pytest.raises(RunError) as info:
+        m._fast_fault(fastloop.Outcome(0, 4, 3, 4, 0, 0), [], [(slice(0, 1), 2.0, (("f", "y"),))], 3 * MS)
+    assert str(info.value) == "unit 'f', variable 'y', t = 0.003 s: diverged: |y| = 5 > 2"
+
+
+def test_an_observer_that_set_its_own_on_instant_gets_the_python_loop(cache, monkeypatch, chunks):
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "1")
+    seen = []
+
+    class Own(Observer):
+        def on_start(self, layout):
+            self.on_instant = seen.append  # as the recorder does for one rate, without on_instants
+
+    system = System(MS, 5 * MS, (Unit("clock", _fmu(cache, units.Clock)),), (), ("clock.y",))
+    assert Master(system, cache).run([Own()]).completed
+    assert chunks == [] and seen == [k * MS for k in range(6)]
+
+
+@pytest.mark.parametrize("every_ms, duration, expected_k", [(2, "0.4", 398), (100, "0.2", 100), (300, "0.2", None)])
+def test_checkpoints_at_their_instants_only_both_ways(tmp_path, cache, monkeypatch, chunks, every_ms, duration,
+                                                    expected_k):
+    """A checkpoint every 2 ms with 3 ms of latency (the delayed line has held nothing yet at 2 ms,
+    so a run's first checkpoint holds no value for it), one at 100 ms of a 200 ms run (never at the
+    last instant), none when the interval is longer than the run: the same files both ways."""
+    sc = Scenario.load(ROOT / "scenarios" / "panda_pd_gravity.yaml", [f"duration={duration}", "latency.actuator=3ms"])
+    seen_first = []
+
+    def go():
+        d = tmp_path / f"run{len(chunks)}-{os.environ['MOCOSIM_FASTLOOP']}"
+        real = Master.checkpoint
+
+        def spy(self, k, t, insts, set_bufs):
+            data = real(self, k, t, insts, set_bufs)
+            if not seen_first or seen_first[-1][0] != os.environ["MOCOSIM_FASTLOOP"]:
+                seen_first.append((os.environ["MOCOSIM_FASTLOOP"], data))
+            return data
+        monkeypatch.setattr(Master, "checkpoint", spy)
+        log, res = run_scenario(sc, d, cache_dir=cache, checkpoint_every_ns=every_ms * MS)
+        monkeypatch.setattr(Master, "checkpoint", real)
+        ck = log.with_suffix(".ckpt.json")
+        return res, (json.loads(ck.read_text()) if ck.exists() else None)
+    (ra, ca), (rb, cb) = both(monkeypatch, chunks, go)
+    assert ra.completed and end(ra) == end(rb) and ca == cb
+    assert (ca["k"] if ca else None) == expected_k
+    if every_ms == 2:
+        firsts = [d for _, d in seen_first]
+        assert len(firsts) == 2 and firsts[0] == firsts[1] and firsts[0]["k"] == 2
+        assert any(ln["current"] is None and ln["queue"] for ln in firsts[0]["lines"])  # sent, not arrived
+
+
+@pytest.mark.parametrize("change", ["swap", "duplicate"])
+def test_a_checkpoint_queue_out_of_order_is_left_to_the_python_loop(tmp_path, cache, monkeypatch, chunks, change):
+    sc = Scenario.load(ROOT / "scenarios" / "panda_pd_gravity.yaml", ["duration=0.2", "latency.actuator=3ms"])
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "0")
+    log, _ = run_scenario(sc, tmp_path / "a", cache_dir=cache, checkpoint_every_ns=100 * MS)
+    ck = json.loads(log.with_suffix(".ckpt.json").read_text())
+    line = next(ln for ln in ck["lines"] if len(ln["queue"]) >= 2)
+    q = line["queue"]
+    q[0], q[1] = (q[1], q[0]) if change == "swap" else (q[0], list(q[0]))  # each still arrives L after it was sent
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "1")
+    _, res = run_scenario(sc, tmp_path / "b", cache_dir=cache, resume=ck)
+    assert res.completed and chunks == []

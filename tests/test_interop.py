@@ -18,6 +18,8 @@ from mocosim.pipeline.cosim.master import Master, exit_code
 from mocosim.pipeline.cosim.system import Connection, System, Unit
 from test_master import MS, Trace
 
+pytestmark = pytest.mark.usefixtures("both_loops")  # the compiled loop and the Python one
+
 HERE = Path(__file__).resolve().parent / "cfmu"
 
 

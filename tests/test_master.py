@@ -8,6 +8,8 @@ from mocosim.pipeline.errors import UserError
 from mocosim.pipeline.cosim.master import Master, Observer
 from mocosim.pipeline.cosim.system import Connection, System, Unit
 
+pytestmark = pytest.mark.usefixtures("both_loops")  # the compiled loop and the Python one
+
 MS = 1_000_000
 
 
