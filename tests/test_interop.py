@@ -613,3 +613,34 @@ def test_fmi2_integer_boolean_and_string_variables_are_recorded_in_their_types(c
     assert log.signal("/d/n").fields["data"][:, 0].tolist() == [0, 1, 2, 3, 4]
     assert log.signal("/d/hold").fields["data"][:, 0].tolist() == [1] * 5
     assert log.texts("/d/label") == [(k * MS, "abc") for k in range(5)]
+
+
+def test_an_array_sized_by_a_structural_parameter_runs_with_the_parameters_start_value(c_typed3, cache, tmp_path):
+    """typed3's arr has the size of its structural parameter m (start 3): read as arr[1..3],
+    recorded, equal to fmpy.simulate_fmu; a dimension naming no structural parameter, or a size
+    that is no whole number, is exit 2 naming the file."""
+    import fmpy
+
+    from mocosim.pipeline.cosim.fmi import read_description
+    from mocosim.pipeline.errors import UserError
+
+    desc = read_description(c_typed3)
+    assert [v for v in desc.variables if v.startswith("arr")] == ["arr[1]", "arr[2]", "arr[3]"]
+    res, log = _recorded(cache, tmp_path, System(MS, 10 * MS, (Unit("t", c_typed3),), (), ("t.arr",)))
+    assert res.completed
+    ref = fmpy.simulate_fmu(str(c_typed3), stop_time=0.01, step_size=1e-3, output_interval=1e-3, output=["arr"])
+    ours = log.signal("/t/arr").fields["data"]
+    assert ours.shape == (11, 3) and np.array_equal(ours, np.array([list(r) for r in ref["arr"]]))
+    assert np.array_equal(ours, [[k, k + 0.5, k + 1.0] for k in range(11)])
+    for old, new, words in (('<Dimension valueReference="22"/>', '<Dimension valueReference="20"/>',
+                             "which is no structural parameter"),
+                            ('causality="structuralParameter" variability="fixed" start="3"',
+                             'causality="structuralParameter" variability="fixed" start="0"', "a size of 0")):
+        bad = tmp_path / f"bad{len(words)}.fmu"
+        with zipfile.ZipFile(c_typed3) as src, zipfile.ZipFile(bad, "w") as dst:
+            for item in src.namelist():
+                data = src.read(item)
+                dst.writestr(item, data.replace(old.encode(), new.encode()) if item == "modelDescription.xml" else data)
+        with pytest.raises(UserError) as info:
+            read_description(bad)
+        assert info.value.file == str(bad) and words in info.value.detail, info.value.detail

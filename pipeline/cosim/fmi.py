@@ -21,7 +21,7 @@ import fmpy
 from fmpy import fmi2, fmi3
 from fmpy.fmi1 import FMICallException
 
-from ..errors import RunError, StopRequested, UserError
+from ..errors import RunError, StopRequested, UserError, excerpt
 
 
 @dataclass(frozen=True)
@@ -118,13 +118,11 @@ def _read_description(path: Path) -> FmuDescription:
                                    else tuple(d.name for d in out.dependencies))
     variables = {}
     arrays = {}  # FMI 3 array name -> its element names (row-major, 1-based: y[1], m[1,2])
+    by_vr = {int(v.valueReference): v for v in md.modelVariables}
     for v in md.modelVariables:
-        dims = [d.start for d in (getattr(v, "dimensions", None) or [])]
+        dims = [_dimension(d, by_vr, v.name, path) for d in (getattr(v, "dimensions", None) or [])]
         if dims:
-            if any(d is None for d in dims):
-                raise UserError(f"array {v.name!r} has a size given by a structural parameter (not supported)",
-                                file=str(path))
-            shape = tuple(int(d) for d in dims)
+            shape = tuple(dims)
             size = int(np.prod(shape))
             starts = str(v.start).split() if v.start not in (None, "") else [None] * size
             names = ([f"{v.name}[{i + 1}]" for i in range(size)] if len(shape) == 1 else
@@ -176,6 +174,28 @@ def _number(start) -> float:
         return float(start)
     except (TypeError, ValueError):
         return 0.0
+
+
+def _dimension(d, by_vr: dict, array: str, path: Path) -> int:
+    """An FMI 3 array's size along one dimension: its start, or the start value of the structural
+    parameter it names (the master does not enter Configuration Mode: that start value is the
+    size the FMU has)."""
+    raw = d.start
+    if raw is None:
+        sp = d.variable
+        if sp is None and d.valueReference is not None:
+            sp = by_vr.get(int(d.valueReference))
+        if sp is None or getattr(sp, "causality", None) != "structuralParameter":
+            raise UserError(f"array {array!r} has a size given by value reference {d.valueReference}, which is no "
+                            "structural parameter", file=str(path))
+        raw = sp.start
+    try:
+        size = int(str(raw).strip())
+    except (TypeError, ValueError):
+        raise UserError(f"array {array!r}: its size {excerpt(raw)} is not a whole number", file=str(path)) from None
+    if not 1 <= size <= 1_000_000:
+        raise UserError(f"array {array!r}: a size of {size} (expected 1 to 1000000)", file=str(path))
+    return size
 
 
 def _status_name(status) -> str:

@@ -26,6 +26,8 @@
     <UInt32 name="n" valueReference="19" causality="output" variability="discrete"/>
     <Int32 name="gain" valueReference="20" causality="parameter" variability="tunable" start="1"/>
     <String name="tag" valueReference="21" causality="parameter" variability="fixed"><Start value="none"/></String>
+    <UInt64 name="m" valueReference="22" causality="structuralParameter" variability="fixed" start="3"/>
+    <Float64 name="arr" valueReference="23" causality="output" variability="discrete"><Dimension valueReference="22"/></Float64>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="11" dependencies=""/>
@@ -37,6 +39,7 @@
     <Output valueReference="17" dependencies=""/>
     <Output valueReference="18" dependencies=""/>
     <Output valueReference="19" dependencies=""/>
+    <Output valueReference="23" dependencies=""/>
     <InitialUnknown valueReference="11"/>
     <InitialUnknown valueReference="12"/>
     <InitialUnknown valueReference="13"/>
@@ -46,5 +49,6 @@
     <InitialUnknown valueReference="17"/>
     <InitialUnknown valueReference="18"/>
     <InitialUnknown valueReference="19"/>
+    <InitialUnknown valueReference="23"/>
   </ModelStructure>
 </fmiModelDescription>

@@ -7,7 +7,8 @@
      outputs  11 f32 = f32_in * (n + 1) (in float32), 12 i8 = i8_in + n % 10, 13 u16 = 2 u16_in,
               14 i64 = gain i64_in + n, 15 b = b_in xor (n odd), 16 e = 1 + (e_in + n) % 3,
               17 s = s_in "#" n, 18 bin = [n % 256, length of bin_in, bin_in...], 19 n (UInt32)
-     params   20 gain (Int32, tunable), 21 tag (String, fixed)
+     params   20 gain (Int32, tunable), 21 tag (String, fixed), 22 m (UInt64 structural parameter: 3)
+     and      23 arr (Float64 output of m elements, its size given by m): arr[j] = n + j / 2
    As strict as the standard's reference FMUs: no Event Mode, the call sequence enforced, each
    fmi3Get/Set of a type only for variables of that type (nValues checked), outputs never set,
    fixed parameters only before initialisation ends, doStep only at the FMU's own time; every
@@ -94,9 +95,22 @@ fmi3Status fmi3Reset(fmi3Instance c) { return fmi3OK; }
 #define CHECK_N(m, nvr, nv, what) REQUIRE(m, (nvr) == (nv), what ": nValues must equal nValueReferences")
 #define SETTABLE(m) REQUIRE(m, m->state != Terminated, "Illegal call sequence: set after fmi3Terminate")
 
+#define M_SIZE 3  /* the structural parameter m: its start value (no Configuration Mode here) */
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, double v[], size_t nv) {
-    Model* m = c; CHECK_N(m, nvr, nv, "fmi3GetFloat64");
-    for (size_t i = 0; i < nvr; i++) { REQUIRE(m, vr[i] == 0, "fmi3GetFloat64: not a Float64"); v[i] = m->t; }
+    Model* m = c;
+    size_t k = 0;
+    for (size_t i = 0; i < nvr; i++) {
+        REQUIRE(m, vr[i] == 0 || vr[i] == 23, "fmi3GetFloat64: not a Float64");
+        if (vr[i] == 0) { REQUIRE(m, k < nv, "fmi3GetFloat64: nValues too small"); v[k++] = m->t; continue; }
+        REQUIRE(m, k + M_SIZE <= nv, "fmi3GetFloat64: nValues too small for arr[m]");
+        for (int j = 0; j < M_SIZE; j++) v[k++] = (double)m->n + 0.5 * j;
+    }
+    REQUIRE(m, k == nv, "fmi3GetFloat64: nValues is not the number of values");
+    return fmi3OK;
+}
+fmi3Status fmi3GetUInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, uint64_t v[], size_t nv) {
+    Model* m = c; CHECK_N(m, nvr, nv, "fmi3GetUInt64");
+    for (size_t i = 0; i < nvr; i++) { REQUIRE(m, vr[i] == 22, "fmi3GetUInt64: not a UInt64"); v[i] = M_SIZE; }
     return fmi3OK;
 }
 fmi3Status fmi3GetFloat32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, float v[], size_t nv) {
@@ -265,7 +279,6 @@ int fmi3GetNumberOfVariableDependencies(void) { return fmi3Error; }
 int fmi3GetOutputDerivatives(void) { return fmi3Error; }
 int fmi3GetShiftDecimal(void) { return fmi3Error; }
 int fmi3GetShiftFraction(void) { return fmi3Error; }
-int fmi3GetUInt64(void) { return fmi3Error; }
 int fmi3GetUInt8(void) { return fmi3Error; }
 int fmi3GetVariableDependencies(void) { return fmi3Error; }
 int fmi3InstantiateModelExchange(void) { return fmi3Error; }
