@@ -161,7 +161,8 @@ EQUIVALENT = [
     (r'Connection\((f?"[^"]+", f?"[^"]+", 0), \)', "a Connection's initial value defaults to \"start\""),
     (r'Unit\(u\.name, path, dict\(u\.values\), u\.period, \)', "a Unit's role defaults to \"\" (a user's unit)"),
     (r'if parts\[0\] == "guards" and len\(parts\) >= 2', "a guard key of two parts joined is its second part"),
-    (r"\{v / 1000000001\.0:g\} s", "a value changed by one part in 10^9, printed to 6 significant digits"),
+    (r"/ 100000000?1\.0:g\}", "a value changed by one part in 10^6 or 10^9, printed to 6 significant digits"),
+    (r"\[:301\]|\[:201\]", "a cut one character longer, of a message (or key) that is shorter than the cut"),
     # the recorder and the MCAP writer
     (r"\(\(ts - self\.t0\) / self\.period\)", "t - t0 is a whole number of periods at every instant"),
     (r"np\.arange\(m, (dtype=None|)\)", "numpy's default integer is int64, the dtype asked for"),

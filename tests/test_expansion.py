@@ -428,3 +428,34 @@ def test_a_period_is_positive_down_to_one_nanosecond_and_a_latency_not_negative(
     assert (file, key) == (str(PD_G), "period") and detail.startswith("expected a duration > 0, got -0.001 s")
     file, key, detail = _refusal(["latency.sensor=-2ms"])
     assert (file, key) == (str(PD_G), "latency.sensor") and detail.startswith("expected a duration >= 0, got -0.002 s")
+
+
+def test_a_scenario_keeps_its_own_copy_of_the_document_and_no_overrides_by_default():
+    doc = load_document(PD_G)
+    doc["trajectory"]["q_goal"] = [0.1] * 7
+    sc = Scenario(doc, str(PD_G))
+    doc["trajectory"]["q_goal"][0] = 9.0  # the caller's document changes afterwards
+    assert sc.doc["trajectory"]["q_goal"][0] == 0.1 and sc.overrides == {}
+
+
+def test_a_robot_pinocchio_cannot_build_names_the_robot_key(tmp_path):
+    bad = tmp_path / "arm.urdf"
+    bad.write_text("<robot name='x'><link name='a'>")  # cut short
+    file, key, detail = _refusal([f"robot={bad}"])
+    assert (file, key) == (str(PD_G), "robot") and detail.startswith(f"cannot build a robot model from '{bad}': ")
+
+
+def test_a_checks_value_that_is_no_setting_is_named():
+    assert _refusal(["checks.converges=5"]) == (str(PD_G), "checks.converges",
+                                                "expected true, false or a mapping of the check's settings")
+
+
+def test_a_generic_scenarios_duration_and_latency_errors_name_its_file(tmp_path):
+    sc_file = tmp_path / "g.yaml"
+    doc = load_document(SCEN / "generic_panda_pd.yaml")
+    sc_file.write_text(yaml.safe_dump(doc))
+    assert _refusal(["duration=0.0005"], sc_file) == (str(sc_file), "duration",
+                                                      "0.0005 s is shorter than the period 0.001 s")
+    assert _refusal(["duration=0.002", "connections.0.latency=2ms"], sc_file) == (
+        str(sc_file), "connections[0].latency", "a latency of 0.002 s is not shorter than the run (0.002 s)")
+    Scenario.load(sc_file, ["duration=0.002", "connections.0.latency=1ms"])  # shorter: fine
