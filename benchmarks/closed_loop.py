@@ -17,9 +17,19 @@ run compare like with like on a shared machine):
                          (benchmarks/drake_loop.py), when pydrake is installed
 
 It prints steps/s and the ratios, the validation time of the reference 10 s log, the cost per
-step of a 60 s run against a 10 s run and the memory a 60 s run adds, and writes a JSON file.
+step of a 60 s run against a 10 s run and the memory a 60 s run adds. Then, as whole processes
+(not with --short or --no-processes):
 
-    python benchmarks/closed_loop.py [--duration 10] [--short] [--json benchmarks/closed_loop.json]
+  whole_process          `mocosim run scenarios/panda_computed_torque.yaml --set duration=10s` against
+                         `python benchmarks/drake_loop.py` (imports, set-up and the same 10 s loop),
+                         interleaved, best of 3 each
+  gate                   `mocosim gate scenarios/suite.yaml` with -j 1 and -j 2 (benchmarks/gate_speedup.py)
+  dask                   a 200-run sweep on a `dask scheduler` + two `dask worker` processes
+                         (benchmarks/dask_sweep.py): runs/s
+
+and writes a JSON file (benchmarks/update_readme.py puts its figures in the README and docs).
+
+    python benchmarks/closed_loop.py [--duration 10] [--short] [--no-processes] [--json benchmarks/closed_loop.json]
 """
 from __future__ import annotations
 
@@ -48,6 +58,7 @@ def main(argv=None):
     ap.add_argument("--json", default=str(ROOT / "benchmarks" / "closed_loop.json"))
     ap.add_argument("--no-scaling", action="store_true", help="skip the 60 s runs (cost and memory vs duration)")
     ap.add_argument("--repeat", type=int, default=5, help="interleaved repeats of each loop (best kept)")
+    ap.add_argument("--no-processes", action="store_true", help="skip the whole-process, gate and Dask figures")
     args = ap.parse_args(argv)
     duration = 1.0 if args.short else args.duration
 
@@ -177,6 +188,12 @@ def main(argv=None):
         extra["cost_per_step_60s_over_10s"] = round(p60 / p10, 3)
         extra["peak_rss_growth_MiB_for_60s_run"] = round((rss1 - rss0) / 1024, 1)
 
+    if not (args.short or args.no_processes):
+        extra.update(_processes(ref, tmp, has_native))
+        for key, (a, b) in {"mocosim run / drake process (whole process, 10 s)": ("mocosim_run_s", "drake_process_s"),
+                            "gate -j 2 / -j 1": ("gate_j2_s", "gate_j1_s")}.items():
+            if a in extra and b in extra:
+                ratios[key] = round(extra[a] / extra[b], 3)
     report = {"loop": "panda computed torque, 1 kHz, plant+trajectory+controller", "simulated_s": duration,
               "steps": steps, "steps_per_s": {k: round(v, 1) for k, v in best.items()}, "ratios": ratios,
               "machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
@@ -199,6 +216,49 @@ def main(argv=None):
     import shutil
 
     shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _processes(ref, tmp: Path, has_native: bool) -> dict:
+    """The whole-process figures: mocosim run against Drake's process, the gate -j 2 against -j 1,
+    the Dask sweep's runs/s."""
+    import importlib.util
+    import subprocess
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    out = {}
+    mocosim = str(Path(sys.executable).parent / "mocosim")
+
+    def wall(cmd) -> float:
+        t = time.perf_counter()
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise SystemExit(f"{' '.join(cmd[:3])} failed:\n{r.stderr[-2000:]}")
+        return time.perf_counter() - t
+
+    cmds = {"mocosim_run_s": [mocosim, "run", str(SCENARIO), "--set", "duration=10s", "-o", str(tmp / "process")]}
+    if importlib.util.find_spec("pydrake") is not None:
+        from drake_loop import panda_urdf
+
+        tr, p = ref.resolved["trajectory"], ref.resolved["plant"]
+        args = {"duration": 10.0, "q0": list(p["q0"]), "q_goal": list(tr["q_goal"]), "t_start": float(tr["t_start"]),
+                "T": float(tr["T"]), "omega": float(ref.resolved["controller"]["omega"][0]), "urdf": panda_urdf()}
+        cmds["drake_process_s"] = [sys.executable, str(ROOT / "benchmarks" / "drake_loop.py"), json.dumps(args)]
+    best = {k: float("inf") for k in cmds}
+    for _ in range(3):
+        for k, cmd in cmds.items():
+            best[k] = min(best[k], wall(cmd))
+    out.update({k: round(v, 3) for k, v in best.items()})
+    if has_native:
+        from gate_speedup import gate_seconds
+
+        out["gate_j1_s"] = round(gate_seconds(1, tmp / "gate1"), 1)
+        out["gate_j2_s"] = round(gate_seconds(2, tmp / "gate2"), 1)
+    from dask_sweep import runs_per_s
+
+    d = runs_per_s(200)
+    out["dask_runs_per_s"], out["dask_runs"], out["dask_workers"] = d["runs_per_s"], d["runs"], d["workers"]
+    return out
 
 
 if __name__ == "__main__":

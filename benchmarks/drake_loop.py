@@ -1,7 +1,13 @@
 """The reference loop in Drake, for comparison (used by closed_loop.py when pydrake imports):
 panda (fingers welded), InverseDynamicsController with Kp = omega^2, Kd = 2 omega, its torque
 through a ZeroOrderHold at 1 kHz into a discrete MultibodyPlant (time step 1 ms), tracking a
-cubic spline through the same start and goal as the quintic of panda_computed_torque.yaml."""
+cubic spline through the same start and goal as the quintic of panda_computed_torque.yaml.
+
+As a process (closed_loop.py times it whole, against `mocosim run`):
+
+    python benchmarks/drake_loop.py '{"duration": 10, "q0": [...], "q_goal": [...], "t_start": 0.2, "T": 1.2,
+                                      "omega": 20, "urdf": "/path/to/panda.urdf"}'
+"""
 from __future__ import annotations
 
 import time
@@ -9,17 +15,18 @@ import time
 import numpy as np
 
 
-def drake_steps_per_s(duration: float, q0, q_goal, t_start: float, T: float, omega: float) -> float:
+def drake_steps_per_s(duration: float, q0, q_goal, t_start: float, T: float, omega: float,
+                      urdf_path: str | None = None) -> float:
     from pydrake.all import (DiagramBuilder, InverseDynamicsController, MultibodyPlant, Parser,
                              PiecewisePolynomial, Simulator, TrajectorySource, ZeroOrderHold)
 
     import logging
 
-    from mocosim.controllers.robots import example_robot_data_dir
-
     logging.getLogger("drake").setLevel(logging.ERROR)  # the URDF's unsupported tags, at every parse
-
-    urdf = (example_robot_data_dir() / "robots" / "panda_description" / "urdf" / "panda.urdf").read_text()
+    if urdf_path is None:
+        urdf_path = panda_urdf()
+    with open(urdf_path) as f:
+        urdf = f.read()
     for j in ("panda_finger_joint1", "panda_finger_joint2"):  # 7 DOF, as our model
         urdf = urdf.replace(f'<joint name="{j}" type="prismatic">', f'<joint name="{j}" type="fixed">')
     h = 1e-3
@@ -54,3 +61,18 @@ def drake_steps_per_s(duration: float, q0, q_goal, t_start: float, T: float, ome
     q_end = plant.GetPositions(ctx)
     assert np.abs(q_end - traj.value(duration).ravel()).max() < 0.05, "the Drake loop did not track"
     return duration / h / wall
+
+
+def panda_urdf() -> str:
+    """The panda URDF the benchmark's Drake loop loads (example-robot-data's, as mocosim's model)."""
+    from mocosim.controllers.robots import example_robot_data_dir
+
+    return str(example_robot_data_dir() / "robots" / "panda_description" / "urdf" / "panda.urdf")
+
+
+if __name__ == "__main__":  # the whole process: imports, diagram, simulation (no mocosim import)
+    import json
+    import sys
+
+    a = json.loads(sys.argv[1])
+    print(drake_steps_per_s(a["duration"], a["q0"], a["q_goal"], a["t_start"], a["T"], a["omega"], a["urdf"]))

@@ -1,6 +1,6 @@
-"""Rewrite the benchmark figures of docs/benchmarks.md from benchmarks/closed_loop.json and batch_speedup.json
-(run closed_loop.py and batch_speedup.py first). The figures live between the markers
-<!-- bench:start --> and <!-- bench:end -->."""
+"""Rewrite the benchmark figures of docs/benchmarks.md (between <!-- bench:start --> and
+<!-- bench:end -->) and of the README (<!-- speed:start --> ... <!-- speed:end -->) from
+benchmarks/closed_loop.json and batch_speedup.json (run closed_loop.py and batch_speedup.py first)."""
 from __future__ import annotations
 
 import json
@@ -52,12 +52,45 @@ def figures() -> str:
     return "\n".join(out)
 
 
+def speed() -> str:
+    """The README's five figures (issue targets beside them), from one run of closed_loop.py."""
+    r = json.loads((ROOT / "benchmarks" / "closed_loop.json").read_text())
+    ra = r["ratios"]
+    rows = []
+
+    def row(what, key, fmt, target):
+        if key in ra or key in r:
+            rows.append(f"| {what} | {fmt.format(ra.get(key, r.get(key)))} | {target} |")
+
+    row("`mocosim run scenarios/panda_computed_torque.yaml --set duration=10s`, the whole process, against "
+        "`benchmarks/drake_loop.py` as a process (the same loop in Drake)",
+        "mocosim run / drake process (whole process, 10 s)", "{:.2f} x Drake's wall time", "at most 0.8")
+    row("the recorded reference loop (native FMUs, one RK4 step per period, MCAP), in-process",
+        "reference_recorded / drake", "{:.2f} x Drake's steps/s", "at least 1.5")
+    row("the recorded reference loop's cost per step against the bare C++ loop of the same maths "
+        "(`benchmarks/bare_loop.cpp`)", "FMU loop per-step cost / bare C++ loop (reference_recorded)",
+        "{:.2f} x", "at most 2")
+    row("`mocosim gate scenarios/suite.yaml -j 2` against `-j 1`", "gate -j 2 / -j 1", "{:.2f} x the wall time",
+        "at most 0.5")
+    row(f"a sweep of {r.get('dask_runs', 200)} short runs on a Dask cluster (`dask scheduler` + "
+        f"{r.get('dask_workers', 2)} `dask worker`s, `benchmarks/dask_sweep.py`)", "dask_runs_per_s",
+        "{:.1f} runs/s", "")
+    head = ["| figure | measured | target |", "|---|---|---|"]
+    return "\n".join([f"Measured in one run of `make bench` (`python benchmarks/closed_loop.py`) on {r['machine']}; "
+                      "each is a ratio of two runs made side by side (absolute times drift on a shared machine):",
+                      "", *head, *rows])
+
+
+def _replace(path: Path, marker: str, text: str):
+    s = path.read_text()
+    new = re.sub(rf"<!-- {marker}:start -->.*<!-- {marker}:end -->",
+                 lambda m: f"<!-- {marker}:start -->\n" + text + f"\n<!-- {marker}:end -->", s, flags=re.S)
+    path.write_text(new)
+
+
 def main():
-    readme = ROOT / "docs" / "benchmarks.md"
-    s = readme.read_text()
-    new = re.sub(r"<!-- bench:start -->.*<!-- bench:end -->",
-                 lambda m: "<!-- bench:start -->\n" + figures() + "\n<!-- bench:end -->", s, flags=re.S)
-    readme.write_text(new)
+    _replace(ROOT / "docs" / "benchmarks.md", "bench", figures())
+    _replace(ROOT / "README.md", "speed", speed())
 
 
 if __name__ == "__main__":

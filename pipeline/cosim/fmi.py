@@ -524,18 +524,12 @@ class FmuInstance:
 
     def bind(self, buf, what: str):
         """A call without arguments that gets (what="get") or sets ("set") the values of a
-        prepared buffer and returns the FMI status: for FMI 2 the C function itself with its
-        arguments bound (no Python in between); for FMI 3 it raises on error and returns 0."""
+        prepared buffer and returns the FMI status: for FMI 2 Reals the C function itself with its
+        arguments bound (no Python in between); for FMI 3 and other types it raises on error and
+        returns 0."""
         if not buf.n:
             return lambda: 0
-        if isinstance(buf, TypedBuffer):
-            method = self.get_typed if what == "get" else self.set_typed
-
-            def typed():
-                method(buf, None)
-                return 0
-            return typed
-        if self.v3:
+        if self.v3 or isinstance(buf, TypedBuffer):  # (get_real and set_real take a TypedBuffer too)
             method = self.get_real if what == "get" else self.set_real
 
             def call():
