@@ -161,7 +161,7 @@ EQUIVALENT = [
     (r'Connection\((f?"[^"]+", f?"[^"]+", 0), \)', "a Connection's initial value defaults to \"start\""),
     (r'Unit\(u\.name, path, dict\(u\.values\), u\.period, \)', "a Unit's role defaults to \"\" (a user's unit)"),
     (r'if parts\[0\] == "guards" and len\(parts\) >= 2', "a guard key of two parts joined is its second part"),
-    (r"/ 100000000?1\.0:g\}", "a value changed by one part in 10^6 or 10^9, printed to 6 significant digits"),
+    (r"/ (1000001|1000000001)\.0:g\}", "a value changed by one part in 10^6 or 10^9, printed to 6 significant digits"),
     (r"\[:301\]|\[:201\]", "a cut one character longer, of a message (or key) that is shorter than the cut"),
     # the recorder and the MCAP writer
     (r"\(\(ts - self\.t0\) / self\.period\)", "t - t0 is a whole number of periods at every instant"),
@@ -275,7 +275,10 @@ def record(where: Path) -> dict:
 def merged(old: dict, new: dict) -> dict:
     """`new` over `old`: a mutant `new` did not check keeps its verdict (and diff) from `old`;
     the commit names both when verdicts of both remain."""
-    status, diff = dict(old["status"]), dict(old["diff"])
+    # a run folder lists every mutant of its area's modules as they are now (unchecked ones too): a name
+    # it does not list is one of code since changed or removed, and its old verdict goes
+    status = {n: s for n, s in old["status"].items() if n in new["status"] or not new["status"]}
+    diff = {n: d for n, d in old["diff"].items() if n in status}
     for name, st in new["status"].items():
         if st != "not checked" or name not in status:
             status[name] = st

@@ -366,6 +366,9 @@ def test_an_unknown_named_configuration_suggests_the_one_meant():
     file, key, detail = _refusal(["trajectory.kind=quintic", "trajectory.q_goal=hom"])
     assert (file, key) == (str(PD_G), "trajectory.q_goal")
     assert detail.startswith("unknown configuration 'hom' (did you mean 'home'")
+    puma = SCEN / "puma560_pid.yaml"  # the robot's own named configurations, and home
+    assert _refusal(["trajectory.kind=quintic", "trajectory.q_goal=qrr"], puma) == (
+        str(puma), "trajectory.q_goal", "unknown configuration 'qrr' (did you mean 'qr'? valid: home, qn, qr, qz)")
 
 
 def test_an_override_through_a_list_index_that_is_not_there_names_the_override(tmp_path):
