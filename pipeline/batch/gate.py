@@ -183,7 +183,6 @@ def run_suite(path: Path, out_dir: Path, cache_dir: Path | None = None, progress
     """Run every entry (in `jobs` worker processes), validate each log, compare."""
     from .batch import Progress, load_summary, run_local
     from .sweep import Job
-    from ..validation.validate import validate_log
 
     path = Path(path)
     suite = load_suite(path)
@@ -196,25 +195,48 @@ def run_suite(path: Path, out_dir: Path, cache_dir: Path | None = None, progress
             (out_dir / f"{j.id}{suffix}").unlink(missing_ok=True)
     bar = Progress(len(todo), 0, quiet=True)
     run_local(todo, out_dir, max(1, jobs), cache_dir, bar)
+    summaries = [load_summary(out_dir, name) or {} for _, _, _, name in entries]
+    logs = [out_dir / f"{name}.mcap" for _, _, _, name in entries]
+    todo_logs = [lg if lg.is_file() and sm.get("status") not in ("error", "crashed") else None
+                 for lg, sm in zip(logs, summaries)]
+    validated = _validate_all(todo_logs, jobs)
     outcomes = []
-    for (entry, scen, overrides, name), job in zip(entries, todo):
-        log = out_dir / f"{name}.mcap"
-        summary = load_summary(out_dir, name) or {}
-        t0 = time.perf_counter()
-        if log.is_file() and summary.get("status") not in ("error", "crashed"):
-            report = validate_log(log)
+    for (entry, scen, overrides, name), log, summary, (report, took) in zip(entries, logs, summaries, validated):
+        if report is not None:
             cs = cases(report, entry.expect, entry.strict)
         else:
-            report = None
             cs = [Case("run", entry.expect.get("run", "completed"), summary.get("status", "crashed"),
                        summary.get("reason", "no log"))]
-        wall = float(summary.get("wall_s") or 0.0) + time.perf_counter() - t0
+        wall = float(summary.get("wall_s") or 0.0) + took
         outcome = GateOutcome(name, log if log.is_file() else None, mismatches(cs), report, cs, wall, str(scen),
                               overrides)
         outcomes.append(outcome)
         if progress:
             progress(outcome)
     return outcomes
+
+
+def _validated(log: Path | None):
+    """(the log's validation report, the seconds it took), or (None, 0) without a log."""
+    if log is None:
+        return None, 0.0
+    from ..validation.validate import validate_log
+
+    t0 = time.perf_counter()
+    report = validate_log(log)
+    return report, time.perf_counter() - t0
+
+
+def _validate_all(logs: list, jobs: int) -> list:
+    """_validated of every log, in `jobs` forked processes side by side (the runs were; the logs
+    are validated once more here for the gate's cases, which took a sixth of a -j 2 gate when done
+    one after the other)."""
+    if jobs <= 1 or sum(lg is not None for lg in logs) <= 1:
+        return [_validated(lg) for lg in logs]
+    import multiprocessing as mp
+
+    with mp.get_context("fork").Pool(min(jobs, len(logs))) as pool:
+        return pool.map(_validated, logs, chunksize=1)
 
 
 def to_junit(outcomes: list[GateOutcome], suite: str = "mocosim.gate") -> str:
