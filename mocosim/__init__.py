@@ -16,13 +16,6 @@ The API the command line is a shell over:
 """
 from __future__ import annotations
 
-from importlib import metadata as _metadata
-
-try:
-    __version__ = _metadata.version("mocosim")
-except _metadata.PackageNotFoundError:  # a source tree that is not installed
-    __version__ = "0+unknown"
-
 __all__ = ["__version__", "load_scenario", "run", "validate", "read_log"]
 
 
@@ -52,3 +45,18 @@ def read_log(log_path):
     from .pipeline.log.logreader import read_log as _read
 
     return _read(log_path)
+
+
+def __getattr__(name):
+    """`__version__`, read from the installed distribution when first asked for (importlib.metadata
+    costs every mocosim process tens of milliseconds at start-up otherwise)."""
+    if name == "__version__":
+        from importlib import metadata
+
+        try:
+            version = metadata.version("mocosim")
+        except metadata.PackageNotFoundError:  # a source tree that is not installed
+            version = "0+unknown"
+        globals()["__version__"] = version
+        return version
+    raise AttributeError(f"module 'mocosim' has no attribute {name!r}")

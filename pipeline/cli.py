@@ -10,7 +10,6 @@ from pathlib import Path
 
 import click
 
-from mocosim import __version__
 
 from .errors import UserError
 
@@ -69,7 +68,7 @@ def write_atomic(path: Path, text: str) -> None:
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
-@click.version_option(__version__, "-V", "--version", prog_name="mocosim")
+@click.version_option(None, "-V", "--version", package_name="mocosim", prog_name="mocosim")  # looked up when asked
 def main():
     """Robot motion-control laws as FMI co-simulation units: run, record, validate, view."""
 
