@@ -12,8 +12,6 @@ def block_fmu(cls, spec: dict | None, params: dict | None, backend: str, cache_d
     `params` is None, the unit's own values), a notice when `auto` falls back to the Python unit).
     `params`: the block's resolved parameters (name -> array). `native` raises NativeUnavailable
     (with the reason) where `auto` falls back."""
-    from .slave import build_block_fmu
-
     notice = None
     if backend in ("auto", "native"):
         from .native import NativeUnavailable, build_native_fmu
@@ -25,4 +23,6 @@ def block_fmu(cls, spec: dict | None, params: dict | None, backend: str, cache_d
             if backend == "native":
                 raise
             notice = f"native {role or cls.kind} unavailable ({exc}); using the Python one"
+    from .slave import build_block_fmu  # pythonfmu, imported only for a Python unit (a tenth of a second)
+
     return build_block_fmu(cls, spec, cache_dir), params, notice

@@ -269,7 +269,7 @@ def _block_variables(cls, n: int):
     inputs and outputs, in declaration order (value reference = position), and the layout:
     declared name -> (first value reference, number of elements)."""
     from mocosim.controllers.block import resolve_shape
-    from mocosim.fmus.slave import element_names
+    from .names import element_names
 
     defaults = cls.resolve_params(n)
     out, layout = [], {}
@@ -335,7 +335,7 @@ def with_start_values(unit_txt: str, starts: dict[int, float]) -> str:
 def _depends(cls, n: int):
     """output element name -> the input element names it depends on at the same instant."""
     from mocosim.controllers.block import resolve_shape
-    from mocosim.fmus.slave import element_names
+    from .names import element_names
 
     ins = {i.name: element_names(i.name, resolve_shape(i.size, n)) for i in cls.inputs}
     by_element = {}

@@ -28,21 +28,13 @@ from pythonfmu import __version__ as PYTHONFMU_VERSION
 
 import importlib
 
+from mocosim.fmus.names import element_names  # noqa: F401 (shared with fmus/native.py)
 from mocosim.controllers.block import resolve_shape
 from mocosim.controllers.model import RobotModel
 
 from .files import readable_as_umask_allows
 
 FORMAT_VERSION = "3"  # bump when the generated script or the wrapper's FMI interface changes
-
-
-def element_names(name: str, shape: tuple[int, ...]) -> list[str]:
-    """FMI names of the elements of a variable: x, x[1..n], x[1..k,1..n] (row-major)."""
-    if shape == ():
-        return [name]
-    if len(shape) == 1:
-        return [f"{name}[{i + 1}]" for i in range(shape[0])]
-    return [f"{name}[{i + 1},{j + 1}]" for i in range(shape[0]) for j in range(shape[1])]
 
 
 def block_ref(cls) -> str:

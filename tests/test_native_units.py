@@ -88,7 +88,7 @@ class Unit:
 
 def _elements(decls, values: dict, n: int, n_chi: int) -> dict:
     """name[i] -> value of every element (the FMU's variable names)."""
-    from mocosim.fmus.slave import element_names
+    from mocosim.fmus.names import element_names
 
     out = {}
     for d in decls:

@@ -273,6 +273,7 @@ def test_installed_as_the_mocosim_package_only(tmp_path):
     assert tops == {"mocosim", "mocosim-0.1.0.dist-info"}, tops
     for f in ("mocosim/__init__.py", "mocosim/pipeline/cli.py", "mocosim/controllers/data/puma560.yaml",
               "mocosim/fmus/native/plant.cpp", "mocosim/fmus/slave.py", "mocosim/pipeline/cosim/master.py",
+              "mocosim/pipeline/cosim/fastloop.c", "mocosim/fmus/names.py",
               "mocosim/pipeline/scenario/expand.py", "mocosim/pipeline/validation/validate.py",
               "mocosim/pipeline/log/recorder.py", "mocosim/pipeline/batch/gate.py"):
         assert f in names, f
