@@ -13,6 +13,8 @@ import threading
 import time
 from pathlib import Path
 
+import ctypes
+
 import numpy as np
 import pytest
 
@@ -345,3 +347,38 @@ def test_a_checkpoint_queue_out_of_order_is_left_to_the_python_loop(tmp_path, ca
     monkeypatch.setenv("MOCOSIM_FASTLOOP", "1")
     _, res = run_scenario(sc, tmp_path / "b", cache_dir=cache, resume=ck)
     assert res.completed and chunks == []
+
+
+def test_the_library_is_built_once_into_the_cache_and_refused_when_it_cannot_be(tmp_path, monkeypatch):
+    """fastloop.library from an empty cache: compiled into <cache>/native with the mode the umask
+    gives, loaded, the same object the second time; None when turned off, without a C compiler,
+    when the compiler fails (nothing left behind) or when the cached file is no library (it is
+    removed, so that the next call builds it again)."""
+    import stat
+    import subprocess
+
+    monkeypatch.setattr(fastloop, "_LIB", {})  # this process's memo: start from nothing
+    monkeypatch.delenv("MOCOSIM_FASTLOOP", raising=False)
+    dll = fastloop.library(tmp_path / "a")
+    (lib,) = (tmp_path / "a" / "native").glob("mocosim_fastloop_*.so")
+    assert dll is not None and hasattr(dll, "mocosim_fastloop_run") and fastloop.library(tmp_path / "a") is dll
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(lib.stat().st_mode) == 0o666 & ~mask
+    assert dll.mocosim_fastloop_run.restype is ctypes.c_int and len(dll.mocosim_fastloop_run.argtypes) == 5
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "0")
+    assert fastloop.library(tmp_path / "b") is None and not (tmp_path / "b").exists()
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "1")
+    monkeypatch.setattr(fastloop.shutil, "which", lambda name: None)
+    assert fastloop.library(tmp_path / "c") is None
+    monkeypatch.undo()
+    monkeypatch.setattr(fastloop, "_LIB", {})
+    real = subprocess.run
+    monkeypatch.setattr(fastloop.subprocess, "run", lambda cmd, **kw: real(["false"], **kw))
+    assert fastloop.library(tmp_path / "d") is None and list((tmp_path / "d" / "native").glob("*.so")) == []
+    monkeypatch.setattr(fastloop.subprocess, "run", real)
+    bad = tmp_path / "e" / "native" / lib.name
+    bad.parent.mkdir(parents=True)
+    bad.write_bytes(b"not a library")
+    assert fastloop.library(tmp_path / "e") is None and not bad.exists()
+    assert fastloop.library(tmp_path / "e") is not None and bad.is_file()  # built again
