@@ -166,7 +166,7 @@ INT_RANGE = {"Int8": (-2**7, 2**7 - 1), "Int16": (-2**15, 2**15 - 1), "Int32": (
              "UInt64": (0, 2**64 - 1), "Integer": (-2**31, 2**31 - 1)}  # FMI 2 Integer: 32 bits
 
 
-def _number(start) -> float:
+def start_number(start) -> float:
     """A start value (as fmpy reads it) as float64: booleans 0/1, missing 0."""
     if isinstance(start, str):
         start = {"true": 1.0, "false": 0.0}.get(start.strip().lower(), start)
@@ -446,7 +446,7 @@ class FmuInstance:
             full = np.zeros(total)  # FMI 3 arrays are set whole: the elements not named keep their value
             for v in self.desc.variables.values():
                 if v.vr in offset and v.type == t:
-                    full[offset[v.vr] + v.index] = _number(v.start)
+                    full[offset[v.vr] + v.index] = start_number(v.start)
             for (vt, r, i), given in self.given_typed.items():
                 if vt == t and r in offset:
                     full[offset[r] + i] = given

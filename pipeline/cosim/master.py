@@ -35,7 +35,7 @@ import numpy as np
 
 from . import checkpoint
 from ..errors import RunError, StopRequested, UserError
-from .fmi import Buffer, FmuInstance, _number as number, extract_cached, read_description
+from .fmi import Buffer, FmuInstance, extract_cached, read_description, start_number
 from .plan import Segment, guard_runs, make_plan, start_values
 from .system import System
 
@@ -176,10 +176,16 @@ def _instant_call(obs: "Observer", outputs: np.ndarray):
     """What the Python loop calls at each instant for an observer: its on_instant, or for one that
     only takes rows (on_instants), the instant's outputs as a row."""
     take = getattr(obs, "on_instants", None)
-    if callable(take) and type(obs).on_instant is Observer.on_instant and "on_instant" not in vars(obs):
+    if callable(take) and not _own_on_instant(obs):
         row = outputs[None, :]
         return lambda t: take(t, row)
     return obs.on_instant
+
+
+def _own_on_instant(obs: "Observer") -> bool:
+    """Whether an observer reads the outputs at each instant itself (its class's on_instant, or
+    one it set on itself as the recorder does), rather than Observer's no-op."""
+    return type(obs).on_instant is not Observer.on_instant or "on_instant" in vars(obs)
 
 
 def _non_finite(names, values, unit: str, t: int):
@@ -317,6 +323,7 @@ class Master:
         self.may_cut = list(plan.may_cut)
         self.texts = list(plan.texts)
         self.text_lines = [_TextLine(*ln) for ln in plan.text_links]
+        self.text_sources = [self.texts.index((ln.src, ln.src_name)) for ln in self.text_lines]  # in on_texts' list
         self.layout = OutputLayout(tuple(u.name for u in self.units), plan.segments, plan.output_slices,
                                    self.outputs, self.seg_stamp, self.system.start_ns, self.system.period_ns,
                                    tuple(self.periods),
@@ -364,7 +371,7 @@ class Master:
             for i, buf in enumerate(set_bufs):  # receivers start from their start values
                 for j, nme in enumerate(self.in_names[i]):
                     start = starts[i].get(nme, self.descs[i].variables[nme].start)
-                    buf.values[j] = number(start)
+                    buf.values[j] = start_number(start)
             for ln in self.lines:
                 if ln.initial not in ("start", "first"):
                     if ln.direct:
@@ -479,9 +486,9 @@ class Master:
                 values[j] = insts[i].get_text([name], t)[0]
         for obs in observers:
             obs.on_texts(t, values)
-        for ln in self.text_lines:
+        for ln, at in zip(self.text_lines, self.text_sources):
             if active[ln.src]:
-                ln.push(t, values[self.texts.index((ln.src, ln.src_name))])
+                ln.push(t, values[at])
 
     def _give_texts(self, t, active, insts):
         """Before the units step at t: each text input that received a new value is set (a value
@@ -502,7 +509,7 @@ class Master:
             take = getattr(obs, "on_instants", None)
             if callable(take):
                 sinks.append(take)
-            elif type(obs).on_instant is not Observer.on_instant or "on_instant" in vars(obs):
+            elif _own_on_instant(obs):
                 return None  # it reads the outputs at each instant itself
         from . import fastloop
 
