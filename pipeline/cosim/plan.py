@@ -15,7 +15,6 @@ import numpy as np
 from ..errors import UserError, did_you_mean, excerpt
 from .fmi import FLOATS, INT_RANGE, NUMBERS, TEXTS, FmuDescription, kind
 
-REAL_TYPES = ("Real", "Float64")
 FLOAT32_MAX = 3.4028234663852886e38
 
 
