@@ -346,13 +346,13 @@ def test_the_differentiator_takes_the_backend_the_controller_runs_with():
 
 
 def test_a_generic_units_unknown_robot_names_the_scenario_file(tmp_path):
-    doc = load_document(SCEN / "generic_panda_pd.yaml")
-    doc["units"][1]["fmu"]["robot"] = "pandaa"
-    f = tmp_path / "g.yaml"
-    f.write_text(yaml.safe_dump(doc))
+    units = load_document(SCEN / "generic_panda_pd.yaml")["units"]
+    units[1]["fmu"]["robot"] = "pandaa"
+    sc, _ = _generic(tmp_path, units=units)
     with pytest.raises(UserError) as info:
-        Scenario.load(f).expand()
-    assert (info.value.file, info.value.key) == (str(f), "robot") and "unknown robot 'pandaa'" in info.value.detail
+        sc.expand()
+    assert (info.value.file, info.value.key) == (str(tmp_path / "g.yaml"), "robot")
+    assert "unknown robot 'pandaa'" in info.value.detail
 
 
 def test_the_overrides_are_kept_as_given_for_the_log():
