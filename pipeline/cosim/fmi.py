@@ -401,14 +401,7 @@ class FmuInstance:
                 return Buffer(vr, np.ctypeslib.as_ctypes(out), out, n, n)
             val = (fmi2.fmi2Real * max(n, 1))()
             return Buffer(vr, val, np.ctypeslib.as_array(val)[:n], n, n)
-        vrs, offset, total = [], {}, 0
-        for x in names:
-            var = self.desc.variables[x]
-            if var.vr not in offset:
-                offset[var.vr] = total
-                vrs.append(var.vr)
-                total += var.size
-        perm = np.array([offset[self.desc.variables[x].vr] + self.desc.variables[x].index for x in names], dtype=int)
+        vrs, offset, total, perm = self._transfer(names)
         vr = (fmi3.fmi3ValueReference * len(vrs))(*vrs)
         val = (fmi3.fmi3Float64 * max(total, 1))()
         full = np.ctypeslib.as_array(val)[:total]
@@ -424,6 +417,19 @@ class FmuInstance:
                 pass
         return Buffer(vr, val, np.zeros(n) if out is None else out, len(vrs), total, perm, full)
 
+    def _transfer(self, names: list[str]):
+        """(the value references of one transfer, each one's first place in it, the number of
+        values, each name's place): an FMI 3 array moves whole, so its elements share one."""
+        vrs, offset, total = [], {}, 0
+        for x in names:
+            var = self.desc.variables[x]
+            if var.vr not in offset:
+                offset[var.vr] = total
+                vrs.append(var.vr)
+                total += var.size
+        where = np.array([offset[self.desc.variables[x].vr] + self.desc.variables[x].index for x in names], dtype=int)
+        return vrs, offset, total, where
+
     def _typed_buffer(self, names: list[str], out: np.ndarray | None) -> TypedBuffer:
         """A TypedBuffer of numeric variables of any type (Real/Float64 among them)."""
         by_type: dict[str, list[str]] = {}
@@ -434,15 +440,8 @@ class FmuInstance:
             by_type.setdefault(t, []).append(x)
         groups = []
         for t, group in by_type.items():
-            vrs, offset, total = [], {}, 0
-            for x in group:
-                var = self.desc.variables[x]
-                if var.vr not in offset:
-                    offset[var.vr] = total
-                    vrs.append(var.vr)
-                    total += var.size
+            vrs, offset, total, where = self._transfer(group)
             at = np.array([names.index(x) for x in group], dtype=int)
-            where = np.array([offset[self.desc.variables[x].vr] + self.desc.variables[x].index for x in group], dtype=int)
             full = np.zeros(total)  # FMI 3 arrays are set whole: the elements not named keep their value
             for v in self.desc.variables.values():
                 if v.vr in offset and v.type == t:
