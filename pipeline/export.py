@@ -18,8 +18,8 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from .errors import UserError
-from .cosim.fmi import INTEGERS, read_description
-from .cosim.plan import element_connections, start_values
+from .cosim.fmi import INTEGERS
+from .cosim.plan import element_connections, start_values, unit_description
 from .cosim.system import System
 
 
@@ -52,7 +52,7 @@ def check_portable(system: System, allow_python: bool) -> None:
 def _elements(system: System):
     """(unit descriptions, initial values per unit [(name, type, value)], element connections),
     from the same plan as the master's: every value typed and sized, every connection checked."""
-    descs = {u.name: read_description(u.fmu) for u in system.units}
+    descs = {u.name: unit_description(u) for u in system.units}
     values = {u.name: [(n, descs[u.name].variables[n].type, v) for n, v in start_values(u, descs[u.name]).items()]
               for u in system.units}
     for k, c in enumerate(system.connections):
@@ -184,7 +184,7 @@ def export_fmu(system: System, unit: str, out_dir: Path, allow_python: bool = Fa
                         key="--unit")
     u = system.units[names.index(unit)]
     check_portable(dataclasses.replace(system, units=(u,), connections=()), allow_python)
-    desc = read_description(u.fmu)
+    desc = unit_description(u)
     values = start_values(u, desc)
     with zipfile.ZipFile(u.fmu) as z:
         xml = z.read("modelDescription.xml").decode("utf-8")

@@ -24,12 +24,14 @@ HERE = Path(__file__).resolve().parent / "cfmu"
 
 
 def build_c_fmu(tmp_path_factory, source: str, description: str, identifier: str, platform: str, *headers):
-    """Compile a C FMU from tests/cfmu/ and zip it (no download, no prebuilt binary)."""
+    """Compile a C FMU from tests/cfmu/ and zip it (no download, no prebuilt binary); an FMI 3 one
+    (platform x86_64-linux) with the weak stubs of the entry points it does not implement."""
     if shutil.which("gcc") is None:
         pytest.skip("no C compiler")
     build = tmp_path_factory.mktemp(identifier)
     (build / "binaries" / platform).mkdir(parents=True)
-    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", *[f"-I{h}" for h in headers], str(HERE / source), "-o",
+    sources = [HERE / source] + ([HERE / "fmi3_stubs.c"] if platform == "x86_64-linux" else [])  # FMI 3: the rest
+    subprocess.run(["gcc", "-shared", "-fPIC", "-O2", *[f"-I{h}" for h in headers], *map(str, sources), "-o",
                     str(build / "binaries" / platform / f"{identifier}.so"), "-lm"], check=True)
     shutil.copy(HERE / description, build / "modelDescription.xml")
     fmu = build.parent / f"{identifier}.fmu"
@@ -644,3 +646,149 @@ def test_an_array_sized_by_a_structural_parameter_runs_with_the_parameters_start
         with pytest.raises(UserError) as info:
             read_description(bad)
         assert info.value.file == str(bad) and words in info.value.detail, info.value.detail
+
+
+def _configured_reference(fmu: Path, m: int, steps: int, tmp_path) -> np.ndarray:
+    """typed3's arr with m set in Configuration Mode, driven by fmpy's FMU3Slave call by call in the
+    standard's order (instantiate, enter/exitConfigurationMode, initialisation, doStep): a second
+    driver than our master's. fmpy.simulate_fmu has no Configuration Mode."""
+    import fmpy
+    from fmpy.fmi3 import FMU3Slave
+
+    d = tmp_path / f"ref{m}"
+    desc = fmpy.read_model_description(str(fmu))
+    fmpy.extract(str(fmu), str(d))
+    f = FMU3Slave(guid=desc.guid, unzipDirectory=str(d), modelIdentifier="typed3", instanceName="ref")
+    f.instantiate()
+    f.enterConfigurationMode()
+    f.setUInt64([22], [m])
+    f.exitConfigurationMode()
+    f.enterInitializationMode(startTime=0.0)
+    f.exitInitializationMode()
+    rows = [f.getFloat64([23], m)]
+    for k in range(steps):
+        f.doStep(k * 1e-3, 1e-3)
+        rows.append(f.getFloat64([23], m))
+    f.terminate()
+    f.freeInstance()
+    return np.array(rows)
+
+
+def test_a_structural_parameter_in_values_sizes_its_arrays_and_is_set_in_configuration_mode(c_typed3, cache, tmp_path):
+    """values: {m: 5} in a scenario file: arr has 5 elements, the master sets m in Configuration Mode
+    (typed3 refuses it anywhere else, as the reference FMUs do: fmpy.simulate_fmu's start value is
+    refused), and arr equals fmpy's FMU3Slave driven through Configuration Mode and typed3's
+    definition exactly. A size that is no UInt64, or out of 1..10^6, is exit 2 naming the key; one
+    the FMU refuses (9 > 8) ends the run at its start with the FMU's message."""
+    import fmpy
+
+    from mocosim.pipeline.errors import UserError
+
+    with pytest.raises(Exception):
+        fmpy.simulate_fmu(str(c_typed3), stop_time=0.01, step_size=1e-3, start_values={"m": 5}, output=["arr"])
+    doc = {"period": "1ms", "duration": "10ms", "record": ["t.arr"],
+           "units": [{"name": "t", "fmu": str(c_typed3), "values": {"m": 5}}]}
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    r = CliRunner().invoke(main, ["run", str(f), "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    ours = read_log(r.output.strip().splitlines()[-1]).signal("/t/arr").fields["data"]
+    assert ours.shape == (11, 5)
+    assert np.array_equal(ours, [[k + j / 2 for j in range(5)] for k in range(11)])
+    assert np.array_equal(ours, _configured_reference(c_typed3, 5, 10, tmp_path))
+    for m, detail in ((0, "array 'arr': a size of 0 (expected 1 to 1000000)"),
+                      (2.5, "expected a UInt64 value (an integer in [0, 18446744073709551615]), got 2.5"),
+                      (-1, "expected a UInt64 value (an integer in [0, 18446744073709551615]), got -1")):
+        with pytest.raises(UserError) as info:
+            Master(System(MS, MS, (Unit("t", c_typed3, {"m": m}),), (), ("t.arr",)), cache)
+        assert (info.value.key, info.value.detail) == ("units.t.values.m", detail)
+    res = Master(System(MS, 5 * MS, (Unit("t", c_typed3, {"m": 9}),), (), ("t.arr",)), cache).run()
+    assert (res.status, res.unit, res.t_end_ns, res.steps) == ("ended_early", "t", 0, 0)
+    assert "fmi3SetUInt64: m must be in 1..8" in res.reason, res.reason
+
+
+# ---- an FMI 3 FMU that declares Event Mode (tests/cfmu/event3.c) ----------------------------------
+
+@pytest.fixture(scope="module")
+def c_event3(tmp_path_factory):
+    return build_c_fmu(tmp_path_factory, "event3.c", "modelDescriptionEvent3.xml", "event3", "x86_64-linux")
+
+
+def event3_outputs(u: float, x0: float, T: float, K: int, h: float = 1e-3) -> tuple[list, list]:
+    """event3 by its definition: x' = u, at every t_j = j T (j >= 1) x halves and count grows by 1;
+    x and count at t_k = k h, k = 0..K (each event at its own time)."""
+    xs, cs, x, count, t = [x0], [0], x0, 0, 0.0
+    events = [j * T for j in range(1, int(K * h / T) + 2)]
+    for k in range(K):
+        end = t + h
+        for te in [e for e in events if t < e <= end]:
+            x, t = (x + u * (te - t)) * 0.5, te
+            count += 1
+        x += u * (end - t)
+        t = end
+        xs.append(x)
+        cs.append(count)
+    return xs, cs
+
+
+def test_an_fmi3_fmu_with_event_mode_runs_without_it_and_equals_fmpy(c_event3, cache):
+    """event3 declares Event Mode; the master (which has none) instantiates it with eventModeUsed =
+    false, so it handles its time events inside doStep: x and count equal fmpy.simulate_fmu's
+    (which does the same) and event3's definition, to 1e-12 and exactly, the events at 3.3, 6.6, 9.9,
+    13.2, 16.5 and 19.8 ms."""
+    import fmpy
+
+    assert validate(c_event3) == []
+    start = {"u": 2.0, "x0": 0.25, "T": 0.0033}
+    ref = fmpy.simulate_fmu(str(c_event3), stop_time=0.02, step_size=1e-3, output_interval=1e-3,
+                            start_values=start, output=["x", "count"])
+    trace = Trace()
+    r = Master(System(MS, 20 * MS, (Unit("e", c_event3, start),), (), ("e.x", "e.count")), cache).run([trace])
+    assert r.completed, r.reason
+    t, x = trace.series("e", "x")
+    _, count = trace.series("e", "count")
+    assert np.array_equal(np.round(t * 1e-9, 12), np.round(ref["time"], 12))
+    assert np.abs(x - ref["x"]).max() <= 1e-12 and np.array_equal(count, ref["count"])  # its times: k h vs t + h
+    xs, cs = event3_outputs(2.0, 0.25, 0.0033, 20)
+    assert np.abs(x - xs).max() <= 1e-12 and count.tolist() == cs
+    assert cs[-1] == 6 and cs[3] == 0 and cs[4] == 1  # the first event between 3 and 4 ms
+
+
+def test_the_event_mode_double_refuses_a_master_that_asks_for_event_mode_and_ignores_it(c_event3, cache, monkeypatch):
+    """event3 is as strict as the standard about Event Mode: with eventModeUsed = true a step across
+    an event ends with eventHandlingNeeded, and the next doStep is refused until the importer has
+    entered Event Mode, updated the discrete states and entered Step Mode (then the event is applied
+    at the step's end). So a master that asked for Event Mode (the old positional-argument bug)
+    and never entered it would end early at the first event, with the FMU's message."""
+    import fmpy
+    from fmpy.fmi3 import FMU3Slave
+
+    from mocosim.pipeline.cosim.fmi import extract_cached, read_description
+
+    desc = read_description(c_event3)
+    where = extract_cached(desc, cache)
+    f = FMU3Slave(guid=desc.guid, unzipDirectory=str(where), modelIdentifier="event3", instanceName="strict")
+    f.instantiate(eventModeUsed=True)
+    f.enterInitializationMode(startTime=0.0)
+    f.exitInitializationMode()
+    for k in range(3):
+        assert f.doStep(k * 1e-3, 1e-3)[0] is False  # no event before 3.3 ms
+    assert f.doStep(3e-3, 1e-3)[0] is True
+    with pytest.raises(Exception):
+        f.doStep(4e-3, 1e-3)                          # the event is pending
+    with pytest.raises(Exception):
+        f.enterStepMode()                             # not in Event Mode
+    f.enterEventMode()
+    f.updateDiscreteStates()
+    f.enterStepMode()
+    assert f.getInt32([3]) == [1] and f.getFloat64([2]) == [pytest.approx(4e-3 * 0.5, abs=1e-15)]
+    f.doStep(4e-3, 1e-3)
+    f.terminate()
+    f.freeInstance()
+
+    real = FMU3Slave.instantiate
+    monkeypatch.setattr(FMU3Slave, "instantiate", lambda self, **kw: real(self, **{**kw, "eventModeUsed": True}))
+    r = Master(System(MS, 20 * MS, (Unit("e", c_event3),), (), ("e.x",)), cache).run()
+    assert (r.status, r.unit, r.t_end_ns) == ("ended_early", "e", 4 * MS)
+    assert "fmi3DoStep with an event pending" in r.reason, r.reason
+    assert fmpy  # the FMU3Slave above is fmpy's own

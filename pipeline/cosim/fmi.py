@@ -89,23 +89,25 @@ def safe_extract(path: Path, target: Path) -> Path:
     return target
 
 
-_DESCRIPTIONS: dict[tuple, FmuDescription] = {}  # (path, size, mtime) -> description, per process
+_DESCRIPTIONS: dict[tuple, FmuDescription] = {}  # (path, size, mtime, sizes) -> description, per process
 
 
-def read_description(path: str | Path) -> FmuDescription:
-    """The variables, structure and capabilities of an FMU (FMI 2.0 or 3.0, co-simulation).
-    Read once per process and file version (a batch or a benchmark runs the same FMUs often)."""
+def read_description(path: str | Path, structural: dict[str, int] | None = None) -> FmuDescription:
+    """The variables, structure and capabilities of an FMU (FMI 2.0 or 3.0, co-simulation), its
+    arrays sized by the structural parameters' values in `structural` (name -> value, what the
+    master sets in Configuration Mode) or else by their start values. Read once per process and
+    file version (a batch or a benchmark runs the same FMUs often)."""
     path = Path(path)
     if not path.is_file():
         raise UserError("FMU file not found", file=str(path))
     st = path.stat()
-    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns, tuple(sorted((structural or {}).items())))
     if key not in _DESCRIPTIONS:
-        _DESCRIPTIONS[key] = _read_description(path)
+        _DESCRIPTIONS[key] = _read_description(path, structural or {})
     return _DESCRIPTIONS[key]
 
 
-def _read_description(path: Path) -> FmuDescription:
+def _read_description(path: Path, structural: dict[str, int]) -> FmuDescription:
     try:
         md = fmpy.read_model_description(str(path))
     except Exception as exc:  # fmpy raises many kinds for a corrupt archive or XML
@@ -120,7 +122,7 @@ def _read_description(path: Path) -> FmuDescription:
     arrays = {}  # FMI 3 array name -> its element names (row-major, 1-based: y[1], m[1,2])
     by_vr = {int(v.valueReference): v for v in md.modelVariables}
     for v in md.modelVariables:
-        dims = [_dimension(d, by_vr, v.name, path) for d in (getattr(v, "dimensions", None) or [])]
+        dims = [_dimension(d, by_vr, v.name, path, structural) for d in (getattr(v, "dimensions", None) or [])]
         if dims:
             shape = tuple(dims)
             size = int(np.prod(shape))
@@ -176,10 +178,9 @@ def start_number(start) -> float:
         return 0.0
 
 
-def _dimension(d, by_vr: dict, array: str, path: Path) -> int:
-    """An FMI 3 array's size along one dimension: its start, or the start value of the structural
-    parameter it names (the master does not enter Configuration Mode: that start value is the
-    size the FMU has)."""
+def _dimension(d, by_vr: dict, array: str, path: Path, structural: dict[str, int]) -> int:
+    """An FMI 3 array's size along one dimension: its start, or the value of the structural
+    parameter it names (the one in `structural`, set in Configuration Mode, else its start)."""
     raw = d.start
     if raw is None:
         sp = d.variable
@@ -188,7 +189,7 @@ def _dimension(d, by_vr: dict, array: str, path: Path) -> int:
         if sp is None or getattr(sp, "causality", None) != "structuralParameter":
             raise UserError(f"array {array!r} has a size given by value reference {d.valueReference}, which is no "
                             "structural parameter", file=str(path))
-        raw = sp.start
+        raw = structural.get(sp.name, sp.start)
     try:
         size = int(str(raw).strip())
     except (TypeError, ValueError):
@@ -291,7 +292,12 @@ class FmuInstance:
                 self.failed = True
                 last = f" ({self.messages[-1]})" if self.messages else ""
                 raise RunError(f"instantiate failed: {exc}{last}", unit=self.name) from None
-            self._set_values(values)
+            structural = {n: x for n, x in values.items() if self.desc.variables[n].causality == "structuralParameter"}
+            if structural:  # FMI 3.0, 5.2.2: structural parameters are set in Configuration Mode
+                self._call("enterConfigurationMode", self.fmu.enterConfigurationMode)
+                self._set_values(structural)
+                self._call("exitConfigurationMode", self.fmu.exitConfigurationMode)
+            self._set_values({n: x for n, x in values.items() if n not in structural})
             self._call("enterInitializationMode", self.fmu.enterInitializationMode, None, start_time, stop_time)
         else:
             cb = fmi2.fmi2CallbackFunctions()

@@ -35,8 +35,8 @@ import numpy as np
 
 from . import checkpoint
 from ..errors import RunError, StopRequested, UserError
-from .fmi import Buffer, FmuInstance, extract_cached, read_description, start_number
-from .plan import Segment, guard_runs, make_plan, start_values
+from .fmi import Buffer, FmuInstance, extract_cached, start_number
+from .plan import Segment, guard_runs, make_plan, start_values, unit_description
 from .system import System
 
 
@@ -289,7 +289,7 @@ class Master:
         self.index = {u.name: i for i, u in enumerate(self.units)}
         if len(self.index) != len(self.units):
             raise UserError("unit names must be unique", key="units")
-        self.descs = [read_description(u.fmu) for u in self.units]
+        self.descs = [unit_description(u) for u in self.units]
         self.periods = []
         for u in self.units:
             p = u.period_ns or system.period_ns

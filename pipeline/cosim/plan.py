@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import UserError, did_you_mean, excerpt
-from .fmi import FLOATS, INT_RANGE, NUMBERS, TEXTS, FmuDescription, kind
+from .fmi import FLOATS, INT_RANGE, NUMBERS, TEXTS, FmuDescription, kind, read_description
 
 FLOAT32_MAX = 3.4028234663852886e38
 
@@ -65,6 +65,21 @@ def typed_value(vtype: str, x, key: str):
     return x
 
 
+def unit_description(u) -> FmuDescription:
+    """A unit's modelDescription, its arrays sized by the structural parameters its `values:`
+    give (the master sets them in Configuration Mode) or else by their start values."""
+    desc = read_description(u.fmu)
+    given = {n: x for n, x in u.values.items()
+             if n in desc.variables and desc.variables[n].causality == "structuralParameter"}
+    if not given:
+        return desc
+    sizes = {n: typed_value(desc.variables[n].type, x, f"units.{u.name}.values.{n}") for n, x in given.items()}
+    try:
+        return read_description(u.fmu, sizes)
+    except UserError as err:
+        raise UserError(err.detail, key=f"units.{u.name}.values.{next(iter(given))}") from None
+
+
 def start_values(u, desc: FmuDescription) -> dict:
     """A unit's `values:` typed against its modelDescription: each names a parameter or an
     input (a vector name sets all its elements, a scalar broadcasts), with a value of the
@@ -74,7 +89,7 @@ def start_values(u, desc: FmuDescription) -> dict:
         key = f"units.{u.name}.values.{name}"
         names = expand(desc, u.name, name, key)
         var = desc.variables[names[0]]
-        if var.causality not in ("parameter", "input") or var.variability == "constant":
+        if var.causality not in ("parameter", "structuralParameter", "input") or var.variability == "constant":
             raise UserError(f"{name} is a {var.variability} {var.causality}: only parameters and inputs can "
                             "be given a value", key=key)
         flat = value if isinstance(value, (list, tuple)) else [value]

@@ -4,7 +4,7 @@
    3 x0[2] (parameter), 4 n (Int32 output: steps), 5 hold (Boolean parameter), 6 label (String),
    7 time (independent), 8 t_stop (Float64 parameter: the step that reaches it is done, and
    doStep sets terminateSimulation; no doStep after that). Declared here without fmi3Functions.h: the unused entry points are
-   stubs that return fmi3Error (the loader needs every symbol).
+   the weak stubs of fmi3_stubs.c (the loader needs every symbol).
    As strict as the standard's reference FMUs: no Event Mode (instantiation with eventModeUsed
    fails), the call sequence is enforced (Instantiated -> InitializationMode -> StepMode ->
    Terminated), fixed parameters only before initialisation ends, doStep only at the FMU's own
@@ -147,62 +147,3 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     return fmi3OK;
 }
 
-int fmi3ActivateModelPartition(void) { return fmi3Error; }
-int fmi3CompletedIntegratorStep(void) { return fmi3Error; }
-int fmi3DeserializeFMUState(void) { return fmi3Error; }
-int fmi3EnterConfigurationMode(void) { return fmi3Error; }
-int fmi3EnterContinuousTimeMode(void) { return fmi3Error; }
-int fmi3EnterEventMode(void) { return fmi3Error; }
-int fmi3EnterStepMode(void) { return fmi3Error; }
-int fmi3EvaluateDiscreteStates(void) { return fmi3Error; }
-int fmi3ExitConfigurationMode(void) { return fmi3Error; }
-int fmi3FreeFMUState(void) { return fmi3Error; }
-int fmi3GetAdjointDerivative(void) { return fmi3Error; }
-int fmi3GetBinary(void) { return fmi3Error; }
-int fmi3GetClock(void) { return fmi3Error; }
-int fmi3GetContinuousStateDerivatives(void) { return fmi3Error; }
-int fmi3GetContinuousStates(void) { return fmi3Error; }
-int fmi3GetDirectionalDerivative(void) { return fmi3Error; }
-int fmi3GetEventIndicators(void) { return fmi3Error; }
-int fmi3GetFMUState(void) { return fmi3Error; }
-int fmi3GetFloat32(void) { return fmi3Error; }
-int fmi3GetInt16(void) { return fmi3Error; }
-int fmi3GetInt64(void) { return fmi3Error; }
-int fmi3GetInt8(void) { return fmi3Error; }
-int fmi3GetIntervalDecimal(void) { return fmi3Error; }
-int fmi3GetIntervalFraction(void) { return fmi3Error; }
-int fmi3GetNominalsOfContinuousStates(void) { return fmi3Error; }
-int fmi3GetNumberOfContinuousStates(void) { return fmi3Error; }
-int fmi3GetNumberOfEventIndicators(void) { return fmi3Error; }
-int fmi3GetNumberOfVariableDependencies(void) { return fmi3Error; }
-int fmi3GetOutputDerivatives(void) { return fmi3Error; }
-int fmi3GetShiftDecimal(void) { return fmi3Error; }
-int fmi3GetShiftFraction(void) { return fmi3Error; }
-int fmi3GetUInt16(void) { return fmi3Error; }
-int fmi3GetUInt32(void) { return fmi3Error; }
-int fmi3GetUInt64(void) { return fmi3Error; }
-int fmi3GetUInt8(void) { return fmi3Error; }
-int fmi3GetVariableDependencies(void) { return fmi3Error; }
-int fmi3InstantiateModelExchange(void) { return fmi3Error; }
-int fmi3InstantiateScheduledExecution(void) { return fmi3Error; }
-int fmi3SerializeFMUState(void) { return fmi3Error; }
-int fmi3SerializedFMUStateSize(void) { return fmi3Error; }
-int fmi3SetBinary(void) { return fmi3Error; }
-int fmi3SetClock(void) { return fmi3Error; }
-int fmi3SetContinuousStates(void) { return fmi3Error; }
-int fmi3SetFMUState(void) { return fmi3Error; }
-int fmi3SetFloat32(void) { return fmi3Error; }
-int fmi3SetInt16(void) { return fmi3Error; }
-int fmi3SetInt32(void) { return fmi3Error; }
-int fmi3SetInt64(void) { return fmi3Error; }
-int fmi3SetInt8(void) { return fmi3Error; }
-int fmi3SetIntervalDecimal(void) { return fmi3Error; }
-int fmi3SetIntervalFraction(void) { return fmi3Error; }
-int fmi3SetShiftDecimal(void) { return fmi3Error; }
-int fmi3SetShiftFraction(void) { return fmi3Error; }
-int fmi3SetTime(void) { return fmi3Error; }
-int fmi3SetUInt16(void) { return fmi3Error; }
-int fmi3SetUInt32(void) { return fmi3Error; }
-int fmi3SetUInt64(void) { return fmi3Error; }
-int fmi3SetUInt8(void) { return fmi3Error; }
-int fmi3UpdateDiscreteStates(void) { return fmi3Error; }

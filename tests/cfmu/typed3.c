@@ -7,7 +7,8 @@
      outputs  11 f32 = f32_in * (n + 1) (in float32), 12 i8 = i8_in + n % 10, 13 u16 = 2 u16_in,
               14 i64 = gain i64_in + n, 15 b = b_in xor (n odd), 16 e = 1 + (e_in + n) % 3,
               17 s = s_in "#" n, 18 bin = [n % 256, length of bin_in, bin_in...], 19 n (UInt32)
-     params   20 gain (Int32, tunable), 21 tag (String, fixed), 22 m (UInt64 structural parameter: 3)
+     params   20 gain (Int32, tunable), 21 tag (String, fixed), 22 m (UInt64 structural parameter:
+              start 3, at most 8, set only in Configuration Mode, as the reference FMUs do)
      and      23 arr (Float64 output of m elements, its size given by m): arr[j] = n + j / 2
    As strict as the standard's reference FMUs: no Event Mode, the call sequence enforced, each
    fmi3Get/Set of a type only for variables of that type (nValues checked), outputs never set,
@@ -27,12 +28,12 @@ typedef const uint8_t* fmi3Binary;
 enum { fmi3OK = 0, fmi3Warning, fmi3Discard, fmi3Error, fmi3Fatal };
 typedef int fmi3Status;
 typedef void (*fmi3LogMessageCallback)(void* env, fmi3Status status, fmi3String category, fmi3String message);
-enum { Instantiated, InitializationMode, StepMode, Terminated };
+enum { Instantiated, ConfigurationMode, InitializationMode, StepMode, Terminated };
 
 typedef struct {
     float f32_in, f32; int8_t i8_in, i8; uint16_t u16_in, u16; int64_t i64_in, i64, e_in, e; bool b_in, b;
     char s_in[64], s[96], tag[64]; uint8_t bin_in[32], bin[34]; size_t bin_in_n, bin_n; uint32_t n; int32_t gain;
-    double t; int state; void* env; fmi3LogMessageCallback logger;
+    uint64_t m_size; double t; int state; void* env; fmi3LogMessageCallback logger;
 } Model;
 
 static fmi3Status refuse(Model* m, const char* why) {
@@ -69,7 +70,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
     }
     Model* m = calloc(1, sizeof(Model));
     m->f32_in = 0.5f; m->i8_in = -3; m->u16_in = 7; m->i64_in = 1000; m->e_in = 1; m->gain = 1;
-    strcpy(m->s_in, "a"); strcpy(m->tag, "none"); m->bin_in[0] = 0; m->bin_in_n = 1;
+    m->m_size = 3; strcpy(m->s_in, "a"); strcpy(m->tag, "none"); m->bin_in[0] = 0; m->bin_in_n = 1;
     m->state = Instantiated; m->env = env; m->logger = log;
     return m;
 }
@@ -93,24 +94,44 @@ fmi3Status fmi3Reset(fmi3Instance c) { return fmi3OK; }
 
 /* one getter and one setter per type: vr must be of that type, one value per vr */
 #define CHECK_N(m, nvr, nv, what) REQUIRE(m, (nvr) == (nv), what ": nValues must equal nValueReferences")
-#define SETTABLE(m) REQUIRE(m, m->state != Terminated, "Illegal call sequence: set after fmi3Terminate")
+#define SETTABLE(m) REQUIRE(m, m->state != Terminated && m->state != ConfigurationMode, \
+                             "Illegal call sequence: set after fmi3Terminate or in Configuration Mode")
 
-#define M_SIZE 3  /* the structural parameter m: its start value (no Configuration Mode here) */
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) {
+    Model* m = c;
+    REQUIRE(m, m->state == Instantiated, "Illegal call sequence: fmi3EnterConfigurationMode");
+    m->state = ConfigurationMode; return fmi3OK;
+}
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance c) {
+    Model* m = c;
+    REQUIRE(m, m->state == ConfigurationMode, "Illegal call sequence: fmi3ExitConfigurationMode");
+    m->state = Instantiated; return fmi3OK;
+}
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, double v[], size_t nv) {
     Model* m = c;
     size_t k = 0;
     for (size_t i = 0; i < nvr; i++) {
         REQUIRE(m, vr[i] == 0 || vr[i] == 23, "fmi3GetFloat64: not a Float64");
         if (vr[i] == 0) { REQUIRE(m, k < nv, "fmi3GetFloat64: nValues too small"); v[k++] = m->t; continue; }
-        REQUIRE(m, k + M_SIZE <= nv, "fmi3GetFloat64: nValues too small for arr[m]");
-        for (int j = 0; j < M_SIZE; j++) v[k++] = (double)m->n + 0.5 * j;
+        REQUIRE(m, k + m->m_size <= nv, "fmi3GetFloat64: nValues too small for arr[m]");
+        for (uint64_t j = 0; j < m->m_size; j++) v[k++] = (double)m->n + 0.5 * (double)j;
     }
     REQUIRE(m, k == nv, "fmi3GetFloat64: nValues is not the number of values");
     return fmi3OK;
 }
 fmi3Status fmi3GetUInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, uint64_t v[], size_t nv) {
     Model* m = c; CHECK_N(m, nvr, nv, "fmi3GetUInt64");
-    for (size_t i = 0; i < nvr; i++) { REQUIRE(m, vr[i] == 22, "fmi3GetUInt64: not a UInt64"); v[i] = M_SIZE; }
+    for (size_t i = 0; i < nvr; i++) { REQUIRE(m, vr[i] == 22, "fmi3GetUInt64: not a UInt64"); v[i] = m->m_size; }
+    return fmi3OK;
+}
+fmi3Status fmi3SetUInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const uint64_t v[], size_t nv) {
+    Model* m = c; CHECK_N(m, nvr, nv, "fmi3SetUInt64");
+    REQUIRE(m, m->state == ConfigurationMode, "fmi3SetUInt64: structural parameters can only be set in Configuration Mode");
+    for (size_t i = 0; i < nvr; i++) {
+        REQUIRE(m, vr[i] == 22, "fmi3SetUInt64: not a UInt64 structural parameter");
+        REQUIRE(m, v[i] >= 1 && v[i] <= 8, "fmi3SetUInt64: m must be in 1..8");
+        m->m_size = v[i];
+    }
     return fmi3OK;
 }
 fmi3Status fmi3GetFloat32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, float v[], size_t nv) {
@@ -252,50 +273,3 @@ fmi3Status fmi3DoStep(fmi3Instance c, double t, double h, bool noSet, bool* even
     return fmi3OK;
 }
 
-int fmi3ActivateModelPartition(void) { return fmi3Error; }
-int fmi3CompletedIntegratorStep(void) { return fmi3Error; }
-int fmi3DeserializeFMUState(void) { return fmi3Error; }
-int fmi3EnterConfigurationMode(void) { return fmi3Error; }
-int fmi3EnterContinuousTimeMode(void) { return fmi3Error; }
-int fmi3EnterEventMode(void) { return fmi3Error; }
-int fmi3EnterStepMode(void) { return fmi3Error; }
-int fmi3EvaluateDiscreteStates(void) { return fmi3Error; }
-int fmi3ExitConfigurationMode(void) { return fmi3Error; }
-int fmi3FreeFMUState(void) { return fmi3Error; }
-int fmi3GetAdjointDerivative(void) { return fmi3Error; }
-int fmi3GetClock(void) { return fmi3Error; }
-int fmi3GetContinuousStateDerivatives(void) { return fmi3Error; }
-int fmi3GetContinuousStates(void) { return fmi3Error; }
-int fmi3GetDirectionalDerivative(void) { return fmi3Error; }
-int fmi3GetEventIndicators(void) { return fmi3Error; }
-int fmi3GetFMUState(void) { return fmi3Error; }
-int fmi3GetInt16(void) { return fmi3Error; }
-int fmi3GetIntervalDecimal(void) { return fmi3Error; }
-int fmi3GetIntervalFraction(void) { return fmi3Error; }
-int fmi3GetNominalsOfContinuousStates(void) { return fmi3Error; }
-int fmi3GetNumberOfContinuousStates(void) { return fmi3Error; }
-int fmi3GetNumberOfEventIndicators(void) { return fmi3Error; }
-int fmi3GetNumberOfVariableDependencies(void) { return fmi3Error; }
-int fmi3GetOutputDerivatives(void) { return fmi3Error; }
-int fmi3GetShiftDecimal(void) { return fmi3Error; }
-int fmi3GetShiftFraction(void) { return fmi3Error; }
-int fmi3GetUInt8(void) { return fmi3Error; }
-int fmi3GetVariableDependencies(void) { return fmi3Error; }
-int fmi3InstantiateModelExchange(void) { return fmi3Error; }
-int fmi3InstantiateScheduledExecution(void) { return fmi3Error; }
-int fmi3SerializeFMUState(void) { return fmi3Error; }
-int fmi3SerializedFMUStateSize(void) { return fmi3Error; }
-int fmi3SetClock(void) { return fmi3Error; }
-int fmi3SetContinuousStates(void) { return fmi3Error; }
-int fmi3SetFMUState(void) { return fmi3Error; }
-int fmi3SetFloat64(void) { return fmi3Error; }
-int fmi3SetInt16(void) { return fmi3Error; }
-int fmi3SetIntervalDecimal(void) { return fmi3Error; }
-int fmi3SetIntervalFraction(void) { return fmi3Error; }
-int fmi3SetShiftDecimal(void) { return fmi3Error; }
-int fmi3SetShiftFraction(void) { return fmi3Error; }
-int fmi3SetTime(void) { return fmi3Error; }
-int fmi3SetUInt32(void) { return fmi3Error; }
-int fmi3SetUInt64(void) { return fmi3Error; }
-int fmi3SetUInt8(void) { return fmi3Error; }
-int fmi3UpdateDiscreteStates(void) { return fmi3Error; }
