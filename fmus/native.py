@@ -34,7 +34,7 @@ import pinocchio as pin
 from mocosim.controllers.block import perturbed_model
 from mocosim.controllers.model import RobotModel
 
-from .files import readable_as_umask_allows
+from .files import build_once, readable_as_umask_allows
 
 HERE = Path(__file__).resolve().parent / "native"
 FLAGS = ["-O3", "-DNDEBUG", "-std=c++17", "-shared", "-fPIC", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
@@ -112,8 +112,6 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
     for inc in includes[:2]:
         if not inc.is_dir():
             raise NativeUnavailable(f"headers missing: {inc} (install cmeel-eigen)")
-    lib.parent.mkdir(parents=True, exist_ok=True)
-    import fcntl
     import sys
     import time
 
@@ -121,31 +119,27 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
         with _JOBS:
             return subprocess.run(cmd, capture_output=True, text=True)
 
-    with open(lib.with_suffix(".lock"), "w") as lock:  # parallel workers compile once, not each
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if lib.is_file():
-            return lib
+    def build(tmp: Path, work: Path) -> bool:
         print(f"building the native library {name} (once per version of the code; about a minute on "
               f"2 cores) ...", file=sys.stderr, flush=True)
         start = time.monotonic()
-        with tempfile.TemporaryDirectory(dir=lib.parent) as work:
-            objects = [Path(work) / f"{s.stem}.o" for s in sources]
-            compile_flags = [f for f in FLAGS if f != "-shared"]
-            with ThreadPoolExecutor(len(sources)) as pool:
-                runs = list(pool.map(run, [[compiler, *compile_flags, "-c", *[f"-I{i}" for i in includes], str(s),
-                                            "-o", str(o)] for s, o in zip(sources, objects)]))
-            failed = next((r for r in runs if r.returncode != 0), None)
-            tmp = Path(work) / "lib.so"
-            if failed is None:
-                failed = run([compiler, "-shared", "-fPIC", *map(str, objects), "-o", str(tmp),
-                              f"-L{prefix / 'lib'}", *LINK])
-                failed = failed if failed.returncode != 0 else None
-            print(f"{'built' if failed is None else 'failed to build'} {name} in {time.monotonic() - start:.0f} s",
-                  file=sys.stderr, flush=True)
-            if failed is not None:
-                raise NativeUnavailable("compilation failed: " + (failed.stderr.strip().splitlines() or ["?"])[-1][:200])
-            readable_as_umask_allows(str(tmp))
-            os.replace(tmp, lib)
+        objects = [work / f"{s.stem}.o" for s in sources]
+        compile_flags = [f for f in FLAGS if f != "-shared"]
+        with ThreadPoolExecutor(len(sources)) as pool:
+            runs = list(pool.map(run, [[compiler, *compile_flags, "-c", *[f"-I{i}" for i in includes], str(s),
+                                        "-o", str(o)] for s, o in zip(sources, objects)]))
+        failed = next((r for r in runs if r.returncode != 0), None)
+        if failed is None:
+            failed = run([compiler, "-shared", "-fPIC", *map(str, objects), "-o", str(tmp),
+                          f"-L{prefix / 'lib'}", *LINK])
+            failed = failed if failed.returncode != 0 else None
+        print(f"{'built' if failed is None else 'failed to build'} {name} in {time.monotonic() - start:.0f} s",
+              file=sys.stderr, flush=True)
+        if failed is not None:
+            raise NativeUnavailable("compilation failed: " + (failed.stderr.strip().splitlines() or ["?"])[-1][:200])
+        return True
+
+    build_once(lib, build)  # parallel workers compile once, not each
     return lib
 
 

@@ -189,6 +189,19 @@ EQUIVALENT = [
     (r"sid = len\(self\.schemas\) \+ 2", "another numbering of the schemas: any unique nonzero id, the channels "
      "refer to the one returned"),
     (r"if self\.c_min is None or t_lo <= self\.c_min:", "equal start times: the same value kept either way"),
+    # the master's compiled loop (pipeline/cosim/fastloop.py)
+    (r'os\.environ\.get\("MOCOSIM_FASTLOOP", (None|"XX1XX"|)\)', "the default only has to differ from \"0\""),
+    (r"np\.zeros\(2, dtype=dtype\)|np\.zeros\(1, \)|max\(len\((copies|guards|delayed)\), 2\)",
+     "the placeholder of an empty table: the C loop is given its count (0) and never reads it"),
+    (r"-2\.0 if limit is None", "any negative limit means none (fastloop.c: wall_limit >= 0)"),
+    (r"^\+\s+keep = \[units, segs, copy_tab, guard_tab, line_tabs\]", "ctypes keeps the tables alive through the "
+     "fields of the _Loop they are assigned to (its _objects), and self.line_tabs holds the lines'"),
+    (r"latency_ns // h \+ 3 \+ len\(q\)|np\.zeros\(\(cap, max\(m, 2\)\)\)|np\.zeros\(max\(m, 2\)\) if ln\.current",
+     "a ring (or held value) larger than the run fills: the C loop uses cap and m, not the array's size"),
+    (r"^\+\s+ln\.fresh = (None|bool\(None\))$|bool\(None\) for x in self\.(unsent|dirty)",
+     "store runs at the end of a chunk, an instant's end: every receiver was given its inputs (unsent and dirty "
+     "are false) and each `first` value its receiver at the instant it was sent (fresh is false); checked by "
+     "asserting them in store over tests/test_fastloop.py and tests/test_master.py"),
     # the validator
     (r"for i in range\(7\)\]$", "the table computes a seventh width it never uses (the detail column is not padded)"),
     (r'unit_topic\("controller", "w"\)\) if \(self\.law\.startswith\("computed_torque"\)\) or True',

@@ -382,3 +382,29 @@ def test_the_library_is_built_once_into_the_cache_and_refused_when_it_cannot_be(
     bad.write_bytes(b"not a library")
     assert fastloop.library(tmp_path / "e") is None and not bad.exists()
     assert fastloop.library(tmp_path / "e") is not None and bad.is_file()  # built again
+
+
+def test_the_library_is_named_by_its_source_and_flags_and_found_under_either_compiler_name(tmp_path, monkeypatch):
+    """The cache holds <cache>/native/mocosim_fastloop_<first 16 hex digits of SHA-256(source +
+    flags)>.so, so an edited fastloop.c is compiled anew, never mistaken for the old build; the
+    compiler is `cc` or else `gcc`; the entry point is declared with its C signature."""
+    import hashlib
+
+    monkeypatch.delenv("MOCOSIM_FASTLOOP", raising=False)
+    monkeypatch.setattr(fastloop, "_LIB", {})
+    digest = hashlib.sha256(fastloop.SOURCE.read_bytes() + " ".join(fastloop.FLAGS).encode()).hexdigest()[:16]
+    dll = fastloop.library(tmp_path / "a")
+    assert [p.name for p in (tmp_path / "a" / "native").glob("*.so")] == [f"mocosim_fastloop_{digest}.so"]
+    P = ctypes.POINTER
+    assert dll.mocosim_fastloop_run.argtypes == [P(fastloop._Loop), ctypes.c_int64, ctypes.c_int64,
+                                                 P(ctypes.c_double), P(fastloop.Outcome)]
+    edited = tmp_path / "fastloop.c"
+    edited.write_bytes(fastloop.SOURCE.read_bytes() + b"\n/* edited */\n")
+    monkeypatch.setattr(fastloop, "SOURCE", edited)
+    assert fastloop.library(tmp_path / "a") is not dll
+    assert len(list((tmp_path / "a" / "native").glob("mocosim_fastloop_*.so"))) == 2
+    which = shutil.which
+    for missing in ("cc", "gcc"):
+        monkeypatch.setattr(fastloop, "_LIB", {})
+        monkeypatch.setattr(fastloop.shutil, "which", lambda name, m=missing: None if name == m else which(name))
+        assert fastloop.library(tmp_path / missing) is not None, missing

@@ -11,12 +11,10 @@ needed; without one the Python loop runs). MOCOSIM_FASTLOOP=0 turns it off.
 from __future__ import annotations
 
 import ctypes as C
-import fcntl
 import hashlib
 import os
 import shutil
 import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -89,20 +87,13 @@ def library(cache_dir: Path):
             cc = shutil.which("cc") or shutil.which("gcc")
             if cc is None:
                 return None
-            lib.parent.mkdir(parents=True, exist_ok=True)
-            with open(lib.with_suffix(".lock"), "w") as lock:  # concurrent runs compile once
-                fcntl.flock(lock, fcntl.LOCK_EX)
-                if not lib.is_file():
-                    fd, tmp = tempfile.mkstemp(dir=lib.parent, suffix=".so")
-                    os.close(fd)
-                    r = subprocess.run([cc, *FLAGS, str(SOURCE), "-o", tmp, "-lm"], capture_output=True, text=True)
-                    if r.returncode != 0 or os.path.getsize(tmp) == 0:
-                        os.unlink(tmp)
-                        return None
-                    from mocosim.fmus.files import readable_as_umask_allows
+            from mocosim.fmus.files import build_once
 
-                    readable_as_umask_allows(tmp)
-                    os.replace(tmp, lib)
+            def compile_c(tmp: Path, _work: Path) -> bool:
+                return subprocess.run([cc, *FLAGS, str(SOURCE), "-o", str(tmp), "-lm"], capture_output=True).returncode == 0
+
+            if not build_once(lib, compile_c):  # concurrent runs compile once
+                return None
         try:
             dll = C.CDLL(str(lib))  # the GIL is released during a call: a Python unit takes it itself
         except OSError:  # not a library (a broken build): the Python loop runs; the next call builds it again
@@ -174,7 +165,6 @@ class FastLoop:
         self.dirty = arr(master._dirty, np.int8)
         self.stamps = arr(master.seg_stamp)
         self.line_tabs = line_tabs
-        self.line_arrays = []
         for j, ln in enumerate(delayed):
             m = len(ln.src_idx)
             line_tabs[j] = _Line(_ptr(outputs[a_of[ln.src_seg]:], PD), _ptr(arr(ln.src_idx), P64), m,
@@ -220,10 +210,9 @@ class FastLoop:
 
         for j, ln in enumerate(self.delayed):
             t, (arrive, sent, ring, current) = self.line_tabs[j], self.line_arrays[j]
-            m = len(ln.src_idx)
-            at = [(t.head + e) % t.cap for e in range(t.count)]
-            ln.queue = collections.deque((int(arrive[e]), int(sent[e]), ring[e, :m].copy()) for e in at)
-            ln.current = current[:m].copy() if t.has_current else None
+            at = [(t.head + e) % t.cap for e in range(t.count)]  # a line carries m >= 1 elements: a row each
+            ln.queue = collections.deque((int(arrive[e]), int(sent[e]), ring[e].copy()) for e in at)
+            ln.current = current.copy() if t.has_current else None
             ln.fresh = bool(t.fresh)
         self.master._unsent[:] = [bool(x) for x in self.unsent[:len(self.master._unsent)]]
         self.master._dirty[:] = [bool(x) for x in self.dirty[:len(self.master._dirty)]]
