@@ -79,9 +79,12 @@ def _implemented() -> dict[str, tuple[str, ...]]:
 NATIVE_BLOCKS = _implemented()
 
 
-# each shared library and its translation units, compiled side by side (the largest first): the
-# plant; the laws, trajectories and differentiator (blocks.cpp loads them and holds the FMI functions)
-LIBRARIES = {"plant": ("plant.cpp",), "blocks": ("task.cpp", "adaptive.cpp", "blocks.cpp", "laws.cpp")}
+# each shared library and its translation units (each a group of source files compiled as one),
+# compiled side by side, the largest first: the plant; the laws, trajectories and differentiator
+# (blocks.cpp loads them and holds the FMI functions). Every unit parses pinocchio's headers (about
+# 7 s of CPU): blocks.cpp and laws.cpp, the two small ones, share one; the two large ones (about
+# 40 s each) run on the two cores while the small ones fill in (54 s where 62 s in five units).
+LIBRARIES = {"plant": (("plant.cpp",),), "blocks": (("adaptive.cpp",), ("task.cpp",), ("blocks.cpp", "laws.cpp"))}
 _JOBS = threading.BoundedSemaphore(os.cpu_count() or 1)  # compilers at once, over every library
 
 
@@ -98,10 +101,12 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
     headers and the flags."""
     from concurrent.futures import ThreadPoolExecutor
 
-    sources = [HERE / s for s in LIBRARIES[name]]
+    units = [[HERE / s for s in group] for group in LIBRARIES[name]]
+    sources = [s for group in units for s in group]
     prefix = _prefix()
     includes = include_dirs()
-    code = b"".join(s.read_bytes() for s in sources) + b"".join(h.read_bytes() for h in sorted(HERE.glob("*.hpp")))
+    code = (b"".join(s.read_bytes() for s in sources) + repr(LIBRARIES[name]).encode()
+            + b"".join(h.read_bytes() for h in sorted(HERE.glob("*.hpp"))))
     digest = hashlib.sha256(code + " ".join(FLAGS + LINK).encode() + pin.__version__.encode()).hexdigest()[:16]
     lib = Path(cache_dir) / "native" / f"mocosim_{name}_{digest}.so"
     if lib.is_file():
@@ -123,11 +128,17 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
         print(f"building the native library {name} (once per version of the code; about a minute on "
               f"2 cores) ...", file=sys.stderr, flush=True)
         start = time.monotonic()
-        objects = [work / f"{s.stem}.o" for s in sources]
+        tus = []
+        for group in units:  # a group of several files: one translation unit that includes them
+            tu = group[0] if len(group) == 1 else work / f"{'_'.join(s.stem for s in group)}.cpp"
+            if len(group) > 1:
+                tu.write_text("".join(f'#include "{s}"\n' for s in group))
+            tus.append(tu)
+        objects = [work / f"{tu.stem}.o" for tu in tus]
         compile_flags = [f for f in FLAGS if f != "-shared"]
-        with ThreadPoolExecutor(len(sources)) as pool:
-            runs = list(pool.map(run, [[compiler, *compile_flags, "-c", *[f"-I{i}" for i in includes], str(s),
-                                        "-o", str(o)] for s, o in zip(sources, objects)]))
+        with ThreadPoolExecutor(len(tus)) as pool:
+            runs = list(pool.map(run, [[compiler, *compile_flags, "-c", *[f"-I{i}" for i in includes], str(tu),
+                                        "-o", str(o)] for tu, o in zip(tus, objects)]))
         failed = next((r for r in runs if r.returncode != 0), None)
         if failed is None:
             failed = run([compiler, "-shared", "-fPIC", *map(str, objects), "-o", str(tmp),

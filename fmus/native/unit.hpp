@@ -1,8 +1,8 @@
 // The native laws, trajectories and differentiator (libmocosim_blocks): the unit every one of
 // them is, and what each source file defines for the others. blocks.cpp: loading and the FMI
 // functions; laws.cpp: the joint-space laws; adaptive.cpp: the adaptive laws; task.cpp: task
-// space, the trajectories and the differentiator. Separate translation units so that the build
-// compiles them side by side.
+// space, the trajectories and the differentiator. The build compiles them side by side
+// (fmus/native.py LIBRARIES: blocks.cpp and laws.cpp as one translation unit).
 #pragma once
 
 #include <pinocchio/multibody.hpp>
