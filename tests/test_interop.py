@@ -792,3 +792,42 @@ def test_the_event_mode_double_refuses_a_master_that_asks_for_event_mode_and_ign
     assert (r.status, r.unit, r.t_end_ns) == ("ended_early", "e", 4 * MS)
     assert "fmi3DoStep with an event pending" in r.reason, r.reason
     assert fmpy  # the FMU3Slave above is fmpy's own
+
+
+def test_the_description_of_a_cached_fmu_is_kept_beside_it_and_only_there(c_fmu, tmp_path, monkeypatch):
+    """An FMU in the cache (which mocosim writes): its description, SHA-256 included, is kept
+    beside it once read and read back equal, for that version of the file only; one that
+    cannot be read is read from the FMU again. An FMU outside the cache is read every time and
+    nothing is written next to it."""
+    import os
+
+    from mocosim.pipeline.cosim import fmi
+
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    ours = cache / "mocosim_x_0123456789ab.fmu"
+    shutil.copy(c_fmu, ours)
+    reads = []
+    real = fmi._read_description
+    monkeypatch.setattr(fmi, "_read_description", lambda p, s: reads.append(p) or real(p, s))
+    fresh = fmi.read_description(ours, cache_dir=cache)
+    (side,) = cache.glob("*.json")
+    st = ours.stat()
+    assert side.name == f"{ours.name}.{st.st_size}-{st.st_mtime_ns}.json" and len(reads) == 1
+    monkeypatch.setattr(fmi, "_DESCRIPTIONS", {})  # another process
+    kept = fmi.read_description(ours, cache_dir=cache)
+    assert len(reads) == 1 and kept == fresh and kept.sha256 == fmi.file_sha256(ours)
+    assert kept.variables["y"].dependencies == fresh.variables["y"].dependencies
+    side.write_text("{not json")
+    monkeypatch.setattr(fmi, "_DESCRIPTIONS", {})
+    assert fmi.read_description(ours, cache_dir=cache) == fresh and len(reads) == 2
+    os.utime(ours, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))  # another version of the file
+    monkeypatch.setattr(fmi, "_DESCRIPTIONS", {})
+    fmi.read_description(ours, cache_dir=cache)
+    assert len(reads) == 3 and len(list(cache.glob("*.json"))) == 2
+    outside = tmp_path / "theirs.fmu"
+    shutil.copy(c_fmu, outside)
+    for _ in range(2):
+        monkeypatch.setattr(fmi, "_DESCRIPTIONS", {})
+        fmi.read_description(outside, cache_dir=cache)
+    assert len(reads) == 5 and list(tmp_path.glob("*.json")) == []

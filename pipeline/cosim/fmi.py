@@ -9,6 +9,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import hashlib
+import os
 import re
 import shutil
 import zipfile
@@ -92,19 +93,70 @@ def safe_extract(path: Path, target: Path) -> Path:
 _DESCRIPTIONS: dict[tuple, FmuDescription] = {}  # (path, size, mtime, sizes) -> description, per process
 
 
-def read_description(path: str | Path, structural: dict[str, int] | None = None) -> FmuDescription:
+def read_description(path: str | Path, structural: dict[str, int] | None = None,
+                     cache_dir: Path | None = None) -> FmuDescription:
     """The variables, structure and capabilities of an FMU (FMI 2.0 or 3.0, co-simulation), its
     arrays sized by the structural parameters' values in `structural` (name -> value, what the
     master sets in Configuration Mode) or else by their start values. Read once per process and
-    file version (a batch or a benchmark runs the same FMUs often)."""
+    file version (a batch or a benchmark runs the same FMUs often); for an FMU in `cache_dir` (the
+    ones mocosim builds) once per file version, kept beside it (`_stored`)."""
     path = Path(path)
     if not path.is_file():
         raise UserError("FMU file not found", file=str(path))
     st = path.stat()
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns, tuple(sorted((structural or {}).items())))
     if key not in _DESCRIPTIONS:
-        _DESCRIPTIONS[key] = _read_description(path, structural or {})
+        side = None if structural or cache_dir is None else _sidecar(path, st, Path(cache_dir))
+        desc = _stored(side, path) if side else None
+        if desc is None:
+            desc = _read_description(path, structural or {})
+            if side:
+                _store(desc, side)
+        _DESCRIPTIONS[key] = desc
     return _DESCRIPTIONS[key]
+
+
+def _sidecar(path: Path, st, cache_dir: Path) -> Path | None:
+    """Where the description of an FMU of the cache is kept: <name>.fmu.<size>-<mtime>.json beside
+    it (a new version of the file has another name). Only in the cache, which mocosim writes: an
+    FMU a user hands over is read, and its SHA-256 computed, every time."""
+    if path.resolve().parent != cache_dir.resolve():
+        return None
+    return path.with_name(f"{path.name}.{st.st_size}-{st.st_mtime_ns}.json")
+
+
+def _store(desc: FmuDescription, side: Path) -> None:
+    import json
+    import tempfile
+
+    doc = {k: getattr(desc, k) for k in ("fmi_version", "model_identifier", "guid", "model_name",
+                                         "can_handle_variable_step", "sha256")}
+    doc["variables"] = [dataclasses.astuple(v) for v in desc.variables.values()]
+    try:
+        fd, tmp = tempfile.mkstemp(dir=side.parent, suffix=".part")
+        with os.fdopen(fd, "w") as f:
+            json.dump(doc, f)
+        os.replace(tmp, side)
+    except OSError:  # a read-only cache: read it again next time
+        pass
+
+
+def _stored(side: Path, path: Path) -> FmuDescription | None:
+    """The kept description, or None when there is none or it cannot be read (then it is read from
+    the FMU again)."""
+    import json
+
+    try:
+        doc = json.loads(side.read_text())
+        variables = {}
+        for name, vr, typ, causality, variability, start, deps, index, size in doc["variables"]:
+            variables[name] = Variable(name, vr, typ, causality, variability, start,
+                                       None if deps is None else tuple(deps), index, size)
+        return FmuDescription(path=path, fmi_version=doc["fmi_version"], model_identifier=doc["model_identifier"],
+                              guid=doc["guid"], model_name=doc["model_name"], variables=variables,
+                              can_handle_variable_step=doc["can_handle_variable_step"], sha256=doc["sha256"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def _read_description(path: Path, structural: dict[str, int]) -> FmuDescription:

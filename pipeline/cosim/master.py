@@ -289,7 +289,7 @@ class Master:
         self.index = {u.name: i for i, u in enumerate(self.units)}
         if len(self.index) != len(self.units):
             raise UserError("unit names must be unique", key="units")
-        self.descs = [unit_description(u) for u in self.units]
+        self.descs = [unit_description(u, self.cache_dir) for u in self.units]
         self.periods = []
         for u in self.units:
             p = u.period_ns or system.period_ns

@@ -65,10 +65,11 @@ def typed_value(vtype: str, x, key: str):
     return x
 
 
-def unit_description(u) -> FmuDescription:
+def unit_description(u, cache_dir=None) -> FmuDescription:
     """A unit's modelDescription, its arrays sized by the structural parameters its `values:`
-    give (the master sets them in Configuration Mode) or else by their start values."""
-    desc = read_description(u.fmu)
+    give (the master sets them in Configuration Mode) or else by their start values (an FMU of
+    the cache `cache_dir`: its description kept beside it, fmi.read_description)."""
+    desc = read_description(u.fmu, cache_dir=cache_dir)
     given = {n: x for n, x in u.values.items()
              if n in desc.variables and desc.variables[n].causality == "structuralParameter"}
     if not given:

@@ -14,9 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import zstandard
-from mcap.exceptions import McapError
-from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
-from mcap.stream_reader import CRCValidationError, StreamReader
 
 from . import log_contract as LC
 from ..errors import UserError
@@ -233,6 +230,12 @@ def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bo
     path = Path(path)
     if not path.is_file():
         raise UserError("log file not found", file=str(path))
+    # the mcap package's reader, imported here: a run (which checks its scenario's check names
+    # against the validator) never reads a log
+    from mcap.exceptions import McapError
+    from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
+    from mcap.stream_reader import CRCValidationError, StreamReader
+
     schemas, channels = {}, {}
     metadata, attachments, counts = {}, {}, {}
     raw: dict[int, list] = {}
