@@ -210,22 +210,70 @@ def _model_description(ident: str, variables, depends) -> str:
             + "\n    </Outputs>\n  </ModelStructure>\n</fmiModelDescription>\n")
 
 
-def build_native_plant_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
-    """The native plant FMU for a robot spec and the plant's resolved parameters (the model's
-    perturbations are baked into resources/model.txt)."""
+def _model_description3(ident: str, variables, layout: dict, depends) -> str:
+    """The FMI 3.0 modelDescription of the same unit: each declared parameter and port one variable
+    (a vector or matrix an array of its elements, Float64 or Int32), its value reference its first
+    element's (fmi3.hpp maps an array to its elements); dependencies between variables."""
+    first_of = {}  # element name -> its variable's value reference
+    rows, kinds = [], {"Real": "Float64", "Integer": "Int32"}
+    for decl, (first, size) in layout.items():
+        elems = variables[first:first + size]
+        for e in elems:
+            first_of[e[0]] = first
+        name, typ, causality, variability, _ = elems[0]
+        t = kinds[typ]
+        initial = ' initial="exact"' if causality in ("output", "parameter") else ""
+        start = " ".join(str(e[4]) for e in elems)
+        if size == 1 and name == decl:
+            rows.append(f'    <{t} name="{decl}" valueReference="{first}" causality="{causality}" '
+                        f'variability="{variability}"{initial} start="{start}"/>')
+            continue
+        shape = [int(x) for x in elems[-1][0][len(decl) + 1:-1].split(",")]  # the last element: x[n] or x[k,n]
+        dims = "".join(f'<Dimension start="{d}"/>' for d in shape)
+        rows.append(f'    <{t} name="{decl}" valueReference="{first}" causality="{causality}" '
+                    f'variability="{variability}"{initial} start="{start}">{dims}</{t}>')
+    outs = []
+    for decl, (first, size) in layout.items():
+        if variables[first][2] == "output":
+            deps = sorted({first_of[d] for e in variables[first:first + size] for d in depends(e[0])})
+            kind = f' dependenciesKind="{" ".join("dependent" for _ in deps)}"' if deps else ""
+            outs.append(f'    <Output valueReference="{first}" dependencies="{" ".join(map(str, deps))}"{kind}/>')
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n'
+            f'<fmiModelDescription fmiVersion="3.0" modelName="{ident}" instantiationToken="{{{ident}}}" '
+            'generationTool="mocosim native" variableNamingConvention="flat">\n'
+            f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
+            'canGetAndSetFMUState="true" canSerializeFMUState="true"/>\n  <ModelVariables>\n'
+            f'    <Float64 name="time" valueReference="{len(variables)}" causality="independent" '
+            'variability="continuous"/>\n' + "\n".join(rows)
+            + "\n  </ModelVariables>\n  <ModelStructure>\n" + "\n".join(outs)
+            + "\n  </ModelStructure>\n</fmiModelDescription>\n")
+
+
+def build_native_plant_fmu(cls, spec: dict, p: dict, cache_dir: Path, fmi: int = 2) -> Path:
+    """The native plant FMU (FMI `fmi`: 2 or 3) for a robot spec and the plant's resolved
+    parameters (the model's perturbations are baked into resources/model.txt)."""
     lib = compile_library(cache_dir)
     model = perturbed_model(RobotModel(spec), p)
     variables, layout = _block_variables(cls, model.n)
-    xml = _model_description(IDENT, variables, _depends(cls, model.n))
+    xml = _description(fmi, variables, layout, _depends(cls, model.n))
     return _fmu(cache_dir, "mocosim_native_plant", lib, xml,
-                {"model.txt": model_text(model), "unit.txt": unit_text(cls, model.n, variables, layout)})
+                {"model.txt": model_text(model), "unit.txt": unit_text(cls, model.n, variables, layout)}, fmi)
+
+
+def _description(fmi: int, variables, layout: dict, depends) -> str:
+    if fmi not in (2, 3):
+        raise ValueError(f"FMI {fmi}: 2 or 3")
+    return (_model_description(IDENT, variables, depends) if fmi == 2
+            else _model_description3(IDENT, variables, layout, depends))
 
 
 IDENT = "@IDENT@"  # the model identifier's place in a modelDescription, before it is known
 
 
-def _fmu(cache_dir: Path, prefix: str, lib: Path, xml: str, resources: dict[str, str]) -> Path:
-    """The FMU (cached by content): modelDescription, the shared library, the resources."""
+def _fmu(cache_dir: Path, prefix: str, lib: Path, xml: str, resources: dict[str, str], fmi: int = 2) -> Path:
+    """The FMU (cached by content): modelDescription, the shared library (binaries/linux64 for
+    FMI 2, binaries/x86_64-linux for FMI 3), the resources."""
+    platform = "linux64" if fmi == 2 else "x86_64-linux"
     h = hashlib.sha256(lib.name.encode() + xml.encode())
     for name, text in sorted(resources.items()):
         h.update(name.encode() + b"\0" + text.encode())
@@ -237,9 +285,9 @@ def _fmu(cache_dir: Path, prefix: str, lib: Path, xml: str, resources: dict[str,
     os.close(fd)
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", xml.replace(IDENT, ident))
-        z.write(lib, f"binaries/linux64/{ident}.so")
+        z.write(lib, f"binaries/{platform}/{ident}.so")
         for dep in bundled_libraries(lib):  # self-contained: another machine needs only glibc and libstdc++
-            z.write(dep, f"binaries/linux64/{dep.name}")
+            z.write(dep, f"binaries/{platform}/{dep.name}")
         for name, text in resources.items():
             z.writestr(f"resources/{name}", text)
     readable_as_umask_allows(tmp)
@@ -291,7 +339,7 @@ def _block_variables(cls, n: int):
     return out, layout
 
 
-def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
+def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path, fmi: int = 2) -> Path:
     """The native FMU of a law or trajectory Block for a robot spec; a law's model (its belief:
     payload and parameter error of `p`) is baked into resources/model.txt."""
     if not has_native(cls):
@@ -307,10 +355,10 @@ def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> Path:
         from mocosim.controllers.pid import inertia_bound
 
         bound = inertia_bound(belief)
-    xml = _model_description(IDENT, variables, _depends(cls, n))
+    xml = _description(fmi, variables, layout, _depends(cls, n))
     resources = {"unit.txt": unit_text(cls, n, variables, layout, bound),
                  **({"model.txt": model_text(belief)} if belief is not None else {})}
-    return _fmu(cache_dir, f"mocosim_native_{cls.kind}_{cls.name}", lib, xml, resources)
+    return _fmu(cache_dir, f"mocosim_native_{cls.kind}_{cls.name}", lib, xml, resources, fmi)
 
 
 def unit_text(cls, n: int, variables: list, layout: dict, bound=None) -> str:
@@ -351,9 +399,9 @@ def _depends(cls, n: int):
     return lambda e: by_element.get(e, [])
 
 
-def build_native_fmu(cls, spec: dict, p: dict, cache_dir: Path) -> tuple[Path, dict]:
-    """The native FMU of Block class `cls` (the plant, a law or a trajectory) and the values of
-    `p` it takes (a plant's model perturbations are baked in)."""
+def build_native_fmu(cls, spec: dict, p: dict, cache_dir: Path, fmi: int = 2) -> tuple[Path, dict]:
+    """The native FMU (FMI `fmi`: 2 or 3) of Block class `cls` (the plant, a law or a trajectory)
+    and the values of `p` it takes (a plant's model perturbations are baked in)."""
     if cls.kind == "plant":
-        return build_native_plant_fmu(cls, spec, p, cache_dir), p
-    return build_native_block_fmu(cls, spec, p, cache_dir), p
+        return build_native_plant_fmu(cls, spec, p, cache_dir, fmi), p
+    return build_native_block_fmu(cls, spec, p, cache_dir, fmi), p

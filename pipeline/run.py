@@ -111,7 +111,8 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
                     "overrides": json.dumps(getattr(sc, "overrides", {}) or {}, default=str)},
         LC.VERSIONS: versions(),
         LC.FMUS: fmus,
-        LC.BACKENDS: {u.name: LC.backend_of(d.model_identifier) for u, d in zip(system.units, master.descs)},
+        LC.BACKENDS: {u.name: LC.backend_of(d.model_identifier, d.fmi_version)
+                        for u, d in zip(system.units, master.descs)},
     }
     attachments = [(LC.SCENARIO, "application/yaml", doc_text.encode()),
                    (LC.PARAMETERS, "application/json",

@@ -49,7 +49,7 @@ def _with(**changes):
     ({**GENERIC, "units": [{"name": "a", "fmu": {"kind": "plant"}}]}, "units[0].fmu.name", "required key is missing"),
     # a switch outside its declared choices (Param.choices)
     (_with(plant__friction=2), "plant.friction", "expected one of 0, 1, got 2"),
-    (_with(backend="cpp"), "backend", "Input should be 'auto', 'native' or 'python' (got 'cpp')"),
+    (_with(backend="cpp"), "backend", "Input should be 'auto', 'native', 'native-fmi3' or 'python' (got 'cpp')"),
 ])
 def test_scenario_mistakes_name_the_file_the_key_and_what_was_expected(doc, key, detail):
     assert _error(doc) == ("f.yaml", key, detail)

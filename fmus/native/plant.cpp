@@ -292,3 +292,5 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component, const fmi2Byte in[], size_t si
 
 MOCOSIM_FMI2_COMMON
 MOCOSIM_UNSUPPORTED_FMI2
+
+#include "fmi3.hpp"  // the FMI 3.0 interface over the functions above

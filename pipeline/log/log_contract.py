@@ -51,10 +51,10 @@ PARAMETERS = "resolved_parameters.json"
 URDF = "robot.urdf"
 
 
-def backend_of(model_identifier: str) -> str:
-    """What a unit ran as, from its FMU's model identifier (mocosim names its own FMUs)."""
+def backend_of(model_identifier: str, fmi_version: str = "2.0") -> str:
+    """What a unit ran as, from its FMU's model identifier (mocosim names its own FMUs) and FMI version."""
     if model_identifier.startswith("mocosim_native_"):
-        return "native"
+        return "native-fmi3" if str(fmi_version).startswith("3") else "native"
     return "python" if model_identifier.startswith("mocosim_") else "fmu"
 
 

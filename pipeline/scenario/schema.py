@@ -92,9 +92,9 @@ class Section(BaseModel):
 
 
 BACKEND = ("auto (default): the C++ twin over pinocchio where there is one and it builds here, else the Python "
-           "unit with a notice that says why; native: the C++ twin or an error; python: the Block in Python "
-           "(pythonfmu)")
-Backend = Literal["auto", "native", "python"]
+           "unit with a notice that says why; native: the C++ twin or an error; native-fmi3: the C++ twin as an FMI "
+           "3.0 FMU (vectors as arrays; the same values); python: the Block in Python (pythonfmu)")
+Backend = Literal["auto", "native", "native-fmi3", "python"]
 PERIOD = "the unit's own step, a multiple of the base period (default: the base period)"
 
 
