@@ -831,3 +831,30 @@ def test_the_description_of_a_cached_fmu_is_kept_beside_it_and_only_there(c_fmu,
         monkeypatch.setattr(fmi, "_DESCRIPTIONS", {})
         fmi.read_description(outside, cache_dir=cache)
     assert len(reads) == 5 and list(tmp_path.glob("*.json")) == []
+
+
+def test_an_fmi2_enumeration_is_set_by_name_recorded_as_an_integer_and_equals_fmpy(c_fmu, cache, tmp_path):
+    """decay's FMI 2.0 Enumeration parameter `phase` set by name, its Enumeration output `level` =
+    1 + (phase + n) % 3 recorded (as Int64MultiArray, the enumerations' array) equal to
+    fmpy.simulate_fmu's and to the definition, exactly; a value that is no integer is exit 2 naming
+    the key; one that is no item of the type is refused by the FMU, which ends the run at its
+    start with the FMU's message."""
+    import fmpy
+
+    from mocosim.pipeline.errors import UserError
+
+    system = System(MS, 6 * MS, (Unit("d", c_fmu, {"phase": 3}),), (), ("d.level",))
+    res, log = _recorded(cache, tmp_path, system)
+    assert res.completed and log.schemas["/d/level"] == "std_msgs/msg/Int64MultiArray"
+    ours = log.signal("/d/level").fields["data"][:, 0]
+    ref = fmpy.simulate_fmu(str(c_fmu), stop_time=0.006, step_size=1e-3, output_interval=1e-3,
+                            start_values={"phase": 3}, output=["level"])
+    assert np.array_equal(ours, ref["level"].astype(float))
+    assert ours.tolist() == [1 + (3 + k) % 3 for k in range(7)]
+    with pytest.raises(UserError) as info:
+        Master(System(MS, MS, (Unit("d", c_fmu, {"phase": 1.5}),), ()), cache)
+    assert (info.value.key, info.value.detail) == (
+        "units.d.values.phase", "expected an Enumeration value (an integer in [-2147483648, 2147483647]), got 1.5")
+    r = Master(System(MS, 5 * MS, (Unit("d", c_fmu, {"phase": 4}),), (), ("d.level",)), cache).run()
+    assert (r.status, r.unit, r.t_end_ns, r.steps) == ("ended_early", "d", 0, 0)
+    assert "phase is not an item of Phase" in r.reason, r.reason

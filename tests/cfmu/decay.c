@@ -3,7 +3,9 @@
    0 k (Real, tunable parameter), 1 u (Real input), 2 y (Real output, no feedthrough),
    3 x0 (Real parameter), 4 n (Integer output: steps taken), 5 hold (Boolean parameter: u ignored),
    6 label (String parameter), 7 t_stop (Real parameter: the FMU asks to stop there: the step
-   that would pass it ends at t_stop with fmi2Discard, and fmi2Terminated reads true).
+   that would pass it ends at t_stop with fmi2Discard, and fmi2Terminated reads true),
+   8 phase (Enumeration parameter of type Phase: a = 1, b = 2, c = 3; tunable), 9 level (Enumeration
+   output of type Phase: 1 + (phase + n) % 3); FMI 2.0 transfers enumerations as Integer.
    As strict as the standard asks of an FMU: the instantiation token (GUID) and the callbacks are
    checked, the call sequence is enforced (Instantiated -> InitializationMode -> StepMode ->
    Terminated), x0 is fixed once initialised, doStep only at the FMU's own time, within the
@@ -16,7 +18,7 @@
 
 enum { Instantiated, InitializationMode, StepMode, Terminated };
 typedef struct {
-    double k, u, x, x0, t, t_stop, stop; int n, hold, terminated, stop_defined; char label[64];
+    double k, u, x, x0, t, t_stop, stop; int n, phase, hold, terminated, stop_defined; char label[64];
     int state; fmi2CallbackFunctions cbs; const fmi2CallbackFunctions* cb; char name[64];
 } Model;
 
@@ -39,7 +41,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     }
     Model* m = calloc(1, sizeof(Model));
     if (!m) return NULL;
-    m->k = 1.0; m->u = 1.0; m->x0 = 0.0; m->t_stop = 1e300;
+    m->k = 1.0; m->u = 1.0; m->x0 = 0.0; m->t_stop = 1e300; m->phase = 1;
     strcpy(m->label, "none");
     m->cbs = *cb; m->cb = &m->cbs;  /* a copy: the importer's struct need not outlive this call */
     m->state = Instantiated;
@@ -103,11 +105,25 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
     return fmi2OK;
 }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
-    for (size_t i = 0; i < n; i++) { if (vr[i] != 4) return fmi2Error; v[i] = ((Model*)c)->n; }
+    Model* m = c;
+    for (size_t i = 0; i < n; i++) {
+        switch (vr[i]) {
+            case 4: v[i] = m->n; break;
+            case 8: v[i] = m->phase; break;
+            case 9: v[i] = 1 + (m->phase + m->n) % 3; break;
+            default: return refuse(m, "fmi2GetInteger: not an Integer or Enumeration");
+        }
+    }
     return fmi2OK;
 }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
-    return n ? fmi2Error : fmi2OK;
+    Model* m = c;
+    for (size_t i = 0; i < n; i++) {
+        REQUIRE(m, vr[i] == 8, "fmi2SetInteger: not an Integer or Enumeration parameter");
+        REQUIRE(m, v[i] >= 1 && v[i] <= 3, "fmi2SetInteger: phase is not an item of Phase");
+        m->phase = v[i];
+    }
+    return fmi2OK;
 }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
     for (size_t i = 0; i < n; i++) { if (vr[i] != 5) return fmi2Error; v[i] = ((Model*)c)->hold; }

@@ -3,6 +3,9 @@
   generationTool="mocosim tests" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="decay" canHandleVariableCommunicationStepSize="true"
     canNotUseMemoryManagementFunctions="true"/>
+  <TypeDefinitions>
+    <SimpleType name="Phase"><Enumeration><Item name="a" value="1"/><Item name="b" value="2"/><Item name="c" value="3"/></Enumeration></SimpleType>
+  </TypeDefinitions>
   <ModelVariables>
     <ScalarVariable name="k" valueReference="0" causality="parameter" variability="tunable" initial="exact"><Real start="1.0"/></ScalarVariable>
     <ScalarVariable name="u" valueReference="1" causality="input" variability="continuous"><Real start="1.0"/></ScalarVariable>
@@ -12,11 +15,14 @@
     <ScalarVariable name="hold" valueReference="5" causality="parameter" variability="fixed" initial="exact"><Boolean start="false"/></ScalarVariable>
     <ScalarVariable name="label" valueReference="6" causality="parameter" variability="fixed" initial="exact"><String start="none"/></ScalarVariable>
     <ScalarVariable name="t_stop" valueReference="7" causality="parameter" variability="fixed" initial="exact"><Real start="1e300"/></ScalarVariable>
+    <ScalarVariable name="phase" valueReference="8" causality="parameter" variability="tunable" initial="exact"><Enumeration declaredType="Phase" start="1"/></ScalarVariable>
+    <ScalarVariable name="level" valueReference="9" causality="output" variability="discrete" initial="exact"><Enumeration declaredType="Phase" start="2"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
       <Unknown index="3" dependencies=""/>
       <Unknown index="5" dependencies=""/>
+      <Unknown index="10" dependencies=""/>
     </Outputs>
   </ModelStructure>
 </fmiModelDescription>
