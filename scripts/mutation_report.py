@@ -193,6 +193,14 @@ EQUIVALENT = [
     (r'os\.environ\.get\("MOCOSIM_FASTLOOP", (None|"XX1XX"|)\)', "the default only has to differ from \"0\""),
     (r"np\.zeros\(2, dtype=dtype\)|np\.zeros\(1, \)|max\(len\((copies|guards|delayed)\), 2\)",
      "the placeholder of an empty table: the C loop is given its count (0) and never reads it"),
+    (r"arr\(master\._(unsent|dirty), (None|)\)", "a list of bools as numpy's bool array: a byte of 0 or 1 each, "
+     "the layout of the int8 the C loop reads"),
+    (r"lib\.unlink\(missing_ok=(None|False)\)", "the file is there (CDLL just failed to load it): only another "
+     "process removing it at that moment tells the two apart"),
+    (r"self\.current, self\.fresh = v, False", "a `first` value is pushed at the run's first instant (every unit is "
+     "due then), where every receiver is given its inputs anyway (`unsent`); a resumed run restores `current`"),
+    (r"^\+\s+self\.given = (None|self\.given and changed)$", "the receiver is given the value it already holds "
+     "again at each instant: the same input (a String or Binary set to what it is)"),
     (r"-2\.0 if limit is None", "any negative limit means none (fastloop.c: wall_limit >= 0)"),
     (r"^\+\s+keep = \[units, segs, copy_tab, guard_tab, line_tabs\]", "ctypes keeps the tables alive through the "
      "fields of the _Loop they are assigned to (its _objects), and self.line_tabs holds the lines'"),

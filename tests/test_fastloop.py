@@ -408,3 +408,18 @@ def test_the_library_is_named_by_its_source_and_flags_and_found_under_either_com
         monkeypatch.setattr(fastloop, "_LIB", {})
         monkeypatch.setattr(fastloop.shutil, "which", lambda name, m=missing: None if name == m else which(name))
         assert fastloop.library(tmp_path / missing) is not None, missing
+
+
+def test_a_compiled_loop_that_does_not_build_says_nothing(tmp_path, monkeypatch, capfd):
+    """A fastloop.c the compiler rejects: library() returns None (the master then takes the Python
+    loop), leaves no library behind and prints nothing: the compiler's errors are captured, a user
+    sees the run, not gcc."""
+    broken = tmp_path / "fastloop.c"
+    broken.write_text("this is not C\n")
+    monkeypatch.setattr(fastloop, "SOURCE", broken)
+    monkeypatch.setattr(fastloop, "_LIB", {})
+    monkeypatch.delenv("MOCOSIM_FASTLOOP", raising=False)
+    capfd.readouterr()
+    assert fastloop.library(tmp_path / "c") is None
+    out, err = capfd.readouterr()
+    assert (out, err) == ("", "") and list((tmp_path / "c" / "native").glob("*.so")) == []

@@ -498,13 +498,14 @@ def test_every_fmi3_type_is_set_recorded_in_its_own_type_and_equals_fmpy(c_typed
 
 def test_typed_signals_connect_with_their_latency_and_initial_value(c_typed3, c_fmu, cache, tmp_path):
     """a -> b, output to input of one kind each: Int8, UInt16, Float32, Boolean (one period late),
-    Enumeration, String (two periods late, holding the first value sent), Binary; and an FMI 2
+    Enumeration, String (two periods late, holding the first value sent), Binary (three periods late,
+    the receiver's start value until then); and an FMI 2
     Integer (decay's step count) into an FMI 3 Int64. Against typed3's definition with the
     master's semantics: a value read at t_k is given before the receiver's step at t_k, one
     delayed by L at t_k + L."""
     pairs = [("i8", "i8_in", 0, "start"), ("u16", "u16_in", 0, "start"), ("f32", "f32_in", 0, "start"),
              ("b", "b_in", MS, "start"), ("e", "e_in", 0, "start"), ("s", "s_in", 2 * MS, "first"),
-             ("bin", "bin_in", 0, "start")]
+             ("bin", "bin_in", 3 * MS, "start")]
     conns = [Connection(f"a.{y}", f"b.{u}", lat, init) for y, u, lat, init in pairs]
     conns.append(Connection("d.n", "a.i64_in"))
     units_ = (Unit("d", c_fmu), Unit("a", c_typed3, {"i8_in": 1, "u16_in": 3, "s_in": "x", "bin_in": "ff"}),
@@ -858,3 +859,38 @@ def test_an_fmi2_enumeration_is_set_by_name_recorded_as_an_integer_and_equals_fm
     r = Master(System(MS, 5 * MS, (Unit("d", c_fmu, {"phase": 4}),), (), ("d.level",)), cache).run()
     assert (r.status, r.unit, r.t_end_ns, r.steps) == ("ended_early", "d", 0, 0)
     assert "phase is not an item of Phase" in r.reason, r.reason
+
+
+def test_a_feedthrough_unit_that_refuses_its_input_fails_where_it_is_set_before_it_is_read(c_fmu, cache):
+    """decay's yu = u is direct feedthrough: when yu is read, u is set first in the same instant.
+    The runaway source (1161111 >= 1e6 at 12 ms) into d.u with d.yu recorded: the set before the
+    read is refused, and the run ends at 12 ms naming the unit, fmi2SetReal and the FMU's message;
+    up to there yu is the source's value at the same instant."""
+    trace = Trace()
+    system = System(MS, 20 * MS, (Unit("f", build_block_fmu(units.Faulty, None, cache), {"t_fault": 0.005, "mode": 3}),
+                                  Unit("d", c_fmu)), (Connection("f.y", "d.u"),), ("d.yu", "f.y"))
+    res = Master(system, cache).run([trace])
+    assert (res.status, res.unit, res.t_end_ns) == ("ended_early", "d", 12 * MS)
+    assert res.reason == "unit 'd', t = 0.012 s: fmi2SetReal returned error (fmi2SetReal: u out of range (|u| >= 1e6))"
+    _, yu = trace.series("d", "yu")
+    _, fy = trace.series("f", "y")
+    assert len(yu) == 12 and np.array_equal(yu, fy[:12])
+
+
+def test_a_guard_names_the_element_beyond_its_bound_not_one_at_it(c_fmu3, cache):
+    """decay3's y = x0 = [1, 5] at t0 with a guard of 1 on y: y[1] is at the bound, not beyond it;
+    the run ends at t0 naming y[2]."""
+    system = System(MS, 5 * MS, (Unit("d", c_fmu3, {"k": 0.0, "x0": [1.0, 5.0], "u": [0.0, 0.0]}),), (), ("d.y",))
+    res = Master(system, cache, guards={"d.y": 1.0}).run()
+    assert (res.status, res.unit, res.variable, res.t_end_ns) == ("ended_early", "d", "y[2]", 0)
+    assert res.reason == "unit 'd', variable 'y[2]', t = 0 s: diverged: |y[2]| = 5 > 1"
+
+
+def test_a_string_the_receiver_refuses_ends_the_run_at_that_instant_naming_it(c_typed3, cache):
+    """a.s = s_in "#" n grows with n; b.s_in takes fewer than 64 characters: with 61 of them in
+    a.s_in, a.s reaches 64 at n = 10, and b refuses it when it is given, before its step at 10 ms:
+    the run ends there naming b, s_in, the call and typed3's message."""
+    two = (Unit("a", c_typed3, {"s_in": "x" * 61}), Unit("b", c_typed3))
+    res = Master(System(MS, 20 * MS, two, (Connection("a.s", "b.s_in"),), ("b.s",)), cache).run()
+    assert (res.status, res.unit, res.variable, res.t_end_ns) == ("ended_early", "b", "s_in", 10 * MS)
+    assert res.reason.startswith("unit 'b', variable 's_in', t = 0.01 s:") and "s_in too long" in res.reason, res.reason

@@ -560,3 +560,15 @@ def test_a_state_a_unit_refuses_is_the_checkpoints_fault_naming_the_unit(monkeyp
     assert err.value.detail == ("the checkpoint's state of unit plant is refused by the unit: "
                                 "deSerializeFMUstate returned error")
     assert seen == ["plant"]
+
+
+def test_a_slow_unit_first_in_order_does_not_stop_the_fast_ones_being_read(cache):
+    """A 2 ms clock declared before a 1 ms clock: at the odd milliseconds the slow one is not due,
+    and the fast one is still read at every instant (y = t exactly), the slow one every other."""
+    us = [Unit("slow", fmu(cache, units.Clock), period_ns=2 * MS), Unit("fast", fmu(cache, units.Clock))]
+    res, tr = run(cache, us, [], record=("slow.y", "fast.y"))
+    assert res.completed
+    t, y = tr.series("fast", "y")
+    assert t.tolist() == [k * MS for k in range(11)] and np.allclose(y, t * 1e-9, atol=1e-15, rtol=0)
+    ts, ys = tr.series("slow", "y")
+    assert ts.tolist() == [k * MS for k in range(0, 11, 2)] and np.allclose(ys, ts * 1e-9, atol=1e-15, rtol=0)

@@ -89,8 +89,8 @@ def library(cache_dir: Path):
                 return None
             from mocosim.fmus.files import build_once
 
-            def compile_c(tmp: Path, _work: Path) -> bool:
-                return subprocess.run([cc, *FLAGS, str(SOURCE), "-o", str(tmp), "-lm"], capture_output=True).returncode == 0
+            def compile_c(tmp: Path, _work: Path) -> bool:  # quietly: without the library the Python loop runs
+                return subprocess.run([cc, *FLAGS, str(SOURCE), "-o", str(tmp)], capture_output=True).returncode == 0
 
             if not build_once(lib, compile_c):  # concurrent runs compile once
                 return None

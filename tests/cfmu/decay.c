@@ -5,7 +5,8 @@
    6 label (String parameter), 7 t_stop (Real parameter: the FMU asks to stop there: the step
    that would pass it ends at t_stop with fmi2Discard, and fmi2Terminated reads true),
    8 phase (Enumeration parameter of type Phase: a = 1, b = 2, c = 3; tunable), 9 level (Enumeration
-   output of type Phase: 1 + (phase + n) % 3); FMI 2.0 transfers enumerations as Integer.
+   output of type Phase: 1 + (phase + n) % 3); FMI 2.0 transfers enumerations as Integer;
+   10 yu (Real output = u, direct feedthrough: read after u is set in the same instant).
    As strict as the standard asks of an FMU: the instantiation token (GUID) and the callbacks are
    checked, the call sequence is enforced (Instantiated -> InitializationMode -> StepMode ->
    Terminated), x0 is fixed once initialised, doStep only at the FMU's own time, within the
@@ -82,6 +83,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
             case 2: v[i] = m->x; break;
             case 3: v[i] = m->x0; break;
             case 7: v[i] = m->t_stop; break;
+            case 10: v[i] = m->u; break;
             default: return fmi2Error;
         }
     }

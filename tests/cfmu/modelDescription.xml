@@ -17,12 +17,17 @@
     <ScalarVariable name="t_stop" valueReference="7" causality="parameter" variability="fixed" initial="exact"><Real start="1e300"/></ScalarVariable>
     <ScalarVariable name="phase" valueReference="8" causality="parameter" variability="tunable" initial="exact"><Enumeration declaredType="Phase" start="1"/></ScalarVariable>
     <ScalarVariable name="level" valueReference="9" causality="output" variability="discrete" initial="exact"><Enumeration declaredType="Phase" start="2"/></ScalarVariable>
+    <ScalarVariable name="yu" valueReference="10" causality="output" variability="continuous" initial="calculated"><Real/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
       <Unknown index="3" dependencies=""/>
       <Unknown index="5" dependencies=""/>
       <Unknown index="10" dependencies=""/>
+      <Unknown index="11" dependencies="2"/>
     </Outputs>
+    <InitialUnknowns>
+      <Unknown index="11" dependencies="2"/>
+    </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
