@@ -34,7 +34,7 @@ def main(argv: list[str]) -> int:
         print(f"unknown mutation area {unknown[0]!r} (areas: {', '.join(known)})", file=sys.stderr)
         return 2
     mutmut = Path(sys.executable).parent / "mutmut"
-    env = {**os.environ, "MOCOSIM_CLEAN_EXIT": "0", "MOCOSIM_TEST_CACHE": str(ROOT / "build" / "mutation-fmus")}
+    env = {**os.environ, "MOCOSIM_TEST_CACHE": str(ROOT / "build" / "mutation-fmus")}
     status = 0
     for name in names or list(known):
         dest = ROOT / "build" / "mutation" / name
