@@ -45,6 +45,17 @@ inline bool elements(Instance* m, const fmi3ValueReference vr[], size_t nvr, siz
 
 inline fmi3Status status(fmi2Status s) { return s == fmi2OK ? fmi3OK : s == fmi2Warning ? fmi3Warning : fmi3Error; }
 
+// a get or set of array variables as the FMI 2.0 call `fn` on their elements
+template <class T, class Fn>
+inline fmi3Status transfer(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, T v[], size_t nv, bool set,
+                           const char* what, Fn fn) {
+    auto* m = static_cast<Instance*>(c);
+    if (set && m->state == Terminated) return refuse(m, "Illegal call sequence: set after fmi3Terminate");
+    if (!elements(m, vr, nvr, nv))
+        return refuse(m, (std::string(what) + ": unknown variable or wrong nValues").c_str());
+    return status(fn(m->inner, m->scalar.data(), m->scalar.size(), v));
+}
+
 }  // namespace mocosim::fmi3
 
 #define MOCOSIM_F3(c) static_cast<mocosim::fmi3::Instance*>(c)
@@ -111,26 +122,16 @@ fmi3Status fmi3Terminate(fmi3Instance c) {
 fmi3Status fmi3Reset(fmi3Instance c) { return mocosim::fmi3::refuse(MOCOSIM_F3(c), "fmi3Reset is not supported"); }
 
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 v[], size_t nv) {
-    auto* m = MOCOSIM_F3(c);
-    MOCOSIM_F3_REQUIRE(m, mocosim::fmi3::elements(m, vr, nvr, nv), "fmi3GetFloat64: unknown variable or wrong nValues");
-    return mocosim::fmi3::status(fmi2GetReal(m->inner, m->scalar.data(), m->scalar.size(), v));
+    return mocosim::fmi3::transfer(c, vr, nvr, v, nv, false, "fmi3GetFloat64", fmi2GetReal);
 }
 fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 v[], size_t nv) {
-    auto* m = MOCOSIM_F3(c);
-    MOCOSIM_F3_REQUIRE(m, m->state != mocosim::fmi3::Terminated, "Illegal call sequence: set after fmi3Terminate");
-    MOCOSIM_F3_REQUIRE(m, mocosim::fmi3::elements(m, vr, nvr, nv), "fmi3SetFloat64: unknown variable or wrong nValues");
-    return mocosim::fmi3::status(fmi2SetReal(m->inner, m->scalar.data(), m->scalar.size(), v));
+    return mocosim::fmi3::transfer(c, vr, nvr, v, nv, true, "fmi3SetFloat64", fmi2SetReal);
 }
 fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 v[], size_t nv) {
-    auto* m = MOCOSIM_F3(c);
-    MOCOSIM_F3_REQUIRE(m, mocosim::fmi3::elements(m, vr, nvr, nv), "fmi3GetInt32: unknown variable or wrong nValues");
-    return mocosim::fmi3::status(fmi2GetInteger(m->inner, m->scalar.data(), m->scalar.size(), v));
+    return mocosim::fmi3::transfer(c, vr, nvr, v, nv, false, "fmi3GetInt32", fmi2GetInteger);
 }
 fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 v[], size_t nv) {
-    auto* m = MOCOSIM_F3(c);
-    MOCOSIM_F3_REQUIRE(m, m->state != mocosim::fmi3::Terminated, "Illegal call sequence: set after fmi3Terminate");
-    MOCOSIM_F3_REQUIRE(m, mocosim::fmi3::elements(m, vr, nvr, nv), "fmi3SetInt32: unknown variable or wrong nValues");
-    return mocosim::fmi3::status(fmi2SetInteger(m->inner, m->scalar.data(), m->scalar.size(), v));
+    return mocosim::fmi3::transfer(c, vr, nvr, v, nv, true, "fmi3SetInt32", fmi2SetInteger);
 }
 fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSet, fmi3Boolean* event,
                       fmi3Boolean* terminate, fmi3Boolean* early, fmi3Float64* last) {
