@@ -125,3 +125,51 @@ def test_an_fmi3_run_checkpointed_and_resumed_equals_the_uninterrupted_one(nativ
         assert tb[0] > 0 and np.array_equal(ta[keep], tb), topic
         for k, v in a.signal(topic).fields.items():
             assert np.array_equal(v[keep], b.signal(topic).fields[k], equal_nan=True), (topic, k)
+
+
+def test_the_fmi3_layer_keeps_the_standards_call_sequence_and_counts(native_ok, cache, tmp_path):
+    """As strict as the reference FMUs, each refusal logged: no Event Mode or early return at
+    instantiation, no doStep before initialisation, a get whose nValues is not the arrays'
+    elements, an unknown value reference, a set after fmi3Terminate."""
+    import fmpy
+    from fmpy.fmi3 import FMU3Slave
+
+    from mocosim.fmus.native import build_native_fmu
+
+    cls = KINDS["law"]["computed_torque"]
+    f3, _ = build_native_fmu(cls, robot_spec("ur5"), cls.resolve_params(6), cache, fmi=3)
+    md = fmpy.read_model_description(str(f3))
+    where = tmp_path / "x"
+    fmpy.extract(str(f3), str(where))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    said = []
+
+    def slave():
+        return FMU3Slave(guid=md.guid, unzipDirectory=str(where), modelIdentifier=md.coSimulation.modelIdentifier,
+                         instanceName="strict")
+
+    log = lambda env, status, category, message: said.append(message.decode())  # noqa: E731
+    for kw, why in (({"eventModeUsed": True}, "Event Mode is not supported"),
+                    ({"earlyReturnAllowed": True}, "early return is not supported")):
+        with pytest.raises(Exception):
+            slave().instantiate(logMessage=log, **kw)
+        assert said[-1] == why
+    f = slave()
+    f.instantiate(logMessage=log)
+    with pytest.raises(Exception):
+        f.doStep(0.0, 1e-3)
+    assert said[-1] == "Illegal call sequence: fmi3DoStep outside Step Mode"
+    f.enterInitializationMode(startTime=0.0)
+    f.exitInitializationMode()
+    assert len(f.getFloat64([vr["tau"]], 6)) == 6
+    with pytest.raises(Exception):
+        f.getFloat64([vr["tau"]], 5)
+    assert said[-1] == "fmi3GetFloat64: unknown variable or wrong nValues"
+    with pytest.raises(Exception):
+        f.getFloat64([vr["tau"] + 1], 1)  # inside the array: no variable starts there
+    f.doStep(0.0, 1e-3)
+    f.terminate()
+    with pytest.raises(Exception):
+        f.setFloat64([vr["q"]], [0.0] * 6)
+    assert said[-1] == "Illegal call sequence: set after fmi3Terminate"
+    f.freeInstance()
