@@ -34,7 +34,8 @@ def main(argv: list[str]) -> int:
         print(f"unknown mutation area {unknown[0]!r} (areas: {', '.join(known)})", file=sys.stderr)
         return 2
     mutmut = Path(sys.executable).parent / "mutmut"
-    env = {**os.environ, "MOCOSIM_TEST_CACHE": str(ROOT / "build" / "mutation-fmus")}
+    # the tests leave with os._exit (tests/conftest.py); mutmut runs them in its own process, which must go on
+    env = {**os.environ, "MOCOSIM_CLEAN_EXIT": "0", "MOCOSIM_TEST_CACHE": str(ROOT / "build" / "mutation-fmus")}
     status = 0
     for name in names or list(known):
         dest = ROOT / "build" / "mutation" / name

@@ -279,18 +279,29 @@ def run_verdicts(where: Path) -> dict[str, tuple[str, str]]:
 
     out = {}
     for meta in sorted((where / "mutants").rglob("*.meta")):
-        for name, code in json.loads(meta.read_text())["exit_code_by_key"].items():
+        try:
+            codes = json.loads(meta.read_text())["exit_code_by_key"]
+        except (OSError, ValueError, KeyError):  # cut short (a full disk): its module's verdicts are unknown
+            module = short(".".join(meta.relative_to(where / "mutants").with_suffix("").with_suffix("").parts))
+            print(f"warning: {meta} cannot be read; the record keeps the earlier verdicts of {module}",
+                  file=sys.stderr)
+            out[f"{module}.<unread>"] = ("unread", "")
+            continue
+        for name, code in codes.items():
             status = status_by_exit_code[code]
             out[short(name)] = (status, diff_of(where, name) if status in ("survived", "no tests") else "")
     return out
 
 
 def record(where: Path) -> dict:
-    """The record of one run folder: its commit, every mutant's status, each survivor's diff."""
+    """The record of one run folder: its commit, every mutant's status, each survivor's diff (and
+    the modules whose verdicts could not be read, under `unread`)."""
     found = run_verdicts(where)
+    unread = sorted(n.removesuffix(".<unread>") for n, (s, _) in found.items() if s == "unread")
+    found = {n: v for n, v in found.items() if v[0] != "unread"}
     commit = (where / "COMMIT").read_text().strip() if (where / "COMMIT").is_file() else "unknown"
     return {"commit": commit, "status": {n: s for n, (s, _) in sorted(found.items())},
-            "diff": {n: d for n, (s, d) in sorted(found.items()) if d}}
+            "diff": {n: d for n, (s, d) in sorted(found.items()) if d}, "unread": unread}
 
 
 def merged(old: dict, new: dict) -> dict:
@@ -298,7 +309,8 @@ def merged(old: dict, new: dict) -> dict:
     the commit names both when verdicts of both remain."""
     # a run folder lists every mutant of its area's modules as they are now (unchecked ones too): a name
     # it does not list is one of code since changed or removed, and its old verdict goes
-    status = {n: s for n, s in old["status"].items() if n in new["status"] or not new["status"]}
+    unread = tuple(f"{m}.x" for m in new.get("unread", ()))  # modules whose run verdicts are unknown: the old stay
+    status = {n: s for n, s in old["status"].items() if n in new["status"] or not new["status"] or n.startswith(unread)}
     diff = {n: d for n, d in old["diff"].items() if n in status}
     for name, st in new["status"].items():
         if st != "not checked" or name not in status:
