@@ -201,6 +201,9 @@ EQUIVALENT = [
      "due then), where every receiver is given its inputs anyway (`unsent`); a resumed run restores `current`"),
     (r"^\+\s+self\.given = (None|self\.given and changed)$", "the receiver is given the value it already holds "
      "again at each instant: the same input (a String or Binary set to what it is)"),
+    (r'inst\.check\(st, "fmi2SetReal", None\)|set_text\(\[ln\.dst_name\], \[ln\.current\], None\)|'
+     r'get_text\(\[name\], None\)', "called at the run's current instant: a RunError without an instant is "
+     "given that one (Master._run: `exc.t_ns is None`)"),
     (r"-2\.0 if limit is None", "any negative limit means none (fastloop.c: wall_limit >= 0)"),
     (r"^\+\s+keep = \[units, segs, copy_tab, guard_tab, line_tabs\]", "ctypes keeps the tables alive through the "
      "fields of the _Loop they are assigned to (its _objects), and self.line_tabs holds the lines'"),

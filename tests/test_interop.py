@@ -894,3 +894,23 @@ def test_a_string_the_receiver_refuses_ends_the_run_at_that_instant_naming_it(c_
     res = Master(System(MS, 20 * MS, two, (Connection("a.s", "b.s_in"),), ("b.s",)), cache).run()
     assert (res.status, res.unit, res.variable, res.t_end_ns) == ("ended_early", "b", "s_in", 10 * MS)
     assert res.reason.startswith("unit 'b', variable 's_in', t = 0.01 s:") and "s_in too long" in res.reason, res.reason
+
+
+@pytest.mark.parametrize("read_before_step", [False, True])
+def test_a_warning_on_a_set_passes_and_a_discarded_set_ends_the_run(c_fmu, cache, read_before_step):
+    """decay takes u >= 1e5 with fmi2Warning and does not take u <= -1e5 (fmi2Discard). The runaway
+    source reaches +-116111 at 11 ms: upwards the warning passes and the run ends at 12 ms, where
+    1161111 is refused; downwards the discarded set ends it at 11 ms, naming fmi2SetReal, the
+    status and the FMU's message. Both where u is set before yu is read in the instant and where it
+    is set only before the step."""
+    record = ("d.yu", "d.y") if read_before_step else ("d.y",)
+    ends = {}
+    for mode in (3, 4):
+        system = System(MS, 20 * MS, (Unit("f", build_block_fmu(units.Faulty, None, cache), {"t_fault": 0.005, "mode": mode}),
+                                      Unit("d", c_fmu)), (Connection("f.y", "d.u"),), record)
+        ends[mode] = Master(system, cache).run()
+    up, down = ends[3], ends[4]
+    assert (up.status, up.unit, up.t_end_ns) == ("ended_early", "d", 12 * MS)
+    assert up.reason == "unit 'd', t = 0.012 s: fmi2SetReal returned error (fmi2SetReal: u out of range (|u| >= 1e6))"
+    assert (down.status, down.unit, down.t_end_ns) == ("ended_early", "d", 11 * MS)
+    assert down.reason == "unit 'd', t = 0.011 s: fmi2SetReal returned discard (fmi2SetReal: u <= -1e5 discarded)"

@@ -11,7 +11,8 @@
    checked, the call sequence is enforced (Instantiated -> InitializationMode -> StepMode ->
    Terminated), x0 is fixed once initialised, doStep only at the FMU's own time, within the
    experiment's stop time and with a true fmi2Boolean flag, |u| < 1e6 (a set outside is refused:
-   a unit that fails fmi2SetReal), and every refusal is reported through the logger callback. */
+   a unit that fails fmi2SetReal; u >= 1e5 is taken with fmi2Warning, u <= -1e5 is not taken:
+   fmi2Discard), and every refusal is reported through the logger callback. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -92,10 +93,21 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
     Model* m = c;
     REQUIRE(m, m->state != Terminated, "Illegal call sequence: fmi2SetReal after fmi2Terminate");
+    fmi2Status st = fmi2OK;
     for (size_t i = 0; i < n; i++) {
         switch (vr[i]) {
             case 0: m->k = v[i]; break;
             case 1: REQUIRE(m, fabs(v[i]) < 1e6, "fmi2SetReal: u out of range (|u| >= 1e6)");
+                    if (v[i] <= -1e5) {  /* not taken */
+                        m->cb->logger(m->cb->componentEnvironment, m->name, fmi2Discard, "logStatusDiscard",
+                                      "fmi2SetReal: u <= -1e5 discarded");
+                        return fmi2Discard;
+                    }
+                    if (v[i] >= 1e5) {  /* taken, with a warning */
+                        m->cb->logger(m->cb->componentEnvironment, m->name, fmi2Warning, "logStatusWarning",
+                                      "fmi2SetReal: u >= 1e5");
+                        st = fmi2Warning;
+                    }
                     m->u = v[i]; break;
             case 3: REQUIRE(m, m->state != StepMode, "fmi2SetReal: x0 is fixed after initialisation");
                     m->x0 = v[i]; break;
@@ -104,7 +116,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
             default: return fmi2Error;
         }
     }
-    return fmi2OK;
+    return st;
 }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
     Model* m = c;
