@@ -914,3 +914,14 @@ def test_a_warning_on_a_set_passes_and_a_discarded_set_ends_the_run(c_fmu, cache
     assert up.reason == "unit 'd', t = 0.012 s: fmi2SetReal returned error (fmi2SetReal: u out of range (|u| >= 1e6))"
     assert (down.status, down.unit, down.t_end_ns) == ("ended_early", "d", 11 * MS)
     assert down.reason == "unit 'd', t = 0.011 s: fmi2SetReal returned discard (fmi2SetReal: u <= -1e5 discarded)"
+
+
+def test_a_delayed_input_holds_its_modeldescription_start_until_the_first_arrival(c_fmu, cache):
+    """clock -> d.u, 3 ms late, initial `start`, no value given for u: until the first arrival u is
+    decay's start value in its modelDescription (1.0), so y = 1 - e^-t exactly (k = 1, x0 = 0)."""
+    trace = Trace()
+    system = System(MS, 5 * MS, (Unit("c", build_block_fmu(units.Clock, None, cache)), Unit("d", c_fmu)),
+                    (Connection("c.y", "d.u", 3 * MS, "start"),), ("d.y",))
+    assert Master(system, cache).run([trace]).completed
+    t, y = trace.series("d", "y")
+    assert np.allclose(y[:4], 1.0 - np.exp(-t[:4] * 1e-9), atol=1e-15, rtol=0) and y[3] > 0.0029
