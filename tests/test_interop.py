@@ -925,3 +925,22 @@ def test_a_delayed_input_holds_its_modeldescription_start_until_the_first_arriva
     assert Master(system, cache).run([trace]).completed
     t, y = trace.series("d", "y")
     assert np.allclose(y[:4], 1.0 - np.exp(-t[:4] * 1e-9), atol=1e-15, rtol=0) and y[3] > 0.0029
+
+
+def test_a_guard_on_an_array_whose_first_element_is_not_read_still_guards_the_others(c_fmu3, cache):
+    """Only d.y[2] is recorded (read), the guard is on all of d.y: y[1] has no value to check,
+    y[2] = 5 > 1 ends the run at t0."""
+    system = System(MS, 5 * MS, (Unit("d", c_fmu3, {"k": 0.0, "x0": [0.0, 5.0], "u": [0.0, 0.0]}),), (), ("d.y[2]",))
+    res = Master(system, cache, guards={"d.y": 1.0}).run()
+    assert (res.status, res.variable, res.t_end_ns) == ("ended_early", "y[2]", 0), res.reason
+
+
+def test_a_guard_on_an_input_or_a_parameter_is_refused(c_fmu3, cache):
+    """A guard bounds what a unit computes: on an input or a parameter (never read) it would guard
+    nothing, silently; it is exit 2 naming the key."""
+    from mocosim.pipeline.errors import UserError
+
+    for ref, what in (("d.u", "d.u[1] is an input"), ("d.k", "d.k is a parameter")):
+        with pytest.raises(UserError) as info:
+            Master(System(MS, MS, (Unit("d", c_fmu3),), (), ("d.y",)), cache, guards={ref: 1.0})
+        assert (info.value.key, info.value.detail) == ("guards", f"{what}: a guard bounds an output")

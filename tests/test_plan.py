@@ -224,6 +224,15 @@ def test_each_mistake_in_a_system_names_its_key_and_says_what_was_expected():
     # a guard on an output no one reads is skipped, the next one still guarded
     runs = guard_runs(p, units, [CONST, CONST], {"b.y": 2.0, "a.y": 1.0})
     assert [(r.bound, r.names) for r in runs] == [(1.0, (("a", "y"),))]
+    # ... element by element: of a vector whose first element is not read, the others are guarded
+    one = [Unit("r", Path("x.fmu"))]
+    p3 = make_plan(one, [ROBOT], [], record=["r.y[3]", "r.y[5]"], guards={}, periods=[1])
+    runs = guard_runs(p3, one, [ROBOT], {"r.y": 9.0})
+    assert [n for r in runs for n in r.names] == [("r", "y[3]"), ("r", "y[5]")]
+    # the master's plan reads every guarded element; one on an input or a parameter guards nothing
+    for ref, what in (("r.q", "r.q[1] is an input"), ("r.k", "r.k is a parameter")):
+        assert _err(make_plan, one, [ROBOT], [], record=[], guards={ref: 1.0}, periods=[1]) == (
+            "guards", f"{what}: a guard bounds an output")
 
 
 def test_a_latency_a_unit_cannot_reach_is_refused_with_the_reason():

@@ -227,8 +227,13 @@ def make_plan(units, descs: list[FmuDescription], connections, record, guards, p
     for ref in guards:
         i, names = split(ref, index, descs, "guards")
         for nme in names:
-            if descs[i].variables[nme].type not in NUMBERS:
-                raise UserError(f"{nme} is {_a(descs[i].variables[nme].type)}: a guard bounds a number", key="guards")
+            var = descs[i].variables[nme]
+            if var.type not in NUMBERS:
+                raise UserError(f"{nme} is {_a(var.type)}: a guard bounds a number", key="guards")
+            if var.causality != "output":  # an input or parameter is never read: it would guard nothing
+                article = "an" if var.causality[0] in "aeiou" else "a"
+                raise UserError(f"{units[i].name}.{nme} is {article} {var.causality}: a guard bounds an output",
+                                key="guards")
             needed[i][nme] = True
     # dependency graph of output elements
     inputs_of = [{v.name for v in d.of("input")} for d in descs]
@@ -359,7 +364,7 @@ def guard_runs(plan: Plan, units, descs: list[FmuDescription], guards: dict) -> 
         i, elems = split(ref, index, descs, "guards")
         for nme in elems:
             at = plan.slot(i, nme)
-            if at is None:
+            if at is None:  # not read by this plan (the master's plan reads every guarded output)
                 continue
             last = runs[-1] if runs else None
             if last and last.bound == float(bound) and last.slots.stop == at:
