@@ -137,8 +137,8 @@ class _Run(_Strict):
                       description="seed of every random draw of the run (an FMI Integer: 32 bits)")
     checks: dict[str, Any] = Field({}, description="per check: false (off), true (on) or a mapping of its settings "
                                    "(Checks and the gate)")
-    guards: dict[str, float] = Field({}, description="unit.output -> bound on |value| (of an output: an input or a parameter is refused): the run ends early when "
-                                     "one is passed")
+    guards: dict[str, float] = Field({}, description="unit.output -> bound on |value| (of an output: an input or "
+                                     "a parameter is refused): the run ends early when one is passed")
     wall_limit: PosDuration | None = Field(None, description="end the run early after this much wall-clock time")
     coupling: Literal["gauss-seidel", "jacobi"] = Field("gauss-seidel", description="gauss-seidel: outputs in "
                                                         "dependency order within an instant; jacobi: all outputs "
