@@ -23,7 +23,8 @@ BASE = ROOT / "scenarios" / "panda_pd_gravity_tuned.yaml"
 
 
 def runs_per_s(runs: int = 200, workers: int = 2) -> dict:
-    """Wall time and runs/s of a `runs`-run sweep (0.02 s each) on a fresh cluster of `workers`."""
+    """Wall time and runs/s of a `runs`-run sweep (0.02 s each, each its own payload) on a fresh
+    cluster of `workers`, from a cache without their FMUs."""
     sys.path.insert(0, str(ROOT / "tests"))
     from dask_cluster import dask_cluster
 
@@ -34,7 +35,12 @@ def runs_per_s(runs: int = 200, workers: int = 2) -> dict:
     with tempfile.TemporaryDirectory(prefix="mocosim-dask-bench-") as tmp:
         batch = Path(tmp) / "sweep.yaml"
         batch.write_text(yaml.safe_dump(doc))
-        cache = str(default_cache_dir())
+        # a cache of its own holding only the native libraries: each run builds its plant FMU (a new
+        # payload), as in a user's sweep
+        (Path(tmp) / "cache").mkdir()
+        if (Path(default_cache_dir()) / "native").is_dir():
+            (Path(tmp) / "cache" / "native").symlink_to(Path(default_cache_dir()) / "native")
+        cache = str(Path(tmp) / "cache")
         with dask_cluster(workers, env={"MOCOSIM_CACHE": cache}) as address:
             t = time.perf_counter()
             r = subprocess.run([str(Path(sys.executable).parent / "mocosim"), "batch", str(batch), "-o",

@@ -17,6 +17,7 @@ belief (the tunings of [14.10] need it; it is computed here, as the Python law c
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import os
@@ -283,11 +284,10 @@ def _fmu(cache_dir: Path, prefix: str, lib: Path, xml: str, resources: dict[str,
         return target
     fd, tmp = tempfile.mkstemp(suffix=".fmu", dir=cache_dir)
     os.close(fd)
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+    shutil.copyfile(_bundle(cache_dir, platform), tmp)  # pinocchio and boost, compressed once
+    with zipfile.ZipFile(tmp, "a", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", xml.replace(IDENT, ident))
         z.write(lib, f"binaries/{platform}/{ident}.so")
-        for dep in bundled_libraries(lib):  # self-contained: another machine needs only glibc and libstdc++
-            z.write(dep, f"binaries/{platform}/{dep.name}")
         for name, text in resources.items():
             z.writestr(f"resources/{name}", text)
     readable_as_umask_allows(tmp)
@@ -295,7 +295,30 @@ def _fmu(cache_dir: Path, prefix: str, lib: Path, xml: str, resources: dict[str,
     return target
 
 
-def bundled_libraries(lib: Path) -> list[Path]:
+def _bundle(cache_dir: Path, platform: str) -> Path:
+    """A zip of the libraries every native FMU carries (bundled_libraries, in binaries/<platform>),
+    compressed once per version of them: each FMU starts as a copy of it (compressing pinocchio's
+    9 MB took 0.4 s of each new FMU, which a sweep over payloads builds one per run)."""
+    deps = bundled_libraries()
+    h = hashlib.sha256(platform.encode())
+    for dep in deps:
+        st = dep.stat()
+        h.update(f"{dep}\0{st.st_size}\0{st.st_mtime_ns}\0".encode())
+    target = Path(cache_dir) / "native" / f"bundle_{platform}_{h.hexdigest()[:16]}.zip"
+
+    def build(tmp: Path, work: Path) -> bool:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            for dep in deps:  # self-contained: another machine needs only glibc and libstdc++
+                z.write(dep, f"binaries/{platform}/{dep.name}")
+        return True
+
+    if not target.is_file():
+        build_once(target, build)
+    return target
+
+
+@functools.lru_cache(maxsize=None)
+def bundled_libraries() -> tuple[Path, ...]:
     """The shared libraries a unit's library needs beyond the system's: this installation's
     pinocchio and what it links from the same prefix (boost), as the loader resolves them (ldd)."""
     prefix = (_prefix() / "lib").resolve()
@@ -308,7 +331,7 @@ def bundled_libraries(lib: Path) -> list[Path]:
             path = Path(parts[1].split("(")[0].strip()).resolve()
             if path.parent == prefix and path not in found:
                 found.append(path)
-    return found
+    return tuple(found)
 
 
 # ---- laws and trajectories ----------------------------------------------------------------

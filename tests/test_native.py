@@ -292,6 +292,54 @@ def test_a_native_fmu_carries_the_libraries_it_needs(native_ok, cache, tmp_path)
     assert out.returncode == 0 and out.stdout.strip() == "11", out.stderr[-2000:]
 
 
+def test_the_bundled_libraries_are_compressed_once_and_extracted_once(native_ok, cache, tmp_path):
+    """Two plant FMUs of a payload sweep: each holds every entry (the bundled libraries byte for byte
+    those of this installation, its own unit library and resources); extracted for a run, the
+    large libraries of both are one file (hard links to the blob named by its SHA-256), the small
+    entries each FMU's own; a user's FMU with a large entry is extracted equal to its zip."""
+    import hashlib
+    import zipfile
+
+    from mocosim.fmus.native import bundled_libraries
+    from mocosim.pipeline.cosim.fmi import SHARED_MIN, extract_cached, read_description
+
+    run_cache = tmp_path / "runs"
+    run_cache.mkdir()
+    folders = []
+    for mass in (0.25, 0.5):
+        sc = Scenario.load(SCEN / "panda_pd_gravity.yaml", ["plant.backend=native", f"plant.model.payload.mass={mass}"])
+        fmu = Path(sc.to_system(cache).units[0].fmu)
+        with zipfile.ZipFile(fmu) as z:
+            names = z.namelist()
+            assert z.testzip() is None
+            for dep in bundled_libraries():
+                assert z.read(f"binaries/linux64/{dep.name}") == dep.read_bytes()
+            assert f"binaries/linux64/{fmu.stem}.so" in names and z.read("resources/model.txt").decode().startswith("n 7")
+            assert len(names) == len(set(names)) == 4 + len(bundled_libraries())
+        where = extract_cached(read_description(fmu), run_cache)
+        with zipfile.ZipFile(fmu) as z:
+            for name in names:
+                assert (where / name).read_bytes() == z.read(name), name
+        folders.append(where)
+    assert folders[0] != folders[1]
+    pin0, pin1 = (f / "binaries/linux64/libpinocchio_default.so" for f in folders)
+    digest = hashlib.sha256(pin0.read_bytes()).hexdigest()
+    assert pin0.stat().st_ino == pin1.stat().st_ino == (run_cache / "unzipped" / ".blobs" / digest).stat().st_ino
+    md0, md1 = (f / "modelDescription.xml" for f in folders)
+    assert md0.stat().st_ino != md1.stat().st_ino and md0.read_text() != md1.read_text()
+    assert not list((run_cache / "unzipped" / ".blobs").glob("*.part"))
+    big = tmp_path / "big.zip"  # a user's archive: a large entry and a small one
+    payload = np.random.default_rng(0).bytes(SHARED_MIN + 7)
+    with zipfile.ZipFile(big, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("binaries/linux64/big.so", payload)
+        z.writestr("small.txt", "x")
+    from mocosim.pipeline.cosim.fmi import safe_extract
+    out = safe_extract(big, tmp_path / "out", blobs=tmp_path / "blobs")
+    assert (out / "binaries/linux64/big.so").read_bytes() == payload and (out / "small.txt").read_text() == "x"
+    assert (tmp_path / "blobs" / hashlib.sha256(payload).hexdigest()).stat().st_ino == \
+        (out / "binaries/linux64/big.so").stat().st_ino
+
+
 def test_only_the_laws_tuned_by_the_inertia_bound_are_handed_it(native_ok, cache):
     """pd_gravity and pid tune Kp, Kd (, Ki) from omega by [14.10] with a_j = max A_jj: their unit.txt
     carries a_j, equal to pid.inertia_bound of the law's model; computed torque's omega is a

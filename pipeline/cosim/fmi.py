@@ -66,9 +66,15 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def safe_extract(path: Path, target: Path) -> Path:
+SHARED_MIN = 1 << 20  # bytes: an entry this large is kept once in the blobs folder, hard-linked
+
+
+def safe_extract(path: Path, target: Path, blobs: Path | None = None) -> Path:
     """Unzip an FMU into `target`, refusing entries that would land outside it. Concurrent
-    extractions (parallel workers) each unzip into their own folder; the first rename wins."""
+    extractions (parallel workers) each unzip into their own folder; the first rename wins. With
+    `blobs`, each entry of SHARED_MIN bytes or more is stored once there, named by its SHA-256, and
+    hard-linked into `target` (every native FMU carries the same 9 MB of pinocchio and boost: a
+    sweep over payloads extracted them once per run)."""
     import tempfile
 
     target = Path(target)
@@ -80,7 +86,11 @@ def safe_extract(path: Path, target: Path) -> Path:
                 raise UserError(f"archive entry {name!r} escapes its extraction folder", file=str(path))
         tmp = Path(tempfile.mkdtemp(prefix=target.name + ".", dir=target.parent))
         try:
-            z.extractall(tmp)
+            for info in z.infolist():
+                if blobs is None or info.is_dir() or info.file_size < SHARED_MIN:
+                    z.extract(info, tmp)
+                else:
+                    _link_shared(z, info, tmp / info.filename, Path(blobs))
             try:
                 tmp.rename(target)
             except OSError:  # another process got there first: use theirs
@@ -88,6 +98,35 @@ def safe_extract(path: Path, target: Path) -> Path:
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
     return target
+
+
+def _link_shared(z: zipfile.ZipFile, info: zipfile.ZipInfo, dest: Path, blobs: Path) -> None:
+    """Entry `info` of `z` at `dest`, as a hard link to its content in `blobs` (written there
+    first when no entry had that content yet; a copy where the folder cannot hold links)."""
+    import tempfile
+
+    blobs.mkdir(parents=True, exist_ok=True)
+    digest = hashlib.sha256()
+    fd, part = tempfile.mkstemp(dir=blobs, suffix=".part")
+    try:
+        with os.fdopen(fd, "wb") as out, z.open(info) as src:  # streamed (and CRC-checked by zipfile)
+            for chunk in iter(lambda: src.read(1 << 20), b""):
+                digest.update(chunk)
+                out.write(chunk)
+        blob = blobs / digest.hexdigest()
+        if not blob.is_file():
+            mask = os.umask(0)
+            os.umask(mask)
+            os.chmod(part, 0o666 & ~mask)  # mkstemp's 0600 otherwise
+            os.replace(part, blob)
+    finally:
+        if os.path.exists(part):
+            os.unlink(part)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        os.link(blob, dest)
+    except OSError:
+        shutil.copyfile(blob, dest)
 
 
 _DESCRIPTIONS: dict[tuple, FmuDescription] = {}  # (path, size, mtime, sizes) -> description, per process
@@ -713,5 +752,5 @@ def extract_cached(desc: FmuDescription, cache_dir: Path) -> Path:
     target = Path(cache_dir) / "unzipped" / desc.sha256[:24]
     if not target.is_dir():
         target.parent.mkdir(parents=True, exist_ok=True)
-        safe_extract(desc.path, target)
+        safe_extract(desc.path, target, blobs=target.parent / ".blobs")
     return target
