@@ -189,6 +189,29 @@ EQUIVALENT = [
     (r"sid = len\(self\.schemas\) \+ 2", "another numbering of the schemas: any unique nonzero id, the channels "
      "refer to the one returned"),
     (r"if self\.c_min is None or t_lo <= self\.c_min:", "equal start times: the same value kept either way"),
+    (r'vars\(self\)\.pop\((None|"XXon_instantsXX"|"ON_INSTANTS"), None\)$', "an on_instants left from a single-rate "
+     "run is never called in a run of several rates (the master calls the recorder's own on_instant there, and the "
+     "compiled loop, which hands rows over, runs single-rate runs only, which set it again)"),
+    (r'^\+\s+self\._f = ""$', "the file is read only after on_start opened it (on_end returns first without a writer)"),
+    (r'ChannelSpec\(LC\.unit_topic\(unit, var\), (None|"XXarrayXX"|"ARRAY"), ', "a channel's kind is only told "
+     "apart from \"joint_state\" (on_start): any other kind is an array"),
+    (r"^\+\s+n = None$", "a joint_state channel's n is not read (its names are)"),
+    (r'ChannelSpec\(LC\.unit_topic\(unit, var\), "array", None, labels\)', "an extra channel's fields are not read "
+     "(its parts are set beside it)"),
+    (r'e\[len\(var\):\]\.strip\("XX\[\]XX"\)', "the labels are element indices (digits): stripping X as well "
+     "changes none"),
+    (r"self\._plans and tf is not None\):", "a single-rate run without /tf recorded by the path of several rates: "
+     "the same messages (only slower; tests/test_recording.py compares every message of such a log)"),
+    (r"^\+\s+self\.on_instants = None", "without on_instants the master calls on_instant, which is _Rows.add: "
+     "the same rows, one instant at a time"),
+    (r'McapWriter\(self\._f, (chunk_size=CHUNK_SIZE, )?profile="ros2", compression=|'
+     r'McapWriter\(self\._f, chunk_size=CHUNK_SIZE, library="mocosim",', "McapWriter's defaults are profile "
+     "\"ros2\" and library \"mocosim\" (the header is checked by the mcap package's reader)"),
+    (r'McapWriter\(self\._f, profile="ros2", library="mocosim",', "another chunk size: the same records in other "
+     "chunks (tests/test_recording.py: a chunk of 8 instants writes the messages the default writes)"),
+    (r"w\.add_message\(st, log_time=t0, publish_time=t0, data=", "a message's sequence defaults to 0"),
+    (r"stamp = \(ts / 1_000_000_000\)\.astype\(np\.uint32\)", "for whole ns below 10^15 (11 days), t / 10^9 in "
+     "float64 truncates to the whole seconds t // 10^9"),
     # the master's compiled loop (pipeline/cosim/fastloop.py)
     (r'os\.environ\.get\("MOCOSIM_FASTLOOP", (None|"XX1XX"|)\)', "the default only has to differ from \"0\""),
     (r"np\.zeros\(2, dtype=dtype\)|np\.zeros\(1, \)|max\(len\((copies|guards|delayed)\), 2\)",

@@ -607,3 +607,104 @@ def test_the_run_record_is_what_the_master_reported(tmp_path, cache):
             assert 0 < res.t_end_ns < 200_000_000 and "diverged" in res.reason
         else:
             assert res.status == "completed" and run["unit"] == run["variable"] == "" and run["steps"] == "20"
+
+
+def _messages(path):
+    """(header, {topic: [(log_time, decoded message)]}) by the mcap package's reader and decoder."""
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        header = reader.get_header()
+        out = {}
+        for _, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+            out.setdefault(channel.topic, []).append((message.log_time, decoded))
+    return header, out
+
+
+def test_the_recorder_on_its_own_terms(tmp_path, cache):
+    """McapRecorder driven directly by the master, on a system that starts at 1 ms: a ros2 log written by
+    mocosim; /tf at every instant by default and, with tf_every = 3, at the instants 3 periods apart from
+    the start; a 2-element array labelled; /joint_states named j1, j2 without joint names; the same
+    recorder used for a second run of another rate structure writes what a fresh one writes; on_end
+    before any start, or twice, does nothing."""
+    import dataclasses
+
+    from mocosim.pipeline.cosim.master import Master
+    from mocosim.pipeline.log.recorder import McapRecorder
+    from mocosim.pipeline.run import channel_plan
+
+    sc = Scenario.load(ROOT / "scenarios/planar2_computed_torque.yaml", ["duration=0.012"])
+    system = dataclasses.replace(sc.to_system(cache), start_ns=1_000_000)
+    instants = [1_000_000 + k * 1_000_000 for k in range(13)]
+    names = RobotModel(sc.spec).joint_names
+
+    def record(path, system, **kw):
+        channels, tf_source = channel_plan(sc)
+        kw = {"joint_names": names, "urdf": sc.spec["urdf"], "tf_source": tf_source, **kw}
+        rec = McapRecorder(path, channels=channels, **kw)
+        assert Master(system, cache).run([rec]).completed
+        return rec
+
+    record(tmp_path / "every.mcap", system)
+    record(tmp_path / "third.mcap", system, tf_every=3)
+    header, every = _messages(tmp_path / "every.mcap")
+    assert (header.profile, header.library) == ("ros2", "mocosim")
+    assert [t for t, _ in every["/tf"]] == instants
+    _, third = _messages(tmp_path / "third.mcap")
+    assert [t for t, _ in third["/tf"]] == instants[::3]
+    ddq = every["/trajectory/ddq_d"]  # an output no channel of the plan names: an array channel of its own
+    assert [t for t, _ in ddq] == instants
+    assert [d.label for d in ddq[0][1].layout.dim] == ["1,2"] and len(ddq[0][1].data) == 2
+    assert len(every["/controller/V"][0][1].layout.dim) == 0  # one value: no label
+    record(tmp_path / "anonymous.mcap", system, joint_names=None, urdf=None, tf_source=None)
+    _, anonymous = _messages(tmp_path / "anonymous.mcap")
+    assert "/tf" not in anonymous and list(anonymous["/joint_states"][0][1].name) == ["j1", "j2"]
+    assert list(every["/joint_states"][0][1].name) == list(names)
+    # a second run of the same recorder, now at two rates (the controller every 2 ms)
+    slow = dataclasses.replace(system, units=tuple(dataclasses.replace(u, period_ns=2_000_000) if u.name == "controller"
+                                                   else u for u in system.units))
+    rec = record(tmp_path / "first.mcap", system)
+    rec.path = tmp_path / "again.mcap"
+    assert Master(slow, cache).run([rec]).completed
+    record(tmp_path / "fresh.mcap", slow)
+    _, again = _messages(tmp_path / "again.mcap")
+    _, fresh = _messages(tmp_path / "fresh.mcap")
+    assert again.keys() == fresh.keys()
+    for topic in fresh:
+        assert [t for t, _ in again[topic]] == [t for t, _ in fresh[topic]], topic
+    assert [t for t, _ in fresh["/controller/tau"]] == instants[::2]
+    record(tmp_path / "slow3.mcap", slow, tf_every=3)  # the several-rate path's /tf
+    _, slow3 = _messages(tmp_path / "slow3.mcap")
+    assert [t for t, _ in slow3["/tf"]] == instants[::3] and [t for t, _ in slow3["/joint_states"]] == instants
+    unstarted = McapRecorder(tmp_path / "never.mcap", channels=[], joint_names=None, urdf=None, tf_source=None)
+    res = Master(system, cache).run([rec])
+    unstarted.on_end(res)
+    rec.on_end(res)  # already finished by the run
+    assert not (tmp_path / "never.mcap").exists()
+
+
+def test_chunks_smaller_than_the_compiled_loops_write_the_same_messages(tmp_path, cache, monkeypatch):
+    """The compiled loop hands the recorder 128 instants at a time; with a chunk size that holds only 8
+    of them (the least), the buffer fills and is flushed inside one hand-over, and the log holds the same
+    messages, byte for byte, at the same times, as with the default size."""
+    from mocosim.pipeline.log import recorder
+
+    sc = Scenario.load(ROOT / "scenarios/panda_pd_gravity.yaml", ["duration=0.3"])
+    default, _ = run_scenario(sc, tmp_path / "default", cache_dir=cache)
+    seen = []
+    add_many = recorder._Rows.add_many
+
+    def spy(self, t_first, rows):
+        seen.append((len(rows), self.cap))
+        return add_many(self, t_first, rows)
+
+    monkeypatch.setattr(recorder._Rows, "add_many", spy)
+    monkeypatch.setattr(recorder, "CHUNK_SIZE", 4096)
+    small, _ = run_scenario(sc, tmp_path / "small", cache_dir=cache)
+    assert seen and all(cap == 8 for _, cap in seen) and max(m for m, _ in seen) == 128
+
+    def raw(path):
+        with open(path, "rb") as f:
+            return [(c.topic, m.log_time, m.publish_time, m.data) for _, c, m in make_reader(f).iter_messages()]
+
+    a, b = raw(default), raw(small)
+    assert len(a) == len(b) > 300 and a == b

@@ -244,7 +244,7 @@ class McapRecorder(Observer):
             labels = [e[len(var):].strip("[]") or var for e in elems]
             ch = ChannelSpec(LC.unit_topic(unit, var), "array", [(unit, var)], labels)
             ch.parts = [(k, idx)]
-            ch.fmi_type = layout.segments[k].types[idx[0]] if layout.segments[k].types else "Float64"
+            ch.fmi_type = layout.segments[k].types[idx[0]]  # (a plan's segments type every output)
             self.channels.append(ch)
         for ch in self.channels:
             if ch.kind == "joint_state":
