@@ -255,12 +255,14 @@ def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir, rrd_all):
             write_atomic(Path(path), text(outcomes))
     if rrd_dir:
         from .log.logreader import read_log
+        from .validation.validate import validate_log
         from .view import view as show_rrd
 
         for o in outcomes:  # the runs to look at: those not as expected (or all)
             if (rrd_all or not o.ok) and o.log is not None and o.report is not None:
-                show_rrd(read_log(o.log), o.report.derived, save=Path(rrd_dir) / f"{o.name}.rrd",
-                         results=o.report.results, meshes="collision")
+                report = validate_log(o.log)  # again, for its derived signals (the run's process kept its verdicts)
+                show_rrd(read_log(o.log), report.derived, save=Path(rrd_dir) / f"{o.name}.rrd",
+                         results=report.results, meshes="collision")
     bad = [o for o in outcomes if not o.ok]
     click.echo(f"{len(outcomes) - len(bad)} of {len(outcomes)} runs as expected")
     sys.exit(1 if bad else 0)

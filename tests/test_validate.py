@@ -212,6 +212,54 @@ def test_gate_detects_a_wrong_expectation(tmp_path, cache):
     assert check_junit(tmp_path / "g2.xml", failures=set()) == set()
 
 
+def test_the_gate_takes_each_runs_validation_from_where_it_ran(tmp_path, cache, monkeypatch):
+    """Each run's process validates its log and keeps the whole report beside it: the gate's cases
+    are made from it without validating again, and equal those of validate_log of the same log (every
+    verdict, margin, detail, the status and the error); a report that cannot be read, or that is of
+    another log, is not taken: that log is validated by the gate."""
+    from mocosim.pipeline.batch import gate as G
+    from mocosim.pipeline.validation.validate import report_dict
+
+    def _as_json(report):  # NaN as NaN (a dict of two NaNs is not equal to itself)
+        return json.dumps(report_dict(report), default=float, sort_keys=True)
+
+    suite = tmp_path / "suite.yaml"
+    pd = str(SCEN / "panda_pd_gravity.yaml")
+    suite.write_text(yaml.safe_dump({"runs": [
+        {"scenario": pd, "set": {"duration": 0.3, "checks": {"converges": False}}},
+        {"scenario": pd, "name": "late", "set": {"duration": 0.3, "latency.actuator": "4.5ms",
+                                                  "latency.initial": "first", "checks": {"converges": False}},
+         "expect": {"lyapunov_nonincreasing": "fail", "vdot_bound": "fail", "bounded": "fail"}}]}))
+    calls = []
+    validated = G._validated
+    monkeypatch.setattr(G, "_validated", lambda log: (log is not None and calls.append(log)) or validated(log))
+    out = run_suite(suite, tmp_path / "logs", cache_dir=cache)
+    assert calls == [] and [o.ok for o in out] == [True, True]
+    for o, entry in zip(out, G.load_suite(suite).runs):
+        fresh = validate_log(o.log)
+        assert _as_json(o.report) == _as_json(fresh)
+        assert [(c.name, c.expected, c.got, c.detail) for c in o.cases] == \
+            [(c.name, c.expected, c.got, c.detail) for c in G.cases(fresh, entry.expect, entry.strict)]
+    # the reports left by the runs: one unreadable, one of another log
+    logs = tmp_path / "logs"
+    name0, name1 = out[0].name, out[1].name
+    import mocosim.pipeline.batch.batch as B
+    real = B.run_local
+
+    def tamper(jobs, out_dir, *a, **k):
+        res = real(jobs, out_dir, *a, **k)
+        (Path(out_dir) / f"{name0}.report.json").write_text("{not json")
+        other = json.loads((Path(out_dir) / f"{name1}.report.json").read_text())
+        other["log"] = str(Path(out_dir) / f"{name0}.mcap")
+        (Path(out_dir) / f"{name1}.report.json").write_text(json.dumps(other))
+        return res
+    monkeypatch.setattr(B, "run_local", tamper)
+    out2 = run_suite(suite, logs, cache_dir=cache)
+    assert sorted(Path(c).name for c in calls) == sorted([f"{name0}.mcap", f"{name1}.mcap"])
+    assert [_as_json(o.report) for o in out2] == [_as_json(validate_log(o.log)) for o in out2]
+    assert [o.ok for o in out2] == [True, True]
+
+
 def test_gate_refuses_duplicate_names(tmp_path):
     suite = tmp_path / "suite.yaml"
     pd = str(SCEN / "panda_pd_gravity.yaml")

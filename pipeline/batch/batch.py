@@ -16,6 +16,7 @@ import multiprocessing as mp
 import multiprocessing.connection
 import os
 import tempfile
+import time
 import traceback
 from collections import deque
 from pathlib import Path
@@ -44,19 +45,23 @@ def _plain(v):
     return v if isinstance(v, (int, float, str, bool)) or v is None else json.loads(json.dumps(v, default=str))
 
 
-def run_job(job: Job, out_dir: Path, cache_dir: Path | None = None) -> dict:
-    """Run, record, validate one job into out_dir; return its summary (also written as JSON)."""
+def run_job(job: Job, out_dir: Path, cache_dir: Path | None = None, keep_report: bool = False) -> dict:
+    """Run, record, validate one job into out_dir; return its summary (also written as JSON);
+    keep_report: the whole validation report too, as <id>.report.json (for the gate's cases)."""
     from ..run import run_scenario
     from ..scenario.expand import Scenario
-    from ..validation.validate import validate_log
+    from ..validation.validate import report_dict, validate_log
 
     out_dir = Path(out_dir)
     part = out_dir / f"{job.id}.mcap.part"
     final = out_dir / f"{job.id}.mcap"
+    report = None
     try:
         sc = Scenario.load(job.base, dict(job.overrides))
         _, result = run_scenario(sc, out_dir, log_path=part, cache_dir=cache_dir)
+        t0 = time.perf_counter()
         report = validate_log(part)
+        took = time.perf_counter() - t0
         report.path = str(final)
         summary = summarize(job, report, result)
         if result.status == "interrupted":
@@ -67,6 +72,8 @@ def run_job(job: Job, out_dir: Path, cache_dir: Path | None = None) -> dict:
                    "reason": str(exc)}
     if part.exists():
         part.replace(final)
+    if keep_report and report is not None:  # the gate's cases read it (they validated the log once more)
+        _write_json(out_dir / f"{job.id}.report.json", {**report_dict(report), "validate_s": took})
     _write_json(out_dir / f"{job.id}.json", summary)
     return summary
 
@@ -92,12 +99,12 @@ def _die_with_parent(parent: int) -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
-def _child(job: Job, out_dir: str, cache_dir: str | None, parent: int | None = None):
+def _child(job: Job, out_dir: str, cache_dir: str | None, parent: int | None = None, keep_report: bool = False):
     if parent is not None:
         _die_with_parent(parent)
     os.environ.setdefault("MPLBACKEND", "Agg")
     try:
-        run_job(job, Path(out_dir), Path(cache_dir) if cache_dir else None)
+        run_job(job, Path(out_dir), Path(cache_dir) if cache_dir else None, keep_report)
     except KeyboardInterrupt:
         os._exit(130)
     except BaseException:  # a crash inside the worker: the parent records it
@@ -159,8 +166,8 @@ class Progress:
 
 
 def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | None, progress: Progress,
-              on_start=None) -> list[dict]:
-    """One forked process per run, at most n_jobs at a time."""
+              on_start=None, keep_reports: bool = False) -> list[dict]:
+    """One forked process per run, at most n_jobs at a time (keep_reports: run_job's keep_report)."""
     import signal
 
     ctx = mp.get_context("fork")
@@ -177,7 +184,7 @@ def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | Non
             while pending and len(running) < n_jobs:
                 job = pending.popleft()
                 p = ctx.Process(target=_child, args=(job, str(out_dir), str(cache_dir) if cache_dir else None,
-                                                     os.getpid()), daemon=False)
+                                                     os.getpid(), keep_reports), daemon=False)
                 p.start()
                 running[p.sentinel] = (p, job)
                 if on_start:

@@ -191,15 +191,18 @@ def run_suite(path: Path, out_dir: Path, cache_dir: Path | None = None, progress
     out_dir.mkdir(parents=True, exist_ok=True)
     todo = [Job(name, scen, {}, overrides) for _, scen, overrides, name in entries]
     for j in todo:  # a gate always runs afresh
-        for suffix in (".json", ".mcap"):
+        for suffix in (".json", ".mcap", ".report.json"):
             (out_dir / f"{j.id}{suffix}").unlink(missing_ok=True)
     bar = Progress(len(todo), 0, quiet=True)
-    run_local(todo, out_dir, max(1, jobs), cache_dir, bar)
+    run_local(todo, out_dir, max(1, jobs), cache_dir, bar, keep_reports=True)
     summaries = [load_summary(out_dir, name) or {} for _, _, _, name in entries]
     logs = [out_dir / f"{name}.mcap" for _, _, _, name in entries]
-    todo_logs = [lg if lg.is_file() and sm.get("status") not in ("error", "crashed") else None
-                 for lg, sm in zip(logs, summaries)]
-    validated = _validate_all(todo_logs, jobs)
+    ran = [lg.is_file() and sm.get("status") not in ("error", "crashed") for lg, sm in zip(logs, summaries)]
+    # each run's validation, made where it ran; a log without one (or with one that cannot be read) is validated here
+    validated = [_run_report(out_dir / f"{name}.report.json", log) if ok else (None, 0.0)
+                 for (_, _, _, name), log, ok in zip(entries, logs, ran)]
+    again = _validate_all([log if ok and rep is None else None for log, ok, (rep, _) in zip(logs, ran, validated)], jobs)
+    validated = [v if v[0] is not None or not ok else w for v, w, ok in zip(validated, again, ran)]
     outcomes = []
     for (entry, scen, overrides, name), log, summary, (report, took) in zip(entries, logs, summaries, validated):
         if report is not None:
@@ -214,6 +217,20 @@ def run_suite(path: Path, out_dir: Path, cache_dir: Path | None = None, progress
         if progress:
             progress(outcome)
     return outcomes
+
+
+def _run_report(path: Path, log: Path):
+    """(the report the run's process made of its log, the seconds it took), or (None, 0) when there
+    is none that reads as one of this log."""
+    from ..validation.validate import report_from_dict
+
+    try:
+        d = json.loads(path.read_text())
+        report = report_from_dict(d)
+        took = float(d["validate_s"])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None, 0.0
+    return (report, took) if report.path == str(log) else (None, 0.0)
 
 
 def _validated(log: Path | None):

@@ -909,15 +909,36 @@ def table(reports: list[Report]) -> str:
     return "\n".join(out)
 
 
+def report_dict(r: Report) -> dict:
+    """A report as the JSON object `validate --format json` writes for it (its derived signals left out)."""
+    return {"run": r.run, "log": r.path, "scenario": r.scenario, "overrides": r.overrides,
+            "status": r.status, "passed": r.passed, "error": r.error, "metrics": r.metrics,
+            "checks": [{"check": c.check, "verdict": c.verdict, "margin": None if np.isnan(c.margin)
+                        else c.margin, "margin_unit": c.unit, "provenance": c.source,
+                        "t_worst": c.t_worst, "t_first": c.t_first,
+                        "detail": c.detail, **{k: v for k, v in c.values.items() if np.isscalar(v)}}
+                       for c in r.results]}
+
+
+_CHECK_KEYS = ("check", "verdict", "margin", "margin_unit", "provenance", "t_worst", "t_first", "detail")
+
+
+def report_from_dict(d: dict) -> Report:
+    """The Report of report_dict's object (its derived signals empty); KeyError, TypeError or
+    ValueError for an object that is not one."""
+    passed = {"pass": True, "fail": False, "skip": None}
+    results = [C.CheckResult(str(c["check"]), passed[c["verdict"]],
+                             float("nan") if c["margin"] is None else float(c["margin"]),
+                             c["t_worst"], str(c["detail"]), {k: v for k, v in c.items() if k not in _CHECK_KEYS},
+                             str(c["margin_unit"]), c["t_first"], str(c["provenance"]))
+               for c in d["checks"]]
+    return Report(str(d["run"]), str(d["log"]), str(d["status"]), results, {}, dict(d["metrics"]),
+                  str(d["scenario"]), dict(d["overrides"]), str(d["error"]))
+
+
 def to_json(reports: list[Report]) -> str:
     """The reports as JSON (a list, one object per log)."""
-    return json.dumps([{"run": r.run, "log": r.path, "scenario": r.scenario, "overrides": r.overrides,
-                        "status": r.status, "passed": r.passed, "error": r.error, "metrics": r.metrics,
-                        "checks": [{"check": c.check, "verdict": c.verdict, "margin": None if np.isnan(c.margin)
-                                    else c.margin, "margin_unit": c.unit, "provenance": c.source,
-                                    "t_worst": c.t_worst, "t_first": c.t_first,
-                                    "detail": c.detail, **{k: v for k, v in c.values.items() if np.isscalar(v)}}
-                                   for c in r.results]} for r in reports], indent=2, default=float)
+    return json.dumps([report_dict(r) for r in reports], indent=2, default=float)
 
 
 def to_junit(reports: list[Report], suite: str = "mocosim.validate") -> str:
