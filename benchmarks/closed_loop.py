@@ -255,6 +255,9 @@ def _processes(ref, tmp: Path, has_native: bool) -> dict:
         gate_seconds(2, tmp / "gate0")  # not timed: builds the suite's FMUs, which -j 1 would pay for alone
         out["gate_j1_s"] = round(gate_seconds(1, tmp / "gate1"), 1)
         out["gate_j2_s"] = round(gate_seconds(2, tmp / "gate2"), 1)
+        from gate_speedup import machine_scaling
+
+        out["machine_j2_over_j1"] = round(machine_scaling(), 3)
     from dask_sweep import runs_per_s
 
     d = runs_per_s(200)

@@ -3,7 +3,8 @@ process as CI runs it, interleaved (best of --repeat each), the native units bui
 
     python benchmarks/gate_speedup.py [--repeat 2] [--json benchmarks/gate_speedup.json]
 
-Prints both wall times and -j 2 / -j 1 (the target on two cores: at most 0.5).
+Prints both wall times and -j 2 / -j 1 (the target on two cores: at most 0.5), and the same ratio for two
+independent CPU-bound processes (machine_scaling): what this machine's two cores allow.
 """
 from __future__ import annotations
 
@@ -32,6 +33,28 @@ def gate_seconds(jobs: int, out: Path) -> float:
     return wall
 
 
+SPIN = "x = 0\nfor i in range(%d): x += i * i\n"  # pure CPU work, no I/O, no shared memory
+
+
+def machine_scaling(loops: int = 20_000_000, repeat: int = 2) -> float:
+    """This machine's own -j 2 / -j 1: the wall time of two independent CPU-bound processes side by
+    side against one after the other (best of `repeat` each). On two cores that scale perfectly it
+    is 0.5; the gate's ratio cannot be lower, save for noise."""
+    cmd = [sys.executable, "-c", SPIN % loops]
+    one, two = float("inf"), float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True)
+        subprocess.run(cmd, check=True)
+        one = min(one, time.perf_counter() - t)
+        t = time.perf_counter()
+        procs = [subprocess.Popen(cmd) for _ in range(2)]
+        for pr in procs:
+            pr.wait()
+        two = min(two, time.perf_counter() - t)
+    return two / one
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=2)
@@ -44,8 +67,10 @@ def main(argv=None) -> int:
             for jobs in (1, 2):
                 best[jobs] = min(best[jobs], gate_seconds(jobs, Path(d) / f"j{jobs}-{k}"))
     report = {"suite": "scenarios/suite.yaml", "j1_s": round(best[1], 1), "j2_s": round(best[2], 1),
-              "j2_over_j1": round(best[2] / best[1], 3), "cores": os.cpu_count()}
-    print(f"gate -j 1 {report['j1_s']} s, -j 2 {report['j2_s']} s: -j 2 / -j 1 = {report['j2_over_j1']}")
+              "j2_over_j1": round(best[2] / best[1], 3), "cores": os.cpu_count(),
+              "machine_j2_over_j1": round(machine_scaling(), 3)}
+    print(f"gate -j 1 {report['j1_s']} s, -j 2 {report['j2_s']} s: -j 2 / -j 1 = {report['j2_over_j1']} "
+          f"(two independent CPU-bound processes here: {report['machine_j2_over_j1']})")
     Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
     return 0
 

@@ -70,7 +70,9 @@ def speed() -> str:
     row("the recorded reference loop's cost per step against the bare C++ loop of the same maths "
         "(`benchmarks/bare_loop.cpp`)", "FMU loop per-step cost / bare C++ loop (reference_recorded)",
         "{:.2f} x", "at most 2")
-    row("`mocosim gate scenarios/suite.yaml -j 2` against `-j 1`", "gate -j 2 / -j 1", "{:.2f} x the wall time",
+    machine = r.get("machine_j2_over_j1")
+    row("`mocosim gate scenarios/suite.yaml -j 2` against `-j 1`", "gate -j 2 / -j 1", "{:.2f} x the wall time"
+        + (f" (two independent CPU-bound processes on this machine: {machine:.2f} x)" if machine else ""),
         "at most 0.5")
     row(f"a sweep of {r.get('dask_runs', 200)} short runs on a Dask cluster (`dask scheduler` + "
         f"{r.get('dask_workers', 2)} `dask worker`s, `benchmarks/dask_sweep.py`)", "dask_runs_per_s",
