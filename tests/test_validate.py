@@ -172,16 +172,20 @@ def test_unknown_check_in_scenario_is_a_user_error(tmp_path, cache):
     assert r.exit_code == 2 and "did you mean 'lyapunov_nonincreasing'" in r.output
 
 
+# two gate runs of PD + gravity: on time (every claim holds) and with 4.5 ms of actuator latency (three fail)
+_ON_TIME_AND_LATE = [
+    {"scenario": str(SCEN / "panda_pd_gravity.yaml"), "set": {"duration": 0.3, "checks": {"converges": False}}},
+    {"scenario": str(SCEN / "panda_pd_gravity.yaml"), "name": "late",
+     "set": {"duration": 0.3, "latency.actuator": "4.5ms", "latency.initial": "first", "checks": {"converges": False}},
+     "expect": {"lyapunov_nonincreasing": "fail", "vdot_bound": "fail", "bounded": "fail"}}]
+
+
 def test_gate_detects_a_wrong_expectation(tmp_path, cache):
     """Conventional JUnit: an expected failure that fails is a passing testcase; the one wrong
     expectation is the only <failure>, with expected, got and the detail."""
     suite = tmp_path / "suite.yaml"
     pd = str(SCEN / "panda_pd_gravity.yaml")
-    suite.write_text(yaml.safe_dump({"runs": [
-        {"scenario": pd, "set": {"duration": 0.3, "checks": {"converges": False}}},
-        {"scenario": pd, "name": "late", "set": {"duration": 0.3, "latency.actuator": "4.5ms",
-                                                  "latency.initial": "first", "checks": {"converges": False}},
-         "expect": {"lyapunov_nonincreasing": "fail", "vdot_bound": "fail", "bounded": "fail"}},
+    suite.write_text(yaml.safe_dump({"runs": [*_ON_TIME_AND_LATE,
         {"scenario": pd, "name": "wrong",
          "set": {"duration": 0.3, "checks": {"converges": False}}, "expect": {"lyapunov_nonincreasing": "fail"}},
     ]}))
@@ -224,12 +228,7 @@ def test_the_gate_takes_each_runs_validation_from_where_it_ran(tmp_path, cache, 
         return json.dumps(report_dict(report), default=float, sort_keys=True)
 
     suite = tmp_path / "suite.yaml"
-    pd = str(SCEN / "panda_pd_gravity.yaml")
-    suite.write_text(yaml.safe_dump({"runs": [
-        {"scenario": pd, "set": {"duration": 0.3, "checks": {"converges": False}}},
-        {"scenario": pd, "name": "late", "set": {"duration": 0.3, "latency.actuator": "4.5ms",
-                                                  "latency.initial": "first", "checks": {"converges": False}},
-         "expect": {"lyapunov_nonincreasing": "fail", "vdot_bound": "fail", "bounded": "fail"}}]}))
+    suite.write_text(yaml.safe_dump({"runs": _ON_TIME_AND_LATE}))
     calls = []
     validated = G._validated
     monkeypatch.setattr(G, "_validated", lambda log: (log is not None and calls.append(log)) or validated(log))
