@@ -209,7 +209,12 @@ EQUIVALENT = [
      "\"ros2\" and library \"mocosim\" (the header is checked by the mcap package's reader)"),
     (r'McapWriter\(self\._f, profile="ros2", library="mocosim",', "another chunk size: the same records in other "
      "chunks (tests/test_recording.py: a chunk of 8 instants writes the messages the default writes)"),
-    (r"w\.add_message\(st, log_time=t0, publish_time=t0, data=", "a message's sequence defaults to 0"),
+    (r"w\.add_message\(st, log_time=t0, publish_time=t0, data=|"
+     r"data=ros2\.string_message\(self\.urdf\), \)", "a message's sequence defaults to 0"),
+    (r"w\.add_message\((rd|st), log_time=t0, (publish_time=None, )?(data|sequence)=", "a message's publish time "
+     "defaults to its log time (McapWriter.add_message)"),
+    (r"quaternion_xyzw\(T\[:4, :3\]\)|quaternion_xyzw\(T\[:3, :4\]\)", "a 4x3 or 3x4 corner of the homogeneous T "
+     "has the rotation's trace, diagonal and the entries Shepperd's method reads (urdf_tf.quaternion_xyzw)"),
     (r"stamp = \(ts / 1_000_000_000\)\.astype\(np\.uint32\)", "for whole ns below 10^15 (11 days), t / 10^9 in "
      "float64 truncates to the whole seconds t // 10^9"),
     # the master's compiled loop (pipeline/cosim/fastloop.py)
