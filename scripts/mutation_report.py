@@ -217,6 +217,7 @@ EQUIVALENT = [
      "has the rotation's trace, diagonal and the entries Shepperd's method reads (urdf_tf.quaternion_xyzw)"),
     (r"stamp = \(ts / 1_000_000_000\)\.astype\(np\.uint32\)", "for whole ns below 10^15 (11 days), t / 10^9 in "
      "float64 truncates to the whole seconds t // 10^9"),
+    (r'in "XXAEIOXX" else|in "XXaeiouXX" else', "no FMI type or causality begins with an X: the same article"),
     # the master's compiled loop (pipeline/cosim/fastloop.py)
     (r'os\.environ\.get\("MOCOSIM_FASTLOOP", (None|"XX1XX"|)\)', "the default only has to differ from \"0\""),
     (r"np\.zeros\(2, dtype=dtype\)|np\.zeros\(1, \)|max\(len\((copies|guards|delayed)\), 2\)",
