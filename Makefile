@@ -43,11 +43,12 @@ bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet "drake>=1.30"  # the [bench] extra of pyproject.toml
 	$(BIN)/python benchmarks/closed_loop.py
 
-## mutate: mutation testing of the core, area by area (not part of CI's time); report in docs/mutation.md
+## mutate: mutation testing of the core, area by area, then the named mutations (not part of CI's time); report in docs/mutation.md
 # AREAS="cosim laws" some areas only; MUTANTS="mocosim.pipeline.cosim.plan.* ..." some mutant names only
 mutate: $(STAMP)
 	$(BIN)/python -m pip install --quiet "mutmut>=3.3,<4"
 	$(BIN)/python scripts/mutate.py $(AREAS) $(if $(MUTANTS),-- $(MUTANTS))
+	$(if $(AREAS)$(MUTANTS),,$(BIN)/python scripts/named_mutations.py && $(BIN)/python scripts/mutation_report.py benchmarks/mutation/*.json > docs/mutation.md)
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -378,6 +378,24 @@ def _row(label: str, r) -> str:
             f"{r['not checked']} | {shown} |")
 
 
+def _named() -> list[str]:
+    """The named mutations' section (scripts/named_mutations.py's record), when there is one."""
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "named_mutations.json"
+    if not path.is_file():
+        return []
+    named = json.loads(path.read_text())
+    out = ["", "## Named mutations", "",
+           "Bugs a review once showed the tests did not catch, each written by hand, applied alone to the installed",
+           "package and run against its tests (`python scripts/named_mutations.py`, record in",
+           "`benchmarks/named_mutations.json`):", "",
+           "| bug | mutation | killed by |", "|---|---|---|"]
+    for r in named.values():
+        bug, mutation, test = (x.replace("|", "\\|") for x in (r["bug"], r["mutation"], r["killed_by"]))  # a cell's pipes
+        out.append(f"| {bug} (`{r['module'].removeprefix('mocosim/')}`) | `{mutation}` | "
+                   + (f"`{test}`" if r["killed"] else "**survived**") + " |")
+    return out
+
+
 def main():
     if sys.argv[1:2] == ["--record"]:
         if len(sys.argv) != 4:
@@ -438,6 +456,7 @@ def main():
         out += ["", f"This run stopped before the end: {totals['not checked']} of {totals['mutants']} mutants are not "
                 "checked yet (mutmut runs the fastest first; the ones left are those whose tests run simulations). "
                 "`make mutate` continues where it stopped; the score is that of the checked ones."]
+    out += _named()
     out += ["", "## Surviving mutants", ""]
     for name in survivors:
         v = equivalent.get(name)

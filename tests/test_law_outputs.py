@@ -106,6 +106,12 @@ def test_craigs_outputs_and_the_pid_outputs(planar2):
     # [14.81] with the law's belief: chi~ = chi_belief - chi_hat, F = 1/gamma on every parameter
     chi_tilde = RobotModel(planar2).chi() - x[:28]
     assert np.abs(chi_tilde).max() > 0  # the update moved the estimates
+    # [14.84], one Euler step from chi_hat = chi: F^-1 Phi^T(q, dq, ddq) A_hat^-1 b^T P x, A_hat = A (chi_hat = chi),
+    # b^T P x = p12 e + p22 de per joint, gamma = 0.3 on every parameter
+    m = RobotModel(planar2)
+    y = P[:, 0, 1] * e + P[:, 1, 1] * de
+    step = 1e-3 * 0.3 * m.regressor(u["q"], u["dq"], u["ddq"]).T @ np.linalg.solve(m.A(u["q"]), y)
+    np.testing.assert_allclose(x[:28], m.chi() + step, rtol=1e-12, atol=1e-15)
     assert float(out["V"][0]) == pytest.approx(sum(np.array([e[j], de[j]]) @ P[j] @ np.array([e[j], de[j]])
                                                    for j in range(2)) + chi_tilde @ chi_tilde / 0.3, rel=1e-12)
     assert np.array_equal(out["e_r"], de + e) and np.array_equal(out["chi_hat"], x[:28])
