@@ -5,6 +5,7 @@ import json
 import math
 
 import junitparser
+import pytest
 
 from mocosim.pipeline.validation import checks as C
 from mocosim.pipeline.validation.validate import Report, md_cell, table, to_json, to_junit, to_markdown
@@ -163,3 +164,26 @@ def test_several_overrides_in_every_header():
     assert "overrides `latency.actuator=2ms`, `seed=3`, run completed" in to_markdown([r])
     r.overrides = {}
     assert "overrides none; run completed" in table([r]) and "overrides none, run completed" in to_markdown([r])
+
+
+def test_a_report_read_back_from_its_json_object_is_the_report():
+    """report_from_dict(report_dict(r)) for a report with a check of each verdict (a skipped one
+    without a margin), values, metrics, overrides and a validator error: the same JSON, each field
+    of each result, the error; no derived signals; an object that is not one is refused."""
+    from mocosim.pipeline.validation.validate import report_dict, report_from_dict
+
+    r = Report("run1", "/logs/run1.mcap", "ended_early", [
+        C.CheckResult("bounded", True, 0.25, 1.5, "holds", {"worst": 0.75}, "N m", None, "project expectation"),
+        C.CheckResult("converges", False, -0.1, 2.0, "FAIL: 0.1 rad", {}, "rad", 0.5, "chapter [14.26]"),
+        C.skipped("error_dynamics", "not applicable: the run has latency")],
+        derived={"V": [1.0]}, metrics={"rms_torque": 2.0}, scenario="s.yaml", overrides={"duration": 1},
+        error="a check raised KeyError")
+    back = report_from_dict(json.loads(json.dumps(report_dict(r))))
+    assert json.dumps(report_dict(back)) == json.dumps(report_dict(r))
+    assert back.derived == {} and back.error == "a check raised KeyError" and back.passed is False
+    assert [(c.check, c.passed, c.t_worst, c.detail, c.values, c.unit, c.t_first, c.source) for c in back.results] == \
+        [(c.check, c.passed, c.t_worst, c.detail, c.values, c.unit, c.t_first, c.source) for c in r.results]
+    assert [c.margin for c in back.results[:2]] == [0.25, -0.1] and math.isnan(back.results[2].margin)
+    for bad in ({}, {**report_dict(r), "checks": [{"check": "x", "verdict": "maybe"}]}):
+        with pytest.raises((KeyError, TypeError, ValueError)):
+            report_from_dict(bad)
