@@ -202,7 +202,7 @@ def run_suite(path: Path, out_dir: Path, cache_dir: Path | None = None, progress
     validated = [_run_report(out_dir / f"{name}.report.json", log) if ok else (None, 0.0)
                  for (_, _, _, name), log, ok in zip(entries, logs, ran)]
     again = _validate_all([log if ok and rep is None else None for log, ok, (rep, _) in zip(logs, ran, validated)], jobs)
-    validated = [v if v[0] is not None or not ok else w for v, w, ok in zip(validated, again, ran)]
+    validated = [v if v[0] is not None else w for v, w in zip(validated, again)]  # (None, 0) either way without a log
     outcomes = []
     for (entry, scen, overrides, name), log, summary, (report, took) in zip(entries, logs, summaries, validated):
         if report is not None:

@@ -115,9 +115,9 @@ def _link_shared(z: zipfile.ZipFile, info: zipfile.ZipInfo, dest: Path, blobs: P
                 out.write(chunk)
         blob = blobs / digest.hexdigest()
         if not blob.is_file():
-            mask = os.umask(0)
-            os.umask(mask)
-            os.chmod(part, 0o666 & ~mask)  # mkstemp's 0600 otherwise
+            from mocosim.fmus.files import readable_as_umask_allows
+
+            readable_as_umask_allows(part)  # mkstemp's 0600 otherwise
             os.replace(part, blob)
     finally:
         if os.path.exists(part):
