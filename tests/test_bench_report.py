@@ -1,0 +1,51 @@
+"""The figures pages written from records: the README's speed table (benchmarks/update_readme.py)
+and the named mutations' table (scripts/mutation_report.py), as GitHub renders them."""
+import importlib.util
+import json
+from pathlib import Path
+
+from test_validate import check_gfm_tables
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _module(path: Path):
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_speed_table_quotes_each_figure_and_the_machines_own_scaling(tmp_path, monkeypatch):
+    """Five rows of three cells from one closed_loop.json, each figure as measured; the gate's row
+    names this machine's own two-process ratio when the run measured it, and only then."""
+    mod = _module(ROOT / "benchmarks" / "update_readme.py")
+    (tmp_path / "benchmarks").mkdir()
+    record = {"machine": "x86_64, 2 cores", "dask_runs": 200, "dask_workers": 2, "dask_runs_per_s": 10.71,
+              "machine_j2_over_j1": 0.528,
+              "ratios": {"mocosim run / drake process (whole process, 10 s)": 0.7604, "reference_recorded / drake": 3.4201,
+                         "FMU loop per-step cost / bare C++ loop (reference_recorded)": 1.707,
+                         "gate -j 2 / -j 1": 0.515}}
+    monkeypatch.setattr(mod, "ROOT", tmp_path)
+    for machine in (0.528, None):
+        record["machine_j2_over_j1"] = machine
+        (tmp_path / "benchmarks" / "closed_loop.json").write_text(json.dumps(record))
+        text = mod.speed()
+        check_gfm_tables(text, columns=3)
+        rows = [ln for ln in text.splitlines() if ln.startswith("| ") and "figure" not in ln]
+        assert [r.split(" | ")[1] for r in rows] == [
+            "0.76 x Drake's wall time", "3.42 x Drake's steps/s", "1.71 x",
+            "0.52 x the wall time" + (" (two independent CPU-bound processes on this machine: 0.53 x)" if machine else ""),
+            "10.7 runs/s"]
+
+
+def test_the_named_mutations_table_has_a_row_of_three_cells_per_mutation():
+    """docs/mutation.md's named mutations (pipes inside a bug, a mutation or a test id escaped): one
+    row per mutation of benchmarks/named_mutations.json, three cells each, every one killed."""
+    named = json.loads((ROOT / "benchmarks" / "named_mutations.json").read_text())
+    md = (ROOT / "docs" / "mutation.md").read_text()
+    section = md[md.index("## Named mutations"):md.index("## Surviving mutants")]
+    check_gfm_tables(section, columns=3)
+    rows = [ln for ln in section.splitlines() if ln.startswith("| ") and not ln.startswith("| bug ")]
+    assert len(rows) == len(named) == 9 and all(r["killed"] for r in named.values())
+    assert all(r["killed_by"].split("::")[0].replace("|", "\\|") in row for r, row in zip(named.values(), rows))
