@@ -218,6 +218,10 @@ EQUIVALENT = [
     (r"stamp = \(ts / 1_000_000_000\)\.astype\(np\.uint32\)", "for whole ns below 10^15 (11 days), t / 10^9 in "
      "float64 truncates to the whole seconds t // 10^9"),
     (r'in "XXAEIOXX" else|in "XXaeiouXX" else', "no FMI type or causality begins with an X: the same article"),
+    (r"unit_description\(u, (None|)\) for u|read_description\(u\.fmu, (cache_dir=None|)\)$", "without the cache "
+     "folder an FMU's description is read from the FMU instead of from beside it: the same description, read "
+     "again (the cached one is tested in tests/test_interop.py)"),
+    (r"if len\(flat\) == 1 and len\(names\) >= 1:", "one value for one name: broadcast, it is that value"),
     # the master's compiled loop (pipeline/cosim/fastloop.py)
     (r'os\.environ\.get\("MOCOSIM_FASTLOOP", (None|"XX1XX"|)\)', "the default only has to differ from \"0\""),
     (r"np\.zeros\(2, dtype=dtype\)|np\.zeros\(1, \)|max\(len\((copies|guards|delayed)\), 2\)",

@@ -944,3 +944,17 @@ def test_a_guard_on_an_input_or_a_parameter_is_refused(c_fmu3, cache):
         with pytest.raises(UserError) as info:
             Master(System(MS, MS, (Unit("d", c_fmu3),), (), ("d.y",)), cache, guards={ref: 1.0})
         assert (info.value.key, info.value.detail) == ("guards", f"{what}: a guard bounds an output")
+
+
+def test_a_system_with_text_connections_is_neither_checkpointed_nor_resumed(c_typed3, cache):
+    """What a String or Binary connection carries is not in a checkpoint: asked to checkpoint, or to
+    resume, such a system is refused (exit 2) naming the option; without either it is built."""
+    from mocosim.pipeline.errors import UserError
+
+    system = System(MS, 10 * MS, (Unit("a", c_typed3), Unit("b", c_typed3)), (Connection("a.s", "b.s_in"),))
+    for kw, key in (({"checkpoint_every_ns": 5 * MS}, "--checkpoint-every"), ({"resume": {"t_ns": 5 * MS}}, "--resume")):
+        with pytest.raises(UserError) as info:
+            Master(system, cache, **kw)
+        assert (info.value.key, info.value.detail) == (key, "a system with String or Binary connections cannot be "
+                                                            "checkpointed (what they carry is not saved)")
+    assert Master(system, cache).run([]).completed
