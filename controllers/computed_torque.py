@@ -34,6 +34,7 @@ class ComputedTorque(Law):
     params = Law.params + GAINS
     outputs = LAW_OUTPUTS + (Port("w", "n", "rad/s^2", "new input: the commanded acceleration"),)
     claims = ("error_dynamics", "exponential_rate", "converges", "bounded")
+    error_scheme = "tracking"
 
     def gains(self):
         """Kp = omega^2, Kd = 2 xi omega [14.26]."""
@@ -76,6 +77,7 @@ class ComputedTorquePosition(ComputedTorque):
     title = "Computed torque, position (regulation) scheme"
     equations = "[14.22] [14.29] [14.30]"
     claims = ("error_dynamics", "exponential_rate", "converges", "bounded")  # [14.30]: globally exponentially stable
+    error_scheme = "position"
 
     def w(self, u, x):
         """(e, e_dot, w = Kp e - Kd dq [14.29])."""
@@ -139,6 +141,7 @@ class TaskComputedTorque(Law):
         Param("Dn", 10.0, 1, "1/s", "null-space damping"),
     )
     claims = ("error_dynamics", "exponential_rate", "converges", "null_space_motion", "bounded")
+    error_scheme = "task"
 
     def output(self, t, u, x):
         from .task import generalized_inverse, task_error

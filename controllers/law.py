@@ -104,6 +104,10 @@ class Law(Block):
     outputs: ClassVar[tuple[Port, ...]] = LAW_OUTPUTS
     # names of the validation checks the law's claims map to (see pipeline/validation/checks.py)
     claims: ClassVar[tuple[str, ...]] = ()
+    # the closed loop the law makes of the robot with an exact model, for the validator's ideal sampled loop
+    # (pipeline/validation/ideal.py): "tracking" ([14.22] + [14.24]), "position" ([14.22] + [14.29]),
+    # "task" ([14.33] + [14.35]); None for a law whose claim is no error equation
+    error_scheme: ClassVar[str | None] = None
 
     @staticmethod
     def errors(u):

@@ -27,7 +27,7 @@ class WenLyapunov(Law):
         Param("friction_comp", 1, 1, "1", "1: add the believed friction torque of dq", integer=True,
               choices=(0, 1)),
     )
-    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "exponential_rate", "bounded")
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded")  # [Wen 88] gives no rate: exponential_rate opt-in with one
 
     def output(self, t, u, x):
         m = self.model

@@ -92,7 +92,7 @@ class SlotineLi(PadenPanja):
     equations = "[14.69] [14.70] [14.103] [14.104]"
     params = PadenPanja.params + (Param("Lambda", 5.0, "n", "1/s", "sliding-surface slope"),)
     outputs = LAW_OUTPUTS + (Port("e_r", "n", "rad/s", "reference velocity error dq_r - dq"),)
-    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "skew_symmetry", "bounded")
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "bounded")
 
     def output(self, t, u, x):
         e, de = self.errors(u)

@@ -222,7 +222,9 @@ def validate(logs, json_file, junit_file, md_file):
         elif path:
             write_atomic(Path(path), text(reports))
     failed = [r for r in reports if not r.passed]
-    click.echo(f"{len(reports) - len(failed)} of {len(reports)} runs hold every check", err=to_stdout)
+    unjudged = sum(not r.judged for r in reports)
+    click.echo(f"{len(reports) - len(failed)} of {len(reports)} runs hold every check"
+               + (f" ({unjudged} with no claim judged)" if unjudged else ""), err=to_stdout)
     sys.exit(1 if failed else 0)
 
 
@@ -296,7 +298,7 @@ def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir):
         click.echo(f"predicted: {r.fmt(r.predicted)} ({r.predicted_how}); "
                    f"empirical - predicted = {r.fmt(r.boundary - r.predicted)}")
     else:
-        click.echo("predicted: no analytic prediction for this law and key")
+        click.echo(f"predicted: {r.predicted_how or 'no analytic prediction for this law and key'}")
 
 
 @main.command(short_help="Run a sweep in parallel; summary and figures.")

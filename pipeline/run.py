@@ -108,7 +108,9 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
                     "scenario_sha256": hashlib.sha256(doc_text.encode()).hexdigest(),
                     "scenario_file": str(Path(sc.file).resolve()),
                     "resumed_from_ns": str(resume["t_ns"]) if resume else "",
-                    "overrides": json.dumps(getattr(sc, "overrides", {}) or {}, default=str)},
+                    "overrides": json.dumps(getattr(sc, "overrides", {}) or {}, default=str),
+                    "latency_actuator_ns": "" if sc.generic else str(s.latency.actuator),
+                    "latency_sensor_ns": "" if sc.generic else str(s.latency.sensor)},
         LC.VERSIONS: versions(),
         LC.FMUS: fmus,
         LC.BACKENDS: {u.name: LC.backend_of(d.model_identifier, d.fmi_version)

@@ -1,7 +1,8 @@
 # The CI validation gate: every law of the chapter, with the verdicts its claims should get,
 # including runs built to break them (latency, an unknown payload, a claim the chapter does
 # not make). Unlisted checks must pass (or be skipped as not judged: a claim "not applicable"
-# because the run violates its conditions must be listed as `skip`). `mocosim gate scenarios/suite.yaml`.
+# because the run violates its conditions must be listed as `skip`), and at least one claim must be judged
+# (`claims: none` says a run is built to judge none). `mocosim gate scenarios/suite.yaml`.
 runs:
   # PID and PD
   - scenario: puma560_pid.yaml
@@ -62,8 +63,12 @@ runs:
     name: panda_ct_predictive_offset           # trajectory only; from 0.05 rad off it, e no longer obeys [14.25]
     set: {plant.q0: [0.05, -0.735, 0.05, -2.306, 0.05, 1.621, 0.835], trajectory.q_start: home}
     expect: {error_dynamics: fail}
-  - scenario: panda_ct_unknown_payload.yaml    # a 3 kg payload the model lacks: [14.28], not [14.25]
-    expect: {error_dynamics: fail, exponential_rate: fail}   # e(0) = 0, and e grows: not exponentially stable
+  - scenario: panda_ct_unknown_payload.yaml    # a 3 kg payload, with integral action: [14.25] is the error equation
+    expect: {error_dynamics: skip, exponential_rate: skip}   # of [14.24] without it (not applicable); e converges
+  - scenario: panda_ct_unknown_payload.yaml    # the same payload without integral action: [14.28], not [14.25]
+    name: panda_ct_unknown_payload_no_integral
+    set: {controller.Ki: 0}
+    expect: {error_dynamics: fail, exponential_rate: fail, converges: fail}   # e(0) = 0, and e grows to 0.17 rad
   # passivity-based and Lyapunov-based
   - scenario: ur5_paden_panja.yaml
   - scenario: ur5_paden_panja_filtered.yaml
@@ -115,11 +120,11 @@ runs:
   - scenario: planar2_adaptive_computed_torque.yaml   # the backward difference instead: not applicable
     name: planar2_adaptive_computed_torque_estimated_acceleration
     set: {controller.acceleration: 0}
-    expect: {lyapunov_nonincreasing: skip, vdot_bound: skip, converges: skip}
+    expect: {lyapunov_nonincreasing: skip, vdot_bound: skip, converges: skip, claims: none}   # no claim judged: no pass
   - scenario: planar2_adaptive_computed_torque.yaml   # gamma 5: A_hat turns singular at 1.78 s: the claims
     name: planar2_adaptive_computed_torque_singular_estimate   # are not applicable, and the estimate leaves
     set: {controller.gamma: 5.0}                               # the bound V(0) puts on chi~
-    expect: {lyapunov_nonincreasing: skip, vdot_bound: skip, converges: skip, bounded: fail}
+    expect: {lyapunov_nonincreasing: skip, vdot_bound: skip, converges: skip, bounded: fail, claims: none}
   - scenario: planar2_adaptive_computed_torque.yaml   # 3 ms on the torque path: V grows (after the start)
     name: planar2_adaptive_computed_torque_actuator_latency_3ms
     set: {latency.actuator: 3ms, latency.initial: first}
@@ -136,6 +141,6 @@ runs:
   - scenario: panda_passivity.yaml             # [14.70]: e -> 0 (spread kept within the torque limits)
     name: panda_passivity_global
     initial_states: {count: 3, seed: 3, spread: 0.2}
-  - scenario: panda_pd_gravity.yaml            # [14.17]: the only equilibrium is e = 0
+  - scenario: panda_pd_gravity.yaml            # La Salle (after [14.16]): the only equilibrium is e = 0
     name: panda_pd_gravity_global
     initial_states: {count: 3, seed: 4, spread: 0.05}   # the first torque within the panda's limits

@@ -11,7 +11,7 @@ from mocosim.pipeline.validation import checks as C
 
 NAMES = {"exponential_rate": "at the floor", "bounded  ": "is not finite", "lyapunov_nonincreasing": "worst increase", "vdot_bound": "integral of V_dot", "converges": "max |e| after",
          "exponential_rate ": "decay rate", "error_dynamics": "deviation", "energy_balance": "H(t) - H(0)",
-         "passivity": "block's input", "skew_symmetry": "A_dot - 2C", "bounded": "bound", "no_overshoot": "overshoot"}
+         "passivity": "block's input", "bounded": "bound", "no_overshoot": "overshoot"}
 
 
 def same(r, passed, margin, t_worst, t_first, unit, detail, values=None):
@@ -139,10 +139,6 @@ def test_energy_balance_passivity_skew_by_hand():
     same(r, False, -1.0, 2.0, 1.0, "J", "FAIL: [14.64]: min over t of the integral of the block's input . output = "
          "-1.5 J < -beta = -0.5 J (tolerance 0 J) at t = 2 s; first violation at t = 1 s",
          {"beta": 0.5, "min_integral": -1.5})
-    r = C.skew_symmetry([0, 1], [1e-7, 2e-7], [1.0, 1.0], 1e-6)
-    same(r, True, 8e-7, 1.0, None, "1 (relative)",
-         "holds: max |x^T (A_dot - 2C) x| / (|x|^2 |A_dot|) = 2e-07 (tolerance 1e-06)")
-    assert C.skew_symmetry([0, 1], [1e-7, -2e-7], [1.0, 0.5], 3e-7).passed is False  # |.| / scale
 
 
 def test_bounded_and_no_overshoot_by_hand():
@@ -173,10 +169,7 @@ def test_bounded_and_no_overshoot_by_hand():
     assert C.no_overshoot(t, q, [1.0, 1.0], [1.0, 1.0], 0.01).passed is None
 
 
-def test_impulse_l1_and_the_matrix_exponential_by_hand():
-    # critically damped: t e^{-w t}, L1 = 1/w^2; underdamped rings: L1 > 1/kp
-    assert C.impulse_l1(100.0, 20.0) == pytest.approx(0.01, rel=1e-6)
-    assert C.impulse_l1(100.0, 5.0) > 0.011
+def test_the_matrix_exponential_by_hand():
     t = np.array([0.0, 0.3])
     E = C._expm_2x2(9.0, 10.0, t)  # eigenvalues -1, -9: e^{a t} in closed form
     a = np.array([[0.0, 1.0], [-9.0, -10.0]])
@@ -213,7 +206,6 @@ def test_every_tolerance_is_inclusive_at_its_edge():
     assert C.error_dynamics(t, e, np.zeros_like(e), np.array([4.0]), np.array([4.0]), dev * (1 - 1e-12)).passed is False
     r = C.energy_balance([0, 1, 2], [10, 11, 11.5], [1, 0.625], [0, 0], 0.125)  # |resid| = 0.125 exactly
     assert r.passed is True and r.t_first is None
-    assert C.skew_symmetry([0, 1], [0.25, 0.5], [1.0, 1.0], 0.5).passed is True
     r = C.bounded([0, 1], {"|tau|": (np.array([[1.0], [4.0]]), 4.0)})
     assert r.passed is True and r.t_first is None and r.margin == 0.0
     r = C.vdot_bound([0, 1, 2], [2, 1, 0.5], [-1, -1, -0.5], 0.25, 0.25)  # residual = tolerance = total = budget
@@ -224,9 +216,6 @@ def test_every_tolerance_is_inclusive_at_its_edge():
 
 
 def test_the_sentences_of_failures():
-    r = C.skew_symmetry([0, 1], [1e-7, 2e-7], [1.0, 1.0], 1e-7)
-    same(r, False, -1e-7, 1.0, None, "1 (relative)",
-         "FAIL: max |x^T (A_dot - 2C) x| / (|x|^2 |A_dot|) = 2e-07 (tolerance 1e-07)")
     r = C.passivity([0, 1, 2], [[-1.0], [-1.0], [0.0]], [[1.0], [1.0], [0.0]], 2.0, 0.0)
     same(r, True, 0.5, 2.0, None, "J", "holds: [14.64]: min over t of the integral of the block's input . output = "
          "-1.5 J >= -beta = -2 J (tolerance 0 J) at t = 2 s")
@@ -337,7 +326,6 @@ def test_more_edges_each_a_mutation_that_once_survived():
     assert "first violation" not in r.detail
     r = C.passivity([0, 1, 2], [[1.0], [1.0], [0.0]], [[1.0], [1.0], [0.0]], 0.0, 0.0)
     assert r.passed is True and r.values["min_integral"] == 0.0 and r.t_worst == 0.0
-    assert C.skew_symmetry([0, 1], [1e-7, 2e-7], [1.0, 1.0], 1e-6).values == {}
     assert C.bounded([0, 1], {"|x|": (np.array([[1.0], [np.nan]]), 4.0)}).values == {}
     r = C.bounded([0, 1], {"|tau|": (np.array([[3.0, 1.0], [1.0, 4.0]]), 5.0)}, ["j1", "j2"])
     assert "(joint j2)" in r.detail
@@ -360,12 +348,30 @@ def test_the_largest_value_each_step_of_v_may_reach():
     assert r.passed  # the increase 0.05 at t = 0.2 s is within that step's 0.2
 
 
-def test_the_l1_norm_of_the_impulse_response_to_its_accuracy():
-    """Critically damped (kd^2 = 4 kp): g(t) = t exp(-kd t / 2) >= 0, so its L1 norm is 1/kp
-    exactly; the numerical integral is within 5e-9 of it, relative (a horizon or grid made
-    coarser misses that), for a slow loop (kd < 2) and a fast one."""
-    for kp, kd in ((0.25, 1.0), (400.0, 40.0)):
-        assert abs(C.impulse_l1(kp, kd) * kp - 1.0) < 5e-9, (kp, kd)
+def test_the_sampled_error_dynamics_by_hand():
+    """The deviation from the ideal sampled loop against factor x the hold's effect (the ideal loop's
+    deviation from the chapter's solution) + floor; the deviation from the solution itself reported."""
+    t = np.array([0.0, 0.5, 1.0])
+    chapter = np.array([[1.0, 0.0], [0.5, 0.0], [0.25, 0.0]])
+    ideal = chapter + np.array([[0.0, 0.0], [0.0, 0.25], [0.0, 0.0]])   # the hold moves joint 2 by 0.25
+    e = ideal + np.array([[0.0, 0.0], [0.0, 0.0], [0.375, 0.0]])        # the run: 0.375 more on joint 1
+    r = C.sampled_error_dynamics(t, e, ideal, chapter, 0.5, 0.125, ["j1", "j2"], "[14.25]")
+    same(r, False, -0.125, 1.0, 1.0, "rad",
+         "FAIL: max deviation from the ideal sampled loop of [14.25] 0.375 rad (joint j1) at t = 1 s (1.5 times the "
+         "hold's effect; tolerance 0.5 x the hold's effect 0.25 rad + 0.125 rad); from [14.25] itself 0.375 rad; "
+         "first violation at t = 1 s", {"max_deviation": 0.375, "hold_effect": 0.25, "deviation_from_chapter": 0.375,
+                                       "tolerance": 0.25})
+    r = C.sampled_error_dynamics(t, e, ideal, chapter, 0.5, 0.25, ["j1", "j2"], "[14.25]")
+    assert r.passed is True and r.t_first is None and r.margin == 0.0  # inclusive at its edge
+    r = C.sampled_error_dynamics(t, e, ideal, chapter, 0.5, 0.25 - 1e-15, ["j1", "j2"], "[14.25]")
+    assert r.passed is False
+    r = C.sampled_error_dynamics(t, e, ideal, chapter, 2.0, 0.0, None, "[14.36] (position)", "m")
+    assert r.passed is True and "(joint" not in r.detail and r.detail.startswith(
+        "holds: max deviation from the ideal sampled loop of [14.36] (position) 0.375 m at t = 1 s")
+    bad = e.copy()
+    bad[1, 0] = np.nan
+    r = C.sampled_error_dynamics(t, bad, ideal, chapter, 0.5, 0.125)
+    assert r.passed is False and r.margin == -np.inf and r.t_worst == 0.5
 
 
 def test_error_dynamics_without_joint_names_names_no_joint():

@@ -86,9 +86,7 @@ def test_block_passivity_inequality_at_its_edge():
     assert C.passivity(tt, y, -out, 0.0, 0.0).passed              # the reverse block only stores energy
 
 
-def test_skew_symmetry_bounded_overshoot():
-    assert C.skew_symmetry(t, np.full(2001, 1e-9), np.ones(2001), 1e-6).passed
-    assert not C.skew_symmetry(t, np.full(2001, 1e-3), np.ones(2001), 1e-6).passed
+def test_bounded_overshoot():
     tau = np.sin(t)[:, None] * np.array([5.0, 50.0])
     assert C.bounded(t, {"tau": (tau, 60.0)}).passed
     assert not C.bounded(t, {"tau": (tau, 40.0)}).passed

@@ -333,14 +333,17 @@ def test_claims_reference_matches_the_code_and_defaults_are_the_chapters_claims(
     from pathlib import Path
 
     from mocosim.controllers.registry import LAWS
-    from mocosim.pipeline.validation.claims import CHAPTER, provenance, reference
+    from mocosim.pipeline.validation.claims import CHAPTER, OPT_IN, provenance, reference
 
     assert Path("docs/claims.md").read_text() == reference(), "regenerate: python -m mocosim.pipeline.validation.claims > docs/claims.md"
     for name, cls in LAWS.items():
-        # a law's default checks: exactly its chapter claims, plus the model's condition `bounded`
-        assert set(cls.claims) - {"bounded"} == set(CHAPTER[name]) and "bounded" in cls.claims, name
+        # a law's default checks: exactly its chapter claims but the opt-in ones, plus the model's condition `bounded`
+        assert set(cls.claims) - {"bounded"} == set(CHAPTER[name]) - set(OPT_IN.get(name, {})), name
+        assert "bounded" in cls.claims, name
         for check in cls.claims:
-            assert provenance(name, check).startswith(("chapter", "condition")), (name, check)
+            assert provenance(name, check).startswith(("chapter", "condition", "project derivation")), (name, check)
+    assert OPT_IN == {"lyapunov_wen": OPT_IN["lyapunov_wen"]} and set(OPT_IN["lyapunov_wen"]) == {"exponential_rate"}
+    assert provenance("lyapunov_wen", "vdot_bound") == "project derivation [14.71]-[14.72]"
     assert provenance("pid", "converges") == "project expectation"
     assert provenance("passivity_reference_velocity", "vdot_bound") == "chapter [14.69]-[14.70]"
 
@@ -351,7 +354,7 @@ def test_reports_label_each_check_with_its_provenance(tmp_path, cache):
     doc["checks"]["no_overshoot"] = {}
     rep = validate_log(_run(tmp_path, cache, doc)[0])
     src = {r.check: r.source for r in rep.results}
-    assert src["lyapunov_nonincreasing"] == "chapter [14.11]-[14.17]" and src["bounded"] == "condition [14.1]"
+    assert src["lyapunov_nonincreasing"] == "chapter [14.11]-[14.16]" and src["bounded"] == "condition [14.1]"
     assert src["energy_balance"] == "robot [14.44]-[14.45]" and src["no_overshoot"] == "project expectation"
     from mocosim.pipeline.validation.validate import to_json
     assert json.loads(to_json([rep]))[0]["checks"][0]["provenance"].startswith("chapter")

@@ -51,28 +51,46 @@ def test_lyapunov_budget_by_hand_and_at_its_edge(tmp_path, cache):
         assert r.passed is ok, (scale, r.detail)
 
 
-def test_error_dynamics_tolerance_by_hand_and_at_its_edge(tmp_path, cache):
-    """Critically damped, regulation from rest: the ideal e(t) = e0 (1 + w t) e^{-w t}, its
-    derivative -e0 w^2 t e^{-w t}; w_cmd = Kd e' + Kp e; the impulse response t e^{-w t} >= 0 has
-    L1 norm 1/w^2. tol = 2 max_k |w_cmd,k+1 - w_cmd,k| / w^2 + 1e-6 (the validator evaluates the
-    ideal solution and its derivative in closed form too, through the 2x2 matrix exponential)."""
-    w = 20.0
+def _linear_sampled_loop(t, e0, de0, Kp, Kd):
+    """[14.23] under the hold, regulation: e_{k+1} = e_k + h e'_k - h^2/2 w_k, e'_{k+1} = e'_k - h w_k,
+    w_k = Kd e'_k + Kp e_k (q'' = w held over the step, e = q_d - q)."""
+    e, de = np.empty((len(t), len(e0))), np.empty((len(t), len(e0)))
+    e[0], de[0] = e0, de0
+    for k, h in enumerate(np.diff(t)):
+        w = Kd * de[k] + Kp * e[k]
+        e[k + 1], de[k + 1] = e[k] + h * de[k] - 0.5 * h * h * w, de[k] - h * w
+    return e
+
+
+@pytest.mark.parametrize("omega, xi, period", [(20.0, 1.0, "1ms"), (20.0, 0.3, "4ms"), (8.0, 2.0, "0.5ms")])
+def test_error_dynamics_tolerance_by_hand_and_at_its_edge(tmp_path, cache, omega, xi, period):
+    """Regulation from rest on planar2 (no gravity): the ideal sampled loop the validator re-simulates
+    with the plant's model is, to 1% of the hold's effect, the linear recursion of [14.23] under the
+    hold written here; the hold's effect H is its distance to the closed-form solution of [14.25]; the
+    tolerance HOLD_FACTOR H + HOLD_FLOOR, and a deviation just inside it passes, just outside fails."""
     doc = scenario_doc("computed_torque", "holds", duration=1.0)
+    doc["controller"].update(omega=omega, xi=xi)
+    doc["period"] = period
     rd, log = _rd(tmp_path, cache, doc)
     t = rd.t
-    e0 = -0.05
-    e = e0 * (1 + w * t) * np.exp(-w * t)
-    de = -e0 * w * w * t * np.exp(-w * t)
-    wc = 2 * w * de + w * w * e
-    tol = 2 * np.abs(np.diff(wc)).max() / w ** 2 + 1e-6
-    assert rd.e[0] == pytest.approx([e0, e0], abs=1e-15) and np.all(rd.de[0] == 0)
-    assert V.C.impulse_l1(w * w, 2 * w) == pytest.approx(1 / w ** 2, rel=1e-6)
-    assert rd.zoh_error_floor() == pytest.approx(tol, rel=1e-7)  # e0 = 0.3 - 0.35 in floating point
-    tol = rd.zoh_error_floor()
+    Kp, Kd = np.full(2, omega * omega), np.full(2, 2 * xi * omega)
+    assert rd.e[0] == pytest.approx([-0.05, -0.05], abs=1e-15) and np.all(rd.de[0] == 0)
+    e_s, e_star, e, _ = rd.hold_effect()
+    closed = V.C.error_dynamics_solution(t, rd.e[0], rd.de[0], Kp, Kd)
+    linear = _linear_sampled_loop(t, rd.e[0], rd.de[0], Kp, Kd)
+    H = float(np.abs(e_s - closed).max())
+    assert np.allclose(e_star, closed, atol=0) and H > 1e-5
+    assert np.abs(e_s - linear).max() < 0.01 * H
+    assert np.abs(e - e_s).max() < 1e-12  # the run is the ideal loop: exact model, no delay
+    tol = V.HOLD_FACTOR * H + V.HOLD_FLOOR
+    r = V._run_check("error_dynamics", {}, rd, None, None, str(log))
+    assert r.passed and r.values["tolerance"] == pytest.approx(tol, rel=1e-12)
+    k = len(t) // 2
     for scale, ok in ((0.999, True), (1.001, False)):
         rd2 = V.RunData(V.read_log(log))
         rd2.e = rd2.e.copy()
-        rd2.e[-1] += scale * tol  # at the end the run and the ideal solution are both ~1e-9
+        rd2.e[k] += scale * tol
+        rd2.__dict__["_memo"] = {}
         r = V._run_check("error_dynamics", {}, rd2, None, None, str(log))
         assert r.passed is ok, (scale, r.detail)
 

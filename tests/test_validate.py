@@ -42,11 +42,15 @@ def test_lyapunov_holds_at_latency_zero_and_breaks_with_latency(tmp_path, cache,
     assert "worst increase" in r.detail and "% of steps" in r.detail
 
 
-def test_energy_balance_and_skew_symmetry_on_a_real_run(tmp_path, cache):
-    log = _run(tmp_path, cache, "panda_passivity.yaml", "duration=1.0",
-               "checks={energy_balance: {}, skew_symmetry: {}, passivity: {}}")
+def test_energy_balance_on_a_real_run_and_skew_symmetry_is_no_claim_of_a_run(tmp_path, cache):
+    log = _run(tmp_path, cache, "panda_passivity.yaml", "duration=1.0", "checks={energy_balance: {}, passivity: {}}")
     v = _verdicts(validate_log(log))
-    assert v["energy_balance"].passed and v["skew_symmetry"].passed and v["passivity"].passed
+    assert v["energy_balance"].passed and v["passivity"].passed
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.scenario.expand import Scenario
+    with pytest.raises(UserError) as info:  # a property of the model (tests/test_model.py), not of a run
+        Scenario.load(SCEN / "panda_passivity.yaml", ["checks={skew_symmetry: {}}"])
+    assert info.value.key == "checks.skew_symmetry" and "property of the robot model" in info.value.detail
 
 
 def test_energy_balance_catches_a_torque_the_plant_did_not_apply(tmp_path, cache):
@@ -91,7 +95,7 @@ def test_validate_cli_reports(tmp_path, cache):
     data = json.loads((tmp_path / "r.json").read_text())
     assert [d["passed"] for d in data] == [True, False]
     md = (tmp_path / "r.md").read_text()
-    assert "| lyapunov_nonincreasing | chapter [14.11]-[14.17] | **FAIL** |" in md and str(bad) in md and "`latency.actuator=4.5ms`" in md
+    assert "| lyapunov_nonincreasing | chapter [14.11]-[14.16] | **FAIL** |" in md and str(bad) in md and "`latency.actuator=4.5ms`" in md
     check_gfm_tables(md, columns=7)
 
 
@@ -298,14 +302,15 @@ def test_gate_does_not_accept_an_unlisted_claim_that_is_not_applicable(tmp_path,
     suite.write_text(yaml.safe_dump({"runs": [
         {"scenario": craig, "name": "unlisted", "set": na},
         {"scenario": craig, "name": "listed", "set": na,
-         "expect": {"lyapunov_nonincreasing": "skip", "vdot_bound": "skip"}},
+         "expect": {"lyapunov_nonincreasing": "skip", "vdot_bound": "skip", "claims": "none"}},
         {"scenario": wen, "name": "wen73", "set": {"duration": 0.2, "controller.variant": 73,
-                                                   "checks": {"converges": False}}},
+                                                   "checks": {"converges": False}}, "expect": {"claims": "none"}},
     ]}))
     out = run_suite(suite, tmp_path / "logs", cache_dir=cache)
     assert [o.ok for o in out] == [False, True, True]
-    assert sorted(m.split(" (")[0] for m in out[0].mismatches) == [
-        "lyapunov_nonincreasing: expected pass, got skip", "vdot_bound: expected pass, got skip"]
+    assert sorted(m.split(" (")[0] for m in out[0].mismatches) == [  # and no claim judged: no pass either
+        "claims: expected judged, got none", "lyapunov_nonincreasing: expected pass, got skip",
+        "vdot_bound: expected pass, got skip"]
 
 
 def test_a_log_without_joint_states_fails_run_completed_and_the_metrics_are_the_logs(tmp_path_factory, cache):
@@ -370,7 +375,7 @@ def test_a_crafted_logs_settings_and_law_are_refused_naming_the_file_and_the_key
     assert names == ["error_dynamics", "bounded", "no_overshoot"] and rep.error == ""
     by = {r.check: r for r in rep.results}
     assert not by["no_overshoot"].detail.startswith("ERROR") and by["bounded"].passed is True
-    assert by["error_dynamics"].passed is False  # the mapping's tolerance replaced the a priori one
+    assert by["error_dynamics"].values["tolerance"] == 1e-12  # the mapping's tolerance replaced the a priori one
     for checks, key, detail in [
         ({"bounded": 5}, "checks.bounded", "expected true, false or a mapping of the check's settings"),
         ({"converges": {"eps": "big"}}, "checks.converges.eps", "expected a number, got 'big'"),

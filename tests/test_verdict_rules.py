@@ -76,10 +76,10 @@ def test_a_claim_that_failed_before_its_condition_broke_stays_a_failure(monkeypa
     if stays_a_failure:
         assert r.passed is False
         assert r.detail == "FAIL: made (it failed before the conditions broke, at t = 0.03 s: condition X holds " \
-                           "violated: X = -1)"
+                           "violated at t = 0.03 s: X = -1)"
     else:
         assert r.passed is None
-        assert r.detail == "not applicable (condition X holds violated: X = -1); as run: fail: FAIL: made"
+        assert r.detail == "not applicable (condition X holds violated at t = 0.03 s: X = -1); as run: fail: FAIL: made"
 
 
 def test_the_earliest_of_the_broken_conditions_counts(monkeypatch, ct_log):
@@ -88,9 +88,11 @@ def test_the_earliest_of_the_broken_conditions_counts(monkeypatch, ct_log):
           {"error_dynamics": (False, 0.015), "converges": (False, 0.025)})
     r = _by(V.validate_log(ct_log))
     assert r["error_dynamics"].passed is False
-    assert r["error_dynamics"].detail.endswith("at t = 0.02 s: condition A violated: a; condition B violated: b)")
+    assert r["error_dynamics"].detail.endswith("at t = 0.02 s: condition A violated at t = 0.04 s: a; condition B "
+                                               "violated at t = 0.02 s: b)")
     assert r["converges"].passed is None  # 25 ms: after B broke
-    assert r["converges"].detail.startswith("not applicable (condition A violated: a; condition B violated: b)")
+    assert r["converges"].detail.startswith("not applicable (condition A violated at t = 0.04 s: a; condition B "
+                                            "violated at t = 0.02 s: b)")
 
 
 def test_a_condition_of_the_setting_excuses_every_chapter_claim_whenever_it_failed(monkeypatch, ct_log):
@@ -101,12 +103,22 @@ def test_a_condition_of_the_setting_excuses_every_chapter_claim_whenever_it_fail
           {"error_dynamics": (False, 0.001), "bounded": (False, 0.001)})
     r = _by(V.validate_log(ct_log))
     assert r["error_dynamics"].passed is None
-    assert r["error_dynamics"].detail == ("not applicable (condition A violated: a; condition S violated: s); "
-                                          "as run: fail: FAIL: made")
+    assert r["error_dynamics"].detail == ("not applicable (condition A violated at t = 0.04 s: a; condition S "
+                                          "violated: s); as run: fail: FAIL: made")
     assert r["converges"].passed is None
-    assert r["converges"].detail == ("not applicable (condition A violated: a; condition S violated: s); "
-                                     "as run: pass: holds: made")
+    assert r["converges"].detail == ("not applicable (condition A violated at t = 0.04 s: a; condition S violated: "
+                                     "s); as run: pass: holds: made")
     assert r["bounded"].passed is False and r["bounded"].detail == "FAIL: made"
+
+
+def test_a_condition_of_some_claims_leaves_the_others_judged(monkeypatch, ct_log):
+    """A condition that names its claims (Ki = 0 for [14.25], regulation for [14.11]-[14.16]) makes those
+    not applicable and no other."""
+    _fake(monkeypatch, [V.Condition("K", False, "k", None, ("error_dynamics",))],
+          {"error_dynamics": (False, 0.001), "converges": (False, 0.001)})
+    r = _by(V.validate_log(ct_log))
+    assert r["error_dynamics"].passed is None and r["error_dynamics"].detail.startswith("not applicable (condition K")
+    assert r["converges"].passed is False and r["converges"].detail == "FAIL: made"
 
 
 def test_conditions_that_hold_change_nothing(monkeypatch, ct_log):

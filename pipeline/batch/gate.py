@@ -4,7 +4,7 @@
       - scenario: panda_pd_gravity.yaml        # relative to the suite file
         name: panda_pd_gravity_latency_4.5ms   # optional (default: the scenario's name)
         set: {latency.actuator: 4.5ms}         # optional overrides
-        expect: {lyapunov_nonincreasing: fail, run: completed}
+        expect: {lyapunov_nonincreasing: fail, run: completed}   # claims: none (no claim judged; default: judged)
         strict: true                           # unlisted checks must pass or skip (default)
         initial_states: {count: 5, seed: 1, spread: 0.5}   # a global claim: from seeded q0 too
 
@@ -44,7 +44,8 @@ class GateRun(BaseModel):
     name: str | None = None
     initial_states: InitialStates | None = None
     overrides: dict[str, object] = Field(default_factory=dict, alias="set")
-    expect: dict[str, Literal["pass", "fail", "skip", "completed", "ended_early"]] = Field(default_factory=dict)
+    expect: dict[str, Literal["pass", "fail", "skip", "completed", "ended_early", "judged", "none"]] = \
+        Field(default_factory=dict)
     strict: bool = True
 
 
@@ -94,9 +95,13 @@ def load_suite(path: Path) -> Suite:
     from ..validation.validate import known_check
 
     for k, entry in enumerate(suite.runs):
-        for key in entry.expect:
-            if key != "run":
-                known_check(key, str(path), f"runs[{k}].expect.{key}")
+        for key, want in entry.expect.items():
+            where = f"runs[{k}].expect.{key}"
+            if key not in ("run", "claims"):
+                known_check(key, str(path), where)
+            ok = {"run": ("completed", "ended_early"), "claims": ("judged", "none")}.get(key, ("pass", "fail", "skip"))
+            if want not in ok:
+                raise UserError(f"expected one of {', '.join(ok)}, got {want!r}", file=str(path), key=where)
     return suite
 
 
@@ -110,9 +115,13 @@ def cases(report, expect: dict, strict: bool) -> list[Case]:
     if want_run is not None:
         reason = next((r.detail for r in report.results if r.check == "run_completed"), "")
         out.append(Case("run", want_run, report.status, reason))
+    want_claims = expect.get("claims", "judged" if strict else None)
+    if want_claims is not None:  # a run where no claim could be judged is no pass (validate's rule)
+        out.append(Case("claims", want_claims, "judged" if report.judged else "none",
+                        f"{report.judged} claim(s) judged"))
     verdicts = {r.check: r for r in report.results if r.check != "run_completed"}
     for key, want in expect.items():
-        if key == "run":
+        if key in ("run", "claims"):
             continue
         r = verdicts.get(key)
         out.append(Case(key, want, r.verdict if r else "not run", r.detail if r else "the check did not run"))

@@ -3,6 +3,7 @@
 one exists (computed torque against its delay: pipeline/validation/margins.py)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,24 +71,69 @@ def _setting(value: float, duration: bool):
     return f"{int(round(value))}ns" if duration else value
 
 
-def predicted_margin(sc: Scenario, key: str) -> tuple[float | None, str]:
-    """computed torque with an exact model and a delay on its loop: the sampled loop's margin
-    (margins.sampled_delay_margin) for the slowest-margin joint, minus the other latency."""
-    from ..validation.margins import sampled_delay_margin
+def operating_points(sc: Scenario, count: int = 9) -> list[np.ndarray]:
+    """The reference's poses the loop sits at: the trajectory sampled at `count` instants over the run
+    (a set point: one pose)."""
+    from mocosim.controllers.registry import TRAJECTORIES
 
-    if sc.generic or sc.law not in CT_LAWS or key not in ("latency.actuator", "latency.sensor"):
-        return None, ""
+    traj = TRAJECTORIES[sc.typed.trajectory.kind](None, sc.resolved["trajectory"], len(sc.resolved["plant"]["q0"]))
+    T = sc.typed.duration * 1e-9
+    poses = [traj.sample(T * i / (count - 1))[0] for i in range(count)]
+    unique = [p for i, p in enumerate(poses) if not any(np.array_equal(p, o) for o in poses[:i])]
+    return unique
+
+
+def predicted_margin(sc: Scenario, key: str) -> tuple[float | None, str]:
+    """Computed torque with an exact model and a delay on its loop: the exact delay margin of the
+    sampled loop linearised at rest at each of the reference's poses, gravity (and viscous friction)
+    compensated from the delayed state (margins.linearised_delay_margin), the smallest over the
+    poses; the sensor latency counts in whole periods (the law reads the newest sample arrived by
+    its instant). (None, why) where no exact prediction exists."""
+    from mocosim.controllers.block import perturbed_model
+    from mocosim.controllers.model import RobotModel
+    from ..validation.margins import linearised_delay_margin
+
+    if sc.generic:
+        return None, "no prediction for the generic form (the loop's structure is the user's)"
+    if sc.law not in CT_LAWS:
+        return None, f"no prediction for law {sc.law!r} (computed torque only: its linearisation is exact)"
+    if key not in ("latency.actuator", "latency.sensor"):
+        return None, f"no prediction along {key} (the actuator or sensor latency only)"
     pm, p = sc.resolved["plant"], sc.resolved["controller"]
-    exact = all(float(np.max(np.abs(pm[k] - p[k]))) == 0 for k in ("payload_mass", "param_error") if k in pm)
+    exact = all(float(np.max(np.abs(pm[k] - p[k]))) == 0 for k in ("payload_mass", "payload_com", "param_error",
+                                                                    "param_error_seed") if k in pm)
     if not exact:
-        return None, ""
-    omega = np.atleast_1d(p["omega"]).astype(float)
-    xi = np.broadcast_to(np.atleast_1d(p["xi"]).astype(float), omega.shape)
+        return None, "no exact prediction: the controller's model differs from the plant's (a model error)"
+    if np.any(pm["tau_max"] > 0) or np.any(pm["encoder_resolution"] > 0) or np.any(pm["velocity_noise"] > 0):
+        return None, "no exact prediction: the plant saturates or its sensors are not ideal"
+    model = perturbed_model(RobotModel(sc.spec), pm)
+    has_friction = bool(np.any(model.Fv) or np.any(model.Fc) or np.any(model.Foff))
+    if has_friction and not int(pm["friction"]):
+        return None, ("no exact prediction: the plant has no friction (plant.friction: 0) but the law's model "
+                      "compensates the robot's (a model error)")
+    if int(pm["friction"]) and (np.any(model.Fc) or np.any(model.Foff)):
+        return None, ("no exact prediction: Coulomb friction (the robot's Fc) has no linearisation at rest, and "
+                      "it damps small oscillations: the boundary lies beyond the frictionless loop's")
+    Fv = np.diag(model.Fv) if int(pm["friction"]) else np.zeros((model.n, model.n))
+    Kp, Kd = (np.broadcast_to(np.asarray(p[k], float), (model.n,)) for k in ("omega", "xi"))
+    Kp, Kd = Kp * Kp, 2 * Kd * Kp
     h = sc.typed.period * 1e-9
-    margin = min(sampled_delay_margin(w * w, 2 * z * w, h) for w, z in zip(omega, xi))
-    other = sc.typed.latency.sensor if key == "latency.actuator" else sc.typed.latency.actuator
-    return margin * 1e9 - other, (f"sampled double integrator under PD (Kp = omega^2, Kd = 2 xi omega, "
-                                  f"h = {h * 1e3:g} ms, zero-order hold)")
+    margins = []
+    for q in operating_points(sc):
+        A = model.A(q)
+        eye = np.eye(model.n)
+        G = np.array([(model.Q(q + 1e-6 * d) - model.Q(q - 1e-6 * d)) / 2e-6 for d in eye]).T  # dQ/dq [N m/rad]
+        margins.append(linearised_delay_margin(Kp, Kd, np.linalg.solve(A, G), np.linalg.solve(A, Fv), h))
+    total = min(margins)
+    lat = sc.typed.latency
+    sensor_steps = -(-lat.sensor // sc.typed.period)  # ceil: whole periods
+    how = (f"the sampled loop linearised at the reference's {len(margins)} pose(s) with gravity"
+           f"{' and viscous friction' if np.any(Fv) else ''} compensated from the delayed state (Kp = omega^2, "
+           f"Kd = 2 xi omega, h = {h * 1e3:g} ms, zero-order hold; a total delay of {total * 1e3:.4g} ms)")
+    if key == "latency.actuator":
+        return total * 1e9 - sensor_steps * sc.typed.period, how
+    # the sensor latency delays the loop by whole periods: unstable once ceil(L / h) h + actuator > total
+    return float(math.floor((total * 1e9 - lat.actuator) / sc.typed.period + 1e-9) * sc.typed.period), how
 
 
 def find_margin(scenario: Path, key: str, claim: str, lo, hi, resolution, overrides: list[str] | None = None,

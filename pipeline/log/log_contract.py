@@ -35,15 +35,18 @@ def unit_topic(unit: str, output: str) -> str:
 
 # metadata records
 RUN_INFO = "mocosim"   # scenario_name, law, robot, seed, period_ns, duration_ns, form, scenario_sha256,
-                       # scenario_file, resumed_from_ns, overrides, format
+                       # scenario_file, resumed_from_ns, overrides, format, latency_actuator_ns and
+                       # latency_sensor_ns (the high-level loop's resolved latencies; '' in the generic form)
 VERSIONS = "versions"
 FMUS = "fmus"
 BACKENDS = "backends"  # unit -> python (a pythonfmu FMU of a Block), native (its C++ twin) or fmu (any other)
 RUN_END = "run"        # status, steps, t_end_ns, wall_s, reason, unit, variable
 
 # the numbers among them: record -> key -> type (the reader refuses a log where one does not parse)
-NUMERIC = {RUN_INFO: {"period_ns": int, "duration_ns": int, "resumed_from_ns": int},
+NUMERIC = {RUN_INFO: {"period_ns": int, "duration_ns": int, "resumed_from_ns": int, "latency_actuator_ns": int,
+                      "latency_sensor_ns": int},
            RUN_END: {"steps": int, "t_end_ns": int, "wall_s": float}}
+MAY_BE_EMPTY = ("resumed_from_ns", "latency_actuator_ns", "latency_sensor_ns")  # '' for: not resumed, the generic form
 
 # attachments
 SCENARIO = "scenario.yaml"

@@ -180,7 +180,7 @@ def _bad_metadata(metadata: dict) -> list[str]:
         rec = metadata.get(record, {})
         for key, typ in keys.items():
             v = rec.get(key)
-            if v is None or (v == "" and key == "resumed_from_ns"):
+            if v is None or (v == "" and key in LC.MAY_BE_EMPTY):
                 continue
             try:
                 x = typ(v)

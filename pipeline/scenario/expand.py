@@ -42,12 +42,9 @@ class Scenario:
             except Exception as exc:  # pinocchio's parser errors come in many types
                 raise UserError(f"cannot build a robot model from {self.robot!r}: {exc}", file=file,
                                 key="robot") from None
-        from ..validation.validate import known_check
+        from ..validation.validate import check_settings
         for name, value in (self.typed.checks or {}).items():
-            known_check(name, file)
-            if not (isinstance(value, (dict, bool)) or value is None):
-                raise UserError("expected true, false or a mapping of the check's settings", file=file,
-                                key=f"checks.{name}")
+            check_settings(name, value, file)
         self.resolved: dict[str, dict[str, np.ndarray]] = {}
         self.overrides: dict = {}   # what `load` applied on top of the file (for the log's metadata)
         if not self.generic:

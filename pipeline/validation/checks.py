@@ -207,15 +207,6 @@ def error_dynamics_solution(t, e0, de0, Kp, Kd, derivative: bool = False):
     return (out, dout) if derivative else out
 
 
-def impulse_l1(kp: float, kd: float) -> float:
-    """integral_0^inf |g(t)| dt of the impulse response g of 1/(s^2 + kd s + kp): the largest
-    |e| a unit-bounded input can cause (1/kp when xi >= 1, more when the loop rings)."""
-    tau = 1.0 / max(kd / 2, 1e-9)  # the envelope's time constant
-    tt = np.linspace(0.0, 40 * tau, 200_001)
-    g = np.abs(_expm_2x2(kp, kd, tt)[:, 0, 1])
-    return float(np.sum(0.5 * (g[1:] + g[:-1]) * np.diff(tt)))
-
-
 def error_dynamics(t, e, de, Kp, Kd, tol: float, e0=None, de0=None, t0=None, names=None,
                    eq: str = "[14.25]") -> CheckResult:
     """The logged e(t) follows e'' + Kd e' + Kp e = 0 from e(t0), e'(t0) (default: the first
@@ -238,6 +229,37 @@ def error_dynamics(t, e, de, Kp, Kd, tol: float, e0=None, de0=None, t0=None, nam
                        f"{'holds' if ok else 'FAIL'}: max deviation from the solution of {eq} {dev[k]:.3g} rad"
                        f"{joint} ({rel}tolerance {tol:.3g} rad) at t = {t[k]:.4g} s{_when(t_first)}",
                        {"max_deviation": float(dev[k]), "solution": ref}, "rad", t_first)
+
+
+def sampled_error_dynamics(t, e, e_ideal, e_chapter, factor: float, floor: float, names=None,
+                           eq: str = "[14.25]", unit: str = "rad", label: str = "joint") -> CheckResult:
+    """The logged e follows the ideal sampled loop of the error equation `eq` (e_ideal: the same
+    loop with an exact model, no delay and the zero-order hold, from the same initial state and
+    reference) within `factor` times the hold's own effect H = max |e_ideal - e_chapter| (e_chapter:
+    the chapter's continuous solution) plus `floor`: max |e - e_ideal| <= factor H + floor, so
+    that max |e - e_chapter| <= (1 + factor) H + floor. Every array (k, n); `label` names a
+    coordinate of `names` (joint, axis)."""
+    t, e = np.asarray(t, float), np.asarray(e, float)
+    e_ideal, e_chapter = np.asarray(e_ideal, float), np.asarray(e_chapter, float)
+    hold = float(np.abs(e_ideal - e_chapter).max()) if e.size else 0.0
+    tol = factor * hold + floor
+    dev_j = np.abs(e - e_ideal)
+    dev = np.where(np.isfinite(dev_j).all(axis=1), dev_j.max(axis=1), np.inf)
+    k = int(np.argmax(dev))
+    j = int(np.argmax(np.where(np.isfinite(dev_j[k]), dev_j[k], np.inf)))
+    joint = f" ({label} {names[j]})" if names is not None and j < len(names) else ""
+    chapter_dev = np.abs(e - e_chapter)
+    to_chapter = float(np.where(np.isfinite(chapter_dev), chapter_dev, np.inf).max())
+    ok = bool(dev[k] <= tol)
+    t_first = _first(t, dev > tol)
+    ratio = f"{dev[k] / hold:.3g} times the hold's effect; " if hold > 0 and np.isfinite(dev[k]) else ""
+    return CheckResult("error_dynamics", ok, float(tol - dev[k]), float(t[k]),
+                       f"{'holds' if ok else 'FAIL'}: max deviation from the ideal sampled loop of {eq} "
+                       f"{dev[k]:.3g} {unit}{joint} at t = {t[k]:.4g} s ({ratio}tolerance {factor:g} x the hold's "
+                       f"effect {hold:.3g} {unit} + {floor:.3g} {unit}); from {eq} itself {to_chapter:.3g} {unit}"
+                       f"{_when(t_first)}",
+                       {"max_deviation": float(dev[k]), "hold_effect": hold, "deviation_from_chapter": to_chapter,
+                        "tolerance": float(tol)}, unit, t_first)
 
 
 def energy_balance(t, H, power_in_step, loss_step, tol: float) -> CheckResult:
@@ -272,16 +294,6 @@ def passivity(t, y, out, beta: float, tol: float, eq: str = "[14.64]") -> CheckR
                        f"= {w[k]:.4g} J {'>=' if ok else '<'} -beta = {-beta:.4g} J (tolerance {tol:.3g} J) at "
                        f"t = {t[k]:.4g} s{_when(t_first)}", {"beta": float(beta), "min_integral": float(w[k])},
                        "J", t_first)
-
-
-def skew_symmetry(t, quad, scale, tol: float) -> CheckResult:
-    """max |x^T (A_dot - 2C) x| / scale <= tol along the run."""
-    r = np.abs(np.asarray(quad, float)) / np.maximum(np.asarray(scale, float), 1e-300)
-    k = int(np.argmax(r))
-    ok = bool(r[k] <= tol)
-    return CheckResult("skew_symmetry", ok, float(tol - r[k]), float(np.asarray(t)[k]),
-                       f"{'holds' if ok else 'FAIL'}: max |x^T (A_dot - 2C) x| / (|x|^2 |A_dot|) = {r[k]:.3g} "
-                       f"(tolerance {tol:.3g})", {}, "1 (relative)")
 
 
 def bounded(t, named: dict[str, tuple[np.ndarray, float]], names=None) -> CheckResult:

@@ -14,17 +14,19 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Claim:
-    """One claim of the chapter: its equations, what it says, what it needs."""
+    """One claim of the chapter: its equations, what it says, what it needs; `derived` names where
+    this project derives a statement the chapter only cites (its label is then 'project derivation')."""
     where: str        # equation numbers
     says: str         # the chapter's statement, in its words where possible
     conditions: str   # what the statement needs
+    derived: str = "" # a project derivation: where it is derived (docs, docstring)
 
 
 BOUNDED = Claim("[14.1]", "the model the proofs use: joint torques as commanded (no saturation), finite signals; "
                 "for the adaptive laws V non-increasing bounds the parameter error, 1/2 chi~^T F chi~ <= V(0)",
                 "torque within the robot's limits; |e| <= pi")
-_PD = Claim("[14.11]-[14.17]", "V = E + 1/2 e^T Kp e, V_dot = -q_dot^T Kd q_dot <= 0; by La Salle the equilibrium "
-            "(e = 0, q_dot = 0) is asymptotically stable", "regulation (q_d constant), Kp, Kd > 0 diagonal, no friction "
+_PD = Claim("[14.11]-[14.16]", "V = E + 1/2 e^T Kp e, V_dot = -q_dot^T Kd q_dot <= 0 [14.16]; by La Salle's invariant "
+            "set theorem (the paragraph after [14.16]) the equilibrium (e = 0, q_dot = 0) is asymptotically stable", "regulation (q_d constant), Kp, Kd > 0 diagonal, no friction "
             "needed (it only adds dissipation), exact gravity compensation Q(q)")
 _PD_D = Claim("[14.55]-[14.56]", "with Q(q_d) instead of Q(q) the system is still asymptotically stable if "
               "Kp_j > ||dQ(q)/dq|| (V = E + U* of [14.55])", "Kp_j > ||dQ/dq|| (2-norm) over the workspace")
@@ -53,11 +55,12 @@ _SL = Claim("[14.69]-[14.70]", "e is a state of the feedforward chain: e -> 0; B
 _WEN = Claim("[14.71]-[14.73]", "[Wen 88] gives exponential stability demonstrations of these laws (U* = 1/2 e^T Kp e)",
              "exact model, Kp, Kd > 0")
 _WEN_V = Claim("[14.71]-[14.72]", "the stability of these laws is shown \"with the definition of a suitable Lyapunov "
-               "function\" [Wen 88]: V = 1/2 e_dot^T A e_dot + U* decreases, V_dot = -e_dot^T Kd e_dot - e_dot^T "
-               "C(q, q_dot_d) e_dot under [14.71], -e_dot^T Kd e_dot + e_dot^T C(q, q_dot) e_dot under [14.72] (derived "
-               "here; [14.73] needs Wen's cross term and gain conditions the chapter does not give: not checked)",
-               "exact model, no friction; Kd + sym C(q, q_dot_d) > 0 ([14.71]) or Kd - sym C(q, q_dot) > 0 ([14.72]) "
-               "along the run")
+               "function\" [Wen 88], which the chapter does not give: V = 1/2 e_dot^T A e_dot + U* decreases, V_dot = "
+               "-e_dot^T Kd e_dot - e_dot^T C(q, q_dot_d) e_dot under [14.71], -e_dot^T Kd e_dot + e_dot^T C(q, q_dot) "
+               "e_dot under [14.72] ([14.73] needs Wen's cross term and gain conditions the chapter does not give: not "
+               "checked)", "exact model, no friction; Kd + sym C(q, q_dot_d) > 0 ([14.71]) or Kd - sym C(q, q_dot) > 0 "
+               "([14.72]) along the run", derived="WenLyapunov.lyapunov in controllers/lyapunov.py (from each "
+               "variant's closed-loop error equation and the skew symmetry of A_dot - 2C); docs/laws.md")
 _CRAIG = Claim("[14.74]-[14.85]", "V = x^T P x + chi~^T Lambda chi~, V_dot = -x^T F x <= 0 [14.85]: e -> 0, e_dot -> 0, "
                "globally asymptotically stable", "the joint accelerations measured; the inverse of A_hat bounded")
 _SLA = Claim("[14.86]-[14.97]", "V of [14.88], V_dot = -e_r^T Kd e_r <= 0 [14.97]: stable; e -> 0 by Barbalat's lemma",
@@ -81,7 +84,7 @@ CHAPTER: dict[str, dict[str, Claim]] = {
     "paden_panja_filtered": {"lyapunov_nonincreasing": _PPF, "vdot_bound": _PPF, "converges": _PPF,
                              "passivity": _PPF},
     "passivity_reference_velocity": {"lyapunov_nonincreasing": _SL, "vdot_bound": _SL, "converges": _SL,
-                                     "passivity": _SL, "skew_symmetry": _SL},
+                                     "passivity": _SL},
     "lyapunov_wen": {"lyapunov_nonincreasing": _WEN_V, "vdot_bound": _WEN_V, "converges": _WEN,
                      "exponential_rate": _WEN},
     "adaptive_computed_torque": {"lyapunov_nonincreasing": _CRAIG, "vdot_bound": _CRAIG, "converges": _CRAIG},
@@ -93,10 +96,13 @@ CHAPTER: dict[str, dict[str, Claim]] = {
 }
 # the same checks under a variant of the law, with their own conditions
 VARIANTS = {"pd_gravity": {"gravity_at_desired: 1": _PD_D}}
-# claims that hold for the robot itself, whatever the law ([14.44]-[14.45], the skew symmetry)
+# claims that hold for the robot itself, whatever the law ([14.44]-[14.45]); the skew symmetry of A_dot - 2C
+# ([14.15], [14.62]) is a property of the model, not of a run: tests/test_model.py tests it
 ROBOT = {"energy_balance": Claim("[14.44]-[14.45]", "H(t) - H(0) = integral of q_dot^T Gamma (minus friction losses)",
-                                 "the plant's own energy identity"),
-         "skew_symmetry": Claim("[14.62]", "A_dot - 2C is skew-symmetric", "C from the Christoffel symbols")}
+                                 "the plant's own energy identity")}
+# chapter claims a law does not check by default, with why (a scenario asks for them under checks:)
+OPT_IN = {"lyapunov_wen": {"exponential_rate": "the chapter cites [Wen 88]'s exponential stability but gives no rate: "
+                                               "judged only with a rate the scenario gives (checks.exponential_rate.rate)"}}
 # expectations of this project for laws the chapter gives no proof for (opt-in, labelled)
 PROJECT = {
     "pid": {"converges": "the chapter gives a tuning ([14.10]), not a proof", "no_overshoot":
@@ -115,16 +121,23 @@ def chapter_claim(law: str, check: str, gains: dict | None = None) -> Claim | No
 
 
 def provenance(law: str, check: str, gains: dict | None = None) -> str:
-    """A short label for the reports: 'chapter [14.104]', 'robot [14.45]', 'condition [14.1]'
-    or 'project expectation'."""
+    """A short label for the reports: 'chapter [14.104]', 'project derivation [14.71]-[14.72]' (a
+    statement the chapter cites but does not derive), 'robot [14.45]', 'condition [14.1]' or
+    'project expectation'."""
     c = chapter_claim(law, check, gains)
     if c is not None:
-        return f"chapter {c.where}"
+        return f"{'project derivation' if c.derived else 'chapter'} {c.where}"
     if check == "bounded":
         return f"condition {BOUNDED.where}"
     if check in ROBOT:
         return f"robot {ROBOT[check].where}"
     return "project expectation"
+
+
+def is_claim(source: str) -> bool:
+    """Whether a provenance label is a claim about the law (the chapter's, or the project's
+    derivation of one the chapter cites): its conditions apply to it."""
+    return source.startswith(("chapter", "project derivation"))
 
 
 def suite_runs() -> dict[str, list[tuple[str, str]]]:
@@ -177,9 +190,13 @@ def reference() -> str:
         for c in seen:
             checks = ", ".join(f"`{k}`" for k, v in claims.items() if v is c)
             lines += [f"- {c.where}: {c.says}.", f"  Conditions: {c.conditions}.", f"  Checks: {checks}."]
+            if c.derived:
+                lines.append(f"  Project derivation (labelled so in the reports): {c.derived}.")
         for variant, c in VARIANTS.get(name, {}).items():
             lines += [f"- With `{variant}`, {c.where}: {c.says}.", f"  Conditions: {c.conditions}."]
         lines.append(f"- Default checks: {', '.join(f'`{k}`' for k in dict.fromkeys(cls.claims + ('bounded',)))}.")
+        for check, why in OPT_IN.get(name, {}).items():
+            lines.append(f"- Chapter claim, opt-in: `{check}`: {why}.")
         for check, why in PROJECT.get(name, {}).items():
             lines.append(f"- Project expectation (opt-in): `{check}`: {why}.")
         runs = suite_runs().get(name, [])

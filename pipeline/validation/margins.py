@@ -98,3 +98,96 @@ def sampled_delay_margin(Kp: float, Kd: float, h: float, resolution: float = 1e-
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if stable(mid) else (lo, mid)
     return 0.5 * (lo + hi)
+
+
+# ---- the linearised robot: gravity (and viscous friction) compensated from delayed measurements ----
+def expm(A: np.ndarray) -> np.ndarray:
+    """exp(A) of a small square matrix: scaling and squaring of a Taylor series (18 terms after
+    scaling to a norm <= 0.5: truncation below 1e-17 relative)."""
+    A = np.asarray(A, float)
+    norm = float(np.abs(A).sum(axis=1).max()) if A.size else 0.0
+    s = max(0, int(math.ceil(math.log2(norm / 0.5)))) if norm > 0.5 else 0
+    X = A / (2.0 ** s)
+    term = np.eye(len(A))
+    out = term.copy()
+    for k in range(1, 19):
+        term = term @ X / k
+        out = out + term
+    for _ in range(s):
+        out = out @ out
+    return out
+
+
+def held_input_map(F: np.ndarray, B: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi, Gamma) of x' = F x + B u with u held over tau: x(tau) = Phi x(0) + Gamma u (the
+    matrix exponential of [[F, B], [0, 0]] tau)."""
+    n, m = B.shape
+    Z = np.zeros((n + m, n + m))
+    Z[:n, :n], Z[:n, n:] = F * tau, B * tau
+    E = expm(Z)
+    return E[:n, :n], E[:n, n:]
+
+
+def linearised_loop_matrix(Kp, Kd, M, D, h: float, delay: float) -> np.ndarray:
+    """The exact one-period map of computed torque on the robot linearised at rest at q*, with
+    the whole torque computed from the state at t_k and applied at t_k + delay (any value; the
+    arrival splits the step as the master does):
+
+        A* d'' + G d + Fv d' = Gamma - Q*                      the plant, d = q - q* (C q' is second order)
+        Gamma_k = A* w_k + Q* + G d_k + Fv d'_k                [14.22] with an exact model (H linearised)
+        w_k = -Kp d_k - Kd d'_k                                 [14.24] at rest ([14.29] alike)
+
+    so that d'' = -M d - D d' + u(t) with M = A*^-1 G, D = A*^-1 Fv and u the newest command
+    arrived, u_k = (M - Kp) d_k + (D - Kd) d'_k: the gravity and friction the law compensates
+    with the delayed state act on the present one. Kp, Kd (n,); M, D (n, n). State: d_k, d'_k
+    and the commands u_{k-1}, ..., u_{k-q-1} still in flight (q = floor(delay / h)). With M = D
+    = 0 this is `sampled_loop_matrix` per joint."""
+    Kp, Kd = np.asarray(Kp, float), np.asarray(Kd, float)
+    n = len(Kp)
+    d = int(math.floor(delay / h + 1e-12))
+    f = delay - d * h
+    if f < 1e-12 * h:
+        f = 0.0
+    F = np.block([[np.zeros((n, n)), np.eye(n)], [-np.asarray(M, float), -np.asarray(D, float)]])
+    B = np.vstack([np.zeros((n, n)), np.eye(n)])
+    K = np.hstack([np.asarray(M, float) - np.diag(Kp), np.asarray(D, float) - np.diag(Kd)])
+    Pf, Gf = held_input_map(F, B, f)
+    Pg, Gg = held_input_map(F, B, h - f)
+    size = 2 * n + (d + 1) * n
+    T = np.zeros((size, size))
+
+    def u_rows(j):  # rows giving u_{k-j} from the state (j = 0: the fresh command K x_k)
+        r = np.zeros((n, size))
+        if j == 0:
+            r[:, :2 * n] = K
+        else:
+            r[:, 2 * n + (j - 1) * n:2 * n + j * n] = np.eye(n)
+        return r
+
+    x_rows = np.hstack([np.eye(2 * n), np.zeros((2 * n, size - 2 * n))])
+    T[:2 * n] = Pg @ (Pf @ x_rows + Gf @ u_rows(d + 1)) + Gg @ u_rows(d)
+    T[2 * n:3 * n] = u_rows(0)                      # u_k joins the queue
+    for i in range(1, d + 1):
+        T[2 * n + i * n:2 * n + (i + 1) * n] = u_rows(i)  # u_{k-i} moves down
+    return T
+
+
+def linearised_delay_margin(Kp, Kd, M, D, h: float, resolution: float = 1e-6, upto: float = 1.0) -> float:
+    """The smallest delay [s] at which `linearised_loop_matrix` loses stability (spectral radius
+    1): a scan in steps of h/8, then bisection to `resolution`; inf when stable up to `upto`."""
+    def stable(L):
+        return np.max(np.abs(np.linalg.eigvals(linearised_loop_matrix(Kp, Kd, M, D, h, L)))) < 1.0
+
+    if not stable(0.0):
+        return 0.0
+    step = h / 8
+    L = 0.0
+    while stable(L + step):
+        L += step
+        if L > upto:
+            return math.inf
+    lo, hi = L, L + step
+    while hi - lo > resolution:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return 0.5 * (lo + hi)

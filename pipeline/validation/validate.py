@@ -26,18 +26,32 @@ from mocosim.controllers.computed_torque import bandwidth_gains
 from mocosim.controllers.block import perturbed_model
 from mocosim.controllers.law import Motion
 from mocosim.controllers.model import RobotModel
+from mocosim.controllers.plant import RigidPlant
 from mocosim.controllers.registry import LAWS
 
 from . import checks as C
+from . import ideal
 from ..log import log_contract as LC
 from ..log.log_contract import unit_topic
-from .claims import provenance
+from .claims import is_claim, provenance
 from ..errors import UserError, did_you_mean
 from ..log.logreader import RunLog, read_log
 
 # an a priori budget for the Lyapunov checks: the increases of V (and the residuals of V_dot)
 # may add up to this fraction of V(0) over the whole run, plus a round-off floor
 BUDGET = 1e-3
+# error_dynamics: the run may deviate from the ideal sampled loop (pipeline/validation/ideal.py) by this
+# fraction of the hold's own effect on the error equation (so from the chapter's solution by 1 + it times
+# that effect), plus a floor for the integrators' round-off [rad, m] (a nominal run: 1e-15 rad; the task
+# law's damped generalized inverse against the Moore-Penrose one: 1e-9 m)
+HOLD_FACTOR = 0.5
+HOLD_FLOOR = 1e-8
+# exponential_rate's default: this fraction of the decay rate the same fit finds on the chapter's own
+# solution from the run's e(0), e'(0) (never above the slowest pole's rate)
+RATE_MARGIN = 0.8
+# a run whose reference moves by at most this and that starts within it of the reference (|e(0)|, and
+# |e'(0)|) never leaves the loop's equilibrium: a claim it passes is "not exercised" [rad, m]
+EXERCISE_FLOOR = 1e-6
 
 
 @dataclass
@@ -55,9 +69,15 @@ class Report:
     error: str = ""             # a check that could not run: a validator error (exit 1), never a skip
 
     @property
+    def judged(self) -> int:
+        """How many claims were judged (passed or failed): `bounded`, the model's condition, not counted."""
+        return sum(r.passed is not None for r in self.results if r.check not in ("bounded", "run_completed"))
+
+    @property
     def passed(self) -> bool:
-        """Every check holds or is not judged, the run completed and no check failed to run."""
-        return (self.status == "completed" and not self.error
+        """Every check holds or is not judged, at least one claim was judged, the run completed and
+        no check failed to run."""
+        return (self.status == "completed" and not self.error and self.judged > 0
                 and all(r.passed is not False for r in self.results))
 
 
@@ -117,6 +137,23 @@ def _checked_parameters(log: RunLog, law: str, n: int) -> dict:
     return params
 
 
+def _latency_ns(log: RunLog, line: str) -> int:
+    """The run's latency on the high-level loop's `line` (actuator: controller -> plant; sensor) [ns], from
+    the run's metadata (older logs: from the scenario as run)."""
+    meta = log.metadata.get(LC.RUN_INFO, {})
+    key = f"latency_{line}_ns"
+    if str(meta.get(key, "")).strip():
+        return int(meta[key])
+    from ..scenario.schema import parse_duration
+
+    given = (log.scenario.get("latency") or {}).get(line, 0) if isinstance(log.scenario.get("latency"), dict) else 0
+    try:
+        return max(0, parse_duration(given))
+    except ValueError:
+        raise UserError(f"the log's scenario has latency.{line} = {str(given)[:40]!r}, not a duration",
+                        file=str(log.path)) from None
+
+
 class RunData:
     """The signals of a high-level run, recomputed where the claims need them."""
 
@@ -134,6 +171,7 @@ class RunData:
         if not int(pp.get("friction", 1)):
             self.plant.Fv[:], self.plant.Fc[:], self.plant.Foff[:] = 0.0, 0.0, 0.0
         self.v_eps = float(pp.get("v_eps", 0.0))
+        self.h_int = float(pp.get("h_int", next(p.default for p in RigidPlant.params if p.name == "h_int")))
         self.gains = {k: np.asarray(v) for k, v in self.params.get("controller", {}).items()}
         js = log.signal(LC.JOINT_STATES)
         self.t = js.t
@@ -152,8 +190,29 @@ class RunData:
         self.k = min(n, len(self.tau_cmd))
         self.derived = {}  # signals a check computed that `mocosim view` shows
         self.joint_names = js.labels or None
-        r = log.metadata.get(LC.RUN_INFO, {}).get("resumed_from_ns", "")
+        meta = log.metadata.get(LC.RUN_INFO, {})
+        self.period_ns = int(meta.get("period_ns") or 0)
+        self.actuator_latency_ns = _latency_ns(log, "actuator")
+        r = meta.get("resumed_from_ns", "")
         self.resumed_from = int(r) * 1e-9 if str(r).strip() not in ("", "0") else None
+
+    def at_rest(self, e) -> tuple[float, float] | None:
+        """(max |e(0)|, max |e'(0)|) when the reference never moves (by more than EXERCISE_FLOOR), so
+        that the loop is exercised only by how far it starts from it; None when the reference moves.
+        e: the run's error (joint, or the task error)."""
+        if e is None or not len(self.t) or self.resumed_from is not None:  # a resumed log: moved before
+            return None
+        if self.joint_ref:
+            ref, de0 = self.q_d, float(np.abs(self.de[0]).max())
+        else:
+            ref = self.field(unit_topic("trajectory", "X_d"))
+            dX_d = self.field(unit_topic("trajectory", "dX_d"))
+            if ref is None or dX_d is None:
+                return None
+            de0 = float(np.abs(dX_d[0] - self.plant.jacobian(self.q[0]) @ self.dq[0]).max())
+        if float(np.abs(ref[:len(self.t)] - ref[0]).max()) > EXERCISE_FLOOR:
+            return None
+        return float(np.abs(e[0]).max()), de0
 
     def field(self, topic: str, name: str = "data"):
         """A field of a topic's signal (None when the log has neither)."""
@@ -224,35 +283,38 @@ class RunData:
         return np.diff(self.t) * ymax * np.linalg.norm(np.diff(u, axis=0), axis=1)
 
     @_per_run
-    def zoh_error_floor(self, safety: float = 2.0) -> float:
-        """The a priori bound on |e - e_ideal| of a computed-torque run [rad]: along the ideal
-        solution of [14.25] from the logged e(0), e'(0) and the reference's q_d'', the
-        commanded w = q_d'' + Kd e' + Kp e changes by at most dw_j over a period; held, it
-        deviates from the continuous w by at most that, and 1/(s^2 + Kd s + Kp) turns a
-        bounded input into at most its L1 norm times it (C.impulse_l1). Times `safety`
-        for the second-order effects, plus 1e-6 rad for the integrator."""
-        Kp, Kd = bandwidth_gains(self.gains, self.q.shape[1])
-        t = self.t
-        ref, dref = C.error_dynamics_solution(t, self.e[0], self.de[0], Kp, Kd, derivative=True)
-        w = self.ddq_d + Kd * dref + Kp * ref
-        dw = np.abs(np.diff(w, axis=0)).max(axis=0) if len(t) > 1 else np.zeros(len(Kp))
-        l1 = np.array([C.impulse_l1(float(a), float(b)) for a, b in zip(Kp, Kd)])
-        return float(safety * np.max(dw * l1)) + 1e-6
+    def hold_effect(self):
+        """The law's error equation under the zero-order hold alone (pipeline/validation/ideal.py):
+        (e_s, e*, e, e') with e_s the error of the ideal sampled loop (exact model, no delay, the
+        torque held) from the logged q(0), q'(0) and reference, e* the chapter's solution from
+        e(0), e'(0) ([14.25]; [14.36] for the position part of the task error, e and e' from the
+        plant's kinematics), and the run's own e, e' in the same coordinates. A priori: the period,
+        the gains, the true model, the initial state and the reference."""
+        scheme = LAWS[self.law].error_scheme
+        m, t = self.plant, self.t
+        if scheme == "task":
+            k = len(t)
+            X_d, dX_d, ddX_d = (self.field(unit_topic("trajectory", f))[:k] for f in ("X_d", "dX_d", "ddX_d"))
+            Kp, Kd = self.task_gains()
+            g = self.gains
+            null = ((float(np.ravel(g["Kn"])[0]), float(np.ravel(g["Dn"])[0]), np.asarray(g["q_rest"], float))
+                    if m.n > 6 else None)
+            q, _ = ideal.task_loop(m, t, self.q[0], self.dq[0], X_d, dX_d, ddX_d, Kp, Kd, null, self.h_int, self.v_eps)
+            e = np.array([x[:3] - m.ee_pose(a)[:3, 3] for x, a in zip(X_d, self.q)])
+            de = np.array([v[:3] - m.jacobian(a)[:3] @ b for v, a, b in zip(dX_d, self.q, self.dq)])
+            e_s = np.array([x[:3] - m.ee_pose(a)[:3, 3] for x, a in zip(X_d, q)])
+            Kp, Kd = Kp[:3], Kd[:3]
+        else:
+            Kp, Kd = bandwidth_gains(self.gains, self.q.shape[1])
+            q, _ = ideal.joint_loop(m, t, self.q[0], self.dq[0], self.q_d, self.dq_d, self.ddq_d, Kp, Kd, scheme,
+                                    self.h_int, self.v_eps)
+            e, de, e_s = self.e, self.de, self.q_d - q
+        e_star = C.error_dynamics_solution(t, e[0], de[0], Kp, Kd)
+        return e_s, e_star, e, de
 
     def task_gains(self):
         """Kp = omega^2, Kd = 2 xi omega of the task law, per task coordinate (6)."""
         return bandwidth_gains(self.gains, 6)
-
-    def task_zoh_floor(self, e0, de0, ddX_d, Kp, Kd, safety: float = 2.0) -> float:
-        """zoh_error_floor in task coordinates: along the ideal solution of [14.36] from e(0),
-        e'(0), the command w = X_d'' + Kd e' + Kp e changes by at most dw over a period; times
-        the L1 norm of 1/(s^2 + Kd s + Kp) and `safety`, plus 1e-6 (m or rad). A priori."""
-        t = self.t[:len(ddX_d)]
-        ref, dref = C.error_dynamics_solution(t, e0, de0, Kp, Kd, derivative=True)
-        w = ddX_d + Kd * dref + Kp * ref
-        dw = np.abs(np.diff(w, axis=0)).max(axis=0) if len(t) > 1 else np.zeros(len(Kp))
-        l1 = np.array([C.impulse_l1(float(a), float(b)) for a, b in zip(Kp, Kd)])
-        return float(safety * np.max(dw * l1)) + 1e-6
 
     @_per_run
     def reference_step(self, error_space: bool = False) -> float:
@@ -352,16 +414,11 @@ def _settings(log: RunLog, law: str) -> dict[str, dict]:
     `bounded`), then the scenario's `checks:` (false removes, a dict tunes)."""
     chosen = {name: {} for name in LAWS[law].claims}
     for name, value in (log.scenario.get("checks") or {}).items():
-        known_check(name, str(log.path))
-        if value is False or value is None:
+        opts = check_settings(name, value, str(log.path))
+        if opts is None:
             chosen.pop(name, None)
-        elif value is True:
-            chosen.setdefault(name, {})
-        elif isinstance(value, dict):
-            chosen[name] = dict(value)
         else:
-            raise UserError("expected true, false or a mapping of the check's settings", file=str(log.path),
-                            key=f"checks.{name}")
+            chosen[name] = opts
     return chosen
 
 
@@ -413,13 +470,8 @@ def validate_log(path: str | Path, log: RunLog | None = None) -> Report:
         report.derived["V_dot_closed_form"] = (t, Vdot)
         report.derived["V_dot_numeric"] = (t[1:], np.diff(V) / np.diff(t))
     resumed = rd.resumed_from is not None
-    broken = [c for c in conditions(rd) if not c.holds]
-    violated = [f"condition {c.name} violated: {c.value}" for c in broken]
-    # a condition that broke along the run excuses only what failed after it broke (from the step
-    # into the sample where it is first seen broken): a claim that failed first (the delay's
-    # doing) stays a failure
-    broke_at = min((c.t_broken for c in broken), default=None) if all(c.t_broken is not None for c in broken) \
-        else None
+    conds = conditions(rd)
+    rest = rd.at_rest(e)
     for check, opts in settings.items():
         if resumed and check in FROM_START:
             res = C.skipped(check, f"not judged: the log resumes a run at t = {rd.resumed_from:.4g} s and this "
@@ -433,17 +485,17 @@ def validate_log(path: str | Path, log: RunLog | None = None) -> Report:
                 report.error = f"check {check} could not run: {type(exc).__name__}: {exc}"
                 res = C.CheckResult(check, False, detail=f"ERROR: {report.error}")
         res.source = provenance(rd.law, check, rd.gains)
-        failed_first = (broke_at is not None and res.passed is False and res.t_first is not None
-                        and res.t_first < broke_at - 1.5 * rd.h)
-        if res.source.startswith("chapter") and violated and failed_first:
-            res.detail += f" (it failed before the conditions broke, at t = {broke_at:.4g} s: {'; '.join(violated)})"
-        elif res.source.startswith("chapter") and violated:
-            verdict = res.verdict
-            res.passed = None
-            res.detail = f"not applicable ({'; '.join(violated)}); as run: {verdict}: {res.detail}"
+        broken = [c for c in conds if not c.holds and (not c.checks or check in c.checks)]
+        if is_claim(res.source) and broken:
+            _not_applicable(res, broken, rd.h)
         if ended and check in WHOLE_RUN:  # a run that diverged has not converged, applicable or not
             res.passed = False
             res.detail = f"FAIL: {ended}; the claim is about the whole run. " + res.detail.removeprefix("holds: ")
+        if res.passed and check != "bounded" and rest is not None and \
+                rest[0] <= (_arg(opts, "eps", 1e-2, file, check) if check == "converges" else EXERCISE_FLOOR):
+            res.passed = None  # a pass that judged nothing: the loop never left its equilibrium
+            res.detail = (f"not exercised: the reference never moves and the run starts at it (|e(0)| = "
+                          f"{rest[0]:.3g}, |e'(0)| = {rest[1]:.3g}); as run: {res.detail}")
         report.results.append(res)
     report.derived.update(rd.derived)
     by = {r.check: r for r in report.results}
@@ -457,6 +509,21 @@ def validate_log(path: str | Path, log: RunLog | None = None) -> Report:
     report.metrics["rms_torque"] = float(np.sqrt(np.mean(rd.tau ** 2)))
     report.metrics["wall_s"] = float(log.run.get("wall_s", "nan") or "nan")
     return report
+
+
+def _not_applicable(res, broken: list, h: float) -> None:
+    """A chapter claim whose conditions the run broke: not applicable (with what broke and when),
+    except a failure seen before every condition broke (from the step into the sample where it is
+    first seen broken): a claim that failed first (the delay's doing) stays a failure."""
+    violated = "; ".join(f"condition {c.name} violated{'' if c.t_broken is None else f' at t = {c.t_broken:.4g} s'}"
+                         f": {c.value}" for c in broken)
+    broke_at = min(c.t_broken for c in broken) if all(c.t_broken is not None for c in broken) else None
+    if broke_at is not None and res.passed is False and res.t_first is not None and res.t_first < broke_at - 1.5 * h:
+        res.detail += f" (it failed before the conditions broke, at t = {broke_at:.4g} s: {violated})"
+    else:
+        verdict = res.verdict
+        res.passed = None
+        res.detail = f"not applicable ({violated}); as run: {verdict}: {res.detail}"
 
 
 def wen_damping_condition(rd: RunData) -> "Condition":
@@ -480,19 +547,44 @@ def wen_damping_condition(rd: RunData) -> "Condition":
 
 
 class Condition(NamedTuple):
-    """A condition a law's claims need, whether the run meets it, the value seen and when it first
-    broke."""
+    """A condition a law's claims need, whether the run meets it, the value seen, when it first
+    broke and the checks it conditions."""
     name: str
     holds: bool
     value: str
     t_broken: float | None = None  # a condition along the run: when it first broke [s]
+    checks: tuple[str, ...] = ()   # the claims it is a condition of (empty: every chapter claim of the law)
 
 
-def conditions(rd: RunData) -> list[tuple[str, bool, str]]:
+def _first_broken(t, bad) -> float | None:
+    bad = np.asarray(bad, bool)
+    return float(t[int(np.argmax(bad))]) if bad.any() else None
+
+
+# a task Jacobian is singular for the claims of [14.33]-[14.36] where its smallest singular value falls
+# below this fraction of its largest (the generalized inverse then no longer inverts it)
+SINGULAR_RATIO = 1e-3
+
+
+def saturation_condition(rd: RunData) -> Condition | None:
+    """[14.1]'s model applies the torque as commanded: the commanded torque within the plant's
+    saturation (its tau_max) along the run; None for a plant that does not saturate."""
+    sat = np.broadcast_to(np.asarray(rd.params.get("plant", {}).get("tau_max", 0.0), float), (rd.plant.n,))
+    if not (sat > 0).any():
+        return None
+    limit = np.where(sat > 0, sat, np.inf)
+    over = np.abs(rd.tau_cmd) > limit * (1 + 1e-12)
+    ratio = float(np.max(np.abs(rd.tau_cmd) / limit))
+    return Condition("the torque applied as commanded (no saturation) of [14.1]", not bool(over.any()),
+                     f"largest |tau commanded| / saturation = {ratio:.3g} ({100 * float(over.any(axis=1).mean()):.3g}% of "
+                     "the samples saturate)", _first_broken(rd.t, over.any(axis=1)))
+
+
+def conditions(rd: RunData) -> list[Condition]:
     """The conditions the law's chapter claims need that a scenario can break by its setting
     (not the delay, the sampling or a model error: those are what mocosim measures, and a claim
     they break fails). [Condition(name, holds, the value seen, when it first broke along the
-    run: None for a condition of the setting)]."""
+    run: None for a condition of the setting, the checks it conditions)]."""
     g, law, m = rd.gains, rd.law, rd.plant
     out = []
     declared = {p.name for p in LAWS[law].params} if law in LAWS else set()
@@ -505,6 +597,27 @@ def conditions(rd: RunData) -> list[tuple[str, bool, str]]:
             if k == "gamma":
                 v = v[rd._adapt_mask(len(np.broadcast_to(v, m.chi().shape)))] if v.size > 1 else v
             out.append(Condition(f"{k} > 0", bool(np.all(v > 0)), f"min {k} = {float(np.min(v)):.4g}"))
+    sat = saturation_condition(rd)
+    if sat is not None:
+        out.append(sat)
+    regulation = {"pd_gravity": ("lyapunov_nonincreasing", "vdot_bound", "converges"),
+                  "computed_torque_position": ("error_dynamics",)}.get(law)
+    if regulation and rd.joint_ref:  # [14.11]-[14.16] and [14.30] are for a constant q_d
+        moved = np.abs(rd.q_d - rd.q_d[0]).max(axis=1) > 0
+        out.append(Condition("regulation (q_d constant)", not bool(moved.any()),
+                             f"q_d moves by up to {float(np.abs(rd.q_d - rd.q_d[0]).max()):.3g} rad",
+                             _first_broken(rd.t, moved), regulation))
+    if LAWS[law].error_scheme in ("tracking", "position") and "Ki" in g:  # footnote of [14.24]
+        ki = float(np.abs(np.asarray(g["Ki"], float)).max())
+        out.append(Condition("no integral action (Ki = 0): [14.25] is the error equation of [14.24] without it",
+                             ki == 0, f"max Ki = {ki:.4g} 1/s^3", None, ("error_dynamics", "exponential_rate")))
+    if LAWS[law].error_scheme == "task":  # [14.33] inverts J; the NOTE under [14.36]: non-singular configurations
+        sv = np.array([np.linalg.svd(m.jacobian(q), compute_uv=False) for q in rd.q])
+        ratio = sv[:, -1] / sv[:, 0]
+        bad = ratio < SINGULAR_RATIO
+        out.append(Condition(f"J non-singular (smallest / largest singular value >= {SINGULAR_RATIO:g})",
+                             not bool(bad.any()), f"smallest singular value of J along the run {float(sv[:, -1].min()):.3g} "
+                             f"(ratio {float(ratio.min()):.3g})", _first_broken(rd.t, bad)))
     if law == "pd_gravity" and int(g.get("gravity_at_desired", 0)):  # [14.56]
         norm = rd.gravity_jacobian_norm()
         kp = float(np.min(g["Kp"]))
@@ -523,8 +636,7 @@ def conditions(rd: RunData) -> list[tuple[str, bool, str]]:
             out.append(Condition("A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])",
                                  not bool(bad.any()),
                                  f"smallest eigenvalue of A_hat along the run {float(np.min(lam)):.3g} (largest "
-                                 f"{float(np.max(lam)):.3g})",
-                                 float(rd.t[int(np.argmax(bad))]) if bad.any() else None))
+                                 f"{float(np.max(lam)):.3g})", _first_broken(rd.t, bad)))
     return out
 
 
@@ -610,30 +722,6 @@ def _block_passivity(opts, rd: RunData, lyap, file):
 TASK_AXES = ["x", "y", "z", "theta_x", "theta_y", "theta_z"]  # the task error [p_d - p, theta u]
 
 
-def _task_error_dynamics(opts, rd: RunData, file):
-    """[14.36] for the position part of the task error, e_p = p_d - p and e_p' = p_d' - J_v q'
-    (the plant's kinematics, not the law's outputs): e_p'' + Kd e_p' + Kp e_p = 0 within the
-    a priori tolerance of the hold, 2 max dw L1(1/(s^2 + Kd s + Kp)) + 1e-6 m, dw the change
-    over a period of w = p_d'' + Kd e' + Kp e along the ideal solution (as for [14.25]). The
-    orientation part is not checked: e_o = log(R_d R^T) is not the integral of the angular
-    velocity error the law feeds back, so [14.36] holds for it only to first order in e_o."""
-    X_d = rd.field(unit_topic("trajectory", "X_d"))
-    dX_d, ddX_d = rd.field(unit_topic("trajectory", "dX_d")), rd.field(unit_topic("trajectory", "ddX_d"))
-    if X_d is None or dX_d is None or ddX_d is None:
-        return C.skipped("error_dynamics", "needs /trajectory/X_d, dX_d and ddX_d")
-    m, t = rd.plant, rd.t
-    k = len(t)
-    Kp, Kd = rd.task_gains()
-    e = np.array([x[:3] - m.ee_pose(q)[:3, 3] for x, q in zip(X_d[:k], rd.q)])
-    de = np.array([v[:3] - m.jacobian(q)[:3] @ dq for v, q, dq in zip(dX_d[:k], rd.q, rd.dq)])
-    tol = _arg(opts, "tol", rd.task_zoh_floor(e[0], de[0], ddX_d[:k, :3], Kp[:3], Kd[:3]), file, "error_dynamics")
-    res = C.error_dynamics(t, e, de, Kp[:3], Kd[:3], tol, names=["x", "y", "z"], eq="[14.36] (position)")
-    res.values.pop("solution")
-    res.detail = res.detail.replace(" rad", " m").replace("(joint ", "(axis ")
-    res.unit = "m"
-    return res
-
-
 _REGISTRY: dict[str, "_Check"] = {}
 
 
@@ -641,18 +729,19 @@ class _Check(NamedTuple):
     run: object        # (check, opts, rd, lyap, e, file) -> CheckResult
     whole_run: bool    # about the whole run: a run that ended early fails it
     from_start: bool   # needs the run from its start (V(0), e(0)): not judged on a resumed log alone
+    options: tuple[str, ...] = ()  # the settings a scenario may give it under checks.<name>
 
 
-def _check(*names: str, whole_run: bool, from_start: bool):
+def _check(*names: str, whole_run: bool, from_start: bool, options: tuple[str, ...] = ()):
     """Register a check function under its name(s) (the registry is the list of checks)."""
     def register(f):
         for name in names:
-            _REGISTRY[name] = _Check(f, whole_run, from_start)
+            _REGISTRY[name] = _Check(f, whole_run, from_start, options)
         return f
     return register
 
 
-@_check('lyapunov_nonincreasing', 'vdot_bound', whole_run=True, from_start=True)
+@_check('lyapunov_nonincreasing', 'vdot_bound', whole_run=True, from_start=True, options=("factor", "budget", "abs_tol"))
 def _lyapunov_nonincreasing(check, opts, rd: RunData, lyap, e, file):
     """V non-increasing / V_dot within its closed form, the law's V with the plant's true model."""
     t = rd.t
@@ -675,7 +764,7 @@ def _lyapunov_nonincreasing(check, opts, rd: RunData, lyap, e, file):
     return res
 
 
-@_check('converges', whole_run=True, from_start=False)
+@_check('converges', whole_run=True, from_start=False, options=("eps", "t_settle", "signal"))
 def _converges(check, opts, rd: RunData, lyap, e, file):
     """max |e| below eps after t_settle."""
     t = rd.t
@@ -701,117 +790,130 @@ def _converges(check, opts, rd: RunData, lyap, e, file):
     return res
 
 
-@_check('exponential_rate', whole_run=True, from_start=True)
+def _error_equation(rd: RunData) -> str | None:
+    """Why the law's error equation cannot be judged on this log ('' when it can), None for a law
+    with no error equation."""
+    scheme = LAWS[rd.law].error_scheme
+    if scheme is None:
+        return None
+    if scheme == "task":
+        need = [f for f in ("X_d", "dX_d", "ddX_d") if rd.field(unit_topic("trajectory", f)) is None]
+        return f"needs /trajectory/{', '.join(need)}" if need else ""
+    return "" if rd.joint_ref else "needs the joint reference (/reference)"
+
+
+def slowest_pole(omega, xi) -> float:
+    """The decay rate [1/s] of the slowest pole of s^2 + 2 xi omega s + omega^2 ([14.25] with
+    [14.26]) over the coordinates: xi omega for xi <= 1, omega (xi - sqrt(xi^2 - 1)) above."""
+    w = np.atleast_1d(np.asarray(omega, float))
+    z = np.broadcast_to(np.atleast_1d(np.asarray(xi, float)), w.shape)
+    rate = np.where(z <= 1, z * w, w * (z - np.sqrt(np.maximum(z * z - 1, 0.0))))
+    return float(rate.min())
+
+
+@_check('exponential_rate', whole_run=True, from_start=True, options=("rate", "t_from", "floor"))
 def _exponential_rate(check, opts, rd: RunData, lyap, e, file):
-    """|e(t)| <= |e(0)| exp(-rate t) + floor."""
+    """|e| decays at least at the rate the chapter's closed loop gives ([14.25] with [14.26])."""
     t, g = rd.t, rd.gains
-    rate = opts.get("rate")
-    if rate is None:
-        omega = g.get("omega")
-        if omega is None:
-            if rd.law != "lyapunov_wen":
-                return C.skipped(check, "give checks.exponential_rate.rate")
-            rate = 1e-9  # [Wen 88]: exponentially stable at some rate > 0 (the chapter gives none)
-        else:
-            rate = 0.5 * float(np.min(omega))
-    if rd.law == "task_computed_torque" and rd.field(unit_topic("trajectory", "ddX_d")) is not None:
-        # the position part, as for [14.36] (the orientation error obeys it to first order only)
-        Kp, Kd = rd.task_gains()
-        e = e[:, :3]
-        de0 = rd.field(unit_topic("trajectory", "dX_d"))[0][:3] - rd.plant.jacobian(rd.q[0])[:3] @ rd.dq[0]
-        floor0 = rd.task_zoh_floor(e[0], de0, rd.field(unit_topic("trajectory", "ddX_d"))[:len(t), :3], Kp[:3], Kd[:3])
-    elif "omega" in g and rd.joint_ref:
-        floor0 = rd.zoh_error_floor()
-    elif "Kp" in g and rd.joint_ref:  # the hold's error torque d_ref against the stiffness
-        floor0 = 2 * rd.reference_step() / float(np.min(g["Kp"])) + 1e-6
+    t_from = _arg(opts, "t_from", 0.0, file, check)
+    why = _error_equation(rd)
+    if why:
+        return C.skipped(check, why)
+    how = ""
+    if why is None:  # no error equation: a rate only where the scenario gives one
+        if "rate" not in opts:
+            return C.skipped(check, f"the chapter gives no rate for law {rd.law!r}: give checks.{check}.rate")
+        floor0 = 2 * rd.reference_step() / float(np.min(g["Kp"])) + 1e-6 if "Kp" in g and rd.joint_ref else 1e-6
+        rate0 = 0.0
     else:
-        floor0 = 1e-6
+        e_s, e_star, e, _ = rd.hold_effect()
+        # from e(0) at the hold's own level the claim is that |e| stays there: the ideal sampled loop's
+        # deviation from [14.25] widened as error_dynamics widens it
+        floor0 = (1 + HOLD_FACTOR) * float(np.abs(e_s - e_star).max()) + HOLD_FLOOR
+        sigma = slowest_pole(g["omega"], g["xi"])
+        fit = C.exponential_rate(t, e_star, 0.0, t_from, floor=floor0).values.get("rate", float("nan"))
+        base = fit if np.isfinite(fit) and fit > 0 else sigma
+        rate0 = RATE_MARGIN * min(base, sigma)
+        how = (f"; required {RATE_MARGIN:g} x the rate of the chapter's own solution from e(0), e'(0) "
+               f"({base:.3g} 1/s; slowest pole {sigma:.3g} 1/s)")
     floor = _arg(opts, "floor", floor0, file, check)
-    res = C.exponential_rate(t, e, _arg({"rate": rate}, "rate", 0, file, check),
-                             _arg(opts, "t_from", 0.0, file, check), floor=floor)
-    if rd.law == "task_computed_torque" and res.unit == "rad":
-        res.unit, res.detail = "m", res.detail.replace(" rad", " m") + " (the position error p_d - p)"
+    res = C.exponential_rate(t, e, _arg(opts, "rate", rate0, file, check), t_from, floor=floor)
+    if "rate" not in opts:
+        res.detail += how
+    if LAWS[rd.law].error_scheme == "task":
+        res.unit, res.detail = res.unit.replace("rad", "m"), res.detail.replace(" rad", " m") + \
+            " (the position error p_d - p)"
     return res
 
 
-@_check('error_dynamics', whole_run=True, from_start=True)
+@_check('error_dynamics', whole_run=True, from_start=True, options=("tol", "factor", "floor"))
 def _error_dynamics(check, opts, rd: RunData, lyap, e, file):
-    """e follows the closed-loop error equation ([14.25], [14.30], [14.36])."""
-    t, g = rd.t, rd.gains
-    names = rd.joint_names
-    if rd.law == "task_computed_torque":
-        return _task_error_dynamics(opts, rd, file)
-    if "omega" not in g or not rd.joint_ref:
-        return C.skipped(check, "needs a joint-space computed-torque law")
-    Kp, Kd = bandwidth_gains(g, rd.q.shape[1])
-    eq = "[14.25]"
-    if rd.law == "computed_torque_position":  # q'' + Kd q' + Kp q = Kp q_d [14.30]: for a constant q_d
-        if np.abs(np.diff(rd.q_d, axis=0)).max(initial=0.0) > 0:  # e = q_d - q obeys [14.25]
-            return C.skipped(check, "[14.30] is checked for a constant q_d (regulation) only")
-        eq = "[14.30]"
-    tol = _arg(opts, "tol", rd.zoh_error_floor(), file, check)
-    res = C.error_dynamics(t, rd.e, rd.de, Kp, Kd, tol, names=names, eq=eq)
-    res.values.pop("solution")
-    return res
+    """e follows the ideal sampled loop of the error equation ([14.25], [14.30], [14.36])."""
+    why = _error_equation(rd)
+    if why is None:
+        return C.skipped(check, "needs a computed-torque law")
+    if why:
+        return C.skipped(check, why)
+    scheme = LAWS[rd.law].error_scheme
+    if scheme == "position" and np.abs(np.diff(rd.q_d, axis=0)).max(initial=0.0) > 0:
+        return C.skipped(check, "[14.30] is checked for a constant q_d (regulation) only")
+    e_s, e_star, e_run, _ = rd.hold_effect()
+    factor = _arg(opts, "factor", HOLD_FACTOR, file, check)
+    floor = _arg(opts, "floor", HOLD_FLOOR, file, check)
+    if "tol" in opts:  # an absolute tolerance instead
+        factor, floor = 0.0, _arg(opts, "tol", 0.0, file, check)
+    eq, unit, names, label = {"tracking": ("[14.25]", "rad", rd.joint_names, "joint"),
+                              "position": ("[14.30]", "rad", rd.joint_names, "joint"),
+                              "task": ("[14.36] (position)", "m", ["x", "y", "z"], "axis")}[scheme]
+    return C.sampled_error_dynamics(rd.t, e_run, e_s, e_star, factor, floor, names, eq, unit, label)
 
 
-@_check('energy_balance', whole_run=False, from_start=False)
+@_check('energy_balance', whole_run=False, from_start=False, options=("tol",))
 def _energy_balance(check, opts, rd: RunData, lyap, e, file):
-    """H(t) - H(0) = work of the torque - friction losses [14.38]."""
+    """H(t) - H(0) = work of the torque - friction losses [14.44]-[14.45]."""
     t, m = rd.t, rd.plant
     E, U = rd.energies()
     H = E + U
     work = np.einsum("ki,ki->k", rd.tau[:-1], np.diff(rd.q, axis=0))  # tau held over the step: exact
-    f = np.array([m.friction(b, rd.v_eps) for b in rd.dq])
-    fp = np.einsum("ki,ki->k", f, rd.dq)
+    f_ns = rd.actuator_latency_ns % rd.period_ns if rd.period_ns else 0
+    if f_ns and len(t) > 1:
+        # a latency that is not a whole number of periods splits each step at the arrival t_k + f: the torque
+        # applied at t_k acts until then, the one the plant holds at t_k+1 after (the master's semantics)
+        f = f_ns * 1e-9
+        q_f = np.array([ideal.held_step(m, a, b, tau, f, rd.h_int, rd.v_eps)[0]
+                        for a, b, tau in zip(rd.q[:-1], rd.dq[:-1], rd.tau[:-1])])
+        work = (np.einsum("ki,ki->k", rd.tau[:-1], q_f - rd.q[:-1])
+                + np.einsum("ki,ki->k", rd.tau[1:], rd.q[1:] - q_f))
+    fr = np.array([m.friction(b, rd.v_eps) for b in rd.dq])
+    fp = np.einsum("ki,ki->k", fr, rd.dq)
     loss = 0.5 * (fp[1:] + fp[:-1]) * np.diff(t)
     tol = _arg(opts, "tol", 1e-6 * float(np.abs(H).max()) + 1e-3 * float(np.sum(np.abs(loss))), file, check)
     res = C.energy_balance(t, H, work, loss, tol)
+    if f_ns:
+        res.detail += f" (each step split at the torque's arrival, {f_ns * 1e-6:g} ms after its start)"
     rd.derived["energy_residual"] = (t, res.values.pop("residual"))
     return res
 
 
-@_check('passivity', whole_run=False, from_start=True)
+@_check('passivity', whole_run=False, from_start=True, options=("tol", "budget", "abs_tol"))
 def _passivity(check, opts, rd: RunData, lyap, e, file):
     """the chapter's block passivity statement."""
     return _block_passivity(opts, rd, lyap, file)
 
 
-@_check('skew_symmetry', whole_run=False, from_start=False)
-def _skew_symmetry(check, opts, rd: RunData, lyap, e, file):
-    """x^T (A_dot - 2 C) x = 0 along the run."""
-    t, m = rd.t, rd.plant
-    if len(t) < 3:
-        return C.skipped(check, "too short")
-    step = max(1, int(opts.get("every", 10)))
-    quad, scale, tt = [], [], []
-    rng = np.random.default_rng(0)
-    for k in range(0, len(t), step):
-        q, dq = rd.q[k], rd.dq[k]
-        if float(np.abs(dq).max()) < 1e-6:
-            continue  # at rest: A_dot ~ 0, nothing to compare
-        eps = 1e-5 / float(np.abs(dq).max())
-        Adot = (m.A(q + eps * dq) - m.A(q - eps * dq)) / (2 * eps)  # dA/dt along q_dot, differentiated
-        N = Adot - 2 * m.C(q, dq)
-        for x in (dq, rng.standard_normal(m.n)):
-            quad.append(x @ N @ x)
-            scale.append(max(x @ x * np.abs(Adot).max(), 1e-300))
-            tt.append(t[k])
-    if not tt:
-        return C.skipped(check, "the robot never moves")
-    return C.skew_symmetry(np.array(tt), np.array(quad), np.array(scale), _arg(opts, "tol", 1e-6, file, check))
-
-
-@_check('bounded', whole_run=True, from_start=True)
+@_check('bounded', whole_run=True, from_start=True, options=("tau", "e", "chi"))
 def _bounded(check, opts, rd: RunData, lyap, e, file):
     """torque, error (and the parameter error) within bounds."""
     t, m = rd.t, rd.plant
     names = rd.joint_names
-    lim = m.tau_max
-    if "tau" in opts or not np.isfinite(lim).all():  # one bound for every joint [N m]
-        named = {"|tau|": (rd.tau, _arg(opts, "tau", 1e4, file, check))}
-    else:                                            # the robot's own limits, per joint
-        named = {"|tau| / limit": (rd.tau / lim, 1.0)}
+    # the commanded torque (what the law asked for, before any saturation) against the plant's
+    # saturation and the robot's own limits: a saturating run does not meet [14.1]'s model
+    sat = np.broadcast_to(np.asarray(rd.params.get("plant", {}).get("tau_max", 0.0), float), (m.n,))
+    lim = np.minimum(np.where(sat > 0, sat, np.inf), m.tau_max)
+    if "tau" in opts or not np.isfinite(lim).any():  # one bound for every joint [N m]
+        named = {"|tau commanded|": (rd.tau_cmd, _arg(opts, "tau", 1e4, file, check))}
+    else:                                             # the limits, per joint (1e4 N m where a joint has none)
+        named = {"|tau commanded| / limit": (rd.tau_cmd / np.where(np.isfinite(lim), lim, 1e4), 1.0)}
     if e is not None:
         named["|e|"] = (e, _arg(opts, "e", np.pi, file, check))
     chi_hat = rd.field(unit_topic("controller", "chi_hat"))
@@ -829,7 +931,7 @@ def _bounded(check, opts, rd: RunData, lyap, e, file):
     return C.bounded(t, named, names)
 
 
-@_check('no_overshoot', whole_run=True, from_start=True)
+@_check('no_overshoot', whole_run=True, from_start=True, options=("tol",))
 def _no_overshoot(check, opts, rd: RunData, lyap, e, file):
     """a rest-to-rest motion stays between its start and goal."""
     t = rd.t
@@ -841,7 +943,7 @@ def _no_overshoot(check, opts, rd: RunData, lyap, e, file):
                           _arg(opts, "tol", 0.01, file, check), names)
 
 
-@_check('null_space_motion', whole_run=True, from_start=False)
+@_check('null_space_motion', whole_run=True, from_start=False, options=("eps", "t_settle"))
 def _null_space_motion(check, opts, rd: RunData, lyap, e, file):
     """the NOTE under [14.36]: no self motion of a redundant arm."""
     t, m = rd.t, rd.plant
@@ -867,12 +969,39 @@ WHOLE_RUN = tuple(name for name, c in _REGISTRY.items() if c.whole_run)
 FROM_START = tuple(name for name, c in _REGISTRY.items() if c.from_start)
 
 
+# checks that were, with why they are not any more
+RETIRED = {"skew_symmetry": "skew_symmetry is a property of the robot model (A_dot - 2C skew-symmetric, [14.15], "
+                            "[14.62]), not of a run: it is tested with the model (tests/test_model.py); remove it"}
+
+
 def known_check(name, file: str | None = None, key: str | None = None) -> str:
     """`name` if it is a check; else the UserError every reader of check names gives."""
+    if name in RETIRED:
+        raise UserError(RETIRED[name], file=file, key=key if key is not None else f"checks.{name}")
     if name not in _REGISTRY:
         raise UserError(f"unknown check {name!r}{did_you_mean(str(name), CHECKS)}", file=file,
                         key=key if key is not None else f"checks.{name}")
     return name
+
+
+def check_settings(name: str, value, file: str | None = None, key: str | None = None):
+    """A check's setting as a scenario gives it (true, false, none or a mapping of its options):
+    the options mapping ({} for true, None for off); UserError for an unknown check or option."""
+    key = key if key is not None else f"checks.{name}"
+    known_check(name, file, key)
+    if value is False or value is None:
+        return None
+    if value is True:
+        return {}
+    if not isinstance(value, dict):
+        raise UserError("expected true, false or a mapping of the check's settings", file=file, key=key)
+    allowed = _REGISTRY[name].options
+    for opt in value:
+        if opt not in allowed:
+            hint = did_you_mean(str(opt), allowed) or (f" (its settings: {', '.join(allowed)})" if allowed else
+                                                       " (it has no settings)")
+            raise UserError(f"unknown setting {str(opt)[:40]!r} of check {name}{hint}", file=file, key=f"{key}.{opt}")
+    return dict(value)
 
 
 def _run_check(check, opts, rd: RunData, lyap, e, file):
@@ -892,7 +1021,11 @@ def _verdict(c) -> str:
 
 def _header(r: Report) -> str:
     ov = ", ".join(f"{k}={v}" for k, v in r.overrides.items()) or "none"
-    return f"{r.run}: log {r.path}; scenario {r.scenario or '?'}; overrides {ov}; run {r.status}"
+    return (f"{r.run}: log {r.path}; scenario {r.scenario or '?'}; overrides {ov}; run {r.status}"
+            + ("" if r.judged else f"; {NO_CLAIM}"))
+
+
+NO_CLAIM = "no claim judged (each was not applicable, not exercised or not judged): not a pass"
 
 
 def table(reports: list[Report]) -> str:
@@ -912,7 +1045,7 @@ def table(reports: list[Report]) -> str:
 def report_dict(r: Report) -> dict:
     """A report as the JSON object `validate --format json` writes for it (its derived signals left out)."""
     return {"run": r.run, "log": r.path, "scenario": r.scenario, "overrides": r.overrides,
-            "status": r.status, "passed": r.passed, "error": r.error, "metrics": r.metrics,
+            "status": r.status, "passed": r.passed, "judged": r.judged, "error": r.error, "metrics": r.metrics,
             "checks": [{"check": c.check, "verdict": c.verdict, "margin": None if np.isnan(c.margin)
                         else c.margin, "margin_unit": c.unit, "provenance": c.source,
                         "t_worst": c.t_worst, "t_first": c.t_first,
@@ -948,10 +1081,12 @@ def to_junit(reports: list[Report], suite: str = "mocosim.validate") -> str:
 
     parts, total, fails_all = [], 0, 0
     for r in reports:
-        fails = sum(c.passed is False for c in r.results)
+        unjudged = 0 if r.judged else 1  # a testcase for the exit code's reason, as a CI server counts it
+        fails = sum(c.passed is False for c in r.results) + unjudged
         skips = sum(c.passed is None for c in r.results)
+        tests = len(r.results) + unjudged
         name = f"{suite}.{r.run}"
-        parts += [f"  <testsuite name={quoteattr(name)} tests=\"{len(r.results)}\" failures=\"{fails}\" errors=\"0\" "
+        parts += [f"  <testsuite name={quoteattr(name)} tests=\"{tests}\" failures=\"{fails}\" errors=\"0\" "
                   f"skipped=\"{skips}\">", "    <properties>"]
         for k, v in (("log", r.path), ("scenario", r.scenario), ("overrides", json.dumps(r.overrides, default=str))):
             parts.append(f"      <property name={quoteattr(k)} value={quoteattr(str(v))}/>")
@@ -965,8 +1100,11 @@ def to_junit(reports: list[Report], suite: str = "mocosim.validate") -> str:
                 parts.append(head + f"><skipped message={quoteattr(c.detail[:300])}/></testcase>")
             else:
                 parts.append(head + "/>")
+        if unjudged:
+            parts.append(f"    <testcase classname={quoteattr(name)} name=\"claims_judged\"><failure "
+                         f"message={quoteattr(NO_CLAIM)} type=\"no claim judged\"/></testcase>")
         parts.append("  </testsuite>")
-        total += len(r.results)
+        total += tests
         fails_all += fails
     return (f'<?xml version="1.0" encoding="UTF-8"?>\n<testsuites name={quoteattr(suite)} tests="{total}" '
             f'failures="{fails_all}" errors="0">\n' + "\n".join(parts) + "\n</testsuites>\n")
@@ -982,7 +1120,8 @@ def to_markdown(reports: list[Report]) -> str:
     lines = []
     for r in reports:
         ov = ", ".join(f"`{k}={v}`" for k, v in r.overrides.items()) or "none"
-        lines += [f"### {md_cell(r.run)}: {'holds every check' if r.passed else '**FAIL**'}", "",
+        verdict = "holds every check" if r.passed else "**FAIL**" if r.judged else f"**{NO_CLAIM}**"
+        lines += [f"### {md_cell(r.run)}: {verdict}", "",
                   f"log `{md_cell(r.path)}`, scenario `{md_cell(r.scenario or '?')}`, overrides {md_cell(ov)}, "
                   f"run {r.status}", "",
                   "| check | claim | verdict | margin | first violation | worst at | detail |",

@@ -1,0 +1,94 @@
+"""The ideal sampled loop: what a computed-torque claim becomes under the zero-order hold alone.
+
+The chapter's claims are statements about the continuous loop: with an exact model, [14.22]
+gives q'' = w [14.23] and the error obeys e'' + Kd e' + Kp e = 0 [14.25] ([14.34], [14.36] in
+task space). Run by a computer, the torque computed at t_k is held over [t_k, t_k + h]: with an
+exact model and no delay that is the best any implementation can do. This module re-simulates
+that loop, independently of the law under test, from the log's initial state and reference with
+the plant's true model (the plant's RK4 with its substeps, the torque held over each period):
+
+    Gamma_k = A(q_k) w_k + H(q_k, q'_k)            [14.22] (Newton-Euler with q'' = w_k)
+    w_k     = q_d''_k + Kd e'_k + Kp e_k           [14.24]   or   Kp e_k - Kd q'_k   [14.29]
+    (q, q')_{k+1} = RK4 of A q'' + H = Gamma_k over [t_k, t_k+1]
+
+and in task space Gamma_k = A J^+ (w_k - J' q') + H [14.33] with w_k of [14.35] (J^+ the
+Moore-Penrose inverse; for a redundant arm the law's null-space term, the NOTE under [14.36]).
+Every input is known before the run (the period, the gains, the model, the initial state, the
+reference): the difference between this loop and the chapter's solution is the hold's own effect
+on the claim; what the logged run adds beyond it is a delay, a model error, noise, saturation.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mocosim.controllers.model import RobotModel
+from mocosim.controllers.task import task_error
+
+
+def held_step(model: RobotModel, q, dq, tau, h: float, h_int: float, v_eps: float):
+    """(q, q') after h [s] under the torque tau held, by ceil(h / h_int) RK4 substeps of
+    q'' = A^-1 (tau - H) with the plant's friction (the plant's own scheme, controllers/plant.py)."""
+    m = max(1, math.ceil(h / h_int - 1e-9))
+    dt = h / m
+    n = len(q)
+    x = np.concatenate([q, dq])
+
+    def f(x):
+        return np.concatenate([x[n:], model.forward_dynamics(x[:n], x[n:], tau, v_eps)])
+
+    for _ in range(m):
+        k1 = f(x)
+        k2 = f(x + 0.5 * dt * k1)
+        k3 = f(x + 0.5 * dt * k2)
+        k4 = f(x + dt * k3)
+        x = x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x[:n], x[n:]
+
+
+def exact_torque(model: RobotModel, q, dq, ddq, v_eps: float):
+    """Gamma = A(q) q'' + H(q, q') with the plant's own friction law (its smooth sign)."""
+    return model.inverse_dynamics(q, dq, ddq, friction=False) + model.friction(dq, v_eps)
+
+
+def joint_loop(model: RobotModel, t, q0, dq0, q_d, dq_d, ddq_d, Kp, Kd, scheme: str = "tracking",
+               h_int: float = 2.5e-4, v_eps: float = 0.0):
+    """(q, q') (k, n) of the exactly modelled, undelayed computed-torque loop sampled at t
+    [s] with the torque held: w of [14.24] (scheme 'tracking') or of [14.29] ('position')."""
+    k = len(t)
+    q = np.empty((k, len(q0)))
+    dq = np.empty_like(q)
+    q[0], dq[0] = q0, dq0
+    for i in range(k - 1):
+        if scheme == "position":
+            w = Kp * (q_d[i] - q[i]) - Kd * dq[i]
+        else:
+            w = ddq_d[i] + Kd * (dq_d[i] - dq[i]) + Kp * (q_d[i] - q[i])
+        tau = exact_torque(model, q[i], dq[i], w, v_eps)
+        q[i + 1], dq[i + 1] = held_step(model, q[i], dq[i], tau, float(t[i + 1] - t[i]), h_int, v_eps)
+    return q, dq
+
+
+def task_loop(model: RobotModel, t, q0, dq0, X_d, dX_d, ddX_d, Kp, Kd, null_space=None,
+              h_int: float = 2.5e-4, v_eps: float = 0.0):
+    """(q, q') (k, n) of the exactly modelled, undelayed task-space loop [14.33] + [14.35]
+    sampled at t with the torque held; `null_space` (Kn, Dn, q_rest) the homogeneous term
+    (I - J^+ J)(Kn (q_rest - q) - Dn q') of a redundant arm, None for none."""
+    k, n = len(t), len(q0)
+    q = np.empty((k, n))
+    dq = np.empty_like(q)
+    q[0], dq[0] = q0, dq0
+    eye = np.eye(n)
+    for i in range(k - 1):
+        J = model.jacobian(q[i])
+        e_x = task_error(X_d[i], model.ee_pose(q[i]))
+        w = ddX_d[i] + Kd * (dX_d[i] - J @ dq[i]) + Kp * e_x
+        Jp = np.linalg.pinv(J)
+        ddq = Jp @ (w - model.jdot_qdot(q[i], dq[i]))
+        if null_space is not None:
+            Kn, Dn, q_rest = null_space
+            ddq = ddq + (eye - Jp @ J) @ (Kn * (q_rest - q[i]) - Dn * dq[i])
+        tau = exact_torque(model, q[i], dq[i], ddq, v_eps)
+        q[i + 1], dq[i + 1] = held_step(model, q[i], dq[i], tau, float(t[i + 1] - t[i]), h_int, v_eps)
+    return q, dq
