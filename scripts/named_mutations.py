@@ -32,8 +32,8 @@ NAMED = {
         "ymax = np.full(len(yn) - 1, yn.max())", ["tests/test_tolerances.py", "tests/test_validator_lyapunov.py"]),
     "error_dynamics_tolerance_x10": (
         "error_dynamics' tolerance times 10", "mocosim/pipeline/validation/validate.py",
-        'tol = _arg(opts, "tol", rd.zoh_error_floor(), file, check)',
-        'tol = _arg(opts, "tol", 10 * rd.zoh_error_floor(), file, check)', ["tests/test_tolerances.py"]),
+        'factor = _arg(opts, "factor", HOLD_FACTOR, file, check)',
+        'factor = _arg(opts, "factor", 10 * HOLD_FACTOR, file, check)', ["tests/test_tolerances.py"]),
     "belief_instead_of_plant": (
         "the validator rebuilds the controller's believed model instead of the plant's true one",
         "mocosim/pipeline/validation/validate.py", 'self.plant = _model_from_log(log, "plant")',

@@ -519,3 +519,26 @@ def test_null_space_motion_is_not_judged_on_a_non_redundant_arm(tmp_path, cache)
     log, _ = _run(tmp_path, cache, doc)
     r = next(c for c in V.validate_log(log).results if c.check == "null_space_motion")
     assert r.passed is None and "no null space" in r.detail
+
+
+# the equations the chapter labels: [14.1]-[14.106]; in the copy this project was written from the
+# filtered law after [14.66] carries no label (it is [14.67] by its place between [14.66] and
+# [14.68]), and no equation is labelled [14.17]: the paragraph after [14.16] (La Salle's argument)
+# has no number
+CHAPTER_LABELS = set(range(1, 107)) - {17}
+
+
+def test_every_equation_a_claim_cites_is_one_the_chapter_labels():
+    import re
+
+    from mocosim.pipeline.validation.claims import BOUNDED, CHAPTER, ROBOT, VARIANTS
+
+    claims = {c for law in CHAPTER.values() for c in law.values()} | {BOUNDED} | set(ROBOT.values()) | \
+        {c for v in VARIANTS.values() for c in v.values()}
+    for c in claims:
+        cited = [int(n) for n in re.findall(r"\[14\.(\d+)\]", c.where + " " + c.says + " " + c.conditions)]
+        assert cited and set(cited) <= CHAPTER_LABELS, (c.where, cited)
+        ends = [int(n) for n in re.findall(r"\[14\.(\d+)\]", c.where)]
+        assert ends == sorted(ends), c.where
+    derived = {c.where for c in claims if c.derived}
+    assert derived == {"[14.71]-[14.72]"}  # Wen's Lyapunov functions are this project's derivation

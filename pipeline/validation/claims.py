@@ -159,7 +159,12 @@ def suite_runs() -> dict[str, list[tuple[str, str]]]:
         name = entry.get("name") or doc.get("name") or Path(entry["scenario"]).stem
         expect = entry.get("expect") or {}
         fails = [k for k, v in expect.items() if v == "fail"]
-        what = ("built to fail: " + ", ".join(fails) if fails else "every claim holds")
+        skips = [k for k, v in expect.items() if v == "skip"]
+        parts = (["built to fail: " + ", ".join(fails)] if fails else []) + \
+            (["not applicable or not judged: " + ", ".join(skips)] if skips else [])
+        what = "; ".join(parts) or "every claim holds"
+        if expect.get("claims") == "none":
+            what += "; no claim judged"
         if entry.get("initial_states"):
             what += f" (from {entry['initial_states']['count']} seeded initial states)"
         out.setdefault(law, []).append((name, what))
