@@ -6,10 +6,14 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: demo test install gate bench mutate clean docs
 
-$(STAMP): pyproject.toml
+EXAMPLE_LAW := examples/pd_feedforward
+
+$(STAMP): pyproject.toml $(EXAMPLE_LAW)/pyproject.toml $(EXAMPLE_LAW)/mocosim_pd_feedforward/__init__.py
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	# the example law package (a law from a user's own package, found by its entry points)
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation $(EXAMPLE_LAW)
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -78,6 +78,7 @@ class ComputedTorquePosition(ComputedTorque):
     equations = "[14.22] [14.29] [14.30]"
     claims = ("error_dynamics", "exponential_rate", "converges", "bounded")  # [14.30]: globally exponentially stable
     error_scheme = "position"
+    regulation_claims = ("error_dynamics",)  # [14.30] for a constant q_d
 
     def w(self, u, x):
         """(e, e_dot, w = Kp e - Kd dq [14.29])."""

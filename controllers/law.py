@@ -108,6 +108,8 @@ class Law(Block):
     # (pipeline/validation/ideal.py): "tracking" ([14.22] + [14.24]), "position" ([14.22] + [14.29]),
     # "task" ([14.33] + [14.35]); None for a law whose claim is no error equation
     error_scheme: ClassVar[str | None] = None
+    # the claims the chapter makes for a constant q_d only (regulation): not applicable on a moving one
+    regulation_claims: ClassVar[tuple[str, ...]] = ()
 
     @staticmethod
     def errors(u):

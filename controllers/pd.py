@@ -29,6 +29,7 @@ class PDGravity(Law):
     )
     outputs = LAW_OUTPUTS
     claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded")
+    regulation_claims = ("lyapunov_nonincreasing", "vdot_bound", "converges")  # [14.11]-[14.16]: q_d constant
 
     def __init__(self, model, p, n=None):
         super().__init__(model, p, n)

@@ -393,7 +393,7 @@ def build():
 
 @main.command(name="list", short_help="List robots, laws and trajectories.")
 def list_cmd():
-    """The built-in robots, laws and trajectories."""
+    """The built-in robots, the laws (built-in and those of installed packages) and trajectories."""
     from mocosim.controllers.registry import LAWS, PLANTS, TRAJECTORIES
     from mocosim.controllers.robots import BUILTIN_ROBOTS
 
@@ -407,7 +407,10 @@ def list_cmd():
 
     click.echo("laws:")
     for name, cls in LAWS.items():
-        click.echo(f"  {name:<30} {cls.title} {cls.equations}{native('law', name)}")
+        origin = "" if LAWS.origin[name] == "mocosim" else f" (from {LAWS.origin[name]})"
+        click.echo(f"  {name:<30} {cls.title} {cls.equations}{native('law', name)}{origin}")
+    for error in LAWS.errors:
+        click.echo(f"  an installed law could not be taken: {error}", err=True)
     click.echo("trajectories:")
     for name, cls in TRAJECTORIES.items():
         click.echo(f"  {name:<30} {cls.title}{native('trajectory', name)}")

@@ -51,16 +51,43 @@ def channel_plan(sc: Scenario) -> tuple[list[ChannelSpec], tuple[str, str] | Non
     /joint_states when a unit named 'plant' has q and dq)."""
     if sc.generic:
         roles = {u.name for u in sc.typed.units}
-        if "plant" in roles:
-            return [ChannelSpec(LC.JOINT_STATES, "joint_state",
-                                [("plant", "q"), ("plant", "dq"), ("plant", "tau_applied")])], ("plant", "q")
-        return [], None
+        c = sc.claims
+        plant = c["plant"] if c else "plant"
+        if plant not in roles:
+            return [], None
+        chans = [ChannelSpec(LC.JOINT_STATES, "joint_state", [(plant, "q"), (plant, "dq"), (plant, "tau_applied")])]
+        if c:  # the loop the claims are about, on the channels the validator and the viewer read
+            def part(ref):
+                return tuple(ref.split(".")) if ref else None
+            src = c["sources"]
+            if "q_d" in src:
+                chans.append(ChannelSpec(LC.REFERENCE, "joint_state", [part(src["q_d"]), part(src.get("dq_d")), None]))
+            chans.append(ChannelSpec(LC.CONTROLLER_TAU, "joint_state", [None, None, part(c["torque"])]))
+            chans += [ChannelSpec(LC.unit_topic("trajectory", v), "array", [part(src[v])])
+                      for v in ("ddq_d", "X_d", "dX_d", "ddX_d") if v in src]
+            chans += [ChannelSpec(LC.unit_topic("controller", o), "array", [(c["controller"], o)]) for o in c["outputs"]]
+            passive = c["declared"].get("passive")
+            if passive:
+                chans += [ChannelSpec(LC.PASSIVE_INPUT, "array", [part(passive["input"])]),
+                          ChannelSpec(LC.PASSIVE_OUTPUT, "array", [part(passive["output"])])]
+        return chans, (plant, "q")
     return [
         ChannelSpec(LC.JOINT_STATES, "joint_state", [("plant", "q"), ("plant", "dq"), ("plant", "tau_applied")]),
         ChannelSpec(LC.REFERENCE, "joint_state", [("trajectory", "q_d"), ("trajectory", "dq_d"), None]),
         ChannelSpec(LC.CONTROLLER_TAU, "joint_state", [None, None, ("controller", "tau")]),
         ChannelSpec(LC.CONTROLLER_ERROR, "joint_state", [("controller", "e"), ("controller", "de"), None]),
     ], ("plant", "q")
+
+
+def controller_period(sc: Scenario) -> int | str:
+    """The claiming controller's period [ns] (it holds its torque that long), '' where none claims."""
+    s = sc.typed
+    if not sc.generic:
+        return s.controller.period or s.period
+    if not sc.claims:
+        return ""
+    unit = next(u for u in s.units if u.name == sc.claims["controller"])
+    return unit.period or s.period
 
 
 def belief_spec(sc: Scenario, role: str) -> dict:
@@ -110,7 +137,8 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
                     "resumed_from_ns": str(resume["t_ns"]) if resume else "",
                     "overrides": json.dumps(getattr(sc, "overrides", {}) or {}, default=str),
                     "latency_actuator_ns": "" if sc.generic else str(s.latency.actuator),
-                    "latency_sensor_ns": "" if sc.generic else str(s.latency.sensor)},
+                    "latency_sensor_ns": "" if sc.generic else str(s.latency.sensor),
+                    "controller_period_ns": str(controller_period(sc))},
         LC.VERSIONS: versions(),
         LC.FMUS: fmus,
         LC.BACKENDS: {u.name: LC.backend_of(d.model_identifier, d.fmi_version)
@@ -125,6 +153,14 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
             if role in sc.resolved:
                 attachments.append((LC.model_attachment(role), "application/json",
                                     json.dumps(belief_spec(sc, role)).encode()))
+    if sc.generic and sc.claims:  # what the validator judges the declared claims with
+        plant_p = sc.plant_values()
+        spec = dict(sc.spec)
+        spec["perturbation"] = {k: plant_p[k] for k in ("payload_mass", "payload_com", "param_error",
+                                                        "param_error_seed") if k in plant_p}
+        attachments.append((LC.model_attachment("plant"), "application/json", json.dumps(spec).encode()))
+        attachments.append((LC.CLAIMS, "application/json", json.dumps(sc.claims, default=str).encode()))
+        metadata[LC.RUN_INFO]["law"] = sc.claims["declared"].get("law", "")
     channels, tf_source = channel_plan(sc)
     from mocosim.controllers.model import RobotModel
     joint_names = RobotModel(sc.spec).joint_names if sc.spec is not None else None

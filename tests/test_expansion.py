@@ -29,8 +29,8 @@ def _generic(tmp_path, **changes):
 
 def test_a_generic_scenarios_units_connections_record_and_coupling(tmp_path):
     doc = load_document(SCEN / "generic_panda_pd.yaml")
-    doc["connections"][0]["initial"] = "first"
-    doc["connections"][1]["initial"] = 0.25
+    doc["connections"][0].update(initial="first", latency="0.5ms")
+    doc["connections"][1].update(initial=0.25, latency="0.5ms")
     sc, _ = _generic(tmp_path, connections=doc["connections"], coupling="jacobi")
     system = sc.expand()
     plant, ctrl = system.units
@@ -43,7 +43,8 @@ def test_a_generic_scenarios_units_connections_record_and_coupling(tmp_path):
     assert [(c.src, c.dst, c.latency_ns, c.initial) for c in system.connections] == [
         ("plant.q", "ctrl.q", 500_000, "first"), ("plant.dq", "ctrl.dq", 500_000, 0.25),
         ("ctrl.tau", "plant.tau", 0, "start")]
-    assert system.record == ("ctrl.V",) and system.coupling == "jacobi"
+    # what the scenario records, then what the validator reads of the claims the built-in law makes
+    assert system.record == ("ctrl.V", "ctrl.tau", "plant.tau_applied") and system.coupling == "jacobi"
     assert (system.period_ns, system.duration_ns) == (1_000_000, 1_000_000_000)
     assert _generic(tmp_path)[0].expand().coupling == "gauss-seidel"  # the default
 

@@ -8,7 +8,7 @@ import pytest
 
 from mocosim.controllers.adaptive import lyapunov_P
 from mocosim.controllers.model import RobotModel
-from mocosim.controllers.registry import LAWS
+from mocosim.controllers.registry import BUILTIN_LAWS as LAWS
 from mocosim.controllers.robots import robot_spec
 from mocosim.controllers.task import task_error
 

@@ -348,7 +348,7 @@ def test_only_the_laws_tuned_by_the_inertia_bound_are_handed_it(native_ok, cache
 
     from mocosim.controllers.model import RobotModel
     from mocosim.controllers.pid import inertia_bound
-    from mocosim.controllers.registry import LAWS
+    from mocosim.controllers.registry import BUILTIN_LAWS as LAWS
     from mocosim.controllers.robots import robot_spec
     from mocosim.fmus.native import NATIVE_BLOCKS, build_native_block_fmu
 

@@ -27,7 +27,7 @@ def test_every_scenario_key_is_described_and_listed():
 
 def test_every_law_parameter_is_in_the_blocks_page():
     from mocosim.controllers.block import MODEL_PARAMS
-    from mocosim.controllers.registry import LAWS
+    from mocosim.controllers.registry import BUILTIN_LAWS as LAWS
 
     text = blocks()
     for name, cls in LAWS.items():

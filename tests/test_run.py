@@ -56,9 +56,10 @@ def test_pd_gravity_converges_to_the_set_point(tmp_path, cache):
     assert np.allclose(log.signal("/joint_states").fields["position"][-1], q_goal, atol=1e-4)
 
 
-from mocosim.controllers.registry import KINDS
+from mocosim.controllers.registry import BUILTIN_LAWS, KINDS
 
-ALL_BLOCKS = [(kind, name) for kind, blocks in KINDS.items() for name in blocks]
+ALL_BLOCKS = [(kind, name) for kind, blocks in KINDS.items()
+              for name in (BUILTIN_LAWS if kind == "law" else blocks)]
 
 
 @pytest.mark.parametrize("kind, name", ALL_BLOCKS, ids=[f"{k}:{n}" for k, n in ALL_BLOCKS])
@@ -151,7 +152,7 @@ def test_cli_list_shows_robots_and_laws():
     marked = {line.split()[0] for line in r.output.splitlines() if line.endswith("[native]")}
     from mocosim.fmus.native import NATIVE_BLOCKS
     assert marked == set(NATIVE_BLOCKS["law"]) | set(NATIVE_BLOCKS["trajectory"]) | {"rigid"}
-    from mocosim.controllers.registry import LAWS, TRAJECTORIES
+    from mocosim.controllers.registry import BUILTIN_LAWS as LAWS, TRAJECTORIES
     assert marked == set(LAWS) | set(TRAJECTORIES) | {"rigid"}  # every law, trajectory and the plant
 
 

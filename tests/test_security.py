@@ -32,7 +32,7 @@ def _cli(args, **kw):
 
 def rewrite_log(src: Path, dst: Path, attachments: dict | None = None, metadata: dict | None = None,
                 drop_topics: tuple = (), drop_attachments: tuple = ()):
-    """A copy of a log with some attachments or metadata records replaced, or the messages of
+    """A copy of a log with some attachments or metadata records replaced or added, or the messages of
     some topics or some attachments left out (a crafted log), re-encoded by the `mcap` package's own reader and our
     writer."""
     from mcap.reader import make_reader
@@ -58,6 +58,9 @@ def rewrite_log(src: Path, dst: Path, attachments: dict | None = None, metadata:
                 continue
             data = (attachments or {}).get(name, a.data)
             w.add_attachment(a.log_time, a.create_time, name, a.media_type, data)
+        for name, data in (attachments or {}).items():  # new ones
+            if name not in atts:
+                w.add_attachment(0, 0, name, "application/octet-stream", data)
         for name, d in metas.items():
             w.add_metadata(name, (metadata or {}).get(name, d))
         w.finish()

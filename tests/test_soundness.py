@@ -332,7 +332,7 @@ def test_ended_early_runs_with_nan_fail_cleanly():
 def test_claims_reference_matches_the_code_and_defaults_are_the_chapters_claims():
     from pathlib import Path
 
-    from mocosim.controllers.registry import LAWS
+    from mocosim.controllers.registry import BUILTIN_LAWS as LAWS
     from mocosim.pipeline.validation.claims import CHAPTER, OPT_IN, provenance, reference
 
     assert Path("docs/claims.md").read_text() == reference(), "regenerate: python -m mocosim.pipeline.validation.claims > docs/claims.md"

@@ -228,11 +228,14 @@ def test_a_log_without_law_or_plant_is_refused_naming_the_file(tmp_path, ct_log)
                                 drop_attachments=(LC.model_attachment("plant"),))):
         with pytest.raises(UserError) as err:
             V.validate_log(crafted)
-        assert err.value.detail == "the log has no plant model or law (a generic scenario?): nothing to validate"
+        assert err.value.detail == ("the log has no law and no declared claims with the plant's model (a generic "
+                                    "scenario without `robot:` and `claims:`?): nothing to validate")
         assert err.value.file == str(crafted)
         with pytest.raises(UserError) as err:
             V.RunData(V.read_log(crafted))
-        assert err.value.detail == "the log has no plant model or law (a generic scenario?): nothing to validate"
+        assert err.value.detail in (
+            "the log has no law and declares no claims (a generic scenario without `claims:`?): nothing to validate",
+            "the log has no plant model (a generic scenario without `robot:`?): nothing to validate")
         assert err.value.file == str(crafted)
 
 
@@ -243,7 +246,7 @@ def test_rundata_reads_the_logs_signals(ct_log):
     log = V.read_log(ct_log)
     rd = V.RunData(log)
     assert rd.law == "computed_torque" and rd.h == pytest.approx(H, rel=1e-9) and rd.resumed_from is None
-    assert rd.joint_names == ["joint1", "joint2"] and rd.k == 51 and rd.joint_ref
+    assert rd.joint_names == ["joint1", "joint2"] and len(rd.t) == 51 and rd.joint_ref
     np.testing.assert_array_equal(rd.tau_cmd, log.signal(LC.CONTROLLER_TAU).fields["effort"])
     np.testing.assert_array_equal(rd.ddq_d, log.signal(LC.unit_topic("trajectory", "ddq_d")).fields["data"])
     assert np.abs(rd.ddq_d).max() > 0
@@ -255,7 +258,6 @@ def test_rundata_falls_back_where_a_topic_is_left_out(tmp_path, ct_log):
     rd = V.RunData(V.read_log(crafted))
     np.testing.assert_array_equal(rd.tau_cmd, rd.tau)
     np.testing.assert_array_equal(rd.ddq_d, np.zeros((51, 2)))
-    assert rd.k == 51
 
 
 @pytest.mark.parametrize("given, expected", [("", None), ("0", None), (" 0 ", None), ("1500000000", 1.5)])

@@ -23,6 +23,8 @@ REFERENCE = "/reference"
 CONTROLLER_TAU = "/controller/tau"
 CONTROLLER_ERROR = "/controller/error"
 ROBOT_DESCRIPTION = "/robot_description"
+PASSIVE_INPUT = "/claims/passive_input"     # a declared passive block's input and output (the generic form)
+PASSIVE_OUTPUT = "/claims/passive_output"
 TF = "/tf"
 TF_STATIC = "/tf_static"
 STRING_TOPICS = (TF, TF_STATIC, ROBOT_DESCRIPTION)
@@ -36,7 +38,8 @@ def unit_topic(unit: str, output: str) -> str:
 # metadata records
 RUN_INFO = "mocosim"   # scenario_name, law, robot, seed, period_ns, duration_ns, form, scenario_sha256,
                        # scenario_file, resumed_from_ns, overrides, format, latency_actuator_ns and
-                       # latency_sensor_ns (the high-level loop's resolved latencies; '' in the generic form)
+                       # latency_sensor_ns (the high-level loop's resolved latencies; '' in the generic form),
+                       # controller_period_ns (the claiming controller's period: its torque's hold)
 VERSIONS = "versions"
 FMUS = "fmus"
 BACKENDS = "backends"  # unit -> python (a pythonfmu FMU of a Block), native (its C++ twin) or fmu (any other)
@@ -44,14 +47,16 @@ RUN_END = "run"        # status, steps, t_end_ns, wall_s, reason, unit, variable
 
 # the numbers among them: record -> key -> type (the reader refuses a log where one does not parse)
 NUMERIC = {RUN_INFO: {"period_ns": int, "duration_ns": int, "resumed_from_ns": int, "latency_actuator_ns": int,
-                      "latency_sensor_ns": int},
+                      "latency_sensor_ns": int, "controller_period_ns": int},
            RUN_END: {"steps": int, "t_end_ns": int, "wall_s": float}}
-MAY_BE_EMPTY = ("resumed_from_ns", "latency_actuator_ns", "latency_sensor_ns")  # '' for: not resumed, the generic form
+MAY_BE_EMPTY = ("resumed_from_ns", "latency_actuator_ns", "latency_sensor_ns", "controller_period_ns")  # '' for: not resumed, the generic form
 
 # attachments
 SCENARIO = "scenario.yaml"
 PARAMETERS = "resolved_parameters.json"
 URDF = "robot.urdf"
+CLAIMS = "claims.json"   # the generic form's declared claims (pipeline/validation/templates.py) and where
+                         # the validator reads them; a foreign log's map makes the same
 
 
 def backend_of(model_identifier: str, fmi_version: str = "2.0") -> str:

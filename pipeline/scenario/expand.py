@@ -55,6 +55,7 @@ class Scenario:
                 if c.latency >= self.typed.duration:
                     raise UserError(f"a latency of {c.latency / 1e9:g} s is not shorter than the run "
                                     f"({self.typed.duration / 1e9:g} s)", file=file, key=f"connections[{k}].latency")
+        self.claims = self._check_claims() if self.generic else None
 
     @classmethod
     def load(cls, path, overrides=None) -> "Scenario":
@@ -112,6 +113,90 @@ class Scenario:
                                 "nothing would arrive (a bare number is in seconds; write e.g. '5ms')",
                                 file=self.file, key=f"latency.{key}")
 
+    # the reference inputs a law's claims read, and the outputs of the claiming unit the validator reads
+    _REFERENCE = ("q_d", "dq_d", "ddq_d", "X_d", "dX_d", "ddX_d")
+    _READ_OUTPUTS = ("chi_hat", "w", "e_tilde")
+
+    def _check_claims(self) -> dict | None:
+        """The claims a generic scenario's controller makes and where the validator reads them (None:
+        none): the declared `claims:`, or a built-in law unit's own law. {controller, plant, declared
+        (templates.resolve), sources (reference input -> unit.output feeding it), constants (reference
+        input -> its value where nothing feeds it), torque, outputs (the claiming unit's outputs the
+        validator reads)}."""
+        from ..validation import templates
+
+        s, file = self.typed, self.file
+        units = {u.name: u for u in s.units}
+        declared = dict(s.claims)
+        if not declared:
+            own = [u for u in s.units if isinstance(u.fmu, BuiltinFmu) and u.fmu.kind == "law"]
+            if len(own) != 1 or self.robot is None or own[0].fmu.name not in LAWS:  # (expand names an unknown one)
+                return None  # none, or several built-in laws: the scenario says which claims (claims:)
+            u = own[0]
+            params = {p.name for p in LAWS[u.fmu.name].params}
+            declared = {u.name: {"template": u.fmu.name, **{k: v for k, v in u.values.items() if k in params}}}
+        if len(declared) > 1:
+            raise UserError(f"the claims of one controller are judged per run, got {sorted(declared)}", file=file,
+                            key="claims")
+        ctrl, decl = next(iter(declared.items()))
+        if ctrl not in units:
+            raise UserError(f"unknown unit {ctrl!r}{did_you_mean(str(ctrl), units)}", file=file, key=f"claims.{ctrl}")
+        if self.robot is None:
+            raise UserError("claims are judged with the plant's true model: give `robot:` (a built-in robot or the "
+                            "plant's URDF)", file=file, key="robot")
+        plant = s.signals.plant
+        if plant not in units:
+            raise UserError(f"unknown unit {plant!r}{did_you_mean(plant, units)} (the robot's unit)", file=file,
+                            key="signals.plant")
+        n = _n_of(self.spec)
+        resolved = templates.resolve(decl, n, file, f"claims.{ctrl}")
+        feeds = {c.dst: c.src for c in s.connections}
+        sources, constants = {}, {}
+        for var in self._REFERENCE:
+            src = feeds.get(f"{ctrl}.{var}")
+            if var == "q_d" and s.signals.reference is not None:
+                src = s.signals.reference
+            if src is not None:
+                sources[var] = src
+            elif var in units[ctrl].values:
+                constants[var] = units[ctrl].values[var]
+        for key, src in [("signals.reference", s.signals.reference), ("signals.torque", s.signals.torque),
+                         *((f"claims.{ctrl}.{k}", v) for k, v in resolved.get("passive", {}).items() if k != "beta")]:
+            if src is not None and (not isinstance(src, str) or src.count(".") != 1 or src.split(".")[0] not in units):
+                raise UserError(f"expected unit.output of one of the units ({', '.join(units)}), got {str(src)[:60]!r}",
+                                file=file, key=key)
+        outputs = ()
+        if isinstance(units[ctrl].fmu, BuiltinFmu) and "law" in resolved:
+            outputs = tuple(p.name for p in LAWS[units[ctrl].fmu.name].outputs if p.name in self._READ_OUTPUTS)
+        return {"controller": ctrl, "plant": plant, "declared": resolved, "sources": sources,
+                "constants": constants, "torque": s.signals.torque or f"{ctrl}.tau", "outputs": list(outputs)}
+
+    def _claims_reads(self) -> list[str]:
+        """The unit outputs the validator reads for the declared claims (recorded with the run): the
+        reference's, the commanded torque, the claiming law's own (chi_hat, w, e~), the built-in
+        plant's applied torque, a passive block's input and output."""
+        c = self.claims
+        if not c:
+            return []
+        reads = list(c["sources"].values()) + [c["torque"]] + [f"{c['controller']}.{o}" for o in c["outputs"]]
+        plant = next(u for u in self.typed.units if u.name == c["plant"])
+        if isinstance(plant.fmu, BuiltinFmu) and plant.fmu.kind == "plant":
+            reads.append(f"{c['plant']}.tau_applied")
+        passive = c["declared"].get("passive")
+        if passive:
+            reads += [passive["input"], passive["output"]]
+        return reads
+
+    def plant_values(self) -> dict:
+        """The generic form's plant unit's values that are the built-in plant's parameters (its friction,
+        payload, substep...): what the validator takes the plant's true model with."""
+        c = self.claims
+        plant = next((u for u in self.typed.units if c and u.name == c["plant"]), None)
+        if plant is None or not (isinstance(plant.fmu, BuiltinFmu) and plant.fmu.kind == "plant"):
+            return {}
+        declared = {p.name for p in PLANTS["rigid"].params}
+        return {k: v for k, v in plant.values.items() if k in declared}
+
     def _q_home(self):
         return self.spec.get("q_home") or [0.0] * _n_of(self.spec)
 
@@ -153,7 +238,11 @@ class Scenario:
                     path = self.fmu_files()[u.name][1]
                 units.append(Unit(u.name, path, dict(u.values), u.period, ""))
             conns = tuple(Connection(c.src, c.dst, c.latency, c.initial) for c in s.connections)
-            return System(s.period, s.duration, tuple(units), conns, tuple(s.record), coupling=s.coupling)
+            record = list(s.record)
+            for r in self._claims_reads():
+                if r not in record:
+                    record.append(r)
+            return System(s.period, s.duration, tuple(units), conns, tuple(record), coupling=s.coupling)
         spec = self.spec
         law = s.controller.law
         units = (
@@ -219,7 +308,12 @@ class Scenario:
         return Unit(role, BlockSource(cls, self.spec, p, self.backend(section)), fmu_values(p), section.period, role)
 
     def resolved_parameters(self) -> dict:
-        """Every block parameter with its value, defaults included (what the log stores)."""
+        """Every block parameter with its value, defaults included (what the log stores); in the generic
+        form with claims, the plant unit's parameters and the claims' gains."""
+        if self.generic and self.claims:
+            gains = self.claims["declared"].get("gains", {})
+            return {"plant": {k: np.asarray(v, float).tolist() for k, v in self.plant_values().items()},
+                    "controller": gains}
         return {role: {k: v.tolist() for k, v in p.items()} for role, p in self.resolved.items()}
 
 

@@ -190,12 +190,31 @@ class GenericConnection(BaseModel):
     initial: Initial = Field("start", description="what the receiver holds before the first value arrives")
 
 
+class Signals(_Strict):
+    """Where the validator finds the loop in a generic system (validated against its units at load)."""
+    plant: str = Field("plant", description="the unit that is the robot: outputs q and dq (and tau_applied, the "
+                       "torque it applied, where it has one)")
+    reference: str | None = Field(None, description="unit.output of q_d; default: what feeds the claiming "
+                                  "controller's q_d, or its q_d value (dq_d and ddq_d: what feeds them, their "
+                                  "values, or 0)")
+    torque: str | None = Field(None, description="unit.output of the commanded torque; default: the claiming "
+                               "controller's tau")
+
+
 class Generic(_Run):
     """A system of any FMUs (ours or others') and their connections."""
-    robot: str | None = Field(None, description="the robot, for the 3D view and the validation checks")
+    robot: str | None = Field(None, description="the robot (a built-in name or a URDF file): the 3D view, and "
+                              "the plant's true model the claims are judged with")
     units: list[GenericUnit] = Field(description="the FMU instances")
     connections: list[GenericConnection] = Field([], description="output -> input, with a latency")
     record: list[str] = Field([], description="unit.output to record")
+    claims: dict[str, Any] = Field({}, description="controller unit -> the claims it makes: {template: <a law's "
+                                   "name>, <its parameters>}, {template: passive, input: unit.output, output: "
+                                   "unit.output, beta: 0} or {lyapunov: <an installed mocosim.lyapunov entry "
+                                   "point>, <its gains>}; a built-in law unit claims its own law's by default "
+                                   "(Validate your own controller)")
+    signals: Signals = Field(Signals(), description="where the validator reads the plant, the reference and the "
+                             "commanded torque")
 
 
 # ---- loading ---------------------------------------------------------------------------

@@ -276,14 +276,17 @@ def energy_balance(t, H, power_in_step, loss_step, tol: float) -> CheckResult:
                        {"residual": resid}, "J", _first(t, np.abs(resid) > tol))
 
 
-def passivity(t, y, out, beta: float, tol: float, eq: str = "[14.64]") -> CheckResult:
+def passivity(t, y, out, beta: float, tol: float, eq: str = "[14.64]", held: bool = False) -> CheckResult:
     """A feedback block's passivity inequality: integral_0^t y^T out dt >= -beta for every t
     (the integral by the trapezoid rule), with the block's input y, its output `out` and beta
     from the initial state: [14.64] (y = -e_dot, out = tau = Kp e + Kd e_dot), its e_r analogue
-    for [14.70], [14.102] (adaptive block B3: y = -e_r, out = Phi chi~)."""
+    for [14.70], [14.102] (adaptive block B3: y = -e_r, out = Phi chi~). `held`: the product over a
+    step is its value at the step's start (an output held over the step, the input averaged by the
+    caller)."""
     t = np.asarray(t, float)
     p = np.einsum("ki,ki->k", np.asarray(y, float), np.asarray(out, float))
-    w = np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * np.diff(t))])
+    step = p[:-1] if held else 0.5 * (p[1:] + p[:-1])  # held: p_k over [t_k, t_k+1] (the rectangle rule)
+    w = np.concatenate([[0.0], np.cumsum(step * np.diff(t))])
     w = np.where(np.isfinite(w), w, -np.inf)
     k = int(np.argmin(w))
     margin = float(w[k] + beta + tol)

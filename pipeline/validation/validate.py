@@ -24,7 +24,7 @@ import numpy as np
 from mocosim.controllers.adaptive import adapt_mask, craig_P, parameter_weights
 from mocosim.controllers.computed_torque import bandwidth_gains
 from mocosim.controllers.block import perturbed_model
-from mocosim.controllers.law import Motion
+from mocosim.controllers.law import Law, Motion
 from mocosim.controllers.model import RobotModel
 from mocosim.controllers.plant import RigidPlant
 from mocosim.controllers.registry import LAWS
@@ -119,13 +119,13 @@ def _json_object(log: RunLog, name: str) -> dict:
     return doc
 
 
-def _checked_parameters(log: RunLog, law: str, n: int) -> dict:
-    """resolved_parameters.json, each block's values shaped as the block declares them (`law`: one
-    of LAWS, as RunData checked)."""
+def _checked_parameters(log: RunLog, law_cls, n: int) -> dict:
+    """resolved_parameters.json, each block's values shaped as the block declares them (`law_cls`:
+    the law's class, as RunData found it)."""
     from mocosim.controllers.registry import PLANTS
 
     params = _json_object(log, LC.PARAMETERS) if LC.PARAMETERS in log.attachments else {}
-    for role, cls in (("plant", PLANTS["rigid"]), ("controller", LAWS[law])):
+    for role, cls in (("plant", PLANTS["rigid"]), ("controller", law_cls)):
         given = params.get(role, {})
         if not isinstance(given, dict):
             raise UserError(f"the log's resolved_parameters.json: {role} is not a mapping", file=str(log.path))
@@ -135,6 +135,71 @@ def _checked_parameters(log: RunLog, law: str, n: int) -> dict:
             raise UserError(f"the log's resolved_parameters.json: {role}: {str(exc)[:160]}", file=str(log.path)) from None
         params[role] = {k: resolved[k].tolist() for k in given}
     return params
+
+
+class PassiveBlock(Law):
+    """The declared claim of a block's passivity (templates.PASSIVE): no law of the chapter, only the
+    inequality integral of input . output >= -beta."""
+    name = "passive"
+    title = "a passive block"
+    claims = ("passivity",)
+
+
+def declared_claims(log: RunLog) -> dict | None:
+    """The generic form's (or a foreign log's map's) declared claims, claims.json, checked for the
+    shape the validator reads (UserError naming the log otherwise); None without one."""
+    if LC.CLAIMS not in log.attachments:
+        return None
+    doc = _json_object(log, LC.CLAIMS)
+    declared, sources, constants = doc.get("declared"), doc.get("sources", {}), doc.get("constants", {})
+    if not (isinstance(declared, dict) and isinstance(sources, dict) and isinstance(constants, dict)):
+        raise UserError("the log's claims.json is not a claims declaration", file=str(log.path))
+    passive = declared.get("passive")
+    if passive is not None and not (isinstance(passive, dict) and all(isinstance(passive.get(k), str) and
+                                                                      passive[k].count(".") == 1
+                                                                      for k in ("input", "output"))):
+        raise UserError("the log's claims.json: passive is not {input: unit.output, output: unit.output}",
+                        file=str(log.path))
+    return doc
+
+
+def _law_class(log: RunLog, law: str, claims: dict | None):
+    """The class whose claims the log is judged by: the logged law, or the declared Lyapunov function
+    or passive block."""
+    if law:
+        if law not in LAWS:
+            raise UserError(f"the log names an unknown law {law[:40]!r}" + (
+                f" (installed laws that could not be taken: {'; '.join(LAWS.errors)})" if LAWS.errors else ""),
+                file=str(log.path))
+        return LAWS[law]
+    declared = (claims or {}).get("declared", {})
+    if isinstance(declared.get("lyapunov"), str):
+        from .templates import lyapunov_law
+
+        try:
+            return lyapunov_law(declared["lyapunov"], declared.get("gains") or {})
+        except UserError as exc:
+            raise exc.in_file(str(log.path)) from None
+    if declared.get("passive"):
+        return PassiveBlock
+    raise UserError("the log has no law and declares no claims (a generic scenario without `claims:`?): nothing "
+                    "to validate", file=str(log.path))
+
+
+def _held(sig, name: str, t_ns: np.ndarray) -> np.ndarray:
+    """A channel's field at the instants t_ns, each the value the channel last had (its samples are
+    held: a unit at a slower rate, a bag's topic at its own stamps); before its first sample, its
+    first."""
+    at = np.searchsorted(sig.t_ns, t_ns, side="right") - 1
+    return sig.fields[name][np.clip(at, 0, len(sig.t_ns) - 1)]
+
+
+def _constant(value, n: int, k: int, what: str, file: str) -> np.ndarray:
+    try:
+        v = np.broadcast_to(np.asarray(value, float), (n,))
+    except (TypeError, ValueError):
+        raise UserError(f"the log's claims.json: {what} is not {n} numbers", file=file) from None
+    return np.tile(v, (k, 1))
 
 
 def _latency_ns(log: RunLog, line: str) -> int:
@@ -159,14 +224,16 @@ class RunData:
 
     def __init__(self, log: RunLog):
         self.log = log
+        file = str(log.path)
+        self.claims = declared_claims(log)
         self.law = log.metadata.get(LC.RUN_INFO, {}).get("law", "")
-        if self.law and self.law not in LAWS:
-            raise UserError(f"the log names an unknown law {self.law[:40]!r}", file=str(log.path))
+        self.cls = _law_class(log, self.law, self.claims)
+        self.law = self.law or self.cls.name
         self.plant = _model_from_log(log, "plant")
-        if self.plant is None or not self.law:
-            raise UserError("the log has no plant model or law (a generic scenario?): nothing to validate",
-                            file=str(log.path))
-        self.params = _checked_parameters(log, self.law, self.plant.n)
+        if self.plant is None:
+            raise UserError("the log has no plant model (a generic scenario without `robot:`?): nothing to validate",
+                            file=file)
+        self.params = _checked_parameters(log, self.cls, self.plant.n)
         pp = self.params.get("plant", {})
         if not int(pp.get("friction", 1)):
             self.plant.Fv[:], self.plant.Fc[:], self.plant.Foff[:] = 0.0, 0.0, 0.0
@@ -174,24 +241,39 @@ class RunData:
         self.h_int = float(pp.get("h_int", next(p.default for p in RigidPlant.params if p.name == "h_int")))
         self.gains = {k: np.asarray(v) for k, v in self.params.get("controller", {}).items()}
         js = log.signal(LC.JOINT_STATES)
-        self.t = js.t
+        self.t, self.t_ns = js.t, js.t_ns
         self.h = float(np.median(np.diff(self.t))) if len(self.t) > 1 else 0.0
-        self.q, self.dq, self.tau = js.fields["position"], js.fields["velocity"], js.fields["effort"]
-        n = self.q.shape[0]
-        self.joint_ref = LC.REFERENCE in log.signals
+        self.q, self.dq = js.fields["position"], js.fields["velocity"]
+        n, k = self.q.shape[1], self.q.shape[0]
+        constants = (self.claims or {}).get("constants", {})
+        self.tau_cmd = (_held(log.signal(LC.CONTROLLER_TAU), "effort", self.t_ns) if LC.CONTROLLER_TAU in log.signals
+                        else js.fields.get("effort"))
+        self.tau = js.fields.get("effort", self.tau_cmd)
+        if self.tau is None:
+            raise UserError("the log has neither the applied torque (/joint_states effort) nor the commanded one",
+                            file=file)
+        if self.tau_cmd is None:
+            self.tau_cmd = self.tau
+        self.joint_ref = LC.REFERENCE in log.signals or "q_d" in constants
         if self.joint_ref:
-            ref = log.signal(LC.REFERENCE)
-            self.q_d, self.dq_d = ref.fields["position"][:n], ref.fields["velocity"][:n]
-            acc = log.signals.get(unit_topic("trajectory", "ddq_d"))
-            self.ddq_d = acc.fields["data"][:n] if acc is not None else np.zeros_like(self.q)
+            if LC.REFERENCE in log.signals:
+                ref = log.signal(LC.REFERENCE)
+                self.q_d = _held(ref, "position", self.t_ns)
+                self.dq_d = (_held(ref, "velocity", self.t_ns) if "velocity" in ref.fields else
+                             _constant(constants.get("dq_d", 0.0), n, k, "dq_d", file))
+            else:
+                self.q_d = _constant(constants["q_d"], n, k, "q_d", file)
+                self.dq_d = _constant(constants.get("dq_d", 0.0), n, k, "dq_d", file)
+            acc = self.field(unit_topic("trajectory", "ddq_d"))
+            self.ddq_d = acc if acc is not None else _constant(constants.get("ddq_d", 0.0), n, k, "ddq_d", file)
             self.e, self.de = self.q_d - self.q, self.dq_d - self.dq
-        self.tau_cmd = (log.signal(LC.CONTROLLER_TAU).fields["effort"][:n] if LC.CONTROLLER_TAU in log.signals
-                        else self.tau)
-        self.k = min(n, len(self.tau_cmd))
         self.derived = {}  # signals a check computed that `mocosim view` shows
         self.joint_names = js.labels or None
         meta = log.metadata.get(LC.RUN_INFO, {})
         self.period_ns = int(meta.get("period_ns") or 0)
+        hold = int(meta.get("controller_period_ns") or 0) or self.period_ns
+        # the controller's hold in logged steps (a controller slower than the base period holds its torque)
+        self.hold_steps = max(1, int(round(hold / self.period_ns))) if self.period_ns else 1
         self.actuator_latency_ns = _latency_ns(log, "actuator")
         r = meta.get("resumed_from_ns", "")
         self.resumed_from = int(r) * 1e-9 if str(r).strip() not in ("", "0") else None
@@ -215,15 +297,18 @@ class RunData:
         return float(np.abs(e[0]).max()), de0
 
     def field(self, topic: str, name: str = "data"):
-        """A field of a topic's signal (None when the log has neither)."""
+        """A field of a topic's signal at the joint states' instants (held: `_held`), None when the log
+        has neither."""
         sig = self.log.signals.get(topic)
-        return None if sig is None else sig.fields.get(name)
+        if sig is None or name not in sig.fields or not len(sig.t_ns):
+            return None
+        return _held(sig, name, self.t_ns)
 
     # ---- the law's Lyapunov function, its closed-form derivative, its passive output ------
     def motion(self) -> Motion:
         """The logged run as the law's Lyapunov function reads it (e~ re-integrated from the
         logged e_dot for the filtered law, chi_hat where the law outputs it)."""
-        cls = LAWS[self.law]
+        cls = self.cls
         chi_hat = self.field(unit_topic("controller", "chi_hat"))
         filtered = any(p.name == "e_tilde" for p in cls.outputs)
         return Motion(self.q, self.dq, self.q_d, self.dq_d, self.ddq_d,
@@ -235,7 +320,7 @@ class RunData:
         """(V, V_dot closed form, passive output y, extra per-step tolerance, equations) of the
         law's declared Lyapunov function evaluated with the plant's true model, or None where the
         law declares none or no V_dot (no claim that V decreases)."""
-        lyap = LAWS[self.law].lyapunov(self.plant, self.gains, self.motion())
+        lyap = self.cls.lyapunov(self.plant, self.gains, self.motion())
         if lyap is None or lyap.V_dot is None:
             return None
         allowance = _EULER_ALLOWANCE.get(self.law)
@@ -275,12 +360,22 @@ class RunData:
         return adapt_mask(self.plant.n, int(self.gains.get("adapt", 0)))[:k]
 
     def zoh_tolerance(self, y):
-        """h max(|y_k|, |y_{k+1}|) |u_{k+1} - u_k| per step (u the commanded torque, or w)."""
+        """h max(|y_k|, |y_{k+1}|) |u_{k+1} - u_k| per step (u the commanded torque, or w). A controller
+        slower than the log (its hold H = m h) changes u every m steps: each step of a held interval
+        gets the interval's change |u_{c+m} - u_c| (the held torque falls behind the ideal one by up
+        to that over the interval, the last step's share being h |y| of it)."""
         u = self.field(unit_topic("controller", "w")) if self.law.startswith("computed_torque") else None
-        u = self.tau_cmd if u is None else u[:len(self.t)]
+        u = self.tau_cmd if u is None else u
         yn = np.linalg.norm(y, axis=1)
         ymax = np.maximum(yn[1:], yn[:-1])
-        return np.diff(self.t) * ymax * np.linalg.norm(np.diff(u, axis=0), axis=1)
+        m = self.hold_steps
+        if m > 1 and len(u) > 1:
+            starts = np.arange(0, len(u) - 1, m)  # the controller's instants (the log starts at one)
+            change = np.linalg.norm(u[np.minimum(starts + m, len(u) - 1)] - u[starts], axis=1)
+            du = change[np.arange(len(u) - 1) // m]
+        else:
+            du = np.linalg.norm(np.diff(u, axis=0), axis=1)
+        return np.diff(self.t) * ymax * du
 
     @_per_run
     def hold_effect(self):
@@ -290,7 +385,7 @@ class RunData:
         e(0), e'(0) ([14.25]; [14.36] for the position part of the task error, e and e' from the
         plant's kinematics), and the run's own e, e' in the same coordinates. A priori: the period,
         the gains, the true model, the initial state and the reference."""
-        scheme = LAWS[self.law].error_scheme
+        scheme = self.cls.error_scheme
         m, t = self.plant, self.t
         if scheme == "task":
             k = len(t)
@@ -325,7 +420,8 @@ class RunData:
         else:
             m = self.plant
             gam = np.array([m.A(a) @ c + m.C(a, b) @ b + m.Q(a) for a, b, c in zip(self.q_d, self.dq_d, self.ddq_d)])
-        return float(np.abs(np.diff(gam, axis=0)).max()) if len(gam) > 1 else 0.0
+        lag = min(self.hold_steps, len(gam) - 1)  # over the controller's hold (a period, or m)
+        return float(np.abs(gam[lag:] - gam[:-lag]).max()) if len(gam) > 1 else 0.0
 
     @_per_run
     def e_tilde(self) -> np.ndarray:
@@ -409,10 +505,10 @@ _EULER_ALLOWANCE = {"adaptive_slotine_li": RunData.slotine_li_allowance,
                     "adaptive_computed_torque": RunData.craig_allowance}
 
 
-def _settings(log: RunLog, law: str) -> dict[str, dict]:
-    """The law's default checks (`law`: one of LAWS, as RunData checked; every law claims
-    `bounded`), then the scenario's `checks:` (false removes, a dict tunes)."""
-    chosen = {name: {} for name in LAWS[law].claims}
+def _settings(log: RunLog, cls) -> dict[str, dict]:
+    """The law's default checks (`cls`: its class, as RunData found it; every law claims `bounded`),
+    then the scenario's `checks:` (false removes, a dict tunes)."""
+    chosen = {name: {} for name in cls.claims}
     for name, value in (log.scenario.get("checks") or {}).items():
         opts = check_settings(name, value, str(log.path))
         if opts is None:
@@ -437,9 +533,9 @@ def validate_log(path: str | Path, log: RunLog | None = None) -> Report:
     if not meta:
         raise UserError("not a mocosim log (missing its mocosim metadata record): nothing to validate",
                         file=str(path))
-    if not meta.get("law") or LC.model_attachment("plant") not in log.attachments:
-        raise UserError("the log has no plant model or law (a generic scenario?): nothing to validate",
-                        file=str(path))
+    if not (meta.get("law") or LC.CLAIMS in log.attachments) or LC.model_attachment("plant") not in log.attachments:
+        raise UserError("the log has no law and no declared claims with the plant's model (a generic scenario "
+                        "without `robot:` and `claims:`?): nothing to validate", file=str(path))
     name = meta.get("scenario_name", Path(path).stem)
     try:
         overrides = json.loads(meta.get("overrides") or "{}")
@@ -457,7 +553,7 @@ def validate_log(path: str | Path, log: RunLog | None = None) -> Report:
         report.results.append(C.CheckResult("run_completed", False, detail="FAIL: no /joint_states in the log"))
         return report
     rd = RunData(log)
-    settings = _settings(log, rd.law)
+    settings = _settings(log, rd.cls)
     file = str(path)
     t = rd.t
     lyap = rd.lyapunov() if rd.joint_ref else None
@@ -485,6 +581,8 @@ def validate_log(path: str | Path, log: RunLog | None = None) -> Report:
                 report.error = f"check {check} could not run: {type(exc).__name__}: {exc}"
                 res = C.CheckResult(check, False, detail=f"ERROR: {report.error}")
         res.source = provenance(rd.law, check, rd.gains)
+        if rd.cls is PassiveBlock or rd.cls.name.startswith("lyapunov:"):
+            res.source = f"declared: {rd.cls.title}" if check != "bounded" else res.source
         broken = [c for c in conds if not c.holds and (not c.checks or check in c.checks)]
         if is_claim(res.source) and broken:
             _not_applicable(res, broken, rd.h)
@@ -587,7 +685,7 @@ def conditions(rd: RunData) -> list[Condition]:
     run: None for a condition of the setting, the checks it conditions)]."""
     g, law, m = rd.gains, rd.law, rd.plant
     out = []
-    declared = {p.name for p in LAWS[law].params} if law in LAWS else set()
+    declared = {p.name for p in rd.cls.params}
     positive = {"Kp", "Kd", "Lambda", "omega", "xi", "gamma"} & declared
     if "Kp" in declared:  # omega there is an optional tuning (0: the Kp, Kd given)
         positive.discard("omega")
@@ -600,18 +698,17 @@ def conditions(rd: RunData) -> list[Condition]:
     sat = saturation_condition(rd)
     if sat is not None:
         out.append(sat)
-    regulation = {"pd_gravity": ("lyapunov_nonincreasing", "vdot_bound", "converges"),
-                  "computed_torque_position": ("error_dynamics",)}.get(law)
+    regulation = rd.cls.regulation_claims
     if regulation and rd.joint_ref:  # [14.11]-[14.16] and [14.30] are for a constant q_d
         moved = np.abs(rd.q_d - rd.q_d[0]).max(axis=1) > 0
         out.append(Condition("regulation (q_d constant)", not bool(moved.any()),
                              f"q_d moves by up to {float(np.abs(rd.q_d - rd.q_d[0]).max()):.3g} rad",
                              _first_broken(rd.t, moved), regulation))
-    if LAWS[law].error_scheme in ("tracking", "position") and "Ki" in g:  # footnote of [14.24]
+    if rd.cls.error_scheme in ("tracking", "position") and "Ki" in g:  # footnote of [14.24]
         ki = float(np.abs(np.asarray(g["Ki"], float)).max())
         out.append(Condition("no integral action (Ki = 0): [14.25] is the error equation of [14.24] without it",
                              ki == 0, f"max Ki = {ki:.4g} 1/s^3", None, ("error_dynamics", "exponential_rate")))
-    if LAWS[law].error_scheme == "task":  # [14.33] inverts J; the NOTE under [14.36]: non-singular configurations
+    if rd.cls.error_scheme == "task":  # [14.33] inverts J; the NOTE under [14.36]: non-singular configurations
         sv = np.array([np.linalg.svd(m.jacobian(q), compute_uv=False) for q in rd.q])
         ratio = sv[:, -1] / sv[:, 0]
         bad = ratio < SINGULAR_RATIO
@@ -653,7 +750,7 @@ def _lyapunov_budget(opts, rd: RunData, V, file, check) -> tuple[float, str]:
       + 1e-12 + 1e-9 V(0)         round-off.
     Every term is known before the run (period, gains, V(0), the reference, the model): none
     grows with a divergence."""
-    g, h = rd.gains, rd.h
+    g, h = rd.gains, rd.h * rd.hold_steps  # the hold: the controller's period
     n = rd.q.shape[1]
     V0 = abs(float(V[0])) if np.isfinite(V[0]) else 0.0
     ct = "omega" in g and "Kd" not in g
@@ -687,6 +784,9 @@ def _block_passivity(opts, rd: RunData, lyap, file):
         (chi~ = chi - chi_hat, chi from the plant's true model).
     Tolerance: the run's a priori budget of the Lyapunov checks (the hold and the integration)."""
     g, m, law = rd.gains, rd.plant, rd.law
+    declared = ((rd.claims or {}).get("declared") or {}).get("passive")
+    if declared:
+        return _declared_passivity(opts, rd, declared, file)
     passive = ("paden_panja", "paden_panja_filtered", "passivity_reference_velocity", "adaptive_slotine_li",
                "adaptive_slotine_li_kp")
     if not rd.joint_ref or law not in passive:
@@ -717,6 +817,33 @@ def _block_passivity(opts, rd: RunData, lyap, file):
     out = np.array([m.regressor_sl(a, b, b + er, acc) @ x for a, b, er, acc, x in
                     zip(rd.q, rd.dq, e_r, rd.ddq_d + L * de, tilde)])
     return C.passivity(rd.t, -e_r, out, 0.5 * tilde[0] @ (F * tilde[0]), tol, "[14.102], block B3")
+
+
+# a declared passive block's tolerance: this fraction of the integral of |input . output| (the trapezoid
+# rule's error on the sampled signals), plus a round-off floor [the signals' units]
+PASSIVE_REL, PASSIVE_FLOOR = 1e-6, 1e-12
+
+
+def _declared_passivity(opts, rd: RunData, declared: dict, file):
+    """A declared block (templates.PASSIVE): integral_0^t input^T output >= -beta for every t, its
+    input and output as their units recorded them, held at the joint states' instants; tolerance
+    PASSIVE_REL of the integral of |input . output| + PASSIVE_FLOOR (or the scenario's `tol`)."""
+    sigs = []
+    for k, topic in (("input", LC.PASSIVE_INPUT), ("output", LC.PASSIVE_OUTPUT)):
+        sig = rd.field(topic)
+        if sig is None:
+            return C.skipped("passivity", f"the log does not hold {declared[k]} (the block's {k})")
+        sigs.append(sig)
+    y, u = sigs
+    if y.shape != u.shape:
+        return C.skipped("passivity", f"the block's input has {y.shape[1]} elements and its output {u.shape[1]}")
+    # the output as a sampled unit gives it: held over each step (the trapezoid on the input)
+    y_mid = np.concatenate([0.5 * (y[1:] + y[:-1]), y[-1:]])
+    p = np.abs(np.einsum("ki,ki->k", y_mid, u))
+    scale = float(np.sum(p[:-1] * np.diff(rd.t))) if len(p) > 1 else 0.0
+    tol = _arg(opts, "tol", PASSIVE_REL * scale + PASSIVE_FLOOR, file, "passivity")
+    return C.passivity(rd.t, y_mid, u, float(declared.get("beta", 0.0)), tol,
+                       f"the declared block {declared['input']} -> {declared['output']}", held=True)
 
 
 TASK_AXES = ["x", "y", "z", "theta_x", "theta_y", "theta_z"]  # the task error [p_d - p, theta u]
@@ -793,7 +920,7 @@ def _converges(check, opts, rd: RunData, lyap, e, file):
 def _error_equation(rd: RunData) -> str | None:
     """Why the law's error equation cannot be judged on this log ('' when it can), None for a law
     with no error equation."""
-    scheme = LAWS[rd.law].error_scheme
+    scheme = rd.cls.error_scheme
     if scheme is None:
         return None
     if scheme == "task":
@@ -840,7 +967,7 @@ def _exponential_rate(check, opts, rd: RunData, lyap, e, file):
     res = C.exponential_rate(t, e, _arg(opts, "rate", rate0, file, check), t_from, floor=floor)
     if "rate" not in opts:
         res.detail += how
-    if LAWS[rd.law].error_scheme == "task":
+    if rd.cls.error_scheme == "task":
         res.unit, res.detail = res.unit.replace("rad", "m"), res.detail.replace(" rad", " m") + \
             " (the position error p_d - p)"
     return res
@@ -854,7 +981,7 @@ def _error_dynamics(check, opts, rd: RunData, lyap, e, file):
         return C.skipped(check, "needs a computed-torque law")
     if why:
         return C.skipped(check, why)
-    scheme = LAWS[rd.law].error_scheme
+    scheme = rd.cls.error_scheme
     if scheme == "position" and np.abs(np.diff(rd.q_d, axis=0)).max(initial=0.0) > 0:
         return C.skipped(check, "[14.30] is checked for a constant q_d (regulation) only")
     e_s, e_star, e_run, _ = rd.hold_effect()

@@ -1,0 +1,145 @@
+"""Claims by declaration in the generic form: a built-in law unit claims its own law's, any controller
+declares one of the chapter's templates with its parameters, or a passive block; judged from the log
+with the plant's true model, failing where the declaration is not what the loop does."""
+import copy
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from mocosim.pipeline.cli import main
+from mocosim.pipeline.errors import UserError
+from mocosim.pipeline.log import log_contract as LC
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario.expand import Scenario
+from mocosim.pipeline.scenario.load import load_document
+from mocosim.pipeline.validation import validate as V
+
+SCEN = Path(__file__).resolve().parent.parent / "scenarios"
+GENERIC = SCEN / "generic_panda_pd.yaml"
+
+
+def _run(tmp_path, cache, doc, name="g", complete=True):
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    log, res = run_scenario(Scenario.load(path), tmp_path, log_path=tmp_path / f"{name}.mcap", cache_dir=cache)
+    assert res.completed or not complete, res.reason
+    return log
+
+
+def _by(log):
+    return {r.check: r for r in V.validate_log(log).results}
+
+
+@pytest.fixture(scope="module")
+def shipped(tmp_path_factory, cache):
+    return _run(tmp_path_factory.mktemp("generic"), cache, load_document(GENERIC), "shipped")
+
+
+def test_the_generic_example_validates_as_the_high_level_form_does(shipped):
+    """The built-in PD + gravity unit claims [14.11]-[14.16] by default: judged, and they hold (its
+    torque held 2 ms: the controller's period is the hold)."""
+    report = V.validate_log(shipped)
+    assert report.passed and report.judged == 3, [(r.check, r.detail) for r in report.results]
+    r = {x.check: x for x in report.results}
+    assert list(r) == ["lyapunov_nonincreasing", "vdot_bound", "converges", "bounded"]
+    assert r["lyapunov_nonincreasing"].source == "chapter [14.11]-[14.16]"
+    log = V.read_log(shipped)
+    assert log.metadata[LC.RUN_INFO]["law"] == "pd_gravity" and log.metadata[LC.RUN_INFO]["form"] == "generic"
+    assert log.metadata[LC.RUN_INFO]["controller_period_ns"] == "2000000"
+    assert log.counts[LC.CONTROLLER_TAU] == 501 and log.counts[LC.JOINT_STATES] == 1001
+    rd = V.RunData(log)
+    assert np.allclose(rd.q_d, [0, -0.785, 0, -2.356, 0, 1.571, 0.785]) and rd.hold_steps == 2
+    np.testing.assert_array_equal(rd.gains["Kp"], [300, 250, 300, 250, 40, 40, 20])
+    # the torque commanded at t_c is held until t_c + 2 ms: the validator reads it so at every instant
+    np.testing.assert_array_equal(rd.tau_cmd[1::2], rd.tau_cmd[0:-1:2])
+
+
+def test_a_sensor_latency_breaks_the_generic_loops_claims(tmp_path, cache):
+    """4.5 ms on q and dq: V grows and the V_dot identity fails, as in the high-level form."""
+    doc = load_document(GENERIC)
+    for c in doc["connections"][:2]:
+        c.update(latency="4.5ms", initial="first")
+    r = _by(_run(tmp_path, cache, doc, complete=False))
+    assert r["lyapunov_nonincreasing"].passed is False and r["vdot_bound"].passed is False
+
+
+def test_the_same_law_declared_with_other_gains_is_judged_against_the_declaration(tmp_path, cache):
+    """A declaration is a claim about the loop: a controller that runs other gains than it declares
+    fails the V_dot identity of what it declared."""
+    doc = load_document(GENERIC)
+    doc["claims"] = {"ctrl": {"template": "pd_gravity", "Kp": [300, 250, 300, 250, 40, 40, 20],
+                              "Kd": [60, 50, 60, 50, 8, 8, 4]}}
+    r = _by(_run(tmp_path, cache, doc))
+    assert r["vdot_bound"].passed is False
+    doc["claims"]["ctrl"]["Kd"] = [30, 25, 30, 25, 4, 4, 2]  # what it runs
+    assert V.validate_log(_run(tmp_path, cache, doc, "right")).passed
+
+
+@pytest.mark.parametrize("edit, key, words", [
+    (lambda d: d.update(claims={"ctl": {"template": "pd_gravity"}}), "claims.ctl", "did you mean 'ctrl'"),
+    (lambda d: d.update(claims={"ctrl": {"template": "pd_gravty"}}), "claims.ctrl.template", "did you mean 'pd_gravity'"),
+    (lambda d: d.update(claims={"ctrl": {"template": "pd_gravity", "Kpp": 3}}), "claims.ctrl.Kpp", "did you mean 'Kp'"),
+    (lambda d: d.update(claims={"ctrl": {"template": "pd_gravity", "Kp": [1, 2]}}), "claims.ctrl", "7"),
+    (lambda d: d.update(claims={"ctrl": {"Kp": 3}}), "claims.ctrl", "expected `template:`"),
+    (lambda d: d.update(claims={"ctrl": {"lyapunov": "os:system"}}), "claims.ctrl.lyapunov",
+     "not a Lyapunov function an installed package declares"),
+    (lambda d: d.update(claims={"ctrl": {"template": "passive", "input": "plant.dq", "output": "tau"}}),
+     "claims.ctrl.output", "expected unit.output"),
+    (lambda d: d.update(claims={"ctrl": {"template": "pd_gravity"}, "plant": {"template": "pd_gravity"}}), "claims",
+     "one controller"),
+    (lambda d: d.update(signals={"plant": "robot"}), "signals.plant", "unknown unit 'robot'"),
+    (lambda d: d.update(signals={"torque": "ctrl"}), "signals.torque", "expected unit.output"),
+    (lambda d: d.pop("robot"), None, None),  # without a robot the built-in law claims nothing by default
+    (lambda d: (d.pop("robot"), d.update(claims={"ctrl": {"template": "pd_gravity"}})), "robot", "give `robot:`"),
+])
+def test_a_wrong_declaration_is_refused_naming_the_key(edit, key, words):
+    doc = load_document(GENERIC)
+    edit(doc)
+    if key is None:
+        assert Scenario(doc, "g.yaml").claims is None
+        return
+    with pytest.raises(UserError) as info:
+        Scenario(doc, "g.yaml")
+    assert info.value.key == key and words in info.value.detail, info.value
+    assert info.value.file == "g.yaml"
+
+
+def test_a_wrong_declaration_exits_2_from_the_command_line(tmp_path):
+    doc = load_document(GENERIC)
+    doc["claims"] = {"ctrl": {"template": "computed_torqe"}}
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    out = CliRunner().invoke(main, ["run", str(path), "-o", str(tmp_path)])
+    assert out.exit_code == 2 and "claims.ctrl.template" in out.output and "Traceback" not in out.output
+
+
+def _planar2_passive(dq0, beta):
+    """planar2 (no gravity: H = E >= 0) under PD regulation: the robot is passive from Gamma to q_dot,
+    integral of q_dot^T Gamma = E(t) - E(0) >= -E(0) [14.45]."""
+    return {"period": "1ms", "duration": 0.5, "robot": "planar2",
+            "units": [{"name": "plant", "fmu": {"kind": "plant", "name": "rigid", "robot": "planar2"},
+                       "values": {"q0": [0.35, 0.55], "dq0": dq0}},
+                      {"name": "ctrl", "fmu": {"kind": "law", "name": "pd_gravity", "robot": "planar2"},
+                       "values": {"Kp": [400, 200], "Kd": [80, 30], "q_d": [0.3, 0.5]}}],
+            "connections": [{"from": "plant.q", "to": "ctrl.q"}, {"from": "plant.dq", "to": "ctrl.dq"},
+                            {"from": "ctrl.tau", "to": "plant.tau"}],
+            "claims": {"plant": {"template": "passive", "input": "plant.dq", "output": "plant.tau_applied",
+                                 "beta": beta}}}
+
+
+def test_a_declared_passive_block(tmp_path, cache):
+    """The robot from rest stores what it is given (beta = 0 holds); set moving, it gives its kinetic
+    energy back to the controller: with beta = 0 the claim fails, with beta = E(0) it holds."""
+    r = _by(_run(tmp_path, cache, _planar2_passive([0.0, 0.0], 0.0), "rest"))
+    assert r["passivity"].passed is True and list(r) == ["passivity"]
+    assert r["passivity"].source == "declared: a passive block"
+    moving = _run(tmp_path, cache, _planar2_passive([2.0, -1.0], 0.0), "moving")
+    assert _by(moving)["passivity"].passed is False
+    rd = V.RunData(V.read_log(moving))
+    E0 = rd.plant.kinetic_energy(rd.q[0], rd.dq[0])
+    assert E0 > 1.0
+    held = _by(_run(tmp_path, cache, _planar2_passive([2.0, -1.0], float(E0)), "held"))["passivity"]
+    assert held.passed is True and held.values["min_integral"] == pytest.approx(-E0, rel=0.02)
