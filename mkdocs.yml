@@ -27,6 +27,7 @@ nav:
   - Laws: laws.md
   - Laws and blocks (reference): blocks.md
   - Checks and the gate: checks.md
+  - Validate your own controller: own-controller.md
   - Claims: claims.md
   - Batch runs: batch.md
   - Reliability and security: reliability.md

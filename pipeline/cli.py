@@ -138,7 +138,9 @@ def info(log):
 @click.option("--no-spawn", is_flag=True, help="Send to an already running viewer instead of spawning one.")
 @click.option("--meshes", type=click.Choice(["visual", "collision", "none"]), default="visual", show_default=True,
               help="The robot's geometry: what it looks like, the light collision shapes, or none.")
-def view(log, save, no_spawn, meshes):
+@click.option("--map", "map_file", type=click.Path(dir_okay=False), default=None,
+              help="A ROS 2 bag mocosim did not write: MAP.yaml says its topics, joints, robot and claims.")
+def view(log, save, no_spawn, meshes, map_file):
     """Open LOG.mcap in rerun: the 3D robot, every signal, the validation's derived signals."""
     from .log.logreader import read_log
     from .view import view as show
@@ -146,7 +148,12 @@ def view(log, save, no_spawn, meshes):
     from .validation.validate import validate_log
     from .view import ViewerError
 
-    run_log = read_log(log)
+    if map_file:
+        from .foreign import foreign_log
+
+        run_log = foreign_log(Path(log), Path(map_file))
+    else:
+        run_log = read_log(log)
     try:
         report = validate_log(log, run_log)
     except UserError:  # a log the validator cannot judge is still shown
@@ -208,11 +215,18 @@ def _logs_of(paths) -> list[Path]:
                    "judged.")
 @click.option("--markdown", "md_file", type=click.Path(dir_okay=False), callback=_out_file,
               help="Write a Markdown table.")
-def validate(logs, json_file, junit_file, md_file):
+@click.option("--map", "map_file", type=click.Path(dir_okay=False), default=None,
+              help="A ROS 2 bag mocosim did not write: MAP.yaml says its topics, joints, robot and claims.")
+def validate(logs, json_file, junit_file, md_file, map_file):
     """Check the chapter's claims on LOG.mcap files; exit 1 when any check fails or a run ended early."""
     from .validation import validate as V
 
-    reports = [V.validate_log(p) for p in _logs_of(logs)]
+    if map_file:
+        from .foreign import foreign_log
+
+        reports = [V.validate_log(p, foreign_log(p, Path(map_file))) for p in _logs_of(logs)]
+    else:
+        reports = [V.validate_log(p) for p in _logs_of(logs)]
     to_stdout = "-" in (json_file, junit_file, md_file)
     if not to_stdout:
         click.echo(V.table(reports))

@@ -30,13 +30,26 @@ def describe(log: RunLog) -> str:
     if times:
         t0, t1 = min(t[0] for t in times), max(t[-1] for t in times)
         lines.append(f"duration:  {(t1 - t0) / 1e9:g} s of simulated time ({t0 / 1e9:g} .. {t1 / 1e9:g} s)")
-    lines.append(f"scenario:  {meta.get('scenario_name', '?')}  law={meta.get('law') or '-'}  "
-                 f"robot={meta.get('robot') or '-'}  period={int(meta.get('period_ns', 0)) / 1e6:g} ms  "
-                 f"seed={meta.get('seed', '?')}")
+    if meta:
+        lines.append(f"scenario:  {meta.get('scenario_name', '?')}  law={meta.get('law') or '-'}  "
+                     f"robot={meta.get('robot') or '-'}  period={int(meta.get('period_ns', 0)) / 1e6:g} ms  "
+                     f"seed={meta.get('seed', '?')}")
+    else:
+        lines.append("scenario:  none: not written by mocosim (a ROS 2 bag? `validate` and `view` read it with "
+                     "--map MAP.yaml)")
     lines.append("channels:")
     width = max([len(t) for t in log.counts] + [10])
     for topic in sorted(log.counts):
-        lines.append(f"  {topic:<{width}}  {log.counts[topic]:>8}  {log.schemas.get(topic, '')}")
+        line = f"  {topic:<{width}}  {log.counts[topic]:>8}  {log.schemas.get(topic, '')}"
+        sig = log.signals.get(topic)
+        if not meta and sig is not None and sig.stamp_ns is not None and len(sig.stamp_ns) > 2 and np.any(sig.stamp_ns):
+            from .foreign import facts
+            from .validation.validate import facts_text
+
+            f = facts(np.sort(sig.stamp_ns))
+            f.pop("command_latency_s")
+            line += f"  (by its stamps: {facts_text(f)})"
+        lines.append(line)
     lines.append("attachments: " + ", ".join(sorted(log.attachments)))
     versions = log.metadata.get(LC.VERSIONS, {})
     if versions:

@@ -7,7 +7,7 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from mocosim.controllers.registry import LAWS, PLANTS
+from mocosim.controllers.registry import BUILTIN_LAWS as LAWS, PLANTS
 from mocosim.controllers.robots import robot_spec
 from mocosim.fmus.slave import build_block_fmu
 from mocosim.pipeline.cli import main

@@ -87,12 +87,14 @@ def _dtype(schema: str) -> str:
 
 @dataclass
 class Signal:
-    """A channel's messages: t_ns (k,), and per field an array (k, n)."""
+    """A channel's messages: t_ns (k,) their log times, per field an array (k, n), and for a
+    JointState its header stamps (k,) [ns] (a ROS 2 bag times its samples by them)."""
     topic: str
     schema: str
     t_ns: np.ndarray
     fields: dict[str, np.ndarray]
     labels: list[str] = field(default_factory=list)
+    stamp_ns: np.ndarray | None = None
 
     @property
     def t(self) -> np.ndarray:
@@ -305,6 +307,13 @@ def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bo
             else:
                 fields[name] = np.array([np.frombuffer(m[1], dt, n, _layout(schema, m[1])[1][names.index(name)][0])
                                          for m in msgs]).astype(float, copy=False)
-        signals[topic] = Signal(topic, schema, t, fields, labels)
+        stamps = None
+        if schema == "sensor_msgs/msg/JointState":  # header.stamp: int32 sec, uint32 nanosec after the CDR header
+            head = (blob[:, 4:12].copy() if blob is not None else
+                    np.frombuffer(b"".join(m[1][4:12] for m in msgs), dtype=np.uint8).reshape(len(msgs), 8))
+            sec = head[:, :4].copy().view("<i4").reshape(-1).astype(np.int64)
+            nsec = head[:, 4:].copy().view("<u4").reshape(-1).astype(np.int64)
+            stamps = sec * 1_000_000_000 + nsec
+        signals[topic] = Signal(topic, schema, t, fields, labels, stamps)
     return RunLog(path, metadata, attachments, counts, {channels[c][0]: channels[c][1] for c in channels},
                   signals, strings, truncated, complete and not truncated, corrupted)

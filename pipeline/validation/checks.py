@@ -84,16 +84,19 @@ def lyapunov_nonincreasing(t, V, tol, budget: float = np.inf, zoh=None, unit: st
                         "budget": float(budget), "V0": float(V[0]), "allowed": V[:-1] + tol}, unit, t_first)
 
 
-def vdot_bound(t, V, Vdot, tol, budget: float = np.inf, unit: str = "") -> CheckResult:
+def vdot_bound(t, V, Vdot, tol, budget: float = np.inf, unit: str = "", judged=None) -> CheckResult:
     """V_{k+1} - V_k against the closed-form V_dot integrated by the trapezoid rule over the step:
     |dV_k - h (Vdot_k + Vdot_{k+1}) / 2| <= tol_k (capped by `budget`), and the residuals add up
-    to at most `budget` over the run."""
+    to at most `budget` over the run. `judged` (per step, default all): the steps the identity is
+    checked over (a foreign log's gap, where no sample says what happened, is not)."""
     t, V, Vdot = np.asarray(t, float), np.asarray(V, float), np.asarray(Vdot, float)
     h = np.diff(t)
     if not len(h):
         return skipped("vdot_bound", "fewer than two samples")
     resid = np.abs(np.diff(V) - h * 0.5 * (Vdot[1:] + Vdot[:-1]))
     resid = np.where(np.isfinite(resid), resid, np.inf)
+    if judged is not None:
+        resid = np.where(np.asarray(judged, bool), resid, 0.0)
     tol = np.minimum(np.broadcast_to(np.asarray(tol, float), resid.shape), budget)
     excess = resid - tol
     total = np.cumsum(resid)

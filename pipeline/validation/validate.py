@@ -52,6 +52,8 @@ RATE_MARGIN = 0.8
 # a run whose reference moves by at most this and that starts within it of the reference (|e(0)|, and
 # |e'(0)|) never leaves the loop's equilibrium: a claim it passes is "not exercised" [rad, m]
 EXERCISE_FLOOR = 1e-6
+# a step longer than this many median periods is a gap of the log (a foreign log's lost samples)
+GAP = 1.5
 
 
 @dataclass
@@ -67,6 +69,7 @@ class Report:
     scenario: str = ""          # the scenario file the run came from
     overrides: dict = field(default_factory=dict)  # --set / batch / gate overrides of the run
     error: str = ""             # a check that could not run: a validator error (exit 1), never a skip
+    facts: dict = field(default_factory=dict)  # a foreign log's timing: sample period, jitter, gaps, latency [s]
 
     @property
     def judged(self) -> int:
@@ -194,6 +197,15 @@ def _held(sig, name: str, t_ns: np.ndarray) -> np.ndarray:
     return sig.fields[name][np.clip(at, 0, len(sig.t_ns) - 1)]
 
 
+def acting(sig_t_ns: np.ndarray, t_ns: np.ndarray) -> np.ndarray:
+    """For each step [t_k, t_k+1) of t_ns, the index of the command that acts over it: the last one
+    sent before t_k+1 (a command computed from the sample at t_k is published a little after it;
+    in mocosim's logs at t_k itself); before the first command, the first. The last step ends one
+    median step after its start."""
+    ends = np.append(t_ns[1:], t_ns[-1] + (np.median(np.diff(t_ns)) if len(t_ns) > 1 else 1))
+    return np.clip(np.searchsorted(sig_t_ns, ends, side="left") - 1, 0, len(sig_t_ns) - 1)
+
+
 def _constant(value, n: int, k: int, what: str, file: str) -> np.ndarray:
     try:
         v = np.broadcast_to(np.asarray(value, float), (n,))
@@ -246,7 +258,8 @@ class RunData:
         self.q, self.dq = js.fields["position"], js.fields["velocity"]
         n, k = self.q.shape[1], self.q.shape[0]
         constants = (self.claims or {}).get("constants", {})
-        self.tau_cmd = (_held(log.signal(LC.CONTROLLER_TAU), "effort", self.t_ns) if LC.CONTROLLER_TAU in log.signals
+        cmd = log.signals.get(LC.CONTROLLER_TAU)
+        self.tau_cmd = (cmd.fields["effort"][acting(cmd.t_ns, self.t_ns)] if cmd is not None and "effort" in cmd.fields
                         else js.fields.get("effort"))
         self.tau = js.fields.get("effort", self.tau_cmd)
         if self.tau is None:
@@ -277,6 +290,11 @@ class RunData:
         self.actuator_latency_ns = _latency_ns(log, "actuator")
         r = meta.get("resumed_from_ns", "")
         self.resumed_from = int(r) * 1e-9 if str(r).strip() not in ("", "0") else None
+
+    def gap_steps(self) -> np.ndarray:
+        """The steps (k - 1,) longer than GAP median periods: a foreign log's gaps (none in ours)."""
+        dt = np.diff(self.t)
+        return dt > GAP * self.h if len(dt) else np.zeros(0, bool)
 
     def at_rest(self, e) -> tuple[float, float] | None:
         """(max |e(0)|, max |e'(0)|) when the reference never moves (by more than EXERCISE_FLOOR), so
@@ -542,7 +560,8 @@ def validate_log(path: str | Path, log: RunLog | None = None) -> Report:
     except ValueError:
         overrides = {}
     report = Report(name, str(path), log.status if log.status != "completed" else "completed",
-                    scenario=meta.get("scenario_file", ""), overrides=overrides if isinstance(overrides, dict) else {})
+                    scenario=meta.get("scenario_file", ""), overrides=overrides if isinstance(overrides, dict) else {},
+                    facts=_facts(log))
     ended = None
     if log.status != "completed":
         reason = log.run.get("reason", "the log is truncated")
@@ -607,6 +626,31 @@ def validate_log(path: str | Path, log: RunLog | None = None) -> Report:
     report.metrics["rms_torque"] = float(np.sqrt(np.mean(rd.tau ** 2)))
     report.metrics["wall_s"] = float(log.run.get("wall_s", "nan") or "nan")
     return report
+
+
+def _facts(log: RunLog) -> dict[str, float]:
+    """A foreign log's timing facts (pipeline/foreign.py: metadata `bag`), as numbers."""
+    out = {}
+    for k, v in log.metadata.get("bag", {}).items():
+        try:
+            out[k] = float(v)
+        except ValueError:
+            continue
+    return out
+
+
+def facts_text(facts: dict) -> str:
+    """The facts of a foreign log in one line."""
+    if not facts:
+        return ""
+    text = (f"sample period {1e3 * facts['sample_period_s']:.4g} ms, jitter {1e3 * facts['jitter_std_s']:.3g} ms "
+            f"(std; largest {1e3 * facts['jitter_max_s']:.3g} ms), {int(facts['gaps'])} gap(s)"
+            + (f" (longest {1e3 * facts['longest_gap_s']:.4g} ms)" if facts["gaps"] else ""))
+    if "command_latency_s" in facts:
+        lat = facts["command_latency_s"]
+        text += (f", command-to-state latency ~ {1e3 * lat:.3g} ms" if lat == lat else
+                 ", command-to-state latency not measurable (no command, or no effort that follows it)")
+    return text
 
 
 def _not_applicable(res, broken: list, h: float) -> None:
@@ -884,7 +928,10 @@ def _lyapunov_nonincreasing(check, opts, rd: RunData, lyap, e, file):
     floor = 1e-12 + 1e-9 * abs(float(V[0]))
     unit = "J" if rd.law not in ("computed_torque", "computed_torque_predictive") else "rad^2/s^2"
     if check == "vdot_bound":
-        res = C.vdot_bound(t, V, Vdot, zoh + floor, budget, unit=unit)
+        gaps = rd.gap_steps()
+        res = C.vdot_bound(t, V, Vdot, zoh + floor, budget, unit=unit, judged=~gaps)
+        if gaps.any():
+            res.detail += f"; {int(gaps.sum())} step(s) across the log's gaps not judged (no sample inside them)"
     else:
         res = C.lyapunov_nonincreasing(t, V, zoh + floor, budget, zoh=zoh, unit=unit)
     res.detail = f"V of {eq}: " + res.detail + f"; allowance {how}"
@@ -985,6 +1032,8 @@ def _error_dynamics(check, opts, rd: RunData, lyap, e, file):
     if scheme == "position" and np.abs(np.diff(rd.q_d, axis=0)).max(initial=0.0) > 0:
         return C.skipped(check, "[14.30] is checked for a constant q_d (regulation) only")
     e_s, e_star, e_run, _ = rd.hold_effect()
+    gaps = np.flatnonzero(rd.gap_steps())
+    end = int(gaps[0]) + 1 if len(gaps) else len(rd.t)  # the ideal loop cannot follow the run across a gap
     factor = _arg(opts, "factor", HOLD_FACTOR, file, check)
     floor = _arg(opts, "floor", HOLD_FLOOR, file, check)
     if "tol" in opts:  # an absolute tolerance instead
@@ -992,7 +1041,11 @@ def _error_dynamics(check, opts, rd: RunData, lyap, e, file):
     eq, unit, names, label = {"tracking": ("[14.25]", "rad", rd.joint_names, "joint"),
                               "position": ("[14.30]", "rad", rd.joint_names, "joint"),
                               "task": ("[14.36] (position)", "m", ["x", "y", "z"], "axis")}[scheme]
-    return C.sampled_error_dynamics(rd.t, e_run, e_s, e_star, factor, floor, names, eq, unit, label)
+    res = C.sampled_error_dynamics(rd.t[:end], e_run[:end], e_s[:end], e_star[:end], factor, floor, names, eq, unit,
+                                   label)
+    if end < len(rd.t):
+        res.detail += f"; judged up to the log's first gap, at t = {rd.t[end - 1]:.4g} s"
+    return res
 
 
 @_check('energy_balance', whole_run=False, from_start=False, options=("tol",))
@@ -1149,7 +1202,7 @@ def _verdict(c) -> str:
 def _header(r: Report) -> str:
     ov = ", ".join(f"{k}={v}" for k, v in r.overrides.items()) or "none"
     return (f"{r.run}: log {r.path}; scenario {r.scenario or '?'}; overrides {ov}; run {r.status}"
-            + ("" if r.judged else f"; {NO_CLAIM}"))
+            + (f"; {facts_text(r.facts)}" if r.facts else "") + ("" if r.judged else f"; {NO_CLAIM}"))
 
 
 NO_CLAIM = "no claim judged (each was not applicable, not exercised or not judged): not a pass"
@@ -1173,6 +1226,7 @@ def report_dict(r: Report) -> dict:
     """A report as the JSON object `validate --format json` writes for it (its derived signals left out)."""
     return {"run": r.run, "log": r.path, "scenario": r.scenario, "overrides": r.overrides,
             "status": r.status, "passed": r.passed, "judged": r.judged, "error": r.error, "metrics": r.metrics,
+            "facts": r.facts,
             "checks": [{"check": c.check, "verdict": c.verdict, "margin": None if np.isnan(c.margin)
                         else c.margin, "margin_unit": c.unit, "provenance": c.source,
                         "t_worst": c.t_worst, "t_first": c.t_first,
@@ -1193,7 +1247,7 @@ def report_from_dict(d: dict) -> Report:
                              str(c["margin_unit"]), c["t_first"], str(c["provenance"]))
                for c in d["checks"]]
     return Report(str(d["run"]), str(d["log"]), str(d["status"]), results, {}, dict(d["metrics"]),
-                  str(d["scenario"]), dict(d["overrides"]), str(d["error"]))
+                  str(d["scenario"]), dict(d["overrides"]), str(d["error"]), dict(d.get("facts", {})))
 
 
 def to_json(reports: list[Report]) -> str:
@@ -1215,7 +1269,9 @@ def to_junit(reports: list[Report], suite: str = "mocosim.validate") -> str:
         name = f"{suite}.{r.run}"
         parts += [f"  <testsuite name={quoteattr(name)} tests=\"{tests}\" failures=\"{fails}\" errors=\"0\" "
                   f"skipped=\"{skips}\">", "    <properties>"]
-        for k, v in (("log", r.path), ("scenario", r.scenario), ("overrides", json.dumps(r.overrides, default=str))):
+        props = [("log", r.path), ("scenario", r.scenario), ("overrides", json.dumps(r.overrides, default=str))]
+        props += [(f"fact.{k}", v) for k, v in r.facts.items()]
+        for k, v in props:
             parts.append(f"      <property name={quoteattr(k)} value={quoteattr(str(v))}/>")
         parts.append("    </properties>")
         for c in r.results:
@@ -1250,7 +1306,7 @@ def to_markdown(reports: list[Report]) -> str:
         verdict = "holds every check" if r.passed else "**FAIL**" if r.judged else f"**{NO_CLAIM}**"
         lines += [f"### {md_cell(r.run)}: {verdict}", "",
                   f"log `{md_cell(r.path)}`, scenario `{md_cell(r.scenario or '?')}`, overrides {md_cell(ov)}, "
-                  f"run {r.status}", "",
+                  f"run {r.status}" + (f"; {md_cell(facts_text(r.facts))}" if r.facts else ""), "",
                   "| check | claim | verdict | margin | first violation | worst at | detail |",
                   "|---|---|---|---|---|---|---|"]
         for c in r.results:
