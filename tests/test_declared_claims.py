@@ -143,3 +143,23 @@ def test_a_declared_passive_block(tmp_path, cache):
     assert E0 > 1.0
     held = _by(_run(tmp_path, cache, _planar2_passive([2.0, -1.0], float(E0)), "held"))["passivity"]
     assert held.passed is True and held.values["min_integral"] == pytest.approx(-E0, rel=0.02)
+
+
+def test_an_fmu_plant_with_the_robots_urdf_is_judged_with_that_model(tmp_path, cache, monkeypatch):
+    """Any FMU plant (here mocosim's own plant exported as an FMU file, so a plant of no known kind) with
+    `robot:` giving its model: the claims of the built-in computed-torque unit are judged with it."""
+    monkeypatch.setenv("MOCOSIM_CACHE", str(cache))
+    out = CliRunner().invoke(main, ["export", str(SCEN / "planar2_computed_torque.yaml"), "--format", "fmu",
+                                    "--unit", "plant", "-o", str(tmp_path)])
+    assert out.exit_code == 0, out.output
+    doc = {"period": "1ms", "duration": 1.0, "robot": "planar2",
+           "units": [{"name": "plant", "fmu": str(tmp_path / "plant.fmu")},
+                     {"name": "ctrl", "fmu": {"kind": "law", "name": "computed_torque", "robot": "planar2"},
+                      "values": {"omega": 20, "xi": 1, "q_d": [0.3, 0.5]}}],
+           "connections": [{"from": "plant.q", "to": "ctrl.q"}, {"from": "plant.dq", "to": "ctrl.dq"},
+                           {"from": "ctrl.tau", "to": "plant.tau"}]}
+    log = _run(tmp_path, cache, doc, "fmu_plant")
+    report = V.validate_log(log)
+    assert report.passed and {r.check for r in report.results if r.passed} >= {"error_dynamics", "converges"}
+    r = {x.check: x for x in report.results}
+    assert r["error_dynamics"].values["max_deviation"] < 1e-9  # the exported plant is the ideal loop's plant
