@@ -20,7 +20,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = {"mocosim": "mocosim", "mocosim/controllers": "controllers", "mocosim/fmus": "fmus",
            "mocosim/pipeline": "pipeline"}
-FOR_TESTS = ("tests", "scenarios", "docs", "README.md", "LICENSE")
+FOR_TESTS = ("tests", "scenarios", "examples", "docs", "README.md", "LICENSE")
 
 
 def _sync(src: Path, dst: Path) -> set[Path]:
@@ -90,7 +90,7 @@ def mutation_config(pyproject: str, area: str) -> str:
         "[tool.mutmut]",
         'source_paths = ["mocosim"]',
         "only_mutate = " + _toml_list(re.sub(r"^(pipeline|controllers|fmus)/", r"mocosim/\1/", m) for m in a["modules"]),
-        'also_copy = ["scenarios", "docs", "README.md", "LICENSE"]',
+        'also_copy = ["scenarios", "examples", "docs", "README.md", "LICENSE"]',
         "pytest_add_cli_args_test_selection = " + _toml_list(a["tests"]),
     ])
     start = pyproject.index("[tool.pytest.ini_options]")
