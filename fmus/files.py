@@ -4,12 +4,83 @@ from __future__ import annotations
 import os
 
 
+def _umask_at_import() -> int:
+    mask = os.umask(0)  # at import, before any thread of ours
+    os.umask(mask)
+    return mask
+
+
+_UMASK_AT_IMPORT = _umask_at_import()
+
+
+def umask() -> int:
+    """The process's umask, read without setting it (setting it to read it races with the threads
+    that build FMUs: one would create its files with the mask at 0): /proc/self/status, else the
+    value at import."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    return _UMASK_AT_IMPORT
+
+
 def readable_as_umask_allows(path) -> None:
     """Give a file made by mkstemp (mode 0600) the mode the user's umask gives a new file, so
     other tools (and users) can read the cached FMUs."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(path, 0o666 & ~mask)
+    os.chmod(path, 0o666 & ~umask())
+
+
+def _digest(path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def seal(path) -> None:
+    """Record what mocosim built: the file's SHA-256 beside it (<file>.sha256)."""
+    from pathlib import Path
+
+    side = Path(f"{path}.sha256")
+    try:
+        side.write_text(_digest(path) + "\n")
+    except OSError:  # a read-only cache: the file is checked against nothing next time
+        pass
+
+
+def sealed(path) -> bool:
+    """Whether a cached file is still what mocosim built (its SHA-256 as sealed; a file from before
+    seals existed is sealed now). False: it was changed since (replaced, edited): not to be used."""
+    from pathlib import Path
+
+    side = Path(f"{path}.sha256")
+    try:
+        recorded = side.read_text().strip()
+    except FileNotFoundError:
+        seal(path)
+        return True
+    except OSError:
+        return False
+    return recorded == _digest(path)
+
+
+def rebuild_notice(path) -> None:
+    """A cached file that is not what was built is removed (and built again by the caller), with a notice."""
+    import sys
+    from pathlib import Path
+
+    sys.stderr.write(f"notice: the cached {Path(path).name} was changed since mocosim built it: building it again\n")
+    for p in (Path(path), Path(f"{path}.sha256")):
+        try:
+            p.unlink()
+        except OSError:
+            pass
 
 
 def build_once(target, build) -> bool:

@@ -35,7 +35,7 @@ import pinocchio as pin
 from mocosim.controllers.block import perturbed_model
 from mocosim.controllers.model import RobotModel
 
-from .files import build_once, readable_as_umask_allows
+from .files import build_once, readable_as_umask_allows, rebuild_notice, seal, sealed
 
 HERE = Path(__file__).resolve().parent / "native"
 FLAGS = ["-O3", "-DNDEBUG", "-std=c++17", "-shared", "-fPIC", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
@@ -281,7 +281,9 @@ def _fmu(cache_dir: Path, prefix: str, lib: Path, xml: str, resources: dict[str,
     ident = f"{prefix}_{h.hexdigest()[:12]}"
     target = Path(cache_dir) / f"{ident}.fmu"
     if target.is_file():
-        return target
+        if sealed(target):
+            return target
+        rebuild_notice(target)
     fd, tmp = tempfile.mkstemp(suffix=".fmu", dir=cache_dir)
     os.close(fd)
     shutil.copyfile(_bundle(cache_dir, platform), tmp)  # pinocchio and boost, compressed once
@@ -292,6 +294,7 @@ def _fmu(cache_dir: Path, prefix: str, lib: Path, xml: str, resources: dict[str,
             z.writestr(f"resources/{name}", text)
     readable_as_umask_allows(tmp)
     os.replace(tmp, target)  # atomic: a concurrent builder never sees half an FMU
+    seal(target)
     return target
 
 

@@ -32,7 +32,7 @@ from mocosim.fmus.names import element_names  # noqa: F401 (shared with fmus/nat
 from mocosim.controllers.block import resolve_shape
 from mocosim.controllers.model import RobotModel
 
-from .files import readable_as_umask_allows
+from .files import readable_as_umask_allows, rebuild_notice, seal, sealed
 
 FORMAT_VERSION = "3"  # bump when the generated script or the wrapper's FMI interface changes
 
@@ -260,7 +260,9 @@ def build_block_fmu(cls, spec: dict | None, cache_dir: Path) -> Path:
     cache_dir = Path(cache_dir)
     target = cache_dir / f"{ident}.fmu"
     if target.is_file():
-        return target
+        if sealed(target):
+            return target
+        rebuild_notice(target)
     cache_dir.mkdir(parents=True, exist_ok=True)
     from pythonfmu.builder import FmuBuilder
 
@@ -281,4 +283,5 @@ def build_block_fmu(cls, spec: dict | None, cache_dir: Path) -> Path:
         shutil.copyfile(out, partial)
         readable_as_umask_allows(partial)
         os.replace(partial, target)  # atomic: a concurrent builder never sees half an FMU
+        seal(target)
     return target

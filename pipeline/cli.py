@@ -14,8 +14,16 @@ import click
 from .errors import UserError
 
 
+def echo(message="", **kwargs):
+    """click.echo of text that may hold a file's contents (a log's scenario name, a reason): its
+    control characters escaped, so that a log cannot drive the terminal."""
+    from .errors import printable
+
+    click.echo(printable(str(message), keep_newlines=True), **kwargs)
+
+
 def _fail_user(exc: UserError):
-    click.echo(f"error: {exc}", err=True)
+    echo(f"error: {exc}", err=True)
     sys.exit(2)
 
 
@@ -60,11 +68,10 @@ def _out_file(ctx, param, value):
 
 
 def write_atomic(path: Path, text: str) -> None:
-    """Write a report whole or not at all (a reader never sees half of it)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.part")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    """Write a report whole or not at all (a reader never sees half of it), never through a symlink."""
+    from .outputs import write_new
+
+    write_new(path, text)
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
@@ -85,8 +92,6 @@ def main():
               help="Continue from a checkpoint (<log>.ckpt.json) into a new log.")
 def run(scenario, out_dir, overrides, checkpoint_every, resume_file):
     """Run one SCENARIO.yaml; the last line printed is the log's path."""
-    import json
-
     from .run import run_scenario
     from .scenario.expand import Scenario
     from .scenario.schema import parse_duration
@@ -102,20 +107,22 @@ def run(scenario, out_dir, overrides, checkpoint_every, resume_file):
             raise UserError("expected a positive multiple of the scenario's period", key="--checkpoint-every")
     resume = None
     if resume_file:
+        from .cosim.checkpoint import load
+
+        resume = load(Path(resume_file))
         try:
-            resume = json.loads(Path(resume_file).read_text())
             int(resume["k"])
-        except (OSError, ValueError, KeyError, TypeError):
+        except (KeyError, TypeError, ValueError):
             raise UserError("not a readable checkpoint", file=resume_file) from None
     path, result = run_scenario(sc, out_dir, checkpoint_every_ns=every, resume=resume)
     steps = result.steps - (int(resume["k"]) if resume else 0)  # the steps this run made
     if result.completed:
-        click.echo(f"completed {steps} steps in {result.wall_s:.2f} s "
+        echo(f"completed {steps} steps in {result.wall_s:.2f} s "
                    f"({steps / max(result.wall_s, 1e-9):.0f} steps/s)" + (f": {result.reason}" if result.reason else ""),
                    err=True)
     else:
-        click.echo(f"{result.status} at t = {result.t_end_ns / 1e9:.6g} s: {result.reason}", err=True)
-    click.echo(str(path))  # the only line on stdout: LOG=$(mocosim run ...)
+        echo(f"{result.status} at t = {result.t_end_ns / 1e9:.6g} s: {result.reason}", err=True)
+    echo(str(path))  # the only line on stdout: LOG=$(mocosim run ...)
     from .cosim.master import exit_code
 
     sys.exit(exit_code(result))
@@ -128,7 +135,7 @@ def info(log):
     from .inspect_log import describe
     from .log.logreader import read_log
 
-    click.echo(describe(read_log(log, allow_corrupt=True)))
+    echo(describe(read_log(log, allow_corrupt=True)))
 
 
 @main.command(short_help="Show a log in rerun (or write an .rrd).")
@@ -164,7 +171,7 @@ def view(log, save, no_spawn, meshes, map_file):
     except ViewerError as exc:  # no display, no viewer: the user's setting (exit 2, one error style)
         raise UserError(str(exc), key="view") from None
     if save:
-        click.echo(save)
+        echo(save)
 
 
 @main.command(short_help="Re-run a log's scenario; compare bit for bit.")
@@ -177,18 +184,18 @@ def replay(log, out_dir):
 
     new_path, diffs = do_replay(Path(log), Path(out_dir) if out_dir else None)
     if diffs:
-        click.echo(f"DIFFERENT from {log}:")
+        echo(f"DIFFERENT from {log}:")
         for d in diffs:
-            click.echo(f"  {d}")
+            echo(f"  {d}")
     else:
-        click.echo(f"bit-identical: every signal of {log} was reproduced")
+        echo(f"bit-identical: every signal of {log} was reproduced")
     if out_dir:
-        click.echo(str(new_path))
+        echo(str(new_path))
     else:  # the re-run was only for the comparison: nothing is left behind
         import shutil
 
         shutil.rmtree(new_path.parent, ignore_errors=True)
-        click.echo("(the re-run's log is not kept: give -o DIR to keep it)", err=True)
+        echo("(the re-run's log is not kept: give -o DIR to keep it)", err=True)
     sys.exit(1 if diffs else 0)
 
 
@@ -229,15 +236,15 @@ def validate(logs, json_file, junit_file, md_file, map_file):
         reports = [V.validate_log(p) for p in _logs_of(logs)]
     to_stdout = "-" in (json_file, junit_file, md_file)
     if not to_stdout:
-        click.echo(V.table(reports))
+        echo(V.table(reports))
     for path, text in ((json_file, V.to_json), (junit_file, V.to_junit), (md_file, V.to_markdown)):
         if path == "-":
-            click.echo(text(reports))
+            echo(text(reports))
         elif path:
             write_atomic(Path(path), text(reports))
     failed = [r for r in reports if not r.passed]
     unjudged = sum(not r.judged for r in reports)
-    click.echo(f"{len(reports) - len(failed)} of {len(reports)} runs hold every check"
+    echo(f"{len(reports) - len(failed)} of {len(reports)} runs hold every check"
                + (f" ({unjudged} with no claim judged)" if unjudged else ""), err=to_stdout)
     sys.exit(1 if failed else 0)
 
@@ -261,9 +268,9 @@ def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir, rrd_all):
     from .batch import gate as G
 
     def show(o):
-        click.echo(f"{'ok  ' if o.ok else 'DIFF'} {o.name}")
+        echo(f"{'ok  ' if o.ok else 'DIFF'} {o.name}")
         for m in o.mismatches:
-            click.echo(f"     {m}")
+            echo(f"     {m}")
 
     outcomes = G.run_suite(Path(suite), Path(out_dir), progress=show, jobs=n_jobs)
     for path, text in ((junit_file, G.to_junit), (md_file, G.to_markdown)):
@@ -280,7 +287,7 @@ def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir, rrd_all):
                 show_rrd(read_log(o.log), report.derived, save=Path(rrd_dir) / f"{o.name}.rrd",
                          results=report.results, meshes="collision")
     bad = [o for o in outcomes if not o.ok]
-    click.echo(f"{len(outcomes) - len(bad)} of {len(outcomes)} runs as expected")
+    echo(f"{len(outcomes) - len(bad)} of {len(outcomes)} runs as expected")
     sys.exit(1 if bad else 0)
 
 
@@ -300,19 +307,19 @@ def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir):
     from .batch.margin import find_margin
 
     def show(p, label):
-        click.echo(f"  {key} = {label:>10}: {p.claim if hasattr(p, 'claim') else claim} {p.verdict}", err=True)
+        echo(f"  {key} = {label:>10}: {p.claim if hasattr(p, 'claim') else claim} {p.verdict}", err=True)
 
     r = find_margin(Path(scenario), key, claim, lo, hi, resolution, list(overrides), Path(out_dir), progress=show)
     if not r.flipped:
-        click.echo(f"{claim} is {r.verdict_lo} at both ends ({r.fmt(r.lo)} and {r.fmt(r.hi)}): no boundary inside")
+        echo(f"{claim} is {r.verdict_lo} at both ends ({r.fmt(r.lo)} and {r.fmt(r.hi)}): no boundary inside")
         sys.exit(1)
-    click.echo(f"{claim}: {r.verdict_lo} at {key} = {r.fmt(r.lo)}, {r.verdict_hi} at {r.fmt(r.hi)}: "
+    echo(f"{claim}: {r.verdict_lo} at {key} = {r.fmt(r.lo)}, {r.verdict_hi} at {r.fmt(r.hi)}: "
                f"boundary {r.fmt(r.boundary)} +- {r.fmt((r.hi - r.lo) / 2)} ({len(r.probes)} runs in {out_dir})")
     if r.predicted is not None:
-        click.echo(f"predicted: {r.fmt(r.predicted)} ({r.predicted_how}); "
+        echo(f"predicted: {r.fmt(r.predicted)} ({r.predicted_how}); "
                    f"empirical - predicted = {r.fmt(r.boundary - r.predicted)}")
     else:
-        click.echo(f"predicted: {r.predicted_how or 'no analytic prediction for this law and key'}")
+        echo(f"predicted: {r.predicted_how or 'no analytic prediction for this law and key'}")
 
 
 @main.command(short_help="Run a sweep in parallel; summary and figures.")
@@ -341,17 +348,17 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
     except KeyboardInterrupt:
         from .batch.batch import INTERRUPTED
 
-        click.echo(f"interrupted: finished runs and the summary are in {out}", err=True)
+        echo(f"interrupted: finished runs and the summary are in {out}", err=True)
         sys.exit(128 + (INTERRUPTED[0] or 2))
     from .batch.batch import batch_claims
 
     bad = [s for s in summaries if not s.get("passed")]
     claims = batch_claims(b, jobs, summaries)
     for text, ok, detail in claims:
-        click.echo(f"{'holds' if ok else 'FAIL '} sweep claim: {text}: {detail}")
-    click.echo(f"{len(summaries)} of {len(jobs)} runs finished, {len(summaries) - len(bad)} hold every check; "
+        echo(f"{'holds' if ok else 'FAIL '} sweep claim: {text}: {detail}")
+    echo(f"{len(summaries)} of {len(jobs)} runs finished, {len(summaries) - len(bad)} hold every check; "
                f"summary: {out / 'summary.csv'}, report: {out / 'report.md'}")
-    click.echo(str(out))
+    echo(str(out))
     sys.exit(1 if bad or len(summaries) < len(jobs) or not all(ok for _, ok, _ in claims) else 0)
 
 
@@ -382,7 +389,7 @@ def export(scenario, fmt, out_dir, overrides, allow_python, unit):
     else:
         path = (export_osp(system, Path(out_dir), allow_python) if fmt == "osp"
                 else export_ssp(system, Path(out_dir), sc.name, allow_python))
-    click.echo(str(path))
+    echo(str(path))
 
 
 @main.command(short_help="Build the native (C++) units once, ahead of time.")
@@ -397,9 +404,9 @@ def build():
 
     try:
         for lib in build_all(default_cache_dir()):
-            click.echo(str(lib))
+            echo(str(lib))
         if fastloop.library(default_cache_dir()) is None:  # the master's hot path: optional (a C compiler)
-            click.echo("the master's compiled loop is not available here (no C compiler?): the Python loop runs",
+            echo("the master's compiled loop is not available here (no C compiler?): the Python loop runs",
                        err=True)
     except NativeUnavailable as exc:
         raise UserError(f"the native units cannot be built here: {exc}", key="build") from None
@@ -411,27 +418,27 @@ def list_cmd():
     from mocosim.controllers.registry import LAWS, PLANTS, TRAJECTORIES
     from mocosim.controllers.robots import BUILTIN_ROBOTS
 
-    click.echo("robots:")
+    echo("robots:")
     for name, (_, text) in BUILTIN_ROBOTS.items():
-        click.echo(f"  {name:<30} {text}")
+        echo(f"  {name:<30} {text}")
     from mocosim.fmus.native import NATIVE_BLOCKS
 
     def native(kind, name):  # a C++ twin: what `backend: auto` (the default) runs
         return " [native]" if name in NATIVE_BLOCKS.get(kind, ()) or kind == "plant" else ""
 
-    click.echo("laws:")
+    echo("laws:")
     for name, cls in LAWS.items():
         origin = "" if LAWS.origin[name] == "mocosim" else f" (from {LAWS.origin[name]})"
-        click.echo(f"  {name:<30} {cls.title} {cls.equations}{native('law', name)}{origin}")
+        echo(f"  {name:<30} {cls.title} {cls.equations}{native('law', name)}{origin}")
     for error in LAWS.errors:
-        click.echo(f"  an installed law could not be taken: {error}", err=True)
-    click.echo("trajectories:")
+        echo(f"  an installed law could not be taken: {error}", err=True)
+    echo("trajectories:")
     for name, cls in TRAJECTORIES.items():
-        click.echo(f"  {name:<30} {cls.title}{native('trajectory', name)}")
-    click.echo("plants:")
+        echo(f"  {name:<30} {cls.title}{native('trajectory', name)}")
+    echo("plants:")
     for name, cls in PLANTS.items():
-        click.echo(f"  {name:<30} {cls.title} {cls.equations}{native('plant', name)}")
-    click.echo("[native]: a C++ twin, run by default (backend: auto; `mocosim build` builds them ahead)")
+        echo(f"  {name:<30} {cls.title} {cls.equations}{native('plant', name)}")
+    echo("[native]: a C++ twin, run by default (backend: auto; `mocosim build` builds them ahead)")
 
 
 def entry():
@@ -444,15 +451,28 @@ def entry():
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except click.exceptions.Abort:
-        click.echo("Aborted!", err=True)
+        echo("Aborted!", err=True)
         code = 1
     except click.ClickException as exc:
         exc.show()
         code = 2
     except KeyboardInterrupt:
         code = 130
-    sys.stdout.flush()
-    sys.stderr.flush()
+    except MemoryError:  # resource exhaustion is no bug of the input: one line, exit 1
+        echo("error: out of memory", err=True)
+        code = 1
+    except ImportError as exc:  # a library that cannot be mapped (out of memory) or is not installed
+        echo(f"error: cannot load {exc.name or 'a library'} ({str(exc)[:160]}): out of memory, or an incomplete "
+             "install (`make install` installs everything)", err=True)
+        code = 1
+    except OSError as exc:  # a full disk, a file-size limit, a file the system refuses
+        echo(f"error: {exc.strerror or exc}{f': {exc.filename}' if exc.filename else ''}", err=True)
+        code = 1
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except OSError:
+        pass
     os._exit(code)
 
 

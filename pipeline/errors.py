@@ -6,6 +6,7 @@ expected. RunError (exit 1): a run ended early; the message names the unit, vari
 from __future__ import annotations
 
 import difflib
+import re
 
 
 class MocosimError(Exception):
@@ -17,8 +18,8 @@ class UserError(MocosimError):
 
     def __init__(self, message: str, *, file: str | None = None, key: str | None = None):
         self.file, self.key, self.detail = file, key, message
-        where = ": ".join(x for x in (file, key) if x)
-        super().__init__(f"{where}: {message}" if where else message)
+        where = ": ".join(printable(x) for x in (file, key) if x)
+        super().__init__(printable(f"{where}: {message}" if where else message, keep_newlines=True))
 
     def in_file(self, file: str) -> "UserError":
         """This error naming `file` (the scenario a deeper layer did not know), unless it names one."""
@@ -64,3 +65,18 @@ def excerpt(value, limit: int = 80) -> str:
     """repr(value), cut to `limit` characters: a message quotes the input, it does not echo it."""
     text = repr(value)
     return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+# C0 and C1 control characters (and DEL), which would clear a terminal, retitle its window, draw a
+# fake line or make an XML document ill-formed: written as escapes wherever mocosim prints or
+# writes text that came from a file (a log's scenario name, a reason, a key); tab and newline
+# kept where a text may have them (`keep_newlines`)
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+_CONTROL_ALL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+
+
+def printable(text, keep_newlines: bool = False) -> str:
+    """`text` with every control character as its \\xNN escape (tab and newline too, unless
+    `keep_newlines`)."""
+    pattern = _CONTROL if keep_newlines else _CONTROL_ALL
+    return pattern.sub(lambda m: f"\\x{ord(m.group()):02x}", str(text))

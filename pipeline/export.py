@@ -12,12 +12,12 @@ masters couple with fixed-step Jacobi, which `coupling: jacobi` reproduces in ou
 from __future__ import annotations
 
 import dataclasses
-import shutil
 import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from .errors import UserError
+from .outputs import copy_new, private_temp, write_new
 from .cosim.fmi import INTEGERS
 from .cosim.plan import element_connections, start_values, unit_description
 from .cosim.system import System
@@ -96,7 +96,7 @@ def export_osp(system: System, out_dir: Path, allow_python: bool = False) -> Pat
              "  <Algorithm>fixedStep</Algorithm>", "  <Simulators>"]
     for u in system.units:
         src = f"{u.name}.fmu"
-        shutil.copyfile(u.fmu, out_dir / src)
+        copy_new(u.fmu, out_dir / src)
         step = (u.period_ns or system.period_ns) * 1e-9
         lines.append(f'    <Simulator name={quoteattr(u.name)} source={quoteattr(src)} stepSize="{step!r}">')
         lines.append("      <InitialValues>")
@@ -110,7 +110,7 @@ def export_osp(system: System, out_dir: Path, allow_python: bool = False) -> Pat
                      f"<Variable simulator={quoteattr(du)} name={quoteattr(b)}/></VariableConnection>")
     lines += ["  </Connections>", "</OspSystemStructure>"]
     path = out_dir / "OspSystemStructure.xml"
-    path.write_text("\n".join(lines) + "\n")
+    write_new(path, "\n".join(lines) + "\n")
     return path
 
 
@@ -161,7 +161,7 @@ def export_ssp(system: System, out_dir: Path, name: str = "system", allow_python
     from .run import safe_name
 
     path = out_dir / f"{safe_name(name)}.ssp"  # the scenario's name: no path of its own
-    with zipfile.ZipFile(path, "w") as z:
+    with private_temp(path) as tmp, zipfile.ZipFile(tmp, "w") as z:
         z.writestr("SystemStructure.ssd", "\n".join(x) + "\n")
         for u in system.units:
             z.write(u.fmu, f"resources/{u.name}.fmu")
@@ -211,10 +211,8 @@ def export_fmu(system: System, unit: str, out_dir: Path, allow_python: bool = Fa
     from .run import safe_name
 
     path = out_dir / f"{safe_name(unit)}.fmu"
-    tmp = path.with_suffix(".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+    with private_temp(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", text)
         for info, data in members:
             z.writestr(info, data)
-    tmp.replace(path)
     return path

@@ -129,5 +129,10 @@ def replay(log_path: Path, out_dir: Path | None = None, cache_dir: Path | None =
     sc = Scenario(doc, meta.get("scenario_file", str(log_path)))
     trusted_units(sc, log, str(log_path))
     out = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="mocosim-replay-"))
-    new_path, _ = run_scenario(sc, out, log_path=out / (Path(log_path).stem + "-replay.mcap"), cache_dir=cache_dir)
+    from .run import default_log_path
+
+    # a name of its own (the time to the microsecond), never one another replay or a planted link took
+    name = default_log_path(sc, out).name.replace(".mcap", "")
+    new_path, _ = run_scenario(sc, out, log_path=out / f"{Path(log_path).stem}-replay-{name[-22:]}.mcap",
+                               cache_dir=cache_dir)
     return new_path, compare_logs(log, read_log(new_path))

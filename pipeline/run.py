@@ -123,7 +123,7 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
         master = Master(system, cache_dir, wall_limit_s=(s.wall_limit / 1e9 if s.wall_limit else None),
                         guards=guards, checkpoint_every_ns=checkpoint_every_ns,
                         checkpoint_path=log_path.with_suffix(".ckpt.json") if checkpoint_every_ns else None,
-                        resume=resume)
+                        resume=resume, run_id={"scenario_sha256": hashlib.sha256(safe_yaml.dump(sc.doc).encode()).hexdigest()})
     except UserError as exc:  # name the scenario file in the master's messages
         raise exc.in_file(sc.file) from None
     doc_text = safe_yaml.dump(sc.doc)

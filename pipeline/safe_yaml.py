@@ -4,7 +4,9 @@
   most MAX_NODES nodes, and nest at most MAX_DEPTH deep (a "billion laughs" or a 20000-deep
   list is refused with a short message, before anything is built);
 - duplicate keys in a mapping are refused (YAML says keys are unique; PyYAML keeps the last);
-- numbers as YAML 1.2 reads them: `1e3` and `-2E-3` are floats (YAML 1.1 wants a dot).
+- numbers as YAML 1.2 reads them: `1e3` and `-2E-3` are floats (YAML 1.1 wants a dot);
+- at most MAX_CHARS characters, none of them a control character YAML forbids (a NUL, a BEL: the
+  reader's message, at its line), and no integer longer than Python reads (4300 digits).
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ from .errors import UserError
 
 MAX_NODES = 200_000
 MAX_DEPTH = 64
+MAX_CHARS = 1_000_000  # a scenario, batch, suite or map is a page of text, not megabytes
 
 
 class _Loader(yaml.SafeLoader):
@@ -74,8 +77,11 @@ def _check_size(node) -> None:
 def load(text: str, file: str | None = None):
     """The document in `text` (None when empty), or a UserError naming `file`, the line and
     the problem in a few words."""
-    loader = _Loader(text)
+    if len(text) > MAX_CHARS:
+        raise UserError(f"the document has {len(text)} characters, more than {MAX_CHARS}: refused", file=file)
+    loader = None
     try:
+        loader = _Loader(text)  # its reader refuses a control character here
         node = loader.get_single_node()
         if node is None:
             return None
@@ -90,8 +96,11 @@ def load(text: str, file: str | None = None):
         raise UserError(f"malformed YAML{where}: {problem}", file=file) from None
     except RecursionError:
         raise UserError(f"the document nests deeper than {MAX_DEPTH} levels: refused", file=file) from None
+    except ValueError as exc:  # an integer of thousands of digits (Python's int() limit)
+        raise UserError(f"a value cannot be read: {str(exc)[:120]}", file=file) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 class _Dumper(yaml.SafeDumper):

@@ -134,9 +134,13 @@ def view(log: RunLog, derived: dict | None = None, save: Path | None = None, spa
 
     rec = build_recording(log)
     part = None
-    if save is not None:  # written as <name>.part, renamed when complete
+    if save is not None:  # written under a private temporary name (no symlink followed), renamed when complete
+        import tempfile
+
         Path(save).parent.mkdir(parents=True, exist_ok=True)
-        part = Path(save).with_name(f".{Path(save).name}.part")
+        fd, name = tempfile.mkstemp(prefix=f".{Path(save).name}.", suffix=".part", dir=Path(save).parent)
+        os.close(fd)
+        part = Path(name)
         rec.save(str(part))
     elif spawn:
         if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):

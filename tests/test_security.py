@@ -357,9 +357,13 @@ def test_a_checkpoint_state_whose_sizes_wrap_around_is_refused_not_a_crash(tmp_p
     by the unit, exit 2 naming --resume and the unit, never an abort."""
     import json
 
+    from mocosim.pipeline.cosim.checkpoint import seal_of
+
     ck, data = _checkpoint(tmp_path, cache)
     bad = tmp_path / "bad.ckpt.json"
-    bad.write_text(json.dumps({**data, "units": {**data["units"], unit: _huge_state(*counts)}}))
+    crafted = {**data, "units": {**data["units"], unit: _huge_state(*counts)}}
+    crafted["seal"] = seal_of(crafted)  # the seal is a checksum, not a secret: a crafted state gets past it
+    bad.write_text(json.dumps(crafted))
     import os
     import subprocess
     import sys

@@ -263,17 +263,20 @@ def run_batch(batch_file: Path, out_dir: Path, n_jobs: int = 1, force: bool = Fa
 
 @contextlib.contextmanager
 def folder_lock(out_dir: Path):
-    """One batch writes a folder at a time: a second is refused (exit 2) while the first, or a
+    """One batch or gate writes a folder at a time: a second is refused (exit 2) while the first, or a
     worker it left behind, holds `.mocosim-batch.lock` (flock: released when they exit)."""
     import fcntl
 
-    f = open(out_dir / ".mocosim-batch.lock", "a+")
+    lock = out_dir / ".mocosim-batch.lock"
+    if lock.is_symlink():
+        raise UserError("a symlink is at the lock file's name: refused", file=str(lock))
+    f = open(lock, "a+")
     try:
         fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         f.close()
-        raise UserError("another batch (or a worker it left running) is writing to this folder; wait for it "
-                        "to end", file=str(out_dir)) from None
+        raise UserError("another batch or gate (or a worker it left running) is writing to this folder; wait "
+                        "for it to end", file=str(out_dir)) from None
     try:
         yield
     finally:

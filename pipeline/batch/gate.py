@@ -20,12 +20,22 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
-from xml.sax.saxutils import escape, quoteattr
+from xml.sax.saxutils import escape as _escape, quoteattr as _quoteattr
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..errors import UserError
+from ..errors import UserError, printable
 from ..scenario.load import read_yaml_mapping, validated
+
+
+def quoteattr(text) -> str:
+    """An XML attribute value of any text: control characters as escapes (XML 1.0 allows none)."""
+    return _quoteattr(printable(text))
+
+
+def escape(text) -> str:
+    """XML character data of any text: control characters as escapes, newlines kept."""
+    return _escape(printable(text, keep_newlines=True))
 
 
 class InitialStates(BaseModel):
@@ -190,14 +200,21 @@ def _initial_states(sc, spec: InitialStates, path: Path, k: int) -> list[list[fl
 
 def run_suite(path: Path, out_dir: Path, cache_dir: Path | None = None, progress=None, jobs: int = 1) -> list[GateOutcome]:
     """Run every entry (in `jobs` worker processes), validate each log, compare."""
-    from .batch import Progress, load_summary, run_local
-    from .sweep import Job
+    from .batch import folder_lock
 
     path = Path(path)
     suite = load_suite(path)
     entries = _entries(path, suite)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out_dir):  # one gate (or batch) writes a folder at a time
+        return _run_suite(entries, out_dir, cache_dir, progress, jobs)
+
+
+def _run_suite(entries, out_dir: Path, cache_dir, progress, jobs: int) -> list[GateOutcome]:
+    from .batch import Progress, load_summary, run_local
+    from .sweep import Job
+
     todo = [Job(name, scen, {}, overrides) for _, scen, overrides, name in entries]
     for j in todo:  # a gate always runs afresh
         for suffix in (".json", ".mcap", ".report.json"):

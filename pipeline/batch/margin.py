@@ -16,6 +16,7 @@ from ..scenario.schema import parse_duration
 from ..validation.validate import known_check, validate_log
 
 CT_LAWS = ("computed_torque", "computed_torque_predictive")
+MAX_HALVINGS = 30  # a bisection's runs after its two ends
 
 
 def is_duration_key(key: str) -> bool:
@@ -151,6 +152,9 @@ def find_margin(scenario: Path, key: str, claim: str, lo, hi, resolution, overri
         raise UserError("expected --hi greater than --lo", key="--hi")
     if not res_v > 0:
         raise UserError("expected a resolution > 0", key="--resolution")
+    if (hi_v - lo_v) / res_v > 2 ** MAX_HALVINGS:  # each halving is a run: a bisection of at most that many
+        raise UserError(f"a resolution of {resolution} asks for more than {MAX_HALVINGS} halvings of [lo, hi] (each "
+                        f"a run): give one of at least (hi - lo) / 2^{MAX_HALVINGS}", key="--resolution")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     probes = []

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -134,6 +135,9 @@ def _draw(d: Distribution, rng: np.random.Generator):
     return d.choice[int(rng.integers(len(d.choice)))]
 
 
+MAX_RUNS = 100_000  # runs of one batch file
+
+
 def expand(path: Path) -> tuple[BatchFile, list[Job]]:
     """All runs of a batch file, in a stable order, with unique ids."""
     path = Path(path)
@@ -144,6 +148,12 @@ def expand(path: Path) -> tuple[BatchFile, list[Job]]:
     for k, v in {**b.sweep.grid, **b.sweep.zip}.items():
         if not v:
             raise UserError("an empty list sweeps nothing", file=str(path), key=f"sweep.{k}")
+    # the number of runs before any is listed: a few lines of YAML may ask for 10^12
+    count = len(bases) * math.prod(len(v) for v in b.sweep.grid.values()) * \
+        (len(next(iter(b.sweep.zip.values()))) if b.sweep.zip else 1) * (b.sweep.random.count if b.sweep.random else 1)
+    if count > MAX_RUNS:
+        raise UserError(f"the sweep has {count} runs, more than {MAX_RUNS}: split it into batches", file=str(path),
+                        key="sweep")
     grid = [dict(zip(b.sweep.grid, combo)) for combo in itertools.product(*b.sweep.grid.values())] \
         if b.sweep.grid else [{}]
     lengths = {len(v) for v in b.sweep.zip.values()}

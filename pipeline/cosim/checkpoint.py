@@ -19,17 +19,67 @@ from .fmi import get_state, set_state
 FORMAT = 1
 
 
-def save(path: Path | None, k: int, t: int, period_ns: int, units, insts, set_bufs, lines) -> dict:
-    """The checkpoint of instant k (t = t0 + k h), written atomically to `path` when given."""
-    data = {"format": FORMAT, "k": k, "t_ns": t, "period_ns": period_ns,
+MAX_BYTES = 256 * 1024 * 1024  # a checkpoint file larger than this is no checkpoint of ours
+
+
+def seal_of(data: dict) -> str:
+    """The SHA-256 of a checkpoint's contents (everything but the seal itself): a checkpoint whose
+    step, time, states or connections were edited since it was written does not match it."""
+    import hashlib
+
+    body = {k: v for k, v in data.items() if k != "seal"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, allow_nan=False).encode()).hexdigest()
+
+
+def save(path: Path | None, k: int, t: int, period_ns: int, units, insts, set_bufs, lines,
+         run: dict | None = None) -> dict:
+    """The checkpoint of instant k (t = t0 + k h), written atomically to `path` when given; `run`
+    names the run it belongs to (the scenario's and the FMUs' SHA-256: what --resume must match),
+    and the seal covers it all."""
+    data = {"format": FORMAT, "k": k, "t_ns": t, "period_ns": period_ns, "run": run or {},
             "units": {u.name: base64.b64encode(get_state(inst)).decode() for u, inst in zip(units, insts)},
             "inputs": [buf.values.tolist() for buf in set_bufs],
             "lines": [{"queue": [[a, s, v.tolist()] for a, s, v in ln.queue],
                        "current": None if ln.current is None else ln.current.tolist()} for ln in lines]}
+    data["seal"] = seal_of(data)
     if path:
-        tmp = Path(path).with_suffix(".part")
-        tmp.write_text(json.dumps(data))
-        tmp.replace(path)
+        import tempfile
+
+        fd, tmp = tempfile.mkstemp(prefix=f".{Path(path).name}.", suffix=".part", dir=Path(path).parent)
+        with open(fd, "w") as f:
+            f.write(json.dumps(data))
+        Path(tmp).replace(path)
+    return data
+
+
+def _refuse_constant(name):
+    raise ValueError(f"{name} is not a number a checkpoint holds")
+
+
+def load(path: Path, file_key: str = "--resume") -> dict:
+    """A checkpoint file someone hands over: a regular file of at most MAX_BYTES, JSON without NaN
+    or Infinity, not nested deeper than a checkpoint is, its seal intact (UserError otherwise)."""
+    import stat
+
+    path = Path(path)
+    try:
+        st = path.stat()
+    except OSError:
+        raise UserError("checkpoint file not found", file=str(path), key=file_key) from None
+    if not stat.S_ISREG(st.st_mode):
+        raise UserError("not a regular file (a device, a pipe or a folder is no checkpoint)", file=str(path),
+                        key=file_key)
+    if st.st_size > MAX_BYTES:
+        raise UserError(f"{st.st_size} bytes: larger than a checkpoint ({MAX_BYTES})", file=str(path), key=file_key)
+    try:
+        data = json.loads(path.read_bytes()[:MAX_BYTES + 1], parse_constant=_refuse_constant)
+    except RecursionError:
+        raise UserError("not a checkpoint (nested too deep)", file=str(path), key=file_key) from None
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        raise UserError(f"not a readable checkpoint ({str(exc)[:80]})", file=str(path), key=file_key) from None
+    if not isinstance(data, dict) or data.get("seal") != seal_of(data):
+        raise UserError("not a checkpoint mocosim wrote, or one edited since (its seal does not match its contents)",
+                        file=str(path), key=file_key)
     return data
 
 
@@ -67,6 +117,12 @@ def restore(ck: dict, period_ns: int, units, insts, set_bufs, lines) -> None:
     except (KeyError, TypeError, ValueError, binascii.Error):
         raise UserError("the checkpoint's states, inputs or connections do not fit this scenario",
                         key="--resume") from None
+    t = int(ck.get("t_ns", 0))
+    if not all(np.isfinite(v).all() for v in inputs) or \
+            any(cur is not None and not np.isfinite(cur).all() for _, cur in held) or \
+            any(not np.isfinite(v).all() or a < t or s > t for queue, _ in held for a, s, v in queue):
+        raise UserError("the checkpoint holds a value that is not finite, or a sample that arrives before or was "
+                        "sent after its instant", key="--resume")
     for u, inst, state in zip(units, insts, states):
         try:
             set_state(inst, state)

@@ -114,6 +114,8 @@ def _link_shared(z: zipfile.ZipFile, info: zipfile.ZipInfo, dest: Path, blobs: P
                 digest.update(chunk)
                 out.write(chunk)
         blob = blobs / digest.hexdigest()
+        if blob.is_file() and file_sha256(blob) != digest.hexdigest():
+            blob.unlink()  # a blob edited since: its name is its content's hash, or it is not used
         if not blob.is_file():
             from mocosim.fmus.files import readable_as_umask_allows
 
@@ -748,9 +750,39 @@ def validate(path: str | Path) -> list[str]:
 
 
 def extract_cached(desc: FmuDescription, cache_dir: Path) -> Path:
-    """Unzip an FMU once into `cache_dir/<sha256>` and reuse it."""
+    """Unzip an FMU once into `cache_dir/<sha256>` and reuse it, while every file there is the FMU's
+    entry (its size and CRC-32, as the archive records them): an extraction edited since is removed
+    and made again (what runs is what the log's SHA-256 names)."""
     target = Path(cache_dir) / "unzipped" / desc.sha256[:24]
+    if target.is_dir() and not _extraction_matches(desc.path, target):
+        import sys
+
+        sys.stderr.write(f"notice: the cached extraction of {desc.path.name} was changed: extracting it again\n")
+        shutil.rmtree(target, ignore_errors=True)
     if not target.is_dir():
         target.parent.mkdir(parents=True, exist_ok=True)
         safe_extract(desc.path, target, blobs=target.parent / ".blobs")
     return target
+
+
+def _extraction_matches(fmu: Path, folder: Path) -> bool:
+    """Whether every file entry of the FMU is in `folder` with its size and CRC-32."""
+    import zlib
+
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            for info in z.infolist():
+                if info.is_dir():
+                    continue
+                f = folder / info.filename
+                if not f.is_file() or f.stat().st_size != info.file_size:
+                    return False
+                crc = 0
+                with open(f, "rb") as fh:
+                    for block in iter(lambda: fh.read(1 << 20), b""):
+                        crc = zlib.crc32(block, crc)
+                if crc & 0xFFFFFFFF != info.CRC:
+                    return False
+    except (OSError, zipfile.BadZipFile):
+        return False
+    return True

@@ -270,7 +270,7 @@ class Master:
 
     def __init__(self, system: System, cache_dir: Path, wall_limit_s: float | None = None,
                  guards: dict[str, float] | None = None, checkpoint_every_ns: int | None = None,
-                 checkpoint_path: Path | None = None, resume: dict | None = None):
+                 checkpoint_path: Path | None = None, resume: dict | None = None, run_id: dict | None = None):
         self.system = system
         self.cache_dir = Path(cache_dir)
         self.wall_limit_s = wall_limit_s
@@ -278,6 +278,7 @@ class Master:
         self.checkpoint_every_ns = checkpoint_every_ns
         self.checkpoint_path = Path(checkpoint_path) if checkpoint_path else None
         self.resume = resume         # a checkpoint (see `checkpoint`) to continue from
+        self.run_id = run_id or {}   # what names this run in its checkpoints (the caller's: its scenario)
         if system.period_ns <= 0:
             raise UserError("must be > 0", key="period")
         if system.duration_ns < 0:
@@ -574,9 +575,17 @@ class Master:
     def checkpoint(self, k: int, t: int, insts, set_bufs) -> dict:
         """Everything needed to continue from the top of instant k, written atomically."""
         return checkpoint.save(self.checkpoint_path, k, t, self.system.period_ns, self.units, insts, set_bufs,
-                               self.lines)
+                               self.lines, self.checkpoint_run())
+
+    def checkpoint_run(self) -> dict:
+        """What a checkpoint of this run carries and a resumed one must match: the caller's id of the
+        run (its scenario) and each unit's FMU by SHA-256."""
+        return {**self.run_id, "fmus": {u.name: d.sha256 for u, d in zip(self.units, self.descs)}}
 
     def _checked_resume(self, K: int, h: int, t0: int) -> int:
+        if self.resume.get("run") != self.checkpoint_run():
+            raise UserError("the checkpoint is of another run: its scenario or its FMUs are not these (resume it "
+                            "with the scenario, the overrides and the FMUs it was written with)", key="--resume")
         return checkpoint.resume_step(self.resume, K, h, t0, len(self.units))
 
     def _restore(self, insts, set_bufs):

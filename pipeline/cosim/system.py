@@ -102,4 +102,27 @@ def default_cache_dir() -> Path:
         raise UserError(f"cannot use {path} as the FMU cache ({exc.strerror or exc})", key="MOCOSIM_CACHE") from None
     if not os.access(path, os.W_OK | os.X_OK):
         raise UserError(f"the FMU cache {path} is not writable", key="MOCOSIM_CACHE")
+    _check_owner(path)
     return path
+
+
+def _check_owner(path: Path) -> None:
+    """The cache runs what is in it: refused when another user owns it or anyone may write to it
+    (a world-writable folder without the sticky bit), unless MOCOSIM_SHARED_CACHE=1 says it is a
+    shared cache on purpose (then a notice)."""
+    import stat
+    import sys
+
+    st = path.stat()
+    others = st.st_mode & stat.S_IWOTH and not st.st_mode & stat.S_ISVTX
+    foreign = hasattr(os, "getuid") and st.st_uid != os.getuid()
+    if not (others or foreign):
+        return
+    why = ("owned by another user" if foreign else "") + (" and " if foreign and others else "") + \
+        ("writable by every user" if others else "")
+    if os.environ.get("MOCOSIM_SHARED_CACHE") == "1":
+        sys.stderr.write(f"notice: the FMU cache {path} is {why}: used as a shared cache (MOCOSIM_SHARED_CACHE=1)\n")
+        return
+    raise UserError(f"the FMU cache {path} is {why}: another user could put the code a run loads there; use a "
+                    "folder of your own, or set MOCOSIM_SHARED_CACHE=1 for a shared cache on purpose",
+                    key="MOCOSIM_CACHE")

@@ -194,6 +194,90 @@ def _bad_metadata(metadata: dict) -> list[str]:
     return bad
 
 
+def _decode(topic: str, schema: str, msgs: list, file: str) -> Signal | None:
+    """One channel's messages as a Signal (None for a type this reader does not decode): every
+    message checked against its schema's layout and against the first message's sizes (UserError
+    naming the channel and the message otherwise: a log's contents are data, as its container)."""
+    try:
+        lay = _layout(schema, msgs[0][1])
+    except (struct.error, ValueError, UnicodeDecodeError, IndexError):
+        raise UserError(f"{topic}: message 1 is not a {schema} (cut short or malformed)", file=file) from None
+    if lay is None:
+        return None
+    names, slots, labels = lay
+    t = np.fromiter((m[0] for m in msgs), dtype=np.int64, count=len(msgs))
+    fields = {}
+    size = len(msgs[0][1])
+    same = all(len(m[1]) == size for m in msgs)
+    blob = np.frombuffer(b"".join(m[1] for m in msgs), dtype=np.uint8).reshape(len(msgs), -1) if same else None
+    dt = np.dtype(_dtype(schema))
+    if blob is None:  # sizes differ: every message's own layout, which must give the first's counts
+        per = []
+        for k, m in enumerate(msgs):
+            try:
+                lay_k = _layout(schema, m[1])
+            except (struct.error, ValueError, UnicodeDecodeError, IndexError):
+                raise UserError(f"{topic}: message {k + 1} is not a {schema} (cut short or malformed)",
+                                file=file) from None
+            counts = [n for _, n in lay_k[1]]
+            if counts != [n for _, n in slots]:
+                raise UserError(f"{topic}: message {k + 1} holds {counts} values where message 1 holds "
+                                f"{[n for _, n in slots]}", file=file)
+            if any(at + dt.itemsize * n > len(m[1]) for at, n in lay_k[1]):
+                raise UserError(f"{topic}: message {k + 1} is cut short", file=file)
+            per.append(lay_k[1])
+    elif any(at + dt.itemsize * n > size for at, n in slots):
+        raise UserError(f"{topic}: its messages are cut short", file=file)
+    for j, (name, (at, n)) in enumerate(zip(names, slots)):
+        if not n:
+            continue
+        if blob is not None:
+            fields[name] = blob[:, at:at + dt.itemsize * n].copy().view(dt).reshape(len(msgs), n).astype(float, copy=False)
+        else:
+            fields[name] = np.array([np.frombuffer(m[1], dt, n, lay_k[j][0]) for m, lay_k in zip(msgs, per)]
+                                    ).astype(float, copy=False)
+    stamps = None
+    if schema == "sensor_msgs/msg/JointState":  # header.stamp: int32 sec, uint32 nanosec after the CDR header
+        head = (blob[:, 4:12].copy() if blob is not None else
+                np.frombuffer(b"".join(m[1][4:12] for m in msgs), dtype=np.uint8).reshape(len(msgs), 8))
+        sec = head[:, :4].copy().view("<i4").reshape(-1).astype(np.int64)
+        nsec = head[:, 4:].copy().view("<u4").reshape(-1).astype(np.int64)
+        stamps = sec * 1_000_000_000 + nsec
+    return Signal(topic, schema, t, fields, labels, stamps)
+
+
+# what a log's chunks may expand to: each at most MAX_CHUNK bytes, all of them at most MAX_RATIO times
+# the file (or MAX_CHUNK for a small file): a chunk that declares more is a decompression bomb, refused
+# before anything is decompressed (mocosim writes chunks of 256 KiB; ros2 bag, of 4 MiB)
+MAX_CHUNK = 64 * 1024 * 1024
+MAX_RATIO = 1000
+
+
+def _check_chunk_sizes(f, size: int, file: str) -> None:
+    """Walk the file's top-level records: every Chunk's declared uncompressed size within the bounds
+    (UserError naming the chunk otherwise)."""
+    total, pos, k = 0, 8, 0
+    while pos + 9 <= size:
+        f.seek(pos)
+        head = f.read(9)
+        if len(head) < 9:
+            break
+        op, length = head[0], struct.unpack("<Q", head[1:9])[0]
+        if op == 0x06 and length >= 24:  # Chunk: start, end, uncompressed size, ...
+            k += 1
+            body = f.read(24)
+            if len(body) < 24:
+                break
+            declared = struct.unpack_from("<Q", body, 16)[0]
+            total += declared
+            if declared > MAX_CHUNK or total > max(MAX_CHUNK, MAX_RATIO * size):
+                raise UserError(f"chunk {k} declares {declared} bytes uncompressed ({total} in all, from a file of "
+                                f"{size}): more than a log holds (a decompression bomb?): refused", file=file)
+        elif op == 0x02:  # Footer
+            break
+        pos += 9 + length
+
+
 def _bad_attachments(f) -> list[str]:
     """Names of the attachments whose CRC32 (over the record's preceding fields) fails, found
     by walking the file's top-level records (the `mcap` reader drops attachment CRCs)."""
@@ -247,6 +331,8 @@ def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bo
     try:
         with open(path, "rb") as f:
             size = path.stat().st_size
+            _check_chunk_sizes(f, size, str(path))
+            f.seek(0)
             for rec in StreamReader(f, skip_magic=False, validate_crcs=True, record_size_limit=size).records:
                 if isinstance(rec, Schema):
                     schemas[rec.id] = rec.name
@@ -289,31 +375,8 @@ def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bo
     signals = {}
     for cid, msgs in raw.items():
         topic, schema = channels[cid]
-        lay = _layout(schema, msgs[0][1])
-        if lay is None:
-            continue
-        names, slots, labels = lay
-        t = np.fromiter((m[0] for m in msgs), dtype=np.int64, count=len(msgs))
-        fields = {}
-        size = len(msgs[0][1])
-        same = all(len(m[1]) == size for m in msgs)
-        blob = np.frombuffer(b"".join(m[1] for m in msgs), dtype=np.uint8).reshape(len(msgs), -1) if same else None
-        dt = np.dtype(_dtype(schema))
-        for name, (at, n) in zip(names, slots):
-            if not n:
-                continue
-            if blob is not None:
-                fields[name] = blob[:, at:at + dt.itemsize * n].copy().view(dt).reshape(len(msgs), n).astype(float, copy=False)
-            else:
-                fields[name] = np.array([np.frombuffer(m[1], dt, n, _layout(schema, m[1])[1][names.index(name)][0])
-                                         for m in msgs]).astype(float, copy=False)
-        stamps = None
-        if schema == "sensor_msgs/msg/JointState":  # header.stamp: int32 sec, uint32 nanosec after the CDR header
-            head = (blob[:, 4:12].copy() if blob is not None else
-                    np.frombuffer(b"".join(m[1][4:12] for m in msgs), dtype=np.uint8).reshape(len(msgs), 8))
-            sec = head[:, :4].copy().view("<i4").reshape(-1).astype(np.int64)
-            nsec = head[:, 4:].copy().view("<u4").reshape(-1).astype(np.int64)
-            stamps = sec * 1_000_000_000 + nsec
-        signals[topic] = Signal(topic, schema, t, fields, labels, stamps)
+        sig = _decode(topic, schema, msgs, str(path))
+        if sig is not None:
+            signals[topic] = sig
     return RunLog(path, metadata, attachments, counts, {channels[c][0]: channels[c][1] for c in channels},
                   signals, strings, truncated, complete and not truncated, corrupted)

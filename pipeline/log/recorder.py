@@ -27,6 +27,7 @@ import numpy as np
 from . import ros2
 from . import log_contract as LC
 from .mcap_writer import McapWriter
+from ..outputs import open_log
 from ..cosim.master import Observer, OutputLayout, RunResult
 from .urdf_tf import MovingFrames, TfTree, quaternion_xyzw
 
@@ -198,11 +199,12 @@ class McapRecorder(Observer):
         self.compression = "" if compression == "none" else compression
         self.writer = None
         self._f = None
+        self.write_error = ""  # why the file could not be written to its end, if it could not
 
     # ---- observer ------------------------------------------------------------------
     def on_start(self, layout: OutputLayout):
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._f = open(self.path, "wb")
+        self._f = open_log(self.path)  # never through a symlink at its name
         w = McapWriter(self._f, chunk_size=CHUNK_SIZE, profile="ros2", library="mocosim",
                        compression=self.compression)
         self.writer = w
@@ -326,6 +328,9 @@ class McapRecorder(Observer):
                 w.add_message(cid, t_ns, data)
 
     def on_end(self, result: RunResult):
+        """Write the rest and the run's end record, and finish the file. A file that cannot be
+        written (a full disk, a file-size limit) is left as it is, readable up to its last complete
+        chunk and read as truncated: `write_error` says why, and the run's result too."""
         if self.writer is None:
             return
         try:
@@ -336,6 +341,14 @@ class McapRecorder(Observer):
                 "steps": str(result.steps), "unit": result.unit or "", "variable": result.variable or "",
                 "wall_s": f"{result.wall_s:.6f}"})
             self.writer.finish()
+        except OSError as exc:  # ENOSPC, EFBIG: the log stays truncated, the run is not a success
+            self.write_error = f"the log could not be finished ({exc.strerror or exc}): it is truncated"
+            if result.status == "completed":
+                result.status = "ended_early"
+            result.reason = "; ".join(x for x in (result.reason, self.write_error) if x)
         finally:
-            self._f.close()
+            try:
+                self._f.close()
+            except OSError:
+                pass
             self.writer = None

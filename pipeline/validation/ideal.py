@@ -8,7 +8,7 @@ that loop, independently of the law under test, from the log's initial state and
 the plant's true model (the plant's RK4 with its substeps, the torque held over each period):
 
     Gamma_k = A(q_k) w_k + H(q_k, q'_k)            [14.22] (Newton-Euler with q'' = w_k)
-    w_k     = q_d''_k + Kd e'_k + Kp e_k           [14.24]   or   Kp e_k - Kd q'_k   [14.29]
+    w_k     = q_d''_k + Kd e'_k + Kp e_k           [14.24]   (= Kp e_k - Kd q'_k of [14.29] for a constant q_d)
     (q, q')_{k+1} = RK4 of A q'' + H = Gamma_k over [t_k, t_k+1]
 
 and in task space Gamma_k = A J^+ (w_k - J' q') + H [14.33] with w_k of [14.35] (J^+ the
@@ -52,26 +52,22 @@ def exact_torque(model: RobotModel, q, dq, ddq, v_eps: float):
     return model.inverse_dynamics(q, dq, ddq, friction=False) + model.friction(dq, v_eps)
 
 
-def joint_loop(model: RobotModel, t, q0, dq0, q_d, dq_d, ddq_d, Kp, Kd, scheme: str = "tracking",
-               h_int: float = 2.5e-4, v_eps: float = 0.0):
-    """(q, q') (k, n) of the exactly modelled, undelayed computed-torque loop sampled at t
-    [s] with the torque held: w of [14.24] (scheme 'tracking') or of [14.29] ('position')."""
+def joint_loop(model: RobotModel, t, q0, dq0, q_d, dq_d, ddq_d, Kp, Kd, h_int: float, v_eps: float):
+    """(q, q') (k, n) of the exactly modelled, undelayed computed-torque loop sampled at t [s] with
+    the torque held, w of [14.24] (for a constant q_d, the only case [14.30] is judged in, the w of
+    [14.29]: Kp (q_d - q) - Kd q')."""
     k = len(t)
     q = np.empty((k, len(q0)))
     dq = np.empty_like(q)
     q[0], dq[0] = q0, dq0
     for i in range(k - 1):
-        if scheme == "position":
-            w = Kp * (q_d[i] - q[i]) - Kd * dq[i]
-        else:
-            w = ddq_d[i] + Kd * (dq_d[i] - dq[i]) + Kp * (q_d[i] - q[i])
+        w = ddq_d[i] + Kd * (dq_d[i] - dq[i]) + Kp * (q_d[i] - q[i])
         tau = exact_torque(model, q[i], dq[i], w, v_eps)
         q[i + 1], dq[i + 1] = held_step(model, q[i], dq[i], tau, float(t[i + 1] - t[i]), h_int, v_eps)
     return q, dq
 
 
-def task_loop(model: RobotModel, t, q0, dq0, X_d, dX_d, ddX_d, Kp, Kd, null_space=None,
-              h_int: float = 2.5e-4, v_eps: float = 0.0):
+def task_loop(model: RobotModel, t, q0, dq0, X_d, dX_d, ddX_d, Kp, Kd, null_space, h_int: float, v_eps: float):
     """(q, q') (k, n) of the exactly modelled, undelayed task-space loop [14.33] + [14.35]
     sampled at t with the torque held; `null_space` (Kn, Dn, q_rest) the homogeneous term
     (I - J^+ J)(Kn (q_rest - q) - Dn q') of a redundant arm, None for none."""

@@ -34,7 +34,7 @@ from . import ideal
 from ..log import log_contract as LC
 from ..log.log_contract import unit_topic
 from .claims import is_claim, provenance
-from ..errors import UserError, did_you_mean
+from ..errors import UserError, did_you_mean, printable
 from ..log.logreader import RunLog, read_log
 
 # an a priori budget for the Lyapunov checks: the increases of V (and the residuals of V_dot)
@@ -189,6 +189,39 @@ def _law_class(log: RunLog, law: str, claims: dict | None):
                     "to validate", file=str(log.path))
 
 
+def _check_joint_states(js, n: int, file: str, completed: bool = True) -> None:
+    """/joint_states as the validator reads it: position and velocity of the model's n joints, at
+    strictly increasing times, finite in a run that completed (a run that diverged ends on its
+    non-finite sample): UserError naming the channel and the message otherwise."""
+    for name in ("position", "velocity"):
+        if name not in js.fields:
+            raise UserError(f"{js.topic} holds no {name} (its messages name no joint?)", file=file)
+        if js.fields[name].shape[1] != n:
+            raise UserError(f"{js.topic} holds {js.fields[name].shape[1]} joints, the robot model has {n}", file=file)
+    if "effort" in js.fields and js.fields["effort"].shape[1] != n:
+        raise UserError(f"{js.topic}'s effort holds {js.fields['effort'].shape[1]} values, not {n}", file=file)
+    back = np.flatnonzero(np.diff(js.t_ns) <= 0)
+    if len(back):
+        raise UserError(f"{js.topic}: message {int(back[0]) + 2} is not later than the one before it (t = "
+                        f"{js.t_ns[back[0] + 1] * 1e-9:.9g} s): not one run's samples", file=file)
+    for name, values in js.fields.items():
+        bad = ~np.isfinite(values).all(axis=1)
+        if completed and bad.any():
+            raise UserError(f"{js.topic}: message {int(np.flatnonzero(bad)[0]) + 1} has a non-finite {name} in a run "
+                            "that completed", file=file)
+
+
+def _check_width(sig, name: str, n: int, file: str, required: bool = False) -> None:
+    """A channel's field, where the validator reads it, holds n values per message (UserError otherwise)."""
+    if name not in sig.fields:
+        if required:
+            raise UserError(f"{sig.topic} holds no {name}", file=file)
+        return
+    if sig.fields[name].shape[1] != n:
+        raise UserError(f"{sig.topic}'s {name} holds {sig.fields[name].shape[1]} values, the robot model has {n} "
+                        "joints", file=file)
+
+
 def _held(sig, name: str, t_ns: np.ndarray) -> np.ndarray:
     """A channel's field at the instants t_ns, each the value the channel last had (its samples are
     held: a unit at a slower rate, a bag's topic at its own stamps); before its first sample, its
@@ -253,12 +286,15 @@ class RunData:
         self.h_int = float(pp.get("h_int", next(p.default for p in RigidPlant.params if p.name == "h_int")))
         self.gains = {k: np.asarray(v) for k, v in self.params.get("controller", {}).items()}
         js = log.signal(LC.JOINT_STATES)
+        _check_joint_states(js, self.plant.n, file, log.status == "completed")
         self.t, self.t_ns = js.t, js.t_ns
         self.h = float(np.median(np.diff(self.t))) if len(self.t) > 1 else 0.0
         self.q, self.dq = js.fields["position"], js.fields["velocity"]
         n, k = self.q.shape[1], self.q.shape[0]
         constants = (self.claims or {}).get("constants", {})
         cmd = log.signals.get(LC.CONTROLLER_TAU)
+        if cmd is not None:
+            _check_width(cmd, "effort", n, file)
         self.tau_cmd = (cmd.fields["effort"][acting(cmd.t_ns, self.t_ns)] if cmd is not None and "effort" in cmd.fields
                         else js.fields.get("effort"))
         self.tau = js.fields.get("effort", self.tau_cmd)
@@ -271,6 +307,8 @@ class RunData:
         if self.joint_ref:
             if LC.REFERENCE in log.signals:
                 ref = log.signal(LC.REFERENCE)
+                _check_width(ref, "position", n, file, required=True)
+                _check_width(ref, "velocity", n, file)
                 self.q_d = _held(ref, "position", self.t_ns)
                 self.dq_d = (_held(ref, "velocity", self.t_ns) if "velocity" in ref.fields else
                              _constant(constants.get("dq_d", 0.0), n, k, "dq_d", file))
@@ -278,6 +316,8 @@ class RunData:
                 self.q_d = _constant(constants["q_d"], n, k, "q_d", file)
                 self.dq_d = _constant(constants.get("dq_d", 0.0), n, k, "dq_d", file)
             acc = self.field(unit_topic("trajectory", "ddq_d"))
+            if acc is not None and acc.shape[1] != n:
+                raise UserError(f"{unit_topic('trajectory', 'ddq_d')} holds {acc.shape[1]} values, not {n}", file=file)
             self.ddq_d = acc if acc is not None else _constant(constants.get("ddq_d", 0.0), n, k, "ddq_d", file)
             self.e, self.de = self.q_d - self.q, self.dq_d - self.dq
         self.derived = {}  # signals a check computed that `mocosim view` shows
@@ -419,7 +459,7 @@ class RunData:
             Kp, Kd = Kp[:3], Kd[:3]
         else:
             Kp, Kd = bandwidth_gains(self.gains, self.q.shape[1])
-            q, _ = ideal.joint_loop(m, t, self.q[0], self.dq[0], self.q_d, self.dq_d, self.ddq_d, Kp, Kd, scheme,
+            q, _ = ideal.joint_loop(m, t, self.q[0], self.dq[0], self.q_d, self.dq_d, self.ddq_d, Kp, Kd,
                                     self.h_int, self.v_eps)
             e, de, e_s = self.e, self.de, self.q_d - q
         e_star = C.error_dynamics_solution(t, e[0], de[0], Kp, Kd)
@@ -1258,7 +1298,13 @@ def to_json(reports: list[Report]) -> str:
 def to_junit(reports: list[Report], suite: str = "mocosim.validate") -> str:
     """JUnit XML for `validate`: a testsuite per log (properties: log, scenario, overrides), a
     testcase per check; a <failure> is a claim that failed, <skipped> one not judged."""
-    from xml.sax.saxutils import escape, quoteattr
+    from xml.sax.saxutils import escape as _escape, quoteattr as _quoteattr
+
+    def quoteattr(text):  # XML 1.0 allows no control character, not even as a reference
+        return _quoteattr(printable(text))
+
+    def escape(text):
+        return _escape(printable(text, keep_newlines=True))
 
     parts, total, fails_all = [], 0, 0
     for r in reports:
@@ -1294,8 +1340,9 @@ def to_junit(reports: list[Report], suite: str = "mocosim.validate") -> str:
 
 
 def md_cell(text) -> str:
-    """A GFM table cell: pipes escaped, no line breaks."""
-    return str(text).replace("\\", "\\\\").replace("|", "\\|").replace("\r", " ").replace("\n", " ")
+    """A GFM table cell: pipes escaped, no line breaks, control characters as escapes."""
+    text = str(text).replace("\\", "\\\\").replace("|", "\\|").replace("\r", " ").replace("\n", " ")
+    return printable(text)
 
 
 def to_markdown(reports: list[Report]) -> str:
