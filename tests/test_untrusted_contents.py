@@ -187,9 +187,18 @@ def test_a_full_disk_ends_the_run_with_one_line_and_the_log_flagged(tmp_path, ca
     assert V.read_log(path).status == "truncated"
 
 
-def test_out_of_memory_at_start_up_is_one_line(tmp_path):
-    code, out, err = _cli(["list"], limits={resource.RLIMIT_AS: 200 * 1024 ** 2})  # pinocchio cannot be mapped
-    assert code == 1 and "Traceback" not in err and err.strip().startswith("error:"), err
+@pytest.mark.parametrize("raise_, words", [("MemoryError()", "out of memory"),
+                                           ("ImportError('libassimp.so.6: failed to map segment', name='pinocchio')",
+                                            "cannot load pinocchio")])
+def test_out_of_memory_at_start_up_is_one_line(tmp_path, raise_, words):
+    """A library that cannot be mapped (the address space limited: pinocchio fails first, as seen with
+    `ulimit -v 200000`), made deterministic here by a pinocchio that raises on import."""
+    fake = tmp_path / "fake" / "pinocchio"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text(f"raise {raise_}\n")
+    code, out, err = _cli(["list"], env={"PYTHONPATH": str(tmp_path / "fake")})
+    assert code == 1 and "Traceback" not in err and err.strip().startswith("error:") and words in err, err
+    assert len(err.strip().splitlines()) == 1
 
 
 # ---- D6, D7, D8: checkpoints tied to their run --------------------------------------------------------------

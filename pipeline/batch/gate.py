@@ -29,8 +29,9 @@ from ..scenario.load import read_yaml_mapping, validated
 
 
 def quoteattr(text) -> str:
-    """An XML attribute value of any text: control characters as escapes (XML 1.0 allows none)."""
-    return _quoteattr(printable(text))
+    """An XML attribute value of any text: control characters but tab and newline as escapes (XML
+    1.0 allows no other, not even as a reference)."""
+    return _quoteattr(printable(text, keep_newlines=True))
 
 
 def escape(text) -> str:

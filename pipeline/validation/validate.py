@@ -1300,8 +1300,8 @@ def to_junit(reports: list[Report], suite: str = "mocosim.validate") -> str:
     testcase per check; a <failure> is a claim that failed, <skipped> one not judged."""
     from xml.sax.saxutils import escape as _escape, quoteattr as _quoteattr
 
-    def quoteattr(text):  # XML 1.0 allows no control character, not even as a reference
-        return _quoteattr(printable(text))
+    def quoteattr(text):  # XML 1.0 allows no control character but tab and newline, not even as a reference
+        return _quoteattr(printable(text, keep_newlines=True))
 
     def escape(text):
         return _escape(printable(text, keep_newlines=True))
