@@ -13,7 +13,6 @@ the hold explains, and used per step only below the run's a priori budget.
 """
 from __future__ import annotations
 
-import functools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -84,18 +83,15 @@ class Report:
                 and all(r.passed is not False for r in self.results))
 
 
-def _per_run(method):
-    """Memoise a RunData method per instance and arguments: the a priori quantities several
-    checks share (the reference's torque steps, the error floor, e~, chi~) are computed once
-    per log, and go with it."""
-    @functools.wraps(method)
-    def cached(self, *args):
-        memo = self.__dict__.setdefault("_memo", {})
-        key = (method.__name__, args)
-        if key not in memo:
-            memo[key] = method(self, *args)
-        return memo[key]
-    return cached
+def _once(rd, name: str, args: tuple, compute):
+    """Memoise a RunData quantity per instance and arguments: the a priori quantities several checks
+    share (the reference's torque steps, the ideal sampled loop, e~, chi~) are computed once per log,
+    and go with it. (Not a decorator: a decorated function is one mutation testing cannot reach.)"""
+    memo = rd.__dict__.setdefault("_memo", {})
+    key = (name, args)
+    if key not in memo:
+        memo[key] = compute(*args)
+    return memo[key]
 
 
 def _model_from_log(log: RunLog, role: str) -> RobotModel | None:
@@ -435,8 +431,10 @@ class RunData:
             du = np.linalg.norm(np.diff(u, axis=0), axis=1)
         return np.diff(self.t) * ymax * du
 
-    @_per_run
     def hold_effect(self):
+        return _once(self, 'hold_effect', (), self._hold_effect)
+
+    def _hold_effect(self):
         """The law's error equation under the zero-order hold alone (pipeline/validation/ideal.py):
         (e_s, e*, e, e') with e_s the error of the ideal sampled loop (exact model, no delay, the
         torque held) from the logged q(0), q'(0) and reference, e* the chapter's solution from
@@ -469,8 +467,10 @@ class RunData:
         """Kp = omega^2, Kd = 2 xi omega of the task law, per task coordinate (6)."""
         return bandwidth_gains(self.gains, 6)
 
-    @_per_run
     def reference_step(self, error_space: bool = False) -> float:
+        return _once(self, 'reference_step', (error_space,), self._reference_step)
+
+    def _reference_step(self, error_space: bool = False) -> float:
         """d_ref: the largest change over a period of the ideal torque along the reference,
         A(q_d) q_d'' + C(q_d, q_d') q_d' + Q(q_d) (error_space: of w = q_d''). A priori."""
         if error_space:
@@ -481,8 +481,10 @@ class RunData:
         lag = min(self.hold_steps, len(gam) - 1)  # over the controller's hold (a period, or m)
         return float(np.abs(gam[lag:] - gam[:-lag]).max()) if len(gam) > 1 else 0.0
 
-    @_per_run
     def e_tilde(self) -> np.ndarray:
+        return _once(self, 'e_tilde', (), self._e_tilde)
+
+    def _e_tilde(self) -> np.ndarray:
         """e~ of [14.67] integrated from the logged e_dot as the law does (Euler, e~(0) = 0)."""
         L = self.gains["Lambda"]
         et = np.zeros_like(self.e)
@@ -490,8 +492,10 @@ class RunData:
             et[k] = et[k - 1] + (self.t[k] - self.t[k - 1]) * (-L * et[k - 1] + self.de[k - 1])
         return et
 
-    @_per_run
     def parameter_error(self):
+        return _once(self, 'parameter_error', (), self._parameter_error)
+
+    def _parameter_error(self):
         """(chi~ = chi - chi_hat along the run (k, p), the weights F = 1/gamma of the adapted
         parameters (0 elsewhere), the adapted mask), chi the plant's true parameters."""
         chi_true = self.plant.chi()
@@ -504,8 +508,10 @@ class RunData:
         tilde, F, _ = self.parameter_error()
         return 0.5 * np.einsum("ki,i,ki->k", tilde, F, tilde)
 
-    @_per_run
     def estimated_inertia(self) -> np.ndarray | None:
+        return _once(self, 'estimated_inertia', (), self._estimated_inertia)
+
+    def _estimated_inertia(self) -> np.ndarray | None:
         """A(q, chi_hat), the estimated inertia matrix, at every sample (k, n, n), from the logged
         chi_hat and the regressor: A_hat v = Phi(q, 0, v) chi_hat - Phi(q, 0, 0) chi_hat. None
         without a logged chi_hat. Computed once per log (the conditions and Craig's V share it)."""
@@ -933,9 +939,6 @@ def _declared_passivity(opts, rd: RunData, declared: dict, file):
 TASK_AXES = ["x", "y", "z", "theta_x", "theta_y", "theta_z"]  # the task error [p_d - p, theta u]
 
 
-_REGISTRY: dict[str, "_Check"] = {}
-
-
 class _Check(NamedTuple):
     run: object        # (check, opts, rd, lyap, e, file) -> CheckResult
     whole_run: bool    # about the whole run: a run that ended early fails it
@@ -943,16 +946,6 @@ class _Check(NamedTuple):
     options: tuple[str, ...] = ()  # the settings a scenario may give it under checks.<name>
 
 
-def _check(*names: str, whole_run: bool, from_start: bool, options: tuple[str, ...] = ()):
-    """Register a check function under its name(s) (the registry is the list of checks)."""
-    def register(f):
-        for name in names:
-            _REGISTRY[name] = _Check(f, whole_run, from_start, options)
-        return f
-    return register
-
-
-@_check('lyapunov_nonincreasing', 'vdot_bound', whole_run=True, from_start=True, options=("factor", "budget", "abs_tol"))
 def _lyapunov_nonincreasing(check, opts, rd: RunData, lyap, e, file):
     """V non-increasing / V_dot within its closed form, the law's V with the plant's true model."""
     t = rd.t
@@ -978,7 +971,6 @@ def _lyapunov_nonincreasing(check, opts, rd: RunData, lyap, e, file):
     return res
 
 
-@_check('converges', whole_run=True, from_start=False, options=("eps", "t_settle", "signal"))
 def _converges(check, opts, rd: RunData, lyap, e, file):
     """max |e| below eps after t_settle."""
     t = rd.t
@@ -1025,7 +1017,6 @@ def slowest_pole(omega, xi) -> float:
     return float(rate.min())
 
 
-@_check('exponential_rate', whole_run=True, from_start=True, options=("rate", "t_from", "floor"))
 def _exponential_rate(check, opts, rd: RunData, lyap, e, file):
     """|e| decays at least at the rate the chapter's closed loop gives ([14.25] with [14.26])."""
     t, g = rd.t, rd.gains
@@ -1060,7 +1051,6 @@ def _exponential_rate(check, opts, rd: RunData, lyap, e, file):
     return res
 
 
-@_check('error_dynamics', whole_run=True, from_start=True, options=("tol", "factor", "floor"))
 def _error_dynamics(check, opts, rd: RunData, lyap, e, file):
     """e follows the ideal sampled loop of the error equation ([14.25], [14.30], [14.36])."""
     why = _error_equation(rd)
@@ -1088,7 +1078,6 @@ def _error_dynamics(check, opts, rd: RunData, lyap, e, file):
     return res
 
 
-@_check('energy_balance', whole_run=False, from_start=False, options=("tol",))
 def _energy_balance(check, opts, rd: RunData, lyap, e, file):
     """H(t) - H(0) = work of the torque - friction losses [14.44]-[14.45]."""
     t, m = rd.t, rd.plant
@@ -1115,13 +1104,11 @@ def _energy_balance(check, opts, rd: RunData, lyap, e, file):
     return res
 
 
-@_check('passivity', whole_run=False, from_start=True, options=("tol", "budget", "abs_tol"))
 def _passivity(check, opts, rd: RunData, lyap, e, file):
     """the chapter's block passivity statement."""
     return _block_passivity(opts, rd, lyap, file)
 
 
-@_check('bounded', whole_run=True, from_start=True, options=("tau", "e", "chi"))
 def _bounded(check, opts, rd: RunData, lyap, e, file):
     """torque, error (and the parameter error) within bounds."""
     t, m = rd.t, rd.plant
@@ -1151,7 +1138,6 @@ def _bounded(check, opts, rd: RunData, lyap, e, file):
     return C.bounded(t, named, names)
 
 
-@_check('no_overshoot', whole_run=True, from_start=True, options=("tol",))
 def _no_overshoot(check, opts, rd: RunData, lyap, e, file):
     """a rest-to-rest motion stays between its start and goal."""
     t = rd.t
@@ -1163,7 +1149,6 @@ def _no_overshoot(check, opts, rd: RunData, lyap, e, file):
                           _arg(opts, "tol", 0.01, file, check), names)
 
 
-@_check('null_space_motion', whole_run=True, from_start=False, options=("eps", "t_settle"))
 def _null_space_motion(check, opts, rd: RunData, lyap, e, file):
     """the NOTE under [14.36]: no self motion of a redundant arm."""
     t, m = rd.t, rd.plant
@@ -1182,6 +1167,19 @@ def _null_space_motion(check, opts, rd: RunData, lyap, e, file):
     return res
 
 
+# the checks: name -> (function, about the whole run, needs the run from its start, settings)
+_REGISTRY: dict[str, _Check] = {
+    'lyapunov_nonincreasing': _Check(_lyapunov_nonincreasing, True, True, ("factor", "budget", "abs_tol")),
+    'vdot_bound': _Check(_lyapunov_nonincreasing, True, True, ("factor", "budget", "abs_tol")),
+    'converges': _Check(_converges, True, False, ("eps", "t_settle", "signal")),
+    'exponential_rate': _Check(_exponential_rate, True, True, ("rate", "t_from", "floor")),
+    'error_dynamics': _Check(_error_dynamics, True, True, ("tol", "factor", "floor")),
+    'energy_balance': _Check(_energy_balance, False, False, ("tol",)),
+    'passivity': _Check(_passivity, False, True, ("tol", "budget", "abs_tol")),
+    'bounded': _Check(_bounded, True, True, ("tau", "e", "chi")),
+    'no_overshoot': _Check(_no_overshoot, True, True, ("tol",)),
+    'null_space_motion': _Check(_null_space_motion, True, False, ("eps", "t_settle")),
+}
 CHECKS = tuple(_REGISTRY)
 # claims about the whole run: a run that ended early (diverged, faulted) fails them
 WHOLE_RUN = tuple(name for name, c in _REGISTRY.items() if c.whole_run)
