@@ -102,6 +102,7 @@ class BlockSlave(Fmi2Slave):
         self._x = None
         self._t = 0.0
         self._fresh = False  # outputs are up to date with (t, u, x)
+        self._initialised = False  # past exit_initialization_mode
 
     # ---- variables -----------------------------------------------------------------
     def _register(self, ename, arr, k, causality, decl, integer=False):
@@ -171,12 +172,13 @@ class BlockSlave(Fmi2Slave):
 
     def exit_initialization_mode(self):
         self._make_block()
+        self._initialised = True
 
     def _refresh(self):
         if self._fresh:
             return
-        if self._block is None:
-            self._make_block()
+        if self._block is None or not self._initialised:
+            self._make_block()  # in Initialization Mode: the initial state of the start values last set
         y = self._block.output(self._t, self._u, self._x)
         for name, arr in self._y.items():
             arr.flat[:] = y[name]
@@ -204,6 +206,7 @@ class BlockSlave(Fmi2Slave):
             self._u[k][...] = np.asarray(v)
         if self._block is None:
             self._make_block()
+        self._initialised = True
         self._x = np.asarray(state["x"], dtype=float)
         self._fresh = False
 

@@ -114,12 +114,58 @@ def export_osp(system: System, out_dir: Path, allow_python: bool = False) -> Pat
     return path
 
 
+def _fmi3_names(u) -> dict[int, tuple[str, bool]]:
+    """An FMI 3 unit's variables by value reference: (name, is an array)."""
+    import fmpy
+
+    md = fmpy.read_model_description(str(u.fmu))
+    return {int(v.valueReference): (v.name, bool(getattr(v, "dimensions", None))) for v in md.modelVariables}
+
+
+def _ssp_connections(system: System, descs, conns) -> list[tuple[str, str, str, str]]:
+    """The element connections as SSP connectors name them: FMI 2 variables element by element
+    (`q[1]`, its structured name), FMI 3 arrays whole (`q`, its own name: SSP 1.0 has no array
+    element); an array connected otherwise than whole and in order is refused."""
+    v3 = {u.name: _fmi3_names(u) for u in system.units if descs[u.name].fmi_version.startswith("3")}
+
+    def end(unit, element):
+        var = descs[unit].variables[element]
+        if unit not in v3:
+            return unit, element, None
+        name, array = v3[unit][var.vr]
+        return unit, name, (var.index, var.size) if array else None
+
+    out, arrays = [], {}
+    for su, a, du, b in conns:
+        (su, a, sa), (du, b, da) = end(su, a), end(du, b)
+        if sa is None and da is None:
+            out.append((su, a, du, b))
+            continue
+        if sa is None or da is None or sa != da:  # the same place in arrays of one size, else not whole
+            raise UserError(f"{su}.{a} -> {du}.{b}: SSP 1.0 connects an FMI 3 array only whole, onto an array of its "
+                            "size (an array element has no connector name)", key="export")
+        seen = arrays.setdefault((su, a, du, b), set())
+        seen.add(sa[0])
+        if len(seen) == sa[1]:
+            out.append((su, a, du, b))
+    partial = [k for k, seen in arrays.items() if (k[0], k[1], k[2], k[3]) not in out]
+    if partial:
+        su, a, du, b = partial[0]
+        raise UserError(f"{su}.{a} -> {du}.{b}: only some elements of the array are connected; SSP 1.0 connects an FMI 3 "
+                        "array only whole", key="export")
+    return out
+
+
 def export_ssp(system: System, out_dir: Path, name: str = "system", allow_python: bool = False) -> Path:
-    """The system as an SSP archive (SystemStructure.ssd and the FMUs) in out_dir."""
+    """The system as an SSP archive (SystemStructure.ssd and the FMUs) in out_dir. FMI 2 units
+    carry their values as parameter bindings, element by element; an FMI 3 unit is the FMU of
+    `export_fmu` (the scenario's values as its start values, arrays included: SSP 1.0 has no
+    array value) with its scalar values bound too, its connectors named by its own variables."""
     check_portable(system, allow_python)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     descs, values, conns = _elements(system)
+    ssp_conns = _ssp_connections(system, descs, conns)
     h = system.period_ns * 1e-9
     x = ['<?xml version="1.0" encoding="UTF-8"?>',
          '<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
@@ -128,27 +174,37 @@ def export_ssp(system: System, out_dir: Path, name: str = "system", allow_python
          'xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" '
          f'version="1.0" name={quoteattr(name)}>',
          f"  <ssd:System name={quoteattr(name)}>", "    <ssd:Elements>"]
+    fmus = {}
     for u in system.units:
         d = descs[u.name]
+        v3 = d.fmi_version.startswith("3")
         x.append(f'      <ssd:Component name={quoteattr(u.name)} source="resources/{u.name}.fmu" '
                  'type="application/x-fmu-sharedlibrary">')
         x.append("        <ssd:Connectors>")
-        for v in d.variables.values():
+        if v3:
+            names = _fmi3_names(u)
+            declared = [(names[v.vr][0], v) for v in d.variables.values() if v.index == 0]
+            fmus[u.name] = _valued_fmu(u, d, {n: v for n, _, v in values[u.name]})
+            bound = [(n, t, v) for n, t, v in values[u.name] if not names[d.variables[n].vr][1]]  # scalars
+        else:
+            declared = [(v.name, v) for v in d.variables.values()]
+            bound = values[u.name]
+        for cname, v in declared:
             if v.causality in ("input", "output", "parameter"):
                 tag = _typed(v.type, b"" if v.type == "Binary" else 0)[0]
-                x.append(f"          <ssd:Connector name={quoteattr(v.name)} kind={quoteattr(v.causality)}>"
+                x.append(f"          <ssd:Connector name={quoteattr(cname)} kind={quoteattr(v.causality)}>"
                          f"<ssc:{tag}/></ssd:Connector>")
         x.append("        </ssd:Connectors>")
         x += ["        <ssd:ParameterBindings>", "          <ssd:ParameterBinding>", "            <ssd:ParameterValues>",
               '              <ssv:ParameterSet version="1.0" name="values">', "                <ssv:Parameters>"]
-        for pname, t, v in values[u.name]:
+        for pname, t, v in bound:
             tag, val = _typed(t, v)
             x.append(f"                  <ssv:Parameter name={quoteattr(pname)}><ssv:{tag} value={quoteattr(val)}/>"
                      "</ssv:Parameter>")
         x += ["                </ssv:Parameters>", "              </ssv:ParameterSet>", "            </ssd:ParameterValues>",
               "          </ssd:ParameterBinding>", "        </ssd:ParameterBindings>", "      </ssd:Component>"]
     x += ["    </ssd:Elements>", "    <ssd:Connections>"]
-    for su, a, du, b in conns:
+    for su, a, du, b in ssp_conns:
         x.append(f"      <ssd:Connection startElement={quoteattr(su)} startConnector={quoteattr(a)} "
                  f"endElement={quoteattr(du)} endConnector={quoteattr(b)}/>")
     x += ["    </ssd:Connections>", "  </ssd:System>",
@@ -164,28 +220,21 @@ def export_ssp(system: System, out_dir: Path, name: str = "system", allow_python
     with private_temp(path) as tmp, zipfile.ZipFile(tmp, "w") as z:
         z.writestr("SystemStructure.ssd", "\n".join(x) + "\n")
         for u in system.units:
-            z.write(u.fmu, f"resources/{u.name}.fmu")
+            if u.name in fmus:
+                z.writestr(f"resources/{u.name}.fmu", fmus[u.name])
+            else:
+                z.write(u.fmu, f"resources/{u.name}.fmu")
     return path
 
 
-def export_fmu(system: System, unit: str, out_dir: Path, allow_python: bool = False) -> Path:
-    """One unit of the system as a standalone FMU, out_dir/<unit>.fmu: the unit's FMU with the
-    scenario's values for it written as the start values of its modelDescription, so that any
-    tool that instantiates it runs the unit as the scenario configured it (a native unit needs
-    nothing beyond the system's C and C++ runtime: docs/interop.md)."""
+def _valued_fmu(u, desc, values: dict) -> bytes:
+    """The unit's FMU with `values` (element name -> value) as the start values of its
+    modelDescription (FMI 2 per element, FMI 3 an array's elements in one list) and, for a
+    native unit, of its resources/unit.txt."""
+    import io
     import re
     from xml.etree import ElementTree as ET
 
-    from .errors import did_you_mean
-
-    names = [u.name for u in system.units]
-    if unit not in names:
-        raise UserError(f"no unit {unit!r} in this system{did_you_mean(unit, names)} (units: {', '.join(names)})",
-                        key="--unit")
-    u = system.units[names.index(unit)]
-    check_portable(dataclasses.replace(system, units=(u,), connections=()), allow_python)
-    desc = unit_description(u)
-    values = start_values(u, desc)
     with zipfile.ZipFile(u.fmu) as z:
         xml = z.read("modelDescription.xml").decode("utf-8")
         members = [(i, z.read(i.filename)) for i in z.infolist() if i.filename != "modelDescription.xml"]
@@ -195,24 +244,49 @@ def export_fmu(system: System, unit: str, out_dir: Path, allow_python: bool = Fa
         if name in values:
             typed = next(iter(sv))
             typed.set("start", _typed(typed.tag, values[name])[1])
+    elements = {}  # FMI 3: an array's value reference -> its element names, in order
+    for name, var in desc.variables.items():
+        elements.setdefault(var.vr, []).append((var.index, name))
     for var in root.find("ModelVariables") if root.get("fmiVersion", "").startswith("3") else ():
-        if var.get("name") in values:  # FMI 3: on the variable itself (a scalar; arrays are set element-wise)
-            var.set("start", _typed(var.tag, values[var.get("name")])[1])
+        names = [n for _, n in sorted(elements.get(int(var.get("valueReference", -1)), []))]
+        if names and all(n in values for n in names):  # FMI 3: on the variable, an array's elements in one list
+            var.set("start", " ".join(_typed(var.tag, values[n])[1] for n in names))
     for k, (info, data) in enumerate(members):  # a native unit starts from its unit.txt: the same values there
         if info.filename == "resources/unit.txt":
             from mocosim.fmus.native import with_start_values
 
-            starts = {desc.variables[name].vr: v for name, v in values.items()}
+            # its numbering is FMI 2's: an FMI 3 array's element i is its first element's reference + i
+            starts = {desc.variables[name].vr + desc.variables[name].index: v for name, v in values.items()}
             members[k] = (info, with_start_values(data.decode(), starts).encode())
     head = re.match(r"\s*<\?xml[^>]*\?>\s*", xml)
     text = (head.group(0) if head else '<?xml version="1.0" encoding="UTF-8"?>\n') + ET.tostring(root, encoding="unicode")
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("modelDescription.xml", text)
+        for info, data in members:
+            z.writestr(info, data)
+    return buf.getvalue()
+
+
+def export_fmu(system: System, unit: str, out_dir: Path, allow_python: bool = False) -> Path:
+    """One unit of the system as a standalone FMU, out_dir/<unit>.fmu: the unit's FMU with the
+    scenario's values for it written as the start values of its modelDescription, so that any
+    tool that instantiates it runs the unit as the scenario configured it (a native unit needs
+    nothing beyond the system's C and C++ runtime: docs/interop.md)."""
+    from .errors import did_you_mean
+
+    names = [u.name for u in system.units]
+    if unit not in names:
+        raise UserError(f"no unit {unit!r} in this system{did_you_mean(unit, names)} (units: {', '.join(names)})",
+                        key="--unit")
+    u = system.units[names.index(unit)]
+    check_portable(dataclasses.replace(system, units=(u,), connections=()), allow_python)
+    desc = unit_description(u)
+    data = _valued_fmu(u, desc, start_values(u, desc))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     from .run import safe_name
 
     path = out_dir / f"{safe_name(unit)}.fmu"
-    with private_temp(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("modelDescription.xml", text)
-        for info, data in members:
-            z.writestr(info, data)
+    write_new(path, data)
     return path

@@ -69,13 +69,13 @@ def load_map(path: Path):
     name = bag_map.robot
     if name not in BUILTIN_ROBOTS:
         local = path.parent / name
-        name = str(local) if local.is_file() else name
+        if not local.is_file():
+            raise UserError(f"unknown robot {name!r}{did_you_mean(name, BUILTIN_ROBOTS)} (or the path of a .urdf file "
+                            "next to the map)", file=str(path), key="robot")
+        name = str(local)
     try:
         spec = robot_spec(name)
         model = RobotModel(spec)
-    except KeyError:
-        raise UserError(f"unknown robot {bag_map.robot!r}{did_you_mean(bag_map.robot, BUILTIN_ROBOTS)} (or the path "
-                        "of a .urdf file next to the map)", file=str(path), key="robot") from None
     except Exception as exc:  # pinocchio's parser errors come in many types
         raise UserError(f"cannot build a robot model from {bag_map.robot!r}: {str(exc)[:160]}", file=str(path),
                         key="robot") from None

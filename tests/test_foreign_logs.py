@@ -112,3 +112,59 @@ def test_a_map_that_does_not_fit_the_bag_exits_2_naming_the_key(recorded, tmp_pa
     path.write_text(yaml.safe_dump(doc))
     out = CliRunner().invoke(main, ["validate", str(runs["hold"][0]), "--map", str(path)])
     assert out.exit_code == 2 and key in out.output and words in out.output and "Traceback" not in out.output, out.output
+    assert str(path) in out.output  # the file named, not only the key
+
+
+def test_the_map_file_itself_and_its_robot_file_next_to_it(recorded, tmp_path, monkeypatch):
+    """load_map: a missing or non-mapping map file says so and names it; a robot given as a URDF
+    next to the map is read from there (not from the working folder); one pinocchio cannot parse is
+    exit 2 naming robot; a joint listed twice is refused naming joints."""
+    import copy
+
+    from mocosim.controllers.robots import robot_spec
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.foreign import load_map
+
+    for text, words in ((None, "map file not found"), ("- a list", "expected a mapping of keys at the top level")):
+        path = tmp_path / "m.yaml"
+        if text is not None:
+            path.write_text(text)
+        with pytest.raises(UserError) as err:
+            load_map(path)
+        assert (err.value.file, err.value.detail) == (str(path), words)
+    doc = copy.deepcopy(bags.MAP)
+    (tmp_path / "arm").mkdir()
+    (tmp_path / "arm" / "mine.urdf").write_text(robot_spec("planar2")["urdf"])
+    doc.update(robot="mine.urdf")
+    path = tmp_path / "arm" / "m.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    monkeypatch.chdir(tmp_path)  # mine.urdf is not in the working folder: next to the map
+    _, spec, model = load_map(path)
+    assert model.n == 2 and list(model.joint_names) == ["joint1", "joint2"] and spec["name"] != "planar2"
+    (tmp_path / "arm" / "bad.urdf").write_text("<robot name='x'><link name='a'/><joint name='j' type='revolute'>"
+                                               "</joint></robot>")
+    doc.update(robot="bad.urdf")
+    path = tmp_path / "arm" / "m.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(UserError) as err:
+        load_map(path)
+    assert (err.value.file, err.value.key) == (str(path), "robot")
+    assert err.value.detail.startswith("cannot build a robot model from 'bad.urdf'")
+    doc.update(robot="nothere.urdf")
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(UserError) as err:
+        load_map(path)
+    assert (err.value.file, err.value.key) == (str(path), "robot")
+    assert err.value.detail.startswith("unknown robot 'nothere.urdf'") and "a .urdf file next to the map" in err.value.detail
+    doc = copy.deepcopy(bags.MAP)
+    doc.update(joints=["joint1", "joint2", "joint2"])
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(UserError) as err:
+        load_map(path)
+    assert (err.value.file, err.value.key) == (str(path), "joints")
+    assert err.value.detail == "expected each of the robot's joints once (joint1, joint2), missing none"
+    doc["joints"] = ["joint1", "shoulder"]
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(UserError) as err:
+        load_map(path)
+    assert (err.value.file, err.value.key, err.value.detail) == (str(path), "joints[1]", "the robot has no joint 'shoulder' (valid: joint1, joint2)")

@@ -141,7 +141,7 @@ def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt, b
     pytest.importorskip("libcosimpy")
     scen = Path(__file__).resolve().parent.parent / "scenarios" / "planar2_adaptive_slotine_li.yaml"
     args = ["export", str(scen), "--format", fmt, "-o", str(tmp_path / fmt), "--set", "duration=0.2",
-            "--set", "coupling=jacobi", "--set", f"backend={backend}"]
+            "--set", "coupling=jacobi", "--set", "initialization=exchange", "--set", f"backend={backend}"]
     if backend == "python":
         r = CliRunner().invoke(main, args)  # our Python FMUs: refused unless asked, with what they need
         assert r.exit_code == 2 and "are Python FMUs: a tool that runs them needs Python 3.11 with numpy, pin" in r.output
@@ -157,7 +157,7 @@ def test_our_export_in_libcosim_equals_our_jacobi_master(tmp_path, cache, fmt, b
     theirs = np.array(json.loads(out.read_text())["values"])
     from mocosim.pipeline.scenario.expand import Scenario
 
-    sc = Scenario.load(scen, ["duration=0.2", "coupling=jacobi", f"backend={backend}"])
+    sc = Scenario.load(scen, ["duration=0.2", "coupling=jacobi", "initialization=exchange", f"backend={backend}"])
     assert all(("native" in str(u.fmu)) == (backend == "native") for u in sc.to_system(cache).units)
     trace = Trace()
     assert Master(sc.to_system(cache), cache).run([trace]).completed
@@ -326,8 +326,13 @@ def test_export_plans_like_the_master(c_fmu3, tmp_path):
         export_ssp(sysm, tmp_path)
     assert (err.value.key, err.value.detail) == ("units.a.values.u", "u has 2 elements, got 3 values")
     ssp = export_ssp(System(MS, 10 * MS, (Unit("a", c_fmu3, {"u": 4.0}),), (), ("a.y",)), tmp_path)
-    text = zipfile.ZipFile(ssp).read("SystemStructure.ssd").decode()
-    assert text.count('value="4.0"') == 2  # a scalar broadcast to both elements
+    # an FMI 3 array's value: the embedded FMU's start (SSP 1.0 has no array value), a scalar broadcast to both elements
+    with zipfile.ZipFile(ssp) as z:
+        assert 'value="4.0"' not in z.read("SystemStructure.ssd").decode()
+        (tmp_path / "a.fmu").write_bytes(z.read("resources/a.fmu"))
+    import fmpy
+    assert next(v.start for v in fmpy.read_model_description(str(tmp_path / "a.fmu")).modelVariables
+                if v.name == "u") == "4.0 4.0"
 
 
 def test_cached_fmus_have_the_mode_the_umask_gives(tmp_path):
@@ -569,6 +574,22 @@ def test_a_typed_value_or_connection_that_does_not_fit_is_named(c_typed3, cache,
     res, log = _recorded(cache, tmp_path, System(MS, 3 * MS, (Unit("a", c_typed3),), (), ("a.s",)))
     assert res.completed and log.complete and [s for _, s in log.texts("/a/s")] == ["a#0", "a#1", "a#2", "a#3"]
     assert not log.signals
+
+
+@pytest.mark.parametrize("sign", [1, -1])
+def test_a_64_bit_integer_one_past_2_to_the_53_ends_the_run_naming_it(c_typed3, cache, sign):
+    """i64 = gain i64_in + n: from i64_in = +-(2^53 + 1) its value at t0 is no float64; the run ends
+    there naming it (it was rounded to +-2^53 and the run went on: the check compared the rounded
+    float). Up to 2^53 - 1 the run completes with every value exact."""
+    big = sign * (2 ** 53 + 1)
+    res = Master(System(MS, 3 * MS, (Unit("a", c_typed3, {"i64_in": big}),), (), ("a.i64",)), cache).run()
+    assert (res.status, res.unit, res.variable, res.t_end_ns) == ("ended_early", "a", "i64", 0)
+    assert f"Int64 value {big} is beyond 2^53" in res.reason
+    trace = Trace()
+    start = sign * (2 ** 53 - 4)  # i64 = start + n, n = 0..3: within 2^53
+    res = Master(System(MS, 3 * MS, (Unit("a", c_typed3, {"i64_in": start}),), (), ("a.i64",)), cache).run([trace])
+    assert res.completed
+    assert [int(v) for v in trace.series("a", "i64")[1]] == [start + k for k in range(4)]
 
 
 def test_export_writes_each_variables_own_type(c_typed3, tmp_path):

@@ -57,8 +57,20 @@ bool load(Unit& u, const std::string& dir) {
     return true;
 }
 
+// the state the parameters give at the start (chi_hat(0), the warm start, a zero integral): set at
+// fmi2ExitInitializationMode, and before each output read in Initialization Mode, so the outputs
+// read there are those of the initial state (FMI 2.0 section 4.2.4)
+void initial_state(Unit& u) {
+    if (is_adaptive(u.kind)) adaptive_initial_state(u);
+    else if (u.kind == TASK_QUINTIC) {  // the warm start of the first solve, and the line's start
+        u.x = u.vec("q_start");
+        u.X0 = pose_vector(u, u.x);
+    } else u.x.setZero();
+}
+
 void refresh(Unit& u) {
     if (u.fresh) return;
+    if (!u.initialised) initial_state(u);
     if (is_law(u.kind)) law_output(u);
     else if (is_trajectory(u.kind)) trajectory_output(u);
     else u.vec("dq") = differentiator_estimate(u);
@@ -106,11 +118,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     auto* u = static_cast<Unit*>(c);
     u->initialised = false;  // the adapt mask of the parameters now set
-    if (is_adaptive(u->kind)) adaptive_initial_state(*u);
-    else if (u->kind == TASK_QUINTIC) {  // the warm start of the first solve, and the line's start
-        u->x = u->vec("q_start");
-        u->X0 = pose_vector(*u, u->x);
-    } else u->x.setZero();
+    try { initial_state(*u); } catch (...) { return fmi2Error; }  // no exception crosses the FMI boundary
     u->initialised = true;
     u->fresh = false;
     return fmi2OK;

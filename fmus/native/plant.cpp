@@ -35,6 +35,7 @@ struct Plant {
     bool accel_fresh = false;    // ddq is up to date with x and the inputs (computed only when read)
     Eigen::VectorXd tau, t2, k1, k2, k3, k4, xs;  // work vectors, allocated once
     bool has_friction = false;                    // any of Fv, Fc, Foff nonzero
+    bool initialised = false;                     // past fmi2ExitInitializationMode
     // value references of the declaration's variables (controllers/plant.py RigidPlant)
     int off_q0, off_dq0, off_friction, off_veps, off_hint, off_mode, off_N, off_Ka, off_KT, off_taumax, off_res,
         off_sigma, off_seed, off_tau, off_u;
@@ -93,8 +94,16 @@ void f(Plant& p, const Eigen::VectorXd& x, const Eigen::VectorXd& tau, Eigen::Ve
     out.tail(n) = p.data->ddq;
 }
 
+// the state [q0, dq0] the start values give: in Initialization Mode the outputs are those of the
+// initial state (FMI 2.0 section 4.2.4), recomputed from the start values last set
+void start_state(Plant& p) {
+    if (p.initialised) return;
+    for (int i = 0; i < p.n; i++) { p.x[i] = p.v(p.off_q0, i); p.x[p.n + i] = p.v(p.off_dq0, i); }
+}
+
 void refresh(Plant& p) {
     if (p.fresh) return;
+    start_state(p);
     int n = p.n;
     applied(p, p.tau);
     bool noisy = false;
@@ -114,6 +123,7 @@ void refresh(Plant& p) {
 
 void refresh_energy(Plant& p) {
     if (p.energy_fresh) return;
+    start_state(p);
     int n = p.n;
     pinocchio::crba(p.model, *p.data, mocosim::CRef(p.x.head(n)));
     p.data->M.triangularView<Eigen::StrictlyLower>() = p.data->M.transpose().triangularView<Eigen::StrictlyLower>();
@@ -175,8 +185,10 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real 
 }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     auto* p = static_cast<Plant*>(c);
-    for (int i = 0; i < p->n; i++) { p->x[i] = p->v(p->off_q0, i); p->x[p->n + i] = p->v(p->off_dq0, i); }
-    p->fresh = p->energy_fresh = false;
+    p->initialised = false;
+    start_state(*p);
+    p->initialised = true;
+    p->fresh = p->energy_fresh = p->accel_fresh = false;
     return fmi2OK;
 }
 
@@ -200,6 +212,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         p->values[vr[i]] = v[i];
     }
     p->fresh = p->accel_fresh = false;
+    if (!p->initialised) p->energy_fresh = false;  // q0, dq0 set in Initialization Mode move E and U
     return fmi2OK;
 }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer v[]) {
@@ -217,6 +230,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
         p->values[vr[i]] = v[i];
     }
     p->fresh = p->accel_fresh = false;
+    if (!p->initialised) p->energy_fresh = false;  // q0, dq0 set in Initialization Mode move E and U
     return fmi2OK;
 }
 static fmi2Status do_step(Plant* p, fmi2Real t, fmi2Real h) {
@@ -235,7 +249,7 @@ static fmi2Status do_step(Plant* p, fmi2Real t, fmi2Real h) {
         x += (dt / 6.0) * (p->k1 + 2 * p->k2 + 2 * p->k3 + p->k4);
     }
     p->t = t + h;
-    p->fresh = p->energy_fresh = false;
+    p->fresh = p->energy_fresh = p->accel_fresh = false;
     return fmi2OK;
 }
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {

@@ -350,6 +350,7 @@ class FmuInstance:
         self.given_typed: dict[tuple[str, int, int], float] = {}  # (type, vr, element) -> any number set then
         self.text_given: dict[tuple[int, str], list] = {}  # (vr, type) -> a String/Binary array's elements as set
         self.failed = False  # an FMI call returned error/fatal: the instance may only be dropped
+        self.initialised = False  # past exitInitializationMode
         self.stop_request = ""  # why the unit asked to end the simulation (FMI 3 terminateSimulation)
 
     # ---- error funnel --------------------------------------------------------------
@@ -374,8 +375,10 @@ class FmuInstance:
         del self.messages[:-20]
 
     # ---- life cycle ----------------------------------------------------------------
-    def instantiate(self, start_time: float, stop_time: float | None, values: dict[str, object]):
-        """Instantiate, set parameters and start values, initialise."""
+    def instantiate(self, start_time: float, stop_time: float | None, values: dict[str, object],
+                    initialise: bool = True):
+        """Instantiate, set parameters and start values, enter Initialization Mode and (initialise)
+        leave it; else the unit stays in Initialization Mode until `exit_initialization`."""
         if self.v3:
             self._logger_refs = lambda env, st, cat, msg: self._log(msg)  # fmpy wraps and keeps it
             try:  # a co-simulation master without Event Mode or early return (FMI 3.0, 4.3.1)
@@ -414,7 +417,12 @@ class FmuInstance:
             self._step_raw = self._raw("fmi2DoStep")
             self._set_values(values)
             self._call("enterInitializationMode", self.fmu.enterInitializationMode)
+        if initialise:
+            self.exit_initialization()
+
+    def exit_initialization(self):
         self._call("exitInitializationMode", self.fmu.exitInitializationMode)
+        self.initialised = True
 
     def _set_values(self, values: dict[str, object]):
         for name, value in values.items():  # what each element holds now (prepare's FMI 3 buffers start from it)
@@ -471,7 +479,8 @@ class FmuInstance:
         if self.failed or getattr(self.fmu, "component", None) is None:
             return
         try:
-            self.fmu.terminate()
+            if self.initialised:  # (from Initialization Mode FMI allows freeing only)
+                self.fmu.terminate()
         except Exception:
             pass
         try:
@@ -565,11 +574,13 @@ class FmuInstance:
         the master carries numbers as float64)."""
         for t, vrs, total, at, where, _ in buf.groups:
             got = self._call(f"get{t}", self._typed_call(t, "get"), vrs, *((total,) if self.v3 else ()), t_ns=t_ns)
+            if t in ("Int64", "UInt64", "Enumeration"):  # compared as integers: 2^53 + 1 as a float is 2^53
+                beyond = [j for j, w in enumerate(where) if abs(int(got[w])) > EXACT]
+                if beyond:
+                    j = beyond[0]
+                    raise RunError(f"{t} value {got[where[j]]} is beyond 2^53: the master carries numbers as float64",
+                                   unit=self.name, variable=buf.names[at[j]], t_ns=t_ns)
             vals = np.asarray([float(x) for x in got], dtype=float)[where]
-            if t in ("Int64", "UInt64", "Enumeration") and np.any(np.abs(vals) > EXACT):
-                j = int(np.flatnonzero(np.abs(vals) > EXACT)[0])
-                raise RunError(f"{t} value {got[where[j]]} is beyond 2^53: the master carries numbers as float64",
-                               unit=self.name, variable=buf.names[at[j]], t_ns=t_ns)
             buf.values[at] = vals
         return buf.values
 

@@ -286,6 +286,10 @@ class Master:
         if system.coupling not in ("gauss-seidel", "jacobi"):
             raise UserError(f"expected 'gauss-seidel' or 'jacobi', got {system.coupling!r}", key="coupling")
         self.jacobi = system.coupling == "jacobi"
+        if system.initialization not in ("start-values", "exchange"):
+            raise UserError(f"expected 'start-values' or 'exchange', got {system.initialization!r}",
+                            key="initialization")
+        self.exchange = system.initialization == "exchange"
         self.units = list(system.units)
         self.index = {u.name: i for i, u in enumerate(self.units)}
         if len(self.index) != len(self.units):
@@ -363,7 +367,7 @@ class Master:
                 inst = FmuInstance(desc, u.name, extract_cached(desc, self.cache_dir))
                 insts.append(inst)
                 values = self.start_values[len(insts) - 1]
-                inst.instantiate(t0 * 1e-9, (t0 + sysm.duration_ns) * 1e-9, values)
+                inst.instantiate(t0 * 1e-9, (t0 + sysm.duration_ns) * 1e-9, values, initialise=False)
                 starts.append(values)
             self.seg_stamp[:] = [-1] * len(self.segments)
             get_bufs = [insts[seg.unit].prepare(list(seg.names), self.outputs[a:b])
@@ -379,6 +383,10 @@ class Master:
                         set_bufs[ln.dst_unit].values[ln.dst_slots] = float(ln.initial)
                     else:
                         ln.current = np.full(len(ln.dst_slots), float(ln.initial))
+            if self.exchange and not self.resume:
+                self._exchange(insts, get_bufs, set_bufs, t0)
+            for inst in insts:
+                inst.exit_initialization()
             self._unsent = [True] * len(insts)  # every unit's inputs are set at the first instant
             self._dirty = [False] * len(insts)  # a direct line wrote into the unit's input buffer
             guards = [(g.slots, g.bound, g.names) for g in guard_runs(self.plan, self.units, self.descs, self.guards)]
@@ -475,6 +483,20 @@ class Master:
             for obs in started:
                 obs.on_end(result)
         return result
+
+    def _exchange(self, insts, get_bufs, set_bufs, t0):
+        """`initialization: exchange`, the start-up of a master that exchanges values in
+        Initialization Mode (libcosim's): N rounds, N the number of units, each unit given the inputs
+        its latency-0 connections carry and read, then every such value passed on (a round is
+        Jacobi's). Delayed connections hold their `initial` until their first arrival."""
+        direct = [(k, ln) for k, lines in enumerate(self.lines_from_seg) for ln in lines if ln.direct]
+        for _ in range(len(insts)):
+            for inst, buf in zip(insts, set_bufs):
+                inst.set_real(buf, t0)
+            for seg, buf in zip(self.segments, get_bufs):
+                insts[seg.unit].get_real(buf, t0)
+            for k, ln in direct:
+                set_bufs[ln.dst_unit].values[ln.dst_slots] = get_bufs[k].values[ln.src_idx]
 
     # ---- String and Binary signals ---------------------------------------------------------
     def _read_texts(self, t, active, insts, observers):

@@ -62,6 +62,7 @@ class System:
     record: tuple[str, ...] = ()  # extra "unit.variable" outputs to record (connected ones always are)
     start_ns: int = 0
     coupling: str = "gauss-seidel"  # or "jacobi": every unit steps on the previous instant's outputs
+    initialization: str = "start-values"  # or "exchange": inputs made consistent in Initialization Mode
 
 
 def fmu_values(p: dict) -> dict:

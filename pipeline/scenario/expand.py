@@ -242,7 +242,8 @@ class Scenario:
             for r in self._claims_reads():
                 if r not in record:
                     record.append(r)
-            return System(s.period, s.duration, tuple(units), conns, tuple(record), coupling=s.coupling)
+            return System(s.period, s.duration, tuple(units), conns, tuple(record), coupling=s.coupling,
+                          initialization=s.initialization)
         spec = self.spec
         law = s.controller.law
         units = (
@@ -280,7 +281,8 @@ class Scenario:
             record += ["trajectory.X_d"]
         record += [f"controller.{p.name}" for p in lcls.outputs if p.name != "tau"]
         record += [r for r in s.record if r not in record]
-        return System(s.period, s.duration, units, tuple(conns), tuple(record), coupling=s.coupling)
+        return System(s.period, s.duration, units, tuple(conns), tuple(record), coupling=s.coupling,
+                          initialization=s.initialization)
 
     def fmu_files(self) -> dict[str, tuple[int, Path]]:
         """The FMU files a generic scenario names (not the built-in units): unit -> (index, path),

@@ -143,6 +143,9 @@ class _Run(_Strict):
     coupling: Literal["gauss-seidel", "jacobi"] = Field("gauss-seidel", description="gauss-seidel: outputs in "
                                                         "dependency order within an instant; jacobi: all outputs "
                                                         "before any input")
+    initialization: Literal["start-values", "exchange"] = Field(
+        "start-values", description="start-values: at t0 every input holds its start value until the first "
+        "exchange; exchange: values are exchanged in Initialization Mode first, as libcosim does (docs: Interop)")
     tf_rate: float = Field(100.0, ge=1e-3, le=1e9,
                            description="/tf at most this often [Hz] (every step if the period allows)")
     log_compression: Literal["zstd", "none"] = Field("zstd", description="MCAP chunk compression (none: 5 times "
