@@ -28,6 +28,7 @@ import tempfile
 import threading
 import zipfile
 from pathlib import Path
+from xml.sax.saxutils import quoteattr
 
 import numpy as np
 import pinocchio as pin
@@ -186,35 +187,68 @@ def _axis(jm) -> list[float]:
     raise NativeUnavailable(f"joint type {short} is not supported by the native plant")
 
 
-def _model_description(ident: str, variables, depends) -> str:
+def _about(cls, layout: dict) -> dict[str, tuple[str, str]]:
+    """declared name -> (description, unit) of a Block's parameters and ports (its declaration)."""
+    return {d.name: (d.description, d.unit) for d in (*cls.params, *cls.inputs, *cls.outputs) if d.name in layout}
+
+
+def _attrs(about, decl: str, fmi: int) -> tuple[str, str]:
+    """(the description attribute of a declaration's variables, the declaredType attribute of its
+    Real / Float64 ones): from the Block declaration (fmus/units.py)."""
+    from .units import declared_type
+
+    text, unit = about.get(decl, ("", ""))
+    desc = f" description={quoteattr(text + (f' [{unit}]' if unit else ''))}" if text or unit else ""
+    t = declared_type(unit)
+    return desc, (f" declaredType={quoteattr(t)}" if t else "")
+
+
+def _model_description(ident: str, variables, layout: dict, depends, about) -> str:
     """modelDescription.xml of (name, type, causality, variability, start) in value-reference
-    order; depends(output name) -> the input names it depends on at the same instant."""
+    order; depends(output name) -> the input names it depends on at the same instant. Outputs are
+    calculated (from the parameters, inputs and state: no start of their own), and initial unknowns."""
+    from .units import type_definitions, unit_definitions
+
     index = {v[0]: k + 1 for k, v in enumerate(variables)}
+    decl_of = {variables[k][0]: decl for decl, (first, size) in layout.items() for k in range(first, first + size)}
     rows = []
     for vr, (name, typ, causality, variability, start) in enumerate(variables):
-        initial = ' initial="exact"' if causality in ("output", "parameter") else ""
+        desc, declared = _attrs(about, decl_of[name], 2)
+        declared = declared if typ == "Real" else ""
+        if causality == "output":
+            rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="output" '
+                        f'variability="{variability}" initial="calculated"{desc}><{typ}{declared}/></ScalarVariable>')
+            continue
+        initial = ' initial="exact"' if causality == "parameter" else ""
         rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="{causality}" '
-                    f'variability="{variability}"{initial}><{typ} start="{start}"/></ScalarVariable>')
-    outs = []
+                    f'variability="{variability}"{initial}{desc}><{typ}{declared} start="{start}"/></ScalarVariable>')
+    outs, initial_unknowns = [], []
     for name, typ, causality, _, _ in variables:
         if causality == "output":
             deps = [str(index[d]) for d in depends(name)]
             kind = f' dependenciesKind="{" ".join("dependent" for _ in deps)}"' if deps else ""
             outs.append(f'      <Unknown index="{index[name]}" dependencies="{" ".join(deps)}"{kind}/>')
+            initial_unknowns.append(f'      <Unknown index="{index[name]}"/>')
+    units = [u for _, u in about.values()]
     return ('<?xml version="1.0" encoding="UTF-8"?>\n'
             f'<fmiModelDescription fmiVersion="2.0" modelName="{ident}" guid="{{{ident}}}" '
             'generationTool="mocosim native" variableNamingConvention="structured">\n'
             f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
             'canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" '
-            'canSerializeFMUstate="true"/>\n  <ModelVariables>\n' + "\n".join(rows)
+            'canSerializeFMUstate="true"/>\n' + unit_definitions(units) + type_definitions(units, 2)
+            + "  <ModelVariables>\n" + "\n".join(rows)
             + "\n  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n" + "\n".join(outs)
-            + "\n    </Outputs>\n  </ModelStructure>\n</fmiModelDescription>\n")
+            + "\n    </Outputs>\n    <InitialUnknowns>\n" + "\n".join(initial_unknowns)
+            + "\n    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n")
 
 
-def _model_description3(ident: str, variables, layout: dict, depends) -> str:
+def _model_description3(ident: str, variables, layout: dict, depends, about) -> str:
     """The FMI 3.0 modelDescription of the same unit: each declared parameter and port one variable
     (a vector or matrix an array of its elements, Float64 or Int32), its value reference its first
-    element's (fmi3.hpp maps an array to its elements); dependencies between variables."""
+    element's (fmi3.hpp maps an array to its elements); dependencies between variables; outputs
+    calculated, and initial unknowns."""
+    from .units import type_definitions, unit_definitions
+
     first_of = {}  # element name -> its variable's value reference
     rows, kinds = [], {"Real": "Float64", "Integer": "Int32"}
     for decl, (first, size) in layout.items():
@@ -223,30 +257,39 @@ def _model_description3(ident: str, variables, layout: dict, depends) -> str:
             first_of[e[0]] = first
         name, typ, causality, variability, _ = elems[0]
         t = kinds[typ]
-        initial = ' initial="exact"' if causality in ("output", "parameter") else ""
-        start = " ".join(str(e[4]) for e in elems)
+        desc, declared = _attrs(about, decl, 3)
+        declared = declared if t == "Float64" else ""
+        if causality == "output":
+            initial = ' initial="calculated"'
+            start = ""
+        else:
+            initial = ' initial="exact"' if causality == "parameter" else ""
+            start = ' start="' + " ".join(str(e[4]) for e in elems) + '"'
+        head = (f'    <{t} name="{decl}" valueReference="{first}" causality="{causality}" '
+                f'variability="{variability}"{initial}{desc}{declared}{start}')
         if size == 1 and name == decl:
-            rows.append(f'    <{t} name="{decl}" valueReference="{first}" causality="{causality}" '
-                        f'variability="{variability}"{initial} start="{start}"/>')
+            rows.append(head + "/>")
             continue
         shape = [int(x) for x in elems[-1][0][len(decl) + 1:-1].split(",")]  # the last element: x[n] or x[k,n]
         dims = "".join(f'<Dimension start="{d}"/>' for d in shape)
-        rows.append(f'    <{t} name="{decl}" valueReference="{first}" causality="{causality}" '
-                    f'variability="{variability}"{initial} start="{start}">{dims}</{t}>')
-    outs = []
+        rows.append(f"{head}>{dims}</{t}>")
+    outs, initial_unknowns = [], []
     for decl, (first, size) in layout.items():
         if variables[first][2] == "output":
             deps = sorted({first_of[d] for e in variables[first:first + size] for d in depends(e[0])})
             kind = f' dependenciesKind="{" ".join("dependent" for _ in deps)}"' if deps else ""
             outs.append(f'    <Output valueReference="{first}" dependencies="{" ".join(map(str, deps))}"{kind}/>')
+            initial_unknowns.append(f'    <InitialUnknown valueReference="{first}"/>')
+    units = [u for _, u in about.values()]
     return ('<?xml version="1.0" encoding="UTF-8"?>\n'
             f'<fmiModelDescription fmiVersion="3.0" modelName="{ident}" instantiationToken="{{{ident}}}" '
             'generationTool="mocosim native" variableNamingConvention="flat">\n'
             f'  <CoSimulation modelIdentifier="{ident}" canHandleVariableCommunicationStepSize="true" '
-            'canGetAndSetFMUState="true" canSerializeFMUState="true"/>\n  <ModelVariables>\n'
+            'canGetAndSetFMUState="true" canSerializeFMUState="true"/>\n' + unit_definitions(units)
+            + type_definitions(units, 3) + "  <ModelVariables>\n"
             f'    <Float64 name="time" valueReference="{len(variables)}" causality="independent" '
             'variability="continuous"/>\n' + "\n".join(rows)
-            + "\n  </ModelVariables>\n  <ModelStructure>\n" + "\n".join(outs)
+            + "\n  </ModelVariables>\n  <ModelStructure>\n" + "\n".join(outs + initial_unknowns)
             + "\n  </ModelStructure>\n</fmiModelDescription>\n")
 
 
@@ -256,16 +299,16 @@ def build_native_plant_fmu(cls, spec: dict, p: dict, cache_dir: Path, fmi: int =
     lib = compile_library(cache_dir)
     model = perturbed_model(RobotModel(spec), p)
     variables, layout = _block_variables(cls, model.n)
-    xml = _description(fmi, variables, layout, _depends(cls, model.n))
+    xml = _description(fmi, variables, layout, _depends(cls, model.n), _about(cls, layout))
     return _fmu(cache_dir, "mocosim_native_plant", lib, xml,
                 {"model.txt": model_text(model), "unit.txt": unit_text(cls, model.n, variables, layout)}, fmi)
 
 
-def _description(fmi: int, variables, layout: dict, depends) -> str:
+def _description(fmi: int, variables, layout: dict, depends, about) -> str:
     if fmi not in (2, 3):
         raise ValueError(f"FMI {fmi}: 2 or 3")
-    return (_model_description(IDENT, variables, depends) if fmi == 2
-            else _model_description3(IDENT, variables, layout, depends))
+    return (_model_description(IDENT, variables, layout, depends, about) if fmi == 2
+            else _model_description3(IDENT, variables, layout, depends, about))
 
 
 IDENT = "@IDENT@"  # the model identifier's place in a modelDescription, before it is known
@@ -381,7 +424,7 @@ def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path, fmi: int =
         from mocosim.controllers.pid import inertia_bound
 
         bound = inertia_bound(belief)
-    xml = _description(fmi, variables, layout, _depends(cls, n))
+    xml = _description(fmi, variables, layout, _depends(cls, n), _about(cls, layout))
     resources = {"unit.txt": unit_text(cls, n, variables, layout, bound),
                  **({"model.txt": model_text(belief)} if belief is not None else {})}
     return _fmu(cache_dir, f"mocosim_native_{cls.kind}_{cls.name}", lib, xml, resources, fmi)

@@ -34,7 +34,7 @@ from mocosim.controllers.model import RobotModel
 
 from .files import readable_as_umask_allows, rebuild_notice, seal, sealed
 
-FORMAT_VERSION = "3"  # bump when the generated script or the wrapper's FMI interface changes
+FORMAT_VERSION = "4"  # bump when the generated script or the wrapper's FMI interface changes
 
 
 def block_ref(cls) -> str:
@@ -84,6 +84,7 @@ class BlockSlave(Fmi2Slave):
         self._u = {x.name: np.zeros(resolve_shape(x.size, n, nchi)) for x in cls.inputs}
         self._y = {x.name: np.zeros(resolve_shape(x.size, n, nchi)) for x in cls.outputs}
         self._table = {}  # value reference -> (array, flat index, is_output)
+        self._units = {}  # Real element name -> its declaration's unit
         self._deps = {}   # output element name -> names of input elements it depends on
         input_elems = {x.name: element_names(x.name, self._u[x.name].shape) for x in cls.inputs}
         for prm in cls.params:
@@ -122,25 +123,44 @@ class BlockSlave(Fmi2Slave):
                   description=(decl.description + (f" [{decl.unit}]" if decl.unit else "")) or None)
         if causality == Fmi2Causality.parameter:
             kw["variability"] = Fmi2Variability.fixed
-        elif is_out:
-            kw["initial"] = Fmi2Initial.exact
+        elif is_out:  # computed from the parameters, the inputs and the state: no start of its own
+            kw["initial"] = Fmi2Initial.calculated
             kw["variability"] = Fmi2Variability.continuous
         else:
             kw["variability"] = Fmi2Variability.continuous
         var = Integer(ename, **kw) if integer else Real(ename, **kw)
         self.register_variable(var, nested=False)
+        if not integer:
+            self._units[ename] = decl.unit
         self._table[var.value_reference] = (flat, k, is_out)
 
     def to_xml(self, model_options=dict()):
-        """pythonfmu's description plus each output's `dependencies` (FMI 2.0 §2.2.8)."""
+        """pythonfmu's description plus each output's `dependencies` (FMI 2.0 §2.2.8), the outputs
+        as initial unknowns (they are calculated), and the declarations' units as unit definitions
+        and declared types (fmus/units.py: as the native units declare them)."""
+        from xml.etree import ElementTree as ET
+
+        from .units import declared_type, type_definitions, unit_definitions
+
         root = super().to_xml(model_options)
         index = {v.name: i + 1 for i, v in enumerate(self.vars.values())}
-        for unknown in root.find("ModelStructure").find("Outputs"):
+        outputs = root.find("ModelStructure").find("Outputs")
+        initial = ET.SubElement(root.find("ModelStructure"), "InitialUnknowns") if outputs is not None else None
+        for unknown in outputs if outputs is not None else ():
             name = list(self.vars.values())[int(unknown.get("index")) - 1].name
             deps = self._deps.get(name, [])
             unknown.set("dependencies", " ".join(str(index[d]) for d in deps))
             if deps:
                 unknown.set("dependenciesKind", " ".join("dependent" for _ in deps))
+            ET.SubElement(initial, "Unknown", index=unknown.get("index"))
+        for sv in root.find("ModelVariables"):
+            t = declared_type(self._units.get(sv.get("name"), ""))
+            if t:
+                sv.find("Real").set("declaredType", t)
+        at = list(root).index(root.find("CoSimulation")) + 1
+        units = list(self._units.values())
+        for k, text in enumerate(x for x in (unit_definitions(units), type_definitions(units, 2)) if x):
+            root.insert(at + k, ET.fromstring(text))
         return root
 
     # fast paths: one table look-up per element, no per-variable type dispatch

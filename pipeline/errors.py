@@ -30,8 +30,9 @@ class StopRequested(MocosimError):
     """A unit asked to end the simulation (FMI 3 terminateSimulation, FMI 2 fmi2Discard with
     fmi2Terminated): the run ends as completed at `t_ns`, the last instant every unit reached."""
 
-    def __init__(self, unit: str, t_ns: int, detail: str):
-        self.unit, self.t_ns = unit, t_ns
+    def __init__(self, unit: str, t_ns: int, detail: str, reached_s: float | None = None):
+        self.unit, self.t_ns, self.detail = unit, t_ns, detail
+        self.reached_s = reached_s  # the unit's last successful time (FMI 2), when it says
         super().__init__(f"unit {unit!r} asked to end the simulation at t = {t_ns * 1e-9:.9g} s ({detail})")
 
 

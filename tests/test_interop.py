@@ -294,6 +294,36 @@ def test_an_fmi2_fmu_that_asks_to_stop_ends_the_run_as_completed(c_fmu, cache, t
     assert "it computed up to t = 0.0505 s" in r.reason
 
 
+def test_an_fmi2_fmu_that_ends_after_a_whole_step_gives_that_steps_values(c_fmu, cache):
+    """The Reference FMUs' Stair ends so: the step that reaches its stop is made whole, then
+    fmi2Discard with fmi2Terminated, its last successful time the step's end. The run is completed
+    at the step's end with the outputs there (fmpy.simulate_fmu records them), every other unit
+    having made the step too: equal to the same system run to that instant without the stop (the
+    run used to end one instant early and drop them)."""
+    import fmpy
+
+    start = {"k": 3.0, "x0": 0.5, "u": 2.0, "t_stop": 0.05, "stop_after": True}
+    ref = fmpy.simulate_fmu(str(c_fmu), stop_time=0.1, step_size=1e-3, output_interval=1e-3,
+                            start_values=start, output=["y", "n"])
+    assert ref["time"][-1] == pytest.approx(0.05, abs=1e-12) and ref["n"][-1] == 50
+    units_ = lambda d: (Unit("a", c_fmu, {"k": 1.0}), Unit("d", c_fmu, d), Unit("e", c_fmu, {"k": 2.0}))
+    conns = (Connection("a.y", "d.u"), Connection("d.y", "e.u"))
+    rec = ("a.y", "d.y", "d.n", "e.y")
+    trace, whole = Trace(), Trace()
+    r = Master(System(MS, 100 * MS, units_(start), conns, rec), cache).run([trace])
+    assert r.status == "completed" and (r.t_end_ns, r.steps, r.unit) == (50 * MS, 50, "d"), r.reason
+    assert r.reason == ("unit 'd' asked to end the simulation at t = 0.05 s (fmi2Discard and fmi2Terminated after its "
+                        "full step to t = 0.05 s)")
+    assert Master(System(MS, 50 * MS, units_({**start, "t_stop": 1.0}), conns, rec), cache).run([whole]).completed
+    for unit, var in (("a", "y"), ("d", "y"), ("d", "n"), ("e", "y")):
+        t, y = trace.series(unit, var)
+        tw, yw = whole.series(unit, var)
+        assert t[-1] == 50 * MS and np.array_equal(t, tw) and np.array_equal(y, yw), (unit, var)
+    alone = Trace()
+    assert Master(System(MS, 100 * MS, (Unit("d", c_fmu, {**start, "u": 2.0}),), (), ("d.y",)), cache).run([alone]).steps == 50
+    assert np.abs(alone.series("d", "y")[1] - ref["y"][np.unique(np.round(ref["time"], 12), return_index=True)[1]]).max() <= 1e-12
+
+
 def test_an_fmi3_fmu_that_sets_terminate_simulation_ends_the_run_after_its_step(c_fmu3, c_fmu, cache):
     """terminateSimulation after the step to t_stop: every unit finishes that step, the outputs at
     t_stop are recorded, and the run is completed there, as fmpy.simulate_fmu does for one FMU."""
@@ -979,3 +1009,187 @@ def test_a_system_with_text_connections_is_neither_checkpointed_nor_resumed(c_ty
         assert (info.value.key, info.value.detail) == (key, "a system with String or Binary connections cannot be "
                                                             "checkpointed (what they carry is not saved)")
     assert Master(system, cache).run([]).completed
+
+
+def _rosout(path):
+    """The log's /rosout messages, decoded by mcap-ros2-support (not our reader): (t, level, name, msg)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with open(path, "rb") as f:
+        return [(m.log_time, d.level, d.name, d.msg) for _, _, m, d in
+                make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=["/rosout"])]
+
+
+def test_an_fmus_warnings_reach_stderr_and_the_log_with_the_unit_and_the_instant(c_fmu, c_fmu3, cache, tmp_path,
+                                                                                  capfd):
+    """FMI 2: decay takes u >= 1e5 with fmi2Warning and a message (the runaway source passes it at
+    11 ms); FMI 3: decay3's step that leaves |y| > 1000 is made with fmi3Warning and a message. Each
+    message is on stderr with its unit and instant, and in the log's /rosout as an
+    rcl_interfaces/msg/Log (WARN, the unit as name), read back by another decoder."""
+    from mocosim.pipeline.log.recorder import McapRecorder
+
+    def run(system, name):
+        log = tmp_path / f"{name}.mcap"
+        res = Master(system, cache).run([McapRecorder(log, channels=[], joint_names=None, urdf=None, tf_source=None)])
+        return res, _rosout(log)
+
+    system = System(MS, 20 * MS, (Unit("f", build_block_fmu(units.Faulty, None, cache), {"t_fault": 0.005, "mode": 3}),
+                                  Unit("d", c_fmu)), (Connection("f.y", "d.u"),), ("d.y",))
+    res, msgs = run(system, "fmi2")
+    assert res.t_end_ns == 12 * MS  # (the next value is refused: the run's reason)
+    err = capfd.readouterr().err
+    assert "warning: unit 'd', t = 0.011 s: fmi2SetReal: u >= 1e5" in err
+    assert (11 * MS, 30, "d", "fmi2SetReal: u >= 1e5") in msgs
+    assert (12 * MS, 40, "d", "fmi2SetReal: u out of range (|u| >= 1e6)") in msgs  # the error too, in the log
+    system = System(MS, 10 * MS, (Unit("a", c_fmu3, {"k": 1.0, "x0": [0.0, 0.0], "u": [2e5, 0.0]}),), (), ("a.y",))
+    res, msgs = run(system, "fmi3")
+    assert res.completed
+    # y[1] = 2e5 (1 - e^-t) passes 1000 in the first step (t = 1 ms: 199.9) ... at t = 6 ms: 1196
+    warned = [t for t, level, name, text in msgs if (level, name, text) == (30, "a", "fmi3DoStep: |y| > 1000")]
+    first = next(k for k in range(1, 11) if 2e5 * (1 - np.exp(-k * 1e-3)) > 1e3) - 1  # the step from t_k ends past it
+    assert warned == [k * MS for k in range(first, 10)]
+    assert f"warning: unit 'a', t = {first * 1e-3:.9g} s: fmi3DoStep: |y| > 1000" in capfd.readouterr().err
+
+
+@pytest.mark.parametrize("backend", ["native", "native-fmi3"])
+def test_a_native_unit_says_why_it_refuses_through_the_fmi_logger(cache, backend):
+    """A native unit's refusal comes with its reason through the importer's logger (FMI 2 and, through
+    the FMI 3 layer, FMI 3): setting an output names the call and the value reference."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    u = Scenario.load(Path(__file__).resolve().parent.parent / "scenarios" / "panda_pd_gravity.yaml",
+                      [f"backend={backend}"]).to_system(cache).units[0]
+    md = read_model_description(str(u.fmu))
+    q = next(v for v in md.modelVariables if v.name in ("q", "q[1]"))
+    seen = []
+    kw = dict(guid=md.guid, unzipDirectory=extract(str(u.fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
+              instanceName="p")
+    if backend == "native":
+        s = FMU2Slave(**kw)
+        s.instantiate(loggingOn=True, callbacks=None)
+        s.setupExperiment(startTime=0.0)
+    else:
+        s = FMU3Slave(**kw)
+        s.instantiate(logMessage=lambda env, st, cat, msg: seen.append((st, cat, msg)))
+    import fmpy
+
+    if backend == "native":  # fmpy's default FMI 2 logger prints; catch it through our instance instead
+        from mocosim.pipeline.cosim.fmi import FmuInstance, read_description
+        s.freeInstance()
+        inst = FmuInstance(read_description(u.fmu), "p", Path(kw["unzipDirectory"]))
+        inst.on_message = lambda st, cat, text: seen.append((st, cat.encode(), text.encode()))
+        inst.instantiate(0.0, 1.0, {})
+        with pytest.raises(fmpy.fmi1.FMICallException):
+            inst.fmu.setReal([q.valueReference], [1.0])
+        inst.terminate()
+    else:
+        with pytest.raises(fmpy.fmi1.FMICallException):
+            s.setFloat64([q.valueReference], [1.0] * 7)
+        s.freeInstance()
+    want = f"fmi2SetReal: value reference {q.valueReference} is an output or unknown"
+    assert any(st == 3 and msg.decode() == want for st, _, msg in seen), seen
+
+
+def test_a_variable_fmi_lets_a_master_set_before_initialisation_is_set(c_fmu, cache):
+    """decay's output y has initial="exact": FMI lets a master set its start before initialisation
+    (as BouncingBall's h, its initial height), and fmpy does; so does `values: {y: 2}`, and the run
+    starts from it, equal to fmpy.simulate_fmu. An output without an exact start (yu, calculated)
+    is still refused, naming why."""
+    import fmpy
+
+    from mocosim.pipeline.errors import UserError
+
+    trace = Trace()
+    system = System(MS, 10 * MS, (Unit("d", c_fmu, {"y": 2.0, "k": 3.0, "u": 0.0}),), (), ("d.y",))
+    assert Master(system, cache).run([trace]).completed
+    ref = fmpy.simulate_fmu(str(c_fmu), stop_time=0.01, step_size=1e-3, output_interval=1e-3,
+                            start_values={"y": 2.0, "k": 3.0, "u": 0.0}, output=["y"])
+    t, y = trace.series("d", "y")
+    assert y[0] == 2.0 and np.allclose(y, 2.0 * np.exp(-3.0 * t * 1e-9), rtol=0, atol=1e-12)
+    assert np.allclose(y, ref["y"][np.unique(np.round(ref["time"], 12), return_index=True)[1]], rtol=0, atol=1e-12)
+    with pytest.raises(UserError) as err:
+        Master(System(MS, MS, (Unit("d", c_fmu, {"yu": 1.0}),), ()), cache)
+    assert err.value.key == "units.d.values.yu" and "continuous output (initial='calculated')" in err.value.detail
+
+
+def _with_start_time(c_fmu, tmp_path, start: str) -> Path:
+    """decay with a DefaultExperiment startTime in its modelDescription (as Roberts declares 1e-5 s)."""
+    out = tmp_path / f"decay_{start}.fmu"
+    with zipfile.ZipFile(c_fmu) as src, zipfile.ZipFile(out, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b"  <ModelVariables>", f'  <DefaultExperiment startTime="{start}"/>\n  <ModelVariables>'.encode())
+            dst.writestr(item, data)
+    return out
+
+
+def test_an_fmus_declared_start_time_is_the_runs_unless_the_scenario_says(c_fmu, tmp_path, capfd):
+    """Roberts declares its experiment's startTime (1e-5 s), and fmpy starts there: so does a generic
+    scenario without `start:` (t0 = 10 us, every instant on t0 + k h, equal to fmpy.simulate_fmu);
+    `start: 0` chooses; FMUs that declare different start times run from 0 with a notice naming them."""
+    import fmpy
+
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    fmu = _with_start_time(c_fmu, tmp_path, "1e-05")
+    doc = {"period": "1ms", "duration": "10ms", "units": [{"name": "d", "fmu": fmu.name, "values": {"k": 2.0, "x0": 1.0}}],
+           "record": ["d.y"]}
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    system = Scenario.load(path, []).to_system(tmp_path)
+    assert system.start_ns == 10_000
+    trace = Trace()
+    assert Master(system, tmp_path).run([trace]).completed
+    t, y = trace.series("d", "y")
+    assert t[0] == 10_000 and t[-1] == 10_010_000
+    ref = fmpy.simulate_fmu(str(fmu), stop_time=0.01001, step_size=1e-3, output_interval=1e-3,
+                            start_values={"k": 2.0, "x0": 1.0}, output=["y"])
+    assert ref["time"][0] == pytest.approx(1e-5) and np.allclose(y, ref["y"][:len(y)], rtol=0, atol=1e-12)
+    assert Scenario.load(path, ["start=0"]).to_system(tmp_path).start_ns == 0
+    other = _with_start_time(c_fmu, tmp_path, "0.5")
+    doc["units"].append({"name": "e", "fmu": other.name})
+    path.write_text(yaml.safe_dump(doc))
+    capfd.readouterr()
+    assert Scenario.load(path, []).to_system(tmp_path).start_ns == 0
+    err = capfd.readouterr().err
+    assert "the FMUs declare start times the run cannot share (d 1e-05 s, e 0.5 s): it starts at 0 s" in err
+
+
+def test_what_is_not_supported_is_refused_saying_what_is_missing(c_fmu, c_fmu3, tmp_path, cache):
+    """An FMU with only Model Exchange, and an FMI 3 FMU that declares a clock, are exit 2 naming
+    the file and what mocosim does not have (an integrator, clocks); a binary for another platform
+    lists the platforms it has."""
+    from mocosim.pipeline.cosim.fmi import read_description
+    from mocosim.pipeline.errors import UserError
+
+    def edited(src, name, edit, rename=None):
+        out = tmp_path / name
+        with zipfile.ZipFile(src) as a, zipfile.ZipFile(out, "w") as b:
+            for item in a.infolist():
+                data = a.read(item)
+                if item.filename == "modelDescription.xml":
+                    data = edit(data)
+                b.writestr(rename(item.filename) if rename else item.filename, data)
+        return out
+
+    me = edited(c_fmu, "me.fmu", lambda d: d.replace(b"<CoSimulation ", b"<ModelExchange ").replace(
+        b' canHandleVariableCommunicationStepSize="true"', b""))
+    with pytest.raises(UserError) as err:
+        read_description(me)
+    assert err.value.file == str(me) and err.value.detail.startswith(
+        "the FMU has no co-simulation interface (it offers Model Exchange): mocosim is a co-simulation master")
+    clock = edited(c_fmu3, "clock.fmu", lambda d: d.replace(
+        b"  </ModelVariables>", b'    <Clock name="tick" valueReference="99" causality="input" variability="discrete" '
+        b'intervalVariability="constant" intervalDecimal="0.01"/>\n  </ModelVariables>'))
+    with pytest.raises(UserError) as err:
+        read_description(clock)
+    assert err.value.detail.startswith("the FMU declares clocks (tick): FMI 3 clocks")
+    other = edited(c_fmu, "other.fmu", lambda d: d, rename=lambda n: n.replace("linux64", "darwin64"))
+    with pytest.raises(UserError) as err:
+        read_description(other)
+    assert "the FMU has no binary for this platform (binaries/linux64/decay.so); it has: darwin64" == err.value.detail

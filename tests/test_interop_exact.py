@@ -276,3 +276,32 @@ def test_a_start_value_set_after_a_read_in_initialization_mode_is_the_one_the_un
     np.testing.assert_array_equal(_get(s, desc, ["q[1]", "q[2]"]), first + 0.25)
     s.terminate()
     s.freeInstance()
+
+
+@pytest.mark.parametrize("backend", ["python", "native", "native-fmi3"])
+def test_our_fmus_declare_units_descriptions_and_types_from_the_block_declarations(backend, cache):
+    """What a tool user reads in FMPy's columns: every variable described, every Real (Float64)
+    variable with a unit its declared type and unit (the declaration's), each unit defined by its SI
+    base units; outputs calculated (no start of their own) and listed as initial unknowns; the
+    modelDescription valid against the FMI schema (fmpy validate)."""
+    system = Scenario.load(SCENARIOS / "panda_computed_torque.yaml", [f"backend={backend}"]).to_system(cache)
+    for u in system.units:
+        from fmpy.validation import validate_fmu
+        assert list(validate_fmu(str(u.fmu))) == [], u.name
+        md = fmpy.read_model_description(str(u.fmu))
+        defs = {d.name: d for d in md.unitDefinitions}
+        types = {t.name: t for t in md.typeDefinitions}
+        variables = [v for v in md.modelVariables if v.causality != "independent"]
+        assert all(v.description for v in variables), [v.name for v in variables if not v.description]
+        for v in variables:
+            if v.causality == "output":
+                assert v.initial == "calculated" and v.start is None, v.name
+        if u.name == "plant":
+            q = next(v for v in md.modelVariables if v.name in ("q", "q[1]"))
+            tau = next(v for v in md.modelVariables if v.name in ("tau", "tau[1]"))
+            assert (q.declaredType.name, q.declaredType.unit, q.unit or q.declaredType.unit) == ("Angle", "rad", "rad")
+            assert tau.declaredType.name == "Torque" and types["Torque"].quantity == "Torque"
+            nm = defs["N m"].baseUnit
+            assert (nm.kg, nm.m, nm.s, nm.rad) == (1, 2, -2, 0)
+            assert (defs["rad/s"].baseUnit.rad, defs["rad/s"].baseUnit.s) == (1, -1)
+        assert {x.variable.name for x in md.initialUnknowns} >= {v.name for v in variables if v.causality == "output"}

@@ -470,9 +470,9 @@ def test_every_unit_is_instantiated_with_the_runs_start_and_stop_time(cache, mon
     seen = []
     real = fmi.FmuInstance.instantiate
 
-    def spy(self, start, stop, values):
+    def spy(self, start, stop, values, **kw):
         seen.append((self.name, start, stop))
-        return real(self, start, stop, values)
+        return real(self, start, stop, values, **kw)
 
     monkeypatch.setattr(fmi.FmuInstance, "instantiate", spy)
     system = System(MS, 10 * MS, (Unit("clock", fmu(cache, units.Clock)), Unit("a", fmu(cache, units.Pass))),

@@ -276,6 +276,10 @@ def test_a_native_fmu_carries_the_libraries_it_needs(native_ok, cache, tmp_path)
     symbols = subprocess.run(["objdump", "-T", str(unit)], capture_output=True, text=True).stdout
     needs = {tuple(int(x) for x in v.split(".")) for v in re.findall(r"GLIBCXX_([0-9.]+)", symbols)}
     assert needs and max(needs) <= (3, 4, 29)  # libstdc++ of GCC 11 or newer suffices (docs/interop.md)
+    for lib in binaries.iterdir():  # glibc 2.29 or newer suffices, for every library in the FMU (docs/interop.md)
+        out = subprocess.run(["objdump", "-T", str(lib)], capture_output=True, text=True).stdout
+        glibc = {tuple(int(x) for x in v.split(".")) for v in re.findall(r"GLIBC_([0-9.]+)", out)}
+        assert glibc and max(glibc) <= (2, 29), (lib.name, max(glibc))
     dyn = subprocess.run(["readelf", "-d", str(unit)], capture_output=True, text=True).stdout
     assert "[$ORIGIN]" in dyn and ".venv" not in dyn
     ldd = subprocess.run(["ldd", str(unit)], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"}).stdout

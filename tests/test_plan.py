@@ -31,7 +31,7 @@ def test_values_broadcast_a_scalar_and_refuse_a_list_of_the_wrong_length():
         start_values(Unit("a", Path("x.fmu"), {"q": [1, 2, 3]}), ROBOT)  # was cut to 3 elements by export
     assert (err.value.key, err.value.detail) == ("units.a.values.q", "q has 7 elements, got 3 values")
     for values, words in (({"n": 2.5}, "expected an Integer value (an integer in [-2147483648, 2147483647]), got 2.5"), ({"on": 1}, "expected a Boolean value"),
-                          ({"y": 1.0}, "y is a continuous output: only parameters and inputs"),
+                          ({"y": 1.0}, "y is a continuous output: only parameters, inputs and variables with an exact"),
                           ({"qq": 1.0}, "has no variable 'qq' (did you mean 'q'")):
         with pytest.raises(UserError, match=re.escape(words)):
             start_values(Unit("a", Path("x.fmu"), values), ROBOT)
@@ -189,7 +189,8 @@ def test_each_mistake_in_a_system_names_its_key_and_says_what_was_expected():
     CONST.variables["c"] = Variable("c", 0, "Real", "parameter", "constant", 1.0, None)
     u = lambda values: Unit("a", Path("x.fmu"), values)  # noqa: E731
     assert _err(start_values, u({"c": 1.0}), CONST) == (
-        "units.a.values.c", "c is a constant parameter: only parameters and inputs can be given a value")
+        "units.a.values.c", "c is a constant parameter: only parameters, inputs and variables with an exact or "
+        "approximate start (initial=\"exact\" or \"approx\") can be given a value")
     assert _err(start_values, u({"q": [[1, 2]]}), ROBOT) == (
         "units.a.values.q", "expected a value or a flat list of values, got [[1, 2]]")
     assert _err(start_values, u({"q[1]": "x"}), ROBOT) == ("units.a.values.q[1]", "expected a Real value, got 'x'")

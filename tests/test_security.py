@@ -300,7 +300,7 @@ def test_the_edges_of_what_is_accepted():
     ({"u": True}, "expected a Real value, got True"),
     ({"u": [1, 2]}, "u has 1 elements, got 2 values"),
     ({"nope": 1}, "has no variable 'nope'"),
-    ({"y": 1}, "only parameters and inputs can be given a value"),
+    ({"y": 1}, "only parameters, inputs and variables with an exact or approximate start"),
 ])
 def test_generic_values_are_typed_against_the_model_description(tmp_path, cache, values, words):
     doc = {"period": "1ms", "duration": "5ms",

@@ -96,18 +96,26 @@ const char* mocosim_native_units() {
     return names.c_str();
 }
 
-fmi2Component fmi2Instantiate(fmi2String, fmi2Type type, fmi2String, fmi2String res, const fmi2CallbackFunctions*,
-                              fmi2Boolean, fmi2Boolean) {
-    if (type != fmi2CoSimulation || !res) return nullptr;
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String, fmi2String res,
+                              const fmi2CallbackFunctions* cb, fmi2Boolean, fmi2Boolean) {
+    mocosim::Logger log;
+    log.set(cb, name);
+    if (type != fmi2CoSimulation) { log.error("only co-simulation is supported"); return nullptr; }
+    if (!res) { log.error("no resource location"); return nullptr; }
     Unit* u = nullptr;
     try {
         std::string dir = mocosim::resource_dir(res);
         u = new Unit();
-        if (!load(*u, dir)) { delete u->data; delete u; return nullptr; }
-    } catch (...) {  // a layout without a declared name, a file that cannot be read: no exception crosses FMI
+        if (!load(*u, dir)) {
+            log.error("resources/unit.txt (or the law's resources/model.txt) is missing or names no unit of this library");
+            delete u->data; delete u; return nullptr;
+        }
+    } catch (const std::exception& e) {  // a layout without a declared name, a file that cannot be read: no exception crosses FMI
+        log.error(std::string("the unit cannot be loaded: ") + e.what());
         if (u) { delete u->data; delete u; }
         return nullptr;
     }
+    u->log = log;
     return u;
 }
 void fmi2FreeInstance(fmi2Component c) { auto* u = static_cast<Unit*>(c); delete u->data; delete u; }
@@ -118,7 +126,9 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     auto* u = static_cast<Unit*>(c);
     u->initialised = false;  // the adapt mask of the parameters now set
-    try { initial_state(*u); } catch (...) { return fmi2Error; }  // no exception crosses the FMI boundary
+    try { initial_state(*u); } catch (const std::exception& e) {  // no exception crosses the FMI boundary
+        return u->log.error(std::string("fmi2ExitInitializationMode: ") + e.what());
+    }
     u->initialised = true;
     u->fresh = false;
     return fmi2OK;
@@ -127,9 +137,11 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real out[]) {
     auto* u = static_cast<Unit*>(c);
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] >= u->v.size()) return fmi2Error;
+        if (vr[i] >= u->v.size()) return u->log.error("fmi2GetReal: unknown value reference " + std::to_string(vr[i]));
         if ((int)vr[i] >= u->first_output) {
-            try { refresh(*u); } catch (...) { return fmi2Error; }  // no exception crosses the FMI boundary
+            try { refresh(*u); } catch (const std::exception& e) {  // no exception crosses the FMI boundary
+                return u->log.error(std::string("fmi2GetReal: ") + e.what());
+            }
         }
         out[i] = u->v[vr[i]];
     }
@@ -138,7 +150,8 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real in[]) {
     auto* u = static_cast<Unit*>(c);
     for (size_t i = 0; i < nvr; i++) {
-        if ((int)vr[i] >= u->first_output) return fmi2Error;  // outputs cannot be set
+        if ((int)vr[i] >= u->first_output)
+            return u->log.error("fmi2SetReal: value reference " + std::to_string(vr[i]) + " is an output or unknown");
         u->v[vr[i]] = in[i];
     }
     u->fresh = false;
@@ -147,7 +160,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer out[]) {
     auto* u = static_cast<Unit*>(c);
     for (size_t i = 0; i < nvr; i++) {
-        if ((int)vr[i] >= u->first_output) return fmi2Error;
+        if ((int)vr[i] >= u->first_output)
+            return u->log.error("fmi2GetInteger: value reference " + std::to_string(vr[i]) + " is no Integer");
         out[i] = (fmi2Integer)u->v[vr[i]];
     }
     return fmi2OK;
@@ -155,7 +169,8 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer in[]) {
     auto* u = static_cast<Unit*>(c);
     for (size_t i = 0; i < nvr; i++) {
-        if ((int)vr[i] >= u->first_output) return fmi2Error;
+        if ((int)vr[i] >= u->first_output)
+            return u->log.error("fmi2SetInteger: value reference " + std::to_string(vr[i]) + " is no Integer parameter");
         u->v[vr[i]] = in[i];
     }
     u->fresh = false;
@@ -206,7 +221,10 @@ static fmi2Status do_step(Unit* u, double t, double h) {
     return fmi2OK;
 }
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
-    try { return do_step(static_cast<Unit*>(c), t, h); } catch (...) { return fmi2Error; }  // none crosses FMI
+    auto* u = static_cast<Unit*>(c);
+    try { return do_step(u, t, h); } catch (const std::exception& e) {  // none crosses FMI
+        return u->log.error(std::string("fmi2DoStep: ") + e.what());
+    }
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {

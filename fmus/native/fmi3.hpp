@@ -7,6 +7,8 @@
 // standard is enforced and every refusal logged.
 #pragma once
 
+#include <cstdarg>
+#include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -19,6 +21,7 @@ enum State { Instantiated, InitializationMode, StepMode, Terminated };
 
 struct Instance {
     fmi2Component inner = nullptr;
+    fmi2CallbackFunctions inner_cb{};        // the inner unit's logger: forward_log, to this instance's
     std::map<fmi3ValueReference, int> size;  // a variable's first value reference -> its elements
     State state = Instantiated;
     double t = 0.0;
@@ -26,6 +29,19 @@ struct Instance {
     fmi3LogMessageCallback logger = nullptr;
     std::vector<fmi2ValueReference> scalar;  // work: the elements of a call's variables
 };
+
+// the FMI 2.0 logger the inner unit calls (a printf format and its arguments): to the FMI 3.0 logger
+inline void forward_log(fmi2ComponentEnvironment env, fmi2String, fmi2Status st, fmi2String category, fmi2String fmt,
+                        ...) {
+    auto* m = static_cast<Instance*>(env);
+    if (!m || !m->logger) return;
+    char text[2048];
+    va_list ap;
+    va_start(ap, fmt);
+    std::vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    m->logger(m->env, st == fmi2OK ? fmi3OK : st == fmi2Warning ? fmi3Warning : fmi3Error, category, text);
+}
 
 inline fmi3Status refuse(Instance* m, const char* why) {
     if (m->logger) m->logger(m->env, fmi3Error, "logStatusError", why);
@@ -82,8 +98,10 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
         for (const auto& kv : L.vars) m->size[(fmi3ValueReference)kv.second.first] = kv.second.second;
         m->env = env;
         m->logger = logger;
+        m->inner_cb.logger = mocosim::fmi3::forward_log;
+        m->inner_cb.componentEnvironment = m;
         std::string uri = std::string("file://") + resources;
-        m->inner = fmi2Instantiate(name, fmi2CoSimulation, token, uri.c_str(), nullptr, visible, logging);
+        m->inner = fmi2Instantiate(name, fmi2CoSimulation, token, uri.c_str(), &m->inner_cb, visible, logging);
     } catch (...) {
         delete m;
         say("instantiation failed");

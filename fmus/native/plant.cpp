@@ -36,6 +36,7 @@ struct Plant {
     Eigen::VectorXd tau, t2, k1, k2, k3, k4, xs;  // work vectors, allocated once
     bool has_friction = false;                    // any of Fv, Fc, Foff nonzero
     bool initialised = false;                     // past fmi2ExitInitializationMode
+    mocosim::Logger log;                          // the importer's logger
     // value references of the declaration's variables (controllers/plant.py RigidPlant)
     int off_q0, off_dq0, off_friction, off_veps, off_hint, off_mode, off_N, off_Ka, off_KT, off_taumax, off_res,
         off_sigma, off_seed, off_tau, off_u;
@@ -165,18 +166,26 @@ bool unpack(Plant& p, const std::vector<double>& d) {
 
 extern "C" {
 
-fmi2Component fmi2Instantiate(fmi2String, fmi2Type type, fmi2String, fmi2String res, const fmi2CallbackFunctions*,
-                              fmi2Boolean, fmi2Boolean) {
-    if (type != fmi2CoSimulation || !res) return nullptr;
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String, fmi2String res,
+                              const fmi2CallbackFunctions* cb, fmi2Boolean, fmi2Boolean) {
+    mocosim::Logger log;
+    log.set(cb, name);
+    if (type != fmi2CoSimulation) { log.error("only co-simulation is supported"); return nullptr; }
+    if (!res) { log.error("no resource location"); return nullptr; }
     Plant* p = nullptr;
     try {  // no exception crosses the FMI boundary (a model pinocchio cannot read, a file not there)
         std::string dir = mocosim::resource_dir(res);
         p = new Plant();
-        if (!load(*p, dir)) { delete p->data; delete p; return nullptr; }
-    } catch (...) {
+        if (!load(*p, dir)) {
+            log.error("resources/model.txt or resources/unit.txt is missing or not a rigid plant's");
+            delete p->data; delete p; return nullptr;
+        }
+    } catch (const std::exception& e) {
+        log.error(std::string("the plant cannot be loaded: ") + e.what());
         if (p) { delete p->data; delete p; }
         return nullptr;
     }
+    p->log = log;
     return p;
 }
 void fmi2FreeInstance(fmi2Component c) { auto* p = static_cast<Plant*>(c); delete p->data; delete p; }
@@ -197,18 +206,19 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     try {  // no exception crosses the FMI boundary
         refresh(*p);
         for (size_t i = 0; i < nvr; i++) {
-            if (vr[i] >= p->values.size()) return fmi2Error;
+            if (vr[i] >= p->values.size()) return p->log.error("fmi2GetReal: unknown value reference " + std::to_string(vr[i]));
             if ((int)vr[i] == p->off_E || (int)vr[i] == p->off_U) refresh_energy(*p);
             if ((int)vr[i] >= p->off_ddq && (int)vr[i] < p->off_ddq + p->n) refresh_accel(*p);
             v[i] = p->values[vr[i]];
         }
-    } catch (...) { return fmi2Error; }
+    } catch (const std::exception& e) { return p->log.error(std::string("fmi2GetReal: ") + e.what()); }
     return fmi2OK;
 }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real v[]) {
     auto* p = static_cast<Plant*>(c);
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] >= (fmi2ValueReference)p->first_output) return fmi2Error;  // outputs cannot be set
+        if (vr[i] >= (fmi2ValueReference)p->first_output)
+            return p->log.error("fmi2SetReal: value reference " + std::to_string(vr[i]) + " is an output or unknown");
         p->values[vr[i]] = v[i];
     }
     p->fresh = p->accel_fresh = false;
@@ -218,7 +228,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer v[]) {
     auto* p = static_cast<Plant*>(c);
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] >= (fmi2ValueReference)p->first_output) return fmi2Error;  // the Integer variables are parameters
+        if (vr[i] >= (fmi2ValueReference)p->first_output)  // the Integer variables are parameters
+            return p->log.error("fmi2GetInteger: value reference " + std::to_string(vr[i]) + " is no Integer");
         v[i] = (fmi2Integer)p->values[vr[i]];
     }
     return fmi2OK;
@@ -226,7 +237,8 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer v[]) {
     auto* p = static_cast<Plant*>(c);
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] >= (fmi2ValueReference)p->first_output) return fmi2Error;
+        if (vr[i] >= (fmi2ValueReference)p->first_output)
+            return p->log.error("fmi2SetInteger: value reference " + std::to_string(vr[i]) + " is no Integer parameter");
         p->values[vr[i]] = v[i];
     }
     p->fresh = p->accel_fresh = false;
@@ -253,7 +265,10 @@ static fmi2Status do_step(Plant* p, fmi2Real t, fmi2Real h) {
     return fmi2OK;
 }
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
-    try { return do_step(static_cast<Plant*>(c), t, h); } catch (...) { return fmi2Error; }  // none crosses FMI
+    auto* p = static_cast<Plant*>(c);
+    try { return do_step(p, t, h); } catch (const std::exception& e) {  // none crosses FMI
+        return p->log.error(std::string("fmi2DoStep: ") + e.what());
+    }
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {

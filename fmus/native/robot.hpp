@@ -16,6 +16,22 @@
 
 namespace mocosim {
 
+// The importer's logger (fmi2CallbackFunctions, copied at instantiation): a unit's refusals and
+// failures go through it with their reason, as fmi2Error.
+struct Logger {
+    fmi2CallbackFunctions cb{};
+    std::string name;
+    bool on = false;
+    void set(const fmi2CallbackFunctions* f, fmi2String instance) {
+        if (f && f->logger) { cb = *f; on = true; }
+        name = instance ? instance : "";
+    }
+    fmi2Status error(const std::string& why) const {
+        if (on) cb.logger(cb.componentEnvironment, name.c_str(), fmi2Error, "logStatusError", "%s", why.c_str());
+        return fmi2Error;
+    }
+};
+
 // The robot as a unit is or believes it: joints (aligned revolute types where they apply, as
 // the URDF parser builds them), inertias, rotor inertia (armature), friction Fv, Fc, Foff.
 struct Robot {

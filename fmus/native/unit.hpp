@@ -60,6 +60,7 @@ struct Unit {
     Vec chi_b;                                   // adaptive laws: the belief's chi (from the model, at load)
     std::vector<bool> mask;                      // adaptive laws: the adapted entries (`adapt`, fixed at init)
     bool initialised = false;                    // past fmi2ExitInitializationMode
+    mocosim::Logger log;                         // the importer's logger
 };
 
 struct Gains { Vec Kp, Kd, Ki; };

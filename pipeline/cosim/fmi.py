@@ -37,6 +37,7 @@ class Variable:
     dependencies: tuple[str, ...] | None  # outputs: inputs they depend on (None: all)
     index: int = 0                        # FMI 3 array element: its place in the array
     size: int = 1                         # FMI 3 array element: the array's number of elements
+    initial: str | None = None            # exact | approx | calculated (None: not given)
 
 
 @dataclass
@@ -51,6 +52,7 @@ class FmuDescription:
     variables: dict[str, Variable] = field(default_factory=dict)
     can_handle_variable_step: bool = True
     sha256: str = ""
+    start_time: float | None = None  # DefaultExperiment startTime [s], when declared
 
     def of(self, causality: str) -> list[Variable]:
         """The variables of a causality, in value-reference order."""
@@ -171,7 +173,7 @@ def _store(desc: FmuDescription, side: Path) -> None:
     import tempfile
 
     doc = {k: getattr(desc, k) for k in ("fmi_version", "model_identifier", "guid", "model_name",
-                                         "can_handle_variable_step", "sha256")}
+                                         "can_handle_variable_step", "sha256", "start_time")}
     doc["variables"] = [dataclasses.astuple(v) for v in desc.variables.values()]
     try:
         fd, tmp = tempfile.mkstemp(dir=side.parent, suffix=".part")
@@ -190,12 +192,13 @@ def _stored(side: Path, path: Path) -> FmuDescription | None:
     try:
         doc = json.loads(side.read_text())
         variables = {}
-        for name, vr, typ, causality, variability, start, deps, index, size in doc["variables"]:
+        for name, vr, typ, causality, variability, start, deps, index, size, initial in doc["variables"]:
             variables[name] = Variable(name, vr, typ, causality, variability, start,
-                                       None if deps is None else tuple(deps), index, size)
+                                       None if deps is None else tuple(deps), index, size, initial)
         return FmuDescription(path=path, fmi_version=doc["fmi_version"], model_identifier=doc["model_identifier"],
                               guid=doc["guid"], model_name=doc["model_name"], variables=variables,
-                              can_handle_variable_step=doc["can_handle_variable_step"], sha256=doc["sha256"])
+                              can_handle_variable_step=doc["can_handle_variable_step"], sha256=doc["sha256"],
+                              start_time=doc["start_time"])
     except (OSError, ValueError, KeyError, TypeError):
         return None
 
@@ -206,7 +209,16 @@ def _read_description(path: Path, structural: dict[str, int]) -> FmuDescription:
     except Exception as exc:  # fmpy raises many kinds for a corrupt archive or XML
         raise UserError(f"not a readable FMU ({exc})", file=str(path)) from None
     if md.coSimulation is None:
-        raise UserError("the FMU has no co-simulation interface", file=str(path))
+        offers = [k for k, attr in (("Model Exchange", "modelExchange"), ("Scheduled Execution", "scheduledExecution"))
+                  if getattr(md, attr, None) is not None]
+        raise UserError("the FMU has no co-simulation interface" + (f" (it offers {' and '.join(offers)})" if offers else "")
+                        + ": mocosim is a co-simulation master; it has no integrator for Model Exchange and no clocks "
+                        "for Scheduled Execution", file=str(path))
+    clocks = [v.name for v in md.modelVariables if v.type == "Clock"]
+    if clocks:
+        raise UserError(f"the FMU declares clocks ({', '.join(clocks[:3])}{', ...' if len(clocks) > 3 else ''}): FMI 3 "
+                        "clocks (Synchronous Clocks in Co-Simulation, Scheduled Execution) are not supported; mocosim "
+                        "steps each unit at its fixed period", file=str(path))
     deps = {}
     for out in md.outputs:
         deps[out.variable.name] = (None if out.dependencies is None
@@ -225,10 +237,11 @@ def _read_description(path: Path, structural: dict[str, int]) -> FmuDescription:
             arrays[v.name] = names
             for k, ename in enumerate(names):
                 variables[ename] = Variable(ename, int(v.valueReference), v.type, v.causality, v.variability,
-                                            starts[k] if k < len(starts) else None, None, k, size)
+                                            starts[k] if k < len(starts) else None, None, k, size,
+                                            getattr(v, "initial", None))
         else:
             variables[v.name] = Variable(v.name, int(v.valueReference), v.type, v.causality, v.variability,
-                                         v.start, None)
+                                         v.start, None, initial=getattr(v, "initial", None))
     def elements(name):
         return arrays.get(name, [name])
     for out_name, dep in deps.items():
@@ -253,7 +266,22 @@ def _read_description(path: Path, structural: dict[str, int]) -> FmuDescription:
     return FmuDescription(path=path, fmi_version=md.fmiVersion, model_identifier=cs.modelIdentifier,
                           guid=md.guid, model_name=md.modelName, variables=variables,
                           can_handle_variable_step=bool(getattr(cs, "canHandleVariableCommunicationStepSize", True)),
-                          sha256=file_sha256(path))
+                          sha256=file_sha256(path), start_time=_start_time(md, path))
+
+
+def _start_time(md, path) -> float | None:
+    """The DefaultExperiment's startTime [s] (None when not declared; a value that is no finite time
+    is refused naming the FMU)."""
+    raw = getattr(getattr(md, "defaultExperiment", None), "startTime", None)
+    if raw in (None, ""):
+        return None
+    try:
+        t = float(raw)
+    except (TypeError, ValueError):
+        t = float("nan")
+    if not (np.isfinite(t) and abs(t) < 1e9):
+        raise UserError(f"DefaultExperiment startTime {excerpt(raw)} is not a time in seconds", file=str(path))
+    return t
 
 
 INT_RANGE = {"Int8": (-2**7, 2**7 - 1), "Int16": (-2**15, 2**15 - 1), "Int32": (-2**31, 2**31 - 1),
@@ -341,6 +369,7 @@ class FmuInstance:
     def __init__(self, desc: FmuDescription, name: str, unzip_dir: Path):
         self.desc, self.name = desc, name
         self.messages: list[str] = []
+        self.on_message = None  # (status, category, text) -> None: where the FMU's log messages go
         kw = dict(guid=desc.guid, unzipDirectory=str(unzip_dir), modelIdentifier=desc.model_identifier,
                   instanceName=name)
         self.v3 = desc.fmi_version.startswith("3")
@@ -366,13 +395,18 @@ class FmuInstance:
             self.failed = True
             raise RunError(f"{what} crashed: {exc}", unit=self.name, variable=variable, t_ns=t_ns) from None
 
-    def _log(self, *args):
-        msg = args[-1]
+    def _log(self, status, category, msg):
+        """The FMU's logger: the message kept (the last 20 go with an error status) and handed to
+        `on_message(status, category, text)` (the master: stderr, the log)."""
         try:
-            self.messages.append(msg.decode("utf-8", "replace") if isinstance(msg, bytes) else str(msg))
+            text = msg.decode("utf-8", "replace") if isinstance(msg, bytes) else str(msg)
+            cat = category.decode("utf-8", "replace") if isinstance(category, bytes) else str(category or "")
+            self.messages.append(text)
+            del self.messages[:-20]
+            if self.on_message is not None:
+                self.on_message(int(status), cat, text)
         except Exception:  # a logger must never raise into C
             pass
-        del self.messages[:-20]
 
     # ---- life cycle ----------------------------------------------------------------
     def instantiate(self, start_time: float, stop_time: float | None, values: dict[str, object],
@@ -380,7 +414,7 @@ class FmuInstance:
         """Instantiate, set parameters and start values, enter Initialization Mode and (initialise)
         leave it; else the unit stays in Initialization Mode until `exit_initialization`."""
         if self.v3:
-            self._logger_refs = lambda env, st, cat, msg: self._log(msg)  # fmpy wraps and keeps it
+            self._logger_refs = lambda env, st, cat, msg: self._log(st, cat, msg)  # fmpy wraps and keeps it
             try:  # a co-simulation master without Event Mode or early return (FMI 3.0, 4.3.1)
                 self.fmu.instantiate(visible=False, loggingOn=True, eventModeUsed=False, earlyReturnAllowed=False,
                                      logMessage=self._logger_refs)
@@ -397,7 +431,7 @@ class FmuInstance:
             self._call("enterInitializationMode", self.fmu.enterInitializationMode, None, start_time, stop_time)
         else:
             cb = fmi2.fmi2CallbackFunctions()
-            cb.logger = fmi2.fmi2CallbackLoggerTYPE(lambda env, inst, st, cat, msg: self._log(msg))
+            cb.logger = fmi2.fmi2CallbackLoggerTYPE(lambda env, inst, st, cat, msg: self._log(st, cat, msg))
             cb.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
             cb.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmpy.free)
             try:
@@ -673,7 +707,7 @@ class FmuInstance:
         if status == 2 and what == "doStep" and not self.v3 and self._terminated():
             reached = self._last_successful_time()
             raise StopRequested(self.name, t_ns, "fmi2Discard and fmi2Terminated" +
-                                ("" if reached is None else f"; it computed up to t = {reached:.9g} s"))
+                                ("" if reached is None else f"; it computed up to t = {reached:.9g} s"), reached)
         if status > 1:  # error, fatal (discard and pending are not used by co-simulation here)
             self.failed = True
             last = f" ({self.messages[-1]})" if self.messages else ""

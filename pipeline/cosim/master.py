@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import functools
 import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -34,7 +36,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import checkpoint
-from ..errors import RunError, StopRequested, UserError
+from ..errors import RunError, StopRequested, UserError, printable
 from .fmi import Buffer, FmuInstance, extract_cached, start_number
 from .plan import Segment, guard_runs, make_plan, start_values, unit_description
 from .system import System
@@ -125,7 +127,11 @@ class Observer:
     def on_outputs(self, t_ns: int, unit: str, names: list[str], values: np.ndarray) -> None: ...
     def on_instant(self, t_ns: int) -> None: ...
     def on_texts(self, t_ns: int, values: list) -> None: ...  # the layout's texts read at t (None: not read)
+    def on_message(self, t_ns: int, unit: str, status: int, category: str, text: str) -> None: ...  # an FMU's log
     def on_end(self, result: RunResult) -> None: ...
+
+
+ECHOED = 20  # an FMU's warnings echoed on stderr per unit and run (all of them go to the log)
 
 
 def _as_slice(idx: np.ndarray):
@@ -359,12 +365,16 @@ class Master:
         wall0 = time.perf_counter()
         insts: list[FmuInstance] = []
         started, starts = [], []
+        steppers, set_bufs, guards, instant_calls, fast = [], [], [], [], None
+        self.t_ns, self._fast, self._echoed = t0 + k0 * h, None, {}
+        self._msg_observers = [o for o in observers if type(o).on_message is not Observer.on_message]
         try:
             for obs in observers:
                 obs.on_start(self.layout)
                 started.append(obs)
             for u, desc in zip(self.units, self.descs):
                 inst = FmuInstance(desc, u.name, extract_cached(desc, self.cache_dir))
+                inst.on_message = functools.partial(self._fmu_message, u.name)
                 insts.append(inst)
                 values = self.start_values[len(insts) - 1]
                 inst.instantiate(t0 * 1e-9, (t0 + sysm.duration_ns) * 1e-9, values, initialise=False)
@@ -411,7 +421,7 @@ class Master:
                     bool(seg.inputs), setters[i], np.zeros(len(seg.names)), self.units[i].name))
             steppers = [_Stepper(i, inst, periods[i], set_bufs[i], setters[i], inst.bind_step(), periods[i] * 1e-9,
                                  self.may_cut[i], bool(self.delayed_into[i])) for i, inst in enumerate(insts)]
-            fast = self._fast_loop(insts, get_bufs, set_bufs, guards, K, wall0, observers, single_rate)
+            fast = self._fast = self._fast_loop(insts, get_bufs, set_bufs, guards, K, wall0, observers, single_rate)
             if fast is not None:
                 self._run_chunks(fast, K, k0, result, stop, insts, set_bufs, guards, every)
             else:
@@ -434,19 +444,9 @@ class Master:
                     if self.text_lines:
                         self._give_texts(t, active, insts)
                     unsent, dirty = self._unsent, self._dirty
-                    for i, inst, H, set_buf, set_call, step, Hs, may_cut, delayed in steppers:
-                        if not active[i]:
-                            continue
-                        if (delayed or unsent[i] or dirty[i]) and self._apply_arrivals(i, t, set_buf):
-                            st = set_call()
-                            if st > 1:
-                                inst.check(st, "fmi2SetReal", t)
-                        if may_cut:
-                            self._split_step(i, inst, t, H, set_buf)
-                        else:
-                            st = step(t * 1e-9, Hs, 1)
-                            if st > 1:
-                                inst.check(st, "doStep", t)
+                    for stepper in steppers:
+                        if active[stepper.unit]:
+                            self._step_unit(stepper, t, unsent, dirty)
                     result.steps = k + 1
                     result.t_end_ns = t + h
                     asked = next((inst for inst in stoppable if inst.stop_request), None) if stoppable else None
@@ -460,12 +460,12 @@ class Master:
                         raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t + h)
         except StopRequested as exc:  # completed, at the last instant every unit reached
             result.reason, result.unit, result.t_end_ns = str(exc), exc.unit, self.t_ns
+            try:
+                self._complete_instant(exc, result, steppers, set_bufs, guards, instant_calls, fast)
+            except RunError as err:
+                self._ended_early(result, err)
         except RunError as exc:
-            if exc.t_ns is None:  # raised where the instant is not known (a bound call): it is this one
-                exc = RunError(exc.message, unit=exc.unit, variable=exc.variable, t_ns=self.t_ns)
-            result.status, result.reason = "ended_early", str(exc)
-            result.unit, result.variable = exc.unit, exc.variable
-            result.t_end_ns = exc.t_ns if exc.t_ns is not None else self.t_ns
+            self._ended_early(result, exc)
         except KeyboardInterrupt:
             signum = int(stop[0]) if stop[0] else int(signal.SIGINT)
             result.status, result.t_end_ns, result.signal = "interrupted", self.t_ns, signum
@@ -497,6 +497,72 @@ class Master:
                 insts[seg.unit].get_real(buf, t0)
             for k, ln in direct:
                 set_bufs[ln.dst_unit].values[ln.dst_slots] = get_bufs[k].values[ln.src_idx]
+
+    def _now(self) -> int:
+        """The instant the run is at [ns] (in the compiled loop: the one it last began)."""
+        fast = self._fast
+        return self.t_ns if fast is None else self.system.start_ns + fast.outcome.k * self.system.period_ns
+
+    def _fmu_message(self, unit: str, status: int, category: str, text: str) -> None:
+        """An FMU's log message: to the observers (the log's /rosout) at the instant it came, and a
+        warning or a discard on stderr too (an error ends the run with its message)."""
+        t = self._now()
+        for obs in self._msg_observers:
+            obs.on_message(t, unit, status, category, text)
+        if status in (1, 2):
+            n = self._echoed[unit] = self._echoed.get(unit, 0) + 1
+            if n <= ECHOED:
+                kind = "warning" if status == 1 else "discard"
+                more = f" (further messages of unit {unit!r}: in the log's /rosout)" if n == ECHOED else ""
+                sys.stderr.write(printable(f"{kind}: unit {unit!r}, t = {t * 1e-9:.9g} s: {text}{more}") + "\n")
+
+    def _ended_early(self, result: RunResult, exc: RunError) -> None:
+        if exc.t_ns is None:  # raised where the instant is not known (a bound call): it is this one
+            exc = RunError(exc.message, unit=exc.unit, variable=exc.variable, t_ns=self.t_ns)
+        result.status, result.reason = "ended_early", str(exc)
+        result.unit, result.variable = exc.unit, exc.variable
+        result.t_end_ns = exc.t_ns if exc.t_ns is not None else self.t_ns
+
+    def _step_unit(self, s: "_Stepper", t: int, unsent, dirty) -> None:
+        """Unit s.unit's step from instant t: its inputs given if they changed, then doStep (split
+        at the arrivals inside it when a latency can fall there)."""
+        i = s.unit
+        if (s.delayed or unsent[i] or dirty[i]) and self._apply_arrivals(i, t, s.set_buf):
+            st = s.set_inputs()
+            if st > 1:
+                s.inst.check(st, "fmi2SetReal", t)
+        if s.may_cut:
+            self._split_step(i, s.inst, t, s.period_ns, s.set_buf)
+        else:
+            st = s.step(t * 1e-9, s.period_s, 1)
+            if st > 1:
+                s.inst.check(st, "doStep", t)
+
+    def _complete_instant(self, exc: StopRequested, result: RunResult, steppers, set_bufs, guards, instant_calls,
+                          fast) -> None:
+        """An FMI 2 unit that ends the simulation with the step it was given complete (fmi2Discard,
+        fmi2Terminated, its last successful time the step's end, as the Reference FMUs' Stair does):
+        the others make their step of this instant too, and the outputs at its end are read and
+        observed (the terminated unit is read, not given inputs) before the run ends there."""
+        i, t, h = self.index[exc.unit], self.t_ns, self.system.period_ns
+        if exc.reached_s is None or self.periods[i] != h or abs(exc.reached_s * 1e9 - (t + h)) > 1.0:
+            return  # the step is not complete: the run ends at t, the last instant every unit reached
+        if fast is not None:
+            fast.store()  # the delayed lines' contents back from the compiled loop
+        t0 = self.system.start_ns
+        active = [(t - t0) % p == 0 for p in self.periods]
+        for s in steppers[i + 1:]:  # the units after it in the instant's order (the ones before have stepped)
+            if active[s.unit]:
+                self._step_unit(s, t, self._unsent, self._dirty)
+        t1 = t + h
+        self.t_ns = t1
+        self._evaluate(t1, [(t1 - t0) % p == 0 for p in self.periods], set_bufs, guards, frozen=i)
+        for call in instant_calls:
+            call(t1)
+        result.steps = (t1 - t0) // h
+        result.t_end_ns = t1
+        result.reason = (f"unit {exc.unit!r} asked to end the simulation at t = {t1 * 1e-9:.9g} s ({exc.detail.split(';')[0]}"
+                         f" after its full step to t = {exc.reached_s:.9g} s)")
 
     # ---- String and Binary signals ---------------------------------------------------------
     def _read_texts(self, t, active, insts, observers):
@@ -614,13 +680,15 @@ class Master:
         checkpoint.restore(self.resume, self.system.period_ns, self.units, insts, set_bufs, self.lines)
         self._unsent = [True] * len(insts)
 
-    def _evaluate(self, t, active, set_bufs, guards):
+    def _evaluate(self, t, active, set_bufs, guards, frozen: int = -1):
+        """The instant's outputs in the plan's order (unit `frozen`, one that has terminated, is read
+        without being given inputs)."""
         stamp, out_obs, dirty = self.seg_stamp, self._out_observers, self._dirty
         for (k, i, inst, get, values, names, copies, receivers, delayed, must_set, set_call, zeros,
              unit) in self._seg_plan:
             if not active[i]:
                 continue
-            if must_set and self._apply_arrivals(i, t, set_bufs[i]):
+            if must_set and i != frozen and self._apply_arrivals(i, t, set_bufs[i]):
                 st = set_call()
                 if st > 1:
                     inst.check(st, "fmi2SetReal", t)

@@ -81,18 +81,33 @@ def unit_description(u, cache_dir=None) -> FmuDescription:
         raise UserError(err.detail, key=f"units.{u.name}.values.{next(iter(given))}") from None
 
 
+def settable_before_initialisation(var) -> bool:
+    """What FMI lets a master set before Initialization Mode: parameters and inputs, and any other
+    variable that is not a constant whose start is exact or approximate (FMI 2.0 section 3.2.3,
+    FMI 3.0 section 2.4.7.4: BouncingBall's initial height h)."""
+    if var.variability == "constant":
+        return False
+    return var.causality in ("parameter", "structuralParameter", "input") or var.initial in ("exact", "approx")
+
+
+def _initial(var) -> str:
+    return f" (initial={var.initial!r})" if var.initial else ""
+
+
 def start_values(u, desc: FmuDescription) -> dict:
-    """A unit's `values:` typed against its modelDescription: each names a parameter or an
-    input (a vector name sets all its elements, a scalar broadcasts), with a value of the
-    variable's type (UserError naming the key otherwise)."""
+    """A unit's `values:` typed against its modelDescription: each names a parameter, an input or
+    another variable FMI lets a master set before initialisation (a vector name sets all its
+    elements, a scalar broadcasts), with a value of the variable's type (UserError naming the key
+    otherwise)."""
     out = {}
     for name, value in u.values.items():
         key = f"units.{u.name}.values.{name}"
         names = expand(desc, u.name, name, key)
         var = desc.variables[names[0]]
-        if var.causality not in ("parameter", "structuralParameter", "input") or var.variability == "constant":
-            raise UserError(f"{name} is a {var.variability} {var.causality}: only parameters and inputs can "
-                            "be given a value", key=key)
+        if not settable_before_initialisation(var):
+            raise UserError(f"{name} is a {var.variability} {var.causality}{_initial(var)}: only parameters, inputs and "
+                            "variables with an exact or approximate start (initial=\"exact\" or \"approx\") can be "
+                            "given a value", key=key)
         flat = value if isinstance(value, (list, tuple)) else [value]
         if any(isinstance(x, (list, tuple, dict)) for x in flat):
             raise UserError(f"expected a value or a flat list of values, got {excerpt(value)}", key=key)

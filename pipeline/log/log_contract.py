@@ -27,6 +27,7 @@ PASSIVE_INPUT = "/claims/passive_input"     # a declared passive block's input a
 PASSIVE_OUTPUT = "/claims/passive_output"
 TF = "/tf"
 TF_STATIC = "/tf_static"
+ROSOUT = "/rosout"  # the FMUs' log messages (rcl_interfaces/msg/Log: level, unit as name, category as function)
 STRING_TOPICS = (TF, TF_STATIC, ROBOT_DESCRIPTION)
 
 

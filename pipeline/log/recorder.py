@@ -209,6 +209,7 @@ class McapRecorder(Observer):
                        compression=self.compression)
         self.writer = w
         schema = {name: w.register_schema(name, "ros2msg", text.encode()) for name, text in ros2.SCHEMAS.items()}
+        self._log_schema, self._rosout = schema["rcl_interfaces/msg/Log"], None
         t0 = layout.start_ns
         now = time.time_ns()
         for name, media, data in self.attachments:
@@ -326,6 +327,15 @@ class McapRecorder(Observer):
             if v is not None:
                 data = ros2.string_message(v) if vtype == "String" else ros2.byte_array_message(bytes(v))
                 w.add_message(cid, t_ns, data)
+
+    def on_message(self, t_ns: int, unit: str, status: int, category: str, text: str):
+        """An FMU's log message, on /rosout (its channel made at the first one)."""
+        w = self.writer
+        if w is None:
+            return
+        if self._rosout is None:
+            self._rosout = w.register_channel(LC.ROSOUT, "cdr", self._log_schema)
+        w.add_message(self._rosout, t_ns, ros2.log_message(t_ns, status, unit, text, category))
 
     def on_end(self, result: RunResult):
         """Write the rest and the run's end record, and finish the file. A file that cannot be

@@ -35,6 +35,10 @@ SCHEMAS = {
                                "Int32": ("int32", 0), "Int64": ("int64", 0), "UInt8": ("uint8", 0),
                                "UInt16": ("uint16", 0), "UInt32": ("uint32", 0), "UInt64": ("uint64", 0),
                                "Byte": ("byte", 0)}.items()},
+    "rcl_interfaces/msg/Log": (  # an FMU's log message (/rosout, as ROS 2 nodes log)
+        "byte DEBUG=10\nbyte INFO=20\nbyte WARN=30\nbyte ERROR=40\nbyte FATAL=50\n"
+        "builtin_interfaces/Time stamp\nuint8 level\nstring name\nstring msg\nstring file\nstring function\n"
+        "uint32 line\n" + SEP + _TIME),
     "tf2_msgs/msg/TFMessage": (
         "geometry_msgs/TransformStamped[] transforms\n" + SEP
         + "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\n"
@@ -185,6 +189,24 @@ def byte_array_message(data: bytes) -> bytes:
     w.u32(0)
     w.u32(len(data))
     w.buf += data
+    return bytes(w.buf)
+
+
+# rcl_interfaces/msg/Log levels of the FMI statuses (OK, warning, discard, error, fatal, pending)
+LOG_LEVEL = {0: 20, 1: 30, 2: 30, 3: 40, 4: 50, 5: 20}
+
+
+def log_message(t_ns: int, status: int, name: str, text: str, category: str) -> bytes:
+    """An rcl_interfaces/msg/Log of an FMU's message (its category as `function`), CDR-encoded."""
+    w = CdrWriter()
+    w.i32(t_ns // 1_000_000_000)
+    w.u32(t_ns % 1_000_000_000)
+    w.buf += bytes([LOG_LEVEL.get(int(status), 40)])
+    w.string(name)
+    w.string(text)
+    w.string("")
+    w.string(category)
+    w.u32(0)
     return bytes(w.buf)
 
 

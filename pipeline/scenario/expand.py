@@ -5,6 +5,7 @@ file, the key path and what was expected."""
 from __future__ import annotations
 
 import copy
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from mocosim.controllers.registry import FILTERS, KINDS, LAWS, PLANTS, TRAJECTOR
 from mocosim.controllers.robots import BUILTIN_ROBOTS, robot_spec
 
 from ..cosim.system import BlockSource, Connection, System, Unit, build_fmus, fmu_values
-from ..errors import UserError, did_you_mean, excerpt
+from ..errors import UserError, did_you_mean, excerpt, printable
 from .load import _pydantic_error, _split_override, load_document
 from .schema import BuiltinFmu, Generic, HighLevel, ModelBelief, Section
 
@@ -214,6 +215,27 @@ class Scenario:
         """The controller's law (None for a generic scenario)."""
         return None if self.generic else self.typed.controller.law
 
+    def _start_ns(self, units) -> int:
+        """t0 of a generic system: `start`, else the start time its FMUs declare when they agree
+        (a notice when they do not: then 0)."""
+        s = self.typed
+        if s.start is not None:
+            return s.start
+        from ..cosim.fmi import read_description
+
+        declared = {}
+        for u in units:
+            if not isinstance(u.fmu, BlockSource):
+                t = read_description(u.fmu).start_time
+                if t is not None:
+                    declared[u.name] = t
+        if len(set(declared.values())) > 1 or any(t < 0 for t in declared.values()):
+            said = ", ".join(f"{n} {t:.9g} s" for n, t in declared.items())
+            sys.stderr.write(printable(f"notice: {self.file}: the FMUs declare start times the run cannot share ({said}): it "
+                                       "starts at 0 s (set start: to choose)") + "\n")
+            return 0
+        return round(next(iter(declared.values()), 0.0) * 1e9)
+
     def to_system(self, cache_dir: Path) -> System:
         """The generic System, FMUs built (or taken from the cache) by content hash."""
         try:
@@ -243,7 +265,7 @@ class Scenario:
                 if r not in record:
                     record.append(r)
             return System(s.period, s.duration, tuple(units), conns, tuple(record), coupling=s.coupling,
-                          initialization=s.initialization)
+                          initialization=s.initialization, start_ns=self._start_ns(units))
         spec = self.spec
         law = s.controller.law
         units = (

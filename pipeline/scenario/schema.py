@@ -208,6 +208,8 @@ class Generic(_Run):
     """A system of any FMUs (ours or others') and their connections."""
     robot: str | None = Field(None, description="the robot (a built-in name or a URDF file): the 3D view, and "
                               "the plant's true model the claims are judged with")
+    start: NonNegDuration | None = Field(None, description="the run's start time t0; default: the start time its "
+                                         "FMUs declare (DefaultExperiment startTime) when they agree, else 0")
     units: list[GenericUnit] = Field(description="the FMU instances")
     connections: list[GenericConnection] = Field([], description="output -> input, with a latency")
     record: list[str] = Field([], description="unit.output to record")

@@ -1,12 +1,16 @@
 /* A third-party-style FMI 2.0 co-simulation FMU for the tests: x' = -k x + u, y = x, integrated
    exactly over any step (so split steps give the same answer). Variables (value references):
-   0 k (Real, tunable parameter), 1 u (Real input), 2 y (Real output, no feedthrough),
+   0 k (Real, tunable parameter), 1 u (Real input), 2 y (Real output, no feedthrough; initial exact:
+   a start set before initialisation is the initial state, as the Reference FMUs' BouncingBall's h),
    3 x0 (Real parameter), 4 n (Integer output: steps taken), 5 hold (Boolean parameter: u ignored),
    6 label (String parameter), 7 t_stop (Real parameter: the FMU asks to stop there: the step
    that would pass it ends at t_stop with fmi2Discard, and fmi2Terminated reads true),
    8 phase (Enumeration parameter of type Phase: a = 1, b = 2, c = 3; tunable), 9 level (Enumeration
    output of type Phase: 1 + (phase + n) % 3); FMI 2.0 transfers enumerations as Integer;
-   10 yu (Real output = u, direct feedthrough: read after u is set in the same instant).
+   10 yu (Real output = u, direct feedthrough: read after u is set in the same instant),
+   11 stop_after (Boolean parameter: the step that reaches t_stop is made whole, and then it is
+   fmi2Discard with fmi2Terminated and the last successful time its end, as the Reference FMUs'
+   Stair ends).
    As strict as the standard asks of an FMU: the instantiation token (GUID) and the callbacks are
    checked, the call sequence is enforced (Instantiated -> InitializationMode -> StepMode ->
    Terminated), x0 is fixed once initialised, doStep only at the FMU's own time, within the
@@ -20,7 +24,7 @@
 
 enum { Instantiated, InitializationMode, StepMode, Terminated };
 typedef struct {
-    double k, u, x, x0, t, t_stop, stop; int n, phase, hold, terminated, stop_defined; char label[64];
+    double k, u, x, x0, t, t_stop, stop; int n, phase, hold, stop_after, terminated, stop_defined; char label[64];
     int state; fmi2CallbackFunctions cbs; const fmi2CallbackFunctions* cb; char name[64];
 } Model;
 
@@ -109,6 +113,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                         st = fmi2Warning;
                     }
                     m->u = v[i]; break;
+            case 2: REQUIRE(m, m->state == Instantiated, "fmi2SetReal: y is set only before initialisation");
+                    m->x0 = v[i]; break;  /* y's start (initial exact): the initial state, as BouncingBall's h */
             case 3: REQUIRE(m, m->state != StepMode, "fmi2SetReal: x0 is fixed after initialisation");
                     m->x0 = v[i]; break;
             case 7: REQUIRE(m, m->state != StepMode, "fmi2SetReal: t_stop is fixed after initialisation");
@@ -140,11 +146,19 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     return fmi2OK;
 }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
-    for (size_t i = 0; i < n; i++) { if (vr[i] != 5) return fmi2Error; v[i] = ((Model*)c)->hold; }
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != 5 && vr[i] != 11) return fmi2Error;
+        v[i] = vr[i] == 5 ? ((Model*)c)->hold : ((Model*)c)->stop_after;
+    }
     return fmi2OK;
 }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) {
-    for (size_t i = 0; i < n; i++) { if (vr[i] != 5) return fmi2Error; ((Model*)c)->hold = v[i]; }
+    Model* m = c;
+    for (size_t i = 0; i < n; i++) {
+        REQUIRE(m, vr[i] == 5 || vr[i] == 11, "fmi2SetBoolean: not a Boolean parameter");
+        REQUIRE(m, m->state != StepMode, "fmi2SetBoolean: the Boolean parameters are fixed after initialisation");
+        if (vr[i] == 5) m->hold = v[i]; else m->stop_after = v[i];
+    }
     return fmi2OK;
 }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
@@ -167,14 +181,15 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     REQUIRE(m, !m->stop_defined || t + h <= m->stop + 1e-9 * fmax(1.0, fabs(m->stop)),
             "fmi2DoStep: beyond the experiment's stop time");
     REQUIRE(m, !m->terminated, "Illegal call sequence: fmi2DoStep after the FMU asked to terminate");
-    int stop = t + h > m->t_stop + 1e-12;
-    if (stop) h = fmax(m->t_stop - t, 0.0);  /* as far as the FMU goes */
+    int stop = m->stop_after ? t + h >= m->t_stop - 1e-12 : t + h > m->t_stop + 1e-12;
+    if (stop && !m->stop_after) h = fmax(m->t_stop - t, 0.0);  /* as far as the FMU goes */
     double u = m->hold ? 0.0 : m->u;
     if (m->k != 0.0) m->x = u / m->k + (m->x - u / m->k) * exp(-m->k * h);
     else m->x += u * h;
     m->t = t + h;
     if (stop) {  /* no log message: one from doStep crashed fmpy.simulate_fmu now and then (seen here) */
         m->terminated = 1;
+        if (m->stop_after) m->n += 1;  /* the step was made whole */
         return fmi2Discard;
     }
     m->n += 1;

@@ -3,7 +3,8 @@
    0 k (Float64 tunable parameter), 1 u[2] (input), 2 y[2] (output, no feedthrough),
    3 x0[2] (parameter), 4 n (Int32 output: steps), 5 hold (Boolean parameter), 6 label (String),
    7 time (independent), 8 t_stop (Float64 parameter: the step that reaches it is done, and
-   doStep sets terminateSimulation; no doStep after that). Declared here without fmi3Functions.h: the unused entry points are
+   doStep sets terminateSimulation; no doStep after that). A step that ends with |y| > 1000 is
+   made, with fmi3Warning and a message. Declared here without fmi3Functions.h: the unused entry points are
    the weak stubs of fmi3_stubs.c (the loader needs every symbol).
    As strict as the standard's reference FMUs: no Event Mode (instantiation with eventModeUsed
    fails), the call sequence is enforced (Instantiated -> InitializationMode -> StepMode ->
@@ -144,6 +145,10 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     m->t = t + h; m->n += 1;
     m->terminated = t + h >= m->t_stop - 1e-12;
     *event = false; *terminate = m->terminated; *early = false; *last = t + h;
+    if (fabs(m->x[0]) > 1e3 || fabs(m->x[1]) > 1e3) {  /* a warning with its message, the step made */
+        if (m->logger) m->logger(m->env, fmi3Warning, "logStatusWarning", "fmi3DoStep: |y| > 1000");
+        return fmi3Warning;
+    }
     return fmi3OK;
 }
 

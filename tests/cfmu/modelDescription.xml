@@ -18,6 +18,7 @@
     <ScalarVariable name="phase" valueReference="8" causality="parameter" variability="tunable" initial="exact"><Enumeration declaredType="Phase" start="1"/></ScalarVariable>
     <ScalarVariable name="level" valueReference="9" causality="output" variability="discrete" initial="exact"><Enumeration declaredType="Phase" start="2"/></ScalarVariable>
     <ScalarVariable name="yu" valueReference="10" causality="output" variability="continuous" initial="calculated"><Real/></ScalarVariable>
+    <ScalarVariable name="stop_after" valueReference="11" causality="parameter" variability="fixed" initial="exact"><Boolean start="false"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
