@@ -305,3 +305,31 @@ def test_our_fmus_declare_units_descriptions_and_types_from_the_block_declaratio
             assert (nm.kg, nm.m, nm.s, nm.rad) == (1, 2, -2, 0)
             assert (defs["rad/s"].baseUnit.rad, defs["rad/s"].baseUnit.s) == (1, -1)
         assert {x.variable.name for x in md.initialUnknowns} >= {v.name for v in variables if v.causality == "output"}
+
+
+def test_a_units_si_base_units_and_its_fmi_elements():
+    """fmus/units.py by hand: a unit string as SI exponents (derived N, J, V expanded; a quotient
+    with parentheses; powers), none for no unit, "1", a mixed task vector or "SI"; each defined
+    unit an FMI <Unit> with its BaseUnit, each declared type a quantity where one is known."""
+    from mocosim.fmus.units import base_units, declared_type, type_definitions, unit_definitions
+
+    assert base_units("rad/s^2") == {"rad": 1, "s": -2}
+    assert base_units("N m/(rad s)") == {"kg": 1, "m": 2, "s": -3, "rad": -1}
+    assert base_units("N m s/rad^2") == {"kg": 1, "m": 2, "s": -1, "rad": -2}
+    assert base_units("J") == {"kg": 1, "m": 2, "s": -2} and base_units("1/s^3") == {"s": -3}
+    assert base_units("N m/A") == {"kg": 1, "m": 2, "s": -2, "A": -1} and base_units("A/V") == {
+        "A": 2, "kg": -1, "m": -2, "s": 3}
+    assert base_units("rad s") == {"rad": 1, "s": 1} and base_units("kg") == {"kg": 1}
+    for none in ("", "1", "m, rad", "SI", "furlong", "m^x"):
+        assert base_units(none) is None, none
+    assert unit_definitions(["rad/s", "1", "N m", "rad/s"]) == (
+        '  <UnitDefinitions>\n    <Unit name="N m"><BaseUnit kg="1" m="2" s="-2"/></Unit>\n'
+        '    <Unit name="rad/s"><BaseUnit s="-1" rad="1"/></Unit>\n  </UnitDefinitions>\n')
+    assert unit_definitions(["", "1"]) == "" and type_definitions(["m, rad"], 2) == ""
+    assert (declared_type("N m"), declared_type("N m/A"), declared_type("1/s^3"), declared_type("1")) == (
+        "Torque", "TorqueConstant", "mocosim.1/s^3", None)
+    assert type_definitions(["rad", "1/s^3"], 3) == (
+        '  <TypeDefinitions>\n    <Float64Type name="mocosim.1/s^3" unit="1/s^3"/>\n'
+        '    <Float64Type name="Angle" quantity="Angle" unit="rad"/>\n  </TypeDefinitions>\n')
+    assert type_definitions(["rad"], 2) == ('  <TypeDefinitions>\n    <SimpleType name="Angle"><Real quantity="Angle" '
+                                            'unit="rad"/></SimpleType>\n  </TypeDefinitions>\n')
