@@ -164,10 +164,6 @@ class RobotModel:
         """U(q) [J], with dU/dq = Q(q)."""
         return float(pin.computePotentialEnergy(self.model, self.data, q))
 
-    def total_energy(self, q, dq) -> float:
-        """Hamiltonian H = E + U [14.38]."""
-        return self.kinetic_energy(q, dq) + self.potential_energy(q)
-
     # ---- kinematics ---------------------------------------------------------------
     def ee_pose(self, q) -> np.ndarray:
         """4x4 homogeneous pose of the end-effector frame in the base frame."""
@@ -183,12 +179,6 @@ class RobotModel:
         pin.forwardKinematics(self.model, self.data, q, dq, np.zeros(self.n))
         a = pin.getFrameClassicalAcceleration(self.model, self.data, self.ee_id, LWA)
         return np.concatenate([a.linear, a.angular])
-
-    def frame_poses(self, q) -> dict[str, np.ndarray]:
-        """4x4 world pose of every body frame of the URDF, by link name."""
-        pin.framesForwardKinematics(self.model, self.data, q)
-        return {f.name: self.data.oMf[i].homogeneous.copy()
-                for i, f in enumerate(self.model.frames) if f.type == pin.FrameType.BODY}
 
     # ---- regressors ---------------------------------------------------------------
     @cached_property

@@ -468,6 +468,15 @@ def entry():
     except OSError as exc:  # a full disk, a file-size limit, a file the system refuses
         echo(f"error: {exc.strerror or exc}{f': {exc.filename}' if exc.filename else ''}", err=True)
         code = 1
+    except Exception as exc:  # a bug in mocosim, not the user's mistake nor a fault of a run
+        import traceback
+
+        echo(f"internal error (a bug in mocosim; please report it with what follows): {type(exc).__name__}: {exc}",
+             err=True)
+        echo(traceback.format_exc(), err=True)
+        from .cosim.master import INTERNAL_ERROR
+
+        code = INTERNAL_ERROR
     try:
         sys.stdout.flush()
         sys.stderr.flush()

@@ -170,4 +170,10 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
                        tf_every=tf_every, metadata=metadata, attachments=attachments,
                        compression=s.log_compression)
     result = master.run([rec, *observers])
+    if result.traceback:  # a bug in mocosim: where it failed, beside the log, for the report
+        from .outputs import write_new
+
+        trace = log_path.with_name(log_path.name + ".traceback.txt")
+        write_new(trace, result.traceback)
+        result.reason += f" (a bug in mocosim; the traceback: {trace})"
     return log_path, result

@@ -5,7 +5,7 @@ import pytest
 import units
 from mocosim.fmus.slave import build_block_fmu
 from mocosim.pipeline.errors import UserError
-from mocosim.pipeline.cosim.master import Master, Observer
+from mocosim.pipeline.cosim.master import Master, Observer, exit_code
 from mocosim.pipeline.cosim.system import Connection, System, Unit
 
 pytestmark = pytest.mark.usefixtures("both_loops")  # the compiled loop and the Python one
@@ -441,7 +441,10 @@ def test_a_keyboard_interrupt_without_a_signal_is_the_users(cache):
                                                                   2, 3 * MS)
 
 
-def test_a_fault_in_an_observer_ends_the_run_early_at_that_instant(cache):
+def test_a_bug_in_mocosims_own_code_is_an_internal_error_not_a_fault_of_the_run(cache):
+    """An exception in mocosim's code during a run (here an observer's) ends that run at that instant
+    as an internal error, exit 70 (EX_SOFTWARE), with the traceback kept: not `ended_early` (exit 1),
+    which is a fault of the run (a divergence, an FMU's error)."""
     def fault():
         raise ValueError("boom")
 
@@ -452,8 +455,10 @@ def test_a_fault_in_an_observer_ends_the_run_early_at_that_instant(cache):
             ended.append(result.status)
 
     res = _clock_run(cache, [End(), _At(3 * MS, fault)])
-    assert (res.status, res.reason, res.t_end_ns, res.steps) == ("ended_early", "ValueError: boom", 3 * MS, 3)
-    assert ended == ["ended_early"] and 0 < res.wall_s < 60
+    assert (res.status, res.reason, res.t_end_ns, res.steps) == ("internal_error", "internal error: ValueError: boom",
+                                                                 3 * MS, 3)
+    assert ended == ["internal_error"] and 0 < res.wall_s < 60
+    assert exit_code(res) == 70 and 'raise ValueError("boom")' in res.traceback
 
 
 def test_the_wall_clock_limit_ends_the_run_after_the_first_step(cache):

@@ -304,3 +304,27 @@ def test_the_scenario_seed_drives_the_sensor_noise():
     a = Scenario.load(base, ["seed=3", "plant.velocity_noise=0.01"])
     b = Scenario.load(base, ["seed=3", "plant.velocity_noise=0.01", "plant.noise_seed=5"])
     assert int(a.resolved["plant"]["noise_seed"]) == 3 and int(b.resolved["plant"]["noise_seed"]) == 5
+
+
+def test_a_bug_is_an_internal_error_exit_70_with_its_traceback_kept(tmp_path, cache, monkeypatch):
+    """`mocosim run` when mocosim's own code fails inside the run (its recorder, here): exit 70, the
+    message says it is a bug, the traceback is written beside the log (which is finished up to there)
+    and named; outside a run, an unexpected exception is exit 70 with the traceback on stderr."""
+    from mocosim.pipeline.log import recorder
+
+    def broken(self, *args):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(recorder._Rows, "add", broken)  # (the Python loop's call)
+    monkeypatch.setattr(recorder._Rows, "add_many", broken)  # (the compiled loop's)
+    scen = Path(__file__).resolve().parent.parent / "scenarios" / "planar2_computed_torque.yaml"
+    r = CliRunner().invoke(main, ["run", str(scen), "-o", str(tmp_path), "--set", "duration=0.01"],
+                           env={"MOCOSIM_CACHE": str(cache)})
+    assert r.exit_code == 70, r.output
+    assert "internal error: ZeroDivisionError: a bug (a bug in mocosim; the traceback:" in r.output
+    trace = next(tmp_path.glob("*.mcap.traceback.txt"))
+    assert 'raise ZeroDivisionError("a bug")' in trace.read_text() and str(trace) in r.output
+    assert read_log(next(tmp_path.glob("*.mcap"))).complete
+    code = "import mocosim.pipeline.cli as c; c.main.main = lambda **k: 1 / 0; c.entry()"
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 70 and "internal error (a bug in mocosim" in p.stderr and "ZeroDivisionError" in p.stderr

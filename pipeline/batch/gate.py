@@ -152,11 +152,6 @@ def mismatches(cs: list[Case]) -> list[str]:
             for c in cs if not c.ok]
 
 
-def compare(report, expect: dict, strict: bool) -> list[str]:
-    """What in a report differs from the expected verdicts (strict: every check must be listed)."""
-    return mismatches(cases(report, expect, strict))
-
-
 def _entries(path: Path, suite: Suite):
     """(entry, scenario path, overrides, unique file-safe name) per run of the suite."""
     from ..run import safe_name

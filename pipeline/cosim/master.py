@@ -47,7 +47,7 @@ from .system import System
 class RunResult:
     """How a run ended: status, the last instant reached, steps, the reason and which unit and
     variable."""
-    status: str              # completed | ended_early | interrupted
+    status: str              # completed | ended_early | interrupted | internal_error (a bug of mocosim's)
     t_end_ns: int
     steps: int
     reason: str = ""
@@ -55,6 +55,7 @@ class RunResult:
     variable: str | None = None
     wall_s: float = 0.0
     signal: int | None = None  # the signal that interrupted the run
+    traceback: str = ""        # internal_error: where mocosim's own code failed
 
     @property
     def completed(self) -> bool:
@@ -87,13 +88,17 @@ def _graceful_interrupt(stop: list):
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
+INTERNAL_ERROR = 70  # EX_SOFTWARE (sysexits.h): a bug in mocosim, not a fault of the run
+
+
 def exit_code(result: "RunResult") -> int:
-    """0 completed, 1 ended early, 128 + the signal's number when a signal interrupted it."""
+    """0 completed, 1 ended early (a fault of the run: divergence, an FMU's error), 70 an internal
+    error (a bug in mocosim's own code), 128 + the signal's number when a signal interrupted it."""
     if result.completed:
         return 0
     if result.status == "interrupted":
         return 128 + (result.signal or signal.SIGINT)
-    return 1
+    return INTERNAL_ERROR if result.status == "internal_error" else 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -473,9 +478,14 @@ class Master:
                              else f"interrupted by {signal.Signals(signum).name}")
         except UserError:
             raise
-        except Exception as exc:  # a fault inside a unit's Python code or the host: end this run only
+        except (OSError, MemoryError) as exc:  # the machine's limits (a full disk, memory): a fault of the run
             result.status, result.reason = "ended_early", f"{type(exc).__name__}: {exc}"
             result.t_end_ns = self.t_ns
+        except Exception as exc:  # a bug in mocosim's own code (an FMU's faults come as RunError): this run only
+            import traceback
+
+            result.status, result.reason = "internal_error", f"internal error: {type(exc).__name__}: {exc}"
+            result.t_end_ns, result.traceback = self.t_ns, traceback.format_exc()
         finally:
             for inst in insts:
                 inst.terminate()
@@ -657,7 +667,10 @@ class Master:
             insts[which].check(o.status, "fmi2SetReal" if kind == 5 else "doStep", t)
         elif kind == 7:
             raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t + self.system.period_ns)
-        raise RunError(f"the compiled loop stopped (fault {kind}) where the Python loop would not", t_ns=t)
+        from .fastloop import FAULTS
+
+        raise RunError(f"the compiled loop stopped ({FAULTS.get(kind, f'fault {kind}')}) where the Python loop would "
+                       "not", t_ns=t)
 
     # ---- checkpoints (pipeline/cosim/checkpoint.py) --------------------------------------
     def checkpoint(self, k: int, t: int, insts, set_bufs) -> dict:

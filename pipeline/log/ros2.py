@@ -59,11 +59,6 @@ DTYPE = {"Float64": "<f8", "Float32": "<f4", "Int8": "<i1", "Int16": "<i2", "Int
          "UInt8": "<u1", "UInt16": "<u2", "UInt32": "<u4", "UInt64": "<u8", "Byte": "<u1"}
 
 
-def array_schema(fmi_type: str) -> str:
-    """The std_msgs array message an output of this FMI type is recorded in."""
-    return f"std_msgs/msg/{ARRAY_OF[fmi_type]}MultiArray"
-
-
 class CdrWriter:
     """Little-endian CDR (XCDR1) with the 4-byte encapsulation header; alignment is relative
     to the end of that header."""
