@@ -13,7 +13,7 @@ import numpy as np
 
 from .block import Param, Port
 from .computed_torque import bandwidth_gains
-from .law import Law, Lyapunov, inertias, quadratic
+from .law import Law, LawCondition, Lyapunov, PassiveBlock, inertias, quadratic
 from .passivity import reference_velocity_lyapunov
 
 ADAPT_PARAMS = (
@@ -46,6 +46,24 @@ def parameter_weights(g: dict, n: int) -> np.ndarray:
     F = np.zeros(14 * n)
     F[on] = 1.0 / gamma[on]
     return F
+
+
+def estimated_inertia(model, q: np.ndarray, chi_hat: np.ndarray) -> np.ndarray:
+    """A(q, chi_hat) at every sample (k, n, n), by the regressor: A_hat v = Phi(q, 0, v) chi_hat -
+    Phi(q, 0, 0) chi_hat."""
+    n = q.shape[1]
+    z = np.zeros(n)
+    out = []
+    for a, c in zip(q, chi_hat):
+        base = model.regressor(a, z, z) @ c
+        out.append(np.column_stack([model.regressor(a, z, v) @ c - base for v in np.eye(n)]))
+    return np.array(out)
+
+
+def estimated_inertia_eigenvalues(model, q: np.ndarray, chi_hat: np.ndarray) -> np.ndarray:
+    """The eigenvalues of the symmetric part of A(q, chi_hat) at every sample (k, n)."""
+    A = estimated_inertia(model, q, chi_hat)
+    return np.linalg.eigvalsh(0.5 * (A + A.transpose(0, 2, 1)))
 
 
 class AdaptiveLaw(Law):
@@ -101,6 +119,23 @@ class SlotineLiAdaptive(AdaptiveLaw):
     )
     claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "bounded")
     use_kp = False
+    euler_allowance = "slotine_li"
+    parameter_bound = ("1/2 chi~^T F chi~ against V(0)", 1.0)  # V non-increasing bounds it by V(0)
+
+    @classmethod
+    def passive_block(cls, model, g, s):
+        """[14.102], block B3: input Phi(q, q', q_r', q_r'') chi~ (chi~ = chi - chi_hat, chi `model`'s,
+        on the adapted entries), output -e_r: integral >= -1/2 chi~(0)^T F chi~(0). Needs chi_hat."""
+        if s.chi_hat is None:
+            return None
+        n = s.q.shape[1]
+        tilde = (model.chi() - s.chi_hat) * adapt_mask(n, int(g.get("adapt", 0)))
+        F = parameter_weights(g, n)
+        L = g["Lambda"]
+        e_r = s.de + L * s.e
+        u = np.array([model.regressor_sl(a, b, b + er, acc) @ x for a, b, er, acc, x in
+                      zip(s.q, s.dq, e_r, s.ddq_d + L * s.de, tilde)])
+        return PassiveBlock(-e_r, u, 0.5 * tilde[0] @ (F * tilde[0]), "[14.102], block B3")
 
     def _terms(self, u, chi):
         e, de = self.errors(u)
@@ -154,6 +189,9 @@ class DesiredCompensationAdaptive(SlotineLiAdaptive):
         Param("Kn", 10.0, 1, "N m s/rad^2", "nonlinear gain on ||e|| e_r"),
     )
     claims = ("bounded",)  # the chapter gives no gain conditions: converges is opt-in
+    euler_allowance = None  # (no V_dot is claimed)
+    parameter_bound = None
+    passive_block = classmethod(Law.passive_block.__func__)  # the chapter states no block passivity for [14.105]
 
     def _terms(self, u, chi):
         e, de = self.errors(u)
@@ -220,6 +258,24 @@ class AdaptiveComputedTorque(AdaptiveLaw):
     # the torque and the errors do not read ddq: only the adaptation (update) does
     feedthrough = {name: ("q", "dq", "q_d", "dq_d", "ddq_d") for name in ("tau", "e", "de", "e_r", "V", "chi_hat")}
     claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded")
+    euler_allowance = "craig"
+    parameter_bound = ("chi~^T F chi~ against V(0)", 2.0)  # [14.81]: chi~^T F chi~ <= V <= V(0)
+
+    @classmethod
+    def conditions(cls, model, g, s):
+        """[14.84] needs the joint accelerations (measured) and A_hat(q, chi_hat)^-1: A_hat positive
+        definite along the run (its smallest eigenvalue above 1e-6 of the largest)."""
+        measured = int(g.get("acceleration", 0)) == 1
+        out = [LawCondition("measured joint accelerations of [14.84]", not measured,
+                            "the plant's ddq" if measured else "the law estimates them (filtered backward difference "
+                            "of q_dot)")]
+        if s.chi_hat is not None:
+            lam = estimated_inertia_eigenvalues(model, s.q, s.chi_hat)
+            bad = (lam.min(axis=1) <= 0) | (lam.min(axis=1) <= 1e-6 * np.abs(lam).max())
+            out.append(LawCondition("A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])", bad,
+                                    f"smallest eigenvalue of A_hat along the run {float(np.min(lam)):.3g} (largest "
+                                    f"{float(np.max(lam)):.3g})"))
+        return out
 
     def __init__(self, model, p, n=None):
         super().__init__(model, p, n)

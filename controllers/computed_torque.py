@@ -35,6 +35,8 @@ class ComputedTorque(Law):
     outputs = LAW_OUTPUTS + (Port("w", "n", "rad/s^2", "new input: the commanded acceleration"),)
     claims = ("error_dynamics", "exponential_rate", "converges", "bounded")
     error_scheme = "tracking"
+    V_unit = "rad^2/s^2"  # V of the error equation [14.25]
+    held_input = "w"      # the hold keeps w over a period: [14.25] sees the change of w
 
     def gains(self):
         """Kp = omega^2, Kd = 2 xi omega [14.26]."""

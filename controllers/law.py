@@ -83,6 +83,26 @@ class Lyapunov:
         return self.passive()
 
 
+@dataclass(frozen=True)
+class LawCondition:
+    """A condition the law's claims need (its chapter's), seen along k samples: `broken` is True
+    where it does not hold ((k,) along the run, or one value for a condition of the setting)."""
+    name: str
+    broken: np.ndarray | bool
+    value: str                     # what was seen, for reports
+    checks: tuple[str, ...] = ()   # the claims it is a condition of (empty: every chapter claim of the law)
+
+
+@dataclass(frozen=True)
+class PassiveBlock:
+    """A feedback block the chapter states passive from its input u to its output y:
+    integral_0^t y^T u >= -beta (k samples, (k, n) arrays)."""
+    y: np.ndarray
+    u: np.ndarray
+    beta: float
+    eq: str
+
+
 def inertias(model, q: np.ndarray) -> np.ndarray:
     """A(q_k) for every row of q: (k, n, n)."""
     return np.array([model.A(x) for x in q])
@@ -110,11 +130,32 @@ class Law(Block):
     error_scheme: ClassVar[str | None] = None
     # the claims the chapter makes for a constant q_d only (regulation): not applicable on a moving one
     regulation_claims: ClassVar[tuple[str, ...]] = ()
+    # how the validator reads the law's claims (pipeline/validation: no law is named there)
+    V_unit: ClassVar[str] = "J"              # the unit of V (rad^2/s^2 for an error equation's)
+    held_input: ClassVar[str] = "tau"        # what the hold keeps over a period: its change bounds V's (w for [14.23])
+    error_signal: ClassVar[str] = "e"        # what `converges` sends to 0 by default ("e_tilde_and_de": [14.68])
+    no_lyapunov: ClassVar[str] = ""          # why no V is judged where the chapter gives none
+    euler_allowance: ClassVar[str | None] = None  # the adaptation's Euler step: "slotine_li" or "craig"
+    # what V bounds of the parameter error (`bounded`): (its name, its factor on 1/2 chi~^T F chi~)
+    parameter_bound: ClassVar[tuple[str, float] | None] = None
 
     @staticmethod
     def errors(u):
         """e = q_d - q, de = dq_d - dq."""
         return u["q_d"] - u["q"], u["dq_d"] - u["dq"]
+
+    @classmethod
+    def passive_block(cls, model, g: dict, s: Motion) -> PassiveBlock | None:
+        """The feedback block the chapter states passive for this law along `s` (with `model`),
+        or None where it states none."""
+        return None
+
+    @classmethod
+    def conditions(cls, model, g: dict, s: Motion) -> list[LawCondition]:
+        """The conditions of the law's own claims that a run can break by its setting, seen along
+        `s` with `model` (the general ones, gains > 0, no saturation, regulation, are the
+        validator's)."""
+        return []
 
     @classmethod
     def lyapunov(cls, model, g: dict, s: Motion) -> Lyapunov | None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .block import Param
-from .law import Law, Lyapunov, inertias, quadratic
+from .law import Law, LawCondition, Lyapunov, inertias, quadratic
 
 
 class WenLyapunov(Law):
@@ -28,6 +28,27 @@ class WenLyapunov(Law):
               choices=(0, 1)),
     )
     claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded")  # [Wen 88] gives no rate: exponential_rate opt-in with one
+    no_lyapunov = ("[14.73]: the chapter gives no Lyapunov function for it (Wen's has a cross term e^T A e_dot and "
+                   "gain conditions the chapter does not state)")
+
+    @classmethod
+    def conditions(cls, model, g, s):
+        """V decreases under [14.71] while Kd + sym C(q, q_d') > 0, under [14.72] while
+        Kd - sym C(q, q') > 0 (the V_dot of `lyapunov`): its smallest eigenvalue along the run."""
+        variant = int(g.get("variant", 71))
+        if variant not in (71, 72):
+            return []
+        v71 = variant == 71
+        Kd = np.diag(np.broadcast_to(np.asarray(g["Kd"], float), (s.q.shape[1],)))
+        lam = []
+        for q, v in zip(s.q, s.dq_d if v71 else s.dq):
+            Cv = model.C(q, v)
+            S = 0.5 * (Cv + Cv.T)
+            lam.append(float(np.linalg.eigvalsh(Kd + S if v71 else Kd - S)[0]))
+        lam = np.array(lam)  # N m s/rad
+        what = "Kd + sym C(q, q_d')" if v71 else "Kd - sym C(q, q')"
+        return [LawCondition(f"{what} positive definite along the run (V_dot <= 0 of [14.{variant}])", lam <= 0,
+                             f"its smallest eigenvalue {float(lam.min()):.4g} N m s/rad")]
 
     def output(self, t, u, x):
         m = self.model

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from .block import Param, Port
-from .law import LAW_OUTPUTS, Law, Lyapunov, inertias, quadratic
+from .law import LAW_OUTPUTS, Law, Lyapunov, PassiveBlock, inertias, quadratic
 
 KPKD = (
     Param("Kp", 100.0, "n", "N m/rad", "proportional gain"),
@@ -46,6 +46,17 @@ class PadenPanja(Law):
         V = 0.5 * quadratic(de, inertias(model, s.q)) + 0.5 * quadratic(s.e, g["Kp"])
         return Lyapunov(V, "1/2 e_dot^T A e_dot + 1/2 e^T Kp e", lambda: de, lambda: -quadratic(de, g["Kd"]))
 
+    @classmethod
+    def passive_block(cls, model, g, s):
+        """[14.64]: block B2 of [14.58], input tau = Kp e + Kd e_dot (B1's output), output -e_dot:
+        integral of -e_dot^T tau >= -1/2 e_dot(0)^T A(q(0)) e_dot(0)."""
+        return cls._block_b2(model, g, s, s.e, "[14.64], block B2 of [14.58]")
+
+    @staticmethod
+    def _block_b2(model, g, s, x, eq):
+        de = s.de
+        return PassiveBlock(-de, g["Kp"] * x + g["Kd"] * de, 0.5 * de[0] @ model.A(s.q[0]) @ de[0], eq)
+
 
 class PadenPanjaFiltered(PadenPanja):
     """Gamma = A ddq_d + C(q, dq) dq_d + Q + Kp e~ + Kd de, with de~/dt = -Lambda e~ + de  [14.67]:
@@ -59,6 +70,12 @@ class PadenPanjaFiltered(PadenPanja):
     outputs = LAW_OUTPUTS + (Port("e_tilde", "n", "rad", "filtered error"),)
     # e~ -> 0 and e_dot -> 0, "but unfortunately we cannot conclude that e -> 0" (§14.5.4)
     claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "bounded")  # converges: e~, e_dot
+    error_signal = "e_tilde_and_de"
+
+    @classmethod
+    def passive_block(cls, model, g, s):
+        """[14.64] for [14.68]: block B2 with input tau = Kp e~ + Kd e_dot."""
+        return cls._block_b2(model, g, s, s.e_tilde, "[14.64] for [14.68], block B2")
 
     def initial_state(self):
         return np.zeros(self.n)
@@ -110,6 +127,14 @@ class SlotineLi(PadenPanja):
         """V = 1/2 e_r^T A e_r + 1/2 e^T Kp e [14.103] without the parameter term, V_dot =
         -e_r^T Kd e_r - e^T Lambda Kp e [14.104]; the passive output e_r."""
         return reference_velocity_lyapunov(model, g, s)
+
+    @classmethod
+    def passive_block(cls, model, g, s):
+        """The e_r analogue of [14.64] for [14.70]: input tau = Kp e + Kd e_r, output -e_r,
+        beta = 1/2 e_r(0)^T A(q(0)) e_r(0)."""
+        e_r = s.de + g["Lambda"] * s.e
+        return PassiveBlock(-e_r, g["Kp"] * s.e + g["Kd"] * e_r, 0.5 * e_r[0] @ model.A(s.q[0]) @ e_r[0],
+                            "the e_r analogue of [14.64] for [14.70]")
 
 
 def reference_velocity_lyapunov(model, g, s, F=None) -> Lyapunov:

@@ -4,8 +4,21 @@ from __future__ import annotations
 import numpy as np
 
 from .block import Param
-from .law import LAW_OUTPUTS, Law, Lyapunov, inertias, quadratic
+from .law import LAW_OUTPUTS, Law, LawCondition, Lyapunov, inertias, quadratic
 from .pid import inertia_bound
+
+
+def gravity_jacobian_norm(model, s, poses: int = 300) -> float:
+    """max ||dQ/dq||_2 [N m/rad] over `poses` seeded poses within the joint limits and the run's
+    q_d(0), q(0), q(end) (central differences of the model's Q)."""
+    rng = np.random.default_rng(0)
+    lo = np.where(np.isfinite(model.model.lowerPositionLimit), model.model.lowerPositionLimit, -np.pi)
+    hi = np.where(np.isfinite(model.model.upperPositionLimit), model.model.upperPositionLimit, np.pi)
+    qs = [rng.uniform(lo, hi) for _ in range(poses)] + [s.q_d[0], s.q[0], s.q[-1]]
+    eps = 1e-6
+    eye = np.eye(model.n)
+    return max(float(np.linalg.norm(np.array([(model.Q(q + eps * d) - model.Q(q - eps * d)) / (2 * eps)
+                                              for d in eye]).T, 2)) for q in qs)
 
 
 class PDGravity(Law):
@@ -30,6 +43,16 @@ class PDGravity(Law):
     outputs = LAW_OUTPUTS
     claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded")
     regulation_claims = ("lyapunov_nonincreasing", "vdot_bound", "converges")  # [14.11]-[14.16]: q_d constant
+
+    @classmethod
+    def conditions(cls, model, g, s):
+        """[14.56] (Q(q_d) compensated) needs Kp_j > ||dQ/dq|| over the workspace."""
+        if not int(g.get("gravity_at_desired", 0)):
+            return []
+        norm = gravity_jacobian_norm(model, s)
+        kp = float(np.min(g["Kp"]))
+        return [LawCondition("Kp_j > ||dQ/dq|| (the 2-norm, over the workspace) of [14.56]", not kp > norm,
+                             f"min Kp = {kp:.4g} N m/rad, max ||dQ/dq|| = {norm:.4g} N m/rad")]
 
     def __init__(self, model, p, n=None):
         super().__init__(model, p, n)

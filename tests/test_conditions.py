@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from corpus import LAW_CASES, LAW_OF, scenario_doc
+from mocosim.controllers.adaptive import estimated_inertia_eigenvalues
+from mocosim.controllers.pd import gravity_jacobian_norm
 from mocosim.pipeline.validation import validate as V
 from mocosim.pipeline.run import run_scenario
 from mocosim.pipeline.scenario.expand import Scenario
@@ -85,12 +87,19 @@ def test_gravity_at_the_desired_position_needs_kp_above_the_gravity_gradient(log
     scen = Path(__file__).resolve().parent.parent / "scenarios" / "panda_pd_gravity_desired.yaml"
     log, _ = run_scenario(Scenario.load(scen, ["duration=0.02"]), tmp_path, cache_dir=cache)
     rd = V.RunData(V.read_log(log))
-    norm = rd.gravity_jacobian_norm()
+    norm = gravity_jacobian_norm(rd.plant, rd.motion())
     assert norm > 10
     for kp, holds in ((norm * 1.001, True), (norm * 0.999, False)):
         rd.gains = {**rd.gains, "gravity_at_desired": np.array(1), "Kp": np.array([kp] + [2 * kp] * 6)}
         c = next(c for n, c in _named(rd).items() if n.startswith("Kp_j > ||dQ/dq||"))
         assert c.holds is holds and f"min Kp = {kp:.4g} N m/rad" in c.value and f"{norm:.4g}" in c.value
+
+
+def _wen(rd):
+    """Wen's damping condition as the validator reports it (the law's, WenLyapunov.conditions)."""
+    found = [c for c in V.law_conditions(rd) if "sym C" in c.name]
+    assert len(found) == 1
+    return found[0]
 
 
 def _A(model, q):
@@ -118,7 +127,7 @@ def test_wens_damping_condition_from_the_inertia_alone(tmp_path, cache, case):
     S = [0.5 * (_A(model, q + eps * v) - _A(model, q - eps * v)) / (2 * eps) for q, v in zip(rd.q, vel)]
     Kd = np.diag(np.broadcast_to(rd.gains["Kd"], (rd.q.shape[1],)).astype(float))
     lam = np.array([np.linalg.eigvalsh(Kd + sign * s)[0] for s in S])
-    c = V.wen_damping_condition(rd)
+    c = _wen(rd)
     assert c.holds and c.t_broken is None and lam.min() > 0
     shown = float(c.value.split()[3])
     assert shown == pytest.approx(lam.min(), rel=1e-3)  # printed to 4 significant digits
@@ -127,18 +136,18 @@ def test_wens_damping_condition_from_the_inertia_alone(tmp_path, cache, case):
     other = "dq" if case == "lyapunov_wen" else "dq_d"  # the velocity the variant's C does not take
     kept = getattr(rd, other)
     setattr(rd, other, 3.0 * kept + 1.0)
-    assert V.wen_damping_condition(rd) == c  # unchanged
+    assert _wen(rd) == c  # unchanged
     setattr(rd, other, kept)
     need = np.array([-np.linalg.eigvalsh(sign * s)[0] for s in S])  # damping each instant needs
     assert need.max() > 0
     k = 0.5 * need.max()
     rd.gains = {**rd.gains, "Kd": np.full(rd.q.shape[1], k)}
-    c = V.wen_damping_condition(rd)
+    c = _wen(rd)
     first = int(np.argmax(need >= k))
     assert not c.holds and c.t_broken == pytest.approx(rd.t[first], abs=1e-12)
     assert float(c.value.split()[3]) == pytest.approx(k - need.max(), rel=1e-3)
     setattr(rd, other, 3.0 * kept + 1.0)  # broken: its smallest eigenvalue is the motion's, still not the other's
-    assert V.wen_damping_condition(rd) == c
+    assert _wen(rd) == c
 
 
 def test_the_gravity_gradient_bound_from_pinocchios_derivative(logs, tmp_path, cache):
@@ -162,13 +171,13 @@ def test_the_gravity_gradient_bound_from_pinocchios_derivative(logs, tmp_path, c
     lo, hi = model.lowerPositionLimit, model.upperPositionLimit
     assert np.isfinite(lo).all() and np.isfinite(hi).all()
     poses = [rng.uniform(lo, hi) for _ in range(300)] + [rd.q_d[0], rd.q[0], rd.q[-1]]
-    assert rd.gravity_jacobian_norm() == pytest.approx(max(grad(q) for q in poses), rel=1e-6)
+    assert gravity_jacobian_norm(rd.plant, rd.motion()) == pytest.approx(max(grad(q) for q in poses), rel=1e-6)
     upright, low = np.zeros(7), np.array([0.0, 1.5, 0.0, -0.1, 0.0, 1.6, 0.0])  # the upright arm: the largest
     assert grad(upright) > 3 * grad(low)
     a, b, c = low, low + 0.1, low - 0.2
     rd.q = np.array([a, upright, upright, b])
     rd.q_d = np.array([c, upright])
-    assert rd.gravity_jacobian_norm(poses=0) == pytest.approx(max(grad(a), grad(b), grad(c)), rel=1e-6)
+    assert gravity_jacobian_norm(rd.plant, rd.motion(), poses=0) == pytest.approx(max(grad(a), grad(b), grad(c)), rel=1e-6)
 
 
 def test_the_adapted_entries_of_chi_by_mode(logs):
@@ -202,7 +211,7 @@ def test_wens_damping_condition_is_that_of_71_and_72_and_craigs_accelerations_ar
         c = _named(rd)["measured joint accelerations of [14.84]"]
         assert (c.holds, c.value) == (holds, value)
     c = _named(rd)["A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])"]
-    lam = rd.estimated_inertia_eigenvalues()
+    lam = estimated_inertia_eigenvalues(rd.plant, rd.q, rd.motion().chi_hat)
     assert c.holds and c.t_broken is None and lam.min() > 1e-6 * np.abs(lam).max()
     assert c.value == f"smallest eigenvalue of A_hat along the run {lam.min():.3g} (largest {lam.max():.3g})"
 
@@ -225,11 +234,13 @@ def test_a_key_left_out_of_the_logged_gains_takes_the_laws_default(logs):
     assert not any(n.startswith("Kp_j > ||dQ/dq||") for n in _named(rd))
 
 
-def test_the_gravity_condition_is_strict(logs):
+def test_the_gravity_condition_is_strict(logs, monkeypatch):
     """[14.56] asks Kp_j > ||dQ/dq||: Kp equal to the norm does not meet it."""
+    from mocosim.controllers import pd
+
     rd = V.RunData(V.read_log(logs["pd_gravity"]))
     norm = 12.5
-    rd.gravity_jacobian_norm = lambda poses=300: norm
+    monkeypatch.setattr(pd, "gravity_jacobian_norm", lambda model, s, poses=300: norm)
     for kp, holds in ((norm, False), (np.nextafter(norm, np.inf), True)):
         rd.gains = {**rd.gains, "gravity_at_desired": np.array(1), "Kp": np.array([kp, 2 * kp])}
         c = next(c for n, c in _named(rd).items() if n.startswith("Kp_j > ||dQ/dq||"))
@@ -250,12 +261,14 @@ def test_a_scalar_gamma_is_the_gain_of_every_adapted_parameter(logs):
     ([[1.0, 10.0], [1.0, 10.0], [-0.5, 10.0]], 2),             # indefinite
     ([[2.0, 1e6], [1.0, 3.0], [2.0, 3.0]], 1),                 # 1.0 is exactly 1e-6 of the largest (1e6, a row before)
 ])
-def test_craigs_inverse_bound_breaks_at_the_first_singular_estimate(logs, rows, first):
+def test_craigs_inverse_bound_breaks_at_the_first_singular_estimate(logs, rows, first, monkeypatch):
     """A_hat(q, chi_hat) counts as singular where its smallest eigenvalue is <= 0 or <= 1e-6 of the
     largest eigenvalue seen along the run; the condition breaks at the first such sample."""
     rd = V.RunData(V.read_log(logs["adaptive_computed_torque"]))
+    from mocosim.controllers import adaptive
+
     lam = np.array(rows)
-    rd.estimated_inertia_eigenvalues = lambda: lam
+    monkeypatch.setattr(adaptive, "estimated_inertia_eigenvalues", lambda model, q, chi_hat: lam)
     rd.t = np.array([0.0, 0.001, 0.002])
     c = _named(rd)["A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])"]
     assert c.holds is (first is None)
@@ -269,7 +282,7 @@ def test_wens_damping_condition_fails_at_a_zero_eigenvalue(logs):
     rd = V.RunData(V.read_log(logs["lyapunov_wen"]))
     rd.dq_d = np.zeros_like(rd.dq_d)
     rd.gains = {**rd.gains, "variant": np.array(71), "Kd": np.zeros(rd.q.shape[1])}
-    c = V.wen_damping_condition(rd)
+    c = _wen(rd)
     assert not c.holds and c.t_broken == rd.t[0] and c.value == "its smallest eigenvalue 0 N m s/rad"
     rd.gains = {**rd.gains, "Kd": np.full(rd.q.shape[1], 1e-9)}
-    assert V.wen_damping_condition(rd).holds
+    assert _wen(rd).holds

@@ -283,7 +283,7 @@ def test_the_compiled_loops_faults_raise_the_python_loops_errors(cache):
     assert str(info.value) == "t = 0.004 s: wall-clock limit of 0.5 s exceeded"
     with pytest.raises(RunError) as info:
         m._fast_fault(fastloop.Outcome(0, 4, 3, 8, 0, 0), [], [], 3 * MS)
-    assert str(info.value) == "t = 0.003 s: the compiled loop stopped (fault 8) where the Python loop would not"
+    assert str(info.value) == "t = 0.003 s: the compiled loop stopped (queue) where the Python loop would not"
     m.outputs[:] = 5.0
     with pytest.raises(RunError) as info:
         m._fast_fault(fastloop.Outcome(0, 4, 3, 4, 0, 0), [], [(slice(0, 1), 2.0, (("f", "y"),))], 3 * MS)

@@ -6,7 +6,7 @@ import pinocchio as pin
 import pytest
 from click.testing import CliRunner
 
-from mocosim.controllers.adaptive import AdaptiveComputedTorque, lyapunov_P
+from mocosim.controllers.adaptive import AdaptiveComputedTorque, estimated_inertia_eigenvalues, lyapunov_P
 from mocosim.controllers.model import RobotModel
 from mocosim.controllers.robots import robot_spec
 from corpus import scenario_doc
@@ -171,7 +171,7 @@ def test_the_estimated_inertia_of_craigs_law_is_monitored(tmp_path, cache):
     the run from the logged estimates; at chi_hat = chi (no adaptation yet) they are A(q)'s."""
     doc = scenario_doc("adaptive_computed_torque", "holds", duration=0.2)
     rd, log = _rd(tmp_path, cache, doc)
-    lam = rd.estimated_inertia_eigenvalues()
+    lam = estimated_inertia_eigenvalues(rd.plant, rd.q, rd.motion().chi_hat)
     assert lam.shape == (len(rd.t), 2)  # every sample
     m = RobotModel(robot_spec("planar2"))
     assert np.allclose(lam[0], np.linalg.eigvalsh(m.A(rd.q[0])), rtol=1e-9)
@@ -186,7 +186,8 @@ def test_the_estimated_inertia_of_craigs_law_is_monitored(tmp_path, cache):
                                                            "bounded ([14.84])"]
     assert not ok
     pd, _ = _rd(tmp_path / "pd", cache, scenario_doc("pd_gravity", "holds", duration=0.02))
-    assert pd.estimated_inertia_eigenvalues() is None  # no estimate logged: no A_hat
+    assert pd.estimated_inertia() is None  # no estimate logged: no A_hat
+    assert not any("A_hat" in c.name for c in V.conditions(pd))
 
 
 @pytest.mark.parametrize("law, name, factor", [("adaptive_slotine_li", "1/2 chi~^T F chi~ against V(0)", 0.5),

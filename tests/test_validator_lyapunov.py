@@ -244,3 +244,33 @@ def test_the_block_passivity_integrals_are_the_chapters(tmp_path, cache, law, mo
     with pytest.raises(V.UserError) as err:  # its settings are the check's, named so
         V._block_passivity({"budget": "x"}, rd, rd.lyapunov(), "<p>")
     assert (err.value.file, err.value.key) == ("<p>", "checks.passivity.budget")
+
+
+@pytest.mark.parametrize("law", ["paden_panja_filtered", "adaptive_slotine_li", "adaptive_computed_torque",
+                                 "computed_torque", "lyapunov_wen"])
+def test_a_renamed_law_is_judged_as_the_one_it_declares(tmp_path, cache, law):
+    """The validator reads a law's knowledge from its class (error signal, passive block, Euler
+    allowance, parameter bound, V's unit, the held input, its conditions), never from its name: the
+    same class under another name gets every check's verdict, margin and detail, and the same
+    conditions. validate.py names no law."""
+    import re
+    from pathlib import Path
+
+    from mocosim.controllers.registry import LAWS
+
+    extra = {"model": {"param_error": -0.2}} if law.startswith("adaptive") else {}
+    rd = _rd(tmp_path, cache, law, q0=[0.33, 0.47], dq0=[0.4, -0.3], **extra)
+    rd2 = V.RunData(V.read_log(rd.log.path))
+    rd2.cls = type("Renamed", (rd.cls,), {"name": "renamed"})
+    rd2.law = "renamed"
+    checks = set(rd.cls.claims) | {"passivity", "lyapunov_nonincreasing"}
+    for r in (rd, rd2):
+        r.results = {c: V._REGISTRY[c].run(c, {}, r, r.lyapunov(), r.e, "<p>") for c in sorted(checks)}
+    for c in checks:
+        a, b = rd.results[c], rd2.results[c]
+        assert (a.passed, a.margin, a.detail.replace(repr(law), "'renamed'")) == (b.passed, b.margin, b.detail), c
+    assert any(r.passed is not None for r in rd.results.values())
+    assert V.conditions(rd) == V.conditions(rd2)
+    src = (Path(V.__file__)).read_text()
+    code = "\n".join(line for line in src.splitlines() if not line.startswith(("from ", "import ")))
+    assert not [n for n in LAWS if re.search(rf"\b{re.escape(n)}\b", code)]

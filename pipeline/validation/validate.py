@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mocosim.controllers.adaptive import adapt_mask, craig_P, parameter_weights
+from mocosim.controllers.adaptive import adapt_mask, craig_P, estimated_inertia, parameter_weights
 from mocosim.controllers.computed_torque import bandwidth_gains
 from mocosim.controllers.block import perturbed_model
 from mocosim.controllers.law import Law, Motion
@@ -377,7 +377,7 @@ class RunData:
         lyap = self.cls.lyapunov(self.plant, self.gains, self.motion())
         if lyap is None or lyap.V_dot is None:
             return None
-        allowance = _EULER_ALLOWANCE.get(self.law)
+        allowance = _EULER_ALLOWANCE.get(self.cls.euler_allowance)
         extra = allowance(self) if allowance is not None else 0.0
         return lyap.V, lyap.V_dot, lyap.y, extra, lyap.eq
 
@@ -418,7 +418,7 @@ class RunData:
         slower than the log (its hold H = m h) changes u every m steps: each step of a held interval
         gets the interval's change |u_{c+m} - u_c| (the held torque falls behind the ideal one by up
         to that over the interval, the last step's share being h |y| of it)."""
-        u = self.field(unit_topic("controller", "w")) if self.law.startswith("computed_torque") else None
+        u = self.field(unit_topic("controller", self.cls.held_input)) if self.cls.held_input != "tau" else None
         u = self.tau_cmd if u is None else u
         yn = np.linalg.norm(y, axis=1)
         ymax = np.maximum(yn[1:], yn[:-1])
@@ -512,37 +512,10 @@ class RunData:
         return _once(self, 'estimated_inertia', (), self._estimated_inertia)
 
     def _estimated_inertia(self) -> np.ndarray | None:
-        """A(q, chi_hat), the estimated inertia matrix, at every sample (k, n, n), from the logged
-        chi_hat and the regressor: A_hat v = Phi(q, 0, v) chi_hat - Phi(q, 0, 0) chi_hat. None
-        without a logged chi_hat. Computed once per log (the conditions and Craig's V share it)."""
+        """A(q, chi_hat) at every sample (k, n, n) from the logged chi_hat (adaptive.estimated_inertia),
+        None without one. Computed once per log."""
         chi_hat = self.field(unit_topic("controller", "chi_hat"))
-        if chi_hat is None:
-            return None
-        m, n = self.plant, self.q.shape[1]
-        z = np.zeros(n)
-        out = []
-        for q, c in zip(self.q, chi_hat):
-            base = m.regressor(q, z, z) @ c
-            out.append(np.column_stack([m.regressor(q, z, v) @ c - base for v in np.eye(n)]))
-        return np.array(out)
-
-    def estimated_inertia_eigenvalues(self):
-        """The eigenvalues of the symmetric part of A_hat at every sample (None without chi_hat)."""
-        A = self.estimated_inertia()
-        return None if A is None else np.linalg.eigvalsh(0.5 * (A + A.transpose(0, 2, 1)))
-
-    def gravity_jacobian_norm(self, poses: int = 300) -> float:
-        """max ||dQ/dq||_2 over seeded poses within the joint limits, q_d and the logged q
-        (central differences of pinocchio's Q)."""
-        m = self.plant
-        rng = np.random.default_rng(0)
-        lo = np.where(np.isfinite(m.model.lowerPositionLimit), m.model.lowerPositionLimit, -np.pi)
-        hi = np.where(np.isfinite(m.model.upperPositionLimit), m.model.upperPositionLimit, np.pi)
-        qs = [rng.uniform(lo, hi) for _ in range(poses)] + [self.q_d[0], self.q[0], self.q[-1]]
-        eps = 1e-6
-        eye = np.eye(m.n)
-        return max(float(np.linalg.norm(np.array([(m.Q(q + eps * d) - m.Q(q - eps * d)) / (2 * eps) for d in eye]).T, 2))
-                   for q in qs)
+        return None if chi_hat is None else estimated_inertia(self.plant, self.q, chi_hat[:len(self.t)])
 
     def energies(self):
         """(E, U) along the run, from the plant's true model [J]."""
@@ -562,11 +535,9 @@ class RunData:
         return np.array([task_error(x, self.plant.ee_pose(q)) for x, q in zip(X_d, self.q)])
 
 
-# the per-step allowance of the adaptation's explicit Euler step, by law (a tolerance of the
+# the per-step allowance of the adaptation's explicit Euler step, by Law.euler_allowance (a tolerance of the
 # validator, not part of the law's claim)
-_EULER_ALLOWANCE = {"adaptive_slotine_li": RunData.slotine_li_allowance,
-                    "adaptive_slotine_li_kp": RunData.slotine_li_allowance,
-                    "adaptive_computed_torque": RunData.craig_allowance}
+_EULER_ALLOWANCE = {"slotine_li": RunData.slotine_li_allowance, "craig": RunData.craig_allowance}
 
 
 def _settings(log: RunLog, cls) -> dict[str, dict]:
@@ -714,26 +685,6 @@ def _not_applicable(res, broken: list, h: float) -> None:
         res.detail = f"not applicable ({violated}); as run: {verdict}: {res.detail}"
 
 
-def wen_damping_condition(rd: RunData) -> "Condition":
-    """V = 1/2 e'^T A e' + 1/2 e^T Kp e decreases under [14.71] while Kd + sym C(q, q_d') > 0, under
-    [14.72] while Kd - sym C(q, q') > 0 (the V_dot of RunData.lyapunov): the smallest eigenvalue
-    along the run, and when it first was <= 0."""
-    g, m = rd.gains, rd.plant
-    v71 = int(g.get("variant", 71)) == 71
-    Kd = np.diag(np.broadcast_to(np.asarray(g["Kd"], float), (rd.q.shape[1],)))
-    lam = []
-    for q, v in zip(rd.q, rd.dq_d if v71 else rd.dq):
-        Cv = m.C(q, v)
-        S = 0.5 * (Cv + Cv.T)
-        lam.append(float(np.linalg.eigvalsh(Kd + S if v71 else Kd - S)[0]))
-    lam = np.array(lam)
-    bad = lam <= 0
-    what = "Kd + sym C(q, q_d')" if v71 else "Kd - sym C(q, q')"
-    return Condition(f"{what} positive definite along the run (V_dot <= 0 of [14.{71 if v71 else 72}])",
-                     not bool(bad.any()), f"its smallest eigenvalue {float(lam.min()):.4g} N m s/rad",
-                     float(rd.t[int(np.argmax(bad))]) if bad.any() else None)
-
-
 class Condition(NamedTuple):
     """A condition a law's claims need, whether the run meets it, the value seen, when it first
     broke and the checks it conditions."""
@@ -773,7 +724,7 @@ def conditions(rd: RunData) -> list[Condition]:
     (not the delay, the sampling or a model error: those are what mocosim measures, and a claim
     they break fails). [Condition(name, holds, the value seen, when it first broke along the
     run: None for a condition of the setting, the checks it conditions)]."""
-    g, law, m = rd.gains, rd.law, rd.plant
+    g, m = rd.gains, rd.plant
     out = []
     declared = {p.name for p in rd.cls.params}
     positive = {"Kp", "Kd", "Lambda", "omega", "xi", "gamma"} & declared
@@ -805,25 +756,19 @@ def conditions(rd: RunData) -> list[Condition]:
         out.append(Condition(f"J non-singular (smallest / largest singular value >= {SINGULAR_RATIO:g})",
                              not bool(bad.any()), f"smallest singular value of J along the run {float(sv[:, -1].min()):.3g} "
                              f"(ratio {float(ratio.min()):.3g})", _first_broken(rd.t, bad)))
-    if law == "pd_gravity" and int(g.get("gravity_at_desired", 0)):  # [14.56]
-        norm = rd.gravity_jacobian_norm()
-        kp = float(np.min(g["Kp"]))
-        out.append(Condition("Kp_j > ||dQ/dq|| (the 2-norm, over the workspace) of [14.56]", kp > norm,
-                    f"min Kp = {kp:.4g} N m/rad, max ||dQ/dq|| = {norm:.4g} N m/rad"))
-    if law == "lyapunov_wen" and int(g.get("variant", 71)) in (71, 72) and rd.joint_ref:
-        out.append(wen_damping_condition(rd))
-    if law == "adaptive_computed_torque":  # [14.84] needs the joint accelerations and A_hat^-1
-        measured = int(g.get("acceleration", 0)) == 1
-        out.append(Condition("measured joint accelerations of [14.84]", measured,
-                    "the plant's ddq" if measured else "the law estimates them (filtered backward difference "
-                    "of q_dot)"))
-        lam = rd.estimated_inertia_eigenvalues()  # every sample: when it broke matters (see validate_log)
-        if lam is not None:
-            bad = (lam.min(axis=1) <= 0) | (lam.min(axis=1) <= 1e-6 * np.abs(lam).max())
-            out.append(Condition("A_hat(q, chi_hat) positive definite, its inverse bounded ([14.84])",
-                                 not bool(bad.any()),
-                                 f"smallest eigenvalue of A_hat along the run {float(np.min(lam)):.3g} (largest "
-                                 f"{float(np.max(lam)):.3g})", _first_broken(rd.t, bad)))
+    if rd.joint_ref:  # the law's own conditions ([14.56], [14.71]/[14.72], [14.84]...), along the logged motion
+        out.extend(law_conditions(rd))
+    return out
+
+
+def law_conditions(rd: RunData) -> list[Condition]:
+    """The conditions the law states for its claims (Law.conditions), seen along the logged run."""
+    out = []
+    for c in rd.cls.conditions(rd.plant, rd.gains, rd.motion()):
+        bad = np.asarray(c.broken, bool)
+        along = bad.ndim > 0
+        out.append(Condition(c.name, not bool(bad.any()), c.value, _first_broken(rd.t, bad) if along else None,
+                             c.checks))
     return out
 
 
@@ -864,49 +809,25 @@ def _lyapunov_budget(opts, rd: RunData, V, file, check) -> tuple[float, str]:
 
 
 def _block_passivity(opts, rd: RunData, lyap, file):
-    """The chapter's passivity statement for the law's feedback blocks, from the logged state:
-      paden_panja [14.64]: block B2 with input tau = Kp e + Kd e_dot (B1's output) and output
-        -e_dot: integral of -e_dot^T tau >= -1/2 e_dot(0)^T A(q(0)) e_dot(0);
-      paden_panja_filtered [14.68]: the same with tau = Kp e~ + Kd e_dot;
-      passivity_reference_velocity [14.70]: the e_r analogue, tau = Kp e + Kd e_r, output -e_r,
-        beta = 1/2 e_r(0)^T A(q(0)) e_r(0);
-      adaptive_slotine_li(_kp) [14.102]: block B3, integral of -e_r^T Phi chi~ >= -1/2 chi~(0)^T F chi~(0)
-        (chi~ = chi - chi_hat, chi from the plant's true model).
+    """The chapter's passivity statement for the law's feedback block (Law.passive_block: [14.64]
+    for [14.58] and [14.68], its e_r analogue for [14.70], block B3 of [14.102]): integral_0^t y^T u
+    >= -beta, from the logged state and the plant's true model, or the block a template declares.
     Tolerance: the run's a priori budget of the Lyapunov checks (the hold and the integration)."""
-    g, m, law = rd.gains, rd.plant, rd.law
     declared = ((rd.claims or {}).get("declared") or {}).get("passive")
     if declared:
         return _declared_passivity(opts, rd, declared, file)
-    passive = ("paden_panja", "paden_panja_filtered", "passivity_reference_velocity", "adaptive_slotine_li",
-               "adaptive_slotine_li_kp")
-    if not rd.joint_ref or law not in passive:
-        return C.skipped("passivity", f"no block passivity statement for law {law!r}")
+    cls = rd.cls
+    if not rd.joint_ref or cls.passive_block.__func__ is Law.passive_block.__func__:
+        return C.skipped("passivity", f"no block passivity statement for law {rd.law!r}")
     if lyap is None:  # (the adaptive laws' needs the logged estimates, /controller/chi_hat)
         return C.skipped("passivity", "not judged: the law's Lyapunov function, whose V(0) sets the tolerance, "
                                       "cannot be computed from this log")
-    e, de = rd.e, rd.de
-    A0 = m.A(rd.q[0])
-    V = lyap[0]
-    tol, how = _lyapunov_budget(opts, rd, V, file, "passivity")
+    block = cls.passive_block(rd.plant, rd.gains, rd.motion())
+    if block is None:
+        return C.skipped("passivity", f"no block passivity statement for law {rd.law!r}")
+    tol, _ = _lyapunov_budget(opts, rd, lyap[0], file, "passivity")
     tol = _arg(opts, "tol", tol, file, "passivity")
-    if law in ("paden_panja", "paden_panja_filtered"):
-        if law == "paden_panja":
-            x, eq = e, "[14.64], block B2 of [14.58]"
-        else:
-            x, eq = rd.e_tilde(), "[14.64] for [14.68], block B2"
-        tau = g["Kp"] * x + g["Kd"] * de
-        return C.passivity(rd.t, -de, tau, 0.5 * de[0] @ A0 @ de[0], tol, eq)
-    e_r = de + g["Lambda"] * e
-    if law == "passivity_reference_velocity":
-        tau = g["Kp"] * e + g["Kd"] * e_r
-        return C.passivity(rd.t, -e_r, tau, 0.5 * e_r[0] @ A0 @ e_r[0], tol, "the e_r analogue of [14.64] for [14.70]")
-    # adaptive_slotine_li(_kp): block B3 holds chi~ (a Lyapunov function means the log has chi_hat)
-    tilde, F, mask = rd.parameter_error()
-    tilde = tilde * mask
-    L = g["Lambda"]
-    out = np.array([m.regressor_sl(a, b, b + er, acc) @ x for a, b, er, acc, x in
-                    zip(rd.q, rd.dq, e_r, rd.ddq_d + L * de, tilde)])
-    return C.passivity(rd.t, -e_r, out, 0.5 * tilde[0] @ (F * tilde[0]), tol, "[14.102], block B3")
+    return C.passivity(rd.t, block.y, block.u, block.beta, tol, block.eq)
 
 
 # a declared passive block's tolerance: this fraction of the integral of |input . output| (the trapezoid
@@ -949,9 +870,8 @@ class _Check(NamedTuple):
 def _lyapunov_nonincreasing(check, opts, rd: RunData, lyap, e, file):
     """V non-increasing / V_dot within its closed form, the law's V with the plant's true model."""
     t = rd.t
-    if lyap is None and rd.law == "lyapunov_wen":
-        return C.skipped(check, "[14.73]: the chapter gives no Lyapunov function for it (Wen's has a cross term "
-                                "e^T A e_dot and gain conditions the chapter does not state)")
+    if lyap is None and rd.cls.no_lyapunov:
+        return C.skipped(check, rd.cls.no_lyapunov)
     if lyap is None:
         return C.skipped(check, f"no Lyapunov function and V_dot for law {rd.law!r}")
     V, Vdot, y, extra, eq = lyap
@@ -959,7 +879,7 @@ def _lyapunov_nonincreasing(check, opts, rd: RunData, lyap, e, file):
     budget, how = _lyapunov_budget(opts, rd, V, file, check)
     zoh = factor * rd.zoh_tolerance(y) + extra
     floor = 1e-12 + 1e-9 * abs(float(V[0]))
-    unit = "J" if rd.law not in ("computed_torque", "computed_torque_predictive") else "rad^2/s^2"
+    unit = rd.cls.V_unit
     if check == "vdot_bound":
         gaps = rd.gap_steps()
         res = C.vdot_bound(t, V, Vdot, zoh + floor, budget, unit=unit, judged=~gaps)
@@ -978,15 +898,15 @@ def _converges(check, opts, rd: RunData, lyap, e, file):
     if e is None:
         return C.skipped(check, "no error signal")
     duration = int(rd.log.metadata.get(LC.RUN_INFO, {}).get("duration_ns", 0)) * 1e-9 or t[-1]
-    # paden_panja_filtered claims e~ -> 0 and e_dot -> 0 [14.68], not e -> 0
-    signal = opts.get("signal", "e_tilde_and_de" if rd.law == "paden_panja_filtered" else "e")
+    # the law's own error signal (Law.error_signal): [14.68] claims e~ -> 0 and e_dot -> 0, not e -> 0
+    signal = opts.get("signal", rd.cls.error_signal)
     if signal not in ("e", "e_tilde_and_de"):
         raise UserError(f"expected 'e' or 'e_tilde_and_de', got {signal!r}", file=file, key="checks.converges.signal")
     x, nm = e, (names if rd.joint_ref else TASK_AXES)
     if signal == "e_tilde_and_de":
-        if rd.law != "paden_panja_filtered":
-            raise UserError("e_tilde_and_de needs law paden_panja_filtered", file=file,
-                            key="checks.converges.signal")
+        if not any(p.name == "e_tilde" for p in rd.cls.outputs):
+            raise UserError("e_tilde_and_de needs a law with a filtered error output e_tilde ([14.67])",
+                            file=file, key="checks.converges.signal")
         x = np.hstack([rd.e_tilde(), rd.de])
         nm = [f"e~ {j}" for j in (names or range(rd.q.shape[1]))] + [f"e_dot {j}" for j in (names or range(rd.q.shape[1]))]
     res = C.converges(t, x, _arg(opts, "eps", 1e-2, file, check),
@@ -1124,15 +1044,12 @@ def _bounded(check, opts, rd: RunData, lyap, e, file):
     if e is not None:
         named["|e|"] = (e, _arg(opts, "e", np.pi, file, check))
     chi_hat = rd.field(unit_topic("controller", "chi_hat"))
-    if chi_hat is not None and lyap is not None and rd.law in ("adaptive_slotine_li", "adaptive_slotine_li_kp"):
-        # V non-increasing bounds the parameter error: 1/2 chi~^T F chi~ <= V <= V(0) (+ the budget)
+    bound = rd.cls.parameter_bound  # V non-increasing bounds the parameter error by V(0) (+ the budget)
+    if chi_hat is not None and lyap is not None and bound is not None:
         V = lyap[0]
         budget, _ = _lyapunov_budget({}, rd, V, file, check)
-        named["1/2 chi~^T F chi~ against V(0)"] = (rd.parameter_energy(), abs(float(V[0])) + budget)
-    elif chi_hat is not None and lyap is not None and rd.law == "adaptive_computed_torque":
-        V = lyap[0]  # [14.81]: chi~^T F chi~ <= V <= V(0) (+ the budget)
-        budget, _ = _lyapunov_budget({}, rd, V, file, check)
-        named["chi~^T F chi~ against V(0)"] = (2 * rd.parameter_energy(), abs(float(V[0])) + budget)
+        name, factor = bound
+        named[name] = (factor * rd.parameter_energy(), abs(float(V[0])) + budget)
     elif chi_hat is not None:
         named["|chi_hat|"] = (chi_hat, _arg(opts, "chi", 1e3 * (1 + float(np.abs(m.chi()).max())), file, check))
     return C.bounded(t, named, names)
