@@ -28,9 +28,10 @@ demo: $(STAMP)
 	$(BIN)/mocosim build
 	$(BIN)/mocosim run scenarios/panda_computed_torque.yaml
 
-## test: install (with dev extras) and run the test suite
+## test: install (with dev extras), lint (ruff, the import layers) and run the test suite
 test: $(STAMP)
 	$(BIN)/python scripts/layout.py build/layout
+	$(BIN)/ruff check --quiet .
 	cd build/layout && PYTHONPATH=. $(CURDIR)/$(BIN)/lint-imports $(CURDIR)/pyproject.toml
 	$(BIN)/python -m pytest -q
 

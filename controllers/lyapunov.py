@@ -27,7 +27,8 @@ class WenLyapunov(Law):
         Param("friction_comp", 1, 1, "1", "1: add the believed friction torque of dq", integer=True,
               choices=(0, 1)),
     )
-    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded")  # [Wen 88] gives no rate: exponential_rate opt-in with one
+    # [Wen 88] gives no rate: exponential_rate is opt-in, with one
+    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "bounded")
     no_lyapunov = ("[14.73]: the chapter gives no Lyapunov function for it (Wen's has a cross term e^T A e_dot and "
                    "gain conditions the chapter does not state)")
 

@@ -10,8 +10,8 @@ def block_fmu(cls, spec: dict | None, params: dict | None, backend: str, cache_d
               role: str = "") -> tuple[Path, dict | None, str | None]:
     """(the FMU of Block class `cls` for robot `spec`, the parameter values it takes (None:
     `params` is None, the unit's own values), a notice when `auto` falls back to the Python unit).
-    `params`: the block's resolved parameters (name -> array). `native` and `native-fmi3` (the native unit as an FMI 3.0 FMU) raise NativeUnavailable
-    (with the reason) where `auto` falls back."""
+    `params`: the block's resolved parameters (name -> array). `native` and `native-fmi3` (the
+    native unit as an FMI 3.0 FMU) raise NativeUnavailable (with the reason) where `auto` falls back."""
     notice = None
     if backend in ("auto", "native", "native-fmi3"):
         from .native import NativeUnavailable, build_native_fmu

@@ -39,7 +39,8 @@ from mocosim.controllers.model import RobotModel
 from .files import build_once, readable_as_umask_allows, rebuild_notice, seal, sealed
 
 HERE = Path(__file__).resolve().parent / "native"
-FLAGS = ["-O3", "-DNDEBUG", "-std=c++17", "-shared", "-fPIC", "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+FLAGS = ["-O3", "-DNDEBUG", "-std=c++17", "-shared", "-fPIC", "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
+         "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
          "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
          # the regressor's joint visitor passes 7 arguments: boost fusion's invoke allows 6 by default
          "-DBOOST_FUSION_INVOKE_MAX_ARITY=12", "-DBOOST_FUSION_INVOKE_PROCEDURE_MAX_ARITY=12",
@@ -223,7 +224,7 @@ def _model_description(ident: str, variables, layout: dict, depends, about) -> s
         rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="{causality}" '
                     f'variability="{variability}"{initial}{desc}><{typ}{declared} start="{start}"/></ScalarVariable>')
     outs, initial_unknowns = [], []
-    for name, typ, causality, _, _ in variables:
+    for name, _typ, causality, _, _ in variables:
         if causality == "output":
             deps = [str(index[d]) for d in depends(name)]
             kind = f' dependenciesKind="{" ".join("dependent" for _ in deps)}"' if deps else ""
@@ -274,7 +275,7 @@ def _model_description3(ident: str, variables, layout: dict, depends, about) -> 
         dims = "".join(f'<Dimension start="{d}"/>' for d in shape)
         rows.append(f"{head}>{dims}</{t}>")
     outs, initial_unknowns = [], []
-    for decl, (first, size) in layout.items():
+    for first, size in layout.values():
         if variables[first][2] == "output":
             deps = sorted({first_of[d] for e in variables[first:first + size] for d in depends(e[0])})
             kind = f' dependenciesKind="{" ".join("dependent" for _ in deps)}"' if deps else ""

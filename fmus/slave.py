@@ -134,7 +134,7 @@ class BlockSlave(Fmi2Slave):
             self._units[ename] = decl.unit
         self._table[var.value_reference] = (flat, k, is_out)
 
-    def to_xml(self, model_options=dict()):
+    def to_xml(self, model_options=None):
         """pythonfmu's description plus each output's `dependencies` (FMI 2.0 §2.2.8), the outputs
         as initial unknowns (they are calculated), and the declarations' units as unit definitions
         and declared types (fmus/units.py: as the native units declare them)."""
@@ -142,7 +142,7 @@ class BlockSlave(Fmi2Slave):
 
         from .units import declared_type, type_definitions, unit_definitions
 
-        root = super().to_xml(model_options)
+        root = super().to_xml(model_options or {})
         index = {v.name: i + 1 for i, v in enumerate(self.vars.values())}
         outputs = root.find("ModelStructure").find("Outputs")
         initial = ET.SubElement(root.find("ModelStructure"), "InitialUnknowns") if outputs is not None else None

@@ -30,8 +30,9 @@ from .log import log_contract as LC
 from .log.logreader import RunLog, Signal, read_log
 from .scenario.load import read_yaml_mapping, validated
 
-JOINT_STATE, ARRAY = "sensor_msgs/msg/JointState", "std_msgs/msg/Float64MultiArray"
 from .validation.validate import GAP  # a step longer than this many median periods is a gap
+
+JOINT_STATE, ARRAY = "sensor_msgs/msg/JointState", "std_msgs/msg/Float64MultiArray"
 
 
 class _Strict(BaseModel):

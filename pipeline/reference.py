@@ -17,7 +17,8 @@ from pydantic import BaseModel
 
 from mocosim.controllers.block import MODEL_PARAMS, Block
 from mocosim.controllers.law import Law
-from mocosim.controllers.registry import BUILTIN_LAWS as LAWS, PLANTS, TRAJECTORIES  # the built-in blocks: installed laws have their own docs
+# the built-in blocks: installed laws have their own docs
+from mocosim.controllers.registry import BUILTIN_LAWS as LAWS, PLANTS, TRAJECTORIES
 
 from .scenario.schema import Generic, HighLevel
 from .validation.validate import md_cell

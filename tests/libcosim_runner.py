@@ -34,7 +34,9 @@ def main():
         while len(k) < steps + 1:
             got = obs.time_series_real_samples(i, vr, len(k), min(100, steps + 1 - len(k)))
             assert got[1], "no sample"
-            t += list(got[0]); k += list(got[1]); v += list(got[2])
+            t += list(got[0])
+            k += list(got[1])
+            v += list(got[2])
         series.append((t, k, v))
     assert all(list(s[1]) == list(range(steps + 1)) for s in series), "a step without its sample"
     out = {"t": [int(t) for t in series[0][0]], "values": [list(row) for row in zip(*(s[2] for s in series))]}

@@ -9,7 +9,8 @@ import pytest
 from mocosim.pipeline.validation import checks as C
 
 
-NAMES = {"exponential_rate": "at the floor", "bounded  ": "is not finite", "lyapunov_nonincreasing": "worst increase", "vdot_bound": "integral of V_dot", "converges": "max |e| after",
+NAMES = {"exponential_rate": "at the floor", "bounded  ": "is not finite", "lyapunov_nonincreasing": "worst increase",
+         "vdot_bound": "integral of V_dot", "converges": "max |e| after",
          "exponential_rate ": "decay rate", "error_dynamics": "deviation", "energy_balance": "H(t) - H(0)",
          "passivity": "block's input", "bounded": "bound", "no_overshoot": "overshoot"}
 

@@ -1,7 +1,6 @@
 """Claims by declaration in the generic form: a built-in law unit claims its own law's, any controller
 declares one of the chapter's templates with its parameters, or a passive block; judged from the log
 with the plant's true model, failing where the declaration is not what the loop does."""
-import copy
 from pathlib import Path
 
 import numpy as np

@@ -3,7 +3,6 @@ from a loop simulated in tests/bags.py, validated and viewed through a map, time
 stamps, with the jitter, the gap and the command-to-state latency they hold reported as facts; the
 built-to-hold bag holds its PD + gravity claims, the built-to-fail one (the command applied five
 samples late) does not; a map that does not fit the bag exits 2 naming the key."""
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,4 +166,5 @@ def test_the_map_file_itself_and_its_robot_file_next_to_it(recorded, tmp_path, m
     path.write_text(yaml.safe_dump(doc))
     with pytest.raises(UserError) as err:
         load_map(path)
-    assert (err.value.file, err.value.key, err.value.detail) == (str(path), "joints[1]", "the robot has no joint 'shoulder' (valid: joint1, joint2)")
+    assert (err.value.file, err.value.key, err.value.detail) == (
+        str(path), "joints[1]", "the robot has no joint 'shoulder' (valid: joint1, joint2)")

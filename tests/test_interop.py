@@ -771,7 +771,7 @@ def event3_outputs(u: float, x0: float, T: float, K: int, h: float = 1e-3) -> tu
     x and count at t_k = k h, k = 0..K (each event at its own time)."""
     xs, cs, x, count, t = [x0], [0], x0, 0, 0.0
     events = [j * T for j in range(1, int(K * h / T) + 2)]
-    for k in range(K):
+    for _k in range(K):
         end = t + h
         for te in [e for e in events if t < e <= end]:
             x, t = (x + u * (te - t)) * 0.5, te
@@ -1123,7 +1123,8 @@ def _with_start_time(c_fmu, tmp_path, start: str) -> Path:
         for item in src.infolist():
             data = src.read(item)
             if item.filename == "modelDescription.xml":
-                data = data.replace(b"  <ModelVariables>", f'  <DefaultExperiment startTime="{start}"/>\n  <ModelVariables>'.encode())
+                data = data.replace(b"  <ModelVariables>",
+                                    f'  <DefaultExperiment startTime="{start}"/>\n  <ModelVariables>'.encode())
             dst.writestr(item, data)
     return out
 

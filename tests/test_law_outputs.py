@@ -41,7 +41,8 @@ def _v_reference(law, u, x, A, kp=True):
 PARAMS = {
     "pid": ({"Kp": [30.0, 20.0], "Kd": [3.0, 2.0], "Ki": [5.0, 4.0]}, None),
     "pd_gravity": ({"Kp": [30.0, 20.0], "Kd": [3.0, 2.0]},
-                   lambda law, u, x, A: 0.5 * u["dq"] @ A @ u["dq"] + 0.5 * (u["q_d"] - u["q"]) @ (law.p["Kp"] * (u["q_d"] - u["q"]))),
+                   lambda law, u, x, A: 0.5 * u["dq"] @ A @ u["dq"]
+                   + 0.5 * (u["q_d"] - u["q"]) @ (law.p["Kp"] * (u["q_d"] - u["q"]))),
     "computed_torque": ({"omega": [4.0, 6.0], "xi": [1.0, 0.7], "Ki": [2.0, 3.0]},
                         lambda law, u, x, A: 0.5 * (u["dq_d"] - u["dq"]) @ (u["dq_d"] - u["dq"])
                         + 0.5 * (u["q_d"] - u["q"]) @ (np.array([16.0, 36.0]) * (u["q_d"] - u["q"]))),

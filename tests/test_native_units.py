@@ -124,10 +124,11 @@ def _draw_params(data, cls, n: int, belief: dict, spec: dict) -> dict:
 
 def _inverse_condition(blk, u) -> float:
     """1 for a unit that inverts nothing; for the resolved-acceleration law and the task-space
-    trajectory's inverse kinematics, cond(G) / 10 with G the Gram matrix its generalized inverse solves (J^T J + lambda^2 I or J J^T + lambda^2 I,
-    the smaller): two correct LU solves (LAPACK's, Eigen's) of a system of condition kappa agree to
-    a small multiple of n eps kappa, so near a singular pose (kappa up to 1e9 with lambda = 1e-4)
-    the outputs agree to that, and to 1e-12 elsewhere."""
+    trajectory's inverse kinematics, cond(G) / 10 with G the Gram matrix its generalized inverse
+    solves (J^T J + lambda^2 I or J J^T + lambda^2 I, the smaller): two correct LU solves (LAPACK's,
+    Eigen's) of a system of condition kappa agree to a small multiple of n eps kappa, so near a
+    singular pose (kappa up to 1e9 with lambda = 1e-4) the outputs agree to that, and to 1e-12
+    elsewhere."""
     if blk.name not in ("task_computed_torque", "task_quintic"):
         return 1.0
     J = blk.model.jacobian(u["q"] if "q" in u else blk.p["q_start"])

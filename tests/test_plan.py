@@ -30,7 +30,8 @@ def test_values_broadcast_a_scalar_and_refuse_a_list_of_the_wrong_length():
     with pytest.raises(UserError) as err:
         start_values(Unit("a", Path("x.fmu"), {"q": [1, 2, 3]}), ROBOT)  # was cut to 3 elements by export
     assert (err.value.key, err.value.detail) == ("units.a.values.q", "q has 7 elements, got 3 values")
-    for values, words in (({"n": 2.5}, "expected an Integer value (an integer in [-2147483648, 2147483647]), got 2.5"), ({"on": 1}, "expected a Boolean value"),
+    for values, words in (({"n": 2.5}, "expected an Integer value (an integer in [-2147483648, 2147483647]), got 2.5"),
+                          ({"on": 1}, "expected a Boolean value"),
                           ({"y": 1.0}, "y is a continuous output: only parameters, inputs and variables with an exact"),
                           ({"qq": 1.0}, "has no variable 'qq' (did you mean 'q'")):
         with pytest.raises(UserError, match=re.escape(words)):

@@ -36,7 +36,7 @@ def test_every_channel_decodes_with_an_independent_decoder(pd_log):
     ours = read_log(path)
     decoded = {}
     with open(path, "rb") as f:
-        for schema, channel, msg, ros in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+        for _schema, channel, msg, ros in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
             decoded.setdefault(channel.topic, []).append((msg.log_time, ros))
     expected = {"/joint_states", "/reference", "/controller/tau", "/controller/error", "/controller/V",
                 "/trajectory/ddq_d", "/robot_description", "/tf_static", "/tf"}
@@ -71,7 +71,7 @@ def test_tf_composes_to_the_pinocchio_end_effector_pose(pd_log):
     # the recorder's vectorised transforms equal the tree's, joint by joint
     from mocosim.pipeline.log.urdf_tf import MovingFrames, quaternion_xyzw
     p, quat = MovingFrames(tree)(q)
-    for k, (parent, child, T) in enumerate(tree.moving_transforms(q)):
+    for k, (_parent, _child, T) in enumerate(tree.moving_transforms(q)):
         assert np.allclose(p[k], T[:3, 3], atol=1e-12)
         qq = quaternion_xyzw(T[:3, :3])
         assert np.allclose(quat[k], qq, atol=1e-12) or np.allclose(quat[k], -qq, atol=1e-12)
@@ -177,7 +177,7 @@ def test_every_recorded_value_is_what_the_master_computed(tmp_path, cache, sets)
 
     sys.path.insert(0, str(Path(__file__).parent))
     from test_master import Trace
-    from mocosim.pipeline.log.urdf_tf import MovingFrames, quaternion_xyzw
+    from mocosim.pipeline.log.urdf_tf import quaternion_xyzw
 
     sc = Scenario.load(ROOT / "scenarios/panda_computed_torque.yaml", ["duration=0.7"] + sets)
     duration_ns, tf_rate = sc.typed.duration, sc.typed.tf_rate
@@ -224,7 +224,6 @@ def test_every_recorded_value_is_what_the_master_computed(tmp_path, cache, sets)
     assert np.array_equal(np.array([m.data for _, m in decoded["/controller/w"]]), w)
     t_q, q = values("plant", "q")
     tree = TfTree(sc.spec["urdf"], RobotModel(sc.spec).joint_names)
-    moving = MovingFrames(tree)
     tf = decoded["/tf"]
     every = max(1, round(1e9 / tf_rate / 1e6))  # instants of 1 ms between two /tf (10 at 100 Hz, 3 at 300 Hz)
     assert [t for t, _ in tf] == list(range(0, duration_ns + 1, every * 1_000_000))
@@ -254,7 +253,7 @@ def _check_message_indexes(path):
     from mcap.records import Chunk, MessageIndex
     from mcap.stream_reader import StreamReader
 
-    chunk, seen, total = None, 0, 0
+    chunk, seen, total, messages = None, 0, 0, {}
     with open(path, "rb") as f:
         for record in StreamReader(f, emit_chunks=True).records:
             if isinstance(record, Chunk):

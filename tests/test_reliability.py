@@ -126,7 +126,8 @@ GENERIC_CASES = [
     ("unit_period", {"period": "2ms", "units": None}, ["period", "not a multiple"]),
     ("unknown_builtin", {"units": [{"name": "x", "fmu": {"kind": "law", "name": "pd_grav", "robot": "panda"}}]},
      ["units[0].fmu.name", "did you mean 'pd_gravity'"]),
-    ("latency_negative", {"connections": [{"from": "clock.y", "to": "a.u", "latency": "-1ms"}]}, ["connections.0.latency", ">= 0"]),
+    ("latency_negative", {"connections": [{"from": "clock.y", "to": "a.u", "latency": "-1ms"}]},
+     ["connections.0.latency", ">= 0"]),
 ]
 
 

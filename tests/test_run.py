@@ -7,7 +7,7 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from mocosim.controllers.registry import BUILTIN_LAWS as LAWS, PLANTS
+from mocosim.controllers.registry import BUILTIN_LAWS, BUILTIN_LAWS as LAWS, KINDS, PLANTS
 from mocosim.controllers.robots import robot_spec
 from mocosim.fmus.slave import build_block_fmu
 from mocosim.pipeline.cli import main
@@ -55,8 +55,6 @@ def test_pd_gravity_converges_to_the_set_point(tmp_path, cache):
     q_goal = np.array(sc.resolved["trajectory"]["q_goal"])
     assert np.allclose(log.signal("/joint_states").fields["position"][-1], q_goal, atol=1e-4)
 
-
-from mocosim.controllers.registry import BUILTIN_LAWS, KINDS
 
 ALL_BLOCKS = [(kind, name) for kind, blocks in KINDS.items()
               for name in (BUILTIN_LAWS if kind == "law" else blocks)]

@@ -17,7 +17,6 @@ from mocosim.fmus.slave import build_block_fmu
 from mocosim.pipeline.cli import main
 from mocosim.pipeline.log.logreader import read_log
 from mocosim.pipeline.log.mcap_writer import McapWriter
-from mocosim.pipeline.run import run_scenario
 from mocosim.pipeline.scenario.expand import Scenario
 from mocosim.pipeline.log.urdf_files import confined_urdf, known_roots
 
@@ -453,7 +452,7 @@ def _bomb(levels: int, width: int = 10, key: str = "Kp") -> str:
     lines = [f"l0: &l0 [{', '.join(['1'] * width)}]"]
     for k in range(1, levels):
         lines.append(f"l{k}: &l{k} [{', '.join([f'*l{k - 1}'] * width)}]")
-    return "\n".join(lines) + f"\n"
+    return "\n".join(lines) + "\n"
 
 
 @pytest.mark.parametrize("text, words", [
@@ -504,7 +503,8 @@ def test_a_gate_entry_name_cannot_leave_the_output_folder(tmp_path, cache):
                                                "name": "../../escaped", "set": {"duration": 0.01},
                                                "expect": {"converges": "skip"}}]}))
     out = tmp_path / "o"
-    code, text = _cli(["gate", str(suite), "-o", str(out), "--rrd", str(out / "rrd"), "--rrd-all"], env={"MOCOSIM_CACHE": str(cache)})
+    code, text = _cli(["gate", str(suite), "-o", str(out), "--rrd", str(out / "rrd"), "--rrd-all"],
+                      env={"MOCOSIM_CACHE": str(cache)})
     assert code in (0, 1) and "Traceback" not in text, text
     assert (out / "escaped.mcap").is_file() and (out / "rrd" / "escaped.rrd").is_file()
     assert not (tmp_path.parent / "escaped.mcap").exists() and not (tmp_path / "escaped.mcap").exists()

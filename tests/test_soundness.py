@@ -335,7 +335,8 @@ def test_claims_reference_matches_the_code_and_defaults_are_the_chapters_claims(
     from mocosim.controllers.registry import BUILTIN_LAWS as LAWS
     from mocosim.pipeline.validation.claims import CHAPTER, OPT_IN, provenance, reference
 
-    assert Path("docs/claims.md").read_text() == reference(), "regenerate: python -m mocosim.pipeline.validation.claims > docs/claims.md"
+    assert Path("docs/claims.md").read_text() == reference(), \
+        "regenerate: python -m mocosim.pipeline.validation.claims > docs/claims.md"
     for name, cls in LAWS.items():
         # a law's default checks: exactly its chapter claims but the opt-in ones, plus the model's condition `bounded`
         assert set(cls.claims) - {"bounded"} == set(CHAPTER[name]) - set(OPT_IN.get(name, {})), name

@@ -44,7 +44,6 @@ def _by_hand(rd):
     w = float(rd.gains["omega"][0]) if np.ndim(rd.gains["omega"]) else float(rd.gains["omega"])
     t = rd.t[:, None]
     ref = (e[0] + (de[0] + w * e[0]) * t) * np.exp(-w * t)
-    dref = (de[0] - w * (de[0] + w * e[0]) * t) * np.exp(-w * t)
     # [14.34] under the hold: p_{k+1} = p_k + h v_k + h^2/2 w_k, v_{k+1} = v_k + h w_k
     h = np.diff(rd.t)
     p, v = np.empty_like(e), np.empty_like(e)

@@ -95,7 +95,8 @@ def test_validate_cli_reports(tmp_path, cache):
     data = json.loads((tmp_path / "r.json").read_text())
     assert [d["passed"] for d in data] == [True, False]
     md = (tmp_path / "r.md").read_text()
-    assert "| lyapunov_nonincreasing | chapter [14.11]-[14.16] | **FAIL** |" in md and str(bad) in md and "`latency.actuator=4.5ms`" in md
+    assert "| lyapunov_nonincreasing | chapter [14.11]-[14.16] | **FAIL** |" in md
+    assert str(bad) in md and "`latency.actuator=4.5ms`" in md
     check_gfm_tables(md, columns=7)
 
 

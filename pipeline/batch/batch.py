@@ -202,10 +202,10 @@ def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | Non
                 progress.update(summary, running=len(running))
     except KeyboardInterrupt:
         INTERRUPTED[0] = caught[0] if caught else int(signal.SIGINT)
-        for p, job in running.values():  # Ctrl-C reached them too; a SIGTERM or SIGHUP is passed on
+        for p, _job in running.values():  # Ctrl-C reached them too; a SIGTERM or SIGHUP is passed on
             if caught:
                 p.terminate()
-        for p, job in running.values():  # let them finish their logs
+        for p, _job in running.values():  # let them finish their logs
             p.join(timeout=10)
             if p.is_alive():
                 p.terminate()

@@ -113,7 +113,7 @@ def sweep_claims(batch, table) -> list[tuple[str, bool, str]]:
             other = tuple((k, str(r[k])) for k in keys if k != c.decreases_with) + (("base", r["base"]),)
             groups.setdefault(other, []).append(r)
         ok, details = True, []
-        for other, rs in groups.items():
+        for rs in groups.values():
             pts = sorted((_num(r[c.decreases_with]), r) for r in rs)
             vals = []
             for x, r in pts:

@@ -621,7 +621,7 @@ class FmuInstance:
     def set_typed(self, buf: TypedBuffer, t_ns):
         """Give the unit a TypedBuffer's values, each as its variable's type (an integer out of
         its type's range is a RunError naming the variable)."""
-        for t, vrs, total, at, where, full in buf.groups:
+        for t, vrs, _total, at, where, full in buf.groups:
             full[where] = buf.values[at]
             if t in FLOATS:
                 vals = [float(x) for x in full]

@@ -50,7 +50,8 @@ RUN_END = "run"        # status, steps, t_end_ns, wall_s, reason, unit, variable
 NUMERIC = {RUN_INFO: {"period_ns": int, "duration_ns": int, "resumed_from_ns": int, "latency_actuator_ns": int,
                       "latency_sensor_ns": int, "controller_period_ns": int},
            RUN_END: {"steps": int, "t_end_ns": int, "wall_s": float}}
-MAY_BE_EMPTY = ("resumed_from_ns", "latency_actuator_ns", "latency_sensor_ns", "controller_period_ns")  # '' for: not resumed, the generic form
+# '' for: not resumed, the generic form
+MAY_BE_EMPTY = ("resumed_from_ns", "latency_actuator_ns", "latency_sensor_ns", "controller_period_ns")
 
 # attachments
 SCENARIO = "scenario.yaml"

@@ -4,13 +4,12 @@ The `mcap` package's Writer builds a record object per message (about twice our 
 message: benchmarks/mcap_writers.py); here a message is a ready record appended to the open
 chunk (`add_record`, with ros2.record_template) or one struct.pack (`add_message`), and many
 records of fixed layout are one block of bytes with their index (`add_block`, the recorder's
-vectorised path). The file layout follows the MCAP specification: magic, Header, data section (Schema and Channel records, Chunks each followed by
-their MessageIndex records, Attachments, Metadata), DataEnd, a summary section (Schemas,
-Channels, Statistics, ChunkIndex, AttachmentIndex, MetadataIndex records, SummaryOffsets),
-Footer, magic. Chunks are zstd-compressed (or not, on request) and written as soon as they are
-full, so a writer
-killed mid-run leaves every complete chunk readable. Checked against the `mcap` package's
-readers and rerun's in tests/test_recording.py.
+vectorised path). The file layout follows the MCAP specification: magic, Header, data section
+(Schema and Channel records, Chunks each followed by their MessageIndex records, Attachments,
+Metadata), DataEnd, a summary section (Schemas, Channels, Statistics, ChunkIndex, AttachmentIndex,
+MetadataIndex records, SummaryOffsets), Footer, magic. Chunks are zstd-compressed (or not, on
+request) and written as soon as they are full, so a writer killed mid-run leaves every complete
+chunk readable. Checked against the `mcap` package's readers and rerun's in tests/test_recording.py.
 """
 from __future__ import annotations
 

@@ -275,7 +275,8 @@ def energy_balance(t, H, power_in_step, loss_step, tol: float) -> CheckResult:
     ok = bool(abs(resid[k]) <= tol)
     return CheckResult("energy_balance", ok, float(tol - abs(resid[k])), float(t[k]),
                        f"{'holds' if ok else 'FAIL'}: max |H(t) - H(0) - (work in - friction losses)| = "
-                       f"{abs(resid[k]):.3g} J (tolerance {tol:.3g} J) at t = {t[k]:.4g} s{_when(_first(t, np.abs(resid) > tol))}",
+                       f"{abs(resid[k]):.3g} J (tolerance {tol:.3g} J) at t = {t[k]:.4g} s"
+                       f"{_when(_first(t, np.abs(resid) > tol))}",
                        {"residual": resid}, "J", _first(t, np.abs(resid) > tol))
 
 

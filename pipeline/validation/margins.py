@@ -68,8 +68,7 @@ def sampled_loop_matrix(Kp: float, Kd: float, h: float, delay: float) -> np.ndar
 
     ua, ub = u_row(d + 1), u_row(d)
     g = h - f
-    x = np.zeros(n); x[0] = 1.0
-    v = np.zeros(n); v[1] = 1.0
+    x, v = np.eye(n)[0], np.eye(n)[1]
     x1, v1 = x + f * v + 0.5 * f * f * ua, v + f * ua
     M[0] = x1 + g * v1 + 0.5 * g * g * ub
     M[1] = v1 + g * ub
