@@ -90,8 +90,11 @@ def main():
               help="Save every unit's state next to the log at this interval (e.g. 10s).")
 @click.option("--resume", "resume_file", default=None, type=click.Path(dir_okay=False),
               help="Continue from a checkpoint (<log>.ckpt.json) into a new log.")
-def run(scenario, out_dir, overrides, checkpoint_every, resume_file):
-    """Run one SCENARIO.yaml; the last line printed is the log's path."""
+@click.option("--no-validate", is_flag=True, help="Do not check the claims on the log (mocosim validate does it later).")
+def run(scenario, out_dir, overrides, checkpoint_every, resume_file, no_validate):
+    """Run one SCENARIO.yaml, then check its claims on the log (a summary on stderr); the only line
+    on stdout is the log's path. Exit 0 when every check holds, 1 when a check fails or the run
+    ended early."""
     from .run import run_scenario
     from .scenario.expand import Scenario
     from .scenario.schema import parse_duration
@@ -122,10 +125,22 @@ def run(scenario, out_dir, overrides, checkpoint_every, resume_file):
                    err=True)
     else:
         echo(f"{result.status} at t = {result.t_end_ns / 1e9:.6g} s: {result.reason}", err=True)
-    echo(str(path))  # the only line on stdout: LOG=$(mocosim run ...)
     from .cosim.master import exit_code
 
-    sys.exit(exit_code(result))
+    code = exit_code(result)
+    if not no_validate and code in (0, 1) and path.is_file():  # (an interrupted run or a bug: no verdict)
+        from .validation import validate as V
+
+        try:
+            report = V.validate_log(path)
+        except UserError as exc:  # a generic system with no law and no claims: nothing to check
+            echo(f"not validated: {exc.detail}", err=True)
+        else:
+            echo(V.summary(report), err=True)
+            failed = bool(report.error) or any(c.passed is False for c in report.results)
+            code = code or int(failed)  # a run with no claim judged is not a failure of `run` (validate says so)
+    echo(str(path))  # the only line on stdout: LOG=$(mocosim run ...)
+    sys.exit(code)
 
 
 @main.command(short_help="Describe a log: run, channels, scenario, files.")

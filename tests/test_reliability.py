@@ -293,7 +293,7 @@ def test_same_scenario_same_signals_across_processes(tmp_path):
     logs = []
     for k in range(2):
         out = subprocess.run([sys.executable, "-m", "mocosim.pipeline.cli", "run", str(scen), "-o", str(tmp_path / str(k)),
-                              "--set", "duration=0.3", "--set", "plant.velocity_noise=0.01"],
+                              "--set", "duration=0.3", "--set", "plant.velocity_noise=0.01", "--no-validate"],
                              capture_output=True, text=True, check=True)
         logs.append(read_log(out.stdout.strip().splitlines()[-1]))
     from mocosim.pipeline.inspect_log import compare_logs

@@ -295,3 +295,41 @@ def test_installed_as_the_mocosim_package_only(tmp_path):
     out = subprocess.run([sys.executable, "-m", "mocosim.pipeline.cli", "--version"], capture_output=True, text=True,
                          cwd=tmp_path, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "mocosim, version 0.1.0"
+
+
+def test_run_says_its_verdict_on_stderr_and_keeps_stdout_the_log_path(tmp_path, cache):
+    """`mocosim run` validates the log it wrote: a line per check on stderr (the verdict and margin
+    `validate` gives), stdout the log's path alone; exit 0 when every check holds, 1 when one fails
+    (the shipped computed-torque scenario, and the same with 5 ms of actuator latency, which breaks
+    [14.25]); --no-validate runs only; a failing `bounded` alone is a failure too."""
+    import subprocess
+    import sys
+
+    from mocosim.pipeline.validation import validate as V
+
+    env = {**os.environ, "MOCOSIM_CACHE": str(cache)}
+
+    def run(*extra):
+        p = subprocess.run([sys.executable, "-m", "mocosim.pipeline.cli", "run", str(SCEN / "panda_computed_torque.yaml"),
+                            "-o", str(tmp_path), "--set", "duration=1", *extra], capture_output=True, text=True, env=env)
+        assert p.stdout.count("\n") == 1 and p.stdout.strip().endswith(".mcap"), p.stdout
+        return p.returncode, Path(p.stdout.strip()), p.stderr
+
+    for extra, code in (((), 0), (("--set", "latency.actuator=5ms"), 1)):
+        got, log, err = run(*extra)
+        assert got == code, err
+        report = V.validate_log(log)
+        assert report.passed is (code == 0)
+        lines = err.splitlines()
+        assert f"validation of {log}:" in lines
+        for c in report.results:
+            line = next(x for x in lines if x.split()[1:2] == [c.check])
+            assert line.split()[0] == ("FAIL" if c.passed is False else c.verdict)
+            assert f"{c.margin:.3g}" in line
+        assert lines[-1] == ("every check holds" if code == 0 else
+                             f"{sum(c.passed is False for c in report.results)} of {len(report.results)} checks FAIL: "
+                             + ", ".join(c.check for c in report.results if c.passed is False))
+    got, log, err = run("--set", "latency.actuator=5ms", "--no-validate")
+    assert got == 0 and "validation of" not in err and log.is_file()
+    got, log, err = run("--set", "plant.tau_max=1e-9")  # saturating: the model's condition fails, alone
+    assert got == 1 and err.splitlines()[-1] == "1 of 4 checks FAIL: bounded"

@@ -1177,6 +1177,28 @@ def table(reports: list[Report]) -> str:
     return "\n".join(out)
 
 
+def summary(r: Report, width: int = 100) -> str:
+    """One screen for `mocosim run`: a line per check (verdict, check, margin, the first violation)
+    and the verdict of the run; details cut to `width` characters (`mocosim validate` has them whole)."""
+    out = [f"validation of {r.path}:"]
+    for c in r.results:
+        where = "" if c.t_first is None else f" from t = {c.t_first:.4g} s"
+        line = f"  {_verdict(c):<14} {c.check:<24} {_margin(c):>14}{where}"
+        if c.passed is not True:
+            detail = " ".join(c.detail.splitlines()).removeprefix("FAIL: ")
+            line += "  " + (detail if len(detail) <= width else detail[:width - 3] + "...")
+        out.append(line.rstrip())
+    failed = [c.check for c in r.results if c.passed is False]
+    if failed:
+        out.append(f"{len(failed)} of {len(r.results)} checks FAIL: {', '.join(failed)}"
+                   + ("" if r.status == "completed" else f" (the run {r.status})"))
+    elif not r.passed:
+        out.append(f"the run {r.status}: not a pass" if r.status != "completed" else "not a pass")
+    else:
+        out.append("every check holds" if r.judged else NO_CLAIM)
+    return "\n".join(out)
+
+
 def report_dict(r: Report) -> dict:
     """A report as the JSON object `validate --format json` writes for it (its derived signals left out)."""
     return {"run": r.run, "log": r.path, "scenario": r.scenario, "overrides": r.overrides,
