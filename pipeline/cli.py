@@ -427,11 +427,35 @@ def build():
         raise UserError(f"the native units cannot be built here: {exc}", key="build") from None
 
 
-@main.command(name="list", short_help="List robots, laws and trajectories.")
-def list_cmd():
-    """The built-in robots, the laws (built-in and those of installed packages) and trajectories."""
+@main.command(name="list", short_help="List robots, laws and trajectories (or describe one).")
+@click.argument("name", required=False)
+def list_cmd(name):
+    """The built-in robots, the laws (built-in and those of installed packages) and trajectories;
+    with NAME, that law's (trajectory's, plant's) equations, ports, parameters with their units and
+    defaults, and its claims with the chapter's conditions."""
     from mocosim.controllers.registry import LAWS, PLANTS, TRAJECTORIES
     from mocosim.controllers.robots import BUILTIN_ROBOTS
+
+    if name is not None:
+        from .errors import did_you_mean
+        from .reference import block_text
+        from .validation.claims import BOUNDED, chapter_claim
+
+        table = next((t for t in (LAWS, TRAJECTORIES, PLANTS) if name in t), None)
+        if table is None:
+            raise UserError(f"no law, trajectory or plant named {name!r}"
+                            f"{did_you_mean(name, [*LAWS, *TRAJECTORIES, *PLANTS])}", key="list")
+        cls = table[name]
+        echo("\n".join(block_text(cls)).rstrip())
+        claims = {}  # the chapter's claim -> the checks that stand for it
+        for check in (*getattr(cls, "claims", ()), *(("bounded",) if table is LAWS else ())):
+            claims.setdefault(BOUNDED if check == "bounded" else chapter_claim(name, check), []).append(check)
+        if claims:
+            echo("\nclaims:")
+        for c, checks in claims.items():
+            what = f"{c.where} {c.says}; needs: {c.conditions}" if c else f"the law's own claim ({LAWS.origin[name]})"
+            echo(f"- {', '.join(dict.fromkeys(checks))}: {what}")
+        return
 
     echo("robots:")
     for name, (_, text) in BUILTIN_ROBOTS.items():

@@ -102,7 +102,9 @@ def _size(size) -> str:
     return {"n": "n (joints)", "chi": "chi (dynamic parameters)", 1: "1"}.get(size, str(size))
 
 
-def _block(cls: type[Block]) -> list[str]:
+def block_text(cls: type[Block]) -> list[str]:
+    """One block's reference (Markdown): equations, default checks, docstring, Lyapunov function,
+    ports and parameters with units, defaults and limits."""
     out = [f"### `{cls.name}`: {cls.title}", ""]
     if cls.equations:
         out += [f"Equations: {cls.equations}.", ""]
@@ -145,7 +147,7 @@ def blocks() -> str:
     for title, table in (("Laws", LAWS), ("Trajectories", TRAJECTORIES), ("Plant", PLANTS)):
         out += [f"## {title}", ""]
         for name in sorted(table):
-            out += _block(table[name])
+            out += block_text(table[name])
     return "\n".join(out)
 
 

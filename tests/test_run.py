@@ -333,3 +333,38 @@ def test_run_says_its_verdict_on_stderr_and_keeps_stdout_the_log_path(tmp_path, 
     assert got == 0 and "validation of" not in err and log.is_file()
     got, log, err = run("--set", "plant.tau_max=1e-9")  # saturating: the model's condition fails, alone
     assert got == 1 and err.splitlines()[-1] == "1 of 4 checks FAIL: bounded"
+
+
+@pytest.mark.parametrize("name", ["paden_panja_filtered", "adaptive_computed_torque", "pd_feedforward", "quintic", "rigid"])
+def test_list_name_describes_one_block(name):
+    """`mocosim list LAW`: its ports and parameters with sizes, units and defaults (the Block
+    declaration's), and for a law each default check under the claim it stands for (the chapter's,
+    with its conditions; an installed law's own); an unknown name is exit 2 with a did-you-mean."""
+    from mocosim.controllers.block import MODEL_PARAMS
+    from mocosim.controllers.registry import LAWS, PLANTS, TRAJECTORIES
+    from mocosim.pipeline.validation.claims import BOUNDED, chapter_claim
+
+    cls = {**LAWS, **TRAJECTORIES, **PLANTS}[name]
+    r = CliRunner().invoke(main, ["list", name])
+    assert r.exit_code == 0, r.output
+    lines = r.output.splitlines()
+    assert lines[0].startswith(f"### `{name}`: {cls.title}")
+    for p in (*cls.inputs, *cls.outputs):
+        assert any(x.startswith(f"| {'in' if p in cls.inputs else 'out'} `{p.name}` |") and f"| {p.unit} |" in x
+                   for x in lines), p.name
+    for p in cls.params:
+        if p not in MODEL_PARAMS:
+            row = next(x for x in lines if x.startswith(f"| `{p.name}` |"))
+            assert f"`{p.default!r}`" in row and f"| {p.unit} |" in row, row
+    if name in LAWS:
+        claims = lines[lines.index("claims:") + 1:]
+        listed = [c.strip() for x in claims for c in x[2:].split(":")[0].split(",")]
+        assert sorted(listed) == sorted({*cls.claims, "bounded"})
+        for check in {*cls.claims, "bounded"}:
+            c = BOUNDED if check == "bounded" else chapter_claim(name, check)
+            line = next(x for x in claims if check in x.split(":")[0])
+            assert (f"{c.where} {c.says}; needs: {c.conditions}" if c else "the law's own claim") in line
+    else:
+        assert "claims:" not in lines
+    bad = CliRunner().invoke(main, ["list", name[:-1] + "x"])
+    assert bad.exit_code == 2 and f"did you mean '{name}'" in bad.output and "Traceback" not in bad.output
