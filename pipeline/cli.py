@@ -239,16 +239,27 @@ def _logs_of(paths) -> list[Path]:
               help="Write a Markdown table.")
 @click.option("--map", "map_file", type=click.Path(dir_okay=False), default=None,
               help="A ROS 2 bag mocosim did not write: MAP.yaml says its topics, joints, robot and claims.")
-def validate(logs, json_file, junit_file, md_file, map_file):
+@click.option("--set", "overrides", multiple=True, metavar="checks.CHECK[.SETTING]=VALUE",
+              help="Judge again with other settings, e.g. --set checks.converges.eps=1e-4 or --set "
+                   "checks.passivity=false (repeatable; over the scenario's checks:).")
+def validate(logs, json_file, junit_file, md_file, map_file, overrides):
     """Check the chapter's claims on LOG.mcap files; exit 1 when any check fails or a run ended early."""
+    from .scenario.load import split_override
     from .validation import validate as V
 
+    rejudge = {}
+    for text in overrides:
+        key, value = split_override(text)
+        if not key.startswith("checks.") or key == "checks.":
+            raise UserError(f"expected checks.<check>[.<setting>]=VALUE, got {key[:80]!r} (a log's run is fixed: "
+                            "change the run with mocosim run --set)", key="--set")
+        rejudge[key.removeprefix("checks.")] = value
     if map_file:
         from .foreign import foreign_log
 
-        reports = [V.validate_log(p, foreign_log(p, Path(map_file))) for p in _logs_of(logs)]
+        reports = [V.validate_log(p, foreign_log(p, Path(map_file)), rejudge) for p in _logs_of(logs)]
     else:
-        reports = [V.validate_log(p) for p in _logs_of(logs)]
+        reports = [V.validate_log(p, rejudge=rejudge) for p in _logs_of(logs)]
     to_stdout = "-" in (json_file, junit_file, md_file)
     if not to_stdout:
         echo(V.table(reports))

@@ -106,11 +106,11 @@ def test_to_system_names_the_scenario_file(cache):
 
 
 def test_an_unparsable_override_names_its_key_cut_at_80_characters():
-    from mocosim.pipeline.scenario.load import _split_override
+    from mocosim.pipeline.scenario.load import split_override
 
     key = "k" * 100
     with pytest.raises(UserError) as err:
-        _split_override(f"{key}=[1, 2")
+        split_override(f"{key}=[1, 2")
     assert err.value.detail == f"cannot parse the value of {'k' * 80!r}" and err.value.key == "--set"
 
 

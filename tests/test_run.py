@@ -368,3 +368,37 @@ def test_list_name_describes_one_block(name):
         assert "claims:" not in lines
     bad = CliRunner().invoke(main, ["list", name[:-1] + "x"])
     assert bad.exit_code == 2 and f"did you mean '{name}'" in bad.output and "Traceback" not in bad.output
+
+
+def test_the_python_api_has_batch_margin_and_gate(tmp_path, cache, monkeypatch):
+    """mocosim.batch, .margin and .gate give what the commands print: the batch's rows (those of
+    summary.csv), the gate's outcomes (as expected or not), the margin's bracket; mocosim.validate
+    takes checks: settings as `validate --set` does."""
+    import csv
+
+    import mocosim
+
+    monkeypatch.setenv("MOCOSIM_CACHE", str(cache))
+    shutil_copy = __import__("shutil").copy
+    shutil_copy(SCEN / "planar2_computed_torque.yaml", tmp_path / "base.yaml")
+    (tmp_path / "b.yaml").write_text(yaml.safe_dump({
+        "name": "b", "bases": ["base.yaml"], "set": {"duration": 0.3},
+        "sweep": {"grid": {"latency.actuator": ["0ms", "5ms"]}}}))
+    rows = mocosim.batch(tmp_path / "b.yaml", tmp_path / "out", jobs=1)
+    with open(tmp_path / "out" / "summary.csv") as f:
+        table = list(csv.DictReader(f))
+    assert sorted(r["id"] for r in rows) == sorted(r["id"] for r in table) and len(rows) == 2
+    by_latency = {r["swept"]["latency.actuator"]: r for r in rows}
+    assert by_latency["0ms"]["checks"]["error_dynamics"] == "pass"
+    assert by_latency["5ms"]["checks"]["error_dynamics"] == "fail"
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump({"runs": [
+        {"scenario": "base.yaml", "set": {"duration": 0.3}},
+        {"scenario": "base.yaml", "name": "late", "set": {"duration": 0.3, "latency.actuator": "5ms"}}]}))
+    outcomes = mocosim.gate(tmp_path / "s.yaml", tmp_path / "gate")
+    assert [(o.name, o.ok) for o in outcomes][1] == ("late", False) and outcomes[0].ok
+    m = mocosim.margin(tmp_path / "base.yaml", "latency.actuator", "error_dynamics", lo="0ms", hi="5ms",
+                       resolution="1.25ms", overrides=["duration=0.3"], out_dir=tmp_path / "m")
+    assert m.flipped and (m.verdict_lo, m.verdict_hi) == ("pass", "fail") and m.hi - m.lo <= 1.25e6  # [ns]
+    log = by_latency["0ms"].get("log") or next((tmp_path / "out").rglob("*.mcap"))
+    eps = {r.check: r for r in mocosim.validate(log, checks={"converges.eps": 1e-12, "converges.t_settle": 0.1}).results}
+    assert eps["converges"].passed is False

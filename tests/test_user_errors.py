@@ -8,7 +8,7 @@ import yaml
 
 from mocosim.pipeline.errors import UserError
 from mocosim.pipeline.scenario.expand import Scenario
-from mocosim.pipeline.scenario.load import _split_override, set_dotted
+from mocosim.pipeline.scenario.load import split_override, set_dotted
 from mocosim.pipeline.cosim.system import default_cache_dir
 
 BASE = yaml.safe_load((Path(__file__).resolve().parent.parent / "scenarios" / "planar2_computed_torque.yaml").read_text())
@@ -57,12 +57,12 @@ def test_scenario_mistakes_name_the_file_the_key_and_what_was_expected(doc, key,
 
 def test_override_mistakes():
     with pytest.raises(UserError) as err:
-        _split_override("abc")
+        split_override("abc")
     assert (err.value.key, err.value.detail) == ("--set", "expected dotted.key=value, got 'abc'")
     with pytest.raises(UserError) as err:
-        _split_override("x=[1,")
+        split_override("x=[1,")
     assert (err.value.key, err.value.detail) == ("--set", "cannot parse the value of 'x'")
-    assert _split_override(" a.b =b=c") == ("a.b", "b=c")  # the value may hold '='
+    assert split_override(" a.b =b=c") == ("a.b", "b=c")  # the value may hold '='
     doc = {"a": 3}
     with pytest.raises(UserError) as err:
         set_dotted(doc, "a.b", 1)

@@ -411,3 +411,35 @@ def test_a_crafted_parameters_attachment_is_refused_with_what_is_wrong(tmp_path_
         validate_log(crafted)
     assert info.value.file == str(crafted) and info.value.detail.startswith(detail)
     assert len(info.value.detail) <= len(detail) + 160  # the reason is cut, not the whole exception
+
+
+def test_validate_set_rejudges_a_log_as_the_scenarios_checks_would(tmp_path, cache):
+    """`validate LOG --set checks.converges.eps=1e-6` judges the log as a run whose scenario said
+    that under checks: (the same verdict, margin and detail); `checks.X=false` leaves X out; the
+    report lists what was changed; a key outside checks:, an unknown check or setting is exit 2
+    naming the --set key."""
+    scen = SCEN / "panda_computed_torque.yaml"
+    log, _ = run_scenario(Scenario.load(scen, ["duration=1"]), tmp_path / "a", cache_dir=cache)
+    base = {r.check: r for r in validate_log(log).results}
+    assert base["converges"].passed is True
+    told, _ = run_scenario(Scenario.load(scen, ["duration=1", "checks.converges.eps=1e-6",
+                                                "checks.exponential_rate=false"]), tmp_path / "b", cache_dir=cache)
+    want = {r.check: r for r in validate_log(told).results}
+    r = CliRunner().invoke(main, ["validate", str(log), "--set", "checks.converges.eps=1e-6", "--set",
+                                  "checks.exponential_rate=false", "--json", "-"])
+    assert r.exit_code == 1, r.output
+    got = json.loads(r.stdout)[0]
+    checks = {c["check"]: c for c in got["checks"]}
+    assert set(checks) == set(want) == set(base) - {"exponential_rate"}
+    assert checks["converges"]["verdict"] == "fail" and want["converges"].passed is False
+    for name, c in checks.items():
+        assert (c["margin"], c["detail"]) == (want[name].margin, want[name].detail), name
+    assert got["overrides"]["checks.converges.eps"] == 1e-6 and got["overrides"]["checks.exponential_rate"] is False
+    for bad, words in ((["--set", "plant.friction=0"], "--set: expected checks.<check>[.<setting>]=VALUE"),
+                       (["--set", "checks.convrges.eps=1"],
+                        "--set checks.convrges: unknown check 'convrges' (did you mean 'converges'"),
+                       (["--set", "checks.converges.epz=1"], "--set checks.converges.epz: unknown setting 'epz'"),
+                       (["--set", "checks.converges.eps=x"], "checks.converges.eps"),
+                       (["--set", "checks.converges"], "expected dotted.key=value")):
+        r = CliRunner().invoke(main, ["validate", str(log), *bad])
+        assert r.exit_code == 2 and words in r.output and "Traceback" not in r.output, (bad, r.output)

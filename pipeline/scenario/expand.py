@@ -17,7 +17,7 @@ from mocosim.controllers.robots import BUILTIN_ROBOTS, robot_spec
 
 from ..cosim.system import BlockSource, Connection, System, Unit, build_fmus, fmu_values
 from ..errors import UserError, did_you_mean, excerpt, printable
-from .load import _pydantic_error, _split_override, load_document
+from .load import _pydantic_error, split_override, load_document
 from .schema import BuiltinFmu, Generic, HighLevel, ModelBelief, Section
 
 class Scenario:
@@ -62,7 +62,7 @@ class Scenario:
     def load(cls, path, overrides=None) -> "Scenario":
         """A scenario file with `--set` overrides, checked (UserError naming the file and the key)."""
         sc = cls(load_document(path, overrides), str(path))
-        items = overrides.items() if isinstance(overrides, dict) else [_split_override(o) for o in (overrides or [])]
+        items = overrides.items() if isinstance(overrides, dict) else [split_override(o) for o in (overrides or [])]
         sc.overrides = {str(k): v for k, v in items}
         return sc
 

@@ -120,7 +120,7 @@ def load_document(path: str | Path, overrides: list[str] | dict | None = None) -
     """Safe-load a YAML scenario and apply `key.path=value` overrides (values parsed as YAML)."""
     doc = read_yaml_mapping(path)
     from_cli = not isinstance(overrides, dict)  # --set on the command line, else a batch's or a suite's
-    items = overrides.items() if not from_cli else [_split_override(o) for o in (overrides or [])]
+    items = overrides.items() if not from_cli else [split_override(o) for o in (overrides or [])]
     for key, value in items:
         try:
             set_dotted(doc, key, value)
@@ -131,7 +131,7 @@ def load_document(path: str | Path, overrides: list[str] | dict | None = None) -
     return doc
 
 
-def _split_override(text: str):
+def split_override(text: str):
     if "=" not in text:
         raise UserError(f"expected dotted.key=value, got {excerpt(text)}", key="--set")
     key, raw = text.split("=", 1)

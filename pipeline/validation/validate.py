@@ -540,16 +540,28 @@ class RunData:
 _EULER_ALLOWANCE = {"slotine_li": RunData.slotine_li_allowance, "craig": RunData.craig_allowance}
 
 
-def _settings(log: RunLog, cls) -> dict[str, dict]:
+def _settings(log: RunLog, cls, rejudge: dict | None = None) -> dict[str, dict]:
     """The law's default checks (`cls`: its class, as RunData found it; every law claims `bounded`),
-    then the scenario's `checks:` (false removes, a dict tunes)."""
+    then the scenario's `checks:` (false removes, a dict tunes), then `rejudge` ({"converges.eps":
+    1e-4, "passivity": False}: `validate --set checks.<check>[.<setting>]=VALUE`, over the scenario's)."""
     chosen = {name: {} for name in cls.claims}
-    for name, value in (log.scenario.get("checks") or {}).items():
+    asked = dict(log.scenario.get("checks") or {})
+    for name, value in asked.items():
         opts = check_settings(name, value, str(log.path))
         if opts is None:
             chosen.pop(name, None)
         else:
             chosen[name] = opts
+    for key, value in (rejudge or {}).items():
+        name, _, opt = key.partition(".")
+        where = f"--set checks.{key}"
+        if opt:
+            opts = check_settings(name, {opt: value}, None, where.rsplit(".", 1)[0])
+            chosen[name] = {**chosen.get(name, {}), **opts}
+        elif check_settings(name, value, None, where) is None:
+            chosen.pop(name, None)
+        else:
+            chosen[name] = {**chosen.get(name, {}), **check_settings(name, value, None, where)}
     return chosen
 
 
@@ -560,9 +572,10 @@ def _arg(opts: dict, key: str, default, file: str, check: str):
     return float(v)
 
 
-def validate_log(path: str | Path, log: RunLog | None = None) -> Report:
+def validate_log(path: str | Path, log: RunLog | None = None, rejudge: dict | None = None) -> Report:
     """Every check the law claims (or the scenario asks for) on one log (`log`: the log at
-    `path` when the caller has read it already)."""
+    `path` when the caller has read it already; `rejudge`: the checks' settings changed, as
+    {"converges.eps": 1e-4}, listed in the report's overrides as checks.<key>)."""
     log = read_log(path) if log is None else log
     meta = log.metadata.get(LC.RUN_INFO, {})
     if not meta:
@@ -576,9 +589,10 @@ def validate_log(path: str | Path, log: RunLog | None = None) -> Report:
         overrides = json.loads(meta.get("overrides") or "{}")
     except ValueError:
         overrides = {}
+    overrides = overrides if isinstance(overrides, dict) else {}
+    overrides.update({f"checks.{k}": v for k, v in (rejudge or {}).items()})  # (the run's own, then the re-judging)
     report = Report(name, str(path), log.status if log.status != "completed" else "completed",
-                    scenario=meta.get("scenario_file", ""), overrides=overrides if isinstance(overrides, dict) else {},
-                    facts=_facts(log))
+                    scenario=meta.get("scenario_file", ""), overrides=overrides, facts=_facts(log))
     ended = None
     if log.status != "completed":
         reason = log.run.get("reason", "the log is truncated")
@@ -589,7 +603,7 @@ def validate_log(path: str | Path, log: RunLog | None = None) -> Report:
         report.results.append(C.CheckResult("run_completed", False, detail="FAIL: no /joint_states in the log"))
         return report
     rd = RunData(log)
-    settings = _settings(log, rd.cls)
+    settings = _settings(log, rd.cls, rejudge)
     file = str(path)
     t = rd.t
     lyap = rd.lyapunov() if rd.joint_ref else None
