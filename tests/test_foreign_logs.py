@@ -168,3 +168,73 @@ def test_the_map_file_itself_and_its_robot_file_next_to_it(recorded, tmp_path, m
         load_map(path)
     assert (err.value.file, err.value.key, err.value.detail) == (
         str(path), "joints[1]", "the robot has no joint 'shoulder' (valid: joint1, joint2)")
+
+
+def test_a_bag_topic_of_another_type_or_without_messages_is_named(recorded):
+    """The map's topic must be of a type the reader takes ('a or b' when several) and hold at least
+    one message it decodes: otherwise the map file, its key and why."""
+    from mocosim.pipeline.foreign import _topic
+    from mocosim.pipeline.log.logreader import read_log
+
+    runs, _ = recorded
+    bag = read_log(runs["hold"][0])
+    assert _topic(bag, "/joint_states", ("sensor_msgs/msg/JointState",), "m.yaml", "k") is bag.signals["/joint_states"]
+    for schema, shown in (("sensor_msgs/msg/JointState", "sensor_msgs/msg/JointState"), ("", "of no known type")):
+        bag.schemas["/joint_states"] = schema
+        with pytest.raises(V.UserError) as err:
+            _topic(bag, "/joint_states", ("a/msg/A", "b/msg/B"), "m.yaml", "topics.command")
+        assert (err.value.file, err.value.key, err.value.detail) == (
+            "m.yaml", "topics.command", f"/joint_states is {shown}; expected a/msg/A or b/msg/B")
+    bag.schemas["/joint_states"] = "sensor_msgs/msg/JointState"
+    sig = bag.signals["/joint_states"]
+    for signals in ({k: v for k, v in bag.signals.items() if k != "/joint_states"},
+                    {**bag.signals, "/joint_states": type(sig)(sig.topic, sig.schema, sig.t_ns[:0], {})}):
+        bag.signals = signals
+        with pytest.raises(V.UserError) as err:
+            _topic(bag, "/joint_states", ("sensor_msgs/msg/JointState",), "m.yaml", "topics.joint_states")
+        assert (err.value.file, err.value.key, err.value.detail) == (
+            "m.yaml", "topics.joint_states", "/joint_states has no message this reader can decode")
+
+
+@pytest.mark.parametrize("edit, detail", [
+    (lambda js: js.fields.pop("velocity"), "/joint_states has no position and velocity in its messages"),
+    (lambda js: js.fields.pop("position"), "/joint_states has no position and velocity in its messages"),
+    (lambda js: js.labels.__setitem__(0, "elbow"), "/joint_states names no joint 'joint2' (its joints: elbow, joint1)"),
+])
+def test_a_joint_state_without_what_the_claims_need_is_named(recorded, monkeypatch, edit, detail):
+    """A JointState without positions or without velocities, or without one of the robot's joints:
+    exit 2 naming the map file and topics.joint_states."""
+    from mocosim.pipeline import foreign
+    from mocosim.pipeline.log.logreader import read_log
+
+    runs, map_path = recorded
+    bag = read_log(runs["hold"][0])
+    edit(bag.signals["/joint_states"])
+    monkeypatch.setattr(foreign, "read_log", lambda path: bag)
+    with pytest.raises(V.UserError) as err:
+        foreign_log(runs["hold"][0], map_path)
+    assert (err.value.file, err.value.key, err.value.detail) == (str(map_path), "topics.joint_states", detail)
+
+
+def test_an_unknown_lyapunov_function_names_what_is_installed(monkeypatch):
+    """A Lyapunov function is only one an installed package declares: another name (cut at 80
+    characters) is refused, listing the installed ones, or 'none installed'; under the key
+    `lyapunov` unless told."""
+    from mocosim.pipeline.validation.templates import LYAPUNOV_ENTRY_POINTS, lyapunov_entry_point
+
+    assert lyapunov_entry_point("pd_energy") == "mocosim_pd_feedforward:pd_energy"
+    assert lyapunov_entry_point("mocosim_pd_feedforward:pd_energy") == "mocosim_pd_feedforward:pd_energy"
+    with pytest.raises(V.UserError) as err:
+        lyapunov_entry_point("os:system", "s.yaml")
+    assert (err.value.file, err.value.key, err.value.detail) == (
+        "s.yaml", "lyapunov", f"'os:system' is not a Lyapunov function an installed package declares (entry points "
+        f"{LYAPUNOV_ENTRY_POINTS}: pd_energy)")
+    with pytest.raises(V.UserError) as err:
+        lyapunov_entry_point("x" * 100, key="claims.lyapunov")
+    assert err.value.key == "claims.lyapunov" and err.value.detail.startswith(repr("x" * 80) + " is not")
+    import importlib.metadata
+
+    monkeypatch.setattr(importlib.metadata, "entry_points", lambda group: [])
+    with pytest.raises(V.UserError) as err:
+        lyapunov_entry_point("pd_energy")
+    assert err.value.detail.endswith(f"(entry points {LYAPUNOV_ENTRY_POINTS}: none installed)")
