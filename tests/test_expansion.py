@@ -463,3 +463,56 @@ def test_a_generic_scenarios_duration_and_latency_errors_name_its_file(tmp_path)
     assert _refusal(["duration=0.002", "connections.0.latency=2ms"], sc_file) == (
         str(sc_file), "connections[0].latency", "a latency of 0.002 s is not shorter than the run (0.002 s)")
     Scenario.load(sc_file, ["duration=0.002", "connections.0.latency=1ms"])  # shorter: fine
+
+
+def test_relative_paths_are_read_from_the_scenarios_folder(tmp_path, monkeypatch, capsys):
+    """A robot URDF (or an FMU file) a scenario names by a relative path is the one next to the
+    scenario, whatever the working folder; a path given from the working folder still works where
+    nothing of that name is next to the scenario; nowhere, exit 2 naming the key."""
+    from mocosim.controllers.robots import robot_spec
+
+    folder = tmp_path / "project"
+    folder.mkdir()
+    (folder / "arm.urdf").write_text(robot_spec("planar2")["urdf"])
+    doc = yaml.safe_load((SCEN / "planar2_computed_torque.yaml").read_text())
+    doc["robot"] = "arm.urdf"
+    (folder / "s.yaml").write_text(yaml.safe_dump(doc))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    sc = Scenario.load(folder / "s.yaml")
+    assert sc.spec["urdf"] == robot_spec("planar2")["urdf"]
+    (elsewhere / "other.urdf").write_text(robot_spec("planar2")["urdf"])
+    doc["robot"] = "other.urdf"
+    (folder / "s.yaml").write_text(yaml.safe_dump(doc))
+    assert Scenario.load(folder / "s.yaml").spec["urdf"] == robot_spec("planar2")["urdf"]
+    doc["robot"] = "none.urdf"
+    (folder / "s.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(UserError) as err:
+        Scenario.load(folder / "s.yaml")
+    assert (err.value.file, err.value.key) == (str(folder / "s.yaml"), "robot")
+
+
+@pytest.mark.parametrize("key, value, warned", [
+    ("latency.actuator", 3, True), ("latency.actuator", 0.1, False), ("latency.actuator", 0.2, True),
+    ("latency.actuator", "3ms", False), ("latency.sensor", 1, True), ("duration", 5, False),
+    ("latency.initial", 500.0, False), ("controller.period", 0.5, True)])
+def test_a_bare_number_of_seconds_far_above_the_period_warns(tmp_path, capsys, key, value, warned):
+    """A duration key written as a bare number is seconds: above 100 periods (the shipped
+    scenario's 1 ms: 0.1 s) it is probably meant in milliseconds, and a warning says so with the
+    number of periods; the run's own length and a non-duration key under latency are not warned."""
+    from mocosim.pipeline.scenario import expand
+
+    expand._WARNED.clear()
+    doc = yaml.safe_load((SCEN / "planar2_computed_torque.yaml").read_text())
+    doc["duration"] = 10
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    try:
+        Scenario.load(path, [f"{key}={value}"])
+    except UserError:
+        pass  # (a latency as long as the run is refused too; the warning comes first)
+    err = capsys.readouterr().err
+    line = f"warning: {path}: {key}: {value:g} = {value:g} s = {value * 1000:.0f} periods; write {value:g}ms for " \
+           "milliseconds" if warned else None
+    assert (line in err.splitlines()) if warned else ("warning" not in err), err

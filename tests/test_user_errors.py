@@ -140,24 +140,28 @@ def test_an_unusable_fmu_cache_is_named(tmp_path, monkeypatch):
 
 
 def test_a_generic_scenarios_fmu_files(tmp_path, monkeypatch):
-    """A relative FMU path from the working folder if it is there, else next to the scenario;
-    built-in units are no files; a missing file names the scenario and the unit's key."""
+    """A relative FMU path from the scenario's folder (b: the one next to it, not the working
+    folder's), else from the working folder (e); built-in units are no files; a missing file names
+    the scenario and the unit's key."""
     here, there = tmp_path / "cwd", tmp_path / "scen"
     here.mkdir()
     there.mkdir()
     (there / "a.fmu").write_bytes(b"x")
     (here / "b.fmu").write_bytes(b"y")
     (there / "b.fmu").write_bytes(b"z")
+    (here / "e.fmu").write_bytes(b"w")
     monkeypatch.chdir(here)
     doc = {"period": "1ms", "duration": "2ms", "units": [
         {"name": "p", "fmu": {"kind": "plant", "name": "rigid", "robot": "planar2"}},
-        {"name": "a", "fmu": "a.fmu"}, {"name": "b", "fmu": "b.fmu"}, {"name": "c", "fmu": str(there / "a.fmu")}]}
+        {"name": "a", "fmu": "a.fmu"}, {"name": "b", "fmu": "b.fmu"}, {"name": "c", "fmu": str(there / "a.fmu")},
+        {"name": "e", "fmu": "e.fmu"}]}
     sc = Scenario(doc, str(there / "s.yaml"))
-    assert sc.fmu_files() == {"a": (1, there / "a.fmu"), "b": (2, Path("b.fmu")), "c": (3, there / "a.fmu")}
+    assert sc.fmu_files() == {"a": (1, there / "a.fmu"), "b": (2, there / "b.fmu"), "c": (3, there / "a.fmu"),
+                              "e": (4, Path("e.fmu"))}
     doc["units"].append({"name": "d", "fmu": "missing.fmu"})
     with pytest.raises(UserError) as err:
         Scenario(doc, str(there / "s.yaml")).fmu_files()
-    assert (err.value.file, err.value.key, err.value.detail) == (str(there / "s.yaml"), "units[4].fmu",
+    assert (err.value.file, err.value.key, err.value.detail) == (str(there / "s.yaml"), "units[5].fmu",
                                                                  "FMU file not found: missing.fmu")
 
 

@@ -12,17 +12,11 @@ import numpy as np
 from ..errors import UserError
 from ..run import run_scenario, safe_name
 from ..scenario.expand import Scenario
-from ..scenario.schema import parse_duration
+from ..scenario.schema import is_duration_key, parse_duration
 from ..validation.validate import known_check, validate_log
 
 CT_LAWS = ("computed_torque", "computed_torque_predictive")
 MAX_HALVINGS = 30  # a bisection's runs after its two ends
-
-
-def is_duration_key(key: str) -> bool:
-    """Whether a scenario key is a duration (latency, period, duration, velocity_filter)."""
-    return key.split(".")[0] in ("latency", "period", "duration") or key.endswith(".period") \
-        or key.endswith(".latency") or key.endswith("velocity_filter")
 
 
 @dataclass

@@ -18,7 +18,7 @@ from mocosim.controllers.robots import BUILTIN_ROBOTS, robot_spec
 from ..cosim.system import BlockSource, Connection, System, Unit, build_fmus, fmu_values
 from ..errors import UserError, did_you_mean, excerpt, printable
 from .load import _pydantic_error, split_override, load_document
-from .schema import BuiltinFmu, Generic, HighLevel, ModelBelief, Section
+from .schema import BuiltinFmu, Generic, HighLevel, ModelBelief, Section, is_duration_key
 
 class Scenario:
     """A checked scenario: the document (resolved values included) and its typed form."""
@@ -57,6 +57,7 @@ class Scenario:
                     raise UserError(f"a latency of {c.latency / 1e9:g} s is not shorter than the run "
                                     f"({self.typed.duration / 1e9:g} s)", file=file, key=f"connections[{k}].latency")
         self.claims = self._check_claims() if self.generic else None
+        _warn_bare_seconds(self.doc, self.typed.period, file)
 
     @classmethod
     def load(cls, path, overrides=None) -> "Scenario":
@@ -308,14 +309,12 @@ class Scenario:
 
     def fmu_files(self) -> dict[str, tuple[int, Path]]:
         """The FMU files a generic scenario names (not the built-in units): unit -> (index, path),
-        a relative path taken from the working folder if it is there, else next to the scenario."""
+        a relative path from the scenario's folder, else from the working folder (`_beside`)."""
         out = {}
         for k, u in enumerate(self.typed.units if self.generic else ()):
             if isinstance(u.fmu, BuiltinFmu):
                 continue
-            path = Path(u.fmu)
-            if not path.is_absolute():
-                path = (Path(self.file).parent / path) if not path.is_file() else path
+            path = Path(_beside(self.file, str(u.fmu)))
             if not path.is_file():
                 raise UserError(f"FMU file not found: {u.fmu}", file=self.file, key=f"units[{k}].fmu")
             out[u.name] = (k, path)
@@ -357,9 +356,39 @@ def _n_of(spec):
     return RobotModel(spec).n
 
 
+BARE_PERIODS = 100  # a bare number of seconds above this many periods is probably meant in milliseconds
+_WARNED: set = set()  # (file, key): once per process (a batch loads its base for every run)
+
+
+def _warn_bare_seconds(node, period_ns: int, file: str, key: str = "") -> None:
+    """A warning on stderr for a latency, period or filter time written as a bare number of
+    seconds that is more than BARE_PERIODS periods ("latency.actuator: 3" is 3 s): the run's length
+    (`duration`) is long by nature, not warned."""
+    if isinstance(node, dict):
+        for k, v in node.items():
+            _warn_bare_seconds(v, period_ns, file, f"{key}.{k}" if key else str(k))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            _warn_bare_seconds(v, period_ns, file, f"{key}[{i}]")
+    elif (isinstance(node, (int, float)) and not isinstance(node, bool) and period_ns and key != "duration"
+          and is_duration_key(key) and node * 1e9 > BARE_PERIODS * period_ns and (file, key) not in _WARNED):
+        _WARNED.add((file, key))
+        sys.stderr.write(printable(f"warning: {file}: {key}: {node:g} = {node:g} s = {node * 1e9 / period_ns:.0f} "
+                                   f"periods; write {node:g}ms for milliseconds") + "\n")
+
+
+def _beside(file: str | None, name: str) -> str:
+    """A relative path a scenario names, from the scenario's folder (as written next to it); where
+    it is not there, from the working folder (as it was given)."""
+    if name in BUILTIN_ROBOTS or not file or Path(name).is_absolute():
+        return name
+    there = Path(file).parent / name
+    return str(there) if there.is_file() or not Path(name).is_file() else name
+
+
 def _robot(name: str, file: str) -> dict:
     try:
-        return robot_spec(name)
+        return robot_spec(_beside(file, name))
     except KeyError:
         raise UserError(f"unknown robot {name!r}{did_you_mean(name, BUILTIN_ROBOTS)} "
                         "(or give the path of a .urdf file)", file=file, key="robot") from None

@@ -40,6 +40,15 @@ def parse_duration(value: Any) -> int:
     raise ValueError(f"expected a duration such as '1ms', '0.5 s' or a number of seconds, got {excerpt(value)}")
 
 
+def is_duration_key(key: str) -> bool:
+    """Whether a scenario key is a duration (latency, period, duration, velocity_filter; not
+    latency.initial, a value)."""
+    if key.endswith(".initial"):
+        return False
+    return key.split(".")[0] in ("latency", "period", "duration") or key.endswith(".period") \
+        or key.endswith(".latency") or key.endswith("velocity_filter")
+
+
 def _nonneg(v: int) -> int:
     if v < 0:
         raise ValueError(f"expected a duration >= 0, got {v / 1e9:g} s")
