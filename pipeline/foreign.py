@@ -179,9 +179,11 @@ def foreign_log(bag_path: Path, map_path: Path) -> RunLog:
         raise UserError(f"{js.topic} has fewer than three samples", file=str(bag_path))
     t0 = int(t[0])
     rel = (t - t0).astype(np.int64)
-    fields = {k: js.fields[k][keep][:, order] for k in ("position", "velocity", "effort") if k in js.fields}
-    if any(v.shape[1] != n for v in fields.values()):
+    held = {k: js.fields[k] for k in ("position", "velocity", "effort") if k in js.fields
+            and (k != "effort" or js.fields[k].shape[1])}  # (an empty effort: a broadcaster without one)
+    if any(v.shape[1] != (len(js.labels) or n) for v in held.values()):  # unnamed: the robot's joints, in order
         raise UserError(f"{js.topic} does not hold {n} joints", file=str(bag_path))
+    fields = {k: v[keep][:, order] for k, v in held.items()}
     signals = {LC.JOINT_STATES: Signal(LC.JOINT_STATES, JOINT_STATE, rel, fields, names)}
     command = None
     if bag_map.topics.command:

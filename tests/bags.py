@@ -92,9 +92,13 @@ def lyapunov(q, dq):
     return np.array(out)
 
 
-def write_bag(path: Path, t, q, dq, cmd, applied, lost=(1.0, 1.08), names=("joint2", "joint1")) -> Path:
+def write_bag(path: Path, t, q, dq, cmd, applied, lost=(1.0, 1.08), names=("joint2", "joint1"), reference=None,
+              command_as="array", stamp_shift=None) -> Path:
     """The samples as a ROS 2 bag: the broadcaster's joints in `names` order, the commands 30 us after
-    their sample, the messages of the `lost` interval [s] not recorded, a /rosout line among them."""
+    their sample (a Float64MultiArray in the robot's order, or with command_as="joint_state" a
+    JointState's effort in `names` order, stamped), the messages of the `lost` interval [s] not
+    recorded, a /rosout line among them; `reference` (q_d, dq_d), a /reference JointState in `names`
+    order 10 us after each sample; `stamp_shift` {sample: ns} moves a sample's header stamp."""
     from mcap_ros2.writer import Writer
 
     order = [int(n[-1]) - 1 for n in names]
@@ -106,14 +110,27 @@ def write_bag(path: Path, t, q, dq, cmd, applied, lost=(1.0, 1.08), names=("join
         for i, ti in enumerate(t):
             if lost[0] <= ti < lost[1]:
                 continue
-            stamp = EPOCH + int(round(ti * 1e9))
+            stamp = EPOCH + int(round(ti * 1e9)) + (stamp_shift or {}).get(i, 0)
             w.write_message("/joint_states", js, {
                 "header": {"stamp": {"sec": stamp // 10 ** 9, "nanosec": stamp % 10 ** 9}, "frame_id": "base_link"},
                 "name": list(names), "position": q[i][order].tolist(), "velocity": dq[i][order].tolist(),
                 "effort": applied[i][order].tolist()}, log_time=stamp + 200_000, publish_time=stamp)
-            w.write_message("/effort_controller/commands", arr, {"layout": {"dim": [], "data_offset": 0},
-                                                                  "data": cmd[i].tolist()},
-                            log_time=stamp + 30_000, publish_time=stamp + 30_000)
+            if command_as == "array":
+                w.write_message("/effort_controller/commands", arr, {"layout": {"dim": [], "data_offset": 0},
+                                                                      "data": cmd[i].tolist()},
+                                log_time=stamp + 30_000, publish_time=stamp + 30_000)
+            else:
+                sc = stamp + 30_000
+                w.write_message("/effort_controller/commands", js, {
+                    "header": {"stamp": {"sec": sc // 10 ** 9, "nanosec": sc % 10 ** 9}, "frame_id": ""},
+                    "name": list(names), "position": [], "velocity": [], "effort": cmd[i][order].tolist()},
+                    log_time=sc + 1000, publish_time=sc)
+            if reference is not None:
+                sr = stamp + 10_000
+                w.write_message("/reference", js, {
+                    "header": {"stamp": {"sec": sr // 10 ** 9, "nanosec": sr % 10 ** 9}, "frame_id": ""},
+                    "name": list(names), "position": reference[0][i][order].tolist(),
+                    "velocity": reference[1][i][order].tolist(), "effort": []}, log_time=sr, publish_time=sr)
             if i == 10:
                 w.write_message("/rosout", log, {"data": "controller started"}, log_time=stamp, publish_time=stamp)
         w.finish()

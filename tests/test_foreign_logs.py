@@ -238,3 +238,136 @@ def test_an_unknown_lyapunov_function_names_what_is_installed(monkeypatch):
     with pytest.raises(V.UserError) as err:
         lyapunov_entry_point("pd_energy")
     assert err.value.detail.endswith(f"(entry points {LYAPUNOV_ENTRY_POINTS}: none installed)")
+
+
+@pytest.fixture(scope="module")
+def referenced(tmp_path_factory):
+    """The built-to-hold loop recorded with its own /reference topic and its commands as a stamped
+    JointState (in the broadcaster's joint order), and the map that reads them."""
+    import copy
+
+    out = tmp_path_factory.mktemp("ref")
+    t, q, dq, cmd, applied = bags.simulate(delay=0)
+    ref = (np.tile(bags.Q_D, (len(t), 1)), np.zeros((len(t), 2)))
+    bag = bags.write_bag(out / "ref.mcap", t, q, dq, cmd, applied, reference=ref, command_as="joint_state")
+    doc = copy.deepcopy(bags.MAP)
+    doc.pop("q_d")
+    doc["topics"]["reference"] = "/reference"
+    (out / "map.yaml").write_text(yaml.safe_dump(doc))
+    return bag, out / "map.yaml", (t, q, dq, cmd, applied)
+
+
+def test_a_bag_with_its_own_reference_and_stamped_commands(referenced, recorded):
+    """Every signal the validator reads, from the bag: the joint states, the commands and the
+    reference in the robot's joint order, timed by their header stamps from the first joint
+    state's, the lost stretch left out; the run's metadata (period, length, steps, the map) and
+    claims (no constant q_d, the command topic); then the same verdicts as the same loop validated
+    with a constant q_d."""
+    bag, map_path, (t, q, dq, cmd, applied) = referenced
+    rl = foreign_log(bag, map_path)
+    kept = ~((t >= 1.0) & (t < 1.08))
+    ns = np.round(t[kept] * 1e9).astype(np.int64)
+    js = rl.signals["/joint_states"]
+    assert js.labels == ["joint1", "joint2"] and np.array_equal(js.t_ns, ns - ns[0])
+    for k, want in (("position", q), ("velocity", dq), ("effort", applied)):
+        assert np.array_equal(js.fields[k], want[kept]), k
+    tau = rl.signals["/controller/tau"]
+    assert np.array_equal(tau.t_ns, ns - ns[0] + 30_000) and np.array_equal(tau.fields["effort"], cmd[kept])
+    ref = rl.signals["/reference"]
+    assert np.array_equal(ref.t_ns, ns - ns[0] + 10_000)
+    assert np.array_equal(ref.fields["position"], np.tile(bags.Q_D, (kept.sum(), 1)))
+    assert np.array_equal(ref.fields["velocity"], np.zeros((kept.sum(), 2)))
+    info = rl.metadata["mocosim"] if "mocosim" in rl.metadata else next(iter(rl.metadata.values()))
+    rel = ns - ns[0]
+    assert (info["period_ns"], info["duration_ns"], info["law"], info["robot"], info["form"]) == (
+        str(int(np.median(np.diff(rel)))), str(int(rel[-1])), "pd_gravity", "planar2", "bag")
+    assert info["scenario_file"] == str(map_path.resolve()) and info["scenario_name"] == "ref"
+    import json
+
+    from mocosim.pipeline.log import log_contract as LC
+
+    assert rl.metadata[LC.RUN_END]["steps"] == str(len(rel) - 1)
+    claims = json.loads(rl.attachments[LC.CLAIMS])
+    assert claims["constants"] == {} and claims["torque"] == "/effort_controller/commands"
+    assert float(rl.metadata["bag"]["command_latency_s"]) == 0.0 and int(rl.metadata["bag"]["gaps"]) == 1
+    mine = validate_report = V.validate_log(bag, rl)
+    other = V.validate_log(recorded[0]["hold"][0], foreign_log(recorded[0]["hold"][0], recorded[1]))
+    assert mine.passed and {r.check: r.verdict for r in mine.results} == {r.check: r.verdict for r in other.results}
+    assert validate_report.judged
+
+
+def _edited(monkeypatch, bag_path, edit):
+    from mocosim.pipeline import foreign
+    from mocosim.pipeline.log.logreader import read_log
+
+    bag = read_log(bag_path)
+    edit(bag)
+    monkeypatch.setattr(foreign, "read_log", lambda path: bag)
+
+
+def _shorter(sig, k):
+    sig.t_ns = sig.t_ns[:k]
+    sig.stamp_ns = None if sig.stamp_ns is None else sig.stamp_ns[:k]
+    sig.fields = {f: v[:k] for f, v in sig.fields.items()}
+
+
+@pytest.mark.parametrize("edit, at_map, key, detail", [
+    (lambda b: b.signals["/effort_controller/commands"].fields.pop("effort"), True, "topics.command",
+     "/effort_controller/commands has no effort"),
+    (lambda b: b.signals["/reference"].fields.pop("position"), True, "topics.reference", "/reference has no position"),
+    (lambda b: b.signals["/reference"].labels.__setitem__(1, "wrist"), True, "topics.reference",
+     "/reference names no joint 'joint1' (its joints: joint2, wrist)"),
+    (lambda b: b.signals["/effort_controller/commands"].labels.__setitem__(0, "wrist"), True, "topics.command",
+     "/effort_controller/commands names no joint 'joint2' (its joints: wrist, joint1)"),
+    (lambda b: b.signals["/joint_states"].stamp_ns.__setitem__(5, b.signals["/joint_states"].stamp_ns[3]), False,
+     None, "/joint_states's stamps go backwards (message 5): not a recording of one run"),
+    (lambda b: _shorter(b.signals["/joint_states"], 2), False, None, "/joint_states has fewer than three samples"),
+])
+def test_a_bag_that_the_claims_cannot_read_is_named(referenced, monkeypatch, edit, at_map, key, detail):
+    """What the map's topics must hold (a command's effort, a reference's position, the robot's joints
+    by name) is named with the map file and key; what the bag itself breaks (stamps going back, too
+    few samples) names the bag."""
+    bag, map_path, _ = referenced
+    _edited(monkeypatch, bag, edit)
+    with pytest.raises(V.UserError) as err:
+        foreign_log(bag, map_path)
+    assert (err.value.file, err.value.key, err.value.detail) == (str(map_path) if at_map else str(bag), key, detail)
+
+
+def test_an_array_command_or_unnamed_states_of_the_wrong_width(recorded, monkeypatch):
+    """A Float64MultiArray command holds one value per joint in the robot's order, and a JointState
+    without names holds the robot's joints in its order: another width is named."""
+    (bag, *_), map_path = recorded[0]["hold"], recorded[1]
+    rl = foreign_log(bag, map_path)
+
+    def wider(b):
+        c = b.signals["/effort_controller/commands"]
+        c.fields["data"] = np.hstack([c.fields["data"], c.fields["data"][:, :1]])
+
+    _edited(monkeypatch, bag, wider)
+    with pytest.raises(V.UserError) as err:
+        foreign_log(bag, map_path)
+    assert (err.value.file, err.value.key, err.value.detail) == (
+        str(map_path), "topics.command", "/effort_controller/commands holds 3 values, not one per joint (2)")
+
+    for width in (3, 1):  # (one column fewer was an IndexError before)
+        def unnamed(b):
+            js = b.signals["/joint_states"]
+            js.labels = []
+            js.fields = {k: np.hstack([v, v])[:, :width] for k, v in js.fields.items()}
+
+        _edited(monkeypatch, bag, unnamed)
+        with pytest.raises(V.UserError) as err:
+            foreign_log(bag, map_path)
+        assert (err.value.file, err.value.key, err.value.detail) == (str(bag), None,
+                                                                     "/joint_states does not hold 2 joints")
+
+    def unnamed_in_order(b):
+        js = b.signals["/joint_states"]
+        order = [js.labels.index("joint1"), js.labels.index("joint2")]
+        js.labels = []
+        js.fields = {k: v[:, order] for k, v in js.fields.items()}
+
+    _edited(monkeypatch, bag, unnamed_in_order)
+    assert np.array_equal(foreign_log(bag, map_path).signals["/joint_states"].fields["position"],
+                          rl.signals["/joint_states"].fields["position"])
