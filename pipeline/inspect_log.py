@@ -11,6 +11,32 @@ from .errors import UserError
 from .log.logreader import RunLog, read_log
 
 
+def _ms(ns) -> str:
+    return f"{int(ns) / 1e6:g} ms"
+
+
+def _timing(meta: dict) -> str:
+    """The loop's timing as the run had it: the base period, the controller's own, the latencies."""
+    parts = [f"period {_ms(meta.get('period_ns') or 0)}"]
+    if str(meta.get("controller_period_ns") or "").strip():
+        parts.append(f"controller every {_ms(meta['controller_period_ns'])}")
+    for k in ("actuator", "sensor"):
+        v = str(meta.get(f"latency_{k}_ns") or "").strip()
+        parts.append(f"{k} latency {_ms(v) if v else '- (the generic form: per connection)'}")
+    return ", ".join(parts)
+
+
+def _overrides(meta: dict) -> str:
+    """The --set overrides the run was made with (its scenario file's values otherwise)."""
+    import json
+
+    try:
+        given = json.loads(meta.get("overrides") or "{}")
+    except ValueError:
+        return "unreadable"
+    return ", ".join(f"{k}={v}" for k, v in given.items()) if isinstance(given, dict) and given else "none"
+
+
 def describe(log: RunLog) -> str:
     """A human summary: file state, run status, duration, scenario, channels and counts."""
     meta = log.metadata.get(LC.RUN_INFO, {})
@@ -34,6 +60,8 @@ def describe(log: RunLog) -> str:
         lines.append(f"scenario:  {meta.get('scenario_name', '?')}  law={meta.get('law') or '-'}  "
                      f"robot={meta.get('robot') or '-'}  period={int(meta.get('period_ns', 0)) / 1e6:g} ms  "
                      f"seed={meta.get('seed', '?')}")
+        lines.append("timing:    " + _timing(meta))
+        lines.append("overrides: " + _overrides(meta))
     else:
         lines.append("scenario:  none: not written by mocosim (a ROS 2 bag? `validate` and `view` read it with "
                      "--map MAP.yaml)")

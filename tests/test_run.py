@@ -402,3 +402,22 @@ def test_the_python_api_has_batch_margin_and_gate(tmp_path, cache, monkeypatch):
     log = by_latency["0ms"].get("log") or next((tmp_path / "out").rglob("*.mcap"))
     eps = {r.check: r for r in mocosim.validate(log, checks={"converges.eps": 1e-12, "converges.t_settle": 0.1}).results}
     assert eps["converges"].passed is False
+
+
+def test_info_shows_the_runs_timing_and_overrides(tmp_path, cache):
+    """`mocosim info`: the base period, the controller's own, both latencies, and the overrides the
+    run was made with; a generic system has its latencies per connection."""
+    sc = Scenario.load(SCEN / "planar2_computed_torque.yaml", ["duration=0.05", "latency.actuator=2.5ms",
+                                                              "controller.period=2ms"])
+    log, _ = run_scenario(sc, tmp_path, cache_dir=cache)
+    r = CliRunner().invoke(main, ["info", str(log)])
+    assert r.exit_code == 0, r.output
+    assert "timing:    period 1 ms, controller every 2 ms, actuator latency 2.5 ms, sensor latency 0 ms" in \
+        r.output.splitlines()
+    assert "overrides: duration=0.05, latency.actuator=2.5ms, controller.period=2ms" in r.output.splitlines()
+    log, _ = run_scenario(Scenario.load(SCEN / "generic_panda_pd.yaml", ["duration=0.01"]), tmp_path / "g",
+                          cache_dir=cache)
+    lines = CliRunner().invoke(main, ["info", str(log)]).output.splitlines()
+    assert any(x.startswith("timing:    period 1 ms") and "actuator latency - (the generic form: per connection)" in x
+               for x in lines), lines
+    assert "overrides: duration=0.01" in lines
