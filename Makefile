@@ -36,8 +36,12 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 ## docs: the reference site (mkdocs, strict: a broken link or a missing page fails), into site/
-docs: $(STAMP)
+DOCS_STAMP := $(VENV)/.docs-installed
+$(DOCS_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[docs]'
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
 	$(BIN)/python scripts/docs_index.py
 	$(BIN)/python scripts/layout.py build/layout
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet

@@ -8,6 +8,14 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))  # the test units (tests/units.py) must import inside FMU hosts
 
 
+NATIVE_NOTE: list[str] = []  # what the session did with the native libraries (printed at the end)
+
+
+def pytest_terminal_summary(terminalreporter):
+    for line in NATIVE_NOTE:
+        terminalreporter.write_line(line)
+
+
 @pytest.fixture(scope="session")
 def cache(tmp_path_factory):
     """A session-wide FMU cache (builds are content-addressed, so sharing is safe)."""
@@ -22,13 +30,30 @@ def _native_units_built_once(cache):
     then picks the same units in every test, whatever their order, and no test waits for a
     build inside its own deadline. Without a compiler auto falls back to the Python units (and
     the tests that need native ones skip)."""
+    import shutil
+    import time
+
     from mocosim.fmus.native import NativeUnavailable, build_all
 
+    users = Path(os.environ.get("MOCOSIM_CACHE") or Path.home() / ".cache" / "mocosim") / "native"
     os.environ.setdefault("MOCOSIM_CACHE", str(cache))
+    mine = Path(cache) / "native"
+    if users.is_dir() and users.resolve() != mine.resolve():  # what `make demo` built: content-addressed, the same
+        mine.mkdir(parents=True, exist_ok=True)
+        for f in users.glob("mocosim_*.so*"):
+            if not (mine / f.name).exists():
+                shutil.copy2(f, mine / f.name)
+    before = {p.name for p in mine.glob("*.so")} if mine.is_dir() else set()
+    start = time.perf_counter()
     try:
-        build_all(cache)
-    except NativeUnavailable:
-        pass
+        libs = build_all(cache)
+    except NativeUnavailable as exc:
+        NATIVE_NOTE.append(f"native units: not built here ({exc}): the Python units run, the native tests skip")
+        return
+    built = [p.name for p in libs if p.name not in before]
+    NATIVE_NOTE.append(f"native units: built {', '.join(built)} in {time.perf_counter() - start:.0f} s" if built else
+                       f"native units: reused ({', '.join(p.name for p in libs)}; from {users.parent} where "
+                       "`make demo` built them, or this session's cache)")
 
 
 def recorded_log(tmp_path_factory, cache, scenario: str, sets: list[str]) -> Path:

@@ -263,9 +263,11 @@ def test_installed_as_the_mocosim_package_only(tmp_path):
 
     if "[project]" not in (ROOT / "pyproject.toml").read_text():
         pytest.skip("not the repository: the installed layout mutmut runs in has no project to build")
-    out = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+    out = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-v", "-w",
                           str(tmp_path), str(ROOT)], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
+    said = [x for x in (out.stdout + out.stderr).splitlines() if "Warning" in x or "would be ignored" in x]
+    assert not said, said  # packaging that speaks clearly: no setuptools warning (license, data folders)
     (wheel,) = tmp_path.glob("mocosim-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     tops = {n.split("/")[0] for n in names}
@@ -283,7 +285,8 @@ def test_installed_as_the_mocosim_package_only(tmp_path):
                           str(target), str(wheel)], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     code = ("import mocosim, mocosim.pipeline.cosim.master, mocosim.pipeline.scenario.expand as e, "
-            "mocosim.pipeline.validation.validate; print(mocosim.__file__); print(e.__file__)")
+            "mocosim.pipeline.validation.validate, mocosim.fmus.native as n; print(mocosim.__file__); "
+            "print(e.__file__); print(n.__file__)")  # (fmus/native.py, not the folder of C++ sources beside it)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120,
                          env={**os.environ, "PYTHONPATH": str(target)})
     assert out.returncode == 0, out.stderr
