@@ -358,8 +358,11 @@ def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir):
 @click.option("--local-cluster", is_flag=True, help="Start a Dask LocalCluster with -j workers.")
 @click.option("--force", is_flag=True, help="Run again even the runs whose logs are complete.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
-def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
-    """Run every run of BATCH.yaml in parallel, validate each, write summary.csv and report.md."""
+@click.option("--explore", is_flag=True, help="A sweep made to find where the claims break: exit 0 when every run "
+                                              "ran (a crash still exits 1), whatever the verdicts.")
+def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet, explore):
+    """Run every run of BATCH.yaml in parallel, validate each, write summary.csv and report.md; exit 1
+    when a run fails a check or a sweep claim (with --explore: only when a run did not run)."""
     from .batch.batch import run_batch
     from .batch.sweep import load_batch
 
@@ -385,6 +388,9 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet):
     echo(f"{len(summaries)} of {len(jobs)} runs finished, {len(summaries) - len(bad)} hold every check; "
                f"summary: {out / 'summary.csv'}, report: {out / 'report.md'}")
     echo(str(out))
+    if explore:
+        sys.exit(1 if len(summaries) < len(jobs) or any(s.get("status") in ("crashed", "error") for s in summaries)
+                 else 0)
     sys.exit(1 if bad or len(summaries) < len(jobs) or not all(ok for _, ok, _ in claims) else 0)
 
 

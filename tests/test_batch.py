@@ -281,7 +281,7 @@ def test_report_md_says_why_a_check_failed_and_why_a_run_ended(tmp_path):
     row_a = next(r for r in html.split("<tr>") if "<td>a</td>" in r)
     assert "<strong>converges</strong>: FAIL: max |e| after 1 s = 0.02 rad | above eps" in row_a
     row_b = next(r for r in html.split("<tr>") if "<td>b</td>" in r)
-    assert row_b.count("<td>") == 5 and "guard: |plant.q[2]| &gt; 100 at t = 0.4 s" in row_b
+    assert row_b.count("<td>") == 6 and "guard: |plant.q[2]| &gt; 100 at t = 0.4 s" in row_b
 
 
 def test_every_figure_has_a_title_and_labelled_axes(tmp_path, monkeypatch):
@@ -352,3 +352,54 @@ def test_a_sweep_of_200_runs_on_a_dask_cluster_started_as_users_start_one(tmp_pa
         a = read_log(here).signal("/joint_states").fields["position"]
         b = read_log(out / f"{job.id}.mcap").signal("/joint_states").fields["position"]
         assert a.shape == (21, 7) and np.array_equal(a, b)
+
+
+def test_report_md_counts_each_check_names_the_first_failure_and_explains_the_torque_limit_once(tmp_path):
+    """The headline: per check, the runs it held in, failed in and did not judge. Each run's line: its
+    first violated check (by the time of its first violation) with why, the others by name; a
+    `bounded` failing on the torque limits is explained once above the table, not in every row."""
+    import cmarkgfm
+
+    from mocosim.pipeline.batch.report import TORQUE_NOTE, write_summary
+    from mocosim.pipeline.batch.sweep import BatchFile, Job
+
+    torque = "FAIL: exceeds its bound: |tau commanded| / limit (joint panda_joint1) at 300% of its bound"
+    jobs = [Job(x, Path(PD), {"controller.omega": w}) for x, w in (("a", 10), ("b", 20), ("c", 40))]
+    summaries = [
+        {"id": "a", "status": "completed", "passed": True, "checks": {"converges": "pass", "bounded": "pass"},
+         "metrics": {}, "reason": ""},
+        {"id": "b", "status": "completed", "passed": False, "checks": {"converges": "fail", "bounded": "fail"},
+         "why": {"converges": "FAIL: max |e| = 0.3 rad", "bounded": torque}, "first": {"converges": 0.5, "bounded": 0.0},
+         "metrics": {}, "reason": ""},
+        {"id": "c", "status": "completed", "passed": False, "checks": {"converges": "fail", "bounded": "skip"},
+         "why": {"converges": "FAIL: max |e| = 0.1 rad"}, "first": {"converges": 1.0}, "metrics": {}, "reason": ""}]
+    _, md = write_summary(BatchFile.model_validate({}), jobs, summaries, tmp_path)
+    text = md.read_text()
+    html = cmarkgfm.github_flavored_markdown_to_html(text)
+    counts = {r.split("<td>")[1].split("<")[0]: [c.split("<")[0] for c in r.split("<td>")[2:]]
+              for r in html.split("<tr>") if r.count("<td>") == 4}
+    assert counts == {"bounded": ["1", "1", "1"], "converges": ["1", "2", "0"]}
+    assert text.count("the law commands more torque than the robot's limits") == 1
+    row_b = next(r for r in html.split("<tr>") if "<td>b</td>" in r)
+    cells = [c.split("</td>")[0] for c in row_b.split("<td>")[1:]]
+    assert cells[3] == f"<strong>bounded</strong>: {TORQUE_NOTE}" and cells[4] == "converges"
+    assert "300%" not in text  # the torque detail is not repeated per run
+    row_c = next(r for r in html.split("<tr>") if "<td>c</td>" in r)
+    assert "<strong>converges</strong>: FAIL: max |e| = 0.1 rad" in row_c
+
+
+def test_an_exploratory_batch_exits_0_when_its_runs_ran(tmp_path, cache, monkeypatch):
+    """A sweep built to cross the boundary fails some checks: `batch` exits 1, `batch --explore` 0;
+    both write the same summary."""
+    from click.testing import CliRunner
+
+    from mocosim.pipeline.cli import main
+
+    monkeypatch.setenv("MOCOSIM_CACHE", str(cache))
+    p = _batch(tmp_path, SMALL)
+    r = CliRunner().invoke(main, ["batch", str(p), "-o", str(tmp_path / "o1"), "-q"])
+    assert r.exit_code == 1, r.output
+    r = CliRunner().invoke(main, ["batch", str(p), "-o", str(tmp_path / "o2"), "-q", "--explore"])
+    assert r.exit_code == 0, r.output
+    a, b = ((tmp_path / o / "summary.csv").read_text().splitlines() for o in ("o1", "o2"))
+    assert [x.split(",")[:6] for x in a] == [x.split(",")[:6] for x in b]

@@ -34,6 +34,7 @@ def summarize(job: Job, report, result=None) -> dict:
            "checks": {r.check: r.verdict for r in report.results},
            "margins": {r.check: (None if r.margin != r.margin else float(r.margin)) for r in report.results},
            "why": {r.check: " ".join(r.detail.splitlines())[:300] for r in report.results if r.passed is False},
+           "first": {r.check: r.t_first for r in report.results if r.passed is False},  # its first violation [s]
            "metrics": dict(report.metrics)}
     if result is not None:
         row["reason"] = result.reason

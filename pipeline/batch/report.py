@@ -50,6 +50,7 @@ def rows(jobs, summaries) -> tuple[list[str], list[dict]]:
             r[m] = "" if v is None else v
         r["reason"] = s.get("reason", "")
         r["why"] = s.get("why", {})  # failing check -> its detail (report.md only)
+        r["first"] = s.get("first", {})  # failing check -> its first violation [s] (report.md only)
         out.append(r)
     return header, out
 
@@ -68,7 +69,7 @@ def write_summary(batch, jobs, summaries, out_dir: Path) -> tuple[Path, Path]:
           f"{sum(1 for r in table if r['status'] != 'not run')} of {len(table)} runs finished, "
           f"{sum(1 for r in table if r.get('passed') is True)} hold every check, "
           f"{sum(1 for r in table if r['status'] in ('crashed', 'error'))} crashed or errored. "
-          f"Rows: `summary.csv`.", ""]
+          f"Rows: `summary.csv`.", ""] + check_counts(table)
     try:
         os.environ.setdefault("MPLBACKEND", "Agg")
         md += _figures(batch, jobs, table, out_dir)
@@ -76,12 +77,18 @@ def write_summary(batch, jobs, summaries, out_dir: Path) -> tuple[Path, Path]:
         md += [f"(figures skipped: {type(exc).__name__}: {exc})", ""]
     from ..validation.validate import md_cell
 
-    md += ["| run | status | passed | failing checks (why) | run end |", "|---|---|---|---|---|"]
+    md += ["| run | status | passed | first failing check (why) | also failing | run end |", "|---|---|---|---|---|---|"]
+    limited = torque_limited(table)
     for r in table:
-        failing = [k.split(":", 1)[1] for k, v in r.items() if k.startswith("check:") and v == "fail"]
-        why = "; ".join(f"**{c}**: {r.get('why', {}).get(c, '')}".rstrip(": ") for c in failing)
+        failing = first_failing(r)
+        why = ""
+        if failing:
+            c = failing[0]
+            detail = TORQUE_NOTE if r["id"] in limited and c == "bounded" else r.get("why", {}).get(c, "")
+            why = f"**{c}**: {detail}".rstrip(": ")
         end = r.get("reason", "") if r["status"] != "completed" else ""
-        md.append(f"| {r['id']} | {r['status']} | {r.get('passed', '')} | {md_cell(why)} | {md_cell(end)} |")
+        md.append(f"| {r['id']} | {r['status']} | {r.get('passed', '')} | {md_cell(why)} | "
+                  f"{md_cell(', '.join(failing[1:]))} | {md_cell(end)} |")
 
     results = sweep_claims(batch, table)
     if results:
@@ -91,6 +98,41 @@ def write_summary(batch, jobs, summaries, out_dir: Path) -> tuple[Path, Path]:
     md_path = out_dir / "report.md"
     md_path.write_text("\n".join(md) + "\n")
     return csv_path, md_path
+
+
+def first_failing(r: dict) -> list[str]:
+    """A run's failing checks, the first violated first (by their first violation's time; those
+    without one after, in the table's order)."""
+    failing = [k.split(":", 1)[1] for k, v in r.items() if k.startswith("check:") and v == "fail"]
+    first = r.get("first", {})
+    return sorted(failing, key=lambda c: (first.get(c) is None, first.get(c) or 0.0))
+
+
+TORQUE_NOTE = "the commanded torque above the robot's limits (see above)"
+
+
+def torque_limited(table) -> set[str]:
+    """The runs whose `bounded` fails on the torque limits (its detail names |tau commanded| / limit)."""
+    return {r["id"] for r in table if r.get("check:bounded") == "fail"
+            and "|tau commanded| / limit" in r.get("why", {}).get("bounded", "")}
+
+
+def check_counts(table) -> list[str]:
+    """report.md's headline table: per check, how many runs it held in, failed in, and did not judge;
+    then, once, why `bounded` fails where the commanded torque passes the robot's limits."""
+    checks = sorted({k.split(":", 1)[1] for r in table for k in r if k.startswith("check:")})
+    if not checks:
+        return []
+    out = ["| check | pass | fail | not judged |", "|---|---|---|---|"]
+    for c in checks:
+        v = [r.get(f"check:{c}", "") for r in table if r["status"] != "not run"]
+        out.append(f"| {c} | {v.count('pass')} | {v.count('fail')} | {sum(x not in ('pass', 'fail') for x in v)} |")
+    limited = torque_limited(table)
+    if limited:
+        out += ["", f"`bounded` fails in {len(limited)} run(s) because the law commands more torque than the robot's "
+                "limits (or `plant.tau_max`): the chapter's model [14.1] has no saturation, so its claims do not apply "
+                "as such there; the table below says it once per run as \"" + TORQUE_NOTE + "\"."]
+    return out + [""]
 
 
 def sweep_claims(batch, table) -> list[tuple[str, bool, str]]:
