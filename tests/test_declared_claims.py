@@ -162,3 +162,25 @@ def test_an_fmu_plant_with_the_robots_urdf_is_judged_with_that_model(tmp_path, c
     assert report.passed and {r.check for r in report.results if r.passed} >= {"error_dynamics", "converges"}
     r = {x.check: x for x in report.results}
     assert r["error_dynamics"].values["max_deviation"] < 1e-9  # the exported plant is the ideal loop's plant
+
+
+def test_a_template_gain_must_be_numbers_and_a_logs_lyapunov_function_installed():
+    """A claims template's gain that is a boolean, text or not finite is exit 2 naming the file and
+    the gain's key; a log whose Lyapunov function is not installed here names it (cut at 80)."""
+    import pytest
+
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.validation.templates import LYAPUNOV_ENTRY_POINTS, lyapunov_law, resolve
+
+    for value, detail in ((True, "expected a number or a list of numbers, got a boolean"),
+                          ("big", "expected a number or a list of numbers, got 'big'"),
+                          ([1.0, float("inf")], "expected finite numbers")):
+        with pytest.raises(UserError) as err:
+            resolve({"template": "pd_gravity", "Kp": value, "Kd": [1.0, 1.0]}, 2, "c.yaml", "claims")
+        assert (err.value.file, err.value.key, err.value.detail) == ("c.yaml", "claims.Kp", detail)
+    with pytest.raises(UserError) as err:
+        lyapunov_law("m:" + "x" * 100, {})
+    assert err.value.detail == (f"the log's Lyapunov function {('m:' + 'x' * 100)[:80]!r} is not installed here "
+                                f"(entry points {LYAPUNOV_ENTRY_POINTS})")
+    cls = lyapunov_law("mocosim_pd_feedforward:pd_energy", {"Kp": [1.0, 2.0], "c": 3.0})
+    assert {"Kp", "c"} <= {p.name for p in cls.params} and cls.name == "lyapunov:pd_energy"

@@ -110,8 +110,8 @@ def test_a_map_that_does_not_fit_the_bag_exits_2_naming_the_key(recorded, tmp_pa
     path = tmp_path / "m.yaml"
     path.write_text(yaml.safe_dump(doc))
     out = CliRunner().invoke(main, ["validate", str(runs["hold"][0]), "--map", str(path)])
-    assert out.exit_code == 2 and key in out.output and words in out.output and "Traceback" not in out.output, out.output
-    assert str(path) in out.output  # the file named, not only the key
+    assert out.exit_code == 2 and words in out.output and "Traceback" not in out.output, out.output
+    assert f"{path}: {key}: " in out.output  # the file and the key, as they are named
 
 
 def test_the_map_file_itself_and_its_robot_file_next_to_it(recorded, tmp_path, monkeypatch):
@@ -148,7 +148,14 @@ def test_the_map_file_itself_and_its_robot_file_next_to_it(recorded, tmp_path, m
     with pytest.raises(UserError) as err:
         load_map(path)
     assert (err.value.file, err.value.key) == (str(path), "robot")
-    assert err.value.detail.startswith("cannot build a robot model from 'bad.urdf'")
+    from mocosim.controllers.model import RobotModel
+    from mocosim.controllers.robots import urdf_spec
+
+    try:  # what pinocchio says of it, cut at 160 characters
+        RobotModel(urdf_spec(str(tmp_path / "arm" / "bad.urdf")))
+    except Exception as exc:  # noqa: BLE001 (pinocchio's parser errors come in many types)
+        said = str(exc)[:160]
+    assert said and err.value.detail == f"cannot build a robot model from 'bad.urdf': {said}"
     doc.update(robot="nothere.urdf")
     path.write_text(yaml.safe_dump(doc))
     with pytest.raises(UserError) as err:
@@ -168,6 +175,21 @@ def test_the_map_file_itself_and_its_robot_file_next_to_it(recorded, tmp_path, m
         load_map(path)
     assert (err.value.file, err.value.key, err.value.detail) == (
         str(path), "joints[1]", "the robot has no joint 'shoulder' (valid: joint1, joint2)")
+    for joints, key, detail in (
+            (["joint1", "joint3"], "joints[1]",
+             "the robot has no joint 'joint3' (did you mean 'joint2' or 'joint1'? valid: joint1, joint2)"),
+            ([], "joints", "expected each of the robot's joints once (joint1, joint2), missing joint1, joint2")):
+        doc["joints"] = joints
+        path.write_text(yaml.safe_dump(doc))
+        with pytest.raises(UserError) as err:
+            load_map(path)
+        assert (err.value.file, err.value.key, err.value.detail) == (str(path), key, detail)
+    doc = copy.deepcopy(bags.MAP)
+    doc.update(robot="planar3")
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(UserError) as err:
+        load_map(path)
+    assert err.value.detail.startswith("unknown robot 'planar3' (did you mean 'planar2'")
 
 
 def test_a_bag_topic_of_another_type_or_without_messages_is_named(recorded):

@@ -120,7 +120,7 @@ def lyapunov_law(value: str, gains: dict) -> type[Law]:
     class UserLyapunov(Law):
         name: ClassVar[str] = f"lyapunov:{ep.name}"
         title = f"the Lyapunov function {ep.name} ({value})"
-        params = Law.params + tuple(Param(k, 0.0, "n" if np.ndim(v) == 1 else 1) for k, v in gains.items())
+        params = Law.params + tuple(Param(k) for k in gains)  # (their names: the validator reads the logged values)
         claims = ("lyapunov_nonincreasing", "vdot_bound", "bounded")
 
         @classmethod
