@@ -370,16 +370,16 @@ class RunData:
                       chi_hat=None if chi_hat is None else chi_hat[:len(self.t)])
 
     # ---- the law's Lyapunov function (its declaration, with the plant's true model) -------
-    def lyapunov(self):
-        """(V, V_dot closed form, passive output y, extra per-step tolerance, equations) of the
-        law's declared Lyapunov function evaluated with the plant's true model, or None where the
-        law declares none or no V_dot (no claim that V decreases)."""
+    def lyapunov(self) -> "JudgedLyapunov | None":
+        """The law's declared Lyapunov function evaluated with the plant's true model along the
+        logged run (JudgedLyapunov), or None where the law declares none or no V_dot (no claim that
+        V decreases)."""
         lyap = self.cls.lyapunov(self.plant, self.gains, self.motion())
         if lyap is None or lyap.V_dot is None:
             return None
         allowance = _EULER_ALLOWANCE.get(self.cls.euler_allowance)
         extra = allowance(self) if allowance is not None else 0.0
-        return lyap.V, lyap.V_dot, lyap.y, extra, lyap.eq
+        return JudgedLyapunov(lyap.V, lyap.V_dot, lyap.y, extra, lyap.eq)
 
     def slotine_li_allowance(self) -> np.ndarray:
         """The adaptation's Euler step adds 1/2 dchi^T F dchi, and holds e_r^T Phi chi~ over the
@@ -538,6 +538,15 @@ class RunData:
 # the per-step allowance of the adaptation's explicit Euler step, by Law.euler_allowance (a tolerance of the
 # validator, not part of the law's claim)
 _EULER_ALLOWANCE = {"slotine_li": RunData.slotine_li_allowance, "craig": RunData.craig_allowance}
+
+
+class JudgedLyapunov(NamedTuple):
+    """A law's Lyapunov function along a logged run, as the checks judge it."""
+    V: np.ndarray        # (k,) in the law's V_unit
+    V_dot: np.ndarray    # (k,) its closed form [V_unit/s]
+    y: np.ndarray        # (k, n) the passive output the hold's tolerance reads
+    extra: np.ndarray | float  # a per-step allowance beyond the hold's (the adaptation's Euler step)
+    eq: str              # its equations, for the reports
 
 
 def _settings(log: RunLog, cls, rejudge: dict | None = None) -> dict[str, dict]:
@@ -839,7 +848,7 @@ def _block_passivity(opts, rd: RunData, lyap, file):
     block = cls.passive_block(rd.plant, rd.gains, rd.motion())
     if block is None:
         return C.skipped("passivity", f"no block passivity statement for law {rd.law!r}")
-    tol, _ = _lyapunov_budget(opts, rd, lyap[0], file, "passivity")
+    tol, _ = _lyapunov_budget(opts, rd, lyap.V, file, "passivity")
     tol = _arg(opts, "tol", tol, file, "passivity")
     return C.passivity(rd.t, block.y, block.u, block.beta, tol, block.eq)
 
@@ -1060,7 +1069,7 @@ def _bounded(check, opts, rd: RunData, lyap, e, file):
     chi_hat = rd.field(unit_topic("controller", "chi_hat"))
     bound = rd.cls.parameter_bound  # V non-increasing bounds the parameter error by V(0) (+ the budget)
     if chi_hat is not None and lyap is not None and bound is not None:
-        V = lyap[0]
+        V = lyap.V
         budget, _ = _lyapunov_budget({}, rd, V, file, check)
         name, factor = bound
         named[name] = (factor * rd.parameter_energy(), abs(float(V[0])) + budget)
