@@ -179,8 +179,11 @@ def _events(c: Content, log: RunLog, results) -> None:
         if r.passed is False:
             if r.t_first is not None:
                 c.events.append(Event(r.t_first, "ERROR", f"{r.check} [{r.source}]: first violation: {line}"))
-            if r.t_worst is not None:
-                c.events.append(Event(r.t_worst, "WARN", f"{r.check}: worst point ({r.margin:.3g} {r.unit})".rstrip()))
+            if r.t_worst is not None:  # a failure is an error at its worst point too, named by what is worst there
+                worst = r.values.get("worst_increase")
+                what = (f"worst increase {worst:.3g} {r.unit}".rstrip() + f" (margin {r.margin:.3g} {r.unit})".rstrip()
+                        if worst is not None else f"margin {r.margin:.3g} {r.unit}".rstrip())
+                c.events.append(Event(r.t_worst, "ERROR", f"{r.check}: worst point: {what}"))
         elif r.passed is None:
             c.events.append(Event(0.0, "DEBUG", f"{r.check}: not judged: {line}"))
         elif r.t_worst is not None:

@@ -85,7 +85,8 @@ def test_events_mark_the_first_violation_and_the_end_of_the_run(tmp_path, cache)
     assert failed.passed is False and failed.t_first is not None
     errors = [e for e in c.events if e.level == "ERROR"]
     assert errors and errors[0].t == failed.t_first and errors[0].text.startswith("error_dynamics [chapter")
-    assert any(e.level == "WARN" and e.t == failed.t_worst for e in c.events)
+    assert any(e.level == "ERROR" and e.t == failed.t_worst and e.text.startswith("error_dynamics: worst point: margin")
+               for e in c.events)
     assert c.events[-1].text == "run completed at t = 0.3 s" and c.events[-1].t == pytest.approx(0.3)
     assert [e.t for e in c.events] == sorted(e.t for e in c.events)
     skipped = [r for r in report.results if r.passed is None]
@@ -134,3 +135,16 @@ def test_one_kind_of_geometry_and_a_light_recording_with_the_collision_shapes(tm
         sizes[meshes] = (tmp_path / f"{meshes}.rrd").stat().st_size
     assert sizes["collision"] - sizes["none"] <= 2_000_000 < sizes["visual"] - sizes["none"]
     assert any("/collision" not in e and "geometr" in e for e in rrd_entities(tmp_path / "collision.rrd"))
+
+
+def test_a_failing_lyapunov_check_names_its_worst_increase(tmp_path, cache):
+    """4.5 ms of actuator latency breaks [14.16]: the worst point's event is an ERROR that names the
+    worst increase of V (what a user looks for), not only the summed margin."""
+    log, report = _run(tmp_path, cache, "panda_pd_gravity.yaml", "latency.actuator=4.5ms", "latency.initial=first")
+    c = content(log, report.derived, report.results, plant_model(log))
+    r = next(r for r in report.results if r.check == "lyapunov_nonincreasing")
+    assert r.passed is False
+    e = next(e for e in c.events if e.t == r.t_worst and e.text.startswith("lyapunov_nonincreasing: worst point"))
+    assert e.level == "ERROR"
+    assert e.text == (f"lyapunov_nonincreasing: worst point: worst increase {r.values['worst_increase']:.3g} J "
+                      f"(margin {r.margin:.3g} J)")
