@@ -27,6 +27,19 @@ def umask() -> int:
     return _UMASK_AT_IMPORT
 
 
+def used(path) -> None:
+    """Mark a cached file (or folder) as used now: its access time, set explicitly (a noatime mount
+    keeps it too), its modification time left as it is (it keys the cached descriptions). The
+    cache's pruning removes the least recently used first (pipeline/cache.py)."""
+    import time
+
+    try:
+        st = os.stat(path)
+        os.utime(path, ns=(time.time_ns(), st.st_mtime_ns))
+    except OSError:  # (a read-only cache: nothing to mark)
+        pass
+
+
 def readable_as_umask_allows(path) -> None:
     """Give a file made by mkstemp (mode 0600) the mode the user's umask gives a new file, so
     other tools (and users) can read the cached FMUs."""

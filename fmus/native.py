@@ -36,7 +36,7 @@ import pinocchio as pin
 from mocosim.controllers.block import perturbed_model
 from mocosim.controllers.model import RobotModel
 
-from .files import build_once, readable_as_umask_allows, rebuild_notice, seal, sealed
+from .files import build_once, readable_as_umask_allows, rebuild_notice, seal, sealed, used
 
 HERE = Path(__file__).resolve().parent / "native"
 FLAGS = ["-O3", "-DNDEBUG", "-std=c++17", "-shared", "-fPIC", "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
@@ -113,6 +113,7 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
     digest = hashlib.sha256(code + " ".join(FLAGS + LINK).encode() + pin.__version__.encode()).hexdigest()[:16]
     lib = Path(cache_dir) / "native" / f"mocosim_{name}_{digest}.so"
     if lib.is_file():
+        used(lib)
         return lib
     compiler = shutil.which("g++") or shutil.which("c++")
     if compiler is None:
@@ -326,6 +327,7 @@ def _fmu(cache_dir: Path, prefix: str, lib: Path, xml: str, resources: dict[str,
     target = Path(cache_dir) / f"{ident}.fmu"
     if target.is_file():
         if sealed(target):
+            used(target)
             return target
         rebuild_notice(target)
     fd, tmp = tempfile.mkstemp(suffix=".fmu", dir=cache_dir)

@@ -32,7 +32,7 @@ from mocosim.fmus.names import element_names  # noqa: F401 (shared with fmus/nat
 from mocosim.controllers.block import resolve_shape
 from mocosim.controllers.model import RobotModel
 
-from .files import readable_as_umask_allows, rebuild_notice, seal, sealed
+from .files import readable_as_umask_allows, rebuild_notice, seal, sealed, used
 
 FORMAT_VERSION = "4"  # bump when the generated script or the wrapper's FMI interface changes
 
@@ -284,6 +284,7 @@ def build_block_fmu(cls, spec: dict | None, cache_dir: Path) -> Path:
     target = cache_dir / f"{ident}.fmu"
     if target.is_file():
         if sealed(target):
+            used(target)
             return target
         rebuild_notice(target)
     cache_dir.mkdir(parents=True, exist_ok=True)

@@ -140,6 +140,7 @@ def run(scenario, out_dir, overrides, checkpoint_every, resume_file, no_validate
             failed = bool(report.error) or any(c.passed is False for c in report.results)
             code = code or int(failed)  # a run with no claim judged is not a failure of `run` (validate says so)
     echo(str(path))  # the only line on stdout: LOG=$(mocosim run ...)
+    _prune_cache()
     sys.exit(code)
 
 
@@ -314,6 +315,7 @@ def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir, rrd_all):
                          results=report.results, meshes="collision")
     bad = [o for o in outcomes if not o.ok]
     echo(f"{len(outcomes) - len(bad)} of {len(outcomes)} runs as expected")
+    _prune_cache()
     sys.exit(1 if bad else 0)
 
 
@@ -388,6 +390,7 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet, e
     echo(f"{len(summaries)} of {len(jobs)} runs finished, {len(summaries) - len(bad)} hold every check; "
                f"summary: {out / 'summary.csv'}, report: {out / 'report.md'}")
     echo(str(out))
+    _prune_cache()
     if explore:
         sys.exit(1 if len(summaries) < len(jobs) or any(s.get("status") in ("crashed", "error") for s in summaries)
                  else 0)
@@ -442,6 +445,39 @@ def build():
                        err=True)
     except NativeUnavailable as exc:
         raise UserError(f"the native units cannot be built here: {exc}", key="build") from None
+
+
+def _prune_cache() -> None:
+    """At the end of a run, a batch or a gate: the cache back under $MOCOSIM_CACHE_MAX (a notice
+    when something was removed)."""
+    from . import cache as K
+    from .cosim.system import default_cache_dir
+
+    root = default_cache_dir()
+    gone = K.prune_after_run(root)
+    if gone:
+        echo(f"notice: the FMU cache {root} was above its limit: removed the {len(gone)} least recently used entries "
+             f"({K.human(sum(e.size for e in gone))}; `mocosim cache` shows it)", err=True)
+
+
+@main.command(short_help="The FMU cache: what it holds, its size; pruning.")
+@click.option("--prune", is_flag=True, help="Remove the least recently used entries down to --max-size (never one "
+                                            "used in the last hour, nor a build in progress).")
+@click.option("--max-size", default="10GB", show_default=True, metavar="SIZE",
+              help="With --prune: the size to prune down to (e.g. 2GB, 500MB). Runs prune to $MOCOSIM_CACHE_MAX "
+                   "(default 10GB) at their end.")
+def cache(prune, max_size):
+    """The FMU cache ($MOCOSIM_CACHE, else ~/.cache/mocosim): its entries by kind with their size and
+    last use; with --prune, the least recently used removed down to --max-size."""
+    from . import cache as K
+    from .cosim.system import default_cache_dir
+
+    root = default_cache_dir()
+    if prune:
+        limit = K.parse_size(max_size)
+        gone = K.prune(root, limit)
+        echo(f"removed {len(gone)} entries ({K.human(sum(e.size for e in gone))}), least recently used first")
+    echo(K.summary(root))
 
 
 @main.command(name="list", short_help="List robots, laws and trajectories (or describe one).")

@@ -807,6 +807,11 @@ def extract_cached(desc: FmuDescription, cache_dir: Path) -> Path:
     if not target.is_dir():
         target.parent.mkdir(parents=True, exist_ok=True)
         safe_extract(desc.path, target, blobs=target.parent / ".blobs")
+    else:
+        from mocosim.fmus.files import used
+
+        md = target / "modelDescription.xml"
+        used(md if md.is_file() else target)  # (the cache prunes the least recently used)
     return target
 
 
