@@ -196,7 +196,7 @@ def test_the_reports_figures_against_the_log(ct_log):
 
 
 def test_the_lyapunov_checks_own_figure_is_the_reports(monkeypatch, ct_log):
-    monkeypatch.setattr(V, "_settings", lambda log, law: {"lyapunov_nonincreasing": {}})
+    monkeypatch.setattr(V, "_settings", lambda log, law, rejudge=None: {"lyapunov_nonincreasing": {}})
 
     def run(check, opts, rd, lyap, e, file):
         return C.CheckResult(check, True, detail="holds", values={"worst_increase": 0.125})
