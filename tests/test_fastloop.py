@@ -303,6 +303,38 @@ def test_an_observer_that_set_its_own_on_instant_gets_the_python_loop(cache, mon
     assert chunks == [] and seen == [k * MS for k in range(6)]
 
 
+def test_an_observer_declares_how_it_takes_the_instants(cache, monkeypatch, chunks):
+    """Observer.instant_sinks decides, not the methods an observer happens to have: rows only gets
+    the compiled loop's chunks (with an on_instant it does not declare); `each` gets every instant
+    from the Python loop (with an on_instants it does not declare); neither: nothing."""
+    from mocosim.pipeline.cosim.master import InstantSinks
+
+    monkeypatch.setenv("MOCOSIM_FASTLOOP", "1")
+    system = System(MS, 5 * MS, (Unit("clock", _fmu(cache, units.Clock)),), (), ("clock.y",))
+    got = {"rows": [], "each": [], "undeclared": []}
+
+    class Declared(Observer):
+        def __init__(self, which):
+            self.which = which
+
+        def on_instant(self, t_ns):
+            got["undeclared" if self.which == "rows" else "each"].append(t_ns)
+
+        def on_instants(self, t_first, rows):
+            got["undeclared" if self.which == "each" else "rows"].append((t_first, len(rows)))
+
+        def instant_sinks(self):
+            return InstantSinks(rows=self.on_instants) if self.which == "rows" else \
+                InstantSinks(each=self.on_instant) if self.which == "each" else InstantSinks()
+
+    assert Master(system, cache).run([Declared("rows")]).completed
+    assert chunks and sum(n for _, n in got["rows"]) == 6 and got["undeclared"] == []
+    chunks.clear()
+    assert Master(system, cache).run([Declared("each")]).completed
+    assert chunks == [] and got["each"] == [k * MS for k in range(6)] and got["undeclared"] == []
+    assert Master(system, cache).run([Declared("none")]).completed and got["undeclared"] == []
+
+
 @pytest.mark.parametrize("every_ms, duration, expected_k", [(2, "0.4", 398), (100, "0.2", 100), (300, "0.2", None)])
 def test_checkpoints_at_their_instants_only_both_ways(tmp_path, cache, monkeypatch, chunks, every_ms, duration,
                                                     expected_k):

@@ -31,7 +31,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -125,12 +125,28 @@ class OutputLayout:
         return out
 
 
+class InstantSinks(NamedTuple):
+    """How an observer takes the instants (Observer.instant_sinks): `each(t_ns)` at every instant
+    (it reads OutputLayout.values itself: the Python loop), and/or `rows(t_first_ns, rows)` with the
+    instants' outputs as rows (the compiled loop hands over chunks; the Python loop one row each)."""
+    each: Callable[[int], None] | None = None
+    rows: Callable[[int, np.ndarray], None] | None = None
+
+
 class Observer:
     """Receives what the master evaluated; must not change anything."""
 
     def on_start(self, layout: OutputLayout) -> None: ...
     def on_outputs(self, t_ns: int, unit: str, names: list[str], values: np.ndarray) -> None: ...
     def on_instant(self, t_ns: int) -> None: ...
+
+    def instant_sinks(self) -> InstantSinks:
+        """How it takes the instants, asked after on_start: by default its own on_instant (its
+        class's, or one it set on itself) and its on_instants(t_first_ns, rows) where it has one."""
+        own = type(self).on_instant is not Observer.on_instant or "on_instant" in vars(self)
+        rows = getattr(self, "on_instants", None)
+        return InstantSinks(self.on_instant if own else None, rows if callable(rows) else None)
+
     def on_texts(self, t_ns: int, values: list) -> None: ...  # the layout's texts read at t (None: not read)
     def on_message(self, t_ns: int, unit: str, status: int, category: str, text: str) -> None: ...  # an FMU's log
     def on_end(self, result: RunResult) -> None: ...
@@ -184,19 +200,13 @@ class _Line:
 
 
 def _instant_call(obs: "Observer", outputs: np.ndarray):
-    """What the Python loop calls at each instant for an observer: its on_instant, or for one that
-    only takes rows (on_instants), the instant's outputs as a row."""
-    take = getattr(obs, "on_instants", None)
-    if callable(take) and not _own_on_instant(obs):
-        row = outputs[None, :]
-        return lambda t: take(t, row)
-    return obs.on_instant
-
-
-def _own_on_instant(obs: "Observer") -> bool:
-    """Whether an observer reads the outputs at each instant itself (its class's on_instant, or
-    one it set on itself as the recorder does), rather than Observer's no-op."""
-    return type(obs).on_instant is not Observer.on_instant or "on_instant" in vars(obs)
+    """What the Python loop calls at each instant for an observer (Observer.instant_sinks): its
+    `each`, or for one that only takes rows, the instant's outputs as a row; else nothing."""
+    sinks = obs.instant_sinks()
+    if sinks.each is None and sinks.rows is not None:
+        row, rows = outputs[None, :], sinks.rows
+        return lambda t: rows(t, row)
+    return sinks.each or obs.on_instant
 
 
 def _non_finite(names, values, unit: str, t: int):
@@ -605,10 +615,10 @@ class Master:
             return None
         sinks = []
         for obs in observers:
-            take = getattr(obs, "on_instants", None)
-            if callable(take):
-                sinks.append(take)
-            elif _own_on_instant(obs):
+            takes = obs.instant_sinks()
+            if takes.rows is not None:
+                sinks.append(takes.rows)
+            elif takes.each is not None:
                 return None  # it reads the outputs at each instant itself
         from . import fastloop
 

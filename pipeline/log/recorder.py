@@ -28,7 +28,7 @@ from . import ros2
 from . import log_contract as LC
 from .mcap_writer import McapWriter
 from ..outputs import open_log
-from ..cosim.master import Observer, OutputLayout, RunResult
+from ..cosim.master import InstantSinks, Observer, OutputLayout, RunResult
 from .urdf_tf import MovingFrames, TfTree, quaternion_xyzw
 
 CHUNK_SIZE = 256 * 1024  # bytes before compression: about 0.15 s of a 7-joint robot at 1 kHz
@@ -184,6 +184,8 @@ class ChannelSpec:
 class McapRecorder(Observer):
     """The observer that writes a run's MCAP log: channels of what the master evaluated, the robot's
     /tf, metadata and attachments; finished on every exit path."""
+    _rows = None  # one rate: the instants' rows, set by on_start
+
     def __init__(self, path: Path, *, channels: list[ChannelSpec], joint_names: list[str] | None,
                  urdf: str | None, tf_source: tuple[str, str] | None, tf_every: int = 1,
                  metadata: dict[str, dict[str, str]] | None = None,
@@ -301,12 +303,16 @@ class McapRecorder(Observer):
         self._tf_plan = tf
         # every segment read at every instant: instants are buffered and encoded together
         self._rows = None
-        vars(self).pop("on_instant", None)  # from an earlier run
-        vars(self).pop("on_instants", None)
         if len(set(layout.periods)) == 1 and (self._plans or tf is not None):  # (nothing to record: no rows)
             self._rows = _Rows(w, self._plans, tf, t0, self._period, self.tf_every, self._outputs)
-            self.on_instant = self._rows.add  # the master calls it directly
-            self.on_instants = self._rows.add_many  # ... or hands over a chunk of instants
+
+    def instant_sinks(self) -> InstantSinks:
+        """One rate: the instants buffered and encoded together (_Rows: one at a time from the
+        Python loop, or chunks of rows from the compiled one); several rates: on_instant, a message
+        per channel whose segments were read at the instant."""
+        if self._rows is not None:
+            return InstantSinks(self._rows.add, self._rows.add_many)
+        return InstantSinks(self.on_instant, None)
 
     def on_instant(self, t_ns: int):
         # several rates: a message per channel whose segments were read at this instant
