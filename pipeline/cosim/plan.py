@@ -9,6 +9,7 @@ from __future__ import annotations
 import collections
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -131,10 +132,19 @@ def split(ref: str, index: dict[str, int], descs: list[FmuDescription], what: st
     return i, expand(descs[i], unit, var, what)
 
 
-def element_connections(units, descs: list[FmuDescription], connections) -> list[tuple]:
-    """Every connection element by element: (source unit index, source element, receiver unit
-    index, receiver element, latency [ns], initial), each an output into an input of equal
-    size and of one kind (fmi.kind), no input fed twice (UserError naming the connection)."""
+class ElementLink(NamedTuple):
+    """One element of a connection: an output element into an input element."""
+    src_unit: int      # index of the sending unit
+    src: str           # its output element (x[2] for an array's)
+    dst_unit: int      # index of the receiving unit
+    dst: str           # its input element
+    latency_ns: int    # a value sent at t arrives at t + latency
+    initial: object    # what the receiver holds before: "start", "first" or a number
+
+
+def element_connections(units, descs: list[FmuDescription], connections) -> list[ElementLink]:
+    """Every connection element by element (ElementLink), each an output into an input of equal size and
+    of one kind (fmi.kind), no input fed twice (UserError naming the connection)."""
     index = {u.name: i for i, u in enumerate(units)}
     conns, fed = [], set()
     for k, c in enumerate(connections):
@@ -161,7 +171,7 @@ def element_connections(units, descs: list[FmuDescription], connections) -> list
             if (di, d) in fed:
                 raise UserError(f"input {units[di].name}.{d} is fed twice", key=what)
             fed.add((di, d))
-            conns.append((si, s, di, d, c.latency_ns, c.initial))
+            conns.append(ElementLink(si, s, di, d, c.latency_ns, c.initial))
     return conns
 
 
@@ -197,7 +207,7 @@ class Plan:
     output_slices: tuple[tuple[int, int], ...]
     may_cut: tuple[bool, ...]
     texts: tuple[tuple[int, str], ...] = ()  # String/Binary outputs read at every instant: (unit, name)
-    text_links: tuple[tuple, ...] = ()       # their connections: (src unit, src, dst unit, dst, latency, initial)
+    text_links: tuple[ElementLink, ...] = ()  # their connections
 
     @property
     def n_outputs(self) -> int:
@@ -265,10 +275,11 @@ def make_plan(units, descs: list[FmuDescription], connections, record, guards, p
             continue
         for u in deps[(i, y)]:
             k = fed.get((i, u))
-            if k is not None and conns[k][4] == 0:
-                preds[(i, y)].append((conns[k][0], conns[k][1]))
-            elif k is not None and conns[k][5] == "first" and (conns[k][0], conns[k][1]) in preds:
-                firsts[(i, y)].append((conns[k][0], conns[k][1]))
+            link = conns[k] if k is not None else None
+            if link is not None and link.latency_ns == 0:
+                preds[(i, y)].append((link.src_unit, link.src))
+            elif link is not None and link.initial == "first" and (link.src_unit, link.src) in preds:
+                firsts[(i, y)].append((link.src_unit, link.src))
     order = None
     if any(firsts.values()):
         try:
