@@ -34,8 +34,9 @@ def series_views(log: RunLog, derived: dict, results=None) -> list[tuple[str, li
 
 
 def _blueprint(c) -> rrb.Blueprint:
-    def series(views):
-        return [rrb.TimeSeriesView(name=title, origin="/", contents=paths) for title, paths in views]
+    def series(views):  # (legends hidden: a dozen entries cover the plot; hovering names each series)
+        return [rrb.TimeSeriesView(name=title, origin="/", contents=paths, plot_legend=rrb.PlotLegend(visible=False))
+                for title, paths in views]
 
     tabs = [rrb.Grid(*series(c.views), name="signals")]
     if c.parameter_views:

@@ -209,6 +209,14 @@ def _allowed_V(c: Content, derived: dict, results) -> list[str]:
     return [c.add("/derived/V_allowed", ns(t[1:]), allowed, "V allowed (V_k + tolerance)", (214, 39, 40, 140))]
 
 
+def _V_unit(log: RunLog) -> str:
+    """The unit of the run's V: its law's (Law.V_unit: J, or rad^2/s^2 for an error equation's)."""
+    from mocosim.controllers.registry import LAWS
+
+    cls = LAWS.get(log.metadata.get(LC.RUN_INFO, {}).get("law", ""))
+    return getattr(cls, "V_unit", "J") if cls is not None else "J"
+
+
 def content(log: RunLog, derived: dict | None = None, results=None, plant=None) -> Content:
     """The series, events and views of a run; `plant` is its true model (for p and chi)."""
     derived = derived or {}
@@ -226,16 +234,18 @@ def content(log: RunLog, derived: dict | None = None, results=None, plant=None) 
         if flat:
             c.views.append((title, flat))
 
-    view("q vs q_d", sig.get(f"{LC.JOINT_STATES}/position", []), sig.get(f"{LC.REFERENCE}/position", []))
-    view("e and e_dot", sig.get(f"{LC.CONTROLLER_ERROR}/position", []), sig.get(f"{LC.CONTROLLER_ERROR}/velocity", []))
-    view("torque: commanded and applied", sig.get(f"{LC.CONTROLLER_TAU}/effort", []),
+    V_unit = _V_unit(log)
+    view("q vs q_d [rad]", sig.get(f"{LC.JOINT_STATES}/position", []), sig.get(f"{LC.REFERENCE}/position", []))
+    view("e and e_dot [rad, rad/s]", sig.get(f"{LC.CONTROLLER_ERROR}/position", []),
+         sig.get(f"{LC.CONTROLLER_ERROR}/velocity", []))
+    view("torque: commanded and applied [N m]", sig.get(f"{LC.CONTROLLER_TAU}/effort", []),
          sig.get(f"{LC.JOINT_STATES}/effort", []))
     x_d = sig.get(LC.unit_topic("trajectory", "X_d"), [])
-    view("p vs p_d (end effector)", p, x_d[:3])
-    view("e_x (task error)", sig.get(LC.unit_topic("controller", "e_x"), []))
-    view("V", sig.get(LC.unit_topic("controller", "V"), []), der.get("V", []), allowed)
-    view("V_dot", der.get("V_dot_closed_form", []), der.get("V_dot_numeric", []))
-    view("errors (validator)", der.get("e_max", []), der.get("self_motion", []))
+    view("p vs p_d (end effector) [m]", p, x_d[:3])
+    view("e_x (task error) [m, rad]", sig.get(LC.unit_topic("controller", "e_x"), []))
+    view(f"V [{V_unit}]", sig.get(LC.unit_topic("controller", "V"), []), der.get("V", []), allowed)
+    view(f"V_dot [{V_unit}/s]", der.get("V_dot_closed_form", []), der.get("V_dot_numeric", []))
+    view("errors (validator) [rad, rad/s]", der.get("e_max", []), der.get("self_motion", []))
     shown = {"V", "V_dot_closed_form", "V_dot_numeric", "e_max", "self_motion"}
     view("derived", *[v for k, v in der.items() if k not in shown])
     return c

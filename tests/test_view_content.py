@@ -65,9 +65,9 @@ def test_task_views_show_the_end_effector_from_the_kinematics(tmp_path, cache):
     plant = plant_model(log)
     c = content(log, report.derived, report.results, plant)
     views = dict(c.views)
-    assert views["p vs p_d (end effector)"] == ["/derived/p/x", "/derived/p/y", "/derived/p/z",
+    assert views["p vs p_d (end effector) [m]"] == ["/derived/p/x", "/derived/p/y", "/derived/p/z",
                                                 "/trajectory/X_d/x", "/trajectory/X_d/y", "/trajectory/X_d/z"]
-    assert views["e_x (task error)"] == [f"/controller/e_x/{a}" for a in ("x", "y", "z", "rx", "ry", "rz")]
+    assert views["e_x (task error) [m, rad]"] == [f"/controller/e_x/{a}" for a in ("x", "y", "z", "rx", "ry", "rz")]
     q = log.signals["/joint_states"].fields["position"]
     p = next(s for s in c.series if s.path == "/derived/p/y")
     k = len(q) // 2
@@ -148,3 +148,34 @@ def test_a_failing_lyapunov_check_names_its_worst_increase(tmp_path, cache):
     assert e.level == "ERROR"
     assert e.text == (f"lyapunov_nonincreasing: worst point: worst increase {r.values['worst_increase']:.3g} J "
                       f"(margin {r.margin:.3g} J)")
+
+
+@pytest.mark.parametrize("scenario, V_unit", [("planar2_computed_torque.yaml", "rad^2/s^2"),
+                                              ("panda_pd_gravity.yaml", "J")])
+def test_every_view_says_its_units_and_hides_its_legend(tmp_path, cache, scenario, V_unit):
+    """Each time-series view's name ends with its units in brackets (V's from its law: the
+    error equation's rad^2/s^2 for computed torque, J for the energy of PD + gravity); the
+    blueprint hides the legends (a dozen entries covered the plots: hovering names each series)."""
+    from mocosim.pipeline import view
+
+    log, report = _run(tmp_path, cache, scenario, "duration=0.1")
+    c = content(log, report.derived, report.results, plant_model(log))
+    titles = [t for t, _ in c.views]
+    assert "q vs q_d [rad]" in titles and "torque: commanded and applied [N m]" in titles
+    assert f"V [{V_unit}]" in titles
+    assert all(t.endswith("]") for t in titles if t != "derived"), titles
+    bp = view._blueprint(c)
+    series = []
+
+    def walk(node):
+        for child in getattr(node, "contents", None) or []:
+            if not isinstance(child, str):
+                walk(child)
+        if type(node).__name__ == "TimeSeriesView":
+            series.append(node)
+
+    walk(bp.root_container)
+    assert len(series) == len(c.views) + len(c.parameter_views)
+    for v in series:
+        legend = v.properties["PlotLegend"]
+        assert list(legend.visible.as_arrow_array().to_pylist()) == [False], v.name
