@@ -170,6 +170,12 @@ class RobotModel:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.ee_id].homogeneous.copy()
 
+    def joint_origins(self, q) -> np.ndarray:
+        """(njoints + 1, 3) [m]: the base, every joint's origin and the end effector, in the base frame."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return np.array([np.zeros(3)] + [self.data.oMi[j].translation.copy() for j in range(1, self.model.njoints)]
+                        + [self.data.oMf[self.ee_id].translation.copy()])
+
     def jacobian(self, q) -> np.ndarray:
         """6xn Jacobian (linear; angular) of the end-effector, LOCAL_WORLD_ALIGNED."""
         return pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, LWA).copy()

@@ -42,8 +42,24 @@ def _blueprint(c) -> rrb.Blueprint:
     if c.parameter_views:
         tabs.append(rrb.Grid(*series(c.parameter_views), name="parameter estimates"))
     right = rrb.Vertical(rrb.Tabs(*tabs), rrb.TextLogView(name="check events", origin=EVENTS), row_shares=[4, 1])
-    return rrb.Blueprint(rrb.Horizontal(rrb.Spatial3DView(name="robot", origin="/"), right, column_shares=[2, 3]),
-                         collapse_panels=True)
+    return rrb.Blueprint(rrb.Horizontal(rrb.Spatial3DView(name="robot", origin="/", eye_controls=_eye(c.frame)),
+                                        right, column_shares=[2, 3]), collapse_panels=True)
+
+
+EYE_DIRECTION = (1.0, 0.8, 0.55)  # from the robot's centre towards the camera: in front, to the side, above
+EYE_DISTANCE = 1.9                # radii of the robot's ball: the whole of it in the view's field
+
+
+def _eye(frame):
+    """A camera that frames the whole robot along the run (view_content.robot_frame), z up; None
+    without one (rerun's own)."""
+    if frame is None:
+        return None
+    import numpy as np
+
+    centre, radius = frame
+    d = np.asarray(EYE_DIRECTION) / np.linalg.norm(EYE_DIRECTION)
+    return rrb.EyeControls3D(position=centre + EYE_DISTANCE * radius * d, look_target=centre, eye_up=(0.0, 0.0, 1.0))
 
 
 def recording_id(log: RunLog) -> str:

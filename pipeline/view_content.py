@@ -68,6 +68,7 @@ class Content:
     events: list[Event] = field(default_factory=list)
     views: list[tuple[str, list[str]]] = field(default_factory=list)            # signals
     parameter_views: list[tuple[str, list[str]]] = field(default_factory=list)  # adaptive estimates
+    frame: tuple[np.ndarray, float] | None = None  # the robot's reach along the run: (centre, radius) [m]
 
     def add(self, path, t_ns, y, name, colour):
         """Add a series."""
@@ -209,6 +210,25 @@ def _allowed_V(c: Content, derived: dict, results) -> list[str]:
     return [c.add("/derived/V_allowed", ns(t[1:]), allowed, "V allowed (V_k + tolerance)", (214, 39, 40, 140))]
 
 
+LINK_MARGIN = 0.15  # m: the links' and the tool's size beyond their joints' origins
+
+
+def robot_frame(log: RunLog, plant, samples: int = 20) -> tuple[np.ndarray, float] | None:
+    """The ball that holds the robot along the run: its joints' origins (and the base, the end
+    effector) at `samples` instants of the logged q, padded by LINK_MARGIN: (centre, radius) [m].
+    None without the plant's model or the joint states."""
+    js = log.signals.get(LC.JOINT_STATES)
+    if plant is None or js is None or "position" not in js.fields or not len(js.t_ns):
+        return None
+    q = js.fields["position"]
+    if q.shape[1] != plant.n:
+        return None
+    pts = np.vstack([plant.joint_origins(q[k]) for k in np.unique(np.linspace(0, len(q) - 1, samples).astype(int))])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    return centre, float(np.linalg.norm(pts - centre, axis=1).max()) + LINK_MARGIN
+
+
 def _V_unit(log: RunLog) -> str:
     """The unit of the run's V: its law's (Law.V_unit: J, or rad^2/s^2 for an error equation's)."""
     from mocosim.controllers.registry import LAWS
@@ -228,6 +248,7 @@ def content(log: RunLog, derived: dict | None = None, results=None, plant=None) 
     p = _task_position(c, log, plant) if LC.unit_topic("trajectory", "X_d") in log.signals else []
     allowed = _allowed_V(c, derived, results)
     _events(c, log, results)
+    c.frame = robot_frame(log, plant)
 
     def view(title, *paths):
         flat = [x for ps in paths for x in ps]

@@ -179,3 +179,30 @@ def test_every_view_says_its_units_and_hides_its_legend(tmp_path, cache, scenari
     for v in series:
         legend = v.properties["PlotLegend"]
         assert list(legend.visible.as_arrow_array().to_pylist()) == [False], v.name
+
+
+def test_the_camera_frames_the_whole_robot_along_the_run(tmp_path, cache):
+    """The 3D view's eye looks at the centre of the ball that holds the robot's base, joints and end
+    effector along the run (pinocchio's placements, padded by the links' size), from EYE_DISTANCE
+    radii away with z up: the base and the tool are in view (checked by screenshot when it was made)."""
+    import pinocchio as pin
+
+    from mocosim.pipeline import view
+    from mocosim.pipeline.view_content import LINK_MARGIN
+
+    log, report = _run(tmp_path, cache, "panda_pd_gravity.yaml", "duration=0.2")
+    plant = plant_model(log)
+    c = content(log, report.derived, report.results, plant)
+    centre, radius = c.frame
+    q = log.signal("/joint_states").fields["position"]
+    data = plant.model.createData()
+    for k in (0, len(q) // 2, len(q) - 1):
+        pin.framesForwardKinematics(plant.model, data, q[k])
+        pts = [np.zeros(3)] + [data.oMi[j].translation for j in range(1, plant.model.njoints)]
+        assert max(np.linalg.norm(p - centre) for p in pts) <= radius - LINK_MARGIN + 1e-9
+    eye = view._eye(c.frame)
+    pos = np.array(eye.position.as_arrow_array().to_pylist()[0])
+    target = np.array(eye.look_target.as_arrow_array().to_pylist()[0])
+    assert np.allclose(target, centre, atol=1e-6)
+    assert np.linalg.norm(pos - centre) == pytest.approx(view.EYE_DISTANCE * radius, rel=1e-6)
+    assert pos[2] > centre[2]  # from above
