@@ -29,6 +29,10 @@ TASK_OUTPUTS = {"X_d", "dX_d", "ddX_d", "e_x", "de_x"}
 # dynamic models (Khalil and Dombre: M_j, MX_j, ..., ZZ_j), then the drive's
 INERTIAL = ["M", "MX", "MY", "MZ", "XX", "XY", "YY", "XZ", "YZ", "ZZ"]
 DRIVE = ["Ia", "Fv", "Fc", "Foff"]
+# the parameter estimates' views: one per family of one unit (a view's scale is its family's)
+FAMILIES = (("masses [kg]", ("M",)), ("first moments [kg m]", ("MX", "MY", "MZ")),
+            ("inertias [kg m^2]", ("XX", "XY", "YY", "XZ", "YZ", "ZZ", "Ia")),
+            ("viscous friction [N m s/rad]", ("Fv",)), ("Coulomb friction and offset [N m]", ("Fc", "Foff")))
 
 
 def color(k: int, reference: bool = False) -> tuple[int, int, int, int]:
@@ -140,11 +144,17 @@ def _parameters(c: Content, t, values, chi_true, n: int) -> list[str]:
     ends = np.array([t[0], t[-1]])
     for k, (group, name) in enumerate(names):
         base = f"/parameters/{group.replace(' ', '_')}/{name}"
-        j = k % 10 if group != "drives" else (k - 10 * n) // n
+        j = k // 10 if group != "drives" else (k - 10 * n) % n  # the body's (joint's) colour, as in every view
         groups.setdefault(group, []).append(c.add(f"{base}/estimate", t, values[:, k], f"{name} estimate", color(j)))
         c.add(f"{base}/true", ends, np.full(2, chi_true[k]), f"{name} true", color(j, reference=True))
-    for group in groups:
-        c.parameter_views.append((f"estimates: {group}", [f"/parameters/{group.replace(' ', '_')}/**"]))
+    family = {p: title for title, ps in FAMILIES for p in ps}
+    views: dict[str, list[str]] = {}
+    for group, name in names:
+        kind = name.rstrip("0123456789")
+        views.setdefault(family[kind], []).append(f"/parameters/{group.replace(' ', '_')}/{name}/**")
+    for title, _ in FAMILIES:
+        if title in views:
+            c.parameter_views.append((f"estimates: {title}", views[title]))
     return [p for ps in groups.values() for p in ps]
 
 

@@ -46,7 +46,17 @@ def test_adaptive_estimates_by_name_with_the_true_values(tmp_path, cache):
     assert by_path["/parameters/body_2/ZZ2/estimate"].name == "ZZ2 estimate"
     assert by_path["/parameters/drives/Fv1/estimate"].name == "Fv1 estimate"
     assert np.array_equal(by_path["/parameters/drives/Fv1/estimate"].y, chi_hat[:, 22])
-    assert [t for t, _ in c.parameter_views] == ["estimates: body 1", "estimates: body 2", "estimates: drives"]
+    views = dict(c.parameter_views)  # one view per family of one unit, every body's in it
+    assert list(views) == ["estimates: masses [kg]", "estimates: first moments [kg m]", "estimates: inertias [kg m^2]",
+                           "estimates: viscous friction [N m s/rad]", "estimates: Coulomb friction and offset [N m]"]
+    assert views["estimates: masses [kg]"] == ["/parameters/body_1/M1/**", "/parameters/body_2/M2/**"]
+    assert "/parameters/drives/Ia2/**" in views["estimates: inertias [kg m^2]"]
+    colour = {p: s.color for p, s in by_path.items()}  # a body's (its joint's) colour, whatever the family
+    assert colour["/parameters/body_1/M1/estimate"] != colour["/parameters/body_2/M2/estimate"]
+    assert colour["/parameters/body_1/M1/estimate"] == colour["/parameters/body_1/ZZ1/estimate"] == \
+        colour["/parameters/drives/Ia1/estimate"]
+    assert sorted(p for ps in views.values() for p in ps) == sorted(
+        f"/parameters/{g.replace(' ', '_')}/{nm}/**" for g, nm in parameter_names(2))
     # the V view holds the validator's V and the largest V each step may reach
     allowed = by_path["/derived/V_allowed"]
     ly = next(r for r in report.results if r.check == "lyapunov_nonincreasing")
