@@ -32,7 +32,9 @@ class ComputedTorque(Law):
     title = "Computed torque, joint-space tracking"
     equations = "[14.22] [14.24] [14.26]"
     params = Law.params + GAINS
-    outputs = LAW_OUTPUTS + (Port("w", "n", "rad/s^2", "new input: the commanded acceleration"),)
+    outputs = tuple(Port("V", 1, "rad^2/s^2", "1/2 e_dot^T e_dot + 1/2 e^T Kp e (the error equation's)")
+                    if p.name == "V" else p for p in LAW_OUTPUTS) + (
+        Port("w", "n", "rad/s^2", "new input: the commanded acceleration"),)
     claims = ("error_dynamics", "exponential_rate", "converges", "bounded")
     error_scheme = "tracking"
     V_unit = "rad^2/s^2"  # V of the error equation [14.25]
@@ -135,6 +137,7 @@ class TaskComputedTorque(Law):
     equations = "[14.33] [14.34] [14.35] [14.36]"
     inputs = TASK_INPUTS
     outputs = TASK_OUTPUTS
+    V_unit = "1"  # (its V adds m^2/s^2 and rad^2/s^2: the task error's, as its port says)
     params = Law.params + (
         Param("omega", 20.0, 6, "rad/s", "task bandwidth: Kp = omega^2"),
         Param("xi", 1.0, 6, "1", "task damping: Kd = 2 xi omega"),
@@ -175,6 +178,7 @@ class TaskPID(Law):
     equations = "[14.5] Fig. 14.2"
     inputs = TASK_INPUTS
     outputs = TASK_OUTPUTS
+    V_unit = "1"  # (as its port says)
     params = Law.params + (
         Param("Kp", 500.0, 6, "N/m, N m/rad", "task stiffness"),
         Param("Kd", 50.0, 6, "N s/m, N m s/rad", "task damping"),

@@ -75,6 +75,7 @@ def build_recording(log: RunLog, application_id: str = "mocosim") -> rr.Recordin
 
 def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict, results, meshes: str):
     plant = plant_model(log)
+    base = None  # the URDF's root link: the frame the 3D paths are drawn in
     urdf = log.attachments.get(LC.URDF)
     if urdf and meshes != "none":
         # the log's URDF is data: it may name only meshes inside the installed robot packages
@@ -93,6 +94,7 @@ def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict, results
                 path.write_bytes(urdf)
                 rec.log_file_from_path(path, static=True)
                 tree = UrdfTree.from_file_path(path)
+                base = tree.root_link().name
         finally:
             if saved is None:
                 os.environ.pop("ROS_PACKAGE_PATH", None)
@@ -113,6 +115,10 @@ def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict, results
         rec.log(sr.path, rr.SeriesLines(names=sr.name, colors=[sr.color]), static=True)
         rec.send_columns(sr.path, indexes=[rr.TimeColumn(TIMELINE, duration=sr.t_ns.astype("timedelta64[ns]"))],
                          columns=rr.Scalars.columns(scalars=sr.y))
+    for path, points, name, colour in c.paths3d:  # task laws: the end effector's path and the desired one, in 3D
+        rec.log(path, rr.LineStrips3D([points], colors=[colour], radii=[0.004], labels=[name]), static=True)  # 4 mm
+        if base is not None:  # (in the robot's base frame, as the kinematics gives them)
+            rec.log(path, rr.CoordinateFrame(base), static=True)
     if c.events:
         stamps = ns([e.t for e in c.events]).astype("timedelta64[ns]")
         rec.send_columns(EVENTS, indexes=[rr.TimeColumn(TIMELINE, duration=stamps)],

@@ -73,6 +73,7 @@ class Content:
     views: list[tuple[str, list[str]]] = field(default_factory=list)            # signals
     parameter_views: list[tuple[str, list[str]]] = field(default_factory=list)  # adaptive estimates
     frame: tuple[np.ndarray, float] | None = None  # the robot's reach along the run: (centre, radius) [m]
+    paths3d: list[tuple[str, np.ndarray, str, tuple]] = field(default_factory=list)  # (entity, (k, 3) [m], name, colour)
 
     def add(self, path, t_ns, y, name, colour):
         """Add a series."""
@@ -164,6 +165,11 @@ def _task_position(c: Content, log: RunLog, plant) -> list[str]:
         return []
     p = np.array([plant.ee_pose(q)[:3, 3] for q in js.fields["position"]])
     t = js.t_ns
+    c.paths3d.append(("/paths/p", p, "p, the end effector's path (plant)", (31, 119, 180, 255)))
+    X_d = log.signals.get(LC.unit_topic("trajectory", "X_d"))
+    if X_d is not None and X_d.fields.get("data") is not None and X_d.fields["data"].shape[1] >= 3:
+        c.paths3d.append(("/paths/p_d", np.asarray(X_d.fields["data"][:, :3], float), "p_d, the desired path",
+                          (214, 39, 40, 160)))
     return [c.add(f"/derived/p/{a}", t, p[:, k], f"p {a} (plant)", color(k)) for k, a in enumerate(TASK_AXES[:3])]
 
 

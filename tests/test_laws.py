@@ -322,3 +322,16 @@ def test_the_measurement_model_written_out():
     quiet = RigidPlant.create(spec, {"q0": [0.123, -0.456], "dq0": [0.5, -0.25]})
     yq = quiet.output(t, u, quiet.initial_state())
     assert yq["dq_m"].tolist() == [0.5, -0.25] and yq["q_m"].tolist() == [0.123, -0.456]
+
+
+def test_each_laws_V_unit_is_its_V_outputs():
+    """One source for V's unit: the law's V_unit (what the validator and the view read) is the unit
+    its V output declares (what its FMU says): rad^2/s^2 for the computed-torque error equation's,
+    J for an energy."""
+    from mocosim.controllers.registry import LAWS
+
+    for name, cls in LAWS.items():
+        V = next((p for p in cls.outputs if p.name == "V"), None)
+        if V is not None:
+            assert V.unit == cls.V_unit, name
+    assert LAWS["computed_torque"].V_unit == "rad^2/s^2" and LAWS["pd_gravity"].V_unit == "J"

@@ -216,3 +216,25 @@ def test_the_camera_frames_the_whole_robot_along_the_run(tmp_path, cache):
     assert np.allclose(target, centre, atol=1e-6)
     assert np.linalg.norm(pos - centre) == pytest.approx(view.EYE_DISTANCE * radius, rel=1e-6)
     assert pos[2] > centre[2]  # from above
+
+
+def test_task_laws_draw_the_end_effector_path_and_the_desired_one_in_3d(tmp_path, cache):
+    """For a task law the 3D view holds p (the end effector along the logged q, pinocchio's frame
+    placement) and p_d (the trajectory's X_d position) as paths; a joint law holds none."""
+    import pinocchio as pin
+
+    log, report = _run(tmp_path, cache, "panda_task_computed_torque.yaml", "duration=0.3")
+    plant = plant_model(log)
+    c = content(log, report.derived, report.results, plant)
+    paths = {p: pts for p, pts, _, _ in c.paths3d}
+    assert set(paths) == {"/paths/p", "/paths/p_d"}
+    q = log.signal("/joint_states").fields["position"]
+    data = plant.model.createData()
+    want = []
+    for x in q:
+        pin.framesForwardKinematics(plant.model, data, x)
+        want.append(data.oMf[plant.ee_id].translation.copy())
+    assert np.allclose(paths["/paths/p"], np.array(want), atol=1e-12)
+    assert np.array_equal(paths["/paths/p_d"], log.signal("/trajectory/X_d").fields["data"][:, :3])
+    log, report = _run(tmp_path / "j", cache, "panda_pd_gravity.yaml", "duration=0.05")
+    assert content(log, report.derived, report.results, plant_model(log)).paths3d == []
