@@ -184,3 +184,40 @@ def test_a_template_gain_must_be_numbers_and_a_logs_lyapunov_function_installed(
                                 f"(entry points {LYAPUNOV_ENTRY_POINTS})")
     cls = lyapunov_law("mocosim_pd_feedforward:pd_energy", {"Kp": [1.0, 2.0], "c": 3.0})
     assert {"Kp", "c"} <= {p.name for p in cls.params} and cls.name == "lyapunov:pd_energy"
+
+
+def test_a_claims_mapping_its_kinds_and_its_numbers_are_checked(monkeypatch):
+    """claims: must be a mapping, with a template or a Lyapunov function (not both); a gain is a
+    number, a vector or a matrix (more dimensions refused); text is quoted cut at 40 characters;
+    the installed Lyapunov functions are listed, comma-separated."""
+    import importlib.metadata
+
+    import pytest
+
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.validation import templates
+    from mocosim.pipeline.validation.templates import LYAPUNOV_ENTRY_POINTS, _numbers, resolve
+
+    for decl, detail in (([1, 2], "expected a mapping such as {template: computed_torque, omega: 20, xi: 1}"),
+                         ({"template": "pd_gravity", "lyapunov": "pd_energy"},
+                          "give a template or a lyapunov function, not both")):
+        with pytest.raises(UserError) as err:
+            resolve(decl, 2, "c.yaml", "claims")
+        assert (err.value.file, err.value.key, err.value.detail) == ("c.yaml", "claims", detail)
+    assert resolve({"template": "pd_gravity", "Kp": [1.0, 2.0], "Kd": [1.0, 1.0]}, 2, "c.yaml", "claims")
+    assert _numbers([[1, 2], [3, 4]], "f", "k") == [[1.0, 2.0], [3.0, 4.0]]
+    with pytest.raises(UserError) as err:
+        _numbers([[[1.0]]], "f", "k")
+    assert err.value.detail == "expected finite numbers"
+    with pytest.raises(UserError) as err:
+        _numbers("y" * 60, "f", "k")
+    assert err.value.detail == f"expected a number or a list of numbers, got {'y' * 40!r}"
+
+    class EP:
+        def __init__(self, name):
+            self.name, self.value = name, f"pkg:{name}"
+
+    monkeypatch.setattr(importlib.metadata, "entry_points", lambda group: [EP("a"), EP("b")])
+    with pytest.raises(UserError) as err:
+        templates.lyapunov_entry_point("c")
+    assert err.value.detail.endswith(f"(entry points {LYAPUNOV_ENTRY_POINTS}: a, b)")

@@ -67,6 +67,7 @@ def test_no_latency_where_it_cannot_be_measured():
     assert facts(_t([1] * 8), c, _delayed(c, 1))["command_latency_s"] == pytest.approx(1e-3, rel=1e-9)
     c8 = _command(8)
     assert math.isnan(facts(_t([1] * 7), c8, _delayed(c8, 1))["command_latency_s"])
+    assert math.isnan(facts(_t([1] * 7), c8, c8)["command_latency_s"])  # (even the torque the command itself)
     c = _command(400)
     for command, effort in ((c, None), (None, c), (np.ones((400, 2)), c), (c, _command(400, seed=5))):
         assert math.isnan(facts(_t([1] * 399), command, effort)["command_latency_s"])
@@ -102,3 +103,19 @@ def test_the_joint_order_and_the_sample_times():
     assert list(_times(js)) == list(js.t_ns)
     js = _js(["a"], None)
     assert list(_times(js)) == list(js.t_ns)
+
+
+def test_a_drifting_command_is_correlated_by_its_increments_about_their_mean():
+    """A command that ramps (its increments have a mean far above their spread) and a torque that
+    follows it 5 samples late: the increments are centred before they are correlated, so the lag
+    is found (uncentred, the ramp's constant increment would correlate at every lag alike)."""
+    k = 400
+    rng = np.random.default_rng(3)
+    c = np.zeros((k, 2))
+    c[:, 1] = 50.0 * np.arange(k) + np.cumsum(rng.standard_normal(k))
+    c[:, 0] = 1e-3 * rng.standard_normal(k)
+    e = _delayed(c, 5)
+    assert facts(_t([1] * (k - 1)), c, e)["command_latency_s"] == pytest.approx(5e-3, rel=1e-9)
+    e2 = e.copy()
+    e2[:, 1] += 1e4 * np.arange(k)  # a torque with its own drift: still the command's lag
+    assert facts(_t([1] * (k - 1)), c, e2)["command_latency_s"] == pytest.approx(5e-3, rel=1e-9)

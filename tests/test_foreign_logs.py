@@ -393,3 +393,81 @@ def test_an_array_command_or_unnamed_states_of_the_wrong_width(recorded, monkeyp
     _edited(monkeypatch, bag, unnamed_in_order)
     assert np.array_equal(foreign_log(bag, map_path).signals["/joint_states"].fields["position"],
                           rl.signals["/joint_states"].fields["position"])
+
+
+def test_the_log_a_bag_becomes_is_a_mocosim_log_in_every_field(referenced):
+    """The RunLog made of a bag, field by field as the validator, `info` and `view` read a log: the
+    run's metadata (what a bag has and has not: no seed, no overrides, not resumed, no wall time),
+    its end, the claims, parameters, scenario and model attachments, the counts and schemas of its
+    signals, each signal's topic, message type and joint names, times as int64 ns."""
+    import json
+
+    from mocosim.pipeline import safe_yaml
+    from mocosim.pipeline.foreign import load_map
+    from mocosim.pipeline.log import log_contract as LC
+
+    bag, map_path, (t, *_) = referenced
+    rl = foreign_log(bag, map_path)
+    _, spec, _ = load_map(map_path)
+    kept = ~((t >= 1.0) & (t < 1.08))
+    ns = np.round(t[kept] * 1e9).astype(np.int64)
+    rel = ns - ns[0]
+    assert rl.metadata[LC.RUN_INFO] == {
+        "format": LC.FORMAT, "scenario_name": "ref", "law": "pd_gravity", "robot": "planar2", "seed": "",
+        "period_ns": str(int(np.median(np.diff(rel)))), "duration_ns": str(int(rel[-1])), "form": "bag",
+        "scenario_file": str(map_path.resolve()), "resumed_from_ns": "", "overrides": "{}"}
+    assert rl.metadata[LC.RUN_END] == {"status": "completed", "steps": str(len(rel) - 1), "t_end_ns": str(int(rel[-1])),
+                                       "wall_s": "nan", "reason": ""}
+    claims = json.loads(rl.attachments[LC.CLAIMS])
+    assert {k: v for k, v in claims.items() if k != "declared"} == {
+        "controller": "controller", "plant": "plant", "sources": {}, "constants": {},
+        "torque": "/effort_controller/commands", "outputs": []}
+    params = json.loads(rl.attachments[LC.PARAMETERS])
+    assert params["plant"] == {} and params["controller"] == claims["declared"]["gains"] and params["controller"]
+    assert safe_yaml.load(rl.attachments[LC.SCENARIO].decode()) == {"name": "ref", "checks": bags.MAP["checks"]}
+    assert json.loads(rl.attachments[LC.model_attachment("plant")]) == json.loads(json.dumps(dict(spec, perturbation={})))
+    assert rl.attachments[LC.URDF] == spec["urdf"].encode()
+    assert rl.path == bag and rl.strings == {} and rl.truncated is False and rl.complete is True
+    assert rl.counts == {k: len(s.t_ns) for k, s in rl.signals.items()} and set(rl.counts) == {
+        "/joint_states", "/controller/tau", "/reference"}
+    assert rl.schemas == {k: "sensor_msgs/msg/JointState" for k in rl.signals}
+    for topic, sig in rl.signals.items():
+        assert (sig.topic, sig.schema, sig.labels) == (topic, "sensor_msgs/msg/JointState", ["joint1", "joint2"])
+        assert sig.t_ns.dtype == np.int64, topic
+
+
+def test_a_repeated_stamp_is_one_sample_and_three_samples_are_enough(referenced, monkeypatch):
+    """A JointState whose stamp repeats the one before is no new sample (a broadcaster publishing
+    twice): dropped, 1 ns later is one; going back names the first message that does (after a
+    repeat); three samples are a bag, two are not; a broadcaster without efforts (empty, or no
+    field) is read without them."""
+    from mocosim.pipeline.errors import UserError
+
+    bag, map_path, _ = referenced
+    full = foreign_log(bag, map_path).signals["/joint_states"]
+
+    def stamps(change):
+        def edit(b):
+            s = b.signals["/joint_states"].stamp_ns
+            change(s)
+        return edit
+
+    _edited(monkeypatch, bag, stamps(lambda s: s.__setitem__(4, s[3])))
+    js = foreign_log(bag, map_path).signals["/joint_states"]
+    assert len(js.t_ns) == len(full.t_ns) - 1 and np.array_equal(js.fields["position"][4], full.fields["position"][5])
+    _edited(monkeypatch, bag, stamps(lambda s: s.__setitem__(4, s[3] + 1)))
+    assert len(foreign_log(bag, map_path).signals["/joint_states"].t_ns) == len(full.t_ns)
+
+    def back(s):
+        s[2] = s[1]      # a repeat first (message 3) ...
+        s[6] = s[4]      # ... then back in time (the step into message 6 of the diffs, counted from 1)
+    _edited(monkeypatch, bag, stamps(back))
+    with pytest.raises(UserError) as err:
+        foreign_log(bag, map_path)
+    assert err.value.detail == "/joint_states's stamps go backwards (message 6): not a recording of one run"
+    _edited(monkeypatch, bag, lambda b: _shorter(b.signals["/joint_states"], 3))
+    assert len(foreign_log(bag, map_path).signals["/joint_states"].t_ns) == 3
+    for drop in (lambda js: js.fields.pop("effort"), lambda js: js.fields.__setitem__("effort", js.fields["effort"][:, :0])):
+        _edited(monkeypatch, bag, lambda b, drop=drop: drop(b.signals["/joint_states"]))
+        js = foreign_log(bag, map_path).signals["/joint_states"]
+        assert "effort" not in js.fields and np.array_equal(js.fields["position"], full.fields["position"])
