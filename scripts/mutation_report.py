@@ -28,6 +28,12 @@ EQUIVALENT = [
     (r"np\.asarray\(([\w\[\]\"']+), (None|)\)|dtype=None", "the dtype of arrays the callers pass as float64 anyway"),
     (r"j <= len\(names\)", "j indexes a row with one entry per name: j < len(names) always"),
     (r'float\("NAN"\)', "float('NAN') is nan too"),
+    (r"check_settings\(name, value, mf, (None|)\)", "check_settings names the key checks.<name> by default: the same key"),
+    (r'^\+\s+command = ""$', "without a command topic facts() takes no latency either way (len('') is not above 8)"),
+    (r"best, lag = -np\.inf, 1$", "the first lag's correlation (above -inf) sets the lag; with none (no variation) "
+     "there is no latency either way"),
+    (r"for L in range\(min\(200, len\(a\) // 4\)\)", "range(0, x) is range(x)"),
+    (r"if c >= best:|if best >= 0\.5:", "a tie of floating-point values exactly at a threshold"),
     (r'einsum\("KI,KI->K"|einsum\("KI,I,KI->K"', "einsum labels: the same contraction in capitals"),
     (r'worst_name, worst_ratio, worst_t, t_first = "XXXX"', "overwritten by the first signal (its ratio > -inf)"),
     (r"over <= t_first", "equal first times: the same value kept either way"),
