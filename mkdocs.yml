@@ -21,6 +21,7 @@ plugins:
             show_if_no_docstring: false
 nav:
   - Home: index.md
+  - Getting started: getting-started.md
   - Scenarios: scenarios.md
   - Scenario keys: scenario-keys.md
   - The log: log.md

@@ -424,3 +424,22 @@ def test_info_shows_the_runs_timing_and_overrides(tmp_path, cache):
     assert any(x.startswith("timing:    period 1 ms") and "actuator latency - (the generic form: per connection)" in x
                for x in lines), lines
     assert "overrides: duration=0.01" in lines
+
+
+def test_the_getting_started_pictures_are_of_the_current_code():
+    """docs/getting-started.md shows a screenshot and a verdict made by scripts/screenshots.py; the
+    record beside them names the SHA-256 of what they show (the view's code, the scenario): a
+    change there without new pictures fails here. The page quotes the verdict the script wrote."""
+    import hashlib
+    import json
+
+    shots = json.loads((ROOT / "docs" / "img" / "screenshots.json").read_text())
+    now = {s: hashlib.sha256((ROOT / s).read_bytes()).hexdigest() for s in shots["sources"]}
+    assert shots["sources"] == now, "the view changed: run python scripts/screenshots.py"
+    assert set(shots["sources"]) >= {"pipeline/view.py", "pipeline/view_content.py", shots["scenario"]}
+    png = (ROOT / "docs" / "img" / "view_latency.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 50_000
+    page = (ROOT / "docs" / "getting-started.md").read_text()
+    verdict = (ROOT / "docs" / "img" / "run_latency.txt").read_text().rstrip()
+    assert verdict in page and "](img/view_latency.png)" in page
+    assert verdict.splitlines()[-1].startswith("4 of 4 checks FAIL")
