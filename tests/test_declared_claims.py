@@ -221,3 +221,51 @@ def test_a_claims_mapping_its_kinds_and_its_numbers_are_checked(monkeypatch):
     with pytest.raises(UserError) as err:
         templates.lyapunov_entry_point("c")
     assert err.value.detail.endswith(f"(entry points {LYAPUNOV_ENTRY_POINTS}: a, b)")
+
+
+@pytest.mark.parametrize("decl, key, detail", [
+    ({"template": "passive", "input": "a.u", "output": "a.y", "betta": 1}, "claims.betta",
+     "unknown key 'betta' (did you mean 'beta'? valid: beta, input, output)"),
+    ({"template": "passive", "input": "au", "output": "a.y"}, "claims.input", "expected unit.output"),
+    ({"template": "passive", "input": "a.u", "output": 3}, "claims.output", "expected unit.output"),
+    ({"template": "passive", "input": "a.u", "output": "a.y.z"}, "claims.output", "expected unit.output"),
+    ({"template": "passive", "input": "a.u", "output": "a.y", "beta": -1.0}, "claims.beta", "expected a number >= 0"),
+    ({"template": "passive", "input": "a.u", "output": "a.y", "beta": True}, "claims.beta", "expected a number >= 0"),
+    ({"template": "passive", "input": "a.u", "output": "a.y", "beta": float("inf")}, "claims.beta",
+     "expected a number >= 0"),
+    ({"template": "passive", "input": "a.u", "output": "a.y", "beta": "1"}, "claims.beta", "expected a number >= 0"),
+    ({"Kp": 1}, "claims", "expected `template:` (a law's name, or passive) or `lyapunov:`"),
+    ({"template": "pd_gravty"}, "claims.template", "unknown template 'pd_gravty' (did you mean 'pd_gravity'"),
+    ({"template": "pd_gravity", "param_error": 0.1}, "claims.param_error", "unknown parameter 'param_error' of "
+     "template pd_gravity"),
+    ({"template": "pd_gravity", "payload_mass": 1.0}, "claims.payload_mass", "unknown parameter 'payload_mass'"),
+    ({"template": "pd_gravity", "Kp": [1.0, 2.0, 3.0]}, "claims", ""),
+])
+def test_each_claims_declaration_mistake_names_its_key(decl, key, detail):
+    """A passive block's keys (a did-you-mean for a typo), its unit.output names, a beta >= 0 that is a
+    number; a template that exists, with the law's own parameters only (the model's belief is not a
+    gain), of the robot's size: each mistake names the file, the key and what was expected."""
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.validation.templates import resolve
+
+    with pytest.raises(UserError) as err:
+        resolve(decl, 2, "c.yaml", "claims")
+    assert (err.value.file, err.value.key) == ("c.yaml", key)
+    assert err.value.detail.startswith(detail), err.value.detail
+
+
+def test_a_passive_declaration_and_a_template_resolve_to_what_the_validator_reads():
+    """A passive block: its input, output and beta (0 by default, as a float); a template: every
+    parameter of the law (the defaults where the declaration leaves one out), none of the model's."""
+    from mocosim.controllers.registry import LAWS
+    from mocosim.pipeline.validation.templates import resolve
+
+    assert resolve({"template": "passive", "input": "a.u", "output": "b.y"}, 2, "c", "claims") == {
+        "passive": {"input": "a.u", "output": "b.y", "beta": 0.0}}
+    assert resolve({"template": "passive", "input": "a.u", "output": "b.y", "beta": 2}, 2, "c", "claims")[
+        "passive"]["beta"] == 2.0
+    r = resolve({"template": "pd_gravity", "Kp": [300.0, 200.0]}, 2, "c", "claims")
+    own = {p.name for p in LAWS["pd_gravity"].params} - {"payload_mass", "payload_com", "param_error",
+                                                         "param_error_seed"}
+    assert r["law"] == "pd_gravity" and set(r["gains"]) == own and r["gains"]["Kp"] == [300.0, 200.0]
+    assert r["gains"]["Kd"] == [20.0, 20.0]  # the law's default, for each joint
