@@ -269,3 +269,21 @@ def test_a_passive_declaration_and_a_template_resolve_to_what_the_validator_read
                                                          "param_error_seed"}
     assert r["law"] == "pd_gravity" and set(r["gains"]) == own and r["gains"]["Kp"] == [300.0, 200.0]
     assert r["gains"]["Kd"] == [20.0, 20.0]  # the law's default, for each joint
+
+
+def test_long_names_are_cut_and_a_lyapunov_declarations_gains_are_checked():
+    """An unknown template or parameter is quoted cut at 40 characters; a Lyapunov function's gains
+    are numbers, named by their key in the file."""
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.validation.templates import resolve
+
+    long = "t" * 60
+    with pytest.raises(UserError) as err:
+        resolve({"template": long}, 2, "c.yaml", "claims")
+    assert err.value.detail.startswith(f"unknown template {long[:40]!r}")
+    with pytest.raises(UserError) as err:
+        resolve({"template": "pd_gravity", long: 1.0}, 2, "c.yaml", "claims")
+    assert err.value.detail.startswith(f"unknown parameter {long[:40]!r} of template pd_gravity")
+    with pytest.raises(UserError) as err:
+        resolve({"lyapunov": "pd_energy", "Kp": True}, 2, "c.yaml", "claims")
+    assert (err.value.file, err.value.key) == ("c.yaml", "claims.Kp")

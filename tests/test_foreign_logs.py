@@ -471,3 +471,54 @@ def test_a_repeated_stamp_is_one_sample_and_three_samples_are_enough(referenced,
         _edited(monkeypatch, bag, lambda b, drop=drop: drop(b.signals["/joint_states"]))
         js = foreign_log(bag, map_path).signals["/joint_states"]
         assert "effort" not in js.fields and np.array_equal(js.fields["position"], full.fields["position"])
+
+
+@pytest.mark.parametrize("edit, check", [
+    ("no_command", lambda rl, c, p: c["torque"] == "" and "/controller/tau" not in rl.signals),
+    ("both", lambda rl, c, p: c["constants"] == {} and "/reference" in rl.signals),
+    ("passive", lambda rl, c, p: p["controller"] == {} and rl.metadata["mocosim"]["law"] == ""),
+])
+def test_what_the_map_leaves_out_is_empty_in_the_log(referenced, tmp_path, edit, check):
+    """A map without a command topic: no torque topic in the claims (empty), no commanded torque;
+    with a reference topic and a constant q_d: the topic (no constant); passive claims: no law and
+    no gains."""
+    import copy
+    import json
+
+    from mocosim.pipeline.log import log_contract as LC
+
+    bag, map_path, _ = referenced
+    doc = yaml.safe_load(map_path.read_text())
+    if edit == "no_command":
+        doc["topics"].pop("command")
+    elif edit == "both":
+        doc["q_d"] = copy.deepcopy(bags.MAP["q_d"])
+    else:
+        doc["claims"] = {"template": "passive", "input": "plant.tau", "output": "plant.dq"}
+        doc.pop("checks", None)
+    path = map_path.parent / f"m_{edit}.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    rl = foreign_log(bag, path)
+    assert check(rl, json.loads(rl.attachments[LC.CLAIMS]), json.loads(rl.attachments[LC.PARAMETERS]))
+
+
+def test_a_missing_reference_is_named(referenced, tmp_path):
+    """The map's reference topic must be in the bag; without it and without q_d, the map says which
+    of the two it needs: the map file and topics.reference named."""
+    from mocosim.pipeline.errors import UserError
+
+    bag, map_path, _ = referenced
+    doc = yaml.safe_load(map_path.read_text())
+    doc["topics"]["reference"] = "/refrence"
+    path = tmp_path / "m.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(UserError) as err:
+        foreign_log(bag, path)
+    assert (err.value.file, err.value.key) == (str(path), "topics.reference")
+    assert err.value.detail.startswith("the bag has no topic '/refrence' (did you mean '/reference'")
+    doc["topics"].pop("reference")
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(UserError) as err:
+        foreign_log(bag, path)
+    assert (err.value.file, err.value.key, err.value.detail) == (
+        str(path), "topics.reference", "expected topics.reference or a constant q_d")
