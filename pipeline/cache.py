@@ -149,8 +149,10 @@ def _remove(e: Entry) -> bool:
 
 def prune(root: Path, max_bytes: int, keep_s: float = KEEP_S, now: float | None = None) -> list[Entry]:
     """Remove the least recently used entries until the cache holds at most `max_bytes`, never one
-    used in the last `keep_s` seconds nor one whose build is in progress; then the shared blobs no
-    extraction links any more. The entries removed, oldest first."""
+    used in the last `keep_s` seconds nor one whose build is in progress, nor the native libraries
+    (a few MB, minutes to build again, and a run whose FMUs are cached does not load them: their
+    last use says nothing); with an extraction, the shared blobs no extraction links any more. The
+    entries removed, oldest first."""
     root = Path(root)
     now = time.time() if now is None else now
     es = entries(root)
@@ -159,7 +161,7 @@ def prune(root: Path, max_bytes: int, keep_s: float = KEEP_S, now: float | None 
     for e in es:  # oldest use first
         if total <= max_bytes:
             break
-        if now - e.used < keep_s:
+        if now - e.used < keep_s or e.kind == "native":
             continue
         if _remove(e):
             if e.kind == "extraction":

@@ -70,7 +70,7 @@ def test_prune_removes_the_least_recently_used_first_and_keeps_the_recent(fake):
     assert [e.name for e in gone] == ["a", "b"]  # everything older than an hour
     assert not any((root / n).exists() for n in ("a.fmu", "a.fmu.sha256", "a.fmu.1000-5.json", "a.lock", "b.fmu"))
     assert (root / "native" / "mocosim_plant_x.so").is_file()  # used 10 minutes ago: kept
-    assert K.prune(root, 0, keep_s=0, now=now)[0].name == "mocosim_plant_x"
+    assert K.prune(root, 0, keep_s=0, now=now) == [] and (root / "native" / "mocosim_plant_x.so").is_file()  # native
 
 
 def test_a_build_in_progress_is_not_pruned(fake):
@@ -114,11 +114,16 @@ def test_a_run_marks_what_it_used_and_prunes_above_the_limit(tmp_path, cache, mo
         st = f.stat()
         os.utime(f, ns=(int(old * 1e9), st.st_mtime_ns))
         stamps[f] = st.st_mtime_ns
+    for f in (root / "native").iterdir():  # native libraries not loaded for a while: kept all the same
+        st = f.stat()
+        os.utime(f, ns=(int(old * 1e9), st.st_mtime_ns))
     stale = _file(root / "stale.fmu", 4096, old)
     assert CliRunner().invoke(main, args).exit_code == 0
     for f in fmus:
         assert f.stat().st_atime > old + DAY and f.stat().st_mtime_ns == stamps[f], f
     monkeypatch.setenv("MOCOSIM_CACHE_MAX", "1")
+    native = sorted(p.name for p in (root / "native").iterdir())
     r = CliRunner().invoke(main, args)
     assert r.exit_code == 0 and "was above its limit: removed the 1 least recently used" in r.output
     assert not stale.exists() and all(f.is_file() for f in fmus)
+    assert sorted(p.name for p in (root / "native").iterdir()) == native

@@ -102,6 +102,9 @@ def library(cache_dir: Path):
         dll.mocosim_fastloop_run.argtypes = [C.POINTER(_Loop), C.c_int64, C.c_int64, PD, C.POINTER(Outcome)]
         dll.mocosim_fastloop_run.restype = C.c_int
         _LIB[lib] = dll
+    from mocosim.fmus.files import used
+
+    used(lib)  # (the cache prunes the least recently used)
     return _LIB[lib]
 
 
