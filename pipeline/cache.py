@@ -77,9 +77,9 @@ def entries(root: Path) -> list[Entry]:
     """Every entry of the cache at `root` (none when it does not exist)."""
     root = Path(root)
     groups: dict[tuple[str, str], Entry] = {}
-    if root.is_dir():
+    if root.is_dir():  # (a symbolic link is not ours: never followed, sized or removed)
         for f in root.iterdir():
-            if f.is_dir():
+            if f.is_symlink() or f.is_dir():
                 continue
             if ".fmu" in f.name:
                 kind, base = "fmu", f.name.split(".fmu")[0]
@@ -92,15 +92,17 @@ def entries(root: Path) -> list[Entry]:
                 e.lock = f
             e.paths.append(f)
         native = root / "native"
-        for f in sorted(native.iterdir()) if native.is_dir() else ():
+        for f in sorted(native.iterdir()) if native.is_dir() and not native.is_symlink() else ():
+            if f.is_symlink():
+                continue
             base = f.name.split(".")[0]
             e = groups.setdefault(("native", base), Entry("native", base))
             if f.suffix == ".lock":
                 e.lock = f
             e.paths.append(f)
         unzipped = root / "unzipped"
-        for d in sorted(unzipped.iterdir()) if unzipped.is_dir() else ():
-            if d.name != ".blobs":
+        for d in sorted(unzipped.iterdir()) if unzipped.is_dir() and not unzipped.is_symlink() else ():
+            if d.name != ".blobs" and not d.is_symlink():
                 groups[("extraction", d.name)] = Entry("extraction", d.name, [d])
     out = []
     for e in groups.values():
@@ -115,7 +117,9 @@ def entries(root: Path) -> list[Entry]:
 def shared_size(root: Path) -> int:
     """Bytes of the extractions' shared blobs (each kept once, hard-linked into the extractions)."""
     blobs = Path(root) / "unzipped" / ".blobs"
-    return sum(f.stat().st_size for f in blobs.iterdir() if f.is_file()) if blobs.is_dir() else 0
+    if not blobs.is_dir() or blobs.is_symlink():
+        return 0
+    return sum(f.stat().st_size for f in blobs.iterdir() if f.is_file() and not f.is_symlink())
 
 
 def total_size(root: Path) -> int:
@@ -175,7 +179,9 @@ def _drop_unlinked_blobs(root: Path) -> int:
     """Remove the shared blobs no extraction links any more: the bytes freed."""
     blobs = Path(root) / "unzipped" / ".blobs"
     freed = 0
-    for f in blobs.iterdir() if blobs.is_dir() else ():
+    for f in blobs.iterdir() if blobs.is_dir() and not blobs.is_symlink() else ():
+        if f.is_symlink():
+            continue
         st = f.stat()
         if f.is_file() and st.st_nlink == 1:
             f.unlink(missing_ok=True)

@@ -127,3 +127,20 @@ def test_a_run_marks_what_it_used_and_prunes_above_the_limit(tmp_path, cache, mo
     assert r.exit_code == 0 and "was above its limit: removed the 1 least recently used" in r.output
     assert not stale.exists() and all(f.is_file() for f in fmus)
     assert sorted(p.name for p in (root / "native").iterdir()) == native
+
+
+def test_links_planted_in_the_cache_are_never_followed(fake, tmp_path):
+    """A symbolic link in the cache (to a file, to a folder of someone else's) is not an entry: not
+    sized, not listed, and pruning leaves what it points to alone."""
+    root, now = fake
+    outside = tmp_path / "outside"
+    _file(outside / "keep.txt", 10_000, now - 9 * DAY)
+    precious = _file(tmp_path / "precious.fmu", 10_000, now - 9 * DAY)
+    (root / "x.fmu").symlink_to(precious)
+    (root / "unzipped" / "e2").symlink_to(outside)
+    (root / "native" / "mocosim_evil.so").symlink_to(precious)
+    total = K.total_size(root)
+    assert not any(e.name in ("x", "e2", "mocosim_evil") for e in K.entries(root))
+    assert total == 1100 + 2000 + 500 + 300 + 5000
+    K.prune(root, 0, keep_s=0, now=now)
+    assert precious.is_file() and (outside / "keep.txt").is_file()
