@@ -14,6 +14,7 @@ import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 from rerun.urdf import UrdfTree
@@ -55,8 +56,6 @@ def _eye(frame):
     without one (rerun's own)."""
     if frame is None:
         return None
-    import numpy as np
-
     centre, radius = frame
     d = np.asarray(EYE_DIRECTION) / np.linalg.norm(EYE_DIRECTION)
     return rrb.EyeControls3D(position=centre + EYE_DISTANCE * radius * d, look_target=centre, eye_up=(0.0, 0.0, 1.0))

@@ -554,8 +554,7 @@ def _settings(log: RunLog, cls, rejudge: dict | None = None) -> dict[str, dict]:
     then the scenario's `checks:` (false removes, a dict tunes), then `rejudge` ({"converges.eps":
     1e-4, "passivity": False}: `validate --set checks.<check>[.<setting>]=VALUE`, over the scenario's)."""
     chosen = {name: {} for name in cls.claims}
-    asked = dict(log.scenario.get("checks") or {})
-    for name, value in asked.items():
+    for name, value in (log.scenario.get("checks") or {}).items():
         opts = check_settings(name, value, str(log.path))
         if opts is None:
             chosen.pop(name, None)
@@ -563,14 +562,11 @@ def _settings(log: RunLog, cls, rejudge: dict | None = None) -> dict[str, dict]:
             chosen[name] = opts
     for key, value in (rejudge or {}).items():
         name, _, opt = key.partition(".")
-        where = f"--set checks.{key}"
-        if opt:
-            opts = check_settings(name, {opt: value}, None, where.rsplit(".", 1)[0])
-            chosen[name] = {**chosen.get(name, {}), **opts}
-        elif check_settings(name, value, None, where) is None:
+        opts = check_settings(name, {opt: value} if opt else value, None, f"--set checks.{name}")
+        if opts is None:
             chosen.pop(name, None)
         else:
-            chosen[name] = {**chosen.get(name, {}), **check_settings(name, value, None, where)}
+            chosen[name] = {**chosen.get(name, {}), **opts}
     return chosen
 
 
