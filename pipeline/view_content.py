@@ -275,7 +275,7 @@ def content(log: RunLog, derived: dict | None = None, results=None, plant=None) 
     view("q vs q_d [rad]", sig.get(f"{LC.JOINT_STATES}/position", []), sig.get(f"{LC.REFERENCE}/position", []))
     view("e and e_dot [rad, rad/s]", sig.get(f"{LC.CONTROLLER_ERROR}/position", []),
          sig.get(f"{LC.CONTROLLER_ERROR}/velocity", []))
-    view("torque: commanded and applied [N m]", sig.get(f"{LC.CONTROLLER_TAU}/effort", []),
+    view("torque [N m]: commanded, applied", sig.get(f"{LC.CONTROLLER_TAU}/effort", []),
          sig.get(f"{LC.JOINT_STATES}/effort", []))
     x_d = sig.get(LC.unit_topic("trajectory", "X_d"), [])
     view("p vs p_d (end effector) [m]", p, x_d[:3])

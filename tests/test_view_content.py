@@ -163,7 +163,7 @@ def test_a_failing_lyapunov_check_names_its_worst_increase(tmp_path, cache):
 @pytest.mark.parametrize("scenario, V_unit", [("planar2_computed_torque.yaml", "rad^2/s^2"),
                                               ("panda_pd_gravity.yaml", "J")])
 def test_every_view_says_its_units_and_hides_its_legend(tmp_path, cache, scenario, V_unit):
-    """Each time-series view's name ends with its units in brackets (V's from its law: the
+    """Each time-series view's name gives its units in brackets (V's from its law: the
     error equation's rad^2/s^2 for computed torque, J for the energy of PD + gravity); the
     blueprint hides the legends (a dozen entries covered the plots: hovering names each series)."""
     from mocosim.pipeline import view
@@ -171,9 +171,9 @@ def test_every_view_says_its_units_and_hides_its_legend(tmp_path, cache, scenari
     log, report = _run(tmp_path, cache, scenario, "duration=0.1")
     c = content(log, report.derived, report.results, plant_model(log))
     titles = [t for t, _ in c.views]
-    assert "q vs q_d [rad]" in titles and "torque: commanded and applied [N m]" in titles
+    assert "q vs q_d [rad]" in titles and "torque [N m]: commanded, applied" in titles  # (the unit before a cut)
     assert f"V [{V_unit}]" in titles
-    assert all(t.endswith("]") for t in titles if t != "derived"), titles
+    assert all("[" in t and "]" in t for t in titles if t != "derived"), titles
     bp = view._blueprint(c)
     series = []
 
