@@ -48,7 +48,7 @@ def _blueprint(c) -> rrb.Blueprint:
 
 
 EYE_DIRECTION = (1.0, 0.8, 0.55)  # from the robot's centre towards the camera: in front, to the side, above
-EYE_DISTANCE = 1.9                # radii of the robot's ball: the whole of it in the view's field
+EYE_DISTANCE = 2.5                # radii of the robot's ball: the whole of it in the (narrow) view's field
 
 
 def _eye(frame):
