@@ -335,3 +335,51 @@ def test_each_laws_V_unit_is_its_V_outputs():
         if V is not None:
             assert V.unit == cls.V_unit, name
     assert LAWS["computed_torque"].V_unit == "rad^2/s^2" and LAWS["pd_gravity"].V_unit == "J"
+
+
+@pytest.fixture(scope="module")
+def ur5m():
+    from mocosim.controllers.model import RobotModel
+
+    return RobotModel(robot_spec("ur5"))
+
+
+def test_the_estimated_inertia_is_the_models_at_the_true_parameters(ur5m):
+    """A(q, chi_hat) by the regressor, at chi_hat = chi, is the model's A(q) (CRBA and the rotors) on
+    a robot with gravity (the regressor's Phi(q, 0, 0) chi is Q(q): it must be taken away), and its
+    eigenvalues are A's."""
+    from mocosim.controllers.adaptive import estimated_inertia, estimated_inertia_eigenvalues
+
+    ur5 = ur5m
+    rng = np.random.default_rng(4)
+    q = rng.uniform(-2, 2, (3, ur5.n))
+    chi = np.tile(ur5.chi(), (3, 1))
+    A = estimated_inertia(ur5, q, chi)
+    for k in range(3):
+        M = ur5.A(q[k])
+        assert np.allclose(A[k], M, atol=1e-9)
+        assert np.allclose(estimated_inertia_eigenvalues(ur5, q[k:k + 1], chi[k:k + 1])[0], np.linalg.eigvalsh(M),
+                           atol=1e-9)
+
+
+def test_block_b3_holds_the_error_of_the_adapted_parameters_only(ur5m):
+    """[14.102]'s block B3 takes Phi chi~ over the adapted entries (`adapt`: 1 the last body's 10): the
+    other entries' error, however large, is not in its input."""
+    from mocosim.controllers.adaptive import adapt_mask
+    from mocosim.controllers.law import Motion
+
+    ur5 = ur5m
+    rng = np.random.default_rng(5)
+    k, n = 4, ur5.n
+    s = Motion(rng.uniform(-1, 1, (k, n)), rng.uniform(-1, 1, (k, n)), rng.uniform(-1, 1, (k, n)),
+               rng.uniform(-1, 1, (k, n)), rng.uniform(-1, 1, (k, n)),
+               chi_hat=np.tile(ur5.chi(), (k, 1)) * rng.uniform(0.5, 1.5, (k, len(ur5.chi()))))
+    g = {"Lambda": np.full(n, 5.0), "gamma": np.array(1.0), "adapt": np.array(1)}
+    block = SlotineLiAdaptive.passive_block(ur5, g, s)
+    tilde = (ur5.chi() - s.chi_hat) * adapt_mask(n, 1)
+    e_r = s.de + 5.0 * s.e
+    want = np.array([ur5.regressor_sl(a, b, b + er, acc) @ x for a, b, er, acc, x in
+                     zip(s.q, s.dq, e_r, s.ddq_d + 5.0 * s.de, tilde)])
+    assert np.allclose(block.u, want, atol=1e-12) and np.allclose(block.y, -e_r)
+    every = SlotineLiAdaptive.passive_block(ur5, {**g, "adapt": np.array(0)}, s)
+    assert not np.allclose(every.u, block.u)  # (the mask matters here)
