@@ -34,6 +34,8 @@ EQUIVALENT = [
      "there is no latency either way"),
     (r"for L in range\(min\(200, len\(a\) // 4\)\)", "range(0, x) is range(x)"),
     (r"if c >= best:|if best >= 0\.5:", "a tie of floating-point values exactly at a threshold"),
+    (r'g\.get\("adapt", (None|1|)\)', "an adaptive log's parameters always hold `adapt` (the law declares it, with its "
+     "default, and the log stores every declared parameter)"),
     (r"bad = \(lam\.min\(axis=1\) < 0\) \| \(lam\.min\(axis=1\) <= 1e-6", "a zero smallest eigenvalue is also <= 1e-6 of "
      "the largest (and of 0 when all are 0): the second term catches it"),
     (r'einsum\("KI,KI->K"|einsum\("KI,I,KI->K"', "einsum labels: the same contraction in capitals"),
