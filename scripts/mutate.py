@@ -12,7 +12,9 @@ content-addressed build is the same for all of them.
 """
 from __future__ import annotations
 
+import hashlib
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -24,6 +26,16 @@ import layout  # noqa: E402
 
 REPORT = ROOT / "scripts" / "mutation_report.py"
 RECORDS = ROOT / "benchmarks" / "mutation"  # each area's verdicts, committed: the report outlives build/
+
+
+def _code_hash(layout_dir: Path, mutated: list[str]) -> str:
+    """The package's code but the area's modules, and the tests: what the area's recorded runs depend on."""
+    skip = {layout_dir / "mocosim" / m for m in mutated}
+    h = hashlib.sha256()
+    for f in sorted([*(layout_dir / "mocosim").rglob("*"), *(layout_dir / "tests").rglob("*")]):
+        if f.is_file() and f.suffix in {".py", ".cpp", ".hpp", ".c", ".yaml", ".xml", ".urdf"} and f not in skip:
+            h.update(str(f.relative_to(layout_dir)).encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def main(argv: list[str]) -> int:
@@ -42,7 +54,15 @@ def main(argv: list[str]) -> int:
         layout.build(dest, area=name)
         print(f"== mutation area {name}: {len(known[name]['modules'])} modules, {len(known[name]['tests'])} test "
               "files", flush=True)
-        status |= subprocess.run([str(mutmut), "run", *patterns], cwd=dest, env=env).returncode
+        area_env = dict(env)
+        if known[name].get("run_cache"):  # the area cannot change a simulation: its tests share the recorded runs
+            runs = ROOT / "build" / "mutation-runs" / name
+            code = _code_hash(dest, known[name]["modules"])
+            for old in (runs.iterdir() if runs.is_dir() else ()):
+                if old.name != code:  # logs of other simulation code
+                    shutil.rmtree(old, ignore_errors=True)
+            area_env["MOCOSIM_TEST_RUN_CACHE"] = str(runs / code)
+        status |= subprocess.run([str(mutmut), "run", *patterns], cwd=dest, env=area_env).returncode
         subprocess.run([sys.executable, str(REPORT), "--record", str(dest), str(RECORDS / f"{name}.json")], check=True)
     records = [RECORDS / f"{a}.json" for a in known if (RECORDS / f"{a}.json").is_file()]
     report = subprocess.run([sys.executable, str(REPORT), *map(str, records)],

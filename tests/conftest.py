@@ -7,6 +7,11 @@ import pytest
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))  # the test units (tests/units.py) must import inside FMU hosts
 
+if os.environ.get("MOCOSIM_TEST_RUN_CACHE"):  # mutation testing of the validator only (tests/run_cache.py)
+    import run_cache
+
+    run_cache.install(Path(os.environ["MOCOSIM_TEST_RUN_CACHE"]))
+
 
 NATIVE_NOTE: list[str] = []  # what the session did with the native libraries (printed at the end)
 
