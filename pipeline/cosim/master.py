@@ -29,6 +29,7 @@ import signal
 import sys
 import threading
 import time
+import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, NamedTuple
@@ -286,6 +287,23 @@ class _Stepper(NamedTuple):
     delayed: bool             # it has delayed lines in
 
 
+@dataclass(eq=False)
+class _Run:
+    """One run's state, from instantiation to the end: the instances, their buffers and bound calls."""
+    observers: list
+    wall0: float                                   # perf_counter at the start [s]
+    started: list = field(default_factory=list)    # observers whose on_start ran (each gets on_end)
+    insts: list = field(default_factory=list)      # FmuInstance per unit, in the system's order
+    get_bufs: list = field(default_factory=list)   # per segment: its outputs' buffer
+    set_bufs: list = field(default_factory=list)   # per unit: its connected inputs' buffer
+    guards: list = field(default_factory=list)     # (slots, bound, names) of the divergence guards
+    steppers: list = field(default_factory=list)   # _Stepper per unit
+    instant_calls: list = field(default_factory=list)  # per observer: its call at each instant
+    fast: object = None                            # the compiled loop, when it runs this one
+    every: int = 0                                 # checkpoint every this many steps (0: none)
+    single_rate: bool = True                       # every unit at the base period
+
+
 class Master:
     """Runs one System. `cache_dir` holds unzipped FMUs (reused across runs)."""
 
@@ -374,135 +392,169 @@ class Master:
             return self._run(observers, K, k0, result, stop)
 
     def _run(self, observers, K: int, k0: int, result: RunResult, stop: list) -> RunResult:
-        """Steps k0..K of the run into `result`; stop[0] is set by a signal."""
-        sysm = self.system
-        h, t0 = sysm.period_ns, sysm.start_ns
-        wall0 = time.perf_counter()
-        insts: list[FmuInstance] = []
-        started, starts = [], []
-        steppers, set_bufs, guards, instant_calls, fast = [], [], [], [], None
+        """Steps k0..K of the run into `result`; stop[0] is set by a signal. Instantiate, bind, loop;
+        whatever ends the run is classified into `result` (_end), and every unit is terminated."""
+        h, t0 = self.system.period_ns, self.system.start_ns
+        run = _Run(observers, time.perf_counter())
         self.t_ns, self._fast, self._echoed = t0 + k0 * h, None, {}
         self._msg_observers = [o for o in observers if type(o).on_message is not Observer.on_message]
         try:
             for obs in observers:
                 obs.on_start(self.layout)
-                started.append(obs)
-            for u, desc in zip(self.units, self.descs):
-                inst = FmuInstance(desc, u.name, extract_cached(desc, self.cache_dir))
-                inst.on_message = functools.partial(self._fmu_message, u.name)
-                insts.append(inst)
-                values = self.start_values[len(insts) - 1]
-                inst.instantiate(t0 * 1e-9, (t0 + sysm.duration_ns) * 1e-9, values, initialise=False)
-                starts.append(values)
-            self.seg_stamp[:] = [-1] * len(self.segments)
-            get_bufs = [insts[seg.unit].prepare(list(seg.names), self.outputs[a:b])
-                        for seg, (a, b) in zip(self.segments, self.output_slices)]
-            set_bufs = [insts[i].prepare(self.in_names[i]) for i in range(len(insts))]
-            for i, buf in enumerate(set_bufs):  # receivers start from their start values
-                for j, nme in enumerate(self.in_names[i]):
-                    start = starts[i].get(nme, self.descs[i].variables[nme].start)
-                    buf.values[j] = start_number(start)
-            for ln in self.lines:
-                if ln.initial not in ("start", "first"):
-                    if ln.direct:
-                        set_bufs[ln.dst_unit].values[ln.dst_slots] = float(ln.initial)
-                    else:
-                        ln.current = np.full(len(ln.dst_slots), float(ln.initial))
-            if self.exchange and not self.resume:
-                self._exchange(insts, get_bufs, set_bufs, t0)
-            for inst in insts:
-                inst.exit_initialization()
-            self._unsent = [True] * len(insts)  # every unit's inputs are set at the first instant
-            self._dirty = [False] * len(insts)  # a direct line wrote into the unit's input buffer
-            guards = [(g.slots, g.bound, g.names) for g in guard_runs(self.plan, self.units, self.descs, self.guards)]
-            periods = self.periods
-            if self.resume:
-                self._restore(insts, set_bufs)
-            every = self.checkpoint_every_ns // h if self.checkpoint_every_ns else 0
-            single_rate = all(p == h for p in periods)
-            active = [True] * len(insts)
-            # observers that want each segment's values as it is read (others read self.outputs)
-            self._out_observers = [o for o in observers if type(o).on_outputs is not Observer.on_outputs]
-            instant_calls = [_instant_call(o, self.outputs) for o in observers]
-            setters = [inst.bind(buf, "set") for inst, buf in zip(insts, set_bufs)]
-            self._seg_plan = []
-            for k, seg in enumerate(self.segments):
-                i, lines = seg.unit, self.lines_from_seg[k]
-                copies = [(set_bufs[ln.dst_unit].values, _as_slice(ln.dst_slots), _as_slice(ln.src_idx))
-                          for ln in lines if ln.direct]
-                self._seg_plan.append(_SegmentCall(
-                    k, i, insts[i], insts[i].bind(get_bufs[k], "get"), get_bufs[k].values, list(seg.names), copies,
-                    sorted({ln.dst_unit for ln in lines if ln.direct}), [ln for ln in lines if not ln.direct],
-                    bool(seg.inputs), setters[i], np.zeros(len(seg.names)), self.units[i].name))
-            steppers = [_Stepper(i, inst, periods[i], set_bufs[i], setters[i], inst.bind_step(), periods[i] * 1e-9,
-                                 self.may_cut[i], bool(self.delayed_into[i])) for i, inst in enumerate(insts)]
-            fast = self._fast = self._fast_loop(insts, get_bufs, set_bufs, guards, K, wall0, observers, single_rate)
-            if fast is not None:
-                self._run_chunks(fast, K, k0, result, stop, insts, set_bufs, guards, every)
+                run.started.append(obs)
+            self._instantiate(run)
+            self._bind(run)
+            run.fast = self._fast = self._fast_loop(run.insts, run.get_bufs, run.set_bufs, run.guards, K, run.wall0,
+                                                    observers, run.single_rate)
+            if run.fast is not None:
+                self._run_chunks(run.fast, K, k0, result, stop, run.insts, run.set_bufs, run.guards, run.every)
             else:
-                ending = False  # a unit asked to end the simulation at the next instant
-                stoppable = [inst for inst in insts if inst.v3]  # only FMI 3 units ask by a flag (FMI 2 raise)
-                for k in range(k0, K + 1):
-                    t = t0 + k * h
-                    self.t_ns = t
-                    if every and k > k0 and k % every == 0 and k < K and not ending:
-                        self.checkpoint(k, t, insts, set_bufs)
-                    if not single_rate:
-                        active = [(t - t0) % p == 0 for p in periods]
-                    self._evaluate(t, active, set_bufs, guards)
-                    if self.texts:
-                        self._read_texts(t, active, insts, observers)
-                    for call in instant_calls:
-                        call(t)
-                    if k == K or ending:
-                        break
-                    if self.text_lines:
-                        self._give_texts(t, active, insts)
-                    unsent, dirty = self._unsent, self._dirty
-                    for stepper in steppers:
-                        if active[stepper.unit]:
-                            self._step_unit(stepper, t, unsent, dirty)
-                    result.steps = k + 1
-                    result.t_end_ns = t + h
-                    asked = next((inst for inst in stoppable if inst.stop_request), None) if stoppable else None
-                    if asked is not None:  # every unit has made this step: its outputs are read and observed, then the end
-                        ending = True
-                        result.reason = f"unit {asked.name!r} asked to end the simulation ({asked.stop_request})"
-                        result.unit = asked.name
-                    if stop[0]:
-                        raise KeyboardInterrupt
-                    if self.wall_limit_s is not None and time.perf_counter() - wall0 > self.wall_limit_s:
-                        raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t + h)
+                self._python_loop(run, K, k0, result, stop)
         except StopRequested as exc:  # completed, at the last instant every unit reached
             result.reason, result.unit, result.t_end_ns = str(exc), exc.unit, self.t_ns
             try:
-                self._complete_instant(exc, result, steppers, set_bufs, guards, instant_calls, fast)
+                self._complete_instant(exc, result, run.steppers, run.set_bufs, run.guards, run.instant_calls, run.fast)
             except RunError as err:
                 self._ended_early(result, err)
-        except RunError as exc:
+        except UserError:
+            raise
+        except (Exception, KeyboardInterrupt) as exc:  # KeyboardInterrupt: the user's stop (or a signal's)
+            self._end(result, exc, stop)
+        finally:
+            for inst in run.insts:
+                inst.terminate()
+            result.wall_s = time.perf_counter() - run.wall0
+            for obs in run.started:
+                obs.on_end(result)
+        return result
+
+    def _end(self, result: RunResult, exc: BaseException, stop: list) -> None:
+        """What ended the run early, into `result`: a run fault (RunError), the user's interrupt,
+        the machine's limits (a full disk, memory), or a bug in mocosim's own code (an FMU's faults
+        come as RunError), each for this run only."""
+        if isinstance(exc, RunError):
             self._ended_early(result, exc)
-        except KeyboardInterrupt:
+        elif isinstance(exc, KeyboardInterrupt):
             signum = int(stop[0]) if stop[0] else int(signal.SIGINT)
             result.status, result.t_end_ns, result.signal = "interrupted", self.t_ns, signum
             result.reason = ("interrupted by the user" if signum == signal.SIGINT
                              else f"interrupted by {signal.Signals(signum).name}")
-        except UserError:
-            raise
-        except (OSError, MemoryError) as exc:  # the machine's limits (a full disk, memory): a fault of the run
+        elif isinstance(exc, (OSError, MemoryError)):
             result.status, result.reason = "ended_early", f"{type(exc).__name__}: {exc}"
             result.t_end_ns = self.t_ns
-        except Exception as exc:  # a bug in mocosim's own code (an FMU's faults come as RunError): this run only
-            import traceback
-
+        else:
             result.status, result.reason = "internal_error", f"internal error: {type(exc).__name__}: {exc}"
             result.t_end_ns, result.traceback = self.t_ns, traceback.format_exc()
-        finally:
-            for inst in insts:
-                inst.terminate()
-            result.wall_s = time.perf_counter() - wall0
-            for obs in started:
-                obs.on_end(result)
-        return result
+
+    def _instantiate(self, run: "_Run") -> None:
+        """Every unit instantiated with its start values (not yet initialised)."""
+        t0, duration = self.system.start_ns, self.system.duration_ns
+        for u, desc, values in zip(self.units, self.descs, self.start_values):
+            inst = FmuInstance(desc, u.name, extract_cached(desc, self.cache_dir))
+            inst.on_message = functools.partial(self._fmu_message, u.name)
+            run.insts.append(inst)
+            inst.instantiate(t0 * 1e-9, (t0 + duration) * 1e-9, values, initialise=False)
+
+    def _bind(self, run: "_Run") -> None:
+        """The run's buffers and bound calls: inputs from their start values (or the lines'
+        `initial`), Initialization Mode left (after `exchange`), a checkpoint restored, the
+        instant's segment calls and the units' steppers."""
+        h, t0 = self.system.period_ns, self.system.start_ns
+        insts = run.insts
+        self.seg_stamp[:] = [-1] * len(self.segments)
+        run.get_bufs = [insts[seg.unit].prepare(list(seg.names), self.outputs[a:b])
+                        for seg, (a, b) in zip(self.segments, self.output_slices)]
+        run.set_bufs = [insts[i].prepare(self.in_names[i]) for i in range(len(insts))]
+        self._initial_inputs(run.set_bufs)
+        if self.exchange and not self.resume:
+            self._exchange(insts, run.get_bufs, run.set_bufs, t0)
+        for inst in insts:
+            inst.exit_initialization()
+        self._unsent = [True] * len(insts)  # every unit's inputs are set at the first instant
+        self._dirty = [False] * len(insts)  # a direct line wrote into the unit's input buffer
+        run.guards = [(g.slots, g.bound, g.names) for g in guard_runs(self.plan, self.units, self.descs, self.guards)]
+        if self.resume:
+            self._restore(insts, run.set_bufs)
+        run.every = self.checkpoint_every_ns // h if self.checkpoint_every_ns else 0
+        run.single_rate = all(p == h for p in self.periods)
+        # observers that want each segment's values as it is read (others read self.outputs)
+        self._out_observers = [o for o in run.observers if type(o).on_outputs is not Observer.on_outputs]
+        run.instant_calls = [_instant_call(o, self.outputs) for o in run.observers]
+        setters = [inst.bind(buf, "set") for inst, buf in zip(insts, run.set_bufs)]
+        self._seg_plan = [self._segment_call(k, seg, insts, run.get_bufs[k], run.set_bufs, setters[seg.unit])
+                          for k, seg in enumerate(self.segments)]
+        run.steppers = [_Stepper(i, inst, self.periods[i], run.set_bufs[i], setters[i], inst.bind_step(),
+                                 self.periods[i] * 1e-9, self.may_cut[i], bool(self.delayed_into[i]))
+                        for i, inst in enumerate(insts)]
+
+    def _initial_inputs(self, set_bufs) -> None:
+        """Receivers start from their start values; a line with a numeric `initial` holds it (in the
+        receiver's buffer when direct, as the line's current value when delayed)."""
+        for i, buf in enumerate(set_bufs):
+            for j, nme in enumerate(self.in_names[i]):
+                start = self.start_values[i].get(nme, self.descs[i].variables[nme].start)
+                buf.values[j] = start_number(start)
+        for ln in self.lines:
+            if ln.initial not in ("start", "first"):
+                if ln.direct:
+                    set_bufs[ln.dst_unit].values[ln.dst_slots] = float(ln.initial)
+                else:
+                    ln.current = np.full(len(ln.dst_slots), float(ln.initial))
+
+    def _segment_call(self, k: int, seg, insts, get_buf, set_bufs, setter) -> "_SegmentCall":
+        """Segment k's bound read and where its values go (direct copies, delayed lines)."""
+        i, lines = seg.unit, self.lines_from_seg[k]
+        copies = [(set_bufs[ln.dst_unit].values, _as_slice(ln.dst_slots), _as_slice(ln.src_idx))
+                  for ln in lines if ln.direct]
+        return _SegmentCall(k, i, insts[i], insts[i].bind(get_buf, "get"), get_buf.values, list(seg.names), copies,
+                            sorted({ln.dst_unit for ln in lines if ln.direct}), [ln for ln in lines if not ln.direct],
+                            bool(seg.inputs), setter, np.zeros(len(seg.names)), self.units[i].name)
+
+    def _python_loop(self, run: "_Run", K: int, k0: int, result: RunResult, stop: list) -> None:
+        """Instants k0..K in Python: evaluate (outputs, guards, observers), then step the active
+        units; checkpoints, a unit's request to end, signals and the wall-clock limit between."""
+        h, t0 = self.system.period_ns, self.system.start_ns
+        insts, periods, every = run.insts, self.periods, run.every
+        active = [True] * len(insts)
+        ending = False  # a unit asked to end the simulation at the next instant
+        stoppable = [inst for inst in insts if inst.v3]  # only FMI 3 units ask by a flag (FMI 2 raise)
+        for k in range(k0, K + 1):
+            t = t0 + k * h
+            self.t_ns = t
+            if every and k > k0 and k % every == 0 and k < K and not ending:
+                self.checkpoint(k, t, insts, run.set_bufs)
+            if not run.single_rate:
+                active = [(t - t0) % p == 0 for p in periods]
+            self._evaluate(t, active, run.set_bufs, run.guards)
+            if self.texts:
+                self._read_texts(t, active, insts, run.observers)
+            for call in run.instant_calls:
+                call(t)
+            if k == K or ending:
+                break
+            if self.text_lines:
+                self._give_texts(t, active, insts)
+            unsent, dirty = self._unsent, self._dirty
+            for stepper in run.steppers:
+                if active[stepper.unit]:
+                    self._step_unit(stepper, t, unsent, dirty)
+            result.steps = k + 1
+            result.t_end_ns = t + h
+            ending = self._after_step(run, stoppable, t + h, result, stop) or ending
+
+    def _after_step(self, run: "_Run", stoppable, t_next: int, result: RunResult, stop: list) -> bool:
+        """Between two instants: True when an FMI 3 unit asked to end the simulation (every unit has
+        made this step: its outputs are read and observed, then the end); a signal or the wall-clock
+        limit ends the run here."""
+        asked = next((inst for inst in stoppable if inst.stop_request), None) if stoppable else None
+        if asked is not None:
+            result.reason = f"unit {asked.name!r} asked to end the simulation ({asked.stop_request})"
+            result.unit = asked.name
+        if stop[0]:
+            raise KeyboardInterrupt
+        if self.wall_limit_s is not None and time.perf_counter() - run.wall0 > self.wall_limit_s:
+            raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t_next)
+        return asked is not None
 
     def _exchange(self, insts, get_bufs, set_bufs, t0):
         """`initialization: exchange`, the start-up of a master that exchanges values in

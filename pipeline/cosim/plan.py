@@ -6,7 +6,6 @@ model descriptions only. The master and `export` both start from it.
 """
 from __future__ import annotations
 
-import collections
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -229,16 +228,33 @@ def make_plan(units, descs: list[FmuDescription], connections, record, guards, p
     input fed by a zero-latency line makes it depend on the source output (not under Jacobi
     coupling, where every output is read before any input of the instant is set). A cycle is an
     algebraic loop (UserError naming it)."""
-    nU = len(units)
-    index = {u.name: i for i, u in enumerate(units)}
     every = element_connections(units, descs, connections)
-    conns = [c for c in every if descs[c[0]].variables[c[1]].type not in TEXTS]  # numbers: the instant's order
-    text_links = tuple(c for c in every if descs[c[0]].variables[c[1]].type in TEXTS)
-    texts = {(si, s): True for si, s, *_ in text_links}
-    fed = {(di, d): k for k, (_, _, di, d, _, _) in enumerate(conns)}
-    needed = [dict() for _ in range(nU)]
-    for si, s, *_ in conns:
-        needed[si][s] = True
+    conns = [c for c in every if descs[c.src_unit].variables[c.src].type not in TEXTS]  # numbers: the instant's order
+    text_links = tuple(c for c in every if descs[c.src_unit].variables[c.src].type in TEXTS)
+    fed = {(c.dst_unit, c.dst): k for k, c in enumerate(conns)}
+    needed, texts = _needed_outputs(units, descs, conns, text_links, record, guards)
+    nodes = [(i, y) for i in range(len(units)) for y in needed[i]]
+    deps = _dependencies(descs, nodes, jacobi)
+    order, preds = _order(units, nodes, deps, fed, conns)
+    segs = _segments(order, preds, deps, fed)
+    in_names = _input_names(len(units), fed)
+    links = _links(conns, segs, in_names)
+    bounds = np.cumsum([0] + [len(names) for _, names, _ in segs])
+    may_cut = _may_cut(units, descs, links, periods)
+    return Plan(tuple(Segment(i, tuple(names), tuple(ins), tuple(descs[i].variables[x].type for x in names))
+                      for i, names, ins in segs), links,
+                tuple(tuple(x) for x in in_names),
+                tuple((int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])), may_cut, tuple(texts), text_links)
+
+
+def _needed_outputs(units, descs, conns, text_links, record, guards) -> tuple[list[dict], dict]:
+    """The numeric outputs an instant reads, per unit (connected, recorded or guarded, in that
+    order), and the String/Binary outputs read at every instant (connected or recorded)."""
+    index = {u.name: i for i, u in enumerate(units)}
+    texts = {(c.src_unit, c.src): True for c in text_links}
+    needed: list[dict] = [dict() for _ in units]
+    for c in conns:
+        needed[c.src_unit][c.src] = True
     for k, ref in enumerate(record):
         i, names = split(ref, index, descs, f"record[{k}]")
         for nme in names:
@@ -252,79 +268,100 @@ def make_plan(units, descs: list[FmuDescription], connections, record, guards, p
     for ref in guards:
         i, names = split(ref, index, descs, "guards")
         for nme in names:
-            var = descs[i].variables[nme]
-            if var.type not in NUMBERS:
-                raise UserError(f"{nme} is {_a(var.type)}: a guard bounds a number", key="guards")
-            if var.causality != "output":  # an input or parameter is never read: it would guard nothing
-                article = "an" if var.causality[0] in "aeiou" else "a"
-                raise UserError(f"{units[i].name}.{nme} is {article} {var.causality}: a guard bounds an output",
-                                key="guards")
+            _check_guarded(units[i].name, nme, descs[i].variables[nme])
             needed[i][nme] = True
-    # dependency graph of output elements
+    return needed, texts
+
+
+def _check_guarded(unit: str, name: str, var) -> None:
+    if var.type not in NUMBERS:
+        raise UserError(f"{name} is {_a(var.type)}: a guard bounds a number", key="guards")
+    if var.causality != "output":  # an input or parameter is never read: it would guard nothing
+        article = "an" if var.causality[0] in "aeiou" else "a"
+        raise UserError(f"{unit}.{name} is {article} {var.causality}: a guard bounds an output", key="guards")
+
+
+def _dependencies(descs, nodes, jacobi: bool) -> dict:
+    """(unit, output) -> the inputs it depends on (none under Jacobi coupling)."""
     inputs_of = [{v.name for v in d.of("input")} for d in descs]
-    nodes = [(i, y) for i in range(nU) for y in needed[i]]
     deps = {}
     for i, y in nodes:
         declared = descs[i].variables[y].dependencies
-        deps[(i, y)] = sorted(inputs_of[i]) if declared is None else [d for d in declared if d in inputs_of[i]]
-    preds = {n: [] for n in nodes}
-    firsts = {n: [] for n in nodes}  # delayed `first` lines: the receiver holds the first value
-    for i, y in nodes:               # sent, so at t_0 it is read after its source if it can be
         if jacobi:
             deps[(i, y)] = []
-            continue
-        for u in deps[(i, y)]:
-            k = fed.get((i, u))
-            link = conns[k] if k is not None else None
-            if link is not None and link.latency_ns == 0:
-                preds[(i, y)].append((link.src_unit, link.src))
-            elif link is not None and link.initial == "first" and (link.src_unit, link.src) in preds:
-                firsts[(i, y)].append((link.src_unit, link.src))
-    order = None
+        else:
+            deps[(i, y)] = sorted(inputs_of[i]) if declared is None else [d for d in declared if d in inputs_of[i]]
+    return deps
+
+
+def _order(units, nodes, deps, fed, conns) -> tuple[list, dict]:
+    """The instant's reading order of the nodes and each node's zero-latency predecessors. A
+    delayed `first` line makes its receiver hold the first value sent, so at t_0 it is read after
+    its source where that leaves no loop (a loop through it: the receiver reads its start value)."""
+    preds: dict = {n: [] for n in nodes}
+    firsts: dict = {n: [] for n in nodes}
+    for n in nodes:
+        for u in deps[n]:
+            k = fed.get((n[0], u))
+            if k is None:
+                continue
+            link = conns[k]
+            if link.latency_ns == 0:
+                preds[n].append((link.src_unit, link.src))
+            elif link.initial == "first" and (link.src_unit, link.src) in preds:
+                firsts[n].append((link.src_unit, link.src))
     if any(firsts.values()):
         try:
-            order = toposort(nodes, {n: preds[n] + firsts[n] for n in nodes}, units)
-        except UserError:  # a loop through a delayed line: its receiver reads the start value at t_0
-            order = None
-    order = order or toposort(nodes, preds, units)
-    # segments: runs of consecutive outputs of one unit, read with one call
-    segs = []  # [unit, [names], [input names to set first]]
+            return toposort(nodes, {n: preds[n] + firsts[n] for n in nodes}, units), preds
+        except UserError:
+            pass
+    return toposort(nodes, preds, units), preds
+
+
+def _segments(order, preds, deps, fed) -> list[tuple[int, list[str], list[str]]]:
+    """Runs of consecutive outputs of one unit in the order, read with one call: (unit, names,
+    the connected inputs to set first). A run breaks where an output depends on one read in it."""
+    segs: list[tuple[int, list[str], list[str]]] = []
     for i, y in order:
         if segs and segs[-1][0] == i and not any(p in {(i, z) for z in segs[-1][1]} for p in preds[(i, y)]):
             segs[-1][1].append(y)
-            for u in deps[(i, y)]:
-                if (i, u) in fed and u not in segs[-1][2]:
-                    segs[-1][2].append(u)
+            segs[-1][2].extend(u for u in deps[(i, y)] if (i, u) in fed and u not in segs[-1][2])
         else:
             segs.append((i, [y], [u for u in deps[(i, y)] if (i, u) in fed]))
-    seg_of = {}
-    for k, (i, names, _) in enumerate(segs):
-        for j, nme in enumerate(names):
-            seg_of[(i, nme)] = (k, j)
-    # inputs per unit: one buffer per unit with all its connected inputs
-    in_names = [[] for _ in range(nU)]
+    return segs
+
+
+def _input_names(n_units: int, fed) -> list[list[str]]:
+    """Each unit's connected inputs, in the order of their connections: its one input buffer."""
+    in_names: list[list[str]] = [[] for _ in range(n_units)]
     for (di, d) in sorted(fed, key=lambda x: (x[0], fed[x])):
         in_names[di].append(d)
+    return in_names
+
+
+def _links(conns, segs, in_names) -> tuple[Link, ...]:
+    """The connection elements grouped by (source segment, receiver, latency, initial value)."""
+    seg_of = {(i, nme): (k, j) for k, (i, names, _) in enumerate(segs) for j, nme in enumerate(names)}
     in_slot = [{nme: j for j, nme in enumerate(names)} for names in in_names]
-    groups = collections.OrderedDict()
-    for si, s, di, d, lat, init in conns:
-        k, j = seg_of[(si, s)]
-        g = groups.setdefault((k, di, lat, str(init)), ([], [], init))
+    groups: dict = {}
+    for c in conns:
+        k, j = seg_of[(c.src_unit, c.src)]
+        g = groups.setdefault((k, c.dst_unit, c.latency_ns, str(c.initial)), ([], [], c.initial))
         g[0].append(j)
-        g[1].append(in_slot[di][d])
-    links = tuple(Link(k, np.array(src), di, np.array(dst), lat, init)
-                  for (k, di, lat, _), (src, dst, init) in groups.items())
-    bounds = np.cumsum([0] + [len(names) for _, names, _ in segs])
-    # units a value can reach strictly inside a step (a latency not a multiple of the period)
-    may_cut = tuple(any(ln.latency_ns % periods[i] for ln in links if ln.dst_unit == i) for i in range(nU))
-    for i in range(nU):
-        if may_cut[i] and not descs[i].can_handle_variable_step:
+        g[1].append(in_slot[c.dst_unit][c.dst])
+    return tuple(Link(k, np.array(src), di, np.array(dst), lat, init)
+                 for (k, di, lat, _), (src, dst, init) in groups.items())
+
+
+def _may_cut(units, descs, links, periods) -> tuple[bool, ...]:
+    """The units a value can reach strictly inside a step (a latency not a multiple of the
+    period); each must be able to vary its step size."""
+    may_cut = tuple(any(ln.latency_ns % periods[i] for ln in links if ln.dst_unit == i) for i in range(len(units)))
+    for i, cut in enumerate(may_cut):
+        if cut and not descs[i].can_handle_variable_step:
             raise UserError(f"unit {units[i].name!r} cannot vary its step size, so a latency "
                             "that is not a multiple of its period cannot reach it", key="latency")
-    return Plan(tuple(Segment(i, tuple(names), tuple(ins), tuple(descs[i].variables[x].type for x in names))
-                      for i, names, ins in segs), links,
-                tuple(tuple(x) for x in in_names),
-                tuple((int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])), may_cut, tuple(texts), text_links)
+    return may_cut
 
 
 def toposort(nodes, preds, units) -> list:
