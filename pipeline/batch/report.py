@@ -223,109 +223,124 @@ def _scale(ax, axis: str, values) -> None:
 
 
 def _figures(batch, jobs, table, out_dir: Path) -> list[str]:
+    """The batch's figures (stability map, the metric, each check's verdicts) and their Markdown."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..validation.margins import sampled_delay_margin
-
-    md = []
     keys = list(dict.fromkeys(k for j in jobs for k in j.swept))
     bases = list(dict.fromkeys(r["base"] for r in table))
     spec = batch.report
-    check = spec.check
-    # 1. stability map
     pair = spec.map or (tuple(keys[:2]) if len(keys) >= 2 else None)
+    md = []
     if pair and all(k in keys for k in pair):
-        fig, axes = plt.subplots(1, len(bases), figsize=(5 * len(bases), 4), squeeze=False)
-        for ax, base in zip(axes[0], bases):
-            mine = [r for r in table if r["base"] == base]
-            xs = [_num(r[pair[0]]) for r in mine if _num(r[pair[0]]) is not None]
-            ys = [_num(r[pair[1]]) for r in mine if _num(r[pair[1]]) is not None]
-            for r in mine:
-                xv, yv = _num(r[pair[0]]), _num(r[pair[1]])
-                if xv is None or yv is None:
-                    continue
-                ok = (r.get(f"check:{check}") == "pass") if check else (r.get("passed") is True)
-                status = r["status"]
-                color = "tab:green" if ok else ("tab:red" if status == "completed" else "black")
-                marker = "o" if status == "completed" else "x"
-                ax.scatter(xv, yv, c=color, marker=marker, s=80)
-            ct = _ct_loop(jobs, base)  # (xi, h) of a computed-torque base, else None
-            if ct is not None and "latency" in pair[0] and pair[1] == "controller.omega" and ys:
-                xi, h = ct
-                om = np.geomspace(max(1e-3, min(ys)), max(ys), 60) if min(ys) > 0 else np.linspace(1e-3, max(ys), 60)
-                ax.plot([1e3 * sampled_delay_margin(w * w, 2 * xi * w, h) for w in om], om, "b--",
-                        label=f"delay margin of the sampled loop (xi = {xi:g}, h = {1e3 * h:g} ms)")
-                ax.legend(fontsize=8)
-            if xs:  # the data's range: the margin curve does not stretch the axis
-                pad = 0.05 * (max(xs) - min(xs) or 1.0)
-                ax.set_xlim(min(xs) - pad, max(xs) + pad)
-            _scale(ax, "y", ys)
-            ax.set_xlabel(axis_label(table, pair[0]))
-            ax.set_ylabel(axis_label(table, pair[1]))
-            ax.set_title(f"{base}: {check or 'all checks'}\n(green pass, red fail, x ended early)", fontsize=9)
-        fig.tight_layout()
-        fig.savefig(out_dir / "stability_map.png", dpi=DPI)
-        plt.close(fig)
-        md += ["## Stability map", "", "![stability map](stability_map.png)", ""]
-    # 2. the metric against the first swept key: one colour map per base, ended-early runs marked
+        md += _stability_map(plt, jobs, table, bases, pair, spec.check, out_dir)
     if keys:
-        k0 = keys[0]
-        fig, ax = plt.subplots(figsize=(6.5, 4.2))
-        maps = ["Blues", "Oranges", "Greens", "Purples", "Reds", "Greys"]
-        groups = {}
-        for r in table:
-            other = tuple((k, r[k]) for k in keys[1:2])
-            groups.setdefault((r["base"], other), []).append(r)
-        values, early = [], []
-        for base in bases:
-            mine = [(o, rs) for (b, o), rs in groups.items() if b == base]
-            cmap = plt.get_cmap(maps[bases.index(base) % len(maps)])
-            for i, (other, rs) in enumerate(mine):
-                pts = sorted((_num(r[k0]), float(r[spec.metric]), r["status"]) for r in rs
-                             if _num(r[k0]) is not None and r.get(spec.metric) not in ("", None))
-                if not pts:
-                    continue
-                label = base + "".join(f" {k.split('.')[-1]}={v}" for k, v in other)
-                ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", color=cmap(0.45 + 0.5 * (i + 1) / len(mine)),
-                        label=label)
-                values += [p[1] for p in pts]
-                early += [(p[0], p[1]) for p in pts if p[2] != "completed"]
-        if early:
-            ax.scatter([p[0] for p in early], [p[1] for p in early], marker="x", c="black", s=90, zorder=3,
-                       label="ended early (metric up to the end)")
-        ax.set_xlabel(axis_label(table, k0))
-        ax.set_ylabel(axis_label(table, spec.metric))
-        if values:
-            _scale(ax, "y", values)
-        ax.set_title(f"{spec.metric} against {k0}", fontsize=10)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=6)
-        fig.tight_layout()
-        fig.savefig(out_dir / "metric.png", dpi=DPI)
-        plt.close(fig)
-        md += [f"## {spec.metric} against {k0}", "", "![metric](metric.png)", ""]
-    # 3. verdicts per check, per base: pass, fail, not judged
+        md += _metric_figure(plt, table, bases, keys, spec.metric, out_dir)
     checks = sorted({k.split(":", 1)[1] for r in table for k in r if k.startswith("check:")})
     if checks:
-        fig, axes = plt.subplots(1, len(bases), figsize=(max(5, 0.9 * len(checks)) * len(bases), 3.8), squeeze=False)
-        x = np.arange(len(checks))
-        for ax, base in zip(axes[0], bases):
-            mine = [r for r in table if r["base"] == base]
-            bottom = np.zeros(len(checks))
-            for verdict, colour, label in (("pass", "tab:green", "pass"), ("fail", "tab:red", "fail"),
-                                           ("skip", "tab:gray", "not judged")):
-                n = np.array([sum(1 for r in mine if r.get(f"check:{c}") == verdict) for c in checks])
-                ax.bar(x, n, bottom=bottom, color=colour, label=label)
-                bottom += n
-            ax.set_xticks(x, checks, rotation=30, ha="right", fontsize=8)
-            ax.set_ylabel("runs")
-            ax.set_title(f"{base}: verdict of each check over {len(mine)} runs", fontsize=9)
-            ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out_dir / "checks.png", dpi=DPI)
-        plt.close(fig)
-        md += ["## Checks", "", "![checks](checks.png)", ""]
+        md += _checks_figure(plt, table, bases, checks, out_dir)
     return md
+
+
+def _stability_map(plt, jobs, table, bases, pair, check, out_dir: Path) -> list[str]:
+    """1. The verdict over the two swept keys, one panel per base (with the sampled loop's delay
+    margin where a computed-torque base is swept over latency and omega)."""
+    fig, axes = plt.subplots(1, len(bases), figsize=(5 * len(bases), 4), squeeze=False)
+    for ax, base in zip(axes[0], bases):
+        _stability_panel(ax, jobs, [r for r in table if r["base"] == base], base, pair, check)
+        ax.set_xlabel(axis_label(table, pair[0]))
+        ax.set_ylabel(axis_label(table, pair[1]))
+    fig.tight_layout()
+    fig.savefig(out_dir / "stability_map.png", dpi=DPI)
+    plt.close(fig)
+    return ["## Stability map", "", "![stability map](stability_map.png)", ""]
+
+
+def _stability_panel(ax, jobs, mine, base, pair, check) -> None:
+    from ..validation.margins import sampled_delay_margin
+
+    xs = [_num(r[pair[0]]) for r in mine if _num(r[pair[0]]) is not None]
+    ys = [_num(r[pair[1]]) for r in mine if _num(r[pair[1]]) is not None]
+    for r in mine:
+        xv, yv = _num(r[pair[0]]), _num(r[pair[1]])
+        if xv is None or yv is None:
+            continue
+        ok = (r.get(f"check:{check}") == "pass") if check else (r.get("passed") is True)
+        completed = r["status"] == "completed"
+        color = "tab:green" if ok else ("tab:red" if completed else "black")
+        ax.scatter(xv, yv, c=color, marker="o" if completed else "x", s=80)
+    ct = _ct_loop(jobs, base)  # (xi, h) of a computed-torque base, else None
+    if ct is not None and "latency" in pair[0] and pair[1] == "controller.omega" and ys:
+        xi, h = ct
+        om = np.geomspace(max(1e-3, min(ys)), max(ys), 60) if min(ys) > 0 else np.linspace(1e-3, max(ys), 60)
+        ax.plot([1e3 * sampled_delay_margin(w * w, 2 * xi * w, h) for w in om], om, "b--",
+                label=f"delay margin of the sampled loop (xi = {xi:g}, h = {1e3 * h:g} ms)")
+        ax.legend(fontsize=8)
+    if xs:  # the data's range: the margin curve does not stretch the axis
+        pad = 0.05 * (max(xs) - min(xs) or 1.0)
+        ax.set_xlim(min(xs) - pad, max(xs) + pad)
+    _scale(ax, "y", ys)
+    ax.set_title(f"{base}: {check or 'all checks'}\n(green pass, red fail, x ended early)", fontsize=9)
+
+
+def _metric_figure(plt, table, bases, keys, metric, out_dir: Path) -> list[str]:
+    """2. The metric against the first swept key: one colour map per base, a line per value of the
+    second key, ended-early runs marked."""
+    k0 = keys[0]
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    maps = ["Blues", "Oranges", "Greens", "Purples", "Reds", "Greys"]
+    groups: dict = {}
+    for r in table:
+        groups.setdefault((r["base"], tuple((k, r[k]) for k in keys[1:2])), []).append(r)
+    values, early = [], []
+    for b_index, base in enumerate(bases):
+        mine = [(o, rs) for (b, o), rs in groups.items() if b == base]
+        cmap = plt.get_cmap(maps[b_index % len(maps)])
+        for i, (other, rs) in enumerate(mine):
+            pts = sorted((_num(r[k0]), float(r[metric]), r["status"]) for r in rs
+                         if _num(r[k0]) is not None and r.get(metric) not in ("", None))
+            if not pts:
+                continue
+            label = base + "".join(f" {k.split('.')[-1]}={v}" for k, v in other)
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", color=cmap(0.45 + 0.5 * (i + 1) / len(mine)),
+                    label=label)
+            values += [p[1] for p in pts]
+            early += [(p[0], p[1]) for p in pts if p[2] != "completed"]
+    if early:
+        ax.scatter([p[0] for p in early], [p[1] for p in early], marker="x", c="black", s=90, zorder=3,
+                   label="ended early (metric up to the end)")
+    ax.set_xlabel(axis_label(table, k0))
+    ax.set_ylabel(axis_label(table, metric))
+    if values:
+        _scale(ax, "y", values)
+    ax.set_title(f"{metric} against {k0}", fontsize=10)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(out_dir / "metric.png", dpi=DPI)
+    plt.close(fig)
+    return [f"## {metric} against {k0}", "", "![metric](metric.png)", ""]
+
+
+def _checks_figure(plt, table, bases, checks, out_dir: Path) -> list[str]:
+    """3. Verdicts per check, per base: pass, fail, not judged."""
+    fig, axes = plt.subplots(1, len(bases), figsize=(max(5, 0.9 * len(checks)) * len(bases), 3.8), squeeze=False)
+    x = np.arange(len(checks))
+    for ax, base in zip(axes[0], bases):
+        mine = [r for r in table if r["base"] == base]
+        bottom = np.zeros(len(checks))
+        for verdict, colour, label in (("pass", "tab:green", "pass"), ("fail", "tab:red", "fail"),
+                                       ("skip", "tab:gray", "not judged")):
+            n = np.array([sum(1 for r in mine if r.get(f"check:{c}") == verdict) for c in checks])
+            ax.bar(x, n, bottom=bottom, color=colour, label=label)
+            bottom += n
+        ax.set_xticks(x, checks, rotation=30, ha="right", fontsize=8)
+        ax.set_ylabel("runs")
+        ax.set_title(f"{base}: verdict of each check over {len(mine)} runs", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_dir / "checks.png", dpi=DPI)
+    plt.close(fig)
+    return ["## Checks", "", "![checks](checks.png)", ""]

@@ -205,6 +205,8 @@ class McapRecorder(Observer):
 
     # ---- observer ------------------------------------------------------------------
     def on_start(self, layout: OutputLayout):
+        """Open the log, write what is known before the first instant (attachments, metadata, the
+        robot's description and static frames) and plan where each instant's values go."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._f = open_log(self.path)  # never through a symlink at its name
         w = McapWriter(self._f, chunk_size=CHUNK_SIZE, profile="ros2", library="mocosim",
@@ -219,30 +221,51 @@ class McapRecorder(Observer):
         for name, data in self.metadata.items():
             w.add_metadata(name, data)
         where = layout.where()  # unit -> output name -> (segment index, position)
+        covered = self._place_channels(where)
+        self.channels += self._extra_channels(where, covered, layout)
+        self._register_channels(schema)
+        # String and Binary outputs: a message each time the master reads them
+        self._texts = []
+        for unit, var, vtype in layout.texts:
+            name = "std_msgs/msg/String" if vtype == "String" else "std_msgs/msg/ByteMultiArray"
+            self._texts.append((w.register_channel(LC.unit_topic(unit, var), "cdr", schema[name]), vtype))
+        self._tf, self._tf_part = None, None
+        if self.urdf:
+            self._robot_description(schema, t0, where)
+        self._t0 = t0
+        self._period = layout.period_ns
+        self._outputs = layout.values
+        self._stamps = layout.stamps
+        self._plan_records(layout)
+
+    def _place_channels(self, where) -> set:
+        """Each declared channel's fields found among the evaluated outputs (a channel with none
+        is dropped); the (unit, output) pairs they cover."""
         covered = set()
         for ch in self.channels:
             ch.parts = []
             for fld in ch.fields:
-                if fld is None:
-                    ch.parts.append(None)
-                    continue
-                unit, var = fld
+                unit, var = fld if fld is not None else (None, None)
                 seg_names = [(k, j, nme) for nme, (k, j) in where.get(unit, {}).items()
-                             if nme == var or nme.startswith(var + "[")]
+                             if nme == var or nme.startswith(var + "[")] if fld is not None else []
                 if not seg_names:
                     ch.parts.append(None)
                     continue
                 k = seg_names[0][0]
-                idx = np.array([j for kk, j, _ in seg_names if kk == k])
-                ch.parts.append((k, idx))
+                ch.parts.append((k, np.array([j for kk, j, _ in seg_names if kk == k])))
                 covered.update((unit, nme) for _, _, nme in seg_names)
         self.channels = [ch for ch in self.channels if any(p is not None for p in ch.parts)]
-        # every other evaluated output vector gets an array channel
-        extra = {}
+        return covered
+
+    @staticmethod
+    def _extra_channels(where, covered: set, layout: OutputLayout) -> list[ChannelSpec]:
+        """An array channel for every other evaluated output vector."""
+        extra: dict = {}
         for unit, outs in where.items():
             for nme in outs:
                 if (unit, nme) not in covered:
                     extra.setdefault((unit, nme.split("[")[0]), []).append(nme)
+        out = []
         for (unit, var), elems in extra.items():
             k = where[unit][elems[0]][0]
             idx = np.array([where[unit][e][1] for e in elems if where[unit][e][0] == k])
@@ -250,10 +273,14 @@ class McapRecorder(Observer):
             ch = ChannelSpec(LC.unit_topic(unit, var), "array", [(unit, var)], labels)
             ch.parts = [(k, idx)]
             ch.fmi_type = layout.segments[k].types[idx[0]]  # (a plan's segments type every output)
-            self.channels.append(ch)
+            out.append(ch)
+        return out
+
+    def _register_channels(self, schema) -> None:
+        """Each channel's message template and MCAP channel: JointState or a typed MultiArray."""
+        w = self.writer
         for ch in self.channels:
             if ch.kind == "joint_state":
-                n = len(self.joint_names or [])
                 names = self.joint_names or [f"j{i + 1}" for i in range(max(len(p[1]) for p in ch.parts if p))]
                 ch.template = ros2.joint_state_template(names, tuple(p is not None for p in ch.parts))
                 ch.channel_id = w.register_channel(ch.topic, "cdr", schema["sensor_msgs/msg/JointState"])
@@ -263,34 +290,34 @@ class McapRecorder(Observer):
                 array = ros2.ARRAY_OF[ch.fmi_type]
                 ch.template = ros2.array_template(labels, n, array)
                 ch.channel_id = w.register_channel(ch.topic, "cdr", schema[f"std_msgs/msg/{array}MultiArray"])
-        # String and Binary outputs: a message each time the master reads them
-        self._texts = []
-        for unit, var, vtype in layout.texts:
-            name = "std_msgs/msg/String" if vtype == "String" else "std_msgs/msg/ByteMultiArray"
-            self._texts.append((w.register_channel(LC.unit_topic(unit, var), "cdr", schema[name]), vtype))
-        self._tf = None
-        if self.urdf:
-            rd = w.register_channel(LC.ROBOT_DESCRIPTION, "cdr", schema["std_msgs/msg/String"])
-            w.add_message(rd, log_time=t0, publish_time=t0, data=ros2.string_message(self.urdf), sequence=0)
-            if self.joint_names and self.tf_source:
-                self._tf = TfTree(self.urdf, self.joint_names)
-                st = w.register_channel(LC.TF_STATIC, "cdr", schema["tf2_msgs/msg/TFMessage"])
-                w.add_message(st, log_time=t0, publish_time=t0, sequence=0,
-                              data=ros2.tf_message(t0, [(p, c, T[:3, 3], quaternion_xyzw(T[:3, :3]))
-                                                        for p, c, T in self._tf.static_transforms()]))
-                self._tf_channel = w.register_channel(LC.TF, "cdr", schema["tf2_msgs/msg/TFMessage"])
-                self._moving = MovingFrames(self._tf)
-                self._tf_template = ros2.TfTemplate(self._moving.frames)
-                unit, var = self.tf_source
-                k, j = where[unit][f"{var}[1]"] if f"{var}[1]" in where.get(unit, {}) else (None, None)
-                self._tf_part = (k, np.array([where[unit][f"{var}[{i + 1}]"][1]
-                                              for i in range(len(self.joint_names))])) if k is not None else None
-        self._t0 = t0
-        self._period = layout.period_ns
-        self._outputs = layout.values
-        self._stamps = layout.stamps
+
+    def _robot_description(self, schema, t0: int, where) -> None:
+        """/robot_description, and with joint names and a source of q: /tf_static now and the
+        moving frames' /tf plan."""
+        w = self.writer
+        rd = w.register_channel(LC.ROBOT_DESCRIPTION, "cdr", schema["std_msgs/msg/String"])
+        w.add_message(rd, log_time=t0, publish_time=t0, data=ros2.string_message(self.urdf), sequence=0)
+        if not (self.joint_names and self.tf_source):
+            return
+        self._tf = TfTree(self.urdf, self.joint_names)
+        st = w.register_channel(LC.TF_STATIC, "cdr", schema["tf2_msgs/msg/TFMessage"])
+        w.add_message(st, log_time=t0, publish_time=t0, sequence=0,
+                      data=ros2.tf_message(t0, [(p, c, T[:3, 3], quaternion_xyzw(T[:3, :3]))
+                                                for p, c, T in self._tf.static_transforms()]))
+        self._tf_channel = w.register_channel(LC.TF, "cdr", schema["tf2_msgs/msg/TFMessage"])
+        self._moving = MovingFrames(self._tf)
+        self._tf_template = ros2.TfTemplate(self._moving.frames)
+        unit, var = self.tf_source
+        mine = where.get(unit, {})
+        if f"{var}[1]" in mine:
+            k = mine[f"{var}[1]"][0]
+            self._tf_part = (k, np.array([mine[f"{var}[{i + 1}]"][1] for i in range(len(self.joint_names))]))
+
+    def _plan_records(self, layout: OutputLayout) -> None:
+        """Per channel (its id, record template, segments, global index per slot) and the /tf plan;
+        with one rate the instants are buffered and encoded together (_Rows)."""
+        w = self.writer
         starts = [a for a, _ in layout.slices]
-        # per channel: (channel id, its record template, its segments, global index per slot)
         self._plans = []
         for ch in self.channels:
             rt = ros2.record_template(w.message_prefix(ch.channel_id, len(ch.template.buf)), ch.template)
@@ -301,10 +328,10 @@ class McapRecorder(Observer):
             k, idx = self._tf_part
             tf = (self._tf_channel, self._tf_template, self._moving, starts[k] + idx, k)
         self._tf_plan = tf
-        # every segment read at every instant: instants are buffered and encoded together
         self._rows = None
         if len(set(layout.periods)) == 1 and (self._plans or tf is not None):  # (nothing to record: no rows)
-            self._rows = _Rows(w, self._plans, tf, t0, self._period, self.tf_every, self._outputs)
+            self._rows = _Rows(w, self._plans, tf, t0=layout.start_ns, period=self._period, tf_every=self.tf_every,
+                               outputs=self._outputs)
 
     def instant_sinks(self) -> InstantSinks:
         """One rate: the instants buffered and encoded together (_Rows: one at a time from the
