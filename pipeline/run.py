@@ -105,6 +105,55 @@ def default_log_path(sc: Scenario, out_dir: Path) -> Path:
     return Path(out_dir) / f"{safe_name(sc.name)}-{stamp}.mcap"
 
 
+def _run_metadata(sc: Scenario, system, master: Master, resume: dict | None) -> dict[str, dict[str, str]]:
+    """The log's metadata records: the run (scenario, law, robot, timing, overrides), the versions,
+    each unit's FMU by SHA-256 and its backend."""
+    s = sc.typed
+    doc_text = safe_yaml.dump(sc.doc)
+    metadata = {
+        LC.RUN_INFO: {"format": LC.FORMAT, "scenario_name": sc.name, "law": sc.law or "", "robot": sc.robot or "",
+                    "seed": str(s.seed), "period_ns": str(system.period_ns),
+                    "duration_ns": str(system.duration_ns), "form": "generic" if sc.generic else "high-level",
+                    "scenario_sha256": hashlib.sha256(doc_text.encode()).hexdigest(),
+                    "scenario_file": str(Path(sc.file).resolve()),
+                    "resumed_from_ns": str(resume["t_ns"]) if resume else "",
+                    "overrides": json.dumps(getattr(sc, "overrides", {}) or {}, default=str),
+                    "latency_actuator_ns": "" if sc.generic else str(s.latency.actuator),
+                    "latency_sensor_ns": "" if sc.generic else str(s.latency.sensor),
+                    "controller_period_ns": str(controller_period(sc))},
+        LC.VERSIONS: versions(),
+        LC.FMUS: {u.name: d.sha256 for u, d in zip(system.units, master.descs)},
+        LC.BACKENDS: {u.name: LC.backend_of(d.model_identifier, d.fmi_version)
+                      for u, d in zip(system.units, master.descs)},
+    }
+    if sc.generic and sc.claims:
+        metadata[LC.RUN_INFO]["law"] = sc.claims["declared"].get("law", "")
+    return metadata
+
+
+def _attachments(sc: Scenario) -> list[tuple[str, str, bytes]]:
+    """The log's attachments: the scenario, its resolved parameters, the robot's URDF and each
+    role's believed model; for a generic scenario's declared claims, the plant's true model and
+    the claims (what the validator judges them with)."""
+    attachments = [(LC.SCENARIO, "application/yaml", safe_yaml.dump(sc.doc).encode()),
+                   (LC.PARAMETERS, "application/json",
+                    json.dumps(sc.resolved_parameters()).encode())]
+    if sc.spec is not None:
+        attachments.append((LC.URDF, "application/xml", sc.spec["urdf"].encode()))
+        for role in ("plant", "controller"):
+            if role in sc.resolved:
+                attachments.append((LC.model_attachment(role), "application/json",
+                                    json.dumps(belief_spec(sc, role)).encode()))
+    if sc.generic and sc.claims:
+        plant_p = sc.plant_values()
+        spec = dict(sc.spec)
+        spec["perturbation"] = {k: plant_p[k] for k in ("payload_mass", "payload_com", "param_error",
+                                                        "param_error_seed") if k in plant_p}
+        attachments.append((LC.model_attachment("plant"), "application/json", json.dumps(spec).encode()))
+        attachments.append((LC.CLAIMS, "application/json", json.dumps(sc.claims, default=str).encode()))
+    return attachments
+
+
 def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | None = None,
                  cache_dir: Path | None = None, checkpoint_every_ns: int | None = None,
                  resume: dict | None = None, observers: tuple = ()) -> tuple[Path, RunResult]:
@@ -126,41 +175,8 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
                         resume=resume, run_id={"scenario_sha256": hashlib.sha256(safe_yaml.dump(sc.doc).encode()).hexdigest()})
     except UserError as exc:  # name the scenario file in the master's messages
         raise exc.in_file(sc.file) from None
-    doc_text = safe_yaml.dump(sc.doc)
-    fmus = {u.name: d.sha256 for u, d in zip(system.units, master.descs)}
-    metadata = {
-        LC.RUN_INFO: {"format": LC.FORMAT, "scenario_name": sc.name, "law": sc.law or "", "robot": sc.robot or "",
-                    "seed": str(s.seed), "period_ns": str(system.period_ns),
-                    "duration_ns": str(system.duration_ns), "form": "generic" if sc.generic else "high-level",
-                    "scenario_sha256": hashlib.sha256(doc_text.encode()).hexdigest(),
-                    "scenario_file": str(Path(sc.file).resolve()),
-                    "resumed_from_ns": str(resume["t_ns"]) if resume else "",
-                    "overrides": json.dumps(getattr(sc, "overrides", {}) or {}, default=str),
-                    "latency_actuator_ns": "" if sc.generic else str(s.latency.actuator),
-                    "latency_sensor_ns": "" if sc.generic else str(s.latency.sensor),
-                    "controller_period_ns": str(controller_period(sc))},
-        LC.VERSIONS: versions(),
-        LC.FMUS: fmus,
-        LC.BACKENDS: {u.name: LC.backend_of(d.model_identifier, d.fmi_version)
-                        for u, d in zip(system.units, master.descs)},
-    }
-    attachments = [(LC.SCENARIO, "application/yaml", doc_text.encode()),
-                   (LC.PARAMETERS, "application/json",
-                    json.dumps(sc.resolved_parameters()).encode())]
-    if sc.spec is not None:
-        attachments.append((LC.URDF, "application/xml", sc.spec["urdf"].encode()))
-        for role in ("plant", "controller"):
-            if role in sc.resolved:
-                attachments.append((LC.model_attachment(role), "application/json",
-                                    json.dumps(belief_spec(sc, role)).encode()))
-    if sc.generic and sc.claims:  # what the validator judges the declared claims with
-        plant_p = sc.plant_values()
-        spec = dict(sc.spec)
-        spec["perturbation"] = {k: plant_p[k] for k in ("payload_mass", "payload_com", "param_error",
-                                                        "param_error_seed") if k in plant_p}
-        attachments.append((LC.model_attachment("plant"), "application/json", json.dumps(spec).encode()))
-        attachments.append((LC.CLAIMS, "application/json", json.dumps(sc.claims, default=str).encode()))
-        metadata[LC.RUN_INFO]["law"] = sc.claims["declared"].get("law", "")
+    metadata = _run_metadata(sc, system, master, resume)
+    attachments = _attachments(sc)
     channels, tf_source = channel_plan(sc)
     from mocosim.controllers.model import RobotModel
     joint_names = RobotModel(sc.spec).joint_names if sc.spec is not None else None

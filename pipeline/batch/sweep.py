@@ -145,38 +145,17 @@ def expand(path: Path) -> tuple[BatchFile, list[Job]]:
     bases = ([b.base] if b.base else []) + list(b.bases)
     if not bases:
         raise UserError("give `base` or `bases`", file=str(path), key="base")
-    for k, v in {**b.sweep.grid, **b.sweep.zip}.items():
-        if not v:
-            raise UserError("an empty list sweeps nothing", file=str(path), key=f"sweep.{k}")
-    # the number of runs before any is listed: a few lines of YAML may ask for 10^12
-    count = len(bases) * math.prod(len(v) for v in b.sweep.grid.values()) * \
-        (len(next(iter(b.sweep.zip.values()))) if b.sweep.zip else 1) * (b.sweep.random.count if b.sweep.random else 1)
-    if count > MAX_RUNS:
-        raise UserError(f"the sweep has {count} runs, more than {MAX_RUNS}: split it into batches", file=str(path),
-                        key="sweep")
-    grid = [dict(zip(b.sweep.grid, combo)) for combo in itertools.product(*b.sweep.grid.values())] \
-        if b.sweep.grid else [{}]
-    lengths = {len(v) for v in b.sweep.zip.values()}
-    if len(lengths) > 1:
-        raise UserError(f"zipped lists must have one length, got {sorted(lengths)}", file=str(path), key="sweep.zip")
-    zipped = [dict(zip(b.sweep.zip, row)) for row in zip(*b.sweep.zip.values())] if b.sweep.zip else [{}]
-    draws = [{}]
-    if b.sweep.random:
-        rng = np.random.default_rng(b.sweep.random.seed)
-        draws = [{k: _draw(d, rng) for k, d in b.sweep.random.params.items()}
-                 for _ in range(b.sweep.random.count)]
+    _check_size(b, len(bases), path)
+    grid, zipped, draws = _combinations(b)
     jobs, seen = [], set()
     for base in bases:
         scen = Path(base) if Path(base).is_absolute() else path.parent / base
         if not scen.is_file():
             raise UserError(f"base scenario not found: {base}", file=str(path), key="base")
         for g, z, (i, r) in itertools.product(grid, zipped, list(enumerate(draws))):
-            swept = {**g, **z}
-            if r:
-                swept.update(r)
-            jid = run_id(str(scen), swept)
-            if r:  # draw i, whatever it drew (two draws may repeat a value)
-                jid = run_id(str(scen), {**g, **z}) + f"__draw={i}"
+            swept = {**g, **z, **r}
+            # a draw is named by its index i, whatever it drew (two draws may repeat a value)
+            jid = run_id(str(scen), {**g, **z}) + f"__draw={i}" if r else run_id(str(scen), swept)
             if jid in seen:
                 raise UserError(f"two runs would get the id {jid!r}", file=str(path), key="sweep")
             seen.add(jid)
@@ -185,6 +164,35 @@ def expand(path: Path) -> tuple[BatchFile, list[Job]]:
         raise UserError("the sweep expands to no runs", file=str(path), key="sweep")
     check_jobs(path, jobs)
     return b, jobs
+
+
+def _check_size(b: BatchFile, n_bases: int, path: Path) -> None:
+    """No empty list; the number of runs at most MAX_RUNS, counted before any is listed (a few lines
+    of YAML may ask for 10^12); zipped lists of one length."""
+    for k, v in {**b.sweep.grid, **b.sweep.zip}.items():
+        if not v:
+            raise UserError("an empty list sweeps nothing", file=str(path), key=f"sweep.{k}")
+    count = n_bases * math.prod(len(v) for v in b.sweep.grid.values()) * \
+        (len(next(iter(b.sweep.zip.values()))) if b.sweep.zip else 1) * (b.sweep.random.count if b.sweep.random else 1)
+    if count > MAX_RUNS:
+        raise UserError(f"the sweep has {count} runs, more than {MAX_RUNS}: split it into batches", file=str(path),
+                        key="sweep")
+    lengths = {len(v) for v in b.sweep.zip.values()}
+    if len(lengths) > 1:
+        raise UserError(f"zipped lists must have one length, got {sorted(lengths)}", file=str(path), key="sweep.zip")
+
+
+def _combinations(b: BatchFile) -> tuple[list[dict], list[dict], list[dict]]:
+    """The grid's combinations, the zipped rows and the random draws (seeded), each [{}] when absent."""
+    grid = [dict(zip(b.sweep.grid, combo)) for combo in itertools.product(*b.sweep.grid.values())] \
+        if b.sweep.grid else [{}]
+    zipped = [dict(zip(b.sweep.zip, row)) for row in zip(*b.sweep.zip.values())] if b.sweep.zip else [{}]
+    draws: list[dict] = [{}]
+    if b.sweep.random:
+        rng = np.random.default_rng(b.sweep.random.seed)
+        draws = [{k: _draw(d, rng) for k, d in b.sweep.random.params.items()}
+                 for _ in range(b.sweep.random.count)]
+    return grid, zipped, draws
 
 
 def check_jobs(path: Path, jobs: list[Job]) -> None:

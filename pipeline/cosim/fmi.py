@@ -208,6 +208,19 @@ def _read_description(path: Path, structural: dict[str, int]) -> FmuDescription:
         md = fmpy.read_model_description(str(path))
     except Exception as exc:  # fmpy raises many kinds for a corrupt archive or XML
         raise UserError(f"not a readable FMU ({exc})", file=str(path)) from None
+    _check_interface(md, path)
+    variables, arrays = _variables(md, path, structural)
+    _add_dependencies(md, variables, arrays)
+    cs = md.coSimulation
+    _check_binary(md, path)
+    return FmuDescription(path=path, fmi_version=md.fmiVersion, model_identifier=cs.modelIdentifier,
+                          guid=md.guid, model_name=md.modelName, variables=variables,
+                          can_handle_variable_step=bool(getattr(cs, "canHandleVariableCommunicationStepSize", True)),
+                          sha256=file_sha256(path), start_time=_start_time(md, path))
+
+
+def _check_interface(md, path: Path) -> None:
+    """Co-simulation without clocks: what this master runs (UserError naming what the FMU offers)."""
     if md.coSimulation is None:
         offers = [k for k, attr in (("Model Exchange", "modelExchange"), ("Scheduled Execution", "scheduledExecution"))
                   if getattr(md, attr, None) is not None]
@@ -219,40 +232,50 @@ def _read_description(path: Path, structural: dict[str, int]) -> FmuDescription:
         raise UserError(f"the FMU declares clocks ({', '.join(clocks[:3])}{', ...' if len(clocks) > 3 else ''}): FMI 3 "
                         "clocks (Synchronous Clocks in Co-Simulation, Scheduled Execution) are not supported; mocosim "
                         "steps each unit at its fixed period", file=str(path))
-    deps = {}
-    for out in md.outputs:
-        deps[out.variable.name] = (None if out.dependencies is None
-                                   else tuple(d.name for d in out.dependencies))
-    variables = {}
-    arrays = {}  # FMI 3 array name -> its element names (row-major, 1-based: y[1], m[1,2])
+
+
+def _variables(md, path: Path, structural: dict[str, int]) -> tuple[dict, dict]:
+    """Every variable by name, an FMI 3 array as its elements (row-major, 1-based: y[1], m[1,2]),
+    and each array's element names."""
+    variables, arrays = {}, {}
     by_vr = {int(v.valueReference): v for v in md.modelVariables}
     for v in md.modelVariables:
         dims = [_dimension(d, by_vr, v.name, path, structural) for d in (getattr(v, "dimensions", None) or [])]
-        if dims:
-            shape = tuple(dims)
-            size = int(np.prod(shape))
-            starts = str(v.start).split() if v.start not in (None, "") else [None] * size
-            names = ([f"{v.name}[{i + 1}]" for i in range(size)] if len(shape) == 1 else
-                     [f"{v.name}[{','.join(str(i + 1) for i in idx)}]" for idx in np.ndindex(*shape)])
-            arrays[v.name] = names
-            for k, ename in enumerate(names):
-                variables[ename] = Variable(ename, int(v.valueReference), v.type, v.causality, v.variability,
-                                            starts[k] if k < len(starts) else None, None, k, size,
-                                            getattr(v, "initial", None))
-        else:
+        if not dims:
             variables[v.name] = Variable(v.name, int(v.valueReference), v.type, v.causality, v.variability,
                                          v.start, None, initial=getattr(v, "initial", None))
+            continue
+        shape = tuple(dims)
+        size = int(np.prod(shape))
+        starts = str(v.start).split() if v.start not in (None, "") else [None] * size
+        names = ([f"{v.name}[{i + 1}]" for i in range(size)] if len(shape) == 1 else
+                 [f"{v.name}[{','.join(str(i + 1) for i in idx)}]" for idx in np.ndindex(*shape)])
+        arrays[v.name] = names
+        for k, ename in enumerate(names):
+            variables[ename] = Variable(ename, int(v.valueReference), v.type, v.causality, v.variability,
+                                        starts[k] if k < len(starts) else None, None, k, size,
+                                        getattr(v, "initial", None))
+    return variables, arrays
+
+
+def _add_dependencies(md, variables: dict, arrays: dict) -> None:
+    """Each output's declared dependencies (None: undeclared, it depends on every input), arrays
+    expanded to their elements."""
     def elements(name):
         return arrays.get(name, [name])
-    for out_name, dep in deps.items():
+    for out in md.outputs:
+        dep = None if out.dependencies is None else tuple(d.name for d in out.dependencies)
         expanded = None if dep is None else tuple(e for d in dep for e in elements(d))
-        for ename in elements(out_name):
+        for ename in elements(out.variable.name):
             if ename in variables:
                 variables[ename] = dataclasses.replace(variables[ename], dependencies=expanded)
+
+
+def _check_binary(md, path: Path) -> None:
+    """The modelIdentifier is a C identifier (it names the binary, binaries/<platform>/<id>.so: a
+    path would load a library from outside the FMU) and the binary for this platform is there."""
     cs = md.coSimulation
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", cs.modelIdentifier or ""):
-        # it names the binary: binaries/<platform>/<modelIdentifier>.so; a path would load a library
-        # from outside the FMU (the standard asks for a C identifier)
         raise UserError(f"modelIdentifier {cs.modelIdentifier[:80]!r} is not a C identifier (it names the "
                         "FMU's binary, so it may not be a path)", file=str(path))
     platform = fmpy.platform_tuple if str(md.fmiVersion).startswith("3") else fmpy.platform
@@ -263,10 +286,6 @@ def _read_description(path: Path, structural: dict[str, int]) -> FmuDescription:
         have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
         raise UserError(f"the FMU has no binary for this platform ({binary}); it has: "
                         f"{', '.join(have) or 'none'}", file=str(path))
-    return FmuDescription(path=path, fmi_version=md.fmiVersion, model_identifier=cs.modelIdentifier,
-                          guid=md.guid, model_name=md.modelName, variables=variables,
-                          can_handle_variable_step=bool(getattr(cs, "canHandleVariableCommunicationStepSize", True)),
-                          sha256=file_sha256(path), start_time=_start_time(md, path))
 
 
 def _start_time(md, path) -> float | None:

@@ -307,6 +307,49 @@ def _bad_attachments(f) -> list[str]:
     return bad
 
 
+class _Scan:
+    """What one pass over a log's records collects: schemas and channels by id, message counts per
+    topic, each decoded topic's (log time, data) (text-like ones apart), attachments, metadata, and
+    whether the data's end was reached. The record types are mcap's (imported by read_log)."""
+
+    def __init__(self, topics, Schema, Channel, Message, Attachment, Metadata, ends):
+        self.topics = topics
+        self.types = (Schema, Channel, Message, Attachment, Metadata, ends)
+        self.schemas: dict[int, str] = {}
+        self.channels: dict[int, tuple[str, str]] = {}
+        self.metadata: dict[str, dict] = {}
+        self.attachments: dict[str, bytes] = {}
+        self.counts: dict[str, int] = {}
+        self.raw: dict[int, list] = {}
+        self.strings: dict[str, list] = {}
+        self.complete = False
+
+    def add(self, rec) -> None:
+        Schema, Channel, Message, Attachment, Metadata, ends = self.types
+        if isinstance(rec, Message):
+            self._message(rec)
+        elif isinstance(rec, Schema):
+            self.schemas[rec.id] = rec.name
+        elif isinstance(rec, Channel):
+            self.channels[rec.id] = (rec.topic, self.schemas.get(rec.schema_id, ""))
+        elif isinstance(rec, Attachment):
+            self.attachments[rec.name] = bytes(rec.data)
+        elif isinstance(rec, Metadata):
+            self.metadata[rec.name] = dict(rec.metadata)
+        elif isinstance(rec, ends):
+            self.complete = True
+
+    def _message(self, rec) -> None:
+        topic, schema = self.channels[rec.channel_id]
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+        if self.topics is not None and topic not in self.topics:
+            return
+        if schema in ("std_msgs/msg/String", "tf2_msgs/msg/TFMessage", "std_msgs/msg/ByteMultiArray"):
+            self.strings.setdefault(topic, []).append((rec.log_time, rec.data))
+        else:
+            self.raw.setdefault(rec.channel_id, []).append((rec.log_time, rec.data))
+
+
 def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bool = False) -> RunLog:
     """One pass over an MCAP log; `topics` limits which channels are decoded. Chunk CRCs (or
     zstd's checksums) and attachment CRCs are verified: a chunk that fails ends the data there
@@ -322,11 +365,8 @@ def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bo
     from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
     from mcap.stream_reader import CRCValidationError, StreamReader
 
-    schemas, channels = {}, {}
-    metadata, attachments, counts = {}, {}, {}
-    raw: dict[int, list] = {}
-    strings: dict[str, list] = {}
-    truncated, complete = False, False
+    scan = _Scan(topics, Schema, Channel, Message, Attachment, Metadata, (DataEnd, Footer))
+    truncated = False
     corrupted: list[str] = []
     try:
         with open(path, "rb") as f:
@@ -334,34 +374,18 @@ def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bo
             _check_chunk_sizes(f, size, str(path))
             f.seek(0)
             for rec in StreamReader(f, skip_magic=False, validate_crcs=True, record_size_limit=size).records:
-                if isinstance(rec, Schema):
-                    schemas[rec.id] = rec.name
-                elif isinstance(rec, Channel):
-                    channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""))
-                elif isinstance(rec, Message):
-                    topic, schema = channels[rec.channel_id]
-                    counts[topic] = counts.get(topic, 0) + 1
-                    if topics is not None and topic not in topics:
-                        continue
-                    if schema in ("std_msgs/msg/String", "tf2_msgs/msg/TFMessage", "std_msgs/msg/ByteMultiArray"):
-                        strings.setdefault(topic, []).append((rec.log_time, rec.data))
-                    else:
-                        raw.setdefault(rec.channel_id, []).append((rec.log_time, rec.data))
-                elif isinstance(rec, Attachment):
-                    attachments[rec.name] = bytes(rec.data)
-                elif isinstance(rec, Metadata):
-                    metadata[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, (DataEnd, Footer)):
-                    complete = True
+                scan.add(rec)
     except (CRCValidationError, zstandard.ZstdError) as exc:  # a chunk's CRC or zstd checksum: data up to it kept
         corrupted.append(f"a chunk fails its {'CRC' if isinstance(exc, CRCValidationError) else 'zstd checksum'} "
                          "(the data after it is lost)")
         truncated = True
     except (McapError, struct.error, EOFError, ValueError, KeyError, MemoryError,
             UnicodeDecodeError, OverflowError) as exc:  # cut or corrupt
-        if not schemas and not channels:
+        if not scan.schemas and not scan.channels:
             raise UserError(f"not a readable MCAP log ({type(exc).__name__}: {exc})", file=str(path)) from None
         truncated = True
+    channels, metadata, attachments = scan.channels, scan.metadata, scan.attachments
+    counts, raw, strings, complete = scan.counts, scan.raw, scan.strings, scan.complete
     if not complete:
         truncated = True
     with open(path, "rb") as f:

@@ -129,14 +129,9 @@ class Scenario:
 
         s, file = self.typed, self.file
         units = {u.name: u for u in s.units}
-        declared = dict(s.claims)
+        declared = dict(s.claims) or self._own_law_claims()
         if not declared:
-            own = [u for u in s.units if isinstance(u.fmu, BuiltinFmu) and u.fmu.kind == "law"]
-            if len(own) != 1 or self.robot is None or own[0].fmu.name not in LAWS:  # (expand names an unknown one)
-                return None  # none, or several built-in laws: the scenario says which claims (claims:)
-            u = own[0]
-            params = {p.name for p in LAWS[u.fmu.name].params}
-            declared = {u.name: {"template": u.fmu.name, **{k: v for k, v in u.values.items() if k in params}}}
+            return None  # none, or several built-in laws: the scenario says which claims (claims:)
         if len(declared) > 1:
             raise UserError(f"the claims of one controller are judged per run, got {sorted(declared)}", file=file,
                             key="claims")
@@ -150,8 +145,29 @@ class Scenario:
         if plant not in units:
             raise UserError(f"unknown unit {plant!r}{did_you_mean(plant, units)} (the robot's unit)", file=file,
                             key="signals.plant")
-        n = _n_of(self.spec)
-        resolved = templates.resolve(decl, n, file, f"claims.{ctrl}")
+        resolved = templates.resolve(decl, _n_of(self.spec), file, f"claims.{ctrl}")
+        sources, constants = self._reference_of(units, ctrl)
+        self._check_signal_refs(units, ctrl, resolved)
+        outputs = ()
+        if isinstance(units[ctrl].fmu, BuiltinFmu) and "law" in resolved:
+            outputs = tuple(p.name for p in LAWS[units[ctrl].fmu.name].outputs if p.name in self._READ_OUTPUTS)
+        return {"controller": ctrl, "plant": plant, "declared": resolved, "sources": sources,
+                "constants": constants, "torque": s.signals.torque or f"{ctrl}.tau", "outputs": list(outputs)}
+
+    def _own_law_claims(self) -> dict:
+        """The claims of the one built-in law unit, with its gains ({} for none or several, or
+        without a robot; expand names an unknown law)."""
+        own = [u for u in self.typed.units if isinstance(u.fmu, BuiltinFmu) and u.fmu.kind == "law"]
+        if len(own) != 1 or self.robot is None or own[0].fmu.name not in LAWS:
+            return {}
+        u = own[0]
+        params = {p.name for p in LAWS[u.fmu.name].params}
+        return {u.name: {"template": u.fmu.name, **{k: v for k, v in u.values.items() if k in params}}}
+
+    def _reference_of(self, units, ctrl: str) -> tuple[dict, dict]:
+        """The claiming unit's reference inputs: the unit.output feeding each (signals.reference for
+        q_d), else its constant value."""
+        s = self.typed
         feeds = {c.dst: c.src for c in s.connections}
         sources, constants = {}, {}
         for var in self._REFERENCE:
@@ -162,16 +178,16 @@ class Scenario:
                 sources[var] = src
             elif var in units[ctrl].values:
                 constants[var] = units[ctrl].values[var]
+        return sources, constants
+
+    def _check_signal_refs(self, units, ctrl: str, resolved: dict) -> None:
+        """signals.reference, signals.torque and a passive block's input and output name unit.output."""
+        s = self.typed
         for key, src in [("signals.reference", s.signals.reference), ("signals.torque", s.signals.torque),
                          *((f"claims.{ctrl}.{k}", v) for k, v in resolved.get("passive", {}).items() if k != "beta")]:
             if src is not None and (not isinstance(src, str) or src.count(".") != 1 or src.split(".")[0] not in units):
                 raise UserError(f"expected unit.output of one of the units ({', '.join(units)}), got {str(src)[:60]!r}",
-                                file=file, key=key)
-        outputs = ()
-        if isinstance(units[ctrl].fmu, BuiltinFmu) and "law" in resolved:
-            outputs = tuple(p.name for p in LAWS[units[ctrl].fmu.name].outputs if p.name in self._READ_OUTPUTS)
-        return {"controller": ctrl, "plant": plant, "declared": resolved, "sources": sources,
-                "constants": constants, "torque": s.signals.torque or f"{ctrl}.tau", "outputs": list(outputs)}
+                                file=self.file, key=key)
 
     def _claims_reads(self) -> list[str]:
         """The unit outputs the validator reads for the declared claims (recorded with the run): the
