@@ -1,0 +1,206 @@
+"""The validator's adapters from a log to a check, on real runs: no_overshoot of a rest-to-rest motion,
+a declared passive block, the redundant arm's self motion, and the words the reports print for a
+foreign log's timing. Each verdict and figure is set beside a computation written here from the
+log's own signals (the overshoot from q and the trajectory's ends, the integral of input . output
+by the rectangle rule, the null-space projector from the SVD)."""
+import numpy as np
+import pytest
+
+from mocosim.pipeline.log import log_contract as LC
+from mocosim.pipeline.run import run_scenario
+from mocosim.pipeline.scenario.expand import Scenario
+from mocosim.pipeline.validation import validate as V
+
+Q0, GOAL = [0.35, 0.55], [0.9, -0.2]
+
+
+def _run(tmp_path, cache, doc, name):
+    log, res = run_scenario(Scenario(doc, f"<{name}>"), tmp_path, log_path=tmp_path / f"{name}.mcap", cache_dir=cache)
+    assert res.completed, res.reason
+    return log
+
+
+def _quintic(omega=20, xi=1.0, latency="0ms", checks=None):
+    return {"name": "quintic", "robot": "planar2", "period": "1ms", "duration": 1.5,
+            "plant": {"q0": Q0}, "controller": {"law": "computed_torque", "omega": omega, "xi": xi},
+            "trajectory": {"kind": "quintic", "q_start": Q0, "q_goal": GOAL, "t_start": 0.1, "T": 0.4},
+            "latency": {"actuator": latency, "initial": "first"},
+            "checks": checks if checks is not None else {"no_overshoot": {}}}
+
+
+def _overshoot(log):
+    """max over t and the joints of (q - q_goal) sign(D) / |D|, D = q_goal - q_start, floored at 0."""
+    rd = V.RunData(V.read_log(log))
+    D = np.subtract(GOAL, Q0)
+    return max(0.0, float(((rd.q - GOAL) * np.sign(D) / np.abs(D)).max())), rd
+
+
+@pytest.fixture(scope="module")
+def quintic_logs(tmp_path_factory, cache):
+    """An exact computed-torque loop (no overshoot) and one with xi = 0.3 and 15 ms of latency (it
+    passes its goal)."""
+    tmp = tmp_path_factory.mktemp("quintic")
+    return (_run(tmp, cache, _quintic(), "exact"),
+            _run(tmp, cache, _quintic(xi=0.3, latency="15ms"), "overshooting"))
+
+
+def test_no_overshoot_judges_the_motion_between_its_ends(quintic_logs):
+    exact, over = quintic_logs
+    for log, holds in ((exact, True), (over, False)):
+        worst, rd = _overshoot(log)
+        r = next(c for c in V.validate_log(log).results if c.check == "no_overshoot")
+        assert r.passed is holds, r.detail
+        assert r.values["worst_overshoot"] == pytest.approx(worst, rel=1e-12, abs=1e-15)
+        assert r.margin == pytest.approx(0.01 - worst, rel=1e-12, abs=1e-15)  # the default tolerance: 1 % of the move
+        assert r.unit == "fraction of the move" and "tolerance 1%" in r.detail
+    worst, rd = _overshoot(over)
+    assert worst > 0.02
+    j = int(np.argmax(((rd.q - GOAL) * np.sign(np.subtract(GOAL, Q0))).max(axis=0)))
+    r = next(c for c in V.validate_log(over).results if c.check == "no_overshoot")
+    assert f"(joint {rd.joint_names[j]};" in r.detail
+    k = int(np.argmax(((rd.q - GOAL) * np.sign(np.subtract(GOAL, Q0)) / np.abs(np.subtract(GOAL, Q0))).max(axis=1)))
+    assert r.t_worst == pytest.approx(rd.t[k], abs=1e-12)
+
+
+def test_no_overshoot_takes_its_tolerance_and_needs_a_rest_to_rest_motion(quintic_logs, tmp_path, cache):
+    _, over = quintic_logs
+    worst, _ = _overshoot(over)
+    for tol, holds in ((1.01 * worst, True), (0.99 * worst, False)):
+        r = next(c for c in V.validate_log(over, rejudge={"no_overshoot.tol": tol}).results if c.check == "no_overshoot")
+        assert r.passed is holds and r.margin == pytest.approx(tol - worst, rel=1e-9)
+    doc = _quintic()
+    doc["trajectory"] = {"kind": "constant", "q_goal": GOAL}
+    doc["duration"] = 0.05
+    r = next(c for c in V.validate_log(_run(tmp_path, cache, doc, "constant")).results if c.check == "no_overshoot")
+    assert r.passed is None and r.detail.endswith("needs a rest-to-rest (quintic) trajectory")
+
+
+def _passive(dq0, beta=0.0, duration=0.3, tol=None):
+    """planar2 under PD regulation, the robot declared passive from Gamma to q_dot (tests/test_declared_claims.py)."""
+    claim = {"template": "passive", "input": "plant.dq", "output": "plant.tau_applied", "beta": beta}
+    doc = {"period": "1ms", "duration": duration, "robot": "planar2",
+           "units": [{"name": "plant", "fmu": {"kind": "plant", "name": "rigid", "robot": "planar2"},
+                      "values": {"q0": Q0, "dq0": dq0}},
+                     {"name": "ctrl", "fmu": {"kind": "law", "name": "pd_gravity", "robot": "planar2"},
+                      "values": {"Kp": [400, 200], "Kd": [80, 30], "q_d": [0.3, 0.5]}}],
+           "connections": [{"from": "plant.q", "to": "ctrl.q"}, {"from": "plant.dq", "to": "ctrl.dq"},
+                           {"from": "ctrl.tau", "to": "plant.tau"}],
+           "claims": {"plant": claim}}
+    if tol is not None:
+        doc["checks"] = {"passivity": {"tol": tol}}
+    return doc
+
+
+def _by_hand(log):
+    """The held block's integral (input averaged over each step, output held) and its tolerance."""
+    rd = V.RunData(V.read_log(log))
+    y, u = rd.field(LC.PASSIVE_INPUT), rd.field(LC.PASSIVE_OUTPUT)
+    y_mid = np.concatenate([0.5 * (y[1:] + y[:-1]), y[-1:]])
+    p = np.einsum("ki,ki->k", y_mid, u)
+    w = np.concatenate([[0.0], np.cumsum(p[:-1] * np.diff(rd.t))])
+    scale = float(np.sum(np.abs(p[:-1]) * np.diff(rd.t)))
+    return w, V.PASSIVE_REL * scale + V.PASSIVE_FLOOR, rd
+
+
+def test_a_declared_passive_blocks_integral_tolerance_and_words(tmp_path, cache):
+    log = _run(tmp_path, cache, _passive([2.0, -1.0]), "moving")
+    w, tol, rd = _by_hand(log)
+    r = next(c for c in V.validate_log(log).results if c.check == "passivity")
+    assert r.passed is False and r.values["min_integral"] == pytest.approx(w.min(), rel=1e-9)
+    assert r.values["beta"] == 0.0 and r.margin == pytest.approx(w.min() + tol, rel=1e-9)
+    assert f"(tolerance {tol:.3g} J)" in r.detail and tol > 1e-9  # the relative part counts, not the floor alone
+    assert "the declared block plant.dq -> plant.tau_applied: min over t" in r.detail
+    beta = -float(w.min())
+    for given, holds in ((beta - 2 * tol, False), (beta, True)):
+        r = next(c for c in V.validate_log(_run(tmp_path, cache, _passive([2.0, -1.0], given), f"b{given}")).results
+                 if c.check == "passivity")
+        assert r.passed is holds and r.values["beta"] == given, r.detail
+    told = next(c for c in V.validate_log(_run(tmp_path, cache, _passive([2.0, -1.0], tol=2 * beta), "told")).results
+                if c.check == "passivity")
+    assert told.passed is True and f"(tolerance {2 * beta:.3g} J)" in told.detail
+    at_rest = _run(tmp_path, cache, _passive([0.0, 0.0]), "rest")
+    w, tol, _ = _by_hand(at_rest)
+    r = next(c for c in V.validate_log(at_rest).results if c.check == "passivity")
+    assert r.passed is True and r.margin == pytest.approx(w.min() + tol, rel=1e-9, abs=1e-15)
+
+
+def test_a_declared_block_the_log_does_not_hold_is_not_judged(tmp_path, cache):
+    log = _run(tmp_path, cache, _passive([2.0, -1.0], duration=0.05), "short")
+    declared = {"input": "plant.dq", "output": "plant.tau_applied", "beta": 0.0}
+    for missing, words in ((LC.PASSIVE_INPUT, "the log does not hold plant.dq (the block's input)"),
+                           (LC.PASSIVE_OUTPUT, "the log does not hold plant.tau_applied (the block's output)")):
+        topics = {t for t in V.read_log(log).signals} - {missing}
+        rd = V.RunData(V.read_log(log, topics=topics))
+        r = V._declared_passivity({}, rd, declared, str(log))
+        assert (r.check, r.passed, r.detail) == ("passivity", None, words)
+    rd = V.RunData(V.read_log(log))
+    u = rd.field(LC.PASSIVE_OUTPUT)
+    real = rd.field
+    rd.field = lambda topic: real(topic)[:, :1] if topic == LC.PASSIVE_INPUT else u
+    r = V._declared_passivity({}, rd, declared, str(log))
+    assert (r.check, r.passed, r.detail) == ("passivity", None, "the block's input has 1 elements and its output 2")
+
+
+def test_the_self_motion_check_reads_the_null_space_velocity(tmp_path, cache):
+    """panda, task-space computed torque: (I - J^+ J) q_dot from the SVD's null-space basis; the check's
+    figure is its largest element after t_settle (default 0.75 of the duration), in rad/s."""
+    import yaml
+
+    from conftest import HERE
+
+    doc = yaml.safe_load((HERE.parent / "scenarios" / "panda_task_computed_torque.yaml").read_text())
+    doc["duration"], doc["checks"] = 1.0, {"null_space_motion": {}}
+    log = _run(tmp_path, cache, doc, "panda")
+    rd = V.RunData(V.read_log(log))
+    vN = []
+    for q, dq in zip(rd.q, rd.dq):
+        _, sv, Vt = np.linalg.svd(rd.plant.jacobian(q))
+        N = Vt[int(np.sum(sv > 1e-10)):].T
+        vN.append(np.abs(N @ N.T @ dq).max())
+    vN = np.array(vN)
+    late = vN[rd.t >= 0.75 - 1e-12].max()
+    rep = V.validate_log(log)
+    r = next(c for c in rep.results if c.check == "null_space_motion")
+    assert r.check == "null_space_motion" and r.unit == "rad/s"
+    assert r.values["max_error_after_settle"] == pytest.approx(late, rel=1e-6, abs=1e-12)
+    assert "max |(I - J^+ J) q_dot| after 0.75 s" in r.detail and " rad/s" in r.detail and " rad " not in r.detail
+    t, derived = rep.derived["self_motion"]
+    assert np.allclose(derived, vN, rtol=1e-6, atol=1e-12) and len(t) == len(rd.t)
+    for eps, holds in ((1.01 * late, True), (0.99 * late, False)):
+        r = next(c for c in V.validate_log(log, rejudge={"null_space_motion.eps": eps}).results
+                 if c.check == "null_space_motion")
+        assert r.passed is holds
+    early = vN[rd.t >= 0.2 - 1e-12].max()
+    r = next(c for c in V.validate_log(log, rejudge={"null_space_motion.t_settle": 0.2}).results
+             if c.check == "null_space_motion")
+    assert r.values["max_error_after_settle"] == pytest.approx(early, rel=1e-6, abs=1e-12)
+
+
+FACTS = {"sample_period_s": 0.001, "jitter_std_s": 2.5e-5, "jitter_max_s": 1.2e-4, "gaps": 0.0,
+         "longest_gap_s": 0.0}
+
+
+@pytest.mark.parametrize("facts, words", [
+    ({}, ""),
+    (FACTS, "sample period 1 ms, jitter 0.025 ms (std; largest 0.12 ms), 0 gap(s)"),
+    ({**FACTS, "gaps": 2.0, "longest_gap_s": 0.0123},
+     "sample period 1 ms, jitter 0.025 ms (std; largest 0.12 ms), 2 gap(s) (longest 12.3 ms)"),
+    ({**FACTS, "command_latency_s": 0.0021},
+     "sample period 1 ms, jitter 0.025 ms (std; largest 0.12 ms), 0 gap(s), command-to-state latency ~ 2.1 ms"),
+    ({**FACTS, "command_latency_s": float("nan")},
+     "sample period 1 ms, jitter 0.025 ms (std; largest 0.12 ms), 0 gap(s), command-to-state latency not "
+     "measurable (no command, or no effort that follows it)"),
+])
+def test_a_foreign_logs_timing_in_words(facts, words):
+    assert V.facts_text(facts) == words
+
+
+def test_the_markdown_report_says_the_timing_and_a_run_that_judged_nothing():
+    judged = V.Report("bag", "b.mcap", "completed", facts=dict(FACTS))
+    judged.results.append(V.C.CheckResult("converges", True, 0.1, 0.0, "holds: max |e| ..."))
+    md = V.to_markdown([judged])
+    assert "; sample period 1 ms, jitter 0.025 ms" in md and "holds every check" in md
+    nothing = V.Report("nothing", "n.mcap", "completed")
+    nothing.results.append(V.C.skipped("converges", "not applicable"))
+    md = V.to_markdown([nothing])
+    assert f"**{V.NO_CLAIM}**" in md and "**FAIL**" not in md and "sample period" not in md
