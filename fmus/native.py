@@ -7,6 +7,11 @@ cmeel-eigen and the wheel's own), built on demand and cached.
   their Python FMUs (one per element of each declared parameter and port, in the
   declaration's order); `backend: auto` (the default) uses them.
 
+The C++ knows the units and their variables from declared.hpp, generated here from the Python
+declarations (fmus/declared.py) into each build's work folder, and says in native/implements.cpp
+which variables it handles of each unit: the build checks that first, so a variable added to or
+renamed in Python and not in C++ fails it in a second, naming the unit.
+
 Each shared library is compiled once per version of its sources and the compiler flags, its
 translation units side by side (LIBRARIES); an FMU is
 then only a zip of it, a modelDescription.xml and resources: `model.txt`, the robot as the unit
@@ -36,6 +41,7 @@ import pinocchio as pin
 from mocosim.controllers.block import perturbed_model
 from mocosim.controllers.model import RobotModel
 
+from .declared import NATIVE_UNITS, header
 from .files import build_once, readable_as_umask_allows, rebuild_notice, seal, sealed, used
 
 HERE = Path(__file__).resolve().parent / "native"
@@ -65,21 +71,8 @@ def include_dirs() -> list[Path]:
     return [prefix / "include", prefix / "include" / "eigen3", Path(fmpy_dir) / "c-code", HERE]
 
 
-def _implemented() -> dict[str, tuple[str, ...]]:
-    """The Blocks blocks.cpp implements (laws, trajectories, the differentiator), by kind: the
-    names of its `kinds` table (the one list of them; the compiled library reports the same names
-    through `mocosim_native_units`)."""
-    import re
-
-    from mocosim.controllers.registry import KINDS
-
-    text = (HERE / "blocks.cpp").read_text()
-    start = text.index("kinds = {")
-    names = re.findall(r'\{"(\w+)", \w+\}', text[start:text.index("};", start)])
-    return {kind: tuple(n for n in names if n in KINDS[kind]) for kind in ("law", "trajectory", "filter")}
-
-
-NATIVE_BLOCKS = _implemented()
+# the laws, trajectories and the differentiator with a C++ implementation (fmus/declared.py, the one list)
+NATIVE_BLOCKS = {kind: names for kind, names in NATIVE_UNITS.items() if kind != "plant"}
 
 
 # each shared library and its translation units (each a group of source files compiled as one),
@@ -88,6 +81,7 @@ NATIVE_BLOCKS = _implemented()
 # 7 s of CPU): blocks.cpp and laws.cpp, the two small ones, share one; the two large ones (about
 # 40 s each) run on the two cores while the small ones fill in (54 s where 62 s in five units).
 LIBRARIES = {"plant": (("plant.cpp",),), "blocks": (("adaptive.cpp",), ("task.cpp",), ("blocks.cpp", "laws.cpp"))}
+IMPLEMENTS = "implements.cpp"  # what the C++ handles of each unit, checked against declared.hpp before the build
 _JOBS = threading.BoundedSemaphore(os.cpu_count() or 1)  # compilers at once, over every library
 
 
@@ -108,8 +102,10 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
     sources = [s for group in units for s in group]
     prefix = _prefix()
     includes = include_dirs()
+    declared = header()  # declared.hpp, from the Python declarations
     code = (b"".join(s.read_bytes() for s in sources) + repr(LIBRARIES[name]).encode()
-            + b"".join(h.read_bytes() for h in sorted(HERE.glob("*.hpp"))))
+            + b"".join(h.read_bytes() for h in sorted(HERE.glob("*.hpp"))) + declared.encode()
+            + (HERE / IMPLEMENTS).read_bytes())
     digest = hashlib.sha256(code + " ".join(FLAGS + LINK).encode() + pin.__version__.encode()).hexdigest()[:16]
     lib = Path(cache_dir) / "native" / f"mocosim_{name}_{digest}.so"
     if lib.is_file():
@@ -132,6 +128,13 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
         print(f"building the native library {name} (once per version of the code; about a minute on "
               f"2 cores) ...", file=sys.stderr, flush=True)
         start = time.monotonic()
+        (work / "declared.hpp").write_text(declared)
+        includes_here = [work, *includes]
+        checked = run([compiler, "-std=c++17", "-fsyntax-only", f"-I{work}", str(HERE / IMPLEMENTS)])
+        if checked.returncode != 0:  # the C++ does not handle what the Python declares: said first, in a second
+            said = [ln for ln in checked.stderr.splitlines() if "error" in ln]
+            raise NativeUnavailable("the C++ units do not match their Python declarations: "
+                                    + (said[0].split("error:", 1)[-1].strip() if said else checked.stderr[-300:]))
         tus = []
         for group in units:  # a group of several files: one translation unit that includes them
             tu = group[0] if len(group) == 1 else work / f"{'_'.join(s.stem for s in group)}.cpp"
@@ -141,7 +144,7 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
         objects = [work / f"{tu.stem}.o" for tu in tus]
         compile_flags = [f for f in FLAGS if f != "-shared"]
         with ThreadPoolExecutor(len(tus)) as pool:
-            runs = list(pool.map(run, [[compiler, *compile_flags, "-c", *[f"-I{i}" for i in includes], str(tu),
+            runs = list(pool.map(run, [[compiler, *compile_flags, "-c", *[f"-I{i}" for i in includes_here], str(tu),
                                         "-o", str(o)] for tu, o in zip(tus, objects)]))
         failed = next((r for r in runs if r.returncode != 0), None)
         if failed is None:
@@ -385,7 +388,7 @@ def bundled_libraries() -> tuple[Path, ...]:
 
 # ---- laws and trajectories ----------------------------------------------------------------
 def has_native(cls) -> bool:
-    """Whether Block class `cls` has a C++ implementation in blocks.cpp."""
+    """Whether Block class `cls` has a C++ implementation (fmus/declared.py NATIVE_UNITS)."""
     return cls.name in NATIVE_BLOCKS.get(cls.kind, ())
 
 

@@ -217,7 +217,11 @@ def test_a_native_build_says_what_it_builds_and_how_long_it_took(tmp_path, capsy
     import mocosim.fmus.native as native
 
     def fake_compiler(cmd, **kw):
-        Path(cmd[cmd.index("-o") + 1]).write_bytes(b"\x7fELF")
+        if "-fsyntax-only" in cmd:  # the declarations' check (implements.cpp against the generated header)
+            work = next(Path(c[2:]) for c in cmd if c.startswith("-I"))
+            assert cmd[-1].endswith("implements.cpp") and (work / "declared.hpp").is_file()
+        else:
+            Path(cmd[cmd.index("-o") + 1]).write_bytes(b"\x7fELF")
         return types.SimpleNamespace(returncode=0, stderr="")
 
     monkeypatch.setattr(subprocess, "run", fake_compiler)

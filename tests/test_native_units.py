@@ -5,8 +5,8 @@ the start time and the step sizes; every output after every step must
 equal the Block's (outputs after the steps carry the state updates: integrals, filtered errors,
 parameter estimates) to 1e-12 relative to its size.
 
-The units are those blocks.cpp implements (fmus/native.py reads its table): a new native unit
-is in this test without anyone adding it, and one the Python registry does not know fails it."""
+The units are those fmus/declared.py lists (NATIVE_UNITS, the one list; the C++ identity is generated
+from it): a new native unit is in this test without anyone adding it."""
 import ctypes
 from pathlib import Path
 
@@ -38,7 +38,7 @@ def native_ok(cache):
 
 
 def test_the_library_reports_the_units_fmus_native_reads(native_ok):
-    """The compiled library's own list (mocosim_native_units) is the table fmus/native.py reads,
+    """The compiled library's own list (mocosim_native_units, from the generated header) is NATIVE_UNITS,
     and every name in it is a Block of the registry."""
     import sysconfig
 

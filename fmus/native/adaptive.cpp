@@ -2,6 +2,13 @@
 // adaptive computed torque [14.74]-[14.84].
 #include "unit.hpp"
 
+// chi: the regressor's 10 inertial parameters per body, then rotor inertia, Fv, Fc, Foff per joint (RobotModel.chi),
+// the size the Python declarations give (declared.hpp n_chi)
+static_assert(mocosim::n_chi(mocosim::ADAPTIVE_SLOTINE_LI, 1) == 14 && mocosim::n_chi(mocosim::ADAPTIVE_SLOTINE_LI, 2) == 28
+              && mocosim::n_chi(mocosim::ADAPTIVE_COMPUTED_TORQUE, 3) == 42 && mocosim::n_chi(mocosim::ADAPTIVE_SLOTINE_LI_KP, 1) == 14
+              && mocosim::n_chi(mocosim::ADAPTIVE_DESIRED_COMPENSATION, 1) == 14,
+              "the adaptive laws' chi is 14 per joint here: their Python declarations (n_chi) say otherwise");
+
 namespace mocosim::native {
 
 // ---- the adaptive laws (controllers/adaptive.py): chi of RobotModel.chi(), 14 n entries: per body
@@ -28,7 +35,7 @@ std::vector<bool> adapt_mask(int n, int mode) {
 
 // the adapted entries: fixed once initialised (the parameter `adapt` is), computed each time before
 const std::vector<bool>& mask_of(Unit& u) {
-    if (!u.initialised || u.mask.empty()) u.mask = adapt_mask(u.n, (int)*u.at("adapt"));
+    if (!u.initialised || u.mask.empty()) u.mask = adapt_mask(u.n, (int)*u.at(Var::adapt));
     return u.mask;
 }
 
@@ -54,11 +61,11 @@ Eigen::MatrixXd with_rotor_and_friction(const Unit& u, const Eigen::MatrixXd& Y,
 
 // e_r and Phi of the adaptive law: [14.94] at (q, dq, dq_r, ddq_r), or [14.3] at the desired state (DC)
 Eigen::MatrixXd adaptive_terms(Unit& u, Vec& e_r) {
-    Vec q = u.vec("q"), dq = u.vec("dq"), qd = u.vec("q_d"), dqd = u.vec("dq_d"), ddqd = u.vec("ddq_d");
-    Map L = u.vec("Lambda");
+    Vec q = u.vec(Var::q), dq = u.vec(Var::dq), qd = u.vec(Var::q_d), dqd = u.vec(Var::dq_d), ddqd = u.vec(Var::ddq_d);
+    Map L = u.vec(Var::Lambda);
     Vec e = qd - q, de = dqd - dq;
     e_r = de + L.cwiseProduct(e);
-    if (u.kind == ADAPTIVE_DC) return with_rotor_and_friction(u, joint_regressor(u, qd, dqd, ddqd), ddqd, dqd, dqd);
+    if (u.kind == ADAPTIVE_DESIRED_COMPENSATION) return with_rotor_and_friction(u, joint_regressor(u, qd, dqd, ddqd), ddqd, dqd, dqd);
     Vec dq_r = dqd + L.cwiseProduct(e), ddq_r = ddqd + L.cwiseProduct(de), z = Vec::Zero(u.n);
     Eigen::MatrixXd Y = joint_regressor(u, q, z, ddq_r);
     Y += 0.25 * (joint_regressor(u, q, Vec(dq + dq_r), z) - joint_regressor(u, q, Vec(dq - dq_r), z));
@@ -68,17 +75,17 @@ Eigen::MatrixXd adaptive_terms(Unit& u, Vec& e_r) {
 void adaptive_output(Unit& u, const Map& e) {  // [14.87] (+ Kp e [14.98]; + Kp e + Kn |e| e_r [14.105])
     Vec e_r;
     Eigen::MatrixXd Phi = adaptive_terms(u, e_r);
-    Map Kd = u.vec("Kd");
+    Map Kd = u.vec(Var::Kd);
     u.tau = Phi * u.x + Kd.cwiseProduct(e_r);
-    bool kp = u.kind != ADAPTIVE_SL;
-    if (kp) u.tau += u.vec("Kp").cwiseProduct(e);
-    if (u.kind == ADAPTIVE_DC) u.tau += *u.at("Kn") * e.norm() * e_r;
-    u.vec("tau") = u.tau;
-    u.vec("e_r") = e_r;
+    bool kp = u.kind != ADAPTIVE_SLOTINE_LI;
+    if (kp) u.tau += u.vec(Var::Kp).cwiseProduct(e);
+    if (u.kind == ADAPTIVE_DESIRED_COMPENSATION) u.tau += *u.at(Var::Kn) * e.norm() * e_r;
+    u.vec(Var::tau) = u.tau;
+    u.vec(Var::e_r) = e_r;
     // V [14.88] (+ 1/2 e^T Kp e [14.103]) + 1/2 chi~^T F chi~, chi~ = chi_belief - chi_hat, F = 1/gamma
-    double V = 0.5 * quadratic_A(u, Vec(u.vec("q")), e_r);
-    if (kp) V += 0.5 * e.dot(u.vec("Kp").cwiseProduct(e));
-    const double* gamma = u.at("gamma");
+    double V = 0.5 * quadratic_A(u, Vec(u.vec(Var::q)), e_r);
+    if (kp) V += 0.5 * e.dot(u.vec(Var::Kp).cwiseProduct(e));
+    const double* gamma = u.at(Var::gamma);
     const std::vector<bool>& mask = mask_of(u);
     const Vec& chi = u.chi_b;
     Vec par = Vec::Zero(14 * u.n);
@@ -86,14 +93,14 @@ void adaptive_output(Unit& u, const Map& e) {  // [14.87] (+ Kp e [14.98]; + Kp 
         double d = chi[i] - u.x[i];
         if (mask[i] && gamma[i] > 0) par[i] = d * d * (1.0 / gamma[i]);
     }
-    *u.at("V") = V + 0.5 * par.sum();
-    Map(u.at("chi_hat"), 14 * u.n) = u.x;
+    *u.at(Var::V) = V + 0.5 * par.sum();
+    Map(u.at(Var::chi_hat), 14 * u.n) = u.x;
 }
 
 void adaptive_initial_state(Unit& u) {  // chi_hat(0): the belief's chi, or 0 on the adapted entries
     u.x.setZero();
     u.x.head(14 * u.n) = u.chi_b;
-    if (*u.at("estimate0") != 0) {
+    if (*u.at(Var::estimate0) != 0) {
         const std::vector<bool>& mask = mask_of(u);
         for (int i = 0; i < 14 * u.n; i++) if (mask[i]) u.x[i] = 0.0;
     }
@@ -103,7 +110,7 @@ void adaptive_step(Unit& u, double h) {  // chi_hat += h F^-1 Phi^T e_r on the a
     Vec e_r;
     Eigen::MatrixXd Phi = adaptive_terms(u, e_r);
     Vec g = Phi.transpose() * e_r;
-    const double* gamma = u.at("gamma");
+    const double* gamma = u.at(Var::gamma);
     const std::vector<bool>& mask = mask_of(u);
     for (int i = 0; i < 14 * u.n; i++) u.x[i] += h * (mask[i] ? gamma[i] * g[i] : 0.0);
 }
@@ -114,12 +121,12 @@ void adaptive_step(Unit& u, double h) {  // chi_hat += h F^-1 Phi^T e_r on the a
 void craig_output(Unit& u, const Map& e, const Map& de) {
     int n = u.n;
     Vec Kp, Kd;
-    bandwidth_gains(u.vec("omega"), u.vec("xi"), Kp, Kd);
-    Vec q = u.vec("q"), dq = u.vec("dq"), w = Vec(u.vec("ddq_d")) + Kd.cwiseProduct(de) + Kp.cwiseProduct(e);
+    bandwidth_gains(u.vec(Var::omega), u.vec(Var::xi), Kp, Kd);
+    Vec q = u.vec(Var::q), dq = u.vec(Var::dq), w = Vec(u.vec(Var::ddq_d)) + Kd.cwiseProduct(de) + Kp.cwiseProduct(e);
     Vec chi = u.x.head(14 * n);
     u.tau = with_rotor_and_friction(u, joint_regressor(u, q, dq, w), w, dq, dq) * chi;  // Phi(q, dq, w) chi_hat
-    u.vec("tau") = u.tau;
-    u.vec("e_r") = Vec(de) + Vec(e);
+    u.vec(Var::tau) = u.tau;
+    u.vec(Var::e_r) = Vec(de) + Vec(e);
     // [14.81] V = x^T P x + chi~^T F chi~, P of craig_P: p11 = (1 + Kp)/(2 Kd) + Kd/(2 Kp), p12 = 1/(2 Kp),
     // p22 = (1 + Kp)/(2 Kp Kd)
     double V = 0, par = 0;
@@ -128,32 +135,32 @@ void craig_output(Unit& u, const Map& e, const Map& de) {
         double p22 = (1 + Kp[j]) / (2 * Kp[j] * Kd[j]);
         V += e[j] * e[j] * p11 + 2 * e[j] * p12 * de[j] + de[j] * de[j] * p22;
     }
-    const double* gamma = u.at("gamma");
+    const double* gamma = u.at(Var::gamma);
     const std::vector<bool>& mask = mask_of(u);
     const Vec& chib = u.chi_b;
     for (int i = 0; i < 14 * n; i++) {
         double d = chib[i] - chi[i];
         if (mask[i] && gamma[i] > 0) par += d * d * (1.0 / gamma[i]);
     }
-    *u.at("V") = V + par;
-    Map(u.at("chi_hat"), 14 * n) = chi;
+    *u.at(Var::V) = V + par;
+    Map(u.at(Var::chi_hat), 14 * n) = chi;
 }
 
 void craig_step(Unit& u, double h) {  // [14.84], the accelerations measured or estimated
     int n = u.n;
     Vec chi = u.x.head(14 * n), dq_prev = u.x.segment(14 * n, n), ddq_f = u.x.segment(15 * n, n);
     bool has_prev = u.x[16 * n] != 0;
-    Vec q = u.vec("q"), dq = u.vec("dq"), ddq(n);
-    if (*u.at("acceleration") != 0) {
-        ddq = u.vec("ddq");
+    Vec q = u.vec(Var::q), dq = u.vec(Var::dq), ddq(n);
+    if (*u.at(Var::acceleration) != 0) {
+        ddq = u.vec(Var::ddq);
     } else {
         Vec raw = has_prev ? Vec((dq - dq_prev) / h) : Vec::Zero(n);
-        double alpha = h / (*u.at("T_acc") + h);
+        double alpha = h / (*u.at(Var::T_acc) + h);
         ddq = ddq_f + alpha * (raw - ddq_f);
     }
     Vec Kp, Kd;
-    bandwidth_gains(u.vec("omega"), u.vec("xi"), Kp, Kd);
-    Vec e = Vec(u.vec("q_d")) - q, de = Vec(u.vec("dq_d")) - dq, y(n);
+    bandwidth_gains(u.vec(Var::omega), u.vec(Var::xi), Kp, Kd);
+    Vec e = Vec(u.vec(Var::q_d)) - q, de = Vec(u.vec(Var::dq_d)) - dq, y(n);
     for (int j = 0; j < n; j++) y[j] = 1 / (2 * Kp[j]) * e[j] + (1 + Kp[j]) / (2 * Kp[j] * Kd[j]) * de[j];  // b^T P x
     Vec z0 = Vec::Zero(n);
     Vec base = with_rotor_and_friction(u, joint_regressor(u, q, z0, z0), z0, z0, z0) * chi;
@@ -164,7 +171,7 @@ void craig_step(Unit& u, double h) {  // [14.84], the accelerations measured or 
     }
     Vec zz = A_hat.partialPivLu().solve(y);
     Vec g = with_rotor_and_friction(u, joint_regressor(u, q, dq, ddq), ddq, dq, dq).transpose() * zz;
-    const double* gamma = u.at("gamma");
+    const double* gamma = u.at(Var::gamma);
     const std::vector<bool>& mask = mask_of(u);
     for (int i = 0; i < 14 * n; i++) u.x[i] = chi[i] + h * (mask[i] ? gamma[i] * g[i] : 0.0);
     u.x.segment(14 * n, n) = dq;

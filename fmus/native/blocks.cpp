@@ -21,32 +21,21 @@ bool load_model(Unit& u, const std::string& dir) {
     return true;
 }
 
-// every Block this library implements, by name (fmus/native.py reads this table: the one list)
-const std::map<std::string, Kind> kinds = {
-        {"computed_torque", CT}, {"computed_torque_position", CT_POSITION},
-        {"computed_torque_predictive", CT_PREDICTIVE}, {"pd_gravity", PD_GRAVITY}, {"pid", PID},
-        {"paden_panja", PADEN_PANJA}, {"paden_panja_filtered", PADEN_PANJA_FILTERED},
-        {"passivity_reference_velocity", SLOTINE_LI}, {"lyapunov_wen", WEN},
-        {"adaptive_slotine_li", ADAPTIVE_SL}, {"adaptive_slotine_li_kp", ADAPTIVE_SL_KP},
-        {"adaptive_desired_compensation", ADAPTIVE_DC}, {"adaptive_computed_torque", ADAPTIVE_CT},
-        {"task_computed_torque", TASK_CT}, {"task_pid", TASK_PID},
-        {"constant", CONSTANT}, {"quintic", QUINTIC}, {"sines", SINES}, {"task_quintic", TASK_QUINTIC},
-        {"differentiator", DIFFERENTIATOR}};
-
 bool load(Unit& u, const std::string& dir) {
     mocosim::Layout L;
     if (!mocosim::load_layout(dir, L)) return false;
-    auto k = kinds.find(L.kind);
-    if (k == kinds.end()) return false;
+    auto k = kinds().find(L.kind);
+    if (k == kinds().end() || k->second == RIGID) return false;
     u.kind = k->second;
     u.n = L.n;
-    u.layout = L.vars;
+    if (!declared_slots(u.kind, L, u.slot, u.size)) return false;  // unit.txt's variables: the declaration's
     u.first_output = L.first_output;
     if (!L.bound.empty()) u.a = Eigen::Map<Vec>(L.bound.data(), u.n);
     u.v.assign(L.size, 0.0);
     std::copy(L.start.begin(), L.start.end(), u.v.begin());
     // the state: chi_hat (+ Craig's dq_prev, filtered ddq, has-previous flag), the differentiator's, an integral
-    int nx = u.kind == ADAPTIVE_CT ? 16 * u.n + 1 : is_adaptive(u.kind) ? 14 * u.n
+    int nc = n_chi(u.kind, u.n);
+    int nx = u.kind == ADAPTIVE_COMPUTED_TORQUE ? nc + 2 * u.n + 1 : is_adaptive(u.kind) ? nc
              : u.kind == DIFFERENTIATOR ? 2 * u.n + 2 : u.kind == TASK_PID ? 6 : u.n;
     u.x = Vec::Zero(nx);
     u.w = Vec::Zero(u.n);
@@ -63,7 +52,7 @@ bool load(Unit& u, const std::string& dir) {
 void initial_state(Unit& u) {
     if (is_adaptive(u.kind)) adaptive_initial_state(u);
     else if (u.kind == TASK_QUINTIC) {  // the warm start of the first solve, and the line's start
-        u.x = u.vec("q_start");
+        u.x = u.vec(Var::q_start);
         u.X0 = pose_vector(u, u.x);
     } else u.x.setZero();
 }
@@ -73,7 +62,7 @@ void refresh(Unit& u) {
     if (!u.initialised) initial_state(u);
     if (is_law(u.kind)) law_output(u);
     else if (is_trajectory(u.kind)) trajectory_output(u);
-    else u.vec("dq") = differentiator_estimate(u);
+    else u.vec(Var::dq) = differentiator_estimate(u);
     u.fresh = true;
 }
 
@@ -84,15 +73,17 @@ struct State {
 
 }  // namespace mocosim::native
 
+using namespace mocosim;
 using namespace mocosim::native;
 
 extern "C" {
 
-// the names of `kinds`, comma-separated: what this build implements
+// the native units of this build but the plant, comma-separated (declared.hpp `kinds`)
 const char* mocosim_native_units() {
     static std::string names;
     if (names.empty())
-        for (const auto& k : kinds) names += (names.empty() ? "" : ",") + k.first;
+        for (const auto& k : kinds())
+            if (k.second != RIGID) names += (names.empty() ? "" : ",") + k.first;
     return names.c_str();
 }
 
@@ -177,16 +168,16 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     return fmi2OK;
 }
 static fmi2Status do_step(Unit* u, double t, double h) {
-    if (u->kind == CT || u->kind == CT_POSITION || u->kind == CT_PREDICTIVE) {
-        Map Ki = u->vec("Ki");
-        if ((Ki.array() != 0).any()) u->x += h * (u->vec("q_d") - u->vec("q"));
+    if (u->kind == COMPUTED_TORQUE || u->kind == COMPUTED_TORQUE_POSITION || u->kind == COMPUTED_TORQUE_PREDICTIVE) {
+        Map Ki = u->vec(Var::Ki);
+        if ((Ki.array() != 0).any()) u->x += h * (u->vec(Var::q_d) - u->vec(Var::q));
     } else if (u->kind == PID) {  // the integral, frozen outside [e_int_min, e_int_max] and when saturating
-        Map e_max = u->vec("e_int_max"), e_min = u->vec("e_int_min"), tau_max = u->vec("tau_max");
+        Map e_max = u->vec(Var::e_int_max), e_min = u->vec(Var::e_int_min), tau_max = u->vec(Var::tau_max);
         Gains g = gains(*u);
         const Vec &Kp = g.Kp, &Kd = g.Kd, &Ki = g.Ki;
-        Map q = u->vec("q"), dq = u->vec("dq");
-        Map qd = u->vec("q_d"), dqd = u->vec("dq_d");
-        bool ff = *u->at("feedforward") != 0;
+        Map q = u->vec(Var::q), dq = u->vec(Var::dq);
+        Map qd = u->vec(Var::q_d), dqd = u->vec(Var::dq_d);
+        bool ff = *u->at(Var::feedforward) != 0;
         for (int i = 0; i < u->n; i++) {
             double e = qd[i] - q[i], de = dqd[i] - dq[i];
             double raw = Kp[i] * e + Kd[i] * (ff ? de : -dq[i]) + Ki[i] * u->x[i];
@@ -196,10 +187,10 @@ static fmi2Status do_step(Unit* u, double t, double h) {
             if (std::fabs(raw) > lim && sign(raw) == sign(e)) active = false;
             u->x[i] += h * (active ? e : 0.0);
         }
-    } else if (u->kind == ADAPTIVE_CT) {
+    } else if (u->kind == ADAPTIVE_COMPUTED_TORQUE) {
         craig_step(*u, h);
     } else if (u->kind == TASK_PID) {  // the integral of e_x (when any Ki is nonzero)
-        if ((u->full("Ki").array() != 0).any()) u->x += h * task_terms(*u, Vec(u->vec("q")), Vec(u->vec("dq"))).e_x;
+        if ((u->full(Var::Ki).array() != 0).any()) u->x += h * task_terms(*u, Vec(u->vec(Var::q)), Vec(u->vec(Var::dq))).e_x;
     } else if (is_adaptive(u->kind)) {
         adaptive_step(*u, h);
     } else if (u->kind == TASK_QUINTIC) {  // the warm start of the next solve: this instant's q_d
@@ -207,13 +198,13 @@ static fmi2Status do_step(Unit* u, double t, double h) {
     } else if (u->kind == DIFFERENTIATOR) {
         Vec y = differentiator_estimate(*u);
         int n = u->n;
-        u->x.head(n) = u->vec("q");
+        u->x.head(n) = u->vec(Var::q);
         u->x.segment(n, n) = y;
         u->x[2 * n] = h;
         u->x[2 * n + 1] = 1.0;
     } else if (u->kind == PADEN_PANJA_FILTERED) {  // de~/dt = -Lambda e~ + de
-        Map L = u->vec("Lambda");
-        Vec de = u->vec("dq_d") - u->vec("dq");
+        Map L = u->vec(Var::Lambda);
+        Vec de = u->vec(Var::dq_d) - u->vec(Var::dq);
         u->x += h * (-L.cwiseProduct(u->x) + de);
     }
     u->t = t + h;

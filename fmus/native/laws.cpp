@@ -39,8 +39,8 @@ void bandwidth_gains(const Map& omega, const Map& xi, Vec& Kp, Vec& Kd) {
 // the gains in use: as given, or where omega_j > 0 by the tuning of [14.10] from the inertia bound a_j
 // (pd.py: Kp = a w^2, Kd = 2 a w; pid.py triple_pole_gains: Kp = 3 a w^2, Kd = max(3 a w - Fv, 0), Ki = a w^3)
 Gains gains(Unit& u) {
-    Gains g{u.vec("Kp"), u.vec("Kd"), u.kind == PID ? Vec(u.vec("Ki")) : Vec::Zero(u.n)};
-    Map w = u.vec("omega");
+    Gains g{u.vec(Var::Kp), u.vec(Var::Kd), u.kind == PID ? Vec(u.vec(Var::Ki)) : Vec::Zero(u.n)};
+    Map w = u.vec(Var::omega);
     for (int j = 0; j < u.n; j++) {
         if (!(w[j] > 0)) continue;
         double a = u.a.size() == u.n ? u.a[j] : NAN;
@@ -60,40 +60,40 @@ Gains gains(Unit& u) {
 void pid_output(Unit& u, const Map& e, const Map& de, const Map& dq) {  // [14.5]
     Gains g = gains(u);
     const Vec &Kp = g.Kp, &Kd = g.Kd, &Ki = g.Ki;
-    Map tau_max = u.vec("tau_max");
-    bool ff = *u.at("feedforward") != 0;
-    Map tau = u.vec("tau");
+    Map tau_max = u.vec(Var::tau_max);
+    bool ff = *u.at(Var::feedforward) != 0;
+    Map tau = u.vec(Var::tau);
     for (int i = 0; i < u.n; i++) {
         double raw = Kp[i] * e[i] + Kd[i] * (ff ? de[i] : -dq[i]) + Ki[i] * u.x[i];
         double lim = tau_max[i] > 0 ? tau_max[i] : INFINITY;
         tau[i] = std::min(std::max(raw, -lim), lim);
     }
-    u.vec("integral") = u.x;
-    u.vec("Kp_used") = Kp;
+    u.vec(Var::integral) = u.x;
+    u.vec(Var::Kp_used) = Kp;
 }
 
 void law_output(Unit& u) {
-    if (u.kind == TASK_CT || u.kind == TASK_PID) { task_output(u); return; }  // no joint reference
+    if (u.kind == TASK_COMPUTED_TORQUE || u.kind == TASK_PID) { task_output(u); return; }  // no joint reference
     int n = u.n;
-    Map q = u.vec("q"), dq = u.vec("dq"), qd = u.vec("q_d"), dqd = u.vec("dq_d"), ddqd = u.vec("ddq_d");
-    Map e = u.vec("e"), de = u.vec("de"), tau = u.vec("tau");
+    Map q = u.vec(Var::q), dq = u.vec(Var::dq), qd = u.vec(Var::q_d), dqd = u.vec(Var::dq_d), ddqd = u.vec(Var::ddq_d);
+    Map e = u.vec(Var::e), de = u.vec(Var::de), tau = u.vec(Var::tau);
     e = qd - q;
     de = dqd - dq;
     if (u.kind == PID) { pid_output(u, e, de, dq); return; }
-    if (u.kind == ADAPTIVE_CT) { craig_output(u, e, de); return; }
+    if (u.kind == ADAPTIVE_COMPUTED_TORQUE) { craig_output(u, e, de); return; }
     if (is_adaptive(u.kind)) { adaptive_output(u, e); return; }
-    double* V = u.at("V");
-    if (u.kind == PADEN_PANJA || u.kind == PADEN_PANJA_FILTERED || u.kind == SLOTINE_LI) {  // [14.57] [14.67] [14.69]
-        Map Kp = u.vec("Kp"), Kd = u.vec("Kd");
-        bool fc = *u.at("friction_comp") != 0;
+    double* V = u.at(Var::V);
+    if (u.kind == PADEN_PANJA || u.kind == PADEN_PANJA_FILTERED || u.kind == PASSIVITY_REFERENCE_VELOCITY) {  // [14.57] [14.67] [14.69]
+        Map Kp = u.vec(Var::Kp), Kd = u.vec(Var::Kd);
+        bool fc = *u.at(Var::friction_comp) != 0;
         Vec qv(q), dqv(dq);
-        if (u.kind == SLOTINE_LI) {
-            Map L = u.vec("Lambda");
+        if (u.kind == PASSIVITY_REFERENCE_VELOCITY) {
+            Map L = u.vec(Var::Lambda);
             Vec dq_r = dqd + L.cwiseProduct(e), ddq_r = ddqd + L.cwiseProduct(de);
             Vec e_r = de + L.cwiseProduct(e);
             u.tau = rnea_cw(u, qv, dqv, dq_r, ddq_r) + Kp.cwiseProduct(e) + Kd.cwiseProduct(e_r);
             if (fc) add_friction(u, dqv, u.tau);
-            u.vec("e_r") = e_r;
+            u.vec(Var::e_r) = e_r;
             *V = 0.5 * quadratic_A(u, qv, e_r) + 0.5 * e.dot(Kp.cwiseProduct(e));
         } else {
             Vec ff = rnea_cw(u, qv, dqv, Vec(dqd), Vec(ddqd));
@@ -101,14 +101,14 @@ void law_output(Unit& u) {
             const Vec& pe = u.kind == PADEN_PANJA ? Vec(e) : u.x;  // the filtered error e~ [14.67]
             u.tau = ff + Kp.cwiseProduct(pe) + Kd.cwiseProduct(de);
             *V = 0.5 * quadratic_A(u, qv, Vec(de)) + 0.5 * pe.dot(Kp.cwiseProduct(pe));
-            if (u.kind == PADEN_PANJA_FILTERED) u.vec("e_tilde") = u.x;
+            if (u.kind == PADEN_PANJA_FILTERED) u.vec(Var::e_tilde) = u.x;
         }
         tau = u.tau;
         return;
     }
-    if (u.kind == WEN) {  // [14.71] / [14.72] / [14.73]
-        Map Kp = u.vec("Kp"), Kd = u.vec("Kd");
-        int variant = (int)*u.at("variant");
+    if (u.kind == LYAPUNOV_WEN) {  // [14.71] / [14.72] / [14.73]
+        Map Kp = u.vec(Var::Kp), Kd = u.vec(Var::Kd);
+        int variant = (int)*u.at(Var::variant);
         Vec qv(q), dqv(dq), ff;
         auto A = [&](const Vec& at) -> Eigen::MatrixXd {
             pinocchio::crba(u.model, *u.data, mocosim::CRef(at));
@@ -123,7 +123,7 @@ void law_output(Unit& u) {
         else if (variant == 73) ff = pinocchio::rnea(u.model, *u.data, Vec(qd), Vec(dqd), Vec(ddqd));
         else ff = Vec::Constant(n, NAN);  // no such variant: a non-finite output ends the run
         u.tau = ff + Kp.cwiseProduct(e) + Kd.cwiseProduct(de);
-        if (*u.at("friction_comp") != 0) add_friction(u, dqv, u.tau);
+        if (*u.at(Var::friction_comp) != 0) add_friction(u, dqv, u.tau);
         tau = u.tau;
         *V = 0.5 * quadratic_A(u, qv, Vec(de)) + 0.5 * e.dot(Kp.cwiseProduct(e));
         return;
@@ -131,7 +131,7 @@ void law_output(Unit& u) {
     if (u.kind == PD_GRAVITY) {  // [14.12] / [14.56]
         Gains gn = gains(u);
         const Vec &Kp = gn.Kp, &Kd = gn.Kd;
-        bool at_desired = *u.at("gravity_at_desired") != 0;
+        bool at_desired = *u.at(Var::gravity_at_desired) != 0;
         Vec qg = at_desired ? Vec(qd) : Vec(q);
         const Vec g = pinocchio::computeGeneralizedGravity(u.model, *u.data, qg);
         tau = Kp.cwiseProduct(e) - Kd.cwiseProduct(dq) + g;
@@ -146,14 +146,14 @@ void law_output(Unit& u) {
         return;
     }
     // computed torque [14.22] with w of [14.24] / [14.29]; Kp = omega^2, Kd = 2 xi omega [14.26]
-    Map Ki = u.vec("Ki"), w = u.vec("w");
+    Map Ki = u.vec(Var::Ki), w = u.vec(Var::w);
     Vec Kp, Kd;
-    bandwidth_gains(u.vec("omega"), u.vec("xi"), Kp, Kd);
-    if (u.kind == CT_POSITION)
+    bandwidth_gains(u.vec(Var::omega), u.vec(Var::xi), Kp, Kd);
+    if (u.kind == COMPUTED_TORQUE_POSITION)
         w = Kp.cwiseProduct(e) - Kd.cwiseProduct(dq) + Ki.cwiseProduct(u.x);
     else
         w = ddqd + Kd.cwiseProduct(de) + Kp.cwiseProduct(e) + Ki.cwiseProduct(u.x);
-    bool predictive = u.kind == CT_PREDICTIVE;  // [14.31]: the model at the desired state
+    bool predictive = u.kind == COMPUTED_TORQUE_PREDICTIVE;  // [14.31]: the model at the desired state
     Vec qm = predictive ? Vec(qd) : Vec(q), dqm = predictive ? Vec(dqd) : Vec(dq);
     u.tau = pinocchio::rnea(u.model, *u.data, qm, dqm, Vec(w));
     add_friction(u, dqm, u.tau);

@@ -47,18 +47,20 @@ struct Plant {
 bool load(Plant& p, const std::string& dir) {
     mocosim::Robot r;
     mocosim::Layout L;
-    if (!mocosim::load_robot(dir, r) || !mocosim::load_layout(dir, L) || L.kind != "rigid" || L.n != r.n) return false;
+    int slot[mocosim::N_VARS], size[mocosim::N_VARS];
+    if (!mocosim::load_robot(dir, r) || !mocosim::load_layout(dir, L) || L.kind != "rigid" || L.n != r.n
+        || !mocosim::declared_slots(mocosim::RIGID, L, slot, size)) return false;  // the declaration's variables
     int n = p.n = r.n;
     p.model = r.model;
     p.Fv = r.Fv; p.Fc = r.Fc; p.Foff = r.Foff;
     p.has_friction = (p.Fv.array() != 0).any() || (p.Fc.array() != 0).any() || (p.Foff.array() != 0).any();
     p.data = new pinocchio::Data(p.model);
-    p.off_q0 = L.at("q0"); p.off_dq0 = L.at("dq0"); p.off_friction = L.at("friction"); p.off_veps = L.at("v_eps");
-    p.off_hint = L.at("h_int"); p.off_mode = L.at("input_mode"); p.off_N = L.at("N"); p.off_Ka = L.at("Ka");
-    p.off_KT = L.at("KT"); p.off_taumax = L.at("tau_max"); p.off_res = L.at("encoder_resolution");
-    p.off_sigma = L.at("velocity_noise"); p.off_seed = L.at("noise_seed"); p.off_tau = L.at("tau"); p.off_u = L.at("u");
-    p.off_q = L.at("q"); p.off_dq = L.at("dq"); p.off_tauapp = L.at("tau_applied"); p.off_E = L.at("E");
-    p.off_U = L.at("U"); p.off_qm = L.at("q_m"); p.off_dqm = L.at("dq_m"); p.off_ddq = L.at("ddq");
+    p.off_q0 = L.at(mocosim::Var::q0); p.off_dq0 = L.at(mocosim::Var::dq0); p.off_friction = L.at(mocosim::Var::friction); p.off_veps = L.at(mocosim::Var::v_eps);
+    p.off_hint = L.at(mocosim::Var::h_int); p.off_mode = L.at(mocosim::Var::input_mode); p.off_N = L.at(mocosim::Var::N); p.off_Ka = L.at(mocosim::Var::Ka);
+    p.off_KT = L.at(mocosim::Var::KT); p.off_taumax = L.at(mocosim::Var::tau_max); p.off_res = L.at(mocosim::Var::encoder_resolution);
+    p.off_sigma = L.at(mocosim::Var::velocity_noise); p.off_seed = L.at(mocosim::Var::noise_seed); p.off_tau = L.at(mocosim::Var::tau); p.off_u = L.at(mocosim::Var::u);
+    p.off_q = L.at(mocosim::Var::q); p.off_dq = L.at(mocosim::Var::dq); p.off_tauapp = L.at(mocosim::Var::tau_applied); p.off_E = L.at(mocosim::Var::E);
+    p.off_U = L.at(mocosim::Var::U); p.off_qm = L.at(mocosim::Var::q_m); p.off_dqm = L.at(mocosim::Var::dq_m); p.off_ddq = L.at(mocosim::Var::ddq);
     p.first_output = L.first_output;
     p.values.assign(L.size, 0.0);
     std::copy(L.start.begin(), L.start.end(), p.values.begin());

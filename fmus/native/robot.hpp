@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "fmi2Functions.h"
+#include "declared.hpp"
 
 namespace mocosim {
 
@@ -102,7 +103,7 @@ struct Layout {
     int n = 0, size = 0, first_output = -1;
     std::map<std::string, std::pair<int, int>> vars;
     std::vector<double> bound, start;
-    int at(const char* name) const { return vars.at(name).first; }
+    int at(Var x) const { return vars.at(VAR_NAMES[(int)x]).first; }
 };
 
 inline bool load_layout(const std::string& dir, Layout& L) {
@@ -130,6 +131,22 @@ inline bool load_layout(const std::string& dir, Layout& L) {
         }
     }
     return !f.bad() && L.first_output >= 0 && L.first_output <= L.size && (int)L.start.size() == L.first_output;
+}
+
+// the value references and sizes of unit kind k's declared variables (declared.hpp) from its unit.txt:
+// every one of them there and no other (false otherwise: the FMU's resources are not this build's
+// declaration); the others' slots -1
+inline bool declared_slots(Kind k, const Layout& L, int* slot, int* size) {
+    for (int i = 0; i < N_VARS; i++) slot[i] = size[i] = -1;
+    VarList d = declared_vars(k);
+    if ((int)L.vars.size() != d.size) return false;
+    for (int i = 0; i < d.size; i++) {
+        auto it = L.vars.find(VAR_NAMES[(int)d.vars[i]]);
+        if (it == L.vars.end()) return false;
+        slot[(int)d.vars[i]] = it->second.first;
+        size[(int)d.vars[i]] = it->second.second;
+    }
+    return true;
 }
 
 // n independent N(0, 1) draws for (seed, t in ns), counter-based: the stream of

@@ -45,8 +45,8 @@ Vec jdot_qdot(Unit& u, const Vec& q, const Vec& dq) {  // J_dot dq: the classica
 Task task_terms(Unit& u, const Vec& q, const Vec& dq) {
     Task k;
     k.J = jacobian_at(u, q);
-    k.e_x = task_error_at(u, Vec(u.full("X_d")), q);
-    k.de_x = Vec(u.full("dX_d")) - k.J * dq;
+    k.e_x = task_error_at(u, Vec(u.full(Var::X_d)), q);
+    k.de_x = Vec(u.full(Var::dX_d)) - k.J * dq;
     return k;
 }
 
@@ -79,10 +79,10 @@ Vec inverse_geometry(Unit& u, const Vec& X, const Vec& q0, const Vec& q_rest, do
 }
 
 Quintic task_quintic(Unit& u, double t) {  // the line and its joint-space image [14.18]-[14.20]
-    double T = *u.at("T");
-    double s = std::min(std::max((t - *u.at("t_start")) / T, 0.0), 1.0);
+    double T = *u.at(Var::T);
+    double s = std::min(std::max((t - *u.at(Var::t_start)) / T, 0.0), 1.0);
     Vec D = Vec::Zero(6);
-    D.head<3>() = u.full("dp");
+    D.head<3>() = u.full(Var::dp);
     double pos = 10 * std::pow(s, 3) - 15 * std::pow(s, 4) + 6 * std::pow(s, 5);
     double vel = (30 * std::pow(s, 2) - 60 * std::pow(s, 3) + 30 * std::pow(s, 4)) / T;
     double acc = (60 * s - 180 * std::pow(s, 2) + 120 * std::pow(s, 3)) / (T * T);
@@ -90,8 +90,8 @@ Quintic task_quintic(Unit& u, double t) {  // the line and its joint-space image
     k.X = u.X0 + D * pos;
     k.dX = D * vel;
     k.ddX = D * acc;
-    double damping = *u.at("damping");
-    k.q = inverse_geometry(u, k.X, u.x, Vec(u.vec("q_start")), damping);
+    double damping = *u.at(Var::damping);
+    k.q = inverse_geometry(u, k.X, u.x, Vec(u.vec(Var::q_start)), damping);
     Eigen::MatrixXd Jp = generalized_inverse(jacobian_at(u, k.q), damping);
     k.dq = Jp * k.dX;
     k.ddq = Jp * (k.ddX - jdot_qdot(u, k.q, k.dq));
@@ -100,51 +100,51 @@ Quintic task_quintic(Unit& u, double t) {  // the line and its joint-space image
 
 void task_output(Unit& u) {  // [14.33]-[14.35] (resolved acceleration), or the PID through J^T (Fig. 14.2)
     int n = u.n;
-    Vec q = u.vec("q"), dq = u.vec("dq");
+    Vec q = u.vec(Var::q), dq = u.vec(Var::dq);
     Task k = task_terms(u, q, dq);
     Vec Kp(6);
-    if (u.kind == TASK_CT) {
+    if (u.kind == TASK_COMPUTED_TORQUE) {
         Vec Kd;
-        bandwidth_gains(u.full("omega"), u.full("xi"), Kp, Kd);
-        Vec w = Vec(u.full("ddX_d")) + Kd.cwiseProduct(k.de_x) + Kp.cwiseProduct(k.e_x);
-        Eigen::MatrixXd Jp = generalized_inverse(k.J, *u.at("damping"));
+        bandwidth_gains(u.full(Var::omega), u.full(Var::xi), Kp, Kd);
+        Vec w = Vec(u.full(Var::ddX_d)) + Kd.cwiseProduct(k.de_x) + Kp.cwiseProduct(k.e_x);
+        Eigen::MatrixXd Jp = generalized_inverse(k.J, *u.at(Var::damping));
         Vec ddq = Jp * (w - jdot_qdot(u, q, dq));
         Eigen::MatrixXd N = Eigen::MatrixXd::Identity(n, n) - Jp * k.J;  // the null space's posture term
-        ddq += N * (*u.at("Kn") * (Vec(u.vec("q_rest")) - q) - *u.at("Dn") * dq);
+        ddq += N * (*u.at(Var::Kn) * (Vec(u.vec(Var::q_rest)) - q) - *u.at(Var::Dn) * dq);
         u.tau = pinocchio::rnea(u.model, *u.data, q, dq, ddq);
         add_friction(u, dq, u.tau);
     } else {
-        Kp = u.full("Kp");
-        Vec F = Kp.cwiseProduct(k.e_x) + Vec(u.full("Kd")).cwiseProduct(k.de_x) + Vec(u.full("Ki")).cwiseProduct(u.x);
-        u.tau = k.J.transpose() * F - Vec(u.vec("Dq")).cwiseProduct(dq);
-        if (*u.at("gravity") != 0) u.tau += pinocchio::computeGeneralizedGravity(u.model, *u.data, q);
+        Kp = u.full(Var::Kp);
+        Vec F = Kp.cwiseProduct(k.e_x) + Vec(u.full(Var::Kd)).cwiseProduct(k.de_x) + Vec(u.full(Var::Ki)).cwiseProduct(u.x);
+        u.tau = k.J.transpose() * F - Vec(u.vec(Var::Dq)).cwiseProduct(dq);
+        if (*u.at(Var::gravity) != 0) u.tau += pinocchio::computeGeneralizedGravity(u.model, *u.data, q);
     }
-    u.vec("tau") = u.tau;
-    u.full("e_x") = k.e_x;
-    u.full("de_x") = k.de_x;
-    *u.at("V") = 0.5 * k.de_x.dot(k.de_x) + 0.5 * k.e_x.dot(Kp.cwiseProduct(k.e_x));
+    u.vec(Var::tau) = u.tau;
+    u.full(Var::e_x) = k.e_x;
+    u.full(Var::de_x) = k.de_x;
+    *u.at(Var::V) = 0.5 * k.de_x.dot(k.de_x) + 0.5 * k.e_x.dot(Kp.cwiseProduct(k.e_x));
 }
 
 
 void trajectory_output(Unit& u) {
     int n = u.n;
-    Map q = u.vec("q_d"), dq = u.vec("dq_d"), ddq = u.vec("ddq_d");
+    Map q = u.vec(Var::q_d), dq = u.vec(Var::dq_d), ddq = u.vec(Var::ddq_d);
     if (u.kind == TASK_QUINTIC) {
         Quintic k = task_quintic(u, u.t);
-        u.full("X_d") = k.X;
-        u.full("dX_d") = k.dX;
-        u.full("ddX_d") = k.ddX;
+        u.full(Var::X_d) = k.X;
+        u.full(Var::dX_d) = k.dX;
+        u.full(Var::ddX_d) = k.ddX;
         q = k.q;
         dq = k.dq;
         ddq = k.ddq;
     } else if (u.kind == CONSTANT) {
-        q = u.vec("q_goal");
+        q = u.vec(Var::q_goal);
         dq.setZero();
         ddq.setZero();
     } else if (u.kind == QUINTIC) {  // rest-to-rest: 10 s^3 - 15 s^4 + 6 s^5
-        double T = *u.at("T");
-        double s = std::min(std::max((u.t - *u.at("t_start")) / T, 0.0), 1.0);
-        Map q0 = u.vec("q_start"), q1 = u.vec("q_goal");
+        double T = *u.at(Var::T);
+        double s = std::min(std::max((u.t - *u.at(Var::t_start)) / T, 0.0), 1.0);
+        Map q0 = u.vec(Var::q_start), q1 = u.vec(Var::q_goal);
         double pos = 10 * std::pow(s, 3) - 15 * std::pow(s, 4) + 6 * std::pow(s, 5);
         double vel = (30 * std::pow(s, 2) - 60 * std::pow(s, 3) + 30 * std::pow(s, 4)) / T;
         double acc = (60 * s - 180 * std::pow(s, 2) + 120 * std::pow(s, 3)) / (T * T);
@@ -155,8 +155,8 @@ void trajectory_output(Unit& u) {
             ddq[i] = D * acc;
         }
     } else {  // SINES: sum over 3 harmonics, anchored at q_offset; rows of (3, n) are harmonics
-        const double *a = u.at("amplitude"), *w = u.at("omega"), *ph = u.at("phase");
-        Map q0 = u.vec("q_offset");
+        const double *a = u.at(Var::amplitude), *w = u.at(Var::omega), *ph = u.at(Var::phase);
+        Map q0 = u.vec(Var::q_offset);
         for (int j = 0; j < n; j++) {
             double p = 0, v = 0, c = 0;
             for (int i = 0; i < 3; i++) {
@@ -179,8 +179,8 @@ Vec differentiator_estimate(Unit& u) {
     int n = u.n;
     double h = u.x[2 * n], started = u.x[2 * n + 1];
     if (!(started != 0) || h <= 0) return Vec::Zero(n);
-    Vec raw = (Vec(u.vec("q")) - u.x.head(n)) / h;
-    double alpha = h / (*u.at("T_f") + h);
+    Vec raw = (Vec(u.vec(Var::q)) - u.x.head(n)) / h;
+    double alpha = h / (*u.at(Var::T_f) + h);
     return u.x.segment(n, n) + alpha * (raw - u.x.segment(n, n));
 }
 

@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "declared.hpp"
 #include "robot.hpp"
 
 
@@ -30,17 +31,18 @@ namespace mocosim::native {
 using Vec = Eigen::VectorXd;
 using Map = Eigen::Map<Eigen::VectorXd>;
 
-enum Kind { CT, CT_POSITION, CT_PREDICTIVE, PD_GRAVITY, PID, PADEN_PANJA, PADEN_PANJA_FILTERED, SLOTINE_LI, WEN,
-            ADAPTIVE_SL, ADAPTIVE_SL_KP, ADAPTIVE_DC, ADAPTIVE_CT, TASK_CT, TASK_PID, CONSTANT, QUINTIC, SINES, TASK_QUINTIC, DIFFERENTIATOR };
-inline bool is_law(Kind k) { return k < CONSTANT; }
-inline bool is_trajectory(Kind k) { return k >= CONSTANT && k < DIFFERENTIATOR; }
-inline bool is_adaptive(Kind k) { return k == ADAPTIVE_SL || k == ADAPTIVE_SL_KP || k == ADAPTIVE_DC || k == ADAPTIVE_CT; }
+// Kind, Var, is_law, is_trajectory, n_chi, Declared: declared.hpp, generated from the Python declarations
+inline bool is_adaptive(Kind k) {
+    return k == ADAPTIVE_SLOTINE_LI || k == ADAPTIVE_SLOTINE_LI_KP || k == ADAPTIVE_DESIRED_COMPENSATION
+           || k == ADAPTIVE_COMPUTED_TORQUE;
+}
 
 struct Unit {
     Kind kind;
     int n = 0;
     std::vector<double> v;                       // every variable, by value reference
-    std::map<std::string, std::pair<int, int>> layout;
+    int slot[N_VARS];                            // each declared variable's first value reference (-1: not this unit's)
+    int size[N_VARS];                            // and its number of elements
     bool has_model = false;
     pinocchio::Model model;
     pinocchio::Data* data = nullptr;
@@ -52,9 +54,14 @@ struct Unit {
     Vec a;                                       // the inertia bound a_j (unit.txt `bound`; NaN without)
     int first_output = 0;                        // value references >= this cannot be set
 
-    double* at(const char* name) { return &v[layout.at(name).first]; }
-    Map vec(const char* name) { return Map(at(name), n); }
-    Map full(const char* name) { auto& l = layout.at(name); return Map(&v[l.first], l.second); }  // any size
+    int first(Var x) const {                     // a variable another unit declares: a bug, thrown (an FMI error)
+        int s = slot[(int)x];
+        if (s < 0) throw std::out_of_range(std::string("the unit declares no variable ") + VAR_NAMES[(int)x]);
+        return s;
+    }
+    double* at(Var x) { return &v[first(x)]; }
+    Map vec(Var x) { return Map(at(x), n); }
+    Map full(Var x) { return Map(at(x), size[(int)x]); }  // any size
     pinocchio::FrameIndex ee = 0;
     Vec X0;                                      // task_quintic: the tool's pose at q_start
     Vec chi_b;                                   // adaptive laws: the belief's chi (from the model, at load)
