@@ -417,14 +417,16 @@ def test_the_library_is_built_once_into_the_cache_and_refused_when_it_cannot_be(
 
 
 def test_the_library_is_named_by_its_source_and_flags_and_found_under_either_compiler_name(tmp_path, monkeypatch):
-    """The cache holds <cache>/native/mocosim_fastloop_<first 16 hex digits of SHA-256(source +
-    flags)>.so, so an edited fastloop.c is compiled anew, never mistaken for the old build; the
-    compiler is `cc` or else `gcc`; the entry point is declared with its C signature."""
+    """The cache holds <cache>/native/mocosim_fastloop_<first 16 hex digits of SHA-256(source + the
+    generated structs' header + flags)>.so, so an edited fastloop.c is compiled anew, never mistaken
+    for the old build; the compiler is `cc` or else `gcc`; the entry point is declared with its C
+    signature."""
     import hashlib
 
     monkeypatch.delenv("MOCOSIM_FASTLOOP", raising=False)
     monkeypatch.setattr(fastloop, "_LIB", {})
-    digest = hashlib.sha256(fastloop.SOURCE.read_bytes() + " ".join(fastloop.FLAGS).encode()).hexdigest()[:16]
+    digest = hashlib.sha256(fastloop.SOURCE.read_bytes() + fastloop.header().encode()
+                            + " ".join(fastloop.FLAGS).encode()).hexdigest()[:16]
     dll = fastloop.library(tmp_path / "a")
     assert [p.name for p in (tmp_path / "a" / "native").glob("*.so")] == [f"mocosim_fastloop_{digest}.so"]
     P = ctypes.POINTER
@@ -440,6 +442,31 @@ def test_the_library_is_named_by_its_source_and_flags_and_found_under_either_com
         monkeypatch.setattr(fastloop, "_LIB", {})
         monkeypatch.setattr(fastloop.shutil, "which", lambda name, m=missing: None if name == m else which(name))
         assert fastloop.library(tmp_path / missing) is not None, missing
+
+
+def test_the_c_structs_are_generated_from_the_ctypes_ones_and_checked_at_load(tmp_path, monkeypatch, capfd):
+    """fastloop.c reads the tables through a header generated from fastloop.py's ctypes structs (one
+    layout), with the fault codes by name; a library whose sizes are not ctypes' (here: built from a
+    header with one more field) is not used: a notice, and the Python loop runs."""
+    import ctypes as C
+    import re
+
+    text = fastloop.header()
+    for name, cls in fastloop.STRUCTS.items():
+        assert f"}} {name};" in text and all(re.search(rf"[ *]{f};", text) for f, _ in cls._fields_), name
+    assert "FAULT_NON_FINITE = 3" in text and "FAULT_QUEUE = 8" in text
+    assert "fault(o, k, FAULT_" in fastloop.SOURCE.read_text() and "fault(o, k, 3" not in fastloop.SOURCE.read_text()
+    monkeypatch.delenv("MOCOSIM_FASTLOOP", raising=False)
+    monkeypatch.setattr(fastloop, "_LIB", {})
+    dll = fastloop.library(tmp_path)
+    assert dll is not None and [dll.mocosim_fastloop_sizeof(i) for i in range(len(fastloop.STRUCTS))] == \
+        [C.sizeof(cls) for cls in fastloop.STRUCTS.values()]
+    wider = text.replace("  double h_s;\n} Unit;", "  double h_s;\n  double extra;\n} Unit;")
+    assert wider != text
+    monkeypatch.setattr(fastloop, "header", lambda: wider)
+    capfd.readouterr()
+    assert fastloop.library(tmp_path) is None
+    assert "lays out its tables otherwise than this code: the Python loop runs" in capfd.readouterr().err
 
 
 def test_a_compiled_loop_that_does_not_build_says_nothing(tmp_path, monkeypatch, capfd):

@@ -20,88 +20,16 @@
 #include <string.h>
 #include <time.h>
 
-typedef int (*get_real_fn)(void *c, const unsigned int *vr, size_t n, double *v);
-typedef int (*step_fn)(void *c, double t, double h, int no_set_prior);
+/* the FMI 2 function types, the tables (Unit, Seg, Copy, Line, Guard, Loop: the plan as Python lays it
+ * out) and Outcome (what a call did), and the FAULT_ codes: generated from fastloop.py's ctypes
+ * declarations into the build folder, so that both sides read one layout */
+#include "fastloop_structs.h"
 
-typedef struct {
-  void *comp;
-  get_real_fn set;          /* fmi2SetReal (same signature as fmi2GetReal, values read) */
-  step_fn step;             /* fmi2DoStep */
-  const unsigned int *set_vr;
-  int64_t set_n;
-  double *set_val;          /* the unit's input buffer (the master's, a numpy array) */
-  int64_t n_delayed_in;
-  const int64_t *delayed_in;/* indices of the delayed lines into this unit */
-  double h_s;               /* its period in seconds, as the Python master computes it */
-} Unit;
-
-typedef struct {
-  int64_t unit;
-  get_real_fn get;          /* fmi2GetReal */
-  const unsigned int *vr;
-  int64_t n;
-  double *val;              /* the segment's slice of the outputs array */
-  int64_t must_set;
-  int64_t n_copies;
-  const int64_t *copies;    /* indices into the copies table */
-  int64_t n_recv;
-  const int64_t *recv;      /* units a latency-0 line writes into */
-  int64_t n_lines;
-  const int64_t *lines;     /* delayed lines fed by this segment */
-} Seg;
-
-typedef struct {            /* a latency-0 line: dst[dst_slots[j]] = src[src_slots[j]] */
-  double *dst;
-  const double *src;
-  const int64_t *dst_slots;
-  const int64_t *src_slots;
-  int64_t m;
-} Copy;
-
-typedef struct {            /* a delayed line and its queue (a ring of `cap` entries of m values) */
-  const double *src;        /* the source segment's values */
-  const int64_t *src_idx;
-  int64_t m;
-  const int64_t *dst_slots; /* in the receiver's input buffer */
-  int64_t latency;          /* ns */
-  int64_t first;            /* initial "first": the first value sent is held until it arrives */
-  int64_t cap;
-  int64_t *arrive;          /* ns */
-  int64_t *sent;            /* ns */
-  double *ring;             /* cap x m */
-  int64_t head, count;
-  int64_t has_current;
-  double *current;          /* m */
-  int64_t fresh;
-} Line;
-
-typedef struct {
-  int64_t start, stop;      /* slots of the outputs array */
-  double bound;
-} Guard;
-
-typedef struct {
-  int64_t nU, nS, nL, nG, n_out;
-  Unit *units;
-  Seg *segs;
-  Copy *copies;
-  Line *lines;
-  Guard *guards;
-  int8_t *unsent, *dirty;
-  double *outputs;
-  int64_t *stamps;          /* when each segment was last read [ns] */
-  int64_t t0, h, K;
-  double wall0, wall_limit; /* CLOCK_MONOTONIC seconds; limit < 0: none */
-} Loop;
-
-typedef struct {
-  int64_t rows;             /* instants observed (rows written) in this call */
-  int64_t steps;            /* the run's steps so far (k + 1 of the last instant stepped) */
-  int64_t k;                /* the instant the call ended at */
-  int64_t kind;             /* 0 none, 1 set before get, 2 get, 3 non-finite, 4 guard, 5 set, 6 step, 7 wall, 8 queue full */
-  int64_t which;            /* segment (1-3), guard (4) or unit (5, 6) */
-  int64_t status;           /* the FMI status of kinds 1, 2, 5, 6 */
-} Outcome;
+/* sizeof of each struct, in fastloop.py STRUCTS order: checked by Python at load */
+int64_t mocosim_fastloop_sizeof(int64_t which) {
+  const int64_t n = (int64_t)(sizeof(MOCOSIM_FASTLOOP_SIZES) / sizeof(MOCOSIM_FASTLOOP_SIZES[0]));
+  return which >= 0 && which < n ? MOCOSIM_FASTLOOP_SIZES[which] : -1;
+}
 
 static double now_s(void) {
   struct timespec ts;
@@ -170,27 +98,27 @@ int mocosim_fastloop_run(Loop *L, int64_t k_from, int64_t k_to, double *rows, Ou
       Unit *u = &L->units[g->unit];
       if (g->must_set && apply_arrivals(L, g->unit, t) && u->set_n) {
         int st = u->set(u->comp, u->set_vr, (size_t)u->set_n, u->set_val);
-        if (st > 1) return fault(o, k, 1, s, st);
+        if (st > 1) return fault(o, k, FAULT_SET_BEFORE_GET, s, st);
       }
       if (g->n) {
         int st = g->get(u->comp, g->vr, (size_t)g->n, g->val);
-        if (st > 1) return fault(o, k, 2, s, st);
+        if (st > 1) return fault(o, k, FAULT_GET, s, st);
       }
       for (int64_t j = 0; j < g->n; ++j)
-        if (!isfinite(g->val[j])) return fault(o, k, 3, s, 0);
+        if (!isfinite(g->val[j])) return fault(o, k, FAULT_NON_FINITE, s, 0);
       for (int64_t c = 0; c < g->n_copies; ++c) {
         const Copy *cp = &L->copies[g->copies[c]];
         for (int64_t j = 0; j < cp->m; ++j) cp->dst[cp->dst_slots[j]] = cp->src[cp->src_slots[j]];
       }
       for (int64_t r = 0; r < g->n_recv; ++r) L->dirty[g->recv[r]] = 1;
       for (int64_t d = 0; d < g->n_lines; ++d)
-        if (!push(&L->lines[g->lines[d]], t)) return fault(o, k, 8, s, 0);
+        if (!push(&L->lines[g->lines[d]], t)) return fault(o, k, FAULT_QUEUE, s, 0);
       L->stamps[s] = t;
     }
     for (int64_t q = 0; q < L->nG; ++q) {
       const Guard *gd = &L->guards[q];
       for (int64_t j = gd->start; j < gd->stop; ++j)
-        if (L->outputs[j] > gd->bound || L->outputs[j] < -gd->bound) return fault(o, k, 4, q, 0);
+        if (L->outputs[j] > gd->bound || L->outputs[j] < -gd->bound) return fault(o, k, FAULT_GUARD, q, 0);
     }
     memcpy(rows + (k - k_from) * L->n_out, L->outputs, (size_t)L->n_out * sizeof(double));
     o->rows += 1;
@@ -200,13 +128,13 @@ int mocosim_fastloop_run(Loop *L, int64_t k_from, int64_t k_to, double *rows, Ou
       Unit *u = &L->units[i];
       if ((u->n_delayed_in || L->unsent[i] || L->dirty[i]) && apply_arrivals(L, i, t) && u->set_n) {
         int st = u->set(u->comp, u->set_vr, (size_t)u->set_n, u->set_val);
-        if (st > 1) return fault(o, k, 5, i, st);
+        if (st > 1) return fault(o, k, FAULT_SET, i, st);
       }
       int st = u->step(u->comp, ts, u->h_s, 1);
-      if (st > 1) return fault(o, k, 6, i, st);
+      if (st > 1) return fault(o, k, FAULT_STEP, i, st);
     }
     o->steps = k + 1;
-    if (L->wall_limit >= 0 && now_s() - L->wall0 > L->wall_limit) return fault(o, k, 7, 0, 0);
+    if (L->wall_limit >= 0 && now_s() - L->wall0 > L->wall_limit) return fault(o, k, FAULT_WALL, 0, 0);
   }
   return 0;
 }

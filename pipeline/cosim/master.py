@@ -717,20 +717,20 @@ class Master:
 
     def _fast_fault(self, o, insts, guards, t):
         """Raise what the Python loop raises for the fault the compiled loop reported."""
-        kind, which = o.kind, o.which
-        if kind in (1, 2, 3):
-            call = self._seg_plan[which]
-            if kind == 3:
-                _non_finite(call.names, call.values, call.unit_name, t)
-            insts[call.unit].check(o.status, "fmi2SetReal" if kind == 1 else "fmi2GetReal", t)
-        elif kind == 4:
-            _check_guards(self.outputs, guards, t)
-        elif kind in (5, 6):
-            insts[which].check(o.status, "fmi2SetReal" if kind == 5 else "doStep", t)
-        elif kind == 7:
-            raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t + self.system.period_ns)
-        from .fastloop import FAULTS
+        from .fastloop import FAULT, FAULTS
 
+        kind, which = o.kind, o.which
+        if kind in (FAULT["set before get"], FAULT["get"], FAULT["non-finite"]):
+            call = self._seg_plan[which]
+            if kind == FAULT["non-finite"]:
+                _non_finite(call.names, call.values, call.unit_name, t)
+            insts[call.unit].check(o.status, "fmi2SetReal" if kind == FAULT["set before get"] else "fmi2GetReal", t)
+        elif kind == FAULT["guard"]:
+            _check_guards(self.outputs, guards, t)
+        elif kind in (FAULT["set"], FAULT["step"]):
+            insts[which].check(o.status, "fmi2SetReal" if kind == FAULT["set"] else "doStep", t)
+        elif kind == FAULT["wall"]:
+            raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t + self.system.period_ns)
         raise RunError(f"the compiled loop stopped ({FAULTS.get(kind, f'fault {kind}')}) where the Python loop would "
                        "not", t_ns=t)
 
