@@ -9,6 +9,8 @@ adaptation is integrated with explicit Euler at the controller's period.
 """
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from .block import Param, Port
@@ -117,10 +119,11 @@ class SlotineLiAdaptive(AdaptiveLaw):
         Param("Lambda", 20.0, "n", "1/s", "sliding-surface slope"),
         Param("Kd", 100.0, "n", "N m s/rad", "gain on e_r"),
     )
-    claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "bounded")
+    claims: ClassVar[tuple[str, ...]] = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "bounded")
     use_kp = False
-    euler_allowance = "slotine_li"
-    parameter_bound = ("1/2 chi~^T F chi~ against V(0)", 1.0)  # V non-increasing bounds it by V(0)
+    euler_allowance: ClassVar[str | None] = "slotine_li"
+    # V non-increasing bounds it by V(0)
+    parameter_bound: ClassVar[tuple[str, float] | None] = ("1/2 chi~^T F chi~ against V(0)", 1.0)
 
     @classmethod
     def passive_block(cls, model, g, s):
@@ -191,7 +194,7 @@ class DesiredCompensationAdaptive(SlotineLiAdaptive):
     claims = ("bounded",)  # the chapter gives no gain conditions: converges is opt-in
     euler_allowance = None  # (no V_dot is claimed)
     parameter_bound = None
-    passive_block = classmethod(Law.passive_block.__func__)  # the chapter states no block passivity for [14.105]
+    passive_block = Law.passive_block  # the chapter states no block passivity for [14.105]
 
     def _terms(self, u, chi):
         e, de = self.errors(u)

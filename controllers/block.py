@@ -119,7 +119,12 @@ class Block:
 
     def __init__(self, model, p: dict[str, np.ndarray], n: int | None = None):
         self.model = model
-        self.n = model.n if model is not None else int(n)
+        if model is not None:
+            self.n = model.n
+        elif n is not None:
+            self.n = int(n)
+        else:
+            raise TypeError(f"{type(self).__name__}: a Block without a model needs n")
         self.p = p
 
     @classmethod

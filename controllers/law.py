@@ -166,4 +166,7 @@ class Law(Block):
 
     def lyapunov_now(self, u: dict, **state) -> np.ndarray:
         """V at this instant as the law believes it (its declaration with its own model), (1,)."""
-        return self.lyapunov(self.model, self.p, Motion.at(u, **state)).V
+        lyap = self.lyapunov(self.model, self.p, Motion.at(u, **state))
+        if lyap is None:
+            raise ValueError(f"law {self.name!r} declares no Lyapunov function")
+        return lyap.V

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -72,7 +73,7 @@ class RobotModel:
         self.ee_id = m.getFrameId(ee)
         self.q_home = _vec(spec.get("q_home"), self.n)
         self.data = m.createData()
-        self.payload = dict(mass=0.0, com=[0.0, 0.0, 0.0])
+        self.payload: dict[str, Any] = dict(mass=0.0, com=[0.0, 0.0, 0.0])
         self.param_error = 0.0
 
     # ---- construction -------------------------------------------------------------

@@ -1,6 +1,8 @@
 """Joint-space reference trajectories: q_d(t), dq_d(t), ddq_d(t) with exact derivatives."""
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from .block import Block, Param, Port
@@ -18,7 +20,7 @@ class Trajectory(Block):
     kind = "trajectory"
     needs_model = False
     inputs = ()
-    outputs = REFERENCE_OUTPUTS
+    outputs: ClassVar[tuple[Port, ...]] = REFERENCE_OUTPUTS
     feedthrough = {}
 
     def output(self, t, u, x):

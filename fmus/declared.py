@@ -15,6 +15,8 @@ declared.hpp holds
 """
 from __future__ import annotations
 
+from typing import Any
+
 # the Blocks with a C++ implementation, by kind (fmus/native/: plant.cpp the plant, the others
 # libmocosim_blocks); `backend: auto` uses them
 NATIVE_UNITS: dict[str, tuple[str, ...]] = {
@@ -28,13 +30,13 @@ NATIVE_UNITS: dict[str, tuple[str, ...]] = {
 }
 
 
-def _classes() -> list[tuple[str, type]]:
+def _classes() -> list[tuple[str, Any]]:
     from mocosim.controllers.registry import KINDS
 
     return [(kind, KINDS[kind][name]) for kind, names in NATIVE_UNITS.items() for name in names]
 
 
-def declared_names(cls) -> list[str]:
+def declared_names(cls: Any) -> list[str]:
     """A Block's variables as the native unit lays them out: parameters, inputs, outputs."""
     return [d.name for d in (*cls.params, *cls.inputs, *cls.outputs)]
 

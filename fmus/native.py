@@ -67,7 +67,10 @@ def include_dirs() -> list[Path]:
     """The header folders the native sources compile against: pinocchio's and Eigen's (the pin
     wheel's cmeel prefix), fmpy's FMI 2 headers, fmus/native."""
     prefix = _prefix()
-    fmpy_dir = importlib.util.find_spec("fmpy").submodule_search_locations[0]
+    spec = importlib.util.find_spec("fmpy")
+    if spec is None or not spec.submodule_search_locations:
+        raise NativeUnavailable("fmpy's FMI headers are not installed")
+    fmpy_dir = spec.submodule_search_locations[0]
     return [prefix / "include", prefix / "include" / "eigen3", Path(fmpy_dir) / "c-code", HERE]
 
 
@@ -400,7 +403,8 @@ def _block_variables(cls, n: int):
     from .names import element_names
 
     defaults = cls.resolve_params(n)
-    out, layout = [], {}
+    out: list[tuple] = []
+    layout: dict[str, tuple[int, int]] = {}
     for group, causality, variability in ((cls.params, "parameter", "fixed"), (cls.inputs, "input", "continuous"),
                                           (cls.outputs, "output", "continuous")):
         for decl in group:

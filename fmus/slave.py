@@ -263,7 +263,8 @@ def block_fmu_id(cls, spec: dict | None) -> str:
 
     h = hashlib.sha256()
     try:
-        block_source = inspect.getsource(inspect.getmodule(cls))
+        module = inspect.getmodule(cls)
+        block_source = inspect.getsource(module) if module is not None else ""
     except (OSError, TypeError):
         block_source = ""
     for part in (FORMAT_VERSION, PYTHONFMU_VERSION, _source_digest(), block_ref(cls), block_source,
@@ -290,8 +291,8 @@ def build_block_fmu(cls, spec: dict | None, cache_dir: Path) -> Path:
     cache_dir.mkdir(parents=True, exist_ok=True)
     from pythonfmu.builder import FmuBuilder
 
-    with tempfile.TemporaryDirectory(prefix="mocosim_build_") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix="mocosim_build_") as tmp_name:
+        tmp = Path(tmp_name)
         script = tmp / f"{ident}.py"
         script.write_text(_SCRIPT.format(fmt=FORMAT_VERSION, ref=block_ref(cls),
                                          robot=(spec or {}).get("name"), ident=ident))

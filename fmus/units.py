@@ -54,7 +54,7 @@ def unit_definitions(units) -> str:
         return ""
     rows = []
     for name in names:
-        exps = base_units(name)
+        exps = base_units(name) or {}
         attrs = " ".join(f'{b}="{exps[b]}"' for b in BASE if b in exps)
         rows.append(f"    <Unit name={quoteattr(name)}><BaseUnit {attrs}/></Unit>")
     return "  <UnitDefinitions>\n" + "\n".join(rows) + "\n  </UnitDefinitions>\n"
@@ -80,7 +80,7 @@ def type_definitions(units, fmi: int) -> str:
         return ""
     rows = []
     for u in names:
-        t, q = declared_type(u), QUANTITY.get(u, "")
+        t, q = declared_type(u) or "", QUANTITY.get(u, "")
         quantity = f" quantity={quoteattr(q)}" if q else ""
         rows.append(f"    <SimpleType name={quoteattr(t)}><Real{quantity} unit={quoteattr(u)}/></SimpleType>" if fmi == 2
                     else f"    <Float64Type name={quoteattr(t)}{quantity} unit={quoteattr(u)}/>")

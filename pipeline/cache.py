@@ -10,6 +10,7 @@ import os
 import re
 import shutil
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,7 +49,7 @@ def human(n: float) -> str:
     return f"{n:.1f} GB"
 
 
-def _own_size(paths) -> int:
+def _own_size(paths: Iterable[Path]) -> int:
     total = 0
     for p in paths:
         for f in ([p] if not p.is_dir() else [x for x in p.rglob("*") if x.is_file() and not x.is_symlink()]):
@@ -204,7 +205,7 @@ def summary(root: Path) -> str:
     lines = [f"cache: {root}"]
     now = time.time()
 
-    def ago(t):
+    def ago(t: float) -> str:
         d = now - t
         return "never" if t == 0 else f"{d / 86400:.1f} d ago" if d > 86400 else f"{d / 3600:.1f} h ago" \
             if d > 3600 else f"{d / 60:.0f} min ago"

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import difflib
 import re
+from collections.abc import Iterable
 
 
 class MocosimError(Exception):
@@ -52,17 +53,17 @@ class RunError(MocosimError):
         super().__init__(f"{', '.join(parts)}: {message}" if parts else message)
 
 
-def did_you_mean(word: str, choices) -> str:
+def did_you_mean(word: str, choices: Iterable[object]) -> str:
     """' (did you mean 'x'?)' or a list of the valid choices."""
-    choices = sorted(map(str, choices))
-    close = difflib.get_close_matches(str(word), choices, n=3, cutoff=0.5)
-    valid = f"valid: {', '.join(choices)}" if choices and len(choices) <= 20 else ""
+    names = sorted(map(str, choices))
+    close = difflib.get_close_matches(str(word), names, n=3, cutoff=0.5)
+    valid = f"valid: {', '.join(names)}" if names and len(names) <= 20 else ""
     if close:
         return f" (did you mean {' or '.join(repr(c) for c in close)}?{' ' + valid if valid else ''})"
     return f" ({valid})" if valid else ""
 
 
-def excerpt(value, limit: int = 80) -> str:
+def excerpt(value: object, limit: int = 80) -> str:
     """repr(value), cut to `limit` characters: a message quotes the input, it does not echo it."""
     text = repr(value)
     return text if len(text) <= limit else text[:limit - 3] + "..."
@@ -76,7 +77,7 @@ _CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
 _CONTROL_ALL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 
 
-def printable(text, keep_newlines: bool = False) -> str:
+def printable(text: object, keep_newlines: bool = False) -> str:
     """`text` with every control character as its \\xNN escape (tab and newline too, unless
     `keep_newlines`)."""
     pattern = _CONTROL if keep_newlines else _CONTROL_ALL

@@ -22,7 +22,8 @@ MAX_CHARS = 1_000_000  # a scenario, batch, suite or map is a page of text, not 
 
 
 class _Loader(yaml.SafeLoader):
-    pass
+    def construct_mapping(self, node, deep=False):
+        return _construct_mapping(self, node, deep)
 
 
 # YAML 1.2 core schema floats (1e3, .5, 1.): the resolver is keyed by first character
@@ -36,7 +37,7 @@ for _k in list("-+0123456789"):
 
 
 def _construct_mapping(loader, node, deep=False):
-    seen = {}
+    seen: dict = {}
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=True)
         try:
@@ -50,8 +51,6 @@ def _construct_mapping(loader, node, deep=False):
         seen[key] = key_node.start_mark.line
     return yaml.SafeLoader.construct_mapping(loader, node, deep)
 
-
-_Loader.construct_mapping = _construct_mapping
 
 
 def _check_size(node) -> None:

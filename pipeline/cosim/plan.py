@@ -284,7 +284,7 @@ def _check_guarded(unit: str, name: str, var) -> None:
 def _dependencies(descs, nodes, jacobi: bool) -> dict:
     """(unit, output) -> the inputs it depends on (none under Jacobi coupling)."""
     inputs_of = [{v.name for v in d.of("input")} for d in descs]
-    deps = {}
+    deps: dict[tuple[int, str], list[str]] = {}
     for i, y in nodes:
         declared = descs[i].variables[y].dependencies
         if jacobi:
@@ -368,14 +368,14 @@ def toposort(nodes, preds, units) -> list:
     """A dependency order of the (unit, output) nodes, staying on one unit where it can (fewer
     get calls); UserError naming the cycle of an algebraic loop."""
     indeg = {n: len(p) for n, p in preds.items()}
-    succ = {n: [] for n in nodes}
+    succ: dict = {n: [] for n in nodes}
     for n, ps in preds.items():
         for p in ps:
             if p not in succ:
                 raise UserError(f"output {units[p[0]].name}.{p[1]} is connected but not read")
             succ[p].append(n)
     ready = [n for n in nodes if indeg[n] == 0]
-    out = []
+    out: list = []
     while ready:
         if out:
             same = [n for n in ready if n[0] == out[-1][0]]
