@@ -204,3 +204,114 @@ def test_the_markdown_report_says_the_timing_and_a_run_that_judged_nothing():
     nothing.results.append(V.C.skipped("converges", "not applicable"))
     md = V.to_markdown([nothing])
     assert f"**{V.NO_CLAIM}**" in md and "**FAIL**" not in md and "sample period" not in md
+
+
+def _puma_friction(latency="0ms", checks=None):
+    """PUMA 560 with its viscous and Coulomb friction under PD + gravity, moving from rest."""
+    return {"name": "puma_friction", "robot": "puma560", "period": "1ms", "duration": 0.4,
+            "plant": {"q0": [0.0, 0.6, -0.4, 0.0, 0.3, 0.0]},
+            "controller": {"law": "pd_gravity", "Kp": [200] * 6, "Kd": [20] * 6},
+            "trajectory": {"kind": "constant", "q_goal": [0.3, 0.4, -0.2, 0.2, 0.1, 0.2]},
+            "latency": {"actuator": latency, "initial": "first"},
+            "checks": checks if checks is not None else {"energy_balance": {}}}
+
+
+def _energy_by_hand(rd):
+    """H - H(0) - (work of tau held over each step - the friction losses by the trapezoid rule), and the
+    default tolerance 1e-6 max |H| + 1e-3 sum |loss|, from pinocchio's energies and the model's friction."""
+    import pinocchio as pin
+
+    m = rd.plant
+    H = np.array([pin.computeKineticEnergy(m.model, m.model.createData(), q, dq)
+                  + pin.computePotentialEnergy(m.model, m.model.createData(), q) for q, dq in zip(rd.q, rd.dq)])
+    work = np.sum(rd.tau[:-1] * np.diff(rd.q, axis=0), axis=1)
+    fp = np.array([m.friction(dq, rd.v_eps) @ dq for dq in rd.dq])
+    loss = 0.5 * (fp[1:] + fp[:-1]) * np.diff(rd.t)
+    resid = H - H[0] - np.concatenate([[0.0], np.cumsum(work - loss)])
+    return resid, 1e-6 * np.abs(H).max() + 1e-3 * np.abs(loss).sum(), loss
+
+
+def test_energy_balance_counts_the_friction_losses(tmp_path, cache):
+    log = _run(tmp_path, cache, _puma_friction(), "friction")
+    rd = V.RunData(V.read_log(log))
+    resid, tol, loss = _energy_by_hand(rd)
+    assert np.abs(loss).sum() > 0.05  # friction takes a real share of the work
+    rep = V.validate_log(log)
+    r = next(c for c in rep.results if c.check == "energy_balance")
+    assert r.passed is True and r.unit == "J"
+    assert f"(tolerance {tol:.3g} J)" in r.detail and "split" not in r.detail
+    assert r.margin == pytest.approx(tol - np.abs(resid).max(), rel=1e-6, abs=1e-12)
+    t, derived = rep.derived["energy_residual"]
+    assert np.allclose(derived, resid, rtol=1e-9, atol=1e-9 * tol) and len(t) == len(rd.t)
+    # without the losses the identity is off by what friction took
+    assert np.abs(resid + np.concatenate([[0.0], np.cumsum(loss)])).max() > 10 * tol
+    told = next(c for c in V.validate_log(log, rejudge={"energy_balance.tol": 0.5 * np.abs(resid).max()}).results
+                if c.check == "energy_balance")
+    assert told.passed is False
+
+
+def test_energy_balance_says_where_it_split_the_step(tmp_path, cache):
+    log = _run(tmp_path, cache, _puma_friction("0.5ms"), "split")
+    r = next(c for c in V.validate_log(log).results if c.check == "energy_balance")
+    assert r.passed is True and r.detail.endswith(" (each step split at the torque's arrival, 0.5 ms after its start)")
+    assert r.detail.startswith("holds: max |H(t) - H(0) - (work in - friction losses)|")
+
+
+def _reports():
+    judged = V.Report("judged", "j.mcap", "completed", scenario="s.yaml", overrides={"controller.omega": 20},
+                      facts=dict(FACTS))
+    judged.results += [V.C.CheckResult("converges", True, 0.25, 1.0, "holds: ...", {"max_error_after_settle": 0.1},
+                                       "rad", None, "[14.25]"),
+                       V.C.CheckResult("bounded", False, -0.5, 2.0, "FAIL: tau beyond", {}, "1", 1.5, "model")]
+    nothing = V.Report("nothing", "n.mcap", "completed")
+    nothing.results += [V.C.skipped("converges", "not applicable: the reference moves"), V.C.skipped("bounded", "n/a")]
+    return judged, nothing
+
+
+def test_a_run_that_judged_nothing_is_a_failing_junit_testcase():
+    """As a CI server counts it: the run's testsuite gets one more testcase, claims_judged, failed with the
+    reason (checked by a JUnit consumer, junitparser, and against the JUnit schema)."""
+    import junitparser
+    import xmlschema
+
+    from conftest import HERE
+
+    judged, nothing = _reports()
+    xml = V.to_junit([judged, nothing])
+    xmlschema.XMLSchema(str(HERE / "data" / "junit.xsd")).validate(xml)
+    suites = {s.name: s for s in junitparser.JUnitXml.fromstring(xml.encode())}
+    a, b = suites["mocosim.validate.judged"], suites["mocosim.validate.nothing"]
+    assert (a.tests, a.failures, a.skipped) == (2, 1, 0)
+    assert (b.tests, b.failures, b.skipped) == (3, 1, 2)
+    case = next(c for c in b if c.name == "claims_judged")
+    (failure,) = case.result
+    assert isinstance(failure, junitparser.Failure) and failure.type == "no claim judged" and failure.message == V.NO_CLAIM
+    assert not any(c.name == "claims_judged" for c in a)
+    top = junitparser.JUnitXml.fromstring(xml.encode())
+    assert (top.tests, top.failures) == (5, 2)
+
+
+def test_the_json_report_round_trips_what_was_judged_and_the_timing():
+    import json
+
+    judged, nothing = _reports()
+    objs = json.loads(V.to_json([judged, nothing]))
+    assert [o["judged"] for o in objs] == [1, 0]  # (bounded, the model's condition, is not a claim)
+    assert [o["passed"] for o in objs] == [False, False]
+    assert objs[0]["facts"] == FACTS and objs[1]["facts"] == {}
+    back = V.report_from_dict(objs[0])
+    assert back.facts == FACTS and back.judged == 1 and back.overrides == {"controller.omega": 20}
+    assert [c.passed for c in back.results] == [True, False] and back.results[0].values == {"max_error_after_settle": 0.1}
+    old = dict(objs[1])
+    del old["facts"]  # a report written before the timing facts: none
+    assert V.report_from_dict(old).facts == {}
+    nan = json.loads(V.to_json([nothing]))[0]
+    assert nan["checks"][0]["margin"] is None and np.isnan(V.report_from_dict(nan).results[0].margin)
+
+
+def test_the_text_report_heads_each_log_with_its_timing_and_a_run_that_judged_nothing():
+    judged, nothing = _reports()
+    head_a, head_b = (V.table([r]).splitlines()[0] for r in (judged, nothing))
+    assert head_a == ("judged: log j.mcap; scenario s.yaml; overrides controller.omega=20; run completed; "
+                      + V.facts_text(FACTS))
+    assert head_b == f"nothing: log n.mcap; scenario ?; overrides none; run completed; {V.NO_CLAIM}"
