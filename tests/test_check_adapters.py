@@ -187,6 +187,8 @@ FACTS = {"sample_period_s": 0.001, "jitter_std_s": 2.5e-5, "jitter_max_s": 1.2e-
      "sample period 1 ms, jitter 0.025 ms (std; largest 0.12 ms), 2 gap(s) (longest 12.3 ms)"),
     ({**FACTS, "command_latency_s": 0.0021},
      "sample period 1 ms, jitter 0.025 ms (std; largest 0.12 ms), 0 gap(s), command-to-state latency ~ 2.1 ms"),
+    ({**FACTS, "jitter_std_s": 9.99e-4, "jitter_max_s": 9.99e-3, "command_latency_s": 9.99e-4},  # ms: x 1000 exactly
+     "sample period 1 ms, jitter 0.999 ms (std; largest 9.99 ms), 0 gap(s), command-to-state latency ~ 0.999 ms"),
     ({**FACTS, "command_latency_s": float("nan")},
      "sample period 1 ms, jitter 0.025 ms (std; largest 0.12 ms), 0 gap(s), command-to-state latency not "
      "measurable (no command, or no effort that follows it)"),

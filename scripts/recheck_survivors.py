@@ -1,0 +1,109 @@
+"""Run an area's surviving mutants against tests written since its mutmut run, and record the ones
+they kill in mutmut's own state (so the area's record and docs/mutation.md count them), without
+a new mutmut run of the whole area (which re-checks every mutant when its test list changes).
+
+    python scripts/recheck_survivors.py AREA TEST ... [--pattern GLOB] [--dry-run]
+
+Each surviving mutant (mutmut exit code 0; GLOB: fnmatch on its name) runs the TESTs (pytest node
+ids or files of tests/, copied into the area's mutants folder first) exactly as mutmut runs one: in
+a process forked from one that imported the mutated package, the mutant switched on by mutmut's
+trampoline, pytest with -x. A test failure kills it (exit code 1 in the area's .meta, as mutmut
+writes it); a pass leaves it surviving. A clean session runs first and must pass (else nothing is
+recorded). Stop `mutmut run` of the area before (both write the .meta files); --dry-run writes
+nothing. The tests' runs are
+shared through tests/run_cache.py for an area that declares `run_cache`.
+"""
+from __future__ import annotations
+
+import fnmatch
+import json
+import os
+import shutil
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "scripts"))
+
+import layout  # noqa: E402
+
+
+def _survivors(mutants: Path, pattern: str) -> dict[Path, list[str]]:
+    """meta file -> the names of its surviving mutants (matching the pattern)."""
+    out = {}
+    for meta in sorted(mutants.rglob("*.meta")):
+        codes = json.loads(meta.read_text())["exit_code_by_key"]
+        names = [k for k, v in codes.items() if v == 0 and fnmatch.fnmatch(k, pattern)]
+        if names:
+            out[meta] = names
+    return out
+
+
+def _run(mutant: str, tests: list[str]) -> int:
+    """pytest over the tests with `mutant` switched on, in a forked child (mutmut's way): its exit code."""
+    pid = os.fork()
+    if pid == 0:
+        import pytest
+        from mutmut.mutation.trampoline import set_mutant_under_test
+
+        set_mutant_under_test(mutant)
+        os.environ["MOCOSIM_CLEAN_EXIT"] = "0"
+        code = pytest.main(["-x", "-q", "-p", "no:randomly", "-p", "no:cacheprovider", "--no-header", "-o",
+                            "addopts=", *tests])
+        sys.stdout.flush()
+        os._exit(int(code))
+    return os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+
+
+def main(argv: list[str]) -> int:
+    pattern, dry = "*", "--dry-run" in argv
+    argv = [a for a in argv if a != "--dry-run"]
+    if "--pattern" in argv:
+        i = argv.index("--pattern")
+        pattern = argv[i + 1]
+        argv = argv[:i] + argv[i + 2:]
+    if len(argv) < 2:
+        print(__doc__, file=sys.stderr)
+        return 2
+    area, tests = argv[0], argv[1:]
+    known = layout.areas((ROOT / "pyproject.toml").read_text())
+    if area not in known:
+        print(f"unknown mutation area {area!r} (areas: {', '.join(known)})", file=sys.stderr)
+        return 2
+    mutants = ROOT / "build" / "mutation" / area / "mutants"
+    for t in {t.split("::")[0] for t in tests}:  # the new tests, into the mutants' copy of tests/
+        shutil.copy2(ROOT / t, mutants / t)
+    os.chdir(mutants)
+    sys.path.insert(0, str(mutants))
+    if known[area].get("run_cache"):
+        runs = ROOT / "build" / "mutation-runs" / f"{area}-recheck"
+        shutil.rmtree(runs, ignore_errors=True)
+        os.environ["MOCOSIM_TEST_RUN_CACHE"] = str(runs)
+    os.environ["MOCOSIM_TEST_CACHE"] = str(ROOT / "build" / "mutation-fmus")
+    import mocosim  # the mutated package, imported once before the forks (as mutmut does)
+
+    if not str(mocosim.__file__).startswith(str(mutants)):
+        print(f"mocosim imports from {mocosim.__file__}, not the mutants' copy", file=sys.stderr)
+        return 2
+    if _run("", tests) != 0:
+        print("the tests fail on the code as it is: nothing recorded", file=sys.stderr)
+        return 1
+    killed = survived = 0
+    for meta, names in _survivors(mutants, pattern).items():
+        data = json.loads(meta.read_text())
+        for name in names:
+            code = _run(name, tests)
+            if code != 0:
+                data["exit_code_by_key"][name] = 1
+                killed += 1
+            else:
+                survived += 1
+            print(f"{'killed  ' if code else 'survived'} {name}", flush=True)
+        if not dry:
+            meta.write_text(json.dumps(data))
+    print(f"{killed} killed, {survived} still surviving", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
