@@ -24,12 +24,16 @@ def binary() -> Path:
 
     prefix = native._prefix()
     flags = [f for f in native.FLAGS if f not in ("-shared", "-fPIC")]
-    digest = hashlib.sha256(SOURCE.read_bytes() + (native.HERE / "robot.hpp").read_bytes()
+    declared = native.header()  # robot.hpp includes the header generated from the Python declarations
+    digest = hashlib.sha256(SOURCE.read_bytes() + (native.HERE / "robot.hpp").read_bytes() + declared.encode()
                             + " ".join(flags).encode()).hexdigest()[:12]
     exe = ROOT / "build" / "bench" / f"bare_loop_{digest}"
     if not exe.is_file():
         exe.parent.mkdir(parents=True, exist_ok=True)
-        cmd = ["g++", *flags, *[f"-I{i}" for i in native.include_dirs()], str(SOURCE), "-o", str(exe),
+        work = exe.parent / f"include_{digest}"
+        work.mkdir(exist_ok=True)
+        (work / "declared.hpp").write_text(declared)
+        cmd = ["g++", *flags, f"-I{work}", *[f"-I{i}" for i in native.include_dirs()], str(SOURCE), "-o", str(exe),
                f"-L{prefix / 'lib'}", "-lpinocchio_default",
                f"-Wl,-rpath,{prefix / 'lib'}"]
         subprocess.run(cmd, check=True)
