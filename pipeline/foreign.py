@@ -30,7 +30,7 @@ from .log import log_contract as LC
 from .log.logreader import RunLog, Signal, read_log
 from .scenario.load import read_yaml_mapping, validated
 
-from .validation.validate import GAP  # a step longer than this many median periods is a gap
+from .validation.rundata import GAP  # a step longer than this many median periods is a gap
 
 JOINT_STATE, ARRAY = "sensor_msgs/msg/JointState", "std_msgs/msg/Float64MultiArray"
 
@@ -200,7 +200,7 @@ def foreign_log(bag_path: Path, map_path: Path) -> RunLog:
                                 key="topics.command")
         ct = (_times(c) - t0).astype(np.int64)
         signals[LC.CONTROLLER_TAU] = Signal(LC.CONTROLLER_TAU, JOINT_STATE, ct, {"effort": data}, names)
-        from .validation.validate import acting
+        from .validation.rundata import acting
 
         command = data[acting(ct, rel)]
     if bag_map.topics.reference:
@@ -213,7 +213,7 @@ def foreign_log(bag_path: Path, map_path: Path) -> RunLog:
     elif bag_map.q_d is None:
         raise UserError("expected topics.reference or a constant q_d", file=mf, key="topics.reference")
     declared = resolve(bag_map.claims, n, mf, "claims")
-    from .validation.validate import check_settings
+    from .validation.adapters import check_settings
 
     for name, value in bag_map.checks.items():
         check_settings(name, value, mf, f"checks.{name}")

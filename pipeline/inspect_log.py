@@ -72,7 +72,7 @@ def describe(log: RunLog) -> str:
         sig = log.signals.get(topic)
         if not meta and sig is not None and sig.stamp_ns is not None and len(sig.stamp_ns) > 2 and np.any(sig.stamp_ns):
             from .foreign import facts
-            from .validation.validate import facts_text
+            from .validation.reports import facts_text
 
             f = facts(np.sort(sig.stamp_ns))
             f.pop("command_latency_s")

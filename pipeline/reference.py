@@ -21,7 +21,7 @@ from mocosim.controllers.law import Law
 from mocosim.controllers.registry import BUILTIN_LAWS as LAWS, PLANTS, TRAJECTORIES
 
 from .scenario.schema import Generic, HighLevel
-from .validation.validate import md_cell
+from .validation.reports import md_cell
 
 BOOK = "W. Khalil and E. Dombre, *Modeling, Identification and Control of Robots*, chapter 14"
 

@@ -28,15 +28,15 @@ NAMED = {
         "if max(v) > bound or min(v) < -bound:", "if max(v) > bound:", ["tests/test_master.py"]),
     "zoh_global_max": (
         "the zero-order-hold tolerance of the Lyapunov checks uses the global max of |y|",
-        "mocosim/pipeline/validation/validate.py", "ymax = np.maximum(yn[1:], yn[:-1])",
+        "mocosim/pipeline/validation/rundata.py", "ymax = np.maximum(yn[1:], yn[:-1])",
         "ymax = np.full(len(yn) - 1, yn.max())", ["tests/test_tolerances.py", "tests/test_validator_lyapunov.py"]),
     "error_dynamics_tolerance_x10": (
-        "error_dynamics' tolerance times 10", "mocosim/pipeline/validation/validate.py",
+        "error_dynamics' tolerance times 10", "mocosim/pipeline/validation/adapters.py",
         'factor = _arg(opts, "factor", HOLD_FACTOR, file, check)',
         'factor = _arg(opts, "factor", 10 * HOLD_FACTOR, file, check)', ["tests/test_tolerances.py"]),
     "belief_instead_of_plant": (
         "the validator rebuilds the controller's believed model instead of the plant's true one",
-        "mocosim/pipeline/validation/validate.py", 'self.plant = _model_from_log(log, "plant")',
+        "mocosim/pipeline/validation/rundata.py", 'self.plant = _model_from_log(log, "plant")',
         'self.plant = _model_from_log(log, "controller")', ["tests/test_validator_lyapunov.py", "tests/test_tolerances.py"]),
     "adaptive_V_without_parameter_term": (
         "the parameter-error term 1/2 chi~^T F chi~ dropped from the adaptive V", "mocosim/controllers/passivity.py",

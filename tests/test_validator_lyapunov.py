@@ -271,6 +271,7 @@ def test_a_renamed_law_is_judged_as_the_one_it_declares(tmp_path, cache, law):
         assert (a.passed, a.margin, a.detail.replace(repr(law), "'renamed'")) == (b.passed, b.margin, b.detail), c
     assert any(r.passed is not None for r in rd.results.values())
     assert V.conditions(rd) == V.conditions(rd2)
-    src = (Path(V.__file__)).read_text()
-    code = "\n".join(line for line in src.splitlines() if not line.startswith(("from ", "import ")))
-    assert not [n for n in LAWS if re.search(rf"\b{re.escape(n)}\b", code)]
+    for part in ("validate.py", "rundata.py", "adapters.py", "reports.py"):  # the validator and its successors
+        src = (Path(V.__file__).parent / part).read_text()
+        code = "\n".join(line for line in src.splitlines() if not line.startswith(("from ", "import ")))
+        assert not [n for n in LAWS if re.search(rf"\b{re.escape(n)}\b", code)], part

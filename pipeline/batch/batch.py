@@ -51,7 +51,8 @@ def run_job(job: Job, out_dir: Path, cache_dir: Path | None = None, keep_report:
     keep_report: the whole validation report too, as <id>.report.json (for the gate's cases)."""
     from ..run import run_scenario
     from ..scenario.expand import Scenario
-    from ..validation.validate import report_dict, validate_log
+    from ..validation.reports import report_dict
+    from ..validation.validate import validate_log
 
     out_dir = Path(out_dir)
     part = out_dir / f"{job.id}.mcap.part"

@@ -103,7 +103,7 @@ def load_suite(path: Path) -> Suite:
     suite = validated(Suite, read_yaml_mapping(path, "suite file"), path)
     if not suite.runs:
         raise UserError("the suite has no runs", file=str(path), key="runs")
-    from ..validation.validate import known_check
+    from ..validation.adapters import known_check
 
     for k, entry in enumerate(suite.runs):
         for key, want in entry.expect.items():
@@ -244,7 +244,7 @@ def _run_suite(entries, out_dir: Path, cache_dir, progress, jobs: int) -> list[G
 def _run_report(path: Path, log: Path):
     """(the report the run's process made of its log, the seconds it took), or (None, 0) when there
     is none that reads as one of this log."""
-    from ..validation.validate import report_from_dict
+    from ..validation.reports import report_from_dict
 
     try:
         d = json.loads(path.read_text())
@@ -312,7 +312,7 @@ def to_junit(outcomes: list[GateOutcome], suite: str = "mocosim.gate") -> str:
 
 def to_markdown(outcomes: list[GateOutcome]) -> str:
     """A GitHub step summary: one row per run, the mismatches spelled out."""
-    from ..validation.validate import md_cell
+    from ..validation.reports import md_cell
 
     ok = sum(o.ok for o in outcomes)
     lines = [f"**mocosim gate: {ok} of {len(outcomes)} runs as expected**", "",

@@ -13,7 +13,8 @@ from ..errors import UserError
 from ..run import run_scenario, safe_name
 from ..scenario.expand import Scenario
 from ..scenario.schema import is_duration_key, parse_duration
-from ..validation.validate import known_check, validate_log
+from ..validation.adapters import known_check
+from ..validation.validate import validate_log
 
 CT_LAWS = ("computed_torque", "computed_torque_predictive")
 MAX_HALVINGS = 30  # a bisection's runs after its two ends

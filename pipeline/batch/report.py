@@ -75,7 +75,7 @@ def write_summary(batch, jobs, summaries, out_dir: Path) -> tuple[Path, Path]:
         md += _figures(batch, jobs, table, out_dir)
     except Exception as exc:  # a figure must never lose the summary
         md += [f"(figures skipped: {type(exc).__name__}: {exc})", ""]
-    from ..validation.validate import md_cell
+    from ..validation.reports import md_cell
 
     md += ["| run | status | passed | first failing check (why) | also failing | run end |", "|---|---|---|---|---|---|"]
     limited = torque_limited(table)

@@ -43,7 +43,7 @@ class Scenario:
             except Exception as exc:  # pinocchio's parser errors come in many types
                 raise UserError(f"cannot build a robot model from {self.robot!r}: {exc}", file=file,
                                 key="robot") from None
-        from ..validation.validate import check_settings
+        from ..validation.adapters import check_settings
         for name, value in (self.typed.checks or {}).items():
             check_settings(name, value, file)
         self.resolved: dict[str, dict[str, np.ndarray]] = {}

@@ -3,7 +3,7 @@
 Each check takes arrays (time t [s] of shape (k,), signals of shape (k,) or (k, n)) and a
 tolerance, and returns a CheckResult: the verdict, the margin (>= 0 when it holds: how far
 from failing; < 0: by how much it fails), where the worst point is, and a one-line detail.
-They know nothing of logs or laws (pipeline/validation/validate.py feeds them).
+They know nothing of logs or laws (pipeline/validation/adapters.py feeds them).
 """
 from __future__ import annotations
 
