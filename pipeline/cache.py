@@ -74,35 +74,41 @@ def use_marker(path: Path) -> Path:
     return md if Path(path).is_dir() and md.is_file() else Path(path)
 
 
+def _grouped(groups: dict, kind: str, base: str, f: Path) -> None:
+    """File `f` into the entry (kind, base): its lock, or one of its paths."""
+    e = groups.setdefault((kind, base), Entry(kind, base))
+    if f.suffix == ".lock":
+        e.lock = f
+    e.paths.append(f)
+
+
+def _top_kind(f: Path) -> tuple[str, str]:
+    """A file at the cache's top: an FMU (or its build's lock) by its base name, or something else."""
+    if ".fmu" in f.name:
+        return "fmu", f.name.split(".fmu")[0]
+    if f.suffix == ".lock":
+        return "fmu", f.name[:-len(".lock")]
+    return "other", f.name
+
+
+def _own_folder(root: Path, name: str) -> list[Path]:
+    """The entries of a folder of the cache, sorted (none when it is missing or a symbolic link)."""
+    d = root / name
+    return sorted(d.iterdir()) if d.is_dir() and not d.is_symlink() else []
+
+
 def entries(root: Path) -> list[Entry]:
     """Every entry of the cache at `root` (none when it does not exist)."""
     root = Path(root)
     groups: dict[tuple[str, str], Entry] = {}
     if root.is_dir():  # (a symbolic link is not ours: never followed, sized or removed)
         for f in root.iterdir():
-            if f.is_symlink() or f.is_dir():
-                continue
-            if ".fmu" in f.name:
-                kind, base = "fmu", f.name.split(".fmu")[0]
-            elif f.suffix == ".lock":
-                kind, base = "fmu", f.name[:-len(".lock")]
-            else:
-                kind, base = "other", f.name
-            e = groups.setdefault((kind, base), Entry(kind, base))
-            if f.suffix == ".lock":
-                e.lock = f
-            e.paths.append(f)
-        native = root / "native"
-        for f in sorted(native.iterdir()) if native.is_dir() and not native.is_symlink() else ():
-            if f.is_symlink():
-                continue
-            base = f.name.split(".")[0]
-            e = groups.setdefault(("native", base), Entry("native", base))
-            if f.suffix == ".lock":
-                e.lock = f
-            e.paths.append(f)
-        unzipped = root / "unzipped"
-        for d in sorted(unzipped.iterdir()) if unzipped.is_dir() and not unzipped.is_symlink() else ():
+            if not (f.is_symlink() or f.is_dir()):
+                _grouped(groups, *_top_kind(f), f)
+        for f in _own_folder(root, "native"):
+            if not f.is_symlink():
+                _grouped(groups, "native", f.name.split(".")[0], f)
+        for d in _own_folder(root, "unzipped"):
             if d.name != ".blobs" and not d.is_symlink():
                 groups[("extraction", d.name)] = Entry("extraction", d.name, [d])
     out = []

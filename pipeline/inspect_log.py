@@ -37,14 +37,12 @@ def _overrides(meta: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in given.items()) if isinstance(given, dict) and given else "none"
 
 
-def describe(log: RunLog) -> str:
-    """A human summary: file state, run status, duration, scenario, channels and counts."""
-    meta = log.metadata.get(LC.RUN_INFO, {})
-    lines = [f"log:       {log.path}"]
+def _file_and_run(log: RunLog) -> list[str]:
+    """The file's state, the run's end record and the simulated time the signals span."""
     state = "complete" if log.complete else "TRUNCATED (the writer stopped before finishing; data up to the last complete chunk)"
     if log.corrupted:
         state = "CORRUPTED: " + "; ".join(log.corrupted) + " (validate, view and replay refuse it)"
-    lines.append(f"file:      {state}")
+    lines = [f"file:      {state}"]
     run = log.run
     if run:
         extra = f": {run.get('reason')}" if run.get("reason") else ""
@@ -56,21 +54,27 @@ def describe(log: RunLog) -> str:
     if times:
         t0, t1 = min(t[0] for t in times), max(t[-1] for t in times)
         lines.append(f"duration:  {(t1 - t0) / 1e9:g} s of simulated time ({t0 / 1e9:g} .. {t1 / 1e9:g} s)")
-    if meta:
-        lines.append(f"scenario:  {meta.get('scenario_name', '?')}  law={meta.get('law') or '-'}  "
-                     f"robot={meta.get('robot') or '-'}  period={int(meta.get('period_ns', 0)) / 1e6:g} ms  "
-                     f"seed={meta.get('seed', '?')}")
-        lines.append("timing:    " + _timing(meta))
-        lines.append("overrides: " + _overrides(meta))
-    else:
-        lines.append("scenario:  none: not written by mocosim (a ROS 2 bag? `validate` and `view` read it with "
-                     "--map MAP.yaml)")
-    lines.append("channels:")
+    return lines
+
+
+def _scenario(meta: dict) -> list[str]:
+    """The scenario, its timing and overrides (a foreign log: how to read it)."""
+    if not meta:
+        return ["scenario:  none: not written by mocosim (a ROS 2 bag? `validate` and `view` read it with "
+                "--map MAP.yaml)"]
+    return [f"scenario:  {meta.get('scenario_name', '?')}  law={meta.get('law') or '-'}  "
+            f"robot={meta.get('robot') or '-'}  period={int(meta.get('period_ns', 0)) / 1e6:g} ms  "
+            f"seed={meta.get('seed', '?')}", "timing:    " + _timing(meta), "overrides: " + _overrides(meta)]
+
+
+def _channels(log: RunLog, foreign: bool) -> list[str]:
+    """A line per channel: its topic, message count and schema (a foreign log's: its timing by its stamps)."""
+    lines = ["channels:"]
     width = max([len(t) for t in log.counts] + [10])
     for topic in sorted(log.counts):
         line = f"  {topic:<{width}}  {log.counts[topic]:>8}  {log.schemas.get(topic, '')}"
         sig = log.signals.get(topic)
-        if not meta and sig is not None and sig.stamp_ns is not None and len(sig.stamp_ns) > 2 and np.any(sig.stamp_ns):
+        if foreign and sig is not None and sig.stamp_ns is not None and len(sig.stamp_ns) > 2 and np.any(sig.stamp_ns):
             from .foreign import facts
             from .validation.reports import facts_text
 
@@ -78,7 +82,12 @@ def describe(log: RunLog) -> str:
             f.pop("command_latency_s")
             line += f"  (by its stamps: {facts_text(f)})"
         lines.append(line)
-    lines.append("attachments: " + ", ".join(sorted(log.attachments)))
+    return lines
+
+
+def _provenance(log: RunLog) -> list[str]:
+    """The attachments, the libraries' versions, the FMUs with their backends, where the meshes are."""
+    lines = ["attachments: " + ", ".join(sorted(log.attachments))]
     versions = log.metadata.get(LC.VERSIONS, {})
     if versions:
         lines.append("versions:  " + ", ".join(f"{k} {v}" for k, v in versions.items()))
@@ -93,7 +102,14 @@ def describe(log: RunLog) -> str:
         roots = known_roots()
         if roots:
             lines.append(f"meshes:    ROS_PACKAGE_PATH={package_path(roots)} rerun {log.path}")
-    return "\n".join(lines)
+    return lines
+
+
+def describe(log: RunLog) -> str:
+    """A human summary: file state, run status, duration, scenario, channels and counts."""
+    meta = log.metadata.get(LC.RUN_INFO, {})
+    return "\n".join([f"log:       {log.path}", *_file_and_run(log), *_scenario(meta), *_channels(log, not meta),
+                      *_provenance(log)])
 
 
 def compare_logs(a: RunLog, b: RunLog) -> list[str]:

@@ -102,6 +102,30 @@ def _size(size) -> str:
     return {"n": "n (joints)", "chi": "chi (dynamic parameters)", 1: "1"}.get(size, str(size))
 
 
+def _limits(p) -> str:
+    """A parameter's limits in words (integer, its choices, its bounds)."""
+    limits = ["integer" if p.integer and p.choices is None else "",
+              "one of " + ", ".join(map(str, p.choices)) if p.choices is not None else "",
+              f">= {p.low:g}" if p.low is not None else "",
+              f"> {p.above:g}" if p.above is not None else ""]
+    return ", ".join(x for x in limits if x)
+
+
+def _ports_and_parameters(cls: type[Block]) -> list[str]:
+    """The block's ports table and its own parameters' table (the model's keys are set under `model:`)."""
+    out = ["| port | size | unit | meaning |", "|---|---|---|---|"]
+    out += [f"| in `{p.name}` | {_size(p.size)} | {md_cell(p.unit)} | {md_cell(p.description)} |" for p in cls.inputs]
+    out += [f"| out `{p.name}` | {_size(p.size)} | {md_cell(p.unit)} | {md_cell(p.description)} |" for p in cls.outputs]
+    own = [p for p in cls.params if p not in MODEL_PARAMS]
+    if own:
+        out += ["", "| parameter | default | size | unit | meaning |", "|---|---|---|---|---|"]
+        for p in own:
+            limit = _limits(p)
+            out.append(f"| `{p.name}` | `{p.default!r}` | {_size(p.size)} | {md_cell(p.unit)} | "
+                       f"{md_cell(p.description + (f' ({limit})' if limit else ''))} |")
+    return out
+
+
 def block_text(cls: type[Block]) -> list[str]:
     """One block's reference (Markdown): equations, default checks, docstring, Lyapunov function,
     ports and parameters with units, defaults and limits."""
@@ -119,21 +143,7 @@ def block_text(cls: type[Block]) -> list[str]:
     if lyapunov is not None and lyapunov.__func__ is not Law.lyapunov.__func__:
         out += ["", "Lyapunov function (one declaration: the law outputs it with its belief, the validator "
                     "evaluates it with the plant's true model): " + " ".join((lyapunov.__doc__ or "").split())]
-    out += ["", "| port | size | unit | meaning |", "|---|---|---|---|"]
-    out += [f"| in `{p.name}` | {_size(p.size)} | {md_cell(p.unit)} | {md_cell(p.description)} |" for p in cls.inputs]
-    out += [f"| out `{p.name}` | {_size(p.size)} | {md_cell(p.unit)} | {md_cell(p.description)} |" for p in cls.outputs]
-    own = [p for p in cls.params if p not in MODEL_PARAMS]  # the model's keys are set under `model:`
-    if own:
-        out += ["", "| parameter | default | size | unit | meaning |", "|---|---|---|---|---|"]
-        for p in own:
-            limits = ["integer" if p.integer and p.choices is None else "",
-                      "one of " + ", ".join(map(str, p.choices)) if p.choices is not None else "",
-                      f">= {p.low:g}" if p.low is not None else "",
-                      f"> {p.above:g}" if p.above is not None else ""]
-            limit = ", ".join(x for x in limits if x)
-            out.append(f"| `{p.name}` | `{p.default!r}` | {_size(p.size)} | {md_cell(p.unit)} | "
-                       f"{md_cell(p.description + (f' ({limit})' if limit else ''))} |")
-    return out + [""]
+    return out + ["", *_ports_and_parameters(cls), ""]
 
 
 def blocks() -> str:

@@ -75,9 +75,17 @@ def write_summary(batch, jobs, summaries, out_dir: Path) -> tuple[Path, Path]:
         md += _figures(batch, jobs, table, out_dir)
     except Exception as exc:  # a figure must never lose the summary
         md += [f"(figures skipped: {type(exc).__name__}: {exc})", ""]
+    md += _run_lines(table) + _claim_lines(batch, table)
+    md_path = out_dir / "report.md"
+    md_path.write_text("\n".join(md) + "\n")
+    return csv_path, md_path
+
+
+def _run_lines(table) -> list[str]:
+    """report.md's table of runs: each with its first failing check and why, the others by name."""
     from ..validation.reports import md_cell
 
-    md += ["| run | status | passed | first failing check (why) | also failing | run end |", "|---|---|---|---|---|---|"]
+    md = ["| run | status | passed | first failing check (why) | also failing | run end |", "|---|---|---|---|---|---|"]
     limited = torque_limited(table)
     for r in table:
         failing = first_failing(r)
@@ -89,15 +97,19 @@ def write_summary(batch, jobs, summaries, out_dir: Path) -> tuple[Path, Path]:
         end = r.get("reason", "") if r["status"] != "completed" else ""
         md.append(f"| {r['id']} | {r['status']} | {r.get('passed', '')} | {md_cell(why)} | "
                   f"{md_cell(', '.join(failing[1:]))} | {md_cell(end)} |")
+    return md
+
+
+def _claim_lines(batch, table) -> list[str]:
+    """report.md's section of the batch's sweep claims (none without claims)."""
+    from ..validation.reports import md_cell
 
     results = sweep_claims(batch, table)
-    if results:
-        md += ["## Sweep claims", "", "| claim | verdict | detail |", "|---|---|---|"]
-        md += [f"| {md_cell(text)} | {'pass' if ok else '**FAIL**'} | {md_cell(detail)} |" for text, ok, detail in results]
-        md.append("")
-    md_path = out_dir / "report.md"
-    md_path.write_text("\n".join(md) + "\n")
-    return csv_path, md_path
+    if not results:
+        return []
+    return (["## Sweep claims", "", "| claim | verdict | detail |", "|---|---|---|"]
+            + [f"| {md_cell(text)} | {'pass' if ok else '**FAIL**'} | {md_cell(detail)} |" for text, ok, detail in results]
+            + [""])
 
 
 def first_failing(r: dict) -> list[str]:
@@ -150,29 +162,41 @@ def sweep_claims(batch, table) -> list[tuple[str, bool, str]]:
         if c.decreases_with not in keys:
             out.append((text, False, f"{c.decreases_with!r} is not swept"))
             continue
-        groups = {}
-        for r in table:
-            other = tuple((k, str(r[k])) for k in keys if k != c.decreases_with) + (("base", r["base"]),)
-            groups.setdefault(other, []).append(r)
         ok, details = True, []
-        for rs in groups.values():
-            pts = sorted((_num(r[c.decreases_with]), r) for r in rs)
-            vals = []
-            for x, r in pts:
-                v = r.get(c.metric)
-                if r["status"] != "completed" or v in ("", None):
-                    ok = False
-                    details.append(f"{r['id']}: {r['status']}, no {c.metric}")
-                    continue
-                vals.append((x, float(v)))
-            for (x0, v0), (x1, v1) in zip(vals, vals[1:]):
-                if not v1 < v0:
-                    ok = False
-                    details.append(f"{c.metric} = {v1:.3g} at {c.decreases_with} = {x1:g}, not below {v0:.3g} at {x0:g}")
-            if vals:
-                details.append(" -> ".join(f"{v:.3g}" for _, v in vals) + f" ({', '.join(f'{x:g}' for x, _ in vals)})")
+        for rs in _groups(table, keys, c.decreases_with):
+            ok_g, details_g = _decreasing(rs, c.metric, c.decreases_with)
+            ok, details = ok and ok_g, details + details_g
         out.append((text, ok, "; ".join(details)))
     return out
+
+
+def _groups(table, keys: list[str], key: str) -> list[list[dict]]:
+    """The runs grouped by every swept value but `key`'s (and their base scenario)."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in table:
+        other = tuple((k, str(r[k])) for k in keys if k != key) + (("base", r["base"]),)
+        groups.setdefault(other, []).append(r)
+    return list(groups.values())
+
+
+def _decreasing(rs: list[dict], metric: str, key: str) -> tuple[bool, list[str]]:
+    """Whether `metric` strictly decreases as `key` grows over one group of runs (a run that did
+    not complete breaks it), with what was seen."""
+    ok, details, vals = True, [], []
+    for x, r in sorted(((_num(r[key]), r) for r in rs), key=lambda p: p[0]):
+        v = r.get(metric)
+        if r["status"] != "completed" or v in ("", None):
+            ok = False
+            details.append(f"{r['id']}: {r['status']}, no {metric}")
+            continue
+        vals.append((x, float(v)))
+    for (x0, v0), (x1, v1) in zip(vals, vals[1:]):
+        if not v1 < v0:
+            ok = False
+            details.append(f"{metric} = {v1:.3g} at {key} = {x1:g}, not below {v0:.3g} at {x0:g}")
+    if vals:
+        details.append(" -> ".join(f"{v:.3g}" for _, v in vals) + f" ({', '.join(f'{x:g}' for x, _ in vals)})")
+    return ok, details
 
 
 def _ct_loop(jobs, base_name: str):
@@ -258,11 +282,8 @@ def _stability_map(plt, jobs, table, bases, pair, check, out_dir: Path) -> list[
     return ["## Stability map", "", "![stability map](stability_map.png)", ""]
 
 
-def _stability_panel(ax, jobs, mine, base, pair, check) -> None:
-    from ..validation.margins import sampled_delay_margin
-
-    xs = [_num(r[pair[0]]) for r in mine if _num(r[pair[0]]) is not None]
-    ys = [_num(r[pair[1]]) for r in mine if _num(r[pair[1]]) is not None]
+def _run_points(ax, mine, pair, check) -> None:
+    """A marker per run at its two swept values: green pass, red fail, a black x ended early."""
     for r in mine:
         xv, yv = _num(r[pair[0]]), _num(r[pair[1]])
         if xv is None or yv is None:
@@ -271,13 +292,28 @@ def _stability_panel(ax, jobs, mine, base, pair, check) -> None:
         completed = r["status"] == "completed"
         color = "tab:green" if ok else ("tab:red" if completed else "black")
         ax.scatter(xv, yv, c=color, marker="o" if completed else "x", s=80)
+
+
+def _margin_curve(ax, jobs, base, pair, ys) -> None:
+    """The sampled loop's delay margin over omega, where the base is computed torque swept over
+    a latency and controller.omega."""
+    from ..validation.margins import sampled_delay_margin
+
     ct = _ct_loop(jobs, base)  # (xi, h) of a computed-torque base, else None
-    if ct is not None and "latency" in pair[0] and pair[1] == "controller.omega" and ys:
-        xi, h = ct
-        om = np.geomspace(max(1e-3, min(ys)), max(ys), 60) if min(ys) > 0 else np.linspace(1e-3, max(ys), 60)
-        ax.plot([1e3 * sampled_delay_margin(w * w, 2 * xi * w, h) for w in om], om, "b--",
-                label=f"delay margin of the sampled loop (xi = {xi:g}, h = {1e3 * h:g} ms)")
-        ax.legend(fontsize=8)
+    if ct is None or "latency" not in pair[0] or pair[1] != "controller.omega" or not ys:
+        return
+    xi, h = ct
+    om = np.geomspace(max(1e-3, min(ys)), max(ys), 60) if min(ys) > 0 else np.linspace(1e-3, max(ys), 60)
+    ax.plot([1e3 * sampled_delay_margin(w * w, 2 * xi * w, h) for w in om], om, "b--",
+            label=f"delay margin of the sampled loop (xi = {xi:g}, h = {1e3 * h:g} ms)")
+    ax.legend(fontsize=8)
+
+
+def _stability_panel(ax, jobs, mine, base, pair, check) -> None:
+    xs = [_num(r[pair[0]]) for r in mine if _num(r[pair[0]]) is not None]
+    ys = [_num(r[pair[1]]) for r in mine if _num(r[pair[1]]) is not None]
+    _run_points(ax, mine, pair, check)
+    _margin_curve(ax, jobs, base, pair, ys)
     if xs:  # the data's range: the margin curve does not stretch the axis
         pad = 0.05 * (max(xs) - min(xs) or 1.0)
         ax.set_xlim(min(xs) - pad, max(xs) + pad)
@@ -285,11 +321,10 @@ def _stability_panel(ax, jobs, mine, base, pair, check) -> None:
     ax.set_title(f"{base}: {check or 'all checks'}\n(green pass, red fail, x ended early)", fontsize=9)
 
 
-def _metric_figure(plt, table, bases, keys, metric, out_dir: Path) -> list[str]:
-    """2. The metric against the first swept key: one colour map per base, a line per value of the
-    second key, ended-early runs marked."""
+def _metric_lines(plt, ax, table, bases, keys, metric) -> tuple[list, list]:
+    """A line of the metric against the first key per base and value of the second key, one colour
+    map per base; (every value drawn, the ended-early runs' points)."""
     k0 = keys[0]
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
     maps = ["Blues", "Oranges", "Greens", "Purples", "Reds", "Greys"]
     groups: dict = {}
     for r in table:
@@ -308,6 +343,15 @@ def _metric_figure(plt, table, bases, keys, metric, out_dir: Path) -> list[str]:
                     label=label)
             values += [p[1] for p in pts]
             early += [(p[0], p[1]) for p in pts if p[2] != "completed"]
+    return values, early
+
+
+def _metric_figure(plt, table, bases, keys, metric, out_dir: Path) -> list[str]:
+    """2. The metric against the first swept key: one colour map per base, a line per value of the
+    second key, ended-early runs marked."""
+    k0 = keys[0]
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    values, early = _metric_lines(plt, ax, table, bases, keys, metric)
     if early:
         ax.scatter([p[0] for p in early], [p[1] for p in early], marker="x", c="black", s=90, zorder=3,
                    label="ended early (metric up to the end)")

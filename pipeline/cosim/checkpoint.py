@@ -98,12 +98,9 @@ def resume_step(ck: dict, K: int, h: int, t0: int, n_units: int) -> int:
     return k
 
 
-def restore(ck: dict, period_ns: int, units, insts, set_bufs, lines) -> None:
-    """Put the checkpoint's states, input buffers and connection contents back, after checking
-    that every part fits this scenario (nothing is changed when one does not)."""
-    if ck.get("period_ns") != period_ns or set(ck["units"]) != {u.name for u in units} \
-            or len(ck["lines"]) != len(lines):
-        raise UserError("the checkpoint does not belong to this scenario", key="--resume")
+def _decoded(ck: dict, units, set_bufs, lines) -> tuple[list, list, list]:
+    """The checkpoint's unit states, input buffers and connection contents, each shaped as this
+    scenario's (UserError when one does not fit)."""
     try:
         states = [base64.b64decode(ck["units"][u.name], validate=True) for u in units]
         inputs = [np.asarray(v, dtype=float).reshape(buf.values.shape) for buf, v in zip(set_bufs, ck["inputs"])]
@@ -117,10 +114,24 @@ def restore(ck: dict, period_ns: int, units, insts, set_bufs, lines) -> None:
     except (KeyError, TypeError, ValueError, binascii.Error):
         raise UserError("the checkpoint's states, inputs or connections do not fit this scenario",
                         key="--resume") from None
-    t = int(ck.get("t_ns", 0))
-    if not all(np.isfinite(v).all() for v in inputs) or \
-            any(cur is not None and not np.isfinite(cur).all() for _, cur in held) or \
-            any(not np.isfinite(v).all() or a < t or s > t for queue, _ in held for a, s, v in queue):
+    return states, inputs, held
+
+
+def _plausible(t: int, inputs: list, held: list) -> bool:
+    """Every value finite, every queued sample sent by t and arriving at t or after."""
+    return (all(np.isfinite(v).all() for v in inputs)
+            and all(cur is None or np.isfinite(cur).all() for _, cur in held)
+            and all(np.isfinite(v).all() and a >= t and s <= t for queue, _ in held for a, s, v in queue))
+
+
+def restore(ck: dict, period_ns: int, units, insts, set_bufs, lines) -> None:
+    """Put the checkpoint's states, input buffers and connection contents back, after checking
+    that every part fits this scenario (nothing is changed when one does not)."""
+    if ck.get("period_ns") != period_ns or set(ck["units"]) != {u.name for u in units} \
+            or len(ck["lines"]) != len(lines):
+        raise UserError("the checkpoint does not belong to this scenario", key="--resume")
+    states, inputs, held = _decoded(ck, units, set_bufs, lines)
+    if not _plausible(int(ck.get("t_ns", 0)), inputs, held):
         raise UserError("the checkpoint holds a value that is not finite, or a sample that arrives before or was "
                         "sent after its instant", key="--resume")
     for u, inst, state in zip(units, insts, states):

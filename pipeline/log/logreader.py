@@ -194,14 +194,43 @@ def _bad_metadata(metadata: dict) -> list[str]:
     return bad
 
 
+def _message_layout(topic: str, schema: str, data: bytes, k: int, file: str):
+    """Message k's layout (UserError naming the channel and the message when it is not one)."""
+    try:
+        return _layout(schema, data)
+    except (struct.error, ValueError, UnicodeDecodeError, IndexError):
+        raise UserError(f"{topic}: message {k + 1} is not a {schema} (cut short or malformed)", file=file) from None
+
+
+def _own_layouts(topic: str, schema: str, msgs: list, slots, itemsize: int, file: str) -> list:
+    """Messages of different sizes: each one's own slots, which must give the first's counts and fit."""
+    per = []
+    for k, m in enumerate(msgs):
+        lay_k = _message_layout(topic, schema, m[1], k, file)
+        counts = [n for _, n in lay_k[1]]
+        if counts != [n for _, n in slots]:
+            raise UserError(f"{topic}: message {k + 1} holds {counts} values where message 1 holds "
+                            f"{[n for _, n in slots]}", file=file)
+        if any(at + itemsize * n > len(m[1]) for at, n in lay_k[1]):
+            raise UserError(f"{topic}: message {k + 1} is cut short", file=file)
+        per.append(lay_k[1])
+    return per
+
+
+def _joint_state_stamps(msgs: list, blob) -> np.ndarray:
+    """header.stamp of JointState messages [ns]: int32 sec, uint32 nanosec after the CDR header."""
+    head = (blob[:, 4:12].copy() if blob is not None else
+            np.frombuffer(b"".join(m[1][4:12] for m in msgs), dtype=np.uint8).reshape(len(msgs), 8))
+    sec = head[:, :4].copy().view("<i4").reshape(-1).astype(np.int64)
+    nsec = head[:, 4:].copy().view("<u4").reshape(-1).astype(np.int64)
+    return sec * 1_000_000_000 + nsec
+
+
 def _decode(topic: str, schema: str, msgs: list, file: str) -> Signal | None:
     """One channel's messages as a Signal (None for a type this reader does not decode): every
     message checked against its schema's layout and against the first message's sizes (UserError
     naming the channel and the message otherwise: a log's contents are data, as its container)."""
-    try:
-        lay = _layout(schema, msgs[0][1])
-    except (struct.error, ValueError, UnicodeDecodeError, IndexError):
-        raise UserError(f"{topic}: message 1 is not a {schema} (cut short or malformed)", file=file) from None
+    lay = _message_layout(topic, schema, msgs[0][1], 0, file)
     if lay is None:
         return None
     names, slots, labels = lay
@@ -211,38 +240,18 @@ def _decode(topic: str, schema: str, msgs: list, file: str) -> Signal | None:
     same = all(len(m[1]) == size for m in msgs)
     blob = np.frombuffer(b"".join(m[1] for m in msgs), dtype=np.uint8).reshape(len(msgs), -1) if same else None
     dt = np.dtype(_dtype(schema))
-    if blob is None:  # sizes differ: every message's own layout, which must give the first's counts
-        per = []
-        for k, m in enumerate(msgs):
-            try:
-                lay_k = _layout(schema, m[1])
-            except (struct.error, ValueError, UnicodeDecodeError, IndexError):
-                raise UserError(f"{topic}: message {k + 1} is not a {schema} (cut short or malformed)",
-                                file=file) from None
-            counts = [n for _, n in lay_k[1]]
-            if counts != [n for _, n in slots]:
-                raise UserError(f"{topic}: message {k + 1} holds {counts} values where message 1 holds "
-                                f"{[n for _, n in slots]}", file=file)
-            if any(at + dt.itemsize * n > len(m[1]) for at, n in lay_k[1]):
-                raise UserError(f"{topic}: message {k + 1} is cut short", file=file)
-            per.append(lay_k[1])
-    elif any(at + dt.itemsize * n > size for at, n in slots):
+    per = None if blob is not None else _own_layouts(topic, schema, msgs, slots, dt.itemsize, file)
+    if blob is not None and any(at + dt.itemsize * n > size for at, n in slots):
         raise UserError(f"{topic}: its messages are cut short", file=file)
     for j, (name, (at, n)) in enumerate(zip(names, slots)):
         if not n:
             continue
-        if blob is not None:
+        if per is None:
             fields[name] = blob[:, at:at + dt.itemsize * n].copy().view(dt).reshape(len(msgs), n).astype(float, copy=False)
         else:
             fields[name] = np.array([np.frombuffer(m[1], dt, n, lay_k[j][0]) for m, lay_k in zip(msgs, per)]
                                     ).astype(float, copy=False)
-    stamps = None
-    if schema == "sensor_msgs/msg/JointState":  # header.stamp: int32 sec, uint32 nanosec after the CDR header
-        head = (blob[:, 4:12].copy() if blob is not None else
-                np.frombuffer(b"".join(m[1][4:12] for m in msgs), dtype=np.uint8).reshape(len(msgs), 8))
-        sec = head[:, :4].copy().view("<i4").reshape(-1).astype(np.int64)
-        nsec = head[:, 4:].copy().view("<u4").reshape(-1).astype(np.int64)
-        stamps = sec * 1_000_000_000 + nsec
+    stamps = _joint_state_stamps(msgs, blob) if schema == "sensor_msgs/msg/JointState" else None
     return Signal(topic, schema, t, fields, labels, stamps)
 
 
