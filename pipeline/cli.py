@@ -97,26 +97,10 @@ def run(scenario, out_dir, overrides, checkpoint_every, resume_file, no_validate
     ended early."""
     from .run import run_scenario
     from .scenario.expand import Scenario
-    from .scenario.schema import parse_duration
 
     sc = Scenario.load(scenario, list(overrides))
-    every = None
-    if checkpoint_every is not None:
-        try:
-            every = parse_duration(checkpoint_every)
-        except ValueError as exc:
-            raise UserError(str(exc), key="--checkpoint-every") from None
-        if every <= 0 or every % sc.typed.period:
-            raise UserError("expected a positive multiple of the scenario's period", key="--checkpoint-every")
-    resume = None
-    if resume_file:
-        from .cosim.checkpoint import load
-
-        resume = load(Path(resume_file))
-        try:
-            int(resume["k"])
-        except (KeyError, TypeError, ValueError):
-            raise UserError("not a readable checkpoint", file=resume_file) from None
+    every = None if checkpoint_every is None else _checkpoint_interval(checkpoint_every, sc.typed.period)
+    resume = None if not resume_file else _checkpoint(resume_file)
     path, result = run_scenario(sc, out_dir, checkpoint_every_ns=every, resume=resume)
     steps = result.steps - (int(resume["k"]) if resume else 0)  # the steps this run made
     if result.completed:
@@ -129,19 +113,48 @@ def run(scenario, out_dir, overrides, checkpoint_every, resume_file, no_validate
 
     code = exit_code(result)
     if not no_validate and code in (0, 1) and path.is_file():  # (an interrupted run or a bug: no verdict)
-        from .validation import validate as V
-
-        try:
-            report = V.validate_log(path)
-        except UserError as exc:  # a generic system with no law and no claims: nothing to check
-            echo(f"not validated: {exc.detail}", err=True)
-        else:
-            echo(V.summary(report), err=True)
-            failed = bool(report.error) or any(c.passed is False for c in report.results)
-            code = code or int(failed)  # a run with no claim judged is not a failure of `run` (validate says so)
+        code = code or _verdict_code(path)  # a run with no claim judged is not a failure of `run` (validate says so)
     echo(str(path))  # the only line on stdout: LOG=$(mocosim run ...)
     _prune_cache()
     sys.exit(code)
+
+
+def _checkpoint_interval(text: str, period_ns: int) -> int:
+    """--checkpoint-every as a positive multiple of the period [ns]."""
+    from .scenario.schema import parse_duration
+
+    try:
+        every = parse_duration(text)
+    except ValueError as exc:
+        raise UserError(str(exc), key="--checkpoint-every") from None
+    if every <= 0 or every % period_ns:
+        raise UserError("expected a positive multiple of the scenario's period", key="--checkpoint-every")
+    return every
+
+
+def _checkpoint(resume_file: str) -> dict:
+    """--resume's checkpoint, with its step."""
+    from .cosim.checkpoint import load
+
+    resume = load(Path(resume_file))
+    try:
+        int(resume["k"])
+    except (KeyError, TypeError, ValueError):
+        raise UserError("not a readable checkpoint", file=resume_file) from None
+    return resume
+
+
+def _verdict_code(path: Path) -> int:
+    """The log's claims judged, their summary on stderr: 1 when one fails or could not run, else 0."""
+    from .validation import validate as V
+
+    try:
+        report = V.validate_log(path)
+    except UserError as exc:  # a generic system with no law and no claims: nothing to check
+        echo(f"not validated: {exc.detail}", err=True)
+        return 0
+    echo(V.summary(report), err=True)
+    return int(bool(report.error) or any(c.passed is False for c in report.results))
 
 
 @main.command(short_help="Describe a log: run, channels, scenario, files.")
@@ -245,16 +258,9 @@ def _logs_of(paths) -> list[Path]:
                    "checks.passivity=false (repeatable; over the scenario's checks:).")
 def validate(logs, json_file, junit_file, md_file, map_file, overrides):
     """Check the chapter's claims on LOG.mcap files; exit 1 when any check fails or a run ended early."""
-    from .scenario.load import split_override
     from .validation import validate as V
 
-    rejudge = {}
-    for text in overrides:
-        key, value = split_override(text)
-        if not key.startswith("checks.") or key == "checks.":
-            raise UserError(f"expected checks.<check>[.<setting>]=VALUE, got {key[:80]!r} (a log's run is fixed: "
-                            "change the run with mocosim run --set)", key="--set")
-        rejudge[key.removeprefix("checks.")] = value
+    rejudge = _rejudged(overrides)
     if map_file:
         from .foreign import foreign_log
 
@@ -274,6 +280,20 @@ def validate(logs, json_file, junit_file, md_file, map_file, overrides):
     echo(f"{len(reports) - len(failed)} of {len(reports)} runs hold every check"
                + (f" ({unjudged} with no claim judged)" if unjudged else ""), err=to_stdout)
     sys.exit(1 if failed else 0)
+
+
+def _rejudged(overrides) -> dict:
+    """validate --set: {check[.setting]: value}, only checks.* (a log's run is fixed)."""
+    from .scenario.load import split_override
+
+    rejudge = {}
+    for text in overrides:
+        key, value = split_override(text)
+        if not key.startswith("checks.") or key == "checks.":
+            raise UserError(f"expected checks.<check>[.<setting>]=VALUE, got {key[:80]!r} (a log's run is fixed: "
+                            "change the run with mocosim run --set)", key="--set")
+        rejudge[key.removeprefix("checks.")] = value
+    return rejudge
 
 
 @main.command(short_help="Run a suite; fail on unexpected verdicts.")
@@ -381,6 +401,15 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet, e
 
         echo(f"interrupted: finished runs and the summary are in {out}", err=True)
         sys.exit(128 + (INTERRUPTED[0] or 2))
+    code = _batch_verdict(b, jobs, summaries, out, explore)
+    echo(str(out))
+    _prune_cache()
+    sys.exit(code)
+
+
+def _batch_verdict(b, jobs, summaries, out: Path, explore: bool) -> int:
+    """The sweep claims and the counts on stdout; the batch's exit code: 1 when a run did not run,
+    crashed, fails a check or a sweep claim (with --explore: only when a run did not run or crashed)."""
     from .batch.batch import batch_claims
 
     bad = [s for s in summaries if not s.get("passed")]
@@ -388,13 +417,10 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet, e
     for text, ok, detail in claims:
         echo(f"{'holds' if ok else 'FAIL '} sweep claim: {text}: {detail}")
     echo(f"{len(summaries)} of {len(jobs)} runs finished, {len(summaries) - len(bad)} hold every check; "
-               f"summary: {out / 'summary.csv'}, report: {out / 'report.md'}")
-    echo(str(out))
-    _prune_cache()
+         f"summary: {out / 'summary.csv'}, report: {out / 'report.md'}")
     if explore:
-        sys.exit(1 if len(summaries) < len(jobs) or any(s.get("status") in ("crashed", "error") for s in summaries)
-                 else 0)
-    sys.exit(1 if bad or len(summaries) < len(jobs) or not all(ok for _, ok, _ in claims) else 0)
+        return int(len(summaries) < len(jobs) or any(s.get("status") in ("crashed", "error") for s in summaries))
+    return int(bool(bad) or len(summaries) < len(jobs) or not all(ok for _, ok, _ in claims))
 
 
 @main.command(short_help="Export a scenario's system as SSP or OSP, or one unit as an FMU.")
@@ -490,25 +516,7 @@ def list_cmd(name):
     from mocosim.controllers.robots import BUILTIN_ROBOTS
 
     if name is not None:
-        from .errors import did_you_mean
-        from .reference import block_text
-        from .validation.claims import BOUNDED, chapter_claim
-
-        table = next((t for t in (LAWS, TRAJECTORIES, PLANTS) if name in t), None)
-        if table is None:
-            raise UserError(f"no law, trajectory or plant named {name!r}"
-                            f"{did_you_mean(name, [*LAWS, *TRAJECTORIES, *PLANTS])}", key="list")
-        cls = table[name]
-        echo("\n".join(block_text(cls)).rstrip())
-        claims = {}  # the chapter's claim -> the checks that stand for it
-        for check in (*getattr(cls, "claims", ()), *(("bounded",) if table is LAWS else ())):
-            claims.setdefault(BOUNDED if check == "bounded" else chapter_claim(name, check), []).append(check)
-        if claims:
-            echo("\nclaims:")
-        for c, checks in claims.items():
-            what = f"{c.where} {c.says}; needs: {c.conditions}" if c else f"the law's own claim ({LAWS.origin[name]})"
-            echo(f"- {', '.join(dict.fromkeys(checks))}: {what}")
-        return
+        return _describe_block(name)
 
     echo("robots:")
     for name, (_, text) in BUILTIN_ROBOTS.items():
@@ -531,6 +539,30 @@ def list_cmd(name):
     for name, cls in PLANTS.items():
         echo(f"  {name:<30} {cls.title} {cls.equations}{native('plant', name)}")
     echo("[native]: a C++ twin, run by default (backend: auto; `mocosim build` builds them ahead)")
+
+
+def _describe_block(name: str) -> None:
+    """`mocosim list NAME`: the block's reference, then its claims with the chapter's conditions."""
+    from mocosim.controllers.registry import LAWS, PLANTS, TRAJECTORIES
+
+    from .errors import did_you_mean
+    from .reference import block_text
+    from .validation.claims import BOUNDED, chapter_claim
+
+    table = next((t for t in (LAWS, TRAJECTORIES, PLANTS) if name in t), None)
+    if table is None:
+        raise UserError(f"no law, trajectory or plant named {name!r}"
+                        f"{did_you_mean(name, [*LAWS, *TRAJECTORIES, *PLANTS])}", key="list")
+    cls = table[name]
+    echo("\n".join(block_text(cls)).rstrip())
+    claims: dict = {}  # the chapter's claim -> the checks that stand for it
+    for check in (*getattr(cls, "claims", ()), *(("bounded",) if table is LAWS else ())):
+        claims.setdefault(BOUNDED if check == "bounded" else chapter_claim(name, check), []).append(check)
+    if claims:
+        echo("\nclaims:")
+    for c, checks in claims.items():
+        what = f"{c.where} {c.says}; needs: {c.conditions}" if c else f"the law's own claim ({LAWS.origin[name]})"
+        echo(f"- {', '.join(dict.fromkeys(checks))}: {what}")
 
 
 def entry():

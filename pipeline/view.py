@@ -127,7 +127,7 @@ def _log_everything(rec: rr.RecordingStream, log: RunLog, derived: dict, results
 
 def plant_model(log: RunLog):
     """The plant's true model from the log (None without one; a UserError when it is not one)."""
-    from .validation.rundata import _model_from_log
+    from .validation.validate import _model_from_log
 
     return _model_from_log(log, "plant")
 

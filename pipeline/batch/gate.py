@@ -116,6 +116,24 @@ def load_suite(path: Path) -> Suite:
     return suite
 
 
+def _check_cases(report, expect: dict, strict: bool) -> list[Case]:
+    """A testcase per expected check, then (strict) per other check that ran: pass, or a skip
+    where the check could not judge the run."""
+    out = []
+    verdicts = {r.check: r for r in report.results if r.check != "run_completed"}
+    for key, want in expect.items():
+        if key in ("run", "claims"):
+            continue
+        r = verdicts.get(key)
+        out.append(Case(key, want, r.verdict if r else "not run", r.detail if r else "the check did not run"))
+    if strict:
+        for name, r in verdicts.items():
+            if name not in expect:
+                not_judged = r.verdict == "skip" and not r.detail.startswith("not applicable")
+                out.append(Case(name, "skip" if not_judged else "pass", r.verdict, r.detail))
+    return out
+
+
 def cases(report, expect: dict, strict: bool) -> list[Case]:
     """Every testcase of one run: the run's status, each expected check, and (strict) every
     other check that ran, expected to pass (a skip is accepted there when the check could not
@@ -130,17 +148,7 @@ def cases(report, expect: dict, strict: bool) -> list[Case]:
     if want_claims is not None:  # a run where no claim could be judged is no pass (validate's rule)
         out.append(Case("claims", want_claims, "judged" if report.judged else "none",
                         f"{report.judged} claim(s) judged"))
-    verdicts = {r.check: r for r in report.results if r.check != "run_completed"}
-    for key, want in expect.items():
-        if key in ("run", "claims"):
-            continue
-        r = verdicts.get(key)
-        out.append(Case(key, want, r.verdict if r else "not run", r.detail if r else "the check did not run"))
-    if strict:
-        for name, r in verdicts.items():
-            if name not in expect:
-                not_judged = r.verdict == "skip" and not r.detail.startswith("not applicable")
-                out.append(Case(name, "skip" if not_judged else "pass", r.verdict, r.detail))
+    out += _check_cases(report, expect, strict)
     if getattr(report, "error", ""):
         out.append(Case("validator", "no error", "error", report.error))
     return out
@@ -207,38 +215,52 @@ def run_suite(path: Path, out_dir: Path, cache_dir: Path | None = None, progress
         return _run_suite(entries, out_dir, cache_dir, progress, jobs)
 
 
+def _start_afresh(out_dir: Path, todo) -> None:
+    """A gate always runs afresh: each run's earlier summary, log and report removed."""
+    for j in todo:
+        for suffix in (".json", ".mcap", ".report.json"):
+            (out_dir / f"{j.id}{suffix}").unlink(missing_ok=True)
+
+
 def _run_suite(entries, out_dir: Path, cache_dir, progress, jobs: int) -> list[GateOutcome]:
     from .batch import Progress, load_summary, run_local
     from .sweep import Job
 
     todo = [Job(name, scen, {}, overrides) for _, scen, overrides, name in entries]
-    for j in todo:  # a gate always runs afresh
-        for suffix in (".json", ".mcap", ".report.json"):
-            (out_dir / f"{j.id}{suffix}").unlink(missing_ok=True)
+    _start_afresh(out_dir, todo)
     bar = Progress(len(todo), 0, quiet=True)
     run_local(todo, out_dir, max(1, jobs), cache_dir, bar, keep_reports=True)
     summaries = [load_summary(out_dir, name) or {} for _, _, _, name in entries]
     logs = [out_dir / f"{name}.mcap" for _, _, _, name in entries]
     ran = [lg.is_file() and sm.get("status") not in ("error", "crashed") for lg, sm in zip(logs, summaries)]
-    # each run's validation, made where it ran; a log without one (or with one that cannot be read) is validated here
-    validated = [_run_report(out_dir / f"{name}.report.json", log) if ok else (None, 0.0)
-                 for (_, _, _, name), log, ok in zip(entries, logs, ran)]
-    again = _validate_all([log if ok and rep is None else None for log, ok, (rep, _) in zip(logs, ran, validated)], jobs)
-    validated = [v if v[0] is not None else w for v, w in zip(validated, again)]  # (None, 0) either way without a log
+    validated = _reports(out_dir, [name for *_, name in entries], logs, ran, jobs)
     outcomes = []
     for (entry, scen, overrides, name), log, summary, (report, took) in zip(entries, logs, summaries, validated):
-        if report is not None:
-            cs = cases(report, entry.expect, entry.strict)
-        else:
-            cs = [Case("run", entry.expect.get("run", "completed"), summary.get("status", "crashed"),
-                       summary.get("reason", "no log"))]
-        wall = float(summary.get("wall_s") or 0.0) + took
-        outcome = GateOutcome(name, log if log.is_file() else None, mismatches(cs), report, cs, wall, str(scen),
-                              overrides)
+        outcome = _outcome(entry, scen, overrides, name, log, summary, report, took)
         outcomes.append(outcome)
         if progress:
             progress(outcome)
     return outcomes
+
+
+def _reports(out_dir: Path, names: list[str], logs: list[Path], ran: list[bool], jobs: int) -> list[tuple]:
+    """(report, seconds) per run: its validation made where it ran; a log without one (or with one
+    that cannot be read) is validated here; (None, 0) without a log."""
+    validated = [_run_report(out_dir / f"{name}.report.json", log) if ok else (None, 0.0)
+                 for name, log, ok in zip(names, logs, ran)]
+    again = _validate_all([log if ok and rep is None else None for log, ok, (rep, _) in zip(logs, ran, validated)], jobs)
+    return [v if v[0] is not None else w for v, w in zip(validated, again)]
+
+
+def _outcome(entry, scen, overrides, name: str, log: Path, summary: dict, report, took: float) -> GateOutcome:
+    """One suite entry's outcome: its testcases from its report (without one: the run's status only)."""
+    if report is not None:
+        cs = cases(report, entry.expect, entry.strict)
+    else:
+        cs = [Case("run", entry.expect.get("run", "completed"), summary.get("status", "crashed"),
+                   summary.get("reason", "no log"))]
+    wall = float(summary.get("wall_s") or 0.0) + took
+    return GateOutcome(name, log if log.is_file() else None, mismatches(cs), report, cs, wall, str(scen), overrides)
 
 
 def _run_report(path: Path, log: Path):

@@ -79,6 +79,38 @@ def operating_points(sc: Scenario, count: int = 9) -> list[np.ndarray]:
     return unique
 
 
+def _no_prediction(sc: Scenario, key: str) -> str:
+    """Why the scenario's loop has no exact delay margin along `key` ('' when it has one, up to
+    its friction): the generic form, a law other than computed torque, a key other than a
+    latency, a model error, a saturating plant or sensors that are not ideal."""
+    if sc.generic:
+        return "no prediction for the generic form (the loop's structure is the user's)"
+    if sc.law not in CT_LAWS:
+        return f"no prediction for law {sc.law!r} (computed torque only: its linearisation is exact)"
+    if key not in ("latency.actuator", "latency.sensor"):
+        return f"no prediction along {key} (the actuator or sensor latency only)"
+    pm, p = sc.resolved["plant"], sc.resolved["controller"]
+    exact = all(float(np.max(np.abs(pm[k] - p[k]))) == 0 for k in ("payload_mass", "payload_com", "param_error",
+                                                                    "param_error_seed") if k in pm)
+    if not exact:
+        return "no exact prediction: the controller's model differs from the plant's (a model error)"
+    if np.any(pm["tau_max"] > 0) or np.any(pm["encoder_resolution"] > 0) or np.any(pm["velocity_noise"] > 0):
+        return "no exact prediction: the plant saturates or its sensors are not ideal"
+    return ""
+
+
+def _friction_unpredictable(model, pm: dict) -> str:
+    """Why the plant's friction leaves no exact prediction ('' when viscous friction or none)."""
+    has_friction = bool(np.any(model.Fv) or np.any(model.Fc) or np.any(model.Foff))
+    if has_friction and not int(pm["friction"]):
+        return ("no exact prediction: the plant has no friction (plant.friction: 0) but the law's model "
+                "compensates the robot's (a model error)")
+    if int(pm["friction"]) and (np.any(model.Fc) or np.any(model.Foff)):
+        return ("no exact prediction: Coulomb friction (the robot's Fc) has no linearisation at rest, and "
+                "it damps small oscillations: the boundary lies beyond the frictionless loop's")
+    return ""
+
+
 def predicted_margin(sc: Scenario, key: str) -> tuple[float | None, str]:
     """Computed torque with an exact model and a delay on its loop: the exact delay margin of the
     sampled loop linearised at rest at each of the reference's poses, gravity (and viscous friction)
@@ -89,27 +121,14 @@ def predicted_margin(sc: Scenario, key: str) -> tuple[float | None, str]:
     from mocosim.controllers.model import RobotModel
     from ..validation.margins import linearised_delay_margin
 
-    if sc.generic:
-        return None, "no prediction for the generic form (the loop's structure is the user's)"
-    if sc.law not in CT_LAWS:
-        return None, f"no prediction for law {sc.law!r} (computed torque only: its linearisation is exact)"
-    if key not in ("latency.actuator", "latency.sensor"):
-        return None, f"no prediction along {key} (the actuator or sensor latency only)"
+    why = _no_prediction(sc, key)
+    if why:
+        return None, why
     pm, p = sc.resolved["plant"], sc.resolved["controller"]
-    exact = all(float(np.max(np.abs(pm[k] - p[k]))) == 0 for k in ("payload_mass", "payload_com", "param_error",
-                                                                    "param_error_seed") if k in pm)
-    if not exact:
-        return None, "no exact prediction: the controller's model differs from the plant's (a model error)"
-    if np.any(pm["tau_max"] > 0) or np.any(pm["encoder_resolution"] > 0) or np.any(pm["velocity_noise"] > 0):
-        return None, "no exact prediction: the plant saturates or its sensors are not ideal"
     model = perturbed_model(RobotModel(sc.spec), pm)
-    has_friction = bool(np.any(model.Fv) or np.any(model.Fc) or np.any(model.Foff))
-    if has_friction and not int(pm["friction"]):
-        return None, ("no exact prediction: the plant has no friction (plant.friction: 0) but the law's model "
-                      "compensates the robot's (a model error)")
-    if int(pm["friction"]) and (np.any(model.Fc) or np.any(model.Foff)):
-        return None, ("no exact prediction: Coulomb friction (the robot's Fc) has no linearisation at rest, and "
-                      "it damps small oscillations: the boundary lies beyond the frictionless loop's")
+    why = _friction_unpredictable(model, pm)
+    if why:
+        return None, why
     Fv = np.diag(model.Fv) if int(pm["friction"]) else np.zeros((model.n, model.n))
     Kp, Kd = (np.broadcast_to(np.asarray(p[k], float), (model.n,)) for k in ("omega", "xi"))
     Kp, Kd = Kp * Kp, 2 * Kd * Kp

@@ -334,8 +334,7 @@ def _metric_lines(plt, ax, table, bases, keys, metric) -> tuple[list, list]:
         mine = [(o, rs) for (b, o), rs in groups.items() if b == base]
         cmap = plt.get_cmap(maps[b_index % len(maps)])
         for i, (other, rs) in enumerate(mine):
-            pts = sorted((_num(r[k0]), float(r[metric]), r["status"]) for r in rs
-                         if _num(r[k0]) is not None and r.get(metric) not in ("", None))
+            pts = _metric_points(rs, k0, metric)
             if not pts:
                 continue
             label = base + "".join(f" {k.split('.')[-1]}={v}" for k, v in other)
@@ -344,6 +343,12 @@ def _metric_lines(plt, ax, table, bases, keys, metric) -> tuple[list, list]:
             values += [p[1] for p in pts]
             early += [(p[0], p[1]) for p in pts if p[2] != "completed"]
     return values, early
+
+
+def _metric_points(rs, key: str, metric: str) -> list[tuple]:
+    """(the key's value, the metric, the status) of the runs that have both, sorted."""
+    return sorted((_num(r[key]), float(r[metric]), r["status"]) for r in rs
+                  if _num(r[key]) is not None and r.get(metric) not in ("", None))
 
 
 def _metric_figure(plt, table, bases, keys, metric, out_dir: Path) -> list[str]:
