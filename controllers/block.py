@@ -85,6 +85,12 @@ def coerce_value(param: Param, value, shape: tuple[int, ...]) -> np.ndarray:
     else:
         want = "a number" if shape == () else f"a number or a list of {int(np.prod(shape))} numbers"
         raise ValueError(f"expected {want} (shape {shape}), got shape {a.shape}")
+    _check_limits(param, out)
+    return out
+
+
+def _check_limits(param: Param, out: np.ndarray) -> None:
+    """ValueError when a value is not finite or breaks the parameter's limits (integer, choices, bounds)."""
     if not np.isfinite(out).all():
         raise ValueError("expected finite numbers")
     if param.integer and (np.any(out != np.round(out)) or np.any(out < -2 ** 31) or np.any(out >= 2 ** 31)):
@@ -96,7 +102,6 @@ def coerce_value(param: Param, value, shape: tuple[int, ...]) -> np.ndarray:
         raise ValueError(f"expected values >= {param.low:g}, got {float(np.min(out)):g}")
     if param.above is not None and np.any(out <= param.above):
         raise ValueError(f"expected values > {param.above:g}, got {float(np.min(out)):g}")
-    return out
 
 
 class Block:

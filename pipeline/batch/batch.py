@@ -196,29 +196,44 @@ def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | Non
             for s in ready:
                 p, job = running.pop(s)
                 p.join()
-                summary = load_summary(out_dir, job.id)
-                if summary is None or p.exitcode not in (0, None):
-                    if summary is None or summary.get("status") not in DONE + ("error", "interrupted"):
-                        summary = _crashed(out_dir, job, p.exitcode)
+                summary = _finished(out_dir, job, p.exitcode)
                 results.append(summary)
                 progress.update(summary, running=len(running))
     except KeyboardInterrupt:
         INTERRUPTED[0] = caught[0] if caught else int(signal.SIGINT)
-        for p, _job in running.values():  # Ctrl-C reached them too; a SIGTERM or SIGHUP is passed on
-            if caught:
-                p.terminate()
-        for p, _job in running.values():  # let them finish their logs
-            p.join(timeout=10)
-            if p.is_alive():
-                p.terminate()
-                p.join()
-            s = load_summary(out_dir, job.id)
-            if s is not None:
-                results.append(s)
+        results += _wind_down(out_dir, list(running.values()), bool(caught))
         raise
     finally:
         for sg, h in previous.items():
             signal.signal(sg, h)
+    return results
+
+
+def _finished(out_dir: Path, job: Job, exitcode) -> dict:
+    """A finished process's summary: the one it wrote, or a crash's where it wrote none (or exited
+    with an error without saying why)."""
+    summary = load_summary(out_dir, job.id)
+    if summary is None or exitcode not in (0, None):
+        if summary is None or summary.get("status") not in DONE + ("error", "interrupted"):
+            summary = _crashed(out_dir, job, exitcode)
+    return summary
+
+
+def _wind_down(out_dir: Path, running: list, forward: bool) -> list[dict]:
+    """The runs still going at an interrupt: Ctrl-C reached them too (a SIGTERM or SIGHUP is passed
+    on: `forward`), each left to finish its log; the summaries they wrote."""
+    if forward:
+        for p, _job in running:
+            p.terminate()
+    results = []
+    for p, job in running:
+        p.join(timeout=10)
+        if p.is_alive():
+            p.terminate()
+            p.join()
+        s = load_summary(out_dir, job.id)
+        if s is not None:
+            results.append(s)
     return results
 
 

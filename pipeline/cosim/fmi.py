@@ -478,7 +478,21 @@ class FmuInstance:
         self.initialised = True
 
     def _set_values(self, values: dict[str, object]):
-        for name, value in values.items():  # what each element holds now (prepare's FMI 3 buffers start from it)
+        self._remember_given(values)
+        grouped: dict = {}
+        for name, value in values.items():  # FMI 3 array elements are set together, per array
+            var = self.desc.variables[name]
+            key = (var.vr, var.type) if var.size > 1 else name
+            grouped.setdefault(key, []).append((var.index, name, value))
+        for key, items in grouped.items():
+            if isinstance(key, tuple):
+                self._set_array(items)
+            else:
+                self._set_scalar(items[0][1], items[0][2])
+
+    def _remember_given(self, values: dict[str, object]) -> None:
+        """What each element holds now (prepare's FMI 3 buffers start from it)."""
+        for name, value in values.items():
             var = self.desc.variables[name]
             if var.type in NUMBERS and not isinstance(value, (str, bytes)):
                 try:
@@ -488,41 +502,34 @@ class FmuInstance:
                 self.given_typed[(var.type, var.vr, var.index)] = x
                 if var.type in ("Real", "Float64"):
                     self.given[(var.vr, var.index)] = x
-        grouped = {}
-        for name, value in values.items():  # FMI 3 array elements are set together, per array
-            var = self.desc.variables[name]
-            key = (var.vr, var.type) if var.size > 1 else name
-            grouped.setdefault(key, []).append((var.index, name, value))
-        for key, items in grouped.items():
-            if isinstance(key, tuple):
-                var = self.desc.variables[items[0][1]]
-                if len(items) != var.size:
-                    raise UserError(f"give every element of the array {items[0][1].split('[')[0]!r} "
-                                    f"({var.size} values)", key=items[0][1])
-                items.sort()
-                fn = self._typed_call(var.type, "set") if var.type in NUMBERS else getattr(self.fmu, f"set{var.type}")
-                self._call(f"set {items[0][1]}", fn, [var.vr], [v for _, _, v in items], variable=items[0][1])
-                continue
-            name, value = items[0][1], items[0][2]
-            var = self.desc.variables[name]
-            t = var.type
-            f = self.fmu
-            if t in ("Real", "Float64", "Float32"):
-                fn = f.setReal if not self.v3 else (f.setFloat64 if t == "Float64" else f.setFloat32)
-                vals = list(np.asarray(value, dtype=float).reshape(-1))
-            elif t in ("Boolean",):
-                fn = f.setBoolean
-                vals = [bool(x) for x in np.asarray(value).reshape(-1)]
-            elif t == "String":
-                fn = f.setString
-                vals = [str(value)]
-            elif t == "Binary":
-                fn = f.setBinary
-                vals = [bytes(value)]
-            else:  # the integers (an FMI 3 Enumeration is set as Int64, an FMI 2 one as Integer)
-                fn = self._typed_call(t, "set")
-                vals = [int(x) for x in np.asarray(value).reshape(-1)]
-            self._call(f"set {name}", fn, [var.vr], vals, variable=name)
+
+    def _set_array(self, items: list) -> None:
+        """An FMI 3 array's elements (index, name, value), every one given, set in one call."""
+        var = self.desc.variables[items[0][1]]
+        if len(items) != var.size:
+            raise UserError(f"give every element of the array {items[0][1].split('[')[0]!r} "
+                            f"({var.size} values)", key=items[0][1])
+        items.sort()
+        fn = self._typed_call(var.type, "set") if var.type in NUMBERS else getattr(self.fmu, f"set{var.type}")
+        self._call(f"set {items[0][1]}", fn, [var.vr], [v for _, _, v in items], variable=items[0][1])
+
+    def _set_scalar(self, name: str, value) -> None:
+        """One variable set by its type's call (an FMI 3 Enumeration as Int64, an FMI 2 one as Integer)."""
+        var = self.desc.variables[name]
+        t = var.type
+        f = self.fmu
+        if t in ("Real", "Float64", "Float32"):
+            fn = f.setReal if not self.v3 else (f.setFloat64 if t == "Float64" else f.setFloat32)
+            vals: list = list(np.asarray(value, dtype=float).reshape(-1))
+        elif t == "Boolean":
+            fn, vals = f.setBoolean, [bool(x) for x in np.asarray(value).reshape(-1)]
+        elif t == "String":
+            fn, vals = f.setString, [str(value)]
+        elif t == "Binary":
+            fn, vals = f.setBinary, [bytes(value)]
+        else:  # the integers
+            fn, vals = self._typed_call(t, "set"), [int(x) for x in np.asarray(value).reshape(-1)]
+        self._call(f"set {name}", fn, [var.vr], vals, variable=name)
 
     def terminate(self):
         """Terminate and free. After an error status the instance is dropped without any

@@ -33,36 +33,52 @@ def _a(vtype: str) -> str:
     return ("an " if vtype[0] in "AEIO" else "a ") + vtype  # a UInt8, an Int8
 
 
+def _float_value(vtype: str, x) -> tuple[bool, str, object]:
+    ok = isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+    if ok and vtype == "Float32" and abs(x) > FLOAT32_MAX:
+        return False, f"a Float32 value (|x| <= {FLOAT32_MAX:.7g})", x
+    return ok, f"{_a(vtype)} value", float(x) if ok else x
+
+
+def _integer_value(vtype: str, x) -> tuple[bool, str, object]:
+    lo, hi = INT_RANGE.get(vtype, INT_RANGE["Int32"])  # an enumeration's values: 32-bit (FMI 2 and 3 alike)
+    ok = isinstance(x, int) and not isinstance(x, bool) or (isinstance(x, float) and x.is_integer())
+    ok = ok and lo <= x <= hi
+    return ok, f"{_a(vtype)} value (an integer in [{lo}, {hi}])", int(x) if ok else x
+
+
+def _binary_value(vtype: str, x) -> tuple[bool, str, object]:
+    """Hexadecimal digits, two per byte."""
+    what = "a Binary value (hexadecimal digits, two per byte, at most 10000 bytes)"
+    if not (isinstance(x, str) and len(x) <= 20_002):
+        return False, what, x
+    try:
+        return True, what, bytes.fromhex(x.removeprefix("0x"))
+    except ValueError:
+        return False, what, x
+
+
+def _typed(vtype: str, x) -> tuple[bool, str, object]:
+    """(whether x is a value of the type, what one is, x converted)."""
+    if vtype in FLOATS:
+        return _float_value(vtype, x)
+    if vtype in INT_RANGE or vtype == "Enumeration":
+        return _integer_value(vtype, x)
+    if vtype == "Boolean":
+        return isinstance(x, bool), f"{_a(vtype)} value", x
+    if vtype == "String":
+        return isinstance(x, str) and len(x) <= 10_000, f"{_a(vtype)} value", x
+    if vtype == "Binary":
+        return _binary_value(vtype, x)
+    return False, f"nothing: {_a(vtype)} variable cannot be given a value here", x
+
+
 def typed_value(vtype: str, x, key: str):
     """x as a value of an FMI variable type (UserError naming `key` when it is not one)."""
-    ok, what = True, f"{_a(vtype)} value"
-    if vtype in FLOATS:
-        ok = isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-        if ok and vtype == "Float32" and abs(x) > FLOAT32_MAX:
-            ok, what = False, f"a Float32 value (|x| <= {FLOAT32_MAX:.7g})"
-        x = float(x) if ok else x
-    elif vtype in INT_RANGE or vtype == "Enumeration":
-        lo, hi = INT_RANGE.get(vtype, INT_RANGE["Int32"])  # an enumeration's values: 32-bit (FMI 2 and 3 alike)
-        ok = isinstance(x, int) and not isinstance(x, bool) or (isinstance(x, float) and x.is_integer())
-        ok = ok and lo <= x <= hi
-        what = f"{_a(vtype)} value (an integer in [{lo}, {hi}])"
-        x = int(x) if ok else x
-    elif vtype == "Boolean":
-        ok = isinstance(x, bool)
-    elif vtype == "String":
-        ok = isinstance(x, str) and len(x) <= 10_000
-    elif vtype == "Binary":  # hexadecimal digits, two per byte
-        what = "a Binary value (hexadecimal digits, two per byte, at most 10000 bytes)"
-        try:
-            ok = isinstance(x, str) and len(x) <= 20_002
-            x = bytes.fromhex(x.removeprefix("0x")) if ok else x
-        except ValueError:
-            ok = False
-    else:
-        ok, what = False, f"nothing: {_a(vtype)} variable cannot be given a value here"
+    ok, what, value = _typed(vtype, x)
     if not ok:
         raise UserError(f"expected {what}, got {excerpt(x)}", key=key)
-    return x
+    return value
 
 
 def unit_description(u, cache_dir=None) -> FmuDescription:
@@ -377,11 +393,8 @@ def toposort(nodes, preds, units) -> list:
     ready = [n for n in nodes if indeg[n] == 0]
     out: list = []
     while ready:
-        if out:
-            same = [n for n in ready if n[0] == out[-1][0]]
-            n = same[0] if same else ready[0]
-        else:
-            n = ready[0]
+        same = [n for n in ready if out and n[0] == out[-1][0]]  # the last node's unit first
+        n = (same or ready)[0]
         ready.remove(n)
         out.append(n)
         for m in succ[n]:
@@ -389,12 +402,16 @@ def toposort(nodes, preds, units) -> list:
             if indeg[m] == 0:
                 ready.append(m)
     if len(out) != len(nodes):
-        left = {n for n in nodes if n not in set(out)}
-        cycle = find_cycle(left, preds)
-        names = " -> ".join(f"{units[i].name}.{y}" for i, y in cycle)
-        raise UserError(f"zero-latency feedthrough loop: {names}; add latency to one of its connections",
-                        key="connections")
+        _loop_error(nodes, out, preds, units)
     return out
+
+
+def _loop_error(nodes, ordered, preds, units):
+    """UserError naming a cycle among the nodes toposort could not order (an algebraic loop)."""
+    left = {n for n in nodes if n not in set(ordered)}
+    names = " -> ".join(f"{units[i].name}.{y}" for i, y in find_cycle(left, preds))
+    raise UserError(f"zero-latency feedthrough loop: {names}; add latency to one of its connections",
+                    key="connections")
 
 
 def find_cycle(left, preds) -> list:

@@ -43,13 +43,38 @@ class _Rows:
         self.w, self.tf, self.t0, self.period, self.tf_every = writer, tf, t0, period, tf_every
         self.outputs = outputs
         width = len(outputs)
+        self._row_layout(plans)
+        base = self.L
+        self.cap = max(8, CHUNK_SIZE // max(base, 1))
+        if tf is not None:
+            fr = self._tf_layout(writer, tf)
+        self.rows = np.empty((self.cap, width))
+        self.first = 0  # the time of the first buffered instant; the others follow every period
+        self.n = 0
+        # the records of `cap` instants, written in place (names and layout stay from the template)
+        self.raw = np.empty((self.cap, base), dtype=np.uint8)
+        self.raw[:] = self.template
+        rec = self.raw.view(self.dtype).reshape(self.cap)
+        self.time_views = [rec[f"t{c}"] for _, c, _, _, _ in self.fields]
+        self.stamp_views = [rec[f"s{c}"] for _, c, stamped, _, _ in self.fields if stamped]
+        self.data_views = [(rec[name], g) for _, _, _, slots, _ in self.fields for name, g in slots]
+        if tf is not None:
+            self.tf_raw = np.empty((self.cap, len(self.tf_template)), dtype=np.uint8)
+            self.tf_raw[:] = self.tf_template
+            trec = self.tf_raw.view(self.tf_dtype).reshape(self.cap)
+            self.tf_views = (trec["t"], [trec[f"s{k}"] for k in fr], [trec[f"v{k}"] for k in fr])
+
+    def _row_layout(self, plans) -> None:
+        """One instant's records as a structured dtype over their bytes: per channel its times, its
+        header stamp (int32 sec, uint32 nanosec, as one uint64) and its data slots; `fields` says
+        where each slot's values come from in the outputs (a slice where contiguous)."""
         names, formats, offsets, parts, self.fields = [], [], [], [], []
         base = 0
         for c, (cid, rt, _, slots) in enumerate(plans):
             names.append(f"t{c}")  # log and publish times
             formats.append(("<u8", (2,)))
             offsets.append(base + rt.times_at)
-            if rt.stamp_at is not None:  # header stamp: int32 sec, uint32 nanosec, as one uint64
+            if rt.stamp_at is not None:
                 names.append(f"s{c}")
                 formats.append("<u8")
                 offsets.append(base + rt.stamp_at)
@@ -67,32 +92,19 @@ class _Rows:
         self.L = base  # bytes of one instant's records
         self.template = np.frombuffer(b"".join(parts), dtype=np.uint8)
         self.dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": base})
-        self.cap = max(8, CHUNK_SIZE // max(base, 1))
-        if tf is not None:  # a /tf record: its times, and per frame a stamp and 7 doubles
-            cid, tmpl, _, _, _ = tf
-            rec = writer.record(cid, 0, bytes(tmpl.buf))
-            self.tf_template = np.frombuffer(rec, dtype=np.uint8)
-            k0 = len(rec) - len(tmpl.buf)
-            fr = range(len(tmpl.stamps))
-            self.tf_dtype = np.dtype({"names": ["t"] + [f"s{k}" for k in fr] + [f"v{k}" for k in fr],
-                                      "formats": [("<u8", (2,))] + ["<u8"] * len(fr) + [("<f8", (7,))] * len(fr),
-                                      "offsets": [15] + [k0 + a for a in tmpl.stamps] + [k0 + a for a in tmpl.values],
-                                      "itemsize": len(rec)})
-        self.rows = np.empty((self.cap, width))
-        self.first = 0  # the time of the first buffered instant; the others follow every period
-        self.n = 0
-        # the records of `cap` instants, written in place (names and layout stay from the template)
-        self.raw = np.empty((self.cap, base), dtype=np.uint8)
-        self.raw[:] = self.template
-        rec = self.raw.view(self.dtype).reshape(self.cap)
-        self.time_views = [rec[f"t{c}"] for _, c, _, _, _ in self.fields]
-        self.stamp_views = [rec[f"s{c}"] for _, c, stamped, _, _ in self.fields if stamped]
-        self.data_views = [(rec[name], g) for _, _, _, slots, _ in self.fields for name, g in slots]
-        if tf is not None:
-            self.tf_raw = np.empty((self.cap, len(self.tf_template)), dtype=np.uint8)
-            self.tf_raw[:] = self.tf_template
-            trec = self.tf_raw.view(self.tf_dtype).reshape(self.cap)
-            self.tf_views = (trec["t"], [trec[f"s{k}"] for k in fr], [trec[f"v{k}"] for k in fr])
+
+    def _tf_layout(self, writer, tf) -> range:
+        """A /tf record's layout: its times, and per frame a stamp and 7 doubles (the frames' range)."""
+        cid, tmpl, _, _, _ = tf
+        rec = writer.record(cid, 0, bytes(tmpl.buf))
+        self.tf_template = np.frombuffer(rec, dtype=np.uint8)
+        k0 = len(rec) - len(tmpl.buf)
+        fr = range(len(tmpl.stamps))
+        self.tf_dtype = np.dtype({"names": ["t"] + [f"s{k}" for k in fr] + [f"v{k}" for k in fr],
+                                  "formats": [("<u8", (2,))] + ["<u8"] * len(fr) + [("<f8", (7,))] * len(fr),
+                                  "offsets": [15] + [k0 + a for a in tmpl.stamps] + [k0 + a for a in tmpl.values],
+                                  "itemsize": len(rec)})
+        return fr
 
     def add(self, t_ns: int):
         """Buffer this instant's outputs (the master's array)."""

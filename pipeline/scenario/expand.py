@@ -263,36 +263,35 @@ class Scenario:
     def expand(self) -> System:
         """The generic System this scenario describes: built-in units as BlockSources (what to
         build, not built yet), the wiring of the high-level form, what to record."""
+        return self._generic_system() if self.generic else self._high_level_system()
+
+    def _generic_system(self) -> System:
+        """The generic form's units (built-in or FMU files), connections and records as written,
+        with what its claims read recorded too."""
         s = self.typed
-        if self.generic:
-            units = []
-            for k, u in enumerate(s.units):
-                if isinstance(u.fmu, BuiltinFmu):
-                    b = u.fmu
-                    if b.name not in KINDS[b.kind]:
-                        raise UserError(f"unknown {b.kind} {b.name!r}{did_you_mean(b.name, KINDS[b.kind])}",
-                                        file=self.file, key=f"units[{k}].fmu.name")
-                    path = BlockSource(KINDS[b.kind][b.name], _robot(b.robot, self.file))
-                else:
-                    path = self.fmu_files()[u.name][1]
-                units.append(Unit(u.name, path, dict(u.values), u.period, ""))
-            conns = tuple(Connection(c.src, c.dst, c.latency, c.initial) for c in s.connections)
-            record = list(s.record)
-            for r in self._claims_reads():
-                if r not in record:
-                    record.append(r)
-            return System(s.period, s.duration, tuple(units), conns, tuple(record), coupling=s.coupling,
-                          initialization=s.initialization, start_ns=self._start_ns(units))
-        spec = self.spec
-        law = s.controller.law
-        units = (
-            self._block_unit("plant", PLANTS["rigid"], s.plant),
-            self._block_unit("trajectory", TRAJECTORIES[s.trajectory.kind], s.trajectory),
-            self._block_unit("controller", LAWS[law], s.controller),
-        )
+        units = []
+        for k, u in enumerate(s.units):
+            if isinstance(u.fmu, BuiltinFmu):
+                b = u.fmu
+                if b.name not in KINDS[b.kind]:
+                    raise UserError(f"unknown {b.kind} {b.name!r}{did_you_mean(b.name, KINDS[b.kind])}",
+                                    file=self.file, key=f"units[{k}].fmu.name")
+                path = BlockSource(KINDS[b.kind][b.name], _robot(b.robot, self.file))
+            else:
+                path = self.fmu_files()[u.name][1]
+            units.append(Unit(u.name, path, dict(u.values), u.period, ""))
+        conns = tuple(Connection(c.src, c.dst, c.latency, c.initial) for c in s.connections)
+        record = list(s.record)
+        record += [r for r in dict.fromkeys(self._claims_reads()) if r not in record]
+        return System(s.period, s.duration, tuple(units), conns, tuple(record), coupling=s.coupling,
+                      initialization=s.initialization, start_ns=self._start_ns(units))
+
+    def _measurements(self, units: tuple) -> tuple[tuple, list[Connection]]:
+        """The controller's q and dq from the plant (measured where its sensors are not ideal),
+        through the sensor latency; dq differentiated from q by a filter unit when the
+        controller asks; ddq where the law reads it (Craig's). (units, connections)."""
+        s, spec = self.typed, self.spec
         lat, init = s.latency, s.latency.initial
-        lcls = LAWS[law]
-        ins = {p.name for p in lcls.inputs}
         pp = self.resolved["plant"]  # ideal sensors: the measured outputs equal q, dq (not recorded twice)
         q_out = "q_m" if (pp["encoder_resolution"] > 0).any() else "q"
         dq_out = "dq_m" if (pp["velocity_noise"] > 0).any() else "dq"
@@ -306,22 +305,37 @@ class Scenario:
                       Connection("differentiator.dq", "controller.dq", 0, "start")]
         else:
             conns.append(Connection(f"plant.{dq_out}", "controller.dq", lat.sensor, init))
-        if "ddq" in ins:  # measured accelerations (Craig's law): the plant's, with the sensor latency
+        if "ddq" in {p.name for p in LAWS[s.controller.law].inputs}:  # measured accelerations: the plant's
             conns.append(Connection("plant.ddq", "controller.ddq", lat.sensor, init))
+        return units, conns
+
+    def _high_level_system(self) -> System:
+        """Plant, trajectory and controller (and a differentiator) wired as the chapter's loop:
+        the measurements through the sensor latency, the reference at once, the torque through
+        the actuator latency; q, dq, the applied torque and the law's outputs recorded."""
+        s = self.typed
+        law = s.controller.law
+        lcls = LAWS[law]
+        units, conns = self._measurements((
+            self._block_unit("plant", PLANTS["rigid"], s.plant),
+            self._block_unit("trajectory", TRAJECTORIES[s.trajectory.kind], s.trajectory),
+            self._block_unit("controller", lcls, s.controller),
+        ))
+        ins = {p.name for p in lcls.inputs}
         traj_outs = {p.name for p in TRAJECTORIES[s.trajectory.kind].outputs}
         missing = (ins - {"q", "dq", "ddq"}) - traj_outs
         if missing:
             raise UserError(f"law {law!r} needs {sorted(missing)} but trajectory {s.trajectory.kind!r} gives "
                             f"{sorted(traj_outs)}", file=self.file, key="trajectory.kind")
         conns += [Connection(f"trajectory.{v}", f"controller.{v}", 0, "start") for v in sorted(ins & traj_outs)]
-        conns.append(Connection("controller.tau", "plant.tau", lat.actuator, init))
+        conns.append(Connection("controller.tau", "plant.tau", s.latency.actuator, s.latency.initial))
         record = ["plant.q", "plant.dq", "plant.tau_applied"]  # E and U: `record: [plant.E, plant.U]`
         if "X_d" in traj_outs:
             record += ["trajectory.X_d"]
         record += [f"controller.{p.name}" for p in lcls.outputs if p.name != "tau"]
         record += [r for r in s.record if r not in record]
         return System(s.period, s.duration, units, tuple(conns), tuple(record), coupling=s.coupling,
-                          initialization=s.initialization)
+                      initialization=s.initialization)
 
     def fmu_files(self) -> dict[str, tuple[int, Path]]:
         """The FMU files a generic scenario names (not the built-in units): unit -> (index, path),

@@ -28,20 +28,24 @@ def _walk(model_cls, loc):
             cls, members = members[part], {}
             continue
         out.append(part)
-        if isinstance(part, int) or cls is None:
-            continue
-        f = cls.model_fields.get(part)
-        if f is None:
-            cls, members = None, {}
-            continue
-        ann = f.annotation
-        cls = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
-        args = [a for a in getattr(ann, "__args__", ()) or () if isinstance(a, type)]
-        members = {a.__name__: (a if issubclass(a, BaseModel) else None) for a in args} if len(args) > 1 else {}
-        for arg in args:
-            if issubclass(arg, BaseModel):
-                cls = arg
+        if not (isinstance(part, int) or cls is None):
+            cls, members = _field_model(cls, part)
     return tuple(out), (list(cls.model_fields) if cls else [])
+
+
+def _field_model(cls, part: str):
+    """(the model field `part` of `cls` holds, or None; the union's members by name)."""
+    f = cls.model_fields.get(part)
+    if f is None:
+        return None, {}
+    ann = f.annotation
+    cls = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+    args = [a for a in getattr(ann, "__args__", ()) or () if isinstance(a, type)]
+    members = {a.__name__: (a if issubclass(a, BaseModel) else None) for a in args} if len(args) > 1 else {}
+    for arg in args:
+        if issubclass(arg, BaseModel):
+            cls = arg
+    return cls, members
 
 
 def _pydantic_error(exc: ValidationError, file: str, model_cls) -> UserError:
