@@ -250,37 +250,30 @@ def _model_description(ident: str, variables, layout: dict, depends, about) -> s
             + "\n    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n")
 
 
-def _model_description3(ident: str, variables, layout: dict, depends, about) -> str:
-    """The FMI 3.0 modelDescription of the same unit: each declared parameter and port one variable
-    (a vector or matrix an array of its elements, Float64 or Int32), its value reference its first
-    element's (fmi3.hpp maps an array to its elements); dependencies between variables; outputs
-    calculated, and initial unknowns."""
-    from .units import type_definitions, unit_definitions
+def _variable3(decl: str, first: int, elems: list, about) -> str:
+    """One declared parameter or port as an FMI 3.0 variable (an array of its elements where it
+    has several), its value reference its first element's."""
+    kinds = {"Real": "Float64", "Integer": "Int32"}
+    name, typ, causality, variability, _ = elems[0]
+    t = kinds[typ]
+    desc, declared = _attrs(about, decl, 3)
+    declared = declared if t == "Float64" else ""
+    if causality == "output":
+        initial, start = ' initial="calculated"', ""
+    else:
+        initial = ' initial="exact"' if causality == "parameter" else ""
+        start = ' start="' + " ".join(str(e[4]) for e in elems) + '"'
+    head = (f'    <{t} name="{decl}" valueReference="{first}" causality="{causality}" '
+            f'variability="{variability}"{initial}{desc}{declared}{start}')
+    if len(elems) == 1 and name == decl:
+        return head + "/>"
+    shape = [int(x) for x in elems[-1][0][len(decl) + 1:-1].split(",")]  # the last element: x[n] or x[k,n]
+    dims = "".join(f'<Dimension start="{d}"/>' for d in shape)
+    return f"{head}>{dims}</{t}>"
 
-    first_of = {}  # element name -> its variable's value reference
-    rows, kinds = [], {"Real": "Float64", "Integer": "Int32"}
-    for decl, (first, size) in layout.items():
-        elems = variables[first:first + size]
-        for e in elems:
-            first_of[e[0]] = first
-        name, typ, causality, variability, _ = elems[0]
-        t = kinds[typ]
-        desc, declared = _attrs(about, decl, 3)
-        declared = declared if t == "Float64" else ""
-        if causality == "output":
-            initial = ' initial="calculated"'
-            start = ""
-        else:
-            initial = ' initial="exact"' if causality == "parameter" else ""
-            start = ' start="' + " ".join(str(e[4]) for e in elems) + '"'
-        head = (f'    <{t} name="{decl}" valueReference="{first}" causality="{causality}" '
-                f'variability="{variability}"{initial}{desc}{declared}{start}')
-        if size == 1 and name == decl:
-            rows.append(head + "/>")
-            continue
-        shape = [int(x) for x in elems[-1][0][len(decl) + 1:-1].split(",")]  # the last element: x[n] or x[k,n]
-        dims = "".join(f'<Dimension start="{d}"/>' for d in shape)
-        rows.append(f"{head}>{dims}</{t}>")
+
+def _structure3(variables, layout: dict, depends, first_of: dict) -> list[str]:
+    """ModelStructure: each output with the variables it depends on, then the initial unknowns."""
     outs, initial_unknowns = [], []
     for first, size in layout.values():
         if variables[first][2] == "output":
@@ -288,6 +281,18 @@ def _model_description3(ident: str, variables, layout: dict, depends, about) -> 
             kind = f' dependenciesKind="{" ".join("dependent" for _ in deps)}"' if deps else ""
             outs.append(f'    <Output valueReference="{first}" dependencies="{" ".join(map(str, deps))}"{kind}/>')
             initial_unknowns.append(f'    <InitialUnknown valueReference="{first}"/>')
+    return outs + initial_unknowns
+
+
+def _model_description3(ident: str, variables, layout: dict, depends, about) -> str:
+    """The FMI 3.0 modelDescription of the same unit: each declared parameter and port one variable
+    (a vector or matrix an array of its elements, Float64 or Int32), its value reference its first
+    element's (fmi3.hpp maps an array to its elements); dependencies between variables; outputs
+    calculated, and initial unknowns."""
+    from .units import type_definitions, unit_definitions
+
+    first_of = {e[0]: first for first, size in layout.values() for e in variables[first:first + size]}
+    rows = [_variable3(decl, first, variables[first:first + size], about) for decl, (first, size) in layout.items()]
     units = [u for _, u in about.values()]
     return ('<?xml version="1.0" encoding="UTF-8"?>\n'
             f'<fmiModelDescription fmiVersion="3.0" modelName="{ident}" instantiationToken="{{{ident}}}" '
@@ -297,7 +302,7 @@ def _model_description3(ident: str, variables, layout: dict, depends, about) -> 
             + type_definitions(units, 3) + "  <ModelVariables>\n"
             f'    <Float64 name="time" valueReference="{len(variables)}" causality="independent" '
             'variability="continuous"/>\n' + "\n".join(rows)
-            + "\n  </ModelVariables>\n  <ModelStructure>\n" + "\n".join(outs + initial_unknowns)
+            + "\n  </ModelVariables>\n  <ModelStructure>\n" + "\n".join(_structure3(variables, layout, depends, first_of))
             + "\n  </ModelStructure>\n</fmiModelDescription>\n")
 
 

@@ -227,6 +227,23 @@ def export_ssp(system: System, out_dir: Path, name: str = "system", allow_python
     return path
 
 
+def _set_starts(root, desc, values: dict) -> None:
+    """`values` as start attributes of a modelDescription's tree: FMI 2 on each element's type
+    element, FMI 3 on the variable, an array's elements in one list (where all are given)."""
+    for sv in root.iter("ScalarVariable"):
+        name = sv.get("name")
+        if name in values:
+            typed = next(iter(sv))
+            typed.set("start", _typed(typed.tag, values[name])[1])
+    elements: dict = {}  # FMI 3: an array's value reference -> its element names, in order
+    for name, var in desc.variables.items():
+        elements.setdefault(var.vr, []).append((var.index, name))
+    for var in root.find("ModelVariables") if root.get("fmiVersion", "").startswith("3") else ():
+        names = [n for _, n in sorted(elements.get(int(var.get("valueReference", -1)), []))]
+        if names and all(n in values for n in names):
+            var.set("start", " ".join(_typed(var.tag, values[n])[1] for n in names))
+
+
 def _valued_fmu(u, desc, values: dict) -> bytes:
     """The unit's FMU with `values` (element name -> value) as the start values of its
     modelDescription (FMI 2 per element, FMI 3 an array's elements in one list) and, for a
@@ -239,18 +256,7 @@ def _valued_fmu(u, desc, values: dict) -> bytes:
         xml = z.read("modelDescription.xml").decode("utf-8")
         members = [(i, z.read(i.filename)) for i in z.infolist() if i.filename != "modelDescription.xml"]
     root = ET.fromstring(xml)
-    for sv in root.iter("ScalarVariable"):  # FMI 2: the type element carries the start attribute
-        name = sv.get("name")
-        if name in values:
-            typed = next(iter(sv))
-            typed.set("start", _typed(typed.tag, values[name])[1])
-    elements = {}  # FMI 3: an array's value reference -> its element names, in order
-    for name, var in desc.variables.items():
-        elements.setdefault(var.vr, []).append((var.index, name))
-    for var in root.find("ModelVariables") if root.get("fmiVersion", "").startswith("3") else ():
-        names = [n for _, n in sorted(elements.get(int(var.get("valueReference", -1)), []))]
-        if names and all(n in values for n in names):  # FMI 3: on the variable, an array's elements in one list
-            var.set("start", " ".join(_typed(var.tag, values[n])[1] for n in names))
+    _set_starts(root, desc, values)
     for k, (info, data) in enumerate(members):  # a native unit starts from its unit.txt: the same values there
         if info.filename == "resources/unit.txt":
             from mocosim.fmus.native import with_start_values

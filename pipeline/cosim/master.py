@@ -304,6 +304,27 @@ class _Run:
     single_rate: bool = True                       # every unit at the base period
 
 
+def _check_system(system: System) -> None:
+    """UserError for a system the master cannot run: its period, duration, coupling and
+    initialization, unit names that repeat, a unit's period not a multiple of the base period."""
+    if system.period_ns <= 0:
+        raise UserError("must be > 0", key="period")
+    if system.duration_ns < 0:
+        raise UserError("must be >= 0", key="duration")
+    if system.coupling not in ("gauss-seidel", "jacobi"):
+        raise UserError(f"expected 'gauss-seidel' or 'jacobi', got {system.coupling!r}", key="coupling")
+    if system.initialization not in ("start-values", "exchange"):
+        raise UserError(f"expected 'start-values' or 'exchange', got {system.initialization!r}",
+                        key="initialization")
+    if len({u.name for u in system.units}) != len(system.units):
+        raise UserError("unit names must be unique", key="units")
+    for u in system.units:
+        p = u.period_ns or system.period_ns
+        if p % system.period_ns:
+            raise UserError(f"period {p} ns of unit {u.name!r} is not a multiple of the base "
+                            f"period {system.period_ns} ns", key=f"units.{u.name}.period")
+
+
 class Master:
     """Runs one System. `cache_dir` holds unzipped FMUs (reused across runs)."""
 
@@ -318,29 +339,13 @@ class Master:
         self.checkpoint_path = Path(checkpoint_path) if checkpoint_path else None
         self.resume = resume         # a checkpoint (see `checkpoint`) to continue from
         self.run_id = run_id or {}   # what names this run in its checkpoints (the caller's: its scenario)
-        if system.period_ns <= 0:
-            raise UserError("must be > 0", key="period")
-        if system.duration_ns < 0:
-            raise UserError("must be >= 0", key="duration")
-        if system.coupling not in ("gauss-seidel", "jacobi"):
-            raise UserError(f"expected 'gauss-seidel' or 'jacobi', got {system.coupling!r}", key="coupling")
+        _check_system(system)
         self.jacobi = system.coupling == "jacobi"
-        if system.initialization not in ("start-values", "exchange"):
-            raise UserError(f"expected 'start-values' or 'exchange', got {system.initialization!r}",
-                            key="initialization")
         self.exchange = system.initialization == "exchange"
         self.units = list(system.units)
         self.index = {u.name: i for i, u in enumerate(self.units)}
-        if len(self.index) != len(self.units):
-            raise UserError("unit names must be unique", key="units")
         self.descs = [unit_description(u, self.cache_dir) for u in self.units]
-        self.periods = []
-        for u in self.units:
-            p = u.period_ns or system.period_ns
-            if p % system.period_ns:
-                raise UserError(f"period {p} ns of unit {u.name!r} is not a multiple of the base "
-                                f"period {system.period_ns} ns", key=f"units.{u.name}.period")
-            self.periods.append(p)
+        self.periods = [u.period_ns or system.period_ns for u in self.units]
         self._plan()
         if self.text_lines and (checkpoint_every_ns or resume):
             raise UserError("a system with String or Binary connections cannot be checkpointed (what they carry "
@@ -356,11 +361,7 @@ class Master:
         nU = len(self.units)
         self.segments = plan.segments
         self.in_names = [list(x) for x in plan.in_names]
-        self.lines = [_Line(ln.src_seg, ln.src_idx, ln.dst_unit, ln.dst_slots, ln.latency_ns, ln.initial)
-                      for ln in plan.links]
-        self.lines_into = [[ln for ln in self.lines if ln.dst_unit == i] for i in range(nU)]
-        self.delayed_into = [[ln for ln in lines if not ln.direct] for lines in self.lines_into]
-        self.lines_from_seg = [[ln for ln in self.lines if ln.src_seg == k] for k in range(len(plan.segments))]
+        self._lines(plan, nU)
         self.output_slices = list(plan.output_slices)
         self.outputs = np.zeros(plan.n_outputs)  # every output read, a slice per segment
         self.seg_stamp = [-1] * len(plan.segments)  # when each segment was last read [ns]
@@ -368,10 +369,22 @@ class Master:
         self.texts = list(plan.texts)
         self.text_lines = [_TextLine(*ln) for ln in plan.text_links]
         self.text_sources = [self.texts.index((ln.src, ln.src_name)) for ln in self.text_lines]  # in on_texts' list
-        self.layout = OutputLayout(tuple(u.name for u in self.units), plan.segments, plan.output_slices,
-                                   self.outputs, self.seg_stamp, self.system.start_ns, self.system.period_ns,
-                                   tuple(self.periods),
-                                   tuple((self.units[i].name, x, self.descs[i].variables[x].type) for i, x in self.texts))
+        self.layout = self._output_layout(plan)
+
+    def _lines(self, plan, nU: int) -> None:
+        """The run-time lines of the plan's links, by receiving unit (and the delayed ones) and by
+        source segment."""
+        self.lines = [_Line(ln.src_seg, ln.src_idx, ln.dst_unit, ln.dst_slots, ln.latency_ns, ln.initial)
+                      for ln in plan.links]
+        self.lines_into = [[ln for ln in self.lines if ln.dst_unit == i] for i in range(nU)]
+        self.delayed_into = [[ln for ln in lines if not ln.direct] for lines in self.lines_into]
+        self.lines_from_seg = [[ln for ln in self.lines if ln.src_seg == k] for k in range(len(plan.segments))]
+
+    def _output_layout(self, plan) -> OutputLayout:
+        """What observers may read of the run (OutputLayout), over the master's own arrays."""
+        texts = tuple((self.units[i].name, x, self.descs[i].variables[x].type) for i, x in self.texts)
+        return OutputLayout(tuple(u.name for u in self.units), plan.segments, plan.output_slices, self.outputs,
+                            self.seg_stamp, self.system.start_ns, self.system.period_ns, tuple(self.periods), texts)
 
     # ---- running -------------------------------------------------------------------
     def run(self, observers: list[Observer] = ()) -> RunResult:
@@ -477,6 +490,11 @@ class Master:
             self._restore(insts, run.set_bufs)
         run.every = self.checkpoint_every_ns // h if self.checkpoint_every_ns else 0
         run.single_rate = all(p == h for p in self.periods)
+        self._bind_calls(run)
+
+    def _bind_calls(self, run: "_Run") -> None:
+        """The observers' calls, the instant's segment calls and the units' steppers, bound."""
+        insts = run.insts
         # observers that want each segment's values as it is read (others read self.outputs)
         self._out_observers = [o for o in run.observers if type(o).on_outputs is not Observer.on_outputs]
         run.instant_calls = [_instant_call(o, self.outputs) for o in run.observers]

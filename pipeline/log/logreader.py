@@ -359,6 +359,28 @@ class _Scan:
             self.raw.setdefault(rec.channel_id, []).append((rec.log_time, rec.data))
 
 
+def _corrupted_records(path: Path, attachments: dict, metadata: dict) -> list[str]:
+    """The attachments that fail their CRC (removed from `attachments`) and the metadata numbers
+    that do not parse, one line each."""
+    out = []
+    with open(path, "rb") as f:
+        for name in _bad_attachments(f):
+            out.append(f"attachment {name!r} fails its CRC")
+            attachments.pop(name, None)
+    return out + _bad_metadata(metadata)
+
+
+def _signals(scan, file: str) -> dict[str, Signal]:
+    """Every decoded channel's Signal by topic."""
+    signals = {}
+    for cid, msgs in scan.raw.items():
+        topic, schema = scan.channels[cid]
+        sig = _decode(topic, schema, msgs, file)
+        if sig is not None:
+            signals[topic] = sig
+    return signals
+
+
 def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bool = False) -> RunLog:
     """One pass over an MCAP log; `topics` limits which channels are decoded. Chunk CRCs (or
     zstd's checksums) and attachment CRCs are verified: a chunk that fails ends the data there
@@ -394,22 +416,12 @@ def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bo
             raise UserError(f"not a readable MCAP log ({type(exc).__name__}: {exc})", file=str(path)) from None
         truncated = True
     channels, metadata, attachments = scan.channels, scan.metadata, scan.attachments
-    counts, raw, strings, complete = scan.counts, scan.raw, scan.strings, scan.complete
-    if not complete:
-        truncated = True
-    with open(path, "rb") as f:
-        for name in _bad_attachments(f):
-            corrupted.append(f"attachment {name!r} fails its CRC")
-            attachments.pop(name, None)
-    corrupted += _bad_metadata(metadata)
+    counts, strings, complete = scan.counts, scan.strings, scan.complete
+    truncated = truncated or not complete
+    corrupted += _corrupted_records(path, attachments, metadata)
     fatal = [c for c in corrupted if not c.startswith("a chunk")]  # a lost chunk reads as a truncated log
     if fatal and not allow_corrupt:
         raise UserError(f"the log is corrupted: {'; '.join(fatal[:3])} (see `mocosim info`)", file=str(path))
-    signals = {}
-    for cid, msgs in raw.items():
-        topic, schema = channels[cid]
-        sig = _decode(topic, schema, msgs, str(path))
-        if sig is not None:
-            signals[topic] = sig
+    signals = _signals(scan, str(path))
     return RunLog(path, metadata, attachments, counts, {channels[c][0]: channels[c][1] for c in channels},
                   signals, strings, truncated, complete and not truncated, corrupted)

@@ -70,12 +70,36 @@ class Scenario:
     # ---- the high-level form ---------------------------------------------------------
     def _check_high_level(self):
         s, n = self.typed, len(self._q_home())
+        self.resolved["plant"] = self._plant_values(n)
+        self.resolved["trajectory"] = self._trajectory_values(n)
+        self.resolved["controller"] = self._controller_values(n)
+        for role in ("plant", "trajectory", "controller"):
+            per = getattr(s, role).period
+            if per is not None and per % s.period:
+                raise UserError(f"{per / 1e6:g} ms is not a multiple of the base period {s.period / 1e6:g} ms",
+                                file=self.file, key=f"{role}.period")
+        _check_duration(s, self.file)
+        for key in ("sensor", "actuator"):
+            lat = getattr(s.latency, key)
+            if lat >= s.duration:
+                raise UserError(f"a latency of {lat / 1e9:g} s is not shorter than the run ({s.duration / 1e9:g} s): "
+                                "nothing would arrive (a bare number is in seconds; write e.g. '5ms')",
+                                file=self.file, key=f"latency.{key}")
+
+    def _plant_values(self, n: int) -> dict:
+        """The plant's parameters: the scenario's, its model's belief, q0 at the robot's home, the
+        sensor noise's seed the scenario's."""
+        s = self.typed
         plant = PLANTS["rigid"]
         pvals = _block_values(plant, s.plant, {"backend", "model", "period"}, n, self, "plant")
         pvals.update(_belief(s.plant.model))
         pvals.setdefault("q0", np.asarray(self._q_home(), dtype=float))
         pvals.setdefault("noise_seed", s.seed)  # the scenario's seed drives the sensor noise
-        self.resolved["plant"] = plant.resolve_params(n, pvals)
+        return plant.resolve_params(n, pvals)
+
+    def _trajectory_values(self, n: int) -> dict:
+        """The trajectory's parameters, its start, goal and offset at the plant's q0 where not given."""
+        s = self.typed
         kind = s.trajectory.kind
         if kind not in TRAJECTORIES:
             raise UserError(f"unknown trajectory {kind!r}{did_you_mean(kind, TRAJECTORIES)}",
@@ -86,7 +110,11 @@ class Scenario:
         for key in ("q_start", "q_goal", "q_offset"):
             if key in {p.name for p in traj.params} and key not in tvals:
                 tvals[key] = q0
-        self.resolved["trajectory"] = traj.resolve_params(n, tvals)
+        return traj.resolve_params(n, tvals)
+
+    def _controller_values(self, n: int) -> dict:
+        """The law's parameters as it derives them (omega or the gains, not both) with its model's belief."""
+        s = self.typed
         law = s.controller.law
         if law not in LAWS:
             raise UserError(f"unknown law {law!r}{did_you_mean(law, LAWS)}", file=self.file, key="controller.law")
@@ -101,19 +129,7 @@ class Scenario:
                                 f"give omega or {'/'.join(given)}, not both", file=self.file, key="controller.omega")
         cvals.update(_belief(s.controller.model))
         # instantiated once here so that gains a law derives (e.g. from omega) are what the log stores
-        self.resolved["controller"] = lcls.create(self.spec, cvals).p
-        for role in ("plant", "trajectory", "controller"):
-            per = getattr(s, role).period
-            if per is not None and per % s.period:
-                raise UserError(f"{per / 1e6:g} ms is not a multiple of the base period {s.period / 1e6:g} ms",
-                                file=self.file, key=f"{role}.period")
-        _check_duration(s, self.file)
-        for key in ("sensor", "actuator"):
-            lat = getattr(s.latency, key)
-            if lat >= s.duration:
-                raise UserError(f"a latency of {lat / 1e9:g} s is not shorter than the run ({s.duration / 1e9:g} s): "
-                                "nothing would arrive (a bare number is in seconds; write e.g. '5ms')",
-                                file=self.file, key=f"latency.{key}")
+        return lcls.create(self.spec, cvals).p
 
     # the reference inputs a law's claims read, and the outputs of the claiming unit the validator reads
     _REFERENCE = ("q_d", "dq_d", "ddq_d", "X_d", "dX_d", "ddX_d")
