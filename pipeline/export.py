@@ -174,35 +174,9 @@ def export_ssp(system: System, out_dir: Path, name: str = "system", allow_python
          'xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" '
          f'version="1.0" name={quoteattr(name)}>',
          f"  <ssd:System name={quoteattr(name)}>", "    <ssd:Elements>"]
-    fmus = {}
+    fmus: dict[str, bytes] = {}
     for u in system.units:
-        d = descs[u.name]
-        v3 = d.fmi_version.startswith("3")
-        x.append(f'      <ssd:Component name={quoteattr(u.name)} source="resources/{u.name}.fmu" '
-                 'type="application/x-fmu-sharedlibrary">')
-        x.append("        <ssd:Connectors>")
-        if v3:
-            names = _fmi3_names(u)
-            declared = [(names[v.vr][0], v) for v in d.variables.values() if v.index == 0]
-            fmus[u.name] = _valued_fmu(u, d, {n: v for n, _, v in values[u.name]})
-            bound = [(n, t, v) for n, t, v in values[u.name] if not names[d.variables[n].vr][1]]  # scalars
-        else:
-            declared = [(v.name, v) for v in d.variables.values()]
-            bound = values[u.name]
-        for cname, v in declared:
-            if v.causality in ("input", "output", "parameter"):
-                tag = _typed(v.type, b"" if v.type == "Binary" else 0)[0]
-                x.append(f"          <ssd:Connector name={quoteattr(cname)} kind={quoteattr(v.causality)}>"
-                         f"<ssc:{tag}/></ssd:Connector>")
-        x.append("        </ssd:Connectors>")
-        x += ["        <ssd:ParameterBindings>", "          <ssd:ParameterBinding>", "            <ssd:ParameterValues>",
-              '              <ssv:ParameterSet version="1.0" name="values">', "                <ssv:Parameters>"]
-        for pname, t, v in bound:
-            tag, val = _typed(t, v)
-            x.append(f"                  <ssv:Parameter name={quoteattr(pname)}><ssv:{tag} value={quoteattr(val)}/>"
-                     "</ssv:Parameter>")
-        x += ["                </ssv:Parameters>", "              </ssv:ParameterSet>", "            </ssd:ParameterValues>",
-              "          </ssd:ParameterBinding>", "        </ssd:ParameterBindings>", "      </ssd:Component>"]
+        x += _component(u, descs[u.name], values[u.name], fmus)
     x += ["    </ssd:Elements>", "    <ssd:Connections>"]
     for su, a, du, b in ssp_conns:
         x.append(f"      <ssd:Connection startElement={quoteattr(su)} startConnector={quoteattr(a)} "
@@ -225,6 +199,36 @@ def export_ssp(system: System, out_dir: Path, name: str = "system", allow_python
             else:
                 z.write(u.fmu, f"resources/{u.name}.fmu")
     return path
+
+
+def _component(u, d, values: list, fmus: dict) -> list[str]:
+    """A unit's SSD component: its connectors and its values as parameter bindings (an FMI 3
+    unit's FMU, with its values as start values, put in `fmus`; its scalars bound)."""
+    x = [f'      <ssd:Component name={quoteattr(u.name)} source="resources/{u.name}.fmu" '
+         'type="application/x-fmu-sharedlibrary">', "        <ssd:Connectors>"]
+    if d.fmi_version.startswith("3"):
+        names = _fmi3_names(u)
+        declared = [(names[v.vr][0], v) for v in d.variables.values() if v.index == 0]
+        fmus[u.name] = _valued_fmu(u, d, {n: v for n, _, v in values})
+        bound = [(n, t, v) for n, t, v in values if not names[d.variables[n].vr][1]]  # scalars
+    else:
+        declared = [(v.name, v) for v in d.variables.values()]
+        bound = values
+    for cname, v in declared:
+        if v.causality in ("input", "output", "parameter"):
+            tag = _typed(v.type, b"" if v.type == "Binary" else 0)[0]
+            x.append(f"          <ssd:Connector name={quoteattr(cname)} kind={quoteattr(v.causality)}>"
+                     f"<ssc:{tag}/></ssd:Connector>")
+    x.append("        </ssd:Connectors>")
+    x += ["        <ssd:ParameterBindings>", "          <ssd:ParameterBinding>", "            <ssd:ParameterValues>",
+          '              <ssv:ParameterSet version="1.0" name="values">', "                <ssv:Parameters>"]
+    for pname, t, v in bound:
+        tag, val = _typed(t, v)
+        x.append(f"                  <ssv:Parameter name={quoteattr(pname)}><ssv:{tag} value={quoteattr(val)}/>"
+                 "</ssv:Parameter>")
+    return x + ["                </ssv:Parameters>", "              </ssv:ParameterSet>",
+                "            </ssd:ParameterValues>", "          </ssd:ParameterBinding>", "        </ssd:ParameterBindings>",
+                "      </ssd:Component>"]
 
 
 def _set_starts(root, desc, values: dict) -> None:

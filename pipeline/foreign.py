@@ -153,17 +153,10 @@ def facts(t_ns: np.ndarray, command=None, effort=None) -> dict[str, float]:
     return out
 
 
-def foreign_log(bag_path: Path, map_path: Path) -> RunLog:
-    """The bag at `bag_path` as the log the validator reads: /joint_states, /controller/tau and
-    /reference in the robot's joint order, timed by the joint states' stamps from the first, the
-    robot's model, the declared claims and the facts of the bag's timing (metadata `bag`)."""
-    from .validation.templates import resolve
-
-    map_path, bag_path = Path(map_path), Path(bag_path)
-    bag_map, spec, model = load_map(map_path)
-    mf = str(map_path)
-    bag = read_log(bag_path)
-    names = list(model.joint_names)
+def _joint_states(bag: RunLog, bag_map, names: list[str], mf: str, bag_file: str) -> tuple[np.ndarray, int, dict]:
+    """The joint states by their stamps from the first (repeated stamps dropped; UserError where
+    they go backwards or are fewer than three), in the robot's joint order: (t [ns from t0], t0,
+    the fields)."""
     n = len(names)
     js = _topic(bag, bag_map.topics.joint_states, (JOINT_STATE,), mf, "topics.joint_states")
     if "position" not in js.fields or "velocity" not in js.fields:
@@ -173,56 +166,55 @@ def foreign_log(bag_path: Path, map_path: Path) -> RunLog:
     keep = np.concatenate([[True], np.diff(t) > 0])  # a repeated or backward stamp: not a new sample
     if not np.all(np.diff(t) >= 0):
         raise UserError(f"{js.topic}'s stamps go backwards (message {int(np.argmax(np.diff(t) < 0)) + 1}): not a "
-                        "recording of one run", file=str(bag_path))
+                        "recording of one run", file=bag_file)
     t = t[keep]
     if len(t) < 3:
-        raise UserError(f"{js.topic} has fewer than three samples", file=str(bag_path))
+        raise UserError(f"{js.topic} has fewer than three samples", file=bag_file)
     t0 = int(t[0])
-    rel = (t - t0).astype(np.int64)
     held = {k: js.fields[k] for k in ("position", "velocity", "effort") if k in js.fields
             and (k != "effort" or js.fields[k].shape[1])}  # (an empty effort: a broadcaster without one)
     if any(v.shape[1] != (len(js.labels) or n) for v in held.values()):  # unnamed: the robot's joints, in order
-        raise UserError(f"{js.topic} does not hold {n} joints", file=str(bag_path))
-    fields = {k: v[keep][:, order] for k, v in held.items()}
-    signals = {LC.JOINT_STATES: Signal(LC.JOINT_STATES, JOINT_STATE, rel, fields, names)}
-    command = None
-    if bag_map.topics.command:
-        c = _topic(bag, bag_map.topics.command, (ARRAY, JOINT_STATE), mf, "topics.command")
-        if c.schema == JOINT_STATE:
-            data = c.fields.get("effort")
-            if data is None:
-                raise UserError(f"{c.topic} has no effort", file=mf, key="topics.command")
-            data = data[:, _ordered(c, names, mf, "topics.command")]
-        else:
-            data = c.fields["data"]
-            if data.shape[1] != n:
-                raise UserError(f"{c.topic} holds {data.shape[1]} values, not one per joint ({n})", file=mf,
-                                key="topics.command")
-        ct = (_times(c) - t0).astype(np.int64)
-        signals[LC.CONTROLLER_TAU] = Signal(LC.CONTROLLER_TAU, JOINT_STATE, ct, {"effort": data}, names)
-        from .validation.rundata import acting
+        raise UserError(f"{js.topic} does not hold {n} joints", file=bag_file)
+    return (t - t0).astype(np.int64), t0, {k: v[keep][:, order] for k, v in held.items()}
 
-        command = data[acting(ct, rel)]
-    if bag_map.topics.reference:
-        r = _topic(bag, bag_map.topics.reference, (JOINT_STATE,), mf, "topics.reference")
-        ro = _ordered(r, names, mf, "topics.reference")
-        rf = {k: r.fields[k][:, ro] for k in ("position", "velocity") if k in r.fields}
-        if "position" not in rf:
-            raise UserError(f"{r.topic} has no position", file=mf, key="topics.reference")
-        signals[LC.REFERENCE] = Signal(LC.REFERENCE, JOINT_STATE, (_times(r) - t0).astype(np.int64), rf, names)
-    elif bag_map.q_d is None:
-        raise UserError("expected topics.reference or a constant q_d", file=mf, key="topics.reference")
-    declared = resolve(bag_map.claims, n, mf, "claims")
-    from .validation.adapters import check_settings
 
-    for name, value in bag_map.checks.items():
-        check_settings(name, value, mf, f"checks.{name}")
-    period = int(np.median(np.diff(rel)))
-    fact = facts(rel, command, fields.get("effort"))
+def _command(bag: RunLog, bag_map, names: list[str], t0: int, mf: str) -> Signal:
+    """The commanded torque (a JointState's effort or a Float64MultiArray), one per joint in the robot's order."""
+    n = len(names)
+    c = _topic(bag, bag_map.topics.command, (ARRAY, JOINT_STATE), mf, "topics.command")
+    if c.schema == JOINT_STATE:
+        data = c.fields.get("effort")
+        if data is None:
+            raise UserError(f"{c.topic} has no effort", file=mf, key="topics.command")
+        data = data[:, _ordered(c, names, mf, "topics.command")]
+    else:
+        data = c.fields["data"]
+        if data.shape[1] != n:
+            raise UserError(f"{c.topic} holds {data.shape[1]} values, not one per joint ({n})", file=mf,
+                            key="topics.command")
+    ct = (_times(c) - t0).astype(np.int64)
+    return Signal(LC.CONTROLLER_TAU, JOINT_STATE, ct, {"effort": data}, names)
+
+
+def _reference(bag: RunLog, bag_map, names: list[str], t0: int, mf: str) -> Signal:
+    """The reference's position (and velocity) in the robot's joint order."""
+    r = _topic(bag, bag_map.topics.reference, (JOINT_STATE,), mf, "topics.reference")
+    ro = _ordered(r, names, mf, "topics.reference")
+    rf = {k: r.fields[k][:, ro] for k in ("position", "velocity") if k in r.fields}
+    if "position" not in rf:
+        raise UserError(f"{r.topic} has no position", file=mf, key="topics.reference")
+    return Signal(LC.REFERENCE, JOINT_STATE, (_times(r) - t0).astype(np.int64), rf, names)
+
+
+def _records(bag_path: Path, map_path: Path, bag_map, spec: dict, declared: dict, rel: np.ndarray,
+             fact: dict) -> tuple[dict, dict]:
+    """The metadata and attachments of a mocosim log for the bag: its run, timing facts, the
+    robot's model, the declared claims, the parameters and the checks."""
     claims = {"controller": "controller", "plant": "plant", "declared": declared, "sources": {},
               "constants": {"q_d": bag_map.q_d} if bag_map.q_d is not None and not bag_map.topics.reference else {},
               "torque": bag_map.topics.command or "", "outputs": []}
     params = {"plant": {k: v for k, v in bag_map.plant.items()}, "controller": declared.get("gains", {})}
+    period = int(np.median(np.diff(rel)))
     meta = {LC.RUN_INFO: {"format": LC.FORMAT, "scenario_name": bag_path.stem, "law": declared.get("law", ""),
                           "robot": bag_map.robot, "seed": "", "period_ns": str(period),
                           "duration_ns": str(int(rel[-1])), "form": "bag", "scenario_file": str(map_path.resolve()),
@@ -236,6 +228,37 @@ def foreign_log(bag_path: Path, map_path: Path) -> RunLog:
     attachments = {LC.model_attachment("plant"): json.dumps(spec_doc).encode(), LC.CLAIMS: json.dumps(claims).encode(),
                    LC.PARAMETERS: json.dumps(params).encode(), LC.URDF: spec["urdf"].encode(),
                    LC.SCENARIO: safe_yaml.dump({"name": bag_path.stem, "checks": dict(bag_map.checks)}).encode()}
+    return meta, attachments
+
+
+def foreign_log(bag_path: Path, map_path: Path) -> RunLog:
+    """The bag at `bag_path` as the log the validator reads: /joint_states, /controller/tau and
+    /reference in the robot's joint order, timed by the joint states' stamps from the first, the
+    robot's model, the declared claims and the facts of the bag's timing (metadata `bag`)."""
+    from .validation.adapters import check_settings
+    from .validation.rundata import acting
+    from .validation.templates import resolve
+
+    map_path, bag_path = Path(map_path), Path(bag_path)
+    bag_map, spec, model = load_map(map_path)
+    mf = str(map_path)
+    bag = read_log(bag_path)
+    names = list(model.joint_names)
+    rel, t0, fields = _joint_states(bag, bag_map, names, mf, str(bag_path))
+    signals = {LC.JOINT_STATES: Signal(LC.JOINT_STATES, JOINT_STATE, rel, fields, names)}
+    command = None
+    if bag_map.topics.command:
+        cmd = signals[LC.CONTROLLER_TAU] = _command(bag, bag_map, names, t0, mf)
+        command = cmd.fields["effort"][acting(cmd.t_ns, rel)]
+    if bag_map.topics.reference:
+        signals[LC.REFERENCE] = _reference(bag, bag_map, names, t0, mf)
+    elif bag_map.q_d is None:
+        raise UserError("expected topics.reference or a constant q_d", file=mf, key="topics.reference")
+    declared = resolve(bag_map.claims, len(names), mf, "claims")
+    for name, value in bag_map.checks.items():
+        check_settings(name, value, mf, f"checks.{name}")
+    meta, attachments = _records(bag_path, map_path, bag_map, spec, declared, rel,
+                                 facts(rel, command, fields.get("effort")))
     counts = {topic: len(sig.t_ns) for topic, sig in signals.items()}
     schemas = {topic: sig.schema for topic, sig in signals.items()}
     return RunLog(bag_path, meta, attachments, counts, schemas, signals, {}, False, True)

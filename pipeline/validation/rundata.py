@@ -233,9 +233,20 @@ class RunData:
         self.t, self.t_ns = js.t, js.t_ns
         self.h = float(np.median(np.diff(self.t))) if len(self.t) > 1 else 0.0
         self.q, self.dq = js.fields["position"], js.fields["velocity"]
-        n, k = self.q.shape[1], self.q.shape[0]
         constants = (self.claims or {}).get("constants", {})
-        cmd = log.signals.get(LC.CONTROLLER_TAU)
+        self._torques(js, file)
+        self.joint_ref = LC.REFERENCE in log.signals or "q_d" in constants
+        if self.joint_ref:
+            self._reference(constants, file)
+        self.derived = {}  # signals a check computed that `mocosim view` shows
+        self.joint_names = js.labels or None
+        self._timing(log)
+
+    def _torques(self, js, file: str) -> None:
+        """tau_cmd, the commanded torque acting at each sample (the controller's, else the applied
+        one) and tau, the applied torque (/joint_states effort, else the commanded one)."""
+        n = self.q.shape[1]
+        cmd = self.log.signals.get(LC.CONTROLLER_TAU)
         if cmd is not None:
             _check_width(cmd, "effort", n, file)
         self.tau_cmd = (cmd.fields["effort"][acting(cmd.t_ns, self.t_ns)] if cmd is not None and "effort" in cmd.fields
@@ -246,29 +257,34 @@ class RunData:
                             file=file)
         if self.tau_cmd is None:
             self.tau_cmd = self.tau
-        self.joint_ref = LC.REFERENCE in log.signals or "q_d" in constants
-        if self.joint_ref:
-            if LC.REFERENCE in log.signals:
-                ref = log.signal(LC.REFERENCE)
-                _check_width(ref, "position", n, file, required=True)
-                _check_width(ref, "velocity", n, file)
-                self.q_d = _held(ref, "position", self.t_ns)
-                self.dq_d = (_held(ref, "velocity", self.t_ns) if "velocity" in ref.fields else
-                             _constant(constants.get("dq_d", 0.0), n, k, "dq_d", file))
-            else:
-                self.q_d = _constant(constants["q_d"], n, k, "q_d", file)
-                self.dq_d = _constant(constants.get("dq_d", 0.0), n, k, "dq_d", file)
-            acc = self.field(unit_topic("trajectory", "ddq_d"))
-            if acc is not None and acc.shape[1] != n:
-                raise UserError(f"{unit_topic('trajectory', 'ddq_d')} holds {acc.shape[1]} values, not {n}", file=file)
-            self.ddq_d = acc if acc is not None else _constant(constants.get("ddq_d", 0.0), n, k, "ddq_d", file)
-            self.e, self.de = self.q_d - self.q, self.dq_d - self.dq
-        self.derived = {}  # signals a check computed that `mocosim view` shows
-        self.joint_names = js.labels or None
+
+    def _reference(self, constants: dict, file: str) -> None:
+        """q_d, dq_d, ddq_d at every sample (held from /reference, or the declared constants) and
+        the errors e = q_d - q, de = dq_d - dq."""
+        n, k = self.q.shape[1], self.q.shape[0]
+        log = self.log
+        if LC.REFERENCE in log.signals:
+            ref = log.signal(LC.REFERENCE)
+            _check_width(ref, "position", n, file, required=True)
+            _check_width(ref, "velocity", n, file)
+            self.q_d = _held(ref, "position", self.t_ns)
+            self.dq_d = (_held(ref, "velocity", self.t_ns) if "velocity" in ref.fields else
+                         _constant(constants.get("dq_d", 0.0), n, k, "dq_d", file))
+        else:
+            self.q_d = _constant(constants["q_d"], n, k, "q_d", file)
+            self.dq_d = _constant(constants.get("dq_d", 0.0), n, k, "dq_d", file)
+        acc = self.field(unit_topic("trajectory", "ddq_d"))
+        if acc is not None and acc.shape[1] != n:
+            raise UserError(f"{unit_topic('trajectory', 'ddq_d')} holds {acc.shape[1]} values, not {n}", file=file)
+        self.ddq_d = acc if acc is not None else _constant(constants.get("ddq_d", 0.0), n, k, "ddq_d", file)
+        self.e, self.de = self.q_d - self.q, self.dq_d - self.dq
+
+    def _timing(self, log: RunLog) -> None:
+        """The run's period, the controller's hold in logged steps (a controller slower than the base
+        period holds its torque), the actuator latency and where a resumed run started [s]."""
         meta = log.metadata.get(LC.RUN_INFO, {})
         self.period_ns = int(meta.get("period_ns") or 0)
         hold = int(meta.get("controller_period_ns") or 0) or self.period_ns
-        # the controller's hold in logged steps (a controller slower than the base period holds its torque)
         self.hold_steps = max(1, int(round(hold / self.period_ns))) if self.period_ns else 1
         self.actuator_latency_ns = _latency_ns(log, "actuator")
         r = meta.get("resumed_from_ns", "")

@@ -37,29 +37,42 @@ def resolve(decl, n: int, file: str | None, key: str) -> dict:
     if not isinstance(decl, dict):
         raise UserError("expected a mapping such as {template: computed_torque, omega: 20, xi: 1}", file=file, key=key)
     if "lyapunov" in decl:
-        if "template" in decl:
-            raise UserError("give a template or a lyapunov function, not both", file=file, key=key)
-        ep = lyapunov_entry_point(decl["lyapunov"], file, f"{key}.lyapunov")
-        gains = {}
-        for k, v in decl.items():
-            if k != "lyapunov":
-                gains[k] = _numbers(v, file, f"{key}.{k}")
-        return {"lyapunov": ep, "gains": gains}
+        return _lyapunov(decl, file, key)
     template = decl.get("template")
     if template is None:
         raise UserError("expected `template:` (a law's name, or passive) or `lyapunov:`", file=file, key=key)
     if template == PASSIVE:
-        unknown = [k for k in decl if k not in ("template",) + _PASSIVE_KEYS]
-        if unknown:
-            raise UserError(f"unknown key {unknown[0]!r}{did_you_mean(str(unknown[0]), _PASSIVE_KEYS)}", file=file,
-                            key=f"{key}.{unknown[0]}")
-        for k in ("input", "output"):
-            if not isinstance(decl.get(k), str) or decl[k].count(".") != 1:
-                raise UserError("expected unit.output", file=file, key=f"{key}.{k}")
-        beta = decl.get("beta", 0.0)
-        if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not np.isfinite(beta) or beta < 0:
-            raise UserError("expected a number >= 0", file=file, key=f"{key}.beta")
-        return {"passive": {"input": decl["input"], "output": decl["output"], "beta": float(beta)}}
+        return _passive(decl, file, key)
+    return _law_template(decl, template, n, file, key)
+
+
+def _lyapunov(decl: dict, file: str | None, key: str) -> dict:
+    """A declared Lyapunov function (an entry point) with its gains."""
+    if "template" in decl:
+        raise UserError("give a template or a lyapunov function, not both", file=file, key=key)
+    ep = lyapunov_entry_point(decl["lyapunov"], file, f"{key}.lyapunov")
+    gains = {k: _numbers(v, file, f"{key}.{k}") for k, v in decl.items() if k != "lyapunov"}
+    return {"lyapunov": ep, "gains": gains}
+
+
+def _passive(decl: dict, file: str | None, key: str) -> dict:
+    """A passive block: its input and output (unit.output each) and its beta >= 0."""
+    unknown = [k for k in decl if k not in ("template",) + _PASSIVE_KEYS]
+    if unknown:
+        raise UserError(f"unknown key {unknown[0]!r}{did_you_mean(str(unknown[0]), _PASSIVE_KEYS)}", file=file,
+                        key=f"{key}.{unknown[0]}")
+    for k in ("input", "output"):
+        if not isinstance(decl.get(k), str) or decl[k].count(".") != 1:
+            raise UserError("expected unit.output", file=file, key=f"{key}.{k}")
+    beta = decl.get("beta", 0.0)
+    if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not np.isfinite(beta) or beta < 0:
+        raise UserError("expected a number >= 0", file=file, key=f"{key}.beta")
+    return {"passive": {"input": decl["input"], "output": decl["output"], "beta": float(beta)}}
+
+
+def _law_template(decl: dict, template, n: int, file: str | None, key: str) -> dict:
+    """A law's claims as a template: its gains (every parameter but the model's, the law's
+    defaults where not given)."""
     if not isinstance(template, str) or template not in LAWS:
         raise UserError(f"unknown template {str(template)[:40]!r}{did_you_mean(str(template), list(LAWS) + [PASSIVE])}",
                         file=file, key=f"{key}.template")

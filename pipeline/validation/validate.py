@@ -56,6 +56,31 @@ def validate_log(path: str | Path, log: RunLog | None = None, rejudge: dict | No
     `path` when the caller has read it already; `rejudge`: the checks' settings changed, as
     {"converges.eps": 1e-4}, listed in the report's overrides as checks.<key>)."""
     log = read_log(path) if log is None else log
+    report = _new_report(log, path, rejudge)
+    ended = _ended(log, report)
+    if LC.JOINT_STATES not in log.signals:
+        report.results.append(C.CheckResult("run_completed", False, detail="FAIL: no /joint_states in the log"))
+        return report
+    rd = RunData(log)
+    settings = _settings(log, rd.cls, rejudge)
+    file = str(path)
+    lyap = rd.lyapunov() if rd.joint_ref else None
+    e = rd.e if rd.joint_ref else rd.task_error()
+    _derived(report, rd, lyap, e)
+    conds = conditions(rd)
+    rest = rd.at_rest(e)
+    for check, opts in settings.items():
+        res = _judged(check, opts, rd, lyap, e, file, report)
+        _apply_rules(res, check, opts, rd, conds, ended, rest, file)
+        report.results.append(res)
+    report.derived.update(rd.derived)
+    _metrics(report, log, rd, lyap, e)
+    return report
+
+
+def _new_report(log: RunLog, path, rejudge: dict | None) -> Report:
+    """The report of a log that can be judged (UserError otherwise): its run, scenario, the run's
+    overrides then the re-judging's (as checks.<key>), a foreign log's timing facts."""
     meta = log.metadata.get(LC.RUN_INFO, {})
     if not meta:
         raise UserError("not a mocosim log (missing its mocosim metadata record): nothing to validate",
@@ -70,64 +95,86 @@ def validate_log(path: str | Path, log: RunLog | None = None, rejudge: dict | No
         overrides = {}
     overrides = overrides if isinstance(overrides, dict) else {}
     overrides.update({f"checks.{k}": v for k, v in (rejudge or {}).items()})  # (the run's own, then the re-judging)
-    report = Report(name, str(path), log.status if log.status != "completed" else "completed",
-                    scenario=meta.get("scenario_file", ""), overrides=overrides, facts=_facts(log))
-    ended = None
-    if log.status != "completed":
-        reason = log.run.get("reason", "the log is truncated")
-        t_end = log.run.get("t_end_ns")
-        ended = f"the run ended early{f' at t = {int(t_end) * 1e-9:.4g} s' if t_end else ''} ({reason})"
-        report.results.append(C.CheckResult("run_completed", False, detail=f"FAIL: {log.status}: {reason}"))
-    if LC.JOINT_STATES not in log.signals:
-        report.results.append(C.CheckResult("run_completed", False, detail="FAIL: no /joint_states in the log"))
-        return report
-    rd = RunData(log)
-    settings = _settings(log, rd.cls, rejudge)
-    file = str(path)
+    return Report(name, str(path), log.status if log.status != "completed" else "completed",
+                  scenario=meta.get("scenario_file", ""), overrides=overrides, facts=_facts(log))
+
+
+def _ended(log: RunLog, report: Report) -> str | None:
+    """How the run ended early, in words (its run_completed failure in the report), None when it completed."""
+    if log.status == "completed":
+        return None
+    reason = log.run.get("reason", "the log is truncated")
+    t_end = log.run.get("t_end_ns")
+    report.results.append(C.CheckResult("run_completed", False, detail=f"FAIL: {log.status}: {reason}"))
+    return f"the run ended early{f' at t = {int(t_end) * 1e-9:.4g} s' if t_end else ''} ({reason})"
+
+
+def _derived(report: Report, rd: RunData, lyap, e) -> None:
+    """The signals the validation derived: |e| max, V and V_dot (closed form and numeric)."""
     t = rd.t
-    lyap = rd.lyapunov() if rd.joint_ref else None
-    e = rd.e if rd.joint_ref else rd.task_error()
     if e is not None:
         report.derived["e_max"] = (t, np.abs(e).max(axis=1))
     if lyap is not None:
-        V, Vdot, y, extra, eq = lyap
-        report.derived["V"] = (t, V)
-        report.derived["V_dot_closed_form"] = (t, Vdot)
-        report.derived["V_dot_numeric"] = (t[1:], np.diff(V) / np.diff(t))
-    resumed = rd.resumed_from is not None
-    conds = conditions(rd)
-    rest = rd.at_rest(e)
-    for check, opts in settings.items():
-        if resumed and check in FROM_START:
-            res = C.skipped(check, f"not judged: the log resumes a run at t = {rd.resumed_from:.4g} s and this "
-                                   "claim needs the run from its start (validate the log of the whole run)")
-        else:
-            try:
-                res = _run_check(check, opts, rd, lyap, e, file)
-            except UserError:
-                raise
-            except Exception as exc:  # a bug or a log the check cannot read: the validator's error
-                report.error = f"check {check} could not run: {type(exc).__name__}: {exc}"
-                res = C.CheckResult(check, False, detail=f"ERROR: {report.error}")
-        res.source = provenance(rd.law, check, rd.gains)
-        if rd.cls is PassiveBlock or rd.cls.name.startswith("lyapunov:"):
-            res.source = f"declared: {rd.cls.title}" if check != "bounded" else res.source
-        broken = [c for c in conds if not c.holds and (not c.checks or check in c.checks)]
-        if is_claim(res.source) and broken:
-            _not_applicable(res, broken, rd.h)
-        if ended and check in WHOLE_RUN:  # a run that diverged has not converged, applicable or not
-            res.passed = False
-            res.detail = f"FAIL: {ended}; the claim is about the whole run. " + res.detail.removeprefix("holds: ")
-        if res.passed and check != "bounded" and rest is not None and \
-                rest[0] <= (_arg(opts, "eps", 1e-2, file, check) if check == "converges" else EXERCISE_FLOOR):
-            res.passed = None  # a pass that judged nothing: the loop never left its equilibrium
-            res.detail = (f"not exercised: the reference never moves and the run starts at it (|e(0)| = "
-                          f"{rest[0]:.3g}, |e'(0)| = {rest[1]:.3g}); as run: {res.detail}")
-        report.results.append(res)
-    report.derived.update(rd.derived)
-    by = {r.check: r for r in report.results}
-    if lyap is not None:  # one figure per quantity: the check's own value where it ran
-        ly = by.get("lyapunov_nonincreasing")
+        report.derived["V"] = (t, lyap.V)
+        report.derived["V_dot_closed_form"] = (t, lyap.V_dot)
+        report.derived["V_dot_numeric"] = (t[1:], np.diff(lyap.V) / np.diff(t))
+
+
+def _judged(check: str, opts: dict, rd: RunData, lyap, e, file: str, report: Report) -> C.CheckResult:
+    """The check's result on the run: not judged on a resumed log where it needs the run from its
+    start; a check that cannot run is the validator's error (in the report), never a skip."""
+    if rd.resumed_from is not None and check in FROM_START:
+        return C.skipped(check, f"not judged: the log resumes a run at t = {rd.resumed_from:.4g} s and this "
+                                "claim needs the run from its start (validate the log of the whole run)")
+    try:
+        return _run_check(check, opts, rd, lyap, e, file)
+    except UserError:
+        raise
+    except Exception as exc:  # a bug or a log the check cannot read: the validator's error
+        report.error = f"check {check} could not run: {type(exc).__name__}: {exc}"
+        return C.CheckResult(check, False, detail=f"ERROR: {report.error}")
+
+
+def _apply_rules(res: C.CheckResult, check: str, opts: dict, rd: RunData, conds: list, ended: str | None,
+                 rest, file: str) -> None:
+    """The verdict rules, in order: where the claim comes from; not applicable where the run broke
+    its conditions; a whole-run claim fails on a run that ended early; a pass of a loop that never
+    left its equilibrium is "not exercised"."""
+    res.source = _source(check, rd)
+    broken = [c for c in conds if not c.holds and (not c.checks or check in c.checks)]
+    if is_claim(res.source) and broken:
+        _not_applicable(res, broken, rd.h)
+    if ended and check in WHOLE_RUN:  # a run that diverged has not converged, applicable or not
+        res.passed = False
+        res.detail = f"FAIL: {ended}; the claim is about the whole run. " + res.detail.removeprefix("holds: ")
+    if res.passed and _unexercised(check, opts, rest, file):
+        res.passed = None  # a pass that judged nothing: the loop never left its equilibrium
+        res.detail = (f"not exercised: the reference never moves and the run starts at it (|e(0)| = "
+                      f"{rest[0]:.3g}, |e'(0)| = {rest[1]:.3g}); as run: {res.detail}")
+
+
+def _source(check: str, rd: RunData) -> str:
+    """Where a check's claim comes from: the chapter's (claims.provenance), or the scenario's declaration."""
+    if (rd.cls is PassiveBlock or rd.cls.name.startswith("lyapunov:")) and check != "bounded":
+        return f"declared: {rd.cls.title}"
+    return provenance(rd.law, check, rd.gains)
+
+
+def _unexercised(check: str, opts: dict, rest, file: str) -> bool:
+    """The run never left the loop's equilibrium (the reference still and the start at it, within
+    the check's eps for converges, EXERCISE_FLOOR else): a pass there judged nothing (not `bounded`)."""
+    if check == "bounded" or rest is None:
+        return False
+    return rest[0] <= (_arg(opts, "eps", 1e-2, file, check) if check == "converges" else EXERCISE_FLOOR)
+
+
+def _metrics(report: Report, log: RunLog, rd: RunData, lyap, e) -> None:
+    """One figure per quantity (the check's own value where it ran): the worst increase of V, the
+    largest error over the second half, the RMS torque, the run's wall time."""
+    t = rd.t
+    if lyap is not None:
+        V = lyap.V
+        ly = next((r for r in report.results if r.check == "lyapunov_nonincreasing"), None)
         report.metrics["worst_V_increase"] = (ly.values["worst_increase"] if ly is not None and "worst_increase" in
                                               ly.values else float(np.diff(V).max()) if len(V) > 1 else 0.0)
     if e is not None:
@@ -135,7 +182,6 @@ def validate_log(path: str | Path, log: RunLog | None = None, rejudge: dict | No
         report.metrics["max_error_after_half"] = float(np.abs(e[second_half]).max())
     report.metrics["rms_torque"] = float(np.sqrt(np.mean(rd.tau ** 2)))
     report.metrics["wall_s"] = float(log.run.get("wall_s", "nan") or "nan")
-    return report
 
 
 def _facts(log: RunLog) -> dict[str, float]:
