@@ -28,12 +28,13 @@ demo: $(STAMP)
 	$(BIN)/mocosim build
 	$(BIN)/mocosim run scenarios/panda_computed_torque.yaml
 
-## test: install (with dev extras), lint (ruff, the import layers, mypy) and run the test suite
+## test: install (with dev extras), lint (ruff, the import layers, mypy, complexity) and run the test suite
 test: $(STAMP)
 	$(BIN)/python scripts/layout.py build/layout
 	$(BIN)/ruff check --quiet .
 	cd build/layout && PYTHONPATH=. $(CURDIR)/$(BIN)/lint-imports $(CURDIR)/pyproject.toml
 	cd build/layout && $(CURDIR)/$(BIN)/mypy --config-file $(CURDIR)/pyproject.toml --cache-dir $(CURDIR)/build/mypy-cache mocosim
+	$(BIN)/python scripts/complexity.py
 	$(BIN)/python -m pytest -q
 
 ## docs: the reference site (mkdocs, strict: a broken link or a missing page fails), into site/
