@@ -6,6 +6,7 @@ metadata."""
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
+from importlib.metadata import entry_points
 
 from .adaptive import (AdaptiveComputedTorque, DesiredCompensationAdaptive, SlotineLiAdaptive,
                        SlotineLiAdaptiveKp)
@@ -40,7 +41,6 @@ class _Laws(Mapping):
         if self._loaded:
             return
         self._loaded = True
-        from importlib.metadata import entry_points
 
         for ep in entry_points(group=ENTRY_POINTS):
             where = f"{ep.name} = {ep.value}" + (f" ({ep.dist.name})" if ep.dist is not None else "")

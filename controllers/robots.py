@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+import sysconfig
 
 import numpy as np
 import yaml
@@ -23,8 +24,6 @@ SHARED_DATA = Path(__file__).resolve().parent / "data"
 
 def example_robot_data_dir() -> Path:
     """Folder that holds example-robot-data's robots (the `package://` root is its parent)."""
-    import sysconfig
-
     base = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data"
     if not base.is_dir():
         raise FileNotFoundError(f"example-robot-data is not installed where expected: {base}")

@@ -2,6 +2,11 @@
 from __future__ import annotations
 
 import os
+import hashlib
+import sys
+import tempfile
+import time
+from pathlib import Path
 
 
 def _umask_at_import() -> int:
@@ -31,8 +36,6 @@ def used(path) -> None:
     """Mark a cached file (or folder) as used now: its access time, set explicitly (a noatime mount
     keeps it too), its modification time left as it is (it keys the cached descriptions). The
     cache's pruning removes the least recently used first (pipeline/cache.py)."""
-    import time
-
     try:
         st = os.stat(path)
         os.utime(path, ns=(time.time_ns(), st.st_mtime_ns))
@@ -47,8 +50,6 @@ def readable_as_umask_allows(path) -> None:
 
 
 def _digest(path) -> str:
-    import hashlib
-
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -58,8 +59,6 @@ def _digest(path) -> str:
 
 def seal(path) -> None:
     """Record what mocosim built: the file's SHA-256 beside it (<file>.sha256)."""
-    from pathlib import Path
-
     side = Path(f"{path}.sha256")
     try:
         side.write_text(_digest(path) + "\n")
@@ -70,8 +69,6 @@ def seal(path) -> None:
 def sealed(path) -> bool:
     """Whether a cached file is still what mocosim built (its SHA-256 as sealed; a file from before
     seals existed is sealed now). False: it was changed since (replaced, edited): not to be used."""
-    from pathlib import Path
-
     side = Path(f"{path}.sha256")
     try:
         recorded = side.read_text().strip()
@@ -85,9 +82,6 @@ def sealed(path) -> bool:
 
 def rebuild_notice(path) -> None:
     """A cached file that is not what was built is removed (and built again by the caller), with a notice."""
-    import sys
-    from pathlib import Path
-
     sys.stderr.write(f"notice: the cached {Path(path).name} was changed since mocosim built it: building it again\n")
     for p in (Path(path), Path(f"{path}.sha256")):
         try:
@@ -103,8 +97,6 @@ def build_once(target, build) -> bool:
     folder) and returns whether it succeeded; on failure, or an exception, nothing is left behind.
     True when target exists afterwards."""
     import fcntl
-    import tempfile
-    from pathlib import Path
 
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)

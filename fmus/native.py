@@ -34,6 +34,9 @@ import threading
 import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pinocchio as pin
@@ -90,8 +93,6 @@ _JOBS = threading.BoundedSemaphore(os.cpu_count() or 1)  # compilers at once, ov
 
 def build_all(cache_dir: Path) -> list[Path]:
     """Every native library, their translation units compiled side by side (one per core)."""
-    from concurrent.futures import ThreadPoolExecutor
-
     with ThreadPoolExecutor(len(LIBRARIES)) as pool:
         return list(pool.map(lambda name: compile_library(cache_dir, name), ("blocks", "plant")))
 
@@ -99,8 +100,6 @@ def build_all(cache_dir: Path) -> list[Path]:
 def compile_library(cache_dir: Path, name: str = "plant") -> Path:
     """The shared library `name` of LIBRARIES, compiled once per version of its sources, the
     headers and the flags."""
-    from concurrent.futures import ThreadPoolExecutor
-
     units = [[HERE / s for s in group] for group in LIBRARIES[name]]
     sources = [s for group in units for s in group]
     prefix = _prefix()
@@ -120,8 +119,6 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
     for inc in includes[:2]:
         if not inc.is_dir():
             raise NativeUnavailable(f"headers missing: {inc} (install cmeel-eigen)")
-    import sys
-    import time
 
     def run(cmd):
         with _JOBS:

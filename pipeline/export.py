@@ -15,6 +15,9 @@ import dataclasses
 import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
+import io
+import re
+from xml.etree import ElementTree as ET
 
 from .errors import UserError
 from .outputs import copy_new, private_temp, write_new
@@ -252,10 +255,6 @@ def _valued_fmu(u, desc, values: dict) -> bytes:
     """The unit's FMU with `values` (element name -> value) as the start values of its
     modelDescription (FMI 2 per element, FMI 3 an array's elements in one list) and, for a
     native unit, of its resources/unit.txt."""
-    import io
-    import re
-    from xml.etree import ElementTree as ET
-
     with zipfile.ZipFile(u.fmu) as z:
         xml = z.read("modelDescription.xml").decode("utf-8")
         members = [(i, z.read(i.filename)) for i in z.infolist() if i.filename != "modelDescription.xml"]

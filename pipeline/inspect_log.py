@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import tempfile
 from pathlib import Path
+import json
 
 import numpy as np
 
@@ -28,8 +29,6 @@ def _timing(meta: dict) -> str:
 
 def _overrides(meta: dict) -> str:
     """The --set overrides the run was made with (its scenario file's values otherwise)."""
-    import json
-
     try:
         given = json.loads(meta.get("overrides") or "{}")
     except ValueError:

@@ -20,6 +20,8 @@ import time
 import traceback
 from collections import deque
 from pathlib import Path
+import ctypes
+import signal
 
 from ..errors import MocosimError, UserError
 from .sweep import Job, expand
@@ -89,9 +91,6 @@ def _write_json(path: Path, data: dict):
 def _die_with_parent(parent: int) -> None:
     """Linux: SIGTERM this worker when the batch process dies (however it dies); the worker
     then ends its run like Ctrl-C, its log finished."""
-    import ctypes
-    import signal
-
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
@@ -170,8 +169,6 @@ class Progress:
 def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | None, progress: Progress,
               on_start=None, keep_reports: bool = False) -> list[dict]:
     """One forked process per run, at most n_jobs at a time (keep_reports: run_job's keep_report)."""
-    import signal
-
     ctx = mp.get_context("fork")
     pending, running, results = deque(jobs), {}, []
     caught = []

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 from xml.sax.saxutils import escape as _escape, quoteattr as _quoteattr
+import multiprocessing as mp
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -294,7 +295,6 @@ def _validate_all(logs: list, jobs: int) -> list:
     one after the other)."""
     if jobs <= 1 or sum(lg is not None for lg in logs) <= 1:
         return [_validated(lg) for lg in logs]
-    import multiprocessing as mp
 
     with mp.get_context("fork").Pool(min(jobs, len(logs))) as pool:
         return pool.map(_validated, logs, chunksize=1)

@@ -10,6 +10,9 @@ import binascii
 import collections
 import json
 from pathlib import Path
+import hashlib
+import stat
+import tempfile
 
 import numpy as np
 
@@ -25,8 +28,6 @@ MAX_BYTES = 256 * 1024 * 1024  # a checkpoint file larger than this is no checkp
 def seal_of(data: dict) -> str:
     """The SHA-256 of a checkpoint's contents (everything but the seal itself): a checkpoint whose
     step, time, states or connections were edited since it was written does not match it."""
-    import hashlib
-
     body = {k: v for k, v in data.items() if k != "seal"}
     return hashlib.sha256(json.dumps(body, sort_keys=True, allow_nan=False).encode()).hexdigest()
 
@@ -43,8 +44,6 @@ def save(path: Path | None, k: int, t: int, period_ns: int, units, insts, set_bu
                        "current": None if ln.current is None else ln.current.tolist()} for ln in lines]}
     data["seal"] = seal_of(data)
     if path:
-        import tempfile
-
         fd, tmp = tempfile.mkstemp(prefix=f".{Path(path).name}.", suffix=".part", dir=Path(path).parent)
         with open(fd, "w") as f:
             f.write(json.dumps(data))
@@ -59,8 +58,6 @@ def _refuse_constant(name):
 def load(path: Path, file_key: str = "--resume") -> dict:
     """A checkpoint file someone hands over: a regular file of at most MAX_BYTES, JSON without NaN
     or Infinity, not nested deeper than a checkpoint is, its seal intact (UserError otherwise)."""
-    import stat
-
     path = Path(path)
     try:
         st = path.stat()

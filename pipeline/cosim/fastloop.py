@@ -16,6 +16,8 @@ import os
 import shutil
 import subprocess
 from pathlib import Path
+import collections
+import sys
 
 import numpy as np
 
@@ -149,8 +151,6 @@ def library(cache_dir: Path):
             lib.unlink(missing_ok=True)
             return None
         if not _sizes_match(dll):
-            import sys
-
             sys.stderr.write(f"notice: the compiled loop {lib.name} lays out its tables otherwise than this code: the "
                              "Python loop runs\n")
             return None
@@ -264,8 +264,6 @@ class FastLoop:
 
     def store(self) -> None:
         """The delayed lines' contents back into the Python master's lines."""
-        import collections
-
         for j, ln in enumerate(self.delayed):
             t, (arrive, sent, ring, current) = self.line_tabs[j], self.line_arrays[j]
             at = [(t.head + e) % t.cap for e in range(t.count)]  # a line carries m >= 1 elements: a row each

@@ -16,6 +16,10 @@ import zipfile
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
+import json
+import sys
+import tempfile
+import zlib
 
 import numpy as np
 import fmpy
@@ -77,8 +81,6 @@ def safe_extract(path: Path, target: Path, blobs: Path | None = None) -> Path:
     `blobs`, each entry of SHARED_MIN bytes or more is stored once there, named by its SHA-256, and
     hard-linked into `target` (every native FMU carries the same 9 MB of pinocchio and boost: a
     sweep over payloads extracted them once per run)."""
-    import tempfile
-
     target = Path(target)
     with zipfile.ZipFile(path) as z:
         for name in z.namelist():
@@ -105,8 +107,6 @@ def safe_extract(path: Path, target: Path, blobs: Path | None = None) -> Path:
 def _link_shared(z: zipfile.ZipFile, info: zipfile.ZipInfo, dest: Path, blobs: Path) -> None:
     """Entry `info` of `z` at `dest`, as a hard link to its content in `blobs` (written there
     first when no entry had that content yet; a copy where the folder cannot hold links)."""
-    import tempfile
-
     blobs.mkdir(parents=True, exist_ok=True)
     digest = hashlib.sha256()
     fd, part = tempfile.mkstemp(dir=blobs, suffix=".part")
@@ -169,9 +169,6 @@ def _sidecar(path: Path, st, cache_dir: Path) -> Path | None:
 
 
 def _store(desc: FmuDescription, side: Path) -> None:
-    import json
-    import tempfile
-
     doc = {k: getattr(desc, k) for k in ("fmi_version", "model_identifier", "guid", "model_name",
                                          "can_handle_variable_step", "sha256", "start_time")}
     doc["variables"] = [dataclasses.astuple(v) for v in desc.variables.values()]
@@ -187,8 +184,6 @@ def _store(desc: FmuDescription, side: Path) -> None:
 def _stored(side: Path, path: Path) -> FmuDescription | None:
     """The kept description, or None when there is none or it cannot be read (then it is read from
     the FMU again)."""
-    import json
-
     try:
         doc = json.loads(side.read_text())
         variables = {}
@@ -826,8 +821,6 @@ def extract_cached(desc: FmuDescription, cache_dir: Path) -> Path:
     and made again (what runs is what the log's SHA-256 names)."""
     target = Path(cache_dir) / "unzipped" / desc.sha256[:24]
     if target.is_dir() and not _extraction_matches(desc.path, target):
-        import sys
-
         sys.stderr.write(f"notice: the cached extraction of {desc.path.name} was changed: extracting it again\n")
         shutil.rmtree(target, ignore_errors=True)
     if not target.is_dir():
@@ -843,8 +836,6 @@ def extract_cached(desc: FmuDescription, cache_dir: Path) -> Path:
 
 def _extraction_matches(fmu: Path, folder: Path) -> bool:
     """Whether every file entry of the FMU is in `folder` with its size and CRC-32."""
-    import zlib
-
     try:
         with zipfile.ZipFile(fmu) as z:
             for info in z.infolist():

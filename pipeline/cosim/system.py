@@ -9,6 +9,7 @@ import os
 import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+import stat
 
 import numpy as np
 
@@ -111,9 +112,6 @@ def _check_owner(path: Path) -> None:
     """The cache runs what is in it: refused when another user owns it or anyone may write to it
     (a world-writable folder without the sticky bit), unless MOCOSIM_SHARED_CACHE=1 says it is a
     shared cache on purpose (then a notice)."""
-    import stat
-    import sys
-
     st = path.stat()
     others = st.st_mode & stat.S_IWOTH and not st.st_mode & stat.S_ISVTX
     foreign = hasattr(os, "getuid") and st.st_uid != os.getuid()

@@ -10,6 +10,7 @@ Book: W. Khalil and E. Dombre, Modeling, Identification and Control of Robots, c
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 
 @dataclass(frozen=True)
@@ -148,8 +149,6 @@ def is_claim(source: str) -> bool:
 def suite_runs() -> dict[str, list[tuple[str, str]]]:
     """law -> [(gate run, what it expects)] from the repository's scenarios/suite.yaml (next to
     pipeline/, or to mocosim/ in the installed layout; none in an installed wheel)."""
-    from pathlib import Path
-
     import yaml
 
     here = Path(__file__).resolve().parent

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from xml.sax.saxutils import escape as _escape, quoteattr as _quoteattr
 
 import numpy as np
 
@@ -144,8 +145,6 @@ def to_json(reports: list[Report]) -> str:
 def to_junit(reports: list[Report], suite: str = "mocosim.validate") -> str:
     """JUnit XML for `validate`: a testsuite per log (properties: log, scenario, overrides), a
     testcase per check; a <failure> is a claim that failed, <skipped> one not judged."""
-    from xml.sax.saxutils import escape as _escape, quoteattr as _quoteattr
-
     def quoteattr(text):  # XML 1.0 allows no control character but tab and newline, not even as a reference
         return _quoteattr(printable(text, keep_newlines=True))
 

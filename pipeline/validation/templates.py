@@ -15,6 +15,7 @@ module path alone): a log names it, the validator looks it up among what is inst
 from __future__ import annotations
 
 from typing import ClassVar
+from importlib.metadata import entry_points
 
 import numpy as np
 
@@ -108,8 +109,6 @@ def _numbers(value, file, key):
 def lyapunov_entry_point(name, file: str | None = None, key: str = "lyapunov"):
     """The installed `mocosim.lyapunov` entry point named `name` (by its name or its 'module:attr'
     value): UserError when no installed package declares it. Never an import of a name as such."""
-    from importlib.metadata import entry_points
-
     eps = list(entry_points(group=LYAPUNOV_ENTRY_POINTS))
     for ep in eps:
         if name in (ep.name, ep.value):
@@ -122,8 +121,6 @@ def lyapunov_entry_point(name, file: str | None = None, key: str = "lyapunov"):
 def lyapunov_law(value: str, gains: dict) -> type[Law]:
     """A Law class around an installed Lyapunov function (`value`: an entry point's 'module:attr'),
     so that the validator judges it as a law's: its V and V_dot with the plant's true model."""
-    from importlib.metadata import entry_points
-
     ep = next((ep for ep in entry_points(group=LYAPUNOV_ENTRY_POINTS) if ep.value == value), None)
     if ep is None:
         raise UserError(f"the log's Lyapunov function {value[:80]!r} is not installed here (entry points "
