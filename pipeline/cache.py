@@ -74,7 +74,7 @@ def use_marker(path: Path) -> Path:
     return md if Path(path).is_dir() and md.is_file() else Path(path)
 
 
-def _grouped(groups: dict, kind: str, base: str, f: Path) -> None:
+def _grouped(groups: dict[tuple[str, str], Entry], kind: str, base: str, f: Path) -> None:
     """File `f` into the entry (kind, base): its lock, or one of its paths."""
     e = groups.setdefault((kind, base), Entry(kind, base))
     if f.suffix == ".lock":
