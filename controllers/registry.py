@@ -6,7 +6,7 @@ metadata."""
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
-from importlib.metadata import entry_points
+import importlib.metadata  # (entry_points read through the module: what is installed, at call time)
 
 from .adaptive import (AdaptiveComputedTorque, DesiredCompensationAdaptive, SlotineLiAdaptive,
                        SlotineLiAdaptiveKp)
@@ -42,7 +42,7 @@ class _Laws(Mapping):
             return
         self._loaded = True
 
-        for ep in entry_points(group=ENTRY_POINTS):
+        for ep in importlib.metadata.entry_points(group=ENTRY_POINTS):
             where = f"{ep.name} = {ep.value}" + (f" ({ep.dist.name})" if ep.dist is not None else "")
             try:
                 cls = ep.load()

@@ -15,7 +15,7 @@ module path alone): a log names it, the validator looks it up among what is inst
 from __future__ import annotations
 
 from typing import ClassVar
-from importlib.metadata import entry_points
+import importlib.metadata  # (entry_points read through the module: what is installed, at call time)
 
 import numpy as np
 
@@ -109,7 +109,7 @@ def _numbers(value, file, key):
 def lyapunov_entry_point(name, file: str | None = None, key: str = "lyapunov"):
     """The installed `mocosim.lyapunov` entry point named `name` (by its name or its 'module:attr'
     value): UserError when no installed package declares it. Never an import of a name as such."""
-    eps = list(entry_points(group=LYAPUNOV_ENTRY_POINTS))
+    eps = list(importlib.metadata.entry_points(group=LYAPUNOV_ENTRY_POINTS))
     for ep in eps:
         if name in (ep.name, ep.value):
             return ep.value
@@ -121,7 +121,7 @@ def lyapunov_entry_point(name, file: str | None = None, key: str = "lyapunov"):
 def lyapunov_law(value: str, gains: dict) -> type[Law]:
     """A Law class around an installed Lyapunov function (`value`: an entry point's 'module:attr'),
     so that the validator judges it as a law's: its V and V_dot with the plant's true model."""
-    ep = next((ep for ep in entry_points(group=LYAPUNOV_ENTRY_POINTS) if ep.value == value), None)
+    ep = next((ep for ep in importlib.metadata.entry_points(group=LYAPUNOV_ENTRY_POINTS) if ep.value == value), None)
     if ep is None:
         raise UserError(f"the log's Lyapunov function {value[:80]!r} is not installed here (entry points "
                         f"{LYAPUNOV_ENTRY_POINTS})")
