@@ -348,7 +348,8 @@ def _huge_state(*counts: int) -> str:
     return base64.b64encode(struct.pack(f"<{len(counts)}Q", *counts) + bytes(16)).decode()
 
 
-@pytest.mark.parametrize("unit, counts", [("plant", (2 ** 61 + 1,)), ("controller", (2 ** 61 + 1, 0)),
+@pytest.mark.parametrize("unit, counts", [("plant", (2 ** 61 + 1, 0)), ("plant", (0, 2 ** 61 + 1)),
+                                          ("controller", (2 ** 61 + 1, 0)),
                                           ("controller", (0, 2 ** 61 + 1)), ("trajectory", (2 ** 62, 2 ** 62))])
 def test_a_checkpoint_state_whose_sizes_wrap_around_is_refused_not_a_crash(tmp_path, cache, unit, counts):
     """The native units check a state's claimed sizes against its bytes without overflow (8 n can

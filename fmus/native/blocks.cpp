@@ -4,8 +4,9 @@
 // and, for laws, resources/model.txt: the robot as the controller believes it (the format of
 // plant.cpp's). Every variable (Real or Integer) lives in one array indexed by value reference.
 // Outputs are computed on demand from the inputs last set (direct feedthrough); doStep advances
-// the state x. FMU state get/set/serialize copies (t, x, values).
+// the state x. The FMI 2.0 functions: fmi2.hpp, the adapter both native libraries share.
 // The unit and the other source files: unit.hpp.
+#include "fmi2.hpp"
 #include "unit.hpp"
 
 namespace mocosim::native {
@@ -21,7 +22,8 @@ bool load_model(Unit& u, const std::string& dir) {
     return true;
 }
 
-bool load(Unit& u, const std::string& dir) {
+bool Unit::load(const std::string& dir) {
+    Unit& u = *this;
     mocosim::Layout L;
     if (!mocosim::load_layout(dir, L)) return false;
     auto k = kinds().find(L.kind);
@@ -66,108 +68,19 @@ void refresh(Unit& u) {
     u.fresh = true;
 }
 
-struct State {
-    double t;
-    std::vector<double> x, v;
-};
-
-}  // namespace mocosim::native
-
-using namespace mocosim;
-using namespace mocosim::native;
-
-extern "C" {
-
-// the native units of this build but the plant, comma-separated (declared.hpp `kinds`)
-const char* mocosim_native_units() {
-    static std::string names;
-    if (names.empty())
-        for (const auto& k : kinds())
-            if (k.second != RIGID) names += (names.empty() ? "" : ",") + k.first;
-    return names.c_str();
+void Unit::exit_initialization() {
+    initial_state(*this);  // the adapt mask of the parameters now set
+    fresh = false;
 }
 
-fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String, fmi2String res,
-                              const fmi2CallbackFunctions* cb, fmi2Boolean, fmi2Boolean) {
-    mocosim::Logger log;
-    log.set(cb, name);
-    if (type != fmi2CoSimulation) { log.error("only co-simulation is supported"); return nullptr; }
-    if (!res) { log.error("no resource location"); return nullptr; }
-    Unit* u = nullptr;
-    try {
-        std::string dir = mocosim::resource_dir(res);
-        u = new Unit();
-        if (!load(*u, dir)) {
-            log.error("resources/unit.txt (or the law's resources/model.txt) is missing or names no unit of this library");
-            delete u->data; delete u; return nullptr;
-        }
-    } catch (const std::exception& e) {  // a layout without a declared name, a file that cannot be read: no exception crosses FMI
-        log.error(std::string("the unit cannot be loaded: ") + e.what());
-        if (u) { delete u->data; delete u; }
-        return nullptr;
-    }
-    u->log = log;
-    return u;
-}
-void fmi2FreeInstance(fmi2Component c) { auto* u = static_cast<Unit*>(c); delete u->data; delete u; }
-fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real start, fmi2Boolean, fmi2Real) {
-    static_cast<Unit*>(c)->t = start;
-    return fmi2OK;
-}
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    auto* u = static_cast<Unit*>(c);
-    u->initialised = false;  // the adapt mask of the parameters now set
-    try { initial_state(*u); } catch (const std::exception& e) {  // no exception crosses the FMI boundary
-        return u->log.error(std::string("fmi2ExitInitializationMode: ") + e.what());
-    }
-    u->initialised = true;
-    u->fresh = false;
-    return fmi2OK;
+double Unit::read(fmi2ValueReference vr) {
+    if ((int)vr >= first_output) refresh(*this);
+    return v[vr];
 }
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real out[]) {
-    auto* u = static_cast<Unit*>(c);
-    for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] >= u->v.size()) return u->log.error("fmi2GetReal: unknown value reference " + std::to_string(vr[i]));
-        if ((int)vr[i] >= u->first_output) {
-            try { refresh(*u); } catch (const std::exception& e) {  // no exception crosses the FMI boundary
-                return u->log.error(std::string("fmi2GetReal: ") + e.what());
-            }
-        }
-        out[i] = u->v[vr[i]];
-    }
-    return fmi2OK;
-}
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real in[]) {
-    auto* u = static_cast<Unit*>(c);
-    for (size_t i = 0; i < nvr; i++) {
-        if ((int)vr[i] >= u->first_output)
-            return u->log.error("fmi2SetReal: value reference " + std::to_string(vr[i]) + " is an output or unknown");
-        u->v[vr[i]] = in[i];
-    }
-    u->fresh = false;
-    return fmi2OK;
-}
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer out[]) {
-    auto* u = static_cast<Unit*>(c);
-    for (size_t i = 0; i < nvr; i++) {
-        if ((int)vr[i] >= u->first_output)
-            return u->log.error("fmi2GetInteger: value reference " + std::to_string(vr[i]) + " is no Integer");
-        out[i] = (fmi2Integer)u->v[vr[i]];
-    }
-    return fmi2OK;
-}
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer in[]) {
-    auto* u = static_cast<Unit*>(c);
-    for (size_t i = 0; i < nvr; i++) {
-        if ((int)vr[i] >= u->first_output)
-            return u->log.error("fmi2SetInteger: value reference " + std::to_string(vr[i]) + " is no Integer parameter");
-        u->v[vr[i]] = in[i];
-    }
-    u->fresh = false;
-    return fmi2OK;
-}
-static fmi2Status do_step(Unit* u, double t, double h) {
+void Unit::step(double t_now, double h) {
+    Unit* u = this;
+    double t = t_now;
     if (u->kind == COMPUTED_TORQUE || u->kind == COMPUTED_TORQUE_POSITION || u->kind == COMPUTED_TORQUE_PREDICTIVE) {
         Map Ki = u->vec(Var::Ki);
         if ((Ki.array() != 0).any()) u->x += h * (u->vec(Var::q_d) - u->vec(Var::q));
@@ -209,87 +122,24 @@ static fmi2Status do_step(Unit* u, double t, double h) {
     }
     u->t = t + h;
     u->fresh = false;
-    return fmi2OK;
-}
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
-    auto* u = static_cast<Unit*>(c);
-    try { return do_step(u, t, h); } catch (const std::exception& e) {  // none crosses FMI
-        return u->log.error(std::string("fmi2DoStep: ") + e.what());
-    }
 }
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {
-    auto* u = static_cast<Unit*>(c);
-    try {
-        auto* st = *s ? static_cast<State*>(*s) : new State();
-        *s = st;
-        st->t = u->t;
-        st->x.assign(u->x.data(), u->x.data() + u->x.size());
-        st->v = u->v;
-    } catch (...) { return fmi2Error; }  // no exception crosses the FMI boundary
-    return fmi2OK;
+}  // namespace mocosim::native
+
+using namespace mocosim;
+using namespace mocosim::native;
+
+extern "C" {
+// the native units of this build but the plant, comma-separated (declared.hpp `kinds`)
+const char* mocosim_native_units() {
+    static std::string names;
+    if (names.empty())
+        for (const auto& k : kinds())
+            if (k.second != RIGID) names += (names.empty() ? "" : ",") + k.first;
+    return names.c_str();
 }
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
-    auto* u = static_cast<Unit*>(c);
-    auto* st = static_cast<State*>(s);
-    if (!st || st->v.size() != u->v.size() || st->x.size() != (size_t)u->x.size()) return fmi2Error;
-    u->t = st->t;
-    u->x = Map(st->x.data(), (int)st->x.size());
-    u->v = st->v;
-    u->fresh = false;
-    return fmi2OK;
-}
-fmi2Status fmi2FreeFMUstate(fmi2Component, fmi2FMUstate* s) {
-    delete static_cast<State*>(*s);
-    *s = nullptr;
-    return fmi2OK;
-}
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component, fmi2FMUstate s, size_t* size) {
-    auto* st = static_cast<State*>(s);
-    *size = sizeof(double) * (1 + st->x.size() + st->v.size()) + 2 * sizeof(size_t);
-    return fmi2OK;
-}
-fmi2Status fmi2SerializeFMUstate(fmi2Component, fmi2FMUstate s, fmi2Byte out[], size_t size) {
-    auto* st = static_cast<State*>(s);
-    size_t nx = st->x.size(), nv = st->v.size();
-    if (size < sizeof(double) * (1 + nx + nv) + 2 * sizeof(size_t)) return fmi2Error;
-    char* p = out;
-    std::memcpy(p, &nx, sizeof nx); p += sizeof nx;
-    std::memcpy(p, &nv, sizeof nv); p += sizeof nv;
-    std::memcpy(p, &st->t, sizeof(double)); p += sizeof(double);
-    std::memcpy(p, st->x.data(), nx * sizeof(double)); p += nx * sizeof(double);
-    std::memcpy(p, st->v.data(), nv * sizeof(double));
-    return fmi2OK;
-}
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component, const fmi2Byte in[], size_t size, fmi2FMUstate* s) {
-    size_t nx, nv;
-    if (size < 2 * sizeof(size_t)) return fmi2Error;
-    std::memcpy(&nx, in, sizeof nx);
-    std::memcpy(&nv, in + sizeof nx, sizeof nv);
-    // t, then nx and nv doubles: each count checked against what is left (no sum that can wrap)
-    if (!mocosim::holds_doubles(size, 2 * sizeof(size_t), 1)) return fmi2Error;
-    size_t room = (size - 2 * sizeof(size_t)) / sizeof(double) - 1;
-    if (nx > room || nv > room - nx) return fmi2Error;
-    const char* p = in + 2 * sizeof(size_t);
-    State* st = nullptr;
-    try {
-        st = new State();
-        std::memcpy(&st->t, p, sizeof(double)); p += sizeof(double);
-        st->x.resize(nx);
-        st->v.resize(nv);
-    } catch (...) {  // no exception crosses the FMI boundary
-        delete st;
-        return fmi2Error;
-    }
-    std::memcpy(st->x.data(), p, nx * sizeof(double)); p += nx * sizeof(double);
-    std::memcpy(st->v.data(), p, nv * sizeof(double));
-    *s = st;
-    return fmi2OK;
 }
 
-}
-
-MOCOSIM_FMI2_COMMON
-MOCOSIM_UNSUPPORTED_FMI2
+MOCOSIM_FMI2_UNIT(Unit)
 
 #include "fmi3.hpp"  // the FMI 3.0 interface over the functions above

@@ -5,7 +5,7 @@
 // stream (robot.hpp `standard_normal`). The robot (joints, placements, inertias with the payload
 // and parameter error applied, rotor inertia, friction, gravity) is read from resources/model.txt,
 // the variables' value references from resources/unit.txt (both written by fmus/native.py from
-// the Block declaration).
+// the Block declaration). The FMI 2.0 functions: fmi2.hpp, the adapter both native libraries share.
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/crba.hpp>
@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "fmi2.hpp"
 #include "robot.hpp"
 
 namespace {
@@ -42,9 +43,23 @@ struct Plant {
         off_sigma, off_seed, off_tau, off_u;
     int off_q, off_dq, off_tauapp, off_E, off_U, off_qm, off_dqm, off_ddq, first_output;
     double v(int off, int i = 0) const { return values[off + i]; }
+
+    // the FMI 2.0 adapter's unit (fmi2.hpp)
+    static constexpr const char* WHAT = "the plant";
+    static constexpr const char* LOAD_ERROR = "resources/model.txt or resources/unit.txt is missing or not a rigid plant's";
+    ~Plant() { delete data; }
+    bool load(const std::string& dir);
+    std::vector<double>& vars() { return values; }
+    Eigen::VectorXd& state() { return x; }
+    void exit_initialization();
+    double read(fmi2ValueReference vr);
+    void inputs_set();
+    void step(double t, double h);
+    void restored() { fresh = energy_fresh = accel_fresh = false; }
 };
 
-bool load(Plant& p, const std::string& dir) {
+bool Plant::load(const std::string& dir) {
+    Plant& p = *this;
     mocosim::Robot r;
     mocosim::Layout L;
     int slot[mocosim::N_VARS], size[mocosim::N_VARS];
@@ -144,184 +159,43 @@ void refresh_accel(Plant& p) {
     p.accel_fresh = true;
 }
 
-// FMU state: the time, the state x and every variable (doubles: t, x, values)
-struct State { std::vector<double> d; };
-
-std::vector<double> pack(const Plant& p) {
-    std::vector<double> d{p.t};
-    d.insert(d.end(), p.x.data(), p.x.data() + p.x.size());
-    d.insert(d.end(), p.values.begin(), p.values.end());
-    return d;
+void Plant::exit_initialization() {
+    start_state(*this);
+    fresh = energy_fresh = accel_fresh = false;
 }
 
-bool unpack(Plant& p, const std::vector<double>& d) {
-    size_t nx = p.x.size(), nv = p.values.size();
-    if (d.size() != 1 + nx + nv) return false;
-    p.t = d[0];
-    for (size_t i = 0; i < nx; i++) p.x[i] = d[1 + i];
-    for (size_t i = 0; i < nv; i++) p.values[i] = d[1 + nx + i];
-    p.fresh = p.energy_fresh = p.accel_fresh = false;
-    return true;
+double Plant::read(fmi2ValueReference vr) {
+    refresh(*this);
+    if ((int)vr == off_E || (int)vr == off_U) refresh_energy(*this);
+    if ((int)vr >= off_ddq && (int)vr < off_ddq + n) refresh_accel(*this);
+    return values[vr];
+}
+
+void Plant::inputs_set() {
+    fresh = accel_fresh = false;
+    if (!initialised) energy_fresh = false;  // q0, dq0 set in Initialization Mode move E and U
+}
+
+void Plant::step(double t_now, double h) {
+    applied(*this, tau);
+    int m = std::max(1, (int)std::ceil(h / v(off_hint) - 1e-9));
+    double dt = h / m;
+    for (int i = 0; i < m; i++) {  // RK4, torque held over the step
+        f(*this, x, tau, k1);
+        xs = x + 0.5 * dt * k1;
+        f(*this, xs, tau, k2);
+        xs = x + 0.5 * dt * k2;
+        f(*this, xs, tau, k3);
+        xs = x + dt * k3;
+        f(*this, xs, tau, k4);
+        x += (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4);
+    }
+    t = t_now + h;
+    fresh = energy_fresh = accel_fresh = false;
 }
 
 }  // namespace
 
-extern "C" {
-
-fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String, fmi2String res,
-                              const fmi2CallbackFunctions* cb, fmi2Boolean, fmi2Boolean) {
-    mocosim::Logger log;
-    log.set(cb, name);
-    if (type != fmi2CoSimulation) { log.error("only co-simulation is supported"); return nullptr; }
-    if (!res) { log.error("no resource location"); return nullptr; }
-    Plant* p = nullptr;
-    try {  // no exception crosses the FMI boundary (a model pinocchio cannot read, a file not there)
-        std::string dir = mocosim::resource_dir(res);
-        p = new Plant();
-        if (!load(*p, dir)) {
-            log.error("resources/model.txt or resources/unit.txt is missing or not a rigid plant's");
-            delete p->data; delete p; return nullptr;
-        }
-    } catch (const std::exception& e) {
-        log.error(std::string("the plant cannot be loaded: ") + e.what());
-        if (p) { delete p->data; delete p; }
-        return nullptr;
-    }
-    p->log = log;
-    return p;
-}
-void fmi2FreeInstance(fmi2Component c) { auto* p = static_cast<Plant*>(c); delete p->data; delete p; }
-fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean, fmi2Real, fmi2Real start, fmi2Boolean, fmi2Real) {
-    static_cast<Plant*>(c)->t = start; return fmi2OK;
-}
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    auto* p = static_cast<Plant*>(c);
-    p->initialised = false;
-    start_state(*p);
-    p->initialised = true;
-    p->fresh = p->energy_fresh = p->accel_fresh = false;
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real v[]) {
-    auto* p = static_cast<Plant*>(c);
-    try {  // no exception crosses the FMI boundary
-        refresh(*p);
-        for (size_t i = 0; i < nvr; i++) {
-            if (vr[i] >= p->values.size()) return p->log.error("fmi2GetReal: unknown value reference " + std::to_string(vr[i]));
-            if ((int)vr[i] == p->off_E || (int)vr[i] == p->off_U) refresh_energy(*p);
-            if ((int)vr[i] >= p->off_ddq && (int)vr[i] < p->off_ddq + p->n) refresh_accel(*p);
-            v[i] = p->values[vr[i]];
-        }
-    } catch (const std::exception& e) { return p->log.error(std::string("fmi2GetReal: ") + e.what()); }
-    return fmi2OK;
-}
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real v[]) {
-    auto* p = static_cast<Plant*>(c);
-    for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] >= (fmi2ValueReference)p->first_output)
-            return p->log.error("fmi2SetReal: value reference " + std::to_string(vr[i]) + " is an output or unknown");
-        p->values[vr[i]] = v[i];
-    }
-    p->fresh = p->accel_fresh = false;
-    if (!p->initialised) p->energy_fresh = false;  // q0, dq0 set in Initialization Mode move E and U
-    return fmi2OK;
-}
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer v[]) {
-    auto* p = static_cast<Plant*>(c);
-    for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] >= (fmi2ValueReference)p->first_output)  // the Integer variables are parameters
-            return p->log.error("fmi2GetInteger: value reference " + std::to_string(vr[i]) + " is no Integer");
-        v[i] = (fmi2Integer)p->values[vr[i]];
-    }
-    return fmi2OK;
-}
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer v[]) {
-    auto* p = static_cast<Plant*>(c);
-    for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] >= (fmi2ValueReference)p->first_output)
-            return p->log.error("fmi2SetInteger: value reference " + std::to_string(vr[i]) + " is no Integer parameter");
-        p->values[vr[i]] = v[i];
-    }
-    p->fresh = p->accel_fresh = false;
-    if (!p->initialised) p->energy_fresh = false;  // q0, dq0 set in Initialization Mode move E and U
-    return fmi2OK;
-}
-static fmi2Status do_step(Plant* p, fmi2Real t, fmi2Real h) {
-    applied(*p, p->tau);
-    int m = std::max(1, (int)std::ceil(h / p->v(p->off_hint) - 1e-9));
-    double dt = h / m;
-    Eigen::VectorXd& x = p->x;
-    for (int i = 0; i < m; i++) {  // RK4, torque held over the step
-        f(*p, x, p->tau, p->k1);
-        p->xs = x + 0.5 * dt * p->k1;
-        f(*p, p->xs, p->tau, p->k2);
-        p->xs = x + 0.5 * dt * p->k2;
-        f(*p, p->xs, p->tau, p->k3);
-        p->xs = x + dt * p->k3;
-        f(*p, p->xs, p->tau, p->k4);
-        x += (dt / 6.0) * (p->k1 + 2 * p->k2 + 2 * p->k3 + p->k4);
-    }
-    p->t = t + h;
-    p->fresh = p->energy_fresh = p->accel_fresh = false;
-    return fmi2OK;
-}
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean) {
-    auto* p = static_cast<Plant*>(c);
-    try { return do_step(p, t, h); } catch (const std::exception& e) {  // none crosses FMI
-        return p->log.error(std::string("fmi2DoStep: ") + e.what());
-    }
-}
-
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) {
-    try {
-        auto* st = *s ? static_cast<State*>(*s) : new State();
-        *s = st;
-        st->d = pack(*static_cast<Plant*>(c));
-    } catch (...) { return fmi2Error; }  // no exception crosses the FMI boundary
-    return fmi2OK;
-}
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {
-    return s && unpack(*static_cast<Plant*>(c), static_cast<State*>(s)->d) ? fmi2OK : fmi2Error;
-}
-fmi2Status fmi2FreeFMUstate(fmi2Component, fmi2FMUstate* s) {
-    delete static_cast<State*>(*s);
-    *s = nullptr;
-    return fmi2OK;
-}
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component, fmi2FMUstate s, size_t* size) {
-    *size = sizeof(size_t) + sizeof(double) * static_cast<State*>(s)->d.size();
-    return fmi2OK;
-}
-fmi2Status fmi2SerializeFMUstate(fmi2Component, fmi2FMUstate s, fmi2Byte out[], size_t size) {
-    const auto& d = static_cast<State*>(s)->d;
-    size_t n = d.size();
-    if (size < sizeof n + sizeof(double) * n) return fmi2Error;
-    std::memcpy(out, &n, sizeof n);
-    std::memcpy(out + sizeof n, d.data(), sizeof(double) * n);
-    return fmi2OK;
-}
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component, const fmi2Byte in[], size_t size, fmi2FMUstate* s) {
-    size_t n;
-    if (size < sizeof n) return fmi2Error;
-    std::memcpy(&n, in, sizeof n);
-    if (!mocosim::holds_doubles(size, sizeof n, n)) return fmi2Error;  // (8 n may wrap around 2^64)
-    State* st = nullptr;
-    try {
-        st = new State();
-        st->d.resize(n);
-    } catch (...) {  // no exception crosses the FMI boundary
-        delete st;
-        return fmi2Error;
-    }
-    std::memcpy(st->d.data(), in + sizeof n, sizeof(double) * n);
-    *s = st;
-    return fmi2OK;
-}
-
-}
-
-MOCOSIM_FMI2_COMMON
-MOCOSIM_UNSUPPORTED_FMI2
+MOCOSIM_FMI2_UNIT(Plant)
 
 #include "fmi3.hpp"  // the FMI 3.0 interface over the functions above

@@ -68,6 +68,20 @@ struct Unit {
     std::vector<bool> mask;                      // adaptive laws: the adapted entries (`adapt`, fixed at init)
     bool initialised = false;                    // past fmi2ExitInitializationMode
     mocosim::Logger log;                         // the importer's logger
+
+    // the FMI 2.0 adapter's unit (fmi2.hpp; blocks.cpp)
+    static constexpr const char* WHAT = "the unit";
+    static constexpr const char* LOAD_ERROR =
+        "resources/unit.txt (or the law's resources/model.txt) is missing or names no unit of this library";
+    ~Unit() { delete data; }
+    bool load(const std::string& dir);
+    std::vector<double>& vars() { return v; }
+    Vec& state() { return x; }
+    void exit_initialization();
+    double read(fmi2ValueReference vr);
+    void inputs_set() { fresh = false; }
+    void step(double t, double h);
+    void restored() { fresh = false; }
 };
 
 struct Gains { Vec Kp, Kd, Ki; };
