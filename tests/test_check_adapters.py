@@ -317,3 +317,87 @@ def test_the_text_report_heads_each_log_with_its_timing_and_a_run_that_judged_no
     assert head_a == ("judged: log j.mcap; scenario s.yaml; overrides controller.omega=20; run completed; "
                       + V.facts_text(FACTS))
     assert head_b == f"nothing: log n.mcap; scenario ?; overrides none; run completed; {V.NO_CLAIM}"
+
+
+# ---- every setting a check reads, and the checks that cannot judge a law ------------------------------------
+_ALL = {c: {} for c in V.CHECKS}
+
+
+def _planar(law: dict, name: str) -> dict:
+    return {"name": name, "robot": "planar2", "period": "1ms", "duration": 0.6, "plant": {"q0": Q0},
+            "controller": law, "trajectory": {"kind": "quintic", "q_start": Q0, "q_goal": GOAL, "t_start": 0.1, "T": 0.4},
+            "checks": _ALL}
+
+
+@pytest.fixture(scope="module")
+def every_check_logs(tmp_path_factory, cache):
+    """planar2 on a quintic move with every check asked for: computed torque, Slotine and Li's adaptive
+    law (a 20 % model error: its block B3 is judged), PID (no Lyapunov function), and the PUMA 560
+    under Wen's [14.73] (the chapter gives it none: it says why), each 0.6 s (the PUMA's 0.2 s)."""
+    tmp = tmp_path_factory.mktemp("every_check")
+    wen = {"name": "wen", "robot": "puma560", "period": "1ms", "duration": 0.2,
+           "controller": {"law": "lyapunov_wen", "variant": 73}, "trajectory": {"kind": "quintic", "T": 0.2},
+           "checks": _ALL}
+    return {"ct": _run(tmp, cache, _planar({"law": "computed_torque", "omega": 20, "xi": 1.0}, "ct"), "ct"),
+            "adaptive": _run(tmp, cache, _planar({"law": "adaptive_slotine_li", "model": {"param_error": 0.2}},
+                                                 "adaptive"), "adaptive"),
+            "pid": _run(tmp, cache, _planar({"law": "pid"}, "pid"), "pid"),
+            "wen": _run(tmp, cache, wen, "wen")}
+
+
+# (log, check, setting): every numeric setting of every check, on a log where the check reads it
+_SETTINGS = [("ct", c, o) for c in ("lyapunov_nonincreasing", "vdot_bound") for o in ("factor", "budget", "abs_tol")] + [
+    ("ct", "converges", "eps"), ("ct", "converges", "t_settle"), ("ct", "exponential_rate", "rate"),
+    ("ct", "exponential_rate", "t_from"), ("ct", "exponential_rate", "floor"), ("ct", "error_dynamics", "tol"),
+    ("ct", "error_dynamics", "factor"), ("ct", "error_dynamics", "floor"), ("ct", "energy_balance", "tol"),
+    ("ct", "bounded", "tau"), ("ct", "bounded", "e"), ("ct", "no_overshoot", "tol"),
+    ("adaptive", "passivity", "tol"), ("adaptive", "passivity", "budget"), ("adaptive", "passivity", "abs_tol")]
+
+
+@pytest.mark.parametrize("log, check, setting", _SETTINGS)
+def test_a_setting_that_is_not_a_number_names_the_log_and_the_key(every_check_logs, log, check, setting):
+    """`validate --set checks.<check>.<setting>=x`: exit 2's UserError names the log and the key, for
+    every numeric setting the check reads (a setting read under another name would pass silently)."""
+    from mocosim.pipeline.errors import UserError
+
+    path = every_check_logs[log]
+    with pytest.raises(UserError) as err:
+        V.validate_log(path, rejudge={f"{check}.{setting}": "x"})
+    assert (err.value.file, err.value.key, err.value.detail) == (str(path), f"checks.{check}.{setting}",
+                                                                 "expected a number, got 'x'")
+
+
+def _result(path, check):
+    return next(c for c in V.validate_log(path).results if c.check == check)
+
+
+def test_checks_that_cannot_judge_a_law_say_why(every_check_logs):
+    """A check the law has no statement for is not judged, under its own name, with the reason: no
+    block passivity statement (computed torque), no null space on 2 or 6 joints, no Lyapunov function
+    (PID), the chapter's own reason for Wen's [14.73]."""
+    from mocosim.controllers.registry import LAWS
+
+    logs = every_check_logs
+    for path, check, detail in (
+            (logs["ct"], "passivity", "no block passivity statement for law 'computed_torque'"),
+            (logs["ct"], "null_space_motion", "the robot has 2 joints: no null space of a 6-row task Jacobian"),
+            (logs["wen"], "null_space_motion", "the robot has 6 joints: no null space of a 6-row task Jacobian"),
+            (logs["pid"], "lyapunov_nonincreasing", "no Lyapunov function and V_dot for law 'pid'"),
+            (logs["pid"], "vdot_bound", "no Lyapunov function and V_dot for law 'pid'"),
+            (logs["wen"], "lyapunov_nonincreasing", LAWS["lyapunov_wen"].no_lyapunov),
+            (logs["wen"], "vdot_bound", LAWS["lyapunov_wen"].no_lyapunov)):
+        r = _result(path, check)
+        assert (r.check, r.passed, r.detail) == (check, None, detail), (path.name, check)
+
+
+def test_a_law_whose_block_statement_gives_nothing_is_not_judged(every_check_logs):
+    """A law (a user's, say) whose passive_block returns None on a run: passivity not judged, with the
+    law's name; the adaptive law's own block on the same log is judged."""
+    rd = V.RunData(V.read_log(every_check_logs["adaptive"]))
+    lyap = rd.lyapunov()
+    r = V._block_passivity({}, rd, lyap, "<p>")
+    assert r.check == "passivity" and r.passed is True
+    rd.cls = type("Silent", (rd.cls,), {"passive_block": classmethod(lambda cls, model, g, s: None)})
+    r = V._block_passivity({}, rd, lyap, "<p>")
+    assert (r.check, r.passed, r.detail) == ("passivity", None, "no block passivity statement for law "
+                                                                "'adaptive_slotine_li'")
