@@ -57,3 +57,28 @@ def test_a_fractional_delay_splits_the_step():
     assert np.allclose(Mx[0], [1, h, 0] + h * h / 8 * u_k + np.array([0, 0, 3 * h * h / 8]), atol=1e-15)
     assert np.allclose(Mx[1], [0, 1, 0] + h / 2 * u_k + np.array([0, 0, h / 2]), atol=1e-15)
     assert np.allclose(Mx[2], u_k, atol=0)
+
+
+@pytest.mark.parametrize("periods", [1.5, 2.25, 3.0])
+def test_a_delay_longer_than_a_period_against_the_piecewise_exact_loop(periods):
+    """A delay of more than one period, fractional or whole: the one-period map iterated from a state
+    with commands in flight gives, step after step, the double integrator integrated exactly piece
+    by piece here (each command acting from its arrival t_j + delay until the next one's)."""
+    kp, kd, h = 400.0, 40.0, 1e-3
+    delay = periods * h
+    Mx = M.sampled_loop_matrix(kp, kd, h, delay)
+    d = int(math.floor(periods + 1e-12))
+    assert Mx.shape == (3 + d, 3 + d)
+    x, v = 0.01, -0.2
+    sent = {-j: 0.0 for j in range(1, d + 2)}  # the commands in flight at t_0: none yet (zeros)
+    state = np.array([x, v] + [sent[-j] for j in range(1, d + 2)])
+    for k in range(60):
+        sent[k] = -kp * x - kd * v
+        t0, t1 = k * h, (k + 1) * h
+        # the command acting at t: the newest sent by t - delay; its switch inside the step at t_j + delay
+        cuts = sorted({t0, t1} | {j * h + delay for j in sent if t0 < j * h + delay < t1})
+        for a, b in zip(cuts, cuts[1:]):
+            u = sent[max(j for j in sent if j * h + delay <= a + 1e-15)]
+            x, v = x + (b - a) * v + 0.5 * (b - a) ** 2 * u, v + (b - a) * u
+        state = Mx @ state
+        assert state[:2] == pytest.approx([x, v], rel=1e-9, abs=1e-15), k

@@ -152,3 +152,22 @@ def test_fuzz_truncations_and_byte_flips_of_a_real_log(tmp_path, cache, good_log
         outcome = _outcomes(f, tmp_path, cache)
         if trial % 4 and targets[trial % len(targets)][0] == 0x09:
             assert "fails its CRC" in outcome["info"][1] and outcome["validate"][0] == 2
+
+
+@pytest.mark.parametrize("constant", ["q_d", "dq_d", "ddq_d"])
+def test_a_declared_constant_that_is_not_n_numbers_names_the_log_and_the_constant(tmp_path, good_log, constant):
+    """A log without /reference whose claims.json declares the reference as constants: each one that
+    is not n numbers is refused with the log's name and which constant (the validator's message,
+    exit 2), never an exception of numpy."""
+    import json
+
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.log import log_contract as LC
+    from mocosim.pipeline.validation.validate import validate_log
+
+    claims = {"declared": {}, "constants": {"q_d": [0.3, 0.5], constant: [1.0, 2.0, 3.0]}}  # planar2: 2 joints
+    crafted = rewrite_log(good_log, tmp_path / "crafted.mcap", attachments={LC.CLAIMS: json.dumps(claims).encode()},
+                          drop_topics=(LC.REFERENCE, LC.unit_topic("trajectory", "ddq_d")))
+    with pytest.raises(UserError) as err:
+        validate_log(crafted)
+    assert (err.value.file, err.value.detail) == (str(crafted), f"the log's claims.json: {constant} is not 2 numbers")
