@@ -269,6 +269,13 @@ EQUIVALENT = [
      "logged parameters hold it, and those are declared ones (resolve_params refuses any other)"),
     (r"^\+\s+return Motion\(self\.q, self\.dq, self\.q_d, self\.dq_d, None,|u\[\"dq_d\"\]\[None\], None,",
      "no declared Lyapunov function reads ddq_d"),
+    (r"return _once\(self, (None|'XX\w+XX'|'[A-Z_]+'), \(\),", "the memo's key for this quantity: any key no other "
+     "quantity uses names the same entry (one mutant at a time: the other keys are as written)"),
+    (r'"max_deviation": float\(dev\[k\]\), "(XXsolutionXX|SOLUTION)": ref\}', "the chapter's solution is kept "
+     "in the check's values for the view and no reader looks it up by name"),
+    (r"M\[:3, :2\] = Ad|M\[:2, :3\] = Ad", "without delay the matrix is 2 x 2: a slice past its end is the "
+     "same 2 x 2 block"),
+    (r"str\(exc\)\[:161\]", "how many characters of the model library's message are quoted"),
 ]
 EQUIVALENT = [(re.compile(rx, re.M), why) for rx, why in EQUIVALENT]
 
