@@ -276,6 +276,10 @@ EQUIVALENT = [
     (r"M\[:3, :2\] = Ad|M\[:2, :3\] = Ad", "without delay the matrix is 2 x 2: a slice past its end is the "
      "same 2 x 2 block"),
     (r"str\(exc\)\[:161\]", "how many characters of the model library's message are quoted"),
+    (r'float\(declared\.get\("beta", (None|1\.0|)\)\)', "a declared block always holds beta (templates.resolve "
+     "sets it, 0 by default)"),
+    (r"np\.diff\(rd\.t\)\)\) if (\(len\(p\) > 1\) or True|len\(p\) >= 1) else 0\.0", "with one sample the sum "
+     "over no step is 0.0 too"),
 ]
 EQUIVALENT = [(re.compile(rx, re.M), why) for rx, why in EQUIVALENT]
 

@@ -118,6 +118,11 @@ def test_a_declared_passive_blocks_integral_tolerance_and_words(tmp_path, cache)
     told = next(c for c in V.validate_log(_run(tmp_path, cache, _passive([2.0, -1.0], tol=2 * beta), "told")).results
                 if c.check == "passivity")
     assert told.passed is True and f"(tolerance {2 * beta:.3g} J)" in told.detail
+    from mocosim.pipeline.errors import UserError
+
+    with pytest.raises(UserError) as err:  # the declared block's tolerance read as the scenario's checks.passivity.tol
+        V.validate_log(log, rejudge={"passivity.tol": "x"})
+    assert (err.value.file, err.value.key) == (str(log), "checks.passivity.tol")
     at_rest = _run(tmp_path, cache, _passive([0.0, 0.0]), "rest")
     w, tol, _ = _by_hand(at_rest)
     r = next(c for c in V.validate_log(at_rest).results if c.check == "passivity")

@@ -350,7 +350,7 @@ class RunData:
         m, g = self.plant, self.gains
         L = g["Lambda"]
         e_r = self.de + L * self.e
-        tilde, F, _ = self.parameter_error()
+        tilde, F = self.parameter_error()
         chi_hat = self.field(unit_topic("controller", "chi_hat"))[:len(self.t)]
         d = np.diff(chi_hat, axis=0)
         p = np.array([er @ (m.regressor_sl(a, b, b + er, acc) @ x) for a, b, er, acc, x in
@@ -364,7 +364,7 @@ class RunData:
         m = self.plant
         _, p12, p22 = craig_P(*bandwidth_gains(self.gains, self.q.shape[1]))
         bPx = p12 * self.e + p22 * self.de
-        tilde, F, _ = self.parameter_error()
+        tilde, F = self.parameter_error()
         chi_hat = self.field(unit_topic("controller", "chi_hat"))[:len(self.t)]
         d = np.diff(chi_hat, axis=0)
         p = []
@@ -460,15 +460,13 @@ class RunData:
 
     def _parameter_error(self):
         """(chi~ = chi - chi_hat along the run (k, p), the weights F = 1/gamma of the adapted
-        parameters (0 elsewhere), the adapted mask), chi the plant's true parameters."""
-        chi_true = self.plant.chi()
+        parameters (0 elsewhere)), chi the plant's true parameters."""
         chi_hat = self.field(unit_topic("controller", "chi_hat"))[:len(self.t)]
-        mask = self._adapt_mask(len(chi_true))
-        return chi_true - chi_hat, parameter_weights(self.gains, self.plant.n), mask
+        return self.plant.chi() - chi_hat, parameter_weights(self.gains, self.plant.n)
 
     def parameter_energy(self) -> np.ndarray:
         """1/2 chi~^T F chi~ along the run."""
-        tilde, F, _ = self.parameter_error()
+        tilde, F = self.parameter_error()
         return 0.5 * np.einsum("ki,i,ki->k", tilde, F, tilde)
 
     def estimated_inertia(self) -> np.ndarray | None:
