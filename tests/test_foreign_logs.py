@@ -57,6 +57,15 @@ def test_the_built_to_hold_bag_holds_its_claims_with_its_timing_reported(recorde
     rd = V.RunData(foreign_log(bag, map_file))  # the joints in the robot's order, though the bag lists them reversed
     np.testing.assert_allclose(rd.q[0], q[0], atol=0)
     np.testing.assert_allclose(rd.t, kept - kept[0], atol=1e-9)
+    # the identity's residuals summed over the steps between samples, the gap's step left out; the run's
+    # a priori budget and V's unit (J)
+    lyap = rd.lyapunov()
+    resid = np.abs(np.diff(lyap.V) - np.diff(rd.t) * 0.5 * (lyap.V_dot[1:] + lyap.V_dot[:-1]))
+    gap = np.diff(rd.t) > 1.5 * np.median(np.diff(rd.t))
+    assert gap.sum() == 1 and resid[gap].sum() > 0
+    assert vdot.values["total_residual"] == pytest.approx(resid[~gap].sum(), rel=1e-9)
+    budget, _ = V._lyapunov_budget({}, rd, lyap.V, str(bag), "vdot_bound")
+    assert vdot.values["budget"] == pytest.approx(budget, rel=1e-12) and vdot.unit == "J"
 
 
 def test_the_built_to_fail_bag_fails_its_claims(recorded):
