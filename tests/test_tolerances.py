@@ -300,3 +300,42 @@ def test_lyapunov_budget_where_a_gain_is_left_out_or_v0_is_not_finite(tmp_path, 
     inf_first = np.array([1.0, np.inf])  # only V(0) counts
     assert budget({"Kp": 4.0, "Kd": 2.0}, inf_first) == pytest.approx(
         1.0 * (1e-3 + 2 * h * 2.0) + T * d_ref ** 2 / 2.0 + 1e-12 + 1e-9, rel=1e-12)
+
+
+def _zoh_by_hand(t, y, u, m):
+    """h_k max(|y_k|, |y_k+1|) |u_c+m - u_c| (c the controller's instant the step k is held from, the
+    last one's change cut at the log's end): the hold's per-step bound, written from its statement."""
+    K = len(t)
+    out = []
+    for k in range(K - 1):
+        c = (k // m) * m
+        du = np.linalg.norm(u[min(c + m, K - 1)] - u[c]) if m > 1 else np.linalg.norm(u[k + 1] - u[k])
+        out.append((t[k + 1] - t[k]) * max(np.linalg.norm(y[k]), np.linalg.norm(y[k + 1])) * du)
+    return np.array(out)
+
+
+def test_the_holds_bound_over_a_slower_controller(tmp_path, cache):
+    """The per-step bound of the hold with the controller at 3 ms over a 1 ms base (each step of a held
+    interval gets the interval's change of w, computed torque's held input; the last interval cut at
+    the log's end), and at the base period on PD + gravity (the change of its torque)."""
+    from mocosim.pipeline.log import log_contract as LC
+
+    q0, goal = [0.35, 0.55], [0.9, -0.2]
+    traj = {"kind": "quintic", "q_start": q0, "q_goal": goal, "t_start": 0.05, "T": 0.3}
+    slow = {"name": "slow", "robot": "planar2", "period": "1ms", "duration": 0.5, "plant": {"q0": q0},
+            "controller": {"law": "computed_torque", "omega": 20, "xi": 1.0, "period": "3ms"}, "trajectory": traj}
+    pd = {"name": "pd", "robot": "planar2", "period": "1ms", "duration": 0.5, "plant": {"q0": q0},
+          "controller": {"law": "pd_gravity"}, "trajectory": traj}
+    for doc, m, held in ((slow, 3, "w"), (pd, 1, "tau")):
+        log, res = run_scenario(Scenario(doc, f"<{doc['name']}>"), tmp_path, log_path=tmp_path / f"{doc['name']}.mcap",
+                                cache_dir=cache)
+        assert res.completed, res.reason
+        rd = V.RunData(V.read_log(log))
+        assert (rd.hold_steps, rd.cls.held_input, len(rd.t) % m) == (m, held, 501 % m)
+        y = rd.lyapunov().y
+        u = rd.field(LC.unit_topic("controller", "w")) if held == "w" else rd.tau_cmd
+        want = _zoh_by_hand(rd.t, y, u, m)
+        assert want.max() > 0
+        np.testing.assert_allclose(rd.zoh_tolerance(y), want, rtol=1e-12, atol=0)
+        if m > 1:  # not the step-by-step change: within a held interval w does not change
+            assert not np.allclose(_zoh_by_hand(rd.t, y, u, 1), want, rtol=1e-6, atol=0)
