@@ -280,9 +280,9 @@ EQUIVALENT = [
      "sets it, 0 by default)"),
     (r"np\.diff\(rd\.t\)\)\) if (\(len\(p\) > 1\) or True|len\(p\) >= 1) else 0\.0", "with one sample the sum "
      "over no step is 0.0 too"),
-    (r"starts = np\.arange\((1, len\(u\) - 1|0, len\(u\) \+ 1), m\)|u\[np\.minimum\(starts \+ m, len\(u\) - 2\)\] - u",
+    (r"starts = np\.arange\(1, len\(u\) - 1, m\)|u\[np\.minimum\(starts \+ m, len\(u\) - 2\)\] - u",
      "the logged held input is constant over each held interval (the log starts at a controller instant): a "
-     "change measured one sample later in the same intervals, or an extra start never indexed, is the same change"),
+     "change measured one sample later in the same intervals is the same change"),
     (r"if m >= 1 and len\(u\) > 1:|if m > 1 or len\(u\) > 1:", "with a hold of one step the intervals' changes are "
      "the step-by-step changes"),
 ]
