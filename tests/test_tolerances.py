@@ -339,3 +339,25 @@ def test_the_holds_bound_over_a_slower_controller(tmp_path, cache):
         np.testing.assert_allclose(rd.zoh_tolerance(y), want, rtol=1e-12, atol=0)
         if m > 1:  # not the step-by-step change: within a held interval w does not change
             assert not np.allclose(_zoh_by_hand(rd.t, y, u, 1), want, rtol=1e-6, atol=0)
+
+
+def test_the_reference_torques_step_on_an_arm_with_gravity_over_the_controllers_hold(tmp_path, cache):
+    """d_ref on the panda (gravity, 7 joints) with the controller at 2 ms over a 1 ms base: the largest
+    change over the hold of A(q_d) q_d'' + C(q_d, q_d') q_d' + Q(q_d), here from pinocchio's RNEA
+    (gravity's share moves d_ref by far more than the comparison's tolerance)."""
+    doc = {"name": "panda", "robot": "panda", "period": "1ms", "duration": 0.3, "plant": {"friction": 0},
+           "controller": {"law": "pd_gravity", "period": "2ms", "Kp": [300, 250, 300, 250, 40, 40, 20],
+                          "Kd": [30, 25, 30, 25, 4, 4, 2]},
+           "trajectory": {"kind": "quintic", "q_goal": [0.2, -0.585, 0.2, -2.156, 0.2, 1.771, 0.985], "T": 0.25}}
+    log, res = run_scenario(Scenario(doc, "<panda>"), tmp_path, log_path=tmp_path / "panda.mcap", cache_dir=cache)
+    assert res.completed, res.reason
+    rd = V.RunData(V.read_log(log))
+    model = rd.plant.model
+    data = model.createData()
+    assert rd.hold_steps == 2 and not model.armature.any()
+    gam = np.array([pin.rnea(model, data, a, b, c) for a, b, c in zip(rd.q_d, rd.dq_d, rd.ddq_d)])
+    G = np.array([pin.computeGeneralizedGravity(model, data, a) for a in rd.q_d])
+    assert rd.reference_step() == pytest.approx(np.abs(gam[2:] - gam[:-2]).max(), rel=1e-12)
+    flipped = np.abs((gam - 2 * G)[2:] - (gam - 2 * G)[:-2]).max()  # gravity with the wrong sign
+    assert abs(flipped - rd.reference_step()) > 1e-9 * rd.reference_step()  # (the comparison above tells them apart)
+    assert rd.reference_step(True) == pytest.approx(np.abs(rd.ddq_d[2:] - rd.ddq_d[:-2]).max(), rel=1e-12)
