@@ -406,3 +406,24 @@ def test_a_law_whose_block_statement_gives_nothing_is_not_judged(every_check_log
     r = V._block_passivity({}, rd, lyap, "<p>")
     assert (r.check, r.passed, r.detail) == ("passivity", None, "no block passivity statement for law "
                                                                 "'adaptive_slotine_li'")
+
+
+def test_the_lyapunov_checks_carry_their_budget_unit_and_the_holds_share(every_check_logs):
+    """lyapunov_nonincreasing on the adaptive run: the run's a priori budget (_lyapunov_budget), V in J,
+    each step's allowance V_k + tol_k from the hold's bound (the adaptation's Euler step added) and the
+    V(0) floor, and the hold's share of the worst increase in words; vdot_bound's budget and unit."""
+    path = every_check_logs["adaptive"]
+    rd = V.RunData(V.read_log(path))
+    lyap = rd.lyapunov()
+    budget, _ = V._lyapunov_budget({}, rd, lyap.V, str(path), "lyapunov_nonincreasing")
+    zoh = rd.zoh_tolerance(lyap.y) + lyap.extra
+    assert np.ndim(lyap.extra) == 1 and np.max(lyap.extra) > 0  # Slotine and Li's Euler step allowance
+    tol = np.minimum(zoh + 1e-12 + 1e-9 * abs(float(lyap.V[0])), budget)
+    report = V.validate_log(path)
+    r = next(c for c in report.results if c.check == "lyapunov_nonincreasing")
+    assert r.unit == "J" and r.values["budget"] == pytest.approx(budget, rel=1e-12)
+    np.testing.assert_allclose(r.values["allowed"], lyap.V[:-1] + tol, rtol=1e-12, atol=0)
+    kmax = int(np.argmax(np.diff(lyap.V)))
+    assert f"the zero-order hold explains up to {min(zoh[kmax], r.values['worst_increase']):.3g}" in r.detail
+    vd = next(c for c in report.results if c.check == "vdot_bound")
+    assert vd.unit == "J" and vd.values["budget"] == pytest.approx(budget, rel=1e-12)
