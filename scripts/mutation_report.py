@@ -269,7 +269,7 @@ EQUIVALENT = [
      "logged parameters hold it, and those are declared ones (resolve_params refuses any other)"),
     (r"^\+\s+return Motion\(self\.q, self\.dq, self\.q_d, self\.dq_d, None,|u\[\"dq_d\"\]\[None\], None,",
      "no declared Lyapunov function reads ddq_d"),
-    (r"return _once\(self, (None|'XX\w+XX'|'[A-Z_]+'), \(\),", "the memo's key for this quantity: any key no other "
+    (r"return _once\(self, (None|'XX\w+XX'|'[A-Z_]+'), \(", "the memo's key for this quantity: any key no other "
      "quantity uses names the same entry (one mutant at a time: the other keys are as written)"),
     (r'"max_deviation": float\(dev\[k\]\), "(XXsolutionXX|SOLUTION)": ref\}', "the chapter's solution is kept "
      "in the check's values for the view and no reader looks it up by name"),
@@ -285,6 +285,10 @@ EQUIVALENT = [
      "change measured one sample later in the same intervals is the same change"),
     (r"if m >= 1 and len\(u\) > 1:|if m > 1 or len\(u\) > 1:", "with a hold of one step the intervals' changes are "
      "the step-by-step changes"),
+    (r'g\.get\("K[pd]", [01]\.0\), \(n,\)\)\.astype\(None\)', "astype(None) is float64, as astype(float)"),
+    (r"T = float\(rd\.t\[-1\] (\+|-) rd\.t\[0\]\) if (\(len\(rd\.t\)\) or True|len\(rd\.t\)) else [01]\.0",
+     "a judged log has samples, and its first at t = 0 (a resumed log is not judged on the claims that read the "
+     "budget, which need the run from its start)"),
 ]
 EQUIVALENT = [(re.compile(rx, re.M), why) for rx, why in EQUIVALENT]
 

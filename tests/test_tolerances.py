@@ -220,8 +220,9 @@ def test_the_parameter_error_is_bounded_by_v0(tmp_path, cache, law, name, factor
             assert name in r.detail
 
 
-@pytest.mark.parametrize("law", ["computed_torque", "passivity_reference_velocity", "pd_gravity"])
-def test_lyapunov_budget_of_a_tracking_run_by_hand(tmp_path, cache, law):
+@pytest.mark.parametrize("law, gains", [("computed_torque", {}), ("passivity_reference_velocity", {}),
+                                         ("pd_gravity", {}), ("pd_gravity", {"Kp": 4.0, "Kd": 0.5})])
+def test_lyapunov_budget_of_a_tracking_run_by_hand(tmp_path, cache, law, gains):
     """B = V(0) (budget + 2 h w_max) + T d_ref^2 / min Kd + abs_tol, with w_max = max(Kp/Kd,
     Lambda) and d_ref the largest change over a period of the ideal torque along the reference,
     A(q_d) q_d'' + C(q_d, q_d') q_d' + Q(q_d) (of w = q_d'' for computed torque, whose Kp, Kd are
@@ -236,6 +237,7 @@ def test_lyapunov_budget_of_a_tracking_run_by_hand(tmp_path, cache, law):
     doc["plant"]["friction"] = 0
     if law == "computed_torque":
         doc["controller"].update({"omega": 15.0, "xi": 0.8})
+    doc["controller"].update(gains)  # (Kd below 1: w_max = Kp / Kd, not Kp / max(Kd, 1))
     rd, log = _rd(tmp_path, cache, doc)
     g = {k: np.asarray(v, float) for k, v in rd.params["controller"].items()}
     ct = law == "computed_torque"
