@@ -1,0 +1,78 @@
+"""Mean-square stability of the sampled loop under random timing: computed torque's error equation
+per joint (the double integrator under PD, [14.25] with [14.26]) with a zero-order hold, whose
+command sent at t_k arrives after a random delay tau_k in [0, h) drawn independently at each
+sample, or is lost with probability `loss` (the previous command then stays held).
+
+Each period is then one of a set of linear maps of the state s_k = (e_k, e_dot_k, u_{k-1}) (u_{k-1}
+the command held at t_k): A(tau) when the sample arrives tau after t_k (the held command acts over
+[t_k, t_k + tau], the new one after: margins.sampled_loop_matrix), A_lost when it is lost. With the
+modes drawn i.i.d. (probability p_i of A_i), the second moment S_k = E[s_k s_k^T] evolves exactly
+by vec(S_{k+1}) = Lambda vec(S_k), Lambda = sum_i p_i A_i (x) A_i (a jump linear system's
+second-moment operator), so the loop is mean-square stable, E|s_k|^2 -> 0 from every start, if
+and only if the spectral radius of Lambda is below 1 (Costa, Fragoso and Marques, "Discrete-Time
+Markov Jump Linear Systems", 2005, for the i.i.d. case of a Markov chain). Delays of a period or
+more (where samples can overtake one another) are not modelled here.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .margins import sampled_loop_matrix
+
+
+def lost_matrix(h: float) -> np.ndarray:
+    """The period whose sample is lost: the held command u_{k-1} acts over the whole period and
+    stays held (state e, e_dot, u_{k-1}; e'' = u)."""
+    return np.array([[1.0, h, 0.5 * h * h], [0.0, 1.0, h], [0.0, 0.0, 1.0]])
+
+
+def uniform_delays(low: float, high: float, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """A delay uniform over [low, high] quantised to the grid of `resolution` [s] (the master's
+    resolution, or coarser): the grid's points in the interval, equally likely (delays, probabilities)."""
+    if not 0.0 <= low <= high:
+        raise ValueError(f"expected 0 <= low <= high, got [{low:g}, {high:g}]")
+    k0, k1 = int(np.ceil(low / resolution - 1e-9)), int(np.floor(high / resolution + 1e-9))
+    taus = np.arange(k0, max(k0, k1) + 1) * resolution
+    return taus, np.full(len(taus), 1.0 / len(taus))
+
+
+def second_moment_operator(Kp: float, Kd: float, h: float, delays, probabilities, loss: float = 0.0) -> np.ndarray:
+    """Lambda = (1 - loss) sum_i p_i A(tau_i) (x) A(tau_i) + loss A_lost (x) A_lost (9 x 9), for
+    delays tau_i in [0, h) with probabilities p_i (summing to 1)."""
+    delays, probabilities = np.asarray(delays, float), np.asarray(probabilities, float)
+    if np.any(delays < 0) or np.any(delays >= h):
+        raise ValueError("delays must lie in [0, h): a delay of a period or more is not this model's")
+    if abs(probabilities.sum() - 1.0) > 1e-9 or np.any(probabilities < 0) or not 0.0 <= loss <= 1.0:
+        raise ValueError("expected probabilities >= 0 summing to 1 and a loss probability in [0, 1]")
+    out = np.zeros((9, 9))
+    for tau, p in zip(delays, probabilities):
+        A = sampled_loop_matrix(Kp, Kd, h, float(tau))
+        out += (1.0 - loss) * p * np.kron(A, A)
+    L = lost_matrix(h)
+    return out + loss * np.kron(L, L)
+
+
+def mean_square_radius(Kp: float, Kd: float, h: float, delays, probabilities, loss: float = 0.0) -> float:
+    """The spectral radius rho of the second-moment operator: below 1 if and only if the loop is
+    mean-square stable (E|s_k|^2 then decays like rho^k)."""
+    return float(np.max(np.abs(np.linalg.eigvals(second_moment_operator(Kp, Kd, h, delays, probabilities, loss)))))
+
+
+def mean_square_jitter_margin(Kp: float, Kd: float, h: float, low: float, resolution: float,
+                              loss: float = 0.0) -> float:
+    """The largest J in [0, h - resolution - low] for which delays uniform over [low, low + J]
+    (quantised to `resolution`) keep the loop mean-square stable, to one grid step; 0.0 when none
+    does (the loop is not stable at `low` alone), the interval's end when all of it does."""
+    def stable(j: float) -> bool:
+        return mean_square_radius(Kp, Kd, h, *uniform_delays(low, low + j, resolution), loss) < 1.0
+
+    top = int(np.floor((h - low) / resolution - 1e-9)) - 1  # grid steps of jitter that keep the delay below h
+    if top < 0 or not stable(0.0):
+        return 0.0
+    lo, hi = 0, top
+    if stable(hi * resolution):
+        return hi * resolution
+    while hi - lo > 1:  # stable at lo, not at hi
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if stable(mid * resolution) else (lo, mid)
+    return lo * resolution

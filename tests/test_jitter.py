@@ -1,0 +1,77 @@
+"""Mean-square stability of the sampled loop under random delays below a period and lost samples
+(pipeline/validation/jitter.py) against independent evidence: a delay that never varies (the
+operator's radius is the square of the one-period map's), the second moment after k periods
+summed over every sequence of modes by hand, and the lost sample's map written from the double
+integrator."""
+import itertools
+
+import numpy as np
+import pytest
+
+from mocosim.pipeline.validation import jitter as J
+from mocosim.pipeline.validation import margins as M
+
+H = 1e-3
+
+
+def _radius(A):
+    return float(np.max(np.abs(np.linalg.eigvals(A))))
+
+
+@pytest.mark.parametrize("omega, xi", [(20.0, 1.0), (200.0, 0.7), (800.0, 0.3)])
+@pytest.mark.parametrize("tau", [0.0, 0.3e-3, 0.8e-3])
+def test_a_delay_that_never_varies_gives_the_square_of_the_loops_radius(omega, xi, tau):
+    Kp, Kd = omega * omega, 2 * xi * omega
+    rho = J.mean_square_radius(Kp, Kd, H, [tau], [1.0])
+    assert rho == pytest.approx(_radius(M.sampled_loop_matrix(Kp, Kd, H, tau)) ** 2, rel=1e-9)
+
+
+def test_the_lost_samples_map_is_the_held_command_over_the_period():
+    """e'' = u with u the held command: e + h e' + h^2/2 u, e' + h u, u kept; every sample lost is the
+    open loop (radius 1: the double integrator's)."""
+    e, de, u = 0.3, -1.2, 4.0
+    np.testing.assert_allclose(J.lost_matrix(H) @ [e, de, u], [e + H * de + 0.5 * H * H * u, de + H * u, u], rtol=1e-15)
+    assert J.mean_square_radius(400.0, 40.0, H, [0.0], [1.0], loss=1.0) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_the_second_moment_after_k_periods_summed_over_every_sequence_of_modes():
+    """Two delays and a loss probability: E[s_k s_k^T] over the 3^6 sequences of 6 periods, each
+    weighted by its probability, equals the operator applied 6 times to s_0 s_0^T (to 1e-12)."""
+    Kp, Kd, loss = 800.0 ** 2, 2 * 0.3 * 800.0, 0.2
+    taus, probs = [0.1e-3, 0.7e-3], [0.4, 0.6]
+    modes = [(M.sampled_loop_matrix(Kp, Kd, H, t), (1 - loss) * p) for t, p in zip(taus, probs)]
+    modes.append((J.lost_matrix(H), loss))
+    s0 = np.array([0.01, -0.3, 2.0])
+    S = np.zeros((3, 3))
+    for seq in itertools.product(modes, repeat=6):
+        s, w = s0, 1.0
+        for A, p in seq:
+            s, w = A @ s, w * p
+        S += w * np.outer(s, s)
+    Lam = J.second_moment_operator(Kp, Kd, H, taus, probs, loss)
+    v = np.outer(s0, s0).reshape(-1)
+    for _ in range(6):
+        v = Lam @ v
+    np.testing.assert_allclose(v.reshape(3, 3), S, rtol=1e-12, atol=1e-15 * np.abs(S).max())
+
+
+def test_the_jitter_margin_is_the_boundary_of_the_radius_on_its_grid():
+    """omega = 800 1/s, xi = 0.3 at h = 1 ms: mean-square stable for delays uniform over [0, J] with J
+    the margin, not one grid step further; a loss probability of 0.3 breaks it at zero jitter."""
+    Kp, Kd, res = 800.0 ** 2, 2 * 0.3 * 800.0, 1e-5
+    j = J.mean_square_jitter_margin(Kp, Kd, H, 0.0, res)
+    assert 0 < j < H
+    assert J.mean_square_radius(Kp, Kd, H, *J.uniform_delays(0.0, j, res)) < 1.0
+    assert J.mean_square_radius(Kp, Kd, H, *J.uniform_delays(0.0, j + res, res)) >= 1.0
+    assert J.mean_square_radius(Kp, Kd, H, [0.0], [1.0], loss=0.3) > 1.0
+    assert J.mean_square_jitter_margin(Kp, Kd, H, 0.0, res, loss=0.3) == 0.0
+    taus, probs = J.uniform_delays(0.2e-3, 0.5e-3, 1e-4)
+    np.testing.assert_allclose(taus, [0.2e-3, 0.3e-3, 0.4e-3, 0.5e-3], rtol=1e-12)
+    np.testing.assert_allclose(probs, 0.25, rtol=1e-15)
+
+
+@pytest.mark.parametrize("delays, probs, loss", [([1e-3], [1.0], 0.0), ([-1e-4], [1.0], 0.0), ([0.0], [0.5], 0.0),
+                                                 ([0.0], [1.0], 1.5)])
+def test_what_the_model_does_not_cover_is_refused(delays, probs, loss):
+    with pytest.raises(ValueError):
+        J.second_moment_operator(400.0, 40.0, H, delays, probs, loss)
