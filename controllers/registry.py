@@ -28,10 +28,10 @@ BUILTIN_LAWS = {cls.name: cls for cls in (
     AdaptiveComputedTorque, SlotineLiAdaptive, SlotineLiAdaptiveKp, DesiredCompensationAdaptive)}
 
 
-class _Laws(Mapping):
+class _Laws(Mapping[str, type[Law]]):
     """The built-in laws, then (loaded once, on a miss or a listing) the installed packages'."""
 
-    def __init__(self, builtin: dict):
+    def __init__(self, builtin: Mapping[str, type[Law]]):
         self._laws = dict(builtin)
         self._loaded = False
         self.origin = {name: "mocosim" for name in builtin}  # law -> the distribution that provides it
@@ -41,7 +41,6 @@ class _Laws(Mapping):
         if self._loaded:
             return
         self._loaded = True
-
         for ep in importlib.metadata.entry_points(group=ENTRY_POINTS):
             where = f"{ep.name} = {ep.value}" + (f" ({ep.dist.name})" if ep.dist is not None else "")
             try:
@@ -59,12 +58,12 @@ class _Laws(Mapping):
                 self._laws[ep.name] = cls
                 self.origin[ep.name] = ep.dist.name if ep.dist is not None else ep.value.split(":")[0]
 
-    def __getitem__(self, name):
+    def __getitem__(self, name: str) -> type[Law]:
         if name not in self._laws:
             self._load()
         return self._laws[name]
 
-    def __contains__(self, name) -> bool:
+    def __contains__(self, name: object) -> bool:
         if name not in self._laws:
             self._load()
         return name in self._laws

@@ -47,21 +47,21 @@ class Differentiator(Block):
     inputs = (Port("q", "n", "rad", "measured position"),)
     outputs = (Port("dq", "n", "rad/s", "estimated velocity"),)
 
-    def initial_state(self):
+    def initial_state(self) -> np.ndarray:
         return np.zeros(2 * self.n + 2)  # q_prev, y_prev, h_prev, started
 
-    def _estimate(self, q, x):
+    def _estimate(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
         n = self.n
         q_prev, y_prev, h, started = x[:n], x[n:2 * n], x[2 * n], x[2 * n + 1]
         if not started or h <= 0:
             return np.zeros(n)
         raw = (q - q_prev) / h
         alpha = h / (float(self.p["T_f"]) + h)
-        return y_prev + alpha * (raw - y_prev)
+        return np.asarray(y_prev + alpha * (raw - y_prev))
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: dict[str, np.ndarray], x: np.ndarray) -> dict[str, np.ndarray]:
         return {"dq": self._estimate(u["q"], x)}
 
-    def update(self, t, u, x, h):
+    def update(self, t: float, u: dict[str, np.ndarray], x: np.ndarray, h: float) -> np.ndarray:
         y = self._estimate(u["q"], x)
         return np.concatenate([u["q"], y, [h, 1.0]])

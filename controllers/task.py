@@ -7,6 +7,8 @@ axes, so e_x = [p_d - p, e_o] and, for small errors, e_x_dot = X_dot_d - X_dot.
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 
@@ -34,7 +36,7 @@ def generalized_inverse(J: np.ndarray, damping: float = 1e-4) -> np.ndarray:
     return J.T @ np.linalg.solve(J @ J.T + damping ** 2 * np.eye(m), np.eye(m))
 
 
-def inverse_geometry(model, X_d: np.ndarray, q0: np.ndarray, q_rest: np.ndarray, iters: int = 50,
+def inverse_geometry(model: Any, X_d: np.ndarray, q0: np.ndarray, q_rest: np.ndarray, iters: int = 50,
                      tol: float = 1e-12, damping: float = 1e-6) -> np.ndarray:
     """q_d = g(X_d) [14.18] by damped Newton iterations from q0; for a redundant arm the
     null-space motion goes toward q_rest."""

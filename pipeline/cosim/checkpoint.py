@@ -10,6 +10,7 @@ import binascii
 import collections
 import json
 from pathlib import Path
+from typing import Any, NoReturn, Sequence
 import hashlib
 import stat
 import tempfile
@@ -25,15 +26,15 @@ FORMAT = 1
 MAX_BYTES = 256 * 1024 * 1024  # a checkpoint file larger than this is no checkpoint of ours
 
 
-def seal_of(data: dict) -> str:
+def seal_of(data: dict[str, Any]) -> str:
     """The SHA-256 of a checkpoint's contents (everything but the seal itself): a checkpoint whose
     step, time, states or connections were edited since it was written does not match it."""
     body = {k: v for k, v in data.items() if k != "seal"}
     return hashlib.sha256(json.dumps(body, sort_keys=True, allow_nan=False).encode()).hexdigest()
 
 
-def save(path: Path | None, k: int, t: int, period_ns: int, units, insts, set_bufs, lines,
-         run: dict | None = None) -> dict:
+def save(path: Path | None, k: int, t: int, period_ns: int, units: Sequence[Any], insts: Sequence[Any],
+         set_bufs: Sequence[Any], lines: Sequence[Any], run: dict[str, Any] | None = None) -> dict[str, Any]:
     """The checkpoint of instant k (t = t0 + k h), written atomically to `path` when given; `run`
     names the run it belongs to (the scenario's and the FMUs' SHA-256: what --resume must match),
     and the seal covers it all."""
@@ -51,11 +52,11 @@ def save(path: Path | None, k: int, t: int, period_ns: int, units, insts, set_bu
     return data
 
 
-def _refuse_constant(name):
+def _refuse_constant(name: str) -> NoReturn:
     raise ValueError(f"{name} is not a number a checkpoint holds")
 
 
-def load(path: Path, file_key: str = "--resume") -> dict:
+def load(path: Path, file_key: str = "--resume") -> dict[str, Any]:
     """A checkpoint file someone hands over: a regular file of at most MAX_BYTES, JSON without NaN
     or Infinity, not nested deeper than a checkpoint is, its seal intact (UserError otherwise)."""
     path = Path(path)
@@ -80,7 +81,7 @@ def load(path: Path, file_key: str = "--resume") -> dict:
     return data
 
 
-def resume_step(ck: dict, K: int, h: int, t0: int, n_units: int) -> int:
+def resume_step(ck: dict[str, Any], K: int, h: int, t0: int, n_units: int) -> int:
     """The step a checkpoint resumes at, if it is one of this run (UserError naming --resume)."""
     try:
         k, t = int(ck["k"]), int(ck["t_ns"])
@@ -95,7 +96,8 @@ def resume_step(ck: dict, K: int, h: int, t0: int, n_units: int) -> int:
     return k
 
 
-def _decoded(ck: dict, units, set_bufs, lines) -> tuple[list, list, list]:
+def _decoded(ck: dict[str, Any], units: Sequence[Any], set_bufs: Sequence[Any],
+             lines: Sequence[Any]) -> tuple[list[bytes], list[np.ndarray], list[Any]]:
     """The checkpoint's unit states, input buffers and connection contents, each shaped as this
     scenario's (UserError when one does not fit)."""
     try:
@@ -114,14 +116,15 @@ def _decoded(ck: dict, units, set_bufs, lines) -> tuple[list, list, list]:
     return states, inputs, held
 
 
-def _plausible(t: int, inputs: list, held: list) -> bool:
+def _plausible(t: int, inputs: list[np.ndarray], held: list[Any]) -> bool:
     """Every value finite, every queued sample sent by t and arriving at t or after."""
     return (all(np.isfinite(v).all() for v in inputs)
             and all(cur is None or np.isfinite(cur).all() for _, cur in held)
             and all(np.isfinite(v).all() and a >= t and s <= t for queue, _ in held for a, s, v in queue))
 
 
-def restore(ck: dict, period_ns: int, units, insts, set_bufs, lines) -> None:
+def restore(ck: dict[str, Any], period_ns: int, units: Sequence[Any], insts: Sequence[Any], set_bufs: Sequence[Any],
+            lines: Sequence[Any]) -> None:
     """Put the checkpoint's states, input buffers and connection contents back, after checking
     that every part fits this scenario (nothing is changed when one does not)."""
     if ck.get("period_ns") != period_ns or set(ck["units"]) != {u.name for u in units} \
