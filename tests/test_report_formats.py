@@ -187,3 +187,31 @@ def test_a_report_read_back_from_its_json_object_is_the_report():
     for bad in ({}, {**report_dict(r), "checks": [{"check": "x", "verdict": "maybe"}]}):
         with pytest.raises((KeyError, TypeError, ValueError)):
             report_from_dict(bad)
+
+
+def test_the_one_screen_summary_of_a_run():
+    """`mocosim run`'s summary: a line per check (verdict, name, margin, the first violation), the
+    detail of what did not pass cut to the width, and the run's verdict: the failing checks named, a
+    run that ended early said, a run that judged nothing not a pass, a pass said."""
+    from mocosim.pipeline.validation.validate import NO_CLAIM, summary
+
+    r = _report()
+    r.results[1].detail = "FAIL: " + "x" * 120
+    assert summary(r, width=40).splitlines() == [
+        "validation of logs/a b.mcap:",
+        "  pass           converges" + " " * 20 + "0.0123 rad",  # (verdict 14 wide, check 24, margin 14 right)
+        "  FAIL           lyapunov_nonincreasing" + " " * 11 + "-0.5 J from t = 1.75 s  " + "x" * 37 + "...",
+        "  skip           passivity" + " " * 32 + "not applicable (condition x violated)",
+        "1 of 3 checks FAIL: lyapunov_nonincreasing"]
+    assert summary(r).splitlines()[2].endswith("  " + "x" * 97 + "...")
+    r.status = "ended_early"
+    assert summary(r).splitlines()[-1] == "1 of 3 checks FAIL: lyapunov_nonincreasing (the run ended_early)"
+    r.results = r.results[::2]
+    assert summary(r).splitlines()[-1] == "the run ended_early: not a pass"
+    r.status = "completed"
+    assert summary(r).splitlines()[-1] == "every check holds"
+    r.error = "check x could not run: ValueError: y"
+    assert summary(r).splitlines()[-1] == "not a pass: check x could not run: ValueError: y"
+    r.error = ""
+    r.results = r.results[1:]  # only the skip: nothing judged, said so (not "every check holds")
+    assert summary(r).splitlines()[-1] == NO_CLAIM

@@ -102,10 +102,12 @@ def summary(r: Report, width: int = 100) -> str:
     if failed:
         out.append(f"{len(failed)} of {len(r.results)} checks FAIL: {', '.join(failed)}"
                    + ("" if r.status == "completed" else f" (the run {r.status})"))
-    elif not r.passed:
-        out.append(f"the run {r.status}: not a pass" if r.status != "completed" else "not a pass")
+    elif r.status != "completed":
+        out.append(f"the run {r.status}: not a pass")
+    elif not r.judged:
+        out.append(NO_CLAIM)
     else:
-        out.append("every check holds" if r.judged else NO_CLAIM)
+        out.append("every check holds" if r.passed else f"not a pass: {r.error}")
     return "\n".join(out)
 
 
