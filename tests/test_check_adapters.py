@@ -338,10 +338,12 @@ def _planar(law: dict, name: str) -> dict:
 def every_check_logs(tmp_path_factory, cache):
     """planar2 on a quintic move with every check asked for: computed torque, Slotine and Li's adaptive
     law (a 20 % model error: its block B3 is judged), PID (no Lyapunov function), and the PUMA 560
-    under Wen's [14.73] (the chapter gives it none: it says why), each 0.6 s (the PUMA's 0.2 s)."""
+    under Wen's [14.73] from its home on a move (the chapter gives it no Lyapunov function: it says
+    why), each 0.6 s (the PUMA's 0.2 s); every reference moves, from the scenarios' own start."""
     tmp = tmp_path_factory.mktemp("every_check")
     wen = {"name": "wen", "robot": "puma560", "period": "1ms", "duration": 0.2,
-           "controller": {"law": "lyapunov_wen", "variant": 73}, "trajectory": {"kind": "quintic", "T": 0.2},
+           "controller": {"law": "lyapunov_wen", "variant": 73},  # from the robot's home, a moving reference
+           "trajectory": {"kind": "quintic", "q_goal": [0.2, 0.9, 2.9, 0.1, 0.6, 0.1], "T": 0.2},
            "checks": _ALL}
     return {"ct": _run(tmp, cache, _planar({"law": "computed_torque", "omega": 20, "xi": 1.0}, "ct"), "ct"),
             "adaptive": _run(tmp, cache, _planar({"law": "adaptive_slotine_li", "model": {"param_error": 0.2}},

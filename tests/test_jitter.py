@@ -60,7 +60,7 @@ def test_the_jitter_margin_is_the_boundary_of_the_radius_on_its_grid():
     the margin, not one grid step further; a loss probability of 0.3 breaks it at zero jitter."""
     Kp, Kd, res = 800.0 ** 2, 2 * 0.3 * 800.0, 1e-5
     j = J.mean_square_jitter_margin(Kp, Kd, H, 0.0, res)
-    assert 0 < j < H
+    assert j == pytest.approx(0.33e-3, abs=0.5 * res)  # (the figure docs/checks.md quotes)
     assert J.mean_square_radius(Kp, Kd, H, *J.uniform_delays(0.0, j, res)) < 1.0
     assert J.mean_square_radius(Kp, Kd, H, *J.uniform_delays(0.0, j + res, res)) >= 1.0
     assert J.mean_square_radius(Kp, Kd, H, [0.0], [1.0], loss=0.3) > 1.0

@@ -24,11 +24,15 @@ from . import checks as C
 from ..log import log_contract as LC
 from .claims import is_claim, provenance
 from ..errors import UserError
-from ..log.logreader import RunLog, read_log
 from mocosim.controllers.model import RobotModel
-from .adapters import FROM_START, WHOLE_RUN, _arg, _run_check, check_settings
-from .rundata import EXERCISE_FLOOR, PassiveBlock, RunData
-from .reports import Report
+
+from ..log.logreader import RunLog, read_log
+from .adapters import (BUDGET, CHECKS, FROM_START, HOLD_FACTOR, HOLD_FLOOR, PASSIVE_FLOOR, PASSIVE_REL, RATE_MARGIN,
+                       RETIRED, TASK_AXES, WHOLE_RUN, _REGISTRY, _arg, _block_passivity, _declared_passivity,
+                       _lyapunov_budget, _run_check, check_settings, known_check, slowest_pole)
+from .reports import (NO_CLAIM, Report, facts_text, md_cell, report_dict, report_from_dict, summary, table, to_json,
+                      to_junit, to_markdown)
+from .rundata import EXERCISE_FLOOR, GAP, JudgedLyapunov, PassiveBlock, RunData, _model_from_log, acting, declared_claims
 
 def _settings(log: RunLog, cls, rejudge: dict | None = None) -> dict[str, dict]:
     """The law's default checks (`cls`: its class, as RunData found it; every law claims `bounded`),
@@ -297,14 +301,7 @@ def law_conditions(rd: RunData) -> list[Condition]:
     return out
 
 
-# the validator's face: its parts' names, for the CLI and the tests that judge them one by one
-from .adapters import (BUDGET, CHECKS, HOLD_FACTOR, HOLD_FLOOR, PASSIVE_FLOOR, PASSIVE_REL, RATE_MARGIN,  # noqa: E402
-                       RETIRED, TASK_AXES, _REGISTRY, _block_passivity, _declared_passivity, _lyapunov_budget,
-                       known_check, slowest_pole)
-from .reports import NO_CLAIM, facts_text, md_cell, report_dict, report_from_dict, summary, table, to_json, \
-    to_junit, to_markdown  # noqa: E402
-from .rundata import GAP, JudgedLyapunov, _model_from_log, acting, declared_claims  # noqa: E402
-
+# the validator's face: its parts' names (the imports above), for the CLI and the tests that judge them one by one
 __all__ = ["BUDGET", "C", "CHECKS", "Condition", "EXERCISE_FLOOR", "FROM_START", "GAP", "HOLD_FACTOR", "HOLD_FLOOR",
            "JudgedLyapunov", "NO_CLAIM", "PASSIVE_FLOOR", "PASSIVE_REL", "RATE_MARGIN", "RETIRED", "Report",
            "RobotModel", "RunData", "TASK_AXES", "UserError", "WHOLE_RUN", "_REGISTRY", "_block_passivity",
