@@ -8,60 +8,63 @@
 
 namespace mocosim {
 
+// a law's belief (Law.params: the model's payload and parameter error, handled in fmus/native.py)
+#define BELIEF Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed
+
 MOCOSIM_IMPLEMENTS(COMPUTED_TORQUE,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::omega, Var::xi,
+    BELIEF, Var::omega, Var::xi,
     Var::Ki, Var::q, Var::dq, Var::q_d, Var::dq_d, Var::ddq_d, Var::tau, Var::e, Var::de, Var::V, Var::w);
 MOCOSIM_IMPLEMENTS(COMPUTED_TORQUE_POSITION,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::omega, Var::xi,
+    BELIEF, Var::omega, Var::xi,
     Var::Ki, Var::q, Var::dq, Var::q_d, Var::dq_d, Var::ddq_d, Var::tau, Var::e, Var::de, Var::V, Var::w);
 MOCOSIM_IMPLEMENTS(COMPUTED_TORQUE_PREDICTIVE,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::omega, Var::xi,
+    BELIEF, Var::omega, Var::xi,
     Var::Ki, Var::q, Var::dq, Var::q_d, Var::dq_d, Var::ddq_d, Var::tau, Var::e, Var::de, Var::V, Var::w);
 MOCOSIM_IMPLEMENTS(PD_GRAVITY,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::Kp, Var::Kd,
+    BELIEF, Var::Kp, Var::Kd,
     Var::gravity_at_desired, Var::omega, Var::q, Var::dq, Var::q_d, Var::dq_d, Var::ddq_d, Var::tau, Var::e,
     Var::de, Var::V);
 MOCOSIM_IMPLEMENTS(PID,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::omega, Var::Kp,
+    BELIEF, Var::omega, Var::Kp,
     Var::Kd, Var::Ki, Var::feedforward, Var::e_int_max, Var::e_int_min, Var::tau_max, Var::q, Var::dq,
     Var::q_d, Var::dq_d, Var::ddq_d, Var::tau, Var::e, Var::de, Var::integral, Var::Kp_used);
 MOCOSIM_IMPLEMENTS(PADEN_PANJA,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::Kp, Var::Kd,
+    BELIEF, Var::Kp, Var::Kd,
     Var::friction_comp, Var::q, Var::dq, Var::q_d, Var::dq_d, Var::ddq_d, Var::tau, Var::e, Var::de, Var::V);
 MOCOSIM_IMPLEMENTS(PADEN_PANJA_FILTERED,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::Kp, Var::Kd,
+    BELIEF, Var::Kp, Var::Kd,
     Var::friction_comp, Var::Lambda, Var::q, Var::dq, Var::q_d, Var::dq_d, Var::ddq_d, Var::tau, Var::e,
     Var::de, Var::V, Var::e_tilde);
 MOCOSIM_IMPLEMENTS(PASSIVITY_REFERENCE_VELOCITY,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::Kp, Var::Kd,
+    BELIEF, Var::Kp, Var::Kd,
     Var::friction_comp, Var::Lambda, Var::q, Var::dq, Var::q_d, Var::dq_d, Var::ddq_d, Var::tau, Var::e,
     Var::de, Var::V, Var::e_r);
 MOCOSIM_IMPLEMENTS(LYAPUNOV_WEN,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::Kp, Var::Kd,
+    BELIEF, Var::Kp, Var::Kd,
     Var::variant, Var::friction_comp, Var::q, Var::dq, Var::q_d, Var::dq_d, Var::ddq_d, Var::tau, Var::e,
     Var::de, Var::V);
 MOCOSIM_IMPLEMENTS(ADAPTIVE_SLOTINE_LI,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::gamma, Var::estimate0,
+    BELIEF, Var::gamma, Var::estimate0,
     Var::adapt, Var::Lambda, Var::Kd, Var::q, Var::dq, Var::q_d, Var::dq_d, Var::ddq_d, Var::tau, Var::e,
     Var::de, Var::e_r, Var::V, Var::chi_hat);
 MOCOSIM_IMPLEMENTS(ADAPTIVE_SLOTINE_LI_KP,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::gamma, Var::estimate0,
+    BELIEF, Var::gamma, Var::estimate0,
     Var::adapt, Var::Lambda, Var::Kd, Var::Kp, Var::q, Var::dq, Var::q_d, Var::dq_d, Var::ddq_d, Var::tau,
     Var::e, Var::de, Var::e_r, Var::V, Var::chi_hat);
 MOCOSIM_IMPLEMENTS(ADAPTIVE_DESIRED_COMPENSATION,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::gamma, Var::estimate0,
+    BELIEF, Var::gamma, Var::estimate0,
     Var::adapt, Var::Lambda, Var::Kd, Var::Kp, Var::Kn, Var::q, Var::dq, Var::q_d, Var::dq_d, Var::ddq_d,
     Var::tau, Var::e, Var::de, Var::e_r, Var::V, Var::chi_hat);
 MOCOSIM_IMPLEMENTS(ADAPTIVE_COMPUTED_TORQUE,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::gamma, Var::estimate0,
+    BELIEF, Var::gamma, Var::estimate0,
     Var::adapt, Var::omega, Var::xi, Var::T_acc, Var::acceleration, Var::q, Var::dq, Var::q_d, Var::dq_d,
     Var::ddq_d, Var::ddq, Var::tau, Var::e, Var::de, Var::e_r, Var::V, Var::chi_hat);
 MOCOSIM_IMPLEMENTS(TASK_COMPUTED_TORQUE,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::omega, Var::xi,
+    BELIEF, Var::omega, Var::xi,
     Var::damping, Var::q_rest, Var::Kn, Var::Dn, Var::q, Var::dq, Var::X_d, Var::dX_d, Var::ddX_d, Var::tau,
     Var::e_x, Var::de_x, Var::V);
 MOCOSIM_IMPLEMENTS(TASK_PID,
-    Var::payload_mass, Var::payload_com, Var::param_error, Var::param_error_seed, Var::Kp, Var::Kd, Var::Ki,
+    BELIEF, Var::Kp, Var::Kd, Var::Ki,
     Var::Dq, Var::gravity, Var::q, Var::dq, Var::X_d, Var::dX_d, Var::ddX_d, Var::tau, Var::e_x, Var::de_x,
     Var::V);
 MOCOSIM_IMPLEMENTS(CONSTANT,
@@ -82,5 +85,6 @@ MOCOSIM_IMPLEMENTS(RIGID,
     Var::tau_applied, Var::E, Var::U, Var::q_m, Var::dq_m, Var::ddq);
 
 MOCOSIM_EVERY_UNIT_IMPLEMENTED();
+#undef BELIEF
 
 }  // namespace mocosim
