@@ -577,3 +577,42 @@ def test_a_slow_unit_first_in_order_does_not_stop_the_fast_ones_being_read(cache
     assert t.tolist() == [k * MS for k in range(11)] and np.allclose(y, t * 1e-9, atol=1e-15, rtol=0)
     ts, ys = tr.series("slow", "y")
     assert ts.tolist() == [k * MS for k in range(0, 11, 2)] and np.allclose(ys, ts * 1e-9, atol=1e-15, rtol=0)
+
+
+def test_a_checkpoint_whose_values_or_queued_samples_cannot_be_is_refused():
+    """restore refuses, before changing anything, a checkpoint with a value that is not finite (an
+    input, a held value, a queued sample) or a queued sample that arrives before its instant or was
+    sent after it (both at the instant itself are fine); without t_ns the instant is 0."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from mocosim.pipeline.cosim.checkpoint import restore
+    from mocosim.pipeline.errors import UserError
+
+    units = [SimpleNamespace(name="u")]
+    bufs = [SimpleNamespace(values=np.zeros(2))]
+    lines = [SimpleNamespace(dst_slots=[0])]
+
+    def ck(inputs=(1.0, 2.0), current=(0.5,), queue=((5, 5, (0.1,)),), t=5, **kw):
+        out = {"period_ns": 1, "units": {"u": ""}, "inputs": [list(inputs)],
+               "lines": [{"queue": [list(q) for q in queue], "current": None if current is None else list(current)}]}
+        return {**out, **({} if t is None else {"t_ns": t}), **kw}
+
+    def refused(c):
+        with pytest.raises(UserError) as err:
+            restore(c, 1, units, [object()], bufs, lines)
+        assert err.value.key == "--resume" and err.value.detail == (
+            "the checkpoint holds a value that is not finite, or a sample that arrives before or was sent after "
+            "its instant")
+        assert not bufs[0].values.any() and not hasattr(lines[0], "queue")  # nothing changed
+
+    for bad in (ck(inputs=(1.0, float("nan"))), ck(current=(float("inf"),)), ck(queue=((5, 5, (float("nan"),)),)),
+                ck(queue=((4, 4, (0.1,)),)), ck(queue=((6, 6, (0.1,)),)), ck(t=None, queue=((-1, -1, (0.1,)),)),
+                ck(t=None, queue=((1, 1, (0.1,)),))):
+        refused(bad)
+    import mocosim.pipeline.cosim.checkpoint as cp
+
+    for good in (ck(), ck(t=None, queue=((0, 0, (0.1,)),), current=None), ck(queue=((7, 3, (0.1,)),))):
+        _, inputs, held = cp._decoded(good, units, bufs, lines)  # what passes goes on to the units' states
+        assert cp._plausible(int(good.get("t_ns", 0)), inputs, held)

@@ -274,3 +274,30 @@ def test_links_differ_by_their_initial_value():
     plan = make_plan(units, descs, conns, [], {}, [1_000, 1_000])
     assert sorted((ln.src_idx.tolist(), ln.dst_slots.tolist(), str(ln.initial)) for ln in plan.links) == [
         ([0], [0], "7.5"), ([1], [1], "first")]
+
+
+def test_a_binary_value_holds_at_most_10000_bytes_with_or_without_its_0x():
+    """10000 bytes (20000 hexadecimal digits, 20002 with the 0x) is the largest Binary value a scenario gives."""
+    from mocosim.pipeline.cosim.plan import typed_value
+
+    assert typed_value("Binary", "0x" + "ab" * 10_000, "k") == b"\xab" * 10_000
+    assert typed_value("Binary", "ab" * 10_000, "k") == b"\xab" * 10_000
+    for text in ("0x" + "ab" * 10_000 + "a", "ab" * 10_001 + "a"):  # 20003 characters either way
+        with pytest.raises(UserError, match="at most 10000 bytes"):
+            typed_value("Binary", text, "k")
+
+
+@pytest.mark.parametrize("field, value, key, detail", [
+    ("period_ns", 0, "period", "must be > 0"), ("duration_ns", -1, "duration", "must be >= 0"),
+    ("coupling", "x", "coupling", "expected 'gauss-seidel' or 'jacobi', got 'x'"),
+    ("initialization", "x", "initialization", "expected 'start-values' or 'exchange', got 'x'")])
+def test_a_system_the_master_cannot_run_names_its_key(field, value, key, detail):
+    from types import SimpleNamespace
+
+    from mocosim.pipeline.cosim.master import _check_system
+
+    good = dict(period_ns=1_000_000, duration_ns=0, coupling="jacobi", initialization="exchange", units=())
+    _check_system(SimpleNamespace(**good))
+    with pytest.raises(UserError) as err:
+        _check_system(SimpleNamespace(**{**good, field: value}))
+    assert (err.value.key, err.value.detail) == (key, detail)
