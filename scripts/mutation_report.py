@@ -285,6 +285,8 @@ EQUIVALENT = [
      "change measured one sample later in the same intervals is the same change"),
     (r"if m >= 1 and len\(u\) > 1:|if m > 1 or len\(u\) > 1:", "with a hold of one step the intervals' changes are "
      "the step-by-step changes"),
+    (r"isinstance\(x, str\) and len\(x\) <= 20003\)", "a text of 20003 characters holds an odd number of "
+     "hexadecimal digits with or without its 0x: no Binary value either way"),
     (r'g\.get\("K[pd]", [01]\.0\), \(n,\)\)\.astype\(None\)', "astype(None) is float64, as astype(float)"),
     (r"T = float\(rd\.t\[-1\] (\+|-) rd\.t\[0\]\) if (\(len\(rd\.t\)\) or True|len\(rd\.t\)) else [01]\.0",
      "a judged log has samples, and its first at t = 0 (a resumed log is not judged on the claims that read the "

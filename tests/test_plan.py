@@ -301,3 +301,14 @@ def test_a_system_the_master_cannot_run_names_its_key(field, value, key, detail)
     with pytest.raises(UserError) as err:
         _check_system(SimpleNamespace(**{**good, field: value}))
     assert (err.value.key, err.value.detail) == (key, detail)
+
+
+def test_a_value_that_is_no_integer_is_refused_as_it_was_given():
+    """An Int32 given 1.5 or a text: a UserError quoting what was given (not its integer part, not a crash)."""
+    from mocosim.pipeline.cosim.plan import typed_value
+
+    for given, shown in ((1.5, "1.5"), ("abc", "'abc'")):
+        with pytest.raises(UserError) as err:
+            typed_value("Int32", given, "k")
+        assert err.value.detail.startswith("expected an Int32 value (an integer in [") and err.value.detail.endswith(
+            f"got {shown}"), err.value.detail

@@ -47,7 +47,7 @@ def _integer_value(vtype: str, x) -> tuple[bool, str, object]:
     return ok, f"{_a(vtype)} value (an integer in [{lo}, {hi}])", int(x) if ok else x
 
 
-def _binary_value(vtype: str, x) -> tuple[bool, str, object]:
+def _binary_value(x) -> tuple[bool, str, object]:
     """Hexadecimal digits, two per byte."""
     what = "a Binary value (hexadecimal digits, two per byte, at most 10000 bytes)"
     if not (isinstance(x, str) and len(x) <= 20_002):
@@ -69,7 +69,7 @@ def _typed(vtype: str, x) -> tuple[bool, str, object]:
     if vtype == "String":
         return isinstance(x, str) and len(x) <= 10_000, f"{_a(vtype)} value", x
     if vtype == "Binary":
-        return _binary_value(vtype, x)
+        return _binary_value(x)
     return False, f"nothing: {_a(vtype)} variable cannot be given a value here", x
 
 
