@@ -291,6 +291,9 @@ EQUIVALENT = [
     (r"T = float\(rd\.t\[-1\] (\+|-) rd\.t\[0\]\) if (\(len\(rd\.t\)\) or True|len\(rd\.t\)) else [01]\.0",
      "a judged log has samples, and its first at t = 0 (a resumed log is not judged on the claims that read the "
      "budget, which need the run from its start)"),
+    (r"v = v\[rd\._adapt_mask\(None\)\]", "adapt_mask has one entry per element of chi: [:None] and [:len(chi)] "
+     "cut nothing"),
+    (r"\)\] if v\.size > 2 else v$", "a vector gamma has one entry per element of chi (10 per link): never two"),
 ]
 EQUIVALENT = [(re.compile(rx, re.M), why) for rx, why in EQUIVALENT]
 

@@ -9,6 +9,7 @@ import pytest
 from mocosim.pipeline.log import log_contract as LC
 from mocosim.pipeline.run import run_scenario
 from mocosim.pipeline.scenario.expand import Scenario
+from mocosim.pipeline.validation import adapters as AD
 from mocosim.pipeline.validation import validate as V
 
 Q0, GOAL = [0.35, 0.55], [0.9, -0.2]
@@ -146,16 +147,11 @@ def test_a_declared_block_the_log_does_not_hold_is_not_judged(tmp_path, cache):
     assert (r.check, r.passed, r.detail) == ("passivity", None, "the block's input has 1 elements and its output 2")
 
 
-def test_the_self_motion_check_reads_the_null_space_velocity(tmp_path, cache):
+def test_the_self_motion_check_reads_the_null_space_velocity(every_check_logs):
     """panda, task-space computed torque: (I - J^+ J) q_dot from the SVD's null-space basis; the check's
-    figure is its largest element after t_settle (default 0.75 of the duration), in rad/s."""
-    import yaml
-
-    from conftest import HERE
-
-    doc = yaml.safe_load((HERE.parent / "scenarios" / "panda_task_computed_torque.yaml").read_text())
-    doc["duration"], doc["checks"] = 1.0, {"null_space_motion": {}}
-    log = _run(tmp_path, cache, doc, "panda")
+    figure is its largest element after t_settle (default 0.75 of the duration, 1.875 s of 2.5 s, when the
+    self motion of the move, largest before, is dying out), in rad/s."""
+    log = every_check_logs["panda"]
     rd = V.RunData(V.read_log(log))
     vN = []
     for q, dq in zip(rd.q, rd.dq):
@@ -163,22 +159,24 @@ def test_the_self_motion_check_reads_the_null_space_velocity(tmp_path, cache):
         N = Vt[int(np.sum(sv > 1e-10)):].T
         vN.append(np.abs(N @ N.T @ dq).max())
     vN = np.array(vN)
-    late = vN[rd.t >= 0.75 - 1e-12].max()
+    late = vN[rd.t >= 1.875 - 1e-12].max()
     rep = V.validate_log(log)
     r = next(c for c in rep.results if c.check == "null_space_motion")
-    assert r.check == "null_space_motion" and r.unit == "rad/s"
+    assert r.check == "null_space_motion" and r.unit == "rad/s" and r.passed is bool(late < 1e-2)
     assert r.values["max_error_after_settle"] == pytest.approx(late, rel=1e-6, abs=1e-12)
-    assert "max |(I - J^+ J) q_dot| after 0.75 s" in r.detail and " rad/s" in r.detail and " rad " not in r.detail
+    assert r.detail.startswith(f"{'holds' if r.passed else 'FAIL'}: max |(I - J^+ J) q_dot| after 1.875 s = "
+                               f"{late:.3g} rad/s (joint panda_joint") and " (eps 0.01 rad/s) " in r.detail
     t, derived = rep.derived["self_motion"]
     assert np.allclose(derived, vN, rtol=1e-6, atol=1e-12) and len(t) == len(rd.t)
     for eps, holds in ((1.01 * late, True), (0.99 * late, False)):
         r = next(c for c in V.validate_log(log, rejudge={"null_space_motion.eps": eps}).results
                  if c.check == "null_space_motion")
         assert r.passed is holds
-    early = vN[rd.t >= 0.2 - 1e-12].max()
-    r = next(c for c in V.validate_log(log, rejudge={"null_space_motion.t_settle": 0.2}).results
+    later = vN[rd.t >= 2.2 - 1e-12].max()
+    assert later < 0.8 * late < 0.8 * vN.max()  # the figure depends on t_settle
+    r = next(c for c in V.validate_log(log, rejudge={"null_space_motion.t_settle": 2.2}).results
              if c.check == "null_space_motion")
-    assert r.values["max_error_after_settle"] == pytest.approx(early, rel=1e-6, abs=1e-12)
+    assert r.values["max_error_after_settle"] == pytest.approx(later, rel=1e-6, abs=1e-12)
 
 
 FACTS = {"sample_period_s": 0.001, "jitter_std_s": 2.5e-5, "jitter_max_s": 1.2e-4, "gaps": 0.0,
@@ -291,6 +289,7 @@ def test_a_run_that_judged_nothing_is_a_failing_junit_testcase():
     assert (a.tests, a.failures, a.skipped) == (2, 1, 0)
     assert (b.tests, b.failures, b.skipped) == (3, 1, 2)
     case = next(c for c in b if c.name == "claims_judged")
+    assert {c.classname for c in b} == {"mocosim.validate.nothing"}  # the run's name, as its other testcases'
     (failure,) = case.result
     assert isinstance(failure, junitparser.Failure) and failure.type == "no claim judged" and failure.message == V.NO_CLAIM
     assert not any(c.name == "claims_judged" for c in a)
@@ -339,17 +338,24 @@ def every_check_logs(tmp_path_factory, cache):
     """planar2 on a quintic move with every check asked for: computed torque, Slotine and Li's adaptive
     law (a 20 % model error: its block B3 is judged), PID (no Lyapunov function), and the PUMA 560
     under Wen's [14.73] from its home on a move (the chapter gives it no Lyapunov function: it says
-    why), each 0.6 s (the PUMA's 0.2 s); every reference moves, from the scenarios' own start."""
+    why), each 0.6 s (the PUMA's 0.2 s), and the panda's task-space computed torque for its self motion
+    (2.5 s); every reference moves, from the scenarios' own start."""
     tmp = tmp_path_factory.mktemp("every_check")
     wen = {"name": "wen", "robot": "puma560", "period": "1ms", "duration": 0.2,
            "controller": {"law": "lyapunov_wen", "variant": 73},  # from the robot's home, a moving reference
            "trajectory": {"kind": "quintic", "q_goal": [0.2, 0.9, 2.9, 0.1, 0.6, 0.1], "T": 0.2},
            "checks": _ALL}
+    import yaml
+
+    from conftest import HERE
+
+    panda = yaml.safe_load((HERE.parent / "scenarios" / "panda_task_computed_torque.yaml").read_text())
+    panda["duration"], panda["checks"] = 2.5, {"null_space_motion": {}}  # the move ends at 1.7 s
     return {"ct": _run(tmp, cache, _planar({"law": "computed_torque", "omega": 20, "xi": 1.0}, "ct"), "ct"),
             "adaptive": _run(tmp, cache, _planar({"law": "adaptive_slotine_li", "model": {"param_error": 0.2}},
                                                  "adaptive"), "adaptive"),
             "pid": _run(tmp, cache, _planar({"law": "pid"}, "pid"), "pid"),
-            "wen": _run(tmp, cache, wen, "wen")}
+            "wen": _run(tmp, cache, wen, "wen"), "panda": _run(tmp, cache, panda, "panda")}
 
 
 # (log, check, setting): every numeric setting of every check, on a log where the check reads it
@@ -358,7 +364,8 @@ _SETTINGS = [("ct", c, o) for c in ("lyapunov_nonincreasing", "vdot_bound") for 
     ("ct", "exponential_rate", "t_from"), ("ct", "exponential_rate", "floor"), ("ct", "error_dynamics", "tol"),
     ("ct", "error_dynamics", "factor"), ("ct", "error_dynamics", "floor"), ("ct", "energy_balance", "tol"),
     ("ct", "bounded", "tau"), ("ct", "bounded", "e"), ("ct", "no_overshoot", "tol"),
-    ("adaptive", "passivity", "tol"), ("adaptive", "passivity", "budget"), ("adaptive", "passivity", "abs_tol")]
+    ("adaptive", "passivity", "tol"), ("adaptive", "passivity", "budget"), ("adaptive", "passivity", "abs_tol"),
+    ("panda", "null_space_motion", "eps"), ("panda", "null_space_motion", "t_settle")]
 
 
 @pytest.mark.parametrize("log, check, setting", _SETTINGS)
@@ -429,3 +436,90 @@ def test_the_lyapunov_checks_carry_their_budget_unit_and_the_holds_share(every_c
     assert f"the zero-order hold explains up to {min(zoh[kmax], r.values['worst_increase']):.3g}" in r.detail
     vd = next(c for c in report.results if c.check == "vdot_bound")
     assert vd.unit == "J" and vd.values["budget"] == pytest.approx(budget, rel=1e-12)
+
+
+# ---- edges of the adapters: the run's duration, a log without a period, the floor of V(0) ------------------
+def test_the_default_settling_time_is_a_share_of_the_planned_duration(every_check_logs):
+    """converges' t_settle defaults to half the run's planned duration (its metadata's duration_ns; a run
+    ended early has a shorter log), to half the log's length when the log does not say."""
+    log = V.read_log(every_check_logs["ct"])
+    meta = log.metadata[LC.RUN_INFO]
+    assert int(meta["duration_ns"]) == 600_000_000 and V.RunData(log).duration == 0.6
+    end = float(V.RunData(log).t[-1])  # (0.6 but for the rounding of the stamps' ns to s)
+    for given, duration in (("1000000000", 1.0), (None, end), ("0", end)):
+        if given is None or given == "0":
+            meta.pop("duration_ns", None)
+        else:
+            meta["duration_ns"] = given
+        rd = V.RunData(log)
+        assert rd.duration == duration
+        r = AD._converges("converges", {}, rd, None, rd.e, "<f>")
+        assert f" after {0.5 * duration:.4g} s " in r.detail, r.detail
+
+
+def test_a_log_without_a_period_balances_its_energy_without_a_split_step(every_check_logs):
+    """energy_balance splits each step at the torque's arrival only for a latency that is not a whole
+    number of periods: a log without a period (period_ns 0) has none, and gets the unsplit balance."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    whole = AD._energy_balance("energy_balance", {}, rd, None, rd.e, "<f>")
+    rd.period_ns = 0
+    r = AD._energy_balance("energy_balance", {}, rd, None, rd.e, "<f>")
+    assert (r.passed, r.detail) == (whole.passed, whole.detail) and "split" not in r.detail
+
+
+def test_a_tau_law_bounds_its_hold_by_the_commanded_torque_alone(every_check_logs):
+    """zoh_tolerance's u is the commanded torque for a law that holds tau, even where the log's
+    /controller/tau also carries some other field; w (the controller's output) for computed torque."""
+    y = None
+    for name, held in (("pid", "tau"), ("ct", "w")):
+        log = V.read_log(every_check_logs[name])
+        rd = V.RunData(log)
+        assert rd.cls.held_input == held
+        y = np.ones_like(rd.q)
+        u = rd.tau_cmd if held == "tau" else rd.field(LC.unit_topic("controller", "w"))
+        sig = log.signals[LC.CONTROLLER_TAU]
+        sig.fields["data"] = 7.0 * np.ones_like(sig.fields["effort"])  # (a crafted field)
+        want = np.diff(rd.t) * np.sqrt(rd.q.shape[1]) * np.linalg.norm(np.diff(u, axis=0), axis=1)
+        np.testing.assert_allclose(rd.zoh_tolerance(y), want, rtol=1e-12, atol=0)
+        assert want.max() > 0
+
+
+@pytest.mark.parametrize("gam, hold, d_ref", [
+    ([[0.0]], 1, 0.0), ([[0.0], [1.0]], 1, 1.0), ([[0.0], [1.0]], 5, 1.0), ([[0.0], [1.0], [3.0]], 1, 2.0),
+    ([[0.0], [1.0], [3.0]], 2, 3.0), ([[0.0], [1.0], [3.0]], 5, 3.0), ([[0.0], [1.0], [3.0], [3.5]], 2, 3.0)])
+def test_the_reference_step_is_the_largest_change_over_the_hold(every_check_logs, gam, hold, d_ref):
+    """d_ref (error space: of w = q_d'') is max_k |w_{k+m} - w_k| over the controller's hold of m steps,
+    m cut to the log's length; 0 for a single sample."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    torque = rd._reference_step(error_space=False)
+    assert rd._reference_step() == torque != rd._reference_step(error_space=True)  # (the torque's by default)
+    rd.ddq_d, rd.hold_steps = np.array(gam), hold
+    assert rd._reference_step(error_space=True) == d_ref
+
+
+@pytest.mark.parametrize("rise, holds", [(5e-10, True), (1.5e-9, False)])
+def test_the_lyapunov_floor_is_relative_to_v_at_the_start(every_check_logs, rise, holds):
+    """Each step may add 1e-12 + 1e-9 V(0) to V beyond the hold's bound (the rounding of V): a rise of
+    5e-10 after V falls from 1 to 1e-3 passes (V(0) = 1 sets the floor), one of 1.5e-9 does not."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    lyap = rd.lyapunov()
+    Vc = np.full(len(rd.t), 1e-3)
+    Vc[0], Vc[2:] = 1.0, 1e-3 + rise
+    crafted = lyap._replace(V=Vc, y=np.zeros_like(lyap.y), extra=0.0)
+    r = AD._lyapunov_nonincreasing("lyapunov_nonincreasing", {}, rd, crafted, rd.e, "<f>")
+    assert r.passed is holds, r.detail
+
+
+def test_a_log_without_trajectory_parameters_has_no_rest_to_rest_motion(every_check_logs):
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    assert AD._no_overshoot("no_overshoot", {}, rd, None, rd.e, "<f>").passed is not None
+    del rd.params["trajectory"]
+    r = AD._no_overshoot("no_overshoot", {}, rd, None, rd.e, "<f>")
+    assert (r.passed, r.detail) == (None, "needs a rest-to-rest (quintic) trajectory")
+
+
+def test_the_validator_judges_the_log_it_is_given(every_check_logs, tmp_path):
+    """validate_log(path, log): the log read already is the one judged (the path only names it)."""
+    log = V.read_log(every_check_logs["ct"])
+    rep = V.validate_log(tmp_path / "elsewhere.mcap", log=log)
+    assert rep.path == str(tmp_path / "elsewhere.mcap") and rep.status == "completed" and rep.judged > 0

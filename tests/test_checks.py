@@ -97,3 +97,14 @@ def test_bounded_overshoot():
     assert C.no_overshoot(t, q, [0, 0], [1, -2], 0.01).passed
     q_over = q * (1 + 0.05 * np.sin(np.pi * t / 2))[:, None]
     assert not C.no_overshoot(t, q_over, [0, 0], [1, -2], 0.01).passed
+
+
+def test_vdot_bound_leaves_out_the_steps_it_is_told_not_to_judge():
+    """judged=False on a step (a foreign log's gap): its residual neither fails the step nor counts
+    toward the budget; judged everywhere, the same step fails."""
+    t = np.arange(6) * 1e-3
+    V = np.array([1.0, 0.9, 0.8, 1.5, 1.4, 1.3])  # the step into t = 3 ms rises by 0.7
+    Vdot = np.full(6, -100.0)                    # dV = -0.1 per step elsewhere: the identity holds
+    mask = np.array([True, True, False, True, True])
+    assert C.vdot_bound(t, V, Vdot, 1e-9, budget=1e-6, judged=mask).passed is True
+    assert C.vdot_bound(t, V, Vdot, 1e-9, budget=1e-6).passed is False

@@ -89,6 +89,10 @@ def test_gravity_at_the_desired_position_needs_kp_above_the_gravity_gradient(log
     rd = V.RunData(V.read_log(log))
     norm = gravity_jacobian_norm(rd.plant, rd.motion())
     assert norm > 10
+    from mocosim.pipeline.validation.claims import CHAPTER
+
+    judged = {r.check: r.source for r in V.validate_log(log).results if r.check in CHAPTER["pd_gravity"]}
+    assert judged and set(judged.values()) == {"chapter [14.55]-[14.56]"}  # the variant's claim, by its gains
     for kp, holds in ((norm * 1.001, True), (norm * 0.999, False)):
         rd.gains = {**rd.gains, "gravity_at_desired": np.array(1), "Kp": np.array([kp] + [2 * kp] * 6)}
         c = next(c for n, c in _named(rd).items() if n.startswith("Kp_j > ||dQ/dq||"))

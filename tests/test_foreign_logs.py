@@ -52,7 +52,8 @@ def test_the_built_to_hold_bag_holds_its_claims_with_its_timing_reported(recorde
     assert f["gaps"] == 1 and f["longest_gap_s"] == pytest.approx(dt.max(), rel=1e-6) and f["longest_gap_s"] > 0.07
     assert f["command_latency_s"] == 0.0
     vdot = next(r for r in report.results if r.check == "vdot_bound")
-    assert "1 step(s) across the log's gaps not judged" in vdot.detail
+    assert vdot.detail.startswith("V of ") and ": holds: " in vdot.detail
+    assert "; 1 step(s) across the log's gaps not judged (no sample inside them); allowance " in vdot.detail
     assert "sample period 0.996 ms" in V.table([report]) and "1 gap(s)" in V.table([report])
     rd = V.RunData(foreign_log(bag, map_file))  # the joints in the robot's order, though the bag lists them reversed
     np.testing.assert_allclose(rd.q[0], q[0], atol=0)

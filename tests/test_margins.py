@@ -82,3 +82,29 @@ def test_a_delay_longer_than_a_period_against_the_piecewise_exact_loop(periods):
             x, v = x + (b - a) * v + 0.5 * (b - a) ** 2 * u, v + (b - a) * u
         state = Mx @ state
         assert state[:2] == pytest.approx([x, v], rel=1e-9, abs=1e-15), k
+
+
+def test_the_margin_of_omega_and_xi_defaults_to_critical_damping_without_a_hold():
+    """delay_margin_omega(omega): xi = 1 and no period: the crossing at w_c = omega sqrt(2 + sqrt 5),
+    atan(2 sqrt(2 + sqrt 5)) / w_c, about 0.6474 / omega."""
+    r = math.sqrt(2 + math.sqrt(5))
+    assert M.delay_margin_omega(20.0) == M.delay_margin(400.0, 40.0, 0.0)
+    assert M.delay_margin_omega(20.0) == pytest.approx(math.atan(2 * r) / (20.0 * r), rel=1e-12)
+
+
+@pytest.mark.parametrize("theta", [0.3, 50.0, 700.0])
+def test_expm_of_a_rotation_generator_is_the_rotation_at_any_norm(theta):
+    """exp([[0, th], [-th, 0]]) = [[cos, sin], [-sin, cos]] (th): the scaling keeps it exact at large norms."""
+    R = M.expm(np.array([[0.0, theta], [-theta, 0.0]]))
+    want = np.array([[math.cos(theta), math.sin(theta)], [-math.sin(theta), math.cos(theta)]])
+    np.testing.assert_allclose(R, want, rtol=0, atol=1e-12 * max(1.0, theta))
+
+
+def test_a_delay_a_tenth_of_a_nanosecond_past_a_period_is_a_fractional_one():
+    """Only a remainder below 1e-12 h is rounding: 0.1 ns past a whole period splits the step, which
+    moves the map by about f (the velocity's share of the older command), 1e-16 s does not move it."""
+    h, Kp, Kd = 1e-3, 400.0, 40.0
+    whole = M.sampled_loop_matrix(Kp, Kd, h, h)
+    moved = np.abs(M.sampled_loop_matrix(Kp, Kd, h, h + 1e-10) - whole).max()
+    assert 0.5e-10 < moved < 2e-10
+    assert np.array_equal(M.sampled_loop_matrix(Kp, Kd, h, h + 1e-16), whole)

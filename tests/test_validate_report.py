@@ -82,6 +82,7 @@ def test_a_resumed_log_skips_exactly_the_claims_that_need_the_start(tmp_path, ca
     rep = V.validate_log(log)
     for r in rep.results:
         if r.check in V.FROM_START:
-            assert r.passed is None and r.detail.startswith("not judged: the log resumes a run at t = 0.1 s")
+            assert (r.passed, r.detail) == (None, "not judged: the log resumes a run at t = 0.1 s and this claim "
+                                                  "needs the run from its start (validate the log of the whole run)")
         else:
             assert r.passed is not None, r

@@ -116,7 +116,7 @@ def _declared_passivity(opts, rd: RunData, declared: dict, file):
     # the output as a sampled unit gives it: held over each step (the trapezoid on the input)
     y_mid = np.concatenate([0.5 * (y[1:] + y[:-1]), y[-1:]])
     p = np.abs(np.einsum("ki,ki->k", y_mid, u))
-    scale = float(np.sum(p[:-1] * np.diff(rd.t))) if len(p) > 1 else 0.0
+    scale = float(np.sum(p[:-1] * np.diff(rd.t)))  # (0 for one sample)
     tol = _arg(opts, "tol", PASSIVE_REL * scale + PASSIVE_FLOOR, file, "passivity")
     return C.passivity(rd.t, y_mid, u, float(declared.get("beta", 0.0)), tol,
                        f"the declared block {declared['input']} -> {declared['output']}", held=True)
@@ -162,7 +162,6 @@ def _converges(check, opts, rd: RunData, lyap, e, file):
     names = rd.joint_names
     if e is None:
         return C.skipped(check, "no error signal")
-    duration = int(rd.log.metadata.get(LC.RUN_INFO, {}).get("duration_ns", 0)) * 1e-9 or t[-1]
     # the law's own error signal (Law.error_signal): [14.68] claims e~ -> 0 and e_dot -> 0, not e -> 0
     signal = opts.get("signal", rd.cls.error_signal)
     if signal not in ("e", "e_tilde_and_de"):
@@ -175,7 +174,7 @@ def _converges(check, opts, rd: RunData, lyap, e, file):
         x = np.hstack([rd.e_tilde(), rd.de])
         nm = [f"e~ {j}" for j in (names or range(rd.q.shape[1]))] + [f"e_dot {j}" for j in (names or range(rd.q.shape[1]))]
     res = C.converges(t, x, _arg(opts, "eps", 1e-2, file, check),
-                      _arg(opts, "t_settle", 0.5 * duration, file, check), nm)
+                      _arg(opts, "t_settle", 0.5 * rd.duration, file, check), nm)
     if signal != "e":
         res.detail = res.detail.replace("max |e|", "max |(e~, e_dot)|").replace(" rad", " rad (rad/s)")
     return res
@@ -270,12 +269,12 @@ def _energy_balance(check, opts, rd: RunData, lyap, e, file):
     H = E + U
     work = np.einsum("ki,ki->k", rd.tau[:-1], np.diff(rd.q, axis=0))  # tau held over the step: exact
     f_ns = rd.actuator_latency_ns % rd.period_ns if rd.period_ns else 0
-    if f_ns and len(t) > 1:
+    if f_ns:
         # a latency that is not a whole number of periods splits each step at the arrival t_k + f: the torque
         # applied at t_k acts until then, the one the plant holds at t_k+1 after (the master's semantics)
         f = f_ns * 1e-9
         q_f = np.array([ideal.held_step(m, a, b, tau, f, rd.h_int, rd.v_eps)[0]
-                        for a, b, tau in zip(rd.q[:-1], rd.dq[:-1], rd.tau[:-1])])
+                        for a, b, tau in zip(rd.q[:-1], rd.dq[:-1], rd.tau[:-1])]).reshape(len(t) - 1, m.n)
         work = (np.einsum("ki,ki->k", rd.tau[:-1], q_f - rd.q[:-1])
                 + np.einsum("ki,ki->k", rd.tau[1:], rd.q[1:] - q_f))
     fr = np.array([m.friction(b, rd.v_eps) for b in rd.dq])
@@ -337,11 +336,10 @@ def _null_space_motion(check, opts, rd: RunData, lyap, e, file):
     names = rd.joint_names
     if m.n <= 6:
         return C.skipped(check, f"the robot has {m.n} joints: no null space of a 6-row task Jacobian")
-    duration = int(rd.log.metadata.get(LC.RUN_INFO, {}).get("duration_ns", 0)) * 1e-9 or t[-1]
     vN = np.array([(np.eye(m.n) - np.linalg.pinv(J) @ J) @ dq for J, dq in
                    ((m.jacobian(q), dq) for q, dq in zip(rd.q, rd.dq))])  # Moore-Penrose: the validator's own
     res = C.converges(t, vN, _arg(opts, "eps", 1e-2, file, check),
-                      _arg(opts, "t_settle", 0.75 * duration, file, check), names)
+                      _arg(opts, "t_settle", 0.75 * rd.duration, file, check), names)
     res.check = "null_space_motion"
     res.detail = res.detail.replace("max |e|", "max |(I - J^+ J) q_dot|").replace(" rad", " rad/s")
     res.unit = "rad/s"

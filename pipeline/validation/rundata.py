@@ -289,6 +289,8 @@ class RunData:
         self.actuator_latency_ns = _latency_ns(log, "actuator")
         r = meta.get("resumed_from_ns", "")
         self.resumed_from = int(r) * 1e-9 if str(r).strip() not in ("", "0") else None
+        # the run's planned duration (its scenario's; a run ended early has a shorter log) [s]
+        self.duration = int(meta.get("duration_ns") or 0) / 1e9 or float(self.t[-1])
 
     def gap_steps(self) -> np.ndarray:
         """The steps (k - 1,) longer than GAP median periods: a foreign log's gaps (none in ours)."""
@@ -381,8 +383,9 @@ class RunData:
         slower than the log (its hold H = m h) changes u every m steps: each step of a held interval
         gets the interval's change |u_{c+m} - u_c| (the held torque falls behind the ideal one by up
         to that over the interval, the last step's share being h |y| of it)."""
-        u = self.field(unit_topic("controller", self.cls.held_input)) if self.cls.held_input != "tau" else None
-        u = self.tau_cmd if u is None else u
+        held = self.cls.held_input
+        u = self.tau_cmd if held == "tau" else self.field(unit_topic("controller", held))
+        u = self.tau_cmd if u is None else u  # (a foreign log without the law's held input)
         yn = np.linalg.norm(y, axis=1)
         ymax = np.maximum(yn[1:], yn[:-1])
         m = self.hold_steps
@@ -441,8 +444,10 @@ class RunData:
         else:
             m = self.plant
             gam = np.array([m.A(a) @ c + m.C(a, b) @ b + m.Q(a) for a, b, c in zip(self.q_d, self.dq_d, self.ddq_d)])
+        if len(gam) < 2:
+            return 0.0
         lag = min(self.hold_steps, len(gam) - 1)  # over the controller's hold (a period, or m)
-        return float(np.abs(gam[lag:] - gam[:-lag]).max()) if len(gam) > 1 else 0.0
+        return float(np.abs(gam[lag:] - gam[:-lag]).max())
 
     def e_tilde(self) -> np.ndarray:
         return _once(self, 'e_tilde', (), self._e_tilde)

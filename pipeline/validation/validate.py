@@ -93,14 +93,19 @@ def _new_report(log: RunLog, path, rejudge: dict | None) -> Report:
         raise UserError("the log has no law and no declared claims with the plant's model (a generic scenario "
                         "without `robot:` and `claims:`?): nothing to validate", file=str(path))
     name = meta.get("scenario_name", Path(path).stem)
-    try:
-        overrides = json.loads(meta.get("overrides") or "{}")
-    except ValueError:
-        overrides = {}
-    overrides = overrides if isinstance(overrides, dict) else {}
+    overrides = _overrides(meta.get("overrides"))
     overrides.update({f"checks.{k}": v for k, v in (rejudge or {}).items()})  # (the run's own, then the re-judging)
-    return Report(name, str(path), log.status if log.status != "completed" else "completed",
+    return Report(name, str(path), log.status,
                   scenario=meta.get("scenario_file", ""), overrides=overrides, facts=_facts(log))
+
+
+def _overrides(raw) -> dict:
+    """The run's overrides (its metadata's JSON object; none when it holds something else)."""
+    try:
+        doc = json.loads(raw)
+    except (TypeError, ValueError):
+        return {}
+    return doc if isinstance(doc, dict) else {}
 
 
 def _ended(log: RunLog, report: Report) -> str | None:
@@ -185,7 +190,7 @@ def _metrics(report: Report, log: RunLog, rd: RunData, lyap, e) -> None:
         second_half = t >= t[0] + 0.5 * (t[-1] - t[0])
         report.metrics["max_error_after_half"] = float(np.abs(e[second_half]).max())
     report.metrics["rms_torque"] = float(np.sqrt(np.mean(rd.tau ** 2)))
-    report.metrics["wall_s"] = float(log.run.get("wall_s", "nan") or "nan")
+    report.metrics["wall_s"] = float(log.run.get("wall_s") or "nan")
 
 
 def _facts(log: RunLog) -> dict[str, float]:
