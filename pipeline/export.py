@@ -59,12 +59,12 @@ def _elements(system: System):
     values = {u.name: [(n, descs[u.name].variables[n].type, v) for n, v in start_values(u, descs[u.name]).items()]
               for u in system.units}
     for k, c in enumerate(system.connections):
-        if c.latency_ns:
+        if c.latency_ns or c.timing is not None:
             raise UserError("OSP and SSP have no connection latency: export a system without latency",
                             key=f"connections[{k}].latency")
     listed = [descs[u.name] for u in system.units]
     conns = [(system.units[si].name, s, system.units[di].name, d)
-             for si, s, di, d, _, _ in element_connections(system.units, listed, system.connections)]
+             for si, s, di, d, *_ in element_connections(system.units, listed, system.connections)]
     return descs, values, conns
 
 

@@ -41,7 +41,7 @@ def test_values_broadcast_a_scalar_and_refuse_a_list_of_the_wrong_length():
 def test_connections_element_by_element_with_every_check():
     units = [Unit("a", Path("x.fmu")), Unit("b", Path("x.fmu"))]
     conns = element_connections(units, [ROBOT, ROBOT], [Connection("a.y", "b.q", 2_000_000, "first")])
-    assert conns == [(0, f"y[{i}]", 1, f"q[{i}]", 2_000_000, "first") for i in range(1, 8)]
+    assert conns == [(0, f"y[{i}]", 1, f"q[{i}]", 2_000_000, "first", None) for i in range(1, 8)]
     for c, words in ((Connection("a.y[1]", "b.q"), "a.y[1] has 1 elements but b.q has 7"),
                      (Connection("b.q", "a.q"), "b.q[1] is not an output (input)"),
                      (Connection("a.y", "b.y"), "b.y[1] is not an input (output)"),

@@ -34,15 +34,17 @@ def seal_of(data: dict[str, Any]) -> str:
 
 
 def save(path: Path | None, k: int, t: int, period_ns: int, units: Sequence[Any], insts: Sequence[Any],
-         set_bufs: Sequence[Any], lines: Sequence[Any], run: dict[str, Any] | None = None) -> dict[str, Any]:
+         set_bufs: Sequence[Any], lines: Sequence[Any], run: dict[str, Any] | None = None,
+         streams: dict[str, Any] | None = None) -> dict[str, Any]:
     """The checkpoint of instant k (t = t0 + k h), written atomically to `path` when given; `run`
     names the run it belongs to (the scenario's and the FMUs' SHA-256: what --resume must match),
-    and the seal covers it all."""
+    `streams` the timed lines' draws (cosim/timing.py), and the seal covers it all."""
     data = {"format": FORMAT, "k": k, "t_ns": t, "period_ns": period_ns, "run": run or {},
             "units": {u.name: base64.b64encode(get_state(inst)).decode() for u, inst in zip(units, insts)},
             "inputs": [buf.values.tolist() for buf in set_bufs],
             "lines": [{"queue": [[a, s, v.tolist()] for a, s, v in ln.queue],
-                       "current": None if ln.current is None else ln.current.tolist()} for ln in lines]}
+                       "current": None if ln.current is None else ln.current.tolist()} for ln in lines],
+            "streams": {name: s.state() for name, s in (streams or {}).items()}}
     data["seal"] = seal_of(data)
     if path:
         fd, tmp = tempfile.mkstemp(prefix=f".{Path(path).name}.", suffix=".part", dir=Path(path).parent)
@@ -124,16 +126,20 @@ def _plausible(t: int, inputs: list[np.ndarray], held: list[Any]) -> bool:
 
 
 def restore(ck: dict[str, Any], period_ns: int, units: Sequence[Any], insts: Sequence[Any], set_bufs: Sequence[Any],
-            lines: Sequence[Any]) -> None:
-    """Put the checkpoint's states, input buffers and connection contents back, after checking
-    that every part fits this scenario (nothing is changed when one does not)."""
+            lines: Sequence[Any], streams: dict[str, Any] | None = None) -> None:
+    """Put the checkpoint's states, input buffers, connection contents and timed lines' draws
+    back, after checking that every part fits this scenario (nothing is changed when one does not)."""
+    streams = streams or {}
+    saved_streams = ck.get("streams", {})
     if ck.get("period_ns") != period_ns or set(ck["units"]) != {u.name for u in units} \
-            or len(ck["lines"]) != len(lines):
+            or len(ck["lines"]) != len(lines) or not isinstance(saved_streams, dict) \
+            or set(saved_streams) != set(streams):
         raise UserError("the checkpoint does not belong to this scenario", key="--resume")
     states, inputs, held = _decoded(ck, units, set_bufs, lines)
     if not _plausible(int(ck.get("t_ns", 0)), inputs, held):
         raise UserError("the checkpoint holds a value that is not finite, or a sample that arrives before or was "
                         "sent after its instant", key="--resume")
+    _restore_streams(streams, saved_streams)
     for u, inst, state in zip(units, insts, states):
         try:
             set_state(inst, state)
@@ -144,3 +150,13 @@ def restore(ck: dict[str, Any], period_ns: int, units: Sequence[Any], insts: Seq
         buf.values[:] = values
     for ln, (queue, cur) in zip(lines, held):
         ln.queue, ln.current = queue, cur
+
+
+def _restore_streams(streams: dict[str, Any], saved: dict[str, Any]) -> None:
+    """Each timed line's draws from where the checkpoint left them (UserError for a state that is not one)."""
+    for name, stream in streams.items():
+        try:
+            stream.restore(saved[name])
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+            raise UserError(f"the checkpoint's draws of line {name!r} are not a state of its timing model "
+                            f"({str(exc)[:80]})", key="--resume") from None

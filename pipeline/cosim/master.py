@@ -41,6 +41,7 @@ from ..errors import RunError, StopRequested, UserError, printable
 from .fmi import Buffer, FmuInstance, extract_cached, start_number
 from .plan import Segment, guard_runs, make_plan, start_values, unit_description
 from .system import System
+from .timing import Stream, streams
 
 
 
@@ -150,6 +151,7 @@ class Observer:
 
     def on_texts(self, t_ns: int, values: list) -> None: ...  # the layout's texts read at t (None: not read)
     def on_message(self, t_ns: int, unit: str, status: int, category: str, text: str) -> None: ...  # an FMU's log
+    def on_timing(self, t_ns: int, line: str, delay_ns: int, lost: bool) -> None: ...  # a timed line's draw at t
     def on_end(self, result: RunResult) -> None: ...
 
 
@@ -167,37 +169,71 @@ def _as_slice(idx: np.ndarray):
 class _Line:
     """A connection group: elements from one source segment to one receiver, one latency.
     With latency 0 the line is direct: a value sent is written into the receiver's input
-    buffer at once (no queue); otherwise it waits in `queue` until its arrival instant."""
+    buffer at once (no queue); otherwise it waits in `queue` (in the order sent) until its
+    arrival instant. A timed line (`stream`, cosim/timing.py) draws each sample's delay and
+    whether it is lost; the receiver takes the newest sample by send time among those arrived
+    (an older one arriving after it is never taken, as a receiver that reads timestamps does)."""
     src_seg: int
     src_idx: np.ndarray
     dst_unit: int
     dst_slots: np.ndarray     # indices in the receiver's input array
     latency_ns: int
     initial: object
+    timing: object = None     # its Timing, None for a fixed latency
     queue: collections.deque = field(default_factory=collections.deque)
     current: np.ndarray | None = None  # delayed lines: the value arrived last
     fresh: bool = False                # `first`: the first value was sent and not yet given to the receiver
+    stream: Stream | None = None       # the draws of a timed line, for the run (Master._new_streams)
 
     @property
     def direct(self) -> bool:
         """A latency-0 line: values go straight into the receiver's input buffer."""
-        return not self.latency_ns
+        return not self.latency_ns and self.timing is None
 
     def push(self, t_ns: int, values: np.ndarray):
-        """A delayed line's value sent at t_ns."""
+        """A delayed line's value sent at t_ns (a timed line's: unless it is lost)."""
         v = values[self.src_idx]  # a copy (index array)
         if self.current is None and self.initial == "first":
             self.current, self.fresh = v, True  # held from now until the first arrival
-        self.queue.append((t_ns + self.latency_ns, t_ns, v))
+        if self.stream is None:
+            self.queue.append((t_ns + self.latency_ns, t_ns, v))
+            return
+        delay, lost = self.stream.draw(t_ns)
+        if not lost:
+            self.queue.append((t_ns + delay, t_ns, v))
 
     def advance(self, t_ns: int) -> bool:
-        """Take what arrived by t_ns; True when something did (or the `first` value is new)."""
+        """Take what arrived by t_ns, the newest sent; True when something did (or the `first`
+        value is new). What was sent before it is dropped, arrived or not."""
         q = self.queue
         arrived, self.fresh = self.fresh, False
-        while q and q[0][0] <= t_ns:
+        if self.stream is None:  # arrivals in the order sent
+            while q and q[0][0] <= t_ns:
+                self.current = q.popleft()[2]
+                arrived = True
+            return arrived
+        last = -1
+        for j, (a, _, _) in enumerate(q):
+            if a <= t_ns:
+                last = j
+        if last >= 0:
+            for _ in range(last):
+                q.popleft()
             self.current = q.popleft()[2]
             arrived = True
         return arrived
+
+    def cuts(self, t_ns: int, end_ns: int) -> list[int]:
+        """The instants strictly inside (t_ns, end_ns) where a sample sent by t_ns arrives and is
+        taken (one that a newer sample overtakes is not)."""
+        if self.stream is None:
+            return [a for a, s, _ in self.queue if t_ns < a < end_ns and s <= t_ns]
+        out, overtaken_at = [], end_ns
+        for a, s, _ in reversed(self.queue):
+            if s <= t_ns and t_ns < a < overtaken_at:
+                out.append(a)
+            overtaken_at = min(overtaken_at, a)
+        return out
 
 
 def _instant_call(obs: "Observer", outputs: np.ndarray):
@@ -367,15 +403,16 @@ class Master:
         self.seg_stamp = [-1] * len(plan.segments)  # when each segment was last read [ns]
         self.may_cut = list(plan.may_cut)
         self.texts = list(plan.texts)
-        self.text_lines = [_TextLine(*ln) for ln in plan.text_links]
+        self.text_lines = [_TextLine(*ln[:6]) for ln in plan.text_links]
         self.text_sources = [self.texts.index((ln.src, ln.src_name)) for ln in self.text_lines]  # in on_texts' list
         self.layout = self._output_layout(plan)
 
     def _lines(self, plan, nU: int) -> None:
         """The run-time lines of the plan's links, by receiving unit (and the delayed ones) and by
         source segment."""
-        self.lines = [_Line(ln.src_seg, ln.src_idx, ln.dst_unit, ln.dst_slots, ln.latency_ns, ln.initial)
+        self.lines = [_Line(ln.src_seg, ln.src_idx, ln.dst_unit, ln.dst_slots, ln.latency_ns, ln.initial, ln.timing)
                       for ln in plan.links]
+        self.streams: dict[str, Stream] = {}
         self.lines_into = [[ln for ln in self.lines if ln.dst_unit == i] for i in range(nU)]
         self.delayed_into = [[ln for ln in lines if not ln.direct] for lines in self.lines_into]
         self.lines_from_seg = [[ln for ln in self.lines if ln.src_seg == k] for k in range(len(plan.segments))]
@@ -411,6 +448,7 @@ class Master:
         run = _Run(observers, time.perf_counter())
         self.t_ns, self._fast, self._echoed = t0 + k0 * h, None, {}
         self._msg_observers = [o for o in observers if type(o).on_message is not Observer.on_message]
+        self._new_streams(observers)
         try:
             for obs in observers:
                 obs.on_start(self.layout)
@@ -440,6 +478,16 @@ class Master:
             for obs in run.started:
                 obs.on_end(result)
         return result
+
+    def _new_streams(self, observers) -> None:
+        """The timed lines' draws for a run from its start (a checkpoint restores their state),
+        told to the observers that take them."""
+        self.streams = streams(ln.timing for ln in self.lines if ln.timing is not None)
+        tell = [o.on_timing for o in observers if type(o).on_timing is not Observer.on_timing]
+        for s in self.streams.values():
+            s.listeners = tell
+        for ln in self.lines:
+            ln.stream = self.streams[ln.timing.line] if ln.timing is not None else None
 
     def _end(self, result: RunResult, exc: BaseException, stop: list) -> None:
         """What ended the run early, into `result`: a run fault (RunError), the user's interrupt,
@@ -680,7 +728,7 @@ class Master:
     def _fast_loop(self, insts, get_bufs, set_bufs, guards, K, wall0, observers, single_rate):
         """The compiled loop of this run when it can run it (one rate, FMI 2 units, latencies of
         whole periods, observers that take rows), else None: the Python loop runs."""
-        if not single_rate or any(self.may_cut) or any(inst.v3 for inst in insts) or self._out_observers \
+        if not single_rate or any(self.may_cut) or self.streams or any(inst.v3 for inst in insts) or self._out_observers \
                 or self.texts or not all(type(b) is Buffer for b in list(get_bufs) + list(set_bufs)):
             return None
         sinks = []
@@ -756,7 +804,7 @@ class Master:
     def checkpoint(self, k: int, t: int, insts, set_bufs) -> dict:
         """Everything needed to continue from the top of instant k, written atomically."""
         return checkpoint.save(self.checkpoint_path, k, t, self.system.period_ns, self.units, insts, set_bufs,
-                               self.lines, self.checkpoint_run())
+                               self.lines, self.checkpoint_run(), self.streams)
 
     def checkpoint_run(self) -> dict:
         """What a checkpoint of this run carries and a resumed one must match: the caller's id of the
@@ -770,7 +818,7 @@ class Master:
         return checkpoint.resume_step(self.resume, K, h, t0, len(self.units))
 
     def _restore(self, insts, set_bufs):
-        checkpoint.restore(self.resume, self.system.period_ns, self.units, insts, set_bufs, self.lines)
+        checkpoint.restore(self.resume, self.system.period_ns, self.units, insts, set_bufs, self.lines, self.streams)
         self._unsent = [True] * len(insts)
 
     def _evaluate(self, t, active, set_bufs, guards, frozen: int = -1):
@@ -818,7 +866,7 @@ class Master:
 
     def _split_step(self, i, inst, t, H, set_buf):
         """Step over [t, t + H], split at the arrival instants inside it of values sent by t."""
-        cuts = sorted({a for ln in self.delayed_into[i] for (a, sent, _) in ln.queue if t < a < t + H and sent <= t})
+        cuts = sorted({a for ln in self.delayed_into[i] for a in ln.cuts(t, t + H)})
         s = t
         for c in cuts:
             inst.do_step(s, c - s)

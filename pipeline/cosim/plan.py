@@ -153,8 +153,9 @@ class ElementLink(NamedTuple):
     src: str           # its output element (x[2] for an array's)
     dst_unit: int      # index of the receiving unit
     dst: str           # its input element
-    latency_ns: int    # a value sent at t arrives at t + latency
+    latency_ns: int    # a value sent at t arrives at t + latency (with a timing model: its shortest delay)
     initial: object    # what the receiver holds before: "start", "first" or a number
+    timing: object = None  # a Timing (cosim/timing.py): the delay drawn per sample, losses
 
 
 def element_connections(units, descs: list[FmuDescription], connections) -> list[ElementLink]:
@@ -166,6 +167,10 @@ def element_connections(units, descs: list[FmuDescription], connections) -> list
         what = f"connections[{k}]"
         if c.latency_ns < 0:
             raise UserError(f"latency must be >= 0, got {c.latency_ns} ns", key=what)
+        wrong = c.timing.problem() if c.timing is not None else ""
+        if wrong:
+            raise UserError(f"timing of line {c.timing.line!r}: {wrong}", key=what + ".latency")
+        latency = c.timing.min_ns if c.timing is not None else c.latency_ns
         si, snames = split(c.src, index, descs, what + ".src")
         di, dnames = split(c.dst, index, descs, what + ".dst")
         if len(snames) != len(dnames):
@@ -186,7 +191,10 @@ def element_connections(units, descs: list[FmuDescription], connections) -> list
             if (di, d) in fed:
                 raise UserError(f"input {units[di].name}.{d} is fed twice", key=what)
             fed.add((di, d))
-            conns.append(ElementLink(si, s, di, d, c.latency_ns, c.initial))
+            if c.timing is not None and sv.type in TEXTS:
+                raise UserError(f"{units[si].name}.{s} is {_a(sv.type)}: a timing model (a varying delay, losses) is "
+                                "for numbers; give a String or Binary connection a fixed latency", key=what + ".latency")
+            conns.append(ElementLink(si, s, di, d, latency, c.initial, c.timing))
     return conns
 
 
@@ -209,6 +217,7 @@ class Link:
     dst_slots: np.ndarray     # positions in the receiver's input buffer
     latency_ns: int
     initial: object           # "start", "first" or a number
+    timing: object = None     # its Timing (cosim/timing.py), None for a fixed latency
 
 
 @dataclass(frozen=True, slots=True)
@@ -356,23 +365,24 @@ def _input_names(n_units: int, fed) -> list[list[str]]:
 
 
 def _links(conns, segs, in_names) -> tuple[Link, ...]:
-    """The connection elements grouped by (source segment, receiver, latency, initial value)."""
+    """The connection elements grouped by (source segment, receiver, latency, initial value, timing)."""
     seg_of = {(i, nme): (k, j) for k, (i, names, _) in enumerate(segs) for j, nme in enumerate(names)}
     in_slot = [{nme: j for j, nme in enumerate(names)} for names in in_names]
     groups: dict = {}
     for c in conns:
         k, j = seg_of[(c.src_unit, c.src)]
-        g = groups.setdefault((k, c.dst_unit, c.latency_ns, str(c.initial)), ([], [], c.initial))
+        g = groups.setdefault((k, c.dst_unit, c.latency_ns, str(c.initial), c.timing), ([], [], c.initial))
         g[0].append(j)
         g[1].append(in_slot[c.dst_unit][c.dst])
-    return tuple(Link(k, np.array(src), di, np.array(dst), lat, init)
-                 for (k, di, lat, _), (src, dst, init) in groups.items())
+    return tuple(Link(k, np.array(src), di, np.array(dst), lat, init, timing)
+                 for (k, di, lat, _, timing), (src, dst, init) in groups.items())
 
 
 def _may_cut(units, descs, links, periods) -> tuple[bool, ...]:
     """The units a value can reach strictly inside a step (a latency not a multiple of the
     period); each must be able to vary its step size."""
-    may_cut = tuple(any(ln.latency_ns % periods[i] for ln in links if ln.dst_unit == i) for i in range(len(units)))
+    may_cut = tuple(any(ln.timing.off_grid(periods[i]) if ln.timing is not None else ln.latency_ns % periods[i]
+                        for ln in links if ln.dst_unit == i) for i in range(len(units)))
     for i, cut in enumerate(may_cut):
         if cut and not descs[i].can_handle_variable_step:
             raise UserError(f"unit {units[i].name!r} cannot vary its step size, so a latency "

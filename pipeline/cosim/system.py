@@ -14,6 +14,7 @@ import stat
 import numpy as np
 
 from ..errors import UserError
+from .timing import Timing
 
 
 @dataclass(frozen=True)
@@ -45,11 +46,14 @@ class Connection:
     latency_ns: the value sampled at t_k reaches dst at t_k + latency_ns.
     initial: what dst holds before the first value arrives: "start" (its own start value),
     "first" (the first value sent, as if it had always been there), or a number.
+    timing: a delay that varies from sample to sample and losses (cosim/timing.py), in place of
+    latency_ns; the connections of one line (its name) share its draws.
     """
     src: str
     dst: str
     latency_ns: int = 0
     initial: str | float = "start"
+    timing: Timing | None = None
 
 
 @dataclass(frozen=True)

@@ -226,6 +226,7 @@ class McapRecorder(Observer):
         self.writer = w
         schema = {name: w.register_schema(name, "ros2msg", text.encode()) for name, text in ros2.SCHEMAS.items()}
         self._log_schema, self._rosout = schema["rcl_interfaces/msg/Log"], None
+        self._array_schema, self._timing = schema["std_msgs/msg/Float64MultiArray"], {}
         t0 = layout.start_ns
         now = time.time_ns()
         for name, media, data in self.attachments:
@@ -381,6 +382,17 @@ class McapRecorder(Observer):
         if self._rosout is None:
             self._rosout = w.register_channel(LC.ROSOUT, "cdr", self._log_schema)
         w.add_message(self._rosout, t_ns, ros2.log_message(t_ns, status, unit, text, category))
+
+    def on_timing(self, t_ns: int, line: str, delay_ns: int, lost: bool):
+        """A timed line's draw for the sample sent at t_ns, on /timing/<line> (made at its first)."""
+        w = self.writer
+        if w is None:
+            return
+        if line not in self._timing:
+            self._timing[line] = (w.register_channel(f"{LC.TIMING}/{line}", "cdr", self._array_schema),
+                                  ros2.float64_array_template(list(LC.TIMING_FIELDS), 2))
+        cid, template = self._timing[line]
+        w.add_message(cid, t_ns, bytes(template.encode(t_ns, np.array([delay_ns * 1e-9, float(lost)]))))
 
     def on_end(self, result: RunResult):
         """Write the rest and the run's end record, and finish the file. A file that cannot be

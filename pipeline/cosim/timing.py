@@ -1,0 +1,156 @@
+"""Timing models of a connection: a delay that varies from sample to sample and samples that are lost.
+
+A line (one message: the connections that share its name) draws, for each instant t_k it sends
+at, a delay d_k [ns] and whether the sample is lost, from its own seeded streams:
+  fixed    d_k = low
+  uniform  d_k uniform on the integers low..high (the master's resolution is 1 ns)
+  normal   d_k = round(mean + std N(0, 1)), clipped to [low, high]
+  trace    d_k = trace[k mod len(trace)] (a recorded sequence, replayed in order)
+  loss     bernoulli: lost with probability p, each sample alone; gilbert: a two-state chain, good
+           -> bad with probability p, bad -> good with r, lost in the bad state (bursts; on average
+           p / (p + r) of the samples)
+The delay and the loss have their own streams (numpy PCG64 from SeedSequence(seed, the line's
+name)), and both are drawn for every sample, so one line's draws do not depend on the others'
+or on whether a sample is lost. What the receiver holds is the master's (cosim/master.py): the
+newest sample by send time among those that have arrived.
+"""
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+DISTS = ("fixed", "uniform", "normal", "trace")
+LOSS_MODELS = ("none", "bernoulli", "gilbert")
+
+
+@dataclass(frozen=True)
+class Timing:
+    """A line's timing model (the System's; the scenario's `latency:` expands into it) [ns]."""
+    line: str                      # its name: connections with one name share its draws
+    dist: str = "fixed"            # DISTS
+    low_ns: int = 0
+    high_ns: int = 0
+    mean_ns: float = 0.0           # normal
+    std_ns: float = 0.0            # normal
+    trace_ns: tuple[int, ...] = ()  # trace
+    loss_model: str = "none"       # LOSS_MODELS
+    loss_p: float = 0.0            # bernoulli: P(lost); gilbert: P(good -> bad)
+    loss_r: float = 0.0            # gilbert: P(bad -> good)
+    seed: int = 0
+
+    @property
+    def min_ns(self) -> int:
+        """The shortest delay it can draw."""
+        return min(self.trace_ns) if self.dist == "trace" else self.low_ns
+
+    @property
+    def max_ns(self) -> int:
+        """The longest delay it can draw."""
+        return max(self.trace_ns) if self.dist == "trace" else (self.low_ns if self.dist == "fixed" else self.high_ns)
+
+    def off_grid(self, period_ns: int) -> bool:
+        """Whether some delay it can draw is not a whole number of `period_ns` (it can then arrive
+        inside the receiver's step)."""
+        if self.dist == "trace":
+            return any(d % period_ns for d in self.trace_ns)
+        return bool(self.low_ns % period_ns) or self.max_ns > self.low_ns
+
+    def problem(self) -> str:
+        """What is wrong with it, in words ("" when nothing is)."""
+        if self.dist not in DISTS:
+            return f"dist must be one of {', '.join(DISTS)}, got {self.dist!r}"
+        if self.dist == "trace" and (not self.trace_ns or min(self.trace_ns) < 0):
+            return "a trace needs at least one delay, none negative"
+        if self.dist in ("uniform", "normal") and not 0 <= self.low_ns <= self.high_ns:
+            return f"needs 0 <= low <= high, got low {self.low_ns} ns and high {self.high_ns} ns"
+        if self.dist == "normal" and not (self.std_ns >= 0 and np.isfinite(self.mean_ns)):
+            return f"needs a finite mean and std >= 0, got mean {self.mean_ns} ns and std {self.std_ns} ns"
+        if self.loss_model not in LOSS_MODELS:
+            return f"loss model must be one of {', '.join(LOSS_MODELS[1:])}, got {self.loss_model!r}"
+        if not (0.0 <= self.loss_p <= 1.0 and 0.0 <= self.loss_r <= 1.0):
+            return f"loss probabilities must be in [0, 1], got p {self.loss_p} and r {self.loss_r}"
+        if self.loss_model == "gilbert" and self.loss_p > 0 and self.loss_r == 0:
+            return "a gilbert loss with r = 0 loses every sample after its first loss"
+        return ""
+
+
+class Stream:
+    """A line's draws along a run, one per sending instant (the connections of the line, each
+    pushing at that instant, get the same one); `listeners` are told each (t, delay, lost)."""
+
+    def __init__(self, spec: Timing):
+        self.spec = spec
+        root = np.random.SeedSequence([int(spec.seed) & 0xFFFFFFFF, zlib.crc32(spec.line.encode())])
+        delay_seq, loss_seq = root.spawn(2)
+        self.delay_rng = np.random.Generator(np.random.PCG64(delay_seq))
+        self.loss_rng = np.random.Generator(np.random.PCG64(loss_seq))
+        self.k = 0          # samples drawn (the trace's position)
+        self.bad = False    # gilbert: the chain's state
+        self.last: tuple[int, int, bool] | None = None  # (t, delay, lost) of the last instant drawn
+        self.listeners: list[Callable[[int, str, int, bool], None]] = []
+
+    def draw(self, t_ns: int) -> tuple[int, bool]:
+        """(delay [ns], lost) of the sample sent at t_ns."""
+        last = self.last
+        if last is not None and last[0] == t_ns:
+            return last[1], last[2]
+        d, lost = self._delay(), self._lost()
+        self.k += 1
+        self.last = (t_ns, d, lost)
+        for tell in self.listeners:
+            tell(t_ns, self.spec.line, d, lost)
+        return d, lost
+
+    def _delay(self) -> int:
+        s, rng = self.spec, self.delay_rng
+        if s.dist == "uniform":
+            return int(rng.integers(s.low_ns, s.high_ns, endpoint=True))
+        if s.dist == "normal":
+            return int(min(max(round(s.mean_ns + s.std_ns * rng.standard_normal()), s.low_ns), s.high_ns))
+        if s.dist == "trace":
+            return s.trace_ns[self.k % len(s.trace_ns)]
+        return s.low_ns
+
+    def _lost(self) -> bool:
+        s = self.spec
+        u = float(self.loss_rng.random())  # drawn for every sample: the stream does not depend on the outcomes
+        if s.loss_model == "bernoulli":
+            return u < s.loss_p
+        if s.loss_model == "gilbert":
+            self.bad = (u < s.loss_p) if not self.bad else not (u < s.loss_r)
+            return self.bad
+        return False
+
+    # ---- checkpoints ------------------------------------------------------------------------
+    def state(self) -> dict[str, Any]:
+        """Everything its next draws depend on, as JSON values."""
+        return {"delay": self.delay_rng.bit_generator.state, "loss": self.loss_rng.bit_generator.state,
+                "k": self.k, "bad": self.bad, "last": None if self.last is None else list(self.last)}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """The state `state()` gave (ValueError, KeyError or TypeError when it is not one)."""
+        self.delay_rng.bit_generator.state = state["delay"]
+        self.loss_rng.bit_generator.state = state["loss"]
+        k, bad, last = state["k"], state["bad"], state["last"]
+        if not (isinstance(k, int) and k >= 0 and isinstance(bad, bool)):
+            raise ValueError("the stream's position or state is not one")
+        self.k, self.bad = k, bad
+        if last is not None:
+            t, d, lost = last
+            if not (isinstance(t, int) and isinstance(d, int) and isinstance(lost, bool)):
+                raise ValueError("the stream's last draw is not one")
+            last = (t, d, lost)
+        self.last = last
+
+
+def streams(specs) -> dict[str, Stream]:
+    """One Stream per line name (the specs of one name must be equal: ValueError otherwise)."""
+    out: dict[str, Stream] = {}
+    for spec in specs:
+        if spec.line in out and out[spec.line].spec != spec:
+            raise ValueError(f"line {spec.line!r} has two timing models")
+        out.setdefault(spec.line, Stream(spec))
+    return out

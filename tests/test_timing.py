@@ -1,0 +1,226 @@
+"""The master's timing models (pipeline/cosim/timing.py): a delay drawn per sample and lost samples,
+held by the receiver as the newest sample by send time. The runs of the double integrator under PD
+are set beside a recursion written here from the definition alone: at any instant tau the plant
+holds u_j with j the latest sent among the samples that arrived by tau (a_j = s_j + d_j <= tau) and
+were not lost, the integration exact between the arrivals (x'' = u held)."""
+import numpy as np
+import pytest
+
+import units
+from mocosim.fmus.slave import build_block_fmu
+from mocosim.pipeline.cosim.master import Master, Observer
+from mocosim.pipeline.cosim.system import Connection, System, Unit
+from mocosim.pipeline.cosim.timing import Stream, Timing
+from mocosim.pipeline.errors import UserError
+
+MS = 1_000_000
+KP, KD = 100.0, 20.0
+
+
+class Trace(Observer):
+    """The plant's x at every instant and every draw of the timed lines."""
+
+    def __init__(self):
+        self.x, self.draws = [], []
+
+    def on_outputs(self, t_ns, unit, names, values):
+        if unit == "plant":
+            self.x.append(float(values[list(names).index("x")]))
+
+    def on_timing(self, t_ns, line, delay_ns, lost):
+        self.draws.append((t_ns, line, delay_ns, lost))
+
+
+def _run(cache, timing, K=300, h=MS, resume=None, checkpoint=None, every=0):
+    us = [Unit("plant", build_block_fmu(units.DoubleIntegrator, None, cache)),
+          Unit("ctrl", build_block_fmu(units.PD, None, cache))]
+    conns = [Connection("plant.x", "ctrl.x"), Connection("plant.v", "ctrl.v"),
+             Connection("ctrl.u", "plant.u", timing=timing)]
+    m = Master(System(h, K * h, tuple(us), tuple(conns)), cache, resume=resume, checkpoint_path=checkpoint,
+               checkpoint_every_ns=every * h)
+    tr = Trace()
+    res = m.run([tr])
+    assert res.completed, res.reason
+    return np.array(tr.x), tr.draws
+
+
+def _by_definition(K, h, draws, newest=True):
+    """x at t_k, k = 0..K, from x = 1, v = 0; u_j = -KP x_j - KD v_j sent at t_j with draws[j] =
+    (delay, lost); the plant holds its start value 0 before the first arrival (newest=False: the
+    oldest sent of those arrived since the last instant, what the rule is not)."""
+    x, v, xs = 1.0, 0.0, [1.0]
+    sent = []  # (s_j, a_j, u_j) of the samples not lost
+    for k in range(K):
+        t, t1 = k * h, (k + 1) * h
+        d, lost = draws[k]
+        if not lost:
+            sent.append((t, t + d, -KP * x - KD * v))
+
+        def held(tau):
+            arrived = [(s, u) for s, a, u in sent if a <= tau]
+            if not newest and arrived:
+                fresh = [(s, u) for s, a, u in sent if tau - h < a <= tau]
+                return min(fresh)[1] if fresh else max(arrived)[1]
+            return max(arrived)[1] if arrived else 0.0
+
+        cuts = sorted({a for _, a, _ in sent if t < a < t1})
+        s = t
+        for c in cuts + [t1]:
+            dt, u = (c - s) * 1e-9, held(s)
+            x, v = x + v * dt + 0.5 * u * dt * dt, v + u * dt
+            s = c
+        xs.append(x)
+    return np.array(xs)
+
+
+TRACE = (3_500_000, 500_000, 2_200_000, 1_000_000, 4_000_000, 300_000, 1_700_000, 2_700_000, 1_300_000, 50_000)
+
+
+def test_a_trace_of_delays_is_replayed_and_the_newest_sample_by_send_time_is_held(cache):
+    """Delays that reorder the samples (3.5 ms then 0.5 ms: the second overtakes the first, which is
+    never taken), replayed in order and cyclically, against the recursion to 1e-15."""
+    x, draws = _run(cache, Timing("actuator", "trace", trace_ns=TRACE))
+    K = len(x) - 1
+    assert [d for _, _, d, _ in draws] == [TRACE[k % len(TRACE)] for k in range(K + 1)]  # (one at t_K too)
+    assert [t for t, *_ in draws] == [k * MS for k in range(K + 1)] and not any(lost for *_, lost in draws)
+    want = _by_definition(K, MS, [(d, lost) for _, _, d, lost in draws])
+    np.testing.assert_allclose(x, want, rtol=0, atol=1e-15)
+    fifo = _fifo(K, MS, [d for _, _, d, _ in draws])  # taking arrivals in the order they arrive differs
+    assert np.abs(fifo - want).max() > 1e-4
+
+
+def _fifo(K, h, delays):
+    """The same loop, the plant taking whatever arrived last (no send times): what the rule is not."""
+    x, v, xs, sent = 1.0, 0.0, [1.0], []
+    for k in range(K):
+        t, t1 = k * h, (k + 1) * h
+        sent.append((t + delays[k], -KP * x - KD * v))
+        cuts = sorted({a for a, _ in sent if t < a < t1})
+        s = t
+        for c in cuts + [t1]:
+            dt = (c - s) * 1e-9
+            arrived = [(a, u) for a, u in sent if a <= s]
+            u = max(arrived)[1] if arrived else 0.0
+            x, v = x + v * dt + 0.5 * u * dt * dt, v + u * dt
+            s = c
+        xs.append(x)
+    return np.array(xs)
+
+
+@pytest.mark.parametrize("timing", [
+    Timing("actuator", "uniform", low_ns=MS, high_ns=4 * MS, loss_model="bernoulli", loss_p=0.2, seed=7),
+    Timing("actuator", "normal", low_ns=200_000, high_ns=3 * MS, mean_ns=1.2e6, std_ns=6e5, seed=3),
+    Timing("actuator", "trace", trace_ns=TRACE, loss_model="gilbert", loss_p=0.1, loss_r=0.4, seed=11),
+])
+def test_drawn_delays_and_losses_follow_the_definition(cache, timing):
+    """Uniform delays with 20 % of the samples lost, clipped normal ones, a trace with bursts of
+    losses: the run against the recursion fed the draws the run recorded, to 1e-15."""
+    x, draws = _run(cache, timing)
+    want = _by_definition(len(x) - 1, MS, [(d, lost) for _, _, d, lost in draws])
+    np.testing.assert_allclose(x, want, rtol=0, atol=1e-15)
+    delays = np.array([d for _, _, d, _ in draws])
+    assert delays.min() >= timing.min_ns and delays.max() <= timing.max_ns
+    if timing.loss_model != "none":
+        assert 0 < sum(lost for *_, lost in draws) < len(draws)
+
+
+def test_the_same_seed_gives_the_same_run_and_another_seed_another(cache):
+    spec = Timing("actuator", "uniform", low_ns=MS, high_ns=4 * MS, loss_model="bernoulli", loss_p=0.1, seed=7)
+    a, da = _run(cache, spec, K=200)
+    b, db = _run(cache, spec, K=200)
+    assert np.array_equal(a, b) and da == db
+    c, dc = _run(cache, Timing(**{**spec.__dict__, "seed": 8}), K=200)
+    assert dc != da and not np.array_equal(a, c)
+
+
+def test_a_resumed_run_with_jitter_equals_the_uninterrupted_one(cache, tmp_path):
+    """The checkpoint carries the streams' states: the draws and the run after it are the same."""
+    from mocosim.pipeline.cosim import checkpoint
+
+    spec = Timing("actuator", "uniform", low_ns=MS, high_ns=4 * MS, loss_model="gilbert", loss_p=0.1, loss_r=0.3,
+                  seed=5)
+    ck = tmp_path / "ck.json"
+    whole, draws = _run(cache, spec, K=200, checkpoint=ck, every=120)
+    data = checkpoint.load(ck)
+    assert data["k"] == 120 and set(data["streams"]) == {"actuator"}
+    rest, rest_draws = _run(cache, spec, K=200, resume=data)
+    assert np.array_equal(rest, whole[120:]) and rest_draws == draws[120:]
+
+
+def test_the_streams_are_the_definitions():
+    """Uniform: every integer of low..high, about equally often; normal: clipped, mean and std; trace:
+    in order; Bernoulli: p of the samples; Gilbert: p / (p + r) of them, in bursts of mean 1 / r."""
+    n = 40_000
+    u = Stream(Timing("a", "uniform", low_ns=10, high_ns=13, seed=1))
+    d = np.array([u.draw(k)[0] for k in range(n)])
+    assert set(d) == {10, 11, 12, 13} and np.abs(np.bincount(d - 10) / n - 0.25).max() < 0.01
+    g = Stream(Timing("a", "normal", low_ns=0, high_ns=10_000, mean_ns=5_000, std_ns=1_000, seed=2))
+    d = np.array([g.draw(k)[0] for k in range(n)])
+    assert abs(d.mean() - 5_000) < 20 and abs(d.std() - 1_000) < 20
+    c = Stream(Timing("a", "normal", low_ns=4_000, high_ns=6_000, mean_ns=5_000, std_ns=5_000, seed=2))
+    d = np.array([c.draw(k)[0] for k in range(n)])
+    assert d.min() == 4_000 and d.max() == 6_000 and abs((d == 6_000).mean() - 0.42) < 0.01  # P(N > 0.2)
+    tr = Stream(Timing("a", "trace", trace_ns=(5, 1, 9)))
+    assert [tr.draw(k)[0] for k in range(7)] == [5, 1, 9, 5, 1, 9, 5]
+    b = Stream(Timing("a", "fixed", low_ns=3, loss_model="bernoulli", loss_p=0.2, seed=4))
+    lost = np.array([b.draw(k)[1] for k in range(n)])
+    assert abs(lost.mean() - 0.2) < 0.01
+    ge = Stream(Timing("a", "fixed", low_ns=3, loss_model="gilbert", loss_p=0.05, loss_r=0.25, seed=4))
+    lost = np.array([ge.draw(k)[1] for k in range(n)])
+    assert abs(lost.mean() - 0.05 / 0.3) < 0.015
+    starts = np.flatnonzero(np.diff(lost.astype(int)) == 1)
+    assert abs(lost.sum() / len(starts) - 1 / 0.25) < 0.3  # mean burst length 1 / r
+    again = Stream(Timing("a", "uniform", low_ns=10, high_ns=13, seed=1))
+    first = again.draw(0)
+    assert again.draw(0) == first and again.k == 1  # one draw per instant, whichever connection asks
+
+
+def test_two_lines_draw_independently_and_one_line_alike_every_run():
+    """The streams of a line come from (seed, its name): two names draw independently, one name alike."""
+    def draws(name):
+        s = Stream(Timing(name, "uniform", low_ns=0, high_ns=10**6, seed=9))
+        return [s.draw(k)[0] for k in range(50)]
+
+    assert draws("sensor") != draws("actuator") and draws("sensor") == draws("sensor")
+
+
+@pytest.mark.parametrize("timing, words", [
+    (Timing("a", "uniform", low_ns=5, high_ns=2), "needs 0 <= low <= high"),
+    (Timing("a", "trace"), "a trace needs at least one delay"),
+    (Timing("a", "fixed", loss_model="bernoulli", loss_p=1.5), "loss probabilities must be in [0, 1]"),
+    (Timing("a", "fixed", loss_model="gilbert", loss_p=0.1), "r = 0 loses every sample"),
+    (Timing("a", "poisson"), "dist must be one of fixed, uniform, normal, trace"),
+])
+def test_a_timing_model_that_cannot_be_is_named(cache, timing, words):
+    with pytest.raises(UserError) as err:
+        _run(cache, timing, K=5)
+    assert err.value.key == "connections[2].latency" and words in err.value.detail
+
+
+def test_samples_that_arrive_together_give_the_newest_sent(cache):
+    """Whole-period delays 3, 2, 1 ms: the samples sent at 0, 1 and 2 ms all arrive at 3 ms, and the
+    plant takes the one sent at 2 ms (no step is split: every arrival is at an instant)."""
+    trace = (3 * MS, 2 * MS, MS, 4 * MS, 2 * MS, 2 * MS)
+    x, draws = _run(cache, Timing("actuator", "trace", trace_ns=trace))
+    want = _by_definition(len(x) - 1, MS, [(d, lost) for _, _, d, lost in draws])
+    np.testing.assert_allclose(x, want, rtol=0, atol=1e-15)
+    oldest = _by_definition(len(x) - 1, MS, [(d, False) for _, _, d, _ in draws], newest=False)
+    assert np.abs(oldest - want).max() > 1e-4  # (what taking the oldest of them would give)
+
+
+def test_a_step_is_split_only_where_a_sample_is_taken(cache, monkeypatch):
+    """The plant's step from t_k is cut at the arrival of each sample sent by t_k that no newer
+    sample overtakes (arrives at or before it): as many doStep calls as the definition has intervals."""
+    from mocosim.pipeline.cosim import fmi
+
+    calls = []
+    real = fmi.FmuInstance.do_step
+    monkeypatch.setattr(fmi.FmuInstance, "do_step", lambda self, t, h: (calls.append(self.name), real(self, t, h))[1])
+    K = 300
+    x, draws = _run(cache, Timing("actuator", "trace", trace_ns=TRACE), K=K)
+    sent = [(k * MS, k * MS + d) for k, (_, _, d, _) in enumerate(draws)]
+    taken_inside = 0
+    for k in range(K):
+        t, t1 = k * MS, (k + 1) * MS
+        taken_inside += sum(1 for s, a in sent if s <= t < a < t1 and not any(s2 > s and a2 <= a for s2, a2 in sent))
+    assert calls.count("plant") == K + taken_inside and taken_inside > 50
