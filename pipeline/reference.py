@@ -31,8 +31,19 @@ def _type(field) -> str:
     ann = field.annotation
     text = repr(ann)
     optional = "None" in text
-    if any(type(m).__name__ == "BeforeValidator" for m in field.metadata) or "BeforeValidator" in text:  # durations
+    tagged = _tagged(ann)
+    if tagged:  # a value or a model (schema._kind)
+        value = tagged.get("value")
+        kind = ("duration (`2ms`, `1.5s`, or seconds)" if "BeforeValidator" in repr(value) else "probability (0 to 1)")
+        return kind + " or mapping"
+    if "Le(le=1.0)" in text or any(type(m).__name__ == "Le" for m in field.metadata):
+        kind = "probability (0 to 1)"
+    elif text.startswith("list[") and "BeforeValidator" in text:
+        kind = "list of durations"
+    elif any(type(m).__name__ == "BeforeValidator" for m in field.metadata) or "BeforeValidator" in text:  # durations
         kind = "duration (`2ms`, `1.5s`, or seconds)"
+    elif text in ("int | None", "typing.Optional[int]"):
+        kind = "integer"
     elif typing.get_origin(ann) is typing.Literal:
         kind = ", ".join(f"`{a}`" for a in typing.get_args(ann))
     elif "Literal" in text:  # Initial: a word or a number
@@ -43,6 +54,12 @@ def _type(field) -> str:
             "list[str]": "list of text", "list[float]": "list of numbers", "dict[str, typing.Any]": "mapping",
             "dict[str, float]": "mapping to numbers", "typing.Optional[str]": "text", "str | None": "text"}.get(text, text)
     return kind + (" or null" if optional and "null" not in kind else "")
+
+
+def _tagged(annotation) -> dict:
+    """A tagged union's members by tag ({} for any other annotation)."""
+    return {m.tag: a for a in typing.get_args(annotation) for m in getattr(a, "__metadata__", ())
+            if type(m).__name__ == "Tag"}
 
 
 def _model(annotation):
@@ -72,8 +89,8 @@ def _rows(model: type[BaseModel], prefix: str = "") -> list[str]:
         sub = _model(f.annotation)
         listed = typing.get_origin(f.annotation) is list
         kind = f"list of {sub.__name__}" if sub is not None and listed else (
-            ("text (a file) or mapping" if str in typing.get_args(f.annotation) else "mapping") if sub is not None
-            else _type(f))
+            ("text (a file) or mapping" if str in typing.get_args(f.annotation) else "mapping")
+            if sub is not None and not _tagged(f.annotation) else _type(f))
         out.append(f"| `{key}` | {md_cell(kind)} | {_default(f)} | {md_cell(f.description or '')} |")
         if sub is not None:
             out += _rows(sub, key + ("[].") if listed else key + ".")

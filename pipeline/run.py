@@ -16,6 +16,7 @@ from .errors import UserError
 from .cosim.master import Master, RunResult
 from .log.recorder import ChannelSpec, McapRecorder
 from .scenario.expand import Scenario
+from .scenario.lines import shortest_ns
 from .cosim.system import default_cache_dir
 
 # a run whose joints spin faster than this has diverged: end it with a reason (scenario `guards:`)
@@ -105,6 +106,17 @@ def default_log_path(sc: Scenario, out_dir: Path) -> Path:
     return Path(out_dir) / f"{safe_name(sc.name)}-{stamp}.mcap"
 
 
+def _timing_models(system) -> dict:
+    """Each timed line's model (its trace's delays are in the scenario), by line name."""
+    out = {}
+    for c in system.connections:
+        if c.timing is not None:
+            m = c.timing
+            out[m.line] = {"dist": m.dist, "min_ns": m.min_ns, "max_ns": m.max_ns, "loss": m.loss_model,
+                           "p": m.loss_p, "r": m.loss_r, "seed": m.seed}
+    return out
+
+
 def _run_metadata(sc: Scenario, system, master: Master, resume: dict | None) -> dict[str, dict[str, str]]:
     """The log's metadata records: the run (scenario, law, robot, timing, overrides), the versions,
     each unit's FMU by SHA-256 and its backend."""
@@ -118,9 +130,10 @@ def _run_metadata(sc: Scenario, system, master: Master, resume: dict | None) -> 
                     "scenario_file": str(Path(sc.file).resolve()),
                     "resumed_from_ns": str(resume["t_ns"]) if resume else "",
                     "overrides": json.dumps(getattr(sc, "overrides", {}) or {}, default=str),
-                    "latency_actuator_ns": "" if sc.generic else str(s.latency.actuator),
-                    "latency_sensor_ns": "" if sc.generic else str(s.latency.sensor),
-                    "controller_period_ns": str(controller_period(sc))},
+                    "latency_actuator_ns": "" if sc.generic else str(shortest_ns(s.latency.actuator)),
+                    "latency_sensor_ns": "" if sc.generic else str(shortest_ns(s.latency.sensor)),
+                    "controller_period_ns": str(controller_period(sc)),
+                    "timing": json.dumps(_timing_models(system))},
         LC.VERSIONS: versions(),
         LC.FMUS: {u.name: d.sha256 for u, d in zip(system.units, master.descs)},
         LC.BACKENDS: {u.name: LC.backend_of(d.model_identifier, d.fmi_version)

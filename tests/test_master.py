@@ -229,6 +229,11 @@ NATIVE = ["plant.backend=native", "controller.backend=native", "trajectory.backe
     ("panda_computed_torque.yaml", NATIVE + ["controller.Ki=50"]),  # native units' states (the integral of e)
     # checkpointed before the first arrival: the lines' held first values (`first`) and what is in flight
     ("planar2_adaptive_slotine_li.yaml", ["latency.sensor=450ms", "latency.initial=first", "duration=0.5"]),
+    # timed lines: the streams' states (the sensor's one message into the controller and the differentiator)
+    ("puma560_pd_differentiated.yaml", ["latency.actuator={dist: uniform, low: 0.5ms, high: 3ms}",
+                                        "latency.sensor={dist: normal, low: 0.2ms, high: 2ms, mean: 0.8ms, std: 0.3ms}",
+                                        "latency.loss.actuator=0.05", "latency.loss.sensor={model: gilbert, p: 0.02, "
+                                        "r: 0.5}", "latency.seed=3"]),
 ])
 def test_checkpoint_and_resume_continue_bit_identically(tmp_path, cache, scenario, sets):
     """FMU state get/set/serialize of every unit (plant, trajectory with its IK warm start,

@@ -224,3 +224,119 @@ def test_a_step_is_split_only_where_a_sample_is_taken(cache, monkeypatch):
         t, t1 = k * MS, (k + 1) * MS
         taken_inside += sum(1 for s, a in sent if s <= t < a < t1 and not any(s2 > s and a2 <= a for s2, a2 in sent))
     assert calls.count("plant") == K + taken_inside and taken_inside > 50
+
+
+# ---- the scenario's lines ------------------------------------------------------------------------------
+def _scenario(latency, **more):
+    doc = {"name": "jitter", "robot": "planar2", "period": "1ms", "duration": 0.3, "plant": {"q0": [0.35, 0.55]},
+           "controller": {"law": "computed_torque", "omega": 20, "xi": 1.0},
+           "trajectory": {"kind": "quintic", "q_start": [0.35, 0.55], "q_goal": [0.9, -0.2], "t_start": 0.05,
+                          "T": 0.2}, "latency": latency, "checks": {"converges": {}}}
+    doc.update(more)
+    return doc
+
+
+def test_the_high_level_lines_become_timed_connections_one_message_each(cache):
+    """latency.sensor and .actuator (a fixed value, or a delay drawn per sample), loss and seed: the
+    sensor's connections (q, dq) share one line's model, the actuator has its own; the shortest delay
+    orders the instant; a fixed latency without losses stays the plain delay line."""
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    sc = Scenario(_scenario({"actuator": {"dist": "uniform", "low": "1ms", "high": "4ms"}, "sensor": "0.5ms",
+                             "loss": {"actuator": 0.02, "sensor": {"model": "gilbert", "p": 0.01, "r": 0.5}},
+                             "seed": 7}))
+    conns = {c.dst: c for c in sc.to_system(cache).connections}
+    act, q, dq = conns["plant.tau"], conns["controller.q"], conns["controller.dq"]
+    assert act.timing == Timing("actuator", "uniform", low_ns=MS, high_ns=4 * MS, loss_model="bernoulli",
+                                loss_p=0.02, seed=7) and act.latency_ns == MS
+    assert q.timing == dq.timing == Timing("sensor", "fixed", low_ns=MS // 2, loss_model="gilbert", loss_p=0.01,
+                                           loss_r=0.5, seed=7) and q.latency_ns == MS // 2
+    plain = {c.dst: c for c in Scenario(_scenario({"actuator": "2ms"})).to_system(cache).connections}
+    assert plain["plant.tau"].timing is None and plain["plant.tau"].latency_ns == 2 * MS
+
+
+def test_a_trace_file_is_read_into_the_scenario_the_log_keeps(cache, tmp_path):
+    """`file:` beside the scenario, one duration per line (# comments): its delays replayed, and the
+    scenario the log stores holds them (the log alone re-runs the run: the draws are the same)."""
+    import yaml
+
+    from mocosim.pipeline.log.logreader import read_log
+    from mocosim.pipeline.run import run_scenario
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    (tmp_path / "delays.csv").write_text("# measured on the bus\n1.5ms\n0.0025\n\n700us  # a short one\n")
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(_scenario({"actuator": {"dist": "trace", "file": "delays.csv"}})))
+    log, res = run_scenario(Scenario.load(path), tmp_path / "out", cache_dir=cache)
+    assert res.completed
+    run = read_log(log)
+    delays = run.signals["/timing/actuator"].fields["data"][:, 0]
+    assert np.allclose(delays[:6], [1.5e-3, 2.5e-3, 0.7e-3] * 2, rtol=0, atol=1e-15)
+    kept = run.scenario["latency"]["actuator"]
+    assert "file" not in kept and kept["trace"] == ["1500000ns", "2500000ns", "700000ns"]
+    (tmp_path / "delays.csv").unlink()
+    again, _ = run_scenario(Scenario(run.scenario, str(tmp_path / "from_log.yaml")), tmp_path / "again",
+                            cache_dir=cache)
+    assert np.array_equal(read_log(again).signals["/joint_states"].fields["position"],
+                          run.signals["/joint_states"].fields["position"])
+
+
+@pytest.mark.parametrize("latency, key, words", [
+    ({"actuator": {"dist": "uniform", "low": "1ms"}}, "latency.actuator.high", "a uniform delay needs its longest"),
+    ({"actuator": {"dist": "normal", "low": "1ms", "high": "3ms"}}, "latency.actuator.mean", "needs its mean"),
+    ({"actuator": {"dist": "uniform", "low": "3ms", "high": "1ms"}}, "latency.actuator", "needs 0 <= low <= high"),
+    ({"actuator": {"dist": "trace"}}, "latency.actuator", "a trace needs its delays"),
+    ({"actuator": {"dist": "trace", "file": "nowhere.csv"}}, "latency.actuator.file", "cannot read the trace"),
+    ({"actuator": {"dist": "uniform", "low": "1ms", "high": "2s"}}, "latency.actuator", "not shorter than the run"),
+    ({"actuator": "1ms", "loss": {"actuator": {"model": "gilbert", "p": 0.1}}}, "latency.loss.actuator.r",
+     "a gilbert loss needs r"),
+    ({"actuator": "1ms", "loss": {"actuator": 1.5}}, "latency.loss.actuator", "less than or equal to 1"),
+    ({"actuator": {"dist": "poisson", "low": "1ms"}}, "latency.actuator", "uniform"),
+])
+def test_a_timing_model_a_scenario_cannot_have_is_named_by_its_key(latency, key, words):
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    with pytest.raises(UserError) as err:
+        Scenario(_scenario(latency), "s.yaml")
+    assert err.value.key.startswith(key) and words in str(err.value), str(err.value)
+
+
+@pytest.mark.parametrize("text, words", [("1ms\nsoon\n", "line 2 of the trace"), ("-1ms\n", "line 1 of the trace"),
+                                         ("# nothing\n", "holds no delay"), (b"\xff\xfe", "is not text")])
+def test_a_trace_file_that_is_not_one_exits_2_naming_its_line(tmp_path, text, words):
+    from click.testing import CliRunner
+
+    import yaml
+
+    from mocosim.pipeline.cli import main
+
+    f = tmp_path / "d.csv"
+    f.write_bytes(text if isinstance(text, bytes) else text.encode())
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(_scenario({"actuator": {"dist": "trace", "file": "d.csv"}})))
+    out = CliRunner().invoke(main, ["run", str(tmp_path / "s.yaml"), "-o", str(tmp_path)])
+    assert out.exit_code == 2 and words in out.output and "latency.actuator.file" in out.output, out.output
+    assert "Traceback" not in out.output
+
+
+def test_one_seed_one_run_and_another_seed_another(cache, tmp_path):
+    """Every channel of two runs of one jittered scenario holds the same messages; another seed draws
+    other delays (and the run differs)."""
+    from mocosim.pipeline.log.logreader import read_log
+    from mocosim.pipeline.run import run_scenario
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    lat = {"actuator": {"dist": "uniform", "low": "1ms", "high": "4ms"}, "loss": {"actuator": 0.1}, "seed": 4}
+    logs = []
+    for k, seed in enumerate((4, 4, 5)):
+        log, res = run_scenario(Scenario(_scenario({**lat, "seed": seed})), tmp_path / str(k), cache_dir=cache)
+        assert res.completed
+        logs.append(read_log(log))
+    a, b, c = logs
+    assert set(a.signals) == set(b.signals) and "/timing/actuator" in a.signals
+    for topic, sig in a.signals.items():
+        assert np.array_equal(sig.t_ns, b.signals[topic].t_ns), topic
+        for name, v in sig.fields.items():
+            assert np.array_equal(v, b.signals[topic].fields[name]), (topic, name)
+    assert not np.array_equal(a.signals["/timing/actuator"].fields["data"], c.signals["/timing/actuator"].fields["data"])
+    lost = a.signals["/timing/actuator"].fields["data"][:, 1]
+    assert set(np.unique(lost)) == {0.0, 1.0} and 0.03 < lost.mean() < 0.2

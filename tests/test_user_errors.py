@@ -36,7 +36,7 @@ def _with(**changes):
      "unknown key 'param_eror' (did you mean 'param_error' or 'param_error_seed'? valid: param_error, "
      "param_error_seed, payload)"),
     (_with(latency={"sensr": "1ms"}), "latency.sensr",
-     "unknown key 'sensr' (did you mean 'sensor'? valid: actuator, initial, sensor)"),
+     "unknown key 'sensr' (did you mean 'sensor'? valid: actuator, initial, loss, seed, sensor)"),
     ({k: v for k, v in BASE.items() if k != "robot"}, "robot", "required key is missing"),
     (_with(latency={"initial": "bogus"}), "latency.initial", "Input should be 'start' or 'first' (got 'bogus')"),
     (_with(latency={"actuator": -1}), "latency.actuator", "expected a duration >= 0, got -1 s"),

@@ -18,6 +18,7 @@ from mocosim.controllers.robots import BUILTIN_ROBOTS, robot_spec
 from ..cosim.system import BlockSource, Connection, System, Unit, build_fmus, fmu_values
 from ..errors import UserError, did_you_mean, excerpt, printable
 from .load import _pydantic_error, split_override, load_document
+from .lines import inline_traces, line_timing, longest_ns, shortest_ns
 from .schema import BuiltinFmu, Generic, HighLevel, ModelBelief, Section, is_duration_key
 
 class Scenario:
@@ -26,9 +27,10 @@ class Scenario:
     def __init__(self, doc: dict, file: str = "<scenario>"):
         self.file = file
         self.doc = copy.deepcopy(doc)
+        inline_traces(self.doc, file, _beside)  # (the log's scenario holds the delays a trace file gave)
         model_cls = Generic if "units" in doc else HighLevel
         try:
-            self.typed = model_cls.model_validate(doc)
+            self.typed = model_cls.model_validate(self.doc)
         except ValidationError as exc:
             raise _pydantic_error(exc, file, model_cls) from None
         self.generic = model_cls is Generic
@@ -53,8 +55,11 @@ class Scenario:
         else:
             _check_duration(self.typed, file)
             for k, c in enumerate(self.typed.connections):
-                if c.latency >= self.typed.duration:
-                    raise UserError(f"a latency of {c.latency / 1e9:g} s is not shorter than the run "
+                line_timing(c.line or f"connection{k}", c.latency, c.loss, _seed(c.seed, self.typed), file,
+                            f"connections[{k}].latency",
+                            f"connections[{k}].loss")
+                if longest_ns(c.latency) >= self.typed.duration:
+                    raise UserError(f"a latency of {longest_ns(c.latency) / 1e9:g} s is not shorter than the run "
                                     f"({self.typed.duration / 1e9:g} s)", file=file, key=f"connections[{k}].latency")
         self.claims = self._check_claims() if self.generic else None
         _warn_bare_seconds(self.doc, self.typed.period, file)
@@ -80,7 +85,8 @@ class Scenario:
                                 file=self.file, key=f"{role}.period")
         _check_duration(s, self.file)
         for key in ("sensor", "actuator"):
-            lat = getattr(s.latency, key)
+            self.line_connection(key)  # (a timing model that cannot be: named at load)
+            lat = longest_ns(getattr(s.latency, key))
             if lat >= s.duration:
                 raise UserError(f"a latency of {lat / 1e9:g} s is not shorter than the run ({s.duration / 1e9:g} s): "
                                 "nothing would arrive (a bare number is in seconds; write e.g. '5ms')",
@@ -296,7 +302,10 @@ class Scenario:
             else:
                 path = self.fmu_files()[u.name][1]
             units.append(Unit(u.name, path, dict(u.values), u.period, ""))
-        conns = tuple(Connection(c.src, c.dst, c.latency, c.initial) for c in s.connections)
+        conns = tuple(Connection(c.src, c.dst, shortest_ns(c.latency), c.initial,
+                                 line_timing(c.line or f"connection{k}", c.latency, c.loss, _seed(c.seed, s), self.file,
+                                             f"connections[{k}].latency", f"connections[{k}].loss"))
+                      for k, c in enumerate(s.connections))
         record = list(s.record)
         record += [r for r in dict.fromkeys(self._claims_reads()) if r not in record]
         return System(s.period, s.duration, tuple(units), conns, tuple(record), coupling=s.coupling,
@@ -307,23 +316,33 @@ class Scenario:
         through the sensor latency; dq differentiated from q by a filter unit when the
         controller asks; ddq where the law reads it (Craig's). (units, connections)."""
         s, spec = self.typed, self.spec
-        lat, init = s.latency, s.latency.initial
+        sensor = self.line_connection("sensor")
         pp = self.resolved["plant"]  # ideal sensors: the measured outputs equal q, dq (not recorded twice)
         q_out = "q_m" if (pp["encoder_resolution"] > 0).any() else "q"
         dq_out = "dq_m" if (pp["velocity_noise"] > 0).any() else "dq"
-        conns = [Connection(f"plant.{q_out}", "controller.q", lat.sensor, init)]
+        conns = [sensor(f"plant.{q_out}", "controller.q")]
         if s.controller.velocity == "differentiated":
             fp = {"T_f": np.array(s.controller.velocity_filter * 1e-9)}  # the controller's backend and period
             units = units + (Unit("differentiator", BlockSource(FILTERS["differentiator"], spec, fp,
                                                                 self.backend(s.controller)),
                                   fmu_values(fp), s.controller.period, "filter"),)
-            conns += [Connection(f"plant.{q_out}", "differentiator.q", lat.sensor, init),
+            conns += [sensor(f"plant.{q_out}", "differentiator.q"),
                       Connection("differentiator.dq", "controller.dq", 0, "start")]
         else:
-            conns.append(Connection(f"plant.{dq_out}", "controller.dq", lat.sensor, init))
+            conns.append(sensor(f"plant.{dq_out}", "controller.dq"))
         if "ddq" in {p.name for p in LAWS[s.controller.law].inputs}:  # measured accelerations: the plant's
-            conns.append(Connection("plant.ddq", "controller.ddq", lat.sensor, init))
+            conns.append(sensor("plant.ddq", "controller.ddq"))
         return units, conns
+
+    def line_connection(self, line: str):
+        """src, dst -> the Connection of the high-level loop's `line` (sensor, actuator): its latency,
+        initial value and timing (one message: the line's connections share its draws)."""
+        lat = self.typed.latency
+        value = getattr(lat, line)
+        timing = line_timing(line, value, getattr(lat.loss, line), _seed(lat.seed, self.typed), self.file,
+                             f"latency.{line}",
+                             f"latency.loss.{line}")
+        return lambda src, dst: Connection(src, dst, shortest_ns(value), lat.initial, timing)
 
     def _high_level_system(self) -> System:
         """Plant, trajectory and controller (and a differentiator) wired as the chapter's loop:
@@ -344,7 +363,7 @@ class Scenario:
             raise UserError(f"law {law!r} needs {sorted(missing)} but trajectory {s.trajectory.kind!r} gives "
                             f"{sorted(traj_outs)}", file=self.file, key="trajectory.kind")
         conns += [Connection(f"trajectory.{v}", f"controller.{v}", 0, "start") for v in sorted(ins & traj_outs)]
-        conns.append(Connection("controller.tau", "plant.tau", s.latency.actuator, s.latency.initial))
+        conns.append(self.line_connection("actuator")("controller.tau", "plant.tau"))
         record = ["plant.q", "plant.dq", "plant.tau_applied"]  # E and U: `record: [plant.E, plant.U]`
         if "X_d" in traj_outs:
             record += ["trajectory.X_d"]
@@ -404,6 +423,11 @@ def _n_of(spec):
 
 BARE_PERIODS = 100  # a bare number of seconds above this many periods is probably meant in milliseconds
 _WARNED: set = set()  # (file, key): once per process (a batch loads its base for every run)
+
+
+def _seed(given: int | None, typed) -> int:
+    """A line's seed: its own, else the run's."""
+    return int(typed.seed) if given is None else int(given)
 
 
 def _warn_bare_seconds(node, period_ns: int, file: str, key: str = "") -> None:

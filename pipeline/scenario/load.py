@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, Tag, ValidationError
 
 from .. import safe_yaml
 from ..errors import UserError, did_you_mean, excerpt
@@ -40,6 +40,15 @@ def _field_model(cls, part: str):
         return None, {}
     ann = f.annotation
     cls = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+    members: dict = {}
+    for a in getattr(ann, "__args__", ()) or ():  # a tagged union's members by their tags (schema._kind)
+        tag = next((m.tag for m in getattr(a, "__metadata__", ()) if isinstance(m, Tag)), None)
+        if tag is not None:
+            base = a.__origin__
+            members[tag] = base if isinstance(base, type) and issubclass(base, BaseModel) else None
+            cls = members[tag] or cls
+    if members:
+        return cls, members
     args = [a for a in getattr(ann, "__args__", ()) or () if isinstance(a, type)]
     members = {a.__name__: (a if issubclass(a, BaseModel) else None) for a in args} if len(args) > 1 else {}
     for arg in args:

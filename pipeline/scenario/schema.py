@@ -13,7 +13,7 @@ import math
 import re
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag
 
 from ..errors import excerpt
 
@@ -43,7 +43,8 @@ def parse_duration(value: Any) -> int:
 def is_duration_key(key: str) -> bool:
     """Whether a scenario key is a duration (latency, period, duration, velocity_filter; not
     latency.initial, a value)."""
-    if key.endswith(".initial"):
+    parts = key.split(".")
+    if parts[-1] in ("initial", "seed", "dist", "file", "line") or "loss" in parts:
         return False
     return key.split(".")[0] in ("latency", "period", "duration") or key.endswith(".period") \
         or key.endswith(".latency") or key.endswith("velocity_filter")
@@ -86,13 +87,58 @@ class ModelBelief(_Strict):
                                   "else the seed of one uniform draw per body (an FMI Integer)")
 
 
+Probability = Annotated[float, Field(ge=0.0, le=1.0)]
+
+
+class Delay(_Strict):
+    """A delay drawn for each sample sent (the master's resolution: 1 ns)."""
+    dist: Literal["uniform", "normal", "trace"] = Field(description="uniform on [low, high]; normal (mean, std) "
+                                                        "clipped to [low, high]; trace: the delays given, in order "
+                                                        "and again from the first")
+    low: NonNegDuration = Field(0, description="the shortest delay")
+    high: NonNegDuration | None = Field(None, description="the longest delay (uniform, normal)")
+    mean: NonNegDuration | None = Field(None, description="normal: its mean")
+    std: NonNegDuration = Field(0, description="normal: its standard deviation")
+    trace: list[NonNegDuration] | None = Field(None, description="trace: the delays, one per sample")
+    file: str | None = Field(None, description="trace: a text file of delays, one per line (a duration as in a "
+                             "scenario; # starts a comment), from the scenario's folder")
+
+
+class Loss(_Strict):
+    """Which samples of a line never arrive (the receiver keeps the last one)."""
+    model: Literal["bernoulli", "gilbert"] = Field("bernoulli", description="bernoulli: each sample lost with "
+                                                   "probability p; gilbert: bursts, good -> bad with p, bad -> good "
+                                                   "with r, lost in the bad state")
+    p: Probability = Field(description="bernoulli: the probability that a sample is lost; gilbert: of a burst starting")
+    r: Probability | None = Field(None, description="gilbert: the probability of leaving a burst")
+
+
+def _kind(v: Any) -> str:
+    """A latency or loss written as a mapping (a model) or as a value: the one the input is checked as."""
+    return "model" if isinstance(v, (dict, BaseModel)) else "value"
+
+
+LatencyValue = Annotated[Annotated[Delay, Tag("model")] | Annotated[NonNegDuration, Tag("value")],
+                         Discriminator(_kind)]
+LossValue = Annotated[Annotated[Loss, Tag("model")] | Annotated[Probability, Tag("value")], Discriminator(_kind)]
+
+
+class LineLosses(_Strict):
+    """The losses of the high-level loop's two lines."""
+    sensor: LossValue = Field(0.0, description="plant -> controller (q, dq, ddq: one message)")
+    actuator: LossValue = Field(0.0, description="controller -> plant (tau)")
+
+
 class Latency(_Strict):
-    """The latencies of the high-level loop's connections."""
-    sensor: NonNegDuration = Field(0, description="plant -> controller (q, dq, ddq): a value sampled at t "
-                                   "arrives at t + sensor")
-    actuator: NonNegDuration = Field(0, description="controller -> plant (tau)")
+    """The latencies of the high-level loop's connections: a fixed delay, or one drawn per sample."""
+    sensor: LatencyValue = Field(0, description="plant -> controller (q, dq, ddq): a value sampled at t "
+                                 "arrives at t + sensor")
+    actuator: LatencyValue = Field(0, description="controller -> plant (tau)")
     initial: Initial = Field("start", description="what a receiver holds before the first value arrives: its "
                              "start value, the first value sent (first), or a number")
+    loss: LineLosses = Field(LineLosses(), description="the probability that a sample is lost, per line")
+    seed: int | None = Field(None, description="the seed of the lines' delays and losses (each line its own "
+                             "stream; default: the run's seed)")
 
 
 class Section(BaseModel):
@@ -198,8 +244,13 @@ class GenericConnection(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False)
     src: str = Field(alias="from", description="unit.output (a vector name connects element by element)")
     dst: str = Field(alias="to", description="unit.input")
-    latency: NonNegDuration = Field(0, description="a value sampled at t arrives at t + latency")
+    latency: LatencyValue = Field(0, description="a value sampled at t arrives at t + latency (fixed, or drawn "
+                                  "per sample)")
     initial: Initial = Field("start", description="what the receiver holds before the first value arrives")
+    loss: LossValue = Field(0.0, description="the probability that a sample is lost")
+    line: str | None = Field(None, pattern=r"^[A-Za-z][A-Za-z0-9_]{0,63}$", description="the line (one message) "
+                             "it belongs to: connections of one line share its delays and losses (default: its own)")
+    seed: int | None = Field(None, description="the seed of its delays and losses (default: the run's seed)")
 
 
 class Signals(_Strict):
