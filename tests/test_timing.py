@@ -340,3 +340,75 @@ def test_one_seed_one_run_and_another_seed_another(cache, tmp_path):
     assert not np.array_equal(a.signals["/timing/actuator"].fields["data"], c.signals["/timing/actuator"].fields["data"])
     lost = a.signals["/timing/actuator"].fields["data"][:, 1]
     assert set(np.unique(lost)) == {0.0, 1.0} and 0.03 < lost.mean() < 0.2
+
+
+# ---- the validator under the recorded timing ------------------------------------------------------------
+def test_the_samples_taken_inside_each_step_are_the_definitions():
+    """arrivals.taken_inside against the definition evaluated at every ns of a coarse grid: random
+    delays of up to 3.5 periods, 30 % lost; the held sample just after each cut is the one named."""
+    from mocosim.pipeline.validation.arrivals import taken_inside
+
+    rng = np.random.default_rng(3)
+    h, K = 100, 300
+    t = np.arange(K + 1) * h
+    delay = rng.integers(0, 350, K + 1)
+    delay[::7] = (delay[::7] // h) * h  # some on the grid, some arriving together
+    lost = rng.random(K + 1) < 0.3
+    inside = taken_inside(t, t, delay, lost)
+    tau = np.arange(t[-1] + 1)
+    arrived = (~lost[None, :]) & (t[None, :] + delay[None, :] <= tau[:, None])  # (ns, sample)
+    held = np.where(arrived.any(axis=1), (K - np.argmax(arrived[:, ::-1], axis=1)), -1)  # the last sent arrived
+    for k in range(K):
+        changes = [(c, int(held[c])) for c in range(t[k] + 1, t[k + 1]) if held[c] != held[c - 1]]
+        assert inside[k] == changes, k
+    assert sum(map(len, inside)) > 50
+
+
+def _jitter_run(cache, tmp_path, **latency):
+    from mocosim.pipeline.run import run_scenario
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    doc = _scenario({"actuator": {"dist": "uniform", "low": "1ms", "high": "4ms"}, "loss": {"actuator": 0.05},
+                     "seed": 2, **latency}, duration=0.6)
+    doc["checks"] = {"energy_balance": {}}
+    log, res = run_scenario(Scenario(doc), tmp_path, cache_dir=cache)
+    assert res.completed
+    return log
+
+
+def test_the_energy_balance_of_a_jittered_run_splits_each_step_where_the_torques_arrived(cache, tmp_path, monkeypatch):
+    """[14.44]-[14.45] on computed torque with delays uniform in [1, 4] ms and 5 % lost: the work of the
+    torque summed over the recorded arrivals balances H; the same log judged as if the delay were its
+    shortest, fixed (no /timing), or with its recorded delays 0.3 ms late, does not."""
+    from mocosim.pipeline.validation import arrivals, validate as V
+
+    log = _jitter_run(cache, tmp_path)
+    r = next(c for c in V.validate_log(log).results if c.check == "energy_balance")
+    assert r.passed is True and "recorded arrivals, /timing/actuator" in r.detail, r.detail
+    monkeypatch.setattr(arrivals, "line_draws", lambda run, line: None)
+    r = next(c for c in V.validate_log(log).results if c.check == "energy_balance")
+    assert r.passed is False, r.detail
+    monkeypatch.undo()
+    run = V.read_log(log)
+    run.signals["/timing/actuator"].fields["data"][:, 0] += 3e-4
+    r = next(c for c in V.validate_log(log, log=run).results if c.check == "energy_balance")
+    assert r.passed is False, r.detail
+
+
+def test_the_report_states_each_timed_lines_measured_delays_and_losses(cache, tmp_path):
+    from mocosim.pipeline.validation import validate as V
+
+    log = _jitter_run(cache, tmp_path)
+    run = V.read_log(log)
+    d, lost = run.signals["/timing/actuator"].fields["data"].T
+    came = d[lost == 0]
+    rep = V.validate_log(log)
+    f = rep.facts
+    assert f["actuator_samples"] == len(d) == 601 and f["actuator_lost"] == pytest.approx(lost.mean(), abs=0)
+    assert (f["actuator_delay_min_s"], f["actuator_delay_max_s"]) == (came.min(), came.max())
+    assert 1e-3 <= came.min() < 1.1e-3 and 3.9e-3 < came.max() <= 4e-3 and 0.02 < lost.mean() < 0.09
+    assert f["actuator_delay_mean_s"] == pytest.approx(came.mean(), rel=1e-12)
+    words = V.facts_text(f)
+    assert words == (f"actuator delay {1e3 * came.min():.4g} to {1e3 * came.max():.4g} ms (mean {1e3 * came.mean():.4g}, "
+                     f"std {1e3 * came.std():.3g}), {100 * lost.mean():.3g}% of 601 samples lost")
+    assert words in V.table([rep]).splitlines()[0]

@@ -10,7 +10,7 @@ from mocosim.controllers.computed_torque import bandwidth_gains
 from mocosim.controllers.law import Law
 
 from . import checks as C
-from . import ideal
+from . import arrivals, ideal
 from ..log import log_contract as LC
 from ..log.log_contract import unit_topic
 from ..errors import UserError, did_you_mean
@@ -268,8 +268,11 @@ def _energy_balance(check, opts, rd: RunData, lyap, e, file):
     E, U = rd.energies()
     H = E + U
     work = np.einsum("ki,ki->k", rd.tau[:-1], np.diff(rd.q, axis=0))  # tau held over the step: exact
-    f_ns = rd.actuator_latency_ns % rd.period_ns if rd.period_ns else 0
-    if f_ns:
+    draws = arrivals.line_draws(rd.log, "actuator")
+    f_ns = 0 if draws is not None else rd.actuator_latency_ns % rd.period_ns if rd.period_ns else 0
+    if draws is not None:
+        work = _timed_work(rd, draws)
+    elif f_ns:
         # a latency that is not a whole number of periods splits each step at the arrival t_k + f: the torque
         # applied at t_k acts until then, the one the plant holds at t_k+1 after (the master's semantics)
         f = f_ns * 1e-9
@@ -284,8 +287,37 @@ def _energy_balance(check, opts, rd: RunData, lyap, e, file):
     res = C.energy_balance(t, H, work, loss, tol)
     if f_ns:
         res.detail += f" (each step split at the torque's arrival, {f_ns * 1e-6:g} ms after its start)"
+    elif draws is not None:
+        res.detail += " (each step split at the torques' recorded arrivals, /timing/actuator)"
     rd.derived["energy_residual"] = (t, res.values.pop("residual"))
     return res
+
+
+def _timed_work(rd: RunData, draws) -> np.ndarray:
+    """The torque's work over each step of a run whose actuator line was timed: the step split at
+    each commanded torque taken inside it (arrivals.taken_inside, from the log's /timing/actuator),
+    q at the cuts by the plant's own integration of the torque held before (ideal.held_step), each
+    torque as the plant applies it (its saturation)."""
+    m, q, dq = rd.plant, rd.q, rd.dq
+    cmd = rd.log.signals.get(LC.CONTROLLER_TAU)
+    send, _, _ = draws
+    if cmd is None or "effort" not in cmd.fields or not np.isin(send, cmd.t_ns).all():
+        raise UserError("the log's /timing/actuator names samples the commanded torque (/controller/tau) does not "
+                        "hold", file=str(rd.log.path))
+    u = cmd.fields["effort"][np.searchsorted(cmd.t_ns, send)]
+    sat = np.broadcast_to(np.asarray(rd.params.get("plant", {}).get("tau_max", 0.0), float), (m.n,))
+    u = np.clip(u, -np.where(sat > 0, sat, np.inf), np.where(sat > 0, sat, np.inf))
+    work = np.einsum("ki,ki->k", rd.tau[:-1], np.diff(q, axis=0))
+    for k, cuts in enumerate(arrivals.taken_inside(rd.t_ns, *draws)):
+        if not cuts:
+            continue
+        qa, va, s, tau, w = q[k], dq[k], int(rd.t_ns[k]), rd.tau[k], 0.0
+        for c, j in cuts:
+            qb, vb = ideal.held_step(m, qa, va, tau, (c - s) * 1e-9, rd.h_int, rd.v_eps)
+            w += float(tau @ (qb - qa))
+            qa, va, s, tau = qb, vb, c, u[j]
+        work[k] = w + float(tau @ (q[k + 1] - qa))
+    return work
 
 
 def _passivity(check, opts, rd: RunData, lyap, e, file):

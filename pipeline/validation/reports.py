@@ -41,17 +41,26 @@ class Report:
 
 
 def facts_text(facts: dict) -> str:
-    """The facts of a foreign log in one line."""
-    if not facts:
-        return ""
-    text = (f"sample period {1e3 * facts['sample_period_s']:.4g} ms, jitter {1e3 * facts['jitter_std_s']:.3g} ms "
-            f"(std; largest {1e3 * facts['jitter_max_s']:.3g} ms), {int(facts['gaps'])} gap(s)"
-            + (f" (longest {1e3 * facts['longest_gap_s']:.4g} ms)" if facts["gaps"] else ""))
-    if "command_latency_s" in facts:
-        lat = facts["command_latency_s"]
-        text += (f", command-to-state latency ~ {1e3 * lat:.3g} ms" if lat == lat else
-                 ", command-to-state latency not measurable (no command, or no effort that follows it)")
-    return text
+    """The facts of a run's timing in one line: a foreign log's sampling, each timed line's delays."""
+    parts = []
+    if "sample_period_s" in facts:
+        text = (f"sample period {1e3 * facts['sample_period_s']:.4g} ms, jitter {1e3 * facts['jitter_std_s']:.3g} ms "
+                f"(std; largest {1e3 * facts['jitter_max_s']:.3g} ms), {int(facts['gaps'])} gap(s)"
+                + (f" (longest {1e3 * facts['longest_gap_s']:.4g} ms)" if facts["gaps"] else ""))
+        if "command_latency_s" in facts:
+            lat = facts["command_latency_s"]
+            text += (f", command-to-state latency ~ {1e3 * lat:.3g} ms" if lat == lat else
+                     ", command-to-state latency not measurable (no command, or no effort that follows it)")
+        parts.append(text)
+    for line in sorted(k.removesuffix("_samples") for k in facts if k.endswith("_samples")):
+        text = f"{line} delay "
+        if f"{line}_delay_min_s" in facts:
+            text += (f"{1e3 * facts[f'{line}_delay_min_s']:.4g} to {1e3 * facts[f'{line}_delay_max_s']:.4g} ms (mean "
+                     f"{1e3 * facts[f'{line}_delay_mean_s']:.4g}, std {1e3 * facts[f'{line}_delay_std_s']:.3g})")
+        else:
+            text += "none arrived"
+        parts.append(text + f", {100 * facts[f'{line}_lost']:.3g}% of {int(facts[f'{line}_samples'])} samples lost")
+    return "; ".join(parts)
 
 
 def _margin(c) -> str:

@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 
+from . import arrivals
 from . import checks as C
 from ..log import log_contract as LC
 from .claims import is_claim, provenance
@@ -194,8 +195,9 @@ def _metrics(report: Report, log: RunLog, rd: RunData, lyap, e) -> None:
 
 
 def _facts(log: RunLog) -> dict[str, float]:
-    """A foreign log's timing facts (pipeline/foreign.py: metadata `bag`), as numbers."""
-    out = {}
+    """The run's timing facts: a foreign log's (pipeline/foreign.py: metadata `bag`) and each timed
+    line's measured delays and losses (arrivals.timing_facts), as numbers."""
+    out = arrivals.timing_facts(log)
     for k, v in log.metadata.get("bag", {}).items():
         try:
             out[k] = float(v)
