@@ -8,7 +8,7 @@ import json
 import numpy as np
 
 from .log import log_contract as LC
-from .errors import UserError
+from .errors import UserError, printable
 from .log.logreader import RunLog, read_log
 
 
@@ -21,10 +21,35 @@ def _timing(meta: dict) -> str:
     parts = [f"period {_ms(meta.get('period_ns') or 0)}"]
     if str(meta.get("controller_period_ns") or "").strip():
         parts.append(f"controller every {_ms(meta['controller_period_ns'])}")
+    timed = _timed_lines(meta)
     for k in ("actuator", "sensor"):
         v = str(meta.get(f"latency_{k}_ns") or "").strip()
-        parts.append(f"{k} latency {_ms(v) if v else '- (the generic form: per connection)'}")
+        if k in timed:
+            parts.append(f"{k} {timed.pop(k)}")
+        else:
+            parts.append(f"{k} latency {_ms(v) if v else '- (the generic form: per connection)'}")
+    parts += [f"{line} {words}" for line, words in timed.items()]
     return ", ".join(parts)
+
+
+def _timed_lines(meta: dict) -> dict[str, str]:
+    """Each timed line's model in words (the run's metadata `timing`), by line."""
+    try:
+        models = json.loads(meta.get("timing") or "{}")
+    except ValueError:
+        return {}
+    out = {}
+    for line, m in (models if isinstance(models, dict) else {}).items():
+        try:
+            words = (f"delay {m['dist']} {_ms(m['min_ns'])} to {_ms(m['max_ns'])}" if m["max_ns"] != m["min_ns"]
+                     else f"latency {_ms(m['min_ns'])}")
+            if m["loss"] != "none":
+                words += f", {m['loss']} losses (p {float(m['p']):g}" + (f", r {float(m['r']):g})" if m["loss"] ==
+                                                                          "gilbert" else ")")
+        except (KeyError, TypeError, ValueError):
+            words = "timed (model unreadable)"
+        out[printable(str(line)[:64])] = printable(words)
+    return out
 
 
 def _overrides(meta: dict) -> str:

@@ -412,3 +412,23 @@ def test_the_report_states_each_timed_lines_measured_delays_and_losses(cache, tm
     assert words == (f"actuator delay {1e3 * came.min():.4g} to {1e3 * came.max():.4g} ms (mean {1e3 * came.mean():.4g}, "
                      f"std {1e3 * came.std():.3g}), {100 * lost.mean():.3g}% of 601 samples lost")
     assert words in V.table([rep]).splitlines()[0]
+
+
+def test_info_says_each_lines_model_and_margin_predicts_no_exact_boundary_under_it(cache, tmp_path):
+    from click.testing import CliRunner
+
+    from mocosim.pipeline.batch.margin import _no_prediction
+    from mocosim.pipeline.cli import main
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    log = _jitter_run(cache, tmp_path, sensor="0.5ms")
+    out = CliRunner().invoke(main, ["info", str(log)])
+    assert out.exit_code == 0
+    assert ("timing:    period 1 ms, controller every 1 ms, actuator delay uniform 1 ms to 4 ms, bernoulli losses "
+            "(p 0.05), sensor latency 0.5 ms") in out.output, out.output
+    sc = Scenario(_scenario({"actuator": "1ms", "loss": {"actuator": 0.05}}))
+    assert _no_prediction(sc, "latency.actuator").startswith("no exact delay margin with losses")
+    sc = Scenario(_scenario({"actuator": "1ms", "sensor": {"dist": "uniform", "low": "0ms", "high": "1ms"}}))
+    assert "the sensor's delay drawn per sample" in _no_prediction(sc, "latency.actuator")
+    assert _no_prediction(Scenario(_scenario({"actuator": {"dist": "uniform", "low": "0ms", "high": "1ms"}})),
+                          "latency.actuator") == ""  # (the varied line's delay is replaced by each value tried)

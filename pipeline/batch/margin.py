@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import UserError
 from ..run import run_scenario, safe_name
 from ..scenario.expand import Scenario
-from ..scenario.schema import is_duration_key, parse_duration
+from ..scenario.schema import Delay, is_duration_key, parse_duration
 from ..validation.adapters import known_check
 from ..validation.validate import validate_log
 
@@ -89,6 +89,11 @@ def _no_prediction(sc: Scenario, key: str) -> str:
         return f"no prediction for law {sc.law!r} (computed torque only: its linearisation is exact)"
     if key not in ("latency.actuator", "latency.sensor"):
         return f"no prediction along {key} (the actuator or sensor latency only)"
+    lat, varied = sc.typed.latency, key.split(".")[1]
+    other = "sensor" if varied == "actuator" else "actuator"
+    if isinstance(getattr(lat, other), Delay) or lat.loss.actuator != 0 or lat.loss.sensor != 0:
+        return (f"no exact delay margin with losses, or with the {other}'s delay drawn per sample (the mean-square "
+                "analysis of pipeline/validation/jitter.py is for those)")
     pm, p = sc.resolved["plant"], sc.resolved["controller"]
     exact = all(float(np.max(np.abs(pm[k] - p[k]))) == 0 for k in ("payload_mass", "payload_com", "param_error",
                                                                     "param_error_seed") if k in pm)
