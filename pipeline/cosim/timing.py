@@ -10,8 +10,8 @@ at, a delay d_k [ns] and whether the sample is lost, from its own seeded streams
            -> bad with probability p, bad -> good with r, lost in the bad state (bursts; on average
            p / (p + r) of the samples)
 The delay and the loss have their own streams (numpy PCG64 from SeedSequence(seed, the line's
-name)), and both are drawn for every sample, so one line's draws do not depend on the others'
-or on whether a sample is lost. What the receiver holds is the master's (cosim/master.py): the
+name), drawn BLOCK samples at a time), and both are drawn for every sample, so one line's draws
+do not depend on the others' or on whether a sample is lost. What the receiver holds is the master's (cosim/master.py): the
 newest sample by send time among those that have arrived.
 """
 from __future__ import annotations
@@ -23,6 +23,7 @@ from typing import Any, Callable
 import numpy as np
 
 DISTS = ("fixed", "uniform", "normal", "trace")
+BLOCK = 256  # samples drawn at once (a checkpoint keeps the generators' states at the block's start)
 LOSS_MODELS = ("none", "bernoulli", "gilbert")
 
 
@@ -91,32 +92,49 @@ class Stream:
         self.bad = False    # gilbert: the chain's state
         self.last: tuple[int, int, bool] | None = None  # (t, delay, lost) of the last instant drawn
         self.listeners: list[Callable[[int, str, int, bool], None]] = []
+        self._refill()
 
     def draw(self, t_ns: int) -> tuple[int, bool]:
         """(delay [ns], lost) of the sample sent at t_ns."""
         last = self.last
         if last is not None and last[0] == t_ns:
             return last[1], last[2]
-        d, lost = self._delay(), self._lost()
+        i = self._i
+        if i == BLOCK:
+            self._refill()
+            i = 0
+        d, lost = self._delay(self._d[i]), self._lost(self._u[i])
+        self._i = i + 1
         self.k += 1
         self.last = (t_ns, d, lost)
         for tell in self.listeners:
             tell(t_ns, self.spec.line, d, lost)
         return d, lost
 
-    def _delay(self) -> int:
-        s, rng = self.spec, self.delay_rng
+    def _refill(self) -> None:
+        """The next BLOCK delays (for uniform and normal) and uniforms of the loss, drawn at once."""
+        s = self.spec
+        self._at_block = (self.delay_rng.bit_generator.state, self.loss_rng.bit_generator.state)
         if s.dist == "uniform":
-            return int(rng.integers(s.low_ns, s.high_ns, endpoint=True))
-        if s.dist == "normal":
-            return int(min(max(round(s.mean_ns + s.std_ns * rng.standard_normal()), s.low_ns), s.high_ns))
+            self._d = self.delay_rng.integers(s.low_ns, s.high_ns, size=BLOCK, endpoint=True).tolist()
+        elif s.dist == "normal":
+            x = np.rint(s.mean_ns + s.std_ns * self.delay_rng.standard_normal(BLOCK))
+            self._d = np.clip(x, s.low_ns, s.high_ns).astype(np.int64).tolist()
+        else:
+            self._d = [0] * BLOCK
+        self._u = self.loss_rng.random(BLOCK).tolist()  # for every sample: the stream does not depend on outcomes
+        self._i = 0
+
+    def _delay(self, drawn: int) -> int:
+        s = self.spec
+        if s.dist in ("uniform", "normal"):
+            return drawn
         if s.dist == "trace":
             return s.trace_ns[self.k % len(s.trace_ns)]
         return s.low_ns
 
-    def _lost(self) -> bool:
+    def _lost(self, u: float) -> bool:
         s = self.spec
-        u = float(self.loss_rng.random())  # drawn for every sample: the stream does not depend on the outcomes
         if s.loss_model == "bernoulli":
             return u < s.loss_p
         if s.loss_model == "gilbert":
@@ -127,16 +145,18 @@ class Stream:
     # ---- checkpoints ------------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
         """Everything its next draws depend on, as JSON values."""
-        return {"delay": self.delay_rng.bit_generator.state, "loss": self.loss_rng.bit_generator.state,
+        return {"delay": self._at_block[0], "loss": self._at_block[1], "i": self._i,
                 "k": self.k, "bad": self.bad, "last": None if self.last is None else list(self.last)}
 
     def restore(self, state: dict[str, Any]) -> None:
         """The state `state()` gave (ValueError, KeyError or TypeError when it is not one)."""
+        i, k, bad, last = state["i"], state["k"], state["bad"], state["last"]
+        if not (isinstance(k, int) and k >= 0 and isinstance(bad, bool) and isinstance(i, int) and 0 <= i <= BLOCK):
+            raise ValueError("the stream's position or state is not one")
         self.delay_rng.bit_generator.state = state["delay"]
         self.loss_rng.bit_generator.state = state["loss"]
-        k, bad, last = state["k"], state["bad"], state["last"]
-        if not (isinstance(k, int) and k >= 0 and isinstance(bad, bool)):
-            raise ValueError("the stream's position or state is not one")
+        self._refill()  # the block the checkpoint was in, drawn again
+        self._i = i
         self.k, self.bad = k, bad
         if last is not None:
             t, d, lost = last

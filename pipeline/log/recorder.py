@@ -18,6 +18,7 @@ At one rate (the usual case) instants are buffered and a chunk's worth of them e
 """
 from __future__ import annotations
 
+import struct
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +34,8 @@ from .urdf_tf import MovingFrames, TfTree, quaternion_xyzw
 
 CHUNK_SIZE = 256 * 1024  # bytes before compression: about 0.15 s of a 7-joint robot at 1 kHz
 
+
+_TWO_DOUBLES = struct.Struct("<2d")  # a /timing message's data: delay [s], lost
 
 class _Rows:
     """Instants of fixed-layout records encoded together (a chunk's worth at a time): each
@@ -389,10 +392,12 @@ class McapRecorder(Observer):
         if w is None:
             return
         if line not in self._timing:
+            tmpl = ros2.float64_array_template(list(LC.TIMING_FIELDS), 2)
+            at = tmpl.slots[0][0]
             self._timing[line] = (w.register_channel(f"{LC.TIMING}/{line}", "cdr", self._array_schema),
-                                  ros2.float64_array_template(list(LC.TIMING_FIELDS), 2))
-        cid, template = self._timing[line]
-        w.add_message(cid, t_ns, bytes(template.encode(t_ns, np.array([delay_ns * 1e-9, float(lost)]))))
+                                  tmpl.buf[:at], tmpl.buf[at + 16:])
+        cid, head, tail = self._timing[line]
+        w.add_message(cid, t_ns, head + _TWO_DOUBLES.pack(delay_ns * 1e-9, float(lost)) + tail)
 
     def on_end(self, result: RunResult):
         """Write the rest and the run's end record, and finish the file. A file that cannot be
