@@ -5,6 +5,7 @@ Exit codes: 0 done, 1 a run ended early (or a check failed), 2 bad input (never 
 from __future__ import annotations
 
 import os
+import statistics
 import sys
 from pathlib import Path
 
@@ -350,14 +351,21 @@ def gate(suite, out_dir, n_jobs, junit_file, md_file, rrd_dir, rrd_all):
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario key.")
 @click.option("-o", "--out", "out_dir", default="logs/margin", show_default=True, callback=_out_dir,
               help="Directory for the runs.")
-def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir):
+@click.option("--seeds", default=1, show_default=True, type=click.IntRange(1, 1000),
+              help="Bisect once per run seed 0..N-1 (a timing drawn per sample): the boundary's spread over seeds.")
+def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir, seeds):
     """Bisect KEY for the value where CLAIM flips; print it beside the analytic prediction."""
-    from .batch.margin import find_margin
+    from .batch.margin import find_margins
 
     def show(p, label):
         echo(f"  {key} = {label:>10}: {p.claim if hasattr(p, 'claim') else claim} {p.verdict}", err=True)
 
-    r = find_margin(Path(scenario), key, claim, lo, hi, resolution, list(overrides), Path(out_dir), progress=show)
+    found = find_margins(Path(scenario), key, claim, lo, hi, resolution, list(overrides), Path(out_dir), seeds,
+                         progress=show)
+    if seeds > 1:
+        _margins_over_seeds(found, key, claim, out_dir)
+        return
+    r = found[0]
     if not r.flipped:
         echo(f"{claim} is {r.verdict_lo} at both ends ({r.fmt(r.lo)} and {r.fmt(r.hi)}): no boundary inside")
         sys.exit(1)
@@ -368,6 +376,27 @@ def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir):
                    f"empirical - predicted = {r.fmt(r.boundary - r.predicted)}")
     else:
         echo(f"predicted: {r.predicted_how or 'no analytic prediction for this law and key'}")
+
+
+def _margins_over_seeds(found, key, claim, out_dir) -> None:
+    """Each seed's boundary, then their median and range beside the prediction (exit 1 when a seed
+    has no boundary inside [lo, hi])."""
+    r0 = found[0]
+    for k, r in enumerate(found):
+        echo(f"seed {k}: " + (f"boundary {r0.fmt(r.boundary)} +- {r0.fmt((r.hi - r.lo) / 2)}" if r.flipped else
+                              f"{claim} is {r.verdict_lo} at both ends: no boundary inside"))
+    flipped = [r.boundary for r in found if r.flipped]
+    if flipped:
+        med = float(statistics.median(flipped))
+        echo(f"{claim} along {key} over {len(found)} seeds: median boundary {r0.fmt(med)} (from {r0.fmt(min(flipped))} "
+             f"to {r0.fmt(max(flipped))}; {sum(len(r.probes) for r in found)} runs in {out_dir})")
+        if r0.predicted is not None:
+            echo(f"predicted: {r0.fmt(r0.predicted)} ({r0.predicted_how}); median / predicted = "
+                 f"{med / r0.predicted:.4f}")
+        else:
+            echo(f"predicted: {r0.predicted_how or 'no analytic prediction for this law and key'}")
+    if len(flipped) < len(found):
+        sys.exit(1)
 
 
 @main.command(short_help="Run a sweep in parallel; summary and figures.")

@@ -12,12 +12,13 @@ import numpy as np
 from ..errors import UserError
 from ..run import run_scenario, safe_name
 from ..scenario.expand import Scenario
-from ..scenario.schema import Delay, is_duration_key, parse_duration
+from ..scenario.schema import Delay, Loss, is_duration_key, parse_duration
 from ..validation.adapters import known_check
 from ..validation.validate import validate_log
 
 CT_LAWS = ("computed_torque", "computed_torque_predictive")
 MAX_HALVINGS = 30  # a bisection's runs after its two ends
+JITTER_KEY = "latency.actuator.high"  # the key along which the mean-square boundary is predicted
 
 
 @dataclass
@@ -87,13 +88,21 @@ def _no_prediction(sc: Scenario, key: str) -> str:
         return "no prediction for the generic form (the loop's structure is the user's)"
     if sc.law not in CT_LAWS:
         return f"no prediction for law {sc.law!r} (computed torque only: its linearisation is exact)"
+    if key == JITTER_KEY:
+        return _unmodelled(sc)
     if key not in ("latency.actuator", "latency.sensor"):
-        return f"no prediction along {key} (the actuator or sensor latency only)"
+        return f"no prediction along {key} (the actuator or sensor latency, or {JITTER_KEY})"
     lat, varied = sc.typed.latency, key.split(".")[1]
     other = "sensor" if varied == "actuator" else "actuator"
     if isinstance(getattr(lat, other), Delay) or lat.loss.actuator != 0 or lat.loss.sensor != 0:
         return (f"no exact delay margin with losses, or with the {other}'s delay drawn per sample (the mean-square "
-                "analysis of pipeline/validation/jitter.py is for those)")
+                f"analysis is along {JITTER_KEY})")
+    return _unmodelled(sc)
+
+
+def _unmodelled(sc: Scenario) -> str:
+    """Why the loop is not computed torque's exact error equation ('' when it is): a model error,
+    a saturating plant, sensors that are not ideal."""
     pm, p = sc.resolved["plant"], sc.resolved["controller"]
     exact = all(float(np.max(np.abs(pm[k] - p[k]))) == 0 for k in ("payload_mass", "payload_com", "param_error",
                                                                     "param_error_seed") if k in pm)
@@ -116,6 +125,52 @@ def _friction_unpredictable(model, pm: dict) -> str:
     return ""
 
 
+def predicted_jitter_boundary(sc: Scenario) -> tuple[float | None, str]:
+    """Computed torque with an exact model and delays on its actuator line drawn i.i.d. uniform over
+    [low, high] (Bernoulli losses allowed): the largest `high` [ns] that keeps the error equation of
+    every joint (the double integrator under PD, zero-order hold) stable almost surely (the top
+    Lyapunov exponent of the random product below 0: what one run, a sample path, shows), with the
+    mean-square boundary (the second-moment operator's spectral radius below 1: the expected energy;
+    never beyond the other) in words (validation/jitter.py, the delays on a grid of h/1000). (None,
+    why) where the model does not apply."""
+    from ..validation.jitter import almost_sure_jitter_margin, mean_square_jitter_margin
+
+    lat = sc.typed.latency
+    a, loss = lat.actuator, lat.loss.actuator
+    if not isinstance(a, Delay) or a.dist != "uniform":
+        return None, f"no mean-square prediction: latency.actuator is not a uniform delay (vary {JITTER_KEY} of one)"
+    if lat.sensor != 0 or lat.loss.sensor != 0:
+        return None, "no mean-square prediction with a sensor latency or sensor losses (its model: the actuator's)"
+    if isinstance(loss, Loss) and loss.model == "gilbert":
+        return None, "no mean-square prediction with bursts of losses (its model: losses drawn independently)"
+    why = _no_prediction(sc, JITTER_KEY)
+    if why:
+        return None, why
+    from mocosim.controllers.block import perturbed_model
+    from mocosim.controllers.model import RobotModel
+
+    model = perturbed_model(RobotModel(sc.spec), sc.resolved["plant"])
+    if int(sc.resolved["plant"]["friction"]) and (np.any(model.Fv) or np.any(model.Fc) or np.any(model.Foff)):
+        return None, "no mean-square prediction with friction (its model: the frictionless error equation)"
+    p = float(loss.p if isinstance(loss, Loss) else loss)
+    h = sc.typed.period * 1e-9
+    res, low = h / 1000, a.low * 1e-9
+    gains = sc.resolved["controller"]
+    n = len(sc.resolved["plant"]["q0"])
+    omega, xi = (np.broadcast_to(np.asarray(gains[k], float), (n,)) for k in ("omega", "xi"))
+    joints = sorted(set(zip(omega.tolist(), xi.tolist())))
+    J = min(almost_sure_jitter_margin(w * w, 2 * z * w, h, low, res, p) for w, z in joints)
+    J_ms = min(mean_square_jitter_margin(w * w, 2 * z * w, h, low, res, p) for w, z in joints)
+    if J >= h - low - 2 * res:
+        return None, "no prediction: the boundary lies at a period or beyond (samples overtaking others)"
+    how = (f"computed torque's error equation per joint (Kp = omega^2, Kd = 2 xi omega, h = {h * 1e3:g} ms, "
+           f"zero-order hold) under delays drawn i.i.d. uniform over [low, high]"
+           + (f" with {100 * p:g} % of the samples lost" if p else "")
+           + ": stable almost surely (the top Lyapunov exponent below 0: every run) up to this high; "
+           f"mean-square stable (the expected energy decays) up to {(low + J_ms) * 1e3:.4g} ms")
+    return (low + J) * 1e9, how
+
+
 def predicted_margin(sc: Scenario, key: str) -> tuple[float | None, str]:
     """Computed torque with an exact model and a delay on its loop: the exact delay margin of the
     sampled loop linearised at rest at each of the reference's poses, gravity (and viscous friction)
@@ -126,6 +181,8 @@ def predicted_margin(sc: Scenario, key: str) -> tuple[float | None, str]:
     from mocosim.controllers.model import RobotModel
     from ..validation.margins import linearised_delay_margin
 
+    if key == JITTER_KEY:
+        return predicted_jitter_boundary(sc)
     why = _no_prediction(sc, key)
     if why:
         return None, why
@@ -209,3 +266,14 @@ def find_margin(scenario: Path, key: str, claim: str, lo, hi, resolution, overri
             b = mid
     result.lo, result.hi = a, b
     return result
+
+
+def find_margins(scenario: Path, key: str, claim: str, lo, hi, resolution, overrides: list[str] | None, out_dir: Path,
+                 seeds: int, cache_dir: Path | None = None, progress=None) -> list[MarginResult]:
+    """find_margin once per seed (the run's `seed`, which draws the lines' delays and losses unless
+    they have their own), each into out_dir/seed<k>: the empirical boundary of a random timing is a
+    distribution over seeds."""
+    if seeds < 2:
+        return [find_margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir, cache_dir, progress)]
+    return [find_margin(scenario, key, claim, lo, hi, resolution, list(overrides or []) + [f"seed={k}"],
+                        Path(out_dir) / f"seed{k}", cache_dir, progress) for k in range(seeds)]

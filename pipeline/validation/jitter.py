@@ -76,3 +76,45 @@ def mean_square_jitter_margin(Kp: float, Kd: float, h: float, low: float, resolu
         mid = (lo + hi) // 2
         lo, hi = (mid, hi) if stable(mid * resolution) else (lo, mid)
     return lo * resolution
+
+
+def almost_sure_exponent(Kp: float, Kd: float, h: float, low: float, high: float, resolution: float,
+                         loss: float = 0.0, steps: int = 40_000, seed: int = 0) -> float:
+    """The top Lyapunov exponent per period of the same random loop (delays uniform over [low, high]
+    on the grid of `resolution`, i.i.d., losses with probability `loss`): lim 1/N log |A_N ... A_1 s|,
+    estimated over `steps` periods (the draws from `seed`, the same uniforms for every [low, high]:
+    common random numbers). Below 0 every sample path converges, almost surely (Furstenberg and
+    Kesten, 1960); mean-square stability (mean_square_radius < 1) implies it, not the converse: a
+    run, one sample path, can converge where the expected energy grows."""
+    taus, _ = uniform_delays(low, high, resolution)
+    mats = np.array([sampled_loop_matrix(Kp, Kd, h, float(t)) for t in taus])
+    rng = np.random.default_rng(seed)
+    pick = (rng.random(steps) * len(taus)).astype(int)
+    lost = rng.random(steps) < loss
+    L = lost_matrix(h)
+    s, total = np.array([1.0, 0.0, 0.0]), 0.0
+    for k in range(steps):
+        s = (L if lost[k] else mats[pick[k]]) @ s
+        n = float(np.sqrt(s @ s))
+        total += np.log(n)
+        s = s / n
+    return total / steps
+
+
+def almost_sure_jitter_margin(Kp: float, Kd: float, h: float, low: float, resolution: float,
+                              loss: float = 0.0, steps: int = 40_000) -> float:
+    """The largest J in [0, h - resolution - low] for which delays uniform over [low, low + J] keep the
+    top Lyapunov exponent below 0 (almost_sure_exponent), to one grid step (mean_square_jitter_margin's
+    bracket as its lower end: mean-square stability implies almost-sure)."""
+    def stable(j: float) -> bool:
+        return almost_sure_exponent(Kp, Kd, h, low, low + j, resolution, loss, steps) < 0.0
+
+    top = int(np.floor((h - low) / resolution - 1e-9)) - 1
+    lo = int(round(mean_square_jitter_margin(Kp, Kd, h, low, resolution, loss) / resolution))
+    if top < 0 or lo >= top or stable(top * resolution):
+        return max(lo, top) * resolution if top >= 0 else 0.0
+    hi = top
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if stable(mid * resolution) else (lo, mid)
+    return lo * resolution
