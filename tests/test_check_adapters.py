@@ -523,3 +523,44 @@ def test_the_validator_judges_the_log_it_is_given(every_check_logs, tmp_path):
     log = V.read_log(every_check_logs["ct"])
     rep = V.validate_log(tmp_path / "elsewhere.mcap", log=log)
     assert rep.path == str(tmp_path / "elsewhere.mcap") and rep.status == "completed" and rep.judged > 0
+
+
+def test_the_runs_figures_are_the_checks_own_and_the_runs(every_check_logs):
+    """summary.csv's figures: the worst increase of V (lyapunov_nonincreasing's own figure, with the
+    check or without), max |e| over the second half of the run, the RMS torque, the run's wall time."""
+    log = V.read_log(every_check_logs["ct"])
+    rd = V.RunData(log)
+    lyap = rd.lyapunov()
+    rep = V.validate_log(every_check_logs["ct"])
+    ly = next(c for c in rep.results if c.check == "lyapunov_nonincreasing")
+    m = rep.metrics
+    assert m["worst_V_increase"] == ly.values["worst_increase"]
+    half = rd.t >= 0.3 - 1e-12  # (0.6 s: the second half from 0.3 s)
+    assert m["max_error_after_half"] == float(np.abs(rd.e[half]).max()) != float(np.abs(rd.e[~half]).max())
+    assert m["rms_torque"] == pytest.approx(float(np.sqrt(np.mean(rd.tau ** 2))), rel=1e-12)
+    assert m["wall_s"] == float(log.run["wall_s"]) > 0
+    off = V.validate_log(every_check_logs["ct"], rejudge={"lyapunov_nonincreasing": False})
+    assert off.metrics["worst_V_increase"] == float(np.diff(lyap.V).max())
+    del log.run["wall_s"]
+    assert np.isnan(V.validate_log(every_check_logs["ct"], log=log).metrics["wall_s"])
+
+
+def test_a_log_the_validator_cannot_judge_says_why_naming_the_file(every_check_logs):
+    from mocosim.pipeline.errors import UserError
+
+    path = every_check_logs["ct"]
+    for edit, words in (
+            (lambda g: g.metadata.pop(LC.RUN_INFO), "not a mocosim log (missing its mocosim metadata record): "
+                                                   "nothing to validate"),
+            (lambda g: g.metadata[LC.RUN_INFO].update(law=""), "the log has no law and no declared claims with the "
+             "plant's model (a generic scenario without `robot:` and `claims:`?): nothing to validate"),
+            (lambda g: g.attachments.pop(LC.model_attachment("plant")), "the log has no law and no declared claims "
+             "with the plant's model (a generic scenario without `robot:` and `claims:`?): nothing to validate")):
+        log = V.read_log(path)
+        edit(log)
+        with pytest.raises(UserError) as err:
+            V.validate_log(path, log=log)
+        assert (err.value.file, err.value.detail) == (str(path), words)
+    log = V.read_log(path)
+    log.metadata[LC.RUN_INFO]["overrides"] = "[1, 2]"  # JSON, not an object: no overrides listed
+    assert V.validate_log(path, log=log).overrides == {}

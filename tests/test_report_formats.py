@@ -204,6 +204,12 @@ def test_the_one_screen_summary_of_a_run():
         "  skip           passivity" + " " * 32 + "not applicable (condition x violated)",
         "1 of 3 checks FAIL: lyapunov_nonincreasing"]
     assert summary(r).splitlines()[2].endswith("  " + "x" * 97 + "...")
+    r.results[1].detail = "FAIL: two\nlines" + "y" * 31  # 40 characters once joined: whole at width 40
+    assert summary(r, width=40).splitlines()[2].endswith("  two lines" + "y" * 31)
+    assert summary(r, width=39).splitlines()[2].endswith("  two lines" + "y" * 27 + "...")
+    r.results[0].passed, r.results[0].detail = False, "FAIL: e"
+    assert summary(r).splitlines()[-1] == "2 of 3 checks FAIL: converges, lyapunov_nonincreasing"
+    r.results[0].passed = True
     r.status = "ended_early"
     assert summary(r).splitlines()[-1] == "1 of 3 checks FAIL: lyapunov_nonincreasing (the run ended_early)"
     r.results = r.results[::2]
