@@ -75,3 +75,31 @@ def test_the_jitter_margin_is_the_boundary_of_the_radius_on_its_grid():
 def test_what_the_model_does_not_cover_is_refused(delays, probs, loss):
     with pytest.raises(ValueError):
         J.second_moment_operator(400.0, 40.0, H, delays, probs, loss)
+
+
+def test_the_almost_sure_exponent_of_one_map_is_its_spectral_radius():
+    """With one delay (low = high) the random product is A^N: its top Lyapunov exponent is log rho(A),
+    the estimate over N periods within C / N (the start's and the complex pair's share of log |A^N s|:
+    C about 13 here)."""
+    from mocosim.pipeline.validation.margins import sampled_loop_matrix
+
+    Kp, Kd, h = 800.0 ** 2, 2 * 0.3 * 800.0, 1e-3
+    for tau in (0.0, 0.2e-3, 0.6e-3):
+        rho = max(abs(np.linalg.eigvals(sampled_loop_matrix(Kp, Kd, h, tau))))
+        assert J.almost_sure_exponent(Kp, Kd, h, tau, tau, 1e-5, steps=40_000) == pytest.approx(np.log(rho), abs=20 / 40_000)
+    lost = J.almost_sure_exponent(Kp, Kd, h, 0.0, 0.0, 1e-5, loss=1.0, steps=2_000)
+    assert lost == 0.0  # every sample lost: no feedback, the held command (0) keeps e where it starts
+
+
+@pytest.mark.parametrize("omega, xi, h", [(800.0, 0.3, 1e-3), (1000.0, 0.7, 1e-3)])
+def test_almost_sure_stability_is_implied_by_mean_square_and_its_margin_is_where_the_exponent_crosses_0(omega, xi, h):
+    """lambda <= log rho(Lambda) / 2 (Jensen), so the almost-sure margin is never below the mean-square
+    one; at the margin found the exponent is below 0, one grid step beyond it is not."""
+    Kp, Kd, res = omega ** 2, 2 * xi * omega, h / 1000
+    for j in (0.2e-3, 0.4e-3, 0.6e-3):
+        lam = J.almost_sure_exponent(Kp, Kd, h, 0.0, j, res)
+        rho = J.mean_square_radius(Kp, Kd, h, *J.uniform_delays(0.0, j, res))
+        assert lam <= 0.5 * np.log(rho) + 1e-3
+    ms, a_s = J.mean_square_jitter_margin(Kp, Kd, h, 0.0, res), J.almost_sure_jitter_margin(Kp, Kd, h, 0.0, res)
+    assert ms <= a_s < h
+    assert J.almost_sure_exponent(Kp, Kd, h, 0.0, a_s, res) < 0 <= J.almost_sure_exponent(Kp, Kd, h, 0.0, a_s + res, res)
