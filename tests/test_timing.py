@@ -21,14 +21,15 @@ class Trace(Observer):
     """The plant's x at every instant and every draw of the timed lines."""
 
     def __init__(self):
-        self.x, self.draws = [], []
+        self.x, self.draws, self.computes = [], [], []
 
     def on_outputs(self, t_ns, unit, names, values):
         if unit == "plant":
             self.x.append(float(values[list(names).index("x")]))
 
-    def on_timing(self, t_ns, line, delay_ns, lost):
+    def on_timing(self, t_ns, line, delay_ns, lost, compute_ns=0, overrun=False):
         self.draws.append((t_ns, line, delay_ns, lost))
+        self.computes.append((compute_ns, overrun))
 
 
 def _run(cache, timing, K=300, h=MS, resume=None, checkpoint=None, every=0):
@@ -400,7 +401,8 @@ def test_the_report_states_each_timed_lines_measured_delays_and_losses(cache, tm
 
     log = _jitter_run(cache, tmp_path)
     run = V.read_log(log)
-    d, lost = run.signals["/timing/actuator"].fields["data"].T
+    d, lost, compute, overrun = run.signals["/timing/actuator"].fields["data"].T
+    assert not compute.any() and not overrun.any()  # (no compute time modelled)
     came = d[lost == 0]
     rep = V.validate_log(log)
     f = rep.facts
@@ -432,3 +434,63 @@ def test_info_says_each_lines_model_and_margin_predicts_no_exact_boundary_under_
     assert "the sensor's delay drawn per sample" in _no_prediction(sc, "latency.actuator")
     assert _no_prediction(Scenario(_scenario({"actuator": {"dist": "uniform", "low": "0ms", "high": "1ms"}})),
                           "latency.actuator") == ""  # (the varied line's delay is replaced by each value tried)
+
+
+COMPUTE = (200_000, 1_300_000, 600_000, 1_800_000, 900_000, 400_000, 1_100_000)  # [ns], deadline 1 ms
+
+
+@pytest.mark.parametrize("policy", ["late", "skip"])
+def test_a_senders_compute_time_delays_its_output_and_an_overrun_is_late_or_skipped(cache, policy):
+    """The controller's compute time c_k (a trace) adds to the line's 0.3 ms: the torque computed at
+    t_k leaves at t_k + c_k; past the 1 ms deadline it is sent late, or never (skip: the plant keeps
+    the last torque). Against the recursion to 1e-15, every overrun recorded."""
+    from mocosim.pipeline.cosim.timing import Compute
+
+    spec = Timing("actuator", "fixed", low_ns=300_000, compute=Compute("trace", trace_ns=COMPUTE, deadline_ns=MS,
+                                                                       policy=policy))
+    us = [Unit("plant", build_block_fmu(units.DoubleIntegrator, None, cache)),
+          Unit("ctrl", build_block_fmu(units.PD, None, cache))]
+    conns = [Connection("plant.x", "ctrl.x"), Connection("plant.v", "ctrl.v"),
+             Connection("ctrl.u", "plant.u", timing=spec)]
+    tr = Trace()
+    K = 300
+    assert Master(System(MS, K * MS, tuple(us), tuple(conns)), cache).run([tr]).completed
+    c = [COMPUTE[k % len(COMPUTE)] for k in range(K + 1)]
+    assert tr.computes == [(ck, ck > MS) for ck in c]
+    draws = [(300_000 + ck, policy == "skip" and ck > MS) for ck in c]
+    assert [(d, lost) for _, _, d, lost in tr.draws] == draws
+    np.testing.assert_allclose(np.array(tr.x), _by_definition(K, MS, draws), rtol=0, atol=1e-15)
+    other = _by_definition(K, MS, [(300_000 + ck, policy != "skip" and ck > MS) for ck in c])
+    assert np.abs(other - np.array(tr.x)).max() > 1e-6  # the policies differ
+
+
+def test_a_scenarios_controller_overrun_is_the_actuators_compute_time_recorded_and_reported(cache, tmp_path):
+    from mocosim.pipeline.cosim.timing import Compute
+    from mocosim.pipeline.run import run_scenario
+    from mocosim.pipeline.scenario.expand import Scenario
+    from mocosim.pipeline.validation import validate as V
+
+    doc = _scenario({"actuator": "0.5ms", "seed": 3})
+    doc["controller"]["overrun"] = {"dist": "uniform", "low": "0.2ms", "high": "1.4ms", "deadline": "1ms",
+                                    "policy": "skip"}
+    sc = Scenario(doc)
+    act = {c.dst: c for c in sc.to_system(cache).connections}["plant.tau"]
+    assert act.timing == Timing("actuator", "fixed", low_ns=MS // 2, seed=3,
+                                compute=Compute("uniform", 200_000, 1_400_000, deadline_ns=MS, policy="skip"))
+    log, res = run_scenario(sc, tmp_path, cache_dir=cache)
+    assert res.completed
+    run = V.read_log(log)
+    d, lost, comp, over = run.signals["/timing/actuator"].fields["data"].T
+    assert np.array_equal(over, (comp > 1e-3).astype(float)) and np.array_equal(lost, over)  # skip: lost
+    assert np.allclose(d, 0.5e-3 + comp, rtol=0, atol=1e-15) and 0.1 < over.mean() < 0.5
+    rep = V.validate_log(log)
+    words = V.facts_text(rep.facts)
+    assert f", {int(over.sum())} overrun(s) of the sender's deadline (compute time up to {1e3 * comp.max():.4g} ms)" \
+        in words
+    for bad, key in (({"dist": "uniform", "low": "0.2ms"}, "controller.overrun.high"),
+                     ({"dist": "uniform", "low": "0.2ms", "high": "1ms", "policy": "skip"}, "controller.overrun"),
+                     ({"dist": "uniform", "low": "0.2ms", "high": "1ms", "policy": "never"}, "controller.overrun.policy")):
+        doc["controller"]["overrun"] = bad
+        with pytest.raises(UserError) as err:
+            Scenario(doc, "s.yaml")
+        assert err.value.key == key, str(err.value)

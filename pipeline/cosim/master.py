@@ -151,7 +151,8 @@ class Observer:
 
     def on_texts(self, t_ns: int, values: list) -> None: ...  # the layout's texts read at t (None: not read)
     def on_message(self, t_ns: int, unit: str, status: int, category: str, text: str) -> None: ...  # an FMU's log
-    def on_timing(self, t_ns: int, line: str, delay_ns: int, lost: bool) -> None: ...  # a timed line's draw at t
+    def on_timing(self, t_ns: int, line: str, delay_ns: int, lost: bool, compute_ns: int = 0,
+                  overrun: bool = False) -> None: ...  # a timed line's draw at t (its delay includes compute_ns)
     def on_end(self, result: RunResult) -> None: ...
 
 

@@ -9,7 +9,11 @@ at, a delay d_k [ns] and whether the sample is lost, from its own seeded streams
   loss     bernoulli: lost with probability p, each sample alone; gilbert: a two-state chain, good
            -> bad with probability p, bad -> good with r, lost in the bad state (bursts; on average
            p / (p + r) of the samples)
-The delay and the loss have their own streams (numpy PCG64 from SeedSequence(seed, the line's
+A sender's compute time c_k (Compute: the same distributions, a deadline D and a policy) adds to the
+delay of its line: the output computed from the inputs at t_k leaves at t_k + c_k (late, and skip
+when c_k <= D), or never when c_k > D under skip (the period's output is skipped: the receiver keeps
+the last one). Each period's job is released at its instant whatever the last one did (no queue).
+The delay, the loss and the compute time have their own streams (numpy PCG64 from SeedSequence(seed, the line's
 name), drawn BLOCK samples at a time), and both are drawn for every sample, so one line's draws
 do not depend on the others' or on whether a sample is lost. What the receiver holds is the master's (cosim/master.py): the
 newest sample by send time among those that have arrived.
@@ -27,6 +31,65 @@ BLOCK = 256  # samples drawn at once (a checkpoint keeps the generators' states 
 LOSS_MODELS = ("none", "bernoulli", "gilbert")
 
 
+POLICIES = ("late", "skip")
+
+
+@dataclass(frozen=True)
+class Compute:
+    """A sender's compute time per sample [ns] (its distribution as Timing's delay), its deadline
+    (0: none) and what an overrun does (POLICIES)."""
+    dist: str = "fixed"
+    low_ns: int = 0
+    high_ns: int = 0
+    mean_ns: float = 0.0
+    std_ns: float = 0.0
+    trace_ns: tuple[int, ...] = ()
+    deadline_ns: int = 0
+    policy: str = "late"
+
+    def problem(self) -> str:
+        """What is wrong with it, in words ("" when nothing is)."""
+        if self.policy not in POLICIES:
+            return f"an overrun's policy is late or skip, got {self.policy!r}"
+        if self.policy == "skip" and self.deadline_ns <= 0:
+            return "skip needs a deadline > 0"
+        return _dist_problem(self.dist, self.low_ns, self.high_ns, self.mean_ns, self.std_ns, self.trace_ns)
+
+    @property
+    def max_ns(self) -> int:
+        return max(self.trace_ns) if self.dist == "trace" else (self.low_ns if self.dist == "fixed" else self.high_ns)
+
+
+def _dist_problem(dist: str, low: int, high: int, mean: float, std: float, trace: tuple) -> str:
+    if dist not in DISTS:
+        return f"dist must be one of {', '.join(DISTS)}, got {dist!r}"
+    if dist == "trace" and (not trace or min(trace) < 0):
+        return "a trace needs at least one delay, none negative"
+    if dist in ("uniform", "normal") and not 0 <= low <= high:
+        return f"needs 0 <= low <= high, got low {low} ns and high {high} ns"
+    if dist == "normal" and not (std >= 0 and np.isfinite(mean)):
+        return f"needs a finite mean and std >= 0, got mean {mean} ns and std {std} ns"
+    return ""
+
+
+def _block(rng, dist: str, low: int, high: int, mean: float, std: float) -> list[int]:
+    """BLOCK draws of a distribution (uniform, normal; zeros for fixed and trace, read elsewhere)."""
+    if dist == "uniform":
+        return rng.integers(low, high, size=BLOCK, endpoint=True).tolist()
+    if dist == "normal":
+        return np.clip(np.rint(mean + std * rng.standard_normal(BLOCK)), low, high).astype(np.int64).tolist()
+    return [0] * BLOCK
+
+
+def _value(dist: str, drawn: int, low: int, trace: tuple, k: int) -> int:
+    """The k-th value of a distribution given its block's draw."""
+    if dist in ("uniform", "normal"):
+        return drawn
+    if dist == "trace":
+        return trace[k % len(trace)]
+    return low
+
+
 @dataclass(frozen=True)
 class Timing:
     """A line's timing model (the System's; the scenario's `latency:` expands into it) [ns]."""
@@ -41,6 +104,7 @@ class Timing:
     loss_p: float = 0.0            # bernoulli: P(lost); gilbert: P(good -> bad)
     loss_r: float = 0.0            # gilbert: P(bad -> good)
     seed: int = 0
+    compute: Compute | None = None  # the sender's compute time (an overrun model), added to the delay
 
     @property
     def min_ns(self) -> int:
@@ -49,26 +113,26 @@ class Timing:
 
     @property
     def max_ns(self) -> int:
-        """The longest delay it can draw."""
-        return max(self.trace_ns) if self.dist == "trace" else (self.low_ns if self.dist == "fixed" else self.high_ns)
+        """The longest delay it can draw (its compute time's included)."""
+        own = max(self.trace_ns) if self.dist == "trace" else (self.low_ns if self.dist == "fixed" else self.high_ns)
+        return own + (self.compute.max_ns if self.compute is not None else 0)
 
     def off_grid(self, period_ns: int) -> bool:
         """Whether some delay it can draw is not a whole number of `period_ns` (it can then arrive
         inside the receiver's step)."""
+        if self.compute is not None and (self.compute.max_ns or self.compute.low_ns):
+            return True
         if self.dist == "trace":
             return any(d % period_ns for d in self.trace_ns)
         return bool(self.low_ns % period_ns) or self.max_ns > self.low_ns
 
     def problem(self) -> str:
         """What is wrong with it, in words ("" when nothing is)."""
-        if self.dist not in DISTS:
-            return f"dist must be one of {', '.join(DISTS)}, got {self.dist!r}"
-        if self.dist == "trace" and (not self.trace_ns or min(self.trace_ns) < 0):
-            return "a trace needs at least one delay, none negative"
-        if self.dist in ("uniform", "normal") and not 0 <= self.low_ns <= self.high_ns:
-            return f"needs 0 <= low <= high, got low {self.low_ns} ns and high {self.high_ns} ns"
-        if self.dist == "normal" and not (self.std_ns >= 0 and np.isfinite(self.mean_ns)):
-            return f"needs a finite mean and std >= 0, got mean {self.mean_ns} ns and std {self.std_ns} ns"
+        wrong = _dist_problem(self.dist, self.low_ns, self.high_ns, self.mean_ns, self.std_ns, self.trace_ns)
+        if wrong:
+            return wrong
+        if self.compute is not None and self.compute.problem():
+            return "compute time: " + self.compute.problem()
         if self.loss_model not in LOSS_MODELS:
             return f"loss model must be one of {', '.join(LOSS_MODELS[1:])}, got {self.loss_model!r}"
         if not (0.0 <= self.loss_p <= 1.0 and 0.0 <= self.loss_r <= 1.0):
@@ -85,13 +149,14 @@ class Stream:
     def __init__(self, spec: Timing):
         self.spec = spec
         root = np.random.SeedSequence([int(spec.seed) & 0xFFFFFFFF, zlib.crc32(spec.line.encode())])
-        delay_seq, loss_seq = root.spawn(2)
+        delay_seq, loss_seq, compute_seq = root.spawn(3)
         self.delay_rng = np.random.Generator(np.random.PCG64(delay_seq))
         self.loss_rng = np.random.Generator(np.random.PCG64(loss_seq))
+        self.compute_rng = np.random.Generator(np.random.PCG64(compute_seq))
         self.k = 0          # samples drawn (the trace's position)
         self.bad = False    # gilbert: the chain's state
         self.last: tuple[int, int, bool] | None = None  # (t, delay, lost) of the last instant drawn
-        self.listeners: list[Callable[[int, str, int, bool], None]] = []
+        self.listeners: list[Callable[[int, str, int, bool, int, bool], None]] = []
         self._refill()
 
     def draw(self, t_ns: int) -> tuple[int, bool]:
@@ -103,35 +168,33 @@ class Stream:
         if i == BLOCK:
             self._refill()
             i = 0
-        d, lost = self._delay(self._d[i]), self._lost(self._u[i])
+        s = self.spec
+        d = _value(s.dist, self._d[i], s.low_ns, s.trace_ns, self.k)
+        lost = self._lost(self._u[i])
+        c, over = 0, False
+        if s.compute is not None:
+            cs = s.compute
+            c = _value(cs.dist, self._c[i], cs.low_ns, cs.trace_ns, self.k)
+            over = 0 < cs.deadline_ns < c
+            lost = lost or (over and cs.policy == "skip")
+            d += c
         self._i = i + 1
         self.k += 1
         self.last = (t_ns, d, lost)
         for tell in self.listeners:
-            tell(t_ns, self.spec.line, d, lost)
+            tell(t_ns, s.line, d, lost, c, over)
         return d, lost
 
     def _refill(self) -> None:
         """The next BLOCK delays (for uniform and normal) and uniforms of the loss, drawn at once."""
         s = self.spec
-        self._at_block = (self.delay_rng.bit_generator.state, self.loss_rng.bit_generator.state)
-        if s.dist == "uniform":
-            self._d = self.delay_rng.integers(s.low_ns, s.high_ns, size=BLOCK, endpoint=True).tolist()
-        elif s.dist == "normal":
-            x = np.rint(s.mean_ns + s.std_ns * self.delay_rng.standard_normal(BLOCK))
-            self._d = np.clip(x, s.low_ns, s.high_ns).astype(np.int64).tolist()
-        else:
-            self._d = [0] * BLOCK
+        self._at_block = (self.delay_rng.bit_generator.state, self.loss_rng.bit_generator.state,
+                          self.compute_rng.bit_generator.state)
+        self._d = _block(self.delay_rng, s.dist, s.low_ns, s.high_ns, s.mean_ns, s.std_ns)
         self._u = self.loss_rng.random(BLOCK).tolist()  # for every sample: the stream does not depend on outcomes
+        cs = s.compute
+        self._c = _block(self.compute_rng, cs.dist, cs.low_ns, cs.high_ns, cs.mean_ns, cs.std_ns) if cs else []
         self._i = 0
-
-    def _delay(self, drawn: int) -> int:
-        s = self.spec
-        if s.dist in ("uniform", "normal"):
-            return drawn
-        if s.dist == "trace":
-            return s.trace_ns[self.k % len(s.trace_ns)]
-        return s.low_ns
 
     def _lost(self, u: float) -> bool:
         s = self.spec
@@ -145,7 +208,7 @@ class Stream:
     # ---- checkpoints ------------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
         """Everything its next draws depend on, as JSON values."""
-        return {"delay": self._at_block[0], "loss": self._at_block[1], "i": self._i,
+        return {"delay": self._at_block[0], "loss": self._at_block[1], "compute": self._at_block[2], "i": self._i,
                 "k": self.k, "bad": self.bad, "last": None if self.last is None else list(self.last)}
 
     def restore(self, state: dict[str, Any]) -> None:
@@ -155,6 +218,7 @@ class Stream:
             raise ValueError("the stream's position or state is not one")
         self.delay_rng.bit_generator.state = state["delay"]
         self.loss_rng.bit_generator.state = state["loss"]
+        self.compute_rng.bit_generator.state = state["compute"]
         self._refill()  # the block the checkpoint was in, drawn again
         self._i = i
         self.k, self.bad = k, bad

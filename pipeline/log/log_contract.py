@@ -9,7 +9,7 @@ Channels (ROS 2 message types, CDR):
     /<unit>/<output>     std_msgs/Float64MultiArray: every other recorded output
     /robot_description   std_msgs/String: the URDF (once)
     /tf_static, /tf      tf2_msgs/TFMessage: the robot's frames
-    /timing/<line>       std_msgs/Float64MultiArray [delay_s, lost]: a timed line's draw per sample
+    /timing/<line>       std_msgs/Float64MultiArray [delay_s, lost, compute_s, overrun]: a timed line's draw per sample
                          sent (log time: the send instant)
 Metadata records: `mocosim` (written at the start), `versions`, `fmus` (unit -> sha256 of its
 FMU), `backends` (unit -> python, native or fmu), `run` (written at the end: status, steps,
@@ -29,8 +29,8 @@ PASSIVE_INPUT = "/claims/passive_input"     # a declared passive block's input a
 PASSIVE_OUTPUT = "/claims/passive_output"
 TF = "/tf"
 TF_STATIC = "/tf_static"
-TIMING = "/timing"  # /timing/<line>: a timed line's draw per sample sent (Float64MultiArray delay_s, lost)
-TIMING_FIELDS = ("delay_s", "lost")
+TIMING = "/timing"  # /timing/<line>: a timed line's draw per sample sent (Float64MultiArray: TIMING_FIELDS)
+TIMING_FIELDS = ("delay_s", "lost", "compute_s", "overrun")  # the delay includes the sender's compute time
 ROSOUT = "/rosout"  # the FMUs' log messages (rcl_interfaces/msg/Log: level, unit as name, category as function)
 STRING_TOPICS = (TF, TF_STATIC, ROBOT_DESCRIPTION)
 

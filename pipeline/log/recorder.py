@@ -35,7 +35,7 @@ from .urdf_tf import MovingFrames, TfTree, quaternion_xyzw
 CHUNK_SIZE = 256 * 1024  # bytes before compression: about 0.15 s of a 7-joint robot at 1 kHz
 
 
-_TWO_DOUBLES = struct.Struct("<2d")  # a /timing message's data: delay [s], lost
+_TIMING = struct.Struct("<4d")  # a /timing message's data: LC.TIMING_FIELDS
 
 class _Rows:
     """Instants of fixed-layout records encoded together (a chunk's worth at a time): each
@@ -386,18 +386,19 @@ class McapRecorder(Observer):
             self._rosout = w.register_channel(LC.ROSOUT, "cdr", self._log_schema)
         w.add_message(self._rosout, t_ns, ros2.log_message(t_ns, status, unit, text, category))
 
-    def on_timing(self, t_ns: int, line: str, delay_ns: int, lost: bool):
+    def on_timing(self, t_ns: int, line: str, delay_ns: int, lost: bool, compute_ns: int = 0, overrun: bool = False):
         """A timed line's draw for the sample sent at t_ns, on /timing/<line> (made at its first)."""
         w = self.writer
         if w is None:
             return
         if line not in self._timing:
-            tmpl = ros2.float64_array_template(list(LC.TIMING_FIELDS), 2)
+            tmpl = ros2.float64_array_template(list(LC.TIMING_FIELDS), len(LC.TIMING_FIELDS))
             at = tmpl.slots[0][0]
             self._timing[line] = (w.register_channel(f"{LC.TIMING}/{line}", "cdr", self._array_schema),
-                                  tmpl.buf[:at], tmpl.buf[at + 16:])
+                                  tmpl.buf[:at], tmpl.buf[at + 8 * len(LC.TIMING_FIELDS):])
         cid, head, tail = self._timing[line]
-        w.add_message(cid, t_ns, head + _TWO_DOUBLES.pack(delay_ns * 1e-9, float(lost)) + tail)
+        w.add_message(cid, t_ns, head + _TIMING.pack(delay_ns * 1e-9, float(lost), compute_ns * 1e-9, float(overrun))
+                      + tail)
 
     def on_end(self, result: RunResult):
         """Write the rest and the run's end record, and finish the file. A file that cannot be

@@ -18,7 +18,7 @@ from mocosim.controllers.robots import BUILTIN_ROBOTS, robot_spec
 from ..cosim.system import BlockSource, Connection, System, Unit, build_fmus, fmu_values
 from ..errors import UserError, did_you_mean, excerpt, printable
 from .load import _pydantic_error, split_override, load_document
-from .lines import inline_traces, line_timing, longest_ns, shortest_ns
+from .lines import compute_time, inline_traces, line_timing, longest_ns, shortest_ns
 from .schema import BuiltinFmu, Generic, HighLevel, ModelBelief, Section, is_duration_key
 
 class Scenario:
@@ -87,6 +87,8 @@ class Scenario:
         for key in ("sensor", "actuator"):
             self.line_connection(key)  # (a timing model that cannot be: named at load)
             lat = longest_ns(getattr(s.latency, key))
+            if key == "actuator" and s.controller.overrun is not None:  # (the compute time adds to it)
+                lat += longest_ns(s.controller.overrun)
             if lat >= s.duration:
                 raise UserError(f"a latency of {lat / 1e9:g} s is not shorter than the run ({s.duration / 1e9:g} s): "
                                 "nothing would arrive (a bare number is in seconds; write e.g. '5ms')",
@@ -125,7 +127,8 @@ class Scenario:
         if law not in LAWS:
             raise UserError(f"unknown law {law!r}{did_you_mean(law, LAWS)}", file=self.file, key="controller.law")
         lcls = LAWS[law]
-        cvals = _block_values(lcls, s.controller, {"law", "backend", "model", "period", "velocity", "velocity_filter"},
+        cvals = _block_values(lcls, s.controller, {"law", "backend", "model", "period", "velocity", "velocity_filter",
+                                                   "overrun"},
                               n, self, "controller")
         declared = {p.name for p in lcls.params}
         if "omega" in cvals and {"omega", "Kp"} <= declared:  # omega sets the PD(I) gains
@@ -339,9 +342,9 @@ class Scenario:
         initial value and timing (one message: the line's connections share its draws)."""
         lat = self.typed.latency
         value = getattr(lat, line)
+        compute = compute_time(self.typed.controller.overrun, self.file) if line == "actuator" else None
         timing = line_timing(line, value, getattr(lat.loss, line), _seed(lat.seed, self.typed), self.file,
-                             f"latency.{line}",
-                             f"latency.loss.{line}")
+                             f"latency.{line}", f"latency.loss.{line}", compute)
         return lambda src, dst: Connection(src, dst, shortest_ns(value), lat.initial, timing)
 
     def _high_level_system(self) -> System:

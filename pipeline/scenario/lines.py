@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..cosim.timing import Timing
+from ..cosim.timing import Compute, Timing
 from ..errors import UserError, excerpt
-from .schema import Delay, Loss, parse_duration
+from .schema import Delay, Loss, Overrun, parse_duration
 
 MAX_TRACE_BYTES = 16 * 1024 * 1024  # a trace file larger than this is refused (about 10^6 delays)
 
@@ -20,6 +20,9 @@ def inline_traces(doc: dict, file: str, beside) -> None:
     generic form's connections) replaced by its delays, read from F (`beside(file, F)`: from the
     scenario's folder); UserError naming the file, the key and the line of F that is wrong."""
     spots = []
+    ctrl = doc.get("controller")
+    if isinstance(ctrl, dict) and isinstance(ctrl.get("overrun"), dict):
+        spots.append((ctrl, "overrun", "controller.overrun"))
     lat = doc.get("latency")
     if isinstance(lat, dict):
         spots += [(lat, k, f"latency.{k}") for k in ("sensor", "actuator")]
@@ -68,8 +71,27 @@ def read_trace(path: Path, file: str, key: str) -> list[int]:
     return out
 
 
+def compute_time(o: Overrun | None, file: str, key: str = "controller.overrun") -> Compute | None:
+    """The controller's compute-time model (None without one); UserError naming `key` for one that
+    cannot be."""
+    if o is None:
+        return None
+    if o.dist == "trace" and not o.trace:
+        raise UserError("a trace needs its compute times (trace: [...] or file: ...)", file=file, key=key)
+    if o.dist in ("uniform", "normal") and o.high is None:
+        raise UserError(f"a {o.dist} compute time needs its longest value, high", file=file, key=f"{key}.high")
+    if o.dist == "normal" and o.mean is None:
+        raise UserError("a normal compute time needs its mean", file=file, key=f"{key}.mean")
+    c = Compute(o.dist, o.low, o.high if o.high is not None else o.low, float(o.mean or 0), float(o.std),
+                tuple(o.trace or ()), o.deadline, o.policy)
+    wrong = c.problem()
+    if wrong:
+        raise UserError(wrong, file=file, key=key)
+    return c
+
+
 def line_timing(line: str, latency: int | Delay, loss: float | Loss, seed: int, file: str,
-                key: str, loss_key: str) -> Timing | None:
+                key: str, loss_key: str, compute: Compute | None = None) -> Timing | None:
     """The Timing of a line (None: a fixed latency without losses, the master's plain delay line);
     UserError naming `key` (latency.<line>, connections[k].latency) or `loss_key` for a model that
     cannot be."""
@@ -82,21 +104,22 @@ def line_timing(line: str, latency: int | Delay, loss: float | Loss, seed: int, 
     elif loss > 0:
         lm, p = "bernoulli", float(loss)
     if isinstance(latency, int):
-        if lm == "none":
+        if lm == "none" and compute is None:
             return None
-        return Timing(line, "fixed", low_ns=latency, loss_model=lm, loss_p=p, loss_r=r, seed=seed)
+        return Timing(line, "fixed", low_ns=latency, loss_model=lm, loss_p=p, loss_r=r, seed=seed, compute=compute)
     d = latency
     if d.dist == "trace":
         if not d.trace:
             raise UserError("a trace needs its delays (trace: [...] or file: ...)", file=file, key=key)
-        spec = Timing(line, "trace", trace_ns=tuple(d.trace), loss_model=lm, loss_p=p, loss_r=r, seed=seed)
+        spec = Timing(line, "trace", trace_ns=tuple(d.trace), loss_model=lm, loss_p=p, loss_r=r, seed=seed,
+                      compute=compute)
     else:
         if d.high is None:
             raise UserError(f"a {d.dist} delay needs its longest value, high", file=file, key=f"{key}.high")
         if d.dist == "normal" and d.mean is None:
             raise UserError("a normal delay needs its mean", file=file, key=f"{key}.mean")
         spec = Timing(line, d.dist, low_ns=d.low, high_ns=d.high, mean_ns=float(d.mean or 0), std_ns=float(d.std),
-                      loss_model=lm, loss_p=p, loss_r=r, seed=seed)
+                      loss_model=lm, loss_p=p, loss_r=r, seed=seed, compute=compute)
     wrong = spec.problem()
     if wrong:
         raise UserError(wrong, file=file, key=key)

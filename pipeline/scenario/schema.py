@@ -104,6 +104,15 @@ class Delay(_Strict):
                              "scenario; # starts a comment), from the scenario's folder")
 
 
+class Overrun(Delay):
+    """The controller's compute time per period: its torque leaves that long after the instant it
+    read its inputs at (added to the actuator's delay), an overrun past the deadline late or skipped."""
+    deadline: NonNegDuration = Field(0, description="the period's deadline (0: none): a compute time beyond it is "
+                                     "an overrun")
+    policy: Literal["late", "skip"] = Field("late", description="late: the torque leaves when computed; skip: an "
+                                            "overrun's torque is never sent (the plant keeps the last)")
+
+
 class Loss(_Strict):
     """Which samples of a line never arrive (the receiver keeps the last one)."""
     model: Literal["bernoulli", "gilbert"] = Field("bernoulli", description="bernoulli: each sample lost with "
@@ -178,6 +187,8 @@ class ControllerSection(Section):
     velocity: Literal["measured", "differentiated"] = Field("measured", description="dq from the plant, or "
                                                             "differentiated from q by a filter unit")
     velocity_filter: NonNegDuration = Field(0, description="T_f of the differentiator (0: a backward difference)")
+    overrun: Overrun | None = Field(None, description="its compute time per period, drawn per sample (seeded by "
+                                    "latency.seed), a deadline and what an overrun does")
 
 
 

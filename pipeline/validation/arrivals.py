@@ -14,7 +14,7 @@ from ..log.logreader import RunLog
 def line_draws(log: RunLog, line: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """(send instants [ns], delays [ns], lost) of a timed line, None when the log has none."""
     sig = log.signals.get(f"{LC.TIMING}/{line}")
-    if sig is None or "data" not in sig.fields or not len(sig.t_ns) or sig.fields["data"].shape[1] != 2:
+    if sig is None or "data" not in sig.fields or not len(sig.t_ns) or sig.fields["data"].shape[1] < 2:
         return None
     data = sig.fields["data"]
     return sig.t_ns.astype(np.int64), np.rint(data[:, 0] * 1e9).astype(np.int64), data[:, 1] != 0
@@ -63,6 +63,10 @@ def timing_facts(log: RunLog) -> dict[str, float]:
         came = d[~lost] * 1e-9
         out[f"{line}_samples"] = float(len(d))
         out[f"{line}_lost"] = float(lost.mean())
+        data = log.signals[topic].fields["data"]
+        if data.shape[1] >= 4 and np.any(data[:, 2]):  # the sender's compute time (an overrun model)
+            out[f"{line}_compute_max_s"] = float(data[:, 2].max())
+            out[f"{line}_overruns"] = float(np.count_nonzero(data[:, 3]))
         if len(came):
             out.update({f"{line}_delay_min_s": float(came.min()), f"{line}_delay_max_s": float(came.max()),
                         f"{line}_delay_mean_s": float(came.mean()), f"{line}_delay_std_s": float(came.std())})

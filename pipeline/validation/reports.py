@@ -59,7 +59,11 @@ def facts_text(facts: dict) -> str:
                      f"{1e3 * facts[f'{line}_delay_mean_s']:.4g}, std {1e3 * facts[f'{line}_delay_std_s']:.3g})")
         else:
             text += "none arrived"
-        parts.append(text + f", {100 * facts[f'{line}_lost']:.3g}% of {int(facts[f'{line}_samples'])} samples lost")
+        text += f", {100 * facts[f'{line}_lost']:.3g}% of {int(facts[f'{line}_samples'])} samples lost"
+        if f"{line}_overruns" in facts:
+            text += (f", {int(facts[f'{line}_overruns'])} overrun(s) of the sender's deadline (compute time up to "
+                     f"{1e3 * facts[f'{line}_compute_max_s']:.4g} ms)")
+        parts.append(text)
     return "; ".join(parts)
 
 
