@@ -103,3 +103,35 @@ def test_almost_sure_stability_is_implied_by_mean_square_and_its_margin_is_where
     ms, a_s = J.mean_square_jitter_margin(Kp, Kd, h, 0.0, res), J.almost_sure_jitter_margin(Kp, Kd, h, 0.0, res)
     assert ms <= a_s < h
     assert J.almost_sure_exponent(Kp, Kd, h, 0.0, a_s, res) < 0 <= J.almost_sure_exponent(Kp, Kd, h, 0.0, a_s + res, res)
+
+
+def test_the_worst_case_bounds_bracket_the_growth_of_every_delay_sequence():
+    """worst_case_rate (a common Lyapunov function: an upper bound of the joint spectral radius) is
+    never below worst_switching (the fastest periodic sequence found: a lower bound), is rho(A) for one
+    delay, and the worst-case margin's interval keeps every product of its delays contracting."""
+    Kp, Kd, h = 1000.0 ** 2, 1400.0, 1e-3
+    A = M.sampled_loop_matrix(Kp, Kd, h, 0.1e-3)
+    assert J.worst_case_rate(Kp, Kd, h, 0.1e-3, 0.1e-3) == pytest.approx(max(abs(np.linalg.eigvals(A))), rel=1e-9)
+    for lo, hi in ((0.0, 0.1e-3), (0.0, 0.2e-3), (0.05e-3, 0.3e-3)):
+        assert J.worst_case_rate(Kp, Kd, h, lo, hi) >= J.worst_switching(Kp, Kd, h, lo, hi)[0] - 1e-9
+    wc = J.worst_case_jitter_margin(Kp, Kd, h, 0.0, h / 1000)
+    assert 0.1e-3 < wc < M.sampled_delay_margin(Kp, Kd, h)
+    rng = np.random.default_rng(1)
+    for _ in range(200):  # random products of 12 delays within [0, wc]: the R-norm contracts
+        P = np.eye(3)
+        for tau in rng.uniform(0.0, wc, 12):
+            P = M.sampled_loop_matrix(Kp, Kd, h, float(tau)) @ P
+        R = J._real_eigenbasis(M.sampled_loop_matrix(Kp, Kd, h, 0.5 * wc))
+        assert np.linalg.norm(R @ P @ np.linalg.inv(R), 2) < 1.0
+
+
+def test_delays_switching_within_a_range_of_stable_constant_delays_can_destabilise():
+    """omega = 1000, xi = 0.7, h = 1 ms: every constant delay of [0, 0.297 ms] is stable (below the
+    0.3003 ms margin), yet alternating 0 and 0.297 ms grows by 1.046 per period."""
+    Kp, Kd, h = 1000.0 ** 2, 1400.0, 1e-3
+    assert M.sampled_delay_margin(Kp, Kd, h) > 0.297e-3
+    assert all(max(abs(np.linalg.eigvals(M.sampled_loop_matrix(Kp, Kd, h, t)))) < 1 for t in np.linspace(0, 0.297e-3, 50))
+    rate, seq = J.worst_switching(Kp, Kd, h, 0.0, 0.297e-3)
+    assert rate > 1.04 and len(seq) == 2 and seq == (0.0, 0.297e-3)
+    pair = M.sampled_loop_matrix(Kp, Kd, h, 0.297e-3) @ M.sampled_loop_matrix(Kp, Kd, h, 0.0)
+    assert max(abs(np.linalg.eigvals(pair))) ** 0.5 == pytest.approx(rate, rel=1e-12)

@@ -58,6 +58,8 @@ def test_margin_over_seeds_finds_the_almost_sure_boundary_within_5_percent(tmp_p
     assert predicted == pytest.approx(J.almost_sure_jitter_margin(Kp, Kd, h, 0.0, h / 1000) * 1e9, abs=1)
     assert f"mean-square stable (the expected energy decays) up to " \
            f"{J.mean_square_jitter_margin(Kp, Kd, h, 0.0, h / 1000) * 1e3:.4g} ms" in how
+    assert f"stable for every delay sequence within [low, high] up to " \
+           f"{J.worst_case_jitter_margin(Kp, Kd, h, 0.0, h / 1000) * 1e3:.4g} ms" in how
     lo, hi = f"{0.75 * predicted}ns", f"{1.25 * predicted}ns"
     found = find_margins(SCEN, "latency.actuator.high", "converges", lo, hi, f"{0.01 * predicted}ns", sets,
                          tmp_path, seeds=5, cache_dir=cache)
@@ -65,3 +67,38 @@ def test_margin_over_seeds_finds_the_almost_sure_boundary_within_5_percent(tmp_p
     assert found[0].predicted == predicted
     boundaries = sorted(r.boundary for r in found)
     assert boundaries[2] == pytest.approx(predicted, rel=0.05), boundaries
+
+
+def _run_converges(tmp_path, cache, sets):
+    log, res = run_scenario(Scenario.load(SCEN, sets), tmp_path, cache_dir=cache)
+    r = next(c for c in validate_log(log).results if c.check == "converges")
+    return "pass" if r.passed else "diverged" if not res.completed else "fail"
+
+
+def test_delays_jumping_within_a_range_of_stable_constant_delays_destabilise_the_run(tmp_path, cache):
+    """The worked example of docs/timing.md: omega = 1000, xi = 0.7, h = 1 ms. A constant delay of 0
+    or of 0.297 ms (below the 0.3003 ms margin) converges; the delay alternating between the two, a
+    trace, diverges, as its product's growth of 1.046 per period predicts."""
+    base = ["controller.omega=1000", "controller.xi=0.7", "checks={converges: {eps: 1.0e-3, t_settle: 2.0}}"]
+    rate, seq = J.worst_switching(1e6, 1400.0, 1e-3, 0.0, 0.297e-3)
+    assert rate > 1.04 and seq == (0.0, 0.297e-3)
+    for fixed in ("0ms", "0.297ms"):
+        assert _run_converges(tmp_path / fixed, cache, base + [f"latency.actuator={fixed}"]) == "pass"
+    jumping = base + ["latency.actuator={dist: trace, trace: [0ms, 0.297ms]}"]
+    assert _run_converges(tmp_path / "jumping", cache, jumping) == "diverged"
+
+
+@pytest.mark.parametrize("omega, xi, period, h", TRIPLES)
+def test_no_run_is_unstable_below_the_worst_case_jitter_margin(tmp_path, cache, omega, xi, period, h):
+    """Below worst_case_jitter_margin every delay sequence keeps the loop stable: random delays over
+    [0, J] on 5 seeds and the fastest-growing periodic sequence worst_switching finds within [0, J],
+    replayed as a trace, all converge."""
+    Kp, Kd = omega * omega, 2 * xi * omega
+    wc = J.worst_case_jitter_margin(Kp, Kd, h, 0.0, h / 1000)
+    assert wc > 0
+    sets = _sets(omega, xi, period, wc * 1e3)
+    assert _verdicts(tmp_path / "random", cache, sets, seeds=5) == ["pass"] * 5
+    _, seq = J.worst_switching(Kp, Kd, h, 0.0, wc)
+    trace = ", ".join(f"{t * 1e9:.0f}ns" for t in seq)
+    sets[3] = f"latency.actuator={{dist: trace, trace: [{trace}]}}"
+    assert _run_converges(tmp_path / "worst", cache, sets) == "pass"

@@ -133,7 +133,7 @@ def predicted_jitter_boundary(sc: Scenario) -> tuple[float | None, str]:
     mean-square boundary (the second-moment operator's spectral radius below 1: the expected energy;
     never beyond the other) in words (validation/jitter.py, the delays on a grid of h/1000). (None,
     why) where the model does not apply."""
-    from ..validation.jitter import almost_sure_jitter_margin, mean_square_jitter_margin
+    from ..validation.jitter import almost_sure_jitter_margin, mean_square_jitter_margin, worst_case_jitter_margin
 
     lat = sc.typed.latency
     a, loss = lat.actuator, lat.loss.actuator
@@ -161,13 +161,16 @@ def predicted_jitter_boundary(sc: Scenario) -> tuple[float | None, str]:
     joints = sorted(set(zip(omega.tolist(), xi.tolist())))
     J = min(almost_sure_jitter_margin(w * w, 2 * z * w, h, low, res, p) for w, z in joints)
     J_ms = min(mean_square_jitter_margin(w * w, 2 * z * w, h, low, res, p) for w, z in joints)
+    J_wc = min(worst_case_jitter_margin(w * w, 2 * z * w, h, low, res) for w, z in joints) if not p else None
     if J >= h - low - 2 * res:
         return None, "no prediction: the boundary lies at a period or beyond (samples overtaking others)"
     how = (f"computed torque's error equation per joint (Kp = omega^2, Kd = 2 xi omega, h = {h * 1e3:g} ms, "
            f"zero-order hold) under delays drawn i.i.d. uniform over [low, high]"
            + (f" with {100 * p:g} % of the samples lost" if p else "")
            + ": stable almost surely (the top Lyapunov exponent below 0: every run) up to this high; "
-           f"mean-square stable (the expected energy decays) up to {(low + J_ms) * 1e3:.4g} ms")
+           f"mean-square stable (the expected energy decays) up to {(low + J_ms) * 1e3:.4g} ms"
+           + (f"; stable for every delay sequence within [low, high] up to {(low + J_wc) * 1e3:.4g} ms (a common "
+              "Lyapunov function)" if J_wc is not None else ""))
     return (low + J) * 1e9, how
 
 

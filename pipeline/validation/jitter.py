@@ -118,3 +118,81 @@ def almost_sure_jitter_margin(Kp: float, Kd: float, h: float, low: float, resolu
         mid = (lo + hi) // 2
         lo, hi = (mid, hi) if stable(mid * resolution) else (lo, mid)
     return lo * resolution
+
+
+# ---- delays that vary in any way within [low, high] (no distribution): the worst case ----------------
+def worst_switching(Kp: float, Kd: float, h: float, low: float, high: float, points: int = 5,
+                    longest: int = 4) -> tuple[float, tuple[float, ...]]:
+    """The fastest growth per period over the periodic delay sequences of length <= `longest` on
+    `points` delays spread over [low, high]: (rho(A(tau_k) ... A(tau_1))^(1/k), the sequence). A lower
+    bound of the joint spectral radius: above 1, that sequence repeated destabilises the loop even
+    where every constant delay of [low, high] keeps it stable."""
+    import itertools
+
+    taus = np.linspace(low, high, points)
+    mats = {float(t): sampled_loop_matrix(Kp, Kd, h, float(t)) for t in taus}
+    best, worst = -1.0, ()
+    for k in range(1, longest + 1):
+        for seq in itertools.product(mats, repeat=k):
+            if seq[0] != min(seq):  # (a rotation of a sequence has the same growth)
+                continue
+            P = np.eye(3)
+            for t in seq:
+                P = mats[t] @ P
+            r = float(np.max(np.abs(np.linalg.eigvals(P)))) ** (1.0 / k)
+            if r > best + 1e-12:
+                best, worst = r, seq
+    return best, worst
+
+
+def _real_eigenbasis(A: np.ndarray) -> np.ndarray | None:
+    """R with R A R^-1 block diagonal in A's real eigenbasis (a complex pair a +- ib as the block
+    [[a, b], [-b, a]], whose 2-norm is its modulus): |A|_R = rho(A). None when A is defective."""
+    lam, V = np.linalg.eig(A)
+    cols, done = [], set()
+    for i, l in enumerate(lam):
+        if i in done:
+            continue
+        if abs(l.imag) > 1e-12 * max(1.0, abs(l)):
+            j = next(j for j in range(len(lam)) if j not in done and j != i and abs(lam[j] - l.conjugate()) < 1e-9 *
+                     max(1.0, abs(l)))
+            cols += [V[:, i].real, V[:, i].imag]
+            done |= {i, j}
+        else:
+            cols.append(V[:, i].real)
+            done.add(i)
+    B = np.array(cols).T
+    if np.linalg.cond(B) > 1e12:
+        return None
+    return np.linalg.inv(B)
+
+
+def worst_case_rate(Kp: float, Kd: float, h: float, low: float, high: float, grid: int = 200) -> float:
+    """An upper bound of the growth per period under any sequence of delays in [low, high]: the largest
+    norm max_tau |R A(tau) R^-1|_2 on a grid of the interval, R the real eigenbasis of the loop at the
+    interval's middle delay (where |A|_R is its spectral radius). Below 1: the quadratic Lyapunov
+    function |R x|^2 decreases at every period whatever the delays, so the loop is stable for every
+    delay sequence within [low, high] (a common Lyapunov function; sufficient, not necessary). The
+    grid is of the smooth map tau -> A(tau): `grid` points, the bound between them not taken."""
+    R = _real_eigenbasis(sampled_loop_matrix(Kp, Kd, h, 0.5 * (low + high)))
+    if R is None:
+        return float("inf")
+    Ri = np.linalg.inv(R)
+    return max(float(np.linalg.norm(R @ sampled_loop_matrix(Kp, Kd, h, float(t)) @ Ri, 2))
+               for t in np.linspace(low, high, grid))
+
+
+def worst_case_jitter_margin(Kp: float, Kd: float, h: float, low: float, resolution: float) -> float:
+    """The largest J (to `resolution`, J + low < h) for which worst_case_rate < 1 over [low, low + J]:
+    every delay sequence within it keeps the loop stable (the common-Lyapunov-function bound, the
+    worst-case counterpart of the jitter margin of Kao and Lincoln, 2004); 0.0 when none does."""
+    top = int(np.floor((h - low) / resolution - 1e-9)) - 1
+    if top < 0 or worst_case_rate(Kp, Kd, h, low, low) >= 1.0:
+        return 0.0
+    lo, hi = 0, top
+    if worst_case_rate(Kp, Kd, h, low, low + hi * resolution) < 1.0:
+        return hi * resolution
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if worst_case_rate(Kp, Kd, h, low, low + mid * resolution) < 1.0 else (lo, mid)
+    return lo * resolution
