@@ -28,6 +28,7 @@ nav:
   - Laws: laws.md
   - Laws and blocks (reference): blocks.md
   - Checks and the gate: checks.md
+  - Timing (jitter, losses, overruns): timing.md
   - Validate your own controller: own-controller.md
   - Claims: claims.md
   - Batch runs: batch.md
