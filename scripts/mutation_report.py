@@ -294,6 +294,14 @@ EQUIVALENT = [
     (r"v = v\[rd\._adapt_mask\(None\)\]", "adapt_mask has one entry per element of chi: [:None] and [:len(chi)] "
      "cut nothing"),
     (r"\)\] if v\.size > 2 else v$", "a vector gamma has one entry per element of chi (10 per link): never two"),
+    (r"return u <= s\.loss_p|\(u <= s\.loss_p\) if not self\.bad|not \(u <= s\.loss_r\)", "u is a uniform float in "
+     "[0, 1): it equals p (or r) with probability about 2^-53"),
+    (r"return \[1\] \* BLOCK", "fixed and trace delays (or compute times) do not read the block (_value takes low or "
+     "the trace)"),
+    (r"            if j >= best:", "each sample is looked at once, after every one taken before it: j never equals best"),
+    (r'order = np\.argsort\(arrive, (kind=None|kind="STABLE"|)\)', "samples arriving together: the newest sent is "
+     "taken whichever order they are looked at in (an older one after it is not newer than best; before it, replaced "
+     "at the same instant)"),
 ]
 EQUIVALENT = [(re.compile(rx, re.M), why) for rx, why in EQUIVALENT]
 

@@ -3,6 +3,8 @@ held by the receiver as the newest sample by send time. The runs of the double i
 are set beside a recursion written here from the definition alone: at any instant tau the plant
 holds u_j with j the latest sent among the samples that arrived by tau (a_j = s_j + d_j <= tau) and
 were not lost, the integration exact between the arrivals (x'' = u held)."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -355,7 +357,9 @@ def test_the_samples_taken_inside_each_step_are_the_definitions():
     delay = rng.integers(0, 350, K + 1)
     delay[::7] = (delay[::7] // h) * h  # some on the grid, some arriving together
     lost = rng.random(K + 1) < 0.3
+    delay[:3], lost[:3] = (30, 60, 320), False  # the first samples taken inside steps (held before: none)
     inside = taken_inside(t, t, delay, lost)
+    assert inside[0] == [(30, 0)] and inside[1] == [(160, 1)]
     tau = np.arange(t[-1] + 1)
     arrived = (~lost[None, :]) & (t[None, :] + delay[None, :] <= tau[:, None])  # (ns, sample)
     held = np.where(arrived.any(axis=1), (K - np.argmax(arrived[:, ::-1], axis=1)), -1)  # the last sent arrived
@@ -494,3 +498,213 @@ def test_a_scenarios_controller_overrun_is_the_actuators_compute_time_recorded_a
         with pytest.raises(UserError) as err:
             Scenario(doc, "s.yaml")
         assert err.value.key == key, str(err.value)
+
+
+# ---- the streams as documented, their checkpoint states, the specs' checks ------------------------------
+def test_the_draws_are_the_documented_generators_block_by_block():
+    """A line's delays, loss uniforms and compute times come from PCG64 generators of
+    SeedSequence([seed, crc32(line)]).spawn(3), 256 at a time: rebuilt here from numpy alone over
+    three blocks."""
+    import zlib
+
+    from mocosim.pipeline.cosim.timing import BLOCK, Compute
+
+    spec = Timing("actuator", "normal", low_ns=100, high_ns=9_000, mean_ns=4_000.0, std_ns=2_000.0,
+                  loss_model="bernoulli", loss_p=0.3, seed=12,
+                  compute=Compute("uniform", 5, 50, deadline_ns=40, policy="skip"))
+    seqs = np.random.SeedSequence([12, zlib.crc32(b"actuator")]).spawn(3)
+    gd, gl, gc = (np.random.Generator(np.random.PCG64(q)) for q in seqs)
+    n = 3 * BLOCK
+    d = np.concatenate([np.clip(np.rint(4_000.0 + 2_000.0 * gd.standard_normal(BLOCK)), 100, 9_000) for _ in range(3)])
+    u = np.concatenate([gl.random(BLOCK) for _ in range(3)])
+    c = np.concatenate([gc.integers(5, 50, size=BLOCK, endpoint=True) for _ in range(3)])
+    st = Stream(spec)
+    got = [st.draw(k) for k in range(n)]
+    assert [g[0] for g in got] == (d + c).astype(int).tolist()
+    assert [g[1] for g in got] == ((u < 0.3) | (c > 40)).tolist()
+    assert all(isinstance(g[0], int) for g in got)
+
+
+def test_a_gilbert_chain_starts_in_its_good_state():
+    never = Stream(Timing("a", "fixed", loss_model="gilbert", loss_p=0.0, loss_r=0.5))
+    assert not any(never.draw(k)[1] for k in range(2000))
+
+
+def test_a_streams_state_round_trips_and_a_state_that_is_not_one_is_refused():
+    """state() after some draws, restored into a fresh stream, continues the same draws (the block it
+    was in drawn again, the position in it kept); the memo of the last instant comes back too."""
+    from mocosim.pipeline.cosim.timing import BLOCK
+
+    spec = Timing("a", "uniform", low_ns=0, high_ns=10**6, loss_model="gilbert", loss_p=0.2, loss_r=0.3, seed=4)
+    for drawn in (0, 1, 100, BLOCK, BLOCK + 1):
+        a = Stream(spec)
+        for k in range(drawn):
+            a.draw(k)
+        saved = a.state()
+        b = Stream(spec)
+        b.restore(saved)
+        assert (b.k, b.bad, b.last) == (a.k, a.bad, a.last)
+        if drawn:
+            assert b.draw(drawn - 1) == a.last[1:] and b.k == a.k  # the same instant: the same draw, no new one
+        assert [b.draw(k) for k in range(drawn, drawn + 300)] == [a.draw(k) for k in range(drawn, drawn + 300)]
+    good = Stream(spec).state()
+    for edit, words in (({"k": -1}, "position or state"), ({"i": -1}, "position or state"),
+                        ({"i": BLOCK + 1}, "position or state"), ({"bad": 1}, "position or state"),
+                        ({"k": 1.5}, "position or state"), ({"last": [1, 2, 3]}, "last draw"),
+                        ({"last": [1, 2.5, True]}, "last draw"), ({"last": ["1", 2, True]}, "last draw")):
+        with pytest.raises(ValueError, match=words):
+            Stream(spec).restore({**good, **edit})
+    for edit in ({"i": 0}, {"i": BLOCK}, {"k": 0}, {"last": None}, {"last": [3, 4, False]}):
+        Stream(spec).restore({**good, **edit})  # edges a state can have
+
+
+@pytest.mark.parametrize("spec, period, off", [
+    (Timing("a", "fixed", low_ns=2 * MS), MS, False), (Timing("a", "fixed", low_ns=1_500_000), MS, True),
+    (Timing("a", "uniform", low_ns=MS, high_ns=MS), MS, False), (Timing("a", "uniform", low_ns=MS, high_ns=MS + 1), MS, True),
+    (Timing("a", "trace", trace_ns=(MS, 3 * MS)), MS, False), (Timing("a", "trace", trace_ns=(MS, 3 * MS)), 2 * MS, True),
+    (Timing("a", "trace", trace_ns=(0, 2 * MS)), 2 * MS, False),
+])
+def test_a_line_can_arrive_inside_a_step_only_where_a_delay_is_off_the_grid(spec, period, off):
+    assert spec.off_grid(period) is off
+
+
+@pytest.mark.parametrize("spec, words", [
+    (Timing("a", "trace", trace_ns=(0, 5)), ""), (Timing("a", "trace", trace_ns=(5, -1)),
+                                                 "a trace needs at least one delay, none negative"),
+    (Timing("a", "uniform", low_ns=7, high_ns=7), ""),
+    (Timing("a", "normal", low_ns=9, high_ns=7, mean_ns=8.0), "needs 0 <= low <= high, got low 9 ns and high 7 ns"),
+    (Timing("a", "uniform", low_ns=1, high_ns=2, std_ns=-1.0), ""),  # (a std is a normal's)
+    (Timing("a", "normal", low_ns=1, high_ns=2, std_ns=-1.0), "needs a finite mean and std >= 0, got mean 0.0 ns and "
+                                                              "std -1.0 ns"),
+    (Timing("a", "normal", low_ns=1, high_ns=2, mean_ns=float("inf")), "needs a finite mean and std >= 0, got mean inf ns and std 0.0 ns"),
+    (Timing("a", "fixed", loss_model="burst"), "loss model must be one of bernoulli, gilbert, got 'burst'"),
+    (Timing("a", "fixed", loss_model="gilbert", loss_p=0.0), ""),
+    (Timing("a", "fixed", loss_model="bernoulli", loss_r=-0.1), "loss probabilities must be in [0, 1], got p 0.0 and r -0.1"),
+])
+def test_a_timing_model_says_what_is_wrong_with_it(spec, words):
+    assert spec.problem() == words
+
+
+def test_two_models_of_one_line_are_refused():
+    from mocosim.pipeline.cosim.timing import streams
+
+    a, b = Timing("bus", "fixed", low_ns=1), Timing("bus", "fixed", low_ns=2)
+    assert list(streams([a, a, Timing("x")])) == ["bus", "x"]
+    with pytest.raises(ValueError, match="^line 'bus' has two timing models$"):
+        streams([a, b])
+
+
+# ---- the generic form's lines, a trace file's limits ---------------------------------------------------
+def _generic(tmp_path, connections, **more):
+    import yaml
+
+    doc = yaml.safe_load((Path(__file__).resolve().parent.parent / "scenarios" / "generic_panda_pd.yaml").read_text())
+    doc["duration"], doc["connections"] = 0.05, connections
+    doc.update(more)
+    path = tmp_path / "g.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def test_the_generic_forms_connections_take_a_delay_model_losses_a_line_and_a_seed(cache, tmp_path):
+    """q and dq one message (line: bus: one draw per sample for both), a trace file for the torque read
+    into the scenario, the run's seed by default and a connection's own when given."""
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    (tmp_path / "d.txt").write_text("1ms\n2ms  # two # hashes\n0ms\n")
+    bus = {"dist": "uniform", "low": "0.5ms", "high": "2ms"}
+    path = _generic(tmp_path, [{"from": "plant.q", "to": "ctrl.q", "latency": bus, "line": "bus", "loss": 0.1},
+                               {"from": "plant.dq", "to": "ctrl.dq", "latency": bus, "line": "bus", "loss": 0.1},
+                               {"from": "ctrl.tau", "to": "plant.tau", "latency": {"dist": "trace", "file": "d.txt"},
+                                "seed": 9}], seed=5)
+    sc = Scenario.load(path)
+    conns = {c.dst: c for c in sc.to_system(cache).connections}
+    q, dq, tau = conns["ctrl.q"], conns["ctrl.dq"], conns["plant.tau"]
+    assert q.timing == dq.timing == Timing("bus", "uniform", low_ns=MS // 2, high_ns=2 * MS, loss_model="bernoulli",
+                                           loss_p=0.1, seed=5)
+    assert tau.timing == Timing("connection2", "trace", trace_ns=(MS, 2 * MS, 0), seed=9) and tau.latency_ns == 0
+    assert sc.doc["connections"][2]["latency"] == {"dist": "trace", "trace": ["1000000ns", "2000000ns", "0ns"]}
+    plain = Scenario.load(_generic(tmp_path, [{"from": "plant.q", "to": "ctrl.q", "latency": "1ms"},
+                                              {"from": "plant.dq", "to": "ctrl.dq"},
+                                              {"from": "ctrl.tau", "to": "plant.tau"}]))
+    assert all(c.timing is None for c in plain.to_system(cache).connections)
+
+
+@pytest.mark.parametrize("conn, key, words", [
+    ({"latency": {"dist": "uniform", "low": "1ms"}}, "connections[0].latency.high", "a uniform delay needs its longest"),
+    ({"latency": {"dist": "trace", "file": 5}}, "connections[0].latency.file", "expected the name of a file of delays"),
+    ({"latency": {"dist": "trace", "file": ""}}, "connections[0].latency.file", "expected the name of a file of delays"),
+    ({"loss": {"model": "gilbert", "p": 0.2}}, "connections[0].loss.r", "a gilbert loss needs r"),
+    ({"latency": {"dist": "uniform", "low": "1ms", "high": "2s"}}, "connections[0].latency", "not shorter than the run"),
+    ({"line": "a b"}, "connections[0].line", "should match pattern"),
+])
+def test_a_generic_connections_timing_mistake_names_the_file_and_the_key(tmp_path, conn, key, words):
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    path = _generic(tmp_path, [{"from": "plant.q", "to": "ctrl.q", **conn}, {"from": "plant.dq", "to": "ctrl.dq"},
+                               {"from": "ctrl.tau", "to": "plant.tau"}])
+    with pytest.raises(UserError) as err:
+        Scenario.load(path)
+    assert (err.value.file, err.value.key) == (str(path), key) and words in str(err.value), str(err.value)
+
+
+def test_a_trace_file_is_read_up_to_its_limit_and_every_mistake_names_the_file(tmp_path, monkeypatch):
+    from mocosim.pipeline.scenario import lines
+
+    f = tmp_path / "d.txt"
+    monkeypatch.setattr(lines, "MAX_TRACE_BYTES", 12)
+    f.write_text("1ms\n0ms\n2ms\n")  # 12 bytes: at the limit
+    assert lines.read_trace(f, "s.yaml", "k") == [MS, 0, 2 * MS]
+    f.write_text("1ms\n0ms\n2ms\n\n")  # 13
+    for text, words in ((None, "is larger than 12 bytes"), ("1ms\n-2ms", "line 2 of the trace"),
+                        ("x", "line 1 of the trace"), ("#\n#", "holds no delay")):
+        if text is not None:
+            f.write_text(text)
+        with pytest.raises(UserError) as err:
+            lines.read_trace(f, "s.yaml", "k")
+        assert (err.value.file, err.value.key) == ("s.yaml", "k") and words in err.value.detail, err.value.detail
+    with pytest.raises(UserError) as err:
+        lines.read_trace(tmp_path / "none.txt", "s.yaml", "k")
+    assert (err.value.file, err.value.key) == ("s.yaml", "k") and "cannot read the trace" in err.value.detail
+    f.write_bytes(b"\xff")
+    with pytest.raises(UserError) as err:
+        lines.read_trace(f, "s.yaml", "k")
+    assert err.value.file == "s.yaml" and err.value.detail.endswith("is not text")
+
+
+def test_a_latencys_shortest_and_longest_delays():
+    from mocosim.pipeline.scenario.lines import longest_ns, shortest_ns
+    from mocosim.pipeline.scenario.schema import Delay
+
+    assert (shortest_ns(3), longest_ns(3)) == (3, 3)
+    tr = Delay(dist="trace", low="7ns", trace=["5ns", "9ns", "2ns"])
+    assert (shortest_ns(tr), longest_ns(tr)) == (2, 9)
+    un = Delay(dist="uniform", low="4ns", high="8ns")
+    assert (shortest_ns(un), longest_ns(un)) == (4, 8)
+    assert longest_ns(Delay(dist="uniform", low="4ns")) == 4 and longest_ns(Delay(dist="trace", low="4ns")) == 0
+    assert shortest_ns(Delay(dist="trace", low="4ns")) == 4
+
+
+def test_a_lines_recorded_draws_are_read_back_exactly_or_not_at_all(cache, tmp_path):
+    """line_draws: the send instants and the delays as integer ns (the recorded seconds rounded), lost as
+    booleans; a channel that is not a timing's (no data, no samples, one column) reads as none."""
+    from mocosim.pipeline.log.logreader import Signal
+    from mocosim.pipeline.validation import arrivals, validate as V
+
+    log = _jitter_run(cache, tmp_path)
+    run = V.read_log(log)
+    send, d, lost = arrivals.line_draws(run, "actuator")
+    data = run.signals["/timing/actuator"].fields["data"]
+    assert send.dtype == d.dtype == np.int64 and lost.dtype == bool
+    assert np.array_equal(send, run.signals["/timing/actuator"].t_ns) and np.array_equal(lost, data[:, 1] != 0)
+    assert np.array_equal(d, np.rint(data[:, 0] * 1e9)) and d.min() >= MS and d.max() <= 4 * MS
+    assert arrivals.line_draws(run, "sensor") is None
+    for fields, t in (({}, [0]), ({"data": np.zeros((0, 4))}, []), ({"data": np.zeros((1, 1))}, [0])):
+        run.signals["/timing/bad"] = Signal("/timing/bad", "std_msgs/msg/Float64MultiArray", np.array(t, np.int64),
+                                            fields)
+        assert arrivals.line_draws(run, "bad") is None
+    run.signals["/timing/gone"] = Signal("/timing/gone", "std_msgs/msg/Float64MultiArray", np.array([0, 1000]),
+                                         {"data": np.array([[1e-3, 1.0, 0, 0], [1e-3, 1.0, 0, 0]])})
+    facts = arrivals.timing_facts(run)
+    assert facts["gone_samples"] == 2 and facts["gone_lost"] == 1.0 and "gone_delay_min_s" not in facts
+    assert "gone delay none arrived, 100% of 2 samples lost" in V.facts_text(facts)
