@@ -576,7 +576,8 @@ def test_a_line_can_arrive_inside_a_step_only_where_a_delay_is_off_the_grid(spec
     (Timing("a", "uniform", low_ns=1, high_ns=2, std_ns=-1.0), ""),  # (a std is a normal's)
     (Timing("a", "normal", low_ns=1, high_ns=2, std_ns=-1.0), "needs a finite mean and std >= 0, got mean 0.0 ns and "
                                                               "std -1.0 ns"),
-    (Timing("a", "normal", low_ns=1, high_ns=2, mean_ns=float("inf")), "needs a finite mean and std >= 0, got mean inf ns and std 0.0 ns"),
+    (Timing("a", "normal", low_ns=1, high_ns=2, mean_ns=float("inf")),
+     "needs a finite mean and std >= 0, got mean inf ns and std 0.0 ns"),
     (Timing("a", "fixed", loss_model="burst"), "loss model must be one of bernoulli, gilbert, got 'burst'"),
     (Timing("a", "fixed", loss_model="gilbert", loss_p=0.0), ""),
     (Timing("a", "fixed", loss_model="bernoulli", loss_r=-0.1), "loss probabilities must be in [0, 1], got p 0.0 and r -0.1"),
