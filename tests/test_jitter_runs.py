@@ -10,6 +10,7 @@ above the almost-sure one most diverge; `mocosim margin --seeds` finds the runs'
 over seeds) within 5 % of the almost-sure prediction."""
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mocosim.pipeline.batch.margin import find_margins, predicted_jitter_boundary
@@ -102,3 +103,43 @@ def test_no_run_is_unstable_below_the_worst_case_jitter_margin(tmp_path, cache, 
     trace = ", ".join(f"{t * 1e9:.0f}ns" for t in seq)
     sets[3] = f"latency.actuator={{dist: trace, trace: [{trace}]}}"
     assert _run_converges(tmp_path / "worst", cache, sets) == "pass"
+
+
+def test_the_shipped_jitter_and_loss_sweep_agrees_with_both_boundaries(tmp_path, cache):
+    """scenarios/batch_jitter_loss_map.yaml (the highest delay against the loss probability): every run
+    well inside the mean-square boundary converges, every run well beyond the almost-sure one fails, and
+    the stability map draws both boundaries (matplotlib's lines read back)."""
+    import csv
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mocosim.pipeline.batch import report as R
+    from mocosim.pipeline.batch.batch import run_batch
+
+    batch = SCEN.parent / "batch_jitter_loss_map.yaml"
+    _, jobs, _ = run_batch(batch, tmp_path, n_jobs=2, cache_dir=cache, quiet=True)
+    Kp, Kd, h = 800.0 ** 2, 480.0, 1e-3
+    rows = list(csv.DictReader((tmp_path / "summary.csv").open()))
+    assert len(rows) == 24
+    bounds = {p: (J.mean_square_jitter_margin(Kp, Kd, h, 0.0, h / 1000, p),
+                  J.almost_sure_jitter_margin(Kp, Kd, h, 0.0, h / 1000, p))
+              for p in sorted({float(r["latency.loss.actuator"]) for r in rows})}
+    for r in rows:
+        high, p = float(r["latency.actuator.high"].removesuffix("ms")) * 1e-3, float(r["latency.loss.actuator"])
+        ms, a_s = bounds[p]
+        if high < 0.9 * ms:
+            assert r["check:converges"] == "pass", r
+        if high > 1.15 * a_s:
+            assert r["check:converges"] != "pass", r
+    assert (tmp_path / "stability_map.png").is_file()
+    fig, ax = plt.subplots()
+    R._jitter_curves(ax, jobs, jobs[0].base.name, ("latency.actuator.high", "latency.loss.actuator"), [0.0, 0.15])
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    assert set(lines) == {"mean-square boundary (i.i.d. delays and losses)", "almost-sure boundary (every run)"}
+    x_ms, y = lines["mean-square boundary (i.i.d. delays and losses)"].get_data()
+    assert y[0] == 0.0 and x_ms[0] == pytest.approx(1e3 * J.mean_square_jitter_margin(Kp, Kd, h, 0.0, h / 200), abs=0)
+    x_as, _ = lines["almost-sure boundary (every run)"].get_data()
+    assert np.all(np.asarray(x_as) >= np.asarray(x_ms) - 1e-9)
+    plt.close(fig)

@@ -220,6 +220,7 @@ def _ct_loop(jobs, base_name: str):
 UNITS = {"omega": "rad/s", "mass": "kg", "Kp": "N m/rad", "Kd": "N m s/rad", "Ki": "N m/(rad s)",
          "max_error_after_half": "rad", "worst_V_increase": "J", "rms_torque": "N m", "wall_s": "s"}
 DPI = 150
+FIXED_LATENCIES = ("latency.actuator", "latency.sensor")  # the keys the fixed-delay margin curve is drawn along
 
 
 def _is_duration(table, key) -> bool:
@@ -300,7 +301,7 @@ def _margin_curve(ax, jobs, base, pair, ys) -> None:
     from ..validation.margins import sampled_delay_margin
 
     ct = _ct_loop(jobs, base)  # (xi, h) of a computed-torque base, else None
-    if ct is None or "latency" not in pair[0] or pair[1] != "controller.omega" or not ys:
+    if ct is None or pair[0] not in FIXED_LATENCIES or pair[1] != "controller.omega" or not ys:
         return
     xi, h = ct
     om = np.geomspace(max(1e-3, min(ys)), max(ys), 60) if min(ys) > 0 else np.linspace(1e-3, max(ys), 60)
@@ -309,11 +310,37 @@ def _margin_curve(ax, jobs, base, pair, ys) -> None:
     ax.legend(fontsize=8)
 
 
+def _jitter_curves(ax, jobs, base, pair, ys) -> None:
+    """Over the highest delay (uniform over [low, high] on the actuator) against the loss probability:
+    the mean-square and almost-sure boundaries of computed torque's error equation (validation/jitter.py),
+    where the base is computed torque with one omega and xi and the delays start at 0."""
+    from ..scenario.expand import Scenario
+    from ..scenario.schema import Delay
+    from ..validation.jitter import almost_sure_jitter_margin, mean_square_jitter_margin
+
+    if tuple(pair) != ("latency.actuator.high", "latency.loss.actuator") or not ys or _ct_loop(jobs, base) is None:
+        return
+    job = next(j for j in jobs if j.base.name == base)
+    sc = Scenario.load(job.base, dict(job.overrides))
+    a, g = sc.typed.latency.actuator, sc.resolved["controller"]
+    w, xi = (np.unique(np.atleast_1d(g[k])) for k in ("omega", "xi"))
+    if not isinstance(a, Delay) or a.dist != "uniform" or a.low != 0 or len(w) != 1 or len(xi) != 1:
+        return
+    Kp, Kd, h = float(w[0]) ** 2, 2 * float(xi[0]) * float(w[0]), sc.typed.period * 1e-9
+    ps = np.linspace(min(ys), max(ys), 9)
+    ms = [1e3 * mean_square_jitter_margin(Kp, Kd, h, 0.0, h / 200, float(p)) for p in ps]
+    a_s = [1e3 * almost_sure_jitter_margin(Kp, Kd, h, 0.0, h / 200, float(p), steps=10_000) for p in ps]
+    ax.plot(ms, ps, "b--", label="mean-square boundary (i.i.d. delays and losses)")
+    ax.plot(a_s, ps, "m:", label="almost-sure boundary (every run)")
+    ax.legend(fontsize=8)
+
+
 def _stability_panel(ax, jobs, mine, base, pair, check) -> None:
     xs = [_num(r[pair[0]]) for r in mine if _num(r[pair[0]]) is not None]
     ys = [_num(r[pair[1]]) for r in mine if _num(r[pair[1]]) is not None]
     _run_points(ax, mine, pair, check)
     _margin_curve(ax, jobs, base, pair, ys)
+    _jitter_curves(ax, jobs, base, pair, ys)
     if xs:  # the data's range: the margin curve does not stretch the axis
         pad = 0.05 * (max(xs) - min(xs) or 1.0)
         ax.set_xlim(min(xs) - pad, max(xs) + pad)
