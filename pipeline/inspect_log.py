@@ -46,6 +46,8 @@ def _timed_lines(meta: dict) -> dict[str, str]:
             if m["loss"] != "none":
                 words += f", {m['loss']} losses (p {float(m['p']):g}" + (f", r {float(m['r']):g})" if m["loss"] ==
                                                                           "gilbert" else ")")
+            if "clock_ppm" in m:
+                words += f", the sender's clock {float(m['clock_ppm']):+g} ppm"
             if "compute_max_ns" in m:
                 words += (f", the sender's compute time up to {_ms(m['compute_max_ns'])} (deadline "
                           f"{_ms(m['deadline_ns'])}, an overrun {m['policy']})")

@@ -114,6 +114,8 @@ def _timing_models(system) -> dict:
             m = c.timing
             out[m.line] = {"dist": m.dist, "min_ns": m.min_ns, "max_ns": m.max_ns, "loss": m.loss_model,
                            "p": m.loss_p, "r": m.loss_r, "seed": m.seed}
+            if m.clock is not None:
+                out[m.line]["clock_ppm"] = m.clock.drift_ppm
             if m.compute is not None:
                 out[m.line].update(compute_max_ns=m.compute.max_ns, deadline_ns=m.compute.deadline_ns,
                                    policy=m.compute.policy)

@@ -709,3 +709,45 @@ def test_a_lines_recorded_draws_are_read_back_exactly_or_not_at_all(cache, tmp_p
     facts = arrivals.timing_facts(run)
     assert facts["gone_samples"] == 2 and facts["gone_lost"] == 1.0 and "gone_delay_min_s" not in facts
     assert "gone delay none arrived, 100% of 2 samples lost" in V.facts_text(facts)
+
+
+@pytest.mark.parametrize("ppm", [20_000, -20_000, 50])
+def test_a_drifting_sender_clock_acts_at_its_own_instants(cache, ppm):
+    """The controller's clock 2 % fast, 2 % slow, or 50 ppm fast: its instants j h / (1 + drift) (floored
+    to the ns); the torque computed from the newest sample leaves at the first of them in each plant
+    period; a period without one (slow) sends nothing. Against the recursion to 1e-15."""
+    from mocosim.pipeline.cosim.timing import Clock
+
+    K = 300
+    tau = [j * MS * 10**6 // (10**6 + ppm) for j in range(2 * K)]  # its instants (integer ppm: exact)
+    draws = []
+    for k in range(K + 1):
+        first = min(x for x in tau if x >= k * MS)
+        draws.append((first - k * MS, first >= (k + 1) * MS))
+    spec = Timing("actuator", "fixed", clock=Clock(ppm, MS))
+    us = [Unit("plant", build_block_fmu(units.DoubleIntegrator, None, cache)),
+          Unit("ctrl", build_block_fmu(units.PD, None, cache))]
+    conns = [Connection("plant.x", "ctrl.x"), Connection("plant.v", "ctrl.v"),
+             Connection("ctrl.u", "plant.u", timing=spec)]
+    tr = Trace()
+    assert Master(System(MS, K * MS, tuple(us), tuple(conns)), cache).run([tr]).completed
+    assert [(d, lost) for _, _, d, lost in tr.draws] == draws
+    assert any(lost for _, lost in draws) is (ppm < 0) and len({d for d, _ in draws}) >= 50
+    np.testing.assert_allclose(np.array(tr.x), _by_definition(K, MS, draws), rtol=0, atol=1e-15)
+
+
+def test_a_scenarios_controller_clock_drifts_its_torque(cache, tmp_path):
+    from mocosim.pipeline.cosim.timing import Clock
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    doc = _scenario({"actuator": "0.5ms"}, clocks={"controller": {"drift_ppm": 50}})
+    act = {c.dst: c for c in Scenario(doc).to_system(cache).connections}["plant.tau"]
+    assert act.timing == Timing("actuator", "fixed", low_ns=MS // 2, clock=Clock(50.0, MS, 0)) and act.latency_ns == MS // 2
+    for latency, key in (({"actuator": "0.5ms", "sensor": "0.5ms"}, "clocks.controller"),
+                         ({"actuator": "0.5ms", "loss": {"sensor": 0.1}}, "clocks.controller")):
+        with pytest.raises(UserError) as err:
+            Scenario(_scenario(latency, clocks={"controller": {"drift_ppm": 50}}), "s.yaml")
+        assert err.value.key == key and "whole periods without losses" in err.value.detail
+    with pytest.raises(UserError) as err:
+        Scenario(_scenario({"actuator": "0.5ms"}, clocks={"controller": {"drift_ppm": 2e5}}), "s.yaml")
+    assert err.value.key == "clocks.controller.drift_ppm" and "below 10^5" in err.value.detail

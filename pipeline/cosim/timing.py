@@ -13,6 +13,13 @@ A sender's compute time c_k (Compute: the same distributions, a deadline D and a
 delay of its line: the output computed from the inputs at t_k leaves at t_k + c_k (late, and skip
 when c_k <= D), or never when c_k > D under skip (the period's output is skipped: the receiver keeps
 the last one). Each period's job is released at its instant whatever the last one did (no queue).
+
+A sender whose clock drifts (Clock: drift_ppm against the receiver's, its nominal period H) acts at
+its own instants tau_j = t_0 + j H / (1 + drift): at each it reads the newest sample of its inputs
+(taken at a master instant) and its output leaves then. In the master it is evaluated at the
+instant t_k before tau_j and its output's delay grows by tau_j - t_k, the first of its instants in
+[t_k, t_k + H); a period holding none of its instants (a slow clock) sends nothing, the second of
+two (a fast clock, with the same inputs) is not computed again.
 The delay, the loss and the compute time have their own streams (numpy PCG64 from SeedSequence(seed, the line's
 name), drawn BLOCK samples at a time), and both are drawn for every sample, so one line's draws
 do not depend on the others' or on whether a sample is lost. What the receiver holds is the master's (cosim/master.py): the
@@ -20,8 +27,10 @@ newest sample by send time among those that have arrived.
 """
 from __future__ import annotations
 
+import math
 import zlib
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any, Callable
 
 import numpy as np
@@ -32,6 +41,28 @@ LOSS_MODELS = ("none", "bernoulli", "gilbert")
 
 
 POLICIES = ("late", "skip")
+
+
+@dataclass(frozen=True)
+class Clock:
+    """A sender's clock against the receiver's: drift_ppm fast (> 0) or slow, its nominal period
+    H [ns] and its start t_0 [ns]."""
+    drift_ppm: float
+    period_ns: int
+    start_ns: int = 0
+
+    def first_instant(self, t_ns: int) -> int:
+        """Its first instant at or after t_ns [ns] (t_0 + j H / (1 + drift), floored to the ns)."""
+        q = Fraction(self.period_ns) / (1 + Fraction(str(self.drift_ppm)) / 1_000_000)
+        j = math.ceil(Fraction(t_ns - self.start_ns) / q)
+        return self.start_ns + math.floor(j * q)
+
+    def problem(self) -> str:
+        if not (math.isfinite(self.drift_ppm) and abs(self.drift_ppm) < 1e5):
+            return f"a clock's drift is a finite number of ppm below 10^5, got {self.drift_ppm}"
+        if self.period_ns <= 0:
+            return f"a clock's period is > 0, got {self.period_ns} ns"
+        return ""
 
 
 @dataclass(frozen=True)
@@ -105,6 +136,7 @@ class Timing:
     loss_r: float = 0.0            # gilbert: P(bad -> good)
     seed: int = 0
     compute: Compute | None = None  # the sender's compute time (an overrun model), added to the delay
+    clock: Clock | None = None      # the sender's clock, drifting: its instants' offset added to the delay
 
     @property
     def min_ns(self) -> int:
@@ -115,12 +147,13 @@ class Timing:
     def max_ns(self) -> int:
         """The longest delay it can draw (its compute time's included)."""
         own = max(self.trace_ns) if self.dist == "trace" else (self.low_ns if self.dist == "fixed" else self.high_ns)
-        return own + (self.compute.max_ns if self.compute is not None else 0)
+        return own + (self.compute.max_ns if self.compute is not None else 0) + (
+            self.clock.period_ns if self.clock is not None else 0)
 
     def off_grid(self, period_ns: int) -> bool:
         """Whether some delay it can draw is not a whole number of `period_ns` (it can then arrive
         inside the receiver's step)."""
-        if self.compute is not None and (self.compute.max_ns or self.compute.low_ns):
+        if self.clock is not None or (self.compute is not None and (self.compute.max_ns or self.compute.low_ns)):
             return True
         if self.dist == "trace":
             return any(d % period_ns for d in self.trace_ns)
@@ -133,6 +166,8 @@ class Timing:
             return wrong
         if self.compute is not None and self.compute.problem():
             return "compute time: " + self.compute.problem()
+        if self.clock is not None and self.clock.problem():
+            return self.clock.problem()
         if self.loss_model not in LOSS_MODELS:
             return f"loss model must be one of {', '.join(LOSS_MODELS[1:])}, got {self.loss_model!r}"
         if not (0.0 <= self.loss_p <= 1.0 and 0.0 <= self.loss_r <= 1.0):
@@ -178,6 +213,10 @@ class Stream:
             over = 0 < cs.deadline_ns < c
             lost = lost or (over and cs.policy == "skip")
             d += c
+        if s.clock is not None:  # the sender acts at its own first instant of the period
+            offset = s.clock.first_instant(t_ns) - t_ns
+            lost = lost or offset >= s.clock.period_ns
+            d += offset
         self._i = i + 1
         self.k += 1
         self.last = (t_ns, d, lost)

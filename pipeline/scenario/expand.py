@@ -16,10 +16,11 @@ from mocosim.controllers.registry import FILTERS, KINDS, LAWS, PLANTS, TRAJECTOR
 from mocosim.controllers.robots import BUILTIN_ROBOTS, robot_spec
 
 from ..cosim.system import BlockSource, Connection, System, Unit, build_fmus, fmu_values
+from ..cosim.timing import Clock
 from ..errors import UserError, did_you_mean, excerpt, printable
 from .load import _pydantic_error, split_override, load_document
 from .lines import compute_time, inline_traces, line_timing, longest_ns, shortest_ns
-from .schema import BuiltinFmu, Generic, HighLevel, ModelBelief, Section, is_duration_key
+from .schema import BuiltinFmu, Delay, Generic, HighLevel, ModelBelief, Section, is_duration_key
 
 class Scenario:
     """A checked scenario: the document (resolved values included) and its typed form."""
@@ -337,14 +338,31 @@ class Scenario:
             conns.append(sensor("plant.ddq", "controller.ddq"))
         return units, conns
 
+    def _controller_clock(self):
+        """The controller's drifting clock (None without one): it reads the newest measurement at its
+        own instants, so the sensor's latency must be whole periods without losses (UserError otherwise)."""
+        s = self.typed
+        if s.clocks.controller is None:
+            return None
+        lat = s.latency
+        if isinstance(lat.sensor, Delay) or lat.sensor % s.period or lat.loss.sensor != 0:
+            raise UserError("a drifting controller clock needs a sensor latency of whole periods without losses (the "
+                            "controller reads the newest measurement at its own instants)", file=self.file,
+                            key="clocks.controller")
+        clock = Clock(float(s.clocks.controller.drift_ppm), int(s.controller.period or s.period), 0)
+        if clock.problem():
+            raise UserError(clock.problem(), file=self.file, key="clocks.controller.drift_ppm")
+        return clock
+
     def line_connection(self, line: str):
         """src, dst -> the Connection of the high-level loop's `line` (sensor, actuator): its latency,
         initial value and timing (one message: the line's connections share its draws)."""
         lat = self.typed.latency
         value = getattr(lat, line)
         compute = compute_time(self.typed.controller.overrun, self.file) if line == "actuator" else None
+        clock = self._controller_clock() if line == "actuator" else None
         timing = line_timing(line, value, getattr(lat.loss, line), _seed(lat.seed, self.typed), self.file,
-                             f"latency.{line}", f"latency.loss.{line}", compute)
+                             f"latency.{line}", f"latency.loss.{line}", compute, clock)
         return lambda src, dst: Connection(src, dst, shortest_ns(value), lat.initial, timing)
 
     def _high_level_system(self) -> System:

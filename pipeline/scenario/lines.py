@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..cosim.timing import Compute, Timing
+from ..cosim.timing import Clock, Compute, Timing
 from ..errors import UserError, excerpt
 from .schema import Delay, Loss, Overrun, parse_duration
 
@@ -91,7 +91,7 @@ def compute_time(o: Overrun | None, file: str, key: str = "controller.overrun") 
 
 
 def line_timing(line: str, latency: int | Delay, loss: float | Loss, seed: int, file: str,
-                key: str, loss_key: str, compute: Compute | None = None) -> Timing | None:
+                key: str, loss_key: str, compute: Compute | None = None, clock: Clock | None = None) -> Timing | None:
     """The Timing of a line (None: a fixed latency without losses, the master's plain delay line);
     UserError naming `key` (latency.<line>, connections[k].latency) or `loss_key` for a model that
     cannot be."""
@@ -104,22 +104,23 @@ def line_timing(line: str, latency: int | Delay, loss: float | Loss, seed: int, 
     elif loss > 0:
         lm, p = "bernoulli", float(loss)
     if isinstance(latency, int):
-        if lm == "none" and compute is None:
+        if lm == "none" and compute is None and clock is None:
             return None
-        return Timing(line, "fixed", low_ns=latency, loss_model=lm, loss_p=p, loss_r=r, seed=seed, compute=compute)
+        return Timing(line, "fixed", low_ns=latency, loss_model=lm, loss_p=p, loss_r=r, seed=seed, compute=compute,
+                      clock=clock)
     d = latency
     if d.dist == "trace":
         if not d.trace:
             raise UserError("a trace needs its delays (trace: [...] or file: ...)", file=file, key=key)
         spec = Timing(line, "trace", trace_ns=tuple(d.trace), loss_model=lm, loss_p=p, loss_r=r, seed=seed,
-                      compute=compute)
+                      compute=compute, clock=clock)
     else:
         if d.high is None:
             raise UserError(f"a {d.dist} delay needs its longest value, high", file=file, key=f"{key}.high")
         if d.dist == "normal" and d.mean is None:
             raise UserError("a normal delay needs its mean", file=file, key=f"{key}.mean")
         spec = Timing(line, d.dist, low_ns=d.low, high_ns=d.high, mean_ns=float(d.mean or 0), std_ns=float(d.std),
-                      loss_model=lm, loss_p=p, loss_r=r, seed=seed, compute=compute)
+                      loss_model=lm, loss_p=p, loss_r=r, seed=seed, compute=compute, clock=clock)
     wrong = spec.problem()
     if wrong:
         raise UserError(wrong, file=file, key=key)

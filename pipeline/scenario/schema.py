@@ -218,6 +218,17 @@ class _Run(_Strict):
                                                      "larger, not faster)")
 
 
+class ClockDrift(_Strict):
+    """A unit's clock against the plant's."""
+    drift_ppm: float = Field(description="parts per million its clock runs fast (> 0) or slow (< 0): it acts at its "
+                             "own instants j H / (1 + drift)")
+
+
+class Clocks(_Strict):
+    """The units' clocks (the plant's is the reference)."""
+    controller: ClockDrift | None = Field(None, description="the controller's: its torque leaves at its own instants")
+
+
 class HighLevel(_Run):
     """A scenario of one robot: the plant, a trajectory and a law, with latency and checks."""
     robot: str = Field(description="a built-in robot (mocosim list) or a robot YAML file next to the "
@@ -228,6 +239,7 @@ class HighLevel(_Run):
     trajectory: TrajectorySection = Field(TrajectorySection(), description="the reference")
     controller: ControllerSection = Field(description="the law")
     latency: Latency = Field(Latency(), description="the delays of the loop's two connections")
+    clocks: Clocks = Field(Clocks(), description="clocks that drift against the plant's")
     record: list[str] = Field([], description="more unit outputs to record, as unit.output (the joint states, "
                                               "reference, torque and errors always are)")
 
