@@ -31,16 +31,10 @@ def _type(field) -> str:
     ann = field.annotation
     text = repr(ann)
     optional = "None" in text
-    tagged = _tagged(ann)
-    if tagged:  # a value or a model (schema._kind)
-        value = tagged.get("value")
-        kind = ("duration (`2ms`, `1.5s`, or seconds)" if "BeforeValidator" in repr(value) else "probability (0 to 1)")
-        return kind + " or mapping"
-    if "Le(le=1.0)" in text or any(type(m).__name__ == "Le" for m in field.metadata):
-        kind = "probability (0 to 1)"
-    elif text.startswith("list[") and "BeforeValidator" in text:
-        kind = "list of durations"
-    elif any(type(m).__name__ == "BeforeValidator" for m in field.metadata) or "BeforeValidator" in text:  # durations
+    special = _special_kind(field, ann, text)
+    if special:
+        return special
+    if any(type(m).__name__ == "BeforeValidator" for m in field.metadata) or "BeforeValidator" in text:  # durations
         kind = "duration (`2ms`, `1.5s`, or seconds)"
     elif text in ("int | None", "typing.Optional[int]"):
         kind = "integer"
@@ -54,6 +48,22 @@ def _type(field) -> str:
             "list[str]": "list of text", "list[float]": "list of numbers", "dict[str, typing.Any]": "mapping",
             "dict[str, float]": "mapping to numbers", "typing.Optional[str]": "text", "str | None": "text"}.get(text, text)
     return kind + (" or null" if optional and "null" not in kind else "")
+
+
+def _special_kind(field, ann, text: str) -> str:
+    """A tagged union (a value or a model: schema._kind), a probability or a list of durations in
+    words; "" for any other type."""
+    tagged = _tagged(ann)
+    if tagged:
+        value = tagged.get("value")
+        return ("duration (`2ms`, `1.5s`, or seconds)" if "BeforeValidator" in repr(value) else
+                "probability (0 to 1)") + " or mapping"
+    optional = " or null" if "None" in text else ""
+    if "Le(le=1.0)" in text or any(type(m).__name__ == "Le" for m in field.metadata):
+        return "probability (0 to 1)" + optional
+    if text.startswith("list[") and "BeforeValidator" in text:
+        return "list of durations" + optional
+    return ""
 
 
 def _tagged(annotation) -> dict:

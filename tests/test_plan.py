@@ -212,7 +212,7 @@ def test_each_mistake_in_a_system_names_its_key_and_says_what_was_expected():
     # a dotted variable name: only the first dot separates the unit
     dotted = _desc(("arm.q", "input", "Real"), ("arm.y", "output", "Real"))
     assert element_connections(units, [dotted, dotted], [Connection("a.arm.y", "b.arm.q")]) == [
-        (0, "arm.y", 1, "arm.q", 0, "start")]
+        (0, "arm.y", 1, "arm.q", 0, "start", None)]
     plan = lambda **k: make_plan(units, [CONST, CONST], [], **{"record": [], "guards": {}, "periods": [1, 1], **k})  # noqa
     typed = plan(record=["a.y", "a.i", "a.s"])  # numbers of every type ride with the Reals; texts apart
     assert [(g.names, g.types) for g in typed.segments] == [(("y", "i"), ("Real", "Integer"))]

@@ -125,6 +125,32 @@ def _friction_unpredictable(model, pm: dict) -> str:
     return ""
 
 
+def _jitter_unpredictable(sc: Scenario) -> str:
+    """Why the random-delay analysis does not apply to the scenario ('' when it does): its model is the
+    actuator's delays uniform and i.i.d. (Bernoulli losses allowed) on computed torque's exact,
+    frictionless error equation, no other timing."""
+    from mocosim.controllers.block import perturbed_model
+    from mocosim.controllers.model import RobotModel
+
+    lat = sc.typed.latency
+    a, loss = lat.actuator, lat.loss.actuator
+    if not isinstance(a, Delay) or a.dist != "uniform":
+        return f"no mean-square prediction: latency.actuator is not a uniform delay (vary {JITTER_KEY} of one)"
+    if lat.sensor != 0 or lat.loss.sensor != 0 or sc.typed.controller.overrun is not None \
+            or sc.typed.clocks.controller is not None:
+        return ("no mean-square prediction with a sensor latency or losses, an overrun model or a drifting clock (its "
+                "model: the actuator's delays alone)")
+    if isinstance(loss, Loss) and loss.model == "gilbert":
+        return "no mean-square prediction with bursts of losses (its model: losses drawn independently)"
+    why = _no_prediction(sc, JITTER_KEY)
+    if why:
+        return why
+    model = perturbed_model(RobotModel(sc.spec), sc.resolved["plant"])
+    if int(sc.resolved["plant"]["friction"]) and (np.any(model.Fv) or np.any(model.Fc) or np.any(model.Foff)):
+        return "no mean-square prediction with friction (its model: the frictionless error equation)"
+    return ""
+
+
 def predicted_jitter_boundary(sc: Scenario) -> tuple[float | None, str]:
     """Computed torque with an exact model and delays on its actuator line drawn i.i.d. uniform over
     [low, high] (Bernoulli losses allowed): the largest `high` [ns] that keeps the error equation of
@@ -135,23 +161,11 @@ def predicted_jitter_boundary(sc: Scenario) -> tuple[float | None, str]:
     why) where the model does not apply."""
     from ..validation.jitter import almost_sure_jitter_margin, mean_square_jitter_margin, worst_case_jitter_margin
 
-    lat = sc.typed.latency
-    a, loss = lat.actuator, lat.loss.actuator
-    if not isinstance(a, Delay) or a.dist != "uniform":
-        return None, f"no mean-square prediction: latency.actuator is not a uniform delay (vary {JITTER_KEY} of one)"
-    if lat.sensor != 0 or lat.loss.sensor != 0:
-        return None, "no mean-square prediction with a sensor latency or sensor losses (its model: the actuator's)"
-    if isinstance(loss, Loss) and loss.model == "gilbert":
-        return None, "no mean-square prediction with bursts of losses (its model: losses drawn independently)"
-    why = _no_prediction(sc, JITTER_KEY)
+    why = _jitter_unpredictable(sc)
     if why:
         return None, why
-    from mocosim.controllers.block import perturbed_model
-    from mocosim.controllers.model import RobotModel
-
-    model = perturbed_model(RobotModel(sc.spec), sc.resolved["plant"])
-    if int(sc.resolved["plant"]["friction"]) and (np.any(model.Fv) or np.any(model.Fc) or np.any(model.Foff)):
-        return None, "no mean-square prediction with friction (its model: the frictionless error equation)"
+    lat = sc.typed.latency
+    a, loss = lat.actuator, lat.loss.actuator
     p = float(loss.p if isinstance(loss, Loss) else loss)
     h = sc.typed.period * 1e-9
     res, low = h / 1000, a.low * 1e-9

@@ -158,6 +158,18 @@ class ElementLink(NamedTuple):
     timing: object = None  # a Timing (cosim/timing.py): the delay drawn per sample, losses
 
 
+def _checked_latency(c, what: str) -> int:
+    """A connection's latency [ns] for the instant's order (a timing model's shortest delay), checked."""
+    if c.latency_ns < 0:
+        raise UserError(f"latency must be >= 0, got {c.latency_ns} ns", key=what)
+    if c.timing is None:
+        return c.latency_ns
+    wrong = c.timing.problem()
+    if wrong:
+        raise UserError(f"timing of line {c.timing.line!r}: {wrong}", key=what + ".latency")
+    return c.timing.min_ns
+
+
 def element_connections(units, descs: list[FmuDescription], connections) -> list[ElementLink]:
     """Every connection element by element (ElementLink), each an output into an input of equal size and
     of one kind (fmi.kind), no input fed twice (UserError naming the connection)."""
@@ -165,12 +177,7 @@ def element_connections(units, descs: list[FmuDescription], connections) -> list
     conns, fed = [], set()
     for k, c in enumerate(connections):
         what = f"connections[{k}]"
-        if c.latency_ns < 0:
-            raise UserError(f"latency must be >= 0, got {c.latency_ns} ns", key=what)
-        wrong = c.timing.problem() if c.timing is not None else ""
-        if wrong:
-            raise UserError(f"timing of line {c.timing.line!r}: {wrong}", key=what + ".latency")
-        latency = c.timing.min_ns if c.timing is not None else c.latency_ns
+        latency = _checked_latency(c, what)
         si, snames = split(c.src, index, descs, what + ".src")
         di, dnames = split(c.dst, index, descs, what + ".dst")
         if len(snames) != len(dnames):

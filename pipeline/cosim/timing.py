@@ -192,6 +192,10 @@ class Stream:
         self.bad = False    # gilbert: the chain's state
         self.last: tuple[int, int, bool] | None = None  # (t, delay, lost) of the last instant drawn
         self.listeners: list[Callable[[int, str, int, bool, int, bool], None]] = []
+        self._i: int = 0
+        self._d: list[int] = []
+        self._u: list[float] = []
+        self._c: list[int] = []
         self._refill()
 
     def draw(self, t_ns: int) -> tuple[int, bool]:

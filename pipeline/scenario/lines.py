@@ -15,10 +15,8 @@ from .schema import Delay, Loss, Overrun, parse_duration
 MAX_TRACE_BYTES = 16 * 1024 * 1024  # a trace file larger than this is refused (about 10^6 delays)
 
 
-def inline_traces(doc: dict, file: str, beside) -> None:
-    """Each `latency: {dist: trace, file: F}` of the document (the high-level form's two lines, the
-    generic form's connections) replaced by its delays, read from F (`beside(file, F)`: from the
-    scenario's folder); UserError naming the file, the key and the line of F that is wrong."""
+def _trace_spots(doc: dict) -> list[tuple[dict, str, str]]:
+    """Where a document may hold a delay model: (its parent mapping, its key there, its dotted key)."""
     spots = []
     ctrl = doc.get("controller")
     if isinstance(ctrl, dict) and isinstance(ctrl.get("overrun"), dict):
@@ -29,7 +27,14 @@ def inline_traces(doc: dict, file: str, beside) -> None:
     conns = doc.get("connections")
     if isinstance(conns, list):
         spots += [(c, "latency", f"connections[{i}].latency") for i, c in enumerate(conns) if isinstance(c, dict)]
-    for parent, k, key in spots:
+    return spots
+
+
+def inline_traces(doc: dict, file: str, beside) -> None:
+    """Each `latency: {dist: trace, file: F}` of the document (the high-level form's two lines, the
+    generic form's connections) replaced by its delays, read from F (`beside(file, F)`: from the
+    scenario's folder); UserError naming the file, the key and the line of F that is wrong."""
+    for parent, k, key in _trace_spots(doc):
         value = parent.get(k)
         if isinstance(value, dict) and "file" in value:
             name = value["file"]
@@ -90,19 +95,22 @@ def compute_time(o: Overrun | None, file: str, key: str = "controller.overrun") 
     return c
 
 
+def _loss_model(loss: float | Loss, file: str, loss_key: str) -> tuple[str, float, float]:
+    """(the loss model, p, r) of a line's `loss` (a probability: Bernoulli; a mapping)."""
+    if isinstance(loss, Loss):
+        if loss.model == "gilbert" and loss.r is None:
+            raise UserError("a gilbert loss needs r, the probability of leaving a burst", file=file,
+                            key=f"{loss_key}.r")
+        return loss.model, loss.p, loss.r if loss.r is not None else 0.0
+    return ("bernoulli", float(loss), 0.0) if loss > 0 else ("none", 0.0, 0.0)
+
+
 def line_timing(line: str, latency: int | Delay, loss: float | Loss, seed: int, file: str,
                 key: str, loss_key: str, compute: Compute | None = None, clock: Clock | None = None) -> Timing | None:
     """The Timing of a line (None: a fixed latency without losses, the master's plain delay line);
     UserError naming `key` (latency.<line>, connections[k].latency) or `loss_key` for a model that
     cannot be."""
-    lm, p, r = "none", 0.0, 0.0
-    if isinstance(loss, Loss):
-        lm, p, r = loss.model, loss.p, loss.r if loss.r is not None else 0.0
-        if lm == "gilbert" and loss.r is None:
-            raise UserError("a gilbert loss needs r, the probability of leaving a burst", file=file,
-                            key=f"{loss_key}.r")
-    elif loss > 0:
-        lm, p = "bernoulli", float(loss)
+    lm, p, r = _loss_model(loss, file, loss_key)
     if isinstance(latency, int):
         if lm == "none" and compute is None and clock is None:
             return None

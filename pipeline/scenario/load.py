@@ -33,6 +33,17 @@ def _walk(model_cls, loc):
     return tuple(out), (list(cls.model_fields) if cls else [])
 
 
+def _tagged_members(ann) -> dict:
+    """A tagged union's members by their tags (schema._kind): the model, or None for a value."""
+    members: dict = {}
+    for a in getattr(ann, "__args__", ()) or ():
+        tag = next((m.tag for m in getattr(a, "__metadata__", ()) if isinstance(m, Tag)), None)
+        if tag is not None:
+            base = a.__origin__
+            members[tag] = base if isinstance(base, type) and issubclass(base, BaseModel) else None
+    return members
+
+
 def _field_model(cls, part: str):
     """(the model field `part` of `cls` holds, or None; the union's members by name)."""
     f = cls.model_fields.get(part)
@@ -40,15 +51,9 @@ def _field_model(cls, part: str):
         return None, {}
     ann = f.annotation
     cls = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
-    members: dict = {}
-    for a in getattr(ann, "__args__", ()) or ():  # a tagged union's members by their tags (schema._kind)
-        tag = next((m.tag for m in getattr(a, "__metadata__", ()) if isinstance(m, Tag)), None)
-        if tag is not None:
-            base = a.__origin__
-            members[tag] = base if isinstance(base, type) and issubclass(base, BaseModel) else None
-            cls = members[tag] or cls
+    members = _tagged_members(ann)
     if members:
-        return cls, members
+        return next((m for m in members.values() if m is not None), cls), members
     args = [a for a in getattr(ann, "__args__", ()) or () if isinstance(a, type)]
     members = {a.__name__: (a if issubclass(a, BaseModel) else None) for a in args} if len(args) > 1 else {}
     for arg in args:
