@@ -135,11 +135,43 @@ def test_the_shipped_jitter_and_loss_sweep_agrees_with_both_boundaries(tmp_path,
             assert r["check:converges"] != "pass", r
     assert (tmp_path / "stability_map.png").is_file()
     fig, ax = plt.subplots()
-    R._jitter_curves(ax, jobs, jobs[0].base.name, ("latency.actuator.high", "latency.loss.actuator"), [0.0, 0.15])
+    R._jitter_curves(ax, jobs, jobs[0].base.name, ("latency.actuator.high", "latency.loss.actuator"), [0.05, 0.55],
+                     [0.0, 0.15])
     lines = {ln.get_label(): ln for ln in ax.get_lines()}
     assert set(lines) == {"mean-square boundary (i.i.d. delays and losses)", "almost-sure boundary (every run)"}
     x_ms, y = lines["mean-square boundary (i.i.d. delays and losses)"].get_data()
     assert y[0] == 0.0 and x_ms[0] == pytest.approx(1e3 * J.mean_square_jitter_margin(Kp, Kd, h, 0.0, h / 200), abs=0)
     x_as, _ = lines["almost-sure boundary (every run)"].get_data()
     assert np.all(np.asarray(x_as) >= np.asarray(x_ms) - 1e-9)
+    plt.close(fig)
+
+
+def test_the_map_over_the_lowest_and_highest_delay_draws_both_boundaries(tmp_path):
+    """A sweep over latency.actuator.low x latency.actuator.high (the mean delay and the jitter together):
+    the map's curves are low + each margin from that low (the analysis's own numbers, read back)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import yaml
+
+    from mocosim.pipeline.batch import report as R
+    from mocosim.pipeline.batch.sweep import expand
+
+    doc = yaml.safe_load((SCEN.parent / "batch_jitter_loss_map.yaml").read_text())
+    doc["bases"] = [str(SCEN)]
+    doc["sweep"] = {"grid": {"latency.actuator.low": ["0ms", "0.1ms"], "latency.actuator.high": ["0.3ms", "0.5ms"]}}
+    doc["report"]["map"] = ["latency.actuator.low", "latency.actuator.high"]
+    path = tmp_path / "b.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    _, jobs = expand(path)
+    fig, ax = plt.subplots()
+    R._jitter_curves(ax, jobs, jobs[0].base.name, ("latency.actuator.low", "latency.actuator.high"), [0.0, 0.1],
+                     [0.3, 0.5])
+    lines = {ln.get_label(): ln.get_data() for ln in ax.get_lines()}
+    lows, highs = lines["mean-square boundary (i.i.d. delays and losses)"]
+    Kp, Kd, h = 800.0 ** 2, 480.0, 1e-3
+    for lo, hi in zip(lows, highs):
+        assert hi == pytest.approx(lo + 1e3 * J.mean_square_jitter_margin(Kp, Kd, h, lo * 1e-3, h / 200), abs=1e-9)
+    _, as_highs = lines["almost-sure boundary (every run)"]
+    assert np.all(np.asarray(as_highs) >= np.asarray(highs) - 1e-9) and lows[0] == 0.0 and lows[-1] == 0.1
     plt.close(fig)

@@ -13,8 +13,8 @@ from mocosim.pipeline.cosim.system import default_cache_dir
 
 BASE = yaml.safe_load((Path(__file__).resolve().parent.parent / "scenarios" / "planar2_computed_torque.yaml").read_text())
 GENERIC = {"name": "g", "period": "1ms", "duration": 0.01, "connections": []}
-TOP = ("backend, checks, clocks, controller, coupling, description, duration, guards, initialization, latency, log_compression, name, "
-       "period, plant, record, robot, seed, tf_rate, trajectory, wall_limit")
+TOP = ("backend, checks, clocks, controller, coupling, description, duration, guards, initialization, latency, "
+       "log_compression, name, period, plant, record, robot, seed, tf_rate, trajectory, wall_limit")
 
 
 def _error(doc):

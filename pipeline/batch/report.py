@@ -310,28 +310,44 @@ def _margin_curve(ax, jobs, base, pair, ys) -> None:
     ax.legend(fontsize=8)
 
 
-def _jitter_curves(ax, jobs, base, pair, ys) -> None:
-    """Over the highest delay (uniform over [low, high] on the actuator) against the loss probability:
-    the mean-square and almost-sure boundaries of computed torque's error equation (validation/jitter.py),
-    where the base is computed torque with one omega and xi and the delays start at 0."""
-    from ..scenario.expand import Scenario
-    from ..scenario.schema import Delay
-    from ..validation.jitter import almost_sure_jitter_margin, mean_square_jitter_margin
+JITTER_MAPS = (("latency.actuator.high", "latency.loss.actuator"), ("latency.actuator.low", "latency.actuator.high"))
 
-    if tuple(pair) != ("latency.actuator.high", "latency.loss.actuator") or not ys or _ct_loop(jobs, base) is None:
+
+def _jitter_curves(ax, jobs, base, pair, xs, ys) -> None:
+    """The mean-square and almost-sure boundaries of computed torque's error equation
+    (validation/jitter.py) where the base is computed torque with one omega and xi and its actuator's
+    delays are uniform over [low, high] (margin._jitter_unpredictable: nothing else timed): over the
+    highest delay against the loss probability (delays from `low`), or over the lowest delay against
+    the highest (the mean delay and the jitter, high - low, together)."""
+    from ..scenario.expand import Scenario
+    from ..validation.jitter import almost_sure_jitter_margin, mean_square_jitter_margin
+    from .margin import _jitter_unpredictable
+
+    if tuple(pair) not in JITTER_MAPS or not xs or not ys or _ct_loop(jobs, base) is None:
         return
     job = next(j for j in jobs if j.base.name == base)
     sc = Scenario.load(job.base, dict(job.overrides))
-    a, g = sc.typed.latency.actuator, sc.resolved["controller"]
+    g = sc.resolved["controller"]
     w, xi = (np.unique(np.atleast_1d(g[k])) for k in ("omega", "xi"))
-    if not isinstance(a, Delay) or a.dist != "uniform" or a.low != 0 or len(w) != 1 or len(xi) != 1:
+    if _jitter_unpredictable(sc) or len(w) != 1 or len(xi) != 1:
         return
     Kp, Kd, h = float(w[0]) ** 2, 2 * float(xi[0]) * float(w[0]), sc.typed.period * 1e-9
-    ps = np.linspace(min(ys), max(ys), 9)
-    ms = [1e3 * mean_square_jitter_margin(Kp, Kd, h, 0.0, h / 200, float(p)) for p in ps]
-    a_s = [1e3 * almost_sure_jitter_margin(Kp, Kd, h, 0.0, h / 200, float(p), steps=10_000) for p in ps]
-    ax.plot(ms, ps, "b--", label="mean-square boundary (i.i.d. delays and losses)")
-    ax.plot(a_s, ps, "m:", label="almost-sure boundary (every run)")
+
+    def edges(low: float, p: float) -> tuple[float, float]:  # [ms] the highest delay each boundary allows
+        return (1e3 * (low + mean_square_jitter_margin(Kp, Kd, h, low, h / 200, p)),
+                1e3 * (low + almost_sure_jitter_margin(Kp, Kd, h, low, h / 200, p, steps=10_000)))
+
+    if tuple(pair) == JITTER_MAPS[0]:
+        low = sc.typed.latency.actuator.low * 1e-9
+        ys_ = np.linspace(min(ys), max(ys), 9)
+        ms, a_s = zip(*(edges(low, float(p)) for p in ys_))
+        xs_ms, xs_as, y_ms, y_as = ms, a_s, ys_, ys_
+    else:
+        lows = np.linspace(min(xs), min(max(xs), 1e3 * h * 0.9), 9)  # [ms]
+        ms, a_s = zip(*(edges(float(lo) * 1e-3, 0.0) for lo in lows))
+        xs_ms, xs_as, y_ms, y_as = lows, lows, ms, a_s
+    ax.plot(xs_ms, y_ms, "b--", label="mean-square boundary (i.i.d. delays and losses)")
+    ax.plot(xs_as, y_as, "m:", label="almost-sure boundary (every run)")
     ax.legend(fontsize=8)
 
 
@@ -340,7 +356,7 @@ def _stability_panel(ax, jobs, mine, base, pair, check) -> None:
     ys = [_num(r[pair[1]]) for r in mine if _num(r[pair[1]]) is not None]
     _run_points(ax, mine, pair, check)
     _margin_curve(ax, jobs, base, pair, ys)
-    _jitter_curves(ax, jobs, base, pair, ys)
+    _jitter_curves(ax, jobs, base, pair, xs, ys)
     if xs:  # the data's range: the margin curve does not stretch the axis
         pad = 0.05 * (max(xs) - min(xs) or 1.0)
         ax.set_xlim(min(xs) - pad, max(xs) + pad)
