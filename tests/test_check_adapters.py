@@ -526,8 +526,8 @@ def test_the_validator_judges_the_log_it_is_given(every_check_logs, tmp_path):
 
 
 def test_the_runs_figures_are_the_checks_own_and_the_runs(every_check_logs):
-    """summary.csv's figures: the worst increase of V (lyapunov_nonincreasing's own figure, with the
-    check or without), max |e| over the second half of the run, the RMS torque, the run's wall time."""
+    """summary.csv's figures: the worst increase of V (lyapunov_nonincreasing's own, else the largest
+    step of V), max |e| over the second half of the run, the RMS torque, the run's wall time."""
     log = V.read_log(every_check_logs["ct"])
     rd = V.RunData(log)
     lyap = rd.lyapunov()

@@ -261,7 +261,7 @@ def test_no_number_where_no_exact_prediction_exists():
     """A model error, Coulomb friction, a law that is not computed torque, another key: said so."""
     cases = [("panda_computed_torque.yaml", ["controller.model.param_error=0.2"], "latency.actuator", "model error"),
              ("panda_pd_gravity.yaml", [], "latency.actuator", "computed torque only"),
-             ("panda_computed_torque.yaml", [], "controller.omega", "latency only"),
+             ("panda_computed_torque.yaml", [], "controller.omega", "the actuator or sensor latency, or latency.actuator.high"),
              ("planar2_computed_torque.yaml", ["plant.tau_max=[5, 5]"], "latency.actuator", "saturates")]
     for scen, sets, key, words in cases:
         value, how = predicted_margin(Scenario.load(SCEN / scen, sets), key)

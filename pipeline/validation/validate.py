@@ -179,12 +179,14 @@ def _unexercised(check: str, opts: dict, rest, file: str) -> bool:
 
 
 def _metrics(report: Report, log: RunLog, rd: RunData, lyap, e) -> None:
-    """One figure per quantity: the worst increase of V (lyapunov_nonincreasing's own figure), the
+    """One figure per quantity (the check's own value where it ran): the worst increase of V, the
     largest error over the second half, the RMS torque, the run's wall time."""
     t = rd.t
     if lyap is not None:
         V = lyap.V
-        report.metrics["worst_V_increase"] = float(np.diff(V).max()) if len(V) > 1 else 0.0
+        ly = next((r for r in report.results if r.check == "lyapunov_nonincreasing"), None)
+        report.metrics["worst_V_increase"] = (ly.values["worst_increase"] if ly is not None and "worst_increase" in
+                                              ly.values else float(np.diff(V).max()) if len(V) > 1 else 0.0)
     if e is not None:
         second_half = t >= t[0] + 0.5 * (t[-1] - t[0])
         report.metrics["max_error_after_half"] = float(np.abs(e[second_half]).max())
