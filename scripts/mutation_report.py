@@ -299,6 +299,11 @@ EQUIVALENT = [
     (r"return \[1\] \* BLOCK", "fixed and trace delays (or compute times) do not read the block (_value takes low or "
      "the trace)"),
     (r"            if j >= best:", "each sample is looked at once, after every one taken before it: j never equals best"),
+    (r"best, p, out = -2, 0, \[\]", "no sample has a negative index: any negative start means none held"),
+    (r'return Timing\(line, low_ns=latency', "fixed is Timing's default dist"),
+    (r"f\.read\(MAX_TRACE_BYTES \+ 2\)", "one byte beyond the limit is enough to see it passed: two give the same verdict"),
+    (r'data\.decode\("UTF-8"\)', "codec names are case-insensitive"),
+    (r'line\.split\("#", (2|)\)\[0\]', "the text before the first # whatever the number of splits"),
     (r'order = np\.argsort\(arrive, (kind=None|kind="STABLE"|)\)', "samples arriving together: the newest sent is "
      "taken whichever order they are looked at in (an older one after it is not newer than best; before it, replaced "
      "at the same instant)"),

@@ -358,8 +358,12 @@ def test_the_samples_taken_inside_each_step_are_the_definitions():
     delay[::7] = (delay[::7] // h) * h  # some on the grid, some arriving together
     lost = rng.random(K + 1) < 0.3
     delay[:3], lost[:3] = (30, 60, 320), False  # the first samples taken inside steps (held before: none)
+    delay[10:12], lost[10:12] = (150, 50), False  # sent at 1000 and 1100 ns, both arriving at 1150 ns
     inside = taken_inside(t, t, delay, lost)
-    assert inside[0] == [(30, 0)] and inside[1] == [(160, 1)]
+    assert inside[0] == [(30, 0)] and inside[1] == [(160, 1)] and (1150, 11) in inside[11]
+    assert [c for c, _ in inside[11]].count(1150) == 1
+    assert taken_inside(np.arange(8) * h, np.arange(3) * h, np.array([50, 50, 50]), np.zeros(3, bool)) == \
+        [[(50, 0)], [(150, 1)], [(250, 2)], [], [], [], []]  # (the samples end before the grid does)
     tau = np.arange(t[-1] + 1)
     arrived = (~lost[None, :]) & (t[None, :] + delay[None, :] <= tau[:, None])  # (ns, sample)
     held = np.where(arrived.any(axis=1), (K - np.argmax(arrived[:, ::-1], axis=1)), -1)  # the last sent arrived
@@ -751,3 +755,142 @@ def test_a_scenarios_controller_clock_drifts_its_torque(cache, tmp_path):
     with pytest.raises(UserError) as err:
         Scenario(_scenario({"actuator": "0.5ms"}, clocks={"controller": {"drift_ppm": 2e5}}), "s.yaml")
     assert err.value.key == "clocks.controller.drift_ppm" and "below 10^5" in err.value.detail
+
+
+@pytest.mark.parametrize("spec, words", [
+    (Timing("a", "normal", low_ns=1, high_ns=2, mean_ns=1.5, std_ns=0.0), ""),
+    (Timing("a", "fixed", loss_model="bernoulli", loss_p=1.0), ""),
+    (Timing("a", "fixed", loss_model="gilbert", loss_p=0.5, loss_r=1.0), ""),
+    (Timing("a", "fixed", loss_model="gilbert", loss_p=0.5, loss_r=1.5), "loss probabilities must be in [0, 1], got p 0.5 "
+                                                                         "and r 1.5"),
+    (Timing("a", "fixed", loss_model="gilbert", loss_p=0.5), "a gilbert loss with r = 0 loses every sample after its "
+                                                             "first loss"),
+])
+def test_a_timing_models_edges_and_its_words(spec, words):
+    assert spec.problem() == words
+
+
+def test_a_compute_time_model_says_what_is_wrong_and_draws_as_its_delay_would():
+    from mocosim.pipeline.cosim.timing import Compute
+
+    for c, words in ((Compute("fixed", 5, policy="skip", deadline_ns=1), ""),
+                     (Compute("fixed", 5, policy="skip"), "compute time: skip needs a deadline > 0"),
+                     (Compute("normal", 1, 9, mean_ns=5.0, std_ns=-1.0), "compute time: needs a finite mean and std >= 0, "
+                                                                          "got mean 5.0 ns and std -1.0 ns"),
+                     (Compute("normal", 1, 9, mean_ns=float("nan")), "compute time: needs a finite mean and std >= 0, "
+                                                                      "got mean nan ns and std 0.0 ns"),
+                     (Compute("fixed", policy="wait"), "compute time: an overrun's policy is late or skip, got 'wait'")):
+        assert Timing("a", compute=c).problem() == words
+    n = 20_000
+    s = Stream(Timing("a", compute=Compute("normal", 0, 10_000, mean_ns=6_000.0, std_ns=500.0)))
+    d = np.array([s.draw(k)[0] for k in range(n)])
+    assert abs(d.mean() - 6_000) < 20 and abs(d.std() - 500) < 20
+    fixed = Stream(Timing("a", low_ns=10, compute=Compute("fixed", 7, deadline_ns=1)))
+    assert fixed.draw(0) == (17, False)  # late: 7 > 1 ns, still sent
+    told = []
+    s = Stream(Timing("a", compute=Compute("fixed", 7, deadline_ns=0)))
+    s.listeners = [lambda *a: told.append(a)]
+    s.draw(0)
+    assert told == [(0, "a", 7, False, 7, False)]  # no deadline: never an overrun
+    s = Stream(Timing("a", compute=Compute("fixed", 7, deadline_ns=7)))
+    s.listeners = [lambda *a: told.append(a)]
+    s.draw(0)
+    assert told[-1] == (0, "a", 7, False, 7, False)  # at the deadline: not past it
+    assert Timing("a", low_ns=MS, compute=Compute("uniform", 0, 500_000)).off_grid(MS)
+    assert not Timing("a", low_ns=MS, compute=Compute("fixed", 0)).off_grid(MS)
+
+
+def test_a_refused_stream_state_says_which_part_is_not_one():
+    good = Stream(Timing("a", "uniform", low_ns=0, high_ns=9)).state()
+    with pytest.raises(ValueError, match="^the stream's position or state is not one$"):
+        Stream(Timing("a", "uniform", low_ns=0, high_ns=9)).restore({**good, "k": -1})
+    with pytest.raises(ValueError, match="^the stream's last draw is not one$"):
+        Stream(Timing("a", "uniform", low_ns=0, high_ns=9)).restore({**good, "last": [0, 1, 2]})
+
+
+
+def test_a_scenarios_overrun_and_trace_files_anywhere_a_delay_model_is(cache, tmp_path):
+    """A trace file for the sensor and for the controller's compute time are read into the document;
+    the compute time rides on every form of the actuator's latency; its mistakes name the file, the
+    key and what is wrong."""
+    import yaml
+
+    from mocosim.pipeline.cosim.timing import Compute
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    (tmp_path / "c.txt").write_text("0.2ms\n0.4ms\n")
+    (tmp_path / "s.txt").write_text("1ms\n")
+    doc = _scenario({"sensor": {"dist": "trace", "file": "s.txt"},
+                     "actuator": {"dist": "normal", "low": "0.1ms", "high": "1ms", "mean": "0.5ms", "std": "0.1ms"},
+                     "loss": {"actuator": {"model": "gilbert", "p": 0.1, "r": 0.5}}, "seed": 2})
+    doc["controller"]["overrun"] = {"dist": "trace", "file": "c.txt", "deadline": "0.3ms", "policy": "skip"}
+    path = tmp_path / "o.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    sc = Scenario.load(path)
+    assert sc.doc["controller"]["overrun"]["trace"] == ["200000ns", "400000ns"]
+    assert sc.doc["latency"]["sensor"] == {"dist": "trace", "trace": ["1000000ns"]}
+    conns = {c.dst: c for c in sc.to_system(cache).connections}
+    assert conns["plant.tau"].timing == Timing(
+        "actuator", "normal", low_ns=100_000, high_ns=MS, mean_ns=500_000.0, std_ns=100_000.0, loss_model="gilbert",
+        loss_p=0.1, loss_r=0.5, seed=2, compute=Compute("trace", 0, 0, trace_ns=(200_000, 400_000),
+                                                        deadline_ns=300_000, policy="skip"))
+    assert conns["controller.q"].timing == Timing("sensor", "trace", trace_ns=(MS,), seed=2)
+    trace = _scenario({"actuator": {"dist": "trace", "trace": ["1ms"]}, "loss": {"actuator": {"model": "gilbert",
+                                                                                              "p": 0.1, "r": 0.4}}})
+    trace["controller"]["overrun"] = {"dist": "uniform", "low": "0.1ms", "high": "0.2ms"}
+    t = {c.dst: c for c in Scenario(trace).to_system(cache).connections}["plant.tau"].timing
+    assert (t.loss_r, t.compute) == (0.4, Compute("uniform", 100_000, 200_000))
+    for bad, key, words in (
+            ({"dist": "trace"}, "controller.overrun", "a trace needs its compute times (trace: [...] or file: ...)"),
+            ({"dist": "normal", "low": "0.1ms", "high": "1ms"}, "controller.overrun.mean",
+             "a normal compute time needs its mean"),
+            ({"dist": "normal", "low": "0.1ms"}, "controller.overrun.high", "a normal compute time needs its longest "
+                                                                           "value, high"),
+            ({"dist": "uniform", "low": "0.1ms", "high": "1ms", "policy": "skip"}, "controller.overrun",
+             "skip needs a deadline > 0")):
+        doc = _scenario({"actuator": "0.5ms"})
+        doc["controller"]["overrun"] = bad
+        with pytest.raises(UserError) as err:
+            Scenario(doc, "s.yaml")
+        assert (err.value.file, err.value.key, err.value.detail) == ("s.yaml", key, words)
+    for lat, key, words in (({"actuator": {"dist": "trace"}}, "latency.actuator", "a trace needs its delays (trace: "
+                                                                                  "[...] or file: ...)"),
+                            ({"actuator": {"dist": "normal", "low": "1ms", "high": "2ms"}}, "latency.actuator.mean",
+                             "a normal delay needs its mean"),
+                            ({"actuator": "1ms", "loss": {"actuator": {"model": "gilbert", "p": 0.1}}},
+                             "latency.loss.actuator.r", "a gilbert loss needs r, the probability of leaving a burst"),
+                            ({"actuator": {"dist": "uniform", "low": "2ms", "high": "1ms"}}, "latency.actuator",
+                             "needs 0 <= low <= high, got low 2000000 ns and high 1000000 ns")):
+        with pytest.raises(UserError) as err:
+            Scenario(_scenario(lat), "s.yaml")
+        assert (err.value.file, err.value.key, err.value.detail) == ("s.yaml", key, words)
+
+
+def test_a_trace_file_that_never_ends_is_refused_at_the_limit_and_the_reasons_are_exact(tmp_path, monkeypatch):
+    from mocosim.pipeline.scenario import lines
+
+    monkeypatch.setattr(lines, "MAX_TRACE_BYTES", 1000)
+    with pytest.raises(UserError) as err:
+        lines.read_trace(Path("/dev/zero"), "s.yaml", "k")  # read up to the limit, never to an end
+    assert err.value.detail == "the trace /dev/zero is larger than 1000 bytes"
+    with pytest.raises(UserError) as err:
+        lines.read_trace(tmp_path / "none.txt", "s.yaml", "k")
+    assert err.value.detail == f"cannot read the trace {tmp_path / 'none.txt'} (No such file or directory)"
+    (tmp_path / "d.txt").write_text("1ms\n-2ms\n")
+    with pytest.raises(UserError) as err:
+        lines.read_trace(tmp_path / "d.txt", "s.yaml", "k")
+    assert err.value.detail == f"line 2 of the trace {tmp_path / 'd.txt'}: a delay is >= 0, got '-2ms'"
+
+
+def test_the_facts_of_a_compute_time_without_overruns_and_a_two_column_channel(cache, tmp_path):
+    from mocosim.pipeline.log.logreader import Signal
+    from mocosim.pipeline.validation import arrivals, validate as V
+
+    run = V.read_log(_jitter_run(cache, tmp_path))
+    run.signals["/timing/c"] = Signal("/timing/c", "std_msgs/msg/Float64MultiArray", np.array([0, 1000]),
+                                      {"data": np.array([[1e-3, 0, 2e-4, 0], [2e-3, 0, 3e-4, 0]])})
+    run.signals["/timing/old"] = Signal("/timing/old", "std_msgs/msg/Float64MultiArray", np.array([0, 1000]),
+                                        {"data": np.array([[1e-3, 0], [2e-3, 1]])})
+    f = arrivals.timing_facts(run)
+    assert (f["c_compute_max_s"], f["c_overruns"]) == (3e-4, 0.0) and "old_compute_max_s" not in f
+    assert arrivals.line_draws(run, "old")[1].tolist() == [MS, 2 * MS] and f["old_lost"] == 0.5

@@ -153,7 +153,7 @@ class Timing:
     def off_grid(self, period_ns: int) -> bool:
         """Whether some delay it can draw is not a whole number of `period_ns` (it can then arrive
         inside the receiver's step)."""
-        if self.clock is not None or (self.compute is not None and (self.compute.max_ns or self.compute.low_ns)):
+        if self.clock is not None or (self.compute is not None and self.compute.max_ns):
             return True
         if self.dist == "trace":
             return any(d % period_ns for d in self.trace_ns)
