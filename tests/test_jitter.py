@@ -135,3 +135,26 @@ def test_delays_switching_within_a_range_of_stable_constant_delays_can_destabili
     assert rate > 1.04 and len(seq) == 2 and seq == (0.0, 0.297e-3)
     pair = M.sampled_loop_matrix(Kp, Kd, h, 0.297e-3) @ M.sampled_loop_matrix(Kp, Kd, h, 0.0)
     assert max(abs(np.linalg.eigvals(pair))) ** 0.5 == pytest.approx(rate, rel=1e-12)
+
+
+def test_the_margins_at_the_ends_of_their_range():
+    """A loop stable for every delay below a period has both margins at the top of the grid (h minus
+    two steps); a loop unstable without delay has none; with losses the almost-sure margin still lies
+    beyond the mean-square one and the exponent changes sign there."""
+    h, res = 1e-3, 1e-5
+    slow = (20.0 ** 2, 2 * 20.0)  # omega = 20 1/s: a delay below a period keeps it stable either way
+    top = (int(np.floor(h / res - 1e-9)) - 1) * res
+    assert J.mean_square_jitter_margin(*slow, h, 0.0, res) == pytest.approx(top, abs=1e-15)
+    assert J.almost_sure_jitter_margin(*slow, h, 0.0, res, steps=5_000) == pytest.approx(top, abs=1e-15)
+    wild = (3000.0 ** 2, 2 * 0.05 * 3000.0)  # unstable without any delay
+    assert max(abs(np.linalg.eigvals(M.sampled_loop_matrix(*wild, h, 0.0)))) > 1
+    assert J.mean_square_jitter_margin(*wild, h, 0.0, res) == 0.0
+    assert J.almost_sure_jitter_margin(*wild, h, 0.0, res, steps=5_000) == 0.0
+    Kp, Kd = 800.0 ** 2, 480.0
+    ms = J.mean_square_jitter_margin(Kp, Kd, h, 0.0, res, 0.1)
+    a_s = J.almost_sure_jitter_margin(Kp, Kd, h, 0.0, res, 0.1)
+    assert 0 < ms < J.mean_square_jitter_margin(Kp, Kd, h, 0.0, res) and ms <= a_s
+    assert J.almost_sure_exponent(Kp, Kd, h, 0.0, a_s, res, 0.1) < 0 <= J.almost_sure_exponent(Kp, Kd, h, 0.0,
+                                                                                              a_s + res, res, 0.1)
+    assert J.almost_sure_exponent(Kp, Kd, h, 0.0, a_s, res, 0.1, seed=1) != J.almost_sure_exponent(Kp, Kd, h, 0.0, a_s,
+                                                                                                    res, 0.1)
