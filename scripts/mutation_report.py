@@ -298,7 +298,13 @@ EQUIVALENT = [
      "[0, 1): it equals p (or r) with probability about 2^-53"),
     (r"return \[1\] \* BLOCK", "fixed and trace delays (or compute times) do not read the block (_value takes low or "
      "the trace)"),
-    (r"            if j >= best:", "each sample is looked at once, after every one taken before it: j never equals best"),
+    (r"^\+\s+if j >= best:", "each sample is looked at once, after every one taken before it: j never equals best"),
+    (r"self\._(i|d|u|c): (int|list\[int\]|list\[float\]) = (None|1)$", "a placeholder for the type checker: _refill sets "
+     "it at once"),
+    (r"np\.rint\(data\[:, 0\] \* 1000000001\.0\)", "1e9 (1 + 1e-9): under half a nanosecond for any delay below half a "
+     "second, rounded away"),
+    (r'spots = \[\(c, "latency", f"connections', "the generic form has no latency section (its schema refuses one): "
+     "nothing is dropped"),
     (r"best, p, out = -2, 0, \[\]", "no sample has a negative index: any negative start means none held"),
     (r'return Timing\(line, low_ns=latency', "fixed is Timing's default dist"),
     (r"f\.read\(MAX_TRACE_BYTES \+ 2\)", "one byte beyond the limit is enough to see it passed: two give the same verdict"),

@@ -894,3 +894,55 @@ def test_the_facts_of_a_compute_time_without_overruns_and_a_two_column_channel(c
     f = arrivals.timing_facts(run)
     assert (f["c_compute_max_s"], f["c_overruns"]) == (3e-4, 0.0) and "old_compute_max_s" not in f
     assert arrivals.line_draws(run, "old")[1].tolist() == [MS, 2 * MS] and f["old_lost"] == 0.5
+
+
+def test_a_clocks_instants_count_from_its_start_and_its_offset_adds_to_the_lines_delay():
+    from mocosim.pipeline.cosim.timing import Clock
+
+    c = Clock(20_000, MS, start_ns=300_000)  # its instants: 0.3 ms + j h / 1.02
+    inst = [300_000 + j * MS * 10**6 // (10**6 + 20_000) for j in range(20)]
+    for t in (0, 300_000, 1_000_000, 5_000_000, 5_100_000):
+        assert c.first_instant(t) == min(x for x in inst if x >= t) if t >= 300_000 else c.first_instant(t) <= 300_000
+    s = Stream(Timing("a", "fixed", low_ns=250_000, clock=Clock(20_000, MS)))
+    for k in range(60):
+        offset = Clock(20_000, MS).first_instant(k * MS) - k * MS
+        assert s.draw(k * MS) == (250_000 + offset, offset >= MS)
+    assert Timing("a", low_ns=MS, clock=Clock(50, MS)).off_grid(MS)
+    for clock, words in ((Clock(99_999, 1), ""), (Clock(1e5, MS), "a clock's drift is a finite number of ppm below "
+                                                                     "10^5, got 100000.0"),
+                         (Clock(float("nan"), MS), "a clock's drift is a finite number of ppm below 10^5, got nan"),
+                         (Clock(5, 0), "a clock's period is > 0, got 0 ns")):
+        assert clock.problem() == words
+        assert Timing("a", clock=clock).problem() == words
+
+
+def test_a_deadline_of_one_nanosecond_is_a_deadline():
+    from mocosim.pipeline.cosim.timing import Compute
+
+    s = Stream(Timing("a", compute=Compute("fixed", 2, deadline_ns=1, policy="skip")))
+    assert s.draw(0) == (2, True)
+
+
+def test_every_form_of_a_line_carries_its_loss_and_the_controllers_clock(cache, tmp_path):
+    from mocosim.pipeline.cosim.timing import Clock
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    clocks = {"controller": {"drift_ppm": 50}}
+    for lat, dist in (({"dist": "trace", "trace": ["1ms"]}, "trace"),
+                      ({"dist": "uniform", "low": "1ms", "high": "2ms"}, "uniform")):
+        sc = Scenario(_scenario({"actuator": lat, "loss": {"actuator": {"model": "bernoulli", "p": 0.1}}},
+                                clocks=clocks))
+        t = {c.dst: c for c in sc.to_system(cache).connections}["plant.tau"].timing
+        assert (t.dist, t.loss_model, t.loss_p, t.loss_r, t.clock) == (dist, "bernoulli", 0.1, 0.0, Clock(50.0, MS, 0))
+    path = _generic(tmp_path, [{"from": "plant.q", "to": "ctrl.q", "latency": {"dist": "trace", "file": 5}},
+                               {"from": "plant.dq", "to": "ctrl.dq"}, {"from": "ctrl.tau", "to": "plant.tau"}])
+    with pytest.raises(UserError) as err:
+        Scenario.load(path)
+    assert err.value.detail == "expected the name of a file of delays, got 5"
+    (tmp_path / "bad.txt").write_text("soon\n")
+    doc = _scenario({"actuator": "0.5ms"})
+    doc["controller"]["overrun"] = {"dist": "trace", "file": "bad.txt"}
+    (tmp_path / "o.yaml").write_text(__import__("yaml").safe_dump(doc))
+    with pytest.raises(UserError) as err:
+        Scenario.load(tmp_path / "o.yaml")
+    assert (err.value.file, err.value.key) == (str(tmp_path / "o.yaml"), "controller.overrun.file")
