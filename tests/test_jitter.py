@@ -158,3 +158,20 @@ def test_the_margins_at_the_ends_of_their_range():
                                                                                               a_s + res, res, 0.1)
     assert J.almost_sure_exponent(Kp, Kd, h, 0.0, a_s, res, 0.1, seed=1) != J.almost_sure_exponent(Kp, Kd, h, 0.0, a_s,
                                                                                                     res, 0.1)
+
+
+def test_the_second_moment_operator_refuses_what_is_not_its_model_in_words():
+    Kp, Kd, h = 400.0, 40.0, 1e-3
+    with pytest.raises(ValueError, match=r"^delays must lie in \[0, h\): a delay of a period or more is not this "
+                                         r"model's$"):
+        J.second_moment_operator(Kp, Kd, h, [0.0, h], [0.5, 0.5])
+    J.second_moment_operator(Kp, Kd, h, [0.0, 0.999e-3], [0.5, 0.5])  # just below a period
+    with pytest.raises(ValueError, match=r"^expected probabilities >= 0 summing to 1 and a loss probability in "
+                                         r"\[0, 1\]$"):
+        J.second_moment_operator(Kp, Kd, h, [0.0, 1e-4], [1.5, -0.5])
+    J.second_moment_operator(Kp, Kd, h, [0.0, 1e-4], [1.0, 0.0])  # a delay that never happens
+    with pytest.raises(ValueError, match=r"^expected 0 <= low <= high, got \[0.002, 0.001\]$"):
+        J.uniform_delays(2e-3, 1e-3, 1e-4)
+    rate, seq = J.worst_switching(Kp, Kd, h, 2e-4, 2e-4, points=1)
+    assert seq == (2e-4,) and rate == pytest.approx(max(abs(np.linalg.eigvals(M.sampled_loop_matrix(Kp, Kd, h, 2e-4)))),
+                                                     rel=1e-12)
