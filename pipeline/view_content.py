@@ -283,6 +283,10 @@ def content(log: RunLog, derived: dict | None = None, results=None, plant=None) 
     view(f"V [{V_unit}]", sig.get(LC.unit_topic("controller", "V"), []), der.get("V", []), allowed)
     view(f"V_dot [{V_unit}/s]", der.get("V_dot_closed_form", []), der.get("V_dot_numeric", []))
     view("errors (validator) [rad, rad/s]", der.get("e_max", []), der.get("self_motion", []))
+    timed = [sig[k] for k in sorted(sig) if k.startswith(LC.TIMING + "/")]  # each line's fields, apart by scale
+    view("timing: each sample's delay and compute time [s]",
+         *[[x for x in ps if x.endswith(("/delay_s", "/compute_s"))] for ps in timed])
+    view("timing: lost and overrun samples [0/1]", *[[x for x in ps if x.endswith(("/lost", "/overrun"))] for ps in timed])
     shown = {"V", "V_dot_closed_form", "V_dot_numeric", "e_max", "self_motion"}
     view("derived", *[v for k, v in der.items() if k not in shown])
     return c

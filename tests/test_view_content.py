@@ -238,3 +238,19 @@ def test_task_laws_draw_the_end_effector_path_and_the_desired_one_in_3d(tmp_path
     assert np.array_equal(paths["/paths/p_d"], log.signal("/trajectory/X_d").fields["data"][:, :3])
     log, report = _run(tmp_path / "j", cache, "panda_pd_gravity.yaml", "duration=0.05")
     assert content(log, report.derived, report.results, plant_model(log)).paths3d == []
+
+
+def test_a_timed_lines_draws_have_their_view(tmp_path, cache):
+    """A run whose actuator delay is drawn per sample with losses: its /timing/actuator (delay, lost,
+    compute time, overrun per sample sent) in one view, read back from the .rrd; a run without timing
+    models has no such view."""
+    log, report = _run(tmp_path, cache, "planar2_computed_torque.yaml", "duration=0.2",
+                       "latency.actuator={dist: uniform, low: 1ms, high: 3ms}", "latency.loss.actuator=0.1")
+    views = dict(content(log, report.derived, report.results, plant_model(log)).views)
+    title = "timing: each sample's delay and compute time [s]"
+    assert views[title] == ["/timing/actuator/delay_s", "/timing/actuator/compute_s"]
+    assert views["timing: lost and overrun samples [0/1]"] == ["/timing/actuator/lost", "/timing/actuator/overrun"]
+    view(log, report.derived, save=tmp_path / "t.rrd", results=report.results)
+    assert {"/timing/actuator/delay_s", "/timing/actuator/lost"} <= rrd_entities(tmp_path / "t.rrd")
+    plain, rep = _run(tmp_path / "p", cache, "planar2_computed_torque.yaml", "duration=0.2")
+    assert title not in dict(content(plain, rep.derived, rep.results, plant_model(plain)).views)
