@@ -371,9 +371,14 @@ def margin(scenario, key, claim, lo, hi, resolution, overrides, out_dir, seeds):
         sys.exit(1)
     echo(f"{claim}: {r.verdict_lo} at {key} = {r.fmt(r.lo)}, {r.verdict_hi} at {r.fmt(r.hi)}: "
                f"boundary {r.fmt(r.boundary)} +- {r.fmt((r.hi - r.lo) / 2)} ({len(r.probes)} runs in {out_dir})")
+    _echo_prediction(r, lambda pred: f"empirical - predicted = {r.fmt(r.boundary - pred)}")
+
+
+def _echo_prediction(r, comparison) -> None:
+    """The analytic prediction of a margin's result `r` beside its `comparison(predicted)` with the
+    runs, or why there is none."""
     if r.predicted is not None:
-        echo(f"predicted: {r.fmt(r.predicted)} ({r.predicted_how}); "
-                   f"empirical - predicted = {r.fmt(r.boundary - r.predicted)}")
+        echo(f"predicted: {r.fmt(r.predicted)} ({r.predicted_how}); {comparison(r.predicted)}")
     else:
         echo(f"predicted: {r.predicted_how or 'no analytic prediction for this law and key'}")
 
@@ -390,11 +395,7 @@ def _margins_over_seeds(found, key, claim, out_dir) -> None:
         med = float(statistics.median(flipped))
         echo(f"{claim} along {key} over {len(found)} seeds: median boundary {r0.fmt(med)} (from {r0.fmt(min(flipped))} "
              f"to {r0.fmt(max(flipped))}; {sum(len(r.probes) for r in found)} runs in {out_dir})")
-        if r0.predicted is not None:
-            echo(f"predicted: {r0.fmt(r0.predicted)} ({r0.predicted_how}); median / predicted = "
-                 f"{med / r0.predicted:.4f}")
-        else:
-            echo(f"predicted: {r0.predicted_how or 'no analytic prediction for this law and key'}")
+        _echo_prediction(r0, lambda pred: f"median / predicted = {med / pred:.4f}")
     if len(flipped) < len(found):
         sys.exit(1)
 

@@ -175,3 +175,23 @@ def test_the_map_over_the_lowest_and_highest_delay_draws_both_boundaries(tmp_pat
     _, as_highs = lines["almost-sure boundary (every run)"]
     assert np.all(np.asarray(as_highs) >= np.asarray(highs) - 1e-9) and lows[0] == 0.0 and lows[-1] == 0.1
     plt.close(fig)
+
+
+def test_margin_over_seeds_from_the_command_line(tmp_path):
+    """`mocosim margin --seeds 2`: each seed's boundary, the median beside the prediction as a ratio;
+    exit 1 when a seed finds no boundary inside [lo, hi]."""
+    from click.testing import CliRunner
+
+    from mocosim.pipeline.cli import main
+
+    args = ["margin", str(SCEN), "--vary", "latency.actuator.high", "--claim", "converges", "--lo", "0.25ms",
+            "--hi", "0.45ms", "--resolution", "0.05ms", "--seeds", "2", "-o", str(tmp_path)]
+    sets = [x for s in _sets(800.0, 0.3, "1ms", 0.3) for x in ("--set", s)]
+    out = CliRunner().invoke(main, args + sets)
+    assert out.exit_code == 0, out.output
+    lines = [ln for ln in out.output.splitlines() if not ln.startswith("  ")]  # (the probes: progress on stderr)
+    assert lines[0].startswith("seed 0: boundary ") and lines[1].startswith("seed 1: boundary ")
+    assert "converges along latency.actuator.high over 2 seeds: median boundary " in out.output
+    assert "predicted: 0.349 ms (" in out.output and "; median / predicted = " in out.output
+    out = CliRunner().invoke(main, args[:6] + ["--lo", "0.05ms", "--hi", "0.1ms"] + args[10:] + sets)
+    assert out.exit_code == 1 and "seed 0: converges is pass at both ends: no boundary inside" in out.output
