@@ -946,3 +946,15 @@ def test_every_form_of_a_line_carries_its_loss_and_the_controllers_clock(cache, 
     with pytest.raises(UserError) as err:
         Scenario.load(tmp_path / "o.yaml")
     assert (err.value.file, err.value.key) == (str(tmp_path / "o.yaml"), "controller.overrun.file")
+
+
+def test_two_timing_models_on_one_line_are_a_users_mistake_named_at_load(cache, tmp_path):
+    from mocosim.pipeline.scenario.expand import Scenario
+
+    path = _generic(tmp_path, [{"from": "plant.q", "to": "ctrl.q", "latency": "1ms", "loss": 0.1, "line": "bus"},
+                               {"from": "plant.dq", "to": "ctrl.dq", "latency": "2ms", "loss": 0.1, "line": "bus"},
+                               {"from": "ctrl.tau", "to": "plant.tau"}])
+    system = Scenario.load(path).to_system(cache)
+    with pytest.raises(UserError) as err:
+        Master(system, cache)  # (the plan checks the system's connections)
+    assert err.value.key == "connections[1].line" and "line 'bus' has another timing model" in err.value.detail

@@ -174,10 +174,14 @@ def element_connections(units, descs: list[FmuDescription], connections) -> list
     """Every connection element by element (ElementLink), each an output into an input of equal size and
     of one kind (fmi.kind), no input fed twice (UserError naming the connection)."""
     index = {u.name: i for i, u in enumerate(units)}
-    conns, fed = [], set()
+    conns, fed, lines = [], set(), {}
     for k, c in enumerate(connections):
         what = f"connections[{k}]"
         latency = _checked_latency(c, what)
+        if c.timing is not None and lines.setdefault(c.timing.line, c.timing) != c.timing:
+            raise UserError(f"line {c.timing.line!r} has another timing model on an earlier connection (the "
+                            "connections of one line are one message: give them one latency, loss and seed)",
+                            key=what + ".line")
         si, snames = split(c.src, index, descs, what + ".src")
         di, dnames = split(c.dst, index, descs, what + ".dst")
         if len(snames) != len(dnames):
