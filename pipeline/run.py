@@ -16,7 +16,6 @@ from .errors import UserError
 from .cosim.master import Master, RunResult
 from .log.recorder import ChannelSpec, McapRecorder
 from .scenario.expand import Scenario
-from .scenario.lines import shortest_ns
 from .cosim.system import default_cache_dir
 
 # a run whose joints spin faster than this has diverged: end it with a reason (scenario `guards:`)
@@ -135,8 +134,8 @@ def _run_metadata(sc: Scenario, system, master: Master, resume: dict | None) -> 
                     "scenario_file": str(Path(sc.file).resolve()),
                     "resumed_from_ns": str(resume["t_ns"]) if resume else "",
                     "overrides": json.dumps(getattr(sc, "overrides", {}) or {}, default=str),
-                    "latency_actuator_ns": "" if sc.generic else str(shortest_ns(s.latency.actuator)),
-                    "latency_sensor_ns": "" if sc.generic else str(shortest_ns(s.latency.sensor)),
+                    "latency_actuator_ns": "" if sc.generic else str(sc.line("actuator")[0]),
+                    "latency_sensor_ns": "" if sc.generic else str(sc.line("sensor")[0]),
                     "controller_period_ns": str(controller_period(sc)),
                     "timing": json.dumps(_timing_models(system))},
         LC.VERSIONS: versions(),

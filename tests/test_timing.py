@@ -677,17 +677,20 @@ def test_a_trace_file_is_read_up_to_its_limit_and_every_mistake_names_the_file(t
     assert err.value.file == "s.yaml" and err.value.detail.endswith("is not text")
 
 
-def test_a_latencys_shortest_and_longest_delays():
-    from mocosim.pipeline.scenario.lines import longest_ns, shortest_ns
-    from mocosim.pipeline.scenario.schema import Delay
+def test_a_lines_shortest_delay_orders_the_instant_and_its_longest_is_checked_against_the_run(cache):
+    """The shortest delay a line can draw is its connection's latency (the instant's order); the longest,
+    the controller's compute time and clock included, must be shorter than the run."""
+    from mocosim.pipeline.scenario.expand import Scenario
 
-    assert (shortest_ns(3), longest_ns(3)) == (3, 3)
-    tr = Delay(dist="trace", low="7ns", trace=["5ns", "9ns", "2ns"])
-    assert (shortest_ns(tr), longest_ns(tr)) == (2, 9)
-    un = Delay(dist="uniform", low="4ns", high="8ns")
-    assert (shortest_ns(un), longest_ns(un)) == (4, 8)
-    assert longest_ns(Delay(dist="uniform", low="4ns")) == 4 and longest_ns(Delay(dist="trace", low="4ns")) == 0
-    assert shortest_ns(Delay(dist="trace", low="4ns")) == 4
+    sc = Scenario(_scenario({"actuator": {"dist": "trace", "trace": ["5ms", "9ms", "2ms"]}}))
+    assert sc.line("actuator")[0] == 2 * MS and sc.line("actuator")[1].max_ns == 9 * MS
+    assert sc.line("sensor") == (0, None)
+    assert {c.dst: c for c in sc.to_system(cache).connections}["plant.tau"].latency_ns == 2 * MS
+    doc = _scenario({"actuator": {"dist": "uniform", "low": "100ms", "high": "200ms"}})
+    doc["controller"]["overrun"] = {"dist": "uniform", "low": "0ms", "high": "100ms"}  # 0.2 + 0.1 s: the run's 0.3 s
+    with pytest.raises(UserError) as err:
+        Scenario(doc, "s.yaml")
+    assert err.value.key == "latency.actuator" and "a latency of 0.3 s is not shorter than the run" in err.value.detail
 
 
 def test_a_lines_recorded_draws_are_read_back_exactly_or_not_at_all(cache, tmp_path):

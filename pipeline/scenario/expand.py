@@ -19,7 +19,7 @@ from ..cosim.system import BlockSource, Connection, System, Unit, build_fmus, fm
 from ..cosim.timing import Clock
 from ..errors import UserError, did_you_mean, excerpt, printable
 from .load import _pydantic_error, split_override, load_document
-from .lines import compute_time, inline_traces, line_timing, longest_ns, shortest_ns
+from .lines import compute_time, inline_traces, line_timing
 from .schema import BuiltinFmu, Delay, Generic, HighLevel, ModelBelief, Section, is_duration_key
 
 class Scenario:
@@ -56,11 +56,11 @@ class Scenario:
         else:
             _check_duration(self.typed, file)
             for k, c in enumerate(self.typed.connections):
-                line_timing(c.line or f"connection{k}", c.latency, c.loss, _seed(c.seed, self.typed), file,
-                            f"connections[{k}].latency",
-                            f"connections[{k}].loss")
-                if longest_ns(c.latency) >= self.typed.duration:
-                    raise UserError(f"a latency of {longest_ns(c.latency) / 1e9:g} s is not shorter than the run "
+                t = line_timing(c.line or f"connection{k}", c.latency, c.loss, _seed(c.seed, self.typed), file,
+                                f"connections[{k}].latency", f"connections[{k}].loss")
+                longest = t.max_ns if t is not None else c.latency
+                if longest >= self.typed.duration:
+                    raise UserError(f"a latency of {longest / 1e9:g} s is not shorter than the run "
                                     f"({self.typed.duration / 1e9:g} s)", file=file, key=f"connections[{k}].latency")
         self.claims = self._check_claims() if self.generic else None
         _warn_bare_seconds(self.doc, self.typed.period, file)
@@ -86,10 +86,8 @@ class Scenario:
                                 file=self.file, key=f"{role}.period")
         _check_duration(s, self.file)
         for key in ("sensor", "actuator"):
-            self.line_connection(key)  # (a timing model that cannot be: named at load)
-            lat = longest_ns(getattr(s.latency, key))
-            if key == "actuator" and s.controller.overrun is not None:  # (the compute time adds to it)
-                lat += longest_ns(s.controller.overrun)
+            timing = self.line(key)[1]  # (a timing model that cannot be: named at load)
+            lat = timing.max_ns if timing is not None else getattr(s.latency, key)  # (compute time, clock included)
             if lat >= s.duration:
                 raise UserError(f"a latency of {lat / 1e9:g} s is not shorter than the run ({s.duration / 1e9:g} s): "
                                 "nothing would arrive (a bare number is in seconds; write e.g. '5ms')",
@@ -306,10 +304,12 @@ class Scenario:
             else:
                 path = self.fmu_files()[u.name][1]
             units.append(Unit(u.name, path, dict(u.values), u.period, ""))
-        conns = tuple(Connection(c.src, c.dst, shortest_ns(c.latency), c.initial,
-                                 line_timing(c.line or f"connection{k}", c.latency, c.loss, _seed(c.seed, s), self.file,
-                                             f"connections[{k}].latency", f"connections[{k}].loss"))
-                      for k, c in enumerate(s.connections))
+        conns = []
+        for k, c in enumerate(s.connections):
+            t = line_timing(c.line or f"connection{k}", c.latency, c.loss, _seed(c.seed, s), self.file,
+                            f"connections[{k}].latency", f"connections[{k}].loss")
+            conns.append(Connection(c.src, c.dst, t.min_ns if t is not None else c.latency, c.initial, t))
+        conns = tuple(conns)
         record = list(s.record)
         record += [r for r in dict.fromkeys(self._claims_reads()) if r not in record]
         return System(s.period, s.duration, tuple(units), conns, tuple(record), coupling=s.coupling,
@@ -354,16 +354,22 @@ class Scenario:
             raise UserError(clock.problem(), file=self.file, key="clocks.controller.drift_ppm")
         return clock
 
-    def line_connection(self, line: str):
-        """src, dst -> the Connection of the high-level loop's `line` (sensor, actuator): its latency,
-        initial value and timing (one message: the line's connections share its draws)."""
+    def line(self, line: str):
+        """(its shortest delay [ns], its Timing: None for a fixed latency without losses) of the
+        high-level loop's `line` (sensor, actuator)."""
         lat = self.typed.latency
         value = getattr(lat, line)
         compute = compute_time(self.typed.controller.overrun, self.file) if line == "actuator" else None
         clock = self._controller_clock() if line == "actuator" else None
         timing = line_timing(line, value, getattr(lat.loss, line), _seed(lat.seed, self.typed), self.file,
                              f"latency.{line}", f"latency.loss.{line}", compute, clock)
-        return lambda src, dst: Connection(src, dst, shortest_ns(value), lat.initial, timing)
+        return (timing.min_ns if timing is not None else value), timing
+
+    def line_connection(self, line: str):
+        """src, dst -> the Connection of the high-level loop's `line`: its latency, initial value and
+        timing (one message: the line's connections share its draws)."""
+        shortest, timing = self.line(line)
+        return lambda src, dst: Connection(src, dst, shortest, self.typed.latency.initial, timing)
 
     def _high_level_system(self) -> System:
         """Plant, trajectory and controller (and a differentiator) wired as the chapter's loop:

@@ -133,19 +133,3 @@ def line_timing(line: str, latency: int | Delay, loss: float | Loss, seed: int, 
     if wrong:
         raise UserError(wrong, file=file, key=key)
     return spec
-
-
-def shortest_ns(latency: int | Delay) -> int:
-    """The shortest delay a latency can take [ns] (a fixed one: itself)."""
-    if isinstance(latency, int):
-        return latency
-    return min(latency.trace) if latency.dist == "trace" and latency.trace else latency.low
-
-
-def longest_ns(latency: int | Delay) -> int:
-    """The longest delay a latency can take [ns]."""
-    if isinstance(latency, int):
-        return latency
-    if latency.dist == "trace":
-        return max(latency.trace) if latency.trace else 0
-    return latency.high if latency.high is not None else latency.low
