@@ -174,7 +174,8 @@ def element_connections(units, descs: list[FmuDescription], connections) -> list
     """Every connection element by element (ElementLink), each an output into an input of equal size and
     of one kind (fmi.kind), no input fed twice (UserError naming the connection)."""
     index = {u.name: i for i, u in enumerate(units)}
-    conns, fed, lines = [], set(), {}
+    conns, fed = [], set()
+    lines: dict[str, object] = {}  # line name -> its timing model (one per line)
     for k, c in enumerate(connections):
         what = f"connections[{k}]"
         latency = _checked_latency(c, what)
