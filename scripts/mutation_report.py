@@ -306,6 +306,9 @@ EQUIVALENT = [
     (r'spots = \[\(c, "latency", f"connections', "the generic form has no latency section (its schema refuses one): "
      "nothing is dropped"),
     (r"best, p, out = -2, 0, \[\]", "no sample has a negative index: any negative start means none held"),
+    (r"^\+\s+last = -2$", "only last >= 0 is asked: any negative start means nothing arrived"),
+    (r"if t_ns <= a < end_ns and s <= t_ns\]|if s <= t_ns and t_ns <= a < overtaken_at:", "a sample arriving at the "
+     "step's start was taken before the step (advance at that instant): none is left in the queue to cut at"),
     (r'return Timing\(line, low_ns=latency', "fixed is Timing's default dist"),
     (r"f\.read\(MAX_TRACE_BYTES \+ 2\)", "one byte beyond the limit is enough to see it passed: two give the same verdict"),
     (r'data\.decode\("UTF-8"\)', "codec names are case-insensitive"),

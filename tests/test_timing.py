@@ -961,3 +961,19 @@ def test_two_timing_models_on_one_line_are_a_users_mistake_named_at_load(cache, 
     with pytest.raises(UserError) as err:
         Master(system, cache)  # (the plan checks the system's connections)
     assert err.value.key == "connections[1].line" and "line 'bus' has another timing model" in err.value.detail
+
+
+def test_a_checkpoint_whose_draws_are_not_a_state_is_refused_by_key(cache, tmp_path):
+    from mocosim.pipeline.cosim import checkpoint
+
+    spec = Timing("actuator", "uniform", low_ns=MS, high_ns=3 * MS, seed=5)
+    ck = tmp_path / "ck.json"
+    _run(cache, spec, K=50, checkpoint=ck, every=20)
+    data = checkpoint.load(ck)
+    data["streams"]["actuator"]["k"] = -1
+    data["seal"] = checkpoint.seal_of(data)  # (sealed again: the contents are checked, not only the seal)
+    with pytest.raises(UserError) as err:
+        _run(cache, spec, K=50, resume=data)
+    assert err.value.key == "--resume" and err.value.detail == (
+        "the checkpoint's draws of line 'actuator' are not a state of its timing model (the stream's position or "
+        "state is not one)")
