@@ -138,12 +138,12 @@ def test_delays_switching_within_a_range_of_stable_constant_delays_can_destabili
 
 
 def test_the_margins_at_the_ends_of_their_range():
-    """A loop stable for every delay below a period has both margins at the top of the grid (h minus
-    two steps); a loop unstable without delay has none; with losses the almost-sure margin still lies
-    beyond the mean-square one and the exponent changes sign there."""
+    """A loop stable for every delay below a period has both margins at the top of the grid (its last
+    point below a period: h minus one step); a loop unstable without delay has none; with losses the
+    almost-sure margin still lies beyond the mean-square one and the exponent changes sign there."""
     h, res = 1e-3, 1e-5
     slow = (20.0 ** 2, 2 * 20.0)  # omega = 20 1/s: a delay below a period keeps it stable either way
-    top = (int(np.floor(h / res - 1e-9)) - 1) * res
+    top = h - res
     assert J.mean_square_jitter_margin(*slow, h, 0.0, res) == pytest.approx(top, abs=1e-15)
     assert J.almost_sure_jitter_margin(*slow, h, 0.0, res, steps=5_000) == pytest.approx(top, abs=1e-15)
     wild = (3000.0 ** 2, 2 * 0.05 * 3000.0)  # unstable without any delay
@@ -175,3 +175,85 @@ def test_the_second_moment_operator_refuses_what_is_not_its_model_in_words():
     rate, seq = J.worst_switching(Kp, Kd, h, 2e-4, 2e-4, points=1)
     assert seq == (2e-4,) and rate == pytest.approx(max(abs(np.linalg.eigvals(M.sampled_loop_matrix(Kp, Kd, h, 2e-4)))),
                                                      rel=1e-12)
+
+
+def _stable_prefix(stable, top):
+    """By a scan: the grid steps 0..top where `stable` holds, which must be a prefix (the margins'
+    premise), and its last step (0 when not even step 0 is stable)."""
+    flags = [stable(k) for k in range(top + 1)]
+    n = flags.index(False) if False in flags else len(flags)
+    assert not any(flags[n:]), f"not a prefix: {flags}"
+    return max(n - 1, 0)
+
+
+# (omega, xi) at h = 1 ms on a grid of 0.1 ms: the margin at every place of the grid's 10 steps
+_PLACES = [(1200.0, 0.3), (1000.0, 0.3), (800.0, 0.3), (700.0, 0.3), (700.0, 0.7), (500.0, 0.7), (800.0, 0.7),
+           (300.0, 0.3), (100.0, 0.7)]
+
+
+@pytest.mark.parametrize("omega, xi", _PLACES)
+def test_each_margin_is_the_end_of_the_stable_prefix_of_a_scan(omega, xi):
+    """Bisection against a scan of the whole grid (h = 1 ms, 0.1 ms steps: 9 is the last below a
+    period), for the mean-square radius and the worst-case rate, margins from none to all."""
+    Kp, Kd, h, res = omega ** 2, 2 * xi * omega, 1e-3, 1e-4
+    ms = _stable_prefix(lambda k: J.mean_square_radius(Kp, Kd, h, *J.uniform_delays(0.0, k * res, res)) < 1.0, 9)
+    wc = _stable_prefix(lambda k: J.worst_case_rate(Kp, Kd, h, 0.0, k * res) < 1.0, 9)
+    assert J.mean_square_jitter_margin(Kp, Kd, h, 0.0, res) == pytest.approx(ms * res, abs=1e-15)
+    assert J.worst_case_jitter_margin(Kp, Kd, h, 0.0, res) == pytest.approx(wc * res, abs=1e-15)
+
+
+def test_the_margins_places_seen_by_the_scan_cover_the_grid():
+    """The cases above put the mean-square margin at 0, 1, 3, 5, 7 and 9 steps and the worst case at
+    0, 1, 2, 3, 7 and 9 (so the bisection's every branch and both ends are taken)."""
+    h, res = 1e-3, 1e-4
+    ms = {round(J.mean_square_jitter_margin(o * o, 2 * x * o, h, 0.0, res) / res) for o, x in _PLACES}
+    wc = {round(J.worst_case_jitter_margin(o * o, 2 * x * o, h, 0.0, res) / res) for o, x in _PLACES}
+    assert {0, 1, 3, 5, 7, 9} <= ms and {0, 1, 2, 3, 7, 9} <= wc
+
+
+@pytest.mark.parametrize("omega, xi, low", [(800.0, 0.3, 0.0), (1000.0, 0.7, 0.0), (800.0, 0.7, 0.2e-3),
+                                            (100.0, 0.7, 0.35e-3)])
+def test_the_almost_sure_margin_is_the_end_of_the_stable_prefix_of_a_scan(omega, xi, low):
+    """The exponent's sign on every grid step from `low` (its estimate over 3000 periods, the margin's
+    own steps): the margin is the scan's last stable step, also off the grid's origin (low = 0.35 ms:
+    6 steps below a period)."""
+    Kp, Kd, h, res, steps = omega ** 2, 2 * xi * omega, 1e-3, 1e-4, 3000
+    top = int(np.floor((h - low) / res - 1e-9))
+    k = _stable_prefix(lambda k: J.almost_sure_exponent(Kp, Kd, h, low, low + k * res, res, steps=steps) < 0.0, top)
+    assert J.almost_sure_jitter_margin(Kp, Kd, h, low, res, steps=steps) == pytest.approx(k * res, abs=1e-15)
+
+
+def test_the_almost_sure_margin_estimates_with_the_steps_and_loss_it_is_given(monkeypatch):
+    seen = []
+    real = J.almost_sure_exponent
+
+    def spy(*args, **kwargs):
+        seen.append((args, kwargs))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(J, "almost_sure_exponent", spy)
+    J.almost_sure_jitter_margin(800.0 ** 2, 480.0, 1e-3, 0.0, 1e-4, loss=0.05, steps=1234)
+    assert seen and all(a[6:8] == (0.05, 1234) and not kw for a, kw in seen)
+
+
+def test_a_low_delay_of_a_period_or_more_has_no_margin():
+    Kp, Kd, h = 100.0 ** 2, 140.0, 1e-3
+    for f in (J.mean_square_jitter_margin, J.worst_case_jitter_margin, J.almost_sure_jitter_margin):
+        assert f(Kp, Kd, h, h, 1e-4) == 0.0
+        assert f(Kp, Kd, h, h - 1e-4, 1e-4) == 0.0  # only the delay h - 0.1 ms itself: no jitter
+    assert J.mean_square_jitter_margin(Kp, Kd, h, h - 2e-4, 1e-4) == pytest.approx(1e-4, abs=1e-15)
+
+
+def test_the_real_eigenbasis_makes_the_norm_the_spectral_radius():
+    """A complex pair and a real eigenvalue in either order, two real ones, a defective matrix (None)."""
+    rng = np.random.default_rng(3)
+    T = rng.normal(size=(3, 3))
+    for D in (np.array([[0.6, 0.5, 0.0], [-0.5, 0.6, 0.0], [0.0, 0.0, 0.9]]),
+              np.array([[0.2, 0.0, 0.0], [0.0, 0.7, 0.3], [0.0, -0.3, 0.7]]),
+              np.diag([0.9, -0.4, 0.1])):
+        A = T @ D @ np.linalg.inv(T)
+        R = J._real_eigenbasis(A)
+        assert np.linalg.norm(R @ A @ np.linalg.inv(R), 2) == pytest.approx(max(abs(np.linalg.eigvals(A))), rel=1e-9)
+    assert J._real_eigenbasis(np.array([[0.5, 1.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, 0.2]])) is None
+    assert J.worst_case_rate(1e6, 2e3, 1e-3, 0.0, 0.0) == pytest.approx(
+        max(abs(np.linalg.eigvals(M.sampled_loop_matrix(1e6, 2e3, 1e-3, 0.0)))), rel=1e-9)

@@ -15,6 +15,8 @@ more (where samples can overtake one another) are not modelled here.
 """
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from .margins import sampled_loop_matrix
@@ -58,24 +60,36 @@ def mean_square_radius(Kp: float, Kd: float, h: float, delays, probabilities, lo
     return float(np.max(np.abs(np.linalg.eigvals(second_moment_operator(Kp, Kd, h, delays, probabilities, loss)))))
 
 
+def _jitter_steps(h: float, low: float, resolution: float) -> int:
+    """The most grid steps of jitter above `low` whose delays all stay below a period: the largest k
+    with low + k resolution < h (-1 when `low` itself is a period or more)."""
+    return int(np.floor((h - low) / resolution - 1e-9))
+
+
+def _largest_stable(stable, lo: int, top: int) -> int:
+    """The largest k in [lo, top] with stable(k), by bisection: stable(lo) is known, and stability is
+    taken to hold on a prefix of the grid (the margins' premise, checked by the tests on a scan)."""
+    if lo >= top or stable(top):
+        return max(lo, top)
+    hi = top
+    while hi - lo > 1:  # stable at lo, not at hi
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo
+
+
 def mean_square_jitter_margin(Kp: float, Kd: float, h: float, low: float, resolution: float,
                               loss: float = 0.0) -> float:
-    """The largest J in [0, h - resolution - low] for which delays uniform over [low, low + J]
-    (quantised to `resolution`) keep the loop mean-square stable, to one grid step; 0.0 when none
-    does (the loop is not stable at `low` alone), the interval's end when all of it does."""
+    """The largest J on the grid of `resolution` with low + J < h for which delays uniform over
+    [low, low + J] (quantised to `resolution`) keep the loop mean-square stable; 0.0 when none does
+    (the loop is not stable at `low` alone), the grid's last J below a period when all of them do."""
     def stable(j: float) -> bool:
         return mean_square_radius(Kp, Kd, h, *uniform_delays(low, low + j, resolution), loss) < 1.0
 
-    top = int(np.floor((h - low) / resolution - 1e-9)) - 1  # grid steps of jitter that keep the delay below h
+    top = _jitter_steps(h, low, resolution)
     if top < 0 or not stable(0.0):
         return 0.0
-    lo, hi = 0, top
-    if stable(hi * resolution):
-        return hi * resolution
-    while hi - lo > 1:  # stable at lo, not at hi
-        mid = (lo + hi) // 2
-        lo, hi = (mid, hi) if stable(mid * resolution) else (lo, mid)
-    return lo * resolution
+    return _largest_stable(lambda k: stable(k * resolution), 0, top) * resolution
 
 
 def almost_sure_exponent(Kp: float, Kd: float, h: float, low: float, high: float, resolution: float,
@@ -103,21 +117,17 @@ def almost_sure_exponent(Kp: float, Kd: float, h: float, low: float, high: float
 
 def almost_sure_jitter_margin(Kp: float, Kd: float, h: float, low: float, resolution: float,
                               loss: float = 0.0, steps: int = 40_000) -> float:
-    """The largest J in [0, h - resolution - low] for which delays uniform over [low, low + J] keep the
+    """The largest J on the grid with low + J < h for which delays uniform over [low, low + J] keep the
     top Lyapunov exponent below 0 (almost_sure_exponent), to one grid step (mean_square_jitter_margin's
     bracket as its lower end: mean-square stability implies almost-sure)."""
     def stable(j: float) -> bool:
         return almost_sure_exponent(Kp, Kd, h, low, low + j, resolution, loss, steps) < 0.0
 
-    top = int(np.floor((h - low) / resolution - 1e-9)) - 1
+    top = _jitter_steps(h, low, resolution)
+    if top < 0:
+        return 0.0
     lo = int(round(mean_square_jitter_margin(Kp, Kd, h, low, resolution, loss) / resolution))
-    if top < 0 or lo >= top or stable(top * resolution):
-        return max(lo, top) * resolution if top >= 0 else 0.0
-    hi = top
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        lo, hi = (mid, hi) if stable(mid * resolution) else (lo, mid)
-    return lo * resolution
+    return _largest_stable(lambda k: stable(k * resolution), lo, top) * resolution
 
 
 # ---- delays that vary in any way within [low, high] (no distribution): the worst case ----------------
@@ -127,8 +137,6 @@ def worst_switching(Kp: float, Kd: float, h: float, low: float, high: float, poi
     `points` delays spread over [low, high]: (rho(A(tau_k) ... A(tau_1))^(1/k), the sequence). A lower
     bound of the joint spectral radius: above 1, that sequence repeated destabilises the loop even
     where every constant delay of [low, high] keeps it stable."""
-    import itertools
-
     taus = np.linspace(low, high, points)
     mats = {float(t): sampled_loop_matrix(Kp, Kd, h, float(t)) for t in taus}
     best, worst = -1.0, ()
@@ -147,20 +155,16 @@ def worst_switching(Kp: float, Kd: float, h: float, low: float, high: float, poi
 
 def _real_eigenbasis(A: np.ndarray) -> np.ndarray | None:
     """R with R A R^-1 block diagonal in A's real eigenbasis (a complex pair a +- ib as the block
-    [[a, b], [-b, a]], whose 2-norm is its modulus): |A|_R = rho(A). None when A is defective."""
+    [[a, b], [-b, a]], whose 2-norm is its modulus): |A|_R = rho(A). None when A is defective. LAPACK's
+    eigenvalues of a real matrix (numpy.linalg.eig) have an imaginary part exactly 0 when real, and a
+    complex pair comes as its two conjugates: the one with b > 0 gives the pair's columns (Re v, Im v)."""
     lam, V = np.linalg.eig(A)
-    cols, done = [], set()
-    for i, l in enumerate(lam):
-        if i in done:
-            continue
-        if abs(l.imag) > 1e-12 * max(1.0, abs(l)):
-            j = next(j for j in range(len(lam)) if j not in done and j != i and abs(lam[j] - l.conjugate()) < 1e-9 *
-                     max(1.0, abs(l)))
-            cols += [V[:, i].real, V[:, i].imag]
-            done |= {i, j}
-        else:
-            cols.append(V[:, i].real)
-            done.add(i)
+    cols = []
+    for l, v in zip(lam, V.T):
+        if l.imag > 0:
+            cols += [v.real, v.imag]
+        elif l.imag == 0:
+            cols.append(v.real)
     B = np.array(cols).T
     if np.linalg.cond(B) > 1e12:
         return None
@@ -186,13 +190,10 @@ def worst_case_jitter_margin(Kp: float, Kd: float, h: float, low: float, resolut
     """The largest J (to `resolution`, J + low < h) for which worst_case_rate < 1 over [low, low + J]:
     every delay sequence within it keeps the loop stable (the common-Lyapunov-function bound, the
     worst-case counterpart of the jitter margin of Kao and Lincoln, 2004); 0.0 when none does."""
-    top = int(np.floor((h - low) / resolution - 1e-9)) - 1
-    if top < 0 or worst_case_rate(Kp, Kd, h, low, low) >= 1.0:
+    def stable(k: int) -> bool:
+        return worst_case_rate(Kp, Kd, h, low, low + k * resolution) < 1.0
+
+    top = _jitter_steps(h, low, resolution)
+    if top < 0 or not stable(0):
         return 0.0
-    lo, hi = 0, top
-    if worst_case_rate(Kp, Kd, h, low, low + hi * resolution) < 1.0:
-        return hi * resolution
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        lo, hi = (mid, hi) if worst_case_rate(Kp, Kd, h, low, low + mid * resolution) < 1.0 else (lo, mid)
-    return lo * resolution
+    return _largest_stable(stable, 0, top) * resolution
