@@ -9,14 +9,17 @@ adaptation is integrated with explicit Euler at the controller's period.
 """
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import ClassVar, TYPE_CHECKING
 
 import numpy as np
 
-from .block import Param, Port
+from .block import Param, Port, Values
 from .computed_torque import bandwidth_gains
-from .law import Law, LawCondition, Lyapunov, PassiveBlock, inertias, quadratic
+from .law import Law, LawCondition, Lyapunov, Motion, PassiveBlock, inertias, quadratic
 from .passivity import reference_velocity_lyapunov
+
+if TYPE_CHECKING:
+    from .model import RobotModel
 
 ADAPT_PARAMS = (
     Param("gamma", 0.1, "chi", "1", "adaptation gain F^-1 (diagonal) per parameter"),
@@ -40,7 +43,7 @@ def adapt_mask(n: int, mode: int) -> np.ndarray:
     return mask
 
 
-def parameter_weights(g: dict, n: int) -> np.ndarray:
+def parameter_weights(g: Values, n: int) -> np.ndarray:
     """F of the chapter's parameter term (F^-1 = gamma, the adaptation gain) on the adapted
     entries, 0 on the others (and where gamma = 0: they do not adapt either)."""
     gamma = np.broadcast_to(np.asarray(g["gamma"], float), (14 * n,))
@@ -50,7 +53,7 @@ def parameter_weights(g: dict, n: int) -> np.ndarray:
     return F
 
 
-def estimated_inertia(model, q: np.ndarray, chi_hat: np.ndarray) -> np.ndarray:
+def estimated_inertia(model: RobotModel, q: np.ndarray, chi_hat: np.ndarray) -> np.ndarray:
     """A(q, chi_hat) at every sample (k, n, n), by the regressor: A_hat v = Phi(q, 0, v) chi_hat -
     Phi(q, 0, 0) chi_hat."""
     n = q.shape[1]
@@ -62,7 +65,7 @@ def estimated_inertia(model, q: np.ndarray, chi_hat: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
-def estimated_inertia_eigenvalues(model, q: np.ndarray, chi_hat: np.ndarray) -> np.ndarray:
+def estimated_inertia_eigenvalues(model: RobotModel, q: np.ndarray, chi_hat: np.ndarray) -> np.ndarray:
     """The eigenvalues of the symmetric part of A(q, chi_hat) at every sample (k, n)."""
     A = estimated_inertia(model, q, chi_hat)
     return np.linalg.eigvalsh(0.5 * (A + A.transpose(0, 2, 1)))
@@ -81,27 +84,27 @@ class AdaptiveLaw(Law):
     )
 
     @classmethod
-    def n_chi(cls, n):
+    def n_chi(cls, n: int) -> int:
         return 14 * n
 
-    def __init__(self, model, p, n=None):
+    def __init__(self, model: RobotModel | None, p: Values, n: int | None = None) -> None:
         super().__init__(model, p, n)
         self.mask = adapt_mask(self.n, int(p["adapt"]))
-        self.chi_belief = model.chi()
+        self.chi_belief = self.model.chi()
 
-    def initial_state(self):
+    def initial_state(self) -> np.ndarray:
         chi0 = self.chi_belief.copy()
         if int(self.p["estimate0"]):
             chi0[self.mask] = 0.0
         return chi0
 
-    def A_hat_times(self, q, v, chi):
+    def A_hat_times(self, q: np.ndarray, v: np.ndarray, chi: np.ndarray) -> np.ndarray:
         """A(q, chi_hat) v by the regressor: Phi(q, 0, v) chi - Phi(q, 0, 0) chi."""
         z = np.zeros(self.n)
         m = self.model
         return (m.regressor(q, z, v) - m.regressor(q, z, z)) @ chi
 
-    def adapt_step(self, chi, Phi, y, h):
+    def adapt_step(self, chi: np.ndarray, Phi: np.ndarray, y: np.ndarray, h: float) -> np.ndarray:
         """chi_hat += h F^-1 Phi^T y on the adapted entries."""
         return chi + h * np.where(self.mask, self.p["gamma"] * (Phi.T @ y), 0.0)
 
@@ -126,7 +129,7 @@ class SlotineLiAdaptive(AdaptiveLaw):
     parameter_bound: ClassVar[tuple[str, float] | None] = ("1/2 chi~^T F chi~ against V(0)", 1.0)
 
     @classmethod
-    def passive_block(cls, model, g, s):
+    def passive_block(cls, model: RobotModel, g: Values, s: Motion) -> PassiveBlock | None:
         """[14.102], block B3: input Phi(q, q', q_r', q_r'') chi~ (chi~ = chi - chi_hat, chi `model`'s,
         on the adapted entries), output -e_r: integral >= -1/2 chi~(0)^T F chi~(0). Needs chi_hat."""
         if s.chi_hat is None:
@@ -140,7 +143,7 @@ class SlotineLiAdaptive(AdaptiveLaw):
                       zip(s.q, s.dq, e_r, s.ddq_d + L * s.de, tilde)])
         return PassiveBlock(-e_r, u, 0.5 * tilde[0] @ (F * tilde[0]), "[14.102], block B3")
 
-    def _terms(self, u, chi):
+    def _terms(self, u: Values, chi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         e, de = self.errors(u)
         L = self.p["Lambda"]
         dq_r, ddq_r = u["dq_d"] + L * e, u["ddq_d"] + L * de
@@ -148,7 +151,7 @@ class SlotineLiAdaptive(AdaptiveLaw):
         Phi = self.model.regressor_sl(u["q"], u["dq"], dq_r, ddq_r)
         return e, de, e_r, Phi
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         e, de, e_r, Phi = self._terms(u, x)
         tau = Phi @ x + self.p["Kd"] * e_r
         if self.use_kp:
@@ -157,14 +160,14 @@ class SlotineLiAdaptive(AdaptiveLaw):
                 "chi_hat": x.copy()}
 
     @classmethod
-    def lyapunov(cls, model, g, s):
+    def lyapunov(cls, model: RobotModel, g: Values, s: Motion) -> Lyapunov | None:
         """[14.88] (+ Kp: [14.103]) with the parameter term 1/2 chi~^T F chi~, V_dot [14.97]
         ([14.104]); needs chi_hat."""
         if s.chi_hat is None:
             return None
         return reference_velocity_lyapunov(model, g, s, parameter_weights(g, s.q.shape[1]))
 
-    def update(self, t, u, x, h):
+    def update(self, t: float, u: Values, x: np.ndarray, h: float) -> np.ndarray:
         _, _, e_r, Phi = self._terms(u, x)
         return self.adapt_step(x, Phi, e_r, h)
 
@@ -196,20 +199,20 @@ class DesiredCompensationAdaptive(SlotineLiAdaptive):
     parameter_bound = None
     passive_block = Law.passive_block  # the chapter states no block passivity for [14.105]
 
-    def _terms(self, u, chi):
+    def _terms(self, u: Values, chi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         e, de = self.errors(u)
         e_r = de + self.p["Lambda"] * e
         Phi = self.model.regressor(u["q_d"], u["dq_d"], u["ddq_d"])
         return e, de, e_r, Phi
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         e, de, e_r, Phi = self._terms(u, x)
         tau = Phi @ x + self.p["Kd"] * e_r + self.p["Kp"] * e + float(self.p["Kn"]) * np.linalg.norm(e) * e_r
         return {"tau": tau, "e": e, "de": de, "e_r": e_r, "V": self.lyapunov_now(u, chi_hat=x),
                 "chi_hat": x.copy()}
 
     @classmethod
-    def lyapunov(cls, model, g, s):
+    def lyapunov(cls, model: RobotModel, g: Values, s: Motion) -> Lyapunov | None:
         """The candidate of [14.103] with the parameter term; the chapter states no V_dot for
         [14.105] (Sadegh-Horowitz's conditions on Kn and the gains are not in it)."""
         if s.chi_hat is None:
@@ -265,7 +268,7 @@ class AdaptiveComputedTorque(AdaptiveLaw):
     parameter_bound = ("chi~^T F chi~ against V(0)", 2.0)  # [14.81]: chi~^T F chi~ <= V <= V(0)
 
     @classmethod
-    def conditions(cls, model, g, s):
+    def conditions(cls, model: RobotModel, g: Values, s: Motion) -> list[LawCondition]:
         """[14.84] needs the joint accelerations (measured) and A_hat(q, chi_hat)^-1: A_hat positive
         definite along the run (its smallest eigenvalue above 1e-6 of the largest)."""
         measured = int(g.get("acceleration", 0)) == 1
@@ -280,20 +283,20 @@ class AdaptiveComputedTorque(AdaptiveLaw):
                                     f"{float(np.max(lam)):.3g})"))
         return out
 
-    def __init__(self, model, p, n=None):
+    def __init__(self, model: RobotModel | None, p: Values, n: int | None = None) -> None:
         super().__init__(model, p, n)
         self.Kp, self.Kd = bandwidth_gains(p, self.n)
         self.P = lyapunov_P(self.Kp, self.Kd, np.ones(self.n))
 
-    def initial_state(self):
+    def initial_state(self) -> np.ndarray:
         # [chi_hat, dq of the previous instant, filtered ddq, has-previous flag]
         return np.concatenate([super().initial_state(), np.zeros(2 * self.n), [0.0]])
 
-    def _split(self, x):
+    def _split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         k = 14 * self.n
         return x[:k], x[k:k + self.n], x[k + self.n:k + 2 * self.n], x[-1]
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         chi, _, _, _ = self._split(x)
         e, de = self.errors(u)
         w = u["ddq_d"] + self.Kd * de + self.Kp * e
@@ -302,7 +305,7 @@ class AdaptiveComputedTorque(AdaptiveLaw):
                 "chi_hat": chi.copy()}
 
     @classmethod
-    def lyapunov(cls, model, g, s):
+    def lyapunov(cls, model: RobotModel, g: Values, s: Motion) -> Lyapunov | None:
         """[14.81] V = x^T P x + chi~^T F chi~ (x = [e; e_dot] per joint, a^T P + P a = -I, P in
         closed form: `craig_P`), V_dot = -x^T x [14.85] for exact accelerations. The passive
         output y = 2 A^-1 b^T P x (V_dot's sensitivity to the torque). Needs chi_hat."""
@@ -318,7 +321,7 @@ class AdaptiveComputedTorque(AdaptiveLaw):
                         lambda: 2 * np.linalg.solve(inertias(model, s.q), bPx[..., None])[..., 0],
                         lambda: -quadratic(e, np.ones(n)) - quadratic(de, np.ones(n)))
 
-    def update(self, t, u, x, h):
+    def update(self, t: float, u: Values, x: np.ndarray, h: float) -> np.ndarray:
         chi, dq_prev, ddq_f, has_prev = self._split(x)
         if int(self.p["acceleration"]):
             ddq = u["ddq"].copy()

@@ -11,11 +11,15 @@ one variable per element of each declared parameter and port, so nothing is name
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Iterable, Optional
 
 import numpy as np
 
-Size = int | str | tuple  # 1 (scalar), "n" (one per joint), k, or (k, "n") for a k x n matrix
+if TYPE_CHECKING:
+    from .model import RobotModel
+
+Values = dict[str, np.ndarray]  # a unit's parameters, inputs or outputs by name
+Size = int | str | tuple[int | str, ...]  # 1 (scalar), "n" (one per joint), k, or (k, "n") for a k x n matrix
 
 
 @dataclass(frozen=True)
@@ -31,14 +35,14 @@ class Port:
 class Param:
     """A parameter with its default (scalar defaults broadcast to the whole shape)."""
     name: str
-    default: float | list = 0.0
+    default: float | list[float] = 0.0
     size: Size = "n"
     unit: str = ""
     description: str = ""
     integer: bool = False  # an FMI Integer (switches, counts, seeds)
     low: float | None = None    # every value >= low
     above: float | None = None  # every value > above
-    choices: tuple | None = None  # a switch: every value one of these
+    choices: tuple[float, ...] | None = None  # a switch: every value one of these
 
 
 # The model a unit believes (laws) or is (plant): the robot spec plus these perturbations.
@@ -51,7 +55,7 @@ MODEL_PARAMS = (
 )
 
 
-def perturbed_model(model, p: dict[str, np.ndarray]):
+def perturbed_model(model: "RobotModel", p: Values) -> "RobotModel":
     """`model` with the payload and parameter error of MODEL_PARAMS values in p."""
     if float(p.get("payload_mass", 0.0)):
         model = model.with_payload(float(p["payload_mass"]), p["payload_com"])
@@ -63,7 +67,7 @@ def perturbed_model(model, p: dict[str, np.ndarray]):
 
 def resolve_shape(size: Size, n: int, n_chi: int = 0) -> tuple[int, ...]:
     """Shape of a declared size for a robot with n joints (and n_chi dynamic parameters)."""
-    def one(s):
+    def one(s: int | str) -> int:
         return n if s == "n" else n_chi if s == "chi" else int(s)
     if isinstance(size, tuple):
         return tuple(one(s) for s in size)
@@ -71,7 +75,7 @@ def resolve_shape(size: Size, n: int, n_chi: int = 0) -> tuple[int, ...]:
     return () if k == 1 and size == 1 else (k,)
 
 
-def coerce_value(param: Param, value, shape: tuple[int, ...]) -> np.ndarray:
+def coerce_value(param: Param, value: Any, shape: tuple[int, ...]) -> np.ndarray:
     """A parameter value as an array of the declared shape (a scalar broadcasts).
 
     Raises:
@@ -122,7 +126,7 @@ class Block:
     # which a native twin is handed in its unit.txt; other laws' omega is a bandwidth
     tunes_from_inertia_bound: ClassVar[bool] = False
 
-    def __init__(self, model, p: dict[str, np.ndarray], n: int | None = None):
+    def __init__(self, model: Optional["RobotModel"], p: Values, n: int | None = None) -> None:
         self.model = model
         if model is not None:
             self.n = model.n
@@ -133,7 +137,7 @@ class Block:
         self.p = p
 
     @classmethod
-    def create(cls, spec: dict, given: dict | None = None) -> "Block":
+    def create(cls, spec: dict[str, Any], given: dict[str, Any] | None = None) -> "Block":
         """An instance for the robot `spec` with parameters `given` (defaults elsewhere)."""
         from .model import RobotModel
 
@@ -147,12 +151,12 @@ class Block:
         return 0
 
     @classmethod
-    def shapes(cls, ports_or_params, n: int) -> dict[str, tuple[int, ...]]:
+    def shapes(cls, ports_or_params: Iterable[Port | Param], n: int) -> dict[str, tuple[int, ...]]:
         """The array shape of each port or parameter of the declaration for n joints."""
         return {x.name: resolve_shape(x.size, n, cls.n_chi(n)) for x in ports_or_params}
 
     @classmethod
-    def resolve_params(cls, n: int, given: dict | None = None) -> dict[str, np.ndarray]:
+    def resolve_params(cls, n: int, given: dict[str, Any] | None = None) -> Values:
         """Defaults overridden by `given`; every value shaped as declared."""
         given = dict(given or {})
         unknown = set(given) - {p.name for p in cls.params}

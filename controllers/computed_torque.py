@@ -2,10 +2,15 @@
 (resolved acceleration) [14.33]-[14.35]."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from .block import Param, Port
-from .law import LAW_OUTPUTS, MEASURED_INPUTS, Law, Lyapunov, quadratic
+from .block import Param, Port, Values
+from .law import LAW_OUTPUTS, Law, Lyapunov, MEASURED_INPUTS, Motion, quadratic
+
+if TYPE_CHECKING:
+    from .model import RobotModel
 
 GAINS = (
     Param("omega", 20.0, "n", "rad/s", "closed-loop bandwidth per joint: Kp = omega^2 [14.26]"),
@@ -14,7 +19,7 @@ GAINS = (
 )
 
 
-def bandwidth_gains(g: dict, n: int) -> tuple[np.ndarray, np.ndarray]:
+def bandwidth_gains(g: Values, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Kp = omega^2 [1/s^2], Kd = 2 xi omega [1/s] [14.26], per coordinate (n,), from the gains'
     omega and xi (one per coordinate, or one for all)."""
     omega = np.broadcast_to(np.asarray(g["omega"], float), (n,))
@@ -40,29 +45,29 @@ class ComputedTorque(Law):
     V_unit = "rad^2/s^2"  # V of the error equation [14.25]
     held_input = "w"      # the hold keeps w over a period: [14.25] sees the change of w
 
-    def gains(self):
+    def gains(self) -> tuple[np.ndarray, np.ndarray]:
         """Kp = omega^2, Kd = 2 xi omega [14.26]."""
         return bandwidth_gains(self.p, self.n)
 
-    def initial_state(self):
+    def initial_state(self) -> np.ndarray:
         return np.zeros(self.n)  # integral of e
 
-    def w(self, u, x):
+    def w(self, u: Values, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(e, e_dot, the new input w [14.24]); x is the integral of e."""
         e, de = self.errors(u)
         Kp, Kd = self.gains()
         return e, de, u["ddq_d"] + Kd * de + Kp * e + self.p["Ki"] * x
 
-    def torque(self, u, w):
+    def torque(self, u: Values, w: np.ndarray) -> np.ndarray:
         """Gamma = A_hat(q) w + H_hat(q, dq) [14.22], by Newton-Euler with ddq = w."""
         return self.model.inverse_dynamics(u["q"], u["dq"], w)  # Newton-Euler, ddq = w (§14.4.2.5)
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         e, de, w = self.w(u, x)
         return {"tau": self.torque(u, w), "e": e, "de": de, "V": self.lyapunov_now(u), "w": w}
 
     @classmethod
-    def lyapunov(cls, model, g, s):
+    def lyapunov(cls, model: RobotModel, g: Values, s: Motion) -> Lyapunov | None:
         """V = 1/2 e_dot^T e_dot + 1/2 e^T Kp e, V_dot = -e_dot^T Kd e_dot for the error
         equation [14.25] (Kp = omega^2, Kd = 2 xi omega); model-free, in rad^2/s^2."""
         de = s.de
@@ -70,7 +75,7 @@ class ComputedTorque(Law):
         V = 0.5 * (de * de).sum(axis=1) + 0.5 * quadratic(s.e, Kp)
         return Lyapunov(V, "1/2 e_dot^T e_dot + 1/2 e^T Kp e", lambda: de, lambda: -quadratic(de, Kd))
 
-    def update(self, t, u, x, h):
+    def update(self, t: float, u: Values, x: np.ndarray, h: float) -> np.ndarray:
         return x + h * (u["q_d"] - u["q"]) if (self.p["Ki"] != 0).any() else x
 
 
@@ -84,17 +89,18 @@ class ComputedTorquePosition(ComputedTorque):
     error_scheme = "position"
     regulation_claims = ("error_dynamics",)  # [14.30] for a constant q_d
 
-    def w(self, u, x):
+    def w(self, u: Values, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(e, e_dot, w = Kp e - Kd dq [14.29])."""
         e, de = self.errors(u)
         Kp, Kd = self.gains()
         return e, de, Kp * e - Kd * u["dq"] + self.p["Ki"] * x
 
     @classmethod
-    def lyapunov(cls, model, g, s):
+    def lyapunov(cls, model: RobotModel, g: Values, s: Motion) -> Lyapunov | None:
         """1/2 e_dot^T e_dot + 1/2 e^T Kp e as a value only: it decreases under [14.30] for a
         constant q_d alone, and the chapter claims exponential stability, not this V_dot."""
         out = ComputedTorque.lyapunov(model, g, s)
+        assert out is not None  # computed torque states its V
         return Lyapunov(out.V, "1/2 e_dot^T e_dot + 1/2 e^T Kp e (no V_dot claimed for [14.30])", out.passive)
 
 
@@ -106,7 +112,7 @@ class ComputedTorquePredictive(ComputedTorque):
     title = "Computed torque, predictive (model at the desired state)"
     equations = "[14.24] [14.31]"
 
-    def torque(self, u, w):
+    def torque(self, u: Values, w: np.ndarray) -> np.ndarray:
         """Gamma = A_hat(q_d) w + H_hat(q_d, dq_d) [14.31]."""
         return self.model.inverse_dynamics(u["q_d"], u["dq_d"], w)
 
@@ -149,7 +155,7 @@ class TaskComputedTorque(Law):
     claims = ("error_dynamics", "exponential_rate", "converges", "null_space_motion", "bounded")
     error_scheme = "task"
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         from .task import generalized_inverse, task_error
 
         m, q, dq = self.model, u["q"], u["dq"]
@@ -188,10 +194,10 @@ class TaskPID(Law):
     )
     claims = ("bounded",)  # no claim in the chapter: converges is opt-in
 
-    def initial_state(self):
+    def initial_state(self) -> np.ndarray:
         return np.zeros(6)
 
-    def _terms(self, u, x):
+    def _terms(self, u: Values, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         from .task import task_error
 
         m, q, dq = self.model, u["q"], u["dq"]
@@ -200,7 +206,7 @@ class TaskPID(Law):
         de_x = u["dX_d"] - J @ dq
         return J, e_x, de_x
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         J, e_x, de_x = self._terms(u, x)
         F = self.p["Kp"] * e_x + self.p["Kd"] * de_x + self.p["Ki"] * x
         tau = J.T @ F - self.p["Dq"] * u["dq"]
@@ -209,5 +215,5 @@ class TaskPID(Law):
         V = 0.5 * de_x @ de_x + 0.5 * e_x @ (self.p["Kp"] * e_x)
         return {"tau": tau, "e_x": e_x, "de_x": de_x, "V": np.array([V])}
 
-    def update(self, t, u, x, h):
+    def update(self, t: float, u: Values, x: np.ndarray, h: float) -> np.ndarray:
         return x + h * self._terms(u, x)[1] if (self.p["Ki"] != 0).any() else x

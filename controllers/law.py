@@ -9,11 +9,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Callable, ClassVar
+from typing import TYPE_CHECKING, Callable, ClassVar
 
 import numpy as np
 
-from .block import MODEL_PARAMS, Block, Param, Port
+from .block import MODEL_PARAMS, Block, Param, Port, Values
+
+if TYPE_CHECKING:
+    from .model import RobotModel
 
 
 REFERENCE_INPUTS = (
@@ -56,7 +59,7 @@ class Motion:
         return self.dq_d - self.dq
 
     @classmethod
-    def at(cls, u: dict, **state) -> "Motion":
+    def at(cls, u: Values, **state: np.ndarray) -> "Motion":
         """One instant (k = 1) from a law's inputs."""
         return cls(u["q"][None], u["dq"][None], u["q_d"][None], u["dq_d"][None], u["ddq_d"][None],
                    **{k: v[None] for k, v in state.items()})
@@ -103,7 +106,7 @@ class PassiveBlock:
     eq: str
 
 
-def inertias(model, q: np.ndarray) -> np.ndarray:
+def inertias(model: RobotModel, q: np.ndarray) -> np.ndarray:
     """A(q_k) for every row of q: (k, n, n)."""
     return np.array([model.A(x) for x in q])
 
@@ -119,6 +122,7 @@ class Law(Block):
     """A controller Block: reads q, dq and the reference, outputs the torque, the errors and V where
     the chapter gives it; declares its claims (default checks) and its Lyapunov function."""
     kind = "law"
+    model: RobotModel  # a law always has its model (needs_model)
     params: ClassVar[tuple[Param, ...]] = MODEL_PARAMS
     inputs: ClassVar[tuple[Port, ...]] = MEASURED_INPUTS + REFERENCE_INPUTS
     outputs: ClassVar[tuple[Port, ...]] = LAW_OUTPUTS
@@ -140,31 +144,31 @@ class Law(Block):
     parameter_bound: ClassVar[tuple[str, float] | None] = None
 
     @staticmethod
-    def errors(u):
+    def errors(u: Values) -> tuple[np.ndarray, np.ndarray]:
         """e = q_d - q, de = dq_d - dq."""
         return u["q_d"] - u["q"], u["dq_d"] - u["dq"]
 
     @classmethod
-    def passive_block(cls, model, g: dict, s: Motion) -> PassiveBlock | None:
+    def passive_block(cls, model: RobotModel, g: Values, s: Motion) -> PassiveBlock | None:
         """The feedback block the chapter states passive for this law along `s` (with `model`),
         or None where it states none."""
         return None
 
     @classmethod
-    def conditions(cls, model, g: dict, s: Motion) -> list[LawCondition]:
+    def conditions(cls, model: RobotModel, g: Values, s: Motion) -> list[LawCondition]:
         """The conditions of the law's own claims that a run can break by its setting, seen along
         `s` with `model` (the general ones, gains > 0, no saturation, regulation, are the
         validator's)."""
         return []
 
     @classmethod
-    def lyapunov(cls, model, g: dict, s: Motion) -> Lyapunov | None:
+    def lyapunov(cls, model: RobotModel, g: Values, s: Motion) -> Lyapunov | None:
         """The law's Lyapunov function V, its V_dot and passive output along `s`, evaluated with
         `model` (the law: its belief; the validator: the plant's true model) and the gains `g`
         (the law's resolved parameters). None where the chapter gives none."""
         return None
 
-    def lyapunov_now(self, u: dict, **state) -> np.ndarray:
+    def lyapunov_now(self, u: Values, **state: np.ndarray) -> np.ndarray:
         """V at this instant as the law believes it (its declaration with its own model), (1,)."""
         lyap = self.lyapunov(self.model, self.p, Motion.at(u, **state))
         if lyap is None:

@@ -1,10 +1,15 @@
 """Lyapunov-based laws of [Wen 88], [14.71]-[14.73], with U* = 1/2 e^T Kp e (-dU*/dq = Kp e)."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from .block import Param
-from .law import Law, LawCondition, Lyapunov, inertias, quadratic
+from .block import Param, Values
+from .law import Law, LawCondition, Lyapunov, Motion, inertias, quadratic
+
+if TYPE_CHECKING:
+    from .model import RobotModel
 
 
 class WenLyapunov(Law):
@@ -33,7 +38,7 @@ class WenLyapunov(Law):
                    "gain conditions the chapter does not state)")
 
     @classmethod
-    def conditions(cls, model, g, s):
+    def conditions(cls, model: RobotModel, g: Values, s: Motion) -> list[LawCondition]:
         """V decreases under [14.71] while Kd + sym C(q, q_d') > 0, under [14.72] while
         Kd - sym C(q, q') > 0 (the V_dot of `lyapunov`): its smallest eigenvalue along the run."""
         variant = int(g.get("variant", 71))
@@ -41,17 +46,17 @@ class WenLyapunov(Law):
             return []
         v71 = variant == 71
         Kd = np.diag(np.broadcast_to(np.asarray(g["Kd"], float), (s.q.shape[1],)))
-        lam = []
+        lams: list[float] = []
         for q, v in zip(s.q, s.dq_d if v71 else s.dq):
             Cv = model.C(q, v)
             S = 0.5 * (Cv + Cv.T)
-            lam.append(float(np.linalg.eigvalsh(Kd + S if v71 else Kd - S)[0]))
-        lam = np.array(lam)  # N m s/rad
+            lams.append(float(np.linalg.eigvalsh(Kd + S if v71 else Kd - S)[0]))
+        lam = np.array(lams)  # N m s/rad
         what = "Kd + sym C(q, q_d')" if v71 else "Kd - sym C(q, q')"
         return [LawCondition(f"{what} positive definite along the run (V_dot <= 0 of [14.{variant}])", lam <= 0,
                              f"its smallest eigenvalue {float(lam.min()):.4g} N m s/rad")]
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         m = self.model
         q, dq, qd, dqd, ddqd = u["q"], u["dq"], u["q_d"], u["dq_d"], u["ddq_d"]
         e, de = self.errors(u)
@@ -70,7 +75,7 @@ class WenLyapunov(Law):
         return {"tau": tau, "e": e, "de": de, "V": self.lyapunov_now(u)}
 
     @classmethod
-    def lyapunov(cls, model, g, s):
+    def lyapunov(cls, model: RobotModel, g: Values, s: Motion) -> Lyapunov | None:
         """V = 1/2 e'^T A e' + U* (U* = 1/2 e^T Kp e) with each variant's exact V_dot (derived
         from its error equation; 1/2 e'^T A_dot e' = e'^T C(q, q') e'):
           [14.71] A e'' + Kd e' + Kp e = -(C(q, q') + C(q, q_d')) e':  V_dot = -e'^T Kd e' - e'^T C(q, q_d') e'

@@ -22,7 +22,7 @@ from .robots import robot_spec
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def _vec(value, n: int, default: float = 0.0) -> np.ndarray:
+def _vec(value: Any, n: int, default: float = 0.0) -> np.ndarray:
     if value is None:
         return np.full(n, default)
     a = np.asarray(value, dtype=float).reshape(-1)
@@ -44,7 +44,7 @@ def inertia_from_parameters(pi: np.ndarray) -> pin.Inertia:
 class RobotModel:
     """Dynamics, kinematics, energies and regressors of one robot (one spec, one belief)."""
 
-    def __init__(self, spec: dict):
+    def __init__(self, spec: dict[str, Any]) -> None:
         self.spec = copy.deepcopy(spec)
         full = pin.buildModelFromXML(spec["urdf"])
         locked = [full.getJointId(j) for j in spec.get("locked_joints") or []]
@@ -92,7 +92,7 @@ class RobotModel:
         other.param_error = self.param_error
         return other
 
-    def with_payload(self, mass: float, com=(0.0, 0.0, 0.0)) -> "RobotModel":
+    def with_payload(self, mass: float, com: Any = (0.0, 0.0, 0.0)) -> "RobotModel":
         """This robot carrying a point mass [kg] at `com` [m] in the end-effector frame."""
         other = self.copy()
         if mass:
@@ -120,68 +120,68 @@ class RobotModel:
         return other
 
     # ---- dynamics -----------------------------------------------------------------
-    def A(self, q) -> np.ndarray:
+    def A(self, q: np.ndarray) -> np.ndarray:
         """Inertia matrix A(q) (symmetric, rotor inertia included) [kg m^2]."""
         return pin.crba(self.model, self.data, q).copy()
 
-    def C(self, q, dq) -> np.ndarray:
+    def C(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Christoffel Coriolis/centrifugal matrix: A_dot - 2C is skew-symmetric."""
         return pin.computeCoriolisMatrix(self.model, self.data, q, dq).copy()
 
-    def Q(self, q) -> np.ndarray:
+    def Q(self, q: np.ndarray) -> np.ndarray:
         """Gravity torques Q(q) = dU/dq [N m]."""
         return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
 
-    def friction(self, dq, v_eps: float = 0.0) -> np.ndarray:
+    def friction(self, dq: np.ndarray, v_eps: float = 0.0) -> np.ndarray:
         """Fv dq + Fc s + Foff |s|, s = sign(dq), or tanh(dq/v_eps) when v_eps > 0 [N m]."""
         s = np.tanh(dq / v_eps) if v_eps > 0 else np.sign(dq)
         return self.Fv * dq + self.Fc * s + self.Foff * np.abs(s)
 
-    def H(self, q, dq) -> np.ndarray:
+    def H(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """H(q, dq) = C dq + Q + friction [14.2]."""
         return pin.nonLinearEffects(self.model, self.data, q, dq) + self.friction(dq)
 
-    def inverse_dynamics(self, q, dq, ddq, friction: bool = True) -> np.ndarray:
+    def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, friction: bool = True) -> np.ndarray:
         """Gamma of [14.1] (Newton-Euler + rotor inertia + friction)."""
         tau = pin.rnea(self.model, self.data, q, dq, ddq).copy()
         return tau + self.friction(dq) if friction else tau
 
-    def rnea_cw(self, q, v, w, a) -> np.ndarray:
+    def rnea_cw(self, q: np.ndarray, v: np.ndarray, w: np.ndarray, a: np.ndarray) -> np.ndarray:
         """A(q) a + C(q, v) w + Q(q) from three Newton-Euler calls (C is bilinear-symmetric)."""
         m, d = self.model, self.data
         z = np.zeros(self.n)
         return pin.rnea(m, d, q, z, a) + 0.25 * (pin.rnea(m, d, q, v + w, z) - pin.rnea(m, d, q, v - w, z))
 
-    def forward_dynamics(self, q, dq, tau, v_eps: float = 0.0) -> np.ndarray:
+    def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, v_eps: float = 0.0) -> np.ndarray:
         """q_ddot = A^-1 (Gamma - H) (articulated-body algorithm)."""
         return pin.aba(self.model, self.data, q, dq, tau - self.friction(dq, v_eps)).copy()
 
     # ---- energies -----------------------------------------------------------------
-    def kinetic_energy(self, q, dq) -> float:
+    def kinetic_energy(self, q: np.ndarray, dq: np.ndarray) -> float:
         """E = 1/2 dq^T A(q) dq [J] (rotor inertia included) [14.38]."""
         return 0.5 * float(dq @ self.A(q) @ dq)
 
-    def potential_energy(self, q) -> float:
+    def potential_energy(self, q: np.ndarray) -> float:
         """U(q) [J], with dU/dq = Q(q)."""
         return float(pin.computePotentialEnergy(self.model, self.data, q))
 
     # ---- kinematics ---------------------------------------------------------------
-    def ee_pose(self, q) -> np.ndarray:
+    def ee_pose(self, q: np.ndarray) -> np.ndarray:
         """4x4 homogeneous pose of the end-effector frame in the base frame."""
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.ee_id].homogeneous.copy()
 
-    def joint_origins(self, q) -> np.ndarray:
+    def joint_origins(self, q: np.ndarray) -> np.ndarray:
         """(njoints + 1, 3) [m]: the base, every joint's origin and the end effector, in the base frame."""
         pin.framesForwardKinematics(self.model, self.data, q)
         return np.array([np.zeros(3)] + [self.data.oMi[j].translation.copy() for j in range(1, self.model.njoints)]
                         + [self.data.oMf[self.ee_id].translation.copy()])
 
-    def jacobian(self, q) -> np.ndarray:
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
         """6xn Jacobian (linear; angular) of the end-effector, LOCAL_WORLD_ALIGNED."""
         return pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, LWA).copy()
 
-    def jdot_qdot(self, q, dq) -> np.ndarray:
+    def jdot_qdot(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """J_dot q_dot (6): x_ddot = J q_ddot + J_dot q_dot (classical acceleration)."""
         pin.forwardKinematics(self.model, self.data, q, dq, np.zeros(self.n))
         a = pin.getFrameClassicalAcceleration(self.model, self.data, self.ee_id, LWA)
@@ -191,7 +191,7 @@ class RobotModel:
     @cached_property
     def n_inertial(self) -> int:
         """The number of inertial parameters in chi: 10 per body."""
-        return 10 * (self.model.njoints - 1)
+        return 10 * (int(self.model.njoints) - 1)
 
     def chi(self) -> np.ndarray:
         """Parameter vector of [14.3]: per body [m, mc_x, mc_y, mc_z, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]
@@ -200,16 +200,16 @@ class RobotModel:
                                    for i in range(1, self.model.njoints)])
         return np.concatenate([inertial, self.model.armature, self.Fv, self.Fc, self.Foff])
 
-    def _friction_columns(self, dq_viscous, dq_sign) -> np.ndarray:
+    def _friction_columns(self, dq_viscous: np.ndarray, dq_sign: np.ndarray) -> np.ndarray:
         s = np.sign(dq_sign)
         return np.hstack([np.diag(dq_viscous), np.diag(s), np.diag(np.abs(s))])
 
-    def regressor(self, q, dq, ddq) -> np.ndarray:
+    def regressor(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Phi(q, dq, ddq) of [14.3]: Phi @ chi == inverse_dynamics(q, dq, ddq)."""
         Y = pin.computeJointTorqueRegressor(self.model, self.data, q, dq, ddq).copy()
         return np.hstack([Y, np.diag(ddq), self._friction_columns(dq, dq)])
 
-    def regressor_sl(self, q, dq, dq_r, ddq_r) -> np.ndarray:
+    def regressor_sl(self, q: np.ndarray, dq: np.ndarray, dq_r: np.ndarray, ddq_r: np.ndarray) -> np.ndarray:
         """Slotine-Li Phi(q, dq, dq_r, ddq_r) of [14.94]:
         Phi chi = A ddq_r + C(q, dq) dq_r + Q + Fv dq_r + Fc sign(dq) + Foff |sign(dq)|."""
         m, d = self.model, self.data
@@ -219,7 +219,7 @@ class RobotModel:
                        - pin.computeJointTorqueRegressor(m, d, q, dq - dq_r, z)))
         return np.hstack([Y, np.diag(ddq_r), self._friction_columns(dq_r, dq)])
 
-    def set_chi(self, chi) -> None:
+    def set_chi(self, chi: Any) -> None:
         """Rebuild the dynamic parameters from a chi vector (used by the adaptive laws)."""
         chi = np.asarray(chi, dtype=float)
         n, k = self.n, self.n_inertial

@@ -5,10 +5,15 @@ Newton-Euler calls (RobotModel.rnea_cw), since C is bilinear-symmetric; the beli
 friction is compensated (the chapter neglects or compensates it)."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from .block import Param, Port
-from .law import LAW_OUTPUTS, Law, Lyapunov, PassiveBlock, inertias, quadratic
+from .block import Param, Port, Values
+from .law import LAW_OUTPUTS, Law, Lyapunov, Motion, PassiveBlock, inertias, quadratic
+
+if TYPE_CHECKING:
+    from .model import RobotModel
 
 KPKD = (
     Param("Kp", 100.0, "n", "N m/rad", "proportional gain"),
@@ -28,32 +33,32 @@ class PadenPanja(Law):
     params = Law.params + KPKD
     claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "bounded")
 
-    def feedforward(self, u):
+    def feedforward(self, u: Values) -> np.ndarray:
         """A(q) ddq_d + C(q, dq) dq_d + Q(q) (+ the believed friction) [14.57]."""
         m = self.model
         tau = m.rnea_cw(u["q"], u["dq"], u["dq_d"], u["ddq_d"])
         return tau + m.friction(u["dq"]) if int(self.p["friction_comp"]) else tau
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         e, de = self.errors(u)
         tau = self.feedforward(u) + self.p["Kp"] * e + self.p["Kd"] * de
         return {"tau": tau, "e": e, "de": de, "V": self.lyapunov_now(u)}
 
     @classmethod
-    def lyapunov(cls, model, g, s):
+    def lyapunov(cls, model: RobotModel, g: Values, s: Motion) -> Lyapunov | None:
         """V = 1/2 e_dot^T A e_dot + 1/2 e^T Kp e, V_dot = -e_dot^T Kd e_dot [Paden 88]."""
         de = s.de
         V = 0.5 * quadratic(de, inertias(model, s.q)) + 0.5 * quadratic(s.e, g["Kp"])
         return Lyapunov(V, "1/2 e_dot^T A e_dot + 1/2 e^T Kp e", lambda: de, lambda: -quadratic(de, g["Kd"]))
 
     @classmethod
-    def passive_block(cls, model, g, s):
+    def passive_block(cls, model: RobotModel, g: Values, s: Motion) -> PassiveBlock | None:
         """[14.64]: block B2 of [14.58], input tau = Kp e + Kd e_dot (B1's output), output -e_dot:
         integral of -e_dot^T tau >= -1/2 e_dot(0)^T A(q(0)) e_dot(0)."""
         return cls._block_b2(model, g, s, s.e, "[14.64], block B2 of [14.58]")
 
     @staticmethod
-    def _block_b2(model, g, s, x, eq):
+    def _block_b2(model: RobotModel, g: Values, s: Motion, x: np.ndarray, eq: str) -> PassiveBlock:
         de = s.de
         return PassiveBlock(-de, g["Kp"] * x + g["Kd"] * de, 0.5 * de[0] @ model.A(s.q[0]) @ de[0], eq)
 
@@ -73,27 +78,29 @@ class PadenPanjaFiltered(PadenPanja):
     error_signal = "e_tilde_and_de"
 
     @classmethod
-    def passive_block(cls, model, g, s):
+    def passive_block(cls, model: RobotModel, g: Values, s: Motion) -> PassiveBlock | None:
         """[14.64] for [14.68]: block B2 with input tau = Kp e~ + Kd e_dot."""
+        assert s.e_tilde is not None  # the filtered law's motion carries e~
         return cls._block_b2(model, g, s, s.e_tilde, "[14.64] for [14.68], block B2")
 
-    def initial_state(self):
+    def initial_state(self) -> np.ndarray:
         return np.zeros(self.n)
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         e, de = self.errors(u)
         tau = self.feedforward(u) + self.p["Kp"] * x + self.p["Kd"] * de
         return {"tau": tau, "e": e, "de": de, "V": self.lyapunov_now(u, e_tilde=x), "e_tilde": x.copy()}
 
     @classmethod
-    def lyapunov(cls, model, g, s):
+    def lyapunov(cls, model: RobotModel, g: Values, s: Motion) -> Lyapunov | None:
         """V = 1/2 e_dot^T A e_dot + 1/2 e~^T Kp e~, V_dot = -e_dot^T Kd e_dot - e~^T Lambda Kp e~."""
         de, et = s.de, s.e_tilde
+        assert et is not None  # the filtered law's motion carries e~
         V = 0.5 * quadratic(de, inertias(model, s.q)) + 0.5 * quadratic(et, g["Kp"])
         return Lyapunov(V, "1/2 e_dot^T A e_dot + 1/2 e~^T Kp e~", lambda: de,
                         lambda: -quadratic(de, g["Kd"]) - quadratic(et, g["Lambda"] * g["Kp"]))
 
-    def update(self, t, u, x, h):
+    def update(self, t: float, u: Values, x: np.ndarray, h: float) -> np.ndarray:
         _, de = self.errors(u)
         return x + h * (-self.p["Lambda"] * x + de)
 
@@ -111,7 +118,7 @@ class SlotineLi(PadenPanja):
     outputs = LAW_OUTPUTS + (Port("e_r", "n", "rad/s", "reference velocity error dq_r - dq"),)
     claims = ("lyapunov_nonincreasing", "vdot_bound", "converges", "passivity", "bounded")
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         e, de = self.errors(u)
         L = self.p["Lambda"]
         dq_r, ddq_r = u["dq_d"] + L * e, u["ddq_d"] + L * de
@@ -123,13 +130,13 @@ class SlotineLi(PadenPanja):
         return {"tau": tau, "e": e, "de": de, "V": self.lyapunov_now(u), "e_r": e_r}
 
     @classmethod
-    def lyapunov(cls, model, g, s):
+    def lyapunov(cls, model: RobotModel, g: Values, s: Motion) -> Lyapunov | None:
         """V = 1/2 e_r^T A e_r + 1/2 e^T Kp e [14.103] without the parameter term, V_dot =
         -e_r^T Kd e_r - e^T Lambda Kp e [14.104]; the passive output e_r."""
         return reference_velocity_lyapunov(model, g, s)
 
     @classmethod
-    def passive_block(cls, model, g, s):
+    def passive_block(cls, model: RobotModel, g: Values, s: Motion) -> PassiveBlock | None:
         """The e_r analogue of [14.64] for [14.70]: input tau = Kp e + Kd e_r, output -e_r,
         beta = 1/2 e_r(0)^T A(q(0)) e_r(0)."""
         e_r = s.de + g["Lambda"] * s.e
@@ -137,7 +144,7 @@ class SlotineLi(PadenPanja):
                             "the e_r analogue of [14.64] for [14.70]")
 
 
-def reference_velocity_lyapunov(model, g, s, F=None) -> Lyapunov:
+def reference_velocity_lyapunov(model: RobotModel, g: Values, s: Motion, F: np.ndarray | None = None) -> Lyapunov:
     """V = 1/2 e_r^T A e_r [14.88] (+ 1/2 e^T Kp e with a Kp gain: [14.103]), e_r = e_dot +
     Lambda e; V_dot = -e_r^T Kd e_r [14.97] (- e^T Lambda Kp e: [14.104]). With the weights F
     (the adaptive laws, F = 1/gamma on the adapted parameters) + 1/2 chi~^T F chi~, chi~ =

@@ -1,14 +1,19 @@
 """PD control with gravity compensation, joint space ([14.11]-[14.16], [14.54], [14.56])."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from .block import Param
-from .law import LAW_OUTPUTS, Law, LawCondition, Lyapunov, inertias, quadratic
+from .block import Param, Values
+from .law import LAW_OUTPUTS, Law, LawCondition, Lyapunov, Motion, inertias, quadratic
 from .pid import inertia_bound
 
+if TYPE_CHECKING:
+    from .model import RobotModel
 
-def gravity_jacobian_norm(model, s, poses: int = 300) -> float:
+
+def gravity_jacobian_norm(model: RobotModel, s: Motion, poses: int = 300) -> float:
     """max ||dQ/dq||_2 [N m/rad] over `poses` seeded poses within the joint limits and the run's
     q_d(0), q(0), q(end) (central differences of the model's Q)."""
     rng = np.random.default_rng(0)
@@ -45,7 +50,7 @@ class PDGravity(Law):
     regulation_claims = ("lyapunov_nonincreasing", "vdot_bound", "converges")  # [14.11]-[14.16]: q_d constant
 
     @classmethod
-    def conditions(cls, model, g, s):
+    def conditions(cls, model: RobotModel, g: Values, s: Motion) -> list[LawCondition]:
         """[14.56] (Q(q_d) compensated) needs Kp_j > ||dQ/dq|| over the workspace."""
         if not int(g.get("gravity_at_desired", 0)):
             return []
@@ -54,17 +59,17 @@ class PDGravity(Law):
         return [LawCondition("Kp_j > ||dQ/dq|| (the 2-norm, over the workspace) of [14.56]", not kp > norm,
                              f"min Kp = {kp:.4g} N m/rad, max ||dQ/dq|| = {norm:.4g} N m/rad")]
 
-    def __init__(self, model, p, n=None):
+    def __init__(self, model: RobotModel | None, p: Values, n: int | None = None) -> None:
         super().__init__(model, p, n)
         self.Kp, self.Kd = p["Kp"].copy(), p["Kd"].copy()
         tuned = p["omega"] > 0
         if tuned.any():
-            a = inertia_bound(model)
+            a = inertia_bound(self.model)
             w = p["omega"]
             self.Kp, self.Kd = np.where(tuned, a * w ** 2, self.Kp), np.where(tuned, 2 * a * w, self.Kd)
         p["Kp"][...], p["Kd"][...] = self.Kp, self.Kd  # the gains in use, for the log and the validator
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         e, de = self.errors(u)
         q, dq = u["q"], u["dq"]
         Kp, Kd = self.Kp, self.Kd
@@ -73,7 +78,7 @@ class PDGravity(Law):
         return {"tau": tau, "e": e, "de": de, "V": self.lyapunov_now(u)}
 
     @classmethod
-    def lyapunov(cls, model, g, s):
+    def lyapunov(cls, model: RobotModel, g: Values, s: Motion) -> Lyapunov | None:
         """V = 1/2 dq^T A dq + 1/2 e^T Kp e [14.11], V_dot = -dq^T Kd dq [14.16]; with
         gravity_at_desired the U* of [14.55]: + U(q) - U(q_d) + e^T Q(q_d), V_dot of [14.52]."""
         e, dq = s.e, s.dq

@@ -1,13 +1,18 @@
 """Decentralised joint PID [14.5] with the triple-pole tuning [14.10]."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from .block import Param, Port
+from .block import Param, Port, Values
 from .law import Law
 
+if TYPE_CHECKING:
+    from .model import RobotModel
 
-def inertia_bound(model, samples: int = 200, seed: int = 0) -> np.ndarray:
+
+def inertia_bound(model: RobotModel, samples: int = 200, seed: int = 0) -> np.ndarray:
     """a_j = max A_jj over `samples` configurations drawn uniformly within the joint limits
     (seeded): the largest inertia joint j sees, which the tunings of [14.10] scale by."""
     rng = np.random.default_rng(seed)
@@ -19,7 +24,8 @@ def inertia_bound(model, samples: int = 200, seed: int = 0) -> np.ndarray:
     return a
 
 
-def triple_pole_gains(model, omega, samples: int = 200, seed: int = 0):
+def triple_pole_gains(model: RobotModel, omega: float | np.ndarray, samples: int = 200,
+                      seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Kp, Kd, Ki of [14.10] for Delta(s) = a_j (s + omega_j)^3, a_j the inertia bound
     (`inertia_bound`), and Fv_j of the model: Kp = 3 a w^2, Kd = 3 a w - Fv, Ki = a w^3; and a."""
     a = inertia_bound(model, samples, seed)
@@ -60,31 +66,31 @@ class JointPID(Law):
     )
     claims = ("bounded",)  # the chapter gives a tuning, not a proof: converges, no_overshoot are opt-in
 
-    def __init__(self, model, p, n=None):
+    def __init__(self, model: RobotModel | None, p: Values, n: int | None = None) -> None:
         super().__init__(model, p, n)
         Kp, Kd, Ki = p["Kp"].copy(), p["Kd"].copy(), p["Ki"].copy()
         tuned = p["omega"] > 0
         if tuned.any():
-            kp, kd, ki, _ = triple_pole_gains(model, np.where(tuned, p["omega"], 1.0))
+            kp, kd, ki, _ = triple_pole_gains(self.model, np.where(tuned, p["omega"], 1.0))
             Kp, Kd, Ki = np.where(tuned, kp, Kp), np.where(tuned, kd, Kd), np.where(tuned, ki, Ki)
         self.Kp, self.Kd, self.Ki = Kp, Kd, Ki
         p["Kp"][...], p["Kd"][...], p["Ki"][...] = Kp, Kd, Ki  # the gains in use, for the log
         self.tau_max = np.where(p["tau_max"] > 0, p["tau_max"], np.inf)
 
-    def initial_state(self):
+    def initial_state(self) -> np.ndarray:
         return np.zeros(self.n)
 
-    def _raw(self, u, x):
+    def _raw(self, u: Values, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         e, de = self.errors(u)
         d = de if int(self.p["feedforward"]) else -u["dq"]
         return e, de, self.Kp * e + self.Kd * d + self.Ki * x
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         e, de, raw = self._raw(u, x)
         return {"tau": np.clip(raw, -self.tau_max, self.tau_max), "e": e, "de": de, "integral": x.copy(),
                 "Kp_used": self.Kp}
 
-    def update(self, t, u, x, h):
+    def update(self, t: float, u: Values, x: np.ndarray, h: float) -> np.ndarray:
         e, _, raw = self._raw(u, x)
         active = np.ones(self.n, dtype=bool)
         if (self.p["e_int_max"] > 0).any():

@@ -9,13 +9,18 @@ RK4 substeps; Gamma is held over the step (zero-order hold).
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import math
 
 import numpy as np
 import pinocchio as pin
 
-from .block import MODEL_PARAMS, Block, Param, Port
+from .block import Block, MODEL_PARAMS, Param, Port, Values
 from .sensing import standard_normals
+
+if TYPE_CHECKING:
+    from .model import RobotModel
 
 
 class RigidPlant(Block):
@@ -26,6 +31,7 @@ class RigidPlant(Block):
     title = "Rigid manipulator plant (RK4)"
     equations = "[14.1] [14.4]"
     kind = "plant"
+    model: RobotModel  # the plant always has its model (needs_model)
     params = (
         Param("q0", 0.0, "n", "rad", "initial joint position"),
         Param("dq0", 0.0, "n", "rad/s", "initial joint velocity"),
@@ -60,7 +66,7 @@ class RigidPlant(Block):
     )
     feedthrough = {"tau_applied": ("tau", "u"), "ddq": ("tau", "u")}
 
-    def __init__(self, model, p, n=None):
+    def __init__(self, model: RobotModel | None, p: Values, n: int | None = None) -> None:
         super().__init__(model, p, n)
         if not int(p["friction"]):
             self.model.Fv[:], self.model.Fc[:], self.model.Foff[:] = 0.0, 0.0, 0.0
@@ -72,15 +78,15 @@ class RigidPlant(Block):
         self.has_friction = bool(np.any(m.Fv) or np.any(m.Fc) or np.any(m.Foff))
         self.ideal_sensors = not (np.any(p["encoder_resolution"] > 0) or np.any(p["velocity_noise"] > 0))
 
-    def initial_state(self):
+    def initial_state(self) -> np.ndarray:
         return np.concatenate([self.p["q0"], self.p["dq0"]])
 
-    def applied_torque(self, u) -> np.ndarray:
+    def applied_torque(self, u: Values) -> np.ndarray:
         """Gamma = sat(tau) or sat(N Ka KT u) [14.4]."""
         raw = self.p["N"] * self.p["Ka"] * self.p["KT"] * u["u"] if int(self.p["input_mode"]) else u["tau"]
         return np.clip(raw, -self.tau_max, self.tau_max)
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         n = self.n
         q, dq = x[:n], x[n:]
         E = self.model.kinetic_energy(q, dq)
@@ -90,12 +96,12 @@ class RigidPlant(Block):
         return {"q": q, "dq": dq, "tau_applied": tau, "E": np.array([E]), "U": np.array([U]),
                 "q_m": q_m, "dq_m": dq_m, "ddq": self._f(x, tau)[n:]}
 
-    def measured_q(self, q):
+    def measured_q(self, q: np.ndarray) -> np.ndarray:
         """q rounded to the encoder resolution."""
         res = self.p["encoder_resolution"]
         return np.where(res > 0, np.round(q / np.where(res > 0, res, 1.0)) * res, q)
 
-    def measured_dq(self, t, dq):
+    def measured_dq(self, t: float, dq: np.ndarray) -> np.ndarray:
         """dq plus sigma N(0, 1) from the counter-based stream of (noise_seed, t in ns)
         (sensing.standard_normals): the same at every evaluation of an instant, in every process
         and in the native plant."""
@@ -104,14 +110,14 @@ class RigidPlant(Block):
             return dq.copy()
         return dq + sigma * standard_normals(int(self.p["noise_seed"]), int(round(t * 1e9)), self.n)
 
-    def _f(self, x, tau):
+    def _f(self, x: np.ndarray, tau: np.ndarray) -> np.ndarray:
         n = self.n
         q, dq = x[:n], x[n:]
         if self.has_friction:
             tau = tau - self.model.friction(dq, self.v_eps)
         return np.concatenate([dq, pin.aba(self.model.model, self.model.data, q, dq, tau)])
 
-    def update(self, t, u, x, h):
+    def update(self, t: float, u: Values, x: np.ndarray, h: float) -> np.ndarray:
         tau = self.applied_torque(u)
         m = max(1, math.ceil(h / self.h_int - 1e-9))
         dt = h / m

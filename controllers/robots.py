@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 import sysconfig
+from typing import Any, Iterable
 
 import numpy as np
 import yaml
@@ -30,7 +31,7 @@ def example_robot_data_dir() -> Path:
     return base
 
 
-def _read_yaml(name: str) -> dict:
+def _read_yaml(name: str) -> dict[str, Any]:
     with open(SHARED_DATA / name) as f:
         return yaml.safe_load(f)
 
@@ -51,27 +52,28 @@ def _rpy(R: np.ndarray) -> tuple[float, float, float]:
     return r, p, y
 
 
-def _fmt(v) -> str:
+def _fmt(v: Iterable[float]) -> str:
     return " ".join(repr(float(x)) for x in v)
 
 
-def _origin(xyz, rpy) -> str:
+def _origin(xyz: Iterable[float], rpy: Iterable[float]) -> str:
     return f'<origin xyz="{_fmt(xyz)}" rpy="{_fmt(rpy)}"/>'
 
 
-def _inertial(mass, xyz, rpy, ixx, iyy, izz) -> str:
+def _inertial(mass: float, xyz: Iterable[float], rpy: Iterable[float], ixx: float, iyy: float, izz: float) -> str:
     return (f"<inertial>{_origin(xyz, rpy)}<mass value=\"{float(mass)!r}\"/>"
             f"<inertia ixx=\"{float(ixx)!r}\" ixy=\"0\" ixz=\"0\" iyy=\"{float(iyy)!r}\" iyz=\"0\" "
             f"izz=\"{float(izz)!r}\"/></inertial>")
 
 
-def _visual_cylinder(length, radius, xyz, rpy, rgba="0.8 0.5 0.2 1") -> str:
+def _visual_cylinder(length: float, radius: float, xyz: Iterable[float], rpy: Iterable[float],
+                     rgba: str = "0.8 0.5 0.2 1") -> str:
     return (f"<visual>{_origin(xyz, rpy)}<geometry><cylinder length=\"{length!r}\" "
             f"radius=\"{radius!r}\"/></geometry><material name=\"m\"><color rgba=\"{rgba}\"/>"
             f"</material></visual>")
 
 
-def _dh_matrix(theta, d, a, alpha) -> np.ndarray:
+def _dh_matrix(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     """Standard DH: Rz(theta) Tz(d) Tx(a) Rx(alpha)."""
     ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
     return np.array([[ct, -st * ca, st * sa, a * ct],
@@ -80,7 +82,7 @@ def _dh_matrix(theta, d, a, alpha) -> np.ndarray:
                      [0.0, 0.0, 0.0, 1.0]])
 
 
-def planar2_spec() -> dict:
+def planar2_spec() -> dict[str, Any]:
     """Slotine-Li two-link arm in a horizontal plane (no gravity), controllers/data/planar2_slotine_li.yaml."""
     p = _read_yaml("planar2_slotine_li.yaml")
     d = math.radians(p["delta_e_deg"])
@@ -110,7 +112,7 @@ def planar2_spec() -> dict:
                 configurations={"zero": _zeros(n)}, lumped=dict(p))
 
 
-def puma560_spec() -> dict:
+def puma560_spec() -> dict[str, Any]:
     """PUMA 560 from standard DH parameters, with rotor inertia and link-side friction."""
     p = _read_yaml("puma560.yaml")
     dh = p["dh"]
@@ -158,21 +160,21 @@ def puma560_spec() -> dict:
                 gear_ratio=G.tolist())
 
 
-def _erd_spec(name: str, rel: str, locked: list[str], ee: str, q_home: list[float]) -> dict:
+def _erd_spec(name: str, rel: str, locked: list[str], ee: str, q_home: list[float]) -> dict[str, Any]:
     urdf = (example_robot_data_dir() / "robots" / rel).read_text()
     return dict(name=name, urdf=urdf, locked_joints=locked, ee_frame=ee, gravity=[0.0, 0.0, -9.81],
                 armature=None, Fv=None, Fc=None, Foff=None, tau_max="urdf", q_home=q_home,
                 configurations={"home": q_home})
 
 
-def panda_spec() -> dict:
+def panda_spec() -> dict[str, Any]:
     """Franka panda, fingers locked (7 DOF), from example-robot-data."""
     return _erd_spec("panda", "panda_description/urdf/panda.urdf",
                      ["panda_finger_joint1", "panda_finger_joint2"], "panda_hand_tcp",
                      [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
 
 
-def ur5_spec() -> dict:
+def ur5_spec() -> dict[str, Any]:
     """Universal Robots UR5 (6 DOF), from example-robot-data."""
     return _erd_spec("ur5", "ur_description/urdf/ur5_robot.urdf", [], "tool0",
                      [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0])
@@ -186,7 +188,7 @@ BUILTIN_ROBOTS = {
 }
 
 
-def urdf_spec(path: str | Path, ee_frame: str | None = None, locked_joints: list[str] | None = None) -> dict:
+def urdf_spec(path: str | Path, ee_frame: str | None = None, locked_joints: list[str] | None = None) -> dict[str, Any]:
     """A spec for any URDF file: no friction, no rotor inertia, limits from the URDF."""
     path = Path(path)
     text = path.read_text()
@@ -195,7 +197,7 @@ def urdf_spec(path: str | Path, ee_frame: str | None = None, locked_joints: list
                 tau_max="urdf", q_home=None, configurations={}, source_path=str(path.resolve()))
 
 
-def robot_spec(name_or_path: str) -> dict:
+def robot_spec(name_or_path: str) -> dict[str, Any]:
     """Spec of a built-in robot by name, or of a URDF file by path."""
     if name_or_path in BUILTIN_ROBOTS:
         return BUILTIN_ROBOTS[name_or_path][0]()

@@ -1,11 +1,14 @@
 """Joint-space reference trajectories: q_d(t), dq_d(t), ddq_d(t) with exact derivatives."""
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import ClassVar, TYPE_CHECKING
 
 import numpy as np
 
-from .block import Block, Param, Port
+from .block import Block, Param, Port, Values
+
+if TYPE_CHECKING:
+    from .model import RobotModel
 
 REFERENCE_OUTPUTS = (
     Port("q_d", "n", "rad", "desired joint position"),
@@ -23,7 +26,11 @@ class Trajectory(Block):
     outputs: ClassVar[tuple[Port, ...]] = REFERENCE_OUTPUTS
     feedthrough = {}
 
-    def output(self, t, u, x):
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d, dq_d, ddq_d) at t."""
+        raise NotImplementedError
+
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         q, dq, ddq = self.sample(t)
         return {"q_d": q, "dq_d": dq, "ddq_d": ddq}
 
@@ -34,7 +41,7 @@ class Constant(Trajectory):
     title = "Fixed set point"
     params = (Param("q_goal", 0.0, "n", "rad", "set point"),)
 
-    def sample(self, t):
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         z = np.zeros(self.n)
         return self.p["q_goal"].copy(), z, z.copy()
 
@@ -51,7 +58,7 @@ class Quintic(Trajectory):
         Param("T", 1.0, 1, "s", "duration of the move"),
     )
 
-    def sample(self, t):
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         T = float(self.p["T"])
         s = min(max((t - float(self.p["t_start"])) / T, 0.0), 1.0)
         D = self.p["q_goal"] - self.p["q_start"]
@@ -75,7 +82,7 @@ class Sines(Trajectory):
         Param("phase", -np.pi / 2, (3, "n"), "rad", "phase of each harmonic"),
     )
 
-    def sample(self, t):
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         a, w, ph = self.p["amplitude"], self.p["omega"], self.p["phase"]
         arg = w * t + ph
         return (self.p["q_offset"] + (a * (np.sin(arg) - np.sin(ph))).sum(0), (a * w * np.cos(arg)).sum(0),
@@ -98,6 +105,7 @@ class TaskQuintic(Trajectory):
     title = "Task-space straight line (quintic), with inverse kinematics to joint space"
     equations = "[14.18] [14.19] [14.20] [14.21]"
     needs_model = True
+    model: RobotModel  # the tool pose needs the robot
     params = (
         Param("q_start", 0.0, "n", "rad", "configuration whose tool pose starts the line"),
         Param("dp", 0.0, 3, "m", "displacement of the tool, base frame"),
@@ -107,16 +115,16 @@ class TaskQuintic(Trajectory):
     )
     outputs = TASK_OUTPUTS + REFERENCE_OUTPUTS
 
-    def __init__(self, model, p, n=None):
+    def __init__(self, model: RobotModel | None, p: Values, n: int | None = None) -> None:
         super().__init__(model, p, n)
         from .task import pose_vector
 
-        self.X0 = pose_vector(model.ee_pose(p["q_start"]))
+        self.X0 = pose_vector(self.model.ee_pose(p["q_start"]))
 
-    def initial_state(self):
+    def initial_state(self) -> np.ndarray:
         return self.p["q_start"].copy()
 
-    def task(self, t):
+    def task(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         T = float(self.p["T"])
         s = min(max((t - float(self.p["t_start"])) / T, 0.0), 1.0)
         D = np.concatenate([self.p["dp"], np.zeros(3)])
@@ -125,7 +133,7 @@ class TaskQuintic(Trajectory):
         acc = (60 * s - 180 * s ** 2 + 120 * s ** 3) / T ** 2
         return self.X0 + D * pos, D * vel, D * acc
 
-    def _joint(self, t, x):
+    def _joint(self, t: float, x: np.ndarray) -> tuple[np.ndarray, ...]:
         from .task import generalized_inverse, inverse_geometry
 
         X, dX, ddX = self.task(t)
@@ -136,9 +144,9 @@ class TaskQuintic(Trajectory):
         ddq = Jp @ (ddX - m.jdot_qdot(q, dq))
         return X, dX, ddX, q, dq, ddq
 
-    def output(self, t, u, x):
+    def output(self, t: float, u: Values, x: np.ndarray) -> Values:
         X, dX, ddX, q, dq, ddq = self._joint(t, x)
         return {"X_d": X, "dX_d": dX, "ddX_d": ddX, "q_d": q, "dq_d": dq, "ddq_d": ddq}
 
-    def update(self, t, u, x, h):
+    def update(self, t: float, u: Values, x: np.ndarray, h: float) -> np.ndarray:
         return self._joint(t, x)[3]  # warm start of the next inverse-geometry solve

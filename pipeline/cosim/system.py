@@ -10,20 +10,24 @@ import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 import stat
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
 from ..errors import UserError
 from .timing import Timing
 
+if TYPE_CHECKING:
+    from mocosim.controllers.block import Block
+
 
 @dataclass(frozen=True)
 class BlockSource:
     """A built-in Block to be built as an FMU (`build_fmus`): its class, the robot it is for,
     its resolved parameters (name -> array; None: the unit's values as given) and the backend."""
-    cls: type
-    spec: dict | None
-    params: dict | None = None
+    cls: type[Block]
+    spec: dict[str, Any] | None
+    params: dict[str, Any] | None = None
     backend: str = "python"
 
 
@@ -34,7 +38,7 @@ class Unit:
     `fmu`: the file, or a BlockSource until `build_fmus` builds it."""
     name: str
     fmu: Path | BlockSource
-    values: dict = field(default_factory=dict)
+    values: dict[str, Any] = field(default_factory=dict)
     period_ns: int | None = None
     role: str = ""  # plant | trajectory | controller | filter | "" (user FMU)
 
@@ -70,12 +74,12 @@ class System:
     initialization: str = "start-values"  # or "exchange": inputs made consistent in Initialization Mode
 
 
-def fmu_values(p: dict) -> dict:
+def fmu_values(p: dict[str, Any]) -> dict[str, Any]:
     """Resolved parameters (arrays) as FMU values: a flat list per vector, a float per scalar."""
     return {k: (np.asarray(v).reshape(-1).tolist() if np.ndim(v) else float(v)) for k, v in p.items()}
 
 
-def build_fmus(system: System, cache_dir: Path, notify=None) -> System:
+def build_fmus(system: System, cache_dir: Path, notify: Callable[[str], None] | None = None) -> System:
     """The System with every BlockSource built (or taken from the cache, by content hash);
     `notify(text)` receives the notices (default: one line on stderr each)."""
     from mocosim.fmus.build import block_fmu

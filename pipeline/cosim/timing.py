@@ -31,7 +31,7 @@ import math
 import zlib
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 
@@ -91,7 +91,7 @@ class Compute:
         return max(self.trace_ns) if self.dist == "trace" else (self.low_ns if self.dist == "fixed" else self.high_ns)
 
 
-def _dist_problem(dist: str, low: int, high: int, mean: float, std: float, trace: tuple) -> str:
+def _dist_problem(dist: str, low: int, high: int, mean: float, std: float, trace: tuple[int, ...]) -> str:
     if dist not in DISTS:
         return f"dist must be one of {', '.join(DISTS)}, got {dist!r}"
     if dist == "trace" and (not trace or min(trace) < 0):
@@ -103,7 +103,7 @@ def _dist_problem(dist: str, low: int, high: int, mean: float, std: float, trace
     return ""
 
 
-def _block(rng, dist: str, low: int, high: int, mean: float, std: float) -> list[int]:
+def _block(rng: np.random.Generator, dist: str, low: int, high: int, mean: float, std: float) -> list[int]:
     """BLOCK draws of a distribution (uniform, normal; zeros for fixed and trace, read elsewhere)."""
     if dist == "uniform":
         return rng.integers(low, high, size=BLOCK, endpoint=True).tolist()
@@ -112,7 +112,7 @@ def _block(rng, dist: str, low: int, high: int, mean: float, std: float) -> list
     return [0] * BLOCK
 
 
-def _value(dist: str, drawn: int, low: int, trace: tuple, k: int) -> int:
+def _value(dist: str, drawn: int, low: int, trace: tuple[int, ...], k: int) -> int:
     """The k-th value of a distribution given its block's draw."""
     if dist in ("uniform", "normal"):
         return drawn
@@ -273,7 +273,7 @@ class Stream:
         self.last = last
 
 
-def streams(specs) -> dict[str, Stream]:
+def streams(specs: Iterable[Timing]) -> dict[str, Stream]:
     """One Stream per line name (the specs of one name must be equal: ValueError otherwise)."""
     out: dict[str, Stream] = {}
     for spec in specs:
