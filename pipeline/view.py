@@ -36,7 +36,8 @@ def series_views(log: RunLog, derived: dict, results=None) -> list[tuple[str, li
 
 def _blueprint(c) -> rrb.Blueprint:
     def series(views):  # (legends hidden: a dozen entries cover the plot; hovering names each series)
-        return [rrb.TimeSeriesView(name=title, origin="/", contents=paths, plot_legend=rrb.PlotLegend(visible=False))
+        return [rrb.TimeSeriesView(name=title, origin="/", contents=paths, plot_legend=rrb.PlotLegend(visible=False),
+                                   axis_y=rrb.ScalarAxis(range=c.y_ranges[title]) if title in c.y_ranges else None)
                 for title, paths in views]
 
     tabs = [rrb.Grid(*series(c.views), name="signals")]

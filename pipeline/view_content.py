@@ -74,6 +74,7 @@ class Content:
     parameter_views: list[tuple[str, list[str]]] = field(default_factory=list)  # adaptive estimates
     frame: tuple[np.ndarray, float] | None = None  # the robot's reach along the run: (centre, radius) [m]
     paths3d: list[tuple[str, np.ndarray, str, tuple]] = field(default_factory=list)  # (entity, (k, 3) [m], name, colour)
+    y_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)  # view title -> its fixed y range
 
     def add(self, path, t_ns, y, name, colour):
         """Add a series."""
@@ -286,7 +287,9 @@ def content(log: RunLog, derived: dict | None = None, results=None, plant=None) 
     timed = [sig[k] for k in sorted(sig) if k.startswith(LC.TIMING + "/")]  # each line's fields, apart by scale
     view("timing: each sample's delay and compute time [s]",
          *[[x for x in ps if x.endswith(("/delay_s", "/compute_s"))] for ps in timed])
-    view("timing: lost and overrun samples [0/1]", *[[x for x in ps if x.endswith(("/lost", "/overrun"))] for ps in timed])
+    flags = "timing: lost and overrun samples [0/1]"
+    view(flags, *[[x for x in ps if x.endswith(("/lost", "/overrun"))] for ps in timed])
+    c.y_ranges[flags] = (-0.05, 1.05)  # 0 and 1 both in view (a run of zeros alone would scale to 0.5)
     shown = {"V", "V_dot_closed_form", "V_dot_numeric", "e_max", "self_motion"}
     view("derived", *[v for k, v in der.items() if k not in shown])
     return c

@@ -252,5 +252,22 @@ def test_a_timed_lines_draws_have_their_view(tmp_path, cache):
     assert views["timing: lost and overrun samples [0/1]"] == ["/timing/actuator/lost", "/timing/actuator/overrun"]
     view(log, report.derived, save=tmp_path / "t.rrd", results=report.results)
     assert {"/timing/actuator/delay_s", "/timing/actuator/lost"} <= rrd_entities(tmp_path / "t.rrd")
+    from mocosim.pipeline import view as V
+
+    c = content(log, report.derived, report.results, plant_model(log))
+    ranges = {}
+
+    def walk(node):
+        for child in getattr(node, "contents", None) or []:
+            if not isinstance(child, str):
+                walk(child)
+        if type(node).__name__ == "TimeSeriesView":
+            axis = node.properties.get("ScalarAxis")
+            ranges[str(node.name)] = None if axis is None else axis.range.as_arrow_array().to_pylist()
+
+    walk(V._blueprint(c).root_container)
+    flags = "timing: lost and overrun samples [0/1]"
+    assert ranges[flags] == [[-0.05, 1.05]]  # 0 and 1 in view, not a scale to 0.5 of a run of zeros
+    assert all(r is None for k, r in ranges.items() if k != flags)
     plain, rep = _run(tmp_path / "p", cache, "planar2_computed_torque.yaml", "duration=0.2")
     assert title not in dict(content(plain, rep.derived, rep.results, plant_model(plain)).views)
