@@ -18,8 +18,13 @@ import subprocess
 from pathlib import Path
 import collections
 import sys
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .fmi import Buffer, FmuInstance
+    from .master import Guards, Master
 
 SOURCE = Path(__file__).resolve().parent / "fastloop.c"
 FLAGS = ["-O2", "-shared", "-fPIC", "-std=c99", "-D_POSIX_C_SOURCE=199309L"]
@@ -92,7 +97,7 @@ FAULTS = {code: name for name, code in FAULT.items()}
 STRUCTS = {"Unit": _Unit, "Seg": _Seg, "Copy": _Copy, "Line": _Line, "Guard": _Guard, "Loop": _Loop,
            "Outcome": Outcome}
 _FUNCTIONS = {("Unit", "set"): "get_real_fn", ("Unit", "step"): "step_fn", ("Seg", "get"): "get_real_fn"}
-_C_TYPES = {C.c_void_p: "void *", C.c_int64: "int64_t", C.c_double: "double", PU: "const unsigned int *",
+_C_TYPES: dict[Any, str] = {C.c_void_p: "void *", C.c_int64: "int64_t", C.c_double: "double", PU: "const unsigned int *",
             PD: "double *", P64: "int64_t *", C.POINTER(C.c_int8): "int8_t *",
             **{C.POINTER(cls): f"{name} *" for name, cls in STRUCTS.items()}}
 
@@ -104,7 +109,8 @@ def header() -> str:
            "typedef int (*get_real_fn)(void *c, const unsigned int *vr, size_t n, double *v);  /* also fmi2SetReal */",
            "typedef int (*step_fn)(void *c, double t, double h, int no_set_prior);"]
     for name, cls in STRUCTS.items():
-        fields = "".join(f"  {_FUNCTIONS.get((name, f), _C_TYPES[t])} {f};\n".replace("* ", "*") for f, t in cls._fields_)
+        fields = "".join(f"  {_FUNCTIONS.get((name, f[0]), _C_TYPES[f[1]])} {f[0]};\n".replace("* ", "*")
+                         for f in cls._fields_)
         out.append(f"typedef struct {{\n{fields}}} {name};")
     out.append("enum { " + ", ".join(f"FAULT_{n.upper().replace(' ', '_').replace('-', '_')} = {c}"
                                      for n, c in FAULT.items()) + " };")
@@ -113,17 +119,17 @@ def header() -> str:
     return "\n".join(out) + "\n"
 
 
-def _sizes_match(dll) -> bool:
+def _sizes_match(dll: C.CDLL) -> bool:
     """The library's struct sizes are ctypes' (a library built from another layout is not used)."""
     dll.mocosim_fastloop_sizeof.argtypes = [C.c_int64]
     dll.mocosim_fastloop_sizeof.restype = C.c_int64
     return all(dll.mocosim_fastloop_sizeof(i) == C.sizeof(cls) for i, cls in enumerate(STRUCTS.values()))
 
 
-_LIB: dict[Path, object] = {}
+_LIB: dict[Path, C.CDLL] = {}
 
 
-def library(cache_dir: Path):
+def library(cache_dir: Path) -> C.CDLL | None:
     """The compiled hot path (ctypes), or None without a C compiler (or when turned off)."""
     if os.environ.get("MOCOSIM_FASTLOOP", "1") == "0":
         return None
@@ -163,13 +169,13 @@ def library(cache_dir: Path):
     return _LIB[lib]
 
 
-def _ptr(a: np.ndarray, kind):
+def _ptr(a: np.ndarray, kind: Any) -> Any:
     return a.ctypes.data_as(kind)
 
 
-def _address(fn) -> int:
+def _address(fn: Any) -> int:
     """The address of a ctypes function or pointer."""
-    return C.cast(fn, C.c_void_p).value
+    return int(C.cast(fn, C.c_void_p).value or 0)
 
 
 class FastLoop:
@@ -177,11 +183,14 @@ class FastLoop:
     alive here. `load` takes the delayed lines' contents and the receivers' flags from the
     Python master, `store` gives the lines back (for a checkpoint)."""
 
-    def __init__(self, dll, master, insts, get_bufs, set_bufs, guards, K: int, wall0: float):
+    def __init__(self, dll: C.CDLL, master: Master, insts: list[FmuInstance], get_bufs: list[Buffer],
+                 set_bufs: list[Buffer], guards: "Guards", K: int, wall0: float) -> None:
         self.dll, self.master = dll, master
-        keep = self._keep = []
+        self.sinks: list[Callable[[int, np.ndarray], None]] = []  # the observers' rows (the master's)
+        keep: list[Any] = []
+        self._keep = keep
 
-        def arr(values, dtype=np.int64):
+        def arr(values: Any, dtype: Any = np.int64) -> np.ndarray:
             a = np.ascontiguousarray(np.asarray(values, dtype=dtype))
             a = a if a.size else np.zeros(1, dtype=dtype)
             keep.append(a)
@@ -199,7 +208,8 @@ class FastLoop:
             units[i] = _Unit(_address(inst.fmu.component), _address(inst._set_raw), _address(inst._step_raw),
                              C.cast(buf.vr, PU), buf.n, _ptr(buf.values, PD), len(master.delayed_into[i]),
                              _ptr(din, P64), master.periods[i] * 1e-9)
-        copies, segs = [], (_Seg * len(seg_calls))()
+        copies: list[_Copy] = []
+        segs = (_Seg * len(seg_calls))()
         line_tabs = (_Line * max(len(delayed), 1))()
         a_of = [a for a, _ in master.output_slices]
         for k, call in enumerate(seg_calls):

@@ -19,6 +19,7 @@ from pathlib import Path
 import json
 import sys
 import tempfile
+from typing import Any, Callable
 import zlib
 
 import numpy as np
@@ -133,7 +134,7 @@ def _link_shared(z: zipfile.ZipFile, info: zipfile.ZipInfo, dest: Path, blobs: P
         shutil.copyfile(blob, dest)
 
 
-_DESCRIPTIONS: dict[tuple, FmuDescription] = {}  # (path, size, mtime, sizes) -> description, per process
+_DESCRIPTIONS: dict[tuple[Any, ...], FmuDescription] = {}  # (path, size, mtime, sizes) -> description, per process
 
 
 def read_description(path: str | Path, structural: dict[str, int] | None = None,
@@ -159,7 +160,7 @@ def read_description(path: str | Path, structural: dict[str, int] | None = None,
     return _DESCRIPTIONS[key]
 
 
-def _sidecar(path: Path, st, cache_dir: Path) -> Path | None:
+def _sidecar(path: Path, st: os.stat_result, cache_dir: Path) -> Path | None:
     """Where the description of an FMU of the cache is kept: <name>.fmu.<size>-<mtime>.json beside
     it (a new version of the file has another name). Only in the cache, which mocosim writes: an
     FMU a user hands over is read, and its SHA-256 computed, every time."""
@@ -214,7 +215,7 @@ def _read_description(path: Path, structural: dict[str, int]) -> FmuDescription:
                           sha256=file_sha256(path), start_time=_start_time(md, path))
 
 
-def _check_interface(md, path: Path) -> None:
+def _check_interface(md: Any, path: Path) -> None:  # md: fmpy's ModelDescription
     """Co-simulation without clocks: what this master runs (UserError naming what the FMU offers)."""
     if md.coSimulation is None:
         offers = [k for k, attr in (("Model Exchange", "modelExchange"), ("Scheduled Execution", "scheduledExecution"))
@@ -229,10 +230,11 @@ def _check_interface(md, path: Path) -> None:
                         "steps each unit at its fixed period", file=str(path))
 
 
-def _variables(md, path: Path, structural: dict[str, int]) -> tuple[dict, dict]:
+def _variables(md: Any, path: Path, structural: dict[str, int]) -> tuple[dict[str, Variable], dict[str, list[str]]]:
     """Every variable by name, an FMI 3 array as its elements (row-major, 1-based: y[1], m[1,2]),
     and each array's element names."""
-    variables, arrays = {}, {}
+    variables: dict[str, Variable] = {}
+    arrays: dict[str, list[str]] = {}
     by_vr = {int(v.valueReference): v for v in md.modelVariables}
     for v in md.modelVariables:
         dims = [_dimension(d, by_vr, v.name, path, structural) for d in (getattr(v, "dimensions", None) or [])]
@@ -253,10 +255,10 @@ def _variables(md, path: Path, structural: dict[str, int]) -> tuple[dict, dict]:
     return variables, arrays
 
 
-def _add_dependencies(md, variables: dict, arrays: dict) -> None:
+def _add_dependencies(md: Any, variables: dict[str, Variable], arrays: dict[str, list[str]]) -> None:
     """Each output's declared dependencies (None: undeclared, it depends on every input), arrays
     expanded to their elements."""
-    def elements(name):
+    def elements(name: str) -> list[str]:
         return arrays.get(name, [name])
     for out in md.outputs:
         dep = None if out.dependencies is None else tuple(d.name for d in out.dependencies)
@@ -266,7 +268,7 @@ def _add_dependencies(md, variables: dict, arrays: dict) -> None:
                 variables[ename] = dataclasses.replace(variables[ename], dependencies=expanded)
 
 
-def _check_binary(md, path: Path) -> None:
+def _check_binary(md: Any, path: Path) -> None:
     """The modelIdentifier is a C identifier (it names the binary, binaries/<platform>/<id>.so: a
     path would load a library from outside the FMU) and the binary for this platform is there."""
     cs = md.coSimulation
@@ -283,10 +285,10 @@ def _check_binary(md, path: Path) -> None:
                         f"{', '.join(have) or 'none'}", file=str(path))
 
 
-def _start_time(md, path) -> float | None:
+def _start_time(md: Any, path: Path) -> float | None:
     """The DefaultExperiment's startTime [s] (None when not declared; a value that is no finite time
     is refused naming the FMU)."""
-    raw = getattr(getattr(md, "defaultExperiment", None), "startTime", None)
+    raw: Any = getattr(getattr(md, "defaultExperiment", None), "startTime", None)
     if raw in (None, ""):
         return None
     try:
@@ -303,7 +305,7 @@ INT_RANGE = {"Int8": (-2**7, 2**7 - 1), "Int16": (-2**15, 2**15 - 1), "Int32": (
              "UInt64": (0, 2**64 - 1), "Integer": (-2**31, 2**31 - 1)}  # FMI 2 Integer: 32 bits
 
 
-def start_number(start) -> float:
+def start_number(start: Any) -> float:
     """A start value (as fmpy reads it) as float64: booleans 0/1, missing 0."""
     if isinstance(start, str):
         start = {"true": 1.0, "false": 0.0}.get(start.strip().lower(), start)
@@ -313,7 +315,7 @@ def start_number(start) -> float:
         return 0.0
 
 
-def _dimension(d, by_vr: dict, array: str, path: Path, structural: dict[str, int]) -> int:
+def _dimension(d: Any, by_vr: dict[int, Any], array: str, path: Path, structural: dict[str, int]) -> int:
     """An FMI 3 array's size along one dimension: its start, or the value of the structural
     parameter it names (the one in `structural`, set in Configuration Mode, else its start)."""
     raw = d.start
@@ -334,15 +336,15 @@ def _dimension(d, by_vr: dict, array: str, path: Path, structural: dict[str, int
     return size
 
 
-def _status_name(status) -> str:
+def _status_name(status: int) -> str:
     return {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}.get(int(status), str(status))
 
 
 @dataclass(frozen=True, slots=True)
 class Buffer:
     """What repeated get/set of some Real/Float64 variables of one instance reuse."""
-    vr: object              # ctypes array of value references
-    c_values: object        # ctypes array the FMU reads or writes
+    vr: Any                 # ctypes array of value references
+    c_values: Any           # ctypes array the FMU reads or writes
     values: np.ndarray      # the values, one per name (a view of c_values for FMI 2)
     n_vr: int               # number of value references
     n: int                  # number of values transferred (an FMI 3 array counts all its elements)
@@ -371,7 +373,7 @@ class TypedBuffer:
     """What repeated get/set of numeric variables of other types than Real/Float64 reuse: their
     values as float64 (one per name), transferred per type with that type's FMI call."""
     values: np.ndarray
-    groups: tuple      # (fmi type, vrs, number of values, positions in `values`, positions in the transfer)
+    groups: tuple[tuple[Any, ...], ...]  # (fmi type, vrs, number of values, positions in `values`, positions in the transfer)
     names: tuple[str, ...]
     n: int
 
@@ -383,21 +385,23 @@ class FmuInstance:
     def __init__(self, desc: FmuDescription, name: str, unzip_dir: Path):
         self.desc, self.name = desc, name
         self.messages: list[str] = []
-        self.on_message = None  # (status, category, text) -> None: where the FMU's log messages go
+        # (status, category, text) -> None: where the FMU's log messages go
+        self.on_message: Callable[[int, str, str], None] | None = None
         kw = dict(guid=desc.guid, unzipDirectory=str(unzip_dir), modelIdentifier=desc.model_identifier,
                   instanceName=name)
         self.v3 = desc.fmi_version.startswith("3")
         self.fmu = fmi3.FMU3Slave(**kw) if self.v3 else fmi2.FMU2Slave(**kw)
-        self._logger_refs = None
+        self._logger_refs: Any = None
         self.given: dict[tuple[int, int], float] = {}  # (vr, element) -> the Real/Float64 value set at instantiation
         self.given_typed: dict[tuple[str, int, int], float] = {}  # (type, vr, element) -> any number set then
-        self.text_given: dict[tuple[int, str], list] = {}  # (vr, type) -> a String/Binary array's elements as set
+        self.text_given: dict[tuple[int, str], list[Any]] = {}  # (vr, type) -> a String/Binary array's elements as set
         self.failed = False  # an FMI call returned error/fatal: the instance may only be dropped
         self.initialised = False  # past exitInitializationMode
         self.stop_request = ""  # why the unit asked to end the simulation (FMI 3 terminateSimulation)
 
     # ---- error funnel --------------------------------------------------------------
-    def _call(self, what: str, fn, *args, t_ns=None, variable=None):
+    def _call(self, what: str, fn: Callable[..., Any], *args: Any, t_ns: int | None = None,
+              variable: str | None = None) -> Any:
         try:
             return fn(*args)
         except FMICallException as exc:
@@ -409,7 +413,7 @@ class FmuInstance:
             self.failed = True
             raise RunError(f"{what} crashed: {exc}", unit=self.name, variable=variable, t_ns=t_ns) from None
 
-    def _log(self, status, category, msg):
+    def _log(self, status: int, category: Any, msg: Any) -> None:
         """The FMU's logger: the message kept (the last 20 go with an error status) and handed to
         `on_message(status, category, text)` (the master: stderr, the log)."""
         try:
@@ -424,7 +428,7 @@ class FmuInstance:
 
     # ---- life cycle ----------------------------------------------------------------
     def instantiate(self, start_time: float, stop_time: float | None, values: dict[str, object],
-                    initialise: bool = True):
+                    initialise: bool = True) -> None:
         """Instantiate, set parameters and start values, enter Initialization Mode and (initialise)
         leave it; else the unit stays in Initialization Mode until `exit_initialization`."""
         if self.v3:
@@ -468,13 +472,13 @@ class FmuInstance:
         if initialise:
             self.exit_initialization()
 
-    def exit_initialization(self):
+    def exit_initialization(self) -> None:
         self._call("exitInitializationMode", self.fmu.exitInitializationMode)
         self.initialised = True
 
-    def _set_values(self, values: dict[str, object]):
+    def _set_values(self, values: dict[str, object]) -> None:
         self._remember_given(values)
-        grouped: dict = {}
+        grouped: dict[Any, list[tuple[int, str, object]]] = {}
         for name, value in values.items():  # FMI 3 array elements are set together, per array
             var = self.desc.variables[name]
             key = (var.vr, var.type) if var.size > 1 else name
@@ -498,7 +502,7 @@ class FmuInstance:
                 if var.type in ("Real", "Float64"):
                     self.given[(var.vr, var.index)] = x
 
-    def _set_array(self, items: list) -> None:
+    def _set_array(self, items: list[tuple[int, str, object]]) -> None:
         """An FMI 3 array's elements (index, name, value), every one given, set in one call."""
         var = self.desc.variables[items[0][1]]
         if len(items) != var.size:
@@ -508,14 +512,14 @@ class FmuInstance:
         fn = self._typed_call(var.type, "set") if var.type in NUMBERS else getattr(self.fmu, f"set{var.type}")
         self._call(f"set {items[0][1]}", fn, [var.vr], [v for _, _, v in items], variable=items[0][1])
 
-    def _set_scalar(self, name: str, value) -> None:
+    def _set_scalar(self, name: str, value: Any) -> None:
         """One variable set by its type's call (an FMI 3 Enumeration as Int64, an FMI 2 one as Integer)."""
         var = self.desc.variables[name]
         t = var.type
         f = self.fmu
         if t in ("Real", "Float64", "Float32"):
             fn = f.setReal if not self.v3 else (f.setFloat64 if t == "Float64" else f.setFloat32)
-            vals: list = list(np.asarray(value, dtype=float).reshape(-1))
+            vals: list[Any] = list(np.asarray(value, dtype=float).reshape(-1))
         elif t == "Boolean":
             fn, vals = f.setBoolean, [bool(x) for x in np.asarray(value).reshape(-1)]
         elif t == "String":
@@ -526,7 +530,7 @@ class FmuInstance:
             fn, vals = self._typed_call(t, "set"), [int(x) for x in np.asarray(value).reshape(-1)]
         self._call(f"set {name}", fn, [var.vr], vals, variable=name)
 
-    def terminate(self):
+    def terminate(self) -> None:
         """Terminate and free. After an error status the instance is dropped without any
         further call: pythonfmu 0.7.0 releases its Python objects when a call raises and
         releases them again when freed, which corrupts the host interpreter; FMI allows
@@ -549,7 +553,7 @@ class FmuInstance:
             pass
 
     # ---- hot path ------------------------------------------------------------------
-    def prepare(self, names: list[str], out: np.ndarray | None = None) -> "Buffer":
+    def prepare(self, names: list[str], out: np.ndarray | None = None) -> "Buffer | TypedBuffer":
         """A Buffer for repeated get/set of `names`; its numpy view is `out` when given
         (contiguous float64 of len(names): the values are read into it). FMI 3 arrays are
         transferred whole: their elements are gathered from / scattered into a full buffer
@@ -568,7 +572,7 @@ class FmuInstance:
         vr = (fmi3.fmi3ValueReference * len(vrs))(*vrs)
         val = (fmi3.fmi3Float64 * max(total, 1))()
         full = np.ctypeslib.as_array(val)[:total]
-        by_vr = {}
+        by_vr: dict[tuple[int, int], Any] = {}
         for v in self.desc.variables.values():  # start values of the elements not named
             if v.vr in offset:
                 by_vr[(v.vr, v.index)] = v.start
@@ -580,10 +584,12 @@ class FmuInstance:
                 pass
         return Buffer(vr, val, np.zeros(n) if out is None else out, len(vrs), total, perm, full)
 
-    def _transfer(self, names: list[str]):
+    def _transfer(self, names: list[str]) -> tuple[list[int], dict[int, int], int, np.ndarray]:
         """(the value references of one transfer, each one's first place in it, the number of
         values, each name's place): an FMI 3 array moves whole, so its elements share one."""
-        vrs, offset, total = [], {}, 0
+        vrs: list[int] = []
+        offset: dict[int, int] = {}
+        total = 0
         for x in names:
             var = self.desc.variables[x]
             if var.vr not in offset:
@@ -616,7 +622,7 @@ class FmuInstance:
         values = np.zeros(len(names)) if out is None else out
         return TypedBuffer(values, tuple(groups), tuple(names), len(names))
 
-    def _typed_call(self, t: str, what: str):
+    def _typed_call(self, t: str, what: str) -> Callable[..., Any]:
         f = self.fmu
         if not self.v3:
             name = {"Real": "Real", "Boolean": "Boolean"}.get(t, "Integer")
@@ -624,7 +630,7 @@ class FmuInstance:
             name = "Int64" if t == "Enumeration" else t
         return getattr(f, f"{what}{name}")
 
-    def get_typed(self, buf: TypedBuffer, t_ns):
+    def get_typed(self, buf: TypedBuffer, t_ns: int | None) -> np.ndarray:
         """Read a TypedBuffer's variables into its values (64-bit integers beyond 2^53 refused:
         the master carries numbers as float64)."""
         for t, vrs, total, at, where, _ in buf.groups:
@@ -639,7 +645,7 @@ class FmuInstance:
             buf.values[at] = vals
         return buf.values
 
-    def set_typed(self, buf: TypedBuffer, t_ns):
+    def set_typed(self, buf: TypedBuffer, t_ns: int | None) -> None:
         """Give the unit a TypedBuffer's values, each as its variable's type (an integer out of
         its type's range is a RunError naming the variable)."""
         for t, vrs, _total, at, where, full in buf.groups:
@@ -659,7 +665,7 @@ class FmuInstance:
                 vals = [int(x) for x in full]
             self._call(f"set{t}", self._typed_call(t, "set"), vrs, vals, t_ns=t_ns)
 
-    def get_text(self, names: list[str], t_ns) -> list:
+    def get_text(self, names: list[str], t_ns: int | None) -> list[Any]:
         """The values of String (str) or Binary (bytes) variables, one per name."""
         out = []
         for x in names:
@@ -671,7 +677,7 @@ class FmuInstance:
             out.append(v.decode("utf-8", "replace") if isinstance(v, bytes) and var.type == "String" else v)
         return out
 
-    def set_text(self, names: list[str], values: list, t_ns) -> None:
+    def set_text(self, names: list[str], values: list[Any], t_ns: int | None) -> None:
         """Give String or Binary variables their values (an element of an FMI 3 array: the array
         is set whole, its other elements kept as last given)."""
         for x, value in zip(names, values):
@@ -681,12 +687,12 @@ class FmuInstance:
             vals = [("" if v is None else v) if var.type == "String" else (b"" if v is None else v) for v in whole]
             self._call(f"set{var.type}", getattr(self.fmu, f"set{var.type}"), [var.vr], vals, t_ns=t_ns, variable=x)
 
-    def _raw(self, name):
+    def _raw(self, name: str) -> Any:
         """The bare ctypes function (no per-call wrapper); its status is checked by `check`."""
         raw = self.fmu._functions.get(name) if hasattr(self.fmu, "_functions") else None
         return raw if raw is not None else getattr(self.fmu, name)
 
-    def bind(self, buf, what: str):
+    def bind(self, buf: "Buffer | TypedBuffer", what: str) -> Callable[[], int]:
         """A call without arguments that gets (what="get") or sets ("set") the values of a
         prepared buffer and returns the FMI status: for FMI 2 Reals the C function itself with its
         arguments bound (no Python in between); for FMI 3 and other types it raises on error and
@@ -696,24 +702,24 @@ class FmuInstance:
         if self.v3 or isinstance(buf, TypedBuffer):  # (get_real and set_real take a TypedBuffer too)
             method = self.get_real if what == "get" else self.set_real
 
-            def call():
+            def call() -> int:
                 method(buf, None)
                 return 0
             return call
         raw = self._get_raw if what == "get" else self._set_raw
         return functools.partial(raw, self.fmu.component, buf.vr, buf.n_vr, buf.c_values)
 
-    def bind_step(self):
+    def bind_step(self) -> Callable[[float, float, int], int]:
         """step(t [s], h [s], 1) -> FMI status: the doStep call with the instance bound. An FMI 3
         unit that sets terminateSimulation completes the step and sets `stop_request`."""
         if self.v3:
-            def step(t, h, _):
+            def step(t: float, h: float, _: int) -> int:
                 self._step3(t, h)
                 return 0
             return step
         return functools.partial(self._step_raw, self.fmu.component)
 
-    def _step3(self, t, h):
+    def _step3(self, t: float, h: float) -> None:
         _, terminate, early, last = self._call("doStep", self.fmu.doStep, t, h, t_ns=round(t * 1e9))
         if early:  # instantiated with earlyReturnAllowed = false: the FMU broke the contract
             self.failed = True
@@ -722,10 +728,10 @@ class FmuInstance:
         if terminate:
             self.stop_request = f"terminateSimulation after its step to t = {t + h:.9g} s"
 
-    def check(self, status, what, t_ns):
+    def check(self, status: int, what: str, t_ns: int | None) -> None:
         """A RunError for an error or fatal status (warnings pass); StopRequested when an FMI 2
         doStep is discarded because the FMU has terminated (fmi2Terminated)."""
-        if status == 2 and what == "doStep" and not self.v3 and self._terminated():
+        if status == 2 and what == "doStep" and t_ns is not None and not self.v3 and self._terminated():
             reached = self._last_successful_time()
             raise StopRequested(self.name, t_ns, "fmi2Discard and fmi2Terminated" +
                                 ("" if reached is None else f"; it computed up to t = {reached:.9g} s"), reached)
@@ -734,27 +740,27 @@ class FmuInstance:
             last = f" ({self.messages[-1]})" if self.messages else ""
             raise RunError(f"{what} returned {_status_name(status)}{last}", unit=self.name, t_ns=t_ns)
 
-    def get_real(self, buf: "Buffer", t_ns):
+    def get_real(self, buf: "Buffer | TypedBuffer", t_ns: int | None) -> np.ndarray:
         if isinstance(buf, TypedBuffer):
             return self.get_typed(buf, t_ns)
         vr, val, arr, nvr, n = buf.vr, buf.c_values, buf.values, buf.n_vr, buf.n
         if n:
             if self.v3:
                 self._call("fmi3GetFloat64", self.fmu.fmi3GetFloat64, self.fmu.component, vr, nvr, val, n, t_ns=t_ns)
-                arr[:] = buf.full[buf.perm]
+                arr[:] = buf.full[buf.perm]  # type: ignore[index]  # (an FMI 3 Buffer has both: prepare)
             else:
                 st = self._get_raw(self.fmu.component, vr, n, val)
                 if st:
                     self.check(st, "fmi2GetReal", t_ns)
         return arr
 
-    def set_real(self, buf: "Buffer", t_ns):
+    def set_real(self, buf: "Buffer | TypedBuffer", t_ns: int | None) -> None:
         if isinstance(buf, TypedBuffer):
             return self.set_typed(buf, t_ns)
         vr, val, arr, nvr, n = buf.vr, buf.c_values, buf.values, buf.n_vr, buf.n
         if n:
             if self.v3:
-                buf.full[buf.perm] = arr
+                buf.full[buf.perm] = arr  # type: ignore[index]  # (an FMI 3 Buffer has both: prepare)
                 self._call("fmi3SetFloat64", self.fmu.fmi3SetFloat64, self.fmu.component, vr, nvr, val, n, t_ns=t_ns)
             else:
                 st = self._set_raw(self.fmu.component, vr, n, val)
@@ -773,7 +779,7 @@ class FmuInstance:
         except Exception:
             return None
 
-    def do_step(self, t_ns: int, h_ns: int):
+    def do_step(self, t_ns: int, h_ns: int) -> None:
         t, h = t_ns * 1e-9, h_ns * 1e-9
         if self.v3:
             self._step3(t, h)
@@ -783,7 +789,7 @@ class FmuInstance:
                 self.check(st, "doStep", t_ns)
 
 
-def _state_calls(inst):
+def _state_calls(inst: "FmuInstance") -> tuple[Callable[..., Any], ...]:
     f = inst.fmu
     return f.getFMUState, f.serializeFMUState, f.deserializeFMUState, f.setFMUState, f.freeFMUState
 

@@ -32,7 +32,7 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, NamedTuple
+from typing import TYPE_CHECKING, Any, Callable, Iterator, NamedTuple, Sequence
 
 import numpy as np
 
@@ -41,7 +41,13 @@ from ..errors import RunError, StopRequested, UserError, printable
 from .fmi import Buffer, FmuInstance, extract_cached, start_number
 from .plan import Segment, guard_runs, make_plan, start_values, unit_description
 from .system import System
-from .timing import Stream, streams
+from .timing import Stream, Timing, streams
+
+if TYPE_CHECKING:
+    from .fastloop import FastLoop
+    from .plan import Plan
+
+Guards = list[tuple[slice, float, Any]]  # the divergence guards: (slots, bound, (unit, variable) per slot)
 
 
 
@@ -66,7 +72,7 @@ class RunResult:
 
 
 @contextlib.contextmanager
-def _graceful_interrupt(stop: list):
+def _graceful_interrupt(stop: list[int]) -> Iterator[None]:
     """Ctrl-C, SIGTERM or SIGHUP ask the run to stop at the next step boundary (so that no FMU
     call is cut in half and the log ends cleanly); a second one interrupts at once. stop[0]
     holds the signal's number."""
@@ -74,7 +80,7 @@ def _graceful_interrupt(stop: list):
         yield
         return
 
-    def handler(signum, frame):
+    def handler(signum: int, frame: Any) -> None:
         if stop[0]:
             raise KeyboardInterrupt
         stop[0] = signum
@@ -149,7 +155,7 @@ class Observer:
         rows = getattr(self, "on_instants", None)
         return InstantSinks(self.on_instant if own else None, rows if callable(rows) else None)
 
-    def on_texts(self, t_ns: int, values: list) -> None: ...  # the layout's texts read at t (None: not read)
+    def on_texts(self, t_ns: int, values: list[Any]) -> None: ...  # the layout's texts read at t (None: not read)
     def on_message(self, t_ns: int, unit: str, status: int, category: str, text: str) -> None: ...  # an FMU's log
     def on_timing(self, t_ns: int, line: str, delay_ns: int, lost: bool, compute_ns: int = 0,
                   overrun: bool = False) -> None: ...  # a timed line's draw at t (its delay includes compute_ns)
@@ -159,7 +165,7 @@ class Observer:
 ECHOED = 20  # an FMU's warnings echoed on stderr per unit and run (all of them go to the log)
 
 
-def _as_slice(idx: np.ndarray):
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
     """A slice for consecutive indices (a view, no copy), else the index array."""
     if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
         return slice(int(idx[0]), int(idx[0]) + len(idx))
@@ -179,9 +185,9 @@ class _Line:
     dst_unit: int
     dst_slots: np.ndarray     # indices in the receiver's input array
     latency_ns: int
-    initial: object
-    timing: object = None     # its Timing, None for a fixed latency
-    queue: collections.deque = field(default_factory=collections.deque)
+    initial: str | float
+    timing: Timing | None = None  # its delay drawn per sample and losses, None for a fixed latency
+    queue: collections.deque[tuple[int, int, np.ndarray]] = field(default_factory=collections.deque)
     current: np.ndarray | None = None  # delayed lines: the value arrived last
     fresh: bool = False                # `first`: the first value was sent and not yet given to the receiver
     stream: Stream | None = None       # the draws of a timed line, for the run (Master._new_streams)
@@ -191,7 +197,7 @@ class _Line:
         """A latency-0 line: values go straight into the receiver's input buffer."""
         return not self.latency_ns and self.timing is None
 
-    def push(self, t_ns: int, values: np.ndarray):
+    def push(self, t_ns: int, values: np.ndarray) -> None:
         """A delayed line's value sent at t_ns (a timed line's: unless it is lost)."""
         v = values[self.src_idx]  # a copy (index array)
         if self.current is None and self.initial == "first":
@@ -237,7 +243,7 @@ class _Line:
         return out
 
 
-def _instant_call(obs: "Observer", outputs: np.ndarray):
+def _instant_call(obs: "Observer", outputs: np.ndarray) -> Callable[[int], None]:
     """What the Python loop calls at each instant for an observer (Observer.instant_sinks): its
     `each`, or for one that only takes rows, the instant's outputs as a row; else nothing."""
     sinks = obs.instant_sinks()
@@ -247,13 +253,13 @@ def _instant_call(obs: "Observer", outputs: np.ndarray):
     return sinks.each or obs.on_instant
 
 
-def _non_finite(names, values, unit: str, t: int):
+def _non_finite(names: list[str], values: np.ndarray, unit: str, t: int) -> None:
     """The RunError of a segment's first non-finite output."""
     bad = names[int(np.flatnonzero(~np.isfinite(values))[0])]
     raise RunError("non-finite output", unit=unit, variable=bad, t_ns=t)
 
 
-def _check_guards(out: np.ndarray, guards, t: int):
+def _check_guards(out: np.ndarray, guards: Guards, t: int) -> None:
     """A RunError for the first output beyond its guard's bound (a value held since its last
     read passed then: every guarded slot is checked)."""
     for where, bound, names in guards:
@@ -272,12 +278,12 @@ class _TextLine:
     dst: int
     dst_name: str
     latency_ns: int
-    initial: object
-    queue: collections.deque = field(default_factory=collections.deque)
+    initial: str | float
+    queue: collections.deque[tuple[int, Any]] = field(default_factory=collections.deque)
     current: object = None
     given: bool = False
 
-    def push(self, t_ns: int, value):
+    def push(self, t_ns: int, value: Any) -> None:
         if self.current is None and self.initial == "first":
             self.current = value
         self.queue.append((t_ns + self.latency_ns, value))
@@ -299,14 +305,14 @@ class _SegmentCall(NamedTuple):
     seg: int
     unit: int
     inst: FmuInstance
-    get: object               # () -> status: reads the segment's outputs into `values`
+    get: Callable[[], int]    # () -> status: reads the segment's outputs into `values`
     values: np.ndarray        # the segment's slice of the outputs array
     names: list[str]
-    copies: list              # direct lines: (receiver buffer, its slots, our slots)
+    copies: list[tuple[np.ndarray, Any, Any]]  # direct lines: (receiver buffer, its slots, our slots)
     receivers: list[int]      # units a direct line writes into
-    delayed: list             # delayed lines from this segment
+    delayed: list[_Line]      # delayed lines from this segment
     must_set: bool            # its outputs depend on connected inputs: set them first
-    set_inputs: object        # () -> status: gives the unit its input buffer
+    set_inputs: Callable[[], int]  # () -> status: gives the unit its input buffer
     zeros: np.ndarray         # for the finiteness test (values . 0 is nan for inf and nan)
     unit_name: str
 
@@ -317,8 +323,8 @@ class _Stepper(NamedTuple):
     inst: FmuInstance
     period_ns: int
     set_buf: Buffer
-    set_inputs: object
-    step: object              # (t [s], h [s], new step flag) -> status
+    set_inputs: Callable[[], int]
+    step: Callable[[float, float, int], int]  # (t [s], h [s], new step flag) -> status
     period_s: float
     may_cut: bool             # a value can arrive inside its step: split it there
     delayed: bool             # it has delayed lines in
@@ -327,16 +333,16 @@ class _Stepper(NamedTuple):
 @dataclass(eq=False)
 class _Run:
     """One run's state, from instantiation to the end: the instances, their buffers and bound calls."""
-    observers: list
+    observers: list[Observer]
     wall0: float                                   # perf_counter at the start [s]
-    started: list = field(default_factory=list)    # observers whose on_start ran (each gets on_end)
-    insts: list = field(default_factory=list)      # FmuInstance per unit, in the system's order
-    get_bufs: list = field(default_factory=list)   # per segment: its outputs' buffer
-    set_bufs: list = field(default_factory=list)   # per unit: its connected inputs' buffer
-    guards: list = field(default_factory=list)     # (slots, bound, names) of the divergence guards
-    steppers: list = field(default_factory=list)   # _Stepper per unit
-    instant_calls: list = field(default_factory=list)  # per observer: its call at each instant
-    fast: object = None                            # the compiled loop, when it runs this one
+    started: list[Observer] = field(default_factory=list)  # observers whose on_start ran (each gets on_end)
+    insts: list[FmuInstance] = field(default_factory=list)  # per unit, in the system's order
+    get_bufs: list[Any] = field(default_factory=list)  # per segment: its outputs' buffer (fmi.Buffer, TypedBuffer)
+    set_bufs: list[Any] = field(default_factory=list)  # per unit: its connected inputs' buffer
+    guards: Guards = field(default_factory=list)  # (slots, bound, names) of the guards
+    steppers: list[_Stepper] = field(default_factory=list)  # per unit
+    instant_calls: list[Callable[[int], None]] = field(default_factory=list)  # per observer: its call at each instant
+    fast: FastLoop | None = None                   # the compiled loop, when it runs this one
     every: int = 0                                 # checkpoint every this many steps (0: none)
     single_rate: bool = True                       # every unit at the base period
 
@@ -367,7 +373,8 @@ class Master:
 
     def __init__(self, system: System, cache_dir: Path, wall_limit_s: float | None = None,
                  guards: dict[str, float] | None = None, checkpoint_every_ns: int | None = None,
-                 checkpoint_path: Path | None = None, resume: dict | None = None, run_id: dict | None = None):
+                 checkpoint_path: Path | None = None, resume: dict[str, Any] | None = None,
+                 run_id: dict[str, Any] | None = None) -> None:
         self.system = system
         self.cache_dir = Path(cache_dir)
         self.wall_limit_s = wall_limit_s
@@ -390,7 +397,7 @@ class Master:
         self.start_values = [start_values(u, d) for u, d in zip(self.units, self.descs)]
 
     # ---- planning ------------------------------------------------------------------
-    def _plan(self):
+    def _plan(self) -> None:
         """The pure plan (pipeline/cosim/plan.py), and the run-time lines that carry its links."""
         plan = make_plan(self.units, self.descs, self.system.connections, self.system.record, self.guards,
                          self.periods, self.jacobi)
@@ -408,7 +415,7 @@ class Master:
         self.text_sources = [self.texts.index((ln.src, ln.src_name)) for ln in self.text_lines]  # in on_texts' list
         self.layout = self._output_layout(plan)
 
-    def _lines(self, plan, nU: int) -> None:
+    def _lines(self, plan: Plan, nU: int) -> None:
         """The run-time lines of the plan's links, by receiving unit (and the delayed ones) and by
         source segment."""
         self.lines = [_Line(ln.src_seg, ln.src_idx, ln.dst_unit, ln.dst_slots, ln.latency_ns, ln.initial, ln.timing)
@@ -418,14 +425,14 @@ class Master:
         self.delayed_into = [[ln for ln in lines if not ln.direct] for lines in self.lines_into]
         self.lines_from_seg = [[ln for ln in self.lines if ln.src_seg == k] for k in range(len(plan.segments))]
 
-    def _output_layout(self, plan) -> OutputLayout:
+    def _output_layout(self, plan: Plan) -> OutputLayout:
         """What observers may read of the run (OutputLayout), over the master's own arrays."""
         texts = tuple((self.units[i].name, x, self.descs[i].variables[x].type) for i, x in self.texts)
         return OutputLayout(tuple(u.name for u in self.units), plan.segments, plan.output_slices, self.outputs,
                             self.seg_stamp, self.system.start_ns, self.system.period_ns, tuple(self.periods), texts)
 
     # ---- running -------------------------------------------------------------------
-    def run(self, observers: list[Observer] = ()) -> RunResult:
+    def run(self, observers: Sequence[Observer] = ()) -> RunResult:
         """Run the system to its duration (or from a checkpoint) with the observers; a fault ends
         the run, not the caller: the RunResult says how it ended."""
         sysm = self.system
@@ -438,16 +445,17 @@ class Master:
         k0 = self._checked_resume(K, h, t0) if self.resume else 0
         result = RunResult("completed", t0 + k0 * h, k0)
         self.t_ns = t0
-        stop = [False]
+        stop = [0]  # the signal that asks the run to stop (0: none)
         with _graceful_interrupt(stop):
             return self._run(observers, K, k0, result, stop)
 
-    def _run(self, observers, K: int, k0: int, result: RunResult, stop: list) -> RunResult:
+    def _run(self, observers: Sequence[Observer], K: int, k0: int, result: RunResult, stop: list[int]) -> RunResult:
         """Steps k0..K of the run into `result`; stop[0] is set by a signal. Instantiate, bind, loop;
         whatever ends the run is classified into `result` (_end), and every unit is terminated."""
         h, t0 = self.system.period_ns, self.system.start_ns
-        run = _Run(observers, time.perf_counter())
-        self.t_ns, self._fast, self._echoed = t0 + k0 * h, None, {}
+        run = _Run(list(observers), time.perf_counter())
+        self._echoed: dict[str, int] = {}
+        self.t_ns, self._fast = t0 + k0 * h, None
         self._msg_observers = [o for o in observers if type(o).on_message is not Observer.on_message]
         self._new_streams(observers)
         try:
@@ -457,7 +465,7 @@ class Master:
             self._instantiate(run)
             self._bind(run)
             run.fast = self._fast = self._fast_loop(run.insts, run.get_bufs, run.set_bufs, run.guards, K, run.wall0,
-                                                    observers, run.single_rate)
+                                                    run.observers, run.single_rate)
             if run.fast is not None:
                 self._run_chunks(run.fast, K, k0, result, stop, run.insts, run.set_bufs, run.guards, run.every)
             else:
@@ -480,17 +488,18 @@ class Master:
                 obs.on_end(result)
         return result
 
-    def _new_streams(self, observers) -> None:
+    def _new_streams(self, observers: Sequence[Observer]) -> None:
         """The timed lines' draws for a run from its start (a checkpoint restores their state),
         told to the observers that take them."""
         self.streams = streams(ln.timing for ln in self.lines if ln.timing is not None)
-        tell = [o.on_timing for o in observers if type(o).on_timing is not Observer.on_timing]
+        tell: list[Callable[[int, str, int, bool, int, bool], None]] = [
+            o.on_timing for o in observers if type(o).on_timing is not Observer.on_timing]
         for s in self.streams.values():
             s.listeners = tell
         for ln in self.lines:
             ln.stream = self.streams[ln.timing.line] if ln.timing is not None else None
 
-    def _end(self, result: RunResult, exc: BaseException, stop: list) -> None:
+    def _end(self, result: RunResult, exc: BaseException, stop: list[int]) -> None:
         """What ended the run early, into `result`: a run fault (RunError), the user's interrupt,
         the machine's limits (a full disk, memory), or a bug in mocosim's own code (an FMU's faults
         come as RunError), each for this run only."""
@@ -554,7 +563,7 @@ class Master:
                                  self.periods[i] * 1e-9, self.may_cut[i], bool(self.delayed_into[i]))
                         for i, inst in enumerate(insts)]
 
-    def _initial_inputs(self, set_bufs) -> None:
+    def _initial_inputs(self, set_bufs: list[Any]) -> None:
         """Receivers start from their start values; a line with a numeric `initial` holds it (in the
         receiver's buffer when direct, as the line's current value when delayed)."""
         for i, buf in enumerate(set_bufs):
@@ -568,7 +577,8 @@ class Master:
                 else:
                     ln.current = np.full(len(ln.dst_slots), float(ln.initial))
 
-    def _segment_call(self, k: int, seg, insts, get_buf, set_bufs, setter) -> "_SegmentCall":
+    def _segment_call(self, k: int, seg: Segment, insts: list[FmuInstance], get_buf: Any, set_bufs: list[Any],
+                      setter: Callable[[], int]) -> "_SegmentCall":
         """Segment k's bound read and where its values go (direct copies, delayed lines)."""
         i, lines = seg.unit, self.lines_from_seg[k]
         copies = [(set_bufs[ln.dst_unit].values, _as_slice(ln.dst_slots), _as_slice(ln.src_idx))
@@ -577,7 +587,7 @@ class Master:
                             sorted({ln.dst_unit for ln in lines if ln.direct}), [ln for ln in lines if not ln.direct],
                             bool(seg.inputs), setter, np.zeros(len(seg.names)), self.units[i].name)
 
-    def _python_loop(self, run: "_Run", K: int, k0: int, result: RunResult, stop: list) -> None:
+    def _python_loop(self, run: "_Run", K: int, k0: int, result: RunResult, stop: list[int]) -> None:
         """Instants k0..K in Python: evaluate (outputs, guards, observers), then step the active
         units; checkpoints, a unit's request to end, signals and the wall-clock limit between."""
         h, t0 = self.system.period_ns, self.system.start_ns
@@ -609,7 +619,8 @@ class Master:
             result.t_end_ns = t + h
             ending = self._after_step(run, stoppable, t + h, result, stop) or ending
 
-    def _after_step(self, run: "_Run", stoppable, t_next: int, result: RunResult, stop: list) -> bool:
+    def _after_step(self, run: "_Run", stoppable: list[FmuInstance], t_next: int, result: RunResult,
+                    stop: list[int]) -> bool:
         """Between two instants: True when an FMI 3 unit asked to end the simulation (every unit has
         made this step: its outputs are read and observed, then the end); a signal or the wall-clock
         limit ends the run here."""
@@ -623,7 +634,7 @@ class Master:
             raise RunError(f"wall-clock limit of {self.wall_limit_s} s exceeded", t_ns=t_next)
         return asked is not None
 
-    def _exchange(self, insts, get_bufs, set_bufs, t0):
+    def _exchange(self, insts: list[FmuInstance], get_bufs: list[Any], set_bufs: list[Any], t0: int) -> None:
         """`initialization: exchange`, the start-up of a master that exchanges values in
         Initialization Mode (libcosim's): N rounds, N the number of units, each unit given the inputs
         its latency-0 connections carry and read, then every such value passed on (a round is
@@ -662,7 +673,7 @@ class Master:
         result.unit, result.variable = exc.unit, exc.variable
         result.t_end_ns = exc.t_ns if exc.t_ns is not None else self.t_ns
 
-    def _step_unit(self, s: "_Stepper", t: int, unsent, dirty) -> None:
+    def _step_unit(self, s: "_Stepper", t: int, unsent: list[bool], dirty: list[bool]) -> None:
         """Unit s.unit's step from instant t: its inputs given if they changed, then doStep (split
         at the arrivals inside it when a latency can fall there)."""
         i = s.unit
@@ -677,8 +688,9 @@ class Master:
             if st > 1:
                 s.inst.check(st, "doStep", t)
 
-    def _complete_instant(self, exc: StopRequested, result: RunResult, steppers, set_bufs, guards, instant_calls,
-                          fast) -> None:
+    def _complete_instant(self, exc: StopRequested, result: RunResult, steppers: list[_Stepper], set_bufs: list[Any],
+                          guards: Guards, instant_calls: list[Callable[[int], None]],
+                          fast: FastLoop | None) -> None:
         """An FMI 2 unit that ends the simulation with the step it was given complete (fmi2Discard,
         fmi2Terminated, its last successful time the step's end, as the Reference FMUs' Stair does):
         the others make their step of this instant too, and the outputs at its end are read and
@@ -704,11 +716,11 @@ class Master:
                          f" after its full step to t = {exc.reached_s:.9g} s)")
 
     # ---- String and Binary signals ---------------------------------------------------------
-    def _read_texts(self, t, active, insts, observers):
+    def _read_texts(self, t: int, active: list[bool], insts: list[FmuInstance], observers: list[Observer]) -> None:
         """The String/Binary outputs of the units active at t, to the observers and into their
         connections (read after the numbers of the instant: a text never feeds through to a
         number within one instant)."""
-        values = [None] * len(self.texts)
+        values: list[Any] = [None] * len(self.texts)
         for j, (i, name) in enumerate(self.texts):
             if active[i]:
                 values[j] = insts[i].get_text([name], t)[0]
@@ -718,7 +730,7 @@ class Master:
             if active[ln.src]:
                 ln.push(t, values[at])
 
-    def _give_texts(self, t, active, insts):
+    def _give_texts(self, t: int, active: list[bool], insts: list[FmuInstance]) -> None:
         """Before the units step at t: each text input that received a new value is set (a value
         arriving inside a step waits for the unit's next step)."""
         for ln in self.text_lines:
@@ -726,7 +738,8 @@ class Master:
                 insts[ln.dst].set_text([ln.dst_name], [ln.current], t)
 
     # ---- the compiled hot path (pipeline/cosim/fastloop.py) ----------------------------------
-    def _fast_loop(self, insts, get_bufs, set_bufs, guards, K, wall0, observers, single_rate):
+    def _fast_loop(self, insts: list[FmuInstance], get_bufs: list[Any], set_bufs: list[Any], guards: Guards, K: int,
+                   wall0: float, observers: list[Observer], single_rate: bool) -> FastLoop | None:
         """The compiled loop of this run when it can run it (one rate, FMI 2 units, latencies of
         whole periods, observers that take rows), else None: the Python loop runs."""
         if not single_rate or any(self.may_cut) or self.streams or any(inst.v3 for inst in insts) or self._out_observers \
@@ -750,7 +763,8 @@ class Master:
         fast.sinks = sinks
         return fast
 
-    def _run_chunks(self, fast, K, k0, result, stop, insts, set_bufs, guards, every):
+    def _run_chunks(self, fast: FastLoop, K: int, k0: int, result: RunResult, stop: list[int],
+                    insts: list[FmuInstance], set_bufs: list[Any], guards: Guards, every: int) -> None:
         """Instants k0..K in the compiled loop, a chunk at a time; checkpoints, signals and faults
         here, as the Python loop handles them."""
         from .fastloop import CHUNK
@@ -782,7 +796,7 @@ class Master:
                 raise KeyboardInterrupt
             k = k_to
 
-    def _fast_fault(self, o, insts, guards, t):
+    def _fast_fault(self, o: Any, insts: list[FmuInstance], guards: Guards, t: int) -> None:
         """Raise what the Python loop raises for the fault the compiled loop reported."""
         from .fastloop import FAULT, FAULTS
 
@@ -802,27 +816,29 @@ class Master:
                        "not", t_ns=t)
 
     # ---- checkpoints (pipeline/cosim/checkpoint.py) --------------------------------------
-    def checkpoint(self, k: int, t: int, insts, set_bufs) -> dict:
+    def checkpoint(self, k: int, t: int, insts: list[FmuInstance], set_bufs: list[Any]) -> dict[str, Any]:
         """Everything needed to continue from the top of instant k, written atomically."""
         return checkpoint.save(self.checkpoint_path, k, t, self.system.period_ns, self.units, insts, set_bufs,
                                self.lines, self.checkpoint_run(), self.streams)
 
-    def checkpoint_run(self) -> dict:
+    def checkpoint_run(self) -> dict[str, Any]:
         """What a checkpoint of this run carries and a resumed one must match: the caller's id of the
         run (its scenario) and each unit's FMU by SHA-256."""
         return {**self.run_id, "fmus": {u.name: d.sha256 for u, d in zip(self.units, self.descs)}}
 
     def _checked_resume(self, K: int, h: int, t0: int) -> int:
+        assert self.resume is not None
         if self.resume.get("run") != self.checkpoint_run():
             raise UserError("the checkpoint is of another run: its scenario or its FMUs are not these (resume it "
                             "with the scenario, the overrides and the FMUs it was written with)", key="--resume")
         return checkpoint.resume_step(self.resume, K, h, t0, len(self.units))
 
-    def _restore(self, insts, set_bufs):
+    def _restore(self, insts: list[FmuInstance], set_bufs: list[Any]) -> None:
+        assert self.resume is not None
         checkpoint.restore(self.resume, self.system.period_ns, self.units, insts, set_bufs, self.lines, self.streams)
         self._unsent = [True] * len(insts)
 
-    def _evaluate(self, t, active, set_bufs, guards, frozen: int = -1):
+    def _evaluate(self, t: int, active: list[bool], set_bufs: list[Any], guards: Guards, frozen: int = -1) -> None:
         """The instant's outputs in the plan's order (unit `frozen`, one that has terminated, is read
         without being given inputs)."""
         stamp, out_obs, dirty = self.seg_stamp, self._out_observers, self._dirty
@@ -851,7 +867,7 @@ class Master:
         if guards:
             _check_guards(self.outputs, guards, t)
 
-    def _apply_arrivals(self, i, t, buf) -> bool:
+    def _apply_arrivals(self, i: int, t: int, buf: Any) -> bool:
         """Write into unit i's input buffer what has arrived on its delayed connections by t
         (direct ones wrote there when sent). True when the buffer differs from what the unit
         was last given (so that it must be set)."""
@@ -865,7 +881,7 @@ class Master:
         self._unsent[i] = self._dirty[i] = False
         return changed
 
-    def _split_step(self, i, inst, t, H, set_buf):
+    def _split_step(self, i: int, inst: FmuInstance, t: int, H: int, set_buf: Any) -> None:
         """Step over [t, t + H], split at the arrival instants inside it of values sent by t."""
         cuts = sorted({a for ln in self.delayed_into[i] for a in ln.cuts(t, t + H)})
         s = t

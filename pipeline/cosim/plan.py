@@ -8,12 +8,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, Mapping, NamedTuple, Sequence, cast
 
 import numpy as np
 
 from ..errors import UserError, did_you_mean, excerpt
-from .fmi import FLOATS, INT_RANGE, NUMBERS, TEXTS, FmuDescription, kind, read_description
+from .fmi import FLOATS, INT_RANGE, NUMBERS, TEXTS, FmuDescription, Variable, kind, read_description
+from .timing import Timing
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from .system import Connection, Unit
+
+Node = tuple[int, str]  # (unit index, output name)
 
 FLOAT32_MAX = 3.4028234663852886e38
 
@@ -33,21 +41,21 @@ def _a(vtype: str) -> str:
     return ("an " if vtype[0] in "AEIO" else "a ") + vtype  # a UInt8, an Int8
 
 
-def _float_value(vtype: str, x) -> tuple[bool, str, object]:
+def _float_value(vtype: str, x: Any) -> tuple[bool, str, object]:
     ok = isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
     if ok and vtype == "Float32" and abs(x) > FLOAT32_MAX:
         return False, f"a Float32 value (|x| <= {FLOAT32_MAX:.7g})", x
     return ok, f"{_a(vtype)} value", float(x) if ok else x
 
 
-def _integer_value(vtype: str, x) -> tuple[bool, str, object]:
+def _integer_value(vtype: str, x: Any) -> tuple[bool, str, object]:
     lo, hi = INT_RANGE.get(vtype, INT_RANGE["Int32"])  # an enumeration's values: 32-bit (FMI 2 and 3 alike)
     ok = isinstance(x, int) and not isinstance(x, bool) or (isinstance(x, float) and x.is_integer())
     ok = ok and lo <= x <= hi
     return ok, f"{_a(vtype)} value (an integer in [{lo}, {hi}])", int(x) if ok else x
 
 
-def _binary_value(x) -> tuple[bool, str, object]:
+def _binary_value(x: Any) -> tuple[bool, str, object]:
     """Hexadecimal digits, two per byte."""
     what = "a Binary value (hexadecimal digits, two per byte, at most 10000 bytes)"
     if not (isinstance(x, str) and len(x) <= 20_002):
@@ -58,7 +66,7 @@ def _binary_value(x) -> tuple[bool, str, object]:
         return False, what, x
 
 
-def _typed(vtype: str, x) -> tuple[bool, str, object]:
+def _typed(vtype: str, x: Any) -> tuple[bool, str, object]:
     """(whether x is a value of the type, what one is, x converted)."""
     if vtype in FLOATS:
         return _float_value(vtype, x)
@@ -73,7 +81,7 @@ def _typed(vtype: str, x) -> tuple[bool, str, object]:
     return False, f"nothing: {_a(vtype)} variable cannot be given a value here", x
 
 
-def typed_value(vtype: str, x, key: str):
+def typed_value(vtype: str, x: Any, key: str) -> object:
     """x as a value of an FMI variable type (UserError naming `key` when it is not one)."""
     ok, what, value = _typed(vtype, x)
     if not ok:
@@ -81,23 +89,24 @@ def typed_value(vtype: str, x, key: str):
     return value
 
 
-def unit_description(u, cache_dir=None) -> FmuDescription:
+def unit_description(u: Unit, cache_dir: Path | None = None) -> FmuDescription:
     """A unit's modelDescription, its arrays sized by the structural parameters its `values:`
     give (the master sets them in Configuration Mode) or else by their start values (an FMU of
     the cache `cache_dir`: its description kept beside it, fmi.read_description)."""
-    desc = read_description(u.fmu, cache_dir=cache_dir)
+    fmu = cast("Path", u.fmu)  # (a file by now: system.build_fmus built the BlockSources)
+    desc = read_description(fmu, cache_dir=cache_dir)
     given = {n: x for n, x in u.values.items()
              if n in desc.variables and desc.variables[n].causality == "structuralParameter"}
     if not given:
         return desc
     sizes = {n: typed_value(desc.variables[n].type, x, f"units.{u.name}.values.{n}") for n, x in given.items()}
     try:
-        return read_description(u.fmu, sizes)
+        return read_description(fmu, cast(dict[str, int], sizes))  # (typed as the parameters' integer type)
     except UserError as err:
         raise UserError(err.detail, key=f"units.{u.name}.values.{next(iter(given))}") from None
 
 
-def settable_before_initialisation(var) -> bool:
+def settable_before_initialisation(var: Variable) -> bool:
     """What FMI lets a master set before Initialization Mode: parameters and inputs, and any other
     variable that is not a constant whose start is exact or approximate (FMI 2.0 section 3.2.3,
     FMI 3.0 section 2.4.7.4: BouncingBall's initial height h)."""
@@ -106,11 +115,11 @@ def settable_before_initialisation(var) -> bool:
     return var.causality in ("parameter", "structuralParameter", "input") or var.initial in ("exact", "approx")
 
 
-def _initial(var) -> str:
+def _initial(var: Variable) -> str:
     return f" (initial={var.initial!r})" if var.initial else ""
 
 
-def start_values(u, desc: FmuDescription) -> dict:
+def start_values(u: Unit, desc: FmuDescription) -> dict[str, object]:
     """A unit's `values:` typed against its modelDescription: each names a parameter, an input or
     another variable FMI lets a master set before initialisation (a vector name sets all its
     elements, a scalar broadcasts), with a value of the variable's type (UserError naming the key
@@ -154,11 +163,11 @@ class ElementLink(NamedTuple):
     dst_unit: int      # index of the receiving unit
     dst: str           # its input element
     latency_ns: int    # a value sent at t arrives at t + latency (with a timing model: its shortest delay)
-    initial: object    # what the receiver holds before: "start", "first" or a number
-    timing: object = None  # a Timing (cosim/timing.py): the delay drawn per sample, losses
+    initial: str | float  # what the receiver holds before: "start", "first" or a number
+    timing: Timing | None = None  # the delay drawn per sample, losses
 
 
-def _checked_latency(c, what: str) -> int:
+def _checked_latency(c: Connection, what: str) -> int:
     """A connection's latency [ns] for the instant's order (a timing model's shortest delay), checked."""
     if c.latency_ns < 0:
         raise UserError(f"latency must be >= 0, got {c.latency_ns} ns", key=what)
@@ -170,12 +179,13 @@ def _checked_latency(c, what: str) -> int:
     return c.timing.min_ns
 
 
-def element_connections(units, descs: list[FmuDescription], connections) -> list[ElementLink]:
+def element_connections(units: Sequence[Unit], descs: list[FmuDescription],
+                        connections: Sequence[Connection]) -> list[ElementLink]:
     """Every connection element by element (ElementLink), each an output into an input of equal size and
     of one kind (fmi.kind), no input fed twice (UserError naming the connection)."""
     index = {u.name: i for i, u in enumerate(units)}
     conns, fed = [], set()
-    lines: dict[str, object] = {}  # line name -> its timing model (one per line)
+    lines: dict[str, Timing] = {}  # line name -> its timing model (one per line)
     for k, c in enumerate(connections):
         what = f"connections[{k}]"
         latency = _checked_latency(c, what)
@@ -228,8 +238,8 @@ class Link:
     dst_unit: int
     dst_slots: np.ndarray     # positions in the receiver's input buffer
     latency_ns: int
-    initial: object           # "start", "first" or a number
-    timing: object = None     # its Timing (cosim/timing.py), None for a fixed latency
+    initial: str | float      # "start", "first" or a number
+    timing: Timing | None = None  # its delay drawn per sample and losses, None for a fixed latency
 
 
 @dataclass(frozen=True, slots=True)
@@ -258,7 +268,8 @@ class Plan:
         return None
 
 
-def make_plan(units, descs: list[FmuDescription], connections, record, guards, periods: list[int],
+def make_plan(units: Sequence[Unit], descs: list[FmuDescription], connections: Sequence[Connection],
+              record: Sequence[str], guards: Mapping[str, float], periods: list[int],
               jacobi: bool = False) -> Plan:
     """The plan of one instant. Needed outputs: connected, recorded or guarded. An output
     depends on the inputs its modelDescription declares (all inputs when it declares none); an
@@ -284,12 +295,14 @@ def make_plan(units, descs: list[FmuDescription], connections, record, guards, p
                 tuple((int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])), may_cut, tuple(texts), text_links)
 
 
-def _needed_outputs(units, descs, conns, text_links, record, guards) -> tuple[list[dict], dict]:
+def _needed_outputs(units: Sequence[Unit], descs: list[FmuDescription], conns: list[ElementLink],
+                    text_links: Sequence[ElementLink], record: Sequence[str],
+                    guards: Mapping[str, float]) -> tuple[list[dict[str, bool]], dict[Node, bool]]:
     """The numeric outputs an instant reads, per unit (connected, recorded or guarded, in that
     order), and the String/Binary outputs read at every instant (connected or recorded)."""
     index = {u.name: i for i, u in enumerate(units)}
     texts = {(c.src_unit, c.src): True for c in text_links}
-    needed: list[dict] = [dict() for _ in units]
+    needed: list[dict[str, bool]] = [dict() for _ in units]
     for c in conns:
         needed[c.src_unit][c.src] = True
     for k, ref in enumerate(record):
@@ -310,7 +323,7 @@ def _needed_outputs(units, descs, conns, text_links, record, guards) -> tuple[li
     return needed, texts
 
 
-def _check_guarded(unit: str, name: str, var) -> None:
+def _check_guarded(unit: str, name: str, var: Variable) -> None:
     if var.type not in NUMBERS:
         raise UserError(f"{name} is {_a(var.type)}: a guard bounds a number", key="guards")
     if var.causality != "output":  # an input or parameter is never read: it would guard nothing
@@ -318,7 +331,7 @@ def _check_guarded(unit: str, name: str, var) -> None:
         raise UserError(f"{unit}.{name} is {article} {var.causality}: a guard bounds an output", key="guards")
 
 
-def _dependencies(descs, nodes, jacobi: bool) -> dict:
+def _dependencies(descs: list[FmuDescription], nodes: list[Node], jacobi: bool) -> dict[Node, list[str]]:
     """(unit, output) -> the inputs it depends on (none under Jacobi coupling)."""
     inputs_of = [{v.name for v in d.of("input")} for d in descs]
     deps: dict[tuple[int, str], list[str]] = {}
@@ -331,12 +344,13 @@ def _dependencies(descs, nodes, jacobi: bool) -> dict:
     return deps
 
 
-def _order(units, nodes, deps, fed, conns) -> tuple[list, dict]:
+def _order(units: Sequence[Unit], nodes: list[Node], deps: dict[Node, list[str]], fed: dict[Node, int],
+           conns: list[ElementLink]) -> tuple[list[Node], dict[Node, list[Node]]]:
     """The instant's reading order of the nodes and each node's zero-latency predecessors. A
     delayed `first` line makes its receiver hold the first value sent, so at t_0 it is read after
     its source where that leaves no loop (a loop through it: the receiver reads its start value)."""
-    preds: dict = {n: [] for n in nodes}
-    firsts: dict = {n: [] for n in nodes}
+    preds: dict[Node, list[Node]] = {n: [] for n in nodes}
+    firsts: dict[Node, list[Node]] = {n: [] for n in nodes}
     for n in nodes:
         for u in deps[n]:
             k = fed.get((n[0], u))
@@ -355,7 +369,8 @@ def _order(units, nodes, deps, fed, conns) -> tuple[list, dict]:
     return toposort(nodes, preds, units), preds
 
 
-def _segments(order, preds, deps, fed) -> list[tuple[int, list[str], list[str]]]:
+def _segments(order: list[Node], preds: dict[Node, list[Node]], deps: dict[Node, list[str]],
+              fed: dict[Node, int]) -> list[tuple[int, list[str], list[str]]]:
     """Runs of consecutive outputs of one unit in the order, read with one call: (unit, names,
     the connected inputs to set first). A run breaks where an output depends on one read in it."""
     segs: list[tuple[int, list[str], list[str]]] = []
@@ -368,7 +383,7 @@ def _segments(order, preds, deps, fed) -> list[tuple[int, list[str], list[str]]]
     return segs
 
 
-def _input_names(n_units: int, fed) -> list[list[str]]:
+def _input_names(n_units: int, fed: dict[Node, int]) -> list[list[str]]:
     """Each unit's connected inputs, in the order of their connections: its one input buffer."""
     in_names: list[list[str]] = [[] for _ in range(n_units)]
     for (di, d) in sorted(fed, key=lambda x: (x[0], fed[x])):
@@ -376,11 +391,12 @@ def _input_names(n_units: int, fed) -> list[list[str]]:
     return in_names
 
 
-def _links(conns, segs, in_names) -> tuple[Link, ...]:
+def _links(conns: list[ElementLink], segs: list[tuple[int, list[str], list[str]]],
+           in_names: list[list[str]]) -> tuple[Link, ...]:
     """The connection elements grouped by (source segment, receiver, latency, initial value, timing)."""
     seg_of = {(i, nme): (k, j) for k, (i, names, _) in enumerate(segs) for j, nme in enumerate(names)}
     in_slot = [{nme: j for j, nme in enumerate(names)} for names in in_names]
-    groups: dict = {}
+    groups: dict[tuple[Any, ...], tuple[list[int], list[int], str | float]] = {}
     for c in conns:
         k, j = seg_of[(c.src_unit, c.src)]
         g = groups.setdefault((k, c.dst_unit, c.latency_ns, str(c.initial), c.timing), ([], [], c.initial))
@@ -390,7 +406,8 @@ def _links(conns, segs, in_names) -> tuple[Link, ...]:
                  for (k, di, lat, _, timing), (src, dst, init) in groups.items())
 
 
-def _may_cut(units, descs, links, periods) -> tuple[bool, ...]:
+def _may_cut(units: Sequence[Unit], descs: list[FmuDescription], links: tuple[Link, ...],
+             periods: list[int]) -> tuple[bool, ...]:
     """The units a value can reach strictly inside a step (a latency not a multiple of the
     period); each must be able to vary its step size."""
     may_cut = tuple(any(ln.timing.off_grid(periods[i]) if ln.timing is not None else ln.latency_ns % periods[i]
@@ -402,18 +419,18 @@ def _may_cut(units, descs, links, periods) -> tuple[bool, ...]:
     return may_cut
 
 
-def toposort(nodes, preds, units) -> list:
+def toposort(nodes: list[Node], preds: dict[Node, list[Node]], units: Sequence[Unit]) -> list[Node]:
     """A dependency order of the (unit, output) nodes, staying on one unit where it can (fewer
     get calls); UserError naming the cycle of an algebraic loop."""
     indeg = {n: len(p) for n, p in preds.items()}
-    succ: dict = {n: [] for n in nodes}
+    succ: dict[Node, list[Node]] = {n: [] for n in nodes}
     for n, ps in preds.items():
         for p in ps:
             if p not in succ:
                 raise UserError(f"output {units[p[0]].name}.{p[1]} is connected but not read")
             succ[p].append(n)
     ready = [n for n in nodes if indeg[n] == 0]
-    out: list = []
+    out: list[Node] = []
     while ready:
         same = [n for n in ready if out and n[0] == out[-1][0]]  # the last node's unit first
         n = (same or ready)[0]
@@ -428,7 +445,8 @@ def toposort(nodes, preds, units) -> list:
     return out
 
 
-def _loop_error(nodes, ordered, preds, units):
+def _loop_error(nodes: list[Node], ordered: list[Node], preds: dict[Node, list[Node]],
+                units: Sequence[Unit]) -> None:
     """UserError naming a cycle among the nodes toposort could not order (an algebraic loop)."""
     left = {n for n in nodes if n not in set(ordered)}
     names = " -> ".join(f"{units[i].name}.{y}" for i, y in find_cycle(left, preds))
@@ -436,7 +454,7 @@ def _loop_error(nodes, ordered, preds, units):
                     key="connections")
 
 
-def find_cycle(left, preds) -> list:
+def find_cycle(left: set[Node], preds: dict[Node, list[Node]]) -> list[Node]:
     """A cycle among the nodes `left` (each has a predecessor in it), in dependency order."""
     start = sorted(left)[0]
     path, seen = [start], {start: 0}
@@ -458,7 +476,8 @@ class GuardRun:
     names: tuple[tuple[str, str], ...]  # (unit, variable) per slot
 
 
-def guard_runs(plan: Plan, units, descs: list[FmuDescription], guards: dict) -> list[GuardRun]:
+def guard_runs(plan: Plan, units: Sequence[Unit], descs: list[FmuDescription],
+               guards: Mapping[str, float]) -> list[GuardRun]:
     """The guards ("unit.variable" -> bound on |value|) as runs of consecutive slots."""
     index = {u.name: i for i, u in enumerate(units)}
     runs: list[GuardRun] = []
