@@ -36,7 +36,8 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
+import json
 
 import numpy as np
 import pinocchio as pin
@@ -125,8 +126,8 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
             return subprocess.run(cmd, capture_output=True, text=True)
 
     def build(tmp: Path, work: Path) -> bool:
-        print(f"building the native library {name} (once per version of the code; about a minute on "
-              f"2 cores) ...", file=sys.stderr, flush=True)
+        print(f"building the native library {name} (once per version of the code; {_estimate(cache_dir, name)}) ...",
+              file=sys.stderr, flush=True)
         start = time.monotonic()
         (work / "declared.hpp").write_text(declared)
         includes_here = [work, *includes]
@@ -144,21 +145,64 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
         objects = [work / f"{tu.stem}.o" for tu in tus]
         compile_flags = [f for f in FLAGS if f != "-shared"]
         with ThreadPoolExecutor(len(tus)) as pool:
-            runs = list(pool.map(run, [[compiler, *compile_flags, "-c", *[f"-I{i}" for i in includes_here], str(tu),
-                                        "-o", str(o)] for tu, o in zip(tus, objects)]))
+            jobs = {pool.submit(run, [compiler, *compile_flags, "-c", *[f"-I{i}" for i in includes_here], str(tu),
+                                      "-o", str(o)]): tu for tu, o in zip(tus, objects)}
+            runs = []
+            for k, done in enumerate(as_completed(jobs), 1):  # a line per translation unit as it ends
+                runs.append(done.result())
+                print(f"  {name}: compiled {jobs[done].name} ({k} of {len(tus)}) at {time.monotonic() - start:.0f} s",
+                      file=sys.stderr, flush=True)
         failed = next((r for r in runs if r.returncode != 0), None)
         if failed is None:
             failed = run([compiler, "-shared", "-fPIC", *map(str, objects), "-o", str(tmp),
                           f"-L{prefix / 'lib'}", *LINK])
             failed = failed if failed.returncode != 0 else None
-        print(f"{'built' if failed is None else 'failed to build'} {name} in {time.monotonic() - start:.0f} s",
-              file=sys.stderr, flush=True)
+        took = time.monotonic() - start
+        print(f"{'built' if failed is None else 'failed to build'} {name} in {took:.0f} s", file=sys.stderr, flush=True)
+        if failed is None:
+            _measured(cache_dir, name, took)
         if failed is not None:
             raise NativeUnavailable("compilation failed: " + (failed.stderr.strip().splitlines() or ["?"])[-1][:200])
         return True
 
     build_once(lib, build)  # parallel workers compile once, not each
     return lib
+
+
+BUILD_TIMES = "build-seconds.json"  # in the cache's native/: how long each library's last build took here
+_TIMES_LOCK = threading.Lock()  # build_all builds both libraries at once, each writing its time
+
+
+def _estimate(cache_dir: Path, name: str) -> str:
+    """How long the build will take: the last one's time on this machine, else what it took on 2 idle
+    cores where it was measured (a busy machine takes several times longer)."""
+    try:
+        last = float(json.loads((Path(cache_dir) / "native" / BUILD_TIMES).read_text())[name])
+    except (OSError, ValueError, KeyError, TypeError):
+        return "about a minute on 2 idle cores, several on a busy machine"
+    return f"about {last:.0f} s, as its last build here took"
+
+
+def _measured(cache_dir: Path, name: str, seconds: float) -> None:
+    """Keep a library's build time for the next estimate (best effort: a cache that cannot be written
+    only loses the estimate)."""
+    path = Path(cache_dir) / "native" / BUILD_TIMES
+    with _TIMES_LOCK:
+        _record_time(path, name, seconds)
+
+
+def _record_time(path: Path, name: str, seconds: float) -> None:
+    try:
+        times = json.loads(path.read_text())
+    except (OSError, ValueError):  # none yet, or not ours to read: a new record
+        times = {}
+    times = {**(times if isinstance(times, dict) else {}), name: round(seconds, 1)}
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.{threading.get_ident()}.part")
+    try:
+        tmp.write_text(json.dumps(times))
+        tmp.replace(path)
+    except OSError:
+        pass
 
 
 def model_text(model: RobotModel) -> str:

@@ -1,4 +1,5 @@
 """The native (C++) units: the same numbers as the Python ones, and a fallback when unbuildable."""
+import json
 from pathlib import Path
 
 import numpy as np
@@ -209,8 +210,10 @@ def test_native_plant_acceleration_equals_the_python_one(native_ok, cache):
 
 
 def test_a_native_build_says_what_it_builds_and_how_long_it_took(tmp_path, capsys, monkeypatch):
-    """The first build takes minutes on a small machine: a line before and a line after (the
-    compiler stood in for by a stub that writes the library, so no compiler runs here)."""
+    """The first build takes minutes on a small machine: a line before with the time it will take (the
+    last build's here, else the measured figure), one per translation unit as it ends, one after; the
+    time kept for the next estimate (the compiler stood in for by a stub that writes its output, so no
+    compiler runs here)."""
     import subprocess
     import types
 
@@ -228,10 +231,31 @@ def test_a_native_build_says_what_it_builds_and_how_long_it_took(tmp_path, capsy
     lib = native.compile_library(tmp_path, "plant")
     assert lib.is_file() and lib.parent == tmp_path / "native"
     err = capsys.readouterr().err.splitlines()
-    assert err[0].startswith("building the native library plant (once per version of the code")
-    assert len(err) == 2 and err[1].startswith("built plant in ") and err[1].endswith(" s")
+    assert err[0] == ("building the native library plant (once per version of the code; about a minute on 2 idle "
+                      "cores, several on a busy machine) ...")  # (no build measured here yet)
+    assert len(err) == 3 and err[1].startswith("  plant: compiled plant.cpp (1 of 1) at ") and err[1].endswith(" s")
+    assert err[2].startswith("built plant in ") and err[2].endswith(" s")
+    took = json.loads((tmp_path / "native" / native.BUILD_TIMES).read_text())["plant"]
+    assert took == pytest.approx(float(err[2].split()[3]), abs=0.6)
     native.compile_library(tmp_path, "plant")  # cached: silent
     assert capsys.readouterr().err == ""
+    lib.unlink()  # a new version of the code: the estimate is the last build's time here
+    (tmp_path / "native" / native.BUILD_TIMES).write_text(json.dumps({"plant": 52.4, "blocks": 80}))
+    native.compile_library(tmp_path, "blocks")
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].endswith("(once per version of the code; about 80 s, as its last build here took) ...")
+    assert sorted(ln.split(" (")[0] for ln in err[1:4]) == ["  blocks: compiled adaptive.cpp", "  blocks: compiled "
+                                                             "blocks_laws.cpp", "  blocks: compiled task.cpp"]
+    assert [ln.split(" (")[1].split(")")[0] for ln in err[1:4]] == ["1 of 3", "2 of 3", "3 of 3"]
+    times = json.loads((tmp_path / "native" / native.BUILD_TIMES).read_text())
+    assert times["plant"] == 52.4 and times["blocks"] < 60  # (the fake compiler is fast)
+    (tmp_path / "native" / native.BUILD_TIMES).write_text("[not a table")
+    for f in (tmp_path / "native").glob("mocosim_blocks_*.so"):
+        f.unlink()
+    native.compile_library(tmp_path, "blocks")  # a record it cannot read: the default estimate, a new record
+    err = capsys.readouterr().err.splitlines()
+    assert "about a minute on 2 idle cores" in err[0] and json.loads((tmp_path / "native" / native.BUILD_TIMES)
+                                                                     .read_text()).keys() == {"blocks"}
     from click.testing import CliRunner
 
     from mocosim.pipeline.cli import main
