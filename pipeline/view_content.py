@@ -227,6 +227,23 @@ def _allowed_V(c: Content, derived: dict, results) -> list[str]:
     return [c.add("/derived/V_allowed", ns(t[1:]), allowed, "V allowed (V_k + tolerance)", (214, 39, 40, 140))]
 
 
+DECADES = 3.0  # V spanning more decades than this (its positive values) also gets a view of log10 V
+
+
+def _log_V(c: Content, derived: dict) -> list[str]:
+    """log10 of the validator's V where it spans more than DECADES decades (rerun's plots have no log
+    axis; on a linear one the late, small increases a Lyapunov check reports are invisible)."""
+    if "V" not in derived:
+        return []
+    t, V = np.asarray(derived["V"][0], float), np.asarray(derived["V"][1], float).reshape(-1)
+    positive = V[np.isfinite(V) & (V > 0)]
+    if len(positive) < 2 or np.log10(positive.max() / positive.min()) <= DECADES:
+        return []
+    floor = positive.min()  # (a V of 0 drawn at the smallest positive one)
+    return [c.add("/derived/log10_V", ns(t), np.log10(np.maximum(np.where(np.isfinite(V), V, floor), floor)),
+                  "log10 V (validator)", color(0))]
+
+
 LINK_MARGIN = 0.15  # m: the links' and the tool's size beyond their joints' origins
 
 
@@ -282,6 +299,7 @@ def content(log: RunLog, derived: dict | None = None, results=None, plant=None) 
     view("p vs p_d (end effector) [m]", p, x_d[:3])
     view("e_x (task error) [m, rad]", sig.get(LC.unit_topic("controller", "e_x"), []))
     view(f"V [{V_unit}]", sig.get(LC.unit_topic("controller", "V"), []), der.get("V", []), allowed)
+    view(f"log10 V [log10 {V_unit}]", _log_V(c, derived))
     view(f"V_dot [{V_unit}/s]", der.get("V_dot_closed_form", []), der.get("V_dot_numeric", []))
     view("errors (validator) [rad, rad/s]", der.get("e_max", []), der.get("self_motion", []))
     timed = [sig[k] for k in sorted(sig) if k.startswith(LC.TIMING + "/")]  # each line's fields, apart by scale

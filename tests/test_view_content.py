@@ -271,3 +271,24 @@ def test_a_timed_lines_draws_have_their_view(tmp_path, cache):
     assert all(r is None for k, r in ranges.items() if k != flags)
     plain, rep = _run(tmp_path / "p", cache, "planar2_computed_torque.yaml", "duration=0.2")
     assert title not in dict(content(plain, rep.derived, rep.results, plant_model(plain)).views)
+
+
+def test_V_spanning_decades_has_a_view_of_its_log10(tmp_path, cache):
+    """Computed torque converging for 1.5 s: the validator's V falls by more than 3 decades, so beside
+    the linear view a log10 V view shows it (rerun has no log axis); its values are log10 of the
+    validator's V. A run of 0.05 s, over which V spans less than 3 decades, has no such view."""
+    log, report = _run(tmp_path, cache, "planar2_computed_torque.yaml", "duration=1.5")
+    c = content(log, report.derived, report.results, plant_model(log))
+    views = dict(c.views)
+    t, V = report.derived["V"]
+    V = np.asarray(V, float).reshape(-1)
+    assert np.log10(V.max() / V[V > 0].min()) > 3
+    assert views["log10 V [log10 rad^2/s^2]"] == ["/derived/log10_V"]
+    s = next(x for x in c.series if x.path == "/derived/log10_V")
+    floor = V[V > 0].min()
+    np.testing.assert_allclose(s.y, np.log10(np.maximum(V, floor)), rtol=0, atol=1e-12)
+    assert s.name == "log10 V (validator)" and list(s.t_ns) == list(np.round(np.asarray(t) * 1e9).astype(np.int64))
+    short, rep = _run(tmp_path / "s", cache, "planar2_computed_torque.yaml", "duration=0.05")
+    V = np.asarray(rep.derived["V"][1], float).reshape(-1)
+    assert 0 < np.log10(V.max() / V[V > 0].min()) <= 3
+    assert not any(t.startswith("log10 V") for t, _ in content(short, rep.derived, rep.results, plant_model(short)).views)
