@@ -5,7 +5,21 @@ site_dir: site
 theme:
   name: material
   features: [navigation.sections, content.code.copy]
-markdown_extensions: [tables, admonition, toc]
+markdown_extensions:
+  - tables
+  - admonition
+  - toc
+  - pymdownx.arithmatex:   # \( \) and $$ $$ (a lone $ is never math: paths and shell variables have them)
+      generic: true
+      inline_syntax: [round]
+      block_syntax: [dollar, square]
+extra_css:
+  - css/extra.css
+  - https://unpkg.com/katex@0.16.11/dist/katex.min.css
+extra_javascript:
+  - js/katex.js
+  - https://unpkg.com/katex@0.16.11/dist/katex.min.js
+  - https://unpkg.com/katex@0.16.11/dist/contrib/auto-render.min.js
 plugins:
   - search
   - mkdocstrings:
