@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -36,6 +38,33 @@ def _code_hash(layout_dir: Path, mutated: list[str]) -> str:
         if f.is_file() and f.suffix in {".py", ".cpp", ".hpp", ".c", ".yaml", ".xml", ".urdf"} and f not in skip:
             h.update(str(f.relative_to(layout_dir)).encode() + b"\0" + f.read_bytes())
     return h.hexdigest()[:16]
+
+
+def repair(dest: Path, modules: list[str]) -> list[Path]:
+    """mutmut's copies of the area's modules (dest/mutants/mocosim/...) that a run cut short left
+    unusable (empty, or not Python): removed, so that mutmut writes them again; mutmut itself takes a
+    copy newer than its source for a good one. The paths removed."""
+    removed = []
+    for m in modules:
+        rel = re.sub(r"^(pipeline|controllers|fmus)/", r"mocosim/\1/", m)
+        copy, source = dest / "mutants" / rel, dest / rel
+        if not copy.is_file() or not source.is_file():
+            continue
+        text = copy.read_bytes()
+        try:
+            compile(text, str(copy), "exec")
+            broken = not text.strip() and bool(source.read_bytes().strip())
+        except (SyntaxError, ValueError):
+            broken = True
+        if broken:
+            copy.unlink()
+            removed.append(copy)
+    return removed
+
+
+def _measured_since(dest: Path, began: float) -> bool:
+    """Whether mutmut wrote a verdict in the area since `began` (a run stopped part way keeps those)."""
+    return any(meta.stat().st_mtime >= began for meta in (dest / "mutants").rglob("*.meta"))
 
 
 def main(argv: list[str]) -> int:
@@ -62,7 +91,16 @@ def main(argv: list[str]) -> int:
                 if old.name != code:  # logs of other simulation code
                     shutil.rmtree(old, ignore_errors=True)
             area_env["MOCOSIM_TEST_RUN_CACHE"] = str(runs / code)
-        status |= subprocess.run([str(mutmut), "run", *patterns], cwd=dest, env=area_env).returncode
+        for path in repair(dest, known[name]["modules"]):
+            print(f"   {path.relative_to(dest)}: left unusable by a run cut short; mutmut writes it again", flush=True)
+        began = time.time()
+        code = subprocess.run([str(mutmut), "run", *patterns], cwd=dest, env=area_env).returncode
+        status |= code
+        if not _measured_since(dest, began):  # (its clean test session failed, say): the record stays as it was
+            print(f"   mutmut measured nothing in area {name} (exit code {code}): its record is left as it was",
+                  flush=True)
+            status |= 1
+            continue
         subprocess.run([sys.executable, str(REPORT), "--record", str(dest), str(RECORDS / f"{name}.json")], check=True)
     records = [RECORDS / f"{a}.json" for a in known if (RECORDS / f"{a}.json").is_file()]
     report = subprocess.run([sys.executable, str(REPORT), *map(str, records)],

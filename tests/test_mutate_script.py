@@ -1,0 +1,39 @@
+"""scripts/mutate.py's care for mutmut's own copies: a copy a run cut short left empty or half written is
+removed (mutmut writes it again), a good one is kept; a run that measured nothing leaves the record alone."""
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "scripts"))
+
+import mutate  # noqa: E402
+
+
+def _area(tmp_path, copies):
+    for rel, text in copies.items():
+        for where in (tmp_path / rel, tmp_path / "mutants" / rel):
+            where.parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text("def f(x):\n    return x + 1\n")
+        (tmp_path / "mutants" / rel).write_text(text)
+    return tmp_path
+
+
+def test_a_copy_cut_short_is_removed_and_a_good_one_kept(tmp_path):
+    dest = _area(tmp_path, {"mocosim/pipeline/a.py": "", "mocosim/pipeline/b.py": "def f(x):\n    return x +",
+                            "mocosim/pipeline/c.py": "def f(x):\n    return x + 2\n"})
+    removed = mutate.repair(dest, ["pipeline/a.py", "pipeline/b.py", "pipeline/c.py", "pipeline/missing.py"])
+    assert sorted(p.name for p in removed) == ["a.py", "b.py"]
+    assert not (dest / "mutants/mocosim/pipeline/a.py").exists() and (dest / "mutants/mocosim/pipeline/c.py").is_file()
+    (dest / "mocosim/pipeline/e.py").write_text("")  # an empty module (an __init__) may have an empty copy
+    (dest / "mutants/mocosim/pipeline/e.py").write_text("")
+    assert mutate.repair(dest, ["pipeline/e.py"]) == []
+
+
+def test_a_run_is_measured_only_when_mutmut_wrote_a_verdict(tmp_path):
+    meta = tmp_path / "mutants" / "mocosim" / "x.py.meta"
+    meta.parent.mkdir(parents=True)
+    meta.write_text("{}")
+    began = time.time() + 5
+    assert not mutate._measured_since(tmp_path, began)
+    assert mutate._measured_since(tmp_path, began - 60)
