@@ -316,6 +316,29 @@ EQUIVALENT = [
     (r'order = np\.argsort\(arrive, (kind=None|kind="STABLE"|)\)', "samples arriving together: the newest sent is "
      "taken whichever order they are looked at in (an older one after it is not newer than best; before it, replaced "
      "at the same instant)"),
+    # the jitter analysis (pipeline/validation/jitter.py)
+    (r"^\+\s+if lo > top or stable\(top\):", "lo == top: the bisection's loop does not run and returns lo = top either "
+     "way (one evaluation more)"),
+    (r"if np\.linalg\.cond\(B\) (>= 1e12|> 1000000000001\.0):", "a condition number exactly at 1e12 (a real "
+     "eigenbasis is either well conditioned or has none: cond inf)"),
+    (r"steps: int = 40001", "a Monte Carlo length of 40 001 periods for 40 000: the change is far inside the estimate's "
+     "own C/N error"),
+    (r"lost = rng\.random\(steps\) <= loss", "a uniform draw exactly equal to the loss probability (probability 0)"),
+    (r"^\+\s+if top (<= 0|< 1)( or not stable\(0(\.0)?\))?:", "top = 0 (only J = 0 fits below a period): the margin is "
+     "0.0 on both paths"),
+    (r"^\+\s+if top < 0 and not stable\(0\):", "top < 0 then goes on to _largest_stable(stable, 0, top) -> 0, the same 0.0"),
+    (r"lo = int\(round\(mean_square_jitter_margin\(Kp, Kd, h, low, resolution, loss\) \* resolution\)\)", "the "
+     "bisection's lower bracket: from 0 it finds the same end of the stable prefix (the scan tests), only later"),
+    (r"abs\(probabilities\.sum\(\) - 1\.0\) >= 1e-9", "a sum of probabilities exactly 1e-9 away from 1"),
+    (r'return float\("INF"\)', "float('INF') is inf too"),
+    (r"for t in np\.linspace\(low, high, \)\)", "50 grid points for 200: on every loop tried (300 random ones, "
+     "tests/test_jitter.py) the largest R-norm is at the interval's ends, which both grids hold"),
+    (r"worst_case_rate\(Kp, Kd, h, low, low \+ k \* resolution\) <= 1\.0", "a worst-case rate exactly 1.0: with gains "
+     "the loop's R-norm is not exactly 1, without them there is no R (the rate is inf)"),
+    (r"grid: int = 201\)", "201 grid points for 200: the largest R-norm is at the interval's ends (see the 50-point "
+     "grid above)"),
+    (r"best, worst = -2\.0, \(\)", "rates are >= 0: any negative start is replaced by the first sequence"),
+    (r"if r >= best \+ 1e-12:", "a later sequence whose growth equals the best to 1e-12: the same rate either way"),
 ]
 EQUIVALENT = [(re.compile(rx, re.M), why) for rx, why in EQUIVALENT]
 
@@ -357,7 +380,10 @@ def diff_of(where: Path, name: str) -> str:
         lines = [ln for ln in run(where, "show", name).splitlines()
                  if ln.startswith(("+", "-")) and not ln.startswith(("+++", "---"))]
         return "\n".join(lines[:4])
-    a, b = orig.splitlines()[1:], mutant.splitlines()[1:]  # without the def line (its name differs)
+    base = func.split("__mutmut_")[0].split(".")[-1]
+    a, b = orig.splitlines(), mutant.splitlines()
+    # the def lines with the original's name (they differ in it): a default argument's mutant shows there
+    a[0], b[0] = a[0].replace(base + "__mutmut_orig", base), re.sub(re.escape(base) + r"__mutmut_\d+", base, b[0])
     out = [ln for ln in difflib.unified_diff(a, b, lineterm="", n=0) if ln[:1] in "+-" and ln[:3] not in ("+++", "---")]
     return "\n".join(("-    " + ln[1:]) if ln.startswith("-") else ("+    " + ln[1:]) for ln in out[:4])
 

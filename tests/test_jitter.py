@@ -257,3 +257,70 @@ def test_the_real_eigenbasis_makes_the_norm_the_spectral_radius():
     assert J._real_eigenbasis(np.array([[0.5, 1.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, 0.2]])) is None
     assert J.worst_case_rate(1e6, 2e3, 1e-3, 0.0, 0.0) == pytest.approx(
         max(abs(np.linalg.eigvals(M.sampled_loop_matrix(1e6, 2e3, 1e-3, 0.0)))), rel=1e-9)
+
+
+def _fastest_periodic(Kp, Kd, h, low, high, points, longest):
+    """By brute force: the largest rho(A(tau_k) ... A(tau_1))^(1/k) over every sequence of length
+    1..longest on `points` delays spread over [low, high] (rotations included)."""
+    taus = np.linspace(low, high, points)
+    mats = [M.sampled_loop_matrix(Kp, Kd, h, float(t)) for t in taus]
+    best = -1.0
+    for k in range(1, longest + 1):
+        for seq in itertools.product(range(points), repeat=k):
+            P = np.eye(3)
+            for i in seq:
+                P = mats[i] @ P
+            best = max(best, _radius(P) ** (1.0 / k))
+    return best
+
+
+@pytest.mark.parametrize("omega, xi, low, high, longest", [
+    (319.8, 1.257, 0.0, 0.83e-3, 3),        # the fastest is a sequence of 3
+    (996.4, 0.588, 0.0, 0.638e-3, 1),       # a constant delay within 4; one of 5 is faster (below)
+    (1418.5, 0.349, 0.0, 0.683e-3, 2),      # alternating the ends
+    (1301.1, 0.362, 0.0563e-3, 0.7236e-3, 3),  # a sequence through the middle of the interval
+])
+def test_the_worst_switching_is_the_fastest_periodic_sequence_by_brute_force(omega, xi, low, high, longest):
+    """worst_switching with its defaults (5 delays, sequences of up to 4) equals the brute force over
+    every sequence (to 1e-12), the sequence it names has that growth, and its length is the one the
+    brute force needs; searching sequences of 5 finds a faster one where there is one."""
+    Kp, Kd, h = omega ** 2, 2 * xi * omega, 1e-3
+    rate, seq = J.worst_switching(Kp, Kd, h, low, high)
+    assert rate == pytest.approx(_fastest_periodic(Kp, Kd, h, low, high, 5, 4), rel=1e-12)
+    P = np.eye(3)
+    for t in seq:
+        P = M.sampled_loop_matrix(Kp, Kd, h, t) @ P
+    assert _radius(P) ** (1.0 / len(seq)) == pytest.approx(rate, rel=1e-12) and len(seq) == longest
+    assert set(seq) <= set(np.linspace(low, high, 5).tolist())
+    if omega == 1301.1:
+        assert any(low < t < high for t in seq)
+    if omega == 996.4:
+        five, _ = J.worst_switching(Kp, Kd, h, low, high, longest=5)
+        assert five == pytest.approx(_fastest_periodic(Kp, Kd, h, low, high, 5, 5), rel=1e-12) and five > rate + 0.01
+
+
+def test_every_sample_lost_has_no_margin():
+    """No sample arrives: the open loop, whose second moment neither grows nor decays (radius 1) and
+    whose exponent is 0: neither margin may count that as stable."""
+    Kp, Kd, h = 100.0 ** 2, 140.0, 1e-3
+    assert J.mean_square_radius(Kp, Kd, h, [0.0], [1.0], loss=1.0) == pytest.approx(1.0, abs=1e-6)
+    assert J.almost_sure_exponent(Kp, Kd, h, 0.0, 0.3e-3, 1e-4, loss=1.0, steps=500) == 0.0
+    assert J.mean_square_jitter_margin(Kp, Kd, h, 0.0, 1e-4, loss=1.0) == 0.0
+    assert J.almost_sure_jitter_margin(Kp, Kd, h, 0.0, 1e-4, loss=1.0, steps=500) == 0.0
+
+
+def test_the_second_moment_operator_without_a_loss_is_its_delays_alone():
+    Kp, Kd, h = 800.0 ** 2, 480.0, 1e-3
+    A = M.sampled_loop_matrix(Kp, Kd, h, 0.2e-3)
+    np.testing.assert_array_equal(J.second_moment_operator(Kp, Kd, h, [0.2e-3], [1.0]), np.kron(A, A))
+
+
+def test_the_worst_case_rate_is_the_largest_norm_on_its_grid_and_infinite_without_feedback():
+    """Its grid's points alone (2: the interval's ends) in the middle delay's real eigenbasis (on 300
+    random loops the largest norm was at an end: the grid's size never changed the bound); no gains: the double integrator's Jordan block has no real eigenbasis, no common Lyapunov function."""
+    Kp, Kd, h, low, high = 1000.0 ** 2, 1400.0, 1e-3, 0.0, 0.3e-3
+    R = J._real_eigenbasis(M.sampled_loop_matrix(Kp, Kd, h, 0.5 * (low + high)))
+    ends = max(np.linalg.norm(R @ M.sampled_loop_matrix(Kp, Kd, h, t) @ np.linalg.inv(R), 2) for t in (low, high))
+    assert J.worst_case_rate(Kp, Kd, h, low, high, grid=2) == pytest.approx(ends, rel=1e-12)
+    assert J.worst_case_rate(Kp, Kd, h, low, high) == J.worst_case_rate(Kp, Kd, h, low, high, grid=200)
+    assert J.worst_case_rate(0.0, 0.0, h, 0.0, 1e-4) == float("inf")

@@ -3,6 +3,7 @@ held by the receiver as the newest sample by send time. The runs of the double i
 are set beside a recursion written here from the definition alone: at any instant tau the plant
 holds u_j with j the latest sent among the samples that arrived by tau (a_j = s_j + d_j <= tau) and
 were not lost, the integration exact between the arrivals (x'' = u held)."""
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ import units
 from mocosim.fmus.slave import build_block_fmu
 from mocosim.pipeline.cosim.master import Master, Observer
 from mocosim.pipeline.cosim.system import Connection, System, Unit
-from mocosim.pipeline.cosim.timing import Stream, Timing
+from mocosim.pipeline.cosim.timing import Compute, Stream, Timing
 from mocosim.pipeline.errors import UserError
 
 MS = 1_000_000
@@ -911,6 +912,12 @@ def test_a_clocks_instants_count_from_its_start_and_its_offset_adds_to_the_lines
         offset = Clock(20_000, MS).first_instant(k * MS) - k * MS
         assert s.draw(k * MS) == (250_000 + offset, offset >= MS)
     assert Timing("a", low_ns=MS, clock=Clock(50, MS)).off_grid(MS)
+    # a trace on the period's grid is off it with a drifting clock or a compute time (its instants are)
+    on_grid = Timing("a", "trace", trace_ns=(MS, 2 * MS))
+    assert not on_grid.off_grid(MS)
+    assert dataclasses.replace(on_grid, clock=Clock(50, MS)).off_grid(MS)
+    assert dataclasses.replace(on_grid, compute=Compute("fixed", 200_000)).off_grid(MS)
+    assert not dataclasses.replace(on_grid, compute=Compute("fixed", 0)).off_grid(MS)
     for clock, words in ((Clock(99_999, 1), ""), (Clock(1e5, MS), "a clock's drift is a finite number of ppm below "
                                                                      "10^5, got 100000.0"),
                          (Clock(float("nan"), MS), "a clock's drift is a finite number of ppm below 10^5, got nan"),
