@@ -483,6 +483,22 @@ def _named() -> list[str]:
     return out
 
 
+def _checked_by_hand() -> list[str]:
+    """The sample of 'equivalent' mutants re-read by hand (benchmarks/mutation_equivalents_checked.json)."""
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "mutation_equivalents_checked.json"
+    if not path.is_file():
+        return []
+    doc = json.loads(path.read_text())
+    rows = doc["checked"]
+    agree = sum(1 for verdict, _ in rows.values() if verdict == "equivalent")
+    out = ["", "## Equivalent mutants re-checked by hand", "",
+           f"{doc['how']} (`benchmarks/mutation_equivalents_checked.json`): {agree} of {len(rows)} confirmed equivalent.",
+           "", "| mutant | verdict | why |", "|---|---|---|"]
+    for name, (verdict, why) in rows.items():
+        out.append(f"| `{name}` | {verdict} | {why.replace('|', '/')} |")
+    return out
+
+
 def main():
     if sys.argv[1:2] == ["--record"]:
         if len(sys.argv) != 4:
@@ -544,6 +560,7 @@ def main():
                 "checked yet (mutmut runs the fastest first; the ones left are those whose tests run simulations). "
                 "`make mutate` continues where it stopped; the score is that of the checked ones."]
     out += _named()
+    out += _checked_by_hand()
     out += ["", "## Surviving mutants", ""]
     for name in survivors:
         v = equivalent.get(name)

@@ -37,3 +37,22 @@ def test_a_run_is_measured_only_when_mutmut_wrote_a_verdict(tmp_path):
     began = time.time() + 5
     assert not mutate._measured_since(tmp_path, began)
     assert mutate._measured_since(tmp_path, began - 60)
+
+
+def test_the_equivalents_checked_by_hand_are_mutants_of_the_records():
+    """Each mutant of the hand-checked sample is in the mutation records and, where it still survives, still
+    classified equivalent by a rule (a confirmed one) - the sample's page section says what it says of them."""
+    import json
+
+    import mutation_report as R
+
+    checked = json.loads((ROOT / "benchmarks" / "mutation_equivalents_checked.json").read_text())["checked"]
+    results = R.verdicts([R.load(p) for p in sorted((ROOT / "benchmarks" / "mutation").glob("*.json"))])
+    assert len(checked) >= 20
+    for name, (verdict, why) in checked.items():
+        assert name in results, name
+        status, diff = results[name]
+        plus = "\n".join(ln for ln in diff.splitlines() if ln.startswith("+"))
+        if status in ("survived", "no tests"):
+            assert any(rx.search(plus) for rx, _ in R.EQUIVALENT) == (verdict == "equivalent"), name
+        assert why
