@@ -166,9 +166,19 @@ class Progress:
             self.bar.close()
 
 
+def _preload() -> None:
+    """Import here what every run imports (the scenario, the master, the recorder, the validator and their
+    libraries): each forked run inherits them instead of importing them again (about 0.5 s a run)."""
+    from ..run import run_scenario  # noqa: F401
+    from ..scenario.expand import Scenario  # noqa: F401
+    from ..validation.reports import report_dict  # noqa: F401
+    from ..validation.validate import validate_log  # noqa: F401
+
+
 def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | None, progress: Progress,
               on_start=None, keep_reports: bool = False) -> list[dict]:
     """One forked process per run, at most n_jobs at a time (keep_reports: run_job's keep_report)."""
+    _preload()
     ctx = mp.get_context("fork")
     pending, running, results = deque(jobs), {}, []
     caught = []
