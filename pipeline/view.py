@@ -43,9 +43,19 @@ def _blueprint(c) -> rrb.Blueprint:
     tabs = [rrb.Grid(*series(c.views), name="signals")]
     if c.parameter_views:
         tabs.append(rrb.Grid(*series(c.parameter_views), name="parameter estimates"))
-    right = rrb.Vertical(rrb.Tabs(*tabs), rrb.TextLogView(name="check events", origin=EVENTS), row_shares=[4, 1])
+    right = rrb.Vertical(rrb.Tabs(*tabs), _events_view(), row_shares=[4, 1])
     return rrb.Blueprint(rrb.Horizontal(rrb.Spatial3DView(name="robot", origin="/", eye_controls=_eye(c.frame)),
                                         right, column_shares=[2, 3]), collapse_panels=True)
+
+
+def _events_view() -> rrb.TextLogView:
+    """The check events: when (the timeline), how bad (the level) and what (the body: check, verdict,
+    value); the entity path (always /checks/...) hidden, so the body has the width."""
+    kind = rrb.encodings.TextLogColumnKind
+    columns = rrb.TextLogColumns(text_log_columns=[rrb.encodings.TextLogColumn(kind.EntityPath, visible=False),
+                                                   rrb.encodings.TextLogColumn(kind.LogLevel),
+                                                   rrb.encodings.TextLogColumn(kind.Body)])
+    return rrb.TextLogView(name="check events", origin=EVENTS, columns=columns)
 
 
 EYE_DIRECTION = (1.0, 0.8, 0.55)  # from the robot's centre towards the camera: in front, to the side, above

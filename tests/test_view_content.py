@@ -292,3 +292,25 @@ def test_V_spanning_decades_has_a_view_of_its_log10(tmp_path, cache):
     V = np.asarray(rep.derived["V"][1], float).reshape(-1)
     assert 0 < np.log10(V.max() / V[V > 0].min()) <= 3
     assert not any(t.startswith("log10 V") for t, _ in content(short, rep.derived, rep.results, plant_model(short)).views)
+
+
+def test_the_check_events_view_gives_its_body_the_width(tmp_path, cache):
+    """The events table shows the time (the timeline), the level and the body (check, verdict, value),
+    the entity path (always /checks/...) hidden."""
+    from mocosim.pipeline import view
+
+    log, report = _run(tmp_path, cache, "planar2_computed_torque.yaml", "duration=0.1")
+    bp = view._blueprint(content(log, report.derived, report.results, plant_model(log)))
+    found = []
+
+    def walk(node):
+        for child in getattr(node, "contents", None) or []:
+            if not isinstance(child, str):
+                walk(child)
+        if type(node).__name__ == "TextLogView":
+            found.append(node)
+
+    walk(bp.root_container)
+    assert len(found) == 1 and str(found[0].name) == "check events"
+    cols = found[0].properties["TextLogColumns"].text_log_columns.as_arrow_array().to_pylist()
+    assert [(c["kind"], c["visible"]) for c in cols] == [(1, False), (2, True), (3, True)]  # path, level, body
