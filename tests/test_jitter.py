@@ -317,7 +317,8 @@ def test_the_second_moment_operator_without_a_loss_is_its_delays_alone():
 
 def test_the_worst_case_rate_is_the_largest_norm_on_its_grid_and_infinite_without_feedback():
     """Its grid's points alone (2: the interval's ends) in the middle delay's real eigenbasis (on 300
-    random loops the largest norm was at an end: the grid's size never changed the bound); no gains: the double integrator's Jordan block has no real eigenbasis, no common Lyapunov function."""
+    random loops the largest norm was at an end: the grid's size never changed the bound); no gains:
+    the double integrator's Jordan block has no real eigenbasis, no common Lyapunov function."""
     Kp, Kd, h, low, high = 1000.0 ** 2, 1400.0, 1e-3, 0.0, 0.3e-3
     R = J._real_eigenbasis(M.sampled_loop_matrix(Kp, Kd, h, 0.5 * (low + high)))
     ends = max(np.linalg.norm(R @ M.sampled_loop_matrix(Kp, Kd, h, t) @ np.linalg.inv(R), 2) for t in (low, high))
