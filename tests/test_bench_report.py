@@ -44,8 +44,21 @@ def test_the_named_mutations_table_has_a_row_of_three_cells_per_mutation():
     row per mutation of benchmarks/named_mutations.json, three cells each, every one killed."""
     named = json.loads((ROOT / "benchmarks" / "named_mutations.json").read_text())
     md = (ROOT / "docs" / "mutation.md").read_text()
-    section = md[md.index("## Named mutations"):md.index("## Surviving mutants")]
+    start = md.index("## Named mutations")
+    section = md[start:md.index("\n## ", start + 1)]
     check_gfm_tables(section, columns=3)
     rows = [ln for ln in section.splitlines() if ln.startswith("| ") and not ln.startswith("| bug ")]
     assert len(rows) == len(named) == 9 and all(r["killed"] for r in named.values())
     assert all(r["killed_by"].split("::")[0].replace("|", "\\|") in row for r, row in zip(named.values(), rows))
+
+
+def test_the_equivalents_checked_by_hand_table_has_a_row_of_three_cells_per_mutant():
+    """docs/mutation.md's sample of equivalents re-read by hand: a GFM table of mutant, verdict, why, one
+    row per entry of benchmarks/mutation_equivalents_checked.json."""
+    checked = json.loads((ROOT / "benchmarks" / "mutation_equivalents_checked.json").read_text())["checked"]
+    md = (ROOT / "docs" / "mutation.md").read_text()
+    start = md.index("## Equivalent mutants re-checked by hand")
+    section = md[start:md.index("\n## ", start + 1)]
+    check_gfm_tables(section, columns=3)
+    rows = [ln for ln in section.splitlines() if ln.startswith("| `")]
+    assert len(rows) == len(checked) and all(f"`{name}`" in row for name, row in zip(checked, rows))
