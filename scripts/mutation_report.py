@@ -316,6 +316,12 @@ EQUIVALENT = [
     (r'order = np\.argsort\(arrive, (kind=None|kind="STABLE"|)\)', "samples arriving together: the newest sent is "
      "taken whichever order they are looked at in (an older one after it is not newer than best; before it, replaced "
      "at the same instant)"),
+    (r"if m > 1 and len\(u\) (>= 1|> 2):", "one or two samples: the held intervals' changes are the step-by-step "
+     "ones (none, or the one step's)"),
+    (r"norm = float\(np\.abs\(A\)\.sum\(axis=None\)\.max\(\)\)", "the sum of every entry bounds the largest row "
+     "sum from above: a larger norm only adds squarings, the same exp(A) to rounding"),
+    (r"norm = float\(np\.abs\(A\)\.sum\(axis=1\)\.max\(\)\) if \(A\.size\) or True", "expm is never given an "
+     "empty matrix (the sampled loop's are 2 x 2 or larger)"),
     # the jitter analysis (pipeline/validation/jitter.py)
     (r"^\+\s+if lo > top or stable\(top\):", "lo == top: the bisection's loop does not run and returns lo = top either "
      "way (one evaluation more)"),

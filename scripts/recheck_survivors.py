@@ -2,14 +2,16 @@
 they kill in mutmut's own state (so the area's record and docs/mutation.md count them), without
 a new mutmut run of the whole area (which re-checks every mutant when its test list changes).
 
-    python scripts/recheck_survivors.py AREA TEST ... [--pattern GLOB] [--dry-run]
+    python scripts/recheck_survivors.py AREA TEST ... [--pattern GLOB] [--unchecked] [--dry-run]
 
 Each surviving mutant (mutmut exit code 0; GLOB: fnmatch on its name) runs the TESTs (pytest node
 ids or files of tests/, copied into the area's mutants folder first) exactly as mutmut runs one: in
 a process forked from one that imported the mutated package, the mutant switched on by mutmut's
 trampoline, pytest with -x. A test failure kills it (exit code 1 in the area's .meta, as mutmut
 writes it); a pass leaves it surviving. A clean session runs first and must pass (else nothing is
-recorded). Stop `mutmut run` of the area before (both write the .meta files); --dry-run writes
+recorded). --unchecked runs the mutants mutmut has not checked yet too: a test that fails kills one
+(as it would in mutmut's run); one that passes leaves it not checked (other tests might kill it). Stop
+`mutmut run` of the area before (both write the .meta files); --dry-run writes
 nothing. The tests' runs are
 shared through tests/run_cache.py for an area that declares `run_cache`.
 """
@@ -28,12 +30,13 @@ sys.path.insert(0, str(ROOT / "scripts"))
 import layout  # noqa: E402
 
 
-def _survivors(mutants: Path, pattern: str) -> dict[Path, list[str]]:
-    """meta file -> the names of its surviving mutants (matching the pattern)."""
+def _survivors(mutants: Path, pattern: str, unchecked: bool = False) -> dict[Path, list[str]]:
+    """meta file -> the names of its surviving mutants (matching the pattern; with `unchecked`, the
+    ones mutmut has not run yet as well)."""
     out = {}
     for meta in sorted(mutants.rglob("*.meta")):
         codes = json.loads(meta.read_text())["exit_code_by_key"]
-        names = [k for k, v in codes.items() if v == 0 and fnmatch.fnmatch(k, pattern)]
+        names = [k for k, v in codes.items() if (v == 0 or (unchecked and v is None)) and fnmatch.fnmatch(k, pattern)]
         if names:
             out[meta] = names
     return out
@@ -56,8 +59,8 @@ def _run(mutant: str, tests: list[str]) -> int:
 
 
 def main(argv: list[str]) -> int:
-    pattern, dry = "*", "--dry-run" in argv
-    argv = [a for a in argv if a != "--dry-run"]
+    pattern, dry, unchecked = "*", "--dry-run" in argv, "--unchecked" in argv
+    argv = [a for a in argv if a not in ("--dry-run", "--unchecked")]
     if "--pattern" in argv:
         i = argv.index("--pattern")
         pattern = argv[i + 1]
@@ -89,7 +92,7 @@ def main(argv: list[str]) -> int:
         print("the tests fail on the code as it is: nothing recorded", file=sys.stderr)
         return 1
     killed = survived = 0
-    for meta, names in _survivors(mutants, pattern).items():
+    for meta, names in _survivors(mutants, pattern, unchecked).items():
         data = json.loads(meta.read_text())
         for name in names:
             code = _run(name, tests)

@@ -4,6 +4,7 @@ are set beside a recursion written here from the definition alone: at any instan
 holds u_j with j the latest sent among the samples that arrived by tau (a_j = s_j + d_j <= tau) and
 were not lost, the integration exact between the arrivals (x'' = u held)."""
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -984,3 +985,57 @@ def test_a_checkpoint_whose_draws_are_not_a_state_is_refused_by_key(cache, tmp_p
     assert err.value.key == "--resume" and err.value.detail == (
         "the checkpoint's draws of line 'actuator' are not a state of its timing model (the stream's position or "
         "state is not one)")
+
+
+def test_the_energy_balance_of_a_jittered_run_says_it_split_at_the_recorded_arrivals(cache, tmp_path):
+    """Its detail: the check's own words, then where it split the steps (the recorded arrivals, not the
+    shortest delay's fraction of a period, even when that delay is 0.5 ms)."""
+    from mocosim.pipeline.validation import validate as V
+
+    for low in ("1ms", "0.5ms"):
+        log = _jitter_run(cache, tmp_path / low, actuator={"dist": "uniform", "low": low, "high": "2.5ms"})
+        r = next(c for c in V.validate_log(log).results if c.check == "energy_balance")
+        tail = " (each step split at the torques' recorded arrivals, /timing/actuator)"
+        assert r.passed is True and r.detail.endswith(tail) and len(r.detail) > len(tail) + 10, r.detail
+        assert "after its start" not in r.detail
+
+
+def test_the_energy_balance_of_a_jittered_saturating_run_counts_the_torque_the_plant_applied(cache, tmp_path):
+    """The plant saturates at 1.5 and 0.5 N m (planar2 under computed torque asks for more): the work over the
+    steps the arrivals split is that of the saturated torques, so the identity closes; the same log
+    judged with the torques as commanded (no saturation read) does not close."""
+    from mocosim.pipeline.run import run_scenario
+    from mocosim.pipeline.scenario.expand import Scenario
+    from mocosim.pipeline.validation import validate as V
+
+    doc = _scenario({"actuator": {"dist": "uniform", "low": "0.5ms", "high": "2.5ms"}, "seed": 3}, duration=0.4)
+    doc["plant"] = {"q0": [0.35, 0.55], "tau_max": [1.5, 0.5]}  # (below 1 N m on joint 2: the threshold is 0)
+    doc["trajectory"] = {"kind": "sines", "q_offset": [0.35, 0.55], "amplitude": [[0.3, 0.3], [0, 0], [0, 0]],
+                         "omega": [[25.0, 30.0], [1, 1], [1, 1]]}  # out and back: torques of both signs
+    doc["checks"] = {"energy_balance": {}}
+    log, res = run_scenario(Scenario(doc), tmp_path, cache_dir=cache)
+    assert res.completed
+    run = V.read_log(log)
+    cmd = run.signals["/controller/tau"].fields["effort"]
+    assert (np.abs(cmd) > [1.5, 0.5]).mean(axis=0).min() > 0.05  # each joint saturates on a good share of the steps
+    assert (cmd > [1.5, 0.5]).any() and (cmd < [-1.5, -0.5]).any()  # at both ends of its range
+    r = next(c for c in V.validate_log(log).results if c.check == "energy_balance")
+    assert r.passed is True, r.detail
+    params = json.loads(run.attachments["resolved_parameters.json"])
+    params["plant"]["tau_max"] = [0.0, 0.0]  # the log read as if the plant did not saturate
+    run.attachments["resolved_parameters.json"] = json.dumps(params).encode()
+    r = next(c for c in V.validate_log(log, log=run).results if c.check == "energy_balance")
+    assert r.passed is False, r.detail
+
+
+def test_a_timing_record_of_samples_the_torque_channel_does_not_hold_is_refused(cache, tmp_path):
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.validation import validate as V
+
+    log = _jitter_run(cache, tmp_path)
+    run = V.read_log(log)
+    del run.signals["/controller/tau"].fields["effort"]
+    with pytest.raises(UserError, match=r"^.*the log's /timing/actuator names samples the commanded torque "
+                                        r"\(/controller/tau\) does not hold") as err:
+        V.validate_log(log, log=run)
+    assert err.value.file == str(log)

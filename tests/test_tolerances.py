@@ -341,6 +341,19 @@ def test_the_holds_bound_over_a_slower_controller(tmp_path, cache):
         np.testing.assert_allclose(rd.zoh_tolerance(y), want, rtol=1e-12, atol=0)
         if m > 1:  # not the step-by-step change: within a held interval w does not change
             assert not np.allclose(_zoh_by_hand(rd.t, y, u, 1), want, rtol=1e-6, atol=0)
+    # a log of 500 samples (its last held interval one step long), and without the held input w (a foreign
+    # log's): the commanded torque's change stands in
+    short = {**slow, "duration": 0.499}
+    log, res = run_scenario(Scenario(short, "<short>"), tmp_path, log_path=tmp_path / "short.mcap", cache_dir=cache)
+    run = V.read_log(log)
+    rd = V.RunData(run)
+    assert len(rd.t) == 500 and (len(rd.t) - 1) % 3 == 1
+    y = rd.lyapunov().y
+    np.testing.assert_allclose(rd.zoh_tolerance(y), _zoh_by_hand(rd.t, y, rd.field(LC.unit_topic("controller", "w")), 3),
+                               rtol=1e-12, atol=0)
+    del run.signals[LC.unit_topic("controller", "w")]
+    rd = V.RunData(run)
+    np.testing.assert_allclose(rd.zoh_tolerance(y), _zoh_by_hand(rd.t, y, rd.tau_cmd, 3), rtol=1e-12, atol=0)
 
 
 def test_the_reference_torques_step_on_an_arm_with_gravity_over_the_controllers_hold(tmp_path, cache):
