@@ -8,10 +8,15 @@ STAMP  := $(VENV)/.installed
 
 EXAMPLE_LAW := examples/pd_feedforward
 
+# an editable install of a package whose folders are mapped (mocosim.controllers = controllers/, ...) goes through
+# setuptools' meta-path finder, which always prints an information-only notice ("Editable installation ... be
+# careful with folders named like your package"): not a problem of ours to fix, so not shown
+EDITABLE := PYTHONWARNINGS="ignore:Editable installation" $(BIN)/python -m pip install --quiet -e
+
 $(STAMP): pyproject.toml $(EXAMPLE_LAW)/pyproject.toml $(EXAMPLE_LAW)/mocosim_pd_feedforward/__init__.py
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(EDITABLE) '.[dev]'
 	# the example law package (a law from a user's own package, found by its entry points)
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation $(EXAMPLE_LAW)
 	touch $(STAMP)
@@ -40,7 +45,7 @@ test: $(STAMP)
 ## docs: the reference site (mkdocs, strict: a broken link or a missing page fails), into site/
 DOCS_STAMP := $(VENV)/.docs-installed
 $(DOCS_STAMP): $(STAMP)
-	$(BIN)/python -m pip install --quiet -e '.[docs]'
+	$(EDITABLE) '.[docs]'
 	touch $(DOCS_STAMP)
 
 docs: $(DOCS_STAMP)

@@ -443,3 +443,32 @@ def test_the_getting_started_pictures_are_of_the_current_code():
     verdict = (ROOT / "docs" / "img" / "run_latency.txt").read_text().rstrip()
     assert verdict in page and "](img/view_latency.png)" in page
     assert verdict.splitlines()[-1].startswith("4 of 4 checks FAIL")
+
+
+def test_the_editable_install_of_make_is_quiet(tmp_path):
+    """`make demo` and `make test` install the package editable (Makefile's EDITABLE): setuptools' build of
+    the editable wheel (PEP 660, the hook pip calls) prints no warning with the Makefile's settings, while
+    without them it prints its notice on mapped folders (the test's control)."""
+    import os
+    import re
+    import subprocess
+    import sys
+
+    if "[project]" not in (ROOT / "pyproject.toml").read_text():
+        pytest.skip("not the repository: the installed layout mutmut runs in has no project to build")
+    line = next(ln for ln in (ROOT / "Makefile").read_text().splitlines() if ln.startswith("EDITABLE :="))
+    env_setting = re.match(r'EDITABLE := (\w+)="([^"]*)"', line)
+    assert env_setting and "-e" in line.split()
+    hook = f"from setuptools import build_meta; build_meta.build_editable({str(tmp_path)!r})"
+
+    def build(extra_env):
+        out = subprocess.run([sys.executable, "-c", hook], cwd=ROOT, capture_output=True, text=True, timeout=600,
+                             env={**os.environ, **extra_env})
+        assert out.returncode == 0, out.stderr[-2000:]
+        return [x for x in (out.stdout + out.stderr).splitlines()
+                if "Warning" in x or "InformationOnly" in x or "be careful" in x]
+
+    # every warning shown, as pip's hook runner shows this one: the notice; with the Makefile's filter after: none
+    assert any("be careful with folders" in x for x in build({"PYTHONWARNINGS": "always"}))
+    assert env_setting.group(1) == "PYTHONWARNINGS"
+    assert build({"PYTHONWARNINGS": "always," + env_setting.group(2)}) == []
