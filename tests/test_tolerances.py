@@ -376,3 +376,28 @@ def test_the_reference_torques_step_on_an_arm_with_gravity_over_the_controllers_
     flipped = np.abs((gam - 2 * G)[2:] - (gam - 2 * G)[:-2]).max()  # gravity with the wrong sign
     assert abs(flipped - rd.reference_step()) > 1e-9 * rd.reference_step()  # (the comparison above tells them apart)
     assert rd.reference_step(True) == pytest.approx(np.abs(rd.ddq_d[2:] - rd.ddq_d[:-2]).max(), rel=1e-12)
+
+
+def test_craigs_allowance_integrates_with_the_plants_own_friction_law(tmp_path, cache):
+    """Craig's Euler-step allowance takes q'' under the applied torque as the plant computes it: with the
+    plant's smooth sign (its v_eps, 1e-3 rad/s by default, not the discontinuous sign of v_eps = 0), at
+    every sample of the run, on the plant's true model."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    sc = Scenario.load(root / "scenarios" / "planar2_adaptive_computed_torque.yaml", ["duration=0.05"])
+    log, res = run_scenario(sc, tmp_path, cache_dir=cache)
+    assert res.completed
+    rd = V.RunData(V.read_log(log))
+    assert rd.v_eps == 1e-3
+    seen = []
+    real = rd.plant.forward_dynamics
+
+    def spy(q, dq, tau, v_eps=0.0):
+        seen.append(v_eps)
+        return real(q, dq, tau, v_eps)
+
+    rd.plant.forward_dynamics = spy
+    allowance = rd.craig_allowance()
+    assert len(seen) == len(rd.t) and set(seen) == {1e-3}
+    assert allowance.shape == (len(rd.t) - 1,) and np.isfinite(allowance).all()
