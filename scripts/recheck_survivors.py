@@ -21,7 +21,9 @@ import fnmatch
 import json
 import os
 import shutil
+import signal
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -42,8 +44,9 @@ def _survivors(mutants: Path, pattern: str, unchecked: bool = False) -> dict[Pat
     return out
 
 
-def _run(mutant: str, tests: list[str]) -> int:
-    """pytest over the tests with `mutant` switched on, in a forked child (mutmut's way): its exit code."""
+def _run(mutant: str, tests: list[str], timeout: float | None = None) -> int:
+    """pytest over the tests with `mutant` switched on, in a forked child (mutmut's way): its exit code
+    (-9 when it ran past `timeout` seconds and was killed: a hang, which mutmut counts as killed too)."""
     pid = os.fork()
     if pid == 0:
         import pytest
@@ -55,7 +58,16 @@ def _run(mutant: str, tests: list[str]) -> int:
                             "addopts=", *tests])
         sys.stdout.flush()
         os._exit(int(code))
-    return os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+    end = None if timeout is None else time.monotonic() + timeout
+    while True:
+        done, status = os.waitpid(pid, 0 if end is None else os.WNOHANG)
+        if done:
+            return os.waitstatus_to_exitcode(status)
+        if time.monotonic() > end:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            return -9
+        time.sleep(0.2)
 
 
 def main(argv: list[str]) -> int:
@@ -88,20 +100,22 @@ def main(argv: list[str]) -> int:
     if not str(mocosim.__file__).startswith(str(mutants)):
         print(f"mocosim imports from {mocosim.__file__}, not the mutants' copy", file=sys.stderr)
         return 2
+    began = time.monotonic()
     if _run("", tests) != 0:
         print("the tests fail on the code as it is: nothing recorded", file=sys.stderr)
         return 1
+    timeout = max(60.0, 10 * (time.monotonic() - began))  # (mutmut's rule of thumb: a multiple of the clean run)
     killed = survived = 0
     for meta, names in _survivors(mutants, pattern, unchecked).items():
         data = json.loads(meta.read_text())
         for name in names:
-            code = _run(name, tests)
+            code = _run(name, tests, timeout)
             if code != 0:
                 data["exit_code_by_key"][name] = 1
                 killed += 1
             else:
                 survived += 1
-            print(f"{'killed  ' if code else 'survived'} {name}", flush=True)
+            print(f"{'timeout ' if code == -9 else 'killed  ' if code else 'survived'} {name}", flush=True)
         if not dry:
             meta.write_text(json.dumps(data))
     print(f"{killed} killed, {survived} still surviving", flush=True)
