@@ -322,6 +322,10 @@ EQUIVALENT = [
      "sum from above: a larger norm only adds squarings, the same exp(A) to rounding"),
     (r"norm = float\(np\.abs\(A\)\.sum\(axis=1\)\.max\(\)\) if \(A\.size\) or True", "expm is never given an "
      "empty matrix (the sampled loop's are 2 x 2 or larger)"),
+    (r'rd\.params\.get\("plant", (None|)\)\.get\("tau_max"|\.get\("tau_max", (None|1\.0|)\), float\)', "a log's plant "
+     "parameters always hold tau_max (declared, stored with its default like every declared parameter)"),
+    (r'\.get\("tau_max", 0\.0\), (None|)\), \(m\.n,\)\)', "tau_max as stored (numbers): an integer array becomes "
+     "float at np.where(sat > 0, sat, inf), the same bounds"),
     # the jitter analysis (pipeline/validation/jitter.py)
     (r"^\+\s+if lo > top or stable\(top\):", "lo == top: the bisection's loop does not run and returns lo = top either "
      "way (one evaluation more)"),

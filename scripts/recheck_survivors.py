@@ -116,8 +116,8 @@ def main(argv: list[str]) -> int:
             else:
                 survived += 1
             print(f"{'timeout ' if code == -9 else 'killed  ' if code else 'survived'} {name}", flush=True)
-        if not dry:
-            meta.write_text(json.dumps(data))
+            if code and not dry:  # at once: a recheck stopped part way keeps what it killed
+                meta.write_text(json.dumps(data))
     print(f"{killed} killed, {survived} still surviving", flush=True)
     return 0
 
