@@ -37,6 +37,11 @@ def _sync(src: Path, dst: Path) -> set[Path]:
     return kept
 
 
+def installed(module: str) -> str:
+    """A module's path in the installed layout: pipeline/cosim/plan.py -> mocosim/pipeline/cosim/plan.py."""
+    return re.sub(r"^(pipeline|controllers|fmus)/", r"mocosim/\1/", module)
+
+
 def build(dest: Path, area: str | None = None) -> None:
     dest = Path(dest)
     kept = set()
@@ -89,7 +94,7 @@ def mutation_config(pyproject: str, area: str) -> str:
     table = "\n".join([
         "[tool.mutmut]",
         'source_paths = ["mocosim"]',
-        "only_mutate = " + _toml_list(re.sub(r"^(pipeline|controllers|fmus)/", r"mocosim/\1/", m) for m in a["modules"]),
+        "only_mutate = " + _toml_list(installed(m) for m in a["modules"]),
         'also_copy = ["scenarios", "examples", "docs", "README.md", "LICENSE"]',
         "pytest_add_cli_args_test_selection = " + _toml_list(a["tests"]),
     ])

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -46,7 +45,7 @@ def repair(dest: Path, modules: list[str]) -> list[Path]:
     copy newer than its source for a good one. The paths removed."""
     removed = []
     for m in modules:
-        rel = re.sub(r"^(pipeline|controllers|fmus)/", r"mocosim/\1/", m)
+        rel = layout.installed(m)
         copy, source = dest / "mutants" / rel, dest / rel
         if not copy.is_file() or not source.is_file():
             continue

@@ -23,6 +23,21 @@ def _run(tmp_path, cache, scenario, *overrides):
     return read_log(path), validate_log(path)
 
 
+def _blueprint_views(bp, kind: str) -> list:
+    """Every view of a rerun blueprint of one kind ("TimeSeriesView", "TextLogView"), depth first."""
+    found = []
+
+    def walk(node):
+        for child in getattr(node, "contents", None) or []:
+            if not isinstance(child, str):
+                walk(child)
+        if type(node).__name__ == kind:
+            found.append(node)
+
+    walk(bp.root_container)
+    return found
+
+
 def test_parameter_names_follow_the_chi_layout():
     names = parameter_names(2)
     assert [n for _, n in names[:10]] == ["M1", "MX1", "MY1", "MZ1", "XX1", "XY1", "YY1", "XZ1", "YZ1", "ZZ1"]
@@ -174,17 +189,7 @@ def test_every_view_says_its_units_and_hides_its_legend(tmp_path, cache, scenari
     assert "q vs q_d [rad]" in titles and "torque [N m]: commanded, applied" in titles  # (the unit before a cut)
     assert f"V [{V_unit}]" in titles
     assert all("[" in t and "]" in t for t in titles if t != "derived"), titles
-    bp = view._blueprint(c)
-    series = []
-
-    def walk(node):
-        for child in getattr(node, "contents", None) or []:
-            if not isinstance(child, str):
-                walk(child)
-        if type(node).__name__ == "TimeSeriesView":
-            series.append(node)
-
-    walk(bp.root_container)
+    series = _blueprint_views(view._blueprint(c), "TimeSeriesView")
     assert len(series) == len(c.views) + len(c.parameter_views)
     for v in series:
         legend = v.properties["PlotLegend"]
@@ -255,17 +260,9 @@ def test_a_timed_lines_draws_have_their_view(tmp_path, cache):
     from mocosim.pipeline import view as V
 
     c = content(log, report.derived, report.results, plant_model(log))
-    ranges = {}
-
-    def walk(node):
-        for child in getattr(node, "contents", None) or []:
-            if not isinstance(child, str):
-                walk(child)
-        if type(node).__name__ == "TimeSeriesView":
-            axis = node.properties.get("ScalarAxis")
-            ranges[str(node.name)] = None if axis is None else axis.range.as_arrow_array().to_pylist()
-
-    walk(V._blueprint(c).root_container)
+    ranges = {str(v.name): (None if v.properties.get("ScalarAxis") is None
+                            else v.properties["ScalarAxis"].range.as_arrow_array().to_pylist())
+              for v in _blueprint_views(V._blueprint(c), "TimeSeriesView")}
     flags = "timing: lost and overrun samples [0/1]"
     assert ranges[flags] == [[-0.05, 1.05]]  # 0 and 1 in view, not a scale to 0.5 of a run of zeros
     assert all(r is None for k, r in ranges.items() if k != flags)
@@ -300,17 +297,8 @@ def test_the_check_events_view_gives_its_body_the_width(tmp_path, cache):
     from mocosim.pipeline import view
 
     log, report = _run(tmp_path, cache, "planar2_computed_torque.yaml", "duration=0.1")
-    bp = view._blueprint(content(log, report.derived, report.results, plant_model(log)))
-    found = []
-
-    def walk(node):
-        for child in getattr(node, "contents", None) or []:
-            if not isinstance(child, str):
-                walk(child)
-        if type(node).__name__ == "TextLogView":
-            found.append(node)
-
-    walk(bp.root_container)
+    found = _blueprint_views(view._blueprint(content(log, report.derived, report.results, plant_model(log))),
+                             "TextLogView")
     assert len(found) == 1 and str(found[0].name) == "check events"
     cols = found[0].properties["TextLogColumns"].text_log_columns.as_arrow_array().to_pylist()
     assert [(c["kind"], c["visible"]) for c in cols] == [(1, False), (2, True), (3, True)]  # path, level, body
