@@ -405,16 +405,19 @@ def test_craigs_allowance_integrates_with_the_plants_own_friction_law(tmp_path, 
 
 def test_the_ideal_sampled_loop_starts_from_the_logged_state_when_it_moves():
     """The ideal loop of [14.25] (pipeline/validation/ideal.py) from a moving start: its first sample is the
-    logged (q, q') exactly, its second q(0) + h q'(0) to O(h^2), and a different q'(0) gives another loop."""
+    logged (q, q') exactly, its second q(0) + h q'(0) to O(h^2), and a different q'(0) gives another loop
+    (a reference moving from q(0))."""
     from mocosim.pipeline.validation import ideal
 
     model = RobotModel.load("planar2")
     h = 1e-3
     t = np.arange(11) * h
     q0, dq0 = np.array([0.3, 0.5]), np.array([0.4, -0.7])
-    zeros, q_d = np.zeros((len(t), 2)), np.tile(q0, (len(t), 1))
-    q, dq = ideal.joint_loop(model, t, q0, dq0, q_d, zeros, zeros, 400.0, 40.0, h, 0.0)
+    w = np.array([3.0, -2.0])  # a moving reference from q0: q_d = q0 + 0.2 sin(w t)
+    q_d, dq_d, ddq_d = (q0 + 0.2 * np.sin(np.outer(t, w)), 0.2 * w * np.cos(np.outer(t, w)),
+                        -0.2 * w * w * np.sin(np.outer(t, w)))
+    q, dq = ideal.joint_loop(model, t, q0, dq0, q_d, dq_d, ddq_d, 400.0, 40.0, h, 0.0)
     assert np.array_equal(q[0], q0) and np.array_equal(dq[0], dq0)
-    np.testing.assert_allclose(q[1], q0 + h * dq0, rtol=0, atol=5e-5)  # (h^2 / 2 of |q''| <= Kd |q'| = 28)
-    q_rest, _ = ideal.joint_loop(model, t, q0, np.zeros(2), q_d, zeros, zeros, 400.0, 40.0, h, 0.0)
+    np.testing.assert_allclose(q[1], q0 + h * dq0, rtol=0, atol=5e-5)  # (h^2 / 2 of |q''(0)| = |Kd e'(0)| <= 12: 6e-6)
+    q_rest, _ = ideal.joint_loop(model, t, q0, np.zeros(2), q_d, dq_d, ddq_d, 400.0, 40.0, h, 0.0)
     assert np.abs(q_rest[1:] - q[1:]).min() > 1e-5
