@@ -6,7 +6,8 @@ its installed layout (scripts/layout.py), everything else (the venv, the FMU cac
     python benchmarks/compare_revisions.py OLD NEW [--scenario S] [--set K=V ...] [--rounds 3]
 
 e.g. `python benchmarks/compare_revisions.py 30eb9c2 HEAD --set duration=2s` (Python units) or
-`... --set duration=10s --set backend=native` (the native loop).
+`... --set duration=10s --set backend=native` (the native loop). `--validate`: the validation of one
+run's log is timed instead (`mocosim validate`'s work: the log read, the checks).
 """
 from __future__ import annotations
 
@@ -30,14 +31,20 @@ from mocosim.pipeline.run import run_scenario
 sc = Scenario.load(Path(sys.argv[1]), sys.argv[3:])
 cache = Path(sys.argv[2])
 with tempfile.TemporaryDirectory() as d:
-    run_scenario(sc, Path(d), cache_dir=cache)  # builds (or takes from the cache) the FMUs
+    log, _ = run_scenario(sc, Path(d), cache_dir=cache)  # builds (or takes from the cache) the FMUs
     best = float("inf")
     for k in range(5):
         t = time.perf_counter()
         run_scenario(sc, Path(d) / str(k), cache_dir=cache)
         best = min(best, time.perf_counter() - t)
-print(best)
+import mocosim
+print(mocosim.__file__, best)
 '''
+
+ONE_VALIDATION = ONE_RUN.replace(
+    "        run_scenario(sc, Path(d) / str(k), cache_dir=cache)", "        validate_log(log)").replace(
+    "from mocosim.pipeline.run import run_scenario",
+    "from mocosim.pipeline.run import run_scenario\nfrom mocosim.pipeline.validation.validate import validate_log")
 
 
 def layout(rev: str, tmp: Path) -> Path:
@@ -56,7 +63,10 @@ def main() -> int:
     ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "panda_passivity.yaml"))
     ap.add_argument("--set", action="append", default=[], dest="sets")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--validate", action="store_true", help="time the validation of a run's log instead")
     args = ap.parse_args()
+    code = ONE_VALIDATION if args.validate else ONE_RUN
+    scenario = str(Path(args.scenario).resolve())
     cache = Path(os.environ.get("MOCOSIM_CACHE", Path.home() / ".cache" / "mocosim"))
     with tempfile.TemporaryDirectory(prefix="mocosim-revs-") as tmp:
         tmp = Path(tmp)
@@ -65,10 +75,13 @@ def main() -> int:
             best = {rev: float("inf") for rev in paths}
             for _ in range(args.rounds):
                 for rev, path in paths.items():
-                    out = subprocess.run([sys.executable, "-c", ONE_RUN, args.scenario, str(cache), *args.sets],
-                                         capture_output=True, text=True, check=True,
+                    out = subprocess.run([sys.executable, "-c", code, scenario, str(cache), *args.sets],
+                                         capture_output=True, text=True, check=True, cwd=tmp,
                                          env={**os.environ, "PYTHONPATH": str(path), "MOCOSIM_CLEAN_EXIT": "0"})
-                    best[rev] = min(best[rev], float(out.stdout.split()[-1]))
+                    where, took = out.stdout.split()[-2:]
+                    if not where.startswith(str(path)):  # (from the repository's root, -c finds its mocosim/ first)
+                        raise SystemExit(f"revision {rev} imported mocosim from {where}, not from its layout {path}")
+                    best[rev] = min(best[rev], float(took))
         finally:
             for rev in (args.old, args.new):
                 subprocess.run(["git", "worktree", "remove", "--force", str(tmp / f"tree-{rev}")], cwd=ROOT,

@@ -152,6 +152,10 @@ class RobotModel:
         z = np.zeros(self.n)
         return pin.rnea(m, d, q, z, a) + 0.25 * (pin.rnea(m, d, q, v + w, z) - pin.rnea(m, d, q, v - w, z))
 
+    def aba(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """q_ddot = A^-1 (Gamma - C dq - Q), friction left out (articulated-body algorithm)."""
+        return pin.aba(self.model, self.data, q, dq, tau).copy()
+
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, v_eps: float = 0.0) -> np.ndarray:
         """q_ddot = A^-1 (Gamma - H) (articulated-body algorithm)."""
         return pin.aba(self.model, self.data, q, dq, tau - self.friction(dq, v_eps)).copy()

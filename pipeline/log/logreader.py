@@ -6,11 +6,13 @@ at offsets found from the first message of each channel.
 """
 from __future__ import annotations
 
+import io
 import json
 import struct
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import zstandard
@@ -349,14 +351,66 @@ class _Scan:
             self.complete = True
 
     def _message(self, rec) -> None:
-        topic, schema = self.channels[rec.channel_id]
+        self.message(rec.channel_id, rec.log_time, rec.data)
+
+    def message(self, channel_id: int, log_time: int, data: bytes) -> None:
+        """One Message record's channel, log time [ns] and data."""
+        topic, schema = self.channels[channel_id]
         self.counts[topic] = self.counts.get(topic, 0) + 1
         if self.topics is not None and topic not in self.topics:
             return
         if schema in ("std_msgs/msg/String", "tf2_msgs/msg/TFMessage", "std_msgs/msg/ByteMultiArray"):
-            self.strings.setdefault(topic, []).append((rec.log_time, rec.data))
+            self.strings.setdefault(topic, []).append((log_time, data))
         else:
-            self.raw.setdefault(rec.channel_id, []).append((rec.log_time, rec.data))
+            self.raw.setdefault(channel_id, []).append((log_time, data))
+
+
+_RECORD = struct.Struct("<BQ")          # a record's opcode and length
+_MESSAGE = struct.Struct("<HIQQ")       # a Message's channel id, sequence, log time, publish time
+_SCHEMA, _CHANNEL, _MESSAGE_OP = 0x03, 0x04, 0x05
+
+
+def _scan_chunk(chunk, scan: _Scan, mcap) -> None:
+    """Add a Chunk's records to `scan`: its data decompressed (zstd or none; other compressions through
+    mcap's own `breakup_chunk`) and its CRC verified as mcap does, its Messages read straight from the
+    buffer (mcap's record objects cost about 20 us a message) and its Schemas and Channels by mcap's
+    parsers, each within its record's length (the bytes after its fields skipped, as the format says
+    a reader does). `mcap`: mcap's names (read_log imports them). A record whose length runs past the
+    chunk, a Message shorter than its header, or lz4 data that does not decompress raises ValueError (the
+    log reads as cut there)."""
+    if chunk.compression not in ("zstd", ""):
+        try:
+            records = mcap.breakup_chunk(chunk, validate_crc=True)
+        except RuntimeError as exc:  # lz4's error for data that does not decompress
+            raise ValueError(f"a {chunk.compression} chunk does not decompress ({exc})") from None
+        for rec in records:
+            scan.add(rec)
+        return
+    data = zstandard.decompress(chunk.data, chunk.uncompressed_size) if chunk.compression else chunk.data
+    if chunk.uncompressed_crc != 0:
+        crc = zlib.crc32(data)
+        if crc != chunk.uncompressed_crc:
+            raise mcap.CRCValidationError(expected=chunk.uncompressed_crc, actual=crc, record=chunk)
+    records: list = []  # the whole chunk parsed before any of it is added (as mcap does: a bad chunk adds nothing)
+    view, end, pos = memoryview(data), len(data), 0
+    while pos < end:
+        op, length = _RECORD.unpack_from(view, pos)
+        body, pos = pos + 9, pos + 9 + length
+        if pos > end:
+            raise ValueError(f"a record in a chunk runs {pos - end} bytes past the chunk's end")
+        if op == _MESSAGE_OP:
+            if length < _MESSAGE.size:
+                raise ValueError(f"a message record of {length} bytes, shorter than its header")
+            channel_id, _seq, log_time, _pub = _MESSAGE.unpack_from(view, body)
+            records.append((channel_id, log_time, bytes(view[body + _MESSAGE.size:pos])))
+        elif op in (_SCHEMA, _CHANNEL):
+            stream = mcap.ReadDataStream(io.BytesIO(data[body:pos]))
+            records.append((mcap.Schema if op == _SCHEMA else mcap.Channel).read(stream))
+    for rec in records:
+        if type(rec) is tuple:
+            scan.message(*rec)
+        else:
+            scan.add(rec)
 
 
 def _corrupted_records(path: Path, attachments: dict, metadata: dict) -> list[str]:
@@ -392,11 +446,14 @@ def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bo
         raise UserError("log file not found", file=str(path))
     # the mcap package's reader, imported here: a run (which checks its scenario's check names
     # against the validator) never reads a log
+    from mcap.data_stream import ReadDataStream
     from mcap.exceptions import McapError
-    from mcap.records import Attachment, Channel, DataEnd, Footer, Message, Metadata, Schema
-    from mcap.stream_reader import CRCValidationError, StreamReader
+    from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+    from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk
 
     scan = _Scan(topics, Schema, Channel, Message, Attachment, Metadata, (DataEnd, Footer))
+    mcap = SimpleNamespace(Schema=Schema, Channel=Channel, ReadDataStream=ReadDataStream, breakup_chunk=breakup_chunk,
+                           CRCValidationError=CRCValidationError)
     truncated = False
     corrupted: list[str] = []
     try:
@@ -404,8 +461,12 @@ def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bo
             size = path.stat().st_size
             _check_chunk_sizes(f, size, str(path))
             f.seek(0)
-            for rec in StreamReader(f, skip_magic=False, validate_crcs=True, record_size_limit=size).records:
-                scan.add(rec)
+            for rec in StreamReader(f, skip_magic=False, emit_chunks=True, validate_crcs=True,
+                                    record_size_limit=size).records:
+                if isinstance(rec, Chunk):
+                    _scan_chunk(rec, scan, mcap)
+                else:
+                    scan.add(rec)
     except (CRCValidationError, zstandard.ZstdError) as exc:  # a chunk's CRC or zstd checksum: data up to it kept
         corrupted.append(f"a chunk fails its {'CRC' if isinstance(exc, CRCValidationError) else 'zstd checksum'} "
                          "(the data after it is lost)")

@@ -29,22 +29,25 @@ from mocosim.controllers.task import task_error
 
 def held_step(model: RobotModel, q, dq, tau, h: float, h_int: float, v_eps: float):
     """(q, q') after h [s] under the torque tau held, by ceil(h / h_int) RK4 substeps of
-    q'' = A^-1 (tau - H) with the plant's friction (the plant's own scheme, controllers/plant.py)."""
+    q'' = A^-1 (tau - H) with the plant's friction (the plant's own scheme, controllers/plant.py).
+    The RK4 stages on q and q' apart (the same operations, element by element, as on x = (q, q'))."""
     m = max(1, math.ceil(h / h_int - 1e-9))
     dt = h / m
-    n = len(q)
-    x = np.concatenate([q, dq])
+    frictionless = not (model.Fv.any() or model.Fc.any() or model.Foff.any())
 
-    def f(x):
-        return np.concatenate([x[n:], model.forward_dynamics(x[:n], x[n:], tau, v_eps)])
+    def a(q, dq):  # q'' [rad/s^2]
+        return model.forward_dynamics(q, dq, tau, v_eps) if not frictionless else model.aba(q, dq, tau)
 
     for _ in range(m):
-        k1 = f(x)
-        k2 = f(x + 0.5 * dt * k1)
-        k3 = f(x + 0.5 * dt * k2)
-        k4 = f(x + dt * k3)
-        x = x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x[:n], x[n:]
+        a1 = a(q, dq)
+        q2, dq2 = q + 0.5 * dt * dq, dq + 0.5 * dt * a1
+        a2 = a(q2, dq2)
+        q3, dq3 = q + 0.5 * dt * dq2, dq + 0.5 * dt * a2
+        a3 = a(q3, dq3)
+        q4, dq4 = q + dt * dq3, dq + dt * a3
+        a4 = a(q4, dq4)
+        q, dq = q + (dt / 6.0) * (dq + 2 * dq2 + 2 * dq3 + dq4), dq + (dt / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4)
+    return q, dq
 
 
 def exact_torque(model: RobotModel, q, dq, ddq, v_eps: float):
