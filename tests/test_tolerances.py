@@ -421,3 +421,36 @@ def test_the_ideal_sampled_loop_starts_from_the_logged_state_when_it_moves():
     np.testing.assert_allclose(q[1], q0 + h * dq0, rtol=0, atol=5e-5)  # (h^2 / 2 of |q''(0)| = |Kd e'(0)| <= 12: 6e-6)
     q_rest, _ = ideal.joint_loop(model, t, q0, np.zeros(2), q_d, dq_d, ddq_d, 400.0, 40.0, h, 0.0)
     assert np.abs(q_rest[1:] - q[1:]).min() > 1e-5
+
+
+@pytest.mark.parametrize("robot,friction", [("panda", False), ("panda", True), ("planar2", True)])
+def test_the_ideal_loops_held_step_is_rk4_on_the_whole_state(robot, friction):
+    """held_step (its stages on q and q' apart, friction left out when the plant has none) against RK4
+    written on x = (q, q') with the plant's forward dynamics, friction and its smooth sign included."""
+    from mocosim.pipeline.validation.ideal import held_step
+
+    m = RobotModel.load(robot)
+    n = m.n
+    if friction:
+        m.Fv[:], m.Fc[:], m.Foff[:] = 0.3, 0.2, 0.05
+    else:
+        m.Fv[:], m.Fc[:], m.Foff[:] = 0.0, 0.0, 0.0
+    rng = np.random.default_rng(3)
+    q, dq, tau = rng.normal(size=n), rng.normal(size=n), 5 * rng.normal(size=n)
+    for h, h_int, v_eps in ((1e-3, 2.5e-4, 0.0), (2e-3, 1e-3, 0.01), (1e-3, 1e-2, 0.0)):
+        x = np.concatenate([q, dq])
+
+        def f(x):
+            return np.concatenate([x[n:], m.forward_dynamics(x[:n], x[n:], tau, v_eps)])
+
+        steps = max(1, int(np.ceil(h / h_int - 1e-9)))
+        dt = h / steps
+        for _ in range(steps):
+            k1 = f(x)
+            k2 = f(x + 0.5 * dt * k1)
+            k3 = f(x + 0.5 * dt * k2)
+            k4 = f(x + dt * k3)
+            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        q1, dq1 = held_step(m, q, dq, tau, h, h_int, v_eps)
+        np.testing.assert_allclose(np.concatenate([q1, dq1]), x, rtol=1e-13, atol=1e-15)
+        assert not np.allclose(dq1, dq)  # it moved
