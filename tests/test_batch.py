@@ -403,3 +403,30 @@ def test_an_exploratory_batch_exits_0_when_its_runs_ran(tmp_path, cache, monkeyp
     assert r.exit_code == 0, r.output
     a, b = ((tmp_path / o / "summary.csv").read_text().splitlines() for o in ("o1", "o2"))
     assert [x.split(",")[:6] for x in a] == [x.split(",")[:6] for x in b]
+
+
+PRELOAD_CHECK = r"""
+import sys, tempfile
+from pathlib import Path
+from mocosim.pipeline.batch import batch as B
+from mocosim.pipeline.batch.sweep import expand
+B._preload()
+before = set(sys.modules)
+_, jobs = expand(Path(sys.argv[1]))
+summary = B.run_job(jobs[0], Path(tempfile.mkdtemp()), Path(sys.argv[2]))
+assert summary["status"] == "completed", summary
+print(" ".join(sorted(m for m in set(sys.modules) - before if m.split(".")[0] in ("mocosim", "mcap", "fmpy", "pinocchio",
+                                                                                 "zstandard", "yaml", "click"))))
+"""
+
+
+def test_a_forked_run_imports_nothing_of_mocosim_or_its_libraries_the_batch_did_not_preload(tmp_path, cache):
+    """What a batch's parent imports before forking its runs (batch._preload) is all a run imports of mocosim,
+    mcap, fmpy and pinocchio: each forked run would otherwise import it again (0.1 s a run)."""
+    bf = tmp_path / "b.yaml"
+    bf.write_text(yaml.safe_dump({"base": str(ROOT / "scenarios" / "panda_computed_torque.yaml"), "set": {"duration": 0.05},
+                                  "sweep": {"grid": {"controller.omega": [10]}}}))
+    out = subprocess.run([sys.executable, "-c", PRELOAD_CHECK, str(bf), str(cache)], capture_output=True, text=True,
+                         cwd=tmp_path, env={**os.environ, "MOCOSIM_CLEAN_EXIT": "0"})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "", f"imported by the run itself: {out.stdout.strip()}"

@@ -167,12 +167,21 @@ class Progress:
 
 
 def _preload() -> None:
-    """Import here what every run imports (the scenario, the master, the recorder, the validator and their
-    libraries): each forked run inherits them instead of importing them again (about 0.5 s a run)."""
-    from ..run import run_scenario  # noqa: F401
+    """Import here what every run imports (the scenario, the master, the FMU builder, the compiled loop, the
+    recorder, the validator, mcap's reader and their libraries) and read the package versions a log
+    records: each forked run inherits them instead of importing and reading them again (about 0.5 s a
+    run for the imports, 0.1 s for those a first run imports lazily; tests/test_batch.py lists them)."""
+    import mcap.data_stream  # noqa: F401  (the log reader's, imported when a log is first read)
+    import mcap.stream_reader  # noqa: F401
+
+    from ...fmus import build, declared, files, names, native, units  # noqa: F401  (build imports the others lazily)
+    from ..cosim import fastloop  # noqa: F401
+    from ..run import run_scenario, versions  # noqa: F401
     from ..scenario.expand import Scenario  # noqa: F401
     from ..validation.reports import report_dict  # noqa: F401
     from ..validation.validate import validate_log  # noqa: F401
+
+    versions()
 
 
 def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | None, progress: Progress,
