@@ -412,9 +412,12 @@ def _margins_over_seeds(found, key, claim, out_dir) -> None:
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar.")
 @click.option("--explore", is_flag=True, help="A sweep made to find where the claims break: exit 0 when every run "
                                               "ran (a crash still exits 1), whatever the verdicts.")
-def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet, explore):
-    """Run every run of BATCH.yaml in parallel, validate each, write summary.csv and report.md; exit 1
-    when a run fails a check or a sweep claim (with --explore: only when a run did not run)."""
+@click.option("--compare", "other", default=None, metavar="OTHER_DIR", type=click.Path(file_okay=False),
+              help="Then put this sweep beside another batch's (its output folder): compare.md, compare_map.png.")
+def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet, explore, other):
+    """Run every run of BATCH.yaml in parallel, validate each, write summary.csv, report.md and the results
+    store (results/*.parquet); exit 1 when a run fails a check or a sweep claim (with --explore: only when
+    a run did not run). Runs already done in the folder are not run again."""
     from .batch.batch import run_batch
     from .batch.sweep import load_batch
 
@@ -432,9 +435,24 @@ def batch(batch_file, n_jobs, out_dir, scheduler, local_cluster, force, quiet, e
         echo(f"interrupted: finished runs and the summary are in {out}", err=True)
         sys.exit(128 + (INTERRUPTED[0] or 2))
     code = _batch_verdict(b, jobs, summaries, out, explore)
+    if other:
+        _echo_comparison(b, jobs, out, Path(other))
     echo(str(out))
     _prune_cache()
     sys.exit(code)
+
+
+def _echo_comparison(b, jobs, out: Path, other: Path) -> None:
+    """`batch --compare`: each claim's passes in both sweeps on stdout, compare.md written."""
+    from .batch.compare import compare
+
+    keys = list(dict.fromkeys(k for j in jobs for k in j.swept))
+    pair = b.report.map or (tuple(keys[:2]) if len(keys) >= 2 else None)
+    path, table, differ = compare(out, other, pair)
+    for r in table:
+        echo(f"compare {r['claim']}: {r['a_pass']}/{r['a_judged']} pass here, {r['b_pass']}/{r['b_judged']} in "
+             f"{other} ({r['a_only']} pass only here, {r['b_only']} only there)")
+    echo(f"{differ} matched runs differ in a verdict: {path}")
 
 
 def _batch_verdict(b, jobs, summaries, out: Path, explore: bool) -> int:

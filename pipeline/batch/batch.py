@@ -24,6 +24,7 @@ import ctypes
 import signal
 
 from ..errors import MocosimError, UserError
+from .store import ResultStore
 from .sweep import Job, expand
 
 DONE = ("completed", "ended_early")
@@ -75,7 +76,12 @@ def run_job(job: Job, out_dir: Path, cache_dir: Path | None = None, keep_report:
                    "status": "error", "passed": False, "checks": {}, "margins": {}, "metrics": {},
                    "reason": str(exc)}
     if part.exists():
-        part.replace(final)
+        if summary["status"] in DONE and not job.keeps_log(bool(summary.get("passed"))):
+            part.unlink()  # the batch's `record: metrics` (or `failing`, and the run passed): verdicts and metrics only
+            final.unlink(missing_ok=True)
+        else:
+            part.replace(final)
+    summary["log"] = final.is_file()
     if keep_report and report is not None:  # the gate's cases read it (they validated the log once more)
         _write_json(out_dir / f"{job.id}.report.json", {**report_dict(report), "validate_s": took})
     _write_json(out_dir / f"{job.id}.json", summary)
@@ -123,10 +129,12 @@ def load_summary(out_dir: Path, job_id: str) -> dict | None:
         return None
 
 
-def is_done(out_dir: Path, job: Job) -> bool:
-    """Whether the job finished (completed or ended) and its log is there: a re-run skips it."""
-    s = load_summary(out_dir, job.id)
-    return bool(s) and s.get("status") in DONE and (Path(out_dir) / f"{job.id}.mcap").is_file()
+def is_done(out_dir: Path, job: Job, summary: dict | None = None) -> bool:
+    """Whether the job finished (completed or ended) and its log is there if the batch keeps it (`summary`:
+    its summary, else the one in out_dir): a re-run skips it."""
+    s = summary if summary is not None else load_summary(out_dir, job.id)
+    return (bool(s) and s.get("status") in DONE
+            and ((Path(out_dir) / f"{job.id}.mcap").is_file() or not job.keeps_log(bool(s.get("passed")))))
 
 
 def _crashed(out_dir: Path, job: Job, exitcode: int) -> dict:
@@ -185,8 +193,9 @@ def _preload() -> None:
 
 
 def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | None, progress: Progress,
-              on_start=None, keep_reports: bool = False) -> list[dict]:
-    """One forked process per run, at most n_jobs at a time (keep_reports: run_job's keep_report)."""
+              on_start=None, keep_reports: bool = False, on_done=None) -> list[dict]:
+    """One forked process per run, at most n_jobs at a time (keep_reports: run_job's keep_report; on_done:
+    called with each finished run's summary)."""
     _preload()
     ctx = mp.get_context("fork")
     pending, running, results = deque(jobs), {}, []
@@ -214,10 +223,15 @@ def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | Non
                 p.join()
                 summary = _finished(out_dir, job, p.exitcode)
                 results.append(summary)
+                if on_done:
+                    on_done(summary)
                 progress.update(summary, running=len(running))
     except KeyboardInterrupt:
         INTERRUPTED[0] = caught[0] if caught else int(signal.SIGINT)
-        results += _wind_down(out_dir, list(running.values()), bool(caught))
+        ended = _wind_down(out_dir, list(running.values()), bool(caught))
+        for summary in ended if on_done else ():
+            on_done(summary)
+        results += ended
         raise
     finally:
         for sg, h in previous.items():
@@ -256,8 +270,9 @@ def _wind_down(out_dir: Path, running: list, forward: bool) -> list[dict]:
 INTERRUPTED = [0]  # the signal that interrupted the last local batch
 
 
-def run_dask(jobs: list[Job], out_dir: Path, client, progress: Progress) -> list[dict]:
-    """Submit every run to a Dask cluster; write the returned log bytes and summaries here."""
+def run_dask(jobs: list[Job], out_dir: Path, client, progress: Progress, on_done=None) -> list[dict]:
+    """Submit every run to a Dask cluster; write the returned log bytes and summaries here (on_done: called
+    with each finished run's summary, after it is written)."""
     from .batch_dask import as_completed_results
 
     results = []
@@ -272,6 +287,8 @@ def run_dask(jobs: list[Job], out_dir: Path, client, progress: Progress) -> list
                 (out_dir / f"{job.id}.mcap").write_bytes(log_bytes)
         _write_json(out_dir / f"{job.id}.json", summary)
         results.append(summary)
+        if on_done:
+            on_done(summary)
         progress.update(summary)
     return results
 
@@ -317,22 +334,44 @@ def folder_lock(out_dir: Path):
         f.close()
 
 
+def _stored(store: ResultStore, out_dir: Path, jobs: list[Job], force: bool) -> dict[str, dict]:
+    """The store's summaries by id, topped up with the finished runs whose summaries (DIR/<id>.json) are
+    not in it (a batch stopped before it wrote them there); with `force`, the store emptied first."""
+    if force:
+        store.clear()
+        return {}
+    known = store.summaries()
+    for j in jobs:
+        if j.id not in known:
+            s = load_summary(out_dir, j.id)
+            if s is not None and s.get("id") == j.id:
+                store.add(s)
+                known[j.id] = s
+    store.flush()
+    return known
+
+
 def _run_batch(batch, jobs, out_dir, n_jobs, force, scheduler, local_cluster, cache_dir, quiet):
     from .report import write_summary
 
-    todo = [j for j in jobs if force or not is_done(out_dir, j)]
+    store = ResultStore(out_dir)
+    known = _stored(store, out_dir, jobs, force)
+    todo = [j for j in jobs if force or not is_done(out_dir, j, known.get(j.id))]
     progress = Progress(len(jobs), len(jobs) - len(todo), quiet)
     try:
         if scheduler or local_cluster:
             from .batch_dask import open_client
 
             with open_client(scheduler, n_jobs if local_cluster else None) as client:
-                run_dask(todo, out_dir, client, progress)
+                run_dask(todo, out_dir, client, progress, on_done=store.add)
         else:
-            run_local(todo, out_dir, max(1, n_jobs), cache_dir, progress)
+            run_local(todo, out_dir, max(1, n_jobs), cache_dir, progress, on_done=store.add)
     finally:
         progress.close()
-        summaries = [s for s in (load_summary(out_dir, j.id) for j in jobs) if s is not None]
+        store.flush()
+        store.compact()
+        stored = store.summaries()
+        summaries = [stored[j.id] for j in jobs if j.id in stored]
         write_summary(batch, jobs, summaries, out_dir)
     return batch, jobs, summaries
 

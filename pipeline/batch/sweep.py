@@ -11,6 +11,8 @@
         seed: 1
         params: {plant.model.payload.mass: {uniform: [0, 3]}, controller.model.param_error: {normal: [0, 0.05]}}
     report: {map: [latency.actuator, controller.omega], check: lyapunov_nonincreasing}
+    record: full                         # each run's log kept; metrics: none (the verdicts and metrics
+                                         # only, in DIR/results); failing: those of the runs that fail
 
 Runs = bases x grid x zip rows x random draws. Each run's id is made of its base and its
 values, readable, stable (the same values give the same id) and file-system safe (no path
@@ -24,7 +26,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -91,6 +93,7 @@ class BatchFile(BaseModel):
     overrides: dict[str, Any] = Field(default_factory=dict, alias="set")
     sweep: Sweep = Sweep()
     report: ReportSpec = ReportSpec()
+    record: Literal["full", "metrics", "failing"] = "full"  # which runs keep their logs
 
 
 @dataclass(frozen=True)
@@ -100,6 +103,11 @@ class Job:
     base: Path
     swept: dict[str, Any]
     overrides: dict[str, Any] = field(default_factory=dict)
+    record: str = "full"  # the batch file's `record`: which runs keep their logs
+
+    def keeps_log(self, passed: bool) -> bool:
+        """Whether this run's log is kept, given whether it passed."""
+        return self.record == "full" or (self.record == "failing" and not passed)
 
 
 def _fmt(v) -> str:
@@ -159,7 +167,7 @@ def expand(path: Path) -> tuple[BatchFile, list[Job]]:
             if jid in seen:
                 raise UserError(f"two runs would get the id {jid!r}", file=str(path), key="sweep")
             seen.add(jid)
-            jobs.append(Job(jid, scen, swept, {**b.overrides, **swept, "name": jid}))
+            jobs.append(Job(jid, scen, swept, {**b.overrides, **swept, "name": jid}, b.record))
     if not jobs:
         raise UserError("the sweep expands to no runs", file=str(path), key="sweep")
     check_jobs(path, jobs)
