@@ -14,15 +14,17 @@ import time
 from pathlib import Path
 
 DASK = Path(sys.executable).parent / "dask"
+WORKER_ARGS: list[str] = []  # the last cluster's `dask worker` command line (to start another worker)
 
 
 @contextlib.contextmanager
-def dask_cluster(n_workers: int = 2, timeout_s: float = 120.0, env: dict | None = None):
-    """The scheduler's address, once `n_workers` single-threaded workers have joined it."""
+def dask_cluster(n_workers: int = 2, timeout_s: float = 120.0, env: dict | None = None, procs: list | None = None):
+    """The scheduler's address, once `n_workers` single-threaded workers have joined it (`procs`: a list
+    the processes are added to, the scheduler first; a process added to it later is stopped too)."""
     from distributed import Client
 
     env = {**os.environ, **(env or {})}
-    procs = []
+    procs = [] if procs is None else procs
     with tempfile.TemporaryDirectory(prefix="mocosim-dask-cluster-") as tmp:
         sched_file = Path(tmp) / "scheduler.json"
         logs = [open(Path(tmp) / f"{name}.log", "wb") for name in ["scheduler"] + [f"worker{i}" for i in range(n_workers)]]
@@ -43,6 +45,8 @@ def dask_cluster(n_workers: int = 2, timeout_s: float = 120.0, env: dict | None 
                     [str(DASK), "worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
                      "--local-directory", tmp, "--name", f"w{i}"], stdout=logs[i + 1], stderr=subprocess.STDOUT,
                     env=env, start_new_session=True))
+            WORKER_ARGS[:] = [str(DASK), "worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
+                              "--local-directory", tmp]
             with Client(address, timeout=timeout_s) as client:
                 client.wait_for_workers(n_workers, timeout=timeout_s)
             yield address
