@@ -255,3 +255,56 @@ def test_an_lz4_chunk_is_read_by_mcap_and_one_that_does_not_decompress_is_refuse
     assert _outcome(lz4_chunk, fast.channels, True)[0] == "read"
     with pytest.raises(ValueError, match="lz4 chunk does not decompress"):
         logreader._scan_chunk(replace(chunk0, compression="lz4"), _with_channels(fast.channels), MCAP)
+
+
+def _top_level(data: bytes) -> list[tuple[int, int, int]]:
+    """(offset, opcode, length) of a file's top-level records."""
+    out, pos = [], 8
+    while pos + 9 <= len(data):
+        op, length = struct.unpack_from("<BQ", data, pos)
+        out.append((pos, op, length))
+        if op == 0x02:
+            break
+        pos += 9 + length
+    return out
+
+
+def _with_data_section_crc(data: bytes) -> bytes:
+    """The file with its DataEnd's data_section_crc set: the CRC-32 of every byte before DataEnd."""
+    pos = next(p for p, op, _ in _top_level(data) if op == 0x0F)
+    return data[:pos + 9] + struct.pack("<I", zlib.crc32(data[:pos])) + data[pos + 13:]
+
+
+@pytest.mark.parametrize("which", ["own", "bag"])
+def test_message_indexes_are_read_past_and_still_covered_by_the_data_sections_crc(which, own_log, bag, tmp_path):
+    """read_log does not parse MessageIndex records. A byte changed in one: in a file with a data-section
+    CRC (mcap's writer, the bag) it fails that CRC as mcap's own reader finds it (the log reads as
+    corrupted there); in one without (mocosim's writer leaves DataEnd's CRC 0, its chunks carry theirs)
+    both readers read the same records as from the file unchanged. (The bag's DataEnd is given its CRC
+    here: mcap's writers leave it 0 too.)"""
+    path = own_log if which == "own" else bag
+    data = path.read_bytes()
+    if which == "bag":  # (mcap's writers leave it 0 too: the CRC of the data section written into DataEnd)
+        data, path = _with_data_section_crc(data), tmp_path / "bag-with-crc.mcap"
+        path.write_bytes(data)
+    indexes = [(pos, length) for pos, op, length in _top_level(data) if op == 0x07 and length > 20]
+    assert indexes and not logreader.read_log(path).truncated
+    with open(path, "rb") as f:
+        assert sum(1 for _ in StreamReader(f, validate_crcs=True).records) > 100  # the CRC set right: it holds
+    pos, length = indexes[len(indexes) // 2]
+    bad = bytearray(data)
+    bad[pos + 9 + length - 3] ^= 0x10  # inside an index entry's offset
+    edited = tmp_path / "edited.mcap"
+    edited.write_bytes(bytes(bad))
+    with open(edited, "rb") as f:
+        data_end = [r for r in StreamReader(f).records if isinstance(r, DataEnd)][0]
+    assert (data_end.data_section_crc != 0) == (which == "bag")
+    if which == "bag":
+        with pytest.raises(CRCValidationError), open(edited, "rb") as f:
+            for _ in StreamReader(f, validate_crcs=True).records:
+                pass
+        log = logreader.read_log(edited, allow_corrupt=True)
+        assert log.truncated and any("CRC" in c for c in log.corrupted)
+    else:
+        log, clean = logreader.read_log(edited), logreader.read_log(path)
+        assert not log.truncated and log.counts == clean.counts and set(log.signals) == set(clean.signals)

@@ -367,7 +367,7 @@ class _Scan:
 
 _RECORD = struct.Struct("<BQ")          # a record's opcode and length
 _MESSAGE = struct.Struct("<HIQQ")       # a Message's channel id, sequence, log time, publish time
-_SCHEMA, _CHANNEL, _MESSAGE_OP = 0x03, 0x04, 0x05
+_SCHEMA, _CHANNEL, _MESSAGE_OP, _MESSAGE_INDEX = 0x03, 0x04, 0x05, 0x07
 
 
 def _scan_chunk(chunk, scan: _Scan, mcap) -> None:
@@ -435,6 +435,21 @@ def _signals(scan, file: str) -> dict[str, Signal]:
     return signals
 
 
+def _without_message_indexes(StreamReader):
+    """mcap's StreamReader that reads past MessageIndex records instead of parsing them (a pass over
+    the log needs none; mcap's parser of one costs about 1.5 us an entry, 15 % of a validation): their
+    bytes are still read, so the data section's CRC still covers them."""
+
+    class Reader(StreamReader):
+        def _read_record(self, opcode: int, length: int):
+            if opcode == _MESSAGE_INDEX:
+                self._stream.read(length)
+                return None
+            return super()._read_record(opcode, length)
+
+    return Reader
+
+
 def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bool = False) -> RunLog:
     """One pass over an MCAP log; `topics` limits which channels are decoded. Chunk CRCs (or
     zstd's checksums) and attachment CRCs are verified: a chunk that fails ends the data there
@@ -461,8 +476,8 @@ def read_log(path: str | Path, topics: set[str] | None = None, allow_corrupt: bo
             size = path.stat().st_size
             _check_chunk_sizes(f, size, str(path))
             f.seek(0)
-            for rec in StreamReader(f, skip_magic=False, emit_chunks=True, validate_crcs=True,
-                                    record_size_limit=size).records:
+            for rec in _without_message_indexes(StreamReader)(f, skip_magic=False, emit_chunks=True, validate_crcs=True,
+                                                              record_size_limit=size).records:
                 if isinstance(rec, Chunk):
                     _scan_chunk(rec, scan, mcap)
                 else:
