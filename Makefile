@@ -53,11 +53,14 @@ docs: $(DOCS_STAMP)
 	$(BIN)/python scripts/layout.py build/layout
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
 
-## bench: the closed-loop benchmark (the reference FMU loop vs Drake and the bare loop); then benchmarks/update_readme.py
+## bench: the closed-loop benchmark (the reference FMU loop vs Drake and the bare loop), the sweep rate, the resumed Dask sweep; then the README's table
 bench: $(STAMP)
 	$(BYTECODE)
 	$(BIN)/python -m pip install --quiet "drake>=1.30"  # the [bench] extra of pyproject.toml
 	$(BIN)/python benchmarks/closed_loop.py
+	$(BIN)/python benchmarks/sweep_rate.py
+	$(BIN)/python benchmarks/dask_resume.py
+	$(BIN)/python benchmarks/update_readme.py
 
 ## mutate: mutation testing of the core, area by area, then the named mutations (not part of CI's time); report in docs/mutation.md
 # AREAS="cosim laws" some areas only; MUTANTS="mocosim.pipeline.cosim.plan.* ..." some mutant names only

@@ -69,7 +69,7 @@ def speed() -> str:
         "reference_recorded / drake", "{:.2f} x Drake's steps/s", "at least 1.5")
     row("the recorded reference loop's cost per step against the bare C++ loop of the same maths "
         "(`benchmarks/bare_loop.cpp`)", "FMU loop per-step cost / bare C++ loop (reference_recorded)",
-        "{:.2f} x", "at most 2")
+        "{:.2f} x", "at most 1.25")
     machine = r.get("machine_j2_over_j1")
     row("`mocosim gate scenarios/suite.yaml -j 2` against `-j 1`", "gate -j 2 / -j 1", "{:.2f} x the wall time"
         + (f" (two independent CPU-bound processes on this machine: {machine:.2f} x)" if machine else ""),
@@ -77,10 +77,33 @@ def speed() -> str:
     row(f"a sweep of {r.get('dask_runs', 200)} short runs on a Dask cluster (`dask scheduler` + "
         f"{r.get('dask_workers', 2)} `dask worker`s, `benchmarks/dask_sweep.py`)", "dask_runs_per_s",
         "{:.1f} runs/s", "")
+    rows += _scale_rows()
     head = ["| figure | measured | target |", "|---|---|---|"]
     return "\n".join([f"Measured in one run of `make bench` (`python benchmarks/closed_loop.py`) on {r['machine']}; "
                       "each is a ratio of two runs made side by side (absolute times drift on a shared machine):",
                       "", *head, *rows])
+
+
+def _scale_rows() -> list[str]:
+    """The sweep figures: runs/s against the loops' limit (sweep_rate.json), the resumed Dask sweep
+    (dask_resume.json), each when its benchmark has run."""
+    rows = []
+    sr = ROOT / "benchmarks" / "sweep_rate.json"
+    if sr.is_file():
+        r = json.loads(sr.read_text())
+        rows.append(f"| a sweep of {r['runs']} runs of {r['duration_s']:g} s on one core, recorded and validated "
+                    f"(`benchmarks/sweep_rate.py`), against the same runs' loops back to back in one process | "
+                    f"{r['ratio']:.2f} of the limit ({r['sweep_runs_per_s']:.1f} against {r['limit_runs_per_s']:.1f} "
+                    f"runs/s; a run validated in {r['validate_s']:.2f} s) | at least 0.7 |")
+    dr = ROOT / "benchmarks" / "dask_resume.json"
+    if dr.is_file():
+        r = json.loads(dr.read_text())
+        once = r["in_store"] == r["distinct_in_store"] == r["runs"] and r["finished_runs_run_again"] == 0
+        verdict = "every run once in the store, no finished run run again" if once else "NOT every run once"
+        rows.append(f"| a sweep of {r['runs']} runs of {r['duration_s']:g} s on a Dask cluster (a scheduler, 2 workers) "
+                    f"that loses a worker and its client part way and is resumed (`benchmarks/dask_resume.py`) | "
+                    f"{r['runs_per_s']:.1f} runs/s; {verdict} | every run once |")
+    return rows
 
 
 def _replace(path: Path, marker: str, text: str):

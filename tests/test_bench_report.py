@@ -39,6 +39,25 @@ def test_the_speed_table_quotes_each_figure_and_the_machines_own_scaling(tmp_pat
             "10.7 runs/s"]
 
 
+def test_the_sweep_rows_quote_the_ratio_and_say_when_a_resumed_sweep_did_not_hold_every_run_once(tmp_path,
+                                                                                                 monkeypatch):
+    mod = _module(ROOT / "benchmarks" / "update_readme.py")
+    (tmp_path / "benchmarks").mkdir()
+    monkeypatch.setattr(mod, "ROOT", tmp_path)
+    assert mod._scale_rows() == []  # no record: no row
+    (tmp_path / "benchmarks" / "sweep_rate.json").write_text(json.dumps(
+        {"runs": 20, "duration_s": 1.0, "sweep_runs_per_s": 2.0, "limit_runs_per_s": 16.43, "ratio": 0.1217,
+         "validate_s": 0.1312}))
+    resume = {"runs": 10000, "duration_s": 0.2, "runs_per_s": 6.512, "in_store": 10000, "distinct_in_store": 10000,
+              "finished_runs_run_again": 0}
+    for again, verdict in ((0, "every run once in the store, no finished run run again"), (3, "NOT every run once")):
+        (tmp_path / "benchmarks" / "dask_resume.json").write_text(json.dumps({**resume, "finished_runs_run_again": again}))
+        rows = mod._scale_rows()
+        check_gfm_tables("| figure | measured | target |\n|---|---|---|\n" + "\n".join(rows), columns=3)
+        assert [r.split(" | ")[1] for r in rows] == [
+            "0.12 of the limit (2.0 against 16.4 runs/s; a run validated in 0.13 s)", f"6.5 runs/s; {verdict}"]
+
+
 def test_the_named_mutations_table_has_a_row_of_three_cells_per_mutation():
     """docs/mutation.md's named mutations (pipes inside a bug, a mutation or a test id escaped): one
     row per mutation of benchmarks/named_mutations.json, three cells each, every one killed."""
