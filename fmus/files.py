@@ -49,12 +49,21 @@ def readable_as_umask_allows(path) -> None:
     os.chmod(path, 0o666 & ~umask())
 
 
+_DIGESTS: dict[tuple, str] = {}  # (path, device, inode, size, mtime [ns]) -> SHA-256, per process
+
+
 def _digest(path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+    """The file's SHA-256, computed once per process and version of the file (its inode, size and
+    modification time: a write makes another version; `used` keeps the modification time)."""
+    st = os.stat(path)
+    key = (os.path.realpath(path), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+    if key not in _DIGESTS:
+        h = hashlib.sha256()
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+        _DIGESTS[key] = h.hexdigest()
+    return _DIGESTS[key]
 
 
 def seal(path) -> None:

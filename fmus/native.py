@@ -42,7 +42,7 @@ import json
 import numpy as np
 import pinocchio as pin
 
-from mocosim.controllers.block import perturbed_model
+from mocosim.controllers.block import MODEL_PARAMS, perturbed_model
 from mocosim.controllers.model import RobotModel
 
 from .declared import NATIVE_UNITS, header
@@ -464,12 +464,17 @@ def _block_variables(cls, n: int):
     return out, layout
 
 
-def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path, fmi: int = 2) -> Path:
-    """The native FMU of a law or trajectory Block for a robot spec; a law's model (its belief:
-    payload and parameter error of `p`) is baked into resources/model.txt."""
+def _check_native(cls) -> None:
+    """NativeUnavailable (with the units that are native) when the Block class has no native twin."""
     if not has_native(cls):
         raise NativeUnavailable(f"{cls.kind} {cls.name!r} has no native implementation "
                                 f"(native: {', '.join(NATIVE_BLOCKS.get(cls.kind, ()))})")
+
+
+def build_native_block_fmu(cls, spec: dict, p: dict, cache_dir: Path, fmi: int = 2) -> Path:
+    """The native FMU of a law or trajectory Block for a robot spec; a law's model (its belief:
+    payload and parameter error of `p`) is baked into resources/model.txt."""
+    _check_native(cls)
     lib = compile_library(cache_dir, "blocks")
     base = RobotModel(spec)
     n = base.n
@@ -524,9 +529,30 @@ def _depends(cls, n: int):
     return lambda e: by_element.get(e, [])
 
 
+_BUILT: dict[str, Path] = {}  # what build_native_fmu was asked (as text) -> the FMU it gave, per process
+
+
+def _plain(x):
+    return np.asarray(x).tolist() if isinstance(x, np.ndarray) else repr(x)
+
+
 def build_native_fmu(cls, spec: dict, p: dict, cache_dir: Path, fmi: int = 2) -> tuple[Path, dict]:
     """The native FMU (FMI `fmi`: 2 or 3) of Block class `cls` (the plant, a law or a trajectory)
-    and the values of `p` it takes (a plant's model perturbations are baked in)."""
-    if cls.kind == "plant":
-        return build_native_plant_fmu(cls, spec, p, cache_dir, fmi), p
-    return build_native_block_fmu(cls, spec, p, cache_dir, fmi), p
+    and the values of `p` it takes (a plant's model perturbations are baked in). Asked again in this
+    process for the same block, robot, model values (payload, parameter error: what of `p` an FMU bakes
+    in; the others are start values set at instantiation) and library, the FMU it built (while it is
+    there, sealed): a sweep's runs ask for the same FMUs (the robot models, the descriptions, the inertia
+    bound otherwise made again each run; tests/test_native.py checks that nothing else of p is baked in)."""
+    if cls.kind != "plant":
+        _check_native(cls)
+    lib = compile_library(cache_dir, "plant" if cls.kind == "plant" else "blocks")  # (1.5 ms when built)
+    baked = {m.name: np.asarray(p[m.name]).tolist() for m in MODEL_PARAMS if m.name in p}  # (all of p it bakes in)
+    key = json.dumps([cls.__module__, cls.__qualname__, spec, baked, str(lib), fmi], sort_keys=True, default=_plain)
+    built = _BUILT.get(key)
+    if built is not None and built.is_file() and sealed(built):
+        used(built)
+        return built, p
+    fmu = (build_native_plant_fmu(cls, spec, p, cache_dir, fmi) if cls.kind == "plant"
+           else build_native_block_fmu(cls, spec, p, cache_dir, fmi))
+    _BUILT[key] = fmu
+    return fmu, p

@@ -1194,3 +1194,43 @@ def test_what_is_not_supported_is_refused_saying_what_is_missing(c_fmu, c_fmu3, 
     with pytest.raises(UserError) as err:
         read_description(other)
     assert "the FMU has no binary for this platform (binaries/linux64/decay.so); it has: darwin64" == err.value.detail
+
+
+@pytest.mark.parametrize("which", ["fmi2", "fmi3"])
+def test_a_freed_instance_lends_its_bindings_to_the_next_and_a_failed_one_does_not(c_fmu, c_fmu3, cache, which):
+    """FmuInstance.terminate frees the FMU's instance and keeps fmpy's bindings for the next instance of
+    the same FMU in this process (a batch worker's next run): that instance starts from the FMU's start
+    values (the strict test FMU checks the call sequence of each), its name its own; an instance whose
+    call failed lends nothing."""
+    from mocosim.pipeline.cosim import fmi
+    from mocosim.pipeline.errors import RunError
+
+    desc = fmi.read_description(c_fmu if which == "fmi2" else c_fmu3)
+    where = fmi.extract_cached(desc, cache)
+
+    def run(name, k):
+        inst = fmi.FmuInstance(desc, name, where)
+        bindings = inst.fmu
+        inst.instantiate(0.0, 1.0, {"k": k})
+        buf = inst.prepare(["y" if which == "fmi2" else "y[1]"])
+        ys = []
+        for i in range(5):
+            inst.do_step(i * MS, MS)
+            ys.append(float(inst.get_real(buf, (i + 1) * MS)[0]))
+        inst.terminate()
+        return bindings, ys
+
+    first, y1 = run("one", 1.0)
+    assert first.component is None  # freed
+    second, y2 = run("two", 1.0)
+    assert second is first and second.instanceName == "two"  # the same bindings, its own name
+    assert y2 == y1 and y1[-1] != 0.0  # from the start values again, not where the first one ended
+    third, y3 = run("three", 2.0)
+    assert third is first and y3 != y1
+    broken = fmi.FmuInstance(desc, "broken", where)
+    assert broken.fmu is first
+    broken.instantiate(0.0, 1.0, {"k": 1.0})
+    with pytest.raises(RunError):
+        broken.do_step(5 * MS, MS)  # off the FMU's clock: an error status
+    broken.terminate()
+    assert fmi.FmuInstance(desc, "after", where).fmu is not first  # the failed one's bindings are not lent

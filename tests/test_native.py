@@ -427,3 +427,44 @@ def test_every_shipped_scenario_runs_natively_by_default_with_the_python_units_v
         a, b = nat[check].margin, py[check].margin
         assert (np.isnan(a) and np.isnan(b)) or abs(a - b) <= 1e-6 * max(1.0, abs(b)), (scenario, check, a, b)
     assert reports["auto"].status == reports["python"].status
+
+
+def test_a_native_fmu_asked_again_is_the_one_built_and_only_the_model_values_are_baked_in(native_ok, cache,
+                                                                                         monkeypatch):
+    """build_native_fmu keeps, per process, the FMU it built for a block, robot and model values (payload,
+    parameter error): what it gives again must be what building it afresh gives. For every native unit of
+    two shipped scenarios, with gains, limits and every other non-model value changed, building with the
+    memory emptied gives the same FMU (nothing but the model values is baked in); a payload gives another;
+    an FMU edited since is built again."""
+    import mocosim.fmus.native as native
+    from mocosim.controllers.block import MODEL_PARAMS
+    from mocosim.pipeline.cosim.system import BlockSource
+
+    model_names = {m.name for m in MODEL_PARAMS}
+    for scen in ("panda_pd_gravity_tuned.yaml", "planar2_adaptive_slotine_li.yaml"):
+        for u in Scenario.load(SCEN / scen).expand().units:
+            if not isinstance(u.fmu, BlockSource) or (u.fmu.cls.kind != "plant" and not native.has_native(u.fmu.cls)):
+                continue
+            b = u.fmu
+            first, _ = native.build_native_fmu(b.cls, b.spec, b.params, cache)
+            other = {k: (v if k in model_names else np.asarray(v, float) * 1.37 + 0.5) for k, v in b.params.items()}
+            calls: list = []
+            monkeypatch.setattr(native, "_fmu", lambda *a, **k: calls.append(a))
+            again, _ = native.build_native_fmu(b.cls, b.spec, other, cache)  # from the memory: nothing made
+            assert calls == [], (scen, u.name)
+            monkeypatch.undo()
+            monkeypatch.setattr(native, "_BUILT", {})
+            fresh, _ = native.build_native_fmu(b.cls, b.spec, other, cache)  # built again from nothing
+            assert first == again == fresh, (scen, u.name)
+            if "payload_mass" in b.params:
+                heavier = {**b.params, "payload_mass": np.asarray(1.5), "payload_com": np.asarray([0.0, 0.0, 0.05])}
+                assert native.build_native_fmu(b.cls, b.spec, heavier, cache)[0] != first
+    path, _ = native.build_native_fmu(b.cls, b.spec, b.params, cache)
+    assert native.build_native_fmu(b.cls, b.spec, b.params, cache)[0] == path
+    from mocosim.fmus.files import sealed
+
+    data = path.read_bytes()
+    edited = data[:-1] + bytes([data[-1] ^ 1])
+    path.write_bytes(edited)  # no longer what was sealed
+    rebuilt, _ = native.build_native_fmu(b.cls, b.spec, b.params, cache)
+    assert rebuilt == path and path.read_bytes() != edited and sealed(path)

@@ -378,6 +378,10 @@ class TypedBuffer:
     n: int
 
 
+# (FMI version, guid, unzip folder, model identifier) -> fmpy slaves whose instance was freed, per process
+_FREE_SLAVES: dict[tuple[str, str, str, str], list[Any]] = {}
+
+
 class FmuInstance:
     """One instance of an FMU. Real/Float64 signals on the hot path go through `get_real`
     and `set_real` with value-reference buffers prepared by `prepare`."""
@@ -390,7 +394,13 @@ class FmuInstance:
         kw = dict(guid=desc.guid, unzipDirectory=str(unzip_dir), modelIdentifier=desc.model_identifier,
                   instanceName=name)
         self.v3 = desc.fmi_version.startswith("3")
-        self.fmu = fmi3.FMU3Slave(**kw) if self.v3 else fmi2.FMU2Slave(**kw)
+        self._slave_key = (desc.fmi_version, desc.guid, str(unzip_dir), desc.model_identifier)
+        free = _FREE_SLAVES.get(self._slave_key)
+        if free:  # fmpy's bindings of a library this process loaded before (18 ms an FMU to make again)
+            self.fmu = free.pop()
+            self.fmu.instanceName = name
+        else:
+            self.fmu = fmi3.FMU3Slave(**kw) if self.v3 else fmi2.FMU2Slave(**kw)
         self._logger_refs: Any = None
         self.given: dict[tuple[int, int], float] = {}  # (vr, element) -> the Real/Float64 value set at instantiation
         self.given_typed: dict[tuple[str, int, int], float] = {}  # (type, vr, element) -> any number set then
@@ -550,7 +560,10 @@ class FmuInstance:
             else:
                 self.fmu.fmi2FreeInstance(self.fmu.component)
         except Exception:
-            pass
+            return
+        self.fmu.component = None  # freed: the bindings may make another instance (a later run's), not this one
+        _FREE_SLAVES.setdefault(self._slave_key, []).append(self.fmu)
+        self.fmu = None
 
     # ---- hot path ------------------------------------------------------------------
     def prepare(self, names: list[str], out: np.ndarray | None = None) -> "Buffer | TypedBuffer":
@@ -840,9 +853,25 @@ def extract_cached(desc: FmuDescription, cache_dir: Path) -> Path:
     return target
 
 
+# (FMU path, its size and mtime, folder) -> {file: (inode, size, mtime)} of an extraction found whole, per process
+_EXTRACTIONS: dict[tuple[Any, ...], dict[Path, tuple[int, int, int]]] = {}
+
+
+def _version(f: Path) -> tuple[int, int, int]:
+    st = f.stat()
+    return st.st_ino, st.st_size, st.st_mtime_ns
+
+
 def _extraction_matches(fmu: Path, folder: Path) -> bool:
-    """Whether every file entry of the FMU is in `folder` with its size and CRC-32."""
+    """Whether every file entry of the FMU is in `folder` with its size and CRC-32; checked once per
+    process and version of the files (a file written since, or replaced, is checked again)."""
     try:
+        st = fmu.stat()
+        key = (str(fmu.resolve()), st.st_size, st.st_mtime_ns, str(folder))
+        seen = _EXTRACTIONS.get(key)
+        if seen is not None and all(f.is_file() and _version(f) == v for f, v in seen.items()):
+            return True
+        versions = {}
         with zipfile.ZipFile(fmu) as z:
             for info in z.infolist():
                 if info.is_dir():
@@ -856,6 +885,8 @@ def _extraction_matches(fmu: Path, folder: Path) -> bool:
                         crc = zlib.crc32(block, crc)
                 if crc & 0xFFFFFFFF != info.CRC:
                     return False
+                versions[f] = _version(f)
     except (OSError, zipfile.BadZipFile):
         return False
+    _EXTRACTIONS[key] = versions
     return True
