@@ -430,3 +430,46 @@ def test_a_forked_run_imports_nothing_of_mocosim_or_its_libraries_the_batch_did_
                          cwd=tmp_path, env={**os.environ, "MOCOSIM_CLEAN_EXIT": "0"})
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "", f"imported by the run itself: {out.stdout.strip()}"
+
+
+def test_chunk_sizes_leave_work_for_every_worker_to_the_end():
+    from mocosim.pipeline.batch.batch import CHUNK_MAX, chunk_size
+
+    assert [chunk_size(p, 2) for p in (1, 3, 4, 8, 40, 1000)] == [1, 1, 1, 2, 10, CHUNK_MAX]
+    left, chunks = 20, []
+    while left:
+        chunks.append(chunk_size(left, 1))
+        left -= chunks[-1]
+    assert chunks == [10, 5, 2, 1, 1, 1]  # halving: the last runs go one by one
+
+
+def test_a_worker_runs_its_chunk_in_one_process_and_a_crash_ends_only_the_run_it_was_in(tmp_path, cache, monkeypatch):
+    """-j 1 over 6 runs: the first worker takes 3 (chunk_size). The second run kills it (SIGKILL, as a
+    segfault would): that run is recorded crashed, with the signal; the third, which it had not begun,
+    goes back to the runs left (the next worker takes 2 of those 4, then 1 and 1); every other run
+    completes."""
+    from mocosim.pipeline.batch import batch as B
+
+    doc = {"base": PD, "set": {"duration": 0.05, "checks": {"converges": False}},
+           "sweep": {"grid": {"controller.omega": [10, 11, 12, 13, 14, 15]}}}
+    p = _batch(tmp_path, doc)
+    _, jobs = expand(p)
+    victim = jobs[1].id
+    real = B.run_job
+    pids = tmp_path / "pids"
+    pids.mkdir()
+
+    def run_job(job, out_dir, cache_dir=None, keep_report=False):
+        (pids / job.id).write_text(str(os.getpid()))
+        if job.id == victim:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real(job, out_dir, cache_dir, keep_report)
+
+    monkeypatch.setattr(B, "run_job", run_job)
+    _, _, summaries = run_batch(p, tmp_path / "out", n_jobs=1, cache_dir=cache, quiet=True)
+    by_id = {s["id"]: s for s in summaries}
+    assert by_id[victim]["status"] == "crashed" and "signal 9" in by_id[victim]["reason"]
+    assert all(by_id[j.id]["status"] == "completed" for j in jobs if j.id != victim)
+    pid = [(pids / j.id).read_text() for j in jobs]
+    groups = [[k + 1 for k in range(6) if pid[k] == w] for w in dict.fromkeys(pid)]
+    assert groups == [[1, 2], [3, 4], [5], [6]]  # 3 of 6 (2 killed it), then 2 of the 4 left, then 1 and 1

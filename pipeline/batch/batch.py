@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import contextlib
 import json
+from dataclasses import dataclass
+from typing import Any
 import multiprocessing as mp
 import multiprocessing.connection
 import os
@@ -106,12 +108,20 @@ def _die_with_parent(parent: int) -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
-def _child(job: Job, out_dir: str, cache_dir: str | None, parent: int | None = None, keep_report: bool = False):
+def _worker(jobs: list[Job], out_dir: str, cache_dir: str | None, parent: int | None, keep_report: bool, conn):
+    """A worker process: its jobs one after another (what they load, build and import kept for the next),
+    each announced on `conn` as ("start", id) and reported as ("done", id) once its summary is written; it
+    ends after a run that was interrupted, and at a crash (exit code 3: the parent records that run)."""
     if parent is not None:
         _die_with_parent(parent)
     os.environ.setdefault("MPLBACKEND", "Agg")
     try:
-        run_job(job, Path(out_dir), Path(cache_dir) if cache_dir else None, keep_report)
+        for job in jobs:
+            conn.send(("start", job.id))
+            summary = run_job(job, Path(out_dir), Path(cache_dir) if cache_dir else None, keep_report)
+            conn.send(("done", job.id))
+            if summary.get("status") == "interrupted":
+                break
     except KeyboardInterrupt:
         os._exit(130)
     except BaseException:  # a crash inside the worker: the parent records it
@@ -192,40 +202,56 @@ def _preload() -> None:
     versions()
 
 
+CHUNK_MAX = 16  # runs handed to a worker at a time, at most
+
+
+def chunk_size(pending: int, n_jobs: int) -> int:
+    """How many of the pending runs a new worker takes: a share that leaves work for the others to the
+    end (a worker takes at most half of its share of what is left), at least 1, at most CHUNK_MAX."""
+    return max(1, min(CHUNK_MAX, pending // (2 * n_jobs)))
+
+
+@dataclass
+class _Slot:
+    """A worker and its runs: `started` of them begun, `done` of them reported."""
+    process: Any
+    conn: Any
+    jobs: list[Job]
+    started: int = 0
+    done: int = 0
+
+
 def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | None, progress: Progress,
-              on_start=None, keep_reports: bool = False, on_done=None) -> list[dict]:
-    """One forked process per run, at most n_jobs at a time (keep_reports: run_job's keep_report; on_done:
-    called with each finished run's summary)."""
+              keep_reports: bool = False, on_done=None) -> list[dict]:
+    """Forked worker processes, at most n_jobs at a time, each given a chunk of the runs (chunk_size) and
+    done when they are; a worker that dies ends the run it was in (crashed), its other runs go to the
+    next worker (keep_reports: run_job's keep_report; on_done: called with each finished run's summary)."""
     _preload()
     ctx = mp.get_context("fork")
-    pending, running, results = deque(jobs), {}, []
+    pending: deque[Job] = deque(jobs)
+    running: dict[Any, _Slot] = {}
+    results: list[dict] = []
     caught = []
 
     def stop(signum, frame):  # SIGTERM, SIGHUP: like Ctrl-C, but only this process got it
         caught.append(signum)
         raise KeyboardInterrupt
 
+    def report(summary: dict) -> None:
+        results.append(summary)
+        if on_done:
+            on_done(summary)
+        progress.update(summary, running=len(running))
+
     previous = {sg: signal.signal(sg, stop) for sg in (signal.SIGTERM, signal.SIGHUP)}
     try:
         while pending or running:
             while pending and len(running) < n_jobs:
-                job = pending.popleft()
-                p = ctx.Process(target=_child, args=(job, str(out_dir), str(cache_dir) if cache_dir else None,
-                                                     os.getpid(), keep_reports), daemon=False)
-                p.start()
-                running[p.sentinel] = (p, job)
-                if on_start:
-                    on_start(job, p)
+                chunk = [pending.popleft() for _ in range(chunk_size(len(pending), n_jobs))]
+                w = _start(ctx, chunk, out_dir, cache_dir, keep_reports)
+                running[w.process.sentinel] = w
             progress.update(running=len(running))
-            ready = mp.connection.wait(list(running), timeout=0.5)
-            for s in ready:
-                p, job = running.pop(s)
-                p.join()
-                summary = _finished(out_dir, job, p.exitcode)
-                results.append(summary)
-                if on_done:
-                    on_done(summary)
-                progress.update(summary, running=len(running))
+            pending.extendleft(reversed(_wait(running, out_dir, report)))
     except KeyboardInterrupt:
         INTERRUPTED[0] = caught[0] if caught else int(signal.SIGINT)
         ended = _wind_down(out_dir, list(running.values()), bool(caught))
@@ -239,9 +265,58 @@ def run_local(jobs: list[Job], out_dir: Path, n_jobs: int, cache_dir: Path | Non
     return results
 
 
+def _wait(running: dict[Any, _Slot], out_dir: Path, report) -> list[Job]:
+    """Up to half a second of the workers: their messages reported, the ones that ended removed; the runs
+    those had not begun."""
+    ready = mp.connection.wait([*running, *(w.conn for w in running.values())], timeout=0.5)
+    for w in running.values():
+        if w.conn in ready:
+            _messages(w, out_dir, report)
+    left: list[Job] = []
+    for sentinel in [r for r in ready if r in running]:
+        left += _ended(running.pop(sentinel), out_dir, report)
+    return left
+
+
+def _start(ctx, chunk: list[Job], out_dir: Path, cache_dir: Path | None, keep_reports: bool) -> _Slot:
+    """A worker process started on a chunk of runs."""
+    recv, send = ctx.Pipe(duplex=False)
+    p = ctx.Process(target=_worker, args=(chunk, str(out_dir), str(cache_dir) if cache_dir else None, os.getpid(),
+                                          keep_reports, send), daemon=False)
+    p.start()
+    send.close()  # (the worker's end: its death is an EOF here)
+    return _Slot(p, recv, chunk)
+
+
+def _ended(w: _Slot, out_dir: Path, report) -> list[Job]:
+    """A worker that ended: its last messages, the run it was in reported (crashed where it wrote no
+    summary); the runs it did not begin."""
+    _messages(w, out_dir, report)
+    w.process.join()
+    if w.started > w.done:  # the run it was in when it ended
+        report(_finished(out_dir, w.jobs[w.done], w.process.exitcode))
+        w.done += 1
+    w.conn.close()
+    return w.jobs[w.done:]
+
+
+def _messages(w: _Slot, out_dir: Path, report) -> None:
+    """A worker's messages so far: each run it reports done, reported with the summary it wrote."""
+    try:
+        while w.conn.poll():
+            what, job_id = w.conn.recv()
+            if what == "start":
+                w.started += 1
+            elif what == "done" and job_id == w.jobs[w.done].id:
+                report(_finished(out_dir, w.jobs[w.done], 0))
+                w.done += 1
+    except (EOFError, OSError):  # it died: what it did not report is its sentinel's to settle
+        pass
+
+
 def _finished(out_dir: Path, job: Job, exitcode) -> dict:
-    """A finished process's summary: the one it wrote, or a crash's where it wrote none (or exited
-    with an error without saying why)."""
+    """A finished run's summary: the one its worker wrote, or a crash's where it wrote none (or its worker
+    exited with an error without saying why)."""
     summary = load_summary(out_dir, job.id)
     if summary is None or exitcode not in (0, None):
         if summary is None or summary.get("status") not in DONE + ("error", "interrupted"):
@@ -249,21 +324,23 @@ def _finished(out_dir: Path, job: Job, exitcode) -> dict:
     return summary
 
 
-def _wind_down(out_dir: Path, running: list, forward: bool) -> list[dict]:
+def _wind_down(out_dir: Path, running: list[_Slot], forward: bool) -> list[dict]:
     """The runs still going at an interrupt: Ctrl-C reached them too (a SIGTERM or SIGHUP is passed
     on: `forward`), each left to finish its log; the summaries they wrote."""
     if forward:
-        for p, _job in running:
-            p.terminate()
+        for w in running:
+            w.process.terminate()
     results = []
-    for p, job in running:
-        p.join(timeout=10)
-        if p.is_alive():
-            p.terminate()
-            p.join()
-        s = load_summary(out_dir, job.id)
-        if s is not None:
-            results.append(s)
+    for w in running:
+        w.process.join(timeout=10)
+        if w.process.is_alive():
+            w.process.terminate()
+            w.process.join()
+        _messages(w, out_dir, results.append)
+        if w.started > w.done:  # the run it was in
+            s = load_summary(out_dir, w.jobs[w.done].id)
+            if s is not None:
+                results.append(s)
     return results
 
 
