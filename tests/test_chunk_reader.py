@@ -308,3 +308,13 @@ def test_message_indexes_are_read_past_and_still_covered_by_the_data_sections_cr
     else:
         log, clean = logreader.read_log(edited), logreader.read_log(path)
         assert not log.truncated and log.counts == clean.counts and set(log.signals) == set(clean.signals)
+
+
+def test_a_channels_messages_are_kept_end_to_end_and_read_back_as_pairs():
+    m = logreader._Messages()
+    for t, data in ((5, b"abc"), (7, b""), (9, memoryview(b"xyz12")[1:4])):
+        m.append(t, data)
+    assert len(m) == 3 and list(m) == [(5, b"abc"), (7, b""), (9, b"yz1")] and m == [(5, b"abc"), (7, b""), (9, b"yz1")]
+    assert m[-1] == (9, b"yz1") and m[1] == (7, b"") and list(m.sizes()) == [3, 0, 3]
+    with pytest.raises(IndexError):
+        m[3]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import io
 import json
 import struct
+from array import array
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -228,7 +229,7 @@ def _joint_state_stamps(msgs: list, blob) -> np.ndarray:
     return sec * 1_000_000_000 + nsec
 
 
-def _decode(topic: str, schema: str, msgs: list, file: str) -> Signal | None:
+def _decode(topic: str, schema: str, msgs: _Messages, file: str) -> Signal | None:
     """One channel's messages as a Signal (None for a type this reader does not decode): every
     message checked against its schema's layout and against the first message's sizes (UserError
     naming the channel and the message otherwise: a log's contents are data, as its container)."""
@@ -236,11 +237,12 @@ def _decode(topic: str, schema: str, msgs: list, file: str) -> Signal | None:
     if lay is None:
         return None
     names, slots, labels = lay
-    t = np.fromiter((m[0] for m in msgs), dtype=np.int64, count=len(msgs))
+    t = np.array(msgs.t, dtype=np.int64)
     fields = {}
-    size = len(msgs[0][1])
-    same = all(len(m[1]) == size for m in msgs)
-    blob = np.frombuffer(b"".join(m[1] for m in msgs), dtype=np.uint8).reshape(len(msgs), -1) if same else None
+    sizes = msgs.sizes()
+    size = int(sizes[0])
+    same = bool(np.all(sizes == size))
+    blob = np.frombuffer(msgs.data, dtype=np.uint8).reshape(len(msgs), -1) if same else None
     dt = np.dtype(_dtype(schema))
     per = None if blob is not None else _own_layouts(topic, schema, msgs, slots, dt.itemsize, file)
     if blob is not None and any(at + dt.itemsize * n > size for at, n in slots):
@@ -318,6 +320,39 @@ def _bad_attachments(f) -> list[str]:
     return bad
 
 
+class _Messages:
+    """One channel's messages as read: their log times [ns] and their data end to end (message k is
+    data[ends[k-1]:ends[k]]): a tenth of the memory of a bytes object and a tuple a message, and no
+    copy to join them for decoding. Reads as a list of (log time, data) pairs."""
+
+    __slots__ = ("t", "data", "ends")
+
+    def __init__(self):
+        self.t, self.data, self.ends = array("q"), bytearray(), array("q")
+
+    def append(self, log_time: int, data) -> None:
+        self.t.append(log_time)
+        self.data += data
+        self.ends.append(len(self.data))
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def __getitem__(self, k: int) -> tuple[int, bytes]:
+        k = range(len(self.t))[k]
+        return self.t[k], bytes(self.data[self.ends[k - 1] if k else 0:self.ends[k]])
+
+    def __iter__(self):
+        return (self[k] for k in range(len(self.t)))
+
+    def __eq__(self, other) -> bool:
+        return list(self) == list(other)
+
+    def sizes(self) -> np.ndarray:
+        """Each message's size [bytes]."""
+        return np.diff(np.frombuffer(self.ends, np.int64), prepend=0)
+
+
 class _Scan:
     """What one pass over a log's records collects: schemas and channels by id, message counts per
     topic, each decoded topic's (log time, data) (text-like ones apart), attachments, metadata, and
@@ -331,7 +366,7 @@ class _Scan:
         self.metadata: dict[str, dict] = {}
         self.attachments: dict[str, bytes] = {}
         self.counts: dict[str, int] = {}
-        self.raw: dict[int, list] = {}
+        self.raw: dict[int, _Messages] = {}
         self.strings: dict[str, list] = {}
         self.complete = False
 
@@ -353,16 +388,18 @@ class _Scan:
     def _message(self, rec) -> None:
         self.message(rec.channel_id, rec.log_time, rec.data)
 
-    def message(self, channel_id: int, log_time: int, data: bytes) -> None:
-        """One Message record's channel, log time [ns] and data."""
+    def message(self, channel_id: int, log_time: int, data) -> None:
+        """One Message record's channel, log time [ns] and data (bytes, or a memoryview of a chunk)."""
         topic, schema = self.channels[channel_id]
         self.counts[topic] = self.counts.get(topic, 0) + 1
         if self.topics is not None and topic not in self.topics:
             return
         if schema in ("std_msgs/msg/String", "tf2_msgs/msg/TFMessage", "std_msgs/msg/ByteMultiArray"):
-            self.strings.setdefault(topic, []).append((log_time, data))
+            self.strings.setdefault(topic, []).append((log_time, bytes(data)))
         else:
-            self.raw.setdefault(channel_id, []).append((log_time, data))
+            if channel_id not in self.raw:
+                self.raw[channel_id] = _Messages()
+            self.raw[channel_id].append(log_time, data)
 
 
 _RECORD = struct.Struct("<BQ")          # a record's opcode and length
@@ -402,7 +439,7 @@ def _scan_chunk(chunk, scan: _Scan, mcap) -> None:
             if length < _MESSAGE.size:
                 raise ValueError(f"a message record of {length} bytes, shorter than its header")
             channel_id, _seq, log_time, _pub = _MESSAGE.unpack_from(view, body)
-            records.append((channel_id, log_time, bytes(view[body + _MESSAGE.size:pos])))
+            records.append((channel_id, log_time, view[body + _MESSAGE.size:pos]))
         elif op in (_SCHEMA, _CHANNEL):
             stream = mcap.ReadDataStream(io.BytesIO(data[body:pos]))
             records.append((mcap.Schema if op == _SCHEMA else mcap.Channel).read(stream))
@@ -427,7 +464,8 @@ def _corrupted_records(path: Path, attachments: dict, metadata: dict) -> list[st
 def _signals(scan, file: str) -> dict[str, Signal]:
     """Every decoded channel's Signal by topic."""
     signals = {}
-    for cid, msgs in scan.raw.items():
+    for cid in list(scan.raw):
+        msgs = scan.raw.pop(cid)  # (each channel's messages let go once decoded)
         topic, schema = scan.channels[cid]
         sig = _decode(topic, schema, msgs, file)
         if sig is not None:
