@@ -59,6 +59,7 @@ bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet "drake>=1.30"  # the [bench] extra of pyproject.toml
 	$(BIN)/python benchmarks/closed_loop.py
 	$(BIN)/python benchmarks/sweep_rate.py
+	$(BIN)/python benchmarks/validate_memory.py
 	$(BIN)/python benchmarks/dask_resume.py
 	$(BIN)/python benchmarks/update_readme.py
 

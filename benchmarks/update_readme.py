@@ -85,8 +85,8 @@ def speed() -> str:
 
 
 def _scale_rows() -> list[str]:
-    """The sweep figures: runs/s against the loops' limit (sweep_rate.json), the resumed Dask sweep
-    (dask_resume.json), each when its benchmark has run."""
+    """The scale figures: runs/s against the loops' limit (sweep_rate.json), validation's memory
+    (validate_memory.json), the resumed Dask sweep (dask_resume.json), each when its benchmark has run."""
     rows = []
     sr = ROOT / "benchmarks" / "sweep_rate.json"
     if sr.is_file():
@@ -95,6 +95,14 @@ def _scale_rows() -> list[str]:
                     f"(`benchmarks/sweep_rate.py`), against the same runs' loops back to back in one process | "
                     f"{r['ratio']:.2f} of the limit ({r['sweep_runs_per_s']:.1f} against {r['limit_runs_per_s']:.1f} "
                     f"runs/s; a run validated in {r['validate_s']:.2f} s) | at least 0.7 |")
+    vm = ROOT / "benchmarks" / "validate_memory.json"
+    if vm.is_file():
+        r = json.loads(vm.read_text())
+        a, b = r["short"], r["long"]
+        rows.append(f"| validation's peak memory, a {b['simulated_s']:g} s log against a {a['simulated_s']:g} s one "
+                    f"(`benchmarks/validate_memory.py`) | {r['memory_ratio']:.1f} x ({b['peak_above_start_MB']:.0f} "
+                    f"against {a['peak_above_start_MB']:.0f} MB; {b['validate_s_per_simulated_s']:.3f} s per "
+                    f"simulated s) | at most 1.2 |")
     dr = ROOT / "benchmarks" / "dask_resume.json"
     if dr.is_file():
         r = json.loads(dr.read_text())

@@ -48,6 +48,10 @@ def test_the_sweep_rows_quote_the_ratio_and_say_when_a_resumed_sweep_did_not_hol
     (tmp_path / "benchmarks" / "sweep_rate.json").write_text(json.dumps(
         {"runs": 20, "duration_s": 1.0, "sweep_runs_per_s": 2.0, "limit_runs_per_s": 16.43, "ratio": 0.1217,
          "validate_s": 0.1312}))
+    (tmp_path / "benchmarks" / "validate_memory.json").write_text(json.dumps(
+        {"short": {"simulated_s": 10.0, "peak_above_start_MB": 19.4, "validate_s_per_simulated_s": 0.08},
+         "long": {"simulated_s": 600.0, "peak_above_start_MB": 1130.2, "validate_s_per_simulated_s": 0.1011},
+         "memory_ratio": 58.26}))
     resume = {"runs": 10000, "duration_s": 0.2, "runs_per_s": 6.512, "in_store": 10000, "distinct_in_store": 10000,
               "finished_runs_run_again": 0}
     for again, verdict in ((0, "every run once in the store, no finished run run again"), (3, "NOT every run once")):
@@ -55,7 +59,8 @@ def test_the_sweep_rows_quote_the_ratio_and_say_when_a_resumed_sweep_did_not_hol
         rows = mod._scale_rows()
         check_gfm_tables("| figure | measured | target |\n|---|---|---|\n" + "\n".join(rows), columns=3)
         assert [r.split(" | ")[1] for r in rows] == [
-            "0.12 of the limit (2.0 against 16.4 runs/s; a run validated in 0.13 s)", f"6.5 runs/s; {verdict}"]
+            "0.12 of the limit (2.0 against 16.4 runs/s; a run validated in 0.13 s)",
+            "58.3 x (1130 against 19 MB; 0.101 s per simulated s)", f"6.5 runs/s; {verdict}"]
 
 
 def test_the_named_mutations_table_has_a_row_of_three_cells_per_mutation():
