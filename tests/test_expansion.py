@@ -516,3 +516,26 @@ def test_a_bare_number_of_seconds_far_above_the_period_warns(tmp_path, capsys, k
     line = f"warning: {path}: {key}: {value:g} = {value:g} s = {value * 1000:.0f} periods; write {value:g}ms for " \
            "milliseconds" if warned else None
     assert (line in err.splitlines()) if warned else ("warning" not in err), err
+
+
+def test_a_yaml_file_is_parsed_once_per_version_and_each_reader_gets_its_own_copy(tmp_path):
+    """read_yaml_mapping keeps a file's mapping per process and version (inode, size, mtime): a batch
+    loads its base for every run. The caller may change what it gets (overrides are set into it); a
+    file written since is read again; one that became a list is refused."""
+    import os
+
+    from mocosim.pipeline.errors import UserError
+    from mocosim.pipeline.scenario.load import read_yaml_mapping
+
+    f = tmp_path / "s.yaml"
+    f.write_text("a: {b: 1}\n")
+    first = read_yaml_mapping(f)
+    first["a"]["b"] = 99
+    assert read_yaml_mapping(f) == {"a": {"b": 1}}  # not the changed copy
+    st = f.stat()
+    f.write_text("a: {b: 2}\n")  # the same size: the modification time tells the versions apart
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    assert read_yaml_mapping(f) == {"a": {"b": 2}}
+    f.write_text("- 1\n- 2\n")
+    with pytest.raises(UserError, match="mapping"):
+        read_yaml_mapping(f)

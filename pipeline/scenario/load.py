@@ -2,6 +2,8 @@
 the schema's errors as one UserError naming the file, the key path and what was expected."""
 from __future__ import annotations
 
+import copy
+
 from pathlib import Path
 from typing import Any
 
@@ -112,18 +114,26 @@ def set_dotted(doc: dict, dotted: str, value: Any) -> None:
         node[parts[-1]] = value
 
 
+_PARSED: dict[tuple, dict] = {}  # (path, inode, size, mtime [ns]) -> the file's mapping, per process
+
+
 def read_yaml_mapping(path: str | Path, what: str = "scenario file") -> dict:
-    """Safe-load a YAML file whose top level is a mapping (scenarios, batches, suites)."""
+    """Safe-load a YAML file whose top level is a mapping (scenarios, batches, suites): a copy of the
+    mapping, parsed once per process and version of the file (a batch loads its base for every run)."""
     path = Path(path)
     if not path.is_file():
         raise UserError(f"{what} not found", file=str(path))
-    try:
-        doc = safe_yaml.load(path.read_text(), file=str(path))
-    except UnicodeDecodeError:
-        raise UserError("not a text file", file=str(path)) from None
-    if not isinstance(doc, dict):
-        raise UserError("expected a mapping of keys at the top level", file=str(path))
-    return doc
+    st = path.stat()
+    key = (str(path.resolve()), st.st_ino, st.st_size, st.st_mtime_ns)
+    if key not in _PARSED:
+        try:
+            doc = safe_yaml.load(path.read_text(), file=str(path))
+        except UnicodeDecodeError:
+            raise UserError("not a text file", file=str(path)) from None
+        if not isinstance(doc, dict):
+            raise UserError("expected a mapping of keys at the top level", file=str(path))
+        _PARSED[key] = doc
+    return copy.deepcopy(_PARSED[key])
 
 
 def validated(model_cls, doc: dict, path: str | Path):
