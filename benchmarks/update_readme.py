@@ -79,8 +79,9 @@ def speed() -> str:
         "{:.1f} runs/s", "")
     rows += _scale_rows()
     head = ["| figure | measured | target |", "|---|---|---|"]
-    return "\n".join([f"Measured in one run of `make bench` (`python benchmarks/closed_loop.py`) on {r['machine']}; "
-                      "each is a ratio of two runs made side by side (absolute times drift on a shared machine):",
+    return "\n".join([f"Measured by `make bench` (`benchmarks/closed_loop.py` and the scripts named) on {r['machine']}; "
+                      "each is a ratio of two runs made side by side, or a count (absolute times drift on a shared "
+                      "machine):",
                       "", *head, *rows])
 
 
