@@ -529,7 +529,7 @@ def _depends(cls, n: int):
     return lambda e: by_element.get(e, [])
 
 
-_BUILT: dict[str, Path] = {}  # what build_native_fmu was asked (as text) -> the FMU it gave, per process
+_BUILT: dict[str, Path] = {}  # what build_native_fmu was asked (its digest) -> the FMU it gave, per process
 
 
 def _plain(x):
@@ -547,7 +547,8 @@ def build_native_fmu(cls, spec: dict, p: dict, cache_dir: Path, fmi: int = 2) ->
         _check_native(cls)
     lib = compile_library(cache_dir, "plant" if cls.kind == "plant" else "blocks")  # (1.5 ms when built)
     baked = {m.name: np.asarray(p[m.name]).tolist() for m in MODEL_PARAMS if m.name in p}  # (all of p it bakes in)
-    key = json.dumps([cls.__module__, cls.__qualname__, spec, baked, str(lib), fmi], sort_keys=True, default=_plain)
+    key = hashlib.sha256(json.dumps([cls.__module__, cls.__qualname__, spec, baked, str(lib), fmi], sort_keys=True,
+                                    default=_plain).encode()).hexdigest()  # (a digest: the spec holds the URDF)
     built = _BUILT.get(key)
     if built is not None and built.is_file() and sealed(built):
         used(built)
