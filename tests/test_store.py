@@ -174,6 +174,15 @@ def test_a_results_folder_that_is_a_symlink_and_a_part_that_is_not_parquet_are_r
     with pytest.raises(UserError, match="not a part of a batch's results") as err:
         ResultStore(out).summaries()
     assert err.value.file.endswith("part-000000.parquet")
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    pq.write_table(pa.table({"status": ["completed"], "check.bounded": ["pass"]}), out / FOLDER / "part-000000.parquet")
+    with pytest.raises(UserError, match="without a run id"):  # Parquet, but not ours: no id
+        ResultStore(out).summaries()
+    res = CliRunner().invoke(main, ["batch", str(ROOT / "scenarios" / "batch_ct_model_error.yaml"), "-o",
+                                    str(tmp_path / "elsewhere"), "--compare", str(out)])
+    assert res.exit_code == 2 and "without a run id" in res.output and "Traceback" not in res.output
 
 
 def test_margins_that_are_nan_read_back_as_none():

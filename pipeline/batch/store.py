@@ -170,10 +170,13 @@ class ResultStore:
         out = []
         for p in self.parts():
             try:
-                out += _decoded(pq.read_table(p))
+                rows = _decoded(pq.read_table(p))
             except (OSError, ValueError) as exc:  # a part that is not Parquet (edited, or not ours)
                 raise UserError(f"not a part of a batch's results ({type(exc).__name__}: {str(exc)[:120]})",
                                 file=str(p)) from None
+            if any(not isinstance(r.get("id"), str) or not isinstance(r.get("status"), str) for r in rows):
+                raise UserError("not a part of a batch's results: a row without a run id or status", file=str(p))
+            out += rows
         return out
 
     def summaries(self) -> dict[str, dict]:
