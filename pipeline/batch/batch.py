@@ -1,12 +1,15 @@
-"""Batch execution: every run of a sweep in its own worker process (or on Dask), validated as
-it finishes, with a progress bar, resumable, and a summary.
+"""Batch execution: every run of a sweep in a worker process (or on Dask), validated as it
+finishes, with a progress bar, resumable, and a summary.
 
-Local workers are forked processes, one per run, at most `jobs` at a time. A run writes its log
-as `DIR/<id>.mcap.part` and renames it when done, then its summary `DIR/<id>.json`; a worker
-that dies (even by SIGKILL) leaves a truncated log that stays readable, and the run is recorded
-as `crashed`. Re-running a batch skips runs whose summary says completed or ended_early (a
-deterministic fault); crashed, interrupted and missing runs are run again (`--force`: all).
-On Dask the worker returns the log bytes and the summary; the client writes them.
+Local workers are forked processes, at most `jobs` at a time, each given a chunk of the runs
+(chunk_size) that it runs one after another, keeping what they load and build. A run writes its
+log as `DIR/<id>.mcap.part` and renames it when done (or removes it: `record: metrics`, `failing`),
+then its summary `DIR/<id>.json`, which the batch adds to its results store (`DIR/results`,
+store.py); a worker that dies (even by SIGKILL) leaves a truncated log that stays readable, the run
+is recorded as `crashed` and the runs it had not begun go to the next worker. Re-running a batch
+skips runs whose summary says completed or ended_early (a deterministic fault); crashed,
+interrupted and missing runs are run again (`--force`: all). On Dask the worker returns the log
+bytes and the summary; the client writes them.
 """
 from __future__ import annotations
 
