@@ -454,3 +454,81 @@ def test_the_ideal_loops_held_step_is_rk4_on_the_whole_state(robot, friction):
         q1, dq1 = held_step(m, q, dq, tau, h, h_int, v_eps)
         np.testing.assert_allclose(np.concatenate([q1, dq1]), x, rtol=1e-13, atol=1e-15)
         assert not np.allclose(dq1, dq)  # it moved
+
+
+def test_the_ideal_loop_of_a_plant_with_friction_cancels_it_and_holds_the_plants_smooth_sign():
+    """The ideal loop on a plant with friction (Fv, Fc, Foff, v_eps > 0) is, to rounding, a loop written here
+    on the whole state with the plant's friction law (its smooth sign, v_eps) in the exact torque of [14.22]
+    and in the held RK4 step. That torque cancels the friction at each sample: the loop stays within 5 % of
+    the same loop without friction, measured against how far the friction moves a loop that does not
+    cancel it (the hold's drift of the friction is all that is left). (Mutation found both unchecked:
+    every earlier test of the loop ran a robot without friction.)"""
+    from mocosim.pipeline.validation import ideal
+
+    h, v_eps, h_int = 1e-3, 0.01, 2.5e-4
+    t = np.arange(41) * h
+    q0, dq0 = np.array([0.3, 0.5]), np.array([0.4, -0.7])
+    w = np.array([3.0, -2.0])
+    q_d, dq_d, ddq_d = (q0 + 0.2 * np.sin(np.outer(t, w)), 0.2 * w * np.cos(np.outer(t, w)),
+                        -0.2 * w * w * np.sin(np.outer(t, w)))
+    Kp, Kd = 400.0, 40.0
+    rough = RobotModel.load("planar2")
+    rough.Fv[:], rough.Fc[:], rough.Foff[:] = 1.5, 0.8, 0.2
+    n = 2
+
+    def friction(dq):
+        s = np.tanh(dq / v_eps)
+        return rough.Fv * dq + rough.Fc * s + rough.Foff * np.abs(s)
+
+    def loop(cancel: bool, rubs: bool):  # the loop written on x = (q, q'), 4 RK4 substeps a period
+        x, out = np.concatenate([q0, dq0]), []
+        for i in range(len(t)):
+            out.append(x)
+            if i == len(t) - 1:
+                break
+            e, de = q_d[i] - x[:n], dq_d[i] - x[n:]
+            tau = pin.rnea(rough.model, rough.data, x[:n], x[n:], ddq_d[i] + Kd * de + Kp * e) \
+                + (friction(x[n:]) if cancel else 0.0)
+
+            def f(x):
+                return np.concatenate([x[n:], pin.aba(rough.model, rough.data, x[:n], x[n:],
+                                                      tau - (friction(x[n:]) if rubs else 0.0))])
+
+            dt = h / 4
+            for _ in range(4):
+                k1 = f(x)
+                k2 = f(x + 0.5 * dt * k1)
+                k3 = f(x + 0.5 * dt * k2)
+                k4 = f(x + dt * k3)
+                x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return np.array(out)
+
+    q, dq = ideal.joint_loop(rough, t, q0, dq0, q_d, dq_d, ddq_d, Kp, Kd, h_int, v_eps)
+    np.testing.assert_allclose(np.hstack([q, dq]), loop(cancel=True, rubs=True), rtol=0, atol=1e-12)
+    smooth = loop(cancel=False, rubs=False)[:, :n]  # no friction at all
+    uncancelled = np.abs(loop(cancel=False, rubs=True)[:, :n] - smooth).max()
+    assert uncancelled > 1e-3 and np.abs(q - smooth).max() < 0.05 * uncancelled
+
+
+def test_the_ideal_task_space_loop_cancels_the_plants_friction_too():
+    """The task-space ideal loop ([14.33] with [14.35], regulation to a pose near the PUMA's start) on a
+    plant with friction and the smooth sign stays within the hold's drift of the same loop without
+    friction (2.8e-5 rad here): its exact torque cancels the friction with the plant's own law (v_eps),
+    as the joint-space loop's does (the friction's sign turned in that torque moves it 9e-3 rad)."""
+    from mocosim.controllers.task import task_error
+    from mocosim.pipeline.validation import ideal
+
+    h, v_eps, h_int = 1e-3, 0.01, 2.5e-4
+    t = np.arange(41) * h
+    bare = RobotModel.load("puma560")
+    bare.Fv[:], bare.Fc[:], bare.Foff[:] = 0.0, 0.0, 0.0
+    rough = RobotModel.load("puma560")
+    rough.Fv[:], rough.Fc[:], rough.Foff[:] = 1.5, 0.8, 0.2
+    q0, dq0 = np.array([0.1, -0.6, 0.4, 0.2, 0.5, -0.3]), np.array([0.4, -0.3, 0.2, 0.5, -0.4, 0.3])
+    T = bare.ee_pose(q0 + 0.05)
+    X = np.concatenate([T[:3, 3], pin.log3(T[:3, :3])])
+    X_d, zero = np.tile(X, (len(t), 1)), np.zeros((len(t), 6))
+    assert np.abs(task_error(X, bare.ee_pose(q0))).max() > 0.01  # a real error to regulate
+    q, _ = ideal.task_loop(rough, t, q0, dq0, X_d, zero, zero, 100.0, 20.0, None, h_int, v_eps)
+    q_bare, _ = ideal.task_loop(bare, t, q0, dq0, X_d, zero, zero, 100.0, 20.0, None, h_int, v_eps)
+    assert 1e-10 < np.abs(q - q_bare).max() < 5e-5

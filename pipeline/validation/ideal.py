@@ -33,20 +33,22 @@ def held_step(model: RobotModel, q, dq, tau, h: float, h_int: float, v_eps: floa
     The RK4 stages on q and q' apart (the same operations, element by element, as on x = (q, q'))."""
     m = max(1, math.ceil(h / h_int - 1e-9))
     dt = h / m
-    frictionless = not (model.Fv.any() or model.Fc.any() or model.Foff.any())
-
-    def a(q, dq):  # q'' [rad/s^2]
-        return model.forward_dynamics(q, dq, tau, v_eps) if not frictionless else model.aba(q, dq, tau)
-
+    h2, h6 = 0.5 * dt, dt / 6.0
+    if model.Fv.any() or model.Fc.any() or model.Foff.any():
+        def a(q, dq):  # q'' [rad/s^2]
+            return model.forward_dynamics(q, dq, tau, v_eps)
+    else:
+        def a(q, dq):  # (no friction: the articulated-body algorithm alone)
+            return model.aba(q, dq, tau)
     for _ in range(m):
         a1 = a(q, dq)
-        q2, dq2 = q + 0.5 * dt * dq, dq + 0.5 * dt * a1
-        a2 = a(q2, dq2)
-        q3, dq3 = q + 0.5 * dt * dq2, dq + 0.5 * dt * a2
-        a3 = a(q3, dq3)
-        q4, dq4 = q + dt * dq3, dq + dt * a3
-        a4 = a(q4, dq4)
-        q, dq = q + (dt / 6.0) * (dq + 2 * dq2 + 2 * dq3 + dq4), dq + (dt / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4)
+        dq2 = dq + h2 * a1
+        a2 = a(q + h2 * dq, dq2)
+        dq3 = dq + h2 * a2
+        a3 = a(q + h2 * dq2, dq3)
+        dq4 = dq + dt * a3
+        a4 = a(q + dt * dq3, dq4)
+        q, dq = q + h6 * (dq + 2 * dq2 + 2 * dq3 + dq4), dq + h6 * (a1 + 2 * a2 + 2 * a3 + a4)
     return q, dq
 
 
