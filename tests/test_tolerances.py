@@ -423,18 +423,17 @@ def test_the_ideal_sampled_loop_starts_from_the_logged_state_when_it_moves():
     assert np.abs(q_rest[1:] - q[1:]).min() > 1e-5
 
 
-@pytest.mark.parametrize("robot,friction", [("panda", False), ("panda", True), ("planar2", True)])
+@pytest.mark.parametrize("robot,friction", [("panda", None), ("panda", (0.3, 0.2, 0.05)), ("planar2", (0.3, 0.2, 0.05)),
+                                            ("planar2", (0.0, 0.2, 0.0)), ("planar2", (0.0, 0.0, 0.05))])
 def test_the_ideal_loops_held_step_is_rk4_on_the_whole_state(robot, friction):
     """held_step (its stages on q and q' apart, friction left out when the plant has none) against RK4
-    written on x = (q, q') with the plant's forward dynamics, friction and its smooth sign included."""
+    written on x = (q, q') with the plant's forward dynamics, friction and its smooth sign included: with
+    no friction, all of it, Coulomb friction alone, the offset alone (Fv, Fc, Foff)."""
     from mocosim.pipeline.validation.ideal import held_step
 
     m = RobotModel.load(robot)
     n = m.n
-    if friction:
-        m.Fv[:], m.Fc[:], m.Foff[:] = 0.3, 0.2, 0.05
-    else:
-        m.Fv[:], m.Fc[:], m.Foff[:] = 0.0, 0.0, 0.0
+    m.Fv[:], m.Fc[:], m.Foff[:] = friction or (0.0, 0.0, 0.0)
     rng = np.random.default_rng(3)
     q, dq, tau = rng.normal(size=n), rng.normal(size=n), 5 * rng.normal(size=n)
     for h, h_int, v_eps in ((1e-3, 2.5e-4, 0.0), (2e-3, 1e-3, 0.01), (1e-3, 1e-2, 0.0)):
