@@ -458,10 +458,10 @@ def test_the_ideal_loops_held_step_is_rk4_on_the_whole_state(robot, friction):
 def test_the_ideal_loop_of_a_plant_with_friction_cancels_it_and_holds_the_plants_smooth_sign():
     """The ideal loop on a plant with friction (Fv, Fc, Foff, v_eps > 0) is, to rounding, a loop written here
     on the whole state with the plant's friction law (its smooth sign, v_eps, on a joint moving slower
-    than v_eps) in the exact torque of [14.22] and in the held RK4 step. That torque cancels the friction at each sample: the loop stays within 5 % of
-    the same loop without friction, measured against how far the friction moves a loop that does not
-    cancel it (the hold's drift of the friction is all that is left). (Mutation found both unchecked:
-    every earlier test of the loop ran a robot without friction.)"""
+    than v_eps) in the exact torque of [14.22] and in the held RK4 step. That torque cancels the friction
+    at each sample: the loop stays within 5 % of the same loop without friction, measured against how far
+    the friction moves a loop that does not cancel it (the hold's drift of the friction is all that is
+    left). (Mutation found both unchecked: every earlier test of the loop ran a robot without friction.)"""
     from mocosim.pipeline.validation import ideal
 
     h, v_eps, h_int = 1e-3, 0.01, 2.5e-4
