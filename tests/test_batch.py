@@ -422,7 +422,13 @@ print(" ".join(sorted(m for m in set(sys.modules) - before if m.split(".")[0] in
 
 def test_a_forked_run_imports_nothing_of_mocosim_or_its_libraries_the_batch_did_not_preload(tmp_path, cache):
     """What a batch's parent imports before forking its runs (batch._preload) is all a run imports of mocosim,
-    mcap, fmpy and pinocchio: each forked run would otherwise import it again (0.1 s a run)."""
+    mcap, fmpy and pinocchio: each forked run would otherwise import it again (0.1 s a run). The run builds
+    its FMUs (a cache holding only the native libraries: a payload sweep's runs each build one)."""
+    fresh = tmp_path / "cache"
+    fresh.mkdir()
+    if (Path(cache) / "native").is_dir():
+        (fresh / "native").symlink_to(Path(cache) / "native")
+    cache = fresh
     bf = tmp_path / "b.yaml"
     bf.write_text(yaml.safe_dump({"base": str(ROOT / "scenarios" / "panda_computed_torque.yaml"), "set": {"duration": 0.05},
                                   "sweep": {"grid": {"controller.omega": [10]}}}))

@@ -31,7 +31,7 @@ def _summary(i: int, **swept) -> dict:
             "margins": {"bounded": 0.25 * i, "converges": None},
             "why": {"converges": f"|e| = {i} rad"} if i % 2 == 0 else {}, "first": {"converges": 0.5} if i % 2 == 0 else {},
             "metrics": {"max_error_after_half": 1e-3 * i, "rms_torque": 2.0}, "reason": "" if i % 3 else "diverged",
-            "wall_s": 0.1 * i, "log": i % 2 == 0}
+            "wall_s": 0.1 * i, "log_kept": i % 2 == 0}
 
 
 SUMMARIES = [_summary(0, **{"latency.actuator": "0ms", "controller.omega": 10, "plant.q0": [0.1, 0.2], "flag": True}),
@@ -148,7 +148,7 @@ def test_record_metrics_keeps_no_log_and_failing_keeps_the_failing_runs_logs(tmp
     logs = {f.name.removesuffix(".mcap") for f in out.glob("*.mcap")}
     assert logs == (set() if record == "metrics" else {i for i, ok in passed.items() if not ok})
     assert not list(out.glob("*.mcap.part"))
-    assert all(s["log"] == (s["id"] in logs) for s in summaries)
+    assert all(s["log_kept"] == (s["id"] in logs) for s in summaries)
     assert all(s["metrics"] and s["checks"] for s in summaries)  # the verdicts and metrics are all there
     monkeypatch.setattr(B, "run_local", lambda todo, *a, **k: todo and pytest.fail(f"ran again: {[j.id for j in todo]}"))
     run_batch(p, out, n_jobs=1, cache_dir=cache, quiet=True)  # done: the logs it does not keep are not missed

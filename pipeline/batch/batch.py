@@ -86,7 +86,7 @@ def run_job(job: Job, out_dir: Path, cache_dir: Path | None = None, keep_report:
             final.unlink(missing_ok=True)
         else:
             part.replace(final)
-    summary["log"] = final.is_file()
+    summary["log_kept"] = final.is_file()
     if keep_report and report is not None:  # the gate's cases read it (they validated the log once more)
         _write_json(out_dir / f"{job.id}.report.json", {**report_dict(report), "validate_s": took})
     _write_json(out_dir / f"{job.id}.json", summary)
@@ -196,12 +196,13 @@ def _preload() -> None:
     import mcap.stream_reader  # noqa: F401
 
     from ...fmus import build, declared, files, names, native, units  # noqa: F401  (build imports the others lazily)
-    from ..cosim import fastloop  # noqa: F401
+    from ..cosim import fastloop, fmi  # noqa: F401
     from ..run import run_scenario, versions  # noqa: F401
     from ..scenario.expand import Scenario  # noqa: F401
     from ..validation.reports import report_dict  # noqa: F401
     from ..validation.validate import validate_log  # noqa: F401
 
+    fmi.preload()
     versions()
 
 

@@ -2,7 +2,7 @@
 as the runs finish (the rows of the last second, at most FLUSH_ROWS, in one part; a part is written
 to a temporary name and renamed, so a part is whole or absent). Columns:
 
-    id, base, status, passed, reason, wall_s, log       the run (log: whether its log was kept)
+    id, base, status, passed, reason, wall_s, log_kept  the run (whether its log was kept)
     swept.<key>                                         each swept value (a number, a string, a bool;
                                                         JSON text, field metadata json=1, for a list)
     check.<check>, margin.<check>, why.<check>,         its verdict (pass / fail / skip), margin,
@@ -41,7 +41,7 @@ def flatten(summary: dict) -> dict:
     """A run's summary (batch.summarize) as one flat row of the store's columns."""
     row = {"id": summary["id"], "base": summary.get("base"), "status": summary.get("status"),
            "passed": bool(summary.get("passed")), "reason": summary.get("reason"), "wall_s": _float(summary.get("wall_s")),
-           "log": summary.get("log")}
+           "log_kept": summary.get("log_kept")}
     for k, v in summary.get("swept", {}).items():
         row[f"swept.{k}"] = v
     for c, verdict in summary.get("checks", {}).items():
@@ -61,7 +61,7 @@ def unflatten(row: dict) -> dict:
     back as a float)."""
     s: dict = {"id": row["id"], "base": row.get("base"), "status": row.get("status"), "passed": bool(row.get("passed")),
                "swept": {}, "checks": {}, "margins": {}, "why": {}, "first": {}, "metrics": {}}
-    for key in ("reason", "wall_s", "log"):
+    for key in ("reason", "wall_s", "log_kept"):
         if row.get(key) is not None:
             s[key] = row[key]
     for col, v in row.items():

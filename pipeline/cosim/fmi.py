@@ -827,6 +827,12 @@ def set_state(inst: "FmuInstance", data: bytes) -> None:
         inst._call("freeFMUstate", free, state)
 
 
+def preload() -> None:
+    """Import what this module imports lazily (fmpy's validation of a new FMU): a batch imports it once
+    before it forks its workers."""
+    import fmpy.validation  # noqa: F401
+
+
 def validate(path: str | Path) -> list[str]:
     """fmpy's validation problems of an FMU (empty when valid)."""
     from fmpy.validation import validate_fmu
