@@ -85,33 +85,41 @@ def speed() -> str:
                       "", *head, *rows])
 
 
+def _sweep_rate(r: dict) -> tuple[str, str, str]:
+    return (f"a sweep of {r['runs']} runs of {r['duration_s']:g} s on one core, recorded and validated "
+            "(`benchmarks/sweep_rate.py`), against the same runs' loops back to back in one process",
+            f"{r['ratio']:.2f} of the limit ({r['sweep_runs_per_s']:.1f} against {r['limit_runs_per_s']:.1f} runs/s; "
+            f"a run validated in {r['validate_s']:.2f} s)", "at least 0.7")
+
+
+def _validate_memory(r: dict) -> tuple[str, str, str]:
+    a, b = r["short"], r["long"]
+    return (f"validation's peak memory, a {b['simulated_s']:g} s log against a {a['simulated_s']:g} s one "
+            "(`benchmarks/validate_memory.py`)",
+            f"{r['memory_ratio']:.1f} x ({b['peak_above_start_MB']:.0f} against {a['peak_above_start_MB']:.0f} MB; "
+            f"{b['validate_s_per_simulated_s']:.3f} s per simulated s)", "at most 1.2")
+
+
+def _dask_resume(r: dict) -> tuple[str, str, str]:
+    once = r["in_store"] == r["distinct_in_store"] == r["runs"] and r["finished_runs_run_again"] == 0
+    verdict = "every run once in the store, no finished run run again" if once else "NOT every run once"
+    return (f"a sweep of {r['runs']} runs of {r['duration_s']:g} s on a Dask cluster (a scheduler, 2 workers) that "
+            "loses a worker and its client part way and is resumed (`benchmarks/dask_resume.py`)",
+            f"{r['runs_per_s']:.1f} runs/s; {verdict}", "every run once")
+
+
+SCALE = (("sweep_rate.json", _sweep_rate), ("validate_memory.json", _validate_memory),
+         ("dask_resume.json", _dask_resume))
+
+
 def _scale_rows() -> list[str]:
-    """The scale figures: runs/s against the loops' limit (sweep_rate.json), validation's memory
-    (validate_memory.json), the resumed Dask sweep (dask_resume.json), each when its benchmark has run."""
+    """The scale figures (figure | measured | target), each from its benchmark's record when it has run:
+    runs/s against the loops' limit, validation's memory, the resumed Dask sweep."""
     rows = []
-    sr = ROOT / "benchmarks" / "sweep_rate.json"
-    if sr.is_file():
-        r = json.loads(sr.read_text())
-        rows.append(f"| a sweep of {r['runs']} runs of {r['duration_s']:g} s on one core, recorded and validated "
-                    f"(`benchmarks/sweep_rate.py`), against the same runs' loops back to back in one process | "
-                    f"{r['ratio']:.2f} of the limit ({r['sweep_runs_per_s']:.1f} against {r['limit_runs_per_s']:.1f} "
-                    f"runs/s; a run validated in {r['validate_s']:.2f} s) | at least 0.7 |")
-    vm = ROOT / "benchmarks" / "validate_memory.json"
-    if vm.is_file():
-        r = json.loads(vm.read_text())
-        a, b = r["short"], r["long"]
-        rows.append(f"| validation's peak memory, a {b['simulated_s']:g} s log against a {a['simulated_s']:g} s one "
-                    f"(`benchmarks/validate_memory.py`) | {r['memory_ratio']:.1f} x ({b['peak_above_start_MB']:.0f} "
-                    f"against {a['peak_above_start_MB']:.0f} MB; {b['validate_s_per_simulated_s']:.3f} s per "
-                    f"simulated s) | at most 1.2 |")
-    dr = ROOT / "benchmarks" / "dask_resume.json"
-    if dr.is_file():
-        r = json.loads(dr.read_text())
-        once = r["in_store"] == r["distinct_in_store"] == r["runs"] and r["finished_runs_run_again"] == 0
-        verdict = "every run once in the store, no finished run run again" if once else "NOT every run once"
-        rows.append(f"| a sweep of {r['runs']} runs of {r['duration_s']:g} s on a Dask cluster (a scheduler, 2 workers) "
-                    f"that loses a worker and its client part way and is resumed (`benchmarks/dask_resume.py`) | "
-                    f"{r['runs_per_s']:.1f} runs/s; {verdict} | every run once |")
+    for name, row in SCALE:
+        path = ROOT / "benchmarks" / name
+        if path.is_file():
+            rows.append("| " + " | ".join(row(json.loads(path.read_text()))) + " |")
     return rows
 
 
