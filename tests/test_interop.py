@@ -1208,15 +1208,18 @@ def test_a_freed_instance_lends_its_bindings_to_the_next_and_a_failed_one_does_n
     desc = fmi.read_description(c_fmu if which == "fmi2" else c_fmu3)
     where = fmi.extract_cached(desc, cache)
 
-    def run(name, k):
+    def run(name, k):  # from x0 = 0.7 (not at rest at 0), under an input that moves every step
         inst = fmi.FmuInstance(desc, name, where)
         bindings = inst.fmu
-        inst.instantiate(0.0, 1.0, {"k": k})
-        buf = inst.prepare(["y" if which == "fmi2" else "y[1]"])
-        ys = []
+        inst.instantiate(0.0, 1.0, {"k": k, **({"x0": 0.7} if which == "fmi2" else {"x0[1]": 0.7, "x0[2]": 0.7})})
+        y = inst.prepare(["y" if which == "fmi2" else "y[1]"])
+        u = inst.prepare(["u" if which == "fmi2" else "u[1]"])
+        ys = [float(inst.get_real(y, 0)[0])]
         for i in range(5):
+            u.values[0] = 3.0 * np.sin(0.7 * i)
+            inst.set_real(u, i * MS)
             inst.do_step(i * MS, MS)
-            ys.append(float(inst.get_real(buf, (i + 1) * MS)[0]))
+            ys.append(float(inst.get_real(y, (i + 1) * MS)[0]))
         inst.terminate()
         return bindings, ys
 
@@ -1224,7 +1227,8 @@ def test_a_freed_instance_lends_its_bindings_to_the_next_and_a_failed_one_does_n
     assert first.component is None  # freed
     second, y2 = run("two", 1.0)
     assert second is first and second.instanceName == "two"  # the same bindings, its own name
-    assert y2 == y1 and y1[-1] != 0.0  # from the start values again, not where the first one ended
+    assert y1[0] == 0.7 and y1[-1] != 0.7  # it started at x0 and moved
+    assert y2 == y1  # from the start values again, not where the first one ended
     third, y3 = run("three", 2.0)
     assert third is first and y3 != y1
     broken = fmi.FmuInstance(desc, "broken", where)

@@ -510,9 +510,9 @@ def test_the_ideal_loop_of_a_plant_with_friction_cancels_it_and_holds_the_plants
 
 
 def test_the_ideal_task_space_loop_cancels_the_plants_friction_too():
-    """The task-space ideal loop ([14.33] with [14.35], regulation to a pose near the PUMA's start) on a
+    """The task-space ideal loop ([14.33] with [14.35], tracking a pose that moves from near the PUMA's start) on a
     plant with friction and the smooth sign stays within the hold's drift of the same loop without
-    friction (2.8e-5 rad here): its exact torque cancels the friction with the plant's own law (v_eps),
+    friction (1.5e-5 rad here): its exact torque cancels the friction with the plant's own law (v_eps),
     as the joint-space loop's does (the friction's sign turned in that torque moves it 9e-3 rad)."""
     from mocosim.controllers.task import task_error
     from mocosim.pipeline.validation import ideal
@@ -524,10 +524,13 @@ def test_the_ideal_task_space_loop_cancels_the_plants_friction_too():
     rough = RobotModel.load("puma560")
     rough.Fv[:], rough.Fc[:], rough.Foff[:] = 1.5, 0.8, 0.2
     q0, dq0 = np.array([0.1, -0.6, 0.4, 0.2, 0.5, -0.3]), np.array([0.4, -0.3, 0.2, 0.5, -0.4, 0.3])
-    T = bare.ee_pose(q0 + 0.05)
-    X = np.concatenate([T[:3, 3], pin.log3(T[:3, :3])])
-    X_d, zero = np.tile(X, (len(t), 1)), np.zeros((len(t), 6))
-    assert np.abs(task_error(X, bare.ee_pose(q0))).max() > 0.01  # a real error to regulate
-    q, _ = ideal.task_loop(rough, t, q0, dq0, X_d, zero, zero, 100.0, 20.0, None, h_int, v_eps)
-    q_bare, _ = ideal.task_loop(bare, t, q0, dq0, X_d, zero, zero, 100.0, 20.0, None, h_int, v_eps)
+    w = np.array([3.0, -2.0, 2.5, 1.5, -3.0, 2.0])  # a moving pose: that of q_d = q0 + 0.05 + 0.1 sin(w t)
+    q_d = q0 + 0.05 + 0.1 * np.sin(np.outer(t, w))
+    dq_d, ddq_d = 0.1 * w * np.cos(np.outer(t, w)), -0.1 * w * w * np.sin(np.outer(t, w))
+    X_d = np.array([np.concatenate([T[:3, 3], pin.log3(T[:3, :3])]) for T in map(bare.ee_pose, q_d)])
+    dX_d = np.array([bare.jacobian(a) @ b for a, b in zip(q_d, dq_d)])
+    ddX_d = np.array([bare.jacobian(a) @ c + bare.jdot_qdot(a, b) for a, b, c in zip(q_d, dq_d, ddq_d)])
+    assert np.abs(task_error(X_d[0], bare.ee_pose(q0))).max() > 0.01  # a real error to regulate
+    q, _ = ideal.task_loop(rough, t, q0, dq0, X_d, dX_d, ddX_d, 100.0, 20.0, None, h_int, v_eps)
+    q_bare, _ = ideal.task_loop(bare, t, q0, dq0, X_d, dX_d, ddX_d, 100.0, 20.0, None, h_int, v_eps)
     assert 1e-10 < np.abs(q - q_bare).max() < 5e-5
