@@ -58,9 +58,14 @@ def test_the_sweep_rows_quote_the_ratio_and_say_when_a_resumed_sweep_did_not_hol
         (tmp_path / "benchmarks" / "dask_resume.json").write_text(json.dumps({**resume, "finished_runs_run_again": again}))
         rows = mod._scale_rows()
         check_gfm_tables("| figure | measured | target |\n|---|---|---|\n" + "\n".join(rows), columns=3)
-        assert [r.split(" | ")[1] for r in rows] == [
-            "0.12 of the limit (2.0 against 16.4 runs/s; a run validated in 0.13 s)",
-            "58.3 x (1130 against 19 MB; 0.101 s per simulated s)", f"6.5 runs/s; {verdict}"]
+        assert rows == [  # every cell: what was measured, how, and the issue's target
+            "| a sweep of 20 runs of 1 s on one core, recorded and validated (`benchmarks/sweep_rate.py`), against "
+            "the same runs' loops back to back in one process | 0.12 of the limit (2.0 against 16.4 runs/s; a run "
+            "validated in 0.13 s) | at least 0.7 |",
+            "| validation's peak memory, a 600 s log against a 10 s one (`benchmarks/validate_memory.py`) | 58.3 x "
+            "(1130 against 19 MB; 0.101 s per simulated s) | at most 1.2 |",
+            "| a sweep of 10000 runs of 0.2 s on a Dask cluster (a scheduler, 2 workers) that loses a worker and its "
+            f"client part way and is resumed (`benchmarks/dask_resume.py`) | 6.5 runs/s; {verdict} | every run once |"]
 
 
 def test_the_named_mutations_table_has_a_row_of_three_cells_per_mutation():

@@ -322,8 +322,9 @@ def _bad_attachments(f) -> list[str]:
 
 class _Messages:
     """One channel's messages as read: their log times [ns] and their data end to end (message k is
-    data[ends[k-1]:ends[k]]): a tenth of the memory of a bytes object and a tuple a message, and no
-    copy to join them for decoding. Reads as a list of (log time, data) pairs."""
+    data[ends[k-1]:ends[k]]): 16 bytes a message beside its data, where a bytes object and a tuple
+    cost about 120, and no copy to join them for decoding (a 40 s log's read peak 136 -> 75 MB above
+    the process, benchmarks/validate_memory.py measures it). Reads as a list of (log time, data) pairs."""
 
     __slots__ = ("t", "data", "ends")
 

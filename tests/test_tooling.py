@@ -1,0 +1,55 @@
+"""The development tools' own logic: scripts/recheck_survivors.py picks the mutants to re-run from
+mutmut's .meta files (the survivors, or with --unchecked those not run yet too, matching a pattern),
+benchmarks/validate_memory.py measures a short and a long log and writes its record."""
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _module(path: Path):
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[path.stem] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_recheck_picks_the_survivors_and_with_unchecked_the_mutants_not_run_yet(tmp_path):
+    sys.path.insert(0, str(ROOT / "scripts"))
+    rs = _module(ROOT / "scripts" / "recheck_survivors.py")
+    (tmp_path / "a").mkdir()
+    meta_a = tmp_path / "a" / "x.py.meta"
+    meta_a.write_text(json.dumps({"exit_code_by_key": {"m.x_f__mutmut_1": 0, "m.x_f__mutmut_2": 1,
+                                                       "m.x_f__mutmut_3": None, "m.x_g__mutmut_1": 0,
+                                                       "m.x_g__mutmut_2": -9}}))
+    meta_b = tmp_path / "b.py.meta"
+    meta_b.write_text(json.dumps({"exit_code_by_key": {"m.x_h__mutmut_1": 1}}))  # nothing to re-run there
+    assert rs._survivors(tmp_path, "*") == {meta_a: ["m.x_f__mutmut_1", "m.x_g__mutmut_1"]}
+    assert rs._survivors(tmp_path, "*x_f*", unchecked=True) == {meta_a: ["m.x_f__mutmut_1", "m.x_f__mutmut_3"]}
+    assert rs._survivors(tmp_path, "m.x_g*") == {meta_a: ["m.x_g__mutmut_1"]}
+    assert rs._survivors(tmp_path, "x_g*") == {}  # a pattern matches the whole name (its `mocosim.` start too)
+
+
+def test_validate_memory_measures_each_log_in_its_own_process_and_writes_the_ratio(tmp_path, cache, monkeypatch,
+                                                                                   capsys):
+    """A 10 s and a 20 s log (long enough for validation to raise its process's peak above where the imports
+    left it): each figure in the record, the ratio of the two peaks, the line it prints."""
+    vm = _module(ROOT / "benchmarks" / "validate_memory.py")
+    monkeypatch.setenv("MOCOSIM_CACHE", str(cache))
+    out = tmp_path / "vm.json"
+    assert vm.main(["--short", "10", "--long", "20", "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    short, long = r["short"], r["long"]
+    assert (short["simulated_s"], long["simulated_s"]) == (10.0, 20.0)
+    assert 0 < short["log_MB"] < long["log_MB"] < 10 and short["validate_s"] > 0 and long["validate_s"] > 0
+    assert abs(long["validate_s_per_simulated_s"] - long["validate_s"] / 20) <= 0.005 / 20 + 1e-4  # (rounded apart)
+    assert 0 < short["peak_above_start_MB"] < long["peak_above_start_MB"] < 300  # above the process, not beside it
+    assert r["memory_ratio"] == round(long["peak_above_start_MB"] / short["peak_above_start_MB"], 2) > 1
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line == (f"validation: a 10 s log {short['peak_above_start_MB']} MB above the process, "
+                    f"{short['validate_s_per_simulated_s']} s per simulated s; a 20 s log {long['peak_above_start_MB']} "
+                    f"MB, {long['validate_s_per_simulated_s']} s per simulated s: {r['memory_ratio']:.1f} x the memory "
+                    "(target 1.2)")
