@@ -15,6 +15,9 @@ run compare like with like on a shared machine):
                          the reference loop's plant step): the physical limit; it times its own loop
   drake                  Drake's InverseDynamicsController, ZOH at 1 kHz, discrete plant at 1 ms
                          (benchmarks/drake_loop.py), when pydrake is installed
+  reference_*_2x         the reference loop, recorded and not, twice as long: the per-step cost as
+                         the slope between the two durations (the start-up apart, as bare_cpp's own
+                         timing leaves its set-up out), and the start-up as what is left
 
 It prints steps/s and the ratios, the validation time of the reference 10 s log, the cost per
 step of a 60 s run against a 10 s run and the memory a 60 s run adds. Then, as whole processes
@@ -79,6 +82,7 @@ def main(argv=None):
         return sc
 
     ref, native, python = scenario(NATIVE + ONE_STEP), scenario(NATIVE), scenario(PYTHON + ONE_STEP)
+    ref2 = scenario(NATIVE + ONE_STEP, 2 * duration)  # twice as long: the per-step cost without the start-up
     has_native = all("native" in str(u.fmu) for u in ref.to_system(cache).units)
     steps = ref.typed.duration // ref.typed.period
 
@@ -95,9 +99,12 @@ def main(argv=None):
 
     loops = {"reference_recorded": recorded(ref, "reference"), "reference_unrecorded": unrecorded(ref),
              "native_recorded": recorded(native, "native"), "python_recorded": recorded(python, "python"),
-             "python_unrecorded": unrecorded(python), "in_process": lambda: run_in_process(ref)}
+             "python_unrecorded": unrecorded(python), "in_process": lambda: run_in_process(ref),
+             "reference_recorded_2x": recorded(ref2, "reference_2x"), "reference_unrecorded_2x": unrecorded(ref2)}
+    steps_of = {"reference_recorded_2x": 2 * steps, "reference_unrecorded_2x": 2 * steps}
     if not has_native:
-        for k in ("reference_recorded", "reference_unrecorded", "native_recorded"):
+        for k in ("reference_recorded", "reference_unrecorded", "native_recorded", "reference_recorded_2x",
+                  "reference_unrecorded_2x"):
             loops.pop(k)
     import importlib.util
     import shutil as _shutil
@@ -134,7 +141,7 @@ def main(argv=None):
             return fn()  # each times its own simulation (the diagram, the process, are set up outside)
         t = time.perf_counter()
         fn()
-        return steps / (time.perf_counter() - t)
+        return steps_of.get(name, steps) / (time.perf_counter() - t)
 
     best = {k: 0.0 for k in loops}
     for _ in range(1 if args.short else args.repeat):
@@ -156,6 +163,21 @@ def main(argv=None):
     ratio("reference_recorded / python_recorded", "reference_recorded", "python_recorded")  # native vs Python units
     ratio("FMU loop per-step cost / bare C++ loop (reference_recorded)", "bare_cpp", "reference_recorded")
     ratio("FMU loop per-step cost / bare C++ loop (reference_unrecorded)", "bare_cpp", "reference_unrecorded")
+    # the per-step cost as the bare loop's timing gives it (its loop alone, its start-up apart): the
+    # slope between the run of `steps` and the one of 2 x steps, in us; the start-up: what is left
+    slope = {}
+    for k in ("reference_recorded", "reference_unrecorded"):
+        if k in best and f"{k}_2x" in best:
+            t1, t2 = steps / best[k], 2 * steps / best[f"{k}_2x"]
+            slope[k] = (t2 - t1) / steps * 1e6
+            ratios[f"start-up of a run [ms] ({k})"] = round((t1 - steps * slope[k] * 1e-6) * 1e3, 1)
+    if "reference_recorded" in slope and "bare_cpp" in best:
+        ratios["FMU loop per-step slope / bare C++ loop (reference_recorded)"] = round(
+            slope["reference_recorded"] * best["bare_cpp"] * 1e-6, 3)
+        ratios["FMU loop per-step slope / bare C++ loop (reference_unrecorded)"] = round(
+            slope["reference_unrecorded"] * best["bare_cpp"] * 1e-6, 3)
+        ratios["recording's per-step slope over the unrecorded loop's"] = round(
+            slope["reference_recorded"] / slope["reference_unrecorded"] - 1, 3)
 
     extra = {}
     main_log = tmp / ("reference.mcap" if has_native else "python.mcap")

@@ -35,6 +35,13 @@ def figures() -> str:
     if "recording overhead (reference)" in ra:
         text.append(f"Recording costs {100 * ra['recording overhead (reference)']:.0f}% on top of the unrecorded "
                     f"loop ({100 * ra['recording overhead (python)']:.0f}% for the slower Python FMUs).")
+    if "FMU loop per-step slope / bare C++ loop (reference_recorded)" in ra:
+        text.append("Per step, start-up apart (the slope between a run and one twice as long), the recorded loop "
+                    f"costs {ra['FMU loop per-step slope / bare C++ loop (reference_recorded)']:.2f} times the bare "
+                    "C++ loop and the unrecorded one "
+                    f"{ra['FMU loop per-step slope / bare C++ loop (reference_unrecorded)']:.2f} times; a run's "
+                    f"start-up is {ra['start-up of a run [ms] (reference_recorded)']:.0f} ms recorded, "
+                    f"{ra['start-up of a run [ms] (reference_unrecorded)']:.0f} ms not.")
     key = "max |q(1 RK4 step/ms) - q(4 substeps/ms)| [rad]"
     if key in r:
         text.append(f"One RK4 step per period changes q by at most {r[key]:.1e} rad against 4 substeps here.")
@@ -67,9 +74,19 @@ def speed() -> str:
         "mocosim run / drake process (whole process, 10 s)", "{:.2f} x Drake's wall time", "at most 0.8")
     row("the recorded reference loop (native FMUs, one RK4 step per period, MCAP), in-process",
         "reference_recorded / drake", "{:.2f} x Drake's steps/s", "at least 1.5")
-    row("the recorded reference loop's cost per step against the bare C++ loop of the same maths "
-        "(`benchmarks/bare_loop.cpp`)", "FMU loop per-step cost / bare C++ loop (reference_recorded)",
-        "{:.2f} x", "at most 1.25")
+    slope = "FMU loop per-step slope / bare C++ loop (reference_recorded)"
+    whole = "FMU loop per-step cost / bare C++ loop (reference_recorded)"
+    if slope in ra:  # the per-step cost as the bare loop's own timing gives it: its start-up apart
+        start = ra.get("start-up of a run [ms] (reference_recorded)")
+        rows.append("| the recorded reference loop's cost per step against the bare C++ loop of the same maths "
+                    "(`benchmarks/bare_loop.cpp`, which times its loop alone): the slope between a run and one twice "
+                    f"as long | {ra[slope]:.2f} x (the whole run, its start-up of {start:.0f} ms in: "
+                    f"{ra[whole]:.2f} x) | at most 1.25 |")
+    else:
+        row("the recorded reference loop's cost per step against the bare C++ loop of the same maths "
+            "(`benchmarks/bare_loop.cpp`)", whole, "{:.2f} x", "at most 1.25")
+    row("recording's cost per step over the unrecorded loop's (the same slopes; the log's writes on a thread of "
+        "their own)", "recording's per-step slope over the unrecorded loop's", "{:.1%}", "at most 15 %")
     machine = r.get("machine_j2_over_j1")
     row("`mocosim gate scenarios/suite.yaml -j 2` against `-j 1`", "gate -j 2 / -j 1", "{:.2f} x the wall time"
         + (f" (two independent CPU-bound processes on this machine: {machine:.2f} x)" if machine else ""),

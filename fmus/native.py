@@ -63,8 +63,9 @@ class NativeUnavailable(Exception):
     """The native plant cannot be built here (the reason says why)."""
 
 
+@functools.lru_cache(maxsize=None)
 def _prefix() -> Path:
-    return Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"
+    return Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"  # (fixed for a process)
 
 
 def include_dirs() -> list[Path]:
@@ -98,6 +99,25 @@ def build_all(cache_dir: Path) -> list[Path]:
         return list(pool.map(lambda name: compile_library(cache_dir, name), ("blocks", "plant")))
 
 
+_DIGESTS: dict[tuple, str] = {}  # (library, its files' stats, declared.hpp) -> its version's digest, per process
+
+
+def _digest(name: str, sources: tuple[Path, ...], declared: str) -> str:
+    """The version of library `name`: a digest of its sources, the headers, declared.hpp, the flags
+    and pinocchio's version; the files read again only when one's modification time or size
+    changed (a process's runs ask for it each time)."""
+    files = (*sources, *sorted(HERE.glob("*.hpp")), HERE / IMPLEMENTS)
+    key = (name, declared, tuple((f, st.st_mtime_ns, st.st_size) for f, st in ((f, f.stat()) for f in files)))
+    digest = _DIGESTS.get(key)
+    if digest is None:
+        code = (b"".join(s.read_bytes() for s in sources) + repr(LIBRARIES[name]).encode()
+                + b"".join(h.read_bytes() for h in files[len(sources):-1]) + declared.encode()
+                + (HERE / IMPLEMENTS).read_bytes())
+        digest = hashlib.sha256(code + " ".join(FLAGS + LINK).encode() + pin.__version__.encode()).hexdigest()[:16]
+        _DIGESTS[key] = digest
+    return digest
+
+
 def compile_library(cache_dir: Path, name: str = "plant") -> Path:
     """The shared library `name` of LIBRARIES, compiled once per version of its sources, the
     headers and the flags."""
@@ -106,11 +126,7 @@ def compile_library(cache_dir: Path, name: str = "plant") -> Path:
     prefix = _prefix()
     includes = include_dirs()
     declared = header()  # declared.hpp, from the Python declarations
-    code = (b"".join(s.read_bytes() for s in sources) + repr(LIBRARIES[name]).encode()
-            + b"".join(h.read_bytes() for h in sorted(HERE.glob("*.hpp"))) + declared.encode()
-            + (HERE / IMPLEMENTS).read_bytes())
-    digest = hashlib.sha256(code + " ".join(FLAGS + LINK).encode() + pin.__version__.encode()).hexdigest()[:16]
-    lib = Path(cache_dir) / "native" / f"mocosim_{name}_{digest}.so"
+    lib = Path(cache_dir) / "native" / f"mocosim_{name}_{_digest(name, tuple(sources), declared)}.so"
     if lib.is_file():
         used(lib)
         return lib

@@ -121,11 +121,10 @@ def _timing_models(system) -> dict:
     return out
 
 
-def _run_metadata(sc: Scenario, system, master: Master, resume: dict | None) -> dict[str, dict[str, str]]:
+def _run_metadata(sc: Scenario, system, master: Master, resume: dict | None, doc_text: str) -> dict[str, dict[str, str]]:
     """The log's metadata records: the run (scenario, law, robot, timing, overrides), the versions,
-    each unit's FMU by SHA-256 and its backend."""
+    each unit's FMU by SHA-256 and its backend (doc_text: the scenario as written to the log)."""
     s = sc.typed
-    doc_text = safe_yaml.dump(sc.doc)
     metadata = {
         LC.RUN_INFO: {"format": LC.FORMAT, "scenario_name": sc.name, "law": sc.law or "", "robot": sc.robot or "",
                     "seed": str(s.seed), "period_ns": str(system.period_ns),
@@ -148,11 +147,11 @@ def _run_metadata(sc: Scenario, system, master: Master, resume: dict | None) -> 
     return metadata
 
 
-def _attachments(sc: Scenario) -> list[tuple[str, str, bytes]]:
-    """The log's attachments: the scenario, its resolved parameters, the robot's URDF and each
-    role's believed model; for a generic scenario's declared claims, the plant's true model and
+def _attachments(sc: Scenario, doc_text: str) -> list[tuple[str, str, bytes]]:
+    """The log's attachments: the scenario (doc_text), its resolved parameters, the robot's URDF and
+    each role's believed model; for a generic scenario's declared claims, the plant's true model and
     the claims (what the validator judges them with)."""
-    attachments = [(LC.SCENARIO, "application/yaml", safe_yaml.dump(sc.doc).encode()),
+    attachments = [(LC.SCENARIO, "application/yaml", doc_text.encode()),
                    (LC.PARAMETERS, "application/json",
                     json.dumps(sc.resolved_parameters()).encode())]
     if sc.spec is not None:
@@ -171,6 +170,14 @@ def _attachments(sc: Scenario) -> list[tuple[str, str, bytes]]:
     return attachments
 
 
+@functools.lru_cache(maxsize=16)
+def _joint_names(urdf: str, locked: tuple[str, ...]) -> tuple[str, ...]:
+    """The model's joint names (a sweep's runs ask for the same robot's: built once per process)."""
+    from mocosim.controllers.model import RobotModel
+
+    return tuple(RobotModel({"urdf": urdf, "locked_joints": list(locked)}).joint_names)
+
+
 def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | None = None,
                  cache_dir: Path | None = None, checkpoint_every_ns: int | None = None,
                  resume: dict | None = None, observers: tuple = ()) -> tuple[Path, RunResult]:
@@ -185,18 +192,19 @@ def run_scenario(sc: Scenario, out_dir: Path | str = "logs", log_path: Path | No
     if not sc.generic and not guards:
         guards = dict(DEFAULT_GUARDS)
     log_path = Path(log_path) if log_path else default_log_path(sc, Path(out_dir))
+    doc_text = safe_yaml.dump(sc.doc)
     try:
         master = Master(system, cache_dir, wall_limit_s=(s.wall_limit / 1e9 if s.wall_limit else None),
                         guards=guards, checkpoint_every_ns=checkpoint_every_ns,
                         checkpoint_path=log_path.with_suffix(".ckpt.json") if checkpoint_every_ns else None,
-                        resume=resume, run_id={"scenario_sha256": hashlib.sha256(safe_yaml.dump(sc.doc).encode()).hexdigest()})
+                        resume=resume, run_id={"scenario_sha256": hashlib.sha256(doc_text.encode()).hexdigest()})
     except UserError as exc:  # name the scenario file in the master's messages
         raise exc.in_file(sc.file) from None
-    metadata = _run_metadata(sc, system, master, resume)
-    attachments = _attachments(sc)
+    metadata = _run_metadata(sc, system, master, resume, doc_text)
+    attachments = _attachments(sc, doc_text)
     channels, tf_source = channel_plan(sc)
-    from mocosim.controllers.model import RobotModel
-    joint_names = RobotModel(sc.spec).joint_names if sc.spec is not None else None
+    joint_names = list(_joint_names(sc.spec["urdf"], tuple(sc.spec.get("locked_joints") or ()))) \
+        if sc.spec is not None else None
     tf_every = max(1, round(1e9 / s.tf_rate / system.period_ns))  # /tf at most tf_rate [Hz]
     rec = McapRecorder(log_path, channels=channels, joint_names=joint_names,
                        urdf=sc.spec["urdf"] if sc.spec else None, tf_source=tf_source if joint_names else None,

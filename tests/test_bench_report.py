@@ -37,6 +37,16 @@ def test_the_speed_table_quotes_each_figure_and_the_machines_own_scaling(tmp_pat
             "0.76 x Drake's wall time", "3.42 x Drake's steps/s", "1.71 x",
             "0.52 x the wall time" + (" (two independent CPU-bound processes on this machine: 0.53 x)" if machine else ""),
             "10.7 runs/s"]
+    # with the slopes (a run and one twice as long): the per-step row quotes the slope and the whole run
+    record["ratios"].update({"FMU loop per-step slope / bare C++ loop (reference_recorded)": 1.0704,
+                             "start-up of a run [ms] (reference_recorded)": 15.9,
+                             "recording's per-step slope over the unrecorded loop's": 0.0194})
+    (tmp_path / "benchmarks" / "closed_loop.json").write_text(json.dumps(record))
+    text = mod.speed()
+    check_gfm_tables(text, columns=3)
+    rows = [ln.split(" | ") for ln in text.splitlines() if ln.startswith("| ") and "figure" not in ln]
+    assert [r[1] for r in rows][2:4] == ["1.07 x (the whole run, its start-up of 16 ms in: 1.71 x)", "1.9%"]
+    assert [r[2] for r in rows][2:4] == ["at most 1.25 |", "at most 15 % |"]
 
 
 def test_the_sweep_rows_quote_the_ratio_and_say_when_a_resumed_sweep_did_not_hold_every_run_once(tmp_path,

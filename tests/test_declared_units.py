@@ -68,3 +68,36 @@ def test_the_header_is_the_declarations_and_python_owns_the_list():
         assert not re.search(r'\b(vec|at|full)\("', code), source  # every variable by its generated name
     src = Path(native.__file__).read_text()
     assert '"blocks.cpp").read_text' not in src and "re.findall" not in src
+
+
+def test_the_header_and_the_librarys_version_are_remembered_only_while_what_they_read_is_unchanged(tmp_path,
+                                                                                                    monkeypatch):
+    """Each run asks for the header and each library's digest (to find the built library): a
+    process remembers them, and makes them again when a declaration, a source's bytes (its size
+    kept) or declared.hpp's text changes; a remembered digest is the one made from scratch."""
+    import shutil
+
+    before = declared.header()
+    monkeypatch.setattr(PDGravity, "params", PDGravity.params + (Param("zeta", 1.0, "n", "1", "a new gain"),))
+    changed = declared.header()
+    assert changed != before and "Var::zeta" in changed
+    monkeypatch.undo()
+    assert declared.header() == before
+    src = tmp_path / "native"
+    shutil.copytree(HERE, src)
+    monkeypatch.setattr(native, "HERE", src)
+    sources = (src / "plant.cpp",)
+
+    def fresh(text):
+        monkeypatch.setattr(native, "_DIGESTS", {})
+        return native._digest("plant", sources, text)
+
+    first = native._digest("plant", sources, before)
+    assert native._digest("plant", sources, before) == first == fresh(before)
+    hpp = sorted(src.glob("*.hpp"))[0]
+    data = bytearray(hpp.read_bytes())
+    data[-2] = ord("x") if data[-2] != ord("x") else ord("y")  # one byte: the same size
+    hpp.write_bytes(bytes(data))
+    second = native._digest("plant", sources, before)
+    assert second != first and second == fresh(before)
+    assert native._digest("plant", sources, changed) not in (first, second)

@@ -312,3 +312,25 @@ def test_a_value_that_is_no_integer_is_refused_as_it_was_given():
             typed_value("Int32", given, "k")
         assert err.value.detail.startswith("expected an Int32 value (an integer in [") and err.value.detail.endswith(
             f"got {shown}"), err.value.detail
+
+
+def test_a_vectors_elements_in_index_order_and_kept_up_to_date_with_the_variables():
+    """FmuDescription.elements (what a vector name expands to): elements in their index order (10
+    after 9, [2,1] after [1,2]), [] for a name with none; a variable added, or the variables replaced,
+    is seen at the next call; an element whose index is not a number fails only the vector asked for."""
+    from mocosim.pipeline.cosim.plan import expand
+
+    d = _desc(*[(f"x[{i}]", "output", "Real") for i in (10, 2, 1, 9)], ("A[2,1]", "output", "Real"),
+              ("A[1,2]", "output", "Real"), ("A[1,1]", "output", "Real"), ("w[a]", "output", "Real"),
+              ("xs", "output", "Real"))
+    assert d.elements("x") == ["x[1]", "x[2]", "x[9]", "x[10]"] == expand(d, "u", "x", "k")
+    assert d.elements("A") == ["A[1,1]", "A[1,2]", "A[2,1]"] and d.elements("xs") == d.elements("nothing") == []
+    assert expand(d, "u", "xs", "k") == ["xs"]
+    with pytest.raises(ValueError):
+        d.elements("w")
+    d.variables["x[3]"] = Variable("x[3]", 99, "Real", "output", "continuous", None, None)
+    assert d.elements("x") == ["x[1]", "x[2]", "x[3]", "x[9]", "x[10]"]
+    d.variables = {"x[1]": d.variables["x[1]"]}
+    assert d.elements("x") == ["x[1]"] and d.elements("A") == []
+    with pytest.raises(UserError, match="no variable 'A'"):
+        expand(d, "u", "A", "k")

@@ -342,6 +342,15 @@ def test_moving_frames_equal_the_tree_for_revolute_and_prismatic_joints():
             qq = quaternion_xyzw(T[:3, :3])
             assert np.allclose(QUAT[m, k], qq, atol=1e-12) or np.allclose(QUAT[m, k], -qq, atol=1e-12)
     assert abs(P[0, 1] - P[1, 1]).max() > 1e-3  # the prismatic joint moves its child
+    # the document is read once per process: the joints are shared, so they cannot be changed
+    from mocosim.pipeline.log.urdf_tf import parse_joints
+
+    again = TfTree(urdf, ["j1", "j2"])
+    assert [j for j, _ in again.moving] == [j for j, _ in tree.moving] and parse_joints(urdf)[0] is tree.joints[0]
+    with pytest.raises(ValueError):
+        tree.joints[0].origin[0, 3] = 1.0
+    with pytest.raises(ValueError):
+        tree.joints[1].axis[0] = 0.0
 
 
 def test_a_log_holds_exactly_what_the_log_contract_names(tmp_path, cache):

@@ -63,6 +63,22 @@ class FmuDescription:
         """The variables of a causality, in value-reference order."""
         return [v for v in self.variables.values() if v.causality == causality]
 
+    def elements(self, name: str) -> list[str]:
+        """The elements name[1], name[2], ... (name[i,j] ...) of the vector `name`, in index order;
+        [] when it has none. (An index of every vector, made at the first call for these variables.)"""
+        known = self.__dict__.get("_elements")
+        if known is None or known[0] is not self.variables or known[1] != len(self.variables):
+            vectors: dict[str, list[str]] = {}
+            for v in self.variables:
+                if "[" in v:
+                    vectors.setdefault(v.split("[", 1)[0], []).append(v)
+            known = self.__dict__["_elements"] = (self.variables, len(self.variables), vectors, {})
+        in_order = known[3]
+        if name not in in_order:  # sorted when asked for (ValueError for an index that is not a number)
+            k = len(name) + 1
+            in_order[name] = sorted(known[2].get(name, ()), key=lambda s: [int(x) for x in s[k:-1].split(",")])
+        return list(in_order[name])
+
 
 def file_sha256(path: Path) -> str:
     """The file's SHA-256, hex."""

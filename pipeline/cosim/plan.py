@@ -30,9 +30,9 @@ def expand(desc: FmuDescription, unit: str, name: str, what: str) -> list[str]:
     """A variable name, or a vector name expanded to its elements name[1], name[2], ..."""
     if name in desc.variables:
         return [name]
-    elems = [v for v in desc.variables if v.startswith(name + "[")]
+    elems = desc.elements(name)
     if elems:
-        return sorted(elems, key=lambda s: [int(x) for x in s[len(name) + 1:-1].split(",")])
+        return elems
     prefixes = {v.split("[")[0] for v in desc.variables}
     raise UserError(f"unit {unit!r} has no variable {name!r}{did_you_mean(name, prefixes)}", key=what)
 
@@ -374,12 +374,15 @@ def _segments(order: list[Node], preds: dict[Node, list[Node]], deps: dict[Node,
     """Runs of consecutive outputs of one unit in the order, read with one call: (unit, names,
     the connected inputs to set first). A run breaks where an output depends on one read in it."""
     segs: list[tuple[int, list[str], list[str]]] = []
+    read: set[Node] = set()  # the nodes of the last segment
     for i, y in order:
-        if segs and segs[-1][0] == i and not any(p in {(i, z) for z in segs[-1][1]} for p in preds[(i, y)]):
+        if segs and segs[-1][0] == i and not any(p in read for p in preds[(i, y)]):
             segs[-1][1].append(y)
             segs[-1][2].extend(u for u in deps[(i, y)] if (i, u) in fed and u not in segs[-1][2])
         else:
             segs.append((i, [y], [u for u in deps[(i, y)] if (i, u) in fed]))
+            read = set()
+        read.add((i, y))
     return segs
 
 

@@ -28,6 +28,7 @@ import numpy as np
 from . import ros2
 from . import log_contract as LC
 from .mcap_writer import McapWriter
+from .write_thread import WriteThread
 from ..outputs import open_log
 from ..cosim.master import InstantSinks, Observer, OutputLayout, RunResult
 from .urdf_tf import MovingFrames, TfTree, quaternion_xyzw
@@ -39,11 +40,14 @@ _TIMING = struct.Struct("<4d")  # a /timing message's data: LC.TIMING_FIELDS
 
 class _Rows:
     """Instants of fixed-layout records encoded together (a chunk's worth at a time): each
-    instant's outputs are copied into a row; `flush` writes every channel's Message records of
-    the buffered instants in time order, with /tf interleaved where due, as one block."""
+    instant's outputs are copied into a row; `flush` hands the buffered rows to `submit` (the
+    writer thread), which writes every channel's Message records of those instants in time order,
+    with /tf interleaved where due, as one block (`_encode`)."""
 
-    def __init__(self, writer, plans, tf, t0: int, period: int, tf_every: int, outputs: np.ndarray):
+    def __init__(self, writer, plans, tf, t0: int, period: int, tf_every: int, outputs: np.ndarray,
+                 submit=None):
         self.w, self.tf, self.t0, self.period, self.tf_every = writer, tf, t0, period, tf_every
+        self.submit = submit or (lambda fn, *args: fn(*args))
         self.outputs = outputs
         width = len(outputs)
         self._row_layout(plans)
@@ -134,11 +138,17 @@ class _Rows:
                 self.flush()
 
     def flush(self):
-        """Write the buffered instants."""
+        """Hand the buffered instants over to be written; fill a new buffer from here on."""
         m, self.n = self.n, 0
         if not m:
             return
-        rows, ts = self.rows[:m], self.first + self.period * np.arange(m, dtype=np.int64)
+        rows, self.rows = self.rows, np.empty_like(self.rows)  # (the writer thread reads the old one)
+        self.submit(self._encode, rows[:m], self.first)
+
+    def _encode(self, rows: np.ndarray, first: int) -> None:
+        """Write the records of len(rows) instants from t = first [ns], one period apart."""
+        m = len(rows)
+        ts = first + self.period * np.arange(m, dtype=np.int64)
         times = ts.astype(np.uint64)[:, None]
         stamp = (ts // 1_000_000_000).astype(np.uint32).astype(np.uint64) \
             | ((ts % 1_000_000_000).astype(np.uint64) << np.uint64(32))
@@ -204,7 +214,8 @@ class McapRecorder(Observer):
     def __init__(self, path: Path, *, channels: list[ChannelSpec], joint_names: list[str] | None,
                  urdf: str | None, tf_source: tuple[str, str] | None, tf_every: int = 1,
                  metadata: dict[str, dict[str, str]] | None = None,
-                 attachments: list[tuple[str, str, bytes]] = (), compression: str = "zstd"):
+                 attachments: list[tuple[str, str, bytes]] = (), compression: str = "zstd",
+                 write_thread: bool = True):
         self.path = Path(path)
         self.channels = channels
         self.joint_names = joint_names
@@ -215,6 +226,8 @@ class McapRecorder(Observer):
         self.attachments = list(attachments)
         self.compression = "" if compression == "none" else compression
         self.writer = None
+        self.write_thread = write_thread  # the writes after the start on a thread of their own (write_thread.py)
+        self._writes: WriteThread | None = None
         self._f = None
         self.write_error = ""  # why the file could not be written to its end, if it could not
 
@@ -252,6 +265,8 @@ class McapRecorder(Observer):
         self._period = layout.period_ns
         self._outputs = layout.values
         self._stamps = layout.stamps
+        if self.write_thread:
+            self._writes = WriteThread()
         self._plan_records(layout)
 
     def _place_channels(self, where) -> set:
@@ -347,7 +362,7 @@ class McapRecorder(Observer):
         self._rows = None
         if len(set(layout.periods)) == 1 and (self._plans or tf is not None):  # (nothing to record: no rows)
             self._rows = _Rows(w, self._plans, tf, t0=layout.start_ns, period=self._period, tf_every=self.tf_every,
-                               outputs=self._outputs)
+                               outputs=self._outputs, submit=self._submit)
 
     def instant_sinks(self) -> InstantSinks:
         """One rate: the instants buffered and encoded together (_Rows: one at a time from the
@@ -357,25 +372,37 @@ class McapRecorder(Observer):
             return InstantSinks(self._rows.add, self._rows.add_many)
         return InstantSinks(self.on_instant, None)
 
+    def _submit(self, fn, *args) -> None:
+        """A write after the start: on the writer thread, after those asked for before (or now)."""
+        if self._writes is not None:
+            self._writes.submit(fn, *args)
+        else:
+            fn(*args)
+
+    def _call(self, fn, *args):
+        """A write whose result is needed now (a channel's id): once the writes before are done."""
+        return self._writes.call(fn, *args) if self._writes is not None else fn(*args)
+
     def on_instant(self, t_ns: int):
-        # several rates: a message per channel whose segments were read at this instant
+        # several rates: a message per channel whose segments were read at this instant (encoded
+        # now, from the outputs as they are at this instant)
         w, out, stamp = self.writer, self._outputs, self._stamps
         for cid, template, segs, slots in self._plans:
             if not any(stamp[k] == t_ns for k in segs):
                 continue
-            w.add_record(cid, t_ns, template.encode(t_ns, *[() if g is None else out[g] for g in slots]))
+            self._submit(w.add_record, cid, t_ns, template.encode(t_ns, *[() if g is None else out[g] for g in slots]))
         if self._tf_plan is not None:
             cid, tmpl, moving, g, k = self._tf_plan
             if stamp[k] == t_ns and ((t_ns - self._t0) // self._period) % self.tf_every == 0:
                 p, quat = moving(out[g])
-                w.add_message(cid, t_ns, tmpl.encode(t_ns, p, quat))
+                self._submit(w.add_message, cid, t_ns, tmpl.encode(t_ns, p, quat))
 
     def on_texts(self, t_ns: int, values: list):
         w = self.writer
         for (cid, vtype), v in zip(self._texts, values):
             if v is not None:
                 data = ros2.string_message(v) if vtype == "String" else ros2.byte_array_message(bytes(v))
-                w.add_message(cid, t_ns, data)
+                self._submit(w.add_message, cid, t_ns, data)
 
     def on_message(self, t_ns: int, unit: str, status: int, category: str, text: str):
         """An FMU's log message, on /rosout (its channel made at the first one)."""
@@ -383,8 +410,8 @@ class McapRecorder(Observer):
         if w is None:
             return
         if self._rosout is None:
-            self._rosout = w.register_channel(LC.ROSOUT, "cdr", self._log_schema)
-        w.add_message(self._rosout, t_ns, ros2.log_message(t_ns, status, unit, text, category))
+            self._rosout = self._call(w.register_channel, LC.ROSOUT, "cdr", self._log_schema)
+        self._submit(w.add_message, self._rosout, t_ns, ros2.log_message(t_ns, status, unit, text, category))
 
     def on_timing(self, t_ns: int, line: str, delay_ns: int, lost: bool, compute_ns: int = 0, overrun: bool = False):
         """A timed line's draw for the sample sent at t_ns, on /timing/<line> (made at its first)."""
@@ -394,11 +421,11 @@ class McapRecorder(Observer):
         if line not in self._timing:
             tmpl = ros2.float64_array_template(list(LC.TIMING_FIELDS), len(LC.TIMING_FIELDS))
             at = tmpl.slots[0][0]
-            self._timing[line] = (w.register_channel(f"{LC.TIMING}/{line}", "cdr", self._array_schema),
+            self._timing[line] = (self._call(w.register_channel, f"{LC.TIMING}/{line}", "cdr", self._array_schema),
                                   tmpl.buf[:at], tmpl.buf[at + 8 * len(LC.TIMING_FIELDS):])
         cid, head, tail = self._timing[line]
-        w.add_message(cid, t_ns, head + _TIMING.pack(delay_ns * 1e-9, float(lost), compute_ns * 1e-9, float(overrun))
-                      + tail)
+        self._submit(w.add_message, cid, t_ns, head + _TIMING.pack(delay_ns * 1e-9, float(lost), compute_ns * 1e-9,
+                                                                   float(overrun)) + tail)
 
     def on_end(self, result: RunResult):
         """Write the rest and the run's end record, and finish the file. A file that cannot be
@@ -407,8 +434,12 @@ class McapRecorder(Observer):
         if self.writer is None:
             return
         try:
-            if self._rows is not None:
-                self._rows.flush()
+            try:
+                if self._rows is not None:
+                    self._rows.flush()
+            finally:  # every write asked for done (the first failed one raised here)
+                if self._writes is not None:
+                    self._writes.close()
             self.writer.add_metadata(LC.RUN_END, {
                 "status": result.status, "reason": result.reason, "t_end_ns": str(result.t_end_ns),
                 "steps": str(result.steps), "unit": result.unit or "", "variable": result.variable or "",

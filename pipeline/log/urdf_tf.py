@@ -6,6 +6,7 @@ fingers, at 0) are static. Pure numpy, independent of pinocchio (tests compare t
 """
 from __future__ import annotations
 
+import functools
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -57,7 +58,13 @@ class UrdfJoint:
 
 
 def parse_joints(urdf: str) -> list[UrdfJoint]:
-    """The joints of a URDF document, in document order."""
+    """The joints of a URDF document, in document order (read once per process and document: a
+    sweep's runs record the same robot; the joints are not to be changed)."""
+    return list(_parsed(urdf))
+
+
+@functools.lru_cache(maxsize=16)
+def _parsed(urdf: str) -> tuple[UrdfJoint, ...]:
     root = ET.fromstring(urdf)
     out = []
     for j in root.findall("joint"):
@@ -69,9 +76,10 @@ def parse_joints(urdf: str) -> list[UrdfJoint]:
         T[:3, 3] = xyz
         ax = j.find("axis")
         axis = np.array([float(v) for v in ax.get("xyz").split()]) if ax is not None else np.array([1.0, 0, 0])
+        T.flags.writeable = axis.flags.writeable = False  # (shared by every reader of this document)
         out.append(UrdfJoint(j.get("name"), j.get("type"), j.find("parent").get("link"),
                              j.find("child").get("link"), T, axis))
-    return out
+    return tuple(out)
 
 
 class TfTree:
