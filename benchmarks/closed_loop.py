@@ -23,7 +23,8 @@ It prints steps/s and the ratios, the validation time of the reference 10 s log,
 step of a 60 s run against a 10 s run and the memory a 60 s run adds. Then, as whole processes
 (not with --short or --no-processes):
 
-  whole_process          `mocosim run scenarios/panda_computed_torque.yaml --set duration=10s` against
+  whole_process          `mocosim run scenarios/panda_computed_torque.yaml --set duration=10s --no-validate`
+                         (and, recorded beside it, with the validation `run` does by default) against
                          `python benchmarks/drake_loop.py` (imports, set-up and the same 10 s loop),
                          interleaved, best of 3 each
   gate                   `mocosim gate scenarios/suite.yaml` with -j 1 and -j 2 (benchmarks/gate_speedup.py)
@@ -258,7 +259,10 @@ def _processes(ref, tmp: Path, has_native: bool) -> dict:
             raise SystemExit(f"{' '.join(cmd[:3])} failed:\n{r.stderr[-2000:]}")
         return time.perf_counter() - t
 
-    cmds = {"mocosim_run_s": [mocosim, "run", str(SCENARIO), "--set", "duration=10s", "-o", str(tmp / "process")]}
+    # the run alone, as Drake's process does it (`mocosim run` validates the log after, unless told not to);
+    # and, for the record, with the validation it does by default
+    run = [mocosim, "run", str(SCENARIO), "--set", "duration=10s", "-o", str(tmp / "process")]
+    cmds = {"mocosim_run_s": run + ["--no-validate"], "mocosim_run_validated_s": run}
     if importlib.util.find_spec("pydrake") is not None:
         from drake_loop import panda_urdf
 

@@ -69,9 +69,12 @@ def speed() -> str:
         if key in ra or key in r:
             rows.append(f"| {what} | {fmt.format(ra.get(key, r.get(key)))} | {target} |")
 
-    row("`mocosim run scenarios/panda_computed_torque.yaml --set duration=10s`, the whole process, against "
-        "`benchmarks/drake_loop.py` as a process (the same loop in Drake)",
-        "mocosim run / drake process (whole process, 10 s)", "{:.2f} x Drake's wall time", "at most 0.8")
+    validated = r.get("mocosim_run_validated_s")
+    row("`mocosim run scenarios/panda_computed_torque.yaml --set duration=10s --no-validate`, the whole process, "
+        "against `benchmarks/drake_loop.py` as a process (the same loop in Drake)",
+        "mocosim run / drake process (whole process, 10 s)", "{:.2f} x Drake's wall time"
+        + (f" (with the validation `run` does by default: {validated:.1f} s against {r['drake_process_s']:.1f} s)"
+           if validated and r.get("drake_process_s") else ""), "at most 0.8")
     row("the recorded reference loop (native FMUs, one RK4 step per period, MCAP), in-process",
         "reference_recorded / drake", "{:.2f} x Drake's steps/s", "at least 1.5")
     slope = "FMU loop per-step slope / bare C++ loop (reference_recorded)"

@@ -9,6 +9,7 @@ import fcntl
 import os
 import re
 import shutil
+import stat
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -50,11 +51,40 @@ def human(n: float) -> str:
 
 
 def _own_size(paths: Iterable[Path]) -> int:
+    """Bytes of the files at or under `paths` that are their own: a file hard-linked elsewhere (an
+    extraction's link to a shared blob) counts in the blob's size, a symbolic link is not followed."""
     total = 0
     for p in paths:
-        for f in ([p] if not p.is_dir() else [x for x in p.rglob("*") if x.is_file() and not x.is_symlink()]):
-            st = f.lstat()
-            total += st.st_size if st.st_nlink == 1 or f.is_symlink() else 0  # a hard link's content: the blob's
+        try:
+            st = os.lstat(p)
+        except OSError:
+            continue
+        if stat.S_ISDIR(st.st_mode):
+            total += _tree_size(str(p))
+        elif stat.S_ISREG(st.st_mode):
+            total += st.st_size if st.st_nlink == 1 else 0  # a hard link's content: the blob's
+    return total
+
+
+def _tree_size(folder: str) -> int:
+    """_own_size of a folder's regular files, all levels down (one lstat a file, from its listing:
+    a run sizes the whole cache at its end)."""
+    total, todo = 0, [folder]
+    while todo:
+        try:
+            listing = os.scandir(todo.pop())
+        except OSError:
+            continue
+        with listing:
+            for d in listing:
+                try:
+                    if d.is_dir(follow_symlinks=False):
+                        todo.append(d.path)
+                    elif d.is_file(follow_symlinks=False):
+                        st = d.stat(follow_symlinks=False)
+                        total += st.st_size if st.st_nlink == 1 else 0
+                except OSError:
+                    continue
     return total
 
 
@@ -91,10 +121,13 @@ def _top_kind(f: Path) -> tuple[str, str]:
     return "other", f.name
 
 
-def _own_folder(root: Path, name: str) -> list[Path]:
-    """The entries of a folder of the cache, sorted (none when it is missing or a symbolic link)."""
-    d = root / name
-    return sorted(d.iterdir()) if d.is_dir() and not d.is_symlink() else []
+def _listing(folder: Path) -> list[os.DirEntry]:
+    """A folder's entries, sorted by name, with their types from the listing (none when it is missing
+    or a symbolic link)."""
+    if folder.is_symlink() or not folder.is_dir():
+        return []
+    with os.scandir(folder) as it:
+        return sorted(it, key=lambda d: d.name)
 
 
 def entries(root: Path) -> list[Entry]:
@@ -102,15 +135,16 @@ def entries(root: Path) -> list[Entry]:
     root = Path(root)
     groups: dict[tuple[str, str], Entry] = {}
     if root.is_dir():  # (a symbolic link is not ours: never followed, sized or removed)
-        for f in root.iterdir():
-            if not (f.is_symlink() or f.is_dir()):
+        for d in _listing(root):
+            if not (d.is_symlink() or d.is_dir() or d.name == SIZED or d.name.startswith(SIZED + ".")):
+                f = Path(d.path)
                 _grouped(groups, *_top_kind(f), f)
-        for f in _own_folder(root, "native"):
-            if not f.is_symlink():
-                _grouped(groups, "native", f.name.split(".")[0], f)
-        for d in _own_folder(root, "unzipped"):
+        for d in _listing(root / "native"):
+            if not d.is_symlink():
+                _grouped(groups, "native", d.name.split(".")[0], Path(d.path))
+        for d in _listing(root / "unzipped"):
             if d.name != ".blobs" and not d.is_symlink():
-                groups[("extraction", d.name)] = Entry("extraction", d.name, [d])
+                groups[("extraction", d.name)] = Entry("extraction", d.name, [Path(d.path)])
     out = []
     for e in groups.values():
         if e.kind == "fmu" and not [p for p in e.paths if p != e.lock]:  # a lock alone: a build's leftover
@@ -196,13 +230,55 @@ def _drop_unlinked_blobs(root: Path) -> int:
     return freed
 
 
-def prune_after_run(root: Path) -> list[Entry]:
-    """What a run does at its end: prune back under $MOCOSIM_CACHE_MAX (default DEFAULT_MAX)."""
+def prune_after_run(root: Path, now: float | None = None) -> list[Entry]:
+    """What a run does at its end: prune back under $MOCOSIM_CACHE_MAX (default DEFAULT_MAX). Sizing
+    a large cache takes a while (every file of every extraction): it is sized again only when the
+    last size (SIZED, at most SIZED_S old) was not well under the limit (below SIZED_SHARE of it)."""
     limit = os.environ.get("MOCOSIM_CACHE_MAX")
     max_bytes = parse_size(limit, key="MOCOSIM_CACHE_MAX") if limit else DEFAULT_MAX
-    if total_size(root) <= max_bytes:
+    root = Path(root)
+    now = time.time() if now is None else now
+    last = _last_size(root)
+    if last is not None and 0 <= now - last[0] < SIZED_S and last[1] < SIZED_SHARE * max_bytes:
+        return []
+    total = total_size(root)
+    _write_size(root, now, total)
+    if total <= max_bytes:
         return []
     return prune(root, max_bytes)
+
+
+SIZED = ".size"      # the cache's last size: {"t": when [s since the epoch], "bytes": its size}
+SIZED_S = 60.0       # s: how long a last size stands in for sizing again
+SIZED_SHARE = 0.9    # of the limit: a last size at or above it is sized again
+
+
+def _last_size(root: Path) -> tuple[float, int] | None:
+    """(when, bytes) of the cache's last size; None when missing, unreadable or not ours."""
+    import json
+
+    p = root / SIZED
+    try:
+        if p.is_symlink():
+            return None
+        d = json.loads(p.read_text())
+        return float(d["t"]), int(d["bytes"])
+    except (OSError, ValueError, TypeError, KeyError):
+        return None
+
+
+def _write_size(root: Path, t: float, total: int) -> None:
+    import json
+
+    if not root.is_dir() or root.is_symlink():
+        return
+    tmp = root / f"{SIZED}.{os.getpid()}.part"
+    try:
+        tmp.unlink(missing_ok=True)
+        tmp.write_text(json.dumps({"t": t, "bytes": total}))
+        os.replace(tmp, root / SIZED)  # (replaces a link planted at the name, never writes through it)
+    except OSError:
+        tmp.unlink(missing_ok=True)
 
 
 def summary(root: Path) -> str:

@@ -2,6 +2,7 @@
 recently used, never what was used in the last hour nor a build in progress; a use marks the
 access time and leaves the modification time (the descriptions' key) alone."""
 import fcntl
+import json
 import os
 import time
 
@@ -144,3 +145,37 @@ def test_links_planted_in_the_cache_are_never_followed(fake, tmp_path):
     assert total == 1100 + 2000 + 500 + 300 + 5000
     K.prune(root, 0, keep_s=0, now=now)
     assert precious.is_file() and (outside / "keep.txt").is_file()
+
+
+def test_a_run_sizes_the_cache_again_only_when_its_last_size_was_near_the_limit_or_a_minute_old(fake, monkeypatch):
+    """prune_after_run sizes the cache (every file of every extraction) and keeps that size a minute:
+    the next run within it does not size again while the size was below 90 % of the limit; a size
+    near the limit, an older one, a limit lowered under it, a size file that is not one or a link
+    planted at its name: sized again. The size file is not an entry of the cache."""
+    root, now = fake
+    sized = []
+    real = K.total_size
+    monkeypatch.setattr(K, "total_size", lambda r: sized.append(r) or real(r))
+    total = real(root)
+    monkeypatch.setenv("MOCOSIM_CACHE_MAX", str(2 * total))
+    assert K.prune_after_run(root, now=now) == [] and len(sized) == 1
+    assert json.loads((root / K.SIZED).read_text()) == {"t": now, "bytes": total}
+    assert K.prune_after_run(root, now=now + 59) == [] and len(sized) == 1  # within the minute: not sized
+    assert K.prune_after_run(root, now=now + 61) == [] and len(sized) == 2  # a minute on: sized
+    assert not any(e.name.startswith(".size") for e in K.entries(root)) and real(root) == total
+    monkeypatch.setenv("MOCOSIM_CACHE_MAX", str(int(total / 0.95)))  # the last size at 95 % of the limit
+    K.prune_after_run(root, now=now + 62)
+    assert len(sized) == 3
+    monkeypatch.setenv("MOCOSIM_CACHE_MAX", "1000")  # lowered under the last size: sized, and pruned
+    gone = K.prune_after_run(root, now=now + 63)
+    assert len(sized) == 4 and gone and real(root) < total
+    (root / K.SIZED).write_text("not json")
+    monkeypatch.setenv("MOCOSIM_CACHE_MAX", "10GB")
+    K.prune_after_run(root, now=now + 64)
+    assert len(sized) == 5
+    (root / K.SIZED).unlink()
+    (root / K.SIZED).symlink_to(root / "elsewhere.json")
+    (root / "elsewhere.json").write_text(json.dumps({"t": now + 65, "bytes": 0}))
+    K.prune_after_run(root, now=now + 65)
+    assert len(sized) == 6 and not (root / K.SIZED).is_symlink()  # the link replaced, not written through
+    assert json.loads((root / "elsewhere.json").read_text()) == {"t": now + 65, "bytes": 0}
