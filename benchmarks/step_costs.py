@@ -10,9 +10,10 @@ The reference loop of closed_loop.py (panda computed torque, native units, one R
   recorded_zstd1        ... with zstd level 1
   recorded_none         ... uncompressed (log_compression: none)
 
-Each part alone includes the master's calls for it. It prints microseconds per step, what
-coupling the parts costs beyond running them apart (connections, guards, the plant's second
-read), the recording overhead and the log size of each compression, and writes a JSON file.
+Each part alone includes the master's calls for it. It prints microseconds per step (wall time, and the
+process's CPU time: the log's writes run on a thread of their own), what coupling the parts
+costs beyond running them apart (connections, guards, the plant's second read), the recording
+overhead (wall and CPU) and the log size of each compression, and writes a JSON file.
 
     python benchmarks/step_costs.py [--repeat 5] [--json benchmarks/step_costs.json]
 """
@@ -77,25 +78,30 @@ def main(argv=None):
         "recorded_none": recorded("none", level),
     }
     best = {k: float("inf") for k in loops}
+    cpu = dict(best)  # the process's CPU time (every thread: the log's writer thread's work too)
     for _ in range(args.repeat):
         for name, fn in loops.items():
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             fn()
             best[name] = min(best[name], (time.perf_counter() - t) / steps * 1e6)
+            cpu[name] = min(cpu[name], (time.process_time() - c) / steps * 1e6)
     us = {k: round(v, 2) for k, v in best.items()}
     loop = best["loop_unrecorded"]
-    report = {"us_per_step": us,
+    report = {"us_per_step": us, "cpu_us_per_step": {k: round(v, 2) for k, v in cpu.items()},
               "coupling_us": round(loop - best["plant_alone"] - best["units_alone"], 2),
               "recording_overhead": {k: round(best[k] / loop - 1, 3) for k in loops if k.startswith("recorded")},
+              "recording_cpu_overhead": {k: round(cpu[k] / cpu["loop_unrecorded"] - 1, 3) for k in loops
+                                         if k.startswith("recorded")},
               "log_bytes": {k: (tmp / f"{c}{z}.mcap").stat().st_size for k, c, z in
                             ((f"recorded_zstd{level}", "zstd", level), ("recorded_zstd1", "zstd", 1),
                              ("recorded_none", "none", level))},
               "steps": steps}
     for k, v in us.items():
-        print(f"{k:<20} {v:>8.2f} us/step")
+        print(f"{k:<20} {v:>8.2f} us/step  (CPU {report['cpu_us_per_step'][k]:.2f})")
     print(f"{'coupling':<20} {report['coupling_us']:>8.2f} us/step (the loop beyond its parts run apart)")
     for k, v in report["recording_overhead"].items():
-        print(f"{k:<20} overhead {v:6.3f}   log {report['log_bytes'][k] / 1e6:6.2f} MB")
+        print(f"{k:<20} overhead {v:6.3f} (CPU {report['recording_cpu_overhead'][k]:6.3f})   "
+              f"log {report['log_bytes'][k] / 1e6:6.2f} MB")
     Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {args.json}")
     import shutil

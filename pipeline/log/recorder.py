@@ -56,6 +56,7 @@ class _Rows:
         if tf is not None:
             fr = self._tf_layout(writer, tf)
         self.rows = np.empty((self.cap, width))
+        self._spare: list[np.ndarray] = []  # buffers written already, to be filled again
         self.first = 0  # the time of the first buffered instant; the others follow every period
         self.n = 0
         # the records of `cap` instants, written in place (names and layout stay from the template)
@@ -142,12 +143,14 @@ class _Rows:
         m, self.n = self.n, 0
         if not m:
             return
-        rows, self.rows = self.rows, np.empty_like(self.rows)  # (the writer thread reads the old one)
-        self.submit(self._encode, rows[:m], self.first)
+        # the writer thread reads the full buffer; a spare one (written already) is filled meanwhile
+        full, self.rows = self.rows, (self._spare.pop() if self._spare else np.empty_like(self.rows))
+        self.submit(self._encode, full, m, self.first)
 
-    def _encode(self, rows: np.ndarray, first: int) -> None:
-        """Write the records of len(rows) instants from t = first [ns], one period apart."""
-        m = len(rows)
+    def _encode(self, full: np.ndarray, m: int, first: int) -> None:
+        """Write the records of the first m instants of `full` from t = first [ns], one period apart;
+        then the buffer is a spare."""
+        rows = full[:m]
         ts = first + self.period * np.arange(m, dtype=np.int64)
         times = ts.astype(np.uint64)[:, None]
         stamp = (ts // 1_000_000_000).astype(np.uint32).astype(np.uint64) \
@@ -189,6 +192,7 @@ class _Rows:
         at = (r * self.L + shift).astype(np.uint64)  # where each instant's records start
         index = [(cid, ts_u, at + np.uint64(base)) for cid, _, _, _, base in self.fields]
         self.w.add_block(data, index + tf_index)
+        self._spare.append(full)
 
 
 
