@@ -4,7 +4,10 @@ dominated by start-up). The same N runs of `duration` seconds (panda, computed t
 - sweep: `run_batch` with one local worker (-j 1): each run in its own forked process, recorded and
   validated, as `mocosim batch` does;
 - limit: the same runs' loops back to back in this process (systems built and FMUs cached before,
-  no recording, no validation): what the simulation alone costs.
+  no recording, no validation): what the simulation alone costs;
+
+and the same for a sweep of actuator latency (0 to 3 ms) x noise seed, whose runs validated in one
+worker share one ideal sampled loop (pipeline/validation/ideal.py `shared`: it has neither).
 
     python benchmarks/sweep_rate.py [--runs 20] [--duration 1] [--short]
 
@@ -26,13 +29,15 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "scenarios" / "panda_computed_torque.yaml"
 
 
-def _limit(runs: int, duration: float, cache: Path) -> float:
+def _limit(grid: dict, duration: float, cache: Path) -> float:
     """Seconds for the runs' loops back to back in one process (no recording, no validation)."""
+    import itertools
+
     from mocosim.pipeline.cosim.master import Master
     from mocosim.pipeline.scenario.expand import Scenario
 
-    systems = [Scenario.load(SCENARIO, [f"duration={duration}", f"controller.omega={10 + k}"]).to_system(cache)
-               for k in range(runs)]
+    systems = [Scenario.load(SCENARIO, [f"duration={duration}"] + [f"{k}={v}" for k, v in zip(grid, values)])
+               .to_system(cache) for values in itertools.product(*grid.values())]
     Master(systems[0], cache).run([])  # warm: descriptions read, libraries loaded
     t = time.perf_counter()
     for s in systems:
@@ -44,6 +49,7 @@ def _phases(duration: float, cache: Path, tmp: Path) -> dict[str, float]:
     """One warm run's phases in this process [s]: the system, the recorded run, the validation."""
     from mocosim.pipeline.run import run_scenario
     from mocosim.pipeline.scenario.expand import Scenario
+    from mocosim.pipeline.validation import ideal
     from mocosim.pipeline.validation.validate import validate_log
 
     out = {}
@@ -52,6 +58,7 @@ def _phases(duration: float, cache: Path, tmp: Path) -> dict[str, float]:
         sc = Scenario.load(SCENARIO, [f"duration={duration}"])
         t1 = time.perf_counter()
         path, _ = run_scenario(sc, tmp / f"p{k}", cache_dir=cache)
+        ideal._SHARED.clear()  # (the second run's ideal loop is the first's: a gain sweep's runs share none)
         t2 = time.perf_counter()
         validate_log(path)
         t3 = time.perf_counter()
@@ -71,28 +78,43 @@ def main(argv=None):
     from mocosim.pipeline.cosim.system import default_cache_dir
 
     cache = default_cache_dir()
-    limit_s = _limit(runs, args.duration, cache)
+    gains = {"controller.omega": [10 + k for k in range(runs)]}  # each run its own ideal loop
+    # whole periods of latency x noise seeds: the runs of a worker share one ideal loop (it has neither)
+    latencies = {"latency.actuator": ["0ms", "1ms", "2ms", "3ms"], "seed": list(range(1, max(2, runs // 4) + 1))}
     with tempfile.TemporaryDirectory() as tmp:
-        batch = Path(tmp) / "batch.yaml"
-        batch.write_text(yaml.safe_dump({"base": str(SCENARIO), "set": {"duration": args.duration},
-                                         "sweep": {"grid": {"controller.omega": [10 + k for k in range(runs)]}}}))
-        t = time.perf_counter()
-        _, jobs, summaries = run_batch(batch, Path(tmp) / "sweep", n_jobs=1, quiet=True)
-        sweep_s = time.perf_counter() - t
-        assert len(summaries) == len(jobs) == runs and all(s["status"] == "completed" for s in summaries)
+        limit_s, sweep_s = _sweep(run_batch, gains, args.duration, cache, Path(tmp) / "gains")
+        lat_limit_s, lat_sweep_s = _sweep(run_batch, latencies, args.duration, cache, Path(tmp) / "latency")
+        lat_runs = 4 * len(latencies["seed"])
         phases = _phases(args.duration, cache, Path(tmp))
-    ratio = limit_s / sweep_s
+    ratio, lat_ratio = limit_s / sweep_s, lat_limit_s / lat_sweep_s
     print(f"{runs} runs of {args.duration:g} s on one core: sweep {runs / sweep_s:.2f} runs/s, the loops alone "
           f"{runs / limit_s:.2f} runs/s: the sweep at {ratio:.2f} of the limit (target 0.7)")
+    print(f"{lat_runs} runs of a latency x seed sweep (a worker's runs share the ideal loop): "
+          f"{lat_runs / lat_sweep_s:.2f} runs/s against {lat_runs / lat_limit_s:.2f}: {lat_ratio:.2f} of the limit")
     print("one warm run: " + ", ".join(f"{k} {v:.3f}" for k, v in phases.items())
           + f"; a sweep's run {sweep_s / runs:.3f} s")
     if not args.short:
-        Path(args.json).write_text(json.dumps({"runs": runs, "duration_s": args.duration, "cores": os.cpu_count(),
-                                               "sweep_runs_per_s": round(runs / sweep_s, 3),
-                                               "limit_runs_per_s": round(runs / limit_s, 3),
-                                               "ratio": round(ratio, 3), "sweep_run_s": round(sweep_s / runs, 3),
-                                               **{k: round(v, 4) for k, v in phases.items()}}, indent=2) + "\n")
+        record = {"runs": runs, "duration_s": args.duration, "cores": os.cpu_count(),
+                  "sweep_runs_per_s": round(runs / sweep_s, 3), "limit_runs_per_s": round(runs / limit_s, 3),
+                  "ratio": round(ratio, 3), "sweep_run_s": round(sweep_s / runs, 3),
+                  "latency": {"runs": lat_runs, "sweep_runs_per_s": round(lat_runs / lat_sweep_s, 3),
+                              "limit_runs_per_s": round(lat_runs / lat_limit_s, 3), "ratio": round(lat_ratio, 3)},
+                  **{k: round(v, 4) for k, v in phases.items()}}
+        Path(args.json).write_text(json.dumps(record, indent=2) + chr(10))
 
+
+def _sweep(run_batch, grid: dict, duration: float, cache: Path, out: Path) -> tuple[float, float]:
+    """(the loops' limit, the sweep) in seconds for the runs of the grid (key -> values)."""
+    limit_s = _limit(grid, duration, cache)
+    out.mkdir(parents=True)
+    batch = out / "batch.yaml"
+    batch.write_text(yaml.safe_dump({"base": str(SCENARIO), "set": {"duration": duration},
+                                     "sweep": {"grid": grid}}))
+    t = time.perf_counter()
+    _, jobs, summaries = run_batch(batch, out / "sweep", n_jobs=1, quiet=True)
+    sweep_s = time.perf_counter() - t
+    assert len(summaries) == len(jobs) and all(s["status"] == "completed" for s in summaries)
+    return limit_s, sweep_s
 
 if __name__ == "__main__":
     main()

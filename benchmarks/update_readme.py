@@ -109,7 +109,9 @@ def _sweep_rate(r: dict) -> tuple[str, str, str]:
     return (f"a sweep of {r['runs']} runs of {r['duration_s']:g} s on one core, recorded and validated "
             "(`benchmarks/sweep_rate.py`), against the same runs' loops back to back in one process",
             f"{r['ratio']:.2f} of the limit ({r['sweep_runs_per_s']:.1f} against {r['limit_runs_per_s']:.1f} runs/s; "
-            f"a run validated in {r['validate_s']:.2f} s)", "at least 0.7")
+            f"a run validated in {r['validate_s']:.2f} s)"
+            + (f"; a latency sweep, whose runs share the ideal loop: {r['latency']['ratio']:.2f}" if "latency" in r
+               else ""), "at least 0.7")
 
 
 def _validate_memory(r: dict) -> tuple[str, str, str]:

@@ -119,6 +119,27 @@ class RobotModel:
         other.param_error = float(rel)
         return other
 
+    def digest(self) -> str:
+        """SHA-256 of what the dynamics and the kinematics compute from: per joint its type, axis
+        and placement and its body's inertial parameters (a payload or a parameter error included),
+        the rotor inertia, gravity, friction, the end-effector frame and its placement (two models
+        with the same digest give the same A, H, ABA and poses)."""
+        import hashlib
+
+        m, h = self.model, hashlib.sha256()
+        for i in range(m.njoints):
+            joint = m.joints[i]
+            axis = getattr(joint.extract(), "axis", None) if i else None  # (an unaligned joint's; else its type)
+            h.update(joint.shortname().encode() + (np.asarray(axis, dtype=float).tobytes() if axis is not None else b""))
+            h.update(np.ascontiguousarray(m.jointPlacements[i].homogeneous, dtype=float).tobytes())
+            h.update(np.ascontiguousarray(m.inertias[i].toDynamicParameters(), dtype=float).tobytes())
+        f = m.frames[self.ee_id]
+        h.update(f"{self.ee_frame}/{f.parentJoint}".encode())
+        h.update(np.ascontiguousarray(f.placement.homogeneous, dtype=float).tobytes())
+        for v in (m.armature, m.gravity.linear, self.Fv, self.Fc, self.Foff, self.tau_max):
+            h.update(np.ascontiguousarray(v, dtype=float).tobytes())
+        return h.hexdigest()
+
     # ---- dynamics -----------------------------------------------------------------
     def A(self, q: np.ndarray) -> np.ndarray:
         """Inertia matrix A(q) (symmetric, rotor inertia included) [kg m^2]."""

@@ -197,3 +197,31 @@ def test_any_urdf_path(tmp_path):
     assert r.n == 2 and r.ee_frame == "tool"
     assert np.allclose(r.A(q), ref.A(q)) and np.allclose(r.C(q, dq), ref.C(q, dq))
     assert np.allclose(r.ee_pose(q), ref.ee_pose(q))
+
+
+def test_a_models_digest_follows_its_dynamics_and_nothing_else():
+    """RobotModel.digest: equal for a copy and for the same robot loaded again; different for a payload
+    (which changes the pinocchio model and not the spec), a parameter error, friction, gravity, rotor
+    inertia, the end-effector frame, an unaligned joint's axis."""
+    import copy as _copy
+
+    from mocosim.controllers.robots import robot_spec
+
+    m = RobotModel.load("panda")
+    d = m.digest()
+    assert m.copy().digest() == d == RobotModel.load("panda").digest()
+    other = [m.with_payload(0.1).digest(), m.with_param_error(0.2).digest()]
+    f = m.copy()
+    f.Fv = f.Fv + 1e-9
+    g = m.copy()
+    g.model.gravity.linear = np.array([0.0, 0.0, -9.8])
+    a = m.copy()
+    a.model.armature = a.model.armature + 1e-6
+    spec = _copy.deepcopy(robot_spec("panda"))
+    spec["ee_frame"] = m.model.frames[m.ee_id - 1].name
+    other += [f.digest(), g.digest(), a.digest(), RobotModel(spec).digest()]
+    urdf = """<robot name="u"><link name="base"/><link name="a"/>
+      <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 AX 0.8"/>
+      <limit lower="-3" upper="3" effort="1" velocity="1"/></joint></robot>"""
+    u = [RobotModel({"urdf": urdf.replace("AX", ax)}).digest() for ax in ("0.6", "0.5")]
+    assert len({d, *other}) == len(other) + 1 and u[0] != u[1]

@@ -19,7 +19,9 @@ on the claim; what the logged run adds beyond it is a delay, a model error, nois
 """
 from __future__ import annotations
 
+import hashlib
 import math
+from collections import OrderedDict
 
 import numpy as np
 
@@ -93,3 +95,41 @@ def task_loop(model: RobotModel, t, q0, dq0, X_d, dX_d, ddX_d, Kp, Kd, null_spac
         tau = exact_torque(model, q[i], dq[i], ddq, v_eps)
         q[i + 1], dq[i + 1] = held_step(model, q[i], dq[i], tau, float(t[i + 1] - t[i]), h_int, v_eps)
     return q, dq
+
+
+SHARED_BYTES = 64 * 2 ** 20  # what a process keeps of the loops it ran (a loop larger than this: not kept)
+_SHARED: OrderedDict[str, tuple[np.ndarray, ...]] = OrderedDict()
+
+
+def _digest(loop, model: RobotModel, args: tuple) -> str:
+    """What a loop's result is made from: the loop, the model's dynamics (RobotModel.digest) and
+    every argument (arrays by shape and values)."""
+    h = hashlib.sha256(f"{loop.__module__}.{loop.__qualname__}/{model.digest()}".encode())
+    for x in args:
+        parts = x if isinstance(x, tuple) else (x,)
+        h.update(f"|{len(parts) if isinstance(x, tuple) else -1}".encode())
+        for p in parts:
+            a = np.ascontiguousarray(p, dtype=float) if p is not None else None
+            h.update(b"None" if a is None else f"{a.shape}".encode() + a.tobytes())
+    return h.hexdigest()
+
+
+def shared(loop, model: RobotModel, *args):
+    """loop(model, *args) (joint_loop or task_loop), or the same loop's result this process computed
+    already from the same model and arguments: a sweep's runs that differ in what the ideal loop
+    leaves out (a latency, the controller's belief, a noise seed) share one. Read-only arrays; the
+    least recently used are dropped beyond SHARED_BYTES."""
+    key = _digest(loop, model, args)
+    got = _SHARED.get(key)
+    if got is not None:
+        _SHARED.move_to_end(key)
+        return got
+    got = tuple(loop(model, *args))
+    for a in got:
+        a.flags.writeable = False
+    size = sum(a.nbytes for a in got)
+    if size <= SHARED_BYTES:
+        _SHARED[key] = got
+        while sum(a.nbytes for v in _SHARED.values() for a in v) > SHARED_BYTES:
+            _SHARED.popitem(last=False)
+    return got

@@ -416,15 +416,16 @@ class RunData:
             g = self.gains
             null = ((float(np.ravel(g["Kn"])[0]), float(np.ravel(g["Dn"])[0]), np.asarray(g["q_rest"], float))
                     if m.n > 6 else None)
-            q, _ = ideal.task_loop(m, t, self.q[0], self.dq[0], X_d, dX_d, ddX_d, Kp, Kd, null, self.h_int, self.v_eps)
+            q, _ = ideal.shared(ideal.task_loop, m, t, self.q[0], self.dq[0], X_d, dX_d, ddX_d, Kp, Kd, null,
+                                self.h_int, self.v_eps)
             e = np.array([x[:3] - m.ee_pose(a)[:3, 3] for x, a in zip(X_d, self.q)])
             de = np.array([v[:3] - m.jacobian(a)[:3] @ b for v, a, b in zip(dX_d, self.q, self.dq)])
             e_s = np.array([x[:3] - m.ee_pose(a)[:3, 3] for x, a in zip(X_d, q)])
             Kp, Kd = Kp[:3], Kd[:3]
         else:
             Kp, Kd = bandwidth_gains(self.gains, self.q.shape[1])
-            q, _ = ideal.joint_loop(m, t, self.q[0], self.dq[0], self.q_d, self.dq_d, self.ddq_d, Kp, Kd,
-                                    self.h_int, self.v_eps)
+            q, _ = ideal.shared(ideal.joint_loop, m, t, self.q[0], self.dq[0], self.q_d, self.dq_d, self.ddq_d, Kp,
+                                Kd, self.h_int, self.v_eps)
             e, de, e_s = self.e, self.de, self.q_d - q
         e_star = C.error_dynamics_solution(t, e[0], de[0], Kp, Kd)
         return e_s, e_star, e, de
