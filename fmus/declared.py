@@ -120,7 +120,7 @@ def _macros(units: list[tuple[str, Any]]) -> list[str]:
             "    static_assert(true, \"\")", ""]
 
 
-_HEADERS: dict[tuple, str] = {}  # what header() reads of the declarations -> its text, per process
+_HEADERS: dict[tuple[object, ...], str] = {}  # what header() reads of the declarations -> its text, per process
 
 
 def header() -> str:

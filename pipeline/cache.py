@@ -121,7 +121,7 @@ def _top_kind(f: Path) -> tuple[str, str]:
     return "other", f.name
 
 
-def _listing(folder: Path) -> list[os.DirEntry]:
+def _listing(folder: Path) -> list[os.DirEntry[str]]:
     """A folder's entries, sorted by name, with their types from the listing (none when it is missing
     or a symbolic link)."""
     if folder.is_symlink() or not folder.is_dir():
@@ -130,21 +130,27 @@ def _listing(folder: Path) -> list[os.DirEntry]:
         return sorted(it, key=lambda d: d.name)
 
 
+def _groups(root: Path) -> dict[tuple[str, str], Entry]:
+    """The cache's files grouped into entries (a symbolic link is not ours: never followed, sized
+    or removed; the cache's last size is not an entry)."""
+    groups: dict[tuple[str, str], Entry] = {}
+    for d in _listing(root):
+        if not (d.is_symlink() or d.is_dir() or d.name == SIZED or d.name.startswith(SIZED + ".")):
+            f = Path(d.path)
+            _grouped(groups, *_top_kind(f), f)
+    for d in _listing(root / "native"):
+        if not d.is_symlink():
+            _grouped(groups, "native", d.name.split(".")[0], Path(d.path))
+    for d in _listing(root / "unzipped"):
+        if d.name != ".blobs" and not d.is_symlink():
+            groups[("extraction", d.name)] = Entry("extraction", d.name, [Path(d.path)])
+    return groups
+
+
 def entries(root: Path) -> list[Entry]:
     """Every entry of the cache at `root` (none when it does not exist)."""
     root = Path(root)
-    groups: dict[tuple[str, str], Entry] = {}
-    if root.is_dir():  # (a symbolic link is not ours: never followed, sized or removed)
-        for d in _listing(root):
-            if not (d.is_symlink() or d.is_dir() or d.name == SIZED or d.name.startswith(SIZED + ".")):
-                f = Path(d.path)
-                _grouped(groups, *_top_kind(f), f)
-        for d in _listing(root / "native"):
-            if not d.is_symlink():
-                _grouped(groups, "native", d.name.split(".")[0], Path(d.path))
-        for d in _listing(root / "unzipped"):
-            if d.name != ".blobs" and not d.is_symlink():
-                groups[("extraction", d.name)] = Entry("extraction", d.name, [Path(d.path)])
+    groups = _groups(root) if root.is_dir() else {}
     out = []
     for e in groups.values():
         if e.kind == "fmu" and not [p for p in e.paths if p != e.lock]:  # a lock alone: a build's leftover

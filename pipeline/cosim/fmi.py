@@ -72,8 +72,9 @@ class FmuDescription:
             for v in self.variables:
                 if "[" in v:
                     vectors.setdefault(v.split("[", 1)[0], []).append(v)
-            known = self.__dict__["_elements"] = (self.variables, len(self.variables), vectors, {})
-        in_order = known[3]
+            sorted_: dict[str, list[str]] = {}
+            known = self.__dict__["_elements"] = (self.variables, len(self.variables), vectors, sorted_)
+        in_order: dict[str, list[str]] = known[3]
         if name not in in_order:  # sorted when asked for (ValueError for an index that is not a number)
             k = len(name) + 1
             in_order[name] = sorted(known[2].get(name, ()), key=lambda s: [int(x) for x in s[k:-1].split(",")])
