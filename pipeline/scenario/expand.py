@@ -46,9 +46,10 @@ class Scenario:
             except Exception as exc:  # pinocchio's parser errors come in many types
                 raise UserError(f"cannot build a robot model from {self.robot!r}: {exc}", file=file,
                                 key="robot") from None
-        from ..validation.adapters import check_settings
-        for name, value in (self.typed.checks or {}).items():
-            check_settings(name, value, file)
+        if self.typed.checks:  # (the validator's registry, imported only to check them)
+            from ..validation.adapters import check_settings
+            for name, value in self.typed.checks.items():
+                check_settings(name, value, file)
         self.resolved: dict[str, dict[str, np.ndarray]] = {}
         self.overrides: dict = {}   # what `load` applied on top of the file (for the log's metadata)
         if not self.generic:
