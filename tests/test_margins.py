@@ -108,3 +108,78 @@ def test_a_delay_a_tenth_of_a_nanosecond_past_a_period_is_a_fractional_one():
     moved = np.abs(M.sampled_loop_matrix(Kp, Kd, h, h + 1e-10) - whole).max()
     assert 0.5e-10 < moved < 2e-10
     assert np.array_equal(M.sampled_loop_matrix(Kp, Kd, h, h + 1e-16), whole)
+
+
+def _simulated(Kp, Kd, Mm, Dm, h, delay, x0, queue, periods, sub=400):
+    """The linearised robot d'' = -M d - D d' + u(t) run by itself (a second implementation of
+    linearised_loop_matrix): RK4 over `sub` steps per piece of each period, u the newest command
+    arrived (sent at t_j = j h from u_j = (M - Kp) d_j + (D - Kd) d'_j, arriving at t_j + delay);
+    `queue`: the commands sent before t_0, newest first."""
+    n = len(Kp)
+    F = np.block([[np.zeros((n, n)), np.eye(n)], [-Mm, -Dm]])
+    K = np.hstack([Mm - np.diag(Kp), Dm - np.diag(Kd)])
+    sent = {-(j + 1): np.asarray(u, float) for j, u in enumerate(queue)}
+    x, out = np.asarray(x0, float), []
+
+    def rk4(x, u, tau):
+        dt = tau / sub
+        for _ in range(sub):
+            f = lambda y: F @ y + np.concatenate([np.zeros(n), u])  # noqa: E731
+            k1 = f(x)
+            k2 = f(x + 0.5 * dt * k1)
+            k3 = f(x + 0.5 * dt * k2)
+            k4 = f(x + dt * k3)
+            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return x
+
+    for k in range(periods):
+        sent[k] = K @ x
+        # the pieces of [t_k, t_k+1] between arrivals: a command sent at t_j arrives at j h + delay
+        cuts = sorted({0.0, h} | {j * h + delay - k * h for j in sent if 0.0 < j * h + delay - k * h < h})
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            newest = max(j for j in sent if j * h + delay <= k * h + a + 1e-15)
+            x = rk4(x, sent[newest], b - a)
+        out.append(x.copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("delay_periods", [0.0, 0.3, 1.0, 2.5])
+def test_the_linearised_loop_map_is_the_delayed_linear_robot_period_by_period(delay_periods):
+    """Two joints coupled by a non-diagonal gravity stiffness M and friction D, the torque computed from
+    the state at t_k and arriving delay_periods later: T^k of the augmented state is the simulated
+    robot to 1e-9 over 30 periods, commands in flight at t_0 included."""
+    Kp, Kd, h = np.array([400.0, 225.0]), np.array([40.0, 30.0]), 1e-3
+    Mm, Dm = np.array([[30.0, -8.0], [5.0, 12.0]]), np.array([[0.4, 0.1], [0.0, 0.7]])
+    delay = delay_periods * h
+    T = M.linearised_loop_matrix(Kp, Kd, Mm, Dm, h, delay)
+    d = int(math.floor(delay / h + 1e-12))
+    x0 = np.array([0.05, -0.03, 0.2, 0.1])
+    queue = [np.array([1.5, -0.5]) * (j + 1) for j in range(d + 1)]
+    assert T.shape == (4 + 2 * (d + 1),) * 2
+    z = np.concatenate([x0, *queue])
+    got = _simulated(Kp, Kd, Mm, Dm, h, delay, x0, queue, 30)
+    for k in range(30):
+        z = T @ z
+        np.testing.assert_allclose(z[:4], got[k], rtol=0, atol=1e-9)
+
+
+def test_the_linearised_margin_is_the_double_integrators_without_gravity_and_moves_with_it():
+    """M = D = 0: the sampled double integrator's margin per joint (the smallest of the joints'). A
+    gravity stiffness compensated from the delayed state moves it: down when it destabilises (the
+    link above its pivot, M < 0), up when it restores; and 0.2 ms either side of the moved margin
+    (inside the double integrator's) the simulated robot decays, then grows."""
+    h = 1e-3
+    Kp, Kd = np.array([64.0, 400.0]), np.array([11.2, 40.0])
+    Z = np.zeros((2, 2))
+    L0 = M.linearised_delay_margin(Kp, Kd, Z, Z, h)
+    assert L0 == pytest.approx(min(M.sampled_delay_margin(k, d, h) for k, d in zip(Kp, Kd)), abs=2e-6)
+    Mm = np.diag([0.0, -150.0])
+    L = M.linearised_delay_margin(Kp, Kd, Mm, Z, h)
+    assert L < L0 - 4e-4 and M.linearised_delay_margin(Kp, Kd, -Mm, Z, h) > L0 + 1e-4
+
+    def growth(delay):
+        dd = int(math.floor(delay / h + 1e-12))
+        x = _simulated(Kp, Kd, Mm, Z, h, delay, [0.0, 0.01, 0.0, 0.0], [np.zeros(2)] * (dd + 1), 3000, sub=8)
+        return np.abs(x[-500:, 1]).max() / np.abs(x[500:1000, 1]).max()
+
+    assert growth(L - 2e-4) < 0.8 and growth(L + 2e-4) > 1.25 and L + 2e-4 < L0
