@@ -373,6 +373,19 @@ def test_the_sampled_error_dynamics_by_hand():
     bad[1, 0] = np.nan
     r = C.sampled_error_dynamics(t, bad, ideal, chapter, 0.5, 0.125)
     assert r.passed is False and r.margin == -np.inf and r.t_worst == 0.5
+    # the worst coordinate named where it is not the first (the default equation [14.25], a label), and
+    # none named where the names stop before it; a NaN in one coordinate names that one
+    second = ideal + np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.375]])
+    r = C.sampled_error_dynamics(t, second, ideal, chapter, 0.5, 0.125, ["x", "y"], label="axis")
+    assert r.detail.startswith("FAIL: max deviation from the ideal sampled loop of [14.25] 0.375 rad (axis y) at "
+                               "t = 1 s"), r.detail
+    r = C.sampled_error_dynamics(t, second, ideal, chapter, 0.5, 0.125, ["j1"])
+    assert "(joint" not in r.detail and r.detail.startswith("FAIL: max deviation from the ideal sampled loop of "
+                                                            "[14.25] 0.375 rad at t = 1 s")
+    bad = second.copy()
+    bad[1, 1] = np.nan
+    r = C.sampled_error_dynamics(t, bad, ideal, chapter, 0.5, 0.125, ["j1", "j2"])
+    assert "(joint j2) at t = 0.5 s" in r.detail and r.t_worst == 0.5
 
 
 def test_error_dynamics_without_joint_names_names_no_joint():
