@@ -161,6 +161,10 @@ def test_the_linearised_loop_map_is_the_delayed_linear_robot_period_by_period(de
     for k in range(30):
         z = T @ z
         np.testing.assert_allclose(z[:4], got[k], rtol=0, atol=1e-9)
+    if delay_periods == int(delay_periods):  # 0.5 ns past whole periods is a split step (below 1e-12 h: none)
+        near = M.linearised_loop_matrix(Kp, Kd, Mm, Dm, h, delay + 5e-10)
+        assert 0 < np.abs(near - T).max() < 1e-6
+        assert np.array_equal(M.linearised_loop_matrix(Kp, Kd, Mm, Dm, h, delay + 1e-16), T)
 
 
 def test_the_linearised_margin_is_the_double_integrators_without_gravity_and_moves_with_it():
