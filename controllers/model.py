@@ -11,6 +11,7 @@ Units: q [rad], q_dot [rad/s], Gamma [N m], energies [J].
 from __future__ import annotations
 
 import copy
+import hashlib
 from functools import cached_property
 from typing import Any
 
@@ -124,8 +125,6 @@ class RobotModel:
         and placement and its body's inertial parameters (a payload or a parameter error included),
         the rotor inertia, gravity, friction, the end-effector frame and its placement (two models
         with the same digest give the same A, H, ABA and poses)."""
-        import hashlib
-
         m, h = self.model, hashlib.sha256()
         for i in range(m.njoints):
             joint = m.joints[i]

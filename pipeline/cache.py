@@ -6,6 +6,7 @@ descriptions, is left alone)."""
 from __future__ import annotations
 
 import fcntl
+import json
 import os
 import re
 import shutil
@@ -261,8 +262,6 @@ SIZED_SHARE = 0.9    # of the limit: a last size at or above it is sized again
 
 def _last_size(root: Path) -> tuple[float, int] | None:
     """(when, bytes) of the cache's last size; None when missing, unreadable or not ours."""
-    import json
-
     p = root / SIZED
     try:
         if p.is_symlink():
@@ -274,8 +273,6 @@ def _last_size(root: Path) -> tuple[float, int] | None:
 
 
 def _write_size(root: Path, t: float, total: int) -> None:
-    import json
-
     if not root.is_dir() or root.is_symlink():
         return
     tmp = root / f"{SIZED}.{os.getpid()}.part"

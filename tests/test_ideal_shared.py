@@ -113,7 +113,7 @@ def test_a_latency_sweeps_runs_share_one_ideal_loop_and_keep_their_verdicts(coun
 def test_the_digest_reads_every_part_of_a_tuple_argument_and_tells_none_from_a_tuple():
     """(task_loop's null-space argument: (Kn, Dn, q_rest) or None.)"""
     model = RobotModel.load("panda")
-    q_rest = np.zeros(7)
+    q_rest = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])  # (the panda's rest posture)
     base = ideal._digest(ideal.task_loop, model, (1.0, (2.0, 3.0, q_rest)))
     moved = q_rest.copy()
     moved[6] = 1e-12

@@ -181,9 +181,11 @@ def test_the_linearised_margin_is_the_double_integrators_without_gravity_and_mov
     L = M.linearised_delay_margin(Kp, Kd, Mm, Z, h)
     assert L < L0 - 4e-4 and M.linearised_delay_margin(Kp, Kd, -Mm, Z, h) > L0 + 1e-4
 
-    def growth(delay):
+    def growth(delay):  # from a moving state, the commands of the state before it in flight
         dd = int(math.floor(delay / h + 1e-12))
-        x = _simulated(Kp, Kd, Mm, Z, h, delay, [0.0, 0.01, 0.0, 0.0], [np.zeros(2)] * (dd + 1), 3000, sub=8)
+        x0 = np.array([0.02, 0.01, -0.1, 0.05])
+        K = np.hstack([Mm - np.diag(Kp), Z - np.diag(Kd)])
+        x = _simulated(Kp, Kd, Mm, Z, h, delay, x0, [K @ x0] * (dd + 1), 3000, sub=8)
         return np.abs(x[-500:, 1]).max() / np.abs(x[500:1000, 1]).max()
 
     assert growth(L - 2e-4) < 0.8 and growth(L + 2e-4) > 1.25 and L + 2e-4 < L0

@@ -44,10 +44,9 @@ class _Rows:
     writer thread), which writes every channel's Message records of those instants in time order,
     with /tf interleaved where due, as one block (`_encode`)."""
 
-    def __init__(self, writer, plans, tf, t0: int, period: int, tf_every: int, outputs: np.ndarray,
-                 submit=None):
+    def __init__(self, writer, plans, tf, t0: int, period: int, tf_every: int, outputs: np.ndarray, submit):
         self.w, self.tf, self.t0, self.period, self.tf_every = writer, tf, t0, period, tf_every
-        self.submit = submit or (lambda fn, *args: fn(*args))
+        self.submit = submit  # McapRecorder._submit: on the writer thread, in order
         self.outputs = outputs
         width = len(outputs)
         self._row_layout(plans)

@@ -127,9 +127,9 @@ def shared(loop, model: RobotModel, *args):
     got = tuple(loop(model, *args))
     for a in got:
         a.flags.writeable = False
-    size = sum(a.nbytes for a in got)
-    if size <= SHARED_BYTES:
+    if sum(a.nbytes for a in got) <= SHARED_BYTES:
         _SHARED[key] = got
-        while sum(a.nbytes for v in _SHARED.values() for a in v) > SHARED_BYTES:
-            _SHARED.popitem(last=False)
+        kept = sum(a.nbytes for v in _SHARED.values() for a in v)
+        while kept > SHARED_BYTES:
+            kept -= sum(a.nbytes for a in _SHARED.popitem(last=False)[1])
     return got
