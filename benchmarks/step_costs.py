@@ -7,6 +7,7 @@ The reference loop of closed_loop.py (panda computed torque, native units, one R
   plant_alone           the native plant by itself (zero torque), its outputs read each step
   units_alone           the native trajectory and controller by themselves (q, dq left at 0)
   recorded_zstd-3       the loop recorded with the default zstd level (mcap_writer.ZSTD_LEVEL)
+  recorded_inline       ... with the log's writes in line instead of on their thread (the same file)
   recorded_zstd1        ... with zstd level 1
   recorded_none         ... uncompressed (log_compression: none)
 
@@ -36,7 +37,11 @@ def main(argv=None):
     ap.add_argument("--json", default=str(ROOT / "benchmarks" / "step_costs.json"))
     args = ap.parse_args(argv)
 
+    import functools
+
     import mocosim.pipeline.log.mcap_writer as mcap_writer
+    import mocosim.pipeline.log.recorder as recorder
+    import mocosim.pipeline.run as run_module
     from mocosim.pipeline.cosim.master import Master
     from mocosim.pipeline.run import DEFAULT_GUARDS, run_scenario
     from mocosim.pipeline.scenario.expand import Scenario
@@ -60,13 +65,16 @@ def main(argv=None):
     tmp = Path(tempfile.mkdtemp(prefix="mocosim-costs-"))
     level = mcap_writer.ZSTD_LEVEL
 
-    def recorded(compression, zstd_level):
+    def recorded(compression, zstd_level, inline=False):
         def run():
             mcap_writer.ZSTD_LEVEL = zstd_level
+            if inline:
+                run_module.McapRecorder = functools.partial(recorder.McapRecorder, write_thread=False)
             try:
                 run_scenario(sc[compression], log_path=tmp / f"{compression}{zstd_level}.mcap", cache_dir=cache)
             finally:
                 mcap_writer.ZSTD_LEVEL = level
+                run_module.McapRecorder = recorder.McapRecorder
         return run
 
     loops = {
@@ -76,6 +84,7 @@ def main(argv=None):
         f"recorded_zstd{level}": recorded("zstd", level),
         "recorded_zstd1": recorded("zstd", 1),
         "recorded_none": recorded("none", level),
+        "recorded_inline": recorded("zstd", level, inline=True),
     }
     best = {k: float("inf") for k in loops}
     cpu = dict(best)  # the process's CPU time (every thread: the log's writer thread's work too)
@@ -94,7 +103,7 @@ def main(argv=None):
                                          if k.startswith("recorded")},
               "log_bytes": {k: (tmp / f"{c}{z}.mcap").stat().st_size for k, c, z in
                             ((f"recorded_zstd{level}", "zstd", level), ("recorded_zstd1", "zstd", 1),
-                             ("recorded_none", "none", level))},
+                             ("recorded_none", "none", level), ("recorded_inline", "zstd", level))},
               "steps": steps}
     for k, v in us.items():
         print(f"{k:<20} {v:>8.2f} us/step  (CPU {report['cpu_us_per_step'][k]:.2f})")
