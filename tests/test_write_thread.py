@@ -81,10 +81,16 @@ def _records(path: Path) -> list:
     return out
 
 
+def _channel(records: list, topic: str) -> int:
+    return next(r.id for r in records if type(r).__name__ == "Channel" and r.topic == topic)
+
+
 @pytest.mark.parametrize("sets", [
     ["duration=1.0"],                                        # the compiled loop, a moving quintic
     ["duration=0.3", "controller.period=2ms"],               # two rates: the Python loop, a message an instant
     ["duration=2.0", "controller.omega=80", "latency.actuator=8ms"],  # diverges at 0.46 s: flushed at the end
+    # a timed line: its /timing channel registered at its first draw, mid-run, among the writes waiting
+    ["duration=0.3", "latency.actuator={dist: uniform, low: 0ms, high: 0.3ms}", "latency.loss.actuator=0.1"],
 ])
 def test_the_threaded_recorder_writes_the_file_the_inline_one_writes(tmp_path, cache, monkeypatch, sets):
     """The shipped panda computed-torque scenario (its moving quintic; q0 off the reference), recorded
@@ -100,6 +106,8 @@ def test_the_threaded_recorder_writes_the_file_the_inline_one_writes(tmp_path, c
     messages = [r for r in a if isinstance(r, Message)]
     assert len(messages) > 100 and len({r.log_time for r in messages}) > 100
     assert a == b
+    if any(x.startswith("latency.loss") for x in sets):
+        assert any(isinstance(r, Message) and r.channel_id == _channel(a, "/timing/actuator") for r in a)
     if "controller.omega=80" in sets:
         assert res_t.status == "ended_early" and 300 < res_t.steps < 2000, (res_t.status, res_t.steps)
 
@@ -126,3 +134,43 @@ def test_a_write_that_fails_mid_run_ends_the_run_as_a_write_in_line_would(tmp_pa
     assert res.t_end_ns < 2_000_000_000
     got = read_log(log)
     assert got.truncated
+
+
+def test_the_recorders_buffers_go_round(tmp_path, cache, monkeypatch):
+    """A buffer the writer thread has written is filled again: over a run of many chunks, a few
+    buffers serve them all (at most the waiting writes, the one being written and the one filled)."""
+    from mocosim.pipeline.log.write_thread import DEPTH
+
+    seen = []
+    encode = recorder._Rows._encode
+
+    def spy(self, full, m, first):
+        seen.append(id(full))
+        return encode(self, full, m, first)
+
+    monkeypatch.setattr(recorder._Rows, "_encode", spy)
+    sc = Scenario.load(ROOT / "scenarios/panda_computed_torque.yaml", ["duration=3.0"])
+    _, res = run_scenario(sc, log_path=tmp_path / "round.mcap", cache_dir=cache)
+    assert res.completed and len(seen) > 10 and len(set(seen)) <= DEPTH + 2, (len(seen), len(set(seen)))
+
+
+def test_a_recorders_write_that_needs_its_result_waits_for_the_writes_before_it(tmp_path):
+    """McapRecorder._call (a channel registered at an FMU's first message or a line's first draw) runs
+    after every write submitted before it, on the writer thread's heels, and returns its result; a
+    recorder writing in line calls it at once."""
+    rec = recorder.McapRecorder(tmp_path / "x.mcap", channels=[], joint_names=None, urdf=None, tf_source=None)
+    rec._writes = WriteThread()
+    order, gate = [], threading.Event()
+    rec._submit(lambda: (gate.wait(5), order.append("before")))
+    helper = threading.Thread(target=lambda: order.append(rec._call(lambda: "after")))
+    helper.start()
+    helper.join(0.3)
+    assert helper.is_alive() and order == []  # it waits for the write before it
+    gate.set()
+    helper.join(5)
+    assert order == ["before", "after"]
+    rec._writes.close()
+    inline = recorder.McapRecorder(tmp_path / "y.mcap", channels=[], joint_names=None, urdf=None, tf_source=None,
+                                   write_thread=False)
+    assert inline._call(lambda x: x + 1, 41) == 42 and inline._submit(order.append, "now") is None
+    assert order[-1] == "now"
