@@ -334,3 +334,18 @@ def test_a_vectors_elements_in_index_order_and_kept_up_to_date_with_the_variable
     assert d.elements("x") == ["x[1]"] and d.elements("A") == []
     with pytest.raises(UserError, match="no variable 'A'"):
         expand(d, "u", "A", "k")
+
+
+def test_a_run_of_one_units_outputs_breaks_where_an_output_depends_on_one_read_in_it():
+    """The segments (outputs of one unit read with one call): b depends (through a latency-0 line of the
+    unit to itself) on a, read in the same run, so it starts a new one; c and d join it (d depends on a,
+    read in the run before); each segment sets first the connected inputs its outputs depend on, once
+    each, and never an input nothing feeds (u3)."""
+    from mocosim.pipeline.cosim.plan import _segments
+
+    order = [(0, "a"), (0, "b"), (0, "c"), (0, "d"), (1, "y")]
+    preds = {(0, "a"): [], (0, "b"): [(0, "a")], (0, "c"): [], (0, "d"): [(0, "a")], (1, "y"): [(0, "d")]}
+    deps = {(0, "a"): ["u1"], (0, "b"): ["u2"], (0, "c"): ["u1", "u3"], (0, "d"): ["u2"], (1, "y"): ["v"]}
+    fed = {(0, "u1"): 0, (0, "u2"): 1, (1, "v"): 2}
+    assert _segments(order, preds, deps, fed) == [(0, ["a"], ["u1"]), (0, ["b", "c", "d"], ["u2", "u1"]),
+                                                  (1, ["y"], ["v"])]
