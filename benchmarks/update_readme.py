@@ -110,7 +110,8 @@ def _sweep_rate(r: dict) -> tuple[str, str, str]:
             "(`benchmarks/sweep_rate.py`), against the same runs' loops back to back in one process",
             f"{r['ratio']:.2f} of the limit ({r['sweep_runs_per_s']:.1f} against {r['limit_runs_per_s']:.1f} runs/s; "
             f"a run validated in {r['validate_s']:.2f} s)"
-            + (f"; a latency sweep, whose runs share the ideal loop: {r['latency']['ratio']:.2f}" if "latency" in r
+            + (f"; a latency x noise seed sweep, whose runs share the ideal loop: {r['latency']['ratio']:.2f}"
+               if "latency" in r
                else ""), "at least 0.7")
 
 

@@ -37,16 +37,43 @@ def test_the_speed_table_quotes_each_figure_and_the_machines_own_scaling(tmp_pat
             "0.76 x Drake's wall time", "3.42 x Drake's steps/s", "1.71 x",
             "0.52 x the wall time" + (" (two independent CPU-bound processes on this machine: 0.53 x)" if machine else ""),
             "10.7 runs/s"]
-    # with the slopes (a run and one twice as long): the per-step row quotes the slope and the whole run
+    # with every figure a full make bench records (the slopes of a run and one twice as long, the validated
+    # process, the latency sweep): every cell of every row, and the lines above the table
+    record.update({"mocosim_run_validated_s": 2.153, "drake_process_s": 0.981, "machine_j2_over_j1": 0.528})
     record["ratios"].update({"FMU loop per-step slope / bare C++ loop (reference_recorded)": 1.0704,
                              "start-up of a run [ms] (reference_recorded)": 15.9,
                              "recording's per-step slope over the unrecorded loop's": 0.0194})
     (tmp_path / "benchmarks" / "closed_loop.json").write_text(json.dumps(record))
+    (tmp_path / "benchmarks" / "sweep_rate.json").write_text(json.dumps(
+        {"runs": 20, "duration_s": 1.0, "sweep_runs_per_s": 2.0, "limit_runs_per_s": 16.43, "ratio": 0.1217,
+         "validate_s": 0.1312, "latency": {"ratio": 0.2249}}))
     text = mod.speed()
     check_gfm_tables(text, columns=3)
-    rows = [ln.split(" | ") for ln in text.splitlines() if ln.startswith("| ") and "figure" not in ln]
-    assert [r[1] for r in rows][2:4] == ["1.07 x (the whole run, its start-up of 16 ms in: 1.71 x)", "1.9%"]
-    assert [r[2] for r in rows][2:4] == ["at most 1.25 |", "at most 15 % |"]
+    assert text.splitlines() == [
+        "Measured by `make bench` (`benchmarks/closed_loop.py` and the scripts named) on x86_64, 2 cores; each is a "
+        "ratio of two runs made side by side, or a count (absolute times drift on a shared machine):", "",
+        "| figure | measured | target |", "|---|---|---|",
+        "| `mocosim run scenarios/panda_computed_torque.yaml --set duration=10s --no-validate`, the whole process, "
+        "against `benchmarks/drake_loop.py` as a process (the same loop in Drake) | 0.76 x Drake's wall time (with the "
+        "validation `run` does by default: 2.2 s against 1.0 s) | at most 0.8 |",
+        "| the recorded reference loop (native FMUs, one RK4 step per period, MCAP), in-process | 3.42 x Drake's "
+        "steps/s | at least 1.5 |",
+        "| the recorded reference loop's cost per step against the bare C++ loop of the same maths "
+        "(`benchmarks/bare_loop.cpp`, which times its loop alone): the slope between a run and one twice as long | "
+        "1.07 x (the whole run, its start-up of 16 ms in: 1.71 x) | at most 1.25 |",
+        "| recording's cost per step over the unrecorded loop's (the same slopes; the log's writes on a thread of "
+        "their own) | 1.9% | at most 15 % |",
+        "| `mocosim gate scenarios/suite.yaml -j 2` against `-j 1` | 0.52 x the wall time (two independent CPU-bound "
+        "processes on this machine: 0.53 x) | at most 0.5 |",
+        "| a sweep of 200 short runs on a Dask cluster (`dask scheduler` + 2 `dask worker`s, "
+        "`benchmarks/dask_sweep.py`) | 10.7 runs/s |  |",
+        "| a sweep of 20 runs of 1 s on one core, recorded and validated (`benchmarks/sweep_rate.py`), against the "
+        "same runs' loops back to back in one process | 0.12 of the limit (2.0 against 16.4 runs/s; a run validated "
+        "in 0.13 s); a latency x noise seed sweep, whose runs share the ideal loop: 0.22 | at least 0.7 |"]
+    del record["ratios"]["FMU loop per-step slope / bare C++ loop (reference_recorded)"]
+    (tmp_path / "benchmarks" / "closed_loop.json").write_text(json.dumps(record))
+    assert ("| the recorded reference loop's cost per step against the bare C++ loop of the same maths "
+            "(`benchmarks/bare_loop.cpp`) | 1.71 x | at most 1.25 |") in mod.speed().splitlines()  # no slope: the run
 
 
 def test_the_sweep_rows_quote_the_ratio_and_say_when_a_resumed_sweep_did_not_hold_every_run_once(tmp_path,
