@@ -27,6 +27,10 @@ MUTMUT = [sys.executable, "-m", "mutmut"]
 EQUIVALENT = [
     (r"np\.asarray\(([\w\[\]\"']+), (None|)\)|dtype=None", "the dtype of arrays the callers pass as float64 anyway"),
     (r"j <= len\(names\)", "j indexes a row with one entry per name: j < len(names) always"),
+    (r"read: set\[Node\] = None", "the first node starts a segment (no segment to join), which sets read before "
+     "it is read"),
+    (r"ts = first \+ self\.period \* np\.arange\(m, (dtype=None|)\)", "np.arange of an int is int64 here, as the "
+     "dtype asked for"),
     (r'float\("NAN"\)', "float('NAN') is nan too"),
     (r"check_settings\(name, value, mf, (None|)\)", "check_settings names the key checks.<name> by default: the same key"),
     (r'^\+\s+command = ""$', "without a command topic facts() takes no latency either way (len('') is not above 8)"),
