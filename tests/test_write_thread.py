@@ -174,3 +174,31 @@ def test_a_recorders_write_that_needs_its_result_waits_for_the_writes_before_it(
                                    write_thread=False)
     assert inline._call(lambda x: x + 1, 41) == 42 and inline._submit(order.append, "now") is None
     assert order[-1] == "now"
+
+
+def test_a_log_that_cannot_be_finished_makes_a_completed_run_end_early_and_says_why(tmp_path, cache, monkeypatch):
+    """The run itself completes, then the disk fills as the log's summary is written: the run is not a
+    success (ended_early), its reason says the log is truncated and why, and the log reads as truncated."""
+    from mocosim.pipeline.log.logreader import read_log
+
+    def full(self):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(mcap_writer.McapWriter, "finish", full)
+    sc = Scenario.load(ROOT / "scenarios/panda_computed_torque.yaml", ["duration=0.5"])
+    log, res = run_scenario(sc, log_path=tmp_path / "unfinished.mcap", cache_dir=cache)
+    assert (res.status, res.reason) == ("ended_early", "the log could not be finished (No space left on device): "
+                                                       "it is truncated"), (res.status, res.reason)
+    assert res.steps == 500 and read_log(log).truncated
+
+
+def test_the_writer_thread_does_not_keep_a_process_alive():
+    """A thread left unclosed (a process ending another way than through the run's end) does not hold
+    the interpreter at exit."""
+    import subprocess
+    import sys
+
+    code = "; ".join(["from mocosim.pipeline.log.write_thread import WriteThread", "w = WriteThread()",
+                      "w.submit(print, 'submitted')", "w.call(lambda: None)"])
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=20)
+    assert out.returncode == 0 and out.stdout.splitlines() == ["submitted"], out
