@@ -24,10 +24,10 @@ def figures() -> str:
     r = json.loads((ROOT / "benchmarks" / "closed_loop.json").read_text())
     sp, ra = r["steps_per_s"], r["ratios"]
     base = sp.get("drake")
-    out = ["| loop | steps/s | " + ("ratio to Drake |" if base else "|"), "|---|---|" + ("---|" if base else "")]
+    out = ["| loop | steps/s |" + (" ratio to Drake |" if base else ""), "|---|---|" + ("---|" if base else "")]
     for key, name in LOOPS:
         if key in sp:
-            out.append(f"| {name} | {sp[key]:.0f} | " + (f"{sp[key] / base:.2f} |" if base else ""))
+            out.append(f"| {name} | {sp[key]:.0f} |" + (f" {sp[key] / base:.2f} |" if base else ""))
     out.append("")
     text = []
     if "reference_recorded / drake" in ra:

@@ -39,7 +39,8 @@ def test_the_speed_table_quotes_each_figure_and_the_machines_own_scaling(tmp_pat
             "10.7 runs/s"]
     # with every figure a full make bench records (the slopes of a run and one twice as long, the validated
     # process, the latency sweep): every cell of every row, and the lines above the table
-    record.update({"mocosim_run_validated_s": 2.153, "drake_process_s": 0.981, "machine_j2_over_j1": 0.528})
+    record.update({"mocosim_run_validated_s": 2.153, "drake_process_s": 0.981, "machine_j2_over_j1": 0.528,
+                   "dask_runs": 150, "dask_workers": 3})
     record["ratios"].update({"FMU loop per-step slope / bare C++ loop (reference_recorded)": 1.0704,
                              "start-up of a run [ms] (reference_recorded)": 15.9,
                              "recording's per-step slope over the unrecorded loop's": 0.0194})
@@ -65,15 +66,16 @@ def test_the_speed_table_quotes_each_figure_and_the_machines_own_scaling(tmp_pat
         "their own) | 1.9% | at most 15 % |",
         "| `mocosim gate scenarios/suite.yaml -j 2` against `-j 1` | 0.52 x the wall time (two independent CPU-bound "
         "processes on this machine: 0.53 x) | at most 0.5 |",
-        "| a sweep of 200 short runs on a Dask cluster (`dask scheduler` + 2 `dask worker`s, "
+        "| a sweep of 150 short runs on a Dask cluster (`dask scheduler` + 3 `dask worker`s, "
         "`benchmarks/dask_sweep.py`) | 10.7 runs/s |  |",
         "| a sweep of 20 runs of 1 s on one core, recorded and validated (`benchmarks/sweep_rate.py`), against the "
         "same runs' loops back to back in one process | 0.12 of the limit (2.0 against 16.4 runs/s; a run validated "
         "in 0.13 s); a latency x noise seed sweep, whose runs share the ideal loop: 0.22 | at least 0.7 |"]
-    del record["ratios"]["FMU loop per-step slope / bare C++ loop (reference_recorded)"]
+    del record["ratios"]["FMU loop per-step slope / bare C++ loop (reference_recorded)"], record["drake_process_s"]
     (tmp_path / "benchmarks" / "closed_loop.json").write_text(json.dumps(record))
     assert ("| the recorded reference loop's cost per step against the bare C++ loop of the same maths "
             "(`benchmarks/bare_loop.cpp`) | 1.71 x | at most 1.25 |") in mod.speed().splitlines()  # no slope: the run
+    assert "0.76 x Drake's wall time | at most 0.8 |" in mod.speed()  # no Drake process: no validated figure beside
 
 
 def test_the_sweep_rows_quote_the_ratio_and_say_when_a_resumed_sweep_did_not_hold_every_run_once(tmp_path,
@@ -128,3 +130,53 @@ def test_the_equivalents_checked_by_hand_table_has_a_row_of_three_cells_per_muta
     check_gfm_tables(section, columns=3)
     rows = [ln for ln in section.splitlines() if ln.startswith("| `")]
     assert len(rows) == len(checked) and all(f"`{name}`" in row for name, row in zip(checked, rows))
+
+
+def test_the_benchmarks_page_quotes_every_loop_and_every_sentence_from_its_record(tmp_path, monkeypatch):
+    """docs/benchmarks.md's block (update_readme.figures): a row of three cells per loop with its ratio to
+    Drake, then one sentence per figure the record holds, each number from its own key."""
+    mod = _module(ROOT / "benchmarks" / "update_readme.py")
+    (tmp_path / "benchmarks").mkdir()
+    monkeypatch.setattr(mod, "ROOT", tmp_path)
+    r = {"machine": "x86_64, 2 cores", "validated_log_s": 10.0, "validate_s": 0.523,
+         "steps_per_s": {"reference_recorded": 90662.0, "reference_unrecorded": 97101.0, "native_recorded": 29152.0,
+                         "python_recorded": 7094.0, "python_unrecorded": 8284.0, "in_process": 13465.0,
+                         "drake": 26783.0},
+         "ratios": {"reference_recorded / drake": 3.415, "recording overhead (reference)": 0.071,
+                    "recording overhead (python)": 0.168,
+                    "FMU loop per-step slope / bare C++ loop (reference_recorded)": 1.138,
+                    "FMU loop per-step slope / bare C++ loop (reference_unrecorded)": 1.053,
+                    "start-up of a run [ms] (reference_recorded)": 6.6,
+                    "start-up of a run [ms] (reference_unrecorded)": 9.4},
+         "max |q(1 RK4 step/ms) - q(4 substeps/ms)| [rad]": 1.81e-12, "cost_per_step_60s_over_10s": 0.935,
+         "peak_rss_growth_MiB_for_60s_run": 2.0}
+    (tmp_path / "benchmarks" / "closed_loop.json").write_text(json.dumps(r))
+    (tmp_path / "benchmarks" / "batch_speedup.json").write_text(json.dumps(
+        {"runs": 8, "j1_s": 7.2, "j2_s": 3.8, "speedup": 1.91, "cores": 2}))
+    text = mod.figures()
+    check_gfm_tables(text, columns=3)
+    assert text.splitlines() == [
+        "| loop | steps/s | ratio to Drake |", "|---|---|---|",
+        "| **reference loop**: native FMUs, one RK4 step per 1 ms period, recorded to MCAP | 90662 | 3.39 |",
+        "| the same, not recorded | 97101 | 3.63 |",
+        "| native FMUs, the plant's default 4 RK4 substeps per period, recorded | 29152 | 1.09 |",
+        "| Python FMUs (pythonfmu), one RK4 step per period, recorded | 7094 | 0.26 |",
+        "| Python FMUs, not recorded | 8284 | 0.31 |",
+        "| bare in-process loop of the same maths (pinocchio from Python, 1 RK4 step per period) | 13465 | 0.50 |",
+        "| Drake: InverseDynamicsController, ZOH 1 kHz, discrete plant 1 ms (`benchmarks/drake_loop.py`) | 26783 | "
+        "1.00 |", "",
+        "The recorded reference loop runs at 3.42 times Drake's speed. Recording costs 7% on top of the unrecorded "
+        "loop (17% for the slower Python FMUs). Per step, start-up apart (the slope between a run and one twice as "
+        "long), the recorded loop costs 1.14 times the bare C++ loop and the unrecorded one 1.05 times; a run's "
+        "start-up is 7 ms recorded, 9 ms not. One RK4 step per period changes q by at most 1.8e-12 rad against 4 "
+        "substeps here. Validating the 10 s log takes 0.52 s. A 60 s run costs 0.94 times the per-step time of a "
+        "10 s run and grows the peak memory by 2 MiB. Batch of 8 runs: -j 1 7.2 s, -j 2 3.8 s, a 1.91x speed-up on "
+        "2 cores.",
+        "Machine: x86_64, 2 cores. Command: `make bench` (`python benchmarks/closed_loop.py`)."]
+    del r["steps_per_s"]["drake"], r["ratios"]["reference_recorded / drake"]  # no Drake: no ratio column
+    (tmp_path / "benchmarks" / "closed_loop.json").write_text(json.dumps(r))
+    text = mod.figures()
+    check_gfm_tables(text, columns=2)
+    assert text.splitlines()[:3] == ["| loop | steps/s |", "|---|---|", "| **reference loop**: native FMUs, one RK4 "
+                                     "step per 1 ms period, recorded to MCAP | 90662 |"]
+    assert text.splitlines()[-2].startswith("Recording costs 7% on top")  # (no sentence on Drake)
