@@ -31,6 +31,16 @@ EQUIVALENT = [
      "it is read"),
     (r"ts = first \+ self\.period \* np\.arange\(m, (dtype=None|)\)", "np.arange of an int is int64 here, as the "
      "dtype asked for"),
+    (r"times = ts\.astype\(None\)|ts_u = ts\.astype\(None\)|ts\[due\]\.astype\(None\)|"
+     r"np\.arange\(d\)\)\.astype\(None\)|at = \(r \* self\.L \+ shift\)\.astype\(None\)|"
+     r"stamp = \(ts // 1_000_000_000\)\.astype\(None\)", "a log's times [ns] and offsets [bytes] stay below 2^53 "
+     "(104 days; 9 PB): as float64 they convert back to the same uint64"),
+    (r"stamp = \(ts / 1_000_000_000\)\.astype\(np\.uint32\)", "times are >= 0: truncating the quotient is the "
+     "floor division"),
+    (r"due = np\.zeros\(0, (dtype=None|)\)", "an empty array: only its length is read before it is replaced"),
+    (r"due = np\.flatnonzero\(\(\(ts - self\.t0\) / self\.period\)", "the instants are whole periods from t0: "
+     "the quotient is the same whole number in float64"),
+    (r"shift = TL \* np\.searchsorted\(due, r, \)", "searchsorted's default side is 'left', the side asked for"),
     (r'float\("NAN"\)', "float('NAN') is nan too"),
     (r"check_settings\(name, value, mf, (None|)\)", "check_settings names the key checks.<name> by default: the same key"),
     (r'^\+\s+command = ""$', "without a command topic facts() takes no latency either way (len('') is not above 8)"),

@@ -41,7 +41,7 @@ def test_writes_run_in_the_order_submitted_on_one_other_thread_and_call_waits_fo
     w.close()
     w.close()  # twice: nothing more
     assert not w._thread.is_alive()
-    with pytest.raises(RuntimeError, match="closed"):
+    with pytest.raises(RuntimeError, match="^the log's writer thread is closed$"):
         w.submit(op, 0)
 
 
@@ -129,7 +129,8 @@ def test_a_write_that_fails_mid_run_ends_the_run_as_a_write_in_line_would(tmp_pa
     monkeypatch.setattr(mcap_writer.McapWriter, "add_block", filling)
     sc = Scenario.load(ROOT / "scenarios/panda_computed_torque.yaml", ["duration=2.0"])
     log, res = run_scenario(sc, log_path=tmp_path / "full.mcap", cache_dir=cache)
-    assert res.status == "ended_early" and "No space left on device" in res.reason, (res.status, res.reason)
+    assert (res.status, res.reason) == ("ended_early", "OSError: [Errno 28] No space left on device; the log could "
+                                                       "not be finished (No space left on device): it is truncated")
     assert set(calls) == {"mocosim-log-writes"}  # the blocks were written on the writer thread
     assert res.t_end_ns < 2_000_000_000
     got = read_log(log)
