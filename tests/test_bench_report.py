@@ -76,6 +76,10 @@ def test_the_speed_table_quotes_each_figure_and_the_machines_own_scaling(tmp_pat
     assert ("| the recorded reference loop's cost per step against the bare C++ loop of the same maths "
             "(`benchmarks/bare_loop.cpp`) | 1.71 x | at most 1.25 |") in mod.speed().splitlines()  # no slope: the run
     assert "0.76 x Drake's wall time | at most 0.8 |" in mod.speed()  # no Drake process: no validated figure beside
+    del record["dask_runs"], record["dask_workers"]  # a record from before they were written: the sweep's own
+    (tmp_path / "benchmarks" / "closed_loop.json").write_text(json.dumps(record))
+    assert ("| a sweep of 200 short runs on a Dask cluster (`dask scheduler` + 2 `dask worker`s, "
+            "`benchmarks/dask_sweep.py`) | 10.7 runs/s |  |") in mod.speed().splitlines()
 
 
 def test_the_sweep_rows_quote_the_ratio_and_say_when_a_resumed_sweep_did_not_hold_every_run_once(tmp_path,
@@ -142,8 +146,8 @@ def test_the_benchmarks_page_quotes_every_loop_and_every_sentence_from_its_recor
          "steps_per_s": {"reference_recorded": 90662.0, "reference_unrecorded": 97101.0, "native_recorded": 29152.0,
                          "python_recorded": 7094.0, "python_unrecorded": 8284.0, "in_process": 13465.0,
                          "drake": 26783.0},
-         "ratios": {"reference_recorded / drake": 3.415, "recording overhead (reference)": 0.071,
-                    "recording overhead (python)": 0.168,
+         "ratios": {"reference_recorded / drake": 3.415, "recording overhead (reference)": 0.0749,
+                    "recording overhead (python)": 0.1649,
                     "FMU loop per-step slope / bare C++ loop (reference_recorded)": 1.138,
                     "FMU loop per-step slope / bare C++ loop (reference_unrecorded)": 1.053,
                     "start-up of a run [ms] (reference_recorded)": 6.6,
@@ -166,7 +170,7 @@ def test_the_benchmarks_page_quotes_every_loop_and_every_sentence_from_its_recor
         "| Drake: InverseDynamicsController, ZOH 1 kHz, discrete plant 1 ms (`benchmarks/drake_loop.py`) | 26783 | "
         "1.00 |", "",
         "The recorded reference loop runs at 3.42 times Drake's speed. Recording costs 7% on top of the unrecorded "
-        "loop (17% for the slower Python FMUs). Per step, start-up apart (the slope between a run and one twice as "
+        "loop (16% for the slower Python FMUs). Per step, start-up apart (the slope between a run and one twice as "
         "long), the recorded loop costs 1.14 times the bare C++ loop and the unrecorded one 1.05 times; a run's "
         "start-up is 7 ms recorded, 9 ms not. One RK4 step per period changes q by at most 1.8e-12 rad against 4 "
         "substeps here. Validating the 10 s log takes 0.52 s. A 60 s run costs 0.94 times the per-step time of a "
