@@ -170,8 +170,14 @@ def shared_size(root: Path) -> int:
     return sum(f.stat().st_size for f in blobs.iterdir() if f.is_file() and not f.is_symlink())
 
 
+def _listed(root: Path) -> tuple[list[Entry], int]:
+    """The entries, oldest use first, and the cache's total size (theirs and the shared blobs')."""
+    es = entries(root)
+    return es, sum(e.size for e in es) + shared_size(root)
+
+
 def total_size(root: Path) -> int:
-    return sum(e.size for e in entries(root)) + shared_size(root)
+    return _listed(root)[1]
 
 
 def _remove(e: Entry) -> bool:
@@ -199,16 +205,17 @@ def _remove(e: Entry) -> bool:
             handle.close()
 
 
-def prune(root: Path, max_bytes: int, keep_s: float = KEEP_S, now: float | None = None) -> list[Entry]:
+def prune(root: Path, max_bytes: int, keep_s: float = KEEP_S, now: float | None = None,
+          listed: tuple[list[Entry], int] | None = None) -> list[Entry]:
     """Remove the least recently used entries until the cache holds at most `max_bytes`, never one
     used in the last `keep_s` seconds nor one whose build is in progress, nor the native libraries
     (a few MB, minutes to build again, and a run whose FMUs are cached does not load them: their
     last use says nothing); with an extraction, the shared blobs no extraction links any more. The
-    entries removed, oldest first."""
+    entries removed, oldest first. `listed`: the cache's entries and total size (_listed), when the
+    caller has just sized it."""
     root = Path(root)
     now = time.time() if now is None else now
-    es = entries(root)
-    total = sum(e.size for e in es) + shared_size(root)
+    es, total = listed if listed is not None else _listed(root)
     removed = []
     for e in es:  # oldest use first
         if total <= max_bytes:
@@ -248,11 +255,10 @@ def prune_after_run(root: Path, now: float | None = None) -> list[Entry]:
     last = _last_size(root)
     if last is not None and 0 <= now - last[0] < SIZED_S and last[1] < SIZED_SHARE * max_bytes:
         return []
-    total = total_size(root)
-    _write_size(root, now, total)
-    if total <= max_bytes:
-        return []
-    return prune(root, max_bytes)
+    es, total = _listed(root)
+    removed = prune(root, max_bytes, now=now, listed=(es, total)) if total > max_bytes else []
+    _write_size(root, now, total - sum(e.size for e in removed))  # (the cache listed once, its size after)
+    return removed
 
 
 SIZED = ".size"      # the cache's last size: {"t": when [s since the epoch], "bytes": its size}

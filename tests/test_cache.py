@@ -154,21 +154,26 @@ def test_a_run_sizes_the_cache_again_only_when_its_last_size_was_near_the_limit_
     planted at its name: sized again. The size file is not an entry of the cache."""
     root, now = fake
     sized = []
-    real = K.total_size
-    monkeypatch.setattr(K, "total_size", lambda r: sized.append(r) or real(r))
+    listing = K.entries
+    monkeypatch.setattr(K, "entries", lambda r: sized.append(r) or listing(r))
+
+    def real(r):  # (the size, not counted)
+        return sum(e.size for e in listing(r)) + K.shared_size(r)
+
     total = real(root)
     monkeypatch.setenv("MOCOSIM_CACHE_MAX", str(2 * total))
     assert K.prune_after_run(root, now=now) == [] and len(sized) == 1
     assert json.loads((root / K.SIZED).read_text()) == {"t": now, "bytes": total}
     assert K.prune_after_run(root, now=now + 59) == [] and len(sized) == 1  # within the minute: not sized
     assert K.prune_after_run(root, now=now + 61) == [] and len(sized) == 2  # a minute on: sized
-    assert not any(e.name.startswith(".size") for e in K.entries(root)) and real(root) == total
+    assert not any(e.name.startswith(".size") for e in listing(root)) and real(root) == total
     monkeypatch.setenv("MOCOSIM_CACHE_MAX", str(int(total / 0.95)))  # the last size at 95 % of the limit
     K.prune_after_run(root, now=now + 62)
     assert len(sized) == 3
     monkeypatch.setenv("MOCOSIM_CACHE_MAX", "1000")  # lowered under the last size: sized, and pruned
     gone = K.prune_after_run(root, now=now + 63)
-    assert len(sized) == 4 and gone and real(root) < total
+    assert len(sized) == 4 and gone and real(root) < total  # (listed once to size and prune)
+    assert json.loads((root / K.SIZED).read_text()) == {"t": now + 63, "bytes": real(root)}  # (its size after)
     (root / K.SIZED).write_text("not json")
     monkeypatch.setenv("MOCOSIM_CACHE_MAX", "10GB")
     K.prune_after_run(root, now=now + 64)
