@@ -56,3 +56,12 @@ def test_the_equivalents_checked_by_hand_are_mutants_of_the_records():
         if status in ("survived", "no tests"):
             assert any(rx.search(plus) for rx, _ in R.EQUIVALENT) == (verdict == "equivalent"), name
         assert why
+
+
+def test_each_equivalence_rule_is_written_once():
+    """The first rule that matches a mutant gives its reason: a second rule with the same pattern is never
+    read (and its reason, if it differs, never shown)."""
+    import mutation_report as R
+
+    patterns = [rx.pattern for rx, _ in R.EQUIVALENT]
+    assert len(patterns) == len(set(patterns)), sorted(p for p in set(patterns) if patterns.count(p) > 1)

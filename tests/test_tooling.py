@@ -31,6 +31,53 @@ def test_recheck_picks_the_survivors_and_with_unchecked_the_mutants_not_run_yet(
     assert rs._survivors(tmp_path, "*x_f*", unchecked=True) == {meta_a: ["m.x_f__mutmut_1", "m.x_f__mutmut_3"]}
     assert rs._survivors(tmp_path, "m.x_g*") == {meta_a: ["m.x_g__mutmut_1"]}
     assert rs._survivors(tmp_path, "x_g*") == {}  # a pattern matches the whole name (its `mocosim.` start too)
+    record = tmp_path / "area.json"  # (the area's record: the verdicts of earlier runs, this copy's .meta aside)
+    record.write_text(json.dumps({"commit": "c", "status": {"m.x_f__mutmut_1": "killed", "m.x_f__mutmut_3": "not checked",
+                                                            "m.x_g__mutmut_1": "survived", "m.x_h__mutmut_1": "killed"}}))
+    only = rs._open_in_record(record)
+    assert only == {"mocosim.m.x_f__mutmut_3", "mocosim.m.x_g__mutmut_1"}
+    meta_a.write_text(json.dumps({"exit_code_by_key": {f"mocosim.{k}": v for k, v in
+                                                       json.loads(meta_a.read_text())["exit_code_by_key"].items()}}))
+    assert rs._survivors(tmp_path, "*", unchecked=True, only=only) == {meta_a: ["mocosim.m.x_f__mutmut_3",
+                                                                              "mocosim.m.x_g__mutmut_1"]}
+    assert rs._survivors(tmp_path, "*", only=only) == {meta_a: ["mocosim.m.x_g__mutmut_1"]}
+    # the command line: its switches, anywhere, and --pattern's value; then the selection they make
+    opts = rs._options(["validation", "--open-in-record", "tests/a.py", "--pattern", "*x_f*", "tests/b.py::t",
+                        "--unchecked"])
+    assert opts == {"area": "validation", "tests": ["tests/a.py", "tests/b.py::t"], "pattern": "*x_f*",
+                    "dry_run": False, "unchecked": True, "open_in_record": True}
+    assert rs._selection(tmp_path, record, opts) == {meta_a: ["mocosim.m.x_f__mutmut_3"]}
+    assert rs._selection(tmp_path, record, {**opts, "open_in_record": False}) == {
+        meta_a: ["mocosim.m.x_f__mutmut_1", "mocosim.m.x_f__mutmut_3"]}
+    plain = rs._options(["validation", "tests/a.py", "--dry-run"])
+    assert plain == {"area": "validation", "tests": ["tests/a.py"], "pattern": "*", "dry_run": True,
+                     "unchecked": False, "open_in_record": False}
+    assert rs._selection(tmp_path, record, plain) == {meta_a: ["mocosim.m.x_f__mutmut_1", "mocosim.m.x_g__mutmut_1"]}
+    assert rs._options(["validation"]) is None and rs._options(["--unchecked", "validation"]) is None
+
+
+def test_rechecks_of_one_module_side_by_side_keep_each_others_kills(tmp_path):
+    """Each kill is written by re-reading the .meta under its lock: two rechecks of the same module (two
+    processes, each killing its own mutants) leave every kill recorded, and the other keys as they were."""
+    import multiprocessing
+
+    sys.path.insert(0, str(ROOT / "scripts"))
+    rs = _module(ROOT / "scripts" / "recheck_survivors.py")
+    meta = tmp_path / "x.py.meta"
+    names = [f"m.x_f__mutmut_{i}" for i in range(40)]
+    meta.write_text(json.dumps({"exit_code_by_key": {**dict.fromkeys(names), "m.x_g__mutmut_1": 0},
+                                "durations": {"m.x_f__mutmut_1": 1.5}}))
+    ctx = multiprocessing.get_context("fork")
+    procs = [ctx.Process(target=lambda part=part: [rs._record_kill(meta, n) for n in part]) for part in
+             (names[0::2], names[1::2])]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join()
+        assert p.exitcode == 0
+    data = json.loads(meta.read_text())
+    assert data["exit_code_by_key"] == {**dict.fromkeys(names, 1), "m.x_g__mutmut_1": 0}
+    assert data["durations"] == {"m.x_f__mutmut_1": 1.5} and not meta.with_name("x.py.meta.tmp").exists()
 
 
 def test_validate_memory_measures_each_log_in_its_own_process_and_writes_the_ratio(tmp_path, cache, monkeypatch,
