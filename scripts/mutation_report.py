@@ -26,6 +26,45 @@ MUTMUT = [sys.executable, "-m", "mutmut"]
 # these, for the reason given
 EQUIVALENT = [
     (r"np\.asarray\(([\w\[\]\"']+), (None|)\)|dtype=None", "the dtype of arrays the callers pass as float64 anyway"),
+    (r"budget, _ = _lyapunov_budget\(\{\}, rd, V, (None|file|), (None|check|)\)", "with no settings ({}) the budget "
+     "reads none: the file and the check only name a setting's error"),
+    (r'get\("tau_max", 0\.0\), (None|)\), \(m\.n,\)\)', "a saturation of ints compares and divides as the same "
+     "floats"),
+    (r'pp = self\.params\.get\("plant", (None|)\)', "_checked_parameters always sets the plant's section (the "
+     "parameters the log gives, possibly none)"),
+    (r'pp\.get\("friction", 2\)', "friction is a switch: 2 is on, as 1"),
+    (r'factor, floor = 0\.0, _arg\(opts, "tol", (None|1\.0|), file, check\)', "read only where `tol` is given: "
+     "its default is never used"),
+    (r"^\+\s+rate0 = (None|1\.0)$", "a law without an error equation is judged only with a rate setting (else "
+     "not judged): its rate0 is never read"),
+    (r"base = fit if np\.isfinite\(fit\) or fit > 0|base = fit if np\.isfinite\(fit\) and fit >= 0", "the fit "
+     "of a non-increasing envelope is >= 0, and 0 only for a constant one, which the chapter's solution of [14.25] "
+     "with Kp > 0 never is: nan (nothing to fit) takes the pole either way"),
+    (r"\(n,\)\)\.astype\(None\)", "astype(None) is astype(float64)"),
+    (r"rate = np\.where\((None|z < 1), z \* w", "for xi <= 1 the overdamped form omega (xi - sqrt(max(xi^2 - 1, 0))) "
+     "is omega xi too: the branch only names the two cases"),
+    (r"^\+\s+meta = log\.metadata\.get\(LC\.RUN_INFO, (None|)\)$", "validate._new_report's first test is `if not "
+     "meta`: no record and an empty one are both refused as not a mocosim log (RunData._timing's same line is "
+     "killed: tests/test_run_data.py reads a log without the record)"),
+    (r'else js\.fields\.get\((None|"XXeffortXX"|"EFFORT")\)\)', "without a controller channel the commanded torque "
+     "falls back to the applied one, which is that same effort"),
+    (r"^\+\s+self\.tau_cmd = None$", "unreachable: the commanded torque is missing only where the applied one is "
+     "too, which is refused just before"),
+    (r'get\("controller_period_ns"\) or 1\)', "a hold of 1 ns rounds to no step, and the hold is at least one"),
+    (r"if \(len\(rd\.t\)\) or True else 0\.0|if len\(rd\.t\) else 1\.0", "the budget reads V(0) first: a log "
+     "without samples never reaches the run's length"),
+    (r'declared\.get\("beta", (None|1\.0|)\)', "a declared passive block always holds beta (templates.resolve sets "
+     "its default, 0)"),
+    (r'^\+\s+how = (None|"XXXX")$', "exponential_rate appends `how` only without a rate setting, where a law with "
+     "an error equation has set it (a law without one needs the setting): the initial value is never read"),
+    (r"Kp, Kd = Kp\[:4\], Kd\[:3\]|Kp, Kd = Kp\[:3\], Kd\[:4\]", "the chapter's solution reads one gain per "
+     "coordinate of e(0) (the 3 of the position error): a fourth is never read"),
+    (r"^\+\s+k = None$", "the task references are read by RunData.field at the joint states' instants: already len(t) "
+     "samples, so [:k] and [:None] keep them all"),
+    (r"if \(m\.n > 6\) or True else None|if m\.n >= 6 else None", "for an arm of at most 6 joints with a task Jacobian "
+     "of full rank (where the task claims apply) I - J^+ J is zero: the null-space term adds nothing"),
+    (r'self\.params\.get\("controller", (None|)\)', "_checked_parameters always sets the controller's section "
+     "(the parameters the log gives, possibly none)"),
     (r"j <= len\(names\)", "j indexes a row with one entry per name: j < len(names) always"),
     (r"read: set\[Node\] = None", "the first node starts a segment (no segment to join), which sets read before "
      "it is read"),
@@ -144,7 +183,6 @@ EQUIVALENT = [
      "exactly: the shortcut only saves their calls"),
     (r"_terms\(u, None\)", "_terms does not read the estimate"),
     (r"reshape\(-2\)", "numpy reads a negative size as 'the rest'"),
-    (r"ddq, \[2\.0\]\]\)", "the has-previous flag is only read for its truth"),
     (r"samples: int = 201|seed: int = 1\)|inertia_bound\(model, samples, \)", "another sampling of the workspace "
      "(or the default seed, 0, every caller passes) for the bound a_j of A_jj: as valid an "
      "estimate (a test checks a_j against further poses)"),
@@ -195,7 +233,6 @@ EQUIVALENT = [
      "times in ns (below 2^53: 104 days) and offsets in a chunk are exact as float64, and are cast back to the "
      "uint64 of the records and index entries they are written into"),
     (r"np\.searchsorted\(due, r, \)", "side='left' is searchsorted's default"),
-    (r"due = np\.zeros\(0, (dtype=None|)\)", "an empty array either way (only its length is read)"),
     (r'np\.add\(offsets, base, out=entries\[:, 1\], \)', "offsets are uint64 and base a Python int: the sum "
      "is uint64 without an unsafe cast"),
     (r"^\+\s+if self\.parts_len > self\.chunk_size:", "when a chunk is "
@@ -239,8 +276,6 @@ EQUIVALENT = [
      "defaults to its log time (McapWriter.add_message)"),
     (r"quaternion_xyzw\(T\[:4, :3\]\)|quaternion_xyzw\(T\[:3, :4\]\)", "a 4x3 or 3x4 corner of the homogeneous T "
      "has the rotation's trace, diagonal and the entries Shepperd's method reads (urdf_tf.quaternion_xyzw)"),
-    (r"stamp = \(ts / 1_000_000_000\)\.astype\(np\.uint32\)", "for whole ns below 10^15 (11 days), t / 10^9 in "
-     "float64 truncates to the whole seconds t // 10^9"),
     (r'in "XXAEIOXX" else|in "XXaeiouXX" else', "no FMI type or causality begins with an X: the same article"),
     (r"unit_description\(u, (None|)\) for u|read_description\(u\.fmu, (cache_dir=None|)\)$", "without the cache "
      "folder an FMU's description is read from the FMU instead of from beside it: the same description, read "
@@ -275,8 +310,6 @@ EQUIVALENT = [
     (r'unit_topic\("controller", "w"\)\) if \(self\.law\.startswith\("computed_torque"\)\) or True',
      "only the joint computed-torque laws declare the output w (computed_torque.py): for any other law the "
      "field is None and the commanded torque is taken either way"),
-    (r"^\+\s+k = None$", "the trajectory's topics hold one sample per instant, as /joint_states does: [:None] is "
-     "[:len(t)]"),
     (r"declared = \{p\.name for p in LAWS\[law\]\.params\} if \(law in LAWS\) or True", "RunData refuses a log "
      "whose law is not one of LAWS before any condition is looked at"),
     (r'positive = \{"Kp", "Kd", "Lambda", "omega", "xi", "gamma"\} \| declared', "a gain is looked at only when the "
@@ -363,6 +396,31 @@ EQUIVALENT = [
      "grid above)"),
     (r"best, worst = -2\.0, \(\)", "rates are >= 0: any negative start is replaced by the first sequence"),
     (r"if r >= best \+ 1e-12:", "a later sequence whose growth equals the best to 1e-12: the same rate either way"),
+    (r"bad = np\.asarray\(c\.broken, (None|)\)", "any() and _first_broken (which casts to bool itself) read the "
+     "values as their truth either way"),
+    (r"over = np\.abs\(rd\.tau_cmd\) >= limit \* \(1 \+ 1e-12\)", "a tie of floating-point values exactly at a "
+     "threshold"),
+    (r"def _check_joint_states\(js, n: int, file: str, completed: bool = False\)", "its one caller (RunData) passes "
+     "`completed`: the default is never read"),
+    # the shared ideal loops (pipeline/validation/ideal.py)
+    (r'if isinstance\(x, tuple\) else -2\}|h\.update\(b"(XXNoneXX|none|NONE)" if a is None', "another marker that no "
+     "tuple's length (>= 0) nor an array's shape text equals: the digests still tell the same arguments apart"),
+    (r"a\.flags\.writeable = None", "numpy takes the flag's truth: None sets it False"),
+    (r"_SHARED\.popitem\(last=None\)", "None is false: the oldest first, as last=False"),
+    (r"np\.searchsorted\(sig_t_ns, ends, \)", "searchsorted's default side is 'left', the side asked for"),
+    (r'side="left"\) - 1, 0, (None|len\(sig_t_ns\) \+ 1)\)', "searchsorted returns at most len(sig_t_ns): minus one "
+     "it never passes the upper bound"),
+    (r"np\.clip\(at, 0, (None|len\(sig\.t_ns\) \+ 1)\)", "searchsorted returns at most len(sig.t_ns): minus one it "
+     "never passes the upper bound"),
+    (r"return dt > GAP \* self\.h if \(len\(dt\)\) or True", "an empty comparison is the empty bool array asked for"),
+    (r"perturbed_model\(RobotModel\(spec\), pert\) if \(pert\) or True", "perturbed_model of no perturbation is "
+     "the model itself"),
+    (r"str\(exc\)\[:121\]", "how many characters of the model library's message are quoted"),
+    (r'self\.law = log\.metadata\.get\(LC\.RUN_INFO, \{\}\)\.get\("law", (None|)\)', "`self.law or self.cls.name` "
+     "follows: no law (None or \"\") takes the declared class's name either way"),
+    (r'get\("wall_s"\) or "NAN"\)', "float('NAN') is nan too"),
+    (r'memo = rd\.__dict__\.setdefault\((None|"XX_memoXX"|"_MEMO"), \{\}\)', "another name for the instance's memo "
+     "(no other attribute of RunData holds it)"),
 ]
 EQUIVALENT = [(re.compile(rx, re.M), why) for rx, why in EQUIVALENT]
 
@@ -553,6 +611,9 @@ def main():
            "`MUTANTS=\"mocosim.pipeline.cosim.plan.* ...\"` some mutants (the others stay \"not checked\"; the area's",
            "record keeps their earlier verdicts). mutmut keeps its own copy of files that are not Python (the C++ units,",
            "the C test FMUs) from its first run in an area: after changing them, remove `build/mutation/<area>/mutants`.",
+           "Tests written after an area's run are run against its surviving and not-checked mutants by",
+           "`scripts/recheck_survivors.py` (mutmut's way, one forked session per mutant): it records the mutants they",
+           "kill; one they do not kill keeps its verdict (a survivor of a few tests may fall to the area's others).",
            ""]
     commits = sorted({c for rec in records for c in rec["commit"].split()})
     if commits:

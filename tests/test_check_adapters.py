@@ -6,6 +6,7 @@ by the rectangle rule, the null-space projector from the SVD)."""
 import numpy as np
 import pytest
 
+from mocosim.pipeline.errors import UserError
 from mocosim.pipeline.log import log_contract as LC
 from mocosim.pipeline.run import run_scenario
 from mocosim.pipeline.scenario.expand import Scenario
@@ -119,8 +120,6 @@ def test_a_declared_passive_blocks_integral_tolerance_and_words(tmp_path, cache)
     told = next(c for c in V.validate_log(_run(tmp_path, cache, _passive([2.0, -1.0], tol=2 * beta), "told")).results
                 if c.check == "passivity")
     assert told.passed is True and f"(tolerance {2 * beta:.3g} J)" in told.detail
-    from mocosim.pipeline.errors import UserError
-
     with pytest.raises(UserError) as err:  # the declared block's tolerance read as the scenario's checks.passivity.tol
         V.validate_log(log, rejudge={"passivity.tol": "x"})
     assert (err.value.file, err.value.key) == (str(log), "checks.passivity.tol")
@@ -198,6 +197,18 @@ FACTS = {"sample_period_s": 0.001, "jitter_std_s": 2.5e-5, "jitter_max_s": 1.2e-
 ])
 def test_a_foreign_logs_timing_in_words(facts, words):
     assert V.facts_text(facts) == words
+
+
+def test_the_timing_of_a_bag_and_of_two_lines_in_words():
+    """Each part of the line in its place, joined by "; ": the bag's sampling, then each line by name,
+    its overruns after its losses."""
+    facts = {**FACTS, "actuator_samples": 400.0, "actuator_lost": 0.025, "actuator_delay_min_s": 0.001,
+             "actuator_delay_max_s": 0.004, "actuator_delay_mean_s": 0.0025, "actuator_delay_std_s": 0.0005,
+             "actuator_overruns": 3.0, "actuator_compute_max_s": 0.0013, "sensor_samples": 2.0, "sensor_lost": 1.0}
+    assert V.facts_text(facts) == (
+        "sample period 1 ms, jitter 0.025 ms (std; largest 0.12 ms), 0 gap(s); "
+        "actuator delay 1 to 4 ms (mean 2.5, std 0.5), 2.5% of 400 samples lost, 3 overrun(s) of the sender's "
+        "deadline (compute time up to 1.3 ms); sensor delay none arrived, 100% of 2 samples lost")
 
 
 def test_the_markdown_report_says_the_timing_and_a_run_that_judged_nothing():
@@ -372,8 +383,6 @@ _SETTINGS = [("ct", c, o) for c in ("lyapunov_nonincreasing", "vdot_bound") for 
 def test_a_setting_that_is_not_a_number_names_the_log_and_the_key(every_check_logs, log, check, setting):
     """`validate --set checks.<check>.<setting>=x`: exit 2's UserError names the log and the key, for
     every numeric setting the check reads (a setting read under another name would pass silently)."""
-    from mocosim.pipeline.errors import UserError
-
     path = every_check_logs[log]
     with pytest.raises(UserError) as err:
         V.validate_log(path, rejudge={f"{check}.{setting}": "x"})
@@ -564,3 +573,563 @@ def test_a_log_the_validator_cannot_judge_says_why_naming_the_file(every_check_l
     log = V.read_log(path)
     log.metadata[LC.RUN_INFO]["overrides"] = "[1, 2]"  # JSON, not an object: no overrides listed
     assert V.validate_log(path, log=log).overrides == {}
+
+
+# ---- bounded: the commanded torque against the limits, |e|, the parameter error ---------------------------------
+def _bounded(rd, opts=None, lyap=None, e=None):
+    return AD._bounded("bounded", opts or {}, rd, lyap, rd.e if e is None else e, "<f>")
+
+
+def _first_over(t, x, bound):
+    """The first t at which any |x_j| > bound_j, None when none is."""
+    over = np.flatnonzero((np.abs(x) > bound).any(axis=1))
+    return float(t[over[0]]) if len(over) else None
+
+
+@pytest.mark.parametrize("sat, robot", [([30.0, 8.0], [np.inf, np.inf]), ([30.0, 8.0], [20.0, 100.0]),
+                                        ([1e6, 0.0], [np.inf, np.inf]), ([0.0, 0.0], [40.0, np.inf]),
+                                        ([1e6, 0.5], [np.inf, np.inf])])
+def test_bounded_judges_the_commanded_torque_per_joint_against_its_limit(every_check_logs, sat, robot):
+    """The limit of joint j: the smaller of the plant's saturation (0: none) and the robot's own; 1e4 N m
+    where neither is given. The worst ratio |tau_cmd| / limit over the run and the joints is the verdict,
+    its joint and time the detail's, the first sample over a limit the violation's time."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    rd.params["plant"]["tau_max"], rd.plant.tau_max = sat, np.array(robot)
+    limit = np.array([min(s if s > 0 else np.inf, r) for s, r in zip(sat, robot)])
+    limit[~np.isfinite(limit)] = 1e4
+    ratio = np.abs(rd.tau_cmd) / limit
+    k, j = np.unravel_index(np.argmax(ratio), ratio.shape)
+    worst = float(ratio[k, j])
+    assert worst > float(np.abs(rd.e).max()) / np.pi  # (the torque is the worst signal)
+    r = _bounded(rd)
+    assert r.passed is (worst <= 1.0) and r.margin == pytest.approx(1.0 - worst, rel=1e-12, abs=1e-15)
+    assert r.values == {"worst_ratio": pytest.approx(worst, rel=1e-12)} and r.t_worst == rd.t[k]
+    assert f"|tau commanded| / limit (joint {rd.joint_names[j]}) at {100 * worst:.1f}% of its bound" in r.detail
+    assert r.t_first == _first_over(rd.t, rd.tau_cmd, limit)
+    assert (r.t_first is None) is (worst <= 1.0)
+
+
+def test_bounded_takes_one_torque_bound_for_every_joint_when_given(every_check_logs):
+    """tau: one bound [N m] for every joint, over the limits; the default 1e4 N m for a robot without any."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    top = float(np.abs(rd.tau_cmd).max())
+    rd.params["plant"]["tau_max"] = [30.0, 8.0]  # (the bound replaces them)
+    for opts, bound in (({"tau": top / 0.7}, top / 0.7), ({"tau": 0.5 * top}, 0.5 * top)):
+        r = _bounded(rd, opts)
+        assert r.values["worst_ratio"] == pytest.approx(top / bound, rel=1e-12) and r.passed is (top <= bound)
+        assert "largest |tau commanded| (joint joint1)" in r.detail or "bound: |tau commanded| (joint joint1)" in r.detail
+        assert r.t_first == _first_over(rd.t, rd.tau_cmd, np.full(2, bound))
+    rd.params["plant"]["tau_max"] = [0.0, 0.0]
+    r = _bounded(rd)
+    assert r.values["worst_ratio"] == pytest.approx(top / 1e4, rel=1e-12) and "|tau commanded| (joint" in r.detail
+
+
+@pytest.mark.parametrize("share", [0.9, 1.25])
+def test_bounded_judges_the_error_against_its_bound(every_check_logs, share):
+    """|e| against e (pi rad by default): the worst signal when its share of the bound is the largest."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    top = float(np.abs(rd.e).max())
+    assert _bounded(rd).values["worst_ratio"] == pytest.approx(float(np.abs(rd.tau_cmd).max()) / 1e4, rel=1e-12)
+    r = _bounded(rd, {"e": top / share})
+    assert r.values["worst_ratio"] == pytest.approx(share, rel=1e-12) and r.passed is (share <= 1.0)
+    assert "|e| (joint " in r.detail and r.t_first == _first_over(rd.t, rd.e, np.full(2, top / share))
+    k = int(np.argmax(np.abs(rd.e).max(axis=1)))
+    assert r.t_worst == rd.t[k]
+    crafted = rd.e.copy()
+    crafted[:] = 0.0
+    crafted[3, 1] = 0.99 * np.pi  # (no setting: the bound is pi)
+    r = _bounded(rd, e=crafted)
+    assert r.values["worst_ratio"] == pytest.approx(0.99, rel=1e-12) and r.t_worst == rd.t[3] and r.passed
+
+
+def test_bounded_holds_the_adaptive_parameter_error_to_v_at_the_start(every_check_logs):
+    """Slotine and Li's law: 1/2 chi~^T F chi~ (chi~ = chi - chi_hat, F = 1/gamma on the adapted entries)
+    at most V(0) plus the Lyapunov budget; without a Lyapunov function |chi_hat| against the chi setting
+    (1e3 (1 + max |chi|) by default)."""
+    from mocosim.controllers.adaptive import parameter_weights
+
+    rd = V.RunData(V.read_log(every_check_logs["adaptive"]))
+    lyap = rd.lyapunov()
+    chi_hat = rd.field(LC.unit_topic("controller", "chi_hat"))[:len(rd.t)]
+    tilde = rd.plant.chi() - chi_hat
+    F = parameter_weights(rd.gains, rd.plant.n)
+    energy = np.array([0.5 * float(x @ (F * x)) for x in tilde])
+    budget, _ = AD._lyapunov_budget({}, rd, lyap.V, "<f>", "bounded")
+    share = float(energy.max()) / (abs(float(lyap.V[0])) + budget)
+    assert 0.5 < share <= 1.0  # (the parameter error is the worst signal, and within its bound)
+    r = _bounded(rd, lyap=lyap)
+    assert r.values["worst_ratio"] == pytest.approx(share, rel=1e-13) and r.passed
+    crafted = lyap._replace(V=lyap.V.copy())
+    crafted.V[1] *= 0.9  # (the bound is V at the start)
+    assert _bounded(rd, lyap=crafted).values["worst_ratio"] == pytest.approx(share, rel=1e-13)
+    assert r.t_worst == rd.t[int(np.argmax(energy))] and "1/2 chi~^T F chi~ against V(0)" in r.detail
+    r = _bounded(rd)  # no Lyapunov function
+    top = float(np.abs(chi_hat).max())
+    default = 1e3 * (1 + float(np.abs(rd.plant.chi()).max()))
+    assert r.values["worst_ratio"] == pytest.approx(max(top / default, float(np.abs(rd.tau_cmd).max()) / 1e4),
+                                                    rel=1e-12)
+    r = _bounded(rd, {"chi": top / 0.8})
+    assert r.values["worst_ratio"] == pytest.approx(0.8, rel=1e-12)
+    assert r.detail.startswith("holds: largest |chi_hat| at 80.0% of its bound (t = ")
+    rd.tau_cmd = np.zeros_like(rd.tau_cmd)  # (the default bound alone)
+    assert _bounded(rd, e=np.zeros_like(rd.e)).values["worst_ratio"] == pytest.approx(top / default, rel=1e-12)
+    from mocosim.pipeline.errors import UserError
+
+    with pytest.raises(UserError) as err:
+        _bounded(rd, {"chi": "big"})
+    assert (err.value.file, err.value.key) == ("<f>", "checks.bounded.chi")
+
+
+# ---- error_dynamics: the run against the ideal sampled loop, within a share of the hold's own effect -------------
+def _crafted_hold(rd, hold=1e-4, dev=0.0, at=(20, 1), n=None):
+    """rd's hold_effect made (e_s, e*, e, e'): the ideal loop off the chapter's solution by `hold` at
+    sample 10 of coordinate 0, the run off the ideal loop by `dev` at `at`."""
+    n = rd.q.shape[1] if n is None else n
+    e_star = np.zeros((len(rd.t), n))
+    e_s = e_star.copy()
+    e_s[10, 0] = hold
+    e_run = e_s.copy()
+    e_run[at] += dev
+    rd.hold_effect = lambda: (e_s, e_star, e_run, np.zeros_like(e_s))
+    return e_s, e_star, e_run
+
+
+def _error_dynamics(rd, opts=None):
+    return AD._error_dynamics("error_dynamics", opts or {}, rd, None, None, "<f>")  # (e: unused)
+
+
+@pytest.mark.parametrize("opts, tol", [({}, 0.5 * 1e-4 + 1e-8), ({"factor": 2.0, "floor": 1e-6}, 2e-4 + 1e-6),
+                                       ({"factor": 2.0}, 2e-4 + 1e-8), ({"floor": 1e-6}, 0.5e-4 + 1e-6),
+                                       ({"tol": 3e-5}, 3e-5), ({"tol": 3e-5, "factor": 9.0}, 3e-5)])
+def test_error_dynamics_allows_a_share_of_the_holds_effect_and_a_floor(every_check_logs, opts, tol):
+    """max |e - e_s| <= factor H + floor, H = max |e_s - e*| (factor 0.5 and floor 1e-8 by default; tol:
+    an absolute tolerance instead, whatever the factor): a deviation just inside passes, just outside fails,
+    at its sample and joint."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    for dev, holds in ((tol * (1 - 1e-6), True), (tol * (1 + 1e-6), False)):
+        _crafted_hold(rd, dev=dev)
+        r = _error_dynamics(rd, opts)
+        assert r.passed is holds and r.margin == pytest.approx(tol - dev, rel=1e-9, abs=1e-18), r.detail
+        assert r.values == {"max_deviation": pytest.approx(dev, rel=1e-12), "hold_effect": pytest.approx(1e-4, rel=1e-12),
+                            "deviation_from_chapter": pytest.approx(max(dev, 1e-4), rel=1e-12),
+                            "tolerance": pytest.approx(tol, rel=1e-12)}
+        assert r.t_worst == rd.t[20] and f"[14.25] {dev:.3g} rad (joint {rd.joint_names[1]})" in r.detail
+        assert r.t_first == (None if holds else rd.t[20]) and r.unit == "rad"
+
+
+def test_error_dynamics_is_judged_up_to_a_logs_first_gap(every_check_logs):
+    """The ideal loop cannot follow the run across a gap (a step longer than GAP periods): the samples
+    after the first one are not judged, and the detail says where it stopped."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    rd.t = rd.t.copy()
+    rd.t[30:] += 0.01  # (the step from sample 29 to 30: 11 periods)
+    rd.t[200:] += 0.01  # (a second gap)
+    for at, holds in ((29, False), (30, True), (250, True)):
+        _crafted_hold(rd, dev=1.0, at=(at, 0))
+        r = _error_dynamics(rd)
+        assert r.passed is holds, (at, r.detail)
+        assert r.detail.endswith(f"; judged up to the log's first gap, at t = {rd.t[29]:.4g} s")
+        assert r.detail.startswith("FAIL: max deviation from the ideal sampled loop of [14.25] 1 rad" if not holds else
+                                   "holds: max deviation from the ideal sampled loop of [14.25] ")
+    rd.t[30:] -= 0.01 - 0.0004  # (1.4 periods: not a gap)
+    rd.t[200:] -= 0.01
+    _crafted_hold(rd, dev=1.0, at=(250, 0))
+    r = _error_dynamics(rd)
+    assert r.passed is False and "gap" not in r.detail and r.t_worst == rd.t[250]
+
+
+def test_error_dynamics_says_which_laws_and_references_it_cannot_judge(every_check_logs):
+    from mocosim.controllers.computed_torque import ComputedTorquePosition
+
+    rd = V.RunData(V.read_log(every_check_logs["pid"]))
+    r = _error_dynamics(rd)
+    assert (r.check, r.passed, r.detail) == ("error_dynamics", None, "needs a computed-torque law")
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    rd.joint_ref = False
+    r = _error_dynamics(rd)
+    assert (r.check, r.passed, r.detail) == ("error_dynamics", None, "needs the joint reference (/reference)")
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    rd.cls = ComputedTorquePosition  # (its [14.30] on a moving reference)
+    r = _error_dynamics(rd)
+    assert (r.check, r.passed, r.detail) == ("error_dynamics", None, "[14.30] is checked for a constant q_d (regulation) only")
+    rd.q_d = np.broadcast_to(rd.q_d[-1], rd.q_d.shape).copy()
+    _crafted_hold(rd, dev=1.0)
+    r = _error_dynamics(rd)
+    assert r.passed is False and "ideal sampled loop of [14.30] 1 rad (joint" in r.detail
+    rd.q_d = rd.q_d[:1]  # (a reference of one sample: constant)
+    assert _error_dynamics(rd).passed is False
+
+
+def test_error_dynamics_of_a_task_law_is_the_position_error_per_axis(every_check_logs):
+    rd = V.RunData(V.read_log(every_check_logs["panda"]))
+    assert rd.cls.error_scheme == "task"
+    for j, axis in enumerate("xyz"):
+        _crafted_hold(rd, dev=2e-3, at=(40, j), n=3)
+        r = _error_dynamics(rd)
+        assert r.passed is False and r.unit == "m" and r.t_worst == rd.t[40]
+        assert f"ideal sampled loop of [14.36] (position) 0.002 m (axis {axis}) at t = " in r.detail
+    assert "tolerance 0.5 x the hold's effect 0.0001 m + 1e-08 m" in r.detail
+    field = rd.field
+    rd.field = lambda topic: None if topic in (LC.unit_topic("trajectory", "X_d"),
+                                               LC.unit_topic("trajectory", "ddX_d")) else field(topic)
+    assert _error_dynamics(rd).detail == "needs /trajectory/X_d, ddX_d"
+
+
+# ---- converges: max |e| below eps after t_settle, on the law's own error signal ---------------------------------
+def _converges(rd, opts=None, e=None):
+    return AD._converges("converges", opts or {}, rd, None, e, "<f>")
+
+
+@pytest.mark.parametrize("opts, eps, t_settle", [({}, 1e-2, 0.3), ({"eps": 1e-3}, 1e-3, 0.3),
+                                                 ({"t_settle": 0.1}, 1e-2, 0.1), ({"eps": 0.2, "t_settle": 0.5}, 0.2, 0.5)])
+def test_converges_judges_the_error_after_the_settling_time(every_check_logs, opts, eps, t_settle):
+    """eps 1e-2 rad and t_settle half the planned duration (0.6 s) by default: an error just over eps at
+    t_settle fails there, at its joint; the same before t_settle, or just under eps, passes."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    k = int(np.flatnonzero(rd.t >= t_settle - 1e-12)[0])
+    for at, size, holds in ((k, 1.001, False), (k - 1, 50.0, True), (k + 5, 0.999, True), (len(rd.t) - 1, 1.001, False)):
+        e = np.zeros_like(rd.q)
+        e[at, 1] = -size * eps
+        r = _converges(rd, opts, e)
+        assert r.passed is holds and r.margin == pytest.approx(eps - (size * eps if at >= k else 0.0), rel=1e-12)
+        if at >= k:
+            assert r.t_worst == rd.t[at] and f"= {size * eps:.3g} rad (joint {rd.joint_names[1]}) (eps {eps:.3g} rad)" in r.detail
+            assert r.t_first == (None if holds else rd.t[at])
+        assert f"max |e| after {t_settle:g} s" in r.detail and r.values["max_error_after_settle"] >= 0
+
+
+def test_converges_reads_the_laws_error_signal(every_check_logs):
+    """No error: not judged. A law whose claim is e~ -> 0 and e_dot -> 0 ([14.68]) is judged on (e~, e_dot);
+    `signal: e` asks for e itself; any other signal, or e~ of a law without it, is the scenario's mistake."""
+    from mocosim.controllers.passivity import PadenPanjaFiltered
+    from mocosim.pipeline.errors import UserError
+
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    r = _converges(rd)
+    assert (r.check, r.passed, r.detail) == ("converges", None, "no error signal")
+    e = np.zeros_like(rd.q)
+    for opts, words in (({"signal": "de"}, "expected 'e' or 'e_tilde_and_de', got 'de'"),
+                        ({"signal": "e_tilde_and_de"}, "e_tilde_and_de needs a law with a filtered error output "
+                                                       "e_tilde ([14.67])")):
+        with pytest.raises(UserError) as err:
+            _converges(rd, opts, e)
+        assert (err.value.file, err.value.key, err.value.detail) == ("<f>", "checks.converges.signal", words)
+    rd.cls, rd.gains = PadenPanjaFiltered, {**rd.gains, "Lambda": np.array([5.0, 5.0])}
+    et = np.zeros_like(rd.q)
+    et[-1, 1] = 0.05
+    rd.e_tilde = lambda: et
+    rd.de = np.zeros_like(rd.q)
+    r = _converges(rd, {}, e)  # (e is 0: the verdict is e~'s)
+    assert r.passed is False and r.margin == pytest.approx(1e-2 - 0.05, rel=1e-12)
+    assert f"max |(e~, e_dot)| after 0.3 s = 0.05 rad (rad/s) (joint e~ {rd.joint_names[1]})" in r.detail
+    rd.de[-3, 0] = 0.07
+    r = _converges(rd, {}, e)
+    assert r.margin == pytest.approx(1e-2 - 0.07, rel=1e-12) and f"(joint e_dot {rd.joint_names[0]})" in r.detail
+    rd.joint_names = None  # (a log whose joints have no names: their indices)
+    assert "(joint e_dot 0)" in _converges(rd, {}, e).detail
+    rd.de[:] = 0.0
+    assert "(joint e~ 1)" in _converges(rd, {}, e).detail
+    assert _converges(rd, {"signal": "e"}, e).passed is True
+
+
+def test_converges_of_a_task_law_names_the_task_axes(every_check_logs):
+    rd = V.RunData(V.read_log(every_check_logs["panda"]))
+    e = np.zeros((len(rd.t), 6))
+    e[-1, 4] = 0.5
+    r = _converges(rd, {}, e)
+    assert r.passed is False and "(joint theta_y)" in r.detail
+
+
+# ---- exponential_rate: the rate of the chapter's closed loop, from the error equation's own solution ------------
+class _Spy:
+    """checks.exponential_rate recording each call's (e, rate, t_from, floor)."""
+
+    def __init__(self, real):
+        self.real, self.calls = real, []
+
+    def __call__(self, t, e, rate, t_from=0.0, down_to=0.01, floor=0.0):
+        assert down_to == 0.01
+        self.calls.append((np.asarray(e), rate, t_from, floor))
+        return self.real(t, e, rate, t_from, floor=floor)
+
+
+@pytest.fixture
+def rate_spy(monkeypatch):
+    spy = _Spy(AD.C.exponential_rate)
+    monkeypatch.setattr(AD.C, "exponential_rate", spy)
+    return spy
+
+
+def test_exponential_rate_requires_a_share_of_the_chapters_own_decay(every_check_logs, rate_spy):
+    """Computed torque: the rate fitted to the chapter's solution e* from e(0), e'(0) ([14.25]), at most the
+    slowest pole's (xi omega for xi <= 1), times RATE_MARGIN; the floor 1.5 times the hold's effect + 1e-8
+    (where the ideal loop stops following [14.25]); settings replace each; t_from passed on."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    e_s, e_star, e_run = _crafted_hold(rd, hold=2e-4)
+    t = rd.t
+    e_star[:] = 0.01 * np.exp(-25.0 * t)[:, None]  # (faster than the slowest pole, 20 1/s)
+    e_s[:] = e_star
+    e_s[10, 0] += 2e-4
+    e_run[:] = 0.01 * np.exp(-18.0 * t)[:, None]
+    r = AD._exponential_rate("exponential_rate", {}, rd, None, rd.e, "<f>")
+    (fit_e, fit_rate, fit_from, fit_floor), (e, rate, t_from, floor) = rate_spy.calls
+    assert fit_e is e_star and (fit_rate, fit_from) == (0.0, 0.0) and e is e_run and t_from == 0.0
+    assert fit_floor == floor == pytest.approx(1.5 * np.abs(e_s - e_star).max() + 1e-8, rel=1e-12)
+    assert rate == pytest.approx(0.8 * 20.0, rel=1e-12) and r.passed  # min(fit 25, pole 20)
+    assert r.detail.endswith("; required 0.8 x the rate of the chapter's own solution from e(0), e'(0) "
+                             "(25 1/s; slowest pole 20 1/s)")
+    e_star[:] = 0.01 * np.exp(-12.0 * t)[:, None]  # (slower than the pole: e(0), e'(0) excite it less)
+    e_s[:] = e_star
+    rate_spy.calls.clear()
+    r = AD._exponential_rate("exponential_rate", {"t_from": 0.05}, rd, None, rd.e, "<f>")
+    assert rate_spy.calls[-1][1] == pytest.approx(0.8 * 12.0, rel=1e-6) and rate_spy.calls[-1][2] == 0.05
+    assert rate_spy.calls[0][2] == 0.05 and "(12 1/s; slowest pole 20 1/s)" in r.detail
+    e_star[:] = 0.0  # (no decay to fit: the slowest pole's)
+    rate_spy.calls.clear()
+    AD._exponential_rate("exponential_rate", {}, rd, None, rd.e, "<f>")
+    assert rate_spy.calls[-1][1] == pytest.approx(0.8 * 20.0, rel=1e-12)
+    rate_spy.calls.clear()
+    r = AD._exponential_rate("exponential_rate", {"rate": 3.0, "floor": 1e-5}, rd, None, rd.e, "<f>")
+    assert rate_spy.calls[-1][1:] == (3.0, 0.0, 1e-5) and "the chapter's own solution" not in r.detail
+
+
+def test_exponential_rate_of_a_law_without_an_error_equation_needs_a_rate(every_check_logs, rate_spy):
+    """PID: the chapter gives no rate, so none without checks.exponential_rate.rate; given one, the floor is
+    twice the reference's step over min Kp + 1e-6 (the hold's steady error), 1e-6 without a joint reference."""
+    rd = V.RunData(V.read_log(every_check_logs["pid"]))
+    r = AD._exponential_rate("exponential_rate", {}, rd, None, rd.e, "<f>")
+    assert (r.check, r.passed, r.detail) == ("exponential_rate", None,
+                                             "the chapter gives no rate for law 'pid': give checks.exponential_rate.rate")
+    assert not rate_spy.calls
+    AD._exponential_rate("exponential_rate", {"rate": 2.0}, rd, None, rd.e, "<f>")
+    Kp = float(np.min(rd.gains["Kp"]))
+    assert rate_spy.calls[-1][1:] == (2.0, 0.0, pytest.approx(2 * rd.reference_step() / Kp + 1e-6, rel=1e-12))
+    assert rd.reference_step() > 0
+    rd.joint_ref = False
+    AD._exponential_rate("exponential_rate", {"rate": 2.0}, rd, None, rd.e, "<f>")
+    assert rate_spy.calls[-1][3] == 1e-6
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    rd.joint_ref = False
+    r = AD._exponential_rate("exponential_rate", {}, rd, None, rd.e, "<f>")
+    assert (r.check, r.passed, r.detail) == ("exponential_rate", None, "needs the joint reference (/reference)")
+
+
+def test_exponential_rate_of_a_task_law_is_in_metres(every_check_logs, rate_spy):
+    rd = V.RunData(V.read_log(every_check_logs["panda"]))
+    e_s, e_star, e_run = _crafted_hold(rd, n=3)
+    e_star[:] = e_s[:] = 0.01 * np.exp(-30.0 * rd.t)[:, None]
+    e_run[:] = 0.01 * np.exp(-2.0 * rd.t)[:, None]
+    r = AD._exponential_rate("exponential_rate", {}, rd, None, None, "<f>")
+    assert r.passed is False and r.unit == "1/s" and r.detail.endswith(" (the position error p_d - p)")
+    e_run[:] = 0.0  # (at the floor: the margin is the error's, in metres)
+    r = AD._exponential_rate("exponential_rate", {}, rd, None, None, "<f>")
+    assert r.passed and r.unit == "m" and " rad" not in r.detail and " m is at the floor " in r.detail
+
+
+@pytest.mark.parametrize("drop", ["plant", "tau_max"])
+def test_bounded_without_a_plant_saturation_judges_the_robots_limits(every_check_logs, drop):
+    """A log whose parameters give no plant saturation (no plant section, or none in it): the robot's limits."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    rd.plant.tau_max = np.array([40.0, np.inf])
+    rd.params.pop("plant") if drop == "plant" else rd.params["plant"].pop("tau_max")
+    r = _bounded(rd)
+    assert r.values["worst_ratio"] == pytest.approx(float(np.abs(rd.tau_cmd[:, 0]).max()) / 40.0, rel=1e-12)
+    assert r.passed is False and "|tau commanded| / limit (joint joint1)" in r.detail
+
+
+@pytest.mark.parametrize("decay, required", [(0.5, 0.8 * 0.5), (3.0, 0.8 * 3.0)])
+def test_exponential_rate_takes_a_slow_fit(every_check_logs, rate_spy, decay, required):
+    """The chapter's solution decaying slower than the pole from its e(0), e'(0): that rate (even below
+    1 1/s)."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    e_s, e_star, _ = _crafted_hold(rd, hold=2e-4)
+    e_star[:] = e_s[:] = 0.01 * np.exp(-decay * rd.t)[:, None]
+    AD._exponential_rate("exponential_rate", {}, rd, None, rd.e, "<f>")
+    assert rate_spy.calls[0][0] is e_star and rate_spy.calls[-1][1] == pytest.approx(required, rel=1e-6)
+
+
+def test_exponential_rate_from_past_the_logs_end_is_not_judged(every_check_logs):
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    r = AD._exponential_rate("exponential_rate", {"t_from": 1.0}, rd, None, rd.e, "<f>")
+    assert (r.check, r.passed) == ("exponential_rate", None)
+    assert r.detail.startswith("the log ends before t_from = 1 s")
+
+
+def test_the_lyapunov_budget_is_the_holds_work_the_references_and_the_rounding(every_check_logs):
+    """V(0) (BUDGET + 2 h Kp/Kd) + T d_ref^2 / min Kd + 1e-12 + 1e-9 V(0) for computed torque (Kp = omega^2,
+    Kd = 2 xi omega, d_ref of w = q_d''), T the log's length whatever its first time."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    Vc = rd.lyapunov().V - 0.5  # (V(0) = -0.5: its size counts)
+    V0, d_ref = 0.5, rd.reference_step(True)
+    assert d_ref > 0
+    want = V0 * (1e-3 + 2 * 1e-3 * 400.0 / 40.0) + 0.6 * d_ref ** 2 / 40.0 + 1e-12 + 1e-9 * V0
+    got, _ = AD._lyapunov_budget({}, rd, Vc, "<f>", "lyapunov_nonincreasing")
+    assert got == pytest.approx(want, rel=1e-12)
+    rd.t = rd.t + 1.0  # (a run that starts at 1 s)
+    assert AD._lyapunov_budget({}, rd, Vc, "<f>", "lyapunov_nonincreasing")[0] == pytest.approx(want, rel=1e-12)
+
+
+# ---- the checks a log is judged by: the law's, the scenario's, then `validate --set` -----------------------------
+def did_you_mean_of(word, choices):
+    from mocosim.pipeline.errors import did_you_mean
+
+    return did_you_mean(word, choices) or f" (its settings: {', '.join(choices)})"
+
+
+def test_validate_set_tunes_adds_and_removes_checks_over_the_scenarios(every_check_logs):
+    """The law's claims, each {} by default; `--set checks.<check>.<setting>=v` tunes one (keeping the others
+    it had), `--set checks.<check>=false` removes it, `=true` adds it, a mapping gives its settings."""
+    import yaml
+
+    log = V.read_log(every_check_logs["ct"])
+    log.attachments[LC.SCENARIO] = yaml.safe_dump(
+        {**log.scenario, "checks": {"converges": {"t_settle": 0.4}, "error_dynamics": False}}).encode()
+    rd = V.RunData(log)
+    base = V._settings(log, rd.cls)
+    assert base["converges"] == {"t_settle": 0.4} and "error_dynamics" not in base
+    assert set(base) == set(rd.cls.claims) - {"error_dynamics"}
+    got = V._settings(log, rd.cls, {"converges.eps": 1e-4, "exponential_rate": False, "no_overshoot": True,
+                                     "passivity": {"tol": 0.1}, "error_dynamics.floor": 1e-6})
+    assert got["converges"] == {"t_settle": 0.4, "eps": 1e-4} and "exponential_rate" not in got
+    assert got["no_overshoot"] == {} and got["passivity"] == {"tol": 0.1} and got["error_dynamics"] == {"floor": 1e-6}
+    assert list(got)[:len(base) - 1] == [c for c in base if c != "exponential_rate"]  # (the law's order first)
+    assert V._settings(log, rd.cls, {"bounded": None}).keys() == base.keys() - {"bounded"}
+
+
+@pytest.mark.parametrize("rejudge, key, words", [
+    ({"converges.epss": 1}, "--set checks.converges.epss",
+     "unknown setting 'epss' of check converges" + did_you_mean_of("epss", ("eps", "t_settle", "signal"))),
+    ({"converges.eps.x": 1}, "--set checks.converges.eps.x",
+     "unknown setting 'eps.x' of check converges" + did_you_mean_of("eps.x", ("eps", "t_settle", "signal"))),
+    ({"convergse": True}, "--set checks.convergse", None),
+    ({"converges": 3}, "--set checks.converges", "expected true, false or a mapping of the check's settings")])
+def test_validate_set_names_the_setting_it_cannot_take(every_check_logs, rejudge, key, words):
+    from mocosim.pipeline.errors import UserError
+
+    log = V.read_log(every_check_logs["ct"])
+    with pytest.raises(UserError) as err:
+        V._settings(log, V.RunData(log).cls, rejudge)
+    assert err.value.key == key and err.value.file is None
+    if words is not None:
+        assert err.value.detail == words
+    else:
+        assert err.value.detail.startswith("unknown check 'convergse'")
+
+
+def test_a_log_without_joint_states_fails_its_run_and_judges_nothing(every_check_logs):
+    log = V.read_log(every_check_logs["ct"])
+    del log.signals[LC.JOINT_STATES]
+    rep = V.validate_log(every_check_logs["ct"], log=log)
+    assert [(r.check, r.passed, r.detail) for r in rep.results] == [
+        ("run_completed", False, "FAIL: no /joint_states in the log")]
+
+
+def test_the_slowest_pole_of_each_damping(every_check_logs):
+    """xi omega for xi <= 1, omega (xi - sqrt(xi^2 - 1)) above; the slowest over the coordinates."""
+    assert AD.slowest_pole(20.0, 0.3) == pytest.approx(6.0, rel=1e-15)
+    assert AD.slowest_pole(20.0, 1.0) == pytest.approx(20.0, rel=1e-15)
+    assert AD.slowest_pole(20.0, 2.0) == pytest.approx(20.0 * (2.0 - np.sqrt(3.0)), rel=1e-14)
+    assert AD.slowest_pole(20.0, 1.2) == pytest.approx(20.0 * (1.2 - np.sqrt(0.44)), rel=1e-14)
+    assert AD.slowest_pole([20.0, 10.0], [0.5, 2.0]) == pytest.approx(10.0 * (2.0 - np.sqrt(3.0)), rel=1e-14)
+    assert AD.slowest_pole([20.0, 10.0], 0.7) == pytest.approx(7.0, rel=1e-15)
+
+
+def test_the_report_carries_the_runs_overrides_and_facts(every_check_logs):
+    log = V.read_log(every_check_logs["ct"])
+    log.metadata[LC.RUN_INFO]["overrides"] = '{"duration": 0.6, "controller.omega": 20}'
+    rep = V.validate_log(every_check_logs["ct"], log=log, rejudge={"converges.eps": 0.02})
+    assert rep.overrides == {"duration": 0.6, "controller.omega": 20, "checks.converges.eps": 0.02}
+    assert rep.facts == {} and rep.scenario == log.metadata[LC.RUN_INFO]["scenario_file"]
+    del log.metadata[LC.RUN_INFO]["scenario_file"]
+    assert V.validate_log(every_check_logs["ct"], log=log).scenario == ""
+    panda = V.read_log(every_check_logs["panda"])  # (its checks: the law's and null_space_motion)
+    cls = V.RunData(panda).cls
+    assert "no_overshoot" not in V._settings(panda, cls)
+    assert V._settings(panda, cls, {"no_overshoot": False}) == V._settings(panda, cls)  # (removing one not asked for)
+
+
+def test_the_report_derives_the_error_and_the_lyapunov_signals_view_shows(every_check_logs):
+    """report.derived: max |e| per sample, V, its closed-form derivative and its finite differences (a
+    law with a Lyapunov function), each on the joint states' times."""
+    rd = V.RunData(V.read_log(every_check_logs["ct"]))
+    lyap = rd.lyapunov()
+    d = V.validate_log(every_check_logs["ct"]).derived
+    t, e_max = d["e_max"]
+    assert np.array_equal(t, rd.t) and np.array_equal(e_max, np.abs(rd.e).max(axis=1)) and e_max.shape == rd.t.shape
+    assert np.array_equal(d["V"][1], lyap.V) and np.array_equal(d["V_dot_closed_form"][1], lyap.V_dot)
+    tn, vn = d["V_dot_numeric"]
+    assert np.array_equal(tn, rd.t[1:]) and np.allclose(vn, np.diff(lyap.V) / np.diff(rd.t), rtol=1e-12, atol=0)
+    pid = V.validate_log(every_check_logs["pid"]).derived  # (no Lyapunov function)
+    assert "e_max" in pid and not {"V", "V_dot_closed_form", "V_dot_numeric"} & set(pid)
+
+
+def _settings_refused(*args, **kw):
+    with pytest.raises(UserError) as err:
+        AD.check_settings(*args, **kw)
+    return err.value.detail, err.value.file, err.value.key
+
+
+def test_a_checks_setting_as_a_scenario_gives_it():
+    """true: the defaults ({}); false or none: off (None); a mapping: its options, a copy; anything else, an
+    unknown check or option, or a retired check: refused with the file and the key (checks.<name>[.<option>]
+    unless the caller names another)."""
+    from mocosim.pipeline.errors import did_you_mean
+
+    assert AD.check_settings("converges", True) == {}
+    assert AD.check_settings("converges", False) is None and AD.check_settings("converges", None) is None
+    given = {"eps": 1e-3, "t_settle": 0.5}
+    got = AD.check_settings("converges", given, "s.yaml")
+    assert got == given and got is not given
+    assert _settings_refused("converges", 1, "s.yaml") == (
+        "expected true, false or a mapping of the check's settings", "s.yaml", "checks.converges")
+    assert _settings_refused("converges", "yes", "s.yaml", "--set checks.converges") == (
+        "expected true, false or a mapping of the check's settings", "s.yaml", "--set checks.converges")
+    assert _settings_refused("converges", {"epss": 1e-4}, "s.yaml") == (
+        "unknown setting 'epss' of check converges" + did_you_mean("epss", ("eps", "t_settle", "signal")), "s.yaml",
+        "checks.converges.epss")
+    assert _settings_refused("energy_balance", {"zzz": 1}, "s.yaml") == (
+        "unknown setting 'zzz' of check energy_balance (valid: tol)", "s.yaml", "checks.energy_balance.zzz")
+    assert _settings_refused("converges", {"x" * 60: 1}, None)[0] == (
+        f"unknown setting {'x' * 40!r} of check converges (valid: eps, signal, t_settle)")
+    assert _settings_refused("convergs", True, "s.yaml") == (
+        "unknown check 'convergs'" + did_you_mean("convergs", AD.CHECKS), "s.yaml", "checks.convergs")
+    assert _settings_refused("skew_symmetry", True, "s.yaml", "k") == (AD.RETIRED["skew_symmetry"], "s.yaml", "k")
+    assert AD.known_check("bounded") == "bounded"
+    with pytest.raises(UserError) as err:
+        AD.known_check("skew_symmetry", "f")
+    assert (err.value.file, err.value.key) == ("f", "checks.skew_symmetry")
+    with pytest.raises(UserError) as err:
+        AD.known_check("nope", "f", "there")
+    assert (err.value.file, err.value.key) == ("f", "there")
+
+
+def test_a_check_without_settings_says_so(monkeypatch):
+    monkeypatch.setitem(AD._REGISTRY, "bounded", AD._REGISTRY["bounded"]._replace(options=()))
+    assert _settings_refused("bounded", {"tau": 1}, "s.yaml")[0] == "unknown setting 'tau' of check bounded (it has no settings)"
+
+
+def test_a_check_with_more_settings_than_a_hint_lists_names_them_all(monkeypatch):
+    """did_you_mean lists at most 20 choices: past that, with no close one, the settings are listed here."""
+    many = tuple(f"opt{k:02d}" for k in range(21))
+    monkeypatch.setitem(AD._REGISTRY, "bounded", AD._REGISTRY["bounded"]._replace(options=many))
+    assert _settings_refused("bounded", {"zzz": 1}, "s.yaml")[0] == (
+        f"unknown setting 'zzz' of check bounded (its settings: {', '.join(many)})")
+
+
+def test_an_unknown_check_is_named_under_its_own_key_by_default():
+    with pytest.raises(UserError) as err:
+        AD.known_check("nope", "f")
+    assert (err.value.file, err.value.key) == ("f", "checks.nope")
+
+
+def test_running_a_check_hands_it_everything_it_is_given(monkeypatch):
+    """_run_check: the named check's adapter with the check's name, its options, the run's data, V, the
+    error and the file, exactly; an unknown name refused under the file."""
+    seen = []
+    monkeypatch.setitem(AD._REGISTRY, "bounded", AD._REGISTRY["bounded"]._replace(
+        run=lambda *args: seen.append(args) or "verdict"))
+    assert AD._run_check("bounded", {"tau": 1.0}, "rd", "lyap", "e", "s.yaml") == "verdict"
+    assert seen == [("bounded", {"tau": 1.0}, "rd", "lyap", "e", "s.yaml")]
+    with pytest.raises(UserError) as err:
+        AD._run_check("bounde", {}, "rd", "lyap", "e", "s.yaml")
+    assert err.value.file == "s.yaml"

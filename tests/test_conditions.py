@@ -290,3 +290,37 @@ def test_wens_damping_condition_fails_at_a_zero_eigenvalue(logs):
     assert not c.holds and c.t_broken == rd.t[0] and c.value == "its smallest eigenvalue 0 N m s/rad"
     rd.gains = {**rd.gains, "Kd": np.full(rd.q.shape[1], 1e-9)}
     assert _wen(rd).holds
+
+
+def test_a_laws_condition_of_some_claims_is_seen_along_the_run_with_its_claims(logs, monkeypatch):
+    """A law (a user's, say) whose condition is of some claims only and breaks part way: the Condition
+    holds those claims, breaks at its first broken sample, and a condition of the setting (one value)
+    has no time."""
+    from mocosim.controllers.law import LawCondition
+
+    rd = V.RunData(V.read_log(logs["pd_gravity"]))
+    k = len(rd.t)
+    broken = np.zeros(k, int)
+    broken[k // 2:] = 1  # (0 and 1: read as their truth)
+    monkeypatch.setattr(rd.cls, "conditions", classmethod(lambda cls, m, g, s: [
+        LawCondition("along", broken, "seen", ("converges",)), LawCondition("setting", False, "fine")]))
+    along, setting = V.law_conditions(rd)
+    assert (along.name, along.holds, along.value, along.checks) == ("along", False, "seen", ("converges",))
+    assert along.t_broken == rd.t[k // 2] and k // 2 > 0
+    assert (setting.holds, setting.t_broken, setting.checks) == (True, None, ())
+
+
+def test_the_saturation_condition_breaks_at_its_first_saturating_sample(logs):
+    """A limit that the commanded torque passes only after the start: broken at that sample, not at t = 0."""
+    rd = V.RunData(V.read_log(logs["pd_gravity"]))
+    tau = np.abs(rd.tau_cmd)
+    j = int(np.argmax(tau.max(axis=0)))
+    peak = int(np.argmax(tau[:, j]))
+    limit = 0.5 * (tau[0, j] + tau[peak, j]) if tau[peak, j] > tau[0, j] else None
+    assert limit is not None, "the run's largest torque is at its start"
+    sat = np.full(rd.plant.n, 1e9)
+    sat[j] = limit
+    rd.params["plant"]["tau_max"] = sat.tolist()
+    first = int(np.flatnonzero(tau[:, j] > limit * (1 + 1e-12))[0])
+    c = V.saturation_condition(rd)
+    assert not c.holds and first > 0 and c.t_broken == rd.t[first]

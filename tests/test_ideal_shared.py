@@ -122,3 +122,39 @@ def test_the_digest_reads_every_part_of_a_tuple_argument_and_tells_none_from_a_t
                 ideal._digest(ideal.task_loop, model, (1.0, (2.0, 3.5, q_rest))),
                 ideal._digest(ideal.task_loop, model, (1.0, None)),
                 ideal._digest(ideal.joint_loop, model, (1.0, (2.0, 3.0, q_rest)))}) == 5
+
+
+def test_the_digest_tells_an_argument_from_a_tuple_of_it_none_from_nan_and_reads_numbers_as_floats():
+    """(x,) and x, None and nan: other arguments, other loops; an int array and the float array of the
+    same values: the same loop (joint_loop reads every argument as floats)."""
+    model = RobotModel.load("planar2")
+
+    def d(*args):
+        return ideal._digest(ideal.joint_loop, model, args)
+
+    assert d(2.0) != d((2.0,)) and d(None) != d(float("nan")) and d((None,)) != d((float("nan"),))
+    assert d(np.array([400, 40])) == d(np.array([400.0, 40.0])) and d(3) == d(3.0)
+
+
+def test_a_loop_of_exactly_the_bound_is_kept_and_the_oldest_go_first(counted, monkeypatch):
+    """SHARED_BYTES holds a loop of exactly its size; past it, the least recently used loops leave,
+    one after another, until what is kept fits (the newest stays)."""
+    model = RobotModel.load("planar2")
+    size = 2 * 40 * 2 * 8  # q and q' of 40 instants, 2 joints
+    monkeypatch.setattr(ideal, "SHARED_BYTES", size)
+    runs = []
+    for k in range(2):
+        a = _args()
+        a[6] = np.full(2, 400.0 + k)
+        runs.append(a)
+    first = ideal.shared(ideal.joint_loop, model, *runs[0])
+    assert [id(v) for v in ideal._SHARED.values()] == [id(first)]  # (its size is the bound: kept)
+    second = ideal.shared(ideal.joint_loop, model, *runs[1])
+    assert [id(v) for v in ideal._SHARED.values()] == [id(second)] and len(counted) == 2
+    monkeypatch.setattr(ideal, "SHARED_BYTES", 3 * size)
+    kept = [ideal.shared(ideal.joint_loop, model, *_args()[:6], np.full(2, 500.0 + k), *_args()[7:]) for k in range(2)]
+    assert [id(v) for v in ideal._SHARED.values()] == [id(second)] + [id(x) for x in kept]  # (3 x size: all kept)
+    big = _args(k=80)  # twice the size: the two oldest leave for it
+    last = ideal.shared(ideal.joint_loop, model, *big)
+    assert [id(v) for v in ideal._SHARED.values()] == [id(kept[1]), id(last)]
+    assert all(not a.flags.writeable for v in ideal._SHARED.values() for a in v)

@@ -167,6 +167,23 @@ def test_the_linearised_loop_map_is_the_delayed_linear_robot_period_by_period(de
         assert np.array_equal(M.linearised_loop_matrix(Kp, Kd, Mm, Dm, h, delay + 1e-16), T)
 
 
+def test_the_linearised_margin_searches_up_to_one_second_by_default():
+    """Slow gains, a long period: the continuous loop's margin (its phase margin over its crossover, in
+    closed form) less the hold's h/2 is 1.31 s. The search stops at 1 s unless asked further: inf
+    (stable as far as it looked), then the margin itself within 0.1 % of the closed form."""
+    h, kp, kd = 0.05, 0.3, 0.8
+    Z = np.zeros((1, 1))
+    wc = math.sqrt((kd ** 2 + math.sqrt(kd ** 4 + 4 * kp ** 2)) / 2)
+    closed = math.atan2(kd * wc, kp) / wc - h / 2
+    assert 1.2 < closed < 1.4
+    assert M.linearised_delay_margin([kp], [kd], Z, Z, h) == math.inf
+    assert M.linearised_delay_margin([kp], [kd], Z, Z, h, upto=2.0) == pytest.approx(closed, rel=1e-3)
+    # at the search's edge (scanned in steps of h/8, 6.25 ms): a margin 0.1 s past `upto` is not looked for,
+    # one 10 ms inside it is found
+    assert M.linearised_delay_margin([kp], [kd], Z, Z, h, upto=closed - 0.1) == math.inf
+    assert M.linearised_delay_margin([kp], [kd], Z, Z, h, upto=closed + 0.01) == pytest.approx(closed, rel=1e-3)
+
+
 def test_the_linearised_margin_is_the_double_integrators_without_gravity_and_moves_with_it():
     """M = D = 0: the sampled double integrator's margin per joint (the smallest of the joints'). A
     gravity stiffness compensated from the delayed state moves it: down when it destabilises (the
@@ -189,3 +206,12 @@ def test_the_linearised_margin_is_the_double_integrators_without_gravity_and_mov
         return np.abs(x[-500:, 1]).max() / np.abs(x[500:1000, 1]).max()
 
     assert growth(L - 2e-4) < 0.8 and growth(L + 2e-4) > 1.25 and L + 2e-4 < L0
+
+
+def test_a_loop_the_period_alone_destabilises_has_no_margin():
+    """Kd h = 3: the sampled loop is unstable at zero delay (its spectral radius from the second
+    implementation above 1), so neither margin is a delay: 0."""
+    kp, kd, h = 4e6, 3e3, 1e-3
+    assert radius(kp, kd, h, 0.0) > 1.0
+    Z = np.zeros((1, 1))
+    assert M.linearised_delay_margin([kp], [kd], Z, Z, h) == 0.0 == M.sampled_delay_margin(kp, kd, h)

@@ -377,3 +377,75 @@ def test_the_plant_models_perturbation_is_applied(tmp_path, ct_log):
     np.testing.assert_allclose(got.A(q), expected.A(q), rtol=1e-14)
     assert not np.allclose(got.A(q), base.A(q))
     assert V._model_from_log(V.read_log(ct_log), "nobody") is None
+
+
+def _rules(check, opts, rest, law="computed_torque", cls_name="computed_torque"):
+    """_apply_rules on a passing result of `check`, no condition, a run that completed."""
+    from types import SimpleNamespace
+
+    rd = SimpleNamespace(cls=SimpleNamespace(name=cls_name, title=f"the {cls_name} law"), law=law, gains={}, h=H)
+    res = C.CheckResult(check, True, detail="holds: made")
+    V._apply_rules(res, check, opts, rd, [], None, rest, "s.yaml")
+    return res
+
+
+def test_a_pass_on_a_run_that_never_left_its_equilibrium_is_not_exercised():
+    """The start within converges' eps (1e-2 by default, the check's own where given) or, for the other
+    claims, within EXERCISE_FLOOR (1e-6 rad): not judged, with |e(0)| and |e'(0)|; bounded is judged on any run."""
+    res = _rules("converges", {"eps": 1e-3}, (5e-4, 2e-4))
+    assert res.passed is None and res.detail == ("not exercised: the reference never moves and the run starts at it "
+                                                 "(|e(0)| = 0.0005, |e'(0)| = 0.0002); as run: holds: made")
+    assert _rules("converges", {"eps": 1e-4}, (5e-4, 2e-4)).passed is True  # (its eps, not the default)
+    assert _rules("converges", {}, (5e-3, 0.0)).passed is None             # (the default eps)
+    assert _rules("converges", {}, (2e-2, 0.0)).passed is True
+    assert _rules("error_dynamics", {}, (5e-4, 0.0)).passed is True        # above the floor
+    assert _rules("error_dynamics", {}, (1e-6, 0.0)).passed is None        # at it
+    assert _rules("error_dynamics", {}, (1.01e-6, 0.0)).passed is True
+    assert _rules("bounded", {}, (0.0, 0.0)).passed is True
+    assert _rules("converges", {"eps": 1e-3}, None).passed is True  # (a moving reference: nothing said)
+    with pytest.raises(UserError) as err:
+        _rules("converges", {"eps": "small"}, (5e-4, 0.0))
+    assert err.value.file == "s.yaml" and err.value.key.endswith("converges.eps")
+
+
+def test_a_declared_laws_claims_are_the_declarations_but_bounded_is_the_chapters_condition():
+    res = _rules("lyapunov_nonincreasing", {}, None, law="lyapunov:mine", cls_name="lyapunov:mine")
+    assert res.source == "declared: the lyapunov:mine law"
+    assert _rules("bounded", {}, None, law="lyapunov:mine", cls_name="lyapunov:mine").source == "condition [14.1]"
+    assert _rules("converges", {}, None).source == "chapter [14.22]-[14.26]"
+
+
+def test_the_report_of_a_log_carries_its_name_overrides_and_a_bags_timing_facts():
+    """_new_report on a log's records: the scenario's name and file, the run's overrides then the
+    re-judging's, the bag's sampling facts as numbers (a value that is not one left out)."""
+    from types import SimpleNamespace
+
+    meta = {"law": "computed_torque", "scenario_name": "arm", "scenario_file": "arm.yaml",
+            "overrides": json.dumps({"duration": 2})}
+    log = SimpleNamespace(metadata={LC.RUN_INFO: meta, "bag": {"robot": "ur5", "sample_period_s": "0.002"}},
+                          attachments={LC.model_attachment("plant"): b"{}"}, signals={}, status="completed")
+    rep = V._new_report(log, "a.mcap", {"converges.eps": 1e-3})
+    assert (rep.run, rep.path, rep.status, rep.scenario) == ("arm", "a.mcap", "completed", "arm.yaml")
+    assert rep.overrides == {"duration": 2, "checks.converges.eps": 1e-3}
+    assert rep.facts == {"sample_period_s": 0.002}
+    assert V._new_report(SimpleNamespace(**{**vars(log), "metadata": {LC.RUN_INFO: meta}}), "a.mcap", None).facts == {}
+    log.metadata = {"bag": {}}
+    with pytest.raises(UserError, match="not a mocosim log"):
+        V._new_report(log, "a.mcap", None)
+
+
+def test_the_reports_figures_by_hand_without_a_lyapunov_check():
+    """Without a lyapunov_nonincreasing result: the worst step of V (0 for one sample); the largest |e|
+    from halfway between the first and last instants; the RMS torque; the wall time (nan without it)."""
+    from types import SimpleNamespace
+
+    rd = SimpleNamespace(t=np.array([0.0, 4.0, 5.0, 6.0, 10.0]), tau=np.array([[3.0], [4.0], [0.0], [0.0], [0.0]]))
+    e = np.array([[0.0], [9.0], [1.0], [-3.0], [2.0]])
+    for V_, worst in (([1.0], 0.0), ([1.0, 1.5], 0.5), ([2.0, 1.0, 1.25], 0.25)):
+        rep = V.Report("r", "p", "completed")
+        V._metrics(rep, SimpleNamespace(run={"wall_s": "0.5"}), rd, SimpleNamespace(V=np.array(V_)), e)
+        assert rep.metrics == {"worst_V_increase": worst, "max_error_after_half": 3.0, "rms_torque": np.sqrt(5.0),
+                               "wall_s": 0.5}
+    rep = V.Report("r", "p", "completed")
+    V._metrics(rep, SimpleNamespace(run={}), rd, None, None)
+    assert set(rep.metrics) == {"rms_torque", "wall_s"} and np.isnan(rep.metrics["wall_s"])
