@@ -28,8 +28,8 @@ EQUIVALENT = [
     (r"np\.asarray\(([\w\[\]\"']+), (None|)\)|dtype=None", "the dtype of arrays the callers pass as float64 anyway"),
     (r"budget, _ = _lyapunov_budget\(\{\}, rd, V, (None|file|), (None|check|)\)", "with no settings ({}) the budget "
      "reads none: the file and the check only name a setting's error"),
-    (r'get\("tau_max", 0\.0\), (None|)\), \(m\.n,\)\)', "a saturation of ints compares and divides as the same "
-     "floats"),
+    (r'get\("tau_max", 0\.0\), (None|)\), \((m|rd\.plant)\.n,\)\)', "a saturation of ints compares and divides "
+     "as the same floats"),
     (r'pp = self\.params\.get\("plant", (None|)\)', "_checked_parameters always sets the plant's section (the "
      "parameters the log gives, possibly none)"),
     (r'pp\.get\("friction", 2\)', "friction is a switch: 2 is on, as 1"),
@@ -398,8 +398,17 @@ EQUIVALENT = [
     (r"if r >= best \+ 1e-12:", "a later sequence whose growth equals the best to 1e-12: the same rate either way"),
     (r"bad = np\.asarray\(c\.broken, (None|)\)", "any() and _first_broken (which casts to bool itself) read the "
      "values as their truth either way"),
-    (r"over = np\.abs\(rd\.tau_cmd\) >= limit \* \(1 \+ 1e-12\)", "a tie of floating-point values exactly at a "
-     "threshold"),
+    (r"over = np\.abs\(rd\.tau_cmd\) >= limit \* \(1 \+ 1e-12\)|while hi - lo >= resolution:", "a tie of "
+     "floating-point values exactly at a threshold"),
+    (r"if \(e\.size\) or True else 0\.0|if e\.size else 1\.0", "an empty e raises at its worst sample (argmax of "
+     "an empty array) a few lines below either way: the branch never reaches a result"),
+    (r"if A\.size else 1\.0", "the exponential of an empty matrix is the empty matrix, whatever its scaling"),
+    (r"s = max\(1, int\(math\.ceil\(math\.log2\(norm / 0\.5\)\)\)\)", "for a norm above 0.5, ceil(log2(norm / "
+     "0.5)) >= 1 already"),
+    (r"if norm >= 0\.5 else 0$", "at a norm of 0.5 exactly ceil(log2(1)) = 0 scalings, as the other branch gives"),
+    (r"if norm > 0\.5 else 1$|for k in range\(1, 20\):", "one squaring more of a series already truncated below "
+     "1e-17, or a 19th term: a change at rounding (at most 1.5e-15 of the largest entry over 4000 random matrices "
+     "of norms 0.01-0.5 and up to 300, measured)"),
     (r"def _check_joint_states\(js, n: int, file: str, completed: bool = False\)", "its one caller (RunData) passes "
      "`completed`: the default is never read"),
     # the shared ideal loops (pipeline/validation/ideal.py)

@@ -386,6 +386,12 @@ def test_the_sampled_error_dynamics_by_hand():
     bad[1, 1] = np.nan
     r = C.sampled_error_dynamics(t, bad, ideal, chapter, 0.5, 0.125, ["j1", "j2"])
     assert "(joint j2) at t = 0.5 s" in r.detail and r.t_worst == 0.5
+    # a hold with no effect (the ideal loop on the chapter's solution): no ratio to it, the tolerance its floor
+    r = C.sampled_error_dynamics(t, e, chapter, chapter, 0.5, 0.5, ["j1", "j2"])
+    same(r, True, 0.125, 1.0, None, "rad",
+         "holds: max deviation from the ideal sampled loop of [14.25] 0.375 rad (joint j1) at t = 1 s (tolerance 0.5 "
+         "x the hold's effect 0 rad + 0.5 rad); from [14.25] itself 0.375 rad", {
+             "max_deviation": 0.375, "hold_effect": 0.0, "deviation_from_chapter": 0.375, "tolerance": 0.5})
 
 
 def test_error_dynamics_without_joint_names_names_no_joint():

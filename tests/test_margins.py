@@ -100,6 +100,23 @@ def test_expm_of_a_rotation_generator_is_the_rotation_at_any_norm(theta):
     np.testing.assert_allclose(R, want, rtol=0, atol=1e-12 * max(1.0, theta))
 
 
+@pytest.mark.parametrize("theta", [1.4, 3.0])
+def test_expm_is_exact_to_a_few_ulps_where_one_or_two_squarings_scale_it(theta):
+    """Scaled to a norm <= 0.5 the series' truncation is below 1e-17: what is left of exp is rounding,
+    within 4 ulps of the rotation (a scaling to a norm of 1.5 or 2, or none at 1.4, truncates at 1e-14)."""
+    R = M.expm(np.array([[0.0, theta], [-theta, 0.0]]))
+    want = np.array([[math.cos(theta), math.sin(theta)], [-math.sin(theta), math.cos(theta)]])
+    np.testing.assert_allclose(R, want, rtol=0, atol=4 * np.finfo(float).eps * theta)
+
+
+def test_a_loop_unstable_without_delay_has_no_margin():
+    """Gains the period cannot hold (the sampled double integrator at h = 0.1 s, Kp h^2 = 4): unstable
+    at zero delay, margin 0 (at h = 0.04 s the same gains hold up to about 17 ms)."""
+    Z = np.zeros((1, 1))
+    assert M.linearised_delay_margin([400.0], [40.0], Z, Z, 0.1) == 0.0
+    assert 0.016 < M.linearised_delay_margin([400.0], [40.0], Z, Z, 0.04) < 0.018
+
+
 def test_a_delay_a_tenth_of_a_nanosecond_past_a_period_is_a_fractional_one():
     """Only a remainder below 1e-12 h is rounding: 0.1 ns past a whole period splits the step, which
     moves the map by about f (the velocity's share of the older command), 1e-16 s does not move it."""

@@ -602,7 +602,8 @@ def test_a_channels_width_is_the_models_and_a_required_field_is_there():
     assert (err.value.detail, err.value.file) == ("/reference holds no velocity", "f")
     with pytest.raises(UserError) as err:
         _check_width(sig, "position", 3, "f")
-    assert err.value.detail == "/reference's position holds 2 values, the robot model has 3 joints"
+    assert (err.value.detail, err.value.file) == ("/reference's position holds 2 values, the robot model has 3 joints",
+                                                  "f")
 
 
 def test_a_log_naming_a_law_not_installed_is_refused_with_the_laws_that_could_not_be_taken(monkeypatch):
@@ -620,6 +621,30 @@ def test_a_log_naming_a_law_not_installed_is_refused_with_the_laws_that_could_no
     assert rundata._law_class(_at(), "pd_gravity", None) is rundata.LAWS["pd_gravity"]
     with pytest.raises(UserError, match="has no law and declares no claims"):
         rundata._law_class(_at(), "", {"declared": {}})
+
+
+def test_a_log_without_a_law_is_judged_by_its_declared_lyapunov_function_or_passive_block():
+    """No law: a declared Lyapunov function (text: an entry point) gives its class, with the declared
+    gains as parameters; one not installed is refused naming the log; else a declared passive block;
+    else (no claims, or neither declared) nothing to validate, naming the log."""
+    from mocosim.pipeline.validation import rundata
+
+    cls = rundata._law_class(_at(), "", {"declared": {"lyapunov": "mocosim_pd_feedforward:pd_energy",
+                                                      "gains": {"Kp": [1.0, 2.0], "c": 3.0}, "passive": {"x": 1}}})
+    assert cls.name == "lyapunov:pd_energy" and {"Kp", "c"} <= {p.name for p in cls.params}
+    bare = rundata._law_class(_at(), "", {"declared": {"lyapunov": "mocosim_pd_feedforward:pd_energy"}})
+    assert bare.name == "lyapunov:pd_energy" and not {"Kp", "c"} & {p.name for p in bare.params}
+    with pytest.raises(UserError) as err:
+        rundata._law_class(_at("mine.mcap"), "", {"declared": {"lyapunov": "no.such:fn", "passive": {"x": 1}}})
+    assert err.value.file == "mine.mcap" and err.value.detail.startswith("the log's Lyapunov function 'no.such:fn'")
+    assert rundata._law_class(_at(), "", {"declared": {"lyapunov": 3, "passive": {"input": "a.b"}}}) is \
+        rundata.PassiveBlock
+    for claims in (None, {}, {"declared": {"passive": {}}}, {"declared": {"lyapunov": None}}):
+        with pytest.raises(UserError) as err:
+            rundata._law_class(_at("g.mcap"), "", claims)
+        assert (err.value.detail, err.value.file) == (
+            "the log has no law and declares no claims (a generic scenario without `claims:`?): nothing to "
+            "validate", "g.mcap"), claims
 
 
 @pytest.mark.parametrize("t_ns, sig_t_ns, want", [
