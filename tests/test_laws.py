@@ -183,6 +183,14 @@ def test_pid_integral_switching_and_anti_windup(ur5):
     assert np.allclose(law.output(0, u, np.zeros(6))["tau"], 3.0)
 
 
+def test_a_law_without_a_lyapunov_function_says_so_when_asked_for_v(ur5):
+    """Law.lyapunov_now: V as the law believes it; a law whose chapter gives none (the PID) refuses by name."""
+    law = JointPID.create(ur5, {"Kp": 10.0, "Kd": 1.0, "Ki": 5.0})
+    with pytest.raises(ValueError) as err:
+        law.lyapunov_now(_inputs(6))
+    assert str(err.value) == f"law {JointPID.name!r} declares no Lyapunov function"
+
+
 def test_task_trajectory_inverse_kinematics(ur5):
     traj = TaskQuintic.create(ur5, {"q_start": ur5["q_home"], "dp": [0.1, -0.05, 0.08], "T": 1.0})
     m = traj.model
