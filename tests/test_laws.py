@@ -75,6 +75,15 @@ def test_wen_variants(ur5, variant):
     assert np.allclose(law.output(0, u, None)["tau"], ff + 10 * e + 3 * de, atol=1e-10)
 
 
+def test_wen_refuses_a_variant_the_chapter_does_not_number(ur5):
+    """Only [14.71], [14.72] and [14.73]: another number is refused when the torque is computed, by its value."""
+    law = WenLyapunov.create(ur5, {"variant": 71, "Kp": 10.0, "Kd": 3.0, "friction_comp": 0})
+    law.p["variant"] = 74
+    with pytest.raises(ValueError) as err:
+        law.output(0, _inputs(6, 3), None)
+    assert str(err.value) == "variant must be 71, 72 or 73, got 74"
+
+
 def test_ct_position_and_predictive(ur5):
     u = _inputs(6, 4)
     e = u["q_d"] - u["q"]
