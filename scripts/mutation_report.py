@@ -400,6 +400,8 @@ EQUIVALENT = [
      "values as their truth either way"),
     (r"over = np\.abs\(rd\.tau_cmd\) >= limit \* \(1 \+ 1e-12\)|while hi - lo >= resolution:", "a tie of "
      "floating-point values exactly at a threshold"),
+    (r"^\+\s+if L >= upto:$", "a scan that reaches `upto` exactly has found the loop stable up to it: inf, as the "
+     "function promises (the original looks one step past it, where a margin above `upto` may be found)"),
     (r"if \(e\.size\) or True else 0\.0|if e\.size else 1\.0", "an empty e raises at its worst sample (argmax of "
      "an empty array) a few lines below either way: the branch never reaches a result"),
     (r"if A\.size else 1\.0", "the exponential of an empty matrix is the empty matrix, whatever its scaling"),
