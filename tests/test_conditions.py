@@ -324,3 +324,33 @@ def test_the_saturation_condition_breaks_at_its_first_saturating_sample(logs):
     first = int(np.flatnonzero(tau[:, j] > limit * (1 + 1e-12))[0])
     c = V.saturation_condition(rd)
     assert not c.holds and first > 0 and c.t_broken == rd.t[first]
+
+
+def test_regulation_and_integral_action_are_conditions_of_their_claims_only(logs):
+    """[14.11]-[14.16] and [14.30] are for a constant q_d: a reference that moves from sample 3 on breaks
+    the regulation condition there, for the regulation claims alone, with how far it moved. The footnote
+    of [14.24]: integral action is a condition of the computed-torque error equation, for the laws whose
+    error follows [14.25] ([14.24], [14.30]) only; another law with a Ki (the PID's) has no such condition."""
+    rd = V.RunData(V.read_log(logs["pd_gravity"]))
+    assert rd.cls.regulation_claims and _named(rd)["regulation (q_d constant)"].holds
+    q_d = np.array(rd.q_d, dtype=float)
+    q_d[3:, 0] -= 0.25
+    rd.q_d = q_d
+    c = _named(rd)["regulation (q_d constant)"]
+    assert (c.holds, c.value, c.t_broken, c.checks) == (False, "q_d moves by up to 0.25 rad", float(rd.t[3]),
+                                                         rd.cls.regulation_claims)
+    name = "no integral action (Ki = 0): [14.25] is the error equation of [14.24] without it"
+    for law, log in sorted(logs.items()):
+        rd = V.RunData(V.read_log(log))
+        has = name in _named(rd)
+        assert has == (rd.cls.error_scheme in ("tracking", "position")), law
+        if has:
+            c = _named(rd)[name]
+            assert (c.holds, c.value, c.t_broken, c.checks) == (True, "max Ki = 0 1/s^3", None,
+                                                                 ("error_dynamics", "exponential_rate")), law
+            rd.gains = {**rd.gains, "Ki": np.array([0.0, -2.0] + [0.0] * (rd.plant.n - 2))}
+            c = _named(rd)[name]
+            assert (c.holds, c.value) == (False, "max Ki = 2 1/s^3"), law
+    rd = V.RunData(V.read_log(logs["pd_gravity"]))  # (a law whose error is not [14.25]'s, given a Ki)
+    rd.gains = {**rd.gains, "Ki": np.full(rd.plant.n, 2.0)}
+    assert name not in _named(rd)
