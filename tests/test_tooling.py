@@ -78,6 +78,13 @@ def test_rechecks_of_one_module_side_by_side_keep_each_others_kills(tmp_path):
     data = json.loads(meta.read_text())
     assert data["exit_code_by_key"] == {**dict.fromkeys(names, 1), "m.x_g__mutmut_1": 0}
     assert data["durations"] == {"m.x_f__mutmut_1": 1.5} and not meta.with_name("x.py.meta.tmp").exists()
+    # one kill in this process: that mutant alone marked 1, the file replaced whole (no temporary left)
+    one = tmp_path / "y.py.meta"
+    one.write_text(json.dumps({"exit_code_by_key": {"m.y__mutmut_1": None, "m.y__mutmut_2": 0}, "durations": {}}))
+    rs._record_kill(one, "m.y__mutmut_2")
+    assert json.loads(one.read_text()) == {"exit_code_by_key": {"m.y__mutmut_1": None, "m.y__mutmut_2": 1},
+                                           "durations": {}}
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("y.")) == ["y.py.meta", "y.py.meta.lock"]
 
 
 def test_validate_memory_measures_each_log_in_its_own_process_and_writes_the_ratio(tmp_path, cache, monkeypatch,
