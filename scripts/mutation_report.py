@@ -409,8 +409,8 @@ EQUIVALENT = [
      "0.5)) >= 1 already"),
     (r"if norm >= 0\.5 else 0$", "at a norm of 0.5 exactly ceil(log2(1)) = 0 scalings, as the other branch gives"),
     (r"if norm > 0\.5 else 1$|for k in range\(1, 20\):", "one squaring more of a series already truncated below "
-     "1e-17, or a 19th term: a change at rounding (at most 1.5e-15 of the largest entry over 4000 random matrices "
-     "of norms 0.01-0.5 and up to 300, measured)"),
+     "1e-17 (exp(A) = exp(A/2)^2 to 4e-15 of its largest entry: tests/test_margins.py), or a 19th term (below "
+     "0.5^19 / 19! = 1.6e-23 of the series' norm): a change at rounding"),
     (r"def _check_joint_states\(js, n: int, file: str, completed: bool = False\)", "its one caller (RunData) passes "
      "`completed`: the default is never read"),
     # the shared ideal loops (pipeline/validation/ideal.py)

@@ -109,6 +109,19 @@ def test_expm_is_exact_to_a_few_ulps_where_one_or_two_squarings_scale_it(theta):
     np.testing.assert_allclose(R, want, rtol=0, atol=4 * np.finfo(float).eps * theta)
 
 
+def test_expm_squared_from_half_the_matrix_is_expm_to_rounding():
+    """exp(A) = exp(A / 2)^2: for matrices of norm <= 0.5 (no scaling) and up to 300 (scaled), one squaring
+    more than the scaling asks for moves the result by rounding only, within 4e-15 of its largest entry."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        n = int(rng.integers(1, 8))
+        A = rng.normal(size=(n, n))
+        A *= rng.choice([rng.uniform(0.01, 0.5), rng.uniform(0.5, 300.0)]) / np.abs(A).sum(axis=1).max()
+        E = M.expm(A)
+        half = M.expm(A / 2)
+        assert np.abs(half @ half - E).max() <= 4e-15 * np.abs(E).max()
+
+
 def test_a_loop_unstable_without_delay_has_no_margin():
     """Gains the period cannot hold (the sampled double integrator at h = 0.1 s, Kp h^2 = 4): unstable
     at zero delay, margin 0 (at h = 0.04 s the same gains hold up to about 17 ms)."""
