@@ -408,6 +408,8 @@ EQUIVALENT = [
     (r"s = max\(1, int\(math\.ceil\(math\.log2\(norm / 0\.5\)\)\)\)", "for a norm above 0.5, ceil(log2(norm / "
      "0.5)) >= 1 already"),
     (r"if norm >= 0\.5 else 0$", "at a norm of 0.5 exactly ceil(log2(1)) = 0 scalings, as the other branch gives"),
+    (r"np\.linalg\.svd\(m\.jacobian\(q\), compute_uv=None\)", "numpy's svd reads compute_uv by its truth "
+     "(`if compute_uv:`): None returns the singular values alone, as False does"),
     (r"if norm > 0\.5 else 1$|for k in range\(1, 20\):", "one squaring more of a series already truncated below "
      "1e-17 (exp(A) = exp(A/2)^2 to 4e-15 of its largest entry: tests/test_margins.py), or a 19th term (below "
      "0.5^19 / 19! = 1.6e-23 of the series' norm): a change at rounding"),

@@ -116,18 +116,37 @@ def test_the_exercise_floor_is_a_micro_radian(tmp_path, cache, offset, judged):
     assert (report.judged > 0) is judged, [(r.check, r.detail) for r in report.results]
 
 
-@pytest.mark.parametrize("ratio, holds", [(1.001e-3, True), (0.999e-3, False)])
-def test_a_task_jacobian_is_singular_below_1e_3_of_its_largest_singular_value(tmp_path, cache, ratio, holds,
-                                                                              monkeypatch):
-    from mocosim.controllers.model import RobotModel
-
+@pytest.fixture(scope="module")
+def task_run(tmp_path_factory, cache):
+    """The panda's task-space computed torque [14.33] + [14.35], 0.05 s of a moving reference."""
     doc = {"name": "task", "robot": "panda", "period": "1ms", "duration": 0.05, "plant": {"q0": "home"},
            "controller": {"law": "task_computed_torque", "omega": 20, "q_rest": "home"},
            "trajectory": {"kind": "task_quintic", "dp": [0.1, 0.0, 0.0], "t_start": 0.0, "T": 1.0}}
-    rd, _ = _rd(tmp_path, cache, doc)
-    monkeypatch.setattr(RobotModel, "jacobian", lambda self, q: np.diag([1.0, 1, 1, 1, 1, ratio, 0])[:6])
+    return _rd(tmp_path_factory.mktemp("task"), cache, doc)
+
+
+@pytest.mark.parametrize("ratio, holds", [(1.001e-3, True), (1e-3, True), (0.999e-3, False)])
+def test_a_task_jacobian_is_singular_below_1e_3_of_its_largest_singular_value(task_run, ratio, holds, monkeypatch):
+    """J's singular values 2 (1, 0.9, 0.8, 0.7, 0.6, r) in a non-diagonal J (its rows and columns permuted
+    and signed: the singular values exact, so 1e-3 is the edge itself), r = 0.5 up to the 20th sample and
+    `ratio` from it: the condition holds at ratio >= 1e-3, breaks at the 20th sample below it, and names
+    the smallest singular value and the ratio it saw."""
+    from mocosim.controllers.model import RobotModel
+
+    rd, _ = _fresh(task_run)
+    U = np.eye(6)[[2, 5, 0, 4, 1, 3]] * [1, -1, 1, 1, -1, 1]
+    W = np.eye(7)[[3, 0, 6, 1, 5, 2, 4]] * [-1, 1, 1, -1, 1, 1, 1]
+
+    def jacobian(self, q):  # (6, 7), rank 6, at the logged q of sample k
+        k = int(np.flatnonzero((rd.q == q).all(axis=1))[0])
+        s = 2.0 * np.array([1.0, 0.9, 0.8, 0.7, 0.6, ratio if k >= 20 else 0.5])
+        return U @ np.hstack([np.diag(s), np.zeros((6, 1))]) @ W.T
+
+    monkeypatch.setattr(RobotModel, "jacobian", jacobian)
     cond = next(c for c in V.conditions(rd) if c.name.startswith("J non-singular"))
-    assert cond.holds is holds and (cond.t_broken is None) is holds
+    assert cond.holds is holds and cond.t_broken == (None if holds else pytest.approx(rd.t[20]))
+    assert cond.name == "J non-singular (smallest / largest singular value >= 0.001)"
+    assert cond.value == f"smallest singular value of J along the run {2 * ratio:.3g} (ratio {ratio:.3g})"
 
 
 @pytest.mark.parametrize("scale, holds", [(1.0, True), (1 + 1e-9, False)])
