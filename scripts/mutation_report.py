@@ -408,6 +408,8 @@ EQUIVALENT = [
     (r"s = max\(1, int\(math\.ceil\(math\.log2\(norm / 0\.5\)\)\)\)", "for a norm above 0.5, ceil(log2(norm / "
      "0.5)) >= 1 already"),
     (r"if norm >= 0\.5 else 0$", "at a norm of 0.5 exactly ceil(log2(1)) = 0 scalings, as the other branch gives"),
+    (r"_check_joint_states\(js, n: int, file: str, completed: bool = False\)", "its one caller (RunData) passes "
+     "`completed` (the log's status): the default is never read"),
     (r"np\.linalg\.svd\(m\.jacobian\(q\), compute_uv=None\)", "numpy's svd reads compute_uv by its truth "
      "(`if compute_uv:`): None returns the singular values alone, as False does"),
     (r"if norm > 0\.5 else 1$|for k in range\(1, 20\):", "one squaring more of a series already truncated below "
