@@ -509,34 +509,74 @@ def run_verdicts(where: Path) -> dict[str, tuple[str, str]]:
     return out
 
 
+def code_hashes(where: Path) -> dict[str, str]:
+    """function (short name, as its mutants' names begin) -> mutmut's hash of its code in one run folder
+    (the .meta's hash_by_function_name: mutmut drops a function's verdicts when it changes, so every
+    verdict of the folder is of the code with this hash)."""
+    out = {}
+    for meta in sorted((where / "mutants").rglob("*.meta")):
+        module = short(".".join(meta.relative_to(where / "mutants").with_suffix("").with_suffix("").parts))
+        try:
+            hashes = json.loads(meta.read_text()).get("hash_by_function_name", {})
+        except (OSError, ValueError):
+            continue
+        out.update({f"{module}.{func}": h for func, h in hashes.items()})
+    return out
+
+
+def function_of(name: str) -> str:
+    """The function a mutant's name belongs to (its name without __mutmut_N)."""
+    return name.split("__mutmut_")[0]
+
+
 def record(where: Path) -> dict:
-    """The record of one run folder: its commit, every mutant's status, each survivor's diff (and
-    the modules whose verdicts could not be read, under `unread`)."""
+    """The record of one run folder: its commit, every mutant's status, each survivor's diff, the
+    hash of each function's code its verdicts are of (and the modules whose verdicts could not be
+    read, under `unread`)."""
     found = run_verdicts(where)
     unread = sorted(n.removesuffix(".<unread>") for n, (s, _) in found.items() if s == "unread")
     found = {n: v for n, v in found.items() if v[0] != "unread"}
     commit = (where / "COMMIT").read_text().strip() if (where / "COMMIT").is_file() else "unknown"
     return {"commit": commit, "status": {n: s for n, (s, _) in sorted(found.items())},
-            "diff": {n: d for n, (s, d) in sorted(found.items()) if d}, "unread": unread}
+            "diff": {n: d for n, (s, d) in sorted(found.items()) if d}, "hash": dict(sorted(code_hashes(where).items())),
+            "unread": unread}
 
 
 def merged(old: dict, new: dict) -> dict:
-    """`new` over `old`: a mutant `new` did not check keeps its verdict (and diff) from `old`;
-    the commit names both when verdicts of both remain."""
+    """`new` over `old`: a mutant `new` did not check keeps its verdict (and diff) from `old` when that
+    verdict is of the same code: its function's hash in `old` is the one in `new`, or `old` has none for it
+    (verdicts recorded before hashes were: kept, and its function has no hash in the result, since its
+    code then is not known). A function's old verdicts go when its code changed (mutmut's numbering of
+    its mutants is positional: they would name other mutations now). The commit names both when
+    verdicts of both remain."""
     # a run folder lists every mutant of its area's modules as they are now (unchecked ones too): a name
     # it does not list is one of code since changed or removed, and its old verdict goes
     unread = tuple(f"{m}.x" for m in new.get("unread", ()))  # modules whose run verdicts are unknown: the old stay
-    status = {n: s for n, s in old["status"].items() if n in new["status"] or not new["status"] or n.startswith(unread)}
+    old_hash, new_hash = old.get("hash", {}), new.get("hash", {})
+
+    def same_code(n: str) -> bool:
+        f = function_of(n)
+        return f not in old_hash or f not in new_hash or old_hash[f] == new_hash[f]
+
+    status = {n: s for n, s in old["status"].items()
+              if n.startswith(unread) or not new["status"] or (n in new["status"] and same_code(n))}
     diff = {n: d for n, d in old["diff"].items() if n in status}
+    kept = set(status)
     for name, st in new["status"].items():
         if st != "not checked" or name not in status:
             status[name] = st
+            kept.discard(name)
             diff.pop(name, None)
             if name in new["diff"]:
                 diff[name] = new["diff"][name]
-    kept_old = any(new["status"].get(n, "not checked") == "not checked" for n in old["status"])
+    # a function's hash holds where each of its verdicts is of that code
+    legacy = {function_of(n) for n in kept if status[n] != "not checked" and function_of(n) not in old_hash}
+    hashes = {f: h for f, h in old_hash.items() if f not in new_hash}
+    hashes.update({f: h for f, h in new_hash.items() if f not in legacy})
+    kept_old = any(status[n] != "not checked" for n in kept)
     commits = dict.fromkeys((old["commit"].split() if kept_old else []) + new["commit"].split())
-    return {"commit": " ".join(commits), "status": dict(sorted(status.items())), "diff": dict(sorted(diff.items()))}
+    return {"commit": " ".join(commits), "status": dict(sorted(status.items())), "diff": dict(sorted(diff.items())),
+            "hash": dict(sorted(hashes.items()))}
 
 
 def load(source: Path) -> dict:
@@ -552,6 +592,24 @@ def verdicts(records: list[dict]) -> dict[str, tuple[str, str]]:
             if status != "not checked" or name not in out:
                 out[name] = (status, rec["diff"].get(name, ""))
     return out
+
+
+def _of_known_code(records: list[dict]) -> list[str]:
+    """The sentence that says how many checked verdicts are of code the records name by its hash."""
+    checked = known = 0
+    for rec in records:
+        hashes = rec.get("hash", {})
+        for name, status in rec["status"].items():
+            if status != "not checked":
+                checked += 1
+                known += function_of(name) in hashes
+    if not checked or known == checked:
+        return []
+    return ["", f"{known} of the {checked} checked verdicts are of code the records name by mutmut's hash of its function "
+            "(a function's verdicts go when its code changes). The other "
+            f"{checked - known} were recorded before the records kept hashes: where their function changed since, they "
+            "name the mutants of its earlier code (mutmut numbers a function's mutants in order); a run of the area "
+            "from one commit settles them."]
 
 
 def _row(label: str, r) -> str:
@@ -629,6 +687,10 @@ def main():
            "Tests written after an area's run are run against its surviving and not-checked mutants by",
            "`scripts/recheck_survivors.py` (mutmut's way, one forked session per mutant): it records the mutants they",
            "kill; one they do not kill keeps its verdict (a survivor of a few tests may fall to the area's others).",
+           "A record keeps mutmut's hash of each function's code its verdicts are of: a later run drops the verdicts",
+           "of a function whose code changed (mutmut numbers a function's mutants in order: they would name other",
+           "mutations). `scripts/mutation_hashes.py` gives the hash to verdicts recorded before that where git shows",
+           "their function's code the same through every run the record names.",
            ""]
     commits = sorted({c for rec in records for c in rec["commit"].split()})
     if commits:
@@ -659,6 +721,7 @@ def main():
         out += ["", f"This run stopped before the end: {totals['not checked']} of {totals['mutants']} mutants are not "
                 "checked yet (mutmut runs the fastest first; the ones left are those whose tests run simulations). "
                 "`make mutate` continues where it stopped; the score is that of the checked ones."]
+    out += _of_known_code(records)
     out += _named()
     out += _checked_by_hand()
     out += ["", "## Surviving mutants", ""]

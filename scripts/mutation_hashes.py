@@ -1,0 +1,102 @@
+"""Name the code of verdicts recorded before the mutation records kept hashes, where git shows it.
+
+    python scripts/mutation_hashes.py RUN_DIR RECORD [--dry-run]
+
+A record's verdicts of a function without a hash (benchmarks/mutation/<area>.json, from runs before
+scripts/mutation_report.py recorded mutmut's hash of each function) may be of an earlier version of
+that function, whose mutants mutmut numbered otherwise. A function whose source is the same at every
+commit the record names and at every later commit that changed its module, up to HEAD, has had one
+code through all those runs: its verdicts are of the code as it is, and it gets the hash that RUN_DIR
+(the area's copy of HEAD's code, its mutmut .meta files) gives it. The others stay without one, and are
+listed: those are the functions an area run from one commit, or a run of their mutants, settles.
+("+changes" in a record's commit: uncommitted changes on that commit were mutated; the later commits
+that changed the module hold what was committed of them.)
+"""
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import mutation_report as R  # noqa: E402
+
+
+def functions(source: str) -> dict[str, str]:
+    """mutmut's name of each function of a module (x_f, xǁClassǁmethod) -> its source text."""
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return {}
+    out = {}
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            out[f"x_{node.name}"] = ast.get_source_segment(source, node) or ""
+        elif isinstance(node, ast.ClassDef):
+            for m in node.body:
+                if isinstance(m, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    out[f"xǁ{node.name}ǁ{m.name}"] = ast.get_source_segment(source, m) or ""
+    return out
+
+
+def _git(repo: Path, *args: str) -> str | None:
+    got = subprocess.run(["git", *args], cwd=repo, capture_output=True, text=True)
+    return got.stdout if got.returncode == 0 else None
+
+
+def unchanged(repo: Path, where: Path, record: dict, function: str) -> bool:
+    """Whether `function` (a record's short name: module.x_f) has one source at every commit the record
+    names (where its module exists), at every later commit that changed the module, at HEAD and in the
+    area's copy `where` (whose hash it is given)."""
+    module, _, name = function.partition(".x")
+    name = "x" + name
+    path = "mocosim/" + module.replace(".", "/") + ".py"
+    if not (repo / path).is_file():  # the installed layout's path: the repository's is without mocosim/
+        path = module.replace(".", "/") + ".py"
+    head = functions((repo / path).read_text()) if (repo / path).is_file() else {}
+    copy = where / "mocosim" / (module.replace(".", "/") + ".py")
+    if name not in head or not copy.is_file() or functions(copy.read_text()).get(name) != head[name]:
+        return False
+    commits = [c.removesuffix("+changes") for c in record["commit"].split()]
+    first = min(commits, key=lambda c: int(_git(repo, "rev-list", "--count", c) or 10 ** 9))
+    later = (_git(repo, "log", "--format=%h", f"{first}..HEAD", "--", path) or "").split()
+    for c in dict.fromkeys(commits + later):
+        text = _git(repo, "show", f"{c}:{path}")
+        if text is None:
+            continue  # the module was not there (it was split off later): no verdict of it from that run
+        if functions(text).get(name) != head[name]:
+            return False
+    return True
+
+
+def main(argv: list[str]) -> int:
+    args = [a for a in argv if a != "--dry-run"]
+    if len(args) != 2:
+        print(__doc__.strip().splitlines()[2].strip(), file=sys.stderr)
+        return 2
+    where, out = Path(args[0]), Path(args[1])
+    repo = Path(__file__).resolve().parent.parent
+    rec = json.loads(out.read_text())
+    current = R.code_hashes(where)
+    hashes = dict(rec.get("hash", {}))
+    unknown = sorted({R.function_of(n) for n, s in rec["status"].items() if s != "not checked"} - set(hashes))
+    settled, left = [], []
+    for f in unknown:
+        (settled if f in current and unchanged(repo, where, rec, f) else left).append(f)
+    hashes.update({f: current[f] for f in settled})
+    count = {f: sum(1 for n, s in rec["status"].items() if s != "not checked" and R.function_of(n) == f) for f in left}
+    print(f"{len(settled)} functions had one code through the record's runs (hash given); {len(left)} changed "
+          f"({sum(count.values())} verdicts of possibly earlier code):")
+    for f in sorted(left, key=lambda f: -count[f]):
+        print(f"  {count[f]:5d} {f}")
+    if "--dry-run" not in argv:
+        rec["hash"] = dict(sorted(hashes.items()))
+        out.write_text(json.dumps(rec, indent=0, ensure_ascii=False) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
