@@ -574,7 +574,9 @@ def merged(old: dict, new: dict) -> dict:
     hashes = {f: h for f, h in old_hash.items() if f not in new_hash}
     hashes.update({f: h for f, h in new_hash.items() if f not in legacy})
     kept_old = any(status[n] != "not checked" for n in kept)
-    commits = dict.fromkeys((old["commit"].split() if kept_old else []) + new["commit"].split())
+    measured = any(st != "not checked" for st in new["status"].values())  # a run that judged nothing names no code
+    commits = dict.fromkeys((old["commit"].split() if kept_old else [])
+                            + (new["commit"].split() if measured or not kept_old else []))
     return {"commit": " ".join(commits), "status": dict(sorted(status.items())), "diff": dict(sorted(diff.items())),
             "hash": dict(sorted(hashes.items()))}
 

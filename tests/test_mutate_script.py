@@ -95,6 +95,10 @@ def test_an_old_verdict_stays_only_where_its_functions_code_is_the_same():
     only_new = R.merged(_rec("c1", {"m.x_g__mutmut_2": "survived"}, {"m.x_g": "bb"}),
                         _rec("c2", {"m.x_g__mutmut_2": "not checked"}, {"m.x_g": "BB"}))
     assert only_new["status"] == {"m.x_g__mutmut_2": "not checked"} and only_new["commit"] == "c2"
+    # a run that judged nothing (a pattern matching no mutant): the record's commits stay as they were
+    idle = R.merged(old, _rec("c3", dict.fromkeys(old["status"], "not checked"), {"m.x_f": "aa", "m.x_g": "bb",
+                                                                                   "m.x_h": "cc"}))
+    assert idle["commit"] == "c1" and idle["status"] == old["status"]
 
 
 def test_a_verdict_recorded_before_hashes_stays_and_leaves_its_function_without_one():
