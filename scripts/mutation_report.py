@@ -183,9 +183,10 @@ EQUIVALENT = [
      "exactly: the shortcut only saves their calls"),
     (r"_terms\(u, None\)", "_terms does not read the estimate"),
     (r"reshape\(-2\)", "numpy reads a negative size as 'the rest'"),
-    (r"samples: int = 201|seed: int = 1\)|inertia_bound\(model, samples, \)", "another sampling of the workspace "
-     "(or the default seed, 0, every caller passes) for the bound a_j of A_jj: as valid an "
-     "estimate (a test checks a_j against further poses)"),
+    (r"samples: int = 201|seed: int = 1\)|inertia_bound\(model, samples, \)|poses: int = 301\)", "another sampling of "
+     "the workspace (or the default seed, 0, every caller passes) for the bound a_j of A_jj or the largest "
+     "||dQ/dq||: as valid an estimate (tests check a_j against further poses, and the norm against its 300 "
+     "seeded poses and the run's own: the 301st is not the largest)"),
     (r"np\.where\(tuned, p\[\"omega\"\], 2\.0\)", "the placeholder omega of joints that are not tuned is discarded "
      "by np.where"),
     (r"np\.where\(tuned, p\[\"omega\"\], None\)", "triple_pole_gains reads omega as float: None becomes nan, and the "
@@ -410,6 +411,10 @@ EQUIVALENT = [
     (r"if norm >= 0\.5 else 0$", "at a norm of 0.5 exactly ceil(log2(1)) = 0 scalings, as the other branch gives"),
     (r"_check_joint_states\(js, n: int, file: str, completed: bool = False\)", "its one caller (RunData) passes "
      "`completed` (the log's status): the default is never read"),
+    (r"self\.ideal_sensors = (None|not \(np\.any\(p\[\"encoder_resolution\"\] >= 0\) or np\.any\(p\[\"velocity_noise\"\] > 0\)\)|"
+     r"not \(np\.any\(p\[\"encoder_resolution\"\] > 0\) or np\.any\(p\[\"velocity_noise\"\] >= 0\)\))$",
+     "a shortcut: the sensors' own path gives q and dq exactly where no resolution and no noise is set "
+     "(measured_q keeps q where the resolution is 0, measured_dq copies dq where sigma is 0)"),
     (r"np\.linalg\.svd\(m\.jacobian\(q\), compute_uv=None\)", "numpy's svd reads compute_uv by its truth "
      "(`if compute_uv:`): None returns the singular values alone, as False does"),
     (r"if norm > 0\.5 else 1$|for k in range\(1, 20\):", "one squaring more of a series already truncated below "
@@ -664,6 +669,10 @@ def main():
         new = record(Path(sys.argv[2]))
         if out.is_file():  # a partial run (some mutants only): the earlier verdicts of the others stay
             new = merged(json.loads(out.read_text()), new)
+        for name, st in new["status"].items():  # a survivor kept from before without its diff: this folder's
+            if st in ("survived", "no tests") and not new["diff"].get(name):
+                new["diff"][name] = diff_of(Path(sys.argv[2]), "mocosim." + name)
+        new["diff"] = {n: d for n, d in sorted(new["diff"].items()) if d}
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(new, indent=0, ensure_ascii=False) + "\n")
         return
