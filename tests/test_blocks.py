@@ -205,3 +205,19 @@ def test_wens_law_refuses_a_variant_it_does_not_have():
     with pytest.raises(ValueError) as err:
         law.output(0.0, u, law.initial_state())
     assert str(err.value) == "variant must be 71, 72 or 73, got 74"
+
+
+@pytest.mark.parametrize("resolution, sigma, same", [(0.0, 0.0, True), (1e-3, 0.0, False), (0.0, 0.01, False)])
+def test_the_ideal_sensor_shortcut_gives_what_the_sensors_give_without_resolution_or_noise(resolution, sigma, same):
+    """The plant skips its sensors (q_m = q, dq_m = dq) where neither a resolution nor a noise is set: the
+    sensors' own path gives those values bitwise then (the shortcut changes no output), and other
+    values once either is set (the shortcut is not taken then)."""
+    spec = robot_spec("planar2")
+    p = RigidPlant.create(spec, {"q0": [0.1234567, -0.7654321], "dq0": [0.3, -0.2], "encoder_resolution": resolution,
+                                 "velocity_noise": sigma, "noise_seed": 7})
+    x, u = p.initial_state(), {"tau": np.zeros(2), "u": np.zeros(2)}
+    assert p.ideal_sensors is (resolution == 0 and sigma == 0)
+    p.ideal_sensors = False
+    y = p.output(0.25, u, x)
+    shortcut = (np.array_equal(y["q_m"], x[:2]) and np.array_equal(y["dq_m"], x[2:]))
+    assert shortcut is same
