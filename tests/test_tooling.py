@@ -107,3 +107,69 @@ def test_validate_memory_measures_each_log_in_its_own_process_and_writes_the_rat
                     f"{short['validate_s_per_simulated_s']} s per simulated s; a 20 s log {long['peak_above_start_MB']} "
                     f"MB, {long['validate_s_per_simulated_s']} s per simulated s: {r['memory_ratio']:.1f} x the memory "
                     "(target 1.2)")
+
+
+def _toy_area(root: Path, test_body: str) -> Path:
+    """A repository of one mutation area, `toy`: scripts/ (recheck_survivors.py and layout.py, copied),
+    pyproject.toml, a test file, and the area's mutants folder, whose mocosim.m.f reads the mutant under
+    test as mutmut's trampoline does (mutant 1: x - 1; 2: x + 1 written otherwise, equivalent; 3: x + 2,
+    not run yet). Its .meta: 1 and 2 survived, 3 not checked."""
+    import shutil
+
+    (root / "scripts").mkdir(parents=True)
+    for s in ("recheck_survivors.py", "layout.py"):
+        shutil.copy2(ROOT / "scripts" / s, root / "scripts" / s)
+    (root / "pyproject.toml").write_text('[[tool.mocosim.mutation]]\narea = "toy"\nmodules = ["m.py"]\n'
+                                         'tests = ["tests/test_m.py"]\n')
+    (root / "tests").mkdir()
+    (root / "tests" / "test_m.py").write_text("from mocosim.m import f\n\n\ndef test_f():\n" + test_body)
+    pkg = root / "build" / "mutation" / "toy" / "mutants" / "mocosim"
+    pkg.mkdir(parents=True)
+    (pkg.parent / "tests").mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "m.py").write_text(
+        "from mutmut.mutation.trampoline import get_mutant_under_test\n\n\ndef f(x):\n"
+        "    m = get_mutant_under_test()\n"
+        "    return {'mocosim.m.x_f__mutmut_1': x - 1, 'mocosim.m.x_f__mutmut_2': 1 + x,\n"
+        "            'mocosim.m.x_f__mutmut_3': x + 2}.get(m, x + 1)\n")
+    meta = pkg / "m.py.meta"
+    meta.write_text(json.dumps({"exit_code_by_key": {"mocosim.m.x_f__mutmut_1": 0, "mocosim.m.x_f__mutmut_2": 0,
+                                                     "mocosim.m.x_f__mutmut_3": None}}))
+    return meta
+
+
+def _recheck(root: Path, *args: str):
+    import subprocess
+
+    return subprocess.run([sys.executable, str(root / "scripts" / "recheck_survivors.py"), *args], cwd=root,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_recheck_runs_each_mutant_switched_on_and_records_the_ones_its_tests_kill(tmp_path):
+    """The whole command on a toy area: the tests copied into the mutants' folder, a clean session first,
+    each selected mutant run in a forked pytest with it switched on; a kill is exit code 1 in the .meta,
+    a survivor keeps 0, a mutant not run yet stays not checked unless --unchecked; --dry-run writes nothing."""
+    meta = _toy_area(tmp_path, "    assert f(1) == 2\n")
+    codes = lambda: json.loads(meta.read_text())["exit_code_by_key"]  # noqa: E731
+    dry = _recheck(tmp_path, "toy", "tests/test_m.py", "--dry-run", "--unchecked")
+    assert dry.returncode == 0, dry.stderr
+    assert "killed   mocosim.m.x_f__mutmut_1" in dry.stdout and "2 killed, 1 still surviving" in dry.stdout
+    assert codes()["mocosim.m.x_f__mutmut_1"] == 0  # (dry: nothing written)
+    assert (meta.parent.parent / "tests" / "test_m.py").is_file()  # the test, copied where the mutants' tests are
+    done = _recheck(tmp_path, "toy", "tests/test_m.py")
+    assert done.returncode == 0, done.stderr
+    assert "survived mocosim.m.x_f__mutmut_2" in done.stdout and "1 killed, 1 still surviving" in done.stdout
+    assert codes() == {"mocosim.m.x_f__mutmut_1": 1, "mocosim.m.x_f__mutmut_2": 0, "mocosim.m.x_f__mutmut_3": None}
+    _recheck(tmp_path, "toy", "tests/test_m.py", "--unchecked", "--pattern", "*mutmut_3")
+    assert codes()["mocosim.m.x_f__mutmut_3"] == 1
+
+
+def test_recheck_records_nothing_where_the_tests_fail_on_the_code_as_it_is(tmp_path):
+    meta = _toy_area(tmp_path, "    assert f(1) == 3\n")  # fails with no mutant switched on (and kills all)
+    got = _recheck(tmp_path, "toy", "tests/test_m.py", "--unchecked")
+    assert got.returncode == 1 and "the tests fail on the code as it is: nothing recorded" in got.stderr
+    assert set(json.loads(meta.read_text())["exit_code_by_key"].values()) == {0, None}
+    unknown = _recheck(tmp_path, "nope", "tests/test_m.py")
+    assert unknown.returncode == 2 and "unknown mutation area 'nope' (areas: toy)" in unknown.stderr
+    usage = _recheck(tmp_path, "toy")
+    assert usage.returncode == 2 and "recheck_survivors.py AREA TEST" in usage.stderr
