@@ -4,10 +4,12 @@
 
 A record's verdicts of a function without a hash (benchmarks/mutation/<area>.json, from runs before
 scripts/mutation_report.py recorded mutmut's hash of each function) may be of an earlier version of
-that function, whose mutants mutmut numbered otherwise. A function whose source is the same at every
-commit the record names and at every later commit that changed its module, up to HEAD, has had one
-code through all those runs: its verdicts are of the code as it is, and it gets the hash that RUN_DIR
-(the area's copy of HEAD's code, its mutmut .meta files) gives it. The others stay without one, and are
+that function, whose mutants mutmut numbered otherwise. Each checked verdict was set by a run of
+the code of a commit the record's history in git names (the version where the verdict took its value,
+the commits that version added). A function whose source is the same at those commits of its verdicts
+and at every later commit that changed its module, up to HEAD, has had one code since its verdicts
+were measured: they are of the code as it is, and it gets the hash that RUN_DIR (the area's copy of
+HEAD's code, its mutmut .meta files) gives it. The others stay without one, and are
 listed: those are the functions an area run from one commit, or a run of their mutants, settles.
 ("+changes" in a record's commit: uncommitted changes on that commit were mutated; the later commits
 that changed the module hold what was committed of them.)
@@ -47,10 +49,42 @@ def _git(repo: Path, *args: str) -> str | None:
     return got.stdout if got.returncode == 0 else None
 
 
-def unchanged(repo: Path, where: Path, record: dict, function: str) -> bool:
-    """Whether `function` (a record's short name: module.x_f) has one source at every commit the record
-    names (where its module exists), at every later commit that changed the module, at HEAD and in the
-    area's copy `where` (whose hash it is given)."""
+def measured_at(repo: Path, record_path: Path, record: dict) -> dict[str, list[str]]:
+    """Each checked verdict's name -> the commits whose code the run that set it may have measured: from the
+    record's history in git (and the file as it is), the version where the verdict took its present value,
+    and of that version's commits those it added to the one before (all of them for the record's first
+    version, or where it added none: the run's commit was listed already)."""
+    try:
+        rel = str(record_path.resolve().relative_to(repo.resolve()))
+    except ValueError:  # a record outside the repository: no history, its commits are all it says
+        rel = None
+    versions = [record]
+    for h in (_git(repo, "log", "--format=%h", "--", rel) or "").split() if rel else ():
+        text = _git(repo, "show", f"{h}:{rel}")
+        if text is not None:
+            versions.append(json.loads(text))
+    out = {}
+    for name, value in record["status"].items():
+        if value == "not checked":
+            continue
+        i = 0
+        while i + 1 < len(versions) and versions[i + 1]["status"].get(name) == value:
+            i += 1
+        here = versions[i]["commit"].split()
+        added = [c for c in here if i + 1 < len(versions) and c not in versions[i + 1]["commit"].split()]
+        out[name] = added or here
+    return out
+
+
+def _age(repo: Path, commit: str) -> int | None:
+    got = _git(repo, "rev-list", "--count", commit.removesuffix("+changes"))
+    return int(got) if got else None
+
+
+def unchanged(repo: Path, where: Path, function: str, since: set[str]) -> bool:
+    """Whether `function` (a record's short name: module.x_f) has one source at each commit of `since` (the
+    code its verdicts' runs measured, where its module exists), at every later commit that changed the
+    module, at HEAD and in the area's copy `where` (whose hash it is given)."""
     module, _, name = function.partition(".x")
     name = "x" + name
     path = "mocosim/" + module.replace(".", "/") + ".py"
@@ -60,8 +94,11 @@ def unchanged(repo: Path, where: Path, record: dict, function: str) -> bool:
     copy = where / "mocosim" / (module.replace(".", "/") + ".py")
     if name not in head or not copy.is_file() or functions(copy.read_text()).get(name) != head[name]:
         return False
-    commits = [c.removesuffix("+changes") for c in record["commit"].split()]
-    first = min(commits, key=lambda c: int(_git(repo, "rev-list", "--count", c) or 10 ** 9))
+    commits = [c.removesuffix("+changes") for c in sorted(since)]
+    ages = [_age(repo, c) for c in commits]
+    if not commits or None in ages:  # a commit git does not know: its code cannot be read
+        return False
+    first = commits[ages.index(min(a for a in ages if a is not None))]
     later = (_git(repo, "log", "--format=%h", f"{first}..HEAD", "--", path) or "").split()
     for c in dict.fromkeys(commits + later):
         text = _git(repo, "show", f"{c}:{path}")
@@ -84,8 +121,11 @@ def main(argv: list[str]) -> int:
     hashes = dict(rec.get("hash", {}))
     unknown = sorted({R.function_of(n) for n, s in rec["status"].items() if s != "not checked"} - set(hashes))
     settled, left = [], []
+    since: dict[str, set[str]] = {}
+    for n, commits in measured_at(repo, out, rec).items():
+        since.setdefault(R.function_of(n), set()).update(commits)
     for f in unknown:
-        (settled if f in current and unchanged(repo, where, rec, f) else left).append(f)
+        (settled if f in current and unchanged(repo, where, f, since.get(f, set())) else left).append(f)
     hashes.update({f: current[f] for f in settled})
     count = {f: sum(1 for n, s in rec["status"].items() if s != "not checked" and R.function_of(n) == f) for f in left}
     print(f"{len(settled)} functions had one code through the record's runs (hash given); {len(left)} changed "

@@ -614,9 +614,9 @@ def _of_known_code(records: list[dict]) -> list[str]:
         return []
     return ["", f"{known} of the {checked} checked verdicts are of code the records name by mutmut's hash of its function "
             "(a function's verdicts go when its code changes). The other "
-            f"{checked - known} were recorded before the records kept hashes: where their function changed since, they "
-            "name the mutants of its earlier code (mutmut numbers a function's mutants in order); a run of the area "
-            "from one commit settles them."]
+            f"{checked - known} (\"of earlier code\") were recorded before the records kept hashes, in functions that "
+            "changed since: they may name the mutants of an earlier version (mutmut numbers a function's mutants in "
+            "order; one such mutant, re-run, survived), and a run of their mutants settles them."]
 
 
 def _row(label: str, r) -> str:
@@ -624,7 +624,7 @@ def _row(label: str, r) -> str:
     score = (r["killed"] + r["timeout"]) / judged if judged > 0 else float("nan")
     shown = f"{100 * score:.1f}%" if judged > 0 else "none checked"
     return (f"| {label} | {r['mutants']} | {r['killed']} | {r['timeout']} | {r['survived']} | {r['equivalent']} | "
-            f"{r['not checked']} | {shown} |")
+            f"{r['not checked']} | {shown} | {r['earlier']} |")
 
 
 def _named() -> list[str]:
@@ -706,8 +706,9 @@ def main():
     commits = sorted({c for rec in records for c in rec["commit"].split()})
     if commits:
         out += [f"Measured on commit {', '.join(commits)} (the code mutated and the tests run against it).", ""]
-    out += ["| module | mutants | killed | timeout | survived | equivalent | not checked | score |",
-           "|---|---|---|---|---|---|---|---|"]
+    out += ["| module | mutants | killed | timeout | survived | equivalent | not checked | score | of earlier code |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    hashed = {f for rec in records for f in rec.get("hash", {})}
     equivalent = {}
     diffs = {name: results[name][1] for name in survivors}
     for name in survivors:
@@ -722,9 +723,11 @@ def main():
     totals = collections.Counter()
     for module, c in sorted(by_module.items()):
         eq = sum(1 for n, v in equivalent.items() if v and re.split(r"\.x[_ǁ]", n, maxsplit=1)[0] == module)
+        earlier = sum(1 for n, (st, _) in results.items() if st != "not checked" and function_of(n) not in hashed
+                      and re.split(r"\.x[_ǁ]", n, maxsplit=1)[0] == module)
         row = {"mutants": sum(c.values()), "killed": c["killed"] + c["segfault"] + c["caught by type check"],
                "timeout": c["timeout"], "survived": c["survived"] + c["no tests"], "equivalent": eq,
-               "not checked": c["not checked"]}
+               "not checked": c["not checked"], "earlier": earlier}
         totals.update(row)
         out.append(_row(f"`{module}`", row))
     out.append(_row("**all**", totals))

@@ -185,3 +185,49 @@ def test_a_function_gets_a_hash_only_where_git_shows_one_code_through_the_record
     H.main([str(copy), str(record)])
     assert json.loads(record.read_text())["hash"] == {}
     assert H.main([str(copy)]) == 2
+
+
+def test_a_verdict_is_of_the_code_its_run_measured_as_the_records_history_says(tmp_path, monkeypatch):
+    """A record committed twice: its first version (run at c1) judged f and g; g changed at c2 and was run
+    again at c3 (its verdict changed, and the version named c3). g's verdict is of c3's code, which HEAD
+    still has: it gets its hash, though g differs at c1, a commit the record names; f's verdict is still
+    c1's and f changed since: none."""
+    import json
+    import subprocess
+
+    import mutation_hashes as H
+
+    repo = tmp_path / "repo"
+    (repo / "pipeline").mkdir(parents=True)
+    git = ["git", "-C", str(repo), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git[:3], "init", "-q"], check=True)
+    record = repo / "rec.json"
+
+    def commit(code, rec=None):
+        (repo / "pipeline" / "m.py").write_text(code)
+        if rec is not None:
+            record.write_text(json.dumps(rec))
+        subprocess.run([*git, "add", "-A"], check=True)
+        subprocess.run([*git, "commit", "-qm", "c"], check=True)
+        return subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+
+    def code(f_body, g_body):
+        return f"def f(x):\n    return {f_body}\n\n\ndef g(x):\n    return {g_body}\n"
+
+    c1 = commit(code("x", "x"))
+    commit(code("x", "-x"), {"commit": c1, "diff": {}, "status": {"pipeline.m.x_f__mutmut_1": "killed",
+                                                                    "pipeline.m.x_g__mutmut_1": "survived"}})
+    c3 = commit(code("2 * x", "-x"))
+    commit(code("2 * x", "-x"), {"commit": f"{c1} {c3}", "diff": {}, "status": {"pipeline.m.x_f__mutmut_1": "killed",
+                                                                                  "pipeline.m.x_g__mutmut_1": "killed"}})
+    rec = json.loads(record.read_text())
+    assert H.measured_at(repo, record, rec) == {"pipeline.m.x_f__mutmut_1": [c1], "pipeline.m.x_g__mutmut_1": [c3]}
+    copy = tmp_path / "copy"
+    (copy / "mocosim" / "pipeline").mkdir(parents=True)
+    (copy / "mocosim" / "pipeline" / "m.py").write_text(code("2 * x", "-x"))
+    (copy / "mutants" / "mocosim" / "pipeline").mkdir(parents=True)
+    (copy / "mutants" / "mocosim" / "pipeline" / "m.py.meta").write_text(json.dumps(
+        {"exit_code_by_key": {}, "hash_by_function_name": {"x_f": "ff", "x_g": "gg"}}))
+    monkeypatch.setattr(H, "__file__", str(repo / "scripts" / "mutation_hashes.py"))
+    assert H.main([str(copy), str(record)]) == 0
+    assert json.loads(record.read_text())["hash"] == {"pipeline.m.x_g": "gg"}
