@@ -16,6 +16,15 @@ if os.environ.get("MOCOSIM_TEST_RUN_CACHE"):  # mutation testing of the validato
 NATIVE_NOTE: list[str] = []  # what the session did with the native libraries (printed at the end)
 
 
+def pytest_sessionstart(session):
+    """A session starts with no ideal loop shared (pipeline/validation/ideal.py `shared`): mutmut forks each
+    mutant's session from a process that ran the clean tests, whose shared loops would answer the mutant's
+    own calls, keyed as they are by the loop's name, not its code (the mutated loop would never run)."""
+    ideal = sys.modules.get("mocosim.pipeline.validation.ideal")
+    if ideal is not None:
+        ideal._SHARED.clear()
+
+
 def pytest_terminal_summary(terminalreporter):
     for line in NATIVE_NOTE:
         terminalreporter.write_line(line)
