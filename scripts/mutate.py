@@ -101,6 +101,9 @@ def main(argv: list[str]) -> int:
             status |= 1
             continue
         subprocess.run([sys.executable, str(REPORT), "--record", str(dest), str(RECORDS / f"{name}.json")], check=True)
+        # the hash of the code of verdicts from before records kept it, where git shows that code unchanged
+        subprocess.run([sys.executable, str(ROOT / "scripts" / "mutation_hashes.py"), str(dest),
+                        str(RECORDS / f"{name}.json")], check=True)
     records = [RECORDS / f"{a}.json" for a in known if (RECORDS / f"{a}.json").is_file()]
     report = subprocess.run([sys.executable, str(REPORT), *map(str, records)],
                             capture_output=True, text=True, check=True).stdout
