@@ -1030,26 +1030,25 @@ def test_the_energy_balance_of_a_jittered_saturating_run_counts_the_torque_the_p
 
 
 def test_the_energy_balance_of_a_jittered_run_with_friction_integrates_the_split_steps_with_it(cache, tmp_path):
-    """The PUMA 560 with its viscous and Coulomb friction (smooth sign, v_eps of the plant) under PD + gravity,
-    delays uniform in [0.5, 2.5] ms: the plant's own integration of each piece of a split step (friction
-    included) balances H against the work in and the friction losses; the losses are far above the tolerance."""
+    """The shipped PUMA 560 PID scenario (its viscous and Coulomb friction, smooth sign with the plant's v_eps,
+    from its own q0 along its quintic reference) with delays uniform in [0.5, 2.5] ms: the plant's own
+    integration of each piece of a split step (friction included) balances H against the work in and the
+    friction losses; the losses are far above the tolerance."""
     from mocosim.pipeline.run import run_scenario
     from mocosim.pipeline.scenario.expand import Scenario
     from mocosim.pipeline.validation import validate as V
 
-    doc = {"name": "jitter_friction", "robot": "puma560", "period": "1ms", "duration": 0.3,
-           "plant": {"q0": [0.0, 0.6, -0.4, 0.0, 0.3, 0.0]},
-           "controller": {"law": "pd_gravity", "Kp": [200] * 6, "Kd": [20] * 6},
-           "trajectory": {"kind": "constant", "q_goal": [0.3, 0.4, -0.2, 0.2, 0.1, 0.2]},
-           "latency": {"actuator": {"dist": "uniform", "low": "0.5ms", "high": "2.5ms"}, "seed": 3},
-           "checks": {"energy_balance": {}}}
-    log, res = run_scenario(Scenario(doc), tmp_path, cache_dir=cache)
+    sc = Scenario.load(Path(__file__).resolve().parent.parent / "scenarios" / "puma560_pid.yaml",
+                       ["duration=0.6", "latency.actuator={dist: uniform, low: 0.5ms, high: 2.5ms}", "seed=3",
+                        "checks={energy_balance: {}}"])
+    log, res = run_scenario(sc, tmp_path, cache_dir=cache)
     assert res.completed
     r = next(c for c in V.validate_log(log).results if c.check == "energy_balance")
     assert r.passed is True and r.detail.endswith("(each step split at the torques' recorded arrivals, "
                                                   "/timing/actuator)"), r.detail
     rd = V.RunData(V.read_log(log))
     assert rd.plant.Fv.any() and rd.plant.Fc.any() and rd.v_eps > 0
+    assert np.abs(rd.q_d - rd.q_d[0]).max() > 0.01 and np.abs(rd.q[0]).max() > 0.1  # moving, from qn
     fp = np.einsum("ki,ki->k", np.array([rd.plant.friction(b, rd.v_eps) for b in rd.dq]), rd.dq)
     tol = float(re.search(r"\(tolerance ([0-9.e+-]+) J\)", r.detail).group(1))
     assert float(np.sum(0.5 * (fp[1:] + fp[:-1]) * np.diff(rd.t))) > 100 * tol
