@@ -17,6 +17,7 @@ that changed the module hold what was committed of them.)
 from __future__ import annotations
 
 import ast
+import functools
 import json
 import subprocess
 import sys
@@ -49,6 +50,20 @@ def _git(repo: Path, *args: str) -> str | None:
     return got.stdout if got.returncode == 0 else None
 
 
+@functools.lru_cache(maxsize=None)
+def _functions_at(repo: Path, commit: str, path: str) -> dict[str, str] | None:
+    """functions() of a module at a commit (None where the module was not there), read once: the
+    functions of one module ask for the same commits."""
+    text = _git(repo, "show", f"{commit}:{path}")
+    return None if text is None else functions(text)
+
+
+@functools.lru_cache(maxsize=None)
+def _age(repo: Path, commit: str) -> int | None:
+    got = _git(repo, "rev-list", "--count", commit.removesuffix("+changes"))
+    return int(got) if got else None
+
+
 def measured_at(repo: Path, record_path: Path, record: dict) -> dict[str, list[str]]:
     """Each checked verdict's name -> the commits whose code the run that set it may have measured: from the
     record's history in git (and the file as it is), the version where the verdict took its present value,
@@ -76,11 +91,6 @@ def measured_at(repo: Path, record_path: Path, record: dict) -> dict[str, list[s
     return out
 
 
-def _age(repo: Path, commit: str) -> int | None:
-    got = _git(repo, "rev-list", "--count", commit.removesuffix("+changes"))
-    return int(got) if got else None
-
-
 def unchanged(repo: Path, where: Path, function: str, since: set[str]) -> bool:
     """Whether `function` (a record's short name: module.x_f) has one source at each commit of `since` (the
     code its verdicts' runs measured, where its module exists), at every later commit that changed the
@@ -101,10 +111,10 @@ def unchanged(repo: Path, where: Path, function: str, since: set[str]) -> bool:
     first = commits[ages.index(min(a for a in ages if a is not None))]
     later = (_git(repo, "log", "--format=%h", f"{first}..HEAD", "--", path) or "").split()
     for c in dict.fromkeys(commits + later):
-        text = _git(repo, "show", f"{c}:{path}")
-        if text is None:
+        at = _functions_at(repo, c, path)
+        if at is None:
             continue  # the module was not there (it was split off later): no verdict of it from that run
-        if functions(text).get(name) != head[name]:
+        if at.get(name) != head[name]:
             return False
     return True
 
@@ -128,7 +138,7 @@ def main(argv: list[str]) -> int:
         (settled if f in current and unchanged(repo, where, f, since.get(f, set())) else left).append(f)
     hashes.update({f: current[f] for f in settled})
     count = {f: sum(1 for n, s in rec["status"].items() if s != "not checked" and R.function_of(n) == f) for f in left}
-    print(f"{len(settled)} functions had one code through the record's runs (hash given); {len(left)} changed "
+    print(f"{len(settled)} functions kept one code since their verdicts were measured (hash given); {len(left)} changed "
           f"({sum(count.values())} verdicts of possibly earlier code):")
     for f in sorted(left, key=lambda f: -count[f]):
         print(f"  {count[f]:5d} {f}")

@@ -420,8 +420,6 @@ EQUIVALENT = [
     (r"if norm > 0\.5 else 1$|for k in range\(1, 20\):", "one squaring more of a series already truncated below "
      "1e-17 (exp(A) = exp(A/2)^2 to 4e-15 of its largest entry: tests/test_margins.py), or a 19th term (below "
      "0.5^19 / 19! = 1.6e-23 of the series' norm): a change at rounding"),
-    (r"def _check_joint_states\(js, n: int, file: str, completed: bool = False\)", "its one caller (RunData) passes "
-     "`completed`: the default is never read"),
     # the shared ideal loops (pipeline/validation/ideal.py)
     (r'if isinstance\(x, tuple\) else -2\}|h\.update\(b"(XXNoneXX|none|NONE)" if a is None', "another marker that no "
      "tuple's length (>= 0) nor an array's shape text equals: the digests still tell the same arguments apart"),
@@ -601,20 +599,13 @@ def verdicts(records: list[dict]) -> dict[str, tuple[str, str]]:
     return out
 
 
-def _of_known_code(records: list[dict]) -> list[str]:
-    """The sentence that says how many checked verdicts are of code the records name by its hash."""
-    checked = known = 0
-    for rec in records:
-        hashes = rec.get("hash", {})
-        for name, status in rec["status"].items():
-            if status != "not checked":
-                checked += 1
-                known += function_of(name) in hashes
-    if not checked or known == checked:
+def _of_known_code(checked: int, earlier: int) -> list[str]:
+    """The sentence that says how many of the checked verdicts are of code the records name by its hash."""
+    if not earlier:
         return []
-    return ["", f"{known} of the {checked} checked verdicts are of code the records name by mutmut's hash of its function "
-            "(a function's verdicts go when its code changes). The other "
-            f"{checked - known} (\"of earlier code\") were recorded before the records kept hashes, in functions that "
+    return ["", f"{checked - earlier} of the {checked} checked verdicts are of code the records name by mutmut's hash of "
+            "its function (a function's verdicts go when its code changes). The other "
+            f"{earlier} (\"of earlier code\") were recorded before the records kept hashes, in functions that "
             "changed since: they may name the mutants of an earlier version (mutmut numbers a function's mutants in "
             "order; one such mutant, re-run, survived), and a run of their mutants settles them."]
 
@@ -701,7 +692,7 @@ def main():
            "A record keeps mutmut's hash of each function's code its verdicts are of: a later run drops the verdicts",
            "of a function whose code changed (mutmut numbers a function's mutants in order: they would name other",
            "mutations). `scripts/mutation_hashes.py` gives the hash to verdicts recorded before that where git shows",
-           "their function's code the same through every run the record names.",
+           "their function's code unchanged since the run that set each of them (the record's history).",
            ""]
     commits = sorted({c for rec in records for c in rec["commit"].split()})
     if commits:
@@ -709,6 +700,8 @@ def main():
     out += ["| module | mutants | killed | timeout | survived | equivalent | not checked | score | of earlier code |",
             "|---|---|---|---|---|---|---|---|---|"]
     hashed = {f for rec in records for f in rec.get("hash", {})}
+    earlier = collections.Counter(re.split(r"\.x[_ǁ]", n, maxsplit=1)[0] for n, (st, _) in results.items()
+                                  if st != "not checked" and function_of(n) not in hashed)
     equivalent = {}
     diffs = {name: results[name][1] for name in survivors}
     for name in survivors:
@@ -723,11 +716,9 @@ def main():
     totals = collections.Counter()
     for module, c in sorted(by_module.items()):
         eq = sum(1 for n, v in equivalent.items() if v and re.split(r"\.x[_ǁ]", n, maxsplit=1)[0] == module)
-        earlier = sum(1 for n, (st, _) in results.items() if st != "not checked" and function_of(n) not in hashed
-                      and re.split(r"\.x[_ǁ]", n, maxsplit=1)[0] == module)
         row = {"mutants": sum(c.values()), "killed": c["killed"] + c["segfault"] + c["caught by type check"],
                "timeout": c["timeout"], "survived": c["survived"] + c["no tests"], "equivalent": eq,
-               "not checked": c["not checked"], "earlier": earlier}
+               "not checked": c["not checked"], "earlier": earlier[module]}
         totals.update(row)
         out.append(_row(f"`{module}`", row))
     out.append(_row("**all**", totals))
@@ -735,7 +726,7 @@ def main():
         out += ["", f"This run stopped before the end: {totals['not checked']} of {totals['mutants']} mutants are not "
                 "checked yet (mutmut runs the fastest first; the ones left are those whose tests run simulations). "
                 "`make mutate` continues where it stopped; the score is that of the checked ones."]
-    out += _of_known_code(records)
+    out += _of_known_code(totals["mutants"] - totals["not checked"], totals["earlier"])
     out += _named()
     out += _checked_by_hand()
     out += ["", "## Surviving mutants", ""]

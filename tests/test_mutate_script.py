@@ -101,7 +101,18 @@ def test_an_old_verdict_stays_only_where_its_functions_code_is_the_same():
     assert idle["commit"] == "c1" and idle["status"] == old["status"]
 
 
-def test_a_verdict_recorded_before_hashes_stays_and_leaves_its_function_without_one():
+def _page(tmp_path, rec) -> str:
+    """docs/mutation.md as scripts/mutation_report.py writes it from one record."""
+    import json
+    import subprocess
+
+    path = tmp_path / "area.json"
+    path.write_text(json.dumps(rec))
+    return subprocess.run([sys.executable, str(ROOT / "scripts" / "mutation_report.py"), str(path)],
+                          capture_output=True, text=True, check=True).stdout
+
+
+def test_a_verdict_recorded_before_hashes_stays_and_leaves_its_function_without_one(tmp_path):
     """A record without hashes (of unknown code): its verdicts stay, and their function gets no hash until
     every verdict of it is of the new run's code; then the report counts them as of known code."""
     import mutation_report as R
@@ -110,11 +121,15 @@ def test_a_verdict_recorded_before_hashes_stays_and_leaves_its_function_without_
     partial = R.merged(old, _rec("c2", {"m.x_f__mutmut_1": "killed", "m.x_f__mutmut_2": "not checked"}, {"m.x_f": "aa"}))
     assert partial["status"] == {"m.x_f__mutmut_1": "killed", "m.x_f__mutmut_2": "killed"}  # x_gone: code removed
     assert partial["hash"] == {}
-    assert R._of_known_code([partial])[1].startswith("0 of the 2 checked verdicts")
+    page = _page(tmp_path, partial)
+    assert "| `m` | 2 | 2 | 0 | 0 | 0 | 0 | 100.0% | 2 |" in page.splitlines()
+    assert "\n0 of the 2 checked verdicts are of code the records name by mutmut's hash" in page
     whole = R.merged(partial, _rec("c3", {"m.x_f__mutmut_1": "killed", "m.x_f__mutmut_2": "survived"}, {"m.x_f": "aa"},
                                    {"m.x_f__mutmut_2": "+ f2"}))
     assert whole["hash"] == {"m.x_f": "aa"} and whole["diff"] == {"m.x_f__mutmut_2": "+ f2"}
-    assert whole["commit"] == "c3" and R._of_known_code([whole]) == []
+    assert whole["commit"] == "c3"
+    page = _page(tmp_path, whole)
+    assert "| `m` | 2 | 1 | 0 | 1 | 0 | 0 | 50.0% | 0 |" in page.splitlines() and "checked verdicts are" not in page
 
 
 def test_an_unread_modules_verdicts_and_hashes_stay(tmp_path):
